@@ -1,0 +1,34 @@
+# The Python extension sylva._sylva: module.cpp plus one bind_<module>.cpp per C++ module.
+find_package(Python 3 REQUIRED COMPONENTS Interpreter Development.Module)
+find_package(pybind11 2.10 CONFIG REQUIRED)
+
+# Only bind modules that exist, in dependency order; the list is generated so that
+# adding bind_<module>.cpp is all a new module needs.
+get_property(sylva_modules GLOBAL PROPERTY SYLVA_MODULES)
+set(bind_sources "")
+set(registry "")
+foreach(module IN LISTS sylva_modules)
+  if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/bind_${module}.cpp")
+    list(APPEND bind_sources "${CMAKE_CURRENT_SOURCE_DIR}/bind_${module}.cpp")
+    string(APPEND registry "SYLVA_BIND_MODULE(${module})\n")
+  endif()
+endforeach()
+file(GENERATE OUTPUT "${CMAKE_CURRENT_BINARY_DIR}/bind_registry.inc" CONTENT "${registry}")
+
+pybind11_add_module(_sylva module.cpp ${bind_sources})
+target_include_directories(_sylva PRIVATE "${CMAKE_CURRENT_BINARY_DIR}" "${CMAKE_CURRENT_SOURCE_DIR}")
+foreach(module IN LISTS sylva_modules)
+  target_link_libraries(_sylva PRIVATE sylva::${module})
+endforeach()
+sylva_set_warnings(_sylva)
+target_compile_options(_sylva PRIVATE -Wno-old-style-cast -Wno-conversion -Wno-sign-conversion -Wno-shadow)
+target_compile_definitions(_sylva PRIVATE SYLVA_VERSION="${PROJECT_VERSION}")
+set_target_properties(_sylva PROPERTIES
+  LIBRARY_OUTPUT_DIRECTORY "${SYLVA_PYTHON_PACKAGE_DIR}"
+  BUILD_RPATH "${CMAKE_BINARY_DIR}/cpp/src/core")
+
+# Assemble the importable package in the build tree: pure-Python files beside the extension.
+add_custom_target(sylva_python_files ALL
+  COMMAND ${CMAKE_COMMAND} -E copy_directory "${PROJECT_SOURCE_DIR}/python/sylva" "${SYLVA_PYTHON_PACKAGE_DIR}"
+  COMMENT "Copying python/sylva into ${SYLVA_PYTHON_PACKAGE_DIR}")
+add_dependencies(_sylva sylva_python_files)

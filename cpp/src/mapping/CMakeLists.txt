@@ -1,0 +1,6 @@
+# Sources of the mapping module. PCL-heavy code is kept to elevation_mapper*.cpp.
+file(GLOB SYLVA_MAPPING_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*.cpp")
+sylva_add_module(mapping
+  SOURCES ${SYLVA_MAPPING_SOURCES}
+  PUBLIC_DEPS sylva::core
+  PRIVATE_DEPS sylva_pcl_deps TBB::tbb GDAL::GDAL)

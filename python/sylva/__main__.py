@@ -1,0 +1,3 @@
+from sylva.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,51 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+set(SYLVA_REAL_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data/real" CACHE PATH
+    "Public forest scans (../shared/data/real); tests that need them skip when absent")
+get_property(sylva_modules GLOBAL PROPERTY SYLVA_MODULES)
+
+# One GoogleTest executable per module: tests/cpp/<module>/test_*.cpp -> test_<module>.
+foreach(module IN LISTS sylva_modules)
+  file(GLOB test_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/cpp/${module}/test_*.cpp")
+  if(NOT test_sources)
+    continue()
+  endif()
+  add_executable(test_${module} ${test_sources})
+  target_include_directories(test_${module} PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}/cpp")
+  # Tests may use any module (e.g. mapping tests use sim worlds).
+  foreach(dep IN LISTS sylva_modules)
+    target_link_libraries(test_${module} PRIVATE sylva::${dep})
+  endforeach()
+  target_link_libraries(test_${module} PRIVATE GTest::gtest GTest::gtest_main)
+  target_compile_definitions(test_${module} PRIVATE
+    SYLVA_REAL_DATA_DIR="${SYLVA_REAL_DATA_DIR}"
+    SYLVA_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
+    SYLVA_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  sylva_set_warnings(test_${module})
+  gtest_discover_tests(test_${module} DISCOVERY_TIMEOUT 120 PROPERTIES LABELS "cpp;${module}")
+endforeach()
+
+if(SYLVA_BUILD_PYTHON)
+  # pytest over tests/python and tests/scenarios, importing sylva from the build tree.
+  set(pytest_env "PYTHONPATH=${CMAKE_BINARY_DIR}/python" "SYLVA_REAL_DATA_DIR=${SYLVA_REAL_DATA_DIR}"
+                 "SYLVA_BUILD_DIR=${CMAKE_BINARY_DIR}" "SYLVA_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
+  add_test(NAME python.unit
+           COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider "${CMAKE_CURRENT_SOURCE_DIR}/python")
+  set_tests_properties(python.unit PROPERTIES ENVIRONMENT "${pytest_env}" LABELS "python")
+  file(GLOB scenario_tests "${CMAKE_CURRENT_SOURCE_DIR}/scenarios/test_*.py")
+  foreach(scenario IN LISTS scenario_tests)
+    get_filename_component(scenario_name ${scenario} NAME_WE)
+    add_test(NAME scenario.${scenario_name}
+             COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider "${scenario}")
+    set_tests_properties(scenario.${scenario_name} PROPERTIES ENVIRONMENT "${pytest_env}" LABELS "scenario")
+  endforeach()
+endif()
+
+# The C++ example is built against the *installed* SDK, as an outside project would.
+if(EXISTS "${PROJECT_SOURCE_DIR}/examples/cpp/CMakeLists.txt")
+  add_test(NAME install.find_package_example
+           COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DBUILD_DIR=${CMAKE_BINARY_DIR}
+                   -P "${CMAKE_CURRENT_SOURCE_DIR}/install/build_example_against_install.cmake")
+  set_tests_properties(install.find_package_example PROPERTIES LABELS "install" TIMEOUT 900)
+endif()
