@@ -1,6 +1,14 @@
-"""The ``sylva`` command: one verb per job (map, sim, detect, plan, mission, ...)."""
+"""The ``sylva`` command: one verb per job (map, sim, detect, plan, mission, ...).
+
+Each verb lives in ``sylva/commands/<verb>.py`` and registers itself; see
+``sylva/commands/__init__.py``.
+"""
 import argparse
+import importlib
+import pkgutil
 import sys
+
+from . import commands as _commands
 
 
 def _cmd_version(_args):
@@ -13,9 +21,12 @@ def _cmd_version(_args):
 def build_parser():
     parser = argparse.ArgumentParser(prog="sylva", description="Autonomous precision harvesting SDK")
     parser.add_argument("--version", action="store_true", help="print the version and exit")
-    sub = parser.add_subparsers(dest="command")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     version = sub.add_parser("version", help="print the version")
     version.set_defaults(func=_cmd_version)
+    for info in sorted(pkgutil.iter_modules(_commands.__path__), key=lambda i: i.name):
+        module = importlib.import_module(_commands.__name__ + "." + info.name)
+        module.register(sub)
     return parser
 
 
@@ -27,7 +38,12 @@ def main(argv=None):
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
-    return args.func(args)
+    try:
+        return args.func(args)
+    except (ValueError, OSError) as exc:
+        # Bad input: a clear one-line message, not a traceback.
+        print("sylva {}: error: {}".format(args.command, exc), file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":
