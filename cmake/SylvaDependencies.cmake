@@ -1,6 +1,7 @@
 # Every third-party package sylva uses, found once. All come from Debian 12 (DESIGN.md).
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)
+find_package(nlohmann_json 3.10 REQUIRED)  # JSON in .cpp files only (mission log, GeoJSON)
 find_package(TBB REQUIRED)
 find_package(Threads REQUIRED)
 # PCL: only the components sylva uses, to keep link lines and VTK out.

@@ -1,0 +1,63 @@
+#pragma once
+// The mission log: one JSON object per line (JSON Lines), appended and flushed as the
+// mission runs, so that it survives a crash and a restarted mission can resume from it
+// without redoing finished trees.
+//
+//   {"t": 12.5, "tree": "t3", "task": "drive", "event": "failed", "detail": "tracking error 1.4 m",
+//    "duration_s": 30.2, "values": {"error_m": 1.4}}
+#include <fstream>
+#include <map>
+#include <set>
+#include <string>
+#include <vector>
+
+namespace sylva::mission {
+
+struct MissionEvent {
+  double time_s = 0.0;       ///< machine time
+  std::string tree;          ///< tree id, empty for mission-level events
+  std::string task;          ///< e.g. "plan", "drive", "scan", "detect", "grab", "mission"
+  std::string event;         ///< "started", "succeeded", "failed", "retry", "skipped", "tree_done", ...
+  std::string detail;        ///< human-readable reason or note
+  double duration_s = 0.0;   ///< machine time the task took (for finished tasks)
+  std::map<std::string, double> values;  ///< figures: errors, distances, compute seconds
+};
+
+/// Tree outcome events that mark a tree as finished for resuming.
+constexpr const char* kEventTreeGrabbed = "tree_grabbed";
+constexpr const char* kEventTreeSkipped = "tree_skipped";
+
+class MissionLog {
+ public:
+  /// Memory-only log.
+  MissionLog() = default;
+  /// Log that also appends to `path` (created if missing). IoError if it cannot be opened.
+  explicit MissionLog(const std::string& path);
+
+  void record(const MissionEvent& event);
+  const std::vector<MissionEvent>& events() const { return events_; }
+  const std::string& path() const { return path_; }
+
+  /// Reads a log file. A truncated last line (a crash mid-write) is ignored with a
+  /// warning; any other malformed line is an IoError naming the line and byte offset.
+  static std::vector<MissionEvent> read(const std::string& path);
+
+ private:
+  std::string path_;
+  std::ofstream out_;
+  std::vector<MissionEvent> events_;
+};
+
+/// One line of JSON for an event, and back (InvalidArgument on malformed input).
+std::string toJsonLine(const MissionEvent& event);
+MissionEvent fromJsonLine(const std::string& line);
+
+/// Trees that a log shows as finished (grabbed or skipped), for resuming.
+struct MissionProgress {
+  std::set<std::string> grabbed;
+  std::set<std::string> skipped;
+  bool finished(const std::string& tree) const { return grabbed.count(tree) != 0 || skipped.count(tree) != 0; }
+};
+MissionProgress progressFromEvents(const std::vector<MissionEvent>& events);
+
+}  // namespace sylva::mission

@@ -1,0 +1,39 @@
+#pragma once
+// The trees of a mission in map (source) coordinates: from a CSV or GeoJSON file (an
+// expert's selection, or a stand inventory written by `sylva detect`), filtered by rule,
+// or given by hand.
+#include <Eigen/Core>
+#include <limits>
+#include <string>
+#include <vector>
+
+namespace sylva::mission {
+
+struct TargetTree {
+  std::string id;
+  Eigen::Vector2d position_m = Eigen::Vector2d::Zero();
+  double dbh_m = std::numeric_limits<double>::quiet_NaN();     ///< unknown when NaN
+  double height_m = std::numeric_limits<double>::quiet_NaN();
+};
+
+/// CSV with a header naming at least x and y (also accepted: id, z, dbh or dbh_m,
+/// height or height_m; other columns are ignored), or a GeoJSON FeatureCollection of
+/// Point features (properties id, dbh_m, height_m). Trees without an id get "t<row>".
+/// IoError naming the file and line (or feature) on malformed input; duplicate ids are an error.
+std::vector<TargetTree> loadTreeList(const std::string& path);
+/// Writes CSV (".csv") or GeoJSON (".geojson" / ".json") by extension.
+void saveTreeList(const std::string& path, const std::vector<TargetTree>& trees);
+
+/// Selection rule for choosing trees from an inventory.
+struct TreeSelectionRule {
+  double min_dbh_m = 0.0;
+  double max_dbh_m = std::numeric_limits<double>::infinity();
+  /// Keep trees within this distance of the polyline (e.g. an alley centre line); empty = anywhere.
+  std::vector<Eigen::Vector2d> corridor;
+  double corridor_half_width_m = std::numeric_limits<double>::infinity();
+  std::size_t max_trees = std::numeric_limits<std::size_t>::max();
+};
+/// Trees that pass the rule, in input order, at most max_trees.
+std::vector<TargetTree> selectTrees(const std::vector<TargetTree>& inventory, const TreeSelectionRule& rule);
+
+}  // namespace sylva::mission
