@@ -1,0 +1,153 @@
+#pragma once
+// Point cloud -> 2.5D elevation map (paper Sec. "Mapping" and Appendix "Point Cloud to
+// Elevation Map Conversion"; reference implementation ANYbotics grid_map_pcl).
+//
+// Pipeline: one counting-sort pass buckets the points by grid cell (O(1) lookup of a cell's
+// points), then per cell and in parallel: voxel downsampling, outlier removal, exact Euclidean
+// clustering with a cluster tolerance and min/max cluster size, choice of the ground cluster
+// (lowest centroid as in the paper, or the largest / highest), and its ground estimate. A last
+// pass over the grid detects cells whose chosen cluster floats (branches or crown with no
+// ground return below) from their neighbourhood and repairs or marks them.
+// Algorithm notes with the equations: docs/mapping_elevation.md.
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "sylva/core/config.hpp"
+#include "sylva/core/logging.hpp"
+#include "sylva/core/point_cloud.hpp"
+#include "sylva/mapping/grid_map.hpp"
+
+namespace sylva::mapping {
+
+struct ElevationMapperConfig {
+  // ---- grid ----
+  /// Cell size. Paper Sec. Mapping: "we use the resolution of 10 cm for the grid".
+  double resolution_m = 0.1;
+  /// Optional map bounds [min_x, min_y, max_x, max_y] in the cloud's (stored) coordinates;
+  /// empty = the bounds of the cloud. Points outside are ignored.
+  std::vector<double> bounds_m;
+  /// Cells with fewer points (after filtering) stay unknown (grid_map_pcl
+  /// min_num_points_per_cell = 2: one return alone is too easily a stray).
+  int min_points_per_cell = 2;
+
+  // ---- downsampling (paper: "downsampling the input point cloud", VoxelGrid of [rusu2011]) ----
+  /// Voxel edge; points of one voxel are replaced by their centroid; 0 = off. grid_map_pcl
+  /// has 0.05 m (off by default); we default to 0.02 m, at the range-noise level (1-2 cm) so no
+  /// geometry is lost, because handheld clouds hold hundreds of points per cell near the walk
+  /// path and per-cell clustering cost grows with the points per tolerance band.
+  double downsample_voxel_m = 0.02;
+
+  // ---- outlier removal (paper: "removing the outliers", [rusu2011]) ----
+  /// "radius": a point is an outlier with fewer than outlier_min_neighbors other points within
+  /// outlier_radius_m (exact 3D distance, searched through the cell buckets: O(N), no tree);
+  /// "statistical": PCL StatisticalOutlierRemoval (mean distance to outlier_mean_k neighbours;
+  /// slow on millions of points, offered for parity with grid_map_pcl); "none".
+  std::string outlier_removal = "radius";
+  /// 0.2 m keeps every point of a surface sampled at >= 1 point per 0.1 m cell, while a stray
+  /// return (multipath, dust, mixed pixel) is usually farther than that from any surface.
+  double outlier_radius_m = 0.2;
+  /// Two neighbours: a point and a single partner stray are still removed.
+  int outlier_min_neighbors = 2;
+  /// grid_map_pcl defaults (mean_K = 10, stddev_threshold = 1.0), used by "statistical".
+  int outlier_mean_k = 10;
+  double outlier_stddev_mul = 1.0;
+
+  // ---- clustering (paper: Euclidean clusters with a cluster tolerance, [rusu2010]) ----
+  /// Points closer than this are in one cluster. grid_map_pcl uses 0.3 m; the paper's appendix
+  /// finds smaller values filter clutter better at the cost of thin trees. 0.2 m is about ten
+  /// range-noise sigmas (ground never splits) and still bridges the point gaps along a trunk
+  /// scanned from a few metres, so a stem stays one column cluster from the ground up.
+  double cluster_tolerance_m = 0.2;
+  /// Clusters with fewer points are ignored (grid_map_pcl min_num_points = 2).
+  int min_cluster_size = 2;
+  /// Clusters with more points are ignored (grid_map_pcl max_num_points = 1e6).
+  int max_cluster_size = 1000000;
+  /// Which cluster gives the elevation: "lowest" (lowest centroid, the paper), "largest" (most
+  /// points) or "highest" (highest centroid, a surface model of the top).
+  std::string ground_cluster = "lowest";
+
+  // ---- ground estimate of the chosen cluster ----
+  /// "centroid": mean z of the cluster (the paper). "low_band": mean z of the cluster's points
+  /// within low_band_m above its lowest point. "adaptive": low_band, except clusters taller
+  /// than column_min_height_m keep the centroid. Default adaptive: a bush standing on the
+  /// ground merges with it into one cluster, and its centroid would lift the ground by tens of
+  /// cm, while a trunk column (ground + stem, many metres) must stay high to be an obstacle.
+  std::string ground_estimate = "adaptive";
+  /// About 5 range-noise sigmas: the whole noisy ground layer, not the understory above it.
+  double low_band_m = 0.1;
+  /// Above the tallest understory (bushes up to 1.5 m), below any trunk seen from the ground.
+  double column_min_height_m = 1.8;
+
+  // ---- repair of floating cells (branches/crown with no ground return under them) ----
+  /// "interpolate": floating cells get the ground interpolated from their neighbours;
+  /// "mark": they become unknown (NaN) in "elevation"; "none": no detection.
+  std::string repair = "interpolate";
+  /// A cell floats when its chosen cluster's lowest point is more than repair_gap_m above the
+  /// cone z_low(n) + repair_max_slope * distance over all other cells n: terrain cannot rise
+  /// faster than this slope (1.0 = 45 deg, steeper than drivable forest slopes).
+  double repair_max_slope = 1.0;
+  /// 0.3 m: above range noise and bumps, below the lowest branches worth keeping off the ground.
+  double repair_gap_m = 0.3;
+  /// A floating cell is still kept (a stump or log top, a ditch rim) when its lowest point is
+  /// within this of the top of a kept neighbour's cluster: the surface continues from there.
+  double repair_support_tolerance_m = 0.15;
+
+  // ---- execution ----
+  /// Worker threads; 0 = all. Results do not depend on it.
+  int num_threads = 0;
+  /// Points per chunk when streaming from a file.
+  std::size_t file_chunk_points = std::size_t{1} << 20;
+
+  void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument naming the field.
+  void validate() const;
+};
+
+/// Timings and counts of one conversion.
+struct ElevationReport {
+  double read_s = 0.0;     ///< reading the file (computeFromFile) or converting the cloud
+  double bucket_s = 0.0;   ///< counting sort of the points into cells
+  double filter_s = 0.0;   ///< downsampling and outlier removal
+  double cluster_s = 0.0;  ///< per-cell clustering and ground estimate
+  double repair_s = 0.0;   ///< floating-cell detection and repair
+  double total_s = 0.0;
+  std::uint64_t points_in = 0;            ///< points given or read
+  std::uint64_t points_in_bounds = 0;     ///< inside the map bounds
+  std::uint64_t points_after_downsampling = 0;
+  std::uint64_t points_after_filtering = 0;  ///< after outlier removal too
+  std::uint64_t cells = 0;
+  std::uint64_t cells_with_data = 0;      ///< cells with an elevation in "elevation_raw"
+  std::uint64_t floating_cells = 0;       ///< detected floating before the support test
+  std::uint64_t supported_cells = 0;      ///< floating but kept (stump tops, rims)
+  std::uint64_t repaired_cells = 0;       ///< "ground_repaired" == 1
+  std::uint64_t peak_memory_bytes = 0;    ///< estimate of the mapper's own buffers
+  int threads = 0;
+};
+
+/// Converts point clouds to elevation maps. Layers (names are an API):
+///  "elevation" ground estimate after repair; "elevation_raw" before repair;
+///  "point_count" points after filtering; "min_z", "max_z" of those points;
+///  "cluster_count" valid clusters; "ground_spread" std-dev of the chosen cluster's z;
+///  "ground_repaired" 1 repaired/marked, 0 kept, NaN unknown.
+/// Elevations are in the map frame; geoOrigin() is the cloud's origin.
+class ElevationMapper {
+ public:
+  explicit ElevationMapper(ElevationMapperConfig config);
+  const ElevationMapperConfig& config() const { return config_; }
+
+  /// InvalidArgument for an empty cloud, a cloud with non-finite points or nothing in bounds.
+  GridMap computeMap(const PointCloud& cloud, ElevationReport* report = nullptr,
+                     const ProgressCallback& progress = {}) const;
+  /// Streams the file through sylva::io::PointCloudReader in chunks of file_chunk_points and
+  /// stores points compactly (12 bytes each), so clouds larger than memory as doubles fit.
+  /// IoError for unreadable files, InvalidArgument for an empty cloud.
+  GridMap computeFromFile(const std::string& path, ElevationReport* report = nullptr,
+                          const ProgressCallback& progress = {}) const;
+
+ private:
+  ElevationMapperConfig config_;
+};
+
+}  // namespace sylva::mapping

@@ -1,0 +1,860 @@
+// ElevationMapper: point cloud -> elevation map. See elevation_mapper.hpp for the pipeline
+// and docs/mapping_elevation.md for the equations and the choice of defaults.
+#include "sylva/mapping/elevation_mapper.hpp"
+
+#include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/info.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include <algorithm>
+#include <cmath>
+#include <deque>
+#include <limits>
+#include <memory>
+#include <numeric>
+#include <sstream>
+
+#include "elevation_detail.hpp"
+#include "sylva/core/error.hpp"
+#include "sylva/io/point_cloud_io.hpp"
+
+namespace sylva::mapping {
+
+using detail::CellBuckets;
+using detail::CompactPoint;
+
+// ------------------------------------------------------------------------------------------
+// Config
+// ------------------------------------------------------------------------------------------
+
+void ElevationMapperConfig::visitFields(FieldVisitor& v) {
+  v.field("resolution_m", resolution_m);
+  v.field("bounds_m", bounds_m);
+  v.field("min_points_per_cell", min_points_per_cell);
+  v.field("downsample_voxel_m", downsample_voxel_m);
+  v.field("outlier_removal", outlier_removal);
+  v.field("outlier_radius_m", outlier_radius_m);
+  v.field("outlier_min_neighbors", outlier_min_neighbors);
+  v.field("outlier_mean_k", outlier_mean_k);
+  v.field("outlier_stddev_mul", outlier_stddev_mul);
+  v.field("cluster_tolerance_m", cluster_tolerance_m);
+  v.field("min_cluster_size", min_cluster_size);
+  v.field("max_cluster_size", max_cluster_size);
+  v.field("ground_cluster", ground_cluster);
+  v.field("ground_estimate", ground_estimate);
+  v.field("low_band_m", low_band_m);
+  v.field("column_min_height_m", column_min_height_m);
+  v.field("repair", repair);
+  v.field("repair_max_slope", repair_max_slope);
+  v.field("repair_gap_m", repair_gap_m);
+  v.field("repair_support_tolerance_m", repair_support_tolerance_m);
+  v.field("num_threads", num_threads);
+  v.field("file_chunk_points", file_chunk_points);
+}
+
+namespace {
+
+std::string num(double v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
+void requirePositive(double v, const char* field) {
+  require(std::isfinite(v) && v > 0.0,
+          std::string("ElevationMapperConfig.") + field + " must be finite and > 0 (got " + num(v) + ")");
+}
+
+void requireNonNegative(double v, const char* field) {
+  require(std::isfinite(v) && v >= 0.0,
+          std::string("ElevationMapperConfig.") + field + " must be finite and >= 0 (got " + num(v) + ")");
+}
+
+void requireOneOf(const std::string& v, std::initializer_list<const char*> options, const char* field) {
+  std::string list;
+  for (const char* o : options) {
+    if (v == o) return;
+    list += std::string(list.empty() ? "" : ", ") + "\"" + o + "\"";
+  }
+  throw InvalidArgument(std::string("ElevationMapperConfig.") + field + " must be one of " + list + " (got \"" + v +
+                        "\")");
+}
+
+}  // namespace
+
+void ElevationMapperConfig::validate() const {
+  requirePositive(resolution_m, "resolution_m");
+  require(bounds_m.empty() || bounds_m.size() == 4,
+          "ElevationMapperConfig.bounds_m must be empty or [min_x, min_y, max_x, max_y] (got " +
+              std::to_string(bounds_m.size()) + " values)");
+  if (bounds_m.size() == 4) {
+    for (double b : bounds_m) require(std::isfinite(b), "ElevationMapperConfig.bounds_m must be finite");
+    require(bounds_m[2] > bounds_m[0] && bounds_m[3] > bounds_m[1],
+            "ElevationMapperConfig.bounds_m must have max_x > min_x and max_y > min_y");
+  }
+  require(min_points_per_cell >= 1,
+          "ElevationMapperConfig.min_points_per_cell must be >= 1 (got " + std::to_string(min_points_per_cell) + ")");
+  requireNonNegative(downsample_voxel_m, "downsample_voxel_m");
+  requireOneOf(outlier_removal, {"radius", "statistical", "none"}, "outlier_removal");
+  requirePositive(outlier_radius_m, "outlier_radius_m");
+  require(outlier_min_neighbors >= 1, "ElevationMapperConfig.outlier_min_neighbors must be >= 1 (got " +
+                                          std::to_string(outlier_min_neighbors) + ")");
+  require(outlier_mean_k >= 1,
+          "ElevationMapperConfig.outlier_mean_k must be >= 1 (got " + std::to_string(outlier_mean_k) + ")");
+  requirePositive(outlier_stddev_mul, "outlier_stddev_mul");
+  requirePositive(cluster_tolerance_m, "cluster_tolerance_m");
+  require(min_cluster_size >= 1,
+          "ElevationMapperConfig.min_cluster_size must be >= 1 (got " + std::to_string(min_cluster_size) + ")");
+  require(max_cluster_size >= min_cluster_size, "ElevationMapperConfig.max_cluster_size must be >= min_cluster_size (got " +
+                                                    std::to_string(max_cluster_size) + " < " +
+                                                    std::to_string(min_cluster_size) + ")");
+  requireOneOf(ground_cluster, {"lowest", "largest", "highest"}, "ground_cluster");
+  requireOneOf(ground_estimate, {"adaptive", "centroid", "low_band"}, "ground_estimate");
+  requirePositive(low_band_m, "low_band_m");
+  requirePositive(column_min_height_m, "column_min_height_m");
+  requireOneOf(repair, {"interpolate", "mark", "none"}, "repair");
+  requirePositive(repair_max_slope, "repair_max_slope");
+  requireNonNegative(repair_gap_m, "repair_gap_m");
+  requireNonNegative(repair_support_tolerance_m, "repair_support_tolerance_m");
+  require(num_threads >= 0, "ElevationMapperConfig.num_threads must be >= 0 (0 = all; got " +
+                                std::to_string(num_threads) + ")");
+  require(file_chunk_points > 0, "ElevationMapperConfig.file_chunk_points must be > 0");
+  // Voxels larger than the tolerance would merge what clustering keeps apart.
+  require(downsample_voxel_m <= cluster_tolerance_m,
+          "ElevationMapperConfig.downsample_voxel_m must be <= cluster_tolerance_m (got " + num(downsample_voxel_m) +
+              " > " + num(cluster_tolerance_m) + ")");
+}
+
+// ------------------------------------------------------------------------------------------
+// Implementation
+// ------------------------------------------------------------------------------------------
+
+namespace {
+
+constexpr std::uint32_t kOutside = std::numeric_limits<std::uint32_t>::max();
+constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+constexpr float kInf = std::numeric_limits<float>::infinity();
+
+/// Grid geometry plus the reference height of the compact z.
+struct Frame {
+  double min_x = 0.0;
+  double min_y = 0.0;
+  double res = 0.1;
+  int nx = 0;
+  int ny = 0;
+  double z_ref = 0.0;
+  std::size_t cells() const { return static_cast<std::size_t>(nx) * static_cast<std::size_t>(ny); }
+};
+
+/// Collects points (cell id + compact coordinates) chunk by chunk, then counting-sorts them.
+class PointAccumulator {
+ public:
+  explicit PointAccumulator(const Frame& frame) : f_(frame) {}
+
+  void reserve(std::size_t n) {
+    cell_.reserve(n);
+    pts_.reserve(n);
+  }
+
+  /// Appends the points of xyz + shift (shift: from the chunk's frame to the map frame).
+  void add(const PointMatrix& xyz, const Eigen::Vector3d& shift) {
+    const std::size_t n = static_cast<std::size_t>(xyz.rows());
+    const std::size_t off = cell_.size();
+    cell_.resize(off + n);
+    pts_.resize(off + n);
+    const double inv = 1.0 / f_.res;
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 65536), [&](const tbb::blocked_range<std::size_t>& r) {
+      for (std::size_t i = r.begin(); i != r.end(); ++i) {
+        const Eigen::Index row = static_cast<Eigen::Index>(i);
+        const double x = xyz(row, 0) + shift.x() - f_.min_x;
+        const double y = xyz(row, 1) + shift.y() - f_.min_y;
+        const double z = xyz(row, 2) + shift.z() - f_.z_ref;
+        const double fx = std::floor(x * inv);
+        const double fy = std::floor(y * inv);
+        std::uint32_t id = kOutside;
+        if (fx >= 0.0 && fy >= 0.0 && fx < f_.nx && fy < f_.ny && std::isfinite(z)) {
+          id = static_cast<std::uint32_t>(fy) * static_cast<std::uint32_t>(f_.nx) + static_cast<std::uint32_t>(fx);
+        }
+        cell_[off + i] = id;
+        pts_[off + i] = CompactPoint{static_cast<float>(x), static_cast<float>(y), static_cast<float>(z)};
+      }
+    });
+  }
+
+  std::size_t size() const { return cell_.size(); }
+  std::size_t bytes() const { return cell_.capacity() * sizeof(std::uint32_t) + pts_.capacity() * sizeof(CompactPoint); }
+
+  /// Counting sort by cell, stable (a cell's points keep their input order), in parallel over
+  /// blocks of points with one histogram per block: the result does not depend on the blocks.
+  CellBuckets bucket(int blocks_hint, std::uint64_t& in_bounds, std::size_t& peak_bytes) {
+    const std::size_t cells = f_.cells();
+    const std::size_t n = cell_.size();
+    const std::size_t blocks = std::max<std::size_t>(1, std::min<std::size_t>(static_cast<std::size_t>(blocks_hint),
+                                                                            n / 100000 + 1));
+    std::vector<std::vector<std::uint32_t>> hist(blocks);
+    auto blockBegin = [&](std::size_t b) { return n * b / blocks; };
+    tbb::parallel_for(std::size_t{0}, blocks, [&](std::size_t b) {
+      std::vector<std::uint32_t>& h = hist[b];
+      h.assign(cells, 0);
+      for (std::size_t i = blockBegin(b); i < blockBegin(b + 1); ++i)
+        if (cell_[i] != kOutside) ++h[cell_[i]];
+    });
+    CellBuckets out;
+    out.start.assign(cells + 1, 0);
+    out.count.assign(cells, 0);
+    // Per-cell offsets: cell c, block b writes after blocks < b of the same cell. hist[b][c]
+    // becomes block b's write position for cell c.
+    std::uint64_t pos = 0;
+    for (std::size_t c = 0; c < cells; ++c) {
+      out.start[c] = pos;
+      std::uint64_t in_cell = 0;
+      for (std::size_t b = 0; b < blocks; ++b) {
+        const std::uint32_t k = hist[b][c];
+        hist[b][c] = static_cast<std::uint32_t>(in_cell);  // offset within the cell
+        in_cell += k;
+      }
+      if (in_cell > std::numeric_limits<std::uint32_t>::max())
+        throw InvalidArgument("ElevationMapper: more than 2^32 points in one cell");
+      out.count[c] = static_cast<std::uint32_t>(in_cell);
+      pos += in_cell;
+    }
+    out.start[cells] = pos;
+    in_bounds = pos;
+    out.points.resize(pos);
+    peak_bytes = bytes() + out.points.size() * sizeof(CompactPoint) + blocks * cells * sizeof(std::uint32_t) +
+                 cells * (sizeof(std::uint64_t) + sizeof(std::uint32_t));
+    tbb::parallel_for(std::size_t{0}, blocks, [&](std::size_t b) {
+      std::vector<std::uint32_t>& h = hist[b];
+      for (std::size_t i = blockBegin(b); i < blockBegin(b + 1); ++i) {
+        const std::uint32_t c = cell_[i];
+        if (c == kOutside) continue;
+        out.points[out.start[c] + h[c]++] = pts_[i];
+      }
+    });
+    std::vector<std::uint32_t>().swap(cell_);
+    std::vector<CompactPoint>().swap(pts_);
+    return out;
+  }
+
+ private:
+  Frame f_;
+  std::vector<std::uint32_t> cell_;
+  std::vector<CompactPoint> pts_;
+};
+
+bool lessZ(const CompactPoint& a, const CompactPoint& b) {
+  if (a.z != b.z) return a.z < b.z;
+  if (a.x != b.x) return a.x < b.x;
+  return a.y < b.y;
+}
+
+/// Per-cell result of the clustering pass (z relative to Frame::z_ref).
+struct CellResult {
+  float elev_raw = kNaN;   ///< ground estimate of the chosen cluster
+  float floor = kNaN;      ///< low-band mean of the chosen cluster (ground under a column)
+  float c_min = kNaN;      ///< lowest point of the chosen cluster
+  float c_top = kNaN;      ///< highest point of the chosen cluster
+  float z_low = kNaN;      ///< lowest point of any valid cluster
+  float min_z = kNaN;      ///< of the cell's points after filtering
+  float max_z = kNaN;
+  float spread = kNaN;
+  std::uint32_t count = 0;     ///< points after filtering
+  std::uint32_t clusters = 0;  ///< valid clusters
+};
+
+struct Scratch {
+  std::vector<CompactPoint> pts;
+  std::vector<std::uint32_t> parent;
+  std::vector<std::int32_t> label;
+  std::vector<std::uint32_t> point_label;
+  struct Cluster {
+    std::uint32_t n = 0;
+    double sum_z = 0.0;
+    float min_z = 0.0f;
+    float max_z = 0.0f;
+    std::uint32_t first = 0;  ///< index of its lowest point
+  };
+  std::vector<Cluster> clusters;
+  std::vector<std::pair<std::uint64_t, std::uint32_t>> keys;
+};
+
+std::uint32_t findRoot(std::vector<std::uint32_t>& parent, std::uint32_t i) {
+  while (parent[i] != i) {
+    parent[i] = parent[parent[i]];  // path halving
+    i = parent[i];
+  }
+  return i;
+}
+
+class Engine {
+ public:
+  Engine(const ElevationMapperConfig& cfg, const Frame& frame) : cfg_(cfg), f_(frame) {}
+
+  /// Sorts each cell by z and downsamples it in place.
+  void sortAndDownsample(CellBuckets& b, tbb::enumerable_thread_specific<Scratch>& tls) const {
+    const double v = cfg_.downsample_voxel_m;
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, b.count.size(), 1024), [&](const tbb::blocked_range<std::size_t>& r) {
+      Scratch& s = tls.local();
+      for (std::size_t c = r.begin(); c != r.end(); ++c) {
+        const std::uint32_t n = b.count[c];
+        if (n == 0) continue;
+        CompactPoint* p = b.points.data() + b.start[c];
+        if (v > 0.0 && n > 1) {
+          // Voxel key packed in 64 bits: 21 bits per axis, relative to the cell's own voxel
+          // origin (a cell spans few voxels in x, y; z spans at most 2^21 voxels).
+          const double inv = 1.0 / v;
+          float zmin = p[0].z, xmin = p[0].x, ymin = p[0].y;
+          for (std::uint32_t i = 1; i < n; ++i) {
+            zmin = std::min(zmin, p[i].z);
+            xmin = std::min(xmin, p[i].x);
+            ymin = std::min(ymin, p[i].y);
+          }
+          const double kx0 = std::floor(static_cast<double>(xmin) * inv), ky0 = std::floor(static_cast<double>(ymin) * inv),
+                       kz0 = std::floor(static_cast<double>(zmin) * inv);
+          s.keys.resize(n);
+          for (std::uint32_t i = 0; i < n; ++i) {
+            const auto kx = static_cast<std::uint64_t>(std::min(std::floor(static_cast<double>(p[i].x) * inv) - kx0, 2097151.0));
+            const auto ky = static_cast<std::uint64_t>(std::min(std::floor(static_cast<double>(p[i].y) * inv) - ky0, 2097151.0));
+            const auto kz = static_cast<std::uint64_t>(std::min(std::floor(static_cast<double>(p[i].z) * inv) - kz0, 2097151.0));
+            s.keys[i] = {(kz << 42) | (ky << 21) | kx, i};
+          }
+          std::sort(s.keys.begin(), s.keys.end());  // pairs: key, then input index (stable)
+          s.pts.assign(p, p + n);
+          std::uint32_t out = 0;
+          for (std::uint32_t i = 0; i < n;) {
+            std::uint32_t j = i;
+            double sx = 0.0, sy = 0.0, sz = 0.0;
+            while (j < n && s.keys[j].first == s.keys[i].first) {
+              const CompactPoint& q = s.pts[s.keys[j].second];
+              sx += static_cast<double>(q.x);
+              sy += static_cast<double>(q.y);
+              sz += static_cast<double>(q.z);
+              ++j;
+            }
+            const double k = static_cast<double>(j - i);
+            p[out++] = CompactPoint{static_cast<float>(sx / k), static_cast<float>(sy / k), static_cast<float>(sz / k)};
+            i = j;
+          }
+          b.count[c] = out;
+        }
+        std::sort(p, p + b.count[c], lessZ);
+      }
+    });
+  }
+
+  /// Radius outlier removal through the buckets: count other points within r (exact 3D
+  /// distance) in the cells within ceil(r / res), using each cell's z order to visit only
+  /// points with |dz| <= r; stop at min_neighbors. Reads neighbours, writes only own flags.
+  void radiusOutliers(const CellBuckets& b, std::vector<std::uint8_t>& removed) const {
+    const float r = static_cast<float>(cfg_.outlier_radius_m);
+    const float r2 = r * r;
+    const int k = static_cast<int>(std::ceil(cfg_.outlier_radius_m / f_.res - 1e-9));
+    const std::uint32_t need = static_cast<std::uint32_t>(cfg_.outlier_min_neighbors);
+    tbb::parallel_for(tbb::blocked_range<int>(0, f_.ny, 4), [&](const tbb::blocked_range<int>& rows) {
+      for (int iy = rows.begin(); iy != rows.end(); ++iy) {
+        for (int ix = 0; ix < f_.nx; ++ix) {
+          const std::size_t c = cellId(ix, iy);
+          const CompactPoint* p = b.points.data() + b.start[c];
+          for (std::uint32_t i = 0; i < b.count[c]; ++i) {
+            const CompactPoint& q = p[i];
+            std::uint32_t found = 0;
+            for (int dy = -k; dy <= k && found < need; ++dy) {
+              const int jy = iy + dy;
+              if (jy < 0 || jy >= f_.ny) continue;
+              for (int dx = -k; dx <= k && found < need; ++dx) {
+                const int jx = ix + dx;
+                if (jx < 0 || jx >= f_.nx) continue;
+                const std::size_t cn = cellId(jx, jy);
+                const CompactPoint* o = b.points.data() + b.start[cn];
+                const CompactPoint* end = o + b.count[cn];
+                const CompactPoint* it =
+                    std::lower_bound(o, end, q.z - r, [](const CompactPoint& a, float z) { return a.z < z; });
+                for (; it != end && it->z <= q.z + r; ++it) {
+                  if (it == p + i) continue;
+                  const float ex = it->x - q.x, ey = it->y - q.y, ez = it->z - q.z;
+                  if (ex * ex + ey * ey + ez * ez <= r2 && ++found >= need) break;
+                }
+              }
+            }
+            if (found < need) removed[b.start[c] + i] = 1;
+          }
+        }
+      }
+    });
+  }
+
+  /// Clusters every cell and computes its statistics.
+  void cluster(const CellBuckets& b, const std::vector<std::uint8_t>& removed, std::vector<CellResult>& out,
+               tbb::enumerable_thread_specific<Scratch>& tls) const {
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, b.count.size(), 1024), [&](const tbb::blocked_range<std::size_t>& r) {
+      Scratch& s = tls.local();
+      for (std::size_t c = r.begin(); c != r.end(); ++c) clusterCell(b, removed, c, s, out[c]);
+    });
+  }
+
+  std::size_t cellId(int ix, int iy) const {
+    return static_cast<std::size_t>(iy) * static_cast<std::size_t>(f_.nx) + static_cast<std::size_t>(ix);
+  }
+
+ private:
+  void clusterCell(const CellBuckets& b, const std::vector<std::uint8_t>& removed, std::size_t c, Scratch& s,
+                   CellResult& res) const {
+    const CompactPoint* p = b.points.data() + b.start[c];
+    s.pts.clear();
+    for (std::uint32_t i = 0; i < b.count[c]; ++i)
+      if (removed.empty() || !removed[b.start[c] + i]) s.pts.push_back(p[i]);
+    const auto m = static_cast<std::uint32_t>(s.pts.size());
+    res = CellResult{};
+    res.count = m;
+    if (m == 0) return;
+    res.min_z = s.pts.front().z;  // sorted by z
+    res.max_z = s.pts.back().z;
+    if (m < static_cast<std::uint32_t>(cfg_.min_points_per_cell)) return;
+
+    // Exact Euclidean clustering: union every pair closer than the tolerance. Points are
+    // sorted by z, so the partners of i are the following points up to z_i + tol.
+    const float tol = static_cast<float>(cfg_.cluster_tolerance_m);
+    const float tol2 = tol * tol;
+    s.parent.resize(m);
+    std::iota(s.parent.begin(), s.parent.end(), 0u);
+    for (std::uint32_t i = 0; i < m; ++i) {
+      const CompactPoint& a = s.pts[i];
+      for (std::uint32_t j = i + 1; j < m && s.pts[j].z - a.z <= tol; ++j) {
+        const CompactPoint& q = s.pts[j];
+        const float ex = q.x - a.x, ey = q.y - a.y, ez = q.z - a.z;
+        if (ex * ex + ey * ey + ez * ez > tol2) continue;
+        const std::uint32_t ri = findRoot(s.parent, i), rj = findRoot(s.parent, j);
+        if (ri != rj) s.parent[std::max(ri, rj)] = std::min(ri, rj);
+      }
+    }
+    // Labels in order of each cluster's lowest point.
+    s.label.assign(m, -1);
+    s.point_label.resize(m);
+    s.clusters.clear();
+    for (std::uint32_t i = 0; i < m; ++i) {
+      const std::uint32_t root = findRoot(s.parent, i);
+      if (s.label[root] < 0) {
+        s.label[root] = static_cast<std::int32_t>(s.clusters.size());
+        Scratch::Cluster cl;
+        cl.min_z = s.pts[i].z;
+        cl.first = i;
+        s.clusters.push_back(cl);
+      }
+      const auto l = static_cast<std::uint32_t>(s.label[root]);
+      s.point_label[i] = l;
+      Scratch::Cluster& cl = s.clusters[l];
+      ++cl.n;
+      cl.sum_z += static_cast<double>(s.pts[i].z);
+      cl.max_z = s.pts[i].z;
+    }
+    // Choose among the valid clusters.
+    const auto min_size = static_cast<std::uint32_t>(cfg_.min_cluster_size);
+    const auto max_size = static_cast<std::uint32_t>(cfg_.max_cluster_size);
+    const int mode = cfg_.ground_cluster == "lowest" ? 0 : (cfg_.ground_cluster == "largest" ? 1 : 2);
+    std::int64_t chosen = -1;
+    double chosen_mean = 0.0;
+    float z_low = kInf;
+    std::uint32_t valid = 0;
+    for (std::size_t l = 0; l < s.clusters.size(); ++l) {
+      const Scratch::Cluster& cl = s.clusters[l];
+      if (cl.n < min_size || cl.n > max_size) continue;
+      ++valid;
+      z_low = std::min(z_low, cl.min_z);
+      const double mean = cl.sum_z / cl.n;
+      bool better = chosen < 0;
+      if (!better) {
+        const Scratch::Cluster& best = s.clusters[static_cast<std::size_t>(chosen)];
+        if (mode == 0) better = mean < chosen_mean;
+        else if (mode == 1) better = cl.n > best.n || (cl.n == best.n && mean < chosen_mean);
+        else better = mean > chosen_mean;
+      }
+      if (better) {
+        chosen = static_cast<std::int64_t>(l);
+        chosen_mean = mean;
+      }
+    }
+    res.clusters = valid;
+    if (chosen < 0) return;
+    const auto cl_id = static_cast<std::uint32_t>(chosen);
+    const Scratch::Cluster& cl = s.clusters[cl_id];
+    // Low band: the chosen cluster's points within low_band_m above its lowest point.
+    const float band_top = cl.min_z + static_cast<float>(cfg_.low_band_m);
+    double band_sum = 0.0;
+    std::uint32_t band_n = 0;
+    double sq = 0.0;
+    for (std::uint32_t i = cl.first; i < m; ++i) {
+      if (s.point_label[i] != cl_id) continue;
+      const double z = static_cast<double>(s.pts[i].z);
+      if (s.pts[i].z <= band_top) {
+        band_sum += z;
+        ++band_n;
+      }
+      sq += (z - chosen_mean) * (z - chosen_mean);
+    }
+    const double floor_z = band_sum / band_n;
+    double est = chosen_mean;
+    if (cfg_.ground_estimate == "low_band") est = floor_z;
+    else if (cfg_.ground_estimate == "adaptive" && static_cast<double>(cl.max_z - cl.min_z) < cfg_.column_min_height_m) est = floor_z;
+    res.elev_raw = static_cast<float>(est);
+    res.floor = static_cast<float>(floor_z);
+    res.c_min = cl.min_z;
+    res.c_top = cl.max_z;
+    res.z_low = z_low;
+    res.spread = static_cast<float>(std::sqrt(sq / cl.n));
+  }
+
+  const ElevationMapperConfig& cfg_;
+  Frame f_;
+};
+
+enum CellState : std::uint8_t { kEmpty = 0, kKept = 1, kFloating = 2, kSupported = 3 };
+
+/// Floating-cell detection and repair over the grid (sequential: O(cells), ~10 ms per
+/// million cells, and trivially independent of the thread count).
+///  1. Lower envelope E(c) = min_n z_low(n) + s * d(n, c) by a two-pass chamfer transform.
+///  2. floating(c): c_min(c) > E(c) + gap (some cell is lower than terrain of slope s allows).
+///  3. Floating cells reachable from kept cells through neighbours whose cluster top is
+///     within the support tolerance of their lowest point are kept (stump tops, rims).
+///  4. The rest: "interpolate" fills them from kept neighbours' low-band ground, ring by ring;
+///     "mark" sets them unknown.
+void repairCells(const ElevationMapperConfig& cfg, const Frame& f, const std::vector<CellResult>& cells,
+                 std::vector<float>& elevation, std::vector<std::uint8_t>& state, ElevationReport& rep) {
+  const int nx = f.nx, ny = f.ny;
+  const std::size_t n = f.cells();
+  auto id = [nx](int ix, int iy) { return static_cast<std::size_t>(iy) * static_cast<std::size_t>(nx) + static_cast<std::size_t>(ix); };
+  elevation.resize(n);
+  state.assign(n, kEmpty);
+  for (std::size_t c = 0; c < n; ++c) {
+    elevation[c] = cells[c].elev_raw;
+    if (!std::isnan(cells[c].elev_raw)) state[c] = kKept;
+  }
+  if (cfg.repair == "none") return;
+
+  // 1. Chamfer lower envelope.
+  const float a = static_cast<float>(cfg.repair_max_slope * f.res);
+  const float d = a * static_cast<float>(std::sqrt(2.0));
+  std::vector<float> env(n, kInf);
+  for (std::size_t c = 0; c < n; ++c)
+    if (state[c] == kKept) env[c] = cells[c].z_low;
+  for (int iy = 0; iy < ny; ++iy) {
+    for (int ix = 0; ix < nx; ++ix) {
+      float& e = env[id(ix, iy)];
+      if (ix > 0) e = std::min(e, env[id(ix - 1, iy)] + a);
+      if (iy > 0) {
+        e = std::min(e, env[id(ix, iy - 1)] + a);
+        if (ix > 0) e = std::min(e, env[id(ix - 1, iy - 1)] + d);
+        if (ix + 1 < nx) e = std::min(e, env[id(ix + 1, iy - 1)] + d);
+      }
+    }
+  }
+  for (int iy = ny - 1; iy >= 0; --iy) {
+    for (int ix = nx - 1; ix >= 0; --ix) {
+      float& e = env[id(ix, iy)];
+      if (ix + 1 < nx) e = std::min(e, env[id(ix + 1, iy)] + a);
+      if (iy + 1 < ny) {
+        e = std::min(e, env[id(ix, iy + 1)] + a);
+        if (ix + 1 < nx) e = std::min(e, env[id(ix + 1, iy + 1)] + d);
+        if (ix > 0) e = std::min(e, env[id(ix - 1, iy + 1)] + d);
+      }
+    }
+  }
+  // 2. Floating cells.
+  const float gap = static_cast<float>(cfg.repair_gap_m);
+  std::deque<std::size_t> queue;
+  for (std::size_t c = 0; c < n; ++c) {
+    if (state[c] != kKept) continue;
+    if (cells[c].c_min > env[c] + gap) {
+      state[c] = kFloating;
+      ++rep.floating_cells;
+    }
+  }
+  // 3. Support through surface continuity (BFS; the reached set does not depend on order).
+  const float tol = static_cast<float>(cfg.repair_support_tolerance_m);
+  for (std::size_t c = 0; c < n; ++c)
+    if (state[c] == kKept) queue.push_back(c);
+  while (!queue.empty()) {
+    const std::size_t c = queue.front();
+    queue.pop_front();
+    const int ix = static_cast<int>(c % static_cast<std::size_t>(nx)), iy = static_cast<int>(c / static_cast<std::size_t>(nx));
+    for (int dy = -1; dy <= 1; ++dy) {
+      for (int dx = -1; dx <= 1; ++dx) {
+        const int jx = ix + dx, jy = iy + dy;
+        if ((dx == 0 && dy == 0) || jx < 0 || jy < 0 || jx >= nx || jy >= ny) continue;
+        const std::size_t o = id(jx, jy);
+        if (state[o] != kFloating) continue;
+        if (std::fabs(cells[o].c_min - cells[c].c_top) <= tol) {
+          state[o] = kSupported;
+          ++rep.supported_cells;
+          queue.push_back(o);
+        }
+      }
+    }
+  }
+  std::vector<std::size_t> todo;
+  for (std::size_t c = 0; c < n; ++c)
+    if (state[c] == kFloating) todo.push_back(c);
+  rep.repaired_cells = todo.size();
+  if (cfg.repair == "mark") {
+    for (std::size_t c : todo) elevation[c] = kNaN;
+    return;
+  }
+  // 4. Ring-by-ring fill: each round, cells with known neighbours take the mean of their
+  // values (kept cells contribute their low-band ground, not a trunk's centroid).
+  std::vector<float> value(n, kNaN);
+  for (std::size_t c = 0; c < n; ++c)
+    if (state[c] == kKept || state[c] == kSupported) value[c] = cells[c].floor;
+  std::vector<std::size_t> frontier, next;
+  std::vector<std::uint8_t> queued(n, 0);
+  for (std::size_t c : todo) {
+    frontier.push_back(c);
+    queued[c] = 1;
+  }
+  std::vector<float> fresh;
+  while (!frontier.empty()) {
+    fresh.assign(frontier.size(), kNaN);
+    for (std::size_t k = 0; k < frontier.size(); ++k) {
+      const std::size_t c = frontier[k];
+      const int ix = static_cast<int>(c % static_cast<std::size_t>(nx)), iy = static_cast<int>(c / static_cast<std::size_t>(nx));
+      double sum = 0.0;
+      int cnt = 0;
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int jx = ix + dx, jy = iy + dy;
+          if ((dx == 0 && dy == 0) || jx < 0 || jy < 0 || jx >= nx || jy >= ny) continue;
+          const float v = value[id(jx, jy)];
+          if (!std::isnan(v)) {
+            sum += static_cast<double>(v);
+            ++cnt;
+          }
+        }
+      if (cnt > 0) fresh[k] = static_cast<float>(sum / cnt);
+    }
+    next.clear();
+    bool progressed = false;
+    for (std::size_t k = 0; k < frontier.size(); ++k) {
+      if (std::isnan(fresh[k])) {
+        next.push_back(frontier[k]);  // not reached yet
+      } else {
+        value[frontier[k]] = fresh[k];
+        elevation[frontier[k]] = fresh[k];
+        progressed = true;
+      }
+    }
+    if (!progressed) {
+      for (std::size_t c : next) elevation[c] = kNaN;  // no kept cell anywhere near
+      break;
+    }
+    frontier.swap(next);
+  }
+}
+
+/// Runs `fn` in an arena of the configured thread count.
+template <class Fn>
+void inArena(int threads, Fn&& fn) {
+  tbb::task_arena arena(threads);
+  arena.execute(fn);
+}
+
+int threadCount(const ElevationMapperConfig& cfg) {
+  return cfg.num_threads > 0 ? cfg.num_threads : tbb::info::default_concurrency();
+}
+
+void report(const ProgressCallback& progress, const char* stage, double fraction) {
+  if (progress) progress(stage, fraction);
+}
+
+/// Everything after the points are accumulated: bucket, filter, cluster, repair, layers.
+GridMap finish(const ElevationMapperConfig& cfg, const Frame& f, PointAccumulator& acc, const GridMap& geometry,
+               ElevationReport& rep, const ProgressCallback& progress) {
+  Stopwatch sw;
+  std::size_t peak = 0;
+  rep.points_in = acc.size();
+  CellBuckets b = acc.bucket(threadCount(cfg), rep.points_in_bounds, peak);
+  rep.bucket_s = sw.elapsedSeconds();
+  report(progress, "bucket", 1.0);
+  if (rep.points_in_bounds == 0)
+    throw InvalidArgument("ElevationMapper: no point of the cloud lies inside the map bounds");
+
+  sw.reset();
+  tbb::enumerable_thread_specific<Scratch> tls;
+  Engine engine(cfg, f);
+  engine.sortAndDownsample(b, tls);
+  rep.points_after_downsampling = 0;
+  for (std::uint32_t k : b.count) rep.points_after_downsampling += k;
+  std::vector<std::uint8_t> removed;
+  if (cfg.outlier_removal != "none") {
+    removed.assign(b.points.size(), 0);
+    if (cfg.outlier_removal == "radius") engine.radiusOutliers(b, removed);
+    else detail::pclStatisticalOutliers(b, cfg.outlier_mean_k, cfg.outlier_stddev_mul, removed);
+  }
+  rep.filter_s = sw.elapsedSeconds();
+  report(progress, "filter", 1.0);
+
+  sw.reset();
+  std::vector<CellResult> cells(f.cells());
+  engine.cluster(b, removed, cells, tls);
+  const std::size_t cell_bytes = cells.size() * sizeof(CellResult);
+  peak = std::max(peak, b.points.size() * sizeof(CompactPoint) + removed.size() + cell_bytes +
+                            b.start.size() * sizeof(std::uint64_t) + b.count.size() * sizeof(std::uint32_t));
+  { CellBuckets().points.swap(b.points); }
+  std::vector<std::uint8_t>().swap(removed);
+  rep.cluster_s = sw.elapsedSeconds();
+  report(progress, "cluster", 1.0);
+
+  sw.reset();
+  std::vector<float> elevation;
+  std::vector<std::uint8_t> state;
+  repairCells(cfg, f, cells, elevation, state, rep);
+  rep.repair_s = sw.elapsedSeconds();
+  report(progress, "repair", 1.0);
+
+  GridMap map = geometry.emptyLike();
+  map.setGeoOrigin(geometry.geoOrigin());
+  map.setCrsWkt(geometry.crsWkt());
+  Layer& l_elev = map.add("elevation");
+  Layer& l_raw = map.add("elevation_raw");
+  Layer& l_count = map.add("point_count", 0.0f);
+  Layer& l_min = map.add("min_z");
+  Layer& l_max = map.add("max_z");
+  Layer& l_clusters = map.add("cluster_count", 0.0f);
+  Layer& l_spread = map.add("ground_spread");
+  Layer& l_rep = map.add("ground_repaired");
+  auto zOut = [&f](float z) { return std::isnan(z) ? kNaN : static_cast<float>(static_cast<double>(z) + f.z_ref); };
+  for (int iy = 0; iy < f.ny; ++iy) {
+    for (int ix = 0; ix < f.nx; ++ix) {
+      const std::size_t c = engine.cellId(ix, iy);
+      const CellResult& r = cells[c];
+      l_elev(iy, ix) = zOut(elevation[c]);
+      l_raw(iy, ix) = zOut(r.elev_raw);
+      l_count(iy, ix) = static_cast<float>(r.count);
+      l_min(iy, ix) = zOut(r.min_z);
+      l_max(iy, ix) = zOut(r.max_z);
+      l_clusters(iy, ix) = static_cast<float>(r.clusters);
+      l_spread(iy, ix) = r.spread;
+      l_rep(iy, ix) = state[c] == kEmpty ? kNaN : (state[c] == kFloating ? 1.0f : 0.0f);
+      if (!std::isnan(r.elev_raw)) ++rep.cells_with_data;
+      rep.points_after_filtering += r.count;
+    }
+  }
+  rep.cells = f.cells();
+  rep.peak_memory_bytes = std::max(peak, cell_bytes + map.layerNames().size() * f.cells() * sizeof(float) +
+                                             f.cells() * (2 * sizeof(float) + 2));
+  return map;
+}
+
+GridMap makeGeometry(const ElevationMapperConfig& cfg, const Eigen::Vector2d& min_src, const Eigen::Vector2d& max_src,
+                     const Eigen::Vector3d& origin) {
+  Eigen::Vector2d lo = min_src, hi = max_src;
+  if (cfg.bounds_m.size() == 4) {
+    lo = {cfg.bounds_m[0], cfg.bounds_m[1]};
+    hi = {cfg.bounds_m[2], cfg.bounds_m[3]};
+  }
+  // Bounds are in source coordinates; the map frame is source minus the cloud's origin.
+  GridMap g = GridMap::fromBounds(lo - origin.head<2>(), hi - origin.head<2>(), cfg.resolution_m);
+  g.setGeoOrigin(origin);
+  return g;
+}
+
+Frame frameOf(const GridMap& g, double z_ref) {
+  Frame f;
+  f.min_x = g.minCorner().x();
+  f.min_y = g.minCorner().y();
+  f.res = g.resolution();
+  f.nx = g.cellsX();
+  f.ny = g.cellsY();
+  f.z_ref = z_ref;
+  return f;
+}
+
+}  // namespace
+
+ElevationMapper::ElevationMapper(ElevationMapperConfig config) : config_(std::move(config)) { config_.validate(); }
+
+GridMap ElevationMapper::computeMap(const PointCloud& cloud, ElevationReport* report_out,
+                                    const ProgressCallback& progress) const {
+  require(!cloud.empty(), "ElevationMapper.computeMap: the point cloud is empty");
+  cloud.validate("ElevationMapper.computeMap input cloud");
+  ElevationReport rep;
+  rep.threads = threadCount(config_);
+  Stopwatch total;
+  GridMap map;
+  inArena(rep.threads, [&] {
+    Stopwatch sw;
+    Eigen::Vector3d lo, hi;
+    cloud.bounds(lo, hi);
+    const Eigen::Vector3d& o = cloud.origin();
+    const GridMap geometry = makeGeometry(config_, (lo + o).head<2>(), (hi + o).head<2>(), o);
+    const Frame f = frameOf(geometry, lo.z());
+    PointAccumulator acc(f);
+    acc.add(cloud.xyz(), Eigen::Vector3d::Zero());
+    rep.read_s = sw.elapsedSeconds();
+    report(progress, "read", 1.0);
+    map = finish(config_, f, acc, geometry, rep, progress);
+  });
+  rep.total_s = total.elapsedSeconds();
+  if (report_out) *report_out = rep;
+  return map;
+}
+
+GridMap ElevationMapper::computeFromFile(const std::string& path, ElevationReport* report_out,
+                                         const ProgressCallback& progress) const {
+  ElevationReport rep;
+  rep.threads = threadCount(config_);
+  Stopwatch total;
+  GridMap map;
+  io::ReadOptions opts;
+  opts.recentre = true;
+  opts.read_attributes = false;
+  opts.chunk_points = config_.file_chunk_points;
+  inArena(rep.threads, [&] {
+    Stopwatch sw;
+    auto reader = io::PointCloudReader::open(path, opts);
+    io::CloudInfo info = reader->info();
+    PointCloud chunk;
+    if (!info.min.allFinite() || !info.max.allFinite()) {
+      // XYZ/CSV: bounds are unknown before reading; one extra pass finds them.
+      Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
+      Eigen::Vector3d hi = -lo;
+      Eigen::Vector3d origin = Eigen::Vector3d::Zero();
+      while (reader->readChunk(chunk, config_.file_chunk_points) > 0) {
+        Eigen::Vector3d a, b;
+        chunk.bounds(a, b);
+        origin = chunk.origin();
+        lo = lo.cwiseMin(a + origin);
+        hi = hi.cwiseMax(b + origin);
+      }
+      reader = io::PointCloudReader::open(path, opts);
+      info = reader->info();
+      info.min = lo;
+      info.max = hi;
+    }
+    if (info.point_count_known && info.point_count == 0)
+      throw InvalidArgument("ElevationMapper.computeFromFile: " + path + " holds no points");
+    if (!info.min.allFinite() || !info.max.allFinite())
+      throw InvalidArgument("ElevationMapper.computeFromFile: " + path + " holds no finite points");
+    const GridMap geometry = makeGeometry(config_, info.min.head<2>(), info.max.head<2>(), info.origin);
+    GridMap geo_with_crs = geometry;
+    geo_with_crs.setCrsWkt(info.crs_wkt);
+    const Frame f = frameOf(geometry, info.min.z() - info.origin.z());
+    PointAccumulator acc(f);
+    if (info.point_count_known) acc.reserve(static_cast<std::size_t>(info.point_count));
+    std::uint64_t read = 0;
+    while (reader->readChunk(chunk, config_.file_chunk_points) > 0) {
+      acc.add(chunk.xyz(), chunk.origin() - info.origin);
+      read += chunk.size();
+      if (progress && info.point_count_known && info.point_count > 0)
+        progress("read", std::min(1.0, static_cast<double>(read) / static_cast<double>(info.point_count)));
+    }
+    if (acc.size() == 0) throw InvalidArgument("ElevationMapper.computeFromFile: " + path + " holds no points");
+    rep.read_s = sw.elapsedSeconds();
+    report(progress, "read", 1.0);
+    map = finish(config_, f, acc, geo_with_crs, rep, progress);
+  });
+  rep.total_s = total.elapsedSeconds();
+  if (report_out) *report_out = rep;
+  return map;
+}
+
+}  // namespace sylva::mapping

@@ -1,0 +1,395 @@
+// Tests of ElevationMapper on synthetic clouds with known ground.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <functional>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "sylva/core/config.hpp"
+#include "sylva/core/error.hpp"
+#include "sylva/io/point_cloud_io.hpp"
+#include "sylva/mapping/elevation_mapper.hpp"
+
+using namespace sylva;
+using namespace sylva::mapping;
+
+namespace {
+
+/// Builds clouds point by point.
+struct CloudBuilder {
+  std::vector<Eigen::Vector3d> pts;
+  std::mt19937 rng{42};
+  std::normal_distribution<double> noise{0.0, 0.01};
+  std::uniform_real_distribution<double> uni{0.0, 1.0};
+
+  /// Ground z = g(x, y) + noise over a rectangle, `density` points per m^2, skipping `hole`.
+  void ground(double x0, double y0, double x1, double y1, double density, const std::function<double(double, double)>& g,
+              const std::function<bool(double, double)>& hole = {}) {
+    const auto n = static_cast<int>((x1 - x0) * (y1 - y0) * density);
+    for (int i = 0; i < n; ++i) {
+      const double x = x0 + (x1 - x0) * uni(rng), y = y0 + (y1 - y0) * uni(rng);
+      if (hole && hole(x, y)) continue;
+      pts.emplace_back(x, y, g(x, y) + noise(rng));
+    }
+  }
+  /// Vertical cylinder surface (a trunk), `per_m2` points per m^2 of bark.
+  void trunk(double cx, double cy, double r, double z0, double z1, double per_m2) {
+    const auto n = static_cast<int>(2.0 * M_PI * r * (z1 - z0) * per_m2);
+    for (int i = 0; i < n; ++i) {
+      const double a = 2.0 * M_PI * uni(rng), z = z0 + (z1 - z0) * uni(rng);
+      const double rr = r + noise(rng);
+      pts.emplace_back(cx + rr * std::cos(a), cy + rr * std::sin(a), z);
+    }
+  }
+  /// Points filling an ellipsoid (a bush): centre, horizontal radius, vertical half-height.
+  void bush(double cx, double cy, double cz, double r, double h, int n) {
+    for (int k = 0; k < n;) {
+      const double u = 2 * uni(rng) - 1, v = 2 * uni(rng) - 1, w = 2 * uni(rng) - 1;
+      if (u * u + v * v + w * w > 1.0) continue;
+      pts.emplace_back(cx + r * u, cy + r * v, cz + h * w);
+      ++k;
+    }
+  }
+  /// A horizontal layer (branches, crown bottom) at height z over a rectangle.
+  void layer(double x0, double y0, double x1, double y1, double z, double density) {
+    ground(x0, y0, x1, y1, density, [z](double, double) { return z; });
+  }
+  PointCloud cloud(const Eigen::Vector3d& origin = Eigen::Vector3d::Zero()) const {
+    PointMatrix m(static_cast<Eigen::Index>(pts.size()), 3);
+    for (std::size_t i = 0; i < pts.size(); ++i) m.row(static_cast<Eigen::Index>(i)) = pts[i].transpose();
+    PointCloud c(std::move(m));
+    c.setOrigin(origin);
+    return c;
+  }
+};
+
+float at(const GridMap& m, const std::string& layer, double x, double y) {
+  return m.atPosition(layer, Eigen::Vector2d(x, y));
+}
+
+double flat(double, double) { return 0.0; }
+
+ElevationMapperConfig defaults() { return ElevationMapperConfig{}; }
+
+}  // namespace
+
+TEST(ElevationMapper, SlopedGroundWithNoiseIsRecovered) {
+  CloudBuilder b;
+  auto g = [](double x, double y) { return 0.25 * x - 0.1 * y + 0.05 * std::sin(x); };
+  b.ground(0, 0, 8, 6, 1500, g);
+  ElevationReport rep;
+  const GridMap m = ElevationMapper(defaults()).computeMap(b.cloud(), &rep);
+  EXPECT_NEAR(m.resolution(), 0.1, 1e-12);
+  for (const char* layer : {"elevation", "elevation_raw", "point_count", "min_z", "max_z", "cluster_count",
+                            "ground_spread", "ground_repaired"})
+    EXPECT_TRUE(m.has(layer)) << layer;
+  double se = 0.0;
+  int n = 0, repaired = 0;
+  for (int iy = 1; iy < m.cellsY() - 1; ++iy)
+    for (int ix = 1; ix < m.cellsX() - 1; ++ix) {
+      const Eigen::Vector2d p = m.position({ix, iy});
+      const float e = m.at("elevation", {ix, iy});
+      ASSERT_FALSE(std::isnan(e)) << ix << "," << iy;
+      se += (e - g(p.x(), p.y())) * (e - g(p.x(), p.y()));
+      ++n;
+      repaired += m.at("ground_repaired", {ix, iy}) > 0.5f;
+    }
+  EXPECT_LT(std::sqrt(se / n), 0.02);
+  EXPECT_EQ(repaired, 0);
+  EXPECT_EQ(rep.points_in, b.pts.size());
+  EXPECT_EQ(rep.cells, m.cellCount());
+  EXPECT_GT(rep.cells_with_data, rep.cells * 9 / 10);
+  EXPECT_GT(rep.peak_memory_bytes, 0u);
+}
+
+TEST(ElevationMapper, TrunkColumnStaysHigh) {
+  CloudBuilder b;
+  b.ground(0, 0, 6, 6, 1500, flat, [](double x, double y) { return std::hypot(x - 3.0, y - 3.0) < 0.15; });
+  b.trunk(3.0, 3.0, 0.15, 0.0, 8.0, 3000);
+  const GridMap m = ElevationMapper(defaults()).computeMap(b.cloud());
+  // Cells on the bark ring (and the whole trunk disk touched by it) are columns: high.
+  int high = 0, total = 0;
+  for (double a = 0; a < 2 * M_PI; a += 0.2) {
+    const double x = 3.0 + 0.15 * std::cos(a), y = 3.0 + 0.15 * std::sin(a);
+    ++total;
+    if (at(m, "elevation", x, y) > 1.0f) ++high;
+    EXPECT_EQ(at(m, "ground_repaired", x, y), 0.0f);
+  }
+  EXPECT_GE(high, total - 1);
+  // Ground 1 m away is untouched.
+  EXPECT_NEAR(at(m, "elevation", 4.05, 3.05), 0.0, 0.03);
+}
+
+TEST(ElevationMapper, FloatingBranchLayerIsRepaired) {
+  CloudBuilder b;
+  auto hole = [](double x, double y) { return x > 2.5 && x < 3.5 && y > 2.5 && y < 3.5; };
+  auto g = [](double x, double) { return 0.1 * x; };
+  b.ground(0, 0, 6, 6, 1500, g, hole);
+  b.layer(2.5, 2.5, 3.5, 3.5, 2.5, 1500);  // branches/crown only, no ground return under them
+  ElevationReport rep;
+  const GridMap m = ElevationMapper(defaults()).computeMap(b.cloud(), &rep);
+  EXPECT_NEAR(at(m, "elevation_raw", 3.0, 3.0), 2.5, 0.05);
+  EXPECT_EQ(at(m, "ground_repaired", 3.0, 3.0), 1.0f);
+  EXPECT_NEAR(at(m, "elevation", 3.0, 3.0), g(3.0, 3.0), 0.05);
+  EXPECT_NEAR(at(m, "elevation", 2.55, 3.45), g(2.55, 3.45), 0.05);
+  EXPECT_EQ(at(m, "ground_repaired", 1.0, 1.0), 0.0f);
+  EXPECT_GE(rep.repaired_cells, 90u);
+  EXPECT_LE(rep.repaired_cells, 110u);
+
+  ElevationMapperConfig mark = defaults();
+  mark.repair = "mark";
+  const GridMap mm = ElevationMapper(mark).computeMap(b.cloud());
+  EXPECT_TRUE(std::isnan(at(mm, "elevation", 3.0, 3.0)));
+  EXPECT_EQ(at(mm, "ground_repaired", 3.0, 3.0), 1.0f);
+
+  ElevationMapperConfig none = defaults();
+  none.repair = "none";
+  const GridMap mn = ElevationMapper(none).computeMap(b.cloud());
+  EXPECT_NEAR(at(mn, "elevation", 3.0, 3.0), 2.5, 0.05);
+  EXPECT_EQ(at(mn, "ground_repaired", 3.0, 3.0), 0.0f);
+}
+
+TEST(ElevationMapper, BushOnGroundDoesNotLiftGround) {
+  CloudBuilder b;
+  b.ground(0, 0, 6, 6, 1500, flat);
+  b.bush(3.0, 3.0, 0.6, 0.6, 0.6, 60000);  // 1.2 m tall bush standing on the ground
+  const GridMap m = ElevationMapper(defaults()).computeMap(b.cloud());
+  double worst = 0.0;
+  for (double y = 2.65; y < 3.4; y += 0.1)
+    for (double x = 2.65; x < 3.4; x += 0.1) worst = std::max(worst, std::fabs(double(at(m, "elevation", x, y))));
+  EXPECT_LT(worst, 0.05);
+  EXPECT_EQ(at(m, "ground_repaired", 3.0, 3.0), 0.0f);
+  // The paper's centroid would lift it: the test is sensitive to the estimate.
+  ElevationMapperConfig c = defaults();
+  c.ground_estimate = "centroid";
+  const GridMap mc = ElevationMapper(c).computeMap(b.cloud());
+  EXPECT_GT(at(mc, "elevation", 3.0, 3.0), 0.2f);
+}
+
+TEST(ElevationMapper, StumpTopIsKeptNotRepaired) {
+  CloudBuilder b;
+  const double r = 0.35, h = 0.6;
+  b.ground(0, 0, 5, 5, 1500, flat, [&](double x, double y) { return std::hypot(x - 2.5, y - 2.5) < r; });
+  b.trunk(2.5, 2.5, r, 0.0, h, 3000);  // side wall
+  for (int i = 0; i < 3000; ++i) {     // top disk
+    const double rr = r * std::sqrt(b.uni(b.rng)), a = 2 * M_PI * b.uni(b.rng);
+    b.pts.emplace_back(2.5 + rr * std::cos(a), 2.5 + rr * std::sin(a), h + b.noise(b.rng));
+  }
+  const GridMap m = ElevationMapper(defaults()).computeMap(b.cloud());
+  EXPECT_NEAR(at(m, "elevation", 2.55, 2.55), h, 0.05);
+  EXPECT_EQ(at(m, "ground_repaired", 2.55, 2.55), 0.0f);
+}
+
+TEST(ElevationMapper, ClusterChoice) {
+  CloudBuilder b;
+  b.ground(0, 0, 3, 3, 1500, flat);
+  b.layer(1.0, 1.0, 2.0, 2.0, 3.0, 600);  // fewer points than the ground below
+  ElevationMapperConfig c = defaults();
+  c.repair = "none";
+  c.ground_cluster = "lowest";
+  EXPECT_NEAR(at(ElevationMapper(c).computeMap(b.cloud()), "elevation", 1.55, 1.55), 0.0, 0.03);
+  c.ground_cluster = "highest";
+  EXPECT_NEAR(at(ElevationMapper(c).computeMap(b.cloud()), "elevation", 1.55, 1.55), 3.0, 0.03);
+  c.ground_cluster = "largest";
+  EXPECT_NEAR(at(ElevationMapper(c).computeMap(b.cloud()), "elevation", 1.55, 1.55), 0.0, 0.03);
+  b.layer(1.0, 1.0, 2.0, 2.0, 3.0, 3000);  // now the layer is the larger cluster
+  const GridMap m = ElevationMapper(c).computeMap(b.cloud());
+  EXPECT_NEAR(at(m, "elevation", 1.55, 1.55), 3.0, 0.03);
+  EXPECT_EQ(at(m, "cluster_count", 1.55, 1.55), 2.0f);
+  EXPECT_NEAR(at(m, "max_z", 1.55, 1.55), 3.0, 0.05);
+  EXPECT_NEAR(at(m, "min_z", 1.55, 1.55), 0.0, 0.05);
+}
+
+TEST(ElevationMapper, OutliersBelowGroundAreRemoved) {
+  CloudBuilder b;
+  b.ground(0, 0, 3, 3, 1500, flat);
+  b.pts.emplace_back(1.53, 1.53, -1.0);  // a pair of stray returns 1 m below the ground
+  b.pts.emplace_back(1.56, 1.56, -1.03);
+  ElevationMapperConfig c = defaults();
+  c.repair = "none";
+  const GridMap m = ElevationMapper(c).computeMap(b.cloud());
+  EXPECT_NEAR(at(m, "elevation", 1.55, 1.55), 0.0, 0.03);
+  c.outlier_removal = "none";
+  EXPECT_NEAR(at(ElevationMapper(c).computeMap(b.cloud()), "elevation", 1.55, 1.55), -1.015, 0.03);
+  c.outlier_removal = "statistical";
+  EXPECT_NEAR(at(ElevationMapper(c).computeMap(b.cloud()), "elevation", 1.55, 1.55), 0.0, 0.03);
+}
+
+TEST(ElevationMapper, DownsamplingReducesPointsNotAccuracy) {
+  CloudBuilder b;
+  b.ground(0, 0, 2, 2, 40000, flat);
+  ElevationReport rep;
+  const GridMap m = ElevationMapper(defaults()).computeMap(b.cloud(), &rep);
+  EXPECT_LT(rep.points_after_downsampling, rep.points_in / 4);
+  EXPECT_LE(rep.points_after_filtering, rep.points_after_downsampling);
+  EXPECT_NEAR(at(m, "elevation", 1.05, 1.05), 0.0, 0.02);
+  EXPECT_GT(at(m, "point_count", 1.05, 1.05), 10.0f);
+}
+
+TEST(ElevationMapper, BoundsAndOrigin) {
+  CloudBuilder b;
+  b.ground(0, 0, 4, 4, 1000, [](double, double) { return 5.0; });
+  const Eigen::Vector3d origin(600000.0, 5200000.0, 400.0);
+  ElevationMapperConfig c = defaults();
+  c.bounds_m = {origin.x() + 1.0, origin.y() + 1.0, origin.x() + 2.0, origin.y() + 3.0};
+  ElevationReport rep;
+  const GridMap m = ElevationMapper(c).computeMap(b.cloud(origin), &rep);
+  EXPECT_EQ(m.geoOrigin(), origin);
+  EXPECT_NEAR(m.minCorner().x(), 1.0, 1e-9);
+  EXPECT_NEAR(m.minCorner().y(), 1.0, 1e-9);
+  EXPECT_GE(m.cellsX(), 10);
+  EXPECT_LE(m.cellsX(), 11);
+  EXPECT_LT(rep.points_in_bounds, rep.points_in / 4);
+  EXPECT_NEAR(at(m, "elevation", 1.55, 2.05), 5.0, 0.03);  // map-frame z
+  // Without bounds: the cloud's extent.
+  const GridMap full = ElevationMapper(defaults()).computeMap(b.cloud(origin));
+  EXPECT_NEAR(full.minCorner().x(), 0.0, 0.01);
+  EXPECT_GE(full.cellsX(), 39);
+}
+
+TEST(ElevationMapper, DeterministicAcrossThreadCounts) {
+  CloudBuilder b;
+  b.ground(0, 0, 12, 10, 800, [](double x, double y) { return 0.2 * x + 0.1 * std::sin(y); },
+           [](double x, double y) { return x > 6 && x < 7 && y > 6 && y < 7; });
+  b.trunk(3.0, 3.0, 0.2, 0.0, 6.0, 1500);
+  b.bush(8.0, 2.0, 0.5, 0.7, 0.5, 20000);
+  b.layer(6.0, 6.0, 7.0, 7.0, 3.0, 1200);
+  b.pts.emplace_back(5.0, 5.0, -3.0);
+  const PointCloud cloud = b.cloud();
+  ElevationMapperConfig c1 = defaults(), c2 = defaults();
+  c1.num_threads = 1;
+  c2.num_threads = 2;
+  ElevationReport r1, r2;
+  const GridMap m1 = ElevationMapper(c1).computeMap(cloud, &r1);
+  const GridMap m2 = ElevationMapper(c2).computeMap(cloud, &r2);
+  EXPECT_EQ(r1.threads, 1);
+  EXPECT_EQ(r2.threads, 2);
+  ASSERT_TRUE(m1.sameGeometry(m2));
+  ASSERT_EQ(m1.layerNames(), m2.layerNames());
+  for (const std::string& name : m1.layerNames()) {
+    const Layer& a = m1.get(name);
+    const Layer& bb = m2.get(name);
+    EXPECT_EQ(0, std::memcmp(a.data(), bb.data(), sizeof(float) * static_cast<std::size_t>(a.size()))) << name;
+  }
+  EXPECT_EQ(r1.repaired_cells, r2.repaired_cells);
+  EXPECT_GT(r1.repaired_cells, 0u);
+}
+
+TEST(ElevationMapper, EmptyAndBadClouds) {
+  const ElevationMapper mapper(defaults());
+  try {
+    mapper.computeMap(PointCloud());
+    FAIL() << "empty cloud accepted";
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("empty"), std::string::npos) << e.what();
+  }
+  PointMatrix m(2, 3);
+  m << 0, 0, 0, 1, std::nan(""), 0;
+  EXPECT_THROW(mapper.computeMap(PointCloud(m)), InvalidArgument);
+  ElevationMapperConfig c = defaults();
+  c.bounds_m = {100, 100, 101, 101};
+  PointMatrix one(3, 3);
+  one << 0, 0, 0, 0.01, 0, 0, 0, 0.01, 0;
+  try {
+    ElevationMapper(c).computeMap(PointCloud(one));
+    FAIL() << "cloud outside bounds accepted";
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("bounds"), std::string::npos) << e.what();
+  }
+}
+
+TEST(ElevationMapperConfig, BadValuesNameTheField) {
+  struct Case {
+    const char* field;
+    std::function<void(ElevationMapperConfig&)> set;
+  };
+  const std::vector<Case> cases = {
+      {"resolution_m", [](ElevationMapperConfig& c) { c.resolution_m = 0.0; }},
+      {"resolution_m", [](ElevationMapperConfig& c) { c.resolution_m = std::nan(""); }},
+      {"bounds_m", [](ElevationMapperConfig& c) { c.bounds_m = {0, 0, 1}; }},
+      {"bounds_m", [](ElevationMapperConfig& c) { c.bounds_m = {0, 0, -1, 1}; }},
+      {"min_points_per_cell", [](ElevationMapperConfig& c) { c.min_points_per_cell = 0; }},
+      {"downsample_voxel_m", [](ElevationMapperConfig& c) { c.downsample_voxel_m = -0.1; }},
+      {"downsample_voxel_m", [](ElevationMapperConfig& c) { c.downsample_voxel_m = 1.0; }},
+      {"outlier_removal", [](ElevationMapperConfig& c) { c.outlier_removal = "median"; }},
+      {"outlier_radius_m", [](ElevationMapperConfig& c) { c.outlier_radius_m = 0.0; }},
+      {"outlier_min_neighbors", [](ElevationMapperConfig& c) { c.outlier_min_neighbors = 0; }},
+      {"outlier_mean_k", [](ElevationMapperConfig& c) { c.outlier_mean_k = 0; }},
+      {"outlier_stddev_mul", [](ElevationMapperConfig& c) { c.outlier_stddev_mul = -1.0; }},
+      {"cluster_tolerance_m", [](ElevationMapperConfig& c) { c.cluster_tolerance_m = 0.0; }},
+      {"min_cluster_size", [](ElevationMapperConfig& c) { c.min_cluster_size = 0; }},
+      {"max_cluster_size", [](ElevationMapperConfig& c) { c.max_cluster_size = 1; c.min_cluster_size = 2; }},
+      {"ground_cluster", [](ElevationMapperConfig& c) { c.ground_cluster = "middle"; }},
+      {"ground_estimate", [](ElevationMapperConfig& c) { c.ground_estimate = "median"; }},
+      {"low_band_m", [](ElevationMapperConfig& c) { c.low_band_m = 0.0; }},
+      {"column_min_height_m", [](ElevationMapperConfig& c) { c.column_min_height_m = -1.0; }},
+      {"repair", [](ElevationMapperConfig& c) { c.repair = "yes"; }},
+      {"repair_max_slope", [](ElevationMapperConfig& c) { c.repair_max_slope = 0.0; }},
+      {"repair_gap_m", [](ElevationMapperConfig& c) { c.repair_gap_m = -0.1; }},
+      {"repair_support_tolerance_m", [](ElevationMapperConfig& c) { c.repair_support_tolerance_m = -1.0; }},
+      {"num_threads", [](ElevationMapperConfig& c) { c.num_threads = -1; }},
+      {"file_chunk_points", [](ElevationMapperConfig& c) { c.file_chunk_points = 0; }},
+  };
+  for (const Case& k : cases) {
+    ElevationMapperConfig c;
+    k.set(c);
+    try {
+      ElevationMapper mapper(c);
+      ADD_FAILURE() << "accepted bad " << k.field;
+    } catch (const InvalidArgument& e) {
+      EXPECT_NE(std::string(e.what()).find(k.field), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_NO_THROW(ElevationMapperConfig().validate());
+}
+
+TEST(ElevationMapperConfig, YamlRoundTrip) {
+  ElevationMapperConfig c;
+  c.cluster_tolerance_m = 0.15;
+  c.ground_cluster = "largest";
+  c.bounds_m = {1, 2, 3, 4};
+  c.num_threads = 2;
+  const std::string yaml = configToYaml(c);
+  const auto back = configFromYaml<ElevationMapperConfig>(yaml);
+  EXPECT_EQ(back.cluster_tolerance_m, 0.15);
+  EXPECT_EQ(back.ground_cluster, "largest");
+  EXPECT_EQ(back.bounds_m, c.bounds_m);
+  EXPECT_EQ(back.num_threads, 2);
+  EXPECT_THROW(configFromYaml<ElevationMapperConfig>("cluster_tolerance: 0.1\n"), InvalidArgument);
+  EXPECT_THROW(configFromYaml<ElevationMapperConfig>("ground_cluster: top\n"), InvalidArgument);
+}
+
+TEST(ElevationMapper, FromFileMatchesInMemory) {
+  CloudBuilder b;
+  b.ground(0, 0, 5, 4, 1200, [](double x, double) { return 0.1 * x; });
+  b.trunk(2.0, 2.0, 0.15, 0.0, 5.0, 2000);
+  const Eigen::Vector3d origin(2600000.0, 1200000.0, 500.0);
+  const PointCloud cloud = b.cloud(origin);
+  const std::string path = ::testing::TempDir() + "/sylva_elevation_test.las";
+  io::writePointCloud(path, cloud);
+  ElevationMapperConfig c = defaults();
+  c.file_chunk_points = 5000;  // several chunks
+  ElevationReport rep;
+  const GridMap from_file = ElevationMapper(c).computeFromFile(path, &rep);
+  const GridMap in_memory = ElevationMapper(c).computeMap(cloud);
+  std::remove(path.c_str());
+  EXPECT_EQ(rep.points_in, cloud.size());
+  // Same map in source coordinates (the LAS stores mm, so compare within a few mm).
+  const Eigen::Vector3d o_file = from_file.geoOrigin();
+  int compared = 0;
+  for (double y = 0.25; y < 3.8; y += 0.5)
+    for (double x = 0.25; x < 4.8; x += 0.5) {
+      const Eigen::Vector2d src(x + origin.x(), y + origin.y());
+      const float a = from_file.atPosition("elevation", src - o_file.head<2>());
+      const float e = in_memory.atPosition("elevation", src - origin.head<2>());
+      ASSERT_FALSE(std::isnan(a));
+      EXPECT_NEAR(a + o_file.z(), e + origin.z(), 0.01);
+      ++compared;
+    }
+  EXPECT_GT(compared, 50);
+  EXPECT_THROW(ElevationMapper(c).computeFromFile("/nonexistent/cloud.las"), IoError);
+}
