@@ -1,0 +1,29 @@
+#!/bin/sh
+# Runs inside the qemu guest (see run_in_vcan_vm.sh) with vcan0 and vcan1 up:
+#  1. the SocketCAN and HeapCanMachine tests of test_hardware on vcan0;
+#  2. interoperability: the candump log that sylva recorded of a HEAP session is replayed by
+#     can-utils' canplayer onto vcan1 while candump records vcan1, and python-can reads both
+#     logs: the frames must be the same.
+# Usage: guest_tests.sh TEST_HARDWARE_BINARY SOURCE_DIR PYTHON
+set -u
+bin="$1"; src="$2"; py="${3:-/usr/bin/python3}"
+rc=0
+export SYLVA_REQUIRE_VCAN=1 SYLVA_KEEP_LOG=/tmp/sylva_session.log
+"$bin" --gtest_filter='SocketCan*:HeapCanMachineVcan*' --gtest_brief=1 || rc=1
+if [ ! -s /tmp/sylva_session.log ]; then
+  echo "FAIL: the HEAP session log was not written"; exit 1
+fi
+if command -v canplayer >/dev/null 2>&1 && command -v candump >/dev/null 2>&1; then
+  candump -L vcan1 > /tmp/replayed.log &
+  dump=$!
+  sleep 0.3
+  # -t: no timing (send back to back); vcan1=vcan0 maps the recorded interface.
+  canplayer -t -g 1 -I /tmp/sylva_session.log vcan1=vcan0 || { echo "FAIL: canplayer"; rc=1; }
+  sleep 0.5
+  kill $dump 2>/dev/null
+  wait $dump 2>/dev/null
+  "$py" "$src/tests/can/interop_check.py" /tmp/sylva_session.log /tmp/replayed.log || rc=1
+else
+  echo "FAIL: can-utils (canplayer, candump) missing in the guest"; rc=1
+fi
+exit $rc
