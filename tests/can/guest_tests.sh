@@ -17,8 +17,9 @@ if command -v canplayer >/dev/null 2>&1 && command -v candump >/dev/null 2>&1; t
   candump -L vcan1 > /tmp/replayed.log &
   dump=$!
   sleep 0.3
-  # -t: no timing (send back to back); vcan1=vcan0 maps the recorded interface.
-  canplayer -t -g 1 -I /tmp/sylva_session.log vcan1=vcan0 || { echo "FAIL: canplayer"; rc=1; }
+  # With the recorded timing (back to back, candump's socket buffer overflows under TCG);
+  # vcan1=vcan0 maps the recorded interface.
+  canplayer -I /tmp/sylva_session.log vcan1=vcan0 || { echo "FAIL: canplayer"; rc=1; }
   sleep 0.5
   kill $dump 2>/dev/null
   wait $dump 2>/dev/null
