@@ -1,0 +1,219 @@
+#pragma once
+// Seeded, deterministic forest worlds with ground truth (paper Sec. 9.2 "Planning":
+// tree count ~ Poisson(density * area), positions and radii uniform; a forest alley at
+// least 2.8 m wide, or an unstructured stand with a 10 x 10 m clearing in the middle),
+// plus what real stands have: sloped, bumpy terrain with ditches; stumps, rocks, fallen
+// logs, understory bushes, low branches; leaning, tapering, slightly elliptic stems with
+// crowns. The same config and seed always give the same world.
+//
+// World frame: x in [0, size_x_m], y in [0, size_y_m], z up; terrain height is 0 at the
+// centre of the stand.
+#include <Eigen/Core>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "sylva/core/config.hpp"
+#include "sylva/mapping/grid_map.hpp"
+#include "sylva/sim/primitives.hpp"
+
+namespace sylva::sim {
+
+struct TerrainConfig {
+  /// Mean slope of the stand; forest operations with wheeled machines run up to ~30 deg,
+  /// the paper's test sites were gently sloped (a few degrees).
+  double slope_deg = 4.0;
+  /// Direction of steepest ascent (rad, counter-clockwise from +x).
+  double slope_azimuth_rad = 0.0;
+  /// Large bumps: sum of `bump_components` seeded plane waves, total amplitude (m, the
+  /// sum of the component amplitudes) and mean wavelength (m).
+  double bump_amplitude_m = 0.25;
+  double bump_wavelength_m = 8.0;
+  int bump_components = 6;
+  /// Small-scale roughness (same construction, shorter waves).
+  double roughness_amplitude_m = 0.04;
+  double roughness_wavelength_m = 1.2;
+  /// Straight ditches (drainage, wheel ruts) across the stand with a cosine profile.
+  int ditch_count = 1;
+  double ditch_width_m = 1.2;
+  double ditch_depth_m = 0.3;
+
+  void visitFields(FieldVisitor& v);
+  void validate() const;
+};
+
+struct ForestConfig {
+  double size_x_m = 40.0;  ///< stand size; the demo maps a 40 x 40 m stand
+  double size_y_m = 40.0;
+  /// Trees per m^2 of stocked area (outside alley / clearing). Paper Sec. 9.2 evaluates
+  /// 0.01-0.3; its forest patch was ~0.14.
+  double density_trees_per_m2 = 0.14;
+  /// "uniform" (trees everywhere), "alley" (a straight forest alley along x through the
+  /// middle, free of trunks and clutter) or "unstructured" (a clearing in the middle).
+  std::string layout = "alley";
+  double alley_width_m = 4.0;      ///< paper: at least 2.8 m (harvester path footprint 2.4 m)
+  double alley_angle_rad = 0.0;    ///< alley direction (0 = along x), through the stand centre
+  double clearing_size_m = 10.0;   ///< paper: 10 x 10 m clear area for the start pose
+  /// Trunk radius at breast height (1.3 m), uniform (paper); typical harvest stems 0.2-0.5 m DBH.
+  double trunk_radius_min_m = 0.10;
+  double trunk_radius_max_m = 0.25;
+  /// Minimal free gap between neighbouring trunks (m); positions are resampled to keep it.
+  double min_trunk_gap_m = 0.2;
+  /// Tree height grows linearly with radius between these (m) plus +-10 % noise.
+  double tree_height_min_m = 14.0;
+  double tree_height_max_m = 28.0;
+  /// Crown: base at this fraction of the height (uniform range), radius uniform (m).
+  double crown_base_fraction_min = 0.45;
+  double crown_base_fraction_max = 0.65;
+  double crown_radius_min_m = 1.5;
+  double crown_radius_max_m = 3.0;
+  /// Foliage extinction coefficient (1/m): a 2 m path through a crown stops ~45 % of rays.
+  double crown_foliage_density_per_m = 0.3;
+  /// Stems: maximal lean from vertical (uniform in [0, max]), maximal cross-section
+  /// ellipticity (semi-axes r(1+e), r(1-e)), taper to this fraction of the DBH radius at the top.
+  double max_lean_deg = 4.0;
+  double max_ellipticity = 0.08;
+  double top_radius_fraction = 0.15;
+  /// Clutter (per hectare of stocked area, or per tree); see applyClutterLevel().
+  double bushes_per_ha = 300.0;
+  double bush_radius_min_m = 0.4;
+  double bush_radius_max_m = 1.2;
+  double bush_foliage_density_per_m = 2.0;
+  double low_branches_per_tree = 2.0;
+  double logs_per_ha = 40.0;
+  double stumps_per_ha = 60.0;
+  double rocks_per_ha = 40.0;
+  TerrainConfig terrain;
+  /// Every random choice derives from this seed (and nothing else).
+  std::int64_t seed = 1;
+
+  /// Sets the clutter fields to a preset: "none", "low", "medium" (the defaults) or "high".
+  void applyClutterLevel(const std::string& level);
+  void visitFields(FieldVisitor& v);
+  void validate() const;
+};
+
+/// A tree's ground truth. The stem is a chain of tapered, slightly elliptic cones along
+/// `stem_axis` (points from the base upwards) with radii `stem_radius_m` at those points.
+struct TreeTruth {
+  int id = 0;
+  Eigen::Vector2d position = Eigen::Vector2d::Zero();  ///< stem centre at the ground (x, y)
+  double base_z = 0.0;                                 ///< terrain height at `position`
+  /// Stem centre at breast height (1.3 m above the base, along the stem); differs from
+  /// `position` by the lean.
+  Eigen::Vector3d breast_height_center = Eigen::Vector3d::Zero();
+  double dbh_m = 0.0;           ///< mean diameter at breast height
+  double height_m = 0.0;        ///< from base to top
+  double lean_rad = 0.0;        ///< angle of the stem from vertical
+  double lean_azimuth_rad = 0.0;
+  double ellipticity = 0.0;     ///< cross-section semi-axes r(1+e), r(1-e)
+  double ellipse_azimuth_rad = 0.0;  ///< direction of the major semi-axis
+  double crown_base_height_m = 0.0;
+  double crown_radius_m = 0.0;
+  std::vector<Eigen::Vector3d> stem_axis;
+  std::vector<double> stem_radius_m;
+};
+
+/// Clutter objects (ground truth).
+struct StumpTruth { int id = 0; Eigen::Vector3d base = Eigen::Vector3d::Zero(); double radius_m = 0, height_m = 0; };
+struct LogTruth { int id = 0; Eigen::Vector3d end_a = Eigen::Vector3d::Zero(), end_b = Eigen::Vector3d::Zero(); double radius_m = 0; };
+struct RockTruth { int id = 0; Eigen::Vector3d center = Eigen::Vector3d::Zero(); Eigen::Vector3d semi_axes_m = Eigen::Vector3d::Zero(); double yaw_rad = 0; };
+struct BushTruth { int id = 0; Eigen::Vector3d center = Eigen::Vector3d::Zero(); Eigen::Vector3d semi_axes_m = Eigen::Vector3d::Zero(); double yaw_rad = 0; };
+struct BranchTruth { int id = 0; int tree_id = 0; Eigen::Vector3d start = Eigen::Vector3d::Zero(), end = Eigen::Vector3d::Zero(); double radius_m = 0; };
+
+/// Terrain height function: slope + seeded plane waves - ditches (all smooth).
+class Terrain {
+ public:
+  Terrain() = default;
+  /// Terrain of a stand [0, size.x] x [0, size.y]; height 0 at the stand centre.
+  Terrain(const TerrainConfig& config, const Eigen::Vector2d& size_m, std::uint64_t seed);
+  double height(double x, double y) const;
+  /// (dh/dx, dh/dy).
+  Eigen::Vector2d gradient(double x, double y) const;
+  /// An upper bound of |gradient| (used by the ray marcher).
+  double lipschitz() const { return lipschitz_; }
+  /// Parameters as a JSON object (so a consumer can re-evaluate the function).
+  std::string toJson() const;
+
+  struct Wave { double amplitude_m, kx, ky, phase_rad; };
+  struct Ditch { Eigen::Vector2d point, normal; double width_m, depth_m; };
+
+ private:
+  double rawHeight(double x, double y) const;
+  Eigen::Vector2d center_ = Eigen::Vector2d::Zero();
+  double offset_m_ = 0.0;  // raw height at the centre (subtracted)
+  Eigen::Vector2d slope_ = Eigen::Vector2d::Zero();  // dh/dx, dh/dy of the plane
+  std::vector<Wave> waves_;
+  std::vector<Ditch> ditches_;
+  double lipschitz_ = 0.0;
+};
+
+class LidarSimulator;
+class SceneIndex;  // uniform 2D grid over the primitives (implementation detail)
+
+/// A generated forest. Immutable after generate(); raycast() is thread-safe.
+class ForestWorld {
+ public:
+  /// Generates the world (validates the config first).
+  static ForestWorld generate(const ForestConfig& config);
+  ForestWorld();
+  ~ForestWorld();
+  ForestWorld(const ForestWorld&);
+  ForestWorld& operator=(const ForestWorld&);
+  ForestWorld(ForestWorld&&) noexcept;
+  ForestWorld& operator=(ForestWorld&&) noexcept;
+
+  const ForestConfig& config() const { return config_; }
+  const Terrain& terrain() const { return terrain_; }
+  double terrainHeight(double x, double y) const { return terrain_.height(x, y); }
+  Eigen::Vector3d terrainNormal(double x, double y) const;
+
+  const std::vector<TreeTruth>& trees() const { return trees_; }
+  const std::vector<StumpTruth>& stumps() const { return stumps_; }
+  const std::vector<LogTruth>& logs() const { return logs_; }
+  const std::vector<RockTruth>& rocks() const { return rocks_; }
+  const std::vector<BushTruth>& bushes() const { return bushes_; }
+  const std::vector<BranchTruth>& branches() const { return branches_; }
+  /// Every primitive of the world (stems, crowns, clutter).
+  const std::vector<Primitive>& primitives() const { return primitives_; }
+
+  /// Alley centre line (point and unit direction); only meaningful for layout "alley".
+  Eigen::Vector2d alleyPoint() const;
+  Eigen::Vector2d alleyDirection() const;
+
+  /// Closest return along `unit_dir` from `origin` within (0, max_range_m], against the
+  /// terrain, every world primitive and `extra` (e.g. the machine body for this scan).
+  /// `ray_seed` drives the foliage sampling (same seed -> same result).
+  bool raycast(const Eigen::Vector3d& origin, const Eigen::Vector3d& unit_dir, double max_range_m,
+               std::uint64_t ray_seed, RayHit& hit, const std::vector<Primitive>& extra = {}) const;
+
+  /// Ground truth on a grid covering the stand. Layers:
+  ///  "terrain_height" (m, at the cell centre), "surface_class" (SurfaceClass code of what
+  ///  stands on the cell centre: trunk cross-section at breast height, stump, log or rock
+  ///  footprint; ground otherwise, including under bushes), "trunk_diameter" (DBH of the
+  ///  trunk on the cell, NaN elsewhere), "tree_id" (NaN if none), "obstacle" (1 for
+  ///  trunk/stump/log/rock cells, else 0), "object_height" (top of the object above the
+  ///  terrain, 0 for ground), "bush" (1 under a bush).
+  mapping::GridMap groundTruthMap(double resolution_m) const;
+  /// Everything as JSON: config, terrain parameters (and a height grid at
+  /// `terrain_grid_resolution_m`), trees, clutter. Stable key names; see docs/sim.md.
+  std::string groundTruthJson(double terrain_grid_resolution_m = 0.5) const;
+
+ private:
+  void buildIndex();
+  ForestConfig config_;
+  Terrain terrain_;
+  std::vector<TreeTruth> trees_;
+  std::vector<StumpTruth> stumps_;
+  std::vector<LogTruth> logs_;
+  std::vector<RockTruth> rocks_;
+  std::vector<BushTruth> bushes_;
+  std::vector<BranchTruth> branches_;
+  std::vector<Primitive> primitives_;
+  std::shared_ptr<const SceneIndex> index_;
+  friend struct WorldBuilder;
+  friend class LidarSimulator;  // casts whole scans against index_ with precompiled extras
+};
+
+}  // namespace sylva::sim

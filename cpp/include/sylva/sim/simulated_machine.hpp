@@ -1,0 +1,88 @@
+#pragma once
+// The simulated harvester: a MuJoCo (2.2.2) model of HEAP generated from the machine
+// parameters (machine::HeapKinematicsConfig) on a height-field terrain, implementing
+// machine::Machine. Headless, fixed physics step, one advance() = one 10 ms control cycle
+// of the paper's 100 Hz loop, always faster than real time and never waiting on the wall
+// clock. Actuators: every leg joint (abduction, flexion, steering, wheel), the cabin slew,
+// boom, dipper, telescope and gripper rotator, each behind a hydraulic-like actuator model
+// (transport delay, first-order lag, rate limit) with force/torque limits. Ground friction
+// presets "dry" and "wet" (wet lateral slopes make the machine slide, paper Sec. 9.1).
+//
+// LiDARs (paper Sec. 4): "back" (sensor module at the back of the cabin, Ouster OS-1 64,
+// ~180 deg effective FOV) and "cabin_left"/"cabin_right" (VLP-16 on the cabin, the right
+// one rolled 90 deg). Scans need a ForestWorld; they are ray cast on request (latestScan)
+// against the world plus the machine's own body.
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "sylva/core/config.hpp"
+#include "sylva/core/pose.hpp"
+#include "sylva/machine/heap_kinematics.hpp"
+#include "sylva/machine/machine.hpp"
+
+namespace sylva::sim {
+
+class ForestWorld;
+
+struct SimulatedMachineConfig {
+  std::string friction = "dry";      ///< "dry" or "wet" preset
+  double friction_dry = 0.9;         ///< tyre on dry gravel/soil (typical 0.8-1.0)
+  double friction_wet = 0.30;        ///< tyre on wet grass/clay (typical 0.2-0.4)
+  double timestep_s = 0.002;         ///< physics step; 5 steps per 10 ms control cycle
+  /// Terrain used when no ForestWorld is given: an inclined plane through the start
+  /// position with this slope (deg) falling towards `slope_azimuth_rad` (0 = +x).
+  double slope_deg = 0.0;
+  double slope_azimuth_rad = 0.0;
+  double terrain_size_m = 120.0;     ///< height-field side, centred on the start pose
+  double terrain_resolution_m = 0.4; ///< height-field cell size
+  double start_x_m = 0.0;            ///< start pose (map frame)
+  double start_y_m = 0.0;
+  double start_yaw_rad = 0.0;
+  bool start_autonomous = true;      ///< false: starts in Manual mode
+  bool trunk_obstacles = true;       ///< trunks of the world as collision cylinders
+  std::int64_t seed = 1;             ///< LiDAR noise seed
+  /// Optional stumps/boxes for tests: flat [x, y, radius, height] per cylinder obstacle.
+  std::vector<double> extra_cylinders;
+
+  void visitFields(FieldVisitor& v);
+  void validate() const;
+};
+
+class SimulatedMachine final : public machine::Machine {
+ public:
+  /// Builds the model. `world` (optional) gives the terrain, trunk obstacles and LiDAR
+  /// scans; without it the terrain is the configured plane and there are no LiDARs.
+  explicit SimulatedMachine(const SimulatedMachineConfig& config = SimulatedMachineConfig{},
+                            const machine::HeapKinematicsConfig& machine = machine::HeapKinematicsConfig{},
+                            std::shared_ptr<const ForestWorld> world = nullptr);
+  ~SimulatedMachine() override;
+  SimulatedMachine(const SimulatedMachine&) = delete;
+  SimulatedMachine& operator=(const SimulatedMachine&) = delete;
+
+  machine::MachineState state() const override;
+  machine::CommandStatus command(const machine::MachineCommand& command) noexcept override;
+  bool advance() noexcept override;
+  double controlPeriodS() const override;
+  std::vector<std::string> lidarIds() const override;
+  bool latestScan(const std::string& sensor_id, double after_s, machine::LidarScan& scan) override;
+  void operatorStop(bool engaged) noexcept override;
+
+  /// Ground-truth base pose (the state's estimate is the same in the simulator).
+  Pose3 truePose() const;
+  /// Terrain height used by the physics at (x, y).
+  double terrainHeight(double x, double y) const;
+  /// The generated MJCF text (for inspection / debugging in MuJoCo's viewer).
+  std::string mjcf() const;
+  const machine::HeapKinematics& kinematics() const;
+  const SimulatedMachineConfig& config() const;
+  /// Runs `cycles` control cycles with the last command; false on a fault.
+  bool run(int cycles) noexcept;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace sylva::sim

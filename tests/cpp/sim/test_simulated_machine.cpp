@@ -1,0 +1,160 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "sylva/control/ackermann_steering.hpp"
+#include "sylva/control/path_follower.hpp"
+#include "sylva/core/error.hpp"
+#include "sylva/sim/simulated_machine.hpp"
+
+using namespace sylva;
+using namespace sylva::sim;
+using namespace sylva::machine;
+
+namespace {
+double totalLoad(const MachineState& s) {
+  double f = 0.0;
+  for (const auto& l : s.legs) f += l.contact_force_n;
+  return f;
+}
+}  // namespace
+
+TEST(SimulatedMachine, StandsOnItsFourWheels) {
+  SimulatedMachine sim;
+  const MachineState s = sim.state();
+  ASSERT_TRUE(s.valid);
+  EXPECT_EQ(s.mode, MachineMode::Autonomous);
+  EXPECT_NEAR(sim.controlPeriodS(), 0.01, 1e-12);
+  EXPECT_NEAR(s.base_pose.translation.z(), 0.0, 0.1);  // base origin on the ground
+  EXPECT_LT(std::abs(s.imu.roll_rad), 0.02);
+  EXPECT_LT(std::abs(s.imu.pitch_rad), 0.03);
+  const double weight = sim.kinematics().config().totalMassKg() * 9.81;
+  EXPECT_NEAR(totalLoad(s), weight, 0.1 * weight);
+  for (const auto& leg : s.legs) EXPECT_GT(leg.contact_force_n, 0.1 * weight / 4);
+  EXPECT_NEAR(s.imu.linear_acceleration_mps2[2], 9.81, 0.3);
+  EXPECT_TRUE(sim.lidarIds().empty());  // no world, no LiDARs
+  EXPECT_NE(sim.mjcf().find("hfield"), std::string::npos);
+}
+
+TEST(SimulatedMachine, DrivesStraightAndTurns) {
+  SimulatedMachine sim;
+  MachineCommand c;
+  c.wheel_speed_mps = 1.0;
+  EXPECT_EQ(sim.command(c), CommandStatus::Accepted);
+  ASSERT_TRUE(sim.run(600));  // 6 s of machine time
+  MachineState s = sim.state();
+  EXPECT_NEAR(s.time_s, 6.0, 1e-6);
+  EXPECT_NEAR(s.forward_speed_mps, 1.0, 0.1);
+  EXPECT_GT(s.base_pose.translation.x(), 3.5);  // ramps at 0.5 m/s^2, then ~1 m/s
+  EXPECT_LT(std::abs(s.base_pose.translation.y()), 0.15);
+  // Backwards.
+  c.wheel_speed_mps = -0.8;
+  sim.command(c);
+  ASSERT_TRUE(sim.run(600));
+  EXPECT_NEAR(sim.state().forward_speed_mps, -0.8, 0.1);
+  // A left turn on a 10 m radius: yaw rate v / R.
+  control::AckermannSteering ack(sim.kinematics());
+  const auto steer = ack.solve(0.1);
+  c.steering_rad = steer.steering_rad;
+  c.wheel_speed_mps = 1.0;
+  sim.command(c);
+  ASSERT_TRUE(sim.run(800));
+  s = sim.state();
+  EXPECT_NEAR(s.legs[0].steering_rad, steer.steering_rad[0], 0.02);
+  EXPECT_NEAR(s.yaw_rate_radps, 0.1, 0.025);
+}
+
+TEST(SimulatedMachine, CommandsLimitsAndOperatorStop) {
+  SimulatedMachine sim;
+  MachineCommand c;
+  c.steering_rad[0] = 2.0;  // beyond the steering limit
+  EXPECT_EQ(sim.command(c), CommandStatus::Clamped);
+  sim.advance();
+  c = MachineCommand{};
+  c.wheel_speed_mps = 1.0;
+  sim.operatorStop(true);
+  EXPECT_EQ(sim.command(c), CommandStatus::Rejected);
+  sim.run(200);
+  MachineState s = sim.state();
+  EXPECT_EQ(s.mode, MachineMode::SafeStop);
+  EXPECT_TRUE(s.faults & kFaultOperatorStop);
+  EXPECT_LT(std::abs(s.forward_speed_mps), 0.02);
+  sim.operatorStop(false);
+  EXPECT_EQ(sim.command(c), CommandStatus::Accepted);
+  EXPECT_EQ(sim.state().faults & kFaultOperatorStop, 0u);
+  SimulatedMachineConfig bad;
+  bad.friction = "icy";
+  EXPECT_THROW(SimulatedMachine{bad}, InvalidArgument);
+}
+
+TEST(SimulatedMachine, WetLateralSlopeSlidesMoreThanDry) {
+  // Driving along a 15 deg lateral slope (it falls towards -y): the machine slides downhill,
+  // much more on wet ground (paper Sec. 9.1).
+  double drift[2] = {0, 0};
+  for (int wet = 0; wet < 2; ++wet) {
+    SimulatedMachineConfig cfg;
+    cfg.slope_deg = 15.0;
+    cfg.slope_azimuth_rad = -M_PI / 2;
+    cfg.friction = wet ? "wet" : "dry";
+    cfg.terrain_size_m = 40.0;
+    SimulatedMachine sim(cfg);
+    const double y0 = sim.state().base_pose.translation.y();
+    EXPECT_NEAR(sim.state().imu.roll_rad, 15.0 * M_PI / 180, 0.05);  // left side up (hold legs)
+    MachineCommand c;
+    c.wheel_speed_mps = 1.0;
+    sim.command(c);
+    sim.run(1000);
+    drift[wet] = y0 - sim.state().base_pose.translation.y();
+    EXPECT_NEAR(sim.terrainHeight(0.0, -1.0) - sim.terrainHeight(0.0, 0.0), -std::tan(15.0 * M_PI / 180), 1e-9);
+  }
+  EXPECT_GT(drift[1], drift[0] + 0.05) << "dry " << drift[0] << " wet " << drift[1];
+}
+
+TEST(SimulatedMachine, ArmAndCabinRespectLimits) {
+  SimulatedMachine sim;
+  MachineCommand c;
+  c.cabin_yaw_rate_radps = 5.0;             // clamped to the slewing limit
+  c.arm_velocity = {0.5, 0.5, 0.5};         // more than the pump delivers
+  EXPECT_EQ(sim.command(c), CommandStatus::Clamped);
+  const auto& k = sim.kinematics().config();
+  double max_flow = 0.0;
+  for (int i = 0; i < 150; ++i) {
+    sim.advance();
+    const auto s = sim.state();
+    ArmJoints q;
+    q.boom_rad = s.arm.boom_rad;
+    q.dipper_rad = s.arm.dipper_rad;
+    q.telescope_m = s.arm.telescope_m;
+    max_flow = std::max(max_flow, sim.kinematics().armFlow(q, Eigen::Vector3d(s.arm.velocity[0], s.arm.velocity[1],
+                                                                              s.arm.velocity[2])));
+    EXPECT_LE(std::abs(s.cabin_yaw_rate_radps), k.cabin_yaw_rate_radps * 1.1);
+  }
+  EXPECT_LE(max_flow, k.pump_flow_max_m3ps * 1.15);  // tracking overshoot of the servo only
+  EXPECT_GT(max_flow, 0.5 * k.pump_flow_max_m3ps);
+  EXPECT_GT(std::abs(sim.state().cabin_yaw_rad), 0.3);
+}
+
+TEST(SimulatedMachine, FollowsAPathWithACusp) {
+  // The scenario of CI: forward 10 m, stop, reverse 7 m on a curve (one cusp).
+  control::TrackingPath path;
+  control::TrackingSegment fwd;
+  for (int i = 0; i <= 40; ++i) fwd.poses.emplace_back(0.25 * i, 0.0, 0.0);
+  control::TrackingSegment bck;
+  bck.direction = control::DriveDirection::Backward;
+  const double r = 12.0;
+  for (int i = 0; i <= 40; ++i) {
+    const double t = 0.6 * i / 40.0;  // reverse while turning: heading changes by 0.6 rad
+    bck.poses.emplace_back(10.0 - r * std::sin(t), -r * (1 - std::cos(t)), t);
+  }
+  path.segments = {fwd, bck};
+  SimulatedMachine sim;
+  control::PathFollower follower(sim.kinematics());
+  const auto res = follower.follow(sim, path);
+  EXPECT_EQ(res.status, control::TrackingStatus::GoalReached) << control::trackingStatusName(res.status);
+  EXPECT_EQ(res.cusps_done, 1);
+  EXPECT_LT(res.mean_error_m, 0.10);
+  EXPECT_LT(res.max_error_m, 0.35);
+  EXPECT_LT(res.final_position_error_m, 0.3);
+  EXPECT_NEAR(res.distance_forward_m, 10.0, 0.8);
+  EXPECT_NEAR(res.distance_backward_m, path.segments[1].length(), 0.8);
+}
