@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <deque>
 #include <limits>
 #include <memory>
@@ -20,10 +21,40 @@
 #include "sylva/core/error.hpp"
 #include "sylva/io/point_cloud_io.hpp"
 
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
+
 namespace sylva::mapping {
+
+namespace detail {
+
+namespace {
+constexpr std::size_t kHugeThreshold = std::size_t{8} << 20;
+constexpr std::size_t kHugePage = std::size_t{2} << 20;
+}  // namespace
+
+void* allocateBuffer(std::size_t bytes) {
+  if (bytes < kHugeThreshold) return ::operator new(bytes);
+  const std::size_t rounded = (bytes + kHugePage - 1) / kHugePage * kHugePage;
+  void* p = std::aligned_alloc(kHugePage, rounded);
+  if (p == nullptr) throw std::bad_alloc();
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+  madvise(p, rounded, MADV_HUGEPAGE);  // advisory: failure only costs speed
+#endif
+  return p;
+}
+
+void freeBuffer(void* p, std::size_t bytes) noexcept {
+  if (bytes < kHugeThreshold) ::operator delete(p);
+  else std::free(p);
+}
+
+}  // namespace detail
 
 using detail::CellBuckets;
 using detail::CompactPoint;
+using detail::PodVector;
 
 // ------------------------------------------------------------------------------------------
 // Config
@@ -186,62 +217,95 @@ class PointAccumulator {
   std::size_t size() const { return cell_.size(); }
   std::size_t bytes() const { return cell_.capacity() * sizeof(std::uint32_t) + pts_.capacity() * sizeof(CompactPoint); }
 
-  /// Counting sort by cell, stable (a cell's points keep their input order), in parallel over
-  /// blocks of points with one histogram per block: the result does not depend on the blocks.
+  /// Counting sort by cell, stable (a cell's points keep their input order). Two passes for
+  /// cache locality: points are first scattered to tiles of kTile x kTile cells (a few thousand
+  /// destinations, in parallel over blocks of points with one histogram per block), then each
+  /// tile, small enough for the cache, is scattered to its cells (in parallel over tiles).
+  /// Cells of a tile are contiguous in the result. Independent of the number of blocks.
   CellBuckets bucket(int blocks_hint, std::uint64_t& in_bounds, std::size_t& peak_bytes) {
+    constexpr int kTile = 32;
     const std::size_t cells = f_.cells();
     const std::size_t n = cell_.size();
-    const std::size_t blocks = std::max<std::size_t>(1, std::min<std::size_t>(static_cast<std::size_t>(blocks_hint),
-                                                                            n / 100000 + 1));
-    std::vector<std::vector<std::uint32_t>> hist(blocks);
-    auto blockBegin = [&](std::size_t b) { return n * b / blocks; };
-    tbb::parallel_for(std::size_t{0}, blocks, [&](std::size_t b) {
-      std::vector<std::uint32_t>& h = hist[b];
-      h.assign(cells, 0);
-      for (std::size_t i = blockBegin(b); i < blockBegin(b + 1); ++i)
-        if (cell_[i] != kOutside) ++h[cell_[i]];
+    const int tx = (f_.nx + kTile - 1) / kTile, ty = (f_.ny + kTile - 1) / kTile;
+    const std::size_t tiles = static_cast<std::size_t>(tx) * static_cast<std::size_t>(ty);
+    const auto nx = static_cast<std::uint32_t>(f_.nx);
+    auto tileOf = [&](std::uint32_t c) {
+      return static_cast<std::size_t>((c / nx) / kTile) * static_cast<std::size_t>(tx) + (c % nx) / kTile;
+    };
+    const std::size_t blocks = std::max<std::size_t>(
+        1, std::min<std::size_t>(4 * static_cast<std::size_t>(std::max(1, blocks_hint)), n / 200000 + 1));
+    auto blockBegin = [&](std::size_t k) { return n * k / blocks; };
+
+    // Pass 1: to tiles.
+    std::vector<std::vector<std::uint64_t>> hist(blocks);
+    tbb::parallel_for(std::size_t{0}, blocks, [&](std::size_t k) {
+      std::vector<std::uint64_t>& h = hist[k];
+      h.assign(tiles, 0);
+      for (std::size_t i = blockBegin(k); i < blockBegin(k + 1); ++i)
+        if (cell_[i] != kOutside) ++h[tileOf(cell_[i])];
     });
+    std::vector<std::uint64_t> tile_start(tiles + 1, 0);
+    std::uint64_t pos = 0;
+    for (std::size_t t = 0; t < tiles; ++t) {
+      tile_start[t] = pos;
+      for (std::size_t k = 0; k < blocks; ++k) {
+        const std::uint64_t cnt = hist[k][t];
+        hist[k][t] = pos;  // block k's write position in tile t
+        pos += cnt;
+      }
+    }
+    tile_start[tiles] = pos;
+    in_bounds = pos;
+    PodVector<std::uint32_t> cell2(pos);
+    PodVector<CompactPoint> pts2(pos);
+    tbb::parallel_for(std::size_t{0}, blocks, [&](std::size_t k) {
+      std::vector<std::uint64_t>& h = hist[k];
+      for (std::size_t i = blockBegin(k); i < blockBegin(k + 1); ++i) {
+        const std::uint32_t c = cell_[i];
+        if (c == kOutside) continue;
+        const std::uint64_t w = h[tileOf(c)]++;
+        cell2[w] = c;
+        pts2[w] = pts_[i];
+      }
+    });
+    peak_bytes = bytes() + pos * (sizeof(std::uint32_t) + sizeof(CompactPoint));
+    PodVector<std::uint32_t>().swap(cell_);
+
+    // Pass 2: within each tile, to cells, into the input buffer (already paged in; pos <= n).
     CellBuckets out;
     out.start.assign(cells + 1, 0);
     out.count.assign(cells, 0);
-    // Per-cell offsets: cell c, block b writes after blocks < b of the same cell. hist[b][c]
-    // becomes block b's write position for cell c.
-    std::uint64_t pos = 0;
-    for (std::size_t c = 0; c < cells; ++c) {
-      out.start[c] = pos;
-      std::uint64_t in_cell = 0;
-      for (std::size_t b = 0; b < blocks; ++b) {
-        const std::uint32_t k = hist[b][c];
-        hist[b][c] = static_cast<std::uint32_t>(in_cell);  // offset within the cell
-        in_cell += k;
-      }
-      if (in_cell > std::numeric_limits<std::uint32_t>::max())
-        throw InvalidArgument("ElevationMapper: more than 2^32 points in one cell");
-      out.count[c] = static_cast<std::uint32_t>(in_cell);
-      pos += in_cell;
-    }
-    out.start[cells] = pos;
-    in_bounds = pos;
+    out.points.swap(pts_);
     out.points.resize(pos);
-    peak_bytes = bytes() + out.points.size() * sizeof(CompactPoint) + blocks * cells * sizeof(std::uint32_t) +
-                 cells * (sizeof(std::uint64_t) + sizeof(std::uint32_t));
-    tbb::parallel_for(std::size_t{0}, blocks, [&](std::size_t b) {
-      std::vector<std::uint32_t>& h = hist[b];
-      for (std::size_t i = blockBegin(b); i < blockBegin(b + 1); ++i) {
-        const std::uint32_t c = cell_[i];
-        if (c == kOutside) continue;
-        out.points[out.start[c] + h[c]++] = pts_[i];
+    peak_bytes = std::max(peak_bytes, pos * (sizeof(std::uint32_t) + 2 * sizeof(CompactPoint)) +
+                                          cells * (sizeof(std::uint64_t) + sizeof(std::uint32_t)));
+    tbb::parallel_for(std::size_t{0}, tiles, [&](std::size_t t) {
+      const int x0 = static_cast<int>(t % static_cast<std::size_t>(tx)) * kTile;
+      const int y0 = static_cast<int>(t / static_cast<std::size_t>(tx)) * kTile;
+      const int x1 = std::min(f_.nx, x0 + kTile), y1 = std::min(f_.ny, y0 + kTile);
+      const std::uint64_t b0 = tile_start[t], b1 = tile_start[t + 1];
+      for (std::uint64_t i = b0; i < b1; ++i) ++out.count[cell2[i]];
+      std::uint64_t p = b0;
+      for (int iy = y0; iy < y1; ++iy)
+        for (int ix = x0; ix < x1; ++ix) {
+          const std::size_t c = static_cast<std::size_t>(iy) * static_cast<std::size_t>(f_.nx) + static_cast<std::size_t>(ix);
+          out.start[c] = p;
+          p += out.count[c];
+          out.count[c] = 0;  // reused as the fill position below
+        }
+      for (std::uint64_t i = b0; i < b1; ++i) {
+        const std::uint32_t c = cell2[i];
+        out.points[out.start[c] + out.count[c]++] = pts2[i];
       }
     });
-    std::vector<std::uint32_t>().swap(cell_);
-    std::vector<CompactPoint>().swap(pts_);
+    out.start[cells] = pos;  // unused sentinel (cells are tile-major, not in id order)
     return out;
   }
 
  private:
   Frame f_;
-  std::vector<std::uint32_t> cell_;
-  std::vector<CompactPoint> pts_;
+  PodVector<std::uint32_t> cell_;
+  PodVector<CompactPoint> pts_;
 };
 
 bool lessZ(const CompactPoint& a, const CompactPoint& b) {
@@ -352,6 +416,15 @@ class Engine {
     const float r2 = r * r;
     const int k = static_cast<int>(std::ceil(cfg_.outlier_radius_m / f_.res - 1e-9));
     const std::uint32_t need = static_cast<std::uint32_t>(cfg_.outlier_min_neighbors);
+    // Neighbour cells nearest first: most points find their neighbours in their own cell and
+    // stop there.
+    std::vector<std::pair<int, int>> offsets;
+    for (int dy = -k; dy <= k; ++dy)
+      for (int dx = -k; dx <= k; ++dx) offsets.emplace_back(dx, dy);
+    std::stable_sort(offsets.begin(), offsets.end(), [](const std::pair<int, int>& a, const std::pair<int, int>& c) {
+      return a.first * a.first + a.second * a.second < c.first * c.first + c.second * c.second;
+    });
+    const float res = static_cast<float>(f_.res);
     tbb::parallel_for(tbb::blocked_range<int>(0, f_.ny, 4), [&](const tbb::blocked_range<int>& rows) {
       for (int iy = rows.begin(); iy != rows.end(); ++iy) {
         for (int ix = 0; ix < f_.nx; ++ix) {
@@ -360,23 +433,25 @@ class Engine {
           for (std::uint32_t i = 0; i < b.count[c]; ++i) {
             const CompactPoint& q = p[i];
             std::uint32_t found = 0;
-            for (int dy = -k; dy <= k && found < need; ++dy) {
-              const int jy = iy + dy;
-              if (jy < 0 || jy >= f_.ny) continue;
-              for (int dx = -k; dx <= k && found < need; ++dx) {
-                const int jx = ix + dx;
-                if (jx < 0 || jx >= f_.nx) continue;
-                const std::size_t cn = cellId(jx, jy);
-                const CompactPoint* o = b.points.data() + b.start[cn];
-                const CompactPoint* end = o + b.count[cn];
-                const CompactPoint* it =
-                    std::lower_bound(o, end, q.z - r, [](const CompactPoint& a, float z) { return a.z < z; });
-                for (; it != end && it->z <= q.z + r; ++it) {
-                  if (it == p + i) continue;
-                  const float ex = it->x - q.x, ey = it->y - q.y, ez = it->z - q.z;
-                  if (ex * ex + ey * ey + ez * ez <= r2 && ++found >= need) break;
-                }
+            for (const auto& [dx, dy] : offsets) {
+              const int jx = ix + dx, jy = iy + dy;
+              if (jx < 0 || jy < 0 || jx >= f_.nx || jy >= f_.ny) continue;
+              // Horizontal distance from q to the neighbour cell's rectangle.
+              const float gx = std::max({0.0f, static_cast<float>(jx) * res - q.x, q.x - static_cast<float>(jx + 1) * res});
+              const float gy = std::max({0.0f, static_cast<float>(jy) * res - q.y, q.y - static_cast<float>(jy + 1) * res});
+              if (gx * gx + gy * gy > r2) continue;
+              const std::size_t cn = cellId(jx, jy);
+              const CompactPoint* o = b.points.data() + b.start[cn];
+              const CompactPoint* end = o + b.count[cn];
+              if (o == end) continue;
+              const CompactPoint* it =
+                  std::lower_bound(o, end, q.z - r, [](const CompactPoint& a, float z) { return a.z < z; });
+              for (; it != end && it->z <= q.z + r; ++it) {
+                if (it == p + i) continue;
+                const float ex = it->x - q.x, ey = it->y - q.y, ez = it->z - q.z;
+                if (ex * ex + ey * ey + ez * ez <= r2 && ++found >= need) break;
               }
+              if (found >= need) break;
             }
             if (found < need) removed[b.start[c] + i] = 1;
           }
@@ -845,7 +920,7 @@ GridMap ElevationMapper::computeFromFile(const std::string& path, ElevationRepor
       acc.add(chunk.xyz(), chunk.origin() - info.origin);
       read += chunk.size();
       if (progress && info.point_count_known && info.point_count > 0)
-        progress("read", std::min(1.0, static_cast<double>(read) / static_cast<double>(info.point_count)));
+        progress("read", std::min(0.99, static_cast<double>(read) / static_cast<double>(info.point_count)));
     }
     if (acc.size() == 0) throw InvalidArgument("ElevationMapper.computeFromFile: " + path + " holds no points");
     rep.read_s = sw.elapsedSeconds();
