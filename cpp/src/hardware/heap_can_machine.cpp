@@ -51,6 +51,7 @@ void HeapCanMachineConfig::visitFields(FieldVisitor& v) {
   v.field("recovery_hold_s", recovery_hold_s);
   v.field("bus_off_retry_s", bus_off_retry_s);
   v.field("heartbeat_period_s", heartbeat_period_s);
+  v.field("final_spin_s", final_spin_s);
   v.nested("limits", limits);
 }
 
@@ -65,6 +66,7 @@ void HeapCanMachineConfig::validate() const {
   require(recovery_hold_s >= 0, "HeapCanMachineConfig.recovery_hold_s must be >= 0");
   require(bus_off_retry_s > 0, "HeapCanMachineConfig.bus_off_retry_s must be > 0");
   require(heartbeat_period_s > 0, "HeapCanMachineConfig.heartbeat_period_s must be > 0");
+  require(final_spin_s >= 0 && final_spin_s < control_period_s, "HeapCanMachineConfig.final_spin_s must be in [0, control_period_s)");
   limits.validate();
 }
 
@@ -402,7 +404,17 @@ bool HeapCanMachine::advance() noexcept {
   for (;;) {
     const double left = std::chrono::duration<double>(d.deadline - clock::now()).count();
     if (left <= 0) break;
-    pump(left);
+    if (left > config_.final_spin_s) {
+      pump(left - config_.final_spin_s);
+    } else {
+      // Last fraction of the period: poll, so the send instant does not depend on the
+      // timer wake-up latency of a loaded kernel.
+      CanFrame f;
+      if (d.bus->receive(f, 0.0) == CanIoStatus::Ok) {
+        std::lock_guard<std::mutex> lock(d.mutex);
+        d.process(f, d.bus->now());
+      }
+    }
   }
   const auto now = clock::now();
   d.deadline += period;

@@ -6,6 +6,7 @@
 
 #include "heap_bindings.hpp"
 #include "sylva/core/error.hpp"
+#include "sylva/hardware/realtime.hpp"
 
 namespace sylva::hardware {
 
@@ -252,11 +253,12 @@ void HeapControllerNode::step(double now_s, double dt_s) noexcept {
   d.transmit(now_s);
 }
 
-void HeapControllerNode::start(double period_s) {
+void HeapControllerNode::start(double period_s, int realtime_priority) {
   require(period_s > 0, "HeapControllerNode::start: period_s must be > 0");
   stop();
   running_ = true;
-  thread_ = std::thread([this, period_s] {
+  thread_ = std::thread([this, period_s, realtime_priority] {
+    if (realtime_priority > 0) setThreadRealtimePriority(realtime_priority);
     using clock = std::chrono::steady_clock;
     const auto period = std::chrono::nanoseconds(static_cast<std::int64_t>(period_s * 1e9));
     auto next = clock::now();

@@ -48,6 +48,7 @@ struct HeapCanMachineConfig {
   double recovery_hold_s = 1.0;     ///< safe stop ends after this long without any stopping fault
   double bus_off_retry_s = 0.1;     ///< interval of bus-off recovery attempts
   double heartbeat_period_s = 0.05; ///< sylva heartbeat (20 Hz)
+  double final_spin_s = 0.0005;     ///< advance() polls instead of sleeping this long before the deadline (timer wake-up latency)
   HeapCanLimits limits;
 
   void visitFields(FieldVisitor& v);

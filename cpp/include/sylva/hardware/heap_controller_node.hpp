@@ -67,8 +67,9 @@ class HeapControllerNode {
   /// Processes received commands, steps the plant by `dt_s` and sends the state messages
   /// that are due at bus time `now_s`. Never throws.
   void step(double now_s, double dt_s) noexcept;
-  /// Runs step() every `period_s` on a thread (wall clock) until stop().
-  void start(double period_s = 0.01);
+  /// Runs step() every `period_s` on a thread (wall clock) until stop(); with
+  /// `realtime_priority` > 0 the thread asks for SCHED_FIFO (see realtime.hpp).
+  void start(double period_s = 0.01, int realtime_priority = 0);
   void stop();
 
   /// Fault injection for tests: suppress the state messages and/or the heartbeat.
