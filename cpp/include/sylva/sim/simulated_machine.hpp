@@ -29,7 +29,7 @@ class ForestWorld;
 struct SimulatedMachineConfig {
   std::string friction = "dry";      ///< "dry" or "wet" preset
   double friction_dry = 0.9;         ///< tyre on dry gravel/soil (typical 0.8-1.0)
-  double friction_wet = 0.30;        ///< tyre on wet grass/clay (typical 0.2-0.4)
+  double friction_wet = 0.275;       ///< wet grass on clay: just above tan 15 deg, so a 15 deg slope holds standing but slides when driving
   double timestep_s = 0.002;         ///< physics step; 5 steps per 10 ms control cycle
   /// Terrain used when no ForestWorld is given: an inclined plane through the start
   /// position with this slope (deg) falling towards `slope_azimuth_rad` (0 = +x).

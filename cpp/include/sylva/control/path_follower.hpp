@@ -1,0 +1,71 @@
+#pragma once
+// The chassis control loop of the paper (Sec. 7.1, Fig. "chassis control system") over the
+// machine::Machine interface: pure pursuit gives speed and curvature, Ackermann steering
+// turns the curvature into four steering angles, and the loop runs at the machine's
+// control period until the goal, a tracking failure or a time-out. Works the same on the
+// simulator and on the CAN machine. Optionally records the driven trajectory with its
+// x-y tracking error (the metric of the paper's Table "tracking").
+#include <functional>
+#include <vector>
+
+#include "sylva/control/ackermann_steering.hpp"
+#include "sylva/control/pure_pursuit.hpp"
+#include "sylva/machine/machine.hpp"
+
+namespace sylva::control {
+
+struct PathFollowerConfig {
+  PurePursuitConfig pursuit;
+  AckermannSteeringConfig steering;
+  double timeout_s = 600.0;    ///< machine-time budget for one path
+  bool record = true;          ///< keep the trajectory samples
+  int record_every = 10;       ///< record one sample per this many control cycles
+
+  void visitFields(FieldVisitor& v);
+  void validate() const;
+};
+
+struct TrajectorySample {
+  double time_s = 0.0;
+  Pose2 pose;
+  double speed_mps = 0.0;
+  double path_error_m = 0.0;   ///< distance to the whole path (x-y)
+  int segment_index = 0;
+  TrackingStatus status = TrackingStatus::Tracking;
+};
+
+struct FollowResult {
+  TrackingStatus status = TrackingStatus::Idle;
+  bool timed_out = false;
+  bool machine_fault = false;
+  double duration_s = 0.0;
+  double mean_error_m = 0.0;   ///< mean x-y tracking error over every control cycle while moving
+  double std_error_m = 0.0;
+  double max_error_m = 0.0;
+  double final_position_error_m = 0.0;  ///< distance of the final position to the path's last pose
+  double distance_forward_m = 0.0;      ///< driven distance forward / backward
+  double distance_backward_m = 0.0;
+  int cusps_done = 0;
+  std::vector<TrajectorySample> trajectory;
+};
+
+class PathFollower {
+ public:
+  PathFollower(const machine::HeapKinematics& kinematics, const PathFollowerConfig& config = PathFollowerConfig{});
+  /// Drives `path` on `machine` (blocking, in machine time). InvalidArgument for a bad path;
+  /// everything else is reported in the result.
+  FollowResult follow(machine::Machine& machine, const TrackingPath& path,
+                      const std::function<bool(const machine::MachineState&)>& on_cycle = {});
+  /// One cycle of the loop on a given state: the command to send (for callers running their own loop).
+  machine::MachineCommand step(const machine::MachineState& state);
+  PurePursuit& pursuit() { return pursuit_; }
+  const AckermannSteering& steering() const { return steering_; }
+
+ private:
+  PathFollowerConfig config_;
+  PurePursuit pursuit_;
+  AckermannSteering steering_;
+  PurePursuitOutput last_;
+};
+
+}  // namespace sylva::control

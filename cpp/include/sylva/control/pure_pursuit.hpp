@@ -1,0 +1,112 @@
+#pragma once
+// Pure pursuit path tracking (paper Sec. 7.1, after Kuwata et al. 2008) for forward and
+// backward segments with cusps. For the look-ahead point p = (p_x, p_y) in the base frame
+// the circle through the base origin, tangent to the heading, has curvature
+//   kappa = 2 p_y / (p_x^2 + p_y^2),
+// which holds for points ahead (forward) and behind (backward) alike. The look-ahead
+// distance grows with speed: L = clamp(L_0 + k_v |v|, L_min, L_max).
+//
+// Per segment: the speed is limited by the remaining distance (v <= sqrt(2 a d)) so the
+// machine stops at the segment end; at a cusp it waits `cusp_wait_s` of MACHINE time with
+// zero speed (steering re-aligns) before starting the next segment. Failure signals: the
+// machine is farther than `max_path_error_m` from the path, or it makes less than
+// `min_progress_m` of progress within `no_progress_timeout_s`.
+#include <Eigen/Core>
+#include <string>
+
+#include "sylva/control/tracking_path.hpp"
+#include "sylva/core/config.hpp"
+
+namespace sylva::control {
+
+struct PurePursuitConfig {
+  double lookahead_base_m = 2.0;        ///< L_0 (about half the 4.8 m wheel base)
+  double lookahead_gain_s = 1.0;        ///< k_v: look-ahead grows 1 m per m/s
+  double lookahead_min_m = 1.5;
+  double lookahead_max_m = 5.0;
+  double max_speed_forward_mps = 1.0;   ///< paper Sec. 9.1 tracking runs at walking pace
+  double max_speed_backward_mps = 0.8;  ///< reversing slower (visibility, sensor module at the back)
+  double min_speed_mps = 0.15;          ///< creep speed when approaching a segment end
+  double max_accel_mps2 = 0.4;          ///< speed ramp (acceleration and braking)
+  double max_lateral_accel_mps2 = 0.5;  ///< speed limit in curves: v^2 kappa <= a_lat
+  double max_curvature_radpm = 1.0 / 8.3;  ///< planner's minimum turning radius (paper Sec. 8.2)
+  double goal_tolerance_m = 0.25;       ///< final position tolerance
+  double segment_end_tolerance_m = 0.15;  ///< a segment end counts as reached within this
+  double stopped_speed_mps = 0.05;      ///< |v| below this counts as stopped
+  double cusp_wait_s = 1.0;             ///< stand still at a cusp (machine time) for the steering to turn
+  double max_path_error_m = 2.0;        ///< tracking failure: farther than this from the path
+  double no_progress_timeout_s = 15.0;  ///< tracking failure: no progress for this long
+  double min_progress_m = 0.2;
+  double heading_error_gain = 0.0;      ///< optional heading feedback added to kappa (1/rad/m)
+
+  void visitFields(FieldVisitor& v);
+  void validate() const;
+};
+
+enum class TrackingStatus : std::uint8_t {
+  Idle = 0,           ///< no path
+  Tracking = 1,
+  WaitingAtCusp = 2,  ///< stopped at a cusp, waiting before the direction change
+  GoalReached = 3,
+  FailedOffPath = 4,      ///< too far from the path: replan
+  FailedNoProgress = 5,   ///< no progress (stuck, sliding): replan
+  FailedGoalMissed = 6,   ///< stopped at the end outside the goal tolerance
+};
+std::string trackingStatusName(TrackingStatus s);
+inline bool trackingFailed(TrackingStatus s) {
+  return s == TrackingStatus::FailedOffPath || s == TrackingStatus::FailedNoProgress ||
+         s == TrackingStatus::FailedGoalMissed;
+}
+
+struct PurePursuitOutput {
+  TrackingStatus status = TrackingStatus::Idle;
+  double speed_mps = 0.0;        ///< signed speed command (+ forward)
+  double curvature_radpm = 0.0;  ///< turning curvature command 1/R (+ left)
+  int segment_index = 0;
+  double path_error_m = 0.0;     ///< x-y distance to the current segment
+  double progress_m = 0.0;       ///< arc length done on the current segment
+  double remaining_m = 0.0;      ///< arc length left on the current segment
+  Eigen::Vector2d lookahead_point = Eigen::Vector2d::Zero();  ///< map frame
+};
+
+class PurePursuit {
+ public:
+  explicit PurePursuit(const PurePursuitConfig& config = PurePursuitConfig{});
+  /// Sets a new path (validated: InvalidArgument if malformed). Single-pose segments and
+  /// duplicate points are accepted.
+  void setPath(const TrackingPath& path);
+  void reset();
+  /// One control step with the machine's pose, signed speed and MACHINE time. Never throws.
+  PurePursuitOutput update(const Pose2& pose, double speed_mps, double time_s) noexcept;
+  TrackingStatus status() const { return status_; }
+  const TrackingPath& path() const { return path_; }
+  const PurePursuitConfig& config() const { return config_; }
+
+ private:
+  struct Segment {
+    DriveDirection direction = DriveDirection::Forward;
+    std::vector<Eigen::Vector2d> points;
+    std::vector<double> s;  ///< cumulative arc length
+    Eigen::Vector2d end_tangent = Eigen::Vector2d::UnitX();  ///< unit, direction of travel
+    double length = 0.0;
+  };
+  double project(const Segment& seg, const Eigen::Vector2d& p, double s_lo, double s_hi, double& dist) const;
+  Eigen::Vector2d pointAt(const Segment& seg, double s) const;
+
+  PurePursuitConfig config_;
+  TrackingPath path_;
+  std::vector<Segment> segments_;
+  TrackingStatus status_ = TrackingStatus::Idle;
+  std::size_t current_ = 0;
+  double s_ = 0.0;
+  bool fresh_segment_ = true;
+  double last_speed_cmd_ = 0.0;
+  double last_time_s_ = 0.0;
+  bool have_time_ = false;
+  double wait_start_s_ = -1.0;
+  double progress_ref_s_ = 0.0;
+  double progress_ref_time_s_ = 0.0;
+  PurePursuitOutput last_;
+};
+
+}  // namespace sylva::control

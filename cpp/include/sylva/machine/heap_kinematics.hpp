@@ -1,0 +1,164 @@
+#pragma once
+// Kinematic and hydraulic parameters of HEAP (Menzi Muck M545) and the forward/inverse
+// kinematics of its legs, cabin and arm. Frames (REP 103): `base` has its origin on the
+// ground below the cabin's slewing axis with the chassis level at nominal height, x
+// forward, y left, z up; `cabin` is `base` turned by the cabin yaw about z.
+//
+// Leg i: hip (flexion axis along y, abduction axis along x) at `leg_mount_xyz[i]`; a
+// rigid leg of length `leg_length_m` to the wheel centre; a steering joint about the leg
+// axis; a wheel of radius `wheel_radius_m`. With flexion f and abduction a the wheel centre
+// is  c = hip + Rx(a) Ry(f) [0, 0, -L]^T = hip + L [-sin f, cos f sin a, -cos f cos a]^T.
+//
+// Arm (planar in the cabin x-z plane): boom pivot at (boom_pivot_x_m, boom_pivot_z_m),
+// boom angle q1 from horizontal (+ up), dipper angle q2 relative to the boom (- folds
+// down), telescope extension d along the dipper, gripper hanging `gripper_drop_m` below
+// the tip (the paper fixes gripper roll and pitch). In cabin coordinates (r, z):
+//   tip = pivot + Lb [cos q1, sin q1] + (Ld + d) [cos(q1+q2), sin(q1+q2)],
+//   gripper = tip - [0, gripper_drop_m].
+#include <Eigen/Core>
+#include <array>
+#include <string>
+#include <vector>
+
+#include "sylva/core/config.hpp"
+#include "sylva/core/pose.hpp"
+#include "sylva/machine/hydraulics.hpp"
+#include "sylva/machine/machine.hpp"
+
+namespace sylva::machine {
+
+struct HeapKinematicsConfig {
+  // ---- masses (M545 ~12 t operating weight, split by component size) ----
+  double chassis_mass_kg = 6200.0;   ///< chassis + engine
+  double cabin_mass_kg = 2800.0;     ///< cabin + counterweight
+  double arm_mass_kg = 1000.0;       ///< boom, dipper, telescope and gripper
+  double leg_mass_kg = 250.0;        ///< one leg (x4)
+  double wheel_mass_kg = 250.0;      ///< one wheel + hub motor (x4); total 12 t
+  /// Chassis principal inertia (kg m^2) about its centre of mass (box 5 x 2.2 x 1 m of 6.2 t).
+  std::vector<double> chassis_inertia_kgm2 = {3000.0, 13400.0, 15400.0};
+
+  // ---- legs, in LF, RF, LR, RR order ----
+  /// Hip joint positions in `base` [x, y, z] x 4. Wheel base ~4.8 m, track ~1.9 m (M545).
+  std::vector<double> leg_mount_xyz = {1.60, 0.95, 1.65, 1.60, -0.95, 1.65, -1.80, 0.95, 1.65, -1.80, -0.95, 1.65};
+  double leg_length_m = 1.30;          ///< hip to wheel centre
+  double wheel_radius_m = 0.55;        ///< M545 forestry tyres ~1.1 m diameter
+  double wheel_width_m = 0.50;
+  /// Neutral flexion: front wheels ahead of the hips (f < 0), rear wheels behind (f > 0),
+  /// so the wheel contacts are on the ground (z = 0) with the chassis at nominal height.
+  double front_flexion_neutral_rad = -0.55;
+  double rear_flexion_neutral_rad = 0.55;
+  double flexion_min_rad = -1.2;       ///< mechanical stops of the hip flexion
+  double flexion_max_rad = 1.2;
+  double abduction_limit_rad = 0.30;   ///< |abduction| (not used by the controllers, paper Sec. 7.1)
+  double steering_limit_rad = 0.60;    ///< |steering| of every leg (~34 deg, M545 all-wheel steering)
+  double steering_rate_radps = 0.40;   ///< steering cylinder speed as joint rate
+  double max_speed_mps = 1.5;          ///< autonomous driving speed limit (site driving)
+  double max_accel_mps2 = 0.5;
+  /// Flexion cylinder lever: joint torque = force * lever (N m per N).
+  double flexion_lever_m = 0.45;
+  double flexion_max_force_n = 4.0e5;  ///< flexion cylinder force limit (350 bar on ~0.011 m^2)
+
+  // ---- cabin ----
+  double cabin_yaw_rate_radps = 0.6;   ///< slewing speed limit (M545 ~6 rpm)
+
+  // ---- arm (reach 8 m = 0.55 + 3.6 + 2.5 + 1.35, paper Sec. 9.2) ----
+  double boom_pivot_x_m = 0.55;
+  double boom_pivot_z_m = 2.20;
+  double boom_length_m = 3.60;
+  double dipper_length_m = 2.50;
+  double telescope_max_m = 1.35;
+  double gripper_drop_m = 0.80;
+  double boom_min_rad = -0.90;
+  double boom_max_rad = 1.20;
+  double dipper_min_rad = -2.70;
+  double dipper_max_rad = 0.10;
+  double gripper_yaw_limit_rad = 3.14159;  ///< rotator turns (nearly) fully
+
+  // ---- hydraulics ----
+  CylinderConfig boom_cylinder{1.0, 1.6, 1.5, 0.16, 0.09, 0.95, 2.55, 0.30, 3.5e7};
+  CylinderConfig dipper_cylinder{0.7, 1.5, 2.9, 0.14, 0.08, 0.85, 2.25, 0.35, 3.5e7};
+  CylinderConfig telescope_cylinder{0.0, 0.0, 0.0, 0.10, 0.06, 2.0, 3.35, 0.40, 3.5e7};
+  /// Pump flow available for the arm (m^3/s): 300 l/min (M545 load-sensing pump class).
+  double pump_flow_max_m3ps = 0.005;
+  HydraulicActuatorConfig steering_actuator{0.04, 0.08, 0.40};
+  HydraulicActuatorConfig arm_actuator{0.04, 0.08, 1.0};
+  HydraulicActuatorConfig cabin_actuator{0.05, 0.2, 0.5};
+
+  int control_rate_hz = 100;  ///< paper Sec. 4.1: control loops at 100 Hz
+
+  /// Defaults of config/machines/heap_kinematics.yaml.
+  static HeapKinematicsConfig heapDefault() { return HeapKinematicsConfig{}; }
+  static HeapKinematicsConfig fromYaml(const std::string& path);
+  static HeapKinematicsConfig fromYamlText(const std::string& text, const std::string& source = "<yaml>");
+  std::string toYaml() const;
+  double totalMassKg() const { return chassis_mass_kg + cabin_mass_kg + arm_mass_kg + 4.0 * (leg_mass_kg + wheel_mass_kg); }
+
+  void visitFields(FieldVisitor& v);
+  void validate() const;
+};
+
+/// Arm joint positions (planar arm + gripper yaw).
+struct ArmJoints {
+  double boom_rad = 0.0;
+  double dipper_rad = -1.5;
+  double telescope_m = 0.0;
+  double gripper_yaw_rad = 0.0;
+};
+
+enum class IkStatus : std::uint8_t { Ok = 0, OutOfReach = 1, JointLimit = 2 };
+
+struct ArmIkSolution {
+  IkStatus status = IkStatus::OutOfReach;
+  double cabin_yaw_rad = 0.0;
+  ArmJoints joints;
+};
+
+/// Forward and inverse kinematics. Immutable after construction; share by const reference.
+class HeapKinematics {
+ public:
+  explicit HeapKinematics(const HeapKinematicsConfig& config = HeapKinematicsConfig{});
+  const HeapKinematicsConfig& config() const { return config_; }
+
+  // ---- legs ----
+  Eigen::Vector3d hip(Leg leg) const;
+  double neutralFlexion(Leg leg) const;
+  /// Wheel centre in `base` for the given flexion and abduction.
+  Eigen::Vector3d wheelCenter(Leg leg, double flexion_rad, double abduction_rad = 0.0) const;
+  /// Lowest wheel point (chassis level).
+  Eigen::Vector3d contactPoint(Leg leg, double flexion_rad, double abduction_rad = 0.0) const;
+  /// Leg IK: flexion and abduction that put the wheel centre closest to `wheel_center`
+  /// (its direction from the hip; the leg length is fixed). False if the direction needs
+  /// a joint beyond its limit (the values are then clamped).
+  bool legIk(Leg leg, const Eigen::Vector3d& wheel_center, double& flexion_rad, double& abduction_rad) const;
+  /// Flexion that puts the hip `hip_height_m` above the contact (on the leg's neutral
+  /// branch); clamped to the reachable range.
+  double flexionForHipHeight(Leg leg, double hip_height_m) const;
+  /// Vertical wheel force from a flexion joint torque (quasi-static): tau = -dx * Fz.
+  double verticalForceFromTorque(Leg leg, double flexion_rad, double torque_nm) const;
+  double torqueFromVerticalForce(Leg leg, double flexion_rad, double force_n) const;
+  /// Wheel contact positions (x, y) at neutral flexion, used by Ackermann steering.
+  std::array<Eigen::Vector2d, kLegCount> neutralContactsXy() const;
+
+  // ---- cabin and arm ----
+  /// Gripper position in the cabin frame.
+  Eigen::Vector3d gripperInCabin(const ArmJoints& q) const;
+  /// Gripper pose in `base`: position and yaw (cabin yaw + gripper yaw), roll/pitch 0.
+  Pose3 gripperInBase(double cabin_yaw_rad, const ArmJoints& q) const;
+  /// d(r, z)/d(boom, dipper, telescope) of the gripper in the cabin plane.
+  Eigen::Matrix<double, 2, 3> armJacobian(const ArmJoints& q) const;
+  /// Arm IK for a gripper position in `base` (cabin faces the target) with the gripper
+  /// yaw chosen so the gripper's world yaw is `gripper_world_yaw_rad` relative to the
+  /// base. Prefers `preferred_telescope_m` and an elbow-down dipper.
+  ArmIkSolution armIk(const Eigen::Vector3d& target_in_base, double gripper_world_yaw_rad = 0.0,
+                      double preferred_telescope_m = 0.5) const;
+  bool armJointsWithinLimits(const ArmJoints& q, double tolerance = 1e-9) const;
+  /// Cylinder lengths [boom, dipper, telescope] for the arm joints.
+  Eigen::Vector3d cylinderLengths(const ArmJoints& q) const;
+  /// Flow the arm needs for the joint velocities [boom, dipper, telescope].
+  double armFlow(const ArmJoints& q, const Eigen::Vector3d& qdot) const;
+
+ private:
+  HeapKinematicsConfig config_;
+};
+
+}  // namespace sylva::machine

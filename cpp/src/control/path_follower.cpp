@@ -1,0 +1,105 @@
+#include "sylva/control/path_follower.hpp"
+
+#include <cmath>
+
+#include "sylva/core/error.hpp"
+
+namespace sylva::control {
+
+void PathFollowerConfig::visitFields(FieldVisitor& v) {
+  v.nested("pursuit", pursuit);
+  v.nested("steering", steering);
+  v.field("timeout_s", timeout_s);
+  v.field("record", record);
+  v.field("record_every", record_every);
+}
+
+void PathFollowerConfig::validate() const {
+  pursuit.validate();
+  steering.validate();
+  require(std::isfinite(timeout_s) && timeout_s > 0.0, "PathFollowerConfig.timeout_s must be > 0");
+  require(record_every >= 1, "PathFollowerConfig.record_every must be >= 1");
+}
+
+PathFollower::PathFollower(const machine::HeapKinematics& kinematics, const PathFollowerConfig& config)
+    : config_(config), pursuit_(config.pursuit), steering_(kinematics, config.steering) {
+  config_.validate();
+}
+
+machine::MachineCommand PathFollower::step(const machine::MachineState& state) {
+  const Pose2 pose = state.base_pose.toPose2();
+  last_ = pursuit_.update(pose, state.forward_speed_mps, state.time_s);
+  const SteeringSolution steer = steering_.solve(last_.curvature_radpm);
+  machine::MachineCommand cmd;
+  cmd.steering_rad = steer.steering_rad;
+  cmd.wheel_speed_mps = last_.speed_mps;
+  cmd.hold_legs = true;
+  cmd.mode_request = machine::MachineMode::Autonomous;
+  return cmd;
+}
+
+FollowResult PathFollower::follow(machine::Machine& machine, const TrackingPath& path,
+                                  const std::function<bool(const machine::MachineState&)>& on_cycle) {
+  pursuit_.setPath(path);
+  FollowResult r;
+  const Pose2 goal = path.segments.back().poses.back();
+  machine::MachineState s = machine.state();
+  const double t0 = s.time_s;
+  Eigen::Vector2d last_pos = s.base_pose.toPose2().translation();
+  double sum = 0.0;
+  double sum2 = 0.0;
+  long n = 0;
+  long cycle = 0;
+  TrackingStatus prev = TrackingStatus::Tracking;
+  while (true) {
+    s = machine.state();
+    const machine::MachineCommand cmd = step(s);
+    const Pose2 pose = s.base_pose.toPose2();
+    const double err = distanceToPath(path, pose.translation());
+    if (last_.status == TrackingStatus::WaitingAtCusp && prev != TrackingStatus::WaitingAtCusp) ++r.cusps_done;
+    prev = last_.status;
+    if (last_.status == TrackingStatus::Tracking) {
+      sum += err;
+      sum2 += err * err;
+      ++n;
+    }
+    r.max_error_m = std::max(r.max_error_m, err);
+    const double step_len = (pose.translation() - last_pos).norm();
+    last_pos = pose.translation();
+    if (s.forward_speed_mps >= 0.0)
+      r.distance_forward_m += step_len;
+    else
+      r.distance_backward_m += step_len;
+    if (config_.record && cycle % config_.record_every == 0)
+      r.trajectory.push_back({s.time_s, pose, s.forward_speed_mps, err, last_.segment_index, last_.status});
+    ++cycle;
+    r.status = last_.status;
+    if (last_.status == TrackingStatus::GoalReached || trackingFailed(last_.status)) break;
+    if (s.time_s - t0 > config_.timeout_s) {
+      r.timed_out = true;
+      break;
+    }
+    if (on_cycle && !on_cycle(s)) break;
+    machine.command(cmd);
+    if (!machine.advance()) {
+      r.machine_fault = true;
+      break;
+    }
+  }
+  // Leave the machine standing.
+  machine::MachineCommand stop;
+  machine.command(stop);
+  s = machine.state();
+  r.duration_s = s.time_s - t0;
+  r.final_position_error_m = (s.base_pose.toPose2().translation() - goal.translation()).norm();
+  if (n > 0) {
+    r.mean_error_m = sum / static_cast<double>(n);
+    r.std_error_m = std::sqrt(std::max(0.0, sum2 / static_cast<double>(n) - r.mean_error_m * r.mean_error_m));
+  }
+  if (config_.record) r.trajectory.push_back({s.time_s, s.base_pose.toPose2(), s.forward_speed_mps,
+                                              distanceToPath(path, s.base_pose.toPose2().translation()),
+                                              last_.segment_index, r.status});
+  return r;
+}
+
+}  // namespace sylva::control

@@ -1,0 +1,79 @@
+#include "qp_solver.hpp"
+
+#include <optimization.h>  // ALGLIB
+
+#include <cmath>
+#include <exception>
+#include <limits>
+
+namespace sylva::control::detail {
+
+QpResult solveQp(const QpProblem& p) noexcept {
+  QpResult result;
+  try {
+    const auto n = static_cast<alglib::ae_int_t>(p.H.rows());
+    if (n == 0 || p.H.cols() != p.H.rows() || p.g.size() != p.H.rows()) return result;
+    alglib::real_2d_array h;
+    h.setlength(n, n);
+    for (alglib::ae_int_t i = 0; i < n; ++i)
+      for (alglib::ae_int_t j = 0; j < n; ++j) h(i, j) = p.H(i, j);
+    alglib::real_1d_array g;
+    g.setlength(n);
+    for (alglib::ae_int_t i = 0; i < n; ++i) g[i] = p.g(i);
+    alglib::minqpstate state;
+    alglib::minqpcreate(n, state);
+    alglib::minqpsetquadraticterm(state, h);
+    alglib::minqpsetlinearterm(state, g);
+    const auto neq = static_cast<alglib::ae_int_t>(p.A_eq.rows());
+    const auto nin = static_cast<alglib::ae_int_t>(p.A_in.rows());
+    if (neq + nin > 0) {
+      alglib::real_2d_array c;
+      c.setlength(neq + nin, n + 1);
+      alglib::integer_1d_array ct;
+      ct.setlength(neq + nin);
+      for (alglib::ae_int_t r = 0; r < neq; ++r) {
+        for (alglib::ae_int_t j = 0; j < n; ++j) c(r, j) = p.A_eq(r, j);
+        c(r, n) = p.b_eq(r);
+        ct[r] = 0;
+      }
+      for (alglib::ae_int_t r = 0; r < nin; ++r) {
+        for (alglib::ae_int_t j = 0; j < n; ++j) c(neq + r, j) = p.A_in(r, j);
+        c(neq + r, n) = p.b_in(r);
+        ct[neq + r] = -1;
+      }
+      alglib::minqpsetlc(state, c, ct);
+    }
+    if (p.lb.size() == p.H.rows() && p.ub.size() == p.H.rows()) {
+      alglib::real_1d_array lb;
+      alglib::real_1d_array ub;
+      lb.setlength(n);
+      ub.setlength(n);
+      for (alglib::ae_int_t i = 0; i < n; ++i) {
+        lb[i] = std::isfinite(p.lb(i)) ? p.lb(i) : alglib::fp_neginf;
+        ub[i] = std::isfinite(p.ub(i)) ? p.ub(i) : alglib::fp_posinf;
+      }
+      alglib::minqpsetbc(state, lb, ub);
+    }
+    // Scale from the Hessian diagonal: ALGLIB's stopping tests use it.
+    alglib::real_1d_array s;
+    s.setlength(n);
+    for (alglib::ae_int_t i = 0; i < n; ++i) s[i] = 1.0;
+    alglib::minqpsetscale(state, s);
+    alglib::minqpsetalgodenseipm(state, 1e-10);
+    alglib::minqpoptimize(state);
+    alglib::real_1d_array x;
+    alglib::minqpreport rep;
+    alglib::minqpresults(state, x, rep);
+    result.termination = static_cast<int>(rep.terminationtype);
+    result.x.resize(p.H.rows());
+    for (alglib::ae_int_t i = 0; i < n; ++i) result.x(i) = x[i];
+    result.ok = rep.terminationtype > 0 && result.x.allFinite();
+  } catch (const alglib::ap_error&) {
+    result.ok = false;
+  } catch (const std::exception&) {
+    result.ok = false;
+  }
+  return result;
+}
+
+}  // namespace sylva::control::detail

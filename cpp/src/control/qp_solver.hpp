@@ -1,0 +1,28 @@
+#pragma once
+// Private wrapper around ALGLIB's dense QP solver (minqp, dense interior point):
+//   min 0.5 x^T H x + g^T x   s.t.  A_eq x = b_eq,  A_in x <= b_in,  lb <= x <= ub.
+// Eigen in, Eigen out; never throws (control loops): failures come back as ok = false.
+#include <Eigen/Core>
+
+namespace sylva::control::detail {
+
+struct QpProblem {
+  Eigen::MatrixXd H;
+  Eigen::VectorXd g;
+  Eigen::MatrixXd A_eq;
+  Eigen::VectorXd b_eq;
+  Eigen::MatrixXd A_in;
+  Eigen::VectorXd b_in;
+  Eigen::VectorXd lb;  ///< empty = unbounded
+  Eigen::VectorXd ub;
+};
+
+struct QpResult {
+  bool ok = false;
+  int termination = 0;  ///< ALGLIB termination type (> 0 success)
+  Eigen::VectorXd x;
+};
+
+QpResult solveQp(const QpProblem& problem) noexcept;
+
+}  // namespace sylva::control::detail

@@ -1,0 +1,285 @@
+#include "sylva/machine/heap_kinematics.hpp"
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <string>
+
+#include "sylva/core/error.hpp"
+
+namespace sylva::machine {
+
+namespace {
+int legIndex(Leg leg) { return static_cast<int>(leg); }
+bool isFront(Leg leg) { return leg == Leg::LeftFront || leg == Leg::RightFront; }
+}  // namespace
+
+HeapKinematicsConfig HeapKinematicsConfig::fromYaml(const std::string& path) {
+  return loadConfigFile<HeapKinematicsConfig>(path);
+}
+HeapKinematicsConfig HeapKinematicsConfig::fromYamlText(const std::string& text, const std::string& source) {
+  return configFromYaml<HeapKinematicsConfig>(text, source);
+}
+std::string HeapKinematicsConfig::toYaml() const { return configToYaml(*this); }
+
+void HeapKinematicsConfig::visitFields(FieldVisitor& v) {
+  v.field("chassis_mass_kg", chassis_mass_kg);
+  v.field("cabin_mass_kg", cabin_mass_kg);
+  v.field("arm_mass_kg", arm_mass_kg);
+  v.field("leg_mass_kg", leg_mass_kg);
+  v.field("wheel_mass_kg", wheel_mass_kg);
+  v.field("chassis_inertia_kgm2", chassis_inertia_kgm2);
+  v.field("leg_mount_xyz", leg_mount_xyz);
+  v.field("leg_length_m", leg_length_m);
+  v.field("wheel_radius_m", wheel_radius_m);
+  v.field("wheel_width_m", wheel_width_m);
+  v.field("front_flexion_neutral_rad", front_flexion_neutral_rad);
+  v.field("rear_flexion_neutral_rad", rear_flexion_neutral_rad);
+  v.field("flexion_min_rad", flexion_min_rad);
+  v.field("flexion_max_rad", flexion_max_rad);
+  v.field("abduction_limit_rad", abduction_limit_rad);
+  v.field("steering_limit_rad", steering_limit_rad);
+  v.field("steering_rate_radps", steering_rate_radps);
+  v.field("max_speed_mps", max_speed_mps);
+  v.field("max_accel_mps2", max_accel_mps2);
+  v.field("flexion_lever_m", flexion_lever_m);
+  v.field("flexion_max_force_n", flexion_max_force_n);
+  v.field("cabin_yaw_rate_radps", cabin_yaw_rate_radps);
+  v.field("boom_pivot_x_m", boom_pivot_x_m);
+  v.field("boom_pivot_z_m", boom_pivot_z_m);
+  v.field("boom_length_m", boom_length_m);
+  v.field("dipper_length_m", dipper_length_m);
+  v.field("telescope_max_m", telescope_max_m);
+  v.field("gripper_drop_m", gripper_drop_m);
+  v.field("boom_min_rad", boom_min_rad);
+  v.field("boom_max_rad", boom_max_rad);
+  v.field("dipper_min_rad", dipper_min_rad);
+  v.field("dipper_max_rad", dipper_max_rad);
+  v.field("gripper_yaw_limit_rad", gripper_yaw_limit_rad);
+  v.nested("boom_cylinder", boom_cylinder);
+  v.nested("dipper_cylinder", dipper_cylinder);
+  v.nested("telescope_cylinder", telescope_cylinder);
+  v.field("pump_flow_max_m3ps", pump_flow_max_m3ps);
+  v.nested("steering_actuator", steering_actuator);
+  v.nested("arm_actuator", arm_actuator);
+  v.nested("cabin_actuator", cabin_actuator);
+  v.field("control_rate_hz", control_rate_hz);
+}
+
+void HeapKinematicsConfig::validate() const {
+  const std::string n = "HeapKinematicsConfig.";
+  auto positive = [&](double value, const char* field) {
+    require(std::isfinite(value) && value > 0.0,
+            n + field + " must be finite and > 0 (got " + std::to_string(value) + ")");
+  };
+  positive(chassis_mass_kg, "chassis_mass_kg");
+  positive(cabin_mass_kg, "cabin_mass_kg");
+  positive(arm_mass_kg, "arm_mass_kg");
+  positive(leg_mass_kg, "leg_mass_kg");
+  positive(wheel_mass_kg, "wheel_mass_kg");
+  require(chassis_inertia_kgm2.size() == 3, n + "chassis_inertia_kgm2 needs 3 values (ixx, iyy, izz)");
+  for (double i : chassis_inertia_kgm2) positive(i, "chassis_inertia_kgm2");
+  require(leg_mount_xyz.size() == 12, n + "leg_mount_xyz needs 12 values (x, y, z of LF, RF, LR, RR), got " +
+                                          std::to_string(leg_mount_xyz.size()));
+  for (double c : leg_mount_xyz) require(std::isfinite(c), n + "leg_mount_xyz must be finite");
+  require(leg_mount_xyz[0] > 0 && leg_mount_xyz[3] > 0 && leg_mount_xyz[6] < 0 && leg_mount_xyz[9] < 0,
+          n + "leg_mount_xyz: front legs need x > 0 and rear legs x < 0");
+  require(leg_mount_xyz[1] > 0 && leg_mount_xyz[7] > 0 && leg_mount_xyz[4] < 0 && leg_mount_xyz[10] < 0,
+          n + "leg_mount_xyz: left legs need y > 0 and right legs y < 0");
+  positive(leg_length_m, "leg_length_m");
+  positive(wheel_radius_m, "wheel_radius_m");
+  positive(wheel_width_m, "wheel_width_m");
+  require(flexion_min_rad < flexion_max_rad, n + "flexion_min_rad must be < flexion_max_rad");
+  require(front_flexion_neutral_rad >= flexion_min_rad && front_flexion_neutral_rad <= flexion_max_rad,
+          n + "front_flexion_neutral_rad must lie within the flexion limits");
+  require(rear_flexion_neutral_rad >= flexion_min_rad && rear_flexion_neutral_rad <= flexion_max_rad,
+          n + "rear_flexion_neutral_rad must lie within the flexion limits");
+  positive(abduction_limit_rad, "abduction_limit_rad");
+  require(std::isfinite(steering_limit_rad) && steering_limit_rad > 0.0 && steering_limit_rad < 1.5,
+          n + "steering_limit_rad must be in (0, 1.5)");
+  positive(steering_rate_radps, "steering_rate_radps");
+  positive(max_speed_mps, "max_speed_mps");
+  positive(max_accel_mps2, "max_accel_mps2");
+  positive(flexion_lever_m, "flexion_lever_m");
+  positive(flexion_max_force_n, "flexion_max_force_n");
+  positive(cabin_yaw_rate_radps, "cabin_yaw_rate_radps");
+  positive(boom_length_m, "boom_length_m");
+  positive(dipper_length_m, "dipper_length_m");
+  positive(telescope_max_m, "telescope_max_m");
+  require(std::isfinite(gripper_drop_m) && gripper_drop_m >= 0.0, n + "gripper_drop_m must be >= 0");
+  require(boom_min_rad < boom_max_rad, n + "boom_min_rad must be < boom_max_rad");
+  require(dipper_min_rad < dipper_max_rad, n + "dipper_min_rad must be < dipper_max_rad");
+  positive(gripper_yaw_limit_rad, "gripper_yaw_limit_rad");
+  boom_cylinder.validate(n + "boom_cylinder");
+  dipper_cylinder.validate(n + "dipper_cylinder");
+  telescope_cylinder.validate(n + "telescope_cylinder");
+  require(telescope_cylinder.linear(), n + "telescope_cylinder must be linear (lever_a_m = 0)");
+  positive(pump_flow_max_m3ps, "pump_flow_max_m3ps");
+  steering_actuator.validate(n + "steering_actuator");
+  arm_actuator.validate(n + "arm_actuator");
+  cabin_actuator.validate(n + "cabin_actuator");
+  require(control_rate_hz > 0 && control_rate_hz <= 1000, n + "control_rate_hz must be in (0, 1000]");
+}
+
+HeapKinematics::HeapKinematics(const HeapKinematicsConfig& config) : config_(config) { config_.validate(); }
+
+Eigen::Vector3d HeapKinematics::hip(Leg leg) const {
+  const auto i = static_cast<std::size_t>(3 * legIndex(leg));
+  return {config_.leg_mount_xyz[i], config_.leg_mount_xyz[i + 1], config_.leg_mount_xyz[i + 2]};
+}
+
+double HeapKinematics::neutralFlexion(Leg leg) const {
+  return isFront(leg) ? config_.front_flexion_neutral_rad : config_.rear_flexion_neutral_rad;
+}
+
+Eigen::Vector3d HeapKinematics::wheelCenter(Leg leg, double f, double a) const {
+  const double l = config_.leg_length_m;
+  return hip(leg) + l * Eigen::Vector3d(-std::sin(f), std::cos(f) * std::sin(a), -std::cos(f) * std::cos(a));
+}
+
+Eigen::Vector3d HeapKinematics::contactPoint(Leg leg, double f, double a) const {
+  return wheelCenter(leg, f, a) - Eigen::Vector3d(0.0, 0.0, config_.wheel_radius_m);
+}
+
+bool HeapKinematics::legIk(Leg leg, const Eigen::Vector3d& wheel_center, double& f, double& a) const {
+  const Eigen::Vector3d d = wheel_center - hip(leg);
+  const double norm = d.norm();
+  if (!(norm > 1e-9)) {
+    f = neutralFlexion(leg);
+    a = 0.0;
+    return false;
+  }
+  const Eigen::Vector3d u = d / norm;  // the leg length is fixed: only the direction counts
+  f = std::asin(std::clamp(-u.x(), -1.0, 1.0));
+  a = std::atan2(u.y(), -u.z());
+  bool ok = true;
+  if (f < config_.flexion_min_rad || f > config_.flexion_max_rad) ok = false;
+  if (std::abs(a) > config_.abduction_limit_rad) ok = false;
+  f = std::clamp(f, config_.flexion_min_rad, config_.flexion_max_rad);
+  a = std::clamp(a, -config_.abduction_limit_rad, config_.abduction_limit_rad);
+  return ok;
+}
+
+double HeapKinematics::flexionForHipHeight(Leg leg, double hip_height_m) const {
+  const double c = std::clamp((hip_height_m - config_.wheel_radius_m) / config_.leg_length_m, 0.0, 1.0);
+  const double mag = std::acos(c);
+  const double f = neutralFlexion(leg) < 0.0 ? -mag : mag;
+  return std::clamp(f, config_.flexion_min_rad, config_.flexion_max_rad);
+}
+
+double HeapKinematics::verticalForceFromTorque(Leg leg, double f, double torque_nm) const {
+  const double dx = wheelCenter(leg, f).x() - hip(leg).x();
+  if (std::abs(dx) < 1e-6) return 0.0;  // leg vertical: flexion torque carries no vertical load
+  return -torque_nm / dx;
+}
+
+double HeapKinematics::torqueFromVerticalForce(Leg leg, double f, double force_n) const {
+  const double dx = wheelCenter(leg, f).x() - hip(leg).x();
+  return -dx * force_n;
+}
+
+std::array<Eigen::Vector2d, kLegCount> HeapKinematics::neutralContactsXy() const {
+  std::array<Eigen::Vector2d, kLegCount> out;
+  for (int i = 0; i < kLegCount; ++i) {
+    const Leg leg = static_cast<Leg>(i);
+    out[static_cast<std::size_t>(i)] = contactPoint(leg, neutralFlexion(leg)).head<2>();
+  }
+  return out;
+}
+
+Eigen::Vector3d HeapKinematics::gripperInCabin(const ArmJoints& q) const {
+  const double a1 = q.boom_rad;
+  const double a12 = q.boom_rad + q.dipper_rad;
+  const double outer = config_.dipper_length_m + q.telescope_m;
+  const double r = config_.boom_pivot_x_m + config_.boom_length_m * std::cos(a1) + outer * std::cos(a12);
+  const double z = config_.boom_pivot_z_m + config_.boom_length_m * std::sin(a1) + outer * std::sin(a12) -
+                   config_.gripper_drop_m;
+  return {r, 0.0, z};
+}
+
+Pose3 HeapKinematics::gripperInBase(double cabin_yaw_rad, const ArmJoints& q) const {
+  const Eigen::Vector3d p = gripperInCabin(q);
+  const Eigen::AngleAxisd cabin(cabin_yaw_rad, Eigen::Vector3d::UnitZ());
+  return Pose3::fromRpy(cabin * p, 0.0, 0.0, wrapAngle(cabin_yaw_rad + q.gripper_yaw_rad));
+}
+
+Eigen::Matrix<double, 2, 3> HeapKinematics::armJacobian(const ArmJoints& q) const {
+  const double a1 = q.boom_rad;
+  const double a12 = q.boom_rad + q.dipper_rad;
+  const double lb = config_.boom_length_m;
+  const double lo = config_.dipper_length_m + q.telescope_m;
+  Eigen::Matrix<double, 2, 3> j;
+  j << -lb * std::sin(a1) - lo * std::sin(a12), -lo * std::sin(a12), std::cos(a12),
+      lb * std::cos(a1) + lo * std::cos(a12), lo * std::cos(a12), std::sin(a12);
+  return j;
+}
+
+bool HeapKinematics::armJointsWithinLimits(const ArmJoints& q, double tol) const {
+  const auto& c = config_;
+  if (q.boom_rad < c.boom_min_rad - tol || q.boom_rad > c.boom_max_rad + tol) return false;
+  if (q.dipper_rad < c.dipper_min_rad - tol || q.dipper_rad > c.dipper_max_rad + tol) return false;
+  if (q.telescope_m < -tol || q.telescope_m > c.telescope_max_m + tol) return false;
+  if (std::abs(q.gripper_yaw_rad) > c.gripper_yaw_limit_rad + tol) return false;
+  const Eigen::Vector3d l = cylinderLengths(q);
+  const CylinderConfig* cyl[3] = {&c.boom_cylinder, &c.dipper_cylinder, &c.telescope_cylinder};
+  for (int i = 0; i < 3; ++i) {
+    if (l[i] < cyl[i]->stroke_min_m - tol || l[i] > cyl[i]->stroke_max_m + tol) return false;
+  }
+  return true;
+}
+
+Eigen::Vector3d HeapKinematics::cylinderLengths(const ArmJoints& q) const {
+  return {config_.boom_cylinder.length(q.boom_rad), config_.dipper_cylinder.length(q.dipper_rad),
+          config_.telescope_cylinder.length(q.telescope_m)};
+}
+
+double HeapKinematics::armFlow(const ArmJoints& q, const Eigen::Vector3d& qdot) const {
+  return config_.boom_cylinder.flow(q.boom_rad, qdot[0]) + config_.dipper_cylinder.flow(q.dipper_rad, qdot[1]) +
+         config_.telescope_cylinder.flow(q.telescope_m, qdot[2]);
+}
+
+ArmIkSolution HeapKinematics::armIk(const Eigen::Vector3d& target, double gripper_world_yaw_rad,
+                                    double preferred_telescope_m) const {
+  ArmIkSolution best;
+  const double horizontal = std::hypot(target.x(), target.y());
+  best.cabin_yaw_rad = horizontal > 1e-9 ? std::atan2(target.y(), target.x()) : 0.0;
+  const double r = horizontal - config_.boom_pivot_x_m;
+  const double z = target.z() + config_.gripper_drop_m - config_.boom_pivot_z_m;
+  const double dist = std::hypot(r, z);
+  const double lb = config_.boom_length_m;
+  // Scan telescope extensions from the preferred one outwards: the first that gives a
+  // two-link solution within every joint and cylinder limit wins (closest to preferred).
+  const int steps = 60;
+  const double tmax = config_.telescope_max_m;
+  const double t0 = std::clamp(preferred_telescope_m, 0.0, tmax);
+  bool reachable = false;
+  for (int k = 0; k <= 2 * steps; ++k) {
+    const double offset = (k % 2 == 0 ? 1.0 : -1.0) * tmax * static_cast<double>((k + 1) / 2) / steps;
+    const double t = t0 + offset;
+    if (t < -1e-12 || t > tmax + 1e-12) continue;
+    const double lo = config_.dipper_length_m + t;
+    const double c2 = (dist * dist - lb * lb - lo * lo) / (2.0 * lb * lo);
+    if (c2 < -1.0 || c2 > 1.0) continue;
+    reachable = true;
+    // Elbow down: the dipper folds downwards relative to the boom (q2 <= 0).
+    const double q2 = -std::acos(c2);
+    const double q1 = std::atan2(z, r) - std::atan2(lo * std::sin(q2), lb + lo * std::cos(q2));
+    ArmJoints q;
+    q.boom_rad = q1;
+    q.dipper_rad = q2;
+    q.telescope_m = std::clamp(t, 0.0, tmax);
+    q.gripper_yaw_rad = wrapAngle(gripper_world_yaw_rad - best.cabin_yaw_rad);
+    if (armJointsWithinLimits(q, 1e-9)) {
+      best.joints = q;
+      best.status = IkStatus::Ok;
+      return best;
+    }
+    if (best.status == IkStatus::OutOfReach) best.joints = q;
+    best.status = IkStatus::JointLimit;
+  }
+  if (!reachable) best.status = IkStatus::OutOfReach;
+  return best;
+}
+
+}  // namespace sylva::machine

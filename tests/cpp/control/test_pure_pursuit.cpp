@@ -1,0 +1,238 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "sylva/control/pure_pursuit.hpp"
+#include "sylva/core/error.hpp"
+
+using namespace sylva;
+using namespace sylva::control;
+
+namespace {
+
+TrackingSegment straight(Eigen::Vector2d a, Eigen::Vector2d b, DriveDirection dir, double spacing = 0.25) {
+  TrackingSegment s;
+  s.direction = dir;
+  const Eigen::Vector2d d = b - a;
+  double yaw = std::atan2(d.y(), d.x());
+  if (dir == DriveDirection::Backward) yaw = wrapAngle(yaw + M_PI);
+  const int n = std::max(1, static_cast<int>(std::ceil(d.norm() / spacing)));
+  for (int i = 0; i <= n; ++i) {
+    const Eigen::Vector2d p = a + d * (static_cast<double>(i) / n);
+    s.poses.emplace_back(p.x(), p.y(), yaw);
+  }
+  return s;
+}
+
+struct KinematicSim {
+  Pose2 pose;
+  double speed = 0.0;
+  double kappa = 0.0;
+  double time = 0.0;
+  // First-order lags stand in for the machine dynamics.
+  void step(const PurePursuitOutput& u, double dt) {
+    speed += (u.speed_mps - speed) * std::min(1.0, dt / 0.3);
+    kappa += (u.curvature_radpm - kappa) * std::min(1.0, dt / 0.2);
+    pose.yaw_rad = wrapAngle(pose.yaw_rad + speed * kappa * dt);
+    pose.x += speed * std::cos(pose.yaw_rad) * dt;
+    pose.y += speed * std::sin(pose.yaw_rad) * dt;
+    time += dt;
+  }
+};
+
+struct RunResult {
+  TrackingStatus status = TrackingStatus::Idle;
+  double max_error = 0.0;
+  double mean_error = 0.0;
+  int cusp_waits = 0;
+  Pose2 final_pose;
+};
+
+RunResult run(PurePursuit& pp, KinematicSim sim, const TrackingPath& path, double max_time = 300.0) {
+  RunResult r;
+  double sum = 0.0;
+  int n = 0;
+  TrackingStatus prev = TrackingStatus::Tracking;
+  while (sim.time < max_time) {
+    const auto u = pp.update(sim.pose, sim.speed, sim.time);
+    if (u.status == TrackingStatus::WaitingAtCusp && prev != TrackingStatus::WaitingAtCusp) ++r.cusp_waits;
+    prev = u.status;
+    if (u.status == TrackingStatus::GoalReached || trackingFailed(u.status)) {
+      r.status = u.status;
+      break;
+    }
+    sim.step(u, 0.01);
+    const double e = distanceToPath(path, sim.pose.translation());
+    r.max_error = std::max(r.max_error, e);
+    sum += e;
+    ++n;
+  }
+  r.mean_error = n ? sum / n : 0.0;
+  r.final_pose = sim.pose;
+  return r;
+}
+
+}  // namespace
+
+TEST(PurePursuit, TracksAStraightLineFromAnOffset) {
+  TrackingPath path;
+  path.segments.push_back(straight({0, 0}, {30, 0}, DriveDirection::Forward));
+  PurePursuit pp;
+  pp.setPath(path);
+  KinematicSim sim;
+  sim.pose = Pose2(0.0, 0.5, 0.0);
+  const auto r = run(pp, sim, path);
+  EXPECT_EQ(r.status, TrackingStatus::GoalReached);
+  EXPECT_LT(std::abs(r.final_pose.y), 0.05);
+  EXPECT_NEAR(r.final_pose.x, 30.0, 0.3);
+}
+
+TEST(PurePursuit, TracksAnArcWithSmallError) {
+  TrackingPath path;
+  TrackingSegment arc;
+  const double radius = 10.0;
+  for (int i = 0; i <= 100; ++i) {
+    const double t = M_PI / 2 * i / 100.0;
+    arc.poses.emplace_back(radius * std::sin(t), radius * (1 - std::cos(t)), t);
+  }
+  path.segments.push_back(arc);
+  PurePursuit pp;
+  pp.setPath(path);
+  const auto r = run(pp, KinematicSim{}, path);
+  EXPECT_EQ(r.status, TrackingStatus::GoalReached);
+  EXPECT_LT(r.mean_error, 0.10);
+}
+
+TEST(PurePursuit, StopsAndWaitsAtCuspsThenReverses) {
+  TrackingPath path;
+  path.segments.push_back(straight({0, 0}, {10, 0}, DriveDirection::Forward));
+  path.segments.push_back(straight({10, 0}, {3, 0}, DriveDirection::Backward));
+  path.segments.push_back(straight({3, 0}, {12, 0}, DriveDirection::Forward));
+  ASSERT_EQ(path.cuspCount(), 2);
+  PurePursuitConfig cfg;
+  cfg.cusp_wait_s = 2.0;
+  PurePursuit pp(cfg);
+  pp.setPath(path);
+  KinematicSim sim;
+  double wait_time = 0.0;
+  bool reversed = false;
+  TrackingStatus status = TrackingStatus::Tracking;
+  while (sim.time < 200.0) {
+    const auto u = pp.update(sim.pose, sim.speed, sim.time);
+    status = u.status;
+    if (status == TrackingStatus::GoalReached || trackingFailed(status)) break;
+    if (status == TrackingStatus::WaitingAtCusp) {
+      wait_time += 0.01;
+      EXPECT_EQ(u.speed_mps, 0.0);
+    }
+    if (u.speed_mps < 0.0) reversed = true;
+    sim.step(u, 0.01);
+  }
+  EXPECT_EQ(status, TrackingStatus::GoalReached);
+  EXPECT_TRUE(reversed);
+  EXPECT_GE(wait_time, 2 * 2.0 - 0.05);  // two cusps, each >= cusp_wait_s of machine time
+  EXPECT_NEAR(sim.pose.x, 12.0, 0.3);
+}
+
+TEST(PurePursuit, BackwardSegmentTurning) {
+  // Reverse along an arc: the machine keeps its heading opposite to the travel direction.
+  TrackingPath path;
+  TrackingSegment arc;
+  arc.direction = DriveDirection::Backward;
+  for (int i = 0; i <= 80; ++i) {
+    const double t = M_PI / 2 * i / 80.0;
+    // Moving along -x while heading +x, curving to y > 0.
+    arc.poses.emplace_back(-10.0 * std::sin(t), 10.0 * (1 - std::cos(t)), -t);
+  }
+  path.segments.push_back(arc);
+  PurePursuit pp;
+  pp.setPath(path);
+  const auto r = run(pp, KinematicSim{}, path);
+  EXPECT_EQ(r.status, TrackingStatus::GoalReached);
+  EXPECT_LT(r.mean_error, 0.12);
+}
+
+TEST(PurePursuit, OnePointSegmentsAndSharpCuspsDoNotThrow) {
+  TrackingPath path;
+  path.segments.push_back(straight({0, 0}, {6, 0}, DriveDirection::Forward));
+  TrackingSegment point;
+  point.direction = DriveDirection::Backward;
+  point.poses.emplace_back(6.0, 0.0, 0.0);  // a degenerate segment at the cusp
+  path.segments.push_back(point);
+  TrackingSegment sharp;  // reverses back at 30 deg: a sharp cusp
+  sharp.direction = DriveDirection::Backward;
+  for (int i = 0; i <= 20; ++i) sharp.poses.emplace_back(6.0 - 0.3 * i * std::cos(0.5), 0.3 * i * std::sin(0.5), -0.5);
+  path.segments.push_back(sharp);
+  TrackingSegment last;
+  last.direction = DriveDirection::Forward;
+  last.poses.push_back(sharp.poses.back());
+  path.segments.push_back(last);
+  PurePursuit pp;
+  EXPECT_NO_THROW(pp.setPath(path));
+  const auto r = run(pp, KinematicSim{}, path, 200.0);
+  // The 30 deg cusp is sharper than the 8.3 m turning radius allows: the end may be missed
+  // by a little, but the run must end cleanly (goal or goal-missed signal), never throw or hang.
+  EXPECT_TRUE(r.status == TrackingStatus::GoalReached || r.status == TrackingStatus::FailedGoalMissed)
+      << trackingStatusName(r.status);
+  EXPECT_LT((r.final_pose.translation() - sharp.poses.back().translation()).norm(), 1.5);
+  EXPECT_EQ(r.cusp_waits, 2);
+}
+
+TEST(PurePursuit, SinglePoseGoal) {
+  TrackingPath path;
+  TrackingSegment seg;
+  seg.poses.emplace_back(5.0, 0.0, 0.0);
+  path.segments.push_back(seg);
+  PurePursuit pp;
+  pp.setPath(path);
+  const auto r = run(pp, KinematicSim{}, path, 100.0);
+  EXPECT_EQ(r.status, TrackingStatus::GoalReached);
+  EXPECT_NEAR(r.final_pose.x, 5.0, 0.3);
+}
+
+TEST(PurePursuit, FailureSignals) {
+  TrackingPath path;
+  path.segments.push_back(straight({0, 0}, {20, 0}, DriveDirection::Forward));
+  PurePursuit pp;
+  pp.setPath(path);
+  // Far from the path: off-path failure, zero speed.
+  auto u = pp.update(Pose2(5.0, 3.0, 0.0), 0.0, 0.0);
+  EXPECT_EQ(u.status, TrackingStatus::FailedOffPath);
+  EXPECT_EQ(u.speed_mps, 0.0);
+  // Stuck machine: no progress for longer than the timeout (machine time).
+  pp.setPath(path);
+  TrackingStatus s = TrackingStatus::Tracking;
+  for (int i = 0; i < 2000 && !trackingFailed(s); ++i) s = pp.update(Pose2(0.0, 0.1, 0.0), 0.0, 0.01 * i).status;
+  EXPECT_EQ(s, TrackingStatus::FailedNoProgress);
+  // Garbage pose: no throw, zero command.
+  pp.setPath(path);
+  u = pp.update(Pose2(std::nan(""), 0.0, 0.0), 0.0, 0.0);
+  EXPECT_EQ(u.speed_mps, 0.0);
+}
+
+TEST(PurePursuit, InvalidInput) {
+  PurePursuit pp;
+  EXPECT_THROW(pp.setPath(TrackingPath{}), InvalidArgument);
+  TrackingPath p;
+  p.segments.emplace_back();
+  EXPECT_THROW(pp.setPath(p), InvalidArgument);
+  PurePursuitConfig c;
+  c.lookahead_max_m = 0.5;
+  EXPECT_THROW(PurePursuit{c}, InvalidArgument);
+  EXPECT_EQ(pp.update(Pose2(), 0.0, 0.0).status, TrackingStatus::Idle);
+}
+
+TEST(TrackingPath, FromPosesSplitsAtCusps) {
+  std::vector<Pose2> poses = {{0, 0, 0}, {1, 0, 0}, {2, 0, 0}, {1, 0, 0}, {0, 0, 0}, {1, 0, 0}};
+  const auto path = TrackingPath::fromPosesInferDirection(poses);
+  ASSERT_EQ(path.segments.size(), 3u);
+  EXPECT_EQ(path.segments[0].direction, DriveDirection::Forward);
+  EXPECT_EQ(path.segments[1].direction, DriveDirection::Backward);
+  EXPECT_EQ(path.cuspCount(), 2);
+  EXPECT_NEAR(path.length(), 5.0, 1e-12);
+  EXPECT_NEAR(path.backwardLength(), 2.0, 1e-12);
+  EXPECT_THROW(TrackingPath::fromPoses(poses, {1, 1}), InvalidArgument);
+  const auto r = path.resampled(0.1);
+  EXPECT_NEAR(r.length(), 5.0, 1e-9);
+  EXPECT_GE(r.poseCount(), 50u);
+}
