@@ -1,0 +1,141 @@
+#pragma once
+// Iterators over the cells of a GridMap (grid_map library style): a submap (index box),
+// a polygon, a circle and a line segment. A cell belongs to a polygon or circle when its
+// centre does (Polygon2::contains: points on an edge are inside); a line visits every
+// cell the segment touches (a supercover: a segment crossing exactly through a cell corner
+// also visits both cells beside the corner). Everything is clipped to the map.
+//
+//   for (PolygonIterator it(map, polygon); !it.isPastEnd(); ++it) { CellIndex idx = *it; }
+//   for (CellIndex idx : PolygonCells(map, polygon)) { ... }
+//
+// The iterators are cheap to copy; they keep a pointer to the map, which must outlive them.
+// Order: submap, polygon and circle iterate row by row (iy outer, ix inner, matching the
+// layer memory); a line goes from its start to its end.
+#include <Eigen/Core>
+#include <vector>
+
+#include "sylva/core/polygon.hpp"
+#include "sylva/mapping/grid_map.hpp"
+
+namespace sylva::mapping {
+
+/// End marker of the cell ranges (an iterator compares unequal to it until it is past the end).
+struct CellsEnd {};
+
+/// Cells of an index box [start, start + size), clipped to the map.
+class SubmapIterator {
+ public:
+  SubmapIterator(const GridMap& map, const CellIndex& start, const CellIndex& size);
+  /// Cells overlapping the box [min_m, max_m] (map coordinates).
+  SubmapIterator(const GridMap& map, const Eigen::Vector2d& min_m, const Eigen::Vector2d& max_m);
+  CellIndex operator*() const { return current_; }
+  SubmapIterator& operator++();
+  bool isPastEnd() const { return past_end_; }
+  bool operator!=(CellsEnd) const { return !past_end_; }
+
+ private:
+  void initialise(CellIndex lo, CellIndex hi, const GridMap& map);
+  CellIndex lo_{0, 0}, hi_{-1, -1}, current_{0, 0};
+  bool past_end_ = true;
+};
+
+/// Cells whose centre is inside (or on the boundary of) a polygon in map coordinates.
+/// Throws InvalidArgument for a polygon with < 3 vertices, non-finite vertices or no area.
+class PolygonIterator {
+ public:
+  PolygonIterator(const GridMap& map, const Polygon2& polygon);
+  CellIndex operator*() const { return *box_; }
+  PolygonIterator& operator++();
+  bool isPastEnd() const { return box_.isPastEnd(); }
+  bool operator!=(CellsEnd) const { return !isPastEnd(); }
+
+ private:
+  bool currentInside() const;
+  const GridMap* map_;
+  Polygon2 polygon_;
+  SubmapIterator box_;
+};
+
+/// Cells whose centre is within `radius_m` of `centre` (map coordinates).
+class CircleIterator {
+ public:
+  CircleIterator(const GridMap& map, const Eigen::Vector2d& centre, double radius_m);
+  CellIndex operator*() const { return *box_; }
+  CircleIterator& operator++();
+  bool isPastEnd() const { return box_.isPastEnd(); }
+  bool operator!=(CellsEnd) const { return !isPastEnd(); }
+
+ private:
+  bool currentInside() const;
+  const GridMap* map_;
+  Eigen::Vector2d centre_;
+  double radius2_;
+  SubmapIterator box_;
+};
+
+/// Every cell the segment [start, end] (map coordinates) touches, from start to end,
+/// each once; cells outside the map are skipped.
+class LineIterator {
+ public:
+  LineIterator(const GridMap& map, const Eigen::Vector2d& start_m, const Eigen::Vector2d& end_m);
+  /// The segment between two cell centres (the cells need not be inside the map).
+  LineIterator(const GridMap& map, const CellIndex& start, const CellIndex& end);
+  CellIndex operator*() const { return cells_[next_]; }
+  LineIterator& operator++() {
+    ++next_;
+    return *this;
+  }
+  bool isPastEnd() const { return next_ >= cells_.size(); }
+  bool operator!=(CellsEnd) const { return !isPastEnd(); }
+
+ private:
+  void trace(const GridMap& map, Eigen::Vector2d a, Eigen::Vector2d b);
+  std::vector<CellIndex> cells_;  // a segment has few cells; tracing them up front keeps ++ trivial
+  std::size_t next_ = 0;
+};
+
+/// A range over an iterator, for range-based for loops and for collecting the cells.
+template <class Iterator>
+class CellRange {
+ public:
+  explicit CellRange(Iterator begin) : begin_(std::move(begin)) {}
+  Iterator begin() const { return begin_; }
+  CellsEnd end() const { return {}; }
+  std::vector<CellIndex> toVector() const {
+    std::vector<CellIndex> out;
+    for (Iterator it = begin_; !it.isPastEnd(); ++it) out.push_back(*it);
+    return out;
+  }
+
+ private:
+  Iterator begin_;
+};
+
+class SubmapCells : public CellRange<SubmapIterator> {
+ public:
+  SubmapCells(const GridMap& map, const CellIndex& start, const CellIndex& size)
+      : CellRange(SubmapIterator(map, start, size)) {}
+  SubmapCells(const GridMap& map, const Eigen::Vector2d& min_m, const Eigen::Vector2d& max_m)
+      : CellRange(SubmapIterator(map, min_m, max_m)) {}
+};
+
+class PolygonCells : public CellRange<PolygonIterator> {
+ public:
+  PolygonCells(const GridMap& map, const Polygon2& polygon) : CellRange(PolygonIterator(map, polygon)) {}
+};
+
+class CircleCells : public CellRange<CircleIterator> {
+ public:
+  CircleCells(const GridMap& map, const Eigen::Vector2d& centre, double radius_m)
+      : CellRange(CircleIterator(map, centre, radius_m)) {}
+};
+
+class LineCells : public CellRange<LineIterator> {
+ public:
+  LineCells(const GridMap& map, const Eigen::Vector2d& start_m, const Eigen::Vector2d& end_m)
+      : CellRange(LineIterator(map, start_m, end_m)) {}
+  LineCells(const GridMap& map, const CellIndex& start, const CellIndex& end)
+      : CellRange(LineIterator(map, start, end)) {}
+};
+
+}  // namespace sylva::mapping

@@ -1,0 +1,41 @@
+#pragma once
+// Occupancy from traversability (paper Sec. "Traversability Estimation": any value below
+// 0.5 is an obstacle, higher values are free). Layer "occupancy": 1 = obstacle, 0 = free,
+// NaN = unknown (only with unknown_as = "unknown"; by default unknown is an obstacle so
+// that planners never drive where nothing was seen).
+#include <cstddef>
+#include <string>
+
+#include "sylva/core/config.hpp"
+#include "sylva/mapping/grid_map.hpp"
+
+namespace sylva::mapping {
+
+struct OccupancyConfig {
+  std::string traversability_layer = "traversability";
+  double obstacle_below = 0.5;        // paper: traversability < 0.5 is an obstacle
+  std::string unknown_as = "obstacle";  // "obstacle" | "free" | "unknown" (NaN); safe default for planners
+
+  void visitFields(FieldVisitor& v);
+  void validate() const;
+};
+
+struct OccupancyResult {
+  std::size_t obstacle_cells = 0;
+  std::size_t free_cells = 0;
+  std::size_t unknown_cells = 0;  ///< cells left NaN
+  std::size_t unknown_input_cells = 0;  ///< cells whose traversability was NaN
+};
+
+class Occupancy {
+ public:
+  explicit Occupancy(OccupancyConfig config = {});
+  const OccupancyConfig& config() const { return config_; }
+  /// Writes layer "occupancy". Throws InvalidArgument if the traversability layer is missing.
+  OccupancyResult compute(GridMap& map) const;
+
+ private:
+  OccupancyConfig config_;
+};
+
+}  // namespace sylva::mapping

@@ -1,0 +1,84 @@
+#pragma once
+// Geometric traversability of an elevation map (paper Sec. "Traversability Estimation",
+// following Wermelinger et al. 2016, "Navigation planning for legged robots in challenging
+// terrain"): slope, roughness and step height over local patches, each mapped to [0, 1]
+// as 1 - value / critical (clamped), combined as a weighted sum. The trunks of trees come
+// out as obstacles by their step height alone (no trunk segmentation).
+// Equations and the choice of critical values: docs/mapping_traversability.md.
+//
+// Layers written (names are an API, constants below):
+//   "slope"          [rad]  angle between the patch's fitted plane normal and z
+//   "roughness"      [m]    standard deviation of the patch about that plane
+//   "step_height"    [m]    step height after the second pass (see config)
+//   "traversability" [0,1]  1 = safe to drive, 0 = not; NaN = unknown (policy "ignore")
+#include <cstddef>
+#include <string>
+
+#include "sylva/core/config.hpp"
+#include "sylva/mapping/grid_map.hpp"
+
+namespace sylva::mapping {
+
+class MapCorrections;
+
+namespace layers {
+inline constexpr const char* kElevation = "elevation";
+inline constexpr const char* kSlope = "slope";
+inline constexpr const char* kRoughness = "roughness";
+inline constexpr const char* kStepHeight = "step_height";
+inline constexpr const char* kTraversability = "traversability";
+inline constexpr const char* kOccupancy = "occupancy";
+}  // namespace layers
+
+/// What an unknown (NaN) elevation cell means.
+enum class UnknownPolicy {
+  Obstacle,  ///< a patch with any unknown cell (or an unknown centre) is not traversable (0)
+  Free,      ///< unknown cells are left out of the patches; an unknown cell without enough known neighbours is 1
+  Ignore,    ///< unknown cells are left out; a cell (even an unknown one) is evaluated if enough known cells remain, else NaN
+};
+/// "obstacle", "free", "ignore".
+std::string toString(UnknownPolicy policy);
+UnknownPolicy unknownPolicyFromString(const std::string& name);
+
+struct TraversabilityConfig {
+  std::string elevation_layer = layers::kElevation;
+  double patch_radius_m = 0.3;       // paper Sec. traversability: local terrain patches of 0.3 m radius
+  double step_first_radius_m = 0.15;  // Wermelinger 2016 step filter, 1st window: the 8 neighbours at 0.1 m cells
+  double critical_slope_deg = 30.0;  // Wermelinger 2016 uses 30 deg; HEAP's chassis control handles less, risk of slipping above
+  double critical_step_m = 0.4;      // HEAP's ~1.1 m wheels climb ~0.4 m; with weight 0.8 a 0.25 m step on flat ground is already an obstacle
+  double critical_roughness_m = 0.1;  // Wermelinger-style roughness limit scaled to HEAP (unused by default weights)
+  int step_critical_cells = 5;       // Wermelinger 2016: cells above the critical step needed for the full step height
+  double weight_slope = 0.2;         // paper: 20 % slope (prevents slipping on steep slopes)
+  double weight_step = 0.8;          // paper: 80 % step (chassis control overcomes slopes and rough ground)
+  double weight_roughness = 0.0;     // paper: slope + step only
+  std::string unknown_policy = "ignore";  // evaluate from the known cells; planners treat NaN via OccupancyConfig
+  double min_known_fraction = 0.5;   // "ignore": share of a patch's in-map cells that must be known
+
+  void visitFields(FieldVisitor& v);
+  void validate() const;
+  UnknownPolicy unknownPolicy() const { return unknownPolicyFromString(unknown_policy); }
+};
+
+struct TraversabilityResult {
+  std::size_t cells = 0;          ///< cells in the map
+  std::size_t cells_known = 0;    ///< cells with a finite traversability
+  std::size_t corrected_cells = 0;  ///< cell writes by the corrections
+  double time_s = 0.0;
+};
+
+class Traversability {
+ public:
+  explicit Traversability(TraversabilityConfig config = {});
+  const TraversabilityConfig& config() const { return config_; }
+
+  /// Computes the four layers from the elevation layer, replacing existing ones, then
+  /// applies `corrections` (if given) to "traversability". Parallel over rows (TBB); the
+  /// result does not depend on the thread count. Throws InvalidArgument if the elevation
+  /// layer is missing.
+  TraversabilityResult compute(GridMap& map, const MapCorrections* corrections = nullptr) const;
+
+ private:
+  TraversabilityConfig config_;
+};
+
+}  // namespace sylva::mapping

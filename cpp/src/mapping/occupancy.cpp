@@ -1,0 +1,50 @@
+#include "sylva/mapping/occupancy.hpp"
+
+#include <cmath>
+
+#include "sylva/core/error.hpp"
+
+namespace sylva::mapping {
+
+void OccupancyConfig::visitFields(FieldVisitor& v) {
+  v.field("traversability_layer", traversability_layer);
+  v.field("obstacle_below", obstacle_below);
+  v.field("unknown_as", unknown_as);
+}
+
+void OccupancyConfig::validate() const {
+  require(!traversability_layer.empty(), "OccupancyConfig.traversability_layer must not be empty");
+  require(std::isfinite(obstacle_below) && obstacle_below >= 0.0 && obstacle_below <= 1.0,
+          "OccupancyConfig.obstacle_below must be in [0, 1], got " + std::to_string(obstacle_below));
+  require(unknown_as == "obstacle" || unknown_as == "free" || unknown_as == "unknown",
+          "OccupancyConfig.unknown_as: '" + unknown_as + "' is not one of 'obstacle', 'free', 'unknown'");
+}
+
+Occupancy::Occupancy(OccupancyConfig config) : config_(std::move(config)) { config_.validate(); }
+
+OccupancyResult Occupancy::compute(GridMap& map) const {
+  const Layer& trav = map.get(config_.traversability_layer);
+  const float unknown_value =
+      config_.unknown_as == "obstacle" ? 1.0f : (config_.unknown_as == "free" ? 0.0f : kUnknown);
+  const float threshold = static_cast<float>(config_.obstacle_below);
+  Layer occ(trav.rows(), trav.cols());
+  OccupancyResult r;
+  const float* t = trav.data();
+  float* o = occ.data();
+  const Eigen::Index n = trav.size();
+  for (Eigen::Index i = 0; i < n; ++i) {
+    if (std::isnan(t[i])) {
+      ++r.unknown_input_cells;
+      o[i] = unknown_value;
+    } else {
+      o[i] = t[i] < threshold ? 1.0f : 0.0f;
+    }
+    if (std::isnan(o[i])) ++r.unknown_cells;
+    else if (o[i] > 0.5f) ++r.obstacle_cells;
+    else ++r.free_cells;
+  }
+  map.add("occupancy", occ);
+  return r;
+}
+
+}  // namespace sylva::mapping

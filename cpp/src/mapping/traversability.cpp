@@ -1,0 +1,244 @@
+#include "sylva/mapping/traversability.hpp"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <vector>
+
+#include "sylva/core/error.hpp"
+#include "sylva/core/logging.hpp"
+#include "sylva/mapping/map_corrections.hpp"
+
+namespace sylva::mapping {
+
+std::string toString(UnknownPolicy policy) {
+  switch (policy) {
+    case UnknownPolicy::Obstacle: return "obstacle";
+    case UnknownPolicy::Free: return "free";
+    case UnknownPolicy::Ignore: return "ignore";
+  }
+  return "ignore";
+}
+
+UnknownPolicy unknownPolicyFromString(const std::string& name) {
+  if (name == "obstacle") return UnknownPolicy::Obstacle;
+  if (name == "free") return UnknownPolicy::Free;
+  if (name == "ignore") return UnknownPolicy::Ignore;
+  throw InvalidArgument("TraversabilityConfig.unknown_policy: '" + name +
+                        "' is not one of 'obstacle', 'free', 'ignore'");
+}
+
+void TraversabilityConfig::visitFields(FieldVisitor& v) {
+  v.field("elevation_layer", elevation_layer);
+  v.field("patch_radius_m", patch_radius_m);
+  v.field("step_first_radius_m", step_first_radius_m);
+  v.field("critical_slope_deg", critical_slope_deg);
+  v.field("critical_step_m", critical_step_m);
+  v.field("critical_roughness_m", critical_roughness_m);
+  v.field("step_critical_cells", step_critical_cells);
+  v.field("weight_slope", weight_slope);
+  v.field("weight_step", weight_step);
+  v.field("weight_roughness", weight_roughness);
+  v.field("unknown_policy", unknown_policy);
+  v.field("min_known_fraction", min_known_fraction);
+}
+
+void TraversabilityConfig::validate() const {
+  auto positive = [](double value, const char* name) {
+    require(std::isfinite(value) && value > 0.0,
+            std::string("TraversabilityConfig.") + name + " must be finite and > 0, got " + std::to_string(value));
+  };
+  auto nonNegative = [](double value, const char* name) {
+    require(std::isfinite(value) && value >= 0.0,
+            std::string("TraversabilityConfig.") + name + " must be finite and >= 0, got " + std::to_string(value));
+  };
+  require(!elevation_layer.empty(), "TraversabilityConfig.elevation_layer must not be empty");
+  positive(patch_radius_m, "patch_radius_m");
+  nonNegative(step_first_radius_m, "step_first_radius_m");
+  positive(critical_slope_deg, "critical_slope_deg");
+  require(critical_slope_deg <= 90.0, "TraversabilityConfig.critical_slope_deg must be <= 90, got " +
+                                          std::to_string(critical_slope_deg));
+  positive(critical_step_m, "critical_step_m");
+  positive(critical_roughness_m, "critical_roughness_m");
+  require(step_critical_cells >= 1, "TraversabilityConfig.step_critical_cells must be >= 1, got " +
+                                        std::to_string(step_critical_cells));
+  nonNegative(weight_slope, "weight_slope");
+  nonNegative(weight_step, "weight_step");
+  nonNegative(weight_roughness, "weight_roughness");
+  require(weight_slope + weight_step + weight_roughness > 0.0,
+          "TraversabilityConfig: weight_slope + weight_step + weight_roughness must be > 0");
+  unknownPolicyFromString(unknown_policy);
+  require(std::isfinite(min_known_fraction) && min_known_fraction >= 0.0 && min_known_fraction <= 1.0,
+          "TraversabilityConfig.min_known_fraction must be in [0, 1], got " + std::to_string(min_known_fraction));
+}
+
+namespace {
+
+struct Offset {
+  int dx, dy;
+  double px, py;  // metres from the patch centre
+};
+
+// Cells whose centres are within radius_m of a cell centre (the centre itself included).
+std::vector<Offset> discOffsets(double radius_m, double resolution_m) {
+  const int r = static_cast<int>(std::floor(radius_m / resolution_m + 1e-9));
+  const double r2 = radius_m * radius_m * (1.0 + 1e-9);
+  std::vector<Offset> out;
+  for (int dy = -r; dy <= r; ++dy) {
+    for (int dx = -r; dx <= r; ++dx) {
+      const double px = dx * resolution_m;
+      const double py = dy * resolution_m;
+      if (px * px + py * py <= r2) out.push_back({dx, dy, px, py});
+    }
+  }
+  return out;
+}
+
+double score(double value, double critical) { return std::clamp(1.0 - value / critical, 0.0, 1.0); }
+
+}  // namespace
+
+Traversability::Traversability(TraversabilityConfig config) : config_(std::move(config)) { config_.validate(); }
+
+TraversabilityResult Traversability::compute(GridMap& map, const MapCorrections* corrections) const {
+  Stopwatch watch;
+  const TraversabilityConfig& c = config_;
+  const Layer& elevation_layer = map.get(c.elevation_layer);
+  const int nx = map.cellsX();
+  const int ny = map.cellsY();
+  const UnknownPolicy policy = c.unknownPolicy();
+  const std::vector<Offset> patch = discOffsets(c.patch_radius_m, map.resolution());
+  const std::vector<Offset> first = discOffsets(c.step_first_radius_m, map.resolution());
+
+  // Copies of the inputs so that the elevation layer may be replaced safely and the output
+  // layers can be added (which may rehash the layer map) before the loops.
+  const Layer elevation = elevation_layer;
+  Layer step_first(ny, nx);
+  Layer slope(ny, nx), roughness(ny, nx), step(ny, nx), trav(ny, nx);
+  const float* e = elevation.data();
+  float* s1 = step_first.data();
+  float* slope_out = slope.data();
+  float* rough_out = roughness.data();
+  float* step_out = step.data();
+  float* trav_out = trav.data();
+  const float nan = kUnknown;
+
+  auto inside = [nx, ny](int x, int y) {
+    return static_cast<unsigned>(x) < static_cast<unsigned>(nx) && static_cast<unsigned>(y) < static_cast<unsigned>(ny);
+  };
+  auto at = [nx](int x, int y) { return static_cast<std::size_t>(y) * static_cast<std::size_t>(nx) + static_cast<std::size_t>(x); };
+
+  // Pass 1 (Wermelinger's step filter, first window): largest height difference among the
+  // known cells near each cell. Cells are independent, so any row split gives the same result.
+  tbb::parallel_for(tbb::blocked_range<int>(0, ny), [&](const tbb::blocked_range<int>& rows) {
+    for (int y = rows.begin(); y < rows.end(); ++y) {
+      for (int x = 0; x < nx; ++x) {
+        float lo = std::numeric_limits<float>::infinity();
+        float hi = -lo;
+        for (const Offset& o : first) {
+          const int xx = x + o.dx, yy = y + o.dy;
+          if (!inside(xx, yy)) continue;
+          const float z = e[at(xx, yy)];
+          if (std::isnan(z)) continue;
+          lo = std::min(lo, z);
+          hi = std::max(hi, z);
+        }
+        s1[at(x, y)] = hi >= lo ? hi - lo : nan;
+      }
+    }
+  });
+
+  const double crit_slope_rad = c.critical_slope_deg * M_PI / 180.0;
+  const double weight_sum = c.weight_slope + c.weight_step + c.weight_roughness;
+  const double step_cells = static_cast<double>(c.step_critical_cells);
+
+  // Pass 2: plane fit (PCA of the patch's cell centres), roughness, the second step window
+  // and the combined score, per cell.
+  tbb::parallel_for(tbb::blocked_range<int>(0, ny), [&](const tbb::blocked_range<int>& rows) {
+    for (int y = rows.begin(); y < rows.end(); ++y) {
+      for (int x = 0; x < nx; ++x) {
+        const std::size_t i = at(x, y);
+        int n_total = 0, n_known = 0, n_over = 0;
+        double step_max = 0.0;
+        double z0 = std::numeric_limits<double>::quiet_NaN();  // height reference against cancellation
+        double sx = 0, sy = 0, sz = 0, sxx = 0, sxy = 0, sxz = 0, syy = 0, syz = 0, szz = 0;
+        for (const Offset& o : patch) {
+          const int xx = x + o.dx, yy = y + o.dy;
+          if (!inside(xx, yy)) continue;  // outside the map is not part of the patch (not "unknown")
+          ++n_total;
+          const std::size_t j = at(xx, yy);
+          const float zf = e[j];
+          if (std::isnan(zf)) continue;
+          if (n_known == 0) z0 = zf;
+          ++n_known;
+          const double z = static_cast<double>(zf) - z0;
+          sx += o.px;
+          sy += o.py;
+          sz += z;
+          sxx += o.px * o.px;
+          sxy += o.px * o.py;
+          sxz += o.px * z;
+          syy += o.py * o.py;
+          syz += o.py * z;
+          szz += z * z;
+          const double h = static_cast<double>(s1[j]);
+          step_max = std::max(step_max, h);
+          if (h > c.critical_step_m) ++n_over;
+        }
+        const bool centre_known = !std::isnan(e[i]);
+        bool valid = n_known >= 3;
+        if (policy == UnknownPolicy::Ignore) valid = valid && n_known >= c.min_known_fraction * n_total;
+        if (!valid) {
+          slope_out[i] = rough_out[i] = step_out[i] = nan;
+          trav_out[i] = policy == UnknownPolicy::Ignore ? nan : (policy == UnknownPolicy::Free ? 1.0f : 0.0f);
+          continue;
+        }
+        const double n = n_known;
+        const Eigen::Vector3d mean(sx / n, sy / n, sz / n);
+        Eigen::Matrix3d cov;
+        cov(0, 0) = sxx / n - mean.x() * mean.x();
+        cov(0, 1) = cov(1, 0) = sxy / n - mean.x() * mean.y();
+        cov(0, 2) = cov(2, 0) = sxz / n - mean.x() * mean.z();
+        cov(1, 1) = syy / n - mean.y() * mean.y();
+        cov(1, 2) = cov(2, 1) = syz / n - mean.y() * mean.z();
+        cov(2, 2) = szz / n - mean.z() * mean.z();
+        Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
+        eig.computeDirect(cov);
+        const Eigen::Vector3d normal = eig.eigenvectors().col(0);
+        const double slope_rad = std::acos(std::min(1.0, std::abs(normal.z())));
+        // Smallest eigenvalue = mean squared distance to the plane; n - 1 for the sample std-dev.
+        const double rough_m = std::sqrt(std::max(0.0, eig.eigenvalues()(0)) * n / (n - 1.0));
+        // Second step window: the full step only where enough cells exceed the critical
+        // step, which suppresses single-cell spikes (Wermelinger 2016).
+        const double step_m = std::min(step_max, static_cast<double>(n_over) / step_cells * step_max);
+        slope_out[i] = static_cast<float>(slope_rad);
+        rough_out[i] = static_cast<float>(rough_m);
+        step_out[i] = static_cast<float>(step_m);
+        double t = (c.weight_slope * score(slope_rad, crit_slope_rad) + c.weight_step * score(step_m, c.critical_step_m) +
+                    c.weight_roughness * score(rough_m, c.critical_roughness_m)) /
+                   weight_sum;
+        if (policy == UnknownPolicy::Obstacle && (!centre_known || n_known < n_total)) t = 0.0;
+        trav_out[i] = static_cast<float>(t);
+      }
+    }
+  });
+
+  map.add(layers::kSlope, slope);
+  map.add(layers::kRoughness, roughness);
+  map.add(layers::kStepHeight, step);
+  map.add(layers::kTraversability, trav);
+
+  TraversabilityResult result;
+  result.cells = map.cellCount();
+  if (corrections != nullptr) result.corrected_cells = corrections->apply(map, layers::kTraversability);
+  const Layer& out = map.get(layers::kTraversability);
+  result.cells_known = static_cast<std::size_t>(out.array().isFinite().count());
+  result.time_s = watch.elapsedSeconds();
+  return result;
+}
+
+}  // namespace sylva::mapping
