@@ -2,6 +2,7 @@
 // logs, the DBC codec, the HEAP protocol helpers and HeapCanMachine / HeapControllerNode
 // (state and commands as dicts, so notebooks need no further types).
 #include "bind_common.hpp"
+#include "sylva/core/error.hpp"
 #include "sylva/hardware/can_error.hpp"
 #include "sylva/hardware/candump_log.hpp"
 #include "sylva/hardware/dbc.hpp"
@@ -438,7 +439,7 @@ void bind_hardware(py::module_& /*root*/, py::module_& m) {
              return std::make_unique<HeapControllerNode>(std::move(bus), db, nullptr, c);
            }), py::arg("bus"), py::arg("dbc"), py::arg("config") = HeapControllerNodeConfig{})
       .def("step", &HeapControllerNode::step, py::arg("now_s"), py::arg("dt_s"))
-      .def("start", &HeapControllerNode::start, py::arg("period_s") = 0.01)
+      .def("start", &HeapControllerNode::start, py::arg("period_s") = 0.01, py::arg("realtime_priority") = 0)
       .def("stop", [](HeapControllerNode& n) {
         py::gil_scoped_release release;
         n.stop();
