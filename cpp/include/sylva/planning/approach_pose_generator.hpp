@@ -1,0 +1,98 @@
+#pragma once
+// Candidate approach poses around a target tree (paper Algorithm 1): M distances x N polar
+// angles x K headings; a candidate survives if the tree is reachable from it (nothing in
+// the arm's vertical slab between base and tree), its approach footprint is collision-free,
+// every enabled heuristic holds and, optionally, the 3D grab manoeuvre is free.
+#include <Eigen/Core>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "sylva/core/config.hpp"
+#include "sylva/core/pose.hpp"
+#include "sylva/machine/machine_model.hpp"
+#include "sylva/planning/footprint_checker.hpp"
+#include "sylva/planning/grab_manoeuvre_checker.hpp"
+
+namespace sylva::planning {
+
+struct ApproachPoseConfig {
+  /// M distances from the tree to the slewing axis, within the arm's reach [3, 8] m.
+  /// 5 distances x 18 angles x 5 headings = 450 candidates, the paper's example (Fig. 11).
+  std::vector<double> distances_m = {4.0, 4.8, 5.6, 6.4, 7.2};
+  int num_polar_angles = 18;  ///< N, uniform over [0, 2 pi)
+  int num_headings = 5;       ///< K, uniform over [-pi, pi)
+  /// The slab stops this far before the tree centre (the trunk itself is an obstacle in
+  /// the occupancy map; trunk radii up to 0.4 m plus a cell).
+  double target_clearance_m = 0.5;
+  /// isUseHeuristic of Algorithm 1: apply the heuristic predicates.
+  bool use_heuristics = true;
+  /// Built-in heuristic "heading_change": |yaw - start yaw| <= max_heading_change_rad
+  /// (paper Sec. 8.2's example, 90 deg). Off by default as in the paper's evaluation.
+  bool use_heading_change_heuristic = false;
+  double max_heading_change_rad = 1.5707963267948966;
+  /// Run the FCL grab-manoeuvre check when a GrabManoeuvreChecker is set.
+  bool check_grab_manoeuvre = true;
+
+  void visitFields(FieldVisitor& v) {
+    v.field("distances_m", distances_m);
+    v.field("num_polar_angles", num_polar_angles);
+    v.field("num_headings", num_headings);
+    v.field("target_clearance_m", target_clearance_m);
+    v.field("use_heuristics", use_heuristics);
+    v.field("use_heading_change_heuristic", use_heading_change_heuristic);
+    v.field("max_heading_change_rad", max_heading_change_rad);
+    v.field("check_grab_manoeuvre", check_grab_manoeuvre);
+  }
+  void validate() const;
+};
+
+/// Returns true to keep a candidate. Called on the calling thread (may be Python).
+using ApproachHeuristic = std::function<bool(const Pose2& candidate, const Eigen::Vector2d& target, const Pose2& start)>;
+
+struct ApproachPoseResult {
+  std::vector<Pose2> poses;              ///< survivors, in generation order
+  std::size_t num_candidates = 0;        ///< M x N x K
+  std::size_t removed_unreachable = 0;   ///< slab blocked or out of reach
+  std::size_t removed_in_collision = 0;  ///< approach footprint in collision (of the reachable ones)
+  std::size_t removed_by_heuristics = 0;
+  std::size_t removed_by_grab_check = 0;
+  std::vector<std::string> heuristic_names;       ///< enabled heuristics, in order
+  std::vector<std::size_t> removed_per_heuristic; ///< parallel to heuristic_names
+  double time_s = 0.0;
+};
+
+class ApproachPoseGenerator {
+ public:
+  explicit ApproachPoseGenerator(const machine::MachineModel& model, const ApproachPoseConfig& config = {});
+
+  /// Adds a named predicate, applied after the built-in ones when use_heuristics.
+  void addHeuristic(const std::string& name, ApproachHeuristic heuristic);
+  void clearHeuristics();
+  /// Optional 3D grab-manoeuvre test (null to disable).
+  void setGrabChecker(std::shared_ptr<const GrabManoeuvreChecker> checker) { grab_checker_ = std::move(checker); }
+
+  /// All M x N x K candidates around the target (Algorithm 1, getApproachPosesAroundTarget).
+  std::vector<Pose2> candidatesAround(const Eigen::Vector2d& target) const;
+  /// Algorithm 1 (computeCandidateApproachPoses), parallel over candidates, deterministic.
+  ApproachPoseResult generate(const FootprintChecker& checker, const Eigen::Vector2d& target,
+                              const Pose2& start) const;
+  /// The reachability test: distance within the arm's reach and the slab free.
+  bool isReachable(const FootprintChecker& checker, const Pose2& pose, const Eigen::Vector2d& target) const;
+  /// The slab polygon (map frame) the arm sweeps from `pose` to the tree.
+  Polygon2 armSlab(const Pose2& pose, const Eigen::Vector2d& target) const;
+
+  const ApproachPoseConfig& config() const { return config_; }
+  const machine::MachineModel& model() const { return model_; }
+  const FootprintShape& approachFootprint() const { return approach_shape_; }
+
+ private:
+  machine::MachineModel model_;
+  ApproachPoseConfig config_;
+  FootprintShape approach_shape_;
+  std::vector<std::pair<std::string, ApproachHeuristic>> heuristics_;
+  std::shared_ptr<const GrabManoeuvreChecker> grab_checker_;
+};
+
+}  // namespace sylva::planning

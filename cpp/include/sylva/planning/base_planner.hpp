@@ -1,0 +1,125 @@
+#pragma once
+// Joint approach-pose and path planning (paper Algorithm 2): candidate approach poses of
+// Algorithm 1 are all offered to an OMPL planner over a Reeds-Shepp state space as goals,
+// so the planner picks the attainable one. The path-planning footprint is checked exactly
+// on the occupancy map. The result is densely interpolated and split at cusps.
+#include <Eigen/Core>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "sylva/core/config.hpp"
+#include "sylva/core/pose.hpp"
+#include "sylva/machine/machine_model.hpp"
+#include "sylva/mapping/grid_map.hpp"
+#include "sylva/planning/approach_pose_generator.hpp"
+#include "sylva/planning/footprint_checker.hpp"
+
+namespace sylva::planning {
+
+enum class PlanStatus {
+  Success,         ///< path to an approach pose found
+  NoApproachPose,  ///< every candidate approach pose was removed (Algorithm 1)
+  NoPath,          ///< candidates exist but none was attainable within the time budget
+  InvalidStart,    ///< the start pose's path footprint is in collision or off the map
+};
+const char* toString(PlanStatus status);
+
+/// A piece of the path driven in one direction: +1 forward, -1 backward.
+struct PathSegment {
+  int direction = 1;
+  std::vector<Pose2> poses;
+};
+
+struct PlanResult {
+  PlanStatus status = PlanStatus::NoPath;
+  std::string message;
+  std::vector<PathSegment> path;  ///< dense, split at cusps (cusp poses repeated)
+  Pose2 approach_pose;            ///< the chosen candidate (path end)
+  double t_approach_s = 0.0;      ///< approach-pose generation time
+  double t_init_s = 0.0;          ///< until the first solution (planner only)
+  double t_total_s = 0.0;         ///< approach generation + planning + post-processing
+  double d_init_m = 0.0;          ///< length of the first solution
+  double d_final_m = 0.0;         ///< length of the returned path
+  double d_lb_m = 0.0;            ///< straight-line distance start -> approach pose
+  ApproachPoseResult approach;    ///< Algorithm 1's counts and the candidates offered
+
+  bool success() const { return status == PlanStatus::Success; }
+  /// All poses of the path in order (cusp duplicates removed).
+  std::vector<Pose2> densePath() const;
+};
+
+struct BasePlannerConfig {
+  /// "rrtstar" (the paper), "rrtconnect" (bidirectional; every candidate roots the goal
+  /// tree), "informed_rrtstar", "bitstar". All share the state space and checker.
+  std::string planner = "rrtstar";
+  /// Planning time budget (paper Sec. 8.2: 5 s).
+  double time_budget_s = 5.0;
+  /// Return as soon as the first solution is found (no improvement).
+  bool stop_at_first_solution = false;
+  /// Stop improving once the path is within this factor of the obstacle-free Reeds-Shepp
+  /// distance to its goal (beyond the paper: saves the rest of the budget; 0 disables).
+  double stop_cost_ratio = 1.02;
+  /// Shortcut the solution (OMPL PathSimplifier) before interpolation.
+  bool simplify_path = true;
+  /// Spacing of the returned dense path.
+  double interpolation_step_m = 0.1;
+  /// Spacing of collision checks along motions; 0 = half the map resolution.
+  double collision_check_step_m = 0.0;
+  /// RRT extension range; 0 = OMPL's default (a fifth of the space's extent).
+  double range_m = 0.0;
+  /// Probability of sampling a candidate approach pose (RRT*'s goal bias).
+  double goal_bias = 0.05;
+  /// OMPL random seed for reproducible plans; 0 leaves the seed alone.
+  std::int64_t seed = 0;
+  ApproachPoseConfig approach;
+  OccupancyConfig occupancy;
+
+  void visitFields(FieldVisitor& v) {
+    v.field("planner", planner);
+    v.field("time_budget_s", time_budget_s);
+    v.field("stop_at_first_solution", stop_at_first_solution);
+    v.field("stop_cost_ratio", stop_cost_ratio);
+    v.field("simplify_path", simplify_path);
+    v.field("interpolation_step_m", interpolation_step_m);
+    v.field("collision_check_step_m", collision_check_step_m);
+    v.field("range_m", range_m);
+    v.field("goal_bias", goal_bias);
+    v.field("seed", seed);
+    v.nested("approach", approach);
+    v.nested("occupancy", occupancy);
+  }
+  void validate() const;
+};
+
+class BasePlanner {
+ public:
+  explicit BasePlanner(const machine::MachineModel& model, const BasePlannerConfig& config = {});
+
+  /// Plans from `start` to any attainable approach pose of the tree at `tree`.
+  PlanResult plan(const mapping::GridMap& map, const Pose2& start, const Eigen::Vector2d& tree) const;
+  /// Same with a prebuilt checker (reuse it across many targets on one map).
+  PlanResult plan(const FootprintChecker& checker, const Pose2& start, const Eigen::Vector2d& tree) const;
+  /// Plans to any of the given goal poses (no approach-pose generation).
+  PlanResult planToPoses(const FootprintChecker& checker, const Pose2& start, const std::vector<Pose2>& goals) const;
+
+  /// Path-footprint validity of a pose (the planner's state validity checker).
+  bool isPoseFree(const FootprintChecker& checker, const Pose2& pose) const;
+
+  ApproachPoseGenerator& approachPoseGenerator() { return generator_; }
+  const ApproachPoseGenerator& approachPoseGenerator() const { return generator_; }
+  const BasePlannerConfig& config() const { return config_; }
+  const machine::MachineModel& model() const { return model_; }
+  const FootprintShape& pathFootprint() const { return path_shape_; }
+
+ private:
+  machine::MachineModel model_;
+  BasePlannerConfig config_;
+  ApproachPoseGenerator generator_;
+  FootprintShape path_shape_;
+};
+
+/// Length of a sequence of poses (sum of straight segments).
+double pathLength(const std::vector<Pose2>& poses);
+
+}  // namespace sylva::planning

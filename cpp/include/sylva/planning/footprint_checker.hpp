@@ -1,0 +1,94 @@
+#pragma once
+// Exact, fast collision checks of polygonal footprints against an occupancy GridMap.
+//
+// Semantics (exact at the map resolution): a footprint placed at a pose collides when an
+// obstacle cell's centre lies inside the placed polygon, or any part of the polygon leaves
+// the map. Obstacle cells are those of the occupancy layer >= obstacle_threshold, plus the
+// unknown (NaN) cells when unknown_is_obstacle.
+//
+// Speed: a Euclidean distance transform of the obstacle cells gives, per query, a quick
+// accept (nearest obstacle farther than the footprint's circumradius) and a quick reject
+// (nearest obstacle inside its inscribed circle); only the rest is rasterized, row by row,
+// with per-row prefix sums of obstacle counts so each row of the polygon costs O(1).
+// All query methods are const and thread-safe.
+#include <Eigen/Core>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "sylva/core/config.hpp"
+#include "sylva/core/polygon.hpp"
+#include "sylva/core/pose.hpp"
+#include "sylva/mapping/grid_map.hpp"
+
+namespace sylva::planning {
+
+struct OccupancyConfig {
+  /// Layer read as occupancy: 1 obstacle, 0 free, NaN unknown (the mapping module's output).
+  std::string layer = "occupancy";
+  /// Values >= this are obstacles (paper Sec. 8.2: traversability < 0.5 is an obstacle,
+  /// i.e. occupancy > 0.5).
+  double obstacle_threshold = 0.5;
+  /// Unknown cells are obstacles by default: never plan through what was not mapped.
+  bool unknown_is_obstacle = true;
+
+  void visitFields(FieldVisitor& v) {
+    v.field("layer", layer);
+    v.field("obstacle_threshold", obstacle_threshold);
+    v.field("unknown_is_obstacle", unknown_is_obstacle);
+  }
+  void validate() const;
+};
+
+/// A footprint with the circles used for the quick accept / reject tests.
+struct FootprintShape {
+  Polygon2 polygon;           ///< in the base frame
+  Eigen::Vector2d centre;     ///< centre of the two circles, base frame
+  double inscribed_radius_m;  ///< circle about `centre` inside the polygon
+  double circum_radius_m;     ///< circle about `centre` containing the polygon
+
+  FootprintShape() : centre(Eigen::Vector2d::Zero()), inscribed_radius_m(0.0), circum_radius_m(0.0) {}
+  /// Throws InvalidArgument if the polygon is invalid.
+  explicit FootprintShape(const Polygon2& polygon);
+};
+
+class FootprintChecker {
+ public:
+  /// Copies what it needs from `map` (obstacle mask, prefix sums, distance transform).
+  /// Throws InvalidArgument if the layer is missing or the map is empty.
+  explicit FootprintChecker(const mapping::GridMap& map, const OccupancyConfig& config = {});
+
+  /// True if `shape` placed at `pose` (base frame -> map frame) is collision-free.
+  bool isFree(const FootprintShape& shape, const Pose2& pose) const;
+  /// Same for a polygon already in the map frame (no quick tests).
+  bool isFree(const Polygon2& polygon_in_map) const;
+  /// Number of obstacle cells whose centre lies inside the polygon (map frame); cells
+  /// outside the map are not counted (see isInsideMap).
+  std::int64_t countObstacleCells(const Polygon2& polygon_in_map) const;
+  bool isInsideMap(const Polygon2& polygon_in_map) const;
+
+  /// Distance (m) from the centre of the cell containing `p` to the nearest obstacle cell
+  /// centre; 0 on an obstacle, +inf without obstacles, 0 outside the map.
+  double clearance(const Eigen::Vector2d& p) const;
+  bool isObstacleCell(int ix, int iy) const;
+  bool isObstacleAt(const Eigen::Vector2d& p) const;
+
+  double resolution() const { return resolution_m_; }
+  const Eigen::Vector2d& minCorner() const { return min_corner_m_; }
+  Eigen::Vector2d maxCorner() const { return min_corner_m_ + resolution_m_ * Eigen::Vector2d(cells_x_, cells_y_); }
+  int cellsX() const { return cells_x_; }
+  int cellsY() const { return cells_y_; }
+  const OccupancyConfig& config() const { return config_; }
+
+ private:
+  OccupancyConfig config_;
+  Eigen::Vector2d min_corner_m_;
+  double resolution_m_;
+  int cells_x_;
+  int cells_y_;
+  std::vector<std::uint8_t> obstacle_;  ///< (iy * cells_x + ix)
+  std::vector<std::int32_t> prefix_;    ///< per row, cells_x + 1 running counts
+  std::vector<float> clearance_m_;      ///< distance transform, metres
+};
+
+}  // namespace sylva::planning

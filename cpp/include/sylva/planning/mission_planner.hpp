@@ -1,0 +1,78 @@
+#pragma once
+// Visiting order of the trees of a mission (the paper's future work, Sec. 8.1): the
+// operator's order, or the order minimising the total driven path, with costs from
+// planned path lengths (exact Held-Karp for small missions, else nearest neighbour +
+// 2-opt). Trees without a feasible approach pose (or unreachable) are skipped with a reason.
+#include <Eigen/Core>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "sylva/core/config.hpp"
+#include "sylva/planning/base_planner.hpp"
+
+namespace sylva::planning {
+
+struct MissionPlannerConfig {
+  /// "operator": the given order; "optimized": minimise the total path.
+  std::string order = "optimized";
+  /// Held-Karp (exact, O(2^n n^2)) up to this many trees, nearest neighbour + 2-opt above.
+  int exact_max_trees = 12;
+  /// Time budget of each planning call filling the cost matrix (the final legs use
+  /// planner.time_budget_s).
+  double cost_time_budget_s = 0.5;
+  /// Planner for the cost matrix ("rrtconnect": fast first solutions + shortcutting).
+  std::string cost_planner = "rrtconnect";
+  BasePlannerConfig planner;
+
+  void visitFields(FieldVisitor& v) {
+    v.field("order", order);
+    v.field("exact_max_trees", exact_max_trees);
+    v.field("cost_time_budget_s", cost_time_budget_s);
+    v.field("cost_planner", cost_planner);
+    v.nested("planner", planner);
+  }
+  void validate() const;
+};
+
+struct SkippedTree {
+  std::size_t index = 0;  ///< into the input list
+  Eigen::Vector2d position = Eigen::Vector2d::Zero();
+  std::string reason;
+};
+
+struct MissionPlan {
+  std::vector<std::size_t> order;   ///< indices into the input list, visited in this order
+  std::vector<PlanResult> legs;     ///< one per visited tree, leg k ends at tree order[k]
+  std::vector<SkippedTree> skipped;
+  std::string method;               ///< "operator", "exact" or "nearest_neighbour+2opt"
+  double total_length_m = 0.0;      ///< sum of the legs' d_final
+  /// Cost-matrix estimates of the total for the operator's order and the chosen order
+  /// (infinite if a leg of that order had no path).
+  double estimated_operator_length_m = std::numeric_limits<double>::infinity();
+  double estimated_length_m = std::numeric_limits<double>::infinity();
+  double time_s = 0.0;
+};
+
+class MissionPlanner {
+ public:
+  MissionPlanner(const machine::MachineModel& model, const MissionPlannerConfig& config = {});
+
+  MissionPlan plan(const FootprintChecker& checker, const Pose2& start, const std::vector<Eigen::Vector2d>& trees) const;
+  MissionPlan plan(const mapping::GridMap& map, const Pose2& start, const std::vector<Eigen::Vector2d>& trees) const;
+
+  /// Best open tour from node 0 over cost matrix rows/cols 1..n (cost[i][j]: i -> j);
+  /// returns the visiting order of nodes 1..n (as 0-based tree indices). Exact up to
+  /// exact_max_trees, heuristic above; `method` is set accordingly.
+  std::vector<std::size_t> solveOrder(const std::vector<std::vector<double>>& cost, std::string& method) const;
+  /// Cost of visiting `order` (0-based tree indices) starting at node 0.
+  static double orderCost(const std::vector<std::vector<double>>& cost, const std::vector<std::size_t>& order);
+
+  const MissionPlannerConfig& config() const { return config_; }
+
+ private:
+  machine::MachineModel model_;
+  MissionPlannerConfig config_;
+};
+
+}  // namespace sylva::planning

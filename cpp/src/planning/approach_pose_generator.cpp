@@ -1,0 +1,136 @@
+#include "sylva/planning/approach_pose_generator.hpp"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <cmath>
+
+#include "sylva/core/error.hpp"
+#include "sylva/core/logging.hpp"
+
+namespace sylva::planning {
+
+void ApproachPoseConfig::validate() const {
+  require(!distances_m.empty(), "ApproachPoseConfig.distances_m must not be empty");
+  for (double d : distances_m) {
+    require(std::isfinite(d) && d > 0.0, "ApproachPoseConfig.distances_m must hold finite values > 0");
+  }
+  require(num_polar_angles >= 1, "ApproachPoseConfig.num_polar_angles must be >= 1");
+  require(num_headings >= 1, "ApproachPoseConfig.num_headings must be >= 1");
+  require(std::isfinite(target_clearance_m) && target_clearance_m >= 0.0,
+          "ApproachPoseConfig.target_clearance_m must be >= 0");
+  require(std::isfinite(max_heading_change_rad) && max_heading_change_rad >= 0.0,
+          "ApproachPoseConfig.max_heading_change_rad must be >= 0");
+}
+
+ApproachPoseGenerator::ApproachPoseGenerator(const machine::MachineModel& model, const ApproachPoseConfig& config)
+    : model_(model), config_(config) {
+  model_.validate();
+  config_.validate();
+  approach_shape_ = FootprintShape(model_.approachFootprint());
+}
+
+void ApproachPoseGenerator::addHeuristic(const std::string& name, ApproachHeuristic heuristic) {
+  require(static_cast<bool>(heuristic), "ApproachPoseGenerator.addHeuristic: heuristic '" + name + "' is empty");
+  heuristics_.emplace_back(name, std::move(heuristic));
+}
+
+void ApproachPoseGenerator::clearHeuristics() { heuristics_.clear(); }
+
+std::vector<Pose2> ApproachPoseGenerator::candidatesAround(const Eigen::Vector2d& target) const {
+  std::vector<Pose2> out;
+  const auto n = static_cast<std::size_t>(config_.num_polar_angles);
+  const auto k = static_cast<std::size_t>(config_.num_headings);
+  out.reserve(config_.distances_m.size() * n * k);
+  for (double d : config_.distances_m) {
+    for (std::size_t i = 0; i < n; ++i) {
+      const double phi = 2.0 * M_PI * static_cast<double>(i) / static_cast<double>(n);
+      const double x = target.x() + d * std::cos(phi);
+      const double y = target.y() + d * std::sin(phi);
+      for (std::size_t j = 0; j < k; ++j) {
+        const double psi = -M_PI + 2.0 * M_PI * static_cast<double>(j) / static_cast<double>(k);
+        out.emplace_back(x, y, wrapAngle(psi));
+      }
+    }
+  }
+  return out;
+}
+
+Polygon2 ApproachPoseGenerator::armSlab(const Pose2& pose, const Eigen::Vector2d& target) const {
+  const Eigen::Vector2d base = pose.translation();
+  const Eigen::Vector2d delta = target - base;
+  const double d = delta.norm();
+  const Eigen::Vector2d u = d > 0.0 ? Eigen::Vector2d(delta / d) : Eigen::Vector2d(1.0, 0.0);
+  const Eigen::Vector2d nrm(-u.y(), u.x());
+  const double half = 0.5 * model_.arm_slab_width_m;
+  const double end = std::max(0.0, d - config_.target_clearance_m);
+  return Polygon2({base + half * nrm, base - half * nrm, base + end * u - half * nrm, base + end * u + half * nrm});
+}
+
+bool ApproachPoseGenerator::isReachable(const FootprintChecker& checker, const Pose2& pose,
+                                        const Eigen::Vector2d& target) const {
+  const double d = (target - pose.translation()).norm();
+  if (d > model_.arm_reach_m || d < model_.arm_min_reach_m) return false;
+  return checker.isFree(armSlab(pose, target));
+}
+
+ApproachPoseResult ApproachPoseGenerator::generate(const FootprintChecker& checker, const Eigen::Vector2d& target,
+                                                   const Pose2& start) const {
+  require(target.allFinite(), "ApproachPoseGenerator.generate: target position must be finite");
+  Stopwatch watch;
+  ApproachPoseResult result;
+  const std::vector<Pose2> candidates = candidatesAround(target);
+  result.num_candidates = candidates.size();
+  // 0 kept, 1 unreachable, 2 collision, 4 grab check; heuristics run afterwards on this thread.
+  std::vector<std::uint8_t> verdict(candidates.size(), 0);
+  const bool grab = config_.check_grab_manoeuvre && grab_checker_ != nullptr;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, candidates.size(), 8),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      for (std::size_t i = r.begin(); i != r.end(); ++i) {
+                        const Pose2& p = candidates[i];
+                        if (!isReachable(checker, p, target)) {
+                          verdict[i] = 1;
+                        } else if (!checker.isFree(approach_shape_, p)) {
+                          verdict[i] = 2;
+                        } else if (grab && !grab_checker_->isFree(p, target)) {
+                          verdict[i] = 4;
+                        }
+                      }
+                    });
+  std::vector<std::pair<std::string, ApproachHeuristic>> active;
+  if (config_.use_heuristics) {
+    if (config_.use_heading_change_heuristic) {
+      const double limit = config_.max_heading_change_rad;
+      active.emplace_back("heading_change", [limit](const Pose2& c, const Eigen::Vector2d&, const Pose2& s) {
+        return std::abs(wrapAngle(c.yaw_rad - s.yaw_rad)) <= limit;
+      });
+    }
+    for (const auto& h : heuristics_) active.push_back(h);
+  }
+  for (const auto& h : active) result.heuristic_names.push_back(h.first);
+  result.removed_per_heuristic.assign(active.size(), 0);
+  for (std::size_t i = 0; i < candidates.size(); ++i) {
+    switch (verdict[i]) {
+      case 1: ++result.removed_unreachable; continue;
+      case 2: ++result.removed_in_collision; continue;
+      case 4: ++result.removed_by_grab_check; continue;
+      default: break;
+    }
+    bool keep = true;
+    for (std::size_t h = 0; h < active.size() && keep; ++h) {
+      if (!active[h].second(candidates[i], target, start)) {
+        keep = false;
+        ++result.removed_per_heuristic[h];
+      }
+    }
+    if (keep) {
+      result.poses.push_back(candidates[i]);
+    } else {
+      ++result.removed_by_heuristics;
+    }
+  }
+  result.time_s = watch.elapsedSeconds();
+  return result;
+}
+
+}  // namespace sylva::planning

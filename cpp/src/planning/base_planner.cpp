@@ -1,0 +1,359 @@
+#include "sylva/planning/base_planner.hpp"
+
+#include <ompl/base/ProblemDefinition.h>
+#include <ompl/base/ScopedState.h>
+#include <ompl/base/SpaceInformation.h>
+#include <ompl/base/goals/GoalStates.h>
+#include <ompl/base/objectives/PathLengthOptimizationObjective.h>
+#include <ompl/base/spaces/ReedsSheppStateSpace.h>
+#include <ompl/geometric/PathGeometric.h>
+#include <ompl/geometric/PathSimplifier.h>
+#include <ompl/geometric/planners/informedtrees/BITstar.h>
+#include <ompl/geometric/planners/rrt/InformedRRTstar.h>
+#include <ompl/geometric/planners/rrt/RRTConnect.h>
+#include <ompl/geometric/planners/rrt/RRTstar.h>
+#include <ompl/util/Console.h>
+#include <ompl/util/RandomNumbers.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <mutex>
+
+#include "sylva/core/error.hpp"
+#include "sylva/core/logging.hpp"
+
+namespace ob = ompl::base;
+namespace og = ompl::geometric;
+
+namespace sylva::planning {
+
+const char* toString(PlanStatus status) {
+  switch (status) {
+    case PlanStatus::Success: return "success";
+    case PlanStatus::NoApproachPose: return "no_approach_pose";
+    case PlanStatus::NoPath: return "no_path";
+    case PlanStatus::InvalidStart: return "invalid_start";
+  }
+  return "unknown";
+}
+
+std::vector<Pose2> PlanResult::densePath() const {
+  std::vector<Pose2> out;
+  for (const PathSegment& s : path) {
+    for (std::size_t i = 0; i < s.poses.size(); ++i) {
+      if (i == 0 && !out.empty()) {
+        const Pose2& b = out.back();
+        if (std::hypot(b.x - s.poses[0].x, b.y - s.poses[0].y) < 1e-9) continue;
+      }
+      out.push_back(s.poses[i]);
+    }
+  }
+  return out;
+}
+
+double pathLength(const std::vector<Pose2>& poses) {
+  double length = 0.0;
+  for (std::size_t i = 1; i < poses.size(); ++i) length += std::hypot(poses[i].x - poses[i - 1].x, poses[i].y - poses[i - 1].y);
+  return length;
+}
+
+void BasePlannerConfig::validate() const {
+  require(planner == "rrtstar" || planner == "rrtconnect" || planner == "informed_rrtstar" || planner == "bitstar",
+          "BasePlannerConfig.planner must be one of rrtstar, rrtconnect, informed_rrtstar, bitstar (got '" + planner +
+              "')");
+  require(std::isfinite(time_budget_s) && time_budget_s > 0.0, "BasePlannerConfig.time_budget_s must be > 0");
+  require(std::isfinite(stop_cost_ratio) && (stop_cost_ratio == 0.0 || stop_cost_ratio >= 1.0),
+          "BasePlannerConfig.stop_cost_ratio must be 0 (off) or >= 1");
+  require(std::isfinite(interpolation_step_m) && interpolation_step_m > 0.0,
+          "BasePlannerConfig.interpolation_step_m must be > 0");
+  require(std::isfinite(collision_check_step_m) && collision_check_step_m >= 0.0,
+          "BasePlannerConfig.collision_check_step_m must be >= 0");
+  require(std::isfinite(range_m) && range_m >= 0.0, "BasePlannerConfig.range_m must be >= 0");
+  require(std::isfinite(goal_bias) && goal_bias >= 0.0 && goal_bias <= 1.0,
+          "BasePlannerConfig.goal_bias must be in [0, 1]");
+  require(seed >= 0 && seed <= std::int64_t{0xffffffff}, "BasePlannerConfig.seed must be in [0, 2^32)");
+  approach.validate();
+  occupancy.validate();
+}
+
+namespace {
+
+Pose2 toPose(const ob::State* s) {
+  const auto* st = s->as<ob::SE2StateSpace::StateType>();
+  return {st->getX(), st->getY(), st->getYaw()};
+}
+void fromPose(const Pose2& p, ob::State* s) {
+  auto* st = s->as<ob::SE2StateSpace::StateType>();
+  st->setXY(p.x, p.y);
+  // OMPL's SO(2) is [-pi, pi): sylva's wrapAngle gives (-pi, pi], so pi maps to -pi.
+  st->setYaw(p.yaw_rad >= M_PI ? p.yaw_rad - 2.0 * M_PI : p.yaw_rad);
+}
+
+/// GoalStates whose distance uses a Euclidean pre-filter: with hundreds of candidates the
+/// Reeds-Shepp distance to every goal on every iteration would dominate RRT*'s time. The
+/// value only matters near zero (goal satisfaction) and for approximate solutions.
+class CandidateGoals : public ob::GoalStates {
+ public:
+  explicit CandidateGoals(const ob::SpaceInformationPtr& si) : ob::GoalStates(si) {}
+  double distanceGoal(const ob::State* st) const override {
+    const auto* s = st->as<ob::SE2StateSpace::StateType>();
+    double best = std::numeric_limits<double>::infinity();
+    std::size_t best_i = 0;
+    for (std::size_t i = 0; i < states_.size(); ++i) {
+      const auto* g = states_[i]->as<ob::SE2StateSpace::StateType>();
+      const double d = std::hypot(g->getX() - s->getX(), g->getY() - s->getY());
+      if (d < best) {
+        best = d;
+        best_i = i;
+      }
+    }
+    if (states_.empty()) return best;
+    if (best < 1e-6) return si_->distance(st, states_[best_i]);
+    return best;
+  }
+};
+
+/// Exposes the protected interpolation along a given Reeds-Shepp path (needed to label
+/// every sample with its driving direction).
+class RsSpace : public ob::ReedsSheppStateSpace {
+ public:
+  explicit RsSpace(double rho) : ob::ReedsSheppStateSpace(rho) {}
+  using ob::ReedsSheppStateSpace::interpolate;
+};
+
+std::mutex& seedMutex() {
+  static std::mutex m;
+  return m;
+}
+
+void setOmplSeed(std::int64_t seed) {
+  if (seed <= 0) return;
+  std::lock_guard<std::mutex> lock(seedMutex());
+  const auto level = ompl::msg::getLogLevel();
+  ompl::msg::setLogLevel(ompl::msg::LOG_NONE);  // OMPL complains if RNGs already exist; the reseed still applies.
+  ompl::RNG::setSeed(static_cast<std::uint_fast32_t>(seed));
+  ompl::msg::setLogLevel(level);
+}
+
+}  // namespace
+
+BasePlanner::BasePlanner(const machine::MachineModel& model, const BasePlannerConfig& config)
+    : model_(model), config_(config), generator_(model, config.approach) {
+  config_.validate();
+  path_shape_ = FootprintShape(model_.pathFootprint());
+  if (ompl::msg::getLogLevel() < ompl::msg::LOG_WARN) ompl::msg::setLogLevel(ompl::msg::LOG_WARN);
+}
+
+bool BasePlanner::isPoseFree(const FootprintChecker& checker, const Pose2& pose) const {
+  return checker.isFree(path_shape_, pose);
+}
+
+PlanResult BasePlanner::plan(const mapping::GridMap& map, const Pose2& start, const Eigen::Vector2d& tree) const {
+  const FootprintChecker checker(map, config_.occupancy);
+  return plan(checker, start, tree);
+}
+
+PlanResult BasePlanner::plan(const FootprintChecker& checker, const Pose2& start, const Eigen::Vector2d& tree) const {
+  require(tree.allFinite(), "BasePlanner.plan: tree position must be finite");
+  Stopwatch watch;
+  ApproachPoseResult approach = generator_.generate(checker, tree, start);
+  const double t_approach = watch.elapsedSeconds();
+  PlanResult result;
+  if (approach.poses.empty()) {
+    result.status = PlanStatus::NoApproachPose;
+    result.message = "no feasible approach pose: of " + std::to_string(approach.num_candidates) + " candidates " +
+                     std::to_string(approach.removed_unreachable) + " unreachable, " +
+                     std::to_string(approach.removed_in_collision) + " in collision, " +
+                     std::to_string(approach.removed_by_grab_check) + " failed the grab check, " +
+                     std::to_string(approach.removed_by_heuristics) + " removed by heuristics";
+  } else {
+    result = planToPoses(checker, start, approach.poses);
+  }
+  result.t_approach_s = t_approach;
+  result.approach = std::move(approach);
+  result.t_total_s = watch.elapsedSeconds();
+  return result;
+}
+
+PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2& start,
+                                    const std::vector<Pose2>& goals) const {
+  Stopwatch watch;
+  PlanResult result;
+  require(std::isfinite(start.x) && std::isfinite(start.y) && std::isfinite(start.yaw_rad),
+          "BasePlanner.plan: start pose must be finite");
+  if (!isPoseFree(checker, start)) {
+    result.status = PlanStatus::InvalidStart;
+    result.message = "the start pose's path footprint is in collision or leaves the map";
+    result.t_total_s = watch.elapsedSeconds();
+    return result;
+  }
+  std::vector<Pose2> valid_goals;
+  for (const Pose2& g : goals) {
+    if (isPoseFree(checker, g)) valid_goals.push_back(g);
+  }
+  if (valid_goals.empty()) {
+    result.status = PlanStatus::NoPath;
+    result.message = "no goal pose has a collision-free path footprint";
+    result.t_total_s = watch.elapsedSeconds();
+    return result;
+  }
+
+  setOmplSeed(config_.seed);
+  const double rho = model_.turning_radius_m;
+  auto space = std::make_shared<RsSpace>(rho);
+  ob::RealVectorBounds bounds(2);
+  bounds.setLow(0, checker.minCorner().x());
+  bounds.setLow(1, checker.minCorner().y());
+  bounds.setHigh(0, checker.maxCorner().x());
+  bounds.setHigh(1, checker.maxCorner().y());
+  space->setBounds(bounds);
+  auto si = std::make_shared<ob::SpaceInformation>(space);
+  si->setStateValidityChecker([this, &checker](const ob::State* s) { return isPoseFree(checker, toPose(s)); });
+  const double step = config_.collision_check_step_m > 0.0 ? config_.collision_check_step_m : 0.5 * checker.resolution();
+  si->setStateValidityCheckingResolution(std::min(1.0, step / space->getMaximumExtent()));
+  si->setup();
+
+  auto pdef = std::make_shared<ob::ProblemDefinition>(si);
+  ob::ScopedState<> s0(space);
+  fromPose(start, s0.get());
+  pdef->addStartState(s0);
+  auto goal = std::make_shared<CandidateGoals>(si);
+  for (const Pose2& g : valid_goals) {
+    ob::ScopedState<> gs(space);
+    fromPose(g, gs.get());
+    goal->addState(gs);
+  }
+  pdef->setGoal(goal);
+  pdef->setOptimizationObjective(std::make_shared<ob::PathLengthOptimizationObjective>(si));
+
+  ob::PlannerPtr planner;
+  bool optimizing = true;
+  if (config_.planner == "rrtstar") {
+    auto p = std::make_shared<og::RRTstar>(si);
+    p->setGoalBias(config_.goal_bias);
+    if (config_.range_m > 0.0) p->setRange(config_.range_m);
+    planner = p;
+  } else if (config_.planner == "informed_rrtstar") {
+    auto p = std::make_shared<og::InformedRRTstar>(si);
+    p->setGoalBias(config_.goal_bias);
+    if (config_.range_m > 0.0) p->setRange(config_.range_m);
+    planner = p;
+  } else if (config_.planner == "bitstar") {
+    planner = std::make_shared<og::BITstar>(si);
+  } else {
+    auto p = std::make_shared<og::RRTConnect>(si);
+    if (config_.range_m > 0.0) p->setRange(config_.range_m);
+    planner = p;
+    optimizing = false;
+  }
+  planner->setProblemDefinition(pdef);
+  planner->setup();
+
+  // Stage 1: until the first exact solution (t_init) or the budget.
+  const double budget = config_.time_budget_s;
+  Stopwatch plan_watch;
+  ob::PlannerStatus status = planner->solve(ob::plannerOrTerminationCondition(
+      ob::timedPlannerTerminationCondition(budget), ob::exactSolnPlannerTerminationCondition(pdef)));
+  if (!pdef->hasExactSolution()) {
+    result.status = PlanStatus::NoPath;
+    result.message = "no path to any of " + std::to_string(valid_goals.size()) + " approach poses within " +
+                     std::to_string(budget) + " s (" + status.asString() + ")";
+    result.t_init_s = plan_watch.elapsedSeconds();
+    result.t_total_s = watch.elapsedSeconds();
+    return result;
+  }
+  result.t_init_s = plan_watch.elapsedSeconds();
+  auto solutionLength = [&pdef]() {
+    auto path = std::dynamic_pointer_cast<og::PathGeometric>(pdef->getSolutionPath());
+    return path ? path->length() : std::numeric_limits<double>::infinity();
+  };
+  result.d_init_m = solutionLength();
+
+  // Stage 2: improve within the rest of the budget (optimizing planners only).
+  if (optimizing && !config_.stop_at_first_solution && plan_watch.elapsedSeconds() < budget) {
+    const double remaining = budget - plan_watch.elapsedSeconds();
+    const double ratio = config_.stop_cost_ratio;
+    auto good_enough = [&pdef, &si, &s0, ratio]() {
+      if (ratio <= 0.0) return false;
+      auto path = std::dynamic_pointer_cast<og::PathGeometric>(pdef->getSolutionPath());
+      if (!path || path->getStateCount() < 2) return false;
+      const double lb = si->distance(s0.get(), path->getStates().back());
+      return path->length() <= ratio * lb + 1e-9;
+    };
+    if (!good_enough()) {
+      planner->solve(ob::plannerOrTerminationCondition(ob::timedPlannerTerminationCondition(remaining),
+                                                       ob::PlannerTerminationCondition(good_enough, 0.01)));
+    }
+  }
+
+  auto solution = std::dynamic_pointer_cast<og::PathGeometric>(pdef->getSolutionPath());
+  og::PathGeometric path(*solution);
+  if (config_.simplify_path) {
+    og::PathSimplifier simplifier(si, pdef->getGoal());
+    simplifier.simplify(path, std::min(0.2, 0.1 * budget + 0.02));
+    if (!goal->isSatisfied(path.getStates().back())) path = *solution;  // keep a path that ends on a candidate
+  }
+
+  // Dense interpolation along each Reeds-Shepp edge, split into segments at cusps.
+  const double ds = config_.interpolation_step_m;
+  ob::ScopedState<> tmp(space);
+  std::vector<PathSegment> segments;
+  auto push = [&segments](int dir, const Pose2& p) {
+    if (segments.empty() || segments.back().direction != dir) {
+      PathSegment seg;
+      seg.direction = dir;
+      if (!segments.empty() && !segments.back().poses.empty()) seg.poses.push_back(segments.back().poses.back());
+      segments.push_back(std::move(seg));
+    }
+    segments.back().poses.push_back(p);
+  };
+  const auto& states = path.getStates();
+  Pose2 first = toPose(states.front());
+  for (std::size_t i = 0; i + 1 < states.size(); ++i) {
+    const ob::ReedsSheppStateSpace::ReedsSheppPath rs = space->reedsShepp(states[i], states[i + 1]);
+    const double total = rs.length();
+    if (total <= 0.0) continue;
+    double done = 0.0;
+    for (int k = 0; k < 5; ++k) {
+      const double lk = rs.length_[k];
+      if (lk == 0.0) continue;
+      const int dir = lk > 0.0 ? 1 : -1;
+      const auto n = std::max(1, static_cast<int>(std::ceil(std::abs(lk) * rho / ds)));
+      if (segments.empty() || segments.back().direction != dir) push(dir, segments.empty() ? first : segments.back().poses.back());
+      for (int j = 1; j <= n; ++j) {
+        const double t = std::min(1.0, (done + std::abs(lk) * j / n) / total);
+        space->interpolate(states[i], rs, t, tmp.get());
+        push(dir, toPose(tmp.get()));
+      }
+      done += std::abs(lk);
+    }
+  }
+  if (segments.empty()) {  // start already on a goal
+    PathSegment seg;
+    seg.poses = {first, first};
+    segments.push_back(seg);
+  }
+  result.path = std::move(segments);
+  result.approach_pose = toPose(states.back());
+  result.d_final_m = path.length();
+  result.d_lb_m = std::hypot(result.approach_pose.x - start.x, result.approach_pose.y - start.y);
+  // Independent verification of every returned pose (the checker is exact; motions were
+  // validated at a finer step, so a failure here means a bug, reported not hidden).
+  for (const PathSegment& seg : result.path) {
+    for (const Pose2& p : seg.poses) {
+      if (!isPoseFree(checker, p)) {
+        result.status = PlanStatus::NoPath;
+        result.message = "the interpolated path failed the dense footprint check";
+        result.t_total_s = watch.elapsedSeconds();
+        return result;
+      }
+    }
+  }
+  result.status = PlanStatus::Success;
+  result.message = "path to approach pose found (" + std::to_string(valid_goals.size()) + " candidate goals)";
+  result.t_total_s = watch.elapsedSeconds();
+  return result;
+}
+
+}  // namespace sylva::planning

@@ -1,0 +1,134 @@
+#include <gtest/gtest.h>
+
+#include <memory>
+
+#include "planning_test_helpers.hpp"
+#include "sylva/core/error.hpp"
+#include "sylva/planning/approach_pose_generator.hpp"
+#include "sylva/planning/grab_manoeuvre_checker.hpp"
+
+using namespace sylva;
+using namespace sylva::planning;
+using sylva::planning::plantest::bruteForceCollides;
+using sylva::planning::plantest::circleMap;
+
+namespace {
+const machine::MachineModel kModel = machine::MachineModel::heapDefault();
+}
+
+TEST(ApproachPoses, GridOfCandidatesAsAlgorithm1) {
+  const ApproachPoseGenerator gen(kModel);
+  const auto c = gen.candidatesAround(Eigen::Vector2d(10, 10));
+  ASSERT_EQ(c.size(), 450u);  // 5 x 18 x 5, the paper's example count
+  for (const Pose2& p : c) {
+    const double d = std::hypot(p.x - 10, p.y - 10);
+    EXPECT_GE(d, 4.0 - 1e-9);
+    EXPECT_LE(d, 7.2 + 1e-9);
+  }
+}
+
+TEST(ApproachPoses, FreeAroundALoneTree) {
+  const mapping::GridMap map = circleMap(30, 30, 0.1, {{15, 15, 0.3}});
+  const FootprintChecker checker(map);
+  const ApproachPoseGenerator gen(kModel);
+  const ApproachPoseResult r = gen.generate(checker, {15, 15}, Pose2(3, 15, 0));
+  EXPECT_EQ(r.num_candidates, 450u);
+  EXPECT_EQ(r.removed_unreachable, 0u);
+  EXPECT_EQ(r.removed_in_collision, 0u);
+  EXPECT_EQ(r.poses.size(), 450u);
+}
+
+TEST(ApproachPoses, CountsAndSurvivorsAreValid) {
+  // A cluttered stand: some candidates lose the slab, others the footprint.
+  std::vector<plantest::Circle> trees = {{15, 15, 0.3}, {19, 15.5, 0.3}, {12, 18, 0.25}, {15, 10.5, 0.35},
+                                        {10, 12, 0.3}, {20, 20, 0.3},   {17, 12, 0.2}};
+  const mapping::GridMap map = circleMap(30, 30, 0.1, trees);
+  const FootprintChecker checker(map);
+  ApproachPoseConfig cfg;
+  cfg.use_heading_change_heuristic = true;  // +- 90 deg from the start heading
+  ApproachPoseGenerator gen(kModel, cfg);
+  int calls = 0;
+  gen.addHeuristic("north_half", [&calls](const Pose2& c, const Eigen::Vector2d& t, const Pose2&) {
+    ++calls;
+    return c.y >= t.y();
+  });
+  const Pose2 start(3, 15, 0.0);
+  const ApproachPoseResult r = gen.generate(checker, {15, 15}, start);
+  EXPECT_EQ(r.num_candidates, 450u);
+  EXPECT_GT(r.removed_unreachable, 0u);
+  EXPECT_GT(r.removed_in_collision, 0u);
+  ASSERT_EQ(r.heuristic_names.size(), 2u);
+  EXPECT_EQ(r.heuristic_names[0], "heading_change");
+  EXPECT_GT(r.removed_per_heuristic[0], 0u);
+  EXPECT_EQ(r.removed_by_heuristics, r.removed_per_heuristic[0] + r.removed_per_heuristic[1]);
+  EXPECT_EQ(r.num_candidates, r.poses.size() + r.removed_unreachable + r.removed_in_collision +
+                                   r.removed_by_heuristics + r.removed_by_grab_check);
+  EXPECT_GT(calls, 0);
+  for (const Pose2& p : r.poses) {
+    EXPECT_TRUE(gen.isReachable(checker, p, {15, 15}));
+    EXPECT_FALSE(bruteForceCollides(map, gen.armSlab(p, {15, 15})));
+    EXPECT_FALSE(bruteForceCollides(map, kModel.approachFootprint().transformed(p)));
+    EXPECT_LE(std::abs(wrapAngle(p.yaw_rad - start.yaw_rad)), M_PI / 2 + 1e-9);
+    EXPECT_GE(p.y, 15.0);
+  }
+  // Deterministic regardless of threads: same call, same survivors.
+  const ApproachPoseResult again = gen.generate(checker, {15, 15}, start);
+  ASSERT_EQ(again.poses.size(), r.poses.size());
+  for (std::size_t i = 0; i < r.poses.size(); ++i) EXPECT_EQ(again.poses[i].x, r.poses[i].x);
+  // Algorithm 1's isUseHeuristic switch.
+  cfg.use_heuristics = false;
+  const ApproachPoseGenerator plain(kModel, cfg);
+  const ApproachPoseResult r2 = plain.generate(checker, {15, 15}, start);
+  EXPECT_EQ(r2.removed_by_heuristics, 0u);
+  EXPECT_GT(r2.poses.size(), r.poses.size());
+}
+
+TEST(ApproachPoses, BlockedSlabIsUnreachable) {
+  // A trunk between base and target blocks the arm; the footprint itself stays free.
+  const mapping::GridMap map = circleMap(30, 30, 0.1, {{15, 15, 0.3}, {12, 15, 0.3}});
+  const FootprintChecker checker(map);
+  const ApproachPoseGenerator gen(kModel);
+  EXPECT_FALSE(gen.isReachable(checker, Pose2(9, 15, M_PI / 2), {15, 15}));
+  EXPECT_TRUE(gen.isReachable(checker, Pose2(15, 9, 0.0), {15, 15}));
+  EXPECT_FALSE(gen.isReachable(checker, Pose2(15, 6.5, 0.0), {15, 15}));  // 8.5 m: beyond reach
+}
+
+TEST(ApproachPoses, GrabManoeuvreCheckWithFcl) {
+  const mapping::GridMap map = circleMap(30, 30, 0.1, {{15, 15, 0.3}});
+  const FootprintChecker checker(map);
+  // A trunk the cabin's retracted arm sweeps through while turning from yaw 0 to face the
+  // target north: at 45 deg, 2 m from the slewing axis of the base at (15, 9).
+  std::vector<Trunk> trunks = {{{15, 15}, 0.3, 15, 0}, {{15 + 1.6, 9 + 1.6}, 0.2, 15, 0}};
+  auto grab = std::make_shared<GrabManoeuvreChecker>(kModel, trunks);
+  EXPECT_FALSE(grab->isFree(Pose2(15, 9, 0.0), {15, 15}));
+  // Facing the tree already: no turn, the trunk stays beside the arm slab.
+  EXPECT_TRUE(grab->isFree(Pose2(15, 9, M_PI / 2), {15, 15}));
+  // Alone with the target: free.
+  GrabManoeuvreChecker lone(kModel, {trunks[0]});
+  EXPECT_TRUE(lone.isFree(Pose2(15, 9, 0.0), {15, 15}));
+  // A terrain bump under the extended arm blocks it.
+  mapping::GridMap terrain = map;
+  mapping::Layer& z = terrain.add("elevation", 0.0f);
+  for (int iy = 115; iy < 125; ++iy)
+    for (int ix = 145; ix < 155; ++ix) z(iy, ix) = 2.0f;  // around (15, 12)
+  GrabManoeuvreChecker bumpy(kModel, {trunks[0]}, &terrain);
+  EXPECT_FALSE(bumpy.isFree(Pose2(15, 9, M_PI / 2), {15, 15}));
+  // As a candidate test of the generator.
+  ApproachPoseGenerator gen(kModel);
+  gen.setGrabChecker(grab);
+  const ApproachPoseResult r = gen.generate(checker, {15, 15}, Pose2(3, 3, 0));
+  EXPECT_GT(r.removed_by_grab_check, 0u);
+  for (const Pose2& p : r.poses) EXPECT_TRUE(grab->isFree(p, {15, 15}));
+  EXPECT_THROW(GrabManoeuvreChecker(kModel, {{{0, 0}, -1.0, 10, 0}}), InvalidArgument);
+}
+
+TEST(ApproachPoses, ConfigValidation) {
+  ApproachPoseConfig cfg;
+  cfg.num_headings = 0;
+  EXPECT_THROW(ApproachPoseGenerator(kModel, cfg), InvalidArgument);
+  cfg = ApproachPoseConfig{};
+  cfg.distances_m = {};
+  EXPECT_THROW(cfg.validate(), InvalidArgument);
+  const auto text = configToYaml(ApproachPoseConfig{});
+  EXPECT_NE(text.find("num_polar_angles"), std::string::npos);
+}

@@ -1,0 +1,125 @@
+#include <gtest/gtest.h>
+
+#include "planning_test_helpers.hpp"
+#include "sylva/core/error.hpp"
+#include "sylva/planning/base_planner.hpp"
+
+using namespace sylva;
+using namespace sylva::planning;
+using sylva::planning::plantest::circleMap;
+using sylva::planning::plantest::expectValidPlan;
+
+namespace {
+const machine::MachineModel kModel = machine::MachineModel::heapDefault();
+
+// A 40 x 30 m stand at 0.2 m with an open corridor along y = 15.
+mapping::GridMap smallForest() {
+  std::vector<plantest::Circle> c = {{25, 15, 0.3}, {30, 21, 0.3}, {28, 9, 0.35}, {20, 22, 0.3},
+                                    {34, 14, 0.3}, {22, 8, 0.25}, {15, 24, 0.3}, {10, 6, 0.3}};
+  return circleMap(40, 30, 0.2, c);
+}
+
+BasePlannerConfig quickConfig(const std::string& planner) {
+  BasePlannerConfig cfg;
+  cfg.planner = planner;
+  cfg.time_budget_s = 1.0;
+  cfg.seed = 42;
+  return cfg;
+}
+}  // namespace
+
+class PlannerKinds : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(PlannerKinds, ValidPlanToATree) {
+  const mapping::GridMap map = smallForest();
+  const BasePlanner planner(kModel, quickConfig(GetParam()));
+  const Pose2 start(6, 15, 0.0);
+  const Eigen::Vector2d tree(25, 15);
+  const PlanResult r = planner.plan(map, start, tree);
+  expectValidPlan(map, kModel, r, start, tree, planner.config().approach.target_clearance_m);
+  EXPECT_GT(r.approach.poses.size(), 0u);
+  EXPECT_GT(r.t_approach_s, 0.0);
+  EXPECT_GE(r.t_total_s, r.t_init_s);
+  EXPECT_GT(r.d_lb_m, 5.0);
+  EXPECT_LE(r.d_final_m, r.d_init_m + 1e-6);
+}
+
+INSTANTIATE_TEST_SUITE_P(All, PlannerKinds, ::testing::Values("rrtstar", "rrtconnect", "informed_rrtstar"));
+
+TEST(BasePlanner, BackingUpIsUsedWhenTheTreeIsBehind) {
+  // Tree behind the start in a corridor too narrow to turn around: the plan must reverse.
+  std::vector<plantest::Circle> walls;
+  for (double x = 1; x < 39; x += 0.6) {
+    walls.push_back({x, 11.6, 0.3});
+    walls.push_back({x, 18.4, 0.3});
+  }
+  walls.push_back({8, 15, 0.3});  // the target, behind the start
+  const mapping::GridMap map = circleMap(40, 30, 0.2, walls);
+  BasePlannerConfig cfg = quickConfig("rrtconnect");
+  cfg.time_budget_s = 2.0;
+  const BasePlanner planner(kModel, cfg);
+  const Pose2 start(22, 15, 0.0);
+  const PlanResult r = planner.plan(map, start, {8, 15});
+  expectValidPlan(map, kModel, r, start, {8, 15}, cfg.approach.target_clearance_m);
+  bool backward = false;
+  for (const auto& s : r.path) backward = backward || s.direction < 0;
+  EXPECT_TRUE(backward);
+}
+
+TEST(BasePlanner, StatusesForInfeasibleProblems) {
+  // Tree enclosed by a dense ring: no approach pose survives.
+  std::vector<plantest::Circle> ring = {{20, 15, 0.3}};
+  for (int k = 0; k < 24; ++k) ring.push_back({20 + 2.5 * std::cos(k * M_PI / 12), 15 + 2.5 * std::sin(k * M_PI / 12), 0.3});
+  const mapping::GridMap map = circleMap(40, 30, 0.2, ring);
+  const BasePlanner planner(kModel, quickConfig("rrtstar"));
+  const PlanResult r = planner.plan(map, Pose2(5, 5, 0), {20, 15});
+  EXPECT_EQ(r.status, PlanStatus::NoApproachPose);
+  EXPECT_EQ(r.approach.poses.size(), 0u);
+  EXPECT_NE(r.message.find("unreachable"), std::string::npos);
+  // Start in collision.
+  const PlanResult r2 = planner.plan(map, Pose2(20, 17, 0), {5, 5});
+  EXPECT_EQ(r2.status, PlanStatus::InvalidStart);
+  // Start off the map.
+  const PlanResult r3 = planner.plan(map, Pose2(1, 1, 0), {5, 5});
+  EXPECT_EQ(r3.status, PlanStatus::InvalidStart);
+}
+
+TEST(BasePlanner, NoPathWhenWalledOff) {
+  // A wall across the map separates start and tree.
+  std::vector<plantest::Circle> wall = {{30, 15, 0.3}};
+  for (double y = 0.2; y < 30; y += 0.4) wall.push_back({20, y, 0.3});
+  const mapping::GridMap map = circleMap(40, 30, 0.2, wall);
+  BasePlannerConfig cfg = quickConfig("rrtconnect");
+  cfg.time_budget_s = 0.3;
+  const BasePlanner planner(kModel, cfg);
+  const PlanResult r = planner.plan(map, Pose2(8, 15, 0), {30, 15});
+  EXPECT_EQ(r.status, PlanStatus::NoPath);
+  EXPECT_GT(r.approach.poses.size(), 0u);
+  EXPECT_TRUE(r.path.empty());
+}
+
+TEST(BasePlanner, SeededPlansAreReproducible) {
+  const mapping::GridMap map = smallForest();
+  BasePlannerConfig cfg = quickConfig("rrtconnect");
+  cfg.simplify_path = false;
+  const BasePlanner planner(kModel, cfg);
+  const FootprintChecker checker(map);
+  const PlanResult a = planner.plan(checker, Pose2(6, 15, 0), {25, 15});
+  const PlanResult b = planner.plan(checker, Pose2(6, 15, 0), {25, 15});
+  ASSERT_TRUE(a.success() && b.success());
+  EXPECT_DOUBLE_EQ(a.approach_pose.x, b.approach_pose.x);
+  EXPECT_DOUBLE_EQ(a.approach_pose.y, b.approach_pose.y);
+  EXPECT_DOUBLE_EQ(a.d_final_m, b.d_final_m);
+}
+
+TEST(BasePlanner, ConfigValidation) {
+  BasePlannerConfig cfg;
+  cfg.planner = "prm";
+  EXPECT_THROW(BasePlanner(kModel, cfg), InvalidArgument);
+  cfg = BasePlannerConfig{};
+  cfg.time_budget_s = 0;
+  EXPECT_THROW(cfg.validate(), InvalidArgument);
+  const BasePlannerConfig back = configFromYaml<BasePlannerConfig>(configToYaml(BasePlannerConfig{}));
+  EXPECT_EQ(configToYaml(back), configToYaml(BasePlannerConfig{}));
+  EXPECT_THROW(configFromYaml<BasePlannerConfig>("approach:\n  num_headings: -2\n"), InvalidArgument);
+}

@@ -1,0 +1,89 @@
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "planning_test_helpers.hpp"
+#include "sylva/core/error.hpp"
+#include "sylva/planning/footprint_checker.hpp"
+
+using namespace sylva;
+using namespace sylva::planning;
+using sylva::planning::plantest::bruteForceCollides;
+using sylva::planning::plantest::circleMap;
+
+TEST(FootprintChecker, MatchesBruteForceOnRandomPoses) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> ux(0.0, 30.0), uy(0.0, 20.0), ur(0.1, 0.4), uyaw(-M_PI, M_PI);
+  std::vector<plantest::Circle> circles;
+  for (int i = 0; i < 25; ++i) circles.push_back({ux(rng), uy(rng), ur(rng)});
+  mapping::GridMap map = circleMap(30.0, 20.0, 0.2, circles);
+  // A few unknown cells: obstacles by default, free with the other policy.
+  map.get("occupancy")(50, 75) = mapping::kUnknown;
+  map.get("occupancy")(51, 75) = mapping::kUnknown;
+  const FootprintChecker checker(map);
+  OccupancyConfig lenient;
+  lenient.unknown_is_obstacle = false;
+  const FootprintChecker lenient_checker(map, lenient);
+  const machine::MachineModel model = machine::MachineModel::heapDefault();
+  const FootprintShape path(model.pathFootprint()), approach(model.approachFootprint());
+  int free_count = 0, collide_count = 0;
+  for (int i = 0; i < 400; ++i) {
+    const Pose2 pose(ux(rng), uy(rng), uyaw(rng));
+    for (const FootprintShape* shape : {&path, &approach}) {
+      const Polygon2 placed = shape->polygon.transformed(pose);
+      const bool brute = bruteForceCollides(map, placed, true);
+      EXPECT_EQ(checker.isFree(*shape, pose), !brute) << pose.x << " " << pose.y << " " << pose.yaw_rad;
+      EXPECT_EQ(checker.isFree(placed), !brute);
+      EXPECT_EQ(lenient_checker.isFree(*shape, pose), !bruteForceCollides(map, placed, false));
+      (brute ? collide_count : free_count)++;
+    }
+  }
+  // The sample exercises both outcomes.
+  EXPECT_GT(free_count, 50);
+  EXPECT_GT(collide_count, 50);
+}
+
+TEST(FootprintChecker, UnknownCellBlocksByDefault) {
+  mapping::GridMap map = circleMap(20.0, 20.0, 0.1, {});
+  const machine::MachineModel model = machine::MachineModel::heapDefault();
+  const FootprintShape path(model.pathFootprint());
+  const Pose2 pose(10.0, 10.0, 0.3);
+  EXPECT_TRUE(FootprintChecker(map).isFree(path, pose));
+  map.get("occupancy")(100, 100) = mapping::kUnknown;  // the cell at (10.05, 10.05)
+  EXPECT_FALSE(FootprintChecker(map).isFree(path, pose));
+  OccupancyConfig lenient;
+  lenient.unknown_is_obstacle = false;
+  EXPECT_TRUE(FootprintChecker(map, lenient).isFree(path, pose));
+  // Leaving the map is a collision.
+  EXPECT_FALSE(FootprintChecker(map, lenient).isFree(path, Pose2(1.0, 10.0, 0.0)));
+}
+
+TEST(FootprintChecker, DistanceTransformIsExact) {
+  const mapping::GridMap map = circleMap(8.0, 6.0, 0.25, {{2.0, 2.0, 0.3}, {6.5, 4.0, 0.5}});
+  const FootprintChecker checker(map);
+  const mapping::Layer& occ = map.get("occupancy");
+  for (int iy = 0; iy < map.cellsY(); ++iy) {
+    for (int ix = 0; ix < map.cellsX(); ++ix) {
+      const Eigen::Vector2d p = map.position(mapping::CellIndex(ix, iy));
+      double best = std::numeric_limits<double>::infinity();
+      for (int jy = 0; jy < map.cellsY(); ++jy)
+        for (int jx = 0; jx < map.cellsX(); ++jx)
+          if (occ(jy, jx) >= 0.5f) best = std::min(best, (map.position(mapping::CellIndex(jx, jy)) - p).norm());
+      EXPECT_NEAR(checker.clearance(p), best, 1e-5);
+    }
+  }
+}
+
+TEST(FootprintChecker, BadInput) {
+  mapping::GridMap map(Eigen::Vector2d(0, 0), 0.1, 10, 10);
+  map.add("elevation", 0.0f);
+  try {
+    FootprintChecker checker(map);
+    FAIL() << "missing layer accepted";
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("occupancy"), std::string::npos);
+  }
+  OccupancyConfig cfg;
+  cfg.layer = "";
+  EXPECT_THROW(cfg.validate(), InvalidArgument);
+}
