@@ -1,0 +1,34 @@
+# Sources of the io module. Only pcl_io.cpp includes PCL (slow to compile).
+file(GLOB SYLVA_IO_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*.cpp")
+sylva_add_module(io
+  SOURCES ${SYLVA_IO_SOURCES}
+  PUBLIC_DEPS sylva::core
+  PRIVATE_DEPS sylva_pcl_deps TBB::tbb)
+
+# The LAS and XYZ/CSV readers again, with AddressSanitizer and UBSan, run on corrupt input
+# (truncations, byte flips): no crash, no undefined behaviour, every failure an IoError.
+# PCL-based readers are left out (PCL itself is not built with sanitizers).
+if(SYLVA_BUILD_TESTS AND NOT SYLVA_SANITIZE)
+  find_package(GTest QUIET)
+  if(GTest_FOUND)
+    add_executable(test_io_asan
+      common.cpp las_reader.cpp las_writer.cpp text_io.cpp
+      # core compiled in too: Eigen's allocator differs under ASan, so objects must not cross
+      # between instrumented and plain code.
+      "${PROJECT_SOURCE_DIR}/cpp/src/core/error.cpp" "${PROJECT_SOURCE_DIR}/cpp/src/core/point_cloud.cpp"
+      "${PROJECT_SOURCE_DIR}/cpp/src/core/logging.cpp"
+      "${PROJECT_SOURCE_DIR}/tests/cpp/io/test_corrupt_input.cpp")
+    target_include_directories(test_io_asan PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}" "${PROJECT_SOURCE_DIR}/cpp/include")
+    target_link_libraries(test_io_asan PRIVATE TBB::tbb Eigen3::Eigen Threads::Threads GTest::gtest GTest::gtest_main)
+    target_compile_options(test_io_asan PRIVATE -fsanitize=address,undefined -fno-sanitize-recover=all
+                                                -fno-omit-frame-pointer -O1 -g)
+    target_link_options(test_io_asan PRIVATE -fsanitize=address,undefined)
+    target_compile_definitions(test_io_asan PRIVATE SYLVA_IO_ASAN_BUILD=1
+                               SYLVA_REAL_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data/real")
+    sylva_set_warnings(test_io_asan)
+    enable_testing()
+    add_test(NAME io.asan_corrupt_input COMMAND test_io_asan)
+    set_tests_properties(io.asan_corrupt_input PROPERTIES LABELS "cpp;io;asan"
+                         ENVIRONMENT "ASAN_OPTIONS=detect_leaks=1:abort_on_error=0;UBSAN_OPTIONS=print_stacktrace=1")
+  endif()
+endif()
