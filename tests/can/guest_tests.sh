@@ -1,10 +1,10 @@
 #!/bin/sh
 # Runs inside the qemu guest (see run_in_vcan_vm.sh) with vcan0 and vcan1 up:
-#  1. the SocketCAN and HeapCanMachine tests of test_hardware on vcan0;
+#  1. the SocketCAN and HeapCanMachine tests (test_hardware_vcan) on vcan0;
 #  2. interoperability: the candump log that sylva recorded of a HEAP session is replayed by
 #     can-utils' canplayer onto vcan1 while candump records vcan1, and python-can reads both
 #     logs: the frames must be the same.
-# Usage: guest_tests.sh TEST_HARDWARE_BINARY SOURCE_DIR PYTHON
+# Usage: guest_tests.sh TEST_HARDWARE_VCAN_BINARY SOURCE_DIR PYTHON
 set -u
 bin="$1"; src="$2"; py="${3:-/usr/bin/python3}"
 rc=0

@@ -14,13 +14,23 @@ target_compile_definitions(sylva_hardware PRIVATE
   SYLVA_HEAP_DBC_PATH="${PROJECT_SOURCE_DIR}/config/can/heap.dbc")
 
 # The SocketCAN tests need a kernel with AF_CAN; this machine's has none, so they run in a
-# Debian kernel booted under qemu with vcan0/vcan1 (tests/can/run_in_vcan_vm.sh). The test
-# skips (exit 77) only when qemu, busybox-static or the kernel's CAN modules are missing.
-if(SYLVA_BUILD_TESTS AND EXISTS "${PROJECT_SOURCE_DIR}/tests/cpp/hardware")
-  add_test(NAME hardware.vcan_qemu
-           COMMAND "${PROJECT_SOURCE_DIR}/tests/can/run_in_vcan_vm.sh" --timeout 150
-                   --workdir "${CMAKE_BINARY_DIR}" --
-                   "${PROJECT_SOURCE_DIR}/tests/can/guest_tests.sh" "$<TARGET_FILE:test_hardware>"
-                   "${PROJECT_SOURCE_DIR}" "${Python_EXECUTABLE}")
-  set_tests_properties(hardware.vcan_qemu PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 200 LABELS "hardware;vm")
+# Debian kernel booted under qemu with vcan0/vcan1 (tests/can/run_in_vcan_vm.sh). They are a
+# separate small executable (only sylva_hardware + GoogleTest) so the guest loads few shared
+# libraries over 9p. The test skips (exit 77) only when qemu, busybox-static or the kernel's
+# CAN modules are missing.
+if(SYLVA_BUILD_TESTS AND EXISTS "${PROJECT_SOURCE_DIR}/tests/cpp/hardware/vcan/vcan_tests.cpp")
+  find_package(GTest REQUIRED)
+  add_executable(test_hardware_vcan "${PROJECT_SOURCE_DIR}/tests/cpp/hardware/vcan/vcan_tests.cpp")
+  target_link_libraries(test_hardware_vcan PRIVATE sylva_hardware GTest::gtest GTest::gtest_main)
+  sylva_set_warnings(test_hardware_vcan)
+  set_target_properties(test_hardware_vcan PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${CMAKE_BINARY_DIR}/tests")
+  # The top level calls enable_testing() only after cpp/src, so an add_test() here would be
+  # lost; the test goes into a CTest include file of the top-level directory instead
+  # (CTestTestfile syntax; file(GENERATE) resolves the executable's path).
+  file(GENERATE OUTPUT "${CMAKE_CURRENT_BINARY_DIR}/hardware_vcan_test.cmake" CONTENT
+"add_test(hardware.vcan_qemu \"${PROJECT_SOURCE_DIR}/tests/can/run_in_vcan_vm.sh\" \"--timeout\" \"150\" \"--workdir\" \"${CMAKE_BINARY_DIR}\" \"--\" \"${PROJECT_SOURCE_DIR}/tests/can/guest_tests.sh\" \"$<TARGET_FILE:test_hardware_vcan>\" \"${PROJECT_SOURCE_DIR}\" \"${Python_EXECUTABLE}\")
+set_tests_properties(hardware.vcan_qemu PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 200 LABELS \"hardware;vm\")
+")
+  set_property(DIRECTORY "${PROJECT_SOURCE_DIR}" APPEND PROPERTY TEST_INCLUDE_FILES
+               "${CMAKE_CURRENT_BINARY_DIR}/hardware_vcan_test.cmake")
 endif()

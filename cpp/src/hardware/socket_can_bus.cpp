@@ -215,7 +215,7 @@ void SocketCanBus::setFilters(const std::vector<CanFilter>& filters) {
   for (const CanFilter& f : filters) {
     can_filter c;
     c.can_id = f.id | (f.match_id_kind && f.extended ? CAN_EFF_FLAG : 0u) | (f.invert ? CAN_INV_FILTER : 0u);
-    c.can_mask = f.mask | (f.match_id_kind ? CAN_EFF_FLAG : 0u) | CAN_RTR_FLAG * 0u;
+    c.can_mask = f.mask | (f.match_id_kind ? CAN_EFF_FLAG : 0u);
     k.push_back(c);
   }
   const void* data = k.empty() ? nullptr : k.data();

@@ -1,5 +1,6 @@
 // SocketCanBus and HeapCanMachine on a real Linux CAN stack (vcan0, vcan1). This machine's
-// kernel has no AF_CAN, so CTest runs these tests inside a Debian kernel under qemu
+// kernel has no AF_CAN, so CTest runs these tests (executable test_hardware_vcan) inside a
+// Debian kernel under qemu
 // (tests/can/run_in_vcan_vm.sh, CTest test hardware.vcan_qemu) with SYLVA_REQUIRE_VCAN=1,
 // where a missing vcan0 is a failure. Run directly on a host without AF_CAN they skip.
 #include <gtest/gtest.h>
