@@ -3,7 +3,6 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
-#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -155,75 +154,99 @@ TraversabilityResult Traversability::compute(GridMap& map, const MapCorrections*
   const double crit_slope_rad = c.critical_slope_deg * M_PI / 180.0;
   const double weight_sum = c.weight_slope + c.weight_step + c.weight_roughness;
   const double step_cells = static_cast<double>(c.step_critical_cells);
+  const double cell_area2 = std::pow(map.resolution(), 4);
 
-  // Pass 2: plane fit (PCA of the patch's cell centres), roughness, the second step window
-  // and the combined score, per cell.
+  // Pass 2: plane fit, roughness, the second step window and the combined score, per cell.
+  // The plane z = a x + b y + c is fitted by least squares from the patch's moments
+  // (closed form; the patch offsets are metres from the cell centre, heights relative to
+  // the first known height, so there is no cancellation).
+  int reach = 0;  // cells within `reach` of the border need bounds checks
+  for (const Offset& o : patch) reach = std::max({reach, std::abs(o.dx), std::abs(o.dy)});
+  std::vector<std::ptrdiff_t> linear;  // offsets into the row-major layers, for interior cells
+  for (const Offset& o : patch) linear.push_back(static_cast<std::ptrdiff_t>(o.dy) * nx + o.dx);
+
+  auto evaluate = [&](int x, int y, bool border) {
+    const std::size_t i = at(x, y);
+    int n_total = 0, n_known = 0, n_over = 0;
+    double step_max = 0.0;
+    float z0 = 0.0f;
+    double sx = 0, sy = 0, sz = 0, sxx = 0, sxy = 0, sxz = 0, syy = 0, syz = 0, szz = 0;
+    for (std::size_t k = 0; k < patch.size(); ++k) {
+      const Offset& o = patch[k];
+      std::size_t j;
+      if (border) {
+        const int xx = x + o.dx, yy = y + o.dy;
+        if (!inside(xx, yy)) continue;  // outside the map is not part of the patch (not "unknown")
+        j = at(xx, yy);
+      } else {
+        j = static_cast<std::size_t>(static_cast<std::ptrdiff_t>(i) + linear[k]);
+      }
+      ++n_total;
+      const float zf = e[j];
+      if (std::isnan(zf)) continue;
+      if (n_known == 0) z0 = zf;
+      ++n_known;
+      const double z = static_cast<double>(zf) - static_cast<double>(z0);
+      sx += o.px;
+      sy += o.py;
+      sz += z;
+      sxx += o.px * o.px;
+      sxy += o.px * o.py;
+      sxz += o.px * z;
+      syy += o.py * o.py;
+      syz += o.py * z;
+      szz += z * z;
+      const float h = s1[j];
+      step_max = std::max(step_max, static_cast<double>(h));
+      n_over += static_cast<double>(h) > c.critical_step_m ? 1 : 0;
+    }
+    const bool centre_known = !std::isnan(e[i]);
+    bool valid = n_known >= 3;
+    if (policy == UnknownPolicy::Ignore) valid = valid && n_known >= c.min_known_fraction * n_total;
+    double det = 0.0, cxx = 0, cxy = 0, cyy = 0, cxz = 0, cyz = 0, czz = 0;
+    if (valid) {
+      const double n = n_known;
+      const double mx = sx / n, my = sy / n, mz = sz / n;
+      cxx = sxx / n - mx * mx;
+      cxy = sxy / n - mx * my;
+      cyy = syy / n - my * my;
+      cxz = sxz / n - mx * mz;
+      cyz = syz / n - my * mz;
+      czz = szz / n - mz * mz;
+      det = cxx * cyy - cxy * cxy;
+      // Collinear known cells do not define a plane.
+      valid = det > 1e-12 * cell_area2;
+    }
+    if (!valid) {
+      slope_out[i] = rough_out[i] = step_out[i] = nan;
+      trav_out[i] = policy == UnknownPolicy::Ignore ? nan : (policy == UnknownPolicy::Free ? 1.0f : 0.0f);
+      return;
+    }
+    const double n = n_known;
+    const double a = (cyy * cxz - cxy * cyz) / det;
+    const double b = (cxx * cyz - cxy * cxz) / det;
+    const double gradient2 = a * a + b * b;
+    const double slope_rad = std::atan(std::sqrt(gradient2));
+    // Residual variance in z; times cos(slope) = distance to the plane; n - 1: sample std-dev.
+    const double residual = std::max(0.0, czz - a * cxz - b * cyz);
+    const double rough_m = std::sqrt(residual * n / (n - 1.0) / (1.0 + gradient2));
+    // Second step window: the full step only where enough cells exceed the critical
+    // step, which suppresses single-cell spikes (Wermelinger 2016).
+    const double step_m = std::min(step_max, static_cast<double>(n_over) / step_cells * step_max);
+    slope_out[i] = static_cast<float>(slope_rad);
+    rough_out[i] = static_cast<float>(rough_m);
+    step_out[i] = static_cast<float>(step_m);
+    double t = (c.weight_slope * score(slope_rad, crit_slope_rad) + c.weight_step * score(step_m, c.critical_step_m) +
+                c.weight_roughness * score(rough_m, c.critical_roughness_m)) /
+               weight_sum;
+    if (policy == UnknownPolicy::Obstacle && (!centre_known || n_known < n_total)) t = 0.0;
+    trav_out[i] = static_cast<float>(t);
+  };
+
   tbb::parallel_for(tbb::blocked_range<int>(0, ny), [&](const tbb::blocked_range<int>& rows) {
     for (int y = rows.begin(); y < rows.end(); ++y) {
-      for (int x = 0; x < nx; ++x) {
-        const std::size_t i = at(x, y);
-        int n_total = 0, n_known = 0, n_over = 0;
-        double step_max = 0.0;
-        double z0 = std::numeric_limits<double>::quiet_NaN();  // height reference against cancellation
-        double sx = 0, sy = 0, sz = 0, sxx = 0, sxy = 0, sxz = 0, syy = 0, syz = 0, szz = 0;
-        for (const Offset& o : patch) {
-          const int xx = x + o.dx, yy = y + o.dy;
-          if (!inside(xx, yy)) continue;  // outside the map is not part of the patch (not "unknown")
-          ++n_total;
-          const std::size_t j = at(xx, yy);
-          const float zf = e[j];
-          if (std::isnan(zf)) continue;
-          if (n_known == 0) z0 = zf;
-          ++n_known;
-          const double z = static_cast<double>(zf) - z0;
-          sx += o.px;
-          sy += o.py;
-          sz += z;
-          sxx += o.px * o.px;
-          sxy += o.px * o.py;
-          sxz += o.px * z;
-          syy += o.py * o.py;
-          syz += o.py * z;
-          szz += z * z;
-          const double h = static_cast<double>(s1[j]);
-          step_max = std::max(step_max, h);
-          if (h > c.critical_step_m) ++n_over;
-        }
-        const bool centre_known = !std::isnan(e[i]);
-        bool valid = n_known >= 3;
-        if (policy == UnknownPolicy::Ignore) valid = valid && n_known >= c.min_known_fraction * n_total;
-        if (!valid) {
-          slope_out[i] = rough_out[i] = step_out[i] = nan;
-          trav_out[i] = policy == UnknownPolicy::Ignore ? nan : (policy == UnknownPolicy::Free ? 1.0f : 0.0f);
-          continue;
-        }
-        const double n = n_known;
-        const Eigen::Vector3d mean(sx / n, sy / n, sz / n);
-        Eigen::Matrix3d cov;
-        cov(0, 0) = sxx / n - mean.x() * mean.x();
-        cov(0, 1) = cov(1, 0) = sxy / n - mean.x() * mean.y();
-        cov(0, 2) = cov(2, 0) = sxz / n - mean.x() * mean.z();
-        cov(1, 1) = syy / n - mean.y() * mean.y();
-        cov(1, 2) = cov(2, 1) = syz / n - mean.y() * mean.z();
-        cov(2, 2) = szz / n - mean.z() * mean.z();
-        Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
-        eig.computeDirect(cov);
-        const Eigen::Vector3d normal = eig.eigenvectors().col(0);
-        const double slope_rad = std::acos(std::min(1.0, std::abs(normal.z())));
-        // Smallest eigenvalue = mean squared distance to the plane; n - 1 for the sample std-dev.
-        const double rough_m = std::sqrt(std::max(0.0, eig.eigenvalues()(0)) * n / (n - 1.0));
-        // Second step window: the full step only where enough cells exceed the critical
-        // step, which suppresses single-cell spikes (Wermelinger 2016).
-        const double step_m = std::min(step_max, static_cast<double>(n_over) / step_cells * step_max);
-        slope_out[i] = static_cast<float>(slope_rad);
-        rough_out[i] = static_cast<float>(rough_m);
-        step_out[i] = static_cast<float>(step_m);
-        double t = (c.weight_slope * score(slope_rad, crit_slope_rad) + c.weight_step * score(step_m, c.critical_step_m) +
-                    c.weight_roughness * score(rough_m, c.critical_roughness_m)) /
-                   weight_sum;
-        if (policy == UnknownPolicy::Obstacle && (!centre_known || n_known < n_total)) t = 0.0;
-        trav_out[i] = static_cast<float>(t);
-      }
+      const bool border_row = y < reach || y >= ny - reach;
+      for (int x = 0; x < nx; ++x) evaluate(x, y, border_row || x < reach || x >= nx - reach);
     }
   });
 

@@ -45,7 +45,7 @@ struct TraversabilityConfig {
   double patch_radius_m = 0.3;       // paper Sec. traversability: local terrain patches of 0.3 m radius
   double step_first_radius_m = 0.15;  // Wermelinger 2016 step filter, 1st window: the 8 neighbours at 0.1 m cells
   double critical_slope_deg = 30.0;  // Wermelinger 2016 uses 30 deg; HEAP's chassis control handles less, risk of slipping above
-  double critical_step_m = 0.4;      // HEAP's ~1.1 m wheels climb ~0.4 m; with weight 0.8 a 0.25 m step on flat ground is already an obstacle
+  double critical_step_m = 0.4;      // assumed step HEAP's legged chassis crosses (0.3-0.4 m); the step obstacle threshold (docs)
   double critical_roughness_m = 0.1;  // Wermelinger-style roughness limit scaled to HEAP (unused by default weights)
   int step_critical_cells = 5;       // Wermelinger 2016: cells above the critical step needed for the full step height
   double weight_slope = 0.2;         // paper: 20 % slope (prevents slipping on steep slopes)
