@@ -1,0 +1,47 @@
+#pragma once
+// A coarse ground model for height normalisation: the low points per cell (a robust
+// k-th lowest z), cells standing well above their neighbourhood replaced (a log, a bush or
+// a crown hides the ground there), empty cells filled from neighbours, then bilinear
+// interpolation between cell centres.
+#include <Eigen/Core>
+#include <vector>
+
+#include "sylva/core/point_cloud.hpp"
+
+namespace sylva::perception {
+
+class GroundGrid {
+ public:
+  GroundGrid() = default;
+  /// Builds the grid over the x-y bounds of `points`. `kth_lowest` (>= 1) is the rank of the
+  /// z taken per cell (a few noise points below ground do not pull it down);
+  /// `max_step_m` is how far a cell may stand above its 3x3 neighbourhood median.
+  /// Throws InvalidArgument for cell_m <= 0 or kth_lowest < 1.
+  static GroundGrid build(const PointMatrix& points, double cell_m = 1.0, int kth_lowest = 3,
+                          double max_step_m = 0.6);
+  /// A flat ground at z.
+  static GroundGrid flat(double z);
+
+  bool empty() const { return values_.empty() && !flat_; }
+  /// Ground z at (x, y), clamped to the grid's edge outside it.
+  double height(double x, double y) const;
+  /// Height above ground of every row of `points`.
+  std::vector<double> heightsAboveGround(const PointMatrix& points) const;
+
+  double cellSize() const { return cell_m_; }
+  int cellsX() const { return nx_; }
+  int cellsY() const { return ny_; }
+  const Eigen::Vector2d& minCorner() const { return min_; }
+  /// Row-major (iy, ix) ground z per cell.
+  const std::vector<double>& values() const { return values_; }
+
+ private:
+  bool flat_ = false;
+  double flat_z_ = 0.0;
+  double cell_m_ = 1.0;
+  int nx_ = 0, ny_ = 0;
+  Eigen::Vector2d min_ = Eigen::Vector2d::Zero();
+  std::vector<double> values_;
+};
+
+}  // namespace sylva::perception

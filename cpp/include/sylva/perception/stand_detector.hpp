@@ -1,0 +1,74 @@
+#pragma once
+// Whole-stand tree detection (inventory, mission-planning aid; paper Sec. 9.3.1): the stand
+// is cut into square tiles that overlap; each tile (core + overlap) gets its own ground grid
+// and TreeDetector run, in parallel with TBB; a detection is kept only by the tile whose
+// core contains its position, so trees on tile borders are reported exactly once. Files
+// larger than memory are streamed in strips of tile rows (one pass over the file per strip).
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+#include "sylva/core/config.hpp"
+#include "sylva/core/logging.hpp"
+#include "sylva/core/point_cloud.hpp"
+#include "sylva/perception/tree_detector.hpp"
+
+namespace sylva::perception {
+
+struct StandDetectorConfig {
+  double tile_size_m = 20.0;     ///< tile core edge (a few hundred thousand points per tile at MLS density)
+  /// Overlap on each side: more than half the widest accepted cluster (2.5 m / 2) plus the
+  /// cluster tolerance, so every tree in a core is whole in its tile.
+  double tile_overlap_m = 1.5;
+  /// Streaming: a strip of tile rows is read while its points stay below this count.
+  std::size_t max_points_in_memory = 40000000;
+  /// Points per streamed chunk.
+  std::size_t chunk_points = std::size_t{1} << 20;
+  TreeDetectorConfig detector;
+
+  void visitFields(FieldVisitor& v) {
+    v.field("tile_size_m", tile_size_m);
+    v.field("tile_overlap_m", tile_overlap_m);
+    v.field("max_points_in_memory", max_points_in_memory);
+    v.field("chunk_points", chunk_points);
+    v.nested("detector", detector);
+  }
+  void validate() const;
+};
+
+struct StandDetectionResult {
+  /// Detections in the cloud's stored coordinates; add `origin` for the source frame.
+  std::vector<TreeDetection> trees;
+  Eigen::Vector3d origin = Eigen::Vector3d::Zero();
+  std::string crs_wkt;
+  std::size_t points = 0;
+  int tiles = 0;
+  int strips = 1;        ///< file passes (1 when the stand fits in memory)
+  double time_s = 0.0;
+};
+
+class StandDetector {
+ public:
+  explicit StandDetector(const StandDetectorConfig& config = {});
+  const StandDetectorConfig& config() const { return config_; }
+
+  /// Detects every tree of an in-memory cloud (gravity-aligned, z up).
+  StandDetectionResult detect(const PointCloud& cloud, const ProgressCallback& progress = {}) const;
+  /// Detects every tree of a point cloud file (any format sylva::io reads), streaming in
+  /// strips when the file holds more than max_points_in_memory points. IoError on bad files.
+  StandDetectionResult detectFile(const std::string& path, const ProgressCallback& progress = {}) const;
+
+ private:
+  StandDetectorConfig config_;
+};
+
+/// CSV with header id,x,y,z,dbh_m,height_m,score,source,grasp_diameter_m (absolute coordinates:
+/// stored + origin; empty dbh when not fitted). IoError when the file cannot be written.
+void writeTreesCsv(const std::string& path, const std::vector<TreeDetection>& trees,
+                   const Eigen::Vector3d& origin = Eigen::Vector3d::Zero());
+/// GeoJSON FeatureCollection of Points [x, y, z] with the same properties; `crs_wkt` is
+/// recorded as a "crs_wkt" member when not empty.
+void writeTreesGeoJson(const std::string& path, const std::vector<TreeDetection>& trees,
+                       const Eigen::Vector3d& origin = Eigen::Vector3d::Zero(), const std::string& crs_wkt = "");
+
+}  // namespace sylva::perception

@@ -1,0 +1,113 @@
+#pragma once
+// Stem fitting: RANSAC circles (PCL SACMODEL_CIRCLE2D) on horizontal slices of a trunk,
+// refined by a geometric least-squares fit on the inliers, giving the stem centre and the
+// diameter at breast height (1.3 m) and at the grasp height with a fit-quality score.
+// The paper gives no diameters (Sec. 6); foresters need DBH (issue 3).
+#include <Eigen/Core>
+#include <limits>
+#include <vector>
+
+#include "sylva/core/config.hpp"
+#include "sylva/core/error.hpp"
+#include "sylva/core/point_cloud.hpp"
+
+namespace sylva::perception {
+
+struct StemFitterConfig {
+  /// Thickness of the slice a diameter is measured on (forest inventory practice: +-5 cm).
+  double slice_thickness_m = 0.10;
+  /// RANSAC inlier band: about twice the range noise of a survey-grade or 16-beam scanner.
+  double inlier_threshold_m = 0.015;
+  /// Plausible stem radii (2.5 cm saplings up to 1.2 m diameter trunks).
+  double min_radius_m = 0.025;
+  double max_radius_m = 0.6;
+  /// RANSAC iterations (the sample is 3 points; 500 gives p > 0.999 at 20 % inliers).
+  int max_iterations = 500;
+  /// Fewest points a slice needs to be fitted.
+  int min_points = 12;
+  /// Breast height above the stem's ground (forestry standard, 1.3 m).
+  double breast_height_m = 1.3;
+  /// Grasp height above ground of the harvester head (HEAP grabs low on the stem; 1.0 m).
+  double grasp_height_m = 1.0;
+  /// Angular bins for the arc coverage (10 degrees each).
+  int arc_bins = 36;
+  /// Gauss-Newton refinement of centre and radius on the RANSAC inliers.
+  bool refine = true;
+  /// A fit with an arc coverage below this fraction of the circle is reported with ok = false
+  /// (a short arc does not constrain the radius).
+  double min_arc_coverage = 0.2;
+  /// A fit with fewer inliers than this fraction of the slice's points is not ok.
+  double min_inlier_ratio = 0.3;
+
+  void visitFields(FieldVisitor& v) {
+    v.field("slice_thickness_m", slice_thickness_m);
+    v.field("inlier_threshold_m", inlier_threshold_m);
+    v.field("min_radius_m", min_radius_m);
+    v.field("max_radius_m", max_radius_m);
+    v.field("max_iterations", max_iterations);
+    v.field("min_points", min_points);
+    v.field("breast_height_m", breast_height_m);
+    v.field("grasp_height_m", grasp_height_m);
+    v.field("arc_bins", arc_bins);
+    v.field("refine", refine);
+    v.field("min_arc_coverage", min_arc_coverage);
+    v.field("min_inlier_ratio", min_inlier_ratio);
+  }
+  void validate() const;
+};
+
+/// One circle fit on a slice. `ok` is false when the slice had too few points, RANSAC
+/// found no circle in the radius limits, or the arc coverage / inlier ratio is too low
+/// (the geometric fields are then still filled where a circle was found).
+struct CircleFit {
+  bool ok = false;
+  Eigen::Vector2d centre = Eigen::Vector2d::Zero();
+  double radius_m = std::numeric_limits<double>::quiet_NaN();
+  double diameter_m = std::numeric_limits<double>::quiet_NaN();
+  double height_m = std::numeric_limits<double>::quiet_NaN();  ///< slice centre (z or height above ground)
+  int num_points = 0;
+  int num_inliers = 0;
+  double inlier_ratio = 0.0;
+  double arc_coverage = 0.0;   ///< fraction of the 360 degrees covered by inliers, [0, 1]
+  double rms_residual_m = std::numeric_limits<double>::quiet_NaN();
+  /// Quality in [0, 1]: inlier_ratio * min(1, arc_coverage / 0.5) * max(0, 1 - rms / threshold).
+  double score = 0.0;
+};
+
+/// Diameters of one stem.
+struct StemFit {
+  CircleFit breast_height;  ///< slice at ground + breast_height_m
+  CircleFit grasp_height;   ///< slice at ground + grasp_height_m
+  std::vector<CircleFit> slices;  ///< every slice fitted (for the axis), bottom to top
+  /// Stem axis x-y at height h above ground: base_xy + lean_per_m * h (least squares through
+  /// the ok slice centres, weighted by score); valid only when axis_ok.
+  bool axis_ok = false;
+  Eigen::Vector2d base_xy = Eigen::Vector2d::Zero();
+  Eigen::Vector2d lean_per_m = Eigen::Vector2d::Zero();
+  double dbh_m() const { return breast_height.ok ? breast_height.diameter_m : std::numeric_limits<double>::quiet_NaN(); }
+};
+
+class StemFitter {
+ public:
+  explicit StemFitter(const StemFitterConfig& config = {});
+  const StemFitterConfig& config() const { return config_; }
+
+  /// Fits a circle to x-y points (N x 2, or the first two columns of N x 3).
+  CircleFit fitCircle(const Eigen::Ref<const Eigen::MatrixXd>& xy) const;
+  CircleFit fitCircle(const std::vector<Eigen::Vector2d>& xy) const;
+
+  /// Fits the slice heights[i] in [h - t/2, h + t/2] of the points (x-y of `points` rows).
+  CircleFit fitSlice(const PointMatrix& points, const std::vector<double>& heights, double h) const;
+
+  /// Fits a stem: `points` are the stem's points (with clutter), `heights` their heights
+  /// above ground (same length). Slices every `slice_spacing_m` from `min_height_m` to
+  /// `max_height_m` give the axis; breast and grasp height slices give the diameters.
+  /// Throws InvalidArgument if the sizes differ.
+  StemFit fitStem(const PointMatrix& points, const std::vector<double>& heights, double min_height_m = 0.3,
+                  double max_height_m = 3.0, double slice_spacing_m = 0.25) const;
+
+ private:
+  StemFitterConfig config_;
+};
+
+}  // namespace sylva::perception

@@ -1,0 +1,193 @@
+#pragma once
+// Tree (trunk) detection in a local map or a tile of a stand (paper Sec. 6 and 9.3).
+//
+// Paper pipeline: crop, gravity-aligned frame, density cap, ground and crown crop,
+// Euclidean clusters, size filters (points, width), PCA gravity-alignment score,
+// minimum height, an x-y bounding ellipse; the detection closest to the expected tree
+// is the grasp target. Beyond the paper (its failure analysis, App. "Tree Detection from
+// Local Maps"): stems are also found as circles in horizontal slices grown vertically,
+// which survives clusters merged by branches, touching crowns and vegetation; duplicate
+// detections of one stem are merged; every stem gets a RANSAC diameter (StemFitter).
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <limits>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "sylva/core/config.hpp"
+#include "sylva/core/error.hpp"
+#include "sylva/core/point_cloud.hpp"
+#include "sylva/perception/ground_grid.hpp"
+#include "sylva/perception/stem_fitter.hpp"
+
+namespace sylva::perception {
+
+struct TreeDetectorConfig {
+  // --- crop (paper Sec. 6: box to the arm's reach) ---
+  /// [x_min, y_min, x_max, y_max] in the gravity-aligned frame, or empty for no x-y crop.
+  std::vector<double> crop_box_xy_m;
+
+  // --- ground and crown crop ---
+  /// "grid": a coarse ground grid from the lowest points (uneven terrain, stands);
+  /// "flat": the plane z = ground_z_m (the paper's crop below the highest wheel centre).
+  std::string ground_mode = "grid";
+  double ground_z_m = 0.0;          ///< flat ground height in the gravity frame
+  double ground_cell_m = 1.0;       ///< ground grid cell (coarser than a stem, finer than relief)
+  /// Points below this height above ground are ground (paper: below the highest wheel centre,
+  /// about 0.5 m on the M545).
+  double min_height_above_ground_m = 0.5;
+  /// Points above are crown (paper crops the crowns; 6 m keeps the stem section of interest).
+  double max_height_above_ground_m = 6.0;
+
+  // --- density cap (paper: maximal density of the concatenated cloud) ---
+  /// One point kept per voxel of this size (the first in input order); 0 disables.
+  double voxel_size_m = 0.02;
+
+  // --- paper cluster pipeline (Sec. 6, values of Sec. 9.3) ---
+  double cluster_tolerance_m = 0.10;   ///< App.: <= 0.1 m works for dense clouds
+  int min_cluster_points = 1000;       ///< Sec. 9.3
+  int max_cluster_points = 5000000;    ///< no limit in practice
+  double max_cluster_width_m = 2.5;    ///< Sec. 9.3 ("diameter bigger than 2.5 m")
+  double min_gravity_alignment = 0.8;  ///< Sec. 9.3 (|largest principal axis . z|)
+  double min_cluster_height_m = 1.5;   ///< Sec. 6 "minimum height" (value not given; a grasp needs 1.5 m)
+  double ellipse_sigmas = 2.0;         ///< ellipse semi-axes = sigmas * sqrt(x-y eigenvalues)
+  /// Keep cluster detections that have no stem circle (the paper's behaviour). When false,
+  /// only clusters confirmed by a stem fit count (fewer bush false positives).
+  bool keep_unfitted_clusters = true;
+
+  // --- stem search in slices (clutter robustness) ---
+  bool use_stem_search = true;
+  double stem_min_height_m = 0.4;       ///< lowest slice above ground (below: stumps, litter)
+  double stem_max_height_m = 3.0;       ///< highest slice (below most crowns)
+  double stem_slice_spacing_m = 0.2;
+  double slice_cluster_tolerance_m = 0.05;  ///< 2D clusters inside a slice
+  int max_circles_per_cluster = 3;      ///< circles extracted one after the other from a slice cluster
+  double min_slice_score = 0.15;        ///< CircleFit.score a slice circle needs to seed or grow a stem
+  int stem_min_slices = 5;              ///< slices a stem must span (5 x 0.2 m = 0.8 m of stem)
+  double stem_link_distance_m = 0.08;   ///< centre jump allowed between consecutive slices
+  double stem_max_lean_deg = 25.0;      ///< axis lean from vertical
+  double stem_point_margin_m = 0.08;    ///< points within radius + margin of the axis belong to the stem
+
+  // --- results ---
+  double merge_distance_m = 0.3;        ///< detections closer in x-y are one tree (App.)
+  double height_search_radius_m = 1.0;  ///< tree height = highest point within this radius
+  /// The grasp target must be within this x-y distance of the expected position
+  /// (else status NoTargetNearExpected: the machine falls back to blind grabbing, Sec. 9.3).
+  double max_target_distance_m = 2.0;
+
+  StemFitterConfig stem;
+
+  void visitFields(FieldVisitor& v) {
+    v.field("crop_box_xy_m", crop_box_xy_m);
+    v.field("ground_mode", ground_mode);
+    v.field("ground_z_m", ground_z_m);
+    v.field("ground_cell_m", ground_cell_m);
+    v.field("min_height_above_ground_m", min_height_above_ground_m);
+    v.field("max_height_above_ground_m", max_height_above_ground_m);
+    v.field("voxel_size_m", voxel_size_m);
+    v.field("cluster_tolerance_m", cluster_tolerance_m);
+    v.field("min_cluster_points", min_cluster_points);
+    v.field("max_cluster_points", max_cluster_points);
+    v.field("max_cluster_width_m", max_cluster_width_m);
+    v.field("min_gravity_alignment", min_gravity_alignment);
+    v.field("min_cluster_height_m", min_cluster_height_m);
+    v.field("ellipse_sigmas", ellipse_sigmas);
+    v.field("keep_unfitted_clusters", keep_unfitted_clusters);
+    v.field("use_stem_search", use_stem_search);
+    v.field("stem_min_height_m", stem_min_height_m);
+    v.field("stem_max_height_m", stem_max_height_m);
+    v.field("stem_slice_spacing_m", stem_slice_spacing_m);
+    v.field("slice_cluster_tolerance_m", slice_cluster_tolerance_m);
+    v.field("max_circles_per_cluster", max_circles_per_cluster);
+    v.field("min_slice_score", min_slice_score);
+    v.field("stem_min_slices", stem_min_slices);
+    v.field("stem_link_distance_m", stem_link_distance_m);
+    v.field("stem_max_lean_deg", stem_max_lean_deg);
+    v.field("stem_point_margin_m", stem_point_margin_m);
+    v.field("merge_distance_m", merge_distance_m);
+    v.field("height_search_radius_m", height_search_radius_m);
+    v.field("max_target_distance_m", max_target_distance_m);
+    v.nested("stem", stem);
+  }
+  void validate() const;
+};
+
+enum class DetectionSource { Cluster = 0, Stem = 1 };
+const char* detectionSourceName(DetectionSource s);
+
+struct TreeDetection {
+  /// x, y of the stem axis at the ground and z of the ground there, in the frame the cloud's
+  /// stored coordinates use (add PointCloud::origin() for the source frame).
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();
+  /// Stem centre at breast height (x-y), or the base position without a fit.
+  Eigen::Vector2d breast_height_xy = Eigen::Vector2d::Zero();
+  double dbh_m = std::numeric_limits<double>::quiet_NaN();             ///< NaN when not fitted
+  double grasp_diameter_m = std::numeric_limits<double>::quiet_NaN();  ///< at stem.grasp_height_m
+  double height_m = 0.0;        ///< highest point within height_search_radius_m above ground
+  double score = 0.0;           ///< confidence in [0, 1]
+  double gravity_alignment = 0.0;  ///< PCA score of the cluster or the stem axis
+  Eigen::Vector2d ellipse_semi_axes_m = Eigen::Vector2d::Zero();  ///< x-y bounding ellipse (major, minor)
+  double ellipse_angle_rad = 0.0;  ///< major axis direction from +x
+  int num_points = 0;           ///< points of the cluster / stem
+  int num_slices = 0;           ///< slices with a circle (stem search)
+  DetectionSource source = DetectionSource::Cluster;
+  CircleFit dbh_fit;
+  CircleFit grasp_fit;
+};
+
+enum class DetectionStatus { Ok = 0, NoTrees = 1, NoTargetNearExpected = 2, EmptyInput = 3 };
+const char* detectionStatusName(DetectionStatus s);
+
+struct DetectionStats {
+  std::size_t input_points = 0;
+  std::size_t cropped_points = 0;   ///< after the x-y crop
+  std::size_t band_points = 0;      ///< after ground/crown crop and the density cap
+  std::size_t clusters = 0;
+  std::size_t rejected_size = 0;    ///< too few points
+  std::size_t rejected_width = 0;
+  std::size_t rejected_alignment = 0;
+  std::size_t rejected_height = 0;
+  std::size_t slice_circles = 0;
+  std::size_t stems = 0;
+  std::size_t merged_duplicates = 0;
+  double time_s = 0.0;
+};
+
+struct DetectionResult {
+  DetectionStatus status = DetectionStatus::EmptyInput;
+  std::vector<TreeDetection> trees;  ///< sorted by x, then y
+  int target_index = -1;             ///< index in trees of the grasp target, -1 if none
+  DetectionStats stats;
+  const TreeDetection* target() const {
+    return target_index >= 0 ? &trees[static_cast<std::size_t>(target_index)] : nullptr;
+  }
+};
+
+class TreeDetector {
+ public:
+  explicit TreeDetector(const TreeDetectorConfig& config = {});
+  const TreeDetectorConfig& config() const { return config_; }
+
+  /// Detects trees in `cloud` (stored coordinates). `cloud_to_gravity` maps them to a
+  /// gravity-aligned frame (z up; identity when the cloud already is); detections are in
+  /// that frame. With `expected_xy` the closest detection becomes the grasp target.
+  /// InvalidArgument for non-finite points.
+  DetectionResult detect(const PointCloud& cloud, const std::optional<Eigen::Vector2d>& expected_xy = std::nullopt,
+                         const Eigen::Isometry3d& cloud_to_gravity = Eigen::Isometry3d::Identity()) const;
+
+  /// The same on raw points with a ground model given by the caller (stand mode builds it
+  /// per tile); `points` are gravity-aligned.
+  DetectionResult detectPoints(const PointMatrix& points, const GroundGrid& ground,
+                               const std::optional<Eigen::Vector2d>& expected_xy = std::nullopt) const;
+
+ private:
+  TreeDetectorConfig config_;
+  StemFitter fitter_;
+};
+
+/// Keeps one point per voxel (the first in input order): a deterministic density cap that,
+/// unlike a centroid voxel filter, keeps measured points (for circle fits). Returns row indices.
+std::vector<std::size_t> voxelDownsampleIndices(const PointMatrix& points, double voxel_m);
+
+}  // namespace sylva::perception

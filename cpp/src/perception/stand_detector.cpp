@@ -1,0 +1,241 @@
+// Whole-stand detection: overlapping tiles, TBB over tiles, strips for files larger than memory.
+#include "sylva/perception/stand_detector.hpp"
+
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <iomanip>
+#include <mutex>
+#include <sstream>
+
+#include "sylva/core/error.hpp"
+#include "sylva/io/point_cloud_io.hpp"
+
+namespace sylva::perception {
+
+void StandDetectorConfig::validate() const {
+  require(tile_size_m > 0 && std::isfinite(tile_size_m), "StandDetectorConfig.tile_size_m must be > 0");
+  require(tile_overlap_m >= 0 && tile_overlap_m < tile_size_m,
+          "StandDetectorConfig.tile_overlap_m must be in [0, tile_size_m)");
+  require(max_points_in_memory >= 1000, "StandDetectorConfig.max_points_in_memory must be >= 1000");
+  require(chunk_points > 0, "StandDetectorConfig.chunk_points must be > 0");
+  detector.validate();
+}
+
+StandDetector::StandDetector(const StandDetectorConfig& config) : config_(config) {
+  // The tiles are the crop in stand mode.
+  config_.detector.crop_box_xy_m.clear();
+  config_.validate();
+}
+
+namespace {
+
+struct TileGrid {
+  Eigen::Vector2d min = Eigen::Vector2d::Zero();
+  int nx = 1, ny = 1;
+  double size = 20.0;
+};
+
+// Detects the tiles of rows [row0, row1) of `grid` from `pts` (which hold at least those
+// rows' points plus the overlap). Results are concatenated in tile order: independent of
+// the number of threads.
+std::vector<TreeDetection> detectTiles(const PointMatrix& pts, const TileGrid& grid, int row0, int row1,
+                                       const StandDetectorConfig& cfg, const TreeDetector& detector,
+                                       const ProgressCallback& progress, int& tiles_done_total, int tiles_total) {
+  const int rows = row1 - row0;
+  const auto ntiles = static_cast<std::size_t>(grid.nx) * static_cast<std::size_t>(rows);
+  std::vector<std::vector<std::uint32_t>> members(ntiles);
+  const double ov = cfg.tile_overlap_m, ts = grid.size;
+  for (Eigen::Index i = 0; i < pts.rows(); ++i) {
+    const double x = pts(i, 0) - grid.min.x(), y = pts(i, 1) - grid.min.y();
+    int ix0 = std::max(0, static_cast<int>(std::floor((x - ov) / ts)));
+    int ix1 = std::min(grid.nx - 1, static_cast<int>(std::floor((x + ov) / ts)));
+    int iy0 = std::max(row0, static_cast<int>(std::floor((y - ov) / ts)));
+    int iy1 = std::min(row1 - 1, static_cast<int>(std::floor((y + ov) / ts)));
+    for (int iy = iy0; iy <= iy1; ++iy)
+      for (int ix = ix0; ix <= ix1; ++ix)
+        members[static_cast<std::size_t>(iy - row0) * static_cast<std::size_t>(grid.nx) + static_cast<std::size_t>(ix)]
+            .push_back(static_cast<std::uint32_t>(i));
+  }
+  std::vector<std::vector<TreeDetection>> per_tile(ntiles);
+  std::atomic<int> done{0};
+  std::mutex progress_mutex;
+  tbb::parallel_for(std::size_t{0}, ntiles, [&](std::size_t t) {
+    const auto& idx = members[t];
+    const int ix = static_cast<int>(t % static_cast<std::size_t>(grid.nx));
+    const int iy = row0 + static_cast<int>(t / static_cast<std::size_t>(grid.nx));
+    if (idx.size() >= 10) {
+      PointMatrix tile(static_cast<Eigen::Index>(idx.size()), 3);
+      for (std::size_t k = 0; k < idx.size(); ++k) tile.row(static_cast<Eigen::Index>(k)) = pts.row(idx[k]);
+      GroundGrid ground = cfg.detector.ground_mode == "flat"
+                              ? GroundGrid::flat(cfg.detector.ground_z_m)
+                              : GroundGrid::build(tile, cfg.detector.ground_cell_m);
+      DetectionResult r = detector.detectPoints(tile, ground);
+      const double cx0 = grid.min.x() + ix * ts, cy0 = grid.min.y() + iy * ts;
+      for (auto& d : r.trees) {
+        // Exactly once: only the tile whose core holds the position keeps the tree.
+        const double x = d.position.x(), y = d.position.y();
+        const bool in_x = (x >= cx0 || ix == 0) && (x < cx0 + ts || ix == grid.nx - 1);
+        const bool in_y = (y >= cy0 || iy == 0) && (y < cy0 + ts || iy == grid.ny - 1);
+        if (in_x && in_y) per_tile[t].push_back(std::move(d));
+      }
+    }
+    int n = ++done;
+    if (progress) {
+      std::lock_guard<std::mutex> lock(progress_mutex);
+      progress("detect tiles", static_cast<double>(tiles_done_total + n) / std::max(1, tiles_total));
+    }
+  });
+  tiles_done_total += static_cast<int>(ntiles);
+  std::vector<TreeDetection> out;
+  for (auto& v : per_tile)
+    for (auto& d : v) out.push_back(std::move(d));
+  return out;
+}
+
+TileGrid makeGrid(const Eigen::Vector2d& mn, const Eigen::Vector2d& mx, double ts) {
+  TileGrid g;
+  g.min = mn;
+  g.size = ts;
+  g.nx = std::max(1, static_cast<int>(std::ceil((mx.x() - mn.x()) / ts - 1e-9)));
+  g.ny = std::max(1, static_cast<int>(std::ceil((mx.y() - mn.y()) / ts - 1e-9)));
+  return g;
+}
+
+}  // namespace
+
+StandDetectionResult StandDetector::detect(const PointCloud& cloud, const ProgressCallback& progress) const {
+  Stopwatch watch;
+  cloud.validate("StandDetector.detect cloud");
+  StandDetectionResult res;
+  res.origin = cloud.origin();
+  res.points = cloud.size();
+  if (cloud.empty()) return res;
+  Eigen::Vector3d mn, mx;
+  cloud.bounds(mn, mx);
+  TileGrid grid = makeGrid(mn.head<2>(), mx.head<2>(), config_.tile_size_m);
+  TreeDetector detector(config_.detector);
+  int done = 0;
+  res.trees = detectTiles(cloud.xyz(), grid, 0, grid.ny, config_, detector, progress, done, grid.nx * grid.ny);
+  res.tiles = grid.nx * grid.ny;
+  res.time_s = watch.elapsedSeconds();
+  return res;
+}
+
+StandDetectionResult StandDetector::detectFile(const std::string& path, const ProgressCallback& progress) const {
+  Stopwatch watch;
+  io::ReadOptions opts;
+  opts.read_attributes = false;
+  opts.chunk_points = config_.chunk_points;
+  auto reader = io::PointCloudReader::open(path, opts);
+  const io::CloudInfo info = reader->info();
+  const bool bounded = info.point_count_known && info.min.allFinite() && info.max.allFinite();
+  if (!bounded || info.point_count <= config_.max_points_in_memory) {
+    reader.reset();
+    PointCloud cloud = io::readPointCloud(path, opts);
+    StandDetectionResult r = detect(cloud, progress);
+    r.crs_wkt = info.crs_wkt;
+    r.time_s = watch.elapsedSeconds();
+    return r;
+  }
+  // Strips of whole tile rows: each strip (plus overlap) must fit in max_points_in_memory,
+  // estimated from the mean density (x1.5 for uneven density).
+  StandDetectionResult res;
+  res.origin = info.origin;
+  res.crs_wkt = info.crs_wkt;
+  res.points = info.point_count;
+  const Eigen::Vector2d mn = (info.min - info.origin).head<2>(), mx = (info.max - info.origin).head<2>();
+  TileGrid grid = makeGrid(mn, mx, config_.tile_size_m);
+  const double area = std::max(1.0, (mx.x() - mn.x()) * (mx.y() - mn.y()));
+  const double density = static_cast<double>(info.point_count) / area;
+  const double row_points = density * (mx.x() - mn.x()) * config_.tile_size_m * 1.5;
+  const int rows_per_strip = std::max(1, static_cast<int>(static_cast<double>(config_.max_points_in_memory) / row_points));
+  TreeDetector detector(config_.detector);
+  int done = 0;
+  res.strips = 0;
+  for (int row0 = 0; row0 < grid.ny; row0 += rows_per_strip) {
+    const int row1 = std::min(grid.ny, row0 + rows_per_strip);
+    const double y0 = grid.min.y() + row0 * grid.size - config_.tile_overlap_m;
+    const double y1 = grid.min.y() + row1 * grid.size + config_.tile_overlap_m;
+    auto strip_reader = io::PointCloudReader::open(path, opts);
+    PointMatrix strip(0, 3);
+    std::vector<Eigen::RowVector3d> buf;
+    PointCloud chunk;
+    while (strip_reader->readChunk(chunk, config_.chunk_points) > 0) {
+      const Eigen::Vector3d shift = chunk.origin() - info.origin;
+      for (std::size_t i = 0; i < chunk.size(); ++i) {
+        Eigen::Vector3d p = chunk.point(i) + shift;
+        if (p.y() >= y0 && p.y() <= y1) buf.push_back(p.transpose());
+      }
+    }
+    strip.resize(static_cast<Eigen::Index>(buf.size()), 3);
+    for (std::size_t i = 0; i < buf.size(); ++i) strip.row(static_cast<Eigen::Index>(i)) = buf[i];
+    buf.clear();
+    buf.shrink_to_fit();
+    auto trees = detectTiles(strip, grid, row0, row1, config_, detector, progress, done, grid.nx * grid.ny);
+    for (auto& t : trees) res.trees.push_back(std::move(t));
+    ++res.strips;
+  }
+  res.tiles = grid.nx * grid.ny;
+  res.time_s = watch.elapsedSeconds();
+  return res;
+}
+
+namespace {
+std::string num(double v, int prec) {
+  if (!std::isfinite(v)) return "";
+  std::ostringstream s;
+  s << std::fixed << std::setprecision(prec) << v;
+  return s.str();
+}
+std::string jnum(double v, int prec) {
+  std::string s = num(v, prec);
+  return s.empty() ? "null" : s;
+}
+}  // namespace
+
+void writeTreesCsv(const std::string& path, const std::vector<TreeDetection>& trees, const Eigen::Vector3d& origin) {
+  std::ostringstream o;
+  o << "id,x,y,z,dbh_m,height_m,score,source,grasp_diameter_m\n";
+  for (std::size_t i = 0; i < trees.size(); ++i) {
+    const auto& t = trees[i];
+    Eigen::Vector3d p = t.position + origin;
+    o << i << ',' << num(p.x(), 3) << ',' << num(p.y(), 3) << ',' << num(p.z(), 3) << ',' << num(t.dbh_m, 3) << ','
+      << num(t.height_m, 2) << ',' << num(t.score, 3) << ',' << detectionSourceName(t.source) << ','
+      << num(t.grasp_diameter_m, 3) << '\n';
+  }
+  writeTextFile(path, o.str());
+}
+
+void writeTreesGeoJson(const std::string& path, const std::vector<TreeDetection>& trees, const Eigen::Vector3d& origin,
+                       const std::string& crs_wkt) {
+  std::ostringstream o;
+  o << "{\"type\": \"FeatureCollection\",";
+  if (!crs_wkt.empty()) {
+    std::string esc;
+    for (char c : crs_wkt) {
+      if (c == '"' || c == '\\') esc += '\\';
+      if (c == '\n') { esc += "\\n"; continue; }
+      esc += c;
+    }
+    o << " \"crs_wkt\": \"" << esc << "\",";
+  }
+  o << " \"features\": [";
+  for (std::size_t i = 0; i < trees.size(); ++i) {
+    const auto& t = trees[i];
+    Eigen::Vector3d p = t.position + origin;
+    o << (i ? "," : "") << "\n  {\"type\": \"Feature\", \"geometry\": {\"type\": \"Point\", \"coordinates\": ["
+      << num(p.x(), 3) << ", " << num(p.y(), 3) << ", " << num(p.z(), 3) << "]}, \"properties\": {\"id\": " << i
+      << ", \"dbh_m\": " << jnum(t.dbh_m, 3) << ", \"height_m\": " << jnum(t.height_m, 2) << ", \"score\": "
+      << jnum(t.score, 3) << ", \"source\": \"" << detectionSourceName(t.source) << "\", \"grasp_diameter_m\": "
+      << jnum(t.grasp_diameter_m, 3) << "}}";
+  }
+  o << "\n]}\n";
+  writeTextFile(path, o.str());
+}
+
+}  // namespace sylva::perception

@@ -1,0 +1,179 @@
+// Stem fitting: RANSAC circle + Gauss-Newton refinement + quality (docs/perception.md).
+#include "sylva/perception/stem_fitter.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+#include "pcl_ops.hpp"
+
+namespace sylva::perception {
+
+void StemFitterConfig::validate() const {
+  require(slice_thickness_m > 0 && std::isfinite(slice_thickness_m), "StemFitterConfig.slice_thickness_m must be > 0");
+  require(inlier_threshold_m > 0 && std::isfinite(inlier_threshold_m),
+          "StemFitterConfig.inlier_threshold_m must be > 0");
+  require(min_radius_m > 0, "StemFitterConfig.min_radius_m must be > 0");
+  require(max_radius_m > min_radius_m, "StemFitterConfig.max_radius_m must be > min_radius_m");
+  require(max_iterations > 0, "StemFitterConfig.max_iterations must be > 0");
+  require(min_points >= 3, "StemFitterConfig.min_points must be >= 3");
+  require(breast_height_m > 0, "StemFitterConfig.breast_height_m must be > 0");
+  require(grasp_height_m > 0, "StemFitterConfig.grasp_height_m must be > 0");
+  require(arc_bins >= 4, "StemFitterConfig.arc_bins must be >= 4");
+  require(min_arc_coverage >= 0 && min_arc_coverage <= 1, "StemFitterConfig.min_arc_coverage must be in [0, 1]");
+  require(min_inlier_ratio >= 0 && min_inlier_ratio <= 1, "StemFitterConfig.min_inlier_ratio must be in [0, 1]");
+}
+
+StemFitter::StemFitter(const StemFitterConfig& config) : config_(config) { config_.validate(); }
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// Gauss-Newton on sum_i (|p_i - c| - r)^2: the geometric circle fit. RANSAC's 3-point
+// model is as noisy as its three samples; refining on all inliers removes most of that.
+void refineCircle(const std::vector<Eigen::Vector2d>& pts, Eigen::Vector2d& c, double& r) {
+  for (int iter = 0; iter < 20; ++iter) {
+    Eigen::Matrix3d jtj = Eigen::Matrix3d::Zero();
+    Eigen::Vector3d jtr = Eigen::Vector3d::Zero();
+    for (const auto& p : pts) {
+      Eigen::Vector2d d = p - c;
+      double dist = d.norm();
+      if (dist < 1e-9) continue;
+      Eigen::Vector3d j(-d.x() / dist, -d.y() / dist, -1.0);
+      double res = dist - r;
+      jtj += j * j.transpose();
+      jtr += j * res;
+    }
+    Eigen::Vector3d step = jtj.ldlt().solve(-jtr);
+    if (!step.allFinite()) return;
+    c += step.head<2>();
+    r += step.z();
+    if (step.norm() < 1e-7) break;
+  }
+}
+
+}  // namespace
+
+CircleFit StemFitter::fitCircle(const std::vector<Eigen::Vector2d>& xy) const {
+  CircleFit fit;
+  fit.num_points = static_cast<int>(xy.size());
+  if (fit.num_points < config_.min_points) return fit;
+  const double thr = config_.inlier_threshold_m;
+  auto rc = detail::ransacCircle2d(xy, thr, config_.min_radius_m, config_.max_radius_m, config_.max_iterations);
+  if (!rc.ok) return fit;
+  Eigen::Vector2d c = rc.centre;
+  double r = rc.radius_m;
+  std::vector<Eigen::Vector2d> inl;
+  auto collect = [&]() {
+    inl.clear();
+    for (const auto& p : xy) {
+      if (std::abs((p - c).norm() - r) <= thr) inl.push_back(p);
+    }
+  };
+  collect();
+  if (config_.refine && inl.size() >= 3) {
+    Eigen::Vector2d c0 = c;
+    double r0 = r;
+    refineCircle(inl, c, r);
+    // Short, noisy arcs can run away in radius: keep RANSAC's model when refinement leaves the limits.
+    if (!(r >= config_.min_radius_m && r <= config_.max_radius_m) || !c.allFinite()) {
+      c = c0;
+      r = r0;
+    }
+    collect();
+  }
+  fit.centre = c;
+  fit.radius_m = r;
+  fit.diameter_m = 2.0 * r;
+  fit.num_inliers = static_cast<int>(inl.size());
+  fit.inlier_ratio = static_cast<double>(inl.size()) / static_cast<double>(xy.size());
+  std::vector<char> bins(static_cast<std::size_t>(config_.arc_bins), 0);
+  double ss = 0.0;
+  for (const auto& p : inl) {
+    Eigen::Vector2d d = p - c;
+    double a = std::atan2(d.y(), d.x()) + kPi;  // [0, 2 pi]
+    auto b = static_cast<std::size_t>(a / (2.0 * kPi) * config_.arc_bins);
+    bins[std::min(b, bins.size() - 1)] = 1;
+    double e = d.norm() - r;
+    ss += e * e;
+  }
+  fit.arc_coverage = static_cast<double>(std::count(bins.begin(), bins.end(), 1)) / static_cast<double>(bins.size());
+  fit.rms_residual_m = inl.empty() ? std::numeric_limits<double>::quiet_NaN() : std::sqrt(ss / static_cast<double>(inl.size()));
+  fit.score = fit.inlier_ratio * std::min(1.0, fit.arc_coverage / 0.5) *
+              std::max(0.0, 1.0 - (std::isfinite(fit.rms_residual_m) ? fit.rms_residual_m : thr) / thr);
+  fit.ok = fit.num_inliers >= config_.min_points && fit.arc_coverage >= config_.min_arc_coverage &&
+           fit.inlier_ratio >= config_.min_inlier_ratio;
+  return fit;
+}
+
+CircleFit StemFitter::fitCircle(const Eigen::Ref<const Eigen::MatrixXd>& xy) const {
+  require(xy.cols() >= 2, "StemFitter.fitCircle: points need at least 2 columns (x, y), got " +
+                              std::to_string(xy.cols()));
+  std::vector<Eigen::Vector2d> pts;
+  pts.reserve(static_cast<std::size_t>(xy.rows()));
+  for (Eigen::Index i = 0; i < xy.rows(); ++i) {
+    Eigen::Vector2d p(xy(i, 0), xy(i, 1));
+    require(p.allFinite(), "StemFitter.fitCircle: point " + std::to_string(i) + " is not finite");
+    pts.push_back(p);
+  }
+  return fitCircle(pts);
+}
+
+CircleFit StemFitter::fitSlice(const PointMatrix& points, const std::vector<double>& heights, double h) const {
+  require(heights.size() == static_cast<std::size_t>(points.rows()),
+          "StemFitter.fitSlice: heights has " + std::to_string(heights.size()) + " values for " +
+              std::to_string(points.rows()) + " points");
+  const double half = 0.5 * config_.slice_thickness_m;
+  std::vector<Eigen::Vector2d> pts;
+  for (std::size_t i = 0; i < heights.size(); ++i) {
+    if (heights[i] >= h - half && heights[i] < h + half) {
+      auto row = static_cast<Eigen::Index>(i);
+      pts.emplace_back(points(row, 0), points(row, 1));
+    }
+  }
+  CircleFit f = fitCircle(pts);
+  f.height_m = h;
+  return f;
+}
+
+StemFit StemFitter::fitStem(const PointMatrix& points, const std::vector<double>& heights, double min_height_m,
+                            double max_height_m, double slice_spacing_m) const {
+  require(heights.size() == static_cast<std::size_t>(points.rows()),
+          "StemFitter.fitStem: heights has " + std::to_string(heights.size()) + " values for " +
+              std::to_string(points.rows()) + " points");
+  require(slice_spacing_m > 0, "StemFitter.fitStem: slice_spacing_m must be > 0");
+  require(max_height_m >= min_height_m, "StemFitter.fitStem: max_height_m must be >= min_height_m");
+  StemFit out;
+  const int n = static_cast<int>(std::floor((max_height_m - min_height_m) / slice_spacing_m + 1e-9)) + 1;
+  for (int k = 0; k < n; ++k) out.slices.push_back(fitSlice(points, heights, min_height_m + k * slice_spacing_m));
+  out.breast_height = fitSlice(points, heights, config_.breast_height_m);
+  out.grasp_height = fitSlice(points, heights, config_.grasp_height_m);
+  // Axis: weighted least squares of centre = base + lean * h over the ok fits.
+  std::vector<const CircleFit*> good;
+  for (const auto& s : out.slices) if (s.ok) good.push_back(&s);
+  if (out.breast_height.ok) good.push_back(&out.breast_height);
+  if (good.size() >= 2) {
+    Eigen::Matrix2d a = Eigen::Matrix2d::Zero();
+    Eigen::Matrix<double, 2, 2> b = Eigen::Matrix2d::Zero();  // columns: x, y
+    for (const auto* f : good) {
+      double w = std::max(1e-3, f->score);
+      Eigen::Vector2d row(1.0, f->height_m);
+      a += w * row * row.transpose();
+      b.col(0) += w * row * f->centre.x();
+      b.col(1) += w * row * f->centre.y();
+    }
+    if (std::abs(a.determinant()) > 1e-9) {
+      Eigen::Matrix2d sol = a.ldlt().solve(b);
+      out.base_xy = Eigen::Vector2d(sol(0, 0), sol(0, 1));
+      out.lean_per_m = Eigen::Vector2d(sol(1, 0), sol(1, 1));
+      out.axis_ok = out.base_xy.allFinite() && out.lean_per_m.allFinite();
+    }
+  } else if (good.size() == 1) {
+    out.base_xy = good.front()->centre;
+    out.axis_ok = true;
+  }
+  return out;
+}
+
+}  // namespace sylva::perception

@@ -1,0 +1,520 @@
+// Tree detection: the paper's cluster pipeline plus a slice-based stem search (docs/perception.md).
+#include "sylva/perception/tree_detector.hpp"
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <string>
+#include <unordered_set>
+
+#include "pcl_ops.hpp"
+#include "sylva/core/logging.hpp"
+
+namespace sylva::perception {
+
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+}
+
+const char* detectionSourceName(DetectionSource s) {
+  switch (s) {
+    case DetectionSource::Cluster: return "cluster";
+    case DetectionSource::Stem: return "stem";
+  }
+  return "unknown";
+}
+
+const char* detectionStatusName(DetectionStatus s) {
+  switch (s) {
+    case DetectionStatus::Ok: return "ok";
+    case DetectionStatus::NoTrees: return "no_trees";
+    case DetectionStatus::NoTargetNearExpected: return "no_target_near_expected";
+    case DetectionStatus::EmptyInput: return "empty_input";
+  }
+  return "unknown";
+}
+
+void TreeDetectorConfig::validate() const {
+  const std::string p = "TreeDetectorConfig.";
+  require(crop_box_xy_m.empty() || crop_box_xy_m.size() == 4,
+          p + "crop_box_xy_m must be empty or [x_min, y_min, x_max, y_max], got " +
+              std::to_string(crop_box_xy_m.size()) + " values");
+  if (crop_box_xy_m.size() == 4) {
+    require(crop_box_xy_m[0] < crop_box_xy_m[2] && crop_box_xy_m[1] < crop_box_xy_m[3],
+            p + "crop_box_xy_m needs x_min < x_max and y_min < y_max");
+  }
+  require(ground_mode == "grid" || ground_mode == "flat",
+          p + "ground_mode must be 'grid' or 'flat', got '" + ground_mode + "'");
+  require(std::isfinite(ground_z_m), p + "ground_z_m must be finite");
+  require(ground_cell_m > 0, p + "ground_cell_m must be > 0");
+  require(max_height_above_ground_m > min_height_above_ground_m,
+          p + "max_height_above_ground_m must be > min_height_above_ground_m");
+  require(voxel_size_m >= 0, p + "voxel_size_m must be >= 0");
+  require(cluster_tolerance_m > 0, p + "cluster_tolerance_m must be > 0");
+  require(min_cluster_points >= 1, p + "min_cluster_points must be >= 1");
+  require(max_cluster_points >= min_cluster_points, p + "max_cluster_points must be >= min_cluster_points");
+  require(max_cluster_width_m > 0, p + "max_cluster_width_m must be > 0");
+  require(min_gravity_alignment >= 0 && min_gravity_alignment <= 1, p + "min_gravity_alignment must be in [0, 1]");
+  require(min_cluster_height_m >= 0, p + "min_cluster_height_m must be >= 0");
+  require(ellipse_sigmas > 0, p + "ellipse_sigmas must be > 0");
+  require(stem_max_height_m > stem_min_height_m, p + "stem_max_height_m must be > stem_min_height_m");
+  require(stem_min_height_m >= 0, p + "stem_min_height_m must be >= 0");
+  require(stem_slice_spacing_m > 0, p + "stem_slice_spacing_m must be > 0");
+  require(slice_cluster_tolerance_m > 0, p + "slice_cluster_tolerance_m must be > 0");
+  require(max_circles_per_cluster >= 1, p + "max_circles_per_cluster must be >= 1");
+  require(min_slice_score >= 0 && min_slice_score <= 1, p + "min_slice_score must be in [0, 1]");
+  require(stem_min_slices >= 2, p + "stem_min_slices must be >= 2");
+  require(stem_link_distance_m > 0, p + "stem_link_distance_m must be > 0");
+  require(stem_max_lean_deg >= 0 && stem_max_lean_deg < 90, p + "stem_max_lean_deg must be in [0, 90)");
+  require(stem_point_margin_m >= 0, p + "stem_point_margin_m must be >= 0");
+  require(merge_distance_m >= 0, p + "merge_distance_m must be >= 0");
+  require(height_search_radius_m > 0, p + "height_search_radius_m must be > 0");
+  require(max_target_distance_m > 0, p + "max_target_distance_m must be > 0");
+  stem.validate();
+}
+
+std::vector<std::size_t> voxelDownsampleIndices(const PointMatrix& points, double voxel_m) {
+  std::vector<std::size_t> keep;
+  const auto n = static_cast<std::size_t>(points.rows());
+  if (voxel_m <= 0) {
+    keep.resize(n);
+    for (std::size_t i = 0; i < n; ++i) keep[i] = i;
+    return keep;
+  }
+  if (n == 0) return keep;
+  Eigen::RowVector3d mn = points.colwise().minCoeff();
+  std::unordered_set<std::uint64_t> seen;
+  seen.reserve(n / 2 + 16);
+  keep.reserve(n / 2 + 16);
+  const double inv = 1.0 / voxel_m;
+  for (std::size_t i = 0; i < n; ++i) {
+    auto r = static_cast<Eigen::Index>(i);
+    // 21 bits per axis: 2 M voxels per axis (42 km at 2 cm) is far beyond a tile.
+    auto q = [&](int a) {
+      return static_cast<std::uint64_t>(static_cast<std::int64_t>((points(r, a) - mn(a)) * inv)) & 0x1FFFFFu;
+    };
+    std::uint64_t key = q(0) | (q(1) << 21) | (q(2) << 42);
+    if (seen.insert(key).second) keep.push_back(i);
+  }
+  return keep;
+}
+
+TreeDetector::TreeDetector(const TreeDetectorConfig& config) : config_(config), fitter_(config.stem) {
+  config_.validate();
+}
+
+DetectionResult TreeDetector::detect(const PointCloud& cloud, const std::optional<Eigen::Vector2d>& expected_xy,
+                                     const Eigen::Isometry3d& cloud_to_gravity) const {
+  cloud.validate("TreeDetector.detect cloud");
+  if (cloud.empty()) {
+    DetectionResult r;
+    r.status = DetectionStatus::EmptyInput;
+    return r;
+  }
+  PointMatrix pts = cloud.xyz();
+  if (!cloud_to_gravity.isApprox(Eigen::Isometry3d::Identity())) {
+    const Eigen::Matrix3d rot = cloud_to_gravity.linear();
+    const Eigen::Vector3d t = cloud_to_gravity.translation();
+    for (Eigen::Index i = 0; i < pts.rows(); ++i) pts.row(i) = (rot * pts.row(i).transpose() + t).transpose();
+  }
+  // Crop first so the ground grid covers only the area of interest.
+  if (config_.crop_box_xy_m.size() == 4) {
+    const auto& b = config_.crop_box_xy_m;
+    std::vector<Eigen::Index> rows;
+    for (Eigen::Index i = 0; i < pts.rows(); ++i) {
+      if (pts(i, 0) >= b[0] && pts(i, 0) <= b[2] && pts(i, 1) >= b[1] && pts(i, 1) <= b[3]) rows.push_back(i);
+    }
+    PointMatrix c(static_cast<Eigen::Index>(rows.size()), 3);
+    for (std::size_t k = 0; k < rows.size(); ++k) c.row(static_cast<Eigen::Index>(k)) = pts.row(rows[k]);
+    pts.swap(c);
+  }
+  DetectionResult r;
+  if (pts.rows() == 0) {
+    r.stats.input_points = cloud.size();
+    r.status = DetectionStatus::EmptyInput;
+    return r;
+  }
+  GroundGrid ground = config_.ground_mode == "flat" ? GroundGrid::flat(config_.ground_z_m)
+                                                    : GroundGrid::build(pts, config_.ground_cell_m);
+  r = detectPoints(pts, ground, expected_xy);
+  r.stats.input_points = cloud.size();
+  return r;
+}
+
+namespace {
+
+struct SliceCircle {
+  int slice = 0;
+  Eigen::Vector2d centre;
+  double radius = 0;
+  double score = 0;
+};
+
+struct Chain {
+  std::vector<SliceCircle> circles;
+};
+
+double median(std::vector<double> v) {
+  if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
+  auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+  std::nth_element(v.begin(), mid, v.end());
+  return *mid;
+}
+
+}  // namespace
+
+DetectionResult TreeDetector::detectPoints(const PointMatrix& input, const GroundGrid& ground,
+                                           const std::optional<Eigen::Vector2d>& expected_xy) const {
+  Stopwatch watch;
+  const auto& cfg = config_;
+  DetectionResult res;
+  res.stats.input_points = static_cast<std::size_t>(input.rows());
+  if (input.rows() == 0) {
+    res.status = DetectionStatus::EmptyInput;
+    return res;
+  }
+  require(input.allFinite(), "TreeDetector: the point cloud has non-finite coordinates");
+  PointMatrix pts = input;
+  if (cfg.crop_box_xy_m.size() == 4) {
+    const auto& b = cfg.crop_box_xy_m;
+    std::vector<Eigen::Index> rows;
+    for (Eigen::Index i = 0; i < pts.rows(); ++i)
+      if (pts(i, 0) >= b[0] && pts(i, 0) <= b[2] && pts(i, 1) >= b[1] && pts(i, 1) <= b[3]) rows.push_back(i);
+    PointMatrix c(static_cast<Eigen::Index>(rows.size()), 3);
+    for (std::size_t k = 0; k < rows.size(); ++k) c.row(static_cast<Eigen::Index>(k)) = pts.row(rows[k]);
+    pts.swap(c);
+  }
+  res.stats.cropped_points = static_cast<std::size_t>(pts.rows());
+  if (pts.rows() == 0) {
+    res.status = DetectionStatus::EmptyInput;
+    return res;
+  }
+  const std::vector<double> heights = ground.heightsAboveGround(pts);
+
+  // Max height per 0.25 m cell, for tree heights (crowns are above the band).
+  const double hcell = 0.25;
+  Eigen::Vector2d hmin = pts.leftCols<2>().colwise().minCoeff().transpose();
+  Eigen::Vector2d hmax = pts.leftCols<2>().colwise().maxCoeff().transpose();
+  const int hnx = static_cast<int>((hmax.x() - hmin.x()) / hcell) + 1;
+  const int hny = static_cast<int>((hmax.y() - hmin.y()) / hcell) + 1;
+  std::vector<float> top(static_cast<std::size_t>(hnx) * static_cast<std::size_t>(hny), -1e9f);
+  for (Eigen::Index i = 0; i < pts.rows(); ++i) {
+    int ix = static_cast<int>((pts(i, 0) - hmin.x()) / hcell), iy = static_cast<int>((pts(i, 1) - hmin.y()) / hcell);
+    auto& t = top[static_cast<std::size_t>(iy) * static_cast<std::size_t>(hnx) + static_cast<std::size_t>(ix)];
+    t = std::max(t, static_cast<float>(heights[static_cast<std::size_t>(i)]));
+  }
+  auto treeHeight = [&](const Eigen::Vector2d& xy) {
+    double best = 0.0;
+    const int rc = static_cast<int>(std::ceil(cfg.height_search_radius_m / hcell));
+    int cx = static_cast<int>((xy.x() - hmin.x()) / hcell), cy = static_cast<int>((xy.y() - hmin.y()) / hcell);
+    for (int dy = -rc; dy <= rc; ++dy)
+      for (int dx = -rc; dx <= rc; ++dx) {
+        int ix = cx + dx, iy = cy + dy;
+        if (ix < 0 || iy < 0 || ix >= hnx || iy >= hny) continue;
+        if (std::hypot(dx * hcell, dy * hcell) > cfg.height_search_radius_m + hcell) continue;
+        best = std::max(best, static_cast<double>(
+                                  top[static_cast<std::size_t>(iy) * static_cast<std::size_t>(hnx) + static_cast<std::size_t>(ix)]));
+      }
+    return best;
+  };
+
+  // Band of interest (ground and crowns cropped), then the density cap.
+  const double half_slice = 0.5 * cfg.stem.slice_thickness_m;
+  double lo = cfg.min_height_above_ground_m, hi = cfg.max_height_above_ground_m;
+  if (cfg.use_stem_search) {
+    lo = std::min(lo, cfg.stem_min_height_m - half_slice);
+    hi = std::max(hi, cfg.stem_max_height_m + half_slice);
+  }
+  lo = std::min(lo, std::min(cfg.stem.breast_height_m, cfg.stem.grasp_height_m) - half_slice);
+  hi = std::max(hi, std::max(cfg.stem.breast_height_m, cfg.stem.grasp_height_m) + half_slice);
+  std::vector<Eigen::Index> band_rows;
+  for (Eigen::Index i = 0; i < pts.rows(); ++i) {
+    double h = heights[static_cast<std::size_t>(i)];
+    if (h >= lo && h <= hi) band_rows.push_back(i);
+  }
+  PointMatrix band(static_cast<Eigen::Index>(band_rows.size()), 3);
+  for (std::size_t k = 0; k < band_rows.size(); ++k) band.row(static_cast<Eigen::Index>(k)) = pts.row(band_rows[k]);
+  std::vector<std::size_t> keep = voxelDownsampleIndices(band, cfg.voxel_size_m);
+  PointMatrix P(static_cast<Eigen::Index>(keep.size()), 3);
+  std::vector<double> H(keep.size());
+  for (std::size_t k = 0; k < keep.size(); ++k) {
+    P.row(static_cast<Eigen::Index>(k)) = band.row(static_cast<Eigen::Index>(keep[k]));
+    H[k] = heights[static_cast<std::size_t>(band_rows[keep[k]])];
+  }
+  res.stats.band_points = keep.size();
+
+  std::vector<TreeDetection> found;
+
+  // Fits a stem through points near an axis and fills diameters.
+  auto fitStemNear = [&](const Eigen::Vector2d& base, const Eigen::Vector2d& lean, double radius,
+                         TreeDetection& det) {
+    std::vector<Eigen::Index> rows;
+    const double reach = radius + cfg.stem_point_margin_m;
+    for (Eigen::Index i = 0; i < P.rows(); ++i) {
+      double h = H[static_cast<std::size_t>(i)];
+      Eigen::Vector2d axis = base + lean * h;
+      if ((Eigen::Vector2d(P(i, 0), P(i, 1)) - axis).norm() <= reach) rows.push_back(i);
+    }
+    PointMatrix sp(static_cast<Eigen::Index>(rows.size()), 3);
+    std::vector<double> sh(rows.size());
+    for (std::size_t k = 0; k < rows.size(); ++k) {
+      sp.row(static_cast<Eigen::Index>(k)) = P.row(rows[k]);
+      sh[k] = H[static_cast<std::size_t>(rows[k])];
+    }
+    det.num_points = static_cast<int>(rows.size());
+    StemFit fit = fitter_.fitStem(sp, sh, cfg.stem_min_height_m, cfg.stem_max_height_m, cfg.stem_slice_spacing_m);
+    det.dbh_fit = fit.breast_height;
+    det.grasp_fit = fit.grasp_height;
+    if (fit.breast_height.ok) {
+      det.dbh_m = fit.breast_height.diameter_m;
+      det.breast_height_xy = fit.breast_height.centre;
+    }
+    if (fit.grasp_height.ok) det.grasp_diameter_m = fit.grasp_height.diameter_m;
+    return fit;
+  };
+
+  // ---- Stem search: circles in horizontal slices, grown vertically ----
+  if (cfg.use_stem_search && P.rows() > 0) {
+    StemFitterConfig search_cfg = cfg.stem;
+    // Inside merged clutter the stem's share of a slice cluster may be small; the interior
+    // test and the vertical chain reject spurious circles instead.
+    search_cfg.min_inlier_ratio = 0.0;
+    StemFitter search(search_cfg);
+    const double thr = search_cfg.inlier_threshold_m;
+    const int nslices =
+        static_cast<int>(std::floor((cfg.stem_max_height_m - cfg.stem_min_height_m) / cfg.stem_slice_spacing_m + 1e-9)) + 1;
+    std::vector<SliceCircle> cands;
+    for (int s = 0; s < nslices; ++s) {
+      const double hc = cfg.stem_min_height_m + s * cfg.stem_slice_spacing_m;
+      std::vector<Eigen::Vector2d> sp;
+      std::vector<Eigen::Vector3f> sp3;
+      for (Eigen::Index i = 0; i < P.rows(); ++i) {
+        double h = H[static_cast<std::size_t>(i)];
+        if (h >= hc - half_slice && h < hc + half_slice) {
+          sp.emplace_back(P(i, 0), P(i, 1));
+          sp3.emplace_back(static_cast<float>(P(i, 0)), static_cast<float>(P(i, 1)), 0.0f);
+        }
+      }
+      auto clusters = detail::euclideanClusters(sp3, cfg.slice_cluster_tolerance_m, search_cfg.min_points,
+                                                std::numeric_limits<int>::max());
+      for (const auto& cl : clusters) {
+        std::vector<Eigen::Vector2d> rem;
+        rem.reserve(cl.size());
+        for (int idx : cl) rem.push_back(sp[static_cast<std::size_t>(idx)]);
+        const std::vector<Eigen::Vector2d> all = rem;
+        for (int m = 0; m < cfg.max_circles_per_cluster; ++m) {
+          if (static_cast<int>(rem.size()) < search_cfg.min_points) break;
+          CircleFit f = search.fitCircle(rem);
+          if (!std::isfinite(f.radius_m) || f.num_inliers < search_cfg.min_points) break;
+          // A trunk is solid: a real stem circle has (almost) no points well inside it.
+          int inside = 0;
+          for (const auto& p : all) {
+            if ((p - f.centre).norm() < f.radius_m - 2.0 * thr - 0.1 * f.radius_m) ++inside;
+          }
+          const bool solid = inside <= std::max(2, f.num_inliers / 10);
+          if (f.ok && solid && f.score >= cfg.min_slice_score) {
+            cands.push_back({s, f.centre, f.radius_m, f.score});
+            ++res.stats.slice_circles;
+          }
+          std::vector<Eigen::Vector2d> next;
+          for (const auto& p : rem)
+            if (std::abs((p - f.centre).norm() - f.radius_m) > 2.0 * thr) next.push_back(p);
+          if (next.size() == rem.size()) break;
+          rem.swap(next);
+        }
+      }
+    }
+    // Link circles bottom-up into chains (one circle per chain and slice, gaps of one slice).
+    std::vector<Chain> chains;
+    for (int s = 0; s < nslices; ++s) {
+      std::vector<bool> taken(chains.size(), false);
+      for (const auto& c : cands) {
+        if (c.slice != s) continue;
+        int best = -1;
+        double best_d = cfg.stem_link_distance_m;
+        for (std::size_t k = 0; k < chains.size(); ++k) {
+          if (taken[k]) continue;
+          const auto& last = chains[k].circles.back();
+          if (last.slice < s - 2) continue;
+          double d = (last.centre - c.centre).norm();
+          double ratio = c.radius / last.radius;
+          if (d <= best_d && ratio > 0.6 && ratio < 1.67) {
+            best_d = d;
+            best = static_cast<int>(k);
+          }
+        }
+        if (best >= 0) {
+          chains[static_cast<std::size_t>(best)].circles.push_back(c);
+          taken[static_cast<std::size_t>(best)] = true;
+        } else {
+          chains.push_back({{c}});
+          taken.push_back(true);
+        }
+      }
+    }
+    for (const auto& ch : chains) {
+      if (static_cast<int>(ch.circles.size()) < cfg.stem_min_slices) continue;
+      // Axis by least squares: centre = base + lean * h.
+      Eigen::Matrix2d a = Eigen::Matrix2d::Zero();
+      Eigen::Matrix2d b = Eigen::Matrix2d::Zero();
+      std::vector<double> radii;
+      double score_sum = 0;
+      for (const auto& c : ch.circles) {
+        double h = cfg.stem_min_height_m + c.slice * cfg.stem_slice_spacing_m;
+        Eigen::Vector2d row(1.0, h);
+        a += row * row.transpose();
+        b.col(0) += row * c.centre.x();
+        b.col(1) += row * c.centre.y();
+        radii.push_back(c.radius);
+        score_sum += c.score;
+      }
+      Eigen::Matrix2d sol = a.ldlt().solve(b);
+      Eigen::Vector2d base(sol(0, 0), sol(0, 1)), lean(sol(1, 0), sol(1, 1));
+      double lean_deg = std::atan(lean.norm()) * 180.0 / kPi;
+      if (!base.allFinite() || lean_deg > cfg.stem_max_lean_deg) continue;
+      TreeDetection det;
+      det.source = DetectionSource::Stem;
+      det.num_slices = static_cast<int>(ch.circles.size());
+      det.gravity_alignment = 1.0 / std::sqrt(1.0 + lean.squaredNorm());
+      double r = median(radii);
+      StemFit fit = fitStemNear(base, lean, r, det);
+      if (fit.axis_ok && (fit.base_xy - base).norm() < 2.0 * cfg.stem_link_distance_m) {
+        base = fit.base_xy;
+        lean = fit.lean_per_m;
+      }
+      det.position = Eigen::Vector3d(base.x(), base.y(), ground.height(base.x(), base.y()));
+      if (!fit.breast_height.ok) det.breast_height_xy = base + lean * cfg.stem.breast_height_m;
+      det.ellipse_semi_axes_m = Eigen::Vector2d(r, r);
+      det.score = std::clamp(0.5 * score_sum / static_cast<double>(ch.circles.size()) +
+                                 0.5 * static_cast<double>(ch.circles.size()) / static_cast<double>(nslices),
+                             0.0, 1.0);
+      det.height_m = treeHeight(base);
+      found.push_back(det);
+      ++res.stats.stems;
+    }
+  }
+
+  // ---- Paper pipeline: Euclidean clusters + filters ----
+  {
+    std::vector<Eigen::Index> rows;
+    for (Eigen::Index i = 0; i < P.rows(); ++i) {
+      double h = H[static_cast<std::size_t>(i)];
+      if (h >= cfg.min_height_above_ground_m && h <= cfg.max_height_above_ground_m) rows.push_back(i);
+    }
+    std::vector<Eigen::Vector3f> cp(rows.size());
+    for (std::size_t k = 0; k < rows.size(); ++k) cp[k] = P.row(rows[k]).transpose().cast<float>();
+    auto clusters = detail::euclideanClusters(cp, cfg.cluster_tolerance_m, 1, std::numeric_limits<int>::max());
+    res.stats.clusters = clusters.size();
+    for (const auto& cl : clusters) {
+      if (static_cast<int>(cl.size()) < cfg.min_cluster_points || static_cast<int>(cl.size()) > cfg.max_cluster_points) {
+        ++res.stats.rejected_size;
+        continue;
+      }
+      Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+      Eigen::Vector2d mn(1e300, 1e300), mx(-1e300, -1e300);
+      double hmin_c = 1e300, hmax_c = -1e300;
+      for (int idx : cl) {
+        auto row = rows[static_cast<std::size_t>(idx)];
+        Eigen::Vector3d p = P.row(row).transpose();
+        mean += p;
+        mn = mn.cwiseMin(p.head<2>());
+        mx = mx.cwiseMax(p.head<2>());
+        double h = H[static_cast<std::size_t>(row)];
+        hmin_c = std::min(hmin_c, h);
+        hmax_c = std::max(hmax_c, h);
+      }
+      mean /= static_cast<double>(cl.size());
+      if ((mx - mn).maxCoeff() > cfg.max_cluster_width_m) {
+        ++res.stats.rejected_width;
+        continue;
+      }
+      Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+      for (int idx : cl) {
+        Eigen::Vector3d d = P.row(rows[static_cast<std::size_t>(idx)]).transpose() - mean;
+        cov += d * d.transpose();
+      }
+      cov /= static_cast<double>(cl.size());
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(cov);
+      const double alignment = std::abs(es.eigenvectors().col(2).z());  // largest eigenvalue last
+      if (alignment < cfg.min_gravity_alignment) {
+        ++res.stats.rejected_alignment;
+        continue;
+      }
+      if (hmax_c - hmin_c < cfg.min_cluster_height_m) {
+        ++res.stats.rejected_height;
+        continue;
+      }
+      TreeDetection det;
+      det.source = DetectionSource::Cluster;
+      det.gravity_alignment = alignment;
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es2(cov.topLeftCorner<2, 2>());
+      det.ellipse_semi_axes_m = Eigen::Vector2d(cfg.ellipse_sigmas * std::sqrt(std::max(0.0, es2.eigenvalues()(1))),
+                                                cfg.ellipse_sigmas * std::sqrt(std::max(0.0, es2.eigenvalues()(0))));
+      det.ellipse_angle_rad = std::atan2(es2.eigenvectors()(1, 1), es2.eigenvectors()(0, 1));
+      Eigen::Vector2d base = mean.head<2>();  // the paper's tree location: the ellipse centre
+      double r_guess = std::max(cfg.stem.min_radius_m, std::min(det.ellipse_semi_axes_m.x(), cfg.stem.max_radius_m));
+      StemFit fit = fitStemNear(base, Eigen::Vector2d::Zero(), r_guess, det);
+      det.num_points = static_cast<int>(cl.size());
+      const bool fitted = fit.axis_ok && fit.breast_height.ok;
+      if (fitted) base = fit.base_xy;
+      else if (!cfg.keep_unfitted_clusters) continue;
+      det.position = Eigen::Vector3d(base.x(), base.y(), ground.height(base.x(), base.y()));
+      if (!fit.breast_height.ok) det.breast_height_xy = base;
+      det.score = std::clamp(0.5 * alignment + 0.5 * (fitted ? fit.breast_height.score : 0.0), 0.0, 1.0);
+      det.height_m = treeHeight(base);
+      found.push_back(det);
+    }
+  }
+
+  // ---- Merge duplicates: stems first, then by score; nearly the same x-y is one tree ----
+  std::vector<std::size_t> order(found.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t x, std::size_t y) {
+    if (found[x].source != found[y].source) return found[x].source == DetectionSource::Stem;
+    return found[x].score > found[y].score;
+  });
+  std::vector<TreeDetection> kept;
+  for (std::size_t i : order) {
+    const auto& d = found[i];
+    bool dup = false;
+    for (auto& k : kept) {
+      if ((k.position.head<2>() - d.position.head<2>()).norm() < cfg.merge_distance_m) {
+        dup = true;
+        if (d.source == DetectionSource::Cluster && k.source == DetectionSource::Stem) {
+          // The cluster confirms the stem: keep its PCA and ellipse for the record.
+          k.gravity_alignment = std::max(k.gravity_alignment, d.gravity_alignment);
+          k.ellipse_semi_axes_m = d.ellipse_semi_axes_m;
+          k.ellipse_angle_rad = d.ellipse_angle_rad;
+        }
+        break;
+      }
+    }
+    if (dup) ++res.stats.merged_duplicates;
+    else kept.push_back(d);
+  }
+  std::sort(kept.begin(), kept.end(), [](const TreeDetection& x, const TreeDetection& y) {
+    if (x.position.x() != y.position.x()) return x.position.x() < y.position.x();
+    return x.position.y() < y.position.y();
+  });
+  res.trees = std::move(kept);
+  res.status = res.trees.empty() ? DetectionStatus::NoTrees : DetectionStatus::Ok;
+  if (expected_xy && !res.trees.empty()) {
+    double best = 1e300;
+    for (std::size_t i = 0; i < res.trees.size(); ++i) {
+      double d = (res.trees[i].position.head<2>() - *expected_xy).norm();
+      if (d < best) {
+        best = d;
+        res.target_index = static_cast<int>(i);
+      }
+    }
+    if (best > cfg.max_target_distance_m) {
+      res.target_index = -1;
+      res.status = DetectionStatus::NoTargetNearExpected;
+    }
+  }
+  res.stats.time_s = watch.elapsedSeconds();
+  return res;
+}
+
+}  // namespace sylva::perception

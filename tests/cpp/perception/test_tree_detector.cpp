@@ -1,0 +1,144 @@
+#include <gtest/gtest.h>
+
+#include "sylva/core/error.hpp"
+#include "sylva/perception/tree_detector.hpp"
+#include "synthetic_forest.hpp"
+
+using namespace sylva;
+using namespace sylva::perception;
+using namespace sylva::perception::test;
+
+namespace {
+const TreeDetection* nearest(const DetectionResult& r, const Eigen::Vector2d& xy, double tol) {
+  const TreeDetection* best = nullptr;
+  double bd = tol;
+  for (const auto& t : r.trees) {
+    double d = (t.position.head<2>() - xy).norm();
+    if (d < bd) {
+      bd = d;
+      best = &t;
+    }
+  }
+  return best;
+}
+}  // namespace
+
+TEST(TreeDetector, PaperPipelineFindsIsolatedStems) {
+  SynScene s;
+  s.stems = {{{1.5, 1.5}, 0.15}, {{4.5, 2.0}, 0.1}, {{3.0, 4.5}, 0.2}};
+  s.slope = 0.1;
+  PointCloud cloud = makeScene(s);
+  TreeDetectorConfig cfg;
+  cfg.use_stem_search = false;  // the paper's cluster pipeline alone
+  TreeDetector det(cfg);
+  DetectionResult r = det.detect(cloud, Eigen::Vector2d(4.0, 2.0));
+  ASSERT_EQ(r.status, DetectionStatus::Ok);
+  ASSERT_EQ(r.trees.size(), 3u);
+  for (const auto& st : s.stems) {
+    const TreeDetection* t = nearest(r, st.xy, 0.05);
+    ASSERT_NE(t, nullptr) << st.xy.transpose();
+    EXPECT_EQ(t->source, DetectionSource::Cluster);
+    EXPECT_GT(t->gravity_alignment, 0.95);
+    EXPECT_NEAR(t->dbh_m, 2 * st.radius, 0.015);
+    EXPECT_NEAR(t->position.z(), s.slope * st.xy.x(), 0.1);
+    EXPECT_GT(t->height_m, 7.0);
+  }
+  ASSERT_NE(r.target(), nullptr);
+  EXPECT_NEAR(r.target()->position.x(), 4.5, 0.05);
+}
+
+TEST(TreeDetector, FiltersRejectWideLowAndSmallClusters) {
+  SynScene s;
+  s.stems = {{{3.0, 3.0}, 0.15}};
+  s.bushes = 3;  // wide, low, not vertical
+  s.seed = 4;
+  PointCloud cloud = makeScene(s);
+  TreeDetectorConfig cfg;
+  cfg.use_stem_search = false;
+  cfg.keep_unfitted_clusters = true;
+  DetectionResult r = TreeDetector(cfg).detect(cloud);
+  EXPECT_EQ(r.trees.size(), 1u);
+  EXPECT_GT(r.stats.rejected_alignment + r.stats.rejected_height + r.stats.rejected_width + r.stats.rejected_size, 0u);
+  cfg.min_cluster_points = 100000000;
+  cfg.max_cluster_points = 100000000;
+  DetectionResult none = TreeDetector(cfg).detect(cloud, Eigen::Vector2d(3, 3));
+  EXPECT_EQ(none.status, DetectionStatus::NoTrees);
+  EXPECT_EQ(none.target_index, -1);
+}
+
+TEST(TreeDetector, MergedClusterIsSplitByStemSearch) {
+  // Two stems 0.9 m apart joined by branches and touching crowns: the paper's cluster step
+  // sees one blob; the slice search finds both.
+  SynScene s;
+  s.stems = {{{2.5, 3.0}, 0.14, 8.0, 200, 0.0}, {{3.4, 3.0}, 0.12, 8.0, 200, 0.3}};
+  s.branches = true;
+  s.crowns = true;
+  s.bushes = 2;
+  s.seed = 9;
+  PointCloud cloud = makeScene(s);
+  TreeDetectorConfig paper;
+  paper.use_stem_search = false;
+  DetectionResult rp = TreeDetector(paper).detect(cloud);
+  DetectionResult r = TreeDetector().detect(cloud);
+  EXPECT_LT(rp.trees.size(), 2u);  // the failure mode of the paper's App.
+  ASSERT_EQ(r.trees.size(), 2u);
+  for (const auto& st : s.stems) {
+    const TreeDetection* t = nearest(r, st.xy, 0.05);
+    ASSERT_NE(t, nullptr);
+    EXPECT_EQ(t->source, DetectionSource::Stem);
+    EXPECT_NEAR(t->dbh_m, 2 * st.radius, 0.02);
+  }
+}
+
+TEST(TreeDetector, GravityTransformAndFlatGround) {
+  SynScene s;
+  s.stems = {{{3.0, 3.0}, 0.15}};
+  PointCloud cloud = makeScene(s);
+  // Tilt the cloud by 10 degrees; the detector is told how to undo it.
+  Eigen::Isometry3d tilt = Eigen::Isometry3d::Identity();
+  tilt.linear() = Eigen::AngleAxisd(0.17, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  PointCloud tilted = cloud;
+  for (Eigen::Index i = 0; i < tilted.xyz().rows(); ++i)
+    tilted.xyz().row(i) = (tilt * Eigen::Vector3d(cloud.xyz().row(i).transpose())).transpose();
+  TreeDetectorConfig cfg;
+  cfg.ground_mode = "flat";
+  DetectionResult r = TreeDetector(cfg).detect(tilted, std::nullopt, tilt.inverse());
+  ASSERT_EQ(r.trees.size(), 1u);
+  EXPECT_NEAR(r.trees[0].position.x(), 3.0, 0.03);
+  EXPECT_NEAR(r.trees[0].position.y(), 3.0, 0.03);
+}
+
+TEST(TreeDetector, CropDuplicatesAndBadInput) {
+  SynScene s;
+  s.stems = {{{1.0, 1.0}, 0.15}, {{5.0, 5.0}, 0.15}};
+  PointCloud cloud = makeScene(s);
+  TreeDetectorConfig cfg;
+  cfg.crop_box_xy_m = {0.0, 0.0, 3.0, 3.0};
+  DetectionResult r = TreeDetector(cfg).detect(cloud, Eigen::Vector2d(5, 5));
+  ASSERT_EQ(r.trees.size(), 1u);  // one stem, not one per source (cluster + stem merged)
+  EXPECT_GE(r.stats.merged_duplicates, 1u);
+  EXPECT_EQ(r.status, DetectionStatus::NoTargetNearExpected);
+  cfg.crop_box_xy_m = {1, 2, 3};
+  EXPECT_THROW(TreeDetector{cfg}, InvalidArgument);
+  TreeDetectorConfig bad;
+  bad.ground_mode = "plane";
+  EXPECT_THROW(TreeDetector{bad}, InvalidArgument);
+  PointCloud nan_cloud = cloud;
+  nan_cloud.xyz()(0, 0) = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_THROW(TreeDetector().detect(nan_cloud), InvalidArgument);
+  EXPECT_EQ(TreeDetector().detect(PointCloud()).status, DetectionStatus::EmptyInput);
+  TreeDetectorConfig def;
+  TreeDetectorConfig back = configFromYaml<TreeDetectorConfig>(configToYaml(def));
+  EXPECT_EQ(back.min_cluster_points, 1000);
+  EXPECT_DOUBLE_EQ(back.max_cluster_width_m, 2.5);
+  EXPECT_DOUBLE_EQ(back.min_gravity_alignment, 0.8);
+}
+
+TEST(TreeDetector, VoxelCapKeepsOnePointPerVoxel) {
+  PointMatrix p(4, 3);
+  p << 0, 0, 0, 0.001, 0.001, 0.001, 0.5, 0, 0, 0.501, 0, 0;
+  auto k = voxelDownsampleIndices(p, 0.1);
+  ASSERT_EQ(k.size(), 2u);
+  EXPECT_EQ(k[0], 0u);
+  EXPECT_EQ(k[1], 2u);
+}
