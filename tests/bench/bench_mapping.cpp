@@ -5,13 +5,15 @@
 // noise 1.5 cm. More points make the same stand denser (as the paper's Table: one map,
 // 10 M / 40-60 M / 100-140 M points).
 //
-//   bench_mapping [--points N] [--mode file|memory] [--threads T] [--dir DIR]
+//   bench_mapping [--points N] [--mode file|memory|sim] [--threads T] [--dir DIR] [--config YAML]
+//                 [--clutter none|low|medium|high] [--seed S] [--size M]   (mode sim)
 //
 // mode file (default): a child process writes the cloud to a temporary LAS file in DIR
 // (streamed, so the child stays small), then this process times computeFromFile from that
 // file and reports its own peak RSS (getrusage, RUSAGE_SELF: the child is not counted). The
 // file is removed afterwards. mode memory: the cloud is generated in memory and computeMap
-// is timed; peak RSS then includes the cloud (24 bytes per point).
+// is timed; peak RSS then includes the cloud (24 bytes per point). mode sim: accuracy on a
+// simulated stand (sim::ForestWorld, handheld walk) against its ground truth.
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <tbb/parallel_for.h>
@@ -29,6 +31,8 @@
 #include "sylva/core/logging.hpp"
 #include "sylva/io/point_cloud_io.hpp"
 #include "sylva/mapping/elevation_mapper.hpp"
+#include "sylva/sim/forest_world.hpp"
+#include "sylva/sim/handheld_walk.hpp"
 
 using namespace sylva;
 using namespace sylva::mapping;
@@ -152,18 +156,123 @@ void printJson(const std::string& mode, std::uint64_t points, double write_s, co
       peakRssMb(), cpuSeconds());
 }
 
+/// Accuracy on a simulated stand (sim::ForestWorld + handheld walk) against the ground truth
+/// grid: ground cells with ground returns (RMSE, share off by > 0.25 m), ground cells without
+/// (e.g. under branches), trunk cells of trees >= 0.2 m DBH (share standing > 0.5 m above the
+/// terrain, a proxy of the traversability step test), open ground (share within 0.1 m).
+int runSim(const ElevationMapperConfig& base, const std::string& clutter, std::int64_t seed, double size_m) {
+  sim::ForestConfig fc;
+  fc.applyClutterLevel(clutter);
+  fc.size_x_m = size_m;
+  fc.size_y_m = size_m;
+  fc.seed = seed;
+  const sim::ForestWorld world = sim::ForestWorld::generate(fc);
+  sim::HandheldWalkConfig wc;
+  wc.seed = seed;
+  const sim::MappingRun run = sim::simulateHandheldWalk(world, wc);
+  ElevationMapperConfig cfg = base;
+  cfg.bounds_m = {0.0, 0.0, size_m - 1e-6, size_m - 1e-6};
+  ElevationReport rep;
+  const GridMap m = ElevationMapper(cfg).computeMap(run.cloud, &rep);
+  const GridMap truth = world.groundTruthMap(cfg.resolution_m);
+  if (!truth.sameGeometry(m)) {
+    std::cerr << "ground truth grid differs from the map grid\n";
+    return 1;
+  }
+  // Ground returns per cell (from the per-point ground-truth class).
+  std::vector<int> ground_hits(m.cellCount(), 0);
+  for (std::size_t i = 0; i < run.cloud.size(); ++i) {
+    if (run.surface_class[i] != static_cast<std::uint8_t>(sim::SurfaceClass::Ground)) continue;
+    CellIndex idx;
+    if (m.index(run.cloud.point(i).head<2>() + run.cloud.origin().head<2>() - m.geoOrigin().head<2>(), idx))
+      ++ground_hits[static_cast<std::size_t>(idx.y()) * static_cast<std::size_t>(m.cellsX()) +
+                    static_cast<std::size_t>(idx.x())];
+  }
+  const Layer& elev = m.get("elevation");
+  const Layer& th = truth.get("terrain_height");
+  const Layer& sc = truth.get("surface_class");
+  const Layer& dbh = truth.get("trunk_diameter");
+  const Layer& bush = truth.get("bush");
+  const double z0 = m.geoOrigin().z() - truth.geoOrigin().z();
+  double se = 0.0, se_bush = 0.0;
+  long n = 0, off = 0, unknown = 0, n_bush = 0, off_bush = 0, n_noret = 0, off_noret = 0, unknown_noret = 0;
+  long trunk = 0, trunk_high = 0, trunk_nan = 0, open = 0, open_ok = 0, off_tall = 0, off_rep = 0;
+  const Layer& rep_l = m.get("ground_repaired");
+  for (int iy = 0; iy < m.cellsY(); ++iy)
+    for (int ix = 0; ix < m.cellsX(); ++ix) {
+      const std::size_t c = static_cast<std::size_t>(iy) * static_cast<std::size_t>(m.cellsX()) + static_cast<std::size_t>(ix);
+      const double e = static_cast<double>(elev(iy, ix)) + z0, t = static_cast<double>(th(iy, ix));
+      const bool is_ground = sc(iy, ix) == 0.0f;
+      if (is_ground && ground_hits[c] > 0) {
+        if (std::isnan(e)) {
+          ++unknown;
+          continue;
+        }
+        se += (e - t) * (e - t);
+        ++n;
+        off += std::fabs(e - t) > 0.25;
+        off_tall += e - t > 1.0;
+        off_rep += std::fabs(e - t) > 0.25 && rep_l(iy, ix) > 0.5f;
+        if (bush(iy, ix) > 0.5f) {
+          se_bush += (e - t) * (e - t);
+          ++n_bush;
+          off_bush += std::fabs(e - t) > 0.25;
+        }
+        if (bush(iy, ix) < 0.5f) {
+          ++open;
+          open_ok += std::fabs(e - t) <= 0.1;
+        }
+      } else if (is_ground) {
+        if (std::isnan(e)) ++unknown_noret;
+        else {
+          ++n_noret;
+          off_noret += std::fabs(e - t) > 0.25;
+        }
+      }
+      if (!std::isnan(dbh(iy, ix)) && dbh(iy, ix) >= 0.2f && sc(iy, ix) == 1.0f) {
+        ++trunk;
+        trunk_high += !std::isnan(e) && e - t > 0.5;
+        trunk_nan += std::isnan(e);
+      }
+    }
+  auto ratio = [](long a, long b) { return b > 0 ? static_cast<double>(a) / static_cast<double>(b) : 0.0; };
+  std::printf(
+      "{\"mode\": \"sim\", \"clutter\": \"%s\", \"seed\": %lld, \"size_m\": %.1f, \"points\": %zu,\n"
+      " \"ground_cells_with_returns\": %ld, \"ground_rmse_m\": %.4f, \"ground_off_025_share\": %.4f, "
+      "\"ground_unknown\": %ld,\n"
+      " \"bush_cells\": %ld, \"bush_rmse_m\": %.4f, \"bush_off_025_share\": %.4f,\n"
+      " \"ground_cells_without_returns\": %ld, \"their_off_025_share\": %.4f, \"their_unknown\": %ld,\n"
+      " \"trunk_cells_dbh_ge_0.2\": %ld, \"trunk_high_share\": %.4f, \"open_ground_cells\": %ld, "
+      "\"open_within_0.1_share\": %.4f,\n"
+      " \"trunk_unknown\": %ld, \"ground_off_by_more_than_1m\": %ld, \"ground_off_repaired\": %ld,\n"
+      " \"floating_cells\": %llu, \"supported_cells\": %llu, \"repaired_cells\": %llu, \"total_s\": %.3f}\n",
+      clutter.c_str(), static_cast<long long>(seed), size_m, run.cloud.size(), n, std::sqrt(se / static_cast<double>(std::max(1L, n))),
+      ratio(off, n), unknown, n_bush, std::sqrt(se_bush / static_cast<double>(std::max(1L, n_bush))), ratio(off_bush, n_bush), n_noret,
+      ratio(off_noret, n_noret), unknown_noret, trunk, ratio(trunk_high, trunk), open, ratio(open_ok, open),
+      trunk_nan, off_tall, off_rep, static_cast<unsigned long long>(rep.floating_cells), static_cast<unsigned long long>(rep.supported_cells),
+      static_cast<unsigned long long>(rep.repaired_cells), rep.total_s);
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   std::uint64_t points = 10000000;
   std::string mode = "file", dir = "/tmp";
   int threads = 0;
+  std::string clutter = "medium", config_path;
+  std::int64_t seed = 1;
+  double size_m = 40.0;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i];
     if (a == "--points") points = std::strtoull(argv[i + 1], nullptr, 10);
     else if (a == "--mode") mode = argv[i + 1];
     else if (a == "--threads") threads = std::atoi(argv[i + 1]);
     else if (a == "--dir") dir = argv[i + 1];
+    else if (a == "--clutter") clutter = argv[i + 1];
+    else if (a == "--seed") seed = std::atoll(argv[i + 1]);
+    else if (a == "--size") size_m = std::atof(argv[i + 1]);
+    else if (a == "--config") config_path = argv[i + 1];
     else {
       std::cerr << "unknown option " << a << "\n";
       return 2;
@@ -171,7 +280,16 @@ int main(int argc, char** argv) {
   }
   setLogLevel(LogLevel::Warning);
   ElevationMapperConfig cfg;
+  if (!config_path.empty()) cfg = loadConfigFile<ElevationMapperConfig>(config_path);
   cfg.num_threads = threads;
+  if (mode == "sim") {
+    try {
+      return runSim(cfg, clutter, seed, size_m);
+    } catch (const std::exception& e) {
+      std::cerr << "bench_mapping: " << e.what() << "\n";
+      return 1;
+    }
+  }
   cfg.bounds_m = {0.0, 0.0, kSizeX - 1e-6, kSizeY - 1e-6};  // exactly the paper's 1419 x 1318 cells
   const ElevationMapper mapper(cfg);
   const std::size_t chunk_points = std::size_t{1} << 20;

@@ -77,6 +77,8 @@ void ElevationMapperConfig::visitFields(FieldVisitor& v) {
   v.field("ground_estimate", ground_estimate);
   v.field("low_band_m", low_band_m);
   v.field("column_min_height_m", column_min_height_m);
+  v.field("column_max_gap_m", column_max_gap_m);
+  v.field("fill_column_holes", fill_column_holes);
   v.field("repair", repair);
   v.field("repair_max_slope", repair_max_slope);
   v.field("repair_gap_m", repair_gap_m);
@@ -145,6 +147,7 @@ void ElevationMapperConfig::validate() const {
   requireOneOf(ground_estimate, {"adaptive", "centroid", "low_band"}, "ground_estimate");
   requirePositive(low_band_m, "low_band_m");
   requirePositive(column_min_height_m, "column_min_height_m");
+  requirePositive(column_max_gap_m, "column_max_gap_m");
   requireOneOf(repair, {"interpolate", "mark", "none"}, "repair");
   requirePositive(repair_max_slope, "repair_max_slope");
   requireNonNegative(repair_gap_m, "repair_gap_m");
@@ -326,6 +329,9 @@ struct CellResult {
   float spread = kNaN;
   std::uint32_t count = 0;     ///< points after filtering
   std::uint32_t clusters = 0;  ///< valid clusters
+  bool column = false;         ///< an obstacle column (stem) holds the cell centre
+  bool stem = false;           ///< a stem's bark chain rises through the cell (centre in or out)
+  float stem_z = kNaN;         ///< mean z of that chain
 };
 
 struct Scratch {
@@ -556,7 +562,7 @@ class Engine {
     const Scratch::Cluster& cl = s.clusters[cl_id];
     // Low band: the chosen cluster's points within low_band_m above its lowest point.
     const float band_top = cl.min_z + static_cast<float>(cfg_.low_band_m);
-    double band_sum = 0.0;
+    double band_sum = 0.0, gx = 0.0, gy = 0.0;
     std::uint32_t band_n = 0;
     double sq = 0.0;
     for (std::uint32_t i = cl.first; i < m; ++i) {
@@ -564,14 +570,53 @@ class Engine {
       const double z = static_cast<double>(s.pts[i].z);
       if (s.pts[i].z <= band_top) {
         band_sum += z;
+        gx += static_cast<double>(s.pts[i].x);
+        gy += static_cast<double>(s.pts[i].y);
         ++band_n;
       }
       sq += (z - chosen_mean) * (z - chosen_mean);
     }
     const double floor_z = band_sum / band_n;
     double est = chosen_mean;
-    if (cfg_.ground_estimate == "low_band") est = floor_z;
-    else if (cfg_.ground_estimate == "adaptive" && static_cast<double>(cl.max_z - cl.min_z) < cfg_.column_min_height_m) est = floor_z;
+    bool column = false;
+    if (cfg_.ground_estimate == "low_band") {
+      est = floor_z;
+    } else if (cfg_.ground_estimate == "adaptive") {
+      // Column test on the vertical chain of the cell's points from the cluster's base up with
+      // gaps <= column_max_gap_m: a sparsely scanned stem breaks into several Euclidean
+      // clusters but stays one chain; a branch or crown above a gap does not extend it.
+      const float gap = static_cast<float>(cfg_.column_max_gap_m);
+      const float bark_above = band_top + static_cast<float>(cfg_.low_band_m);
+      float top = cl.min_z;
+      double chain_sum = 0.0, bx = 0.0, by = 0.0;
+      std::uint32_t chain_n = 0, bark_n = 0;
+      for (std::uint32_t i = cl.first; i < m && s.pts[i].z - top <= gap; ++i) {
+        top = s.pts[i].z;
+        chain_sum += static_cast<double>(top);
+        ++chain_n;
+        if (top > bark_above) {
+          bx += static_cast<double>(s.pts[i].x);
+          by += static_cast<double>(s.pts[i].y);
+          ++bark_n;
+        }
+      }
+      column = static_cast<double>(top - cl.min_z) >= cfg_.column_min_height_m;
+      res.stem = column;
+      res.stem_z = static_cast<float>(chain_sum / chain_n);
+      if (column && bark_n > 0) {
+        // A stem crossing the cell: the ground returns lie outside the bark, the stem inside.
+        // The cell is the stem's only if its centre is on the far side of the bark from the
+        // ground (ground truth and traversability treat a cell by its centre).
+        const std::size_t ix = c % static_cast<std::size_t>(f_.nx), iy = c / static_cast<std::size_t>(f_.nx);
+        const double cx = (static_cast<double>(ix) + 0.5) * f_.res, cy = (static_cast<double>(iy) + 0.5) * f_.res;
+        bx /= bark_n;
+        by /= bark_n;
+        const double nx = gx / band_n - bx, ny = gy / band_n - by;
+        if (nx * nx + ny * ny > 1e-6 && (cx - bx) * nx + (cy - by) * ny > 0.0) column = false;
+      }
+      est = column ? chain_sum / chain_n : floor_z;
+    }
+    res.column = column;
     res.elev_raw = static_cast<float>(est);
     res.floor = static_cast<float>(floor_z);
     res.c_min = cl.min_z;
@@ -584,7 +629,7 @@ class Engine {
   Frame f_;
 };
 
-enum CellState : std::uint8_t { kEmpty = 0, kKept = 1, kFloating = 2, kSupported = 3 };
+enum CellState : std::uint8_t { kEmpty = 0, kKept = 1, kFloating = 2, kSupported = 3, kHoleFilled = 4 };
 
 /// Floating-cell detection and repair over the grid (sequential: O(cells), ~10 ms per
 /// million cells, and trivially independent of the thread count).
@@ -725,6 +770,53 @@ void repairCells(const ElevationMapperConfig& cfg, const Frame& f, const std::ve
   }
 }
 
+/// Fills the unseen inside of stems: a cell without data, or one left floating (a few bark
+/// returns only), with >= 3 of its 8 neighbours on a stem's bark chain (>= 5 for a cell with
+/// data) takes their mean chain height. Three rounds (each double-buffered, so order-independent) close stems up to ~0.6 m
+/// thick. Stems then are solid obstacles although a scanner sees only their bark.
+void fillColumnHoles(const Frame& f, const std::vector<CellResult>& cells, std::vector<float>& elevation,
+                     std::vector<std::uint8_t>& state, ElevationReport& rep) {
+  const int nx = f.nx, ny = f.ny;
+  std::vector<std::uint8_t> stem(cells.size(), 0);
+  std::vector<float> stem_z(cells.size(), kNaN);
+  for (std::size_t c = 0; c < cells.size(); ++c) {
+    stem[c] = cells[c].stem;
+    stem_z[c] = cells[c].stem_z;
+  }
+  for (int round = 0; round < 3; ++round) {
+    std::vector<std::pair<std::size_t, float>> fills;
+    for (int iy = 0; iy < ny; ++iy)
+      for (int ix = 0; ix < nx; ++ix) {
+        const std::size_t c = static_cast<std::size_t>(iy) * static_cast<std::size_t>(nx) + static_cast<std::size_t>(ix);
+        // Cells with data are candidates only when nearly enclosed (>= 5 stem neighbours): the
+        // corner of a stem's inside holds a few bark returns, a ground cell beside it <= 3.
+        const bool weak = state[c] == kEmpty || state[c] == kFloating;
+        if (!weak && (state[c] != kKept || cells[c].stem)) continue;
+        int k = 0;
+        double sum = 0.0;
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dx = -1; dx <= 1; ++dx) {
+            const int jx = ix + dx, jy = iy + dy;
+            if ((dx == 0 && dy == 0) || jx < 0 || jy < 0 || jx >= nx || jy >= ny) continue;
+            const std::size_t o = static_cast<std::size_t>(jy) * static_cast<std::size_t>(nx) + static_cast<std::size_t>(jx);
+            if (stem[o]) {
+              ++k;
+              sum += static_cast<double>(stem_z[o]);
+            }
+          }
+        if (k >= (weak ? 3 : 5)) fills.emplace_back(c, static_cast<float>(sum / k));
+      }
+    if (fills.empty()) break;
+    for (const auto& [c, v] : fills) {
+      if (state[c] == kFloating) --rep.repaired_cells;
+      elevation[c] = v;
+      state[c] = kHoleFilled;
+      stem[c] = 1;
+      stem_z[c] = v;
+    }
+  }
+}
+
 /// Runs `fn` in an arena of the configured thread count.
 template <class Fn>
 void inArena(int threads, Fn&& fn) {
@@ -782,6 +874,7 @@ GridMap finish(const ElevationMapperConfig& cfg, const Frame& f, PointAccumulato
   std::vector<float> elevation;
   std::vector<std::uint8_t> state;
   repairCells(cfg, f, cells, elevation, state, rep);
+  if (cfg.fill_column_holes) fillColumnHoles(f, cells, elevation, state, rep);
   rep.repair_s = sw.elapsedSeconds();
   report(progress, "repair", 1.0);
 
@@ -810,6 +903,8 @@ GridMap finish(const ElevationMapperConfig& cfg, const Frame& f, PointAccumulato
       l_spread(iy, ix) = r.spread;
       l_rep(iy, ix) = state[c] == kEmpty ? kNaN : (state[c] == kFloating ? 1.0f : 0.0f);
       if (!std::isnan(r.elev_raw)) ++rep.cells_with_data;
+      rep.column_cells += r.column;
+      rep.hole_filled_cells += state[c] == kHoleFilled;
       rep.points_after_filtering += r.count;
     }
   }

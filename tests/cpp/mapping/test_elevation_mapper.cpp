@@ -108,20 +108,38 @@ TEST(ElevationMapper, SlopedGroundWithNoiseIsRecovered) {
 
 TEST(ElevationMapper, TrunkColumnStaysHigh) {
   CloudBuilder b;
-  b.ground(0, 0, 6, 6, 1500, flat, [](double x, double y) { return std::hypot(x - 3.0, y - 3.0) < 0.15; });
-  b.trunk(3.0, 3.0, 0.15, 0.0, 8.0, 3000);
-  const GridMap m = ElevationMapper(defaults()).computeMap(b.cloud());
-  // Cells on the bark ring (and the whole trunk disk touched by it) are columns: high.
-  int high = 0, total = 0;
-  for (double a = 0; a < 2 * M_PI; a += 0.2) {
-    const double x = 3.0 + 0.15 * std::cos(a), y = 3.0 + 0.15 * std::sin(a);
-    ++total;
-    if (at(m, "elevation", x, y) > 1.0f) ++high;
-    EXPECT_EQ(at(m, "ground_repaired", x, y), 0.0f);
-  }
-  EXPECT_GE(high, total - 1);
-  // Ground 1 m away is untouched.
-  EXPECT_NEAR(at(m, "elevation", 4.05, 3.05), 0.0, 0.03);
+  const double r = 0.25;
+  b.ground(0, 0, 6, 6, 1500, flat, [&](double x, double y) { return std::hypot(x - 3.0, y - 3.0) < r; });
+  b.trunk(3.0, 3.0, r, 0.0, 8.0, 3000);
+  ElevationReport rep;
+  const GridMap m = ElevationMapper(defaults()).computeMap(b.cloud(), &rep);
+  // Every cell whose centre is inside the stem is an obstacle column (the unseen inside is
+  // filled from the bark ring); cells beside the stem stay ground.
+  int inside = 0, inside_high = 0, beside = 0, beside_ground = 0;
+  for (int iy = 0; iy < m.cellsY(); ++iy)
+    for (int ix = 0; ix < m.cellsX(); ++ix) {
+      const Eigen::Vector2d p = m.position({ix, iy});
+      const double d = std::hypot(p.x() - 3.0, p.y() - 3.0);
+      const float e = m.at("elevation", {ix, iy});
+      if (d < r - 0.02) {
+        ++inside;
+        inside_high += e > 1.0f;
+      } else if (d > r + 0.08 && d < r + 0.5) {
+        ++beside;
+        beside_ground += std::fabs(e) < 0.05f;
+      }
+    }
+  EXPECT_GE(inside, 12);
+  EXPECT_EQ(inside_high, inside);
+  EXPECT_EQ(beside_ground, beside);
+  EXPECT_GT(rep.column_cells, 0u);
+  EXPECT_GT(rep.hole_filled_cells, 0u);
+  // The paper's plain centroid keeps bark cells high too, but leaves the inside unknown.
+  ElevationMapperConfig c = defaults();
+  c.ground_estimate = "centroid";
+  c.fill_column_holes = false;
+  const GridMap mc = ElevationMapper(c).computeMap(b.cloud());
+  EXPECT_TRUE(std::isnan(at(mc, "elevation", 3.05, 3.05)));
 }
 
 TEST(ElevationMapper, FloatingBranchLayerIsRepaired) {
@@ -327,6 +345,7 @@ TEST(ElevationMapperConfig, BadValuesNameTheField) {
       {"ground_estimate", [](ElevationMapperConfig& c) { c.ground_estimate = "median"; }},
       {"low_band_m", [](ElevationMapperConfig& c) { c.low_band_m = 0.0; }},
       {"column_min_height_m", [](ElevationMapperConfig& c) { c.column_min_height_m = -1.0; }},
+      {"column_max_gap_m", [](ElevationMapperConfig& c) { c.column_max_gap_m = 0.0; }},
       {"repair", [](ElevationMapperConfig& c) { c.repair = "yes"; }},
       {"repair_max_slope", [](ElevationMapperConfig& c) { c.repair_max_slope = 0.0; }},
       {"repair_gap_m", [](ElevationMapperConfig& c) { c.repair_gap_m = -0.1; }},

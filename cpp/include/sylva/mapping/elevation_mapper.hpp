@@ -70,15 +70,24 @@ struct ElevationMapperConfig {
 
   // ---- ground estimate of the chosen cluster ----
   /// "centroid": mean z of the cluster (the paper). "low_band": mean z of the cluster's points
-  /// within low_band_m above its lowest point. "adaptive": low_band, except clusters taller
-  /// than column_min_height_m keep the centroid. Default adaptive: a bush standing on the
-  /// ground merges with it into one cluster, and its centroid would lift the ground by tens of
-  /// cm, while a trunk column (ground + stem, many metres) must stay high to be an obstacle.
+  /// within low_band_m above its lowest point. "adaptive": low_band, except in stem cells: the
+  /// cell's points rise from the cluster's base in one vertical chain (gaps <= column_max_gap_m)
+  /// at least column_min_height_m high, and the cell centre lies on the stem side of the bark;
+  /// those get the chain's mean z (the paper's "height of the tree trunk determines the
+  /// height"). Default adaptive: a bush standing on the ground merges with it into one cluster
+  /// and its centroid would lift the ground by tens of cm, while a stem must stay high.
   std::string ground_estimate = "adaptive";
   /// About 5 range-noise sigmas: the whole noisy ground layer, not the understory above it.
   double low_band_m = 0.1;
-  /// Above the tallest understory (bushes up to 1.5 m), below any trunk seen from the ground.
-  double column_min_height_m = 1.8;
+  /// Above the tallest understory (bushes up to 1.5 m) plus a margin for a branch just above
+  /// it, below any stem seen by a walking scanner (crowns start several metres up).
+  double column_min_height_m = 2.0;
+  /// Vertical gap that still continues a stem's chain: bark points of a stem scanned from
+  /// 5-10 m are a few cm to ~0.3 m apart; a branch over a bush is usually farther.
+  double column_max_gap_m = 0.5;
+  /// Cells without data or left floating with at least 3 of their 8 neighbours on a stem's
+  /// bark chain (the unseen inside of a stem) take the chain height, so stems are solid.
+  bool fill_column_holes = true;
 
   // ---- repair of floating cells (branches/crown with no ground return under them) ----
   /// "interpolate": floating cells get the ground interpolated from their neighbours;
@@ -122,6 +131,8 @@ struct ElevationReport {
   std::uint64_t floating_cells = 0;       ///< detected floating before the support test
   std::uint64_t supported_cells = 0;      ///< floating but kept (stump tops, rims)
   std::uint64_t repaired_cells = 0;       ///< "ground_repaired" == 1
+  std::uint64_t column_cells = 0;         ///< cells taken as stem columns (adaptive estimate)
+  std::uint64_t hole_filled_cells = 0;    ///< unknown cells inside stems filled (fill_column_holes)
   std::uint64_t peak_memory_bytes = 0;    ///< estimate of the mapper's own buffers
   int threads = 0;
 };
