@@ -1,6 +1,8 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <cmath>
+#include <cstdio>
 #include <fstream>
 
 #include "sylva/core/error.hpp"
@@ -78,4 +80,43 @@ TEST(StandDetector, StreamsFileInStrips) {
   StandDetectorConfig bad;
   bad.tile_overlap_m = 50;
   EXPECT_THROW(StandDetector{bad}, InvalidArgument);
+}
+
+TEST(StandDetector, RealPinePlotTreeLS) {
+  const std::string path = std::string(SYLVA_REAL_DATA_DIR) + "/treels_pine_plot.las";
+  if (!std::filesystem::exists(path)) GTEST_SKIP() << "real data not present: " << path;
+  StandDetectionResult r = StandDetector().detectFile(path);
+  int with_dbh = 0;
+  for (const auto& t : r.trees) {
+    if (std::isfinite(t.dbh_m)) ++with_dbh;
+    std::printf("treels tree %.2f %.2f z %.2f dbh %.3f h %.1f score %.2f %s\n", t.position.x() + r.origin.x(),
+                t.position.y() + r.origin.y(), t.position.z() + r.origin.z(), t.dbh_m, t.height_m, t.score,
+                detectionSourceName(t.source));
+  }
+  std::printf("treels_pine_plot: %zu trees, %d with DBH, %.2f s\n", r.trees.size(), with_dbh, r.time_s);
+  // About 13 stems are visible at breast height (data README).
+  EXPECT_GE(r.trees.size(), 10u);
+  EXPECT_LE(r.trees.size(), 16u);
+  EXPECT_GE(with_dbh, 8);
+}
+
+TEST(StandDetector, RealSpannerMlsSparse) {
+  const std::string path = std::string(SYLVA_REAL_DATA_DIR) + "/spanner_mls_sparse.las";
+  if (!std::filesystem::exists(path)) GTEST_SKIP() << "real data not present: " << path;
+  StandDetectionResult r = StandDetector().detectFile(path);
+  int with_dbh = 0;
+  for (const auto& t : r.trees) {
+    if (std::isfinite(t.dbh_m)) ++with_dbh;
+    std::printf("spanner tree %.2f %.2f z %.2f dbh %.3f h %.1f score %.2f %s\n", t.position.x() + r.origin.x(),
+                t.position.y() + r.origin.y(), t.position.z() + r.origin.z(), t.dbh_m, t.height_m, t.score,
+                detectionSourceName(t.source));
+  }
+  std::printf("spanner_mls_sparse: %zu trees, %d with DBH, %.2f s\n", r.trees.size(), with_dbh, r.time_s);
+  EXPECT_GE(r.trees.size(), 3u);
+  for (const auto& t : r.trees) {
+    if (std::isfinite(t.dbh_m)) {
+      EXPECT_GT(t.dbh_m, 0.04);
+      EXPECT_LT(t.dbh_m, 1.2);
+    }
+  }
 }
