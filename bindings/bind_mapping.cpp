@@ -11,6 +11,7 @@ using namespace sylva::mapping;
 void bind_mapping_elevation(py::module_& m);
 void bind_mapping_traversability(py::module_& m);
 void bind_mapping_export(py::module_& m);
+void bind_mapping_pipeline(py::module_& m);
 
 void bind_mapping(py::module_& /*root*/, py::module_& m) {
   m.doc() = "Layered 2.5D grid maps, elevation, traversability and occupancy.";
@@ -55,4 +56,5 @@ void bind_mapping(py::module_& /*root*/, py::module_& m) {
   bind_mapping_elevation(m);
   bind_mapping_traversability(m);
   bind_mapping_export(m);
+  bind_mapping_pipeline(m);
 }

@@ -1,0 +1,34 @@
+// Python bindings of the whole mapping step (MapPipeline).
+#include "bind_common.hpp"
+#include "sylva/mapping/map_pipeline.hpp"
+
+namespace py = pybind11;
+using namespace sylva;
+using namespace sylva::mapping;
+
+void bind_mapping_pipeline(py::module_& m) {
+  py::class_<MapPipelineConfig> cfg(m, "MapPipelineConfig",
+                                    "Elevation, traversability and occupancy settings in one config "
+                                    "(YAML sections 'elevation', 'traversability', 'occupancy').");
+  cfg.def(py::init<>())
+      .def_readwrite("elevation", &MapPipelineConfig::elevation)
+      .def_readwrite("traversability", &MapPipelineConfig::traversability)
+      .def_readwrite("occupancy", &MapPipelineConfig::occupancy);
+  bindings::addConfigYaml(cfg);
+
+  py::class_<MapPipelineResult>(m, "MapPipelineResult")
+      .def_readonly("map", &MapPipelineResult::map)
+      .def_readonly("elevation", &MapPipelineResult::elevation)
+      .def_readonly("traversability", &MapPipelineResult::traversability)
+      .def_readonly("occupancy", &MapPipelineResult::occupancy)
+      .def_readonly("total_s", &MapPipelineResult::total_s);
+
+  py::class_<MapPipeline>(m, "MapPipeline", "Point cloud -> elevation -> traversability -> occupancy.")
+      .def(py::init<MapPipelineConfig>(), py::arg("config") = MapPipelineConfig())
+      .def_property_readonly("config", &MapPipeline::config)
+      .def("run", &MapPipeline::run, py::arg("cloud"), py::arg("corrections") = nullptr,
+           py::arg("progress") = ProgressCallback(), py::call_guard<py::gil_scoped_release>())
+      .def("run_from_file", &MapPipeline::runFromFile, py::arg("path"), py::arg("corrections") = nullptr,
+           py::arg("progress") = ProgressCallback(), py::call_guard<py::gil_scoped_release>())
+      .def("recompute", &MapPipeline::recompute, py::arg("result"), py::arg("corrections") = nullptr);
+}

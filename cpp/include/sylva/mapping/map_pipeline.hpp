@@ -1,0 +1,62 @@
+#pragma once
+// The whole mapping step in one call, as the paper runs it offline (Sec. 5.1, 8.2.1):
+// point cloud -> elevation map -> traversability (with the operator's corrections) ->
+// occupancy. C++ embedders and the `sylva map` command both use this.
+#include <string>
+
+#include "sylva/core/config.hpp"
+#include "sylva/core/logging.hpp"
+#include "sylva/core/point_cloud.hpp"
+#include "sylva/mapping/elevation_mapper.hpp"
+#include "sylva/mapping/grid_map.hpp"
+#include "sylva/mapping/map_corrections.hpp"
+#include "sylva/mapping/occupancy.hpp"
+#include "sylva/mapping/traversability.hpp"
+
+namespace sylva::mapping {
+
+struct MapPipelineConfig {
+  ElevationMapperConfig elevation;
+  TraversabilityConfig traversability;
+  OccupancyConfig occupancy;
+
+  void visitFields(FieldVisitor& v) {
+    v.nested("elevation", elevation);
+    v.nested("traversability", traversability);
+    v.nested("occupancy", occupancy);
+  }
+  void validate() const {
+    elevation.validate();
+    traversability.validate();
+    occupancy.validate();
+  }
+};
+
+struct MapPipelineResult {
+  GridMap map;  ///< every layer: elevation..., slope, roughness, step_height, traversability, occupancy
+  ElevationReport elevation;
+  TraversabilityResult traversability;
+  OccupancyResult occupancy;
+  double total_s = 0.0;
+};
+
+class MapPipeline {
+ public:
+  explicit MapPipeline(MapPipelineConfig config);
+  const MapPipelineConfig& config() const { return config_; }
+
+  /// Maps an in-memory cloud; `corrections` (may be null) are applied to traversability.
+  MapPipelineResult run(const PointCloud& cloud, const MapCorrections* corrections = nullptr,
+                        const ProgressCallback& progress = {}) const;
+  /// Maps a point cloud file, streamed in chunks.
+  MapPipelineResult runFromFile(const std::string& path, const MapCorrections* corrections = nullptr,
+                                const ProgressCallback& progress = {}) const;
+  /// Recomputes traversability and occupancy of an existing elevation map (after a
+  /// change of corrections or parameters) without re-reading the cloud.
+  void recompute(MapPipelineResult& result, const MapCorrections* corrections = nullptr) const;
+
+ private:
+  MapPipelineConfig config_;
+};
+
+}  // namespace sylva::mapping
