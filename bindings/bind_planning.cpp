@@ -1,0 +1,244 @@
+// Python bindings of sylva::planning: footprint checks, approach poses (Algorithm 1), the
+// base planner (Algorithm 2), the grab-manoeuvre check and the mission planner. Planning
+// calls release the GIL (heuristics written in Python re-acquire it; they run on the
+// calling thread).
+#include "bind_common.hpp"
+#include "sylva/planning/approach_pose_generator.hpp"
+#include "sylva/planning/base_planner.hpp"
+#include "sylva/planning/footprint_checker.hpp"
+#include "sylva/planning/grab_manoeuvre_checker.hpp"
+#include "sylva/planning/mission_planner.hpp"
+
+namespace py = pybind11;
+using namespace sylva;
+using namespace sylva::planning;
+
+namespace {
+Eigen::MatrixXd posesToArray(const std::vector<Pose2>& poses) {
+  Eigen::MatrixXd out(static_cast<Eigen::Index>(poses.size()), 3);
+  for (std::size_t i = 0; i < poses.size(); ++i) {
+    out(static_cast<Eigen::Index>(i), 0) = poses[i].x;
+    out(static_cast<Eigen::Index>(i), 1) = poses[i].y;
+    out(static_cast<Eigen::Index>(i), 2) = poses[i].yaw_rad;
+  }
+  return out;
+}
+/// Rows [x, y, yaw, direction] of a plan's path (cusp duplicates removed).
+Eigen::MatrixXd pathToArray(const PlanResult& r) {
+  std::vector<Eigen::Vector4d> rows;
+  for (const PathSegment& s : r.path) {
+    for (std::size_t i = 0; i < s.poses.size(); ++i) {
+      if (i == 0 && !rows.empty() && std::hypot(rows.back()[0] - s.poses[0].x, rows.back()[1] - s.poses[0].y) < 1e-9) {
+        rows.back()[3] = s.direction;  // the cusp pose starts the new direction
+        continue;
+      }
+      rows.emplace_back(s.poses[i].x, s.poses[i].y, s.poses[i].yaw_rad, s.direction);
+    }
+  }
+  Eigen::MatrixXd out(static_cast<Eigen::Index>(rows.size()), 4);
+  for (std::size_t i = 0; i < rows.size(); ++i) out.row(static_cast<Eigen::Index>(i)) = rows[i].transpose();
+  return out;
+}
+}  // namespace
+
+void bind_planning(py::module_& /*root*/, py::module_& m) {
+  m.doc() = "Approach-pose and base path planning (OMPL RRT* over Reeds-Shepp), mission order.";
+
+  py::class_<OccupancyConfig> occ(m, "OccupancyConfig", "How the occupancy layer is read.");
+  occ.def(py::init<>())
+      .def_readwrite("layer", &OccupancyConfig::layer)
+      .def_readwrite("obstacle_threshold", &OccupancyConfig::obstacle_threshold)
+      .def_readwrite("unknown_is_obstacle", &OccupancyConfig::unknown_is_obstacle);
+  bindings::addConfigYaml(occ);
+
+  py::class_<FootprintShape>(m, "FootprintShape", "A footprint polygon with its quick-test circles.")
+      .def(py::init<const Polygon2&>(), py::arg("polygon"))
+      .def_readonly("polygon", &FootprintShape::polygon)
+      .def_readonly("centre", &FootprintShape::centre)
+      .def_readonly("inscribed_radius_m", &FootprintShape::inscribed_radius_m)
+      .def_readonly("circum_radius_m", &FootprintShape::circum_radius_m);
+
+  py::class_<FootprintChecker>(m, "FootprintChecker", "Exact footprint collision checks on an occupancy map.")
+      .def(py::init<const mapping::GridMap&, const OccupancyConfig&>(), py::arg("map"),
+           py::arg("config") = OccupancyConfig{})
+      .def("is_free", py::overload_cast<const FootprintShape&, const Pose2&>(&FootprintChecker::isFree, py::const_),
+           py::arg("shape"), py::arg("pose"))
+      .def("is_polygon_free", py::overload_cast<const Polygon2&>(&FootprintChecker::isFree, py::const_),
+           py::arg("polygon_in_map"))
+      .def("count_obstacle_cells", &FootprintChecker::countObstacleCells, py::arg("polygon_in_map"))
+      .def("clearance", &FootprintChecker::clearance, py::arg("position"))
+      .def("is_obstacle_at", &FootprintChecker::isObstacleAt, py::arg("position"))
+      .def_property_readonly("resolution", &FootprintChecker::resolution)
+      .def_property_readonly("min_corner", &FootprintChecker::minCorner)
+      .def_property_readonly("max_corner", &FootprintChecker::maxCorner);
+
+  py::class_<ApproachPoseConfig> apc(m, "ApproachPoseConfig", "Algorithm 1's candidate grid and tests.");
+  apc.def(py::init<>())
+      .def_readwrite("distances_m", &ApproachPoseConfig::distances_m)
+      .def_readwrite("num_polar_angles", &ApproachPoseConfig::num_polar_angles)
+      .def_readwrite("num_headings", &ApproachPoseConfig::num_headings)
+      .def_readwrite("target_clearance_m", &ApproachPoseConfig::target_clearance_m)
+      .def_readwrite("use_heuristics", &ApproachPoseConfig::use_heuristics)
+      .def_readwrite("use_heading_change_heuristic", &ApproachPoseConfig::use_heading_change_heuristic)
+      .def_readwrite("max_heading_change_rad", &ApproachPoseConfig::max_heading_change_rad)
+      .def_readwrite("check_grab_manoeuvre", &ApproachPoseConfig::check_grab_manoeuvre);
+  bindings::addConfigYaml(apc);
+
+  py::class_<ApproachPoseResult>(m, "ApproachPoseResult", "Survivors of Algorithm 1 and what each test removed.")
+      .def_readonly("poses", &ApproachPoseResult::poses)
+      .def_property_readonly("pose_array", [](const ApproachPoseResult& r) { return posesToArray(r.poses); })
+      .def_readonly("num_candidates", &ApproachPoseResult::num_candidates)
+      .def_readonly("removed_unreachable", &ApproachPoseResult::removed_unreachable)
+      .def_readonly("removed_in_collision", &ApproachPoseResult::removed_in_collision)
+      .def_readonly("removed_by_heuristics", &ApproachPoseResult::removed_by_heuristics)
+      .def_readonly("removed_by_grab_check", &ApproachPoseResult::removed_by_grab_check)
+      .def_readonly("heuristic_names", &ApproachPoseResult::heuristic_names)
+      .def_readonly("removed_per_heuristic", &ApproachPoseResult::removed_per_heuristic)
+      .def_readonly("time_s", &ApproachPoseResult::time_s);
+
+  py::class_<Trunk>(m, "Trunk", "A trunk cylinder for the grab-manoeuvre check.")
+      .def(py::init([](const Eigen::Vector2d& p, double r, double h, double z) { return Trunk{p, r, h, z}; }),
+           py::arg("position"), py::arg("radius_m"), py::arg("height_m") = 15.0, py::arg("base_z_m") = 0.0)
+      .def_readwrite("position", &Trunk::position)
+      .def_readwrite("radius_m", &Trunk::radius_m)
+      .def_readwrite("height_m", &Trunk::height_m)
+      .def_readwrite("base_z_m", &Trunk::base_z_m);
+
+  py::class_<GrabCheckConfig> gcc(m, "GrabCheckConfig");
+  gcc.def(py::init<>())
+      .def_readwrite("turn_step_rad", &GrabCheckConfig::turn_step_rad)
+      .def_readwrite("terrain_cell_m", &GrabCheckConfig::terrain_cell_m)
+      .def_readwrite("terrain_margin_m", &GrabCheckConfig::terrain_margin_m)
+      .def_readwrite("arm_thickness_m", &GrabCheckConfig::arm_thickness_m)
+      .def_readwrite("target_match_radius_m", &GrabCheckConfig::target_match_radius_m)
+      .def_readwrite("elevation_layer", &GrabCheckConfig::elevation_layer);
+  bindings::addConfigYaml(gcc);
+
+  py::class_<GrabManoeuvreChecker, std::shared_ptr<GrabManoeuvreChecker>>(
+      m, "GrabManoeuvreChecker", "FCL check of cabin turn + arm extension against trunks and terrain.")
+      .def(py::init([](const machine::MachineModel& model, std::vector<Trunk> trunks, const mapping::GridMap* terrain,
+                       const GrabCheckConfig& cfg) {
+             return std::make_shared<GrabManoeuvreChecker>(model, std::move(trunks), terrain, cfg);
+           }),
+           py::arg("model"), py::arg("trunks"), py::arg("terrain") = nullptr, py::arg("config") = GrabCheckConfig{},
+           py::keep_alive<1, 4>())
+      .def("is_free", &GrabManoeuvreChecker::isFree, py::arg("base"), py::arg("target"))
+      .def_property_readonly("trunk_count", &GrabManoeuvreChecker::trunkCount);
+
+  py::class_<ApproachPoseGenerator>(m, "ApproachPoseGenerator", "Candidate approach poses (paper Algorithm 1).")
+      .def(py::init<const machine::MachineModel&, const ApproachPoseConfig&>(), py::arg("model"),
+           py::arg("config") = ApproachPoseConfig{})
+      .def("add_heuristic", &ApproachPoseGenerator::addHeuristic, py::arg("name"), py::arg("predicate"),
+           "predicate(candidate: Pose2, target: array(2), start: Pose2) -> bool, True keeps the candidate.")
+      .def("clear_heuristics", &ApproachPoseGenerator::clearHeuristics)
+      .def("set_grab_checker", &ApproachPoseGenerator::setGrabChecker, py::arg("checker"))
+      .def("candidates_around", &ApproachPoseGenerator::candidatesAround, py::arg("target"))
+      .def("generate", &ApproachPoseGenerator::generate, py::arg("checker"), py::arg("target"), py::arg("start"))
+      .def("is_reachable", &ApproachPoseGenerator::isReachable, py::arg("checker"), py::arg("pose"), py::arg("target"))
+      .def("arm_slab", &ApproachPoseGenerator::armSlab, py::arg("pose"), py::arg("target"))
+      .def_property_readonly("config", &ApproachPoseGenerator::config);
+
+  py::enum_<PlanStatus>(m, "PlanStatus")
+      .value("SUCCESS", PlanStatus::Success)
+      .value("NO_APPROACH_POSE", PlanStatus::NoApproachPose)
+      .value("NO_PATH", PlanStatus::NoPath)
+      .value("INVALID_START", PlanStatus::InvalidStart);
+  m.def("status_name", [](PlanStatus s) { return std::string(toString(s)); }, py::arg("status"));
+
+  py::class_<PathSegment>(m, "PathSegment", "Poses driven in one direction (+1 forward, -1 backward).")
+      .def_readonly("direction", &PathSegment::direction)
+      .def_readonly("poses", &PathSegment::poses)
+      .def_property_readonly("pose_array", [](const PathSegment& s) { return posesToArray(s.poses); });
+
+  py::class_<PlanResult>(m, "PlanResult", "Status, dense path split at cusps, approach pose, timings, lengths.")
+      .def_readonly("status", &PlanResult::status)
+      .def_property_readonly("status_name", [](const PlanResult& r) { return std::string(toString(r.status)); })
+      .def_readonly("message", &PlanResult::message)
+      .def_readonly("path", &PlanResult::path)
+      .def_readonly("approach_pose", &PlanResult::approach_pose)
+      .def_readonly("t_approach_s", &PlanResult::t_approach_s)
+      .def_readonly("t_init_s", &PlanResult::t_init_s)
+      .def_readonly("t_total_s", &PlanResult::t_total_s)
+      .def_readonly("d_init_m", &PlanResult::d_init_m)
+      .def_readonly("d_final_m", &PlanResult::d_final_m)
+      .def_readonly("d_lb_m", &PlanResult::d_lb_m)
+      .def_readonly("approach", &PlanResult::approach)
+      .def("success", &PlanResult::success)
+      .def("dense_path", &PlanResult::densePath)
+      .def("path_array", &pathToArray, "Array (n, 4) of [x, y, yaw, direction].");
+
+  py::class_<BasePlannerConfig> bpc(m, "BasePlannerConfig", "Planner choice, time budget and post-processing.");
+  bpc.def(py::init<>())
+      .def_readwrite("planner", &BasePlannerConfig::planner)
+      .def_readwrite("time_budget_s", &BasePlannerConfig::time_budget_s)
+      .def_readwrite("stop_at_first_solution", &BasePlannerConfig::stop_at_first_solution)
+      .def_readwrite("stop_cost_ratio", &BasePlannerConfig::stop_cost_ratio)
+      .def_readwrite("simplify_path", &BasePlannerConfig::simplify_path)
+      .def_readwrite("interpolation_step_m", &BasePlannerConfig::interpolation_step_m)
+      .def_readwrite("collision_check_step_m", &BasePlannerConfig::collision_check_step_m)
+      .def_readwrite("range_m", &BasePlannerConfig::range_m)
+      .def_readwrite("goal_bias", &BasePlannerConfig::goal_bias)
+      .def_readwrite("seed", &BasePlannerConfig::seed)
+      .def_readwrite("approach", &BasePlannerConfig::approach)
+      .def_readwrite("occupancy", &BasePlannerConfig::occupancy);
+  bindings::addConfigYaml(bpc);
+
+  py::class_<BasePlanner>(m, "BasePlanner", "Joint approach-pose and path planning (paper Algorithm 2).")
+      .def(py::init<const machine::MachineModel&, const BasePlannerConfig&>(), py::arg("model"),
+           py::arg("config") = BasePlannerConfig{})
+      .def("plan",
+           py::overload_cast<const mapping::GridMap&, const Pose2&, const Eigen::Vector2d&>(&BasePlanner::plan,
+                                                                                             py::const_),
+           py::arg("map"), py::arg("start"), py::arg("tree"), py::call_guard<py::gil_scoped_release>())
+      .def("plan_with_checker",
+           py::overload_cast<const FootprintChecker&, const Pose2&, const Eigen::Vector2d&>(&BasePlanner::plan,
+                                                                                             py::const_),
+           py::arg("checker"), py::arg("start"), py::arg("tree"), py::call_guard<py::gil_scoped_release>())
+      .def("plan_to_poses", &BasePlanner::planToPoses, py::arg("checker"), py::arg("start"), py::arg("goals"),
+           py::call_guard<py::gil_scoped_release>())
+      .def("is_pose_free", &BasePlanner::isPoseFree, py::arg("checker"), py::arg("pose"))
+      .def_property_readonly("approach_pose_generator",
+                             py::overload_cast<>(&BasePlanner::approachPoseGenerator),
+                             py::return_value_policy::reference_internal)
+      .def_property_readonly("config", &BasePlanner::config);
+
+  py::class_<MissionPlannerConfig> mpc(m, "MissionPlannerConfig", "Tree order: operator or optimised.");
+  mpc.def(py::init<>())
+      .def_readwrite("order", &MissionPlannerConfig::order)
+      .def_readwrite("exact_max_trees", &MissionPlannerConfig::exact_max_trees)
+      .def_readwrite("cost_time_budget_s", &MissionPlannerConfig::cost_time_budget_s)
+      .def_readwrite("cost_planner", &MissionPlannerConfig::cost_planner)
+      .def_readwrite("planner", &MissionPlannerConfig::planner);
+  bindings::addConfigYaml(mpc);
+
+  py::class_<SkippedTree>(m, "SkippedTree")
+      .def_readonly("index", &SkippedTree::index)
+      .def_readonly("position", &SkippedTree::position)
+      .def_readonly("reason", &SkippedTree::reason);
+
+  py::class_<MissionPlan>(m, "MissionPlan")
+      .def_readonly("order", &MissionPlan::order)
+      .def_readonly("legs", &MissionPlan::legs)
+      .def_readonly("skipped", &MissionPlan::skipped)
+      .def_readonly("method", &MissionPlan::method)
+      .def_readonly("total_length_m", &MissionPlan::total_length_m)
+      .def_readonly("estimated_operator_length_m", &MissionPlan::estimated_operator_length_m)
+      .def_readonly("estimated_length_m", &MissionPlan::estimated_length_m)
+      .def_readonly("time_s", &MissionPlan::time_s);
+
+  py::class_<MissionPlanner>(m, "MissionPlanner", "Orders the trees of a mission and plans every leg.")
+      .def(py::init<const machine::MachineModel&, const MissionPlannerConfig&>(), py::arg("model"),
+           py::arg("config") = MissionPlannerConfig{})
+      .def("plan",
+           py::overload_cast<const mapping::GridMap&, const Pose2&, const std::vector<Eigen::Vector2d>&>(
+               &MissionPlanner::plan, py::const_),
+           py::arg("map"), py::arg("start"), py::arg("trees"), py::call_guard<py::gil_scoped_release>())
+      .def("solve_order",
+           [](const MissionPlanner& p, const std::vector<std::vector<double>>& cost) {
+             std::string method;
+             auto order = p.solveOrder(cost, method);
+             return py::make_tuple(order, method);
+           },
+           py::arg("cost"))
+      .def_property_readonly("config", &MissionPlanner::config);
+}

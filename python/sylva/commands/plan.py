@@ -1,0 +1,139 @@
+"""``sylva plan``: approach pose and path to a tree on a map (paper Algorithms 1 and 2).
+
+Writes a JSON plan (status, approach pose, path as [x, y, yaw, direction], timings,
+lengths, approach-pose counts) and a PNG of the plan over the occupancy map. With several
+``--tree`` arguments it plans a mission (operator or optimised order).
+"""
+import json
+import math
+import os
+
+
+def _floats(text, n, what):
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise ValueError("{} must be {} comma-separated numbers (got '{}')".format(what, n, text))
+    if len(values) != n or not all(math.isfinite(v) for v in values):
+        raise ValueError("{} must be {} finite comma-separated numbers (got '{}')".format(what, n, text))
+    return values
+
+
+def load_planning_map(path):
+    """A GridMap from a `sylva map` output folder (map.sylvamap), a .sylvamap file, or a
+    .npz with `occupancy` (cells_y, cells_x), `resolution` and `min_corner`."""
+    from sylva import mapping
+    import numpy as np
+
+    if os.path.isdir(path):
+        native = os.path.join(path, "map.sylvamap")
+        if not os.path.exists(native):
+            raise OSError("map folder {} has no map.sylvamap (write one with 'sylva map')".format(path))
+        return mapping.load_map(native)
+    if not os.path.exists(path):
+        raise OSError("map {} does not exist".format(path))
+    if path.endswith(".npz"):
+        data = np.load(path)
+        for key in ("occupancy", "resolution", "min_corner"):
+            if key not in data:
+                raise ValueError("map {} lacks the array '{}' (needs occupancy, resolution, min_corner)".format(path, key))
+        occ = np.asarray(data["occupancy"], dtype=np.float32)
+        if occ.ndim != 2:
+            raise ValueError("map {}: occupancy must be 2-D (cells_y, cells_x), got shape {}".format(path, occ.shape))
+        grid = mapping.GridMap(np.asarray(data["min_corner"], dtype=float), float(data["resolution"]),
+                               occ.shape[1], occ.shape[0])
+        grid.set("occupancy", occ)
+        return grid
+    return mapping.load_map(path)
+
+
+def plan_to_dict(plan):
+    ap = plan.approach_pose
+    a = plan.approach
+    return {
+        "status": plan.status_name,
+        "message": plan.message,
+        "approach_pose": [ap.x, ap.y, ap.yaw_rad] if plan.success() else None,
+        "path": plan.path_array().tolist() if plan.success() else [],
+        "segments": [{"direction": s.direction, "poses": len(s.poses)} for s in plan.path],
+        "timings_s": {"t_approach": plan.t_approach_s, "t_init": plan.t_init_s, "t_total": plan.t_total_s},
+        "lengths_m": {"d_init": plan.d_init_m, "d_final": plan.d_final_m, "d_lb": plan.d_lb_m},
+        "approach_poses": {
+            "candidates": a.num_candidates,
+            "removed_unreachable": a.removed_unreachable,
+            "removed_in_collision": a.removed_in_collision,
+            "removed_by_grab_check": a.removed_by_grab_check,
+            "removed_by_heuristics": a.removed_by_heuristics,
+            "feasible": len(a.poses),
+        },
+    }
+
+
+def _run(args):
+    from sylva import core, machine, planning
+    from sylva.planning_plot import plot_plan
+
+    grid = load_planning_map(args.map)
+    if not grid.has(args.layer):
+        raise ValueError("map {} has no layer '{}' (layers: {})".format(args.map, args.layer, ", ".join(grid.layers)))
+    sx, sy, syaw = _floats(args.start, 3, "--start X,Y,YAW")
+    trees = [_floats(t, 2, "--tree X,Y") for t in args.tree]
+    model = machine.MachineModel.from_yaml_file(args.machine) if args.machine else machine.MachineModel.heap_default()
+    cfg = planning.BasePlannerConfig.load(args.config) if args.config else planning.BasePlannerConfig()
+    if args.planner:
+        cfg.planner = args.planner
+    if args.time_budget is not None:
+        cfg.time_budget_s = args.time_budget
+    if args.seed is not None:
+        cfg.seed = args.seed
+    cfg.occupancy.layer = args.layer
+    cfg.validate()
+    start = core.Pose2(sx, sy, syaw)
+    out_png = args.png or os.path.splitext(args.output)[0] + ".png"
+    if len(trees) == 1:
+        planner = planning.BasePlanner(model, cfg)
+        plan = planner.plan(grid, start, trees[0])
+        result = plan_to_dict(plan)
+        result.update(start=[sx, sy, syaw], tree=trees[0], planner=cfg.planner)
+        plot_plan(out_png, grid, plan, (sx, sy, syaw), trees[0], footprint=model.path_footprint(),
+                  title="{}: {}".format(cfg.planner, plan.status_name))
+    else:
+        mcfg = planning.MissionPlannerConfig()
+        mcfg.planner = cfg
+        mcfg.order = args.order
+        mission = planning.MissionPlanner(model, mcfg).plan(grid, start, trees)
+        result = {
+            "start": [sx, sy, syaw], "trees": trees, "order": list(mission.order), "method": mission.method,
+            "total_length_m": mission.total_length_m,
+            "estimated_operator_length_m": mission.estimated_operator_length_m,
+            "estimated_length_m": mission.estimated_length_m,
+            "skipped": [{"index": s.index, "position": list(s.position), "reason": s.reason} for s in mission.skipped],
+            "legs": [plan_to_dict(leg) for leg in mission.legs],
+            "status": "success" if mission.legs else "no_path",
+        }
+        if mission.legs:
+            plot_plan(out_png, grid, mission.legs[0], (sx, sy, syaw), trees[mission.order[0]],
+                      footprint=model.path_footprint(), title="mission: first leg", targets=trees)
+    result["png"] = out_png
+    with open(args.output, "w") as f:
+        json.dump(result, f, indent=1)
+    print(json.dumps({k: result[k] for k in result if k not in ("path", "legs")}, indent=1))
+    return 0 if result["status"] == "success" else 3
+
+
+def register(subparsers):
+    p = subparsers.add_parser("plan", help="plan an approach pose and a path to a tree on a map",
+                              description=__doc__)
+    p.add_argument("--map", required=True, help="map folder (map.sylvamap), .sylvamap file or .npz")
+    p.add_argument("--start", required=True, help="start pose X,Y,YAW (m, m, rad) in the map frame")
+    p.add_argument("--tree", required=True, action="append", help="tree position X,Y (repeat for a mission)")
+    p.add_argument("--config", help="BasePlannerConfig YAML")
+    p.add_argument("--machine", help="machine YAML (default: HEAP, config/machines/heap.yaml)")
+    p.add_argument("--planner", choices=["rrtstar", "rrtconnect", "informed_rrtstar", "bitstar"])
+    p.add_argument("--time-budget", type=float, help="planning time budget in seconds (default 5)")
+    p.add_argument("--seed", type=int, help="OMPL seed for a reproducible plan")
+    p.add_argument("--layer", default="occupancy", help="occupancy layer name")
+    p.add_argument("--order", default="optimized", choices=["optimized", "operator"], help="mission order")
+    p.add_argument("-o", "--output", required=True, help="plan JSON")
+    p.add_argument("--png", help="plot (default: the JSON's name with .png)")
+    p.set_defaults(func=_run)

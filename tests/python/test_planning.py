@@ -1,0 +1,177 @@
+"""Python API of sylva.planning / sylva.machine, the `sylva plan` verb and the evaluation's
+forest generator. Small maps and short budgets keep it to a few seconds."""
+import json
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import sylva
+from sylva import core, machine, mapping, planning
+
+
+def circle_map(size_x, size_y, res, circles):
+    nx, ny = int(round(size_x / res)), int(round(size_y / res))
+    cx = (np.arange(nx) + 0.5) * res
+    cy = (np.arange(ny) + 0.5) * res
+    occ = np.zeros((ny, nx), dtype=np.float32)
+    for x, y, r in circles:
+        occ[(cx[None, :] - x) ** 2 + (cy[:, None] - y) ** 2 <= r * r] = 1.0
+    grid = mapping.GridMap(np.array([0.0, 0.0]), res, nx, ny)
+    grid.set("occupancy", occ)
+    return grid, occ
+
+
+def brute_collides(occ, res, polygon):
+    verts = np.array([list(v) for v in polygon.vertices])
+    if verts.min() < 0 or verts[:, 0].max() > occ.shape[1] * res or verts[:, 1].max() > occ.shape[0] * res:
+        return True
+    iy, ix = np.nonzero((occ >= 0.5) | np.isnan(occ))
+    for x, y in zip((ix + 0.5) * res, (iy + 0.5) * res):
+        if polygon.contains(np.array([x, y])):
+            return True
+    return False
+
+
+FOREST = [(25, 15, 0.3), (30, 21, 0.3), (28, 9, 0.35), (20, 22, 0.3), (34, 14, 0.3), (22, 8, 0.25)]
+
+
+def test_machine_model_yaml_and_footprints(tmp_path):
+    m = machine.MachineModel.heap_default()
+    assert m.turning_radius_m == 8.3 and m.arm_reach_m == 8.0
+    v = np.array([list(p) for p in m.approach_footprint().vertices])
+    assert v[:, 1].max() - v[:, 1].min() == pytest.approx(4.8)
+    f = tmp_path / "m.yaml"
+    m.turning_radius_m = 7.0
+    m.save(str(f))
+    assert machine.MachineModel.from_yaml_file(str(f)).turning_radius_m == 7.0
+    f.write_text("path_footprint_xy: [1, 2, 3]\n")
+    with pytest.raises(ValueError, match="path_footprint_xy"):
+        machine.MachineModel.from_yaml_file(str(f))
+    with pytest.raises(OSError):
+        machine.MachineModel.from_yaml_file(str(tmp_path / "missing.yaml"))
+
+
+def test_footprint_checker_matches_brute_force():
+    grid, occ = circle_map(30, 20, 0.2, [(10, 10, 0.4), (14, 8, 0.3), (20, 12, 0.5)])
+    checker = planning.FootprintChecker(grid)
+    shape = planning.FootprintShape(machine.MachineModel.heap_default().path_footprint())
+    rng = np.random.default_rng(3)
+    outcomes = set()
+    for _ in range(60):
+        pose = core.Pose2(rng.uniform(0, 30), rng.uniform(0, 20), rng.uniform(-math.pi, math.pi))
+        expected = not brute_collides(occ, 0.2, shape.polygon.transformed(pose))
+        assert checker.is_free(shape, pose) == expected
+        outcomes.add(expected)
+    assert outcomes == {True, False}
+
+
+def test_approach_poses_with_python_heuristic():
+    grid, _ = circle_map(30, 30, 0.1, [(15, 15, 0.3), (12, 15, 0.3)])
+    checker = planning.FootprintChecker(grid)
+    gen = planning.ApproachPoseGenerator(machine.MachineModel.heap_default())
+    gen.add_heuristic("east_only", lambda c, t, s: c.x > t[0])
+    r = gen.generate(checker, np.array([15.0, 15.0]), core.Pose2(3, 15, 0))
+    assert r.num_candidates == 450
+    assert r.removed_unreachable > 0  # the trunk at (12, 15) blocks the western slabs
+    assert r.heuristic_names == ["east_only"] and r.removed_per_heuristic[0] > 0
+    assert len(r.poses) + r.removed_unreachable + r.removed_in_collision + r.removed_by_heuristics == 450
+    assert np.all(r.pose_array[:, 0] > 15.0)
+
+
+def test_plan_is_valid_independently_of_the_planner():
+    grid, occ = circle_map(40, 30, 0.2, FOREST)
+    model = machine.MachineModel.heap_default()
+    cfg = planning.BasePlannerConfig()
+    cfg.time_budget_s = 1.0
+    cfg.seed = 5
+    for name in ("rrtstar", "rrtconnect"):
+        cfg.planner = name
+        plan = planning.BasePlanner(model, cfg).plan(grid, core.Pose2(6, 15, 0), np.array([25.0, 15.0]))
+        assert plan.success(), plan.message
+        arr = plan.path_array()
+        assert arr.shape[1] == 4 and set(np.unique(arr[:, 3])) <= {-1.0, 1.0}
+        assert arr[0, :3] == pytest.approx([6, 15, 0], abs=1e-6)
+        fp = model.path_footprint()
+        for row in arr[::3]:
+            assert not brute_collides(occ, 0.2, fp.transformed(core.Pose2(*row[:3])))
+        ds = np.hypot(np.diff(arr[:, 0]), np.diff(arr[:, 1]))
+        dyaw = np.abs((np.diff(arr[:, 2]) + np.pi) % (2 * np.pi) - np.pi)
+        moving = ds > 1e-6
+        assert np.all(dyaw[moving] / ds[moving] <= 1.02 / model.turning_radius_m + 1e-6)
+        reach = math.hypot(25 - plan.approach_pose.x, 15 - plan.approach_pose.y)
+        assert model.arm_min_reach_m <= reach <= model.arm_reach_m
+        assert plan.d_final_m >= plan.d_lb_m > 0
+        assert plan.t_total_s >= plan.t_init_s
+
+
+def test_mission_planner_orders_and_skips():
+    ring = [(40, 15, 0.3)] + [(40 + 2.5 * math.cos(k * math.pi / 12), 15 + 2.5 * math.sin(k * math.pi / 12), 0.3)
+                             for k in range(24)]
+    grid, _ = circle_map(50, 30, 0.2, [(14, 15, 0.3), (28, 15, 0.3)] + ring)
+    cfg = planning.MissionPlannerConfig()
+    cfg.cost_time_budget_s = 0.3
+    cfg.planner.planner = "rrtconnect"
+    cfg.planner.time_budget_s = 0.5
+    cfg.planner.seed = 2
+    plan = planning.MissionPlanner(machine.MachineModel.heap_default(), cfg).plan(
+        grid, core.Pose2(4, 15, 0), [np.array([28.0, 15.0]), np.array([40.0, 15.0]), np.array([14.0, 15.0])])
+    assert [s.index for s in plan.skipped] == [1]
+    assert "no_approach_pose" in plan.skipped[0].reason
+    assert list(plan.order) == [2, 0]
+    assert plan.estimated_length_m <= plan.estimated_operator_length_m
+    order, method = planning.MissionPlanner(machine.MachineModel.heap_default()).solve_order(
+        [[0, 1, 5], [1, 0, 1], [5, 1, 0]])
+    assert order == [0, 1] and method == "exact"
+
+
+def test_config_yaml_round_trip_and_validation():
+    cfg = planning.BasePlannerConfig()
+    cfg.approach.num_headings = 8
+    back = planning.BasePlannerConfig.from_yaml(cfg.to_yaml())
+    assert back.approach.num_headings == 8
+    with pytest.raises(ValueError, match="planner"):
+        planning.BasePlannerConfig.from_yaml("planner: dijkstra\n")
+
+
+def run_cli(*args):
+    env = dict(os.environ)
+    return subprocess.run([sys.executable, "-m", "sylva"] + list(args), capture_output=True, text=True, env=env,
+                          timeout=120)
+
+
+def test_plan_cli_on_npz(tmp_path):
+    grid, occ = circle_map(40, 30, 0.2, FOREST)
+    npz = tmp_path / "forest.npz"
+    np.savez(npz, occupancy=occ, resolution=0.2, min_corner=np.array([0.0, 0.0]))
+    out = tmp_path / "plan.json"
+    r = run_cli("plan", "--map", str(npz), "--start", "6,15,0", "--tree", "25,15", "--time-budget", "1",
+                "--seed", "3", "-o", str(out))
+    assert r.returncode == 0, r.stderr
+    plan = json.loads(out.read_text())
+    assert plan["status"] == "success"
+    assert len(plan["path"]) > 10 and len(plan["path"][0]) == 4
+    assert set(plan["timings_s"]) == {"t_approach", "t_init", "t_total"}
+    assert os.path.getsize(plan["png"]) > 1000
+    bad = run_cli("plan", "--map", str(npz), "--start", "6,15", "--tree", "25,15", "-o", str(out))
+    assert bad.returncode == 1 and "--start" in bad.stderr
+    missing = run_cli("plan", "--map", str(tmp_path / "nothing"), "--start", "6,15,0", "--tree", "25,15",
+                      "-o", str(out))
+    assert missing.returncode == 1 and "does not exist" in missing.stderr
+
+
+def test_forest_generator_follows_the_paper():
+    from sylva.evaluation.planning import make_forest, pick_targets
+
+    rng = np.random.default_rng(1)
+    occ, trees, start, info = make_forest("alley", 0.1, rng, size_m=40.0, resolution_m=0.2)
+    assert info["alley_width_m"] >= 2.8
+    assert np.all(np.abs(trees[:, 1] - 20.0) - trees[:, 2] >= info["alley_width_m"] / 2 - 1e-9)
+    targets = pick_targets("alley", trees, start, 50, rng, size_m=40.0)
+    assert 0 < len(targets) <= 50 and np.all(np.abs(targets[:, 1] - 20.0) <= 6.0)
+    occ, trees, start, _ = make_forest("unstructured", 0.2, rng, size_m=40.0, resolution_m=0.2)
+    assert not np.any((np.abs(trees[:, 0] - 20) < 5 - 0.3) & (np.abs(trees[:, 1] - 20) < 5 - 0.3))
+    assert occ.dtype == np.float32 and occ.mean() > 0
