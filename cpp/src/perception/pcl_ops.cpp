@@ -15,9 +15,10 @@
 namespace sylva::perception::detail {
 
 namespace {
-// PCL prints a line for every degenerate RANSAC sample; that is expected on clutter.
+// PCL prints an error line for every degenerate RANSAC sample; that is expected on clutter
+// (sylva reports failures through result structs instead).
 struct QuietPcl {
-  QuietPcl() { pcl::console::setVerbosityLevel(pcl::console::L_ERROR); }
+  QuietPcl() { pcl::console::setVerbosityLevel(pcl::console::L_ALWAYS); }
 };
 const QuietPcl quiet_pcl;
 }  // namespace

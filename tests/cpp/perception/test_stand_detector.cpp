@@ -100,23 +100,5 @@ TEST(StandDetector, RealPinePlotTreeLS) {
   EXPECT_GE(with_dbh, 8);
 }
 
-TEST(StandDetector, RealSpannerMlsSparse) {
-  const std::string path = std::string(SYLVA_REAL_DATA_DIR) + "/spanner_mls_sparse.las";
-  if (!std::filesystem::exists(path)) GTEST_SKIP() << "real data not present: " << path;
-  StandDetectionResult r = StandDetector().detectFile(path);
-  int with_dbh = 0;
-  for (const auto& t : r.trees) {
-    if (std::isfinite(t.dbh_m)) ++with_dbh;
-    std::printf("spanner tree %.2f %.2f z %.2f dbh %.3f h %.1f score %.2f %s\n", t.position.x() + r.origin.x(),
-                t.position.y() + r.origin.y(), t.position.z() + r.origin.z(), t.dbh_m, t.height_m, t.score,
-                detectionSourceName(t.source));
-  }
-  std::printf("spanner_mls_sparse: %zu trees, %d with DBH, %.2f s\n", r.trees.size(), with_dbh, r.time_s);
-  EXPECT_GE(r.trees.size(), 3u);
-  for (const auto& t : r.trees) {
-    if (std::isfinite(t.dbh_m)) {
-      EXPECT_GT(t.dbh_m, 0.04);
-      EXPECT_LT(t.dbh_m, 1.2);
-    }
-  }
-}
+// spanner_mls_sparse.las (817 k points) takes ~10-20 s here: it is run by `sylva detect` for
+// docs/bench/perception.md, not in the unit tests.

@@ -1,0 +1,301 @@
+// Python bindings of sylva::perception: tree detection, stem fitting, stand mode, local map
+// assembly and the self-filter. Clouds may be given as sylva.core.PointCloud or as (N, 3) arrays.
+#include "bind_common.hpp"
+#include "sylva/perception/local_map.hpp"
+#include "sylva/perception/stand_detector.hpp"
+#include "sylva/perception/stem_fitter.hpp"
+#include "sylva/perception/tree_detector.hpp"
+
+namespace py = pybind11;
+using namespace sylva;
+using namespace sylva::perception;
+
+namespace {
+
+// Binds every scalar/string/vector field listed by visitFields as a read-write property
+// (nested sections are bound as their own classes by the caller).
+template <class C>
+struct PropertyBinder : FieldVisitor {
+  py::class_<C>& cls;
+  C* base;
+  PropertyBinder(py::class_<C>& c, C* b) : cls(c), base(b) {}
+  template <class T>
+  void add(const char* name, T& value) {
+    const std::ptrdiff_t off = reinterpret_cast<char*>(&value) - reinterpret_cast<char*>(base);
+    cls.def_property(
+        name, [off](const C& c) { return *reinterpret_cast<const T*>(reinterpret_cast<const char*>(&c) + off); },
+        [off](C& c, const T& v) { *reinterpret_cast<T*>(reinterpret_cast<char*>(&c) + off) = v; });
+  }
+  void field(const char* n, double& v) override { add(n, v); }
+  void field(const char* n, float& v) override { add(n, v); }
+  void field(const char* n, int& v) override { add(n, v); }
+  void field(const char* n, std::int64_t& v) override { add(n, v); }
+  void field(const char* n, std::size_t& v) override { add(n, v); }
+  void field(const char* n, bool& v) override { add(n, v); }
+  void field(const char* n, std::string& v) override { add(n, v); }
+  void field(const char* n, std::vector<double>& v) override { add(n, v); }
+  void section(const char*, const std::function<void(FieldVisitor&)>&) override {}
+};
+
+template <class C>
+py::class_<C> bindConfig(py::module_& m, const char* name, const char* doc) {
+  py::class_<C> cls(m, name, doc);
+  cls.def(py::init<>());
+  static C prototype;
+  PropertyBinder<C> binder(cls, &prototype);
+  prototype.visitFields(binder);
+  bindings::addConfigYaml(cls);
+  return cls;
+}
+
+PointCloud asCloud(const py::object& obj) {
+  if (py::isinstance<PointCloud>(obj)) return obj.cast<PointCloud>();
+  auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(obj);
+  if (!a || a.ndim() != 2 || a.shape(1) != 3)
+    throw InvalidArgument("cloud must be a sylva.core.PointCloud or an array of shape (N, 3)");
+  PointMatrix m(a.shape(0), 3);
+  std::memcpy(m.data(), a.data(), sizeof(double) * static_cast<std::size_t>(a.size()));
+  return PointCloud(std::move(m));
+}
+
+std::optional<Eigen::Vector2d> asXY(const py::object& obj) {
+  if (obj.is_none()) return std::nullopt;
+  auto v = obj.cast<std::vector<double>>();
+  if (v.size() != 2) throw InvalidArgument("expected_xy must be (x, y)");
+  return Eigen::Vector2d(v[0], v[1]);
+}
+
+py::dict statsDict(const DetectionStats& s) {
+  py::dict d;
+  d["input_points"] = s.input_points;
+  d["cropped_points"] = s.cropped_points;
+  d["band_points"] = s.band_points;
+  d["clusters"] = s.clusters;
+  d["rejected_size"] = s.rejected_size;
+  d["rejected_width"] = s.rejected_width;
+  d["rejected_alignment"] = s.rejected_alignment;
+  d["rejected_height"] = s.rejected_height;
+  d["slice_circles"] = s.slice_circles;
+  d["stems"] = s.stems;
+  d["merged_duplicates"] = s.merged_duplicates;
+  d["time_s"] = s.time_s;
+  return d;
+}
+
+// (N, 3) positions, DBH, heights and scores of a list of detections, offset by origin.
+py::dict treeArrays(const std::vector<TreeDetection>& trees, const Eigen::Vector3d& origin) {
+  const auto n = static_cast<py::ssize_t>(trees.size());
+  py::array_t<double> pos({n, py::ssize_t{3}});
+  py::array_t<double> dbh(n), height(n), score(n), grasp(n);
+  auto P = pos.mutable_unchecked<2>();
+  for (py::ssize_t i = 0; i < n; ++i) {
+    const auto& t = trees[static_cast<std::size_t>(i)];
+    for (int k = 0; k < 3; ++k) P(i, k) = t.position[k] + origin[k];
+    dbh.mutable_at(i) = t.dbh_m;
+    height.mutable_at(i) = t.height_m;
+    score.mutable_at(i) = t.score;
+    grasp.mutable_at(i) = t.grasp_diameter_m;
+  }
+  py::dict d;
+  d["positions"] = pos;
+  d["dbh_m"] = dbh;
+  d["height_m"] = height;
+  d["score"] = score;
+  d["grasp_diameter_m"] = grasp;
+  return d;
+}
+
+}  // namespace
+
+void bind_perception(py::module_& /*root*/, py::module_& m) {
+  m.doc() = "Tree detection (paper Sec. 6), stem fitting (DBH), whole-stand inventories, local map assembly.";
+
+  bindConfig<StemFitterConfig>(m, "StemFitterConfig", "RANSAC circle fits on trunk slices.");
+  bindConfig<TreeDetectorConfig>(m, "TreeDetectorConfig", "Tree detector thresholds (paper defaults).")
+      .def_readwrite("stem", &TreeDetectorConfig::stem);
+  bindConfig<StandDetectorConfig>(m, "StandDetectorConfig", "Tiling of the whole-stand mode.")
+      .def_readwrite("detector", &StandDetectorConfig::detector);
+  bindConfig<LocalMapAssemblerConfig>(m, "LocalMapAssemblerConfig", "Sweep stitching.");
+  bindConfig<SelfFilterConfig>(m, "SelfFilterConfig", "Machine self-filter.");
+
+  py::class_<CircleFit>(m, "CircleFit", "A circle fitted to a slice.")
+      .def_readonly("ok", &CircleFit::ok)
+      .def_readonly("centre", &CircleFit::centre)
+      .def_readonly("radius_m", &CircleFit::radius_m)
+      .def_readonly("diameter_m", &CircleFit::diameter_m)
+      .def_readonly("height_m", &CircleFit::height_m)
+      .def_readonly("num_points", &CircleFit::num_points)
+      .def_readonly("num_inliers", &CircleFit::num_inliers)
+      .def_readonly("inlier_ratio", &CircleFit::inlier_ratio)
+      .def_readonly("arc_coverage", &CircleFit::arc_coverage)
+      .def_readonly("rms_residual_m", &CircleFit::rms_residual_m)
+      .def_readonly("score", &CircleFit::score)
+      .def("__repr__", [](const CircleFit& c) {
+        return "CircleFit(ok=" + std::string(c.ok ? "True" : "False") + ", diameter_m=" + std::to_string(c.diameter_m) +
+               ", arc_coverage=" + std::to_string(c.arc_coverage) + ", score=" + std::to_string(c.score) + ")";
+      });
+
+  py::class_<StemFit>(m, "StemFit")
+      .def_readonly("breast_height", &StemFit::breast_height)
+      .def_readonly("grasp_height", &StemFit::grasp_height)
+      .def_readonly("slices", &StemFit::slices)
+      .def_readonly("axis_ok", &StemFit::axis_ok)
+      .def_readonly("base_xy", &StemFit::base_xy)
+      .def_readonly("lean_per_m", &StemFit::lean_per_m)
+      .def_property_readonly("dbh_m", &StemFit::dbh_m);
+
+  py::class_<StemFitter>(m, "StemFitter", "RANSAC (PCL SACMODEL_CIRCLE2D) + geometric refinement on slices.")
+      .def(py::init<const StemFitterConfig&>(), py::arg("config") = StemFitterConfig{})
+      .def_property_readonly("config", &StemFitter::config)
+      .def("fit_circle", [](const StemFitter& f, const Eigen::MatrixXd& xy) { return f.fitCircle(xy); }, py::arg("points"),
+           "Fits a circle to the x-y of an (N, 2) or (N, 3) array.")
+      .def("fit_stem",
+           [](const StemFitter& f, const py::object& cloud, const std::vector<double>& heights, double lo, double hi,
+              double spacing) { return f.fitStem(asCloud(cloud).xyz(), heights, lo, hi, spacing); },
+           py::arg("points"), py::arg("heights"), py::arg("min_height_m") = 0.3, py::arg("max_height_m") = 3.0,
+           py::arg("slice_spacing_m") = 0.25, "Fits a stem from points and their heights above ground.");
+
+  py::class_<TreeDetection>(m, "TreeDetection", "One detected tree (stored coordinates of the input cloud).")
+      .def_readonly("position", &TreeDetection::position)
+      .def_readonly("breast_height_xy", &TreeDetection::breast_height_xy)
+      .def_readonly("dbh_m", &TreeDetection::dbh_m)
+      .def_readonly("grasp_diameter_m", &TreeDetection::grasp_diameter_m)
+      .def_readonly("height_m", &TreeDetection::height_m)
+      .def_readonly("score", &TreeDetection::score)
+      .def_readonly("gravity_alignment", &TreeDetection::gravity_alignment)
+      .def_readonly("ellipse_semi_axes_m", &TreeDetection::ellipse_semi_axes_m)
+      .def_readonly("ellipse_angle_rad", &TreeDetection::ellipse_angle_rad)
+      .def_readonly("num_points", &TreeDetection::num_points)
+      .def_readonly("num_slices", &TreeDetection::num_slices)
+      .def_property_readonly("source", [](const TreeDetection& t) { return detectionSourceName(t.source); })
+      .def_readonly("dbh_fit", &TreeDetection::dbh_fit)
+      .def_readonly("grasp_fit", &TreeDetection::grasp_fit)
+      .def("__repr__", [](const TreeDetection& t) {
+        return "TreeDetection(x=" + std::to_string(t.position.x()) + ", y=" + std::to_string(t.position.y()) +
+               ", dbh_m=" + std::to_string(t.dbh_m) + ", source=" + detectionSourceName(t.source) + ")";
+      });
+
+  py::class_<DetectionResult>(m, "DetectionResult")
+      .def_property_readonly("status", [](const DetectionResult& r) { return detectionStatusName(r.status); })
+      .def_readonly("trees", &DetectionResult::trees)
+      .def_readonly("target_index", &DetectionResult::target_index)
+      .def_property_readonly("target", [](const DetectionResult& r) -> py::object {
+        return r.target() ? py::cast(*r.target()) : py::none();
+      })
+      .def_property_readonly("stats", [](const DetectionResult& r) { return statsDict(r.stats); })
+      .def("arrays", [](const DetectionResult& r) { return treeArrays(r.trees, Eigen::Vector3d::Zero()); },
+           "dict of numpy arrays: positions (N, 3), dbh_m, height_m, score, grasp_diameter_m.");
+
+  py::class_<TreeDetector>(m, "TreeDetector", "Trunk detector for local maps (paper Sec. 6) with stem search.")
+      .def(py::init<const TreeDetectorConfig&>(), py::arg("config") = TreeDetectorConfig{})
+      .def_property_readonly("config", &TreeDetector::config)
+      .def("detect",
+           [](const TreeDetector& d, const py::object& cloud, const py::object& expected_xy,
+              const py::object& to_gravity) {
+             Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
+             if (!to_gravity.is_none()) t.matrix() = to_gravity.cast<Eigen::Matrix4d>();
+             PointCloud c = asCloud(cloud);
+             auto xy = asXY(expected_xy);
+             py::gil_scoped_release release;
+             return d.detect(c, xy, t);
+           },
+           py::arg("cloud"), py::arg("expected_xy") = py::none(), py::arg("cloud_to_gravity") = py::none(),
+           "Detects trees; cloud_to_gravity is a 4x4 matrix (identity when None).");
+
+  py::class_<StandDetectionResult>(m, "StandDetectionResult")
+      .def_readonly("trees", &StandDetectionResult::trees)
+      .def_readonly("origin", &StandDetectionResult::origin)
+      .def_readonly("crs_wkt", &StandDetectionResult::crs_wkt)
+      .def_readonly("points", &StandDetectionResult::points)
+      .def_readonly("tiles", &StandDetectionResult::tiles)
+      .def_readonly("strips", &StandDetectionResult::strips)
+      .def_readonly("time_s", &StandDetectionResult::time_s)
+      .def("arrays", [](const StandDetectionResult& r) { return treeArrays(r.trees, r.origin); },
+           "dict of numpy arrays in absolute coordinates (origin added).")
+      .def("write_csv", [](const StandDetectionResult& r, const std::string& p) { writeTreesCsv(p, r.trees, r.origin); },
+           py::arg("path"))
+      .def("write_geojson",
+           [](const StandDetectionResult& r, const std::string& p) { writeTreesGeoJson(p, r.trees, r.origin, r.crs_wkt); },
+           py::arg("path"));
+
+  py::class_<StandDetector>(m, "StandDetector", "Whole-stand detection in overlapping tiles (TBB).")
+      .def(py::init<const StandDetectorConfig&>(), py::arg("config") = StandDetectorConfig{})
+      .def_property_readonly("config", &StandDetector::config)
+      .def("detect",
+           [](const StandDetector& d, const py::object& cloud) {
+             PointCloud c = asCloud(cloud);
+             py::gil_scoped_release release;
+             return d.detect(c);
+           },
+           py::arg("cloud"))
+      .def("detect_file",
+           [](const StandDetector& d, const std::string& path) {
+             py::gil_scoped_release release;
+             return d.detectFile(path);
+           },
+           py::arg("path"), "Reads (streaming when large) and detects a point cloud file.");
+
+  m.def("write_trees_csv", [](const std::string& p, const std::vector<TreeDetection>& t, const Eigen::Vector3d& o) {
+    writeTreesCsv(p, t, o);
+  }, py::arg("path"), py::arg("trees"), py::arg("origin") = Eigen::Vector3d::Zero().eval());
+  m.def("write_trees_geojson",
+        [](const std::string& p, const std::vector<TreeDetection>& t, const Eigen::Vector3d& o, const std::string& crs) {
+          writeTreesGeoJson(p, t, o, crs);
+        },
+        py::arg("path"), py::arg("trees"), py::arg("origin") = Eigen::Vector3d::Zero().eval(), py::arg("crs_wkt") = "");
+
+  py::class_<SweepScan>(m, "SweepScan", "One scan of the sweep (sensor frame) with the joint state.")
+      .def(py::init<>())
+      .def_property("points", [](const SweepScan& s) { return s.points; },
+                    [](SweepScan& s, const py::object& c) { s.points = asCloud(c); })
+      .def_readwrite("sensor", &SweepScan::sensor)
+      .def_readwrite("chassis_roll_rad", &SweepScan::chassis_roll_rad)
+      .def_readwrite("chassis_pitch_rad", &SweepScan::chassis_pitch_rad)
+      .def_readwrite("cabin_yaw_rad", &SweepScan::cabin_yaw_rad);
+
+  py::class_<LocalMapAssembler>(m, "LocalMapAssembler", "Stitches sweep scans from joint states (ICP fallback).")
+      .def(py::init<const LocalMapAssemblerConfig&>(), py::arg("config") = LocalMapAssemblerConfig{})
+      .def("set_sensor_extrinsic",
+           [](LocalMapAssembler& a, const std::string& s, const Eigen::Matrix4d& m4) {
+             Eigen::Isometry3d t;
+             t.matrix() = m4;
+             a.setSensorExtrinsic(s, t);
+           },
+           py::arg("sensor"), py::arg("cabin_T_sensor"))
+      .def("sensor_pose",
+           [](const LocalMapAssembler& a, const std::string& s, double r, double p, double y) {
+             return Eigen::Matrix4d(a.sensorPose(s, r, p, y).matrix());
+           },
+           py::arg("sensor"), py::arg("roll_rad"), py::arg("pitch_rad"), py::arg("yaw_rad"))
+      .def("assemble", [](const LocalMapAssembler& a, const std::vector<SweepScan>& scans) {
+        LocalMapReport rep;
+        PointCloud c = a.assemble(scans, &rep);
+        py::dict d;
+        d["scans"] = rep.scans;
+        d["scans_by_icp"] = rep.scans_by_icp;
+        d["points_in"] = rep.points_in;
+        d["points_out"] = rep.points_out;
+        return py::make_tuple(c, d);
+      }, py::arg("scans"), "Returns (cloud, report dict).");
+
+  py::class_<BodyShape>(m, "BodyShape", "A box or cylinder of the machine body in the base frame.")
+      .def_static("box",
+                  [](const std::string& n, const Eigen::Matrix4d& pose, const Eigen::Vector3d& he) {
+                    Eigen::Isometry3d t;
+                    t.matrix() = pose;
+                    return BodyShape::box(n, t, he);
+                  },
+                  py::arg("name"), py::arg("pose"), py::arg("half_extents_m"))
+      .def_static("cylinder", &BodyShape::cylinder, py::arg("name"), py::arg("a"), py::arg("b"), py::arg("radius_m"))
+      .def_readonly("name", &BodyShape::name)
+      .def("contains", &BodyShape::contains, py::arg("point"), py::arg("padding_m") = 0.0);
+
+  py::class_<SelfFilter>(m, "SelfFilter", "Removes points on the machine body.")
+      .def(py::init<const SelfFilterConfig&>(), py::arg("config") = SelfFilterConfig{})
+      .def("set_shapes", &SelfFilter::setShapes, py::arg("shapes"))
+      .def("keep_mask", [](const SelfFilter& f, const py::object& c) { return f.keepMask(asCloud(c)); }, py::arg("cloud"))
+      .def("filter", [](const SelfFilter& f, const py::object& c) {
+        auto r = f.filter(asCloud(c));
+        return py::make_tuple(r.cloud, r.removed);
+      }, py::arg("cloud"), "Returns (filtered cloud, number removed).");
+}

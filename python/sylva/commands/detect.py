@@ -1,0 +1,105 @@
+"""``sylva detect CLOUD -o trees.csv``: tree (trunk) detection with stem diameters.
+
+``--mode stand`` (default) tiles the whole cloud and reports every tree once (a tree
+inventory / mission-planning aid); ``--mode local`` runs the local-map detector of the
+paper's Sec. 6 on the cloud as one patch and marks the detection closest to
+``--expected X,Y`` as the grasp target. Writes the CSV, a GeoJSON beside it and a PNG of
+the detections over the cloud seen from above.
+"""
+import os
+import sys
+
+
+def _parse_xy(text):
+    try:
+        x, y = (float(v) for v in text.split(","))
+    except ValueError:
+        raise ValueError("--expected must be X,Y (two numbers), got '{}'".format(text))
+    return x, y
+
+
+def plot_detections(png_path, xyz, positions, dbh, title, target=None, max_points=400000):
+    """Top view: the cloud coloured by height, detections as circles scaled by DBH."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    step = max(1, len(xyz) // max_points)
+    pts = xyz[::step]
+    fig, ax = plt.subplots(figsize=(8, 8))
+    ax.scatter(pts[:, 0], pts[:, 1], c=pts[:, 2], s=0.2, cmap="viridis", linewidths=0, rasterized=True)
+    for i, (p, d) in enumerate(zip(positions, dbh)):
+        r = 0.5 * d if np.isfinite(d) else 0.15
+        ax.add_patch(plt.Circle((p[0], p[1]), max(r, 0.1), fill=False, color="red", lw=1.5))
+        if np.isfinite(d):
+            ax.annotate("{:.0f}".format(d * 100), (p[0], p[1]), xytext=(4, 4), textcoords="offset points",
+                        fontsize=7, color="darkred")
+    if target is not None:
+        ax.plot([target[0]], [target[1]], "x", color="magenta", ms=12, mew=2)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(png_path, dpi=120)
+    plt.close(fig)
+
+
+def _run(args):
+    import numpy as np
+
+    from .. import io as sio
+    from .. import perception
+
+    if not os.path.isfile(args.cloud):
+        raise OSError("{}: no such file".format(args.cloud))
+    base, _ = os.path.splitext(args.output)
+    expected = _parse_xy(args.expected) if args.expected else None
+    cloud = sio.read_point_cloud(args.cloud)
+    origin = np.asarray(cloud.origin)
+    xyz_abs = np.asarray(cloud.xyz) + origin
+    if args.mode == "stand":
+        cfg = perception.StandDetectorConfig.load(args.config) if args.config else perception.StandDetectorConfig()
+        result = perception.StandDetector(cfg).detect_file(args.cloud)
+        result.write_csv(args.output)
+        result.write_geojson(base + ".geojson")
+        arrays = result.arrays()
+        target = None
+        extra = "{} tiles, {} strip(s)".format(result.tiles, result.strips)
+        elapsed = result.time_s
+    else:
+        cfg = perception.TreeDetectorConfig.load(args.config) if args.config else perception.TreeDetectorConfig()
+        exp_local = None if expected is None else (expected[0] - origin[0], expected[1] - origin[1])
+        result = perception.TreeDetector(cfg).detect(cloud, exp_local)
+        perception.write_trees_csv(args.output, result.trees, origin)
+        perception.write_trees_geojson(base + ".geojson", result.trees, origin)
+        arrays = result.arrays()
+        arrays["positions"] = arrays["positions"] + origin
+        target = None if result.target is None else np.asarray(result.target.position) + origin
+        extra = "status {}".format(result.status)
+        elapsed = result.stats["time_s"]
+    png = args.png or base + ".png"
+    fitted = np.isfinite(arrays["dbh_m"])
+    title = "{}: {} trees ({} with DBH)".format(os.path.basename(args.cloud), len(arrays["dbh_m"]), int(fitted.sum()))
+    plot_detections(png, xyz_abs, arrays["positions"], arrays["dbh_m"], title, target)
+    print("sylva detect: {} trees ({} with DBH, median {:.3f} m), {}; {:.2f} s; wrote {}, {}.geojson, {}".format(
+        len(arrays["dbh_m"]), int(fitted.sum()),
+        float(np.median(arrays["dbh_m"][fitted])) if fitted.any() else float("nan"), extra, elapsed,
+        args.output, base, png), file=sys.stderr)
+    return 0
+
+
+def register(subparsers):
+    p = subparsers.add_parser("detect", help="detect trees (trunks) and their diameters in a point cloud",
+                              description="Writes a CSV (id,x,y,z,dbh_m,height_m,score,source,grasp_diameter_m), "
+                                          "a GeoJSON and a PNG top view, in the cloud's coordinates.")
+    p.add_argument("cloud", help="point cloud file (LAS 1.0-1.4, PCD, PLY, XYZ/CSV), z up")
+    p.add_argument("-o", "--output", required=True, help="CSV of the detections")
+    p.add_argument("--mode", choices=["stand", "local"], default="stand",
+                   help="stand: tiled whole-stand inventory (default); local: one local map (paper Sec. 6)")
+    p.add_argument("--expected", help="X,Y of the expected tree (local mode): the closest detection is the target")
+    p.add_argument("--config", help="YAML of StandDetectorConfig (stand) or TreeDetectorConfig (local)")
+    p.add_argument("--png", help="picture of the detections (default: OUTPUT with .png)")
+    p.set_defaults(func=_run)
