@@ -220,6 +220,44 @@ double Terrain::rawHeight(double x, double y) const {
 
 double Terrain::height(double x, double y) const { return rawHeight(x, y) - offset_m_; }
 
+std::vector<double> Terrain::sampleGrid(const Eigen::Vector2d& origin, double res, int nx, int ny) const {
+  const std::size_t sx = static_cast<std::size_t>(nx), sy = static_cast<std::size_t>(ny);
+  std::vector<double> out(sx * sy);
+  for (std::size_t j = 0; j < sy; ++j) {
+    const double y = origin.y() + static_cast<double>(j) * res;
+    for (std::size_t i = 0; i < sx; ++i) {
+      const double x = origin.x() + static_cast<double>(i) * res;
+      out[j * sx + i] = slope_.x() * (x - center_.x()) + slope_.y() * (y - center_.y()) - offset_m_;
+    }
+  }
+  // sin(kx x + ky y + phi) = sin(kx x) cos(ky y + phi) + cos(kx x) sin(ky y + phi).
+  std::vector<double> sxv(sx), cxv(sx);
+  for (const Wave& w : waves_) {
+    for (std::size_t i = 0; i < sx; ++i) {
+      const double a = w.kx * (origin.x() + static_cast<double>(i) * res);
+      sxv[i] = std::sin(a);
+      cxv[i] = std::cos(a);
+    }
+    for (std::size_t j = 0; j < sy; ++j) {
+      const double b = w.ky * (origin.y() + static_cast<double>(j) * res) + w.phase_rad;
+      const double sb = w.amplitude_m * std::sin(b), cb = w.amplitude_m * std::cos(b);
+      double* row = out.data() + j * sx;
+      for (std::size_t i = 0; i < sx; ++i) row[i] += sxv[i] * cb + cxv[i] * sb;
+    }
+  }
+  for (const Ditch& d : ditches_) {
+    for (std::size_t j = 0; j < sy; ++j) {
+      const double y = origin.y() + static_cast<double>(j) * res;
+      for (std::size_t i = 0; i < sx; ++i) {
+        const double x = origin.x() + static_cast<double>(i) * res;
+        const double s = d.normal.x() * (x - d.point.x()) + d.normal.y() * (y - d.point.y());
+        if (std::abs(s) < 0.5 * d.width_m) out[j * sx + i] -= 0.5 * d.depth_m * (1.0 + std::cos(2.0 * M_PI * s / d.width_m));
+      }
+    }
+  }
+  return out;
+}
+
 Eigen::Vector2d Terrain::gradient(double x, double y) const {
   Eigen::Vector2d g = slope_;
   for (const Wave& w : waves_) {
@@ -292,6 +330,7 @@ struct WorldBuilder {
     center = 0.5 * size;
     alley_dir = {std::cos(c.alley_angle_rad), std::sin(c.alley_angle_rad)};
     alley_normal = {-alley_dir.y(), alley_dir.x()};
+    layout_code = c.layout == "alley" ? 1 : (c.layout == "unstructured" ? 2 : 0);
   }
 
   std::int64_t key(int ix, int iy) const { return (static_cast<std::int64_t>(ix) << 32) ^ static_cast<std::uint32_t>(iy); }
@@ -317,13 +356,12 @@ struct WorldBuilder {
     return true;
   }
   /// Inside the alley or clearing widened by `margin`.
+  int layout_code = 0;  // 0 uniform, 1 alley, 2 unstructured (no string compares in hot loops)
   bool reserved(const Eigen::Vector2d& p, double margin) const {
-    if (cfg.layout == "alley") return std::abs(alley_normal.dot(p - center)) < 0.5 * cfg.alley_width_m + margin;
-    if (cfg.layout == "unstructured") {
-      const double h = 0.5 * cfg.clearing_size_m + margin;
-      return std::abs(p.x() - center.x()) < h && std::abs(p.y() - center.y()) < h;
-    }
-    return false;
+    if (layout_code == 0) return false;
+    if (layout_code == 1) return std::abs(alley_normal.dot(p - center)) < 0.5 * cfg.alley_width_m + margin;
+    const double h = 0.5 * cfg.clearing_size_m + margin;  // unstructured: the central clearing
+    return std::abs(p.x() - center.x()) < h && std::abs(p.y() - center.y()) < h;
   }
   bool inStand(const Eigen::Vector2d& p, double margin) const {
     return p.x() >= margin && p.y() >= margin && p.x() <= size.x() - margin && p.y() <= size.y() - margin;

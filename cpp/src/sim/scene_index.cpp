@@ -15,15 +15,8 @@ HeightGrid::HeightGrid(const Terrain& terrain, const Eigen::Vector2d& min, const
     : min_(min), max_(max), res_(resolution_m), inv_res_(1.0 / resolution_m) {
   nx_ = static_cast<int>(std::ceil((max.x() - min.x()) * inv_res_)) + 1;
   ny_ = static_cast<int>(std::ceil((max.y() - min.y()) * inv_res_)) + 1;
-  h_.resize(static_cast<std::size_t>(nx_) * static_cast<std::size_t>(ny_));
-  max_h_ = -std::numeric_limits<double>::infinity();
-  for (int j = 0; j < ny_; ++j) {
-    for (int i = 0; i < nx_; ++i) {
-      const double v = terrain.height(min.x() + i * res_, min.y() + j * res_);
-      h_[static_cast<std::size_t>(j) * static_cast<std::size_t>(nx_) + static_cast<std::size_t>(i)] = v;
-      max_h_ = std::max(max_h_, v);
-    }
-  }
+  h_ = terrain.sampleGrid(min, res_, nx_, ny_);
+  max_h_ = *std::max_element(h_.begin(), h_.end());
   // The bilinear surface's gradient is bounded by the largest node differences per axis.
   double gx = 0.0, gy = 0.0;
   for (int j = 0; j < ny_; ++j) {
@@ -158,6 +151,15 @@ bool SceneIndex::raycast(const Eigen::Vector3d& o, const Eigen::Vector3d& d, dou
   double best = max_t;
   const CompiledPrimitive* best_p = nullptr;
   Eigen::Vector3d best_n = Eigen::Vector3d::UnitZ();
+  // Terrain first: it bounds the range, so the grid walk below stops at the ground.
+  bool ground = false;
+  {
+    double tt = 0.0;
+    if (terrain_grid_.raycast(o, d, best, tt) && tt < best) {
+      best = tt;
+      ground = true;
+    }
+  }
   double t = 0.0;
   Eigen::Vector3d n;
   const auto test = [&](const CompiledPrimitive& p) {
@@ -166,6 +168,7 @@ bool SceneIndex::raycast(const Eigen::Vector3d& o, const Eigen::Vector3d& d, dou
       best = t;
       best_p = &p;
       best_n = n;
+      ground = false;  // something stands in front of the ground hit
     }
   };
   for (const CompiledPrimitive& p : extra) test(p);
@@ -231,12 +234,6 @@ bool SceneIndex::raycast(const Eigen::Vector3d& o, const Eigen::Vector3d& d, dou
     }
   }
 
-  double tt = 0.0;
-  bool ground = false;
-  if (terrain_grid_.raycast(o, d, best, tt) && tt < best) {
-    best = tt;
-    ground = true;
-  }
   if (!ground && best_p == nullptr) return false;
   hit.range_m = best;
   hit.point = o + best * d;

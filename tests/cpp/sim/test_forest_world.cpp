@@ -155,6 +155,11 @@ TEST(ForestWorld, TerrainGradientMatchesFiniteDifferences) {
       EXPECT_LE(g.norm(), w.terrain().lipschitz() + 1e-9);
     }
   EXPECT_NEAR(w.terrainHeight(15.0, 15.0), 0.0, 1e-12);
+  // The separable grid sampling equals the pointwise function.
+  const std::vector<double> grid = w.terrain().sampleGrid({-1.0, 2.0}, 0.37, 50, 40);
+  for (int j = 0; j < 40; j += 7)
+    for (int i = 0; i < 50; i += 9)
+      EXPECT_NEAR(grid[static_cast<std::size_t>(j * 50 + i)], w.terrainHeight(-1.0 + 0.37 * i, 2.0 + 0.37 * j), 1e-12);
 }
 
 TEST(ForestWorld, ClutterLevels) {

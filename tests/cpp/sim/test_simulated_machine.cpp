@@ -158,3 +158,35 @@ TEST(SimulatedMachine, FollowsAPathWithACusp) {
   EXPECT_NEAR(res.distance_forward_m, 10.0, 0.8);
   EXPECT_NEAR(res.distance_backward_m, path.segments[1].length(), 0.8);
 }
+
+#include "sylva/control/chassis_balancer.hpp"
+
+TEST(SimulatedMachine, ChassisBalancerLevelsOnALateralSlope) {
+  SimulatedMachineConfig cfg;
+  cfg.slope_deg = 10.0;
+  cfg.slope_azimuth_rad = -M_PI / 2;
+  cfg.terrain_size_m = 30.0;
+  SimulatedMachine sim(cfg);
+  ASSERT_GT(sim.state().imu.roll_rad, 0.15);  // standing on the slope with held legs: ~10 deg
+  control::ChassisBalancerConfig bc;
+  bc.height_ref_m = 1.55;
+  control::ChassisBalancer balancer(sim.kinematics(), bc);
+  double sum2 = 0.0;
+  int n = 0;
+  double min_load = 1e9;
+  for (int i = 0; i < 800; ++i) {
+    const MachineState s = sim.state();
+    MachineCommand c;
+    control::ChassisBalancer::apply(balancer.update(s, sim.controlPeriodS()), c);
+    sim.command(c);
+    ASSERT_TRUE(sim.advance());
+    if (i >= 400) {  // after the transient
+      sum2 += s.imu.roll_rad * s.imu.roll_rad + s.imu.pitch_rad * s.imu.pitch_rad;
+      ++n;
+      for (const auto& l : s.legs) min_load = std::min(min_load, l.contact_force_n);
+    }
+  }
+  const double rms_deg = std::sqrt(sum2 / n) * 180.0 / M_PI;
+  EXPECT_LT(rms_deg, 2.0);
+  EXPECT_GT(min_load, 0.0);  // no wheel lost contact
+}

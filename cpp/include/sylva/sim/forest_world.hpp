@@ -131,6 +131,9 @@ class Terrain {
   double height(double x, double y) const;
   /// (dh/dx, dh/dy).
   Eigen::Vector2d gradient(double x, double y) const;
+  /// Heights at the nodes (origin + (i, j) * res), row-major (j, i), nx * ny values; same
+  /// values as height() (up to rounding), computed separably (fast for fine grids).
+  std::vector<double> sampleGrid(const Eigen::Vector2d& origin, double res, int nx, int ny) const;
   /// An upper bound of |gradient| (used by the ray marcher).
   double lipschitz() const { return lipschitz_; }
   /// Parameters as a JSON object (so a consumer can re-evaluate the function).

@@ -27,7 +27,7 @@ struct HandheldWalkConfig {
   double gait_bob_amplitude_m = 0.03;   ///< vertical bob of the hand
   double gait_frequency_hz = 1.8;       ///< step frequency of a walk
   double sway_amplitude_rad = 0.05;     ///< roll/pitch sway of the stick
-  double sensor_pitch_rad = 0.0;        ///< forward tilt of the sensor (positive pitches down... see docs)
+  double sensor_pitch_rad = 0.0;        ///< tilt of the sensor about its y axis (REP 103: positive = nose down)
   /// One LiDAR keyframe per this walked distance (m): the full sensor rate over a 40 x 40 m
   /// stand is ~2000 scans, most of them redundant after voxel downsampling.
   double keyframe_spacing_m = 2.0;
