@@ -64,8 +64,8 @@ def _world(args):
     out = args.output
     os.makedirs(out, exist_ok=True)
     t0 = time.monotonic()
-    _say("generating a {} stand of {:.0f} x {:.0f} m at {} trees/m^2 (seed {})".format(
-        config.layout, config.size_x_m, config.size_y_m, config.density_trees_per_m2, config.seed))
+    _say("generating a {:.0f} x {:.0f} m stand, layout {}, {} trees/m^2 (seed {})".format(
+        config.size_x_m, config.size_y_m, config.layout, config.density_trees_per_m2, config.seed))
     world = sim.ForestWorld.generate(config)
     config.save(os.path.join(out, "world.yaml"))
     with open(os.path.join(out, "ground_truth.json"), "w") as f:
