@@ -26,9 +26,13 @@ if(SYLVA_BUILD_TESTS AND NOT SYLVA_SANITIZE)
     target_compile_definitions(test_io_asan PRIVATE SYLVA_IO_ASAN_BUILD=1
                                SYLVA_REAL_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data/real")
     sylva_set_warnings(test_io_asan)
-    enable_testing()
-    add_test(NAME io.asan_corrupt_input COMMAND test_io_asan)
-    set_tests_properties(io.asan_corrupt_input PROPERTIES LABELS "cpp;io;asan"
-                         ENVIRONMENT "ASAN_OPTIONS=detect_leaks=1:abort_on_error=0;UBSAN_OPTIONS=print_stacktrace=1")
+    # cpp/src is added before enable_testing(), so register the test through the top-level
+    # directory's TEST_INCLUDE_FILES (a CTest script with the add_test line).
+    set(asan_test_file "${CMAKE_CURRENT_BINARY_DIR}/io_asan_test.cmake")
+    file(GENERATE OUTPUT "${asan_test_file}" CONTENT
+"add_test(io.asan_corrupt_input \"$<TARGET_FILE:test_io_asan>\")
+set_tests_properties(io.asan_corrupt_input PROPERTIES LABELS \"cpp;io;asan\" ENVIRONMENT \"ASAN_OPTIONS=detect_leaks=1\")
+")
+    set_property(DIRECTORY "${PROJECT_SOURCE_DIR}" APPEND PROPERTY TEST_INCLUDE_FILES "${asan_test_file}")
   endif()
 endif()
