@@ -171,12 +171,13 @@ double HeapKinematics::flexionForHipHeight(Leg leg, double hip_height_m) const {
 double HeapKinematics::verticalForceFromTorque(Leg leg, double f, double torque_nm) const {
   const double dx = wheelCenter(leg, f).x() - hip(leg).x();
   if (std::abs(dx) < 1e-6) return 0.0;  // leg vertical: flexion torque carries no vertical load
-  return -torque_nm / dx;
+  return torque_nm / dx;
 }
 
 double HeapKinematics::torqueFromVerticalForce(Leg leg, double f, double force_n) const {
+  // Static balance of the leg: tau_act + (r x f)_y = 0 with r = contact - hip, f = (0, 0, Fz).
   const double dx = wheelCenter(leg, f).x() - hip(leg).x();
-  return -dx * force_n;
+  return dx * force_n;
 }
 
 std::array<Eigen::Vector2d, kLegCount> HeapKinematics::neutralContactsXy() const {

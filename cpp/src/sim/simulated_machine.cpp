@@ -126,7 +126,7 @@ struct SimulatedMachine::Impl {
 
   // References
   std::array<double, kLegCount> flex_hold{};
-  std::array<double, kLegCount> wheel_integral{};
+  double drive_integral = 0.0;
   double speed_ref = 0.0;
   std::array<double, 3> arm_pos_ref{};
   double cabin_vel_ref = 0.0;
@@ -248,7 +248,7 @@ void SimulatedMachine::Impl::buildXml() {
       << "        <joint name=\"abd_" << nm << "\" type=\"hinge\" axis=\"1 0 0\" range=\"" << num(-k.abduction_limit_rad)
       << " " << num(k.abduction_limit_rad) << "\" damping=\"2e5\" armature=\"200\"/>\n"
       << "        <joint name=\"flex_" << nm << "\" type=\"hinge\" axis=\"0 1 0\" range=\"" << num(k.flexion_min_rad) << " "
-      << num(k.flexion_max_rad) << "\" damping=\"8e4\" armature=\"300\"/>\n"
+      << num(k.flexion_max_rad) << "\" damping=\"3e4\" armature=\"300\"/>\n"
       << "        <geom type=\"capsule\" fromto=\"0 0 0 0 0 " << num(-L + 0.3) << "\" size=\"0.15\" mass=\""
       << num(k.leg_mass_kg) << "\"/>\n"
       // Steering frame at the leg end, counter-rotated so its axis is vertical at neutral flexion.
@@ -504,6 +504,11 @@ void SimulatedMachine::Impl::controlSubstep() {
   }
   const Eigen::Vector2d km = (A.transpose() * A + 1e-9 * Eigen::Matrix2d::Identity()).ldlt().solve(A.transpose() * b);
   const double kappa = km(0);
+  mjtNum vel6[6];
+  mj_objectVelocity(m, d, mjOBJ_BODY, chassis_body, vel6, 1);
+  const double speed_err = speed_ref - vel6[3];
+  drive_integral = std::clamp(drive_integral + speed_err * dt, -1.0, 1.0);
+  const double drive_torque = 1.2e4 * speed_err + 2.0e4 * drive_integral;
   for (int i = 0; i < kLegCount; ++i) {
     const auto u = static_cast<std::size_t>(i);
     // Abduction held at 0 (not used, paper Sec. 7.1).
@@ -525,10 +530,14 @@ void SimulatedMachine::Impl::controlSubstep() {
       const double base_r = c.norm();
       factor = (c - contacts[u]).norm() / base_r;
     }
-    const double w_ref = speed_ref * factor / k.wheel_radius_m;
-    const double err = w_ref - qd(wheel[u]);
-    wheel_integral[u] = std::clamp(wheel_integral[u] + err * dt, -2.0, 2.0);
-    setTorque(wheel[u], 3e4 * err + 8e4 * wheel_integral[u]);
+    // The wheel also rolls with the leg's flexion so the contact stays put when the leg
+    // moves the wheel fore/aft (wheel centre x = hip_x - L sin f).
+    const double leg_roll = k.leg_length_m * std::cos(q(flex[u])) * qd(flex[u]) * std::cos(q(steer[u]));
+    const double w_ref = (speed_ref * factor + leg_roll) / k.wheel_radius_m;
+    // Hydrostatic drive: one PI loop on the chassis speed shares its torque over the wheels
+    // (like an open differential, so legs can move wheels relative to each other), plus a
+    // light per-wheel speed term against spinning.
+    setTorque(wheel[u], factor * drive_torque + 2e3 * (w_ref - qd(wheel[u])));
   }
 
   // ---- cabin slew: velocity servo ----

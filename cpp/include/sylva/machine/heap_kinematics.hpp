@@ -133,7 +133,8 @@ class HeapKinematics {
   /// Flexion that puts the hip `hip_height_m` above the contact (on the leg's neutral
   /// branch); clamped to the reachable range.
   double flexionForHipHeight(Leg leg, double hip_height_m) const;
-  /// Vertical wheel force from a flexion joint torque (quasi-static): tau = -dx * Fz.
+  /// Quasi-static map between the flexion actuator torque and the vertical wheel load:
+  /// tau = dx * Fz with dx the wheel centre's x offset from the hip (leg statics).
   double verticalForceFromTorque(Leg leg, double flexion_rad, double torque_nm) const;
   double torqueFromVerticalForce(Leg leg, double flexion_rad, double force_n) const;
   /// Wheel contact positions (x, y) at neutral flexion, used by Ackermann steering.

@@ -1,0 +1,73 @@
+#pragma once
+// Chassis balancing (the paper's hip balancing controller, Sec. 7.1, after Hutter et al.
+// 2016): virtual model control computes the net force and torque on the chassis that bring
+// roll, pitch and height to their references,
+//   F = -m g_base + e_z [k_h (h_d - h) - d_h hdot],
+//   tau_x = k_r e_phi + k_i int(e_phi) - d_r omega_x,   tau_y = k_p e_theta + k_i int(e_theta) - d_p omega_y,
+// and distributes it to the four wheel contacts as a QP over the 3D contact forces f_i
+// (ALGLIB minqp):
+//   min || A f - w ||^2_S + alpha ||f||^2   s.t.  f_z,i >= f_min,  |f_x,i|, |f_y,i| <= mu f_z,i
+// (unilateral contacts with a linearised friction cone). Each leg tracks its share through
+// the flexion cylinder force tau_i = (r_x f_z - r_z f_x)_i / lever. Proprioceptive only: roll,
+// pitch and rates from the chassis IMU, height and contact positions from the leg joints.
+#include <array>
+
+#include "sylva/core/config.hpp"
+#include "sylva/machine/heap_kinematics.hpp"
+#include "sylva/machine/machine.hpp"
+
+namespace sylva::control {
+
+struct ChassisBalancerConfig {
+  double roll_ref_rad = 0.0;     ///< keep the chassis level (paper Sec. 7.1)
+  double pitch_ref_rad = 0.0;
+  double height_ref_m = 1.65;    ///< hip height above the contacts (HEAP neutral stance)
+  double roll_stiffness_nm_per_rad = 6.0e5;
+  double roll_damping_nms_per_rad = 1.5e5;
+  double pitch_stiffness_nm_per_rad = 1.2e6;
+  double pitch_damping_nms_per_rad = 3.0e5;
+  double attitude_integral_gain = 3.0e5;  ///< N m / (rad s): removes the steady roll/pitch error on slopes
+  double height_stiffness_n_per_m = 3.0e5;
+  double height_damping_ns_per_m = 8.0e4;
+  double friction_coefficient = 0.5;  ///< friction cone used in the distribution (conservative)
+  double min_contact_force_n = 5000.0;  ///< keep every wheel loaded (traction, no lift-off)
+  double regularization = 1e-4;       ///< alpha: prefers even loads
+  double com_x_m = -0.1;             ///< centre of mass in the base frame
+  double com_z_m = 1.5;
+
+  void visitFields(FieldVisitor& v);
+  void validate() const;
+};
+
+struct BalanceOutput {
+  std::array<Eigen::Vector3d, machine::kLegCount> contact_forces_n;  ///< base frame, on the machine
+  std::array<double, machine::kLegCount> flexion_force_n{};          ///< cylinder force commands
+  Eigen::Matrix<double, 6, 1> wrench_desired = Eigen::Matrix<double, 6, 1>::Zero();
+  Eigen::Matrix<double, 6, 1> wrench_achieved = Eigen::Matrix<double, 6, 1>::Zero();
+  double height_m = 0.0;
+  bool solver_ok = false;
+};
+
+class ChassisBalancer {
+ public:
+  explicit ChassisBalancer(const machine::HeapKinematics& kinematics,
+                           const ChassisBalancerConfig& config = ChassisBalancerConfig{});
+  /// One control step from the machine state (IMU + leg joints). Never throws.
+  BalanceOutput update(const machine::MachineState& state, double dt_s) noexcept;
+  /// Distributes a desired wrench (base frame, about the CoM) to contacts at `contacts`
+  /// (base frame). Exposed for tests and other callers.
+  BalanceOutput distribute(const Eigen::Matrix<double, 6, 1>& wrench,
+                           const std::array<Eigen::Vector3d, machine::kLegCount>& contacts) const noexcept;
+  /// Writes the flexion forces into a command (hold_legs = false).
+  static void apply(const BalanceOutput& out, machine::MachineCommand& command);
+  const ChassisBalancerConfig& config() const { return config_; }
+
+ private:
+  const machine::HeapKinematics& kin_;
+  ChassisBalancerConfig config_;
+  double last_height_ = -1.0;
+  double roll_integral_ = 0.0;
+  double pitch_integral_ = 0.0;
+};
+
+}  // namespace sylva::control

@@ -1,0 +1,80 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "sylva/control/chassis_balancer.hpp"
+#include "sylva/core/error.hpp"
+
+using namespace sylva;
+using namespace sylva::control;
+using namespace sylva::machine;
+
+namespace {
+std::array<Eigen::Vector3d, kLegCount> neutralContacts(const HeapKinematics& k) {
+  std::array<Eigen::Vector3d, kLegCount> c;
+  for (int i = 0; i < kLegCount; ++i) {
+    const Leg leg = static_cast<Leg>(i);
+    c[static_cast<std::size_t>(i)] = k.contactPoint(leg, k.neutralFlexion(leg));
+  }
+  return c;
+}
+}  // namespace
+
+TEST(ChassisBalancer, DistributesTheWeight) {
+  HeapKinematics k;
+  ChassisBalancer b(k);
+  Eigen::Matrix<double, 6, 1> w = Eigen::Matrix<double, 6, 1>::Zero();
+  w(2) = k.config().totalMassKg() * 9.81;
+  const auto out = b.distribute(w, neutralContacts(k));
+  ASSERT_TRUE(out.solver_ok);
+  double fz = 0.0;
+  for (const auto& f : out.contact_forces_n) {
+    fz += f.z();
+    EXPECT_GE(f.z(), b.config().min_contact_force_n - 1.0);
+  }
+  EXPECT_NEAR(fz, w(2), 1e-3 * w(2));
+  EXPECT_LT((out.wrench_achieved - w).norm(), 1e-3 * w(2));
+}
+
+TEST(ChassisBalancer, RespectsUnilateralAndFrictionConstraints) {
+  HeapKinematics k;
+  ChassisBalancerConfig cfg;
+  cfg.min_contact_force_n = 8000.0;
+  ChassisBalancer b(k, cfg);
+  Eigen::Matrix<double, 6, 1> w = Eigen::Matrix<double, 6, 1>::Zero();
+  w(2) = 1.2e5;
+  w(1) = 4.0e4;   // lateral force (holding on a side slope)
+  w(3) = 3.0e5;   // more roll torque than the contacts can give with f_z >= f_min
+  const auto out = b.distribute(w, neutralContacts(k));
+  ASSERT_TRUE(out.solver_ok);
+  const double mu = cfg.friction_coefficient / std::sqrt(2.0);
+  for (const auto& f : out.contact_forces_n) {
+    EXPECT_GE(f.z(), cfg.min_contact_force_n - 1.0);
+    EXPECT_LE(std::abs(f.x()), mu * f.z() + 1.0);
+    EXPECT_LE(std::abs(f.y()), mu * f.z() + 1.0);
+  }
+  // The left wheels (y > 0) carry more than the right ones to make the + roll torque.
+  EXPECT_GT(out.contact_forces_n[0].z(), out.contact_forces_n[1].z());
+  EXPECT_GT(out.wrench_achieved(3), 0.5 * 1.2e5 * 0.9);
+  EXPECT_LT(out.wrench_achieved(3), w(3));  // saturated by the constraints
+}
+
+TEST(ChassisBalancer, UpdateCommandsForcesThatLevelTheChassis) {
+  HeapKinematics k;
+  ChassisBalancer b(k);
+  MachineState s;
+  for (int i = 0; i < kLegCount; ++i) s.legs[static_cast<std::size_t>(i)].flexion_rad = k.neutralFlexion(static_cast<Leg>(i));
+  s.imu.roll_rad = 0.1;  // left side up: more load on the right legs brings it down
+  const auto out = b.update(s, 0.01);
+  ASSERT_TRUE(out.solver_ok);
+  EXPECT_GT(out.contact_forces_n[1].z(), out.contact_forces_n[0].z());
+  MachineCommand c;
+  ChassisBalancer::apply(out, c);
+  EXPECT_FALSE(c.hold_legs);
+  // Front legs (wheel ahead of the hip) need positive torque to carry load, rear legs negative.
+  EXPECT_GT(c.flexion_force_n[0], 0.0);
+  EXPECT_LT(c.flexion_force_n[2], 0.0);
+  ChassisBalancerConfig bad;
+  bad.friction_coefficient = 0.0;
+  EXPECT_THROW(ChassisBalancer(k, bad), InvalidArgument);
+}
