@@ -119,7 +119,9 @@ def evaluate(stands, patches_per_stand=10, size_m=24.0, seed=1, log=sys.stderr):
         org = np.asarray(cloud.origin)
         t_sim = time.time() - t0
         # Stand mode on the whole plot.
-        res = perception.StandDetector().detect(cloud)
+        stand_cfg = perception.StandDetectorConfig()
+        stand_cfg.detector.keep_unfitted_clusters = False  # the C++ default of the stand mode
+        res = perception.StandDetector(stand_cfg).detect(cloud)
         arr = res.arrays()
         dxy = arr["positions"][:, :2]
         lo, hi = xyz[:, :2].min(axis=0) + org[:2] + 1.0, xyz[:, :2].max(axis=0) + org[:2] - 1.0
