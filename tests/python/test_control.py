@@ -50,7 +50,10 @@ def test_ackermann_clamps_within_limits():
     assert not s.clamped and s.curvature_radpm == pytest.approx(0.1)
     assert s.steering_rad[0] > 0 > s.steering_rad[2]
     s = ack.solve(1.0)
-    assert s.clamped and abs(s.curvature_radpm) <= ack.max_curvature + 1e-9
+    # Clamped by the QP (it may also move the centre, so it can exceed max_curvature, which
+    # assumes the centre on the slewing axis) but never beyond a steering limit.
+    assert s.clamped and 0.0 < s.curvature_radpm < 1.0
+    assert max(abs(a) for a in s.steering_rad) <= 0.6 + 1e-9
 
 
 def test_scenario_paths_have_the_paper_lengths():
