@@ -24,7 +24,13 @@ struct StandDetectorConfig {
   std::size_t max_points_in_memory = 40000000;
   /// Points per streamed chunk.
   std::size_t chunk_points = std::size_t{1} << 20;
-  TreeDetectorConfig detector;
+  /// Stand mode keeps only stem-confirmed detections: over a whole plot, unfitted clusters
+  /// (stumps, bush clumps) were the only false positives in `sylva eval detection`.
+  TreeDetectorConfig detector = [] {
+    TreeDetectorConfig c;
+    c.keep_unfitted_clusters = false;
+    return c;
+  }();
 
   void visitFields(FieldVisitor& v) {
     v.field("tile_size_m", tile_size_m);
