@@ -18,7 +18,8 @@ foreach(module IN LISTS sylva_modules)
 endforeach()
 file(GENERATE OUTPUT "${CMAKE_CURRENT_BINARY_DIR}/bind_registry.inc" CONTENT "${registry}")
 
-pybind11_add_module(_sylva module.cpp ${bind_sources})
+# NO_EXTRAS: no LTO, whose serial link step costs minutes on 2 cores for little gain here.
+pybind11_add_module(_sylva NO_EXTRAS module.cpp ${bind_sources})
 target_include_directories(_sylva PRIVATE "${CMAKE_CURRENT_BINARY_DIR}" "${CMAKE_CURRENT_SOURCE_DIR}")
 foreach(module IN LISTS sylva_modules)
   target_link_libraries(_sylva PRIVATE sylva::${module})

@@ -13,16 +13,43 @@ using namespace sylva::mission;
 
 namespace {
 
-/// Lets Python classes implement AsyncTask (request / poll / cancel / failure_reason).
-class PyAsyncTask : public AsyncTask {
+/// An AsyncTask backed by any Python object with request(now_s), poll(now_s) ->
+/// TaskState, cancel(now_s) and optionally failure_reason(). Holding the Python object
+/// here keeps it alive as long as the tree node (a pybind11 trampoline would lose the
+/// Python half once the factory function returns).
+class PyObjectTask final : public AsyncTask {
  public:
-  using AsyncTask::AsyncTask;
-  void request(TickContext& ctx) override { PYBIND11_OVERRIDE_PURE(void, AsyncTask, request, ctx.now_s); }
-  TaskState poll(TickContext& ctx) override { PYBIND11_OVERRIDE_PURE(TaskState, AsyncTask, poll, ctx.now_s); }
-  void cancel(TickContext& ctx) override { PYBIND11_OVERRIDE_PURE(void, AsyncTask, cancel, ctx.now_s); }
-  std::string failureReason() const override {
-    PYBIND11_OVERRIDE_NAME(std::string, AsyncTask, "failure_reason", failureReason, );
+  explicit PyObjectTask(py::object obj) : obj_(std::move(obj)) {
+    for (const char* name : {"request", "poll", "cancel"}) {
+      if (!py::hasattr(obj_, name)) {
+        throw InvalidArgument(std::string("async task object needs a method '") + name + "(now_s)'");
+      }
+    }
   }
+  ~PyObjectTask() override {
+    py::gil_scoped_acquire gil;
+    obj_ = py::object();
+  }
+  void request(TickContext& ctx) override {
+    py::gil_scoped_acquire gil;
+    obj_.attr("request")(ctx.now_s);
+  }
+  TaskState poll(TickContext& ctx) override {
+    py::gil_scoped_acquire gil;
+    return obj_.attr("poll")(ctx.now_s).cast<TaskState>();
+  }
+  void cancel(TickContext& ctx) override {
+    py::gil_scoped_acquire gil;
+    obj_.attr("cancel")(ctx.now_s);
+  }
+  std::string failureReason() const override {
+    py::gil_scoped_acquire gil;
+    if (!py::hasattr(obj_, "failure_reason")) return {};
+    return obj_.attr("failure_reason")().cast<std::string>();
+  }
+
+ private:
+  py::object obj_;
 };
 
 /// Python leaf functions take (now_s) and return a NodeStatus (or a bool for conditions).
@@ -61,9 +88,6 @@ void bind_mission(py::module_& /*root*/, py::module_& m) {
       .value("FAILED", TaskState::Failed)
       .value("CANCELLED", TaskState::Cancelled);
 
-  py::class_<AsyncTask, PyAsyncTask, std::shared_ptr<AsyncTask>>(
-      m, "AsyncTask", "Subclass with request(now_s), poll(now_s) -> TaskState, cancel(now_s), failure_reason().")
-      .def(py::init<>());
   py::class_<AsyncActionConfig>(m, "AsyncActionConfig")
       .def(py::init<>())
       .def_readwrite("ack_timeout_s", &AsyncActionConfig::ack_timeout_s)
@@ -102,14 +126,16 @@ void bind_mission(py::module_& /*root*/, py::module_& m) {
            [](NodeFactory& f, const std::string& type, py::function make_task, AsyncActionConfig config) {
              f.registerLeaf(type, [make_task, config](const std::string& name, const NodeParams& params) {
                py::gil_scoped_acquire gil;
-               auto task = make_task(name, params).cast<std::shared_ptr<AsyncTask>>();
+               auto task = std::make_shared<PyObjectTask>(make_task(name, params));
                AsyncActionConfig c = config;
                c.ack_timeout_s = paramDouble(params, "ack_timeout_s", c.ack_timeout_s, name);
                c.task_timeout_s = paramDouble(params, "task_timeout_s", c.task_timeout_s, name);
                return std::make_unique<AsyncAction>(name, task, c);
              });
            },
-           py::arg("type"), py::arg("make_task"), py::arg("config") = AsyncActionConfig())
+           py::arg("type"), py::arg("make_task"), py::arg("config") = AsyncActionConfig(),
+           "make_task(name, params) returns an object with request(now_s), poll(now_s) -> TaskState, "
+           "cancel(now_s) and optionally failure_reason().")
       .def_property_readonly("leaf_types", &NodeFactory::leafTypes)
       .def("build_tree",
            [](const NodeFactory& f, const std::string& text, const std::string& source) {

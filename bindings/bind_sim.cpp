@@ -67,9 +67,8 @@ py::dict treesArrays(const ForestWorld& w) {
 
 }  // namespace
 
-// The simulated machine's bindings live in bindings/sim/bind_sim_machine.cpp (another
-// component of this module); weak so this file also links while that part is absent.
-__attribute__((weak)) void bind_sim_machine(py::module_& m);
+// The simulated machine's bindings live in bindings/sim/bind_sim_machine.cpp.
+void bind_sim_machine(py::module_& m);
 
 void bind_sim(py::module_& /*root*/, py::module_& m) {
   m.doc() = "Simulated forests with ground truth, a LiDAR simulator and the handheld mapping walk.";
@@ -395,5 +394,5 @@ void bind_sim(py::module_& /*root*/, py::module_& m) {
   m.def("voxel_downsample_indices", &voxelDownsampleIndices, py::arg("xyz"), py::arg("voxel_size_m"));
   m.def("mix_seed", &mixSeed, py::arg("a"), py::arg("b"));
 
-  if (bind_sim_machine) bind_sim_machine(m);
+  bind_sim_machine(m);
 }

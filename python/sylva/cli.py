@@ -39,7 +39,9 @@ def main(argv=None):
         parser.print_help()
         return 2
     try:
-        return args.func(args)
+        result = args.func(args)
+        # Evaluations return their figures (a dict); that is success.
+        return result if isinstance(result, int) else 0
     except (ValueError, OSError) as exc:
         # Bad input: a clear one-line message, not a traceback.
         print("sylva {}: error: {}".format(args.command, exc), file=sys.stderr)

@@ -113,3 +113,6 @@ def register(subparsers):
     w.add_argument("--keyframe-spacing", type=float, help="metres walked between LiDAR keyframes")
     w.add_argument("--no-cloud", action="store_true", help="write the world and ground truth only")
     w.set_defaults(func=_world)
+    from ..simdrive import add_drive_parser
+
+    add_drive_parser(sub)

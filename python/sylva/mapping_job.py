@@ -1,0 +1,125 @@
+"""The mapping job shared by ``sylva map`` and ``sylva demo``: run the map pipeline on a
+cloud and write GeoTIFFs, PNG pictures, the native map file and a JSON summary."""
+import json
+import os
+import sys
+import time
+
+import numpy as np
+
+from . import mapping
+
+#: Layers written as GeoTIFF and PNG, with the PNG colour map of each.
+PICTURE_LAYERS = (
+    ("elevation", "viridis"),
+    ("traversability", "red_green"),
+    ("occupancy", "gray"),
+)
+
+
+class StageProgress:
+    """Prints one line per stage and a percentage on long stages, to stderr."""
+
+    def __init__(self, stream=None, quiet=False):
+        self.stream = stream or sys.stderr
+        self.quiet = quiet
+        self._stage = None
+        self._last = -1
+        self._t0 = time.monotonic()
+
+    def __call__(self, stage, fraction):
+        if self.quiet:
+            return
+        percent = int(round(100 * max(0.0, min(1.0, fraction))))
+        if stage != self._stage:
+            self._stage, self._last = stage, -1
+        if percent // 10 != self._last // 10 or percent == 100 and self._last != 100:
+            self._last = percent
+            self.stream.write("  [{:6.1f} s] {:<16s} {:3d}%\n".format(time.monotonic() - self._t0, stage, percent))
+            self.stream.flush()
+
+
+def load_pipeline_config(config_path=None, resolution_m=None):
+    config = mapping.MapPipelineConfig.load(config_path) if config_path else mapping.MapPipelineConfig()
+    if resolution_m is not None:
+        if not resolution_m > 0:
+            raise ValueError("--resolution must be > 0, got {}".format(resolution_m))
+        config.elevation.resolution_m = float(resolution_m)
+    config.validate()
+    return config
+
+
+def _layer_stats(grid, name):
+    values = np.asarray(grid[name])
+    finite = np.isfinite(values)
+    stats = {"cells_known": int(finite.sum())}
+    if finite.any():
+        stats.update(min=float(values[finite].min()), max=float(values[finite].max()))
+    return stats
+
+
+def write_map_outputs(result, out_dir, config, source, extra_summary=None):
+    """Writes elevation/traversability/occupancy .tif and .png, map.sylvamap and summary.json."""
+    os.makedirs(out_dir, exist_ok=True)
+    grid = result.map
+    t0 = time.monotonic()
+    files = {}
+    for layer, colormap in PICTURE_LAYERS:
+        tif = os.path.join(out_dir, layer + ".tif")
+        png = os.path.join(out_dir, layer + ".png")
+        mapping.write_geotiff(grid, layer, tif)
+        options = mapping.PngOptions()
+        options.colormap = colormap
+        if layer in ("traversability", "occupancy"):
+            options.min, options.max = 0.0, 1.0
+        mapping.write_png(grid, layer, png, options)
+        files[layer] = {"geotiff": os.path.basename(tif), "png": os.path.basename(png)}
+    native = os.path.join(out_dir, "map.sylvamap")
+    mapping.save_map(grid, native)
+    files["native"] = os.path.basename(native)
+    write_s = time.monotonic() - t0
+
+    er = result.elevation
+    summary = {
+        "source": source,
+        "map": {
+            "cells_x": grid.cells_x,
+            "cells_y": grid.cells_y,
+            "cells": grid.cells_x * grid.cells_y,
+            "resolution_m": grid.resolution,
+            "min_corner": [float(v) for v in grid.min_corner],
+            "geo_origin": [float(v) for v in grid.geo_origin],
+            "layers": list(grid.layers),
+        },
+        "cells": {
+            "with_elevation": int(er.cells_with_data),
+            "repaired": int(er.repaired_cells),
+            "obstacle": int(result.occupancy.obstacle_cells),
+            "free": int(result.occupancy.free_cells),
+            "unknown": int(result.occupancy.unknown_cells),
+        },
+        "points": {
+            "input": int(er.points_in),
+            "after_filtering": int(er.points_after_filtering),
+        },
+        "timings_s": {
+            "read": er.read_s,
+            "bucket": er.bucket_s,
+            "filter": er.filter_s,
+            "cluster": er.cluster_s,
+            "repair": er.repair_s,
+            "elevation_total": er.total_s,
+            "traversability": result.traversability.time_s,
+            "pipeline_total": result.total_s,
+            "write_outputs": write_s,
+        },
+        "layer_stats": {name: _layer_stats(grid, name) for name, _ in PICTURE_LAYERS},
+        "files": files,
+        "parameters": config.to_yaml(),
+    }
+    if extra_summary:
+        summary.update(extra_summary)
+    with open(os.path.join(out_dir, "summary.json"), "w") as f:
+        json.dump(summary, f, indent=2)
+        f.write("\n")
+    return summary

@@ -1,0 +1,20 @@
+"""Scenario: map simulated stands with understory clutter and check the foundation
+issue's accuracy targets against the simulator's ground truth (0.1 m cells):
+ground RMSE <= 0.05 m where cells hold ground returns, <= 1% of those off by > 0.25 m,
+>= 99% of trunk cells (DBH >= 0.2 m) obstacles, >= 98% of open flat ground free."""
+import pytest
+
+from sylva.evaluation.mapping import TARGETS, simulate_and_evaluate
+
+
+@pytest.mark.parametrize("seed,clutter,layout", [(3, "medium", "alley"), (4, "medium", "unstructured")])
+def test_mapping_accuracy_on_a_cluttered_stand(seed, clutter, layout):
+    s = simulate_and_evaluate(seed=seed, size_m=(24.0, 24.0), density=0.14, layout=layout, clutter=clutter)
+    assert s["ground_cells_with_returns"] > 20000, s
+    assert s["trunk_cells"] > 50, s
+    assert s["ground_rmse_m"] <= TARGETS["ground_rmse_m"], s
+    assert s["ground_outlier_fraction"] <= TARGETS["ground_outlier_fraction"], s
+    assert s["trunk_obstacle_fraction"] >= TARGETS["trunk_obstacle_fraction"], s
+    assert s["open_ground_free_fraction"] >= TARGETS["open_ground_free_fraction"], s
+    # Cells without any ground return must not report canopy as ground unmarked.
+    assert s["no_return_ground_cells_off_by_0_25m"] <= 0.01 * s["ground_cells"], s
