@@ -7,11 +7,20 @@ using namespace sylva;
 using namespace sylva::mapping;
 
 void bind_mapping_pipeline(py::module_& m) {
+  py::class_<HoleFillingConfig> holes(m, "HoleFillingConfig", "Filling of small elevation holes (occlusion shadows).");
+  holes.def(py::init<>())
+      .def_readwrite("max_distance_m", &HoleFillingConfig::max_distance_m)
+      .def_readwrite("min_known_neighbours", &HoleFillingConfig::min_known_neighbours);
+  bindings::addConfigYaml(holes);
+  m.def("fill_holes", &fillHoles, py::arg("map"), py::arg("layer") = "elevation", py::arg("config") = HoleFillingConfig(),
+        py::arg("mask_layer") = "elevation_filled", "Fills NaN cells near known ones; returns the count.");
+
   py::class_<MapPipelineConfig> cfg(m, "MapPipelineConfig",
                                     "Elevation, traversability and occupancy settings in one config "
                                     "(YAML sections 'elevation', 'traversability', 'occupancy').");
   cfg.def(py::init<>())
       .def_readwrite("elevation", &MapPipelineConfig::elevation)
+      .def_readwrite("hole_filling", &MapPipelineConfig::hole_filling)
       .def_readwrite("traversability", &MapPipelineConfig::traversability)
       .def_readwrite("occupancy", &MapPipelineConfig::occupancy);
   bindings::addConfigYaml(cfg);
@@ -21,6 +30,7 @@ void bind_mapping_pipeline(py::module_& m) {
       .def_readonly("elevation", &MapPipelineResult::elevation)
       .def_readonly("traversability", &MapPipelineResult::traversability)
       .def_readonly("occupancy", &MapPipelineResult::occupancy)
+      .def_readonly("filled_cells", &MapPipelineResult::filled_cells)
       .def_readonly("total_s", &MapPipelineResult::total_s);
 
   py::class_<MapPipeline>(m, "MapPipeline", "Point cloud -> elevation -> traversability -> occupancy.")

@@ -9,6 +9,7 @@
 #include "sylva/core/point_cloud.hpp"
 #include "sylva/mapping/elevation_mapper.hpp"
 #include "sylva/mapping/grid_map.hpp"
+#include "sylva/mapping/hole_filling.hpp"
 #include "sylva/mapping/map_corrections.hpp"
 #include "sylva/mapping/occupancy.hpp"
 #include "sylva/mapping/traversability.hpp"
@@ -17,16 +18,19 @@ namespace sylva::mapping {
 
 struct MapPipelineConfig {
   ElevationMapperConfig elevation;
+  HoleFillingConfig hole_filling;
   TraversabilityConfig traversability;
   OccupancyConfig occupancy;
 
   void visitFields(FieldVisitor& v) {
     v.nested("elevation", elevation);
+    v.nested("hole_filling", hole_filling);
     v.nested("traversability", traversability);
     v.nested("occupancy", occupancy);
   }
   void validate() const {
     elevation.validate();
+    hole_filling.validate();
     traversability.validate();
     occupancy.validate();
   }
@@ -37,6 +41,7 @@ struct MapPipelineResult {
   ElevationReport elevation;
   TraversabilityResult traversability;
   OccupancyResult occupancy;
+  std::size_t filled_cells = 0;  ///< elevation holes filled before traversability
   double total_s = 0.0;
 };
 
@@ -51,7 +56,8 @@ class MapPipeline {
   /// Maps a point cloud file, streamed in chunks.
   MapPipelineResult runFromFile(const std::string& path, const MapCorrections* corrections = nullptr,
                                 const ProgressCallback& progress = {}) const;
-  /// Recomputes traversability and occupancy of an existing elevation map (after a
+  /// Fills elevation holes, then recomputes traversability and occupancy of an existing
+  /// elevation map (after a
   /// change of corrections or parameters) without re-reading the cloud.
   void recompute(MapPipelineResult& result, const MapCorrections* corrections = nullptr) const;
 
