@@ -12,9 +12,11 @@ def _pyplot():
 
 
 def map_extent(grid):
-    """(left, right, bottom, top) of a GridMap in map coordinates, for imshow(origin='lower')."""
-    x0, y0 = grid.min_corner
-    x1, y1 = grid.max_corner
+    """(left, right, bottom, top) of a GridMap in source coordinates (map + geo origin),
+    for imshow(origin='lower')."""
+    ox, oy = float(grid.geo_origin[0]), float(grid.geo_origin[1])
+    x0, y0 = grid.min_corner[0] + ox, grid.min_corner[1] + oy
+    x1, y1 = grid.max_corner[0] + ox, grid.max_corner[1] + oy
     return (x0, x1, y0, y1)
 
 

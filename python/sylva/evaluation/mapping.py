@@ -56,8 +56,11 @@ def ground_return_counts(grid, cloud, surface_class):
 
 def evaluate_map(grid, truth, ground_counts):
     """Compares a mapped GridMap with the simulator's ground-truth map of the same geometry."""
+    # Compare in source coordinates: a cloud read from LAS is re-centred (geo_origin).
+    grid_min = np.asarray(grid.min_corner) + np.asarray(grid.geo_origin)[:2]
+    truth_min = np.asarray(truth.min_corner) + np.asarray(truth.geo_origin)[:2]
     if (grid.cells_x, grid.cells_y) != (truth.cells_x, truth.cells_y) or \
-            not np.allclose(grid.min_corner, truth.min_corner) or grid.resolution != truth.resolution:
+            not np.allclose(grid_min, truth_min, atol=1e-6) or grid.resolution != truth.resolution:
         raise ValueError("evaluate_map: the mapped grid and the truth grid must have the same geometry")
     cls = np.asarray(truth["surface_class"])
     true_z = np.asarray(truth["terrain_height"], dtype=np.float64)
