@@ -101,4 +101,4 @@ TEST(StandDetector, RealPinePlotTreeLS) {
 }
 
 // spanner_mls_sparse.las (817 k points) takes ~10-20 s here: it is run by `sylva detect` for
-// docs/bench/perception.md, not in the unit tests.
+// docs/benchmarks.md (perception), not in the unit tests.
