@@ -94,7 +94,8 @@ TEST(ElevationMapper, SlopedGroundWithNoiseIsRecovered) {
       const Eigen::Vector2d p = m.position({ix, iy});
       const float e = m.at("elevation", {ix, iy});
       ASSERT_FALSE(std::isnan(e)) << ix << "," << iy;
-      se += (e - g(p.x(), p.y())) * (e - g(p.x(), p.y()));
+      const double d = static_cast<double>(e) - g(p.x(), p.y());
+      se += d * d;
       ++n;
       repaired += m.at("ground_repaired", {ix, iy}) > 0.5f;
     }
@@ -406,7 +407,7 @@ TEST(ElevationMapper, FromFileMatchesInMemory) {
       const float a = from_file.atPosition("elevation", src - o_file.head<2>());
       const float e = in_memory.atPosition("elevation", src - origin.head<2>());
       ASSERT_FALSE(std::isnan(a));
-      EXPECT_NEAR(a + o_file.z(), e + origin.z(), 0.01);
+      EXPECT_NEAR(static_cast<double>(a) + o_file.z(), static_cast<double>(e) + origin.z(), 0.01);
       ++compared;
     }
   EXPECT_GT(compared, 50);
