@@ -8,6 +8,8 @@ foreach(source IN LISTS bench_sources)
   foreach(dep IN LISTS sylva_modules)
     target_link_libraries(${name} PRIVATE sylva::${dep})
   endforeach()
+  # Benchmarks may use TBB directly (parallel input generation).
+  target_link_libraries(${name} PRIVATE TBB::tbb)
   target_include_directories(${name} PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}")
   target_compile_definitions(${name} PRIVATE SYLVA_REAL_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data/real")
   sylva_set_warnings(${name})
