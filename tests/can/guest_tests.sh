@@ -8,22 +8,22 @@
 set -u
 bin="$1"; src="$2"; py="${3:-/usr/bin/python3}"
 rc=0
-export SYLVA_REQUIRE_VCAN=1 SYLVA_KEEP_LOG=/tmp/sylva_session.log
+export SYLVA_REQUIRE_VCAN=1 SYLVA_KEEP_LOG="${TMPDIR:-/tmp}"/sylva_session.log
 "$bin" --gtest_filter='SocketCan*:HeapCanMachineVcan*' --gtest_brief=1 || rc=1
-if [ ! -s /tmp/sylva_session.log ]; then
+if [ ! -s "${TMPDIR:-/tmp}"/sylva_session.log ]; then
   echo "FAIL: the HEAP session log was not written"; exit 1
 fi
 if command -v canplayer >/dev/null 2>&1 && command -v candump >/dev/null 2>&1; then
-  candump -L vcan1 > /tmp/replayed.log &
+  candump -L vcan1 > "${TMPDIR:-/tmp}"/replayed.log &
   dump=$!
   sleep 0.3
   # With the recorded timing (back to back, candump's socket buffer overflows under TCG);
   # vcan1=vcan0 maps the recorded interface.
-  canplayer -I /tmp/sylva_session.log vcan1=vcan0 || { echo "FAIL: canplayer"; rc=1; }
+  canplayer -I "${TMPDIR:-/tmp}"/sylva_session.log vcan1=vcan0 || { echo "FAIL: canplayer"; rc=1; }
   sleep 0.5
   kill $dump 2>/dev/null
   wait $dump 2>/dev/null
-  "$py" "$src/tests/can/interop_check.py" /tmp/sylva_session.log /tmp/replayed.log || rc=1
+  "$py" "$src/tests/can/interop_check.py" "${TMPDIR:-/tmp}"/sylva_session.log "${TMPDIR:-/tmp}"/replayed.log || rc=1
 else
   echo "FAIL: can-utils (canplayer, candump) missing in the guest"; rc=1
 fi

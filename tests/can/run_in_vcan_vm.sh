@@ -3,7 +3,7 @@
 # stack (can, can-raw, vcan), with two virtual CAN interfaces vcan0 and vcan1 up.
 # The host's root file system is shared read-only over 9p and the command runs
 # chrooted into it, so host binaries (the test executable, its shared libraries,
-# can-utils) work unchanged; /tmp in the guest is a fresh tmpfs.
+# can-utils) work unchanged; scratch files go to a fresh tmpfs on /run/sylva-tmp (TMPDIR).
 #
 # Usage: run_in_vcan_vm.sh [--timeout S] [--workdir DIR] -- COMMAND [ARGS...]
 # Exit code: the command's exit code inside the guest; 77 (CTest SKIP_RETURN_CODE)
@@ -89,13 +89,15 @@ fi
 /bin/busybox mount -t proc proc /host/proc
 /bin/busybox mount -t sysfs sys /host/sys
 /bin/busybox mount -t devtmpfs dev /host/dev
-/bin/busybox mount -t tmpfs tmp /host/tmp
-/bin/busybox mount -t tmpfs run /host/run 2>/dev/null
+# Scratch space on /run, not over /tmp: the source and build trees may live under /tmp
+# (CI clones there) and a tmpfs on /tmp would hide them.
+/bin/busybox mount -t tmpfs run /host/run
+/bin/busybox mkdir -p /host/run/sylva-tmp
 /bin/busybox chroot /host /bin/sh -c 'ip link add dev vcan0 type vcan && ip link set up vcan0 && ip link add dev vcan1 type vcan && ip link set up vcan1' \
   || { echo "SYLVA_VM: vcan setup failed"; echo "SYLVA_VM_EXIT=77"; /bin/busybox poweroff -f; }
 echo "SYLVA_VM: vcan0 vcan1 up, running:$cmd"
-/bin/busybox chroot /host /usr/bin/env -i PATH=/usr/local/bin:/usr/bin:/bin:/usr/sbin:/sbin HOME=/tmp TMPDIR=/tmp \
-  /bin/sh -c "cd '$workdir' 2>/dev/null || cd /tmp; exec $cmd" 2>&1
+/bin/busybox chroot /host /usr/bin/env -i PATH=/usr/local/bin:/usr/bin:/bin:/usr/sbin:/sbin HOME=/run/sylva-tmp TMPDIR=/run/sylva-tmp TEST_TMPDIR=/run/sylva-tmp \
+  /bin/sh -c "cd '$workdir' 2>/dev/null || cd /run/sylva-tmp; exec $cmd" 2>&1
 echo "SYLVA_VM_EXIT=\$?"
 /bin/busybox poweroff -f
 INIT

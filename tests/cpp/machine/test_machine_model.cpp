@@ -24,7 +24,10 @@ TEST(MachineModel, HeapDefaultsMatchThePaper) {
   EXPECT_DOUBLE_EQ(m.turning_radius_m, 8.3);
   EXPECT_DOUBLE_EQ(m.arm_reach_m, 8.0);
   // The approach footprint contains the path footprint (room for the cabin to turn).
-  for (const auto& v : m.pathFootprint().vertices()) EXPECT_TRUE(m.approachFootprint().contains(0.999 * v));
+  // (Keep the polygon alive: iterating pathFootprint().vertices() of a temporary dangles.)
+  const sylva::Polygon2 path = m.pathFootprint();
+  const sylva::Polygon2 approach = m.approachFootprint();
+  for (const auto& v : path.vertices()) EXPECT_TRUE(approach.contains(0.999 * v));
   EXPECT_GT(m.approachFootprint().area(), m.pathFootprint().area());
 }
 
