@@ -65,7 +65,7 @@ install(DIRECTORY cpp/include/sylva DESTINATION "${CMAKE_INSTALL_INCLUDEDIR}")
 
 # A static build (the Python wheel) exports the private dependency glue targets too.
 if(NOT BUILD_SHARED_LIBS)
-  foreach(glue sylva_pcl_deps sylva_ompl_deps)
+  foreach(glue sylva_pcl_deps sylva_ompl_deps sylva_alglib_deps)
     if(TARGET ${glue})
       install(TARGETS ${glue} EXPORT sylvaTargets)
     endif()
