@@ -105,8 +105,6 @@ def test_empty_cloud_is_a_value_error():
 
 
 def test_compute_from_file_matches_memory():
-    if not hasattr(sylva, "io") or not hasattr(sylva.io, "write_point_cloud"):
-        pytest.skip("sylva.io.write_point_cloud is not bound in this build")
     xyz = sloped_ground(30000, seed=3)
     cloud = sylva.core.PointCloud(xyz)
     with tempfile.TemporaryDirectory() as d:
