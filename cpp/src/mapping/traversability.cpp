@@ -110,7 +110,11 @@ TraversabilityResult Traversability::compute(GridMap& map, const MapCorrections*
   const int nx = map.cellsX();
   const int ny = map.cellsY();
   const UnknownPolicy policy = c.unknownPolicy();
-  const std::vector<Offset> patch = discOffsets(c.patch_radius_m, map.resolution());
+  // The patch always covers at least the 3 x 3 neighbourhood, so that a coarse map (an
+  // airborne cloud at 1 m, where 0.3 m would leave only the centre cell) still gets a plane
+  // fit; at the paper's 0.1 m cells the 0.3 m patch is larger and unaffected.
+  const double patch_radius_m = std::max(c.patch_radius_m, map.resolution() * std::sqrt(2.0));
+  const std::vector<Offset> patch = discOffsets(patch_radius_m, map.resolution());
   const std::vector<Offset> first = discOffsets(c.step_first_radius_m, map.resolution());
 
   // Copies of the inputs so that the elevation layer may be replaced safely and the output

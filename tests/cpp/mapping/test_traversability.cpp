@@ -276,3 +276,14 @@ TEST(Traversability, ConfigYamlAndValidation) {
   GridMap g({0, 0}, 0.1, 5, 5);
   EXPECT_THROW(Traversability().compute(g), InvalidArgument);  // no elevation layer
 }
+
+TEST(Traversability, CoarseMapsStillGetAPlaneFit) {
+  // At 1 m cells the paper's 0.3 m patch holds only the centre cell; the patch is widened
+  // to the 3 x 3 neighbourhood so that an airborne DTM gets slope and traversability.
+  GridMap g = planeMap(10.0, 20, 1.0);
+  Traversability().compute(g);
+  const float slope = g.get("slope")(10, 10);
+  ASSERT_FALSE(std::isnan(slope));
+  EXPECT_NEAR(static_cast<double>(slope), 10.0 * kDeg, 1e-3);
+  EXPECT_FALSE(std::isnan(g.get("traversability")(10, 10)));
+}
