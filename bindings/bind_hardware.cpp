@@ -2,6 +2,7 @@
 // logs, the DBC codec, the HEAP protocol helpers and HeapCanMachine / HeapControllerNode
 // (state and commands as dicts, so notebooks need no further types).
 #include "bind_common.hpp"
+#include "machine_state_dict.hpp"
 #include "sylva/core/error.hpp"
 #include "sylva/hardware/can_error.hpp"
 #include "sylva/hardware/candump_log.hpp"
@@ -38,50 +39,6 @@ CanFrame makeFrame(std::uint32_t id, const py::bytes& data, bool extended, bool 
                                           return std::string(b);
                                         }() + ")");
   return f;
-}
-
-py::dict stateToDict(const machine::MachineState& s) {
-  py::dict d;
-  d["time_s"] = s.time_s;
-  d["valid"] = s.valid;
-  d["mode"] = static_cast<int>(s.mode);
-  d["faults"] = s.faults;
-  d["forward_speed_mps"] = s.forward_speed_mps;
-  d["yaw_rate_radps"] = s.yaw_rate_radps;
-  d["cabin_yaw_rad"] = s.cabin_yaw_rad;
-  d["cabin_yaw_rate_radps"] = s.cabin_yaw_rate_radps;
-  py::list legs;
-  for (const auto& l : s.legs) {
-    py::dict ld;
-    ld["flexion_rad"] = l.flexion_rad;
-    ld["abduction_rad"] = l.abduction_rad;
-    ld["steering_rad"] = l.steering_rad;
-    ld["wheel_speed_radps"] = l.wheel_speed_radps;
-    ld["flexion_force_n"] = l.flexion_force_n;
-    ld["contact_force_n"] = l.contact_force_n;
-    ld["cylinder_pressure_pa"] = py::make_tuple(l.cylinder_pressure_pa[0], l.cylinder_pressure_pa[1]);
-    legs.append(ld);
-  }
-  d["legs"] = legs;
-  py::dict arm;
-  arm["boom_rad"] = s.arm.boom_rad;
-  arm["dipper_rad"] = s.arm.dipper_rad;
-  arm["telescope_m"] = s.arm.telescope_m;
-  arm["gripper_roll_rad"] = s.arm.gripper_roll_rad;
-  arm["gripper_pitch_rad"] = s.arm.gripper_pitch_rad;
-  arm["gripper_yaw_rad"] = s.arm.gripper_yaw_rad;
-  arm["gripper_opening"] = s.arm.gripper_opening;
-  arm["velocity"] = py::make_tuple(s.arm.velocity[0], s.arm.velocity[1], s.arm.velocity[2]);
-  d["arm"] = arm;
-  py::dict imu;
-  imu["roll_rad"] = s.imu.roll_rad;
-  imu["pitch_rad"] = s.imu.pitch_rad;
-  imu["angular_velocity_radps"] = py::make_tuple(s.imu.angular_velocity_radps[0], s.imu.angular_velocity_radps[1],
-                                                 s.imu.angular_velocity_radps[2]);
-  imu["linear_acceleration_mps2"] = py::make_tuple(s.imu.linear_acceleration_mps2[0], s.imu.linear_acceleration_mps2[1],
-                                                   s.imu.linear_acceleration_mps2[2]);
-  d["imu"] = imu;
-  return d;
 }
 
 template <std::size_t N>
@@ -414,7 +371,7 @@ void bind_hardware(py::module_& /*root*/, py::module_& m) {
   py::class_<HeapCanMachine>(m, "HeapCanMachine", "sylva's Machine interface over the HEAP CAN bus (state/commands as dicts).")
       .def(py::init<std::shared_ptr<CanBus>, const DbcDatabase&, const HeapCanMachineConfig&>(), py::arg("bus"),
            py::arg("dbc"), py::arg("config") = HeapCanMachineConfig{})
-      .def("state", [](const HeapCanMachine& mm) { return stateToDict(mm.state()); })
+      .def("state", [](const HeapCanMachine& mm) { return sylva::bindings::machineStateToDict(mm.state()); })
       .def("command", [](HeapCanMachine& mm, const py::dict& c) { return static_cast<int>(mm.command(commandFromDict(c))); },
            py::arg("command"), "Queues a command (dict of MachineCommand fields); 0 accepted, 1 clamped, 2 rejected.")
       .def("advance", [](HeapCanMachine& mm) {
@@ -448,6 +405,6 @@ void bind_hardware(py::module_& /*root*/, py::module_& m) {
       .def("set_send_heartbeat", &HeapControllerNode::setSendHeartbeat, py::arg("enabled"))
       .def("set_operator_stop", &HeapControllerNode::setOperatorStop, py::arg("engaged"))
       .def("set_autonomy_enabled", &HeapControllerNode::setAutonomyEnabled, py::arg("enabled"))
-      .def("plant_state", [](const HeapControllerNode& n) { return stateToDict(n.plantState()); })
+      .def("plant_state", [](const HeapControllerNode& n) { return sylva::bindings::machineStateToDict(n.plantState()); })
       .def_property_readonly("mode", [](const HeapControllerNode& n) { return static_cast<int>(n.mode()); });
 }

@@ -1,6 +1,7 @@
 // Python bindings of sim::SimulatedMachine (the MuJoCo harvester). Called from bind_sim.cpp:
 // bind_sim_machine(m). States come back as dicts; commands are keyword arguments.
 #include "bind_common.hpp"
+#include "machine_state_dict.hpp"
 #include "sylva/sim/forest_world.hpp"
 #include "sylva/sim/simulated_machine.hpp"
 
@@ -8,35 +9,6 @@ namespace py = pybind11;
 using namespace sylva;
 using namespace sylva::sim;
 
-namespace {
-py::dict stateDict(const machine::MachineState& s) {
-  py::dict d;
-  d["time_s"] = s.time_s;
-  d["pose"] = s.base_pose.toPose2();
-  d["position"] = s.base_pose.translation;
-  d["roll_rad"] = s.imu.roll_rad;
-  d["pitch_rad"] = s.imu.pitch_rad;
-  d["forward_speed_mps"] = s.forward_speed_mps;
-  d["yaw_rate_radps"] = s.yaw_rate_radps;
-  py::list legs;
-  for (const auto& l : s.legs) {
-    py::dict ld;
-    ld["flexion_rad"] = l.flexion_rad;
-    ld["steering_rad"] = l.steering_rad;
-    ld["wheel_speed_radps"] = l.wheel_speed_radps;
-    ld["flexion_force_n"] = l.flexion_force_n;
-    ld["contact_force_n"] = l.contact_force_n;
-    legs.append(ld);
-  }
-  d["legs"] = legs;
-  d["cabin_yaw_rad"] = s.cabin_yaw_rad;
-  d["arm"] = py::make_tuple(s.arm.boom_rad, s.arm.dipper_rad, s.arm.telescope_m);
-  d["mode"] = static_cast<int>(s.mode);
-  d["faults"] = s.faults;
-  d["valid"] = s.valid;
-  return d;
-}
-}  // namespace
 
 void bind_sim_machine(py::module_& m) {
   py::class_<SimulatedMachineConfig> cfg(m, "SimulatedMachineConfig", "MuJoCo harvester simulation settings.");
@@ -65,7 +37,7 @@ void bind_sim_machine(py::module_& m) {
              return std::make_unique<SimulatedMachine>(c, machine::HeapKinematicsConfig{}, w);
            }),
            py::arg("config") = SimulatedMachineConfig{}, py::arg("world") = py::none())
-      .def("state", [](const SimulatedMachine& s) { return stateDict(s.state()); })
+      .def("state", [](const SimulatedMachine& s) { return sylva::bindings::machineStateToDict(s.state()); })
       .def("command", [](SimulatedMachine& s, std::array<double, 4> steering_rad, double wheel_speed_mps,
                          double cabin_yaw_rate_radps, std::array<double, 3> arm_velocity) {
              machine::MachineCommand c;

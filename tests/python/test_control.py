@@ -76,3 +76,14 @@ def test_simulate_drive_short_path():
     assert traj.shape[1] == 7 and traj[-1, 1] == pytest.approx(6.0, abs=0.3)
     with pytest.raises(ValueError):
         control.simulate_drive(path, friction="icy")
+
+
+def test_simulated_machine_state_has_the_shared_machine_state_keys():
+    # The CAN machine and the simulated machine return states through one converter.
+    from sylva import sim
+
+    state = sim.SimulatedMachine(sim.SimulatedMachineConfig()).state()
+    for key in ("time_s", "pose", "legs", "arm", "imu", "mode", "faults", "valid"):
+        assert key in state, key
+    assert set(state["arm"]) >= {"boom_rad", "dipper_rad", "telescope_m", "gripper_opening"}
+    assert len(state["legs"]) == 4 and "cylinder_pressure_pa" in state["legs"][0]
