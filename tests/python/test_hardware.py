@@ -67,7 +67,7 @@ def _sample_records():
 
 
 def test_log_is_read_back_by_python_can(tmp_path):
-    can = pytest.importorskip("can", reason="python3-can (Debian) is needed for the interoperability check")
+    import can  # python3-can, installed by scripts/install-deps.sh: a missing one must fail, not skip
     path = str(tmp_path / "sylva.log")
     recs = _sample_records()
     hw.write_candump_log(path, recs)
@@ -169,7 +169,7 @@ def test_heap_machine_over_the_virtual_bus(tmp_path):
     assert machine.command({"wheel_speed_mps": 0.1}) == 2
     records = hw.read_candump_log(path)
     assert len(records) > 1000
-    can = pytest.importorskip("can", reason="python3-can (Debian) is needed for the interoperability check")
+    import can  # python3-can, installed by scripts/install-deps.sh: a missing one must fail, not skip
     msgs = list(can.CanutilsLogReader(path))
     assert len(msgs) == len(records)
     db = hw.load_heap_dbc()
