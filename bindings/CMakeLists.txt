@@ -10,10 +10,17 @@ set(registry "")
 foreach(module IN LISTS sylva_modules)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/bind_${module}.cpp")
     list(APPEND bind_sources "${CMAKE_CURRENT_SOURCE_DIR}/bind_${module}.cpp")
-    # A large module may split its bindings into bindings/<module>/*.cpp, called from bind_<module>.cpp.
-    file(GLOB extra_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/${module}/*.cpp")
-    list(APPEND bind_sources ${extra_sources})
     string(APPEND registry "SYLVA_BIND_MODULE(${module})\n")
+    # A large module splits its bindings into parts bindings/<module>/bind_<module>_<part>.cpp,
+    # each defining bind_<module>_<part>(submodule); they run after bind_<module>, in file-name
+    # order, so that parts written by different people never edit one shared file.
+    file(GLOB part_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/${module}/bind_${module}_*.cpp")
+    list(SORT part_sources)
+    foreach(part_source IN LISTS part_sources)
+      get_filename_component(part "${part_source}" NAME_WE)
+      list(APPEND bind_sources "${part_source}")
+      string(APPEND registry "SYLVA_BIND_PART(${module}, ${part})\n")
+    endforeach()
   endif()
 endforeach()
 file(GENERATE OUTPUT "${CMAKE_CURRENT_BINARY_DIR}/bind_registry.inc" CONTENT "${registry}")

@@ -7,7 +7,6 @@ using namespace sylva;
 using namespace sylva::machine;
 
 // Kinematics and hydraulics bindings live in bindings/machine/ (another part of the module).
-void bind_machine_kinematics(py::module_& m);
 
 void bind_machine(py::module_& /*root*/, py::module_& m) {
   m.doc() = "The harvester model: footprints, reach, turning radius, dimensions.";
@@ -35,5 +34,4 @@ void bind_machine(py::module_& /*root*/, py::module_& m) {
       .def_readwrite("cabin_bottom_height_m", &MachineModel::cabin_bottom_height_m)
       .def_readwrite("cabin_top_height_m", &MachineModel::cabin_top_height_m);
   sylva::bindings::addConfigYaml(cls);
-  bind_machine_kinematics(m);
 }

@@ -7,11 +7,7 @@ namespace py = pybind11;
 using namespace sylva;
 using namespace sylva::mapping;
 
-// Parts of the mapping bindings, one file each under bindings/mapping/.
-void bind_mapping_elevation(py::module_& m);
-void bind_mapping_traversability(py::module_& m);
-void bind_mapping_export(py::module_& m);
-void bind_mapping_pipeline(py::module_& m);
+// Parts of the mapping bindings, bindings/mapping/bind_mapping_*.cpp, are registered after this.
 
 void bind_mapping(py::module_& /*root*/, py::module_& m) {
   m.doc() = "Layered 2.5D grid maps, elevation, traversability and occupancy.";
@@ -52,9 +48,4 @@ void bind_mapping(py::module_& /*root*/, py::module_& m) {
         return "GridMap(" + std::to_string(g.cellsX()) + " x " + std::to_string(g.cellsY()) + " cells at " +
                std::to_string(g.resolution()) + " m, " + std::to_string(g.layerNames().size()) + " layers)";
       });
-
-  bind_mapping_elevation(m);
-  bind_mapping_traversability(m);
-  bind_mapping_export(m);
-  bind_mapping_pipeline(m);
 }

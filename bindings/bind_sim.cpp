@@ -67,8 +67,7 @@ py::dict treesArrays(const ForestWorld& w) {
 
 }  // namespace
 
-// The simulated machine's bindings live in bindings/sim/bind_sim_machine.cpp.
-void bind_sim_machine(py::module_& m);
+// The simulated machine's bindings live in bindings/sim/bind_sim_machine.cpp (registered after this).
 
 void bind_sim(py::module_& /*root*/, py::module_& m) {
   m.doc() = "Simulated forests with ground truth, a LiDAR simulator and the handheld mapping walk.";
@@ -393,6 +392,4 @@ void bind_sim(py::module_& /*root*/, py::module_& m) {
   m.def("handheld_walk_path", &handheldWalkPath, py::arg("world"), py::arg("config") = HandheldWalkConfig());
   m.def("voxel_downsample_indices", &voxelDownsampleIndices, py::arg("xyz"), py::arg("voxel_size_m"));
   m.def("mix_seed", &mixSeed, py::arg("a"), py::arg("b"));
-
-  bind_sim_machine(m);
 }

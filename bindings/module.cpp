@@ -1,5 +1,6 @@
 // The extension module sylva._sylva. Each C++ module has a bind_<module>.cpp defining
-// bind_<module>(root, submodule); the generated bind_registry.inc lists those present.
+// bind_<module>(root, submodule), optionally parts bindings/<module>/bind_<module>_<part>.cpp
+// defining bind_<module>_<part>(submodule); the generated bind_registry.inc lists those present.
 #include <pybind11/pybind11.h>
 
 #include "sylva/core/error.hpp"
@@ -8,7 +9,9 @@
 namespace py = pybind11;
 
 #define SYLVA_BIND_MODULE(name) void bind_##name(py::module_& root, py::module_& sub);
+#define SYLVA_BIND_PART(module, part) void part(py::module_& sub);
 #include "bind_registry.inc"
+#undef SYLVA_BIND_PART
 #undef SYLVA_BIND_MODULE
 
 PYBIND11_MODULE(_sylva, m) {
@@ -34,6 +37,13 @@ PYBIND11_MODULE(_sylva, m) {
     py::module_ sub = m.def_submodule(#name);            \
     bind_##name(m, sub);                                 \
   }
+  // A part extends the submodule its module's binder created just before.
+#define SYLVA_BIND_PART(module, part)                    \
+  {                                                      \
+    py::module_ sub = m.attr(#module).cast<py::module_>(); \
+    part(sub);                                           \
+  }
 #include "bind_registry.inc"
+#undef SYLVA_BIND_PART
 #undef SYLVA_BIND_MODULE
 }

@@ -12,6 +12,9 @@ find_package(ompl QUIET)
 find_package(fcl QUIET)
 find_package(mujoco QUIET)
 find_package(NLopt QUIET)
+# Localization: nanoflann k-d trees (header only) and Ceres for the pose graph of the map builder.
+find_package(nanoflann REQUIRED)
+find_package(Ceres 2.1 REQUIRED)
 
 # PCL's exported flags are never allowed to add -march=native (crashes in free(), DESIGN.md).
 if(PCL_DEFINITIONS MATCHES "march=native|mavx")

@@ -1,5 +1,5 @@
-// Python bindings of HEAP's kinematics and hydraulics (sylva::machine). Called from
-// bind_machine.cpp: bind_machine_kinematics(m).
+// Python bindings of HEAP's kinematics and hydraulics (sylva::machine), a part registered
+// after bind_machine (see bindings/CMakeLists.txt).
 #include "bind_common.hpp"
 #include "sylva/machine/heap_kinematics.hpp"
 #include "sylva/machine/hydraulics.hpp"
