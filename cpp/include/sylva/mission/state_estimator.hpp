@@ -1,0 +1,189 @@
+#pragma once
+// State estimation (paper Sec. 4 "State Estimation" and Sec. 5.2): the localization gives
+// the sensor module's (or the base's) pose in the map at a few Hz with some latency; the
+// machine gives IMU roll/pitch, yaw rate, wheel odometry and joint angles at 100 Hz. The
+// estimator fuses them into the complete machine state: the 6-DoF base pose plus joints.
+//
+//  - Planar pose (x, y, yaw): an extended Kalman filter, predicted with odometry (forward
+//    speed, yaw rate) every control cycle and corrected by localization fixes. Fixes are
+//    applied at their own timestamp (the filter re-propagates the stored odometry from
+//    there), so latency does not bias the estimate.
+//  - Fixes far outside the predicted uncertainty (Mahalanobis gate) are rejected as jumps;
+//    repeated rejections, or no accepted fix for too long, mark the localization Lost.
+//  - Roll and pitch come from the IMU (high rate, drift free w.r.t. gravity), with a slow
+//    complementary correction of the IMU's mounting offset from the fixes; height from the
+//    fixes, propagated along the pitched heading between them.
+//  - A sensor-module fix is turned into a base pose through the cabin slew joint at the
+//    fix's stamp and the sensor's extrinsic calibration (paper Sec. 5.2).
+//
+// Nothing here throws once configured: inputs that are not usable are reported in the
+// result structs, so the estimator can run inside the control loop.
+#include <Eigen/Core>
+#include <array>
+#include <cstdint>
+#include <deque>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "sylva/core/config.hpp"
+#include "sylva/core/pose.hpp"
+#include "sylva/machine/machine.hpp"
+
+namespace sylva::mission {
+
+struct StateEstimatorConfig {
+  /// Sensor module pose in the cabin frame [x, y, z, roll, pitch, yaw] (m, rad): the
+  /// simulator's "back" sensor module behind the cabin (paper Sec. 4.2, Fig. 3).
+  std::vector<double> sensor_in_cabin = {-1.75, -0.4, 3.45, 0.0, 0.0, 3.141592653589793};
+  /// 1-sigma of a localization fix; the paper's scan-to-map localization is accurate to a
+  /// few cm (Sec. 9.4), 5 cm / 0.6 deg is conservative.
+  double fix_position_sigma_m = 0.05;
+  double fix_yaw_sigma_rad = 0.01;
+  /// Odometry random walk: sigma grows as sqrt(t) * (base + per_speed * |v|) (wheel slip on
+  /// forest soil: ~10 % of the distance driven, paper Sec. 9.1 slides on wet slopes).
+  double odometry_position_sigma_m_per_sqrt_s = 0.03;
+  double odometry_position_sigma_per_speed = 0.10;
+  double odometry_yaw_sigma_rad_per_sqrt_s = 0.01;
+  /// Mahalanobis gate (chi-square, 3 DoF, p = 0.999) for accepting a fix.
+  double gate_chi2 = 16.27;
+  /// This many fixes rejected in a row mark the localization Lost (a jump that persists).
+  int max_consecutive_rejections = 5;
+  /// No accepted fix for this long: Degraded (dead reckoning), then Lost.
+  double degraded_after_s = 0.5;
+  double lost_after_s = 3.0;
+  /// Odometry kept for re-propagating late fixes (s); older fixes are rejected as stale.
+  double history_s = 2.0;
+  /// Complementary filter gain (per fix) for the IMU roll/pitch offset; 0 = IMU only.
+  double tilt_offset_gain = 0.02;
+  /// Height: weight of a fix's z against the propagated height.
+  double height_gain = 0.3;
+  /// update(): take the machine's own base pose as a fix at this period (0 = every cycle)
+  /// when the machine does not flag it (kFaultLocalizationLost); 10 Hz like the sensor module.
+  bool use_machine_pose_as_fix = true;
+  double machine_fix_period_s = 0.1;
+
+  void visitFields(FieldVisitor& v);
+  void validate() const;
+};
+
+enum class LocalizationStatus : std::uint8_t { Uninitialized = 0, Ok = 1, Degraded = 2, Lost = 3 };
+const char* toString(LocalizationStatus status);
+
+enum class FixFrame : std::uint8_t { Base = 0, SensorModule = 1 };
+
+struct LocalizationFix {
+  double stamp_s = 0.0;
+  Pose3 pose;                  ///< pose of `frame` in the map frame
+  FixFrame frame = FixFrame::Base;
+  double position_sigma_m = 0.0;  ///< <= 0: the config's sigma
+  double yaw_sigma_rad = 0.0;
+};
+
+enum class FixStatus : std::uint8_t { Accepted = 0, Initialized = 1, RejectedJump = 2, RejectedStale = 3, RejectedInvalid = 4 };
+const char* toString(FixStatus status);
+
+struct FixResult {
+  FixStatus status = FixStatus::RejectedInvalid;
+  double mahalanobis2 = 0.0;                              ///< squared Mahalanobis distance of the innovation
+  Eigen::Vector3d innovation = Eigen::Vector3d::Zero();   ///< fix - prediction (x, y, yaw)
+};
+
+/// The complete machine state (paper Sec. 4): 6-DoF base pose plus joints.
+struct EstimatedState {
+  double time_s = 0.0;
+  Pose3 base_pose;                      ///< base in the map frame
+  Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();  ///< of (x, y, yaw)
+  double forward_speed_mps = 0.0;
+  double yaw_rate_radps = 0.0;
+  double cabin_yaw_rad = 0.0;
+  Pose3 cabin_pose;                     ///< cabin frame in the map (base * slew)
+  Pose3 sensor_pose;                    ///< sensor module in the map
+  std::array<machine::LegState, machine::kLegCount> legs{};
+  machine::ArmState arm;
+  LocalizationStatus localization = LocalizationStatus::Uninitialized;
+  double last_fix_s = -1.0;             ///< stamp of the last accepted fix (-1: none)
+  int consecutive_rejections = 0;
+  int fixes_accepted = 0;
+  int fixes_rejected = 0;
+  /// Position 1-sigma (m): sqrt of the largest eigenvalue of the x-y covariance.
+  double positionSigmaM() const;
+};
+
+class StateEstimator {
+ public:
+  explicit StateEstimator(StateEstimatorConfig config = StateEstimatorConfig{});
+
+  /// Starts at a known base pose (e.g. the mission's start); clears the history.
+  void reset(const Pose3& base_pose, double time_s);
+  /// Proprioceptive update (every control cycle): predicts the planar pose with odometry,
+  /// takes roll/pitch from the IMU and copies the joints. Ignored if `state.valid` is false
+  /// or time goes backwards.
+  void addMachineState(const machine::MachineState& state);
+  /// A localization fix; late fixes (within history_s) are applied at their stamp.
+  FixResult addFix(const LocalizationFix& fix);
+  /// addMachineState() plus, if configured, the machine's own base_pose as a fix (the
+  /// simulator's and the CAN machine's localization source); returns the estimate.
+  const EstimatedState& update(const machine::MachineState& state);
+  /// Accepts the next fix whatever the gate says (an operator confirmed the pose).
+  void relocalize() { force_next_fix_ = true; }
+
+  const EstimatedState& estimate() const { return estimate_; }
+  /// `state` with the estimated base pose, and kFaultLocalizationLost set exactly when the
+  /// estimate is Lost or uninitialized (the mission stops the machine on it).
+  machine::MachineState fused(const machine::MachineState& state) const;
+  const StateEstimatorConfig& config() const { return config_; }
+  const Pose3& sensorInCabin() const { return sensor_in_cabin_; }
+
+ private:
+  struct Step {
+    double t_s;
+    Eigen::Vector3d x;       // after the step
+    Eigen::Matrix3d P;
+    double v, w, pitch, dt, cabin_yaw;
+  };
+  void propagate(Eigen::Vector3d& x, Eigen::Matrix3d& P, double v, double w, double pitch, double dt) const;
+  void refreshPose();
+  void refreshStatus(double now_s);
+
+  StateEstimatorConfig config_;
+  Pose3 sensor_in_cabin_;
+  EstimatedState estimate_;
+  Eigen::Vector3d x_ = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d P_ = Eigen::Matrix3d::Zero();
+  double z_ = 0.0;
+  double roll_ = 0.0, pitch_ = 0.0;
+  Eigen::Vector2d tilt_offset_ = Eigen::Vector2d::Zero();  // fix (roll, pitch) - IMU
+  std::deque<Step> history_;
+  bool initialized_ = false;
+  bool have_state_ = false;
+  bool force_next_fix_ = false;
+  double last_machine_fix_s_ = -1e9;
+};
+
+/// A Machine that forwards to another and reports the estimator's fused state: mission
+/// code written against machine::Machine gets the estimated pose (and a
+/// kFaultLocalizationLost when the localization is lost) without knowing about it.
+class EstimatingMachine final : public machine::Machine {
+ public:
+  EstimatingMachine(std::shared_ptr<machine::Machine> inner, StateEstimatorConfig config = StateEstimatorConfig{});
+  machine::MachineState state() const override { return fused_; }
+  machine::CommandStatus command(const machine::MachineCommand& command) noexcept override;
+  bool advance() noexcept override;
+  double controlPeriodS() const override { return inner_->controlPeriodS(); }
+  std::vector<std::string> lidarIds() const override { return inner_->lidarIds(); }
+  bool latestScan(const std::string& sensor_id, double after_s, machine::LidarScan& scan) override {
+    return inner_->latestScan(sensor_id, after_s, scan);
+  }
+  void operatorStop(bool engaged) noexcept override;
+  const StateEstimator& estimator() const { return estimator_; }
+  StateEstimator& estimator() { return estimator_; }
+  machine::Machine& inner() { return *inner_; }
+
+ private:
+  std::shared_ptr<machine::Machine> inner_;
+  StateEstimator estimator_;
+  machine::MachineState fused_;
+};
+
+}  // namespace sylva::mission

@@ -1,0 +1,234 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <memory>
+#include <random>
+
+#include "sylva/core/config.hpp"
+#include "sylva/core/error.hpp"
+#include "sylva/mission/state_estimator.hpp"
+#include "sylva/sim/simulated_machine.hpp"
+
+using namespace sylva;
+using namespace sylva::mission;
+
+namespace {
+
+/// A machine state on a circle of radius `r` driven at `v`, with IMU roll/pitch.
+machine::MachineState circleState(double t, double v, double r, double roll, double pitch) {
+  machine::MachineState s;
+  s.valid = true;
+  s.time_s = t;
+  const double w = v / r;
+  const double yaw = w * t;
+  s.base_pose = Pose3::fromRpy(Eigen::Vector3d(r * std::sin(yaw), r - r * std::cos(yaw), 0.5), roll, pitch, yaw);
+  s.forward_speed_mps = v;
+  s.yaw_rate_radps = w;
+  s.imu.roll_rad = roll;
+  s.imu.pitch_rad = pitch;
+  s.cabin_yaw_rad = 0.3;
+  s.arm.boom_rad = 0.7;
+  return s;
+}
+
+StateEstimatorConfig quietConfig() {
+  StateEstimatorConfig c;
+  c.use_machine_pose_as_fix = false;
+  return c;
+}
+
+}  // namespace
+
+TEST(StateEstimator, ConfigValidationNamesTheField) {
+  StateEstimatorConfig c;
+  c.sensor_in_cabin = {1.0, 2.0};
+  try {
+    c.validate();
+    FAIL() << "expected InvalidArgument";
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("sensor_in_cabin"), std::string::npos);
+  }
+  c = StateEstimatorConfig{};
+  c.lost_after_s = 0.1;  // below degraded_after_s
+  EXPECT_THROW(c.validate(), InvalidArgument);
+  c = StateEstimatorConfig{};
+  c.fix_position_sigma_m = -1.0;
+  EXPECT_THROW(StateEstimator{c}, InvalidArgument);
+  // YAML round trip.
+  StateEstimatorConfig d;
+  d.gate_chi2 = 9.0;
+  const auto back = configFromYaml<StateEstimatorConfig>(configToYaml(d));
+  EXPECT_DOUBLE_EQ(back.gate_chi2, 9.0);
+}
+
+TEST(StateEstimator, FusesFixesOdometryImuAndJoints) {
+  StateEstimator est(quietConfig());
+  EXPECT_EQ(est.estimate().localization, LocalizationStatus::Uninitialized);
+  std::mt19937 rng(3);
+  std::normal_distribution<double> noise(0.0, 0.05);
+  double max_err = 0.0, sum_sq = 0.0;
+  int n = 0;
+  for (int i = 0; i <= 1000; ++i) {  // 10 s at 100 Hz, fixes at 10 Hz with 5 cm noise
+    const double t = 0.01 * i;
+    const auto s = circleState(t, 1.0, 10.0, 0.05, -0.08);
+    est.addMachineState(s);
+    if (i % 10 == 0) {
+      LocalizationFix fix;
+      fix.stamp_s = t;
+      fix.pose = s.base_pose;
+      fix.pose.translation += Eigen::Vector3d(noise(rng), noise(rng), 0.0);
+      const FixResult r = est.addFix(fix);
+      EXPECT_TRUE(r.status == FixStatus::Accepted || r.status == FixStatus::Initialized) << toString(r.status);
+    }
+    if (t > 2.0) {
+      const double err = (est.estimate().base_pose.translation - s.base_pose.translation).head<2>().norm();
+      max_err = std::max(max_err, err);
+      sum_sq += err * err;
+      ++n;
+    }
+  }
+  const auto& e = est.estimate();
+  EXPECT_EQ(e.localization, LocalizationStatus::Ok);
+  // Below the fixes' own 2D error (RMS 7 cm), never far off.
+  EXPECT_LT(std::sqrt(sum_sq / n), 0.05);
+  EXPECT_LT(max_err, 0.15);
+  const Eigen::Vector3d rpy = e.base_pose.rpy();
+  EXPECT_NEAR(rpy.x(), 0.05, 1e-3);   // roll from the IMU
+  EXPECT_NEAR(rpy.y(), -0.08, 1e-3);  // pitch from the IMU
+  EXPECT_NEAR(rpy.z(), wrapAngle(1.0), 0.02);
+  EXPECT_DOUBLE_EQ(e.arm.boom_rad, 0.7);  // joints copied
+  EXPECT_DOUBLE_EQ(e.cabin_yaw_rad, 0.3);
+  // Cabin and sensor module poses follow from the slew joint and the extrinsics.
+  const Pose3 sensor = e.base_pose * Pose3::fromRpy(Eigen::Vector3d::Zero(), 0, 0, 0.3) * est.sensorInCabin();
+  EXPECT_LT((sensor.translation - e.sensor_pose.translation).norm(), 1e-9);
+  EXPECT_GT(e.fixes_accepted, 90);
+  EXPECT_GT(e.positionSigmaM(), 0.0);
+  EXPECT_LT(e.positionSigmaM(), 0.05);
+}
+
+TEST(StateEstimator, SensorModuleFixGivesTheBasePose) {
+  StateEstimator est(quietConfig());
+  const auto s = circleState(0.0, 0.0, 10.0, 0.0, 0.0);
+  est.addMachineState(s);
+  LocalizationFix fix;
+  fix.stamp_s = 0.0;
+  fix.frame = FixFrame::SensorModule;
+  fix.pose = s.base_pose * Pose3::fromRpy(Eigen::Vector3d::Zero(), 0, 0, s.cabin_yaw_rad) * est.sensorInCabin();
+  EXPECT_EQ(est.addFix(fix).status, FixStatus::Initialized);
+  EXPECT_LT((est.estimate().base_pose.translation - s.base_pose.translation).head<2>().norm(), 1e-9);
+  EXPECT_NEAR(est.estimate().base_pose.rpy().z(), s.base_pose.rpy().z(), 1e-9);
+}
+
+TEST(StateEstimator, LateFixIsAppliedAtItsStamp) {
+  // Odometry has a 5 % speed bias; a fix 0.3 s old must pull the estimate to truth now.
+  StateEstimator est(quietConfig());
+  est.reset(circleState(0.0, 1.0, 10.0, 0, 0).base_pose, 0.0);
+  for (int i = 1; i <= 300; ++i) {
+    auto s = circleState(0.01 * i, 1.0, 10.0, 0, 0);
+    s.forward_speed_mps *= 1.05;
+    est.addMachineState(s);
+    if (i >= 30 && i % 10 == 0) {
+      LocalizationFix fix;
+      fix.stamp_s = 0.01 * (i - 30);
+      fix.pose = circleState(fix.stamp_s, 1.0, 10.0, 0, 0).base_pose;
+      EXPECT_EQ(est.addFix(fix).status, FixStatus::Accepted);
+    }
+  }
+  const auto truth = circleState(3.0, 1.0, 10.0, 0, 0).base_pose;
+  const double err = (est.estimate().base_pose.translation - truth.translation).head<2>().norm();
+  EXPECT_LT(err, 0.04);  // dead reckoning alone: 0.15 m
+  LocalizationFix stale;
+  stale.stamp_s = 0.5;  // older than history_s
+  stale.pose = truth;
+  EXPECT_EQ(est.addFix(stale).status, FixStatus::RejectedStale);
+  LocalizationFix bad;
+  bad.stamp_s = 3.0;
+  bad.pose.translation.x() = std::nan("");
+  EXPECT_EQ(est.addFix(bad).status, FixStatus::RejectedInvalid);
+}
+
+TEST(StateEstimator, RejectsJumpsAndDeclaresLostWhenTheyPersist) {
+  StateEstimatorConfig c = quietConfig();
+  c.max_consecutive_rejections = 3;
+  StateEstimator est(c);
+  est.reset(circleState(0.0, 1.0, 10.0, 0, 0).base_pose, 0.0);
+  int rejected = 0;
+  for (int i = 1; i <= 200; ++i) {
+    const auto s = circleState(0.01 * i, 1.0, 10.0, 0, 0);
+    est.addMachineState(s);
+    if (i % 10 != 0) continue;
+    LocalizationFix fix;
+    fix.stamp_s = s.time_s;
+    fix.pose = s.base_pose;
+    if (i >= 100 && i < 150) fix.pose.translation.x() += 2.0;  // the localization jumps by 2 m for 0.5 s
+    const FixResult r = est.addFix(fix);
+    if (i >= 100 && i < 150) {
+      EXPECT_EQ(r.status, FixStatus::RejectedJump);
+      EXPECT_GT(r.mahalanobis2, c.gate_chi2);
+      ++rejected;
+      // The estimate does not follow the jump.
+      EXPECT_LT((est.estimate().base_pose.translation - s.base_pose.translation).head<2>().norm(), 0.1);
+      if (rejected >= 3) {
+        EXPECT_EQ(est.estimate().localization, LocalizationStatus::Lost);
+      }
+    } else {
+      EXPECT_EQ(r.status, FixStatus::Accepted) << "at i=" << i;
+    }
+  }
+  EXPECT_EQ(rejected, 5);
+  EXPECT_EQ(est.estimate().localization, LocalizationStatus::Ok);  // good fixes recover it
+  // relocalize() accepts the next fix even far outside the gate.
+  LocalizationFix moved;
+  moved.stamp_s = 2.0;
+  moved.pose = circleState(2.0, 1.0, 10.0, 0, 0).base_pose;
+  moved.pose.translation.y() += 5.0;
+  EXPECT_EQ(est.addFix(moved).status, FixStatus::RejectedJump);
+  est.relocalize();
+  EXPECT_EQ(est.addFix(moved).status, FixStatus::Accepted);
+}
+
+TEST(StateEstimator, DropoutDegradesThenLosesAndFusedStateFlagsIt) {
+  StateEstimatorConfig c;  // takes the machine pose as fix unless the machine flags it
+  StateEstimator est(c);
+  machine::MachineState s;
+  for (int i = 0; i <= 500; ++i) {
+    s = circleState(0.01 * i, 1.0, 10.0, 0, 0);
+    if (i > 100) s.faults |= machine::kFaultLocalizationLost;  // the pose source drops out at 1 s
+    est.update(s);
+    if (i == 100) {
+      EXPECT_EQ(est.estimate().localization, LocalizationStatus::Ok);
+    }
+    if (i == 200) {
+      EXPECT_EQ(est.estimate().localization, LocalizationStatus::Degraded);
+    }
+  }
+  EXPECT_EQ(est.estimate().localization, LocalizationStatus::Lost);  // 4 s without a fix
+  // Dead reckoning kept the estimate close (perfect odometry here) while the uncertainty grew.
+  EXPECT_LT((est.estimate().base_pose.translation - s.base_pose.translation).head<2>().norm(), 0.05);
+  EXPECT_GT(est.estimate().positionSigmaM(), 0.1);
+  const machine::MachineState f = est.fused(s);
+  EXPECT_NE(f.faults & machine::kFaultLocalizationLost, 0u);
+  // Fixes come back: the state is Ok and the fused state clears the flag.
+  for (int i = 501; i <= 520; ++i) {
+    s = circleState(0.01 * i, 1.0, 10.0, 0, 0);
+    est.update(s);
+  }
+  EXPECT_EQ(est.estimate().localization, LocalizationStatus::Ok);
+  EXPECT_EQ(est.fused(s).faults & machine::kFaultLocalizationLost, 0u);
+}
+
+TEST(EstimatingMachine, WrapsTheSimulatedMachine) {
+  auto sim = std::make_shared<sim::SimulatedMachine>();
+  EstimatingMachine m(sim);
+  machine::MachineCommand cmd;
+  cmd.wheel_speed_mps = 1.0;
+  m.command(cmd);
+  for (int i = 0; i < 200; ++i) ASSERT_TRUE(m.advance());
+  const auto st = m.state();
+  EXPECT_EQ(m.estimator().estimate().localization, LocalizationStatus::Ok);
+  EXPECT_LT((st.base_pose.translation - sim->truePose().translation).norm(), 0.05);
+  EXPECT_EQ(st.faults & machine::kFaultLocalizationLost, 0u);
+  EXPECT_GT(st.base_pose.translation.x(), 0.5);  // it drove
+  EXPECT_EQ(m.lidarIds().size(), 0u);            // forwarded (no world: no LiDARs)
+  EXPECT_THROW(EstimatingMachine(nullptr), InvalidArgument);
+}
