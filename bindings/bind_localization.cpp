@@ -1,0 +1,151 @@
+// Python bindings of sylva::localization (part A): voxel maps, point-to-plane ICP,
+// deskewing, the map-based localizer and re-localization. Part B (odometry, map
+// building) registers itself in bindings/localization/bind_localization_mapping.cpp.
+#include <memory>
+
+#include "bind_common.hpp"
+#include "sylva/core/error.hpp"
+#include "sylva/localization/point_to_plane_icp.hpp"
+#include "sylva/localization/voxel_map.hpp"
+
+namespace py = pybind11;
+using namespace sylva;
+using namespace sylva::localization;
+
+namespace {
+
+using Array3 = py::array_t<double, py::array::c_style | py::array::forcecast>;
+
+// (N, 3) array -> 3 x N matrix; ValueError naming `what` for a wrong shape.
+Eigen::Matrix3Xd pointsFromArray(const Array3& a, const char* what) {
+  if (a.ndim() != 2 || a.shape(1) != 3)
+    throw InvalidArgument(std::string(what) + ": expected an (N, 3) array, got ndim=" + std::to_string(a.ndim()));
+  const auto n = static_cast<Eigen::Index>(a.shape(0));
+  Eigen::Matrix3Xd m(3, n);
+  const double* d = a.data();
+  for (Eigen::Index i = 0; i < n; ++i) m.col(i) = Eigen::Vector3d(d[3 * i], d[3 * i + 1], d[3 * i + 2]);
+  return m;
+}
+
+Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> toRows(const Eigen::Matrix3Xd& m) { return m.transpose(); }
+
+py::dict healthDict(const IcpHealth& h) {
+  py::dict d;
+  d["converged"] = h.converged;
+  d["too_few_correspondences"] = h.too_few_correspondences;
+  d["low_overlap"] = h.low_overlap;
+  d["high_residual"] = h.high_residual;
+  d["degenerate"] = h.degenerate;
+  d["pose_jump"] = h.pose_jump;
+  return d;
+}
+
+}  // namespace
+
+void bind_localization(py::module_& /*root*/, py::module_& m) {
+  m.doc() = "Scan-to-map localization: voxel maps, point-to-plane ICP with health checks, deskewing, "
+            "IcpLocalizer and re-localization (paper Sec. 5).";
+
+  m.def("voxel_downsample", [](const Array3& pts, double voxel) { return toRows(voxelDownsample(pointsFromArray(pts, "points"), voxel)); },
+        py::arg("points"), py::arg("voxel_size_m"), "Centroid per occupied voxel of an (N, 3) array.");
+
+  py::class_<VoxelMapConfig> vmc(m, "VoxelMapConfig", "Voxel size and normal estimation of a VoxelMap.");
+  vmc.def(py::init<>())
+      .def_readwrite("voxel_size_m", &VoxelMapConfig::voxel_size_m)
+      .def_readwrite("normal_neighbours", &VoxelMapConfig::normal_neighbours)
+      .def_readwrite("normal_radius_m", &VoxelMapConfig::normal_radius_m);
+  bindings::addConfigYaml(vmc);
+
+  py::class_<VoxelMap, std::shared_ptr<VoxelMap>>(m, "VoxelMap",
+                                                  "Voxel centroids with normals and a k-d tree (ICP target).")
+      .def_static("build", [](const PointCloud& c, const VoxelMapConfig& cfg) { return std::make_shared<VoxelMap>(VoxelMap::build(c, cfg)); },
+                  py::arg("cloud"), py::arg("config") = VoxelMapConfig())
+      .def_static("from_points", [](const Array3& p, const VoxelMapConfig& cfg) {
+                    return std::make_shared<VoxelMap>(VoxelMap::build(pointsFromArray(p, "points"), cfg)); },
+                  py::arg("points"), py::arg("config") = VoxelMapConfig())
+      .def("__len__", &VoxelMap::size)
+      .def_property_readonly("size", &VoxelMap::size)
+      .def_property_readonly("points", [](const VoxelMap& v) { return toRows(v.points()); })
+      .def_property_readonly("normals", [](const VoxelMap& v) { return toRows(v.normals()); })
+      .def_property_readonly("normal_valid", &VoxelMap::normalValid)
+      .def_property_readonly("planarity", &VoxelMap::planarity)
+      .def_property_readonly("origin", &VoxelMap::origin)
+      .def_property_readonly("config", &VoxelMap::config)
+      .def("nearest", [](const VoxelMap& v, const Eigen::Vector3d& q) -> py::object {
+             std::size_t i = 0;
+             double d2 = 0;
+             if (!v.nearest(q, i, d2)) return py::none();
+             return py::make_tuple(i, std::sqrt(d2)); },
+           py::arg("query"), "(index, distance_m) of the nearest centroid, None for an empty map.")
+      .def("knn", [](const VoxelMap& v, const Eigen::Vector3d& q, std::size_t k) { return v.knn(q, k); },
+           py::arg("query"), py::arg("k"));
+
+  py::enum_<IcpStatus>(m, "IcpStatus")
+      .value("OK", IcpStatus::Ok)
+      .value("NOT_CONVERGED", IcpStatus::NotConverged)
+      .value("TOO_FEW_CORRESPONDENCES", IcpStatus::TooFewCorrespondences)
+      .value("LOW_OVERLAP", IcpStatus::LowOverlap)
+      .value("HIGH_RESIDUAL", IcpStatus::HighResidual)
+      .value("DEGENERATE", IcpStatus::Degenerate)
+      .value("POSE_JUMP", IcpStatus::PoseJump)
+      .value("INVALID_INPUT", IcpStatus::InvalidInput);
+
+  py::class_<IcpConfig> ic(m, "IcpConfig", "Point-to-plane ICP: iterations, kernel, convergence and health thresholds.");
+  ic.def(py::init<>())
+      .def_readwrite("max_iterations", &IcpConfig::max_iterations)
+      .def_readwrite("max_correspondence_distance_m", &IcpConfig::max_correspondence_distance_m)
+      .def_readwrite("robust_kernel", &IcpConfig::robust_kernel)
+      .def_readwrite("kernel_scale_m", &IcpConfig::kernel_scale_m)
+      .def_readwrite("convergence_translation_m", &IcpConfig::convergence_translation_m)
+      .def_readwrite("convergence_rotation_rad", &IcpConfig::convergence_rotation_rad)
+      .def_readwrite("min_correspondences", &IcpConfig::min_correspondences)
+      .def_readwrite("inlier_distance_m", &IcpConfig::inlier_distance_m)
+      .def_readwrite("min_inlier_ratio", &IcpConfig::min_inlier_ratio)
+      .def_readwrite("max_rmse_m", &IcpConfig::max_rmse_m)
+      .def_readwrite("min_translation_information", &IcpConfig::min_translation_information)
+      .def_readwrite("min_rotation_information_m2", &IcpConfig::min_rotation_information_m2)
+      .def_readwrite("max_pose_jump_m", &IcpConfig::max_pose_jump_m)
+      .def_readwrite("max_pose_jump_rad", &IcpConfig::max_pose_jump_rad)
+      .def_readwrite("min_planarity", &IcpConfig::min_planarity);
+  bindings::addConfigYaml(ic);
+
+  py::class_<IcpResult>(m, "IcpResult", "Outcome of one ICP alignment with its health checks.")
+      .def_readonly("status", &IcpResult::status)
+      .def_property_readonly("status_name", [](const IcpResult& r) { return std::string(icpStatusName(r.status)); })
+      .def_readonly("pose", &IcpResult::pose)
+      .def_readonly("covariance", &IcpResult::covariance)
+      .def_readonly("hessian", &IcpResult::hessian)
+      .def_readonly("iterations", &IcpResult::iterations)
+      .def_readonly("correspondences", &IcpResult::correspondences)
+      .def_readonly("inlier_ratio", &IcpResult::inlier_ratio)
+      .def_readonly("rmse_m", &IcpResult::rmse_m)
+      .def_readonly("fitness_m", &IcpResult::fitness_m)
+      .def_readonly("translation_eigenvalues", &IcpResult::translation_eigenvalues)
+      .def_readonly("rotation_eigenvalues", &IcpResult::rotation_eigenvalues)
+      .def_readonly("weakest_direction", &IcpResult::weakest_direction)
+      .def_readonly("jump_m", &IcpResult::jump_m)
+      .def_readonly("jump_rad", &IcpResult::jump_rad)
+      .def_property_readonly("health", [](const IcpResult& r) { return healthDict(r.health); })
+      .def("ok", &IcpResult::ok)
+      .def("__repr__", [](const IcpResult& r) {
+        return "IcpResult(status=" + std::string(icpStatusName(r.status)) + ", iterations=" +
+               std::to_string(r.iterations) + ", inlier_ratio=" + std::to_string(r.inlier_ratio) +
+               ", rmse_m=" + std::to_string(r.rmse_m) + ")";
+      });
+
+  py::class_<PointToPlaneIcp>(m, "PointToPlaneIcp", "Point-to-plane ICP against a VoxelMap.")
+      .def(py::init<IcpConfig>(), py::arg("config") = IcpConfig())
+      .def_property_readonly("config", &PointToPlaneIcp::config)
+      .def("align", [](const PointToPlaneIcp& icp, const VoxelMap& map, const Array3& src, const Pose3& guess) {
+             const Eigen::Matrix3Xd p = pointsFromArray(src, "source");
+             py::gil_scoped_release release;
+             return icp.align(map, p, guess); },
+           py::arg("target"), py::arg("source"), py::arg("initial_guess") = Pose3(),
+           "Aligns an (N, 3) source array (source frame) to the map; returns an IcpResult.")
+      .def("align_cloud", [](const PointToPlaneIcp& icp, const VoxelMap& map, const PointCloud& src, const Pose3& guess) {
+             py::gil_scoped_release release;
+             return icp.align(map, src, guess); },
+           py::arg("target"), py::arg("source"), py::arg("initial_guess") = Pose3(),
+           "Aligns a PointCloud (its origin relative to the map's origin is honoured).");
+
+}
