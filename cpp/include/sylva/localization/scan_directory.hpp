@@ -1,0 +1,79 @@
+#pragma once
+// The scans directory: a recorded (or simulated) LiDAR sequence on disk, the input of
+// `sylva build-map` and `sylva localize` (format in docs/map_building.md):
+//
+//   DIR/scan_000000.las, scan_000001.las, ...  one revolution each, LAS 1.4 point format 6,
+//       points in the sensor frame, gps_time = the point's measurement time (s), intensity;
+//   DIR/trajectory.csv  (optional) ground-truth sensor poses, one row per scan;
+//   DIR/odometry.csv    (optional) the motion prior (wheel / IMU odometry), one row per scan.
+//
+// Pose CSV: header `index,time_s,x,y,z,qx,qy,qz,qw`; `index` is the scan number (the digits of
+// its file name), time the scan's start time, (x, y, z, q) the sensor pose in the map/odom
+// frame. Rows need not cover every scan; readers look poses up by index.
+#include <cstddef>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "sylva/core/point_cloud.hpp"
+#include "sylva/core/pose.hpp"
+
+namespace sylva::localization {
+
+struct StampedPose {
+  std::size_t index = 0;  ///< scan number
+  double time_s = 0.0;
+  Pose3 pose;
+};
+
+/// Reads a pose CSV (see the file comment). IoError naming the file and line on bad input
+/// (missing/extra columns, non-finite numbers, a zero quaternion, duplicate index).
+std::vector<StampedPose> readPoseCsv(const std::string& path);
+/// Writes a pose CSV (17 significant digits, so a round trip is exact). IoError on failure.
+void writePoseCsv(const std::string& path, const std::vector<StampedPose>& poses);
+
+/// File name of scan `index`: "scan_000042.las".
+std::string scanFileName(std::size_t index);
+
+/// What a scans directory holds (the scans themselves are read on demand).
+class ScanDirectory {
+ public:
+  /// Lists DIR/scan_*.las (sorted by index) and reads trajectory.csv / odometry.csv when
+  /// present. IoError if DIR is not a directory, has no scans, or a CSV is malformed;
+  /// a CSV row whose index has no scan file is an error too (a mixed-up directory).
+  static ScanDirectory open(const std::string& directory);
+
+  const std::string& directory() const { return directory_; }
+  std::size_t size() const { return indices_.size(); }
+  bool empty() const { return indices_.empty(); }
+  /// Scan numbers in increasing order (usually 0..N-1, gaps allowed).
+  const std::vector<std::size_t>& indices() const { return indices_; }
+  std::string scanPath(std::size_t i) const;  ///< path of the i-th scan (i < size())
+  /// Reads the i-th scan: sensor-frame points with timestamps (not re-centred). IoError on a
+  /// bad file; InvalidArgument if i >= size().
+  PointCloud readScan(std::size_t i) const;
+
+  bool hasTrajectory() const { return !trajectory_.empty(); }
+  bool hasOdometry() const { return !odometry_.empty(); }
+  const std::vector<StampedPose>& trajectory() const { return trajectory_; }
+  const std::vector<StampedPose>& odometry() const { return odometry_; }
+  /// Pose of scan number `index` in trajectory/odometry; false if that row is absent.
+  bool trajectoryPose(std::size_t index, StampedPose& out) const;
+  bool odometryPose(std::size_t index, StampedPose& out) const;
+
+ private:
+  std::string directory_;
+  std::vector<std::size_t> indices_;
+  std::vector<std::string> files_;  // file name of each scan, same order as indices_
+  std::vector<StampedPose> trajectory_, odometry_;
+  std::map<std::size_t, std::size_t> trajectory_row_, odometry_row_;
+};
+
+/// Writes a scans directory (creates DIR; existing scan_*.las and CSVs in it are replaced).
+/// `trajectory` / `odometry` may be empty (not written) or hold one pose per scan. Scans
+/// need timestamps (InvalidArgument otherwise, naming the scan); IoError on write failure.
+void writeScanDirectory(const std::string& directory, const std::vector<PointCloud>& scans,
+                        const std::vector<double>& time_s, const std::vector<Pose3>& trajectory,
+                        const std::vector<Pose3>& odometry);
+
+}  // namespace sylva::localization

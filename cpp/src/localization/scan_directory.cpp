@@ -1,0 +1,210 @@
+// The scans directory: LAS scans + pose CSVs (docs/map_building.md).
+#include "sylva/localization/scan_directory.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <regex>
+#include <sstream>
+
+#include "sylva/core/error.hpp"
+#include "sylva/io/point_cloud_io.hpp"
+
+namespace sylva::localization {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+const char* const kPoseHeader = "index,time_s,x,y,z,qx,qy,qz,qw";
+
+std::string trim(const std::string& s) {
+  const auto b = s.find_first_not_of(" \t\r");
+  if (b == std::string::npos) return "";
+  const auto e = s.find_last_not_of(" \t\r");
+  return s.substr(b, e - b + 1);
+}
+
+}  // namespace
+
+std::vector<StampedPose> readPoseCsv(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw IoError(path, "cannot open pose CSV");
+  std::vector<StampedPose> out;
+  std::string line;
+  std::int64_t offset = 0;
+  int line_no = 0;
+  bool header_seen = false;
+  std::map<std::size_t, int> seen;
+  while (std::getline(in, line)) {
+    ++line_no;
+    const std::int64_t line_offset = offset;
+    offset += static_cast<std::int64_t>(line.size()) + 1;
+    const std::string t = trim(line);
+    if (t.empty() || t[0] == '#') continue;
+    if (!header_seen) {
+      std::string h = t;
+      h.erase(std::remove(h.begin(), h.end(), ' '), h.end());
+      if (h != kPoseHeader)
+        throw IoError(path, line_offset, "line " + std::to_string(line_no) + ": expected the header '" + kPoseHeader + "'");
+      header_seen = true;
+      continue;
+    }
+    std::vector<std::string> cells;
+    std::stringstream ss(t);
+    std::string cell;
+    while (std::getline(ss, cell, ',')) cells.push_back(trim(cell));
+    const std::string where = "line " + std::to_string(line_no) + ": ";
+    if (cells.size() != 9)
+      throw IoError(path, line_offset, where + "expected 9 columns (" + kPoseHeader + "), got " + std::to_string(cells.size()));
+    double v[9];
+    for (std::size_t c = 0; c < 9; ++c) {
+      char* end = nullptr;
+      v[c] = std::strtod(cells[c].c_str(), &end);
+      if (cells[c].empty() || end == nullptr || *end != '\0' || !std::isfinite(v[c]))
+        throw IoError(path, line_offset, where + "column " + std::to_string(c + 1) + " is not a finite number: '" + cells[c] + "'");
+    }
+    if (v[0] < 0.0 || v[0] != std::floor(v[0]) || v[0] > 1e12)
+      throw IoError(path, line_offset, where + "index must be a non-negative integer");
+    const Eigen::Quaterniond q(v[8], v[5], v[6], v[7]);
+    if (q.norm() < 1e-6) throw IoError(path, line_offset, where + "the quaternion is zero");
+    StampedPose p;
+    p.index = static_cast<std::size_t>(v[0]);
+    p.time_s = v[1];
+    p.pose = Pose3(Eigen::Vector3d(v[2], v[3], v[4]), q);
+    if (seen.count(p.index))
+      throw IoError(path, line_offset, where + "index " + std::to_string(p.index) + " repeats line " + std::to_string(seen[p.index]));
+    seen[p.index] = line_no;
+    out.push_back(p);
+  }
+  if (!header_seen) throw IoError(path, "empty pose CSV (no header '" + std::string(kPoseHeader) + "')");
+  return out;
+}
+
+void writePoseCsv(const std::string& path, const std::vector<StampedPose>& poses) {
+  std::ofstream out(path, std::ios::trunc);
+  if (!out) throw IoError(path, "cannot create pose CSV");
+  out << kPoseHeader << '\n';
+  char buf[512];
+  for (const StampedPose& p : poses) {
+    const Eigen::Quaterniond& q = p.pose.rotation;
+    std::snprintf(buf, sizeof(buf), "%zu,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g,%.17g\n", p.index, p.time_s,
+                  p.pose.translation.x(), p.pose.translation.y(), p.pose.translation.z(), q.x(), q.y(), q.z(), q.w());
+    out << buf;
+  }
+  out.flush();
+  if (!out) throw IoError(path, "write failed");
+}
+
+std::string scanFileName(std::size_t index) {
+  char buf[64];
+  std::snprintf(buf, sizeof(buf), "scan_%06zu.las", index);
+  return buf;
+}
+
+ScanDirectory ScanDirectory::open(const std::string& directory) {
+  std::error_code ec;
+  if (!fs::is_directory(directory, ec)) throw IoError(directory, "not a directory (expected a scans directory)");
+  ScanDirectory d;
+  d.directory_ = directory;
+  const std::regex name_re("scan_([0-9]+)\\.las", std::regex::icase);
+  std::vector<std::pair<std::size_t, std::string>> found;
+  for (const auto& entry : fs::directory_iterator(directory)) {
+    if (!entry.is_regular_file()) continue;
+    std::smatch m;
+    const std::string name = entry.path().filename().string();
+    if (std::regex_match(name, m, name_re)) found.emplace_back(static_cast<std::size_t>(std::stoull(m[1].str())), name);
+  }
+  std::sort(found.begin(), found.end());
+  for (const auto& f : found) {
+    d.indices_.push_back(f.first);
+    d.files_.push_back(f.second);
+  }
+  if (d.indices_.empty()) throw IoError(directory, "no scan_NNNNNN.las files in the scans directory");
+  for (std::size_t i = 1; i < d.indices_.size(); ++i)
+    if (d.indices_[i] == d.indices_[i - 1])
+      throw IoError(directory, "two scan files with index " + std::to_string(d.indices_[i]));
+  const auto load = [&](const char* file, std::vector<StampedPose>& poses, std::map<std::size_t, std::size_t>& rows) {
+    const fs::path p = fs::path(directory) / file;
+    if (!fs::exists(p)) return;
+    poses = readPoseCsv(p.string());
+    for (std::size_t r = 0; r < poses.size(); ++r) {
+      if (!std::binary_search(d.indices_.begin(), d.indices_.end(), poses[r].index))
+        throw IoError(p.string(), "row " + std::to_string(r + 1) + ": index " + std::to_string(poses[r].index) +
+                                      " has no scan file " + scanFileName(poses[r].index));
+      rows[poses[r].index] = r;
+    }
+  };
+  load("trajectory.csv", d.trajectory_, d.trajectory_row_);
+  load("odometry.csv", d.odometry_, d.odometry_row_);
+  return d;
+}
+
+std::string ScanDirectory::scanPath(std::size_t i) const {
+  require(i < indices_.size(), "ScanDirectory.scanPath: scan " + std::to_string(i) + " out of range (" +
+                                   std::to_string(indices_.size()) + " scans)");
+  return (fs::path(directory_) / files_[i]).string();
+}
+
+PointCloud ScanDirectory::readScan(std::size_t i) const {
+  io::ReadOptions opt;
+  opt.recentre = false;  // sensor-frame coordinates are small; keep them as stored
+  return io::readPointCloud(scanPath(i), opt);
+}
+
+bool ScanDirectory::trajectoryPose(std::size_t index, StampedPose& out) const {
+  const auto it = trajectory_row_.find(index);
+  if (it == trajectory_row_.end()) return false;
+  out = trajectory_[it->second];
+  return true;
+}
+
+bool ScanDirectory::odometryPose(std::size_t index, StampedPose& out) const {
+  const auto it = odometry_row_.find(index);
+  if (it == odometry_row_.end()) return false;
+  out = odometry_[it->second];
+  return true;
+}
+
+void writeScanDirectory(const std::string& directory, const std::vector<PointCloud>& scans,
+                        const std::vector<double>& time_s, const std::vector<Pose3>& trajectory,
+                        const std::vector<Pose3>& odometry) {
+  require(!scans.empty(), "writeScanDirectory: no scans");
+  require(time_s.size() == scans.size(), "writeScanDirectory: time_s needs one entry per scan (" +
+                                             std::to_string(scans.size()) + "), got " + std::to_string(time_s.size()));
+  require(trajectory.empty() || trajectory.size() == scans.size(),
+          "writeScanDirectory: trajectory must be empty or hold one pose per scan");
+  require(odometry.empty() || odometry.size() == scans.size(),
+          "writeScanDirectory: odometry must be empty or hold one pose per scan");
+  for (std::size_t i = 0; i < scans.size(); ++i) {
+    require(!scans[i].empty(), "writeScanDirectory: scan " + std::to_string(i) + " is empty");
+    require(scans[i].hasTimestamp(), "writeScanDirectory: scan " + std::to_string(i) + " has no per-point timestamps");
+    scans[i].validate(("scan " + std::to_string(i)).c_str());
+  }
+  std::error_code ec;
+  fs::create_directories(directory, ec);
+  if (ec) throw IoError(directory, "cannot create the scans directory: " + ec.message());
+  // Remove an older sequence's files so the directory holds exactly this one.
+  const std::regex name_re("scan_([0-9]+)\\.las", std::regex::icase);
+  for (const auto& entry : fs::directory_iterator(directory)) {
+    if (entry.is_regular_file() && std::regex_match(entry.path().filename().string(), name_re)) fs::remove(entry.path(), ec);
+  }
+  for (const char* f : {"trajectory.csv", "odometry.csv"}) fs::remove(fs::path(directory) / f, ec);
+  io::WriteOptions wo;
+  wo.format = io::CloudFormat::Las;
+  wo.las_point_format = 6;  // LAS 1.4, with gps_time
+  wo.las_generating_software = "sylva scan directory";
+  for (std::size_t i = 0; i < scans.size(); ++i)
+    io::writePointCloud((fs::path(directory) / scanFileName(i)).string(), scans[i], wo);
+  const auto rows = [&](const std::vector<Pose3>& poses) {
+    std::vector<StampedPose> r(poses.size());
+    for (std::size_t i = 0; i < poses.size(); ++i) r[i] = {i, time_s[i], poses[i]};
+    return r;
+  };
+  if (!trajectory.empty()) writePoseCsv((fs::path(directory) / "trajectory.csv").string(), rows(trajectory));
+  if (!odometry.empty()) writePoseCsv((fs::path(directory) / "odometry.csv").string(), rows(odometry));
+}
+
+}  // namespace sylva::localization
