@@ -673,3 +673,28 @@ bool ForestWorld::raycast(const Eigen::Vector3d& origin, const Eigen::Vector3d& 
 }
 
 }  // namespace sylva::sim
+
+namespace sylva::sim {
+
+ForestWorld ForestWorld::withTreesHidden(const std::vector<int>& tree_ids) const {
+  std::vector<int> hidden_branches;
+  for (int id : tree_ids) {
+    const bool known = std::any_of(trees_.begin(), trees_.end(), [&](const TreeTruth& t) { return t.id == id; });
+    require(known, "ForestWorld.withTreesHidden: no tree with id " + std::to_string(id));
+    for (const auto& b : branches_)
+      if (b.tree_id == id) hidden_branches.push_back(b.id);
+  }
+  auto contains = [](const std::vector<int>& v, int x) { return std::find(v.begin(), v.end(), x) != v.end(); };
+  ForestWorld w(*this);
+  w.primitives_.erase(std::remove_if(w.primitives_.begin(), w.primitives_.end(),
+                                     [&](const Primitive& p) {
+                                       return (p.surface_class == SurfaceClass::Trunk && contains(tree_ids, p.object_id)) ||
+                                              (p.surface_class == SurfaceClass::Branch &&
+                                               contains(hidden_branches, p.object_id));
+                                     }),
+                      w.primitives_.end());
+  w.buildIndex();
+  return w;
+}
+
+}  // namespace sylva::sim

@@ -41,6 +41,7 @@ void SimulatedMachineConfig::visitFields(FieldVisitor& v) {
   v.field("trunk_obstacles", trunk_obstacles);
   v.field("seed", seed);
   v.field("extra_cylinders", extra_cylinders);
+  v.field("fault_obstacle_slots", fault_obstacle_slots);
 }
 
 void SimulatedMachineConfig::validate() const {
@@ -65,6 +66,40 @@ void SimulatedMachineConfig::validate() const {
   for (std::size_t i = 0; i + 3 < extra_cylinders.size(); i += 4)
     require(extra_cylinders[i + 2] > 0.0 && extra_cylinders[i + 3] > 0.0,
             n + "extra_cylinders: radius and height must be > 0");
+  require(fault_obstacle_slots >= 0 && fault_obstacle_slots <= 32, n + "fault_obstacle_slots must be in [0, 32]");
+}
+
+const char* toString(SimFaultKind kind) {
+  switch (kind) {
+    case SimFaultKind::ArmStall: return "arm_stall";
+    case SimFaultKind::Obstacle: return "obstacle";
+    case SimFaultKind::HiddenTree: return "hidden_tree";
+    case SimFaultKind::LocalizationDropout: return "localization_dropout";
+    case SimFaultKind::LocalizationJump: return "localization_jump";
+  }
+  return "?";
+}
+
+SimFaultKind simFaultKindFromString(const std::string& name) {
+  for (auto k : {SimFaultKind::ArmStall, SimFaultKind::Obstacle, SimFaultKind::HiddenTree,
+                 SimFaultKind::LocalizationDropout, SimFaultKind::LocalizationJump})
+    if (name == toString(k)) return k;
+  throw InvalidArgument("unknown simulator fault kind '" + name +
+                        "' (arm_stall, obstacle, hidden_tree, localization_dropout, localization_jump)");
+}
+
+void SimFault::validate() const {
+  const std::string n = std::string("SimFault(") + toString(kind) + ").";
+  require(std::isfinite(start_s), n + "start_s must be finite");
+  require(!std::isnan(duration_s) && duration_s > 0.0, n + "duration_s must be > 0 (infinity: until cleared)");
+  if (kind == SimFaultKind::ArmStall) require(arm_joint >= -1 && arm_joint <= 2, n + "arm_joint must be -1 (all), 0, 1 or 2");
+  if (kind == SimFaultKind::Obstacle) {
+    require(position_m.allFinite(), n + "position_m must be finite");
+    require(std::isfinite(radius_m) && radius_m > 0.0 && radius_m <= 5.0, n + "radius_m must be in (0, 5]");
+    require(std::isfinite(height_m) && height_m > 0.0 && height_m <= 10.0, n + "height_m must be in (0, 10]");
+  }
+  if (kind == SimFaultKind::HiddenTree) require(tree_id >= 0, n + "tree_id must be a tree id of the world (>= 0)");
+  if (kind == SimFaultKind::LocalizationJump) require(jump.allFinite(), n + "jump must be finite");
 }
 
 namespace {
@@ -150,6 +185,27 @@ struct SimulatedMachine::Impl {
   std::vector<SensorMount> sensors;
   std::map<std::string, double> last_scan_stamp;
 
+  // Fault injection.
+  struct FaultEntry {
+    SimFault fault;
+    bool active = false;
+    bool ended = false;
+    int slot = -1;  // obstacle slot
+  };
+  std::vector<FaultEntry> faults;
+  std::vector<SimFaultEvent> fault_events;
+  struct ObstacleSlot {
+    int geom = -1;
+    int mocap = -1;
+    bool used = false;
+  };
+  std::vector<ObstacleSlot> obstacle_slots;
+  std::shared_ptr<const ForestWorld> scan_world;  // world with hidden trees, or null
+  Pose3 frozen_pose;
+  bool dropout_active = false;
+  std::array<bool, 3> arm_stalled{false, false, false};
+  Eigen::Vector3d pose_jump = Eigen::Vector3d::Zero();
+
   mutable std::mutex mutex;
   machine::MachineState state;
 
@@ -175,7 +231,90 @@ struct SimulatedMachine::Impl {
   Pose3 sensorWorldPose(const SensorMount& s, const Pose3& base, double cabin_yaw) const;
   std::vector<Primitive> bodyPrimitives() const;
   JointIds ids(const char* joint, const char* actuator) const;
+  void updateFaults(double now_s);
+  void setFaultActive(int id, bool active, double now_s);
+  bool isFaultGeom(int geom) const {
+    for (const auto& o : obstacle_slots)
+      if (o.geom == geom) return true;
+    return false;
+  }
 };
+
+void SimulatedMachine::Impl::setFaultActive(int id, bool on, double now_s) {
+  FaultEntry& e = faults[static_cast<std::size_t>(id)];
+  if (e.active == on) return;
+  e.active = on;
+  if (!on) e.ended = true;
+  const SimFault& f = e.fault;
+  if (f.kind == SimFaultKind::Obstacle) {
+    if (on) {
+      for (std::size_t i = 0; i < obstacle_slots.size(); ++i)
+        if (!obstacle_slots[i].used) {
+          e.slot = static_cast<int>(i);
+          break;
+        }
+      if (e.slot < 0) {  // checked at injection; all slots taken by now: the fault cannot start
+        e.active = false;
+        e.ended = true;
+        logWarning("SimulatedMachine: no free obstacle slot for fault " + std::to_string(id));
+        return;
+      }
+      ObstacleSlot& o = obstacle_slots[static_cast<std::size_t>(e.slot)];
+      o.used = true;
+      const int g = o.geom;
+      const double half_h = 0.5 * f.height_m + 0.5;  // sunk 0.5 m into the ground (bumpy terrain)
+      m->geom_size[3 * g] = f.radius_m;
+      m->geom_size[3 * g + 1] = half_h;
+      m->geom_rbound[g] = std::sqrt(f.radius_m * f.radius_m + half_h * half_h);
+      m->geom_contype[g] = 1;
+      d->mocap_pos[3 * o.mocap] = f.position_m.x();
+      d->mocap_pos[3 * o.mocap + 1] = f.position_m.y();
+      d->mocap_pos[3 * o.mocap + 2] = terrain(f.position_m.x(), f.position_m.y()) + 0.5 * f.height_m - 0.5;
+    } else if (e.slot >= 0) {
+      ObstacleSlot& o = obstacle_slots[static_cast<std::size_t>(e.slot)];
+      o.used = false;
+      m->geom_contype[o.geom] = 0;
+      d->mocap_pos[3 * o.mocap + 2] -= 100.0;
+      e.slot = -1;
+    }
+  }
+  // Aggregate state of the other kinds (several faults may overlap).
+  arm_stalled = {false, false, false};
+  pose_jump.setZero();
+  bool dropout = false;
+  std::vector<int> hidden;
+  for (const auto& x : faults) {
+    if (!x.active) continue;
+    switch (x.fault.kind) {
+      case SimFaultKind::ArmStall:
+        for (int j = 0; j < 3; ++j)
+          if (x.fault.arm_joint < 0 || x.fault.arm_joint == j) arm_stalled[static_cast<std::size_t>(j)] = true;
+        break;
+      case SimFaultKind::LocalizationJump: pose_jump += x.fault.jump; break;
+      case SimFaultKind::LocalizationDropout: dropout = true; break;
+      case SimFaultKind::HiddenTree: hidden.push_back(x.fault.tree_id); break;
+      case SimFaultKind::Obstacle: break;
+    }
+  }
+  if (dropout && !dropout_active) frozen_pose = state.base_pose;  // the last pose reported
+  dropout_active = dropout;
+  if (f.kind == SimFaultKind::HiddenTree) {
+    scan_world = hidden.empty() || !world ? nullptr : std::make_shared<const ForestWorld>(world->withTreesHidden(hidden));
+  }
+  fault_events.push_back({now_s, id, f.kind, on, f.label});
+  logInfo(std::string("SimulatedMachine: fault ") + std::to_string(id) + " (" + toString(f.kind) +
+          (f.label.empty() ? "" : ": " + f.label) + ") " + (on ? "starts" : "ends") + " at t = " + std::to_string(now_s) +
+          " s");
+}
+
+void SimulatedMachine::Impl::updateFaults(double now_s) {
+  for (std::size_t i = 0; i < faults.size(); ++i) {
+    const FaultEntry& e = faults[i];
+    if (e.ended) continue;
+    const bool want = now_s + 1e-9 >= e.fault.start_s && now_s < e.fault.start_s + e.fault.duration_s - 1e-9;
+    if (want != e.active) setFaultActive(static_cast<int>(i), want, now_s);
+  }
+}
 
 void SimulatedMachine::Impl::buildXml() {
   const auto& k = kin.config();
@@ -226,6 +365,13 @@ void SimulatedMachine::Impl::buildXml() {
     const double r = config.extra_cylinders[i + 2], h = config.extra_cylinders[i + 3];
     x << "    <geom name=\"obstacle" << obstacle++ << "\" type=\"cylinder\" size=\"" << num(r) << " " << num(0.5 * h + 0.5)
       << "\" pos=\"" << vec3(ox, oy, terrain(ox, oy) + 0.5 * h - 0.5) << "\" contype=\"1\" conaffinity=\"0\"/>\n";
+  }
+  // Fault obstacles: mocap bodies parked far below the terrain, collisions off until a
+  // fault moves one into place (see injectFault).
+  for (int i = 0; i < config.fault_obstacle_slots; ++i) {
+    x << "    <body name=\"fault_obstacle" << i << "\" mocap=\"true\" pos=\"" << vec3(cx, cy, zmin - 50.0 - 5.0 * i)
+      << "\">\n      <geom name=\"fault_obstacle" << i
+      << "\" type=\"cylinder\" size=\"0.5 1\" contype=\"0\" conaffinity=\"0\" mass=\"1\"/>\n    </body>\n";
   }
   // ---- chassis (free body), origin = base frame origin (ground below the slewing axis) ----
   const double yaw = config.start_yaw_rad;
@@ -386,6 +532,14 @@ void SimulatedMachine::Impl::load() {
   dipper = ids("dipper", "dipper");
   tele = ids("telescope", "telescope");
   gyaw = ids("gripper_yaw", "gripper_yaw");
+  for (int i = 0; i < config.fault_obstacle_slots; ++i) {
+    ObstacleSlot o;
+    const std::string nm = "fault_obstacle" + std::to_string(i);
+    o.geom = mj_name2id(m, mjOBJ_GEOM, nm.c_str());
+    o.mocap = m->body_mocapid[mj_name2id(m, mjOBJ_BODY, nm.c_str())];
+    require(o.geom >= 0 && o.mocap >= 0, "SimulatedMachine: fault obstacle slot missing in the model");
+    obstacle_slots.push_back(o);
+  }
   gyro_adr = m->sensor_adr[mj_name2id(m, mjOBJ_SENSOR, "gyro")];
   acc_adr = m->sensor_adr[mj_name2id(m, mjOBJ_SENSOR, "acc")];
 
@@ -618,11 +772,21 @@ void SimulatedMachine::Impl::updateState() {
   s.mode = mode;
   s.faults = sticky_faults | cycle_faults;
   s.valid = true;
+  const Pose3 true_pose = s.base_pose;
+  // Injected localization faults change the reported pose only; the LiDARs see the truth.
+  if (dropout_active) {
+    s.base_pose = frozen_pose;
+    s.faults |= machine::kFaultLocalizationLost;
+  } else if (pose_jump.squaredNorm() > 0.0) {
+    const Eigen::Vector3d true_rpy = true_pose.rpy();
+    s.base_pose = Pose3::fromRpy(true_pose.translation + Eigen::Vector3d(pose_jump.x(), pose_jump.y(), 0.0),
+                                 true_rpy.x(), true_rpy.y(), true_rpy.z() + pose_jump.z());
+  }
   {
     std::lock_guard<std::mutex> lock(mutex);
     state = s;
   }
-  history.push_back({s.time_s, s.base_pose, d->qpos[cabin.qpos]});
+  history.push_back({s.time_s, true_pose, d->qpos[cabin.qpos]});
   while (!history.empty() && history.front().t < s.time_s - 1.0) history.pop_front();
 }
 
@@ -635,6 +799,7 @@ std::vector<Primitive> SimulatedMachine::Impl::bodyPrimitives() const {
   std::vector<Primitive> out;
   for (int g = 0; g < m->ngeom; ++g) {
     if (m->geom_bodyid[g] == 0) continue;  // world geoms (terrain, trunks) are in the world already
+    if (isFaultGeom(g)) continue;          // fault obstacles are added as world clutter by latestScan
     const Eigen::Vector3d pos(d->geom_xpos[3 * g], d->geom_xpos[3 * g + 1], d->geom_xpos[3 * g + 2]);
     Eigen::Matrix3d rot;
     for (int r = 0; r < 3; ++r)
@@ -714,6 +879,7 @@ bool SimulatedMachine::advance() noexcept {
   Impl& s = *impl_;
   try {
     const auto& k = s.kin.config();
+    s.updateFaults(s.d->time);
     const bool stopped = s.mode != machine::MachineMode::Autonomous;
     const double dt = kControlPeriodS;
     // Hydraulic actuator models run at the control rate.
@@ -748,6 +914,12 @@ bool SimulatedMachine::advance() noexcept {
                           (len_next < cyl[i]->stroke_min_m && v[i] * rate < 0) ||
                           (len_next > cyl[i]->stroke_max_m && v[i] * rate > 0);
       if (beyond) v[i] = 0.0;
+      // Injected stall: the joint does not move, and the machine reports that it does not follow.
+      if (s.arm_stalled[static_cast<std::size_t>(i)]) {
+        if (!stopped && std::abs(s.cmd.arm_velocity[static_cast<std::size_t>(i)]) > 1e-6)
+          s.cycle_faults |= machine::kFaultActuatorStall;
+        v[i] = 0.0;
+      }
     }
     machine::ArmJoints qr;
     qr.boom_rad = qref[0];
@@ -801,6 +973,7 @@ bool SimulatedMachine::latestScan(const std::string& sensor_id, double after_s, 
   Impl& s = *impl_;
   const auto it = std::find_if(s.sensors.begin(), s.sensors.end(), [&](const SensorMount& m) { return m.id == sensor_id; });
   if (it == s.sensors.end() || !s.world || s.history.empty()) return false;
+  const ForestWorld& scanned = s.scan_world ? *s.scan_world : *s.world;
   const double period = 1.0 / it->model.rate_hz;
   const double now = s.history.back().t;
   // Sweeps complete on a fixed schedule: the newest one ended at floor(now / period) * period.
@@ -819,10 +992,18 @@ bool SimulatedMachine::latestScan(const std::string& sensor_id, double after_s, 
   options.frame = ScanFrame::Sensor;
   options.start_time_s = start;
   options.extra_primitives = s.bodyPrimitives();
+  for (const auto& e : s.faults) {
+    if (!e.active || e.fault.kind != SimFaultKind::Obstacle) continue;
+    const Eigen::Vector2d p = e.fault.position_m;
+    const double z0 = s.terrain(p.x(), p.y());
+    options.extra_primitives.push_back(Primitive::cylinder(Eigen::Vector3d(p.x(), p.y(), z0 - 0.3),
+                                                           Eigen::Vector3d(p.x(), p.y(), z0 + e.fault.height_m),
+                                                           e.fault.radius_m, SurfaceClass::Stump));
+  }
   LidarSimulator sim(it->model);
   const auto seed = mixSeed(static_cast<std::uint64_t>(s.config.seed),
                             static_cast<std::uint64_t>(std::llround(start * 1000.0)) * 7u + std::hash<std::string>{}(sensor_id));
-  LidarScan raw = sim.scan(*s.world, s.sensorWorldPose(*it, a.base, a.cabin_yaw), s.sensorWorldPose(*it, b.base, b.cabin_yaw),
+  LidarScan raw = sim.scan(scanned, s.sensorWorldPose(*it, a.base, a.cabin_yaw), s.sensorWorldPose(*it, b.base, b.cabin_yaw),
                            seed, options);
   scan.sensor_id = sensor_id;
   scan.stamp_s = start;
@@ -852,6 +1033,59 @@ double SimulatedMachine::terrainHeight(double x, double y) const { return impl_-
 std::string SimulatedMachine::mjcf() const { return impl_->xml; }
 const machine::HeapKinematics& SimulatedMachine::kinematics() const { return impl_->kin; }
 const SimulatedMachineConfig& SimulatedMachine::config() const { return impl_->config; }
+
+int SimulatedMachine::injectFault(const SimFault& fault) {
+  Impl& s = *impl_;
+  fault.validate();
+  if (fault.kind == SimFaultKind::HiddenTree) {
+    require(s.world != nullptr, "SimulatedMachine.injectFault(hidden_tree): the machine has no ForestWorld");
+    const auto& trees = s.world->trees();
+    require(std::any_of(trees.begin(), trees.end(), [&](const TreeTruth& t) { return t.id == fault.tree_id; }),
+            "SimulatedMachine.injectFault(hidden_tree): no tree with id " + std::to_string(fault.tree_id));
+  }
+  if (fault.kind == SimFaultKind::Obstacle) {
+    int pending = 0;
+    for (const auto& e : s.faults)
+      if (e.fault.kind == SimFaultKind::Obstacle && !e.ended) ++pending;
+    require(pending < static_cast<int>(s.obstacle_slots.size()),
+            "SimulatedMachine.injectFault(obstacle): all " + std::to_string(s.obstacle_slots.size()) +
+                " obstacle slots are in use (SimulatedMachineConfig.fault_obstacle_slots)");
+  }
+  Impl::FaultEntry e;
+  e.fault = fault;
+  s.faults.push_back(e);
+  const int id = static_cast<int>(s.faults.size()) - 1;
+  s.updateFaults(s.d->time);  // a fault due now takes effect at once (visible from the next cycle's state)
+  return id;
+}
+
+void SimulatedMachine::clearFault(int fault_id) {
+  Impl& s = *impl_;
+  require(fault_id >= 0 && fault_id < static_cast<int>(s.faults.size()),
+          "SimulatedMachine.clearFault: unknown fault id " + std::to_string(fault_id));
+  auto& e = s.faults[static_cast<std::size_t>(fault_id)];
+  if (e.active) s.setFaultActive(fault_id, false, s.d->time);
+  e.ended = true;
+}
+
+void SimulatedMachine::clearFaults() {
+  for (int i = 0; i < static_cast<int>(impl_->faults.size()); ++i) clearFault(i);
+}
+
+std::vector<int> SimulatedMachine::activeFaults() const {
+  std::vector<int> ids;
+  for (std::size_t i = 0; i < impl_->faults.size(); ++i)
+    if (impl_->faults[i].active) ids.push_back(static_cast<int>(i));
+  return ids;
+}
+
+const SimFault& SimulatedMachine::fault(int fault_id) const {
+  require(fault_id >= 0 && fault_id < static_cast<int>(impl_->faults.size()),
+          "SimulatedMachine.fault: unknown fault id " + std::to_string(fault_id));
+  return impl_->faults[static_cast<std::size_t>(fault_id)].fault;
+}
+
+std::vector<SimFaultEvent> SimulatedMachine::faultEvents() const { return impl_->fault_events; }
 
 bool SimulatedMachine::run(int cycles) noexcept {
   for (int i = 0; i < cycles; ++i)

@@ -202,6 +202,10 @@ class ForestWorld {
   /// Everything as JSON: config, terrain parameters (and a height grid at
   /// `terrain_grid_resolution_m`), trees, clutter. Stable key names; see docs/sim.md.
   std::string groundTruthJson(double terrain_grid_resolution_m = 0.5) const;
+  /// A copy in which the stems and low branches of these trees are invisible to ray casts
+  /// (crowns and ground truth stay): the world a LiDAR sees when the detector must miss
+  /// them. InvalidArgument for an unknown tree id.
+  ForestWorld withTreesHidden(const std::vector<int>& tree_ids) const;
 
  private:
   void buildIndex();

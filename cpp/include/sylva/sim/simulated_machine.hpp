@@ -12,7 +12,9 @@
 // ~180 deg effective FOV) and "cabin_left"/"cabin_right" (VLP-16 on the cabin, the right
 // one rolled 90 deg). Scans need a ForestWorld; they are ray cast on request (latestScan)
 // against the world plus the machine's own body.
+#include <Eigen/Core>
 #include <functional>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -45,9 +47,49 @@ struct SimulatedMachineConfig {
   std::int64_t seed = 1;             ///< LiDAR noise seed
   /// Optional stumps/boxes for tests: flat [x, y, radius, height] per cylinder obstacle.
   std::vector<double> extra_cylinders;
+  /// Obstacles that injectFault(Obstacle) can make appear (hidden MuJoCo mocap bodies
+  /// prepared in the model; MuJoCo cannot add bodies to a compiled model).
+  int fault_obstacle_slots = 4;
 
   void visitFields(FieldVisitor& v);
   void validate() const;
+};
+
+/// Faults the simulator can inject (paper Sec. 9.5: what went wrong in the field), so
+/// missions can be tested for recovery and safe stops.
+enum class SimFaultKind : std::uint8_t {
+  ArmStall = 0,             ///< arm joint(s) stop following their velocity command (jammed valve)
+  Obstacle = 1,             ///< a cylinder appears (collision + LiDAR): a blocked path
+  HiddenTree = 2,           ///< a tree's stem becomes invisible to the LiDARs: the detector misses it
+  LocalizationDropout = 3,  ///< the reported base pose freezes and kFaultLocalizationLost is set
+  LocalizationJump = 4,     ///< the reported base pose is offset (dx, dy, dyaw), no fault flag
+};
+const char* toString(SimFaultKind kind);
+/// "arm_stall", "obstacle", "hidden_tree", "localization_dropout", "localization_jump".
+SimFaultKind simFaultKindFromString(const std::string& name);
+
+struct SimFault {
+  SimFaultKind kind = SimFaultKind::ArmStall;
+  double start_s = 0.0;  ///< machine time the fault starts (<= now: at once)
+  double duration_s = std::numeric_limits<double>::infinity();
+  int arm_joint = -1;    ///< ArmStall: 0 boom, 1 dipper, 2 telescope, -1 all three
+  Eigen::Vector2d position_m = Eigen::Vector2d::Zero();  ///< Obstacle: centre (map frame)
+  double radius_m = 0.5;  ///< Obstacle
+  double height_m = 1.5;  ///< Obstacle
+  int tree_id = -1;       ///< HiddenTree: ForestWorld tree id
+  Eigen::Vector3d jump = Eigen::Vector3d::Zero();  ///< LocalizationJump: dx, dy (m), dyaw (rad)
+  std::string label;      ///< free text for logs
+  /// Throws InvalidArgument naming the field.
+  void validate() const;
+};
+
+/// A fault starting or ending (machine time).
+struct SimFaultEvent {
+  double time_s = 0.0;
+  int fault_id = -1;
+  SimFaultKind kind = SimFaultKind::ArmStall;
+  bool active = false;  ///< true: started, false: ended
+  std::string label;
 };
 
 class SimulatedMachine final : public machine::Machine {
@@ -79,6 +121,19 @@ class SimulatedMachine final : public machine::Machine {
   const SimulatedMachineConfig& config() const;
   /// Runs `cycles` control cycles with the last command; false on a fault.
   bool run(int cycles) noexcept;
+
+  // ---- fault injection (tests, demo) ----
+  /// Schedules a fault; returns its id. InvalidArgument for a bad fault (unknown tree id,
+  /// no free obstacle slot, no world for HiddenTree, ...).
+  int injectFault(const SimFault& fault);
+  /// Ends a fault now (no effect if it already ended); InvalidArgument for an unknown id.
+  void clearFault(int fault_id);
+  void clearFaults();
+  /// Ids of the faults active now.
+  std::vector<int> activeFaults() const;
+  const SimFault& fault(int fault_id) const;
+  /// Every start and end so far, in time order.
+  std::vector<SimFaultEvent> faultEvents() const;
 
  private:
   struct Impl;
