@@ -12,5 +12,5 @@ endif()
 file(GLOB SYLVA_CONTROL_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*.cpp")
 sylva_add_module(control
   SOURCES ${SYLVA_CONTROL_SOURCES}
-  PUBLIC_DEPS sylva::core sylva::machine
+  PUBLIC_DEPS sylva::core sylva::machine sylva::planning
   PRIVATE_DEPS sylva_alglib_deps fcl)

@@ -255,9 +255,11 @@ ArmIkSolution HeapKinematics::armIk(const Eigen::Vector3d& target, double grippe
   const double tmax = config_.telescope_max_m;
   const double t0 = std::clamp(preferred_telescope_m, 0.0, tmax);
   bool reachable = false;
-  for (int k = 0; k <= 2 * steps; ++k) {
+  // The scan's grid need not contain the stroke ends; they come last (the fully extended
+  // telescope is the only solution at the edge of the reach).
+  for (int k = 0; k <= 2 * steps + 2; ++k) {
     const double offset = (k % 2 == 0 ? 1.0 : -1.0) * tmax * static_cast<double>((k + 1) / 2) / steps;
-    const double t = t0 + offset;
+    const double t = k == 2 * steps + 1 ? tmax : k == 2 * steps + 2 ? 0.0 : t0 + offset;
     if (t < -1e-12 || t > tmax + 1e-12) continue;
     const double lo = config_.dipper_length_m + t;
     const double c2 = (dist * dist - lb * lb - lo * lo) / (2.0 * lb * lo);

@@ -1,0 +1,131 @@
+#pragma once
+// Arm trajectory tracking (paper Sec. 7.2): follows a planning::ArmTrajectory on a
+// machine::Machine with feed-forward (the planned gripper velocity and joint velocities)
+// plus feedback through the task-priority ArmIk, every cycle in machine (simulated) time.
+// The trajectory clock slows down when the tracking error grows (so a slow valve does not
+// leave the reference behind) and the controller reports a STALL when the arm does not
+// move although commanded, or the trajectory clock stands still; a persistent large
+// tracking error is a TRACKING FAILURE. The mission retracts and retries on both. At the
+// end it waits until the gripper is within tolerance of the grasp pose, then closes the
+// gripper (open loop, as in the paper) when asked.
+#include <Eigen/Core>
+#include <cstdint>
+#include <vector>
+
+#include "sylva/control/arm_ik.hpp"
+#include "sylva/core/config.hpp"
+#include "sylva/machine/heap_kinematics.hpp"
+#include "sylva/machine/machine.hpp"
+#include "sylva/planning/arm_planner.hpp"
+
+namespace sylva::control {
+
+struct ArmControllerConfig {
+  ArmIkConfig ik;
+  double position_tolerance_m = 0.05;     ///< issue #5: grasp pose reached within 5 cm ...
+  double yaw_tolerance_rad = 0.0523599;   ///< ... and 3 deg
+  double settle_hold_s = 0.3;             ///< within tolerance this long counts as reached
+  double settle_timeout_s = 6.0;          ///< after the trajectory ends, time allowed to converge
+  double slow_down_error_m = 0.15;        ///< above this error the trajectory clock slows ...
+  double max_tracking_error_m = 0.6;      ///< ... and above this for failure_time_s it is a failure
+  double tracking_failure_time_s = 1.5;
+  double stall_time_s = 2.0;              ///< no motion (or a stopped clock) this long: STALL
+  double stall_speed_ratio = 0.2;         ///< measured / commanded speed below this = not moving
+  double stall_min_command = 0.02;        ///< commands below this (m/s rod, rad/s cabin) are not checked
+  bool open_gripper_while_tracking = true;
+  double gripper_closed_opening = 0.05;   ///< opening (1 open, 0 closed) that counts as closed
+  double gripper_close_timeout_s = 4.0;
+
+  void visitFields(FieldVisitor& v);
+  void validate() const;
+};
+
+enum class ArmTrackingStatus : std::uint8_t {
+  Idle = 0,             ///< no trajectory started
+  Running = 1,
+  Reached = 2,          ///< grasp pose within tolerance (and the gripper closed if asked)
+  Stalled = 3,          ///< the arm does not follow its commands
+  TrackingFailure = 4,  ///< the tracking error stayed above max_tracking_error_m
+  Timeout = 5,          ///< did not settle within the tolerance in settle_timeout_s
+  MachineFault = 6,     ///< machine not autonomous, command rejected or a fault
+};
+const char* armTrackingStatusName(ArmTrackingStatus status);
+inline bool isTerminal(ArmTrackingStatus s) { return s != ArmTrackingStatus::Idle && s != ArmTrackingStatus::Running; }
+
+struct ArmControlStep {
+  ArmTrackingStatus status = ArmTrackingStatus::Idle;
+  double progress = 0.0;            ///< trajectory clock / duration, 0..1
+  double trajectory_time_s = 0.0;
+  double position_error_m = 0.0;    ///< to the trajectory's gripper position now
+  double yaw_error_rad = 0.0;
+  double goal_position_error_m = 0.0;  ///< to the final grasp pose
+  double goal_yaw_error_rad = 0.0;
+  planning::ArmStage stage = planning::ArmStage::Retract;
+  ArmIkOutput ik;
+};
+
+struct ArmTrackSample {
+  double time_s = 0.0;
+  double trajectory_time_s = 0.0;
+  Eigen::Vector3d gripper = Eigen::Vector3d::Zero();    ///< measured, base frame
+  Eigen::Vector3d reference = Eigen::Vector3d::Zero();  ///< trajectory, base frame
+  double position_error_m = 0.0;
+  double yaw_error_rad = 0.0;
+  Eigen::Vector3d cylinder_speed_mps = Eigen::Vector3d::Zero();  ///< measured rod speeds
+  double flow_m3ps = 0.0;                                        ///< measured pump flow
+  double cabin_yaw_rate_radps = 0.0;
+  planning::ArmStage stage = planning::ArmStage::Retract;
+};
+
+struct ArmTrackResult {
+  ArmTrackingStatus status = ArmTrackingStatus::Idle;
+  double duration_s = 0.0;
+  double final_position_error_m = 0.0;
+  double final_yaw_error_rad = 0.0;
+  double max_tracking_error_m = 0.0;
+  double mean_tracking_error_m = 0.0;
+  double max_cylinder_speed_ratio = 0.0;  ///< max |rod speed| / cylinder limit (measured)
+  double max_flow_ratio = 0.0;            ///< max pump flow / limit (measured)
+  double max_cabin_rate_ratio = 0.0;
+  int limit_cycles = 0;                   ///< cycles the machine clamped a command (kFaultLimit)
+  bool gripper_closed = false;
+  std::vector<ArmTrackSample> samples;
+};
+
+class ArmController {
+ public:
+  explicit ArmController(const machine::HeapKinematics& kinematics,
+                         const ArmControllerConfig& config = ArmControllerConfig{});
+  const ArmControllerConfig& config() const { return config_; }
+
+  /// Starts tracking (the trajectory is copied). The clock starts at the next update.
+  void start(const planning::ArmTrajectory& trajectory, bool close_gripper_at_end = false);
+  /// One control cycle: writes the cabin, arm and gripper fields of `command` (the chassis
+  /// fields are left as given). Terminal states command zero arm velocities. Never throws.
+  ArmControlStep update(const machine::MachineState& state, machine::MachineCommand& command, double dt_s) noexcept;
+  ArmTrackingStatus status() const { return status_; }
+
+  /// Runs start() + update() on `machine` until a terminal status; `max_duration_s`
+  /// (0 = trajectory + settle + close timeouts) bounds the machine time.
+  ArmTrackResult run(machine::Machine& machine, const planning::ArmTrajectory& trajectory,
+                     bool close_gripper_at_end = false, double max_duration_s = 0.0, bool record_samples = true);
+
+ private:
+  enum class Phase : std::uint8_t { Tracking, Settling, Closing, Done };
+  machine::HeapKinematics kin_;
+  ArmControllerConfig config_;
+  ArmIk ik_;
+  planning::ArmTrajectory trajectory_;
+  bool close_gripper_ = false;
+  ArmTrackingStatus status_ = ArmTrackingStatus::Idle;
+  Phase phase_ = Phase::Tracking;
+  double clock_s_ = 0.0;
+  double last_time_s_ = -1.0;
+  double phase_time_s_ = 0.0;
+  double within_tol_s_ = 0.0;
+  double stall_s_ = 0.0;
+  double over_error_s_ = 0.0;
+  ArmIkOutput last_ik_;
+};
+
+}  // namespace sylva::control

@@ -1,0 +1,171 @@
+#pragma once
+// Arm motion planning for the grab (paper Sec. 8.3): the three-stage manoeuvre
+//   1) retract the arm, 2) turn the cabin so it faces the tree, 3) extend the arm,
+// as waypoints in the machine's joint space (cabin yaw, boom, dipper, telescope, gripper
+// yaw) joined by cubic Hermite splines. Gripper roll and pitch are fixed (the gripper
+// hangs); its yaw makes the gripper face the tree with the cabin. Segment durations come
+// from the paper's average linear (gripper) and angular velocity limits and are then
+// stretched until every sampled cylinder speed, the pump flow and the joint accelerations
+// stay inside the machine's limits. The swept volume is checked with the planning
+// module's GrabManoeuvreChecker (FCL) when obstacles are given.
+//
+// Frames: everything is in `base` (REP 103; origin on the ground under the slewing axis).
+#include <Eigen/Core>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "sylva/core/config.hpp"
+#include "sylva/core/pose.hpp"
+#include "sylva/machine/heap_kinematics.hpp"
+
+namespace sylva::planning {
+
+class GrabManoeuvreChecker;
+
+/// Joint vector of the arm manoeuvre, indexed by the kArm* constants below.
+using ArmVector = Eigen::Matrix<double, 5, 1>;
+constexpr int kArmCabin = 0;       ///< cabin yaw relative to the chassis (rad, unwrapped)
+constexpr int kArmBoom = 1;        ///< boom angle (rad)
+constexpr int kArmDipper = 2;      ///< dipper angle relative to the boom (rad)
+constexpr int kArmTelescope = 3;   ///< telescope extension (m)
+constexpr int kArmGripperYaw = 4;  ///< gripper rotator relative to the cabin (rad)
+
+ArmVector armVector(double cabin_yaw_rad, const machine::ArmJoints& joints);
+machine::ArmJoints armJointsOf(const ArmVector& v);
+
+enum class ArmStage : std::uint8_t { Retract = 0, Turn = 1, Extend = 2 };
+const char* armStageName(ArmStage stage);
+
+struct ArmTrajectorySample {
+  double time_s = 0.0;
+  ArmVector position = ArmVector::Zero();
+  ArmVector velocity = ArmVector::Zero();
+  ArmStage stage = ArmStage::Retract;
+};
+
+/// Time-parameterised joint trajectory: knots (time, position, velocity) joined by cubic
+/// Hermite polynomials; each segment belongs to one stage. Immutable once built.
+class ArmTrajectory {
+ public:
+  ArmTrajectory() = default;
+  /// `stages[k]` is the stage of the segment from knot k to k+1 (size = knots - 1).
+  /// InvalidArgument unless times strictly increase and every value is finite.
+  ArmTrajectory(std::vector<double> times_s, std::vector<ArmVector> positions, std::vector<ArmVector> velocities,
+                std::vector<ArmStage> stages);
+
+  bool empty() const { return times_.size() < 2; }
+  double duration() const { return empty() ? 0.0 : times_.back() - times_.front(); }
+  /// Position and velocity at time t (clamped to [0, duration]: before the start the first
+  /// knot, after the end the last knot with zero velocity).
+  ArmTrajectorySample sample(double t_s) const;
+  /// Start time of each stage present (retract, turn, extend); -1 if the stage is absent.
+  double stageStart(ArmStage stage) const;
+  double stageDuration(ArmStage stage) const;
+  const std::vector<double>& knotTimes() const { return times_; }
+  const std::vector<ArmVector>& knotPositions() const { return positions_; }
+  const std::vector<ArmVector>& knotVelocities() const { return velocities_; }
+  const std::vector<ArmStage>& segmentStages() const { return stages_; }
+  ArmVector finalPosition() const { return positions_.empty() ? ArmVector::Zero() : positions_.back(); }
+
+ private:
+  std::vector<double> times_;
+  std::vector<ArmVector> positions_;
+  std::vector<ArmVector> velocities_;
+  std::vector<ArmStage> stages_;
+};
+
+struct ArmPlannerConfig {
+  /// Average gripper speed along the spline (paper Sec. 8.3 limits the average linear
+  /// velocity; 0.5 m/s is a calm crane speed for a 12 t machine).
+  double linear_speed_mps = 0.5;
+  /// Average angular speed of the cabin and the rotator (paper Sec. 8.3; half the M545
+  /// slewing limit of 0.6 rad/s).
+  double angular_speed_radps = 0.3;
+  /// Slower final approach from the pre-grasp point into the trunk.
+  double approach_speed_mps = 0.25;
+  /// Cartesian spacing of the extension waypoints (each solved with the analytic IK).
+  double waypoint_spacing_m = 0.4;
+  /// Retracted arm (stage 1 and 2): gripper 2.45 m from the slewing axis and the boom tip
+  /// at 2.0 m, inside the machine model's 2.4 m retracted reach for the cabin turn.
+  double retract_boom_rad = 1.15;
+  double retract_dipper_rad = -2.55;
+  double retract_telescope_m = 0.0;
+  /// Joints within this distance of the retract pose (rad or m) skip stage 1.
+  double retract_tolerance = 0.02;
+  /// Grasp height above the trunk base (the paper grabs trunks low, near the ground).
+  double grasp_height_m = 1.0;
+  /// If the trunk is out of reach at grasp_height_m, the grasp height is raised up to this.
+  double grasp_height_max_m = 2.0;
+  /// Pre-grasp point: the gripper stops this far outside the trunk surface before the
+  /// straight, slow approach into the trunk.
+  double approach_clearance_m = 0.4;
+  /// Widest trunk the open gripper takes (radius; HEAP's general-purpose gripper).
+  double max_trunk_radius_m = 0.4;
+  /// A trunk at most this far beyond the fully stretched arm is grabbed short of its axis
+  /// (the gripper jaws still close around it; well inside the 5 cm grasp tolerance).
+  double reach_tolerance_m = 0.02;
+  /// Preferred telescope extension of the grasp pose (the analytic IK picks the nearest feasible).
+  double preferred_telescope_m = 0.6;
+  /// Fraction of the cylinder speed / pump flow limits the plan may use (margin for
+  /// feedback on top of the feed-forward).
+  double limit_fraction = 0.7;
+  /// Joint acceleration limits of the time scaling: cabin (the slewing actuator allows
+  /// 0.5 rad/s^2) and arm joints (arm actuator rate limit 1 unit/s^2).
+  double cabin_accel_max_radps2 = 0.3;
+  double arm_accel_max = 0.5;
+  /// Gripper rotator speed limit (rad/s; simulator clamps at 1 rad/s).
+  double gripper_yaw_rate_max_radps = 0.5;
+
+  void visitFields(FieldVisitor& v);
+  void validate() const;
+};
+
+enum class ArmPlanStatus : std::uint8_t {
+  Ok = 0,
+  OutOfReach = 1,     ///< no arm configuration reaches the grasp point
+  JointLimit = 2,     ///< a waypoint needs a joint or cylinder beyond its limit
+  TrunkTooThick = 3,  ///< trunk radius above the gripper's opening
+  Collision = 4,      ///< the manoeuvre's swept volume hits an obstacle (FCL check)
+};
+const char* armPlanStatusName(ArmPlanStatus status);
+
+/// Optional obstacle check: a GrabManoeuvreChecker built on trunks and terrain in the
+/// map frame plus the base pose in that map.
+struct ArmPlanObstacles {
+  const GrabManoeuvreChecker* checker = nullptr;
+  Pose2 base_in_map;
+};
+
+struct ArmPlanResult {
+  ArmPlanStatus status = ArmPlanStatus::OutOfReach;
+  ArmTrajectory trajectory;
+  std::string reason;            ///< human-readable cause when status != Ok
+  Pose3 grasp_pose;              ///< gripper pose in base at the end (roll/pitch 0)
+  double grasp_height_m = 0.0;   ///< height above the trunk base actually used
+  double grasp_offset_m = 0.0;   ///< grasp point short of the trunk axis (edge of the reach), else 0
+  std::vector<Pose3> waypoints;  ///< gripper pose in base at every knot (for plots)
+  bool ok() const { return status == ArmPlanStatus::Ok; }
+};
+
+class ArmPlanner {
+ public:
+  explicit ArmPlanner(const machine::HeapKinematics& kinematics, const ArmPlannerConfig& config = ArmPlannerConfig{});
+  const ArmPlannerConfig& config() const { return config_; }
+
+  /// Plans the grab of the trunk whose axis meets the ground at `trunk_base_in_base`.
+  /// InvalidArgument on non-finite input or a radius <= 0; expected failures come back
+  /// as a status.
+  ArmPlanResult plan(double cabin_yaw_rad, const machine::ArmJoints& current, const Eigen::Vector3d& trunk_base_in_base,
+                     double trunk_radius_m, const ArmPlanObstacles& obstacles = ArmPlanObstacles{}) const;
+
+  /// Largest cylinder-speed, flow and acceleration ratio (to the configured fraction of
+  /// the limit) over a trajectory sampled every `dt_s`; <= 1 means within limits.
+  double limitRatio(const ArmTrajectory& trajectory, double dt_s = 0.01) const;
+
+ private:
+  machine::HeapKinematics kin_;  // a copy: small, and callers (Python) need not keep theirs alive
+  ArmPlannerConfig config_;
+};
+
+}  // namespace sylva::planning

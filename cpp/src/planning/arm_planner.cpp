@@ -1,0 +1,445 @@
+#include "sylva/planning/arm_planner.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+#include "sylva/core/error.hpp"
+#include "sylva/planning/grab_manoeuvre_checker.hpp"
+
+namespace sylva::planning {
+
+ArmVector armVector(double cabin_yaw_rad, const machine::ArmJoints& j) {
+  ArmVector v;
+  v << cabin_yaw_rad, j.boom_rad, j.dipper_rad, j.telescope_m, j.gripper_yaw_rad;
+  return v;
+}
+
+machine::ArmJoints armJointsOf(const ArmVector& v) {
+  machine::ArmJoints j;
+  j.boom_rad = v[kArmBoom];
+  j.dipper_rad = v[kArmDipper];
+  j.telescope_m = v[kArmTelescope];
+  j.gripper_yaw_rad = v[kArmGripperYaw];
+  return j;
+}
+
+const char* armStageName(ArmStage stage) {
+  switch (stage) {
+    case ArmStage::Retract: return "retract";
+    case ArmStage::Turn: return "turn";
+    case ArmStage::Extend: return "extend";
+  }
+  return "unknown";
+}
+
+const char* armPlanStatusName(ArmPlanStatus status) {
+  switch (status) {
+    case ArmPlanStatus::Ok: return "ok";
+    case ArmPlanStatus::OutOfReach: return "out_of_reach";
+    case ArmPlanStatus::JointLimit: return "joint_limit";
+    case ArmPlanStatus::TrunkTooThick: return "trunk_too_thick";
+    case ArmPlanStatus::Collision: return "collision";
+  }
+  return "unknown";
+}
+
+// ---------------------------------------------------------------- ArmTrajectory
+
+ArmTrajectory::ArmTrajectory(std::vector<double> times_s, std::vector<ArmVector> positions,
+                             std::vector<ArmVector> velocities, std::vector<ArmStage> stages)
+    : times_(std::move(times_s)), positions_(std::move(positions)), velocities_(std::move(velocities)),
+      stages_(std::move(stages)) {
+  require(times_.size() >= 2, "ArmTrajectory: needs at least 2 knots (got " + std::to_string(times_.size()) + ")");
+  require(positions_.size() == times_.size() && velocities_.size() == times_.size(),
+          "ArmTrajectory: times, positions and velocities need the same number of knots");
+  require(stages_.size() + 1 == times_.size(), "ArmTrajectory: stages needs one entry per segment (knots - 1)");
+  for (std::size_t k = 0; k < times_.size(); ++k) {
+    require(std::isfinite(times_[k]) && positions_[k].allFinite() && velocities_[k].allFinite(),
+            "ArmTrajectory: knot " + std::to_string(k) + " is not finite");
+    if (k > 0) require(times_[k] > times_[k - 1], "ArmTrajectory: knot times must strictly increase (knot " +
+                                                      std::to_string(k) + ")");
+  }
+}
+
+ArmTrajectorySample ArmTrajectory::sample(double t) const {
+  ArmTrajectorySample s;
+  s.time_s = t;
+  if (empty()) return s;
+  if (!(t > times_.front())) {
+    s.position = positions_.front();
+    s.velocity = t < times_.front() ? ArmVector::Zero() : velocities_.front();
+    s.stage = stages_.front();
+    return s;
+  }
+  if (t >= times_.back()) {
+    s.position = positions_.back();
+    s.velocity.setZero();
+    s.stage = stages_.back();
+    return s;
+  }
+  const auto it = std::upper_bound(times_.begin(), times_.end(), t);
+  const auto k = static_cast<std::size_t>(std::distance(times_.begin(), it)) - 1;
+  const double h = times_[k + 1] - times_[k];
+  const double u = (t - times_[k]) / h;
+  const double u2 = u * u;
+  const double u3 = u2 * u;
+  // Cubic Hermite basis and its derivative (d/du).
+  const double h00 = 2 * u3 - 3 * u2 + 1, h10 = u3 - 2 * u2 + u, h01 = -2 * u3 + 3 * u2, h11 = u3 - u2;
+  const double d00 = 6 * u2 - 6 * u, d10 = 3 * u2 - 4 * u + 1, d01 = -6 * u2 + 6 * u, d11 = 3 * u2 - 2 * u;
+  const ArmVector& p0 = positions_[k];
+  const ArmVector& p1 = positions_[k + 1];
+  const ArmVector& m0 = velocities_[k];
+  const ArmVector& m1 = velocities_[k + 1];
+  s.position = h00 * p0 + h10 * h * m0 + h01 * p1 + h11 * h * m1;
+  s.velocity = (d00 * p0 + d10 * h * m0 + d01 * p1 + d11 * h * m1) / h;
+  s.stage = stages_[k];
+  return s;
+}
+
+double ArmTrajectory::stageStart(ArmStage stage) const {
+  for (std::size_t k = 0; k < stages_.size(); ++k)
+    if (stages_[k] == stage) return times_[k] - times_.front();
+  return -1.0;
+}
+
+double ArmTrajectory::stageDuration(ArmStage stage) const {
+  double d = 0.0;
+  for (std::size_t k = 0; k < stages_.size(); ++k)
+    if (stages_[k] == stage) d += times_[k + 1] - times_[k];
+  return d;
+}
+
+// ---------------------------------------------------------------- config
+
+void ArmPlannerConfig::visitFields(FieldVisitor& v) {
+  v.field("linear_speed_mps", linear_speed_mps);
+  v.field("angular_speed_radps", angular_speed_radps);
+  v.field("approach_speed_mps", approach_speed_mps);
+  v.field("waypoint_spacing_m", waypoint_spacing_m);
+  v.field("retract_boom_rad", retract_boom_rad);
+  v.field("retract_dipper_rad", retract_dipper_rad);
+  v.field("retract_telescope_m", retract_telescope_m);
+  v.field("retract_tolerance", retract_tolerance);
+  v.field("grasp_height_m", grasp_height_m);
+  v.field("grasp_height_max_m", grasp_height_max_m);
+  v.field("approach_clearance_m", approach_clearance_m);
+  v.field("max_trunk_radius_m", max_trunk_radius_m);
+  v.field("reach_tolerance_m", reach_tolerance_m);
+  v.field("preferred_telescope_m", preferred_telescope_m);
+  v.field("limit_fraction", limit_fraction);
+  v.field("cabin_accel_max_radps2", cabin_accel_max_radps2);
+  v.field("arm_accel_max", arm_accel_max);
+  v.field("gripper_yaw_rate_max_radps", gripper_yaw_rate_max_radps);
+}
+
+void ArmPlannerConfig::validate() const {
+  const std::string n = "ArmPlannerConfig.";
+  auto positive = [&](double value, const char* field) {
+    require(std::isfinite(value) && value > 0.0, n + field + " must be finite and > 0 (got " + std::to_string(value) + ")");
+  };
+  positive(linear_speed_mps, "linear_speed_mps");
+  positive(angular_speed_radps, "angular_speed_radps");
+  positive(approach_speed_mps, "approach_speed_mps");
+  positive(waypoint_spacing_m, "waypoint_spacing_m");
+  require(std::isfinite(retract_boom_rad) && std::isfinite(retract_dipper_rad) && std::isfinite(retract_telescope_m),
+          n + "retract_* must be finite");
+  positive(retract_tolerance, "retract_tolerance");
+  require(std::isfinite(grasp_height_m) && grasp_height_m >= 0.0, n + "grasp_height_m must be >= 0");
+  require(std::isfinite(grasp_height_max_m) && grasp_height_max_m >= grasp_height_m,
+          n + "grasp_height_max_m must be >= grasp_height_m");
+  require(std::isfinite(approach_clearance_m) && approach_clearance_m >= 0.0, n + "approach_clearance_m must be >= 0");
+  positive(max_trunk_radius_m, "max_trunk_radius_m");
+  require(std::isfinite(reach_tolerance_m) && reach_tolerance_m >= 0.0, n + "reach_tolerance_m must be >= 0");
+  require(std::isfinite(preferred_telescope_m) && preferred_telescope_m >= 0.0, n + "preferred_telescope_m must be >= 0");
+  require(std::isfinite(limit_fraction) && limit_fraction > 0.0 && limit_fraction <= 1.0,
+          n + "limit_fraction must be in (0, 1]");
+  positive(cabin_accel_max_radps2, "cabin_accel_max_radps2");
+  positive(arm_accel_max, "arm_accel_max");
+  positive(gripper_yaw_rate_max_radps, "gripper_yaw_rate_max_radps");
+}
+
+// ---------------------------------------------------------------- planner
+
+ArmPlanner::ArmPlanner(const machine::HeapKinematics& kinematics, const ArmPlannerConfig& config)
+    : kin_(kinematics), config_(config) {
+  config_.validate();
+  machine::ArmJoints r;
+  r.boom_rad = config_.retract_boom_rad;
+  r.dipper_rad = config_.retract_dipper_rad;
+  r.telescope_m = config_.retract_telescope_m;
+  require(kin_.armJointsWithinLimits(r), "ArmPlannerConfig: the retract pose (retract_boom_rad, retract_dipper_rad, "
+                                         "retract_telescope_m) violates a joint or cylinder limit");
+}
+
+namespace {
+
+struct SegmentRatios {
+  double velocity = 0.0;      // cylinder speed, flow, cabin and rotator rates (1 = at the limit)
+  double acceleration = 0.0;  // joint accelerations (1 = at the limit)
+};
+
+// Hermite second derivative (d^2/dt^2) on segment k at u.
+ArmVector hermiteAccel(const ArmVector& p0, const ArmVector& m0, const ArmVector& p1, const ArmVector& m1, double h,
+                       double u) {
+  return ((12 * u - 6) * p0 + (6 * u - 4) * h * m0 + (-12 * u + 6) * p1 + (6 * u - 2) * h * m1) / (h * h);
+}
+
+// Knot tangents for durations h: zero at stops, otherwise the duration-weighted mean of
+// the adjacent secant slopes (non-uniform Catmull-Rom), limited so that a joint does not
+// overshoot between two knots (monotone where the waypoints are monotone).
+std::vector<ArmVector> tangents(const std::vector<ArmVector>& q, const std::vector<double>& h,
+                                const std::vector<bool>& stop) {
+  std::vector<ArmVector> m(q.size(), ArmVector::Zero());
+  for (std::size_t k = 1; k + 1 < q.size(); ++k) {
+    if (stop[k]) continue;
+    const ArmVector s0 = (q[k] - q[k - 1]) / h[k - 1];
+    const ArmVector s1 = (q[k + 1] - q[k]) / h[k];
+    for (int j = 0; j < 5; ++j) {
+      if (s0[j] * s1[j] <= 0.0) continue;  // local extremum of the waypoints: stop that joint
+      const double w = (h[k] * s0[j] + h[k - 1] * s1[j]) / (h[k - 1] + h[k]);
+      const double cap = 3.0 * std::min(std::abs(s0[j]), std::abs(s1[j]));  // Fritsch-Carlson bound
+      m[k][j] = std::copysign(std::min(std::abs(w), cap), w);
+    }
+  }
+  return m;
+}
+
+}  // namespace
+
+double ArmPlanner::limitRatio(const ArmTrajectory& trajectory, double dt_s) const {
+  require(std::isfinite(dt_s) && dt_s > 0.0, "ArmPlanner::limitRatio: dt_s must be > 0");
+  const auto& k = kin_.config();
+  const double f = config_.limit_fraction;
+  const machine::CylinderConfig* cyl[3] = {&k.boom_cylinder, &k.dipper_cylinder, &k.telescope_cylinder};
+  double worst = 0.0;
+  const double t_end = trajectory.duration();
+  const double t0 = trajectory.empty() ? 0.0 : trajectory.knotTimes().front();
+  for (double t = 0.0; t <= t_end + 1e-12; t += dt_s) {
+    const ArmTrajectorySample s = trajectory.sample(t0 + t);
+    const machine::ArmJoints q = armJointsOf(s.position);
+    const Eigen::Vector3d qd(s.velocity[kArmBoom], s.velocity[kArmDipper], s.velocity[kArmTelescope]);
+    for (int i = 0; i < 3; ++i)
+      worst = std::max(worst, std::abs(cyl[i]->lengthRate(s.position[1 + i]) * qd[i]) / (f * cyl[i]->max_speed_mps));
+    worst = std::max(worst, kin_.armFlow(q, qd) / (f * k.pump_flow_max_m3ps));
+    worst = std::max(worst, std::abs(s.velocity[kArmCabin]) / (f * k.cabin_yaw_rate_radps));
+    worst = std::max(worst, std::abs(s.velocity[kArmGripperYaw]) / config_.gripper_yaw_rate_max_radps);
+  }
+  return worst;
+}
+
+ArmPlanResult ArmPlanner::plan(double cabin_yaw_rad, const machine::ArmJoints& current,
+                               const Eigen::Vector3d& trunk_base, double trunk_radius_m,
+                               const ArmPlanObstacles& obstacles) const {
+  require(std::isfinite(cabin_yaw_rad), "ArmPlanner::plan: cabin_yaw_rad must be finite");
+  require(std::isfinite(current.boom_rad) && std::isfinite(current.dipper_rad) && std::isfinite(current.telescope_m) &&
+              std::isfinite(current.gripper_yaw_rad),
+          "ArmPlanner::plan: current arm joints must be finite");
+  require(trunk_base.allFinite(), "ArmPlanner::plan: trunk position must be finite");
+  require(std::isfinite(trunk_radius_m) && trunk_radius_m > 0.0,
+          "ArmPlanner::plan: trunk_radius_m must be > 0 (got " + std::to_string(trunk_radius_m) + ")");
+  const auto& kc = kin_.config();
+  const auto& c = config_;
+  ArmPlanResult result;
+
+  if (trunk_radius_m > c.max_trunk_radius_m) {
+    result.status = ArmPlanStatus::TrunkTooThick;
+    result.reason = "trunk radius " + std::to_string(trunk_radius_m) + " m exceeds the gripper's " +
+                    std::to_string(c.max_trunk_radius_m) + " m";
+    return result;
+  }
+  const double dist = trunk_base.head<2>().norm();
+  if (dist < 1e-6) {
+    result.status = ArmPlanStatus::OutOfReach;
+    result.reason = "trunk on the slewing axis";
+    return result;
+  }
+  // Cabin faces the tree; turn the short way (as the FCL manoeuvre check assumes).
+  const double bearing = std::atan2(trunk_base.y(), trunk_base.x());
+  const double cabin_final = cabin_yaw_rad + wrapAngle(bearing - cabin_yaw_rad);
+
+  // Grasp point: on the trunk axis at the grasp height, raised (up to grasp_height_max_m,
+  // and to the height of the longest reach) while out of reach.
+  machine::ArmIkSolution grasp_ik;
+  double grasp_h = c.grasp_height_m;
+  double grasp_r = dist;  // horizontal distance of the grasp point from the slewing axis
+  const double best_h = std::clamp(kc.boom_pivot_z_m - kc.gripper_drop_m - trunk_base.z(), c.grasp_height_m,
+                                   c.grasp_height_max_m);
+  std::vector<double> heights;
+  for (int i = 0; c.grasp_height_m + 0.05 * i <= c.grasp_height_max_m + 1e-9; ++i) heights.push_back(c.grasp_height_m + 0.05 * i);
+  heights.push_back(best_h);
+  auto graspIk = [&](double r, double h) {
+    return kin_.armIk({r * std::cos(bearing), r * std::sin(bearing), trunk_base.z() + h}, bearing, c.preferred_telescope_m);
+  };
+  for (double h : heights) {
+    grasp_h = h;
+    grasp_ik = graspIk(dist, h);
+    if (grasp_ik.status == machine::IkStatus::Ok) break;
+  }
+  if (grasp_ik.status != machine::IkStatus::Ok) {
+    // At the edge of the reach (the fully stretched arm): grab a little short of the axis
+    // if that is within reach_tolerance_m.
+    const double lmax = kc.boom_length_m + kc.dipper_length_m + kc.telescope_max_m;
+    const double z_rel = trunk_base.z() + best_h + kc.gripper_drop_m - kc.boom_pivot_z_m;
+    const double r_max = kc.boom_pivot_x_m + std::sqrt(std::max(0.0, lmax * lmax - z_rel * z_rel));
+    if (dist - r_max < c.reach_tolerance_m) {
+      grasp_h = best_h;
+      grasp_r = std::min(dist, r_max - 0.002);
+      grasp_ik = graspIk(grasp_r, best_h);
+    }
+  }
+  if (grasp_ik.status != machine::IkStatus::Ok) {
+    result.status = grasp_ik.status == machine::IkStatus::JointLimit ? ArmPlanStatus::JointLimit : ArmPlanStatus::OutOfReach;
+    result.reason = "no arm configuration reaches the trunk at " + std::to_string(dist) + " m between grasp heights " +
+                    std::to_string(c.grasp_height_m) + " and " + std::to_string(c.grasp_height_max_m) + " m";
+    return result;
+  }
+  result.grasp_height_m = grasp_h;
+  const double grasp_z = trunk_base.z() + grasp_h;
+
+  // Swept-volume check of the manoeuvre (FCL, planning::GrabManoeuvreChecker). The checker
+  // turns from the base heading; starting it at base yaw + cabin yaw checks the real turn.
+  if (obstacles.checker != nullptr) {
+    const Pose2& b = obstacles.base_in_map;
+    const Eigen::Vector2d target_map = b.transform(trunk_base.head<2>());
+    if (!obstacles.checker->isFree(Pose2(b.x, b.y, b.yaw_rad + cabin_yaw_rad), target_map)) {
+      result.status = ArmPlanStatus::Collision;
+      result.reason = "the cabin turn or the arm extension collides with an obstacle";
+      return result;
+    }
+  }
+
+  // ---- waypoints ----
+  std::vector<ArmVector> q;
+  std::vector<ArmStage> stage;  // stage of the segment ending at knot k (k >= 1)
+  std::vector<double> min_h;    // average-speed duration of that segment
+  std::vector<bool> stop;       // zero velocity at the knot
+  const ArmVector q0 = armVector(cabin_yaw_rad, current);
+  q.push_back(q0);
+  stage.push_back(ArmStage::Retract);
+  min_h.push_back(0.0);
+  stop.push_back(true);
+  auto gripperAt = [&](const ArmVector& v) { return kin_.gripperInCabin(armJointsOf(v)); };
+
+  ArmVector retract = q0;
+  retract[kArmBoom] = c.retract_boom_rad;
+  retract[kArmDipper] = c.retract_dipper_rad;
+  retract[kArmTelescope] = c.retract_telescope_m;
+  retract[kArmGripperYaw] = 0.0;  // gripper faces along the cabin (and so the tree after the turn)
+  if ((retract - q0).cwiseAbs().maxCoeff() > c.retract_tolerance) {
+    const double lin = (gripperAt(retract) - gripperAt(q0)).norm() / c.linear_speed_mps;
+    const double ang = std::abs(retract[kArmGripperYaw] - q0[kArmGripperYaw]) / c.angular_speed_radps;
+    q.push_back(retract);
+    stage.push_back(ArmStage::Retract);
+    min_h.push_back(std::max({lin, ang, 0.5}));
+    stop.push_back(true);
+  }
+  if (std::abs(cabin_final - cabin_yaw_rad) > 1e-3) {
+    ArmVector turned = q.back();
+    turned[kArmCabin] = cabin_final;
+    q.push_back(turned);
+    stage.push_back(ArmStage::Turn);
+    min_h.push_back(std::max(std::abs(cabin_final - cabin_yaw_rad) / c.angular_speed_radps, 0.5));
+    stop.push_back(true);
+  }
+  // Extension: straight lines in the cabin plane, retracted gripper -> pre-grasp (outside
+  // the trunk at grasp height) -> grasp, each solved with the analytic IK.
+  const Eigen::Vector3d g0 = gripperAt(q.back());
+  const Eigen::Vector2d p_start(g0.x(), g0.z());
+  const Eigen::Vector2d p_grasp(grasp_r, grasp_z);
+  result.grasp_offset_m = dist - grasp_r;
+  const Eigen::Vector2d p_pre(dist - trunk_radius_m - c.approach_clearance_m, grasp_z);
+  const double t_start = q.back()[kArmTelescope];
+  const double t_final = grasp_ik.joints.telescope_m;
+  const double len1 = (p_pre - p_start).norm();
+  const double len2 = (p_grasp - p_pre).norm();
+  const double total = len1 + len2;
+  auto addLine = [&](const Eigen::Vector2d& a, const Eigen::Vector2d& b, double s_before, double speed,
+                     bool last_leg) -> bool {
+    const double len = (b - a).norm();
+    const int n = std::max(1, static_cast<int>(std::ceil(len / c.waypoint_spacing_m)));
+    for (int i = 1; i <= n; ++i) {
+      const double f = static_cast<double>(i) / n;
+      const Eigen::Vector2d p = a + f * (b - a);
+      const double s = (s_before + f * len) / std::max(total, 1e-9);
+      const Eigen::Vector3d target(p.x() * std::cos(bearing), p.x() * std::sin(bearing), p.y());
+      const machine::ArmIkSolution ik = kin_.armIk(target, bearing, t_start + s * (t_final - t_start));
+      if (ik.status != machine::IkStatus::Ok) {
+        result.status = ik.status == machine::IkStatus::JointLimit ? ArmPlanStatus::JointLimit : ArmPlanStatus::OutOfReach;
+        result.reason = "extension waypoint at r = " + std::to_string(p.x()) + " m, z = " + std::to_string(p.y()) +
+                        " m is not reachable within the joint and cylinder limits";
+        return false;
+      }
+      ArmVector v = armVector(cabin_final, ik.joints);
+      v[kArmGripperYaw] = 0.0;
+      // Two consecutive waypoints far apart in joint space mean an IK branch switch.
+      if ((v - q.back()).segment<3>(kArmBoom).cwiseAbs().maxCoeff() > 0.6) {
+        result.status = ArmPlanStatus::JointLimit;
+        result.reason = "the extension needs an arm branch switch at r = " + std::to_string(p.x()) + " m";
+        return false;
+      }
+      q.push_back(v);
+      stage.push_back(ArmStage::Extend);
+      min_h.push_back(std::max(len / n / speed, 0.2));
+      stop.push_back(last_leg && i == n);
+    }
+    return true;
+  };
+  if (!addLine(p_start, p_pre, 0.0, c.linear_speed_mps, false)) return result;
+  if (!addLine(p_pre, p_grasp, len1, c.approach_speed_mps, true)) return result;
+  stop.back() = true;
+
+  // ---- time scaling: stretch segments until every limit holds ----
+  const std::size_t nseg = q.size() - 1;
+  std::vector<double> h(nseg);
+  for (std::size_t s = 0; s < nseg; ++s) h[s] = min_h[s + 1];
+  const machine::CylinderConfig* cyl[3] = {&kc.boom_cylinder, &kc.dipper_cylinder, &kc.telescope_cylinder};
+  const double f = c.limit_fraction;
+  std::vector<ArmVector> m;
+  for (int iter = 0; iter < 60; ++iter) {
+    m = tangents(q, h, stop);
+    bool all_ok = true;
+    for (std::size_t s = 0; s < nseg; ++s) {
+      SegmentRatios r;
+      for (int i = 0; i <= 16; ++i) {
+        const double u = i / 16.0;
+        const double u2 = u * u;
+        const ArmVector pos = (2 * u2 * u - 3 * u2 + 1) * q[s] + (u2 * u - 2 * u2 + u) * h[s] * m[s] +
+                              (-2 * u2 * u + 3 * u2) * q[s + 1] + (u2 * u - u2) * h[s] * m[s + 1];
+        const ArmVector vel = ((6 * u2 - 6 * u) * q[s] + (3 * u2 - 4 * u + 1) * h[s] * m[s] + (-6 * u2 + 6 * u) * q[s + 1] +
+                               (3 * u2 - 2 * u) * h[s] * m[s + 1]) /
+                              h[s];
+        const ArmVector acc = hermiteAccel(q[s], m[s], q[s + 1], m[s + 1], h[s], u);
+        const Eigen::Vector3d qd = vel.segment<3>(kArmBoom);
+        for (int j = 0; j < 3; ++j)
+          r.velocity = std::max(r.velocity, std::abs(cyl[j]->lengthRate(pos[1 + j]) * qd[j]) / (f * cyl[j]->max_speed_mps));
+        r.velocity = std::max(r.velocity, kin_.armFlow(armJointsOf(pos), qd) / (f * kc.pump_flow_max_m3ps));
+        r.velocity = std::max(r.velocity, std::abs(vel[kArmCabin]) / (f * kc.cabin_yaw_rate_radps));
+        r.velocity = std::max(r.velocity, std::abs(vel[kArmGripperYaw]) / c.gripper_yaw_rate_max_radps);
+        r.acceleration = std::max(r.acceleration, std::abs(acc[kArmCabin]) / c.cabin_accel_max_radps2);
+        r.acceleration = std::max(r.acceleration, acc.segment<3>(kArmBoom).cwiseAbs().maxCoeff() / c.arm_accel_max);
+      }
+      const double scale = std::max(r.velocity, std::sqrt(r.acceleration));
+      if (scale > 1.0) {
+        all_ok = false;
+        h[s] *= std::min(scale, 4.0) * 1.01;
+      }
+    }
+    if (all_ok) break;
+    if (iter == 59) {
+      result.status = ArmPlanStatus::JointLimit;
+      result.reason = "time scaling did not converge within the cylinder and flow limits";
+      return result;
+    }
+  }
+  std::vector<double> times(q.size(), 0.0);
+  for (std::size_t s = 0; s < nseg; ++s) times[s + 1] = times[s] + h[s];
+  std::vector<ArmStage> seg_stage(stage.begin() + 1, stage.end());
+  result.trajectory = ArmTrajectory(std::move(times), q, m, std::move(seg_stage));
+  for (const ArmVector& v : q) result.waypoints.push_back(kin_.gripperInBase(v[kArmCabin], armJointsOf(v)));
+  result.grasp_pose = result.waypoints.back();
+  result.status = ArmPlanStatus::Ok;
+  return result;
+}
+
+}  // namespace sylva::planning

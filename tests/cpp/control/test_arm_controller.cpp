@@ -1,0 +1,107 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "sylva/control/arm_controller.hpp"
+#include "sylva/core/error.hpp"
+#include "sylva/planning/arm_planner.hpp"
+#include "sylva/sim/simulated_machine.hpp"
+
+using namespace sylva;
+using namespace sylva::control;
+using namespace sylva::planning;
+using sylva::machine::ArmJoints;
+using sylva::machine::HeapKinematics;
+
+namespace {
+ArmJoints jointsOf(const machine::MachineState& s) {
+  ArmJoints q;
+  q.boom_rad = s.arm.boom_rad;
+  q.dipper_rad = s.arm.dipper_rad;
+  q.telescope_m = s.arm.telescope_m;
+  q.gripper_yaw_rad = s.arm.gripper_yaw_rad;
+  return q;
+}
+
+// A machine whose arm and cabin never move (valves stuck): the controller must see a stall.
+class StuckArmMachine final : public machine::Machine {
+ public:
+  StuckArmMachine() {
+    state_.valid = true;
+    state_.mode = machine::MachineMode::Autonomous;
+    state_.arm.boom_rad = 0.6;
+    state_.arm.dipper_rad = -2.0;
+  }
+  machine::MachineState state() const override { return state_; }
+  machine::CommandStatus command(const machine::MachineCommand&) noexcept override {
+    return machine::CommandStatus::Accepted;
+  }
+  bool advance() noexcept override {
+    state_.time_s += 0.01;
+    return true;
+  }
+  double controlPeriodS() const override { return 0.01; }
+  std::vector<std::string> lidarIds() const override { return {}; }
+  bool latestScan(const std::string&, double, machine::LidarScan&) override { return false; }
+  void operatorStop(bool) noexcept override {}
+  machine::MachineState state_;
+};
+}  // namespace
+
+TEST(ArmController, GrabsATreeInTheSimulator) {
+  sim::SimulatedMachine sim;
+  const HeapKinematics& kin = sim.kinematics();
+  sim.run(20);  // settle on the ground
+  const machine::MachineState s0 = sim.state();
+  ArmPlanner planner(kin);
+  // A tree 4.5 m away to the left: retract, turn the cabin 90 deg, extend.
+  const ArmPlanResult plan = planner.plan(s0.cabin_yaw_rad, jointsOf(s0), {0.0, 4.5, 0.0}, 0.2);
+  ASSERT_TRUE(plan.ok()) << plan.reason;
+  ArmController controller(kin);
+  const ArmTrackResult r = controller.run(sim, plan.trajectory, /*close_gripper_at_end=*/true);
+  EXPECT_EQ(r.status, ArmTrackingStatus::Reached) << armTrackingStatusName(r.status);
+  EXPECT_LT(r.final_position_error_m, 0.05);
+  EXPECT_LT(r.final_yaw_error_rad, 3.0 * M_PI / 180.0);
+  EXPECT_TRUE(r.gripper_closed);
+  EXPECT_LE(r.max_cylinder_speed_ratio, 1.0);
+  EXPECT_LE(r.max_flow_ratio, 1.0);
+  EXPECT_EQ(r.limit_cycles, 0);
+  EXPECT_LT(r.duration_s, plan.trajectory.duration() + 10.0);
+  // The measured gripper really is at the planned grasp pose (independent of the controller's errors).
+  const machine::MachineState s1 = sim.state();
+  const Pose3 g = kin.gripperInBase(s1.cabin_yaw_rad, jointsOf(s1));
+  EXPECT_LT((g.translation - plan.grasp_pose.translation).norm(), 0.05);
+  ASSERT_FALSE(r.samples.empty());
+  EXPECT_EQ(r.samples.front().stage, ArmStage::Retract);
+  EXPECT_EQ(r.samples.back().stage, ArmStage::Extend);
+}
+
+TEST(ArmController, ReportsAStallWhenTheArmDoesNotMove) {
+  StuckArmMachine m;
+  HeapKinematics kin;
+  ArmPlanner planner(kin);
+  const ArmPlanResult plan = planner.plan(0.0, jointsOf(m.state()), {5.0, 0.0, 0.0}, 0.2);
+  ASSERT_TRUE(plan.ok()) << plan.reason;
+  ArmController controller(kin);
+  const ArmTrackResult r = controller.run(m, plan.trajectory);
+  EXPECT_EQ(r.status, ArmTrackingStatus::Stalled) << armTrackingStatusName(r.status);
+  EXPECT_LT(r.duration_s, controller.config().stall_time_s + 2.0);
+}
+
+TEST(ArmController, MachineNotAutonomousIsAFault) {
+  StuckArmMachine m;
+  m.state_.mode = machine::MachineMode::Manual;
+  HeapKinematics kin;
+  const ArmPlanResult plan = ArmPlanner(kin).plan(0.0, jointsOf(m.state()), {5.0, 0.0, 0.0}, 0.2);
+  ASSERT_TRUE(plan.ok());
+  ArmController controller(kin);
+  machine::MachineCommand cmd;
+  controller.start(plan.trajectory);
+  const ArmControlStep step = controller.update(m.state(), cmd, 0.01);
+  EXPECT_EQ(step.status, ArmTrackingStatus::MachineFault);
+  EXPECT_EQ(cmd.arm_velocity[0], 0.0);
+  EXPECT_THROW(controller.start(ArmTrajectory{}), InvalidArgument);
+  ArmControllerConfig bad;
+  bad.position_tolerance_m = 0.0;
+  EXPECT_THROW(ArmController(kin, bad), InvalidArgument);
+}

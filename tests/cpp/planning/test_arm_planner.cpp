@@ -1,0 +1,176 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "sylva/core/error.hpp"
+#include "sylva/machine/machine_model.hpp"
+#include "sylva/planning/arm_planner.hpp"
+#include "sylva/planning/grab_manoeuvre_checker.hpp"
+
+using namespace sylva;
+using namespace sylva::planning;
+using sylva::machine::ArmJoints;
+using sylva::machine::HeapKinematics;
+
+namespace {
+ArmJoints folded() {  // the simulator's transport pose
+  ArmJoints q;
+  q.boom_rad = 0.6;
+  q.dipper_rad = -2.0;
+  q.telescope_m = 0.0;
+  return q;
+}
+}  // namespace
+
+TEST(ArmTrajectory, HermiteInterpolatesKnotsAndVelocities) {
+  ArmVector p0 = ArmVector::Zero(), p1 = ArmVector::Constant(1.0), p2 = ArmVector::Constant(3.0);
+  ArmVector v1 = ArmVector::Constant(0.8);
+  ArmTrajectory t({0.0, 2.0, 4.0}, {p0, p1, p2}, {ArmVector::Zero(), v1, ArmVector::Zero()},
+                  {ArmStage::Retract, ArmStage::Extend});
+  EXPECT_DOUBLE_EQ(t.duration(), 4.0);
+  EXPECT_LT((t.sample(2.0).position - p1).norm(), 1e-12);
+  EXPECT_LT((t.sample(2.0).velocity - v1).norm(), 1e-12);
+  EXPECT_LT((t.sample(10.0).position - p2).norm(), 1e-12);
+  EXPECT_LT(t.sample(10.0).velocity.norm(), 1e-12);
+  EXPECT_EQ(t.sample(1.0).stage, ArmStage::Retract);
+  EXPECT_EQ(t.sample(3.0).stage, ArmStage::Extend);
+  // Velocity is the derivative of position (finite differences).
+  const double h = 1e-6;
+  const ArmVector fd = (t.sample(1.3 + h).position - t.sample(1.3 - h).position) / (2 * h);
+  EXPECT_LT((fd - t.sample(1.3).velocity).norm(), 1e-6);
+  EXPECT_DOUBLE_EQ(t.stageStart(ArmStage::Extend), 2.0);
+  EXPECT_DOUBLE_EQ(t.stageStart(ArmStage::Turn), -1.0);
+}
+
+TEST(ArmTrajectory, RejectsBadKnots) {
+  const ArmVector z = ArmVector::Zero();
+  EXPECT_THROW(ArmTrajectory({0.0, 0.0}, {z, z}, {z, z}, {ArmStage::Turn}), InvalidArgument);
+  EXPECT_THROW(ArmTrajectory({0.0, 1.0}, {z, z}, {z, z}, {}), InvalidArgument);
+  ArmVector bad = z;
+  bad[2] = std::nan("");
+  EXPECT_THROW(ArmTrajectory({0.0, 1.0}, {z, bad}, {z, z}, {ArmStage::Turn}), InvalidArgument);
+}
+
+TEST(ArmPlanner, ThreeStagesReachTheGraspPoseWithinLimits) {
+  HeapKinematics kin;
+  ArmPlanner planner(kin);
+  const Eigen::Vector3d trunk(-3.0, 4.0, 0.0);  // 5 m away, behind-left: a 127 deg cabin turn
+  const ArmPlanResult r = planner.plan(0.0, folded(), trunk, 0.2);
+  ASSERT_TRUE(r.ok()) << r.reason;
+  const ArmTrajectory& t = r.trajectory;
+  EXPECT_GE(t.stageStart(ArmStage::Retract), 0.0);
+  EXPECT_GT(t.stageStart(ArmStage::Turn), t.stageStart(ArmStage::Retract));
+  EXPECT_GT(t.stageStart(ArmStage::Extend), t.stageStart(ArmStage::Turn));
+  // Grasp pose: gripper on the trunk axis at the grasp height, facing the tree.
+  const ArmVector end = t.finalPosition();
+  const Pose3 g = kin.gripperInBase(end[kArmCabin], armJointsOf(end));
+  EXPECT_LT((g.translation - Eigen::Vector3d(-3.0, 4.0, planner.config().grasp_height_m)).norm(), 1e-6);
+  EXPECT_NEAR(wrapAngle(g.rpy().z() - std::atan2(4.0, -3.0)), 0.0, 1e-9);
+  EXPECT_NEAR(end[kArmCabin], std::atan2(4.0, -3.0), 1e-9);
+  // During the turn the arm is retracted and the cabin alone moves.
+  const double tm = t.stageStart(ArmStage::Turn) + 0.5 * t.stageDuration(ArmStage::Turn);
+  const ArmTrajectorySample s = t.sample(tm);
+  EXPECT_NEAR(s.position[kArmBoom], planner.config().retract_boom_rad, 1e-9);
+  EXPECT_NEAR(s.position[kArmDipper], planner.config().retract_dipper_rad, 1e-9);
+  EXPECT_GT(std::abs(s.velocity[kArmCabin]), 0.05);
+  // Time scaling: every sampled cylinder speed, the flow and the rates stay within the limits.
+  EXPECT_LE(planner.limitRatio(t, 0.01), 1.0 + 1e-6);
+  // Every sample is within the joint and cylinder limits.
+  for (double x = 0.0; x <= t.duration(); x += 0.05) {
+    EXPECT_TRUE(kin.armJointsWithinLimits(armJointsOf(t.sample(x).position), 1e-6)) << "t = " << x;
+  }
+  // Average gripper speed of the extension respects the configured linear speed.
+  const double ext = t.stageDuration(ArmStage::Extend);
+  double len = 0.0;
+  Eigen::Vector3d prev = kin.gripperInCabin(armJointsOf(t.sample(t.stageStart(ArmStage::Extend)).position));
+  for (double x = t.stageStart(ArmStage::Extend); x <= t.duration(); x += 0.02) {
+    const Eigen::Vector3d p = kin.gripperInCabin(armJointsOf(t.sample(x).position));
+    len += (p - prev).norm();
+    prev = p;
+  }
+  EXPECT_LE(len / ext, planner.config().linear_speed_mps + 1e-6);
+  EXPECT_EQ(r.waypoints.size(), t.knotTimes().size());
+}
+
+TEST(ArmPlanner, TimeScalingSlowsDownForTighterLimits) {
+  HeapKinematics kin;
+  ArmPlannerConfig fast;
+  fast.linear_speed_mps = 2.0;  // much faster than the hydraulics allow: the limits decide
+  fast.angular_speed_radps = 0.6;
+  ArmPlannerConfig tight = fast;
+  tight.limit_fraction = 0.3;
+  const ArmPlanResult a = ArmPlanner(kin, fast).plan(0.0, folded(), {6.0, 0.0, 0.0}, 0.2);
+  const ArmPlanResult b = ArmPlanner(kin, tight).plan(0.0, folded(), {6.0, 0.0, 0.0}, 0.2);
+  ASSERT_TRUE(a.ok() && b.ok());
+  EXPECT_GT(b.trajectory.duration(), 1.5 * a.trajectory.duration());
+  EXPECT_LE(ArmPlanner(kin, tight).limitRatio(b.trajectory), 1.0 + 1e-6);
+}
+
+TEST(ArmPlanner, ShortestTurnAndSkipsStagesAlreadyDone) {
+  HeapKinematics kin;
+  ArmPlanner planner(kin);
+  // From cabin yaw 3.0 a tree at -170 deg is a short turn across +-pi.
+  const double bearing = -170.0 * M_PI / 180.0;
+  const ArmPlanResult r = planner.plan(3.0, folded(), {5.0 * std::cos(bearing), 5.0 * std::sin(bearing), 0.0}, 0.2);
+  ASSERT_TRUE(r.ok()) << r.reason;
+  EXPECT_LT(std::abs(r.trajectory.finalPosition()[kArmCabin] - 3.0), 0.5);
+  // Already retracted and facing the tree: only the extension is left.
+  ArmJoints q;
+  q.boom_rad = planner.config().retract_boom_rad;
+  q.dipper_rad = planner.config().retract_dipper_rad;
+  const ArmPlanResult e = planner.plan(0.0, q, {7.0, 0.0, 0.0}, 0.2);
+  ASSERT_TRUE(e.ok()) << e.reason;
+  EXPECT_EQ(e.trajectory.stageStart(ArmStage::Retract), -1.0);
+  EXPECT_EQ(e.trajectory.stageStart(ArmStage::Turn), -1.0);
+  EXPECT_EQ(e.trajectory.stageStart(ArmStage::Extend), 0.0);
+}
+
+TEST(ArmPlanner, ReportsUnreachableThickAndBadInput) {
+  HeapKinematics kin;
+  ArmPlanner planner(kin);
+  const ArmPlanResult far = planner.plan(0.0, folded(), {9.0, 0.0, 0.0}, 0.2);
+  EXPECT_EQ(far.status, ArmPlanStatus::OutOfReach);
+  EXPECT_FALSE(far.reason.empty());
+  EXPECT_EQ(planner.plan(0.0, folded(), {5.0, 0.0, 0.0}, 0.9).status, ArmPlanStatus::TrunkTooThick);
+  EXPECT_THROW(planner.plan(0.0, folded(), {5.0, 0.0, 0.0}, 0.0), InvalidArgument);
+  EXPECT_THROW(planner.plan(std::nan(""), folded(), {5.0, 0.0, 0.0}, 0.2), InvalidArgument);
+  EXPECT_THROW(planner.plan(0.0, folded(), {5.0, std::nan(""), 0.0}, 0.2), InvalidArgument);
+  ArmPlannerConfig bad;
+  bad.linear_speed_mps = -1.0;
+  EXPECT_THROW(ArmPlanner(kin, bad), InvalidArgument);
+  // Trees at the edge of the reach (8 m) are grabbed higher up.
+  const ArmPlanResult edge = planner.plan(0.0, folded(), {8.0, 0.0, 0.0}, 0.2);
+  ASSERT_TRUE(edge.ok()) << edge.reason;
+  EXPECT_GT(edge.grasp_height_m, planner.config().grasp_height_m);
+  EXPECT_LT(edge.grasp_offset_m, 0.01);
+  EXPECT_EQ(planner.plan(0.0, folded(), {8.1, 0.0, 0.0}, 0.2).status, ArmPlanStatus::OutOfReach);
+}
+
+TEST(ArmPlanner, CollisionCheckWithTheGrabManoeuvreChecker) {
+  HeapKinematics kin;
+  ArmPlanner planner(kin);
+  machine::MachineModel model;
+  // Base at (10, 5) heading +y; the target is 5 m ahead-right in the base frame.
+  const Pose2 base(10.0, 5.0, M_PI / 2);
+  const Eigen::Vector3d trunk_in_base(5.0, -2.0, 0.0);
+  const Eigen::Vector2d trunk_map = base.transform(trunk_in_base.head<2>());
+  std::vector<Trunk> free_trunks{{trunk_map, 0.2, 15.0, 0.0}};
+  GrabManoeuvreChecker free_checker(model, free_trunks);
+  ArmPlanObstacles obs{&free_checker, base};
+  EXPECT_TRUE(planner.plan(0.0, folded(), trunk_in_base, 0.2, obs).ok());
+  // A second tree in the middle of the arm's slab blocks the extension.
+  std::vector<Trunk> blocked = free_trunks;
+  blocked.push_back({base.transform(Eigen::Vector2d(3.5, -1.4)), 0.2, 15.0, 0.0});
+  GrabManoeuvreChecker blocked_checker(model, blocked);
+  ArmPlanObstacles obs2{&blocked_checker, base};
+  const ArmPlanResult r = planner.plan(0.0, folded(), trunk_in_base, 0.2, obs2);
+  EXPECT_EQ(r.status, ArmPlanStatus::Collision);
+}
+
+TEST(ArmPlanner, ConfigYamlRoundTrip) {
+  ArmPlannerConfig c;
+  c.linear_speed_mps = 0.42;
+  const ArmPlannerConfig d = configFromYaml<ArmPlannerConfig>(configToYaml(c));
+  EXPECT_DOUBLE_EQ(d.linear_speed_mps, 0.42);
+  EXPECT_THROW(configFromYaml<ArmPlannerConfig>("limit_fraction: 1.5\n"), InvalidArgument);
+}
