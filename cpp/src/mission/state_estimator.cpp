@@ -8,6 +8,7 @@
 #include <cmath>
 
 #include "sylva/core/error.hpp"
+#include "sylva/core/logging.hpp"
 
 namespace sylva::mission {
 
@@ -312,8 +313,9 @@ machine::MachineState StateEstimator::fused(const machine::MachineState& state) 
 
 // ---------------------------------------------------------------------------------------
 
-EstimatingMachine::EstimatingMachine(std::shared_ptr<machine::Machine> inner, StateEstimatorConfig config)
-    : inner_(std::move(inner)), estimator_(std::move(config)) {
+EstimatingMachine::EstimatingMachine(std::shared_ptr<machine::Machine> inner, StateEstimatorConfig config,
+                                     bool stop_when_lost)
+    : inner_(std::move(inner)), estimator_(std::move(config)), stop_when_lost_(stop_when_lost) {
   require(inner_ != nullptr, "EstimatingMachine: the wrapped machine must not be null");
   const machine::MachineState s = inner_->state();
   estimator_.update(s);
@@ -321,6 +323,10 @@ EstimatingMachine::EstimatingMachine(std::shared_ptr<machine::Machine> inner, St
 }
 
 machine::CommandStatus EstimatingMachine::command(const machine::MachineCommand& command) noexcept {
+  if (stopped_for_localization_ && command.mode_request != machine::MachineMode::SafeStop) {
+    inner_->command(machine::MachineCommand::safeStop());
+    return machine::CommandStatus::Rejected;
+  }
   return inner_->command(command);
 }
 
@@ -330,10 +336,21 @@ bool EstimatingMachine::advance() noexcept {
     const machine::MachineState s = inner_->state();
     estimator_.update(s);
     fused_ = estimator_.fused(s);
+    const bool lost = estimator_.estimate().localization == LocalizationStatus::Lost;
+    if (stop_when_lost_ && lost && !stopped_for_localization_) {
+      stopped_for_localization_ = true;
+      inner_->command(machine::MachineCommand::safeStop());
+      logWarning("EstimatingMachine: localization lost at t = " + std::to_string(s.time_s) +
+                 " s: safe stop (" + std::to_string(estimator_.estimate().consecutive_rejections) +
+                 " fixes rejected in a row, last fix " + std::to_string(s.time_s - estimator_.estimate().last_fix_s) +
+                 " s ago)");
+    } else if (stopped_for_localization_ && estimator_.estimate().localization == LocalizationStatus::Ok) {
+      stopped_for_localization_ = false;  // the next autonomous command releases the safe stop
+    }
+    return ok && !stopped_for_localization_;
   } catch (...) {
     return false;
   }
-  return ok;
 }
 
 void EstimatingMachine::operatorStop(bool engaged) noexcept {

@@ -232,3 +232,31 @@ TEST(EstimatingMachine, WrapsTheSimulatedMachine) {
   EXPECT_EQ(m.lidarIds().size(), 0u);            // forwarded (no world: no LiDARs)
   EXPECT_THROW(EstimatingMachine(nullptr), InvalidArgument);
 }
+
+TEST(EstimatingMachine, StopsSafelyWhenTheLocalizationIsLost) {
+  auto sim = std::make_shared<sim::SimulatedMachine>();
+  sim::SimFault f;
+  f.kind = sim::SimFaultKind::LocalizationJump;  // a confident, wrong pose from 1 s on
+  f.start_s = 1.0;
+  f.jump = Eigen::Vector3d(3.0, 0.0, 0.0);
+  sim->injectFault(f);
+  EstimatingMachine m(sim);
+  machine::MachineCommand cmd;
+  cmd.wheel_speed_mps = 1.0;
+  bool stopped = false;
+  int cycles = 0;
+  for (; cycles < 300 && !stopped; ++cycles) {
+    m.command(cmd);
+    stopped = !m.advance();
+  }
+  ASSERT_TRUE(stopped);
+  EXPECT_TRUE(m.stoppedForLocalization());
+  EXPECT_NEAR(0.01 * cycles, 1.5, 0.15);  // 5 rejected fixes at 10 Hz after the jump
+  EXPECT_EQ(m.estimator().estimate().localization, LocalizationStatus::Lost);
+  EXPECT_NE(m.state().faults & machine::kFaultLocalizationLost, 0u);
+  // The estimate did not follow the jump.
+  EXPECT_LT((m.state().base_pose.translation - sim->truePose().translation).head<2>().norm(), 0.2);
+  EXPECT_EQ(m.command(cmd), machine::CommandStatus::Rejected);
+  for (int i = 0; i < 300; ++i) m.advance();
+  EXPECT_LT(std::abs(sim->state().forward_speed_mps), 0.05);  // it stopped
+}

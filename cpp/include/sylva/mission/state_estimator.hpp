@@ -164,9 +164,13 @@ class StateEstimator {
 /// A Machine that forwards to another and reports the estimator's fused state: mission
 /// code written against machine::Machine gets the estimated pose (and a
 /// kFaultLocalizationLost when the localization is lost) without knowing about it.
+/// With `stop_when_lost` (default), a Lost localization is a fault: the inner machine gets
+/// the safe-stop command, advance() returns false and commands are replaced by safe stops
+/// until the localization is Ok again (the mission stops rather than drive blind).
 class EstimatingMachine final : public machine::Machine {
  public:
-  EstimatingMachine(std::shared_ptr<machine::Machine> inner, StateEstimatorConfig config = StateEstimatorConfig{});
+  EstimatingMachine(std::shared_ptr<machine::Machine> inner, StateEstimatorConfig config = StateEstimatorConfig{},
+                    bool stop_when_lost = true);
   machine::MachineState state() const override { return fused_; }
   machine::CommandStatus command(const machine::MachineCommand& command) noexcept override;
   bool advance() noexcept override;
@@ -179,11 +183,15 @@ class EstimatingMachine final : public machine::Machine {
   const StateEstimator& estimator() const { return estimator_; }
   StateEstimator& estimator() { return estimator_; }
   machine::Machine& inner() { return *inner_; }
+  /// True while commands are replaced by safe stops because the localization is lost.
+  bool stoppedForLocalization() const { return stopped_for_localization_; }
 
  private:
   std::shared_ptr<machine::Machine> inner_;
   StateEstimator estimator_;
   machine::MachineState fused_;
+  bool stop_when_lost_ = true;
+  bool stopped_for_localization_ = false;
 };
 
 }  // namespace sylva::mission
