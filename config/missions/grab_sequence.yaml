@@ -1,0 +1,51 @@
+# The paper's grab sequence (Sec. 4, Table "order of operations to grab a single tree") as a
+# behavior tree, one tree per pass of `tree_cycle`. Leaves are HarvestMission tasks; every
+# leaf accepts timeout_s (machine seconds, 0 = none). Loaded by sylva::mission::HarvestMission.
+tree:
+  type: Repeat
+  name: mission
+  count: -1                          # until next_tree finds no tree left (step 9 -> step 1)
+  child:
+    type: Sequence
+    name: tree_cycle
+    children:
+      - {type: next_tree}            # (1) next tree from the mission planner
+      - type: Fallback
+        name: grab_or_skip
+        children:
+          - {type: SubTree, id: grab_sequence}
+          - {type: skip_tree}        # bounded retries used up: skip the tree and say why
+subtrees:
+  grab_sequence:
+    type: Sequence
+    name: grab_sequence
+    children:
+      - type: Retry                  # (3) tracking failed -> (2) replan from where the machine is
+        name: approach
+        attempts: 3
+        child:
+          type: Sequence
+          name: plan_and_drive
+          children:
+            - {type: plan_approach}  # (2) approach pose and path (Algorithm 2)
+            - {type: follow_path, timeout_s: 600}   # (3) pure pursuit to the approach pose
+      - {type: retract_arm, timeout_s: 120}         # (4)
+      - {type: scan_tree, timeout_s: 120}           # (5) cabin sweep around the expected tree
+      - type: Fallback
+        name: find_tree
+        children:
+          - {type: detect_tree}      # (6) detection + grasp pose
+          - {type: blind_target}     # no tree near the target: grab blind at the map position
+      - type: Retry                  # (7) arm cannot track: retract and retry
+        name: grab
+        attempts: 2
+        child:
+          type: Fallback
+          name: grab_or_retract
+          children:
+            - {type: grab_tree, timeout_s: 180}
+            - type: ForceFailure
+              child: {type: retract_arm, timeout_s: 120}
+      - {type: release_tree}         # open the gripper (demonstration grab)
+      - {type: retract_arm, timeout_s: 120}         # (8) back to the retracted position
+      - {type: tree_done}            # (9) record the outcome; the loop takes the next tree

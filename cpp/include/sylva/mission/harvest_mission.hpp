@@ -1,0 +1,213 @@
+#pragma once
+// The harvesting mission (paper Sec. 4, Table "order of operations to grab a single tree"):
+// one tree at a time, (1) next tree from the mission planner; (2) plan an approach pose and
+// a path, on failure back to (1); (3) drive there, on a tracking failure back to (2);
+// (4) retract the arm; (5) scan around the expected tree; (6) detect the tree and plan the
+// grasp pose; (7) plan and track the arm to it and close the gripper; (8) back to the
+// retracted position; (9) next tree.
+//
+// The sequence is a behavior tree loaded from YAML (config/missions/grab_sequence.yaml, the
+// same text is compiled in as the default) whose leaves are the mission tasks registered by
+// name. Recovery lives in the tree: Retry around plan + drive (replan on tracking failure),
+// a Fallback from detection to a blind grab at the map position (as the paper does when no
+// tree is detected near the target), Retry around the arm (retract and retry), and a
+// Fallback that skips the tree with the reason of the last failure.
+//
+// The mission talks ONLY to machine::Machine: one tick() = one control cycle (the tree is
+// ticked at machine time, one command is sent, the machine advances), so the same mission
+// runs on the simulator and over CAN, and replays deterministically. Planning and detection
+// run inside a tick while the machine stands (their wall time is the tree's compute time).
+//
+// Persistence: every task start/finish/failure and every tree outcome is appended to the
+// MissionLog (JSON lines); a mission constructed with resume_log skips the trees the log
+// shows as finished.
+#include <Eigen/Core>
+#include <functional>
+#include <limits>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "sylva/control/path_follower.hpp"
+#include "sylva/core/config.hpp"
+#include "sylva/core/pose.hpp"
+#include "sylva/machine/heap_kinematics.hpp"
+#include "sylva/machine/machine.hpp"
+#include "sylva/machine/machine_model.hpp"
+#include "sylva/mapping/grid_map.hpp"
+#include "sylva/mission/behavior_tree.hpp"
+#include "sylva/mission/mission_log.hpp"
+#include "sylva/mission/tree_list.hpp"
+#include "sylva/perception/local_map.hpp"
+#include "sylva/perception/tree_detector.hpp"
+#include "sylva/planning/base_planner.hpp"
+#include "sylva/planning/mission_planner.hpp"
+
+namespace sylva::mission {
+
+/// The scanning manoeuvre (paper Sec. 6): with the chassis still the cabin turns to
+/// stations around the direction of the expected tree, and the cabin LiDARs scan at each.
+struct ScanConfig {
+  std::string sensors = "cabin_left,cabin_right";  ///< comma-separated; paper Sec. 6: the two cabin VLP-16
+  double sweep_half_angle_rad = 0.5235987755982988;  ///< paper Sec. 6: +-30 deg around the tree
+  /// Stop-and-scan stations across the sweep: the cabin stands still while a sensor
+  /// revolves, so the joint readings place every point exactly (no per-point deskewing).
+  int stations = 7;
+  /// Each station k is turned k * interleave_rad further: 0.5 deg, a quarter of the rolled
+  /// VLP-16's 2 deg beam spacing, so the vertical scan lines of the stations interleave
+  /// instead of landing on the same azimuths (stations 10 deg apart are 5 beam spacings).
+  double interleave_rad = 0.008726646259971648;
+  double slew_gain_per_s = 2.0;       ///< P gain of the cabin slew towards a station
+  double slew_tolerance_rad = 0.01;   ///< a station is reached within this yaw error
+  double settle_s = 0.2;              ///< stand still this long before scanning (hydraulic lag)
+  int scans_per_station = 1;          ///< revolutions kept per sensor and station (10 Hz VLP-16)
+  double max_station_s = 20.0;        ///< give up a station the cabin does not reach in this machine time
+  double patch_half_size_m = 3.0;     ///< detection patch around the tree (paper Sec. 9.3: 6 x 6 m)
+
+  std::vector<std::string> sensorList() const;
+  void visitFields(FieldVisitor& v);
+  void validate() const;
+};
+
+/// The grab (paper Sec. 8.3): the gripper encloses the trunk axis at this height.
+struct GrabConfig {
+  double grasp_height_m = 1.0;        ///< above the ground at the tree (below crowns and branches)
+  double gripper_close_s = 2.0;       ///< open-loop close time (paper Sec. 7.2: gripper is open loop)
+  double gripper_open_s = 2.0;        ///< open-loop open time (release before retracting)
+  bool release_after_grab = true;     ///< open the gripper again before retracting (demonstration grab)
+  /// Retracted arm (steps 4 and 8): gripper about 2.45 m from the slewing axis, inside the
+  /// machine model's retracted reach for turning the cabin (the arm planner's retract pose).
+  double retract_boom_rad = 1.15;
+  double retract_dipper_rad = -2.55;
+  double retract_telescope_m = 0.0;
+  double preferred_telescope_m = 0.6; ///< telescope of the grasp pose (IK picks the nearest feasible)
+  double joint_gain_per_s = 1.5;      ///< P gain of the joint tracking (error 0.1 rad -> 0.15 rad/s)
+  /// Joint rate limits of the motion: a calm crane (paper Sec. 8.3 limits the average speed).
+  double max_arm_rate = 0.25;         ///< boom, dipper (rad/s), telescope (m/s)
+  double max_cabin_rate_radps = 0.3;  ///< half the M545 slewing limit
+  double max_gripper_yaw_rate_radps = 0.5;
+  double joint_tolerance = 0.015;     ///< a waypoint is reached within this (rad or m) on every joint
+  /// The arm cannot track: no reduction of the waypoint error for this long (machine time).
+  double stall_timeout_s = 5.0;
+
+  void visitFields(FieldVisitor& v);
+  void validate() const;
+};
+
+struct HarvestMissionConfig {
+  /// Behavior-tree file; empty: the compiled-in default (= config/missions/grab_sequence.yaml).
+  std::string tree_file;
+  /// "operator": the trees in the given order; "optimized": MissionPlanner's order (paper Sec. 8.1).
+  std::string order = "operator";
+  /// JSON-lines log file; empty: the log is kept in memory only.
+  std::string log_path;
+  /// Log of an earlier run of this mission: trees it shows as grabbed or skipped are not redone.
+  std::string resume_log;
+  planning::BasePlannerConfig planner = defaultPlanner();  ///< approach pose + path (paper Sec. 8.2)
+  planning::MissionPlannerConfig mission_planner; ///< used when order == "optimized" (its planner = `planner`)
+  control::PathFollowerConfig follower;           ///< chassis control (paper Sec. 7.1)
+  ScanConfig scan;
+  perception::LocalMapAssemblerConfig local_map = defaultLocalMap();
+  perception::TreeDetectorConfig detector = defaultDetector();
+  GrabConfig grab;
+
+  /// The planner with approach distances 4.0-5.6 m instead of the paper's 4.0-7.2 m: at
+  /// 7 m the cabin VLP-16 put too few returns on a stem to fit it (measured: ~1100 band
+  /// points, no stem fit; ~5000 and a 2-3 cm fit at 5 m), and the arm is not at full stretch.
+  static planning::BasePlannerConfig defaultPlanner();
+  /// Cabin joint at the base origin: the Machine's LidarScan extrinsics are base_T_sensor
+  /// at cabin yaw 0 (machine.hpp), so no joint offset is added.
+  static perception::LocalMapAssemblerConfig defaultLocalMap();
+  /// The detector for local maps of a few stop-and-scan stations: the paper's 1000-point
+  /// cluster minimum (Sec. 9.3) is for 20 Hz streams over a whole sweep; stem search finds
+  /// the trunk in far fewer points.
+  static perception::TreeDetectorConfig defaultDetector();
+
+  void visitFields(FieldVisitor& v);
+  void validate() const;
+};
+
+/// The compiled-in default tree (the text of config/missions/grab_sequence.yaml).
+const std::string& defaultGrabSequenceYaml();
+
+enum class TreeStatus { Pending = 0, Grabbed = 1, GrabbedBlind = 2, Skipped = 3 };
+const char* toString(TreeStatus status);
+
+/// What happened to one tree. Reasons of a skip: "no_plan", "tracking_failed",
+/// "arm_failed", "scan_failed", "machine_fault", or "done_in_log" (finished by an earlier run).
+struct TreeOutcome {
+  std::string tree_id;
+  Eigen::Vector2d position_m = Eigen::Vector2d::Zero();  ///< map position from the tree list
+  TreeStatus status = TreeStatus::Pending;
+  std::string reason;          ///< skip reason code (empty unless skipped)
+  std::string detail;          ///< human-readable detail of the last failure
+  double machine_time_s = 0.0; ///< machine time from taking the tree to its outcome
+  double compute_time_s = 0.0; ///< wall time spent computing (planning, detection, control) for it
+  int plan_attempts = 0;       ///< approach planning calls
+  int drive_attempts = 0;
+  int arm_attempts = 0;
+  bool detected = false;       ///< the tree was detected near its map position
+  Eigen::Vector2d grasp_target_m = Eigen::Vector2d::Constant(std::numeric_limits<double>::quiet_NaN());
+  /// x-y distance of the closed gripper to the grasp target (NaN before a grab).
+  double grasp_error_m = std::numeric_limits<double>::quiet_NaN();
+  Pose2 gripper_at_grasp;      ///< gripper x, y, yaw (map) when it closed
+  bool done() const { return status != TreeStatus::Pending; }
+};
+
+enum class MissionStatus { Idle = 0, Running = 1, Finished = 2, Stopped = 3, Failed = 4 };
+const char* toString(MissionStatus status);
+
+/// Where the mission reads the base pose; default: MachineState::base_pose (the machine's
+/// estimate). A StateEstimator or a localization can be plugged in here.
+using PoseSource = std::function<Pose3(const machine::MachineState&)>;
+using EventCallback = std::function<void(const MissionEvent&)>;
+
+class HarvestMission {
+ public:
+  /// The mission on `machine` (kept by reference: it must outlive the mission). `prior_map`
+  /// needs the planner's occupancy layer; `trees` are in map coordinates with unique ids.
+  /// InvalidArgument for a bad config, tree file, map or tree list; IoError for log files.
+  HarvestMission(machine::Machine& machine, const machine::HeapKinematics& kinematics,
+                 const machine::MachineModel& model, const mapping::GridMap& prior_map,
+                 std::vector<TargetTree> trees, const HarvestMissionConfig& config = {});
+  ~HarvestMission();
+  HarvestMission(const HarvestMission&) = delete;
+  HarvestMission& operator=(const HarvestMission&) = delete;
+
+  /// One control cycle: ticks the tree at machine time, sends one command, advances the
+  /// machine. Returns the mission status after the cycle (no-op once finished or stopped).
+  MissionStatus tick();
+  /// Ticks until the next task finishes (succeeds or fails) or the mission ends.
+  MissionStatus stepTask(double max_machine_time_s = 3600.0);
+  /// Ticks until the mission ends or `max_machine_time_s` of machine time has passed.
+  MissionStatus run(double max_machine_time_s = 1.0e9);
+
+  /// Operator stop: engaged, the machine stops at once (Machine::operatorStop), the running
+  /// task is halted and the mission is Stopped; released, the machine is released and the
+  /// mission continues with the interrupted tree from step (1).
+  void operatorStop(bool engaged);
+  bool operatorStopEngaged() const;
+
+  /// Called for every event as it is logged (task started/succeeded/failed, tree outcomes).
+  void subscribe(EventCallback callback);
+  void setPoseSource(PoseSource source);
+
+  MissionStatus status() const;
+  const std::vector<TreeOutcome>& outcomes() const;
+  /// The outcome of the tree being worked on (nullptr between trees).
+  const TreeOutcome* currentTree() const;
+  const MissionLog& log() const;
+  const BehaviorTree& behaviorTree() const;
+  /// Leaf types the tree file may use.
+  static std::vector<std::string> taskTypes();
+  const HarvestMissionConfig& config() const;
+  /// Machine time since the mission started.
+  double machineTimeS() const;
+
+  struct Impl;
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace sylva::mission

@@ -1,0 +1,995 @@
+#include "sylva/mission/harvest_mission.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+#include "sylva/control/planned_path.hpp"
+#include "sylva/core/error.hpp"
+#include "sylva/core/logging.hpp"
+#include "sylva/mission/async_action.hpp"
+#include "sylva/mission/tree_loader.hpp"
+#include "sylva/planning/footprint_checker.hpp"
+#include "harvest_arm.hpp"
+
+namespace sylva::mission {
+
+// ---- configs ------------------------------------------------------------------------
+
+void ScanConfig::visitFields(FieldVisitor& v) {
+  v.field("sensors", sensors);  // comma-separated
+  v.field("sweep_half_angle_rad", sweep_half_angle_rad);
+  v.field("stations", stations);
+  v.field("interleave_rad", interleave_rad);
+  v.field("slew_gain_per_s", slew_gain_per_s);
+  v.field("slew_tolerance_rad", slew_tolerance_rad);
+  v.field("settle_s", settle_s);
+  v.field("scans_per_station", scans_per_station);
+  v.field("max_station_s", max_station_s);
+  v.field("patch_half_size_m", patch_half_size_m);
+}
+
+std::vector<std::string> ScanConfig::sensorList() const {
+  std::vector<std::string> out;
+  std::stringstream ss(sensors);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    const auto b = item.find_first_not_of(" \t");
+    const auto e = item.find_last_not_of(" \t");
+    if (b != std::string::npos) out.push_back(item.substr(b, e - b + 1));
+  }
+  return out;
+}
+
+void ScanConfig::validate() const {
+  require(!sensorList().empty(), "ScanConfig.sensors must name at least one LiDAR (comma-separated)");
+  require(std::isfinite(sweep_half_angle_rad) && sweep_half_angle_rad >= 0.0 && sweep_half_angle_rad < M_PI,
+          "ScanConfig.sweep_half_angle_rad must be in [0, pi)");
+  require(stations >= 1, "ScanConfig.stations must be >= 1");
+  require(std::isfinite(interleave_rad) && std::abs(interleave_rad) < 0.1, "ScanConfig.interleave_rad must be finite and below 0.1 rad");
+  require(slew_gain_per_s > 0.0, "ScanConfig.slew_gain_per_s must be > 0");
+  require(slew_tolerance_rad > 0.0, "ScanConfig.slew_tolerance_rad must be > 0");
+  require(settle_s >= 0.0, "ScanConfig.settle_s must be >= 0");
+  require(scans_per_station >= 1, "ScanConfig.scans_per_station must be >= 1");
+  require(max_station_s > 0.0, "ScanConfig.max_station_s must be > 0");
+  require(patch_half_size_m > 0.0, "ScanConfig.patch_half_size_m must be > 0");
+}
+
+void GrabConfig::visitFields(FieldVisitor& v) {
+  v.field("grasp_height_m", grasp_height_m);
+  v.field("gripper_close_s", gripper_close_s);
+  v.field("gripper_open_s", gripper_open_s);
+  v.field("release_after_grab", release_after_grab);
+  v.field("retract_boom_rad", retract_boom_rad);
+  v.field("retract_dipper_rad", retract_dipper_rad);
+  v.field("retract_telescope_m", retract_telescope_m);
+  v.field("preferred_telescope_m", preferred_telescope_m);
+  v.field("joint_gain_per_s", joint_gain_per_s);
+  v.field("max_arm_rate", max_arm_rate);
+  v.field("max_cabin_rate_radps", max_cabin_rate_radps);
+  v.field("max_gripper_yaw_rate_radps", max_gripper_yaw_rate_radps);
+  v.field("joint_tolerance", joint_tolerance);
+  v.field("stall_timeout_s", stall_timeout_s);
+}
+
+void GrabConfig::validate() const {
+  require(std::isfinite(grasp_height_m) && grasp_height_m > 0.0, "GrabConfig.grasp_height_m must be > 0");
+  require(gripper_close_s > 0.0, "GrabConfig.gripper_close_s must be > 0");
+  require(gripper_open_s > 0.0, "GrabConfig.gripper_open_s must be > 0");
+  require(std::isfinite(retract_boom_rad) && std::isfinite(retract_dipper_rad) && retract_telescope_m >= 0.0,
+          "GrabConfig.retract_*: the retract pose must be finite with telescope >= 0");
+  require(preferred_telescope_m >= 0.0, "GrabConfig.preferred_telescope_m must be >= 0");
+  require(joint_gain_per_s > 0.0, "GrabConfig.joint_gain_per_s must be > 0");
+  require(max_arm_rate > 0.0, "GrabConfig.max_arm_rate must be > 0");
+  require(max_cabin_rate_radps > 0.0, "GrabConfig.max_cabin_rate_radps must be > 0");
+  require(max_gripper_yaw_rate_radps > 0.0, "GrabConfig.max_gripper_yaw_rate_radps must be > 0");
+  require(joint_tolerance > 0.0, "GrabConfig.joint_tolerance must be > 0");
+  require(stall_timeout_s > 0.0, "GrabConfig.stall_timeout_s must be > 0");
+}
+
+perception::LocalMapAssemblerConfig HarvestMissionConfig::defaultLocalMap() {
+  perception::LocalMapAssemblerConfig c;
+  c.cabin_joint_xyz_m = {0.0, 0.0, 0.0};
+  c.cabin_crop_box_m = {-1.0, -8.0, -1.0, 9.0, 8.0, 10.0};  // arm reach 8 m (paper Sec. 9.2), ground to crowns
+  return c;
+}
+
+planning::BasePlannerConfig HarvestMissionConfig::defaultPlanner() {
+  planning::BasePlannerConfig c;
+  c.approach.distances_m = {4.0, 4.8, 5.6};
+  return c;
+}
+
+perception::TreeDetectorConfig HarvestMissionConfig::defaultDetector() {
+  perception::TreeDetectorConfig c;
+  c.min_cluster_points = 150;        // five VLP-16 revolutions on one stem at 5-7 m
+  c.keep_unfitted_clusters = false;  // only stem-confirmed trunks are grasp targets
+  c.stem_min_slices = 4;
+  c.max_target_distance_m = 1.5;     // farther than this from the map position: not our tree
+  return c;
+}
+
+void HarvestMissionConfig::visitFields(FieldVisitor& v) {
+  v.field("tree_file", tree_file);
+  v.field("order", order);
+  v.field("log_path", log_path);
+  v.field("resume_log", resume_log);
+  v.nested("planner", planner);
+  v.nested("mission_planner", mission_planner);
+  v.nested("follower", follower);
+  v.nested("scan", scan);
+  v.nested("local_map", local_map);
+  v.nested("detector", detector);
+  v.nested("grab", grab);
+}
+
+void HarvestMissionConfig::validate() const {
+  require(order == "operator" || order == "optimized",
+          "HarvestMissionConfig.order must be 'operator' or 'optimized' (got '" + order + "')");
+  planner.validate();
+  mission_planner.validate();
+  follower.validate();
+  scan.validate();
+  local_map.validate();
+  detector.validate();
+  grab.validate();
+}
+
+const std::string& defaultGrabSequenceYaml() {
+  static const std::string text =
+#include "grab_sequence_yaml.inc"
+      ;
+  return text;
+}
+
+const char* toString(TreeStatus status) {
+  switch (status) {
+    case TreeStatus::Pending: return "pending";
+    case TreeStatus::Grabbed: return "grabbed";
+    case TreeStatus::GrabbedBlind: return "grabbed_blind";
+    case TreeStatus::Skipped: return "skipped";
+  }
+  return "?";
+}
+
+const char* toString(MissionStatus status) {
+  switch (status) {
+    case MissionStatus::Idle: return "idle";
+    case MissionStatus::Running: return "running";
+    case MissionStatus::Finished: return "finished";
+    case MissionStatus::Stopped: return "stopped";
+    case MissionStatus::Failed: return "failed";
+  }
+  return "?";
+}
+
+// ---- implementation -----------------------------------------------------------------
+
+namespace {
+
+constexpr const char* kTaskTypes[] = {"next_tree",   "plan_approach", "follow_path", "retract_arm",
+                                      "scan_tree",   "detect_tree",   "blind_target", "grab_tree",
+                                      "release_tree", "tree_done",    "skip_tree"};
+
+machine::MachineCommand holdCommand() {
+  // Standing still: zero speed and rates, legs held, gripper held, autonomous.
+  machine::MachineCommand c;
+  c.mode_request = machine::MachineMode::Autonomous;
+  return c;
+}
+
+}  // namespace
+
+class MissionTask;
+
+struct HarvestMission::Impl {
+  machine::Machine& machine;
+  machine::HeapKinematics kin;
+  machine::MachineModel model;
+  HarvestMissionConfig config;
+  std::vector<TargetTree> trees;
+  std::unique_ptr<planning::FootprintChecker> checker;
+  std::unique_ptr<planning::BasePlanner> planner;
+  std::unique_ptr<control::PathFollower> follower;
+  std::unique_ptr<HarvestArm> arm;
+  std::unique_ptr<BehaviorTree> bt;
+  MissionLog log;
+  std::vector<EventCallback> subscribers;
+  PoseSource pose_source;
+  std::map<const TreeNode*, MissionTask*> tasks;  // leaf node -> its task (for event values)
+  std::vector<std::shared_ptr<MissionTask>> task_storage;
+
+  std::vector<TreeOutcome> outcomes;
+  std::vector<std::size_t> order;
+  bool order_ready = false;
+  int current = -1;
+  std::string last_tree_id;  // the tree tree_done / skip_tree just finished (for their events)
+  double tree_start_s = 0.0;
+  MissionStatus status = MissionStatus::Idle;
+  bool stop_engaged = false;
+  bool started = false;
+  double start_time_s = 0.0;
+  double now_s = 0.0;
+  int finished_tasks = 0;  // counts task finishes for stepTask()
+
+  machine::MachineState state;          // state of this cycle (pose from the pose source)
+  machine::MachineCommand pending;      // the one command of this cycle
+
+  // Working data of the current tree (what the blackboard would hold; typed here).
+  control::TrackingPath path;
+  Pose2 approach_pose;
+  PointCloud local_map;
+  Eigen::Isometry3d map_T_local = Eigen::Isometry3d::Identity();
+  bool have_scan = false;
+  Eigen::Vector2d grasp_target = Eigen::Vector2d::Zero();
+  double trunk_radius_m = 0.2;
+  bool blind = false;
+  std::string failure_reason;
+  std::string failure_detail;
+
+  Impl(machine::Machine& m, const machine::HeapKinematics& k, const machine::MachineModel& mm,
+       const HarvestMissionConfig& c)
+      : machine(m), kin(k), model(mm), config(c) {}
+
+  void emit(MissionEvent e) {
+    log.record(e);
+    for (auto& s : subscribers) s(e);
+  }
+  MissionEvent event(const std::string& task, const std::string& what, const std::string& detail = {}) const {
+    MissionEvent e;
+    e.time_s = now_s;
+    e.tree = current >= 0 ? trees[static_cast<std::size_t>(current)].id : std::string();
+    e.task = task;
+    e.event = what;
+    e.detail = detail;
+    return e;
+  }
+  /// Half the tree list's DBH of the current tree, or a typical 0.2 m trunk radius when unknown.
+  double treeDbhRadius() const {
+    const double d = current >= 0 ? trees[static_cast<std::size_t>(current)].dbh_m : std::nan("");
+    return std::isfinite(d) ? 0.5 * d : 0.2;
+  }
+  TreeOutcome* tree() { return current >= 0 ? &outcomes[static_cast<std::size_t>(current)] : nullptr; }
+  Pose2 basePose() const { return state.base_pose.toPose2(); }
+  void fail(const std::string& reason, const std::string& detail) {
+    failure_reason = reason;
+    failure_detail = detail;
+    if (TreeOutcome* t = tree()) t->detail = detail;
+  }
+  void resetTreeData() {
+    path = control::TrackingPath{};
+    have_scan = false;
+    local_map = PointCloud{};
+    blind = false;
+    failure_reason.clear();
+    failure_detail.clear();
+  }
+  void finishTree(TreeStatus st, const std::string& reason) {
+    TreeOutcome* t = tree();
+    if (t == nullptr) return;
+    t->status = st;
+    t->reason = reason;
+    t->machine_time_s = now_s - tree_start_s;
+    MissionEvent e = event("tree", st == TreeStatus::Skipped ? kEventTreeSkipped : kEventTreeGrabbed,
+                           st == TreeStatus::Skipped ? reason + (t->detail.empty() ? "" : ": " + t->detail)
+                                                     : std::string(toString(st)));
+    e.duration_s = t->machine_time_s;
+    e.values["machine_time_s"] = t->machine_time_s;
+    e.values["compute_time_s"] = t->compute_time_s;
+    e.values["plan_attempts"] = t->plan_attempts;
+    e.values["drive_attempts"] = t->drive_attempts;
+    e.values["arm_attempts"] = t->arm_attempts;
+    if (std::isfinite(t->grasp_error_m)) e.values["grasp_error_m"] = t->grasp_error_m;
+    if (std::isfinite(t->grasp_target_m.x())) {
+      e.values["grasp_x_m"] = t->grasp_target_m.x();
+      e.values["grasp_y_m"] = t->grasp_target_m.y();
+    }
+    emit(e);
+    last_tree_id = t->tree_id;
+    current = -1;
+    resetTreeData();
+  }
+
+  void buildTree();
+  void computeOrder();
+  void observe(const TreeNode& node, NodeStatus from, NodeStatus to, double t);
+  void applyResume(const std::string& log_file);
+};
+
+// ---- tasks --------------------------------------------------------------------------
+
+/// A mission task: a subsystem request in the paper's handshake. In-process subsystems
+/// acknowledge at once; work happens one control cycle per poll, or all at once inside one
+/// poll for computations (planning, detection) while the machine stands.
+class MissionTask : public AsyncTask {
+ public:
+  MissionTask(HarvestMission::Impl& m, std::string type) : m_(m), type_(std::move(type)) {}
+  void request(TickContext& ctx) override {
+    reason_.clear();
+    values_.clear();
+    compute_s_ = 0.0;
+    start_s_ = ctx.now_s;
+    running_ = true;
+    tree_id_ = m_.current >= 0 ? m_.trees[static_cast<std::size_t>(m_.current)].id : std::string();
+    m_.emit(m_.event(type_, "started"));
+    onRequest(ctx);
+  }
+  TaskState poll(TickContext& ctx) override {
+    Stopwatch sw;
+    const TaskState s = onPoll(ctx);
+    compute_s_ += sw.elapsedSeconds();
+    if (s == TaskState::Succeeded || s == TaskState::Failed) finished(ctx.now_s, s == TaskState::Succeeded ? "succeeded" : "failed", reason_);
+    return s;
+  }
+  void cancel(TickContext& ctx) override { onCancel(ctx); }
+  /// Logs the end of the task once (success, failure, or a halt / timeout seen by the tree).
+  void finished(double now_s, const std::string& what, const std::string& detail) {
+    if (!running_) return;
+    running_ = false;
+    MissionEvent e = m_.event(type_, what, detail);
+    if (e.tree.empty()) e.tree = tree_id_;  // tree_done / skip_tree just closed the tree
+    e.time_s = now_s;
+    e.duration_s = now_s - start_s_;
+    e.values = values_;
+    e.values["compute_s"] = compute_s_;
+    m_.emit(e);
+    ++m_.finished_tasks;
+  }
+  bool running() const { return running_; }
+  std::string failureReason() const override { return reason_; }
+  const std::map<std::string, double>& values() const { return values_; }
+  double computeS() const { return compute_s_; }
+  const std::string& type() const { return type_; }
+
+ protected:
+  virtual void onRequest(TickContext&) {}
+  virtual TaskState onPoll(TickContext& ctx) = 0;
+  virtual void onCancel(TickContext&) { m_.pending = holdCommand(); }
+  TaskState failed(const std::string& code, const std::string& detail) {
+    reason_ = code + ": " + detail;
+    m_.fail(code, detail);
+    return TaskState::Failed;
+  }
+
+  HarvestMission::Impl& m_;
+  std::string type_;
+  std::string reason_;
+  std::map<std::string, double> values_;
+  double compute_s_ = 0.0;
+  double start_s_ = 0.0;
+  bool running_ = false;
+  std::string tree_id_;
+};
+
+namespace {
+
+class NextTreeTask final : public MissionTask {
+ public:
+  using MissionTask::MissionTask;
+  TaskState onPoll(TickContext&) override {
+    if (!m_.order_ready) m_.computeOrder();
+    for (std::size_t idx : m_.order) {
+      if (m_.outcomes[idx].done()) continue;
+      m_.current = static_cast<int>(idx);
+      m_.tree_start_s = m_.now_s;
+      m_.resetTreeData();
+      TreeOutcome& t = m_.outcomes[idx];
+      // A tree taken again after an operator stop keeps its counters but restarts its clock.
+      t.detail.clear();
+      values_["x_m"] = t.position_m.x();
+      values_["y_m"] = t.position_m.y();
+      m_.emit(m_.event("tree", "tree_started"));
+      return TaskState::Succeeded;
+    }
+    reason_ = "no tree left";
+    return TaskState::Failed;
+  }
+};
+
+class PlanApproachTask final : public MissionTask {
+ public:
+  using MissionTask::MissionTask;
+  TaskState onPoll(TickContext&) override {
+    TreeOutcome* t = m_.tree();
+    if (t == nullptr) return failed("no_plan", "no current tree");
+    ++t->plan_attempts;
+    const planning::PlanResult plan = m_.planner->plan(*m_.checker, m_.basePose(), t->position_m);
+    values_["t_total_s"] = plan.t_total_s;
+    values_["approach_candidates"] = static_cast<double>(plan.approach.poses.size());
+    if (!plan.success()) {
+      return failed("no_plan", std::string(planning::toString(plan.status)) +
+                                   (plan.message.empty() ? "" : " (" + plan.message + ")"));
+    }
+    m_.path = control::trackingPathFromPlan(plan);
+    m_.approach_pose = plan.approach_pose;
+    values_["d_final_m"] = plan.d_final_m;
+    values_["cusps"] = m_.path.cuspCount();
+    return TaskState::Succeeded;
+  }
+};
+
+class FollowPathTask final : public MissionTask {
+ public:
+  using MissionTask::MissionTask;
+  void onRequest(TickContext&) override {
+    started_ = false;
+    max_error_m_ = 0.0;
+  }
+  TaskState onPoll(TickContext& ctx) override {
+    TreeOutcome* t = m_.tree();
+    if (t == nullptr || m_.path.segments.empty()) return failed("tracking_failed", "no planned path");
+    if (!started_) {
+      ++t->drive_attempts;
+      m_.follower->pursuit().setPath(m_.path);
+      start_s_ = ctx.now_s;
+      started_ = true;
+    }
+    if (m_.state.mode != machine::MachineMode::Autonomous) {
+      m_.pending = holdCommand();
+      return failed("machine_fault", "machine left autonomous mode while driving");
+    }
+    const machine::MachineCommand cmd = m_.follower->step(m_.state);
+    const control::TrackingStatus st = m_.follower->pursuit().status();
+    const double err = control::distanceToPath(m_.path, m_.basePose().translation());
+    max_error_m_ = std::max(max_error_m_, err);
+    values_["max_error_m"] = max_error_m_;
+    values_["final_error_m"] = (m_.basePose().translation() - m_.approach_pose.translation()).norm();
+    if (st == control::TrackingStatus::GoalReached) {
+      m_.pending = holdCommand();
+      return TaskState::Succeeded;
+    }
+    if (control::trackingFailed(st)) {
+      m_.pending = holdCommand();
+      std::ostringstream os;
+      os << control::trackingStatusName(st) << " at " << m_.basePose().x << ", " << m_.basePose().y << " (error "
+         << err << " m)";
+      return failed("tracking_failed", os.str());
+    }
+    m_.pending = cmd;
+    return TaskState::Acknowledged;
+  }
+
+ private:
+  bool started_ = false;
+  double start_s_ = 0.0;
+  double max_error_m_ = 0.0;
+};
+
+/// Stop-and-scan cabin sweep around the expected tree (paper Sec. 6).
+class ScanTreeTask final : public MissionTask {
+ public:
+  using MissionTask::MissionTask;
+  void onRequest(TickContext&) override {
+    station_ = 0;
+    phase_ = Phase::Slew;
+    scans_.clear();
+    extrinsics_.clear();
+    have_targets_ = false;
+    sensors_ = m_.config.scan.sensorList();
+  }
+  TaskState onPoll(TickContext& ctx) override {
+    TreeOutcome* t = m_.tree();
+    if (t == nullptr) return failed("scan_failed", "no current tree");
+    const ScanConfig& sc = m_.config.scan;
+    if (!have_targets_) {
+      // Station yaws (cabin relative to the chassis) across the sweep around the tree bearing.
+      const Pose2 base = m_.basePose();
+      const Eigen::Vector2d rel = base.inverse().transform(t->position_m);
+      const double bearing = std::atan2(rel.y(), rel.x());
+      targets_.clear();
+      for (int k = 0; k < sc.stations; ++k) {
+        const double f = sc.stations == 1 ? 0.0 : -1.0 + 2.0 * k / (sc.stations - 1.0);
+        targets_.push_back(bearing + f * sc.sweep_half_angle_rad + k * sc.interleave_rad);
+      }
+      have_targets_ = true;
+      phase_start_s_ = ctx.now_s;
+    }
+    machine::MachineCommand cmd = holdCommand();
+    const double target = targets_[static_cast<std::size_t>(station_)];
+    const double err = wrapAngle(target - m_.state.cabin_yaw_rad);
+    if (ctx.now_s - phase_start_s_ > sc.max_station_s) {
+      m_.pending = cmd;
+      return failed("scan_failed", "cabin did not reach scan station " + std::to_string(station_) + " within " +
+                                       std::to_string(sc.max_station_s) + " s");
+    }
+    if (phase_ == Phase::Slew) {
+      const double limit = m_.kin.config().cabin_yaw_rate_radps;
+      cmd.cabin_yaw_rate_radps = std::clamp(sc.slew_gain_per_s * err, -limit, limit);
+      if (std::abs(err) < sc.slew_tolerance_rad && std::abs(m_.state.cabin_yaw_rate_radps) < 0.02) {
+        phase_ = Phase::Settle;
+        settle_start_s_ = ctx.now_s;
+        cmd.cabin_yaw_rate_radps = 0.0;
+      }
+    } else if (phase_ == Phase::Settle) {
+      if (ctx.now_s - settle_start_s_ >= sc.settle_s) {
+        phase_ = Phase::Collect;
+        collect_after_s_ = ctx.now_s;
+        got_.assign(sensors_.size(), 0);
+        last_stamp_.assign(sensors_.size(), ctx.now_s);
+      }
+    } else {
+      bool all = true;
+      for (std::size_t i = 0; i < sensors_.size(); ++i) {
+        if (got_[i] >= sc.scans_per_station) continue;
+        machine::LidarScan scan;
+        if (m_.machine.latestScan(sensors_[i], last_stamp_[i], scan) && scan.stamp_s > collect_after_s_) {
+          last_stamp_[i] = scan.stamp_s;
+          ++got_[i];
+          if (scan.points.size() > 0) {
+            perception::SweepScan s;
+            s.points = std::move(scan.points);
+            s.sensor = scan.sensor_id;
+            s.chassis_roll_rad = m_.state.imu.roll_rad;
+            s.chassis_pitch_rad = m_.state.imu.pitch_rad;
+            s.cabin_yaw_rad = m_.state.cabin_yaw_rad;
+            scans_.push_back(std::move(s));
+            extrinsics_[scan.sensor_id] = scan.sensor_in_base.isometry();
+          }
+        }
+        if (got_[i] < sc.scans_per_station) all = false;
+      }
+      if (all) {
+        ++station_;
+        phase_ = Phase::Slew;
+        phase_start_s_ = ctx.now_s;
+        if (station_ >= static_cast<int>(targets_.size())) return finish();
+      }
+    }
+    m_.pending = cmd;
+    return TaskState::Acknowledged;
+  }
+
+ private:
+  enum class Phase { Slew, Settle, Collect };
+  TaskState finish() {
+    m_.pending = holdCommand();
+    if (scans_.empty()) return failed("scan_failed", "no LiDAR returned points (sensors: " + joined() + ")");
+    perception::LocalMapAssembler assembler(m_.config.local_map);
+    for (const auto& kv : extrinsics_) assembler.setSensorExtrinsic(kv.first, kv.second);
+    perception::LocalMapReport report;
+    m_.local_map = assembler.assemble(scans_, &report);
+    // local: origin at the base, x along the base heading, z against gravity.
+    const Pose3& base = m_.state.base_pose;
+    m_.map_T_local = Eigen::Translation3d(base.translation) *
+                     Eigen::AngleAxisd(base.toPose2().yaw_rad, Eigen::Vector3d::UnitZ());
+    m_.have_scan = true;
+    values_["scans"] = static_cast<double>(report.scans);
+    values_["points"] = static_cast<double>(report.points_out);
+    return TaskState::Succeeded;
+  }
+  std::string joined() const {
+    std::string s;
+    for (const auto& n : sensors_) s += (s.empty() ? "" : ", ") + n;
+    return s;
+  }
+
+  int station_ = 0;
+  Phase phase_ = Phase::Slew;
+  std::vector<double> targets_;
+  bool have_targets_ = false;
+  double phase_start_s_ = 0.0;
+  double settle_start_s_ = 0.0;
+  double collect_after_s_ = 0.0;
+  std::vector<int> got_;
+  std::vector<double> last_stamp_;
+  std::vector<std::string> sensors_;
+  std::vector<perception::SweepScan> scans_;
+  std::map<std::string, Eigen::Isometry3d> extrinsics_;
+};
+
+class DetectTreeTask final : public MissionTask {
+ public:
+  using MissionTask::MissionTask;
+  TaskState onPoll(TickContext&) override {
+    TreeOutcome* t = m_.tree();
+    if (t == nullptr) return failed("no_tree_detected", "no current tree");
+    if (!m_.have_scan || m_.local_map.size() == 0) return failed("no_tree_detected", "no local map (scan first)");
+    const Eigen::Isometry3d local_T_map = m_.map_T_local.inverse();
+    const Eigen::Vector3d exp3 = local_T_map * Eigen::Vector3d(t->position_m.x(), t->position_m.y(), m_.map_T_local.translation().z());
+    const Eigen::Vector2d expected = exp3.head<2>();
+    perception::TreeDetectorConfig dc = m_.config.detector;
+    const double h = m_.config.scan.patch_half_size_m;
+    dc.crop_box_xy_m = {expected.x() - h, expected.y() - h, expected.x() + h, expected.y() + h};
+    const perception::TreeDetector detector(dc);
+    const perception::DetectionResult r = detector.detect(m_.local_map, expected);
+    values_["detections"] = static_cast<double>(r.trees.size());
+    values_["detect_time_s"] = r.stats.time_s;
+    const perception::TreeDetection* target = r.target();
+    if (r.status != perception::DetectionStatus::Ok || target == nullptr) {
+      return failed("no_tree_detected", std::string(perception::detectionStatusName(r.status)) + " (" +
+                                            std::to_string(r.trees.size()) + " trees in the patch)");
+    }
+    // Grasp at the stem axis: the breast-height centre of a fitted stem (lean included),
+    // else the axis at the ground.
+    const bool fitted = std::isfinite(target->dbh_m);
+    const Eigen::Vector2d local_xy = fitted ? target->breast_height_xy : target->position.head<2>();
+    const Eigen::Vector3d map_xyz = m_.map_T_local * Eigen::Vector3d(local_xy.x(), local_xy.y(), target->position.z());
+    m_.grasp_target = map_xyz.head<2>();
+    m_.trunk_radius_m = fitted ? 0.5 * target->dbh_m : m_.treeDbhRadius();
+    m_.blind = false;
+    t->detected = true;
+    t->grasp_target_m = m_.grasp_target;
+    values_["offset_m"] = (m_.grasp_target - t->position_m).norm();
+    if (fitted) values_["dbh_m"] = target->dbh_m;
+    return TaskState::Succeeded;
+  }
+};
+
+/// The paper's fallback (Sec. 9.3): no tree detected near the target -> grab at the map position.
+class BlindTargetTask final : public MissionTask {
+ public:
+  using MissionTask::MissionTask;
+  TaskState onPoll(TickContext&) override {
+    TreeOutcome* t = m_.tree();
+    if (t == nullptr) return failed("arm_failed", "no current tree");
+    m_.grasp_target = t->position_m;
+    m_.trunk_radius_m = m_.treeDbhRadius();
+    m_.blind = true;
+    t->detected = false;
+    t->grasp_target_m = m_.grasp_target;
+    return TaskState::Succeeded;
+  }
+};
+
+/// Arm motions through HarvestArm (retract, grab with gripper close, release).
+class ArmTask final : public MissionTask {
+ public:
+  enum class Kind { Retract, Grab, Release };
+  ArmTask(HarvestMission::Impl& m, std::string type, Kind kind) : MissionTask(m, std::move(type)), kind_(kind) {}
+  void onRequest(TickContext&) override { started_ = false; }
+  TaskState onPoll(TickContext& ctx) override {
+    TreeOutcome* t = m_.tree();
+    if (!started_) {
+      started_ = true;
+      std::string why;
+      bool ok = true;
+      if (kind_ == Kind::Retract) ok = m_.arm->startRetract(m_.state, why);
+      if (kind_ == Kind::Release) ok = m_.arm->startGripper(m_.state, machine::GripperCommand::Open, why);
+      if (kind_ == Kind::Grab) {
+        if (t == nullptr) return failed("arm_failed", "no current tree");
+        ++t->arm_attempts;
+        const Eigen::Vector3d target(m_.grasp_target.x(), m_.grasp_target.y(), m_.state.base_pose.translation.z());
+        ok = m_.arm->startGrab(m_.state, target, m_.trunk_radius_m, why);
+      }
+      if (!ok) {
+        m_.pending = holdCommand();
+        return failed("arm_failed", why);
+      }
+    }
+    machine::MachineCommand cmd = holdCommand();
+    std::string why;
+    const HarvestArm::Progress p = m_.arm->step(m_.state, cmd, why);
+    m_.pending = cmd;
+    if (p == HarvestArm::Progress::Failed) {
+      m_.pending = holdCommand();
+      return failed("arm_failed", why);
+    }
+    if (p == HarvestArm::Progress::Done) {
+      m_.pending = holdCommand();
+      if (kind_ == Kind::Grab && t != nullptr) {
+        const Pose3 gripper_base = m_.arm->gripperInBase(m_.state);
+        const Pose3 gripper_map = m_.state.base_pose * gripper_base;
+        t->gripper_at_grasp = gripper_map.toPose2();
+        t->grasp_error_m = (gripper_map.translation.head<2>() - m_.grasp_target).norm();
+        values_["grasp_error_m"] = t->grasp_error_m;
+        values_["gripper_x_m"] = gripper_map.translation.x();
+        values_["gripper_y_m"] = gripper_map.translation.y();
+      }
+      return TaskState::Succeeded;
+    }
+    (void)ctx;
+    return TaskState::Acknowledged;
+  }
+  void onCancel(TickContext&) override {
+    m_.arm->cancel();
+    m_.pending = holdCommand();
+  }
+
+ private:
+  Kind kind_;
+  bool started_ = false;
+};
+
+class TreeDoneTask final : public MissionTask {
+ public:
+  using MissionTask::MissionTask;
+  TaskState onPoll(TickContext&) override {
+    m_.finishTree(m_.blind ? TreeStatus::GrabbedBlind : TreeStatus::Grabbed, "");
+    return TaskState::Succeeded;
+  }
+};
+
+class SkipTreeTask final : public MissionTask {
+ public:
+  using MissionTask::MissionTask;
+  TaskState onPoll(TickContext&) override {
+    if (m_.tree() == nullptr) return TaskState::Succeeded;
+    m_.finishTree(TreeStatus::Skipped, m_.failure_reason.empty() ? "failed" : m_.failure_reason);
+    return TaskState::Succeeded;
+  }
+};
+
+}  // namespace
+
+// ---- mission ------------------------------------------------------------------------
+
+void HarvestMission::Impl::buildTree() {
+  NodeFactory factory;
+  for (const char* type : kTaskTypes) {
+    const std::string t = type;
+    factory.registerLeaf(t, [this, t](const std::string& name, const NodeParams& params) -> std::unique_ptr<TreeNode> {
+      for (const auto& kv : params) {
+        if (kv.first != "timeout_s") {
+          throw InvalidArgument("mission task '" + name + "' (" + t + "): unknown parameter '" + kv.first +
+                                "' (tasks take timeout_s)");
+        }
+      }
+      std::shared_ptr<MissionTask> task;
+      if (t == "next_tree") task = std::make_shared<NextTreeTask>(*this, t);
+      if (t == "plan_approach") task = std::make_shared<PlanApproachTask>(*this, t);
+      if (t == "follow_path") task = std::make_shared<FollowPathTask>(*this, t);
+      if (t == "scan_tree") task = std::make_shared<ScanTreeTask>(*this, t);
+      if (t == "detect_tree") task = std::make_shared<DetectTreeTask>(*this, t);
+      if (t == "blind_target") task = std::make_shared<BlindTargetTask>(*this, t);
+      if (t == "retract_arm") task = std::make_shared<ArmTask>(*this, t, ArmTask::Kind::Retract);
+      if (t == "grab_tree") task = std::make_shared<ArmTask>(*this, t, ArmTask::Kind::Grab);
+      if (t == "release_tree") task = std::make_shared<ArmTask>(*this, t, ArmTask::Kind::Release);
+      if (t == "tree_done") task = std::make_shared<TreeDoneTask>(*this, t);
+      if (t == "skip_tree") task = std::make_shared<SkipTreeTask>(*this, t);
+      AsyncActionConfig ac;
+      ac.task_timeout_s = paramDouble(params, "timeout_s", 0.0, name);
+      if (ac.task_timeout_s < 0.0) throw InvalidArgument("mission task '" + name + "': timeout_s must be >= 0");
+      auto node = std::make_unique<AsyncAction>(name, task, ac);
+      tasks[node.get()] = task.get();
+      task_storage.push_back(task);
+      return node;
+    });
+  }
+  std::unique_ptr<TreeNode> root = config.tree_file.empty()
+                                       ? factory.buildFromYaml(defaultGrabSequenceYaml(), "<default grab_sequence.yaml>")
+                                       : factory.buildFromFile(config.tree_file);
+  bt = std::make_unique<BehaviorTree>(std::move(root));
+  bt->setObserver([this](const TreeNode& n, NodeStatus from, NodeStatus to, double t) { observe(n, from, to, t); });
+}
+
+void HarvestMission::Impl::observe(const TreeNode& node, NodeStatus from, NodeStatus to, double t) {
+  // Tasks log their own start and end; the tree only tells of the ends a task does not see:
+  // a halt (operator stop, a reactive parent) and the action's own timeout.
+  auto it = tasks.find(&node);
+  if (it == tasks.end() || from != NodeStatus::Running || !it->second->running()) return;
+  MissionTask& task = *it->second;
+  if (to == NodeStatus::Idle) {
+    task.finished(t, "halted", "halted by the behavior tree");
+  } else if (to == NodeStatus::Failure) {
+    const auto* action = dynamic_cast<const AsyncAction*>(&node);
+    const std::string why = action != nullptr ? action->lastFailure() : std::string("failed");
+    const std::string code = task.type() == "follow_path"     ? "tracking_failed"
+                             : task.type() == "plan_approach" ? "no_plan"
+                             : task.type() == "scan_tree"     ? "scan_failed"
+                             : (task.type() == "grab_tree" || task.type() == "retract_arm" || task.type() == "release_tree")
+                                 ? "arm_failed"
+                                 : task.type();
+    fail(code, why);
+    task.finished(t, "failed", code + ": " + why);
+  }
+}
+
+void HarvestMission::Impl::computeOrder() {
+  order.clear();
+  std::vector<std::size_t> todo;
+  for (std::size_t i = 0; i < trees.size(); ++i)
+    if (!outcomes[i].done()) todo.push_back(i);
+  if (config.order == "optimized" && todo.size() > 1) {
+    planning::MissionPlannerConfig mc = config.mission_planner;
+    mc.planner = config.planner;
+    const planning::MissionPlanner mp(model, mc);
+    std::vector<Eigen::Vector2d> pos;
+    for (std::size_t i : todo) pos.push_back(trees[i].position_m);
+    const planning::MissionPlan plan = mp.plan(*checker, basePose(), pos);
+    for (std::size_t k : plan.order) order.push_back(todo[k]);
+    // Trees the mission planner found unreachable come last (the grab sequence will try
+    // them and skip them with its own reason), so every tree gets an outcome.
+    for (const auto& s : plan.skipped) order.push_back(todo[s.index]);
+    MissionEvent e = event("mission_planner", "order", plan.method);
+    e.values["estimated_length_m"] = plan.estimated_length_m;
+    e.values["time_s"] = plan.time_s;
+    e.values["unreachable"] = static_cast<double>(plan.skipped.size());
+    emit(e);
+  } else {
+    order = todo;
+  }
+  order_ready = true;
+}
+
+void HarvestMission::Impl::applyResume(const std::string& log_file) {
+  const std::vector<MissionEvent> events = MissionLog::read(log_file);
+  for (const MissionEvent& e : events) {
+    if (e.event != kEventTreeGrabbed && e.event != kEventTreeSkipped) continue;
+    for (std::size_t i = 0; i < trees.size(); ++i) {
+      if (trees[i].id != e.tree) continue;
+      TreeOutcome& t = outcomes[i];
+      if (e.event == kEventTreeGrabbed) {
+        t.status = e.detail == toString(TreeStatus::GrabbedBlind) ? TreeStatus::GrabbedBlind : TreeStatus::Grabbed;
+        t.reason.clear();
+      } else {
+        t.status = TreeStatus::Skipped;
+        t.reason = e.detail.substr(0, e.detail.find(':'));
+      }
+      t.detail = "finished in " + log_file;
+      auto v = [&](const char* k) {
+        auto it = e.values.find(k);
+        return it == e.values.end() ? std::numeric_limits<double>::quiet_NaN() : it->second;
+      };
+      t.machine_time_s = e.duration_s;
+      if (std::isfinite(v("compute_time_s"))) t.compute_time_s = v("compute_time_s");
+      t.grasp_error_m = v("grasp_error_m");
+    }
+  }
+}
+
+HarvestMission::HarvestMission(machine::Machine& machine, const machine::HeapKinematics& kinematics,
+                               const machine::MachineModel& model, const mapping::GridMap& prior_map,
+                               std::vector<TargetTree> trees, const HarvestMissionConfig& config)
+    : impl_(std::make_unique<Impl>(machine, kinematics, model, config)) {
+  Impl& m = *impl_;
+  config.validate();
+  require(!trees.empty(), "HarvestMission: the tree list is empty");
+  for (std::size_t i = 0; i < trees.size(); ++i) {
+    require(std::isfinite(trees[i].position_m.x()) && std::isfinite(trees[i].position_m.y()),
+            "HarvestMission: tree '" + trees[i].id + "' has a non-finite position");
+    require(!trees[i].id.empty(), "HarvestMission: tree " + std::to_string(i) + " has no id");
+    for (std::size_t j = 0; j < i; ++j)
+      require(trees[j].id != trees[i].id, "HarvestMission: duplicate tree id '" + trees[i].id + "'");
+  }
+  require(prior_map.has(config.planner.occupancy.layer),
+          "HarvestMission: the prior map has no layer '" + config.planner.occupancy.layer +
+              "' (planner.occupancy.layer)");
+  m.trees = std::move(trees);
+  for (const auto& t : m.trees) {
+    TreeOutcome o;
+    o.tree_id = t.id;
+    o.position_m = t.position_m;
+    m.outcomes.push_back(o);
+  }
+  m.checker = std::make_unique<planning::FootprintChecker>(prior_map, config.planner.occupancy);
+  m.planner = std::make_unique<planning::BasePlanner>(model, config.planner);
+  m.follower = std::make_unique<control::PathFollower>(kinematics, config.follower);
+  m.arm = std::make_unique<HarvestArm>(kinematics, config.grab);
+  m.pose_source = [](const machine::MachineState& s) { return s.base_pose; };
+  m.buildTree();
+  if (!config.resume_log.empty()) m.applyResume(config.resume_log);
+  if (!config.log_path.empty()) m.log = MissionLog(config.log_path);
+}
+
+HarvestMission::~HarvestMission() = default;
+
+MissionStatus HarvestMission::tick() {
+  Impl& m = *impl_;
+  if (m.status == MissionStatus::Finished || m.status == MissionStatus::Failed) return m.status;
+  if (m.stop_engaged) {
+    // Stopped: keep the machine still; nothing is ticked.
+    m.machine.command(machine::MachineCommand::safeStop());
+    m.machine.advance();
+    return m.status;
+  }
+  m.state = m.machine.state();
+  m.state.base_pose = m.pose_source(m.state);
+  m.now_s = m.state.time_s;
+  if (!m.started) {
+    m.started = true;
+    m.start_time_s = m.now_s;
+    m.status = MissionStatus::Running;
+    std::size_t done = 0;
+    for (const auto& o : m.outcomes) done += o.done() ? 1u : 0u;
+    MissionEvent e = m.event("mission", "started", m.config.resume_log.empty() ? "" : "resumed from " + m.config.resume_log);
+    e.values["trees"] = static_cast<double>(m.trees.size());
+    e.values["trees_done_before"] = static_cast<double>(done);
+    m.emit(e);
+  }
+  if ((m.state.faults & machine::kFaultOperatorStop) != 0u) {
+    // Someone else pressed the operator stop (e.g. on the CAN machine's remote).
+    operatorStop(true);
+    return m.status;
+  }
+  m.pending = holdCommand();
+  Stopwatch sw;
+  const NodeStatus r = m.bt->tick(m.now_s);
+  if (TreeOutcome* t = m.tree()) t->compute_time_s += sw.elapsedSeconds();
+  if (r == NodeStatus::Success || r == NodeStatus::Failure) {
+    m.status = r == NodeStatus::Success ? MissionStatus::Finished : MissionStatus::Failed;
+    MissionEvent e = m.event("mission", r == NodeStatus::Success ? "finished" : "failed");
+    e.duration_s = m.now_s - m.start_time_s;
+    std::size_t grabbed = 0, skipped = 0;
+    for (const auto& o : m.outcomes) {
+      grabbed += (o.status == TreeStatus::Grabbed || o.status == TreeStatus::GrabbedBlind) ? 1 : 0;
+      skipped += o.status == TreeStatus::Skipped ? 1 : 0;
+    }
+    e.values["grabbed"] = static_cast<double>(grabbed);
+    e.values["skipped"] = static_cast<double>(skipped);
+    m.emit(e);
+    m.pending = holdCommand();
+  }
+  m.machine.command(m.pending);
+  if (!m.machine.advance()) {
+    m.bt->halt(m.now_s);
+    m.status = MissionStatus::Failed;
+    MissionEvent e = m.event("mission", "failed", "machine fault (faults 0x" + [&] {
+      std::ostringstream os;
+      os << std::hex << m.machine.state().faults;
+      return os.str();
+    }() + ")");
+    m.emit(e);
+  }
+  return m.status;
+}
+
+MissionStatus HarvestMission::stepTask(double max_machine_time_s) {
+  Impl& m = *impl_;
+  const int before = m.finished_tasks;
+  const double t0 = m.machine.state().time_s;
+  MissionStatus s = m.status;
+  do {
+    s = tick();
+  } while (s != MissionStatus::Finished && s != MissionStatus::Failed && s != MissionStatus::Stopped &&
+           m.finished_tasks == before && m.machine.state().time_s - t0 < max_machine_time_s);
+  return s;
+}
+
+MissionStatus HarvestMission::run(double max_machine_time_s) {
+  Impl& m = *impl_;
+  const double t0 = m.machine.state().time_s;
+  MissionStatus s = m.status;
+  do {
+    s = tick();
+  } while (s != MissionStatus::Finished && s != MissionStatus::Failed && s != MissionStatus::Stopped &&
+           m.machine.state().time_s - t0 < max_machine_time_s);
+  return s;
+}
+
+void HarvestMission::operatorStop(bool engaged) {
+  Impl& m = *impl_;
+  if (engaged == m.stop_engaged) return;
+  if (engaged) {
+    // The machine first: it must stop at once, whatever the tree does next.
+    m.machine.operatorStop(true);
+    m.stop_engaged = true;
+    m.now_s = m.machine.state().time_s;
+    if (m.bt) m.bt->halt(m.now_s);
+    m.emit(m.event("mission", "operator_stop", "engaged"));
+    // The interrupted tree is taken again from step (1) after the release.
+    m.current = -1;
+    m.resetTreeData();
+    if (m.status == MissionStatus::Running || m.status == MissionStatus::Idle) m.status = MissionStatus::Stopped;
+  } else {
+    m.machine.operatorStop(false);
+    // One control cycle to re-arm: the machine leaves SafeStop on an autonomous request, so
+    // the first task after the release sees an autonomous machine.
+    m.machine.command(holdCommand());
+    m.machine.advance();
+    m.stop_engaged = false;
+    m.now_s = m.machine.state().time_s;
+    m.emit(m.event("mission", "operator_stop", "released"));
+    if (m.status == MissionStatus::Stopped) m.status = m.started ? MissionStatus::Running : MissionStatus::Idle;
+  }
+}
+
+bool HarvestMission::operatorStopEngaged() const { return impl_->stop_engaged; }
+void HarvestMission::subscribe(EventCallback callback) { impl_->subscribers.push_back(std::move(callback)); }
+void HarvestMission::setPoseSource(PoseSource source) {
+  require(static_cast<bool>(source), "HarvestMission.setPoseSource: the pose source is empty");
+  impl_->pose_source = std::move(source);
+}
+MissionStatus HarvestMission::status() const { return impl_->status; }
+const std::vector<TreeOutcome>& HarvestMission::outcomes() const { return impl_->outcomes; }
+const TreeOutcome* HarvestMission::currentTree() const {
+  return impl_->current >= 0 ? &impl_->outcomes[static_cast<std::size_t>(impl_->current)] : nullptr;
+}
+const MissionLog& HarvestMission::log() const { return impl_->log; }
+const BehaviorTree& HarvestMission::behaviorTree() const { return *impl_->bt; }
+std::vector<std::string> HarvestMission::taskTypes() { return {std::begin(kTaskTypes), std::end(kTaskTypes)}; }
+const HarvestMissionConfig& HarvestMission::config() const { return impl_->config; }
+double HarvestMission::machineTimeS() const { return impl_->started ? impl_->now_s - impl_->start_time_s : 0.0; }
+
+}  // namespace sylva::mission

@@ -1,0 +1,315 @@
+// HarvestMission on the MuJoCo machine in a tiny world: a flat 30 x 30 m stand with a
+// clearing and a handful of trees (no clutter), the prior map from the world's ground truth.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <memory>
+#include <sstream>
+
+#include "sylva/control/planned_path.hpp"
+#include "sylva/core/error.hpp"
+#include "sylva/mission/harvest_mission.hpp"
+#include "sylva/sim/forest_world.hpp"
+#include "sylva/sim/simulated_machine.hpp"
+
+using namespace sylva;
+using namespace sylva::mission;
+
+namespace {
+
+std::string tempPath(const std::string& name) { return ::testing::TempDir() + "/sylva_harvest_" + name; }
+
+struct TinyWorld {
+  std::shared_ptr<const sim::ForestWorld> world;
+  mapping::GridMap map;
+  const sim::TreeTruth* target = nullptr;  // the tree the tests grab
+};
+
+const TinyWorld& tinyWorld() {
+  static const TinyWorld w = [] {
+    sim::ForestConfig c;
+    c.size_x_m = c.size_y_m = 30.0;
+    c.layout = "unstructured";
+    c.clearing_size_m = 12.0;
+    c.density_trees_per_m2 = 0.01;
+    c.applyClutterLevel("none");
+    c.terrain.slope_deg = 0.0;
+    c.terrain.bump_amplitude_m = 0.0;
+    c.terrain.roughness_amplitude_m = 0.0;
+    c.terrain.ditch_count = 0;
+    c.max_lean_deg = 0.0;
+    c.seed = 1;
+    TinyWorld t;
+    t.world = std::make_shared<const sim::ForestWorld>(sim::ForestWorld::generate(c));
+    t.map = t.world->groundTruthMap(0.2);
+    t.map.add("occupancy", t.map.get("obstacle"));
+    // Seed 1: a tree at about (15.9, 7.8), 7 m south of the clearing centre.
+    for (const auto& tree : t.world->trees())
+      if ((tree.position - Eigen::Vector2d(15.9, 7.8)).norm() < 0.5) t.target = &tree;
+    return t;
+  }();
+  return w;
+}
+
+std::unique_ptr<sim::SimulatedMachine> makeMachine() {
+  sim::SimulatedMachineConfig mc;
+  mc.start_x_m = 15.0;
+  mc.start_y_m = 16.0;
+  mc.start_yaw_rad = 0.0;
+  mc.terrain_size_m = 40.0;
+  // The simulator has no gripper jaws that open around a trunk: its arm capsules and
+  // gripper sphere would hit the trunk cylinder before the gripper reaches the axis. The
+  // LiDARs still see the trunks (ray cast against the world), the planner avoids them on the map.
+  mc.trunk_obstacles = false;
+  return std::make_unique<sim::SimulatedMachine>(mc, machine::HeapKinematicsConfig{}, tinyWorld().world);
+}
+
+HarvestMissionConfig fastConfig() {
+  HarvestMissionConfig c;
+  c.planner.time_budget_s = 1.0;  // the clearing is open: first solutions come in milliseconds
+  c.planner.seed = 7;
+  return c;
+}
+
+TargetTree targetTree(const std::string& id, const Eigen::Vector2d& p) {
+  TargetTree t;
+  t.id = id;
+  t.position_m = p;
+  return t;
+}
+
+int countEvents(const std::vector<MissionEvent>& events, const std::string& task, const std::string& what) {
+  int n = 0;
+  for (const auto& e : events) n += (e.task == task && e.event == what) ? 1 : 0;
+  return n;
+}
+
+}  // namespace
+
+TEST(PlannedPath, ConvertsSegmentsAndRejectsBadDirections) {
+  planning::PlanResult plan;
+  plan.status = planning::PlanStatus::Success;
+  plan.path = {{1, {Pose2(0, 0, 0), Pose2(1, 0, 0)}}, {-1, {Pose2(1, 0, 0), Pose2(0.5, 0.2, 0)}}};
+  const control::TrackingPath p = control::trackingPathFromPlan(plan);
+  ASSERT_EQ(p.segments.size(), 2u);
+  EXPECT_EQ(p.segments[1].direction, control::DriveDirection::Backward);
+  EXPECT_EQ(p.cuspCount(), 1);
+  plan.path[0].direction = 0;
+  EXPECT_THROW(control::trackingPathFromPlan(plan), InvalidArgument);
+  plan.status = planning::PlanStatus::NoPath;
+  EXPECT_THROW(control::trackingPathFromPlan(plan), InvalidArgument);
+}
+
+TEST(HarvestMission, RejectsBadInput) {
+  const TinyWorld& w = tinyWorld();
+  auto m = makeMachine();
+  const machine::HeapKinematics kin;
+  const machine::MachineModel model;
+  EXPECT_THROW(HarvestMission(*m, kin, model, w.map, {}, fastConfig()), InvalidArgument);
+  EXPECT_THROW(HarvestMission(*m, kin, model, w.map, {targetTree("a", {1, 1}), targetTree("a", {2, 2})}, fastConfig()),
+               InvalidArgument);
+  HarvestMissionConfig bad = fastConfig();
+  bad.order = "random";
+  EXPECT_THROW(HarvestMission(*m, kin, model, w.map, {targetTree("a", {1, 1})}, bad), InvalidArgument);
+  mapping::GridMap no_layer = w.map;
+  no_layer.erase("occupancy");
+  EXPECT_THROW(HarvestMission(*m, kin, model, no_layer, {targetTree("a", {1, 1})}, fastConfig()), InvalidArgument);
+  // A tree file with an unknown task names it.
+  const std::string file = tempPath("bad_tree.yaml");
+  std::ofstream(file) << "tree: {type: Sequence, children: [{type: next_tree}, {type: fly_to_tree}]}\n";
+  HarvestMissionConfig c = fastConfig();
+  c.tree_file = file;
+  try {
+    HarvestMission mission(*m, kin, model, w.map, {targetTree("a", {1, 1})}, c);
+    FAIL() << "expected InvalidArgument";
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("fly_to_tree"), std::string::npos) << e.what();
+  }
+  c.scan.sensors = " , ";
+  EXPECT_THROW(c.validate(), InvalidArgument);
+}
+
+TEST(HarvestMission, DefaultTreeIsTheConfigFile) {
+  std::ifstream in(std::string(SYLVA_SOURCE_DIR) + "/config/missions/grab_sequence.yaml");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  EXPECT_EQ(ss.str(), defaultGrabSequenceYaml());
+  for (const char* t : {"next_tree", "plan_approach", "follow_path", "retract_arm", "scan_tree", "detect_tree",
+                        "blind_target", "grab_tree", "skip_tree"}) {
+    EXPECT_NE(defaultGrabSequenceYaml().find(t), std::string::npos) << t;
+  }
+}
+
+// The whole sequence on one real tree and one tree that is in the list but not in the
+// forest: the first is detected and grabbed, the second takes the blind-grab branch. A
+// restart from the log redoes neither.
+TEST(HarvestMission, GrabsTreeThenGrabsMissingTreeBlindAndResumesFromLog) {
+  const TinyWorld& w = tinyWorld();
+  ASSERT_NE(w.target, nullptr);
+  auto m = makeMachine();
+  const machine::HeapKinematics kin;
+  const machine::MachineModel model;
+  const std::string log_path = tempPath("grab_log.jsonl");
+  std::remove(log_path.c_str());
+  HarvestMissionConfig cfg = fastConfig();
+  cfg.log_path = log_path;
+  // The phantom tree stands in the open clearing, where the prior map is free.
+  const std::vector<TargetTree> trees = {targetTree("real", w.target->position), targetTree("phantom", {19.0, 20.0})};
+  HarvestMission mission(*m, kin, model, w.map, trees, cfg);
+  std::vector<MissionEvent> seen;
+  mission.subscribe([&](const MissionEvent& e) { seen.push_back(e); });
+  EXPECT_EQ(mission.run(900.0), MissionStatus::Finished) << mission.behaviorTree().describe();
+
+  const TreeOutcome& real = mission.outcomes()[0];
+  EXPECT_EQ(real.status, TreeStatus::Grabbed) << real.reason << ": " << real.detail;
+  EXPECT_TRUE(real.detected);
+  // The gripper closed within 0.1 m of the true (vertical) trunk axis.
+  const double axis_error = (real.gripper_at_grasp.translation() - w.target->position).norm();
+  EXPECT_LT(axis_error, 0.1) << "gripper at " << real.gripper_at_grasp.x << ", " << real.gripper_at_grasp.y;
+  EXPECT_GT(real.machine_time_s, 10.0);
+  EXPECT_GT(real.compute_time_s, 0.0);
+  EXPECT_GE(real.plan_attempts, 1);
+
+  const TreeOutcome& phantom = mission.outcomes()[1];
+  EXPECT_EQ(phantom.status, TreeStatus::GrabbedBlind) << phantom.reason << ": " << phantom.detail;
+  EXPECT_FALSE(phantom.detected);
+
+  // Events: every task of the sequence ran, the detection failure is logged, both trees finished.
+  EXPECT_EQ(countEvents(seen, "detect_tree", "failed"), 1);
+  EXPECT_EQ(countEvents(seen, "blind_target", "succeeded"), 1);
+  EXPECT_EQ(countEvents(seen, "grab_tree", "succeeded"), 2);
+  EXPECT_EQ(countEvents(seen, "tree", kEventTreeGrabbed), 2);
+  EXPECT_EQ(countEvents(seen, "mission", "finished"), 1);
+  EXPECT_EQ(seen.size(), mission.log().events().size());
+  const std::vector<MissionEvent> from_file = MissionLog::read(log_path);
+  EXPECT_EQ(from_file.size(), seen.size());
+
+  // Restart: both trees are finished in the log, nothing is redone and the machine stays put.
+  auto m2 = makeMachine();
+  HarvestMissionConfig again = fastConfig();
+  again.resume_log = log_path;
+  again.log_path = log_path;
+  HarvestMission resumed(*m2, kin, model, w.map, trees, again);
+  EXPECT_EQ(resumed.outcomes()[0].status, TreeStatus::Grabbed);
+  EXPECT_EQ(resumed.outcomes()[1].status, TreeStatus::GrabbedBlind);
+  EXPECT_EQ(resumed.run(60.0), MissionStatus::Finished);
+  EXPECT_LT(resumed.machineTimeS(), 1.0);
+  EXPECT_EQ(countEvents(resumed.log().events(), "tree", "tree_started"), 0);
+}
+
+TEST(HarvestMission, ResumeSkipsOnlyTreesFinishedInTheLog) {
+  const TinyWorld& w = tinyWorld();
+  auto m = makeMachine();
+  const std::string log_path = tempPath("resume_log.jsonl");
+  std::remove(log_path.c_str());
+  {
+    MissionLog log(log_path);
+    MissionEvent e;
+    e.tree = "a";
+    e.task = "tree";
+    e.event = kEventTreeGrabbed;
+    e.detail = "grabbed";
+    log.record(e);
+    e.tree = "b";
+    e.event = "tree_started";  // started but never finished (a crash)
+    log.record(e);
+  }
+  HarvestMissionConfig cfg = fastConfig();
+  cfg.resume_log = log_path;
+  HarvestMission mission(*m, machine::HeapKinematics{}, machine::MachineModel{}, w.map,
+                         {targetTree("a", w.target->position), targetTree("b", {19.0, 20.0})}, cfg);
+  EXPECT_EQ(mission.outcomes()[0].status, TreeStatus::Grabbed);
+  EXPECT_EQ(mission.outcomes()[1].status, TreeStatus::Pending);
+  mission.stepTask();  // next_tree
+  ASSERT_NE(mission.currentTree(), nullptr);
+  EXPECT_EQ(mission.currentTree()->tree_id, "b");
+}
+
+// A tree whose surroundings are all obstacles in the prior map: no approach pose, the
+// approach Retry is used up and the tree is skipped with reason no_plan; the mission ends.
+TEST(HarvestMission, SkipsUnreachableTreeWithReason) {
+  const TinyWorld& w = tinyWorld();
+  mapping::GridMap map = w.map;
+  auto& occ = map.get("occupancy");
+  // Everything within the arm's reach (8 m) plus a margin is blocked; the start (16 m away) is free.
+  const Eigen::Vector2d walled(4.0, 4.0);
+  for (int iy = 0; iy < map.cellsY(); ++iy)
+    for (int ix = 0; ix < map.cellsX(); ++ix)
+      if ((map.position(mapping::CellIndex(ix, iy)) - walled).norm() < 8.5) occ(iy, ix) = 1.0f;
+  auto m = makeMachine();
+  HarvestMission mission(*m, machine::HeapKinematics{}, machine::MachineModel{}, map, {targetTree("walled", walled)},
+                         fastConfig());
+  EXPECT_EQ(mission.run(60.0), MissionStatus::Finished);
+  const TreeOutcome& o = mission.outcomes()[0];
+  EXPECT_EQ(o.status, TreeStatus::Skipped);
+  EXPECT_EQ(o.reason, "no_plan") << o.detail;
+  EXPECT_EQ(o.plan_attempts, 3);  // the tree file's Retry attempts
+  EXPECT_EQ(countEvents(mission.log().events(), "tree", kEventTreeSkipped), 1);
+  EXPECT_EQ(countEvents(mission.log().events(), "follow_path", "started"), 0);
+}
+
+// A localization jump while driving (the pose source suddenly 2.5 m off): tracking fails
+// and the tree replans from the pose it now believes, as step (3) -> (2) of the paper.
+TEST(HarvestMission, ReplansWhenTrackingFails) {
+  const TinyWorld& w = tinyWorld();
+  auto m = makeMachine();
+  HarvestMission mission(*m, machine::HeapKinematics{}, machine::MachineModel{}, w.map,
+                         {targetTree("real", w.target->position)}, fastConfig());
+  double jump_after_s = 1e9;
+  mission.setPoseSource([&](const machine::MachineState& s) {
+    Pose3 p = s.base_pose;
+    if (s.time_s > jump_after_s) p.translation.y() += 2.5;
+    return p;
+  });
+  std::vector<MissionEvent> seen;
+  mission.subscribe([&](const MissionEvent& e) {
+    seen.push_back(e);
+    if (e.task == "follow_path" && e.event == "started" && jump_after_s > 1e8) jump_after_s = e.time_s + 2.0;
+  });
+  for (int i = 0; i < 12 && countEvents(seen, "plan_approach", "succeeded") < 2; ++i) mission.stepTask(120.0);
+  EXPECT_EQ(countEvents(seen, "follow_path", "failed"), 1);
+  EXPECT_EQ(countEvents(seen, "plan_approach", "succeeded"), 2);
+  ASSERT_NE(mission.currentTree(), nullptr);
+  // The sequence starts the second drive in the tick the second plan succeeds.
+  EXPECT_EQ(mission.currentTree()->drive_attempts, 2);
+  for (const auto& e : seen) {
+    if (e.task == "follow_path" && e.event == "failed") {
+      EXPECT_NE(e.detail.find("tracking_failed"), std::string::npos) << e.detail;
+    }
+  }
+}
+
+TEST(HarvestMission, OperatorStopHaltsAtOnceAndReleaseContinues) {
+  const TinyWorld& w = tinyWorld();
+  auto m = makeMachine();
+  HarvestMission mission(*m, machine::HeapKinematics{}, machine::MachineModel{}, w.map,
+                         {targetTree("real", w.target->position)}, fastConfig());
+  bool driving = false;
+  mission.subscribe([&](const MissionEvent& e) {
+    if (e.task == "follow_path" && e.event == "started") driving = true;
+  });
+  while (!driving && mission.status() != MissionStatus::Finished) mission.tick();
+  mission.run(4.0);  // under way
+  ASSERT_GT(std::abs(m->state().forward_speed_mps), 0.2);
+  const Pose2 before = m->truePose().toPose2();
+  mission.operatorStop(true);
+  EXPECT_EQ(mission.status(), MissionStatus::Stopped);
+  EXPECT_TRUE(mission.operatorStopEngaged());
+  EXPECT_EQ(m->state().mode, machine::MachineMode::SafeStop);
+  for (int i = 0; i < 500; ++i) mission.tick();  // 5 s stopped
+  EXPECT_LT(std::abs(m->state().forward_speed_mps), 0.05);
+  // Braking from ~1 m/s: it stops within a metre and stays there.
+  EXPECT_LT((m->truePose().toPose2().translation() - before.translation()).norm(), 1.5);
+  EXPECT_EQ(countEvents(mission.log().events(), "mission", "operator_stop"), 1);
+  EXPECT_EQ(countEvents(mission.log().events(), "follow_path", "halted"), 1);
+  EXPECT_EQ(mission.currentTree(), nullptr);
+  // Released: the interrupted tree is taken again from step (1) and driving resumes.
+  mission.operatorStop(false);
+  EXPECT_EQ(mission.status(), MissionStatus::Running);
+  mission.run(6.0);
+  EXPECT_EQ(countEvents(mission.log().events(), "tree", "tree_started"), 2);
+  EXPECT_EQ(countEvents(mission.log().events(), "follow_path", "started"), 2);
+  EXPECT_EQ(m->state().mode, machine::MachineMode::Autonomous);
+}
