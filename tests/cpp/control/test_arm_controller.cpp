@@ -105,3 +105,20 @@ TEST(ArmController, MachineNotAutonomousIsAFault) {
   bad.position_tolerance_m = 0.0;
   EXPECT_THROW(ArmController(kin, bad), InvalidArgument);
 }
+
+TEST(ArmController, SimulatedJammedValveIsAStall) {
+  sim::SimulatedMachine sim;
+  const HeapKinematics& kin = sim.kinematics();
+  sim.run(10);
+  const machine::MachineState s0 = sim.state();
+  const ArmPlanResult plan = ArmPlanner(kin).plan(s0.cabin_yaw_rad, jointsOf(s0), {6.0, 0.0, 0.0}, 0.2);
+  ASSERT_TRUE(plan.ok()) << plan.reason;
+  sim::SimFault jam;
+  jam.kind = sim::SimFaultKind::ArmStall;
+  jam.arm_joint = 0;  // the boom valve sticks: the retract stage cannot proceed
+  sim.injectFault(jam);
+  ArmController controller(kin);
+  const ArmTrackResult r = controller.run(sim, plan.trajectory);
+  EXPECT_EQ(r.status, ArmTrackingStatus::Stalled) << armTrackingStatusName(r.status);
+  EXPECT_LT(r.duration_s, 8.0);
+}
