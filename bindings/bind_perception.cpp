@@ -251,7 +251,9 @@ void bind_perception(py::module_& /*root*/, py::module_& m) {
       .def_readwrite("sensor", &SweepScan::sensor)
       .def_readwrite("chassis_roll_rad", &SweepScan::chassis_roll_rad)
       .def_readwrite("chassis_pitch_rad", &SweepScan::chassis_pitch_rad)
-      .def_readwrite("cabin_yaw_rad", &SweepScan::cabin_yaw_rad);
+      .def_readwrite("cabin_yaw_rad", &SweepScan::cabin_yaw_rad)
+      .def_readwrite("cabin_yaw_rate_radps", &SweepScan::cabin_yaw_rate_radps)
+      .def_readwrite("cabin_yaw_stamp_s", &SweepScan::cabin_yaw_stamp_s);
 
   py::class_<LocalMapAssembler>(m, "LocalMapAssembler", "Stitches sweep scans from joint states (ICP fallback).")
       .def(py::init<const LocalMapAssemblerConfig&>(), py::arg("config") = LocalMapAssemblerConfig{})

@@ -89,3 +89,30 @@ def test_self_filter_and_assembler():
     s.points = np.array([[3.0, 0.0, 0.0], [4.0, 1.0, 0.5]])
     cloud, report = a.assemble([s])
     assert report["scans"] == 1 and len(cloud) == 2
+
+
+def test_machine_sweep_config_and_body_shapes():
+    from sylva import sim
+
+    c = perception.MachineSweepConfig()
+    assert c.sensors == ["cabin_left", "cabin_right"]
+    assert c.sweep_half_angle_rad == pytest.approx(np.radians(30.0))
+    assert c.assembler.cabin_joint_xyz_m == [0.0, 0.0, 0.0]
+    c.sweep_rate_radps = 0.2
+    c.detector.min_cluster_points = 500
+    back = perception.MachineSweepConfig.from_yaml(c.to_yaml())
+    assert back.sweep_rate_radps == pytest.approx(0.2) and back.detector.min_cluster_points == 500
+    with pytest.raises(ValueError, match="sweep_rate_radps"):
+        perception.MachineSweepConfig.from_yaml("sweep_rate_radps: -1\n")
+    # A machine without a world has no LiDARs: the sweep runs but reports no scans.
+    m = sim.SimulatedMachine(sim.SimulatedMachineConfig())
+    shapes = perception.machine_body_shapes(m)
+    names = [s.name for s in shapes]
+    assert {"chassis", "cabin", "boom", "dipper", "gripper", "wheel_lf", "leg_rr"} <= set(names)
+    cab = shapes[names.index("cabin")]
+    assert cab.contains([-0.5, 0.0, 2.5]) and not cab.contains([5.0, 0.0, 1.3], 0.1)
+    c = perception.MachineSweepConfig()
+    c.sweep_half_angle_rad = 0.1
+    r = perception.scan_and_detect(m, [5.0, 1.0], c)
+    assert r.sweep_status == "no_scans" and r.detection.status == "empty_input"
+    assert "no scans" in r.message

@@ -77,6 +77,11 @@ PointCloud LocalMapAssembler::assemble(const std::vector<SweepScan>& scans, Loca
       if (e.first == sc.sensor) ext = &e.second;
     require(ext != nullptr, "LocalMapAssembler: no extrinsic calibration for sensor '" + sc.sensor + "'");
     std::vector<Eigen::Vector3d> cabin_pts;
+    std::vector<double> stamps;  // kept-point timestamps when the yaw is interpolated
+    const bool per_point_yaw = sc.cabin_yaw_rad && sc.cabin_yaw_rate_radps != 0.0 && sc.points.hasTimestamp();
+    const double yaw_stamp = per_point_yaw && !std::isfinite(sc.cabin_yaw_stamp_s) && sc.points.size() > 0
+                                 ? sc.points.timestamp.front()
+                                 : sc.cabin_yaw_stamp_s;
     cabin_pts.reserve(sc.points.size());
     for (std::size_t i = 0; i < sc.points.size(); ++i) {
       Eigen::Vector3d p = sc.points.point(i) + sc.points.origin();
@@ -86,6 +91,7 @@ PointCloud LocalMapAssembler::assemble(const std::vector<SweepScan>& scans, Loca
                               c.y() > box[4] || c.z() > box[5]))
         continue;
       cabin_pts.push_back(p);
+      if (per_point_yaw) stamps.push_back(sc.points.timestamp[i]);
     }
     PointMatrix sensor_pts(static_cast<Eigen::Index>(cabin_pts.size()), 3);
     for (std::size_t i = 0; i < cabin_pts.size(); ++i) sensor_pts.row(static_cast<Eigen::Index>(i)) = cabin_pts[i].transpose();
@@ -105,8 +111,19 @@ PointCloud LocalMapAssembler::assemble(const std::vector<SweepScan>& scans, Loca
       last_yaw = std::atan2(yaw_rot(1, 0), yaw_rot(0, 0));
     }
     PointMatrix moved(sensor_pts.rows(), 3);
-    for (Eigen::Index i = 0; i < sensor_pts.rows(); ++i)
-      moved.row(i) = (pose * Eigen::Vector3d(sensor_pts.row(i).transpose())).transpose();
+    if (per_point_yaw) {
+      // local_T_sensor(yaw) = L(roll, pitch) * T(joint) * Rz(yaw) * ext, per point.
+      const Eigen::Isometry3d lead = sensorPose(sc.sensor, sc.chassis_roll_rad, sc.chassis_pitch_rad, 0.0) * ext->inverse();
+      for (Eigen::Index i = 0; i < sensor_pts.rows(); ++i) {
+        const double yaw = *sc.cabin_yaw_rad + sc.cabin_yaw_rate_radps * (stamps[static_cast<std::size_t>(i)] - yaw_stamp);
+        const Eigen::Vector3d c = (*ext) * Eigen::Vector3d(sensor_pts.row(i).transpose());
+        moved.row(i) = (lead * (Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) * c)).transpose();
+      }
+      last_yaw = *sc.cabin_yaw_rad + sc.cabin_yaw_rate_radps * ((stamps.empty() ? yaw_stamp : stamps.back()) - yaw_stamp);
+    } else {
+      for (Eigen::Index i = 0; i < sensor_pts.rows(); ++i)
+        moved.row(i) = (pose * Eigen::Vector3d(sensor_pts.row(i).transpose())).transpose();
+    }
     PointMatrix grown(map.rows() + moved.rows(), 3);
     grown << map, moved;
     map.swap(grown);

@@ -6,7 +6,21 @@ mapping walk's cloud. Two evaluations, as in the paper's Sec. 9.3:
   maps the same way), the local detector runs on each; truth = stems whose base lies in the
   patch at least 0.3 m from its border (a stem cut by the border is not a fair target);
   detections in that same inner area are scored.
+- machine patches (paper Sec. 6, the local pipeline as it runs on the machine): an alley stand
+  of the same density and clutter; the simulated HEAP (MuJoCo, sylva.sim.SimulatedMachine)
+  stands in the alley 2.5-4 m before a target tree beside it; `perception.scan_and_detect`
+  turns the cabin +-30 deg around the expected tree (true position + 10 cm map noise) while
+  the two cabin VLP-16 (one rolled 90 deg) scan, the machine's body in the beams; the scans
+  are stitched from the joint state, self-filtered with the body shapes of the machine
+  model, and the 6 x 6 m patch around the expected tree is detected. Truth = stems whose
+  base lies in the patch at least 0.3 m from its border and that the local map sees (at
+  least 30 map points within 5 cm of the true stem surface between 0.5 and 3 m); the
+  stems in the patch the map does not see at all are counted separately (recall_all).
 - plot: the stand mode on the whole map; truth = every stem at least 1 m inside the stand.
+"Seen on at least half the circumference": the arc coverage (36 bins of 10 degrees) of the
+map points within 3 cm of the true stem circle between 1.2 and 1.4 m above its base; DBH
+RMSE is given for stems >= 0.15 m with coverage >= 0.5 (the issue's condition) and for all
+matched stems >= 0.15 m.
 A detection matches the nearest unmatched true stem within 0.5 m (x-y of the stem base).
 Position error is the x-y distance of matched pairs; DBH error is over matched stems with
 a true DBH >= 0.15 m and a fitted DBH.
@@ -72,21 +86,128 @@ def make_stand(size_m, density, clutter, seed):
     return world, run.cloud
 
 
+def stem_visibility(xyz, truth, idx, min_h=0.5, max_h=3.0):
+    """Per true stem idx: (map points within 5 cm of its surface between min_h and max_h above
+    its base, arc coverage of the points within 3 cm of its circle at 1.2-1.4 m)."""
+    pos = np.asarray(truth["position"])
+    bh = np.asarray(truth["breast_height_center"])
+    base_z = np.asarray(truth["base_z"])
+    r_true = 0.5 * np.asarray(truth["dbh_m"])
+    counts, cover = [], []
+    for j in idx:
+        r = r_true[j]
+        box = np.all(np.abs(xyz[:, :2] - pos[j]) <= r + 0.3, axis=1)
+        p = xyz[box]
+        h = p[:, 2] - base_z[j]
+        axis = pos[j] + (bh[j, :2] - pos[j]) * (h / 1.3)[:, None]
+        d = np.linalg.norm(p[:, :2] - axis, axis=1)
+        near = (h >= min_h) & (h <= max_h) & (np.abs(d - r) <= 0.05)
+        counts.append(int(np.count_nonzero(near)))
+        ring = (h >= 1.2) & (h <= 1.4) & (np.abs(d - r) <= 0.03)
+        ang = np.arctan2(p[ring, 1] - axis[ring, 1], p[ring, 0] - axis[ring, 0])
+        bins = np.unique(np.floor((ang + np.pi) / (2 * np.pi) * 36).astype(int) % 36)
+        cover.append(len(bins) / 36.0)
+    return np.asarray(counts, dtype=int), np.asarray(cover)
+
+
+def make_alley_world(size_m, density, clutter, seed):
+    from .. import sim
+
+    cfg = sim.ForestConfig()
+    cfg.size_x_m = size_m
+    cfg.size_y_m = size_m
+    cfg.density_trees_per_m2 = density
+    cfg.layout = "alley"
+    cfg.alley_width_m = 4.0
+    cfg.bushes_per_ha, cfg.low_branches_per_tree, cfg.logs_per_ha = CLUTTER[clutter]
+    cfg.seed = seed
+    return sim.ForestWorld.generate(cfg)
+
+
+def machine_patches(world, size_m, n, rng, scores, times, min_points=30, log=sys.stderr):
+    """The local pipeline on the simulated machine: n target trees beside the alley (along x
+    through the stand centre), one sweep each. Adds to `scores`; returns per-patch records."""
+    from .. import perception, sim
+
+    truth = world.trees_arrays()
+    txy = np.asarray(truth["position"])
+    tdbh = np.asarray(truth["dbh_m"])
+    yc = 0.5 * size_m
+    lateral = np.abs(txy[:, 1] - yc)
+    cand = np.flatnonzero((lateral >= 2.0) & (lateral <= 4.5) & (txy[:, 0] >= 7.0) & (txy[:, 0] <= size_m - 4.0))
+    if len(cand) == 0:
+        return []
+    picks = rng.choice(cand, size=min(n, len(cand)), replace=False)
+    records = []
+    for j in picks:
+        along = rng.uniform(2.5, 4.0)
+        mc = sim.SimulatedMachineConfig()
+        mc.start_x_m = float(txy[j, 0] - along)
+        mc.start_y_m = float(yc)
+        mc.start_yaw_rad = 0.0
+        mc.terrain_size_m = 30.0
+        mc.seed = int(rng.integers(1, 1 << 30))
+        machine = sim.SimulatedMachine(mc, world)
+        expected = txy[j] + rng.normal(0.0, 0.1, 2)
+        r = perception.scan_and_detect(machine, expected)
+        rec = {"tree": int(j), "sweep_status": r.sweep_status, "status": r.detection.status,
+               "scans": r.assembly["scans"], "map_points": len(r.local_map), "self_filtered": r.self_filtered_points,
+               "sweep_s": round(r.sweep_duration_s, 2), "detect_s": round(r.detect_time_s, 4),
+               "detect_cpu_s": round(r.detect_cpu_s, 4)}
+        if r.sweep_status != "ok":
+            print("eval detection: machine patch tree {}: sweep {} ({})".format(j, r.sweep_status, r.message),
+                  file=log, flush=True)
+        if r.sweep_status not in ("ok", "timeout"):  # a timed-out sweep still detects on its scans
+            records.append(rec)
+            continue
+        times.append((r.detect_time_s, r.detect_cpu_s))
+        T = np.asarray(r.map_T_local)
+        loc = np.asarray(r.local_map.xyz) + np.asarray(r.local_map.origin)
+        xyz = loc @ T[:3, :3].T + T[:3, 3]
+        inner = lambda p: np.all(np.abs(p - expected) <= 2.7, axis=1)  # noqa: E731
+        tin = np.flatnonzero(inner(txy))
+        counts, cover = stem_visibility(xyz, truth, tin)
+        seen = tin[counts >= min_points]
+        cov_seen = cover[counts >= min_points]
+        det = r.trees_in_map
+        dxy = np.array([d.position[:2] for d in det]).reshape(-1, 2)
+        ddbh = np.array([d.dbh_m for d in det])
+        din = inner(dxy) if len(dxy) else np.zeros(0, dtype=bool)
+        before = (scores.tp, scores.fp, scores.fn)
+        scores.add(dxy[din], ddbh[din], txy[seen], tdbh[seen], cov_seen)
+        scores.unseen += int(len(tin) - len(seen))
+        tgt = r.target_in_map
+        rec.update({"true_in_patch": int(len(tin)), "true_seen": int(len(seen)),
+                    "tp": scores.tp - before[0], "fp": scores.fp - before[1], "fn": scores.fn - before[2],
+                    "target_error_m": None if tgt is None else float(np.linalg.norm(np.asarray(tgt.position[:2]) - txy[j])),
+                    "target_dbh_error_m": None if tgt is None or not np.isfinite(tgt.dbh_m) else float(tgt.dbh_m - tdbh[j]),
+                    "target_coverage": float(cover[list(tin).index(j)]) if j in tin else None})
+        records.append(rec)
+    return records
+
+
 class Scores:
     def __init__(self):
         self.tp = self.fp = self.fn = 0
         self.pos_err = []
-        self.dbh_err = []
+        self.dbh_err = []       # matched stems >= 0.15 m seen on >= half their circumference
+        self.dbh_err_all = []   # matched stems >= 0.15 m
+        self.coverage = []
+        self.unseen = 0         # true stems in the area the map does not see (not in fn)
 
-    def add(self, det_xy, det_dbh, true_xy, true_dbh):
+    def add(self, det_xy, det_dbh, true_xy, true_dbh, true_coverage=None):
         pairs = match(det_xy, true_xy)
         self.tp += len(pairs)
         self.fp += len(det_xy) - len(pairs)
         self.fn += len(true_xy) - len(pairs)
+        cov = np.ones(len(true_xy)) if true_coverage is None else np.asarray(true_coverage)
+        self.coverage.extend(cov.tolist())
         for i, j, dist in pairs:
             self.pos_err.append(dist)
             if true_dbh[j] >= 0.15 and np.isfinite(det_dbh[i]):
-                self.dbh_err.append(det_dbh[i] - true_dbh[j])
+                self.dbh_err_all.append(det_dbh[i] - true_dbh[j])
+                if cov[j] >= 0.5:
+                    self.dbh_err.append(det_dbh[i] - true_dbh[j])
 
     def summary(self):
         return {
@@ -98,15 +219,27 @@ class Scores:
             "dbh_rmse_m": float(np.sqrt(np.mean(np.square(self.dbh_err)))) if self.dbh_err else None,
             "dbh_bias_m": float(np.mean(self.dbh_err)) if self.dbh_err else None,
             "dbh_count": len(self.dbh_err),
+            "dbh_rmse_all_m": float(np.sqrt(np.mean(np.square(self.dbh_err_all)))) if self.dbh_err_all else None,
+            "dbh_bias_all_m": float(np.mean(self.dbh_err_all)) if self.dbh_err_all else None,
+            "dbh_count_all": len(self.dbh_err_all),
+            "coverage_median": float(np.median(self.coverage)) if self.coverage else None,
+            "unseen_true_stems": self.unseen,
+            "recall_all": self.tp / max(1, self.tp + self.fn + self.unseen),
         }
 
 
-def evaluate(stands, patches_per_stand=10, size_m=24.0, seed=1, log=sys.stderr):
+def evaluate(stands, patches_per_stand=10, size_m=24.0, seed=1, log=sys.stderr, machine_patches_per_stand=0,
+             machine_size_m=30.0):
+    """stands: list of (density trees/m^2, clutter level). Handheld-map patches and the whole
+    plot per stand; with machine_patches_per_stand > 0 also the local pipeline on the
+    simulated machine in an alley stand of the same density and clutter."""
     from .. import perception
 
     patch = Scores()
     plot = Scores()
+    mpatch = Scores()
     patch_times = []
+    machine_times = []
     per_stand = []
     rng = np.random.default_rng(seed)
     for k, (density, clutter) in enumerate(stands):
@@ -127,10 +260,11 @@ def evaluate(stands, patches_per_stand=10, size_m=24.0, seed=1, log=sys.stderr):
         lo, hi = xyz[:, :2].min(axis=0) + org[:2] + 1.0, xyz[:, :2].max(axis=0) + org[:2] - 1.0
         tin = np.all((txy >= lo) & (txy <= hi), axis=1)
         din = np.all((dxy >= lo) & (dxy <= hi), axis=1)
+        _, cov_all = stem_visibility(xyz + org, truth, np.arange(len(txy)))
         s_plot = Scores()
         for s in (plot, s_plot):
-            s.add(dxy[din], arr["dbh_m"][din], txy[tin], tdbh[tin])
-        # 6 x 6 m patches.
+            s.add(dxy[din], arr["dbh_m"][din], txy[tin], tdbh[tin], cov_all[tin])
+        # 6 x 6 m patches of the handheld map.
         det = perception.TreeDetector()
         s_patch = Scores()
         for _ in range(patches_per_stand):
@@ -142,39 +276,150 @@ def evaluate(stands, patches_per_stand=10, size_m=24.0, seed=1, log=sys.stderr):
             inner = lambda p: np.all(np.abs(p - c) <= 2.7, axis=1)  # noqa: E731
             pd = a["positions"][:, :2]
             for s in (patch, s_patch):
-                s.add(pd[inner(pd)], a["dbh_m"][inner(pd)], txy[inner(txy)], tdbh[inner(txy)])
-        per_stand.append({"density_trees_per_m2": density, "clutter": clutter, "points": int(len(xyz)),
-                          "sim_s": round(t_sim, 2), "plot_detect_s": round(res.time_s, 3),
-                          "plot": s_plot.summary(), "patches": s_patch.summary()})
+                s.add(pd[inner(pd)], a["dbh_m"][inner(pd)], txy[inner(txy)], tdbh[inner(txy)], cov_all[inner(txy)])
+        row = {"density_trees_per_m2": density, "clutter": clutter, "points": int(len(xyz)),
+               "sim_s": round(t_sim, 2), "plot_detect_s": round(res.time_s, 3),
+               "plot": s_plot.summary(), "patches": s_patch.summary()}
+        # The local pipeline on the simulated machine.
+        if machine_patches_per_stand > 0:
+            t1 = time.time()
+            mworld = make_alley_world(machine_size_m, density, clutter, seed + 100 + k)
+            s_m = Scores()
+            recs = machine_patches(mworld, machine_size_m, machine_patches_per_stand, rng, s_m, machine_times, log=log)
+            mpatch.tp += s_m.tp
+            mpatch.fp += s_m.fp
+            mpatch.fn += s_m.fn
+            mpatch.unseen += s_m.unseen
+            mpatch.pos_err += s_m.pos_err
+            mpatch.dbh_err += s_m.dbh_err
+            mpatch.dbh_err_all += s_m.dbh_err_all
+            mpatch.coverage += s_m.coverage
+            row["machine_patches"] = s_m.summary()
+            row["machine_patch_runs"] = recs
+            row["machine_s"] = round(time.time() - t1, 1)
+        per_stand.append(row)
+        msg = ""
+        if "machine_patches" in row:
+            msg = "; machine recall {:.3f} precision {:.3f}".format(row["machine_patches"]["recall"],
+                                                                   row["machine_patches"]["precision"])
         print("eval detection: stand {} ({} trees/m2, {} clutter): plot recall {:.3f} precision {:.3f}; "
-              "patch recall {:.3f} precision {:.3f}".format(
-                  k, density, clutter, per_stand[-1]["plot"]["recall"], per_stand[-1]["plot"]["precision"],
-                  per_stand[-1]["patches"]["recall"], per_stand[-1]["patches"]["precision"]), file=log, flush=True)
+              "patch recall {:.3f} precision {:.3f}{}".format(
+                  k, density, clutter, row["plot"]["recall"], row["plot"]["precision"],
+                  row["patches"]["recall"], row["patches"]["precision"], msg), file=log, flush=True)
     p, q = patch.summary(), plot.summary()
     out = {
         "patches": p, "plot": q, "stands": per_stand,
-        "patch_detect_time_s": {"mean": float(np.mean(patch_times)), "max": float(np.max(patch_times))},
+        "patch_detect_time_s": {"mean": float(np.mean(patch_times)), "max": float(np.max(patch_times))} if patch_times else None,
         "targets": TARGETS,
     }
+    if machine_patches_per_stand > 0:
+        out["machine_patches"] = mpatch.summary()
+        mt = np.asarray(machine_times).reshape(-1, 2)
+        # Assembly + self-filter + detection per sweep: wall time and process CPU time.
+        out["machine_detect_time_s"] = ({"mean": float(mt[:, 0].mean()), "max": float(mt[:, 0].max()),
+                                         "cpu_mean": float(mt[:, 1].mean()), "cpu_max": float(mt[:, 1].max())}
+                                        if len(mt) else None)
+
+    def meets(x, key, target_key, below=False):
+        v = x.get(key)
+        return v is not None and (v <= TARGETS[target_key] if below else v >= TARGETS[target_key])
+
+    # The issue's patch targets are for the medium clutter level; overall figures are reported too.
+    med = [r for r in per_stand if r["clutter"] == "medium"]
     out["meets_targets"] = {
-        "patch_recall": p["recall"] >= TARGETS["patch_recall"],
-        "patch_precision": p["precision"] >= TARGETS["patch_precision"],
-        "position_error_m": p["position_error_m"] is not None and p["position_error_m"] <= TARGETS["position_error_m"],
-        "dbh_rmse_m": p["dbh_rmse_m"] is not None and p["dbh_rmse_m"] <= TARGETS["dbh_rmse_m"],
-        "plot_recall": q["recall"] >= TARGETS["plot_recall"],
-        "plot_precision": q["precision"] >= TARGETS["plot_precision"],
+        "patch_recall": meets(p, "recall", "patch_recall"),
+        "patch_precision": meets(p, "precision", "patch_precision"),
+        "position_error_m": meets(p, "position_error_m", "position_error_m", True),
+        "dbh_rmse_m": meets(p, "dbh_rmse_m", "dbh_rmse_m", True),
+        "plot_recall": meets(q, "recall", "plot_recall"),
+        "plot_precision": meets(q, "precision", "plot_precision"),
     }
+    if machine_patches_per_stand > 0:
+        mm = out["machine_patches"]
+        out["meets_targets"].update({
+            "machine_patch_recall": meets(mm, "recall", "patch_recall"),
+            "machine_patch_precision": meets(mm, "precision", "patch_precision"),
+            "machine_position_error_m": meets(mm, "position_error_m", "position_error_m", True),
+            "machine_dbh_rmse_m": meets(mm, "dbh_rmse_m", "dbh_rmse_m", True),
+        })
+        if med:
+            agg = Scores()
+            for r in med:
+                mp = r["machine_patches"]
+                agg.tp += mp["true_positives"]
+                agg.fp += mp["false_positives"]
+                agg.fn += mp["false_negatives"]
+            out["machine_patches_medium_clutter"] = {"recall": agg.tp / max(1, agg.tp + agg.fn),
+                                                     "precision": agg.tp / max(1, agg.tp + agg.fp),
+                                                     "true_positives": agg.tp, "false_positives": agg.fp,
+                                                     "false_negatives": agg.fn}
+    return out
+
+
+def _combine(summaries):
+    """Pools Scores.summary() dicts of disjoint runs (counts add; means and RMSEs are
+    re-weighted by their counts; percentiles cannot be pooled and are left out)."""
+    tp = sum(x["true_positives"] for x in summaries)
+    fp = sum(x["false_positives"] for x in summaries)
+    fn = sum(x["false_negatives"] for x in summaries)
+    unseen = sum(x.get("unseen_true_stems", 0) for x in summaries)
+
+    def wmean(key, nkey):
+        pairs = [(x[key], x[nkey]) for x in summaries if x.get(key) is not None and x[nkey]]
+        n = sum(c for _, c in pairs)
+        return (sum(v * c for v, c in pairs) / n) if n else None
+
+    def wrms(key, nkey):
+        pairs = [(x[key], x[nkey]) for x in summaries if x.get(key) is not None and x[nkey]]
+        n = sum(c for _, c in pairs)
+        return float(np.sqrt(sum(v * v * c for v, c in pairs) / n)) if n else None
+
+    return {"true_positives": tp, "false_positives": fp, "false_negatives": fn,
+            "recall": tp / max(1, tp + fn), "precision": tp / max(1, tp + fp),
+            "position_error_m": wmean("position_error_m", "true_positives"),
+            "dbh_rmse_m": wrms("dbh_rmse_m", "dbh_count"), "dbh_bias_m": wmean("dbh_bias_m", "dbh_count"),
+            "dbh_count": sum(x["dbh_count"] for x in summaries),
+            "dbh_rmse_all_m": wrms("dbh_rmse_all_m", "dbh_count_all"),
+            "dbh_bias_all_m": wmean("dbh_bias_all_m", "dbh_count_all"),
+            "dbh_count_all": sum(x.get("dbh_count_all", 0) for x in summaries),
+            "unseen_true_stems": unseen, "recall_all": tp / max(1, tp + fn + unseen)}
+
+
+def merge(results):
+    """Merges evaluate() results of disjoint stand lists (e.g. one process per density)."""
+    stands = [s for r in results for s in r["stands"]]
+    out = {"stands": stands, "targets": TARGETS,
+           "patches": _combine([s["patches"] for s in stands]),
+           "plot": _combine([s["plot"] for s in stands])}
+    if all("machine_patches" in s for s in stands):
+        out["machine_patches"] = _combine([s["machine_patches"] for s in stands])
+        med = [s["machine_patches"] for s in stands if s["clutter"] == "medium"]
+        if med:
+            out["machine_patches_medium_clutter"] = _combine(med)
+    out["patches_medium_clutter"] = _combine([s["patches"] for s in stands if s["clutter"] == "medium"])
     return out
 
 
 def _run(args):
+    if args.merge:
+        res = merge([json.load(open(f)) for f in args.merge])
+        text = json.dumps(res, indent=2)
+        if args.json:
+            with open(args.json, "w") as f:
+                f.write(text + "\n")
+        print(text)
+        return res
     if args.quick:
         stands = [(0.1, "medium")]
         patches = 8
+        machine = min(args.machine_patches, 3)
     else:
-        stands = [(d, c) for d in (0.06, 0.12, 0.2) for c in ("low", "medium", "high")]
+        dens = [float(x) for x in args.densities.split(",")]
+        clut = args.clutter.split(",")
+        stands = [(d, c) for d in dens for c in clut]
         patches = args.patches
-    result = evaluate(stands, patches, args.size, args.seed)
+        machine = args.machine_patches
+    result = evaluate(stands, patches, args.size, args.seed, machine_patches_per_stand=machine)
     text = json.dumps(result, indent=2)
     if args.json:
         with open(args.json, "w") as f:
@@ -189,5 +434,10 @@ def register(subparsers):
     p.add_argument("--quick", action="store_true", help="one medium stand (CI)")
     p.add_argument("--size", type=float, default=24.0, help="stand edge in metres")
     p.add_argument("--patches", type=int, default=15, help="6 x 6 m patches per stand")
+    p.add_argument("--machine-patches", type=int, default=4,
+                   help="sweeps of the simulated machine per stand (local pipeline on machine scans; 0 = off)")
+    p.add_argument("--densities", default="0.06,0.12,0.2", help="stand densities (trees/m^2), comma separated")
+    p.add_argument("--clutter", default="low,medium,high", help="clutter levels, comma separated")
+    p.add_argument("--merge", nargs="+", help="merge the JSON results of disjoint runs instead of running")
     p.add_argument("--seed", type=int, default=1)
     p.set_defaults(func=_run)

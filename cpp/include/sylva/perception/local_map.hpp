@@ -7,6 +7,7 @@
 // geometry and joint state (the machine model lives in sylva::machine, above nothing here).
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <limits>
 #include <optional>
 #include <string>
 #include <vector>
@@ -26,6 +27,13 @@ struct SweepScan {
   /// Cabin (turret) yaw from its joint encoder; empty when the reading is missing (the scan
   /// is then placed by ICP against the map so far, started from the last known yaw).
   std::optional<double> cabin_yaw_rad;
+  /// The cabin keeps turning during the 0.1 s revolution (the sweep is continuous): with a
+  /// rate and per-point timestamps, point i is placed at yaw cabin_yaw_rad + rate * (t_i -
+  /// cabin_yaw_stamp_s) (at 0.15 rad/s and 5 m range the smear would otherwise be 7 cm).
+  double cabin_yaw_rate_radps = 0.0;
+  /// Time of the cabin_yaw_rad reading on the clock of the point timestamps; NaN: the
+  /// first point's timestamp.
+  double cabin_yaw_stamp_s = std::numeric_limits<double>::quiet_NaN();
 };
 
 struct LocalMapAssemblerConfig {

@@ -1,0 +1,193 @@
+// Machine-side sweep: self-filter shapes from the machine model, per-point yaw stitching from
+// recorded machine states, and the whole manoeuvre on the simulated machine.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <memory>
+
+#include "sylva/core/error.hpp"
+#include "sylva/perception/machine_sweep.hpp"
+#include "sylva/sim/forest_world.hpp"
+#include "sylva/sim/simulated_machine.hpp"
+
+using namespace sylva;
+using namespace sylva::perception;
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+machine::MachineState neutralState(const machine::HeapKinematics& kin) {
+  machine::MachineState s;
+  s.valid = true;
+  for (int i = 0; i < machine::kLegCount; ++i)
+    s.legs[static_cast<std::size_t>(i)].flexion_rad = kin.neutralFlexion(static_cast<machine::Leg>(i));
+  s.arm.boom_rad = 0.6;
+  s.arm.dipper_rad = -2.0;
+  return s;
+}
+
+bool anyContains(const std::vector<BodyShape>& shapes, const Eigen::Vector3d& p, const std::string& name) {
+  for (const auto& s : shapes)
+    if (s.name == name && s.contains(p, 0.0)) return true;
+  return false;
+}
+
+}  // namespace
+
+TEST(MachineBodyShapes, FollowTheJointState) {
+  machine::HeapKinematics kin;
+  machine::MachineState st = neutralState(kin);
+  st.cabin_yaw_rad = 0.8;
+  st.arm.telescope_m = 0.5;
+  auto shapes = machineBodyShapes(kin, st);
+  ASSERT_EQ(shapes.size(), 2u + 8u + 3u);
+  // The gripper position of the kinematic model lies in the gripper shape, at the cabin yaw.
+  machine::ArmJoints q;
+  q.boom_rad = st.arm.boom_rad;
+  q.dipper_rad = st.arm.dipper_rad;
+  q.telescope_m = st.arm.telescope_m;
+  const Eigen::Vector3d g = kin.gripperInBase(st.cabin_yaw_rad, q).translation;
+  EXPECT_TRUE(anyContains(shapes, g, "gripper"));
+  // Every wheel centre is inside its wheel shape, every hip inside its leg.
+  for (int i = 0; i < machine::kLegCount; ++i) {
+    const auto leg = static_cast<machine::Leg>(i);
+    const char* n[] = {"lf", "rf", "lr", "rr"};
+    EXPECT_TRUE(anyContains(shapes, kin.wheelCenter(leg, st.legs[static_cast<std::size_t>(i)].flexion_rad), std::string("wheel_") + n[i]));
+    EXPECT_TRUE(anyContains(shapes, kin.hip(leg), std::string("leg_") + n[i]));
+  }
+  // The cabin box turns with the cabin: its rear (cabin frame x = -1.5) moves with the yaw.
+  const Eigen::Vector3d rear_cabin(-1.5, 0.0, 2.5);
+  const Eigen::Vector3d rear_base = Eigen::AngleAxisd(0.8, Eigen::Vector3d::UnitZ()) * rear_cabin;
+  EXPECT_TRUE(anyContains(shapes, rear_base, "cabin"));
+  EXPECT_FALSE(anyContains(shapes, rear_cabin + Eigen::Vector3d(0, 0, 0), "cabin") &&
+               !anyContains(shapes, rear_base, "cabin"));
+  // A point 5 m in front of the machine at 1.3 m is no part of it.
+  for (const auto& s : shapes) EXPECT_FALSE(s.contains(Eigen::Vector3d(6.0, 3.0, 1.3), 0.1)) << s.name;
+  MachineBodyConfig bad;
+  bad.cabin_half_extents_m = {1.0, 1.0};
+  EXPECT_THROW(machineBodyShapes(kin, st, bad), InvalidArgument);
+}
+
+TEST(SweepCollector, StitchesPerPointYawFromMachineStates) {
+  machine::HeapKinematics kin;
+  MachineSweepConfig cfg;
+  cfg.assembler.voxel_size_m = 0.0;
+  cfg.sensors = {"cabin_right"};
+  // A pole (radius 0.2 m) at (5, 0.5) in the gravity-aligned local frame; the chassis is
+  // rolled and pitched a little; the cabin turns at 0.3 rad/s during the revolutions.
+  const double roll = 0.04, pitch = -0.03, rate = 0.3;
+  const Pose3 ext = Pose3::fromRpy(Eigen::Vector3d(0.45, -0.55, 3.35), kPi / 2, 0.0, 0.0);
+  auto yaw = [&](double t) { return -0.5 + rate * t; };
+  const Eigen::Matrix3d local_R_base =
+      (Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()) * Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX())).toRotationMatrix();
+  auto makeCollector = [&](bool stamped) {
+    auto c = std::make_unique<SweepCollector>(kin, cfg);
+    for (int k = 0; k <= 300; ++k) {
+      machine::MachineState s = neutralState(kin);
+      s.time_s = 0.01 * k;
+      s.cabin_yaw_rad = yaw(s.time_s);
+      s.imu.roll_rad = roll;
+      s.imu.pitch_rad = pitch;
+      c->addState(s);
+    }
+    for (int scan = 0; scan < 20; ++scan) {
+      const double t0 = 0.5 + 0.1 * scan;
+      machine::LidarScan ls;
+      ls.sensor_id = "cabin_right";
+      ls.stamp_s = t0;
+      ls.sensor_in_base = ext;
+      std::vector<Eigen::Vector3d> pts;
+      std::vector<double> ts;
+      int i = 0;
+      for (double z = 0.6; z < 3.0; z += 0.05)
+        for (double a = 2.0; a < 4.3; a += 0.15, ++i) {
+          const double t = t0 + 0.1 * (i % 97) / 97.0;
+          const Eigen::Vector3d local(5.0 + 0.2 * std::cos(a), 0.5 + 0.2 * std::sin(a), z);
+          const Eigen::Vector3d base = local_R_base.transpose() * local;
+          const Eigen::Isometry3d base_T_sensor =
+              Pose3(Eigen::Vector3d::Zero(), Eigen::Quaterniond(Eigen::AngleAxisd(yaw(t), Eigen::Vector3d::UnitZ()))).isometry() *
+              ext.isometry();
+          pts.push_back(base_T_sensor.inverse() * base);
+          ts.push_back(t);
+        }
+      PointMatrix m(static_cast<Eigen::Index>(pts.size()), 3);
+      for (std::size_t j = 0; j < pts.size(); ++j) m.row(static_cast<Eigen::Index>(j)) = pts[j].transpose();
+      ls.points = PointCloud(std::move(m));
+      if (stamped) ls.points.timestamp = ts;
+      EXPECT_TRUE(c->addScan(ls));
+    }
+    machine::LidarScan other;
+    other.sensor_id = "back";
+    other.points = PointCloud(PointMatrix::Ones(5, 3));
+    EXPECT_FALSE(c->addScan(other));  // not a configured sensor
+    return c;
+  };
+  auto maxAxisError = [](const PointCloud& map) {
+    double worst = 0.0;
+    for (std::size_t i = 0; i < map.size(); ++i) {
+      const Eigen::Vector3d p = map.point(i) + map.origin();
+      worst = std::max(worst, std::abs(std::hypot(p.x() - 5.0, p.y() - 0.5) - 0.2));
+    }
+    return worst;
+  };
+  auto stamped = makeCollector(true);
+  EXPECT_EQ(stamped->scans().size(), 20u);
+  std::size_t removed = 0;
+  PointCloud map = stamped->localMap(nullptr, &removed);
+  ASSERT_GT(map.size(), 500u);
+  EXPECT_EQ(removed, 0u);  // nothing of the scene is on the machine
+  EXPECT_LT(maxAxisError(map), 1e-3);
+  // Without timestamps one yaw per revolution: the points smear by up to rate * 0.1 s * range.
+  auto unstamped = makeCollector(false);
+  EXPECT_GT(maxAxisError(unstamped->localMap()), 0.05);
+}
+
+TEST(ScanAndDetect, SimulatedMachineFindsTheTargetStem) {
+  // A small alley stand; the machine stands in the alley, the target tree beside it.
+  sim::ForestConfig fc;
+  fc.size_x_m = 16.0;
+  fc.size_y_m = 16.0;
+  fc.density_trees_per_m2 = 0.08;
+  fc.layout = "alley";
+  fc.alley_width_m = 4.0;
+  fc.applyClutterLevel("medium");
+  // Default terrain: a 4 deg slope along the alley, so the chassis stands pitched.
+  fc.seed = 7;
+  auto world = std::make_shared<const sim::ForestWorld>(sim::ForestWorld::generate(fc));
+  // The tree closest to the alley centre line (y = 8) with x in [5, 11].
+  const sim::TreeTruth* target = nullptr;
+  for (const auto& t : world->trees()) {
+    if (t.position.x() < 5.0 || t.position.x() > 11.0) continue;
+    if (!target || std::abs(t.position.y() - 8.0) < std::abs(target->position.y() - 8.0)) target = &t;
+  }
+  ASSERT_NE(target, nullptr);
+  sim::SimulatedMachineConfig mc;
+  mc.start_x_m = target->position.x() - 3.5;  // the tree about 4-5 m away, in arm reach
+  mc.start_y_m = 8.0;
+  mc.start_yaw_rad = 0.0;
+  mc.terrain_size_m = 30.0;
+  sim::SimulatedMachine machine(mc, machine::HeapKinematicsConfig{}, world);
+  const Eigen::Vector2d expected = target->position + Eigen::Vector2d(0.15, -0.1);  // map error
+  // A faster, narrower sweep than the default (+-30 deg at 0.15 rad/s) keeps the test short.
+  MachineSweepConfig cfg;
+  cfg.sweep_half_angle_rad = 0.26;
+  cfg.sweep_rate_radps = 0.45;
+  SweepDetectionResult r = scanAndDetect(machine, machine.kinematics(), expected, cfg);
+  ASSERT_EQ(r.sweep_status, SweepStatus::Ok) << r.message;
+  EXPECT_GT(r.assembly.scans, 25u);  // two LiDARs at 10 Hz during the ~1.2 s sweep
+  EXPECT_GT(r.self_filtered_points, 100u);  // the arm and the front wheels are in the beams
+  ASSERT_EQ(r.detection.status, DetectionStatus::Ok);
+  const TreeDetection* t = r.targetInMap();
+  ASSERT_NE(t, nullptr);
+  // Seen from one side, an elliptic stem (semi-axes a, b) looks like a circle of a radius
+  // between b^2/a and a^2/b with a centre shifted by up to a - b^2/a: a few centimetres.
+  EXPECT_LT((t->position.head<2>() - target->position).norm(), 0.08);
+  ASSERT_TRUE(std::isfinite(t->dbh_m));
+  const double a = 0.5 * target->dbh_m * (1.0 + target->ellipticity), b = 0.5 * target->dbh_m * (1.0 - target->ellipticity);
+  EXPECT_GT(t->dbh_m, 2.0 * b * b / a - 0.02);
+  EXPECT_LT(t->dbh_m, 2.0 * a * a / b + 0.02);
+  // No detection on the machine's own body (within 2.5 m of the base origin).
+  const Eigen::Vector2d base = machine.truePose().translation.head<2>();
+  for (const auto& d : r.trees_in_map) EXPECT_GT((d.position.head<2>() - base).norm(), 2.5);
+}
