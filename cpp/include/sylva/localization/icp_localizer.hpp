@@ -1,0 +1,118 @@
+#pragma once
+// Map-based localization (paper Sec. 5): every new LiDAR scan is deskewed, cropped,
+// voxel-downsampled and registered to the prior map with point-to-plane ICP, starting
+// from the last pose composed with the odometry increment. A result that fails a health
+// check is not used: the localizer reports LowConfidence and keeps the odometry
+// prediction (it does not jump); after several failures in a row it reports Lost, which
+// is the cue for the Relocalizer. The online path is single-threaded and bounded (fixed
+// iteration cap, capped number of scan points).
+#include <Eigen/Core>
+#include <cstdint>
+#include <memory>
+#include <optional>
+
+#include "sylva/core/config.hpp"
+#include "sylva/core/point_cloud.hpp"
+#include "sylva/core/pose.hpp"
+#include "sylva/localization/deskew.hpp"
+#include "sylva/localization/point_to_plane_icp.hpp"
+#include "sylva/localization/voxel_map.hpp"
+
+namespace sylva::localization {
+
+struct IcpLocalizerConfig {
+  /// Scan voxel (m): a 64 x 1024 scan (~65k points) becomes a few thousand centroids, the
+  /// budget of one core at > 20 Hz (issue #8).
+  double scan_voxel_size_m = 0.5;
+  /// Points kept after the voxel filter at most (evenly strided): bounds the run time.
+  int max_scan_points = 2500;
+  /// Range crop (m): below min_range the machine's own body and arm; beyond max_range the
+  /// returns are sparse and mostly canopy.
+  double min_range_m = 2.0;
+  double max_range_m = 40.0;
+  /// Deskew each scan with the motion between the previous and the predicted pose.
+  bool deskew = true;
+  /// Accept an ICP result that hit the iteration cap while every health check passed (the
+  /// fixed cap of the online path may stop just before the tolerance is met).
+  bool accept_not_converged = true;
+  /// After this many rejected scans in a row the status is Lost (re-localize).
+  int max_consecutive_failures = 5;
+  /// Growth of the pose variance per rejected scan (m^2, rad^2) while dead reckoning.
+  double prediction_translation_variance_m2 = 0.01;
+  double prediction_rotation_variance_rad2 = 0.0004;
+  /// ICP with the online settings: a fixed cap of 15 iterations.
+  IcpConfig icp = [] {
+    IcpConfig c;
+    c.max_iterations = 15;
+    c.convergence_translation_m = 1e-3;
+    c.convergence_rotation_rad = 2e-4;
+    return c;
+  }();
+
+  void visitFields(FieldVisitor& v);
+  void validate() const;
+};
+
+enum class LocalizationStatus : std::uint8_t {
+  Ok = 0,              ///< the scan was registered; pose is the ICP result
+  LowConfidence = 1,   ///< ICP failed a health check; pose is the odometry prediction
+  Lost = 2,            ///< too many failures in a row; re-localize
+  NotInitialized = 3,  ///< initialize() has not been called
+};
+const char* localizationStatusName(LocalizationStatus status);
+
+struct LocalizationResult {
+  LocalizationStatus status = LocalizationStatus::NotInitialized;
+  Pose3 pose;        ///< sensor pose in the map frame at the scan's reference time
+  Matrix6d covariance = Matrix6d::Identity();
+  Pose3 prediction;  ///< the initial guess (last pose + odometry / constant velocity)
+  IcpResult icp;
+  int scan_points_used = 0;
+  int consecutive_failures = 0;
+  double time_ms = 0.0;  ///< wall time of update() (preprocessing + ICP)
+  bool ok() const { return status == LocalizationStatus::Ok; }
+};
+
+class IcpLocalizer {
+ public:
+  explicit IcpLocalizer(std::shared_ptr<const VoxelMap> map, IcpLocalizerConfig config = IcpLocalizerConfig());
+  const IcpLocalizerConfig& config() const { return config_; }
+  const VoxelMap& map() const { return *map_; }
+
+  /// Sets the pose (map frame) at `time_s`; `odometry_pose` is the odometry's pose at the
+  /// same time if odometry will be passed to update().
+  void initialize(const Pose3& pose, double time_s, const std::optional<Pose3>& odometry_pose = std::nullopt);
+  bool initialized() const { return initialized_; }
+  /// The last pose (map frame).
+  const Pose3& pose() const { return pose_; }
+
+  /// Localizes one scan: points in the sensor frame with per-point timestamps (required
+  /// when deskewing), `time_s` the reference time the result refers to (e.g. the first
+  /// column). With `odometry_pose` (odometry's sensor pose at time_s) the guess is the last
+  /// pose composed with the odometry increment, else a constant-velocity extrapolation.
+  LocalizationResult update(const PointCloud& scan, double time_s,
+                            const std::optional<Pose3>& odometry_pose = std::nullopt);
+
+  /// Deskew + range crop + voxel filter + cap, as update() does; 3 x N, sensor frame.
+  Eigen::Matrix3Xd preprocess(const PointCloud& scan, const SensorMotion& motion, double time_s) const;
+
+ private:
+  std::shared_ptr<const VoxelMap> map_;
+  IcpLocalizerConfig config_;
+  PointToPlaneIcp icp_;
+  bool initialized_ = false;
+  Pose3 pose_;
+  double time_s_ = 0.0;
+  std::optional<Pose3> prev_pose_;  // the pose before pose_ (constant-velocity model)
+  double prev_time_s_ = 0.0;
+  std::optional<Pose3> odometry_;
+  Matrix6d covariance_ = Matrix6d::Identity() * 1e-4;
+  int failures_ = 0;
+};
+
+/// Crops a 3 x N point set to ranges [min, max] from the sensor origin.
+Eigen::Matrix3Xd cropRange(const Eigen::Matrix3Xd& points, double min_range_m, double max_range_m);
+/// Keeps at most `max_points` columns, evenly strided (deterministic).
+Eigen::Matrix3Xd strideSubsample(const Eigen::Matrix3Xd& points, int max_points);
+
+}  // namespace sylva::localization
