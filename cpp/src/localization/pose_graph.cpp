@@ -59,6 +59,20 @@ struct RelativePoseCost {
   Eigen::Matrix<double, 6, 6> sqrt_info_;
 };
 
+// r = (R^T e_z - up_measured) / sigma: the tilt error (rad for small errors).
+struct GravityCost {
+  GravityCost(const Eigen::Vector3d& up, double sigma) : up_(up), inv_sigma_(1.0 / sigma) {}
+  template <typename T>
+  bool operator()(const T* const q, T* residual) const {
+    Eigen::Map<const Eigen::Quaternion<T>> qq(q);
+    const Eigen::Matrix<T, 3, 1> up_est = qq.conjugate() * Eigen::Matrix<T, 3, 1>(T(0), T(0), T(1));
+    for (int i = 0; i < 3; ++i) residual[i] = (up_est[i] - T(up_[i])) * T(inv_sigma_);
+    return true;
+  }
+  Eigen::Vector3d up_;
+  double inv_sigma_;
+};
+
 Eigen::Matrix<double, 6, 6> sqrtInformation(const PoseGraphMatrix6d& info) {
   // Upper-triangular U with U^T U = I: r^T I r = |U r|^2.
   const Eigen::LLT<PoseGraphMatrix6d> llt(info);
@@ -99,6 +113,13 @@ std::size_t PoseGraph::addEdge(const PoseGraphEdge& edge) {
   e.measurement.rotation.normalize();
   edges_.push_back(e);
   return edges_.size() - 1;
+}
+
+void PoseGraph::addGravityPrior(std::size_t node, const Eigen::Vector3d& up_in_node, double sigma_rad) {
+  require(node < poses_.size(), "PoseGraph.addGravityPrior: node " + std::to_string(node) + " does not exist");
+  require(up_in_node.allFinite() && up_in_node.norm() > 1e-9, "PoseGraph.addGravityPrior: up must be a finite non-zero vector");
+  require(std::isfinite(sigma_rad) && sigma_rad > 0.0, "PoseGraph.addGravityPrior: sigma_rad must be > 0");
+  gravity_.push_back({node, up_in_node.normalized(), sigma_rad});
 }
 
 void PoseGraph::setFixed(std::size_t node, bool fixed) {
@@ -162,6 +183,11 @@ PoseGraphResult PoseGraph::optimize(const PoseGraphConfig& config) {
     problem.AddResidualBlock(cost, loss, p[e.from].data(), q[e.from].coeffs().data(), p[e.to].data(),
                              q[e.to].coeffs().data());
     used[e.from] = used[e.to] = true;
+  }
+  for (const GravityPrior& g : gravity_) {
+    if (!used[g.node]) continue;
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<GravityCost, 3, 4>(new GravityCost(g.up, g.sigma_rad)), nullptr,
+                             q[g.node].coeffs().data());
   }
   bool any_fixed = false;
   for (std::size_t i = 0; i < poses_.size(); ++i) any_fixed = any_fixed || (fixed_[i] && used[i]);

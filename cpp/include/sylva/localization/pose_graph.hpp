@@ -58,6 +58,11 @@ class PoseGraph {
   /// Adds an edge; InvalidArgument for unknown nodes, from == to, a non-finite measurement
   /// or an information matrix that is not symmetric positive definite.
   std::size_t addEdge(const PoseGraphEdge& edge);
+  /// An absolute attitude prior on a node from gravity (an IMU's accelerometer): the world
+  /// up direction expressed in the node's frame, with the tilt uncertainty (rad, 1 sigma).
+  /// Only roll and pitch are constrained; it keeps a long trajectory from tilting.
+  void addGravityPrior(std::size_t node, const Eigen::Vector3d& up_in_node, double sigma_rad);
+  std::size_t gravityPriorCount() const { return gravity_.size(); }
   /// Held constant by the optimiser (the gauge; node 0 is fixed when no node is).
   void setFixed(std::size_t node, bool fixed = true);
 
@@ -80,6 +85,12 @@ class PoseGraph {
   std::vector<Pose3> poses_;
   std::vector<bool> fixed_;
   std::vector<PoseGraphEdge> edges_;
+  struct GravityPrior {
+    std::size_t node;
+    Eigen::Vector3d up;
+    double sigma_rad;
+  };
+  std::vector<GravityPrior> gravity_;
 };
 
 /// The relative-pose error [t; 2 vec(q)] of `measurement` vs T_a^-1 T_b (unwhitened).

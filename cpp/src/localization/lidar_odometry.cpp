@@ -1,0 +1,213 @@
+// Scan-to-local-map LiDAR odometry on the module's point-to-plane ICP and deskewing.
+#include "sylva/localization/lidar_odometry.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "sylva/core/error.hpp"
+#include "sylva/localization/deskew.hpp"
+
+namespace sylva::localization {
+
+IcpConfig LidarOdometryConfig::defaultIcp() {
+  IcpConfig c;
+  c.max_iterations = 60;
+  return c;
+}
+
+void LidarOdometryConfig::visitFields(FieldVisitor& v) {
+  v.field("min_range_m", min_range_m);
+  v.field("max_range_m", max_range_m);
+  v.field("scan_voxel_size_m", scan_voxel_size_m);
+  v.field("keyframe_distance_m", keyframe_distance_m);
+  v.field("keyframe_angle_rad", keyframe_angle_rad);
+  v.field("local_map_keyframes", local_map_keyframes);
+  v.field("deskew", deskew);
+  v.field("deskew_rotation_max_interval_s", deskew_rotation_max_interval_s);
+  v.field("estimate_sweep_rotation", estimate_sweep_rotation);
+  v.nested("local_map", local_map);
+  v.nested("icp", icp);
+}
+
+void LidarOdometryConfig::validate() const {
+  require(std::isfinite(min_range_m) && min_range_m >= 0.0, "LidarOdometryConfig.min_range_m must be >= 0");
+  require(std::isfinite(max_range_m) && max_range_m > min_range_m,
+          "LidarOdometryConfig.max_range_m must be > min_range_m");
+  require(std::isfinite(scan_voxel_size_m) && scan_voxel_size_m > 0.0, "LidarOdometryConfig.scan_voxel_size_m must be > 0");
+  require(std::isfinite(keyframe_distance_m) && keyframe_distance_m >= 0.0,
+          "LidarOdometryConfig.keyframe_distance_m must be >= 0");
+  require(std::isfinite(keyframe_angle_rad) && keyframe_angle_rad >= 0.0, "LidarOdometryConfig.keyframe_angle_rad must be >= 0");
+  require(local_map_keyframes >= 1 && local_map_keyframes <= 1000, "LidarOdometryConfig.local_map_keyframes must be in [1, 1000]");
+  require(std::isfinite(deskew_rotation_max_interval_s) && deskew_rotation_max_interval_s >= 0.0,
+          "LidarOdometryConfig.deskew_rotation_max_interval_s must be >= 0");
+  local_map.validate();
+  icp.validate();
+}
+
+LidarOdometry::LidarOdometry(LidarOdometryConfig config) : config_(std::move(config)), icp_((config_.validate(), config_.icp)) {}
+
+PointCloud LidarOdometry::cropRange(const PointCloud& scan) const {
+  std::vector<bool> keep(scan.size());
+  const double lo2 = config_.min_range_m * config_.min_range_m, hi2 = config_.max_range_m * config_.max_range_m;
+  for (std::size_t i = 0; i < scan.size(); ++i) {
+    const double r2 = scan.xyz().row(static_cast<Eigen::Index>(i)).squaredNorm();
+    keep[i] = r2 >= lo2 && r2 <= hi2;
+  }
+  return scan.select(keep);
+}
+
+void LidarOdometry::rebuildLocalMap() {
+  Eigen::Index n = 0;
+  for (const auto& k : keyframe_points_) n += k.cols();
+  Eigen::Matrix3Xd all(3, n);
+  Eigen::Index o = 0;
+  for (const auto& k : keyframe_points_) {
+    all.middleCols(o, k.cols()) = k;
+    o += k.cols();
+  }
+  local_map_ = std::make_unique<VoxelMap>(VoxelMap::build(all, config_.local_map));
+}
+
+OdometryStep LidarOdometry::addScan(const PointCloud& scan, double time_s, const std::optional<Pose3>& prior) {
+  require(!scan.empty(), "LidarOdometry.addScan: the scan is empty");
+  require(scan.hasTimestamp(), "LidarOdometry.addScan: the scan has no per-point timestamps (needed for deskewing)");
+  require(std::isfinite(time_s), "LidarOdometry.addScan: time_s must be finite");
+  require(times_.empty() || time_s > times_.back(),
+          "LidarOdometry.addScan: scans must come in time order (time " + std::to_string(time_s) +
+              " after " + (times_.empty() ? std::string("-") : std::to_string(times_.back())) + ")");
+  OdometryStep step;
+  const PointCloud cropped = cropRange(scan);
+  require(cropped.size() >= 10, "LidarOdometry.addScan: fewer than 10 points within [min_range_m, max_range_m]");
+
+  if (poses_.empty()) {
+    // The first scan defines the odom frame (at the prior when there is one).
+    step.pose = prior ? *prior : Pose3();
+    step.initial_guess = step.pose;
+    step.status = IcpStatus::Ok;
+    step.keyframe = true;
+    last_deskewed_ = cropped;  // no motion estimate yet: taken as static until the second scan
+    first_cropped_ = cropped;
+    first_deskewed_ = cropped;
+    const Eigen::Matrix3Xd pts = voxelDownsample(toMatrix3X(cropped), config_.local_map.voxel_size_m);
+    keyframe_points_.push_back(step.pose.isometry() * pts);
+    last_keyframe_pose_ = step.pose;
+    rebuildLocalMap();
+    poses_.push_back(step.pose);
+    times_.push_back(time_s);
+    last_prior_ = prior;
+    return step;
+  }
+
+  // Initial guess: the prior's increment, else constant velocity, else the last pose.
+  const Pose3& last = poses_.back();
+  Pose3 guess = last;
+  if (prior && last_prior_) {
+    guess = last * (last_prior_->inverse() * *prior);
+  } else if (poses_.size() >= 2) {
+    guess = SensorMotion(poses_[poses_.size() - 2], times_[times_.size() - 2], last, times_.back()).poseAt(time_s);
+  }
+  step.initial_guess = guess;
+
+  const bool deskew_rotation = time_s - times_.back() <= config_.deskew_rotation_max_interval_s;
+  const auto deskewed = [&](const Pose3& current) {
+    if (!config_.deskew) return cropped;
+    // Translation-only: the previous position with the current attitude, so the velocity is
+    // expressed in the current sensor frame and the rotation rate is zero.
+    const Pose3 from = deskew_rotation ? last : Pose3(last.translation, current.rotation);
+    return deskewScan(cropped, SensorMotion(from, times_.back(), current, time_s), time_s);
+  };
+  PointCloud desk = deskewed(guess);
+  Eigen::Matrix3Xd source = voxelDownsample(toMatrix3X(desk), config_.scan_voxel_size_m);
+  IcpResult r = icp_.align(*local_map_, source, guess);
+  if (r.ok() && config_.deskew) {
+    // Second pass: deskew with the registered motion, refine from the registered pose.
+    desk = deskewed(r.pose);
+    source = voxelDownsample(toMatrix3X(desk), config_.scan_voxel_size_m);
+    const IcpResult r2 = icp_.align(*local_map_, source, r.pose);
+    if (r2.ok()) r = r2;
+  }
+  if (r.ok() && config_.deskew && config_.estimate_sweep_rotation && !deskew_rotation) {
+    // Register both halves of the sweep on their own; their rotation difference over the
+    // time between the halves' centres is the rotation rate within the sweep.
+    const auto [lo, hi] = std::minmax_element(desk.timestamp.begin(), desk.timestamp.end());
+    const double t_mid = 0.5 * (*lo + *hi);
+    if (*hi - *lo > 1e-6) {
+      std::vector<bool> first(desk.size());
+      for (std::size_t i = 0; i < desk.size(); ++i) first[i] = desk.timestamp[i] < t_mid;
+      std::vector<bool> second(first.size());
+      for (std::size_t i = 0; i < first.size(); ++i) second[i] = !first[i];
+      const PointCloud half_a = desk.select(first), half_b = desk.select(second);
+      const IcpResult ra = icp_.align(*local_map_, voxelDownsample(toMatrix3X(half_a), config_.scan_voxel_size_m), r.pose);
+      const IcpResult rb = icp_.align(*local_map_, voxelDownsample(toMatrix3X(half_b), config_.scan_voxel_size_m), r.pose);
+      if (ra.ok() && rb.ok()) {
+        const double ta = 0.5 * (*lo + t_mid), tb = 0.5 * (t_mid + *hi);
+        // Rotation-only motion in the sensor frame (the translation is already compensated).
+        const Pose3 qa(Eigen::Vector3d::Zero(), ra.pose.rotation), qb(Eigen::Vector3d::Zero(), rb.pose.rotation);
+        const PointCloud desk_rot = deskewScan(desk, SensorMotion(qa, ta, qb, tb), time_s);
+        const Eigen::Matrix3Xd src = voxelDownsample(toMatrix3X(desk_rot), config_.scan_voxel_size_m);
+        const IcpResult r3 = icp_.align(*local_map_, src, r.pose);
+        if (r3.ok()) {
+          r = r3;
+          desk = desk_rot;
+          source = src;
+        }
+      }
+    }
+  }
+  step.status = r.status;
+  step.iterations = r.iterations;
+  step.rmse_m = r.rmse_m;
+  step.inlier_ratio = r.inlier_ratio;
+  step.source_points = static_cast<std::size_t>(source.cols());
+  if (r.ok()) {
+    step.registered = true;
+    step.pose = r.pose;
+    step.covariance = r.covariance;
+  } else {
+    step.pose = guess;
+    ++failures_;
+  }
+  last_deskewed_ = std::move(desk);
+
+  if (poses_.size() == 1 && config_.deskew && step.registered) {
+    // The first scan was inserted skewed (no motion known then); every later scan would
+    // inherit its skew as a bias. Deskew it now with the first motion estimate.
+    const Pose3 from = deskew_rotation ? poses_[0] : Pose3(poses_[0].translation, step.pose.rotation);
+    const Pose3 to = deskew_rotation ? step.pose : Pose3(step.pose.translation, step.pose.rotation);
+    first_deskewed_ = deskewScan(first_cropped_, SensorMotion(from, times_[0], to, time_s), times_[0]);
+    first_cropped_ = PointCloud();
+    if (keyframe_points_.size() == 1) {
+      keyframe_points_.front() =
+          poses_[0].isometry() * voxelDownsample(toMatrix3X(first_deskewed_), config_.local_map.voxel_size_m);
+      rebuildLocalMap();
+      // Register again against the corrected map.
+      Eigen::Matrix3Xd src = voxelDownsample(toMatrix3X(last_deskewed_), config_.scan_voxel_size_m);
+      const IcpResult r3 = icp_.align(*local_map_, src, step.pose);
+      if (r3.ok()) {
+        step.pose = r3.pose;
+        step.covariance = r3.covariance;
+        step.rmse_m = r3.rmse_m;
+        step.inlier_ratio = r3.inlier_ratio;
+      }
+    }
+  }
+
+  // Keyframe: far enough from the last one, and only registered scans (a failed scan's
+  // pose is a guess; inserting it would smear the local map).
+  const double moved = (step.pose.translation - last_keyframe_pose_.translation).norm();
+  const double turned = rotationAngle(last_keyframe_pose_, step.pose);
+  if (step.registered && (moved >= config_.keyframe_distance_m || turned >= config_.keyframe_angle_rad)) {
+    step.keyframe = true;
+    const Eigen::Matrix3Xd pts = voxelDownsample(toMatrix3X(last_deskewed_), config_.local_map.voxel_size_m);
+    keyframe_points_.push_back(step.pose.isometry() * pts);
+    while (static_cast<int>(keyframe_points_.size()) > config_.local_map_keyframes) keyframe_points_.pop_front();
+    last_keyframe_pose_ = step.pose;
+    rebuildLocalMap();
+  }
+  poses_.push_back(step.pose);
+  times_.push_back(time_s);
+  last_prior_ = prior;
+  return step;
+}
+
+}  // namespace sylva::localization

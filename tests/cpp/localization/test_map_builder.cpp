@@ -1,0 +1,101 @@
+// Map builder: loop closures between lanes of a simulated walk, optimised trajectory and
+// map against the ground truth, the scans-directory pipeline, config validation.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "map_building_fixture.hpp"
+#include "sylva/core/error.hpp"
+#include "sylva/localization/map_builder.hpp"
+#include "sylva/localization/scan_directory.hpp"
+
+using namespace sylva;
+using namespace sylva::localization;
+namespace fs = std::filesystem;
+
+TEST(MapBuilder, LoopClosuresOnAWalkAndAnAccurateMap) {
+  const sim::ForestWorld world = sim::ForestWorld::generate(test::smallMappingStand());
+  sim::ScanSequenceConfig sc = test::smallMappingSequence(44.0);  // three lanes, 6 m apart
+  const sim::ScanSequence seq = sim::simulateScanSequence(world, sc);
+  MapBuilderConfig cfg;
+  cfg.loop_min_travel_m = 12.0;
+  cfg.loop_stride = 3;
+  MapBuilder builder(cfg);
+  for (std::size_t k = 0; k < seq.scans.size(); ++k) builder.addScan(seq.scans[k], seq.time_s[k], seq.odometry[k]);
+  const MapBuildReport r = builder.optimize();
+  EXPECT_EQ(r.scans, seq.scans.size());
+  EXPECT_GT(r.loop_candidates, 0u);
+  EXPECT_GE(r.loops_accepted, 2u);
+  for (const LoopClosure& lc : r.loops) {
+    EXPECT_LT(lc.from, lc.to);
+    EXPECT_LE(lc.rmse_m, cfg.loop_max_rmse_m);
+    // An accepted closure agrees with the truth.
+    const Pose3 truth = seq.ground_truth[lc.from].inverse() * seq.ground_truth[lc.to];
+    if (lc.kept) {
+      EXPECT_LT((truth.translation - lc.measurement.translation).norm(), 0.3);
+    }
+  }
+  EXPECT_TRUE(r.graph.converged) << r.graph.message;
+  const double ate_odo = absoluteTrajectoryError(builder.odometryPoses(), seq.ground_truth, false);
+  const double ate_opt = absoluteTrajectoryError(builder.poses(), seq.ground_truth, false);
+  // This coarse sensor (32 x 256) drifts ~0.15 m over 44 m; the loops and gravity priors
+  // must remove a good part of it (the full OS-1 figures are in docs/bench/map_building.md).
+  EXPECT_LT(ate_opt, 0.1) << "odometry " << ate_odo;
+  EXPECT_LT(ate_opt, 0.75 * ate_odo);
+  // The map: ground points where the terrain is (world frame, because the first pose is the prior's).
+  const PointCloud map = builder.buildMap();
+  ASSERT_GT(map.size(), 10000u);
+  int ground = 0, near = 0;
+  for (std::size_t i = 0; i < map.size(); i += 5) {
+    const Eigen::Vector3d p = map.point(i);
+    if (p.x() < 2 || p.y() < 2 || p.x() > 18 || p.y() > 18) continue;
+    const double dz = p.z() - world.terrainHeight(p.x(), p.y());
+    if (std::abs(dz) < 0.3) {
+      ++ground;
+      if (std::abs(dz) < 0.08) ++near;
+    }
+  }
+  ASSERT_GT(ground, 500);
+  EXPECT_GT(near, ground * 8 / 10);
+}
+
+TEST(MapBuilder, DirectoryPipelineAndNoLoopMode) {
+  const sim::ForestWorld world = sim::ForestWorld::generate(test::smallMappingStand());
+  const sim::ScanSequence seq = sim::simulateScanSequence(world, test::smallMappingSequence(6.0));
+  const fs::path dir = fs::temp_directory_path() / "sylva_map_builder_dir_test";
+  fs::remove_all(dir);
+  writeScanDirectory(dir.string(), seq.scans, seq.time_s, seq.ground_truth, seq.odometry);
+  MapBuilderConfig cfg;
+  cfg.loop_closure = false;
+  cfg.gravity_sigma_rad = 0.0;  // no graph at all: the map is the odometry's
+  std::vector<std::string> stages;
+  const MapBuildOutput out = buildMapFromDirectory(ScanDirectory::open(dir.string()), cfg, true,
+                                                   [&](const std::string& s, double) { stages.push_back(s); });
+  ASSERT_EQ(out.poses.size(), seq.scans.size());
+  EXPECT_EQ(out.report.loop_candidates, 0u);
+  EXPECT_GT(out.map.size(), 1000u);
+  EXPECT_FALSE(stages.empty());
+  EXPECT_EQ(out.times[2], seq.time_s[2]);
+  EXPECT_LT(absoluteTrajectoryError(out.poses, seq.ground_truth, false), 0.06);
+  // Without loops, the optimised poses are the odometry's.
+  for (std::size_t i = 0; i < out.poses.size(); ++i)
+    EXPECT_LT((out.poses[i].translation - out.odometry_poses[i].translation).norm(), 1e-9);
+  fs::remove_all(dir);
+}
+
+TEST(MapBuilder, ConfigValidationNamesTheField) {
+  MapBuilderConfig c;
+  c.loop_search_radius_m = -1.0;
+  try {
+    c.validate();
+    FAIL();
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("loop_search_radius_m"), std::string::npos);
+  }
+  c = MapBuilderConfig();
+  c.loop_rounds = 0;
+  EXPECT_THROW(MapBuilder{c}, InvalidArgument);
+  MapBuilder empty;
+  EXPECT_THROW(empty.buildMap(), InvalidArgument);
+  EXPECT_EQ(empty.optimize().scans, 0u);
+}
