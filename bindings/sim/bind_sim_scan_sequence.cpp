@@ -24,6 +24,7 @@ void bind_sim_scan_sequence(py::module_& m) {
       .def_readwrite("odometry_yaw_bias_rad_per_m", &ScanSequenceConfig::odometry_yaw_bias_rad_per_m)
       .def_readwrite("odometry_scale_error", &ScanSequenceConfig::odometry_scale_error)
       .def_readwrite("odometry_roll_pitch_noise_rad", &ScanSequenceConfig::odometry_roll_pitch_noise_rad)
+      .def_readwrite("world_frame", &ScanSequenceConfig::world_frame)
       .def_readwrite("seed", &ScanSequenceConfig::seed);
   bindings::addConfigYaml(c);
   py::class_<ScanSequence>(m, "ScanSequence", "Sensor-frame scans with timestamps, ground truth and odometry.")

@@ -25,6 +25,7 @@ void ScanSequenceConfig::visitFields(FieldVisitor& v) {
   v.field("odometry_yaw_bias_rad_per_m", odometry_yaw_bias_rad_per_m);
   v.field("odometry_scale_error", odometry_scale_error);
   v.field("odometry_roll_pitch_noise_rad", odometry_roll_pitch_noise_rad);
+  v.field("world_frame", world_frame);
   v.field("seed", seed);
 }
 
@@ -166,7 +167,7 @@ ScanSequence simulateScanSequence(const ForestWorld& world, const ScanSequenceCo
     const Pose3 start = poseAt(s);
     const Pose3 end = poseAt(s + speed * sweep_s);
     ScanOptions opt;
-    opt.frame = ScanFrame::Sensor;
+    opt.frame = config.world_frame ? ScanFrame::World : ScanFrame::Sensor;
     opt.start_time_s = t;
     // The scan itself runs its rays in parallel with per-ray seeds (thread-count independent).
     LidarScan scan = lidar.scan(world, start, end, mixSeed(seed, static_cast<std::uint64_t>(k) + 5000), opt);

@@ -60,6 +60,9 @@ struct ScanSequenceConfig {
   double odometry_scale_error = 0.01;
   /// Roll/pitch error of the IMU's gravity reference (rad, 1 sigma, independent per scan).
   double odometry_roll_pitch_noise_rad = 0.003;
+  /// Points in the world frame instead (each at its true pose): the same rays as the sensor-
+  /// frame sequence with the same seed, i.e. the exact ground-truth map of the sequence.
+  bool world_frame = false;
   /// Seed of the scans and of the odometry noise (the world has its own).
   std::int64_t seed = 1;
 

@@ -1,0 +1,116 @@
+"""``sylva eval map_building``: map-building accuracy on simulated handheld walks.
+
+For each stand: simulate the walk's scan sequence (sensor-frame scans with per-point
+timestamps, ground truth, drifting odometry prior), run the MapBuilder (LiDAR odometry,
+loop closures, gravity priors, pose graph), and report
+- ATE (m) of the odometry alone ("without loop closure") and of the optimised trajectory
+  ("with loop closure"), both unaligned (the map frame is the first prior pose, which is the
+  truth) and after a rigid Horn alignment;
+- the elevation-map RMSE (m) of the built map against the elevation map of the ground-truth
+  cloud map (the same rays placed at their true poses), both made by the same
+  ElevationMapper, over cells known in both.
+Definitions are repeated in docs/map_building.md; figures go to docs/bench/map_building.md.
+"""
+import json
+import sys
+import time
+
+import numpy as np
+
+TARGETS = {"ate_with_loops_m": 0.05}
+
+
+def _elevation(points_xyz, size_x, size_y, resolution_m):
+    from .. import mapping
+
+    cfg = mapping.ElevationMapperConfig()
+    cfg.resolution_m = resolution_m
+    eps = 1e-6
+    cfg.bounds_m = [0.0, 0.0, size_x - eps, size_y - eps]
+    grid = mapping.ElevationMapper(cfg).compute_map(np.ascontiguousarray(points_xyz, dtype=np.float64))
+    return np.asarray(grid["elevation"], dtype=np.float64) + float(grid.geo_origin[2])
+
+
+def evaluate_walk(size_m=40.0, seed=1, max_length_m=0.0, beams=64, horizontal_samples=512, scan_spacing_m=1.0,
+                  resolution_m=0.2, progress=None):
+    """One stand and walk; returns a dict of figures."""
+    from .. import localization, sim
+
+    t0 = time.monotonic()
+    forest = sim.ForestConfig()
+    forest.size_x_m = forest.size_y_m = float(size_m)
+    forest.seed = int(seed)
+    world = sim.ForestWorld.generate(forest)
+    seq_cfg = sim.ScanSequenceConfig()
+    seq_cfg.walk.lidar.beams = int(beams)
+    seq_cfg.walk.lidar.horizontal_samples = int(horizontal_samples)
+    seq_cfg.scan_spacing_m = float(scan_spacing_m)
+    seq_cfg.max_length_m = float(max_length_m)
+    seq_cfg.seed = int(seed)
+    seq = sim.simulate_scan_sequence(world, seq_cfg)
+    t_sim = time.monotonic() - t0
+
+    t1 = time.monotonic()
+    builder = localization.MapBuilder(localization.MapBuilderConfig())
+    for k in range(len(seq)):
+        builder.add_scan(seq.scans[k], seq.time_s[k], seq.odometry[k])
+        if progress:
+            progress("map building: odometry", (k + 1) / len(seq))
+    t_odo = time.monotonic() - t1
+    rep = builder.optimize()
+    t_total = time.monotonic() - t1
+    built = builder.build_map()
+
+    truth = list(seq.ground_truth)
+    ate = localization.absolute_trajectory_error
+    res = {
+        "stand_m": size_m, "seed": seed, "trees": len(world.trees), "scans": len(seq),
+        "trajectory_length_m": seq.path_length_m,
+        "ate_prior_m": ate(list(seq.odometry), truth, False),
+        "ate_without_loops_m": ate(builder.odometry_poses(), truth, False),
+        "ate_without_loops_aligned_m": ate(builder.odometry_poses(), truth, True),
+        "ate_with_loops_m": ate(builder.poses(), truth, False),
+        "ate_with_loops_aligned_m": ate(builder.poses(), truth, True),
+        "loop_candidates": rep.loop_candidates, "loops_accepted": rep.loops_accepted,
+        "loops_rejected_outlier": rep.loops_rejected_outlier, "odometry_failures": rep.odometry_failures,
+        "map_points": len(built), "simulation_s": t_sim, "odometry_s": t_odo, "map_building_s": t_total,
+    }
+    # Ground-truth cloud map: the same rays (same seeds) placed at their true poses.
+    truth_cfg = sim.ScanSequenceConfig.from_yaml(seq_cfg.to_yaml())
+    truth_cfg.world_frame = True
+    truth_seq = sim.simulate_scan_sequence(world, truth_cfg)
+    pts = np.concatenate([np.asarray(c.xyz) for c in truth_seq.scans])
+    pts = localization.voxel_downsample(pts, 0.05)
+    e_truth = _elevation(pts, size_m, size_m, resolution_m)
+    e_built = _elevation(np.asarray(built.xyz), size_m, size_m, resolution_m)
+    both = np.isfinite(e_truth) & np.isfinite(e_built)
+    d = e_built[both] - e_truth[both]
+    res.update({"elevation_resolution_m": resolution_m, "elevation_cells_compared": int(both.sum()),
+                "elevation_rmse_m": float(np.sqrt(np.mean(d * d))) if d.size else float("nan"),
+                "elevation_p95_abs_m": float(np.percentile(np.abs(d), 95)) if d.size else float("nan")})
+    return res
+
+
+def _run(args):
+    if args.quick:
+        runs = [evaluate_walk(size_m=24.0, seed=1, beams=32, horizontal_samples=256)]
+    else:
+        runs = [evaluate_walk(size_m=s, seed=args.seed) for s in args.sizes]
+    result = {"runs": runs, "targets": TARGETS,
+              "meets_ate_target": all(r["ate_with_loops_m"] <= TARGETS["ate_with_loops_m"] for r in runs)}
+    text = json.dumps(result, indent=2)
+    if args.json:
+        with open(args.json, "w") as f:
+            f.write(text + "\n")
+    print(text)
+    return result
+
+
+def register(subparsers):
+    p = subparsers.add_parser("map_building", help="map-building trajectory and elevation accuracy on simulated walks")
+    p.add_argument("--json", help="write the figures to this file")
+    p.add_argument("--quick", action="store_true", help="one small stand with a coarse sensor")
+    p.add_argument("--sizes", type=float, nargs="+", default=[34.0, 40.0, 46.0],
+                   help="square stand sizes (m); 34/40/46 m give ~150/220/260 m walks")
+    p.add_argument("--seed", type=int, default=1)
+    p.set_defaults(func=_run)
