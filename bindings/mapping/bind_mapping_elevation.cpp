@@ -44,6 +44,15 @@ void bind_mapping_elevation(py::module_& m) {
       .def_readwrite("column_min_height_m", &C::column_min_height_m)
       .def_readwrite("column_max_gap_m", &C::column_max_gap_m)
       .def_readwrite("fill_column_holes", &C::fill_column_holes)
+      .def_readwrite("stem_fit", &C::stem_fit, "decide stem vs ground cells from circle fits to the bark")
+      .def_readwrite("stem_fit_min_height_m", &C::stem_fit_min_height_m)
+      .def_readwrite("stem_fit_max_height_m", &C::stem_fit_max_height_m)
+      .def_readwrite("stem_fit_tolerance_m", &C::stem_fit_tolerance_m)
+      .def_readwrite("stem_min_radius_m", &C::stem_min_radius_m)
+      .def_readwrite("stem_max_radius_m", &C::stem_max_radius_m)
+      .def_readwrite("stem_fit_min_inliers", &C::stem_fit_min_inliers)
+      .def_readwrite("stem_fit_min_arc_deg", &C::stem_fit_min_arc_deg)
+      .def_readwrite("stem_fit_max_interior_fraction", &C::stem_fit_max_interior_fraction)
       .def_readwrite("repair", &C::repair, "\"interpolate\", \"mark\" or \"none\"")
       .def_readwrite("repair_max_slope", &C::repair_max_slope)
       .def_readwrite("repair_gap_m", &C::repair_gap_m)
@@ -51,6 +60,19 @@ void bind_mapping_elevation(py::module_& m) {
       .def_readwrite("num_threads", &C::num_threads, "0 = all cores; results do not depend on it")
       .def_readwrite("file_chunk_points", &C::file_chunk_points);
   sylva::bindings::addConfigYaml(cfg);
+
+  py::class_<StemFootprint>(m, "StemFootprint", "A stem cross-section fitted to the bark just above the ground (map frame).")
+      .def(py::init<>())
+      .def_readonly("center_m", &StemFootprint::center_m)
+      .def_readonly("radius_m", &StemFootprint::radius_m)
+      .def_readonly("base_z_m", &StemFootprint::base_z_m)
+      .def_readonly("inliers", &StemFootprint::inliers)
+      .def_readonly("rms_m", &StemFootprint::rms_m)
+      .def_readonly("arc_deg", &StemFootprint::arc_deg)
+      .def("__repr__", [](const StemFootprint& s) {
+        return "StemFootprint(x=" + std::to_string(s.center_m.x()) + ", y=" + std::to_string(s.center_m.y()) +
+               ", radius_m=" + std::to_string(s.radius_m) + ")";
+      });
 
   using R = ElevationReport;
   py::class_<R>(m, "ElevationReport", "Timings (s) and counts of one elevation map conversion.")
@@ -72,6 +94,12 @@ void bind_mapping_elevation(py::module_& m) {
       .def_readonly("repaired_cells", &R::repaired_cells)
       .def_readonly("column_cells", &R::column_cells)
       .def_readonly("hole_filled_cells", &R::hole_filled_cells)
+      .def_readonly("stem_groups", &R::stem_groups)
+      .def_readonly("stems_fitted", &R::stems_fitted)
+      .def_readonly("stem_cells", &R::stem_cells)
+      .def_readonly("stem_side_cells", &R::stem_side_cells)
+      .def_readonly("stem_s", &R::stem_s)
+      .def_readonly("stems", &R::stems)
       .def_readonly("peak_memory_bytes", &R::peak_memory_bytes)
       .def_readonly("threads", &R::threads)
       .def("to_dict", [](const R& r) {
@@ -93,6 +121,11 @@ void bind_mapping_elevation(py::module_& m) {
         d["repaired_cells"] = r.repaired_cells;
         d["column_cells"] = r.column_cells;
         d["hole_filled_cells"] = r.hole_filled_cells;
+        d["stem_groups"] = r.stem_groups;
+        d["stems_fitted"] = r.stems_fitted;
+        d["stem_cells"] = r.stem_cells;
+        d["stem_side_cells"] = r.stem_side_cells;
+        d["stem_s"] = r.stem_s;
         d["peak_memory_bytes"] = r.peak_memory_bytes;
         d["threads"] = r.threads;
         return d;

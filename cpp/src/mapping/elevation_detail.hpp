@@ -64,4 +64,21 @@ struct CellBuckets {
 void pclStatisticalOutliers(const CellBuckets& buckets, int mean_k, double stddev_mul,
                             std::vector<std::uint8_t>& removed);
 
+/// A circle fitted to the horizontal positions of bark returns.
+struct CircleFit {
+  bool ok = false;
+  double cx = 0.0, cy = 0.0, r = 0.0;
+  std::size_t inliers = 0;
+  double rms_m = 0.0;          ///< RMS of the inliers' distance to the circle
+  double arc_coverage_rad = 0.0;  ///< angular extent seen (occupied 1/16 sectors)
+  std::vector<std::uint32_t> inlier_index;  ///< into the input
+};
+
+/// RANSAC circle fit (PCL SampleConsensusModelCircle2D + RandomSampleConsensus, PCL's fixed
+/// seed, so the result is reproducible) followed by PCL's Levenberg-Marquardt refinement on
+/// the inliers. `xy` holds 2 floats a point. ok = false when no circle with a radius in
+/// [r_min, r_max] has at least min_inliers inliers. Implemented in elevation_stems_pcl.cpp.
+CircleFit fitCircle2d(const std::vector<float>& xy, double tolerance_m, double r_min, double r_max,
+                      std::size_t min_inliers, int max_iterations);
+
 }  // namespace sylva::mapping::detail

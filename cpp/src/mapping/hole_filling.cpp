@@ -1,5 +1,6 @@
 #include "sylva/mapping/hole_filling.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 namespace sylva::mapping {
@@ -9,7 +10,12 @@ std::size_t fillHoles(GridMap& map, const std::string& layer, const HoleFillingC
   config.validate();
   Layer current = map.get(layer);
   Layer& mask = map.add(mask_layer, 0.0f);
-  const int passes = static_cast<int>(std::floor(config.max_distance_m / map.resolution() + 1e-9));
+  // One pass reaches one ring of cells. At least one pass whenever filling is on: with cells
+  // coarser than max_distance_m (1 m airborne maps) floor() gave 0 passes and nothing was
+  // filled, although a cell enclosed by known ones is within any distance of the hole's rim.
+  const int passes = config.max_distance_m > 0.0
+                         ? std::max(1, static_cast<int>(std::floor(config.max_distance_m / map.resolution() + 1e-9)))
+                         : 0;
   const int ny = map.cellsY();
   const int nx = map.cellsX();
   std::size_t filled = 0;

@@ -7,6 +7,7 @@
 #include <functional>
 #include <random>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "sylva/core/config.hpp"
@@ -412,4 +413,81 @@ TEST(ElevationMapper, FromFileMatchesInMemory) {
     }
   EXPECT_GT(compared, 50);
   EXPECT_THROW(ElevationMapper(c).computeFromFile("/nonexistent/cloud.las"), IoError);
+}
+
+TEST(ElevationMapper, StemFitGivesFootprintAndGroundBesideIt) {
+  // Two stems 0.2 m apart (bark to bark), one of them thick, with the bark sampled on the
+  // side facing a scanner only over 270 deg; ground everywhere outside the stems.
+  CloudBuilder b;
+  const double r1 = 0.27, r2 = 0.12;
+  const double c1x = 3.03, c1y = 3.01, c2x = c1x + r1 + 0.2 + r2, c2y = 3.04;
+  b.ground(0, 0, 6, 6, 2500, flat, [&](double x, double y) {
+    return std::hypot(x - c1x, y - c1y) < r1 || std::hypot(x - c2x, y - c2y) < r2;
+  });
+  const std::size_t before = b.pts.size();
+  b.trunk(c1x, c1y, r1, 0.0, 6.0, 3000);
+  b.trunk(c2x, c2y, r2, 0.0, 6.0, 3000);
+  // Drop a quarter of the first stem's bark (occluded from the walk).
+  std::vector<Eigen::Vector3d> kept(b.pts.begin(), b.pts.begin() + static_cast<std::ptrdiff_t>(before));
+  for (std::size_t i = before; i < b.pts.size(); ++i) {
+    const Eigen::Vector3d& p = b.pts[i];
+    if (std::hypot(p.x() - c1x, p.y() - c1y) < r1 + 0.05 && p.x() < c1x && p.y() < c1y) continue;
+    kept.push_back(p);
+  }
+  b.pts = kept;
+  ElevationReport rep;
+  const GridMap m = ElevationMapper(defaults()).computeMap(b.cloud(), &rep);
+  ASSERT_EQ(rep.stems_fitted, 2u);
+  ASSERT_EQ(rep.stems.size(), 2u);
+  // Fits in map frame (the cloud's origin is 0): find each.
+  const std::vector<std::tuple<double, double, double>> truth = {{c1x, c1y, r1}, {c2x, c2y, r2}};
+  for (const auto& [cx, cy, r] : truth) {
+    bool found = false;
+    for (const StemFootprint& s : rep.stems) {
+      if ((s.center_m - Eigen::Vector2d(cx, cy)).norm() > 0.03) continue;
+      found = true;
+      EXPECT_NEAR(s.radius_m, r, 0.02);
+      EXPECT_NEAR(s.base_z_m, 0.0, 0.03);
+      EXPECT_GE(s.inliers, 15u);
+      EXPECT_GE(s.arc_deg, 180.0);
+    }
+    EXPECT_TRUE(found) << "no fit near (" << cx << ", " << cy << ")";
+  }
+  // Every cell whose centre is inside a stem is high and flagged; every cell outside both
+  // stems, including the ones the bark crosses, is ground.
+  int inside = 0, inside_ok = 0, beside = 0, beside_ok = 0;
+  for (int iy = 0; iy < m.cellsY(); ++iy)
+    for (int ix = 0; ix < m.cellsX(); ++ix) {
+      const Eigen::Vector2d p = m.position({ix, iy});
+      const double d1 = std::hypot(p.x() - c1x, p.y() - c1y) - r1, d2 = std::hypot(p.x() - c2x, p.y() - c2y) - r2;
+      const float e = m.at("elevation", {ix, iy});
+      if (d1 < -0.015 || d2 < -0.015) {
+        ++inside;
+        inside_ok += e > 1.0f && m.at("stem", {ix, iy}) == 1.0f;
+      } else if (d1 > 0.015 && d2 > 0.015 && std::min(d1, d2) < 0.4) {
+        ++beside;
+        beside_ok += std::fabs(e) < 0.05f && m.at("stem", {ix, iy}) == 0.0f;
+      }
+    }
+  EXPECT_GE(inside, 20);  // pi (0.255^2 + 0.105^2) / 0.01 = 24 cells
+  EXPECT_EQ(inside_ok, inside);
+  EXPECT_GT(beside, 100);
+  EXPECT_EQ(beside_ok, beside);
+}
+
+TEST(ElevationMapper, StemFitConfigIsValidated) {
+  ElevationMapperConfig c = defaults();
+  c.stem_fit_max_height_m = 0.1;  // below the minimum height
+  EXPECT_THROW({ ElevationMapper mm(c); }, InvalidArgument);
+  c = defaults();
+  c.stem_max_radius_m = 0.01;
+  try {
+    ElevationMapper mm(c);
+    FAIL() << "expected InvalidArgument";
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("stem_max_radius_m"), std::string::npos);
+  }
+  c = defaults();
+  c.stem_fit_min_arc_deg = 400.0;
+  EXPECT_THROW({ ElevationMapper mm(c); }, InvalidArgument);
 }

@@ -48,3 +48,20 @@ TEST(HoleFilling, DisabledAndInvalidConfig) {
   EXPECT_THROW(fillHoles(g, "elevation", bad), InvalidArgument);
   EXPECT_THROW(fillHoles(g, "missing", HoleFillingConfig()), InvalidArgument);
 }
+
+TEST(HoleFilling, CoarseCellsStillGetOneRing) {
+  // 1 m cells (airborne maps) with the default 0.5 m reach: a single missing cell enclosed by
+  // known ground is filled (session 1 filled nothing: floor(0.5 / 1.0) = 0 passes), while a
+  // 3 x 3 gap keeps its middle unknown (one ring only).
+  GridMap g({0, 0}, 1.0, 12, 8);
+  Layer& z = g.add("elevation", 2.0f);
+  z(2, 2) = kUnknown;
+  for (int y = 3; y < 6; ++y)
+    for (int x = 7; x < 10; ++x) z(y, x) = kUnknown;
+  const std::size_t filled = fillHoles(g, "elevation", HoleFillingConfig());
+  const Layer& out = g.get("elevation");
+  EXPECT_FLOAT_EQ(out(2, 2), 2.0f);
+  EXPECT_FALSE(std::isnan(out(3, 7)));
+  EXPECT_TRUE(std::isnan(out(4, 8)));
+  EXPECT_EQ(filled, 9u);
+}

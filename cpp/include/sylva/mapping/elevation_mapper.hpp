@@ -89,6 +89,33 @@ struct ElevationMapperConfig {
   /// bark chain (the unseen inside of a stem) take the chain height, so stems are solid.
   bool fill_column_holes = true;
 
+  // ---- stem footprints (circle fits to the bark of each stem) ----
+  /// Fit a circle to the bark returns of each stem (a group of cells whose chain reaches
+  /// column_min_height_m) just above the ground, and decide stem vs ground per cell from it:
+  /// cells whose centre is inside the fitted cross-section are the stem's (their unseen inside
+  /// included), the other cells of the group take their low-band ground. Without it, a cell
+  /// that a stem covers partly can take the bark height (its lowest cluster is ground + bark)
+  /// when the per-cell bark side test fails. Stems that give no good fit keep the per-cell test.
+  bool stem_fit = true;
+  /// Bark band fitted, above the local ground: above ground noise, bumps and most litter, and
+  /// below 1 m so that the cross-section is the one at the ground (a stem leaning 4 deg moves
+  /// 7 cm per metre; the butt flare widens it by ~15 % at the base, sim and real stems alike).
+  double stem_fit_min_height_m = 0.15;
+  double stem_fit_max_height_m = 1.0;
+  /// RANSAC inlier distance: two range-noise sigmas (1-2 cm) plus bark roughness.
+  double stem_fit_tolerance_m = 0.03;
+  /// Radii accepted: thinner stems are not obstacles the step test misses; thicker than the
+  /// forests the machine works in (paper: DBH 0.2-0.6 m).
+  double stem_min_radius_m = 0.04;
+  double stem_max_radius_m = 0.6;
+  /// A fit needs this many inliers and an arc of at least stem_fit_min_arc_deg seen: a stem
+  /// seen from one side only constrains its radius badly (then the per-cell test decides).
+  int stem_fit_min_inliers = 15;
+  double stem_fit_min_arc_deg = 120.0;
+  /// A stem is hollow to a scanner: at most this many band returns (as a fraction of the
+  /// inliers) may lie more than 2 tolerances inside the circle; foliage fails this test.
+  double stem_fit_max_interior_fraction = 0.1;
+
   // ---- repair of floating cells (branches/crown with no ground return under them) ----
   /// "interpolate": floating cells get the ground interpolated from their neighbours;
   /// "mark": they become unknown (NaN) in "elevation"; "none": no detection.
@@ -114,6 +141,16 @@ struct ElevationMapperConfig {
   void validate() const;
 };
 
+/// A stem cross-section fitted to the bark just above the ground (map frame).
+struct StemFootprint {
+  Eigen::Vector2d center_m = Eigen::Vector2d::Zero();
+  double radius_m = 0.0;
+  double base_z_m = 0.0;          ///< local ground (low-band z) under the stem's cells
+  std::size_t inliers = 0;        ///< bark returns within stem_fit_tolerance_m of the circle
+  double rms_m = 0.0;             ///< their RMS distance to the circle
+  double arc_deg = 0.0;           ///< arc seen (16 sectors)
+};
+
 /// Timings and counts of one conversion.
 struct ElevationReport {
   double read_s = 0.0;     ///< reading the file (computeFromFile) or converting the cloud
@@ -133,15 +170,22 @@ struct ElevationReport {
   std::uint64_t repaired_cells = 0;       ///< "ground_repaired" == 1
   std::uint64_t column_cells = 0;         ///< cells taken as stem columns (adaptive estimate)
   std::uint64_t hole_filled_cells = 0;    ///< unknown cells inside stems filled (fill_column_holes)
+  std::uint64_t stem_groups = 0;          ///< groups of stem-chain cells (stem_fit)
+  std::uint64_t stems_fitted = 0;         ///< circles accepted (see "stems")
+  std::uint64_t stem_cells = 0;           ///< cells whose centre lies in a fitted stem ("stem" = 1)
+  std::uint64_t stem_side_cells = 0;      ///< stem-chain cells outside every fit, given the ground
+  double stem_s = 0.0;                    ///< stem fitting (part of cluster_s)
   std::uint64_t peak_memory_bytes = 0;    ///< estimate of the mapper's own buffers
   int threads = 0;
+  std::vector<StemFootprint> stems;       ///< fitted stems, in grid order of their groups
 };
 
 /// Converts point clouds to elevation maps. Layers (names are an API):
 ///  "elevation" ground estimate after repair; "elevation_raw" before repair;
 ///  "point_count" points after filtering; "min_z", "max_z" of those points;
 ///  "cluster_count" valid clusters; "ground_spread" std-dev of the chosen cluster's z;
-///  "ground_repaired" 1 repaired/marked, 0 kept, NaN unknown.
+///  "ground_repaired" 1 repaired/marked, 0 kept, NaN unknown;
+///  "stem" 1 where the cell centre lies in a fitted stem cross-section, else 0.
 /// Elevations are in the map frame; geoOrigin() is the cloud's origin.
 class ElevationMapper {
  public:

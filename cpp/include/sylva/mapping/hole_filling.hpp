@@ -14,7 +14,8 @@ namespace sylva::mapping {
 struct HoleFillingConfig {
   /// Fill cells up to this distance from known cells; 0 disables filling. 0.5 m closes
   /// the occlusion shadows of stems and bushes seen in simulated handheld walks while
-  /// leaving large unseen areas unknown.
+  /// leaving large unseen areas unknown. Cells coarser than this still get one ring filled
+  /// (passes = max(1, floor(max_distance_m / resolution))).
   double max_distance_m = 0.5;
   /// A cell is filled in a pass only if at least this many of its 8 neighbours are known,
   /// so that fills grow inward from the hole's rim instead of extending edges outward.
