@@ -17,6 +17,7 @@ namespace py = pybind11;
 using namespace sylva;
 using namespace sylva::hardware;
 using sylva::bindings::addConfigYaml;
+using sylva::bindings::commandFromDict;
 
 namespace {
 
@@ -39,36 +40,6 @@ CanFrame makeFrame(std::uint32_t id, const py::bytes& data, bool extended, bool 
                                           return std::string(b);
                                         }() + ")");
   return f;
-}
-
-template <std::size_t N>
-void readArray(const py::dict& d, const char* key, std::array<double, N>& out) {
-  if (!d.contains(key)) return;
-  const auto v = d[key].cast<std::vector<double>>();
-  if (v.size() != N) throw InvalidArgument(std::string("command.") + key + " needs " + std::to_string(N) + " values");
-  std::copy(v.begin(), v.end(), out.begin());
-}
-
-machine::MachineCommand commandFromDict(const py::dict& d) {
-  static const char* kKeys[] = {"steering_rad", "wheel_speed_mps", "flexion_force_n", "hold_legs", "cabin_yaw_rate_radps",
-                                "arm_velocity", "gripper_rate_radps", "gripper", "mode_request"};
-  for (auto item : d) {
-    const std::string k = py::str(item.first);
-    bool known = false;
-    for (const char* kk : kKeys) known = known || k == kk;
-    if (!known) throw InvalidArgument("unknown command field '" + k + "'");
-  }
-  machine::MachineCommand c;
-  readArray(d, "steering_rad", c.steering_rad);
-  readArray(d, "flexion_force_n", c.flexion_force_n);
-  readArray(d, "arm_velocity", c.arm_velocity);
-  readArray(d, "gripper_rate_radps", c.gripper_rate_radps);
-  if (d.contains("wheel_speed_mps")) c.wheel_speed_mps = d["wheel_speed_mps"].cast<double>();
-  if (d.contains("cabin_yaw_rate_radps")) c.cabin_yaw_rate_radps = d["cabin_yaw_rate_radps"].cast<double>();
-  if (d.contains("hold_legs")) c.hold_legs = d["hold_legs"].cast<bool>();
-  if (d.contains("gripper")) c.gripper = static_cast<machine::GripperCommand>(d["gripper"].cast<int>());
-  if (d.contains("mode_request")) c.mode_request = static_cast<machine::MachineMode>(d["mode_request"].cast<int>());
-  return c;
 }
 
 py::dict diagnosticsToDict(const HeapCanDiagnostics& g) {
@@ -368,9 +339,10 @@ void bind_hardware(py::module_& /*root*/, py::module_& m) {
       .def_readwrite("limits", &HeapCanMachineConfig::limits);
   addConfigYaml(mcfg);
 
-  py::class_<HeapCanMachine>(m, "HeapCanMachine", "sylva's Machine interface over the HEAP CAN bus (state/commands as dicts).")
+  py::class_<HeapCanMachine, machine::Machine>(m, "HeapCanMachine", "sylva's Machine interface over the HEAP CAN bus (state/commands as dicts).")
       .def(py::init<std::shared_ptr<CanBus>, const DbcDatabase&, const HeapCanMachineConfig&>(), py::arg("bus"),
-           py::arg("dbc"), py::arg("config") = HeapCanMachineConfig{})
+           py::arg("dbc"), py::arg("config") = HeapCanMachineConfig{},
+           py::keep_alive<1, 3>())  // the bus loop points into the DBC
       .def("state", [](const HeapCanMachine& mm) { return sylva::bindings::machineStateToDict(mm.state()); })
       .def("command", [](HeapCanMachine& mm, const py::dict& c) { return static_cast<int>(mm.command(commandFromDict(c))); },
            py::arg("command"), "Queues a command (dict of MachineCommand fields); 0 accepted, 1 clamped, 2 rejected.")
@@ -394,7 +366,8 @@ void bind_hardware(py::module_& /*root*/, py::module_& m) {
   py::class_<HeapControllerNode>(m, "HeapControllerNode", "Simulated HEAP controller (kinematic plant) on a CanBus.")
       .def(py::init([](std::shared_ptr<CanBus> bus, const DbcDatabase& db, const HeapControllerNodeConfig& c) {
              return std::make_unique<HeapControllerNode>(std::move(bus), db, nullptr, c);
-           }), py::arg("bus"), py::arg("dbc"), py::arg("config") = HeapControllerNodeConfig{})
+           }), py::arg("bus"), py::arg("dbc"), py::arg("config") = HeapControllerNodeConfig{},
+           py::keep_alive<1, 3>())  // the node points into the DBC
       .def("step", &HeapControllerNode::step, py::arg("now_s"), py::arg("dt_s"))
       .def("start", &HeapControllerNode::start, py::arg("period_s") = 0.01, py::arg("realtime_priority") = 0)
       .def("stop", [](HeapControllerNode& n) {

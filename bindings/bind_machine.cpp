@@ -1,5 +1,8 @@
-// Python bindings of sylva::machine (the model geometry part).
+// Python bindings of sylva::machine: the Machine interface every machine binding derives from
+// (so mission code accepts the simulator and the CAN machine alike) and the model geometry.
 #include "bind_common.hpp"
+#include "machine_state_dict.hpp"
+#include "sylva/machine/machine.hpp"
 #include "sylva/machine/machine_model.hpp"
 
 namespace py = pybind11;
@@ -9,7 +12,26 @@ using namespace sylva::machine;
 // Kinematics and hydraulics bindings live in bindings/machine/ (another part of the module).
 
 void bind_machine(py::module_& /*root*/, py::module_& m) {
-  m.doc() = "The harvester model: footprints, reach, turning radius, dimensions.";
+  m.doc() = "The Machine interface and the harvester model: footprints, reach, turning radius, dimensions.";
+
+  // Abstract: instances come from sylva.sim.SimulatedMachine, sylva.hardware.HeapCanMachine, ...
+  py::class_<Machine>(m, "Machine", "The one interface between sylva and a machine, simulated or real.")
+      .def("state", [](const Machine& mm) { return sylva::bindings::machineStateToDict(mm.state()); },
+           "Latest state as a dict (time_s, pose, legs, arm, imu, mode, faults, ...).")
+      .def("send_command", [](Machine& mm, const py::dict& c) {
+             return static_cast<int>(mm.command(sylva::bindings::commandFromDict(c)));
+           }, py::arg("command"),
+           "Queues a command (dict of MachineCommand fields: steering_rad, wheel_speed_mps, flexion_force_n, "
+           "hold_legs, cabin_yaw_rate_radps, arm_velocity, gripper_rate_radps, gripper, mode_request); "
+           "0 accepted, 1 clamped, 2 rejected.")
+      .def("advance", [](Machine& mm) {
+        py::gil_scoped_release release;
+        return mm.advance();
+      }, "One control cycle; False on a fault or timeout.")
+      .def_property_readonly("control_period_s", &Machine::controlPeriodS)
+      .def("lidar_ids", &Machine::lidarIds)
+      .def("operator_stop", &Machine::operatorStop, py::arg("engaged"), "Operator stop: wins over everything until released.");
+
   py::class_<MachineModel> cls(m, "MachineModel",
                                "HEAP geometry in the base frame (origin at the cabin's slewing axis).");
   cls.def(py::init<>())

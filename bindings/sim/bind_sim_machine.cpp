@@ -30,7 +30,7 @@ void bind_sim_machine(py::module_& m) {
       .def_readwrite("extra_cylinders", &SimulatedMachineConfig::extra_cylinders);
   sylva::bindings::addConfigYaml(cfg);
 
-  py::class_<SimulatedMachine>(m, "SimulatedMachine", "HEAP on MuJoCo implementing the Machine interface.")
+  py::class_<SimulatedMachine, machine::Machine>(m, "SimulatedMachine", "HEAP on MuJoCo implementing the Machine interface.")
       .def(py::init([](const SimulatedMachineConfig& c, py::object world) {
              std::shared_ptr<const ForestWorld> w;
              if (!world.is_none()) w = std::make_shared<const ForestWorld>(world.cast<const ForestWorld&>());
@@ -53,7 +53,7 @@ void bind_sim_machine(py::module_& m) {
            py::arg("cabin_yaw_rate_radps") = 0.0, py::arg("arm_velocity") = std::array<double, 3>{0, 0, 0})
       .def("advance", &SimulatedMachine::advance)
       .def("run", &SimulatedMachine::run, py::arg("cycles"), py::call_guard<py::gil_scoped_release>())
-      .def("control_period_s", &SimulatedMachine::controlPeriodS)
+      .def_property_readonly("control_period_s", &SimulatedMachine::controlPeriodS)
       .def("lidar_ids", &SimulatedMachine::lidarIds)
       .def("latest_scan", [](SimulatedMachine& s, const std::string& id, double after_s) -> py::object {
              machine::LidarScan scan;

@@ -78,7 +78,9 @@ struct HeapCanDiagnostics {
 class HeapCanMachine final : public machine::Machine {
  public:
   /// `dbc` must define the heap.dbc messages and signals used (InvalidArgument naming the
-  /// first missing one otherwise). The bus is shared with the caller (e.g. for recording).
+  /// first missing one otherwise) and must outlive the machine: the bus loop keeps pointers to
+  /// its messages and signals so that it never looks them up. The bus is shared with the
+  /// caller (e.g. for recording).
   HeapCanMachine(std::shared_ptr<CanBus> bus, const DbcDatabase& dbc, const HeapCanMachineConfig& config = {});
   ~HeapCanMachine() override;
 

@@ -60,6 +60,7 @@ struct HeapControllerNodeConfig {
 
 class HeapControllerNode {
  public:
+  /// `dbc` must outlive the node (the loop keeps pointers to its messages and signals).
   HeapControllerNode(std::shared_ptr<CanBus> bus, const DbcDatabase& dbc, std::unique_ptr<HeapPlant> plant = nullptr,
                      const HeapControllerNodeConfig& config = {});
   ~HeapControllerNode();
