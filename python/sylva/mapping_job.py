@@ -58,8 +58,9 @@ def _layer_stats(grid, name):
     return stats
 
 
-def write_map_outputs(result, out_dir, config, source, extra_summary=None):
-    """Writes elevation/traversability/occupancy .tif and .png, map.sylvamap and summary.json."""
+def write_map_outputs(result, out_dir, config, source, extra_summary=None, summary_name="summary.json"):
+    """Writes elevation/traversability/occupancy .tif and .png, map.sylvamap and the JSON
+    summary (`summary_name`; ``sylva demo`` keeps summary.json for the mission)."""
     os.makedirs(out_dir, exist_ok=True)
     grid = result.map
     t0 = time.monotonic()
@@ -119,7 +120,7 @@ def write_map_outputs(result, out_dir, config, source, extra_summary=None):
     }
     if extra_summary:
         summary.update(extra_summary)
-    with open(os.path.join(out_dir, "summary.json"), "w") as f:
+    with open(os.path.join(out_dir, summary_name), "w") as f:
         json.dump(summary, f, indent=2)
         f.write("\n")
     return summary

@@ -1,0 +1,137 @@
+// Python bindings of the state estimator (sylva.mission.StateEstimator, EstimatingMachine).
+// Registered automatically after bind_mission().
+#include "bind_common.hpp"
+#include "sylva/mission/state_estimator.hpp"
+
+namespace py = pybind11;
+using namespace sylva;
+using namespace sylva::mission;
+
+namespace {
+
+py::dict estimateToDict(const EstimatedState& e) {
+  py::dict d;
+  d["time_s"] = e.time_s;
+  d["pose"] = e.base_pose.toPose2();
+  d["position"] = e.base_pose.translation;
+  d["rpy"] = e.base_pose.rpy();
+  d["covariance"] = e.covariance;
+  d["position_sigma_m"] = e.positionSigmaM();
+  d["forward_speed_mps"] = e.forward_speed_mps;
+  d["yaw_rate_radps"] = e.yaw_rate_radps;
+  d["cabin_yaw_rad"] = e.cabin_yaw_rad;
+  d["sensor_position"] = e.sensor_pose.translation;
+  py::dict arm;
+  arm["boom_rad"] = e.arm.boom_rad;
+  arm["dipper_rad"] = e.arm.dipper_rad;
+  arm["telescope_m"] = e.arm.telescope_m;
+  arm["gripper_yaw_rad"] = e.arm.gripper_yaw_rad;
+  arm["gripper_opening"] = e.arm.gripper_opening;
+  d["arm"] = arm;
+  py::list legs;
+  for (const auto& l : e.legs) {
+    py::dict ld;
+    ld["flexion_rad"] = l.flexion_rad;
+    ld["steering_rad"] = l.steering_rad;
+    ld["wheel_speed_radps"] = l.wheel_speed_radps;
+    legs.append(ld);
+  }
+  d["legs"] = legs;
+  d["localization"] = std::string(toString(e.localization));
+  d["last_fix_s"] = e.last_fix_s;
+  d["consecutive_rejections"] = e.consecutive_rejections;
+  d["fixes_accepted"] = e.fixes_accepted;
+  d["fixes_rejected"] = e.fixes_rejected;
+  return d;
+}
+
+}  // namespace
+
+void bind_mission_state(py::module_& m) {
+  py::class_<StateEstimatorConfig> cfg(m, "StateEstimatorConfig",
+                                       "Fusion of localization fixes, odometry, IMU roll/pitch and joints.");
+  cfg.def(py::init<>())
+      .def_readwrite("sensor_in_cabin", &StateEstimatorConfig::sensor_in_cabin)
+      .def_readwrite("fix_position_sigma_m", &StateEstimatorConfig::fix_position_sigma_m)
+      .def_readwrite("fix_yaw_sigma_rad", &StateEstimatorConfig::fix_yaw_sigma_rad)
+      .def_readwrite("odometry_position_sigma_m_per_sqrt_s", &StateEstimatorConfig::odometry_position_sigma_m_per_sqrt_s)
+      .def_readwrite("odometry_position_sigma_per_speed", &StateEstimatorConfig::odometry_position_sigma_per_speed)
+      .def_readwrite("odometry_yaw_sigma_rad_per_sqrt_s", &StateEstimatorConfig::odometry_yaw_sigma_rad_per_sqrt_s)
+      .def_readwrite("gate_chi2", &StateEstimatorConfig::gate_chi2)
+      .def_readwrite("max_consecutive_rejections", &StateEstimatorConfig::max_consecutive_rejections)
+      .def_readwrite("degraded_after_s", &StateEstimatorConfig::degraded_after_s)
+      .def_readwrite("lost_after_s", &StateEstimatorConfig::lost_after_s)
+      .def_readwrite("history_s", &StateEstimatorConfig::history_s)
+      .def_readwrite("tilt_offset_gain", &StateEstimatorConfig::tilt_offset_gain)
+      .def_readwrite("height_gain", &StateEstimatorConfig::height_gain)
+      .def_readwrite("use_machine_pose_as_fix", &StateEstimatorConfig::use_machine_pose_as_fix)
+      .def_readwrite("machine_fix_period_s", &StateEstimatorConfig::machine_fix_period_s);
+  sylva::bindings::addConfigYaml(cfg);
+
+  py::enum_<LocalizationStatus>(m, "LocalizationStatus")
+      .value("UNINITIALIZED", LocalizationStatus::Uninitialized)
+      .value("OK", LocalizationStatus::Ok)
+      .value("DEGRADED", LocalizationStatus::Degraded)
+      .value("LOST", LocalizationStatus::Lost);
+  py::enum_<FixFrame>(m, "FixFrame").value("BASE", FixFrame::Base).value("SENSOR_MODULE", FixFrame::SensorModule);
+  py::enum_<FixStatus>(m, "FixStatus")
+      .value("ACCEPTED", FixStatus::Accepted)
+      .value("INITIALIZED", FixStatus::Initialized)
+      .value("REJECTED_JUMP", FixStatus::RejectedJump)
+      .value("REJECTED_STALE", FixStatus::RejectedStale)
+      .value("REJECTED_INVALID", FixStatus::RejectedInvalid);
+  py::class_<FixResult>(m, "FixResult")
+      .def_readonly("status", &FixResult::status)
+      .def_readonly("mahalanobis2", &FixResult::mahalanobis2)
+      .def_readonly("innovation", &FixResult::innovation);
+
+  py::class_<StateEstimator>(m, "StateEstimator",
+                             "EKF on (x, y, yaw) with odometry and delayed localization fixes, IMU roll/pitch, joints.")
+      .def(py::init<StateEstimatorConfig>(), py::arg("config") = StateEstimatorConfig{})
+      .def("reset", [](StateEstimator& e, const Pose2& pose, double z_m, double time_s) {
+             e.reset(Pose3::fromPose2(pose, z_m), time_s);
+           }, py::arg("pose"), py::arg("z_m") = 0.0, py::arg("time_s") = 0.0)
+      .def("update", [](StateEstimator& e, const machine::Machine& mm) { return estimateToDict(e.update(mm.state())); },
+           py::arg("machine"), "Reads the machine's state (odometry, IMU, joints, its pose as a fix); returns the estimate.")
+      .def("add_fix",
+           [](StateEstimator& e, double stamp_s, const Pose2& pose, double z_m, bool sensor_module, double sigma_m) {
+             LocalizationFix f;
+             f.stamp_s = stamp_s;
+             f.pose = Pose3::fromPose2(pose, z_m);
+             f.frame = sensor_module ? FixFrame::SensorModule : FixFrame::Base;
+             f.position_sigma_m = sigma_m;
+             return e.addFix(f);
+           },
+           py::arg("stamp_s"), py::arg("pose"), py::arg("z_m") = 0.0, py::arg("sensor_module") = false,
+           py::arg("sigma_m") = 0.0)
+      .def("relocalize", &StateEstimator::relocalize)
+      .def_property_readonly("estimate", [](const StateEstimator& e) { return estimateToDict(e.estimate()); })
+      .def_property_readonly("localization", [](const StateEstimator& e) { return e.estimate().localization; })
+      .def_property_readonly("config", &StateEstimator::config);
+
+  auto define = [](auto& cls) {
+    cls.def(py::init([](machine::Machine& inner, const StateEstimatorConfig& c, bool stop_when_lost) {
+             // Non-owning: keep_alive below keeps the Python object of `inner` alive.
+             return std::make_unique<EstimatingMachine>(std::shared_ptr<machine::Machine>(&inner, [](machine::Machine*) {}),
+                                                        c, stop_when_lost);
+           }),
+           py::arg("machine"), py::arg("config") = StateEstimatorConfig{}, py::arg("stop_when_lost") = true,
+           py::keep_alive<1, 2>())
+        .def_property_readonly("estimate", [](const EstimatingMachine& e) { return estimateToDict(e.estimator().estimate()); })
+        .def_property_readonly("localization",
+                               [](const EstimatingMachine& e) { return e.estimator().estimate().localization; })
+        .def_property_readonly("stopped_for_localization", &EstimatingMachine::stoppedForLocalization)
+        .def("relocalize", [](EstimatingMachine& e) { e.estimator().relocalize(); });
+  };
+  const char* doc =
+      "A Machine forwarding to another whose state carries the estimated pose (and kFaultLocalizationLost when "
+      "lost); stops the machine safely when the localization is lost.";
+  if (py::detail::get_type_info(typeid(machine::Machine)) != nullptr) {
+    py::class_<EstimatingMachine, machine::Machine> cls(m, "EstimatingMachine", doc);
+    define(cls);
+  } else {  // the Machine interface is not bound: the machine calls are bound here
+    py::class_<EstimatingMachine> cls(m, "EstimatingMachine", doc);
+    define(cls);
+    cls.def("advance", &EstimatingMachine::advance);
+  }
+}
