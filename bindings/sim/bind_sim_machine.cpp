@@ -1,5 +1,7 @@
 // Python bindings of sim::SimulatedMachine (the MuJoCo harvester). Called from bind_sim.cpp:
 // bind_sim_machine(m). States come back as dicts; commands are keyword arguments.
+#include <limits>
+
 #include "bind_common.hpp"
 #include "machine_state_dict.hpp"
 #include "sylva/sim/forest_world.hpp"
@@ -27,8 +29,67 @@ void bind_sim_machine(py::module_& m) {
       .def_readwrite("start_autonomous", &SimulatedMachineConfig::start_autonomous)
       .def_readwrite("trunk_obstacles", &SimulatedMachineConfig::trunk_obstacles)
       .def_readwrite("seed", &SimulatedMachineConfig::seed)
-      .def_readwrite("extra_cylinders", &SimulatedMachineConfig::extra_cylinders);
+      .def_readwrite("extra_cylinders", &SimulatedMachineConfig::extra_cylinders)
+      .def_readwrite("fault_obstacle_slots", &SimulatedMachineConfig::fault_obstacle_slots);
   sylva::bindings::addConfigYaml(cfg);
+
+  py::enum_<SimFaultKind>(m, "SimFaultKind", "Faults the simulator can inject.")
+      .value("ARM_STALL", SimFaultKind::ArmStall)
+      .value("OBSTACLE", SimFaultKind::Obstacle)
+      .value("HIDDEN_TREE", SimFaultKind::HiddenTree)
+      .value("LOCALIZATION_DROPOUT", SimFaultKind::LocalizationDropout)
+      .value("LOCALIZATION_JUMP", SimFaultKind::LocalizationJump);
+  py::class_<SimFault>(m, "SimFault", "One injected fault (kind, start, duration and its parameters).")
+      .def(py::init<>())
+      .def(py::init([](const std::string& kind, double start_s, double duration_s, int arm_joint,
+                       Eigen::Vector2d position_m, double radius_m, double height_m, int tree_id, Eigen::Vector3d jump,
+                       const std::string& label) {
+             SimFault f;
+             f.kind = simFaultKindFromString(kind);
+             f.start_s = start_s;
+             f.duration_s = duration_s;
+             f.arm_joint = arm_joint;
+             f.position_m = position_m;
+             f.radius_m = radius_m;
+             f.height_m = height_m;
+             f.tree_id = tree_id;
+             f.jump = jump;
+             f.label = label;
+             f.validate();
+             return f;
+           }),
+           py::arg("kind"), py::arg("start_s") = 0.0, py::arg("duration_s") = std::numeric_limits<double>::infinity(),
+           py::arg("arm_joint") = -1, py::arg("position_m") = Eigen::Vector2d::Zero(), py::arg("radius_m") = 0.5,
+           py::arg("height_m") = 1.5, py::arg("tree_id") = -1, py::arg("jump") = Eigen::Vector3d::Zero(),
+           py::arg("label") = "",
+           "kind: 'arm_stall', 'obstacle', 'hidden_tree', 'localization_dropout' or 'localization_jump'.")
+      .def_readwrite("kind", &SimFault::kind)
+      .def_readwrite("start_s", &SimFault::start_s)
+      .def_readwrite("duration_s", &SimFault::duration_s)
+      .def_readwrite("arm_joint", &SimFault::arm_joint)
+      .def_readwrite("position_m", &SimFault::position_m)
+      .def_readwrite("radius_m", &SimFault::radius_m)
+      .def_readwrite("height_m", &SimFault::height_m)
+      .def_readwrite("tree_id", &SimFault::tree_id)
+      .def_readwrite("jump", &SimFault::jump)
+      .def_readwrite("label", &SimFault::label)
+      .def_property_readonly("kind_name", [](const SimFault& f) { return std::string(toString(f.kind)); })
+      .def("validate", &SimFault::validate);
+  py::class_<SimFaultEvent>(m, "SimFaultEvent")
+      .def_readonly("time_s", &SimFaultEvent::time_s)
+      .def_readonly("fault_id", &SimFaultEvent::fault_id)
+      .def_readonly("kind", &SimFaultEvent::kind)
+      .def_readonly("active", &SimFaultEvent::active)
+      .def_readonly("label", &SimFaultEvent::label)
+      .def("to_dict", [](const SimFaultEvent& e) {
+        py::dict d;
+        d["time_s"] = e.time_s;
+        d["fault_id"] = e.fault_id;
+        d["kind"] = std::string(toString(e.kind));
+        d["active"] = e.active;
+        d["label"] = e.label;
+        return d;
+      });
 
   py::class_<SimulatedMachine, machine::Machine>(m, "SimulatedMachine", "HEAP on MuJoCo implementing the Machine interface.")
       .def(py::init([](const SimulatedMachineConfig& c, py::object world) {
@@ -63,5 +124,12 @@ void bind_sim_machine(py::module_& m) {
       .def("operator_stop", &SimulatedMachine::operatorStop, py::arg("engaged"))
       .def("true_pose", &SimulatedMachine::truePose)
       .def("terrain_height", &SimulatedMachine::terrainHeight, py::arg("x"), py::arg("y"))
-      .def("mjcf", &SimulatedMachine::mjcf);
+      .def("mjcf", &SimulatedMachine::mjcf)
+      .def("inject_fault", &SimulatedMachine::injectFault, py::arg("fault"),
+           "Schedules a SimFault; returns its id (effective from its start_s, at once if due).")
+      .def("clear_fault", &SimulatedMachine::clearFault, py::arg("fault_id"))
+      .def("clear_faults", &SimulatedMachine::clearFaults)
+      .def("active_faults", &SimulatedMachine::activeFaults)
+      .def("fault", &SimulatedMachine::fault, py::arg("fault_id"))
+      .def("fault_events", &SimulatedMachine::faultEvents, "Starts and ends of injected faults, in time order.");
 }
