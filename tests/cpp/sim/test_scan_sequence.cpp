@@ -158,3 +158,23 @@ TEST(ScanSequence, RejectsBadConfig) {
     EXPECT_NE(std::string(e.what()).find("odometry_translation_noise"), std::string::npos);
   }
 }
+
+TEST(ScanSequence, WorldFrameIsTheSameRaysAtTheirTruePoses) {
+  const ForestWorld w = ForestWorld::generate(smallStand());
+  ScanSequenceConfig cfg = smallSequence();
+  cfg.max_length_m = 2.0;
+  const ScanSequence sensor = simulateScanSequence(w, cfg);
+  cfg.world_frame = true;
+  const ScanSequence world = simulateScanSequence(w, cfg);
+  ASSERT_EQ(sensor.scans.size(), world.scans.size());
+  const int cols = cfg.walk.lidar.horizontal_samples;
+  const double last_col_s = sensor.sweep_duration_s * (cols - 1) / cols;
+  for (std::size_t k = 0; k < sensor.scans.size(); ++k) {
+    ASSERT_EQ(sensor.scans[k].size(), world.scans[k].size());
+    for (std::size_t i = 0; i < sensor.scans[k].size(); i += 11) {
+      const Pose3 at = interpolatePose(sensor.ground_truth[k], sensor.ground_truth_end[k],
+                                       (sensor.scans[k].timestamp[i] - sensor.time_s[k]) / last_col_s);
+      EXPECT_LT((at.transform(sensor.scans[k].point(i)) - world.scans[k].point(i)).norm(), 1e-6);
+    }
+  }
+}
