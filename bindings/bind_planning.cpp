@@ -163,6 +163,8 @@ void bind_planning(py::module_& /*root*/, py::module_& m) {
       .def_readonly("d_final_m", &PlanResult::d_final_m)
       .def_readonly("d_lb_m", &PlanResult::d_lb_m)
       .def_readonly("approach", &PlanResult::approach)
+      .def_readonly("direct_connection", &PlanResult::direct_connection)
+      .def_readonly("d_rs_lb_m", &PlanResult::d_rs_lb_m)
       .def("success", &PlanResult::success)
       .def("dense_path", &PlanResult::densePath)
       .def("path_array", &pathToArray, "Array (n, 4) of [x, y, yaw, direction].");
@@ -178,6 +180,7 @@ void bind_planning(py::module_& /*root*/, py::module_& m) {
       .def_readwrite("collision_check_step_m", &BasePlannerConfig::collision_check_step_m)
       .def_readwrite("range_m", &BasePlannerConfig::range_m)
       .def_readwrite("goal_bias", &BasePlannerConfig::goal_bias)
+      .def_readwrite("direct_connection", &BasePlannerConfig::direct_connection)
       .def_readwrite("seed", &BasePlannerConfig::seed)
       .def_readwrite("approach", &BasePlannerConfig::approach)
       .def_readwrite("occupancy", &BasePlannerConfig::occupancy);

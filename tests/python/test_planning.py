@@ -88,10 +88,13 @@ def test_plan_is_valid_independently_of_the_planner():
     cfg = planning.BasePlannerConfig()
     cfg.time_budget_s = 1.0
     cfg.seed = 5
-    for name in ("rrtstar", "rrtconnect"):
+    for name, direct in (("rrtstar", False), ("rrtconnect", False), ("rrtstar", True)):
         cfg.planner = name
+        cfg.direct_connection = direct
         plan = planning.BasePlanner(model, cfg).plan(grid, core.Pose2(6, 15, 0), np.array([25.0, 15.0]))
         assert plan.success(), plan.message
+        assert plan.direct_connection == direct  # this open corridor always has a direct curve
+        assert plan.d_final_m >= plan.d_rs_lb_m - 0.05
         arr = plan.path_array()
         assert arr.shape[1] == 4 and set(np.unique(arr[:, 3])) <= {-1.0, 1.0}
         assert arr[0, :3] == pytest.approx([6, 15, 0], abs=1e-6)
@@ -163,15 +166,34 @@ def test_plan_cli_on_npz(tmp_path):
     assert missing.returncode == 1 and "does not exist" in missing.stderr
 
 
-def test_forest_generator_follows_the_paper():
+@pytest.mark.parametrize("source", ["sim", "circles"])
+def test_forest_generator_follows_the_paper(source):
     from sylva.evaluation.planning import make_forest, pick_targets
 
     rng = np.random.default_rng(1)
-    occ, trees, start, info = make_forest("alley", 0.1, rng, size_m=40.0, resolution_m=0.2)
+    occ, trees, start, info = make_forest("alley", 0.1, rng, size_m=40.0, resolution_m=0.2, source=source)
+    assert info["forest"] == source
+    # Poisson count: within 5 sigma of density x stocked area (the alley is not stocked).
+    stocked = 40.0 * (40.0 - info["alley_width_m"])
+    expected = 0.1 * stocked
+    assert abs(len(trees) - expected) < 5 * math.sqrt(expected) + 0.15 * expected
+    assert np.all((trees[:, 2] >= 0.1 - 1e-6) & (trees[:, 2] <= 0.3 + 1e-6))
+    # The alley band of the occupancy map is free.
+    band = np.abs((np.arange(occ.shape[0]) + 0.5) * 0.2 - 20.0) < info["alley_width_m"] / 2 - 0.2
+    assert not np.any(occ[band] >= 0.5)
     assert info["alley_width_m"] >= 2.8
     assert np.all(np.abs(trees[:, 1] - 20.0) - trees[:, 2] >= info["alley_width_m"] / 2 - 1e-9)
     targets = pick_targets("alley", trees, start, 50, rng, size_m=40.0)
     assert 0 < len(targets) <= 50 and np.all(np.abs(targets[:, 1] - 20.0) <= 6.0)
-    occ, trees, start, _ = make_forest("unstructured", 0.2, rng, size_m=40.0, resolution_m=0.2)
+    occ, trees, start, _ = make_forest("unstructured", 0.2, rng, size_m=40.0, resolution_m=0.2, source=source)
     assert not np.any((np.abs(trees[:, 0] - 20) < 5 - 0.3) & (np.abs(trees[:, 1] - 20) < 5 - 0.3))
     assert occ.dtype == np.float32 and occ.mean() > 0
+    # Every trunk shows in the occupancy map around its centre (3 x 3 cells).
+    ij = np.clip(np.floor(trees[:, :2] / 0.2).astype(int), 1, occ.shape[0] - 2)
+    hit = np.zeros(len(trees), dtype=bool)
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            hit |= occ[ij[:, 1] + dy, ij[:, 0] + dx] >= 0.5
+    assert np.all(hit)
+    with pytest.raises(ValueError, match="forest source"):
+        make_forest("alley", 0.1, rng, source="lidar")

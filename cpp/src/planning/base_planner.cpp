@@ -59,9 +59,10 @@ double pathLength(const std::vector<Pose2>& poses) {
 }
 
 void BasePlannerConfig::validate() const {
-  require(planner == "rrtstar" || planner == "rrtconnect" || planner == "informed_rrtstar" || planner == "bitstar",
-          "BasePlannerConfig.planner must be one of rrtstar, rrtconnect, informed_rrtstar, bitstar (got '" + planner +
-              "')");
+  require(planner == "rrtstar" || planner == "rrtconnect" || planner == "informed_rrtstar" || planner == "bitstar" ||
+              planner == "rrtconnect_rrtstar",
+          "BasePlannerConfig.planner must be one of rrtstar, rrtconnect, informed_rrtstar, bitstar, rrtconnect_rrtstar "
+          "(got '" + planner + "')");
   require(std::isfinite(time_budget_s) && time_budget_s > 0.0, "BasePlannerConfig.time_budget_s must be > 0");
   require(std::isfinite(stop_cost_ratio) && (stop_cost_ratio == 0.0 || stop_cost_ratio >= 1.0),
           "BasePlannerConfig.stop_cost_ratio must be 0 (off) or >= 1");
@@ -227,72 +228,153 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
   pdef->setGoal(goal);
   pdef->setOptimizationObjective(std::make_shared<ob::PathLengthOptimizationObjective>(si));
 
-  ob::PlannerPtr planner;
-  bool optimizing = true;
-  if (config_.planner == "rrtstar") {
-    auto p = std::make_shared<og::RRTstar>(si);
-    p->setGoalBias(config_.goal_bias);
-    if (config_.range_m > 0.0) p->setRange(config_.range_m);
-    planner = p;
-  } else if (config_.planner == "informed_rrtstar") {
-    auto p = std::make_shared<og::InformedRRTstar>(si);
-    p->setGoalBias(config_.goal_bias);
-    if (config_.range_m > 0.0) p->setRange(config_.range_m);
-    planner = p;
-  } else if (config_.planner == "bitstar") {
-    planner = std::make_shared<og::BITstar>(si);
-  } else {
-    auto p = std::make_shared<og::RRTConnect>(si);
-    if (config_.range_m > 0.0) p->setRange(config_.range_m);
-    planner = p;
-    optimizing = false;
-  }
-  planner->setProblemDefinition(pdef);
-  planner->setup();
-
-  // Stage 1: until the first exact solution (t_init) or the budget.
+  // Lower bound of every path's length: the obstacle-free Reeds-Shepp distance to the
+  // nearest goal. The goals in increasing Reeds-Shepp distance also order the direct shots.
   const double budget = config_.time_budget_s;
   Stopwatch plan_watch;
-  ob::PlannerStatus status = planner->solve(ob::plannerOrTerminationCondition(
-      ob::timedPlannerTerminationCondition(budget), ob::exactSolnPlannerTerminationCondition(pdef)));
-  if (!pdef->hasExactSolution()) {
-    result.status = PlanStatus::NoPath;
-    result.message = "no path to any of " + std::to_string(valid_goals.size()) + " approach poses within " +
-                     std::to_string(budget) + " s (" + status.asString() + ")";
-    result.t_init_s = plan_watch.elapsedSeconds();
-    result.t_total_s = watch.elapsedSeconds();
-    return result;
+  std::vector<std::pair<double, unsigned int>> by_rs;  // OMPL indexes goal states by unsigned int
+  by_rs.reserve(goal->getStateCount());
+  for (unsigned int i = 0; i < static_cast<unsigned int>(goal->getStateCount()); ++i) {
+    by_rs.emplace_back(si->distance(s0.get(), goal->getState(i)), i);
   }
-  result.t_init_s = plan_watch.elapsedSeconds();
-  auto solutionLength = [&pdef]() {
-    auto path = std::dynamic_pointer_cast<og::PathGeometric>(pdef->getSolutionPath());
-    return path ? path->length() : std::numeric_limits<double>::infinity();
-  };
-  result.d_init_m = solutionLength();
+  std::sort(by_rs.begin(), by_rs.end());
+  result.d_rs_lb_m = by_rs.front().first;
 
-  // Stage 2: improve within the rest of the budget (optimizing planners only).
-  if (optimizing && !config_.stop_at_first_solution && plan_watch.elapsedSeconds() < budget) {
-    const double remaining = budget - plan_watch.elapsedSeconds();
-    const double ratio = config_.stop_cost_ratio;
-    auto good_enough = [&pdef, &si, &s0, ratio]() {
-      if (ratio <= 0.0) return false;
-      auto path = std::dynamic_pointer_cast<og::PathGeometric>(pdef->getSolutionPath());
-      if (!path || path->getStateCount() < 2) return false;
-      const double lb = si->distance(s0.get(), path->getStates().back());
-      return path->length() <= ratio * lb + 1e-9;
-    };
-    if (!good_enough()) {
-      planner->solve(ob::plannerOrTerminationCondition(ob::timedPlannerTerminationCondition(remaining),
-                                                       ob::PlannerTerminationCondition(good_enough, 0.01)));
+  og::PathGeometric path(si);
+  bool have_path = false;
+  if (config_.direct_connection) {
+    // The first collision-free direct curve in this order is optimal to its goal and no
+    // later candidate can be reached by a shorter path (each is at least its obstacle-free
+    // distance); only a detour to an earlier, directly blocked candidate could be shorter.
+    for (const auto& [d, i] : by_rs) {
+      (void)d;
+      if (si->checkMotion(s0.get(), goal->getState(i))) {
+        path.append(s0.get());
+        path.append(goal->getState(i));
+        have_path = true;
+        result.direct_connection = true;
+        break;
+      }
+      if (plan_watch.elapsedSeconds() >= budget) break;
+    }
+    if (have_path) {
+      result.t_init_s = plan_watch.elapsedSeconds();
+      result.d_init_m = path.length();
     }
   }
 
-  auto solution = std::dynamic_pointer_cast<og::PathGeometric>(pdef->getSolutionPath());
-  og::PathGeometric path(*solution);
-  if (config_.simplify_path) {
-    og::PathSimplifier simplifier(si, pdef->getGoal());
-    simplifier.simplify(path, std::min(0.2, 0.1 * budget + 0.02));
-    if (!goal->isSatisfied(path.getStates().back())) path = *solution;  // keep a path that ends on a candidate
+  if (!have_path) {
+    auto makePlanner = [this, &si](const std::string& name) -> ob::PlannerPtr {
+      if (name == "rrtstar") {
+        auto p = std::make_shared<og::RRTstar>(si);
+        p->setGoalBias(config_.goal_bias);
+        if (config_.range_m > 0.0) p->setRange(config_.range_m);
+        return p;
+      }
+      if (name == "informed_rrtstar") {
+        auto p = std::make_shared<og::InformedRRTstar>(si);
+        p->setGoalBias(config_.goal_bias);
+        if (config_.range_m > 0.0) p->setRange(config_.range_m);
+        return p;
+      }
+      if (name == "bitstar") return std::make_shared<og::BITstar>(si);
+      auto p = std::make_shared<og::RRTConnect>(si);
+      if (config_.range_m > 0.0) p->setRange(config_.range_m);
+      return p;
+    };
+    // "rrtconnect_rrtstar": the bidirectional planner finds the first solution (every
+    // candidate roots the goal tree, which gets through narrow passages RRT* misses), RRT*
+    // then improves on it for the rest of the budget; the shorter path is kept.
+    const bool hybrid = config_.planner == "rrtconnect_rrtstar";
+    const std::string first_name = hybrid ? std::string("rrtconnect") : config_.planner;
+    const bool optimizing = first_name != "rrtconnect";
+    ob::PlannerPtr planner = makePlanner(first_name);
+    // RRT* hands its path to the problem definition only when solve() returns, but reports
+    // every improvement through this callback (same thread): it gives the exact t_init and
+    // d_init and lets stage 1 stop at the first solution.
+    double t_first = -1.0;
+    double c_first = std::numeric_limits<double>::infinity();
+    pdef->setIntermediateSolutionCallback(
+        [&t_first, &c_first, &plan_watch](const ob::Planner*, const std::vector<const ob::State*>&, const ob::Cost c) {
+          if (t_first < 0.0) {
+            t_first = plan_watch.elapsedSeconds();
+            c_first = c.value();
+          }
+        });
+    planner->setProblemDefinition(pdef);
+    planner->setup();
+
+    // Stage 1: until the first exact solution (t_init) or the budget.
+    const double remaining1 = budget - plan_watch.elapsedSeconds();
+    ob::PlannerStatus status = ob::PlannerStatus::TIMEOUT;
+    if (remaining1 > 0.0) {
+      status = planner->solve(ob::plannerOrTerminationCondition(
+          ob::plannerOrTerminationCondition(ob::timedPlannerTerminationCondition(remaining1),
+                                            ob::exactSolnPlannerTerminationCondition(pdef)),
+          ob::PlannerTerminationCondition([&t_first]() { return t_first >= 0.0; })));
+    }
+    if (!pdef->hasExactSolution()) {
+      result.status = PlanStatus::NoPath;
+      result.message = "no path to any of " + std::to_string(valid_goals.size()) + " approach poses within " +
+                       std::to_string(budget) + " s (" + status.asString() + ")";
+      result.t_init_s = plan_watch.elapsedSeconds();
+      result.t_total_s = watch.elapsedSeconds();
+      return result;
+    }
+    result.t_init_s = t_first >= 0.0 ? t_first : plan_watch.elapsedSeconds();
+    auto solutionOf = [](const ob::ProblemDefinitionPtr& pd) {
+      return std::dynamic_pointer_cast<og::PathGeometric>(pd->getSolutionPath());
+    };
+    result.d_init_m = std::isfinite(c_first) ? c_first : solutionOf(pdef)->length();
+
+    // Shortcutting (OMPL PathSimplifier), keeping a path that still ends on a candidate.
+    auto simplified = [&](const og::PathGeometric& in, double time_s) {
+      og::PathGeometric out(in);
+      if (!config_.simplify_path) return out;
+      og::PathSimplifier simplifier(si, pdef->getGoal());
+      simplifier.simplify(out, time_s);
+      if (!goal->isSatisfied(out.getStates().back())) return og::PathGeometric(in);
+      return out;
+    };
+    const double simplify_s = std::min(0.2, 0.1 * budget + 0.02);
+
+    // Stage 2: improve within the rest of the budget, in short slices so the path can be
+    // compared with its own goal's obstacle-free distance (stop_cost_ratio) between slices.
+    const double ratio = config_.stop_cost_ratio;
+    auto goodEnough = [&](const og::PathGeometric& p) {
+      if (ratio <= 0.0 || p.getStateCount() < 2) return false;
+      return p.length() <= ratio * si->distance(s0.get(), p.getState(static_cast<unsigned int>(p.getStateCount() - 1))) + 1e-9;
+    };
+    constexpr double kSlice_s = 0.1;
+    auto improve = [&](const ob::PlannerPtr& pl, const ob::ProblemDefinitionPtr& pd) {
+      while (true) {
+        auto sol = solutionOf(pd);
+        if (sol && pd->hasExactSolution() && goodEnough(*sol)) break;
+        const double remaining = budget - plan_watch.elapsedSeconds();
+        if (remaining <= 1e-3) break;
+        pl->solve(ob::timedPlannerTerminationCondition(std::min(kSlice_s, remaining)));
+      }
+    };
+    if (hybrid) {
+      path = simplified(*solutionOf(pdef), simplify_s);
+      if (!config_.stop_at_first_solution && !goodEnough(path) && plan_watch.elapsedSeconds() < budget) {
+        auto pdef2 = std::make_shared<ob::ProblemDefinition>(si);
+        pdef2->addStartState(s0);
+        pdef2->setGoal(goal);
+        pdef2->setOptimizationObjective(pdef->getOptimizationObjective());
+        ob::PlannerPtr star = makePlanner("rrtstar");
+        star->setProblemDefinition(pdef2);
+        star->setup();
+        improve(star, pdef2);
+        if (pdef2->hasExactSolution()) {
+          og::PathGeometric other = simplified(*solutionOf(pdef2), simplify_s);
+          if (other.length() < path.length()) path = other;
+        }
+      }
+    } else {
+      if (optimizing && !config_.stop_at_first_solution) improve(planner, pdef);
+      path = simplified(*solutionOf(pdef), simplify_s);
+    }
   }
 
   // Dense interpolation along each Reeds-Shepp edge, split into segments at cusps.

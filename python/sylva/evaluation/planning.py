@@ -1,18 +1,25 @@
 """``sylva eval planning``: the paper's planner evaluation (Sec. 9.2, Table 3) reproduced.
 
-Simulated forests as occupancy maps of circular trunks (tree count Poisson, positions and
-radii uniform, as the paper), two scenarios:
+Forests come from ``sylva.sim.ForestWorld`` (``--forest sim``, the default): tree count
+Poisson(density x stocked area), positions uniform (non-overlapping trunks), radii uniform,
+flat ground and no clutter, so the ground-truth "obstacle" layer is exactly the paper's
+occupancy map of trunk discs. Two scenarios:
 
-* ``alley``: a forest alley at least 2.8 m wide along x through the map centre, the start
-  at its beginning; targets are trees within 6 m of the alley centre line;
+* ``alley``: a forest alley along x through the map centre, width uniform in [2.8, 3.6] m
+  (paper: at least 2.8 m), the start at its beginning; targets are trees within 6 m of the
+  alley centre line;
 * ``unstructured``: a 10 m x 10 m clearing in the middle with the start at its centre;
   targets are random trees.
 
+``--forest circles`` uses session 1's numpy circle maps (the same distributions, trees that
+fall into the alley / clearing dropped) for comparison.
+
 For each density, up to N targets, T trials (seeds) per target and planner. A target is
 feasible if any planner finds a path (any trial, or a long feasibility run of
-``rrtconnect``: 30 s in the full run). Success rate = successful attempts / attempts on
-feasible targets with the 5 s budget. The circle maps are generated here with numpy
-(the paper's planning evaluation used such occupancy maps directly).
+``rrtconnect``: 30 s as the paper). Success rate = successful attempts / attempts on
+feasible targets with the 5 s budget. The forest-patch scenario (paper Table 4: density
+0.14, 51 targets along the alley, success 0.98) runs on a ForestWorld stand with the
+default clutter (stumps, logs, rocks are obstacles too).
 """
 import json
 import math
@@ -35,6 +42,58 @@ PAPER = {
 
 
 def make_forest(scenario, density, rng, size_m=50.0, resolution_m=0.1, radius_range=(0.1, 0.3),
+                alley_width_range=(2.8, 3.6), source="sim", clutter="none", seed=None):
+    """Returns (occupancy float32 (ny, nx), trees (n, 3) [x, y, r], start (x, y, yaw), info).
+
+    ``source="sim"``: a sylva.sim.ForestWorld stand (``clutter`` "none" gives the paper's
+    trunk-disc maps; other levels add stumps, logs and rocks as obstacles); "circles": numpy
+    circle maps."""
+    if source == "circles":
+        return make_circle_forest(scenario, density, rng, size_m, resolution_m, radius_range, alley_width_range)
+    if source != "sim":
+        raise ValueError("unknown forest source '{}' (sim or circles)".format(source))
+    if scenario not in ("alley", "unstructured"):
+        raise ValueError("unknown scenario '{}' (alley or unstructured)".format(scenario))
+    from sylva import sim
+
+    cfg = sim.ForestConfig()
+    cfg.size_x_m = cfg.size_y_m = size_m
+    cfg.density_trees_per_m2 = density
+    cfg.layout = scenario
+    width = float(rng.uniform(*alley_width_range))
+    cfg.alley_width_m = width
+    cfg.clearing_size_m = 10.0
+    cfg.trunk_radius_min_m, cfg.trunk_radius_max_m = radius_range
+    cfg.apply_clutter_level(clutter)
+    if clutter == "none":
+        # The paper's forests: vertical round trunks, uniform positions (only overlaps
+        # rejected), flat ground; occupancy = trunk discs.
+        cfg.min_trunk_gap_m = 0.0
+        cfg.max_lean_deg = 0.0
+        cfg.max_ellipticity = 0.0
+        t = cfg.terrain
+        t.slope_deg = 0.0
+        t.bump_amplitude_m = 0.0
+        t.roughness_amplitude_m = 0.0
+        t.ditch_count = 0
+        cfg.terrain = t
+    cfg.seed = int(seed if seed is not None else rng.integers(1, 2 ** 31 - 1))
+    world = sim.ForestWorld.generate(cfg)
+    gt = world.ground_truth_map(resolution_m)
+    occ = np.ascontiguousarray(np.asarray(gt["obstacle"], dtype=np.float32))
+    ta = world.trees_arrays()
+    trees = np.column_stack([ta["position"], 0.5 * ta["dbh_m"]]) if len(ta["dbh_m"]) else np.zeros((0, 3))
+    c = size_m / 2.0
+    info = {"forest": "sim", "forest_seed": cfg.seed}
+    if scenario == "alley":
+        start = (4.0, c, 0.0)
+        info["alley_width_m"] = width
+    else:
+        start = (c, c, float(rng.uniform(-math.pi, math.pi)))
+    return occ, trees, start, info
+
+
+def make_circle_forest(scenario, density, rng, size_m=50.0, resolution_m=0.1, radius_range=(0.1, 0.3),
                 alley_width_range=(2.8, 3.6)):
     """Returns (occupancy float32 (ny, nx), trees (n, 3) [x, y, r], start (x, y, yaw), info)."""
     area = size_m * size_m
@@ -42,7 +101,7 @@ def make_forest(scenario, density, rng, size_m=50.0, resolution_m=0.1, radius_ra
     xy = rng.uniform(0.0, size_m, size=(n, 2))
     r = rng.uniform(radius_range[0], radius_range[1], size=n)
     trees = np.column_stack([xy, r])
-    info = {}
+    info = {"forest": "circles"}
     c = size_m / 2.0
     if scenario == "alley":
         width = rng.uniform(*alley_width_range)
@@ -93,88 +152,156 @@ def _summary(values):
             "max": float(v.max()), "n": int(v.size)}
 
 
+def _forest_rng(settings, scenario, density):
+    return np.random.default_rng(int(settings["seed"] + 1000 * density + (0 if scenario == "alley" else 7)))
+
+
+def _grid(occ, resolution_m):
+    from sylva import mapping
+
+    grid = mapping.GridMap(np.array([0.0, 0.0]), resolution_m, occ.shape[1], occ.shape[0])
+    grid.set("occupancy", occ)
+    return grid
+
+
+def _planner_config(settings, name, seed, budget_s=None):
+    from sylva import planning
+
+    budget = budget_s if budget_s is not None else settings["budget_s"]
+    direct = "true" if settings.get("direct_connection", True) else "false"
+    return planning.BasePlannerConfig.from_yaml("planner: {}\ntime_budget_s: {}\nseed: {}\ndirect_connection: {}\n".format(
+        name, float(budget), int(seed), direct))
+
+
+def evaluate_targets(settings, checker, start, targets, model, tag=""):
+    """Plans every target with every planner and trial; returns (per_planner records on
+    feasible targets, feasible flags, count of targets without approach pose)."""
+    from sylva import planning
+
+    per_planner = {p: [] for p in settings["planners"]}
+    feasible = []
+    n_no_candidates = 0
+    for ti, tgt in enumerate(targets):
+        tree_xy = np.array(tgt[:2], dtype=float)
+        solved_any = False
+        target_records = {}
+        for pname in settings["planners"]:
+            recs = []
+            for trial in range(settings["trials"]):
+                cfg = _planner_config(settings, pname, 1 + trial + 100 * ti)
+                plan = planning.BasePlanner(model, cfg).plan_with_checker(checker, start, tree_xy)
+                recs.append(plan)
+                solved_any = solved_any or plan.success()
+                if plan.status in (planning.PlanStatus.NO_APPROACH_POSE, planning.PlanStatus.INVALID_START):
+                    break  # deterministic outcome: no need for more trials
+            target_records[pname] = recs
+        no_candidates = all(r.status != planning.PlanStatus.NO_PATH and not r.success()
+                            for recs in target_records.values() for r in recs)
+        if no_candidates:
+            n_no_candidates += 1
+        is_feasible = solved_any
+        if not solved_any and not no_candidates:
+            # The paper's feasibility test: a path within 30 s of planning (here the
+            # bidirectional planner, which finds first solutions fastest).
+            cfg = _planner_config(settings, "rrtconnect", 7777 + ti, settings["feasibility_budget_s"])
+            is_feasible = planning.BasePlanner(model, cfg).plan_with_checker(checker, start, tree_xy).success()
+        feasible.append(is_feasible)
+        if is_feasible:
+            for pname, recs in target_records.items():
+                per_planner[pname].extend(recs)
+    return per_planner, feasible, n_no_candidates
+
+
+def planner_stats(recs):
+    ok = [r for r in recs if r.success()]
+    return {
+        "attempts": len(recs), "successes": len(ok),
+        "success_rate": (len(ok) / len(recs)) if recs else None,
+        "direct_fraction": (sum(1 for r in ok if getattr(r, "direct_connection", False)) / len(ok)) if ok else None,
+        "t_approach_ms": _summary([r.t_approach_s * 1e3 for r in recs]),
+        "t_init_ms": _summary([r.t_init_s * 1e3 for r in ok]),
+        "t_total_ms": _summary([r.t_total_s * 1e3 for r in ok]),
+        "d_init_m": _summary([r.d_init_m for r in ok]),
+        "d_final_m": _summary([r.d_final_m for r in ok]),
+        "d_lb_m": _summary([r.d_lb_m for r in ok]),
+        "d_rs_lb_m": _summary([getattr(r, "d_rs_lb_m", float("nan")) for r in ok]),
+        "d_final_over_d_lb": _summary([r.d_final_m / r.d_lb_m for r in ok if r.d_lb_m > 0]),
+        "candidates_feasible": _summary([len(r.approach.poses) for r in recs]),
+    }
+
+
 def run(settings, progress=True):
-    from sylva import core, machine, mapping, planning
+    from sylva import core, machine, planning
 
     model = machine.MachineModel.heap_default()
     res = {"settings": settings, "scenarios": {}}
     t_start = time.monotonic()
+    c_start = time.process_time()
     for scenario in settings["scenarios"]:
         rows = []
         for density in settings["densities"]:
-            rng = np.random.default_rng(int(settings["seed"] + 1000 * density + (0 if scenario == "alley" else 7)))
+            t_row = time.monotonic()
+            rng = _forest_rng(settings, scenario, density)
             occ, trees, start_t, info = make_forest(scenario, density, rng, size_m=settings["size_m"],
-                                                    resolution_m=settings["resolution_m"])
-            grid = mapping.GridMap(np.array([0.0, 0.0]), settings["resolution_m"], occ.shape[1], occ.shape[0])
-            grid.set("occupancy", occ)
-            checker = planning.FootprintChecker(grid)
+                                                    resolution_m=settings["resolution_m"],
+                                                    source=settings.get("forest", "sim"))
+            checker = planning.FootprintChecker(_grid(occ, settings["resolution_m"]))
             start = core.Pose2(*start_t)
             targets = pick_targets(scenario, trees, start_t, settings["max_targets"], rng, size_m=settings["size_m"])
-            per_planner = {p: [] for p in settings["planners"]}
-            feasible = []
-            n_no_candidates = 0
-            for ti, tgt in enumerate(targets):
-                tree_xy = np.array(tgt[:2])
-                solved_any = False
-                target_records = {}
-                for pname in settings["planners"]:
-                    recs = []
-                    for trial in range(settings["trials"]):
-                        cfg = planning.BasePlannerConfig()
-                        cfg.planner = pname
-                        cfg.time_budget_s = settings["budget_s"]
-                        cfg.seed = 1 + trial + 100 * ti
-                        plan = planning.BasePlanner(model, cfg).plan_with_checker(checker, start, tree_xy)
-                        recs.append(plan)
-                        solved_any = solved_any or plan.success()
-                        if plan.status == planning.PlanStatus.NO_APPROACH_POSE or plan.status == planning.PlanStatus.INVALID_START:
-                            break  # deterministic outcome: no need for more trials
-                    target_records[pname] = recs
-                no_candidates = all(r.status != planning.PlanStatus.NO_PATH and not r.success()
-                                    for recs in target_records.values() for r in recs)
-                if no_candidates:
-                    n_no_candidates += 1
-                is_feasible = solved_any
-                if not solved_any and not no_candidates:
-                    cfg = planning.BasePlannerConfig()
-                    cfg.planner = "rrtconnect"
-                    cfg.time_budget_s = settings["feasibility_budget_s"]
-                    cfg.seed = 7777 + ti
-                    is_feasible = planning.BasePlanner(model, cfg).plan_with_checker(checker, start, tree_xy).success()
-                feasible.append(is_feasible)
-                if is_feasible:
-                    for pname, recs in target_records.items():
-                        per_planner[pname].extend(recs)
+            per_planner, feasible, n_no_candidates = evaluate_targets(settings, checker, start, targets, model)
             row = {"density": density, "n_trees": int(len(trees)), "n_targets": int(len(targets)),
                    "n_feasible": int(sum(feasible)), "n_without_approach_pose": n_no_candidates, "planners": {}}
             row.update(info)
             for pname, recs in per_planner.items():
-                ok = [r for r in recs if r.success()]
-                row["planners"][pname] = {
-                    "attempts": len(recs), "successes": len(ok),
-                    "success_rate": (len(ok) / len(recs)) if recs else None,
-                    "t_approach_ms": _summary([r.t_approach_s * 1e3 for r in recs]),
-                    "t_init_ms": _summary([r.t_init_s * 1e3 for r in ok]),
-                    "t_total_ms": _summary([r.t_total_s * 1e3 for r in ok]),
-                    "d_init_m": _summary([r.d_init_m for r in ok]),
-                    "d_final_m": _summary([r.d_final_m for r in ok]),
-                    "d_lb_m": _summary([r.d_lb_m for r in ok]),
-                    "d_final_over_d_lb": _summary([r.d_final_m / r.d_lb_m for r in ok if r.d_lb_m > 0]),
-                    "candidates_feasible": _summary([len(r.approach.poses) for r in recs]),
-                }
+                row["planners"][pname] = planner_stats(recs)
             paper = PAPER[scenario].get(density)
             row["paper_success_rate"] = (paper[0] / paper[1]) if paper else None
+            row["wall_s"] = time.monotonic() - t_row
             rows.append(row)
             if progress:
                 parts = ["{} {:.2f}: {} trees, {}/{} feasible".format(scenario, density, row["n_trees"],
                                                                          row["n_feasible"], row["n_targets"])]
-                for pname, s in row["planners"].items():
-                    parts.append("{} {}/{}".format(pname, s["successes"], s["attempts"]))
+                for pname, st in row["planners"].items():
+                    parts.append("{} {}/{}".format(pname, st["successes"], st["attempts"]))
                 parts.append("({:.0f} s)".format(time.monotonic() - t_start))
                 print("  ".join(parts), file=sys.stderr, flush=True)
         res["scenarios"][scenario] = rows
     res["elapsed_s"] = time.monotonic() - t_start
+    res["cpu_s"] = time.process_time() - c_start
     return res
+
+
+def forest_patch(settings, n_targets=51, density=0.14, clutter="medium", progress=True):
+    """The paper's forest-patch test (Table 4): a stand of density 0.14 with an alley,
+    targets the trees nearest the alley centre line, infeasible ones (no path within the
+    feasibility budget) discarded. Here a ForestWorld stand with clutter (stumps, logs and
+    rocks are obstacles as well)."""
+    from sylva import core, machine, planning
+
+    model = machine.MachineModel.heap_default()
+    t0 = time.monotonic()
+    rng = np.random.default_rng(int(settings["seed"]) + 14)
+    occ, trees, start_t, info = make_forest("alley", density, rng, size_m=settings["size_m"],
+                                            resolution_m=settings["resolution_m"], source="sim", clutter=clutter)
+    checker = planning.FootprintChecker(_grid(occ, settings["resolution_m"]))
+    c = settings["size_m"] / 2.0
+    cand = trees[(trees[:, 0] > start_t[0] + 2.0) & (trees[:, 0] < settings["size_m"] - 4.0)]
+    cand = cand[np.argsort(np.abs(cand[:, 1] - c), kind="stable")][:n_targets]
+    per_planner, feasible, n_no = evaluate_targets(settings, checker, core.Pose2(*start_t), cand, model)
+    out = {"density": density, "clutter": clutter, "n_trees": int(len(trees)), "n_targets": int(len(cand)),
+           "n_feasible": int(sum(feasible)), "n_without_approach_pose": n_no, "paper_success_rate": 0.98,
+           "planners": {p: planner_stats(r) for p, r in per_planner.items()}, "wall_s": time.monotonic() - t0}
+    out.update(info)
+    if progress:
+        print("forest patch: " + ", ".join("{} {}/{}".format(p, s["successes"], s["attempts"])
+                                           for p, s in out["planners"].items())
+              + " ({}/{} feasible, {:.0f} s)".format(out["n_feasible"], out["n_targets"], out["wall_s"]),
+              file=sys.stderr, flush=True)
+    return out
+
+
+def _fmt(d, key="median", spec="{:.1f}"):
+    return spec.format(d[key]) if d else "-"
 
 
 def markdown_table(result):
@@ -183,24 +310,54 @@ def markdown_table(result):
         planners = list(rows[0]["planners"]) if rows else []
         lines.append("### {}".format(scenario))
         lines.append("")
-        head = "| density | trees | targets | feasible | paper success |"
-        sep = "|---|---|---|---|---|"
+        lines.append("Success = successful / attempts on feasible targets; times and lengths are medians "
+                     "over successful attempts (t_approach over all attempts).")
+        lines.append("")
         for p in planners:
-            head += " {p} success | {p} t_approach med [ms] | {p} t_init med [ms] | {p} d_final/d_lb med |".format(p=p)
-            sep += "---|---|---|---|"
-        lines += [head, sep]
-        for r in rows:
-            line = "| {} | {} | {} | {} | {} |".format(
-                r["density"], r["n_trees"], r["n_targets"], r["n_feasible"],
-                "{:.3f}".format(r["paper_success_rate"]) if r["paper_success_rate"] is not None else "-")
-            for p in planners:
-                s = r["planners"][p]
-                fmt = lambda d: "{:.1f}".format(d["median"]) if d else "-"
-                fmt3 = lambda d: "{:.3f}".format(d["median"]) if d else "-"
-                sr = "{}/{} = {:.3f}".format(s["successes"], s["attempts"], s["success_rate"]) if s["attempts"] else "-"
-                line += " {} | {} | {} | {} |".format(sr, fmt(s["t_approach_ms"]), fmt(s["t_init_ms"]),
-                                                     fmt3(s["d_final_over_d_lb"]))
-            lines.append(line)
+            lines.append("#### planner `{}`".format(p))
+            lines.append("")
+            lines.append("| density | trees | targets | feasible | success | paper | direct | t_approach [ms] | "
+                         "t_init [ms] | t_total [ms] | d_init [m] | d_final [m] | d_lb [m] | d_final/d_lb |")
+            lines.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+            for r in rows:
+                st = r["planners"][p]
+                sr = "{}/{} = {:.3f}".format(st["successes"], st["attempts"], st["success_rate"]) \
+                    if st["attempts"] else "-"
+                paper = "{:.3f}".format(r["paper_success_rate"]) if r["paper_success_rate"] is not None else "-"
+                direct = "{:.2f}".format(st["direct_fraction"]) if st["direct_fraction"] is not None else "-"
+                lines.append("| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |".format(
+                    r["density"], r["n_trees"], r["n_targets"], r["n_feasible"], sr, paper, direct,
+                    _fmt(st["t_approach_ms"]), _fmt(st["t_init_ms"]), _fmt(st["t_total_ms"]),
+                    _fmt(st["d_init_m"]), _fmt(st["d_final_m"]), _fmt(st["d_lb_m"]),
+                    _fmt(st["d_final_over_d_lb"], spec="{:.3f}")))
+            lines.append("")
+    fp = result.get("forest_patch")
+    if fp:
+        lines.append("### forest patch (density {}, clutter {}, {} targets, {} feasible; paper success 0.98)".format(
+            fp["density"], fp["clutter"], fp["n_targets"], fp["n_feasible"]))
+        lines.append("")
+        lines.append("| planner | success | t_approach [ms] | t_init [ms] | t_total [ms] | d_init [m] | d_final [m] "
+                     "| d_lb [m] |")
+        lines.append("|---|---|---|---|---|---|---|---|")
+        for p, st in fp["planners"].items():
+            sr = "{}/{} = {:.3f}".format(st["successes"], st["attempts"], st["success_rate"]) if st["attempts"] else "-"
+            lines.append("| {} | {} | {} | {} | {} | {} | {} | {} |".format(
+                p, sr, _fmt(st["t_approach_ms"]), _fmt(st["t_init_ms"]), _fmt(st["t_total_ms"]),
+                _fmt(st["d_init_m"]), _fmt(st["d_final_m"]), _fmt(st["d_lb_m"])))
+        lines.append("")
+    mission = result.get("mission_10_trees")
+    if mission:
+        lines.append("### 10-tree mission: operator order vs optimised order")
+        lines.append("")
+        lines.append("| order | visited | total path [m] | method | time [s] |")
+        lines.append("|---|---|---|---|---|")
+        for k in ("operator", "optimized"):
+            m = mission[k]
+            lines.append("| {} | {} | {:.1f} | {} | {:.1f} |".format(k, m["visited"], m["total_length_m"], m["method"],
+                                                                       m["time_s"]))
+        if "reduction_percent" in mission:
+            lines.append("")
+            lines.append("Reduction of the total path: {:.1f} %".format(mission["reduction_percent"]))
         lines.append("")
     return "\n".join(lines)
 
@@ -261,41 +418,44 @@ def plot_results(result, out_prefix):
 
 def example_plot(settings, scenario, density, path_png):
     """The paper's Fig. 14a/15a: one forest with one planned path."""
-    from sylva import core, machine, mapping, planning
+    from sylva import core, machine, planning
     from sylva.planning_plot import plot_plan
 
-    rng = np.random.default_rng(int(settings["seed"] + 1000 * density + (0 if scenario == "alley" else 7)))
+    rng = _forest_rng(settings, scenario, density)
     occ, trees, start_t, _ = make_forest(scenario, density, rng, size_m=settings["size_m"],
-                                         resolution_m=settings["resolution_m"])
-    grid = mapping.GridMap(np.array([0.0, 0.0]), settings["resolution_m"], occ.shape[1], occ.shape[0])
-    grid.set("occupancy", occ)
+                                         resolution_m=settings["resolution_m"], source=settings.get("forest", "sim"))
+    grid = _grid(occ, settings["resolution_m"])
     targets = pick_targets(scenario, trees, start_t, settings["max_targets"], rng, size_m=settings["size_m"])
     model = machine.MachineModel.heap_default()
-    cfg = planning.BasePlannerConfig()
-    cfg.seed = 1
-    cfg.time_budget_s = settings["budget_s"]
-    planner = planning.BasePlanner(model, cfg)
+    planner = planning.BasePlanner(model, _planner_config(settings, settings["planners"][0], 1))
+    # Prefer a target whose plan is not the trivial direct curve, to show the planner at work.
+    best = None
     for tgt in targets:
         plan = planner.plan(grid, core.Pose2(*start_t), np.array(tgt[:2]))
         if plan.success():
-            plot_plan(path_png, grid, plan, start_t, tgt[:2], footprint=model.path_footprint(),
-                      title="{} forest, density {}".format(scenario, density), targets=targets[:, :2])
-            return path_png
-    return None
+            best = (plan, tgt)
+            if not getattr(plan, "direct_connection", True):
+                break
+    if best is None:
+        return None
+    plan, tgt = best
+    plot_plan(path_png, grid, plan, start_t, tgt[:2], footprint=model.path_footprint(),
+              title="{} forest, density {}".format(scenario, density), targets=targets[:, :2])
+    return path_png
 
 
-def mission_benchmark(seed=2021, n_trees=10, density=0.05, size_m=50.0, resolution_m=0.1):
+def mission_benchmark(seed=2021, n_trees=10, density=0.05, size_m=50.0, resolution_m=0.1, forest="sim"):
     """Total driven path of a 10-tree mission: the operator's (random) order vs the optimised one."""
-    from sylva import core, machine, mapping, planning
+    from sylva import core, machine, planning
 
     rng = np.random.default_rng(seed)
-    occ, trees, start_t, _ = make_forest("alley", density, rng, size_m=size_m, resolution_m=resolution_m)
-    grid = mapping.GridMap(np.array([0.0, 0.0]), resolution_m, occ.shape[1], occ.shape[0])
-    grid.set("occupancy", occ)
+    occ, trees, start_t, _ = make_forest("alley", density, rng, size_m=size_m, resolution_m=resolution_m,
+                                         source=forest)
+    grid = _grid(occ, resolution_m)
     targets = pick_targets("alley", trees, start_t, n_trees, rng, size_m=size_m)
     rng.shuffle(targets)  # the operator clicks trees in no particular order
     model = machine.MachineModel.heap_default()
-    out = {"density": density, "n_trees": int(len(targets))}
+    out = {"density": density, "n_trees": int(len(targets)), "seed": seed}
     for order in ("operator", "optimized"):
         cfg = planning.MissionPlannerConfig()
         cfg.order = order
@@ -306,6 +466,7 @@ def mission_benchmark(seed=2021, n_trees=10, density=0.05, size_m=50.0, resoluti
         plan = planning.MissionPlanner(model, cfg).plan(grid, core.Pose2(*start_t),
                                                         [np.array(t[:2]) for t in targets])
         out[order] = {"total_length_m": plan.total_length_m, "visited": len(plan.order),
+                      "order": [int(i) for i in plan.order],
                       "skipped": [s.reason for s in plan.skipped], "method": plan.method,
                       "estimated_length_m": plan.estimated_length_m, "time_s": time.monotonic() - t0}
     op, opt = out["operator"], out["optimized"]
@@ -314,32 +475,53 @@ def mission_benchmark(seed=2021, n_trees=10, density=0.05, size_m=50.0, resoluti
     return out
 
 
+def _load():
+    try:
+        return list(os.getloadavg())
+    except OSError:
+        return None
+
+
 def _run(args):
     if args.quick:
         settings = {"densities": [0.01, 0.05, 0.1, 0.12, 0.15, 0.2, 0.3], "max_targets": 4, "trials": 2,
-                    "feasibility_budget_s": 5.0}
+                    "feasibility_budget_s": 10.0, "patch_targets": 12, "patch_trials": 1}
     else:
-        settings = {"densities": DENSITIES, "max_targets": 50, "trials": 10, "feasibility_budget_s": 30.0}
-    settings.update({"scenarios": ["alley", "unstructured"], "budget_s": 5.0, "size_m": 50.0,
-                     "resolution_m": 0.1, "seed": args.seed, "planners": args.planners.split(",")})
+        settings = {"densities": DENSITIES, "max_targets": 50, "trials": 10, "feasibility_budget_s": 30.0,
+                    "patch_targets": 51, "patch_trials": 10}
+    settings.update({"scenarios": ["alley", "unstructured"], "budget_s": args.budget, "size_m": 50.0,
+                     "resolution_m": 0.1, "seed": args.seed, "planners": args.planners.split(","),
+                     "forest": args.forest, "direct_connection": not args.no_direct})
     if args.max_targets:
         settings["max_targets"] = args.max_targets
     if args.trials:
-        settings["trials"] = args.trials
+        settings["trials"] = settings["patch_trials"] = args.trials
+    if args.feasibility_budget:
+        settings["feasibility_budget_s"] = args.feasibility_budget
     if args.densities:
         settings["densities"] = [float(d) for d in args.densities.split(",")]
-    if args.scenarios:
-        settings["scenarios"] = args.scenarios.split(",")
+    if args.scenarios is not None:
+        settings["scenarios"] = [x for x in args.scenarios.split(",") if x]
+    if args.patch_targets is not None:
+        settings["patch_targets"] = args.patch_targets
+    load_before = _load()
     result = run(settings)
+    if settings["patch_targets"] > 0:
+        patch_settings = dict(settings, trials=settings["patch_trials"])
+        result["forest_patch"] = forest_patch(patch_settings, n_targets=settings["patch_targets"])
+    if not args.no_mission:
+        result["mission_10_trees"] = mission_benchmark(seed=args.seed, forest=args.forest)
+        print("mission: " + json.dumps(result["mission_10_trees"]), file=sys.stderr)
     out_prefix = os.path.splitext(args.json)[0] if args.json else "planning_eval"
     result["markdown"] = markdown_table(result)
     result["plots"] = plot_results(result, out_prefix)
-    if not args.no_mission:
-        result["mission_10_trees"] = mission_benchmark(seed=args.seed)
-        print("mission: " + json.dumps(result["mission_10_trees"]), file=sys.stderr)
-    ex = example_plot(settings, "alley", 0.1, out_prefix + "_example_alley.png")
-    if ex:
-        result["plots"].append(ex)
+    if result["scenarios"]:
+        for scen, dens in (("alley", 0.1), ("unstructured", 0.1)):
+            if scen in result["scenarios"]:
+                ex = example_plot(settings, scen, dens, "{}_example_{}.png".format(out_prefix, scen))
+                if ex:
+                    result["plots"].append(ex)
+    result["machine"] = {"load_before": load_before, "load_after": _load(), "cpus": os.cpu_count()}
     if args.json:
         with open(args.json, "w") as f:
             json.dump(result, f, indent=1)
@@ -353,12 +535,19 @@ def register(eval_subparsers):
     p = eval_subparsers.add_parser("planning", help="the paper's planner evaluation (alley / unstructured forests)",
                                    description=__doc__)
     p.add_argument("--json", help="write the figures as JSON (plus .md table and .png plots beside it)")
-    p.add_argument("--quick", action="store_true", help="a few densities, 4 targets, 2 trials (minutes)")
+    p.add_argument("--quick", action="store_true", help="7 densities, 4 targets, 2 trials, 12 patch targets (minutes)")
     p.add_argument("--planners", default="rrtstar,rrtconnect", help="comma-separated planners to compare")
+    p.add_argument("--forest", default="sim", choices=["sim", "circles"],
+                   help="forest maps from sylva.sim.ForestWorld (default) or numpy circle maps")
+    p.add_argument("--budget", type=float, default=5.0, help="planning time budget per attempt (paper: 5 s)")
+    p.add_argument("--feasibility-budget", type=float, help="feasibility run per unsolved target (paper: 30 s)")
+    p.add_argument("--no-direct", action="store_true",
+                   help="disable the direct Reeds-Shepp shot before sampling (the paper's plain RRT*)")
     p.add_argument("--max-targets", type=int)
     p.add_argument("--trials", type=int)
     p.add_argument("--densities", help="comma-separated densities (trees/m^2)")
-    p.add_argument("--scenarios", help="alley,unstructured")
+    p.add_argument("--scenarios", help="alley,unstructured (empty: only the forest patch / mission)")
+    p.add_argument("--patch-targets", type=int, help="forest-patch targets (0 skips it; full run 51)")
     p.add_argument("--seed", type=int, default=2021)
     p.add_argument("--no-mission", action="store_true", help="skip the 10-tree visiting-order benchmark")
     p.set_defaults(func=_run)

@@ -19,11 +19,13 @@ mapping::GridMap smallForest() {
   return circleMap(40, 30, 0.2, c);
 }
 
-BasePlannerConfig quickConfig(const std::string& planner) {
+// The direct Reeds-Shepp shot is off so that the sampling planner itself is tested.
+BasePlannerConfig quickConfig(const std::string& planner, bool direct = false) {
   BasePlannerConfig cfg;
   cfg.planner = planner;
   cfg.time_budget_s = 1.0;
   cfg.seed = 42;
+  cfg.direct_connection = direct;
   return cfg;
 }
 }  // namespace
@@ -32,7 +34,9 @@ class PlannerKinds : public ::testing::TestWithParam<std::string> {};
 
 TEST_P(PlannerKinds, ValidPlanToATree) {
   const mapping::GridMap map = smallForest();
-  const BasePlanner planner(kModel, quickConfig(GetParam()));
+  BasePlannerConfig cfg = quickConfig(GetParam());
+  cfg.time_budget_s = 2.5;  // wall-clock: room for a shared, loaded CI machine
+  const BasePlanner planner(kModel, cfg);
   const Pose2 start(6, 15, 0.0);
   const Eigen::Vector2d tree(25, 15);
   const PlanResult r = planner.plan(map, start, tree);
@@ -42,6 +46,9 @@ TEST_P(PlannerKinds, ValidPlanToATree) {
   EXPECT_GE(r.t_total_s, r.t_init_s);
   EXPECT_GT(r.d_lb_m, 5.0);
   EXPECT_LE(r.d_final_m, r.d_init_m + 1e-6);
+  EXPECT_FALSE(r.direct_connection);
+  // No path respecting the turning radius is shorter than the obstacle-free optimum.
+  EXPECT_GE(r.d_final_m, r.d_rs_lb_m - 0.05);
 }
 
 INSTANTIATE_TEST_SUITE_P(All, PlannerKinds, ::testing::Values("rrtstar", "rrtconnect", "informed_rrtstar"));
@@ -110,6 +117,54 @@ TEST(BasePlanner, SeededPlansAreReproducible) {
   EXPECT_DOUBLE_EQ(a.approach_pose.x, b.approach_pose.x);
   EXPECT_DOUBLE_EQ(a.approach_pose.y, b.approach_pose.y);
   EXPECT_DOUBLE_EQ(a.d_final_m, b.d_final_m);
+}
+
+TEST(BasePlanner, DirectConnectionIsTheShortestCandidatePath) {
+  const mapping::GridMap map = smallForest();
+  const FootprintChecker checker(map);
+  const Pose2 start(6, 15, 0.0);
+  const Eigen::Vector2d tree(25, 15);
+  const PlanResult direct = BasePlanner(kModel, quickConfig("rrtstar", true)).plan(checker, start, tree);
+  expectValidPlan(map, kModel, direct, start, tree, ApproachPoseConfig{}.target_clearance_m);
+  EXPECT_TRUE(direct.direct_connection);
+  EXPECT_NEAR(direct.d_final_m, direct.d_rs_lb_m, 0.05);
+  EXPECT_NEAR(direct.d_init_m, direct.d_final_m, 1e-6);
+  EXPECT_LE(direct.t_init_s, direct.t_total_s);
+  // Sampling for the whole budget never beats it (it is optimal over all candidates).
+  BasePlannerConfig cfg = quickConfig("rrtstar");
+  cfg.stop_cost_ratio = 0.0;
+  const PlanResult sampled = BasePlanner(kModel, cfg).plan(checker, start, tree);
+  ASSERT_TRUE(sampled.success()) << sampled.message;
+  EXPECT_GE(sampled.d_final_m, direct.d_final_m - 0.05);
+}
+
+TEST(BasePlanner, PlansAroundABlockageAreValid) {
+  // A trunk on the straight line and a start facing away: no direct curve to the
+  // candidates in front of the tree is free, the sampler must find the way.
+  std::vector<plantest::Circle> c = {{25, 15, 0.3}, {16, 15, 0.3}, {16, 13.5, 0.3}, {16, 16.5, 0.3}};
+  const mapping::GridMap map = circleMap(40, 30, 0.2, c);
+  BasePlannerConfig cfg = quickConfig("rrtconnect", true);
+  cfg.time_budget_s = 3.0;
+  const Pose2 start(6, 15, 0.0);
+  const PlanResult r = BasePlanner(kModel, cfg).plan(map, start, {25, 15});
+  expectValidPlan(map, kModel, r, start, {25, 15}, cfg.approach.target_clearance_m);
+  EXPECT_GE(r.d_final_m, r.d_rs_lb_m - 0.05);
+}
+
+TEST(BasePlanner, TimeToFirstSolutionIsRecordedForRrtStar) {
+  // RRT* hands its path over only when solve() returns; t_init must still be the time of
+  // the first solution, not the whole budget, and the improvement must not lengthen it.
+  const mapping::GridMap map = smallForest();
+  BasePlannerConfig cfg = quickConfig("rrtstar");
+  cfg.time_budget_s = 3.0;
+  cfg.stop_cost_ratio = 0.0;  // use the whole budget
+  const PlanResult r = BasePlanner(kModel, cfg).plan(map, Pose2(6, 15, 0.0), {25, 15});
+  ASSERT_TRUE(r.success()) << r.message;
+  EXPECT_GT(r.t_init_s, 0.0);
+  EXPECT_LT(r.t_init_s, cfg.time_budget_s);
+  EXPECT_GE(r.t_total_s, cfg.time_budget_s * 0.99);
+  EXPECT_GT(r.d_init_m, 0.0);
+  EXPECT_LE(r.d_final_m, r.d_init_m + 1e-6);
 }
 
 TEST(BasePlanner, ConfigValidation) {

@@ -43,6 +43,12 @@ struct PlanResult {
   double d_final_m = 0.0;         ///< length of the returned path
   double d_lb_m = 0.0;            ///< straight-line distance start -> approach pose
   ApproachPoseResult approach;    ///< Algorithm 1's counts and the candidates offered
+  /// True when the path is the direct (obstacle-free optimal) Reeds-Shepp curve to a
+  /// candidate, found before any sampling (BasePlannerConfig.direct_connection).
+  bool direct_connection = false;
+  /// The obstacle-free Reeds-Shepp distance from the start to the nearest offered goal: a
+  /// lower bound on any path's length that respects the turning radius (>= d_lb_m's kind).
+  double d_rs_lb_m = 0.0;
 
   bool success() const { return status == PlanStatus::Success; }
   /// All poses of the path in order (cusp duplicates removed).
@@ -51,7 +57,9 @@ struct PlanResult {
 
 struct BasePlannerConfig {
   /// "rrtstar" (the paper), "rrtconnect" (bidirectional; every candidate roots the goal
-  /// tree), "informed_rrtstar", "bitstar". All share the state space and checker.
+  /// tree), "informed_rrtstar", "bitstar", "rrtconnect_rrtstar" (beyond the paper: the first
+  /// solution from RRT-Connect, then RRT* improves for the rest of the budget, the shorter
+  /// path is kept). All share the state space and checker.
   std::string planner = "rrtstar";
   /// Planning time budget (paper Sec. 8.2: 5 s).
   double time_budget_s = 5.0;
@@ -70,6 +78,11 @@ struct BasePlannerConfig {
   double range_m = 0.0;
   /// Probability of sampling a candidate approach pose (RRT*'s goal bias).
   double goal_bias = 0.05;
+  /// Beyond the paper (hybrid A*'s "analytic expansion"): before sampling, try the direct
+  /// Reeds-Shepp curve to the candidates in increasing Reeds-Shepp distance and return the
+  /// first collision-free one (optimal to its goal; the global optimum when it is the
+  /// nearest candidate, see docs/planning.md), skipping the sampling planner.
+  bool direct_connection = true;
   /// OMPL random seed for reproducible plans; 0 leaves the seed alone.
   std::int64_t seed = 0;
   ApproachPoseConfig approach;
@@ -85,6 +98,7 @@ struct BasePlannerConfig {
     v.field("collision_check_step_m", collision_check_step_m);
     v.field("range_m", range_m);
     v.field("goal_bias", goal_bias);
+    v.field("direct_connection", direct_connection);
     v.field("seed", seed);
     v.nested("approach", approach);
     v.nested("occupancy", occupancy);
