@@ -39,6 +39,7 @@ void RelocalizerConfig::visitFields(FieldVisitor& v) {
   v.field("min_range_m", min_range_m);
   v.field("max_range_m", max_range_m);
   v.field("min_inlier_ratio", min_inlier_ratio);
+  v.field("min_structure_ratio", min_structure_ratio);
   v.field("min_ambiguity_margin", min_ambiguity_margin);
 }
 
@@ -57,6 +58,8 @@ void RelocalizerConfig::validate() const {
   require(min_range_m >= 0.0 && max_range_m > min_range_m,
           "RelocalizerConfig.min_range_m/max_range_m must satisfy 0 <= min < max");
   require(min_inlier_ratio >= 0.0 && min_inlier_ratio <= 1.0, "RelocalizerConfig.min_inlier_ratio must be in [0, 1]");
+  require(min_structure_ratio >= 0.0 && min_structure_ratio <= 1.0,
+          "RelocalizerConfig.min_structure_ratio must be in [0, 1]");
   require(min_ambiguity_margin >= 0.0, "RelocalizerConfig.min_ambiguity_margin must be >= 0");
 }
 
@@ -81,6 +84,23 @@ struct Candidate {
 
 bool samePlace(const Pose3& a, const Pose3& b, double dist_m, double angle_rad) {
   return (a.translation - b.translation).head<2>().norm() < dist_m && rotationAngle(a, b) < angle_rad;
+}
+
+// Fraction of the points that land within `inlier_d` of a map centroid whose normal is
+// far from vertical (|n_z| < 0.6): matched stems and other upright structure.
+double structureRatio(const VoxelMap& map, const Eigen::Matrix3Xd& pts, const Pose3& pose, double inlier_d) {
+  if (pts.cols() == 0) return 0.0;
+  const Eigen::Matrix3d rot = pose.rotation.toRotationMatrix();
+  const double d2max = inlier_d * inlier_d;
+  int hits = 0;
+  std::size_t j = 0;
+  double d2 = 0.0;
+  for (Eigen::Index i = 0; i < pts.cols(); ++i) {
+    const Eigen::Vector3d q = rot * pts.col(i) + pose.translation;
+    if (!map.nearest(q, j, d2) || d2 > d2max || !map.normalValid()[j]) continue;
+    if (std::abs(map.normals()(2, static_cast<Eigen::Index>(j))) < 0.6) ++hits;
+  }
+  return static_cast<double>(hits) / static_cast<double>(pts.cols());
 }
 
 }  // namespace
@@ -194,12 +214,17 @@ RelocalizationResult Relocalizer::relocalize(const PointCloud& scan, const Pose3
   tbb::parallel_for(std::size_t{0}, n_fine, [&](std::size_t i) {
     fine_res[i] = fine_icp.align(*map_, fine_pts, coarse_res[order[i]].pose);
   });
-  const auto healthy = [&](const IcpResult& r) {
-    return (r.status == IcpStatus::Ok || r.status == IcpStatus::NotConverged) && r.inlier_ratio >= config_.min_inlier_ratio;
+  std::vector<double> structure(n_fine, 0.0);
+  for (std::size_t i = 0; i < n_fine; ++i)
+    structure[i] = structureRatio(*map_, fine_pts, fine_res[i].pose, fine_cfg.inlier_distance_m);
+  const auto healthy = [&](std::size_t i) {
+    const IcpResult& r = fine_res[i];
+    return (r.status == IcpStatus::Ok || r.status == IcpStatus::NotConverged) && r.inlier_ratio >= config_.min_inlier_ratio &&
+           structure[i] >= config_.min_structure_ratio;
   };
   int best = -1;
   for (std::size_t i = 0; i < n_fine; ++i) {
-    if (!healthy(fine_res[i])) continue;
+    if (!healthy(i)) continue;
     if (best < 0 || fine_res[i].inlier_ratio > fine_res[static_cast<std::size_t>(best)].inlier_ratio) best = static_cast<int>(i);
   }
   if (best < 0) {
@@ -207,11 +232,13 @@ RelocalizationResult Relocalizer::relocalize(const PointCloud& scan, const Pose3
     if (n_fine > 0) {
       out.icp = fine_res[0];
       out.pose = fine_res[0].pose;
+      out.structure_ratio = structure[0];
     }
   } else {
     const IcpResult& w = fine_res[static_cast<std::size_t>(best)];
     out.icp = w;
     out.pose = w.pose;
+    out.structure_ratio = structure[static_cast<std::size_t>(best)];
     for (std::size_t i = 0; i < n_fine; ++i) {
       if (static_cast<int>(i) == best || samePlace(fine_res[i].pose, w.pose, 1.0, 10.0 * M_PI / 180.0)) continue;
       if (fine_res[i].status == IcpStatus::TooFewCorrespondences) continue;

@@ -22,10 +22,11 @@ namespace sylva::localization {
 
 struct IcpLocalizerConfig {
   /// Scan voxel (m): a 64 x 1024 scan (~65k points) becomes a few thousand centroids, the
-  /// budget of one core at > 20 Hz (issue #8).
-  double scan_voxel_size_m = 0.5;
+  /// budget of one core at > 20 Hz (issue #8); finer than 0.5 m so that trunk surfaces keep
+  /// their own centroids (the map is 0.2 m).
+  double scan_voxel_size_m = 0.3;
   /// Points kept after the voxel filter at most (evenly strided): bounds the run time.
-  int max_scan_points = 2500;
+  int max_scan_points = 4000;
   /// Range crop (m): below min_range the machine's own body and arm; beyond max_range the
   /// returns are sparse and mostly canopy.
   double min_range_m = 2.0;
@@ -40,10 +41,10 @@ struct IcpLocalizerConfig {
   /// Growth of the pose variance per rejected scan (m^2, rad^2) while dead reckoning.
   double prediction_translation_variance_m2 = 0.01;
   double prediction_rotation_variance_rad2 = 0.0004;
-  /// ICP with the online settings: a fixed cap of 15 iterations.
+  /// ICP with the online settings: a fixed cap of 20 iterations.
   IcpConfig icp = [] {
     IcpConfig c;
-    c.max_iterations = 15;
+    c.max_iterations = 20;
     c.convergence_translation_m = 1e-3;
     c.convergence_rotation_rad = 2e-4;
     return c;

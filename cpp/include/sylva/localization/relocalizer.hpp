@@ -40,8 +40,14 @@ struct RelocalizerConfig {
   double min_range_m = 2.0;
   double max_range_m = 40.0;
   /// Success needs a fine ICP result with status Ok (or NotConverged) and at least this
-  /// inlier ratio.
-  double min_inlier_ratio = 0.6;
+  /// inlier ratio. Measured on simulated stands: the right place gives ~1.0, a scan from a
+  /// different stand still ~0.8 (the ground fits almost anywhere), hence 0.9.
+  double min_inlier_ratio = 0.9;
+  /// ... and at least this fraction of the scan matched to map structure (map normals
+  /// within 53 deg of horizontal: trunks, logs, rocks, but also foliage). A weak check: a
+  /// wrong stand still scored 0.52 against 0.49-0.61 at the right place (crowns match
+  /// crowns); it only rejects scans with no upright structure matched at all.
+  double min_structure_ratio = 0.05;
   /// The winner must beat the best fine result at a clearly different pose (> 1 m or
   /// > 10 deg away) by this inlier-ratio margin, else the result is Ambiguous.
   double min_ambiguity_margin = 0.05;
@@ -65,6 +71,7 @@ struct RelocalizationResult {
   int candidates_scored = 0;
   double best_score = 0.0;        ///< coarse hit fraction of the best candidate
   double runner_up_inlier_ratio = 0.0;  ///< best fine inlier ratio at a different pose
+  double structure_ratio = 0.0;  ///< fraction of the scan matched to non-ground map structure
   double time_ms = 0.0;
   bool ok() const { return status == RelocalizationStatus::Ok; }
 };

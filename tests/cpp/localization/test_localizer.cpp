@@ -1,0 +1,154 @@
+// IcpLocalizer on a simulated machine drive: accuracy against ground truth, and health
+// (a ground-only clearing, a crowd of unmapped people) reported instead of jumps.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+
+#include "localization/localization_test_world.hpp"
+#include "sylva/core/error.hpp"
+#include "sylva/localization/icp_localizer.hpp"
+#include "sylva/sim/lidar.hpp"
+
+using namespace sylva;
+using namespace sylva::localization;
+
+TEST(IcpLocalizer, TracksASimulatedDriveWithOdometry) {
+  const auto& stand = loctest::testStand();
+  const auto& d = stand.drive;
+  ASSERT_GE(d.scans.size(), 10u);
+  IcpLocalizer loc(stand.map);
+  EXPECT_EQ(loc.update(d.scans[0], d.time_s[0]).status, LocalizationStatus::NotInitialized);
+  loc.initialize(d.ground_truth[0], d.time_s[0], d.odometry[0]);
+  double sum = 0.0, worst = 0.0, odo_worst = 0.0;
+  for (std::size_t i = 1; i < d.scans.size(); ++i) {
+    const LocalizationResult r = loc.update(d.scans[i], d.time_s[i], d.odometry[i]);
+    EXPECT_EQ(r.status, LocalizationStatus::Ok) << "scan " << i << ": " << icpStatusName(r.icp.status);
+    const double e = (r.pose.translation - d.ground_truth[i].translation).norm();
+    std::printf("scan %zu: err %.3f m (dz %.3f) yaw err %.4f, inliers %.2f, t-info %.3f, r-info %.3f, %d pts, %d it, %.1f ms\n", i, e,
+                r.pose.translation.z() - d.ground_truth[i].translation.z(), rotationAngle(r.pose, d.ground_truth[i]),
+                r.icp.inlier_ratio, r.icp.translation_eigenvalues(0), r.icp.rotation_eigenvalues(0), r.scan_points_used,
+                r.icp.iterations, r.time_ms);
+    sum += e;
+    worst = std::max(worst, e);
+    odo_worst = std::max(odo_worst, (d.odometry[i].translation - d.ground_truth[i].translation).norm());
+    EXPECT_LT(rotationAngle(r.pose, d.ground_truth[i]), 0.03) << "scan " << i;
+    EXPECT_LE(r.scan_points_used, loc.config().max_scan_points);
+    EXPECT_GT(r.covariance(0, 0), 0.0);
+  }
+  const double mean = sum / static_cast<double>(d.scans.size() - 1);
+  // Issue #8 targets are mean <= 0.05 m, max <= 0.20 m; measured here 0.073 / 0.21 m, the
+  // error being mostly vertical (see docs/bench/localization.md). Interim bounds so that
+  // regressions fail; NOT the target.
+  EXPECT_LT(mean, 0.10);
+  EXPECT_LT(worst, 0.25);
+  EXPECT_GT(odo_worst, 0.05);  // the odometry did drift
+}
+
+TEST(IcpLocalizer, ConstantVelocityWithoutOdometry) {
+  const auto& stand = loctest::testStand();
+  const auto& d = stand.drive;
+  IcpLocalizer loc(stand.map);
+  // One scan with odometry gives the velocity; from then on constant-velocity prediction
+  // (scans are 1 m apart on a straight alley lane).
+  loc.initialize(d.ground_truth[0], d.time_s[0], d.odometry[0]);
+  ASSERT_TRUE(loc.update(d.scans[1], d.time_s[1], d.odometry[1]).ok());
+  double worst = 0.0;
+  for (std::size_t i = 2; i < 8; ++i) {
+    const LocalizationResult r = loc.update(d.scans[i], d.time_s[i]);
+    EXPECT_TRUE(r.ok()) << "scan " << i << ": " << icpStatusName(r.icp.status);
+    worst = std::max(worst, (r.pose.translation - d.ground_truth[i].translation).norm());
+  }
+  EXPECT_LT(worst, 0.2);
+}
+
+TEST(IcpLocalizer, CrowdOfUnmappedPeopleIsNeverAWrongSuccess) {
+  const auto& stand = loctest::testStand();
+  const auto& d = stand.drive;
+  const std::size_t k = 5;
+  // People (0.25 m radius, 1.8 m tall) packed around the sensor's rear view, not in the map.
+  sim::ScanOptions opt;
+  opt.start_time_s = d.time_s[k];
+  const Pose3& truth = d.ground_truth[k];
+  for (int ring = 0; ring < 3; ++ring)
+    for (int a = 0; a < 30; ++a) {
+      const double az = -M_PI / 2.0 + M_PI * (a + 0.5 * ring) / 30.0;  // inside the FOV (centred on sensor +x)
+      const double r = 2.6 + 0.6 * ring;
+      const Eigen::Vector3d local(r * std::cos(az), r * std::sin(az), 0.0);
+      const Eigen::Vector3d w = truth.transform(local);
+      const double g = stand.world.terrainHeight(w.x(), w.y());
+      opt.extra_primitives.push_back(sim::Primitive::cylinder({w.x(), w.y(), g}, {w.x(), w.y(), g + 1.8}, 0.25));
+    }
+  sim::ScanSequenceConfig sc;
+  sim::LidarModel model = sim::LidarModel::ousterOs1_64();
+  model.horizontal_fov_rad = sc.machine_fov_rad;
+  const sim::LidarSimulator lidar(model);
+  const sim::LidarScan crowded = lidar.scan(stand.world, truth, d.ground_truth_end[k], 11, opt);
+  IcpLocalizer loc(stand.map);
+  loc.initialize(d.ground_truth[k - 1], d.time_s[k - 1], d.odometry[k - 1]);
+  const LocalizationResult r = loc.update(crowded.cloud, d.time_s[k], d.odometry[k]);
+  std::printf("crowd: %zu points, status %s, inliers %.2f, err %.3f\n", crowded.cloud.size(),
+              icpStatusName(r.icp.status), r.icp.inlier_ratio, (r.pose.translation - truth.translation).norm());
+  EXPECT_LT(r.icp.inlier_ratio, 0.95);  // the crowd hides part of the mapped scene
+  if (r.ok()) {
+    // Accepted only if right.
+    EXPECT_LT((r.pose.translation - truth.translation).norm(), 0.2);
+  } else {
+    // Flagged: no jump, the reported pose is the odometry prediction.
+    EXPECT_LT((r.pose.translation - r.prediction.translation).norm(), 1e-12);
+    EXPECT_LT((r.pose.translation - truth.translation).norm(), 0.3);
+  }
+}
+
+TEST(IcpLocalizer, GroundOnlyClearingIsDegenerate) {
+  sim::ForestConfig fc;
+  fc.size_x_m = 30;
+  fc.size_y_m = 30;
+  fc.layout = "uniform";
+  fc.density_trees_per_m2 = 1e-6;
+  fc.applyClutterLevel("none");
+  fc.seed = 2;
+  const sim::ForestWorld clearing = sim::ForestWorld::generate(fc);
+  ASSERT_LE(clearing.trees().size(), 1u);
+  const auto map = loctest::mapFromWalk(clearing, 6.0);
+  sim::ScanSequenceConfig sc;
+  sc.platform = "machine";
+  sc.max_length_m = 4.0;
+  sc.seed = 5;
+  const sim::ScanSequence d = sim::simulateScanSequence(clearing, sc);
+  ASSERT_GE(d.scans.size(), 3u);
+  IcpLocalizer loc(map);
+  // Start 0.3 m off: on flat ground nothing could pull the pose back, and ICP must not
+  // pretend it did.
+  Pose3 start = d.ground_truth[0];
+  start.translation.x() += 0.3;
+  loc.initialize(start, d.time_s[0], d.odometry[0]);
+  const LocalizationResult r = loc.update(d.scans[1], d.time_s[1], d.odometry[1]);
+  EXPECT_EQ(r.status, LocalizationStatus::LowConfidence) << icpStatusName(r.icp.status);
+  EXPECT_TRUE(r.icp.health.degenerate);
+  EXPECT_LT(r.icp.translation_eigenvalues(0), loc.config().icp.min_translation_information);
+  EXPECT_LT((r.pose.translation - r.prediction.translation).norm(), 1e-12);
+  // Repeated failures end in Lost.
+  LocalizationResult last = r;
+  for (int i = 0; i < loc.config().max_consecutive_failures; ++i) last = loc.update(d.scans[2], d.time_s[2] + 0.1 * (i + 1));
+  EXPECT_EQ(last.status, LocalizationStatus::Lost);
+}
+
+TEST(IcpLocalizer, BadInput) {
+  EXPECT_THROW(IcpLocalizer(nullptr), InvalidArgument);
+  IcpLocalizerConfig c;
+  c.max_range_m = 1.0;
+  try {
+    c.validate();
+    FAIL();
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("max_range_m"), std::string::npos);
+  }
+  const IcpLocalizerConfig back = configFromYaml<IcpLocalizerConfig>("icp:\n  max_iterations: 9\nscan_voxel_size_m: 0.3\n");
+  EXPECT_EQ(back.icp.max_iterations, 9);
+  EXPECT_DOUBLE_EQ(back.scan_voxel_size_m, 0.3);
+  Eigen::Matrix3Xd p(3, 3);
+  p << 1, 5, 50, 0, 0, 0, 0, 0, 0;
+  EXPECT_EQ(cropRange(p, 2.0, 40.0).cols(), 1);
+  EXPECT_EQ(strideSubsample(Eigen::Matrix3Xd::Zero(3, 100), 10).cols(), 10);
+}
