@@ -1,0 +1,115 @@
+"""sylva.mission.HarvestMission on the simulated machine in a tiny flat world (the full
+grab is covered by the C++ tests; these check the Python surface on short runs)."""
+import json
+import math
+
+import numpy as np
+import pytest
+
+from sylva import mission, sim
+
+
+@pytest.fixture(scope="module")
+def world():
+    c = sim.ForestConfig()
+    c.size_x_m = c.size_y_m = 30.0
+    c.layout = "unstructured"
+    c.clearing_size_m = 12.0
+    c.density_trees_per_m2 = 0.01
+    c.apply_clutter_level("none")
+    c.terrain.slope_deg = 0.0
+    c.terrain.bump_amplitude_m = 0.0
+    c.terrain.roughness_amplitude_m = 0.0
+    c.terrain.ditch_count = 0
+    c.max_lean_deg = 0.0
+    c.seed = 1
+    w = sim.ForestWorld.generate(c)
+    m = w.ground_truth_map(0.2)
+    m.set("occupancy", m["obstacle"].copy())
+    tree = min(w.trees, key=lambda t: np.hypot(*(np.asarray(t.position) - [15.9, 7.8])))
+    return w, m, tree
+
+
+def machine(w):
+    mc = sim.SimulatedMachineConfig()
+    mc.start_x_m, mc.start_y_m, mc.terrain_size_m = 15.0, 16.0, 40.0
+    mc.trunk_obstacles = False
+    return sim.SimulatedMachine(mc, w)
+
+
+def fast_config():
+    c = mission.HarvestMissionConfig()
+    c.planner.time_budget_s = 1.0
+    c.planner.seed = 7
+    return c
+
+
+def test_config_yaml_round_trip_and_validation():
+    c = fast_config()
+    c.scan.stations = 3
+    d = mission.HarvestMissionConfig.from_yaml(c.to_yaml())
+    assert d.scan.stations == 3 and d.planner.time_budget_s == 1.0
+    assert d.scan.sensor_list() == ["cabin_left", "cabin_right"]
+    c.order = "random"
+    with pytest.raises(ValueError, match="order"):
+        c.validate()
+    assert "next_tree" in mission.HarvestMission.task_types()
+    assert "plan_approach" in mission.default_grab_sequence_yaml()
+
+
+def test_bad_inputs_raise(world):
+    w, m, tree = world
+    with pytest.raises(ValueError, match="empty"):
+        mission.HarvestMission(machine(w), m, [], fast_config())
+    m2 = w.ground_truth_map(0.5)
+    with pytest.raises(ValueError, match="occupancy"):
+        mission.HarvestMission(machine(w), m2, [mission.TargetTree("a", 1.0, 1.0)], fast_config())
+
+
+def test_unreachable_tree_is_skipped_with_reason_and_logged(world, tmp_path):
+    w, m, tree = world
+    walled = np.array(m["occupancy"], dtype=np.float32)
+    ys, xs = np.mgrid[0:walled.shape[0], 0:walled.shape[1]]
+    cx, cy = m.min_corner[0] + (xs + 0.5) * m.resolution, m.min_corner[1] + (ys + 0.5) * m.resolution
+    walled[np.hypot(cx - 4.0, cy - 4.0) < 8.5] = 1.0
+    m = w.ground_truth_map(0.2)
+    m.set("occupancy", walled)
+    cfg = fast_config()
+    cfg.log_path = str(tmp_path / "log.jsonl")
+    h = mission.HarvestMission(machine(w), m, [mission.TargetTree("walled", 4.0, 4.0)], cfg)
+    events = []
+    h.subscribe(events.append)
+    assert h.run(60.0) == mission.MissionStatus.FINISHED
+    (o,) = h.outcomes()
+    assert o["status"] == "skipped" and o["reason"] == "no_plan" and o["plan_attempts"] == 3
+    lines = [json.loads(l) for l in open(cfg.log_path)]
+    assert len(lines) == len(events) == len(h.events())
+    assert any(l["event"] == mission.EVENT_TREE_SKIPPED and l["tree"] == "walled" for l in lines)
+    # Resuming from that log does nothing more.
+    cfg2 = fast_config()
+    cfg2.resume_log = cfg.log_path
+    h2 = mission.HarvestMission(machine(w), m, [mission.TargetTree("walled", 4.0, 4.0)], cfg2)
+    assert h2.outcomes()[0]["status"] == "skipped"
+    assert h2.run(10.0) == mission.MissionStatus.FINISHED
+    assert not any(e.event == "tree_started" for e in h2.events())
+
+
+def test_step_task_and_operator_stop(world):
+    w, m, tree = world
+    sm = machine(w)
+    h = mission.HarvestMission(sm, m, [mission.TargetTree("real", *tree.position)], fast_config())
+    h.step_task()
+    assert h.current_tree()["tree_id"] == "real"
+    while not any(e.task == "follow_path" and e.event == "started" for e in h.events()):
+        h.step_task()
+    h.run(4.0)
+    assert abs(sm.state()["forward_speed_mps"]) > 0.2
+    h.operator_stop(True)
+    assert h.status == mission.MissionStatus.STOPPED and h.operator_stop_engaged
+    for _ in range(300):
+        h.tick()
+    assert abs(sm.state()["forward_speed_mps"]) < 0.05
+    assert [e.detail for e in h.events() if e.event == "operator_stop"] == ["engaged"]
+    assert h.current_tree() is None
+    h.operator_stop(False)
+    assert h.status == mission.MissionStatus.RUNNING
