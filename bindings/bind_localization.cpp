@@ -5,7 +5,10 @@
 
 #include "bind_common.hpp"
 #include "sylva/core/error.hpp"
+#include "sylva/localization/deskew.hpp"
+#include "sylva/localization/icp_localizer.hpp"
 #include "sylva/localization/point_to_plane_icp.hpp"
+#include "sylva/localization/relocalizer.hpp"
 #include "sylva/localization/voxel_map.hpp"
 
 namespace py = pybind11;
@@ -58,6 +61,7 @@ void bind_localization(py::module_& /*root*/, py::module_& m) {
 
   py::class_<VoxelMap, std::shared_ptr<VoxelMap>>(m, "VoxelMap",
                                                   "Voxel centroids with normals and a k-d tree (ICP target).")
+      .def(py::init([] { return std::make_shared<VoxelMap>(); }), "An empty map.")
       .def_static("build", [](const PointCloud& c, const VoxelMapConfig& cfg) { return std::make_shared<VoxelMap>(VoxelMap::build(c, cfg)); },
                   py::arg("cloud"), py::arg("config") = VoxelMapConfig())
       .def_static("from_points", [](const Array3& p, const VoxelMapConfig& cfg) {
@@ -148,4 +152,111 @@ void bind_localization(py::module_& /*root*/, py::module_& m) {
            py::arg("target"), py::arg("source"), py::arg("initial_guess") = Pose3(),
            "Aligns a PointCloud (its origin relative to the map's origin is honoured).");
 
+  // Deskewing.
+  py::class_<SensorMotion>(m, "SensorMotion", "Constant-velocity sensor motion between two timed poses.")
+      .def(py::init<>())
+      .def(py::init<const Pose3&, double, const Pose3&, double>(), py::arg("pose_a"), py::arg("time_a_s"),
+           py::arg("pose_b"), py::arg("time_b_s"))
+      .def_static("from_velocity", &SensorMotion::fromVelocity, py::arg("linear_mps"), py::arg("angular_radps"))
+      .def("pose_at", &SensorMotion::poseAt, py::arg("time_s"))
+      .def("relative", &SensorMotion::relative, py::arg("from_s"), py::arg("to_s"))
+      .def_property_readonly("is_static", &SensorMotion::isStatic);
+  m.def("deskew_scan", [](const PointCloud& scan, const SensorMotion& motion, double t) {
+          py::gil_scoped_release release;
+          return deskewScan(scan, motion, t); },
+        py::arg("scan"), py::arg("motion"), py::arg("reference_time_s"),
+        "Re-expresses every point (sensor frame at its own timestamp) in the sensor frame at reference_time_s.");
+
+  // Localizer.
+  py::class_<IcpLocalizerConfig> lc(m, "IcpLocalizerConfig", "Scan preprocessing, ICP and failure handling of the IcpLocalizer.");
+  lc.def(py::init<>())
+      .def_readwrite("scan_voxel_size_m", &IcpLocalizerConfig::scan_voxel_size_m)
+      .def_readwrite("max_scan_points", &IcpLocalizerConfig::max_scan_points)
+      .def_readwrite("min_range_m", &IcpLocalizerConfig::min_range_m)
+      .def_readwrite("max_range_m", &IcpLocalizerConfig::max_range_m)
+      .def_readwrite("deskew", &IcpLocalizerConfig::deskew)
+      .def_readwrite("accept_not_converged", &IcpLocalizerConfig::accept_not_converged)
+      .def_readwrite("max_consecutive_failures", &IcpLocalizerConfig::max_consecutive_failures)
+      .def_readwrite("prediction_translation_variance_m2", &IcpLocalizerConfig::prediction_translation_variance_m2)
+      .def_readwrite("prediction_rotation_variance_rad2", &IcpLocalizerConfig::prediction_rotation_variance_rad2)
+      .def_readwrite("icp", &IcpLocalizerConfig::icp);
+  bindings::addConfigYaml(lc);
+
+  py::enum_<LocalizationStatus>(m, "LocalizationStatus")
+      .value("OK", LocalizationStatus::Ok)
+      .value("LOW_CONFIDENCE", LocalizationStatus::LowConfidence)
+      .value("LOST", LocalizationStatus::Lost)
+      .value("NOT_INITIALIZED", LocalizationStatus::NotInitialized);
+
+  py::class_<LocalizationResult>(m, "LocalizationResult", "Outcome of IcpLocalizer.update.")
+      .def_readonly("status", &LocalizationResult::status)
+      .def_property_readonly("status_name", [](const LocalizationResult& r) { return std::string(localizationStatusName(r.status)); })
+      .def_readonly("pose", &LocalizationResult::pose)
+      .def_readonly("covariance", &LocalizationResult::covariance)
+      .def_readonly("prediction", &LocalizationResult::prediction)
+      .def_readonly("icp", &LocalizationResult::icp)
+      .def_readonly("scan_points_used", &LocalizationResult::scan_points_used)
+      .def_readonly("consecutive_failures", &LocalizationResult::consecutive_failures)
+      .def_readonly("time_ms", &LocalizationResult::time_ms)
+      .def("ok", &LocalizationResult::ok);
+
+  py::class_<IcpLocalizer>(m, "IcpLocalizer", "Scan-to-map localization with health checks (paper Sec. 5).")
+      .def(py::init([](std::shared_ptr<VoxelMap> map, const IcpLocalizerConfig& c) { return IcpLocalizer(std::move(map), c); }), py::arg("map"),
+           py::arg("config") = IcpLocalizerConfig())
+      .def_property_readonly("config", &IcpLocalizer::config)
+      .def("initialize", &IcpLocalizer::initialize, py::arg("pose"), py::arg("time_s"),
+           py::arg("odometry_pose") = std::optional<Pose3>())
+      .def_property_readonly("initialized", &IcpLocalizer::initialized)
+      .def_property_readonly("pose", &IcpLocalizer::pose)
+      .def("update", [](IcpLocalizer& l, const PointCloud& scan, double t, const std::optional<Pose3>& odo) {
+             py::gil_scoped_release release;
+             return l.update(scan, t, odo); },
+           py::arg("scan"), py::arg("time_s"), py::arg("odometry_pose") = std::optional<Pose3>());
+
+  // Re-localization.
+  py::class_<RelocalizerConfig> rc(m, "RelocalizerConfig", "Candidate grid, coarse and fine levels of the Relocalizer.");
+  rc.def(py::init<>())
+      .def_readwrite("search_radius_m", &RelocalizerConfig::search_radius_m)
+      .def_readwrite("grid_step_m", &RelocalizerConfig::grid_step_m)
+      .def_readwrite("yaw_steps", &RelocalizerConfig::yaw_steps)
+      .def_readwrite("coarse_voxel_size_m", &RelocalizerConfig::coarse_voxel_size_m)
+      .def_readwrite("max_scan_points", &RelocalizerConfig::max_scan_points)
+      .def_readwrite("score_distance_m", &RelocalizerConfig::score_distance_m)
+      .def_readwrite("coarse_candidates", &RelocalizerConfig::coarse_candidates)
+      .def_readwrite("fine_candidates", &RelocalizerConfig::fine_candidates)
+      .def_readwrite("fine_voxel_size_m", &RelocalizerConfig::fine_voxel_size_m)
+      .def_readwrite("fine_max_scan_points", &RelocalizerConfig::fine_max_scan_points)
+      .def_readwrite("min_range_m", &RelocalizerConfig::min_range_m)
+      .def_readwrite("max_range_m", &RelocalizerConfig::max_range_m)
+      .def_readwrite("min_inlier_ratio", &RelocalizerConfig::min_inlier_ratio)
+      .def_readwrite("min_structure_ratio", &RelocalizerConfig::min_structure_ratio)
+      .def_readwrite("min_ambiguity_margin", &RelocalizerConfig::min_ambiguity_margin);
+  bindings::addConfigYaml(rc);
+
+  py::enum_<RelocalizationStatus>(m, "RelocalizationStatus")
+      .value("OK", RelocalizationStatus::Ok)
+      .value("AMBIGUOUS", RelocalizationStatus::Ambiguous)
+      .value("FAILED", RelocalizationStatus::Failed)
+      .value("INVALID_INPUT", RelocalizationStatus::InvalidInput);
+
+  py::class_<RelocalizationResult>(m, "RelocalizationResult", "Outcome of Relocalizer.relocalize.")
+      .def_readonly("status", &RelocalizationResult::status)
+      .def_property_readonly("status_name", [](const RelocalizationResult& r) { return std::string(relocalizationStatusName(r.status)); })
+      .def_readonly("pose", &RelocalizationResult::pose)
+      .def_readonly("icp", &RelocalizationResult::icp)
+      .def_readonly("candidates_scored", &RelocalizationResult::candidates_scored)
+      .def_readonly("best_score", &RelocalizationResult::best_score)
+      .def_readonly("runner_up_inlier_ratio", &RelocalizationResult::runner_up_inlier_ratio)
+      .def_readonly("structure_ratio", &RelocalizationResult::structure_ratio)
+      .def_readonly("time_ms", &RelocalizationResult::time_ms)
+      .def("ok", &RelocalizationResult::ok);
+
+  py::class_<Relocalizer>(m, "Relocalizer", "Re-localization from a coarse pose by a candidate search + coarse/fine ICP.")
+      .def(py::init([](std::shared_ptr<VoxelMap> map, const RelocalizerConfig& c) { return Relocalizer(std::move(map), c); }), py::arg("map"),
+           py::arg("config") = RelocalizerConfig())
+      .def_property_readonly("config", &Relocalizer::config)
+      .def("relocalize", [](const Relocalizer& r, const PointCloud& scan, const Pose3& guess) {
+             py::gil_scoped_release release;
+             return r.relocalize(scan, guess); },
+           py::arg("scan"), py::arg("coarse_guess"));
 }
