@@ -4,7 +4,11 @@ the simulator's ground truth (the foundation issue's targets).
 Definitions (docs/benchmarks.md repeats them):
 - ground cells: the true surface over the whole cell is ground (bushes stand on ground
   and count as ground); cells that touch a trunk, stump, log or rock cell (8-neighbourhood)
-  are left out because part of their footprint is the object.
+  are left out because part of their footprint is the object, and so are cells whose square
+  a stem covers partly near the ground: the true stem (its tapered, flared, leaning cones)
+  between the terrain and STEM_CONTACT_HEIGHT_M. The "trunk" class of the truth grid is the
+  breast-height cross-section, which misses up to ~0.13 m of a stem's base (lean up to 4 deg,
+  butt flare +15 %), so the 8-neighbourhood alone leaves cells under a stem base as "ground".
 - with ground returns: at least one simulated return of class "ground" fell in the cell.
 - trunk cells: cells whose centre lies in the cross-section of a trunk with DBH >= 0.2 m.
 - open flat ground: ground cells without bush, at least 0.6 m from any object cell, where
@@ -18,6 +22,9 @@ import numpy as np
 
 SURFACE_GROUND = 0
 SURFACE_TRUNK = 1
+# Height above the terrain up to which a stem covering part of a cell makes that cell a stem
+# cell rather than ground: the butt, where the stem meets the ground (flare included).
+STEM_CONTACT_HEIGHT_M = 0.5
 
 TARGETS = {
     "ground_rmse_m": 0.05,
@@ -41,6 +48,38 @@ def _dilate(mask, radius_cells):
     return out
 
 
+def stem_contact_mask(grid_geometry, trees, max_height_m=STEM_CONTACT_HEIGHT_M, step_m=0.05):
+    """Cells (on the truth grid, x/y from 0) whose square the true stem covers at least partly
+    between the terrain and max_height_m above it. Each stem is a chain of cones along
+    `stem_axis` with radii `stem_radius_m`; the cross-section at height h is taken as a circle
+    of the major semi-axis r(1 + e) (conservative by up to 8 %)."""
+    res = grid_geometry.resolution
+    nx, ny = grid_geometry.cells_x, grid_geometry.cells_y
+    x0, y0 = grid_geometry.min_corner[0], grid_geometry.min_corner[1]
+    mask = np.zeros((ny, nx), dtype=bool)
+    heights = np.arange(0.0, max_height_m + 1e-9, step_m)
+    for t in trees:
+        axis = np.asarray(t.stem_axis, dtype=np.float64)
+        radius = np.asarray(t.stem_radius_m, dtype=np.float64) * (1.0 + t.ellipticity)
+        z_rel = axis[:, 2] - t.base_z
+        for h in heights:
+            cx, cy = np.interp(h, z_rel, axis[:, 0]), np.interp(h, z_rel, axis[:, 1])
+            r = np.interp(h, z_rel, radius)
+            ix0 = max(0, int(np.floor((cx - r - x0) / res)))
+            ix1 = min(nx - 1, int(np.floor((cx + r - x0) / res)))
+            iy0 = max(0, int(np.floor((cy - r - y0) / res)))
+            iy1 = min(ny - 1, int(np.floor((cy + r - y0) / res)))
+            if ix0 > ix1 or iy0 > iy1:
+                continue
+            xs = x0 + np.arange(ix0, ix1 + 1) * res
+            ys = y0 + np.arange(iy0, iy1 + 1) * res
+            # Distance from the circle centre to each cell square.
+            dx = np.maximum(0.0, np.maximum(xs - cx, cx - (xs + res)))
+            dy = np.maximum(0.0, np.maximum(ys - cy, cy - (ys + res)))
+            mask[iy0:iy1 + 1, ix0:ix1 + 1] |= (dx[None, :] ** 2 + dy[:, None] ** 2) < r * r
+    return mask
+
+
 def ground_return_counts(grid, cloud, surface_class):
     """Per-cell count of points whose simulated class is ground, on the grid of `grid`."""
     xyz = np.asarray(cloud.xyz) + np.asarray(cloud.origin)[None, :] - np.asarray(grid.geo_origin)[None, :]
@@ -54,8 +93,11 @@ def ground_return_counts(grid, cloud, surface_class):
     return counts
 
 
-def evaluate_map(grid, truth, ground_counts):
-    """Compares a mapped GridMap with the simulator's ground-truth map of the same geometry."""
+def evaluate_map(grid, truth, ground_counts, stem_contact=None):
+    """Compares a mapped GridMap with the simulator's ground-truth map of the same geometry.
+    `stem_contact` (stem_contact_mask of the world's trees) removes cells that a stem base
+    covers partly from the ground cells; without it only the 8-neighbourhood of the
+    breast-height trunk cells is removed (session 1's definition, reported for comparison)."""
     # Compare in source coordinates: a cloud read from LAS is re-centred (geo_origin).
     grid_min = np.asarray(grid.min_corner) + np.asarray(grid.geo_origin)[:2]
     truth_min = np.asarray(truth.min_corner) + np.asarray(truth.geo_origin)[:2]
@@ -71,6 +113,8 @@ def evaluate_map(grid, truth, ground_counts):
     occupancy = np.asarray(grid["occupancy"])
 
     ground = (cls == SURFACE_GROUND) & ~_dilate(objects, 1)
+    if stem_contact is not None:
+        ground &= ~np.asarray(stem_contact, dtype=bool)
     with_returns = ground & (ground_counts > 0) & np.isfinite(elevation)
     err = elevation[with_returns] - true_z[with_returns]
     abs_err = np.abs(err)
@@ -132,7 +176,16 @@ def simulate_and_evaluate(seed=1, size_m=(30.0, 30.0), density=0.14, layout="all
     config.elevation.bounds_m = [0.0, 0.0, forest.size_x_m - eps, forest.size_y_m - eps]
     result = mapping.MapPipeline(config).run(run.cloud)
     truth = world.ground_truth_map(resolution_m)
-    scores = evaluate_map(result.map, truth, ground_return_counts(result.map, run.cloud, run.surface_class))
+    counts = ground_return_counts(result.map, run.cloud, run.surface_class)
+    scores = evaluate_map(result.map, truth, counts, stem_contact_mask(truth, world.trees))
+    # Session 1's ground mask (no stem-base contact test), for comparison.
+    old = evaluate_map(result.map, truth, counts)
+    scores["ground_rmse_m_neighbourhood_mask"] = old["ground_rmse_m"]
+    scores["ground_outlier_fraction_neighbourhood_mask"] = old["ground_outlier_fraction"]
+    scores["ground_cells_with_returns_neighbourhood_mask"] = old["ground_cells_with_returns"]
+    rep = result.elevation
+    scores.update({"stems_fitted": int(rep.stems_fitted), "stem_groups": int(rep.stem_groups),
+                   "stem_cells": int(rep.stem_cells), "stem_side_cells": int(rep.stem_side_cells)})
     scores.update({
         "seed": seed, "density_trees_per_m2": density, "layout": layout, "clutter": clutter,
         "trees": len(world.trees), "points": len(run.cloud), "simulation_s": t_sim,
