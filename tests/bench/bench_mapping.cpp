@@ -146,13 +146,15 @@ void printJson(const std::string& mode, std::uint64_t points, double write_s, co
       " \"write_file_s\": %.3f, \"read_s\": %.3f, \"bucket_s\": %.3f, \"filter_s\": %.3f, \"cluster_s\": %.3f,\n"
       " \"repair_s\": %.3f, \"total_s\": %.3f, \"points_after_downsampling\": %llu, \"points_after_filtering\": %llu,\n"
       " \"cells_with_data\": %llu, \"floating_cells\": %llu, \"supported_cells\": %llu, \"repaired_cells\": %llu,\n"
+      " \"stem_s\": %.3f, \"stems_fitted\": %llu,\n"
       " \"peak_memory_estimate_mb\": %.1f, \"peak_rss_mb\": %.1f, \"process_cpu_s\": %.2f}\n",
       mode.c_str(), static_cast<unsigned long long>(points), static_cast<unsigned long long>(r.cells), m.cellsX(),
       m.cellsY(), r.threads, write_s, r.read_s, r.bucket_s, r.filter_s, r.cluster_s, r.repair_s, r.total_s,
       static_cast<unsigned long long>(r.points_after_downsampling),
       static_cast<unsigned long long>(r.points_after_filtering), static_cast<unsigned long long>(r.cells_with_data),
       static_cast<unsigned long long>(r.floating_cells), static_cast<unsigned long long>(r.supported_cells),
-      static_cast<unsigned long long>(r.repaired_cells), static_cast<double>(r.peak_memory_bytes) / 1048576.0,
+      static_cast<unsigned long long>(r.repaired_cells), r.stem_s, static_cast<unsigned long long>(r.stems_fitted),
+      static_cast<double>(r.peak_memory_bytes) / 1048576.0,
       peakRssMb(), cpuSeconds());
 }
 
