@@ -1,0 +1,390 @@
+"""The simulated harvesting mission behind ``sylva demo`` and the Python examples: a stand,
+its map, the target trees, the MuJoCo machine, and sylva.mission.HarvestMission on it, with
+faults injected in the simulator on cue and everything recorded for the report.
+
+Mission scripting in a few lines::
+
+    from sylva import demo_mission as dm
+    world = dm.make_world(seed=1, trees_per_m2=0.14)
+    grid, cloud = dm.map_world(world)
+    targets = dm.select_targets(world, dm.detect_trees(cloud), count=2)
+    result = dm.run_mission(world, grid, targets, out_dir="out/mission")
+"""
+import json
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+#: Fault kinds the demo can inject (``--fault KIND[:TREE_INDEX]``).
+FAULT_KINDS = ("obstacle", "missed_tree", "arm_stall", "localization_dropout", "localization_jump")
+
+
+def say(message, stream=None):
+    stream = stream or sys.stderr
+    stream.write("sylva demo: " + message + "\n")
+    stream.flush()
+
+
+# ---- stand, map, detection, selection --------------------------------------------------------
+
+def make_world(seed=1, trees_per_m2=0.14, layout="alley", size_m=40.0, clutter="medium"):
+    from . import sim
+
+    forest = sim.ForestConfig()
+    forest.size_x_m = forest.size_y_m = float(size_m)
+    forest.density_trees_per_m2 = float(trees_per_m2)
+    forest.layout = layout
+    forest.seed = int(seed)
+    forest.apply_clutter_level(clutter)
+    return sim.ForestWorld.generate(forest)
+
+
+def map_world(world, seed=1, resolution_m=0.1, config=None, progress=None):
+    """Handheld mapping walk + map pipeline, in the world (= map) frame. Returns (map, walk run)."""
+    from . import mapping, sim
+    from .mapping_job import load_pipeline_config
+
+    walk = sim.HandheldWalkConfig()
+    walk.seed = int(seed)
+    run = sim.simulate_handheld_walk(world, walk)
+    cfg = config or load_pipeline_config(None, resolution_m)
+    size = world.config
+    eps = 1e-6
+    cfg.elevation.bounds_m = [0.0, 0.0, size.size_x_m - eps, size.size_y_m - eps]
+    result = mapping.MapPipeline(cfg).run(run.cloud, None, progress) if progress else mapping.MapPipeline(cfg).run(run.cloud)
+    return result, run
+
+
+def detect_trees(cloud):
+    """Whole-stand tree detection on the mapping cloud: list of dicts x, y, dbh_m, score."""
+    from . import perception
+
+    r = perception.StandDetector().detect(cloud)
+    a = r.arrays()
+    out = []
+    for p, d, s in zip(np.asarray(a["positions"]), np.asarray(a["dbh_m"]), np.asarray(a["score"])):
+        out.append({"x": float(p[0]), "y": float(p[1]), "dbh_m": float(d), "score": float(s)})
+    return out
+
+
+def alley_frame(world):
+    """(point, unit direction, width) of the forest alley (for layout 'alley'; the stand's
+    x axis through its centre otherwise)."""
+    cfg = world.config
+    if cfg.layout == "alley":
+        return np.asarray(world.alley_point(), float), np.asarray(world.alley_direction(), float), cfg.alley_width_m
+    return np.array([cfg.size_x_m / 2, cfg.size_y_m / 2]), np.array([1.0, 0.0]), 4.0
+
+
+def select_targets(world, detections, count=5, min_dbh_m=0.15, max_dbh_m=0.5, min_spacing_m=5.0, start_clear_m=9.0):
+    """The expert's choice for the demo: `count` detected trees standing at the alley edge
+    (reachable from the alley), spread along it, beyond the start area. Returns dicts id, x,
+    y, dbh_m, true_id (nearest true tree) in driving order."""
+    p0, d, width = alley_frame(world)
+    n = np.array([-d[1], d[0]])
+    half = 0.5 * float(world.config.size_x_m)
+    cands = []
+    for det in detections:
+        v = np.array([det["x"], det["y"]]) - p0
+        along, across = float(v @ d), float(v @ n)
+        dbh = det["dbh_m"]
+        if not (np.isfinite(dbh) and min_dbh_m <= dbh <= max_dbh_m):
+            continue
+        if not (0.5 * width + 0.1 <= abs(across) <= 0.5 * width + 2.0):
+            continue
+        if not (-half + start_clear_m <= along <= half - 5.0):
+            continue
+        cands.append((along, det))
+    cands.sort(key=lambda c: c[0])
+    picked = []
+    for along, det in cands:
+        if all(abs(along - a) >= min_spacing_m for a, _ in picked):
+            picked.append((along, det))
+    if len(picked) > count:  # spread evenly over the alley
+        idx = np.linspace(0, len(picked) - 1, count).round().astype(int)
+        picked = [picked[i] for i in sorted(set(idx))]
+    truth = world.trees
+    out = []
+    for i, (_, det) in enumerate(picked[:count]):
+        best = min(truth, key=lambda t: (t.position[0] - det["x"]) ** 2 + (t.position[1] - det["y"]) ** 2)
+        out.append({"id": "t{}".format(i + 1), "x": det["x"], "y": det["y"], "dbh_m": det["dbh_m"],
+                    "true_id": int(best.id),
+                    "true_offset_m": float(math.hypot(best.position[0] - det["x"], best.position[1] - det["y"]))})
+    return out
+
+
+def start_pose(world, start_along_m=4.0):
+    """The machine starts in the alley, `start_along_m` from the stand edge, facing along it."""
+    p0, d, _ = alley_frame(world)
+    half = 0.5 * float(world.config.size_x_m)
+    p = p0 + d * (-half + start_along_m)
+    return float(p[0]), float(p[1]), float(math.atan2(d[1], d[0]))
+
+
+def load_targets(path):
+    """A tree list file (CSV / GeoJSON, sylva.mission.load_tree_list) as target dicts."""
+    from . import mission
+
+    return [{"id": t.id, "x": float(t.position_m[0]), "y": float(t.position_m[1]), "dbh_m": float(t.dbh_m),
+             "true_id": -1, "true_offset_m": float("nan")} for t in mission.load_tree_list(path)]
+
+
+# ---- faults ----------------------------------------------------------------------------------
+
+def parse_fault(spec, n_trees):
+    """'kind' or 'kind:tree_index' (0-based, default 0) -> (kind, index)."""
+    kind, _, idx = spec.partition(":")
+    if kind not in FAULT_KINDS:
+        raise ValueError("--fault {!r}: unknown kind (one of {})".format(spec, ", ".join(FAULT_KINDS)))
+    try:
+        i = int(idx) if idx else 0
+    except ValueError:
+        raise ValueError("--fault {!r}: tree index must be an integer".format(spec))
+    if not 0 <= i < n_trees:
+        raise ValueError("--fault {!r}: tree index {} outside the {} selected trees".format(spec, i, n_trees))
+    return kind, i
+
+
+class FaultDirector:
+    """Injects the requested faults into the simulated machine when the mission reaches the
+    tree they are meant for, and records what it did."""
+
+    def __init__(self, simm, targets, specs, say_fn):
+        from . import sim
+
+        self.sim_mod = sim
+        self.simm = simm
+        self.targets = targets
+        self.plan = [parse_fault(s, len(targets)) for s in specs]
+        self.say = say_fn
+        self.injected = []  # dicts: kind, tree, fault_id, ...
+        self._obstacles = {}
+        self._done = set()  # (kind, tree index) already injected
+        for kind, i in self.plan:
+            if kind == "missed_tree":
+                self._done.add((kind, i))
+                t = targets[i]
+                if t.get("true_id", -1) < 0:
+                    raise ValueError("--fault missed_tree needs the true tree (simulated stand)")
+                self._inject(sim.SimFault("hidden_tree", tree_id=int(t["true_id"]),
+                                          label="tree {} hidden from the LiDARs".format(t["id"])), t["id"])
+
+    def _inject(self, fault, tree, **extra):
+        fid = self.simm.inject_fault(fault)
+        rec = {"kind": fault.kind_name, "tree": tree, "fault_id": fid, "label": fault.label,
+               "start_s": fault.start_s, "duration_s": fault.duration_s if math.isfinite(fault.duration_s) else None}
+        rec.update(extra)
+        self.injected.append(rec)
+        self.say("    FAULT injected: {} ({})".format(fault.kind_name, fault.label))
+        return fid
+
+    def on_event(self, e):
+        idx = {t["id"]: i for i, t in enumerate(self.targets)}.get(e.tree)
+        if idx is None:
+            return
+        now = e.time_s
+        for kind, i in self.plan:
+            if i != idx or (kind, i) in self._done:
+                continue
+            S = self.sim_mod.SimFault
+            due = (e.task == "grab_tree" if kind == "arm_stall" else e.task == "follow_path") and e.event == "started"
+            if due:
+                self._done.add((kind, i))
+            if kind == "obstacle" and e.task == "follow_path" and e.event == "started":
+                pos = self._obstacle_position(self.targets[i])
+                self._obstacles[e.tree] = self._inject(
+                    S("obstacle", start_s=now, position_m=pos, radius_m=0.45, height_m=1.2,
+                      label="obstacle on the way to {}".format(e.tree)), e.tree, position_m=[float(pos[0]), float(pos[1])],
+                    radius_m=0.45)
+            elif kind == "arm_stall" and e.task == "grab_tree" and e.event == "started":
+                self._inject(S("arm_stall", start_s=now, duration_s=8.0, arm_joint=-1,
+                               label="arm stalls for 8 s while reaching for {}".format(e.tree)), e.tree)
+            elif kind == "localization_dropout" and e.task == "follow_path" and e.event == "started":
+                self._inject(S("localization_dropout", start_s=now + 2.0, duration_s=8.0,
+                               label="localization drops out for 8 s driving to {}".format(e.tree)), e.tree)
+            elif kind == "localization_jump" and e.task == "follow_path" and e.event == "started":
+                self._inject(S("localization_jump", start_s=now + 2.0, duration_s=8.0, jump=np.array([2.5, 0.0, 0.0]),
+                               label="localization jumps 2.5 m driving to {}".format(e.tree)), e.tree)
+        # The obstacle goes away with its tree (it blocks that approach only).
+        if e.event in ("tree_grabbed", "tree_skipped") and e.tree in self._obstacles:
+            self.simm.clear_fault(self._obstacles.pop(e.tree))
+
+    def _obstacle_position(self, target):
+        st = self.simm.state()
+        p = np.array([st["pose"].x, st["pose"].y])
+        t = np.array([target["x"], target["y"]])
+        v = t - p
+        dist = float(np.linalg.norm(v))
+        # At least 4.5 m ahead of the base origin: clear of the chassis front (2.2 m) and the
+        # folded arm, so the obstacle appears in free space, never inside the machine.
+        if dist < 7.5:
+            yaw = st["pose"].yaw_rad
+            return p + 4.5 * np.array([math.cos(yaw), math.sin(yaw)])
+        return p + v / dist * min(max(4.5, 0.55 * dist), dist - 3.0)
+
+
+# ---- the mission -----------------------------------------------------------------------------
+
+def _event_dict(e):
+    return {"t": e.time_s, "tree": e.tree, "task": e.task, "event": e.event, "detail": e.detail,
+            "duration_s": e.duration_s, "values": dict(e.values)}
+
+
+def mission_config(planning_time_s=1.0, seed=1, follow_timeout_s=90.0):
+    from . import mission
+
+    c = mission.HarvestMissionConfig()
+    c.planner.time_budget_s = float(planning_time_s)  # the alley is narrow but short; see docs/bench/mission_demo.md
+    c.planner.seed = int(seed)
+    c.follower.timeout_s = float(follow_timeout_s)    # a blocked path fails in bounded time
+    return c
+
+
+def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_after_trees=None, seed=1,
+                config=None, sample_every=20, say_fn=None, max_machine_time_s=3600.0):
+    """Runs HarvestMission on the MuJoCo machine (through the state estimator) and returns a
+    dict with the outcomes, events, trajectories, arm samples and timings. The mission log
+    goes to out_dir/mission_log.jsonl; `resume` continues the mission of that log (finished
+    trees are not redone); `stop_after_trees` interrupts the run after that many tree
+    outcomes (a crash, for the restart test)."""
+    from . import mission, sim
+
+    say_fn = say_fn or say
+    os.makedirs(out_dir, exist_ok=True)
+    log_path = os.path.join(out_dir, "mission_log.jsonl")
+    if not resume and os.path.exists(log_path):
+        os.remove(log_path)
+    x, y, yaw = start_pose(world)
+    mc = sim.SimulatedMachineConfig()
+    mc.start_x_m, mc.start_y_m, mc.start_yaw_rad = x, y, yaw
+    mc.seed = int(seed)
+    simm = sim.SimulatedMachine(mc, world)
+    machine = mission.EstimatingMachine(simm)
+    cfg = config or mission_config(seed=seed)
+    cfg.log_path = log_path
+    if resume:
+        if not os.path.exists(log_path):
+            raise OSError("--resume: no mission log {} to resume from".format(log_path))
+        cfg.resume_log = log_path
+    trees = [mission.TargetTree(t["id"], t["x"], t["y"], t.get("dbh_m", float("nan"))) for t in targets]
+    hm = mission.HarvestMission(machine, grid, trees, cfg)
+    director = FaultDirector(simm, targets, faults, say_fn)
+    events, outcomes_seen = [], [0]
+    t_wall = time.monotonic()
+
+    def on_event(e):
+        events.append(_event_dict(e))
+        if e.event in ("succeeded", "failed"):
+            say_fn("  [{:7.1f} s] {:>4s} {:<14s} {:<9s} {}".format(e.time_s, e.tree, e.task, e.event,
+                                                                   e.detail if e.event == "failed" else ""))
+        elif e.task in ("mission", "tree") or e.event.startswith("tree_"):
+            say_fn("  [{:7.1f} s] {:>4s} {} {}".format(e.time_s, e.tree, e.event, e.detail))
+        if e.event in ("tree_grabbed", "tree_skipped"):
+            outcomes_seen[0] += 1
+        director.on_event(e)
+
+    hm.subscribe(on_event)
+    traj, arm = [], []
+    running = {mission.MissionStatus.IDLE, mission.MissionStatus.RUNNING}
+    ticks = 0
+    interrupted = False
+    while hm.status in running and hm.machine_time_s < max_machine_time_s:
+        hm.tick()
+        ticks += 1
+        if ticks % sample_every == 0:
+            p = simm.true_pose()
+            st = simm.state()
+            a = st["arm"]
+            traj.append([st["time_s"], p.translation[0], p.translation[1], st["pose"].x, st["pose"].y])
+            arm.append([st["time_s"], a["boom_rad"], a["dipper_rad"], a["telescope_m"], st["cabin_yaw_rad"],
+                        a["gripper_opening"]])
+        if stop_after_trees is not None and outcomes_seen[0] >= stop_after_trees:
+            interrupted = True
+            say_fn("  interrupted after {} tree(s) (restart with --resume)".format(outcomes_seen[0]))
+            break
+    wall_s = time.monotonic() - t_wall
+    est = machine.estimate
+    outcomes = hm.outcomes()
+    return {
+        "status": str(hm.status).split(".")[-1].lower() if not interrupted else "interrupted",
+        "outcomes": outcomes,
+        "events": events,
+        "log_path": log_path,
+        "trajectory": np.asarray(traj, float).reshape(-1, 5),
+        "arm": np.asarray(arm, float).reshape(-1, 6),
+        "faults": director.injected,
+        "fault_events": [e.to_dict() for e in simm.fault_events()],
+        "machine_time_s": hm.machine_time_s,
+        "wall_time_s": wall_s,
+        "ticks": ticks,
+        "start_pose": [x, y, yaw],
+        "localization": {"status": est["localization"], "fixes_accepted": est["fixes_accepted"],
+                         "fixes_rejected": est["fixes_rejected"]},
+    }
+
+
+def arm_phases(events):
+    """(t0, t1, label) of the arm tasks for the arm picture."""
+    out = []
+    for e in events:
+        if e["task"] in ("grab_tree", "retract_arm", "scan_tree", "release_tree") and e["event"] in ("succeeded", "failed"):
+            out.append((e["t"] - e["duration_s"], e["t"], "{} {}".format(e["tree"], e["task"])))
+    return out
+
+
+def summarize(result, targets, extra=None):
+    """summary.json content for a mission result."""
+    per_tree = []
+    by_id = {t["id"]: t for t in targets}
+    for o in result["outcomes"]:
+        t = by_id.get(o["tree_id"], {})
+        per_tree.append({
+            "id": o["tree_id"], "x_m": o["x_m"], "y_m": o["y_m"], "status": o["status"], "reason": o["reason"],
+            "detail": o["detail"], "machine_time_s": o["machine_time_s"], "compute_time_s": o["compute_time_s"],
+            "plan_attempts": o["plan_attempts"], "drive_attempts": o["drive_attempts"],
+            "arm_attempts": o["arm_attempts"], "detected": o["detected"],
+            "grasp_error_m": None if not math.isfinite(o["grasp_error_m"]) else o["grasp_error_m"],
+            "true_tree_id": t.get("true_id"),
+        })
+    grabbed = [p for p in per_tree if p["status"] in ("grabbed", "grabbed_blind")]
+    worked = [p for p in per_tree if p["status"] != "pending" and p["machine_time_s"] > 0]
+    s = {
+        "mission_status": result["status"],
+        "trees_selected": len(targets),
+        "trees_grabbed": len(grabbed),
+        "trees_grabbed_blind": sum(p["status"] == "grabbed_blind" for p in per_tree),
+        "trees_skipped": sum(p["status"] == "skipped" for p in per_tree),
+        "trees_pending": sum(p["status"] == "pending" for p in per_tree),
+        "trees": per_tree,
+        "times": {
+            "mission_machine_time_s": result["machine_time_s"],
+            "mission_wall_time_s": result["wall_time_s"],
+            "control_cycles": result["ticks"],
+            "mean_machine_time_per_tree_s": float(np.mean([p["machine_time_s"] for p in worked])) if worked else None,
+            "mean_compute_time_per_tree_s": float(np.mean([p["compute_time_s"] for p in worked])) if worked else None,
+            "max_compute_time_per_tree_s": float(np.max([p["compute_time_s"] for p in worked])) if worked else None,
+        },
+        "faults_injected": result["faults"],
+        "fault_events": result["fault_events"],
+        "localization": result["localization"],
+        "mission_log": os.path.basename(result["log_path"]),
+    }
+    if extra:
+        s.update(extra)
+    return s
+
+
+def write_json(path, data):
+    def default(o):
+        if isinstance(o, (np.floating, np.integer)):
+            return o.item()
+        if isinstance(o, np.ndarray):
+            return o.tolist()
+        return str(o)
+
+    with open(path, "w") as f:
+        json.dump(data, f, indent=2, default=default)
+        f.write("\n")
