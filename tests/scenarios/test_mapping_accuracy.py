@@ -3,16 +3,16 @@ issue's accuracy targets against the simulator's ground truth (0.1 m cells):
 ground RMSE <= 0.05 m where cells hold ground returns, <= 1% of those off by > 0.25 m,
 >= 99% of trunk cells (DBH >= 0.2 m) obstacles, >= 98% of open flat ground free.
 
-Three targets are met and asserted as stated. The RMSE target is NOT met yet (0.09-0.13 m
-on these stands, dominated by ~0.5% of cells beside stems that take the bark height; see
-docs/benchmarks.md): it is asserted at an interim bound so that regressions fail, and the
+Three targets are met and asserted as stated. The RMSE target is NOT met yet (session 2, with
+stem circle fits: 0.084 m seed 3, 0.058 m seed 4; session 1: 0.125 / 0.086; see
+docs/bench/mapping.md): it is asserted at an interim bound so that regressions fail, and the
 foundation issue stays open until it holds at 0.05 m.
 """
 import pytest
 
 from sylva.evaluation.mapping import TARGETS, simulate_and_evaluate
 
-INTERIM_GROUND_RMSE_M = 0.15          # issue target: TARGETS["ground_rmse_m"] = 0.05
+INTERIM_GROUND_RMSE_M = 0.10          # issue target 0.05; measured 0.084 (seed 3) / 0.058 (seed 4) with stem fits
 INTERIM_NO_RETURN_OFF_FRACTION = 0.02  # unrepaired no-return cells off by > 0.25 m
 
 
