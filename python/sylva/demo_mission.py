@@ -237,7 +237,7 @@ def mission_config(planning_time_s=1.0, seed=1, follow_timeout_s=90.0):
     from . import mission
 
     c = mission.HarvestMissionConfig()
-    c.planner.time_budget_s = float(planning_time_s)  # the alley is narrow but short; see docs/bench/mission_demo.md
+    c.planner.time_budget_s = float(planning_time_s)  # the alley is narrow but short; see docs/benchmarks.md
     c.planner.seed = int(seed)
     c.follower.timeout_s = float(follow_timeout_s)    # a blocked path fails in bounded time
     return c

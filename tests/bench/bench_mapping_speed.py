@@ -32,7 +32,7 @@ def main():
         print(json.dumps({"error": "bench_mapping not built in {} (cmake --build {} --target bench_mapping)"
                           .format(args.build, args.build)}))
         return 1
-    out = {"machine": {"cpus": os.cpu_count(), "note": "see docs/bench/mapping.md"}, "runs": []}
+    out = {"machine": {"cpus": os.cpu_count(), "note": "see docs/benchmarks.md"}, "runs": []}
     ok = True
     for n in args.points:
         load_before = os.getloadavg()

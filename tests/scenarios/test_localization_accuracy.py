@@ -2,7 +2,7 @@
 rear ~180 deg view, drifting odometry) in a prior map from a simulated handheld walk and
 check issue #8's accuracy against the simulator's ground truth, every scan accepted.
 The issue's targets (mean <= 0.05 m, max <= 0.20 m) are NOT met yet: the C++ drive test
-measured 0.073 / 0.21 m, mostly vertical error (docs/bench/localization.md), so this
+measured 0.073 / 0.21 m, mostly vertical error (docs/benchmarks.md), so this
 asserts interim bounds that catch regressions. Kept short (< 30 s on 2 cores); the full
 150-250 m drives are in `sylva eval localization`.
 """

@@ -5,7 +5,7 @@ ground RMSE <= 0.05 m where cells hold ground returns, <= 1% of those off by > 0
 
 Three targets are met and asserted as stated. The RMSE target is NOT met yet (session 2, with
 stem circle fits: 0.084 m seed 3, 0.058 m seed 4; session 1: 0.125 / 0.086; see
-docs/bench/mapping.md): it is asserted at an interim bound so that regressions fail, and the
+docs/benchmarks.md): it is asserted at an interim bound so that regressions fail, and the
 foundation issue stays open until it holds at 0.05 m.
 """
 import pytest

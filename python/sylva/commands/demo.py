@@ -1,92 +1,203 @@
-"""``sylva demo -o DIR``: the main job. Generates a simulated forest stand, maps it as a
-person with a handheld scanner would, builds elevation, traversability and occupancy
-maps, scores them against the simulator's ground truth, and writes everything (LAS,
-GeoTIFF, PNG, JSON) to DIR, printing progress."""
+"""``sylva demo -o DIR``: the main job, a whole harvesting mission in the simulator.
+
+1. generate a forest-alley stand (about 0.14 trees/m^2, seeded) with ground truth;
+2. map it with the simulated handheld walk and build the maps (elevation, traversability,
+   occupancy), scored against the ground truth;
+3. detect the trees in the mapping cloud and select the targets (--trees N);
+4. drive, scan, detect and grab each target with the MuJoCo machine (sylva.mission.HarvestMission
+   through the state estimator), printing progress, with faults injected on request;
+5. write report.html (maps, planned vs driven paths, detections, arm manoeuvres, timeline),
+   mission_log.jsonl and summary.json (trees selected, grabbed, per-tree times) to DIR.
+
+--map-only stops after step 2 (the session-1 demo). --cloud/--tree-list take a real cloud
+and a tree list instead of the simulated stand (mapping and detection only: the machine
+needs a simulated world). --resume continues an interrupted mission from DIR's log.
+"""
+import argparse
 import json
 import os
-import sys
 import time
 
 import numpy as np
 
 
-def _say(message):
-    print("sylva demo: " + message, file=sys.stderr, flush=True)
+def _map_outputs(args, world, out, say):
+    from ..evaluation.mapping import evaluate_map, ground_return_counts
+    from ..mapping_job import StageProgress, load_pipeline_config, write_map_outputs
+    from .. import io
+    from ..demo_mission import map_world
+
+    say("2/5 simulating the handheld mapping walk (Ouster OS-1 64) and building the maps at {} m".format(
+        args.resolution))
+    t0 = time.monotonic()
+    config = load_pipeline_config(args.config, args.resolution)
+    result, run = map_world(world, seed=args.seed, config=config, progress=StageProgress(quiet=args.quiet))
+    cloud_path = os.path.join(out, "mapping_cloud.las")
+    io.write_point_cloud(cloud_path, run.cloud)
+    say("    {:,} points over a {:.0f} m walk, maps in {:.1f} s".format(len(run.cloud), run.walk_length_m,
+                                                                      time.monotonic() - t0))
+    truth = world.ground_truth_map(config.elevation.resolution_m)
+    scores = evaluate_map(result.map, truth, ground_return_counts(result.map, run.cloud, run.surface_class))
+    summary = write_map_outputs(result, out, config, source=os.path.abspath(cloud_path),
+                                extra_summary={"accuracy": scores}, summary_name="map_summary.json")
+    say("    ground RMSE {:.3f} m, trunk cells obstacle {:.1%}, open ground free {:.1%}".format(
+        scores["ground_rmse_m"], scores["trunk_obstacle_fraction"], scores["open_ground_free_fraction"]))
+    return result, run, scores, summary
 
 
 def _run(args):
-    from .. import io, mapping, sim
-    from ..evaluation.mapping import evaluate_map, ground_return_counts
-    from ..mapping_job import StageProgress, load_pipeline_config, write_map_outputs
+    from .. import sim
+    from .. import demo_mission as dm
     from ..plots import save_map_overview
+    from ..report import plot_arm, plot_detections, plot_paths, plot_timeline, write_report
+
+    def say(msg):
+        if not args.quiet:
+            dm.say(msg)
 
     t_start = time.monotonic()
     out = args.output
     os.makedirs(out, exist_ok=True)
+    if args.trees < 1:
+        raise ValueError("--trees must be >= 1, got {}".format(args.trees))
+    if args.cloud:
+        return _run_real(args, say)
 
-    forest = sim.ForestConfig()
-    forest.size_x_m = forest.size_y_m = float(args.size)
-    forest.density_trees_per_m2 = float(args.density)
-    forest.layout = args.scenario
-    forest.seed = int(args.seed)
-    forest.apply_clutter_level(args.clutter)
-    _say("1/4 generating a {} stand of {:.0f} x {:.0f} m at {} trees/m^2 (seed {})".format(
-        args.scenario, forest.size_x_m, forest.size_y_m, forest.density_trees_per_m2, forest.seed))
-    world = sim.ForestWorld.generate(forest)
-    forest.save(os.path.join(out, "world.yaml"))
+    say("1/5 generating a {} stand of {:.0f} x {:.0f} m at {} trees/m^2 (seed {})".format(
+        args.scenario, args.size, args.size, args.density, args.seed))
+    world = dm.make_world(args.seed, args.density, args.scenario, args.size, args.clutter)
+    world.config.save(os.path.join(out, "world.yaml"))
     with open(os.path.join(out, "ground_truth.json"), "w") as f:
         f.write(world.ground_truth_json())
-    _say("    {} trees".format(len(world.trees)))
+    say("    {} trees".format(len(world.trees)))
 
-    _say("2/4 simulating the handheld mapping walk (Ouster OS-1 64)")
-    walk = sim.HandheldWalkConfig()
-    walk.seed = int(args.seed)
+    result, run, scores, map_summary = _map_outputs(args, world, out, say)
+    grid = result.map
+    trees_truth = [(t.position[0], t.position[1]) for t in world.trees]
+    walk = np.array([[p.translation[0], p.translation[1]] for p in run.trajectory])
+    save_map_overview(grid, os.path.join(out, "maps_overview.png"), trees=trees_truth, trajectory=walk,
+                      title="{} stand, {} trees/m^2, seed {}".format(args.scenario, args.density, args.seed))
+    base = {"scenario": {"layout": args.scenario, "density_trees_per_m2": args.density, "seed": args.seed,
+                         "size_m": args.size, "clutter": args.clutter, "trees": len(world.trees)},
+            "mapping": dict(map_summary, walk_points=len(run.cloud), walk_length_m=run.walk_length_m)}
+    from .. import mission
+    if not args.map_only and not hasattr(mission, "HarvestMission"):
+        say("sylva.mission.HarvestMission is not in this build: maps only")
+        args.map_only = True
+    if args.map_only:
+        dm.write_json(os.path.join(out, "summary.json"), dict(base, total_s=time.monotonic() - t_start))
+        say("done (maps only) in {:.1f} s; see {}".format(time.monotonic() - t_start, out))
+        return 0
+
+    say("3/5 detecting trees in the mapping cloud and selecting {} targets".format(args.trees))
     t0 = time.monotonic()
-    run = sim.simulate_handheld_walk(world, walk)
-    cloud_path = os.path.join(out, "mapping_cloud.las")
-    io.write_point_cloud(cloud_path, run.cloud)
-    _say("    {:,} points over a {:.0f} m walk in {:.1f} s -> {}".format(
-        len(run.cloud), run.walk_length_m, time.monotonic() - t0, cloud_path))
+    detections = dm.detect_trees(run.cloud)
+    if args.tree_list:
+        targets = dm.load_targets(args.tree_list)[: args.trees]
+    else:
+        targets = dm.select_targets(world, detections, count=args.trees)
+    if not targets:
+        raise ValueError("no tree at the alley edge to select (try another --seed or --density)")
+    dm.write_json(os.path.join(out, "targets.json"), targets)
+    say("    {} detections in {:.1f} s; targets: {}".format(
+        len(detections), time.monotonic() - t0,
+        ", ".join("{} ({:.1f}, {:.1f})".format(t["id"], t["x"], t["y"]) for t in targets)))
+    truth_list = [{"x": t.position[0], "y": t.position[1], "dbh_m": t.dbh_m} for t in world.trees]
+    plot_detections(os.path.join(out, "detections.png"), grid, truth_list, detections, targets)
 
-    _say("3/4 building the maps at {} m".format(args.resolution))
-    config = load_pipeline_config(args.config, args.resolution)
-    eps = 1e-6
-    config.elevation.bounds_m = [0.0, 0.0, forest.size_x_m - eps, forest.size_y_m - eps]
-    result = mapping.MapPipeline(config).run_from_file(cloud_path, None, StageProgress())
+    say("4/5 running the mission on the MuJoCo machine{}{}".format(
+        " (faults: {})".format(", ".join(args.fault)) if args.fault else "", " (resuming)" if args.resume else ""))
+    cfg = dm.mission_config(planning_time_s=args.planning_time, seed=args.seed)
+    res = dm.run_mission(world, grid, targets, out, faults=args.fault, resume=args.resume,
+                         stop_after_trees=args.stop_after, seed=args.seed, config=cfg, say_fn=say)
 
-    _say("4/4 scoring against ground truth and writing outputs")
-    truth = world.ground_truth_map(config.elevation.resolution_m)
-    # The LAS round trip re-centres coordinates; evaluate with the cloud as read back.
-    scores = evaluate_map(result.map, truth, ground_return_counts(result.map, run.cloud, run.surface_class))
-    summary = write_map_outputs(result, out, config, source=os.path.abspath(cloud_path), extra_summary={
-        "scenario": {"layout": args.scenario, "density_trees_per_m2": args.density, "seed": args.seed,
-                     "size_m": args.size, "clutter": args.clutter, "trees": len(world.trees)},
-        "mapping_walk": {"points": len(run.cloud), "length_m": run.walk_length_m},
-        "accuracy": scores,
-        "total_s": time.monotonic() - t_start,
-    })
-    trajectory = np.array([[p.translation[0], p.translation[1]] for p in run.trajectory])
-    trees = [(t.position[0], t.position[1]) for t in world.trees]
-    save_map_overview(result.map, os.path.join(out, "maps_overview.png"), trees=trees, trajectory=trajectory,
-                      title="sylva demo: {} stand, {} trees/m^2, seed {}".format(args.scenario, args.density, args.seed))
-    _say("ground RMSE {:.3f} m, outliers {:.2%}, trunk cells obstacle {:.1%}, open ground free {:.1%}".format(
-        scores["ground_rmse_m"], scores["ground_outlier_fraction"], scores["trunk_obstacle_fraction"],
-        scores["open_ground_free_fraction"]))
-    _say("done in {:.1f} s; see {}/summary.json and maps_overview.png".format(summary["total_s"], out))
+    say("5/5 writing the report")
+    summary = dm.summarize(res, targets, extra=dict(base, detections=len(detections), total_s=time.monotonic() - t_start))
+    dm.write_json(os.path.join(out, "summary.json"), summary)
+    traj = res["trajectory"]
+    np.savetxt(os.path.join(out, "trajectory.csv"), traj, delimiter=",", header="time_s,x_true,y_true,x_est,y_est",
+               comments="")
+    plot_paths(os.path.join(out, "paths.png"), grid, traj[:, 1:3], planned=[], outcomes=res["outcomes"],
+               trees=targets, faults=res["faults"],
+               title="driven path (ground truth) and targets; occupancy behind")
+    plot_arm(os.path.join(out, "arm.png"), res["arm"], dm.arm_phases(res["events"]))
+    plot_timeline(os.path.join(out, "timeline.png"), res["events"], res["fault_events"])
+    pictures = [("maps_overview.png", "Maps from the handheld walk: elevation, traversability, occupancy"),
+                ("detections.png", "Trees detected in the mapping cloud, true trunks, selected targets"),
+                ("paths.png", "Driven path of the machine and the outcome per target"),
+                ("arm.png", "Arm manoeuvres: joints and gripper over machine time"),
+                ("timeline.png", "Mission timeline: tasks per tree, faults")]
+    report = write_report(out, summary, pictures, res["events"],
+                          title="sylva demo: {} stand, seed {}, {} trees".format(args.scenario, args.seed, len(targets)))
+    say("mission {}: {} of {} trees grabbed ({} skipped) in {:.0f} s machine time, {:.0f} s wall; mean "
+        "computing {:.2f} s per tree".format(summary["mission_status"], summary["trees_grabbed"],
+                                             summary["trees_selected"], summary["trees_skipped"],
+                                             res["machine_time_s"], res["wall_time_s"],
+                                             summary["times"]["mean_compute_time_per_tree_s"] or float("nan")))
+    say("done in {:.1f} s; see {} and {}/summary.json".format(time.monotonic() - t_start, report, out))
     if args.json:
-        print(json.dumps(summary, indent=2))
+        print(json.dumps(summary, indent=2, default=str))
+    return 0 if res["status"] in ("finished", "interrupted") else 4
+
+
+def _run_real(args, say):
+    """A real cloud (and optionally a tree list): maps, detections and the report; there is
+    no machine to drive in a real scan, so the mission part is not run."""
+    from .. import demo_mission as dm
+    from .. import io, mapping
+    from ..mapping_job import StageProgress, load_pipeline_config, write_map_outputs
+    from ..plots import save_map_overview
+    from ..report import plot_detections, write_report
+
+    out = args.output
+    say("1/3 reading {} and building the maps".format(args.cloud))
+    config = load_pipeline_config(args.config, args.resolution)
+    result = mapping.MapPipeline(config).run_from_file(args.cloud, None, StageProgress(quiet=args.quiet))
+    map_summary = write_map_outputs(result, out, config, source=os.path.abspath(args.cloud),
+                                    summary_name="map_summary.json")
+    save_map_overview(result.map, os.path.join(out, "maps_overview.png"), title=os.path.basename(args.cloud))
+    say("2/3 detecting trees")
+    cloud = io.read_point_cloud(args.cloud)
+    det = dm.detect_trees(cloud)
+    origin = np.asarray(cloud.origin, float)
+    targets = dm.load_targets(args.tree_list)[: args.trees] if args.tree_list else []
+    # Pictures in map coordinates: detections come in source coordinates.
+    geo = np.asarray(result.map.geo_origin, float)
+    shift = lambda d: dict(d, x=d["x"] - geo[0], y=d["y"] - geo[1])  # noqa: E731
+    plot_detections(os.path.join(out, "detections.png"), None, [], [shift(d) for d in det],
+                    [shift(t) for t in targets])
+    summary = {"mission_status": "not_run (real cloud: no simulated machine)", "trees_selected": len(targets),
+               "trees_grabbed": 0, "detections": len(det), "source": os.path.abspath(args.cloud),
+               "cloud_origin": origin.tolist(), "mapping_pipeline_s": map_summary["timings_s"]["pipeline_total"],
+               "times": {}, "trees": []}
+    dm.write_json(os.path.join(out, "summary.json"), summary)
+    say("3/3 writing the report")
+    write_report(out, summary, [("maps_overview.png", "Maps"), ("detections.png", "Detections")],
+                 title="sylva demo on " + os.path.basename(args.cloud))
     return 0
 
 
 def register(subparsers):
-    p = subparsers.add_parser("demo", help="the main job: simulate a stand, map it, write maps and a summary")
+    p = subparsers.add_parser("demo", help="the main job: a whole harvesting mission in the simulator, with a report",
+                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("-o", "--output", required=True, help="output folder")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--density", type=float, default=0.14, help="trees per m^2 (paper's test site: about 0.14)")
     p.add_argument("--scenario", choices=["alley", "unstructured", "uniform"], default="alley")
+    p.add_argument("--trees", type=int, default=5, help="number of trees to select and grab")
     p.add_argument("--size", type=float, default=40.0, help="stand size in metres (square)")
     p.add_argument("--clutter", choices=["none", "low", "medium", "high"], default="medium")
     p.add_argument("--resolution", type=float, default=0.1, help="map cell size in metres")
     p.add_argument("--config", help="YAML map pipeline config (sections elevation / traversability / occupancy)")
+    p.add_argument("--cloud", help="a real point cloud (LAS/PCD/PLY) instead of the simulated stand")
+    p.add_argument("--tree-list", help="target trees (CSV / GeoJSON) instead of the automatic selection")
+    p.add_argument("--fault", action="append", default=[], metavar="KIND[:TREE]",
+                   help="inject a fault for the TREE-th target (0-based): obstacle, missed_tree, arm_stall, "
+                        "localization_dropout, localization_jump (repeatable)")
+    p.add_argument("--resume", action="store_true", help="continue the interrupted mission of DIR/mission_log.jsonl")
+    p.add_argument("--stop-after", type=int, metavar="N", help="interrupt the mission after N tree outcomes")
+    p.add_argument("--planning-time", type=float, default=1.0, help="approach planning budget per call (s)")
+    p.add_argument("--map-only", action="store_true", help="stop after the maps (no mission)")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
     p.add_argument("--json", action="store_true", help="also print the summary as JSON")
     p.set_defaults(func=_run)

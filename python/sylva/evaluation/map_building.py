@@ -9,7 +9,7 @@ loop closures, gravity priors, pose graph), and report
 - the elevation-map RMSE (m) of the built map against the elevation map of the ground-truth
   cloud map (the same rays placed at their true poses), both made by the same
   ElevationMapper, over cells known in both.
-Definitions are repeated in docs/map_building.md; figures go to docs/bench/map_building.md.
+Definitions are repeated in docs/map_building.md; figures go to docs/benchmarks.md.
 """
 import json
 import sys

@@ -80,9 +80,12 @@ def make_forest(scenario, density, rng, size_m=50.0, resolution_m=0.1, radius_ra
     cfg.seed = int(seed if seed is not None else rng.integers(1, 2 ** 31 - 1))
     world = sim.ForestWorld.generate(cfg)
     gt = world.ground_truth_map(resolution_m)
-    occ = np.ascontiguousarray(np.asarray(gt["obstacle"], dtype=np.float32))
+    occ = np.array(gt["obstacle"], dtype=np.float32)
     ta = world.trees_arrays()
     trees = np.column_stack([ta["position"], 0.5 * ta["dbh_m"]]) if len(ta["dbh_m"]) else np.zeros((0, 3))
+    # The ground-truth layer marks cells whose centre a stem covers; thin stems can fall
+    # between cell centres, so add every cell a trunk disc overlaps.
+    rasterize_trunks(occ, trees, resolution_m)
     c = size_m / 2.0
     info = {"forest": "sim", "forest_seed": cfg.seed}
     if scenario == "alley":
@@ -115,18 +118,26 @@ def make_circle_forest(scenario, density, rng, size_m=50.0, resolution_m=0.1, ra
         start = (c, c, float(rng.uniform(-math.pi, math.pi)))
     else:
         raise ValueError("unknown scenario '{}' (alley or unstructured)".format(scenario))
-    # Keep the start footprint's surroundings inside the map for the alley start.
     nx = ny = int(round(size_m / resolution_m))
     occ = np.zeros((ny, nx), dtype=np.float32)
-    cx = (np.arange(nx) + 0.5) * resolution_m
-    cy = (np.arange(ny) + 0.5) * resolution_m
+    rasterize_trunks(occ, trees, resolution_m)
+    return occ, trees, start, info
+
+
+def rasterize_trunks(occ, trees, resolution_m):
+    """Marks every cell a trunk disc overlaps (not only the cells whose centre it covers), so
+    that a trunk thinner than a cell still blocks the planner, as a mapped trunk does."""
+    ny, nx = occ.shape
+    x0 = np.arange(nx) * resolution_m
+    y0 = np.arange(ny) * resolution_m
     for x, y, rad in trees:
         i0, i1 = max(0, int((x - rad) / resolution_m) - 1), min(nx, int((x + rad) / resolution_m) + 2)
         j0, j1 = max(0, int((y - rad) / resolution_m) - 1), min(ny, int((y + rad) / resolution_m) + 2)
-        dx = cx[i0:i1][None, :] - x
-        dy = cy[j0:j1][:, None] - y
+        # Distance from the disc centre to the nearest point of each cell square.
+        dx = np.clip(x, x0[i0:i1], x0[i0:i1] + resolution_m)[None, :] - x
+        dy = np.clip(y, y0[j0:j1], y0[j0:j1] + resolution_m)[:, None] - y
         occ[j0:j1, i0:i1][dx * dx + dy * dy <= rad * rad] = 1.0
-    return occ, trees, start, info
+    return occ
 
 
 def pick_targets(scenario, trees, start, max_targets, rng, size_m=50.0):

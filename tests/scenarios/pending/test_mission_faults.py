@@ -1,0 +1,60 @@
+"""Scenario: faults injected in the simulator. The mission recovers (blind grab of a tree
+the detector misses, retry after an arm stall, skip or replan on a blocked path) or stops
+safely (lost localization), and the log says what happened."""
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+from mission_setup import events_of, stand  # noqa: E402
+from sylva import demo_mission as dm  # noqa: E402
+
+
+def _run(tmp_path, name, faults, targets=None):
+    world, grid, all_targets = stand()
+    return dm.run_mission(world, grid, targets or all_targets[:1], str(tmp_path / name), faults=faults, seed=3)
+
+
+def test_missed_tree_is_grabbed_blind_and_arm_stall_is_retried(tmp_path):
+    world, grid, targets = stand()
+    r = dm.run_mission(world, grid, targets, str(tmp_path / "a"), faults=["missed_tree:0", "arm_stall:1"], seed=3)
+    assert r["status"] == "finished"
+    o = {x["tree_id"]: x for x in r["outcomes"]}
+    t1, t2 = targets[0]["id"], targets[1]["id"]
+    # Missed by the detector: the paper's blind grab at the map position.
+    assert not o[t1]["detected"]
+    assert o[t1]["status"] == "grabbed_blind", o[t1]
+    assert events_of(r, task="detect_tree", event="failed", tree=t1)
+    # The arm stalled on the second tree: the grab failed, the arm retracted, the retry grabbed it.
+    assert [f["kind"] for f in r["faults"]] == ["hidden_tree", "arm_stall"]
+    assert events_of(r, task="grab_tree", event="failed", tree=t2)
+    assert o[t2]["arm_attempts"] >= 2
+    assert o[t2]["status"] in ("grabbed", "grabbed_blind"), o[t2]
+    # The log on disk says the same.
+    log = open(r["log_path"]).read()
+    assert "grab_tree" in log and "failed" in log
+
+
+def test_blocked_path_is_reported_and_the_mission_goes_on(tmp_path):
+    r = _run(tmp_path, "b", ["obstacle:0"])
+    assert r["status"] == "finished"  # recovered: replanned or skipped, never stuck
+    assert r["faults"][0]["kind"] == "obstacle"
+    failed = events_of(r, task="follow_path", event="failed")
+    o = r["outcomes"][0]
+    # The obstacle stopped the machine on its first path: tracking failed and the mission replanned.
+    assert failed, [(e["task"], e["event"]) for e in r["events"]]
+    assert o["drive_attempts"] >= 2 or o["status"] == "skipped"
+    if o["status"] == "skipped":
+        assert o["reason"] == "tracking_failed"
+
+
+def test_lost_localization_stops_the_machine_safely(tmp_path):
+    r = _run(tmp_path, "c", ["localization_dropout:0"])
+    assert r["status"] == "failed"
+    assert r["localization"]["status"] == "lost"
+    stop = events_of(r, task="mission", event="failed")
+    assert stop and "machine fault" in stop[-1]["detail"]
+    assert r["outcomes"][0]["status"] == "pending"  # not claimed as grabbed
+    # The machine stands still after the stop (last samples of the true trajectory).
+    traj = r["trajectory"]
+    assert abs(traj[-1, 1] - traj[-3, 1]) + abs(traj[-1, 2] - traj[-3, 2]) < 0.05

@@ -1,0 +1,48 @@
+"""Scenario (CI): the main job in a reduced form. ``sylva demo`` on a 30 x 30 m alley stand
+with 2 trees: maps, detections, the mission on the MuJoCo machine, the report."""
+import json
+import os
+import subprocess
+import sys
+
+
+def test_reduced_demo_grabs_the_trees_and_writes_the_report(tmp_path):
+    out = tmp_path / "demo"
+    cmd = [sys.executable, "-m", "sylva", "demo", "-o", str(out), "--trees", "2", "--size", "30",
+           "--resolution", "0.2", "--clutter", "low", "--seed", "3"]
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+    assert p.returncode == 0, p.stderr[-3000:]
+    # Progress is printed as it goes.
+    for stage in ("1/5", "2/5", "3/5", "4/5", "5/5", "follow_path", "grab_tree"):
+        assert stage in p.stderr, stage
+    s = json.loads((out / "summary.json").read_text())
+    assert s["mission_status"] == "finished"
+    assert s["trees_selected"] == 2
+    assert s["trees_grabbed"] >= 1, s["trees"]
+    assert s["trees_grabbed"] + s["trees_skipped"] == 2
+    for t in s["trees"]:
+        assert t["machine_time_s"] > 10.0  # drive + scan + arm takes machine time
+        assert 0.0 < t["compute_time_s"] < t["machine_time_s"]
+        if t["status"] == "grabbed":
+            # The gripper closed at the trunk, not somewhere else. The issue's accuracy target
+            # (0.1 m from the true axis) is not met yet in this stand (0.41 m measured on
+            # 2026-12-13, seed 3) and belongs to the evaluation; this bound only catches a grab
+            # at the wrong tree.
+            assert t["grasp_error_m"] is not None and t["grasp_error_m"] < 0.6
+    assert s["mapping"]["accuracy"]["ground_rmse_m"] < 0.2
+    # Mission log: JSON lines with every task.
+    lines = (out / "mission_log.jsonl").read_text().splitlines()
+    tasks = {json.loads(l)["task"] for l in lines}
+    assert {"plan_approach", "follow_path", "scan_tree", "grab_tree"} <= tasks
+    # Report: HTML referencing pictures that exist (self-contained folder).
+    html = (out / "report.html").read_text()
+    for png in ("maps_overview.png", "detections.png", "paths.png", "arm.png", "timeline.png"):
+        assert png in html and (out / png).stat().st_size > 10000, png
+    for f in ("elevation.tif", "occupancy.png", "map.sylvamap", "map_summary.json", "mapping_cloud.las"):
+        assert (out / f).exists(), f
+
+
+def test_bad_options_fail_with_a_clear_message(tmp_path):
+    p = subprocess.run([sys.executable, "-m", "sylva", "demo", "-o", str(tmp_path), "--trees", "0"],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 1 and "--trees" in p.stderr
