@@ -244,13 +244,15 @@ def mission_config(planning_time_s=1.0, seed=1, follow_timeout_s=90.0):
 
 
 def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_after_trees=None, seed=1,
-                config=None, sample_every=20, say_fn=None, max_machine_time_s=3600.0):
+                config=None, sample_every=20, say_fn=None, max_machine_time_s=3600.0, can_log=None):
     """Runs HarvestMission on the MuJoCo machine (through the state estimator) and returns a
     dict with the outcomes, events, trajectories, arm samples and timings. The mission log
     goes to out_dir/mission_log.jsonl; `resume` continues the mission of that log (finished
     trees are not redone); `stop_after_trees` interrupts the run after that many tree
-    outcomes (a crash, for the restart test)."""
-    from . import mission, sim
+    outcomes (a crash, for the restart test). With `can_log` (a path), every command and
+    state crosses the HEAP CAN protocol (sylva.hardware.CanBridgedMachine, lockstep virtual
+    bus) and the whole bus is recorded there in candump format."""
+    from . import hardware, mission, sim
 
     say_fn = say_fn or say
     os.makedirs(out_dir, exist_ok=True)
@@ -262,7 +264,12 @@ def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_aft
     mc.start_x_m, mc.start_y_m, mc.start_yaw_rad = x, y, yaw
     mc.seed = int(seed)
     simm = sim.SimulatedMachine(mc, world)
-    machine = mission.EstimatingMachine(simm)
+    bridge = None
+    if can_log:
+        bcfg = hardware.CanBridgeConfig()
+        bcfg.record_path = str(can_log)
+        bridge = hardware.CanBridgedMachine(simm, bcfg)
+    machine = mission.EstimatingMachine(bridge if bridge is not None else simm)
     cfg = config or mission_config(seed=seed)
     cfg.log_path = log_path
     if resume:
@@ -306,6 +313,13 @@ def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_aft
             say_fn("  interrupted after {} tree(s) (restart with --resume)".format(outcomes_seen[0]))
             break
     wall_s = time.monotonic() - t_wall
+    can = None
+    if bridge is not None:
+        d = bridge.can_machine.diagnostics()
+        can = {"log": os.path.basename(str(can_log)), "frames_recorded": bridge.frames_recorded,
+               "frames_received": d["frames_received"], "commands_sent": d["commands_sent"],
+               "safe_stops": d["safe_stops"], "checksum_errors": d["checksum_errors"],
+               "frames_lost": d["frames_lost"]}
     est = machine.estimate
     outcomes = hm.outcomes()
     return {
@@ -323,6 +337,7 @@ def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_aft
         "start_pose": [x, y, yaw],
         "localization": {"status": est["localization"], "fixes_accepted": est["fixes_accepted"],
                          "fixes_rejected": est["fixes_rejected"]},
+        "can": can,
     }
 
 
@@ -371,6 +386,7 @@ def summarize(result, targets, extra=None):
         "fault_events": result["fault_events"],
         "localization": result["localization"],
         "mission_log": os.path.basename(result["log_path"]),
+        "can": result.get("can"),
     }
     if extra:
         s.update(extra)

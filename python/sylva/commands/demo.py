@@ -105,11 +105,13 @@ def _run(args):
     truth_list = [{"x": t.position[0], "y": t.position[1], "dbh_m": t.dbh_m} for t in world.trees]
     plot_detections(os.path.join(out, "detections.png"), grid, truth_list, detections, targets)
 
-    say("4/5 running the mission on the MuJoCo machine{}{}".format(
+    say("4/5 running the mission on the MuJoCo machine{}{}{}".format(
+        " through the HEAP CAN bus (recorded to can_bus.log)" if args.can else "",
         " (faults: {})".format(", ".join(args.fault)) if args.fault else "", " (resuming)" if args.resume else ""))
     cfg = dm.mission_config(planning_time_s=args.planning_time, seed=args.seed)
     res = dm.run_mission(world, grid, targets, out, faults=args.fault, resume=args.resume,
-                         stop_after_trees=args.stop_after, seed=args.seed, config=cfg, say_fn=say)
+                         stop_after_trees=args.stop_after, seed=args.seed, config=cfg, say_fn=say,
+                         can_log=os.path.join(out, "can_bus.log") if args.can else None)
 
     say("5/5 writing the report")
     summary = dm.summarize(res, targets, extra=dict(base, detections=len(detections), total_s=time.monotonic() - t_start))
@@ -194,6 +196,9 @@ def register(subparsers):
     p.add_argument("--fault", action="append", default=[], metavar="KIND[:TREE]",
                    help="inject a fault for the TREE-th target (0-based): obstacle, missed_tree, arm_stall, "
                         "localization_dropout, localization_jump (repeatable)")
+    p.add_argument("--can", action="store_true",
+                   help="run the machine behind the HEAP CAN protocol (simulated controller on a virtual bus) "
+                        "and record the whole bus to DIR/can_bus.log (candump format)")
     p.add_argument("--resume", action="store_true", help="continue the interrupted mission of DIR/mission_log.jsonl")
     p.add_argument("--stop-after", type=int, metavar="N", help="interrupt the mission after N tree outcomes")
     p.add_argument("--planning-time", type=float, default=1.0, help="approach planning budget per call (s)")
