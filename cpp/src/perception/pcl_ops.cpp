@@ -1,10 +1,11 @@
 // The PCL-heavy part of perception: Euclidean clustering, RANSAC circles and ICP.
-#include "pcl_ops.hpp"
 
 // GCC 12 reports -Warray-bounds inside Eigen's umeyama (SSE loads of a Vector3f) when PCL's ICP
 // template is instantiated here: a known false positive of GCC 12 with Eigen 3.4, not in
 // sylva's code. Silenced for this PCL translation unit only.
 #pragma GCC diagnostic ignored "-Warray-bounds"
+
+#include "pcl_ops.hpp"
 
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
