@@ -324,8 +324,9 @@ def evaluate(quick=False, seed=11, real_dir=None, log=print):
                           "error_m_max": max(r["error_m"] for r in rows)}
     log("localization: clearing {}".format(result["clearing"]))
 
-    real_dir = real_dir or os.environ.get("SYLVA_REAL_DATA_DIR") or os.path.join(
-        os.path.dirname(__file__), "..", "..", "..", "..", "shared", "data", "real")
+    from .real_mapping import real_data_dir  # one search for ../shared/data/real for every evaluation
+
+    real_dir = real_dir or real_data_dir() or "../shared/data/real"
     path = os.path.join(real_dir, "spanner_mls_sparse.las")
     if os.path.isfile(path):
         result["real_data"] = real_data_registration(path)
