@@ -9,14 +9,14 @@ gripper position / yaw error to the planned grasp pose, the largest measured cyl
 speed and pump flow relative to their limits, cycles the machine had to clamp a command,
 and the manoeuvre time. Target: every grab within 5 cm and 3 deg, no limit exceeded.
 """
-import json
 import math
 import os
-import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
+
+from . import emit_result
 
 TARGETS = {"position_m": 0.05, "yaw_deg": 3.0, "limit_ratio": 1.0}
 FULL_DISTANCES = [3.0, 4.0, 5.0, 6.0, 7.0, 8.0]
@@ -156,15 +156,7 @@ def _run(args):
     directions = QUICK_DIRECTIONS_DEG if args.quick else FULL_DIRECTIONS_DEG
     prefix = os.path.splitext(args.json)[0] if args.json else None
     result = evaluate(distances, directions, jobs=args.jobs, plot_prefix=prefix)
-    text = json.dumps(result, indent=2)
-    if args.json:
-        with open(args.json, "w") as f:
-            f.write(text + "\n")
-        with open(prefix + ".md", "w") as f:
-            f.write(_markdown(result))
-    print(_markdown(result), file=sys.stderr)
-    print(text)
-    return result
+    return emit_result(result, args.json, _markdown(result))
 
 
 def register(eval_subparsers):

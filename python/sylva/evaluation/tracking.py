@@ -11,14 +11,14 @@ and reports the mean x-y distance of the base to the path while tracking. Paths 
 radii >= 9 m (the planner's minimum is 8.3 m, paper Sec. 8.2); the planning module's
 planner is not used here so that the evaluation runs without maps.
 """
-import json
 import math
 import os
-import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
+
+from . import emit_result
 
 PAPER = {  # paper Table "tracking" (RTK GPS on the real machine) and Sec. 9.1 slope runs
     "fwd": 0.23, "bck": 0.16, "maneuvering": 0.13, "total": 0.17, "slope_fwd": 0.461, "slope_bck": 0.684,
@@ -216,15 +216,7 @@ def _run(args):
     slope_trials = args.slope_trials if args.slope_trials is not None else (1 if args.quick else 2)
     prefix = os.path.splitext(args.json)[0] if args.json else None
     result = evaluate(trials=trials, slope_trials=slope_trials, seed=args.seed, jobs=args.jobs, plot_prefix=prefix)
-    text = json.dumps(result, indent=2)
-    if args.json:
-        with open(args.json, "w") as f:
-            f.write(text + "\n")
-        with open(prefix + ".md", "w") as f:
-            f.write(_markdown(result))
-    print(_markdown(result), file=sys.stderr)
-    print(text)
-    return result
+    return emit_result(result, args.json, _markdown(result))
 
 
 def register(eval_subparsers):
