@@ -27,6 +27,26 @@ py::dict outcomeToDict(const TreeOutcome& o) {
   d["grasp_target_m"] = py::make_tuple(o.grasp_target_m.x(), o.grasp_target_m.y());
   d["grasp_error_m"] = o.grasp_error_m;
   d["gripper_at_grasp"] = py::make_tuple(o.gripper_at_grasp.x, o.gripper_at_grasp.y, o.gripper_at_grasp.yaw_rad);
+  d["gripper_at_grasp_m"] = py::make_tuple(o.gripper_at_grasp_m.x(), o.gripper_at_grasp_m.y(), o.gripper_at_grasp_m.z());
+  return d;
+}
+
+py::dict plannedPathToDict(const PlannedPath& p) {
+  py::dict d;
+  d["tree_id"] = p.tree_id;
+  d["attempt"] = p.attempt;
+  d["time_s"] = p.time_s;
+  d["start"] = py::make_tuple(p.start.x, p.start.y, p.start.yaw_rad);
+  d["approach_pose"] = py::make_tuple(p.approach_pose.x, p.approach_pose.y, p.approach_pose.yaw_rad);
+  std::size_t n = 0;
+  for (const auto& s : p.path.segments) n += s.poses.size();
+  Eigen::MatrixXd poses(static_cast<Eigen::Index>(n), 4);
+  Eigen::Index r = 0;
+  for (const auto& s : p.path.segments)
+    for (const auto& q : s.poses) {
+      poses.row(r++) << q.x, q.y, q.yaw_rad, s.direction == control::DriveDirection::Backward ? -1.0 : 1.0;
+    }
+  d["poses"] = poses;  // columns x, y, yaw, direction (+1 forward, -1 backward)
   return d;
 }
 
@@ -55,22 +75,12 @@ void bind_mission_harvest(py::module_& m) {
       .def("sensor_list", &ScanConfig::sensorList);
   bindings::addConfigYaml(sc);
 
-  py::class_<GrabConfig> gc(m, "GrabConfig", "Grasp height, gripper timing and the arm's joint tracking.");
+  py::class_<GrabConfig> gc(m, "GrabConfig", "What the mission adds to the arm planner and controller: release, manoeuvre check.");
   gc.def(py::init<>())
-      .def_readwrite("grasp_height_m", &GrabConfig::grasp_height_m)
-      .def_readwrite("gripper_close_s", &GrabConfig::gripper_close_s)
       .def_readwrite("gripper_open_s", &GrabConfig::gripper_open_s)
       .def_readwrite("release_after_grab", &GrabConfig::release_after_grab)
-      .def_readwrite("retract_boom_rad", &GrabConfig::retract_boom_rad)
-      .def_readwrite("retract_dipper_rad", &GrabConfig::retract_dipper_rad)
-      .def_readwrite("retract_telescope_m", &GrabConfig::retract_telescope_m)
-      .def_readwrite("preferred_telescope_m", &GrabConfig::preferred_telescope_m)
-      .def_readwrite("joint_gain_per_s", &GrabConfig::joint_gain_per_s)
-      .def_readwrite("max_arm_rate", &GrabConfig::max_arm_rate)
-      .def_readwrite("max_cabin_rate_radps", &GrabConfig::max_cabin_rate_radps)
-      .def_readwrite("max_gripper_yaw_rate_radps", &GrabConfig::max_gripper_yaw_rate_radps)
-      .def_readwrite("joint_tolerance", &GrabConfig::joint_tolerance)
-      .def_readwrite("stall_timeout_s", &GrabConfig::stall_timeout_s);
+      .def_readwrite("check_manoeuvre", &GrabConfig::check_manoeuvre)
+      .def_readwrite("stem_layer", &GrabConfig::stem_layer);
   bindings::addConfigYaml(gc);
 
   py::class_<HarvestMissionConfig> hc(m, "HarvestMissionConfig", "Everything the harvesting mission is tuned by.");
@@ -85,7 +95,9 @@ void bind_mission_harvest(py::module_& m) {
       .def_readwrite("scan", &HarvestMissionConfig::scan)
       .def_readwrite("local_map", &HarvestMissionConfig::local_map)
       .def_readwrite("detector", &HarvestMissionConfig::detector)
-      .def_readwrite("grab", &HarvestMissionConfig::grab);
+      .def_readwrite("grab", &HarvestMissionConfig::grab)
+      .def_readwrite("arm_planner", &HarvestMissionConfig::arm_planner)
+      .def_readwrite("arm_controller", &HarvestMissionConfig::arm_controller);
   bindings::addConfigYaml(hc);
   m.def("default_grab_sequence_yaml", &defaultGrabSequenceYaml, "The compiled-in default behavior tree (YAML).");
 
@@ -158,6 +170,14 @@ void bind_mission_harvest(py::module_& m) {
              return t == nullptr ? py::object(py::none()) : py::object(outcomeToDict(*t));
            })
       .def("events", [](const PyHarvestMission& p) { return p.mission->log().events(); }, "Every logged event so far.")
+      .def("planned_paths",
+           [](const PyHarvestMission& p) {
+             py::list l;
+             for (const auto& x : p.mission->plannedPaths()) l.append(plannedPathToDict(x));
+             return l;
+           },
+           "Every path planned so far: dicts tree_id, attempt, time_s, start, approach_pose, poses (N x 4: x, y, yaw, "
+           "direction).")
       .def_property_readonly("log_path", [](const PyHarvestMission& p) { return p.mission->log().path(); })
       .def("describe", [](const PyHarvestMission& p) { return p.mission->behaviorTree().describe(); },
            "The behavior tree with the node statuses.")

@@ -228,6 +228,38 @@ class FaultDirector:
 
 # ---- the mission -----------------------------------------------------------------------------
 
+def true_axis_error(world, tree_true_id, gripper_xyz):
+    """Horizontal distance (m) of the gripper point to the TRUE stem axis of the world tree
+    at the gripper's height (the simulator's ground truth; leaning stems included), or NaN
+    for an unknown tree."""
+    if tree_true_id is None or tree_true_id < 0:
+        return float("nan")
+    tree = next((t for t in world.trees if int(t.id) == int(tree_true_id)), None)
+    if tree is None:
+        return float("nan")
+    axis = np.asarray(tree.stem_axis, float).reshape(-1, 3)
+    g = np.asarray(gripper_xyz, float)
+    z = np.clip(g[2], axis[0, 2], axis[-1, 2])
+    k = int(np.clip(np.searchsorted(axis[:, 2], z), 1, len(axis) - 1))
+    a, b = axis[k - 1], axis[k]
+    f = 0.0 if b[2] == a[2] else (z - a[2]) / (b[2] - a[2])
+    p = a + f * (b - a)
+    return float(math.hypot(g[0] - p[0], g[1] - p[1]))
+
+
+def true_gripper_position(simm, kinematics):
+    """Where the gripper really is: the simulator's true base pose and its (exact) joint readings."""
+    from . import machine as machine_mod
+
+    st = simm.state()
+    a = st["arm"]
+    q = machine_mod.ArmJoints()
+    q.boom_rad, q.dipper_rad, q.telescope_m, q.gripper_yaw_rad = (a["boom_rad"], a["dipper_rad"], a["telescope_m"],
+                                                                  a["gripper_yaw_rad"])
+    g_base = kinematics.gripper_in_base(st["cabin_yaw_rad"], q).translation
+    return np.asarray(simm.true_pose().transform(np.asarray(g_base, float)), float)
+
+
 def _event_dict(e):
     return {"t": e.time_s, "tree": e.tree, "task": e.task, "event": e.event, "detail": e.detail,
             "duration_s": e.duration_s, "values": dict(e.values)}
@@ -252,7 +284,7 @@ def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_aft
     outcomes (a crash, for the restart test). With `can_log` (a path), every command and
     state crosses the HEAP CAN protocol (sylva.hardware.CanBridgedMachine, lockstep virtual
     bus) and the whole bus is recorded there in candump format."""
-    from . import hardware, mission, sim
+    from . import hardware, machine as machine_mod, mission, sim
 
     say_fn = say_fn or say
     os.makedirs(out_dir, exist_ok=True)
@@ -280,6 +312,9 @@ def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_aft
     hm = mission.HarvestMission(machine, grid, trees, cfg)
     director = FaultDirector(simm, targets, faults, say_fn)
     events, outcomes_seen = [], [0]
+    kin = machine_mod.HeapKinematics()  # the simulated machine's (default) kinematics
+    true_ids = {t["id"]: t.get("true_id", -1) for t in targets}
+    grasp_truth = {}  # tree id -> gripper position and true-axis error when the gripper closed
     t_wall = time.monotonic()
 
     def on_event(e):
@@ -291,6 +326,12 @@ def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_aft
             say_fn("  [{:7.1f} s] {:>4s} {} {}".format(e.time_s, e.tree, e.event, e.detail))
         if e.event in ("tree_grabbed", "tree_skipped"):
             outcomes_seen[0] += 1
+        if e.task == "grab_tree" and e.event == "succeeded":
+            g = true_gripper_position(simm, kin)
+            err = true_axis_error(world, true_ids.get(e.tree, -1), g)
+            grasp_truth[e.tree] = {"gripper_m": g.tolist(), "true_axis_error_m": err}
+            if math.isfinite(err):
+                say_fn("    gripper closed {:.3f} m from the true trunk axis".format(err))
         director.on_event(e)
 
     hm.subscribe(on_event)
@@ -334,6 +375,7 @@ def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_aft
         "machine_time_s": hm.machine_time_s,
         "wall_time_s": wall_s,
         "ticks": ticks,
+        "grasp_truth": grasp_truth,
         "start_pose": [x, y, yaw],
         "localization": {"status": est["localization"], "fixes_accepted": est["fixes_accepted"],
                          "fixes_rejected": est["fixes_rejected"]},
@@ -350,6 +392,10 @@ def arm_phases(events):
     return out
 
 
+def _finite_or_none(v):
+    return float(v) if v is not None and math.isfinite(v) else None
+
+
 def summarize(result, targets, extra=None):
     """summary.json content for a mission result."""
     per_tree = []
@@ -362,6 +408,8 @@ def summarize(result, targets, extra=None):
             "plan_attempts": o["plan_attempts"], "drive_attempts": o["drive_attempts"],
             "arm_attempts": o["arm_attempts"], "detected": o["detected"],
             "grasp_error_m": None if not math.isfinite(o["grasp_error_m"]) else o["grasp_error_m"],
+            "true_axis_error_m": _finite_or_none(result.get("grasp_truth", {}).get(o["tree_id"], {}).get(
+                "true_axis_error_m", float("nan"))),
             "true_tree_id": t.get("true_id"),
         })
     grabbed = [p for p in per_tree if p["status"] in ("grabbed", "grabbed_blind")]

@@ -23,12 +23,15 @@ def test_reduced_demo_grabs_the_trees_and_writes_the_report(tmp_path):
     for t in s["trees"]:
         assert t["machine_time_s"] > 10.0  # drive + scan + arm takes machine time
         assert 0.0 < t["compute_time_s"] < t["machine_time_s"]
-        if t["status"] == "grabbed":
-            # The gripper closed at the trunk, not somewhere else. The accuracy target
-            # (0.1 m from the true axis) is not met yet in this stand (0.41 m measured on
-            # 2026-12-13, seed 3) and belongs to the evaluation; this bound only catches a grab
-            # at the wrong tree.
-            assert t["grasp_error_m"] is not None and t["grasp_error_m"] < 0.6
+        if t["status"] in ("grabbed", "grabbed_blind"):
+            # Measured: the gripper point (the simulator's true base pose and joint readings)
+            # to the TRUE stem axis of the target tree at the gripper's height, when the
+            # gripper closed. The target is 0.1 m; measured 0.043 m on 2026-12-13
+            # (seed 3, ArmPlanner + ArmController); the arm controller settles within 0.05 m
+            # of its goal, the rest is the detection and the state estimate.
+            assert t["true_axis_error_m"] is not None and t["true_axis_error_m"] < 0.1, t
+            # And the mission's own figure (to its grasp target, from the pose estimate).
+            assert t["grasp_error_m"] is not None and t["grasp_error_m"] < 0.1, t
     assert s["mapping"]["accuracy"]["ground_rmse_m"] < 0.2
     # Mission log: JSON lines with every task.
     lines = (out / "mission_log.jsonl").read_text().splitlines()

@@ -12,7 +12,9 @@
 #include "sylva/mission/async_action.hpp"
 #include "sylva/mission/tree_loader.hpp"
 #include "sylva/planning/footprint_checker.hpp"
-#include "harvest_arm.hpp"
+#include "sylva/planning/grab_manoeuvre_checker.hpp"
+#include "arm_motion.hpp"
+#include "map_trunks.hpp"
 
 namespace sylva::mission {
 
@@ -58,35 +60,15 @@ void ScanConfig::validate() const {
 }
 
 void GrabConfig::visitFields(FieldVisitor& v) {
-  v.field("grasp_height_m", grasp_height_m);
-  v.field("gripper_close_s", gripper_close_s);
   v.field("gripper_open_s", gripper_open_s);
   v.field("release_after_grab", release_after_grab);
-  v.field("retract_boom_rad", retract_boom_rad);
-  v.field("retract_dipper_rad", retract_dipper_rad);
-  v.field("retract_telescope_m", retract_telescope_m);
-  v.field("preferred_telescope_m", preferred_telescope_m);
-  v.field("joint_gain_per_s", joint_gain_per_s);
-  v.field("max_arm_rate", max_arm_rate);
-  v.field("max_cabin_rate_radps", max_cabin_rate_radps);
-  v.field("max_gripper_yaw_rate_radps", max_gripper_yaw_rate_radps);
-  v.field("joint_tolerance", joint_tolerance);
-  v.field("stall_timeout_s", stall_timeout_s);
+  v.field("check_manoeuvre", check_manoeuvre);
+  v.field("stem_layer", stem_layer);
 }
 
 void GrabConfig::validate() const {
-  require(std::isfinite(grasp_height_m) && grasp_height_m > 0.0, "GrabConfig.grasp_height_m must be > 0");
-  require(gripper_close_s > 0.0, "GrabConfig.gripper_close_s must be > 0");
-  require(gripper_open_s > 0.0, "GrabConfig.gripper_open_s must be > 0");
-  require(std::isfinite(retract_boom_rad) && std::isfinite(retract_dipper_rad) && retract_telescope_m >= 0.0,
-          "GrabConfig.retract_*: the retract pose must be finite with telescope >= 0");
-  require(preferred_telescope_m >= 0.0, "GrabConfig.preferred_telescope_m must be >= 0");
-  require(joint_gain_per_s > 0.0, "GrabConfig.joint_gain_per_s must be > 0");
-  require(max_arm_rate > 0.0, "GrabConfig.max_arm_rate must be > 0");
-  require(max_cabin_rate_radps > 0.0, "GrabConfig.max_cabin_rate_radps must be > 0");
-  require(max_gripper_yaw_rate_radps > 0.0, "GrabConfig.max_gripper_yaw_rate_radps must be > 0");
-  require(joint_tolerance > 0.0, "GrabConfig.joint_tolerance must be > 0");
-  require(stall_timeout_s > 0.0, "GrabConfig.stall_timeout_s must be > 0");
+  require(std::isfinite(gripper_open_s) && gripper_open_s > 0.0, "GrabConfig.gripper_open_s must be > 0");
+  require(!check_manoeuvre || !stem_layer.empty(), "GrabConfig.stem_layer must name a layer when check_manoeuvre is on");
 }
 
 perception::LocalMapAssemblerConfig HarvestMissionConfig::defaultLocalMap() {
@@ -123,6 +105,8 @@ void HarvestMissionConfig::visitFields(FieldVisitor& v) {
   v.nested("local_map", local_map);
   v.nested("detector", detector);
   v.nested("grab", grab);
+  v.nested("arm_planner", arm_planner);
+  v.nested("arm_controller", arm_controller);
 }
 
 void HarvestMissionConfig::validate() const {
@@ -135,6 +119,8 @@ void HarvestMissionConfig::validate() const {
   local_map.validate();
   detector.validate();
   grab.validate();
+  arm_planner.validate();
+  arm_controller.validate();
 }
 
 const std::string& defaultGrabSequenceYaml() {
@@ -193,7 +179,10 @@ struct HarvestMission::Impl {
   std::unique_ptr<planning::FootprintChecker> checker;
   std::unique_ptr<planning::BasePlanner> planner;
   std::unique_ptr<control::PathFollower> follower;
-  std::unique_ptr<HarvestArm> arm;
+  std::unique_ptr<ArmMotion> arm;
+  std::shared_ptr<const planning::GrabManoeuvreChecker> grab_checker;  // null: no FCL manoeuvre check
+  mapping::GridMap elevation;  // the prior map's elevation layer (empty without one): ground under a blind target
+  std::vector<PlannedPath> planned_paths;
   std::unique_ptr<BehaviorTree> bt;
   MissionLog log;
   std::vector<EventCallback> subscribers;
@@ -224,6 +213,7 @@ struct HarvestMission::Impl {
   Eigen::Isometry3d map_T_local = Eigen::Isometry3d::Identity();
   bool have_scan = false;
   Eigen::Vector2d grasp_target = Eigen::Vector2d::Zero();
+  double grasp_ground_z = 0.0;  // ground at the trunk (map frame)
   double trunk_radius_m = 0.2;
   bool blind = false;
   std::string failure_reason;
@@ -250,6 +240,14 @@ struct HarvestMission::Impl {
   double treeDbhRadius() const {
     const double d = current >= 0 ? trees[static_cast<std::size_t>(current)].dbh_m : std::nan("");
     return std::isfinite(d) ? 0.5 * d : 0.2;
+  }
+  /// Ground height (map) at `p`: the prior map's elevation, else the base's height.
+  double groundAt(const Eigen::Vector2d& p) const {
+    if (elevation.has("elevation") && elevation.isInside(p)) {
+      const float z = elevation.atPosition("elevation", p);
+      if (std::isfinite(z)) return static_cast<double>(z);
+    }
+    return state.base_pose.translation.z();
   }
   TreeOutcome* tree() { return current >= 0 ? &outcomes[static_cast<std::size_t>(current)] : nullptr; }
   Pose2 basePose() const { return state.base_pose.toPose2(); }
@@ -406,6 +404,40 @@ class PlanApproachTask final : public MissionTask {
     m_.approach_pose = plan.approach_pose;
     values_["d_final_m"] = plan.d_final_m;
     values_["cusps"] = m_.path.cuspCount();
+    PlannedPath rec;
+    rec.tree_id = t->tree_id;
+    rec.attempt = t->plan_attempts;
+    rec.time_s = m_.now_s;
+    rec.start = m_.basePose();
+    rec.approach_pose = plan.approach_pose;
+    rec.path = m_.path;
+    m_.planned_paths.push_back(rec);
+    // The path in the log too (so a report can draw it from the log alone): "x y d;..." with
+    // d = +1 forward / -1 backward, thinned to about 0.25 m.
+    std::ostringstream os;
+    os.setf(std::ios::fixed);
+    os.precision(2);
+    double length = 0.0;
+    Eigen::Vector2d kept = Eigen::Vector2d::Zero();
+    for (const auto& seg : m_.path.segments) {
+      const int dir = seg.direction == control::DriveDirection::Backward ? -1 : 1;
+      for (std::size_t i = 0; i < seg.poses.size(); ++i) {
+        const Eigen::Vector2d q = seg.poses[i].translation();
+        if (i > 0) length += (q - seg.poses[i - 1].translation()).norm();
+        if (i == 0 || i + 1 == seg.poses.size() || (q - kept).norm() >= 0.25) {
+          os << q.x() << ' ' << q.y() << ' ' << dir << ';';
+          kept = q;
+        }
+      }
+    }
+    MissionEvent pe = m_.event(type_, "path_planned", os.str());
+    pe.values["attempt"] = t->plan_attempts;
+    pe.values["length_m"] = length;
+    pe.values["cusps"] = m_.path.cuspCount();
+    pe.values["approach_x_m"] = plan.approach_pose.x;
+    pe.values["approach_y_m"] = plan.approach_pose.y;
+    pe.values["approach_yaw_rad"] = plan.approach_pose.yaw_rad;
+    m_.emit(pe);
     return TaskState::Succeeded;
   }
 };
@@ -607,6 +639,7 @@ class DetectTreeTask final : public MissionTask {
     const Eigen::Vector2d local_xy = fitted ? target->breast_height_xy : target->position.head<2>();
     const Eigen::Vector3d map_xyz = m_.map_T_local * Eigen::Vector3d(local_xy.x(), local_xy.y(), target->position.z());
     m_.grasp_target = map_xyz.head<2>();
+    m_.grasp_ground_z = map_xyz.z();  // the detector's ground under the stem
     m_.trunk_radius_m = fitted ? 0.5 * target->dbh_m : m_.treeDbhRadius();
     m_.blind = false;
     t->detected = true;
@@ -625,6 +658,7 @@ class BlindTargetTask final : public MissionTask {
     TreeOutcome* t = m_.tree();
     if (t == nullptr) return failed("arm_failed", "no current tree");
     m_.grasp_target = t->position_m;
+    m_.grasp_ground_z = m_.groundAt(t->position_m);
     m_.trunk_radius_m = m_.treeDbhRadius();
     m_.blind = true;
     t->detected = false;
@@ -633,7 +667,8 @@ class BlindTargetTask final : public MissionTask {
   }
 };
 
-/// Arm motions through HarvestArm (retract, grab with gripper close, release).
+/// Arm motions: the grab planned by planning::ArmPlanner and tracked by
+/// control::ArmController (through ArmMotion), the retract, and the open-loop release.
 class ArmTask final : public MissionTask {
  public:
   enum class Kind { Retract, Grab, Release };
@@ -646,12 +681,34 @@ class ArmTask final : public MissionTask {
       std::string why;
       bool ok = true;
       if (kind_ == Kind::Retract) ok = m_.arm->startRetract(m_.state, why);
-      if (kind_ == Kind::Release) ok = m_.arm->startGripper(m_.state, machine::GripperCommand::Open, why);
+      if (kind_ == Kind::Release) {
+        // Without a release the gripper stays closed (held) through the retract.
+        m_.arm->startGripper(m_.state, machine::GripperCommand::Open,
+                             m_.config.grab.release_after_grab ? m_.config.grab.gripper_open_s : 0.0);
+      }
       if (kind_ == Kind::Grab) {
         if (t == nullptr) return failed("arm_failed", "no current tree");
         ++t->arm_attempts;
-        const Eigen::Vector3d target(m_.grasp_target.x(), m_.grasp_target.y(), m_.state.base_pose.translation.z());
-        ok = m_.arm->startGrab(m_.state, target, m_.trunk_radius_m, why);
+        // The grasp point on the trunk axis at the planner's grasp height above the ground
+        // there, in the (possibly rolled / pitched) base frame; handed to the planner as
+        // the trunk base straight below it in base coordinates, so the gripper meets the
+        // vertical map axis exactly at that height.
+        const double h = m_.config.arm_planner.grasp_height_m;
+        const Eigen::Vector3d grasp_map(m_.grasp_target.x(), m_.grasp_target.y(), m_.grasp_ground_z + h);
+        const Eigen::Vector3d trunk_base = m_.state.base_pose.inverse().transform(grasp_map) - Eigen::Vector3d(0.0, 0.0, h);
+        planning::ArmPlanObstacles obstacles;
+        obstacles.checker = m_.grab_checker.get();
+        obstacles.base_in_map = m_.basePose();
+        Stopwatch sw;
+        ok = m_.arm->startGrab(m_.state, trunk_base, m_.trunk_radius_m, obstacles, why);
+        values_["plan_s"] = sw.elapsedSeconds();
+        if (ok) {
+          const planning::ArmPlanResult& p = m_.arm->lastPlan();
+          values_["trajectory_s"] = p.trajectory.duration();
+          values_["grasp_height_m"] = p.grasp_height_m;
+          values_["grasp_offset_m"] = p.grasp_offset_m;
+          values_["reach_m"] = trunk_base.head<2>().norm();
+        }
       }
       if (!ok) {
         m_.pending = holdCommand();
@@ -660,22 +717,30 @@ class ArmTask final : public MissionTask {
     }
     machine::MachineCommand cmd = holdCommand();
     std::string why;
-    const HarvestArm::Progress p = m_.arm->step(m_.state, cmd, why);
+    const ArmMotion::Progress p = m_.arm->step(m_.state, cmd, m_.machine.controlPeriodS(), why);
     m_.pending = cmd;
-    if (p == HarvestArm::Progress::Failed) {
+    const control::ArmControlStep& st = m_.arm->lastStep();
+    values_["max_tracking_error_m"] = std::max(values_["max_tracking_error_m"], st.position_error_m);
+    if (p == ArmMotion::Progress::Failed) {
       m_.pending = holdCommand();
       return failed("arm_failed", why);
     }
-    if (p == HarvestArm::Progress::Done) {
+    if (p == ArmMotion::Progress::Done) {
       m_.pending = holdCommand();
-      if (kind_ == Kind::Grab && t != nullptr) {
-        const Pose3 gripper_base = m_.arm->gripperInBase(m_.state);
-        const Pose3 gripper_map = m_.state.base_pose * gripper_base;
-        t->gripper_at_grasp = gripper_map.toPose2();
-        t->grasp_error_m = (gripper_map.translation.head<2>() - m_.grasp_target).norm();
-        values_["grasp_error_m"] = t->grasp_error_m;
-        values_["gripper_x_m"] = gripper_map.translation.x();
-        values_["gripper_y_m"] = gripper_map.translation.y();
+      if (kind_ == Kind::Grab) {
+        // The gripper stays closed: the hold command does not move it.
+        m_.pending.gripper = machine::GripperCommand::Close;
+        if (t != nullptr) {
+          const Pose3 gripper_map = m_.state.base_pose * m_.arm->gripperInBase(m_.state);
+          t->gripper_at_grasp = gripper_map.toPose2();
+          t->gripper_at_grasp_m = gripper_map.translation;
+          t->grasp_error_m = (gripper_map.translation.head<2>() - m_.grasp_target).norm();
+          values_["grasp_error_m"] = t->grasp_error_m;
+          values_["goal_error_m"] = st.goal_position_error_m;
+          values_["gripper_x_m"] = gripper_map.translation.x();
+          values_["gripper_y_m"] = gripper_map.translation.y();
+          values_["gripper_z_m"] = gripper_map.translation.z();
+        }
       }
       return TaskState::Succeeded;
     }
@@ -856,7 +921,19 @@ HarvestMission::HarvestMission(machine::Machine& machine, const machine::HeapKin
   m.checker = std::make_unique<planning::FootprintChecker>(prior_map, config.planner.occupancy);
   m.planner = std::make_unique<planning::BasePlanner>(model, config.planner);
   m.follower = std::make_unique<control::PathFollower>(kinematics, config.follower);
-  m.arm = std::make_unique<HarvestArm>(kinematics, config.grab);
+  m.arm = std::make_unique<ArmMotion>(kinematics, config.arm_planner, config.arm_controller);
+  if (prior_map.has("elevation")) {
+    m.elevation = prior_map.emptyLike();
+    m.elevation.add("elevation", prior_map.get("elevation"));
+  }
+  if (config.grab.check_manoeuvre && prior_map.has(config.grab.stem_layer)) {
+    // Trunks of the prior map for the FCL check of the grab manoeuvre: when choosing the
+    // approach pose (so a pose whose cabin turn or arm hits a neighbour is never driven to)
+    // and when planning the arm. The terrain is left to the 2D slab test.
+    std::vector<planning::Trunk> trunks = trunksFromStemLayer(prior_map, config.grab.stem_layer);
+    m.grab_checker = std::make_shared<const planning::GrabManoeuvreChecker>(model, std::move(trunks));
+    m.planner->approachPoseGenerator().setGrabChecker(m.grab_checker);
+  }
   m.pose_source = [](const machine::MachineState& s) { return s.base_pose; };
   m.buildTree();
   if (!config.resume_log.empty()) m.applyResume(config.resume_log);
@@ -987,6 +1064,7 @@ const TreeOutcome* HarvestMission::currentTree() const {
   return impl_->current >= 0 ? &impl_->outcomes[static_cast<std::size_t>(impl_->current)] : nullptr;
 }
 const MissionLog& HarvestMission::log() const { return impl_->log; }
+const std::vector<PlannedPath>& HarvestMission::plannedPaths() const { return impl_->planned_paths; }
 const BehaviorTree& HarvestMission::behaviorTree() const { return *impl_->bt; }
 std::vector<std::string> HarvestMission::taskTypes() { return {std::begin(kTaskTypes), std::end(kTaskTypes)}; }
 const HarvestMissionConfig& HarvestMission::config() const { return impl_->config; }

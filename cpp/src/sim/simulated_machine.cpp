@@ -105,6 +105,9 @@ void SimFault::validate() const {
 namespace {
 
 constexpr double kControlPeriodS = 0.01;  // paper Sec. 4.1: 100 Hz
+/// Last stretch of the dipper and telescope (m) that does not collide with trunks: the
+/// gripper link and the open jaws, which close around the trunk (see the collision groups).
+constexpr double kJawZoneM = 0.7;
 const char* kLegNames[kLegCount] = {"lf", "rf", "lr", "rr"};
 
 std::string num(double v) {
@@ -329,7 +332,12 @@ void SimulatedMachine::Impl::buildXml() {
     << " cone=\"elliptic\" impratio=\"4\"/>\n"
     << "  <size njmax=\"2000\" nconmax=\"600\"/>\n"
     << "  <default>\n"
-    << "    <geom contype=\"0\" conaffinity=\"1\" condim=\"3\" friction=\"" << num(friction) << " 0.01 0.001\""
+    // Collision groups: the terrain and obstacles have contype 1, the trunks contype 2; the
+    // machine's geoms have conaffinity 3 (they touch both), except the gripper and the last
+    // part of the arm before it (conaffinity 1): the open jaws close AROUND a trunk, so the
+    // trunk must not push the gripper off its axis (a solid sphere there kept the gripper
+    // its radius plus the trunk radius away, 0.4 m).
+    << "    <geom contype=\"0\" conaffinity=\"3\" condim=\"3\" friction=\"" << num(friction) << " 0.01 0.001\""
     << " solref=\"0.01 1\" solimp=\"0.95 0.99 0.001\"/>\n"
     << "    <motor ctrllimited=\"true\"/>\n"
     << "  </default>\n";
@@ -357,7 +365,7 @@ void SimulatedMachine::Impl::buildXml() {
       const double r = 0.5 * t.dbh_m;
       if (std::abs(t.position.x() - cx) > half || std::abs(t.position.y() - cy) > half) continue;
       x << "    <geom name=\"trunk" << obstacle++ << "\" type=\"cylinder\" size=\"" << num(r) << " 3\" pos=\""
-        << vec3(t.position.x(), t.position.y(), t.base_z + 2.0) << "\" contype=\"1\" conaffinity=\"0\"/>\n";
+        << vec3(t.position.x(), t.position.y(), t.base_z + 2.0) << "\" contype=\"2\" conaffinity=\"0\"/>\n";
     }
   }
   for (std::size_t i = 0; i + 3 < config.extra_cylinders.size(); i += 4) {
@@ -423,18 +431,22 @@ void SimulatedMachine::Impl::buildXml() {
     << "          <body name=\"dipper\" pos=\"" << num(k.boom_length_m) << " 0 0\">\n"
     << "            <joint name=\"dipper\" type=\"hinge\" axis=\"0 -1 0\" range=\"" << num(k.dipper_min_rad) << " "
     << num(k.dipper_max_rad) << "\" damping=\"3e4\" armature=\"1000\"/>\n"
-    << "            <geom type=\"capsule\" fromto=\"0 0 0 " << num(k.dipper_length_m) << " 0 0\" size=\"0.15\" mass=\""
-    << num(0.25 * k.arm_mass_kg) << "\"/>\n"
+    << "            <geom type=\"capsule\" fromto=\"0 0 0 " << num(k.dipper_length_m - kJawZoneM) << " 0 0\" size=\"0.15\" mass=\""
+    << num(0.2 * k.arm_mass_kg) << "\"/>\n"
+    << "            <geom type=\"capsule\" fromto=\"" << num(k.dipper_length_m - kJawZoneM) << " 0 0 " << num(k.dipper_length_m)
+    << " 0 0\" size=\"0.15\" conaffinity=\"1\" mass=\"" << num(0.05 * k.arm_mass_kg) << "\"/>\n"
     << "            <body name=\"telescope\" pos=\"0 0 0\">\n"
     << "              <joint name=\"telescope\" type=\"slide\" axis=\"1 0 0\" range=\"0 " << num(k.telescope_max_m)
     << "\" damping=\"2e4\" armature=\"500\"/>\n"
-    << "              <geom type=\"capsule\" fromto=\"0.5 0 0 " << num(k.dipper_length_m) << " 0 0\" size=\"0.11\" mass=\""
-    << num(0.1 * k.arm_mass_kg) << "\"/>\n"
+    << "              <geom type=\"capsule\" fromto=\"0.5 0 0 " << num(k.dipper_length_m - kJawZoneM) << " 0 0\" size=\"0.11\" mass=\""
+    << num(0.08 * k.arm_mass_kg) << "\"/>\n"
+    << "              <geom type=\"capsule\" fromto=\"" << num(k.dipper_length_m - kJawZoneM) << " 0 0 " << num(k.dipper_length_m)
+    << " 0 0\" size=\"0.11\" conaffinity=\"1\" mass=\"" << num(0.02 * k.arm_mass_kg) << "\"/>\n"
     // The gripper hangs vertically below the tip (roll/pitch fixed, paper Sec. 8.3): a body
     // counter-rotating the arm angles is not modelled, its hanging point is what the kinematics use.
     << "              <body name=\"gripper\" pos=\"" << num(k.dipper_length_m) << " 0 0\">\n"
     << "                <joint name=\"gripper_yaw\" type=\"hinge\" axis=\"0 0 1\" damping=\"2e3\" armature=\"50\"/>\n"
-    << "                <geom type=\"sphere\" size=\"0.25\" pos=\"0 0 0\" mass=\"" << num(0.15 * k.arm_mass_kg) << "\"/>\n"
+    << "                <geom type=\"sphere\" size=\"0.25\" pos=\"0 0 0\" conaffinity=\"1\" mass=\"" << num(0.15 * k.arm_mass_kg) << "\"/>\n"
     << "              </body>\n            </body>\n          </body>\n        </body>\n      </body>\n";
   x << "    </body>\n  </worldbody>\n";
   // Actuators: motors whose torques the hydraulic controllers below compute.

@@ -28,6 +28,7 @@
 #include <string>
 #include <vector>
 
+#include "sylva/control/arm_controller.hpp"
 #include "sylva/control/path_follower.hpp"
 #include "sylva/core/config.hpp"
 #include "sylva/core/pose.hpp"
@@ -40,6 +41,7 @@
 #include "sylva/mission/tree_list.hpp"
 #include "sylva/perception/local_map.hpp"
 #include "sylva/perception/tree_detector.hpp"
+#include "sylva/planning/arm_planner.hpp"
 #include "sylva/planning/base_planner.hpp"
 #include "sylva/planning/mission_planner.hpp"
 
@@ -69,26 +71,16 @@ struct ScanConfig {
   void validate() const;
 };
 
-/// The grab (paper Sec. 8.3): the gripper encloses the trunk axis at this height.
+/// The grab (paper Sec. 8.3) around the arm planner and controller: what the mission adds
+/// to planning::ArmPlanner (the trajectory) and control::ArmController (its tracking).
 struct GrabConfig {
-  double grasp_height_m = 1.0;        ///< above the ground at the tree (below crowns and branches)
-  double gripper_close_s = 2.0;       ///< open-loop close time (paper Sec. 7.2: gripper is open loop)
-  double gripper_open_s = 2.0;        ///< open-loop open time (release before retracting)
+  double gripper_open_s = 2.0;        ///< open-loop open time (paper Sec. 7.2: the gripper is open loop)
   bool release_after_grab = true;     ///< open the gripper again before retracting (demonstration grab)
-  /// Retracted arm (steps 4 and 8): gripper about 2.45 m from the slewing axis, inside the
-  /// machine model's retracted reach for turning the cabin (the arm planner's retract pose).
-  double retract_boom_rad = 1.15;
-  double retract_dipper_rad = -2.55;
-  double retract_telescope_m = 0.0;
-  double preferred_telescope_m = 0.6; ///< telescope of the grasp pose (IK picks the nearest feasible)
-  double joint_gain_per_s = 1.5;      ///< P gain of the joint tracking (error 0.1 rad -> 0.15 rad/s)
-  /// Joint rate limits of the motion: a calm crane (paper Sec. 8.3 limits the average speed).
-  double max_arm_rate = 0.25;         ///< boom, dipper (rad/s), telescope (m/s)
-  double max_cabin_rate_radps = 0.3;  ///< half the M545 slewing limit
-  double max_gripper_yaw_rate_radps = 0.5;
-  double joint_tolerance = 0.015;     ///< a waypoint is reached within this (rad or m) on every joint
-  /// The arm cannot track: no reduction of the waypoint error for this long (machine time).
-  double stall_timeout_s = 5.0;
+  /// FCL check of the cabin turn and arm extension (planning::GrabManoeuvreChecker) against
+  /// the trunks of the prior map's `stem_layer`, both when choosing approach poses and when
+  /// planning the arm; off, or without that layer, only the 2D arm slab is checked.
+  bool check_manoeuvre = true;
+  std::string stem_layer = "stem";    ///< 1 in cells whose centre lies in a fitted stem (mapping::ElevationMapper)
 
   void visitFields(FieldVisitor& v);
   void validate() const;
@@ -110,6 +102,12 @@ struct HarvestMissionConfig {
   perception::LocalMapAssemblerConfig local_map = defaultLocalMap();
   perception::TreeDetectorConfig detector = defaultDetector();
   GrabConfig grab;
+  /// The grab trajectory (paper Sec. 8.3: retract, turn, extend; Hermite splines inside the
+  /// cylinder and pump limits) and its retract pose.
+  planning::ArmPlannerConfig arm_planner;
+  /// Tracking of the arm trajectories on the Machine (paper Sec. 7.2); the grasp pose is
+  /// reached within its position_tolerance_m (5 cm) before the gripper closes.
+  control::ArmControllerConfig arm_controller;
 
   /// The planner with approach distances 4.0-5.6 m instead of the paper's 4.0-7.2 m: at
   /// 7 m the cabin VLP-16 put too few returns on a stem to fit it (measured: ~1100 band
@@ -151,7 +149,19 @@ struct TreeOutcome {
   /// x-y distance of the closed gripper to the grasp target (NaN before a grab).
   double grasp_error_m = std::numeric_limits<double>::quiet_NaN();
   Pose2 gripper_at_grasp;      ///< gripper x, y, yaw (map) when it closed
+  /// Gripper point (map, from the pose estimate and the joint readings) when it closed.
+  Eigen::Vector3d gripper_at_grasp_m = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
   bool done() const { return status != TreeStatus::Pending; }
+};
+
+/// One path the mission planned (step 2), in the order they were planned.
+struct PlannedPath {
+  std::string tree_id;
+  int attempt = 0;             ///< the tree's plan attempt (1 = first)
+  double time_s = 0.0;         ///< machine time of the plan
+  Pose2 start;                 ///< base pose the plan started from
+  Pose2 approach_pose;         ///< path end
+  control::TrackingPath path;  ///< segments as tracked (direction per segment)
 };
 
 enum class MissionStatus { Idle = 0, Running = 1, Finished = 2, Stopped = 3, Failed = 4 };
@@ -197,6 +207,8 @@ class HarvestMission {
   /// The outcome of the tree being worked on (nullptr between trees).
   const TreeOutcome* currentTree() const;
   const MissionLog& log() const;
+  /// Every path planned so far (also logged as a "path_planned" event of plan_approach).
+  const std::vector<PlannedPath>& plannedPaths() const;
   const BehaviorTree& behaviorTree() const;
   /// Leaf types the tree file may use.
   static std::vector<std::string> taskTypes();

@@ -1,0 +1,143 @@
+#include "arm_motion.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+namespace sylva::mission {
+
+using planning::ArmVector;
+
+namespace {
+
+machine::ArmJoints jointsOf(const machine::MachineState& s) {
+  machine::ArmJoints q;
+  q.boom_rad = s.arm.boom_rad;
+  q.dipper_rad = s.arm.dipper_rad;
+  q.telescope_m = s.arm.telescope_m;
+  q.gripper_yaw_rad = s.arm.gripper_yaw_rad;
+  return q;
+}
+
+void zeroArm(machine::MachineCommand& cmd) {
+  cmd.cabin_yaw_rate_radps = 0.0;
+  cmd.arm_velocity = {0.0, 0.0, 0.0};
+  cmd.gripper_rate_radps = {0.0, 0.0, 0.0};
+}
+
+}  // namespace
+
+planning::ArmTrajectory retractTrajectory(const machine::HeapKinematics& kin, const planning::ArmPlannerConfig& c,
+                                          const machine::MachineState& state) {
+  const ArmVector q0 = planning::armVector(state.cabin_yaw_rad, jointsOf(state));
+  ArmVector q1 = q0;
+  q1[planning::kArmBoom] = c.retract_boom_rad;
+  q1[planning::kArmDipper] = c.retract_dipper_rad;
+  q1[planning::kArmTelescope] = c.retract_telescope_m;
+  q1[planning::kArmGripperYaw] = 0.0;  // as the planner's retract stage: the gripper faces along the cabin
+  const ArmVector delta = q1 - q0;
+  if (delta.cwiseAbs().maxCoeff() <= c.retract_tolerance) return {};
+  // Initial duration from the planner's average speeds, and from the acceleration limit of
+  // a rest-to-rest cubic (peak |q''| = 6 |dq| / h^2).
+  const double lin = (kin.gripperInCabin(planning::armJointsOf(q1)) - kin.gripperInCabin(planning::armJointsOf(q0))).norm() /
+                     c.linear_speed_mps;
+  const double ang = std::abs(delta[planning::kArmGripperYaw]) / c.angular_speed_radps;
+  const double acc = std::sqrt(6.0 * delta.segment<3>(planning::kArmBoom).cwiseAbs().maxCoeff() / c.arm_accel_max);
+  double h = std::max({lin, ang, acc, 0.5});
+  const planning::ArmPlanner limits(kin, c);
+  planning::ArmTrajectory traj;
+  for (int iter = 0; iter < 40; ++iter) {
+    traj = planning::ArmTrajectory({0.0, h}, {q0, q1}, {ArmVector::Zero(), ArmVector::Zero()},
+                                   {planning::ArmStage::Retract});
+    const double ratio = limits.limitRatio(traj, 0.02);
+    if (ratio <= 1.0) break;
+    h *= std::min(ratio, 4.0) * 1.01;
+  }
+  return traj;
+}
+
+ArmMotion::ArmMotion(const machine::HeapKinematics& kinematics, const planning::ArmPlannerConfig& planner,
+                     const control::ArmControllerConfig& controller)
+    : kin_(kinematics), planner_(kinematics, planner), controller_(kinematics, controller) {}
+
+Pose3 ArmMotion::gripperInBase(const machine::MachineState& s) const { return kin_.gripperInBase(s.cabin_yaw_rad, jointsOf(s)); }
+
+bool ArmMotion::startRetract(const machine::MachineState& state, std::string& why) {
+  const planning::ArmTrajectory traj = retractTrajectory(kin_, planner_.config(), state);
+  step_ = control::ArmControlStep{};
+  if (traj.empty()) {  // already retracted: nothing to track
+    kind_ = Kind::Gripper;
+    gripper_ = machine::GripperCommand::Hold;
+    gripper_duration_s_ = 0.0;
+    gripper_start_s_ = -1.0;
+    return true;
+  }
+  try {
+    controller_.start(traj, false);
+  } catch (const std::exception& e) {
+    why = e.what();
+    return false;
+  }
+  kind_ = Kind::Trajectory;
+  return true;
+}
+
+void ArmMotion::startGripper(const machine::MachineState&, machine::GripperCommand command, double duration_s) {
+  kind_ = Kind::Gripper;
+  gripper_ = command;
+  gripper_duration_s_ = duration_s;
+  gripper_start_s_ = -1.0;
+  step_ = control::ArmControlStep{};
+}
+
+bool ArmMotion::startGrab(const machine::MachineState& state, const Eigen::Vector3d& trunk_base_in_base,
+                          double trunk_radius_m, const planning::ArmPlanObstacles& obstacles, std::string& why) {
+  kind_ = Kind::None;
+  try {
+    plan_ = planner_.plan(state.cabin_yaw_rad, jointsOf(state), trunk_base_in_base, trunk_radius_m, obstacles);
+  } catch (const std::exception& e) {
+    why = e.what();
+    return false;
+  }
+  if (!plan_.ok()) {
+    why = std::string("arm plan ") + planning::armPlanStatusName(plan_.status) + ": " + plan_.reason;
+    return false;
+  }
+  controller_.start(plan_.trajectory, true);
+  kind_ = Kind::Trajectory;
+  step_ = control::ArmControlStep{};
+  return true;
+}
+
+void ArmMotion::cancel() { kind_ = Kind::None; }
+
+ArmMotion::Progress ArmMotion::step(const machine::MachineState& state, machine::MachineCommand& cmd, double dt_s,
+                                    std::string& why) {
+  zeroArm(cmd);
+  cmd.gripper = machine::GripperCommand::Hold;
+  if (kind_ == Kind::None) {
+    why = "no arm motion started";
+    return Progress::Failed;
+  }
+  if (kind_ == Kind::Gripper) {
+    if (gripper_start_s_ < 0.0) gripper_start_s_ = state.time_s;
+    if (state.time_s - gripper_start_s_ >= gripper_duration_s_) {
+      kind_ = Kind::None;
+      return Progress::Done;
+    }
+    cmd.gripper = gripper_;
+    return Progress::Running;
+  }
+  step_ = controller_.update(state, cmd, dt_s);
+  if (step_.status == control::ArmTrackingStatus::Running) return Progress::Running;
+  kind_ = Kind::None;
+  if (step_.status == control::ArmTrackingStatus::Reached) return Progress::Done;
+  std::ostringstream os;
+  os << "arm " << control::armTrackingStatusName(step_.status) << " in the " << planning::armStageName(step_.stage)
+     << " stage at " << static_cast<int>(std::lround(100.0 * step_.progress)) << "% of the trajectory (tracking error "
+     << step_.position_error_m << " m, " << step_.goal_position_error_m << " m from the goal)";
+  why = os.str();
+  return Progress::Failed;
+}
+
+}  // namespace sylva::mission

@@ -1,0 +1,64 @@
+#pragma once
+// The arm side of the grab sequence (private to the mission): retract, the paper's
+// three-stage grab (Sec. 8.3: retract, turn the cabin to face the tree, extend) and the
+// open-loop gripper (Sec. 7.2). Trajectories come from planning::ArmPlanner (the grab:
+// Hermite splines within the cylinder, flow and acceleration limits, FCL check of the
+// manoeuvre) or from retractTrajectory() below (the same limits, one segment); they are
+// tracked by control::ArmController, which reports Stalled / TrackingFailure / Timeout so
+// the behavior tree can retract and retry.
+#include <Eigen/Core>
+#include <string>
+
+#include "sylva/control/arm_controller.hpp"
+#include "sylva/machine/heap_kinematics.hpp"
+#include "sylva/machine/machine.hpp"
+#include "sylva/planning/arm_planner.hpp"
+
+namespace sylva::mission {
+
+/// A single-segment trajectory from the current joints to the planner's retract pose
+/// (cabin held, gripper yaw to 0 as the planner's retract stage does), its duration
+/// stretched until the planner's cylinder, flow, rate and acceleration limits hold. Empty
+/// when the arm is already within `retract_tolerance` of the retract pose.
+planning::ArmTrajectory retractTrajectory(const machine::HeapKinematics& kinematics,
+                                          const planning::ArmPlannerConfig& config, const machine::MachineState& state);
+
+class ArmMotion {
+ public:
+  enum class Progress { Running, Done, Failed };
+
+  ArmMotion(const machine::HeapKinematics& kinematics, const planning::ArmPlannerConfig& planner,
+            const control::ArmControllerConfig& controller);
+
+  /// Retract (false + why only on an internal error; an arm already retracted is Done at once).
+  bool startRetract(const machine::MachineState& state, std::string& why);
+  /// Open-loop gripper command for `duration_s` (paper Sec. 7.2: the gripper is open loop).
+  void startGripper(const machine::MachineState& state, machine::GripperCommand command, double duration_s);
+  /// Plans the grab of the trunk whose axis meets the ground at `trunk_base_in_base`;
+  /// false with the planner's status and reason when it cannot be planned.
+  bool startGrab(const machine::MachineState& state, const Eigen::Vector3d& trunk_base_in_base, double trunk_radius_m,
+                 const planning::ArmPlanObstacles& obstacles, std::string& why);
+  /// One control cycle: fills the arm part of `cmd`. Never throws.
+  Progress step(const machine::MachineState& state, machine::MachineCommand& cmd, double dt_s, std::string& why);
+  void cancel();
+
+  /// The last grab plan (valid after a successful startGrab).
+  const planning::ArmPlanResult& lastPlan() const { return plan_; }
+  /// The last controller cycle (errors, stage, progress).
+  const control::ArmControlStep& lastStep() const { return step_; }
+  Pose3 gripperInBase(const machine::MachineState& state) const;
+
+ private:
+  enum class Kind { None, Trajectory, Gripper };
+  machine::HeapKinematics kin_;
+  planning::ArmPlanner planner_;
+  control::ArmController controller_;
+  planning::ArmPlanResult plan_;
+  control::ArmControlStep step_;
+  Kind kind_ = Kind::None;
+  machine::GripperCommand gripper_ = machine::GripperCommand::Hold;
+  double gripper_duration_s_ = 0.0;
+  double gripper_start_s_ = -1.0;
+};
+
+}  // namespace sylva::mission
