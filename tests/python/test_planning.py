@@ -157,7 +157,8 @@ def test_plan_cli_on_npz(tmp_path):
     plan = json.loads(out.read_text())
     assert plan["status"] == "success"
     assert len(plan["path"]) > 10 and len(plan["path"][0]) == 4
-    assert set(plan["timings_s"]) == {"t_approach", "t_init", "t_total"}
+    assert set(plan["timings_s"]) == {"t_approach", "t_init", "t_total", "t_plan", "t_init_cpu", "t_plan_cpu"}
+    assert plan["timings_s"]["t_plan_cpu"] <= plan["timings_s"]["t_plan"] + 1e-3
     assert os.path.getsize(plan["png"]) > 1000
     bad = run_cli("plan", "--map", str(npz), "--start", "6,15", "--tree", "25,15", "-o", str(out))
     assert bad.returncode == 1 and "--start" in bad.stderr
@@ -197,3 +198,30 @@ def test_forest_generator_follows_the_paper(source):
     assert np.all(hit)
     with pytest.raises(ValueError, match="forest source"):
         make_forest("alley", 0.1, rng, source="lidar")
+
+
+def test_cpu_budget_hybrid_astar_and_proven_unreachable():
+    # A wall with a 3 m gap (passable) or no gap (provably closed) between start and tree.
+    def wall(gap):
+        c = [(30, 15, 0.3)]
+        y = 8 + gap / 2 + 0.3
+        while y < 30.3:
+            c.append((20, y, 0.3))
+            y += 0.3
+        y = 8 - gap / 2 - 0.3
+        while y > -0.3:
+            c.append((20, y, 0.3))
+            y -= 0.3
+        return circle_map(40, 30, 0.1, c)[0]
+
+    model = machine.MachineModel.heap_default()
+    cfg = planning.BasePlannerConfig.from_yaml("planner: hybrid_astar\ntime_budget_clock: cpu\ndirect_connection: false\n")
+    assert cfg.time_budget_clock == "cpu" and cfg.lattice_headings == 72 and cfg.reachability_check
+    plan = planning.BasePlanner(model, cfg).plan(wall(3.0), core.Pose2(5, 15, 0), np.array([30.0, 15.0]))
+    assert plan.success(), plan.message
+    assert 0 < plan.t_init_cpu_s <= plan.t_plan_cpu_s
+    assert not plan.proven_unreachable
+    closed = planning.BasePlanner(model, cfg).plan(wall(1.0), core.Pose2(5, 15, 0), np.array([30.0, 15.0]))
+    assert closed.status == planning.PlanStatus.NO_PATH and closed.proven_unreachable
+    with pytest.raises(ValueError, match="time_budget_clock"):
+        planning.BasePlannerConfig.from_yaml("time_budget_clock: sundial\n")

@@ -4,9 +4,10 @@ A ForestWorld stand of density 0.14 trees/m^2 with a forest alley and clutter (s
 and rocks are obstacles too); targets are the trees nearest the alley centre line, as the
 paper's operator picked them. Every target gets one plan with the 5 s budget; targets that
 no planner reaches (also not in a long feasibility run) are discarded as in the paper. The
-paper reports success 0.98 over 51 targets; CI plans with `rrtconnect_rrtstar` on the 17
-targets nearest the alley to stay fast and asserts success >= 0.8 plus the validity of
-every returned plan, checked here independently of the planner."""
+paper reports success 0.98 over 51 targets. CI plans all 51 with `hybrid_astar` (deterministic)
+under the paper's CPU-time budget (5 s of planner CPU, so the machine's load does not change
+the outcome) and asserts success >= 0.98 plus the validity of every returned plan, checked
+here independently of the planner."""
 import math
 
 import numpy as np
@@ -38,7 +39,8 @@ def _check_plan(checker, model, plan, start, tree):
 
 def test_forest_patch_success_and_valid_plans():
     settings = {"seed": 2021, "size_m": 50.0, "resolution_m": 0.1, "budget_s": 5.0, "trials": 1,
-                "planners": ["rrtconnect_rrtstar"], "feasibility_budget_s": 30.0, "direct_connection": True}
+                "planners": ["hybrid_astar"], "feasibility_budget_s": 30.0, "direct_connection": True,
+                "clock": "cpu"}
     model = machine.MachineModel.heap_default()
     rng = np.random.default_rng(int(settings["seed"]) + 14)
     occ, trees, start_t, info = ev.make_forest("alley", 0.14, rng, size_m=50.0, resolution_m=0.1, source="sim",
@@ -46,17 +48,17 @@ def test_forest_patch_success_and_valid_plans():
     assert abs(len(trees) - 0.14 * 50.0 * (50.0 - info["alley_width_m"])) < 0.15 * 0.14 * 50 * 50
     checker = planning.FootprintChecker(ev._grid(occ, 0.1))
     cand = trees[(trees[:, 0] > start_t[0] + 2.0) & (trees[:, 0] < 46.0)]
-    targets = cand[np.argsort(np.abs(cand[:, 1] - 25.0), kind="stable")][:17]
+    targets = cand[np.argsort(np.abs(cand[:, 1] - 25.0), kind="stable")][:51]
     start = core.Pose2(*start_t)
     per_planner, feasible, _ = ev.evaluate_targets(settings, checker, start, targets, model)
-    recs = per_planner["rrtconnect_rrtstar"]
-    assert sum(feasible) >= 10, "too few feasible targets ({}) for a meaningful rate".format(sum(feasible))
+    recs = per_planner["hybrid_astar"]
+    assert sum(feasible) >= 35, "too few feasible targets ({}) for a meaningful rate".format(sum(feasible))
     ok = [r for r in recs if r.success()]
     rate = len(ok) / len(recs)
-    # The budget is wall-clock time, so the rate depends on the load of the CI machine: measured
-    # 0.875-0.94 here on 2026-12-13 (paper: 0.98, not met yet; see docs/benchmarks.md). This floor
-    # catches a broken planner, not the paper's figure, which is the evaluation's job.
-    assert rate >= 0.8, "success {}/{}".format(len(ok), len(recs))
+    # Measured 44/44 = 1.0 (2026-12-13, session 3; the slowest plan used 1.3 s of its 5 s CPU
+    # budget). The budget is CPU time and the planner deterministic, so CI load cannot lower
+    # it; the floor is the paper's figure.
+    assert rate >= 0.98, "success {}/{}".format(len(ok), len(recs))
     feasible_targets = [t for t, f in zip(targets, feasible) if f]
     for plan, tgt in zip(recs, feasible_targets):
         if plan.success():

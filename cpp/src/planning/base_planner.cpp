@@ -20,8 +20,10 @@
 #include <limits>
 #include <mutex>
 
+#include "sylva/core/cpu_clock.hpp"
 #include "sylva/core/error.hpp"
 #include "sylva/core/logging.hpp"
+#include "hybrid_astar.hpp"
 
 namespace ob = ompl::base;
 namespace og = ompl::geometric;
@@ -60,10 +62,14 @@ double pathLength(const std::vector<Pose2>& poses) {
 
 void BasePlannerConfig::validate() const {
   require(planner == "rrtstar" || planner == "rrtconnect" || planner == "informed_rrtstar" || planner == "bitstar" ||
-              planner == "rrtconnect_rrtstar",
-          "BasePlannerConfig.planner must be one of rrtstar, rrtconnect, informed_rrtstar, bitstar, rrtconnect_rrtstar "
-          "(got '" + planner + "')");
+              planner == "rrtconnect_rrtstar" || planner == "hybrid_astar",
+          "BasePlannerConfig.planner must be one of rrtstar, rrtconnect, informed_rrtstar, bitstar, rrtconnect_rrtstar, "
+          "hybrid_astar (got '" + planner + "')");
   require(std::isfinite(time_budget_s) && time_budget_s > 0.0, "BasePlannerConfig.time_budget_s must be > 0");
+  require(time_budget_clock == "cpu" || time_budget_clock == "wall",
+          "BasePlannerConfig.time_budget_clock must be 'cpu' or 'wall' (got '" + time_budget_clock + "')");
+  require(std::isfinite(wall_time_limit_s) && wall_time_limit_s >= 0.0,
+          "BasePlannerConfig.wall_time_limit_s must be >= 0 (0 = no cap)");
   require(std::isfinite(stop_cost_ratio) && (stop_cost_ratio == 0.0 || stop_cost_ratio >= 1.0),
           "BasePlannerConfig.stop_cost_ratio must be 0 (off) or >= 1");
   require(std::isfinite(interpolation_step_m) && interpolation_step_m > 0.0,
@@ -73,6 +79,9 @@ void BasePlannerConfig::validate() const {
   require(std::isfinite(range_m) && range_m >= 0.0, "BasePlannerConfig.range_m must be >= 0");
   require(std::isfinite(goal_bias) && goal_bias >= 0.0 && goal_bias <= 1.0,
           "BasePlannerConfig.goal_bias must be in [0, 1]");
+  require(std::isfinite(lattice_cell_m) && lattice_cell_m > 0.0, "BasePlannerConfig.lattice_cell_m must be > 0");
+  require(lattice_headings >= 8 && lattice_headings <= 720, "BasePlannerConfig.lattice_headings must be in [8, 720]");
+  require(std::isfinite(cusp_cost_m) && cusp_cost_m >= 0.0, "BasePlannerConfig.cusp_cost_m must be >= 0");
   require(seed >= 0 && seed <= std::int64_t{0xffffffff}, "BasePlannerConfig.seed must be in [0, 2^32)");
   approach.validate();
   occupancy.validate();
@@ -122,6 +131,81 @@ class RsSpace : public ob::ReedsSheppStateSpace {
   explicit RsSpace(double rho) : ob::ReedsSheppStateSpace(rho) {}
   using ob::ReedsSheppStateSpace::interpolate;
 };
+
+/// The planning budget's clock: CPU time of the thread that plans (OMPL's planners used
+/// here run on the calling thread) or wall time, with an optional wall-time cap. The
+/// termination conditions built from it are evaluated by OMPL on the planning thread, and
+/// the CPU stopwatch reads that thread's clock id, so it is right from any thread.
+class BudgetClock {
+ public:
+  BudgetClock(bool cpu, double wall_cap_s) : cpu_(cpu), wall_cap_s_(wall_cap_s) {}
+  double elapsed() const { return cpu_ ? cpu_watch_.elapsedSeconds() : wall_watch_.elapsedSeconds(); }
+  double wallSeconds() const { return wall_watch_.elapsedSeconds(); }
+  double cpuSeconds() const { return cpu_watch_.elapsedSeconds(); }
+  bool reached(double deadline_s) const {
+    if (elapsed() >= deadline_s) return true;
+    return cpu_ && wall_cap_s_ > 0.0 && wall_watch_.elapsedSeconds() >= wall_cap_s_;
+  }
+  /// True once `deadline_s` (on this clock, from its start) is reached.
+  ob::PlannerTerminationCondition until(double deadline_s) const {
+    return ob::PlannerTerminationCondition([this, deadline_s]() { return reached(deadline_s); });
+  }
+
+ private:
+  bool cpu_;
+  double wall_cap_s_;
+  Stopwatch wall_watch_;
+  ThreadCpuStopwatch cpu_watch_;
+};
+
+/// Cells (map resolution) 8-connected to the start's cell through cells whose clearance
+/// allows the footprint's inscribed disc: a free pose at base q keeps every obstacle centre
+/// at least r_in - |c| from q (c the circle centre in the base frame), and the checker's
+/// clearance is exact up to s = res/sqrt(2), so every cell a valid path's base passes has
+/// clearance >= r_in - |c| - s. Returns for each goal whether its cell was reached.
+std::vector<bool> discReachable(const FootprintChecker& checker, const FootprintShape& shape, const Pose2& start,
+                                const std::vector<Pose2>& goals) {
+  const int nx = checker.cellsX();
+  const int ny = checker.cellsY();
+  const double res = checker.resolution();
+  const double need = shape.inscribed_radius_m - shape.centre.norm() - res * M_SQRT1_2 - 1e-9;
+  const Eigen::Vector2d origin = checker.minCorner();
+  auto cellOf = [&](double x, double y, int& ix, int& iy) {
+    ix = static_cast<int>(std::floor((x - origin.x()) / res));
+    iy = static_cast<int>(std::floor((y - origin.y()) / res));
+    return ix >= 0 && iy >= 0 && ix < nx && iy < ny;
+  };
+  auto idx = [nx](int ix, int iy) { return static_cast<std::size_t>(iy) * static_cast<std::size_t>(nx) + static_cast<std::size_t>(ix); };
+  std::vector<std::uint8_t> seen(static_cast<std::size_t>(nx) * static_cast<std::size_t>(ny), 0);
+  std::vector<bool> out(goals.size(), false);
+  int sx = 0, sy = 0;
+  if (!cellOf(start.x, start.y, sx, sy)) return out;
+  std::vector<std::size_t> stack{idx(sx, sy)};
+  seen[stack.back()] = 1;
+  while (!stack.empty()) {
+    const std::size_t i = stack.back();
+    stack.pop_back();
+    const int ix = static_cast<int>(i % static_cast<std::size_t>(nx));
+    const int iy = static_cast<int>(i / static_cast<std::size_t>(nx));
+    for (int dy = -1; dy <= 1; ++dy) {
+      for (int dx = -1; dx <= 1; ++dx) {
+        const int jx = ix + dx, jy = iy + dy;
+        if (jx < 0 || jy < 0 || jx >= nx || jy >= ny) continue;
+        const std::size_t j = idx(jx, jy);
+        if (seen[j]) continue;
+        seen[j] = 1;
+        const Eigen::Vector2d p = origin + res * Eigen::Vector2d(jx + 0.5, jy + 0.5);
+        if (checker.clearance(p) >= need) stack.push_back(j);
+        else seen[j] = 2;  // blocked (visited, not expanded)
+      }
+    }
+  }
+  for (std::size_t g = 0; g < goals.size(); ++g) {
+    int gx = 0, gy = 0;
+    out[g] = cellOf(goals[g].x, goals[g].y, gx, gy) && seen[idx(gx, gy)] == 1;
+  }
+  return out;
+}
 
 std::mutex& seedMutex() {
   static std::mutex m;
@@ -199,6 +283,18 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
     result.t_total_s = watch.elapsedSeconds();
     return result;
   }
+  if (config_.reachability_check) {
+    const std::vector<bool> reach = discReachable(checker, path_shape_, start, valid_goals);
+    if (std::none_of(reach.begin(), reach.end(), [](bool b) { return b; })) {
+      result.status = PlanStatus::NoPath;
+      result.proven_unreachable = true;
+      result.message = "no path to any of " + std::to_string(valid_goals.size()) +
+                       " approach poses: not even the footprint's inscribed disc gets from the start to one "
+                       "(a passage narrower than the machine)";
+      result.t_total_s = watch.elapsedSeconds();
+      return result;
+    }
+  }
 
   setOmplSeed(config_.seed);
   const double rho = model_.turning_radius_m;
@@ -231,7 +327,7 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
   // Lower bound of every path's length: the obstacle-free Reeds-Shepp distance to the
   // nearest goal. The goals in increasing Reeds-Shepp distance also order the direct shots.
   const double budget = config_.time_budget_s;
-  Stopwatch plan_watch;
+  const BudgetClock budget_clock(config_.time_budget_clock == "cpu", config_.wall_time_limit_s);
   std::vector<std::pair<double, unsigned int>> by_rs;  // OMPL indexes goal states by unsigned int
   by_rs.reserve(goal->getStateCount());
   for (unsigned int i = 0; i < static_cast<unsigned int>(goal->getStateCount()); ++i) {
@@ -255,12 +351,56 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
         result.direct_connection = true;
         break;
       }
-      if (plan_watch.elapsedSeconds() >= budget) break;
+      if (budget_clock.reached(budget)) break;
     }
     if (have_path) {
-      result.t_init_s = plan_watch.elapsedSeconds();
+      result.t_init_s = budget_clock.wallSeconds();
+      result.t_init_cpu_s = budget_clock.cpuSeconds();
       result.d_init_m = path.length();
     }
+  }
+
+  if (!have_path && config_.planner == "hybrid_astar") {
+    detail::HybridAStarParams hp;
+    hp.cell_m = config_.lattice_cell_m;
+    hp.headings = config_.lattice_headings;
+    // One primitive leaves its cell (1.5 cells of arc) and turns about one heading bin.
+    hp.step_m = std::max(1.5 * hp.cell_m, 0.5 * checker.resolution());
+    hp.switch_cost_m = config_.cusp_cost_m;
+    const detail::HybridAStarOutcome found = detail::hybridAStar(
+        si, checker, path_shape_, rho, start, valid_goals, hp, [&budget_clock, budget]() { return budget_clock.reached(budget); });
+    if (!found.found) {
+      result.status = PlanStatus::NoPath;
+      result.message = found.exhausted
+                           ? "no path to any of " + std::to_string(valid_goals.size()) +
+                                 " approach poses: the hybrid A* lattice is exhausted after " +
+                                 std::to_string(found.expansions) + " expansions"
+                           : "no path to any of " + std::to_string(valid_goals.size()) + " approach poses within " +
+                                 std::to_string(budget) + " s of " + config_.time_budget_clock + " time (" +
+                                 std::to_string(found.expansions) + " hybrid A* expansions)";
+      result.t_init_s = budget_clock.wallSeconds();
+      result.t_init_cpu_s = budget_clock.cpuSeconds();
+      result.t_plan_s = budget_clock.wallSeconds();
+      result.t_plan_cpu_s = budget_clock.cpuSeconds();
+      result.t_total_s = watch.elapsedSeconds();
+      return result;
+    }
+    result.t_init_s = budget_clock.wallSeconds();
+    result.t_init_cpu_s = budget_clock.cpuSeconds();
+    ob::ScopedState<> st(space);
+    for (const Pose2& p : found.poses) {
+      fromPose(p, st.get());
+      path.append(st.get());
+    }
+    result.d_init_m = path.length();
+    if (config_.simplify_path) {
+      og::PathGeometric shortcut(path);
+      og::PathSimplifier simplifier(si, pdef->getGoal());
+      const double simplify_s = std::min(0.2, 0.1 * budget + 0.02);
+      simplifier.simplify(shortcut, budget_clock.until(budget_clock.elapsed() + simplify_s));
+      if (goal->isSatisfied(shortcut.getStates().back()) && shortcut.length() <= path.length()) path = shortcut;
+    }
+    have_path = true;
   }
 
   if (!have_path) {
@@ -293,35 +433,40 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
     // every improvement through this callback (same thread): it gives the exact t_init and
     // d_init and lets stage 1 stop at the first solution.
     double t_first = -1.0;
+    double t_first_cpu = -1.0;
     double c_first = std::numeric_limits<double>::infinity();
-    pdef->setIntermediateSolutionCallback(
-        [&t_first, &c_first, &plan_watch](const ob::Planner*, const std::vector<const ob::State*>&, const ob::Cost c) {
-          if (t_first < 0.0) {
-            t_first = plan_watch.elapsedSeconds();
-            c_first = c.value();
-          }
-        });
+    pdef->setIntermediateSolutionCallback([&t_first, &t_first_cpu, &c_first, &budget_clock](
+                                              const ob::Planner*, const std::vector<const ob::State*>&, const ob::Cost c) {
+      if (t_first < 0.0) {
+        t_first = budget_clock.wallSeconds();
+        t_first_cpu = budget_clock.cpuSeconds();
+        c_first = c.value();
+      }
+    });
     planner->setProblemDefinition(pdef);
     planner->setup();
 
     // Stage 1: until the first exact solution (t_init) or the budget.
-    const double remaining1 = budget - plan_watch.elapsedSeconds();
     ob::PlannerStatus status = ob::PlannerStatus::TIMEOUT;
-    if (remaining1 > 0.0) {
+    if (!budget_clock.reached(budget)) {
       status = planner->solve(ob::plannerOrTerminationCondition(
-          ob::plannerOrTerminationCondition(ob::timedPlannerTerminationCondition(remaining1),
-                                            ob::exactSolnPlannerTerminationCondition(pdef)),
+          ob::plannerOrTerminationCondition(budget_clock.until(budget), ob::exactSolnPlannerTerminationCondition(pdef)),
           ob::PlannerTerminationCondition([&t_first]() { return t_first >= 0.0; })));
     }
     if (!pdef->hasExactSolution()) {
       result.status = PlanStatus::NoPath;
       result.message = "no path to any of " + std::to_string(valid_goals.size()) + " approach poses within " +
-                       std::to_string(budget) + " s (" + status.asString() + ")";
-      result.t_init_s = plan_watch.elapsedSeconds();
+                       std::to_string(budget) + " s of " + config_.time_budget_clock + " time (" + status.asString() +
+                       ")";
+      result.t_init_s = budget_clock.wallSeconds();
+      result.t_init_cpu_s = budget_clock.cpuSeconds();
+      result.t_plan_s = budget_clock.wallSeconds();
+      result.t_plan_cpu_s = budget_clock.cpuSeconds();
       result.t_total_s = watch.elapsedSeconds();
       return result;
     }
-    result.t_init_s = t_first >= 0.0 ? t_first : plan_watch.elapsedSeconds();
+    result.t_init_s = t_first >= 0.0 ? t_first : budget_clock.wallSeconds();
+    result.t_init_cpu_s = t_first_cpu >= 0.0 ? t_first_cpu : budget_clock.cpuSeconds();
     auto solutionOf = [](const ob::ProblemDefinitionPtr& pd) {
       return std::dynamic_pointer_cast<og::PathGeometric>(pd->getSolutionPath());
     };
@@ -332,7 +477,7 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
       og::PathGeometric out(in);
       if (!config_.simplify_path) return out;
       og::PathSimplifier simplifier(si, pdef->getGoal());
-      simplifier.simplify(out, time_s);
+      simplifier.simplify(out, budget_clock.until(budget_clock.elapsed() + time_s));
       if (!goal->isSatisfied(out.getStates().back())) return og::PathGeometric(in);
       return out;
     };
@@ -350,14 +495,14 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
       while (true) {
         auto sol = solutionOf(pd);
         if (sol && pd->hasExactSolution() && goodEnough(*sol)) break;
-        const double remaining = budget - plan_watch.elapsedSeconds();
-        if (remaining <= 1e-3) break;
-        pl->solve(ob::timedPlannerTerminationCondition(std::min(kSlice_s, remaining)));
+        const double now = budget_clock.elapsed();
+        if (budget - now <= 1e-3 || budget_clock.reached(budget)) break;
+        pl->solve(budget_clock.until(std::min(now + kSlice_s, budget)));
       }
     };
     if (hybrid) {
       path = simplified(*solutionOf(pdef), simplify_s);
-      if (!config_.stop_at_first_solution && !goodEnough(path) && plan_watch.elapsedSeconds() < budget) {
+      if (!config_.stop_at_first_solution && !goodEnough(path) && !budget_clock.reached(budget)) {
         auto pdef2 = std::make_shared<ob::ProblemDefinition>(si);
         pdef2->addStartState(s0);
         pdef2->setGoal(goal);
@@ -427,6 +572,8 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
       if (!isPoseFree(checker, p)) {
         result.status = PlanStatus::NoPath;
         result.message = "the interpolated path failed the dense footprint check";
+        result.t_plan_s = budget_clock.wallSeconds();
+        result.t_plan_cpu_s = budget_clock.cpuSeconds();
         result.t_total_s = watch.elapsedSeconds();
         return result;
       }
@@ -434,6 +581,8 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
   }
   result.status = PlanStatus::Success;
   result.message = "path to approach pose found (" + std::to_string(valid_goals.size()) + " candidate goals)";
+  result.t_plan_s = budget_clock.wallSeconds();
+  result.t_plan_cpu_s = budget_clock.cpuSeconds();
   result.t_total_s = watch.elapsedSeconds();
   return result;
 }

@@ -56,7 +56,8 @@ def plan_to_dict(plan):
         "approach_pose": [ap.x, ap.y, ap.yaw_rad] if plan.success() else None,
         "path": plan.path_array().tolist() if plan.success() else [],
         "segments": [{"direction": s.direction, "poses": len(s.poses)} for s in plan.path],
-        "timings_s": {"t_approach": plan.t_approach_s, "t_init": plan.t_init_s, "t_total": plan.t_total_s},
+        "timings_s": {"t_approach": plan.t_approach_s, "t_init": plan.t_init_s, "t_total": plan.t_total_s,
+                      "t_plan": plan.t_plan_s, "t_init_cpu": plan.t_init_cpu_s, "t_plan_cpu": plan.t_plan_cpu_s},
         "lengths_m": {"d_init": plan.d_init_m, "d_final": plan.d_final_m, "d_lb": plan.d_lb_m},
         "approach_poses": {
             "candidates": a.num_candidates,
@@ -84,6 +85,8 @@ def _run(args):
         cfg.planner = args.planner
     if args.time_budget is not None:
         cfg.time_budget_s = args.time_budget
+    if args.time_budget_clock:
+        cfg.time_budget_clock = args.time_budget_clock
     if args.seed is not None:
         cfg.seed = args.seed
     cfg.occupancy.layer = args.layer
@@ -129,8 +132,10 @@ def register(subparsers):
     p.add_argument("--tree", required=True, action="append", help="tree position X,Y (repeat for a mission)")
     p.add_argument("--config", help="BasePlannerConfig YAML")
     p.add_argument("--machine", help="machine YAML (default: HEAP, config/machines/heap.yaml)")
-    p.add_argument("--planner", choices=["rrtstar", "rrtconnect", "informed_rrtstar", "bitstar"])
+    p.add_argument("--planner", choices=["rrtstar", "rrtconnect", "informed_rrtstar", "bitstar", "rrtconnect_rrtstar", "hybrid_astar"])
     p.add_argument("--time-budget", type=float, help="planning time budget in seconds (default 5)")
+    p.add_argument("--time-budget-clock", choices=["cpu", "wall"],
+                   help="measure the budget in CPU time of the planning thread (default, the paper's) or wall time")
     p.add_argument("--seed", type=int, help="OMPL seed for a reproducible plan")
     p.add_argument("--layer", default="occupancy", help="occupancy layer name")
     p.add_argument("--order", default="optimized", choices=["optimized", "operator"], help="mission order")

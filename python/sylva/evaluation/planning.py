@@ -29,6 +29,8 @@ import time
 
 import numpy as np
 
+# Planners without randomness: one attempt per target stands for all trials.
+DETERMINISTIC = ("hybrid_astar",)
 DENSITIES = [0.01, 0.03, 0.05, 0.07, 0.09, 0.1, 0.11, 0.12, 0.14, 0.15, 0.2, 0.25, 0.3]
 # The paper's Table 3: (successful, attempts) per density.
 PAPER = {
@@ -180,13 +182,16 @@ def _planner_config(settings, name, seed, budget_s=None):
 
     budget = budget_s if budget_s is not None else settings["budget_s"]
     direct = "true" if settings.get("direct_connection", True) else "false"
-    return planning.BasePlannerConfig.from_yaml("planner: {}\ntime_budget_s: {}\nseed: {}\ndirect_connection: {}\n".format(
-        name, float(budget), int(seed), direct))
+    return planning.BasePlannerConfig.from_yaml(
+        "planner: {}\ntime_budget_s: {}\ntime_budget_clock: {}\nseed: {}\ndirect_connection: {}\n".format(
+            name, float(budget), settings.get("clock", "cpu"), int(seed), direct))
 
 
-def evaluate_targets(settings, checker, start, targets, model, tag=""):
+def evaluate_targets(settings, checker, start, targets, model, tag="", details=None):
     """Plans every target with every planner and trial; returns (per_planner records on
-    feasible targets, feasible flags, count of targets without approach pose)."""
+    feasible targets, feasible flags, count of targets without approach pose). With a list
+    ``details``, appends per target {target, feasible, plans: {planner: [PlanResult]},
+    feasibility_plan} for the failure analysis."""
     from sylva import planning
 
     per_planner = {p: [] for p in settings["planners"]}
@@ -203,24 +208,94 @@ def evaluate_targets(settings, checker, start, targets, model, tag=""):
                 plan = planning.BasePlanner(model, cfg).plan_with_checker(checker, start, tree_xy)
                 recs.append(plan)
                 solved_any = solved_any or plan.success()
-                if plan.status in (planning.PlanStatus.NO_APPROACH_POSE, planning.PlanStatus.INVALID_START):
+                if plan.status in (planning.PlanStatus.NO_APPROACH_POSE, planning.PlanStatus.INVALID_START) \
+                        or plan.proven_unreachable or pname in DETERMINISTIC:
                     break  # deterministic outcome: no need for more trials
             target_records[pname] = recs
-        no_candidates = all(r.status != planning.PlanStatus.NO_PATH and not r.success()
+        # Deterministic failures: no approach pose, start in collision, or proven unreachable.
+        no_candidates = all((r.status != planning.PlanStatus.NO_PATH or r.proven_unreachable) and not r.success()
                             for recs in target_records.values() for r in recs)
         if no_candidates:
             n_no_candidates += 1
         is_feasible = solved_any
+        feasibility_plan = None
         if not solved_any and not no_candidates:
             # The paper's feasibility test: a path within 30 s of planning (here the
             # bidirectional planner, which finds first solutions fastest).
             cfg = _planner_config(settings, "rrtconnect", 7777 + ti, settings["feasibility_budget_s"])
-            is_feasible = planning.BasePlanner(model, cfg).plan_with_checker(checker, start, tree_xy).success()
+            feasibility_plan = planning.BasePlanner(model, cfg).plan_with_checker(checker, start, tree_xy)
+            is_feasible = feasibility_plan.success()
         feasible.append(is_feasible)
+        if details is not None:
+            details.append({"target": [float(v) for v in tgt[:3]], "feasible": bool(is_feasible),
+                            "plans": target_records, "feasibility_plan": feasibility_plan})
         if is_feasible:
             for pname, recs in target_records.items():
                 per_planner[pname].extend(recs)
     return per_planner, feasible, n_no_candidates
+
+
+def _path_margin(checker, model, plan, margins=(0.05, 0.1, 0.2, 0.3, 0.5)):
+    """Largest lateral and longitudinal margin m of ``margins`` by which the path footprint
+    can grow (each side) and the whole path of ``plan`` stays free: 0 means the path passes
+    within 5 cm of an obstacle somewhere (a narrow passage for a sampling planner)."""
+    from sylva import core
+
+    verts = np.array([list(v) for v in model.path_footprint().vertices])
+    lo, hi = verts.min(axis=0), verts.max(axis=0)
+    arr = plan.path_array()[::3]
+    best = 0.0
+    for m in margins:
+        poly = core.Polygon2([np.array([lo[0] - m, lo[1] - m]), np.array([hi[0] + m, lo[1] - m]),
+                              np.array([hi[0] + m, hi[1] + m]), np.array([lo[0] - m, hi[1] + m])])
+        if all(checker.is_polygon_free(poly.transformed(core.Pose2(*row[:3]))) for row in arr):
+            best = m
+        else:
+            break
+    return best
+
+
+def classify_failures(details, checker, model):
+    """Why did the failed attempts on feasible targets fail? Per failed attempt: the status
+    and, for budget timeouts, how hard the target is: the CPU time the reference solution
+    (another attempt's, else the feasibility run's) needed to its first solution, its
+    clearance margin (see _path_margin), its cusps, and the number of candidate goals."""
+    from sylva import planning
+
+    out = []
+    for d in details:
+        if not d["feasible"]:
+            continue
+        all_recs = [r for recs in d["plans"].values() for r in recs]
+        ref = next((r for r in all_recs if r.success()), None) or d["feasibility_plan"]
+        for pname, recs in d["plans"].items():
+            for r in recs:
+                if r.success():
+                    continue
+                if r.status == planning.PlanStatus.INVALID_START:
+                    cause = "start_in_collision"
+                elif r.status == planning.PlanStatus.NO_APPROACH_POSE:
+                    cause = "no_surviving_candidate"
+                elif "collision-free path footprint" in r.message:
+                    cause = "no_candidate_with_free_path_footprint"
+                else:
+                    cause = "budget_exhausted"
+                item = {"target": d["target"], "planner": pname, "cause": cause, "message": r.message,
+                        "candidates": len(r.approach.poses), "t_plan_cpu_s": r.t_plan_cpu_s, "t_plan_s": r.t_plan_s}
+                if ref is not None and ref.success():
+                    item["reference"] = {"t_init_cpu_s": ref.t_init_cpu_s, "d_final_m": ref.d_final_m,
+                                         "d_lb_m": ref.d_lb_m, "cusps": max(0, len(ref.path) - 1),
+                                         "direct": bool(ref.direct_connection),
+                                         "margin_m": _path_margin(checker, model, ref)}
+                out.append(item)
+    return out
+
+
+def _count_causes(failures):
+    counts = {}
+    for f in failures:
+        counts[f["cause"]] = counts.get(f["cause"], 0) + 1
+    return counts
 
 
 def planner_stats(recs):
@@ -231,7 +306,10 @@ def planner_stats(recs):
         "direct_fraction": (sum(1 for r in ok if getattr(r, "direct_connection", False)) / len(ok)) if ok else None,
         "t_approach_ms": _summary([r.t_approach_s * 1e3 for r in recs]),
         "t_init_ms": _summary([r.t_init_s * 1e3 for r in ok]),
+        "t_init_cpu_ms": _summary([r.t_init_cpu_s * 1e3 for r in ok]),
         "t_total_ms": _summary([r.t_total_s * 1e3 for r in ok]),
+        "t_plan_ms": _summary([r.t_plan_s * 1e3 for r in recs]),
+        "t_plan_cpu_ms": _summary([r.t_plan_cpu_s * 1e3 for r in recs]),
         "d_init_m": _summary([r.d_init_m for r in ok]),
         "d_final_m": _summary([r.d_final_m for r in ok]),
         "d_lb_m": _summary([r.d_lb_m for r in ok]),
@@ -298,10 +376,15 @@ def forest_patch(settings, n_targets=51, density=0.14, clutter="medium", progres
     c = settings["size_m"] / 2.0
     cand = trees[(trees[:, 0] > start_t[0] + 2.0) & (trees[:, 0] < settings["size_m"] - 4.0)]
     cand = cand[np.argsort(np.abs(cand[:, 1] - c), kind="stable")][:n_targets]
-    per_planner, feasible, n_no = evaluate_targets(settings, checker, core.Pose2(*start_t), cand, model)
+    details = []
+    per_planner, feasible, n_no = evaluate_targets(settings, checker, core.Pose2(*start_t), cand, model,
+                                                   details=details)
+    failures = classify_failures(details, checker, model)
     out = {"density": density, "clutter": clutter, "n_trees": int(len(trees)), "n_targets": int(len(cand)),
            "n_feasible": int(sum(feasible)), "n_without_approach_pose": n_no, "paper_success_rate": 0.98,
-           "planners": {p: planner_stats(r) for p, r in per_planner.items()}, "wall_s": time.monotonic() - t0}
+           "planners": {p: planner_stats(r) for p, r in per_planner.items()}, "wall_s": time.monotonic() - t0,
+           "failures": failures,
+           "failure_causes": {p: _count_causes([f for f in failures if f["planner"] == p]) for p in per_planner}}
     out.update(info)
     if progress:
         print("forest patch: " + ", ".join("{} {}/{}".format(p, s["successes"], s["attempts"])

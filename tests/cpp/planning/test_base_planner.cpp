@@ -51,7 +51,8 @@ TEST_P(PlannerKinds, ValidPlanToATree) {
   EXPECT_GE(r.d_final_m, r.d_rs_lb_m - 0.05);
 }
 
-INSTANTIATE_TEST_SUITE_P(All, PlannerKinds, ::testing::Values("rrtstar", "rrtconnect", "informed_rrtstar"));
+INSTANTIATE_TEST_SUITE_P(All, PlannerKinds,
+                         ::testing::Values("rrtstar", "rrtconnect", "informed_rrtstar", "hybrid_astar"));
 
 TEST(BasePlanner, BackingUpIsUsedWhenTheTreeIsBehind) {
   // Tree behind the start in a corridor too narrow to turn around: the plan must reverse.
@@ -98,6 +99,7 @@ TEST(BasePlanner, NoPathWhenWalledOff) {
   const mapping::GridMap map = circleMap(40, 30, 0.2, wall);
   BasePlannerConfig cfg = quickConfig("rrtconnect");
   cfg.time_budget_s = 0.3;
+  cfg.reachability_check = false;  // let the sampler fail on its own
   const BasePlanner planner(kModel, cfg);
   const PlanResult r = planner.plan(map, Pose2(8, 15, 0), {30, 15});
   EXPECT_EQ(r.status, PlanStatus::NoPath);

@@ -37,8 +37,15 @@ struct PlanResult {
   std::vector<PathSegment> path;  ///< dense, split at cusps (cusp poses repeated)
   Pose2 approach_pose;            ///< the chosen candidate (path end)
   double t_approach_s = 0.0;      ///< approach-pose generation time
-  double t_init_s = 0.0;          ///< until the first solution (planner only)
-  double t_total_s = 0.0;         ///< approach generation + planning + post-processing
+  double t_init_s = 0.0;          ///< until the first solution (planner only), wall time
+  double t_total_s = 0.0;         ///< approach generation + planning + post-processing, wall time
+  /// CPU time of the planning thread until the first solution (the paper's t_cpu).
+  double t_init_cpu_s = 0.0;
+  /// CPU time of the planning thread for the whole planning stage (direct shot, sampling,
+  /// shortcutting, interpolation; not the parallel approach-pose generation).
+  double t_plan_cpu_s = 0.0;
+  /// Wall time of the same planning stage.
+  double t_plan_s = 0.0;
   double d_init_m = 0.0;          ///< length of the first solution
   double d_final_m = 0.0;         ///< length of the returned path
   double d_lb_m = 0.0;            ///< straight-line distance start -> approach pose
@@ -49,6 +56,10 @@ struct PlanResult {
   /// The obstacle-free Reeds-Shepp distance from the start to the nearest offered goal: a
   /// lower bound on any path's length that respects the turning radius (>= d_lb_m's kind).
   double d_rs_lb_m = 0.0;
+  /// NoPath proven before planning (BasePlannerConfig.reachability_check): not even the
+  /// footprint's inscribed disc can move from the start to any candidate, so no planner and
+  /// no budget could find a path.
+  bool proven_unreachable = false;
 
   bool success() const { return status == PlanStatus::Success; }
   /// All poses of the path in order (cusp duplicates removed).
@@ -59,10 +70,20 @@ struct BasePlannerConfig {
   /// "rrtstar" (the paper), "rrtconnect" (bidirectional; every candidate roots the goal
   /// tree), "informed_rrtstar", "bitstar", "rrtconnect_rrtstar" (beyond the paper: the first
   /// solution from RRT-Connect, then RRT* improves for the rest of the budget, the shorter
-  /// path is kept). All share the state space and checker.
+  /// path is kept), "hybrid_astar" (beyond the paper, named in its outlook: a deterministic
+  /// lattice search with Reeds-Shepp primitives and analytic Reeds-Shepp shots to the
+  /// candidates, resolution-complete: it also proves "no path" by exhausting its lattice).
+  /// All share the state space, footprint checker and post-processing.
   std::string planner = "rrtstar";
   /// Planning time budget (paper Sec. 8.2: 5 s).
   double time_budget_s = 5.0;
+  /// The clock the budget is measured on: "cpu" (CPU time of the planning thread, the
+  /// paper's Algorithm 2 "while t_cpu < T_max": results do not depend on the machine's
+  /// load) or "wall" (elapsed time: bounds the latency on a shared machine).
+  std::string time_budget_clock = "cpu";
+  /// With the "cpu" clock, also stop at this wall time (beyond the paper: a safety cap on a
+  /// starved machine; 0 = no cap).
+  double wall_time_limit_s = 0.0;
   /// Return as soon as the first solution is found (no improvement).
   bool stop_at_first_solution = false;
   /// Stop improving once the path is within this factor of the obstacle-free Reeds-Shepp
@@ -83,6 +104,20 @@ struct BasePlannerConfig {
   /// first collision-free one (optimal to its goal; the global optimum when it is the
   /// nearest candidate, see docs/planning.md), skipping the sampling planner.
   bool direct_connection = true;
+  /// hybrid_astar: xy cell of the search lattice and of its 2-D obstacle-aware heuristic
+  /// (a fifth of the 2.4 m footprint width: passages narrower than the footprint plus a
+  /// cell are still found).
+  double lattice_cell_m = 0.5;
+  /// hybrid_astar: heading bins (72 = 5 deg, about one primitive's heading change at 8.3 m).
+  int lattice_headings = 72;
+  /// hybrid_astar: cost of a cusp (change of driving direction) in metres of path; the
+  /// returned d_final is the plain length.
+  double cusp_cost_m = 2.0;
+  /// Beyond the paper: before planning, a flood fill at the map resolution of the cells the
+  /// base can occupy (clearance >= inscribed radius of the path footprint minus the cell
+  /// slack, a necessary condition of a free pose) from the start; if no candidate's cell is
+  /// reached, NoPath is returned at once (proven_unreachable) instead of after the budget.
+  bool reachability_check = true;
   /// OMPL random seed for reproducible plans; 0 leaves the seed alone.
   std::int64_t seed = 0;
   ApproachPoseConfig approach;
@@ -91,6 +126,8 @@ struct BasePlannerConfig {
   void visitFields(FieldVisitor& v) {
     v.field("planner", planner);
     v.field("time_budget_s", time_budget_s);
+    v.field("time_budget_clock", time_budget_clock);
+    v.field("wall_time_limit_s", wall_time_limit_s);
     v.field("stop_at_first_solution", stop_at_first_solution);
     v.field("stop_cost_ratio", stop_cost_ratio);
     v.field("simplify_path", simplify_path);
@@ -99,6 +136,10 @@ struct BasePlannerConfig {
     v.field("range_m", range_m);
     v.field("goal_bias", goal_bias);
     v.field("direct_connection", direct_connection);
+    v.field("reachability_check", reachability_check);
+    v.field("lattice_cell_m", lattice_cell_m);
+    v.field("lattice_headings", lattice_headings);
+    v.field("cusp_cost_m", cusp_cost_m);
     v.field("seed", seed);
     v.nested("approach", approach);
     v.nested("occupancy", occupancy);

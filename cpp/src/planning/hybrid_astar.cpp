@@ -1,0 +1,258 @@
+#include "hybrid_astar.hpp"
+
+#include <ompl/base/ScopedState.h>
+#include <ompl/base/spaces/SE2StateSpace.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <queue>
+#include <unordered_map>
+#include <utility>
+
+namespace ob = ompl::base;
+
+namespace sylva::planning::detail {
+
+namespace {
+
+void setState(const Pose2& p, ob::State* s) {
+  auto* st = s->as<ob::SE2StateSpace::StateType>();
+  st->setXY(p.x, p.y);
+  const double yaw = wrapAngle(p.yaw_rad);
+  st->setYaw(yaw >= M_PI ? yaw - 2.0 * M_PI : yaw);  // OMPL's SO(2) is [-pi, pi)
+}
+
+/// Obstacle-aware 2-D cost-to-go (the "holonomic with obstacles" heuristic): 8-connected
+/// Dijkstra from the goal cells over the cells where some base position could carry a free
+/// footprint. A cell is blocked only if no point in it can: its centre p is at most half a
+/// cell diagonal h from any base q in it, and a free footprint at q keeps every obstacle
+/// centre at least r_in - |c| from q (inscribed circle of radius r_in about the footprint
+/// centre c); the checker's clearance is exact up to s = res/sqrt(2). So "blocked" iff
+/// clearance(p) + s + h < r_in - |c|, and cells with a continuous free path are never
+/// blocked: the heuristic never prunes an attainable node.
+class Heuristic {
+ public:
+  Heuristic(const FootprintChecker& checker, const FootprintShape& shape, double cell_m,
+            const std::vector<Pose2>& goals)
+      : origin_(checker.minCorner()), cell_m_(cell_m) {
+    const Eigen::Vector2d extent = checker.maxCorner() - checker.minCorner();
+    nx_ = std::max(1, static_cast<int>(std::ceil(extent.x() / cell_m)));
+    ny_ = std::max(1, static_cast<int>(std::ceil(extent.y() / cell_m)));
+    const std::size_t n = static_cast<std::size_t>(nx_) * static_cast<std::size_t>(ny_);
+    cost_.assign(n, std::numeric_limits<float>::infinity());
+    std::vector<std::uint8_t> passable(n, 0);
+    const double half_diag = cell_m * M_SQRT1_2;
+    const double s = checker.resolution() * M_SQRT1_2;
+    const double need = shape.inscribed_radius_m - shape.centre.norm();
+    const Eigen::Vector2d lo = checker.minCorner();
+    const Eigen::Vector2d hi = checker.maxCorner();
+    for (int iy = 0; iy < ny_; ++iy) {
+      for (int ix = 0; ix < nx_; ++ix) {
+        const Eigen::Vector2d p = centre(ix, iy);
+        const double to_border = std::min({p.x() - lo.x(), hi.x() - p.x(), p.y() - lo.y(), hi.y() - p.y()});
+        const bool blocked = checker.clearance(p) + s + half_diag < need || to_border + half_diag < need;
+        passable[index(ix, iy)] = blocked ? 0 : 1;
+      }
+    }
+    using Item = std::pair<float, std::size_t>;
+    std::priority_queue<Item, std::vector<Item>, std::greater<>> open;
+    for (const Pose2& g : goals) {
+      int ix = 0, iy = 0;
+      if (!cellOf(g.x, g.y, ix, iy)) continue;
+      const std::size_t i = index(ix, iy);
+      passable[i] = 1;  // goals are valid poses
+      if (cost_[i] > 0.0f) {
+        cost_[i] = 0.0f;
+        open.emplace(0.0f, i);
+      }
+    }
+    const auto diag = static_cast<float>(cell_m * M_SQRT2);
+    const auto straight = static_cast<float>(cell_m);
+    while (!open.empty()) {
+      const auto [c, i] = open.top();
+      open.pop();
+      if (c > cost_[i]) continue;
+      const int ix = static_cast<int>(i % static_cast<std::size_t>(nx_));
+      const int iy = static_cast<int>(i / static_cast<std::size_t>(nx_));
+      for (int dy = -1; dy <= 1; ++dy) {
+        for (int dx = -1; dx <= 1; ++dx) {
+          if (dx == 0 && dy == 0) continue;
+          const int jx = ix + dx, jy = iy + dy;
+          if (jx < 0 || jy < 0 || jx >= nx_ || jy >= ny_) continue;
+          const std::size_t j = index(jx, jy);
+          if (!passable[j]) continue;
+          const float nc = c + ((dx != 0 && dy != 0) ? diag : straight);
+          if (nc < cost_[j]) {
+            cost_[j] = nc;
+            open.emplace(nc, j);
+          }
+        }
+      }
+    }
+  }
+
+  /// Cost-to-go at (x, y) in metres; +inf where no goal is reachable. One cell is taken off
+  /// for the position inside the cell (keeps it close to admissible).
+  double at(double x, double y) const {
+    int ix = 0, iy = 0;
+    if (!cellOf(x, y, ix, iy)) return std::numeric_limits<double>::infinity();
+    return std::max(0.0, static_cast<double>(cost_[index(ix, iy)]) - cell_m_);
+  }
+
+ private:
+  std::size_t index(int ix, int iy) const {
+    return static_cast<std::size_t>(iy) * static_cast<std::size_t>(nx_) + static_cast<std::size_t>(ix);
+  }
+  Eigen::Vector2d centre(int ix, int iy) const { return origin_ + cell_m_ * Eigen::Vector2d(ix + 0.5, iy + 0.5); }
+  bool cellOf(double x, double y, int& ix, int& iy) const {
+    ix = static_cast<int>(std::floor((x - origin_.x()) / cell_m_));
+    iy = static_cast<int>(std::floor((y - origin_.y()) / cell_m_));
+    return ix >= 0 && iy >= 0 && ix < nx_ && iy < ny_;
+  }
+
+  Eigen::Vector2d origin_;
+  double cell_m_;
+  int nx_ = 0;
+  int ny_ = 0;
+  std::vector<float> cost_;
+};
+
+struct Node {
+  Pose2 pose;
+  double g = 0.0;
+  int parent = -1;
+  int direction = 0;  ///< of the primitive that reached it: +1, -1, 0 at the start
+  bool closed = false;
+};
+
+}  // namespace
+
+HybridAStarOutcome hybridAStar(const ob::SpaceInformationPtr& si, const FootprintChecker& checker,
+                               const FootprintShape& shape, double turning_radius_m, const Pose2& start,
+                               const std::vector<Pose2>& goals, const HybridAStarParams& params,
+                               const std::function<bool()>& stop) {
+  HybridAStarOutcome out;
+  if (goals.empty()) return out;
+  const Heuristic heuristic(checker, shape, params.cell_m, goals);
+  const Eigen::Vector2d origin = checker.minCorner();
+  const double heading_bin = 2.0 * M_PI / params.headings;
+  auto key = [&](const Pose2& p) -> std::int64_t {
+    const auto ix = static_cast<std::int64_t>(std::floor((p.x - origin.x()) / params.cell_m));
+    const auto iy = static_cast<std::int64_t>(std::floor((p.y - origin.y()) / params.cell_m));
+    auto ih = static_cast<std::int64_t>(std::lround((wrapAngle(p.yaw_rad) + M_PI) / heading_bin));
+    ih %= params.headings;
+    return (iy * 1000003LL + ix) * params.headings + ih;
+  };
+
+  std::vector<ob::ScopedState<>> goal_states;
+  goal_states.reserve(goals.size());
+  for (const Pose2& g : goals) {
+    goal_states.emplace_back(si->getStateSpace());
+    setState(g, goal_states.back().get());
+  }
+  ob::ScopedState<> from(si->getStateSpace());
+  ob::ScopedState<> to(si->getStateSpace());
+
+  std::vector<Node> nodes;
+  std::unordered_map<std::int64_t, int> index_of;
+  using Item = std::pair<double, int>;  // (f, node)
+  std::priority_queue<Item, std::vector<Item>, std::greater<>> open;
+  const double h0 = heuristic.at(start.x, start.y);
+  if (!std::isfinite(h0)) {
+    out.exhausted = true;  // no goal is reachable even for a point with the footprint's inscribed disc
+    return out;
+  }
+  nodes.push_back({start, 0.0, -1, 0, false});
+  index_of[key(start)] = 0;
+  open.emplace(h0, 0);
+
+  auto finish = [&](int node, std::size_t goal) {
+    std::vector<Pose2> rev;
+    for (int n = node; n >= 0; n = nodes[static_cast<std::size_t>(n)].parent) rev.push_back(nodes[static_cast<std::size_t>(n)].pose);
+    out.poses.assign(rev.rbegin(), rev.rend());
+    out.poses.push_back(goals[goal]);
+    out.goal_index = goal;
+    out.found = true;
+  };
+
+  const double kappa = 1.0 / turning_radius_m;
+  std::vector<std::pair<double, std::size_t>> near;
+  near.reserve(goals.size());
+  while (!open.empty()) {
+    if ((out.expansions & 31u) == 0 && stop()) return out;
+    const auto [f, ni] = open.top();
+    open.pop();
+    Node& node_ref = nodes[static_cast<std::size_t>(ni)];
+    if (node_ref.closed) continue;
+    node_ref.closed = true;
+    const Node node = node_ref;  // copy: `nodes` may reallocate below
+    ++out.expansions;
+
+    // Analytic expansion: the Reeds-Shepp curve to the nearest goals, when free, ends the search.
+    near.clear();
+    for (std::size_t g = 0; g < goals.size(); ++g) near.emplace_back(std::hypot(goals[g].x - node.pose.x, goals[g].y - node.pose.y), g);
+    const std::size_t k = std::min<std::size_t>(static_cast<std::size_t>(params.shot_goals), near.size());
+    std::partial_sort(near.begin(), near.begin() + static_cast<std::ptrdiff_t>(k), near.end());
+    if (near.front().first <= params.shot_radius_m ||
+        (out.expansions - 1) % static_cast<std::size_t>(std::max(1, params.shot_every)) == 0) {
+      setState(node.pose, from.get());
+      // Of the nearest goals, the shortest curve first.
+      std::vector<std::pair<double, std::size_t>> shots;
+      for (std::size_t i = 0; i < k; ++i) shots.emplace_back(si->distance(from.get(), goal_states[near[i].second].get()), near[i].second);
+      std::sort(shots.begin(), shots.end());
+      for (const auto& [d, g] : shots) {
+        (void)d;
+        if (si->checkMotion(from.get(), goal_states[g].get())) {
+          finish(ni, g);
+          return out;
+        }
+      }
+    }
+
+    setState(node.pose, from.get());
+    for (int dir = 1; dir >= -1; dir -= 2) {
+      for (int turn = -1; turn <= 1; ++turn) {
+        const double L = params.step_m * dir;
+        Pose2 next;
+        if (turn == 0) {
+          next = Pose2(node.pose.x + L * std::cos(node.pose.yaw_rad), node.pose.y + L * std::sin(node.pose.yaw_rad),
+                       node.pose.yaw_rad);
+        } else {
+          const double k_turn = turn * kappa;
+          const double dpsi = L * k_turn;
+          const double psi = node.pose.yaw_rad;
+          next = Pose2(node.pose.x + (std::sin(psi + dpsi) - std::sin(psi)) / k_turn,
+                       node.pose.y - (std::cos(psi + dpsi) - std::cos(psi)) / k_turn, wrapAngle(psi + dpsi));
+        }
+        const double h = heuristic.at(next.x, next.y);
+        if (!std::isfinite(h)) continue;
+        double g = node.g + params.step_m * (dir < 0 ? params.reverse_factor : 1.0);
+        if (node.direction != 0 && node.direction != dir) g += params.switch_cost_m;
+        const std::int64_t kk = key(next);
+        const auto it = index_of.find(kk);
+        if (it != index_of.end()) {
+          const Node& other = nodes[static_cast<std::size_t>(it->second)];
+          if (other.closed || other.g <= g + 1e-9) continue;
+        }
+        setState(next, to.get());
+        if (!si->checkMotion(from.get(), to.get())) continue;
+        if (it != index_of.end()) {
+          Node& other = nodes[static_cast<std::size_t>(it->second)];
+          other = {next, g, ni, dir, false};
+          open.emplace(g + h, it->second);
+        } else {
+          const int id = static_cast<int>(nodes.size());
+          nodes.push_back({next, g, ni, dir, false});
+          index_of.emplace(kk, id);
+          open.emplace(g + h, id);
+        }
+      }
+    }
+  }
+  out.exhausted = true;
+  return out;
+}
+
+}  // namespace sylva::planning::detail

@@ -1,0 +1,46 @@
+#pragma once
+// Internal: hybrid A* over SE(2) with Reeds-Shepp motion primitives and analytic
+// Reeds-Shepp expansions to a set of goal poses (Dolgov et al., "Path planning for
+// autonomous vehicles in unknown semi-structured environments", IJRR 2010), used by
+// BasePlanner as planner "hybrid_astar". Not a public header: it speaks OMPL types.
+#include <ompl/base/SpaceInformation.h>
+
+#include <cstddef>
+#include <functional>
+#include <vector>
+
+#include "sylva/core/pose.hpp"
+#include "sylva/planning/footprint_checker.hpp"
+
+namespace sylva::planning::detail {
+
+struct HybridAStarParams {
+  double cell_m = 0.5;          ///< xy cell of the search lattice and of the heuristic grid
+  int headings = 72;            ///< heading bins (5 deg)
+  double step_m = 0.75;         ///< arc length of one motion primitive (> cell diagonal)
+  double reverse_factor = 1.0;  ///< cost factor of backward driving (HEAP drives both ways)
+  double switch_cost_m = 2.0;   ///< extra cost of a change of driving direction (a cusp)
+  double shot_radius_m = 12.0;  ///< try analytic shots at every expansion this close to a goal
+  int shot_every = 10;          ///< otherwise at every shot_every-th expansion
+  int shot_goals = 3;           ///< nearest goals (Euclidean) tried per analytic shot
+};
+
+struct HybridAStarOutcome {
+  bool found = false;
+  /// True when the open list ran empty: no path exists at the lattice's resolution.
+  bool exhausted = false;
+  std::vector<Pose2> poses;  ///< start, lattice nodes, goal (consecutive poses joined by RS arcs)
+  std::size_t goal_index = 0;
+  std::size_t expansions = 0;
+};
+
+/// Searches from `start` to any of `goals` (all valid). Motions are validated with
+/// `si->checkMotion` on the Reeds-Shepp space of `si`, so the returned pose sequence,
+/// interpolated along Reeds-Shepp paths, is exactly what was checked. `shape` is the path
+/// footprint (for the obstacle-aware 2-D heuristic); `stop` ends the search (budget).
+HybridAStarOutcome hybridAStar(const ompl::base::SpaceInformationPtr& si, const FootprintChecker& checker,
+                               const FootprintShape& shape, double turning_radius_m, const Pose2& start,
+                               const std::vector<Pose2>& goals, const HybridAStarParams& params,
+                               const std::function<bool()>& stop);
+
+}  // namespace sylva::planning::detail
