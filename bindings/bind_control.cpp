@@ -1,7 +1,10 @@
 // Python bindings of sylva::control: path tracking (pure pursuit), Ackermann steering, the
 // chassis path follower, and `simulate_drive`, which drives a path on the MuJoCo machine.
+#include <cmath>
+
 #include "bind_common.hpp"
 #include "sylva/control/ackermann_steering.hpp"
+#include "sylva/control/chassis_balancer.hpp"
 #include "sylva/control/path_follower.hpp"
 #include "sylva/control/pure_pursuit.hpp"
 #include "sylva/control/tracking_path.hpp"
@@ -36,6 +39,37 @@ Eigen::MatrixXd posesToArray(const std::vector<Pose2>& poses) {
   return a;
 }
 
+template <class A>
+std::vector<double> vec(const A& a) {
+  return std::vector<double>(a.begin(), a.end());
+}
+
+py::dict balanceStatsDict(const BalanceStats& b) {
+  py::dict d;
+  d["samples"] = b.samples;
+  d["duration_s"] = b.duration_s;
+  d["roll_rms_deg"] = b.roll_rms_rad * 180.0 / M_PI;
+  d["pitch_rms_deg"] = b.pitch_rms_rad * 180.0 / M_PI;
+  d["roll_max_abs_deg"] = b.roll_max_abs_rad * 180.0 / M_PI;
+  d["pitch_max_abs_deg"] = b.pitch_max_abs_rad * 180.0 / M_PI;
+  d["height_min_m"] = b.height_min_m;
+  d["height_max_m"] = b.height_max_m;
+  d["min_contact_force_n"] = vec(b.min_contact_force_n);
+  d["max_contact_force_n"] = vec(b.max_contact_force_n);
+  d["longest_contact_loss_s"] = vec(b.longest_contact_loss_s);
+  d["longest_contact_loss_max_s"] = b.longest_contact_loss_max_s;
+  d["max_flexion_force_n"] = vec(b.max_flexion_force_n);
+  d["max_flexion_force_ratio"] = b.max_flexion_force_ratio;
+  d["flexion_min_rad"] = vec(b.flexion_min_rad);
+  d["flexion_max_rad"] = vec(b.flexion_max_rad);
+  d["force_saturated_cycles"] = b.force_saturated_cycles;
+  d["flexion_stop_cycles"] = b.flexion_stop_cycles;
+  d["vertical_leg_cycles"] = b.vertical_leg_cycles;
+  d["solver_failures"] = b.solver_failures;
+  d["wrench_shortfall_cycles"] = b.wrench_shortfall_cycles;
+  return d;
+}
+
 py::dict followResultDict(const FollowResult& r) {
   py::dict d;
   d["status"] = trackingStatusName(r.status);
@@ -49,6 +83,7 @@ py::dict followResultDict(const FollowResult& r) {
   d["distance_forward_m"] = r.distance_forward_m;
   d["distance_backward_m"] = r.distance_backward_m;
   d["cusps_done"] = r.cusps_done;
+  d["balance"] = balanceStatsDict(r.balance);
   Eigen::MatrixXd traj(static_cast<Eigen::Index>(r.trajectory.size()), 7);
   for (std::size_t i = 0; i < r.trajectory.size(); ++i) {
     const auto& s = r.trajectory[i];
@@ -137,13 +172,66 @@ void bind_control(py::module_& /*root*/, py::module_& m) {
       .def_readwrite("limit_margin_rad", &AckermannSteeringConfig::limit_margin_rad);
   sylva::bindings::addConfigYaml(asc);
 
+  py::class_<ChassisBalancerConfig> cbc(m, "ChassisBalancerConfig",
+                                        "Chassis balancing (virtual model control + contact force QP, paper Sec. 7.1).");
+  cbc.def(py::init<>())
+      .def_readwrite("roll_ref_rad", &ChassisBalancerConfig::roll_ref_rad)
+      .def_readwrite("pitch_ref_rad", &ChassisBalancerConfig::pitch_ref_rad)
+      .def_readwrite("height_ref_m", &ChassisBalancerConfig::height_ref_m)
+      .def_readwrite("roll_stiffness_nm_per_rad", &ChassisBalancerConfig::roll_stiffness_nm_per_rad)
+      .def_readwrite("roll_damping_nms_per_rad", &ChassisBalancerConfig::roll_damping_nms_per_rad)
+      .def_readwrite("pitch_stiffness_nm_per_rad", &ChassisBalancerConfig::pitch_stiffness_nm_per_rad)
+      .def_readwrite("pitch_damping_nms_per_rad", &ChassisBalancerConfig::pitch_damping_nms_per_rad)
+      .def_readwrite("attitude_integral_gain", &ChassisBalancerConfig::attitude_integral_gain)
+      .def_readwrite("height_stiffness_n_per_m", &ChassisBalancerConfig::height_stiffness_n_per_m)
+      .def_readwrite("height_damping_ns_per_m", &ChassisBalancerConfig::height_damping_ns_per_m)
+      .def_readwrite("friction_coefficient", &ChassisBalancerConfig::friction_coefficient)
+      .def_readwrite("min_contact_force_n", &ChassisBalancerConfig::min_contact_force_n)
+      .def_readwrite("regularization", &ChassisBalancerConfig::regularization)
+      .def_readwrite("com_x_m", &ChassisBalancerConfig::com_x_m)
+      .def_readwrite("com_z_m", &ChassisBalancerConfig::com_z_m);
+  sylva::bindings::addConfigYaml(cbc);
+
+  py::class_<BalanceOutput>(m, "BalanceOutput")
+      .def_property_readonly("contact_forces_n",
+                             [](const BalanceOutput& o) {
+                               Eigen::MatrixXd f(machine::kLegCount, 3);
+                               for (int i = 0; i < machine::kLegCount; ++i)
+                                 f.row(i) = o.contact_forces_n[static_cast<std::size_t>(i)].transpose();
+                               return f;
+                             })
+      .def_property_readonly("flexion_force_n", [](const BalanceOutput& o) { return vec(o.flexion_force_n); })
+      .def_readonly("wrench_desired", &BalanceOutput::wrench_desired)
+      .def_readonly("wrench_achieved", &BalanceOutput::wrench_achieved)
+      .def_readonly("height_m", &BalanceOutput::height_m)
+      .def_readonly("solver_ok", &BalanceOutput::solver_ok);
+
+  py::class_<ChassisBalancer>(m, "ChassisBalancer", "Hip balancing controller: chassis wrench -> contact forces -> leg forces.")
+      .def(py::init<const machine::HeapKinematics&, const ChassisBalancerConfig&>(),
+           py::arg("kinematics") = machine::HeapKinematics{}, py::arg("config") = ChassisBalancerConfig{})
+      .def_property_readonly("config", &ChassisBalancer::config)
+      .def(
+          "distribute",
+          [](const ChassisBalancer& b, const Eigen::Matrix<double, 6, 1>& wrench, const Eigen::MatrixXd& contacts) {
+            require(contacts.rows() == machine::kLegCount && contacts.cols() == 3,
+                    "ChassisBalancer.distribute: contacts must be a (4, 3) array (LF, RF, LR, RR)");
+            std::array<Eigen::Vector3d, machine::kLegCount> c;
+            for (int i = 0; i < machine::kLegCount; ++i) c[static_cast<std::size_t>(i)] = contacts.row(i).transpose();
+            return b.distribute(wrench, c);
+          },
+          py::arg("wrench"), py::arg("contacts"),
+          "Distributes a wrench [fx, fy, fz, tx, ty, tz] (base frame, about the CoM) to the four contacts.")
+      .def("reset", &ChassisBalancer::reset);
+
   py::class_<PathFollowerConfig> pfc(m, "PathFollowerConfig");
   pfc.def(py::init<>())
       .def_readwrite("pursuit", &PathFollowerConfig::pursuit)
       .def_readwrite("steering", &PathFollowerConfig::steering)
       .def_readwrite("timeout_s", &PathFollowerConfig::timeout_s)
       .def_readwrite("record", &PathFollowerConfig::record)
-      .def_readwrite("record_every", &PathFollowerConfig::record_every);
+      .def_readwrite("record_every", &PathFollowerConfig::record_every)
+      .def_readwrite("balance_chassis", &PathFollowerConfig::balance_chassis)
+      .def_readwrite("balancer", &PathFollowerConfig::balancer);
   sylva::bindings::addConfigYaml(pfc);
 
   py::class_<PurePursuitOutput>(m, "PurePursuitOutput")
@@ -185,9 +273,12 @@ void bind_control(py::module_& /*root*/, py::module_& m) {
   m.def(
       "simulate_drive",
       [](const TrackingPath& path, const std::string& friction, double slope_deg, double slope_azimuth_rad,
-         const PathFollowerConfig& follower, py::object start) {
+         const PathFollowerConfig& follower, py::object start, const std::vector<double>& obstacles) {
         path.validate();
+        require(obstacles.size() % 4 == 0, "simulate_drive: obstacles must be a flat list of [x, y, radius, height] "
+                                           "per cylinder (got " + std::to_string(obstacles.size()) + " values)");
         sim::SimulatedMachineConfig sc;
+        sc.extra_cylinders = obstacles;
         sc.friction = friction;
         sc.slope_deg = slope_deg;
         sc.slope_azimuth_rad = slope_azimuth_rad;
@@ -213,7 +304,10 @@ void bind_control(py::module_& /*root*/, py::module_& m) {
       },
       py::arg("path"), py::arg("friction") = "dry", py::arg("slope_deg") = 0.0, py::arg("slope_azimuth_rad") = 0.0,
       py::arg("follower") = PathFollowerConfig{}, py::arg("start") = py::none(),
+      py::arg("obstacles") = std::vector<double>{},
       "Drives `path` with the chassis controller on the MuJoCo machine (plane terrain with the given slope\n"
       "falling towards slope_azimuth_rad, 'dry' or 'wet' ground). Returns a dict: status, mean/std/max x-y\n"
-      "error, distances, cusps and the trajectory (N, 7: time, x, y, yaw, speed, error, segment).");
+      "error, distances, cusps, 'balance' (roll/pitch RMS, wheel loads, contact losses, leg forces) and the\n"
+      "trajectory (N, 7: time, x, y, yaw, speed, error, segment). `obstacles`: flat [x, y, radius, height] per\n"
+      "cylinder (stumps, map frame); follower.balance_chassis runs the chassis balancer while driving.");
 }

@@ -1,6 +1,7 @@
 // Python bindings of the arm controller (sylva::control::ArmIk, ArmController, paper Sec. 7.2)
 // and `simulate_grab`, one planned and tracked grab on the MuJoCo machine. A part
 // registered after bind_control (see bindings/CMakeLists.txt).
+#include <algorithm>
 #include <cmath>
 
 #include "bind_common.hpp"
@@ -67,6 +68,7 @@ void bind_control_arm(py::module_& m) {
       .def_readwrite("limit_fraction", &ArmIkConfig::limit_fraction)
       .def_readwrite("position_limit_gain_per_s", &ArmIkConfig::position_limit_gain_per_s)
       .def_readwrite("position_limit_margin", &ArmIkConfig::position_limit_margin)
+      .def_readwrite("dipper_singularity_margin_rad", &ArmIkConfig::dipper_singularity_margin_rad)
       .def_readwrite("force_limit_fraction", &ArmIkConfig::force_limit_fraction)
       .def_readwrite("payload_kg", &ArmIkConfig::payload_kg)
       .def_readwrite("gripper_yaw_rate_max_radps", &ArmIkConfig::gripper_yaw_rate_max_radps)
@@ -192,6 +194,14 @@ void bind_control_arm(py::module_& m) {
                                                        plan.trajectory.stageDuration(planning::ArmStage::Turn),
                                                        plan.trajectory.stageDuration(planning::ArmStage::Extend)};
         out["grasp_position"] = plan.grasp_pose.translation;
+        out["grasp_offset_m"] = plan.grasp_offset_m;
+        // Final gripper distance to the point on the trunk axis at the grasp height (the
+        // planned grasp may lie short of the axis at the edge of the reach).
+        if (!r.samples.empty()) {
+          const Eigen::Vector3d axis_point(trunk_base_in_base.x(), trunk_base_in_base.y(),
+                                           trunk_base_in_base.z() + plan.grasp_height_m);
+          out["axis_error_m"] = (r.samples.back().gripper - axis_point).norm();
+        }
         out["tracking"] = trackResultDict(r);
         return out;
       },
@@ -199,4 +209,24 @@ void bind_control_arm(py::module_& m) {
       py::arg("planner_config") = planning::ArmPlannerConfig{}, py::arg("controller_config") = ArmControllerConfig{},
       py::arg("close_gripper") = true,
       "Plans and tracks one grab on a fresh MuJoCo machine (flat ground); returns a dict of figures.");
+
+  m.def(
+      "arm_reach",
+      [](double trunk_radius_m, double trunk_base_z_m, const planning::ArmPlannerConfig& planner_config) {
+        const machine::HeapKinematics kin;
+        const planning::ArmPlanner planner(kin, planner_config);
+        const auto& k = kin.config();
+        const double best_h = std::clamp(k.boom_pivot_z_m - k.gripper_drop_m - trunk_base_z_m,
+                                         planner_config.grasp_height_m, planner_config.grasp_height_max_m);
+        py::dict d;
+        d["grasp_height_m"] = best_h;
+        d["stretched_reach_m"] = kin.stretchedReach(trunk_base_z_m + best_h);
+        d["grasp_reach_m"] = planner.graspReach(trunk_base_z_m + best_h);
+        d["max_trunk_distance_m"] = planner.maxTrunkDistance(trunk_radius_m, trunk_base_z_m);
+        return d;
+      },
+      py::arg("trunk_radius_m") = 0.2, py::arg("trunk_base_z_m") = 0.0,
+      py::arg("planner_config") = planning::ArmPlannerConfig{},
+      "HEAP arm reach (m, slewing axis to gripper / trunk axis): the stretched (singular) arm, the grasp reach\n"
+      "with the planner's singularity margins, and the farthest trunk ArmPlanner.plan accepts.");
 }

@@ -29,6 +29,7 @@ void ArmIkConfig::visitFields(FieldVisitor& v) {
   v.field("limit_fraction", limit_fraction);
   v.field("position_limit_gain_per_s", position_limit_gain_per_s);
   v.field("position_limit_margin", position_limit_margin);
+  v.field("dipper_singularity_margin_rad", dipper_singularity_margin_rad);
   v.field("force_limit_fraction", force_limit_fraction);
   v.field("boom_mass_fraction", boom_mass_fraction);
   v.field("dipper_mass_fraction", dipper_mass_fraction);
@@ -55,6 +56,9 @@ void ArmIkConfig::validate() const {
           n + "limit_fraction must be in (0, 1]");
   positive(position_limit_gain_per_s, "position_limit_gain_per_s");
   nonneg(position_limit_margin, "position_limit_margin");
+  require(std::isfinite(dipper_singularity_margin_rad) && dipper_singularity_margin_rad >= 0.0 &&
+              dipper_singularity_margin_rad < 1.0,
+          n + "dipper_singularity_margin_rad must be in [0, 1)");
   require(std::isfinite(force_limit_fraction) && force_limit_fraction > 0.0 && force_limit_fraction <= 1.0,
           n + "force_limit_fraction must be in (0, 1]");
   nonneg(boom_mass_fraction, "boom_mass_fraction");
@@ -145,7 +149,7 @@ ArmIkOutput ArmIk::solve(double cabin_yaw_rad, const machine::ArmJoints& q, cons
     const machine::CylinderConfig* cyl[3] = {&k.boom_cylinder, &k.dipper_cylinder, &k.telescope_cylinder};
     const double qa[3] = {q.boom_rad, q.dipper_rad, q.telescope_m};
     const double lo[3] = {k.boom_min_rad, k.dipper_min_rad, 0.0};
-    const double hi[3] = {k.boom_max_rad, k.dipper_max_rad, k.telescope_max_m};
+    const double hi[3] = {k.boom_max_rad, std::min(k.dipper_max_rad, -c.dipper_singularity_margin_rad), k.telescope_max_m};
     const double f = c.limit_fraction;
     const double kp = c.position_limit_gain_per_s;
     const double margin = c.position_limit_margin;

@@ -3,6 +3,7 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "qp_solver.hpp"
 #include "sylva/core/error.hpp"
@@ -156,9 +157,102 @@ BalanceOutput ChassisBalancer::update(const machine::MachineState& state, double
   return out;
 }
 
+void ChassisBalancer::reset() {
+  last_height_ = -1.0;
+  roll_integral_ = 0.0;
+  pitch_integral_ = 0.0;
+}
+
 void ChassisBalancer::apply(const BalanceOutput& out, machine::MachineCommand& command) {
   command.flexion_force_n = out.flexion_force_n;
   command.hold_legs = false;
+}
+
+// ---------------------------------------------------------------- BalanceMonitor
+
+BalanceMonitor::BalanceMonitor(const machine::HeapKinematics& kinematics, double contact_threshold_n)
+    : kin_(kinematics), threshold_n_(contact_threshold_n) {
+  require(std::isfinite(contact_threshold_n) && contact_threshold_n >= 0.0,
+          "BalanceMonitor: contact_threshold_n must be finite and >= 0");
+  reset();
+}
+
+void BalanceMonitor::reset() {
+  s_ = BalanceStats{};
+  s_.min_contact_force_n.fill(std::numeric_limits<double>::infinity());
+  s_.flexion_min_rad.fill(std::numeric_limits<double>::infinity());
+  s_.flexion_max_rad.fill(-std::numeric_limits<double>::infinity());
+  s_.height_min_m = std::numeric_limits<double>::infinity();
+  s_.height_max_m = -std::numeric_limits<double>::infinity();
+  sum_roll2_ = 0.0;
+  sum_pitch2_ = 0.0;
+  loss_now_s_.fill(0.0);
+}
+
+void BalanceMonitor::add(const machine::MachineState& state, double dt_s, const BalanceOutput* out) noexcept {
+  if (!(dt_s > 0.0) || !std::isfinite(state.imu.roll_rad) || !std::isfinite(state.imu.pitch_rad)) return;
+  const auto& k = kin_.config();
+  ++s_.samples;
+  s_.duration_s += dt_s;
+  sum_roll2_ += state.imu.roll_rad * state.imu.roll_rad;
+  sum_pitch2_ += state.imu.pitch_rad * state.imu.pitch_rad;
+  s_.roll_max_abs_rad = std::max(s_.roll_max_abs_rad, std::abs(state.imu.roll_rad));
+  s_.pitch_max_abs_rad = std::max(s_.pitch_max_abs_rad, std::abs(state.imu.pitch_rad));
+  double height = 0.0;
+  bool stop = false;
+  bool vertical = false;
+  for (int i = 0; i < machine::kLegCount; ++i) {
+    const auto u = static_cast<std::size_t>(i);
+    const machine::Leg leg = static_cast<machine::Leg>(i);
+    const auto& l = state.legs[u];
+    height += (kin_.hip(leg).z() - kin_.contactPoint(leg, l.flexion_rad, l.abduction_rad).z()) / machine::kLegCount;
+    s_.min_contact_force_n[u] = std::min(s_.min_contact_force_n[u], l.contact_force_n);
+    s_.max_contact_force_n[u] = std::max(s_.max_contact_force_n[u], l.contact_force_n);
+    loss_now_s_[u] = l.contact_force_n < threshold_n_ ? loss_now_s_[u] + dt_s : 0.0;
+    s_.longest_contact_loss_s[u] = std::max(s_.longest_contact_loss_s[u], loss_now_s_[u]);
+    s_.longest_contact_loss_max_s = std::max(s_.longest_contact_loss_max_s, s_.longest_contact_loss_s[u]);
+    s_.max_flexion_force_n[u] = std::max(s_.max_flexion_force_n[u], std::abs(l.flexion_force_n));
+    s_.max_flexion_force_ratio = std::max(s_.max_flexion_force_ratio, std::abs(l.flexion_force_n) / k.flexion_max_force_n);
+    s_.flexion_min_rad[u] = std::min(s_.flexion_min_rad[u], l.flexion_rad);
+    s_.flexion_max_rad[u] = std::max(s_.flexion_max_rad[u], l.flexion_rad);
+    if (l.flexion_rad < k.flexion_min_rad + 0.02 || l.flexion_rad > k.flexion_max_rad - 0.02) stop = true;
+    if (std::abs(l.flexion_rad) < 0.1) vertical = true;
+  }
+  s_.height_min_m = std::min(s_.height_min_m, height);
+  s_.height_max_m = std::max(s_.height_max_m, height);
+  if (stop) ++s_.flexion_stop_cycles;
+  if (vertical) ++s_.vertical_leg_cycles;
+  if (out != nullptr) {
+    if (!out->solver_ok) ++s_.solver_failures;
+    bool saturated = false;
+    for (double f : out->flexion_force_n)
+      if (std::abs(f) >= k.flexion_max_force_n * (1.0 - 1e-9)) saturated = true;
+    if (saturated) ++s_.force_saturated_cycles;
+    // The constraints (unilateral contacts, friction, minimum load) bind when the
+    // achieved attitude torque falls well short of a sizeable desired one.
+    for (int a = 3; a <= 4; ++a) {
+      const double want = out->wrench_desired(a);
+      if (std::abs(want) > 1.0e4 && out->wrench_achieved(a) * want < 0.5 * want * want) {
+        ++s_.wrench_shortfall_cycles;
+        break;
+      }
+    }
+  }
+}
+
+BalanceStats BalanceMonitor::stats() const {
+  BalanceStats s = s_;
+  if (s.samples > 0) {
+    s.roll_rms_rad = std::sqrt(sum_roll2_ / s.samples);
+    s.pitch_rms_rad = std::sqrt(sum_pitch2_ / s.samples);
+  } else {
+    s.min_contact_force_n.fill(0.0);
+    s.flexion_min_rad.fill(0.0);
+    s.flexion_max_rad.fill(0.0);
+    s.height_min_m = 0.0;
+    s.height_max_m = 0.0;
+  }
+  return s;
 }
 
 }  // namespace sylva::control

@@ -1,5 +1,6 @@
 #include "sylva/control/path_follower.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include "sylva/core/error.hpp"
@@ -12,6 +13,8 @@ void PathFollowerConfig::visitFields(FieldVisitor& v) {
   v.field("timeout_s", timeout_s);
   v.field("record", record);
   v.field("record_every", record_every);
+  v.field("balance_chassis", balance_chassis);
+  v.nested("balancer", balancer);
 }
 
 void PathFollowerConfig::validate() const {
@@ -19,10 +22,12 @@ void PathFollowerConfig::validate() const {
   steering.validate();
   require(std::isfinite(timeout_s) && timeout_s > 0.0, "PathFollowerConfig.timeout_s must be > 0");
   require(record_every >= 1, "PathFollowerConfig.record_every must be >= 1");
+  balancer.validate();
 }
 
 PathFollower::PathFollower(const machine::HeapKinematics& kinematics, const PathFollowerConfig& config)
-    : config_(config), pursuit_(config.pursuit), steering_(kinematics, config.steering) {
+    : config_(config), pursuit_(config.pursuit), steering_(kinematics, config.steering), kin_(kinematics),
+      balancer_(kinematics, config.balancer) {
   config_.validate();
 }
 
@@ -35,12 +40,22 @@ machine::MachineCommand PathFollower::step(const machine::MachineState& state) {
   cmd.wheel_speed_mps = last_.speed_mps;
   cmd.hold_legs = true;
   cmd.mode_request = machine::MachineMode::Autonomous;
+  if (config_.balance_chassis) {
+    // Machine time since the last step (the first counts one 100 Hz period).
+    const double dt = last_step_time_s_ < 0.0 ? 0.01 : std::clamp(state.time_s - last_step_time_s_, 1e-3, 0.1);
+    last_step_time_s_ = state.time_s;
+    last_balance_ = balancer_.update(state, dt);
+    ChassisBalancer::apply(last_balance_, cmd);
+  }
   return cmd;
 }
 
 FollowResult PathFollower::follow(machine::Machine& machine, const TrackingPath& path,
                                   const std::function<bool(const machine::MachineState&)>& on_cycle) {
   pursuit_.setPath(path);
+  balancer_.reset();
+  last_step_time_s_ = -1.0;
+  BalanceMonitor monitor(kin_);
   FollowResult r;
   const Pose2 goal = path.segments.back().poses.back();
   machine::MachineState s = machine.state();
@@ -64,6 +79,7 @@ FollowResult PathFollower::follow(machine::Machine& machine, const TrackingPath&
       ++n;
     }
     r.max_error_m = std::max(r.max_error_m, err);
+    monitor.add(s, machine.controlPeriodS(), config_.balance_chassis ? &last_balance_ : nullptr);
     const double step_len = (pose.translation() - last_pos).norm();
     last_pos = pose.translation();
     if (s.forward_speed_mps >= 0.0)
@@ -90,6 +106,7 @@ FollowResult PathFollower::follow(machine::Machine& machine, const TrackingPath&
   machine::MachineCommand stop;
   machine.command(stop);
   s = machine.state();
+  r.balance = monitor.stats();
   r.duration_s = s.time_s - t0;
   r.final_position_error_m = (s.base_pose.toPose2().translation() - goal.translation()).norm();
   if (n > 0) {

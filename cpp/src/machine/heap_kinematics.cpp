@@ -7,6 +7,7 @@
 #include <string>
 
 #include "sylva/core/error.hpp"
+#include "sylva/machine/machine_model.hpp"
 
 namespace sylva::machine {
 
@@ -16,10 +17,22 @@ bool isFront(Leg leg) { return leg == Leg::LeftFront || leg == Leg::RightFront; 
 }  // namespace
 
 HeapKinematicsConfig HeapKinematicsConfig::fromYaml(const std::string& path) {
-  return loadConfigFile<HeapKinematicsConfig>(path);
+  return fromYamlText(readTextFile(path), path);
 }
 HeapKinematicsConfig HeapKinematicsConfig::fromYamlText(const std::string& text, const std::string& source) {
-  return configFromYaml<HeapKinematicsConfig>(text, source);
+  // One file describes the machine (config/machines/heap.yaml): the planning geometry
+  // (MachineModel keys, read and checked here but kept by MachineModel::fromYaml) and a
+  // `kinematics:` section with these fields. A flat file of kinematic keys only (the
+  // former heap_kinematics.yaml layout) loads too; the section wins if both are given.
+  HeapKinematicsConfig config;
+  MachineModel geometry;
+  loadYamlFields(text, source, [&](FieldVisitor& v) {
+    config.visitFields(v);
+    geometry.visitFields(v);
+    v.section(kMachineFileKinematicsSection, [&config](FieldVisitor& sub) { config.visitFields(sub); });
+  });
+  config.validate();
+  return config;
 }
 std::string HeapKinematicsConfig::toYaml() const { return configToYaml(*this); }
 
@@ -214,6 +227,14 @@ Eigen::Matrix<double, 2, 3> HeapKinematics::armJacobian(const ArmJoints& q) cons
   j << -lb * std::sin(a1) - lo * std::sin(a12), -lo * std::sin(a12), std::cos(a12),
       lb * std::cos(a1) + lo * std::cos(a12), lo * std::cos(a12), std::sin(a12);
   return j;
+}
+
+double HeapKinematics::stretchedReach(double gripper_height_m) const {
+  const auto& c = config_;
+  const double l = c.boom_length_m + c.dipper_length_m + c.telescope_max_m;
+  const double z_rel = gripper_height_m + c.gripper_drop_m - c.boom_pivot_z_m;
+  if (!std::isfinite(z_rel) || std::abs(z_rel) > l) return 0.0;
+  return c.boom_pivot_x_m + std::sqrt(l * l - z_rel * z_rel);
 }
 
 bool HeapKinematics::armJointsWithinLimits(const ArmJoints& q, double tol) const {

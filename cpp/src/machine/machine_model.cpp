@@ -4,6 +4,7 @@
 #include <string>
 
 #include "sylva/core/error.hpp"
+#include "sylva/machine/heap_kinematics.hpp"
 
 namespace sylva::machine {
 
@@ -36,9 +37,19 @@ Polygon2 MachineModel::approachFootprint() const {
   return polygonFromFlat(approach_footprint_xy, "approach_footprint_xy");
 }
 
-MachineModel MachineModel::fromYaml(const std::string& path) { return loadConfigFile<MachineModel>(path); }
+MachineModel MachineModel::fromYaml(const std::string& path) { return fromYamlText(readTextFile(path), path); }
 MachineModel MachineModel::fromYamlText(const std::string& yaml_text, const std::string& source) {
-  return configFromYaml<MachineModel>(yaml_text, source);
+  // The machine file also holds the kinematics (`kinematics:` section, read by
+  // HeapKinematicsConfig::fromYaml); it is checked here so one bad file fails either loader.
+  MachineModel model;
+  HeapKinematicsConfig kinematics;
+  loadYamlFields(yaml_text, source, [&](FieldVisitor& v) {
+    model.visitFields(v);
+    v.section(kMachineFileKinematicsSection, [&kinematics](FieldVisitor& sub) { kinematics.visitFields(sub); });
+  });
+  model.validate();
+  kinematics.validate();
+  return model;
 }
 std::string MachineModel::toYaml() const { return configToYaml(*this); }
 

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <string>
 
 #include "sylva/core/error.hpp"
@@ -126,6 +127,8 @@ void ArmPlannerConfig::visitFields(FieldVisitor& v) {
   v.field("approach_clearance_m", approach_clearance_m);
   v.field("max_trunk_radius_m", max_trunk_radius_m);
   v.field("reach_tolerance_m", reach_tolerance_m);
+  v.field("min_dipper_bend_rad", min_dipper_bend_rad);
+  v.field("telescope_margin_m", telescope_margin_m);
   v.field("preferred_telescope_m", preferred_telescope_m);
   v.field("limit_fraction", limit_fraction);
   v.field("cabin_accel_max_radps2", cabin_accel_max_radps2);
@@ -151,6 +154,9 @@ void ArmPlannerConfig::validate() const {
   require(std::isfinite(approach_clearance_m) && approach_clearance_m >= 0.0, n + "approach_clearance_m must be >= 0");
   positive(max_trunk_radius_m, "max_trunk_radius_m");
   require(std::isfinite(reach_tolerance_m) && reach_tolerance_m >= 0.0, n + "reach_tolerance_m must be >= 0");
+  require(std::isfinite(min_dipper_bend_rad) && min_dipper_bend_rad >= 0.0 && min_dipper_bend_rad < 1.0,
+          n + "min_dipper_bend_rad must be in [0, 1)");
+  require(std::isfinite(telescope_margin_m) && telescope_margin_m >= 0.0, n + "telescope_margin_m must be >= 0");
   require(std::isfinite(preferred_telescope_m) && preferred_telescope_m >= 0.0, n + "preferred_telescope_m must be >= 0");
   require(std::isfinite(limit_fraction) && limit_fraction > 0.0 && limit_fraction <= 1.0,
           n + "limit_fraction must be in (0, 1]");
@@ -161,8 +167,23 @@ void ArmPlannerConfig::validate() const {
 
 // ---------------------------------------------------------------- planner
 
+namespace {
+// The kinematics with the singularity margins as joint limits: the dipper never straight
+// (q2 <= -min_dipper_bend_rad) and the telescope short of its stroke end.
+machine::HeapKinematics graspKinematics(const machine::HeapKinematics& kin, const ArmPlannerConfig& c) {
+  c.validate();
+  machine::HeapKinematicsConfig k = kin.config();
+  require(c.telescope_margin_m < k.telescope_max_m,
+          "ArmPlannerConfig.telescope_margin_m must be < the telescope stroke (" + std::to_string(k.telescope_max_m) + " m)");
+  k.telescope_max_m -= c.telescope_margin_m;
+  k.dipper_max_rad = std::min(k.dipper_max_rad, -c.min_dipper_bend_rad);
+  require(k.dipper_max_rad > k.dipper_min_rad, "ArmPlannerConfig.min_dipper_bend_rad leaves no dipper range");
+  return machine::HeapKinematics(k);
+}
+}  // namespace
+
 ArmPlanner::ArmPlanner(const machine::HeapKinematics& kinematics, const ArmPlannerConfig& config)
-    : kin_(kinematics), config_(config) {
+    : kin_(kinematics), config_(config), grasp_kin_(graspKinematics(kinematics, config)) {
   config_.validate();
   machine::ArmJoints r;
   r.boom_rad = config_.retract_boom_rad;
@@ -206,6 +227,47 @@ std::vector<ArmVector> tangents(const std::vector<ArmVector>& q, const std::vect
 }
 
 }  // namespace
+
+double ArmPlanner::graspReach(double grasp_z_m) const {
+  require(std::isfinite(grasp_z_m), "ArmPlanner::graspReach: grasp_z_m must be finite");
+  const auto& k = grasp_kin_.config();
+  // Farthest point of the two-link arm with the outer link at its longest and the dipper
+  // bent by the margin: |pivot -> tip| = sqrt(Lb^2 + Lo^2 + 2 Lb Lo cos(bend)).
+  const double lo = k.dipper_length_m + k.telescope_max_m;
+  const double bend = -k.dipper_max_rad;
+  const double dmax = std::sqrt(k.boom_length_m * k.boom_length_m + lo * lo + 2.0 * k.boom_length_m * lo * std::cos(bend));
+  const double z_rel = grasp_z_m + k.gripper_drop_m - k.boom_pivot_z_m;
+  if (std::abs(z_rel) >= dmax) return 0.0;
+  auto ok = [&](double r) { return grasp_kin_.armIk({r, 0.0, grasp_z_m}, 0.0, k.telescope_max_m).status == machine::IkStatus::Ok; };
+  double hi = k.boom_pivot_x_m + std::sqrt(dmax * dmax - z_rel * z_rel) - 1e-6;
+  if (ok(hi)) return hi;
+  // A joint or cylinder limit (not the link lengths) bounds the reach at this height:
+  // bisect between a reachable distance and the geometric bound.
+  double lo_r = -1.0;
+  for (double r = hi; r > k.boom_pivot_x_m; r -= 0.1)
+    if (ok(r)) {
+      lo_r = r;
+      break;
+    }
+  if (lo_r < 0.0) return 0.0;
+  for (int i = 0; i < 40; ++i) {
+    const double mid = 0.5 * (lo_r + hi);
+    (ok(mid) ? lo_r : hi) = mid;
+  }
+  return lo_r;
+}
+
+double ArmPlanner::maxTrunkDistance(double trunk_radius_m, double trunk_base_z_m) const {
+  require(std::isfinite(trunk_radius_m) && trunk_radius_m > 0.0, "ArmPlanner::maxTrunkDistance: trunk_radius_m must be > 0");
+  require(std::isfinite(trunk_base_z_m), "ArmPlanner::maxTrunkDistance: trunk_base_z_m must be finite");
+  const auto& kc = kin_.config();
+  const auto& c = config_;
+  // The longest reach is at the boom pivot's height minus the gripper drop, within the
+  // allowed grasp heights.
+  const double best_h = std::clamp(kc.boom_pivot_z_m - kc.gripper_drop_m - trunk_base_z_m, c.grasp_height_m,
+                                   c.grasp_height_max_m);
+  return graspReach(trunk_base_z_m + best_h) + std::min(c.reach_tolerance_m, 0.5 * trunk_radius_m);
+}
 
 double ArmPlanner::limitRatio(const ArmTrajectory& trajectory, double dt_s) const {
   require(std::isfinite(dt_s) && dt_s > 0.0, "ArmPlanner::limitRatio: dt_s must be > 0");
@@ -269,29 +331,35 @@ ArmPlanResult ArmPlanner::plan(double cabin_yaw_rad, const machine::ArmJoints& c
   for (int i = 0; c.grasp_height_m + 0.05 * i <= c.grasp_height_max_m + 1e-9; ++i) heights.push_back(c.grasp_height_m + 0.05 * i);
   heights.push_back(best_h);
   auto graspIk = [&](double r, double h) {
-    return kin_.armIk({r * std::cos(bearing), r * std::sin(bearing), trunk_base.z() + h}, bearing, c.preferred_telescope_m);
+    return grasp_kin_.armIk({r * std::cos(bearing), r * std::sin(bearing), trunk_base.z() + h}, bearing,
+                            c.preferred_telescope_m);
   };
   for (double h : heights) {
     grasp_h = h;
     grasp_ik = graspIk(dist, h);
     if (grasp_ik.status == machine::IkStatus::Ok) break;
   }
-  if (grasp_ik.status != machine::IkStatus::Ok) {
-    // At the edge of the reach (the fully stretched arm): grab a little short of the axis
-    // if that is within reach_tolerance_m.
-    const double lmax = kc.boom_length_m + kc.dipper_length_m + kc.telescope_max_m;
-    const double z_rel = trunk_base.z() + best_h + kc.gripper_drop_m - kc.boom_pivot_z_m;
-    const double r_max = kc.boom_pivot_x_m + std::sqrt(std::max(0.0, lmax * lmax - z_rel * z_rel));
-    if (dist - r_max < c.reach_tolerance_m) {
-      grasp_h = best_h;
-      grasp_r = std::min(dist, r_max - 0.002);
-      grasp_ik = graspIk(grasp_r, best_h);
-    }
+  const double max_dist = maxTrunkDistance(trunk_radius_m, trunk_base.z());
+  if (grasp_ik.status != machine::IkStatus::Ok && dist <= max_dist) {
+    // At the edge of the reach: grab short of the axis (by at most reach_tolerance_m and
+    // half the trunk radius; the jaws still close around the trunk).
+    grasp_h = best_h;
+    grasp_r = std::min(dist, graspReach(trunk_base.z() + best_h) - 1e-4);
+    grasp_ik = graspIk(grasp_r, best_h);
   }
   if (grasp_ik.status != machine::IkStatus::Ok) {
-    result.status = grasp_ik.status == machine::IkStatus::JointLimit ? ArmPlanStatus::JointLimit : ArmPlanStatus::OutOfReach;
-    result.reason = "no arm configuration reaches the trunk at " + std::to_string(dist) + " m between grasp heights " +
-                    std::to_string(c.grasp_height_m) + " and " + std::to_string(c.grasp_height_max_m) + " m";
+    result.status = grasp_ik.status == machine::IkStatus::JointLimit && dist < max_dist ? ArmPlanStatus::JointLimit
+                                                                                          : ArmPlanStatus::OutOfReach;
+    char buf[320];
+    std::snprintf(buf, sizeof(buf),
+                  "trunk at %.3f m from the slewing axis is beyond the arm's reach: %.3f m for a %.2f m radius trunk "
+                  "(grasp reach %.3f m at %.2f m height, stretched arm %.3f m; grasp heights %.2f-%.2f m)",
+                  dist, max_dist, trunk_radius_m, graspReach(trunk_base.z() + best_h), best_h,
+                  kin_.stretchedReach(trunk_base.z() + best_h), c.grasp_height_m, c.grasp_height_max_m);
+    if (dist < max_dist)
+      std::snprintf(buf, sizeof(buf), "no arm configuration within the joint and cylinder limits reaches the trunk at "
+                    "%.3f m between grasp heights %.2f and %.2f m", dist, c.grasp_height_m, c.grasp_height_max_m);
+    result.reason = buf;
     return result;
   }
   result.grasp_height_m = grasp_h;
@@ -363,7 +431,7 @@ ArmPlanResult ArmPlanner::plan(double cabin_yaw_rad, const machine::ArmJoints& c
       const Eigen::Vector2d p = a + f * (b - a);
       const double s = (s_before + f * len) / std::max(total, 1e-9);
       const Eigen::Vector3d target(p.x() * std::cos(bearing), p.x() * std::sin(bearing), p.y());
-      const machine::ArmIkSolution ik = kin_.armIk(target, bearing, t_start + s * (t_final - t_start));
+      const machine::ArmIkSolution ik = grasp_kin_.armIk(target, bearing, t_start + s * (t_final - t_start));
       if (ik.status != machine::IkStatus::Ok) {
         result.status = ik.status == machine::IkStatus::JointLimit ? ArmPlanStatus::JointLimit : ArmPlanStatus::OutOfReach;
         result.reason = "extension waypoint at r = " + std::to_string(p.x()) + " m, z = " + std::to_string(p.y()) +

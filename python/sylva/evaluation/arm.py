@@ -7,7 +7,9 @@ manoeuvre (retract, turn, extend) and sylva.control.ArmController tracks it with
 task-priority ArmIk, then closes the gripper. Reported per trial and in total: final
 gripper position / yaw error to the planned grasp pose, the largest measured cylinder rod
 speed and pump flow relative to their limits, cycles the machine had to clamp a command,
-and the manoeuvre time. Target: every grab within 5 cm and 3 deg, no limit exceeded.
+and the manoeuvre time. Target: every grab within 5 cm and 3 deg, no limit exceeded, for
+trees inside the arm's reach; a tree beyond it (8.1 m) must be rejected by the planner
+(status out_of_reach) instead of timing out in tracking.
 """
 import math
 import os
@@ -19,8 +21,18 @@ import numpy as np
 from . import emit_result
 
 TARGETS = {"position_m": 0.05, "yaw_deg": 3.0, "limit_ratio": 1.0}
-FULL_DISTANCES = [3.0, 4.0, 5.0, 6.0, 7.0, 8.0]
-QUICK_DISTANCES = [3.0, 5.5, 8.0]
+FULL_DISTANCES = [3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 8.1]
+QUICK_DISTANCES = [3.0, 5.5, 8.0, 8.1]
+# Filled by _reach() on first use: the planner's reach for the evaluated 0.2 m trunks.
+REACH = {}
+
+
+def _reach(radius_m=0.2):
+    from sylva import control
+
+    if not REACH:
+        REACH.update(control.arm_reach(radius_m))
+    return REACH
 FULL_DIRECTIONS_DEG = [0, 45, 90, 135, 180, 225, 270, 315]
 QUICK_DIRECTIONS_DEG = [0, 90, 180, 270]
 
@@ -36,6 +48,10 @@ def run_trial(distance_m, direction_deg, radius_m=0.2):
            "plan_status": res["plan_status"], "wall_time_s": wall}
     if res["plan_status"] != "ok":
         out["plan_reason"] = res["plan_reason"]
+        # Rejected at planning time: correct only for a trunk beyond the reach.
+        out["success"] = False
+        out["expected_rejection"] = bool(res["plan_status"] == "out_of_reach"
+                                         and distance_m > REACH["max_trunk_distance_m"])
         return out, None
     tr = res["tracking"]
     samples = tr.pop("samples")
@@ -54,8 +70,13 @@ def run_trial(distance_m, direction_deg, radius_m=0.2):
         "planned_duration_s": res["planned_duration_s"],
         "stage_durations_s": list(res["stage_durations_s"]),
         "grasp_height_m": res["grasp_height_m"],
+        "grasp_offset_m": res["grasp_offset_m"],
+        "axis_error_m": res.get("axis_error_m", float("nan")),
     })
+    # Within 5 cm of the planned grasp pose and of the trunk axis (they differ at the edge
+    # of the reach, where the grasp lies short of the axis).
     out["success"] = bool(out["status"] == "reached" and out["final_position_error_m"] <= TARGETS["position_m"]
+                          and out["axis_error_m"] <= TARGETS["position_m"]
                           and out["final_yaw_error_deg"] <= TARGETS["yaw_deg"]
                           and out["max_cylinder_speed_ratio"] <= 1.0 and out["max_flow_ratio"] <= 1.0
                           and out["limit_cycles"] == 0)
@@ -63,11 +84,14 @@ def run_trial(distance_m, direction_deg, radius_m=0.2):
 
 
 def evaluate(distances, directions_deg, jobs=2, plot_prefix=None):
+    reach = dict(_reach())
     work = [(d, a) for d in distances for a in directions_deg]
     with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
         outcomes = list(pool.map(lambda w: run_trial(*w), work))
     trials = [o for o, _ in outcomes]
     ok = [t for t in trials if t.get("plan_status") == "ok"]
+    inside = [t for t in trials if t["distance_m"] <= reach["max_trunk_distance_m"]]
+    beyond = [t for t in trials if t["distance_m"] > reach["max_trunk_distance_m"]]
 
     def agg(key, fn):
         vals = [t[key] for t in ok]
@@ -78,6 +102,12 @@ def evaluate(distances, directions_deg, jobs=2, plot_prefix=None):
         "planned": len(ok),
         "reached": int(sum(t["status"] == "reached" for t in ok)),
         "success": int(sum(t["success"] for t in ok)),
+        "inside_reach": len(inside),
+        "inside_reach_success": int(sum(t.get("success", False) for t in inside)),
+        "beyond_reach": len(beyond),
+        "beyond_reach_rejected_at_planning": int(sum(t.get("expected_rejection", False) for t in beyond)),
+        "max_axis_error_m": agg("axis_error_m", max),
+        "max_grasp_offset_m": agg("grasp_offset_m", max),
         "max_final_position_error_m": agg("final_position_error_m", max),
         "mean_final_position_error_m": agg("final_position_error_m", np.mean),
         "max_final_yaw_error_deg": agg("final_yaw_error_deg", max),
@@ -96,7 +126,9 @@ def evaluate(distances, directions_deg, jobs=2, plot_prefix=None):
         "directions_deg": list(directions_deg),
         "targets": TARGETS,
         "summary": summary,
-        "meets_target": summary["success"] == len(trials),
+        "reach": reach,
+        "meets_target": (summary["inside_reach_success"] == len(inside)
+                         and summary["beyond_reach_rejected_at_planning"] == len(beyond)),
         "trials": trials,
     }
     if plot_prefix:
@@ -138,16 +170,21 @@ def _plot(examples, prefix):
 
 
 def _markdown(result):
-    rows = ["| distance [m] | direction [deg] | status | pos err [cm] | yaw err [deg] | max rod speed / limit "
-            "| max flow / limit | clamped cycles | time [s] |",
-            "|---|---|---|---|---|---|---|---|---|"]
+    rows = ["| distance [m] | direction [deg] | status | pos err [cm] | to axis [cm] | yaw err [deg] "
+            "| max rod speed / limit | max flow / limit | clamped cycles | time [s] |",
+            "|---|---|---|---|---|---|---|---|---|---|"]
     for t in result["trials"]:
         if t.get("plan_status") != "ok":
-            rows.append("| {} | {} | plan: {} | | | | | | |".format(t["distance_m"], t["direction_deg"], t["plan_status"]))
+            rows.append("| {} | {} | plan: {} | | | | | | | |".format(t["distance_m"], t["direction_deg"], t["plan_status"]))
             continue
-        rows.append("| {:.1f} | {} | {} | {:.2f} | {:.2f} | {:.2f} | {:.2f} | {} | {:.1f} |".format(
-            t["distance_m"], t["direction_deg"], t["status"], 100 * t["final_position_error_m"], t["final_yaw_error_deg"],
-            t["max_cylinder_speed_ratio"], t["max_flow_ratio"], t["limit_cycles"], t["manoeuvre_time_s"]))
+        rows.append("| {:.1f} | {} | {} | {:.2f} | {:.2f} | {:.2f} | {:.2f} | {:.2f} | {} | {:.1f} |".format(
+            t["distance_m"], t["direction_deg"], t["status"], 100 * t["final_position_error_m"], 100 * t["axis_error_m"],
+            t["final_yaw_error_deg"], t["max_cylinder_speed_ratio"], t["max_flow_ratio"], t["limit_cycles"],
+            t["manoeuvre_time_s"]))
+    r = result["reach"]
+    rows.append("")
+    rows.append("Reach (0.2 m trunk): stretched arm {:.3f} m, grasp reach {:.3f} m, farthest trunk planned {:.3f} m.".format(
+        r["stretched_reach_m"], r["grasp_reach_m"], r["max_trunk_distance_m"]))
     return "\n".join(rows) + "\n"
 
 

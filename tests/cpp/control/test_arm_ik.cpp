@@ -163,3 +163,29 @@ TEST(ArmIk, BadInputGivesAFailedStatusNotAThrow) {
   bad.limit_fraction = 1.5;
   EXPECT_THROW(ArmIk(kin, bad), InvalidArgument);
 }
+
+TEST(ArmIk, KeepsTheDipperAwayFromTheStretchSingularity) {
+  // A target beyond the stretched arm: the IK stretches the arm as far as the singularity
+  // margin allows and stays there (no elbow flip across q2 = 0), with a bounded residual.
+  HeapKinematics kin;
+  ArmIk ik(kin);
+  ArmJoints q;
+  q.boom_rad = 0.05;
+  q.dipper_rad = -0.3;
+  q.telescope_m = 1.2;
+  double cabin = 0.0;
+  ArmIkReference ref;
+  ref.position = Eigen::Vector3d(8.3, 0.0, 1.4);
+  double max_dipper = -10.0;
+  for (int i = 0; i < 1500; ++i) {
+    const ArmIkOutput out = ik.solve(cabin, q, ref, 0.01);
+    ASSERT_NE(out.status, ArmIkStatus::SolverFailed);
+    integrate(cabin, q, out.velocity, 0.01);
+    if (i > 500) max_dipper = std::max(max_dipper, q.dipper_rad);
+  }
+  EXPECT_LE(max_dipper, -ik.config().dipper_singularity_margin_rad + 1e-3);
+  EXPECT_GT(max_dipper, -ik.config().dipper_singularity_margin_rad - 0.05);  // stretched up to the margin
+  EXPECT_NEAR(q.telescope_m, kin.config().telescope_max_m - ik.config().position_limit_margin, 2e-3);
+  const Eigen::Vector3d p = kin.gripperInBase(cabin, q).translation;
+  EXPECT_LT((p - ref.position).norm(), 0.35);  // as close as the reach allows (8.0 m)
+}

@@ -78,3 +78,44 @@ TEST(ChassisBalancer, UpdateCommandsForcesThatLevelTheChassis) {
   bad.friction_coefficient = 0.0;
   EXPECT_THROW(ChassisBalancer(k, bad), InvalidArgument);
 }
+
+TEST(BalanceMonitor, RmsPeaksAndContactLoss) {
+  HeapKinematics k;
+  BalanceMonitor mon(k, 1000.0);
+  MachineState s;
+  for (int i = 0; i < kLegCount; ++i) {
+    auto& l = s.legs[static_cast<std::size_t>(i)];
+    l.flexion_rad = k.neutralFlexion(static_cast<Leg>(i));
+    l.contact_force_n = 3.0e4;
+  }
+  // 100 cycles of 10 ms: roll alternates +-0.02 rad, pitch 0.01; the right rear wheel is
+  // off the ground for 25 cycles, back on, then off again for 10.
+  for (int c = 0; c < 100; ++c) {
+    s.imu.roll_rad = (c % 2 == 0) ? 0.02 : -0.02;
+    s.imu.pitch_rad = 0.01;
+    s.legs[3].contact_force_n = (c >= 10 && c < 35) || (c >= 60 && c < 70) ? 0.0 : 3.0e4;
+    mon.add(s, 0.01);
+  }
+  const BalanceStats st = mon.stats();
+  EXPECT_EQ(st.samples, 100);
+  EXPECT_NEAR(st.duration_s, 1.0, 1e-9);
+  EXPECT_NEAR(st.roll_rms_rad, 0.02, 1e-12);
+  EXPECT_NEAR(st.pitch_rms_rad, 0.01, 1e-12);
+  EXPECT_NEAR(st.roll_max_abs_rad, 0.02, 1e-12);
+  EXPECT_NEAR(st.longest_contact_loss_s[3], 0.25, 1e-9);
+  EXPECT_NEAR(st.longest_contact_loss_max_s, 0.25, 1e-9);
+  EXPECT_EQ(st.longest_contact_loss_s[0], 0.0);
+  EXPECT_EQ(st.min_contact_force_n[3], 0.0);
+  EXPECT_EQ(st.max_contact_force_n[0], 3.0e4);
+  EXPECT_NEAR(st.height_min_m, st.height_max_m, 1e-12);
+  EXPECT_EQ(st.flexion_stop_cycles, 0);
+  // A balancer output at the force limit counts as saturated.
+  BalanceOutput out;
+  out.solver_ok = true;
+  out.flexion_force_n = {k.config().flexion_max_force_n, 0.0, 0.0, 0.0};
+  mon.add(s, 0.01, &out);
+  EXPECT_EQ(mon.stats().force_saturated_cycles, 1);
+  mon.reset();
+  EXPECT_EQ(mon.stats().samples, 0);
+  EXPECT_THROW(BalanceMonitor(k, -1.0), InvalidArgument);
+}

@@ -138,12 +138,50 @@ TEST(ArmPlanner, ReportsUnreachableThickAndBadInput) {
   ArmPlannerConfig bad;
   bad.linear_speed_mps = -1.0;
   EXPECT_THROW(ArmPlanner(kin, bad), InvalidArgument);
-  // Trees at the edge of the reach (8 m) are grabbed higher up.
+  // Trees at the edge of the reach (8 m) are grabbed higher up and a little short of the axis.
   const ArmPlanResult edge = planner.plan(0.0, folded(), {8.0, 0.0, 0.0}, 0.2);
   ASSERT_TRUE(edge.ok()) << edge.reason;
   EXPECT_GT(edge.grasp_height_m, planner.config().grasp_height_m);
-  EXPECT_LT(edge.grasp_offset_m, 0.01);
-  EXPECT_EQ(planner.plan(0.0, folded(), {8.1, 0.0, 0.0}, 0.2).status, ArmPlanStatus::OutOfReach);
+  EXPECT_GT(edge.grasp_offset_m, 0.0);
+  EXPECT_LE(edge.grasp_offset_m, planner.config().reach_tolerance_m);
+  const ArmPlanResult beyond = planner.plan(0.0, folded(), {8.1, 0.0, 0.0}, 0.2);
+  EXPECT_EQ(beyond.status, ArmPlanStatus::OutOfReach);
+  EXPECT_NE(beyond.reason.find("beyond the arm's reach"), std::string::npos) << beyond.reason;
+}
+
+TEST(ArmPlanner, ReachAgreesWithTheKinematicsAndTheMachineModel) {
+  HeapKinematics kin;
+  ArmPlanner planner(kin);
+  const auto& k = kin.config();
+  const double h = k.boom_pivot_z_m - k.gripper_drop_m;  // height of the longest reach (1.4 m)
+  // Stretched arm: pivot offset + boom + dipper + telescope.
+  EXPECT_NEAR(kin.stretchedReach(h), k.boom_pivot_x_m + k.boom_length_m + k.dipper_length_m + k.telescope_max_m, 1e-9);
+  EXPECT_LT(kin.stretchedReach(h + 1.0), kin.stretchedReach(h));
+  EXPECT_EQ(kin.stretchedReach(h + 20.0), 0.0);
+  // The grasp reach keeps the singularity margins: a little less than the stretched arm.
+  const double grasp = planner.graspReach(h);
+  EXPECT_LT(grasp, kin.stretchedReach(h) - 0.01);
+  EXPECT_GT(grasp, kin.stretchedReach(h) - 0.1);
+  // Just inside it the grasp is on the axis, with the dipper bent and the telescope short of its end.
+  const ArmPlanResult in = planner.plan(0.0, folded(), {grasp - 0.005, 0.0, 0.0}, 0.2);
+  ASSERT_TRUE(in.ok()) << in.reason;
+  EXPECT_DOUBLE_EQ(in.grasp_offset_m, 0.0);
+  for (const ArmVector& q : in.trajectory.knotPositions()) {
+    EXPECT_LE(q[kArmDipper], -planner.config().min_dipper_bend_rad + 1e-9);
+    EXPECT_LE(q[kArmTelescope], k.telescope_max_m - planner.config().telescope_margin_m + 1e-9);
+  }
+  // The farthest trunk: grasp reach + min(tolerance, radius / 2); a thin trunk gets less.
+  EXPECT_NEAR(planner.maxTrunkDistance(0.2), grasp + 0.05, 1e-9);
+  EXPECT_NEAR(planner.maxTrunkDistance(0.04), grasp + 0.02, 1e-9);
+  EXPECT_TRUE(planner.plan(0.0, folded(), {planner.maxTrunkDistance(0.2) - 0.002, 0.0, 0.0}, 0.2).ok());
+  EXPECT_EQ(planner.plan(0.0, folded(), {planner.maxTrunkDistance(0.2) + 0.002, 0.0, 0.0}, 0.2).status,
+            ArmPlanStatus::OutOfReach);
+  // The planning model's reach (approach poses put trunks at most that far) is plannable.
+  const machine::MachineModel model = machine::MachineModel::fromYaml(std::string(SYLVA_SOURCE_DIR) + "/config/machines/heap.yaml");
+  EXPECT_LE(model.arm_reach_m, planner.maxTrunkDistance(0.2));
+  EXPECT_LE(machine::MachineModel{}.arm_reach_m, planner.maxTrunkDistance(0.2));
+  EXPECT_TRUE(planner.plan(0.0, folded(), {0.0, -model.arm_reach_m, 0.0}, 0.2).ok());
+  EXPECT_THROW(planner.maxTrunkDistance(0.0), InvalidArgument);
 }
 
 TEST(ArmPlanner, CollisionCheckWithTheGrabManoeuvreChecker) {

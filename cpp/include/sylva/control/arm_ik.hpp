@@ -35,6 +35,11 @@ struct ArmIkConfig {
   /// this far inside (m of stroke or rad / m of joint).
   double position_limit_gain_per_s = 2.0;
   double position_limit_margin = 0.01;
+  /// The dipper is kept bent by at least this much (an upper limit on the dipper angle,
+  /// like a joint limit): at the stretched arm the boom and dipper lose radial authority and
+  /// the IK flips the elbow across the singularity. Below ArmPlannerConfig::min_dipper_bend_rad
+  /// so planned grasps stay strictly inside.
+  double dipper_singularity_margin_rad = 0.05;
   /// Fraction of each cylinder's relief-pressure force the static load may reach.
   double force_limit_fraction = 0.95;
   /// Mass distribution of the arm for the quasi-static model (fractions of arm_mass_kg at

@@ -61,13 +61,66 @@ class ChassisBalancer {
   /// Writes the flexion forces into a command (hold_legs = false).
   static void apply(const BalanceOutput& out, machine::MachineCommand& command);
   const ChassisBalancerConfig& config() const { return config_; }
+  /// Forgets the integrators and the height rate (before a new run).
+  void reset();
 
  private:
-  const machine::HeapKinematics& kin_;
+  machine::HeapKinematics kin_;  // a copy: small, and the caller need not keep theirs alive
   ChassisBalancerConfig config_;
   double last_height_ = -1.0;
   double roll_integral_ = 0.0;
   double pitch_integral_ = 0.0;
+};
+
+/// Figures of a balancing run: the criteria (roll and pitch within 2 deg RMS, no
+/// wheel off the ground for more than 0.2 s) and what limits the balancer (flexion force
+/// saturation, flexion joints at their stops, legs near vertical where the flexion torque
+/// carries no vertical load).
+struct BalanceStats {
+  int samples = 0;
+  double duration_s = 0.0;
+  double roll_rms_rad = 0.0;
+  double pitch_rms_rad = 0.0;
+  double roll_max_abs_rad = 0.0;
+  double pitch_max_abs_rad = 0.0;
+  double height_min_m = 0.0;  ///< mean hip height above the contacts (leg kinematics)
+  double height_max_m = 0.0;
+  /// Smallest / largest measured vertical wheel load per leg (LF, RF, LR, RR).
+  std::array<double, machine::kLegCount> min_contact_force_n{};
+  std::array<double, machine::kLegCount> max_contact_force_n{};
+  /// Longest time each wheel had a load below the contact threshold.
+  std::array<double, machine::kLegCount> longest_contact_loss_s{};
+  double longest_contact_loss_max_s = 0.0;
+  /// Largest |flexion cylinder force| measured per leg, and its ratio to the limit.
+  std::array<double, machine::kLegCount> max_flexion_force_n{};
+  double max_flexion_force_ratio = 0.0;
+  /// Flexion range used per leg (min, max joint angle seen).
+  std::array<double, machine::kLegCount> flexion_min_rad{};
+  std::array<double, machine::kLegCount> flexion_max_rad{};
+  int force_saturated_cycles = 0;    ///< a commanded flexion force at the cylinder limit
+  int flexion_stop_cycles = 0;       ///< a flexion joint within 0.02 rad of its stop
+  int vertical_leg_cycles = 0;       ///< a leg within 0.1 rad of vertical (no vertical force authority)
+  int solver_failures = 0;           ///< cycles the force distribution QP failed (fallback used)
+  int wrench_shortfall_cycles = 0;   ///< achieved roll/pitch torque < 50 % of the desired (constraints bind)
+};
+
+/// Accumulates BalanceStats over a run from the machine state (and the balancer output if
+/// one ran). Proprioceptive quantities only, plus the simulator's measured wheel loads.
+class BalanceMonitor {
+ public:
+  explicit BalanceMonitor(const machine::HeapKinematics& kinematics, double contact_threshold_n = 1000.0);
+  void reset();
+  /// One control cycle; `out` is the balancer output sent this cycle (nullptr: legs held).
+  void add(const machine::MachineState& state, double dt_s, const BalanceOutput* out = nullptr) noexcept;
+  BalanceStats stats() const;
+
+ private:
+  machine::HeapKinematics kin_;
+  double threshold_n_;
+  BalanceStats s_;
+  double sum_roll2_ = 0.0;
+  double sum_pitch2_ = 0.0;
+  std::array<double, machine::kLegCount> loss_now_s_{};
 };
 
 }  // namespace sylva::control

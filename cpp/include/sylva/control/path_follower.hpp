@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "sylva/control/ackermann_steering.hpp"
+#include "sylva/control/chassis_balancer.hpp"
 #include "sylva/control/pure_pursuit.hpp"
 #include "sylva/machine/machine.hpp"
 
@@ -20,6 +21,11 @@ struct PathFollowerConfig {
   double timeout_s = 600.0;    ///< machine-time budget for one path
   bool record = true;          ///< keep the trajectory samples
   int record_every = 10;       ///< record one sample per this many control cycles
+  /// Run the chassis balancer (paper Sec. 7.1) while driving: the legs track the
+  /// balancer's flexion forces instead of holding their positions. Off by default (the
+  /// paper's tracking experiments and the mission drive with held legs).
+  bool balance_chassis = false;
+  ChassisBalancerConfig balancer;
 
   void visitFields(FieldVisitor& v);
   void validate() const;
@@ -47,6 +53,8 @@ struct FollowResult {
   double distance_backward_m = 0.0;
   int cusps_done = 0;
   std::vector<TrajectorySample> trajectory;
+  /// Chassis attitude, wheel loads and leg forces over the run (with or without balancing).
+  BalanceStats balance;
 };
 
 class PathFollower {
@@ -58,6 +66,8 @@ class PathFollower {
                       const std::function<bool(const machine::MachineState&)>& on_cycle = {});
   /// One cycle of the loop on a given state: the command to send (for callers running their own loop).
   machine::MachineCommand step(const machine::MachineState& state);
+  /// The balancer output of the last step() (meaningful when balance_chassis is on).
+  const BalanceOutput& lastBalance() const { return last_balance_; }
   PurePursuit& pursuit() { return pursuit_; }
   const AckermannSteering& steering() const { return steering_; }
 
@@ -66,6 +76,10 @@ class PathFollower {
   PurePursuit pursuit_;
   AckermannSteering steering_;
   PurePursuitOutput last_;
+  machine::HeapKinematics kin_;
+  ChassisBalancer balancer_;
+  BalanceOutput last_balance_;
+  double last_step_time_s_ = -1.0;
 };
 
 }  // namespace sylva::control

@@ -27,6 +27,9 @@
 
 namespace sylva::machine {
 
+/// Key of the kinematics section in the machine file (config/machines/heap.yaml).
+constexpr const char* kMachineFileKinematicsSection = "kinematics";
+
 struct HeapKinematicsConfig {
   // ---- masses (M545 ~12 t operating weight, split by component size) ----
   double chassis_mass_kg = 6200.0;   ///< chassis + engine
@@ -61,7 +64,7 @@ struct HeapKinematicsConfig {
   // ---- cabin ----
   double cabin_yaw_rate_radps = 0.6;   ///< slewing speed limit (M545 ~6 rpm)
 
-  // ---- arm (reach 8 m = 0.55 + 3.6 + 2.5 + 1.35, paper Sec. 9.2) ----
+  // ---- arm (stretched reach 8 m = 0.55 + 3.6 + 2.5 + 1.35, paper Sec. 9.2 "about 8 m") ----
   double boom_pivot_x_m = 0.55;
   double boom_pivot_z_m = 2.20;
   double boom_length_m = 3.60;
@@ -86,8 +89,11 @@ struct HeapKinematicsConfig {
 
   int control_rate_hz = 100;  ///< paper Sec. 4.1: control loops at 100 Hz
 
-  /// Defaults of config/machines/heap_kinematics.yaml.
+  /// Defaults of the `kinematics:` section of config/machines/heap.yaml.
   static HeapKinematicsConfig heapDefault() { return HeapKinematicsConfig{}; }
+  /// Loads the machine file (config/machines/heap.yaml: MachineModel keys plus a
+  /// `kinematics:` section with these fields) or a flat file of these fields only.
+  /// Unknown keys are an error; missing keys keep the defaults.
   static HeapKinematicsConfig fromYaml(const std::string& path);
   static HeapKinematicsConfig fromYamlText(const std::string& text, const std::string& source = "<yaml>");
   std::string toYaml() const;
@@ -152,6 +158,12 @@ class HeapKinematics {
   /// base. Prefers `preferred_telescope_m` and an elbow-down dipper.
   ArmIkSolution armIk(const Eigen::Vector3d& target_in_base, double gripper_world_yaw_rad = 0.0,
                       double preferred_telescope_m = 0.5) const;
+  /// Geometric reach: horizontal distance from the slewing axis of the gripper at height
+  /// `gripper_height_m` (base frame) with the telescope fully out and boom and dipper in
+  /// line, 0 if that height is out of reach. HEAP: 8.00 m at 1.4 m height (the boom pivot
+  /// height minus the gripper drop). It is a singular pose: ArmPlanner::graspReach is the
+  /// reach a grasp can be planned and tracked at.
+  double stretchedReach(double gripper_height_m) const;
   bool armJointsWithinLimits(const ArmJoints& q, double tolerance = 1e-9) const;
   /// Cylinder lengths [boom, dipper, telescope] for the arm joints.
   Eigen::Vector3d cylinderLengths(const ArmJoints& q) const;

@@ -102,9 +102,16 @@ struct ArmPlannerConfig {
   double approach_clearance_m = 0.4;
   /// Widest trunk the open gripper takes (radius; HEAP's general-purpose gripper).
   double max_trunk_radius_m = 0.4;
-  /// A trunk at most this far beyond the fully stretched arm is grabbed short of its axis
-  /// (the gripper jaws still close around it; well inside the 5 cm grasp tolerance).
-  double reach_tolerance_m = 0.02;
+  /// A trunk beyond the grasp reach by at most this much (and by at most half its radius)
+  /// is grabbed short of its axis: the jaws still close around it. 0.05 m = the issue's
+  /// 5 cm grasp tolerance; it lets the 7.97 m grasp reach of the HEAP arm take trunks at 8 m.
+  double reach_tolerance_m = 0.05;
+  /// Singularity margins of the grasp and the extension waypoints: the dipper stays bent by
+  /// at least this much (the stretched arm has no radial authority but the telescope, and
+  /// a feedback controller flips across the singularity there) ...
+  double min_dipper_bend_rad = 0.1;
+  /// ... and the telescope this far from its stroke end (ArmIk keeps 0.01 m of stroke).
+  double telescope_margin_m = 0.02;
   /// Preferred telescope extension of the grasp pose (the analytic IK picks the nearest feasible).
   double preferred_telescope_m = 0.6;
   /// Fraction of the cylinder speed / pump flow limits the plan may use (margin for
@@ -159,6 +166,16 @@ class ArmPlanner {
   ArmPlanResult plan(double cabin_yaw_rad, const machine::ArmJoints& current, const Eigen::Vector3d& trunk_base_in_base,
                      double trunk_radius_m, const ArmPlanObstacles& obstacles = ArmPlanObstacles{}) const;
 
+  /// Grasp reach: the largest horizontal distance from the slewing axis at which the
+  /// gripper reaches a point `grasp_z_m` high (base frame) within every joint and cylinder
+  /// limit and the singularity margins (min_dipper_bend_rad, telescope_margin_m).
+  /// 0 if no distance works at that height. HEAP at 1.4 m: 7.97 m (stretched: 8.00 m).
+  double graspReach(double grasp_z_m) const;
+  /// The farthest trunk (slewing axis to trunk axis, horizontal) plan() accepts for a trunk
+  /// of this radius standing at `trunk_base_z_m`: the grasp reach at the best grasp height
+  /// plus the allowed grab short of the axis (min(reach_tolerance_m, radius / 2)).
+  double maxTrunkDistance(double trunk_radius_m, double trunk_base_z_m = 0.0) const;
+
   /// Largest cylinder-speed, flow and acceleration ratio (to the configured fraction of
   /// the limit) over a trajectory sampled every `dt_s`; <= 1 means within limits.
   double limitRatio(const ArmTrajectory& trajectory, double dt_s = 0.01) const;
@@ -166,6 +183,7 @@ class ArmPlanner {
  private:
   machine::HeapKinematics kin_;  // a copy: small, and callers (Python) need not keep theirs alive
   ArmPlannerConfig config_;
+  machine::HeapKinematics grasp_kin_;  // kin_ with the singularity margins as joint limits
 };
 
 }  // namespace sylva::planning
