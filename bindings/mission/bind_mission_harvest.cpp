@@ -90,6 +90,7 @@ void bind_mission_harvest(py::module_& m) {
       .def_readwrite("log_path", &HarvestMissionConfig::log_path)
       .def_readwrite("resume_log", &HarvestMissionConfig::resume_log)
       .def_readwrite("planner", &HarvestMissionConfig::planner)
+      .def_readwrite("reach_occupancy", &HarvestMissionConfig::reach_occupancy)
       .def_readwrite("mission_planner", &HarvestMissionConfig::mission_planner)
       .def_readwrite("follower", &HarvestMissionConfig::follower)
       .def_readwrite("scan", &HarvestMissionConfig::scan)

@@ -55,7 +55,39 @@ def map_world(world, seed=1, resolution_m=0.1, config=None, progress=None):
     eps = 1e-6
     cfg.elevation.bounds_m = [0.0, 0.0, size.size_x_m - eps, size.size_y_m - eps]
     result = mapping.MapPipeline(cfg).run(run.cloud, None, progress) if progress else mapping.MapPipeline(cfg).run(run.cloud)
+    grid = result.map  # a reference into the result (read-only property): the layers land there
+    add_mission_layers(grid, run.cloud)
+    if not result.map.has("drive_occupancy"):
+        raise RuntimeError("map_world: the mission layers did not reach the map pipeline result")
     return result, run
+
+
+def add_mission_layers(grid, cloud=None, arm_band=False):
+    """The two obstacle layers the mission plans on besides the traversability occupancy:
+    "drive_occupancy" (occupancy OR the mapped stems grown by 0.3 m: the ground elevation
+    under a trunk is flat, so traversability alone lets the chassis drive into trunks) and
+    "arm_occupancy" for the arm slab test: the mapped stems grown by 0.1 m, what the arm
+    would hit (it passes over logs, rocks, stumps and understory that block the drive
+    occupancy). With `arm_band` (and a cloud) the arm layer also takes the returns 0.6-2.5 m
+    above the ground (mapping.HeightBandObstacles); off by default: in the simulated stands
+    those are mostly the thin dead low branches (1.5-4 cm) the gripper pushes through, and
+    bark next to the stem cells, and they blocked the slabs of trees that the arm reaches.
+    Returns the band report or None."""
+    from . import mapping
+
+    mapping.add_stem_obstacles(grid)
+    if arm_band and cloud is not None:
+        band = mapping.HeightBandObstacleConfig()
+        band.max_height_m = 2.5  # the gripper and the dipper tip sweep below this at 1-2 m grasp heights
+        return mapping.HeightBandObstacles(band).compute(cloud, grid)
+    arm = mapping.StemObstacleConfig()
+    arm.occupancy_layer = "no_obstacle"
+    arm.output_layer = "arm_occupancy"
+    arm.dilation_m = 0.1
+    grid.set("no_obstacle", np.zeros((grid.cells_y, grid.cells_x), np.float32))
+    mapping.add_stem_obstacles(grid, arm)
+    grid.erase("no_obstacle")
+    return None
 
 
 def detect_trees(cloud):
@@ -162,6 +194,7 @@ class FaultDirector:
         self.say = say_fn
         self.injected = []  # dicts: kind, tree, fault_id, ...
         self._obstacles = {}
+        self._paths = {}  # tree id -> the last planned path (N x 3: x, y, direction)
         self._done = set()  # (kind, tree index) already injected
         for kind, i in self.plan:
             if kind == "missed_tree":
@@ -185,6 +218,8 @@ class FaultDirector:
         idx = {t["id"]: i for i, t in enumerate(self.targets)}.get(e.tree)
         if idx is None:
             return
+        if e.task == "plan_approach" and e.event == "path_planned":
+            self._paths[e.tree] = parse_path_detail(e.detail)
         now = e.time_s
         for kind, i in self.plan:
             if i != idx or (kind, i) in self._done:
@@ -194,7 +229,7 @@ class FaultDirector:
             if due:
                 self._done.add((kind, i))
             if kind == "obstacle" and e.task == "follow_path" and e.event == "started":
-                pos = self._obstacle_position(self.targets[i])
+                pos = self._obstacle_position(self.targets[i], self._paths.get(e.tree))
                 self._obstacles[e.tree] = self._inject(
                     S("obstacle", start_s=now, position_m=pos, radius_m=0.45, height_m=1.2,
                       label="obstacle on the way to {}".format(e.tree)), e.tree, position_m=[float(pos[0]), float(pos[1])],
@@ -212,18 +247,35 @@ class FaultDirector:
         if e.event in ("tree_grabbed", "tree_skipped") and e.tree in self._obstacles:
             self.simm.clear_fault(self._obstacles.pop(e.tree))
 
-    def _obstacle_position(self, target):
+    def _obstacle_position(self, target, path=None):
         st = self.simm.state()
         p = np.array([st["pose"].x, st["pose"].y])
+        if path is not None and len(path) >= 2:
+            # On the planned path (so it really blocks it), half way along, but at least 4.5 m
+            # from the base origin (clear of the 3.1 m chassis front and the folded arm: it
+            # appears in free space, never inside the machine) and 1 m before the end.
+            xy = path[:, :2]
+            s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))])
+            far = np.linalg.norm(xy - p, axis=1) >= 4.5
+            ok = far & (s >= 0.5 * s[-1]) & (s <= s[-1] - 1.0)
+            if not ok.any():
+                ok = far & (s <= s[-1] - 1.0)
+            if ok.any():
+                return xy[int(np.argmax(ok))]
         t = np.array([target["x"], target["y"]])
         v = t - p
         dist = float(np.linalg.norm(v))
-        # At least 4.5 m ahead of the base origin: clear of the chassis front (2.2 m) and the
-        # folded arm, so the obstacle appears in free space, never inside the machine.
         if dist < 7.5:
             yaw = st["pose"].yaw_rad
             return p + 4.5 * np.array([math.cos(yaw), math.sin(yaw)])
         return p + v / dist * min(max(4.5, 0.55 * dist), dist - 3.0)
+
+
+def parse_path_detail(detail):
+    """The path of a "path_planned" event ("x y d;..." with d = +1 forward, -1 backward) as an
+    N x 3 array."""
+    rows = [r.split() for r in detail.split(";") if r.strip()]
+    return np.array([[float(a), float(b), float(c)] for a, b, c in rows], float).reshape(-1, 3)
 
 
 # ---- the mission -----------------------------------------------------------------------------
@@ -272,11 +324,15 @@ def mission_config(planning_time_s=1.0, seed=1, follow_timeout_s=90.0):
     c.planner.time_budget_s = float(planning_time_s)  # the alley is narrow but short; see docs/benchmarks.md
     c.planner.seed = int(seed)
     c.follower.timeout_s = float(follow_timeout_s)    # a blocked path fails in bounded time
+    # Approach distances 4.5-5.6 m (mission default 4.0-5.6 m): at 3.9 m from the slewing
+    # axis the steeply folded dipper met the trunk above the grasp point in the simulator
+    # and the gripper stopped 7.5 cm short of it (measured, seed 3).
+    c.planner.approach.distances_m = [4.5, 5.0, 5.6]
     return c
 
 
 def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_after_trees=None, seed=1,
-                config=None, sample_every=20, say_fn=None, max_machine_time_s=3600.0, can_log=None):
+                config=None, sample_every=20, say_fn=None, max_machine_time_s=3600.0, can_log=None, settle_s=0.0):
     """Runs HarvestMission on the MuJoCo machine (through the state estimator) and returns a
     dict with the outcomes, events, trajectories, arm samples and timings. The mission log
     goes to out_dir/mission_log.jsonl; `resume` continues the mission of that log (finished
@@ -303,6 +359,8 @@ def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_aft
         bridge = hardware.CanBridgedMachine(simm, bcfg)
     machine = mission.EstimatingMachine(bridge if bridge is not None else simm)
     cfg = config or mission_config(seed=seed)
+    if cfg.planner.occupancy.layer == "occupancy" and grid.has("drive_occupancy"):
+        cfg.planner.occupancy.layer = "drive_occupancy"  # trunks included (add_mission_layers)
     cfg.log_path = log_path
     if resume:
         if not os.path.exists(log_path):
@@ -353,6 +411,13 @@ def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_aft
             interrupted = True
             say_fn("  interrupted after {} tree(s) (restart with --resume)".format(outcomes_seen[0]))
             break
+    if settle_s > 0.0 and hm.status in (mission.MissionStatus.FAILED, mission.MissionStatus.STOPPED):
+        t_end = simm.state()["time_s"] + float(settle_s)
+        while simm.state()["time_s"] < t_end:
+            simm.run(sample_every)  # the last command: the safe stop the mission or the estimator sent
+            p = simm.true_pose()
+            st = simm.state()
+            traj.append([st["time_s"], p.translation[0], p.translation[1], st["pose"].x, st["pose"].y])
     wall_s = time.monotonic() - t_wall
     can = None
     if bridge is not None:
@@ -376,6 +441,8 @@ def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_aft
         "wall_time_s": wall_s,
         "ticks": ticks,
         "grasp_truth": grasp_truth,
+        # Every planned path (tree_id, attempt, time_s, start, approach_pose, poses N x 4).
+        "planned_paths": hm.planned_paths(),
         "start_pose": [x, y, yaw],
         "localization": {"status": est["localization"], "fixes_accepted": est["fixes_accepted"],
                          "fixes_rejected": est["fixes_rejected"]},

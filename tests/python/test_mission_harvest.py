@@ -102,6 +102,17 @@ def test_step_task_and_operator_stop(world):
     assert h.current_tree()["tree_id"] == "real"
     while not any(e.task == "follow_path" and e.event == "started" for e in h.events()):
         h.step_task()
+    # The planned path is exposed (accessor and log event) for the report.
+    (pp,) = h.planned_paths()
+    assert pp["tree_id"] == "real" and pp["attempt"] == 1
+    poses = np.asarray(pp["poses"])
+    assert poses.shape[1] == 4 and len(poses) > 2 and set(np.unique(poses[:, 3])) <= {-1.0, 1.0}
+    assert np.hypot(*(poses[-1, :2] - pp["approach_pose"][:2])) < 0.05
+    assert np.hypot(*(poses[0, :2] - pp["start"][:2])) < 0.5
+    (ev,) = [e for e in h.events() if e.event == "path_planned"]
+    from sylva.demo_mission import parse_path_detail
+    logged = parse_path_detail(ev.detail)
+    assert np.hypot(*(logged[-1, :2] - poses[-1, :2])) < 0.01 and ev.values["length_m"] > 1.0
     h.run(4.0)
     assert abs(sm.state()["forward_speed_mps"]) > 0.2
     h.operator_stop(True)

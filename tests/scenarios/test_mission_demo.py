@@ -37,6 +37,9 @@ def test_reduced_demo_grabs_the_trees_and_writes_the_report(tmp_path):
     lines = (out / "mission_log.jsonl").read_text().splitlines()
     tasks = {json.loads(l)["task"] for l in lines}
     assert {"plan_approach", "follow_path", "scan_tree", "grab_tree"} <= tasks
+    # Every plan is in the log with its path (the report draws them).
+    planned = [json.loads(l) for l in lines if json.loads(l)["event"] == "path_planned"]
+    assert planned and all(";" in e["detail"] and e["values"]["length_m"] > 0.0 for e in planned)
     # Report: HTML referencing pictures that exist (self-contained folder).
     html = (out / "report.html").read_text()
     for png in ("maps_overview.png", "detections.png", "paths.png", "arm.png", "timeline.png"):

@@ -84,6 +84,13 @@ planning::BasePlannerConfig HarvestMissionConfig::defaultPlanner() {
   return c;
 }
 
+planning::OccupancyConfig HarvestMissionConfig::defaultReachOccupancy() {
+  planning::OccupancyConfig c;
+  c.layer = "arm_occupancy";
+  c.unknown_is_obstacle = false;
+  return c;
+}
+
 perception::TreeDetectorConfig HarvestMissionConfig::defaultDetector() {
   perception::TreeDetectorConfig c;
   c.min_cluster_points = 150;        // five VLP-16 revolutions on one stem at 5-7 m
@@ -99,6 +106,7 @@ void HarvestMissionConfig::visitFields(FieldVisitor& v) {
   v.field("log_path", log_path);
   v.field("resume_log", resume_log);
   v.nested("planner", planner);
+  v.nested("reach_occupancy", reach_occupancy);
   v.nested("mission_planner", mission_planner);
   v.nested("follower", follower);
   v.nested("scan", scan);
@@ -113,6 +121,7 @@ void HarvestMissionConfig::validate() const {
   require(order == "operator" || order == "optimized",
           "HarvestMissionConfig.order must be 'operator' or 'optimized' (got '" + order + "')");
   planner.validate();
+  reach_occupancy.validate();
   mission_planner.validate();
   follower.validate();
   scan.validate();
@@ -921,6 +930,10 @@ HarvestMission::HarvestMission(machine::Machine& machine, const machine::HeapKin
   m.checker = std::make_unique<planning::FootprintChecker>(prior_map, config.planner.occupancy);
   m.planner = std::make_unique<planning::BasePlanner>(model, config.planner);
   m.follower = std::make_unique<control::PathFollower>(kinematics, config.follower);
+  if (prior_map.has(config.reach_occupancy.layer)) {
+    m.planner->approachPoseGenerator().setReachabilityChecker(
+        std::make_shared<const planning::FootprintChecker>(prior_map, config.reach_occupancy));
+  }
   m.arm = std::make_unique<ArmMotion>(kinematics, config.arm_planner, config.arm_controller);
   if (prior_map.has("elevation")) {
     m.elevation = prior_map.emptyLike();

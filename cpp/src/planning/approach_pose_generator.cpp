@@ -71,7 +71,7 @@ bool ApproachPoseGenerator::isReachable(const FootprintChecker& checker, const P
                                         const Eigen::Vector2d& target) const {
   const double d = (target - pose.translation()).norm();
   if (d > model_.arm_reach_m || d < model_.arm_min_reach_m) return false;
-  return checker.isFree(armSlab(pose, target));
+  return (reach_checker_ ? *reach_checker_ : checker).isFree(armSlab(pose, target));
 }
 
 ApproachPoseResult ApproachPoseGenerator::generate(const FootprintChecker& checker, const Eigen::Vector2d& target,

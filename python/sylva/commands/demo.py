@@ -119,14 +119,17 @@ def _run(args):
     traj = res["trajectory"]
     np.savetxt(os.path.join(out, "trajectory.csv"), traj, delimiter=",", header="time_s,x_true,y_true,x_est,y_est",
                comments="")
-    plot_paths(os.path.join(out, "paths.png"), grid, traj[:, 1:3], planned=[], outcomes=res["outcomes"],
+    plot_paths(os.path.join(out, "paths.png"), grid, traj[:, 1:3],
+               planned=[p["poses"] for p in res["planned_paths"]], outcomes=res["outcomes"],
                trees=targets, faults=res["faults"],
-               title="driven path (ground truth) and targets; occupancy behind")
+               title="planned ({}) vs driven path (ground truth) and targets; occupancy behind".format(
+                   len(res["planned_paths"])))
     plot_arm(os.path.join(out, "arm.png"), res["arm"], dm.arm_phases(res["events"]))
     plot_timeline(os.path.join(out, "timeline.png"), res["events"], res["fault_events"])
     pictures = [("maps_overview.png", "Maps from the handheld walk: elevation, traversability, occupancy"),
                 ("detections.png", "Trees detected in the mapping cloud, true trunks, selected targets"),
-                ("paths.png", "Driven path of the machine and the outcome per target"),
+                ("paths.png", "Planned paths (dashed, every plan attempt) and the driven path of the machine, "
+                              "the outcome per target"),
                 ("arm.png", "Arm manoeuvres: joints and gripper over machine time"),
                 ("timeline.png", "Mission timeline: tasks per tree, faults")]
     report = write_report(out, summary, pictures, res["events"],

@@ -34,6 +34,7 @@ def plot_paths(path_png, grid, driven, planned=(), trees=(), outcomes=(), faults
         p = np.asarray(p, dtype=float)
         if len(p):
             ax.plot(p[:, 0], p[:, 1], "--", color="tab:blue", lw=1.2, label="planned" if i == 0 else None)
+            ax.plot(p[-1, 0], p[-1, 1], "x", color="tab:blue", ms=7, label="approach pose" if i == 0 else None)
     d = np.asarray(driven, dtype=float)
     if len(d):
         ax.plot(d[:, 0], d[:, 1], "-", color="tab:orange", lw=1.6, label="driven (ground truth)")

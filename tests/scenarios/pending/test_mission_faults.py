@@ -7,12 +7,14 @@ import sys
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from mission_setup import events_of, stand  # noqa: E402
+import numpy as np  # noqa: E402
+
 from sylva import demo_mission as dm  # noqa: E402
 
 
-def _run(tmp_path, name, faults, targets=None):
+def _run(tmp_path, name, faults, targets=None, **kw):
     world, grid, all_targets = stand()
-    return dm.run_mission(world, grid, targets or all_targets[:1], str(tmp_path / name), faults=faults, seed=3)
+    return dm.run_mission(world, grid, targets or all_targets[:1], str(tmp_path / name), faults=faults, seed=3, **kw)
 
 
 def test_missed_tree_is_grabbed_blind_and_arm_stall_is_retried(tmp_path):
@@ -49,12 +51,20 @@ def test_blocked_path_is_reported_and_the_mission_goes_on(tmp_path):
 
 
 def test_lost_localization_stops_the_machine_safely(tmp_path):
-    r = _run(tmp_path, "c", ["localization_dropout:0"])
+    # settle_s: the simulator keeps running 3 s after the stop, so the samples show where the
+    # machine comes to rest (the mission itself ends at the stop, still decelerating).
+    r = _run(tmp_path, "c", ["localization_dropout:0"], settle_s=3.0)
     assert r["status"] == "failed"
     assert r["localization"]["status"] == "lost"
     stop = events_of(r, task="mission", event="failed")
     assert stop and "machine fault" in stop[-1]["detail"]
     assert r["outcomes"][0]["status"] == "pending"  # not claimed as grabbed
-    # The machine stands still after the stop (last samples of the true trajectory).
+    # The machine stands still after the stop: it moves less than 5 cm over the last second
+    # of the true trajectory (samples every 0.2 s) ...
     traj = r["trajectory"]
-    assert abs(traj[-1, 1] - traj[-3, 1]) + abs(traj[-1, 2] - traj[-3, 2]) < 0.05
+    assert traj[-1, 0] - traj[-6, 0] >= 0.9
+    assert abs(traj[-1, 1] - traj[-6, 1]) + abs(traj[-1, 2] - traj[-6, 2]) < 0.05
+    # ... and it had been driving before (the stop is not trivially true).
+    stop_t = stop[-1]["t"]
+    before = traj[traj[:, 0] < stop_t]
+    assert len(before) > 10 and np.hypot(*(before[-1, 1:3] - before[0, 1:3])) > 1.0

@@ -96,6 +96,11 @@ struct HarvestMissionConfig {
   /// Log of an earlier run of this mission: trees it shows as grabbed or skipped are not redone.
   std::string resume_log;
   planning::BasePlannerConfig planner = defaultPlanner();  ///< approach pose + path (paper Sec. 8.2)
+  /// Obstacles of the reachability (arm slab) test, when the prior map has this layer
+  /// (mapping::HeightBandObstacles' "arm_occupancy": trunks and returns at arm height); the
+  /// arm sweeps over logs and low clutter that block the drive occupancy. Without the
+  /// layer the slab is tested on planner.occupancy.
+  planning::OccupancyConfig reach_occupancy = defaultReachOccupancy();
   planning::MissionPlannerConfig mission_planner; ///< used when order == "optimized" (its planner = `planner`)
   control::PathFollowerConfig follower;           ///< chassis control (paper Sec. 7.1)
   ScanConfig scan;
@@ -113,6 +118,9 @@ struct HarvestMissionConfig {
   /// 7 m the cabin VLP-16 put too few returns on a stem to fit it (measured: ~1100 band
   /// points, no stem fit; ~5000 and a 2-3 cm fit at 5 m), and the arm is not at full stretch.
   static planning::BasePlannerConfig defaultPlanner();
+  /// Layer "arm_occupancy", obstacles >= 0.5, unknown cells free (the layer has none; the
+  /// approach footprint still treats unknown ground as an obstacle).
+  static planning::OccupancyConfig defaultReachOccupancy();
   /// Cabin joint at the base origin: the Machine's LidarScan extrinsics are base_T_sensor
   /// at cabin yaw 0 (machine.hpp), so no joint offset is added.
   static perception::LocalMapAssemblerConfig defaultLocalMap();

@@ -72,13 +72,20 @@ class ApproachPoseGenerator {
   void clearHeuristics();
   /// Optional 3D grab-manoeuvre test (null to disable).
   void setGrabChecker(std::shared_ptr<const GrabManoeuvreChecker> checker) { grab_checker_ = std::move(checker); }
+  /// Optional obstacle source of the reachability (arm slab) test, e.g. an arm-height
+  /// obstacle layer (mapping::HeightBandObstacles): the arm sweeps above logs and low
+  /// clutter that block the drive occupancy. Null (the default): the slab is tested
+  /// against the checker given to generate() / isReachable().
+  void setReachabilityChecker(std::shared_ptr<const FootprintChecker> checker) { reach_checker_ = std::move(checker); }
+  const FootprintChecker* reachabilityChecker() const { return reach_checker_.get(); }
 
   /// All M x N x K candidates around the target (Algorithm 1, getApproachPosesAroundTarget).
   std::vector<Pose2> candidatesAround(const Eigen::Vector2d& target) const;
   /// Algorithm 1 (computeCandidateApproachPoses), parallel over candidates, deterministic.
   ApproachPoseResult generate(const FootprintChecker& checker, const Eigen::Vector2d& target,
                               const Pose2& start) const;
-  /// The reachability test: distance within the arm's reach and the slab free.
+  /// The reachability test: distance within the arm's reach and the slab free (in the
+  /// reachability checker when one is set, else in `checker`).
   bool isReachable(const FootprintChecker& checker, const Pose2& pose, const Eigen::Vector2d& target) const;
   /// The slab polygon (map frame) the arm sweeps from `pose` to the tree.
   Polygon2 armSlab(const Pose2& pose, const Eigen::Vector2d& target) const;
@@ -93,6 +100,7 @@ class ApproachPoseGenerator {
   FootprintShape approach_shape_;
   std::vector<std::pair<std::string, ApproachHeuristic>> heuristics_;
   std::shared_ptr<const GrabManoeuvreChecker> grab_checker_;
+  std::shared_ptr<const FootprintChecker> reach_checker_;
 };
 
 }  // namespace sylva::planning
