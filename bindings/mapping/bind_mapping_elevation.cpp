@@ -57,6 +57,7 @@ void bind_mapping_elevation(py::module_& m) {
       .def_readwrite("repair_max_slope", &C::repair_max_slope)
       .def_readwrite("repair_gap_m", &C::repair_gap_m)
       .def_readwrite("repair_support_tolerance_m", &C::repair_support_tolerance_m)
+      .def_readwrite("sparse_ground", &C::sparse_ground)
       .def_readwrite("num_threads", &C::num_threads, "0 = all cores; results do not depend on it")
       .def_readwrite("file_chunk_points", &C::file_chunk_points);
   sylva::bindings::addConfigYaml(cfg);
@@ -91,6 +92,7 @@ void bind_mapping_elevation(py::module_& m) {
       .def_readonly("cells_with_data", &R::cells_with_data)
       .def_readonly("floating_cells", &R::floating_cells)
       .def_readonly("supported_cells", &R::supported_cells)
+      .def_readonly("sparse_ground_cells", &R::sparse_ground_cells)
       .def_readonly("repaired_cells", &R::repaired_cells)
       .def_readonly("column_cells", &R::column_cells)
       .def_readonly("hole_filled_cells", &R::hole_filled_cells)
@@ -118,6 +120,7 @@ void bind_mapping_elevation(py::module_& m) {
         d["cells_with_data"] = r.cells_with_data;
         d["floating_cells"] = r.floating_cells;
         d["supported_cells"] = r.supported_cells;
+        d["sparse_ground_cells"] = r.sparse_ground_cells;
         d["repaired_cells"] = r.repaired_cells;
         d["column_cells"] = r.column_cells;
         d["hole_filled_cells"] = r.hole_filled_cells;

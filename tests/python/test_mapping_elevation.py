@@ -121,3 +121,27 @@ def test_compute_from_file_matches_memory():
 def test_compute_from_missing_file_is_os_error():
     with pytest.raises(OSError):
         mapping.ElevationMapper().compute_from_file("/nonexistent/cloud.las")
+
+
+def test_single_ground_return_under_a_branch_is_ground():
+    # Dense sloped ground except under a 1 x 1 m branch layer at 1.6 m, where every cell holds
+    # one ground return only (too few for a cluster): session 2's worst cells.
+    xyz = sloped_ground(80000, seed=3)
+    under = (xyz[:, 0] > 2.0) & (xyz[:, 0] < 3.0) & (xyz[:, 1] > 2.0) & (xyz[:, 1] < 3.0)
+    gx, gy = np.meshgrid(np.arange(2.05, 3.0, 0.1), np.arange(2.05, 3.0, 0.1))
+    single = np.column_stack([gx.ravel(), gy.ravel(), 0.2 * gx.ravel() - 0.1 * gy.ravel()])
+    rng = np.random.default_rng(4)
+    bx, by = rng.uniform(2.0, 3.0, 4000), rng.uniform(2.0, 3.0, 4000)
+    branch = np.column_stack([bx, by, 0.2 * bx - 0.1 * by + 1.6])
+    cloud = np.vstack([xyz[~under], single, branch])
+    c = mapping.ElevationMapperConfig()
+    assert c.sparse_ground
+    r = mapping.ElevationReport()
+    m = mapping.ElevationMapper(c).compute_map(cloud, r)
+    assert r.sparse_ground_cells >= 64
+    assert r.to_dict()["sparse_ground_cells"] == r.sparse_ground_cells
+    elev = np.asarray(m["elevation"])
+    for x in np.arange(2.15, 2.9, 0.1):
+        for y in np.arange(2.15, 2.9, 0.1):
+            ix, iy = m.index([x, y])
+            assert elev[iy, ix] == pytest.approx(0.2 * x - 0.1 * y, abs=0.03)

@@ -3,17 +3,17 @@ issue's accuracy targets against the simulator's ground truth (0.1 m cells):
 ground RMSE <= 0.05 m where cells hold ground returns, <= 1% of those off by > 0.25 m,
 >= 99% of trunk cells (DBH >= 0.2 m) obstacles, >= 98% of open flat ground free.
 
-Three targets are met and asserted as stated. The RMSE target is NOT met yet (session 2, with
-stem circle fits: 0.084 m seed 3, 0.058 m seed 4; session 1: 0.125 / 0.086; see
-docs/benchmarks.md): it is asserted at an interim bound so that regressions fail, and the
-foundation issue stays open until it holds at 0.05 m.
+All four targets are met and asserted as stated. Session 3 (sparse ground under overhangs,
+branches and bushes; no stem fill from floating chains) measured a ground RMSE of 0.0064 m
+(seed 3) and 0.0054 m (seed 4), down from 0.084 / 0.058 m (docs/bench/mapping.md), so the RMSE
+is also held to a regression bound well below the target.
 """
 import pytest
 
 from sylva.evaluation.mapping import TARGETS, simulate_and_evaluate
 
-INTERIM_GROUND_RMSE_M = 0.10          # issue target 0.05; measured 0.084 (seed 3) / 0.058 (seed 4) with stem fits
-INTERIM_NO_RETURN_OFF_FRACTION = 0.02  # unrepaired no-return cells off by > 0.25 m
+REGRESSION_GROUND_RMSE_M = 0.02        # issue target 0.05; measured 0.0064 (seed 3) / 0.0054 (seed 4)
+NO_RETURN_OFF_FRACTION = 0.01          # unrepaired no-return cells off by > 0.25 m; measured 0.35 % / 0.28 %
 
 
 @pytest.mark.parametrize("seed,clutter,layout", [(3, "medium", "alley"), (4, "medium", "unstructured")])
@@ -21,8 +21,9 @@ def test_mapping_accuracy_on_a_cluttered_stand(seed, clutter, layout):
     s = simulate_and_evaluate(seed=seed, size_m=(24.0, 24.0), density=0.14, layout=layout, clutter=clutter)
     assert s["ground_cells_with_returns"] > 20000, s
     assert s["trunk_cells"] > 50, s
+    assert s["ground_rmse_m"] <= TARGETS["ground_rmse_m"], s
     assert s["ground_outlier_fraction"] <= TARGETS["ground_outlier_fraction"], s
     assert s["trunk_obstacle_fraction"] >= TARGETS["trunk_obstacle_fraction"], s
     assert s["open_ground_free_fraction"] >= TARGETS["open_ground_free_fraction"], s
-    assert s["ground_rmse_m"] <= INTERIM_GROUND_RMSE_M, s
-    assert s["no_return_ground_cells_off_by_0_25m"] <= INTERIM_NO_RETURN_OFF_FRACTION * s["ground_cells"], s
+    assert s["ground_rmse_m"] <= REGRESSION_GROUND_RMSE_M, s
+    assert s["no_return_ground_cells_off_by_0_25m"] <= NO_RETURN_OFF_FRACTION * s["ground_cells"], s

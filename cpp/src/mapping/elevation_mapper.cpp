@@ -92,6 +92,7 @@ void ElevationMapperConfig::visitFields(FieldVisitor& v) {
   v.field("repair_max_slope", repair_max_slope);
   v.field("repair_gap_m", repair_gap_m);
   v.field("repair_support_tolerance_m", repair_support_tolerance_m);
+  v.field("sparse_ground", sparse_ground);
   v.field("num_threads", num_threads);
   v.field("file_chunk_points", file_chunk_points);
 }
@@ -352,6 +353,10 @@ struct CellResult {
   float z_low = kNaN;      ///< lowest point of any valid cluster
   float min_z = kNaN;      ///< of the cell's points after filtering
   float max_z = kNaN;
+  /// Mean z of the filtered points within low_band_m of min_z, singletons included: the
+  /// ground of a cell that holds one or two ground returns below a floating cluster (an
+  /// overhanging stem, a branch) and so has no valid ground cluster of its own.
+  float low_floor = kNaN;
   float spread = kNaN;
   std::uint32_t count = 0;     ///< points after filtering
   std::uint32_t clusters = 0;  ///< valid clusters
@@ -518,6 +523,13 @@ class Engine {
     if (m == 0) return;
     res.min_z = s.pts.front().z;  // sorted by z
     res.max_z = s.pts.back().z;
+    {
+      const float top = res.min_z + static_cast<float>(cfg_.low_band_m);
+      double sum = 0.0;
+      std::uint32_t k = 0;
+      for (; k < m && s.pts[k].z <= top; ++k) sum += static_cast<double>(s.pts[k].z);
+      res.low_floor = static_cast<float>(sum / k);
+    }
     if (m < static_cast<std::uint32_t>(cfg_.min_points_per_cell)) return;
 
     // Exact Euclidean clustering: union every pair closer than the tolerance. Points are
@@ -655,7 +667,9 @@ class Engine {
   Frame f_;
 };
 
-enum CellState : std::uint8_t { kEmpty = 0, kKept = 1, kFloating = 2, kSupported = 3, kHoleFilled = 4 };
+/// kSparse: the cell's ground is its lowest return(s), which lie on the lower envelope, while
+/// its chosen cluster floats or it has no valid cluster (see repairCells, step 2b).
+enum CellState : std::uint8_t { kEmpty = 0, kKept = 1, kFloating = 2, kSupported = 3, kHoleFilled = 4, kSparse = 5 };
 
 /// Outcome of the stem fits per cell.
 struct StemCells {
@@ -864,7 +878,7 @@ void applyStemInside(const StemCells& s, std::vector<float>& elevation, std::vec
       if (state[c] == kFloating) --rep.repaired_cells;
       elevation[c] = s.stem_z[c];
       state[c] = kHoleFilled;
-    } else if (state[c] == kKept || state[c] == kSupported) {
+    } else if (state[c] == kKept || state[c] == kSupported || state[c] == kSparse) {
       elevation[c] = s.stem_z[c];
     }
   }
@@ -895,9 +909,15 @@ void repairCells(const ElevationMapperConfig& cfg, const Frame& f, const std::ve
   // 1. Chamfer lower envelope.
   const float a = static_cast<float>(cfg.repair_max_slope * f.res);
   const float d = a * static_cast<float>(std::sqrt(2.0));
+  // Sparse ground (step 2b) trusts single returns that survived an outlier filter; then they
+  // also bound the envelope: under a closed canopy or beside a leaning stem, many cells hold
+  // one ground return and no valid ground cluster, and the canopy above them must float.
+  const bool sparse_on = cfg.sparse_ground && cfg.ground_cluster == "lowest" && cfg.outlier_removal != "none";
   std::vector<float> env(n, kInf);
-  for (std::size_t c = 0; c < n; ++c)
+  for (std::size_t c = 0; c < n; ++c) {
     if (state[c] == kKept) env[c] = cells[c].z_low;
+    if (sparse_on && cells[c].count > 0) env[c] = std::min(env[c], cells[c].min_z);
+  }
   for (int iy = 0; iy < ny; ++iy) {
     for (int ix = 0; ix < nx; ++ix) {
       float& e = env[id(ix, iy)];
@@ -930,10 +950,36 @@ void repairCells(const ElevationMapperConfig& cfg, const Frame& f, const std::ve
       ++rep.floating_cells;
     }
   }
+  // 2b. Sparse ground. Below the chosen cluster (an overhanging leaning stem, a low branch, a
+  // bush, a closed canopy), or in a cell with no valid cluster, a cell may hold one or two
+  // ground returns: too few for a cluster of min_cluster_size, or merged into one by the voxel
+  // filter. Such a return is not in the chosen cluster, so it lies >= ~0.14 m below it (0.1 m
+  // cells, 0.2 m tolerance); it survived the outlier filter (it has neighbours within
+  // outlier_radius_m, in the next cells), and it lies within the gap of the envelope: it is
+  // terrain. It is a better ground than the cluster above it, and than an interpolation from
+  // neighbours, which near a leaning stem are often overhang cells themselves. A stem column
+  // keeps its cell unless it starts more than column_max_gap_m above that return (a chain would
+  // have bridged a smaller gap: the return is then the ground at a stem cell's corner, under
+  // an occluded base). Only for the paper's lowest-cluster rule: "largest"/"highest" ask for
+  // another cluster on purpose.
+  std::vector<float> top(n, kNaN);  // top of the surface a cell offers to support its neighbours
+  const float chain_gap = static_cast<float>(cfg.column_max_gap_m);
+  for (std::size_t c = 0; c < n; ++c) {
+    const CellResult& r = cells[c];
+    if (state[c] == kKept) top[c] = r.c_top;
+    if (!sparse_on || r.count == 0 || !(r.min_z <= env[c] + gap)) continue;
+    const bool below_kept =
+        state[c] == kKept && r.min_z < r.c_min && (!r.column || r.c_min - r.min_z > chain_gap);
+    if (state[c] != kFloating && state[c] != kEmpty && !below_kept) continue;
+    state[c] = kSparse;
+    elevation[c] = r.low_floor;
+    top[c] = r.low_floor;
+    ++rep.sparse_ground_cells;
+  }
   // 3. Support through surface continuity (BFS; the reached set does not depend on order).
   const float tol = static_cast<float>(cfg.repair_support_tolerance_m);
   for (std::size_t c = 0; c < n; ++c)
-    if (state[c] == kKept) queue.push_back(c);
+    if (state[c] == kKept || state[c] == kSparse) queue.push_back(c);
   while (!queue.empty()) {
     const std::size_t c = queue.front();
     queue.pop_front();
@@ -944,8 +990,9 @@ void repairCells(const ElevationMapperConfig& cfg, const Frame& f, const std::ve
         if ((dx == 0 && dy == 0) || jx < 0 || jy < 0 || jx >= nx || jy >= ny) continue;
         const std::size_t o = id(jx, jy);
         if (state[o] != kFloating) continue;
-        if (std::fabs(cells[o].c_min - cells[c].c_top) <= tol) {
+        if (std::fabs(cells[o].c_min - top[c]) <= tol) {
           state[o] = kSupported;
+          top[o] = cells[o].c_top;
           ++rep.supported_cells;
           queue.push_back(o);
         }
@@ -965,6 +1012,7 @@ void repairCells(const ElevationMapperConfig& cfg, const Frame& f, const std::ve
   std::vector<float> value(n, kNaN);
   for (std::size_t c = 0; c < n; ++c)
     if (state[c] == kKept || state[c] == kSupported) value[c] = cells[c].floor;
+    else if (state[c] == kSparse) value[c] = cells[c].low_floor;
   std::vector<std::size_t> frontier, next;
   std::vector<std::uint8_t> queued(n, 0);
   for (std::size_t c : todo) {
@@ -1020,7 +1068,10 @@ void fillColumnHoles(const Frame& f, const std::vector<CellResult>& cells, std::
   std::vector<std::uint8_t> stem(cells.size(), 0);
   std::vector<float> stem_z(cells.size(), kNaN);
   for (std::size_t c = 0; c < cells.size(); ++c) {
-    stem[c] = cells[c].stem;
+    // Only chains that stand on the ground are a stem's bark: a floating chain is the
+    // overhang of a leaning stem, and a sparse-ground cell saw the terrain under its chain.
+    // Counting them filled the ground beside a leaning stem with the stem's height.
+    stem[c] = cells[c].stem && (state[c] == kKept || state[c] == kSupported || state[c] == kHoleFilled);
     stem_z[c] = cells[c].stem_z;
   }
   for (int round = 0; round < 3; ++round) {
@@ -1031,6 +1082,8 @@ void fillColumnHoles(const Frame& f, const std::vector<CellResult>& cells, std::
         // Cells with data are candidates only when nearly enclosed (>= 5 stem neighbours): the
         // corner of a stem's inside holds a few bark returns, a ground cell beside it <= 3.
         const bool weak = state[c] == kEmpty || state[c] == kFloating;
+        // A sparse-ground cell saw the ground under it: no stem stands there.
+        if (state[c] == kSparse) continue;
         if (!decided.empty() && decided[c]) continue;  // a stem fit decided this cell
         if (!weak && (state[c] != kKept || cells[c].stem)) continue;
         int k = 0;

@@ -374,12 +374,14 @@ TEST(ElevationMapperConfig, YamlRoundTrip) {
   c.ground_cluster = "largest";
   c.bounds_m = {1, 2, 3, 4};
   c.num_threads = 2;
+  c.sparse_ground = false;
   const std::string yaml = configToYaml(c);
   const auto back = configFromYaml<ElevationMapperConfig>(yaml);
   EXPECT_EQ(back.cluster_tolerance_m, 0.15);
   EXPECT_EQ(back.ground_cluster, "largest");
   EXPECT_EQ(back.bounds_m, c.bounds_m);
   EXPECT_EQ(back.num_threads, 2);
+  EXPECT_FALSE(back.sparse_ground);
   EXPECT_THROW(configFromYaml<ElevationMapperConfig>("cluster_tolerance: 0.1\n"), InvalidArgument);
   EXPECT_THROW(configFromYaml<ElevationMapperConfig>("ground_cluster: top\n"), InvalidArgument);
 }
@@ -490,4 +492,99 @@ TEST(ElevationMapper, StemFitConfigIsValidated) {
   c = defaults();
   c.stem_fit_min_arc_deg = 400.0;
   EXPECT_THROW({ ElevationMapper mm(c); }, InvalidArgument);
+}
+
+namespace {
+
+/// One ground return at each cell centre of [x0, x1) x [y0, y1) (0.1 m cells): the sparse
+/// ground a handheld scanner leaves under an overhang, a branch or a bush.
+void sparseGround(CloudBuilder& b, double x0, double y0, double x1, double y1) {
+  for (double y = y0 + 0.05; y < y1; y += 0.1)
+    for (double x = x0 + 0.05; x < x1; x += 0.1) b.pts.emplace_back(x, y, 0.003 * b.noise(b.rng) / 0.01);
+}
+
+/// The cloud of session 2's worst cells: a stem leaning 10 deg in +x over ground that holds
+/// one return per cell beside the stem base, and no return at all farther out.
+CloudBuilder leaningStemScene() {
+  CloudBuilder b;
+  auto sparse = [](double x, double y) {
+    return (x > 2.8 && x < 4.6 && y > 2.6 && y < 3.4) || std::hypot(x - 2.5, y - 3.0) < 0.15;  // or in the stem
+  };
+  b.ground(0, 0, 6, 6, 1500, flat, sparse);
+  sparseGround(b, 2.8, 2.6, 4.0, 3.4);  // x in [4.0, 4.6): no ground return
+  const double lean = 10.0 * M_PI / 180.0, r = 0.15;
+  const Eigen::Vector3d base(2.5, 3.0, 0.0), axis(std::sin(lean), 0.0, std::cos(lean));
+  const Eigen::Vector3d u(std::cos(lean), 0.0, -std::sin(lean)), v(0.0, 1.0, 0.0);
+  for (int i = 0; i < 90000; ++i) {
+    const double s = 12.0 * b.uni(b.rng), a = 2.0 * M_PI * b.uni(b.rng);
+    const Eigen::Vector3d p = base + s * axis + (r + b.noise(b.rng)) * (std::cos(a) * u + std::sin(a) * v);
+    if (p.z() >= 0.0) b.pts.push_back(p);
+  }
+  return b;
+}
+
+}  // namespace
+
+TEST(ElevationMapper, SparseGroundUnderLeaningStemIsGround) {
+  const CloudBuilder b = leaningStemScene();
+  ElevationReport rep;
+  const GridMap m = ElevationMapper(defaults()).computeMap(b.cloud(), &rep);
+  ElevationMapperConfig off = defaults();
+  off.sparse_ground = false;
+  const GridMap mo = ElevationMapper(off).computeMap(b.cloud());
+  int cells = 0, good = 0, measured = 0, measured_without = 0;
+  for (double y = 2.85; y < 3.2; y += 0.1)
+    for (double x = 3.05; x < 4.0; x += 0.1) {
+      ++cells;
+      good += std::fabs(at(m, "elevation", x, y)) < 0.05f;
+      measured += at(m, "ground_repaired", x, y) == 0.0f;
+      measured_without += at(mo, "ground_repaired", x, y) == 0.0f;
+    }
+  // The ground comes from the cell's own return, not from an interpolation of neighbours
+  // (which is what is left without sparse ground: the overhang floats and gets repaired).
+  EXPECT_EQ(good, cells);
+  EXPECT_EQ(measured, cells);
+  EXPECT_LT(measured_without, cells / 4) << "the scene no longer shows the overhang cells";
+  EXPECT_GT(rep.sparse_ground_cells, 0u);
+}
+
+// Session 2's fillColumnHoles counted the floating bark chains of the overhang as a stem's
+// bark and filled the cells under it with the stem's height (~10 m here; this test failed so).
+TEST(ElevationMapper, OverhangWithoutGroundReturnIsRepairedNotFilledAsStem) {
+  const CloudBuilder b = leaningStemScene();
+  const GridMap m = ElevationMapper(defaults()).computeMap(b.cloud());
+  int cells = 0, ground = 0, repaired = 0;
+  for (double y = 2.65; y < 3.4; y += 0.1)
+    for (double x = 4.05; x < 4.6; x += 0.1) {
+      if (!(at(m, "elevation_raw", x, y) > 5.0f)) continue;  // the overhang, no ground return under it
+      ++cells;
+      ground += std::fabs(at(m, "elevation", x, y)) < 0.1f;
+      repaired += at(m, "ground_repaired", x, y) == 1.0f;
+    }
+  EXPECT_GT(cells, 15);
+  EXPECT_EQ(ground, cells);
+  EXPECT_EQ(repaired, cells);
+}
+
+TEST(ElevationMapper, SingleGroundReturnUnderBushIsGround) {
+  CloudBuilder b;
+  auto under = [](double x, double y) { return std::hypot(x - 3.0, y - 3.0) < 0.6; };
+  b.ground(0, 0, 6, 6, 1500, flat, under);
+  for (double y = 2.45; y < 3.6; y += 0.1)
+    for (double x = 2.45; x < 3.6; x += 0.1)
+      if (under(x, y)) b.pts.emplace_back(x, y, 0.0);
+  b.bush(3.0, 3.0, 0.8, 0.6, 0.45, 40000);  // its lowest leaves 0.35 m above the ground
+  const GridMap m = ElevationMapper(defaults()).computeMap(b.cloud());
+  ElevationMapperConfig off = defaults();
+  off.sparse_ground = false;
+  const GridMap mo = ElevationMapper(off).computeMap(b.cloud());
+  int cells = 0, good = 0, lifted_without = 0;
+  for (double y = 2.75; y < 3.3; y += 0.1)
+    for (double x = 2.75; x < 3.3; x += 0.1) {
+      ++cells;
+      good += std::fabs(at(m, "elevation", x, y)) < 0.05f;
+      lifted_without += at(mo, "elevation", x, y) > 0.25f;
+    }
+  EXPECT_EQ(good, cells);
+  EXPECT_GT(lifted_without, cells / 2) << "the scene no longer shows the bush failure";
 }

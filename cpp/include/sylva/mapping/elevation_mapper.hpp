@@ -129,6 +129,11 @@ struct ElevationMapperConfig {
   /// A floating cell is still kept (a stump or log top, a ditch rim) when its lowest point is
   /// within this of the top of a kept neighbour's cluster: the surface continues from there.
   double repair_support_tolerance_m = 0.15;
+  /// Cells whose lowest returns lie on the envelope but are too few for a valid cluster (one
+  /// or two ground returns under an overhanging stem, a branch or a bush) take them as ground
+  /// instead of the cluster above them (lowest-cluster rule only). Session-2 analysis: nearly
+  /// all cells off by more than 0.25 m held exactly one ground return.
+  bool sparse_ground = true;
 
   // ---- execution ----
   /// Worker threads; 0 = all. Results do not depend on it.
@@ -167,6 +172,9 @@ struct ElevationReport {
   std::uint64_t cells_with_data = 0;      ///< cells with an elevation in "elevation_raw"
   std::uint64_t floating_cells = 0;       ///< detected floating before the support test
   std::uint64_t supported_cells = 0;      ///< floating but kept (stump tops, rims)
+  /// Floating or cluster-less cells whose lowest returns lie on the lower envelope and give
+  /// their ground (one or two ground returns under an overhanging stem or a branch).
+  std::uint64_t sparse_ground_cells = 0;
   std::uint64_t repaired_cells = 0;       ///< "ground_repaired" == 1
   std::uint64_t column_cells = 0;         ///< cells taken as stem columns (adaptive estimate)
   std::uint64_t hole_filled_cells = 0;    ///< unknown cells inside stems filled (fill_column_holes)
