@@ -41,6 +41,11 @@ void bind_perception_machine(py::module_& m) {
       .def_readwrite("slew_rate_radps", &MachineSweepConfig::slew_rate_radps)
       .def_readwrite("slew_gain_per_s", &MachineSweepConfig::slew_gain_per_s)
       .def_readwrite("slew_tolerance_rad", &MachineSweepConfig::slew_tolerance_rad)
+      .def_readwrite("yaw_integral_gain_per_s2", &MachineSweepConfig::yaw_integral_gain_per_s2)
+      .def_readwrite("max_cabin_rate_radps", &MachineSweepConfig::max_cabin_rate_radps)
+      .def_readwrite("slew_accept_rad", &MachineSweepConfig::slew_accept_rad)
+      .def_readwrite("slew_stall_rate_radps", &MachineSweepConfig::slew_stall_rate_radps)
+      .def_readwrite("slew_stall_s", &MachineSweepConfig::slew_stall_s)
       .def_readwrite("max_phase_s", &MachineSweepConfig::max_phase_s)
       .def_readwrite("patch_half_size_m", &MachineSweepConfig::patch_half_size_m)
       .def_readwrite("assembler", &MachineSweepConfig::assembler)
@@ -63,6 +68,7 @@ void bind_perception_machine(py::module_& m) {
       .def_property_readonly("assembly", [](const SweepDetectionResult& r) { return reportDict(r.assembly); })
       .def_readonly("self_filtered_points", &SweepDetectionResult::self_filtered_points)
       .def_readonly("sweep_duration_s", &SweepDetectionResult::sweep_duration_s)
+      .def_readonly("slew_error_rad", &SweepDetectionResult::slew_error_rad)
       .def_readonly("detect_time_s", &SweepDetectionResult::detect_time_s)
       .def_readonly("detect_cpu_s", &SweepDetectionResult::detect_cpu_s);
 

@@ -46,7 +46,13 @@ void MachineSweepConfig::validate() const {
   require(sweep_rate_radps > 0, "MachineSweepConfig.sweep_rate_radps must be > 0");
   require(slew_rate_radps > 0, "MachineSweepConfig.slew_rate_radps must be > 0");
   require(slew_gain_per_s > 0, "MachineSweepConfig.slew_gain_per_s must be > 0");
+  require(yaw_integral_gain_per_s2 >= 0, "MachineSweepConfig.yaw_integral_gain_per_s2 must be >= 0");
+  require(max_cabin_rate_radps >= sweep_rate_radps && max_cabin_rate_radps >= slew_rate_radps,
+          "MachineSweepConfig.max_cabin_rate_radps must be >= sweep_rate_radps and slew_rate_radps");
   require(slew_tolerance_rad > 0, "MachineSweepConfig.slew_tolerance_rad must be > 0");
+  require(slew_accept_rad >= slew_tolerance_rad, "MachineSweepConfig.slew_accept_rad must be >= slew_tolerance_rad");
+  require(slew_stall_rate_radps > 0, "MachineSweepConfig.slew_stall_rate_radps must be > 0");
+  require(slew_stall_s >= 0, "MachineSweepConfig.slew_stall_s must be >= 0");
   require(max_phase_s > 0, "MachineSweepConfig.max_phase_s must be > 0");
   require(patch_half_size_m > 0, "MachineSweepConfig.patch_half_size_m must be > 0");
   assembler.validate();
@@ -268,22 +274,44 @@ SweepDetectionResult scanAndDetect(machine::Machine& machine, const machine::Hea
     for (int c = 0; c < 50 && std::abs(st.cabin_yaw_rate_radps) > 1e-3; ++c)
       if (!step(0.0)) break;
   };
-  // 1. Slew to the sweep start.
+  // 1. Slew to the sweep start. A P slew on a velocity-servoed cabin stalls where the servo's
+  // velocity error balances the gravity torque (a rolled chassis tilts the slew axis), so it
+  // may never get within slew_tolerance_rad: a stall within slew_accept_rad is accepted.
   int cycles = 0;
+  int stalled = 0;
+  double integral = 0.0;
+  // The integral term alone never asks for more than the slew rate.
+  const double integral_cap =
+      config.yaw_integral_gain_per_s2 > 0 ? config.slew_rate_radps / config.yaw_integral_gain_per_s2 : 0.0;
+  const int stall_cycles = static_cast<int>(std::ceil(config.slew_stall_s / std::max(1e-3, dt)));
   while (std::abs(start - unwrapped) > config.slew_tolerance_rad || std::abs(st.cabin_yaw_rate_radps) > 0.05) {
-    const double rate = std::clamp(config.slew_gain_per_s * (start - unwrapped), -config.slew_rate_radps, config.slew_rate_radps);
+    if (std::abs(start - unwrapped) <= config.slew_accept_rad &&
+        std::abs(st.cabin_yaw_rate_radps) < config.slew_stall_rate_radps) {
+      if (++stalled > stall_cycles) break;
+    } else {
+      stalled = 0;
+    }
+    const double err = start - unwrapped;
+    // Integrate near the target only (no wind-up during the rate-limited part of the slew).
+    if (std::abs(err) < 0.2) integral = std::clamp(integral + err * dt, -integral_cap, integral_cap);
+    const double rate = std::clamp(config.slew_gain_per_s * err + config.yaw_integral_gain_per_s2 * integral,
+                                   -config.slew_rate_radps, config.slew_rate_radps);
     if (!step(rate)) {
       fail.sweep_status = SweepStatus::MachineRejected;
       fail.message = "the machine rejected the cabin command or faulted while slewing";
       return fail;
     }
     if (++cycles > max_cycles) {
+      const double off = unwrapped - start, rate_now = st.cabin_yaw_rate_radps;
       stopCabin();
       fail.sweep_status = SweepStatus::Timeout;
-      fail.message = "the cabin did not reach the sweep start within max_phase_s";
+      fail.slew_error_rad = off;
+      fail.message = "the cabin did not reach the sweep start within max_phase_s (yaw error " + std::to_string(off) +
+                     " rad, yaw rate " + std::to_string(rate_now) + " rad/s)";
       return fail;
     }
   }
+  const double slew_error = unwrapped - start;
   // 2. Sweep, collecting every revolution that starts after the sweep start.
   const double t_start = st.time_s;
   std::vector<double> last_stamp(config.sensors.size(), t_start);
@@ -296,10 +324,24 @@ SweepDetectionResult scanAndDetect(machine::Machine& machine, const machine::Hea
       }
     }
   };
+  // The sweep tracks psi_ref(t) = psi_0 + rate (t - t_0) (from where the slew ended), so the
+  // cabin turns at the sweep rate on average even when its drive lags the rate command.
   cycles = 0;
   bool timed_out = false;
+  const double psi0 = unwrapped;
+  const double sweep_cap = config.yaw_integral_gain_per_s2 > 0
+                               ? config.max_cabin_rate_radps / config.yaw_integral_gain_per_s2
+                               : 0.0;
+  integral = 0.0;
   while (unwrapped < end) {
-    if (!step(config.sweep_rate_radps)) {
+    const double ref = std::min(end, psi0 + config.sweep_rate_radps * (st.time_s - t_start));
+    const double err = ref - unwrapped;
+    integral = std::clamp(integral + err * dt, -sweep_cap, sweep_cap);
+    // Never turn backwards during the sweep (a reversal would re-scan with a different lag).
+    const double rate = std::clamp(config.sweep_rate_radps + config.slew_gain_per_s * err +
+                                       config.yaw_integral_gain_per_s2 * integral,
+                                   0.0, config.max_cabin_rate_radps);
+    if (!step(rate)) {
       fail.sweep_status = SweepStatus::MachineRejected;
       fail.message = "the machine rejected the cabin command or faulted during the sweep";
       return fail;
@@ -316,6 +358,7 @@ SweepDetectionResult scanAndDetect(machine::Machine& machine, const machine::Hea
   // A sweep cut short still has scans of the part swept: detect on them, report the timeout.
   SweepDetectionResult res = detectFromSweep(collector, expected_map_xy);
   res.sweep_duration_s = st.time_s - t_start;
+  res.slew_error_rad = slew_error;
   if (timed_out && res.sweep_status == SweepStatus::Ok) {
     res.sweep_status = SweepStatus::Timeout;
     res.message = "the sweep did not complete within max_phase_s (reached " +

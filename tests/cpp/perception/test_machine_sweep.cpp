@@ -2,8 +2,12 @@
 // recorded machine states, and the whole manoeuvre on the simulated machine.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <iterator>
 #include <memory>
+#include <utility>
+#include <vector>
 
 #include "sylva/core/error.hpp"
 #include "sylva/perception/machine_sweep.hpp"
@@ -190,4 +194,172 @@ TEST(ScanAndDetect, SimulatedMachineFindsTheTargetStem) {
   // No detection on the machine's own body (within 2.5 m of the base origin).
   const Eigen::Vector2d base = machine.truePose().translation.head<2>();
   for (const auto& d : r.trees_in_map) EXPECT_GT((d.position.head<2>() - base).norm(), 2.5);
+}
+
+namespace {
+
+// A machine whose cabin is a velocity servo with a steady velocity error: on a rolled chassis
+// the gravity torque of cabin and arm about the tilted slew axis is balanced by the servo's
+// velocity error (rate = command - drift), so a P slew stalls short of its target and the
+// sweep turns slower than commanded. Optionally a hard stop (a joint limit) at `min_yaw_rad`.
+// The cabin LiDAR sees a pole (radius 0.15 m) 4.5 m ahead of the base and flat ground.
+class DriftingCabinMachine : public machine::Machine {
+ public:
+  DriftingCabinMachine(const machine::HeapKinematics& kin, double drift_radps, double initial_yaw_rad,
+                       double min_yaw_rad = -10.0)
+      : drift_(drift_radps), yaw0_(initial_yaw_rad), min_yaw_(min_yaw_rad) {
+    state_ = neutralState(kin);
+    state_.mode = machine::MachineMode::Autonomous;
+    state_.cabin_yaw_rad = initial_yaw_rad;
+  }
+  machine::MachineState state() const override { return state_; }
+  machine::CommandStatus command(const machine::MachineCommand& c) noexcept override {
+    cmd_ = c.cabin_yaw_rate_radps;
+    return machine::CommandStatus::Accepted;
+  }
+  bool advance() noexcept override {
+    const double dt = controlPeriodS();
+    // The servo error opposes the motion; a command below it leaves the cabin standing.
+    double rate = cmd_ > 0 ? std::max(0.0, cmd_ - drift_) : std::min(0.0, cmd_ + drift_);
+    double yaw = state_.cabin_yaw_rad + rate * dt;
+    if (yaw < min_yaw_) {
+      yaw = min_yaw_;
+      rate = 0.0;
+    }
+    state_.cabin_yaw_rate_radps = rate;
+    state_.cabin_yaw_rad = yaw;
+    state_.time_s += dt;
+    yaw_log_.emplace_back(state_.time_s, state_.cabin_yaw_rad);
+    return true;
+  }
+  double controlPeriodS() const override { return 0.01; }
+  std::vector<std::string> lidarIds() const override { return {"cabin_left"}; }
+  bool latestScan(const std::string& id, double after_s, machine::LidarScan& scan) override {
+    if (id != "cabin_left") return false;
+    const double t0 = std::floor(state_.time_s * 10.0) / 10.0 - 0.1;  // newest complete revolution
+    if (t0 <= after_s + 1e-9 || t0 < 0.0) return false;
+    scan.sensor_id = id;
+    scan.stamp_s = t0;
+    scan.sensor_in_base = Pose3::fromRpy(Eigen::Vector3d(0.45, 0.55, 1.5), 0.0, 0.0, 0.0);
+    const Eigen::Isometry3d ext = scan.sensor_in_base.isometry();
+    std::vector<Eigen::Vector3d> pts;
+    std::vector<double> ts;
+    int i = 0;
+    auto add = [&](const Eigen::Vector3d& base) {
+      const double t = t0 + 0.1 * (i++ % 89) / 89.0;
+      const Eigen::Isometry3d base_T_sensor =
+          Pose3(Eigen::Vector3d::Zero(), Eigen::Quaterniond(Eigen::AngleAxisd(yawAt(t), Eigen::Vector3d::UnitZ()))).isometry() *
+          ext;
+      pts.push_back(base_T_sensor.inverse() * base);
+      ts.push_back(t);
+    };
+    // The side of the pole facing the machine, and the ground around it.
+    for (double z = 0.1; z < 4.0; z += 0.03)
+      for (double a = kPi / 2; a < 1.5 * kPi; a += 0.08) add(Eigen::Vector3d(4.5 + 0.15 * std::cos(a), 0.15 * std::sin(a), z));
+    for (double x = 2.0; x < 7.0; x += 0.1)
+      for (double y = -2.5; y < 2.5; y += 0.1) add(Eigen::Vector3d(x, y, 0.0));
+    PointMatrix m(static_cast<Eigen::Index>(pts.size()), 3);
+    for (std::size_t j = 0; j < pts.size(); ++j) m.row(static_cast<Eigen::Index>(j)) = pts[j].transpose();
+    scan.points = PointCloud(std::move(m));
+    scan.points.timestamp = ts;
+    return true;
+  }
+  void operatorStop(bool) noexcept override {}
+  double maxYaw() const {
+    double m = -1e9;
+    for (const auto& e : yaw_log_) m = std::max(m, e.second);
+    return m;
+  }
+
+ private:
+  double yawAt(double t) const {
+    const auto it = std::upper_bound(yaw_log_.begin(), yaw_log_.end(), std::make_pair(t, 1e300));
+    return it == yaw_log_.begin() ? yaw0_ : std::prev(it)->second;
+  }
+  double drift_;
+  double yaw0_;
+  double min_yaw_;
+  double cmd_ = 0.0;
+  machine::MachineState state_;
+  std::vector<std::pair<double, double>> yaw_log_;
+};
+
+MachineSweepConfig fastSweep() {
+  MachineSweepConfig cfg;
+  cfg.sensors = {"cabin_left"};
+  cfg.sweep_half_angle_rad = 0.2;
+  cfg.sweep_rate_radps = 0.3;
+  cfg.max_phase_s = 5.0;
+  return cfg;
+}
+
+}  // namespace
+
+TEST(ScanAndDetect, CabinLaggingItsRateCommandStillSweeps) {
+  // The cabin turns 0.1 rad/s slower than commanded (the failure seen on a rolled chassis:
+  // the P slew stalled 0.05 rad short of the start and timed out; the sweep would crawl at a
+  // third of its rate). The PI yaw loop reaches the start and sweeps at the nominal rate.
+  machine::HeapKinematics kin;
+  const Eigen::Vector2d tree(4.5, 0.0);  // map = base frame here (base at the origin, yaw 0)
+  DriftingCabinMachine m(kin, 0.1, 0.6);
+  const MachineSweepConfig cfg = fastSweep();
+  SweepDetectionResult r = scanAndDetect(m, kin, tree, cfg);
+  ASSERT_EQ(r.sweep_status, SweepStatus::Ok) << r.message;
+  EXPECT_LE(std::abs(r.slew_error_rad), cfg.slew_tolerance_rad);
+  EXPECT_GE(m.maxYaw(), cfg.sweep_half_angle_rad - 1e-9);  // the whole sweep, to +0.2 rad
+  // 0.4 rad at 0.3 rad/s: 1.33 s, plus the time the integral needs to catch up.
+  EXPECT_LT(r.sweep_duration_s, 2.0);
+  EXPECT_GT(r.assembly.scans, 8u);
+  ASSERT_NE(r.targetInMap(), nullptr) << detectionStatusName(r.detection.status);
+  EXPECT_LT((r.targetInMap()->position.head<2>() - tree).norm(), 0.05);
+  // The P loop alone (no integral) stalls 0.05 rad short (2 /s x 0.05 rad = the 0.1 rad/s
+  // lag): outside slew_tolerance_rad, inside slew_accept_rad, so the stall is accepted.
+  MachineSweepConfig p_only = cfg;
+  p_only.yaw_integral_gain_per_s2 = 0.0;
+  DriftingCabinMachine m2(kin, 0.1, 0.6);
+  SweepDetectionResult r2 = scanAndDetect(m2, kin, tree, p_only);
+  ASSERT_EQ(r2.sweep_status, SweepStatus::Ok) << r2.message;
+  EXPECT_GT(r2.slew_error_rad, 0.04);
+  EXPECT_LT(r2.slew_error_rad, 0.07);
+  // Neither integral action nor the stall acceptance: the slew times out (the old behaviour).
+  p_only.slew_accept_rad = p_only.slew_tolerance_rad;
+  DriftingCabinMachine m3(kin, 0.1, 0.6);
+  SweepDetectionResult r3 = scanAndDetect(m3, kin, tree, p_only);
+  EXPECT_EQ(r3.sweep_status, SweepStatus::Timeout);
+  EXPECT_EQ(r3.assembly.scans, 0u);
+  EXPECT_NE(r3.message.find("yaw error"), std::string::npos) << r3.message;
+}
+
+TEST(ScanAndDetect, SlewStalledAtAStopNearTheStartIsAccepted) {
+  // A hard stop 0.05 rad before the sweep start (-0.2 rad): the cabin stalls there, within
+  // slew_accept_rad; the sweep starts from the stop and still covers the tree.
+  machine::HeapKinematics kin;
+  DriftingCabinMachine m(kin, 0.0, 0.6, -0.15);
+  SweepDetectionResult r = scanAndDetect(m, kin, Eigen::Vector2d(4.5, 0.0), fastSweep());
+  ASSERT_EQ(r.sweep_status, SweepStatus::Ok) << r.message;
+  EXPECT_NEAR(r.slew_error_rad, 0.05, 0.005);
+  ASSERT_NE(r.targetInMap(), nullptr);
+  // A stop 0.15 rad before the start (beyond slew_accept_rad): timeout, the yaw error named.
+  DriftingCabinMachine far(kin, 0.0, 0.6, -0.05);
+  MachineSweepConfig cfg = fastSweep();
+  cfg.max_phase_s = 3.0;
+  SweepDetectionResult r2 = scanAndDetect(far, kin, Eigen::Vector2d(4.5, 0.0), cfg);
+  EXPECT_EQ(r2.sweep_status, SweepStatus::Timeout);
+  EXPECT_NE(r2.message.find("yaw error"), std::string::npos) << r2.message;
+  EXPECT_NEAR(r2.slew_error_rad, 0.15, 0.005);
+}
+
+TEST(MachineSweepConfig, RejectsBadSlewSettings) {
+  MachineSweepConfig cfg;
+  cfg.slew_accept_rad = 0.001;  // below slew_tolerance_rad
+  EXPECT_THROW(cfg.validate(), InvalidArgument);
+  cfg = MachineSweepConfig{};
+  cfg.slew_stall_rate_radps = 0.0;
+  EXPECT_THROW(cfg.validate(), InvalidArgument);
+  cfg = MachineSweepConfig{};
+  cfg.yaw_integral_gain_per_s2 = -1.0;
+  EXPECT_THROW(cfg.validate(), InvalidArgument);
+  cfg = MachineSweepConfig{};
+  cfg.max_cabin_rate_radps = 0.1;  // below the sweep and slew rates
+  EXPECT_THROW(cfg.validate(), InvalidArgument);
 }

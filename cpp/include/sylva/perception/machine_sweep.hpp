@@ -74,7 +74,24 @@ struct MachineSweepConfig {
   /// Slew to the sweep start (below the M545's 0.6 rad/s) and the P gain that stops it.
   double slew_rate_radps = 0.5;
   double slew_gain_per_s = 2.0;
+  /// Integral gain of the cabin yaw loop (slew and sweep). The machine's cabin command is a
+  /// rate; a velocity-servoed slew drive on a rolled chassis lags it by the servo error that
+  /// balances the gravity torque of cabin and arm about the tilted slew axis (in the
+  /// simulator up to ~0.1 rad/s at 0.15 rad/s), so without integral action the slew stops
+  /// short and the sweep crawls. The sweep tracks psi_ref(t) = psi_0 + rate t with
+  /// rate + kp e + ki int(e). PI zero at ki / kp = 0.5 /s, well below the loop's ~2 /s.
+  double yaw_integral_gain_per_s2 = 1.0;
+  /// Largest cabin rate the sweep loop may command to catch up (M545: 0.6 rad/s).
+  double max_cabin_rate_radps = 0.6;
   double slew_tolerance_rad = 0.01;
+  /// A cabin that stalls short of the sweep start is accepted when it is within this of it
+  /// (a velocity-servoed slew on a rolled chassis holds a steady offset against the gravity
+  /// torque of cabin and arm; the sweep then starts where the cabin stands, the +-30 deg
+  /// still span the tree).
+  double slew_accept_rad = 0.1;
+  /// Stalled: |cabin yaw rate| below slew_stall_rate_radps for slew_stall_s.
+  double slew_stall_rate_radps = 0.02;
+  double slew_stall_s = 0.5;
   /// Give up when a phase takes longer than this (the machine does not follow).
   double max_phase_s = 30.0;
   /// The patch detected around the expected tree (paper Sec. 9.3: 6 x 6 m patches).
@@ -96,7 +113,12 @@ struct MachineSweepConfig {
     v.field("sweep_rate_radps", sweep_rate_radps);
     v.field("slew_rate_radps", slew_rate_radps);
     v.field("slew_gain_per_s", slew_gain_per_s);
+    v.field("yaw_integral_gain_per_s2", yaw_integral_gain_per_s2);
+    v.field("max_cabin_rate_radps", max_cabin_rate_radps);
     v.field("slew_tolerance_rad", slew_tolerance_rad);
+    v.field("slew_accept_rad", slew_accept_rad);
+    v.field("slew_stall_rate_radps", slew_stall_rate_radps);
+    v.field("slew_stall_s", slew_stall_s);
     v.field("max_phase_s", max_phase_s);
     v.field("patch_half_size_m", patch_half_size_m);
     v.nested("assembler", assembler);
@@ -157,6 +179,9 @@ struct SweepDetectionResult {
   LocalMapReport assembly;
   std::size_t self_filtered_points = 0;
   double sweep_duration_s = 0.0;     ///< machine time of the sweep
+  /// Cabin yaw minus the sweep start when the sweep began (non-zero when the slew stalled
+  /// within slew_accept_rad of it).
+  double slew_error_rad = 0.0;
   double detect_time_s = 0.0;        ///< wall time of assembly + filter + detection
   /// Process CPU time of the same (all threads): on a shared machine wall time overstates it.
   double detect_cpu_s = 0.0;
