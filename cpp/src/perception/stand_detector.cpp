@@ -10,6 +10,7 @@
 #include <fstream>
 #include <iomanip>
 #include <mutex>
+#include <unordered_map>
 #include <sstream>
 
 #include "sylva/core/error.hpp"
@@ -43,7 +44,15 @@ struct TileGrid {
 // Detects the tiles of rows [row0, row1) of `grid` from `pts` (which hold at least those
 // rows' points plus the overlap). Results are concatenated in tile order: independent of
 // the number of threads.
-std::vector<TreeDetection> detectTiles(const PointMatrix& pts, const TileGrid& grid, int row0, int row1,
+// A detection of one tile near (or in) its core; border candidates of neighbouring tiles are
+// resolved by resolveBorders().
+struct TileCandidate {
+  TreeDetection det;
+  std::size_t tile = 0;   ///< global tile index (row-major over the whole grid)
+  bool in_core = false;   ///< the position lies in the tile's own core
+};
+
+std::vector<TileCandidate> detectTiles(const PointMatrix& pts, const TileGrid& grid, int row0, int row1,
                                        const StandDetectorConfig& cfg, const TreeDetector& detector,
                                        const ProgressCallback& progress, int& tiles_done_total, int tiles_total) {
   const int rows = row1 - row0;
@@ -61,7 +70,12 @@ std::vector<TreeDetection> detectTiles(const PointMatrix& pts, const TileGrid& g
         members[static_cast<std::size_t>(iy - row0) * static_cast<std::size_t>(grid.nx) + static_cast<std::size_t>(ix)]
             .push_back(static_cast<std::uint32_t>(i));
   }
-  std::vector<std::vector<TreeDetection>> per_tile(ntiles);
+  std::vector<std::vector<TileCandidate>> per_tile(ntiles);
+  // Two tiles estimate a tree on their common border from different points and ground grids:
+  // the estimates differ by a fraction of a millimetre and may fall on opposite sides of the
+  // border (then neither core holds its own tile's estimate). Candidates within this margin
+  // of the core are kept and resolved across tiles.
+  const double margin = 0.5 * cfg.detector.merge_distance_m;
   std::atomic<int> done{0};
   std::mutex progress_mutex;
   tbb::parallel_for(std::size_t{0}, ntiles, [&](std::size_t t) {
@@ -77,11 +91,18 @@ std::vector<TreeDetection> detectTiles(const PointMatrix& pts, const TileGrid& g
       DetectionResult r = detector.detectPoints(tile, ground);
       const double cx0 = grid.min.x() + ix * ts, cy0 = grid.min.y() + iy * ts;
       for (auto& d : r.trees) {
-        // Exactly once: only the tile whose core holds the position keeps the tree.
         const double x = d.position.x(), y = d.position.y();
-        const bool in_x = (x >= cx0 || ix == 0) && (x < cx0 + ts || ix == grid.nx - 1);
-        const bool in_y = (y >= cy0 || iy == 0) && (y < cy0 + ts || iy == grid.ny - 1);
-        if (in_x && in_y) per_tile[t].push_back(std::move(d));
+        auto inside = [&](double m) {
+          const bool in_x = (x >= cx0 - m || ix == 0) && (x < cx0 + ts + m || ix == grid.nx - 1);
+          const bool in_y = (y >= cy0 - m || iy == 0) && (y < cy0 + ts + m || iy == grid.ny - 1);
+          return in_x && in_y;
+        };
+        if (!inside(margin)) continue;
+        TileCandidate c;
+        c.in_core = inside(0.0);
+        c.tile = static_cast<std::size_t>(iy) * static_cast<std::size_t>(grid.nx) + static_cast<std::size_t>(ix);
+        c.det = std::move(d);
+        per_tile[t].push_back(std::move(c));
       }
     }
     int n = ++done;
@@ -91,9 +112,55 @@ std::vector<TreeDetection> detectTiles(const PointMatrix& pts, const TileGrid& g
     }
   });
   tiles_done_total += static_cast<int>(ntiles);
-  std::vector<TreeDetection> out;
+  std::vector<TileCandidate> out;
   for (auto& v : per_tile)
     for (auto& d : v) out.push_back(std::move(d));
+  return out;
+}
+
+// Exactly once: a tree is reported by the tile whose core holds its estimate; estimates of
+// one tree by two tiles (closer than merge_distance_m) are one tree, the in-core one first,
+// then the lower tile index. Deterministic (input in tile order) and independent of threads.
+std::vector<TreeDetection> resolveBorders(std::vector<TileCandidate> cands, double merge_distance_m) {
+  std::stable_sort(cands.begin(), cands.end(), [](const TileCandidate& a, const TileCandidate& b) {
+    if (a.in_core != b.in_core) return a.in_core;
+    return a.tile < b.tile;
+  });
+  // Spatial hash of the accepted positions (cells of merge_distance_m).
+  const double cell = std::max(merge_distance_m, 1e-3);
+  std::unordered_map<std::int64_t, std::vector<std::size_t>> hash;
+  auto key = [&](long long cx, long long cy) { return static_cast<std::int64_t>(cx * 73856093LL ^ cy * 19349663LL); };
+  std::vector<const TileCandidate*> kept;
+  for (const auto& c : cands) {
+    const long long cx = static_cast<long long>(std::floor(c.det.position.x() / cell));
+    const long long cy = static_cast<long long>(std::floor(c.det.position.y() / cell));
+    bool dup = false;
+    for (long long dy = -1; dy <= 1 && !dup; ++dy)
+      for (long long dx = -1; dx <= 1 && !dup; ++dx) {
+        auto it = hash.find(key(cx + dx, cy + dy));
+        if (it == hash.end()) continue;
+        for (std::size_t k : it->second) {
+          const TileCandidate& o = *kept[k];
+          if (o.tile != c.tile && (o.det.position.head<2>() - c.det.position.head<2>()).norm() < merge_distance_m) {
+            dup = true;
+            break;
+          }
+        }
+      }
+    // A border candidate nobody else reported in its own core stays (its tree would be lost).
+    if (dup) continue;
+    hash[key(cx, cy)].push_back(kept.size());
+    kept.push_back(&c);
+  }
+  // Back to tile order (then the detector's order within a tile).
+  std::vector<TreeDetection> out;
+  std::vector<const TileCandidate*> sorted = kept;
+  std::stable_sort(sorted.begin(), sorted.end(), [&](const TileCandidate* a, const TileCandidate* b) {
+    if (a->tile != b->tile) return a->tile < b->tile;
+    return a < b;  // same tile: their order in `cands` (in-core first, then detector order)
+  });
+  out.reserve(sorted.size());
+  for (const auto* c : sorted) out.push_back(c->det);
   return out;
 }
 
@@ -120,7 +187,8 @@ StandDetectionResult StandDetector::detect(const PointCloud& cloud, const Progre
   TileGrid grid = makeGrid(mn.head<2>(), mx.head<2>(), config_.tile_size_m);
   TreeDetector detector(config_.detector);
   int done = 0;
-  res.trees = detectTiles(cloud.xyz(), grid, 0, grid.ny, config_, detector, progress, done, grid.nx * grid.ny);
+  res.trees = resolveBorders(detectTiles(cloud.xyz(), grid, 0, grid.ny, config_, detector, progress, done, grid.nx * grid.ny),
+                             config_.detector.merge_distance_m);
   res.tiles = grid.nx * grid.ny;
   res.time_s = watch.elapsedSeconds();
   return res;
@@ -157,6 +225,7 @@ StandDetectionResult StandDetector::detectFile(const std::string& path, const Pr
   TreeDetector detector(config_.detector);
   int done = 0;
   res.strips = 0;
+  std::vector<TileCandidate> cands;
   for (int row0 = 0; row0 < grid.ny; row0 += rows_per_strip) {
     const int row1 = std::min(grid.ny, row0 + rows_per_strip);
     const double y0 = grid.min.y() + row0 * grid.size - config_.tile_overlap_m;
@@ -177,9 +246,10 @@ StandDetectionResult StandDetector::detectFile(const std::string& path, const Pr
     buf.clear();
     buf.shrink_to_fit();
     auto trees = detectTiles(strip, grid, row0, row1, config_, detector, progress, done, grid.nx * grid.ny);
-    for (auto& t : trees) res.trees.push_back(std::move(t));
+    for (auto& t : trees) cands.push_back(std::move(t));
     ++res.strips;
   }
+  res.trees = resolveBorders(std::move(cands), config_.detector.merge_distance_m);
   res.tiles = grid.nx * grid.ny;
   res.time_s = watch.elapsedSeconds();
   return res;

@@ -16,6 +16,7 @@ void StemFitterConfig::validate() const {
   require(min_radius_m > 0, "StemFitterConfig.min_radius_m must be > 0");
   require(max_radius_m > min_radius_m, "StemFitterConfig.max_radius_m must be > min_radius_m");
   require(max_iterations > 0, "StemFitterConfig.max_iterations must be > 0");
+  require(ransac_max_points >= 3, "StemFitterConfig.ransac_max_points must be >= 3");
   require(min_points >= 3, "StemFitterConfig.min_points must be >= 3");
   require(breast_height_m > 0, "StemFitterConfig.breast_height_m must be > 0");
   require(grasp_height_m > 0, "StemFitterConfig.grasp_height_m must be > 0");
@@ -60,7 +61,16 @@ CircleFit StemFitter::fitCircle(const std::vector<Eigen::Vector2d>& xy) const {
   fit.num_points = static_cast<int>(xy.size());
   if (fit.num_points < config_.min_points) return fit;
   const double thr = config_.inlier_threshold_m;
-  auto rc = detail::ransacCircle2d(xy, thr, config_.min_radius_m, config_.max_radius_m, config_.max_iterations);
+  detail::RansacCircleResult rc;
+  const auto cap = static_cast<std::size_t>(config_.ransac_max_points);
+  if (xy.size() > cap) {
+    std::vector<Eigen::Vector2d> sub;
+    sub.reserve(cap);
+    for (std::size_t k = 0; k < cap; ++k) sub.push_back(xy[k * xy.size() / cap]);
+    rc = detail::ransacCircle2d(sub, thr, config_.min_radius_m, config_.max_radius_m, config_.max_iterations);
+  } else {
+    rc = detail::ransacCircle2d(xy, thr, config_.min_radius_m, config_.max_radius_m, config_.max_iterations);
+  }
   if (!rc.ok) return fit;
   Eigen::Vector2d c = rc.centre;
   double r = rc.radius_m;

@@ -246,21 +246,76 @@ DetectionResult TreeDetector::detectPoints(const PointMatrix& input, const Groun
 
   std::vector<TreeDetection> found;
 
+  // The stem fits take their points from the whole band (fit_on_all_points) or from the
+  // density-capped cloud. The cap keeps the first point of each voxel: where many
+  // revolutions hit the same bark, that spreads the range noise into a shell of uniform
+  // thickness (the tails are kept as often as the centre), which makes the circle fits
+  // noisier and biases a one-sided arc's radius low (docs/detection.md).
+  const PointMatrix& FP = cfg.fit_on_all_points ? band : P;
+  std::vector<double> band_heights;
+  if (cfg.fit_on_all_points) {
+    band_heights.resize(band_rows.size());
+    for (std::size_t k = 0; k < band_rows.size(); ++k) band_heights[k] = heights[static_cast<std::size_t>(band_rows[k])];
+  }
+  const std::vector<double>& FH = cfg.fit_on_all_points ? band_heights : H;
+  // Heights the stem fits use (axis slices, breast and grasp height).
+  const double fit_lo = std::min({cfg.stem_min_height_m, cfg.stem.breast_height_m, cfg.stem.grasp_height_m}) - half_slice;
+  const double fit_hi = std::max({cfg.stem_max_height_m, cfg.stem.breast_height_m, cfg.stem.grasp_height_m}) + half_slice;
+  // 2D buckets of the fit points, so that gathering a stem's points costs its neighbourhood,
+  // not the whole cloud (stand tiles hold millions of points and dozens of stems).
+  const double bucket_m = 0.25;
+  Eigen::Vector2d bmin = Eigen::Vector2d::Zero();
+  int bnx = 1, bny = 1;
+  std::vector<std::size_t> bucket_start(2, 0), bucket_rows;
+  if (FP.rows() > 0) {
+    bmin = FP.leftCols<2>().colwise().minCoeff().transpose();
+    const Eigen::Vector2d bmax = FP.leftCols<2>().colwise().maxCoeff().transpose();
+    bnx = static_cast<int>((bmax.x() - bmin.x()) / bucket_m) + 1;
+    bny = static_cast<int>((bmax.y() - bmin.y()) / bucket_m) + 1;
+    const std::size_t nb = static_cast<std::size_t>(bnx) * static_cast<std::size_t>(bny);
+    std::vector<std::size_t> cell(static_cast<std::size_t>(FP.rows()));
+    bucket_start.assign(nb + 1, 0);
+    for (Eigen::Index i = 0; i < FP.rows(); ++i) {
+      const auto ix = static_cast<std::size_t>((FP(i, 0) - bmin.x()) / bucket_m);
+      const auto iy = static_cast<std::size_t>((FP(i, 1) - bmin.y()) / bucket_m);
+      cell[static_cast<std::size_t>(i)] = iy * static_cast<std::size_t>(bnx) + ix;
+      ++bucket_start[cell[static_cast<std::size_t>(i)] + 1];
+    }
+    for (std::size_t b = 0; b < nb; ++b) bucket_start[b + 1] += bucket_start[b];
+    bucket_rows.resize(static_cast<std::size_t>(FP.rows()));
+    std::vector<std::size_t> fill(bucket_start.begin(), bucket_start.end() - 1);
+    for (std::size_t i = 0; i < cell.size(); ++i) bucket_rows[fill[cell[i]]++] = i;  // input order within a bucket
+  }
+
   // Fits a stem through points near an axis and fills diameters.
   auto fitStemNear = [&](const Eigen::Vector2d& base, const Eigen::Vector2d& lean, double radius,
                          TreeDetection& det) {
-    std::vector<Eigen::Index> rows;
+    std::vector<std::size_t> rows;
     const double reach = radius + cfg.stem_point_margin_m;
-    for (Eigen::Index i = 0; i < P.rows(); ++i) {
-      double h = H[static_cast<std::size_t>(i)];
-      Eigen::Vector2d axis = base + lean * h;
-      if ((Eigen::Vector2d(P(i, 0), P(i, 1)) - axis).norm() <= reach) rows.push_back(i);
-    }
+    // Buckets the axis passes within `reach` of over the heights of the band.
+    const Eigen::Vector2d a0 = base + lean * fit_lo, a1 = base + lean * fit_hi;
+    const Eigen::Vector2d lo_xy = a0.cwiseMin(a1).array() - reach, hi_xy = a0.cwiseMax(a1).array() + reach;
+    const int ix0 = std::max(0, static_cast<int>(std::floor((lo_xy.x() - bmin.x()) / bucket_m)));
+    const int iy0 = std::max(0, static_cast<int>(std::floor((lo_xy.y() - bmin.y()) / bucket_m)));
+    const int ix1 = std::min(bnx - 1, static_cast<int>(std::floor((hi_xy.x() - bmin.x()) / bucket_m)));
+    const int iy1 = std::min(bny - 1, static_cast<int>(std::floor((hi_xy.y() - bmin.y()) / bucket_m)));
+    for (int iy = iy0; iy <= iy1; ++iy)
+      for (int ix = ix0; ix <= ix1; ++ix) {
+        const std::size_t b = static_cast<std::size_t>(iy) * static_cast<std::size_t>(bnx) + static_cast<std::size_t>(ix);
+        for (std::size_t k = bucket_start[b]; k < bucket_start[b + 1]; ++k) {
+          const std::size_t i = bucket_rows[k];
+          if (FH[i] < fit_lo || FH[i] > fit_hi) continue;
+          const auto r = static_cast<Eigen::Index>(i);
+          const Eigen::Vector2d axis = base + lean * FH[i];
+          if ((Eigen::Vector2d(FP(r, 0), FP(r, 1)) - axis).norm() <= reach) rows.push_back(i);
+        }
+      }
+    std::sort(rows.begin(), rows.end());  // input order: the fits do not depend on the bucket layout
     PointMatrix sp(static_cast<Eigen::Index>(rows.size()), 3);
     std::vector<double> sh(rows.size());
     for (std::size_t k = 0; k < rows.size(); ++k) {
-      sp.row(static_cast<Eigen::Index>(k)) = P.row(rows[k]);
-      sh[k] = H[static_cast<std::size_t>(rows[k])];
+      sp.row(static_cast<Eigen::Index>(k)) = FP.row(static_cast<Eigen::Index>(rows[k]));
+      sh[k] = FH[rows[k]];
     }
     det.num_points = static_cast<int>(rows.size());
     StemFit fit = fitter_.fitStem(sp, sh, cfg.stem_min_height_m, cfg.stem_max_height_m, cfg.stem_slice_spacing_m);

@@ -142,3 +142,56 @@ TEST(TreeDetector, VoxelCapKeepsOnePointPerVoxel) {
   EXPECT_EQ(k[0], 0u);
   EXPECT_EQ(k[1], 2u);
 }
+
+TEST(TreeDetector, RepeatedScansFitOnAllPoints) {
+  // A sweep's local map holds the same bark many times (dozens of revolutions), each with
+  // its own range noise (1.5 cm, a VLP-16) along the ray. The density cap keeps the first
+  // point per 2 cm voxel, which flattens the noise into a uniform shell; fitting on all band
+  // points keeps the Gaussian: a few millimetres of DBH error on one-sided (170 deg) arcs.
+  const double pi = 3.14159265358979323846;
+  struct S { Eigen::Vector2d xy; double r; double view; };
+  std::vector<S> stems;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> ur(0.10, 0.25), uv(-3.0, 3.0);
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) stems.push_back({{1.5 + 3.0 * i, 1.5 + 3.0 * j}, ur(rng), uv(rng)});
+  std::normal_distribution<double> noise(0.0, 0.015);
+  std::vector<Eigen::Vector3d> pts;
+  for (double x = 0; x <= 9.0; x += 0.05)
+    for (double y = 0; y <= 9.0; y += 0.05) pts.emplace_back(x, y, 0.0);
+  for (int pass = 0; pass < 10; ++pass)
+    for (const auto& st : stems) {
+      const Eigen::Vector2d sensor = st.xy + 4.5 * Eigen::Vector2d(std::cos(st.view), std::sin(st.view));
+      for (double z = 0.0; z <= 3.2; z += 0.025)
+        for (double phi = -85.0; phi <= 85.0; phi += 100.0 * 0.02 / (st.r * pi)) {
+          const double a = st.view + phi * pi / 180.0;
+          const Eigen::Vector2d q = st.xy + st.r * Eigen::Vector2d(std::cos(a), std::sin(a));
+          const Eigen::Vector2d p = q + noise(rng) * (q - sensor).normalized();
+          pts.emplace_back(p.x(), p.y(), z);
+        }
+    }
+  PointMatrix m(static_cast<Eigen::Index>(pts.size()), 3);
+  for (std::size_t i = 0; i < pts.size(); ++i) m.row(static_cast<Eigen::Index>(i)) = pts[i].transpose();
+  const PointCloud cloud(std::move(m));
+  auto dbhErrors = [&](bool all_points) {
+    TreeDetectorConfig cfg;
+    cfg.fit_on_all_points = all_points;
+    const DetectionResult r = TreeDetector(cfg).detect(cloud);
+    std::vector<double> err;
+    for (const auto& st : stems) {
+      const TreeDetection* d = nearest(r, st.xy, 0.1);
+      EXPECT_NE(d, nullptr) << "stem at " << st.xy.transpose() << (all_points ? " (all points)" : " (capped)");
+      if (d && std::isfinite(d->dbh_m)) err.push_back(d->dbh_m - 2.0 * st.r);
+      else err.push_back(1.0);
+    }
+    return err;
+  };
+  auto rms = [](const std::vector<double>& e) {
+    double s = 0;
+    for (double x : e) s += x * x;
+    return std::sqrt(s / static_cast<double>(e.size()));
+  };
+  const auto all = dbhErrors(true), capped = dbhErrors(false);
+  EXPECT_LT(rms(all), 0.006);
+  EXPECT_LT(rms(all), 0.8 * rms(capped)) << "all points " << rms(all) << " m, capped " << rms(capped) << " m";
+}

@@ -23,6 +23,10 @@ struct StemFitterConfig {
   double max_radius_m = 0.6;
   /// RANSAC iterations (the sample is 3 points; 500 gives p > 0.999 at 20 % inliers).
   int max_iterations = 500;
+  /// RANSAC scores its hypotheses on at most this many points of a slice (an even stride
+  /// through it); inliers and the refinement use all of them. Keeps slices of raw, dense
+  /// machine maps (thousands of points) cheap.
+  int ransac_max_points = 1000;
   /// Fewest points a slice needs to be fitted.
   int min_points = 12;
   /// Breast height above the stem's ground (forestry standard, 1.3 m).
@@ -45,6 +49,7 @@ struct StemFitterConfig {
     v.field("min_radius_m", min_radius_m);
     v.field("max_radius_m", max_radius_m);
     v.field("max_iterations", max_iterations);
+    v.field("ransac_max_points", ransac_max_points);
     v.field("min_points", min_points);
     v.field("breast_height_m", breast_height_m);
     v.field("grasp_height_m", grasp_height_m);

@@ -68,6 +68,10 @@ struct TreeDetectorConfig {
   double stem_link_distance_m = 0.08;   ///< centre jump allowed between consecutive slices
   double stem_max_lean_deg = 25.0;      ///< axis lean from vertical
   double stem_point_margin_m = 0.08;    ///< points within radius + margin of the axis belong to the stem
+  /// Stem fits (axis, DBH) use every point of the ground/crown band, not only the density-
+  /// capped ones: the cap's first-point-per-voxel turns the range noise of repeated scans
+  /// into a uniform shell and biases one-sided radii low (measured, docs/detection.md).
+  bool fit_on_all_points = true;
 
   // --- results ---
   double merge_distance_m = 0.3;        ///< detections closer in x-y are one tree (App.)
@@ -105,6 +109,7 @@ struct TreeDetectorConfig {
     v.field("stem_link_distance_m", stem_link_distance_m);
     v.field("stem_max_lean_deg", stem_max_lean_deg);
     v.field("stem_point_margin_m", stem_point_margin_m);
+    v.field("fit_on_all_points", fit_on_all_points);
     v.field("merge_distance_m", merge_distance_m);
     v.field("height_search_radius_m", height_search_radius_m);
     v.field("max_target_distance_m", max_target_distance_m);
