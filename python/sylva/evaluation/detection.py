@@ -40,12 +40,9 @@ TARGETS = {
     "plot_precision": 0.97,
 }
 
-CLUTTER = {
-    # bushes per ha, low branches per tree, logs per ha
-    "low": (100.0, 1.0, 20.0),
-    "medium": (300.0, 2.0, 40.0),
-    "high": (700.0, 4.0, 80.0),
-}
+# Clutter levels: the simulator's presets (sim.ForestConfig.apply_clutter_level: bushes,
+# low branches, logs, stumps and rocks), the same ones the C++ bench uses.
+CLUTTER_LEVELS = ("none", "low", "medium", "high")
 
 
 def match(det_xy, true_xy, max_dist=0.5):
@@ -75,7 +72,7 @@ def make_stand(size_m, density, clutter, seed):
     cfg.size_x_m = size_m
     cfg.size_y_m = size_m
     cfg.density_trees_per_m2 = density
-    cfg.bushes_per_ha, cfg.low_branches_per_tree, cfg.logs_per_ha = CLUTTER[clutter]
+    cfg.apply_clutter_level(clutter)
     cfg.clearing_size_m = 0.0
     cfg.seed = seed
     world = sim.ForestWorld.generate(cfg)
@@ -119,14 +116,57 @@ def make_alley_world(size_m, density, clutter, seed):
     cfg.density_trees_per_m2 = density
     cfg.layout = "alley"
     cfg.alley_width_m = 4.0
-    cfg.bushes_per_ha, cfg.low_branches_per_tree, cfg.logs_per_ha = CLUTTER[clutter]
+    cfg.apply_clutter_level(clutter)
     cfg.seed = seed
     return sim.ForestWorld.generate(cfg)
 
 
-def machine_patches(world, size_m, n, rng, scores, times, min_points=30, log=sys.stderr):
+def _dump_sweep(path, r, world, expected, target, density, clutter, assembler_voxel_m, margin_m=0.6):
+    """Saves what the detector and the scoring need of one sweep (npz): the local map inside
+    the patch + margin (local frame), map_T_local, the expected tree, the truth near the patch.
+    The detector crops to the patch first, so a replay on these points gives the same result."""
+    half = 3.0 + margin_m
+    loc = np.asarray(r.local_map.xyz) + np.asarray(r.local_map.origin)
+    e = np.asarray(r.expected_in_local)
+    keep = np.all(np.abs(loc[:, :2] - e) <= half, axis=1)
+    trees = world.trees
+    near = [t for t in trees if np.all(np.abs(np.asarray(t.position) - expected) <= half + 1.0)]
+    np.savez_compressed(
+        path, local_xyz=loc[keep], map_T_local=np.asarray(r.map_T_local), expected_map=np.asarray(expected),
+        expected_in_local=e, target_id=int(target), density=float(density), clutter=str(clutter),
+        sweep_status=str(r.sweep_status), assembler_voxel_m=float(assembler_voxel_m),
+        tree_id=np.array([t.id for t in near], dtype=int),
+        tree_position=np.array([t.position for t in near]).reshape(-1, 2),
+        tree_base_z=np.array([t.base_z for t in near]),
+        tree_breast_height_center=np.array([t.breast_height_center for t in near]).reshape(-1, 3),
+        tree_dbh_m=np.array([t.dbh_m for t in near]),
+        tree_ellipticity=np.array([t.ellipticity for t in near]),
+        tree_ellipse_azimuth_rad=np.array([t.ellipse_azimuth_rad for t in near]))
+
+
+def _score_patch(xyz_map, det_xy, det_dbh, expected, truth, scores, min_points=30):
+    """Scores one machine patch (map frame): truth = stems with base in the patch >= 0.3 m from
+    its border that the map sees; returns (tp, fp, fn, unseen) of the patch."""
+    txy = np.asarray(truth["position"])
+    tdbh = np.asarray(truth["dbh_m"])
+    inner = lambda p: np.all(np.abs(p - expected) <= 2.7, axis=1)  # noqa: E731
+    tin = np.flatnonzero(inner(txy)) if len(txy) else np.zeros(0, dtype=int)
+    counts, cover = stem_visibility(xyz_map, truth, tin)
+    seen = tin[counts >= min_points] if len(tin) else tin
+    cov_seen = cover[counts >= min_points] if len(tin) else cover
+    din = inner(det_xy) if len(det_xy) else np.zeros(0, dtype=bool)
+    before = (scores.tp, scores.fp, scores.fn)
+    scores.add(det_xy[din], det_dbh[din], txy[seen], tdbh[seen], cov_seen)
+    unseen = int(len(tin) - len(seen))
+    scores.unseen += unseen
+    return scores.tp - before[0], scores.fp - before[1], scores.fn - before[2], unseen, tin, cover
+
+
+def machine_patches(world, size_m, n, rng, scores, times, min_points=30, log=sys.stderr, dump_dir=None, tag="",
+                    density=None, clutter=None, sweep_config=None):
     """The local pipeline on the simulated machine: n target trees beside the alley (along x
-    through the stand centre), one sweep each. Adds to `scores`; returns per-patch records."""
+    through the stand centre), one sweep each. Adds to `scores`; returns per-patch records.
+    With `dump_dir`, every sweep's patch is saved (see replay_machine_patches)."""
     from .. import perception, sim
 
     truth = world.trees_arrays()
@@ -149,7 +189,8 @@ def machine_patches(world, size_m, n, rng, scores, times, min_points=30, log=sys
         mc.seed = int(rng.integers(1, 1 << 30))
         machine = sim.SimulatedMachine(mc, world)
         expected = txy[j] + rng.normal(0.0, 0.1, 2)
-        r = perception.scan_and_detect(machine, expected)
+        cfg = perception.MachineSweepConfig() if sweep_config is None else sweep_config
+        r = perception.scan_and_detect(machine, expected, cfg)
         rec = {"tree": int(j), "sweep_status": r.sweep_status, "status": r.detection.status,
                "scans": r.assembly["scans"], "map_points": len(r.local_map), "self_filtered": r.self_filtered_points,
                "sweep_s": round(r.sweep_duration_s, 2), "detect_s": round(r.detect_time_s, 4),
@@ -161,29 +202,100 @@ def machine_patches(world, size_m, n, rng, scores, times, min_points=30, log=sys
             records.append(rec)
             continue
         times.append((r.detect_time_s, r.detect_cpu_s))
+        if dump_dir:
+            import os
+
+            os.makedirs(dump_dir, exist_ok=True)
+            _dump_sweep(os.path.join(dump_dir, "{}tree{}.npz".format(tag, int(j))), r, world, expected, j,
+                        density, clutter, cfg.assembler.voxel_size_m)
         T = np.asarray(r.map_T_local)
         loc = np.asarray(r.local_map.xyz) + np.asarray(r.local_map.origin)
         xyz = loc @ T[:3, :3].T + T[:3, 3]
-        inner = lambda p: np.all(np.abs(p - expected) <= 2.7, axis=1)  # noqa: E731
-        tin = np.flatnonzero(inner(txy))
-        counts, cover = stem_visibility(xyz, truth, tin)
-        seen = tin[counts >= min_points]
-        cov_seen = cover[counts >= min_points]
         det = r.trees_in_map
         dxy = np.array([d.position[:2] for d in det]).reshape(-1, 2)
         ddbh = np.array([d.dbh_m for d in det])
-        din = inner(dxy) if len(dxy) else np.zeros(0, dtype=bool)
-        before = (scores.tp, scores.fp, scores.fn)
-        scores.add(dxy[din], ddbh[din], txy[seen], tdbh[seen], cov_seen)
-        scores.unseen += int(len(tin) - len(seen))
+        tp, fp, fn, unseen, tin, cover = _score_patch(xyz, dxy, ddbh, expected, truth, scores, min_points)
         tgt = r.target_in_map
-        rec.update({"true_in_patch": int(len(tin)), "true_seen": int(len(seen)),
-                    "tp": scores.tp - before[0], "fp": scores.fp - before[1], "fn": scores.fn - before[2],
+        rec.update({"true_in_patch": int(len(tin)), "true_seen": int(len(tin) - unseen),
+                    "tp": tp, "fp": fp, "fn": fn,
                     "target_error_m": None if tgt is None else float(np.linalg.norm(np.asarray(tgt.position[:2]) - txy[j])),
                     "target_dbh_error_m": None if tgt is None or not np.isfinite(tgt.dbh_m) else float(tgt.dbh_m - tdbh[j]),
                     "target_coverage": float(cover[list(tin).index(j)]) if j in tin else None})
         records.append(rec)
     return records
+
+
+def first_point_voxel_mask(xyz, voxel_m):
+    """The density cap of LocalMapAssembler / TreeDetector in numpy: keeps the first point
+    (input order) of every voxel (grid anchored at the minimum corner)."""
+    if voxel_m <= 0 or len(xyz) == 0:
+        return np.ones(len(xyz), dtype=bool)
+    q = np.floor((xyz - xyz.min(axis=0)) / voxel_m).astype(np.int64)
+    key = q[:, 0] | (q[:, 1] << 21) | (q[:, 2] << 42)
+    _, first = np.unique(key, return_index=True)
+    mask = np.zeros(len(xyz), dtype=bool)
+    mask[first] = True
+    return mask
+
+
+def replay_machine_patches(dump_dir, detector_config=None, patch_half_size_m=3.0, log=None, assembler_voxel_m=None):
+    """Re-runs TreeDetector on machine patches saved by `machine_patches(dump_dir=...)` (no
+    simulation: seconds instead of minutes per sweep) and scores them like the live run.
+    Returns {"machine_patches": summary, "machine_patches_medium_clutter": ..., "patches": [...]}
+    with per-patch true/detected stems (position and DBH errors) for the error analysis.
+    Sweeps saved without the assembler's density cap (assembler voxel 0) get the cap
+    `assembler_voxel_m` here (None: none), so one raw run serves several map settings."""
+    import glob
+    import os
+
+    from .. import perception
+
+    cfg = perception.MachineSweepConfig().detector if detector_config is None else detector_config
+    total, medium = Scores(), Scores()
+    records = []
+    for path in sorted(glob.glob(os.path.join(dump_dir, "*.npz"))):
+        z = np.load(path)
+        e = np.asarray(z["expected_in_local"])
+        h = patch_half_size_m
+        c = perception.TreeDetectorConfig.from_yaml(cfg.to_yaml())
+        c.crop_box_xy_m = [e[0] - h, e[1] - h, e[0] + h, e[1] + h]
+        loc = np.asarray(z["local_xyz"])
+        if assembler_voxel_m and float(z["assembler_voxel_m"]) == 0.0:
+            loc = loc[first_point_voxel_mask(loc, assembler_voxel_m)]
+        res = perception.TreeDetector(c).detect(loc, expected_xy=e)
+        T = np.asarray(z["map_T_local"])
+        xyz = loc @ T[:3, :3].T + T[:3, 3]
+        a = res.arrays()
+        dxy = a["positions"][:, :2] @ T[:2, :2].T + T[:2, 3] if len(a["positions"]) else np.zeros((0, 2))
+        truth = {"position": z["tree_position"], "dbh_m": z["tree_dbh_m"], "base_z": z["tree_base_z"],
+                 "breast_height_center": z["tree_breast_height_center"]}
+        expected = np.asarray(z["expected_map"])
+        clutter = str(z["clutter"])
+        s = Scores()
+        tp, fp, fn, unseen, tin, cover = _score_patch(xyz, dxy, a["dbh_m"], expected, truth, s)
+        for acc in (total, medium) if clutter == "medium" else (total,):
+            acc.tp += s.tp
+            acc.fp += s.fp
+            acc.fn += s.fn
+            acc.unseen += s.unseen
+            acc.pos_err += s.pos_err
+            acc.dbh_err += s.dbh_err
+            acc.dbh_err_all += s.dbh_err_all
+            acc.coverage += s.coverage
+        records.append({"file": os.path.basename(path), "density": float(z["density"]), "clutter": clutter,
+                        "tp": tp, "fp": fp, "fn": fn, "unseen": unseen, "detect_s": res.stats["time_s"],
+                        "detections": [{"xy": dxy[i].tolist(), "dbh_m": float(a["dbh_m"][i]),
+                                        "source": res.trees[i].source}
+                                       for i in range(len(dxy))],
+                        "truth": [{"id": int(z["tree_id"][j]), "xy": z["tree_position"][j].tolist(),
+                                   "dbh_m": float(z["tree_dbh_m"][j]), "coverage": float(cover[k]),
+                                   "ellipticity": float(z["tree_ellipticity"][j])}
+                                  for k, j in enumerate(tin)]})
+        if log is not None:
+            print("replay {}: tp {} fp {} fn {} unseen {}".format(os.path.basename(path), tp, fp, fn, unseen),
+                  file=log, flush=True)
+    return {"machine_patches": total.summary(), "machine_patches_medium_clutter": medium.summary(),
+            "patches": records, "sweeps": len(records)}
 
 
 class Scores:
@@ -229,10 +341,11 @@ class Scores:
 
 
 def evaluate(stands, patches_per_stand=10, size_m=24.0, seed=1, log=sys.stderr, machine_patches_per_stand=0,
-             machine_size_m=30.0):
+             machine_size_m=30.0, handheld=True, machine_dump_dir=None, machine_sweep_config=None):
     """stands: list of (density trees/m^2, clutter level). Handheld-map patches and the whole
-    plot per stand; with machine_patches_per_stand > 0 also the local pipeline on the
-    simulated machine in an alley stand of the same density and clutter."""
+    plot per stand (unless handheld=False); with machine_patches_per_stand > 0 also the local
+    pipeline on the simulated machine in an alley stand of the same density and clutter
+    (each sweep saved to machine_dump_dir when given, for replay_machine_patches)."""
     from .. import perception
 
     patch = Scores()
@@ -243,49 +356,52 @@ def evaluate(stands, patches_per_stand=10, size_m=24.0, seed=1, log=sys.stderr, 
     per_stand = []
     rng = np.random.default_rng(seed)
     for k, (density, clutter) in enumerate(stands):
-        t0 = time.time()
-        world, cloud = make_stand(size_m, density, clutter, seed + k)
-        truth = world.trees_arrays()
-        txy = np.asarray(truth["position"])[:, :2]
-        tdbh = np.asarray(truth["dbh_m"])
-        xyz = np.asarray(cloud.xyz)
-        org = np.asarray(cloud.origin)
-        t_sim = time.time() - t0
-        # Stand mode on the whole plot.
-        stand_cfg = perception.StandDetectorConfig()
-        stand_cfg.detector.keep_unfitted_clusters = False  # the C++ default of the stand mode
-        res = perception.StandDetector(stand_cfg).detect(cloud)
-        arr = res.arrays()
-        dxy = arr["positions"][:, :2]
-        lo, hi = xyz[:, :2].min(axis=0) + org[:2] + 1.0, xyz[:, :2].max(axis=0) + org[:2] - 1.0
-        tin = np.all((txy >= lo) & (txy <= hi), axis=1)
-        din = np.all((dxy >= lo) & (dxy <= hi), axis=1)
-        _, cov_all = stem_visibility(xyz + org, truth, np.arange(len(txy)))
-        s_plot = Scores()
-        for s in (plot, s_plot):
-            s.add(dxy[din], arr["dbh_m"][din], txy[tin], tdbh[tin], cov_all[tin])
-        # 6 x 6 m patches of the handheld map.
-        det = perception.TreeDetector()
-        s_patch = Scores()
-        for _ in range(patches_per_stand):
-            c = rng.uniform(lo + 3.0, hi - 3.0)
-            m = np.all(np.abs(xyz[:, :2] + org[:2] - c) <= 3.0, axis=1)
-            r = det.detect(xyz[m] + org)
-            patch_times.append(r.stats["time_s"])
-            a = r.arrays()
-            inner = lambda p: np.all(np.abs(p - c) <= 2.7, axis=1)  # noqa: E731
-            pd = a["positions"][:, :2]
-            for s in (patch, s_patch):
-                s.add(pd[inner(pd)], a["dbh_m"][inner(pd)], txy[inner(txy)], tdbh[inner(txy)], cov_all[inner(txy)])
-        row = {"density_trees_per_m2": density, "clutter": clutter, "points": int(len(xyz)),
-               "sim_s": round(t_sim, 2), "plot_detect_s": round(res.time_s, 3),
-               "plot": s_plot.summary(), "patches": s_patch.summary()}
+        row = {"density_trees_per_m2": density, "clutter": clutter}
+        if handheld:
+            t0 = time.time()
+            world, cloud = make_stand(size_m, density, clutter, seed + k)
+            truth = world.trees_arrays()
+            txy = np.asarray(truth["position"])[:, :2]
+            tdbh = np.asarray(truth["dbh_m"])
+            xyz = np.asarray(cloud.xyz)
+            org = np.asarray(cloud.origin)
+            t_sim = time.time() - t0
+            # Stand mode on the whole plot.
+            stand_cfg = perception.StandDetectorConfig()
+            stand_cfg.detector.keep_unfitted_clusters = False  # the C++ default of the stand mode
+            res = perception.StandDetector(stand_cfg).detect(cloud)
+            arr = res.arrays()
+            dxy = arr["positions"][:, :2]
+            lo, hi = xyz[:, :2].min(axis=0) + org[:2] + 1.0, xyz[:, :2].max(axis=0) + org[:2] - 1.0
+            tin = np.all((txy >= lo) & (txy <= hi), axis=1)
+            din = np.all((dxy >= lo) & (dxy <= hi), axis=1)
+            _, cov_all = stem_visibility(xyz + org, truth, np.arange(len(txy)))
+            s_plot = Scores()
+            for s in (plot, s_plot):
+                s.add(dxy[din], arr["dbh_m"][din], txy[tin], tdbh[tin], cov_all[tin])
+            # 6 x 6 m patches of the handheld map.
+            det = perception.TreeDetector()
+            s_patch = Scores()
+            for _ in range(patches_per_stand):
+                c = rng.uniform(lo + 3.0, hi - 3.0)
+                m = np.all(np.abs(xyz[:, :2] + org[:2] - c) <= 3.0, axis=1)
+                r = det.detect(xyz[m] + org)
+                patch_times.append(r.stats["time_s"])
+                a = r.arrays()
+                inner = lambda p: np.all(np.abs(p - c) <= 2.7, axis=1)  # noqa: E731
+                pd = a["positions"][:, :2]
+                for s in (patch, s_patch):
+                    s.add(pd[inner(pd)], a["dbh_m"][inner(pd)], txy[inner(txy)], tdbh[inner(txy)], cov_all[inner(txy)])
+            row.update({"points": int(len(xyz)), "sim_s": round(t_sim, 2), "plot_detect_s": round(res.time_s, 3),
+                        "plot": s_plot.summary(), "patches": s_patch.summary()})
         # The local pipeline on the simulated machine.
         if machine_patches_per_stand > 0:
             t1 = time.time()
             mworld = make_alley_world(machine_size_m, density, clutter, seed + 100 + k)
             s_m = Scores()
-            recs = machine_patches(mworld, machine_size_m, machine_patches_per_stand, rng, s_m, machine_times, log=log)
+            recs = machine_patches(mworld, machine_size_m, machine_patches_per_stand, rng, s_m, machine_times, log=log,
+                                   dump_dir=machine_dump_dir, tag="s{}_d{}_{}_".format(seed + 100 + k, density, clutter),
+                                   density=density, clutter=clutter, sweep_config=machine_sweep_config)
             mpatch.tp += s_m.tp
             mpatch.fp += s_m.fp
             mpatch.fn += s_m.fn
@@ -298,20 +414,24 @@ def evaluate(stands, patches_per_stand=10, size_m=24.0, seed=1, log=sys.stderr, 
             row["machine_patch_runs"] = recs
             row["machine_s"] = round(time.time() - t1, 1)
         per_stand.append(row)
-        msg = ""
+        msg = []
+        if "plot" in row:
+            msg.append("plot recall {:.3f} precision {:.3f}; patch recall {:.3f} precision {:.3f}".format(
+                row["plot"]["recall"], row["plot"]["precision"], row["patches"]["recall"], row["patches"]["precision"]))
         if "machine_patches" in row:
-            msg = "; machine recall {:.3f} precision {:.3f}".format(row["machine_patches"]["recall"],
-                                                                   row["machine_patches"]["precision"])
-        print("eval detection: stand {} ({} trees/m2, {} clutter): plot recall {:.3f} precision {:.3f}; "
-              "patch recall {:.3f} precision {:.3f}{}".format(
-                  k, density, clutter, row["plot"]["recall"], row["plot"]["precision"],
-                  row["patches"]["recall"], row["patches"]["precision"], msg), file=log, flush=True)
+            msg.append("machine recall {:.3f} precision {:.3f}".format(row["machine_patches"]["recall"],
+                                                                      row["machine_patches"]["precision"]))
+        print("eval detection: stand {} ({} trees/m2, {} clutter): {}".format(k, density, clutter, "; ".join(msg)),
+              file=log, flush=True)
     p, q = patch.summary(), plot.summary()
-    out = {
-        "patches": p, "plot": q, "stands": per_stand,
-        "patch_detect_time_s": {"mean": float(np.mean(patch_times)), "max": float(np.max(patch_times))} if patch_times else None,
-        "targets": TARGETS,
-    }
+    out = {"stands": per_stand, "targets": TARGETS}
+    if handheld:
+        out.update({"patches": p, "plot": q,
+                    "patch_detect_time_s": ({"mean": float(np.mean(patch_times)), "max": float(np.max(patch_times))}
+                                            if patch_times else None)})
+        hm = [r["patches"] for r in per_stand if r["clutter"] == "medium"]
+        if hm:
+            out["patches_medium_clutter"] = _combine(hm)
     if machine_patches_per_stand > 0:
         out["machine_patches"] = mpatch.summary()
         mt = np.asarray(machine_times).reshape(-1, 2)
@@ -325,15 +445,16 @@ def evaluate(stands, patches_per_stand=10, size_m=24.0, seed=1, log=sys.stderr, 
         return v is not None and (v <= TARGETS[target_key] if below else v >= TARGETS[target_key])
 
     # The issue's patch targets are for the medium clutter level; overall figures are reported too.
-    med = [r for r in per_stand if r["clutter"] == "medium"]
-    out["meets_targets"] = {
-        "patch_recall": meets(p, "recall", "patch_recall"),
-        "patch_precision": meets(p, "precision", "patch_precision"),
-        "position_error_m": meets(p, "position_error_m", "position_error_m", True),
-        "dbh_rmse_m": meets(p, "dbh_rmse_m", "dbh_rmse_m", True),
-        "plot_recall": meets(q, "recall", "plot_recall"),
-        "plot_precision": meets(q, "precision", "plot_precision"),
-    }
+    out["meets_targets"] = {}
+    if handheld:
+        out["meets_targets"].update({
+            "patch_recall": meets(p, "recall", "patch_recall"),
+            "patch_precision": meets(p, "precision", "patch_precision"),
+            "position_error_m": meets(p, "position_error_m", "position_error_m", True),
+            "dbh_rmse_m": meets(p, "dbh_rmse_m", "dbh_rmse_m", True),
+            "plot_recall": meets(q, "recall", "plot_recall"),
+            "plot_precision": meets(q, "precision", "plot_precision"),
+        })
     if machine_patches_per_stand > 0:
         mm = out["machine_patches"]
         out["meets_targets"].update({
@@ -342,17 +463,9 @@ def evaluate(stands, patches_per_stand=10, size_m=24.0, seed=1, log=sys.stderr, 
             "machine_position_error_m": meets(mm, "position_error_m", "position_error_m", True),
             "machine_dbh_rmse_m": meets(mm, "dbh_rmse_m", "dbh_rmse_m", True),
         })
+        med = [r["machine_patches"] for r in per_stand if r["clutter"] == "medium"]
         if med:
-            agg = Scores()
-            for r in med:
-                mp = r["machine_patches"]
-                agg.tp += mp["true_positives"]
-                agg.fp += mp["false_positives"]
-                agg.fn += mp["false_negatives"]
-            out["machine_patches_medium_clutter"] = {"recall": agg.tp / max(1, agg.tp + agg.fn),
-                                                     "precision": agg.tp / max(1, agg.tp + agg.fp),
-                                                     "true_positives": agg.tp, "false_positives": agg.fp,
-                                                     "false_negatives": agg.fn}
+            out["machine_patches_medium_clutter"] = _combine(med)
     return out
 
 
@@ -388,27 +501,41 @@ def _combine(summaries):
 def merge(results):
     """Merges evaluate() results of disjoint stand lists (e.g. one process per density)."""
     stands = [s for r in results for s in r["stands"]]
-    out = {"stands": stands, "targets": TARGETS,
-           "patches": _combine([s["patches"] for s in stands]),
-           "plot": _combine([s["plot"] for s in stands])}
+    out = {"stands": stands, "targets": TARGETS}
+    if all("patches" in s for s in stands):
+        out["patches"] = _combine([s["patches"] for s in stands])
+        out["plot"] = _combine([s["plot"] for s in stands])
+        out["patches_medium_clutter"] = _combine([s["patches"] for s in stands if s["clutter"] == "medium"])
     if all("machine_patches" in s for s in stands):
         out["machine_patches"] = _combine([s["machine_patches"] for s in stands])
         med = [s["machine_patches"] for s in stands if s["clutter"] == "medium"]
         if med:
             out["machine_patches_medium_clutter"] = _combine(med)
-    out["patches_medium_clutter"] = _combine([s["patches"] for s in stands if s["clutter"] == "medium"])
     return out
+
+
+def _emit(res, path):
+    text = json.dumps(res, indent=2)
+    if path:
+        with open(path, "w") as f:
+            f.write(text + "\n")
+    print(text)
+    return res
 
 
 def _run(args):
     if args.merge:
-        res = merge([json.load(open(f)) for f in args.merge])
-        text = json.dumps(res, indent=2)
-        if args.json:
-            with open(args.json, "w") as f:
-                f.write(text + "\n")
-        print(text)
-        return res
+        return _emit(merge([json.load(open(f)) for f in args.merge]), args.json)
+    if args.replay:
+        cfg = None
+        if args.config:
+            from .. import perception
+
+            cfg = perception.TreeDetectorConfig.from_yaml(open(args.config).read())
+        res = replay_machine_patches(args.replay, cfg, log=sys.stderr, assembler_voxel_m=args.assembler_voxel)
+        if not args.per_patch:
+            res.pop("patches")
+        return _emit(res, args.json)
     if args.quick:
         stands = [(0.1, "medium")]
         patches = 8
@@ -416,16 +543,15 @@ def _run(args):
     else:
         dens = [float(x) for x in args.densities.split(",")]
         clut = args.clutter.split(",")
+        for c in clut:
+            if c not in CLUTTER_LEVELS:
+                raise ValueError("--clutter: unknown level '{}' (one of {})".format(c, ", ".join(CLUTTER_LEVELS)))
         stands = [(d, c) for d in dens for c in clut]
         patches = args.patches
         machine = args.machine_patches
-    result = evaluate(stands, patches, args.size, args.seed, machine_patches_per_stand=machine)
-    text = json.dumps(result, indent=2)
-    if args.json:
-        with open(args.json, "w") as f:
-            f.write(text + "\n")
-    print(text)
-    return result
+    result = evaluate(stands, patches, args.size, args.seed, machine_patches_per_stand=machine,
+                      handheld=not args.machine_only, machine_dump_dir=args.machine_dump)
+    return _emit(result, args.json)
 
 
 def register(subparsers):
@@ -436,6 +562,15 @@ def register(subparsers):
     p.add_argument("--patches", type=int, default=15, help="6 x 6 m patches per stand")
     p.add_argument("--machine-patches", type=int, default=4,
                    help="sweeps of the simulated machine per stand (local pipeline on machine scans; 0 = off)")
+    p.add_argument("--machine-only", action="store_true",
+                   help="only the machine patches (no handheld map, no whole plot)")
+    p.add_argument("--machine-dump", metavar="DIR", help="save every sweep's patch to DIR (for --replay)")
+    p.add_argument("--replay", metavar="DIR",
+                   help="re-run the detector on the sweeps saved in DIR (no simulation) and score them")
+    p.add_argument("--config", metavar="YAML", help="with --replay: TreeDetectorConfig YAML to use")
+    p.add_argument("--per-patch", action="store_true", help="with --replay: per-patch detections and truth")
+    p.add_argument("--assembler-voxel", type=float, default=None,
+                   help="with --replay: density cap (m) applied to sweeps saved without one")
     p.add_argument("--densities", default="0.06,0.12,0.2", help="stand densities (trees/m^2), comma separated")
     p.add_argument("--clutter", default="low,medium,high", help="clutter levels, comma separated")
     p.add_argument("--merge", nargs="+", help="merge the JSON results of disjoint runs instead of running")
