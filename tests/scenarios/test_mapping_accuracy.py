@@ -4,7 +4,8 @@ ground RMSE <= 0.05 m where cells hold ground returns, <= 1% of those off by > 0
 >= 99% of trunk cells (DBH >= 0.2 m) obstacles, >= 98% of open flat ground free.
 
 All four targets are met and asserted as stated. Session 3 (sparse ground under overhangs,
-branches and bushes; no stem fill from floating chains) measured a ground RMSE of 0.0064 m
+branches and bushes; no stem fill from floating chains; no stem circle over ground returns)
+measured a ground RMSE of 0.0064 m
 (seed 3) and 0.0054 m (seed 4), down from 0.084 / 0.058 m (docs/bench/mapping.md), so the RMSE
 is also held to a regression bound well below the target.
 """

@@ -760,7 +760,7 @@ void fitStems(const ElevationMapperConfig& cfg, const Frame& f, const CellBucket
   tbb::parallel_for(std::size_t{0}, groups.size(), [&](std::size_t gi) {
     Group& g = groups[gi];
     if (std::isinf(g.base)) return;
-    std::vector<float> xy;
+    std::vector<float> xy, low;  // band returns; returns below the band (ground level)
     for (int iy = std::max(0, g.y0 - 1); iy <= std::min(ny - 1, g.y1 + 1); ++iy)
       for (int ix = std::max(0, g.x0 - 1); ix <= std::min(nx - 1, g.x1 + 1); ++ix) {
         const std::size_t c = id(ix, iy);
@@ -771,6 +771,10 @@ void fitStems(const ElevationMapperConfig& cfg, const Frame& f, const CellBucket
         for (std::uint32_t i = 0; i < b.count[c]; ++i) {
           if (!removed.empty() && removed[b.start[c] + i]) continue;
           const float h = p[i].z - ground;
+          if (h < h_lo) {
+            low.push_back(p[i].x);
+            low.push_back(p[i].y);
+          }
           if (h < h_lo || h > h_hi) continue;
           xy.push_back(p[i].x);
           xy.push_back(p[i].y);
@@ -790,6 +794,11 @@ void fitStems(const ElevationMapperConfig& cfg, const Frame& f, const CellBucket
       std::size_t interior = 0;
       for (std::size_t i = 0; i < xy.size() / 2; ++i)
         interior += std::hypot(static_cast<double>(xy[2 * i]) - fit.cx, static_cast<double>(xy[2 * i + 1]) - fit.cy) < hollow;
+      // Nor does the ground inside a stem return anything: a circle over ground returns is a
+      // false fit (an arc of bark and bush points; session 3 found one covering 30 ground cells
+      // beside a stem at 2.3 m height).
+      for (std::size_t i = 0; i < low.size() / 2; ++i)
+        interior += std::hypot(static_cast<double>(low[2 * i]) - fit.cx, static_cast<double>(low[2 * i + 1]) - fit.cy) < hollow;
       if (static_cast<double>(interior) > cfg.stem_fit_max_interior_fraction * static_cast<double>(fit.inliers)) break;
       // Remove the inliers and look for a second stem in the rest.
       std::vector<std::uint8_t> drop(xy.size() / 2, 0);

@@ -588,3 +588,36 @@ TEST(ElevationMapper, SingleGroundReturnUnderBushIsGround) {
   EXPECT_EQ(good, cells);
   EXPECT_GT(lifted_without, cells / 2) << "the scene no longer shows the bush failure";
 }
+
+// A 200 deg bark-like wall (radius 0.35 m, 3 m tall) open on one side: with the ground inside
+// it scanned through the opening it is no stem (session 3: such a false circle put 30 ground
+// cells at 2.3 m); with no return inside, as for a real stem, it is fitted.
+TEST(ElevationMapper, StemFitRejectsCircleOverGroundReturns) {
+  auto scene = [](bool ground_inside) {
+    CloudBuilder b;
+    const double cx = 2.5, cy = 2.5, r = 0.35;
+    b.ground(0, 0, 5, 5, 2500, flat,
+             [&](double x, double y) { return !ground_inside && std::hypot(x - cx, y - cy) < r + 0.02; });
+    for (int i = 0; i < 30000; ++i) {
+      const double a = (-100.0 + 200.0 * b.uni(b.rng)) * M_PI / 180.0 + M_PI, z = 3.0 * b.uni(b.rng);
+      const double rr = r + 0.005 * b.noise(b.rng) / 0.01;
+      b.pts.emplace_back(cx + rr * std::cos(a), cy + rr * std::sin(a), z);
+    }
+    return b;
+  };
+  ElevationReport hollow, open;
+  const GridMap mh = ElevationMapper(defaults()).computeMap(scene(false).cloud(), &hollow);
+  const GridMap mo = ElevationMapper(defaults()).computeMap(scene(true).cloud(), &open);
+  EXPECT_EQ(hollow.stems_fitted, 1u);
+  EXPECT_GE(open.stem_groups, 1u);
+  EXPECT_EQ(open.stems_fitted, 0u);
+  EXPECT_EQ(at(mo, "stem", 2.55, 2.55), 0.0f);
+  EXPECT_NEAR(at(mo, "elevation", 2.55, 2.55), 0.0, 0.05);
+  // Control: without the interior test the open wall is fitted (no band return lies inside
+  // it, so the ground returns are what rejects it).
+  ElevationMapperConfig loose = defaults();
+  loose.stem_fit_max_interior_fraction = 1e9;
+  ElevationReport open_loose;
+  (void)ElevationMapper(loose).computeMap(scene(true).cloud(), &open_loose);
+  EXPECT_EQ(open_loose.stems_fitted, 1u);
+}
