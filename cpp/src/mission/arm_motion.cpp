@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <sstream>
+#include <vector>
+
+#include "sylva/core/pose.hpp"
 
 namespace sylva::mission {
 
@@ -30,28 +33,51 @@ void zeroArm(machine::MachineCommand& cmd) {
 planning::ArmTrajectory retractTrajectory(const machine::HeapKinematics& kin, const planning::ArmPlannerConfig& c,
                                           const machine::MachineState& state) {
   const ArmVector q0 = planning::armVector(state.cabin_yaw_rad, jointsOf(state));
+  // Stage 1: the arm to the planner's retract pose, cabin held.
   ArmVector q1 = q0;
   q1[planning::kArmBoom] = c.retract_boom_rad;
   q1[planning::kArmDipper] = c.retract_dipper_rad;
   q1[planning::kArmTelescope] = c.retract_telescope_m;
   q1[planning::kArmGripperYaw] = 0.0;  // as the planner's retract stage: the gripper faces along the cabin
-  const ArmVector delta = q1 - q0;
-  if (delta.cwiseAbs().maxCoeff() <= c.retract_tolerance) return {};
-  // Initial duration from the planner's average speeds, and from the acceleration limit of
-  // a rest-to-rest cubic (peak |q''| = 6 |dq| / h^2).
-  const double lin = (kin.gripperInCabin(planning::armJointsOf(q1)) - kin.gripperInCabin(planning::armJointsOf(q0))).norm() /
-                     c.linear_speed_mps;
-  const double ang = std::abs(delta[planning::kArmGripperYaw]) / c.angular_speed_radps;
-  const double acc = std::sqrt(6.0 * delta.segment<3>(planning::kArmBoom).cwiseAbs().maxCoeff() / c.arm_accel_max);
-  double h = std::max({lin, ang, acc, 0.5});
+  // Stage 2: the cabin back to face forward (the driving position): the path-planning
+  // footprint holds the retracted arm only ahead of the slewing axis; a cabin left turned
+  // towards the last tree swings the retracted arm 2.45 m out to the side, where it caught
+  // the next trunk at the alley edge (measured: the machine was pushed 1 m off its path).
+  ArmVector q2 = q1;
+  q2[planning::kArmCabin] = q0[planning::kArmCabin] - wrapAngle(q0[planning::kArmCabin]);
+  std::vector<double> times = {0.0};
+  std::vector<ArmVector> knots = {q0};
+  std::vector<planning::ArmStage> stages;
+  const ArmVector d1 = q1 - q0;
+  if (d1.cwiseAbs().maxCoeff() > c.retract_tolerance) {
+    // Initial duration from the planner's average speeds, and from the acceleration limit
+    // of a rest-to-rest cubic (peak |q''| = 6 |dq| / h^2).
+    const double lin = (kin.gripperInCabin(planning::armJointsOf(q1)) - kin.gripperInCabin(planning::armJointsOf(q0))).norm() /
+                       c.linear_speed_mps;
+    const double ang = std::abs(d1[planning::kArmGripperYaw]) / c.angular_speed_radps;
+    const double acc = std::sqrt(6.0 * d1.segment<3>(planning::kArmBoom).cwiseAbs().maxCoeff() / c.arm_accel_max);
+    times.push_back(std::max({lin, ang, acc, 0.5}));
+    knots.push_back(q1);
+    stages.push_back(planning::ArmStage::Retract);
+  }
+  const double turn = std::abs(q2[planning::kArmCabin] - q1[planning::kArmCabin]);
+  if (turn > c.retract_tolerance) {
+    const double h = std::max({turn / c.angular_speed_radps, std::sqrt(6.0 * turn / c.cabin_accel_max_radps2), 0.5});
+    times.push_back(times.back() + h);
+    knots.push_back(q2);
+    stages.push_back(planning::ArmStage::Turn);
+  }
+  if (knots.size() < 2) return {};
   const planning::ArmPlanner limits(kin, c);
+  const std::vector<ArmVector> rest(knots.size(), ArmVector::Zero());
   planning::ArmTrajectory traj;
   for (int iter = 0; iter < 40; ++iter) {
-    traj = planning::ArmTrajectory({0.0, h}, {q0, q1}, {ArmVector::Zero(), ArmVector::Zero()},
-                                   {planning::ArmStage::Retract});
+    traj = planning::ArmTrajectory(times, knots, rest, stages);
     const double ratio = limits.limitRatio(traj, 0.02);
     if (ratio <= 1.0) break;
-    h *= std::min(ratio, 4.0) * 1.01;
+    // Stretch every segment (rest-to-rest cubics: the ratio scales with 1/h).
+    const double f = std::min(ratio, 4.0) * 1.01;
+    for (double& t : times) t *= f;
   }
   return traj;
 }

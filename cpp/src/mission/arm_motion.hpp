@@ -16,10 +16,11 @@
 
 namespace sylva::mission {
 
-/// A single-segment trajectory from the current joints to the planner's retract pose
-/// (cabin held, gripper yaw to 0 as the planner's retract stage does), its duration
-/// stretched until the planner's cylinder, flow, rate and acceleration limits hold. Empty
-/// when the arm is already within `retract_tolerance` of the retract pose.
+/// Rest-to-rest cubic segments from the current joints to the planner's retract pose
+/// (cabin held, gripper yaw to 0 as the planner's retract stage does), then the cabin back
+/// to face forward (the driving position), their durations stretched until the planner's
+/// cylinder, flow, rate and acceleration limits hold. Empty when the arm is already
+/// retracted and the cabin faces forward (within `retract_tolerance`).
 planning::ArmTrajectory retractTrajectory(const machine::HeapKinematics& kinematics,
                                           const planning::ArmPlannerConfig& config, const machine::MachineState& state);
 

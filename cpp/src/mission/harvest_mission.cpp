@@ -81,6 +81,12 @@ perception::LocalMapAssemblerConfig HarvestMissionConfig::defaultLocalMap() {
 planning::BasePlannerConfig HarvestMissionConfig::defaultPlanner() {
   planning::BasePlannerConfig c;
   c.approach.distances_m = {4.0, 4.8, 5.6};
+  // 8 headings (every 45 deg) instead of the paper's example 5: 5 uniform headings over
+  // [-pi, pi) are -180, -108, -36, 36, 108 deg, so in an alley along x only the pose facing
+  // back (-180 deg) fits (a 6.2 x 2.4 m footprint at 36 deg is 4.7 m wide, the alley 4 m):
+  // the machine had to turn round in the alley (measured: a 46 m path with 12 cusps to a
+  // tree 10 m ahead, which the follower could not track). 8 include 0 and 180 deg.
+  c.approach.num_headings = 8;
   return c;
 }
 
@@ -96,7 +102,10 @@ perception::TreeDetectorConfig HarvestMissionConfig::defaultDetector() {
   c.min_cluster_points = 150;        // five VLP-16 revolutions on one stem at 5-7 m
   c.keep_unfitted_clusters = false;  // only stem-confirmed trunks are grasp targets
   c.stem_min_slices = 4;
-  c.max_target_distance_m = 1.5;     // farther than this from the map position: not our tree
+  // Farther than this from the map position: not our tree. The map position is a stand
+  // detection (a few cm) seen through the localization; 1.5 m took a neighbour 1.47 m away
+  // for a tree hidden from the LiDARs (measured) and sent the arm to the wrong trunk.
+  c.max_target_distance_m = 0.75;
   return c;
 }
 

@@ -107,7 +107,10 @@ namespace {
 constexpr double kControlPeriodS = 0.01;  // paper Sec. 4.1: 100 Hz
 /// Last stretch of the dipper and telescope (m) that does not collide with trunks: the
 /// gripper link and the open jaws, which close around the trunk (see the collision groups).
-constexpr double kJawZoneM = 0.7;
+/// The model has no rotator link beside the trunk: the dipper runs straight to the tip above
+/// the grasp point, so at 0.7 m its folded end met a 0.5 m DBH trunk at 4.5 m reach and the
+/// gripper stopped 7 cm short (measured); 1.2 m covers the steepest dipper at grasp height.
+constexpr double kJawZoneM = 1.2;
 const char* kLegNames[kLegCount] = {"lf", "rf", "lr", "rr"};
 
 std::string num(double v) {
