@@ -191,6 +191,7 @@ void bind_planning(py::module_& /*root*/, py::module_& m) {
       .def_readwrite("lattice_cell_m", &BasePlannerConfig::lattice_cell_m)
       .def_readwrite("lattice_headings", &BasePlannerConfig::lattice_headings)
       .def_readwrite("cusp_cost_m", &BasePlannerConfig::cusp_cost_m)
+      .def_readwrite("lattice_heuristic_weight", &BasePlannerConfig::lattice_heuristic_weight)
       .def_readwrite("seed", &BasePlannerConfig::seed)
       .def_readwrite("approach", &BasePlannerConfig::approach)
       .def_readwrite("occupancy", &BasePlannerConfig::occupancy);

@@ -82,6 +82,8 @@ void BasePlannerConfig::validate() const {
   require(std::isfinite(lattice_cell_m) && lattice_cell_m > 0.0, "BasePlannerConfig.lattice_cell_m must be > 0");
   require(lattice_headings >= 8 && lattice_headings <= 720, "BasePlannerConfig.lattice_headings must be in [8, 720]");
   require(std::isfinite(cusp_cost_m) && cusp_cost_m >= 0.0, "BasePlannerConfig.cusp_cost_m must be >= 0");
+  require(std::isfinite(lattice_heuristic_weight) && lattice_heuristic_weight >= 1.0,
+          "BasePlannerConfig.lattice_heuristic_weight must be >= 1");
   require(seed >= 0 && seed <= std::int64_t{0xffffffff}, "BasePlannerConfig.seed must be in [0, 2^32)");
   approach.validate();
   occupancy.validate();
@@ -367,6 +369,7 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
     // One primitive leaves its cell (1.5 cells of arc) and turns about one heading bin.
     hp.step_m = std::max(1.5 * hp.cell_m, 0.5 * checker.resolution());
     hp.switch_cost_m = config_.cusp_cost_m;
+    hp.heuristic_weight = config_.lattice_heuristic_weight;
     const detail::HybridAStarOutcome found = detail::hybridAStar(
         si, checker, path_shape_, rho, start, valid_goals, hp, [&budget_clock, budget]() { return budget_clock.reached(budget); });
     if (!found.found) {

@@ -166,7 +166,8 @@ HybridAStarOutcome hybridAStar(const ob::SpaceInformationPtr& si, const Footprin
   }
   nodes.push_back({start, 0.0, -1, 0, false});
   index_of[key(start)] = 0;
-  open.emplace(h0, 0);
+  const double w = params.heuristic_weight;
+  open.emplace(w * h0, 0);
 
   auto finish = [&](int node, std::size_t goal) {
     std::vector<Pose2> rev;
@@ -241,12 +242,12 @@ HybridAStarOutcome hybridAStar(const ob::SpaceInformationPtr& si, const Footprin
         if (it != index_of.end()) {
           Node& other = nodes[static_cast<std::size_t>(it->second)];
           other = {next, g, ni, dir, false};
-          open.emplace(g + h, it->second);
+          open.emplace(g + w * h, it->second);
         } else {
           const int id = static_cast<int>(nodes.size());
           nodes.push_back({next, g, ni, dir, false});
           index_of.emplace(kk, id);
-          open.emplace(g + h, id);
+          open.emplace(g + w * h, id);
         }
       }
     }

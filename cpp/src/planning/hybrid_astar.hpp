@@ -23,6 +23,7 @@ struct HybridAStarParams {
   double shot_radius_m = 12.0;  ///< try analytic shots at every expansion this close to a goal
   int shot_every = 10;          ///< otherwise at every shot_every-th expansion
   int shot_goals = 3;           ///< nearest goals (Euclidean) tried per analytic shot
+  double heuristic_weight = 1.0;  ///< f = g + w h (weighted A*: w > 1 trades length for speed)
 };
 
 struct HybridAStarOutcome {

@@ -203,7 +203,7 @@ def evaluate_targets(settings, checker, start, targets, model, tag="", details=N
         target_records = {}
         for pname in settings["planners"]:
             recs = []
-            for trial in range(settings["trials"]):
+            for trial in range(settings.get("planner_trials", {}).get(pname, settings["trials"])):
                 cfg = _planner_config(settings, pname, 1 + trial + 100 * ti)
                 plan = planning.BasePlanner(model, cfg).plan_with_checker(checker, start, tree_xy)
                 recs.append(plan)
@@ -222,7 +222,8 @@ def evaluate_targets(settings, checker, start, targets, model, tag="", details=N
         if not solved_any and not no_candidates:
             # The paper's feasibility test: a path within 30 s of planning (here the
             # bidirectional planner, which finds first solutions fastest).
-            cfg = _planner_config(settings, "rrtconnect", 7777 + ti, settings["feasibility_budget_s"])
+            fplanner = settings.get("feasibility_planner", "rrtconnect")
+            cfg = _planner_config(settings, fplanner, 7777 + ti, settings["feasibility_budget_s"])
             feasibility_plan = planning.BasePlanner(model, cfg).plan_with_checker(checker, start, tree_xy)
             is_feasible = feasibility_plan.success()
         feasible.append(is_feasible)
@@ -315,6 +316,11 @@ def planner_stats(recs):
         "d_lb_m": _summary([r.d_lb_m for r in ok]),
         "d_rs_lb_m": _summary([getattr(r, "d_rs_lb_m", float("nan")) for r in ok]),
         "d_final_over_d_lb": _summary([r.d_final_m / r.d_lb_m for r in ok if r.d_lb_m > 0]),
+        # The turning-radius-aware bound: obstacle-free Reeds-Shepp distance to the nearest candidate.
+        "d_final_over_d_rs_lb": _summary([r.d_final_m / r.d_rs_lb_m for r in ok if r.d_rs_lb_m > 0]),
+        # Rows where the start heading forces a turn (d_rs_lb > 1.1 d_lb): the d_final figure there.
+        "turning_d_final_over_d_lb": _summary([r.d_final_m / r.d_lb_m for r in ok
+                                               if r.d_lb_m > 0 and r.d_rs_lb_m > 1.1 * r.d_lb_m]),
         "candidates_feasible": _summary([len(r.approach.poses) for r in recs]),
     }
 
@@ -411,19 +417,21 @@ def markdown_table(result):
             lines.append("#### planner `{}`".format(p))
             lines.append("")
             lines.append("| density | trees | targets | feasible | success | paper | direct | t_approach [ms] | "
-                         "t_init [ms] | t_total [ms] | d_init [m] | d_final [m] | d_lb [m] | d_final/d_lb |")
-            lines.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+                         "t_init [ms] | t_init CPU [ms] | t_plan CPU [ms] | t_total [ms] | d_init [m] | d_final [m] | "
+                         "d_lb [m] | d_final/d_lb | d_final/d_rs_lb |")
+            lines.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
             for r in rows:
                 st = r["planners"][p]
                 sr = "{}/{} = {:.3f}".format(st["successes"], st["attempts"], st["success_rate"]) \
                     if st["attempts"] else "-"
                 paper = "{:.3f}".format(r["paper_success_rate"]) if r["paper_success_rate"] is not None else "-"
                 direct = "{:.2f}".format(st["direct_fraction"]) if st["direct_fraction"] is not None else "-"
-                lines.append("| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |".format(
+                lines.append("| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |".format(
                     r["density"], r["n_trees"], r["n_targets"], r["n_feasible"], sr, paper, direct,
-                    _fmt(st["t_approach_ms"]), _fmt(st["t_init_ms"]), _fmt(st["t_total_ms"]),
+                    _fmt(st["t_approach_ms"]), _fmt(st["t_init_ms"]), _fmt(st.get("t_init_cpu_ms")),
+                    _fmt(st.get("t_plan_cpu_ms")), _fmt(st["t_total_ms"]),
                     _fmt(st["d_init_m"]), _fmt(st["d_final_m"]), _fmt(st["d_lb_m"]),
-                    _fmt(st["d_final_over_d_lb"], spec="{:.3f}")))
+                    _fmt(st["d_final_over_d_lb"], spec="{:.3f}"), _fmt(st.get("d_final_over_d_rs_lb"), spec="{:.3f}")))
             lines.append("")
     fp = result.get("forest_patch")
     if fp:
@@ -439,6 +447,11 @@ def markdown_table(result):
                 p, sr, _fmt(st["t_approach_ms"]), _fmt(st["t_init_ms"]), _fmt(st["t_total_ms"]),
                 _fmt(st["d_init_m"]), _fmt(st["d_final_m"]), _fmt(st["d_lb_m"])))
         lines.append("")
+        if fp.get("failure_causes"):
+            lines.append("Failure causes (attempts on feasible targets): " + "; ".join(
+                "{}: {}".format(p, ", ".join("{} {}".format(k, v) for k, v in c.items()) or "none")
+                for p, c in fp["failure_causes"].items()))
+            lines.append("")
     mission = result.get("mission_10_trees")
     if mission:
         lines.append("### 10-tree mission: operator order vs optimised order")
@@ -585,7 +598,10 @@ def _run(args):
                     "patch_targets": 51, "patch_trials": 10}
     settings.update({"scenarios": ["alley", "unstructured"], "budget_s": args.budget, "size_m": 50.0,
                      "resolution_m": 0.1, "seed": args.seed, "planners": args.planners.split(","),
-                     "forest": args.forest, "direct_connection": not args.no_direct})
+                     "forest": args.forest, "direct_connection": not args.no_direct, "clock": args.clock,
+                     "feasibility_planner": args.feasibility_planner})
+    if args.planner_trials:
+        settings["planner_trials"] = {k: int(v) for k, v in (kv.split("=") for kv in args.planner_trials.split(","))}
     if args.max_targets:
         settings["max_targets"] = args.max_targets
     if args.trials:
@@ -630,7 +646,12 @@ def register(eval_subparsers):
                                    description=__doc__)
     p.add_argument("--json", help="write the figures as JSON (plus .md table and .png plots beside it)")
     p.add_argument("--quick", action="store_true", help="7 densities, 4 targets, 2 trials, 12 patch targets (minutes)")
-    p.add_argument("--planners", default="rrtstar,rrtconnect", help="comma-separated planners to compare")
+    p.add_argument("--planners", default="hybrid_astar,rrtstar", help="comma-separated planners to compare")
+    p.add_argument("--clock", default="cpu", choices=["cpu", "wall"],
+                   help="the budget's clock: planner CPU time (the paper's t_cpu, default) or wall time")
+    p.add_argument("--planner-trials", help="per-planner trial counts, e.g. rrtstar=2 (default: --trials)")
+    p.add_argument("--feasibility-planner", default="rrtconnect",
+                   help="planner of the long feasibility run for targets no attempt solved (paper: 30 s)")
     p.add_argument("--forest", default="sim", choices=["sim", "circles"],
                    help="forest maps from sylva.sim.ForestWorld (default) or numpy circle maps")
     p.add_argument("--budget", type=float, default=5.0, help="planning time budget per attempt (paper: 5 s)")

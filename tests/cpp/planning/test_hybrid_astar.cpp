@@ -75,6 +75,9 @@ TEST(HybridAStar, ConfigValidation) {
   cfg = hybridConfig();
   cfg.cusp_cost_m = -1.0;
   EXPECT_THROW(cfg.validate(), InvalidArgument);
+  cfg = hybridConfig();
+  cfg.lattice_heuristic_weight = 0.5;
+  EXPECT_THROW(cfg.validate(), InvalidArgument);
 }
 
 class ProvenUnreachable : public ::testing::TestWithParam<std::string> {};

@@ -113,6 +113,10 @@ struct BasePlannerConfig {
   /// hybrid_astar: cost of a cusp (change of driving direction) in metres of path; the
   /// returned d_final is the plain length.
   double cusp_cost_m = 2.0;
+  /// hybrid_astar: weight w of the heuristic, f = g + w h (weighted A*: the first path is at
+  /// most about w times the lattice optimum, found with far fewer expansions in dense
+  /// stands; the shortcutting afterwards recovers most of the difference).
+  double lattice_heuristic_weight = 1.5;
   /// Beyond the paper: before planning, a flood fill at the map resolution of the cells the
   /// base can occupy (clearance >= inscribed radius of the path footprint minus the cell
   /// slack, a necessary condition of a free pose) from the start; if no candidate's cell is
@@ -140,6 +144,7 @@ struct BasePlannerConfig {
     v.field("lattice_cell_m", lattice_cell_m);
     v.field("lattice_headings", lattice_headings);
     v.field("cusp_cost_m", cusp_cost_m);
+    v.field("lattice_heuristic_weight", lattice_heuristic_weight);
     v.field("seed", seed);
     v.nested("approach", approach);
     v.nested("occupancy", occupancy);
