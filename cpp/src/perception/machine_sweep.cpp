@@ -2,6 +2,7 @@
 #include "sylva/perception/machine_sweep.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <ctime>
 
@@ -54,6 +55,10 @@ void MachineSweepConfig::validate() const {
   require(slew_stall_rate_radps > 0, "MachineSweepConfig.slew_stall_rate_radps must be > 0");
   require(slew_stall_s >= 0, "MachineSweepConfig.slew_stall_s must be >= 0");
   require(max_phase_s > 0, "MachineSweepConfig.max_phase_s must be > 0");
+  require(std::isfinite(tuck_boom_rad) && std::isfinite(tuck_dipper_rad), "MachineSweepConfig.tuck_boom_rad and tuck_dipper_rad must be finite");
+  require(tuck_gain_per_s > 0, "MachineSweepConfig.tuck_gain_per_s must be > 0");
+  require(tuck_rate_radps > 0, "MachineSweepConfig.tuck_rate_radps must be > 0");
+  require(tuck_tolerance_rad > 0, "MachineSweepConfig.tuck_tolerance_rad must be > 0");
   require(patch_half_size_m > 0, "MachineSweepConfig.patch_half_size_m must be > 0");
   assembler.validate();
   self_filter.validate();
@@ -141,12 +146,29 @@ bool SweepCollector::addScan(const machine::LidarScan& scan) {
   if (t0 < times_.front() - 1e-6) return false;
   assembler_.setSensorExtrinsic(scan.sensor_id, scan.sensor_in_base.isometry());
   SweepScan s;
-  s.points = scan.points;
   s.sensor = scan.sensor_id;
   // Roll and pitch of the state nearest the middle of the revolution (the chassis is still).
   const double tm = 0.5 * (t0 + t1);
   const auto it = std::lower_bound(times_.begin(), times_.end(), tm);
   const auto j = std::min(static_cast<std::size_t>(it - times_.begin()), times_.size() - 1);
+  // The cabin and the arm turn with the cabin LiDARs: filter them per scan in the cabin frame
+  // (the extrinsic is base_T_sensor at cabin yaw 0), with the arm joints of this scan. Filtered
+  // after stitching with the last state only, the arm seen during the sweep stays in the map
+  // as an arc of points at the arm's radius (a tucked, near-vertical dipper looks like a stem).
+  {
+    machine::MachineState cab = states_[j];
+    cab.cabin_yaw_rad = 0.0;
+    std::vector<BodyShape> turning;
+    for (auto& shape : machineBodyShapes(kin_, cab, config_.body))
+      if (shape.name == "cabin" || shape.name == "boom" || shape.name == "dipper" || shape.name == "gripper")
+        turning.push_back(std::move(shape));
+    SelfFilter filter(config_.self_filter);
+    filter.setShapes(turning);
+    SelfFilterResult r = filter.filter(scan.points, scan.sensor_in_base.isometry());
+    scan_filtered_ += r.removed;
+    s.points = std::move(r.cloud);
+  }
+  if (s.points.empty()) return false;
   s.chassis_roll_rad = states_[j].imu.roll_rad;
   s.chassis_pitch_rad = states_[j].imu.pitch_rad;
   s.cabin_yaw_rad = yawAt(t0);
@@ -156,7 +178,10 @@ bool SweepCollector::addScan(const machine::LidarScan& scan) {
   return true;
 }
 
-void SweepCollector::clearScans() { scans_.clear(); }
+void SweepCollector::clearScans() {
+  scans_.clear();
+  scan_filtered_ = 0;
+}
 
 const machine::MachineState& SweepCollector::lastState() const {
   require(!states_.empty(), "SweepCollector: no machine state recorded yet (call addState)");
@@ -181,7 +206,7 @@ PointCloud SweepCollector::localMap(LocalMapReport* report, std::size_t* self_fi
   // The map is gravity-aligned; the shapes are in `base`.
   const Eigen::Isometry3d base_T_local = assembler_.localFromBase(st.imu.roll_rad, st.imu.pitch_rad).inverse();
   SelfFilterResult r = filter.filter(map, base_T_local);
-  if (self_filtered) *self_filtered = r.removed;
+  if (self_filtered) *self_filtered = r.removed + scan_filtered_;
   return std::move(r.cloud);
 }
 
@@ -260,9 +285,10 @@ SweepDetectionResult scanAndDetect(machine::Machine& machine, const machine::Hea
   const double dt = machine.controlPeriodS();
   const int max_cycles = static_cast<int>(std::ceil(config.max_phase_s / std::max(1e-3, dt)));
   double unwrapped = yaw0;
-  auto step = [&](double rate) -> bool {
-    machine::MachineCommand cmd;  // chassis held, zero speed
+  auto step = [&](double rate, const std::array<double, 3>& arm_velocity = {0.0, 0.0, 0.0}) -> bool {
+    machine::MachineCommand cmd;  // chassis held, zero speed, arm held unless tucking
     cmd.cabin_yaw_rate_radps = rate;
+    cmd.arm_velocity = arm_velocity;
     if (machine.command(cmd) == machine::CommandStatus::Rejected) return false;
     if (!machine.advance()) return false;
     st = machine.state();
@@ -274,6 +300,36 @@ SweepDetectionResult scanAndDetect(machine::Machine& machine, const machine::Hea
     for (int c = 0; c < 50 && std::abs(st.cabin_yaw_rate_radps) > 1e-3; ++c)
       if (!step(0.0)) break;
   };
+  // 0. Tuck the arm (docs/detection.md): in the transport pose the dipper sweeps a circle of
+  // ~3.9 m around the slew axis and hits the trunks next to the tree it is to scan.
+  if (config.tuck_arm) {
+    int arm_cycles = 0;
+    const double tuck[3] = {config.tuck_boom_rad, config.tuck_dipper_rad, 0.0};
+    for (;;) {
+      const double q[3] = {st.arm.boom_rad, st.arm.dipper_rad, st.arm.telescope_m};
+      std::array<double, 3> v{0.0, 0.0, 0.0};
+      bool done = true;
+      for (int j = 0; j < 3; ++j) {
+        const double e = tuck[j] - q[j];
+        if (std::abs(e) > config.tuck_tolerance_rad) done = false;
+        v[static_cast<std::size_t>(j)] = std::clamp(config.tuck_gain_per_s * e, -config.tuck_rate_radps, config.tuck_rate_radps);
+      }
+      if (done) break;
+      if (!step(0.0, v)) {
+        fail.sweep_status = SweepStatus::MachineRejected;
+        fail.message = "the machine rejected the arm command or faulted while tucking the arm";
+        return fail;
+      }
+      if (++arm_cycles > max_cycles) {
+        step(0.0);
+        fail.sweep_status = SweepStatus::Timeout;
+        fail.message = "the arm did not reach the tuck pose within max_phase_s (boom " + std::to_string(st.arm.boom_rad) +
+                       " rad, dipper " + std::to_string(st.arm.dipper_rad) + " rad, telescope " +
+                       std::to_string(st.arm.telescope_m) + " m)";
+        return fail;
+      }
+    }
+  }
   // 1. Slew to the sweep start. A P slew on a velocity-servoed cabin stalls where the servo's
   // velocity error balances the gravity torque (a rolled chassis tilts the slew axis), so it
   // may never get within slew_tolerance_rad: a stall within slew_accept_rad is accepted.

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <iterator>
 #include <memory>
@@ -215,6 +216,7 @@ class DriftingCabinMachine : public machine::Machine {
   machine::MachineState state() const override { return state_; }
   machine::CommandStatus command(const machine::MachineCommand& c) noexcept override {
     cmd_ = c.cabin_yaw_rate_radps;
+    arm_cmd_ = c.arm_velocity;
     return machine::CommandStatus::Accepted;
   }
   bool advance() noexcept override {
@@ -228,6 +230,12 @@ class DriftingCabinMachine : public machine::Machine {
     }
     state_.cabin_yaw_rate_radps = rate;
     state_.cabin_yaw_rad = yaw;
+    if (arm_moves_) {
+      state_.arm.boom_rad += arm_cmd_[0] * dt;
+      state_.arm.dipper_rad += arm_cmd_[1] * dt;
+      state_.arm.telescope_m += arm_cmd_[2] * dt;
+    }
+    if (cmd_ != 0.0 && (arm_cmd_[0] != 0.0 || arm_cmd_[1] != 0.0)) turned_while_tucking_ = true;
     state_.time_s += dt;
     yaw_log_.emplace_back(state_.time_s, state_.cabin_yaw_rad);
     return true;
@@ -276,6 +284,13 @@ class DriftingCabinMachine : public machine::Machine {
     const auto it = std::upper_bound(yaw_log_.begin(), yaw_log_.end(), std::make_pair(t, 1e300));
     return it == yaw_log_.begin() ? yaw0_ : std::prev(it)->second;
   }
+
+ public:
+  bool arm_moves_ = true;
+  bool turned_while_tucking_ = false;
+  std::array<double, 3> arm_cmd_{0.0, 0.0, 0.0};
+
+ private:
   double drift_;
   double yaw0_;
   double min_yaw_;
@@ -290,6 +305,7 @@ MachineSweepConfig fastSweep() {
   cfg.sweep_half_angle_rad = 0.2;
   cfg.sweep_rate_radps = 0.3;
   cfg.max_phase_s = 5.0;
+  cfg.tuck_arm = false;  // the cabin tests below; TuckArmBeforeTheSweep tests the tuck
   return cfg;
 }
 
@@ -362,4 +378,32 @@ TEST(MachineSweepConfig, RejectsBadSlewSettings) {
   cfg = MachineSweepConfig{};
   cfg.max_cabin_rate_radps = 0.1;  // below the sweep and slew rates
   EXPECT_THROW(cfg.validate(), InvalidArgument);
+}
+
+TEST(ScanAndDetect, TuckArmBeforeTheSweep) {
+  // From the transport pose (boom 0.6, dipper -2.0 rad) the arm is tucked (boom 1.0, dipper
+  // -2.6 rad) before the cabin turns; the dipper tip comes from ~3.9 m to ~2.4 m of the slew axis.
+  machine::HeapKinematics kin;
+  DriftingCabinMachine m(kin, 0.0, 0.6);
+  MachineSweepConfig cfg = fastSweep();
+  cfg.tuck_arm = true;
+  SweepDetectionResult r = scanAndDetect(m, kin, Eigen::Vector2d(4.5, 0.0), cfg);
+  ASSERT_EQ(r.sweep_status, SweepStatus::Ok) << r.message;
+  const auto s = m.state();
+  EXPECT_NEAR(s.arm.boom_rad, cfg.tuck_boom_rad, cfg.tuck_tolerance_rad);
+  EXPECT_NEAR(s.arm.dipper_rad, cfg.tuck_dipper_rad, cfg.tuck_tolerance_rad);
+  EXPECT_FALSE(m.turned_while_tucking_);  // the cabin waits for the arm
+  const auto& k = kin.config();
+  const double q1 = s.arm.boom_rad, q12 = s.arm.boom_rad + s.arm.dipper_rad;
+  const double tip_x = k.boom_pivot_x_m + k.boom_length_m * std::cos(q1) + k.dipper_length_m * std::cos(q12);
+  EXPECT_LT(tip_x, 2.6);
+  ASSERT_NE(r.targetInMap(), nullptr);
+  // An arm that does not follow: timeout naming the arm, no cabin motion.
+  DriftingCabinMachine stuck(kin, 0.0, 0.6);
+  stuck.arm_moves_ = false;
+  cfg.max_phase_s = 1.0;
+  SweepDetectionResult r2 = scanAndDetect(stuck, kin, Eigen::Vector2d(4.5, 0.0), cfg);
+  EXPECT_EQ(r2.sweep_status, SweepStatus::Timeout);
+  EXPECT_NE(r2.message.find("tuck"), std::string::npos) << r2.message;
+  EXPECT_DOUBLE_EQ(stuck.state().cabin_yaw_rad, 0.6);
 }

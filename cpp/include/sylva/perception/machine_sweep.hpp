@@ -92,6 +92,16 @@ struct MachineSweepConfig {
   /// Stalled: |cabin yaw rate| below slew_stall_rate_radps for slew_stall_s.
   double slew_stall_rate_radps = 0.02;
   double slew_stall_s = 0.5;
+  /// Tuck the arm before the slew: the transport pose (boom 0.6, dipper -2.0 rad) puts the
+  /// dipper on a ~3.9 m circle around the slew axis, where it hits the trunks beside the tree
+  /// being scanned (measured in the simulator, docs/detection.md). Boom up 1.0 rad, dipper
+  /// folded -2.6 rad (inside the M545 limits 1.2 / -2.7), telescope in: tip at ~2.4 m.
+  bool tuck_arm = true;
+  double tuck_boom_rad = 1.0;
+  double tuck_dipper_rad = -2.6;
+  double tuck_gain_per_s = 1.5;   ///< P gain of the arm joints towards the tuck pose
+  double tuck_rate_radps = 0.3;   ///< joint rate limit while tucking (m/s for the telescope)
+  double tuck_tolerance_rad = 0.03;
   /// Give up when a phase takes longer than this (the machine does not follow).
   double max_phase_s = 30.0;
   /// The patch detected around the expected tree (paper Sec. 9.3: 6 x 6 m patches).
@@ -120,6 +130,12 @@ struct MachineSweepConfig {
     v.field("slew_stall_rate_radps", slew_stall_rate_radps);
     v.field("slew_stall_s", slew_stall_s);
     v.field("max_phase_s", max_phase_s);
+    v.field("tuck_arm", tuck_arm);
+    v.field("tuck_boom_rad", tuck_boom_rad);
+    v.field("tuck_dipper_rad", tuck_dipper_rad);
+    v.field("tuck_gain_per_s", tuck_gain_per_s);
+    v.field("tuck_rate_radps", tuck_rate_radps);
+    v.field("tuck_tolerance_rad", tuck_tolerance_rad);
     v.field("patch_half_size_m", patch_half_size_m);
     v.nested("assembler", assembler);
     v.nested("self_filter", self_filter);
@@ -163,6 +179,7 @@ class SweepCollector {
   std::vector<double> yaws_;  ///< unwrapped cabin yaw
   std::vector<machine::MachineState> states_;
   std::vector<SweepScan> scans_;
+  std::size_t scan_filtered_ = 0;  ///< cabin and arm points removed per scan (cabin frame)
 };
 
 enum class SweepStatus { Ok = 0, InvalidState = 1, MachineRejected = 2, Timeout = 3, NoScans = 4 };
