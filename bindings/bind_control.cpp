@@ -189,7 +189,12 @@ void bind_control(py::module_& /*root*/, py::module_& m) {
       .def_readwrite("min_contact_force_n", &ChassisBalancerConfig::min_contact_force_n)
       .def_readwrite("regularization", &ChassisBalancerConfig::regularization)
       .def_readwrite("com_x_m", &ChassisBalancerConfig::com_x_m)
-      .def_readwrite("com_z_m", &ChassisBalancerConfig::com_z_m);
+      .def_readwrite("com_z_m", &ChassisBalancerConfig::com_z_m)
+      .def_readwrite("contact_threshold_n", &ChassisBalancerConfig::contact_threshold_n)
+      .def_readwrite("swing_stiffness_nm_per_rad", &ChassisBalancerConfig::swing_stiffness_nm_per_rad)
+      .def_readwrite("swing_damping_nms_per_rad", &ChassisBalancerConfig::swing_damping_nms_per_rad)
+      .def_readwrite("branch_margin_rad", &ChassisBalancerConfig::branch_margin_rad)
+      .def_readwrite("branch_stiffness_nm_per_rad", &ChassisBalancerConfig::branch_stiffness_nm_per_rad);
   sylva::bindings::addConfigYaml(cbc);
 
   py::class_<BalanceOutput>(m, "BalanceOutput")
@@ -231,7 +236,8 @@ void bind_control(py::module_& /*root*/, py::module_& m) {
       .def_readwrite("record", &PathFollowerConfig::record)
       .def_readwrite("record_every", &PathFollowerConfig::record_every)
       .def_readwrite("balance_chassis", &PathFollowerConfig::balance_chassis)
-      .def_readwrite("balancer", &PathFollowerConfig::balancer);
+      .def_readwrite("balancer", &PathFollowerConfig::balancer)
+      .def_readwrite("balance_stats_after_s", &PathFollowerConfig::balance_stats_after_s);
   sylva::bindings::addConfigYaml(pfc);
 
   py::class_<PurePursuitOutput>(m, "PurePursuitOutput")

@@ -54,6 +54,8 @@ def test_simulate_drive_checks_obstacles_and_reports_balance():
 
 def test_limiting_factor_reads_the_counters():
     t = {"balancer": True, "samples": 100, "force_saturated_cycles": 0, "flexion_stop_cycles": 50,
-         "vertical_leg_cycles": 0, "wrench_shortfall_cycles": 0}
+         "vertical_leg_cycles": 0, "wrench_shortfall_cycles": 0,
+         "flexion_min_rad": [-0.6, -0.6, 0.5, 0.5], "flexion_max_rad": [-0.5, -0.5, 1.15, 0.6]}
     assert "stop" in balance.limiting_factor(t)
+    assert "LR flexion near its stop" in balance.limiting_factor(t)
     assert balance.limiting_factor(dict(t, balancer=False)).startswith("legs held")

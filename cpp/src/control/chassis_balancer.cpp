@@ -26,6 +26,11 @@ void ChassisBalancerConfig::visitFields(FieldVisitor& v) {
   v.field("regularization", regularization);
   v.field("com_x_m", com_x_m);
   v.field("com_z_m", com_z_m);
+  v.field("contact_threshold_n", contact_threshold_n);
+  v.field("swing_stiffness_nm_per_rad", swing_stiffness_nm_per_rad);
+  v.field("swing_damping_nms_per_rad", swing_damping_nms_per_rad);
+  v.field("branch_margin_rad", branch_margin_rad);
+  v.field("branch_stiffness_nm_per_rad", branch_stiffness_nm_per_rad);
 }
 
 void ChassisBalancerConfig::validate() const {
@@ -47,6 +52,12 @@ void ChassisBalancerConfig::validate() const {
   nonneg(min_contact_force_n, "min_contact_force_n");
   require(std::isfinite(regularization) && regularization > 0.0, n + "regularization must be > 0");
   require(std::isfinite(com_x_m) && std::isfinite(com_z_m), n + "com_x_m / com_z_m must be finite");
+  nonneg(contact_threshold_n, "contact_threshold_n");
+  nonneg(swing_stiffness_nm_per_rad, "swing_stiffness_nm_per_rad");
+  nonneg(swing_damping_nms_per_rad, "swing_damping_nms_per_rad");
+  require(std::isfinite(branch_margin_rad) && branch_margin_rad >= 0.0 && branch_margin_rad < 1.0,
+          n + "branch_margin_rad must be in [0, 1)");
+  nonneg(branch_stiffness_nm_per_rad, "branch_stiffness_nm_per_rad");
 }
 
 ChassisBalancer::ChassisBalancer(const machine::HeapKinematics& kinematics, const ChassisBalancerConfig& config)
@@ -56,7 +67,14 @@ ChassisBalancer::ChassisBalancer(const machine::HeapKinematics& kinematics, cons
 
 BalanceOutput ChassisBalancer::distribute(const Eigen::Matrix<double, 6, 1>& w,
                                           const std::array<Eigen::Vector3d, machine::kLegCount>& contacts) const noexcept {
+  return distributeStance(w, contacts, {true, true, true, true});
+}
+
+BalanceOutput ChassisBalancer::distributeStance(const Eigen::Matrix<double, 6, 1>& w,
+                                                const std::array<Eigen::Vector3d, machine::kLegCount>& contacts,
+                                                const std::array<bool, machine::kLegCount>& stance) const noexcept {
   BalanceOutput out;
+  out.stance = stance;
   out.wrench_desired = w;
   const Eigen::Vector3d com(config_.com_x_m, 0.0, config_.com_z_m);
   // A maps the 12 contact forces to the wrench about the CoM.
@@ -77,13 +95,16 @@ BalanceOutput ChassisBalancer::distribute(const Eigen::Matrix<double, 6, 1>& w,
   qp.H = 2.0 * scale * scale * (A.transpose() * S * A + config_.regularization * Eigen::Matrix<double, 12, 12>::Identity());
   qp.g = -2.0 * scale * scale * (A.transpose() * S * w);
   const double mu = config_.friction_coefficient / std::sqrt(2.0);  // inner pyramid of the cone
-  qp.A_in = Eigen::MatrixXd::Zero(5 * machine::kLegCount, 12);
-  qp.b_in = Eigen::VectorXd::Zero(5 * machine::kLegCount);
+  qp.A_in = Eigen::MatrixXd::Zero(6 * machine::kLegCount, 12);
+  qp.b_in = Eigen::VectorXd::Zero(6 * machine::kLegCount);
   for (int i = 0; i < machine::kLegCount; ++i) {
     const int c = 3 * i;
-    const int r = 5 * i;
-    qp.A_in(r, c + 2) = -1.0;  // f_z >= f_min
-    qp.b_in(r) = -config_.min_contact_force_n;
+    const int r = 6 * i;
+    const bool on = stance[static_cast<std::size_t>(i)];
+    qp.A_in(r, c + 2) = -1.0;  // f_z >= f_min (a wheel in the air: f_z >= 0 ...)
+    qp.b_in(r) = on ? -config_.min_contact_force_n : 0.0;
+    qp.A_in(r + 5, c + 2) = 1.0;  // ... and f_z <= 0 (with the cone: no force at all)
+    qp.b_in(r + 5) = on ? 1.0e7 : 0.0;
     qp.A_in(r + 1, c) = 1.0;   // f_x <= mu f_z
     qp.A_in(r + 1, c + 2) = -mu;
     qp.A_in(r + 2, c) = -1.0;  // -f_x <= mu f_z
@@ -101,7 +122,10 @@ BalanceOutput ChassisBalancer::distribute(const Eigen::Matrix<double, 6, 1>& w,
   } else {
     // Fallback: the vertical load shared evenly (always feasible).
     f.setZero();
-    for (int i = 0; i < machine::kLegCount; ++i) f(3 * i + 2) = std::max(config_.min_contact_force_n, w(2) / 4.0);
+    int n_on = 0;
+    for (bool on : stance) n_on += on ? 1 : 0;
+    for (int i = 0; i < machine::kLegCount; ++i)
+      if (stance[static_cast<std::size_t>(i)]) f(3 * i + 2) = std::max(config_.min_contact_force_n, w(2) / std::max(1, n_on));
   }
   out.wrench_achieved = A * f;
   for (int i = 0; i < machine::kLegCount; ++i) {
@@ -145,20 +169,43 @@ BalanceOutput ChassisBalancer::update(const machine::MachineState& state, double
   w(4) = config_.pitch_stiffness_nm_per_rad * e_pitch + config_.attitude_integral_gain * pitch_integral_ -
          config_.pitch_damping_nms_per_rad * omega[1];
   w(5) = 0.0;
-  BalanceOutput out = distribute(w, contacts);
+  std::array<bool, machine::kLegCount> stance{};
+  for (int i = 0; i < machine::kLegCount; ++i) {
+    const auto u = static_cast<std::size_t>(i);
+    stance[u] = !(state.legs[u].contact_force_n < config_.contact_threshold_n);  // NaN counts as contact
+  }
+  BalanceOutput out = distributeStance(w, contacts, stance);
   out.height_m = height;
   for (int i = 0; i < machine::kLegCount; ++i) {
     const auto u = static_cast<std::size_t>(i);
-    const Eigen::Vector3d r = contacts[u] - kin_.hip(static_cast<machine::Leg>(i));
-    const Eigen::Vector3d& f = out.contact_forces_n[u];
-    const double tau = r.x() * f.z() - r.z() * f.x();  // leg statics: tau_act = -(r x f)_y
+    const machine::Leg leg = static_cast<machine::Leg>(i);
+    const double fl = state.legs[u].flexion_rad;
+    const double fdot = (have_last_flexion_ && dt_s > 0.0) ? (fl - last_flexion_[u]) / dt_s : 0.0;
+    last_flexion_[u] = fl;
+    double tau = 0.0;
+    if (stance[u]) {
+      const Eigen::Vector3d r = contacts[u] - kin_.hip(leg);
+      const Eigen::Vector3d& f = out.contact_forces_n[u];
+      tau = r.x() * f.z() - r.z() * f.x();  // leg statics: tau_act = -(r x f)_y
+    } else {
+      // Swing: back towards the neutral flexion (the wheel goes down to find the ground).
+      tau = config_.swing_stiffness_nm_per_rad * (kin_.neutralFlexion(leg) - fl) - config_.swing_damping_nms_per_rad * fdot;
+    }
+    // Branch guard: keep the leg on its side of vertical (see branch_margin_rad).
+    const double f0 = kin_.neutralFlexion(leg);
+    if (f0 < 0.0 && fl > -config_.branch_margin_rad)
+      tau += config_.branch_stiffness_nm_per_rad * (-config_.branch_margin_rad - fl) - config_.swing_damping_nms_per_rad * std::max(0.0, fdot);
+    if (f0 > 0.0 && fl < config_.branch_margin_rad)
+      tau += config_.branch_stiffness_nm_per_rad * (config_.branch_margin_rad - fl) - config_.swing_damping_nms_per_rad * std::min(0.0, fdot);
     out.flexion_force_n[u] = std::clamp(tau / k.flexion_lever_m, -k.flexion_max_force_n, k.flexion_max_force_n);
   }
+  have_last_flexion_ = true;
   return out;
 }
 
 void ChassisBalancer::reset() {
   last_height_ = -1.0;
+  have_last_flexion_ = false;
   roll_integral_ = 0.0;
   pitch_integral_ = 0.0;
 }

@@ -15,6 +15,7 @@ void PathFollowerConfig::visitFields(FieldVisitor& v) {
   v.field("record_every", record_every);
   v.field("balance_chassis", balance_chassis);
   v.nested("balancer", balancer);
+  v.field("balance_stats_after_s", balance_stats_after_s);
 }
 
 void PathFollowerConfig::validate() const {
@@ -23,6 +24,8 @@ void PathFollowerConfig::validate() const {
   require(std::isfinite(timeout_s) && timeout_s > 0.0, "PathFollowerConfig.timeout_s must be > 0");
   require(record_every >= 1, "PathFollowerConfig.record_every must be >= 1");
   balancer.validate();
+  require(std::isfinite(balance_stats_after_s) && balance_stats_after_s >= 0.0,
+          "PathFollowerConfig.balance_stats_after_s must be >= 0");
 }
 
 PathFollower::PathFollower(const machine::HeapKinematics& kinematics, const PathFollowerConfig& config)
@@ -79,7 +82,8 @@ FollowResult PathFollower::follow(machine::Machine& machine, const TrackingPath&
       ++n;
     }
     r.max_error_m = std::max(r.max_error_m, err);
-    monitor.add(s, machine.controlPeriodS(), config_.balance_chassis ? &last_balance_ : nullptr);
+    if (s.time_s - t0 >= config_.balance_stats_after_s)
+      monitor.add(s, machine.controlPeriodS(), config_.balance_chassis ? &last_balance_ : nullptr);
     const double step_len = (pose.translation() - last_pos).norm();
     last_pos = pose.translation();
     if (s.forward_speed_mps >= 0.0)

@@ -24,6 +24,7 @@ from . import emit_result
 
 TARGETS = {"attitude_rms_deg": 2.0, "contact_loss_s": 0.2}
 STUMP = {"x_m": 8.0, "height_m": 0.4, "radius_m": 0.35}
+STATS_AFTER_S = 5.0
 
 
 def _straight(length_m, direction=1, step=0.2):
@@ -60,6 +61,12 @@ def follower_config(balance):
     cfg.balance_chassis = bool(balance)
     cfg.pursuit.max_speed_forward_mps = 0.5  # slow over obstacles, as an operator would
     cfg.timeout_s = 120.0
+    # A lower stance than the 1.65 m neutral one leaves leg travel both ways (up onto the
+    # stump, down on the far side): measured 1.55-1.65 m lose the right front wheel.
+    cfg.balancer.height_ref_m = 1.5
+    # Figures from 5 s on: the machine starts with held legs (15 deg roll on the slope) and
+    # the balancer needs ~3 s to level it; on a site it would be level before driving off.
+    cfg.balance_stats_after_s = STATS_AFTER_S
     return cfg
 
 
@@ -101,6 +108,19 @@ def limiting_factor(t):
     if t["vertical_leg_cycles"] > 0:
         reasons.append("a leg near vertical (no vertical force authority) {:.0%} of cycles".format(
             t["vertical_leg_cycles"] / n))
+    # Leg travel used: a leg within 0.1 rad of a flexion stop (+-1.2 rad) or of the branch
+    # guard near vertical (0.2 rad) had no travel left in that direction.
+    from sylva import control
+
+    stop = 1.2
+    branch = control.ChassisBalancerConfig().branch_margin_rad
+    names = ["LF", "RF", "LR", "RR"]
+    for i, name in enumerate(names):
+        lo, hi = t["flexion_min_rad"][i], t["flexion_max_rad"][i]
+        if lo < -stop + 0.1 or hi > stop - 0.1:
+            reasons.append("{} flexion near its stop ({:.2f}..{:.2f} rad)".format(name, lo, hi))
+        if (i < 2 and hi > -branch - 0.1) or (i >= 2 and lo < branch + 0.1):
+            reasons.append("{} leg near vertical ({:.2f}..{:.2f} rad)".format(name, lo, hi))
     if t["wrench_shortfall_cycles"] > 0:
         reasons.append("contact constraints cut the attitude torque {:.0%} of cycles".format(
             t["wrench_shortfall_cycles"] / n))
@@ -118,6 +138,7 @@ def evaluate(scenarios=("stump", "slope"), jobs=2):
         "machine": "Debian 12, 2 cores (shared)",
         "simulator": "MuJoCo 2.2.2, 2 ms step, 100 Hz control",
         "stump": STUMP,
+        "stats_after_s": STATS_AFTER_S,
         "targets": TARGETS,
         "meets_target": all(t["meets_target"] for t in balanced),
         "trials": trials,

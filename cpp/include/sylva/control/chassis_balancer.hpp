@@ -34,6 +34,20 @@ struct ChassisBalancerConfig {
   double regularization = 1e-4;       ///< alpha: prefers even loads
   double com_x_m = -0.1;             ///< centre of mass in the base frame
   double com_z_m = 1.5;
+  /// Contact state from the legs' load estimate (MachineState::legs[i].contact_force_n,
+  /// from the flexion cylinder pressures on the machine): below this a wheel is in the air,
+  /// gets no share of the wrench and its leg is swung back towards its neutral flexion.
+  /// 0 = off (default): over the 0.4 m stump in the simulator the swing law fought the
+  /// wheel landing (roll 4.6 deg RMS with it at 1000 N vs 0.6 deg without; docs/control.md).
+  double contact_threshold_n = 0.0;
+  double swing_stiffness_nm_per_rad = 1.0e5;
+  double swing_damping_nms_per_rad = 2.0e4;
+  /// Legs keep at least this angle from vertical on their neutral side: at the vertical leg
+  /// the flexion torque carries no vertical load and beyond it the torque-load map flips
+  /// sign (a leg pushed over would push the chassis the wrong way). A stiff joint-space
+  /// spring enforces it.
+  double branch_margin_rad = 0.2;
+  double branch_stiffness_nm_per_rad = 4.0e5;
 
   void visitFields(FieldVisitor& v);
   void validate() const;
@@ -46,6 +60,7 @@ struct BalanceOutput {
   Eigen::Matrix<double, 6, 1> wrench_achieved = Eigen::Matrix<double, 6, 1>::Zero();
   double height_m = 0.0;
   bool solver_ok = false;
+  std::array<bool, machine::kLegCount> stance{true, true, true, true};  ///< wheel on the ground
 };
 
 class ChassisBalancer {
@@ -67,7 +82,12 @@ class ChassisBalancer {
  private:
   machine::HeapKinematics kin_;  // a copy: small, and the caller need not keep theirs alive
   ChassisBalancerConfig config_;
+  BalanceOutput distributeStance(const Eigen::Matrix<double, 6, 1>& wrench,
+                                 const std::array<Eigen::Vector3d, machine::kLegCount>& contacts,
+                                 const std::array<bool, machine::kLegCount>& stance) const noexcept;
   double last_height_ = -1.0;
+  std::array<double, machine::kLegCount> last_flexion_{};
+  bool have_last_flexion_ = false;
   double roll_integral_ = 0.0;
   double pitch_integral_ = 0.0;
 };

@@ -26,6 +26,9 @@ struct PathFollowerConfig {
   /// paper's tracking experiments and the mission drive with held legs).
   bool balance_chassis = false;
   ChassisBalancerConfig balancer;
+  /// FollowResult::balance counts from this machine time after the start on (excludes the
+  /// levelling transient of a machine that starts with held legs on a slope).
+  double balance_stats_after_s = 0.0;
 
   void visitFields(FieldVisitor& v);
   void validate() const;
