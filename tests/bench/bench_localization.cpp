@@ -1,7 +1,10 @@
 // Benchmark of the online localization path (IcpLocalizer::update: deskew, crop, voxel
 // filter, point-to-plane ICP with a fixed iteration cap) on ONE core. Prints JSON.
 //
-//   bench_localization [--scans N] [--fov full|rear] [--seed S]
+//   bench_localization [--scans N] [--fov full|rear] [--seed S] [--verbose 1]
+//
+// --verbose 1 prints one line per scan to stderr (error, its vertical part, attitude
+// error, statuses and the ICP health figures) for diagnosing a bad scan.
 //
 // A 40 x 40 m stand is mapped by a simulated handheld walk; the machine drives along the
 // alley with an Ouster OS-1 64 (64 x 1024, 10 Hz): --fov full keeps the whole revolution
@@ -32,10 +35,12 @@ int main(int argc, char** argv) {
   int scans = 40;
   std::string fov = "full";
   std::int64_t seed = 3;
+  bool verbose = false;
   for (int i = 1; i + 1 < argc; i += 2) {
     if (!std::strcmp(argv[i], "--scans")) scans = std::atoi(argv[i + 1]);
     else if (!std::strcmp(argv[i], "--fov")) fov = argv[i + 1];
     else if (!std::strcmp(argv[i], "--seed")) seed = std::atoll(argv[i + 1]);
+    else if (!std::strcmp(argv[i], "--verbose")) verbose = std::atoi(argv[i + 1]) != 0;
     else {
       std::fprintf(stderr, "unknown option %s\n", argv[i]);
       return 2;
@@ -76,6 +81,19 @@ int main(int argc, char** argv) {
       raw_points += static_cast<double>(d.scans[i].size());
       used_points += r.scan_points_used;
       ok += r.ok() ? 1 : 0;
+      if (verbose) {
+        const Pose3& t = d.ground_truth[i];
+        std::fprintf(stderr,
+                     "scan %zu: %s/%s err %.3f m (dz %+.3f) att %.2f deg, pred err %.3f m, inliers %.3f rmse %.3f "
+                     "t-info %.3f %.3f %.3f r-info %.2f, jump %.3f m, %d it, last step %.4f m, %d pts%s, %.1f ms\n",
+                     i, localizationStatusName(r.status), icpStatusName(r.icp.status), err.back(),
+                     r.pose.translation.z() - t.translation.z(), rotationAngle(r.pose, t) * 180.0 / M_PI,
+                     (r.prediction.translation - t.translation).norm(), r.icp.inlier_ratio, r.icp.rmse_m,
+                     r.icp.translation_eigenvalues(0), r.icp.translation_eigenvalues(1),
+                     r.icp.translation_eigenvalues(2), r.icp.rotation_eigenvalues(0), r.icp.jump_m,
+                     r.icp.iterations, r.icp.last_step_m, r.scan_points_used, r.sweep_estimated ? " (sweep estimated)" : "",
+                     r.time_ms);
+      }
     }
   }
   const auto n = static_cast<double>(ms.size());

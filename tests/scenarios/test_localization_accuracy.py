@@ -1,9 +1,8 @@
 """Scenario: localize a short seeded machine drive (64-beam LiDAR on the machine's back,
 rear ~180 deg view, drifting odometry) in a prior map from a simulated handheld walk and
 check issue #8's accuracy against the simulator's ground truth, every scan accepted.
-The issue's targets (mean <= 0.05 m, max <= 0.20 m) are NOT met yet: the C++ drive test
-measured 0.073 / 0.21 m, mostly vertical error (docs/benchmarks.md), so this
-asserts interim bounds that catch regressions. Kept short (< 30 s on 2 cores); the full
+It asserts the issue's targets (mean <= 0.05 m, max <= 0.20 m); measured 0.018 / 0.066 m
+with the sweep-motion estimate of the IcpLocalizer (0.039 / 0.082 m without it). Kept short (< 30 s on 2 cores); the full
 150-250 m drives are in `sylva eval localization`.
 """
 import numpy as np
@@ -11,8 +10,8 @@ import numpy as np
 import sylva
 from sylva.evaluation.localization import build_map, make_world, run_localizer, simulate_drive
 
-INTERIM_MEAN_M = 0.10
-INTERIM_MAX_M = 0.25
+INTERIM_MEAN_M = 0.05  # the issue targets
+INTERIM_MAX_M = 0.20
 
 
 def test_localization_accuracy_on_a_short_seeded_drive():

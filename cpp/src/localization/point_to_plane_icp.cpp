@@ -207,6 +207,7 @@ IcpResult PointToPlaneIcp::align(const VoxelMap& target, const Eigen::Matrix3Xd&
   Pose3 pose = initial_guess;
   bool converged = false;
   int iterations = 0;
+  double last_step_m = 0.0, last_step_rad = 0.0;
   for (; iterations < config_.max_iterations && !converged;) {
     const Pass p = pass(pose);
     if (p.correspondences < config_.min_correspondences) break;
@@ -218,6 +219,8 @@ IcpResult PointToPlaneIcp::align(const VoxelMap& target, const Eigen::Matrix3Xd&
     const Vector6d delta = -damped.ldlt().solve(p.g);
     if (!delta.allFinite()) break;
     pose = applyIncrement(pose, delta);
+    last_step_m = delta.head<3>().norm();
+    last_step_rad = delta.tail<3>().norm();
     converged = delta.head<3>().norm() < config_.convergence_translation_m &&
                 delta.tail<3>().norm() < config_.convergence_rotation_rad;
   }
@@ -226,6 +229,8 @@ IcpResult PointToPlaneIcp::align(const VoxelMap& target, const Eigen::Matrix3Xd&
   const Pass fin = pass(pose);
   result.pose = pose;
   result.iterations = iterations;
+  result.last_step_m = last_step_m;
+  result.last_step_rad = last_step_rad;
   result.correspondences = fin.correspondences;
   result.hessian = fin.h;
   const auto n_src = static_cast<double>(source.cols());
@@ -272,6 +277,117 @@ IcpResult PointToPlaneIcp::align(const VoxelMap& target, const Eigen::Matrix3Xd&
   else if (h.high_residual) result.status = IcpStatus::HighResidual;
   else if (!h.converged) result.status = IcpStatus::NotConverged;
   else result.status = IcpStatus::Ok;
+  return result;
+}
+
+namespace {
+
+// Pose at normalized sweep time tau between a (tau = 0) and b (tau = 1): linear
+// translation, geodesic rotation R(tau) = exp(tau log(R_b R_a^T)) R_a.
+Pose3 interpolatePose(const Pose3& a, const Pose3& b, double tau) {
+  const Eigen::AngleAxisd rel(b.rotation * a.rotation.conjugate());
+  const Eigen::Quaterniond q(Eigen::AngleAxisd(tau * rel.angle(), rel.axis()));
+  return {a.translation + tau * (b.translation - a.translation), (q * a.rotation).normalized()};
+}
+
+}  // namespace
+
+IcpResult PointToPlaneIcp::alignSweep(const VoxelMap& target, const Eigen::Matrix3Xd& source, const Eigen::VectorXd& tau,
+                                      const Pose3& initial_guess, double motion_sigma_m, double motion_sigma_rad,
+                                      Pose3* end_pose) const {
+  require(tau.size() == source.cols(), "PointToPlaneIcp.alignSweep: tau has " + std::to_string(tau.size()) +
+                                           " entries for " + std::to_string(source.cols()) + " points");
+  require(motion_sigma_m > 0.0 && motion_sigma_rad > 0.0,
+          "PointToPlaneIcp.alignSweep: motion_sigma_m and motion_sigma_rad must be > 0");
+  if (target.empty() || source.cols() == 0) return align(target, source, initial_guess);
+  using Matrix12d = Eigen::Matrix<double, 12, 12>;
+  using Vector12d = Eigen::Matrix<double, 12, 1>;
+  const double max_d2 = config_.max_correspondence_distance_m * config_.max_correspondence_distance_m;
+  const auto& normals = target.normals();
+  const auto& points = target.points();
+  const auto& valid = target.normalValid();
+  const auto& planarity = target.planarity();
+  const auto min_planarity = static_cast<float>(config_.min_planarity);
+  // The prior on the sweep's relative motion, in the point residuals' units (residuals of
+  // nominal size kernel_scale_m): lambda = (c / sigma)^2.
+  const double c2 = config_.kernel_scale_m * config_.kernel_scale_m;
+  const double lambda_t = c2 / (motion_sigma_m * motion_sigma_m);
+  const double lambda_r = c2 / (motion_sigma_rad * motion_sigma_rad);
+
+  Pose3 a = initial_guess, b = initial_guess;
+  for (int it = 0; it < config_.max_iterations; ++it) {
+    Matrix12d h = Matrix12d::Zero();
+    Vector12d g = Vector12d::Zero();
+    double weight_sum = 0.0;
+    int corr = 0;
+    std::size_t j = 0;
+    double d2 = 0.0;
+    // The relative rotation once per iteration; per point only exp(tau * angle * axis).
+    const Eigen::AngleAxisd rel_ab(b.rotation * a.rotation.conjugate());
+    const Eigen::Vector3d dt_ab = b.translation - a.translation;
+    for (Eigen::Index i = 0; i < source.cols(); ++i) {
+      const double t = std::clamp(tau(i), 0.0, 1.0);
+      const Pose3 p(a.translation + t * dt_ab, Eigen::Quaterniond(Eigen::AngleAxisd(t * rel_ab.angle(), rel_ab.axis())) * a.rotation);
+      const Eigen::Vector3d q = p.rotation * source.col(i) + p.translation;
+      if (!target.nearest(q, j, d2) || d2 > max_d2) continue;
+      if (!valid[j] || planarity[j] < min_planarity) continue;
+      const Eigen::Vector3d n = normals.col(static_cast<Eigen::Index>(j));
+      const double r = n.dot(q - points.col(static_cast<Eigen::Index>(j)));
+      const double w = robustWeight(kernel_, r, config_.kernel_scale_m);
+      Vector6d j6;
+      j6.head<3>() = n;
+      j6.tail<3>() = (q - p.translation).cross(n);
+      Vector12d jac;
+      jac.head<6>() = (1.0 - t) * j6;
+      jac.tail<6>() = t * j6;
+      h.selfadjointView<Eigen::Lower>().rankUpdate(jac, w);
+      g += w * r * jac;
+      weight_sum += w;
+      ++corr;
+    }
+    if (corr < config_.min_correspondences) break;
+    h = h.selfadjointView<Eigen::Lower>();
+    // Prior: e = [t_b - t_a; log(R_b R_a^T)] ~ 0, de/d(delta_a) = -I, de/d(delta_b) = I.
+    Vector6d e;
+    e.head<3>() = b.translation - a.translation;
+    const Eigen::AngleAxisd rel(b.rotation * a.rotation.conjugate());
+    e.tail<3>() = rel.angle() * rel.axis();
+    Vector6d lam;
+    lam << Eigen::Vector3d::Constant(lambda_t), Eigen::Vector3d::Constant(lambda_r);
+    for (int k = 0; k < 6; ++k) {
+      h(k, k) += lam(k);
+      h(k + 6, k + 6) += lam(k);
+      h(k, k + 6) -= lam(k);
+      h(k + 6, k) -= lam(k);
+      g(k) -= lam(k) * e(k);
+      g(k + 6) += lam(k) * e(k);
+    }
+    h.diagonal().array() += 1e-4 * std::max(weight_sum, 1.0);
+    const Vector12d delta = -h.ldlt().solve(g);
+    if (!delta.allFinite()) break;
+    a = applyIncrement(a, delta.head<6>());
+    b = applyIncrement(b, delta.tail<6>());
+    if (delta.head<3>().norm() < config_.convergence_translation_m && delta.tail<3>().norm() < config_.convergence_translation_m &&
+        delta.segment<3>(3).norm() < config_.convergence_rotation_rad &&
+        delta.segment<3>(9).norm() < config_.convergence_rotation_rad)
+      break;
+  }
+  // Re-express every point at tau = 0 with the estimated motion and refine (health, covariance).
+  Eigen::Matrix3Xd at_start(3, source.cols());
+  const Pose3 inv_a = a.inverse();
+  for (Eigen::Index i = 0; i < source.cols(); ++i) {
+    const Pose3 p = inv_a * interpolatePose(a, b, std::clamp(tau(i), 0.0, 1.0));
+    at_start.col(i) = p.rotation * source.col(i) + p.translation;
+  }
+  if (end_pose) *end_pose = b;
+  IcpResult result = align(target, at_start, a);
+  // The jump is measured from the caller's guess, not from the sweep estimate.
+  result.jump_m = (result.pose.translation - initial_guess.translation).norm();
+  result.jump_rad = rotationAngle(initial_guess, result.pose);
+  result.health.pose_jump = result.jump_m > config_.max_pose_jump_m || result.jump_rad > config_.max_pose_jump_rad;
+  if (result.health.pose_jump && (result.status == IcpStatus::Ok || result.status == IcpStatus::NotConverged ||
+                                  result.status == IcpStatus::HighResidual))
+    result.status = IcpStatus::PoseJump;
   return result;
 }
 

@@ -160,7 +160,9 @@ def run_localizer(vm, drive, start_pose=None, config=None):
         jump = _pose_errors(r.pose, r.prediction)[0]
         rows.append({"k": k, "status": r.status_name, "icp": r.icp.status_name, "error_m": e, "yaw_error_rad": a,
                      "odometry_error_m": eo, "time_ms": r.time_ms, "points": r.scan_points_used,
-                     "inlier_ratio": r.icp.inlier_ratio, "min_t_info": float(r.icp.translation_eigenvalues[0]),
+                     "inlier_ratio": r.icp.inlier_ratio, "rmse_m": r.icp.rmse_m, "sweep_estimated": r.sweep_estimated,
+                     "dz_m": float(np.asarray(r.pose.translation)[2] - np.asarray(drive["truth"][k].translation)[2]),
+                     "min_t_info": float(r.icp.translation_eigenvalues[0]),
                      "correction_m": jump})
     return rows
 

@@ -37,11 +37,10 @@ TEST(IcpLocalizer, TracksASimulatedDriveWithOdometry) {
     EXPECT_GT(r.covariance(0, 0), 0.0);
   }
   const double mean = sum / static_cast<double>(d.scans.size() - 1);
-  // Issue #8 targets are mean <= 0.05 m, max <= 0.20 m; measured here 0.073 / 0.21 m, the
-  // error being mostly vertical (see docs/bench/localization.md). Interim bounds so that
-  // regressions fail; NOT the target.
-  EXPECT_LT(mean, 0.10);
-  EXPECT_LT(worst, 0.25);
+  // Issue #8 targets: mean <= 0.05 m, max <= 0.20 m. Measured here 0.029 / 0.132 m with the
+  // sweep-motion estimate (0.073 / 0.21 m before it, the error mostly vertical).
+  EXPECT_LT(mean, 0.05);
+  EXPECT_LT(worst, 0.20);
   EXPECT_GT(odo_worst, 0.05);  // the odometry did drift
 }
 
@@ -151,4 +150,63 @@ TEST(IcpLocalizer, BadInput) {
   p << 1, 5, 50, 0, 0, 0, 0, 0, 0;
   EXPECT_EQ(cropRange(p, 2.0, 40.0).cols(), 1);
   EXPECT_EQ(strideSubsample(Eigen::Matrix3Xd::Zero(3, 100), 10).cols(), 10);
+}
+
+// bench_localization accepted a scan 0.54 m off as Ok (docs/bench/localization.md): the
+// simulated machine rocked ~11 deg within one 0.1 s sweep (the sensor 3 m above the axles
+// moved 0.46 m), the odometry only knows poses at scan times, so the deskewed scan was
+// distorted, ICP slid 0.5 m down in z and stopped at the iteration cap, and the old
+// localizer accepted NotConverged results unconditionally. Reproduced here with a rocking
+// sweep; the old behaviour (no sweep estimate, any NotConverged accepted) is checked to be
+// the wrong success, the default must be right or flagged.
+TEST(IcpLocalizer, RockingSweepIsNeverAWrongSuccess) {
+  const auto& stand = loctest::testStand();
+  const auto& d = stand.drive;
+  sim::LidarModel model = sim::LidarModel::ousterOs1_64();
+  model.horizontal_fov_rad = 2.0 * M_PI;
+  const sim::LidarSimulator lidar(model);
+  IcpLocalizerConfig old_cfg;
+  old_cfg.estimate_sweep_motion = false;
+  old_cfg.not_converged_max_step_m = 1e9;
+  old_cfg.not_converged_max_step_rad = 1e9;
+  int old_wrong = 0;
+  for (const std::size_t k : {std::size_t{8}, std::size_t{11}}) {
+    const Pose3& start = d.ground_truth[k];
+    // Pitch 0.2 rad and roll -0.14 rad about the axles (3 m below, 1.2 m ahead of the sensor) within the sweep.
+    const Pose3 sensor_in_base = Pose3::fromRpy({-1.2, 0.0, 3.0}, 0.0, 0.0, 0.0);
+    const Pose3 base = start * sensor_in_base.inverse();
+    const Pose3 end = base * Pose3::fromRpy({0.0, 0.0, 0.0}, -0.14, 0.2, 0.0) * sensor_in_base;
+    sim::ScanOptions opt;
+    opt.start_time_s = d.time_s[k];
+    const sim::LidarScan rocking = lidar.scan(stand.world, start, end, 17, opt);
+    for (int variant = 0; variant < 2; ++variant) {
+      IcpLocalizer loc(stand.map, variant == 0 ? old_cfg : IcpLocalizerConfig());
+      loc.initialize(d.ground_truth[k - 1], d.time_s[k - 1], d.ground_truth[k - 1]);
+      const LocalizationResult r = loc.update(rocking.cloud, d.time_s[k], d.ground_truth[k]);
+      const double e = (r.pose.translation - start.translation).norm();
+      std::printf("rocking scan %zu, %s: %s/%s err %.3f m, inliers %.2f, rmse %.3f, sweep %d\n", k,
+                  variant == 0 ? "old" : "new", localizationStatusName(r.status), icpStatusName(r.icp.status), e,
+                  r.icp.inlier_ratio, r.icp.rmse_m, r.sweep_estimated ? 1 : 0);
+      if (variant == 0) {
+        old_wrong += (r.ok() && e > 0.2) ? 1 : 0;
+      } else {
+        // Never a wrong success; here the sweep estimate recovers the scan.
+        EXPECT_TRUE(r.ok()) << icpStatusName(r.icp.status);
+        EXPECT_TRUE(r.sweep_estimated);
+        if (r.ok()) {
+          EXPECT_LT(e, 0.05) << "scan " << k;
+        }
+      }
+    }
+  }
+  // The reproduction: the old behaviour accepts both rocking scans > 0.2 m off.
+  EXPECT_EQ(old_wrong, 2);
+}
+
+TEST(PointToPlaneIcp, SweepAlignmentRejectsMismatchedTimes) {
+  const auto& stand = loctest::testStand();
+  const PointToPlaneIcp icp;
+  const Eigen::Matrix3Xd pts = Eigen::Matrix3Xd::Zero(3, 5);
+  EXPECT_THROW(icp.alignSweep(*stand.map, pts, Eigen::VectorXd::Zero(4), Pose3(), 0.3, 0.1), InvalidArgument);
+  EXPECT_THROW(icp.alignSweep(*stand.map, pts, Eigen::VectorXd::Zero(5), Pose3(), 0.0, 0.1), InvalidArgument);
 }

@@ -34,8 +34,38 @@ struct IcpLocalizerConfig {
   /// Deskew each scan with the motion between the previous and the predicted pose.
   bool deskew = true;
   /// Accept an ICP result that hit the iteration cap while every health check passed (the
-  /// fixed cap of the online path may stop just before the tolerance is met).
+  /// fixed cap of the online path may stop just before the tolerance is met) ...
   bool accept_not_converged = true;
+  /// ... but only if its last update was below these (10x the convergence tolerances): a
+  /// result still sliding at the cap is not a converged one. bench_localization accepted
+  /// an unconverged scan 0.54 m off before this (docs/bench/localization.md).
+  double not_converged_max_step_m = 0.01;
+  double not_converged_max_step_rad = 0.002;
+  /// Estimate the motion within the sweep from the scan itself when the first registration
+  /// looks distorted: a continuous-time registration (PointToPlaneIcp::alignSweep) with the
+  /// pose at both ends of the sweep, from the scan deskewed by the prior motion. The odometry gives poses only at scan
+  /// times; a machine rocking over a root or a rock turns several degrees within one
+  /// 0.1 s sweep (the simulated drive: up to 11 deg and 0.46 m at the sensor, 3 m above
+  /// the axles), which the inter-scan interpolation cannot know, and the skewed scan then
+  /// converges 0.5 m off in z.
+  bool estimate_sweep_motion = true;
+  /// "Looks distorted": not acceptable, or inlier ratio below this, or inlier RMSE above
+  /// this (m). A well-deskewed scan in the simulated stands has 0.95-1.0 / 0.03-0.06 m.
+  double sweep_check_inlier_ratio = 0.9;
+  double sweep_check_rmse_m = 0.07;
+  /// ... or a result whose tilt (roll/pitch) differs from the prediction's by more than
+  /// this (rad): the prediction's tilt is the odometry's, which an IMU's gravity reference
+  /// keeps within ~0.2 deg between scans, while a skewed scan pulls the fit off by 0.5-2 deg.
+  double sweep_check_tilt_rad = 0.006;
+  /// No sweep estimate when less than this fraction of the scan fits the map: 12 unknowns
+  /// on so little data slide where the rigid fit was right (a 25 m drive looking out of
+  /// the mapped area: 0.27 m off in z at an inlier ratio of 0.45).
+  double sweep_min_inlier_ratio = 0.5;
+  /// 1-sigma prior of the motion within one sweep beyond what the odometry predicted (m,
+  /// rad): loose enough for the simulated rocking (0.46 m / 0.2 rad at the sensor), tight
+  /// enough to keep the 12-unknown problem away from its null spaces.
+  double sweep_motion_sigma_m = 0.3;
+  double sweep_motion_sigma_rad = 0.1;
   /// After this many rejected scans in a row the status is Lost (re-localize).
   int max_consecutive_failures = 5;
   /// Growth of the pose variance per rejected scan (m^2, rad^2) while dead reckoning.
@@ -69,6 +99,8 @@ struct LocalizationResult {
   Pose3 prediction;  ///< the initial guess (last pose + odometry / constant velocity)
   IcpResult icp;
   int scan_points_used = 0;
+  /// The result comes from the scan deskewed with its own estimated sweep motion.
+  bool sweep_estimated = false;
   int consecutive_failures = 0;
   double time_ms = 0.0;  ///< wall time of update() (preprocessing + ICP)
   bool ok() const { return status == LocalizationStatus::Ok; }
@@ -97,7 +129,16 @@ class IcpLocalizer {
   /// Deskew + range crop + voxel filter + cap, as update() does; 3 x N, sensor frame.
   Eigen::Matrix3Xd preprocess(const PointCloud& scan, const SensorMotion& motion, double time_s) const;
 
+  /// Whether the localizer accepts an ICP result (Ok, or NotConverged with a small last
+  /// step when accept_not_converged).
+  bool acceptable(const IcpResult& result) const;
+
  private:
+  // Continuous-time registration of the scan (deskewed by `motion`) from `start`; false if
+  // the scan has no usable time span.
+  bool registerWithSweepMotion(const PointCloud& scan, const SensorMotion& motion, double time_s, const Pose3& start,
+                               IcpResult& result, int& points_used) const;
+
   std::shared_ptr<const VoxelMap> map_;
   IcpLocalizerConfig config_;
   PointToPlaneIcp icp_;

@@ -117,6 +117,10 @@ struct IcpResult {
   IcpHealth health;
   double jump_m = 0.0;     ///< distance of the result from the initial guess
   double jump_rad = 0.0;   ///< rotation angle between the result and the initial guess
+  /// Size of the last Gauss-Newton update (m, rad): tells a result that stopped at the
+  /// iteration cap just short of the tolerance from one still sliding or oscillating.
+  double last_step_m = 0.0;
+  double last_step_rad = 0.0;
   bool ok() const { return status == IcpStatus::Ok; }
 };
 
@@ -131,6 +135,19 @@ class PointToPlaneIcp {
   /// Same for a cloud's stored coordinates; the difference of the cloud's origin and the
   /// map's origin is added so that both are in the map's stored frame.
   IcpResult align(const VoxelMap& target, const PointCloud& source, const Pose3& initial_guess) const;
+
+  /// Continuous-time ("sweep") alignment: every source point i carries its normalized time
+  /// tau_i in [0, 1] within the sweep, and the pose is estimated at both ends of the sweep,
+  /// T(tau) interpolating linearly in translation and geodesically in rotation between the
+  /// start pose and the end pose (12 unknowns, as in CT-ICP). The relative motion over the
+  /// sweep gets a weak prior towards the guess's (zero: the source is taken as deskewed by
+  /// the prior motion already) with 1-sigma motion_sigma_m / motion_sigma_rad. For a sensor
+  /// whose motion within the sweep the deskewing did not know (a machine rocking over a
+  /// root). The points are then re-expressed at tau = 0 and refined by align(), whose
+  /// health checks and covariance the result carries; `end_pose` (optional) gets T(1).
+  IcpResult alignSweep(const VoxelMap& target, const Eigen::Matrix3Xd& source, const Eigen::VectorXd& tau,
+                       const Pose3& initial_guess, double motion_sigma_m, double motion_sigma_rad,
+                       Pose3* end_pose = nullptr) const;
 
  private:
   IcpConfig config_;
