@@ -262,6 +262,15 @@ class FaultDirector:
                 ok = far & (s <= s[-1] - 1.0)
             if ok.any():
                 return xy[int(np.argmax(ok))]
+            # A short path: inside the footprint the machine will occupy at its end, 2.2 m
+            # ahead of the final base pose in the last driving direction (the chassis front
+            # reaches 3.1 m), so the machine runs into it before it arrives.
+            d = xy[-1] - xy[-2]
+            n = float(np.linalg.norm(d))
+            if n > 1e-6:
+                q = xy[-1] + 2.2 * d / n
+                if np.linalg.norm(q - p) >= 4.0:
+                    return q
         t = np.array([target["x"], target["y"]])
         v = t - p
         dist = float(np.linalg.norm(v))

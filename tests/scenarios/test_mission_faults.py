@@ -4,7 +4,7 @@ safely (lost localization), and the log says what happened."""
 import os
 import sys
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from mission_setup import events_of, stand  # noqa: E402
 import numpy as np  # noqa: E402
