@@ -1,0 +1,87 @@
+# HEAP (Menzi Muck M545) kinematic and hydraulic parameters for control and simulation
+# (sylva::machine::HeapKinematicsConfig; the same values are the compiled-in defaults).
+# Frames: base origin on the ground below the cabin slewing axis, x forward, y left, z up.
+# Public M545 figures: ~12 t, four legs (flexion, abduction, steering, driven wheel),
+# cabin turning 360 deg, boom/dipper/telescope arm with ~8 m reach, control at 100 Hz.
+# Masses (total 12 t)
+chassis_mass_kg: 6200
+cabin_mass_kg: 2800
+arm_mass_kg: 1000
+leg_mass_kg: 250
+wheel_mass_kg: 250
+chassis_inertia_kgm2: [3000, 13400, 15400]   # box 5 x 2.2 x 1 m of 6.2 t
+# Legs in LF, RF, LR, RR order: hip joint [x, y, z] in base (wheel base ~4.8 m, track ~1.9 m)
+leg_mount_xyz: [1.6, 0.95, 1.65, 1.6, -0.95, 1.65, -1.8, 0.95, 1.65, -1.8, -0.95, 1.65]
+leg_length_m: 1.3             # hip to wheel centre
+wheel_radius_m: 0.55          # ~1.1 m forestry tyres
+wheel_width_m: 0.5
+front_flexion_neutral_rad: -0.55   # front wheels ahead of the hips
+rear_flexion_neutral_rad: 0.55     # rear wheels behind the hips
+flexion_min_rad: -1.2
+flexion_max_rad: 1.2
+abduction_limit_rad: 0.3      # abduction is not used by the controllers (paper Sec. 7.1)
+steering_limit_rad: 0.6       # ~34 deg all-wheel steering
+steering_rate_radps: 0.4
+max_speed_mps: 1.5
+max_accel_mps2: 0.5
+flexion_lever_m: 0.45         # flexion joint torque = cylinder force * lever
+flexion_max_force_n: 400000
+cabin_yaw_rate_radps: 0.6     # slewing speed (~6 rpm)
+# Arm: reach 0.55 + 3.6 + 2.5 + 1.35 = 8.0 m (paper Sec. 9.2)
+boom_pivot_x_m: 0.55
+boom_pivot_z_m: 2.2
+boom_length_m: 3.6
+dipper_length_m: 2.5
+telescope_max_m: 1.35
+gripper_drop_m: 0.8
+boom_min_rad: -0.9
+boom_max_rad: 1.2
+dipper_min_rad: -2.7
+dipper_max_rad: 0.1
+gripper_yaw_limit_rad: 3.14159
+# Cylinders: l(q) = sqrt(a^2 + b^2 - 2 a b cos(q + offset)); lever_a_m = 0 is linear
+boom_cylinder:
+  lever_a_m: 1
+  lever_b_m: 1.6
+  offset_rad: 1.5
+  bore_m: 0.16
+  rod_m: 0.09
+  stroke_min_m: 0.95
+  stroke_max_m: 2.55
+  max_speed_mps: 0.3
+  max_pressure_pa: 35000000   # 350 bar
+dipper_cylinder:
+  lever_a_m: 0.7
+  lever_b_m: 1.5
+  offset_rad: 2.9
+  bore_m: 0.14
+  rod_m: 0.08
+  stroke_min_m: 0.85
+  stroke_max_m: 2.25
+  max_speed_mps: 0.35
+  max_pressure_pa: 35000000
+telescope_cylinder:
+  lever_a_m: 0
+  lever_b_m: 0
+  offset_rad: 0
+  bore_m: 0.1
+  rod_m: 0.06
+  stroke_min_m: 2
+  stroke_max_m: 3.35
+  max_speed_mps: 0.4
+  max_pressure_pa: 35000000
+pump_flow_max_m3ps: 0.005     # 300 l/min for the arm
+# Valve-controlled actuator models used by the simulator (delay, lag, rate limit)
+steering_actuator:
+  delay_s: 0.04
+  time_constant_s: 0.08
+  max_rate: 0.4
+arm_actuator:
+  delay_s: 0.04
+  time_constant_s: 0.08
+  max_rate: 1
+cabin_actuator:
+  delay_s: 0.05
+  time_constant_s: 0.2
+  max_rate: 0.5
+control_rate_hz: 100          # paper Sec. 4.1
