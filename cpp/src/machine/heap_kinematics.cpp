@@ -31,6 +31,7 @@ HeapKinematicsConfig HeapKinematicsConfig::fromYamlText(const std::string& text,
     geometry.visitFields(v);
     v.section(kMachineFileKinematicsSection, [&config](FieldVisitor& sub) { config.visitFields(sub); });
   });
+  geometry.validate();
   config.validate();
   return config;
 }

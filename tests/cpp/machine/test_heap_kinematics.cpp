@@ -4,6 +4,7 @@
 
 #include "sylva/core/error.hpp"
 #include "sylva/machine/heap_kinematics.hpp"
+#include "sylva/machine/machine_model.hpp"
 #include "sylva/machine/hydraulics.hpp"
 
 using namespace sylva;
@@ -13,8 +14,18 @@ TEST(HeapKinematics, DefaultsAreValidAndMatchTheYamlFile) {
   HeapKinematicsConfig c;
   EXPECT_NO_THROW(c.validate());
   EXPECT_NEAR(c.totalMassKg(), 12000.0, 1e-6);
-  const auto from_file = HeapKinematicsConfig::fromYaml(std::string(SYLVA_SOURCE_DIR) + "/config/machines/heap_kinematics.yaml");
+  // One file describes the machine: heap.yaml's `kinematics:` section holds these fields.
+  const auto from_file = HeapKinematicsConfig::fromYaml(std::string(SYLVA_SOURCE_DIR) + "/config/machines/heap.yaml");
   EXPECT_EQ(from_file.toYaml(), c.toYaml());
+  // A flat file of kinematic keys (the former heap_kinematics.yaml layout) still loads, and
+  // the section wins over a flat key; each loader checks the other's part of the file.
+  EXPECT_DOUBLE_EQ(HeapKinematicsConfig::fromYamlText("wheel_radius_m: 0.6\n").wheel_radius_m, 0.6);
+  EXPECT_DOUBLE_EQ(HeapKinematicsConfig::fromYamlText("wheel_radius_m: 0.6\nkinematics:\n  wheel_radius_m: 0.7\n").wheel_radius_m, 0.7);
+  EXPECT_DOUBLE_EQ(HeapKinematicsConfig::fromYamlText("turning_radius_m: 7\nkinematics:\n  arm_mass_kg: 900\n").arm_mass_kg, 900.0);
+  EXPECT_DOUBLE_EQ(MachineModel::fromYamlText("turning_radius_m: 7\nkinematics:\n  arm_mass_kg: 900\n").turning_radius_m, 7.0);
+  EXPECT_THROW(MachineModel::fromYamlText("kinematics:\n  wheel_radius_m: -1\n"), InvalidArgument);
+  EXPECT_THROW(HeapKinematicsConfig::fromYamlText("turning_radius_m: -1\n"), InvalidArgument);
+  EXPECT_THROW(HeapKinematicsConfig::fromYamlText("kinematics:\n  no_such_key: 1\n"), InvalidArgument);
   // Round trip through YAML keeps every field.
   const auto again = HeapKinematicsConfig::fromYamlText(c.toYaml());
   EXPECT_EQ(again.toYaml(), c.toYaml());
