@@ -56,6 +56,11 @@ def test_new_config_fields_roundtrip_and_validation():
         perception.MachineSweepConfig.from_yaml("slew_accept_rad: 0.001\n")
     with pytest.raises(ValueError, match="max_cabin_rate_radps"):
         perception.MachineSweepConfig.from_yaml("max_cabin_rate_radps: 0.1\n")
+    assert s.tuck_arm is True and s.tuck_boom_rad == pytest.approx(1.0) and s.tuck_dipper_rad == pytest.approx(-2.6)
+    s.tuck_arm = False
+    assert perception.MachineSweepConfig.from_yaml(s.to_yaml()).tuck_arm is False
+    with pytest.raises(ValueError, match="tuck_rate_radps"):
+        perception.MachineSweepConfig.from_yaml("tuck_rate_radps: 0\n")
 
 
 def test_stand_stems_on_tile_borders_reported_once():
