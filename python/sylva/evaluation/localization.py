@@ -304,7 +304,7 @@ def evaluate(quick=False, seed=11, real_dir=None, log=print):
                                "ok_after": sum(1 for r in after if r["status"] == "ok"), "scans_after": len(after)}
             log("localization: crowd {}".format(result["crowd"]))
             # Re-localization from 5 m / 90 deg.
-            result["relocalization"] = relocalization_trials(vm, drive, 20 if quick else 40, seed)
+            result["relocalization"] = relocalization_trials(vm, drive, 60 if quick else 100, seed)
             log("localization: relocalization {}".format(result["relocalization"]))
     result["drives"] = drives
     allm = [d["error_m_mean"] for d in drives]
@@ -364,6 +364,6 @@ def register(eval_subparsers):
     p = eval_subparsers.add_parser("localization", help="map-based localization on simulated drives (+ health, "
                                    "re-localization, real-data registration)", description=__doc__)
     p.add_argument("--json", help="write the figures as JSON")
-    p.add_argument("--quick", action="store_true", help="one 60 m stand, 20 re-localization trials")
+    p.add_argument("--quick", action="store_true", help="one 60 m stand, 60 re-localization trials")
     p.add_argument("--seed", type=int, default=11)
     p.set_defaults(func=_run)

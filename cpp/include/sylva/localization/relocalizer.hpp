@@ -40,9 +40,12 @@ struct RelocalizerConfig {
   double min_range_m = 2.0;
   double max_range_m = 40.0;
   /// Success needs a fine ICP result with status Ok (or NotConverged) and at least this
-  /// inlier ratio. Measured on simulated stands: the right place gives ~1.0, a scan from a
-  /// different stand still ~0.8 (the ground fits almost anywhere), hence 0.9.
-  double min_inlier_ratio = 0.9;
+  /// inlier ratio. Measured on simulated stands: the right place gives ~1.0 for a full
+  /// view but 0.85-0.89 for 5 % of the machine's rear 180 deg scans (the 102 m quick drive),
+  /// a scan from a different stand still ~0.81 (the ground fits almost anywhere). 0.9
+  /// failed 6 of 60 trials at the right place; 0.85 fails 2 of 60 (sylva eval localization
+  /// --quick) and still rejects the other stand (test_relocalizer).
+  double min_inlier_ratio = 0.85;
   /// ... and at least this fraction of the scan matched to map structure (map normals
   /// within 53 deg of horizontal: trunks, logs, rocks, but also foliage). A weak check: a
   /// wrong stand still scored 0.52 against 0.49-0.61 at the right place (crowns match
