@@ -322,7 +322,10 @@ void bind_hardware(py::module_& /*root*/, py::module_& m) {
       .def_readwrite("max_boom_rate_radps", &HeapCanLimits::max_boom_rate_radps)
       .def_readwrite("max_dipper_rate_radps", &HeapCanLimits::max_dipper_rate_radps)
       .def_readwrite("max_telescope_rate_mps", &HeapCanLimits::max_telescope_rate_mps)
-      .def_readwrite("max_gripper_rate_radps", &HeapCanLimits::max_gripper_rate_radps);
+      .def_readwrite("max_gripper_rate_radps", &HeapCanLimits::max_gripper_rate_radps)
+      .def_static("from_kinematics", &HeapCanLimits::fromKinematics, py::arg("kinematics"),
+                  "The limits of a machine description (steering, speed, flexion force, slewing rate, "
+                  "the fastest rate of each arm cylinder), capped to what the DBC signals carry.");
   addConfigYaml(lim);
   py::class_<HeapCanMachineConfig> mcfg(m, "HeapCanMachineConfig");
   mcfg.def(py::init<>())

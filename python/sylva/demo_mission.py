@@ -365,6 +365,8 @@ def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_aft
     if can_log:
         bcfg = hardware.CanBridgeConfig()
         bcfg.record_path = str(can_log)
+        # The bus clamps to what the simulated machine (default kinematics) can do.
+        bcfg.machine.limits = hardware.HeapCanLimits.from_kinematics(machine_mod.HeapKinematicsConfig.heap_default())
         bridge = hardware.CanBridgedMachine(simm, bcfg)
     machine = mission.EstimatingMachine(bridge if bridge is not None else simm)
     cfg = config or mission_config(seed=seed)

@@ -15,6 +15,7 @@
 #include "sylva/core/config.hpp"
 #include "sylva/hardware/can_bus.hpp"
 #include "sylva/hardware/dbc.hpp"
+#include "sylva/machine/heap_kinematics.hpp"
 #include "sylva/machine/machine.hpp"
 
 namespace sylva::hardware {
@@ -32,6 +33,13 @@ struct HeapCanLimits {
   double max_dipper_rate_radps = 0.3;       ///< assumption
   double max_telescope_rate_mps = 0.3;      ///< assumption
   double max_gripper_rate_radps = 1.0;      ///< assumption: rotator
+
+  /// The limits of a machine description, so that the bus clamps to what that machine can
+  /// do: steering, driving speed, flexion force and slewing rate from the kinematics; each
+  /// arm joint's rate is the fastest its cylinder allows anywhere in the joint range
+  /// (rod speed / |dl/dq|), so a planner that respects the exact, configuration-dependent
+  /// limit is never clamped. Every value is capped to what its DBC signal can carry.
+  static HeapCanLimits fromKinematics(const machine::HeapKinematicsConfig& kinematics);
 
   void visitFields(FieldVisitor& v);
   void validate() const;
