@@ -20,10 +20,14 @@ def test_mission_over_the_can_bus_is_recorded(tmp_path):
     # The protocol itself stayed healthy for the whole mission.
     assert c["safe_stops"] == 0 and c["checksum_errors"] == 0 and c["frames_lost"] == 0
     assert c["commands_sent"] > 10000 and c["frames_received"] > 10000
-    # The mission drove, scanned and reached the arm through the bus (what the arm then did is
-    # the mission's business; see docs/benchmarks.md for the outcomes).
+    # The mission drove, scanned and grabbed through the bus, as it does without it.
     tasks = {json.loads(l)["task"] for l in (out / "mission_log.jsonl").read_text().splitlines()}
     assert {"plan_approach", "follow_path", "scan_tree", "grab_tree"} <= tasks
+    assert s["localization"]["status"] == "ok"
+    grabbed = [t for t in s["trees"] if t["status"] == "grabbed"]
+    assert len(grabbed) == 2, [(t["id"], t["status"], t.get("reason")) for t in s["trees"]]
+    # Measured 2026-12-13: 0.052 and 0.003 m from the true axes (the bound is the 0.1 m).
+    assert all(t["grasp_error_m"] < 0.1 for t in grabbed), [t["grasp_error_m"] for t in grabbed]
     # The recording opens in python-can with every frame.
     frames = list(can.LogReader(str(out / "can_bus.log")))
     assert len(frames) == c["frames_recorded"]
