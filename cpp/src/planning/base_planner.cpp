@@ -401,7 +401,13 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
       og::PathSimplifier simplifier(si, pdef->getGoal());
       const double simplify_s = std::min(0.2, 0.1 * budget + 0.02);
       simplifier.simplify(shortcut, budget_clock.until(budget_clock.elapsed() + simplify_s));
-      if (goal->isSatisfied(shortcut.getStates().back()) && shortcut.length() <= path.length()) path = shortcut;
+      // OMPL's B-spline smoothing can leave a motion that touches an obstacle ("may slightly
+      // touch on an invalid region"): keep the shortcut only if every motion is still free.
+      bool valid = goal->isSatisfied(shortcut.getStates().back()) && shortcut.length() <= path.length();
+      for (std::size_t i = 0; valid && i + 1 < shortcut.getStateCount(); ++i) {
+        valid = si->checkMotion(shortcut.getState(static_cast<unsigned int>(i)), shortcut.getState(static_cast<unsigned int>(i + 1)));
+      }
+      if (valid) path = shortcut;
     }
     have_path = true;
   }

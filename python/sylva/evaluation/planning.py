@@ -183,8 +183,10 @@ def _planner_config(settings, name, seed, budget_s=None):
     budget = budget_s if budget_s is not None else settings["budget_s"]
     direct = "true" if settings.get("direct_connection", True) else "false"
     return planning.BasePlannerConfig.from_yaml(
-        "planner: {}\ntime_budget_s: {}\ntime_budget_clock: {}\nseed: {}\ndirect_connection: {}\n".format(
-            name, float(budget), settings.get("clock", "cpu"), int(seed), direct))
+        "planner: {}\ntime_budget_s: {}\ntime_budget_clock: {}\nseed: {}\ndirect_connection: {}\n"
+        "lattice_heuristic_weight: {}\n".format(
+            name, float(budget), settings.get("clock", "cpu"), int(seed), direct,
+            float(settings.get("lattice_heuristic_weight", 1.0))))
 
 
 def evaluate_targets(settings, checker, start, targets, model, tag="", details=None):
@@ -279,6 +281,8 @@ def classify_failures(details, checker, model):
                     cause = "no_surviving_candidate"
                 elif "collision-free path footprint" in r.message:
                     cause = "no_candidate_with_free_path_footprint"
+                elif "dense footprint check" in r.message:
+                    cause = "post_processing_invalid"
                 else:
                     cause = "budget_exhausted"
                 item = {"target": d["target"], "planner": pname, "cause": cause, "message": r.message,

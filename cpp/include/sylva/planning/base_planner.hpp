@@ -116,7 +116,7 @@ struct BasePlannerConfig {
   /// hybrid_astar: weight w of the heuristic, f = g + w h (weighted A*: the first path is at
   /// most about w times the lattice optimum, found with far fewer expansions in dense
   /// stands; the shortcutting afterwards recovers most of the difference).
-  double lattice_heuristic_weight = 1.5;
+  double lattice_heuristic_weight = 1.0;
   /// Beyond the paper: before planning, a flood fill at the map resolution of the cells the
   /// base can occupy (clearance >= inscribed radius of the path footprint minus the cell
   /// slack, a necessary condition of a free pose) from the start; if no candidate's cell is
