@@ -6,7 +6,7 @@ ground RMSE <= 0.05 m where cells hold ground returns, <= 1% of those off by > 0
 All four targets are met and asserted as stated. Session 3 (sparse ground under overhangs,
 branches and bushes; no stem fill from floating chains; no stem circle over ground returns)
 measured a ground RMSE of 0.0064 m
-(seed 3) and 0.0054 m (seed 4), down from 0.084 / 0.058 m (docs/bench/mapping.md), so the RMSE
+(seed 3) and 0.0054 m (seed 4), down from 0.084 / 0.058 m (docs/benchmarks.md, "Session 3"), so the RMSE
 is also held to a regression bound well below the target.
 """
 import pytest

@@ -152,7 +152,7 @@ TEST(IcpLocalizer, BadInput) {
   EXPECT_EQ(strideSubsample(Eigen::Matrix3Xd::Zero(3, 100), 10).cols(), 10);
 }
 
-// bench_localization accepted a scan 0.54 m off as Ok (docs/bench/localization.md): the
+// bench_localization accepted a scan 0.54 m off as Ok (docs/benchmarks.md, session 3): the
 // simulated machine rocked ~11 deg within one 0.1 s sweep (the sensor 3 m above the axles
 // moved 0.46 m), the odometry only knows poses at scan times, so the deskewed scan was
 // distorted, ICP slid 0.5 m down in z and stopped at the iteration cap, and the old

@@ -39,7 +39,7 @@ TEST(MapBuilder, LoopClosuresOnAWalkAndAnAccurateMap) {
   const double ate_odo = absoluteTrajectoryError(builder.odometryPoses(), seq.ground_truth, false);
   const double ate_opt = absoluteTrajectoryError(builder.poses(), seq.ground_truth, false);
   // This coarse sensor (32 x 256) drifts ~0.15 m over 44 m; the loops and gravity priors
-  // must remove a good part of it (the full OS-1 figures are in docs/bench/map_building.md).
+  // must remove a good part of it (the full OS-1 figures are in docs/benchmarks.md).
   EXPECT_LT(ate_opt, 0.1) << "odometry " << ate_odo;
   EXPECT_LT(ate_opt, 0.75 * ate_odo);
   // The map: ground points where the terrain is (world frame, because the first pose is the prior's).
