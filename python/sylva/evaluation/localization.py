@@ -10,13 +10,14 @@ instead of jumping; re-localization from 5 m / 90 deg off must succeed in >= 95 
 trials. Real data: spanner_mls_sparse.las registered against a perturbed copy of itself.
 Targets: mean error <= 0.05 m, max <= 0.20 m, >= 20 Hz on one core.
 """
-import json
 import math
 import os
 import sys
 import time
 
 import numpy as np
+
+from . import emit_result
 
 SENSOR_MOUNT = (-1.2, 0.0, 3.0)  # sensor on the cabin's back, ~3 m up (paper Fig. heap_back)
 MACHINE_FOV_RAD = math.pi        # ~180 deg visible, centred on the rear
@@ -154,12 +155,16 @@ def run_localizer(vm, drive, start_pose=None, config=None):
     lz.initialize(start_pose or drive["truth"][0], drive["time_s"][0], drive["odometry"][0])
     rows = []
     for k in range(1, len(drive["scans"])):
+        # CPU time of this thread: the online path is single-threaded, so this is the
+        # one-core cost, independent of how many other processes share the machine.
+        c0 = time.thread_time()
         r = lz.update(drive["scans"][k], drive["time_s"][k], drive["odometry"][k])
+        cpu_ms = 1000.0 * (time.thread_time() - c0)
         e, a = _pose_errors(r.pose, drive["truth"][k])
         eo, _ = _pose_errors(drive["odometry"][k], drive["truth"][k])
         jump = _pose_errors(r.pose, r.prediction)[0]
         rows.append({"k": k, "status": r.status_name, "icp": r.icp.status_name, "error_m": e, "yaw_error_rad": a,
-                     "odometry_error_m": eo, "time_ms": r.time_ms, "points": r.scan_points_used,
+                     "odometry_error_m": eo, "time_ms": r.time_ms, "cpu_ms": cpu_ms, "points": r.scan_points_used,
                      "inlier_ratio": r.icp.inlier_ratio, "rmse_m": r.icp.rmse_m, "sweep_estimated": r.sweep_estimated,
                      "dz_m": float(np.asarray(r.pose.translation)[2] - np.asarray(drive["truth"][k].translation)[2]),
                      "min_t_info": float(r.icp.translation_eigenvalues[0]),
@@ -171,6 +176,7 @@ def _summary(rows):
     err = np.array([r["error_m"] for r in rows])
     ok = [r for r in rows if r["status"] == "ok"]
     t = np.array([r["time_ms"] for r in rows])
+    c = np.array([r["cpu_ms"] for r in rows])
     return {"scans": len(rows), "ok": len(ok), "flagged": len(rows) - len(ok),
             "error_m_mean": float(err.mean()), "error_m_max": float(err.max()),
             "error_m_p95": float(np.percentile(err, 95)),
@@ -178,6 +184,8 @@ def _summary(rows):
             "odometry_error_m_final": float(rows[-1]["odometry_error_m"]),
             "time_ms_mean": float(t.mean()), "time_ms_p95": float(np.percentile(t, 95)),
             "time_ms_max": float(t.max()), "rate_hz_mean": float(1000.0 / t.mean()),
+            "cpu_ms_mean": float(c.mean()), "cpu_ms_p95": float(np.percentile(c, 95)), "cpu_ms_max": float(c.max()),
+            "rate_hz_one_core": float(1000.0 / c.mean()),
             "scan_points_mean": float(np.mean([r["points"] for r in rows]))}
 
 
@@ -284,8 +292,9 @@ def evaluate(quick=False, seed=11, real_dir=None, log=print):
         rows = run_localizer(vm, drive)
         s = _summary(rows)
         s.update({"stand_m": [sx, sy], "drive_length_m": drive["length_m"], "map_voxels": vm.size, "setup_s": sim_s})
-        log("localization: stand {}x{} drive {:.0f} m: mean {:.3f} m max {:.3f} m, {:.1f} ms/scan".format(
-            sx, sy, drive["length_m"], s["error_m_mean"], s["error_m_max"], s["time_ms_mean"]))
+        log("localization: stand {}x{} drive {:.0f} m: mean {:.3f} m max {:.3f} m, {:.1f} ms/scan wall, "
+            "{:.1f} ms/scan CPU".format(sx, sy, drive["length_m"], s["error_m_mean"], s["error_m_max"],
+                                        s["time_ms_mean"], s["cpu_ms_mean"]))
         drives.append(s)
         if i == 0:
             # Health 1: a crowd of unmapped people-like cylinders for scans 40..55.
@@ -312,6 +321,8 @@ def evaluate(quick=False, seed=11, real_dir=None, log=print):
     result["error_m_max"] = float(max(d["error_m_max"] for d in drives))
     result["time_ms_mean"] = float(np.mean([d["time_ms_mean"] for d in drives]))
     result["rate_hz_mean"] = 1000.0 / result["time_ms_mean"]
+    result["cpu_ms_mean"] = float(np.mean([d["cpu_ms_mean"] for d in drives]))
+    result["rate_hz_one_core"] = 1000.0 / result["cpu_ms_mean"]
 
     # Health 2: a clearing with only ground in view, starting 0.3 m off.
     world = make_world(40.0, 40.0, seed + 50, layout="uniform", density=1e-6, clutter="none")
@@ -340,7 +351,9 @@ def evaluate(quick=False, seed=11, real_dir=None, log=print):
     result["targets"] = {
         "error_m_mean<=0.05": result["error_m_mean"] <= 0.05,
         "error_m_max<=0.20": result["error_m_max"] <= 0.20,
-        "rate_hz>=20": result["rate_hz_mean"] >= 20.0,
+        # CPU time per scan of the single-threaded online path: the one-core rate (the wall
+        # time depends on what else runs on the machine).
+        "rate_hz_one_core>=20": result["rate_hz_one_core"] >= 20.0,
         "relocalization>=0.95": rl["success_rate"] >= 0.95,
         "clearing_flagged": result["clearing"]["flagged"] >= 0.5 * result["clearing"]["scans"]
         and result["clearing"]["max_correction_when_flagged_m"] < 1e-9,
@@ -350,14 +363,40 @@ def evaluate(quick=False, seed=11, real_dir=None, log=print):
     return result
 
 
+def _markdown(result):
+    lines = ["| drive | stand (m) | length (m) | scans ok | error mean / p95 / max (m) | yaw max (deg) | "
+             "CPU ms/scan mean / p95 | one-core Hz | wall ms/scan |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for i, d in enumerate(result["drives"]):
+        lines.append("| {} | {:.0f} x {:.0f} | {:.1f} | {}/{} | {:.3f} / {:.3f} / {:.3f} | {:.2f} | {:.1f} / {:.1f} | {:.0f} | "
+                     "{:.1f} |".format(i + 1, d["stand_m"][0], d["stand_m"][1], d["drive_length_m"], d["ok"], d["scans"],
+                                       d["error_m_mean"], d["error_m_p95"], d["error_m_max"], d["yaw_error_deg_max"],
+                                       d["cpu_ms_mean"], d["cpu_ms_p95"], d["rate_hz_one_core"], d["time_ms_mean"]))
+    rl, cr, cl = result["relocalization"], result["crowd"], result["clearing"]
+    med = rl["error_m_median_success"]
+    after = cr["error_m_max_after"]
+    lines += ["", "re-localization ({:.0f} m / {:.0f} deg): {:.0f}/{} = {:.3f}, statuses {}, median error {} m, "
+              "{:.0f} ms mean".format(rl["offset_m"], rl["yaw_offset_deg"], rl["success_rate"] * rl["trials"], rl["trials"],
+                                     rl["success_rate"], rl["statuses"], "-" if med is None else "{:.3f}".format(med),
+                                     rl["time_ms_mean"]),
+              "crowd: {} of {} scans flagged, max error in the crowd {:.3f} m, after it {} m".format(
+                  cr["flagged_in_crowd"], cr["scans_in_crowd"], cr["error_m_max_in_crowd"],
+                  "-" if after is None else "{:.3f}".format(after)),
+              "clearing: {} of {} scans flagged, max correction when flagged {:.3g} m".format(
+                  cl["flagged"], cl["scans"], cl["max_correction_when_flagged_m"])]
+    rd = result.get("real_data", {})
+    if "translation_error_m" in rd:
+        lines.append("real data ({}): translation error {:.4f} m, rotation error {:.4f} deg, {}".format(
+            rd["file"], rd["translation_error_m"], rd["rotation_error_deg"], rd["status"]))
+    lines += ["", "targets: " + ", ".join("{} {}".format(k, "met" if v else "NOT met") for k, v in result["targets"].items())]
+    return "\n".join(lines) + "\n"
+
+
 def _run(args):
+    t0 = time.perf_counter()
     result = evaluate(quick=args.quick, seed=args.seed, log=lambda m: print(m, file=sys.stderr, flush=True))
-    text = json.dumps(result, indent=2)
-    if args.json:
-        with open(args.json, "w") as f:
-            f.write(text + "\n")
-    print(text)
-    return result
+    result["wall_s"] = time.perf_counter() - t0
+    return emit_result(result, args.json, _markdown(result))
 
 
 def register(eval_subparsers):
