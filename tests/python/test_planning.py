@@ -225,3 +225,30 @@ def test_cpu_budget_hybrid_astar_and_proven_unreachable():
     assert closed.status == planning.PlanStatus.NO_PATH and closed.proven_unreachable
     with pytest.raises(ValueError, match="time_budget_clock"):
         planning.BasePlannerConfig.from_yaml("time_budget_clock: sundial\n")
+
+
+def test_zero_margin_lattice_path_passes_its_dense_check():
+    # Session 3's grid lost this target (alley, density 0.2): hybrid A*'s 4-cusp path to the
+    # only candidate passes within centimetres of trunks; every motion passed the checks at
+    # uniform fractions of each curve, but a pose of the 0.1 m dense path, sampled between
+    # them, touched a trunk ("failed the dense footprint check"). Motions are now checked at
+    # the dense path's own samples, so the dense path consists of checked poses only.
+    from sylva.evaluation.planning import _forest_rng, _grid, make_forest
+
+    rng = _forest_rng({"seed": 2021}, "alley", 0.2)
+    occ, _, start, _ = make_forest("alley", 0.2, rng, size_m=50.0, resolution_m=0.1, source="sim")
+    grid = _grid(occ, 0.1)
+    model = machine.MachineModel.heap_default()
+    cfg = planning.BasePlannerConfig.from_yaml("planner: hybrid_astar\n")
+    plan = planning.BasePlanner(model, cfg).plan(grid, core.Pose2(*start), np.array([20.643506965537693, 20.006558806046908]))
+    assert plan.success(), plan.message
+    assert len(plan.path) >= 3  # the manoeuvre with cusps, not a direct curve
+    # Every dense pose against the obstacle cell centres within the footprint's reach.
+    iy, ix = np.nonzero(occ >= 0.5)
+    cells = np.column_stack([(ix + 0.5) * 0.1, (iy + 0.5) * 0.1])
+    fp = model.path_footprint()
+    radius = max(math.hypot(v[0], v[1]) for v in fp.vertices) + 0.1
+    for row in plan.path_array():
+        poly = fp.transformed(core.Pose2(*row[:3]))
+        near = cells[np.hypot(cells[:, 0] - row[0], cells[:, 1] - row[1]) < radius]
+        assert not any(poly.contains(c) for c in near), row

@@ -24,6 +24,7 @@
 #include "sylva/core/error.hpp"
 #include "sylva/core/logging.hpp"
 #include "hybrid_astar.hpp"
+#include "rs_motion.hpp"
 
 namespace ob = ompl::base;
 namespace og = ompl::geometric;
@@ -95,12 +96,7 @@ Pose2 toPose(const ob::State* s) {
   const auto* st = s->as<ob::SE2StateSpace::StateType>();
   return {st->getX(), st->getY(), st->getYaw()};
 }
-void fromPose(const Pose2& p, ob::State* s) {
-  auto* st = s->as<ob::SE2StateSpace::StateType>();
-  st->setXY(p.x, p.y);
-  // OMPL's SO(2) is [-pi, pi): sylva's wrapAngle gives (-pi, pi], so pi maps to -pi.
-  st->setYaw(p.yaw_rad >= M_PI ? p.yaw_rad - 2.0 * M_PI : p.yaw_rad);
-}
+void fromPose(const Pose2& p, ob::State* s) { detail::setSe2State(p, s); }
 
 /// GoalStates whose distance uses a Euclidean pre-filter: with hundreds of candidates the
 /// Reeds-Shepp distance to every goal on every iteration would dominate RRT*'s time. The
@@ -124,14 +120,6 @@ class CandidateGoals : public ob::GoalStates {
     if (best < 1e-6) return si_->distance(st, states_[best_i]);
     return best;
   }
-};
-
-/// Exposes the protected interpolation along a given Reeds-Shepp path (needed to label
-/// every sample with its driving direction).
-class RsSpace : public ob::ReedsSheppStateSpace {
- public:
-  explicit RsSpace(double rho) : ob::ReedsSheppStateSpace(rho) {}
-  using ob::ReedsSheppStateSpace::interpolate;
 };
 
 /// The planning budget's clock: CPU time of the thread that plans (OMPL's planners used
@@ -300,7 +288,7 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
 
   setOmplSeed(config_.seed);
   const double rho = model_.turning_radius_m;
-  auto space = std::make_shared<RsSpace>(rho);
+  auto space = std::make_shared<detail::RsSpace>(rho);
   ob::RealVectorBounds bounds(2);
   bounds.setLow(0, checker.minCorner().x());
   bounds.setLow(1, checker.minCorner().y());
@@ -311,6 +299,11 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
   si->setStateValidityChecker([this, &checker](const ob::State* s) { return isPoseFree(checker, toPose(s)); });
   const double step = config_.collision_check_step_m > 0.0 ? config_.collision_check_step_m : 0.5 * checker.resolution();
   si->setStateValidityCheckingResolution(std::min(1.0, step / space->getMaximumExtent()));
+  // Motions are checked at the dense path's samples (and `step` between them), so the
+  // returned dense path consists of checked poses only.
+  const double ds = config_.interpolation_step_m;
+  const int subdivision = detail::checkSubdivision(ds, step);
+  si->setMotionValidator(std::make_shared<detail::RsMotionValidator>(si, space, ds, subdivision));
   si->setup();
 
   auto pdef = std::make_shared<ob::ProblemDefinition>(si);
@@ -531,8 +524,8 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
     }
   }
 
-  // Dense interpolation along each Reeds-Shepp edge, split into segments at cusps.
-  const double ds = config_.interpolation_step_m;
+  // Dense interpolation along each Reeds-Shepp edge, split into segments at cusps: the
+  // dense samples of the motion validator (bitwise the poses it checked).
   ob::ScopedState<> tmp(space);
   std::vector<PathSegment> segments;
   auto push = [&segments](int dir, const Pose2& p) {
@@ -546,23 +539,17 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
   };
   const auto& states = path.getStates();
   Pose2 first = toPose(states.front());
+  std::vector<detail::RsSample> samples;
   for (std::size_t i = 0; i + 1 < states.size(); ++i) {
     const ob::ReedsSheppStateSpace::ReedsSheppPath rs = space->reedsShepp(states[i], states[i + 1]);
-    const double total = rs.length();
-    if (total <= 0.0) continue;
-    double done = 0.0;
-    for (int k = 0; k < 5; ++k) {
-      const double lk = rs.length_[k];
-      if (lk == 0.0) continue;
-      const int dir = lk > 0.0 ? 1 : -1;
-      const auto n = std::max(1, static_cast<int>(std::ceil(std::abs(lk) * rho / ds)));
-      if (segments.empty() || segments.back().direction != dir) push(dir, segments.empty() ? first : segments.back().poses.back());
-      for (int j = 1; j <= n; ++j) {
-        const double t = std::min(1.0, (done + std::abs(lk) * j / n) / total);
-        space->interpolate(states[i], rs, t, tmp.get());
-        push(dir, toPose(tmp.get()));
+    detail::sampleReedsShepp(rs, rho, ds, subdivision, samples);
+    for (const detail::RsSample& smp : samples) {
+      if (!smp.dense) continue;
+      if (segments.empty() || segments.back().direction != smp.direction) {
+        push(smp.direction, segments.empty() ? first : segments.back().poses.back());
       }
-      done += std::abs(lk);
+      space->interpolate(states[i], rs, smp.t, tmp.get());
+      push(smp.direction, toPose(tmp.get()));
     }
   }
   if (segments.empty()) {  // start already on a goal

@@ -1,4 +1,5 @@
 #include "hybrid_astar.hpp"
+#include "rs_motion.hpp"
 
 #include <ompl/base/ScopedState.h>
 #include <ompl/base/spaces/SE2StateSpace.h>
@@ -17,12 +18,8 @@ namespace sylva::planning::detail {
 
 namespace {
 
-void setState(const Pose2& p, ob::State* s) {
-  auto* st = s->as<ob::SE2StateSpace::StateType>();
-  st->setXY(p.x, p.y);
-  const double yaw = wrapAngle(p.yaw_rad);
-  st->setYaw(yaw >= M_PI ? yaw - 2.0 * M_PI : yaw);  // OMPL's SO(2) is [-pi, pi)
-}
+// The same conversion as BasePlanner's, so the returned poses give exactly the checked states.
+void setState(const Pose2& p, ob::State* s) { setSe2State(p, s); }
 
 /// Obstacle-aware 2-D cost-to-go (the "holonomic with obstacles" heuristic): 8-connected
 /// Dijkstra from the goal cells over the cells where some base position could carry a free

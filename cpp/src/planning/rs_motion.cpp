@@ -1,0 +1,80 @@
+#include "rs_motion.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace ob = ompl::base;
+
+namespace sylva::planning::detail {
+
+void sampleReedsShepp(const ob::ReedsSheppStateSpace::ReedsSheppPath& rs, double rho, double dense_step_m,
+                      int subdivision, std::vector<RsSample>& out) {
+  out.clear();
+  const double total = rs.length();
+  if (!(total > 0.0)) return;
+  double done = 0.0;
+  for (int k = 0; k < 5; ++k) {
+    const double lk = rs.length_[k];
+    if (lk == 0.0) continue;
+    const int dir = lk > 0.0 ? 1 : -1;
+    const int n = std::max(1, static_cast<int>(std::ceil(std::abs(lk) * rho / dense_step_m)));
+    const int steps = n * subdivision;
+    for (int i = 1; i <= steps; ++i) {
+      const double t = std::min(1.0, (done + std::abs(lk) * static_cast<double>(i) / static_cast<double>(steps)) / total);
+      out.push_back({t, dir, i % subdivision == 0});
+    }
+    done += std::abs(lk);
+  }
+}
+
+int checkSubdivision(double dense_step_m, double check_step_m) {
+  if (!(check_step_m > 0.0) || check_step_m >= dense_step_m) return 1;
+  return static_cast<int>(std::ceil(dense_step_m / check_step_m - 1e-9));
+}
+
+RsMotionValidator::RsMotionValidator(const ob::SpaceInformationPtr& si, std::shared_ptr<RsSpace> space,
+                                     double dense_step_m, int subdivision)
+    : ob::MotionValidator(si), space_(std::move(space)), dense_step_m_(dense_step_m), subdivision_(std::max(1, subdivision)) {}
+
+bool RsMotionValidator::checkMotion(const ob::State* s1, const ob::State* s2) const {
+  std::pair<ob::State*, double> unused(nullptr, 0.0);
+  return checkMotion(s1, s2, unused);
+}
+
+bool RsMotionValidator::checkMotion(const ob::State* s1, const ob::State* s2,
+                                    std::pair<ob::State*, double>& last_valid) const {
+  // The end state first: most rejected motions end in an obstacle.
+  if (!si_->isValid(s2)) {
+    ++invalid_;
+    last_valid.second = 0.0;
+    if (last_valid.first != nullptr) si_->copyState(last_valid.first, s1);
+    return false;
+  }
+  const auto rs = space_->reedsShepp(s1, s2);
+  std::vector<RsSample> samples;
+  sampleReedsShepp(rs, space_->turningRadius(), dense_step_m_, subdivision_, samples);
+  ob::State* tmp = si_->allocState();
+  double last_t = 0.0;
+  bool ok = true;
+  for (const RsSample& s : samples) {
+    space_->interpolate(s1, rs, s.t, tmp);
+    if (!si_->isValid(tmp)) {
+      ok = false;
+      break;
+    }
+    last_t = s.t;
+  }
+  if (!ok) {
+    last_valid.second = last_t;
+    if (last_valid.first != nullptr) {
+      if (last_t > 0.0) space_->interpolate(s1, rs, last_t, last_valid.first);
+      else si_->copyState(last_valid.first, s1);
+    }
+  }
+  si_->freeState(tmp);
+  if (ok) ++valid_;
+  else ++invalid_;
+  return ok;
+}
+
+}  // namespace sylva::planning::detail

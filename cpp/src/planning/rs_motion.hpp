@@ -1,0 +1,79 @@
+#pragma once
+// Internal: sampling of Reeds-Shepp motions shared by the motion validator and the dense
+// path interpolation, so that every pose of a returned path is one that was checked.
+// Not a public header: it speaks OMPL types.
+#include <ompl/base/MotionValidator.h>
+#include <ompl/base/SpaceInformation.h>
+#include <ompl/base/spaces/ReedsSheppStateSpace.h>
+#include <ompl/base/spaces/SE2StateSpace.h>
+
+#include <memory>
+#include <utility>
+#include <vector>
+
+#include "sylva/core/pose.hpp"
+
+namespace sylva::planning::detail {
+
+/// Writes `p` into an SE(2) state. OMPL's SO(2) is [-pi, pi); a yaw already in that range is
+/// kept bitwise (wrapAngle is not idempotent in the last bit), so every planner stage that
+/// converts the same Pose2 gets the same state, and the path's states are the checked ones.
+inline void setSe2State(const Pose2& p, ompl::base::State* s) {
+  auto* st = s->as<ompl::base::SE2StateSpace::StateType>();
+  st->setXY(p.x, p.y);
+  double yaw = p.yaw_rad;
+  if (yaw < -M_PI || yaw >= M_PI) {
+    yaw = wrapAngle(yaw);
+    if (yaw >= M_PI) yaw -= 2.0 * M_PI;
+  }
+  st->setYaw(yaw);
+}
+
+/// Exposes the protected interpolation along a given Reeds-Shepp path (needed to label
+/// every sample with its driving direction and to sample a path computed once).
+class RsSpace : public ompl::base::ReedsSheppStateSpace {
+ public:
+  explicit RsSpace(double rho) : ompl::base::ReedsSheppStateSpace(rho) {}
+  using ompl::base::ReedsSheppStateSpace::interpolate;
+  double turningRadius() const { return rho_; }
+};
+
+/// One sample along a Reeds-Shepp path: fraction t of its length, driving direction of
+/// its segment (+1 / -1), and whether it is a pose of the dense path (every `subdivision`-th).
+struct RsSample {
+  double t = 0.0;
+  int direction = 1;
+  bool dense = false;
+};
+
+/// Samples of `rs` (lengths in turning radii, as OMPL stores them): each non-empty segment
+/// k gets n_k = max(1, ceil(|l_k| rho / dense_step_m)) dense steps, each split into
+/// `subdivision` check steps. The dense samples are computed with the same arithmetic as
+/// the check samples (index i of subdivision * n_k), so their fractions are bitwise equal
+/// and interpolating them gives exactly the checked states.
+void sampleReedsShepp(const ompl::base::ReedsSheppStateSpace::ReedsSheppPath& rs, double rho, double dense_step_m,
+                      int subdivision, std::vector<RsSample>& out);
+
+/// Motion validator over Reeds-Shepp motions that checks the end state and every sample of
+/// sampleReedsShepp (check step = dense_step_m / subdivision). Used by all planners, the
+/// shortcutting and hybrid A*, so the dense interpolation of an accepted path visits only
+/// checked poses (OMPL's DiscreteMotionValidator samples uniform fractions of the whole
+/// curve: a zero-margin path could then fail the dense re-check between two checked poses).
+class RsMotionValidator : public ompl::base::MotionValidator {
+ public:
+  RsMotionValidator(const ompl::base::SpaceInformationPtr& si, std::shared_ptr<RsSpace> space, double dense_step_m,
+                    int subdivision);
+  bool checkMotion(const ompl::base::State* s1, const ompl::base::State* s2) const override;
+  bool checkMotion(const ompl::base::State* s1, const ompl::base::State* s2,
+                   std::pair<ompl::base::State*, double>& last_valid) const override;
+
+ private:
+  std::shared_ptr<RsSpace> space_;
+  double dense_step_m_;
+  int subdivision_;
+};
+
+/// Subdivision of the dense step that makes the check step at most `check_step_m`.
+int checkSubdivision(double dense_step_m, double check_step_m);
+
+}  // namespace sylva::planning::detail
