@@ -135,6 +135,17 @@ void bind_perception(py::module_& /*root*/, py::module_& m) {
                ", arc_coverage=" + std::to_string(c.arc_coverage) + ", score=" + std::to_string(c.score) + ")";
       });
 
+  py::class_<EllipticSection>(m, "EllipticSection", "Elliptic stem cross-section (mean diameter, shape).")
+      .def_readonly("ok", &EllipticSection::ok)
+      .def_readonly("centre", &EllipticSection::centre)
+      .def_readonly("mean_diameter_m", &EllipticSection::mean_diameter_m)
+      .def_readonly("height_m", &EllipticSection::height_m)
+      .def_readonly("ellipticity", &EllipticSection::ellipticity)
+      .def_readonly("major_azimuth_rad", &EllipticSection::major_azimuth_rad)
+      .def_readonly("num_inliers", &EllipticSection::num_inliers)
+      .def_readonly("num_slices", &EllipticSection::num_slices)
+      .def_readonly("rms_residual_m", &EllipticSection::rms_residual_m);
+
   py::class_<StemFit>(m, "StemFit")
       .def_readonly("breast_height", &StemFit::breast_height)
       .def_readonly("grasp_height", &StemFit::grasp_height)
@@ -142,7 +153,10 @@ void bind_perception(py::module_& /*root*/, py::module_& m) {
       .def_readonly("axis_ok", &StemFit::axis_ok)
       .def_readonly("base_xy", &StemFit::base_xy)
       .def_readonly("lean_per_m", &StemFit::lean_per_m)
-      .def_property_readonly("dbh_m", &StemFit::dbh_m);
+      .def_readonly("breast_section", &StemFit::breast_section)
+      .def_readonly("grasp_section", &StemFit::grasp_section)
+      .def_property_readonly("dbh_m", &StemFit::dbh_m)
+      .def_property_readonly("grasp_diameter_m", &StemFit::graspDiameter);
 
   py::class_<StemFitter>(m, "StemFitter", "RANSAC (PCL SACMODEL_CIRCLE2D) + geometric refinement on slices.")
       .def(py::init<const StemFitterConfig&>(), py::arg("config") = StemFitterConfig{})
@@ -170,6 +184,7 @@ void bind_perception(py::module_& /*root*/, py::module_& m) {
       .def_property_readonly("source", [](const TreeDetection& t) { return detectionSourceName(t.source); })
       .def_readonly("dbh_fit", &TreeDetection::dbh_fit)
       .def_readonly("grasp_fit", &TreeDetection::grasp_fit)
+      .def_readonly("dbh_section", &TreeDetection::dbh_section)
       .def("__repr__", [](const TreeDetection& t) {
         return "TreeDetection(x=" + std::to_string(t.position.x()) + ", y=" + std::to_string(t.position.y()) +
                ", dbh_m=" + std::to_string(t.dbh_m) + ", source=" + detectionSourceName(t.source) + ")";

@@ -39,6 +39,29 @@ def test_stem_fitter_fit_stem_axis_and_dbh():
         perception.StemFitter().fit_stem(pts, [0.0, 1.0])
 
 
+def test_elliptic_section_on_a_one_sided_elliptic_stem():
+    # Semi-axes 0.2 (1 +- 0.08), major axis towards the viewer (+x): the near half only. The
+    # circle of that half is ~4 cm too small; the elliptic section gives the mean diameter.
+    rng = np.random.default_rng(4)
+    t = np.linspace(-np.pi / 2, np.pi / 2, 150)
+    z = np.arange(0.3, 3.0, 0.02)
+    tt, zz = np.meshgrid(t, z)
+    x = 0.2 * 1.08 * np.cos(tt) + rng.normal(0, 0.005, tt.shape)
+    y = 0.2 * 0.92 * np.sin(tt)
+    pts = np.c_[x.ravel(), y.ravel(), zz.ravel()]
+    fit = perception.StemFitter().fit_stem(pts, pts[:, 2].tolist(), 0.4, 3.0, 0.2)
+    assert fit.breast_height.diameter_m < 0.38
+    s = fit.breast_section
+    assert s.ok and s.height_m == pytest.approx(1.3) and s.num_slices >= 15
+    assert fit.dbh_m == pytest.approx(s.mean_diameter_m)
+    assert s.mean_diameter_m == pytest.approx(0.40, abs=0.01)
+    assert s.ellipticity == pytest.approx(0.08, abs=0.03) and abs(s.major_azimuth_rad) < 0.2
+    off = perception.StemFitterConfig()
+    off.elliptic_section = False
+    fit2 = perception.StemFitter(off).fit_stem(pts, pts[:, 2].tolist(), 0.4, 3.0, 0.2)
+    assert not fit2.breast_section.ok and fit2.dbh_m == pytest.approx(fit2.breast_height.diameter_m)
+
+
 def test_new_config_fields_roundtrip_and_validation():
     d = perception.TreeDetectorConfig()
     assert d.fit_on_all_points is True and d.stem.ransac_max_points == 1000

@@ -23,6 +23,12 @@ void StemFitterConfig::validate() const {
   require(arc_bins >= 4, "StemFitterConfig.arc_bins must be >= 4");
   require(min_arc_coverage >= 0 && min_arc_coverage <= 1, "StemFitterConfig.min_arc_coverage must be in [0, 1]");
   require(min_inlier_ratio >= 0 && min_inlier_ratio <= 1, "StemFitterConfig.min_inlier_ratio must be in [0, 1]");
+  require(std::isfinite(section_min_height_m) && std::isfinite(section_max_height_m) &&
+              section_max_height_m > section_min_height_m,
+          "StemFitterConfig.section_max_height_m must be > section_min_height_m");
+  require(ellipticity_prior_sd > 0 && std::isfinite(ellipticity_prior_sd),
+          "StemFitterConfig.ellipticity_prior_sd must be > 0");
+  require(max_ellipticity > 0 && max_ellipticity < 1, "StemFitterConfig.max_ellipticity must be in (0, 1)");
 }
 
 StemFitter::StemFitter(const StemFitterConfig& config) : config_(config) { config_.validate(); }
@@ -183,7 +189,124 @@ StemFit StemFitter::fitStem(const PointMatrix& points, const std::vector<double>
     out.base_xy = good.front()->centre;
     out.axis_ok = true;
   }
+  if (config_.elliptic_section && out.breast_height.ok) fitSections(points, heights, out);
   return out;
+}
+
+// Joint Gauss-Newton over contiguous slices k (centre c_k, mean radius r_k) with one shared
+// shape (alpha, beta): residual |p - c_k| - r_k (1 + alpha cos 2 psi + beta sin 2 psi),
+// psi = atan2(p - c_k), plus the ridge prior lambda (alpha^2 + beta^2). Inliers are
+// re-selected every iteration (2 x the band for the first iterations: the circle start can
+// be off by the shape's amplitude, ~r e).
+void StemFitter::fitSections(const PointMatrix& points, const std::vector<double>& heights, StemFit& out) const {
+  const double t = config_.slice_thickness_m;
+  const double bh = config_.breast_height_m;
+  const double lo = std::min(config_.section_min_height_m, bh), hi = std::max(config_.section_max_height_m, bh);
+  const int k_lo = static_cast<int>(std::ceil((lo - bh) / t - 1e-9));
+  const int k_hi = static_cast<int>(std::floor((hi - bh) / t + 1e-9));
+  const int K = k_hi - k_lo + 1;
+  std::vector<std::vector<Eigen::Vector2d>> sl(static_cast<std::size_t>(K));
+  for (std::size_t i = 0; i < heights.size(); ++i) {
+    const int k = static_cast<int>(std::floor((heights[i] - bh) / t + 0.5));  // slice [h_k - t/2, h_k + t/2)
+    if (k < k_lo || k > k_hi) continue;
+    const auto row = static_cast<Eigen::Index>(i);
+    sl[static_cast<std::size_t>(k - k_lo)].emplace_back(points(row, 0), points(row, 1));
+  }
+  const double r0 = out.breast_height.radius_m;
+  std::vector<Eigen::Vector2d> c(static_cast<std::size_t>(K));
+  std::vector<double> r(static_cast<std::size_t>(K), r0);
+  for (int k = 0; k < K; ++k) {
+    const double h = bh + (k + k_lo) * t;
+    c[static_cast<std::size_t>(k)] = out.axis_ok ? Eigen::Vector2d(out.base_xy + out.lean_per_m * h) : out.breast_height.centre;
+  }
+  const int kb = -k_lo;  // breast-height slice
+  const double thr = config_.inlier_threshold_m;
+  const double lambda = std::pow(thr / config_.ellipticity_prior_sd, 2);
+  const int n = 3 * K + 2, ia = 3 * K, ib = 3 * K + 1;
+  double alpha = 0.0, beta = 0.0;
+  std::vector<int> inliers(static_cast<std::size_t>(K), 0);
+  double ss = 0.0;
+  int total = 0;
+  constexpr int kWideIterations = 5, kMaxIterations = 30;
+  for (int it = 0; it < kMaxIterations; ++it) {
+    const double band = it < kWideIterations ? 2.0 * thr : thr;
+    Eigen::MatrixXd A = Eigen::MatrixXd::Zero(n, n);
+    Eigen::VectorXd g = Eigen::VectorXd::Zero(n);
+    ss = 0.0;
+    total = 0;
+    for (int k = 0; k < K; ++k) {
+      const auto ku = static_cast<std::size_t>(k);
+      const int i0 = 3 * k;
+      const double rk = r[ku];
+      int cnt = 0;
+      for (const auto& p : sl[ku]) {
+        const Eigen::Vector2d d = p - c[ku];
+        const double d2 = d.squaredNorm();
+        if (d2 < 1e-18) continue;
+        const double dist = std::sqrt(d2);
+        const double psi = std::atan2(d.y(), d.x());
+        const double c2 = std::cos(2.0 * psi), s2 = std::sin(2.0 * psi);
+        const double f = 1.0 + alpha * c2 + beta * s2;
+        const double res = dist - rk * f;
+        if (std::abs(res) > band) continue;
+        const double q = rk * (-2.0 * alpha * s2 + 2.0 * beta * c2);  // d model / d psi
+        const int idx[5] = {i0, i0 + 1, i0 + 2, ia, ib};
+        const double j[5] = {-d.x() / dist - q * d.y() / d2, -d.y() / dist + q * d.x() / d2, -f, -rk * c2, -rk * s2};
+        for (int a = 0; a < 5; ++a) {
+          g(idx[a]) += j[a] * res;
+          for (int b = 0; b < 5; ++b) A(idx[a], idx[b]) += j[a] * j[b];
+        }
+        ss += res * res;
+        ++cnt;
+      }
+      inliers[ku] = cnt;
+      total += cnt;
+      if (cnt < config_.min_points) {  // too few points: the slice is left out (its parameters frozen)
+        A.block(i0, 0, 3, n).setZero();
+        A.block(0, i0, n, 3).setZero();
+        A.block<3, 3>(i0, i0).setIdentity();
+        g.segment<3>(i0).setZero();
+      }
+    }
+    if (inliers[static_cast<std::size_t>(kb)] < config_.min_points) return;
+    A(ia, ia) += lambda;
+    A(ib, ib) += lambda;
+    g(ia) += lambda * alpha;
+    g(ib) += lambda * beta;
+    const Eigen::VectorXd step = A.ldlt().solve(-g);
+    if (!step.allFinite()) return;
+    for (int k = 0; k < K; ++k) {
+      const auto ku = static_cast<std::size_t>(k);
+      c[ku] += step.segment<2>(3 * k);
+      r[ku] += step(3 * k + 2);
+    }
+    alpha += step(ia);
+    beta += step(ib);
+    if (it >= kWideIterations && step.norm() < 1e-7) break;
+  }
+  const double e = std::hypot(alpha, beta);
+  int used = 0;
+  for (int k = 0; k < K; ++k) used += inliers[static_cast<std::size_t>(k)] >= config_.min_points ? 1 : 0;
+  auto section = [&](int k) {
+    EllipticSection s;
+    const auto ku = static_cast<std::size_t>(k);
+    s.centre = c[ku];
+    s.mean_diameter_m = 2.0 * r[ku];
+    s.height_m = bh + (k + k_lo) * t;
+    s.ellipticity = e;
+    s.major_azimuth_rad = 0.5 * std::atan2(beta, alpha);
+    s.num_inliers = inliers[ku];
+    s.num_slices = used;
+    s.rms_residual_m = total > 0 ? std::sqrt(ss / total) : std::numeric_limits<double>::quiet_NaN();
+    s.ok = s.centre.allFinite() && std::isfinite(r[ku]) && r[ku] >= config_.min_radius_m && r[ku] <= config_.max_radius_m &&
+           e <= config_.max_ellipticity && s.num_inliers >= config_.min_points;
+    return s;
+  };
+  out.breast_section = section(kb);
+  // The grasp height is on the lattice when (breast - grasp) is a multiple of the thickness.
+  const double kg = (config_.grasp_height_m - bh) / t;
+  const int kgi = static_cast<int>(std::lround(kg));
+  if (std::abs(kg - kgi) < 1e-6 && kgi >= k_lo && kgi <= k_hi && out.grasp_height.ok) out.grasp_section = section(kgi - k_lo);
 }
 
 }  // namespace sylva::perception

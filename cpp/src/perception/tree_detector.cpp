@@ -321,11 +321,12 @@ DetectionResult TreeDetector::detectPoints(const PointMatrix& input, const Groun
     StemFit fit = fitter_.fitStem(sp, sh, cfg.stem_min_height_m, cfg.stem_max_height_m, cfg.stem_slice_spacing_m);
     det.dbh_fit = fit.breast_height;
     det.grasp_fit = fit.grasp_height;
+    det.dbh_section = fit.breast_section;
     if (fit.breast_height.ok) {
-      det.dbh_m = fit.breast_height.diameter_m;
-      det.breast_height_xy = fit.breast_height.centre;
+      det.dbh_m = fit.dbh_m();
+      det.breast_height_xy = fit.breastHeightCentre();
     }
-    if (fit.grasp_height.ok) det.grasp_diameter_m = fit.grasp_height.diameter_m;
+    if (fit.grasp_height.ok) det.grasp_diameter_m = fit.graspDiameter();
     return fit;
   };
 

@@ -96,6 +96,80 @@ TEST(StemFitter, FitStemGivesAxisAndBreastHeight) {
   EXPECT_THROW(f.fitStem(p, wrong), InvalidArgument);
 }
 
+namespace {
+// An elliptic stem (semi-axes r(1 +- e), major axis at azimuth phi) seen from a viewer at
+// `view_m` along +x, as a scanner sees it: only the side facing the viewer, range noise along
+// the ray. Points every 2 cm in height from 0.3 to 3 m.
+PointMatrix ellipticStemView(double r, double e, double phi, double view_m, double noise, unsigned seed,
+                             std::vector<double>& heights, bool all_round = false) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> g(0, noise);
+  const Eigen::Vector2d viewer(view_m, 0.0);
+  const Eigen::Vector2d u(std::cos(phi), std::sin(phi)), v(-std::sin(phi), std::cos(phi));
+  std::vector<Eigen::RowVector3d> rows;
+  heights.clear();
+  for (double z = 0.3; z < 3.0; z += 0.02)
+    for (int k = 0; k < 400; ++k) {
+      const double t = 2.0 * 3.14159265358979323846 * k / 400.0;
+      const Eigen::Vector2d q = r * (1 + e) * std::cos(t) * u + r * (1 - e) * std::sin(t) * v;
+      // Outward normal of the ellipse at q.
+      const Eigen::Vector2d nrm = (std::cos(t) / (1 + e) * u + std::sin(t) / (1 - e) * v).normalized();
+      const Eigen::Vector2d ray = (q - viewer).normalized();
+      if (!all_round && nrm.dot(ray) >= 0) continue;  // faces away from the viewer
+      const Eigen::Vector2d p = q + g(rng) * ray;
+      rows.emplace_back(p.x(), p.y(), z);
+      heights.push_back(z);
+    }
+  PointMatrix m(static_cast<Eigen::Index>(rows.size()), 3);
+  for (std::size_t i = 0; i < rows.size(); ++i) m.row(static_cast<Eigen::Index>(i)) = rows[i];
+  return m;
+}
+}  // namespace
+
+TEST(StemFitter, EllipticSectionRemovesTheOneSidedEllipseError) {
+  // D = 0.4 m, e = 0.08: the circle of the visible half is off by up to ~1.4 D e = 4.6 cm
+  // depending on the major axis direction; the shared elliptic section recovers the mean diameter.
+  StemFitter f;
+  double worst_circle = 0.0, worst_section = 0.0;
+  for (int k = 0; k < 8; ++k) {
+    const double phi = k * 3.14159265358979323846 / 8.0;
+    std::vector<double> h;
+    const PointMatrix p = ellipticStemView(0.2, 0.08, phi, 4.0, 0.01, 10 + static_cast<unsigned>(k), h);
+    const StemFit s = f.fitStem(p, h);
+    ASSERT_TRUE(s.breast_height.ok) << k;
+    ASSERT_TRUE(s.breast_section.ok) << k;
+    worst_circle = std::max(worst_circle, std::abs(s.breast_height.diameter_m - 0.4));
+    worst_section = std::max(worst_section, std::abs(s.dbh_m() - 0.4));
+    EXPECT_NEAR(s.breast_section.ellipticity, 0.08, 0.03) << k;
+    EXPECT_NEAR(s.breast_section.height_m, 1.3, 1e-9);
+    EXPECT_GE(s.breast_section.num_slices, 15) << k;
+    EXPECT_TRUE(s.grasp_section.ok) << k;
+    EXPECT_NEAR(s.graspDiameter(), 0.4, 0.02) << k;
+  }
+  // Measured: circle errors -4.3 ... +5.1 cm over the 8 directions, section errors within
+  // +-1.2 cm (e = 0.08 is the top of the prior's range: the prior shrinks it a little).
+  EXPECT_GT(worst_circle, 0.03);  // the condition the section fit is for
+  EXPECT_LT(worst_section, 0.015);
+  EXPECT_LT(worst_section, worst_circle / 3.0);
+}
+
+TEST(StemFitter, EllipticSectionOnARoundStemSeenAllRound) {
+  StemFitter f;
+  std::vector<double> h;
+  const PointMatrix p = ellipticStemView(0.15, 0.0, 0.0, 4.0, 0.005, 3, h, true);
+  const StemFit s = f.fitStem(p, h);
+  ASSERT_TRUE(s.breast_section.ok);
+  EXPECT_LT(s.breast_section.ellipticity, 0.01);
+  EXPECT_NEAR(s.dbh_m(), 0.3, 0.003);
+  EXPECT_NEAR(s.dbh_m(), s.breast_height.diameter_m, 0.003);
+  // Disabled: the circle is the DBH.
+  StemFitterConfig c;
+  c.elliptic_section = false;
+  const StemFit t = StemFitter(c).fitStem(p, h);
+  EXPECT_FALSE(t.breast_section.ok);
+  EXPECT_DOUBLE_EQ(t.dbh_m(), t.breast_height.diameter_m);
+}
+
 TEST(StemFitter, ConfigValidation) {
   StemFitterConfig c;
   c.max_radius_m = 0.01;
@@ -103,6 +177,10 @@ TEST(StemFitter, ConfigValidation) {
   StemFitterConfig d;
   EXPECT_NO_THROW(configFromYaml<StemFitterConfig>(configToYaml(d)));
   EXPECT_THROW(configFromYaml<StemFitterConfig>("slice_thickness_m: -1\n"), InvalidArgument);
+  EXPECT_THROW(configFromYaml<StemFitterConfig>("ellipticity_prior_sd: 0\n"), InvalidArgument);
+  EXPECT_THROW(configFromYaml<StemFitterConfig>("section_min_height_m: 2.0\nsection_max_height_m: 1.0\n"),
+               InvalidArgument);
+  EXPECT_THROW(configFromYaml<StemFitterConfig>("max_ellipticity: 1.5\n"), InvalidArgument);
   StemFitter f;
   EXPECT_THROW(f.fitCircle(Eigen::MatrixXd(3, 1)), InvalidArgument);
 }

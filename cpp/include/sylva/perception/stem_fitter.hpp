@@ -42,6 +42,22 @@ struct StemFitterConfig {
   double min_arc_coverage = 0.2;
   /// A fit with fewer inliers than this fraction of the slice's points is not ok.
   double min_inlier_ratio = 0.3;
+  /// Elliptic cross-section for the breast- and grasp-height diameters (docs/detection.md):
+  /// contiguous slices of `slice_thickness_m` in [section_min_height_m, section_max_height_m]
+  /// (on a lattice through breast height) share one second-harmonic shape
+  /// rho(psi) = r_k (1 + alpha cos 2 psi + beta sin 2 psi), each slice with its own centre and
+  /// mean radius r_k. A circle fitted to one side of an elliptic stem (machine sweeps see ~170
+  /// degrees) is off by about 1.4 D e cos 2(view - major axis); the shared shape removes that.
+  bool elliptic_section = true;
+  double section_min_height_m = 0.6;  ///< above the butt flare and the litter
+  double section_max_height_m = 2.4;  ///< below most low branches and the machine-scan crowns
+  /// Prior sd of alpha and beta (ridge penalty (inlier_threshold_m / sd)^2): stem sections are
+  /// rarely more than ~8 % out of round (e = 0.08: a major/minor diameter ratio of 1.17), so
+  /// the amplitude is small; on a half arc the shape trades off against the centre and radius
+  /// and needs the prior to stay well conditioned (replay: 0.03 best of 0.01-0.05).
+  double ellipticity_prior_sd = 0.03;
+  /// A section fit with e = hypot(alpha, beta) above this is not ok (the circle is kept).
+  double max_ellipticity = 0.3;
 
   void visitFields(FieldVisitor& v) {
     v.field("slice_thickness_m", slice_thickness_m);
@@ -57,6 +73,11 @@ struct StemFitterConfig {
     v.field("refine", refine);
     v.field("min_arc_coverage", min_arc_coverage);
     v.field("min_inlier_ratio", min_inlier_ratio);
+    v.field("elliptic_section", elliptic_section);
+    v.field("section_min_height_m", section_min_height_m);
+    v.field("section_max_height_m", section_max_height_m);
+    v.field("ellipticity_prior_sd", ellipticity_prior_sd);
+    v.field("max_ellipticity", max_ellipticity);
   }
   void validate() const;
 };
@@ -79,6 +100,20 @@ struct CircleFit {
   double score = 0.0;
 };
 
+/// The elliptic cross-section at one height (StemFitterConfig.elliptic_section): the mean
+/// diameter 2 r of the section rho(psi) = r (1 + e cos 2 (psi - major_azimuth_rad)).
+struct EllipticSection {
+  bool ok = false;
+  Eigen::Vector2d centre = Eigen::Vector2d::Zero();
+  double mean_diameter_m = std::numeric_limits<double>::quiet_NaN();
+  double height_m = std::numeric_limits<double>::quiet_NaN();
+  double ellipticity = 0.0;        ///< shared by the slices of the fit
+  double major_azimuth_rad = 0.0;  ///< direction of the major axis from +x, [-pi/2, pi/2]
+  int num_inliers = 0;             ///< of this slice
+  int num_slices = 0;              ///< slices the shared shape was fitted on
+  double rms_residual_m = std::numeric_limits<double>::quiet_NaN();  ///< over all slices' inliers
+};
+
 /// Diameters of one stem.
 struct StemFit {
   CircleFit breast_height;  ///< slice at ground + breast_height_m
@@ -89,7 +124,19 @@ struct StemFit {
   bool axis_ok = false;
   Eigen::Vector2d base_xy = Eigen::Vector2d::Zero();
   Eigen::Vector2d lean_per_m = Eigen::Vector2d::Zero();
-  double dbh_m() const { return breast_height.ok ? breast_height.diameter_m : std::numeric_limits<double>::quiet_NaN(); }
+  /// Elliptic sections at breast and grasp height (not ok when disabled or not fitted).
+  EllipticSection breast_section;
+  EllipticSection grasp_section;
+  /// DBH: the elliptic section's mean diameter, else the breast-height circle, else NaN.
+  double dbh_m() const {
+    if (breast_section.ok) return breast_section.mean_diameter_m;
+    return breast_height.ok ? breast_height.diameter_m : std::numeric_limits<double>::quiet_NaN();
+  }
+  double graspDiameter() const {
+    if (grasp_section.ok) return grasp_section.mean_diameter_m;
+    return grasp_height.ok ? grasp_height.diameter_m : std::numeric_limits<double>::quiet_NaN();
+  }
+  Eigen::Vector2d breastHeightCentre() const { return breast_section.ok ? breast_section.centre : breast_height.centre; }
 };
 
 class StemFitter {
@@ -112,6 +159,9 @@ class StemFitter {
                   double max_height_m = 3.0, double slice_spacing_m = 0.25) const;
 
  private:
+  /// Fills out.breast_section / out.grasp_section from the slices around breast height.
+  void fitSections(const PointMatrix& points, const std::vector<double>& heights, StemFit& out) const;
+
   StemFitterConfig config_;
 };
 

@@ -137,8 +137,9 @@ struct TreeDetection {
   int num_points = 0;           ///< points of the cluster / stem
   int num_slices = 0;           ///< slices with a circle (stem search)
   DetectionSource source = DetectionSource::Cluster;
-  CircleFit dbh_fit;
+  CircleFit dbh_fit;    ///< the breast-height circle
   CircleFit grasp_fit;
+  EllipticSection dbh_section;  ///< the elliptic section dbh_m comes from when ok
 };
 
 enum class DetectionStatus { Ok = 0, NoTrees = 1, NoTargetNearExpected = 2, EmptyInput = 3 };
