@@ -129,6 +129,8 @@ void bind_localization_mapping(py::module_& m) {
       .def_readwrite("loop_sigma_translation_m", &MapBuilderConfig::loop_sigma_translation_m)
       .def_readwrite("loop_sigma_rotation_rad", &MapBuilderConfig::loop_sigma_rotation_rad)
       .def_readwrite("gravity_sigma_rad", &MapBuilderConfig::gravity_sigma_rad)
+      .def_readwrite("anchor_first_scan", &MapBuilderConfig::anchor_first_scan)
+      .def_readwrite("anchor_submap_scans", &MapBuilderConfig::anchor_submap_scans)
       .def_readwrite("loop_closure", &MapBuilderConfig::loop_closure)
       .def_readwrite("loop_search_radius_m", &MapBuilderConfig::loop_search_radius_m)
       .def_readwrite("loop_min_travel_m", &MapBuilderConfig::loop_min_travel_m)
@@ -164,7 +166,10 @@ void bind_localization_mapping(py::module_& m) {
       .def_readonly("odometry_time_s", &MapBuildReport::odometry_time_s)
       .def_readonly("loop_time_s", &MapBuildReport::loop_time_s)
       .def_readonly("optimization_time_s", &MapBuildReport::optimization_time_s)
-      .def_readonly("trajectory_length_m", &MapBuildReport::trajectory_length_m);
+      .def_readonly("trajectory_length_m", &MapBuildReport::trajectory_length_m)
+      .def_readonly("first_scan_anchored", &MapBuildReport::first_scan_anchored)
+      .def_readonly("first_scan_correction_m", &MapBuildReport::first_scan_correction_m)
+      .def_readonly("first_scan_correction_rad", &MapBuildReport::first_scan_correction_rad);
   py::class_<MapBuilder>(m, "MapBuilder", "Offline map building: odometry, loop closures, pose graph, map cloud.")
       .def(py::init<MapBuilderConfig>(), py::arg("config") = MapBuilderConfig())
       .def("add_scan", &MapBuilder::addScan, py::arg("scan"), py::arg("time_s"), py::arg("prior") = std::nullopt,

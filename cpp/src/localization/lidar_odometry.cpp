@@ -44,6 +44,28 @@ void LidarOdometryConfig::validate() const {
   icp.validate();
 }
 
+std::optional<PointCloud> deskewSweepRotation(const PointToPlaneIcp& icp, const VoxelMap& map, const PointCloud& scan,
+                                              const Pose3& pose, double voxel_size_m, double reference_time_s) {
+  if (scan.empty() || !scan.hasTimestamp()) return std::nullopt;
+  // Register both halves of the sweep on their own; their rotation difference over the
+  // time between the halves' centres is the rotation rate within the sweep.
+  const auto [lo, hi] = std::minmax_element(scan.timestamp.begin(), scan.timestamp.end());
+  const double t_mid = 0.5 * (*lo + *hi);
+  if (*hi - *lo <= 1e-6) return std::nullopt;
+  std::vector<bool> first(scan.size());
+  for (std::size_t i = 0; i < scan.size(); ++i) first[i] = scan.timestamp[i] < t_mid;
+  std::vector<bool> second(first.size());
+  for (std::size_t i = 0; i < first.size(); ++i) second[i] = !first[i];
+  const PointCloud half_a = scan.select(first), half_b = scan.select(second);
+  const IcpResult ra = icp.align(map, voxelDownsample(toMatrix3X(half_a), voxel_size_m), pose);
+  const IcpResult rb = icp.align(map, voxelDownsample(toMatrix3X(half_b), voxel_size_m), pose);
+  if (!ra.ok() || !rb.ok()) return std::nullopt;
+  const double ta = 0.5 * (*lo + t_mid), tb = 0.5 * (t_mid + *hi);
+  // Rotation-only motion in the sensor frame (the translation is already compensated).
+  const Pose3 qa(Eigen::Vector3d::Zero(), ra.pose.rotation), qb(Eigen::Vector3d::Zero(), rb.pose.rotation);
+  return deskewScan(scan, SensorMotion(qa, ta, qb, tb), reference_time_s);
+}
+
 LidarOdometry::LidarOdometry(LidarOdometryConfig config) : config_(std::move(config)), icp_((config_.validate(), config_.icp)) {}
 
 PointCloud LidarOdometry::cropRange(const PointCloud& scan) const {
@@ -127,30 +149,13 @@ OdometryStep LidarOdometry::addScan(const PointCloud& scan, double time_s, const
     if (r2.ok()) r = r2;
   }
   if (r.ok() && config_.deskew && config_.estimate_sweep_rotation && !deskew_rotation) {
-    // Register both halves of the sweep on their own; their rotation difference over the
-    // time between the halves' centres is the rotation rate within the sweep.
-    const auto [lo, hi] = std::minmax_element(desk.timestamp.begin(), desk.timestamp.end());
-    const double t_mid = 0.5 * (*lo + *hi);
-    if (*hi - *lo > 1e-6) {
-      std::vector<bool> first(desk.size());
-      for (std::size_t i = 0; i < desk.size(); ++i) first[i] = desk.timestamp[i] < t_mid;
-      std::vector<bool> second(first.size());
-      for (std::size_t i = 0; i < first.size(); ++i) second[i] = !first[i];
-      const PointCloud half_a = desk.select(first), half_b = desk.select(second);
-      const IcpResult ra = icp_.align(*local_map_, voxelDownsample(toMatrix3X(half_a), config_.scan_voxel_size_m), r.pose);
-      const IcpResult rb = icp_.align(*local_map_, voxelDownsample(toMatrix3X(half_b), config_.scan_voxel_size_m), r.pose);
-      if (ra.ok() && rb.ok()) {
-        const double ta = 0.5 * (*lo + t_mid), tb = 0.5 * (t_mid + *hi);
-        // Rotation-only motion in the sensor frame (the translation is already compensated).
-        const Pose3 qa(Eigen::Vector3d::Zero(), ra.pose.rotation), qb(Eigen::Vector3d::Zero(), rb.pose.rotation);
-        const PointCloud desk_rot = deskewScan(desk, SensorMotion(qa, ta, qb, tb), time_s);
-        const Eigen::Matrix3Xd src = voxelDownsample(toMatrix3X(desk_rot), config_.scan_voxel_size_m);
-        const IcpResult r3 = icp_.align(*local_map_, src, r.pose);
-        if (r3.ok()) {
-          r = r3;
-          desk = desk_rot;
-          source = src;
-        }
+    if (auto desk_rot = deskewSweepRotation(icp_, *local_map_, desk, r.pose, config_.scan_voxel_size_m, time_s)) {
+      const Eigen::Matrix3Xd src = voxelDownsample(toMatrix3X(*desk_rot), config_.scan_voxel_size_m);
+      const IcpResult r3 = icp_.align(*local_map_, src, r.pose);
+      if (r3.ok()) {
+        r = r3;
+        desk = std::move(*desk_rot);
+        source = src;
       }
     }
   }

@@ -32,6 +32,8 @@ void MapBuilderConfig::visitFields(FieldVisitor& v) {
   v.field("loop_sigma_translation_m", loop_sigma_translation_m);
   v.field("loop_sigma_rotation_rad", loop_sigma_rotation_rad);
   v.field("gravity_sigma_rad", gravity_sigma_rad);
+  v.field("anchor_first_scan", anchor_first_scan);
+  v.field("anchor_submap_scans", anchor_submap_scans);
   v.field("loop_closure", loop_closure);
   v.field("loop_search_radius_m", loop_search_radius_m);
   v.field("loop_min_travel_m", loop_min_travel_m);
@@ -61,6 +63,7 @@ void MapBuilderConfig::validate() const {
   pos(loop_search_radius_m, "loop_search_radius_m");
   require(std::isfinite(gravity_sigma_rad) && gravity_sigma_rad >= 0.0, "MapBuilderConfig.gravity_sigma_rad must be >= 0 (0 = off)");
   require(std::isfinite(loop_min_travel_m) && loop_min_travel_m >= 0.0, "MapBuilderConfig.loop_min_travel_m must be >= 0");
+  require(anchor_submap_scans >= 1 && anchor_submap_scans <= 100, "MapBuilderConfig.anchor_submap_scans must be in [1, 100]");
   require(loop_stride >= 1, "MapBuilderConfig.loop_stride must be >= 1");
   require(loop_candidates >= 1, "MapBuilderConfig.loop_candidates must be >= 1");
   require(std::isfinite(loop_candidate_separation_m) && loop_candidate_separation_m >= 0.0,
@@ -84,7 +87,10 @@ OdometryStep MapBuilder::addScan(const PointCloud& scan, double time_s, const st
   const OdometryStep step = odometry_.addScan(scan, time_s, prior);
   storeScan(odometry_.lastDeskewedScan(), odometry_poses_.size());
   // The odometry deskews the first scan only once the second one is in: take that version.
-  if (odometry_poses_.size() == 1) storeScan(odometry_.firstDeskewedScan(), 0);
+  if (odometry_poses_.size() == 1) {
+    storeScan(odometry_.firstDeskewedScan(), 0);
+    first_scan_ = odometry_.firstDeskewedScan();
+  }
   odometry_poses_.push_back(step.pose);
   poses_.push_back(step.pose);
   times_.push_back(time_s);
@@ -137,6 +143,38 @@ struct Candidate {
 
 }  // namespace
 
+std::optional<Pose3> MapBuilder::anchorFirstScan() {
+  const LidarOdometryConfig& oc = config_.odometry;
+  const std::size_t n = odometry_poses_.size();
+  // Only where the odometry could not deskew the first scan's rotation itself.
+  if (!config_.anchor_first_scan || n < 2 || !oc.deskew || !oc.estimate_sweep_rotation || !first_scan_.hasTimestamp() ||
+      times_[1] - times_[0] <= oc.deskew_rotation_max_interval_s)
+    return std::nullopt;
+  const std::size_t m = std::min(n - 1, static_cast<std::size_t>(config_.anchor_submap_scans));
+  Eigen::Index total = 0;
+  for (std::size_t i = 1; i <= m; ++i)
+    if (registered_[i]) total += target_points_[i].cols();
+  if (total == 0) return std::nullopt;
+  Eigen::Matrix3Xd sub(3, total);
+  Eigen::Index o = 0;
+  for (std::size_t i = 1; i <= m; ++i) {
+    if (!registered_[i]) continue;
+    sub.middleCols(o, target_points_[i].cols()) = odometry_poses_[i].isometry() * target_points_[i];
+    o += target_points_[i].cols();
+  }
+  const VoxelMap submap = VoxelMap::build(sub, oc.local_map);
+  const PointToPlaneIcp icp(oc.icp);
+  const IcpResult r0 = icp.align(submap, voxelDownsample(first_scan_, oc.scan_voxel_size_m), odometry_poses_[0]);
+  if (!r0.ok()) return std::nullopt;
+  std::optional<PointCloud> desk = deskewSweepRotation(icp, submap, first_scan_, r0.pose, oc.scan_voxel_size_m, times_[0]);
+  if (!desk) return std::nullopt;
+  const IcpResult r = icp.align(submap, voxelDownsample(*desk, oc.scan_voxel_size_m), r0.pose);
+  if (!r.ok()) return std::nullopt;
+  storeScan(*desk, 0);
+  first_scan_ = std::move(*desk);
+  return r.pose;
+}
+
 MapBuildReport MapBuilder::optimize(const ProgressCallback& progress) {
   report_ = MapBuildReport();
   report_.scans = odometry_poses_.size();
@@ -144,6 +182,19 @@ MapBuildReport MapBuilder::optimize(const ProgressCallback& progress) {
   poses_ = odometry_poses_;
   const std::size_t n = poses_.size();
   if (n < 2) return report_;
+  // Initial poses of the graph: the odometry's, moved rigidly so that the re-registered
+  // first scan sits at its (fixed) pose; the first step's measurement follows from it.
+  std::vector<Pose3> initial = odometry_poses_;
+  Pose3 first_step = odometry_poses_[0].inverse() * odometry_poses_[1];
+  if (const std::optional<Pose3> anchored = anchorFirstScan()) {
+    const Pose3 g = odometry_poses_[0] * anchored->inverse();
+    for (std::size_t i = 1; i < n; ++i) initial[i] = g * odometry_poses_[i];
+    first_step = anchored->inverse() * odometry_poses_[1];
+    report_.first_scan_anchored = true;
+    report_.first_scan_correction_m = g.translation.norm();
+    report_.first_scan_correction_rad = rotationAngle(Pose3(), g);
+  }
+  poses_ = initial;
   // Travelled distance along the odometry (stable: loops are searched on it in every round).
   std::vector<double> travel(n, 0.0);
   for (std::size_t i = 1; i < n; ++i)
@@ -156,7 +207,7 @@ MapBuildReport MapBuilder::optimize(const ProgressCallback& progress) {
     PoseGraphEdge e;
     e.from = i - 1;
     e.to = i;
-    e.measurement = odometry_poses_[i - 1].inverse() * odometry_poses_[i];
+    e.measurement = i == 1 ? first_step : odometry_poses_[i - 1].inverse() * odometry_poses_[i];
     const double f = registered_[i] ? 1.0 : 10.0;
     e.information = diagonalInformation(f * config_.odometry_sigma_translation_m, f * config_.odometry_sigma_rotation_rad);
     graph.addEdge(e);
@@ -266,7 +317,7 @@ MapBuildReport MapBuilder::optimize(const ProgressCallback& progress) {
       }
       report_.loops_rejected_outlier += outliers.size();
       graph.removeEdges(outliers);
-      for (std::size_t i = 0; i < n; ++i) graph.setPose(i, odometry_poses_[i]);  // restart clean
+      for (std::size_t i = 0; i < n; ++i) graph.setPose(i, initial[i]);  // restart clean
       report_.graph = graph.optimize(config_.graph);
     }
     poses_ = graph.poses();

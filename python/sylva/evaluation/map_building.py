@@ -20,7 +20,7 @@ import numpy as np
 TARGETS = {"ate_with_loops_m": 0.05}
 
 
-def _elevation(points_xyz, size_x, size_y, resolution_m):
+def _elevation(points_xyz, size_x, size_y, resolution_m, with_centres=False):
     from .. import mapping
 
     cfg = mapping.ElevationMapperConfig()
@@ -28,12 +28,26 @@ def _elevation(points_xyz, size_x, size_y, resolution_m):
     eps = 1e-6
     cfg.bounds_m = [0.0, 0.0, size_x - eps, size_y - eps]
     grid = mapping.ElevationMapper(cfg).compute_map(np.ascontiguousarray(points_xyz, dtype=np.float64))
-    return np.asarray(grid["elevation"], dtype=np.float64) + float(grid.geo_origin[2])
+    elev = np.asarray(grid["elevation"], dtype=np.float64) + float(grid.geo_origin[2])
+    if not with_centres:
+        return elev
+    # Cell centres (layers are (cells_y, cells_x)) in the cloud's frame.
+    o = np.asarray(grid.geo_origin, dtype=np.float64)
+    x0, y0 = np.asarray(grid.position(0, 0), dtype=np.float64)
+    res = grid.resolution
+    xs = o[0] + x0 + res * np.arange(grid.cells_x)
+    ys = o[1] + y0 + res * np.arange(grid.cells_y)
+    cx, cy = np.meshgrid(xs, ys)
+    return elev, cx, cy
+
+
+def _rmse(d):
+    return float(np.sqrt(np.mean(d * d))) if d.size else float("nan")
 
 
 def evaluate_walk(size_m=40.0, seed=1, max_length_m=0.0, beams=64, horizontal_samples=512, scan_spacing_m=1.0,
-                  resolution_m=0.2, progress=None):
-    """One stand and walk; returns a dict of figures."""
+                  resolution_m=0.2, progress=None, config=None):
+    """One stand and walk; returns a dict of figures. `config`: a MapBuilderConfig (default: defaults)."""
     from .. import localization, sim
 
     t0 = time.monotonic()
@@ -51,7 +65,7 @@ def evaluate_walk(size_m=40.0, seed=1, max_length_m=0.0, beams=64, horizontal_sa
     t_sim = time.monotonic() - t0
 
     t1 = time.monotonic()
-    builder = localization.MapBuilder(localization.MapBuilderConfig())
+    builder = localization.MapBuilder(config or localization.MapBuilderConfig())
     for k in range(len(seq)):
         builder.add_scan(seq.scans[k], seq.time_s[k], seq.odometry[k])
         if progress:
@@ -73,6 +87,10 @@ def evaluate_walk(size_m=40.0, seed=1, max_length_m=0.0, beams=64, horizontal_sa
         "ate_with_loops_aligned_m": ate(builder.poses(), truth, True),
         "loop_candidates": rep.loop_candidates, "loops_accepted": rep.loops_accepted,
         "loops_rejected_outlier": rep.loops_rejected_outlier, "odometry_failures": rep.odometry_failures,
+        "first_scan_anchored": rep.first_scan_anchored, "first_scan_correction_m": rep.first_scan_correction_m,
+        # Mean position error: the part of the unaligned ATE that is a shift of the whole map.
+        "mean_position_error_m": np.mean([np.asarray(p.translation) - np.asarray(t.translation)
+                                          for p, t in zip(builder.poses(), truth)], axis=0).tolist(),
         "map_points": len(built), "simulation_s": t_sim, "odometry_s": t_odo, "map_building_s": t_total,
     }
     # Ground-truth cloud map: the same rays (same seeds) placed at their true poses.
@@ -81,13 +99,25 @@ def evaluate_walk(size_m=40.0, seed=1, max_length_m=0.0, beams=64, horizontal_sa
     truth_seq = sim.simulate_scan_sequence(world, truth_cfg)
     pts = np.concatenate([np.asarray(c.xyz) for c in truth_seq.scans])
     pts = localization.voxel_downsample(pts, 0.05)
-    e_truth = _elevation(pts, size_m, size_m, resolution_m)
+    e_truth, cx, cy = _elevation(pts, size_m, size_m, resolution_m, with_centres=True)
     e_built = _elevation(np.asarray(built.xyz), size_m, size_m, resolution_m)
     both = np.isfinite(e_truth) & np.isfinite(e_built)
     d = e_built[both] - e_truth[both]
+    # Ground cells: where the ground-truth cloud's map is on the true terrain (within 0.3 m).
+    # Elsewhere (stems, which take their bark's mean height, bushes, logs) the mapper's pick
+    # between ground and object flips on centimetres of map difference and a cell differs
+    # by metres: those few cells dominate the RMSE over all cells.
+    terrain = np.asarray(world.terrain_height(cx.ravel(), cy.ravel()), dtype=np.float64).reshape(cx.shape)
+    ground = both & (np.abs(e_truth - terrain) <= 0.3)
+    dg = e_built[ground] - e_truth[ground]
     res.update({"elevation_resolution_m": resolution_m, "elevation_cells_compared": int(both.sum()),
-                "elevation_rmse_m": float(np.sqrt(np.mean(d * d))) if d.size else float("nan"),
-                "elevation_p95_abs_m": float(np.percentile(np.abs(d), 95)) if d.size else float("nan")})
+                "elevation_rmse_m": _rmse(d),
+                "elevation_p95_abs_m": float(np.percentile(np.abs(d), 95)) if d.size else float("nan"),
+                "elevation_median_m": float(np.median(d)) if d.size else float("nan"),
+                "elevation_cells_over_1m": int(np.sum(np.abs(d) > 1.0)),
+                "elevation_ground_cells": int(ground.sum()), "elevation_ground_rmse_m": _rmse(dg),
+                "elevation_ground_mean_m": float(dg.mean()) if dg.size else float("nan"),
+                "elevation_ground_p95_abs_m": float(np.percentile(np.abs(dg), 95)) if dg.size else float("nan")})
     return res
 
 

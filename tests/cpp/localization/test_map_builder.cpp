@@ -68,6 +68,7 @@ TEST(MapBuilder, DirectoryPipelineAndNoLoopMode) {
   MapBuilderConfig cfg;
   cfg.loop_closure = false;
   cfg.gravity_sigma_rad = 0.0;  // no graph at all: the map is the odometry's
+  cfg.anchor_first_scan = false;
   std::vector<std::string> stages;
   const MapBuildOutput out = buildMapFromDirectory(ScanDirectory::open(dir.string()), cfg, true,
                                                    [&](const std::string& s, double) { stages.push_back(s); });
@@ -80,6 +81,21 @@ TEST(MapBuilder, DirectoryPipelineAndNoLoopMode) {
   // Without loops, the optimised poses are the odometry's.
   for (std::size_t i = 0; i < out.poses.size(); ++i)
     EXPECT_LT((out.poses[i].translation - out.odometry_poses[i].translation).norm(), 1e-9);
+  // With the first scan re-anchored, the poses after it are the odometry's moved rigidly:
+  // the first scan stays, every later relative pose is the odometry's.
+  cfg.anchor_first_scan = true;
+  const MapBuildOutput anchored = buildMapFromDirectory(ScanDirectory::open(dir.string()), cfg, true);
+  ASSERT_TRUE(anchored.report.first_scan_anchored);
+  EXPECT_GT(anchored.report.first_scan_correction_m, 1e-4);
+  EXPECT_LT(anchored.report.first_scan_correction_m, 0.2);
+  EXPECT_LT((anchored.poses[0].translation - out.odometry_poses[0].translation).norm(), 1e-12);
+  for (std::size_t i = 2; i < anchored.poses.size(); ++i) {
+    const Pose3 a = anchored.poses[i - 1].inverse() * anchored.poses[i];
+    const Pose3 o = out.odometry_poses[i - 1].inverse() * out.odometry_poses[i];
+    EXPECT_LT((a.translation - o.translation).norm(), 1e-9) << i;
+    EXPECT_LT(rotationAngle(a, o), 1e-9) << i;
+  }
+  EXPECT_LT(absoluteTrajectoryError(anchored.poses, seq.ground_truth, false), 0.06);
   fs::remove_all(dir);
 }
 

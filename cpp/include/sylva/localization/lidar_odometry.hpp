@@ -71,6 +71,15 @@ struct OdometryStep {
   std::size_t source_points = 0;                ///< points registered (after cropping and voxels)
 };
 
+/// The in-sweep rotation of `scan` (already deskewed in translation, per-point timestamps)
+/// estimated from the scan itself: its two time halves are registered on their own against
+/// `map` from `pose`, and the rotation between the halves' poses over the time between their
+/// centres is the rotation rate. Returns the scan deskewed with that rotation to
+/// `reference_time_s`, or nothing when a half does not register (or the scan has no time
+/// span). Used by the odometry on every scan and by the MapBuilder on the first one.
+std::optional<PointCloud> deskewSweepRotation(const PointToPlaneIcp& icp, const VoxelMap& map, const PointCloud& scan,
+                                              const Pose3& pose, double voxel_size_m, double reference_time_s);
+
 class LidarOdometry {
  public:
   explicit LidarOdometry(LidarOdometryConfig config = LidarOdometryConfig());

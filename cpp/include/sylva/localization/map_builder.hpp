@@ -39,6 +39,15 @@ struct MapBuilderConfig {
   /// keeps a 200 m walk from tilting, which loops between neighbouring lanes cannot see).
   /// 0 disables them.
   double gravity_sigma_rad = 0.005;
+  /// The first scan fixes the map frame (its pose is the prior's), but the odometry can only
+  /// deskew it in translation (no motion is known before it; in-sweep rotation is estimated
+  /// against a local map, which for the first scan is itself). Its in-sweep sway then
+  /// biases every later pose: ~3-5 cm in z on the simulated handheld walks. With this on,
+  /// optimize() re-registers the first scan against the odometry's next
+  /// `anchor_submap_scans` scans, estimates its in-sweep rotation there, and ties it to them
+  /// with that registration instead of the first odometry step.
+  bool anchor_first_scan = true;
+  int anchor_submap_scans = 8;
   /// Search loop closures at all (false: the map is the odometry's).
   bool loop_closure = true;
   /// A loop candidate is an earlier scan within this distance of the current estimate (m)
@@ -95,6 +104,11 @@ struct MapBuildReport {
   double loop_time_s = 0.0;
   double optimization_time_s = 0.0;
   double trajectory_length_m = 0.0;       ///< of the optimised trajectory
+  /// The first scan's re-registration (anchor_first_scan): done, and how far (m, rad) it
+  /// moved the first scan relative to the rest against the odometry's first step.
+  bool first_scan_anchored = false;
+  double first_scan_correction_m = 0.0;
+  double first_scan_correction_rad = 0.0;
 };
 
 class MapBuilder {
@@ -122,6 +136,9 @@ class MapBuilder {
 
  private:
   void storeScan(const PointCloud& deskewed, std::size_t index);
+  /// The first scan's pose in the odometry frame registered against the next scans, after
+  /// estimating its in-sweep rotation there (its stored points are replaced), or nothing.
+  std::optional<Pose3> anchorFirstScan();
 
   MapBuilderConfig config_;
   LidarOdometry odometry_;
@@ -132,6 +149,7 @@ class MapBuilder {
   std::vector<Eigen::Matrix3Xd> source_points_;  // sensor frame, scan voxel size
   std::vector<Eigen::Matrix3Xd> target_points_;  // sensor frame, local-map voxel size
   std::vector<Eigen::Matrix3Xf> map_points_;     // sensor frame, map voxel size
+  PointCloud first_scan_;                        // first scan, cropped, deskewed in translation, with times
   MapBuildReport report_;
 };
 
