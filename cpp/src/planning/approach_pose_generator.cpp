@@ -37,7 +37,9 @@ void ApproachPoseGenerator::addHeuristic(const std::string& name, ApproachHeuris
 
 void ApproachPoseGenerator::clearHeuristics() { heuristics_.clear(); }
 
-std::vector<Pose2> ApproachPoseGenerator::candidatesAround(const Eigen::Vector2d& target) const {
+std::vector<Pose2> ApproachPoseGenerator::candidatesAround(const Eigen::Vector2d& target, double start_yaw_rad) const {
+  require(std::isfinite(start_yaw_rad), "ApproachPoseGenerator.candidatesAround: start yaw must be finite");
+  const double psi0 = config_.headings_from_start ? start_yaw_rad : -M_PI;
   std::vector<Pose2> out;
   const auto n = static_cast<std::size_t>(config_.num_polar_angles);
   const auto k = static_cast<std::size_t>(config_.num_headings);
@@ -48,7 +50,7 @@ std::vector<Pose2> ApproachPoseGenerator::candidatesAround(const Eigen::Vector2d
       const double x = target.x() + d * std::cos(phi);
       const double y = target.y() + d * std::sin(phi);
       for (std::size_t j = 0; j < k; ++j) {
-        const double psi = -M_PI + 2.0 * M_PI * static_cast<double>(j) / static_cast<double>(k);
+        const double psi = psi0 + 2.0 * M_PI * static_cast<double>(j) / static_cast<double>(k);
         out.emplace_back(x, y, wrapAngle(psi));
       }
     }
@@ -79,7 +81,8 @@ ApproachPoseResult ApproachPoseGenerator::generate(const FootprintChecker& check
   require(target.allFinite(), "ApproachPoseGenerator.generate: target position must be finite");
   Stopwatch watch;
   ApproachPoseResult result;
-  const std::vector<Pose2> candidates = candidatesAround(target);
+  require(std::isfinite(start.yaw_rad), "ApproachPoseGenerator.generate: start yaw must be finite");
+  const std::vector<Pose2> candidates = candidatesAround(target, start.yaw_rad);
   result.num_candidates = candidates.size();
   // 0 kept, 1 unreachable, 2 collision, 4 grab check; heuristics run afterwards on this thread.
   std::vector<std::uint8_t> verdict(candidates.size(), 0);

@@ -184,9 +184,10 @@ def _planner_config(settings, name, seed, budget_s=None):
     direct = "true" if settings.get("direct_connection", True) else "false"
     return planning.BasePlannerConfig.from_yaml(
         "planner: {}\ntime_budget_s: {}\ntime_budget_clock: {}\nseed: {}\ndirect_connection: {}\n"
-        "lattice_heuristic_weight: {}\n".format(
+        "lattice_heuristic_weight: {}\napproach:\n  num_headings: {}\n  headings_from_start: {}\n".format(
             name, float(budget), settings.get("clock", "cpu"), int(seed), direct,
-            float(settings.get("lattice_heuristic_weight", 1.0))))
+            float(settings.get("lattice_heuristic_weight", 1.0)), int(settings.get("approach_headings", 5)),
+            "true" if settings.get("headings_from_start", False) else "false"))
 
 
 def evaluate_targets(settings, checker, start, targets, model, tag="", details=None):
@@ -606,6 +607,8 @@ def _run(args):
                      "feasibility_planner": args.feasibility_planner})
     if args.planner_trials:
         settings["planner_trials"] = {k: int(v) for k, v in (kv.split("=") for kv in args.planner_trials.split(","))}
+    settings["approach_headings"] = args.approach_headings
+    settings["headings_from_start"] = not args.world_headings
     if args.max_targets:
         settings["max_targets"] = args.max_targets
     if args.trials:
@@ -662,6 +665,12 @@ def register(eval_subparsers):
     p.add_argument("--feasibility-budget", type=float, help="feasibility run per unsolved target (paper: 30 s)")
     p.add_argument("--no-direct", action="store_true",
                    help="disable the direct Reeds-Shepp shot before sampling (the paper's plain RRT*)")
+    p.add_argument("--approach-headings", type=int, default=5,
+                   help="K headings per candidate position (paper's example grid: 5)")
+    p.add_argument("--world-headings", action="store_true",
+                   help="candidate headings start at -pi (world-fixed, the library default) instead of at the "
+                        "start yaw (the evaluation's default: the current heading is a candidate, so a tree "
+                        "beside the alley ahead is reached by driving straight)")
     p.add_argument("--max-targets", type=int)
     p.add_argument("--trials", type=int)
     p.add_argument("--densities", help="comma-separated densities (trees/m^2)")

@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <memory>
 
 #include "planning_test_helpers.hpp"
@@ -25,6 +26,25 @@ TEST(ApproachPoses, GridOfCandidatesAsAlgorithm1) {
     EXPECT_GE(d, 4.0 - 1e-9);
     EXPECT_LE(d, 7.2 + 1e-9);
   }
+}
+
+TEST(ApproachPoses, HeadingsFromTheStartYaw) {
+  ApproachPoseConfig cfg;
+  cfg.headings_from_start = true;
+  const ApproachPoseGenerator gen(kModel, cfg);
+  const double yaw0 = 0.3;
+  const auto c = gen.candidatesAround(Eigen::Vector2d(10, 10), yaw0);
+  ASSERT_EQ(c.size(), 450u);
+  // The K headings of every position are yaw0 + 2 pi k / K: the start heading is one of them.
+  for (std::size_t i = 0; i < c.size(); i += 5) {
+    for (int k = 0; k < 5; ++k) {
+      EXPECT_NEAR(wrapAngle(c[i + static_cast<std::size_t>(k)].yaw_rad - yaw0 - 2.0 * M_PI * k / 5.0), 0.0, 1e-9);
+    }
+  }
+  // The world-fixed default starts at -pi whatever the start yaw.
+  const auto w = ApproachPoseGenerator(kModel).candidatesAround(Eigen::Vector2d(10, 10), yaw0);
+  EXPECT_NEAR(std::abs(w[0].yaw_rad), M_PI, 1e-9);
+  EXPECT_THROW(gen.candidatesAround(Eigen::Vector2d(10, 10), std::nan("")), InvalidArgument);
 }
 
 TEST(ApproachPoses, FreeAroundALoneTree) {

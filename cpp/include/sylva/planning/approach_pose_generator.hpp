@@ -23,6 +23,11 @@ struct ApproachPoseConfig {
   std::vector<double> distances_m = {4.0, 4.8, 5.6, 6.4, 7.2};
   int num_polar_angles = 18;  ///< N, uniform over [0, 2 pi)
   int num_headings = 5;       ///< K, uniform over [-pi, pi)
+  /// Beyond the paper: the K headings start at the start pose's yaw instead of -pi, so the
+  /// heading the machine already has is always a candidate (a tree beside the alley ahead
+  /// is then reached by driving straight; with the world-fixed set and K = 5 the nearest
+  /// heading to 0 is +-36 deg, which forces an S-curve or a detour in a narrow alley).
+  bool headings_from_start = false;
   /// The slab stops this far before the tree centre (the trunk itself is an obstacle in
   /// the occupancy map; trunk radii up to 0.4 m plus a cell).
   double target_clearance_m = 0.5;
@@ -39,6 +44,7 @@ struct ApproachPoseConfig {
     v.field("distances_m", distances_m);
     v.field("num_polar_angles", num_polar_angles);
     v.field("num_headings", num_headings);
+    v.field("headings_from_start", headings_from_start);
     v.field("target_clearance_m", target_clearance_m);
     v.field("use_heuristics", use_heuristics);
     v.field("use_heading_change_heuristic", use_heading_change_heuristic);
@@ -80,7 +86,7 @@ class ApproachPoseGenerator {
   const FootprintChecker* reachabilityChecker() const { return reach_checker_.get(); }
 
   /// All M x N x K candidates around the target (Algorithm 1, getApproachPosesAroundTarget).
-  std::vector<Pose2> candidatesAround(const Eigen::Vector2d& target) const;
+  std::vector<Pose2> candidatesAround(const Eigen::Vector2d& target, double start_yaw_rad = 0.0) const;
   /// Algorithm 1 (computeCandidateApproachPoses), parallel over candidates, deterministic.
   ApproachPoseResult generate(const FootprintChecker& checker, const Eigen::Vector2d& target,
                               const Pose2& start) const;
