@@ -20,6 +20,8 @@ py::dict outcomeToDict(const TreeOutcome& o) {
   d["detail"] = o.detail;
   d["machine_time_s"] = o.machine_time_s;
   d["compute_time_s"] = o.compute_time_s;
+  d["machine_step_time_s"] = o.machine_step_time_s;
+  d["sensor_time_s"] = o.sensor_time_s;
   d["plan_attempts"] = o.plan_attempts;
   d["drive_attempts"] = o.drive_attempts;
   d["arm_attempts"] = o.arm_attempts;

@@ -111,10 +111,18 @@ def alley_frame(world):
     return np.array([cfg.size_x_m / 2, cfg.size_y_m / 2]), np.array([1.0, 0.0]), 4.0
 
 
-def select_targets(world, detections, count=5, min_dbh_m=0.15, max_dbh_m=0.5, min_spacing_m=5.0, start_clear_m=9.0):
+def select_targets(world, detections, count=5, min_dbh_m=0.15, max_dbh_m=0.5, min_spacing_m=5.0, start_clear_m=9.0,
+                   fill_spacing_m=4.0):
     """The expert's choice for the demo: `count` detected trees standing at the alley edge
     (reachable from the alley), spread along it, beyond the start area. Returns dicts id, x,
-    y, dbh_m, true_id (nearest true tree) in driving order."""
+    y, dbh_m, true_id (nearest true tree) in driving order.
+
+    Trees are taken greedily `min_spacing_m` apart along the alley; when that gives fewer
+    than `count`, the remaining candidates farthest from the picked ones are added while
+    they are at least `fill_spacing_m` from every picked tree (the default 40 m stand of
+    seed 1 has 14 candidates, greedy 5 m spacing kept 4, the fifth is 4.7 m from the fourth
+    on the other side of the alley). The approach poses are 4.5-5.6 m from their tree, so
+    two trees 4 m apart along the edge still have separate approach poses."""
     p0, d, width = alley_frame(world)
     n = np.array([-d[1], d[0]])
     half = 0.5 * float(world.config.size_x_m)
@@ -135,6 +143,15 @@ def select_targets(world, detections, count=5, min_dbh_m=0.15, max_dbh_m=0.5, mi
     for along, det in cands:
         if all(abs(along - a) >= min_spacing_m for a, _ in picked):
             picked.append((along, det))
+    if len(picked) < count and fill_spacing_m < min_spacing_m:
+        rest = [c for c in cands if all(c[1] is not q for _, q in picked)]
+        while len(picked) < count and rest:
+            gap = [min(abs(a - b) for b, _ in picked) if picked else float("inf") for a, _ in rest]
+            i = int(np.argmax(gap))
+            if gap[i] < fill_spacing_m:
+                break
+            picked.append(rest.pop(i))
+        picked.sort(key=lambda c: c[0])
     if len(picked) > count:  # spread evenly over the alley
         idx = np.linspace(0, len(picked) - 1, count).round().astype(int)
         picked = [picked[i] for i in sorted(set(idx))]
@@ -474,15 +491,32 @@ def _finite_or_none(v):
     return float(v) if v is not None and math.isfinite(v) else None
 
 
+def compute_by_task(events):
+    """tree id -> {task type: mission computing in s} from the leaves' `compute_s` (wall time
+    of the task's polls without the LiDAR simulation, which is logged as `sensor_s`)."""
+    out = {}
+    for e in events:
+        if e["event"] in ("succeeded", "failed", "halted") and e["tree"] and "compute_s" in e["values"]:
+            d = out.setdefault(e["tree"], {})
+            d[e["task"]] = d.get(e["task"], 0.0) + float(e["values"]["compute_s"])
+    return out
+
+
 def summarize(result, targets, extra=None):
-    """summary.json content for a mission result."""
+    """summary.json content for a mission result. Per tree: machine time (simulated),
+    computing time (the mission's planning, detection and control: wall time of the
+    behavior-tree ticks without the LiDAR simulation), the machine's step (physics and the
+    state estimator, wall) and the sensor simulation (wall), and the computing per task."""
     per_tree = []
+    by_task = compute_by_task(result["events"])
     by_id = {t["id"]: t for t in targets}
     for o in result["outcomes"]:
         t = by_id.get(o["tree_id"], {})
         per_tree.append({
             "id": o["tree_id"], "x_m": o["x_m"], "y_m": o["y_m"], "status": o["status"], "reason": o["reason"],
             "detail": o["detail"], "machine_time_s": o["machine_time_s"], "compute_time_s": o["compute_time_s"],
+            "machine_step_time_s": o.get("machine_step_time_s"), "sensor_time_s": o.get("sensor_time_s"),
+            "compute_by_task_s": {k: round(v, 4) for k, v in sorted(by_task.get(o["tree_id"], {}).items())},
             "plan_attempts": o["plan_attempts"], "drive_attempts": o["drive_attempts"],
             "arm_attempts": o["arm_attempts"], "detected": o["detected"],
             "grasp_error_m": None if not math.isfinite(o["grasp_error_m"]) else o["grasp_error_m"],
@@ -507,6 +541,11 @@ def summarize(result, targets, extra=None):
             "mean_machine_time_per_tree_s": float(np.mean([p["machine_time_s"] for p in worked])) if worked else None,
             "mean_compute_time_per_tree_s": float(np.mean([p["compute_time_s"] for p in worked])) if worked else None,
             "max_compute_time_per_tree_s": float(np.max([p["compute_time_s"] for p in worked])) if worked else None,
+            "compute_time_target_per_tree_s": 1.0,  # issue 6: planning, detection, control, excluding the physics
+            "mean_machine_step_time_per_tree_s": float(np.mean([p["machine_step_time_s"] or 0.0 for p in worked]))
+            if worked else None,
+            "mean_sensor_time_per_tree_s": float(np.mean([p["sensor_time_s"] or 0.0 for p in worked]))
+            if worked else None,
         },
         "faults_injected": result["faults"],
         "fault_events": result["fault_events"],

@@ -115,6 +115,10 @@ def test_step_task_and_operator_stop(world):
     assert np.hypot(*(logged[-1, :2] - poses[-1, :2])) < 0.01 and ev.values["length_m"] > 1.0
     h.run(4.0)
     assert abs(sm.state()["forward_speed_mps"]) > 0.2
+    # The tree's wall time is split: the mission's computing (planning, pure pursuit) and
+    # the machine's step (MuJoCo physics + estimator); no scan was read yet.
+    o = h.current_tree()
+    assert o["compute_time_s"] > 0.0 and o["machine_step_time_s"] > 0.0 and o["sensor_time_s"] == 0.0
     h.operator_stop(True)
     assert h.status == mission.MissionStatus.STOPPED and h.operator_stop_engaged
     for _ in range(300):

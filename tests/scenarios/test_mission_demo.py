@@ -23,6 +23,10 @@ def test_reduced_demo_grabs_the_trees_and_writes_the_report(tmp_path):
     for t in s["trees"]:
         assert t["machine_time_s"] > 10.0  # drive + scan + arm takes machine time
         assert 0.0 < t["compute_time_s"] < t["machine_time_s"]
+        # The machine's step (MuJoCo physics, estimator) and the LiDAR ray casting are timed
+        # apart from the mission's computing; the scan task reads scans, so both are > 0.
+        assert t["machine_step_time_s"] > 0.0 and t["sensor_time_s"] > 0.0, t
+        assert t["compute_by_task_s"].get("grab_tree", 0.0) > 0.0, t
         if t["status"] in ("grabbed", "grabbed_blind"):
             # Measured: the gripper point (the simulator's true base pose and joint readings)
             # to the TRUE stem axis of the target tree at the gripper's height, when the

@@ -214,6 +214,9 @@ struct HarvestMission::Impl {
   int current = -1;
   std::string last_tree_id;  // the tree tree_done / skip_tree just finished (for their events)
   double tree_start_s = 0.0;
+  /// Wall time spent in Machine::latestScan since the mission started (sensor simulation:
+  /// subtracted from the computing times).
+  double sensor_s = 0.0;
   MissionStatus status = MissionStatus::Idle;
   bool stop_engaged = false;
   bool started = false;
@@ -294,6 +297,8 @@ struct HarvestMission::Impl {
     e.duration_s = t->machine_time_s;
     e.values["machine_time_s"] = t->machine_time_s;
     e.values["compute_time_s"] = t->compute_time_s;
+    e.values["machine_step_time_s"] = t->machine_step_time_s;
+    e.values["sensor_time_s"] = t->sensor_time_s;
     e.values["plan_attempts"] = t->plan_attempts;
     e.values["drive_attempts"] = t->drive_attempts;
     e.values["arm_attempts"] = t->arm_attempts;
@@ -326,6 +331,7 @@ class MissionTask : public AsyncTask {
     reason_.clear();
     values_.clear();
     compute_s_ = 0.0;
+    sensor_s_ = 0.0;
     start_s_ = ctx.now_s;
     running_ = true;
     tree_id_ = m_.current >= 0 ? m_.trees[static_cast<std::size_t>(m_.current)].id : std::string();
@@ -334,8 +340,11 @@ class MissionTask : public AsyncTask {
   }
   TaskState poll(TickContext& ctx) override {
     Stopwatch sw;
+    const double sensor0 = m_.sensor_s;
     const TaskState s = onPoll(ctx);
-    compute_s_ += sw.elapsedSeconds();
+    const double sensor = m_.sensor_s - sensor0;
+    compute_s_ += sw.elapsedSeconds() - sensor;
+    sensor_s_ += sensor;
     if (s == TaskState::Succeeded || s == TaskState::Failed) finished(ctx.now_s, s == TaskState::Succeeded ? "succeeded" : "failed", reason_);
     return s;
   }
@@ -350,6 +359,7 @@ class MissionTask : public AsyncTask {
     e.duration_s = now_s - start_s_;
     e.values = values_;
     e.values["compute_s"] = compute_s_;
+    if (sensor_s_ > 0.0) e.values["sensor_s"] = sensor_s_;
     m_.emit(e);
     ++m_.finished_tasks;
   }
@@ -374,6 +384,7 @@ class MissionTask : public AsyncTask {
   std::string reason_;
   std::map<std::string, double> values_;
   double compute_s_ = 0.0;
+  double sensor_s_ = 0.0;  ///< wall time in Machine::latestScan (excluded from compute_s_)
   double start_s_ = 0.0;
   bool running_ = false;
   std::string tree_id_;
@@ -564,7 +575,10 @@ class ScanTreeTask final : public MissionTask {
       for (std::size_t i = 0; i < sensors_.size(); ++i) {
         if (got_[i] >= sc.scans_per_station) continue;
         machine::LidarScan scan;
-        if (m_.machine.latestScan(sensors_[i], last_stamp_[i], scan) && scan.stamp_s > collect_after_s_) {
+        Stopwatch scan_sw;
+        const bool have = m_.machine.latestScan(sensors_[i], last_stamp_[i], scan);
+        m_.sensor_s += scan_sw.elapsedSeconds();
+        if (have && scan.stamp_s > collect_after_s_) {
           last_stamp_[i] = scan.stamp_s;
           ++got_[i];
           if (scan.points.size() > 0) {
@@ -907,6 +921,8 @@ void HarvestMission::Impl::applyResume(const std::string& log_file) {
       };
       t.machine_time_s = e.duration_s;
       if (std::isfinite(v("compute_time_s"))) t.compute_time_s = v("compute_time_s");
+      if (std::isfinite(v("machine_step_time_s"))) t.machine_step_time_s = v("machine_step_time_s");
+      if (std::isfinite(v("sensor_time_s"))) t.sensor_time_s = v("sensor_time_s");
       t.grasp_error_m = v("grasp_error_m");
     }
   }
@@ -973,7 +989,11 @@ MissionStatus HarvestMission::tick() {
     m.machine.advance();
     return m.status;
   }
+  // The machine's step (physics / bus, estimator) is timed apart from the mission's own
+  // computing: the target (<= 1 s per tree) excludes the physics.
+  Stopwatch machine_sw;
   m.state = m.machine.state();
+  double machine_wall_s = machine_sw.elapsedSeconds();
   m.state.base_pose = m.pose_source(m.state);
   m.now_s = m.state.time_s;
   if (!m.started) {
@@ -993,9 +1013,14 @@ MissionStatus HarvestMission::tick() {
     return m.status;
   }
   m.pending = holdCommand();
+  // The tree taken during this tick (next_tree) or closed in it (tree_done) gets the tick.
+  TreeOutcome* ticked = m.tree();
+  const double sensor0 = m.sensor_s;
   Stopwatch sw;
   const NodeStatus r = m.bt->tick(m.now_s);
-  if (TreeOutcome* t = m.tree()) t->compute_time_s += sw.elapsedSeconds();
+  const double tick_s = sw.elapsedSeconds();
+  const double sensor_tick_s = m.sensor_s - sensor0;
+  if (ticked == nullptr) ticked = m.tree();
   if (r == NodeStatus::Success || r == NodeStatus::Failure) {
     m.status = r == NodeStatus::Success ? MissionStatus::Finished : MissionStatus::Failed;
     MissionEvent e = m.event("mission", r == NodeStatus::Success ? "finished" : "failed");
@@ -1010,8 +1035,16 @@ MissionStatus HarvestMission::tick() {
     m.emit(e);
     m.pending = holdCommand();
   }
+  machine_sw.reset();
   m.machine.command(m.pending);
-  if (!m.machine.advance()) {
+  const bool advanced = m.machine.advance();
+  machine_wall_s += machine_sw.elapsedSeconds();
+  if (ticked != nullptr) {
+    ticked->compute_time_s += tick_s - sensor_tick_s;
+    ticked->sensor_time_s += sensor_tick_s;
+    ticked->machine_step_time_s += machine_wall_s;
+  }
+  if (!advanced) {
     m.bt->halt(m.now_s);
     m.status = MissionStatus::Failed;
     MissionEvent e = m.event("mission", "failed", "machine fault (faults 0x" + [&] {

@@ -134,11 +134,14 @@ def _run(args):
                 ("timeline.png", "Mission timeline: tasks per tree, faults")]
     report = write_report(out, summary, pictures, res["events"],
                           title="sylva demo: {} stand, seed {}, {} trees".format(args.scenario, args.seed, len(targets)))
-    say("mission {}: {} of {} trees grabbed ({} skipped) in {:.0f} s machine time, {:.0f} s wall; mean "
-        "computing {:.2f} s per tree".format(summary["mission_status"], summary["trees_grabbed"],
-                                             summary["trees_selected"], summary["trees_skipped"],
-                                             res["machine_time_s"], res["wall_time_s"],
-                                             summary["times"]["mean_compute_time_per_tree_s"] or float("nan")))
+    tm = summary["times"]
+    say("mission {}: {} of {} trees grabbed ({} skipped) in {:.0f} s machine time, {:.0f} s wall; per tree: "
+        "computing {:.2f} s (planning, detection, control), physics + estimator {:.2f} s, LiDAR simulation "
+        "{:.2f} s".format(summary["mission_status"], summary["trees_grabbed"], summary["trees_selected"],
+                          summary["trees_skipped"], res["machine_time_s"], res["wall_time_s"],
+                          tm["mean_compute_time_per_tree_s"] or float("nan"),
+                          tm["mean_machine_step_time_per_tree_s"] or float("nan"),
+                          tm["mean_sensor_time_per_tree_s"] or float("nan")))
     say("done in {:.1f} s; see {} and {}/summary.json".format(time.monotonic() - t_start, report, out))
     if args.json:
         print(json.dumps(summary, indent=2, default=str))

@@ -42,9 +42,13 @@ def write_report(out_dir, summary, pictures, events=(), title="sylva harvesting 
     trees = summary.get("trees", [])
     parts.append("<h2>Trees</h2>")
     parts.append(_table([[p["id"], p["x_m"], p["y_m"], p["status"], p["reason"], p["machine_time_s"],
-                          p["compute_time_s"], p["plan_attempts"], p["drive_attempts"], p["arm_attempts"],
+                          p["compute_time_s"], p.get("machine_step_time_s"), p.get("sensor_time_s"),
+                          ", ".join("{} {:.2f}".format(k, v) for k, v in sorted(
+                              (p.get("compute_by_task_s") or {}).items(), key=lambda kv: -kv[1])[:3]),
+                          p["plan_attempts"], p["drive_attempts"], p["arm_attempts"],
                           p["detected"], p["grasp_error_m"], p["detail"]] for p in trees],
-                        ["tree", "x [m]", "y [m]", "status", "reason", "machine time [s]", "computing [s]", "plans",
+                        ["tree", "x [m]", "y [m]", "status", "reason", "machine time [s]", "computing [s]",
+                         "physics + estimator [s, wall]", "LiDAR simulation [s, wall]", "computing by task [s]", "plans",
                          "drives", "arm tries", "detected", "grasp error [m]", "detail"]))
     faults = summary.get("faults_injected", [])
     if faults:

@@ -148,7 +148,15 @@ struct TreeOutcome {
   std::string reason;          ///< skip reason code (empty unless skipped)
   std::string detail;          ///< human-readable detail of the last failure
   double machine_time_s = 0.0; ///< machine time from taking the tree to its outcome
-  double compute_time_s = 0.0; ///< wall time spent computing (planning, detection, control) for it
+  /// Wall time of the mission's own computing for it (planning, detection, control: the
+  /// behavior-tree ticks), without the machine's step and without reading LiDAR scans.
+  double compute_time_s = 0.0;
+  /// Wall time inside the machine's state() / command() / advance() during its ticks (the
+  /// simulator's physics, or the CAN round trip, plus the state estimator's update).
+  double machine_step_time_s = 0.0;
+  /// Wall time inside Machine::latestScan (the simulator's LiDAR ray casting; a copy on the
+  /// real machine): sensor simulation, not the mission's computing.
+  double sensor_time_s = 0.0;
   int plan_attempts = 0;       ///< approach planning calls
   int drive_attempts = 0;
   int arm_attempts = 0;
