@@ -115,7 +115,15 @@ TraversabilityResult Traversability::compute(GridMap& map, const MapCorrections*
   // fit; at the paper's 0.1 m cells the 0.3 m patch is larger and unaffected.
   const double patch_radius_m = std::max(c.patch_radius_m, map.resolution() * std::sqrt(2.0));
   const std::vector<Offset> patch = discOffsets(patch_radius_m, map.resolution());
-  const std::vector<Offset> first = discOffsets(c.step_first_radius_m, map.resolution());
+  // The first step window must reach the neighbouring cells, or every step height is 0 and
+  // nothing is an obstacle by its step (issue 2: at 0.2 m cells the default 0.15 m window
+  // held only the centre cell and no trunk came out as an obstacle). A window that holds no
+  // neighbour (radius below one cell) becomes the 8-neighbourhood, the default's window at
+  // the paper's 0.1 m cells; a radius of one cell or more is kept as configured.
+  const double step_first_radius_m = c.step_first_radius_m < map.resolution()
+                                         ? map.resolution() * std::sqrt(2.0)
+                                         : c.step_first_radius_m;
+  const std::vector<Offset> first = discOffsets(step_first_radius_m, map.resolution());
 
   // Copies of the inputs so that the elevation layer may be replaced safely and the output
   // layers can be added (which may rehash the layer map) before the loops.
