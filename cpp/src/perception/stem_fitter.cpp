@@ -29,6 +29,7 @@ void StemFitterConfig::validate() const {
   require(ellipticity_prior_sd > 0 && std::isfinite(ellipticity_prior_sd),
           "StemFitterConfig.ellipticity_prior_sd must be > 0");
   require(max_ellipticity > 0 && max_ellipticity < 1, "StemFitterConfig.max_ellipticity must be in (0, 1)");
+  require(section_max_points >= 3, "StemFitterConfig.section_max_points must be >= 3");
 }
 
 StemFitter::StemFitter(const StemFitterConfig& config) : config_(config) { config_.validate(); }
@@ -212,6 +213,16 @@ void StemFitter::fitSections(const PointMatrix& points, const std::vector<double
     const auto row = static_cast<Eigen::Index>(i);
     sl[static_cast<std::size_t>(k - k_lo)].emplace_back(points(row, 0), points(row, 1));
   }
+  // Dense raw slices (handheld maps, tens of thousands of points): an even stride through
+  // at most section_max_points per slice; beyond that the noise average gains little.
+  const auto cap = static_cast<std::size_t>(config_.section_max_points);
+  for (auto& v : sl) {
+    if (v.size() <= cap) continue;
+    std::vector<Eigen::Vector2d> sub;
+    sub.reserve(cap);
+    for (std::size_t j = 0; j < cap; ++j) sub.push_back(v[j * v.size() / cap]);
+    v.swap(sub);
+  }
   const double r0 = out.breast_height.radius_m;
   std::vector<Eigen::Vector2d> c(static_cast<std::size_t>(K));
   std::vector<double> r(static_cast<std::size_t>(K), r0);
@@ -244,8 +255,8 @@ void StemFitter::fitSections(const PointMatrix& points, const std::vector<double
         const double d2 = d.squaredNorm();
         if (d2 < 1e-18) continue;
         const double dist = std::sqrt(d2);
-        const double psi = std::atan2(d.y(), d.x());
-        const double c2 = std::cos(2.0 * psi), s2 = std::sin(2.0 * psi);
+        // cos 2 psi, sin 2 psi of psi = atan2(d) without trigonometry (this loop is the cost).
+        const double c2 = (d.x() * d.x() - d.y() * d.y()) / d2, s2 = 2.0 * d.x() * d.y() / d2;
         const double f = 1.0 + alpha * c2 + beta * s2;
         const double res = dist - rk * f;
         if (std::abs(res) > band) continue;

@@ -58,6 +58,8 @@ struct StemFitterConfig {
   double ellipticity_prior_sd = 0.03;
   /// A section fit with e = hypot(alpha, beta) above this is not ok (the circle is kept).
   double max_ellipticity = 0.3;
+  /// Points per slice the section fit uses at most (an even stride through denser slices).
+  int section_max_points = 2000;
 
   void visitFields(FieldVisitor& v) {
     v.field("slice_thickness_m", slice_thickness_m);
@@ -78,6 +80,7 @@ struct StemFitterConfig {
     v.field("section_max_height_m", section_max_height_m);
     v.field("ellipticity_prior_sd", ellipticity_prior_sd);
     v.field("max_ellipticity", max_ellipticity);
+    v.field("section_max_points", section_max_points);
   }
   void validate() const;
 };
