@@ -35,8 +35,9 @@ struct Tree {
 };
 
 // Synthetic stand: 15 deg slope with bumps and noise, trunks as 3 m columns.
-GridMap forest(std::vector<Tree>& trees, bool hollow_trunks) {
-  GridMap g({0, 0}, 0.1, 200, 200);  // 20 m x 20 m at the target 0.1 m cells
+GridMap forest(std::vector<Tree>& trees, bool hollow_trunks, double res = 0.1) {
+  const int n = static_cast<int>(std::lround(20.0 / res));
+  GridMap g({0, 0}, res, n, n);  // 20 m x 20 m (the target cells are 0.1 m)
   Layer& e = g.add("elevation");
   std::mt19937 rng(42);
   std::normal_distribution<double> noise(0.0, 0.01);
@@ -69,9 +70,9 @@ GridMap forest(std::vector<Tree>& trees, bool hollow_trunks) {
   return g;
 }
 
-void checkForestTargets(bool hollow) {
+void checkForestTargets(bool hollow, double res = 0.1) {
   std::vector<Tree> trees;
-  GridMap g = forest(trees, hollow);
+  GridMap g = forest(trees, hollow, res);
   Traversability trav;
   trav.compute(g);
   Occupancy().compute(g);
@@ -92,13 +93,13 @@ void checkForestTargets(bool hollow) {
         trunk_obstacle += occ(y, x) == 1.0f ? 1u : 0u;
         // Obstacle by geometry, not just by the unknown rule of the occupancy.
         EXPECT_LT(g.get("traversability")(y, x), 0.5f);
-      } else if (clearance > 0.8) {  // beyond the patch radius + step windows
+      } else if (clearance > 0.8 + res) {  // beyond the patch radius + step windows
         ++open;
         open_free += occ(y, x) == 0.0f ? 1u : 0u;
       }
     }
   ASSERT_GT(trunk, 50u);
-  ASSERT_GT(open, 20000u);
+  ASSERT_GT(static_cast<double>(open), 0.5 * g.cellsX() * g.cellsY());
   EXPECT_GE(static_cast<double>(trunk_obstacle) / static_cast<double>(trunk), 0.99);
   EXPECT_GE(static_cast<double>(open_free) / static_cast<double>(open), 0.98);
 }
@@ -177,6 +178,10 @@ TEST(Traversability, SingleSpikeIsDampedBySecondPass) {
 }
 
 TEST(Traversability, TrunksAreObstaclesAndOpenGroundIsFree) { checkForestTargets(false); }
+
+// At 0.2 m cells (the CI mission stand) the default 0.15 m first step window would hold only
+// the centre cell, so no step was ever seen and no trunk was an obstacle (issue 2).
+TEST(Traversability, TrunksAreObstaclesAtCoarseCells) { checkForestTargets(false, 0.2); }
 
 TEST(Traversability, HollowTrunksWithUnknownInsideAreStillObstacles) { checkForestTargets(true); }
 
