@@ -169,6 +169,7 @@ void bind_planning(py::module_& /*root*/, py::module_& m) {
       .def_readonly("approach", &PlanResult::approach)
       .def_readonly("direct_connection", &PlanResult::direct_connection)
       .def_readonly("d_rs_lb_m", &PlanResult::d_rs_lb_m)
+      .def_readonly("d_ratio_floor", &PlanResult::d_ratio_floor)
       .def_readonly("proven_unreachable", &PlanResult::proven_unreachable)
       .def("success", &PlanResult::success)
       .def("dense_path", &PlanResult::densePath)

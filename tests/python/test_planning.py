@@ -108,6 +108,8 @@ def test_plan_is_valid_independently_of_the_planner():
         reach = math.hypot(25 - plan.approach_pose.x, 15 - plan.approach_pose.y)
         assert model.arm_min_reach_m <= reach <= model.arm_reach_m
         assert plan.d_final_m >= plan.d_lb_m > 0
+        # No planner beats the floor (RS length >= Euclidean distance, so the floor is >= 1).
+        assert 1.0 - 1e-9 <= plan.d_ratio_floor <= plan.d_final_m / plan.d_lb_m + 1e-6
         assert plan.t_total_s >= plan.t_init_s
 
 

@@ -330,6 +330,13 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
   }
   std::sort(by_rs.begin(), by_rs.end());
   result.d_rs_lb_m = by_rs.front().first;
+  result.d_ratio_floor = std::numeric_limits<double>::infinity();
+  for (const auto& [d, i] : by_rs) {
+    const Pose2 g = toPose(goal->getState(i));
+    const double e = std::hypot(g.x - start.x, g.y - start.y);
+    if (e > 1e-9) result.d_ratio_floor = std::min(result.d_ratio_floor, d / e);
+  }
+  if (!std::isfinite(result.d_ratio_floor)) result.d_ratio_floor = 1.0;  // every goal at the start
 
   og::PathGeometric path(si);
   bool have_path = false;

@@ -323,6 +323,9 @@ def planner_stats(recs):
         "d_final_over_d_lb": _summary([r.d_final_m / r.d_lb_m for r in ok if r.d_lb_m > 0]),
         # The turning-radius-aware bound: obstacle-free Reeds-Shepp distance to the nearest candidate.
         "d_final_over_d_rs_lb": _summary([r.d_final_m / r.d_rs_lb_m for r in ok if r.d_rs_lb_m > 0]),
+        # Planner-independent floor of d_final/d_lb per target: min over the candidates of
+        # RS(start, g) / |g - start| (no planner can end on a candidate with a smaller ratio).
+        "d_ratio_floor": _summary([getattr(r, "d_ratio_floor", float("nan")) for r in ok]),
         # Rows where the start heading forces a turn (d_rs_lb > 1.1 d_lb): the d_final figure there.
         "turning_d_final_over_d_lb": _summary([r.d_final_m / r.d_lb_m for r in ok
                                                if r.d_lb_m > 0 and r.d_rs_lb_m > 1.1 * r.d_lb_m]),
@@ -423,20 +426,21 @@ def markdown_table(result):
             lines.append("")
             lines.append("| density | trees | targets | feasible | success | paper | direct | t_approach [ms] | "
                          "t_init [ms] | t_init CPU [ms] | t_plan CPU [ms] | t_total [ms] | d_init [m] | d_final [m] | "
-                         "d_lb [m] | d_final/d_lb | d_final/d_rs_lb |")
-            lines.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+                         "d_lb [m] | d_final/d_lb | floor of d_final/d_lb | d_final/d_rs_lb |")
+            lines.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
             for r in rows:
                 st = r["planners"][p]
                 sr = "{}/{} = {:.3f}".format(st["successes"], st["attempts"], st["success_rate"]) \
                     if st["attempts"] else "-"
                 paper = "{:.3f}".format(r["paper_success_rate"]) if r["paper_success_rate"] is not None else "-"
                 direct = "{:.2f}".format(st["direct_fraction"]) if st["direct_fraction"] is not None else "-"
-                lines.append("| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |".format(
+                lines.append("| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |".format(
                     r["density"], r["n_trees"], r["n_targets"], r["n_feasible"], sr, paper, direct,
                     _fmt(st["t_approach_ms"]), _fmt(st["t_init_ms"]), _fmt(st.get("t_init_cpu_ms")),
                     _fmt(st.get("t_plan_cpu_ms")), _fmt(st["t_total_ms"]),
                     _fmt(st["d_init_m"]), _fmt(st["d_final_m"]), _fmt(st["d_lb_m"]),
-                    _fmt(st["d_final_over_d_lb"], spec="{:.3f}"), _fmt(st.get("d_final_over_d_rs_lb"), spec="{:.3f}")))
+                    _fmt(st["d_final_over_d_lb"], spec="{:.3f}"), _fmt(st.get("d_ratio_floor"), spec="{:.3f}"),
+                    _fmt(st.get("d_final_over_d_rs_lb"), spec="{:.3f}")))
             lines.append("")
     fp = result.get("forest_patch")
     if fp:

@@ -56,6 +56,12 @@ struct PlanResult {
   /// The obstacle-free Reeds-Shepp distance from the start to the nearest offered goal: a
   /// lower bound on any path's length that respects the turning radius (>= d_lb_m's kind).
   double d_rs_lb_m = 0.0;
+  /// min_i RS(start, g_i) / |g_i - start| over the offered goals: no path to any of them can
+  /// have d_final / d_lb below this (d_final >= RS(start, chosen) and d_lb = |chosen - start|),
+  /// whatever the planner. 1 when a goal lies straight ahead or behind; above 1 when every
+  /// candidate needs a turn, e.g. a random start heading next to the tree (the paper's d_lb
+  /// ignores the 8.3 m turning radius).
+  double d_ratio_floor = 0.0;
   /// NoPath proven before planning (BasePlannerConfig.reachability_check): not even the
   /// footprint's inscribed disc can move from the start to any candidate, so no planner and
   /// no budget could find a path.
