@@ -306,11 +306,29 @@ void StemFitter::fitSections(const PointMatrix& points, const std::vector<double
     s.height_m = bh + (k + k_lo) * t;
     s.ellipticity = e;
     s.major_azimuth_rad = 0.5 * std::atan2(beta, alpha);
-    s.num_inliers = inliers[ku];
     s.num_slices = used;
     s.rms_residual_m = total > 0 ? std::sqrt(ss / total) : std::numeric_limits<double>::quiet_NaN();
+    // The acceptance of a circle, on the final model: inliers, their share of the slice and
+    // their arc coverage. A section that ran away from a poor start (a short arc's small
+    // circle grown to a large one through a few points) fails the share and the coverage.
+    std::vector<char> bins(static_cast<std::size_t>(config_.arc_bins), 0);
+    int inl = 0;
+    for (const auto& p : sl[ku]) {
+      const Eigen::Vector2d d = p - c[ku];
+      const double d2 = d.squaredNorm();
+      if (d2 < 1e-18) continue;
+      const double c2 = (d.x() * d.x() - d.y() * d.y()) / d2, s2 = 2.0 * d.x() * d.y() / d2;
+      if (std::abs(std::sqrt(d2) - r[ku] * (1.0 + alpha * c2 + beta * s2)) > thr) continue;
+      ++inl;
+      const double a = std::atan2(d.y(), d.x()) + kPi;  // [0, 2 pi]
+      bins[std::min(static_cast<std::size_t>(a / (2.0 * kPi) * config_.arc_bins), bins.size() - 1)] = 1;
+    }
+    s.num_inliers = inl;
+    const double share = sl[ku].empty() ? 0.0 : static_cast<double>(inl) / static_cast<double>(sl[ku].size());
+    const double arc = static_cast<double>(std::count(bins.begin(), bins.end(), 1)) / static_cast<double>(bins.size());
     s.ok = s.centre.allFinite() && std::isfinite(r[ku]) && r[ku] >= config_.min_radius_m && r[ku] <= config_.max_radius_m &&
-           e <= config_.max_ellipticity && s.num_inliers >= config_.min_points;
+           e <= config_.max_ellipticity && inl >= config_.min_points && share >= config_.min_inlier_ratio &&
+           arc >= config_.min_arc_coverage;
     return s;
   };
   out.breast_section = section(kb);
