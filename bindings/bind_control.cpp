@@ -161,7 +161,10 @@ void bind_control(py::module_& /*root*/, py::module_& m) {
       .def_readwrite("max_path_error_m", &PurePursuitConfig::max_path_error_m)
       .def_readwrite("no_progress_timeout_s", &PurePursuitConfig::no_progress_timeout_s)
       .def_readwrite("min_progress_m", &PurePursuitConfig::min_progress_m)
-      .def_readwrite("heading_error_gain", &PurePursuitConfig::heading_error_gain);
+      .def_readwrite("heading_error_gain", &PurePursuitConfig::heading_error_gain)
+      .def_readwrite("slip_lookahead_gain_m_per_rad", &PurePursuitConfig::slip_lookahead_gain_m_per_rad)
+      .def_readwrite("slip_filter_time_s", &PurePursuitConfig::slip_filter_time_s)
+      .def_readwrite("slip_min_speed_mps", &PurePursuitConfig::slip_min_speed_mps);
   sylva::bindings::addConfigYaml(ppc);
 
   py::class_<AckermannSteeringConfig> asc(m, "AckermannSteeringConfig");
@@ -190,6 +193,8 @@ void bind_control(py::module_& /*root*/, py::module_& m) {
       .def_readwrite("regularization", &ChassisBalancerConfig::regularization)
       .def_readwrite("com_x_m", &ChassisBalancerConfig::com_x_m)
       .def_readwrite("com_z_m", &ChassisBalancerConfig::com_z_m)
+      .def_readwrite("load_feedback_gain", &ChassisBalancerConfig::load_feedback_gain)
+      .def_readwrite("load_filter_time_s", &ChassisBalancerConfig::load_filter_time_s)
       .def_readwrite("contact_threshold_n", &ChassisBalancerConfig::contact_threshold_n)
       .def_readwrite("swing_stiffness_nm_per_rad", &ChassisBalancerConfig::swing_stiffness_nm_per_rad)
       .def_readwrite("swing_damping_nms_per_rad", &ChassisBalancerConfig::swing_damping_nms_per_rad)
@@ -248,6 +253,7 @@ void bind_control(py::module_& /*root*/, py::module_& m) {
       .def_readonly("path_error_m", &PurePursuitOutput::path_error_m)
       .def_readonly("progress_m", &PurePursuitOutput::progress_m)
       .def_readonly("remaining_m", &PurePursuitOutput::remaining_m)
+      .def_readonly("slip_angle_rad", &PurePursuitOutput::slip_angle_rad)
       .def_readonly("lookahead_point", &PurePursuitOutput::lookahead_point);
 
   py::class_<PurePursuit>(m, "PurePursuit", "Pure pursuit tracking of forward/backward segments with cusps.")

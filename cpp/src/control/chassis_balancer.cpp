@@ -26,6 +26,8 @@ void ChassisBalancerConfig::visitFields(FieldVisitor& v) {
   v.field("regularization", regularization);
   v.field("com_x_m", com_x_m);
   v.field("com_z_m", com_z_m);
+  v.field("load_feedback_gain", load_feedback_gain);
+  v.field("load_filter_time_s", load_filter_time_s);
   v.field("contact_threshold_n", contact_threshold_n);
   v.field("swing_stiffness_nm_per_rad", swing_stiffness_nm_per_rad);
   v.field("swing_damping_nms_per_rad", swing_damping_nms_per_rad);
@@ -52,6 +54,8 @@ void ChassisBalancerConfig::validate() const {
   nonneg(min_contact_force_n, "min_contact_force_n");
   require(std::isfinite(regularization) && regularization > 0.0, n + "regularization must be > 0");
   require(std::isfinite(com_x_m) && std::isfinite(com_z_m), n + "com_x_m / com_z_m must be finite");
+  nonneg(load_feedback_gain, "load_feedback_gain");
+  nonneg(load_filter_time_s, "load_filter_time_s");
   nonneg(contact_threshold_n, "contact_threshold_n");
   nonneg(swing_stiffness_nm_per_rad, "swing_stiffness_nm_per_rad");
   nonneg(swing_damping_nms_per_rad, "swing_damping_nms_per_rad");
@@ -187,6 +191,13 @@ BalanceOutput ChassisBalancer::update(const machine::MachineState& state, double
       const Eigen::Vector3d r = contacts[u] - kin_.hip(leg);
       const Eigen::Vector3d& f = out.contact_forces_n[u];
       tau = r.x() * f.z() - r.z() * f.x();  // leg statics: tau_act = -(r x f)_y
+      const double load = state.legs[u].contact_force_n;
+      if (config_.load_feedback_gain > 0.0 && std::isfinite(load)) {
+        // Contact-aware law (see load_feedback_gain); no estimate (NaN) = open loop.
+        const double a = have_load_ ? dt_s / (config_.load_filter_time_s + dt_s) : 1.0;
+        load_filtered_[u] += a * (load - load_filtered_[u]);
+        tau += r.x() * config_.load_feedback_gain * (f.z() - load_filtered_[u]);
+      }
     } else {
       // Swing: back towards the neutral flexion (the wheel goes down to find the ground).
       tau = config_.swing_stiffness_nm_per_rad * (kin_.neutralFlexion(leg) - fl) - config_.swing_damping_nms_per_rad * fdot;
@@ -200,12 +211,15 @@ BalanceOutput ChassisBalancer::update(const machine::MachineState& state, double
     out.flexion_force_n[u] = std::clamp(tau / k.flexion_lever_m, -k.flexion_max_force_n, k.flexion_max_force_n);
   }
   have_last_flexion_ = true;
+  have_load_ = true;
   return out;
 }
 
 void ChassisBalancer::reset() {
   last_height_ = -1.0;
   have_last_flexion_ = false;
+  have_load_ = false;
+  load_filtered_.fill(0.0);
   roll_integral_ = 0.0;
   pitch_integral_ = 0.0;
 }

@@ -8,6 +8,12 @@
 
 namespace sylva::control {
 
+namespace {
+// Larger slip estimates (a machine sliding sideways, pose glitches) do not lengthen the
+// look-ahead further.
+constexpr double kMaxSlipForLookaheadRad = 0.5;
+}  // namespace
+
 std::string trackingStatusName(TrackingStatus s) {
   switch (s) {
     case TrackingStatus::Idle: return "idle";
@@ -40,6 +46,9 @@ void PurePursuitConfig::visitFields(FieldVisitor& v) {
   v.field("no_progress_timeout_s", no_progress_timeout_s);
   v.field("min_progress_m", min_progress_m);
   v.field("heading_error_gain", heading_error_gain);
+  v.field("slip_lookahead_gain_m_per_rad", slip_lookahead_gain_m_per_rad);
+  v.field("slip_filter_time_s", slip_filter_time_s);
+  v.field("slip_min_speed_mps", slip_min_speed_mps);
 }
 
 void PurePursuitConfig::validate() const {
@@ -71,6 +80,9 @@ void PurePursuitConfig::validate() const {
   positive(no_progress_timeout_s, "no_progress_timeout_s");
   positive(min_progress_m, "min_progress_m");
   non_negative(heading_error_gain, "heading_error_gain");
+  non_negative(slip_lookahead_gain_m_per_rad, "slip_lookahead_gain_m_per_rad");
+  non_negative(slip_filter_time_s, "slip_filter_time_s");
+  positive(slip_min_speed_mps, "slip_min_speed_mps");
 }
 
 PurePursuit::PurePursuit(const PurePursuitConfig& config) : config_(config) { config_.validate(); }
@@ -121,6 +133,8 @@ void PurePursuit::reset() {
   wait_start_s_ = -1.0;
   progress_ref_s_ = 0.0;
   progress_ref_time_s_ = 0.0;
+  have_prev_pos_ = false;
+  ground_velocity_.setZero();
   status_ = segments_.empty() ? TrackingStatus::Idle : TrackingStatus::Tracking;
   last_ = PurePursuitOutput{};
 }
@@ -205,11 +219,26 @@ PurePursuitOutput PurePursuit::update(const Pose2& pose, double speed_mps, doubl
   last_time_s_ = time_s;
 
   const Eigen::Vector2d p = pose.translation();
+  if (have_prev_pos_ && dt > 0.0) {
+    const double alpha = dt / (config_.slip_filter_time_s + dt);
+    ground_velocity_ += alpha * ((p - prev_pos_) / dt - ground_velocity_);
+  }
+  if (dt > 0.0 || !have_prev_pos_) prev_pos_ = p;  // a same-time call (chained segment) keeps the sample
+  have_prev_pos_ = true;
   const Segment* seg = &segments_[current_];
   const bool last_segment = current_ + 1 == segments_.size();
   const double sign = seg->direction == DriveDirection::Forward ? 1.0 : -1.0;
-  const double lookahead = std::clamp(config_.lookahead_base_m + config_.lookahead_gain_s * std::abs(speed_mps),
-                                      config_.lookahead_min_m, config_.lookahead_max_m);
+  // Slip angle: course of the ground velocity minus the direction of travel (see
+  // slip_lookahead_gain_m_per_rad); only while moving the way the segment goes.
+  const Eigen::Vector2d travel = sign * Eigen::Vector2d(std::cos(pose.yaw_rad), std::sin(pose.yaw_rad));
+  double slip = 0.0;
+  if (ground_velocity_.norm() >= config_.slip_min_speed_mps && ground_velocity_.dot(travel) > 0.0)
+    slip = std::atan2(travel.x() * ground_velocity_.y() - travel.y() * ground_velocity_.x(), travel.dot(ground_velocity_));
+  out.slip_angle_rad = slip;
+  const double lookahead =
+      std::clamp(config_.lookahead_base_m + config_.lookahead_gain_s * std::abs(speed_mps), config_.lookahead_min_m,
+                 config_.lookahead_max_m) +
+      config_.slip_lookahead_gain_m_per_rad * std::min(std::abs(slip), kMaxSlipForLookaheadRad);
   double dist = 0.0;
   if (fresh_segment_) {
     // Entering a segment: start from wherever the machine projects (may be < 0 before its start).

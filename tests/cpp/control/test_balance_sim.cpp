@@ -34,3 +34,33 @@ TEST(ChassisBalancerSim, LevelsTheChassisDrivingAlongA15DegSlope) {
   EXPECT_LT(r.balance.pitch_rms_rad * 180.0 / M_PI, 1.0);
   EXPECT_LT(r.balance.longest_contact_loss_max_s, 0.2);
 }
+
+// Over a 0.4 m stump in the left wheels' track (issue #5 item 2, `sylva eval balance`): the
+// contact-aware leg law keeps every wheel on the ground (open-loop force tracking left the
+// left rear wheel in the air for 1.0 s while the left front wheel climbed the stump).
+TEST(ChassisBalancerSim, KeepsEveryWheelOnTheGroundOverA04mStump) {
+  machine::HeapKinematics kin;
+  sim::SimulatedMachineConfig sc;
+  const double y_left = kin.contactPoint(machine::Leg::LeftFront, kin.neutralFlexion(machine::Leg::LeftFront)).y();
+  sc.extra_cylinders = {8.0, y_left, 0.35, 0.4};
+  sc.terrain_size_m = 52.0;
+  sc.terrain_resolution_m = 0.4;
+  sim::SimulatedMachine machine(sc);
+  TrackingSegment seg;
+  for (int i = 0; i <= 80; ++i) seg.poses.emplace_back(0.2 * i, 0.0, 0.0);
+  TrackingPath path;
+  path.segments.push_back(seg);
+  PathFollowerConfig cfg;
+  cfg.balance_chassis = true;
+  cfg.balancer.height_ref_m = 1.5;
+  cfg.balance_stats_after_s = 5.0;
+  cfg.pursuit.max_speed_forward_mps = 0.5;
+  cfg.timeout_s = 120.0;
+  PathFollower follower(machine.kinematics(), cfg);
+  const FollowResult r = follower.follow(machine, path);
+  EXPECT_EQ(r.status, TrackingStatus::GoalReached) << trackingStatusName(r.status);
+  EXPECT_LT(r.balance.roll_rms_rad * 180.0 / M_PI, 2.0);
+  EXPECT_LT(r.balance.pitch_rms_rad * 180.0 / M_PI, 2.0);
+  EXPECT_LT(r.balance.longest_contact_loss_max_s, 0.2);
+  EXPECT_LT(r.max_error_m, 0.3);
+}

@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 
 #include "sylva/control/chassis_balancer.hpp"
 #include "sylva/core/error.hpp"
@@ -76,6 +77,43 @@ TEST(ChassisBalancer, UpdateCommandsForcesThatLevelTheChassis) {
   EXPECT_LT(c.flexion_force_n[2], 0.0);
   ChassisBalancerConfig bad;
   bad.friction_coefficient = 0.0;
+  EXPECT_THROW(ChassisBalancer(k, bad), InvalidArgument);
+}
+
+// The contact-aware leg law (load_feedback_gain): an unloaded wheel is pushed down harder
+// than its share, an overloaded one is lifted, and without a load estimate (NaN) or with
+// gain 0 the leg tracks its share open loop.
+TEST(ChassisBalancer, LoadFeedbackPushesUnloadedLegsAndLiftsOverloadedOnes) {
+  HeapKinematics k;
+  MachineState s;
+  for (int i = 0; i < kLegCount; ++i) s.legs[static_cast<std::size_t>(i)].flexion_rad = k.neutralFlexion(static_cast<Leg>(i));
+  auto command = [&](double gain, std::array<double, kLegCount> loads) {
+    ChassisBalancerConfig cfg;
+    cfg.load_feedback_gain = gain;
+    ChassisBalancer b(k, cfg);
+    for (int i = 0; i < kLegCount; ++i) s.legs[static_cast<std::size_t>(i)].contact_force_n = loads[static_cast<std::size_t>(i)];
+    return b.update(s, 0.01);
+  };
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const BalanceOutput open = command(0.0, {0.0, 0.0, 0.0, 0.0});
+  const double share = open.contact_forces_n[0].z();
+  ASSERT_GT(share, 1.0e4);
+  // Every wheel carries exactly its share: the feedback adds nothing.
+  std::array<double, kLegCount> shares{};
+  for (int i = 0; i < kLegCount; ++i) shares[static_cast<std::size_t>(i)] = open.contact_forces_n[static_cast<std::size_t>(i)].z();
+  const BalanceOutput even = command(3.0, shares);
+  for (int i = 0; i < kLegCount; ++i)
+    EXPECT_NEAR(even.flexion_force_n[static_cast<std::size_t>(i)], open.flexion_force_n[static_cast<std::size_t>(i)], 1.0);
+  // LF in the air, LR pressed with three times its share.
+  const BalanceOutput fb = command(3.0, {0.0, shares[1], 3.0 * shares[2], shares[3]});
+  EXPECT_NEAR(fb.flexion_force_n[0], 4.0 * open.flexion_force_n[0], 1.0);  // (1 + gain) x share: extends at once
+  EXPECT_GT(fb.flexion_force_n[2], 0.0);  // rear leg: positive torque lifts its wheel (the leg yields)
+  // No estimate: open loop.
+  const BalanceOutput no_estimate = command(3.0, {nan, nan, nan, nan});
+  for (int i = 0; i < kLegCount; ++i)
+    EXPECT_NEAR(no_estimate.flexion_force_n[static_cast<std::size_t>(i)], open.flexion_force_n[static_cast<std::size_t>(i)], 1.0);
+  ChassisBalancerConfig bad;
+  bad.load_filter_time_s = -0.1;
   EXPECT_THROW(ChassisBalancer(k, bad), InvalidArgument);
 }
 

@@ -222,6 +222,38 @@ TEST(PurePursuit, InvalidInput) {
   EXPECT_EQ(pp.update(Pose2(), 0.0, 0.0).status, TrackingStatus::Idle);
 }
 
+// Slip compensation: a machine crabbing (moving along x while its nose points 0.2 rad to
+// the left, as when it slides downhill on a wet slope) has a slip angle of -0.2 rad, and the
+// look-ahead grows by slip_lookahead_gain * 0.2; with the gain at 0 it does not.
+TEST(PurePursuit, SlipAngleFromThePoseTrackLengthensTheLookahead) {
+  TrackingPath path;
+  path.segments.push_back(straight({0.0, 0.0}, {40.0, 0.0}, DriveDirection::Forward));
+  auto lookahead_at_end = [&](double gain, double& slip) {
+    PurePursuitConfig cfg;
+    cfg.slip_lookahead_gain_m_per_rad = gain;
+    PurePursuit pp(cfg);
+    pp.setPath(path);
+    PurePursuitOutput out;
+    for (int i = 0; i <= 500; ++i) {  // 5 s at 1 m/s along x, yaw 0.2 rad
+      const double t = 0.01 * i;
+      out = pp.update(Pose2(1.0 * t, 0.0, 0.2), 1.0, t);
+    }
+    slip = out.slip_angle_rad;
+    return (out.lookahead_point - Eigen::Vector2d(5.0, 0.0)).norm();
+  };
+  double slip_on = 0.0;
+  double slip_off = 0.0;
+  const double on = lookahead_at_end(10.0, slip_on);
+  const double off = lookahead_at_end(0.0, slip_off);
+  EXPECT_NEAR(slip_on, -0.2, 0.01);
+  EXPECT_NEAR(slip_off, -0.2, 0.01);  // estimated either way, used only with a gain
+  EXPECT_NEAR(off, 3.0, 0.05);        // 2 m + 1 s x 1 m/s
+  EXPECT_NEAR(on - off, 10.0 * 0.2, 0.1);
+  PurePursuitConfig bad;
+  bad.slip_min_speed_mps = 0.0;
+  EXPECT_THROW(PurePursuit{bad}, InvalidArgument);
+}
+
 TEST(TrackingPath, FromPosesSplitsAtCusps) {
   std::vector<Pose2> poses = {{0, 0, 0}, {1, 0, 0}, {2, 0, 0}, {1, 0, 0}, {0, 0, 0}, {1, 0, 0}};
   const auto path = TrackingPath::fromPosesInferDirection(poses);

@@ -34,6 +34,18 @@ struct ChassisBalancerConfig {
   double regularization = 1e-4;       ///< alpha: prefers even loads
   double com_x_m = -0.1;             ///< centre of mass in the base frame
   double com_z_m = 1.5;
+  /// Contact-aware leg law: each stance leg's force command gets feedback on its measured
+  /// wheel load (MachineState::legs[i].contact_force_n, from the flexion cylinder pressures
+  /// on the machine), low-pass filtered against the contact's bouncing:
+  ///   tau_i += dx_i * load_feedback_gain * (f_z,i(QP) - F_z,i(measured)).
+  /// A wheel that loses its load (the diagonal lifted while the other front wheel climbs a
+  /// stump, a wheel rolling off it) is pushed down with up to (1 + gain) times its share, so
+  /// its leg extends at once instead of at the few cm/s the 5 kN minimum-load torque gives
+  /// against the cylinder damping; an overloaded wheel (pressed against a stump edge) is
+  /// lifted, so its leg yields instead of levering the chassis up. 0 = open-loop force
+  /// tracking (before session 4: 1.0 s without contact over the 0.4 m stump).
+  double load_feedback_gain = 3.0;
+  double load_filter_time_s = 0.07;
   /// Contact state from the legs' load estimate (MachineState::legs[i].contact_force_n,
   /// from the flexion cylinder pressures on the machine): below this a wheel is in the air,
   /// gets no share of the wrench and its leg is swung back towards its neutral flexion.
@@ -88,6 +100,8 @@ class ChassisBalancer {
   double last_height_ = -1.0;
   std::array<double, machine::kLegCount> last_flexion_{};
   bool have_last_flexion_ = false;
+  std::array<double, machine::kLegCount> load_filtered_{};  // measured wheel loads, low-passed
+  bool have_load_ = false;
   double roll_integral_ = 0.0;
   double pitch_integral_ = 0.0;
 };

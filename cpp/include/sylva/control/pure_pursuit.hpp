@@ -38,6 +38,17 @@ struct PurePursuitConfig {
   double no_progress_timeout_s = 15.0;  ///< tracking failure: no progress for this long
   double min_progress_m = 0.2;
   double heading_error_gain = 0.0;      ///< optional heading feedback added to kappa (1/rad/m)
+  /// Slip compensation: the look-ahead grows with the measured slip angle beta (course of
+  /// the ground velocity from the pose track, low-pass filtered, minus the direction of
+  /// travel): L += slip_lookahead_gain * |beta|. On the wet 15 deg slope the friction cone
+  /// is nearly used up by gravity (mu 0.275 vs tan 15 deg = 0.268), so every steering
+  /// correction uphill adds a force demand that makes the machine slide more; a longer
+  /// look-ahead steers back more gently while it slides. (Steering the measured course at
+  /// the look-ahead point, and integral action on the cross-track error, were tried: both
+  /// turned the machine further uphill and ran away off the path.) 0 disables it.
+  double slip_lookahead_gain_m_per_rad = 10.0;
+  double slip_filter_time_s = 0.5;      ///< low-pass time constant of the ground velocity
+  double slip_min_speed_mps = 0.1;      ///< below this ground speed no slip is estimated
 
   void visitFields(FieldVisitor& v);
   void validate() const;
@@ -66,6 +77,7 @@ struct PurePursuitOutput {
   double path_error_m = 0.0;     ///< x-y distance to the current segment
   double progress_m = 0.0;       ///< arc length done on the current segment
   double remaining_m = 0.0;      ///< arc length left on the current segment
+  double slip_angle_rad = 0.0;   ///< estimated course minus direction of travel (+ = left), 0 when not moving
   Eigen::Vector2d lookahead_point = Eigen::Vector2d::Zero();  ///< map frame
 };
 
@@ -106,6 +118,10 @@ class PurePursuit {
   double wait_start_s_ = -1.0;
   double progress_ref_s_ = 0.0;
   double progress_ref_time_s_ = 0.0;
+  // Ground velocity from the pose track (map frame, low-pass) for the slip estimate.
+  bool have_prev_pos_ = false;
+  Eigen::Vector2d prev_pos_ = Eigen::Vector2d::Zero();
+  Eigen::Vector2d ground_velocity_ = Eigen::Vector2d::Zero();
   PurePursuitOutput last_;
 };
 
