@@ -43,11 +43,14 @@ def test_blocked_path_is_reported_and_the_mission_goes_on(tmp_path):
     assert r["faults"][0]["kind"] == "obstacle"
     failed = events_of(r, task="follow_path", event="failed")
     o = r["outcomes"][0]
-    # The obstacle stopped the machine on its first path: tracking failed and the mission replanned.
+    # The obstacle stopped the machine on its first path: tracking failed and the mission
+    # replanned from where the machine stands and drove again (the obstacle pushed it onto
+    # cells the map calls occupied: its own footprint is freed, see own_footprint.hpp).
     assert failed, [(e["task"], e["event"]) for e in r["events"]]
-    assert o["drive_attempts"] >= 2 or o["status"] == "skipped"
+    assert o["drive_attempts"] >= 2, o
     if o["status"] == "skipped":
-        assert o["reason"] == "tracking_failed"
+        # The map does not hold the obstacle, so the last try may find no path around it.
+        assert o["reason"] in ("tracking_failed", "no_plan"), o
 
 
 def test_lost_localization_stops_the_machine_safely(tmp_path):

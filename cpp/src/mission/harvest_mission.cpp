@@ -15,6 +15,7 @@
 #include "sylva/planning/grab_manoeuvre_checker.hpp"
 #include "arm_motion.hpp"
 #include "map_trunks.hpp"
+#include "own_footprint.hpp"
 
 namespace sylva::mission {
 
@@ -194,6 +195,9 @@ struct HarvestMission::Impl {
   machine::MachineModel model;
   HarvestMissionConfig config;
   std::vector<TargetTree> trees;
+  /// The prior map's drive layer (planner.occupancy.layer), which the machine's own
+  /// footprint may free (see own_footprint.hpp), and the path planner's checker on it.
+  mapping::GridMap drive_map;
   std::unique_ptr<planning::FootprintChecker> checker;
   std::unique_ptr<planning::BasePlanner> planner;
   std::unique_ptr<control::PathFollower> follower;
@@ -422,7 +426,23 @@ class PlanApproachTask final : public MissionTask {
     TreeOutcome* t = m_.tree();
     if (t == nullptr) return failed("no_plan", "no current tree");
     ++t->plan_attempts;
-    const planning::PlanResult plan = m_.planner->plan(*m_.checker, m_.basePose(), t->position_m);
+    planning::PlanResult plan = m_.planner->plan(*m_.checker, m_.basePose(), t->position_m);
+    if (plan.status == planning::PlanStatus::InvalidStart) {
+      // The machine stands where the map says obstacle (pushed there by something the map
+      // does not hold, or under an inflated trunk margin): its own footprint is free space.
+      const std::string& layer = m_.config.planner.occupancy.layer;
+      const std::int64_t cleared = clearOwnFootprint(
+          m_.drive_map, layer, m_.planner->pathFootprint().polygon.transformed(m_.basePose()));
+      if (cleared > 0) {
+        m_.checker = std::make_unique<planning::FootprintChecker>(m_.drive_map, m_.config.planner.occupancy);
+        MissionEvent ce = m_.event(type_, "start_cleared",
+                                   std::to_string(cleared) + " map cells under the machine's footprint set free");
+        ce.values["cells"] = static_cast<double>(cleared);
+        m_.emit(ce);
+        values_["start_cells_cleared"] = static_cast<double>(cleared);
+        plan = m_.planner->plan(*m_.checker, m_.basePose(), t->position_m);
+      }
+    }
     values_["t_total_s"] = plan.t_total_s;
     values_["approach_candidates"] = static_cast<double>(plan.approach.poses.size());
     if (!plan.success()) {
@@ -952,7 +972,9 @@ HarvestMission::HarvestMission(machine::Machine& machine, const machine::HeapKin
     o.position_m = t.position_m;
     m.outcomes.push_back(o);
   }
-  m.checker = std::make_unique<planning::FootprintChecker>(prior_map, config.planner.occupancy);
+  m.drive_map = prior_map.emptyLike();
+  m.drive_map.add(config.planner.occupancy.layer, prior_map.get(config.planner.occupancy.layer));
+  m.checker = std::make_unique<planning::FootprintChecker>(m.drive_map, config.planner.occupancy);
   m.planner = std::make_unique<planning::BasePlanner>(model, config.planner);
   m.follower = std::make_unique<control::PathFollower>(kinematics, config.follower);
   if (prior_map.has(config.reach_occupancy.layer)) {
