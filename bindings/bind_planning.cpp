@@ -194,6 +194,7 @@ void bind_planning(py::module_& /*root*/, py::module_& m) {
       .def_readwrite("lattice_headings", &BasePlannerConfig::lattice_headings)
       .def_readwrite("cusp_cost_m", &BasePlannerConfig::cusp_cost_m)
       .def_readwrite("lattice_heuristic_weight", &BasePlannerConfig::lattice_heuristic_weight)
+      .def_readwrite("lattice_improve_expansions", &BasePlannerConfig::lattice_improve_expansions)
       .def_readwrite("seed", &BasePlannerConfig::seed)
       .def_readwrite("approach", &BasePlannerConfig::approach)
       .def_readwrite("occupancy", &BasePlannerConfig::occupancy);

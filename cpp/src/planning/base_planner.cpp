@@ -85,6 +85,7 @@ void BasePlannerConfig::validate() const {
   require(std::isfinite(cusp_cost_m) && cusp_cost_m >= 0.0, "BasePlannerConfig.cusp_cost_m must be >= 0");
   require(std::isfinite(lattice_heuristic_weight) && lattice_heuristic_weight >= 1.0,
           "BasePlannerConfig.lattice_heuristic_weight must be >= 1");
+  require(lattice_improve_expansions >= 0, "BasePlannerConfig.lattice_improve_expansions must be >= 0 (0 = off)");
   require(seed >= 0 && seed <= std::int64_t{0xffffffff}, "BasePlannerConfig.seed must be in [0, 2^32)");
   approach.validate();
   occupancy.validate();
@@ -370,8 +371,14 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
     hp.step_m = std::max(1.5 * hp.cell_m, 0.5 * checker.resolution());
     hp.switch_cost_m = config_.cusp_cost_m;
     hp.heuristic_weight = config_.lattice_heuristic_weight;
+    hp.improve_expansions = config_.stop_at_first_solution ? 0 : static_cast<std::size_t>(config_.lattice_improve_expansions);
+    double t_first = -1.0, t_first_cpu = -1.0;
     const detail::HybridAStarOutcome found = detail::hybridAStar(
-        si, checker, path_shape_, rho, start, valid_goals, hp, [&budget_clock, budget]() { return budget_clock.reached(budget); });
+        si, checker, path_shape_, rho, start, valid_goals, hp, [&budget_clock, budget]() { return budget_clock.reached(budget); },
+        [&]() {
+          t_first = budget_clock.wallSeconds();
+          t_first_cpu = budget_clock.cpuSeconds();
+        });
     if (!found.found) {
       result.status = PlanStatus::NoPath;
       result.message = found.exhausted
@@ -388,26 +395,39 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
       result.t_total_s = watch.elapsedSeconds();
       return result;
     }
-    result.t_init_s = budget_clock.wallSeconds();
-    result.t_init_cpu_s = budget_clock.cpuSeconds();
-    ob::ScopedState<> st(space);
-    for (const Pose2& p : found.poses) {
-      fromPose(p, st.get());
-      path.append(st.get());
-    }
-    result.d_init_m = path.length();
-    if (config_.simplify_path) {
-      og::PathGeometric shortcut(path);
+    result.t_init_s = t_first;
+    result.t_init_cpu_s = t_first_cpu;
+    auto toPath = [&](const std::vector<Pose2>& poses) {
+      og::PathGeometric p(si);
+      ob::ScopedState<> st(space);
+      for (const Pose2& q : poses) {
+        fromPose(q, st.get());
+        p.append(st.get());
+      }
+      return p;
+    };
+    auto shortcut = [&](const og::PathGeometric& in) {
+      if (!config_.simplify_path) return in;
+      og::PathGeometric out(in);
       og::PathSimplifier simplifier(si, pdef->getGoal());
       const double simplify_s = std::min(0.2, 0.1 * budget + 0.02);
-      simplifier.simplify(shortcut, budget_clock.until(budget_clock.elapsed() + simplify_s));
+      simplifier.simplify(out, budget_clock.until(budget_clock.elapsed() + simplify_s));
       // OMPL's B-spline smoothing can leave a motion that touches an obstacle ("may slightly
       // touch on an invalid region"): keep the shortcut only if every motion is still free.
-      bool valid = goal->isSatisfied(shortcut.getStates().back()) && shortcut.length() <= path.length();
-      for (std::size_t i = 0; valid && i + 1 < shortcut.getStateCount(); ++i) {
-        valid = si->checkMotion(shortcut.getState(static_cast<unsigned int>(i)), shortcut.getState(static_cast<unsigned int>(i + 1)));
+      bool valid = goal->isSatisfied(out.getStates().back()) && out.length() <= in.length();
+      for (std::size_t i = 0; valid && i + 1 < out.getStateCount(); ++i) {
+        valid = si->checkMotion(out.getState(static_cast<unsigned int>(i)), out.getState(static_cast<unsigned int>(i + 1)));
       }
-      if (valid) path = shortcut;
+      return valid ? out : in;
+    };
+    const og::PathGeometric first_path = toPath(found.first_poses);
+    result.d_init_m = first_path.length();
+    path = shortcut(first_path);
+    if (found.improvements > 0) {
+      // The cheapest lattice solution (search cost incl. cusps) need not be the shortest
+      // after shortcutting: keep the shorter of the two.
+      const og::PathGeometric improved = shortcut(toPath(found.poses));
+      if (improved.length() < path.length()) path = improved;
     }
     have_path = true;
   }

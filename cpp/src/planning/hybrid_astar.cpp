@@ -129,7 +129,7 @@ struct Node {
 HybridAStarOutcome hybridAStar(const ob::SpaceInformationPtr& si, const FootprintChecker& checker,
                                const FootprintShape& shape, double turning_radius_m, const Pose2& start,
                                const std::vector<Pose2>& goals, const HybridAStarParams& params,
-                               const std::function<bool()>& stop) {
+                               const std::function<bool()>& stop, const std::function<void()>& on_first_solution) {
   HybridAStarOutcome out;
   if (goals.empty()) return out;
   const Heuristic heuristic(checker, shape, params.cell_m, goals);
@@ -166,24 +166,51 @@ HybridAStarOutcome hybridAStar(const ob::SpaceInformationPtr& si, const Footprin
   const double w = params.heuristic_weight;
   open.emplace(w * h0, 0);
 
-  auto finish = [&](int node, std::size_t goal) {
+  // A solution: the lattice path to `node` plus the free shot to `goal` (search cost `cost`).
+  std::size_t expansions_at_first = 0;
+  auto finish = [&](int node, std::size_t goal, double cost) {
     std::vector<Pose2> rev;
     for (int n = node; n >= 0; n = nodes[static_cast<std::size_t>(n)].parent) rev.push_back(nodes[static_cast<std::size_t>(n)].pose);
     out.poses.assign(rev.rbegin(), rev.rend());
     out.poses.push_back(goals[goal]);
     out.goal_index = goal;
-    out.found = true;
+    out.cost = cost;
+    if (!out.found) {
+      out.found = true;
+      out.first_poses = out.poses;
+      out.first_cost = cost;
+      expansions_at_first = out.expansions;
+      if (on_first_solution) on_first_solution();
+    } else {
+      ++out.improvements;
+    }
+  };
+  // Improvement phase: how many more expansions after the first solution.
+  auto improvementOver = [&]() {
+    if (!out.found) return false;
+    if (params.improve_expansions == 0) return true;
+    return out.expansions - expansions_at_first >= std::max(params.improve_expansions, expansions_at_first);
   };
 
   const double kappa = 1.0 / turning_radius_m;
   std::vector<std::pair<double, std::size_t>> near;
   near.reserve(goals.size());
   while (!open.empty()) {
-    if ((out.expansions & 31u) == 0 && stop()) return out;
+    if ((out.expansions & 31u) == 0 && stop()) return out;  // with a solution: the best so far
+    if (improvementOver()) return out;
     const auto [f, ni] = open.top();
     open.pop();
     Node& node_ref = nodes[static_cast<std::size_t>(ni)];
     if (node_ref.closed) continue;
+    if (out.found) {
+      // No cheaper solution through this node (g + h, h close to a lower bound) nor, with
+      // w = 1, through any other open node (they all have f >= this one's).
+      const double bound = node_ref.g + heuristic.at(node_ref.pose.x, node_ref.pose.y);
+      if (bound >= out.cost - 1e-9) {
+        if (w <= 1.0) return out;
+        continue;
+      }
+    }
     node_ref.closed = true;
     const Node node = node_ref;  // copy: `nodes` may reallocate below
     ++out.expansions;
@@ -201,10 +228,11 @@ HybridAStarOutcome hybridAStar(const ob::SpaceInformationPtr& si, const Footprin
       for (std::size_t i = 0; i < k; ++i) shots.emplace_back(si->distance(from.get(), goal_states[near[i].second].get()), near[i].second);
       std::sort(shots.begin(), shots.end());
       for (const auto& [d, g] : shots) {
-        (void)d;
+        if (out.found && node.g + d >= out.cost - 1e-9) break;  // sorted: no cheaper shot here
         if (si->checkMotion(from.get(), goal_states[g].get())) {
-          finish(ni, g);
-          return out;
+          finish(ni, g, node.g + d);
+          if (params.improve_expansions == 0) return out;
+          break;  // the shortest free shot from this node
         }
       }
     }
@@ -249,7 +277,7 @@ HybridAStarOutcome hybridAStar(const ob::SpaceInformationPtr& si, const Footprin
       }
     }
   }
-  out.exhausted = true;
+  out.exhausted = !out.found;
   return out;
 }
 

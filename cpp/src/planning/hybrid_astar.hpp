@@ -24,6 +24,11 @@ struct HybridAStarParams {
   int shot_every = 10;          ///< otherwise at every shot_every-th expansion
   int shot_goals = 3;           ///< nearest goals (Euclidean) tried per analytic shot
   double heuristic_weight = 1.0;  ///< f = g + w h (weighted A*: w > 1 trades length for speed)
+  /// After the first solution, keep searching for a cheaper one (anytime): until the best
+  /// open node's g + h reaches the best solution's cost, the budget ends, or this many
+  /// extra expansions (at least; also as many as the first solution took) were spent.
+  /// 0 = return the first solution.
+  std::size_t improve_expansions = 0;
 };
 
 struct HybridAStarOutcome {
@@ -33,15 +38,23 @@ struct HybridAStarOutcome {
   std::vector<Pose2> poses;  ///< start, lattice nodes, goal (consecutive poses joined by RS arcs)
   std::size_t goal_index = 0;
   std::size_t expansions = 0;
+  /// The first solution found (equal to `poses` without improvement) and its search cost
+  /// (driven length + cusp costs along the lattice, + the final shot's length).
+  std::vector<Pose2> first_poses;
+  double first_cost = 0.0;
+  double cost = 0.0;  ///< search cost of `poses`
+  std::size_t improvements = 0;  ///< solutions found after the first that were cheaper
 };
 
 /// Searches from `start` to any of `goals` (all valid). Motions are validated with
 /// `si->checkMotion` on the Reeds-Shepp space of `si`, so the returned pose sequence,
 /// interpolated along Reeds-Shepp paths, is exactly what was checked. `shape` is the path
-/// footprint (for the obstacle-aware 2-D heuristic); `stop` ends the search (budget).
+/// footprint (for the obstacle-aware 2-D heuristic); `stop` ends the search (budget);
+/// `on_first_solution` is called once when the first solution is found (t_init).
 HybridAStarOutcome hybridAStar(const ompl::base::SpaceInformationPtr& si, const FootprintChecker& checker,
                                const FootprintShape& shape, double turning_radius_m, const Pose2& start,
                                const std::vector<Pose2>& goals, const HybridAStarParams& params,
-                               const std::function<bool()>& stop);
+                               const std::function<bool()>& stop,
+                               const std::function<void()>& on_first_solution = {});
 
 }  // namespace sylva::planning::detail

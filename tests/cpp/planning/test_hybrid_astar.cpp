@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <vector>
 
 #include "planning_test_helpers.hpp"
 #include "sylva/core/error.hpp"
@@ -49,6 +50,31 @@ TEST(HybridAStar, FindsTheOnlyGapThroughAWall) {
   const PlanResult again = planner.plan(map, start, {30, 15});
   ASSERT_TRUE(again.success());
   EXPECT_DOUBLE_EQ(again.d_init_m, r.d_init_m);
+}
+
+TEST(HybridAStar, AnytimeImprovementKeepsTheFirstSolutionAndNeverLengthens) {
+  // Two gaps: the search's first solution and a possibly cheaper one found afterwards.
+  std::vector<plantest::Circle> c = {{30, 15, 0.3}};
+  for (double y = -0.3; y < 30.3; y += 0.3) {
+    if (std::abs(y - 8.0) > 1.8 && std::abs(y - 21.0) > 1.8) c.push_back({20, y, 0.3});
+  }
+  const mapping::GridMap map = circleMap(40, 30, 0.1, c);
+  const Pose2 start(5, 15, 0.0);
+  BasePlannerConfig first_only = hybridConfig();
+  first_only.lattice_improve_expansions = 0;
+  BasePlannerConfig anytime = hybridConfig();
+  anytime.lattice_improve_expansions = 4000;
+  const BasePlanner p0(kModel, first_only), p1(kModel, anytime);
+  const PlanResult r0 = p0.plan(map, start, {30, 15});
+  const PlanResult r1 = p1.plan(map, start, {30, 15});
+  expectValidPlan(map, kModel, r0, start, {30, 15}, p0.config().approach.target_clearance_m);
+  expectValidPlan(map, kModel, r1, start, {30, 15}, p1.config().approach.target_clearance_m);
+  EXPECT_DOUBLE_EQ(r1.d_init_m, r0.d_init_m);  // the same first solution (deterministic search)
+  EXPECT_LE(r1.d_final_m, r0.d_final_m + 1e-9);
+  EXPECT_LE(r1.t_init_cpu_s, r1.t_plan_cpu_s);
+  BasePlannerConfig bad = hybridConfig();
+  bad.lattice_improve_expansions = -1;
+  EXPECT_THROW(bad.validate(), InvalidArgument);
 }
 
 TEST(HybridAStar, ProvesThatNoPathExistsByExhaustingItsLattice) {

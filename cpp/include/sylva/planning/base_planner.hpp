@@ -123,6 +123,11 @@ struct BasePlannerConfig {
   /// most about w times the lattice optimum, found with far fewer expansions in dense
   /// stands; the shortcutting afterwards recovers most of the difference).
   double lattice_heuristic_weight = 1.0;
+  /// hybrid_astar (beyond the paper, anytime): after the first solution keep searching for a
+  /// cheaper one until no open node can lead to one (g + h >= best cost), the budget ends, or
+  /// max(this, the expansions of the first solution) more expansions; the shorter of the two
+  /// shortcut paths is returned. t_init / d_init stay those of the first solution. 0 = off.
+  int lattice_improve_expansions = 4000;
   /// Beyond the paper: before planning, a flood fill at the map resolution of the cells the
   /// base can occupy (clearance >= inscribed radius of the path footprint minus the cell
   /// slack, a necessary condition of a free pose) from the start; if no candidate's cell is
@@ -151,6 +156,7 @@ struct BasePlannerConfig {
     v.field("lattice_headings", lattice_headings);
     v.field("cusp_cost_m", cusp_cost_m);
     v.field("lattice_heuristic_weight", lattice_heuristic_weight);
+    v.field("lattice_improve_expansions", lattice_improve_expansions);
     v.field("seed", seed);
     v.nested("approach", approach);
     v.nested("occupancy", occupancy);
