@@ -11,11 +11,11 @@ loop closures, gravity priors, pose graph), and report
   ElevationMapper, over cells known in both.
 Definitions are repeated in docs/map_building.md; figures go to docs/benchmarks.md.
 """
-import json
-import sys
 import time
 
 import numpy as np
+
+from . import emit_result
 
 TARGETS = {"ate_with_loops_m": 0.05}
 
@@ -39,6 +39,18 @@ def _elevation(points_xyz, size_x, size_y, resolution_m, with_centres=False):
     ys = o[1] + y0 + res * np.arange(grid.cells_y)
     cx, cy = np.meshgrid(xs, ys)
     return elev, cx, cy
+
+
+def _rigid_alignment(estimate, truth):
+    """R, t minimising sum |truth - (R est + t)|^2 (Horn / Umeyama without scale), as in
+    absolute_trajectory_error(..., align=True)."""
+    me, mt = estimate.mean(axis=0), truth.mean(axis=0)
+    u, _, vt = np.linalg.svd((truth - mt).T @ (estimate - me))
+    s = np.eye(3)
+    if np.linalg.det(u @ vt) < 0:
+        s[2, 2] = -1.0
+    r = u @ s @ vt
+    return r, mt - r @ me
 
 
 def _rmse(d):
@@ -110,6 +122,16 @@ def evaluate_walk(size_m=40.0, seed=1, max_length_m=0.0, beams=64, horizontal_sa
     terrain = np.asarray(world.terrain_height(cx.ravel(), cy.ravel()), dtype=np.float64).reshape(cx.shape)
     ground = both & (np.abs(e_truth - terrain) <= 0.3)
     dg = e_built[ground] - e_truth[ground]
+    # The same after moving the built map by the trajectory's rigid alignment onto the truth
+    # (what a comparison against a survey scan does): the map's shape, without the offset of
+    # its frame that the first scans leave.
+    est = np.array([np.asarray(p.translation) for p in builder.poses()])
+    r, t = _rigid_alignment(est, np.array([np.asarray(p.translation) for p in truth]))
+    e_aligned = _elevation(np.asarray(built.xyz) @ r.T + t, size_m, size_m, resolution_m)
+    ground_a = ground & np.isfinite(e_aligned)
+    da = e_aligned[ground_a] - e_truth[ground_a]
+    res.update({"elevation_ground_rmse_aligned_m": _rmse(da),
+                "elevation_ground_mean_aligned_m": float(da.mean()) if da.size else float("nan")})
     res.update({"elevation_resolution_m": resolution_m, "elevation_cells_compared": int(both.sum()),
                 "elevation_rmse_m": _rmse(d),
                 "elevation_p95_abs_m": float(np.percentile(np.abs(d), 95)) if d.size else float("nan"),
@@ -121,19 +143,39 @@ def evaluate_walk(size_m=40.0, seed=1, max_length_m=0.0, beams=64, horizontal_sa
     return res
 
 
+def _markdown(result):
+    lines = ["| stand (m) | walk (m) | scans | ATE prior | ATE odometry (unaligned / aligned) | ATE with loops "
+             "(unaligned / aligned) | mean position error (x, y, z) | loops (cand. / acc. / outl.) | elevation RMSE all "
+             "cells / ground cells / ground aligned | ground mean error | cells > 1 m |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in result["runs"]:
+        lines.append("| {:.0f} | {:.1f} | {} | {:.3f} | {:.3f} / {:.3f} | {:.3f} / {:.3f} | ({}) | {} / {} / {} | "
+                     "{:.3f} / {:.3f} / {:.3f} | {:+.3f} | {} of {} |".format(
+                         r["stand_m"], r["trajectory_length_m"], r["scans"], r["ate_prior_m"], r["ate_without_loops_m"],
+                         r["ate_without_loops_aligned_m"], r["ate_with_loops_m"], r["ate_with_loops_aligned_m"],
+                         ", ".join("{:+.3f}".format(v) for v in r["mean_position_error_m"]), r["loop_candidates"],
+                         r["loops_accepted"], r["loops_rejected_outlier"], r["elevation_rmse_m"],
+                         r["elevation_ground_rmse_m"], r["elevation_ground_rmse_aligned_m"], r["elevation_ground_mean_m"],
+                         r["elevation_cells_over_1m"], r["elevation_cells_compared"]))
+    lines += ["", "ATE target {} m with loops: unaligned {}, aligned {}".format(
+        TARGETS["ate_with_loops_m"], "met" if result["meets_ate_target_unaligned"] else "NOT met",
+        "met" if result["meets_ate_target_aligned"] else "NOT met")]
+    return "\n".join(lines) + "\n"
+
+
 def _run(args):
     if args.quick:
         runs = [evaluate_walk(size_m=24.0, seed=1, beams=32, horizontal_samples=256)]
     else:
         runs = [evaluate_walk(size_m=s, seed=args.seed) for s in args.sizes]
+    lim = TARGETS["ate_with_loops_m"]
+    # Unaligned: in the map frame, which the first scan fixes (its pose is the truth there).
+    # Aligned: after the rigid Horn alignment, the usual ATE definition (Sturm et al. 2012),
+    # and what the paper's comparison with a survey scanner measures.
     result = {"runs": runs, "targets": TARGETS,
-              "meets_ate_target": all(r["ate_with_loops_m"] <= TARGETS["ate_with_loops_m"] for r in runs)}
-    text = json.dumps(result, indent=2)
-    if args.json:
-        with open(args.json, "w") as f:
-            f.write(text + "\n")
-    print(text)
-    return result
+              "meets_ate_target_unaligned": all(r["ate_with_loops_m"] <= lim for r in runs),
+              "meets_ate_target_aligned": all(r["ate_with_loops_aligned_m"] <= lim for r in runs)}
+    return emit_result(result, args.json, _markdown(result))
 
 
 def register(subparsers):
@@ -141,6 +183,6 @@ def register(subparsers):
     p.add_argument("--json", help="write the figures to this file")
     p.add_argument("--quick", action="store_true", help="one small stand with a coarse sensor")
     p.add_argument("--sizes", type=float, nargs="+", default=[34.0, 40.0, 46.0],
-                   help="square stand sizes (m); 34/40/46 m give ~150/220/260 m walks")
+                   help="square stand sizes (m); 34/40/46 m give 153/219/303 m walks")
     p.add_argument("--seed", type=int, default=1)
     p.set_defaults(func=_run)
