@@ -59,7 +59,12 @@ QpResult solveQp(const QpProblem& p) noexcept {
     s.setlength(n);
     for (alglib::ae_int_t i = 0; i < n; ++i) s[i] = 1.0;
     alglib::minqpsetscale(state, s);
-    alglib::minqpsetalgodenseipm(state, 1e-10);
+    // BLEIC (active set) rather than the dense interior point: these QPs are tiny (the arm
+    // IK's 8 variables, the balancer's leg forces, the steering) and solved every control
+    // cycle; the interior point's setup per solve cost the mission 3x the arm's computing
+    // (sylva demo, CI stand: 1.74 -> 0.66 s per tree, same grasp errors). The problems are
+    // strictly convex (regularized), so both reach the same optimum.
+    alglib::minqpsetalgobleic(state, 0.0, 0.0, 1e-12, 0);
     alglib::minqpoptimize(state);
     alglib::real_1d_array x;
     alglib::minqpreport rep;

@@ -1,5 +1,5 @@
 #pragma once
-// Private wrapper around ALGLIB's dense QP solver (minqp, dense interior point):
+// Private wrapper around ALGLIB's dense QP solver (minqp, BLEIC active set):
 //   min 0.5 x^T H x + g^T x   s.t.  A_eq x = b_eq,  A_in x <= b_in,  lb <= x <= ub.
 // Eigen in, Eigen out; never throws (control loops): failures come back as ok = false.
 #include <Eigen/Core>
