@@ -343,11 +343,17 @@ def _event_dict(e):
             "duration_s": e.duration_s, "values": dict(e.values)}
 
 
-def mission_config(planning_time_s=1.0, seed=1, follow_timeout_s=90.0):
+def mission_config(planning_time_s=5.0, seed=1, follow_timeout_s=90.0, planner="hybrid_astar"):
     from . import mission
 
     c = mission.HarvestMissionConfig()
-    c.planner.time_budget_s = float(planning_time_s)  # the alley is narrow but short; see docs/benchmarks.md
+    # The paper's 5 s planning budget (CPU time), with the deterministic hybrid A* (beyond
+    # the paper; the library default stays the paper's RRT*): in `sylva eval planning` it
+    # solves every feasible target of the grid and the forest patch, where RRT* misses the
+    # hard ones; on the 20-seed mission eval RRT* with 1 s skipped trees with "no_path"
+    # (seed 8: 3 of 5 grabbed with RRT* 1 s, 5 of 5 with hybrid A* 5 s).
+    c.planner.planner = str(planner)
+    c.planner.time_budget_s = float(planning_time_s)
     c.planner.seed = int(seed)
     c.follower.timeout_s = float(follow_timeout_s)    # a blocked path fails in bounded time
     # Approach distances 4.5-5.6 m (mission default 4.0-5.6 m): at 3.9 m from the slewing

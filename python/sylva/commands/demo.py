@@ -108,7 +108,7 @@ def _run(args):
     say("4/5 running the mission on the MuJoCo machine{}{}{}".format(
         " through the HEAP CAN bus (recorded to can_bus.log)" if args.can else "",
         " (faults: {})".format(", ".join(args.fault)) if args.fault else "", " (resuming)" if args.resume else ""))
-    cfg = dm.mission_config(planning_time_s=args.planning_time, seed=args.seed)
+    cfg = dm.mission_config(planning_time_s=args.planning_time, seed=args.seed, planner=args.planner)
     res = dm.run_mission(world, grid, targets, out, faults=args.fault, resume=args.resume,
                          stop_after_trees=args.stop_after, seed=args.seed, config=cfg, say_fn=say,
                          can_log=os.path.join(out, "can_bus.log") if args.can else None)
@@ -207,7 +207,10 @@ def register(subparsers):
                         "and record the whole bus to DIR/can_bus.log (candump format)")
     p.add_argument("--resume", action="store_true", help="continue the interrupted mission of DIR/mission_log.jsonl")
     p.add_argument("--stop-after", type=int, metavar="N", help="interrupt the mission after N tree outcomes")
-    p.add_argument("--planning-time", type=float, default=1.0, help="approach planning budget per call (s)")
+    p.add_argument("--planning-time", type=float, default=5.0,
+                   help="approach planning budget per call (s of planner CPU time; the paper's 5 s)")
+    p.add_argument("--planner", default="hybrid_astar",
+                   help="path planner of the mission (hybrid_astar, or the paper's rrtstar, ...)")
     p.add_argument("--map-only", action="store_true", help="stop after the maps (no mission)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.add_argument("--json", action="store_true", help="also print the summary as JSON")

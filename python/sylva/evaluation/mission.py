@@ -4,7 +4,9 @@ Per seed: the default demo's pipeline (alley stand at --density, handheld mappin
 at --resolution, whole-stand detection, the demo's tree selection of --trees trees, the
 mission on the MuJoCo machine through the state estimator). "Selected feasible trees" are
 the trees the selection rule picks (detected, DBH 0.15-0.5 m, 0.1-2 m outside the alley,
-spread along it); every one of them is counted, whatever its outcome.
+spread along it); every one of them is counted, whatever its outcome. The figures are
+also given over the feasible trees: those the planner did not prove infeasible before any
+driving (no approach pose survives, or none is connected to the start).
 
 Figures: the share of selected trees grabbed, the true-axis grasp error (the simulator's
 true base pose and joint readings to the TRUE stem axis at the gripper's height, when the
@@ -69,6 +71,12 @@ def evaluate(seeds, density=0.14, resolution_m=0.1, trees=5, out_dir=None, progr
     worked = [t for t in per_tree if t["status"] != "pending" and (t["machine_time_s"] or 0.0) > 0.0]
     selected = sum(r["selected"] for r in rows)
     within = [t for t in grabbed if t["true_axis_error_m"] is not None and t["true_axis_error_m"] < 0.1]
+    # Infeasible: the planner proved there is nothing to drive to (every approach pose of the
+    # map rejected, or no approach pose connected to the start at all), before any driving.
+    infeasible = [t for t in per_tree if t["status"] == "skipped" and t["reason"] == "no_plan" and
+                  ((t["detail"] or "").startswith("no_approach_pose") or "not even the footprint's inscribed disc"
+                   in (t["detail"] or ""))]
+    feasible = selected - len(infeasible)
     by_task = {}
     for t in worked:
         for k, v in (t["compute_by_task_s"] or {}).items():
@@ -86,6 +94,9 @@ def evaluate(seeds, density=0.14, resolution_m=0.1, trees=5, out_dir=None, progr
         "grabbed_share": len(grabbed) / selected if selected else None,
         "grabbed_blind": sum(t["status"] == "grabbed_blind" for t in per_tree),
         "grabbed_within_0_1m_share": len(within) / selected if selected else None,
+        "trees_infeasible": len(infeasible), "trees_feasible": feasible,
+        "grabbed_share_of_feasible": len(grabbed) / feasible if feasible else None,
+        "grabbed_within_0_1m_share_of_feasible": len(within) / feasible if feasible else None,
         "not_grabbed": reasons,
         "true_axis_error_m": _stats([t["true_axis_error_m"] for t in grabbed]),
         "machine_time_per_tree_s": _stats([t["machine_time_s"] for t in worked]),
@@ -111,6 +122,11 @@ def _markdown(r):
             "-" if r["grabbed_share"] is None else "{:.1%}".format(r["grabbed_share"])),
         "| grabbed within 0.1 m of the true axis (of selected) | {} |".format(
             "-" if r["grabbed_within_0_1m_share"] is None else "{:.1%}".format(r["grabbed_within_0_1m_share"])),
+        "| infeasible (no approach pose / proven unreachable) | {} |".format(r["trees_infeasible"]),
+        "| grabbed / within 0.1 m, of feasible trees | {} / {} |".format(
+            "-" if r["grabbed_share_of_feasible"] is None else "{:.1%}".format(r["grabbed_share_of_feasible"]),
+            "-" if r["grabbed_within_0_1m_share_of_feasible"] is None else "{:.1%}".format(
+                r["grabbed_within_0_1m_share_of_feasible"])),
         "| true-axis error mean / p95 / max [m] | {} / {} / {} |".format(
             _fmt(r["true_axis_error_m"]), _fmt(r["true_axis_error_m"], "p95"), _fmt(r["true_axis_error_m"], "max")),
         "| machine time per tree mean / max [s] | {} / {} |".format(
