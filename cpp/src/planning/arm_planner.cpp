@@ -412,6 +412,7 @@ ArmPlanResult ArmPlanner::plan(double cabin_yaw_rad, const machine::ArmJoints& c
   }
   // Extension: straight lines in the cabin plane, retracted gripper -> pre-grasp (outside
   // the trunk at grasp height) -> grasp, each solved with the analytic IK.
+  const std::size_t keep_before_extension = q.size();
   const Eigen::Vector3d g0 = gripperAt(q.back());
   const Eigen::Vector2d p_start(g0.x(), g0.z());
   const Eigen::Vector2d p_grasp(grasp_r, grasp_z);
@@ -453,7 +454,43 @@ ArmPlanResult ArmPlanner::plan(double cabin_yaw_rad, const machine::ArmJoints& c
     }
     return true;
   };
-  if (!addLine(p_start, p_pre, 0.0, c.linear_speed_mps, false)) return result;
+  const ArmPlanResult before_extension = result;
+  if (!addLine(p_start, p_pre, 0.0, c.linear_speed_mps, false)) {
+    // The straight line from the retracted gripper to the pre-grasp point can cross the
+    // region near the cabin that no elbow-down arm reaches (a tree standing higher than the
+    // machine: the line runs high and close; measured on the mission eval, r = 2.7 m,
+    // z = 2.45 m). Both ends are reachable, so the first leg is then interpolated in joint
+    // space instead (box limits on the joints and monotonic cylinder lengths keep every
+    // intermediate configuration within limits); the approach to the trunk stays straight.
+    const ArmPlanResult line_failure = result;
+    q.resize(keep_before_extension);
+    stage.resize(keep_before_extension);
+    min_h.resize(keep_before_extension);
+    stop.resize(keep_before_extension);
+    const Eigen::Vector3d pre_target(p_pre.x() * std::cos(bearing), p_pre.x() * std::sin(bearing), p_pre.y());
+    const machine::ArmIkSolution pre_ik =
+        grasp_kin_.armIk(pre_target, bearing, t_start + len1 / std::max(total, 1e-9) * (t_final - t_start));
+    if (pre_ik.status != machine::IkStatus::Ok) {
+      ArmPlanResult pre_failure = line_failure;
+      pre_failure.reason = "the pre-grasp point at r = " + std::to_string(p_pre.x()) + " m, z = " +
+                           std::to_string(p_pre.y()) + " m (" + std::to_string(c.approach_clearance_m) +
+                           " m outside the trunk) is not reachable within the joint and cylinder limits";
+      return pre_failure;
+    }
+    ArmVector v_pre = armVector(cabin_final, pre_ik.joints);
+    v_pre[kArmGripperYaw] = 0.0;
+    const ArmVector v_from = q.back();
+    const double len = (gripperAt(v_pre) - gripperAt(v_from)).norm();
+    const int n = std::max(1, static_cast<int>(std::ceil(len / c.waypoint_spacing_m)));
+    for (int i = 1; i <= n; ++i) {
+      const ArmVector v = v_from + (static_cast<double>(i) / n) * (v_pre - v_from);
+      q.push_back(v);
+      stage.push_back(ArmStage::Extend);
+      min_h.push_back(std::max(len / n / c.linear_speed_mps, 0.2));
+      stop.push_back(false);
+    }
+    result = before_extension;
+  }
   if (!addLine(p_pre, p_grasp, len1, c.approach_speed_mps, true)) return result;
   stop.back() = true;
 

@@ -212,3 +212,41 @@ TEST(ArmPlanner, ConfigYamlRoundTrip) {
   EXPECT_DOUBLE_EQ(d.linear_speed_mps, 0.42);
   EXPECT_THROW(configFromYaml<ArmPlannerConfig>("limit_fraction: 1.5\n"), InvalidArgument);
 }
+
+TEST(ArmPlanner, TreeStandingHigherThanTheMachineIsReachedThroughJointSpace) {
+  // A trunk close to the machine whose base stands higher than the wheels (uphill): the
+  // straight line from the retracted gripper to the pre-grasp point runs high and close to
+  // the cabin, where no elbow-down arm reaches (the mission eval's "extension waypoint at
+  // r = 2.7 m, z = 2.45 m is not reachable"). The first extension leg is then interpolated
+  // in joint space: the plan succeeds and stays within every limit.
+  HeapKinematics kin;
+  ArmPlanner planner(kin);
+  int line_failures_recovered = 0;
+  for (double d = 3.0; d <= 6.01; d += 0.25) {
+    for (double h = 0.0; h <= 2.01; h += 0.25) {
+      const ArmPlanResult r = planner.plan(0.0, folded(), Eigen::Vector3d(d, 0.0, h), 0.2);
+      // The grasp pose itself out of reach or beyond the joint limits: nothing to extend to.
+      if (r.status == ArmPlanStatus::OutOfReach || r.reason.rfind("no arm configuration", 0) == 0) continue;
+      // The pre-grasp point itself (outside the trunk at grasp height) may be out of reach:
+      // then the straight approach to the trunk is impossible and the plan is refused.
+      if (!r.ok() && r.reason.rfind("the pre-grasp point", 0) == 0) continue;
+      ASSERT_TRUE(r.ok()) << "d = " << d << " h = " << h << ": " << r.reason;
+      const ArmTrajectory& t = r.trajectory;
+      EXPECT_LE(planner.limitRatio(t, 0.01), 1.0 + 1e-6);
+      for (double x = 0.0; x <= t.duration(); x += 0.05)
+        ASSERT_TRUE(kin.armJointsWithinLimits(armJointsOf(t.sample(x).position), 1e-6)) << d << " " << h << " " << x;
+      const ArmVector end = t.finalPosition();
+      const Pose3 g = kin.gripperInBase(end[kArmCabin], armJointsOf(end));
+      EXPECT_LT((g.translation - Eigen::Vector3d(d, 0.0, h + planner.config().grasp_height_m)).norm(), 1e-6);
+      // A straight first leg has its waypoints at the configured spacing in the cabin plane; the
+      // joint-space leg is recognised by a gripper path that leaves the straight line.
+      const Eigen::Vector3d a = kin.gripperInCabin(armJointsOf(t.sample(t.stageStart(ArmStage::Extend)).position));
+      const Eigen::Vector3d mid = kin.gripperInCabin(
+          armJointsOf(t.sample(t.stageStart(ArmStage::Extend) + 0.3 * t.stageDuration(ArmStage::Extend)).position));
+      const Eigen::Vector3d b = g.translation;
+      const double off_line = ((mid - a).cross(b - a)).norm() / std::max((b - a).norm(), 1e-9);
+      if (off_line > 0.2) ++line_failures_recovered;
+    }
+  }
+  EXPECT_GT(line_failures_recovered, 0);  // the scan covers the case
+}
