@@ -103,3 +103,22 @@ def test_localizer_tracks_a_sensor_in_the_scene():
         assert np.linalg.norm(r.pose.translation - truth.translation) < 0.03
     with pytest.raises(ValueError, match="empty"):
         loc.IcpLocalizer(loc.VoxelMap(), cfg)
+
+
+def test_localize_cli_takes_map_and_scans_as_options_or_arguments(tmp_path):
+    import subprocess
+    import sys
+
+    def run(*args):
+        return subprocess.run([sys.executable, "-m", "sylva", "localize", *args, "-o", str(tmp_path / "t.csv")],
+                              capture_output=True, text=True, timeout=120)
+
+    missing = str(tmp_path / "nomap.las")
+    p = run("--map", missing, "--scans", str(tmp_path))
+    assert p.returncode != 0 and "nomap.las: no such file" in p.stderr, p.stderr
+    p = run(missing, str(tmp_path))
+    assert p.returncode != 0 and "nomap.las: no such file" in p.stderr, p.stderr
+    p = run("--scans", str(tmp_path))
+    assert p.returncode != 0 and "no map" in p.stderr, p.stderr
+    p = run("a.las", str(tmp_path), "--map", "b.las")
+    assert p.returncode != 0 and "map given twice" in p.stderr, p.stderr

@@ -1,4 +1,4 @@
-"""``sylva localize MAP SCANS -o trajectory.csv``: localize a recorded scan sequence in a prior map.
+"""``sylva localize MAP SCANS -o trajectory.csv`` (or ``--map MAP --scans SCANS``): localize a recorded scan sequence in a prior map.
 
 MAP is a point cloud file (LAS/PCD/PLY/XYZ) of the stand; SCANS a scans directory
 (``scan_NNNNNN.las`` in the sensor frame with per-point times, optional ``odometry.csv``
@@ -130,6 +130,13 @@ def _run(args):
     from .. import core
     from .. import io as sio
 
+    for name in ("map", "scans"):
+        pos, opt = getattr(args, name + "_pos"), getattr(args, name + "_opt")
+        if pos and opt and pos != opt:
+            raise ValueError("{0} given twice: '{1}' and --{0} '{2}'".format(name, pos, opt))
+        if not (pos or opt):
+            raise ValueError("no {0}: pass it as an argument or with --{0}".format(name))
+        setattr(args, name, pos or opt)
     if not os.path.isfile(args.map):
         raise OSError("{}: no such file".format(args.map))
     scans = list_scans(args.scans)
@@ -179,8 +186,12 @@ def _run(args):
 def register(subparsers):
     p = subparsers.add_parser("localize", help="localize a scans directory in a prior map (ICP, health-checked)",
                               description=__doc__.split("\n\n")[0])
-    p.add_argument("map", help="prior map point cloud (LAS/PCD/PLY/XYZ)")
-    p.add_argument("scans", help="scans directory (scan_NNNNNN.las, odometry.csv, trajectory.csv)")
+    # Positional or named (the issue's `sylva localize --map MAP.las --scans DIR`).
+    p.add_argument("map_pos", nargs="?", metavar="map", help="prior map point cloud (LAS/PCD/PLY/XYZ)")
+    p.add_argument("scans_pos", nargs="?", metavar="scans",
+                   help="scans directory (scan_NNNNNN.las, odometry.csv, trajectory.csv)")
+    p.add_argument("--map", dest="map_opt", help="the prior map (instead of the first positional argument)")
+    p.add_argument("--scans", dest="scans_opt", help="the scans directory (instead of the second positional argument)")
     p.add_argument("-o", "--output", required=True, help="trajectory CSV to write")
     p.add_argument("--initial", help="start pose X,Y,YAW[,Z] in map coordinates (default: trajectory.csv)")
     p.add_argument("--relocalize", action="store_true", help="search around the start pose first")
