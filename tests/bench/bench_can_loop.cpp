@@ -53,6 +53,8 @@ int main(int argc, char** argv) {
   cycle_cost.reserve(static_cast<std::size_t>(cycles));
   auto last = clock_type::now();
   int autonomous = 0;
+  std::uint32_t stop_reasons_seen = 0;  // MachineFault bits of every safe stop (why it stopped)
+  int first_stop_cycle = -1;
   for (int i = 0; i < cycles + 20; ++i) {
     machine.command(c);
     machine.advance();
@@ -64,6 +66,11 @@ int main(int argc, char** argv) {
       machine.cycle();  // cost of one extra cycle (drain + watchdog + encode/send)
       cycle_cost.push_back(std::chrono::duration<double>(clock_type::now() - t0).count());
       if (machine.state().mode == sylva::machine::MachineMode::Autonomous) ++autonomous;
+      const auto dd = machine.diagnostics();
+      if (dd.safe_stop_active) {
+        stop_reasons_seen |= dd.stop_reasons;
+        if (first_stop_cycle < 0) first_stop_cycle = i - 20;
+      }
     }
     last = now;
   }
@@ -92,11 +99,14 @@ int main(int argc, char** argv) {
       " \"jitter_p50_ms\": %.4f, \"jitter_p99_ms\": %.4f, \"jitter_max_ms\": %.4f,\n"
       " \"cycle_cost_p50_us\": %.2f, \"cycle_cost_p99_us\": %.2f, \"autonomous_cycles\": %d,\n"
       " \"frames_received\": %llu, \"commands_sent\": %llu, \"checksum_errors\": %llu, \"safe_stops\": %llu,\n"
+      " \"stop_reasons_seen\": %u, \"first_stop_cycle\": %d, \"late_frames\": %llu, \"frames_lost\": %llu,\n"
       " \"decode_frames_per_s\": %.0f, \"checksum\": %.1f}\n",
       rt ? "true" : "false", locked ? "true" : "false", periods.size(), 1e3 * mean, 1e3 * percentile(jitter, 0.5), 1e3 * percentile(jitter, 0.99),
       1e3 * percentile(jitter, 1.0), 1e6 * percentile(cycle_cost, 0.5), 1e6 * percentile(cycle_cost, 0.99), autonomous,
       static_cast<unsigned long long>(d.frames_received), static_cast<unsigned long long>(d.commands_sent),
       static_cast<unsigned long long>(d.checksum_errors), static_cast<unsigned long long>(d.safe_stops),
+      static_cast<unsigned>(stop_reasons_seen), first_stop_cycle, static_cast<unsigned long long>(d.late_frames),
+      static_cast<unsigned long long>(d.frames_lost),
       static_cast<double>(n) / decode_s, sink);
   return 0;
 }
