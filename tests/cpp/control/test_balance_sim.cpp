@@ -8,6 +8,27 @@
 using namespace sylva;
 using namespace sylva::control;
 
+namespace {
+// Drives a straight path along +x of `length_m` at 0.5 m/s with the chassis balancer on
+// (height 1.5 m), the balance figures taken from `stats_after_s` on.
+FollowResult driveStraightBalanced(sim::SimulatedMachine& machine, double length_m, double stats_after_s,
+                                   double timeout_s) {
+  TrackingSegment seg;
+  const int n = static_cast<int>(std::lround(length_m / 0.2));
+  for (int i = 0; i <= n; ++i) seg.poses.emplace_back(0.2 * i, 0.0, 0.0);
+  TrackingPath path;
+  path.segments.push_back(seg);
+  PathFollowerConfig cfg;
+  cfg.balance_chassis = true;
+  cfg.balancer.height_ref_m = 1.5;
+  cfg.balance_stats_after_s = stats_after_s;
+  cfg.pursuit.max_speed_forward_mps = 0.5;
+  cfg.timeout_s = timeout_s;
+  PathFollower follower(machine.kinematics(), cfg);
+  return follower.follow(machine, path);
+}
+}  // namespace
+
 // The chassis balancer while driving along a 15 deg lateral slope (issue #5 item 2): the
 // legs level the chassis that stands at 15 deg roll with held legs.
 TEST(ChassisBalancerSim, LevelsTheChassisDrivingAlongA15DegSlope) {
@@ -17,17 +38,7 @@ TEST(ChassisBalancerSim, LevelsTheChassisDrivingAlongA15DegSlope) {
   sc.terrain_size_m = 30.0;
   sim::SimulatedMachine machine(sc);
   ASSERT_GT(machine.state().imu.roll_rad, 0.2);
-  TrackingSegment seg;
-  for (int i = 0; i <= 60; ++i) seg.poses.emplace_back(0.2 * i, 0.0, 0.0);
-  TrackingPath path;
-  path.segments.push_back(seg);
-  PathFollowerConfig cfg;
-  cfg.balance_chassis = true;
-  cfg.balancer.height_ref_m = 1.5;
-  cfg.balance_stats_after_s = 6.0;
-  cfg.pursuit.max_speed_forward_mps = 0.5;
-  PathFollower follower(machine.kinematics(), cfg);
-  const FollowResult r = follower.follow(machine, path);
+  const FollowResult r = driveStraightBalanced(machine, 12.0, 6.0, PathFollowerConfig{}.timeout_s);
   EXPECT_EQ(r.status, TrackingStatus::GoalReached) << trackingStatusName(r.status);
   EXPECT_GT(r.balance.samples, 500);
   EXPECT_LT(r.balance.roll_rms_rad * 180.0 / M_PI, 2.0);  // the issue: 2 deg RMS
@@ -46,18 +57,7 @@ TEST(ChassisBalancerSim, KeepsEveryWheelOnTheGroundOverA04mStump) {
   sc.terrain_size_m = 52.0;
   sc.terrain_resolution_m = 0.4;
   sim::SimulatedMachine machine(sc);
-  TrackingSegment seg;
-  for (int i = 0; i <= 80; ++i) seg.poses.emplace_back(0.2 * i, 0.0, 0.0);
-  TrackingPath path;
-  path.segments.push_back(seg);
-  PathFollowerConfig cfg;
-  cfg.balance_chassis = true;
-  cfg.balancer.height_ref_m = 1.5;
-  cfg.balance_stats_after_s = 5.0;
-  cfg.pursuit.max_speed_forward_mps = 0.5;
-  cfg.timeout_s = 120.0;
-  PathFollower follower(machine.kinematics(), cfg);
-  const FollowResult r = follower.follow(machine, path);
+  const FollowResult r = driveStraightBalanced(machine, 16.0, 5.0, 120.0);
   EXPECT_EQ(r.status, TrackingStatus::GoalReached) << trackingStatusName(r.status);
   EXPECT_LT(r.balance.roll_rms_rad * 180.0 / M_PI, 2.0);
   EXPECT_LT(r.balance.pitch_rms_rad * 180.0 / M_PI, 2.0);
