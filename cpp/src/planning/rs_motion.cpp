@@ -51,7 +51,8 @@ bool RsMotionValidator::checkMotion(const ob::State* s1, const ob::State* s2,
     return false;
   }
   const auto rs = space_->reedsShepp(s1, s2);
-  std::vector<RsSample> samples;
+  // Reused per thread: this runs for every motion RRT* or the shortcutting tries.
+  thread_local std::vector<RsSample> samples;
   sampleReedsShepp(rs, space_->turningRadius(), dense_step_m_, subdivision_, samples);
   ob::State* tmp = si_->allocState();
   double last_t = 0.0;

@@ -325,7 +325,7 @@ def planner_stats(recs):
         "d_final_over_d_rs_lb": _summary([r.d_final_m / r.d_rs_lb_m for r in ok if r.d_rs_lb_m > 0]),
         # Planner-independent floor of d_final/d_lb per target: min over the candidates of
         # RS(start, g) / |g - start| (no planner can end on a candidate with a smaller ratio).
-        "d_ratio_floor": _summary([getattr(r, "d_ratio_floor", float("nan")) for r in ok]),
+        "d_ratio_floor": _summary([r.d_ratio_floor for r in ok]),
         # Rows where the start heading forces a turn (d_rs_lb > 1.1 d_lb): the d_final figure there.
         "turning_d_final_over_d_lb": _summary([r.d_final_m / r.d_lb_m for r in ok
                                                if r.d_lb_m > 0 and r.d_rs_lb_m > 1.1 * r.d_lb_m]),
