@@ -191,6 +191,8 @@ void bind_localization_mapping(py::module_& m) {
   m.def("build_map_from_directory", &buildMapFromDirectory, py::arg("directory"), py::arg("config") = MapBuilderConfig(),
         py::arg("use_odometry_prior") = true, py::arg("progress") = ProgressCallback(),
         py::call_guard<py::gil_scoped_release>(), "The whole map-building pipeline over a ScanDirectory.");
+  m.def("trajectory_alignment", &trajectoryAlignment, py::arg("estimate"), py::arg("truth"),
+        "The rigid Horn/Umeyama transform (Pose3) that best maps the estimate's positions onto the truth's.");
   m.def("absolute_trajectory_error", &absoluteTrajectoryError, py::arg("estimate"), py::arg("truth"), py::arg("align") = true,
         "RMSE of positions (m) after a rigid Horn/Umeyama alignment (or none).");
 }

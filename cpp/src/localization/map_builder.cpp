@@ -376,34 +376,35 @@ MapBuildOutput buildMapFromDirectory(const ScanDirectory& directory, const MapBu
   return out;
 }
 
+Pose3 trajectoryAlignment(const std::vector<Pose3>& estimate, const std::vector<Pose3>& truth) {
+  require(estimate.size() == truth.size(), "trajectoryAlignment: estimate has " + std::to_string(estimate.size()) +
+                                               " poses, truth " + std::to_string(truth.size()));
+  require(estimate.size() >= 3, "trajectoryAlignment: alignment needs at least 3 poses");
+  const std::size_t n = estimate.size();
+  Eigen::Vector3d me = Eigen::Vector3d::Zero(), mt = Eigen::Vector3d::Zero();
+  for (std::size_t i = 0; i < n; ++i) {
+    me += estimate[i].translation;
+    mt += truth[i].translation;
+  }
+  me /= static_cast<double>(n);
+  mt /= static_cast<double>(n);
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  for (std::size_t i = 0; i < n; ++i) cov += (truth[i].translation - mt) * (estimate[i].translation - me).transpose();
+  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(cov, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d s = Eigen::Matrix3d::Identity();
+  if ((svd.matrixU() * svd.matrixV().transpose()).determinant() < 0.0) s(2, 2) = -1.0;
+  const Eigen::Matrix3d r = svd.matrixU() * s * svd.matrixV().transpose();
+  return Pose3(mt - r * me, Eigen::Quaterniond(r));
+}
+
 double absoluteTrajectoryError(const std::vector<Pose3>& estimate, const std::vector<Pose3>& truth, bool align) {
   require(estimate.size() == truth.size(), "absoluteTrajectoryError: estimate has " + std::to_string(estimate.size()) +
                                                " poses, truth " + std::to_string(truth.size()));
   require(!estimate.empty(), "absoluteTrajectoryError: empty trajectories");
-  const std::size_t n = estimate.size();
-  Eigen::Matrix3d r = Eigen::Matrix3d::Identity();
-  Eigen::Vector3d t = Eigen::Vector3d::Zero();
-  if (align) {
-    require(n >= 3, "absoluteTrajectoryError: alignment needs at least 3 poses");
-    // Horn / Umeyama: R, t minimising sum |truth - (R est + t)|^2.
-    Eigen::Vector3d me = Eigen::Vector3d::Zero(), mt = Eigen::Vector3d::Zero();
-    for (std::size_t i = 0; i < n; ++i) {
-      me += estimate[i].translation;
-      mt += truth[i].translation;
-    }
-    me /= static_cast<double>(n);
-    mt /= static_cast<double>(n);
-    Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-    for (std::size_t i = 0; i < n; ++i) cov += (truth[i].translation - mt) * (estimate[i].translation - me).transpose();
-    const Eigen::JacobiSVD<Eigen::Matrix3d> svd(cov, Eigen::ComputeFullU | Eigen::ComputeFullV);
-    Eigen::Matrix3d s = Eigen::Matrix3d::Identity();
-    if ((svd.matrixU() * svd.matrixV().transpose()).determinant() < 0.0) s(2, 2) = -1.0;
-    r = svd.matrixU() * s * svd.matrixV().transpose();
-    t = mt - r * me;
-  }
+  const Eigen::Isometry3d a = align ? trajectoryAlignment(estimate, truth).isometry() : Eigen::Isometry3d::Identity();
   double sum = 0.0;
-  for (std::size_t i = 0; i < n; ++i) sum += (truth[i].translation - (r * estimate[i].translation + t)).squaredNorm();
-  return std::sqrt(sum / static_cast<double>(n));
+  for (std::size_t i = 0; i < estimate.size(); ++i) sum += (truth[i].translation - a * estimate[i].translation).squaredNorm();
+  return std::sqrt(sum / static_cast<double>(estimate.size()));
 }
 
 }  // namespace sylva::localization

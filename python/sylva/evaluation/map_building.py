@@ -41,18 +41,6 @@ def _elevation(points_xyz, size_x, size_y, resolution_m, with_centres=False):
     return elev, cx, cy
 
 
-def _rigid_alignment(estimate, truth):
-    """R, t minimising sum |truth - (R est + t)|^2 (Horn / Umeyama without scale), as in
-    absolute_trajectory_error(..., align=True)."""
-    me, mt = estimate.mean(axis=0), truth.mean(axis=0)
-    u, _, vt = np.linalg.svd((truth - mt).T @ (estimate - me))
-    s = np.eye(3)
-    if np.linalg.det(u @ vt) < 0:
-        s[2, 2] = -1.0
-    r = u @ s @ vt
-    return r, mt - r @ me
-
-
 def _rmse(d):
     return float(np.sqrt(np.mean(d * d))) if d.size else float("nan")
 
@@ -125,8 +113,9 @@ def evaluate_walk(size_m=40.0, seed=1, max_length_m=0.0, beams=64, horizontal_sa
     # The same after moving the built map by the trajectory's rigid alignment onto the truth
     # (what a comparison against a survey scan does): the map's shape, without the offset of
     # its frame that the first scans leave.
-    est = np.array([np.asarray(p.translation) for p in builder.poses()])
-    r, t = _rigid_alignment(est, np.array([np.asarray(p.translation) for p in truth]))
+    a = localization.trajectory_alignment(builder.poses(), truth)  # as ate(..., align=True)
+    m = np.asarray(a.matrix())
+    r, t = m[:3, :3], m[:3, 3]
     e_aligned = _elevation(np.asarray(built.xyz) @ r.T + t, size_m, size_m, resolution_m)
     ground_a = ground & np.isfinite(e_aligned)
     da = e_aligned[ground_a] - e_truth[ground_a]

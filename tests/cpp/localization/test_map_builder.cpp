@@ -115,3 +115,21 @@ TEST(MapBuilder, ConfigValidationNamesTheField) {
   EXPECT_THROW(empty.buildMap(), InvalidArgument);
   EXPECT_EQ(empty.optimize().scans, 0u);
 }
+
+// The rigid alignment behind the aligned ATE recovers a known transform and names bad input.
+TEST(TrajectoryAlignment, RecoversARigidTransformAndRejectsBadInput) {
+  std::vector<Pose3> truth, estimate;
+  const Pose3 moved = Pose3::fromRpy(Eigen::Vector3d(1.5, -0.7, 0.2), 0.02, -0.01, 0.6);
+  for (int i = 0; i < 20; ++i) {
+    const Pose3 p = Pose3::fromRpy(Eigen::Vector3d(0.5 * i, std::sin(0.3 * i), 0.05 * i), 0.0, 0.0, 0.1 * i);
+    truth.push_back(p);
+    estimate.push_back(moved.inverse() * p);  // the estimate lives in a frame moved by `moved`
+  }
+  const Pose3 a = trajectoryAlignment(estimate, truth);
+  EXPECT_LT((a.translation - moved.translation).norm(), 1e-9);
+  EXPECT_LT(a.rotation.angularDistance(moved.rotation), 1e-9);
+  EXPECT_LT(absoluteTrajectoryError(estimate, truth, true), 1e-9);
+  EXPECT_GT(absoluteTrajectoryError(estimate, truth, false), 0.5);
+  EXPECT_THROW(trajectoryAlignment({truth[0], truth[1]}, {truth[0], truth[1]}), InvalidArgument);
+  EXPECT_THROW(trajectoryAlignment(estimate, {truth[0], truth[1], truth[2]}), InvalidArgument);
+}

@@ -166,6 +166,11 @@ struct MapBuildOutput {
 MapBuildOutput buildMapFromDirectory(const ScanDirectory& directory, const MapBuilderConfig& config = MapBuilderConfig(),
                                      bool use_odometry_prior = true, const ProgressCallback& progress = {});
 
+/// The rigid transform (Horn / Umeyama without scale) that best maps the positions of
+/// `estimate` onto those of `truth` (same length >= 3): T minimising sum |truth - T est|^2.
+/// InvalidArgument on different lengths or fewer than 3 poses.
+Pose3 trajectoryAlignment(const std::vector<Pose3>& estimate, const std::vector<Pose3>& truth);
+
 /// Absolute trajectory error: RMSE of the position differences (m) after the best rigid
 /// alignment (Horn / Umeyama without scale) of `estimate` onto `truth` (same length >= 3),
 /// or without alignment when `align` is false.
