@@ -32,6 +32,21 @@ FootprintShape::FootprintShape(const Polygon2& poly) : polygon(poly) {
   inscribed_radius_m = polygon.contains(centre) ? polygon.distanceToBoundary(centre) : 0.0;
   circum_radius_m = 0.0;
   for (const auto& v : polygon.vertices()) circum_radius_m = std::max(circum_radius_m, (v - centre).norm());
+  // polygon ⊂ box = ∪ pieces ⊂ ∪ circles: k equal pieces along the long side, each about as
+  // long as the box is wide (a square piece's circle is the tightest cover of that kind).
+  const Eigen::Vector2d size = hi - lo;
+  const int along = size.x() >= size.y() ? 0 : 1;
+  const double lo_side = std::max(size[1 - along], 1e-9);
+  const int k = std::max(1, static_cast<int>(std::ceil(size[along] / lo_side - 1e-9)));
+  Eigen::Vector2d piece = size;
+  piece[along] /= k;
+  cover_radius_m = 0.5 * piece.norm();
+  cover_centres.clear();
+  for (int i = 0; i < k; ++i) {
+    Eigen::Vector2d c = 0.5 * (lo + hi);
+    c[along] = lo[along] + (i + 0.5) * piece[along];
+    cover_centres.push_back(c);
+  }
 }
 
 namespace {
@@ -217,6 +232,15 @@ bool FootprintChecker::isFree(const FootprintShape& shape, const Pose2& pose) co
   const Polygon2 placed = shape.polygon.transformed(pose);
   if (!isInsideMap(placed)) return false;
   if (cl - slack > shape.circum_radius_m) return true;  // every obstacle outside the circumcircle
+  // Every obstacle centre outside each covering circle: none inside the polygon.
+  bool covered_free = !shape.cover_centres.empty();
+  for (const Eigen::Vector2d& cc : shape.cover_centres) {
+    if (!(clearance(pose.transform(cc)) - slack > shape.cover_radius_m)) {
+      covered_free = false;
+      break;
+    }
+  }
+  if (covered_free) return true;
   return countObstacleCells(placed) == 0;
 }
 

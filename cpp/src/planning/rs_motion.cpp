@@ -1,5 +1,7 @@
 #include "rs_motion.hpp"
 
+#include "check_order.hpp"
+
 #include <algorithm>
 #include <cmath>
 
@@ -37,8 +39,26 @@ RsMotionValidator::RsMotionValidator(const ob::SpaceInformationPtr& si, std::sha
     : ob::MotionValidator(si), space_(std::move(space)), dense_step_m_(dense_step_m), subdivision_(std::max(1, subdivision)) {}
 
 bool RsMotionValidator::checkMotion(const ob::State* s1, const ob::State* s2) const {
-  std::pair<ob::State*, double> unused(nullptr, 0.0);
-  return checkMotion(s1, s2, unused);
+  // The end state first: most rejected motions end in an obstacle.
+  if (!si_->isValid(s2)) {
+    ++invalid_;
+    return false;
+  }
+  const auto rs = space_->reedsShepp(s1, s2);
+  thread_local std::vector<RsSample> samples;
+  sampleReedsShepp(rs, space_->turningRadius(), dense_step_m_, subdivision_, samples);
+  // The same samples as the in-order check, coarse to fine (check_order.hpp): a blocked
+  // curve fails after a few checks (hybrid A*'s failed analytic shots were ~45 % of its
+  // time, walking each curve up to its first collision). Same verdict.
+  ob::State* tmp = si_->allocState();
+  const bool ok = allOfCoarseToFine(samples.size(), kCoarseStride, [&](std::size_t i) {
+    space_->interpolate(s1, rs, samples[i].t, tmp);
+    return si_->isValid(tmp);
+  });
+  si_->freeState(tmp);
+  if (ok) ++valid_;
+  else ++invalid_;
+  return ok;
 }
 
 bool RsMotionValidator::checkMotion(const ob::State* s1, const ob::State* s2,

@@ -7,6 +7,7 @@
 #include <ompl/base/spaces/ReedsSheppStateSpace.h>
 #include <ompl/base/spaces/SE2StateSpace.h>
 
+#include <cstddef>
 #include <memory>
 #include <utility>
 #include <vector>
@@ -61,6 +62,10 @@ void sampleReedsShepp(const ompl::base::ReedsSheppStateSpace::ReedsSheppPath& rs
 /// curve: a zero-margin path could then fail the dense re-check between two checked poses).
 class RsMotionValidator : public ompl::base::MotionValidator {
  public:
+  /// The boolean check visits every kCoarseStride-th sample first (then the others), so a
+  /// blocked motion fails after few checks; the check with `last_valid` walks in order.
+  static constexpr std::size_t kCoarseStride = 8;
+
   RsMotionValidator(const ompl::base::SpaceInformationPtr& si, std::shared_ptr<RsSpace> space, double dense_step_m,
                     int subdivision);
   bool checkMotion(const ompl::base::State* s1, const ompl::base::State* s2) const override;

@@ -87,3 +87,48 @@ TEST(FootprintChecker, BadInput) {
   cfg.layer = "";
   EXPECT_THROW(cfg.validate(), InvalidArgument);
 }
+
+TEST(FootprintChecker, CoverCirclesContainTheFootprintAndAreTight) {
+  const machine::MachineModel model = machine::MachineModel::heapDefault();
+  for (const Polygon2& poly : {model.pathFootprint(), model.approachFootprint()}) {
+    const FootprintShape shape(poly);
+    ASSERT_FALSE(shape.cover_centres.empty());
+    // Every point of the polygon (a grid over its box, kept if inside) lies in some circle.
+    Eigen::Vector2d lo, hi;
+    poly.boundingBox(lo, hi);
+    for (double x = lo.x(); x <= hi.x() + 1e-9; x += 0.05) {
+      for (double y = lo.y(); y <= hi.y() + 1e-9; y += 0.05) {
+        const Eigen::Vector2d p(x, y);
+        if (!poly.contains(p)) continue;
+        bool in_some = false;
+        for (const Eigen::Vector2d& c : shape.cover_centres) in_some = in_some || (p - c).norm() <= shape.cover_radius_m + 1e-9;
+        EXPECT_TRUE(in_some) << x << " " << y;
+      }
+    }
+  }
+  // HEAP's 6.2 m x 2.4 m path footprint: three circles of 1.58 m instead of one of 3.3 m.
+  const FootprintShape path(model.pathFootprint());
+  EXPECT_EQ(path.cover_centres.size(), 3u);
+  EXPECT_LT(path.cover_radius_m, 0.5 * path.circum_radius_m);
+}
+
+TEST(FootprintChecker, MatchesBruteForceInADenseStand) {
+  // Trunks every ~2 m: most free poses fail the circumcircle test and are decided by the
+  // covering circles or the scan; the verdict must stay exact.
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> ux(0.0, 30.0), uy(0.0, 20.0), ur(0.1, 0.3), uyaw(-M_PI, M_PI);
+  std::vector<plantest::Circle> circles;
+  for (int i = 0; i < 70; ++i) circles.push_back({ux(rng), uy(rng), ur(rng)});
+  const mapping::GridMap map = circleMap(30.0, 20.0, 0.1, circles);
+  const FootprintChecker checker(map);
+  const FootprintShape path(machine::MachineModel::heapDefault().pathFootprint());
+  int free_count = 0, collide_count = 0;
+  for (int i = 0; i < 300; ++i) {
+    const Pose2 pose(ux(rng), uy(rng), uyaw(rng));
+    const bool brute = bruteForceCollides(map, path.polygon.transformed(pose), true);
+    EXPECT_EQ(checker.isFree(path, pose), !brute) << pose.x << " " << pose.y << " " << pose.yaw_rad;
+    (brute ? collide_count : free_count)++;
+  }
+  EXPECT_GT(free_count, 20);
+  EXPECT_GT(collide_count, 20);
+}

@@ -7,8 +7,9 @@
 // unknown (NaN) cells when unknown_is_obstacle.
 //
 // Speed: a Euclidean distance transform of the obstacle cells gives, per query, a quick
-// accept (nearest obstacle farther than the footprint's circumradius) and a quick reject
-// (nearest obstacle inside its inscribed circle); only the rest is rasterized, row by row,
+// accept (nearest obstacle farther than the footprint's circumradius, or than each of a few
+// smaller circles covering it) and a quick reject (nearest obstacle inside its inscribed
+// circle); only the rest is rasterized, row by row,
 // with per-row prefix sums of obstacle counts so each row of the polygon costs O(1).
 // All query methods are const and thread-safe.
 #include <Eigen/Core>
@@ -46,8 +47,15 @@ struct FootprintShape {
   Eigen::Vector2d centre;     ///< centre of the two circles, base frame
   double inscribed_radius_m;  ///< circle about `centre` inside the polygon
   double circum_radius_m;     ///< circle about `centre` containing the polygon
+  /// Circles of radius `cover_radius_m` about these points (base frame) whose union
+  /// contains the polygon: the bounding box cut into near-square pieces along its long
+  /// side, one circumscribed circle each. A long, narrow footprint (HEAP's 6.2 m x 2.4 m)
+  /// has a circumcircle far wider than itself; the pieces' circles are tight, so a pose
+  /// between trees is accepted from a few distance-transform reads instead of a scan.
+  std::vector<Eigen::Vector2d> cover_centres;
+  double cover_radius_m;
 
-  FootprintShape() : centre(Eigen::Vector2d::Zero()), inscribed_radius_m(0.0), circum_radius_m(0.0) {}
+  FootprintShape() : centre(Eigen::Vector2d::Zero()), inscribed_radius_m(0.0), circum_radius_m(0.0), cover_radius_m(0.0) {}
   /// Throws InvalidArgument if the polygon is invalid.
   explicit FootprintShape(const Polygon2& polygon);
 };
