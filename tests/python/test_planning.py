@@ -254,3 +254,31 @@ def test_zero_margin_lattice_path_passes_its_dense_check():
         poly = fp.transformed(core.Pose2(*row[:3]))
         near = cells[np.hypot(cells[:, 0] - row[0], cells[:, 1] - row[1]) < radius]
         assert not any(poly.contains(c) for c in near), row
+
+
+def test_direct_curve_to_a_far_candidate_is_improved_by_a_bounded_search():
+    # Unstructured 0.05 of the eval, target (44.85, 22.69): the direct Reeds-Shepp curves to
+    # the nearest candidates are blocked, the first free one ends on a farther candidate
+    # (23.5 m). It is optimal to that candidate only: a detour to a nearer one is 15.0 m.
+    # The hybrid A* now searches for a path cheaper than the direct curve.
+    from sylva.evaluation.planning import _forest_rng, _grid, make_forest
+
+    rng = _forest_rng({"seed": 2021}, "unstructured", 0.05)
+    occ, _, start, _ = make_forest("unstructured", 0.05, rng, size_m=50.0, resolution_m=0.1, source="sim")
+    grid = _grid(occ, 0.1)
+    model = machine.MachineModel.heap_default()
+    tree = np.array([44.853777874428545, 22.69056943235719])
+    base = "planner: hybrid_astar\napproach:\n  headings_from_start: true\n"
+    direct_only = planning.BasePlanner(model, planning.BasePlannerConfig.from_yaml(
+        base + "lattice_improve_expansions: 0\n")).plan(grid, core.Pose2(*start), tree)
+    assert direct_only.success() and direct_only.direct_connection
+    plan = planning.BasePlanner(model, planning.BasePlannerConfig.from_yaml(base)).plan(grid, core.Pose2(*start), tree)
+    assert plan.success(), plan.message
+    assert plan.d_init_m == pytest.approx(direct_only.d_final_m)  # t_init / d_init: the direct curve's
+    assert not plan.direct_connection
+    assert plan.d_final_m < direct_only.d_final_m - 5.0
+    assert plan.d_final_m >= plan.d_rs_lb_m - 1e-9
+    # Valid independently of the planner: every dense pose's footprint is free.
+    checker = planning.FootprintChecker(grid)
+    fp = model.path_footprint()
+    assert all(checker.is_polygon_free(fp.transformed(core.Pose2(*row[:3]))) for row in plan.path_array())

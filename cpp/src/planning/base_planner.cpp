@@ -363,15 +363,60 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
     }
   }
 
+  detail::HybridAStarParams hp;
+  hp.cell_m = config_.lattice_cell_m;
+  hp.headings = config_.lattice_headings;
+  // One primitive leaves its cell (1.5 cells of arc) and turns about one heading bin.
+  hp.step_m = std::max(1.5 * hp.cell_m, 0.5 * checker.resolution());
+  hp.switch_cost_m = config_.cusp_cost_m;
+  hp.heuristic_weight = config_.lattice_heuristic_weight;
+  hp.improve_expansions = config_.stop_at_first_solution ? 0 : static_cast<std::size_t>(config_.lattice_improve_expansions);
+  auto toPath = [&](const std::vector<Pose2>& poses) {
+    og::PathGeometric p(si);
+    ob::ScopedState<> st(space);
+    for (const Pose2& q : poses) {
+      fromPose(q, st.get());
+      p.append(st.get());
+    }
+    return p;
+  };
+  auto shortcut = [&](const og::PathGeometric& in) {
+    if (!config_.simplify_path) return in;
+    og::PathGeometric out(in);
+    og::PathSimplifier simplifier(si, pdef->getGoal());
+    const double simplify_s = std::min(0.2, 0.1 * budget + 0.02);
+    simplifier.simplify(out, budget_clock.until(budget_clock.elapsed() + simplify_s));
+    // OMPL's B-spline smoothing can leave a motion that touches an obstacle ("may slightly
+    // touch on an invalid region"): keep the shortcut only if every motion is still free.
+    bool valid = goal->isSatisfied(out.getStates().back()) && out.length() <= in.length();
+    for (std::size_t i = 0; valid && i + 1 < out.getStateCount(); ++i) {
+      valid = si->checkMotion(out.getState(static_cast<unsigned int>(i)), out.getState(static_cast<unsigned int>(i + 1)));
+    }
+    return valid ? out : in;
+  };
+
+  if (have_path && config_.planner == "hybrid_astar" && hp.improve_expansions > 0 &&
+      path.length() > result.d_rs_lb_m + 1e-6) {
+    // The direct curve went to a later candidate (the nearer ones' curves are blocked): it is
+    // optimal to its goal only, and a detour to a nearer candidate can be shorter (before:
+    // unstructured 0.05, 11 of 50 targets, e.g. 23.5 m where 15.0 m existed). The lattice
+    // search looks for a cheaper path, bounded by the curve's length (pruning every node
+    // with g + h >= it); t_init / d_init stay the direct curve's.
+    detail::HybridAStarParams bounded = hp;
+    bounded.cost_bound = path.length();
+    const detail::HybridAStarOutcome better = detail::hybridAStar(
+        si, checker, path_shape_, rho, start, valid_goals, bounded,
+        [&budget_clock, budget]() { return budget_clock.reached(budget); });
+    if (better.found) {
+      const og::PathGeometric improved = shortcut(toPath(better.poses));
+      if (improved.length() < path.length() - 1e-9) {
+        path = improved;
+        result.direct_connection = false;
+      }
+    }
+  }
+
   if (!have_path && config_.planner == "hybrid_astar") {
-    detail::HybridAStarParams hp;
-    hp.cell_m = config_.lattice_cell_m;
-    hp.headings = config_.lattice_headings;
-    // One primitive leaves its cell (1.5 cells of arc) and turns about one heading bin.
-    hp.step_m = std::max(1.5 * hp.cell_m, 0.5 * checker.resolution());
-    hp.switch_cost_m = config_.cusp_cost_m;
-    hp.heuristic_weight = config_.lattice_heuristic_weight;
-    hp.improve_expansions = config_.stop_at_first_solution ? 0 : static_cast<std::size_t>(config_.lattice_improve_expansions);
     double t_first = -1.0, t_first_cpu = -1.0;
     const detail::HybridAStarOutcome found = detail::hybridAStar(
         si, checker, path_shape_, rho, start, valid_goals, hp, [&budget_clock, budget]() { return budget_clock.reached(budget); },
@@ -397,29 +442,6 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
     }
     result.t_init_s = t_first;
     result.t_init_cpu_s = t_first_cpu;
-    auto toPath = [&](const std::vector<Pose2>& poses) {
-      og::PathGeometric p(si);
-      ob::ScopedState<> st(space);
-      for (const Pose2& q : poses) {
-        fromPose(q, st.get());
-        p.append(st.get());
-      }
-      return p;
-    };
-    auto shortcut = [&](const og::PathGeometric& in) {
-      if (!config_.simplify_path) return in;
-      og::PathGeometric out(in);
-      og::PathSimplifier simplifier(si, pdef->getGoal());
-      const double simplify_s = std::min(0.2, 0.1 * budget + 0.02);
-      simplifier.simplify(out, budget_clock.until(budget_clock.elapsed() + simplify_s));
-      // OMPL's B-spline smoothing can leave a motion that touches an obstacle ("may slightly
-      // touch on an invalid region"): keep the shortcut only if every motion is still free.
-      bool valid = goal->isSatisfied(out.getStates().back()) && out.length() <= in.length();
-      for (std::size_t i = 0; valid && i + 1 < out.getStateCount(); ++i) {
-        valid = si->checkMotion(out.getState(static_cast<unsigned int>(i)), out.getState(static_cast<unsigned int>(i + 1)));
-      }
-      return valid ? out : in;
-    };
     const og::PathGeometric first_path = toPath(found.first_poses);
     result.d_init_m = first_path.length();
     path = shortcut(first_path);

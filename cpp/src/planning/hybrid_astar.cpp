@@ -166,6 +166,9 @@ HybridAStarOutcome hybridAStar(const ob::SpaceInformationPtr& si, const Footprin
   const double w = params.heuristic_weight;
   open.emplace(w * h0, 0);
 
+  // The cost to beat: the best own solution's, else the given bound (infinite by default).
+  const bool bounded = std::isfinite(params.cost_bound);
+  auto bestCost = [&]() { return out.found ? out.cost : params.cost_bound; };
   // A solution: the lattice path to `node` plus the free shot to `goal` (search cost `cost`).
   std::size_t expansions_at_first = 0;
   auto finish = [&](int node, std::size_t goal, double cost) {
@@ -187,6 +190,7 @@ HybridAStarOutcome hybridAStar(const ob::SpaceInformationPtr& si, const Footprin
   };
   // Improvement phase: how many more expansions after the first solution.
   auto improvementOver = [&]() {
+    if (bounded && !out.found) return out.expansions >= params.improve_expansions;
     if (!out.found) return false;
     if (params.improve_expansions == 0) return true;
     return out.expansions - expansions_at_first >= std::max(params.improve_expansions, expansions_at_first);
@@ -202,11 +206,11 @@ HybridAStarOutcome hybridAStar(const ob::SpaceInformationPtr& si, const Footprin
     open.pop();
     Node& node_ref = nodes[static_cast<std::size_t>(ni)];
     if (node_ref.closed) continue;
-    if (out.found) {
+    if (out.found || bounded) {
       // No cheaper solution through this node (g + h, h close to a lower bound) nor, with
       // w = 1, through any other open node (they all have f >= this one's).
       const double bound = node_ref.g + heuristic.at(node_ref.pose.x, node_ref.pose.y);
-      if (bound >= out.cost - 1e-9) {
+      if (bound >= bestCost() - 1e-9) {
         if (w <= 1.0) return out;
         continue;
       }
@@ -228,10 +232,10 @@ HybridAStarOutcome hybridAStar(const ob::SpaceInformationPtr& si, const Footprin
       for (std::size_t i = 0; i < k; ++i) shots.emplace_back(si->distance(from.get(), goal_states[near[i].second].get()), near[i].second);
       std::sort(shots.begin(), shots.end());
       for (const auto& [d, g] : shots) {
-        if (out.found && node.g + d >= out.cost - 1e-9) break;  // sorted: no cheaper shot here
+        if (node.g + d >= bestCost() - 1e-9) break;  // sorted: no cheaper shot here
         if (si->checkMotion(from.get(), goal_states[g].get())) {
           finish(ni, g, node.g + d);
-          if (params.improve_expansions == 0) return out;
+          if (params.improve_expansions == 0 && !bounded) return out;
           break;  // the shortest free shot from this node
         }
       }

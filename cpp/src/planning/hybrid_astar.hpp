@@ -7,6 +7,7 @@
 
 #include <cstddef>
 #include <functional>
+#include <limits>
 #include <vector>
 
 #include "sylva/core/pose.hpp"
@@ -29,6 +30,11 @@ struct HybridAStarParams {
   /// extra expansions (at least; also as many as the first solution took) were spent.
   /// 0 = return the first solution.
   std::size_t improve_expansions = 0;
+  /// Cost of a solution found elsewhere (e.g. BasePlanner's direct Reeds-Shepp shot to a
+  /// farther candidate): only cheaper solutions are searched for, as in the improvement
+  /// phase (nodes and shots with g + h >= the bound are pruned), for at most
+  /// improve_expansions expansions; `found` stays false if none is cheaper.
+  double cost_bound = std::numeric_limits<double>::infinity();
 };
 
 struct HybridAStarOutcome {
