@@ -1,6 +1,7 @@
 // Python bindings of sylva::perception: tree detection, stem fitting, stand mode, local map
 // assembly and the self-filter. Clouds may be given as sylva.core.PointCloud or as (N, 3) arrays.
 #include "bind_common.hpp"
+#include "sylva/perception/known_diameter_stem.hpp"
 #include "sylva/perception/local_map.hpp"
 #include "sylva/perception/stand_detector.hpp"
 #include "sylva/perception/stem_fitter.hpp"
@@ -168,6 +169,29 @@ void bind_perception(py::module_& /*root*/, py::module_& m) {
               double spacing) { return f.fitStem(asCloud(cloud).xyz(), heights, lo, hi, spacing); },
            py::arg("points"), py::arg("heights"), py::arg("min_height_m") = 0.3, py::arg("max_height_m") = 3.0,
            py::arg("slice_spacing_m") = 0.25, "Fits a stem from points and their heights above ground.");
+
+  bindConfig<KnownDiameterStemConfig>(m, "KnownDiameterStemConfig", "Axis fit of a stem of known diameter.");
+  py::class_<KnownDiameterStemFit>(m, "KnownDiameterStemFit", "Axis of a stem of known diameter.")
+      .def_readonly("ok", &KnownDiameterStemFit::ok)
+      .def_readonly("why", &KnownDiameterStemFit::why)
+      .def_readonly("base_xy", &KnownDiameterStemFit::base_xy)
+      .def_readonly("lean_per_m", &KnownDiameterStemFit::lean_per_m)
+      .def_readonly("ground_z_m", &KnownDiameterStemFit::ground_z_m)
+      .def_readonly("band_points", &KnownDiameterStemFit::band_points)
+      .def_readonly("inliers", &KnownDiameterStemFit::inliers)
+      .def_readonly("arc_coverage", &KnownDiameterStemFit::arc_coverage)
+      .def_readonly("rms_residual_m", &KnownDiameterStemFit::rms_residual_m)
+      .def("centre_at", &KnownDiameterStemFit::centreAt, py::arg("height_above_ground_m"));
+  m.def(
+      "fit_stem_with_known_diameter",
+      [](const py::object& cloud, const Eigen::Vector2d& seed, const Eigen::Vector2d& viewpoint, double diameter_m,
+         const KnownDiameterStemConfig& config) {
+        return fitStemWithKnownDiameter(asCloud(cloud).xyz(), seed, viewpoint, diameter_m, config);
+      },
+      py::arg("points"), py::arg("seed_xy"), py::arg("viewpoint_xy"), py::arg("diameter_m"),
+      py::arg("config") = KnownDiameterStemConfig{},
+      "Axis of a stem of known diameter near seed_xy (gravity-aligned points; viewpoint_xy: where the sensors "
+      "looked from).");
 
   py::class_<TreeDetection>(m, "TreeDetection", "One detected tree (stored coordinates of the input cloud).")
       .def_readonly("position", &TreeDetection::position)

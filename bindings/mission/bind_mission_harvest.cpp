@@ -98,6 +98,8 @@ void bind_mission_harvest(py::module_& m) {
       .def_readwrite("scan", &HarvestMissionConfig::scan)
       .def_readwrite("local_map", &HarvestMissionConfig::local_map)
       .def_readwrite("detector", &HarvestMissionConfig::detector)
+      .def_readwrite("use_known_diameter", &HarvestMissionConfig::use_known_diameter)
+      .def_readwrite("known_diameter_stem", &HarvestMissionConfig::known_diameter_stem)
       .def_readwrite("grab", &HarvestMissionConfig::grab)
       .def_readwrite("arm_planner", &HarvestMissionConfig::arm_planner)
       .def_readwrite("arm_controller", &HarvestMissionConfig::arm_controller);
@@ -181,6 +183,11 @@ void bind_mission_harvest(py::module_& m) {
            },
            "Every path planned so far: dicts tree_id, attempt, time_s, start, approach_pose, poses (N x 4: x, y, yaw, "
            "direction).")
+      .def("local_map", [](const PyHarvestMission& p) { return p.mission->localMap(); },
+           "The current tree's local map (PointCloud, local frame; empty before its scan).")
+      .def("local_map_pose",
+           [](const PyHarvestMission& p) { return Pose3(p.mission->localMapPose()); },
+           "Pose3 of the local map's frame in the map frame.")
       .def_property_readonly("log_path", [](const PyHarvestMission& p) { return p.mission->log().path(); })
       .def("describe", [](const PyHarvestMission& p) { return p.mission->behaviorTree().describe(); },
            "The behavior tree with the node statuses.")

@@ -122,6 +122,8 @@ void HarvestMissionConfig::visitFields(FieldVisitor& v) {
   v.nested("scan", scan);
   v.nested("local_map", local_map);
   v.nested("detector", detector);
+  v.field("use_known_diameter", use_known_diameter);
+  v.nested("known_diameter_stem", known_diameter_stem);
   v.nested("grab", grab);
   v.nested("arm_planner", arm_planner);
   v.nested("arm_controller", arm_controller);
@@ -137,6 +139,7 @@ void HarvestMissionConfig::validate() const {
   scan.validate();
   local_map.validate();
   detector.validate();
+  known_diameter_stem.validate();
   grab.validate();
   arm_planner.validate();
   arm_controller.validate();
@@ -681,24 +684,49 @@ class DetectTreeTask final : public MissionTask {
     values_["detections"] = static_cast<double>(r.trees.size());
     values_["detect_time_s"] = r.stats.time_s;
     const perception::TreeDetection* target = r.target();
+    const double prior_dbh = m_.trees[static_cast<std::size_t>(m_.current)].dbh_m;
+    std::string known_diameter_why;
+    if (m_.config.use_known_diameter && std::isfinite(prior_dbh) && prior_dbh > 0) {
+      // Local frame: the sensors looked from about the base (its origin).
+      const Eigen::Vector2d origin_xy = m_.local_map.origin().head<2>();
+      const perception::KnownDiameterStemFit kd = perception::fitStemWithKnownDiameter(
+          m_.local_map.xyz(), expected - origin_xy, -origin_xy, prior_dbh, m_.config.known_diameter_stem);
+      values_["known_diameter_inliers"] = kd.inliers;
+      if (kd.ok) {
+        const Eigen::Vector2d axis = kd.centreAt(m_.config.arm_planner.grasp_height_m) + origin_xy;
+        setTarget(*t, axis, kd.ground_z_m + m_.local_map.origin().z(), 0.5 * prior_dbh);
+        values_["known_diameter_arc"] = kd.arc_coverage;
+        values_["dbh_m"] = prior_dbh;
+        return TaskState::Succeeded;
+      }
+      values_["known_diameter_failed"] = 1.0;
+      known_diameter_why = "; known-diameter stem fit: " + kd.why;
+    }
     if (r.status != perception::DetectionStatus::Ok || target == nullptr) {
       return failed("no_tree_detected", std::string(perception::detectionStatusName(r.status)) + " (" +
-                                            std::to_string(r.trees.size()) + " trees in the patch)");
+                                            std::to_string(r.trees.size()) + " trees in the patch)" +
+                                            known_diameter_why);
     }
     // Grasp at the stem axis: the breast-height centre of a fitted stem (lean included),
     // else the axis at the ground.
     const bool fitted = std::isfinite(target->dbh_m);
     const Eigen::Vector2d local_xy = fitted ? target->breast_height_xy : target->position.head<2>();
-    const Eigen::Vector3d map_xyz = m_.map_T_local * Eigen::Vector3d(local_xy.x(), local_xy.y(), target->position.z());
-    m_.grasp_target = map_xyz.head<2>();
-    m_.grasp_ground_z = map_xyz.z();  // the detector's ground under the stem
-    m_.trunk_radius_m = fitted ? 0.5 * target->dbh_m : m_.treeDbhRadius();
-    m_.blind = false;
-    t->detected = true;
-    t->grasp_target_m = m_.grasp_target;
-    values_["offset_m"] = (m_.grasp_target - t->position_m).norm();
+    setTarget(*t, local_xy, target->position.z(), fitted ? 0.5 * target->dbh_m : m_.treeDbhRadius());
     if (fitted) values_["dbh_m"] = target->dbh_m;
     return TaskState::Succeeded;
+  }
+
+ private:
+  // The grasp target from a point of the stem axis in the local map (x-y, ground z).
+  void setTarget(TreeOutcome& t, const Eigen::Vector2d& local_xy, double local_ground_z, double trunk_radius_m) {
+    const Eigen::Vector3d map_xyz = m_.map_T_local * Eigen::Vector3d(local_xy.x(), local_xy.y(), local_ground_z);
+    m_.grasp_target = map_xyz.head<2>();
+    m_.grasp_ground_z = map_xyz.z();  // the ground under the stem, seen by the machine
+    m_.trunk_radius_m = trunk_radius_m;
+    m_.blind = false;
+    t.detected = true;
+    t.grasp_target_m = m_.grasp_target;
+    values_["offset_m"] = (m_.grasp_target - t.position_m).norm();
   }
 };
 
@@ -1143,6 +1171,8 @@ const TreeOutcome* HarvestMission::currentTree() const {
 const MissionLog& HarvestMission::log() const { return impl_->log; }
 const std::vector<PlannedPath>& HarvestMission::plannedPaths() const { return impl_->planned_paths; }
 const BehaviorTree& HarvestMission::behaviorTree() const { return *impl_->bt; }
+const PointCloud& HarvestMission::localMap() const { return impl_->local_map; }
+Eigen::Isometry3d HarvestMission::localMapPose() const { return impl_->map_T_local; }
 std::vector<std::string> HarvestMission::taskTypes() { return {std::begin(kTaskTypes), std::end(kTaskTypes)}; }
 const HarvestMissionConfig& HarvestMission::config() const { return impl_->config; }
 double HarvestMission::machineTimeS() const { return impl_->started ? impl_->now_s - impl_->start_time_s : 0.0; }

@@ -39,6 +39,7 @@
 #include "sylva/mission/behavior_tree.hpp"
 #include "sylva/mission/mission_log.hpp"
 #include "sylva/mission/tree_list.hpp"
+#include "sylva/perception/known_diameter_stem.hpp"
 #include "sylva/perception/local_map.hpp"
 #include "sylva/perception/tree_detector.hpp"
 #include "sylva/planning/arm_planner.hpp"
@@ -106,6 +107,13 @@ struct HarvestMissionConfig {
   ScanConfig scan;
   perception::LocalMapAssemblerConfig local_map = defaultLocalMap();
   perception::TreeDetectorConfig detector = defaultDetector();
+  /// The grasp target from the tree list's DBH (the prior map's stand detection), when it is
+  /// known: the stem axis fitted with that diameter near the expected position
+  /// (perception::fitStemWithKnownDiameter). A free circle fit on the machine's one-sided,
+  /// few-ring view of a stem misjudges its radius and moves the centre by the error
+  /// (docs/mission.md). The detector's target is the fallback.
+  bool use_known_diameter = true;
+  perception::KnownDiameterStemConfig known_diameter_stem;
   GrabConfig grab;
   /// The grab trajectory (paper Sec. 8.3: retract, turn, extend; Hermite splines inside the
   /// cylinder and pump limits) and its retract pose.
@@ -226,6 +234,11 @@ class HarvestMission {
   /// Every path planned so far (also logged as a "path_planned" event of plan_approach).
   const std::vector<PlannedPath>& plannedPaths() const;
   const BehaviorTree& behaviorTree() const;
+  /// The local map of the current tree's scan (empty before the scan and between trees), in
+  /// its local frame: origin at the base when the scan ended, x along the base heading, z
+  /// against gravity. `localMapPose()` maps it to the map frame.
+  const PointCloud& localMap() const;
+  Eigen::Isometry3d localMapPose() const;
   /// Leaf types the tree file may use.
   static std::vector<std::string> taskTypes();
   const HarvestMissionConfig& config() const;

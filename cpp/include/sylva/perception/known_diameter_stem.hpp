@@ -1,0 +1,75 @@
+#pragma once
+// The stem axis of a tree whose diameter is already known (from the prior map's stand
+// detection), fitted to a machine's local map: a Hough vote for the centre over circles of
+// the known radius, then a robust Gauss-Newton fit of the leaning axis with that radius.
+//
+// Why: the machine sees a stem from one side, 4-6 m away, with a few 16-beam rings. A free
+// circle fit on such an arc is poorly conditioned in its radius, and a wrong radius moves
+// the centre by the radius error (measured in the mission: DBH 0.05-0.14 m fitted to stems
+// of 0.35-0.50 m, grasp targets 0.12-0.25 m off the true axis). With the radius known, an
+// arc of 40 degrees fixes the centre, and the vote cannot be pulled onto a sapling or a
+// branch next to the stem.
+#include <Eigen/Core>
+#include <limits>
+#include <string>
+
+#include "sylva/core/config.hpp"
+#include "sylva/core/point_cloud.hpp"
+
+namespace sylva::perception {
+
+struct KnownDiameterStemConfig {
+  double min_height_m = 0.5;        ///< band above ground the fit uses (above litter and butt flare)
+  double max_height_m = 2.6;        ///< (below the crowns a machine scan reaches)
+  /// The centre is searched within this distance of the seed (the prior map position seen
+  /// through the localization: a few cm off; 0.5 m also covers a poor map position).
+  double search_radius_m = 0.5;
+  double hough_cell_m = 0.01;       ///< resolution of the centre vote
+  double inlier_threshold_m = 0.04; ///< |distance to the axis - radius| of an inlier
+  double lean_prior_sd_per_m = 0.05;///< ridge prior on the lean (5 cm per m: about 3 degrees)
+  double max_lean_per_m = 0.45;     ///< a fitted lean above this (24 degrees) is not a stem
+  int min_inliers = 30;
+  /// Angular coverage of the inliers around the axis, as a fraction of the circle; a
+  /// machine sees about half of a stem, a single ring at 5 m still ~0.15.
+  double min_arc_coverage = 0.12;
+  double ground_cell_m = 1.0;       ///< ground model of the patch (GroundGrid)
+
+  void visitFields(FieldVisitor& v) {
+    v.field("min_height_m", min_height_m);
+    v.field("max_height_m", max_height_m);
+    v.field("search_radius_m", search_radius_m);
+    v.field("hough_cell_m", hough_cell_m);
+    v.field("inlier_threshold_m", inlier_threshold_m);
+    v.field("lean_prior_sd_per_m", lean_prior_sd_per_m);
+    v.field("max_lean_per_m", max_lean_per_m);
+    v.field("min_inliers", min_inliers);
+    v.field("min_arc_coverage", min_arc_coverage);
+    v.field("ground_cell_m", ground_cell_m);
+  }
+  void validate() const;
+};
+
+struct KnownDiameterStemFit {
+  bool ok = false;
+  std::string why;  ///< why not ok ("" when ok)
+  /// Axis centre at height h above ground: base_xy + lean_per_m * h (frame of the points).
+  Eigen::Vector2d base_xy = Eigen::Vector2d::Zero();
+  Eigen::Vector2d lean_per_m = Eigen::Vector2d::Zero();
+  double ground_z_m = std::numeric_limits<double>::quiet_NaN();  ///< ground under the axis
+  int band_points = 0;       ///< points in the height band and search disc
+  int inliers = 0;
+  double arc_coverage = 0.0; ///< fraction of the circle covered by inliers (36 bins)
+  double rms_residual_m = std::numeric_limits<double>::quiet_NaN();
+  Eigen::Vector2d centreAt(double height_above_ground_m) const { return base_xy + lean_per_m * height_above_ground_m; }
+};
+
+/// Fits the axis of a stem of diameter `diameter_m` near `seed_xy` in `points` (N x 3,
+/// gravity-aligned: z up). `viewpoint_xy` is where the sensors looked from: the centre lies
+/// behind the seen surface. Not ok (with `why`) when the patch has too few points on such a
+/// stem. InvalidArgument for a non-finite or non-positive diameter, non-finite seed or
+/// viewpoint, or a bad config.
+KnownDiameterStemFit fitStemWithKnownDiameter(const PointMatrix& points, const Eigen::Vector2d& seed_xy,
+                                              const Eigen::Vector2d& viewpoint_xy, double diameter_m,
+                                              const KnownDiameterStemConfig& config = {});
+
+}  // namespace sylva::perception

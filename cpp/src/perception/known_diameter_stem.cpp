@@ -1,0 +1,196 @@
+// Known-diameter stem axis: centre vote, then a robust leaning-axis fit (known_diameter_stem.hpp).
+// Hand-written: PCL's SACMODEL_CIRCLE2D / CYLINDER estimate the radius too, which is what
+// fails on one-sided sparse arcs; a fixed-radius circle Hough is a few lines.
+#include "sylva/perception/known_diameter_stem.hpp"
+
+#include <Eigen/Cholesky>
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <vector>
+
+#include "sylva/core/error.hpp"
+#include "sylva/perception/ground_grid.hpp"
+
+namespace sylva::perception {
+
+void KnownDiameterStemConfig::validate() const {
+  require(std::isfinite(min_height_m) && std::isfinite(max_height_m) && max_height_m > min_height_m,
+          "KnownDiameterStemConfig.max_height_m must be > min_height_m (both finite)");
+  require(search_radius_m > 0 && std::isfinite(search_radius_m), "KnownDiameterStemConfig.search_radius_m must be > 0");
+  require(hough_cell_m > 0 && hough_cell_m <= search_radius_m,
+          "KnownDiameterStemConfig.hough_cell_m must be in (0, search_radius_m]");
+  require(inlier_threshold_m > 0 && std::isfinite(inlier_threshold_m),
+          "KnownDiameterStemConfig.inlier_threshold_m must be > 0");
+  require(lean_prior_sd_per_m > 0 && std::isfinite(lean_prior_sd_per_m),
+          "KnownDiameterStemConfig.lean_prior_sd_per_m must be > 0");
+  require(max_lean_per_m > 0, "KnownDiameterStemConfig.max_lean_per_m must be > 0");
+  require(min_inliers >= 3, "KnownDiameterStemConfig.min_inliers must be >= 3");
+  require(min_arc_coverage >= 0 && min_arc_coverage <= 1, "KnownDiameterStemConfig.min_arc_coverage must be in [0, 1]");
+  require(ground_cell_m > 0 && std::isfinite(ground_cell_m), "KnownDiameterStemConfig.ground_cell_m must be > 0");
+}
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr int kArcBins = 36;
+
+struct BandPoint {
+  Eigen::Vector2d xy;
+  double h;  // above ground
+};
+
+// Votes every point onto the centres a circle of radius r through it could have, on the
+// half facing away from the viewpoint (the seen surface is the near side). Returns the
+// centre of the best 3 x 3 window.
+Eigen::Vector2d voteCentre(const std::vector<BandPoint>& band, const Eigen::Vector2d& seed,
+                                           const Eigen::Vector2d& viewpoint, double r,
+                                           const KnownDiameterStemConfig& c) {
+  const int n = static_cast<int>(std::ceil(2.0 * c.search_radius_m / c.hough_cell_m)) + 1;
+  const Eigen::Vector2d lo = seed - Eigen::Vector2d::Constant(c.search_radius_m);
+  const auto at = [n](int i, int j) { return static_cast<std::size_t>(j) * static_cast<std::size_t>(n) + static_cast<std::size_t>(i); };
+  std::vector<int> votes(at(0, n), 0);
+  std::vector<int> last(votes.size(), -1);  // one vote per point and cell
+  const int samples = std::max(24, static_cast<int>(std::ceil(2.0 * kPi * r / (0.5 * c.hough_cell_m))));
+  for (int k = 0; k < static_cast<int>(band.size()); ++k) {
+    const Eigen::Vector2d& p = band[static_cast<std::size_t>(k)].xy;
+    const Eigen::Vector2d away = (p - viewpoint).normalized();
+    for (int s = 0; s < samples; ++s) {
+      const double a = 2.0 * kPi * s / samples;
+      const Eigen::Vector2d dir(std::cos(a), std::sin(a));
+      if (dir.dot(away) <= 0.0) continue;
+      const Eigen::Vector2d cell = (p + r * dir - lo) / c.hough_cell_m;
+      const int i = static_cast<int>(std::lround(cell.x())), j = static_cast<int>(std::lround(cell.y()));
+      if (i < 0 || j < 0 || i >= n || j >= n) continue;
+      const std::size_t idx = at(i, j);
+      if (last[idx] == k) continue;
+      last[idx] = k;
+      ++votes[idx];
+    }
+  }
+  int best = -1, bi = 0, bj = 0;
+  for (int j = 1; j + 1 < n; ++j) {
+    for (int i = 1; i + 1 < n; ++i) {
+      int sum = 0;
+      for (int dj = -1; dj <= 1; ++dj)
+        for (int di = -1; di <= 1; ++di) sum += votes[at(i + di, j + dj)];
+      if (sum > best) best = sum, bi = i, bj = j;
+    }
+  }
+  return lo + c.hough_cell_m * Eigen::Vector2d(bi, bj);
+}
+
+// Iteratively reweighted Gauss-Newton (Tukey biweight, cut at 3 inlier thresholds) on the
+// axis centre at ground and its lean, radius fixed; a ridge prior keeps the lean small
+// when the band is short or sparse.
+void fitAxis(const std::vector<BandPoint>& band, double r, const KnownDiameterStemConfig& c, KnownDiameterStemFit& f) {
+  const double cut = 3.0 * c.inlier_threshold_m;
+  const double prior = std::pow(c.inlier_threshold_m / c.lean_prior_sd_per_m, 2);
+  for (int iter = 0; iter < 40; ++iter) {
+    Eigen::Matrix4d a = Eigen::Matrix4d::Zero();
+    Eigen::Vector4d g = Eigen::Vector4d::Zero();
+    for (const BandPoint& p : band) {
+      const Eigen::Vector2d d = p.xy - f.centreAt(p.h);
+      const double dist = d.norm();
+      if (dist < 1e-9) continue;
+      const double res = dist - r;
+      if (std::abs(res) >= cut) continue;
+      const double w = std::pow(1.0 - (res / cut) * (res / cut), 2);
+      const Eigen::Vector2d u = d / dist;
+      Eigen::Vector4d j;
+      j << -u.x(), -u.y(), -u.x() * p.h, -u.y() * p.h;
+      a += w * j * j.transpose();
+      g += w * j * res;
+    }
+    a(2, 2) += prior;
+    a(3, 3) += prior;
+    g(2) += prior * f.lean_per_m.x();
+    g(3) += prior * f.lean_per_m.y();
+    const Eigen::Vector4d step = a.ldlt().solve(-g);
+    if (!step.allFinite()) return;
+    f.base_xy += step.head<2>();
+    f.lean_per_m += step.tail<2>();
+    if (step.norm() < 1e-7) break;
+  }
+}
+
+}  // namespace
+
+KnownDiameterStemFit fitStemWithKnownDiameter(const PointMatrix& points, const Eigen::Vector2d& seed_xy,
+                                              const Eigen::Vector2d& viewpoint_xy, double diameter_m,
+                                              const KnownDiameterStemConfig& config) {
+  config.validate();
+  require(std::isfinite(diameter_m) && diameter_m > 0, "fitStemWithKnownDiameter: diameter_m must be finite and > 0");
+  require(seed_xy.allFinite(), "fitStemWithKnownDiameter: seed_xy must be finite");
+  require(viewpoint_xy.allFinite(), "fitStemWithKnownDiameter: viewpoint_xy must be finite");
+  require(points.allFinite(), "fitStemWithKnownDiameter: points must be finite");
+  const double r = 0.5 * diameter_m;
+  KnownDiameterStemFit f;
+
+  // The ground of the patch around the stem (a few cells beyond the search disc).
+  const double ground_reach = config.search_radius_m + r + 2.0 * config.ground_cell_m;
+  const double band_reach = config.search_radius_m + r + config.inlier_threshold_m;
+  std::vector<Eigen::Index> near;
+  for (Eigen::Index i = 0; i < points.rows(); ++i) {
+    if ((points.row(i).head<2>().transpose() - seed_xy).norm() <= ground_reach) near.push_back(i);
+  }
+  if (near.empty()) {
+    f.why = "no points within " + std::to_string(ground_reach) + " m of the expected stem";
+    return f;
+  }
+  PointMatrix patch(static_cast<Eigen::Index>(near.size()), 3);
+  for (std::size_t k = 0; k < near.size(); ++k) patch.row(static_cast<Eigen::Index>(k)) = points.row(near[k]);
+  const GroundGrid ground = GroundGrid::build(patch, config.ground_cell_m);
+  const std::vector<double> heights = ground.heightsAboveGround(patch);
+
+  std::vector<BandPoint> band;
+  for (Eigen::Index i = 0; i < patch.rows(); ++i) {
+    const double h = heights[static_cast<std::size_t>(i)];
+    const Eigen::Vector2d xy = patch.row(i).head<2>().transpose();
+    if (h >= config.min_height_m && h <= config.max_height_m && (xy - seed_xy).norm() <= band_reach) {
+      band.push_back({xy, h});
+    }
+  }
+  f.band_points = static_cast<int>(band.size());
+  if (f.band_points < config.min_inliers) {
+    f.why = "too few points at stem height near the expected stem (" + std::to_string(f.band_points) + ")";
+    return f;
+  }
+
+  f.base_xy = voteCentre(band, seed_xy, viewpoint_xy, r, config);
+  fitAxis(band, r, config, f);
+  // The vote was on the pooled band (mean height); the fit's base is at height 0.
+  f.ground_z_m = ground.height(f.base_xy.x(), f.base_xy.y());
+
+  std::array<bool, kArcBins> covered{};
+  double sq = 0.0;
+  for (const BandPoint& p : band) {
+    const Eigen::Vector2d d = p.xy - f.centreAt(p.h);
+    const double res = d.norm() - r;
+    if (std::abs(res) >= config.inlier_threshold_m) continue;
+    ++f.inliers;
+    sq += res * res;
+    const double a = std::atan2(d.y(), d.x()) + kPi;
+    covered[static_cast<std::size_t>(std::min(kArcBins - 1, static_cast<int>(a / (2.0 * kPi) * kArcBins)))] = true;
+  }
+  f.arc_coverage = static_cast<double>(std::count(covered.begin(), covered.end(), true)) / kArcBins;
+  if (f.inliers > 0) f.rms_residual_m = std::sqrt(sq / f.inliers);
+
+  const double mid_h = 0.5 * (config.min_height_m + config.max_height_m);
+  if (f.inliers < config.min_inliers) {
+    f.why = "no stem of diameter " + std::to_string(diameter_m) + " m: " + std::to_string(f.inliers) + " inliers of " +
+            std::to_string(f.band_points) + " points";
+  } else if (f.arc_coverage < config.min_arc_coverage) {
+    f.why = "the inliers cover " + std::to_string(f.arc_coverage) + " of the circle (< " +
+            std::to_string(config.min_arc_coverage) + ")";
+  } else if (f.lean_per_m.norm() > config.max_lean_per_m) {
+    f.why = "fitted lean " + std::to_string(f.lean_per_m.norm()) + " m/m is not a stem";
+  } else if ((f.centreAt(mid_h) - seed_xy).norm() > config.search_radius_m + config.inlier_threshold_m) {
+    f.why = "the fitted axis left the search disc";
+  } else {
+    f.ok = true;
+  }
+  return f;
+}
+
+}  // namespace sylva::perception

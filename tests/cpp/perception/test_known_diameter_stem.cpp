@@ -1,0 +1,107 @@
+// fitStemWithKnownDiameter: the machine's view of a stem (one side, a few LiDAR rings).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+#include <vector>
+
+#include "sylva/core/error.hpp"
+#include "sylva/perception/known_diameter_stem.hpp"
+
+namespace {
+
+using sylva::PointMatrix;
+using namespace sylva::perception;
+
+constexpr double kPi = 3.14159265358979323846;
+
+struct View {
+  Eigen::Vector2d base{5.0, 0.0};     // stem axis at ground (z = 0)
+  Eigen::Vector2d lean{0.04, -0.03};  // m per m of height
+  double radius = 0.2;
+  Eigen::Vector2d viewpoint{0.0, 0.0};
+  double arc_deg = 150.0;             // seen arc, centred on the viewpoint's direction
+  std::vector<double> rings{0.62, 0.95, 1.31, 1.72, 2.15, 2.55};  // 16-beam rings at ~5 m
+  bool sapling = false;               // a 6 cm stem 0.12 m beside the trunk surface
+};
+
+PointMatrix scan(const View& v, unsigned seed = 3) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> noise(0.0, 0.01);
+  std::vector<Eigen::Vector3d> pts;
+  for (double x = 3.0; x <= 7.0; x += 0.1)
+    for (double y = -2.0; y <= 2.0; y += 0.1) pts.emplace_back(x, y, noise(rng));
+  const auto ring = [&](const Eigen::Vector2d& base, const Eigen::Vector2d& lean, double r, double arc_deg) {
+    for (double z : v.rings) {
+      const Eigen::Vector2d c = base + lean * z;
+      const Eigen::Vector2d to_view = v.viewpoint - c;
+      const double mid = std::atan2(to_view.y(), to_view.x());
+      const double half = arc_deg * kPi / 360.0;
+      for (double a = -half; a <= half; a += 0.006 / r) {
+        const double rr = r + noise(rng);
+        pts.emplace_back(c.x() + rr * std::cos(mid + a), c.y() + rr * std::sin(mid + a), z + 0.3 * noise(rng));
+      }
+    }
+  };
+  ring(v.base, v.lean, v.radius, v.arc_deg);
+  if (v.sapling) ring(v.base + Eigen::Vector2d(0.0, v.radius + 0.15), Eigen::Vector2d::Zero(), 0.03, 170.0);
+  PointMatrix m(static_cast<Eigen::Index>(pts.size()), 3);
+  for (std::size_t i = 0; i < pts.size(); ++i) m.row(static_cast<Eigen::Index>(i)) = pts[i].transpose();
+  return m;
+}
+
+TEST(KnownDiameterStem, RecoversALeaningAxisFromAFewRingsOnOneSide) {
+  const View v;
+  const KnownDiameterStemFit f =
+      fitStemWithKnownDiameter(scan(v), v.base + Eigen::Vector2d(0.06, -0.05), v.viewpoint, 2.0 * v.radius);
+  ASSERT_TRUE(f.ok) << f.why;
+  EXPECT_LT((f.centreAt(1.0) - (v.base + v.lean)).norm(), 0.015);
+  EXPECT_LT((f.lean_per_m - v.lean).norm(), 0.02);
+  EXPECT_NEAR(f.ground_z_m, 0.0, 0.05);
+  EXPECT_GT(f.inliers, 100);
+  EXPECT_GT(f.arc_coverage, 0.3);
+  EXPECT_LT(f.arc_coverage, 0.5);  // one side only
+}
+
+TEST(KnownDiameterStem, IsNotPulledOntoASaplingBesideTheStem) {
+  View v;
+  v.sapling = true;
+  // Seeded between the two stems, closer to the sapling.
+  const Eigen::Vector2d seed = v.base + Eigen::Vector2d(0.0, v.radius + 0.1);
+  const KnownDiameterStemFit f = fitStemWithKnownDiameter(scan(v), seed, v.viewpoint, 2.0 * v.radius);
+  ASSERT_TRUE(f.ok) << f.why;
+  EXPECT_LT((f.centreAt(1.0) - (v.base + v.lean)).norm(), 0.02);
+}
+
+TEST(KnownDiameterStem, SaysWhyWithoutAStemOfThatDiameter) {
+  View v;
+  v.rings = {1.3};  // one ring only
+  v.arc_deg = 20.0;
+  const KnownDiameterStemFit few = fitStemWithKnownDiameter(scan(v), v.base, v.viewpoint, 2.0 * v.radius);
+  EXPECT_FALSE(few.ok);
+  EXPECT_FALSE(few.why.empty());
+
+  // Only ground near the seed.
+  const View far;
+  const KnownDiameterStemFit none =
+      fitStemWithKnownDiameter(scan(far), Eigen::Vector2d(4.0, 1.5), far.viewpoint, 2.0 * far.radius);
+  EXPECT_FALSE(none.ok);
+  EXPECT_NE(none.why.find("too few points"), std::string::npos) << none.why;
+}
+
+TEST(KnownDiameterStem, RejectsBadInput) {
+  const View v;
+  const PointMatrix p = scan(v);
+  EXPECT_THROW(fitStemWithKnownDiameter(p, v.base, v.viewpoint, std::nan("")), sylva::InvalidArgument);
+  EXPECT_THROW(fitStemWithKnownDiameter(p, v.base, v.viewpoint, 0.0), sylva::InvalidArgument);
+  EXPECT_THROW(fitStemWithKnownDiameter(p, Eigen::Vector2d(std::nan(""), 0.0), v.viewpoint, 0.4),
+               sylva::InvalidArgument);
+  KnownDiameterStemConfig bad;
+  bad.max_height_m = bad.min_height_m;
+  EXPECT_THROW(fitStemWithKnownDiameter(p, v.base, v.viewpoint, 0.4, bad), sylva::InvalidArgument);
+  PointMatrix nan_point = p;
+  nan_point(0, 2) = std::nan("");
+  EXPECT_THROW(fitStemWithKnownDiameter(nan_point, v.base, v.viewpoint, 0.4), sylva::InvalidArgument);
+}
+
+}  // namespace
