@@ -189,6 +189,7 @@ void bind_planning(py::module_& /*root*/, py::module_& m) {
       .def_readwrite("range_m", &BasePlannerConfig::range_m)
       .def_readwrite("goal_bias", &BasePlannerConfig::goal_bias)
       .def_readwrite("direct_connection", &BasePlannerConfig::direct_connection)
+      .def_readwrite("improve_direct_connection", &BasePlannerConfig::improve_direct_connection)
       .def_readwrite("reachability_check", &BasePlannerConfig::reachability_check)
       .def_readwrite("lattice_cell_m", &BasePlannerConfig::lattice_cell_m)
       .def_readwrite("lattice_headings", &BasePlannerConfig::lattice_headings)

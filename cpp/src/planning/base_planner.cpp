@@ -395,7 +395,7 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
     return valid ? out : in;
   };
 
-  if (have_path && config_.planner == "hybrid_astar" && hp.improve_expansions > 0 &&
+  if (have_path && config_.improve_direct_connection && config_.planner == "hybrid_astar" && hp.improve_expansions > 0 &&
       path.length() > result.d_rs_lb_m + 1e-6) {
     // The direct curve went to a later candidate (the nearer ones' curves are blocked): it is
     // optimal to its goal only, and a detour to a nearer candidate can be shorter (before:

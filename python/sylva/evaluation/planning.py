@@ -184,8 +184,10 @@ def _planner_config(settings, name, seed, budget_s=None):
     direct = "true" if settings.get("direct_connection", True) else "false"
     return planning.BasePlannerConfig.from_yaml(
         "planner: {}\ntime_budget_s: {}\ntime_budget_clock: {}\nseed: {}\ndirect_connection: {}\n"
+        "improve_direct_connection: {}\n"
         "lattice_heuristic_weight: {}\napproach:\n  num_headings: {}\n  headings_from_start: {}\n".format(
             name, float(budget), settings.get("clock", "cpu"), int(seed), direct,
+            "true" if settings.get("improve_direct_connection", True) else "false",
             float(settings.get("lattice_heuristic_weight", 1.0)), int(settings.get("approach_headings", 5)),
             "true" if settings.get("headings_from_start", False) else "false"))
 
@@ -608,6 +610,7 @@ def _run(args):
     settings.update({"scenarios": ["alley", "unstructured"], "budget_s": args.budget, "size_m": 50.0,
                      "resolution_m": 0.1, "seed": args.seed, "planners": args.planners.split(","),
                      "forest": args.forest, "direct_connection": not args.no_direct, "clock": args.clock,
+                     "improve_direct_connection": not args.no_improve_direct,
                      "feasibility_planner": args.feasibility_planner})
     if args.planner_trials:
         settings["planner_trials"] = {k: int(v) for k, v in (kv.split("=") for kv in args.planner_trials.split(","))}
@@ -667,6 +670,9 @@ def register(eval_subparsers):
                    help="forest maps from sylva.sim.ForestWorld (default) or numpy circle maps")
     p.add_argument("--budget", type=float, default=5.0, help="planning time budget per attempt (paper: 5 s)")
     p.add_argument("--feasibility-budget", type=float, help="feasibility run per unsolved target (paper: 30 s)")
+    p.add_argument("--no-improve-direct", action="store_true",
+                   help="hybrid A*: keep a direct curve to a later candidate without the bounded search for a "
+                        "shorter path (the library default; the eval turns the search on)")
     p.add_argument("--no-direct", action="store_true",
                    help="disable the direct Reeds-Shepp shot before sampling (the paper's plain RRT*)")
     p.add_argument("--approach-headings", type=int, default=5,

@@ -110,6 +110,13 @@ struct BasePlannerConfig {
   /// first collision-free one (optimal to its goal; the global optimum when it is the
   /// nearest candidate, see docs/planning.md), skipping the sampling planner.
   bool direct_connection = true;
+  /// hybrid_astar, beyond the paper: when the direct curve ends on a later candidate (the
+  /// nearer candidates' curves are blocked) it is optimal to that candidate only; search the
+  /// lattice for a cheaper path, bounded by the curve's length (<= lattice_improve_expansions
+  /// expansions), and return the shorter (t_init / d_init stay the curve's). Default off:
+  /// it changes the mission's paths (the mission area decides); `sylva eval planning` sets it
+  /// (unstructured 0.05: d_final/d_rs_lb median 1.146 -> 1.104).
+  bool improve_direct_connection = false;
   /// hybrid_astar: xy cell of the search lattice and of its 2-D obstacle-aware heuristic
   /// (a fifth of the 2.4 m footprint width: passages narrower than the footprint plus a
   /// cell are still found).
@@ -151,6 +158,7 @@ struct BasePlannerConfig {
     v.field("range_m", range_m);
     v.field("goal_bias", goal_bias);
     v.field("direct_connection", direct_connection);
+    v.field("improve_direct_connection", improve_direct_connection);
     v.field("reachability_check", reachability_check);
     v.field("lattice_cell_m", lattice_cell_m);
     v.field("lattice_headings", lattice_headings);
