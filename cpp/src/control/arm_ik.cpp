@@ -114,21 +114,23 @@ Eigen::Matrix<double, 3, 5> ArmIk::positionJacobian(double cabin_yaw_rad, const 
 
 namespace {
 
-// Constraint rows G y <= h over y = [x (5), t (3)] (t: flow auxiliaries).
+// Constraint rows G x <= h over the joint velocities x (cabin, boom, dipper, telescope,
+// gripper yaw).
+using Row = Eigen::Matrix<double, 1, 5>;
 struct Constraints {
-  std::vector<Eigen::Matrix<double, 1, 8>> rows;
+  std::vector<Row> rows;
   std::vector<double> rhs;
-  void add(const Eigen::Matrix<double, 1, 8>& g, double h) {
+  void add(const Row& g, double h) {
     rows.push_back(g);
     rhs.push_back(h);
   }
-  void upper(int i, double h) {  // y_i <= h
-    Eigen::Matrix<double, 1, 8> g = Eigen::Matrix<double, 1, 8>::Zero();
+  void upper(int i, double h) {  // x_i <= h
+    Row g = Row::Zero();
     g(i) = 1.0;
     add(g, h);
   }
-  void lower(int i, double l) {  // y_i >= l
-    Eigen::Matrix<double, 1, 8> g = Eigen::Matrix<double, 1, 8>::Zero();
+  void lower(int i, double l) {  // x_i >= l
+    Row g = Row::Zero();
     g(i) = -1.0;
     add(g, -l);
   }
@@ -169,7 +171,7 @@ ArmIkOutput ArmIk::solve(double cabin_yaw_rad, const machine::ArmJoints& q, cons
     for (int i = 0; i < 3; ++i) {
       const double push = c.force_limit_fraction * cyl[i]->maxForce(true);
       const double pull = c.force_limit_fraction * cyl[i]->maxForce(false);
-      Eigen::Matrix<double, 1, 8> g = Eigen::Matrix<double, 1, 8>::Zero();
+      Row g = Row::Zero();
       g.segment<3>(1) = dforce.row(i) * dt_s;
       // F + dF <= push and F + dF >= -pull; already beyond: only motions that relieve it.
       con.add(g, std::max(0.0, push - force[i]));
@@ -182,7 +184,7 @@ ArmIkOutput ArmIk::solve(double cabin_yaw_rad, const machine::ArmJoints& q, cons
       con.upper(1 + i, vmax);
       con.lower(1 + i, -vmax);
       const double len = cyl[i]->length(qa[i]);
-      Eigen::Matrix<double, 1, 8> g = Eigen::Matrix<double, 1, 8>::Zero();
+      Row g = Row::Zero();
       g(1 + i) = rate;  // rod speed
       con.add(g, std::max(0.0, kp * (cyl[i]->stroke_max_m - margin - len)));
       con.add(-g, std::max(0.0, kp * (len - cyl[i]->stroke_min_m - margin)));
@@ -193,31 +195,25 @@ ArmIkOutput ArmIk::solve(double cabin_yaw_rad, const machine::ArmJoints& q, cons
     con.lower(0, -f * k.cabin_yaw_rate_radps);
     con.upper(4, std::min(c.gripper_yaw_rate_max_radps, std::max(0.0, kp * (k.gripper_yaw_limit_rad - margin - q.gripper_yaw_rad))));
     con.lower(4, std::max(-c.gripper_yaw_rate_max_radps, std::min(0.0, kp * (-k.gripper_yaw_limit_rad + margin - q.gripper_yaw_rad))));
-    // ---- level 2: pump flow, sum_i max(A_p s_i, -A_a s_i) <= Q (s_i rod speed) via t_i ----
-    for (int i = 0; i < 3; ++i) {
-      const double rate = cyl[i]->lengthRate(qa[i]);
-      Eigen::Matrix<double, 1, 8> g = Eigen::Matrix<double, 1, 8>::Zero();
-      g(1 + i) = cyl[i]->pistonAreaM2() * rate;
-      g(5 + i) = -1.0;
-      con.add(g, 0.0);
-      g(1 + i) = -cyl[i]->annulusAreaM2() * rate;
-      con.add(g, 0.0);
-    }
-    {
-      Eigen::Matrix<double, 1, 8> g = Eigen::Matrix<double, 1, 8>::Zero();
-      g.segment<3>(5).setOnes();
+    // ---- level 2: pump flow, sum_i max(A_p s_i, -A_a s_i) <= Q (s_i rod speed) ----
+    // A sum of maxima is below Q exactly when every choice of one term per cylinder is: 2^3
+    // rows (instead of three auxiliary variables, whose lower bounds are active in every
+    // cycle and kept each QP away from the solver's exact unconstrained path).
+    for (int pattern = 0; pattern < 8; ++pattern) {
+      Row g = Row::Zero();
+      for (int i = 0; i < 3; ++i) {
+        const double rate = cyl[i]->lengthRate(qa[i]);
+        g(1 + i) = (pattern >> i & 1) ? -cyl[i]->annulusAreaM2() * rate : cyl[i]->pistonAreaM2() * rate;
+      }
       con.add(g, f * k.pump_flow_max_m3ps);
     }
     const auto m = static_cast<Eigen::Index>(con.rows.size());
-    Eigen::MatrixXd G(m, 8);
+    Eigen::MatrixXd G(m, 5);
     Eigen::VectorXd h(m);
     for (Eigen::Index r = 0; r < m; ++r) {
       G.row(r) = con.rows[static_cast<std::size_t>(r)];
       h(r) = con.rhs[static_cast<std::size_t>(r)];
     }
-    // Flow auxiliaries are scaled so that their magnitude is comparable to the velocities.
-    constexpr double kFlowScale = 0.01;  // m^3/s per unit of t
-    G.rightCols<3>() *= kFlowScale;
 
     // ---- level 4: end-effector position and yaw ----
     const Eigen::Vector3d p = kin_.gripperInBase(cabin_yaw_rad, q).translation;
@@ -241,11 +237,9 @@ ArmIkOutput ArmIk::solve(double cabin_yaw_rad, const machine::ArmJoints& q, cons
     }
 
     // ---- the stack: y = y0 + Z w, each level in the null space of the ones above ----
-    Eigen::VectorXd y0 = Eigen::VectorXd::Zero(8);
-    Eigen::MatrixXd Z = Eigen::MatrixXd::Identity(8, 8);
-    auto level = [&](const Eigen::MatrixXd& a_x, const Eigen::VectorXd& b) -> bool {
-      Eigen::MatrixXd a = Eigen::MatrixXd::Zero(a_x.rows(), 8);
-      a.leftCols(5) = a_x;
+    Eigen::VectorXd y0 = Eigen::VectorXd::Zero(5);
+    Eigen::MatrixXd Z = Eigen::MatrixXd::Identity(5, 5);
+    auto level = [&](const Eigen::MatrixXd& a, const Eigen::VectorXd& b) -> bool {
       const Eigen::MatrixXd az = a * Z;
       const Eigen::VectorXd r = b - a * y0;
       detail::QpProblem qp;

@@ -2,15 +2,63 @@
 
 #include <optimization.h>  // ALGLIB
 
+#include <Eigen/LU>
 #include <cmath>
 #include <exception>
 #include <limits>
 
 namespace sylva::control::detail {
 
+namespace {
+
+// The optimum with the equality constraints only (the KKT system), kept when it satisfies
+// the inequalities and bounds: then it is the optimum of the whole problem (strictly convex,
+// so the optimum is unique). Most control cycles have no active limit, and ALGLIB's setup
+// per call cost more than the solve (perf of the mission's arm tracking).
+bool solveUnconstrainedIfFeasible(const QpProblem& p, QpResult& result) {
+  const Eigen::Index n = p.H.rows();
+  const Eigen::Index m = p.A_eq.rows();
+  if (m > 0 && (p.A_eq.cols() != n || p.b_eq.size() != m)) return false;
+  Eigen::MatrixXd kkt = Eigen::MatrixXd::Zero(n + m, n + m);
+  kkt.topLeftCorner(n, n) = p.H;
+  Eigen::VectorXd rhs(n + m);
+  rhs.head(n) = -p.g;
+  if (m > 0) {
+    kkt.topRightCorner(n, m) = p.A_eq.transpose();
+    kkt.bottomLeftCorner(m, n) = p.A_eq;
+    rhs.tail(m) = p.b_eq;
+  }
+  const Eigen::FullPivLU<Eigen::MatrixXd> lu(kkt);
+  if (!lu.isInvertible()) return false;
+  const Eigen::VectorXd x = lu.solve(rhs).head(n);
+  if (!x.allFinite()) return false;
+  constexpr double kTol = 1e-9;
+  if (p.A_in.rows() > 0) {
+    if (p.A_in.cols() != n || p.b_in.size() != p.A_in.rows()) return false;
+    if (((p.A_in * x - p.b_in).array() > kTol).any()) return false;
+  }
+  if (p.lb.size() == n && p.ub.size() == n) {
+    for (Eigen::Index i = 0; i < n; ++i) {
+      if ((std::isfinite(p.lb(i)) && x(i) < p.lb(i) - kTol) || (std::isfinite(p.ub(i)) && x(i) > p.ub(i) + kTol)) {
+        return false;
+      }
+    }
+  }
+  result.x = x;
+  result.ok = true;
+  result.termination = kTerminationUnconstrained;
+  return true;
+}
+
+}  // namespace
+
 QpResult solveQp(const QpProblem& p) noexcept {
   QpResult result;
   try {
+    if (p.H.rows() > 0 && p.H.cols() == p.H.rows() && p.g.size() == p.H.rows() &&
+        solveUnconstrainedIfFeasible(p, result)) {
+      return result;
+    }
     const auto n = static_cast<alglib::ae_int_t>(p.H.rows());
     if (n == 0 || p.H.cols() != p.H.rows() || p.g.size() != p.H.rows()) return result;
     alglib::real_2d_array h;
