@@ -98,6 +98,7 @@ def test_step_task_and_operator_stop(world):
     w, m, tree = world
     sm = machine(w)
     h = mission.HarvestMission(sm, m, [mission.TargetTree("real", *tree.position)], fast_config())
+    assert h.local_map().xyz.shape == (0, 3)  # no scan yet
     h.step_task()
     assert h.current_tree()["tree_id"] == "real"
     while not any(e.task == "follow_path" and e.event == "started" for e in h.events()):

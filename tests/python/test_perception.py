@@ -116,3 +116,21 @@ def test_machine_sweep_config_and_body_shapes():
     r = perception.scan_and_detect(m, [5.0, 1.0], c)
     assert r.sweep_status == "no_scans" and r.detection.status == "empty_input"
     assert "no scans" in r.message
+
+
+def test_known_diameter_stem_fit_on_one_side_of_a_stem():
+    # A 0.4 m stem at (5, 0), seen from the origin over 150 degrees, on six rings.
+    rng = np.random.default_rng(2)
+    pts = [[x, y, 0.0] for x in np.arange(3.0, 7.0, 0.1) for y in np.arange(-2.0, 2.0, 0.1)]
+    for z in (0.6, 0.95, 1.3, 1.7, 2.1, 2.5):
+        for a in np.radians(np.arange(105.0, 255.0, 1.5)):
+            r = 0.2 + rng.normal(0.0, 0.01)
+            pts.append([5.0 + r * np.cos(a), r * np.sin(a), z])
+    pts = np.asarray(pts)
+    f = perception.fit_stem_with_known_diameter(pts, [5.1, 0.05], [0.0, 0.0], 0.4)
+    assert f.ok, f.why
+    assert np.hypot(*(np.asarray(f.centre_at(1.0)) - [5.0, 0.0])) < 0.015
+    assert abs(f.ground_z_m) < 0.05
+    assert not perception.fit_stem_with_known_diameter(pts, [4.0, 1.5], [0.0, 0.0], 0.4).ok
+    with pytest.raises(ValueError, match="diameter_m"):
+        perception.fit_stem_with_known_diameter(pts, [5.0, 0.0], [0.0, 0.0], float("nan"))

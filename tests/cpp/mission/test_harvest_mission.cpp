@@ -156,10 +156,19 @@ TEST(HarvestMission, GrabsTreeThenGrabsMissingTreeBlindAndResumesFromLog) {
   HarvestMissionConfig cfg = fastConfig();
   cfg.log_path = log_path;
   // The phantom tree stands in the open clearing, where the prior map is free.
-  const std::vector<TargetTree> trees = {targetTree("real", w.target->position), targetTree("phantom", {19.0, 20.0})};
+  // With their DBH (as a stand detection gives it): the grasp target is the known-diameter
+  // stem fit; the phantom has no stem of that diameter, so it falls back to the detector
+  // (nothing) and then to the blind grab.
+  std::vector<TargetTree> trees = {targetTree("real", w.target->position), targetTree("phantom", {19.0, 20.0})};
+  trees[0].dbh_m = w.target->dbh_m;
+  trees[1].dbh_m = 0.3;
   HarvestMission mission(*m, kin, model, w.map, trees, cfg);
   std::vector<MissionEvent> seen;
-  mission.subscribe([&](const MissionEvent& e) { seen.push_back(e); });
+  std::size_t local_map_at_detect = 0;
+  mission.subscribe([&](const MissionEvent& e) {
+    seen.push_back(e);
+    if (e.task == "detect_tree" && e.event == "succeeded") local_map_at_detect = mission.localMap().size();
+  });
   EXPECT_EQ(mission.run(900.0), MissionStatus::Finished) << mission.behaviorTree().describe();
 
   const TreeOutcome& real = mission.outcomes()[0];
@@ -178,6 +187,17 @@ TEST(HarvestMission, GrabsTreeThenGrabsMissingTreeBlindAndResumesFromLog) {
 
   // Events: every task of the sequence ran, the detection failure is logged, both trees finished.
   EXPECT_EQ(countEvents(seen, "detect_tree", "failed"), 1);
+  EXPECT_GT(local_map_at_detect, 1000u);
+  for (const auto& e : seen) {
+    if (e.task != "detect_tree") continue;
+    if (e.event == "succeeded") {
+      EXPECT_GT(e.values.at("known_diameter_inliers"), 30.0);
+      EXPECT_EQ(e.values.count("known_diameter_failed"), 0u);
+    }
+    if (e.event == "failed") {
+      EXPECT_NE(e.detail.find("known-diameter stem fit"), std::string::npos) << e.detail;
+    }
+  }
   EXPECT_EQ(countEvents(seen, "blind_target", "succeeded"), 1);
   EXPECT_EQ(countEvents(seen, "grab_tree", "succeeded"), 2);
   EXPECT_EQ(countEvents(seen, "tree", kEventTreeGrabbed), 2);
