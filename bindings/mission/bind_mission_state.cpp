@@ -109,6 +109,14 @@ void bind_mission_state(py::module_& m) {
       .def_property_readonly("localization", [](const StateEstimator& e) { return e.estimate().localization; })
       .def_property_readonly("config", &StateEstimator::config);
 
+  py::class_<ScanLocalizationConfig> slc(m, "ScanLocalizationConfig",
+                                         "Scan-to-map localization fixes: sensor, period, IcpLocalizer settings.");
+  slc.def(py::init<>())
+      .def_readwrite("sensor", &ScanLocalizationConfig::sensor)
+      .def_readwrite("period_s", &ScanLocalizationConfig::period_s)
+      .def_readwrite("icp", &ScanLocalizationConfig::icp);
+  sylva::bindings::addConfigYaml(slc);
+
   auto define = [](auto& cls) {
     cls.def(py::init([](machine::Machine& inner, const StateEstimatorConfig& c, bool stop_when_lost) {
              // Non-owning: keep_alive below keeps the Python object of `inner` alive.
@@ -121,7 +129,27 @@ void bind_mission_state(py::module_& m) {
         .def_property_readonly("localization",
                                [](const EstimatingMachine& e) { return e.estimator().estimate().localization; })
         .def_property_readonly("stopped_for_localization", &EstimatingMachine::stoppedForLocalization)
-        .def("relocalize", [](EstimatingMachine& e) { e.estimator().relocalize(); });
+        .def("relocalize", [](EstimatingMachine& e) { e.estimator().relocalize(); })
+        .def(
+            "enable_scan_localization",
+            [](EstimatingMachine& e, std::shared_ptr<localization::VoxelMap> map, const Pose3& initial_base_pose,
+               const ScanLocalizationConfig& c) {
+              e.setScanLocalization(std::make_shared<ScanLocalization>(std::move(map), c), initial_base_pose);
+            },
+            py::arg("prior_map"), py::arg("initial_base_pose"), py::arg("config") = ScanLocalizationConfig{},
+            "Localize with the sensor module's scans against prior_map (sylva.localization.VoxelMap) instead of the "
+            "machine's own pose; the estimator restarts at initial_base_pose (Pose3).")
+        .def_property_readonly("scan_localization_stats", [](const EstimatingMachine& e) -> py::object {
+          const ScanLocalization* l = e.scanLocalization();
+          if (l == nullptr) return py::none();
+          py::dict d;
+          d["scans"] = l->stats().scans;
+          d["fixes_accepted"] = l->stats().fixes_accepted;
+          d["fixes_rejected"] = l->stats().fixes_rejected;
+          d["icp_not_ok"] = l->stats().icp_not_ok;
+          d["cpu_s"] = l->stats().cpu_s;
+          return d;
+        });
   };
   const char* doc =
       "A Machine forwarding to another whose state carries the estimated pose (and kFaultLocalizationLost when "

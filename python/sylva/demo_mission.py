@@ -363,15 +363,42 @@ def mission_config(planning_time_s=5.0, seed=1, follow_timeout_s=90.0, planner="
     return c
 
 
+LOCALIZATION_FAULTS = ("localization_dropout", "localization_jump")
+
+
+def localization_map(cloud):
+    """The prior map the machine localizes in: a sylva.localization.VoxelMap of the mapping
+    cloud in the map (world) frame."""
+    from . import localization
+
+    xyz = np.asarray(cloud.xyz, float) + np.asarray(cloud.origin, float).reshape(1, 3)
+    return localization.VoxelMap.from_points(xyz)
+
+
+def localization_errors(traj):
+    """Mean / max horizontal distance (m) of the estimated to the true base position over the
+    trajectory samples ([t, x_true, y_true, x_est, y_est] rows), or None without samples."""
+    t = np.asarray(traj, float).reshape(-1, 5)
+    if len(t) == 0:
+        return None
+    d = np.hypot(t[:, 1] - t[:, 3], t[:, 2] - t[:, 4])
+    return {"mean": float(d.mean()), "p95": float(np.percentile(d, 95)), "max": float(d.max())}
+
+
 def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_after_trees=None, seed=1,
-                config=None, sample_every=20, say_fn=None, max_machine_time_s=3600.0, can_log=None, settle_s=0.0):
+                config=None, sample_every=20, say_fn=None, max_machine_time_s=3600.0, can_log=None, settle_s=0.0,
+                prior_map=None):
     """Runs HarvestMission on the MuJoCo machine (through the state estimator) and returns a
     dict with the outcomes, events, trajectories, arm samples and timings. The mission log
     goes to out_dir/mission_log.jsonl; `resume` continues the mission of that log (finished
     trees are not redone); `stop_after_trees` interrupts the run after that many tree
     outcomes (a crash, for the restart test). With `can_log` (a path), every command and
     state crosses the HEAP CAN protocol (sylva.hardware.CanBridgedMachine, lockstep virtual
-    bus) and the whole bus is recorded there in candump format."""
+    bus) and the whole bus is recorded there in candump format. With `prior_map` (a
+    sylva.localization.VoxelMap, e.g. localization_map(mapping cloud)) the machine localizes
+    itself by ICP of its sensor module's scans in that map (paper Sec. 5) from its start pose;
+    without it, or with a localization fault (the simulator fakes those on the pose it
+    reports), the simulator's own pose is the localization fix."""
     from . import hardware, machine as machine_mod, mission, sim
 
     say_fn = say_fn or say
@@ -391,7 +418,16 @@ def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_aft
         # The bus clamps to what the simulated machine (default kinematics) can do.
         bcfg.machine.limits = hardware.HeapCanLimits.from_kinematics(machine_mod.HeapKinematicsConfig.heap_default())
         bridge = hardware.CanBridgedMachine(simm, bcfg)
-    machine = mission.EstimatingMachine(bridge if bridge is not None else simm)
+    scan_localization = prior_map is not None and not any(parse_fault(f, len(targets))[0] in LOCALIZATION_FAULTS
+                                                          for f in faults)
+    ec = mission.StateEstimatorConfig()
+    if scan_localization:
+        ec.use_machine_pose_as_fix = False
+        ec.degraded_after_s = 1.5  # fixes every 0.5 s (ScanLocalizationConfig.period_s)
+        ec.lost_after_s = 5.0
+    machine = mission.EstimatingMachine(bridge if bridge is not None else simm, ec)
+    if scan_localization:
+        machine.enable_scan_localization(prior_map, simm.true_pose())
     cfg = config or mission_config(seed=seed)
     if cfg.planner.occupancy.layer == "occupancy" and grid.has("drive_occupancy"):
         cfg.planner.occupancy.layer = "drive_occupancy"  # trunks included (add_mission_layers)
@@ -438,7 +474,8 @@ def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_aft
             p = simm.true_pose()
             st = simm.state()
             a = st["arm"]
-            traj.append([st["time_s"], p.translation[0], p.translation[1], st["pose"].x, st["pose"].y])
+            e = machine.estimate["pose"]
+            traj.append([st["time_s"], p.translation[0], p.translation[1], e.x, e.y])
             arm.append([st["time_s"], a["boom_rad"], a["dipper_rad"], a["telescope_m"], st["cabin_yaw_rad"],
                         a["gripper_opening"]])
         if stop_after_trees is not None and outcomes_seen[0] >= stop_after_trees:
@@ -451,7 +488,8 @@ def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_aft
             simm.run(sample_every)  # the last command: the safe stop the mission or the estimator sent
             p = simm.true_pose()
             st = simm.state()
-            traj.append([st["time_s"], p.translation[0], p.translation[1], st["pose"].x, st["pose"].y])
+            e = machine.estimate["pose"]
+            traj.append([st["time_s"], p.translation[0], p.translation[1], e.x, e.y])
     wall_s = time.monotonic() - t_wall
     can = None
     if bridge is not None:
@@ -478,8 +516,10 @@ def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_aft
         # Every planned path (tree_id, attempt, time_s, start, approach_pose, poses N x 4).
         "planned_paths": hm.planned_paths(),
         "start_pose": [x, y, yaw],
-        "localization": {"status": est["localization"], "fixes_accepted": est["fixes_accepted"],
-                         "fixes_rejected": est["fixes_rejected"]},
+        "localization": {"source": "scan_to_map_icp" if scan_localization else "machine_pose",
+                         "status": est["localization"], "fixes_accepted": est["fixes_accepted"],
+                         "fixes_rejected": est["fixes_rejected"], "icp": machine.scan_localization_stats,
+                         "error_m": localization_errors(traj)},
         "can": can,
     }
 

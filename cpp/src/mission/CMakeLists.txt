@@ -2,6 +2,7 @@ file(GLOB SYLVA_MISSION_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/*
 sylva_add_module(mission
   SOURCES ${SYLVA_MISSION_SOURCES}
   PUBLIC_DEPS sylva::core sylva::machine sylva::mapping sylva::planning sylva::control sylva::perception
+              sylva::localization
   PRIVATE_DEPS yaml-cpp nlohmann_json::nlohmann_json)
 # The default grab sequence is compiled in from config/missions/grab_sequence.yaml (one
 # source of truth; the file also documents the tree for users writing their own).

@@ -330,11 +330,28 @@ machine::CommandStatus EstimatingMachine::command(const machine::MachineCommand&
   return inner_->command(command);
 }
 
+void EstimatingMachine::setScanLocalization(std::shared_ptr<ScanLocalization> localization,
+                                            const Pose3& initial_base_pose) {
+  require(localization != nullptr, "EstimatingMachine::setScanLocalization: the localization must not be null");
+  require(initial_base_pose.translation.allFinite() && initial_base_pose.rotation.coeffs().allFinite(),
+          "EstimatingMachine::setScanLocalization: initial_base_pose must be finite");
+  scan_localization_ = std::move(localization);
+  const machine::MachineState s = inner_->state();
+  estimator_.reset(initial_base_pose, s.time_s);
+  estimator_.addMachineState(s);
+  fused_ = estimator_.fused(s);
+}
+
 bool EstimatingMachine::advance() noexcept {
   const bool ok = inner_->advance();
   try {
     const machine::MachineState s = inner_->state();
-    estimator_.update(s);
+    if (scan_localization_) {
+      estimator_.addMachineState(s);
+      scan_localization_->step(*inner_, estimator_, s.time_s);
+    } else {
+      estimator_.update(s);
+    }
     fused_ = estimator_.fused(s);
     const bool lost = estimator_.estimate().localization == LocalizationStatus::Lost;
     if (stop_when_lost_ && lost && !stopped_for_localization_) {

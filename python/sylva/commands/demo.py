@@ -111,7 +111,13 @@ def _run(args):
     cfg = dm.mission_config(planning_time_s=args.planning_time, seed=args.seed, planner=args.planner)
     res = dm.run_mission(world, grid, targets, out, faults=args.fault, resume=args.resume,
                          stop_after_trees=args.stop_after, seed=args.seed, config=cfg, say_fn=say,
-                         can_log=os.path.join(out, "can_bus.log") if args.can else None)
+                         can_log=os.path.join(out, "can_bus.log") if args.can else None,
+                         prior_map=dm.localization_map(run.cloud) if args.localization == "scans" else None)
+    loc = res["localization"]
+    if loc["source"] == "scan_to_map_icp":
+        say("    localization: ICP of {} scans in the prior map, {} fixes accepted; estimate vs truth mean {:.3f} m, "
+            "max {:.3f} m".format(loc["icp"]["scans"], loc["icp"]["fixes_accepted"], loc["error_m"]["mean"],
+                                  loc["error_m"]["max"]))
 
     say("5/5 writing the report")
     summary = dm.summarize(res, targets, extra=dict(base, detections=len(detections), total_s=time.monotonic() - t_start))
@@ -211,6 +217,9 @@ def register(subparsers):
                    help="approach planning budget per call (s of planner CPU time; the paper's 5 s)")
     p.add_argument("--planner", default="hybrid_astar",
                    help="path planner of the mission (hybrid_astar, or the paper's rrtstar, ...)")
+    p.add_argument("--localization", choices=["scans", "machine"], default="scans",
+                   help="scans: the machine localizes by ICP of its sensor module's scans in the mapping cloud "
+                        "(paper Sec. 5); machine: the simulator's own pose is the localization fix")
     p.add_argument("--map-only", action="store_true", help="stop after the maps (no mission)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.add_argument("--json", action="store_true", help="also print the summary as JSON")

@@ -25,7 +25,8 @@ import numpy as np
 from . import emit_result
 
 
-def run_seed(seed, density=0.14, resolution_m=0.1, trees=5, size_m=40.0, clutter="medium", out_dir=None):
+def run_seed(seed, density=0.14, resolution_m=0.1, trees=5, size_m=40.0, clutter="medium", out_dir=None,
+             localization="scans"):
     """One seed's mission; returns the per-tree rows and the seed's totals."""
     from .. import demo_mission as dm
     from ..mapping_job import load_pipeline_config
@@ -40,10 +41,12 @@ def run_seed(seed, density=0.14, resolution_m=0.1, trees=5, size_m=40.0, clutter
         return row
     out = out_dir or tempfile.mkdtemp(prefix="sylva_eval_mission_")
     res = dm.run_mission(world, result.map, targets, os.path.join(out, "seed{}".format(seed)), seed=seed,
-                         config=dm.mission_config(seed=seed), say_fn=lambda msg: None)
+                         config=dm.mission_config(seed=seed), say_fn=lambda msg: None,
+                         prior_map=dm.localization_map(run.cloud) if localization == "scans" else None)
     s = dm.summarize(res, targets)
     row.update(grabbed=s["trees_grabbed"], grabbed_blind=s["trees_grabbed_blind"], status=s["mission_status"],
-               machine_time_s=res["machine_time_s"], mission_wall_s=res["wall_time_s"], wall_s=time.monotonic() - t0)
+               machine_time_s=res["machine_time_s"], mission_wall_s=res["wall_time_s"], wall_s=time.monotonic() - t0,
+               localization=res["localization"])
     for t in s["trees"]:
         row["trees"].append({k: t.get(k) for k in (
             "id", "status", "reason", "detail", "machine_time_s", "compute_time_s", "machine_step_time_s",
@@ -59,10 +62,10 @@ def _stats(values):
             "max": float(v.max())}
 
 
-def evaluate(seeds, density=0.14, resolution_m=0.1, trees=5, out_dir=None, progress=None):
+def evaluate(seeds, density=0.14, resolution_m=0.1, trees=5, out_dir=None, progress=None, localization="scans"):
     rows = []
     for seed in seeds:
-        rows.append(run_seed(seed, density, resolution_m, trees, out_dir=out_dir))
+        rows.append(run_seed(seed, density, resolution_m, trees, out_dir=out_dir, localization=localization))
         if progress:
             r = rows[-1]
             progress("seed {}: {} of {} grabbed ({:.0f} s wall)".format(seed, r["grabbed"], r["selected"], r["wall_s"]))
@@ -105,8 +108,31 @@ def evaluate(seeds, density=0.14, resolution_m=0.1, trees=5, out_dir=None, progr
         "compute_time_per_tree_by_task_s": {k: float(np.mean(v)) for k, v in sorted(by_task.items())},
         "machine_step_time_per_tree_s": _stats([t["machine_step_time_s"] for t in worked]),
         "sensor_time_per_tree_s": _stats([t["sensor_time_s"] for t in worked]),
+        "localization": _localization_figures(rows, localization),
         "per_seed": rows,
     }
+
+
+def _localization_figures(rows, localization):
+    """The localization over the seeds: source, estimate-vs-truth error over all trajectory
+    samples (worst seed's mean and max), ICP scans, fixes and CPU per machine minute."""
+    locs = [r["localization"] for r in rows if r.get("localization")]
+    out = {"source": "scan_to_map_icp" if localization == "scans" else "machine_pose"}
+    errs = [l["error_m"] for l in locs if l.get("error_m")]
+    if errs:
+        out["error_m_mean_worst_seed"] = max(e["mean"] for e in errs)
+        out["error_m_mean_over_seeds"] = float(np.mean([e["mean"] for e in errs]))
+        out["error_m_max"] = max(e["max"] for e in errs)
+    icp = [l["icp"] for l in locs if l.get("icp")]
+    if icp:
+        machine_s = sum(r.get("machine_time_s", 0.0) for r in rows if r.get("localization", {}).get("icp"))
+        out["scans"] = sum(i["scans"] for i in icp)
+        out["fixes_accepted"] = sum(i["fixes_accepted"] for i in icp)
+        out["fixes_rejected"] = sum(i["fixes_rejected"] for i in icp)
+        out["icp_not_ok"] = sum(i["icp_not_ok"] for i in icp)
+        out["icp_cpu_ms_per_scan"] = 1000.0 * sum(i["cpu_s"] for i in icp) / max(1, out["scans"])
+        out["icp_cpu_s_per_machine_minute"] = 60.0 * sum(i["cpu_s"] for i in icp) / machine_s if machine_s else None
+    return out
 
 
 def _fmt(s, key="mean", scale=1.0, digits=3):
@@ -133,7 +159,10 @@ def _markdown(r):
             _fmt(r["machine_time_per_tree_s"], digits=1), _fmt(r["machine_time_per_tree_s"], "max", digits=1)),
         "| computing per tree mean / max [s, wall] (target <= 1) | {} / {} |".format(
             _fmt(r["compute_time_per_tree_s"], digits=2), _fmt(r["compute_time_per_tree_s"], "max", digits=2)),
-        "| physics + estimator per tree mean [s, wall] | {} |".format(_fmt(r["machine_step_time_per_tree_s"], digits=2)),
+        "| physics + estimator (+ localization) per tree mean [s, wall] | {} |".format(
+            _fmt(r["machine_step_time_per_tree_s"], digits=2)),
+        "| localization | {} |".format(", ".join("{} {}".format(k, "{:.4g}".format(v) if isinstance(v, float) else v)
+                                                 for k, v in r["localization"].items())),
         "| LiDAR simulation per tree mean [s, wall] | {} |".format(_fmt(r["sensor_time_per_tree_s"], digits=2)),
         "| computing by task per tree [s] | {} |".format(", ".join(
             "{} {:.3f}".format(k, v) for k, v in sorted(r["compute_time_per_tree_by_task_s"].items(), key=lambda kv: -kv[1]))),
@@ -154,7 +183,7 @@ def _run(args):
         raise ValueError("--resolution must be > 0, got {}".format(args.resolution))
     seeds = list(range(args.first_seed, args.first_seed + (1 if args.quick else args.seeds)))
     result = evaluate(seeds, args.density, args.resolution, args.trees, out_dir=args.out,
-                      progress=lambda m: print(m, file=sys.stderr, flush=True))
+                      progress=lambda m: print(m, file=sys.stderr, flush=True), localization=args.localization)
     return emit_result(result, args.json, _markdown(result))
 
 
@@ -170,4 +199,7 @@ def register(eval_subparsers):
     p.add_argument("--out", help="folder for the per-seed mission logs (default: a temporary folder)")
     p.add_argument("--json", help="write the figures as JSON (plus the .md table beside it)")
     p.add_argument("--quick", action="store_true", help="one seed")
+    p.add_argument("--localization", choices=["scans", "machine"], default="scans",
+                   help="scans: ICP of the sensor module's scans in the mapping cloud (the demo's default); "
+                        "machine: the simulator's pose as the fix")
     p.set_defaults(func=_run)

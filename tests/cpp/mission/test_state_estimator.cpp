@@ -6,7 +6,10 @@
 
 #include "sylva/core/config.hpp"
 #include "sylva/core/error.hpp"
+#include "sylva/localization/voxel_map.hpp"
+#include "sylva/mission/scan_localization.hpp"
 #include "sylva/mission/state_estimator.hpp"
+#include "sylva/sim/forest_world.hpp"
 #include "sylva/sim/simulated_machine.hpp"
 
 using namespace sylva;
@@ -259,4 +262,90 @@ TEST(EstimatingMachine, StopsSafelyWhenTheLocalizationIsLost) {
   EXPECT_EQ(m.command(cmd), machine::CommandStatus::Rejected);
   for (int i = 0; i < 300; ++i) m.advance();
   EXPECT_LT(std::abs(sim->state().forward_speed_mps), 0.05);  // it stopped
+}
+
+namespace {
+
+std::shared_ptr<const sim::ForestWorld> smallStand() {
+  static const auto w = [] {
+    sim::ForestConfig c;
+    c.size_x_m = c.size_y_m = 40.0;
+    c.layout = "uniform";
+    c.density_trees_per_m2 = 0.04;
+    c.applyClutterLevel("low");
+    c.seed = 4;
+    return std::make_shared<const sim::ForestWorld>(sim::ForestWorld::generate(c));
+  }();
+  return w;
+}
+
+sim::SimulatedMachineConfig standMachine(double x) {
+  sim::SimulatedMachineConfig mc;
+  mc.start_x_m = x;
+  mc.start_y_m = 20.0;
+  mc.terrain_size_m = 50.0;
+  mc.trunk_obstacles = false;  // the drive may pass a trunk; this test is about the localization
+  return mc;
+}
+
+// The prior map: the sensor module's scans taken at true poses every 1.5 m along the drive
+// (two scans 6 m apart left the rear-facing sensor's view half covered: ICP 0.15 m off).
+std::shared_ptr<const localization::VoxelMap> priorMap() {
+  std::vector<Eigen::Vector3d> pts;
+  for (double x : {12.0, 13.5, 15.0, 16.5, 18.0}) {
+    sim::SimulatedMachine m(standMachine(x), machine::HeapKinematicsConfig{}, smallStand());
+    m.run(20);
+    machine::LidarScan scan;
+    EXPECT_TRUE(m.latestScan("back", -1.0, scan));
+    const Pose3 sensor = m.truePose() * scan.sensor_in_base;  // cabin at yaw 0
+    for (std::size_t i = 0; i < scan.points.size(); ++i) pts.push_back(sensor.transform(scan.points.point(i)));
+  }
+  Eigen::Matrix3Xd m(3, static_cast<Eigen::Index>(pts.size()));
+  for (std::size_t i = 0; i < pts.size(); ++i) m.col(static_cast<Eigen::Index>(i)) = pts[i];
+  return std::make_shared<const localization::VoxelMap>(localization::VoxelMap::build(m));
+}
+
+}  // namespace
+
+TEST(EstimatingMachine, LocalizesWithScansInAPriorMapInsteadOfItsOwnPose) {
+  auto sim = std::make_shared<sim::SimulatedMachine>(standMachine(12.0), machine::HeapKinematicsConfig{}, smallStand());
+  // A wrong pose from the machine must not matter: the scans localize it.
+  sim::SimFault jump;
+  jump.kind = sim::SimFaultKind::LocalizationJump;
+  jump.start_s = 0.0;
+  jump.jump = Eigen::Vector3d(2.0, 0.0, 0.0);
+  sim->injectFault(jump);
+  StateEstimatorConfig ec;
+  ec.use_machine_pose_as_fix = false;
+  ec.degraded_after_s = 1.5;
+  EstimatingMachine m(sim, ec);
+  // The operator's initial pose, 12 cm off.
+  Pose3 initial = sim->truePose();
+  initial.translation += Eigen::Vector3d(0.10, -0.07, 0.0);
+  m.setScanLocalization(std::make_shared<ScanLocalization>(priorMap()), initial);
+  machine::MachineCommand cmd;
+  cmd.wheel_speed_mps = 1.0;
+  for (int i = 0; i < 500; ++i) {
+    m.command(cmd);
+    ASSERT_TRUE(m.advance()) << "cycle " << i;
+  }
+  const ScanLocalizationStats& st = m.scanLocalization()->stats();
+  EXPECT_GE(st.scans, 8);
+  EXPECT_EQ(st.fixes_accepted, st.scans);
+  EXPECT_EQ(m.estimator().estimate().localization, LocalizationStatus::Ok);
+  const Eigen::Vector3d err = m.state().base_pose.translation - sim->truePose().translation;
+  // Driving at 1 m/s: the fix is up to 0.5 s old and its sweep 0.1 s long (4 cm measured).
+  EXPECT_LT(err.head<2>().norm(), 0.06) << err.transpose();
+  EXPECT_GT(sim->truePose().translation.x(), 15.0);  // it drove 3+ m
+}
+
+TEST(ScanLocalization, RejectsAnEmptyMapAndBadConfig) {
+  EXPECT_THROW(ScanLocalization(nullptr), InvalidArgument);
+  EXPECT_THROW(ScanLocalization(std::make_shared<const localization::VoxelMap>()), InvalidArgument);
+  ScanLocalizationConfig c;
+  c.sensor.clear();
+  EXPECT_THROW(ScanLocalization(priorMap(), c), InvalidArgument);
+  c = ScanLocalizationConfig{};
+  c.period_s = -1.0;
+  EXPECT_THROW(ScanLocalization(priorMap(), c), InvalidArgument);
 }

@@ -29,6 +29,7 @@
 #include "sylva/core/config.hpp"
 #include "sylva/core/pose.hpp"
 #include "sylva/machine/machine.hpp"
+#include "sylva/mission/scan_localization.hpp"
 
 namespace sylva::mission {
 
@@ -182,6 +183,12 @@ class EstimatingMachine final : public machine::Machine {
   void operatorStop(bool engaged) noexcept override;
   const StateEstimator& estimator() const { return estimator_; }
   StateEstimator& estimator() { return estimator_; }
+  /// Localizes with the sensor module's scans against a prior map (ScanLocalization) from
+  /// now on, instead of taking the machine's own base pose as the fix: the estimator restarts
+  /// at `initial_base_pose` (the operator's initial pose; the paper starts from one too).
+  void setScanLocalization(std::shared_ptr<ScanLocalization> localization, const Pose3& initial_base_pose);
+  /// nullptr when the machine's own pose is the fix.
+  const ScanLocalization* scanLocalization() const { return scan_localization_.get(); }
   machine::Machine& inner() { return *inner_; }
   /// True while commands are replaced by safe stops because the localization is lost.
   bool stoppedForLocalization() const { return stopped_for_localization_; }
@@ -189,6 +196,7 @@ class EstimatingMachine final : public machine::Machine {
  private:
   std::shared_ptr<machine::Machine> inner_;
   StateEstimator estimator_;
+  std::shared_ptr<ScanLocalization> scan_localization_;
   machine::MachineState fused_;
   bool stop_when_lost_ = true;
   bool stopped_for_localization_ = false;
