@@ -22,7 +22,9 @@ def main(argv=None):
     result, walk = dm.map_world(world, seed=args.seed, resolution_m=0.2)
     targets = dm.select_targets(world, dm.detect_trees(walk.cloud), count=args.trees)
     print("targets:", [(t["id"], round(t["x"], 1), round(t["y"], 1)) for t in targets])
-    res = dm.run_mission(world, result.map, targets, args.output, faults=args.fault, seed=args.seed)
+    # The machine localizes itself by ICP of its LiDAR scans in the mapping cloud (paper Sec. 5).
+    res = dm.run_mission(world, result.map, targets, args.output, faults=args.fault, seed=args.seed,
+                         prior_map=dm.localization_map(walk.cloud))
     summary = dm.summarize(res, targets)
     dm.write_json(os.path.join(args.output, "summary.json"), summary)
     plot_paths(os.path.join(args.output, "paths.png"), result.map, res["trajectory"][:, 1:3], trees=targets,
@@ -30,6 +32,8 @@ def main(argv=None):
     plot_timeline(os.path.join(args.output, "timeline.png"), res["events"], res["fault_events"])
     for t in summary["trees"]:
         print("{id}: {status} {reason} machine {machine_time_s:.0f} s, computing {compute_time_s:.2f} s".format(**t))
+    loc = res["localization"]
+    print("localization:", loc["source"], "- estimate vs truth mean {:.3f} m".format(loc["error_m"]["mean"]))
     print("mission:", summary["mission_status"], "- log:", res["log_path"])
     return 0 if summary["mission_status"] == "finished" else 1
 
