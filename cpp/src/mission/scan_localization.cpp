@@ -17,14 +17,19 @@ void ScanLocalizationConfig::validate() const {
 }
 
 namespace {
+// Checked before the members are built from them (the localizer needs a valid map and config).
 std::shared_ptr<const localization::VoxelMap> checkedMap(std::shared_ptr<const localization::VoxelMap> map) {
   require(map != nullptr && map->size() > 0, "ScanLocalization: the prior map (VoxelMap) must not be empty");
   return map;
 }
+ScanLocalizationConfig checkedConfig(ScanLocalizationConfig config) {
+  config.validate();
+  return config;
+}
 }  // namespace
 
 ScanLocalization::ScanLocalization(std::shared_ptr<const localization::VoxelMap> map, ScanLocalizationConfig config)
-    : config_((config.validate(), std::move(config))), localizer_(checkedMap(std::move(map)), config_.icp) {}
+    : config_(checkedConfig(std::move(config))), localizer_(checkedMap(std::move(map)), config_.icp) {}
 
 void ScanLocalization::step(machine::Machine& machine, StateEstimator& estimator, double now_s) {
   if (now_s - last_try_s_ < config_.period_s) return;
