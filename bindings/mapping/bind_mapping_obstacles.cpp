@@ -1,6 +1,7 @@
 // Python bindings of the mapping module's obstacle layers (stems for driving, the arm-height
 // band for the arm slab test).
 #include "bind_common.hpp"
+#include "sylva/core/error.hpp"
 #include "sylva/mapping/obstacle_layers.hpp"
 
 namespace py = pybind11;
@@ -17,6 +18,20 @@ void bind_mapping_obstacles(py::module_& m) {
   bindings::addConfigYaml(sc);
   m.def("add_stem_obstacles", &addStemObstacles, py::arg("map"), py::arg("config") = StemObstacleConfig{},
         "Writes config.output_layer (occupancy OR grown stem cells); returns the cells stems added.");
+  m.def(
+      "mark_stems",
+      [](GridMap& map, const Eigen::MatrixXd& stems, const std::string& layer) {
+        require(stems.rows() == 0 || stems.cols() == 3, "mark_stems: stems must be an (N, 3) array of x, y, diameter_m");
+        std::vector<KnownStem> v(static_cast<std::size_t>(stems.rows()));
+        for (Eigen::Index i = 0; i < stems.rows(); ++i) {
+          v[static_cast<std::size_t>(i)].position_m = stems.row(i).head<2>().transpose();
+          v[static_cast<std::size_t>(i)].diameter_m = stems(i, 2);
+        }
+        return markStems(map, v, layer);
+      },
+      py::arg("map"), py::arg("stems"), py::arg("stem_layer") = "stem",
+      "Marks the cells inside known stems ((N, 3): x, y, diameter_m; e.g. a stand detection) in stem_layer; "
+      "returns the cells newly marked.");
 
   py::class_<HeightBandObstacleConfig> hc(m, "HeightBandObstacleConfig",
                                           "Arm-height obstacles: returns in a height band above the ground, plus stems.");

@@ -20,7 +20,9 @@ def main(argv=None):
 
     world = dm.make_world(seed=args.seed, trees_per_m2=0.14, layout="alley", size_m=30.0, clutter="low")
     result, walk = dm.map_world(world, seed=args.seed, resolution_m=0.2)
-    targets = dm.select_targets(world, dm.detect_trees(walk.cloud), count=args.trees)
+    detections = dm.detect_trees(walk.cloud)
+    dm.add_detected_stems(result.map, detections)  # the detected trunks are obstacles for the arm too
+    targets = dm.select_targets(world, detections, count=args.trees)
     print("targets:", [(t["id"], round(t["x"], 1), round(t["y"], 1)) for t in targets])
     # The machine localizes itself by ICP of its LiDAR scans in the mapping cloud (paper Sec. 5).
     res = dm.run_mission(world, result.map, targets, args.output, faults=args.fault, seed=args.seed,

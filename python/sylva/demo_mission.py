@@ -90,6 +90,20 @@ def add_mission_layers(grid, cloud=None, arm_band=False):
     return None
 
 
+def add_detected_stems(grid, detections):
+    """Marks the stand detection's stems (dicts x, y, dbh_m) in the map's "stem" layer and
+    rebuilds the mission layers from it: the elevation mapper's stem cells miss some trunks
+    (mapping.mark_stems), and the arm slab test would let the arm into them. Returns the cells
+    newly marked."""
+    from . import mapping
+
+    stems = np.array([[d["x"], d["y"], d["dbh_m"]] for d in detections if np.isfinite(d["dbh_m"]) and d["dbh_m"] > 0],
+                     float).reshape(-1, 3)
+    added = mapping.mark_stems(grid, stems)
+    add_mission_layers(grid)
+    return added
+
+
 def detect_trees(cloud):
     """Whole-stand tree detection on the mapping cloud: list of dicts x, y, dbh_m, score."""
     from . import perception

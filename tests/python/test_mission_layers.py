@@ -46,3 +46,16 @@ def test_mission_layers_need_the_map_layers():
     cfg.min_height_m, cfg.max_height_m = 2.0, 1.0
     with pytest.raises(ValueError, match="min_height_m"):
         mapping.HeightBandObstacles(cfg)
+
+
+def test_detected_stems_become_obstacles_for_the_arm_and_the_drive():
+    g = _grid()
+    dm.add_mission_layers(g)
+    at = lambda layer, x, y: np.asarray(g[layer])[int(y / 0.2), int(x / 0.2)]  # noqa: E731
+    assert at("arm_occupancy", 1.5, 4.5) == 0.0
+    added = dm.add_detected_stems(g, [{"x": 1.5, "y": 4.5, "dbh_m": 0.45}, {"x": 2.0, "y": 2.0, "dbh_m": float("nan")}])
+    assert added >= 4
+    assert at("arm_occupancy", 1.5, 4.5) == 1.0 and at("drive_occupancy", 1.5, 4.5) == 1.0
+    assert at("stem", 2.0, 2.0) == 0.0  # no DBH: not marked
+    with pytest.raises(ValueError, match="diameter"):
+        mapping.mark_stems(g, np.array([[1.0, 1.0, -0.2]]))

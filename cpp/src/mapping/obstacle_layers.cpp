@@ -1,6 +1,8 @@
 #include "sylva/mapping/obstacle_layers.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <string>
 #include <vector>
 
 #include "sylva/core/error.hpp"
@@ -72,6 +74,32 @@ std::size_t addStemObstacles(GridMap& map, const StemObstacleConfig& c) {
       o = 1.0f;
     }
   map.add(c.output_layer, out);
+  return added;
+}
+
+std::size_t markStems(GridMap& map, const std::vector<KnownStem>& stems, const std::string& stem_layer) {
+  require(!stem_layer.empty(), "markStems: stem_layer must not be empty");
+  for (std::size_t i = 0; i < stems.size(); ++i) {
+    require(stems[i].position_m.allFinite(), "markStems: stem " + std::to_string(i) + " has a non-finite position");
+    require(std::isfinite(stems[i].diameter_m) && stems[i].diameter_m > 0.0,
+            "markStems: stem " + std::to_string(i) + " has diameter " + std::to_string(stems[i].diameter_m) +
+                " (must be > 0)");
+  }
+  if (!map.has(stem_layer)) map.add(stem_layer, 0.0f);
+  Layer& layer = map.get(stem_layer);
+  std::size_t added = 0;
+  for (const KnownStem& st : stems) {
+    const double r = 0.5 * st.diameter_m;
+    const CellIndex lo = map.indexUnchecked(st.position_m - Eigen::Vector2d::Constant(r));
+    const CellIndex hi = map.indexUnchecked(st.position_m + Eigen::Vector2d::Constant(r));
+    for (int iy = std::max(0, lo.y()); iy <= std::min(map.cellsY() - 1, hi.y()); ++iy)
+      for (int ix = std::max(0, lo.x()); ix <= std::min(map.cellsX() - 1, hi.x()); ++ix) {
+        if ((map.position(CellIndex(ix, iy)) - st.position_m).norm() > r) continue;
+        float& v = layer(iy, ix);
+        if (!(std::isfinite(v) && v >= 0.5f)) ++added;
+        v = 1.0f;
+      }
+  }
   return added;
 }
 

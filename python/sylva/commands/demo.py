@@ -92,6 +92,7 @@ def _run(args):
     say("3/5 detecting trees in the mapping cloud and selecting {} targets".format(args.trees))
     t0 = time.monotonic()
     detections = dm.detect_trees(run.cloud)
+    dm.add_detected_stems(grid, detections)  # trunks the map's stem layer missed: obstacles for the arm too
     if args.tree_list:
         targets = dm.load_targets(args.tree_list)[: args.trees]
     else:

@@ -34,7 +34,9 @@ def run_seed(seed, density=0.14, resolution_m=0.1, trees=5, size_m=40.0, clutter
     t0 = time.monotonic()
     world = dm.make_world(seed, density, "alley", size_m, clutter)
     result, run = dm.map_world(world, seed=seed, config=load_pipeline_config(None, resolution_m))
-    targets = dm.select_targets(world, dm.detect_trees(run.cloud), count=trees)
+    detections = dm.detect_trees(run.cloud)
+    dm.add_detected_stems(result.map, detections)
+    targets = dm.select_targets(world, detections, count=trees)
     row = {"seed": seed, "selected": len(targets), "trees": []}
     if not targets:
         row.update(grabbed=0, status="no_targets", wall_s=time.monotonic() - t0)

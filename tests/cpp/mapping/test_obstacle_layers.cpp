@@ -81,3 +81,24 @@ TEST(HeightBandObstacles, MarksReturnsAtArmHeightAndStemsButNotLowClutter) {
   GridMap no_ground(Eigen::Vector2d(0, 0), 0.2, 5, 5);
   EXPECT_THROW(band.compute(cloudOf(pts), no_ground), InvalidArgument);
 }
+
+TEST(StemObstacles, KnownStemsAreMarkedInTheStemLayer) {
+  GridMap m = flatMap();
+  // A 0.5 m trunk at (1.0, 3.0): the cell centres within 0.25 m, i.e. (0.9|1.1, 2.9|3.1).
+  const std::vector<KnownStem> stems = {{Eigen::Vector2d(1.0, 3.0), 0.5}, {Eigen::Vector2d(2.1, 2.1), 0.1}};
+  EXPECT_EQ(markStems(m, stems), 4u);  // the second is the stem cell already set
+  EXPECT_EQ(m.at("stem", CellIndex(4, 14)), 1.0f);
+  EXPECT_EQ(m.at("stem", CellIndex(5, 15)), 1.0f);
+  EXPECT_EQ(m.at("stem", CellIndex(3, 14)), 0.0f);  // centre (0.7, 2.9) is 0.30 m away
+  EXPECT_EQ(m.at("stem", CellIndex(10, 10)), 1.0f);
+  EXPECT_EQ(markStems(m, stems), 0u);  // idempotent
+  // The drive layer then sees it.
+  addStemObstacles(m);
+  EXPECT_EQ(m.at("drive_occupancy", CellIndex(4, 14)), 1.0f);
+  // A map without the layer gets one; stems off the map are ignored.
+  GridMap bare(Eigen::Vector2d(0, 0), 0.2, 5, 5);
+  EXPECT_EQ(markStems(bare, {{Eigen::Vector2d(0.5, 0.5), 0.2}, {Eigen::Vector2d(50.0, 50.0), 0.5}}), 1u);
+  EXPECT_EQ(bare.at("stem", CellIndex(2, 2)), 1.0f);
+  EXPECT_THROW(markStems(m, {{Eigen::Vector2d(1.0, 1.0), 0.0}}), InvalidArgument);
+  EXPECT_THROW(markStems(m, {{Eigen::Vector2d(std::nan(""), 1.0), 0.3}}), InvalidArgument);
+}

@@ -12,8 +12,10 @@
 //   stumps and low understory that make the ground untraversable, but not through trunks
 //   or things standing at the gripper's height. HeightBandObstacles marks cells with point
 //   returns in a height band above the ground, plus the stem cells.
+#include <Eigen/Core>
 #include <cstddef>
 #include <string>
+#include <vector>
 
 #include "sylva/core/config.hpp"
 #include "sylva/core/point_cloud.hpp"
@@ -39,6 +41,21 @@ struct StemObstacleConfig {
 /// cell, NaN where the occupancy is unknown (and no stem), else 0. Returns the number of
 /// cells that became obstacles because of stems. InvalidArgument for a missing layer.
 std::size_t addStemObstacles(GridMap& map, const StemObstacleConfig& config = {});
+
+/// A stem known from elsewhere (e.g. perception::StandDetector on the mapping cloud): its
+/// axis at the ground and its diameter.
+struct KnownStem {
+  Eigen::Vector2d position_m = Eigen::Vector2d::Zero();
+  double diameter_m = 0.0;
+};
+
+/// Sets `stem_layer` to 1 where a cell centre lies inside one of `stems` (adding the layer,
+/// 0 elsewhere, if the map has none), so that addStemObstacles() and HeightBandObstacles
+/// see them. The elevation mapper's stem cells miss some trunks (in a simulated 40 m stand:
+/// 14 of 164 stems of DBH >= 0.2 m, one of them a 0.48 m trunk 0.10 m from an arm's path
+/// that the stand detection had); the stand detection finds them. Returns the cells newly
+/// marked. InvalidArgument for a non-finite position or a diameter <= 0.
+std::size_t markStems(GridMap& map, const std::vector<KnownStem>& stems, const std::string& stem_layer = "stem");
 
 struct HeightBandObstacleConfig {
   std::string elevation_layer = "elevation";  ///< ground height per cell
