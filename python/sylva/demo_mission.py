@@ -437,11 +437,13 @@ def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_aft
     ec = mission.StateEstimatorConfig()
     if scan_localization:
         ec.use_machine_pose_as_fix = False
-        ec.degraded_after_s = 1.5  # fixes every 0.5 s (ScanLocalizationConfig.period_s)
-        ec.lost_after_s = 5.0
+        # Dead reckoning between fixes is normal: degraded after three missed fixes, lost after ten.
+        period = mission.ScanLocalizationConfig().period_s
+        ec.degraded_after_s = 3.0 * period
+        ec.lost_after_s = 10.0 * period
     machine = mission.EstimatingMachine(bridge if bridge is not None else simm, ec)
     if scan_localization:
-        machine.enable_scan_localization(prior_map, simm.true_pose())
+        machine.enable_scan_localization(prior_map, simm.true_pose())  # default ScanLocalizationConfig
     cfg = config or mission_config(seed=seed)
     if cfg.planner.occupancy.layer == "occupancy" and grid.has("drive_occupancy"):
         cfg.planner.occupancy.layer = "drive_occupancy"  # trunks included (add_mission_layers)

@@ -676,14 +676,6 @@ class DetectTreeTask final : public MissionTask {
     const Eigen::Isometry3d local_T_map = m_.map_T_local.inverse();
     const Eigen::Vector3d exp3 = local_T_map * Eigen::Vector3d(t->position_m.x(), t->position_m.y(), m_.map_T_local.translation().z());
     const Eigen::Vector2d expected = exp3.head<2>();
-    perception::TreeDetectorConfig dc = m_.config.detector;
-    const double h = m_.config.scan.patch_half_size_m;
-    dc.crop_box_xy_m = {expected.x() - h, expected.y() - h, expected.x() + h, expected.y() + h};
-    const perception::TreeDetector detector(dc);
-    const perception::DetectionResult r = detector.detect(m_.local_map, expected);
-    values_["detections"] = static_cast<double>(r.trees.size());
-    values_["detect_time_s"] = r.stats.time_s;
-    const perception::TreeDetection* target = r.target();
     const double prior_dbh = m_.trees[static_cast<std::size_t>(m_.current)].dbh_m;
     std::string known_diameter_why;
     if (m_.config.use_known_diameter && std::isfinite(prior_dbh) && prior_dbh > 0) {
@@ -697,11 +689,19 @@ class DetectTreeTask final : public MissionTask {
         setTarget(*t, axis, kd.ground_z_m + m_.local_map.origin().z(), 0.5 * prior_dbh);
         values_["known_diameter_arc"] = kd.arc_coverage;
         values_["dbh_m"] = prior_dbh;
-        return TaskState::Succeeded;
+        return TaskState::Succeeded;  // the detector is only the fallback: not run
       }
       values_["known_diameter_failed"] = 1.0;
       known_diameter_why = "; known-diameter stem fit: " + kd.why;
     }
+    perception::TreeDetectorConfig dc = m_.config.detector;
+    const double h = m_.config.scan.patch_half_size_m;
+    dc.crop_box_xy_m = {expected.x() - h, expected.y() - h, expected.x() + h, expected.y() + h};
+    const perception::TreeDetector detector(dc);
+    const perception::DetectionResult r = detector.detect(m_.local_map, expected);
+    values_["detections"] = static_cast<double>(r.trees.size());
+    values_["detect_time_s"] = r.stats.time_s;
+    const perception::TreeDetection* target = r.target();
     if (r.status != perception::DetectionStatus::Ok || target == nullptr) {
       return failed("no_tree_detected", std::string(perception::detectionStatusName(r.status)) + " (" +
                                             std::to_string(r.trees.size()) + " trees in the patch)" +

@@ -44,20 +44,23 @@ struct BandPoint {
 // half facing away from the viewpoint (the seen surface is the near side). Returns the
 // centre of the best 3 x 3 window.
 Eigen::Vector2d voteCentre(const std::vector<BandPoint>& band, const Eigen::Vector2d& seed,
-                                           const Eigen::Vector2d& viewpoint, double r,
-                                           const KnownDiameterStemConfig& c) {
+                           const Eigen::Vector2d& viewpoint, double r, const KnownDiameterStemConfig& c) {
   const int n = static_cast<int>(std::ceil(2.0 * c.search_radius_m / c.hough_cell_m)) + 1;
   const Eigen::Vector2d lo = seed - Eigen::Vector2d::Constant(c.search_radius_m);
   const auto at = [n](int i, int j) { return static_cast<std::size_t>(j) * static_cast<std::size_t>(n) + static_cast<std::size_t>(i); };
   std::vector<int> votes(at(0, n), 0);
   std::vector<int> last(votes.size(), -1);  // one vote per point and cell
+  // The circle's directions, once for every point (half a cell apart on the circle).
   const int samples = std::max(24, static_cast<int>(std::ceil(2.0 * kPi * r / (0.5 * c.hough_cell_m))));
+  std::vector<Eigen::Vector2d> dirs(static_cast<std::size_t>(samples));
+  for (int s = 0; s < samples; ++s) {
+    const double a = 2.0 * kPi * s / samples;
+    dirs[static_cast<std::size_t>(s)] = Eigen::Vector2d(std::cos(a), std::sin(a));
+  }
   for (int k = 0; k < static_cast<int>(band.size()); ++k) {
     const Eigen::Vector2d& p = band[static_cast<std::size_t>(k)].xy;
     const Eigen::Vector2d away = (p - viewpoint).normalized();
-    for (int s = 0; s < samples; ++s) {
-      const double a = 2.0 * kPi * s / samples;
-      const Eigen::Vector2d dir(std::cos(a), std::sin(a));
+    for (const Eigen::Vector2d& dir : dirs) {
       if (dir.dot(away) <= 0.0) continue;
       const Eigen::Vector2d cell = (p + r * dir - lo) / c.hough_cell_m;
       const int i = static_cast<int>(std::lround(cell.x())), j = static_cast<int>(std::lround(cell.y()));
@@ -157,9 +160,10 @@ KnownDiameterStemFit fitStemWithKnownDiameter(const PointMatrix& points, const E
     return f;
   }
 
+  // The vote pools the band's heights, so it is the centre at about mid-band; it seeds the
+  // base with no lean, and the fit moves it to height 0 and finds the lean.
   f.base_xy = voteCentre(band, seed_xy, viewpoint_xy, r, config);
   fitAxis(band, r, config, f);
-  // The vote was on the pooled band (mean height); the fit's base is at height 0.
   f.ground_z_m = ground.height(f.base_xy.x(), f.base_xy.y());
 
   std::array<bool, kArcBins> covered{};
