@@ -142,7 +142,12 @@ MissionPlan MissionPlanner::plan(const FootprintChecker& checker, const Pose2& s
   std::vector<Pose2> anchor;
   std::vector<double> from_start;
   for (std::size_t i = 0; i < trees.size(); ++i) {
-    const PlanResult r = cost_planner.plan(checker, start, trees[i]);
+    PlanResult r = cost_planner.plan(checker, start, trees[i]);
+    // The cost planner's short budget decides only the costs, never that a tree is dropped:
+    // a tree whose approach needs a manoeuvre through a narrow passage gets the leg planner's
+    // full budget before it is skipped (measured: 2 of 11 benchmark seeds lost a reachable
+    // tree to RRT-Connect's 0.5 s from the start).
+    if (r.status == PlanStatus::NoPath) r = leg_planner.plan(checker, start, trees[i]);
     if (r.success()) {
       active.push_back(i);
       anchor.push_back(r.approach_pose);

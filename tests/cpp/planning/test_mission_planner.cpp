@@ -59,3 +59,21 @@ TEST(MissionPlanner, OrdersTreesAndSkipsInfeasibleOnes) {
   bad.order = "random";
   EXPECT_THROW(MissionPlanner(machine::MachineModel::heapDefault(), bad), InvalidArgument);
 }
+
+TEST(MissionPlanner, TreeTheCostPlannerMissesFromTheStartIsRetriedWithTheLegPlanner) {
+  // The cost planner gets far too little time to find any path (no direct shot), the leg
+  // planner enough: no tree may be skipped because of the cost planner's budget.
+  const mapping::GridMap map = plantest::circleMap(55, 30, 0.2, {{14, 15, 0.3}, {32, 15, 0.3}, {23, 16, 0.3}});
+  MissionPlannerConfig cfg;
+  cfg.cost_planner = "rrtconnect";
+  cfg.cost_time_budget_s = 1e-6;
+  cfg.planner.planner = "hybrid_astar";
+  cfg.planner.direct_connection = false;
+  cfg.planner.time_budget_s = 5.0;
+  const MissionPlanner planner(machine::MachineModel::heapDefault(), cfg);
+  const std::vector<Eigen::Vector2d> trees = {{32, 15}, {14, 15}, {23, 16}};
+  const MissionPlan plan = planner.plan(map, Pose2(4, 15, 0), trees);
+  for (const SkippedTree& s : plan.skipped) ADD_FAILURE() << "tree " << s.index << " skipped: " << s.reason;
+  EXPECT_EQ(plan.order.size(), 3u);
+  EXPECT_EQ(plan.legs.size(), 3u);
+}

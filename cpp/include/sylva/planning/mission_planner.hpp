@@ -19,7 +19,8 @@ struct MissionPlannerConfig {
   /// Held-Karp (exact, O(2^n n^2)) up to this many trees, nearest neighbour + 2-opt above.
   int exact_max_trees = 12;
   /// Time budget of each planning call filling the cost matrix (the final legs use
-  /// planner.time_budget_s).
+  /// planner.time_budget_s; a tree the cost planner cannot reach from the start gets one
+  /// more try with `planner` before it is skipped).
   double cost_time_budget_s = 0.5;
   /// Planner for the cost matrix ("rrtconnect": fast first solutions + shortcutting).
   std::string cost_planner = "rrtconnect";
