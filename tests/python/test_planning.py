@@ -126,7 +126,10 @@ def test_mission_planner_orders_and_skips():
         grid, core.Pose2(4, 15, 0), [np.array([28.0, 15.0]), np.array([40.0, 15.0]), np.array([14.0, 15.0])])
     assert [s.index for s in plan.skipped] == [1]
     assert "no_approach_pose" in plan.skipped[0].reason
-    assert list(plan.order) == [2, 0]
+    # With the start heading a candidate heading, the approach pose in front of tree 0 (28 m)
+    # also reaches tree 2 (14 m) behind it, so either order can be the cheapest: the chosen
+    # one is a permutation of the feasible trees and no costlier than the operator's.
+    assert sorted(plan.order) == [0, 2]
     assert plan.estimated_length_m <= plan.estimated_operator_length_m
     order, method = planning.MissionPlanner(machine.MachineModel.heap_default()).solve_order(
         [[0, 1, 5], [1, 0, 1], [5, 1, 0]])
@@ -241,7 +244,8 @@ def test_zero_margin_lattice_path_passes_its_dense_check():
     occ, _, start, _ = make_forest("alley", 0.2, rng, size_m=50.0, resolution_m=0.1, source="sim")
     grid = _grid(occ, 0.1)
     model = machine.MachineModel.heap_default()
-    cfg = planning.BasePlannerConfig.from_yaml("planner: hybrid_astar\n")
+    # Session 3's candidates: world-fixed headings (from the start yaw a direct curve exists).
+    cfg = planning.BasePlannerConfig.from_yaml("planner: hybrid_astar\napproach:\n  headings_from_start: false\n")
     plan = planning.BasePlanner(model, cfg).plan(grid, core.Pose2(*start), np.array([20.643506965537693, 20.006558806046908]))
     assert plan.success(), plan.message
     assert len(plan.path) >= 3  # the manoeuvre with cusps, not a direct curve

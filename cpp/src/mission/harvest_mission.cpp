@@ -86,7 +86,9 @@ planning::BasePlannerConfig HarvestMissionConfig::defaultPlanner() {
   // [-pi, pi) are -180, -108, -36, 36, 108 deg, so in an alley along x only the pose facing
   // back (-180 deg) fits (a 6.2 x 2.4 m footprint at 36 deg is 4.7 m wide, the alley 4 m):
   // the machine had to turn round in the alley (measured: a 46 m path with 12 cusps to a
-  // tree 10 m ahead, which the follower could not track). 8 include 0 and 180 deg.
+  // tree 10 m ahead, which the follower could not track). The headings start at the start
+  // yaw (the library default), so 8 include the current heading, its reverse and the two
+  // perpendicular ones wherever the alley points.
   c.approach.num_headings = 8;
   return c;
 }

@@ -189,7 +189,7 @@ def _planner_config(settings, name, seed, budget_s=None):
             name, float(budget), settings.get("clock", "cpu"), int(seed), direct,
             "true" if settings.get("improve_direct_connection", True) else "false",
             float(settings.get("lattice_heuristic_weight", 1.0)), int(settings.get("approach_headings", 5)),
-            "true" if settings.get("headings_from_start", False) else "false"))
+            "true" if settings.get("headings_from_start", True) else "false"))
 
 
 def evaluate_targets(settings, checker, start, targets, model, tag="", details=None):
@@ -678,9 +678,9 @@ def register(eval_subparsers):
     p.add_argument("--approach-headings", type=int, default=5,
                    help="K headings per candidate position (paper's example grid: 5)")
     p.add_argument("--world-headings", action="store_true",
-                   help="candidate headings start at -pi (world-fixed, the library default) instead of at the "
-                        "start yaw (the evaluation's default: the current heading is a candidate, so a tree "
-                        "beside the alley ahead is reached by driving straight)")
+                   help="candidate headings start at -pi (world-fixed, the paper's) instead of at the "
+                        "start yaw (the library's and the evaluation's default: the current heading is a "
+                        "candidate, so a tree beside the alley ahead is reached by driving straight)")
     p.add_argument("--max-targets", type=int)
     p.add_argument("--trials", type=int)
     p.add_argument("--densities", help="comma-separated densities (trees/m^2)")

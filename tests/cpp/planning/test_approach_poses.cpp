@@ -29,8 +29,8 @@ TEST(ApproachPoses, GridOfCandidatesAsAlgorithm1) {
 }
 
 TEST(ApproachPoses, HeadingsFromTheStartYaw) {
-  ApproachPoseConfig cfg;
-  cfg.headings_from_start = true;
+  const ApproachPoseConfig cfg;
+  EXPECT_TRUE(cfg.headings_from_start);  // the default
   const ApproachPoseGenerator gen(kModel, cfg);
   const double yaw0 = 0.3;
   const auto c = gen.candidatesAround(Eigen::Vector2d(10, 10), yaw0);
@@ -41,8 +41,10 @@ TEST(ApproachPoses, HeadingsFromTheStartYaw) {
       EXPECT_NEAR(wrapAngle(c[i + static_cast<std::size_t>(k)].yaw_rad - yaw0 - 2.0 * M_PI * k / 5.0), 0.0, 1e-9);
     }
   }
-  // The world-fixed default starts at -pi whatever the start yaw.
-  const auto w = ApproachPoseGenerator(kModel).candidatesAround(Eigen::Vector2d(10, 10), yaw0);
+  // The paper's world-fixed set starts at -pi whatever the start yaw.
+  ApproachPoseConfig world = cfg;
+  world.headings_from_start = false;
+  const auto w = ApproachPoseGenerator(kModel, world).candidatesAround(Eigen::Vector2d(10, 10), yaw0);
   EXPECT_NEAR(std::abs(w[0].yaw_rad), M_PI, 1e-9);
   EXPECT_THROW(gen.candidatesAround(Eigen::Vector2d(10, 10), std::nan("")), InvalidArgument);
 }

@@ -22,12 +22,14 @@ struct ApproachPoseConfig {
   /// 5 distances x 18 angles x 5 headings = 450 candidates, the paper's example (Fig. 11).
   std::vector<double> distances_m = {4.0, 4.8, 5.6, 6.4, 7.2};
   int num_polar_angles = 18;  ///< N, uniform over [0, 2 pi)
-  int num_headings = 5;       ///< K, uniform over [-pi, pi)
+  int num_headings = 5;       ///< K, uniform over the circle, from the start yaw (below)
   /// Beyond the paper: the K headings start at the start pose's yaw instead of -pi, so the
   /// heading the machine already has is always a candidate (a tree beside the alley ahead
   /// is then reached by driving straight; with the world-fixed set and K = 5 the nearest
-  /// heading to 0 is +-36 deg, which forces an S-curve or a detour in a narrow alley).
-  bool headings_from_start = false;
+  /// heading to 0 is +-36 deg, which forces an S-curve or a detour in a narrow alley:
+  /// alley 0.25 median d_final/d_lb 1.306 with it off, 1.000 on). An alley's direction is
+  /// not a world axis in a real stand, so on by default; false gives the paper's -pi.
+  bool headings_from_start = true;
   /// The slab stops this far before the tree centre (the trunk itself is an obstacle in
   /// the occupancy map; trunk radii up to 0.4 m plus a cell).
   double target_clearance_m = 0.5;
