@@ -133,6 +133,8 @@ void bind_planning(py::module_& /*root*/, py::module_& m) {
            "predicate(candidate: Pose2, target: array(2), start: Pose2) -> bool, True keeps the candidate.")
       .def("clear_heuristics", &ApproachPoseGenerator::clearHeuristics)
       .def("set_grab_checker", &ApproachPoseGenerator::setGrabChecker, py::arg("checker"))
+      .def("set_reachability_checker", &ApproachPoseGenerator::setReachabilityChecker, py::arg("checker"),
+           "Obstacles of the arm-slab test (e.g. an arm-height layer); None: the planning checker.")
       .def("candidates_around", &ApproachPoseGenerator::candidatesAround, py::arg("target"), py::arg("start_yaw_rad") = 0.0)
       .def("generate", &ApproachPoseGenerator::generate, py::arg("checker"), py::arg("target"), py::arg("start"))
       .def("is_reachable", &ApproachPoseGenerator::isReachable, py::arg("checker"), py::arg("pose"), py::arg("target"))
@@ -258,5 +260,9 @@ void bind_planning(py::module_& /*root*/, py::module_& m) {
              return py::make_tuple(order, method);
            },
            py::arg("cost"))
+      .def_property_readonly("approach_pose_generator",
+                             py::overload_cast<>(&MissionPlanner::approachPoseGenerator),
+                             py::return_value_policy::reference_internal,
+                             "The approach-pose tests of the cost matrix and the legs (checkers, heuristics).")
       .def_property_readonly("config", &MissionPlanner::config);
 }

@@ -931,7 +931,9 @@ void HarvestMission::Impl::computeOrder() {
   if (config.order == "optimized" && todo.size() > 1) {
     planning::MissionPlannerConfig mc = config.mission_planner;
     mc.planner = config.planner;
-    const planning::MissionPlanner mp(model, mc);
+    planning::MissionPlanner mp(model, mc);
+    // The same approach-pose tests as the drive (arm layer for the slab, FCL grab check).
+    mp.approachPoseGenerator() = planner->approachPoseGenerator();
     std::vector<Eigen::Vector2d> pos;
     for (std::size_t i : todo) pos.push_back(trees[i].position_m);
     const planning::MissionPlan plan = mp.plan(*checker, basePose(), pos);

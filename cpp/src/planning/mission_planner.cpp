@@ -21,7 +21,7 @@ void MissionPlannerConfig::validate() const {
 }
 
 MissionPlanner::MissionPlanner(const machine::MachineModel& model, const MissionPlannerConfig& config)
-    : model_(model), config_(config) {
+    : model_(model), config_(config), approach_(model, config.planner.approach) {
   model_.validate();
   config_.validate();
 }
@@ -134,8 +134,10 @@ MissionPlan MissionPlanner::plan(const FootprintChecker& checker, const Pose2& s
   BasePlannerConfig cost_cfg = config_.planner;
   cost_cfg.planner = config_.cost_planner;
   cost_cfg.time_budget_s = config_.cost_time_budget_s;
-  const BasePlanner cost_planner(model_, cost_cfg);
-  const BasePlanner leg_planner(model_, config_.planner);
+  BasePlanner cost_planner(model_, cost_cfg);
+  BasePlanner leg_planner(model_, config_.planner);
+  cost_planner.approachPoseGenerator() = approach_;
+  leg_planner.approachPoseGenerator() = approach_;
 
   // Candidate trees: those with an approach pose and a path from the start.
   std::vector<std::size_t> active;

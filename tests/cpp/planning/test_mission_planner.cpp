@@ -77,3 +77,20 @@ TEST(MissionPlanner, TreeTheCostPlannerMissesFromTheStartIsRetriedWithTheLegPlan
   EXPECT_EQ(plan.order.size(), 3u);
   EXPECT_EQ(plan.legs.size(), 3u);
 }
+
+TEST(MissionPlanner, UsesItsApproachPoseTestsForCostsAndLegs) {
+  // A heuristic on the mission planner's generator (as the mission sets its arm-layer and
+  // FCL checks there) must decide which trees have approach poses.
+  const mapping::GridMap map = plantest::circleMap(55, 30, 0.2, {{14, 15, 0.3}, {32, 15, 0.3}});
+  MissionPlannerConfig cfg;
+  cfg.planner.planner = "hybrid_astar";
+  MissionPlanner planner(machine::MachineModel::heapDefault(), cfg);
+  planner.approachPoseGenerator().addHeuristic(
+      "not_the_far_tree", [](const Pose2&, const Eigen::Vector2d& target, const Pose2&) { return target.x() < 20.0; });
+  const MissionPlan plan = planner.plan(map, Pose2(4, 15, 0), {{32, 15}, {14, 15}});
+  ASSERT_EQ(plan.skipped.size(), 1u);
+  EXPECT_EQ(plan.skipped[0].index, 0u);
+  EXPECT_NE(plan.skipped[0].reason.find("no_approach_pose"), std::string::npos) << plan.skipped[0].reason;
+  ASSERT_EQ(plan.order, (std::vector<std::size_t>{1}));
+  EXPECT_EQ(plan.legs.size(), 1u);
+}

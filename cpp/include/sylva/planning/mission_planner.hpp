@@ -69,11 +69,18 @@ class MissionPlanner {
   /// Cost of visiting `order` (0-based tree indices) starting at node 0.
   static double orderCost(const std::vector<std::vector<double>>& cost, const std::vector<std::size_t>& order);
 
+  /// The approach-pose tests of every planning call (cost matrix and legs): set its grab and
+  /// reachability checkers and heuristics as on a BasePlanner, or assign the generator of
+  /// the planner that will drive the legs, so the order and the drive agree on which poses
+  /// exist. Its config is used as is (normally config().planner.approach).
+  ApproachPoseGenerator& approachPoseGenerator() { return approach_; }
+  const ApproachPoseGenerator& approachPoseGenerator() const { return approach_; }
   const MissionPlannerConfig& config() const { return config_; }
 
  private:
   machine::MachineModel model_;
   MissionPlannerConfig config_;
+  ApproachPoseGenerator approach_;
 };
 
 }  // namespace sylva::planning
