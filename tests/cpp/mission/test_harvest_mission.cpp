@@ -333,3 +333,32 @@ TEST(HarvestMission, OperatorStopHaltsAtOnceAndReleaseContinues) {
   EXPECT_EQ(countEvents(mission.log().events(), "follow_path", "started"), 2);
   EXPECT_EQ(m->state().mode, machine::MachineMode::Autonomous);
 }
+
+// The optimised order must use the drive planner's approach-pose tests: a ring of low logs
+// 1.0-1.3 m around the tree blocks every arm slab in the drive layer, while the arm layer
+// (the arm sweeps above logs) is free, so the tree is reachable and must be ordered as such.
+TEST(HarvestMission, OptimisedOrderUsesTheArmLayerForTheSlabTest) {
+  const TinyWorld& w = tinyWorld();
+  ASSERT_NE(w.target, nullptr);
+  mapping::GridMap map = w.map;
+  map.add("arm_occupancy", map.get("occupancy"));
+  auto& occ = map.get("occupancy");
+  for (int iy = 0; iy < map.cellsY(); ++iy)
+    for (int ix = 0; ix < map.cellsX(); ++ix) {
+      const double r = (map.position(mapping::CellIndex(ix, iy)) - w.target->position).norm();
+      if (r >= 1.0 && r <= 1.3) occ(iy, ix) = 1.0f;
+    }
+  auto m = makeMachine();
+  HarvestMissionConfig cfg = fastConfig();
+  cfg.order = "optimized";
+  HarvestMission mission(*m, machine::HeapKinematics{}, machine::MachineModel{}, map,
+                         {targetTree("ringed", w.target->position), targetTree("open", Eigen::Vector2d(8.0, 16.0))}, cfg);
+  const MissionEvent* order = nullptr;
+  for (int i = 0; i < 20 && order == nullptr; ++i) {
+    mission.tick();
+    for (const auto& e : mission.log().events())
+      if (e.task == "mission_planner" && e.event == "order") order = &e;
+  }
+  ASSERT_NE(order, nullptr);
+  EXPECT_EQ(order->values.at("unreachable"), 0.0) << "the ringed tree was judged with the drive layer's slab";
+}
