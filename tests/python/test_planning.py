@@ -273,11 +273,11 @@ def test_direct_curve_to_a_far_candidate_is_improved_by_a_bounded_search():
     model = machine.MachineModel.heap_default()
     tree = np.array([44.853777874428545, 22.69056943235719])
     base = "planner: hybrid_astar\napproach:\n  headings_from_start: true\n"
-    direct_only = planning.BasePlanner(model, planning.BasePlannerConfig.from_yaml(base)).plan(
-        grid, core.Pose2(*start), tree)  # the library default: off
+    direct_only = planning.BasePlanner(model, planning.BasePlannerConfig.from_yaml(
+        base + "improve_direct_connection: false\n")).plan(grid, core.Pose2(*start), tree)
     assert direct_only.success() and direct_only.direct_connection
-    plan = planning.BasePlanner(model, planning.BasePlannerConfig.from_yaml(
-        base + "improve_direct_connection: true\n")).plan(grid, core.Pose2(*start), tree)
+    assert planning.BasePlannerConfig().improve_direct_connection  # the default: search
+    plan = planning.BasePlanner(model, planning.BasePlannerConfig.from_yaml(base)).plan(grid, core.Pose2(*start), tree)
     assert plan.success(), plan.message
     assert plan.d_init_m == pytest.approx(direct_only.d_final_m)  # t_init / d_init: the direct curve's
     assert not plan.direct_connection

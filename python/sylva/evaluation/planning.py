@@ -672,7 +672,7 @@ def register(eval_subparsers):
     p.add_argument("--feasibility-budget", type=float, help="feasibility run per unsolved target (paper: 30 s)")
     p.add_argument("--no-improve-direct", action="store_true",
                    help="hybrid A*: keep a direct curve to a later candidate without the bounded search for a "
-                        "shorter path (the library default; the eval turns the search on)")
+                        "shorter path (the library and the eval search by default)")
     p.add_argument("--no-direct", action="store_true",
                    help="disable the direct Reeds-Shepp shot before sampling (the paper's plain RRT*)")
     p.add_argument("--approach-headings", type=int, default=5,

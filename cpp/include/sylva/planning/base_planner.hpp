@@ -113,10 +113,10 @@ struct BasePlannerConfig {
   /// hybrid_astar, beyond the paper: when the direct curve ends on a later candidate (the
   /// nearer candidates' curves are blocked) it is optimal to that candidate only; search the
   /// lattice for a cheaper path, bounded by the curve's length (<= lattice_improve_expansions
-  /// expansions), and return the shorter (t_init / d_init stay the curve's). Default off:
-  /// it changes the mission's paths (the mission area decides); `sylva eval planning` sets it
-  /// (unstructured 0.05: d_final/d_rs_lb median 1.146 -> 1.104).
-  bool improve_direct_connection = false;
+  /// expansions), and return the shorter (t_init / d_init stay the curve's). Unstructured
+  /// 0.05: d_final/d_rs_lb median 1.146 -> 1.104; on by default since session 6 (the
+  /// 20-seed mission eval with it: docs/benchmarks.md).
+  bool improve_direct_connection = true;
   /// hybrid_astar: xy cell of the search lattice and of its 2-D obstacle-aware heuristic
   /// (a fifth of the 2.4 m footprint width: passages narrower than the footprint plus a
   /// cell are still found).
