@@ -287,3 +287,14 @@ def test_direct_curve_to_a_far_candidate_is_improved_by_a_bounded_search():
     checker = planning.FootprintChecker(grid)
     fp = model.path_footprint()
     assert all(checker.is_polygon_free(fp.transformed(core.Pose2(*row[:3]))) for row in plan.path_array())
+
+
+def test_own_feasibility_success_counts_only_the_targets_the_planner_solved():
+    # The paper's feasible set for a planner is the targets that planner solved itself; a
+    # target only another planner solved ([0, 10]) leaves its denominator.
+    from sylva.evaluation.planning import own_feasibility_stats
+
+    s = own_feasibility_stats([[0, 10], [5, 10], [10, 10]])
+    assert s["own_feasible_targets"] == 2
+    assert s["success_over_own_feasible"] == pytest.approx(15 / 20)
+    assert own_feasibility_stats([[0, 3]])["success_over_own_feasible"] is None

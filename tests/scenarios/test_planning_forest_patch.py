@@ -50,8 +50,10 @@ def test_forest_patch_success_and_valid_plans():
     cand = trees[(trees[:, 0] > start_t[0] + 2.0) & (trees[:, 0] < 46.0)]
     targets = cand[np.argsort(np.abs(cand[:, 1] - 25.0), kind="stable")][:51]
     start = core.Pose2(*start_t)
-    per_planner, feasible, _ = ev.evaluate_targets(settings, checker, start, targets, model)
+    per_planner, feasible, _, per_target = ev.evaluate_targets(settings, checker, start, targets, model)
     recs = per_planner["hybrid_astar"]
+    assert len(per_target["hybrid_astar"]) == sum(feasible)  # one [successes, attempts] per feasible target
+    assert sum(c[1] for c in per_target["hybrid_astar"]) == len(recs)
     assert sum(feasible) >= 35, "too few feasible targets ({}) for a meaningful rate".format(sum(feasible))
     ok = [r for r in recs if r.success()]
     rate = len(ok) / len(recs)

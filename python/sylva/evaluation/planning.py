@@ -194,12 +194,14 @@ def _planner_config(settings, name, seed, budget_s=None):
 
 def evaluate_targets(settings, checker, start, targets, model, tag="", details=None):
     """Plans every target with every planner and trial; returns (per_planner records on
-    feasible targets, feasible flags, count of targets without approach pose). With a list
+    feasible targets, feasible flags, count of targets without approach pose, per_planner
+    [successes, attempts] per feasible target). With a list
     ``details``, appends per target {target, feasible, plans: {planner: [PlanResult]},
     feasibility_plan} for the failure analysis."""
     from sylva import planning
 
     per_planner = {p: [] for p in settings["planners"]}
+    per_target = {p: [] for p in settings["planners"]}
     feasible = []
     n_no_candidates = 0
     for ti, tgt in enumerate(targets):
@@ -238,7 +240,8 @@ def evaluate_targets(settings, checker, start, targets, model, tag="", details=N
         if is_feasible:
             for pname, recs in target_records.items():
                 per_planner[pname].extend(recs)
-    return per_planner, feasible, n_no_candidates
+                per_target[pname].append([sum(1 for r in recs if r.success()), len(recs)])
+    return per_planner, feasible, n_no_candidates, per_target
 
 
 def _path_margin(checker, model, plan, margins=(0.05, 0.1, 0.2, 0.3, 0.5)):
@@ -306,9 +309,20 @@ def _count_causes(failures):
     return counts
 
 
-def planner_stats(recs):
+def own_feasibility_stats(per_target):
+    """The paper's success figure for one planner: its feasible targets are those it solved
+    itself (the paper: its planner within 30 s; here: at least one of its trials), not those
+    any planner of the comparison solved."""
+    own = [c for c in per_target if c[0] > 0]
+    return {"per_target_successes": per_target, "own_feasible_targets": len(own),
+            "success_over_own_feasible": (sum(c[0] for c in own) / sum(c[1] for c in own)) if own else None}
+
+
+def planner_stats(recs, per_target=None):
     ok = [r for r in recs if r.success()]
+    extra = own_feasibility_stats(per_target) if per_target is not None else {}
     return {
+        **extra,
         "attempts": len(recs), "successes": len(ok),
         "success_rate": (len(ok) / len(recs)) if recs else None,
         "direct_fraction": (sum(1 for r in ok if getattr(r, "direct_connection", False)) / len(ok)) if ok else None,
@@ -353,12 +367,13 @@ def run(settings, progress=True):
             checker = planning.FootprintChecker(_grid(occ, settings["resolution_m"]))
             start = core.Pose2(*start_t)
             targets = pick_targets(scenario, trees, start_t, settings["max_targets"], rng, size_m=settings["size_m"])
-            per_planner, feasible, n_no_candidates = evaluate_targets(settings, checker, start, targets, model)
+            per_planner, feasible, n_no_candidates, per_target = evaluate_targets(settings, checker, start, targets,
+                                                                                 model)
             row = {"density": density, "n_trees": int(len(trees)), "n_targets": int(len(targets)),
                    "n_feasible": int(sum(feasible)), "n_without_approach_pose": n_no_candidates, "planners": {}}
             row.update(info)
             for pname, recs in per_planner.items():
-                row["planners"][pname] = planner_stats(recs)
+                row["planners"][pname] = planner_stats(recs, per_target[pname])
             paper = PAPER[scenario].get(density)
             row["paper_success_rate"] = (paper[0] / paper[1]) if paper else None
             row["wall_s"] = time.monotonic() - t_row
@@ -393,12 +408,13 @@ def forest_patch(settings, n_targets=51, density=0.14, clutter="medium", progres
     cand = trees[(trees[:, 0] > start_t[0] + 2.0) & (trees[:, 0] < settings["size_m"] - 4.0)]
     cand = cand[np.argsort(np.abs(cand[:, 1] - c), kind="stable")][:n_targets]
     details = []
-    per_planner, feasible, n_no = evaluate_targets(settings, checker, core.Pose2(*start_t), cand, model,
-                                                   details=details)
+    per_planner, feasible, n_no, per_target = evaluate_targets(settings, checker, core.Pose2(*start_t), cand, model,
+                                                               details=details)
     failures = classify_failures(details, checker, model)
     out = {"density": density, "clutter": clutter, "n_trees": int(len(trees)), "n_targets": int(len(cand)),
            "n_feasible": int(sum(feasible)), "n_without_approach_pose": n_no, "paper_success_rate": 0.98,
-           "planners": {p: planner_stats(r) for p, r in per_planner.items()}, "wall_s": time.monotonic() - t0,
+           "planners": {p: planner_stats(r, per_target[p]) for p, r in per_planner.items()},
+           "wall_s": time.monotonic() - t0,
            "failures": failures,
            "failure_causes": {p: _count_causes([f for f in failures if f["planner"] == p]) for p in per_planner}}
     out.update(info)
@@ -420,24 +436,27 @@ def markdown_table(result):
         planners = list(rows[0]["planners"]) if rows else []
         lines.append("### {}".format(scenario))
         lines.append("")
-        lines.append("Success = successful / attempts on feasible targets; times and lengths are medians "
-                     "over successful attempts (t_approach over all attempts).")
+        lines.append("Success = successful / attempts on feasible targets; own = the same over the targets "
+                     "this planner solved at least once (the paper's feasible set for its planner); times and "
+                     "lengths are medians over successful attempts (t_approach over all attempts).")
         lines.append("")
         for p in planners:
             lines.append("#### planner `{}`".format(p))
             lines.append("")
-            lines.append("| density | trees | targets | feasible | success | paper | direct | t_approach [ms] | "
+            lines.append("| density | trees | targets | feasible | success | own | paper | direct | t_approach [ms] | "
                          "t_init [ms] | t_init CPU [ms] | t_plan CPU [ms] | t_total [ms] | d_init [m] | d_final [m] | "
                          "d_lb [m] | d_final/d_lb | floor of d_final/d_lb | d_final/d_rs_lb |")
-            lines.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+            lines.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
             for r in rows:
                 st = r["planners"][p]
                 sr = "{}/{} = {:.3f}".format(st["successes"], st["attempts"], st["success_rate"]) \
                     if st["attempts"] else "-"
                 paper = "{:.3f}".format(r["paper_success_rate"]) if r["paper_success_rate"] is not None else "-"
                 direct = "{:.2f}".format(st["direct_fraction"]) if st["direct_fraction"] is not None else "-"
-                lines.append("| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |".format(
-                    r["density"], r["n_trees"], r["n_targets"], r["n_feasible"], sr, paper, direct,
+                own = "{:.3f} ({})".format(st["success_over_own_feasible"], st["own_feasible_targets"]) \
+                    if st.get("success_over_own_feasible") is not None else "-"
+                lines.append("| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |".format(
+                    r["density"], r["n_trees"], r["n_targets"], r["n_feasible"], sr, own, paper, direct,
                     _fmt(st["t_approach_ms"]), _fmt(st["t_init_ms"]), _fmt(st.get("t_init_cpu_ms")),
                     _fmt(st.get("t_plan_cpu_ms")), _fmt(st["t_total_ms"]),
                     _fmt(st["d_init_m"]), _fmt(st["d_final_m"]), _fmt(st["d_lb_m"]),
