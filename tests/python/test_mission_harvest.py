@@ -129,3 +129,10 @@ def test_step_task_and_operator_stop(world):
     assert h.current_tree() is None
     h.operator_stop(False)
     assert h.status == mission.MissionStatus.RUNNING
+
+
+def test_mission_eval_rejects_an_unknown_localization_source():
+    from sylva.evaluation import mission as mission_eval
+
+    with pytest.raises(ValueError, match="localization must be one of scans, machine"):
+        mission_eval.run_seed(1, localization="gps")

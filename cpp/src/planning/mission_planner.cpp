@@ -148,8 +148,8 @@ MissionPlan MissionPlanner::plan(const FootprintChecker& checker, const Pose2& s
     // The cost planner's short budget decides only the costs, never that a tree is dropped:
     // a tree whose approach needs a manoeuvre through a narrow passage gets the leg planner's
     // full budget before it is skipped (measured: 2 of 11 benchmark seeds lost a reachable
-    // tree to RRT-Connect's 0.5 s from the start).
-    if (r.status == PlanStatus::NoPath) r = leg_planner.plan(checker, start, trees[i]);
+    // tree to RRT-Connect's 0.5 s from the start). A tree proven unreachable is not retried.
+    if (r.status == PlanStatus::NoPath && !r.proven_unreachable) r = leg_planner.plan(checker, start, trees[i]);
     if (r.success()) {
       active.push_back(i);
       anchor.push_back(r.approach_pose);

@@ -25,11 +25,19 @@ import numpy as np
 from . import emit_result
 
 
+# "scans": ICP of the sensor module's scans in the mapping cloud; "machine": the simulator's pose.
+LOCALIZATION_SOURCES = ("scans", "machine")
+
+
 def run_seed(seed, density=0.14, resolution_m=0.1, trees=5, size_m=40.0, clutter="medium", out_dir=None,
              localization="scans"):
     """One seed's mission; returns the per-tree rows and the seed's totals."""
     from .. import demo_mission as dm
     from ..mapping_job import load_pipeline_config
+
+    if localization not in LOCALIZATION_SOURCES:
+        raise ValueError("localization must be one of {} (got {!r})".format(", ".join(LOCALIZATION_SOURCES),
+                                                                           localization))
 
     t0 = time.monotonic()
     world = dm.make_world(seed, density, "alley", size_m, clutter)
@@ -201,7 +209,7 @@ def register(eval_subparsers):
     p.add_argument("--out", help="folder for the per-seed mission logs (default: a temporary folder)")
     p.add_argument("--json", help="write the figures as JSON (plus the .md table beside it)")
     p.add_argument("--quick", action="store_true", help="one seed")
-    p.add_argument("--localization", choices=["scans", "machine"], default="scans",
+    p.add_argument("--localization", choices=list(LOCALIZATION_SOURCES), default="scans",
                    help="scans: ICP of the sensor module's scans in the mapping cloud (the demo's default); "
                         "machine: the simulator's pose as the fix")
     p.set_defaults(func=_run)
