@@ -925,29 +925,29 @@ void HarvestMission::Impl::observe(const TreeNode& node, NodeStatus from, NodeSt
 
 void HarvestMission::Impl::computeOrder() {
   order.clear();
-  std::vector<std::size_t> todo;
+  std::vector<std::size_t> unfinished;
   for (std::size_t i = 0; i < trees.size(); ++i)
-    if (!outcomes[i].done()) todo.push_back(i);
-  if (config.order == "optimized" && todo.size() > 1) {
+    if (!outcomes[i].done()) unfinished.push_back(i);
+  if (config.order == "optimized" && unfinished.size() > 1) {
     planning::MissionPlannerConfig mc = config.mission_planner;
     mc.planner = config.planner;
     planning::MissionPlanner mp(model, mc);
     // The same approach-pose tests as the drive (arm layer for the slab, FCL grab check).
     mp.approachPoseGenerator() = planner->approachPoseGenerator();
     std::vector<Eigen::Vector2d> pos;
-    for (std::size_t i : todo) pos.push_back(trees[i].position_m);
+    for (std::size_t i : unfinished) pos.push_back(trees[i].position_m);
     const planning::MissionPlan plan = mp.plan(*checker, basePose(), pos);
-    for (std::size_t k : plan.order) order.push_back(todo[k]);
+    for (std::size_t k : plan.order) order.push_back(unfinished[k]);
     // Trees the mission planner found unreachable come last (the grab sequence will try
     // them and skip them with its own reason), so every tree gets an outcome.
-    for (const auto& s : plan.skipped) order.push_back(todo[s.index]);
+    for (const auto& s : plan.skipped) order.push_back(unfinished[s.index]);
     MissionEvent e = event("mission_planner", "order", plan.method);
     e.values["estimated_length_m"] = plan.estimated_length_m;
     e.values["time_s"] = plan.time_s;
     e.values["unreachable"] = static_cast<double>(plan.skipped.size());
     emit(e);
   } else {
-    order = todo;
+    order = unfinished;
   }
   order_ready = true;
 }
