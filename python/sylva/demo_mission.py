@@ -399,6 +399,20 @@ def localization_errors(traj):
     return {"mean": float(d.mean()), "p95": float(np.percentile(d, 95)), "max": float(d.max())}
 
 
+def localization_line(loc):
+    """One line on how the machine localized (a mission that never drove has no error figures)."""
+    if loc["source"] != "scan_to_map_icp":
+        return "localization: the simulator's pose as the fix ({}, {} fixes accepted)".format(
+            loc["status"], loc["fixes_accepted"])
+    icp = loc.get("icp") or {}
+    err = loc.get("error_m")
+    text = "localization: ICP of {} scans in the prior map, {} fixes accepted".format(
+        icp.get("scans", 0), icp.get("fixes_accepted", 0))
+    if err:
+        text += "; estimate vs truth mean {:.3f} m, max {:.3f} m".format(err["mean"], err["max"])
+    return text
+
+
 def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_after_trees=None, seed=1,
                 config=None, sample_every=20, say_fn=None, max_machine_time_s=3600.0, can_log=None, settle_s=0.0,
                 prior_map=None):

@@ -98,7 +98,8 @@ def _run(args):
     else:
         targets = dm.select_targets(world, detections, count=args.trees)
     if not targets:
-        raise ValueError("no tree at the alley edge to select (try another --seed or --density)")
+        why = "no tree to select: none of the {} detected trees fits the selection rule".format(len(detections))
+        return _not_started(out, base, why, say, t_start, detections=len(detections))
     dm.write_json(os.path.join(out, "targets.json"), targets)
     say("    {} detections in {:.1f} s; targets: {}".format(
         len(detections), time.monotonic() - t0,
@@ -114,11 +115,7 @@ def _run(args):
                          stop_after_trees=args.stop_after, seed=args.seed, config=cfg, say_fn=say,
                          can_log=os.path.join(out, "can_bus.log") if args.can else None,
                          prior_map=dm.localization_map(run.cloud) if args.localization == "scans" else None)
-    loc = res["localization"]
-    if loc["source"] == "scan_to_map_icp":
-        say("    localization: ICP of {} scans in the prior map, {} fixes accepted; estimate vs truth mean {:.3f} m, "
-            "max {:.3f} m".format(loc["icp"]["scans"], loc["icp"]["fixes_accepted"], loc["error_m"]["mean"],
-                                  loc["error_m"]["max"]))
+    say("    " + dm.localization_line(res["localization"]))
 
     say("5/5 writing the report")
     summary = dm.summarize(res, targets, extra=dict(base, detections=len(detections), total_s=time.monotonic() - t_start))
@@ -153,6 +150,23 @@ def _run(args):
     if args.json:
         print(json.dumps(summary, indent=2, default=str))
     return 0 if res["status"] in ("finished", "interrupted") else 4
+
+
+def _not_started(out, base, why, say, t_start, **extra):
+    """A mission that cannot start still leaves its summary and report, saying why."""
+    from .. import demo_mission as dm
+    from ..report import write_report
+
+    summary = dict(base, mission_status="not_started", not_started_reason=why, trees_selected=0, trees_grabbed=0,
+                   trees_grabbed_blind=0, trees_skipped=0, trees_pending=0, trees=[], times={},
+                   total_s=time.monotonic() - t_start, **extra)
+    dm.write_json(os.path.join(out, "summary.json"), summary)
+    report = write_report(out, summary, [("maps_overview.png", "Maps from the handheld walk"),
+                                         ("detections.png", "Trees detected in the mapping cloud")],
+                          title="sylva demo: the mission did not start")
+    say("mission not started: " + why)
+    say("see {} and {}/summary.json".format(report, out))
+    return 3
 
 
 def _run_real(args, say):

@@ -37,6 +37,9 @@ def write_report(out_dir, summary, pictures, events=(), title="sylva harvesting 
                  "skipped {}, pending {}.</p>".format(cls, html.escape(str(st)), summary.get("trees_selected"),
                                                      summary.get("trees_grabbed"), summary.get("trees_grabbed_blind"),
                                                      summary.get("trees_skipped"), summary.get("trees_pending")))
+    if summary.get("not_started_reason"):
+        parts.append("<p>Why the mission did not start: <b class='bad'>{}</b></p>".format(
+            html.escape(str(summary["not_started_reason"]))))
     t = summary.get("times", {})
     parts.append(_table([[k, v] for k, v in t.items()], ["time", "value"]))
     trees = summary.get("trees", [])

@@ -14,6 +14,12 @@ def _pyplot():
     return plt
 
 
+def _legend(ax, fontsize):
+    """A legend when something was drawn with a label (a mission that never drove has none)."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="upper right", fontsize=fontsize)
+
+
 def _background(ax, grid, layer="occupancy"):
     if grid is None or not grid.has(layer):
         return
@@ -53,7 +59,7 @@ def plot_paths(path_png, grid, driven, planned=(), trees=(), outcomes=(), faults
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.legend(loc="upper right", fontsize=8)
+    _legend(ax, fontsize=8)
     ax.set_title(title or "planned vs driven paths")
     fig.savefig(path_png, dpi=110)
     plt.close(fig)
@@ -79,7 +85,7 @@ def plot_detections(path_png, grid, truth, detections, selected=(), title=None):
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.legend(loc="upper right", fontsize=8)
+    _legend(ax, fontsize=8)
     ax.set_title(title or "tree detection on the mapping cloud")
     fig.savefig(path_png, dpi=110)
     plt.close(fig)
@@ -103,7 +109,7 @@ def plot_arm(path_png, samples, phases=(), title=None):
         axes[1].plot(s[:, 0], s[:, 3], color="tab:purple", label="telescope [m]")
         axes[2].plot(s[:, 0], s[:, 5], color="tab:brown", label="gripper opening (1 = open)")
     for ax in axes:
-        ax.legend(loc="upper right", fontsize=7)
+        _legend(ax, fontsize=7)
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("machine time [s]")
     axes[0].set_title(title or "arm manoeuvres")
