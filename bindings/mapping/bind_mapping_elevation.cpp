@@ -89,6 +89,8 @@ void bind_mapping_elevation(py::module_& m) {
       .def_readonly("points_after_downsampling", &R::points_after_downsampling)
       .def_readonly("points_after_filtering", &R::points_after_filtering)
       .def_readonly("cells", &R::cells)
+      .def_readonly("cells_with_points", &R::cells_with_points)
+      .def_readonly("cells_below_min_points", &R::cells_below_min_points)
       .def_readonly("cells_with_data", &R::cells_with_data)
       .def_readonly("floating_cells", &R::floating_cells)
       .def_readonly("supported_cells", &R::supported_cells)
@@ -117,6 +119,8 @@ void bind_mapping_elevation(py::module_& m) {
         d["points_after_downsampling"] = r.points_after_downsampling;
         d["points_after_filtering"] = r.points_after_filtering;
         d["cells"] = r.cells;
+        d["cells_with_points"] = r.cells_with_points;
+        d["cells_below_min_points"] = r.cells_below_min_points;
         d["cells_with_data"] = r.cells_with_data;
         d["floating_cells"] = r.floating_cells;
         d["supported_cells"] = r.supported_cells;

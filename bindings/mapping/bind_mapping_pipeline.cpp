@@ -31,7 +31,9 @@ void bind_mapping_pipeline(py::module_& m) {
       .def_readonly("traversability", &MapPipelineResult::traversability)
       .def_readonly("occupancy", &MapPipelineResult::occupancy)
       .def_readonly("filled_cells", &MapPipelineResult::filled_cells)
-      .def_readonly("total_s", &MapPipelineResult::total_s);
+      .def_readonly("total_s", &MapPipelineResult::total_s)
+      .def_readonly("warnings", &MapPipelineResult::warnings,
+                    "why the map is empty or mostly unknown and what to do (empty when it is not)");
 
   py::class_<MapPipeline>(m, "MapPipeline", "Point cloud -> elevation -> traversability -> occupancy.")
       .def(py::init<MapPipelineConfig>(), py::arg("config") = MapPipelineConfig())

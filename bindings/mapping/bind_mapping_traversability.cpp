@@ -109,6 +109,8 @@ void bind_mapping_traversability(py::module_& m) {
       .def_readwrite("critical_step_m", &TraversabilityConfig::critical_step_m)
       .def_readwrite("critical_roughness_m", &TraversabilityConfig::critical_roughness_m)
       .def_readwrite("step_critical_cells", &TraversabilityConfig::step_critical_cells)
+      .def_readwrite("step_relative_to_plane", &TraversabilityConfig::step_relative_to_plane,
+                     "first-window step from the window plane (coarse cells)")
       .def_readwrite("weight_slope", &TraversabilityConfig::weight_slope)
       .def_readwrite("weight_step", &TraversabilityConfig::weight_step)
       .def_readwrite("weight_roughness", &TraversabilityConfig::weight_roughness)

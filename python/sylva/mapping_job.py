@@ -49,6 +49,27 @@ def load_pipeline_config(config_path=None, resolution_m=None):
     return config
 
 
+def profiled_summary(profiled):
+    """The summary entries of a map made with parameters from the data (ProfiledMap): the
+    cloud's profile, the sensor and the parameters chosen with their reasons, the warnings."""
+    return {
+        "profile": profiled.profile.to_dict(),
+        "setup": {"sensor": profiled.setup.sensor, "sensor_from_profile": profiled.setup.sensor_from_profile,
+                  "choices": list(profiled.setup.choices)},
+        "warnings": list(profiled.result.warnings),
+    }
+
+
+def print_setup(profiled, stream=None):
+    """Prints what the profile found and which parameters it chose, one line each."""
+    stream = stream or sys.stderr
+    for line in profiled.profile.evidence:
+        stream.write("  profile: {}\n".format(line))
+    for line in profiled.setup.choices:
+        stream.write("  chosen:  {}\n".format(line))
+    stream.flush()
+
+
 def _layer_stats(grid, name):
     values = np.asarray(grid[name])
     finite = np.isfinite(values)
@@ -118,6 +139,7 @@ def write_map_outputs(result, out_dir, config, source, extra_summary=None, summa
         "files": files,
         "parameters": config.to_yaml(),
     }
+    summary["warnings"] = list(result.warnings)
     if extra_summary:
         summary.update(extra_summary)
     with open(os.path.join(out_dir, summary_name), "w") as f:

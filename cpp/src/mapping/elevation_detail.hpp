@@ -1,12 +1,16 @@
 #pragma once
-// Internal pieces of ElevationMapper shared by its translation units (not installed).
+// Internal pieces of ElevationMapper shared by its translation units (not installed): the
+// compact point storage, the per-cell results and the stages of the pipeline, one file each.
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <new>
 #include <type_traits>
 #include <utility>
 #include <vector>
+
+#include "sylva/mapping/elevation_mapper.hpp"
 
 namespace sylva::mapping::detail {
 
@@ -80,5 +84,84 @@ struct CircleFit {
 /// [r_min, r_max] has at least min_inliers inliers. Implemented in elevation_stems_pcl.cpp.
 CircleFit fitCircle2d(const std::vector<float>& xy, double tolerance_m, double r_min, double r_max,
                       std::size_t min_inliers, int max_iterations);
+
+constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+constexpr float kInf = std::numeric_limits<float>::infinity();
+
+/// Grid geometry plus the reference height of the compact z.
+struct Frame {
+  double min_x = 0.0;
+  double min_y = 0.0;
+  double res = 0.1;
+  int nx = 0;
+  int ny = 0;
+  double z_ref = 0.0;
+  std::size_t cells() const { return static_cast<std::size_t>(nx) * static_cast<std::size_t>(ny); }
+};
+
+/// Per-cell result of the clustering pass (z relative to Frame::z_ref).
+struct CellResult {
+  float elev_raw = kNaN;   ///< ground estimate of the chosen cluster
+  float floor = kNaN;      ///< low-band mean of the chosen cluster (ground under a column)
+  float c_min = kNaN;      ///< lowest point of the chosen cluster
+  float c_top = kNaN;      ///< highest point of the chosen cluster
+  float z_low = kNaN;      ///< lowest point of any valid cluster
+  float min_z = kNaN;      ///< of the cell's points after filtering
+  float max_z = kNaN;
+  /// Mean z of the filtered points within low_band_m of min_z, singletons included: the
+  /// ground of a cell that holds one or two ground returns below a floating cluster (an
+  /// overhanging stem, a branch) and so has no valid ground cluster of its own.
+  float low_floor = kNaN;
+  float spread = kNaN;
+  std::uint32_t count = 0;     ///< points after filtering
+  std::uint32_t clusters = 0;  ///< valid clusters
+  bool column = false;         ///< an obstacle column (stem) holds the cell centre
+  bool stem = false;           ///< a stem's bark chain rises through the cell (centre in or out)
+  float stem_z = kNaN;         ///< mean z of that chain
+};
+
+/// kSparse: the cell's ground is its lowest return(s), which lie on the lower envelope, while
+/// its chosen cluster floats or it has no valid cluster (see repairCells, step 2b).
+enum CellState : std::uint8_t { kEmpty = 0, kKept = 1, kFloating = 2, kSupported = 3, kHoleFilled = 4, kSparse = 5 };
+
+/// Outcome of the stem fits per cell.
+struct StemCells {
+  std::vector<std::uint8_t> inside;   ///< the cell centre lies in a fitted cross-section
+  std::vector<std::uint8_t> decided;  ///< within reach of a fit: the fit, not fillColumnHoles, decides
+  std::vector<float> stem_z;          ///< elevation given to inside cells (z relative to z_ref)
+};
+
+/// Union-find root with path halving.
+inline std::uint32_t findRoot(std::vector<std::uint32_t>& parent, std::uint32_t i) {
+  while (parent[i] != i) {
+    parent[i] = parent[parent[i]];  // path halving
+    i = parent[i];
+  }
+  return i;
+}
+
+// ---- The stages of ElevationMapper, in the order finish() (elevation_mapper.cpp) runs them ----
+
+/// Sorts each cell by z and voxel-downsamples it in place (cell_clusters.cpp).
+void sortAndDownsample(const ElevationMapperConfig& cfg, const Frame& f, CellBuckets& b);
+/// Radius outlier removal through the buckets (cell_clusters.cpp).
+void markRadiusOutliers(const ElevationMapperConfig& cfg, const Frame& f, const CellBuckets& b,
+                        std::vector<std::uint8_t>& removed);
+/// Euclidean clusters, ground cluster and ground estimate of every cell (cell_clusters.cpp).
+void clusterCells(const ElevationMapperConfig& cfg, const Frame& f, const CellBuckets& b,
+                  const std::vector<std::uint8_t>& removed, std::vector<CellResult>& out);
+/// Circle fits to the bark of each stem; decides stem vs ground cells near them (stem_footprints.cpp).
+void fitStems(const ElevationMapperConfig& cfg, const Frame& f, const CellBuckets& b,
+              const std::vector<std::uint8_t>& removed, std::vector<CellResult>& cells, StemCells& out,
+              ElevationReport& rep);
+/// After the repair: fitted stems' inside cells take the stem height (stem_footprints.cpp).
+void applyStemInside(const StemCells& s, std::vector<float>& elevation, std::vector<std::uint8_t>& state,
+                     ElevationReport& rep);
+/// Floating-cell detection, sparse ground and repair (floating_repair.cpp).
+void repairCells(const ElevationMapperConfig& cfg, const Frame& f, const std::vector<CellResult>& cells,
+                 std::vector<float>& elevation, std::vector<std::uint8_t>& state, ElevationReport& rep);
+/// Fills the unseen inside of stems not decided by a fit (stem_fill.cpp).
+void fillColumnHoles(const Frame& f, const std::vector<CellResult>& cells, std::vector<float>& elevation,
+                     std::vector<std::uint8_t>& state, const std::vector<std::uint8_t>& decided, ElevationReport& rep);
 
 }  // namespace sylva::mapping::detail

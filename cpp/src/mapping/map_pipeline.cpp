@@ -1,5 +1,7 @@
 #include "sylva/mapping/map_pipeline.hpp"
 
+#include "sylva/mapping/map_setup.hpp"
+
 namespace sylva::mapping {
 
 MapPipeline::MapPipeline(MapPipelineConfig config) : config_(std::move(config)) { config_.validate(); }
@@ -8,6 +10,7 @@ void MapPipeline::recompute(MapPipelineResult& result, const MapCorrections* cor
   result.filled_cells = fillHoles(result.map, config_.traversability.elevation_layer, config_.hole_filling);
   result.traversability = Traversability(config_.traversability).compute(result.map, corrections);
   result.occupancy = Occupancy(config_.occupancy).compute(result.map);
+  result.warnings = diagnoseMap(result, config_);
 }
 
 MapPipelineResult MapPipeline::run(const PointCloud& cloud, const MapCorrections* corrections,

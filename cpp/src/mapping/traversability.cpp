@@ -39,6 +39,7 @@ void TraversabilityConfig::visitFields(FieldVisitor& v) {
   v.field("critical_step_m", critical_step_m);
   v.field("critical_roughness_m", critical_roughness_m);
   v.field("step_critical_cells", step_critical_cells);
+  v.field("step_relative_to_plane", step_relative_to_plane);
   v.field("weight_slope", weight_slope);
   v.field("weight_step", weight_step);
   v.field("weight_roughness", weight_roughness);
@@ -143,22 +144,50 @@ TraversabilityResult Traversability::compute(GridMap& map, const MapCorrections*
   };
   auto at = [nx](int x, int y) { return static_cast<std::size_t>(y) * static_cast<std::size_t>(nx) + static_cast<std::size_t>(x); };
 
+  const double cell_area2 = std::pow(map.resolution(), 4);
+
   // Pass 1 (Wermelinger's step filter, first window): largest height difference among the
   // known cells near each cell. Cells are independent, so any row split gives the same result.
   tbb::parallel_for(tbb::blocked_range<int>(0, ny), [&](const tbb::blocked_range<int>& rows) {
     for (int y = rows.begin(); y < rows.end(); ++y) {
       for (int x = 0; x < nx; ++x) {
-        float lo = std::numeric_limits<float>::infinity();
-        float hi = -lo;
+        // Optionally relative to the window's least-squares plane (coarse cells, where the
+        // slope alone spans more than a step across the window): h1 = range of z - a x - b y.
+        double a = 0.0, b = 0.0;
+        if (c.step_relative_to_plane) {
+          double n = 0, sx = 0, sy = 0, sz = 0, sxx = 0, sxy = 0, syy = 0, sxz = 0, syz = 0;
+          float zref = nan;
+          for (const Offset& o : first) {
+            const int xx = x + o.dx, yy = y + o.dy;
+            if (!inside(xx, yy) || std::isnan(e[at(xx, yy)])) continue;
+            if (std::isnan(zref)) zref = e[at(xx, yy)];
+            const double z = static_cast<double>(e[at(xx, yy)]) - static_cast<double>(zref);
+            n += 1;
+            sx += o.px, sy += o.py, sz += z, sxx += o.px * o.px, sxy += o.px * o.py, syy += o.py * o.py;
+            sxz += o.px * z, syz += o.py * z;
+          }
+          if (n >= 3) {
+            const double cxx = sxx / n - sx * sx / (n * n), cxy = sxy / n - sx * sy / (n * n), cyy = syy / n - sy * sy / (n * n);
+            const double cxz = sxz / n - sx * sz / (n * n), cyz = syz / n - sy * sz / (n * n);
+            const double det = cxx * cyy - cxy * cxy;
+            if (det > 1e-12 * cell_area2) {
+              a = (cyy * cxz - cxy * cyz) / det;
+              b = (cxx * cyz - cxy * cxz) / det;
+            }
+          }
+        }
+        double lo = std::numeric_limits<double>::infinity();
+        double hi = -lo;
         for (const Offset& o : first) {
           const int xx = x + o.dx, yy = y + o.dy;
           if (!inside(xx, yy)) continue;
           const float z = e[at(xx, yy)];
           if (std::isnan(z)) continue;
-          lo = std::min(lo, z);
-          hi = std::max(hi, z);
+          const double r = static_cast<double>(z) - a * o.px - b * o.py;
+          lo = std::min(lo, r);
+          hi = std::max(hi, r);
         }
-        s1[at(x, y)] = hi >= lo ? hi - lo : nan;
+        s1[at(x, y)] = hi >= lo ? static_cast<float>(hi - lo) : nan;
       }
     }
   });
@@ -166,7 +195,6 @@ TraversabilityResult Traversability::compute(GridMap& map, const MapCorrections*
   const double crit_slope_rad = c.critical_slope_deg * M_PI / 180.0;
   const double weight_sum = c.weight_slope + c.weight_step + c.weight_roughness;
   const double step_cells = static_cast<double>(c.step_critical_cells);
-  const double cell_area2 = std::pow(map.resolution(), 4);
 
   // Pass 2: plane fit, roughness, the second step window and the combined score, per cell.
   // The plane z = a x + b y + c is fitted by least squares from the patch's moments

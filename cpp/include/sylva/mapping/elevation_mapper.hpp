@@ -169,6 +169,8 @@ struct ElevationReport {
   std::uint64_t points_after_downsampling = 0;
   std::uint64_t points_after_filtering = 0;  ///< after outlier removal too
   std::uint64_t cells = 0;
+  std::uint64_t cells_with_points = 0;    ///< cells holding >= 1 point of the input
+  std::uint64_t cells_below_min_points = 0;  ///< cells with points, fewer than min_points_per_cell after filtering
   std::uint64_t cells_with_data = 0;      ///< cells with an elevation in "elevation_raw"
   std::uint64_t floating_cells = 0;       ///< detected floating before the support test
   std::uint64_t supported_cells = 0;      ///< floating but kept (stump tops, rims)

@@ -3,6 +3,7 @@
 // point cloud -> elevation map -> traversability (with the operator's corrections) ->
 // occupancy. C++ embedders and the `sylva map` command both use this.
 #include <string>
+#include <vector>
 
 #include "sylva/core/config.hpp"
 #include "sylva/core/logging.hpp"
@@ -43,6 +44,9 @@ struct MapPipelineResult {
   OccupancyResult occupancy;
   std::size_t filled_cells = 0;  ///< elevation holes filled before traversability
   double total_s = 0.0;
+  /// Why the map is empty or mostly unknown and what to do (diagnoseMap, map_setup.hpp);
+  /// empty for a map whose cells with points mostly have an elevation and a traversability.
+  std::vector<std::string> warnings;
 };
 
 class MapPipeline {

@@ -48,6 +48,10 @@ struct TraversabilityConfig {
   double critical_step_m = 0.4;      // assumed step HEAP's legged chassis crosses (0.3-0.4 m); the step obstacle threshold (docs)
   double critical_roughness_m = 0.1;  // Wermelinger-style roughness limit scaled to HEAP (unused by default weights)
   int step_critical_cells = 5;       // Wermelinger 2016: cells above the critical step needed for the full step height
+  // First-window step measured from the window's least-squares plane instead of raw max - min.
+  // Off at the paper's 0.1 m cells (Wermelinger's filter); mapConfigFor turns it on where the
+  // window is so wide that a drivable slope alone spans more than the critical step.
+  bool step_relative_to_plane = false;
   double weight_slope = 0.2;         // paper: 20 % slope (prevents slipping on steep slopes)
   double weight_step = 0.8;          // paper: 80 % step (chassis control overcomes slopes and rough ground)
   double weight_roughness = 0.0;     // paper: slope + step only

@@ -1,0 +1,35 @@
+#pragma once
+// The mapping step with parameters from the data, in one call: profile the cloud, choose the
+// parameters (mapConfigFor), put the user's YAML over them, run the pipeline and diagnose an
+// empty or mostly unknown result. `sylva map`, the Python API and the mission use this.
+#include <string>
+
+#include "sylva/core/logging.hpp"
+#include "sylva/core/point_cloud.hpp"
+#include "sylva/mapping/cloud_profile.hpp"
+#include "sylva/mapping/map_corrections.hpp"
+#include "sylva/mapping/map_pipeline.hpp"
+#include "sylva/mapping/map_setup.hpp"
+
+namespace sylva::mapping {
+
+struct ProfileAndMapRequest {
+  MapSetupRequest setup;       ///< sensor and resolution asked for ("auto", 0 = from the data)
+  std::string config_yaml;     ///< YAML put over the chosen parameters (keys it names win); may be empty
+  std::string config_source = "<yaml>";  ///< named in YAML errors (a file name)
+  CloudProfileConfig profile;
+};
+
+struct ProfiledMap {
+  CloudProfile profile;
+  MapSetup setup;              ///< setup.config is the config the map was made with (YAML applied)
+  MapPipelineResult result;    ///< result.warnings: diagnoseMap with the profile
+};
+
+/// IoError / InvalidArgument as profileCloudFile, mapConfigFor and MapPipeline::runFromFile.
+ProfiledMap profileAndMapFile(const std::string& path, const ProfileAndMapRequest& request = {},
+                              const MapCorrections* corrections = nullptr, const ProgressCallback& progress = {});
+ProfiledMap profileAndMap(const PointCloud& cloud, const ProfileAndMapRequest& request = {},
+                          const MapCorrections* corrections = nullptr, const ProgressCallback& progress = {});
+
+}  // namespace sylva::mapping

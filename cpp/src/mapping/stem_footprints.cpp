@@ -1,0 +1,229 @@
+// Stem footprints of the elevation mapper: circle fits to the bark of each stem just above
+// the ground decide which cells are the stem's (docs/mapping_elevation.md, "Stem footprints").
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <vector>
+
+#include "elevation_detail.hpp"
+
+namespace sylva::mapping::detail {
+
+/// Stem footprints from circle fits (docs/mapping_elevation.md, "Stem footprints").
+///  1. Stem cells (a chain from the cluster base reaching column_min_height_m) are grouped:
+///     cells within 2 cells of each other (Chebyshev) are one group, so the bark ring of a stem
+///     and its unseen inside form one group.
+///  2. Per group (in parallel, each writing its own slot): the points of the group's box (+1
+///     cell) within [min, max] stem_fit heights above the local ground are fitted with a circle
+///     (PCL RANSAC + refinement); inliers are removed and the rest is fitted again (two stems
+///     closer than 2 cells), up to 3 circles. A fit is kept with enough inliers, a wide enough
+///     arc and its centre in the group's box.
+///  3. Cells whose centre lies in a kept circle are stem cells (elevation: the cell's own
+///     chain mean, or the group's); the group's other cells within 2 cells of the circle take
+///     their low-band ground.
+void fitStems(const ElevationMapperConfig& cfg, const Frame& f, const CellBuckets& b,
+              const std::vector<std::uint8_t>& removed, std::vector<CellResult>& cells, StemCells& out,
+              ElevationReport& rep) {
+  const std::size_t n = f.cells();
+  out.inside.assign(n, 0);
+  out.decided.assign(n, 0);
+  out.stem_z.assign(n, kNaN);
+  const int nx = f.nx, ny = f.ny;
+  auto id = [nx](int ix, int iy) { return static_cast<std::size_t>(iy) * static_cast<std::size_t>(nx) + static_cast<std::size_t>(ix); };
+
+  // 1. Groups by union-find over the stem cells (in cell order: deterministic).
+  std::vector<std::uint32_t> stem_ids;
+  std::vector<std::int32_t> slot(n, -1);
+  for (std::size_t c = 0; c < n; ++c)
+    if (cells[c].stem) {
+      slot[c] = static_cast<std::int32_t>(stem_ids.size());
+      stem_ids.push_back(static_cast<std::uint32_t>(c));
+    }
+  if (stem_ids.empty()) return;
+  std::vector<std::uint32_t> parent(stem_ids.size());
+  std::iota(parent.begin(), parent.end(), 0u);
+  for (std::size_t k = 0; k < stem_ids.size(); ++k) {
+    const int ix = static_cast<int>(stem_ids[k] % static_cast<std::uint32_t>(nx));
+    const int iy = static_cast<int>(stem_ids[k] / static_cast<std::uint32_t>(nx));
+    for (int dy = -2; dy <= 2; ++dy)
+      for (int dx = -2; dx <= 2; ++dx) {
+        const int jx = ix + dx, jy = iy + dy;
+        if (jx < 0 || jy < 0 || jx >= nx || jy >= ny) continue;
+        const std::int32_t o = slot[id(jx, jy)];
+        if (o < 0) continue;
+        const std::uint32_t ra = findRoot(parent, static_cast<std::uint32_t>(k));
+        const std::uint32_t rb = findRoot(parent, static_cast<std::uint32_t>(o));
+        if (ra != rb) parent[std::max(ra, rb)] = std::min(ra, rb);
+      }
+  }
+  struct Group {
+    std::vector<std::uint32_t> cells;
+    int x0 = 0, y0 = 0, x1 = 0, y1 = 0;
+    float base = kInf;
+    std::vector<detail::CircleFit> fits;
+  };
+  std::vector<Group> groups;
+  std::vector<std::int32_t> group_of(stem_ids.size(), -1);
+  for (std::size_t k = 0; k < stem_ids.size(); ++k) {
+    const std::uint32_t r = findRoot(parent, static_cast<std::uint32_t>(k));
+    if (group_of[r] < 0) {
+      group_of[r] = static_cast<std::int32_t>(groups.size());
+      groups.emplace_back();
+      groups.back().x0 = nx;
+      groups.back().y0 = ny;
+      groups.back().x1 = -1;
+      groups.back().y1 = -1;
+    }
+    Group& g = groups[static_cast<std::size_t>(group_of[r])];
+    const std::uint32_t c = stem_ids[k];
+    const int ix = static_cast<int>(c % static_cast<std::uint32_t>(nx)), iy = static_cast<int>(c / static_cast<std::uint32_t>(nx));
+    g.cells.push_back(c);
+    g.x0 = std::min(g.x0, ix), g.y0 = std::min(g.y0, iy), g.x1 = std::max(g.x1, ix), g.y1 = std::max(g.y1, iy);
+    if (!std::isnan(cells[c].floor)) g.base = std::min(g.base, cells[c].floor);
+  }
+  rep.stem_groups = groups.size();
+
+  // 2. Fits, in parallel over groups.
+  const float h_lo = static_cast<float>(cfg.stem_fit_min_height_m), h_hi = static_cast<float>(cfg.stem_fit_max_height_m);
+  const auto min_inliers = static_cast<std::size_t>(cfg.stem_fit_min_inliers);
+  const double min_arc = cfg.stem_fit_min_arc_deg * M_PI / 180.0;
+  const double res = f.res;
+  tbb::parallel_for(std::size_t{0}, groups.size(), [&](std::size_t gi) {
+    Group& g = groups[gi];
+    if (std::isinf(g.base)) return;
+    std::vector<float> xy, low;  // band returns; returns below the band (ground level)
+    for (int iy = std::max(0, g.y0 - 1); iy <= std::min(ny - 1, g.y1 + 1); ++iy)
+      for (int ix = std::max(0, g.x0 - 1); ix <= std::min(nx - 1, g.x1 + 1); ++ix) {
+        const std::size_t c = id(ix, iy);
+        // Heights above the cell's own ground where it has one (a cell that is not a stem
+        // column: its low band is ground), else above the group's lowest ground.
+        const float ground = (!cells[c].column && !std::isnan(cells[c].floor)) ? cells[c].floor : g.base;
+        const CompactPoint* p = b.points.data() + b.start[c];
+        for (std::uint32_t i = 0; i < b.count[c]; ++i) {
+          if (!removed.empty() && removed[b.start[c] + i]) continue;
+          const float h = p[i].z - ground;
+          if (h < h_lo) {
+            low.push_back(p[i].x);
+            low.push_back(p[i].y);
+          }
+          if (h < h_lo || h > h_hi) continue;
+          xy.push_back(p[i].x);
+          xy.push_back(p[i].y);
+        }
+      }
+    const double bx0 = (g.x0 - 1) * res, by0 = (g.y0 - 1) * res, bx1 = (g.x1 + 2) * res, by1 = (g.y1 + 2) * res;
+    for (int attempt = 0; attempt < 3 && xy.size() / 2 >= min_inliers; ++attempt) {
+      detail::CircleFit fit = detail::fitCircle2d(xy, cfg.stem_fit_tolerance_m, cfg.stem_min_radius_m,
+                                                  cfg.stem_max_radius_m, min_inliers, 200);
+      if (!fit.ok || fit.arc_coverage_rad + 1e-9 < min_arc || fit.cx < bx0 || fit.cx > bx1 || fit.cy < by0 ||
+          fit.cy > by1)
+        break;
+      // A scanned stem is hollow: no return comes from inside the bark. Foliage (a bush or a
+      // low crown against a stem) also holds circles of 15 points within 3 cm, but it has
+      // returns inside them too. Allowed: a tenth of the inliers (noise, a branch stub).
+      const double hollow = fit.r - 2.0 * cfg.stem_fit_tolerance_m;
+      std::size_t interior = 0;
+      for (std::size_t i = 0; i < xy.size() / 2; ++i)
+        interior += std::hypot(static_cast<double>(xy[2 * i]) - fit.cx, static_cast<double>(xy[2 * i + 1]) - fit.cy) < hollow;
+      // Nor does the ground inside a stem return anything: a circle over ground returns is a
+      // false fit (an arc of bark and bush points; session 3 found one covering 30 ground cells
+      // beside a stem at 2.3 m height).
+      for (std::size_t i = 0; i < low.size() / 2; ++i)
+        interior += std::hypot(static_cast<double>(low[2 * i]) - fit.cx, static_cast<double>(low[2 * i + 1]) - fit.cy) < hollow;
+      if (static_cast<double>(interior) > cfg.stem_fit_max_interior_fraction * static_cast<double>(fit.inliers)) break;
+      // Remove the inliers and look for a second stem in the rest.
+      std::vector<std::uint8_t> drop(xy.size() / 2, 0);
+      for (std::uint32_t i : fit.inlier_index) drop[i] = 1;
+      std::vector<float> rest;
+      for (std::size_t i = 0; i < drop.size(); ++i)
+        if (!drop[i]) {
+          rest.push_back(xy[2 * i]);
+          rest.push_back(xy[2 * i + 1]);
+        }
+      xy.swap(rest);
+      fit.inlier_index.clear();
+      g.fits.push_back(std::move(fit));
+    }
+  });
+
+  // 3. Cells, sequentially in group order.
+  for (const Group& g : groups) {
+    if (g.fits.empty()) continue;
+    std::vector<std::size_t> touched;
+    for (const detail::CircleFit& fit : g.fits) {
+      const double reach = fit.r + 2.0 * res;
+      const int x0 = std::max(0, static_cast<int>(std::floor((fit.cx - reach) / res)));
+      const int x1 = std::min(nx - 1, static_cast<int>(std::floor((fit.cx + reach) / res)));
+      const int y0 = std::max(0, static_cast<int>(std::floor((fit.cy - reach) / res)));
+      const int y1 = std::min(ny - 1, static_cast<int>(std::floor((fit.cy + reach) / res)));
+      for (int iy = y0; iy <= y1; ++iy)
+        for (int ix = x0; ix <= x1; ++ix) {
+          const double d = std::hypot((ix + 0.5) * res - fit.cx, (iy + 0.5) * res - fit.cy);
+          if (d > reach) continue;
+          const std::size_t c = id(ix, iy);
+          if (!out.decided[c]) touched.push_back(c);
+          out.decided[c] = 1;
+          if (d <= fit.r) out.inside[c] = 1;
+        }
+      StemFootprint sf;
+      sf.center_m = Eigen::Vector2d(f.min_x + fit.cx, f.min_y + fit.cy);
+      sf.radius_m = fit.r;
+      sf.base_z_m = static_cast<double>(g.base) + f.z_ref;
+      sf.inliers = fit.inliers;
+      sf.rms_m = fit.rms_m;
+      sf.arc_deg = fit.arc_coverage_rad * 180.0 / M_PI;
+      rep.stems.push_back(sf);
+    }
+    rep.stems_fitted += g.fits.size();
+    // The group's stem height: mean chain height of its stem cells inside the fits.
+    double sum = 0.0, sum_all = 0.0;
+    std::size_t cnt = 0, cnt_all = 0;
+    for (std::uint32_t c : g.cells) {
+      sum_all += static_cast<double>(cells[c].stem_z);
+      ++cnt_all;
+      if (out.inside[c]) {
+        sum += static_cast<double>(cells[c].stem_z);
+        ++cnt;
+      }
+    }
+    const float group_z = static_cast<float>(cnt > 0 ? sum / static_cast<double>(cnt) : sum_all / static_cast<double>(cnt_all));
+    for (std::size_t c : touched) {
+      CellResult& r = cells[c];
+      if (out.inside[c]) {
+        const float z = r.stem ? r.stem_z : group_z;
+        out.stem_z[c] = z;
+        if (!std::isnan(r.elev_raw)) {
+          r.column = true;
+          r.elev_raw = z;
+        }
+        r.stem = true;
+        r.stem_z = z;
+        ++rep.stem_cells;
+      } else if (r.stem || r.column) {
+        if (r.column) r.elev_raw = r.floor;
+        rep.stem_side_cells += r.column;
+        r.column = false;
+        r.stem = false;
+      }
+    }
+  }
+}
+
+/// After the repair: inside cells without data or left floating take the stem height.
+void applyStemInside(const StemCells& s, std::vector<float>& elevation, std::vector<std::uint8_t>& state,
+                     ElevationReport& rep) {
+  for (std::size_t c = 0; c < s.inside.size(); ++c) {
+    if (!s.inside[c]) continue;
+    if (state[c] == kEmpty || state[c] == kFloating) {
+      if (state[c] == kFloating) --rep.repaired_cells;
+      elevation[c] = s.stem_z[c];
+      state[c] = kHoleFilled;
+    } else if (state[c] == kKept || state[c] == kSupported || state[c] == kSparse) {
+      elevation[c] = s.stem_z[c];
+    }
+  }
+}
+
+}  // namespace sylva::mapping::detail
