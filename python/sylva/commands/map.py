@@ -9,9 +9,13 @@ import sys
 
 from .. import mapping
 from ..mapping_job import StageProgress, print_setup, profiled_summary, write_map_outputs
+from ..region import cli as region_cli
 
 
 def _run(args):
+    if region_cli.wants_region(args, args.cloud):
+        return region_cli.run_map(args, args.cloud)
+    args.cloud = args.cloud[0]
     if not os.path.isfile(args.cloud):
         raise OSError("{}: no such file".format(args.cloud))
     if args.resolution is not None and not args.resolution > 0:
@@ -46,7 +50,8 @@ def register(subparsers):
                                           "map.sylvamap and summary.json to the output folder. The parameters are "
                                           "chosen from the cloud (density, ground spacing, relief, airborne or "
                                           "ground-based geometry) and printed with their reasons.")
-    p.add_argument("cloud", help="point cloud file (LAS 1.0-1.4, PCD, PLY, XYZ/CSV)")
+    p.add_argument("cloud", nargs="+", help="point cloud file (LAS 1.0-1.4, PCD, PLY, XYZ/CSV); several files, "
+                                            "folders or globs make a regional job (sylva.region)")
     p.add_argument("-o", "--output", required=True, help="output folder")
     p.add_argument("--resolution", type=float,
                    help="cell size in metres (default: 0.1, the paper's, for ground-based scans; 1 for airborne)")
@@ -56,4 +61,5 @@ def register(subparsers):
                                     "the keys it names override the chosen values")
     p.add_argument("--corrections", help="GeoJSON of manual corrections (polygons marked traversable or not)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
+    region_cli.add_arguments(p)
     p.set_defaults(func=_run)

@@ -1,0 +1,124 @@
+"""Running a regional job's tiles on Dask distributed: the client (an existing cluster, or a
+LocalCluster of one single-threaded worker process per core), the dashboard address, a
+progress bar of tiles, retries, and an orderly stop on Ctrl-C."""
+import contextlib
+import logging
+import os
+import sys
+import time
+
+#: Attempts of a tile whose task raised (a worker that dies is handled by the scheduler,
+#: which reruns its tasks elsewhere up to distributed.scheduler.allowed-failures times).
+TASK_RETRIES = 2
+
+
+class JobInterrupted(Exception):
+    """Ctrl-C during a job: the finished tiles are in the manifest."""
+
+
+def _import_distributed():
+    try:
+        import distributed
+    except ImportError as exc:
+        raise OSError("sylva.region needs Dask distributed (Debian: apt-get install python3-distributed "
+                      "python3-dask): {}".format(exc))
+    return distributed
+
+
+@contextlib.contextmanager
+def open_client(client=None, scheduler=None, workers=None, stream=None):
+    """Yields a distributed.Client: `client` as given, or connected to `scheduler`
+    (tcp://HOST:PORT), or of a new LocalCluster with `workers` processes (default: one per
+    core), one thread each. Prints the dashboard address to `stream`."""
+    stream = stream or sys.stderr
+    if client is not None:
+        yield client
+        return
+    distributed = _import_distributed()
+    if scheduler and workers:
+        raise ValueError("give either --scheduler or --workers, not both")
+    if scheduler:
+        try:
+            c = distributed.Client(scheduler, timeout=30)
+        except (OSError, TimeoutError) as exc:
+            raise OSError("cannot connect to the Dask scheduler {}: {}".format(scheduler, exc))
+        try:
+            print("sylva region: scheduler {}, {} workers; dashboard {}".format(
+                scheduler, len(c.scheduler_info().get("workers", {})), c.dashboard_link), file=stream)
+            yield c
+        finally:
+            c.close()
+        return
+    n = int(workers) if workers else (os.cpu_count() or 1)
+    if n < 1:
+        raise ValueError("--workers must be >= 1, got {}".format(workers))
+    cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                       dashboard_address=":0", silence_logs=logging.ERROR)
+    c = distributed.Client(cluster)
+    try:
+        print("sylva region: LocalCluster of {} worker process(es); dashboard {}".format(n, c.dashboard_link),
+              file=stream)
+        yield c
+    finally:
+        c.close()
+        cluster.close()
+
+
+class ProgressBar:
+    """`tiles [#####-----] 12/40` on one line in a terminal, a line per tenth otherwise."""
+
+    def __init__(self, total, skipped=0, stream=None, quiet=False, width=30):
+        self.total, self.done, self.skipped = total, skipped, skipped
+        self.stream = stream or sys.stderr
+        self.quiet = quiet
+        self.width = width
+        self.t0 = time.monotonic()
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self._last_tenth = -1
+        self.show()
+
+    def advance(self):
+        self.done += 1
+        self.show()
+
+    def show(self):
+        if self.quiet or self.total == 0:
+            return
+        frac = self.done / self.total
+        tenth = int(frac * 10)
+        if not self.tty and tenth == self._last_tenth and self.done != self.total:
+            return
+        self._last_tenth = tenth
+        fill = int(round(frac * self.width))
+        text = "  tiles [{}{}] {}/{}{} {:.0f} s".format("#" * fill, "-" * (self.width - fill), self.done, self.total,
+                                                    " ({} from the manifest)".format(self.skipped)
+                                                    if self.skipped else "", time.monotonic() - self.t0)
+        self.stream.write(("\r" + text + ("\n" if self.done == self.total else "")) if self.tty else text + "\n")
+        self.stream.flush()
+
+
+def run_tasks(client, fn, tasks, on_result, progress):
+    """Submits fn(task) for every (key, task), calls on_result(key, result) as each finishes
+    (in the client: the manifest is written there), advances `progress`. A task that fails
+    after its retries raises its error; Ctrl-C cancels the rest and raises JobInterrupted."""
+    distributed = _import_distributed()
+    futures = {}
+    for key, task in tasks:
+        fut = client.submit(fn, task, key="sylva-region-{}-{}".format(task["job_key"], key), pure=False,
+                            retries=TASK_RETRIES)
+        futures[fut] = key
+    try:
+        for fut in distributed.as_completed(list(futures)):
+            key = futures[fut]
+            if fut.status == "error":
+                exc = fut.exception()
+                raise type(exc)("tile {}: {}".format(key, exc)) if isinstance(exc, (OSError, ValueError)) else exc
+            on_result(key, fut.result())
+            fut.release()
+            progress.advance()
+    except KeyboardInterrupt:
+        client.cancel(list(futures))
+        raise JobInterrupted()
+    finally:
+        for fut in futures:
+            fut.release()

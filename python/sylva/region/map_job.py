@@ -1,0 +1,222 @@
+"""A regional map: every tile mapped by mapping.MapPipeline on a Dask worker from its core
+plus halo, its core written as a GeoTIFF, the tiles mosaicked into one Cloud-Optimized
+GeoTIFF per layer."""
+import json
+import os
+import resource
+import sys
+import time
+
+import numpy as np
+
+from .. import mapping
+from . import cluster as region_cluster
+from .inputs import expand_inputs, index_region
+from .manifest import Manifest
+from .mosaic import mosaic_layers
+from .points import read_box
+from .tiling import RegionGrid
+
+#: Layers of the tile files and of the mosaic, in band order: the ground and what the
+#: planners read. An empty tile gets them from the same library calls as any map.
+MAP_LAYERS = ("elevation", "slope", "roughness", "step_height", "traversability", "occupancy")
+
+#: Tile edge (m) by default: about 5 M points per tile at airborne-to-handheld densities of
+#: 50-500 points/m^2 ... see docs/region.md ("Choosing the tile size").
+DEFAULT_TILE_SIZE_M = 100.0
+#: Halo (m) by default: docs/region.md ("The halo").
+DEFAULT_HALO_M = 10.0
+
+TILE_DIR = "tiles"
+
+
+def _peak_rss_bytes():
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+
+
+def _empty_map(task):
+    """The map of a tile no point reaches: unknown elevation, then the pipeline's own
+    hole filling, traversability and occupancy (unknown cells as the config says)."""
+    cfg = mapping.MapPipelineConfig.from_yaml(task["config_yaml"])
+    grid = mapping.GridMap(np.asarray(task["halo_min_local"]), task["resolution_m"], task["halo_shape"][1],
+                           task["halo_shape"][0])
+    grid.add("elevation", float("nan"))
+    mapping.fill_holes(grid, cfg.traversability.elevation_layer, cfg.hole_filling)
+    corrections = mapping.MapCorrections.load(task["corrections"]) if task.get("corrections") else None
+    mapping.Traversability(cfg.traversability).compute(grid, corrections)
+    mapping.Occupancy(cfg.occupancy).compute(grid)
+    return grid
+
+
+def map_tile(task):
+    """Runs on a worker: reads the tile's points, maps core + halo, writes the core.
+    Returns the tile's figures for the manifest."""
+    t0 = time.monotonic()
+    origin = np.asarray(task["origin"])
+    cloud, scanned = read_box(task["files"], task["read_min"], task["read_max"], origin)
+    read_s = time.monotonic() - t0
+    t1 = time.monotonic()
+    points = 0 if cloud is None else len(cloud)
+    if points:
+        # Points of the tile's own cells (the read box has a margin against rounding).
+        xyz = np.asarray(cloud.xyz)
+        b = np.asarray(task["bounds_m"]) - np.concatenate([origin[:2], origin[:2]])
+        r = task["resolution_m"]
+        inside = ((xyz[:, 0] >= b[0]) & (xyz[:, 0] < b[2] + 0.5 * r) & (xyz[:, 1] >= b[1]) &
+                  (xyz[:, 1] < b[3] + 0.5 * r))
+        points_in_cells = int(inside.sum())
+        del xyz, inside
+    else:
+        points_in_cells = 0
+    if points_in_cells:
+        cfg = mapping.MapPipelineConfig.from_yaml(task["config_yaml"])
+        cfg.elevation.bounds_m = list(task["bounds_m"])
+        cfg.elevation.num_threads = task["threads"]
+        corrections = mapping.MapCorrections.load(task["corrections"]) if task.get("corrections") else None
+        result = mapping.MapPipeline(cfg).run(cloud, corrections)
+        grid = result.map
+        del result
+    else:
+        grid = _empty_map(task)
+    del cloud
+    if (grid.cells_y, grid.cells_x) != tuple(task["halo_shape"]):
+        raise RuntimeError("tile {}: the mapper made {} x {} cells, the region grid expects {} x {}".format(
+            task["key"], grid.cells_y, grid.cells_x, *task["halo_shape"]))
+    map_s = time.monotonic() - t1
+
+    t2 = time.monotonic()
+    oy, ox = task["core_offset"]
+    ny, nx = task["core_shape"]
+    core = mapping.GridMap(np.asarray(task["core_min_local"]), task["resolution_m"], nx, ny)
+    core.geo_origin = origin
+    core.crs_wkt = task["crs_wkt"]
+    for layer in task["layers"]:
+        core.set(layer, np.ascontiguousarray(np.asarray(grid[layer])[oy:oy + ny, ox:ox + nx]))
+    del grid
+    rel = os.path.join(TILE_DIR, "tile_{:04d}_{:04d}.tif".format(task["tx"], task["ty"]))
+    path = os.path.join(task["out_dir"], rel)
+    tmp = path + ".part"
+    mapping.write_geotiff(core, list(task["layers"]), tmp)
+    os.replace(tmp, path)  # a worker killed mid-write leaves no file under the final name
+    write_s = time.monotonic() - t2
+    return {"files": [rel], "points_read": int(scanned), "points": int(points), "points_in_cells": points_in_cells,
+            "time_s": time.monotonic() - t0, "read_s": read_s, "map_s": map_s, "write_s": write_s,
+            "peak_rss_bytes": _peak_rss_bytes(), "worker_pid": os.getpid()}
+
+
+def load_map_config(config=None, config_path=None, resolution_m=None):
+    """The MapPipelineConfig of the job: `config`, or loaded from `config_path`, or the
+    defaults; `resolution_m` overrides the cell size."""
+    from ..mapping_job import load_pipeline_config
+
+    if config is not None:
+        cfg = mapping.MapPipelineConfig.from_yaml(config.to_yaml())
+        if resolution_m is not None:
+            if not resolution_m > 0:
+                raise ValueError("--resolution must be > 0, got {}".format(resolution_m))
+            cfg.elevation.resolution_m = float(resolution_m)
+        cfg.validate()
+        return cfg
+    return load_pipeline_config(config_path, resolution_m)
+
+
+def map_tiles(inputs, out_dir, client=None, resolution_m=None, tile_size_m=DEFAULT_TILE_SIZE_M,
+              halo_m=DEFAULT_HALO_M, config=None, config_path=None, corrections=None, scheduler=None,
+              workers=None, layers=MAP_LAYERS, quiet=False, stream=None):
+    """Maps the point cloud files `inputs` (paths, folders or globs) tile by tile on Dask and
+    writes one Cloud-Optimized GeoTIFF per layer to `out_dir`, with manifest.json (finished
+    tiles: a rerun skips them) and summary.json. `client`: a distributed.Client to run on;
+    else one connected to `scheduler`, else a LocalCluster of `workers` processes. Returns
+    the summary (dict)."""
+    stream = stream or sys.stderr
+    t_start = time.monotonic()
+    paths = expand_inputs([inputs] if isinstance(inputs, str) else list(inputs))
+    index = index_region(paths)
+    cfg = load_map_config(config, config_path, resolution_m)
+    if cfg.elevation.bounds_m:
+        raise ValueError("elevation.bounds_m is set by the tiling; remove it from the configuration")
+    grid = RegionGrid(index.min, index.max, cfg.elevation.resolution_m, tile_size_m, halo_m)
+    layers = list(layers)
+    for layer in layers:
+        if layer not in MAP_LAYERS:
+            raise ValueError("layer '{}' is not one of {}".format(layer, ", ".join(MAP_LAYERS)))
+    os.makedirs(os.path.join(out_dir, TILE_DIR), exist_ok=True)
+    corrections = os.path.abspath(corrections) if corrections else None
+    if corrections and not os.path.isfile(corrections):
+        raise OSError("{}: no such file".format(corrections))
+    job = {"kind": "map", "files": [f.to_dict() for f in index.files], "grid": grid.to_dict(),
+           "origin": index.origin.tolist(), "config": cfg.to_yaml(), "layers": layers, "corrections": corrections}
+    manifest = Manifest(out_dir, job)
+    tiles = grid.tiles()
+    todo = [t for t in tiles if not manifest.done(t.key, out_dir)]
+    print("sylva map: {} file(s), {:,} points, {:.0f} x {:.0f} m; {} tiles of {:g} m with a {:g} m halo at {:g} m "
+          "cells; {} to do".format(len(index.files), index.points, grid.cells_x * grid.resolution_m,
+                                   grid.cells_y * grid.resolution_m, len(tiles), grid.tile_size_m, grid.halo_m,
+                                   grid.resolution_m, len(todo)), file=stream)
+    if index.empty_files:
+        print("sylva map: skipped files without points: {}".format(", ".join(index.empty_files)), file=stream)
+
+    origin = index.origin
+    tasks = []
+    for t in todo:
+        lo, hi = grid.read_box(t.halo)
+        hx0, hy0, hx1, hy1 = t.halo
+        cx0, cy0, cx1, cy1 = t.core
+        tasks.append((t.key, {
+            "key": t.key, "tx": t.tx, "ty": t.ty, "job_key": manifest.key, "out_dir": os.path.abspath(out_dir),
+            "files": [f.path for f in index.overlapping(lo, hi)],
+            "origin": origin.tolist(), "read_min": lo.tolist(), "read_max": hi.tolist(),
+            "bounds_m": grid.map_bounds(t.halo), "resolution_m": grid.resolution_m,
+            "halo_shape": (hy1 - hy0, hx1 - hx0), "core_shape": (cy1 - cy0, cx1 - cx0),
+            "core_offset": (cy0 - hy0, cx0 - hx0),
+            "halo_min_local": (np.asarray(grid.cell_corner(hx0, hy0)) - origin[:2]).tolist(),
+            "core_min_local": (np.asarray(grid.cell_corner(cx0, cy0)) - origin[:2]).tolist(),
+            "crs_wkt": index.crs_wkt, "config_yaml": cfg.to_yaml(), "corrections": corrections,
+            "layers": layers, "threads": 1}))
+
+    def on_result(key, entry):
+        manifest.record(key, entry)
+
+    if tasks:
+        with region_cluster.open_client(client, scheduler, workers, stream) as c:
+            progress = region_cluster.ProgressBar(len(tiles), skipped=len(tiles) - len(todo), stream=stream,
+                                                  quiet=quiet)
+            try:
+                region_cluster.run_tasks(c, map_tile, tasks, on_result, progress)
+            except region_cluster.JobInterrupted:
+                done = sum(1 for t in tiles if manifest.done(t.key, out_dir))
+                raise region_cluster.JobInterrupted(
+                    "interrupted: {} of {} tiles are done and recorded in {}; run the same command again to "
+                    "map the rest".format(done, len(tiles), manifest.path))
+    t_mosaic = time.monotonic()
+    tile_files = [os.path.join(out_dir, manifest.tiles[t.key]["files"][0]) for t in tiles]
+    outputs = mosaic_layers(tile_files, out_dir, layers, grid, origin, index.crs_wkt)
+    mosaic_s = time.monotonic() - t_mosaic
+    summary = _summary(index, grid, cfg, manifest, tiles, outputs, len(todo), mosaic_s, time.monotonic() - t_start)
+    with open(os.path.join(out_dir, "summary.json"), "w") as f:
+        json.dump(summary, f, indent=2)
+        f.write("\n")
+    print("sylva map: {} x {} cells; wrote {} in {:.1f} s".format(grid.cells_x, grid.cells_y,
+                                                                 ", ".join(sorted(outputs.values())),
+                                                                 summary["timings_s"]["total"]), file=stream)
+    return summary
+
+
+def _summary(index, grid, cfg, manifest, tiles, outputs, processed, mosaic_s, total_s):
+    entries = [manifest.tiles[t.key] for t in tiles]
+    workers = {}
+    for e in entries:
+        w = workers.setdefault(str(e.get("worker_pid")), {"tiles": 0, "peak_rss_bytes": 0})
+        w["tiles"] += 1
+        w["peak_rss_bytes"] = max(w["peak_rss_bytes"], e["peak_rss_bytes"])
+    cpu = [e["time_s"] for e in entries]
+    return {
+        "files": len(index.files), "points": index.points, "crs_wkt": index.crs_wkt,
+        "origin": index.origin.tolist(), "grid": grid.to_dict(),
+        "tiles": {"total": len(tiles), "processed_this_run": processed, "from_manifest": len(tiles) - processed,
+                  "points_in_halo_total": sum(e["points"] for e in entries),
+                  "points_read_total": sum(e["points_read"] for e in entries),
+                  "time_s_mean": float(np.mean(cpu)) if cpu else 0.0, "time_s_max": float(np.max(cpu)) if cpu else 0.0},
+        "workers": workers, "outputs": outputs, "parameters": cfg.to_yaml(),
+        "timings_s": {"mosaic": mosaic_s, "total": total_s},
+    }

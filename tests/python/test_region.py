@@ -1,0 +1,111 @@
+"""sylva.region without a cluster: inputs, the tile grid, the manifest, bad input."""
+import json
+import os
+
+import numpy as np
+import pytest
+
+import sylva
+from sylva import io as sio
+from sylva import mapping, region
+from sylva.region.manifest import Manifest
+
+
+def write_las(path, points, crs_wkt=None):
+    cloud = sylva.core.PointCloud(np.ascontiguousarray(points, dtype=float))
+    sio.write_point_cloud(str(path), cloud, crs_wkt=crs_wkt)
+    return str(path)
+
+
+def plane(x0, y0, size, n=2000, seed=0):
+    rng = np.random.default_rng(seed)
+    xy = rng.uniform(0.0, size, (n, 2)) + [x0, y0]
+    return np.column_stack([xy, 0.05 * xy[:, 0]])
+
+
+def test_inputs_expand_files_folders_and_globs(tmp_path):
+    a = write_las(tmp_path / "a.las", plane(0, 0, 5))
+    b = write_las(tmp_path / "b.las", plane(5, 0, 5))
+    (tmp_path / "notes.txt.bak").write_text("not a cloud")
+    assert region.expand_inputs([str(tmp_path)]) == [a, b]
+    assert region.expand_inputs([str(tmp_path / "*.las"), a]) == [a, b]  # each file once
+    with pytest.raises(OSError, match="no such file"):
+        region.expand_inputs([str(tmp_path / "missing.las")])
+    with pytest.raises(OSError, match="matches no file"):
+        region.expand_inputs([str(tmp_path / "*.laz")])
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    with pytest.raises(OSError, match="holds no point cloud file"):
+        region.expand_inputs([str(empty)])
+
+
+def test_index_reads_headers_and_rejects_mixed_coordinate_systems(tmp_path):
+    a = write_las(tmp_path / "a.las", plane(100, 200, 5))
+    b = write_las(tmp_path / "b.las", plane(105, 200, 5))
+    idx = region.index_region([a, b])
+    assert idx.points == 4000
+    assert idx.min[0] >= 100 and idx.max[0] <= 110
+    assert np.all(idx.origin == np.floor(idx.min))
+    wkt = 'LOCAL_CS["a local frame"]'
+    c = write_las(tmp_path / "c.las", plane(110, 200, 5), crs_wkt=wkt)
+    d = write_las(tmp_path / "d.las", plane(115, 200, 5), crs_wkt='LOCAL_CS["another frame"]')
+    with pytest.raises(ValueError, match="different coordinate systems"):
+        region.index_region([c, d])
+    assert region.index_region([a, c]).crs_wkt == wkt
+
+
+def test_grid_cores_partition_the_region_and_bounds_give_exact_cells():
+    grid = region.RegionGrid([10.0, 20.0], [53.27, 41.0], 0.1, 12.0, 1.5)
+    assert (grid.cells_x, grid.cells_y) == (433, 211)
+    ref = mapping.GridMap.from_bounds(np.array([10.0, 20.0]), np.array([53.27, 41.0]), 0.1)
+    assert (ref.cells_x, ref.cells_y) == (grid.cells_x, grid.cells_y)
+    cover = np.zeros((grid.cells_y, grid.cells_x), int)
+    for t in grid.tiles():
+        cx0, cy0, cx1, cy1 = t.core
+        cover[cy0:cy1, cx0:cx1] += 1
+        hx0, hy0, hx1, hy1 = t.halo
+        assert hx0 == max(0, cx0 - 15) and hx1 == min(grid.cells_x, cx1 + 15)
+        b = grid.map_bounds(t.halo)
+        g = mapping.GridMap.from_bounds(np.array(b[:2]), np.array(b[2:]), 0.1)
+        assert (g.cells_x, g.cells_y) == (hx1 - hx0, hy1 - hy0)
+    assert np.all(cover == 1)
+
+
+def test_grid_rejects_bad_sizes():
+    with pytest.raises(ValueError, match="whole number"):
+        region.RegionGrid([0, 0], [10, 10], 0.1, 12.05, 1.0)
+    with pytest.raises(ValueError, match="--halo"):
+        region.RegionGrid([0, 0], [10, 10], 0.1, 5.0, -1.0)
+    with pytest.raises(ValueError, match="--tile-size"):
+        region.RegionGrid([0, 0], [10, 10], 0.1, 0.0, 1.0)
+
+
+def test_manifest_refuses_another_job_and_forgets_lost_tiles(tmp_path):
+    job = {"kind": "map", "grid": {"resolution_m": 0.1}, "config": "a"}
+    m = Manifest(str(tmp_path), job)
+    (tmp_path / "t.tif").write_bytes(b"x")
+    m.record("0_0", {"files": ["t.tif"]})
+    m.record("1_0", {"files": ["gone.tif"]})
+    again = Manifest(str(tmp_path), job)
+    assert again.done("0_0", str(tmp_path))
+    assert not again.done("1_0", str(tmp_path))  # its file is missing: redo it
+    with pytest.raises(ValueError, match="grid.resolution_m"):
+        Manifest(str(tmp_path), {"kind": "map", "grid": {"resolution_m": 0.2}, "config": "a"})
+    (tmp_path / "manifest.json").write_text("{broken")
+    with pytest.raises(OSError, match="unreadable manifest"):
+        Manifest(str(tmp_path), job)
+
+
+def test_map_tiles_rejects_bad_options_before_starting_a_cluster(tmp_path):
+    a = write_las(tmp_path / "a.las", plane(0, 0, 5))
+    cfg = mapping.MapPipelineConfig()
+    cfg.elevation.bounds_m = [0.0, 0.0, 1.0, 1.0]
+    with pytest.raises(ValueError, match="bounds_m"):
+        region.map_tiles([a], str(tmp_path / "out"), config=cfg, tile_size_m=5)
+    with pytest.raises(ValueError, match="layer 'nope'"):
+        region.map_tiles([a], str(tmp_path / "out"), tile_size_m=5, layers=["nope"])
+    with pytest.raises(OSError, match="no such file"):
+        region.map_tiles([a], str(tmp_path / "out"), tile_size_m=5, corrections=str(tmp_path / "c.geojson"))
+    with pytest.raises(ValueError, match="--scheduler or --workers"):
+        with region.open_client(scheduler="tcp://127.0.0.1:1", workers=2):
+            pass

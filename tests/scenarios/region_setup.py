@@ -1,0 +1,97 @@
+"""Simulated survey regions for the regional-job tests and benchmark: a forest world of the
+sylva simulator scanned by ray casting (terrestrial stations on a grid, optionally an
+airborne pass) and written as adjacent LAS tiles, like a delivered survey."""
+import os
+
+import numpy as np
+
+import sylva
+from sylva import io as sio
+from sylva import sim
+
+
+def forest_world(size_m, seed, density=0.05):
+    cfg = sim.ForestConfig()
+    cfg.size_x_m = float(size_m)
+    cfg.size_y_m = float(size_m)
+    cfg.seed = int(seed)
+    cfg.density_trees_per_m2 = float(density)
+    return sim.ForestWorld.generate(cfg)
+
+
+def _keep_hits(world, origins, directions, seed):
+    """Hit points of the rays inside the world's area (the terrain extends beyond it)."""
+    ranges, _ = world.raycast_many(origins, directions, 120.0, seed)
+    hit = np.isfinite(ranges)
+    p = origins[hit] + directions[hit] * ranges[hit][:, None]
+    c = world.config
+    inside = (p[:, 0] >= 0) & (p[:, 0] < c.size_x_m) & (p[:, 1] >= 0) & (p[:, 1] < c.size_y_m)
+    return p[inside]
+
+
+def station_scan(world, size_m, spacing_m, rays_per_station, seed):
+    """Terrestrial stations every spacing_m at 1.6 m above the terrain, rays uniform over the
+    lower hemisphere and up to 30 deg above the horizon (stems seen from all sides)."""
+    rng = np.random.default_rng(seed)
+    xs = np.arange(spacing_m / 2, size_m, spacing_m)
+    parts = []
+    for i, (sx, sy) in enumerate((x, y) for x in xs for y in xs):
+        z = float(world.terrain_height(sx, sy)) + 1.6
+        u = rng.uniform(-1.0, 0.5, rays_per_station)  # cos of the zenith distance from below
+        az = rng.uniform(0.0, 2 * np.pi, rays_per_station)
+        s = np.sqrt(1.0 - u * u)
+        d = np.column_stack([s * np.cos(az), s * np.sin(az), u])
+        o = np.tile([sx, sy, z], (rays_per_station, 1))
+        parts.append(_keep_hits(world, o, d, seed * 1000 + i))
+    return np.vstack(parts)
+
+
+def airborne_scan(world, size_m, points_per_m2, seed, chunk=2_000_000):
+    """Vertical-ish rays (scan angle up to 20 deg) from 60 m above ground, uniform over the area."""
+    rng = np.random.default_rng(seed)
+    n = int(points_per_m2 * size_m * size_m)
+    parts = []
+    for k in range(0, n, chunk):
+        m = min(chunk, n - k)
+        target = rng.uniform(0.0, size_m, (m, 2))
+        ang = rng.uniform(-0.35, 0.35, m)
+        az = rng.uniform(0.0, 2 * np.pi, m)
+        d = np.column_stack([np.sin(ang) * np.cos(az), np.sin(ang) * np.sin(az), -np.cos(ang)])
+        o = np.column_stack([target, np.full(m, 0.0)]) - d * (60.0 / np.cos(ang))[:, None]
+        parts.append(_keep_hits(world, o, d, seed * 7919 + k))
+    return np.vstack(parts)
+
+
+def write_tiles(points_abs, out_dir, file_size_m, offset, las_scale):
+    """Adjacent LAS files of file_size_m x file_size_m, each with its own re-centring origin
+    (its own header offset), coordinates quantized to las_scale. Returns the paths."""
+    os.makedirs(out_dir, exist_ok=True)
+    p = points_abs + np.asarray(offset, dtype=float)
+    rel = points_abs[:, :2]
+    if las_scale:
+        p = np.round(p / las_scale) * las_scale
+    ix = np.floor(rel[:, 0] / file_size_m).astype(int)
+    iy = np.floor(rel[:, 1] / file_size_m).astype(int)
+    paths = []
+    for a in np.unique(ix):
+        for b in np.unique(iy):
+            m = (ix == a) & (iy == b)
+            if not m.any():
+                continue
+            path = os.path.join(out_dir, "tile_{}_{}.las".format(a, b))
+            cloud = sylva.core.PointCloud(np.ascontiguousarray(p[m]))
+            sio.write_point_cloud(path, cloud, las_scale=np.array([las_scale] * 3))
+            paths.append(path)
+    return paths
+
+
+def merged_cloud(paths, origin):
+    """Every point of the files in one cloud re-centred on `origin`, computed as the regional
+    job computes a tile's points (stored + file origin - origin, in double)."""
+    parts = []
+    for path in paths:
+        c = sio.read_point_cloud(path, read_attributes=False)
+        parts.append(np.asarray(c.xyz) + (np.asarray(c.origin) - origin))
+    cloud = sylva.core.PointCloud(np.ascontiguousarray(np.vstack(parts)))
+    cloud.origin = np.asarray(origin, dtype=float)
+    return cloud
