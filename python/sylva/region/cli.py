@@ -37,9 +37,13 @@ def run_map(args, inputs):
     from .map_job import map_tiles
 
     try:
-        map_tiles(inputs, args.output, resolution_m=args.resolution, config_path=args.config,
+        map_tiles(inputs, args.output, resolution_m=args.resolution, config_path=args.config, sensor=args.sensor,
                   corrections=args.corrections, quiet=args.quiet, **_options(args))
     except JobInterrupted as exc:
         print("sylva map: {}".format(exc), file=sys.stderr)
+        return 130
+    except KeyboardInterrupt:  # before the tiles were submitted, or while the cluster stopped
+        print("sylva map: interrupted; the tiles finished so far are in {}; run the same command again to "
+              "map the rest".format(os.path.join(args.output, "manifest.json")), file=sys.stderr)
         return 130
     return 0

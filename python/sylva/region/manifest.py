@@ -34,6 +34,7 @@ class Manifest:
         self.job = job
         self.key = job_key(job)
         self.tiles = {}
+        self.extra = {}
         if os.path.exists(self.path):
             try:
                 with open(self.path) as f:
@@ -61,9 +62,10 @@ class Manifest:
         self.save()
 
     def save(self, extra=None):
-        data = {"format": FORMAT, "version": VERSION, "key": self.key, "job": self.job, "tiles": self.tiles}
-        if extra:
-            data.update(extra)
+        """Writes the manifest; `extra` entries (how the parameters were chosen) are kept."""
+        self.extra.update(extra or {})
+        data = dict(self.extra)
+        data.update({"format": FORMAT, "version": VERSION, "key": self.key, "job": self.job, "tiles": self.tiles})
         tmp = self.path + ".tmp"
         with open(tmp, "w") as f:
             json.dump(data, f, indent=1, sort_keys=True)

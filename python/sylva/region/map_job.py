@@ -104,35 +104,58 @@ def map_tile(task):
             "peak_rss_bytes": _peak_rss_bytes(), "worker_pid": os.getpid()}
 
 
-def load_map_config(config=None, config_path=None, resolution_m=None):
-    """The MapPipelineConfig of the job: `config`, or loaded from `config_path`, or the
-    defaults; `resolution_m` overrides the cell size."""
-    from ..mapping_job import load_pipeline_config
+def sample_file(index):
+    """The file the region's parameters are chosen from: the one whose centre is nearest the
+    region's centre (a survey's tiles share sensor, density and flight pattern; the centre
+    avoids a half-empty border tile). Independent of the tile size."""
+    centre = 0.5 * (index.min[:2] + index.max[:2])
+    return min(index.files, key=lambda f: (float(np.sum((0.5 * (f.min[:2] + f.max[:2]) - centre) ** 2)), f.path))
 
+
+def choose_config(index, config=None, config_path=None, resolution_m=None, sensor="auto"):
+    """The one MapPipelineConfig every tile is mapped with, and how it was chosen.
+
+    `config` given: used as it is (`resolution_m` still overrides the cell size). Otherwise
+    the library chooses the parameters from the data, once for the whole region: the cloud
+    profile of sample_file(), mapping.map_config_for() with the sensor and resolution asked
+    for, and the YAML of `config_path` over it (the keys it names win), as ``sylva map``
+    does for one file. Tiles never choose their own: they would differ at their borders."""
+    if resolution_m is not None and not resolution_m > 0:
+        raise ValueError("--resolution must be > 0, got {}".format(resolution_m))
     if config is not None:
         cfg = mapping.MapPipelineConfig.from_yaml(config.to_yaml())
         if resolution_m is not None:
-            if not resolution_m > 0:
-                raise ValueError("--resolution must be > 0, got {}".format(resolution_m))
             cfg.elevation.resolution_m = float(resolution_m)
         cfg.validate()
-        return cfg
-    return load_pipeline_config(config_path, resolution_m)
+        return cfg, {"source": "given"}
+    sample = sample_file(index)
+    profile = mapping.profile_cloud_file(sample.path)
+    setup = mapping.map_config_for(profile, mapping.MapSetupRequest(sensor, float(resolution_m or 0.0)))
+    cfg = setup.config
+    if config_path:
+        if not os.path.isfile(config_path):
+            raise OSError("{}: no such file".format(config_path))
+        with open(config_path) as f:
+            mapping.apply_config_yaml(cfg, f.read(), config_path)
+    return cfg, {"source": "profile", "sample_file": sample.path, "profile": profile.to_dict(),
+                 "sensor": setup.sensor, "sensor_from_profile": setup.sensor_from_profile,
+                 "choices": list(setup.choices), "evidence": list(profile.evidence), "config_file": config_path}
 
 
 def map_tiles(inputs, out_dir, client=None, resolution_m=None, tile_size_m=DEFAULT_TILE_SIZE_M,
-              halo_m=DEFAULT_HALO_M, config=None, config_path=None, corrections=None, scheduler=None,
-              workers=None, layers=MAP_LAYERS, quiet=False, stream=None):
+              halo_m=DEFAULT_HALO_M, config=None, config_path=None, sensor="auto", corrections=None,
+              scheduler=None, workers=None, layers=MAP_LAYERS, quiet=False, stream=None):
     """Maps the point cloud files `inputs` (paths, folders or globs) tile by tile on Dask and
     writes one Cloud-Optimized GeoTIFF per layer to `out_dir`, with manifest.json (finished
     tiles: a rerun skips them) and summary.json. `client`: a distributed.Client to run on;
-    else one connected to `scheduler`, else a LocalCluster of `workers` processes. Returns
-    the summary (dict)."""
+    else one connected to `scheduler`, else a LocalCluster of `workers` processes. The
+    parameters: choose_config() (`config` as given, else chosen once from the data).
+    Returns the summary (dict)."""
     stream = stream or sys.stderr
     t_start = time.monotonic()
     paths = expand_inputs([inputs] if isinstance(inputs, str) else list(inputs))
     index = index_region(paths)
-    cfg = load_map_config(config, config_path, resolution_m)
+    cfg, setup = choose_config(index, config, config_path, resolution_m, sensor)
     if cfg.elevation.bounds_m:
         raise ValueError("elevation.bounds_m is set by the tiling; remove it from the configuration")
     grid = RegionGrid(index.min, index.max, cfg.elevation.resolution_m, tile_size_m, halo_m)
@@ -147,6 +170,12 @@ def map_tiles(inputs, out_dir, client=None, resolution_m=None, tile_size_m=DEFAU
     job = {"kind": "map", "files": [f.to_dict() for f in index.files], "grid": grid.to_dict(),
            "origin": index.origin.tolist(), "config": cfg.to_yaml(), "layers": layers, "corrections": corrections}
     manifest = Manifest(out_dir, job)
+    manifest.save({"setup": setup})
+    if not quiet:
+        for line in setup.get("evidence", []):
+            print("  profile: {}".format(line), file=stream)
+        for line in setup.get("choices", []):
+            print("  chosen:  {}".format(line), file=stream)
     tiles = grid.tiles()
     todo = [t for t in tiles if not manifest.done(t.key, out_dir)]
     print("sylva map: {} file(s), {:,} points, {:.0f} x {:.0f} m; {} tiles of {:g} m with a {:g} m halo at {:g} m "
@@ -193,6 +222,7 @@ def map_tiles(inputs, out_dir, client=None, resolution_m=None, tile_size_m=DEFAU
     outputs = mosaic_layers(tile_files, out_dir, layers, grid, origin, index.crs_wkt)
     mosaic_s = time.monotonic() - t_mosaic
     summary = _summary(index, grid, cfg, manifest, tiles, outputs, len(todo), mosaic_s, time.monotonic() - t_start)
+    summary["setup"] = setup
     with open(os.path.join(out_dir, "summary.json"), "w") as f:
         json.dump(summary, f, indent=2)
         f.write("\n")
