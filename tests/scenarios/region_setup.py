@@ -46,18 +46,21 @@ def station_scan(world, size_m, spacing_m, rays_per_station, seed):
     return np.vstack(parts)
 
 
-def airborne_scan(world, size_m, points_per_m2, seed, chunk=2_000_000):
-    """Vertical-ish rays (scan angle up to 20 deg) from 60 m above ground, uniform over the area."""
+def airborne_scan_box(world, box, points_per_m2, seed, chunk=2_000_000):
+    """Airborne-like returns over box (x0, y0, x1, y1): rays up to 20 deg off nadir from 60 m
+    above the ground, aimed uniformly over the box (one return per ray: the first surface)."""
     rng = np.random.default_rng(seed)
-    n = int(points_per_m2 * size_m * size_m)
+    x0, y0, x1, y1 = box
+    n = int(points_per_m2 * (x1 - x0) * (y1 - y0))
     parts = []
     for k in range(0, n, chunk):
         m = min(chunk, n - k)
-        target = rng.uniform(0.0, size_m, (m, 2))
+        target = rng.uniform((x0, y0), (x1, y1), (m, 2))
         ang = rng.uniform(-0.35, 0.35, m)
         az = rng.uniform(0.0, 2 * np.pi, m)
         d = np.column_stack([np.sin(ang) * np.cos(az), np.sin(ang) * np.sin(az), -np.cos(ang)])
-        o = np.column_stack([target, np.full(m, 0.0)]) - d * (60.0 / np.cos(ang))[:, None]
+        ground = np.asarray(world.terrain_height(target[:, 0], target[:, 1]))
+        o = np.column_stack([target, ground]) - d * (60.0 / np.cos(ang))[:, None]
         parts.append(_keep_hits(world, o, d, seed * 7919 + k))
     return np.vstack(parts)
 

@@ -25,6 +25,17 @@ def _import_distributed():
     return distributed
 
 
+def dashboard_address(client):
+    """The dashboard page that works here: Dask's plots need bokeh (not packaged in Debian
+    12); without it the scheduler still serves its worker and task pages under /info."""
+    link = client.dashboard_link
+    try:
+        import bokeh  # noqa: F401
+    except ImportError:
+        return link.replace("/status", "/info/main/workers.html")
+    return link
+
+
 @contextlib.contextmanager
 def open_client(client=None, scheduler=None, workers=None, stream=None):
     """Yields a distributed.Client: `client` as given, or connected to `scheduler`
@@ -44,7 +55,7 @@ def open_client(client=None, scheduler=None, workers=None, stream=None):
             raise OSError("cannot connect to the Dask scheduler {}: {}".format(scheduler, exc))
         try:
             print("sylva region: scheduler {}, {} workers; dashboard {}".format(
-                scheduler, len(c.scheduler_info().get("workers", {})), c.dashboard_link), file=stream)
+                scheduler, len(c.scheduler_info().get("workers", {})), dashboard_address(c)), file=stream)
             yield c
         finally:
             c.close()
@@ -53,10 +64,10 @@ def open_client(client=None, scheduler=None, workers=None, stream=None):
     if n < 1:
         raise ValueError("--workers must be >= 1, got {}".format(workers))
     cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                       dashboard_address=":0", silence_logs=logging.ERROR)
+                                       dashboard_address=":8787", silence_logs=logging.ERROR)
     c = distributed.Client(cluster)
     try:
-        print("sylva region: LocalCluster of {} worker process(es); dashboard {}".format(n, c.dashboard_link),
+        print("sylva region: LocalCluster of {} worker process(es); dashboard {}".format(n, dashboard_address(c)),
               file=stream)
         yield c
     finally:

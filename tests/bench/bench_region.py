@@ -1,0 +1,158 @@
+"""Regional mapping at scale: a simulated 400 x 400 m survey (about 80 M points in 16 LAS
+files of 100 x 100 m), mapped at 0.1 m by sylva.region on a LocalCluster of 1 and of 2
+workers, against the single-process throughput of the same pipeline on one 10 M-point file.
+Prints JSON: wall and CPU times, points per second, the speed-up from 1 to 2 workers, the
+time against the target 1.3 x (points / single-process throughput) / workers, peak memory
+per worker, per-tile cost. The survey is generated once into --data (default
+out/bench_region/data) and reused.
+
+Usage: bench_region.py [--size 400] [--density 500] [--tile-size 200] [--halo 5]
+                       [--workers 2] [--data DIR] [--out DIR]
+"""
+import argparse
+import json
+import os
+import resource
+import sys
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(HERE, "..", "scenarios"))
+
+import region_setup  # noqa: E402
+
+import sylva  # noqa: E402
+from sylva import io as sio  # noqa: E402
+from sylva import mapping, region  # noqa: E402
+from sylva.region.map_job import choose_config  # noqa: E402
+
+FILE_M = 100.0
+OFFSET = [620000.0, 5180000.0, 450.0]
+
+
+def make_survey(data, size_m, density):
+    """Writes the survey's LAS files (each with its own offset) and one 10 M-point file for
+    the single-process baseline; reuses them when present."""
+    done = os.path.join(data, "done.json")
+    if os.path.exists(done):
+        with open(done) as f:
+            return json.load(f)
+    os.makedirs(data, exist_ok=True)
+    t0 = time.monotonic()
+    world = region_setup.forest_world(size_m, seed=11, density=0.03)
+    files = []
+    # Strip by strip (one row of files), so the generator holds 1/4 of the points at most.
+    for row in range(int(size_m // FILE_M)):
+        pts = region_setup.airborne_scan_box(world, (0.0, row * FILE_M, size_m, (row + 1) * FILE_M), density,
+                                             seed=100 + row)
+        files += region_setup.write_tiles(pts, os.path.join(data, "survey"), FILE_M, OFFSET, 0.001)
+    # The baseline: about 10 M points of the same survey in one file (two files' area).
+    n_base = 0
+    parts = []
+    for name in ("tile_0_0.las", "tile_1_0.las"):
+        c = sio.read_point_cloud(os.path.join(data, "survey", name), read_attributes=False)
+        parts.append(np.asarray(c.xyz) + np.asarray(c.origin))
+        n_base += len(c)
+    base = os.path.join(data, "baseline_10M.las")
+    sio.write_point_cloud(base, sylva.core.PointCloud(np.ascontiguousarray(np.vstack(parts))),
+                          las_scale=np.array([0.001] * 3))
+    info = {"files": sorted(files), "baseline": base, "baseline_points": n_base, "generate_s": time.monotonic() - t0}
+    with open(done, "w") as f:
+        json.dump(info, f)
+    return info
+
+
+def cpu_s():
+    s = resource.getrusage(resource.RUSAGE_SELF)
+    c = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return s.ru_utime + s.ru_stime + c.ru_utime + c.ru_stime
+
+
+def baseline(path, cfg):
+    """Single-process, single-thread throughput of MapPipeline.run_from_file (the pipeline
+    of `sylva map`) with the job's parameters."""
+    one = mapping.MapPipelineConfig.from_yaml(cfg.to_yaml())
+    one.elevation.num_threads = 1
+    t0, c0 = time.monotonic(), cpu_s()
+    result = mapping.MapPipeline(one).run_from_file(path)
+    wall, cpu = time.monotonic() - t0, cpu_s() - c0
+    n = int(result.elevation.points_in)
+    return {"points": n, "wall_s": wall, "cpu_s": cpu, "points_per_s_wall": n / wall, "points_per_s_cpu": n / cpu,
+            "peak_memory_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}
+
+
+def regional(files, out, cfg, tile_m, halo_m, workers):
+    import distributed
+
+    cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0")
+    client = distributed.Client(cluster)
+    try:
+        t0 = time.monotonic()
+        summary = region.map_tiles(files, out, client=client, config=cfg, tile_size_m=tile_m, halo_m=halo_m,
+                                   quiet=True)
+        wall = time.monotonic() - t0
+    finally:
+        client.close()
+        cluster.close()
+    with open(os.path.join(out, "manifest.json")) as f:
+        tiles = json.load(f)["tiles"]
+    task = [t["time_s"] for t in tiles.values()]
+    return {"workers": workers, "wall_s": wall, "tiles": len(tiles), "task_s_sum": sum(task),
+            "task_s_mean": float(np.mean(task)), "task_s_max": float(np.max(task)),
+            "read_s_sum": sum(t["read_s"] for t in tiles.values()), "map_s_sum": sum(t["map_s"] for t in tiles.values()),
+            "write_s_sum": sum(t["write_s"] for t in tiles.values()),
+            "points_in_halos": sum(t["points"] for t in tiles.values()),
+            "points_read": sum(t["points_read"] for t in tiles.values()),
+            "peak_rss_bytes_per_worker": {k: v["peak_rss_bytes"] for k, v in summary["workers"].items()},
+            "peak_rss_bytes_max": max(v["peak_rss_bytes"] for v in summary["workers"].values()),
+            "points_in_halo_max": max(t["points"] for t in tiles.values()),
+            "mosaic_s": summary["timings_s"]["mosaic"]}
+
+
+def main():
+    p = argparse.ArgumentParser()
+    p.add_argument("--size", type=float, default=400.0)
+    p.add_argument("--density", type=float, default=500.0, help="returns per m^2")
+    p.add_argument("--tile-size", type=float, default=200.0)
+    p.add_argument("--halo", type=float, default=5.0)
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--data", default=os.path.join("out", "bench_region", "data"))
+    p.add_argument("--out", default=os.path.join("out", "bench_region", "runs"))
+    p.add_argument("--skip-one-worker", action="store_true")
+    a = p.parse_args()
+    survey = make_survey(a.data, a.size, a.density)
+    index = region.index_region(survey["files"])
+    cfg, setup = choose_config(index, resolution_m=0.1)
+    base = baseline(survey["baseline"], cfg)
+    runs = {}
+    counts = [a.workers] if a.skip_one_worker else [1, a.workers]
+    for w in counts:
+        out = os.path.join(a.out, "w{}".format(w))
+        if os.path.exists(out):
+            import shutil
+
+            shutil.rmtree(out)
+        runs[str(w)] = regional(survey["files"], out, cfg, a.tile_size, a.halo, w)
+    n = index.points
+    w = a.workers
+    target = 1.3 * (n / base["points_per_s_wall"]) / w
+    res = {
+        "machine": {"cores": os.cpu_count(), "loadavg_at_end": os.getloadavg()},
+        "survey": {"files": len(survey["files"]), "points": n, "size_m": a.size, "density_per_m2": a.density,
+                   "generate_s": survey["generate_s"]},
+        "parameters": {"resolution_m": 0.1, "tile_size_m": a.tile_size, "halo_m": a.halo, "sensor": setup.get("sensor")},
+        "baseline_single_process_1_thread": base,
+        "runs": runs,
+        "target_wall_s": target,
+        "wall_over_target": runs[str(w)]["wall_s"] / target * 1.3,
+        "within_target": runs[str(w)]["wall_s"] <= target,
+    }
+    if "1" in runs and w != 1:
+        res["speedup_1_to_{}".format(w)] = runs["1"]["wall_s"] / runs[str(w)]["wall_s"]
+    print(json.dumps(res, indent=2))
+
+
+if __name__ == "__main__":
+    main()
