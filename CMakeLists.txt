@@ -16,6 +16,21 @@ option(SYLVA_BUILD_TESTS "Build the C++ and Python test suites" ON)
 option(SYLVA_BUILD_PYTHON "Build the Python extension sylva._sylva" ON)
 option(SYLVA_BUILD_BENCH "Build the benchmarks (make bench)" ON)
 option(SYLVA_SANITIZE "Build with AddressSanitizer and UBSan (test builds)" OFF)
+option(SYLVA_CCACHE "Compile through ccache when it is installed and no compiler launcher is set" ON)
+
+# ccache makes the second full compile of the SDK (the static build of the Python wheel,
+# setup.py) mostly cache hits of the first (the main build): both compile every module with
+# the same flags, from trees at the same depth below the sources (cmake/SylvaModule.cmake).
+if(SYLVA_CCACHE AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
+  find_program(SYLVA_CCACHE_PROGRAM ccache)
+  if(SYLVA_CCACHE_PROGRAM)
+    # base_dir = the sources: ccache then hashes paths relative to each object's directory,
+    # the same in both trees, whatever the user's ccache configuration says.
+    set(sylva_launcher "${CMAKE_COMMAND}" -E env "CCACHE_BASEDIR=${PROJECT_SOURCE_DIR}" "${SYLVA_CCACHE_PROGRAM}")
+    set(CMAKE_C_COMPILER_LAUNCHER ${sylva_launcher})
+    set(CMAKE_CXX_COMPILER_LAUNCHER ${sylva_launcher})
+  endif()
+endif()
 
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
 include(GNUInstallDirs)

@@ -3,6 +3,14 @@
 Only Debian's setuptools 66 is reachable, so there is no scikit-build: this file runs
 CMake on the whole SDK (static module libraries, no tests) and copies the extension
 into the package being built.
+
+The CMake tree is ``build-wheel/`` beside ``build/`` (``SYLVA_WHEEL_BUILD_DIR`` overrides
+it): one directory below the sources like the main build, so that with ccache (which the
+top-level CMakeLists.txt uses when it is installed) and its ``base_dir`` the compiler
+command lines of both builds are the same and the wheel's objects are cache hits of the
+main build's; the module libraries compile with the same flags static and shared
+(cmake/SylvaModule.cmake). The tree is kept, so a second ``pip install`` only relinks.
+setuptools' own build files go inside it too, not into the CMake tree ``build/``.
 """
 import os
 import pathlib
@@ -13,6 +21,7 @@ from setuptools import Extension, setup
 from setuptools.command.build_ext import build_ext
 
 ROOT = pathlib.Path(__file__).resolve().parent
+WHEEL_BUILD_DIR = pathlib.Path(os.environ.get("SYLVA_WHEEL_BUILD_DIR") or ROOT / "build-wheel").resolve()
 
 
 class CMakeExtension(Extension):
@@ -23,7 +32,7 @@ class CMakeExtension(Extension):
 class CMakeBuild(build_ext):
     def build_extension(self, ext):
         out = pathlib.Path(self.get_ext_fullpath(ext.name)).resolve()
-        build_dir = pathlib.Path(self.build_temp).resolve() / "cmake"
+        build_dir = WHEEL_BUILD_DIR
         build_dir.mkdir(parents=True, exist_ok=True)
         jobs = os.environ.get("CMAKE_BUILD_PARALLEL_LEVEL", str(os.cpu_count() or 2))
         subprocess.check_call([
@@ -42,4 +51,5 @@ class CMakeBuild(build_ext):
         self.copy_file(str(built), str(out))
 
 
-setup(ext_modules=[CMakeExtension("sylva._sylva")], cmdclass={"build_ext": CMakeBuild})
+setup(ext_modules=[CMakeExtension("sylva._sylva")], cmdclass={"build_ext": CMakeBuild},
+      options={"build": {"build_base": str(WHEEL_BUILD_DIR / "setuptools")}})

@@ -310,6 +310,7 @@ void bind_hardware(py::module_& /*root*/, py::module_& m) {
     return f;
   }, py::arg("message"), py::arg("frame"), py::arg("counter"), "The frame with counter and checksum written.");
   m.def("check_heap_frame", &checkHeapFrame, py::arg("message"), py::arg("frame"));
+  m.def("heap_dbc_text", &heapDbcText, "The text of config/can/heap.dbc, compiled into the library.");
   m.def("default_heap_dbc_path", &defaultHeapDbcPath);
   m.def("load_heap_dbc", &loadHeapDbc);
 

@@ -9,7 +9,11 @@ function(sylva_add_module name)
     EXPORT_NAME ${name}
     OUTPUT_NAME sylva_${name}
     VERSION ${PROJECT_VERSION}
-    SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
+    SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR}
+    # No <target>_EXPORTS define (CMake adds one to shared libraries only; no header uses it):
+    # the static build of the Python wheel then compiles with the same flags as the shared
+    # build, and ccache serves the wheel's objects from the main build's.
+    DEFINE_SYMBOL "")
   target_include_directories(${target} PUBLIC
     $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/cpp/include>
     $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)

@@ -42,7 +42,17 @@ if(SYLVA_BUILD_PYTHON)
   endforeach()
 endif()
 
-# The C++ example is built against the *installed* SDK, as an outside project would.
+# The Python SDK installed with pip into a fresh venv, as the README says, and run from there
+# (tests/install/test_pip_install.py; it clears PYTHONPATH).
+if(SYLVA_BUILD_PYTHON)
+  add_test(NAME install.pip_venv
+           COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider
+                   "${CMAKE_CURRENT_SOURCE_DIR}/install/test_pip_install.py")
+  set_tests_properties(install.pip_venv PROPERTIES LABELS "install" TIMEOUT 3600 ENVIRONMENT
+                       "SYLVA_SOURCE_DIR=${PROJECT_SOURCE_DIR};SYLVA_REAL_DATA_DIR=${SYLVA_REAL_DATA_DIR}")
+endif()
+
+# The C++ examples are built against the *installed* SDK, as an outside project would.
 if(EXISTS "${PROJECT_SOURCE_DIR}/examples/cpp/CMakeLists.txt")
   add_test(NAME install.find_package_example
            COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DBUILD_DIR=${CMAKE_BINARY_DIR}

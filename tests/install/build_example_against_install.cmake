@@ -1,5 +1,6 @@
 # Installs the SDK from BUILD_DIR into a scratch prefix, then configures, builds and runs
-# examples/cpp as an outside project with find_package(sylva).
+# examples/cpp as an outside project with find_package(sylva): map_from_cloud (a grid map)
+# and harvest_mission (the mission embedded in a program, on the simulated machine).
 set(prefix "${BUILD_DIR}/install-test/prefix")
 set(example_build "${BUILD_DIR}/install-test/example")
 file(REMOVE_RECURSE "${BUILD_DIR}/install-test")
@@ -17,7 +18,9 @@ execute_process(COMMAND ${CMAKE_COMMAND} --build "${example_build}" -j 2 RESULT_
 if(NOT rc EQUAL 0)
   message(FATAL_ERROR "building examples/cpp against the installed SDK failed (${rc})")
 endif()
-execute_process(COMMAND "${example_build}/map_from_cloud" --self-test RESULT_VARIABLE rc)
-if(NOT rc EQUAL 0)
-  message(FATAL_ERROR "the installed example map_from_cloud --self-test failed (${rc})")
-endif()
+foreach(example map_from_cloud harvest_mission)
+  execute_process(COMMAND "${example_build}/${example}" --self-test RESULT_VARIABLE rc)
+  if(NOT rc EQUAL 0)
+    message(FATAL_ERROR "the installed example ${example} --self-test failed (${rc})")
+  endif()
+endforeach()

@@ -1,6 +1,5 @@
-"""The Python examples and the notebook run (the notebook's code cells in order in one
-namespace, as Jupyter would; Debian 12's python3 has no nbformat/nbclient installed)."""
-import json
+"""The Python examples run. The notebook runs in a Jupyter kernel against the installed
+package (tests/install/test_pip_install.py)."""
 import os
 import subprocess
 import sys
@@ -17,20 +16,6 @@ def test_state_estimation_example(tmp_path):
     assert p.returncode == 0, p.stdout + p.stderr
     assert "safe stop" in p.stdout
     assert png.stat().st_size > 5000
-
-
-def test_mission_notebook_runs(tmp_path, monkeypatch):
-    nb = json.load(open(os.path.join(ROOT, "examples", "notebooks", "mission.ipynb")))
-    assert nb["nbformat"] == 4
-    cells = [c for c in nb["cells"] if c["cell_type"] == "code"]
-    assert len(cells) >= 3
-    monkeypatch.setenv("SYLVA_NOTEBOOK_OUT", str(tmp_path))
-    namespace = {"__name__": "__notebook__"}
-    for i, cell in enumerate(cells):
-        exec(compile("".join(cell["source"]), "mission.ipynb cell {}".format(i), "exec"), namespace)
-    assert (tmp_path / "notebook_mission.png").stat().st_size > 10000
-    assert (tmp_path / "mission_log.jsonl").exists()
-    assert namespace["summary"]["trees_selected"] == 1
 
 
 @pytest.mark.parametrize("script", ["mission_demo.py"])

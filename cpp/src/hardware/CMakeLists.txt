@@ -12,6 +12,14 @@ sylva_add_module(hardware
   PRIVATE_DEPS Threads::Threads)
 target_compile_definitions(sylva_hardware PRIVATE
   SYLVA_HEAP_DBC_PATH="${PROJECT_SOURCE_DIR}/config/can/heap.dbc")
+# heap.dbc is compiled in (loadHeapDbc), so an installed SDK needs no source tree; the file
+# stays the one source of truth and the protocol's documentation.
+set(heap_dbc "${PROJECT_SOURCE_DIR}/config/can/heap.dbc")
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS "${heap_dbc}")
+file(READ "${heap_dbc}" heap_dbc_text)
+file(GENERATE OUTPUT "${CMAKE_CURRENT_BINARY_DIR}/heap_dbc_text.inc"
+     CONTENT "R\"sylva_dbc(${heap_dbc_text})sylva_dbc\"\n")
+target_include_directories(sylva_hardware PRIVATE "${CMAKE_CURRENT_BINARY_DIR}")
 
 # The SocketCAN tests need a kernel with AF_CAN; this machine's has none, so they run in a
 # Debian kernel booted under qemu with vcan0/vcan1 (tests/can/run_in_vcan_vm.sh). They are a

@@ -63,6 +63,16 @@ std::string defaultHeapDbcPath() {
   return SYLVA_HEAP_DBC_PATH;
 }
 
-DbcDatabase loadHeapDbc() { return DbcDatabase::load(defaultHeapDbcPath()); }
+const std::string& heapDbcText() {
+  static const std::string text =
+#include "heap_dbc_text.inc"
+      ;
+  return text;
+}
+
+DbcDatabase loadHeapDbc() {
+  if (const char* env = std::getenv("SYLVA_HEAP_DBC")) return DbcDatabase::load(env);
+  return DbcDatabase::parse(heapDbcText(), "heap.dbc (compiled in)");
+}
 
 }  // namespace sylva::hardware

@@ -1,7 +1,9 @@
 // The DBC reader and codec, checked against frames computed by hand, and heap.dbc.
 #include <gtest/gtest.h>
 
+#include <cstdlib>
 #include <fstream>
+#include <sstream>
 
 #include "sylva/core/error.hpp"
 #include "sylva/hardware/dbc.hpp"
@@ -234,6 +236,20 @@ TEST(HeapProtocol, HeapDbcDefinesTheProtocol) {
                            "ArmCommand", "GripperCommand", "SylvaHeartbeat"})
     EXPECT_NE(db.messageByName(name), nullptr) << name;
   EXPECT_EQ(db.messageByName("MachineStatus")->signal("Mode")->values.at(1), "Autonomous");
+}
+
+// The library carries heap.dbc itself (an installed SDK has no source tree): the text is
+// the file's, and loadHeapDbc reads $SYLVA_HEAP_DBC instead only when it is set.
+TEST(HeapProtocol, CompiledInDbcIsTheConfigFile) {
+  std::ifstream in(std::string(SYLVA_SOURCE_DIR) + "/config/can/heap.dbc");
+  std::stringstream file;
+  file << in.rdbuf();
+  EXPECT_EQ(file.str(), heapDbcText());
+  ASSERT_EQ(unsetenv("SYLVA_HEAP_DBC"), 0);
+  EXPECT_EQ(loadHeapDbc().messages().size(), DbcDatabase::parse(file.str()).messages().size());
+  ASSERT_EQ(setenv("SYLVA_HEAP_DBC", "/nonexistent/heap.dbc", 1), 0);
+  EXPECT_THROW(loadHeapDbc(), IoError);
+  ASSERT_EQ(unsetenv("SYLVA_HEAP_DBC"), 0);
 }
 
 TEST(HeapProtocol, DriveCommandMatchesHandComputedFrame) {

@@ -27,9 +27,14 @@ bool sealHeapFrame(const DbcMessage& message, CanFrame& frame, std::uint8_t coun
 /// Whether the frame's checksum matches.
 bool checkHeapFrame(const DbcMessage& message, const CanFrame& frame) noexcept;
 
-/// Path of the heap.dbc shipped with the source tree ($SYLVA_HEAP_DBC overrides it).
+/// The text of config/can/heap.dbc, compiled into the library.
+const std::string& heapDbcText();
+/// Path of config/can/heap.dbc in the source tree the library was built from, or
+/// $SYLVA_HEAP_DBC when set. An installed SDK need not have that file: loadHeapDbc() does
+/// not read it.
 std::string defaultHeapDbcPath();
-/// DbcDatabase::load(defaultHeapDbcPath()).
+/// The HEAP protocol database: the file $SYLVA_HEAP_DBC when set, else heapDbcText().
+/// IoError / InvalidArgument for a missing or malformed $SYLVA_HEAP_DBC file.
 DbcDatabase loadHeapDbc();
 
 }  // namespace sylva::hardware
