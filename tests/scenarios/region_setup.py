@@ -1,8 +1,10 @@
 """Simulated survey regions for the regional-job tests and benchmark: a forest world of the
 sylva simulator scanned by ray casting (terrestrial stations on a grid, optionally an
 airborne pass) and written as adjacent LAS tiles, like a delivered survey."""
+import contextlib
 import os
 
+import distributed
 import numpy as np
 
 import sylva
@@ -98,3 +100,15 @@ def merged_cloud(paths, origin):
     cloud = sylva.core.PointCloud(np.ascontiguousarray(np.vstack(parts)))
     cloud.origin = np.asarray(origin, dtype=float)
     return cloud
+
+
+@contextlib.contextmanager
+def local_client(workers=2):
+    """A distributed.Client of a LocalCluster of `workers` single-threaded processes."""
+    cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0")
+    client = distributed.Client(cluster)
+    try:
+        yield client
+    finally:
+        client.close()
+        cluster.close()

@@ -9,7 +9,6 @@ import sys
 import threading
 import time
 
-import distributed
 import numpy as np
 import pytest
 
@@ -34,11 +33,8 @@ def survey(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def client():
-    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0")
-    c = distributed.Client(cluster)
-    yield c
-    c.close()
-    cluster.close()
+    with region_setup.local_client(2) as c:
+        yield c
 
 
 def layers_of(out):
@@ -71,10 +67,7 @@ def clean(survey, client):
 
 
 def test_a_worker_killed_mid_run_has_its_tiles_retried(survey, clean):
-    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0")
-    c = distributed.Client(cluster)
     out = str(survey["dir"] / "killed")
-    pids = sorted(c.run(os.getpid).values())
     killed = {}
 
     def kill_when_started():
@@ -82,21 +75,21 @@ def test_a_worker_killed_mid_run_has_its_tiles_retried(survey, clean):
         while time.monotonic() < deadline:
             done = manifest_tiles(out)
             if len(done) >= 2:
-                # A worker busy with a tile: the one that has not reported the latest tile.
+                # Both workers are busy while tiles remain: either one dies mid-tile.
                 victim = pids[0]
                 killed.update(pid=victim, tiles_done=len(done))
                 os.kill(victim, signal.SIGKILL)
                 return
             time.sleep(0.05)
 
-    killer = threading.Thread(target=kill_when_started)
-    killer.start()
-    try:
-        summary = region.map_tiles(survey["paths"], out, client=c, tile_size_m=TILE_M, halo_m=HALO_M, quiet=True)
-    finally:
-        killer.join()
-        c.close()
-        cluster.close()
+    with region_setup.local_client(2) as c:
+        pids = sorted(c.run(os.getpid).values())
+        killer = threading.Thread(target=kill_when_started)
+        killer.start()
+        try:
+            summary = region.map_tiles(survey["paths"], out, client=c, tile_size_m=TILE_M, halo_m=HALO_M, quiet=True)
+        finally:
+            killer.join()
     assert killed, "the worker was not killed"
     assert killed["tiles_done"] < summary["tiles"]["total"], "the kill came after the job"
     worker_pids = {int(p) for p in summary["workers"]}

@@ -16,8 +16,8 @@ import os
 import sys
 
 import numpy as np
-import distributed
 import pytest
+from osgeo import gdal
 
 sys.path.insert(0, os.path.dirname(__file__))
 import region_setup  # noqa: E402
@@ -51,11 +51,8 @@ def survey(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def client():
-    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0")
-    c = distributed.Client(cluster)
-    yield c
-    c.close()
-    cluster.close()
+    with region_setup.local_client(2) as c:
+        yield c
 
 
 @pytest.fixture(scope="module")
@@ -74,7 +71,9 @@ def tiled(survey, client, tile_size_m, halo_m, name):
                                halo_m=halo_m, quiet=True)
     layers = {}
     for layer in LAYERS:
-        g = mapping.read_geotiff(os.path.join(out, layer + ".tif"))
+        path = os.path.join(out, layer + ".tif")
+        assert gdal.Open(path).GetMetadata("IMAGE_STRUCTURE").get("LAYOUT") == "COG", path
+        g = mapping.read_geotiff(path)
         layers[layer] = np.asarray(g[g.layers[0]])
     return summary, layers
 
