@@ -63,7 +63,9 @@ def airborne_scan_box(world, box, points_per_m2, seed, chunk=2_000_000):
         d = np.column_stack([np.sin(ang) * np.cos(az), np.sin(ang) * np.sin(az), -np.cos(ang)])
         ground = np.asarray(world.terrain_height(target[:, 0], target[:, 1]))
         o = np.column_stack([target, ground]) - d * (60.0 / np.cos(ang))[:, None]
-        parts.append(_keep_hits(world, o, d, seed * 7919 + k))
+        p = _keep_hits(world, o, d, seed * 7919 + k)
+        # Oblique rays reach crowns beyond the box: keep the box's returns only.
+        parts.append(p[(p[:, 0] >= x0) & (p[:, 0] < x1) & (p[:, 1] >= y0) & (p[:, 1] < y1)])
     return np.vstack(parts)
 
 
