@@ -58,7 +58,9 @@ void bind_planning(py::module_& /*root*/, py::module_& m) {
       .def_readonly("inscribed_radius_m", &FootprintShape::inscribed_radius_m)
       .def_readonly("circum_radius_m", &FootprintShape::circum_radius_m);
 
-  py::class_<FootprintChecker>(m, "FootprintChecker", "Exact footprint collision checks on an occupancy map.")
+  // Shared holder: an ApproachPoseGenerator keeps its reachability checker (set_reachability_checker).
+  py::class_<FootprintChecker, std::shared_ptr<FootprintChecker>>(m, "FootprintChecker",
+                                                                  "Exact footprint collision checks on an occupancy map.")
       .def(py::init<const mapping::GridMap&, const OccupancyConfig&>(), py::arg("map"),
            py::arg("config") = OccupancyConfig{})
       .def("is_free", py::overload_cast<const FootprintShape&, const Pose2&>(&FootprintChecker::isFree, py::const_),

@@ -33,6 +33,11 @@ if(SYLVA_BUILD_PYTHON)
   add_test(NAME python.unit
            COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider "${CMAKE_CURRENT_SOURCE_DIR}/python")
   set_tests_properties(python.unit PROPERTIES ENVIRONMENT "${pytest_env}" LABELS "python")
+  # The operator's console in headless Chromium driven by Selenium (its own test: it runs
+  # beside python.unit).
+  add_test(NAME console.browser
+           COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider "${CMAKE_CURRENT_SOURCE_DIR}/console_browser")
+  set_tests_properties(console.browser PROPERTIES ENVIRONMENT "${pytest_env}" LABELS "python;console" TIMEOUT 900)
   file(GLOB scenario_tests "${CMAKE_CURRENT_SOURCE_DIR}/scenarios/test_*.py")
   foreach(scenario IN LISTS scenario_tests)
     get_filename_component(scenario_name ${scenario} NAME_WE)

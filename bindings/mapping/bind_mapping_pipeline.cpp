@@ -42,5 +42,28 @@ void bind_mapping_pipeline(py::module_& m) {
            py::arg("progress") = ProgressCallback(), py::call_guard<py::gil_scoped_release>())
       .def("run_from_file", &MapPipeline::runFromFile, py::arg("path"), py::arg("corrections") = nullptr,
            py::arg("progress") = ProgressCallback(), py::call_guard<py::gil_scoped_release>())
-      .def("recompute", &MapPipeline::recompute, py::arg("result"), py::arg("corrections") = nullptr);
+      .def("recompute", &MapPipeline::recompute, py::arg("result"), py::arg("corrections") = nullptr)
+      .def(
+          "recompute_map",
+          [](const MapPipeline& p, GridMap& map, const MapCorrections* corrections) {
+            // MapPipeline::recompute on a map loaded from a file (no pipeline result): the
+            // map is changed only when the recomputation succeeded.
+            MapPipelineResult r;
+            r.map = map;
+            {
+              py::gil_scoped_release release;
+              p.recompute(r, corrections);
+            }
+            map = std::move(r.map);
+            py::dict d;
+            d["filled_cells"] = r.filled_cells;
+            d["corrected_cells"] = r.traversability.corrected_cells;
+            d["obstacle_cells"] = r.occupancy.obstacle_cells;
+            d["free_cells"] = r.occupancy.free_cells;
+            d["unknown_cells"] = r.occupancy.unknown_cells;
+            return d;
+          },
+          py::arg("map"), py::arg("corrections") = nullptr,
+          "Fills elevation holes, then recomputes traversability (with the corrections) and occupancy of "
+          "a map in place, as the pipeline does; returns the cell counts.");
 }

@@ -415,7 +415,7 @@ def localization_line(loc):
 
 def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_after_trees=None, seed=1,
                 config=None, sample_every=20, say_fn=None, max_machine_time_s=3600.0, can_log=None, settle_s=0.0,
-                prior_map=None):
+                prior_map=None, on_cycle=None):
     """Runs HarvestMission on the MuJoCo machine (through the state estimator) and returns a
     dict with the outcomes, events, trajectories, arm samples and timings. The mission log
     goes to out_dir/mission_log.jsonl; `resume` continues the mission of that log (finished
@@ -426,7 +426,10 @@ def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_aft
     sylva.localization.VoxelMap, e.g. localization_map(mapping cloud)) the machine localizes
     itself by ICP of its sensor module's scans in that map (paper Sec. 5) from its start pose;
     without it, or with a localization fault (the simulator fakes those on the pose it
-    reports), the simulator's own pose is the localization fix."""
+    reports), the simulator's own pose is the localization fix. `on_cycle(mission, simulated
+    machine, machine)` is called after every control cycle (the operator's console watches
+    and stops the mission there: an operator stop it engages and releases within the call
+    keeps the run going); a true return ends the run as interrupted."""
     from . import hardware, machine as machine_mod, mission, sim
 
     say_fn = say_fn or say
@@ -508,6 +511,9 @@ def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_aft
             traj.append([st["time_s"], p.translation[0], p.translation[1], e.x, e.y])
             arm.append([st["time_s"], a["boom_rad"], a["dipper_rad"], a["telescope_m"], st["cabin_yaw_rad"],
                         a["gripper_opening"]])
+        if on_cycle is not None and on_cycle(hm, simm, machine):
+            interrupted = True
+            break
         if stop_after_trees is not None and outcomes_seen[0] >= stop_after_trees:
             interrupted = True
             say_fn("  interrupted after {} tree(s) (restart with --resume)".format(outcomes_seen[0]))

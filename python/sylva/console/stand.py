@@ -1,0 +1,252 @@
+"""The stand the console works on: a map folder (what ``sylva map`` or ``sylva demo`` writes),
+its detected trees, the operator's map corrections saved next to the map, and, when the
+folder holds a simulated stand (``world.yaml``), the world the simulated machine drives in.
+
+Every computation goes through the library functions the CLI and the mission use: the map
+pipeline's traversability and occupancy with the corrections (sylva.mapping), the mission
+layers and the stand detection's stems (sylva.demo_mission), the stand detection
+(sylva.perception via demo_mission.detect_trees), the tree-list files (sylva.mission).
+"""
+import json
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+#: File names inside a stand folder.
+MAP_FILE = "map.sylvamap"
+CORRECTIONS_FILE = "corrections.geojson"  # read by `sylva map --corrections` too
+TREES_FILE = "console_trees.json"         # the stand detection's trees with their scores
+WORLD_FILE = "world.yaml"                 # a simulated stand (sylva demo / sim world)
+CLOUD_FILE = "mapping_cloud.las"          # the mapping cloud (sylva demo)
+SUMMARY_FILES = ("map_summary.json", "summary.json")  # sylva demo, sylva map
+
+
+def say(message):
+    sys.stderr.write("sylva console: " + message + "\n")
+    sys.stderr.flush()
+
+
+def default_demo_folder():
+    """Where ``sylva console`` without arguments keeps the default simulated stand of
+    ``sylva demo`` (built once, then reused)."""
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(base, "sylva", "console", "demo-alley-seed1")
+
+
+def build_demo_stand(folder, seed=1, trees_per_m2=0.14, layout="alley", size_m=40.0, clutter="medium",
+                     resolution_m=0.1, progress=True):
+    """Builds the simulated stand of ``sylva demo`` into `folder` (world.yaml, mapping cloud,
+    maps, detected trees), as ``sylva demo --map-only`` does, plus the stand detection."""
+    from .. import io
+    from .. import demo_mission as dm
+    from ..mapping_job import StageProgress, load_pipeline_config, write_map_outputs
+
+    os.makedirs(folder, exist_ok=True)
+    t0 = time.monotonic()
+    if progress:
+        say("building the simulated stand in {} ({} {:.0f} m, seed {}, {} m cells)".format(
+            folder, layout, size_m, seed, resolution_m))
+    world = dm.make_world(seed, trees_per_m2, layout, size_m, clutter)
+    world.config.save(os.path.join(folder, WORLD_FILE))
+    config = load_pipeline_config(None, resolution_m)
+    result, run = dm.map_world(world, seed=seed, config=config, progress=StageProgress(quiet=not progress))
+    io.write_point_cloud(os.path.join(folder, CLOUD_FILE), run.cloud)
+    write_map_outputs(result, folder, config, source=os.path.abspath(os.path.join(folder, CLOUD_FILE)),
+                      summary_name=SUMMARY_FILES[0])
+    trees = detections_to_trees(dm.detect_trees(run.cloud))
+    _write_json(os.path.join(folder, TREES_FILE), {"source": "stand detection of " + CLOUD_FILE, "trees": trees})
+    if progress:
+        say("stand ready in {:.0f} s: {} detected trees".format(time.monotonic() - t0, len(trees)))
+    return folder
+
+
+def detections_to_trees(detections):
+    """Stand detections (dicts x, y, dbh_m, score) as the console's tree records with ids."""
+    out = []
+    for i, d in enumerate(detections):
+        dbh = d.get("dbh_m", float("nan"))
+        out.append({"id": "d{}".format(i + 1), "x": float(d["x"]), "y": float(d["y"]),
+                    "dbh_m": float(dbh) if dbh is not None and math.isfinite(dbh) else None,
+                    "score": float(d["score"]) if d.get("score") is not None and math.isfinite(d["score"]) else None})
+    return out
+
+
+def _write_json(path, data):
+    tmp = path + ".tmp"
+    with open(tmp, "w") as f:
+        json.dump(data, f, indent=1)
+        f.write("\n")
+    os.replace(tmp, path)
+
+
+def copy_grid(grid):
+    """An independent copy of a GridMap (every layer copied), so a map being planned on is
+    never changed under the planner."""
+    from .. import mapping
+
+    out = mapping.GridMap(np.asarray(grid.min_corner, float), float(grid.resolution), grid.cells_x, grid.cells_y)
+    out.geo_origin = grid.geo_origin
+    out.crs_wkt = grid.crs_wkt
+    for name in grid.layers:
+        out.set(name, np.array(grid[name], np.float32, copy=True))
+    return out
+
+
+class Stand:
+    """A map folder opened for the console. `grid` is the map with the operator's
+    corrections applied and the mission layers built; `trees` the detected trees (map
+    coordinates); `world` the simulated stand or None."""
+
+    def __init__(self, folder, trees_csv=None, cloud=None, progress=True):
+        from .. import mapping
+        from ..mapping_job import load_pipeline_config
+
+        self.folder = os.path.realpath(folder)
+        path = os.path.join(self.folder, MAP_FILE)
+        if not os.path.isfile(path):
+            raise OSError("map folder {} has no {} (write one with 'sylva map CLOUD -o {}' or 'sylva demo')".format(
+                folder, MAP_FILE, folder))
+        self.base_grid = mapping.load_map(path)  # as the map pipeline wrote it, without corrections
+        self.summary = self._read_summary()
+        self.pipeline_config = self._pipeline_config(load_pipeline_config)
+        self.geo_origin = np.asarray(self.base_grid.geo_origin, float)
+        world_path = os.path.join(self.folder, WORLD_FILE)
+        self.world = None
+        if os.path.isfile(world_path):
+            from .. import sim
+            self.world = sim.ForestWorld.generate(sim.ForestConfig.load(world_path))
+        self.cloud_path = cloud or (os.path.join(self.folder, CLOUD_FILE)
+                                    if os.path.isfile(os.path.join(self.folder, CLOUD_FILE)) else None)
+        self.trees, self.trees_source = self._load_trees(trees_csv, progress)
+        self.corrections_path = os.path.join(self.folder, CORRECTIONS_FILE)
+        self.corrections = mapping.MapCorrections()
+        if os.path.isfile(self.corrections_path):
+            self.corrections = mapping.MapCorrections.load(self.corrections_path)
+        self.grid = self.corrected_grid(self.corrections)
+        self.start_pose = self._default_start()
+
+    # ---- loading ---------------------------------------------------------------------------
+
+    def _read_summary(self):
+        for name in SUMMARY_FILES:
+            p = os.path.join(self.folder, name)
+            if os.path.isfile(p):
+                with open(p) as f:
+                    s = json.load(f)
+                if "parameters" in s:
+                    return s
+        return {}
+
+    def _pipeline_config(self, load_pipeline_config):
+        from .. import mapping
+
+        text = self.summary.get("parameters")
+        if text:
+            return mapping.MapPipelineConfig.from_yaml(text)
+        return load_pipeline_config(None, float(self.base_grid.resolution))
+
+    def _load_trees(self, trees_csv, progress):
+        from .. import demo_mission as dm
+        from .. import io
+
+        if trees_csv:
+            return self.trees_from_file(trees_csv), os.path.abspath(trees_csv)
+        cached = os.path.join(self.folder, TREES_FILE)
+        if os.path.isfile(cached):
+            with open(cached) as f:
+                data = json.load(f)
+            return data["trees"], data.get("source", TREES_FILE)
+        if self.cloud_path:
+            if progress:
+                say("detecting trees in {}".format(self.cloud_path))
+            cloud = io.read_point_cloud(self.cloud_path)
+            trees = detections_to_trees(dm.detect_trees(cloud))
+            for t in trees:  # detections come in the cloud's (source) coordinates
+                t["x"] -= float(self.geo_origin[0])
+                t["y"] -= float(self.geo_origin[1])
+            source = "stand detection of " + os.path.abspath(self.cloud_path)
+            try:
+                _write_json(cached, {"source": source, "trees": trees})
+            except OSError:
+                pass  # a read-only folder: detect again next time
+            return trees, source
+        return [], None
+
+    def trees_from_file(self, path):
+        """A tree list (CSV / GeoJSON as sylva.mission.load_tree_list reads it, source
+        coordinates) as tree records in map coordinates."""
+        from .. import mission
+
+        out = []
+        for t in mission.load_tree_list(path):
+            dbh = float(t.dbh_m)
+            out.append({"id": t.id, "x": float(t.position_m[0]) - float(self.geo_origin[0]),
+                        "y": float(t.position_m[1]) - float(self.geo_origin[1]),
+                        "dbh_m": dbh if math.isfinite(dbh) else None, "score": None})
+        return out
+
+    def _default_start(self):
+        from .. import demo_mission as dm
+
+        if self.world is not None:
+            return list(dm.start_pose(self.world))
+        lo, hi = np.asarray(self.base_grid.min_corner, float), np.asarray(self.base_grid.max_corner, float)
+        c = 0.5 * (lo + hi)
+        return [float(c[0]), float(c[1]), 0.0]
+
+    # ---- the map with corrections ---------------------------------------------------------
+
+    def corrected_grid(self, corrections):
+        """A new map: the map pipeline's recomputation (hole filling, traversability with
+        `corrections`, occupancy; MapPipeline.recompute_map with the map's own pipeline
+        parameters), then the mission layers with the detected stems."""
+        from .. import mapping
+        from .. import demo_mission as dm
+
+        grid = copy_grid(self.base_grid)
+        mapping.MapPipeline(self.pipeline_config).recompute_map(grid, corrections if len(corrections) else None)
+        if grid.has("stem"):
+            stems = [{"x": t["x"], "y": t["y"], "dbh_m": t["dbh_m"]} for t in self.trees if t["dbh_m"]]
+            dm.add_detected_stems(grid, stems)
+        return grid
+
+    def to_source(self, xy):
+        return [float(xy[0]) + float(self.geo_origin[0]), float(xy[1]) + float(self.geo_origin[1])]
+
+    def to_map(self, xy):
+        return [float(xy[0]) - float(self.geo_origin[0]), float(xy[1]) - float(self.geo_origin[1])]
+
+    def corrections_list(self):
+        """The corrections as dicts index, mode, note, polygon (map coordinates)."""
+        out = []
+        for i, c in enumerate(self.corrections.corrections):
+            out.append({"index": i, "mode": c.mode_name, "note": c.note,
+                        "polygon": [self.to_map(v) for v in c.polygon.vertices]})
+        return out
+
+    def set_corrections(self, corrections):
+        """Recomputes the map with `corrections`, saves them as GeoJSON next to the map and
+        makes them current. The map in use changes only when all of that succeeded."""
+        grid = self.corrected_grid(corrections)
+        tmp = self.corrections_path + ".tmp"
+        corrections.save(tmp)
+        os.replace(tmp, self.corrections_path)
+        self.corrections, self.grid = corrections, grid
+        return grid
+
+    def info(self):
+        g = self.base_grid
+        return {
+            "folder": self.folder,
+            "cells_x": g.cells_x, "cells_y": g.cells_y, "resolution_m": g.resolution,
+            "min_corner": [float(v) for v in g.min_corner], "max_corner": [float(v) for v in g.max_corner],
+            "geo_origin": [float(v) for v in self.geo_origin],
+            "layers": list(self.grid.layers),
+            "simulated": self.world is not None,
+            "cloud": self.cloud_path,
+            "trees_source": self.trees_source,
+            "corrections_file": self.corrections_path,
+        }
