@@ -114,6 +114,25 @@ def mission_tree_phase(driver, tree_id):
                                  ".find(r => r.dataset.id === arguments[0]); return r ? r.dataset.phase : null", tree_id)
 
 
+def remove_listed(driver, tree_id):
+    """Clicks the remove button of a listed tree (again if the list was redrawn under the click)."""
+    for _ in range(3):
+        buttons = driver.find_elements(By.CSS_SELECTOR, "#harvest li[data-id='{}'] button[data-a='rm']".format(tree_id))
+        if not buttons:
+            break
+        try:
+            buttons[0].click()
+        except Exception:  # a stale button: the list was redrawn
+            pass
+        try:
+            wait_for(lambda: tree_id not in harvest_ids(driver), 10, "tree {} removed".format(tree_id))
+            return
+        except AssertionError:
+            continue
+    assert tree_id not in harvest_ids(driver), (tree_id, harvest_ids(driver),
+                                                driver.find_element(By.ID, "messages").text)
+
+
 def data_of(driver, element_id, key):
     return driver.execute_script("return document.getElementById(arguments[0]).dataset[arguments[1]]", element_id, key)
 
@@ -186,8 +205,7 @@ def test_one_tree_mission_to_grabbed_and_reconnect(browser, server):
     ids = harvest_ids(browser)
     first = ids[0]
     for tid in ids[1:]:  # a reduced mission: one tree
-        browser.find_element(By.CSS_SELECTOR, "#harvest li[data-id='{}'] button[data-a='rm']".format(tid)).click()
-        wait_for(lambda: tid not in harvest_ids(browser), 10, "tree {} removed".format(tid))
+        remove_listed(browser, tid)
     assert harvest_ids(browser) == [first]
     browser.find_element(By.ID, "mission-start").click()
     wait_for(lambda: mission_tree_phase(browser, first) in ("driving", "scanning", "grabbing", "grabbed", "skipped"),
@@ -202,6 +220,12 @@ def test_one_tree_mission_to_grabbed_and_reconnect(browser, server):
     browser.save_screenshot(os.path.join(screenshot_dir(), "console_mission.png"))
     assert mission_tree_phase(browser, first) == "grabbed", browser.find_element(By.ID, "mission-trees").text
     wait_for(lambda: browser.find_element(By.ID, "mission-phase").text.startswith("finished"), 60, "the mission's end")
+    # The reloaded page and a second client (the API) hold the same history of the run.
+    api = ConsoleClient(server).get("/api/mission")
+    expected = [api["run"], len(api["events"]), len(api["path"])]
+    assert expected[1] > 10 and expected[2] > 10
+    wait_for(lambda: browser.execute_script("const m = sylvaConsole.mission; return [m.run, m.events.length, "
+                                            "m.path.length]") == expected, 10, "the page to hold the run's history")
     assert browser.execute_script("return sylvaConsole.updates") > 10
     assert js_errors(browser) == []
 
@@ -209,7 +233,7 @@ def test_one_tree_mission_to_grabbed_and_reconnect(browser, server):
 def test_stop_during_a_second_run(browser, server, folder):
     first, second = console_setup.mission_tree_ids(folder, 2)
     assert harvest_ids(browser) == [first]
-    browser.find_element(By.CSS_SELECTOR, "#harvest li[data-id='{}'] button[data-a='rm']".format(first)).click()
+    remove_listed(browser, first)
     click_tree(browser, second)
     wait_for(lambda: harvest_ids(browser) == [second], 10, "the second tree listed")
     browser.find_element(By.ID, "mission-start").click()

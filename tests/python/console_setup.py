@@ -99,20 +99,7 @@ def square(centre, half):
 
 def mission_tree_ids(folder, count=3):
     """Ids (in the console's tree list) of the trees the demo would select on this stand:
-    detected trees at the alley edge that the machine reaches (demo_mission.select_targets)."""
-    import json
+    detected trees at the alley edge that the machine reaches."""
+    from sylva.console.stand import Stand
 
-    from sylva import demo_mission as dm
-    from sylva import sim
-
-    world = sim.ForestWorld.generate(sim.ForestConfig.load(os.path.join(folder, "world.yaml")))
-    with open(os.path.join(folder, "console_trees.json")) as f:
-        trees = json.load(f)["trees"]
-    dets = [{"x": t["x"], "y": t["y"], "dbh_m": t["dbh_m"] if t["dbh_m"] is not None else float("nan"),
-             "score": t["score"]} for t in trees]
-    picked = dm.select_targets(world, dets, count=count)
-    ids = []
-    for p in picked:
-        best = min(trees, key=lambda t: (t["x"] - p["x"]) ** 2 + (t["y"] - p["y"]) ** 2)
-        ids.append(best["id"])
-    return ids
+    return Stand(folder, progress=False).demo_selection(count)

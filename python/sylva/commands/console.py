@@ -25,10 +25,9 @@ def _cache_folder_for(cloud):
 
 def open_console(args):
     """The Console for the command's arguments (building the stand when needed)."""
-    from .. import mapping
+    from .. import cli
     from ..console.service import Console
     from ..console.stand import MAP_FILE, Stand, build_demo_stand, default_demo_folder, say
-    from ..mapping_job import StageProgress, load_pipeline_config, write_map_outputs
 
     folder = args.map
     if args.cloud:
@@ -36,10 +35,10 @@ def open_console(args):
             raise OSError("--cloud {}: no such file".format(args.cloud))
         folder = folder or _cache_folder_for(args.cloud)
         if not os.path.isfile(os.path.join(folder, MAP_FILE)):
-            say("mapping {} into {}".format(args.cloud, folder))
-            config = load_pipeline_config(None, args.resolution)
-            result = mapping.MapPipeline(config).run_from_file(args.cloud, None, StageProgress())
-            write_map_outputs(result, folder, config, source=os.path.abspath(args.cloud))
+            say("mapping {} into {} (sylva map)".format(args.cloud, folder))
+            argv = ["map", args.cloud, "-o", folder] + (["--resolution", str(args.resolution)] if args.resolution else [])
+            if cli.main(argv) != 0:  # the map verb itself: parameters chosen from the cloud
+                raise OSError("mapping {} failed (see the message above)".format(args.cloud))
     elif folder is None:
         folder = default_demo_folder()
         if not os.path.isfile(os.path.join(folder, MAP_FILE)):
@@ -89,7 +88,7 @@ def register(subparsers):
                                                        "the token)")
     p.add_argument("--port", type=int, default=8080, help="port (0: any free one)")
     p.add_argument("--token", help="the access token off loopback (default: a new random one, printed)")
-    p.add_argument("--resolution", type=float, default=0.1, help="cell size when mapping --cloud (m)")
+    p.add_argument("--resolution", type=float, help="cell size when mapping --cloud (m; default: as sylva map chooses)")
     p.add_argument("--planning-time", type=float, default=5.0, help="planning budget per tree (s, the paper's 5 s)")
     p.add_argument("--seed", type=int, default=1, help="seed of the planner and the simulated machine")
     p.set_defaults(func=_run)

@@ -204,7 +204,9 @@ class _Watcher:
 
 def mission_main(spec, commands, updates):
     """Entry point of the mission process. `spec`: world_yaml, map_path, targets, out_dir,
-    seed, planning_time_s, localization ("scans" or "machine"), cloud, machine ("sim" or "can")."""
+    seed, planning_time_s, localization ("scans" or "machine"), cloud, machine ("sim" or "can"),
+    watch (default true; false runs the same mission without the hook, the benchmark's
+    reference)."""
     try:
         from .. import demo_mission as dm
         from .. import io, mapping, sim
@@ -216,15 +218,16 @@ def mission_main(spec, commands, updates):
             prior = dm.localization_map(io.read_point_cloud(spec["cloud"]))
         targets = spec["targets"]
         cfg = dm.mission_config(planning_time_s=spec.get("planning_time_s", 5.0), seed=spec.get("seed", 1))
-        watcher = _Watcher(commands, updates, targets)
+        watcher = _Watcher(commands, updates, targets) if spec.get("watch", True) else None
         out = spec["out_dir"]
         updates.put(("started", {"targets": targets, "pid": os.getpid()}))
-        res = dm.run_mission(world, grid, targets, out, seed=spec.get("seed", 1), config=cfg, say_fn=watcher.say,
+        res = dm.run_mission(world, grid, targets, out, seed=spec.get("seed", 1), config=cfg,
+                             say_fn=watcher.say if watcher else lambda m: updates.put(("log", m)),
                              can_log=os.path.join(out, "can_bus.log") if spec.get("machine") == "can" else None,
                              prior_map=prior, on_cycle=watcher)
         summary = dm.summarize(res, targets)
         dm.write_json(os.path.join(out, "summary.json"), summary)
-        if watcher.hm is not None:  # the last state, with the last outcome
+        if watcher is not None and watcher.hm is not None:  # the last state, with the last outcome
             watcher.publish(watcher.hm, watcher.simm, watcher.machine, force=True)
         updates.put(("finished", {"status": res["status"], "trees_grabbed": summary["trees_grabbed"],
                                   "trees_selected": summary["trees_selected"], "times": summary["times"],

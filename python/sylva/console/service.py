@@ -417,8 +417,9 @@ class Console:
 
     # ---- the mission ----------------------------------------------------------------------
 
-    def start_mission(self, tree_ids=None, planning_time_s=None, localization=None):
-        """Starts the mission on the harvest list (or the listed ids of it) in its own process."""
+    def start_mission(self, tree_ids=None, planning_time_s=None, localization=None, watch=True):
+        """Starts the mission on the harvest list (or the listed ids of it) in its own process
+        (`watch` false: without the console's hook, the benchmark's reference run)."""
         from .. import mapping
         from .stand import WORLD_FILE
 
@@ -453,7 +454,7 @@ class Console:
                        for t in trees]
             spec = {"world_yaml": os.path.join(self.stand.folder, WORLD_FILE), "map_path": map_path,
                     "targets": targets, "out_dir": out, "seed": self.seed, "planning_time_s": budget,
-                    "localization": loc, "cloud": self.stand.cloud_path, "machine": self.machine}
+                    "localization": loc, "cloud": self.stand.cloud_path, "machine": self.machine, "watch": watch}
             run = self.mission.start(spec)
             self.version += 1
         return {"run": run, "trees": [t["id"] for t in targets], "out_dir": out}

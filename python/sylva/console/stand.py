@@ -188,6 +188,21 @@ class Stand:
                         "dbh_m": dbh if math.isfinite(dbh) else None, "score": None})
         return out
 
+    def demo_selection(self, count):
+        """Ids of the detected trees the demo would select on this simulated stand (trees at
+        the alley edge the machine reaches: demo_mission.select_targets), in driving order."""
+        from .. import demo_mission as dm
+
+        if self.world is None:
+            raise ValueError("the demo's selection needs a simulated stand (world.yaml)")
+        dets = [{"x": t["x"], "y": t["y"], "dbh_m": t["dbh_m"] if t["dbh_m"] is not None else float("nan"),
+                 "score": t["score"]} for t in self.trees]
+        ids = []
+        for p in dm.select_targets(self.world, dets, count=count):
+            best = min(self.trees, key=lambda t: (t["x"] - p["x"]) ** 2 + (t["y"] - p["y"]) ** 2)
+            ids.append(best["id"])
+        return ids
+
     def _default_start(self):
         from .. import demo_mission as dm
 
