@@ -193,6 +193,7 @@ BAD_REQUESTS = [
     ("POST", "/api/corrections", b'{"polygon": [', {"Content-Length": str(16 * 10 ** 9)}, 413),
     ("POST", "/api/corrections", b'{"polygon": [[1,', None, 422),
     ("POST", "/api/corrections", b'', None, 422),
+    ("POST", "/api/corrections", b'[' * 100000, None, 400),  # deeper than the JSON parser recurses
     ("POST", "/api/corrections", b'\xff\xfe\x00garbage', None, 422),
     ("PUT", "/api/harvest", b'{"trees": [{"id": "x", "x": 1e6, "y": 3}]}', None, 400),
     ("PUT", "/api/harvest", b'{"trees": [{"id": "x", "x": -3, "y": 3}]}', None, 400),
