@@ -26,6 +26,7 @@ import region_setup  # noqa: E402
 import sylva  # noqa: E402
 from sylva import io as sio  # noqa: E402
 from sylva import mapping, region  # noqa: E402
+from sylva.region.manifest import read_tiles  # noqa: E402
 from sylva.region.map_job import choose_config  # noqa: E402
 
 FILE_M = 100.0
@@ -96,8 +97,7 @@ def regional(files, out, cfg, tile_m, halo_m, workers):
     finally:
         client.close()
         cluster.close()
-    with open(os.path.join(out, "manifest.json")) as f:
-        tiles = json.load(f)["tiles"]
+    tiles = read_tiles(out)
     task = [t["time_s"] for t in tiles.values()]
     return {"workers": workers, "wall_s": wall, "tiles": len(tiles), "task_s_sum": sum(task),
             "task_s_mean": float(np.mean(task)), "task_s_max": float(np.max(task)),

@@ -83,12 +83,16 @@ def test_grid_rejects_bad_sizes():
 def test_manifest_refuses_another_job_and_forgets_lost_tiles(tmp_path):
     job = {"kind": "map", "grid": {"resolution_m": 0.1}, "config": "a"}
     m = Manifest(str(tmp_path), job)
+    m.save()
     (tmp_path / "t.tif").write_bytes(b"x")
     m.record("0_0", {"files": ["t.tif"]})
     m.record("1_0", {"files": ["gone.tif"]})
+    with open(tmp_path / "tiles.jsonl", "a") as f:
+        f.write('{"tile": "2_0", "fil')  # a line cut short by a kill
     again = Manifest(str(tmp_path), job)
-    assert again.done("0_0", str(tmp_path))
-    assert not again.done("1_0", str(tmp_path))  # its file is missing: redo it
+    assert again.done("0_0")
+    assert not again.done("1_0")  # its file is missing: redo it
+    assert not again.done("2_0")
     with pytest.raises(ValueError, match="grid.resolution_m"):
         Manifest(str(tmp_path), {"kind": "map", "grid": {"resolution_m": 0.2}, "config": "a"})
     (tmp_path / "manifest.json").write_text("{broken")

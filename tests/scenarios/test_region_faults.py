@@ -16,6 +16,7 @@ sys.path.insert(0, os.path.dirname(__file__))
 import region_setup  # noqa: E402
 
 from sylva import mapping, region  # noqa: E402
+from sylva.region.manifest import read_tiles  # noqa: E402
 
 TILE_M = 4.0
 HALO_M = 1.0
@@ -51,11 +52,7 @@ def assert_same(a, b):
 
 
 def manifest_tiles(out):
-    try:
-        with open(os.path.join(out, "manifest.json")) as f:
-            return json.load(f)["tiles"]
-    except (OSError, ValueError, KeyError):
-        return {}
+    return read_tiles(out)
 
 
 @pytest.fixture(scope="module")
@@ -70,30 +67,31 @@ def test_a_worker_killed_mid_run_has_its_tiles_retried(survey, clean):
     out = str(survey["dir"] / "killed")
     killed = {}
 
-    def kill_when_started():
+    def kill_a_busy_worker(c, pid_of):
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline:
-            done = manifest_tiles(out)
-            if len(done) >= 2:
-                # Both workers are busy while tiles remain: either one dies mid-tile.
-                victim = pids[0]
-                killed.update(pid=victim, tiles_done=len(done))
-                os.kill(victim, signal.SIGKILL)
-                return
-            time.sleep(0.05)
+            if len(manifest_tiles(out)) >= 2:
+                for addr, keys in c.processing().items():
+                    tiles = [k.rsplit("-", 1)[-1] for k in keys if k.startswith("sylva-region-")]
+                    if tiles and addr in pid_of:
+                        killed.update(pid=pid_of[addr], tiles=tiles, tiles_done=len(manifest_tiles(out)))
+                        os.kill(pid_of[addr], signal.SIGKILL)
+                        return
+            time.sleep(0.02)
 
     with region_setup.local_client(2) as c:
-        pids = sorted(c.run(os.getpid).values())
-        killer = threading.Thread(target=kill_when_started)
+        pid_of = c.run(os.getpid)
+        killer = threading.Thread(target=kill_a_busy_worker, args=(c, pid_of))
         killer.start()
         try:
             summary = region.map_tiles(survey["paths"], out, client=c, tile_size_m=TILE_M, halo_m=HALO_M, quiet=True)
         finally:
             killer.join()
-    assert killed, "the worker was not killed"
+    assert killed, "no worker was killed"
     assert killed["tiles_done"] < summary["tiles"]["total"], "the kill came after the job"
-    worker_pids = {int(p) for p in summary["workers"]}
-    assert len(worker_pids - set(pids)) >= 1, "no tile ran on the restarted worker: {}".format(summary["workers"])
+    done = manifest_tiles(out)
+    for tile in killed["tiles"]:  # the tiles the dead worker held were mapped by another process
+        assert done[tile]["worker_pid"] != killed["pid"], (tile, killed)
     assert_same(clean["layers"], layers_of(out))
 
 

@@ -44,6 +44,6 @@ def run_map(args, inputs):
         return 130
     except KeyboardInterrupt:  # before the tiles were submitted, or while the cluster stopped
         print("sylva map: interrupted; the tiles finished so far are in {}; run the same command again to "
-              "map the rest".format(os.path.join(args.output, "manifest.json")), file=sys.stderr)
+              "map the rest".format(os.path.join(args.output, "tiles.jsonl")), file=sys.stderr)
         return 130
     return 0

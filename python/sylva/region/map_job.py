@@ -146,11 +146,11 @@ def map_tiles(inputs, out_dir, client=None, resolution_m=None, tile_size_m=DEFAU
               halo_m=DEFAULT_HALO_M, config=None, config_path=None, sensor="auto", corrections=None,
               scheduler=None, workers=None, layers=MAP_LAYERS, quiet=False, stream=None):
     """Maps the point cloud files `inputs` (paths, folders or globs) tile by tile on Dask and
-    writes one Cloud-Optimized GeoTIFF per layer to `out_dir`, with manifest.json (finished
-    tiles: a rerun skips them) and summary.json. `client`: a distributed.Client to run on;
-    else one connected to `scheduler`, else a LocalCluster of `workers` processes. The
-    parameters: choose_config() (`config` as given, else chosen once from the data).
-    Returns the summary (dict)."""
+    writes one Cloud-Optimized GeoTIFF per layer to `out_dir`, with manifest.json and
+    tiles.jsonl (the job and its finished tiles: a rerun skips them) and summary.json.
+    `client`: a distributed.Client to run on; else one connected to `scheduler`, else a
+    LocalCluster of `workers` processes. The parameters: choose_config() (`config` as given,
+    else chosen once from the data). Returns the summary (dict)."""
     stream = stream or sys.stderr
     t_start = time.monotonic()
     paths = expand_inputs([inputs] if isinstance(inputs, str) else list(inputs))
@@ -216,7 +216,7 @@ def map_tiles(inputs, out_dir, client=None, resolution_m=None, tile_size_m=DEFAU
                 done = sum(1 for t in tiles if manifest.done(t.key, out_dir))
                 raise region_cluster.JobInterrupted(
                     "interrupted: {} of {} tiles are done and recorded in {}; run the same command again to "
-                    "map the rest".format(done, len(tiles), manifest.path))
+                    "map the rest".format(done, len(tiles), manifest.tiles_path))
     t_mosaic = time.monotonic()
     tile_files = [os.path.join(out_dir, manifest.tiles[t.key]["files"][0]) for t in tiles]
     outputs = mosaic_layers(tile_files, out_dir, layers, grid, origin, index.crs_wkt)
