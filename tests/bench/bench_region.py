@@ -100,6 +100,7 @@ def regional(files, out, cfg, tile_m, halo_m, workers):
     tiles = read_tiles(out)
     task = [t["time_s"] for t in tiles.values()]
     return {"workers": workers, "wall_s": wall, "tiles": len(tiles), "task_s_sum": sum(task),
+            "task_cpu_s_sum": sum(t["cpu_s"] for t in tiles.values()),
             "task_s_mean": float(np.mean(task)), "task_s_max": float(np.max(task)),
             "read_s_sum": sum(t["read_s"] for t in tiles.values()), "map_s_sum": sum(t["map_s"] for t in tiles.values()),
             "write_s_sum": sum(t["write_s"] for t in tiles.values()),
@@ -146,8 +147,11 @@ def main():
         "baseline_single_process_1_thread": base,
         "runs": runs,
         "target_wall_s": target,
-        "wall_over_target": runs[str(w)]["wall_s"] / target * 1.3,
+        "wall_over_ideal": runs[str(w)]["wall_s"] / target * 1.3,
         "within_target": runs[str(w)]["wall_s"] <= target,
+        # Load-independent: the job's CPU over the single-process CPU for the same points.
+        "cpu_overhead_factor": runs[str(w)]["task_cpu_s_sum"] / (n / base["points_per_s_cpu"]),
+        "cpu_s_per_million_points_in_halos": 1e6 * runs[str(w)]["task_cpu_s_sum"] / runs[str(w)]["points_in_halos"],
     }
     if "1" in runs and w != 1:
         res["speedup_1_to_{}".format(w)] = runs["1"]["wall_s"] / runs[str(w)]["wall_s"]

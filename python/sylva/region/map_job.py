@@ -21,10 +21,8 @@ from .tiling import RegionGrid
 #: planners read. An empty tile gets them from the same library calls as any map.
 MAP_LAYERS = ("elevation", "slope", "roughness", "step_height", "traversability", "occupancy")
 
-#: Tile edge (m) by default: about 5 M points per tile at airborne-to-handheld densities of
-#: 50-500 points/m^2 ... see docs/region.md ("Choosing the tile size").
+#: Tile edge and halo (m) by default: docs/region.md ("The halo and the tile size").
 DEFAULT_TILE_SIZE_M = 100.0
-#: Halo (m) by default: docs/region.md ("The halo").
 DEFAULT_HALO_M = 10.0
 
 TILE_DIR = "tiles"
@@ -32,6 +30,12 @@ TILE_DIR = "tiles"
 
 def _peak_rss_bytes():
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+
+
+def _cpu_s():
+    """CPU time of this worker process, every thread (user + system)."""
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
 
 
 def _empty_map(task):
@@ -51,7 +55,7 @@ def _empty_map(task):
 def map_tile(task):
     """Runs on a worker: reads the tile's points, maps core + halo, writes the core.
     Returns the tile's figures for the manifest."""
-    t0 = time.monotonic()
+    t0, cpu0 = time.monotonic(), _cpu_s()
     origin = np.asarray(task["origin"])
     cloud, scanned = read_box(task["files"], task["read_min"], task["read_max"], origin)
     read_s = time.monotonic() - t0
@@ -100,8 +104,8 @@ def map_tile(task):
     os.replace(tmp, path)  # a worker killed mid-write leaves no file under the final name
     write_s = time.monotonic() - t2
     return {"files": [rel], "points_read": int(scanned), "points": int(points), "points_in_cells": points_in_cells,
-            "time_s": time.monotonic() - t0, "read_s": read_s, "map_s": map_s, "write_s": write_s,
-            "peak_rss_bytes": _peak_rss_bytes(), "worker_pid": os.getpid()}
+            "time_s": time.monotonic() - t0, "cpu_s": _cpu_s() - cpu0, "read_s": read_s, "map_s": map_s,
+            "write_s": write_s, "peak_rss_bytes": _peak_rss_bytes(), "worker_pid": os.getpid()}
 
 
 def sample_file(index):
@@ -171,17 +175,18 @@ def map_tiles(inputs, out_dir, client=None, resolution_m=None, tile_size_m=DEFAU
            "origin": index.origin.tolist(), "config": cfg.to_yaml(), "layers": layers, "corrections": corrections}
     manifest = Manifest(out_dir, job)
     manifest.save({"setup": setup})
-    if not quiet:
-        for line in setup.get("evidence", []):
-            print("  profile: {}".format(line), file=stream)
-        for line in setup.get("choices", []):
-            print("  chosen:  {}".format(line), file=stream)
     tiles = grid.tiles()
     todo = [t for t in tiles if not manifest.done(t.key, out_dir)]
     print("sylva map: {} file(s), {:,} points, {:.0f} x {:.0f} m; {} tiles of {:g} m with a {:g} m halo at {:g} m "
           "cells; {} to do".format(len(index.files), index.points, grid.cells_x * grid.resolution_m,
                                    grid.cells_y * grid.resolution_m, len(tiles), grid.tile_size_m, grid.halo_m,
                                    grid.resolution_m, len(todo)), file=stream)
+    if not quiet and setup.get("sample_file"):
+        print("sylva map: parameters chosen once for the region from {}".format(setup["sample_file"]), file=stream)
+        for line in setup["evidence"]:
+            print("  profile: {}".format(line), file=stream)
+        for line in setup["choices"]:
+            print("  chosen:  {}".format(line), file=stream)
     if index.empty_files:
         print("sylva map: skipped files without points: {}".format(", ".join(index.empty_files)), file=stream)
 
