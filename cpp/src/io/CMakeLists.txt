@@ -5,19 +5,22 @@ sylva_add_module(io
   PUBLIC_DEPS sylva::core
   PRIVATE_DEPS sylva_pcl_deps TBB::tbb)
 
-# The LAS and XYZ/CSV readers again, with AddressSanitizer and UBSan, run on corrupt input
-# (truncations, byte flips): no crash, no undefined behaviour, every failure an IoError.
-# PCL-based readers are left out (PCL itself is not built with sanitizers).
+# The LAS, LAZ and XYZ/CSV readers again, with AddressSanitizer and UBSan, run on corrupt
+# input (truncations, byte flips, corrupt chunks and chunk tables, lying VLRs): no crash, no
+# undefined behaviour, every failure an IoError. PCL-based readers are left out (PCL itself is
+# not built with sanitizers).
 if(SYLVA_BUILD_TESTS AND NOT SYLVA_SANITIZE)
   find_package(GTest QUIET)
   if(GTest_FOUND)
     add_executable(test_io_asan
-      common.cpp las_reader.cpp las_writer.cpp text_io.cpp
+      common.cpp las_point_reader.cpp las_reader.cpp las_record_sink.cpp las_writer.cpp text_io.cpp
+      laz_format.cpp laz_layered.cpp laz_pointwise.cpp laz_reader.cpp
       # core compiled in too: Eigen's allocator differs under ASan, so objects must not cross
       # between instrumented and plain code.
       "${PROJECT_SOURCE_DIR}/cpp/src/core/error.cpp" "${PROJECT_SOURCE_DIR}/cpp/src/core/point_cloud.cpp"
       "${PROJECT_SOURCE_DIR}/cpp/src/core/logging.cpp"
-      "${PROJECT_SOURCE_DIR}/tests/cpp/io/test_corrupt_input.cpp")
+      "${PROJECT_SOURCE_DIR}/tests/cpp/io/test_corrupt_input.cpp"
+      "${PROJECT_SOURCE_DIR}/tests/cpp/io/test_laz_corrupt.cpp")
     target_include_directories(test_io_asan PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}" "${PROJECT_SOURCE_DIR}/cpp/include")
     target_link_libraries(test_io_asan PRIVATE TBB::tbb Eigen3::Eigen Threads::Threads GTest::gtest GTest::gtest_main)
     target_compile_options(test_io_asan PRIVATE -fsanitize=address,undefined -fno-sanitize-recover=all

@@ -15,6 +15,7 @@ namespace sylva::io {
 const char* formatName(CloudFormat format) {
   switch (format) {
     case CloudFormat::Las: return "las";
+    case CloudFormat::Laz: return "laz";
     case CloudFormat::Pcd: return "pcd";
     case CloudFormat::Ply: return "ply";
     case CloudFormat::Xyz: return "xyz";
@@ -31,6 +32,7 @@ CloudFormat formatFromExtension(const std::string& path) {
   std::string ext = path.substr(dot + 1);
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
   if (ext == "las") return CloudFormat::Las;
+  if (ext == "laz") return CloudFormat::Laz;
   if (ext == "pcd") return CloudFormat::Pcd;
   if (ext == "ply") return CloudFormat::Ply;
   if (ext == "xyz" || ext == "txt" || ext == "pts") return CloudFormat::Xyz;
@@ -46,7 +48,10 @@ bool startsWith(const std::string& s, std::size_t pos, const char* prefix) {
 }
 
 CloudFormat detectFromContent(const std::string& head) {
-  if (startsWith(head, 0, "LASF")) return CloudFormat::Las;
+  // LASzip marks a compressed file by bit 7 (bit 6 in early versions) of the point format.
+  if (startsWith(head, 0, "LASF")) {
+    return head.size() > 104 && (static_cast<unsigned char>(head[104]) & 0xC0) != 0 ? CloudFormat::Laz : CloudFormat::Las;
+  }
   if (startsWith(head, 0, "ply\n") || startsWith(head, 0, "ply\r\n")) return CloudFormat::Ply;
   // PCD: '#' comment lines, then VERSION/FIELDS/... header keys (PCD v0.7 spec).
   std::size_t pos = 0;
@@ -99,6 +104,7 @@ PointCloudReader::~PointCloudReader() = default;
 void WriteOptions::validate() const {
   require(las_point_format >= -1 && las_point_format <= 10, "WriteOptions.las_point_format must be -1 (auto) or 0-10");
   require(las_scale.allFinite() && (las_scale.array() > 0.0).all(), "WriteOptions.las_scale must be finite and > 0");
+  require(laz_chunk_size > 0, "WriteOptions.laz_chunk_size must be > 0");
 }
 
 namespace detail {
@@ -117,6 +123,39 @@ void ReaderBase::readAll(PointCloud& out) {
   out.setOrigin(info_.origin);
   PointCloud chunk;
   while (readChunk(chunk, options_.chunk_points) > 0) out.append(chunk);
+}
+
+BoxFilterReader::BoxFilterReader(std::unique_ptr<ReaderBase> inner)
+    : ReaderBase(inner->report().path, inner->info().format, inner->options()), inner_(std::move(inner)) {
+  info_ = inner_->info();
+}
+
+const ReadReport& BoxFilterReader::report() const {
+  own_report_ = inner_->report();
+  own_report_.points_read = points_kept_;
+  own_report_.points_outside_box = points_outside_;
+  return own_report_;
+}
+
+std::size_t BoxFilterReader::readChunk(PointCloud& out, std::size_t max_points) {
+  const Eigen::AlignedBox2d& box = options_.xy_box;
+  PointCloud chunk;
+  while (inner_->readChunk(chunk, max_points) > 0) {
+    std::vector<bool> keep(chunk.size());
+    std::size_t kept = 0;
+    for (std::size_t i = 0; i < chunk.size(); ++i) {
+      keep[i] = box.contains(chunk.point(i).head<2>() + chunk.origin().head<2>());
+      if (keep[i]) ++kept;
+    }
+    points_outside_ += chunk.size() - kept;
+    if (kept == 0) continue;
+    out = chunk.select(keep);
+    points_kept_ += kept;
+    return kept;
+  }
+  out = PointCloud();
+  out.setOrigin(info_.origin);
+  return 0;
 }
 
 MemoryReader::MemoryReader(const std::string& path, CloudFormat format, const ReadOptions& options, PointCloud cloud)
@@ -155,6 +194,13 @@ PointCloud readAllChecked(ReaderBase& reader, ReadReport* report) {
     if (r.points_dropped_nonfinite > 0) {
       throw IoError(r.path, "empty cloud: all " + std::to_string(r.points_dropped_nonfinite) +
                                 " points have non-finite coordinates");
+    }
+    if (r.points_outside_box > 0 || !reader.options().xy_box.isEmpty()) {
+      const auto& b = reader.options().xy_box;
+      throw IoError(r.path, "empty cloud: no point lies inside the xy box [" + std::to_string(b.min().x()) + ", " +
+                                std::to_string(b.min().y()) + "] - [" + std::to_string(b.max().x()) + ", " +
+                                std::to_string(b.max().y()) + "] (" + std::to_string(r.points_outside_box) +
+                                " points outside it)");
     }
     throw IoError(r.path, "empty cloud (the file holds no points)");
   }

@@ -18,12 +18,28 @@ class ReaderBase : public PointCloudReader {
   const ReadReport& report() const override { return report_; }
   /// Reads every remaining point into out (out's origin = info().origin).
   virtual void readAll(PointCloud& out);
+  const ReadOptions& options() const { return options_; }
 
  protected:
   void warn(const std::string& message);
   ReadOptions options_;
   CloudInfo info_;
   ReadReport report_;
+};
+
+/// Applies ReadOptions::xy_box to a reader that cannot filter itself (PCD, PLY, XYZ/CSV; the
+/// LAS/LAZ readers filter records before decoding them).
+class BoxFilterReader final : public ReaderBase {
+ public:
+  explicit BoxFilterReader(std::unique_ptr<ReaderBase> inner);
+  const ReadReport& report() const override;
+  std::size_t readChunk(PointCloud& out, std::size_t max_points) override;
+
+ private:
+  std::unique_ptr<ReaderBase> inner_;
+  mutable ReadReport own_report_;
+  std::uint64_t points_kept_ = 0;
+  std::uint64_t points_outside_ = 0;
 };
 
 /// Serves an already loaded cloud in chunks (PCD/PLY through PCL).
@@ -68,6 +84,9 @@ struct File {
 };
 /// Size of a file in bytes; IoError if it cannot be opened.
 std::uint64_t fileSize(const std::string& path);
+
+/// Standard record sizes of LAS point formats 0-10 (LAS 1.4 R15 Table 7 ff.).
+extern const int kLasRecordSize[11];
 
 /// Floors each component to whole metres (a stable, readable origin).
 Eigen::Vector3d floorOrigin(const Eigen::Vector3d& p);

@@ -7,15 +7,24 @@ namespace detail {
 std::unique_ptr<ReaderBase> openAny(const std::string& path, const ReadOptions& options) {
   options.validate();
   const CloudFormat format = detectFormat(path);
+  const bool box = !options.xy_box.isEmpty();
   switch (format) {
-    case CloudFormat::Las: return openLas(path, options);
+    case CloudFormat::Las:
+    case CloudFormat::Laz: return openLas(path, options);
     case CloudFormat::Xyz:
-    case CloudFormat::Csv: return openText(path, options, format);
+    case CloudFormat::Csv: {
+      auto r = openText(path, options, format);
+      return box ? std::make_unique<BoxFilterReader>(std::move(r)) : std::move(r);
+    }
     case CloudFormat::Pcd:
-    case CloudFormat::Ply: return openPcl(path, options, format);
+    case CloudFormat::Ply: {
+      auto r = openPcl(path, options, format);
+      return box ? std::make_unique<BoxFilterReader>(std::move(r)) : std::move(r);
+    }
     case CloudFormat::Unknown: break;
   }
-  throw IoError(path, 0, "unrecognised point cloud format (not LAS, PCD, PLY or XYZ/CSV text by content or extension)");
+  throw IoError(path, 0,
+                "unrecognised point cloud format (not LAS, LAZ, PCD, PLY or XYZ/CSV text by content or extension)");
 }
 
 }  // namespace detail
@@ -33,7 +42,12 @@ void writePointCloud(const std::string& path, const PointCloud& cloud, const Wri
   options.validate();
   const CloudFormat format = options.format != CloudFormat::Unknown ? options.format : formatFromExtension(path);
   switch (format) {
-    case CloudFormat::Las: return detail::writeLas(path, cloud, options);
+    case CloudFormat::Las:
+    case CloudFormat::Laz: {
+      WriteOptions o = options;
+      o.format = format;
+      return detail::writeLas(path, cloud, o);
+    }
     case CloudFormat::Xyz:
     case CloudFormat::Csv: return detail::writeText(path, cloud, format);
     case CloudFormat::Pcd:
@@ -41,7 +55,7 @@ void writePointCloud(const std::string& path, const PointCloud& cloud, const Wri
     case CloudFormat::Unknown: break;
   }
   throw InvalidArgument("writePointCloud " + path +
-                        ": cannot tell the format from the extension (use .las, .pcd, .ply, .xyz, .csv or set "
+                        ": cannot tell the format from the extension (use .las, .laz, .pcd, .ply, .xyz, .csv or set "
                         "WriteOptions.format)");
 }
 

@@ -109,7 +109,7 @@ ScanDirectory ScanDirectory::open(const std::string& directory) {
   if (!fs::is_directory(directory, ec)) throw IoError(directory, "not a directory (expected a scans directory)");
   ScanDirectory d;
   d.directory_ = directory;
-  const std::regex name_re("scan_([0-9]+)\\.las", std::regex::icase);
+  const std::regex name_re("scan_([0-9]+)\\.la[sz]", std::regex::icase);  // LAS or LAZ
   std::vector<std::pair<std::size_t, std::string>> found;
   for (const auto& entry : fs::directory_iterator(directory)) {
     if (!entry.is_regular_file()) continue;
@@ -122,7 +122,7 @@ ScanDirectory ScanDirectory::open(const std::string& directory) {
     d.indices_.push_back(f.first);
     d.files_.push_back(f.second);
   }
-  if (d.indices_.empty()) throw IoError(directory, "no scan_NNNNNN.las files in the scans directory");
+  if (d.indices_.empty()) throw IoError(directory, "no scan_NNNNNN.las (or .laz) files in the scans directory");
   for (std::size_t i = 1; i < d.indices_.size(); ++i)
     if (d.indices_[i] == d.indices_[i - 1])
       throw IoError(directory, "two scan files with index " + std::to_string(d.indices_[i]));

@@ -58,12 +58,12 @@ def list_scans(directory):
     if not os.path.isdir(directory):
         raise OSError("{}: not a directory".format(directory))
     scans = []
-    for path in glob.glob(os.path.join(directory, "scan_*.las")):
-        m = re.match(r"scan_(\d+)\.las$", os.path.basename(path))
+    for path in glob.glob(os.path.join(directory, "scan_*.la[sz]")):  # LAS or LAZ
+        m = re.match(r"scan_(\d+)\.la[sz]$", os.path.basename(path))
         if m:
             scans.append((int(m.group(1)), path))
     if not scans:
-        raise OSError("{}: no scan_*.las files".format(directory))
+        raise OSError("{}: no scan_*.las (or .laz) files".format(directory))
     return sorted(scans)
 
 

@@ -1,10 +1,12 @@
 #pragma once
-// Point cloud files: LAS 1.0-1.4 (own reader and writer, point formats 0-10), PCD and PLY
-// (through PCL, kept out of this header), XYZ/CSV text. The format is chosen by content
-// (magic bytes, header text); the extension only breaks ties. Readers stream in chunks;
+// Point cloud files: LAS 1.0-1.4 (own reader and writer, point formats 0-10), LAZ (LASzip-
+// compressed LAS, own codec: Debian 12 has no LASzip library), PCD and PLY (through PCL, kept
+// out of this header), XYZ/CSV text. The format is chosen by content (magic bytes, header
+// text); the extension only breaks ties. Readers stream in chunks;
 // bad input gives an IoError naming the file and the byte offset, never a crash and never
 // silent garbage. Non-finite points (text, PCD, PLY) are dropped and counted in ReadReport.
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <cstddef>
 #include <cstdint>
 #include <cstdio>
@@ -18,11 +20,11 @@
 
 namespace sylva::io {
 
-enum class CloudFormat { Las, Pcd, Ply, Xyz, Csv, Unknown };
+enum class CloudFormat { Las, Laz, Pcd, Ply, Xyz, Csv, Unknown };
 
-/// "las", "pcd", "ply", "xyz", "csv", "unknown".
+/// "las", "laz", "pcd", "ply", "xyz", "csv", "unknown".
 const char* formatName(CloudFormat format);
-/// Format from a file name's extension (.las, .pcd, .ply, .xyz/.txt/.pts, .csv), else Unknown.
+/// Format from a file name's extension (.las, .laz, .pcd, .ply, .xyz/.txt/.pts, .csv), else Unknown.
 CloudFormat formatFromExtension(const std::string& path);
 
 struct ReadOptions {
@@ -36,13 +38,31 @@ struct ReadOptions {
   /// Points per chunk for streaming and the decode block size (1 Mi points = 28 MB of LAS 1.2
   /// format-1 records: large enough for full disk speed, small enough for the cache).
   std::size_t chunk_points = std::size_t{1} << 20;
+  /// Keep only the points whose absolute x and y lie in this closed box; empty (the default)
+  /// keeps all. LAS/LAZ test each record before decoding the rest of it and skip a file whose
+  /// header bounds miss the box; other formats filter after reading.
+  Eigen::AlignedBox2d xy_box;
+  /// Decoding threads (LAZ chunks, LAS record blocks); 0 = every core. The result does not
+  /// depend on it.
+  std::size_t threads = 0;
 
   void visitFields(FieldVisitor& v) {
     v.field("recentre", recentre);
     v.field("read_attributes", read_attributes);
     v.field("chunk_points", chunk_points);
+    // The box as [min_x, min_y, max_x, max_y]; [] = no filter.
+    std::vector<double> box;
+    if (!xy_box.isEmpty()) box = {xy_box.min().x(), xy_box.min().y(), xy_box.max().x(), xy_box.max().y()};
+    v.field("xy_box", box);
+    xy_box.setEmpty();
+    if (box.size() == 4) xy_box = Eigen::AlignedBox2d(Eigen::Vector2d(box[0], box[1]), Eigen::Vector2d(box[2], box[3]));
+    v.field("threads", threads);
   }
-  void validate() const { require(chunk_points > 0, "ReadOptions.chunk_points must be > 0"); }
+  void validate() const {
+    require(chunk_points > 0, "ReadOptions.chunk_points must be > 0");
+    require(xy_box.isEmpty() || (xy_box.min().allFinite() && xy_box.max().allFinite()),
+            "ReadOptions.xy_box must be empty or have finite corners");
+  }
 };
 
 struct ReadReport {
@@ -51,6 +71,7 @@ struct ReadReport {
   std::uint64_t points_in_header = 0;  ///< count the header claims (0 for XYZ/CSV, which have none)
   std::uint64_t points_read = 0;       ///< points delivered to the caller
   std::uint64_t points_dropped_nonfinite = 0;
+  std::uint64_t points_outside_box = 0;  ///< read but outside ReadOptions::xy_box
   std::vector<std::string> warnings;
 };
 
@@ -82,15 +103,20 @@ struct CloudInfo {
   Eigen::Vector3d las_offset = Eigen::Vector3d::Zero();
   std::string las_system_identifier;
   std::string las_generating_software;
+  // LAZ only.
+  std::string laz_compressor;  ///< "point-wise chunked" (formats 0-5) or "layered chunked" (6-10)
+  std::string laz_items;       ///< items and versions of the laszip VLR, e.g. "POINT10 v2, GPSTIME11 v2"
+  std::uint64_t laz_chunks = 0;
 };
 
-/// Format by content (LAS magic, "ply" line, PCD header keys, printable text with or without
-/// commas); the extension decides only when the content does not (empty or unknown binary file).
+/// Format by content (LAS magic, LAZ = LAS magic with the compression bits in the point format
+/// byte, "ply" line, PCD header keys, printable text with or without commas); the extension
+/// decides only when the content does not (empty or unknown binary file).
 /// IoError if the file cannot be opened.
 CloudFormat detectFormat(const std::string& path);
 
-/// Streaming reader. LAS and XYZ/CSV stream from disk; PCD/PLY are loaded whole through PCL
-/// and then served in chunks.
+/// Streaming reader. LAS, LAZ and XYZ/CSV stream from disk (LAZ decodes chunks in parallel);
+/// PCD/PLY are loaded whole through PCL and then served in chunks.
 class PointCloudReader {
  public:
   /// Detects the format and reads the header; IoError on a bad or unsupported file.
@@ -114,7 +140,7 @@ class PointCloudReader {
 PointCloud readPointCloud(const std::string& path, const ReadOptions& options = {}, ReadReport* report = nullptr);
 
 struct WriteOptions {
-  /// Unknown: from the extension (.las, .pcd, .ply, .xyz/.txt/.pts, .csv).
+  /// Unknown: from the extension (.las, .laz, .pcd, .ply, .xyz/.txt/.pts, .csv).
   CloudFormat format = CloudFormat::Unknown;
   /// LAS point data format 0-10; -1 = auto: 1 (LAS 1.2), or 6 (LAS 1.4) when the cloud needs it
   /// (classification > 31, return number > 7, or more than 2^32-1 points).
@@ -125,6 +151,8 @@ struct WriteOptions {
   std::string crs_wkt;
   std::string las_system_identifier = "sylva";
   std::string las_generating_software = "sylva io";
+  /// Points per LAZ chunk (LASzip's default; chunks are the unit of parallel decoding).
+  std::uint32_t laz_chunk_size = 50000;
 
   void validate() const;
 };
@@ -133,9 +161,10 @@ struct WriteOptions {
 /// non-finite coordinates or options the format cannot hold; IoError when the file fails.
 void writePointCloud(const std::string& path, const PointCloud& cloud, const WriteOptions& options = {});
 
-/// Streaming LAS writer: the header is written at open and patched at close with counts,
+/// Streaming LAS/LAZ writer: the header is written at open and patched at close with counts,
 /// points by return and bounds. LAS 1.2 for formats 0-5, LAS 1.4 for 6-10. The LAS offset is
-/// `origin`, so re-centred coordinates are stored exactly at the scale.
+/// `origin`, so re-centred coordinates are stored exactly at the scale. LAZ (format Laz or a
+/// .laz path) compresses point formats 0-3 and 6-8 in chunks of laz_chunk_size points.
 class LasWriter {
  public:
   LasWriter();
