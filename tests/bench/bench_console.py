@@ -141,7 +141,7 @@ def bench_map_display(work):
                     raise TimeoutError("the page did not get ready")
                 time.sleep(0.02)
             times.append(driver.execute_script("return sylvaConsole.readyAt"))
-        n_trees = driver.execute_script("return document.querySelectorAll('path.tree').length")
+        n_trees = driver.execute_script("return Object.keys(sylvaConsole.treeMarkers).length")
     finally:
         driver.quit()
         server.close()
@@ -233,6 +233,7 @@ def bench_mission(work):
     with open(summary_path) as f:
         out["reference"] = per_tree(json.load(f))
     out["reference"]["phase"] = m["phase"]
+    out["reference"]["process_cpu_s"] = m["result"]["process_cpu_s"]
 
     server = Server(folder)
     try:
@@ -240,10 +241,11 @@ def bench_mission(work):
         server.json("PUT", "/api/harvest", {"trees": [{"id": i} for i in ids]})
         stream = Stream(server)
         server.json("POST", "/api/mission/start", {})
-        m = wait_mission(lambda: server.json("GET", "/api/mission"))
+        m = wait_mission(lambda: server.json("GET", "/api/mission/state"))
         stream.stop = True
         with open(summary_path) as f:
             out["with_console"] = per_tree(json.load(f))
+        out["with_console"]["process_cpu_s"] = m["result"]["process_cpu_s"]
         out["with_console"]["phase"] = m["phase"]
         out["live_view"] = stream.rates()
 
@@ -260,7 +262,7 @@ def bench_mission(work):
             while time.monotonic() < t_end:
                 t0 = time.monotonic()
                 try:
-                    conn.request("GET", "/api/mission")
+                    conn.request("GET", "/api/mission/state")
                     r = conn.getresponse()
                     r.read()
                     ok = r.status == 200
@@ -279,10 +281,11 @@ def bench_mission(work):
             t.start()
         for t in threads:
             t.join()
-        m = wait_mission(lambda: server.json("GET", "/api/mission"))
+        m = wait_mission(lambda: server.json("GET", "/api/mission/state"))
         stream.stop = True
         with open(summary_path) as f:
             out["with_20_pollers"] = per_tree(json.load(f))
+        out["with_20_pollers"]["process_cpu_s"] = m["result"]["process_cpu_s"]
         out["with_20_pollers"]["phase"] = m["phase"]
         lat = np.array([r[1] for r in results])
         out["load_20_clients"] = {"requests": len(results), "failed": sum(1 for r in results if not r[0]),
@@ -297,6 +300,8 @@ def bench_mission(work):
     for k in ("with_console", "with_20_pollers"):
         v = out[k]["mean_compute_per_tree_s"]
         out[k]["change_vs_reference_percent"] = 100.0 * (v - ref) / ref if ref and v is not None else None
+        c0, c1 = out["reference"]["process_cpu_s"], out[k]["process_cpu_s"]
+        out[k]["process_cpu_change_percent"] = 100.0 * (c1 - c0) / c0
     return out
 
 

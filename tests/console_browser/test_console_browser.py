@@ -100,8 +100,11 @@ def click_map_at(driver, x, y):
 
 
 def click_tree(driver, tree_id):
-    driver.execute_script("sylvaConsole.map.closePopup()")
-    driver.find_element(By.CSS_SELECTOR, "path.tree-" + tree_id).click()
+    """A click on a tree's symbol (zoomed in on it, so no neighbour's symbol covers it)."""
+    x, y = driver.execute_script("sylvaConsole.map.closePopup(); const t = sylvaConsole.trees.find(t => t.id === "
+                                 "arguments[0]); sylvaConsole.map.setView([t.y, t.x], 5, {animate: false}); "
+                                 "return [t.x, t.y]", tree_id)
+    click_map_at(driver, x, y)
 
 
 # The lists are redrawn as the live state comes in: read them in one script call.
@@ -141,7 +144,8 @@ def test_page_loads_without_errors(browser, server):
     open_page(browser, server)
     assert js_errors(browser) == []
     assert browser.find_elements(By.CSS_SELECTOR, "img.leaflet-image-layer")
-    assert len(browser.find_elements(By.CSS_SELECTOR, "path.tree")) > 20
+    assert browser.execute_script("return Object.keys(sylvaConsole.treeMarkers).length") > 20
+    assert browser.find_elements(By.CSS_SELECTOR, "canvas.leaflet-zoom-animated")  # trees drawn on a canvas
     assert "m" in browser.find_element(By.CSS_SELECTOR, ".leaflet-control-scale-line").text
     browser.save_screenshot(os.path.join(screenshot_dir(), "console_loaded.png"))
 

@@ -60,12 +60,13 @@ class ConsoleClient:
         return self.request("DELETE", path)[1]
 
     def wait_mission(self, done, timeout_s=600.0, period_s=0.5):
-        """Polls /api/mission until done(snapshot) is true; returns that snapshot."""
+        """Polls /api/mission/state until done(state) is true; returns the whole /api/mission
+        snapshot then."""
         t_end = time.monotonic() + timeout_s
         while True:
-            m = self.get("/api/mission")
+            m = self.get("/api/mission/state")
             if done(m):
-                return m
+                return self.get("/api/mission")
             if time.monotonic() > t_end:
                 raise TimeoutError("the mission did not reach the expected state in {} s (phase {})".format(
                     timeout_s, m["phase"]))

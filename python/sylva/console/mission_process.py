@@ -18,14 +18,15 @@ the mission takes the interrupted tree again from its first step.
 import multiprocessing
 import os
 import queue
+import resource
 import threading
 import time
 import traceback
 
 #: Wall-clock period of the live-state updates the mission process sends (10 per second).
 PUBLISH_PERIOD_S = 0.1
-#: Machine time between two samples of the driven path.
-PATH_SAMPLE_S = 0.2
+#: Control cycles between two samples of the driven path (0.2 s at the machine's 100 Hz).
+PATH_SAMPLE_CYCLES = 20
 
 #: What the tree being worked on is doing, by the running leaf of the behaviour tree.
 PHASE_OF_TASK = {
@@ -59,11 +60,9 @@ class _Watcher:
         self.new_path = []
         self.new_plans = []
         self.plans_seen = 0
-        self.last_path_t = -1e9
         self.stop = None  # {"requested_cycle", "engaged_cycle", "mode_after", ...}
         self.abort = False
         self.dt = None
-        self._last_time = None
 
     # -- messages to the console --
 
@@ -148,15 +147,16 @@ class _Watcher:
         return None
 
     def _sample_path(self, simm):
+        # The machine's state is read only every PATH_SAMPLE_CYCLES cycles: the hook runs after
+        # every cycle and must cost the mission next to nothing.
+        if self.cycles % PATH_SAMPLE_CYCLES:
+            return
         st = simm.state()
         t = float(st["time_s"])
-        if self._last_time is not None and self.dt is None and t > self._last_time:
-            self.dt = t - self._last_time
-        self._last_time = t
-        if t - self.last_path_t >= PATH_SAMPLE_S:
-            self.last_path_t = t
-            p = st["pose"]
-            self.new_path.append([t, float(p.x), float(p.y)])
+        if self.new_path and self.dt is None and t > self.new_path[-1][0]:
+            self.dt = (t - self.new_path[-1][0]) / PATH_SAMPLE_CYCLES
+        p = st["pose"]
+        self.new_path.append([t, float(p.x), float(p.y)])
 
     def __call__(self, hm, simm, machine):
         if self.hm is None:
@@ -229,7 +229,9 @@ def mission_main(spec, commands, updates):
         dm.write_json(os.path.join(out, "summary.json"), summary)
         if watcher is not None and watcher.hm is not None:  # the last state, with the last outcome
             watcher.publish(watcher.hm, watcher.simm, watcher.machine, force=True)
+        cpu = resource.getrusage(resource.RUSAGE_SELF)
         updates.put(("finished", {"status": res["status"], "trees_grabbed": summary["trees_grabbed"],
+                                  "process_cpu_s": cpu.ru_utime + cpu.ru_stime,
                                   "trees_selected": summary["trees_selected"], "times": summary["times"],
                                   "trees": summary["trees"], "summary": os.path.join(out, "summary.json")}))
     except Exception as exc:  # reported to the console, which shows it; the process ends
@@ -351,6 +353,13 @@ class MissionRunner:
                 "events": self.events[e0:], "path": self.path[p0:], "plans": self.plans[q0:], "log": self.log[l0:],
                 "counts": [len(self.events), len(self.path), len(self.plans), len(self.log)],
             }
+
+    def live(self):
+        """The live state without the history: what a polling client needs."""
+        with self._lock:
+            return {"run": self.run_id, "version": self.version, "phase": self.phase, "machine": self.machine,
+                    "state": self.state, "error": self.error, "result": self.result,
+                    "counts": [len(self.events), len(self.path), len(self.plans), len(self.log)]}
 
     def close(self, timeout_s=5.0):
         """Aborts a running mission and waits for its process to end."""

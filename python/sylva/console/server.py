@@ -30,7 +30,7 @@ LEAFLET_DIRS = ("/usr/share/javascript/leaflet",)
 MAX_BODY_BYTES = 2 * 1024 * 1024
 #: Live stream: how often each client is sent the latest state (s), and a keep-alive when
 #: nothing changed.
-STREAM_PERIOD_S = 0.1
+STREAM_PERIOD_S = 0.05
 STREAM_KEEPALIVE_S = 2.0
 TOKEN_COOKIE = "sylva_console_token"
 
@@ -161,8 +161,9 @@ class _BodyTooLarge(Exception):
     pass
 
 
-def create_app(console, token=None, allowed_hosts=None):
-    """The FastAPI application of a Console. `token`: required on every request when set."""
+def create_app(console, token=None, allowed_hosts=None, stopping=None):
+    """The FastAPI application of a Console. `token`: required on every request when set;
+    `stopping()` true ends the live streams (the server shuts down)."""
     from fastapi import Body, FastAPI, HTTPException, Query, Request
     from fastapi.exceptions import RequestValidationError
     from fastapi.responses import FileResponse, JSONResponse, Response, StreamingResponse
@@ -361,9 +362,13 @@ def create_app(console, token=None, allowed_hosts=None):
     def mission_command(body: CommandIn):
         return ok({"phase": console.mission_command(body.command)})
 
-    @app.get("/api/mission", summary="The mission's live state (and its whole history)")
-    def mission_state():
+    @app.get("/api/mission", summary="The mission's live state and its whole history (events, path, plans, log)")
+    def mission():
         return ok(console.mission.snapshot())
+
+    @app.get("/api/mission/state", summary="The mission's live state without the history (for polling)")
+    def mission_state():
+        return ok(console.mission.live())
 
     @app.get("/api/stream", summary="Server-sent events: the console's state whenever it changes",
              response_class=StreamingResponse)
@@ -373,7 +378,7 @@ def create_app(console, token=None, allowed_hosts=None):
             last = 0.0
             loop = asyncio.get_running_loop()
             while True:
-                if await request.is_disconnected():
+                if await request.is_disconnected() or (stopping is not None and stopping()):
                     return
                 now = loop.time()
                 m = console.mission
@@ -413,7 +418,8 @@ def serve(console, host="127.0.0.1", port=8080, token=None, on_ready=None):
     allowed = None
     if is_loopback(host):
         allowed = {"127.0.0.1", "localhost", "::1", host}
-    guarded, _ = create_app(console, token=token, allowed_hosts=allowed)
+    server = None
+    guarded, _ = create_app(console, token=token, allowed_hosts=allowed, stopping=lambda: server.should_exit)
     config = uvicorn.Config(guarded, host=host, port=int(port), log_level="warning", access_log=False,
                             lifespan="off")
     server = uvicorn.Server(config)

@@ -101,6 +101,11 @@ class Console:
             self._pictures[key] = png
         return png
 
+    def render_pictures(self, names=None):
+        """Renders (and caches) the layer pictures, so a page opening gets them at once."""
+        for name in names or layers.available(self.stand.grid):
+            self.picture(name)
+
     def cell(self, x, y):
         """Layer values of the cell at map position (x, y)."""
         x, y = _finite(x, "x"), _finite(y, "y")
@@ -297,6 +302,8 @@ class Console:
         t0 = time.monotonic()
         self.stand.set_corrections(corrections)
         self._pictures = {}
+        self.render_pictures([n for n in ("occupancy", "traversability", "drive_occupancy")
+                              if n in layers.available(self.stand.grid)])
         self.version += 1
         return {"corrections": self.stand.corrections_list(), "occupancy_before": before,
                 "occupancy": layers.layer_stats(self.stand.grid, "occupancy"), "recompute_s": time.monotonic() - t0,

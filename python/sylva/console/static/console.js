@@ -43,7 +43,9 @@
   }
 
   // ---- the map --------------------------------------------------------------------------
-  const map = L.map("map", { crs: L.CRS.Simple, minZoom: -4, maxZoom: 6, zoomSnap: 0.25, attributionControl: false });
+  // Canvas rendering: a stand has thousands of trees (SVG elements would slow the page).
+  const map = L.map("map", { crs: L.CRS.Simple, minZoom: -4, maxZoom: 6, zoomSnap: 0.25, attributionControl: false,
+    preferCanvas: true });
   S.map = map;
   L.control.scale({ imperial: false, maxWidth: 150 }).addTo(map);
   const layerControl = L.control.layers(null, null, { collapsed: false }).addTo(map);
@@ -95,7 +97,6 @@
   }
 
   // ---- trees and the harvest list -------------------------------------------------------
-  function cssId(id) { return String(id).replace(/[^A-Za-z0-9_-]/g, "_"); }
   function fmt(v, d) { return v === null || v === undefined ? "-" : Number(v).toFixed(d === undefined ? 2 : d); }
 
   function drawTrees() {
@@ -104,7 +105,7 @@
     for (const t of S.trees) {
       const r = 3 + 18 * (t.dbh_m || 0.1);
       const m = L.circleMarker(ll(t.x, t.y), { radius: r, color: "#5a3200", weight: 1.5, fillColor: "#a0522d",
-        fillOpacity: 0.8, className: "tree tree-" + cssId(t.id), bubblingMouseEvents: false });
+        fillOpacity: 0.8, bubblingMouseEvents: false });
       m.bindPopup(() => "<b>" + t.id + "</b><br>x " + fmt(t.x) + " m, y " + fmt(t.y) + " m<br>DBH " +
         (t.dbh_m ? fmt(t.dbh_m * 100, 1) + " cm" : "unknown") + "<br>detection score " + fmt(t.score, 2));
       m.on("click", e => {
