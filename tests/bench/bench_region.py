@@ -105,7 +105,7 @@ def regional(files, out, cfg, tile_m, halo_m, workers):
             "read_s_sum": sum(t["read_s"] for t in tiles.values()), "map_s_sum": sum(t["map_s"] for t in tiles.values()),
             "write_s_sum": sum(t["write_s"] for t in tiles.values()),
             "points_in_halos": sum(t["points"] for t in tiles.values()),
-            "points_read": sum(t["points_read"] for t in tiles.values()),
+            "points_read": summary["tiles"]["points_read_this_run"],
             "peak_rss_bytes_per_worker": {k: v["peak_rss_bytes"] for k, v in summary["workers"].items()},
             "peak_rss_bytes_max": max(v["peak_rss_bytes"] for v in summary["workers"].values()),
             "points_in_halo_max": max(t["points"] for t in tiles.values()),

@@ -69,6 +69,12 @@ def test_grid_cores_partition_the_region_and_bounds_give_exact_cells():
         g = mapping.GridMap.from_bounds(np.array(b[:2]), np.array(b[2:]), 0.1)
         assert (g.cells_x, g.cells_y) == (hx1 - hx0, hy1 - hy0)
     assert np.all(cover == 1)
+    # 433 cells = 3 tiles of 120 + 73: the remainder is more than half a tile, its own tile;
+    # 211 = 120 + 91: likewise. 2001 cells of 100 m tiles at 0.1 m: the 1-cell sliver joins.
+    assert (grid.tiles_x, grid.tiles_y) == (4, 2)
+    sliver = region.RegionGrid([0.0, 0.0], [200.0, 50.0], 0.1, 100.0, 10.0)
+    assert (sliver.cells_x, sliver.tiles_x, sliver.tiles_y) == (2001, 2, 1)
+    assert sliver.tiles()[-1].core == (1000, 0, 2001, 501)
 
 
 def test_grid_rejects_bad_sizes():
@@ -78,6 +84,8 @@ def test_grid_rejects_bad_sizes():
         region.RegionGrid([0, 0], [10, 10], 0.1, 5.0, -1.0)
     with pytest.raises(ValueError, match="--tile-size"):
         region.RegionGrid([0, 0], [10, 10], 0.1, 0.0, 1.0)
+    with pytest.raises(ValueError, match="less than half"):
+        region.RegionGrid([0, 0], [10, 10], 0.1, 4.0, 2.0)
 
 
 def test_manifest_refuses_another_job_and_forgets_lost_tiles(tmp_path):
@@ -105,11 +113,11 @@ def test_map_tiles_rejects_bad_options_before_starting_a_cluster(tmp_path):
     cfg = mapping.MapPipelineConfig()
     cfg.elevation.bounds_m = [0.0, 0.0, 1.0, 1.0]
     with pytest.raises(ValueError, match="bounds_m"):
-        region.map_tiles([a], str(tmp_path / "out"), config=cfg, tile_size_m=5)
+        region.map_tiles([a], str(tmp_path / "out"), config=cfg, tile_size_m=5, halo_m=1)
     with pytest.raises(ValueError, match="layer 'nope'"):
-        region.map_tiles([a], str(tmp_path / "out"), tile_size_m=5, layers=["nope"])
+        region.map_tiles([a], str(tmp_path / "out"), tile_size_m=5, halo_m=1, layers=["nope"])
     with pytest.raises(OSError, match="no such file"):
-        region.map_tiles([a], str(tmp_path / "out"), tile_size_m=5, corrections=str(tmp_path / "c.geojson"))
+        region.map_tiles([a], str(tmp_path / "out"), tile_size_m=5, halo_m=1, corrections=str(tmp_path / "c.geojson"))
     with pytest.raises(ValueError, match="--scheduler or --workers"):
         with region.open_client(scheduler="tcp://127.0.0.1:1", workers=2):
             pass

@@ -72,7 +72,7 @@ def test_a_worker_killed_mid_run_has_its_tiles_retried(survey, clean):
         while time.monotonic() < deadline:
             if len(manifest_tiles(out)) >= 2:
                 for addr, keys in c.processing().items():
-                    tiles = [k.rsplit("-", 1)[-1] for k in keys if k.startswith("sylva-region-")]
+                    tiles = [k.rsplit("-", 1)[-1] for k in keys if k.startswith("sylva-region-") and "-read-" not in k]
                     if tiles and addr in pid_of:
                         killed.update(pid=pid_of[addr], tiles=tiles, tiles_done=len(manifest_tiles(out)))
                         os.kill(pid_of[addr], signal.SIGKILL)

@@ -108,14 +108,23 @@ class ProgressBar:
         self.stream.flush()
 
 
-def run_tasks(client, fn, tasks, on_result, progress):
-    """Submits fn(task) for every (key, task), calls on_result(key, result) as each finishes
-    (in the client: the manifest is written there), advances `progress`. A task that fails
-    after its retries raises its error; Ctrl-C cancels the rest and raises JobInterrupted."""
+def run_tasks(client, fn, tasks, on_result, progress, before=None):
+    """Submits fn(task, *prerequisites) for every (key, task), calls on_result(key, result)
+    as each finishes (in the client: the manifest is written there), advances `progress`.
+    `before`: (fn0, {id: task0}) run first; a task waits for the ids in its "after" list.
+    A task that fails after its retries raises its error; Ctrl-C cancels the rest and raises
+    JobInterrupted."""
     distributed = _import_distributed()
+    first = {}
+    if before:
+        fn0, tasks0 = before
+        for i, task in tasks0.items():
+            first[i] = client.submit(fn0, task, key="sylva-region-{}-read-{}".format(task["job_key"], i),
+                                     pure=False, retries=TASK_RETRIES)
     futures = {}
     for key, task in tasks:
-        fut = client.submit(fn, task, key="sylva-region-{}-{}".format(task["job_key"], key), pure=False,
+        deps = [first[i] for i in task.get("after", [])]
+        fut = client.submit(fn, task, *deps, key="sylva-region-{}-{}".format(task["job_key"], key), pure=False,
                             retries=TASK_RETRIES)
         futures[fut] = key
     try:
@@ -128,8 +137,8 @@ def run_tasks(client, fn, tasks, on_result, progress):
             fut.release()
             progress.advance()
     except KeyboardInterrupt:
-        client.cancel(list(futures))
+        client.cancel(list(futures) + list(first.values()))
         raise JobInterrupted()
     finally:
-        for fut in futures:
+        for fut in list(futures) + list(first.values()):
             fut.release()

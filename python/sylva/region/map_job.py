@@ -4,17 +4,18 @@ GeoTIFF per layer."""
 import json
 import os
 import resource
+import shutil
 import sys
 import time
 
 import numpy as np
 
-from .. import mapping
+from .. import core, mapping
 from . import cluster as region_cluster
 from .inputs import expand_inputs, index_region
 from .manifest import Manifest
 from .mosaic import mosaic_layers
-from .points import read_box
+from .scatter import SPILL_DIR, read_spills, scatter_file
 from .tiling import RegionGrid
 
 #: Layers of the tile files and of the mosaic, in band order: the ground and what the
@@ -52,12 +53,18 @@ def _empty_map(task):
     return grid
 
 
-def map_tile(task):
-    """Runs on a worker: reads the tile's points, maps core + halo, writes the core.
-    Returns the tile's figures for the manifest."""
+def map_tile(task, *_scattered):
+    """Runs on a worker once the files it overlaps are scattered (`_scattered`: their
+    results, which only order the tasks): reads the tile's spills, maps core + halo, writes
+    the core. Returns the tile's figures for the manifest."""
     t0, cpu0 = time.monotonic(), _cpu_s()
     origin = np.asarray(task["origin"])
-    cloud, scanned = read_box(task["files"], task["read_min"], task["read_max"], origin)
+    pts = read_spills(task["out_dir"], task["key"], task["file_indices"], origin)
+    cloud = None
+    if pts is not None:
+        cloud = core.PointCloud(pts)
+        cloud.origin = origin
+        del pts
     read_s = time.monotonic() - t0
     t1 = time.monotonic()
     points = 0 if cloud is None else len(cloud)
@@ -91,19 +98,19 @@ def map_tile(task):
     t2 = time.monotonic()
     oy, ox = task["core_offset"]
     ny, nx = task["core_shape"]
-    core = mapping.GridMap(np.asarray(task["core_min_local"]), task["resolution_m"], nx, ny)
-    core.geo_origin = origin
-    core.crs_wkt = task["crs_wkt"]
+    core_map = mapping.GridMap(np.asarray(task["core_min_local"]), task["resolution_m"], nx, ny)
+    core_map.geo_origin = origin
+    core_map.crs_wkt = task["crs_wkt"]
     for layer in task["layers"]:
-        core.set(layer, np.ascontiguousarray(np.asarray(grid[layer])[oy:oy + ny, ox:ox + nx]))
+        core_map.set(layer, np.ascontiguousarray(np.asarray(grid[layer])[oy:oy + ny, ox:ox + nx]))
     del grid
     rel = os.path.join(TILE_DIR, "tile_{:04d}_{:04d}.tif".format(task["tx"], task["ty"]))
     path = os.path.join(task["out_dir"], rel)
     tmp = path + ".part"
-    mapping.write_geotiff(core, list(task["layers"]), tmp)
+    mapping.write_geotiff(core_map, list(task["layers"]), tmp)
     os.replace(tmp, path)  # a worker killed mid-write leaves no file under the final name
     write_s = time.monotonic() - t2
-    return {"files": [rel], "points_read": int(scanned), "points": int(points), "points_in_cells": points_in_cells,
+    return {"files": [rel], "points": int(points), "points_in_cells": points_in_cells,
             "time_s": time.monotonic() - t0, "cpu_s": _cpu_s() - cpu0, "read_s": read_s, "map_s": map_s,
             "write_s": write_s, "peak_rss_bytes": _peak_rss_bytes(), "worker_pid": os.getpid()}
 
@@ -191,15 +198,20 @@ def map_tiles(inputs, out_dir, client=None, resolution_m=None, tile_size_m=DEFAU
         print("sylva map: skipped files without points: {}".format(", ".join(index.empty_files)), file=stream)
 
     origin = index.origin
-    tasks = []
+    file_index = {f.path: i for i, f in enumerate(index.files)}
+    tasks, scatter = [], {}
     for t in todo:
         lo, hi = grid.read_box(t.halo)
         hx0, hy0, hx1, hy1 = t.halo
         cx0, cy0, cx1, cy1 = t.core
+        overlapping = [file_index[f.path] for f in index.overlapping(lo, hi)]
+        for i in overlapping:
+            scatter.setdefault(i, {"path": index.files[i].path, "file_index": i, "job_key": manifest.key,
+                                   "out_dir": os.path.abspath(out_dir), "origin": origin.tolist(),
+                                   "grid": grid.to_dict(), "tiles": []})["tiles"].append(t.key)
         tasks.append((t.key, {
             "key": t.key, "tx": t.tx, "ty": t.ty, "job_key": manifest.key, "out_dir": os.path.abspath(out_dir),
-            "files": [f.path for f in index.overlapping(lo, hi)],
-            "origin": origin.tolist(), "read_min": lo.tolist(), "read_max": hi.tolist(),
+            "file_indices": overlapping, "after": overlapping, "origin": origin.tolist(),
             "bounds_m": grid.map_bounds(t.halo), "resolution_m": grid.resolution_m,
             "halo_shape": (hy1 - hy0, hx1 - hx0), "core_shape": (cy1 - cy0, cx1 - cx0),
             "core_offset": (cy0 - hy0, cx0 - hx0),
@@ -210,23 +222,27 @@ def map_tiles(inputs, out_dir, client=None, resolution_m=None, tile_size_m=DEFAU
 
     def on_result(key, entry):
         manifest.record(key, entry)
+        shutil.rmtree(os.path.join(out_dir, SPILL_DIR, key), ignore_errors=True)
 
     if tasks:
         with region_cluster.open_client(client, scheduler, workers, stream) as c:
             progress = region_cluster.ProgressBar(len(tiles), skipped=len(tiles) - len(todo), stream=stream,
                                                   quiet=quiet)
             try:
-                region_cluster.run_tasks(c, map_tile, tasks, on_result, progress)
+                region_cluster.run_tasks(c, map_tile, tasks, on_result, progress, before=(scatter_file, scatter))
             except region_cluster.JobInterrupted:
                 done = sum(1 for t in tiles if manifest.done(t.key, out_dir))
                 raise region_cluster.JobInterrupted(
                     "interrupted: {} of {} tiles are done and recorded in {}; run the same command again to "
                     "map the rest".format(done, len(tiles), manifest.tiles_path))
+    shutil.rmtree(os.path.join(out_dir, SPILL_DIR), ignore_errors=True)
+    points_scattered = sum(index.files[i].points for i in scatter)
     t_mosaic = time.monotonic()
     tile_files = [os.path.join(out_dir, manifest.tiles[t.key]["files"][0]) for t in tiles]
     outputs = mosaic_layers(tile_files, out_dir, layers, grid, origin, index.crs_wkt)
     mosaic_s = time.monotonic() - t_mosaic
     summary = _summary(index, grid, cfg, manifest, tiles, outputs, len(todo), mosaic_s, time.monotonic() - t_start)
+    summary["tiles"]["points_read_this_run"] = points_scattered
     summary["setup"] = setup
     with open(os.path.join(out_dir, "summary.json"), "w") as f:
         json.dump(summary, f, indent=2)
@@ -250,7 +266,6 @@ def _summary(index, grid, cfg, manifest, tiles, outputs, processed, mosaic_s, to
         "origin": index.origin.tolist(), "grid": grid.to_dict(),
         "tiles": {"total": len(tiles), "processed_this_run": processed, "from_manifest": len(tiles) - processed,
                   "points_in_halo_total": sum(e["points"] for e in entries),
-                  "points_read_total": sum(e["points_read"] for e in entries),
                   "time_s_mean": float(np.mean(cpu)) if cpu else 0.0, "time_s_max": float(np.max(cpu)) if cpu else 0.0},
         "workers": workers, "outputs": outputs, "parameters": cfg.to_yaml(),
         "timings_s": {"mosaic": mosaic_s, "total": total_s},

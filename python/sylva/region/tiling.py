@@ -42,13 +42,28 @@ class RegionGrid:
         self.resolution_m = float(resolution_m)
         self.tile_cells = int(round(tile_cells))
         self.halo_cells = int(math.ceil(halo_m / resolution_m - 1e-9))
+        if self.halo_cells + 1 > self.tile_cells // 2:
+            # A point then lies in the read boxes of at most two tiles per axis (the scatter).
+            raise ValueError("--halo {} m must be less than half of --tile-size {} m".format(halo_m, tile_size_m))
         self.min = np.asarray(bounds_min[:2], dtype=float)
         extent = (np.asarray(bounds_max[:2], dtype=float) - self.min) / self.resolution_m
         # A point exactly on the maximum belongs to the last cell (GridMap::fromBounds).
         self.cells_x = int(math.floor(extent[0])) + 1
         self.cells_y = int(math.floor(extent[1])) + 1
-        self.tiles_x = -(-self.cells_x // self.tile_cells)
-        self.tiles_y = -(-self.cells_y // self.tile_cells)
+        self.tiles_x = self._count(self.cells_x)
+        self.tiles_y = self._count(self.cells_y)
+
+    def _count(self, cells):
+        """Tiles along an axis: a remainder of less than half a tile joins the last tile (a
+        sliver tile would read its whole halo for a few cells of core), so the last core
+        holds up to 1.5 tiles."""
+        k = self.tile_cells
+        n = max(1, cells // k)
+        return n + 1 if cells - n * k > k // 2 else n
+
+    def _core_range(self, i, tiles, cells):
+        k = self.tile_cells
+        return i * k, cells if i == tiles - 1 else (i + 1) * k
 
     @property
     def tile_size_m(self):
@@ -59,11 +74,13 @@ class RegionGrid:
         return self.halo_cells * self.resolution_m
 
     def tiles(self):
-        k, h = self.tile_cells, self.halo_cells
+        h = self.halo_cells
         out = []
         for ty in range(self.tiles_y):
+            y0, y1 = self._core_range(ty, self.tiles_y, self.cells_y)
             for tx in range(self.tiles_x):
-                core = (tx * k, ty * k, min(self.cells_x, (tx + 1) * k), min(self.cells_y, (ty + 1) * k))
+                x0, x1 = self._core_range(tx, self.tiles_x, self.cells_x)
+                core = (x0, y0, x1, y1)
                 halo = (max(0, core[0] - h), max(0, core[1] - h), min(self.cells_x, core[2] + h),
                         min(self.cells_y, core[3] + h))
                 out.append(Tile(tx, ty, core, halo))

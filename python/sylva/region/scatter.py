@@ -1,0 +1,99 @@
+"""Each input file read once and its points spilled to the tiles that need them.
+
+A tile needs the points of its core + halo. Reading every overlapping file for every tile
+decodes a file once per tile it touches: a 1 km airborne file under 100 m tiles would be
+decoded by over a hundred tiles. Instead one task per file streams it once and appends each
+point to the spill of every tile whose read box holds it (up to four with a halo under half a
+tile); a tile then reads only its spills. Spills hold the points as float64 x, y, z relative
+to the region's origin, computed exactly as a direct read would, in file then chunk order, so
+a tile sees the same points in the same order either way."""
+import os
+
+import numpy as np
+
+from .. import io as sio
+
+#: Points per streamed chunk (the readers' own default block).
+CHUNK_POINTS = 1 << 20
+
+SPILL_DIR = "spill"
+
+
+def spill_path(out_dir, tile_key, file_index):
+    return os.path.join(out_dir, SPILL_DIR, tile_key, "{:06d}.f64".format(file_index))
+
+
+def _axis_tiles(cells, n_cells, tiles, tile_cells, margin):
+    """For cell indices `cells` along one axis: the tile whose core holds each, and the
+    neighbour whose read box (core +- margin cells) also holds it, or -1."""
+    own = np.clip(cells // tile_cells, 0, tiles - 1)
+    c0 = own * tile_cells
+    c1 = np.where(own == tiles - 1, n_cells, (own + 1) * tile_cells)
+    other = np.full(cells.shape, -1, dtype=np.int64)
+    other = np.where((cells < c0 + margin) & (own > 0), own - 1, other)
+    other = np.where((cells >= c1 - margin) & (own < tiles - 1), own + 1, other)
+    return own, other
+
+
+def scatter_file(task):
+    """Runs on a worker: streams one file and writes the spill of each tile in task["tiles"]
+    (keys of the tiles still to map). Returns {tile key: points spilled}."""
+    g = task["grid"]
+    origin = np.asarray(task["origin"], dtype=float)
+    gx0, gy0 = np.asarray(g["min"]) - origin[:2]
+    r, k, margin = g["resolution_m"], g["tile_cells"], g["halo_cells"] + 1
+    wanted = set(task["tiles"])
+    handles, counts = {}, {}
+    try:
+        for chunk in sio.PointCloudReader(task["path"], read_attributes=False, chunk_points=CHUNK_POINTS):
+            xyz = np.asarray(chunk.xyz)
+            if len(xyz) == 0:
+                continue
+            pts = xyz + (np.asarray(chunk.origin) - origin)
+            cx = np.floor((pts[:, 0] - gx0) / r).astype(np.int64)
+            cy = np.floor((pts[:, 1] - gy0) / r).astype(np.int64)
+            ax, bx = _axis_tiles(cx, g["cells_x"], g["tiles_x"], k, margin)
+            ay, by = _axis_tiles(cy, g["cells_y"], g["tiles_y"], k, margin)
+            keys, idx = [], []
+            for tx, ty in ((ax, ay), (bx, ay), (ax, by), (bx, by)):
+                ok = (tx >= 0) & (ty >= 0)
+                keys.append(ty[ok] * g["tiles_x"] + tx[ok])
+                idx.append(np.nonzero(ok)[0])
+            keys, idx = np.concatenate(keys), np.concatenate(idx)
+            order = np.lexsort((idx, keys))  # by tile, then in the file's point order
+            keys, idx = keys[order], idx[order]
+            bounds = np.flatnonzero(np.diff(keys)) + 1
+            for part in np.split(np.arange(len(keys)), bounds):
+                if len(part) == 0:
+                    continue
+                lin = int(keys[part[0]])
+                key = "{}_{}".format(lin % g["tiles_x"], lin // g["tiles_x"])
+                if key not in wanted:
+                    continue
+                f = handles.get(key)
+                if f is None:
+                    path = spill_path(task["out_dir"], key, task["file_index"])
+                    os.makedirs(os.path.dirname(path), exist_ok=True)
+                    f = handles[key] = open(path + ".part", "wb")
+                    counts[key] = 0
+                f.write(np.ascontiguousarray(pts[idx[part]]).tobytes())
+                counts[key] += len(part)
+    finally:
+        for f in handles.values():
+            f.close()
+    for key in handles:  # complete spills only under the final name (a retried task rewrites)
+        path = spill_path(task["out_dir"], key, task["file_index"])
+        os.replace(path + ".part", path)
+    return counts
+
+
+def read_spills(out_dir, tile_key, file_indices, origin):
+    """The tile's points from its spills, in file order, as (N, 3) float64 (None if none)."""
+    parts = []
+    for fi in file_indices:
+        path = spill_path(out_dir, tile_key, fi)
+        if os.path.exists(path):
+            parts.append(np.fromfile(path, dtype=np.float64).reshape(-1, 3))
+    if not parts:
+        return None
+    return parts[0] if len(parts) == 1 else np.concatenate(parts)
