@@ -47,6 +47,13 @@ if(SYLVA_BUILD_PYTHON)
   endforeach()
 endif()
 
+# Documentation checks (tests/docs): the product text says what is true today (no history).
+if(Python_EXECUTABLE)
+  add_test(NAME docs.product_text
+           COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider "${CMAKE_CURRENT_SOURCE_DIR}/docs/test_product_text.py")
+  set_tests_properties(docs.product_text PROPERTIES LABELS "docs")
+endif()
+
 # The Python SDK installed with pip into a fresh venv, as the README says, and run from there
 # (tests/install/test_pip_install.py; it clears PYTHONPATH).
 if(SYLVA_BUILD_PYTHON)

@@ -1,4 +1,4 @@
-// Arm benchmark (issue #5): the time of one task-priority ArmIk solve (2 QP levels), and a
+// Arm benchmark: the time of one task-priority ArmIk solve (2 QP levels), and a
 // sweep of simulated grabs (ArmPlanner + ArmController on sim::SimulatedMachine) over tree
 // distances x directions. Prints JSON. Usage: bench_arm [--quick]
 // The Python evaluation `sylva eval arm` runs the same sweep through the bindings.

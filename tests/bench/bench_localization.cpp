@@ -8,7 +8,7 @@
 //
 // A 40 x 40 m stand is mapped by a simulated handheld walk; the machine drives along the
 // alley with an Ouster OS-1 64 (64 x 1024, 10 Hz): --fov full keeps the whole revolution
-// (~65,000 points per scan, the budget case), --fov rear the ~180 deg the machine's
+// (~65,000 points per scan, the budget case of the > 20 Hz target), --fov rear the ~180 deg the machine's
 // cabin leaves visible. Map building and scan simulation use every core; the timed loop
 // runs under tbb::global_control(max_allowed_parallelism = 1).
 #include <tbb/global_control.h>

@@ -1,7 +1,7 @@
 """Scenario: localize a short seeded machine drive (64-beam LiDAR on the machine's back,
 rear ~180 deg view, drifting odometry) in a prior map from a simulated handheld walk and
-check issue #8's accuracy against the simulator's ground truth, every scan accepted.
-It asserts the issue's targets (mean <= 0.05 m, max <= 0.20 m); measured 0.018 / 0.066 m
+check its accuracy against the simulator's ground truth, every scan accepted.
+It asserts the targets (mean <= 0.05 m, max <= 0.20 m); measured 0.018 / 0.066 m
 with the sweep-motion estimate of the IcpLocalizer (0.039 / 0.082 m without it). Kept short (< 30 s on 2 cores); the full
 150-250 m drives are in `sylva eval localization`.
 """

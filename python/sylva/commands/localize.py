@@ -186,7 +186,7 @@ def _run(args):
 def register(subparsers):
     p = subparsers.add_parser("localize", help="localize a scans directory in a prior map (ICP, health-checked)",
                               description=__doc__.split("\n\n")[0])
-    # Positional or named (the issue's `sylva localize --map MAP.las --scans DIR`).
+    # Positional or named (`sylva localize --map MAP.las --scans DIR`).
     p.add_argument("map_pos", nargs="?", metavar="map", help="prior map point cloud (LAS/PCD/PLY/XYZ)")
     p.add_argument("scans_pos", nargs="?", metavar="scans",
                    help="scans directory (scan_NNNNNN.las, odometry.csv, trajectory.csv)")

@@ -1,4 +1,4 @@
-"""Arm grab evaluation (issue #5; paper Sec. 7.2 and 8.3) in the MuJoCo simulator.
+"""Arm grab evaluation (paper Sec. 7.2 and 8.3) in the MuJoCo simulator.
 
 For every tree distance (horizontal, slewing axis to trunk axis) and tree direction
 relative to the cabin (which starts at yaw 0 with the arm in the transport pose), a fresh

@@ -1,4 +1,4 @@
-"""Chassis balancing evaluation (issue #5 item 2; paper Sec. 7.1) in the MuJoCo simulator.
+"""Chassis balancing evaluation (paper Sec. 7.1) in the MuJoCo simulator.
 
 The machine drives a straight path with pure pursuit + Ackermann steering while the hip
 balancing controller (sylva.control.ChassisBalancer: virtual model control, contact
@@ -13,7 +13,7 @@ their neutral flexion (what the tracking experiments do). Reported: chassis roll
 pitch (RMS and peak), the longest time any wheel was off the ground (load < 1 kN),
 wheel loads, flexion cylinder forces relative to their limit, flexion range used and
 what limited the balancer (force saturation, flexion stops, legs near vertical, contact
-constraints binding). Targets (issue #5): roll and pitch within 2 deg RMS, no wheel off
+constraints binding). Targets: roll and pitch within 2 deg RMS, no wheel off
 the ground for more than 0.2 s.
 """
 import math

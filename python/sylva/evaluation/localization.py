@@ -1,4 +1,4 @@
-"""``sylva eval localization``: map-based localization on simulated machine drives (issue #8).
+"""``sylva eval localization``: map-based localization on simulated machine drives.
 
 A simulated stand is mapped by a handheld walk (the prior map, paper Sec. 3.1); the
 harvester then drives out along the forest alley and back (150-250 m) with the 64-beam

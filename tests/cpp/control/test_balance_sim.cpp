@@ -29,7 +29,7 @@ FollowResult driveStraightBalanced(sim::SimulatedMachine& machine, double length
 }
 }  // namespace
 
-// The chassis balancer while driving along a 15 deg lateral slope (issue #5 item 2): the
+// The chassis balancer while driving along a 15 deg lateral slope (`sylva eval balance`): the
 // legs level the chassis that stands at 15 deg roll with held legs.
 TEST(ChassisBalancerSim, LevelsTheChassisDrivingAlongA15DegSlope) {
   sim::SimulatedMachineConfig sc;
@@ -46,7 +46,7 @@ TEST(ChassisBalancerSim, LevelsTheChassisDrivingAlongA15DegSlope) {
   EXPECT_LT(r.balance.longest_contact_loss_max_s, 0.2);
 }
 
-// Over a 0.4 m stump in the left wheels' track (issue #5 item 2, `sylva eval balance`): the
+// Over a 0.4 m stump in the left wheels' track (`sylva eval balance`): the
 // contact-aware leg law keeps every wheel on the ground (open-loop force tracking left the
 // left rear wheel in the air for 1.0 s while the left front wheel climbed the stump).
 TEST(ChassisBalancerSim, KeepsEveryWheelOnTheGroundOverA04mStump) {

@@ -37,7 +37,7 @@ TEST(IcpLocalizer, TracksASimulatedDriveWithOdometry) {
     EXPECT_GT(r.covariance(0, 0), 0.0);
   }
   const double mean = sum / static_cast<double>(d.scans.size() - 1);
-  // Issue #8 targets: mean <= 0.05 m, max <= 0.20 m. Measured here 0.029 / 0.132 m with the
+  // Targets: mean <= 0.05 m, max <= 0.20 m. Measured here 0.029 / 0.132 m with the
   // sweep-motion estimate (0.073 / 0.21 m before it, the error mostly vertical).
   EXPECT_LT(mean, 0.05);
   EXPECT_LT(worst, 0.20);
@@ -152,12 +152,12 @@ TEST(IcpLocalizer, BadInput) {
   EXPECT_EQ(strideSubsample(Eigen::Matrix3Xd::Zero(3, 100), 10).cols(), 10);
 }
 
-// bench_localization accepted a scan 0.54 m off as Ok (docs/benchmarks.md, session 3): the
+// A scan 0.54 m off must not be accepted as Ok (bench_localization met one): the
 // simulated machine rocked ~11 deg within one 0.1 s sweep (the sensor 3 m above the axles
 // moved 0.46 m), the odometry only knows poses at scan times, so the deskewed scan was
-// distorted, ICP slid 0.5 m down in z and stopped at the iteration cap, and the old
-// localizer accepted NotConverged results unconditionally. Reproduced here with a rocking
-// sweep; the old behaviour (no sweep estimate, any NotConverged accepted) is checked to be
+// distorted, ICP slid 0.5 m down in z and stopped at the iteration cap, and a localizer that
+// accepts NotConverged results unconditionally takes it. Reproduced here with a rocking
+// sweep; that behaviour (no sweep estimate, any NotConverged accepted) is checked to be
 // the wrong success, the default must be right or flagged.
 TEST(IcpLocalizer, RockingSweepIsNeverAWrongSuccess) {
   const auto& stand = loctest::testStand();

@@ -22,7 +22,7 @@ namespace sylva::control {
 
 struct ArmControllerConfig {
   ArmIkConfig ik;
-  double position_tolerance_m = 0.05;     ///< issue #5: grasp pose reached within 5 cm ...
+  double position_tolerance_m = 0.05;     ///< the grab target: grasp pose reached within 5 cm ...
   double yaw_tolerance_rad = 0.0523599;   ///< ... and 3 deg
   double settle_hold_s = 0.3;             ///< within tolerance this long counts as reached
   double settle_timeout_s = 6.0;          ///< after the trajectory ends, time allowed to converge

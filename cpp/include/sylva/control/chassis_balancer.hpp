@@ -43,7 +43,8 @@ struct ChassisBalancerConfig {
   /// its leg extends at once instead of at the few cm/s the 5 kN minimum-load torque gives
   /// against the cylinder damping; an overloaded wheel (pressed against a stump edge) is
   /// lifted, so its leg yields instead of levering the chassis up. 0 = open-loop force
-  /// tracking (before session 4: 1.0 s without contact over the 0.4 m stump).
+  /// tracking (which leaves a wheel 1.0 s without contact over the 0.4 m stump of
+  /// `sylva eval balance`).
   double load_feedback_gain = 3.0;
   double load_filter_time_s = 0.07;
   /// Contact state from the legs' load estimate (MachineState::legs[i].contact_force_n,
@@ -106,7 +107,7 @@ class ChassisBalancer {
   double pitch_integral_ = 0.0;
 };
 
-/// Figures of a balancing run: the criteria (roll and pitch within 2 deg RMS, no
+/// Figures of a balancing run: the balancing targets (roll and pitch within 2 deg RMS, no
 /// wheel off the ground for more than 0.2 s) and what limits the balancer (flexion force
 /// saturation, flexion joints at their stops, legs near vertical where the flexion torque
 /// carries no vertical load).

@@ -22,7 +22,7 @@ namespace sylva::localization {
 
 struct IcpLocalizerConfig {
   /// Scan voxel (m): a 64 x 1024 scan (~65k points) becomes a few thousand centroids, the
-  /// budget of one core at > 20 Hz (issue #8); finer than 0.5 m so that trunk surfaces keep
+  /// budget of one core at > 20 Hz (the online target); finer than 0.5 m so that trunk surfaces keep
   /// their own centroids (the map is 0.2 m).
   double scan_voxel_size_m = 0.3;
   /// Points kept after the voxel filter at most (evenly strided): bounds the run time.

@@ -28,7 +28,7 @@ RobustKernel parseRobustKernel(const std::string& name);
 double robustWeight(RobustKernel kernel, double r, double c);
 
 struct IcpConfig {
-  /// Iteration cap; a fixed cap keeps the online path's run time bounded (issue #8).
+  /// Iteration cap; a fixed cap keeps the online path's run time bounded (> 20 Hz on one core).
   int max_iterations = 30;
   /// Correspondences farther than this (point to nearest map centroid) are dropped (m).
   /// Large enough for odometry drift between two 10 Hz scans, small enough to reject

@@ -18,8 +18,8 @@
 namespace sylva::localization {
 
 struct RelocalizerConfig {
-  /// Search disc around the guess (m) and its grid step (m): covers a 5 m error (issue #8)
-  /// with margin; the step is below the coarse ICP's basin (~1.5 m).
+  /// Search disc around the guess (m) and its grid step (m): covers a 5 m error (the
+  /// re-localization target) with margin; the step is below the coarse ICP's basin (~1.5 m).
   double search_radius_m = 7.0;
   double grid_step_m = 1.0;
   /// Headings tried (evenly over 360 deg): 16 -> 22.5 deg apart, inside the coarse ICP's
