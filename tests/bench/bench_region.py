@@ -105,7 +105,8 @@ def regional(files, out, cfg, tile_m, halo_m, workers):
             "read_s_sum": sum(t["read_s"] for t in tiles.values()), "map_s_sum": sum(t["map_s"] for t in tiles.values()),
             "write_s_sum": sum(t["write_s"] for t in tiles.values()),
             "points_in_halos": sum(t["points"] for t in tiles.values()),
-            "points_read": summary["tiles"]["points_read_this_run"],
+            "points_read": summary["scatter"]["points_read"], "scatter_cpu_s": summary["scatter"]["cpu_s"],
+            "scatter_s_sum": summary["scatter"]["time_s"],
             "peak_rss_bytes_per_worker": {k: v["peak_rss_bytes"] for k, v in summary["workers"].items()},
             "peak_rss_bytes_max": max(v["peak_rss_bytes"] for v in summary["workers"].values()),
             "points_in_halo_max": max(t["points"] for t in tiles.values()),
@@ -150,7 +151,8 @@ def main():
         "wall_over_ideal": runs[str(w)]["wall_s"] / target * 1.3,
         "within_target": runs[str(w)]["wall_s"] <= target,
         # Load-independent: the job's CPU over the single-process CPU for the same points.
-        "cpu_overhead_factor": runs[str(w)]["task_cpu_s_sum"] / (n / base["points_per_s_cpu"]),
+        "cpu_overhead_factor": (runs[str(w)]["task_cpu_s_sum"] + runs[str(w)]["scatter_cpu_s"]) /
+                               (n / base["points_per_s_cpu"]),
         "cpu_s_per_million_points_in_halos": 1e6 * runs[str(w)]["task_cpu_s_sum"] / runs[str(w)]["points_in_halos"],
     }
     if "1" in runs and w != 1:

@@ -113,7 +113,7 @@ def run_tasks(client, fn, tasks, on_result, progress, before=None):
     as each finishes (in the client: the manifest is written there), advances `progress`.
     `before`: (fn0, {id: task0}) run first; a task waits for the ids in its "after" list.
     A task that fails after its retries raises its error; Ctrl-C cancels the rest and raises
-    JobInterrupted."""
+    JobInterrupted. Returns {id: result} of the `before` tasks."""
     distributed = _import_distributed()
     first = {}
     if before:
@@ -136,6 +136,7 @@ def run_tasks(client, fn, tasks, on_result, progress, before=None):
             on_result(key, fut.result())
             fut.release()
             progress.advance()
+        return {i: f.result() for i, f in first.items()}
     except KeyboardInterrupt:
         client.cancel(list(futures) + list(first.values()))
         raise JobInterrupted()

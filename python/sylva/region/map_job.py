@@ -107,7 +107,10 @@ def map_tile(task, *_scattered):
     rel = os.path.join(TILE_DIR, "tile_{:04d}_{:04d}.tif".format(task["tx"], task["ty"]))
     path = os.path.join(task["out_dir"], rel)
     tmp = path + ".part"
-    mapping.write_geotiff(core_map, list(task["layers"]), tmp)
+    # Uncompressed: the tile is read once by the mosaic, whose COG is compressed.
+    options = mapping.GeoTiffOptions()
+    options.compress = False
+    mapping.write_geotiff(core_map, list(task["layers"]), tmp, options)
     os.replace(tmp, path)  # a worker killed mid-write leaves no file under the final name
     write_s = time.monotonic() - t2
     return {"files": [rel], "points": int(points), "points_in_cells": points_in_cells,
@@ -224,25 +227,28 @@ def map_tiles(inputs, out_dir, client=None, resolution_m=None, tile_size_m=DEFAU
         manifest.record(key, entry)
         shutil.rmtree(os.path.join(out_dir, SPILL_DIR, key), ignore_errors=True)
 
+    scattered = {}
     if tasks:
         with region_cluster.open_client(client, scheduler, workers, stream) as c:
             progress = region_cluster.ProgressBar(len(tiles), skipped=len(tiles) - len(todo), stream=stream,
                                                   quiet=quiet)
             try:
-                region_cluster.run_tasks(c, map_tile, tasks, on_result, progress, before=(scatter_file, scatter))
+                scattered = region_cluster.run_tasks(c, map_tile, tasks, on_result, progress,
+                                                     before=(scatter_file, scatter))
             except region_cluster.JobInterrupted:
                 done = sum(1 for t in tiles if manifest.done(t.key, out_dir))
                 raise region_cluster.JobInterrupted(
                     "interrupted: {} of {} tiles are done and recorded in {}; run the same command again to "
                     "map the rest".format(done, len(tiles), manifest.tiles_path))
     shutil.rmtree(os.path.join(out_dir, SPILL_DIR), ignore_errors=True)
-    points_scattered = sum(index.files[i].points for i in scatter)
     t_mosaic = time.monotonic()
     tile_files = [os.path.join(out_dir, manifest.tiles[t.key]["files"][0]) for t in tiles]
     outputs = mosaic_layers(tile_files, out_dir, layers, grid, origin, index.crs_wkt)
     mosaic_s = time.monotonic() - t_mosaic
     summary = _summary(index, grid, cfg, manifest, tiles, outputs, len(todo), mosaic_s, time.monotonic() - t_start)
-    summary["tiles"]["points_read_this_run"] = points_scattered
+    summary["scatter"] = {"files": len(scattered), "points_read": sum(r["points_read"] for r in scattered.values()),
+                          "cpu_s": sum(r["cpu_s"] for r in scattered.values()),
+                          "time_s": sum(r["time_s"] for r in scattered.values())}
     summary["setup"] = setup
     with open(os.path.join(out_dir, "summary.json"), "w") as f:
         json.dump(summary, f, indent=2)

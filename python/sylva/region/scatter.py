@@ -8,6 +8,8 @@ tile); a tile then reads only its spills. Spills hold the points as float64 x, y
 to the region's origin, computed exactly as a direct read would, in file then chunk order, so
 a tile sees the same points in the same order either way."""
 import os
+import resource
+import time
 
 import numpy as np
 
@@ -37,16 +39,20 @@ def _axis_tiles(cells, n_cells, tiles, tile_cells, margin):
 
 def scatter_file(task):
     """Runs on a worker: streams one file and writes the spill of each tile in task["tiles"]
-    (keys of the tiles still to map). Returns {tile key: points spilled}."""
+    (keys of the tiles still to map). Returns the points spilled per tile, the points read,
+    and the task's wall and CPU time."""
+    t0, r0 = time.monotonic(), resource.getrusage(resource.RUSAGE_SELF)
     g = task["grid"]
     origin = np.asarray(task["origin"], dtype=float)
     gx0, gy0 = np.asarray(g["min"]) - origin[:2]
     r, k, margin = g["resolution_m"], g["tile_cells"], g["halo_cells"] + 1
     wanted = set(task["tiles"])
     handles, counts = {}, {}
+    read = 0
     try:
         for chunk in sio.PointCloudReader(task["path"], read_attributes=False, chunk_points=CHUNK_POINTS):
             xyz = np.asarray(chunk.xyz)
+            read += len(xyz)
             if len(xyz) == 0:
                 continue
             pts = xyz + (np.asarray(chunk.origin) - origin)
@@ -84,7 +90,9 @@ def scatter_file(task):
     for key in handles:  # complete spills only under the final name (a retried task rewrites)
         path = spill_path(task["out_dir"], key, task["file_index"])
         os.replace(path + ".part", path)
-    return counts
+    r1 = resource.getrusage(resource.RUSAGE_SELF)
+    return {"spilled": counts, "points_read": read, "time_s": time.monotonic() - t0,
+            "cpu_s": r1.ru_utime + r1.ru_stime - r0.ru_utime - r0.ru_stime}
 
 
 def read_spills(out_dir, tile_key, file_indices, origin):
