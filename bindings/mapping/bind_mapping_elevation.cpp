@@ -53,6 +53,8 @@ void bind_mapping_elevation(py::module_& m) {
       .def_readwrite("stem_fit_min_inliers", &C::stem_fit_min_inliers)
       .def_readwrite("stem_fit_min_arc_deg", &C::stem_fit_min_arc_deg)
       .def_readwrite("stem_fit_max_interior_fraction", &C::stem_fit_max_interior_fraction)
+      .def_readwrite("walls", &C::walls, "layer 'wall': walls of returns from the ground and what they enclose")
+      .def_readwrite("wall_min_own_height_m", &C::wall_min_own_height_m)
       .def_readwrite("repair", &C::repair, "\"interpolate\", \"mark\" or \"none\"")
       .def_readwrite("repair_max_slope", &C::repair_max_slope)
       .def_readwrite("repair_gap_m", &C::repair_gap_m)
@@ -102,6 +104,8 @@ void bind_mapping_elevation(py::module_& m) {
       .def_readonly("stems_fitted", &R::stems_fitted)
       .def_readonly("stem_cells", &R::stem_cells)
       .def_readonly("stem_side_cells", &R::stem_side_cells)
+      .def_readonly("wall_cells", &R::wall_cells)
+      .def_readonly("wall_interior_cells", &R::wall_interior_cells)
       .def_readonly("stem_s", &R::stem_s)
       .def_readonly("stems", &R::stems)
       .def_readonly("peak_memory_bytes", &R::peak_memory_bytes)
@@ -132,6 +136,8 @@ void bind_mapping_elevation(py::module_& m) {
         d["stems_fitted"] = r.stems_fitted;
         d["stem_cells"] = r.stem_cells;
         d["stem_side_cells"] = r.stem_side_cells;
+        d["wall_cells"] = r.wall_cells;
+        d["wall_interior_cells"] = r.wall_interior_cells;
         d["stem_s"] = r.stem_s;
         d["peak_memory_bytes"] = r.peak_memory_bytes;
         d["threads"] = r.threads;

@@ -139,13 +139,15 @@ void bind_mapping_traversability(py::module_& m) {
   oc.def(py::init<>())
       .def_readwrite("traversability_layer", &OccupancyConfig::traversability_layer)
       .def_readwrite("obstacle_below", &OccupancyConfig::obstacle_below)
-      .def_readwrite("unknown_as", &OccupancyConfig::unknown_as);
+      .def_readwrite("unknown_as", &OccupancyConfig::unknown_as)
+      .def_readwrite("obstacle_layer", &OccupancyConfig::obstacle_layer, "cells >= 0.5 there are obstacles (\"\" = none)");
   addConfigYaml(oc);
   py::class_<OccupancyResult>(m, "OccupancyResult")
       .def_readonly("obstacle_cells", &OccupancyResult::obstacle_cells)
       .def_readonly("free_cells", &OccupancyResult::free_cells)
       .def_readonly("unknown_cells", &OccupancyResult::unknown_cells)
-      .def_readonly("unknown_input_cells", &OccupancyResult::unknown_input_cells);
+      .def_readonly("unknown_input_cells", &OccupancyResult::unknown_input_cells)
+      .def_readonly("forced_obstacle_cells", &OccupancyResult::forced_obstacle_cells);
   py::class_<Occupancy>(m, "Occupancy")
       .def(py::init<OccupancyConfig>(), py::arg("config") = OccupancyConfig())
       .def_property_readonly("config", &Occupancy::config)

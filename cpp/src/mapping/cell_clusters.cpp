@@ -181,6 +181,24 @@ class Engine {
       for (; k < m && s.pts[k].z <= top; ++k) sum += static_cast<double>(s.pts[k].z);
       res.low_floor = static_cast<float>(sum / k);
     }
+    {
+      // The lowest run of the cell's points rising with vertical gaps <= g by at least the
+      // wall's own height (the bark crossing this cell): runs break at gaps > g.
+      const float gap = static_cast<float>(cfg_.column_max_gap_m), need = static_cast<float>(cfg_.wall_min_own_height_m);
+      float base = s.pts[0].z, top = base;
+      bool found = false;
+      for (std::uint32_t i = 1; i < m && !found; ++i) {
+        if (s.pts[i].z - top > gap) {
+          if (top - base >= need) found = true;
+          else base = s.pts[i].z;
+        }
+        if (!found) top = s.pts[i].z;
+      }
+      if (found || top - base >= need) {
+        res.run_base = base;
+        res.run_top = top;
+      }
+    }
     if (m < static_cast<std::uint32_t>(cfg_.min_points_per_cell)) return;
 
     // Exact Euclidean clustering: union every pair closer than the tolerance. Points are
@@ -319,6 +337,37 @@ class Engine {
 };
 
 }  // namespace
+
+void extendRuns(const ElevationMapperConfig& cfg, const Frame& f, const CellBuckets& b,
+                const std::vector<std::uint8_t>& removed, std::vector<CellResult>& cells) {
+  const float gap = static_cast<float>(cfg.column_max_gap_m);
+  tbb::enumerable_thread_specific<std::vector<float>> tls;
+  tbb::parallel_for(tbb::blocked_range<int>(0, f.ny, 8), [&](const tbb::blocked_range<int>& rows) {
+    std::vector<float>& z = tls.local();
+    for (int iy = rows.begin(); iy != rows.end(); ++iy)
+      for (int ix = 0; ix < f.nx; ++ix) {
+        CellResult& r = cells[static_cast<std::size_t>(iy) * static_cast<std::size_t>(f.nx) + static_cast<std::size_t>(ix)];
+        if (std::isnan(r.run_base)) continue;
+        z.clear();
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dx = -1; dx <= 1; ++dx) {
+            const int jx = ix + dx, jy = iy + dy;
+            if (jx < 0 || jy < 0 || jx >= f.nx || jy >= f.ny) continue;
+            const std::size_t c = static_cast<std::size_t>(jy) * static_cast<std::size_t>(f.nx) + static_cast<std::size_t>(jx);
+            const CompactPoint* p = b.points.data() + b.start[c];
+            for (std::uint32_t i = 0; i < b.count[c]; ++i)
+              if ((removed.empty() || !removed[b.start[c] + i]) && p[i].z >= r.run_base) z.push_back(p[i].z);
+          }
+        std::sort(z.begin(), z.end());
+        float top = r.run_base;
+        for (float v : z) {
+          if (v - top > gap) break;
+          top = std::max(top, v);
+        }
+        r.run_reach = top;
+      }
+  });
+}
 
 void sortAndDownsample(const ElevationMapperConfig& cfg, const Frame& f, CellBuckets& b) {
   tbb::enumerable_thread_specific<Scratch> tls;

@@ -37,6 +37,8 @@ void ElevationMapperConfig::visitFields(FieldVisitor& v) {
   v.field("stem_fit_min_inliers", stem_fit_min_inliers);
   v.field("stem_fit_min_arc_deg", stem_fit_min_arc_deg);
   v.field("stem_fit_max_interior_fraction", stem_fit_max_interior_fraction);
+  v.field("walls", walls);
+  v.field("wall_min_own_height_m", wall_min_own_height_m);
   v.field("repair", repair);
   v.field("repair_max_slope", repair_max_slope);
   v.field("repair_gap_m", repair_gap_m);
@@ -124,6 +126,7 @@ void ElevationMapperConfig::validate() const {
   require(std::isfinite(stem_fit_max_interior_fraction) && stem_fit_max_interior_fraction >= 0.0,
           "ElevationMapperConfig.stem_fit_max_interior_fraction must be finite and >= 0 (got " +
               num(stem_fit_max_interior_fraction) + ")");
+  requirePositive(wall_min_own_height_m, "wall_min_own_height_m");
   requireOneOf(repair, {"interpolate", "mark", "none"}, "repair");
   requirePositive(repair_max_slope, "repair_max_slope");
   requireNonNegative(repair_gap_m, "repair_gap_m");

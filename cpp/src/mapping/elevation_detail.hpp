@@ -118,6 +118,13 @@ struct CellResult {
   bool column = false;         ///< an obstacle column (stem) holds the cell centre
   bool stem = false;           ///< a stem's bark chain rises through the cell (centre in or out)
   float stem_z = kNaN;         ///< mean z of that chain
+  /// The lowest vertical run of the cell's points (gaps <= column_max_gap_m) that rises at
+  /// least wall_min_own_height_m: its base and top; NaN when there is none. run_reach: how
+  /// high the run continues through the points of the cell and its 8 neighbours (a leaning
+  /// trunk's bark leaves a 0.1 m cell within a metre or two). See trunk_walls.cpp.
+  float run_base = kNaN;
+  float run_top = kNaN;
+  float run_reach = kNaN;
 };
 
 /// kSparse: the cell's ground is its lowest return(s), which lie on the lower envelope, while
@@ -150,6 +157,9 @@ void markRadiusOutliers(const ElevationMapperConfig& cfg, const Frame& f, const 
 /// Euclidean clusters, ground cluster and ground estimate of every cell (cell_clusters.cpp).
 void clusterCells(const ElevationMapperConfig& cfg, const Frame& f, const CellBuckets& b,
                   const std::vector<std::uint8_t>& removed, std::vector<CellResult>& out);
+/// Continues each cell's run (CellResult::run_base) through its 3 x 3 neighbourhood (cell_clusters.cpp).
+void extendRuns(const ElevationMapperConfig& cfg, const Frame& f, const CellBuckets& b,
+                const std::vector<std::uint8_t>& removed, std::vector<CellResult>& cells);
 /// Circle fits to the bark of each stem; decides stem vs ground cells near them (stem_footprints.cpp).
 void fitStems(const ElevationMapperConfig& cfg, const Frame& f, const CellBuckets& b,
               const std::vector<std::uint8_t>& removed, std::vector<CellResult>& cells, StemCells& out,
@@ -160,6 +170,10 @@ void applyStemInside(const StemCells& s, std::vector<float>& elevation, std::vec
 /// Floating-cell detection, sparse ground and repair (floating_repair.cpp).
 void repairCells(const ElevationMapperConfig& cfg, const Frame& f, const std::vector<CellResult>& cells,
                  std::vector<float>& elevation, std::vector<std::uint8_t>& state, ElevationReport& rep);
+/// Walls of returns rising from the ground (a trunk's bark) and the cells they enclose, as
+/// layer "wall", whatever the ground estimate did (trunk_walls.cpp).
+void markWalls(const ElevationMapperConfig& cfg, const Frame& f, const std::vector<CellResult>& cells,
+               const StemCells& stems, std::vector<std::uint8_t>& wall, ElevationReport& rep);
 /// Fills the unseen inside of stems not decided by a fit (stem_fill.cpp).
 void fillColumnHoles(const Frame& f, const std::vector<CellResult>& cells, std::vector<float>& elevation,
                      std::vector<std::uint8_t>& state, const std::vector<std::uint8_t>& decided, ElevationReport& rep);

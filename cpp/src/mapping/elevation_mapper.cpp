@@ -66,6 +66,7 @@ GridMap finish(const ElevationMapperConfig& cfg, const Frame& f, PointAccumulato
   sw.reset();
   std::vector<CellResult> cells(f.cells());
   clusterCells(cfg, f, b, removed, cells);
+  if (cfg.walls) extendRuns(cfg, f, b, removed, cells);
   StemCells stems;
   if (cfg.stem_fit && cfg.ground_estimate == "adaptive") {
     Stopwatch sw_stem;
@@ -86,6 +87,8 @@ GridMap finish(const ElevationMapperConfig& cfg, const Frame& f, PointAccumulato
   repairCells(cfg, f, cells, elevation, state, rep);
   if (!stems.inside.empty()) applyStemInside(stems, elevation, state, rep);
   if (cfg.fill_column_holes) fillColumnHoles(f, cells, elevation, state, stems.decided, rep);
+  std::vector<std::uint8_t> wall;
+  if (cfg.walls) markWalls(cfg, f, cells, stems, wall, rep);
   rep.repair_s = sw.elapsedSeconds();
   report(progress, "repair", 1.0);
 
@@ -101,6 +104,7 @@ GridMap finish(const ElevationMapperConfig& cfg, const Frame& f, PointAccumulato
   Layer& l_spread = map.add("ground_spread");
   Layer& l_rep = map.add("ground_repaired");
   Layer& l_stem = map.add("stem", 0.0f);
+  Layer* l_wall = cfg.walls ? &map.add("wall", 0.0f) : nullptr;
   auto zOut = [&f](float z) { return std::isnan(z) ? kNaN : static_cast<float>(static_cast<double>(z) + f.z_ref); };
   for (int iy = 0; iy < f.ny; ++iy) {
     for (int ix = 0; ix < f.nx; ++ix) {
@@ -115,6 +119,7 @@ GridMap finish(const ElevationMapperConfig& cfg, const Frame& f, PointAccumulato
       l_spread(iy, ix) = r.spread;
       l_rep(iy, ix) = state[c] == kEmpty ? kNaN : (state[c] == kFloating ? 1.0f : 0.0f);
       if (!stems.inside.empty() && stems.inside[c]) l_stem(iy, ix) = 1.0f;
+      if (l_wall && wall[c]) (*l_wall)(iy, ix) = 1.0f;
       if (!std::isnan(r.elev_raw)) ++rep.cells_with_data;
       rep.cells_below_min_points += r.count < static_cast<std::uint32_t>(cfg.min_points_per_cell) && b.count[c] > 0;
       rep.column_cells += r.column;

@@ -10,6 +10,7 @@ void OccupancyConfig::visitFields(FieldVisitor& v) {
   v.field("traversability_layer", traversability_layer);
   v.field("obstacle_below", obstacle_below);
   v.field("unknown_as", unknown_as);
+  v.field("obstacle_layer", obstacle_layer);
 }
 
 void OccupancyConfig::validate() const {
@@ -29,6 +30,7 @@ OccupancyResult Occupancy::compute(GridMap& map) const {
   const float threshold = static_cast<float>(config_.obstacle_below);
   Layer occ(trav.rows(), trav.cols());
   OccupancyResult r;
+  const Layer* forced = !config_.obstacle_layer.empty() && map.has(config_.obstacle_layer) ? &map.get(config_.obstacle_layer) : nullptr;
   const float* t = trav.data();
   float* o = occ.data();
   const Eigen::Index n = trav.size();
@@ -38,6 +40,10 @@ OccupancyResult Occupancy::compute(GridMap& map) const {
       o[i] = unknown_value;
     } else {
       o[i] = t[i] < threshold ? 1.0f : 0.0f;
+    }
+    if (forced && forced->data()[i] >= 0.5f && !(o[i] > 0.5f)) {
+      o[i] = 1.0f;
+      ++r.forced_obstacle_cells;
     }
     if (std::isnan(o[i])) ++r.unknown_cells;
     else if (o[i] > 0.5f) ++r.obstacle_cells;

@@ -116,6 +116,22 @@ struct ElevationMapperConfig {
   /// inliers) may lie more than 2 tolerances inside the circle; foliage fails this test.
   double stem_fit_max_interior_fraction = 0.1;
 
+  // ---- walls (trunks as obstacles whatever the ground estimate does) ----
+  /// Write layer "wall": 1 where the cell's returns rise in one vertical run (gaps <=
+  /// column_max_gap_m) by wall_min_own_height_m, continuing through the cell and its 8
+  /// neighbours to at least column_min_height_m, from within column_max_gap_m of the local ground (the lowest return of the cell and its 8 neighbours), where a fitted stem's
+  /// cross-section covers the cell centre, and in the cells such walls enclose (up to a
+  /// cross-section of stem_max_radius_m). OccupancyConfig::obstacle_layer makes them obstacles.
+  /// The same heights as a stem column: above the understory, below any stem seen from the
+  /// ground. Without it, a trunk whose cells were given the ground (a scanner that samples
+  /// surfaces uniformly returns ground under and beside the bark) is free in the occupancy.
+  bool walls = true;
+  /// Height the run must rise within the cell itself: above the machine's step limit (about
+  /// 0.4 m, TraversabilityConfig::critical_step_m), so the cell holds more than a step; a stem
+  /// leaning 11 deg still crosses a 0.1 m cell over 0.5 m of height. Above that, the run may
+  /// continue through the 8 neighbours (the bark of a leaning stem moves out of the cell).
+  double wall_min_own_height_m = 0.5;
+
   // ---- repair of floating cells (branches/crown with no ground return under them) ----
   /// "interpolate": floating cells get the ground interpolated from their neighbours;
   /// "mark": they become unknown (NaN) in "elevation"; "none": no detection.
@@ -184,6 +200,8 @@ struct ElevationReport {
   std::uint64_t stems_fitted = 0;         ///< circles accepted (see "stems")
   std::uint64_t stem_cells = 0;           ///< cells whose centre lies in a fitted stem ("stem" = 1)
   std::uint64_t stem_side_cells = 0;      ///< stem-chain cells outside every fit, given the ground
+  std::uint64_t wall_cells = 0;           ///< cells with a wall of returns from the ground ("wall" = 1)
+  std::uint64_t wall_interior_cells = 0;  ///< cells inside walls or a fitted stem ("wall" = 1)
   double stem_s = 0.0;                    ///< stem fitting (part of cluster_s)
   std::uint64_t peak_memory_bytes = 0;    ///< estimate of the mapper's own buffers
   int threads = 0;
@@ -195,7 +213,9 @@ struct ElevationReport {
 ///  "point_count" points after filtering; "min_z", "max_z" of those points;
 ///  "cluster_count" valid clusters; "ground_spread" std-dev of the chosen cluster's z;
 ///  "ground_repaired" 1 repaired/marked, 0 kept, NaN unknown;
-///  "stem" 1 where the cell centre lies in a fitted stem cross-section, else 0.
+///  "stem" 1 where the cell centre lies in a fitted stem cross-section, else 0;
+///  "wall" 1 where a wall of returns rises from the ground, inside such walls or in a fitted
+///  stem, else 0 (config.walls; an obstacle for OccupancyConfig::obstacle_layer).
 /// Elevations are in the map frame; geoOrigin() is the cloud's origin.
 class ElevationMapper {
  public:

@@ -15,6 +15,10 @@ struct OccupancyConfig {
   std::string traversability_layer = "traversability";
   double obstacle_below = 0.5;        // paper: traversability < 0.5 is an obstacle
   std::string unknown_as = "obstacle";  // "obstacle" | "free" | "unknown" (NaN); safe default for planners
+  // Cells where this layer is >= 0.5 are obstacles whatever their traversability: the elevation
+  // mapper's "wall" (trunks, whatever ground the cells were given). "" = none; a map without
+  // the layer (not made by ElevationMapper) is taken from its traversability alone.
+  std::string obstacle_layer = "wall";
 
   void visitFields(FieldVisitor& v);
   void validate() const;
@@ -25,6 +29,7 @@ struct OccupancyResult {
   std::size_t free_cells = 0;
   std::size_t unknown_cells = 0;  ///< cells left NaN
   std::size_t unknown_input_cells = 0;  ///< cells whose traversability was NaN
+  std::size_t forced_obstacle_cells = 0;  ///< obstacles by obstacle_layer that traversability had free or unknown
 };
 
 class Occupancy {
