@@ -125,7 +125,7 @@ def test_compute_from_missing_file_is_os_error():
 
 def test_single_ground_return_under_a_branch_is_ground():
     # Dense sloped ground except under a 1 x 1 m branch layer at 1.6 m, where every cell holds
-    # one ground return only (too few for a cluster): session 2's worst cells.
+    # one ground return only (too few for a cluster): the worst cells of simulated stands.
     xyz = sloped_ground(80000, seed=3)
     under = (xyz[:, 0] > 2.0) & (xyz[:, 0] < 3.0) & (xyz[:, 1] > 2.0) & (xyz[:, 1] < 3.0)
     gx, gy = np.meshgrid(np.arange(2.05, 3.0, 0.1), np.arange(2.05, 3.0, 0.1))

@@ -128,8 +128,8 @@ void fitStems(const ElevationMapperConfig& cfg, const Frame& f, const CellBucket
       for (std::size_t i = 0; i < xy.size() / 2; ++i)
         interior += std::hypot(static_cast<double>(xy[2 * i]) - fit.cx, static_cast<double>(xy[2 * i + 1]) - fit.cy) < hollow;
       // Nor does the ground inside a stem return anything: a circle over ground returns is a
-      // false fit (an arc of bark and bush points; session 3 found one covering 30 ground cells
-      // beside a stem at 2.3 m height).
+      // false fit (an arc of bark and bush points fitted this way can cover tens of ground cells
+      // beside a stem at its height).
       for (std::size_t i = 0; i < low.size() / 2; ++i)
         interior += std::hypot(static_cast<double>(low[2 * i]) - fit.cx, static_cast<double>(low[2 * i + 1]) - fit.cy) < hollow;
       if (static_cast<double>(interior) > cfg.stem_fit_max_interior_fraction * static_cast<double>(fit.inliers)) break;

@@ -117,8 +117,8 @@ TraversabilityResult Traversability::compute(GridMap& map, const MapCorrections*
   const double patch_radius_m = std::max(c.patch_radius_m, map.resolution() * std::sqrt(2.0));
   const std::vector<Offset> patch = discOffsets(patch_radius_m, map.resolution());
   // The first step window must reach the neighbouring cells, or every step height is 0 and
-  // nothing is an obstacle by its step (issue 2: at 0.2 m cells the default 0.15 m window
-  // held only the centre cell and no trunk came out as an obstacle). A window that holds no
+  // nothing is an obstacle by its step (at 0.2 m cells the default 0.15 m window would hold
+  // only the centre cell and no trunk would come out as an obstacle). A window that holds no
   // neighbour (radius below one cell) becomes the 8-neighbourhood, the default's window at
   // the paper's 0.1 m cells; a radius of one cell or more is kept as configured.
   const double step_first_radius_m = c.step_first_radius_m < map.resolution()

@@ -503,7 +503,7 @@ void sparseGround(CloudBuilder& b, double x0, double y0, double x1, double y1) {
     for (double x = x0 + 0.05; x < x1; x += 0.1) b.pts.emplace_back(x, y, 0.003 * b.noise(b.rng) / 0.01);
 }
 
-/// The cloud of session 2's worst cells: a stem leaning 10 deg in +x over ground that holds
+/// The cloud of the worst cells of simulated stands: a stem leaning 10 deg in +x over ground that holds
 /// one return per cell beside the stem base, and no return at all farther out.
 CloudBuilder leaningStemScene() {
   CloudBuilder b;
@@ -548,8 +548,8 @@ TEST(ElevationMapper, SparseGroundUnderLeaningStemIsGround) {
   EXPECT_GT(rep.sparse_ground_cells, 0u);
 }
 
-// Session 2's fillColumnHoles counted the floating bark chains of the overhang as a stem's
-// bark and filled the cells under it with the stem's height (~10 m here; this test failed so).
+// A fillColumnHoles that counts the floating bark chains of the overhang as a stem's bark
+// fills the cells under it with the stem's height (~10 m here).
 TEST(ElevationMapper, OverhangWithoutGroundReturnIsRepairedNotFilledAsStem) {
   const CloudBuilder b = leaningStemScene();
   const GridMap m = ElevationMapper(defaults()).computeMap(b.cloud());
@@ -590,8 +590,8 @@ TEST(ElevationMapper, SingleGroundReturnUnderBushIsGround) {
 }
 
 // A 200 deg bark-like wall (radius 0.35 m, 3 m tall) open on one side: with the ground inside
-// it scanned through the opening it is no stem (session 3: such a false circle put 30 ground
-// cells at 2.3 m); with no return inside, as for a real stem, it is fitted.
+// it scanned through the opening it is no stem (such a false circle put tens of ground cells
+// at the stem's height); with no return inside, as for a real stem, it is fitted.
 TEST(ElevationMapper, StemFitRejectsCircleOverGroundReturns) {
   auto scene = [](bool ground_inside) {
     CloudBuilder b;

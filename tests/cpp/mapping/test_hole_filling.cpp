@@ -51,7 +51,7 @@ TEST(HoleFilling, DisabledAndInvalidConfig) {
 
 TEST(HoleFilling, CoarseCellsStillGetOneRing) {
   // 1 m cells (airborne maps) with the default 0.5 m reach: a single missing cell enclosed by
-  // known ground is filled (session 1 filled nothing: floor(0.5 / 1.0) = 0 passes), while a
+  // known ground is filled (floor(0.5 / 1.0) = 0 passes would fill nothing), while a
   // 3 x 3 gap keeps its middle unknown (one ring only).
   GridMap g({0, 0}, 1.0, 12, 8);
   Layer& z = g.add("elevation", 2.0f);

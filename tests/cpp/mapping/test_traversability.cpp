@@ -180,7 +180,7 @@ TEST(Traversability, SingleSpikeIsDampedBySecondPass) {
 TEST(Traversability, TrunksAreObstaclesAndOpenGroundIsFree) { checkForestTargets(false); }
 
 // At 0.2 m cells (the CI mission stand) the default 0.15 m first step window would hold only
-// the centre cell, so no step was ever seen and no trunk was an obstacle (issue 2).
+// the centre cell, so no step would ever be seen and no trunk would be an obstacle.
 TEST(Traversability, TrunksAreObstaclesAtCoarseCells) { checkForestTargets(false, 0.2); }
 
 TEST(Traversability, HollowTrunksWithUnknownInsideAreStillObstacles) { checkForestTargets(true); }

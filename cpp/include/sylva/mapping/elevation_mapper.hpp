@@ -147,8 +147,8 @@ struct ElevationMapperConfig {
   double repair_support_tolerance_m = 0.15;
   /// Cells whose lowest returns lie on the envelope but are too few for a valid cluster (one
   /// or two ground returns under an overhanging stem, a branch or a bush) take them as ground
-  /// instead of the cluster above them (lowest-cluster rule only). Session-2 analysis: nearly
-  /// all cells off by more than 0.25 m held exactly one ground return.
+  /// instead of the cluster above them (lowest-cluster rule only). On simulated stands nearly all
+  /// cells off by more than 0.25 m without it held exactly one ground return.
   bool sparse_ground = true;
 
   // ---- execution ----
