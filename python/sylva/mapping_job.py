@@ -114,7 +114,9 @@ def write_map_outputs(result, out_dir, config, source, extra_summary=None, summa
             "layers": list(grid.layers),
         },
         "cells": {
+            "with_points": int(er.cells_with_points),
             "with_elevation": int(er.cells_with_data),
+            "wall": int(er.wall_cells + er.wall_interior_cells),
             "repaired": int(er.repaired_cells),
             "obstacle": int(result.occupancy.obstacle_cells),
             "free": int(result.occupancy.free_cells),

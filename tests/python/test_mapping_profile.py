@@ -83,6 +83,7 @@ def test_sylva_map_prints_and_records_what_it_chose(tmp_path):
     assert summary["profile"]["geometry"] == "airborne"
     assert summary["warnings"] == []
     assert summary["map"]["resolution_m"] == 1.0
+    assert summary["cells"]["with_elevation"] > 0.9 * summary["cells"]["with_points"]
     # A config that empties the map: the warning names the cause, on stderr and in the summary.
     cfg = tmp_path / "strict.yaml"
     cfg.write_text("elevation:\n  outlier_removal: radius\n  outlier_radius_m: 0.2\n")
