@@ -18,7 +18,7 @@ import region_setup  # noqa: E402
 from sylva import mapping, region  # noqa: E402
 from sylva.region.manifest import read_tiles  # noqa: E402
 
-TILE_M = 4.0
+TILE_M = 3.0
 HALO_M = 1.0
 LAYERS = ("elevation", "traversability", "occupancy")
 
@@ -101,15 +101,16 @@ def test_an_interrupted_job_reruns_only_the_missing_tiles(survey, clean):
            "--halo", str(HALO_M), "--workers", "2"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and len(manifest_tiles(out)) < 3 and proc.poll() is None:
-        time.sleep(0.05)
+    while time.monotonic() < deadline and len(manifest_tiles(out)) < 2 and proc.poll() is None:
+        time.sleep(0.02)
+    assert proc.poll() is None, "the job ended before it could be interrupted"
     os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C in a terminal reaches the whole process group
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     assert "interrupted" in err and "run the same command again" in err, err
     first = len(manifest_tiles(out))
     total = clean["summary"]["tiles"]["total"]
-    assert 3 <= first < total, (first, total)
+    assert 2 <= first < total, (first, total)
 
     rerun = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert rerun.returncode == 0, rerun.stderr

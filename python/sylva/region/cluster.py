@@ -120,12 +120,14 @@ def run_tasks(client, fn, tasks, on_result, progress, before=None):
         fn0, tasks0 = before
         for i, task in tasks0.items():
             first[i] = client.submit(fn0, task, key="sylva-region-{}-read-{}".format(task["job_key"], i),
-                                     pure=False, retries=TASK_RETRIES)
+                                     pure=False, retries=TASK_RETRIES, priority=0)
     futures = {}
     for key, task in tasks:
         deps = [first[i] for i in task.get("after", [])]
+        # A tile whose inputs are ready runs before further `before` tasks: what those
+        # produce for the tiles (the spills) is consumed as it comes instead of piling up.
         fut = client.submit(fn, task, *deps, key="sylva-region-{}-{}".format(task["job_key"], key), pure=False,
-                            retries=TASK_RETRIES)
+                            retries=TASK_RETRIES, priority=1)
         futures[fut] = key
     try:
         for fut in distributed.as_completed(list(futures)):

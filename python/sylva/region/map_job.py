@@ -233,8 +233,10 @@ def map_tiles(inputs, out_dir, client=None, resolution_m=None, tile_size_m=DEFAU
             progress = region_cluster.ProgressBar(len(tiles), skipped=len(tiles) - len(todo), stream=stream,
                                                   quiet=quiet)
             try:
+                # Files in tile order (row by row), so that tiles complete as the scatter advances.
+                order = sorted(scatter, key=lambda i: (index.files[i].min[1], index.files[i].min[0], i))
                 scattered = region_cluster.run_tasks(c, map_tile, tasks, on_result, progress,
-                                                     before=(scatter_file, scatter))
+                                                     before=(scatter_file, {i: scatter[i] for i in order}))
             except region_cluster.JobInterrupted:
                 done = sum(1 for t in tiles if manifest.done(t.key, out_dir))
                 raise region_cluster.JobInterrupted(

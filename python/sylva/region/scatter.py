@@ -37,6 +37,11 @@ def _axis_tiles(cells, n_cells, tiles, tile_cells, margin):
     return own, other
 
 
+def _candidates(own, tiles):
+    """The tiles along an axis a chunk's points can go to: their own and the neighbours."""
+    return range(max(0, int(own.min()) - 1), min(tiles, int(own.max()) + 2))
+
+
 def scatter_file(task):
     """Runs on a worker: streams one file and writes the spill of each tile in task["tiles"]
     (keys of the tiles still to map). Returns the points spilled per tile, the points read,
@@ -60,30 +65,27 @@ def scatter_file(task):
             cy = np.floor((pts[:, 1] - gy0) / r).astype(np.int64)
             ax, bx = _axis_tiles(cx, g["cells_x"], g["tiles_x"], k, margin)
             ay, by = _axis_tiles(cy, g["cells_y"], g["tiles_y"], k, margin)
-            keys, idx = [], []
-            for tx, ty in ((ax, ay), (bx, ay), (ax, by), (bx, by)):
-                ok = (tx >= 0) & (ty >= 0)
-                keys.append(ty[ok] * g["tiles_x"] + tx[ok])
-                idx.append(np.nonzero(ok)[0])
-            keys, idx = np.concatenate(keys), np.concatenate(idx)
-            order = np.lexsort((idx, keys))  # by tile, then in the file's point order
-            keys, idx = keys[order], idx[order]
-            bounds = np.flatnonzero(np.diff(keys)) + 1
-            for part in np.split(np.arange(len(keys)), bounds):
-                if len(part) == 0:
-                    continue
-                lin = int(keys[part[0]])
-                key = "{}_{}".format(lin % g["tiles_x"], lin // g["tiles_x"])
-                if key not in wanted:
-                    continue
-                f = handles.get(key)
-                if f is None:
-                    path = spill_path(task["out_dir"], key, task["file_index"])
-                    os.makedirs(os.path.dirname(path), exist_ok=True)
-                    f = handles[key] = open(path + ".part", "wb")
-                    counts[key] = 0
-                f.write(np.ascontiguousarray(pts[idx[part]]).tobytes())
-                counts[key] += len(part)
+            # A point goes to tile (tx, ty) when tx is its own or neighbour column and ty its own
+            # or neighbour row; boolean selection keeps the file's point order in every spill.
+            cols = {tx: (ax == tx) | (bx == tx) for tx in _candidates(ax, g["tiles_x"])}
+            rows = {ty: (ay == ty) | (by == ty) for ty in _candidates(ay, g["tiles_y"])}
+            for ty, in_row in rows.items():
+                for tx, in_col in cols.items():
+                    key = "{}_{}".format(tx, ty)
+                    if key not in wanted:
+                        continue
+                    sel = in_row & in_col
+                    n = int(np.count_nonzero(sel))
+                    if n == 0:
+                        continue
+                    f = handles.get(key)
+                    if f is None:
+                        path = spill_path(task["out_dir"], key, task["file_index"])
+                        os.makedirs(os.path.dirname(path), exist_ok=True)
+                        f = handles[key] = open(path + ".part", "wb")
+                        counts[key] = 0
+                    pts[sel].tofile(f)
+                    counts[key] += n
     finally:
         for f in handles.values():
             f.close()
