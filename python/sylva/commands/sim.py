@@ -114,5 +114,7 @@ def register(subparsers):
     w.add_argument("--no-cloud", action="store_true", help="write the world and ground truth only")
     w.set_defaults(func=_world)
     from ..simdrive import add_drive_parser
+    from ..standgen.cli import add_standgen_parser
 
     add_drive_parser(sub)
+    add_standgen_parser(sub)
