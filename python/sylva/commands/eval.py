@@ -20,8 +20,9 @@ def _evaluation_modules():
 
 def _run_all(args):
     results = {}
-    parser = _build_eval_parser()
-    for name, _module in _evaluation_modules():
+    parser, verbs = _build_eval_parser()
+    # The registered verb names (a module may name its verb with a hyphen: real-mapping).
+    for name in sorted(verbs.choices):
         sub_args = parser.parse_args([name, "--quick"])
         print("sylva eval: running", name, file=sys.stderr, flush=True)
         results[name] = sub_args.func(sub_args)
@@ -40,7 +41,7 @@ def _build_eval_parser():
     sub = parser.add_subparsers(dest="what", metavar="WHAT")
     for _name, module in _evaluation_modules():
         module.register(sub)
-    return parser
+    return parser, sub
 
 
 def register(subparsers):

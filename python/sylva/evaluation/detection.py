@@ -16,7 +16,8 @@ mapping walk's cloud. Two evaluations, as in the paper's Sec. 9.3:
   base lies in the patch at least 0.3 m from its border and that the local map sees (at
   least 30 map points within 5 cm of the true stem surface between 0.5 and 3 m); the
   stems in the patch the map does not see at all are counted separately (recall_all).
-- plot: the stand mode on the whole map; truth = every stem at least 1 m inside the stand.
+- plot: the stand mode on the whole map, as `sylva detect --mode stand` runs it on the cloud written
+  as LAS (cli_runs); truth = every stem at least 1 m inside the stand.
 "Seen on at least half the circumference": the arc coverage (36 bins of 10 degrees) of the
 map points within 3 cm of the true stem circle between 1.2 and 1.4 m above its base; DBH
 RMSE is given for stems >= 0.15 m with coverage >= 0.5 (the issue's condition) and for all
@@ -26,6 +27,7 @@ Position error is the x-y distance of matched pairs; DBH error is over matched s
 a true DBH >= 0.15 m and a fitted DBH.
 """
 import json
+import os
 import sys
 import time
 
@@ -340,6 +342,24 @@ class Scores:
         }
 
 
+def _cli_stand_detection(cloud):
+    """`sylva detect CLOUD --mode stand` on the cloud written as LAS; (detections, seconds)."""
+    import shutil
+    import tempfile
+
+    from .. import io
+    from .cli_runs import run_stand_detection
+
+    d = tempfile.mkdtemp(prefix="sylva-eval-detection-")
+    try:
+        path = os.path.join(d, "cloud.las")
+        io.write_point_cloud(path, cloud)
+        det, seconds, _ = run_stand_detection(path, os.path.join(d, "detect"))
+        return det, seconds
+    finally:
+        shutil.rmtree(d, ignore_errors=True)
+
+
 def evaluate(stands, patches_per_stand=10, size_m=24.0, seed=1, log=sys.stderr, machine_patches_per_stand=0,
              machine_size_m=30.0, handheld=True, machine_dump_dir=None, machine_sweep_config=None):
     """stands: list of (density trees/m^2, clutter level). Handheld-map patches and the whole
@@ -366,12 +386,10 @@ def evaluate(stands, patches_per_stand=10, size_m=24.0, seed=1, log=sys.stderr, 
             xyz = np.asarray(cloud.xyz)
             org = np.asarray(cloud.origin)
             t_sim = time.time() - t0
-            # Stand mode on the whole plot.
-            stand_cfg = perception.StandDetectorConfig()
-            stand_cfg.detector.keep_unfitted_clusters = False  # the C++ default of the stand mode
-            res = perception.StandDetector(stand_cfg).detect(cloud)
-            arr = res.arrays()
-            dxy = arr["positions"][:, :2]
+            # Stand mode on the whole plot, as `sylva detect --mode stand` runs on the cloud's file.
+            det, plot_s = _cli_stand_detection(cloud)
+            arr = {"dbh_m": det["dbh_m"]}
+            dxy = np.column_stack([det["x"], det["y"]])
             lo, hi = xyz[:, :2].min(axis=0) + org[:2] + 1.0, xyz[:, :2].max(axis=0) + org[:2] - 1.0
             tin = np.all((txy >= lo) & (txy <= hi), axis=1)
             din = np.all((dxy >= lo) & (dxy <= hi), axis=1)
@@ -392,7 +410,7 @@ def evaluate(stands, patches_per_stand=10, size_m=24.0, seed=1, log=sys.stderr, 
                 pd = a["positions"][:, :2]
                 for s in (patch, s_patch):
                     s.add(pd[inner(pd)], a["dbh_m"][inner(pd)], txy[inner(txy)], tdbh[inner(txy)], cov_all[inner(txy)])
-            row.update({"points": int(len(xyz)), "sim_s": round(t_sim, 2), "plot_detect_s": round(res.time_s, 3),
+            row.update({"points": int(len(xyz)), "sim_s": round(t_sim, 2), "plot_detect_s": round(plot_s, 3),
                         "plot": s_plot.summary(), "patches": s_patch.summary()})
         # The local pipeline on the simulated machine.
         if machine_patches_per_stand > 0:

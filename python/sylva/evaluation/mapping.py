@@ -1,24 +1,28 @@
-"""``sylva eval mapping``: elevation and occupancy accuracy on simulated stands against
-the simulator's ground truth (the foundation issue's targets).
+"""``sylva eval mapping``: elevation, trunk-obstacle and open-ground accuracy of ``sylva map``
+(run as a user runs it) on three sources: sylva::sim stands, the independent stand model
+sylva.standgen, and the real files (labelled plots, their steep and normalised forms, the
+airborne files' class 2). Definitions and targets: sylva.evaluation.scoring and
+three_sources; docs/evaluations.md.
 
-Definitions (docs/benchmarks.md repeats them):
+The functions below the verb (evaluate_map, ground_return_counts, stem_contact_mask,
+simulate_and_evaluate) compare a map with sylva::sim's own truth grid on the stand's bounds
+(the demo's map figures and the regression test of the simulator's stands); their ground
+cells:
 - ground cells: the true surface over the whole cell is ground (bushes stand on ground
   and count as ground); cells that touch a trunk, stump, log or rock cell (8-neighbourhood)
   are left out because part of their footprint is the object, and so are cells whose square
   a stem covers partly near the ground: the true stem (its tapered, flared, leaning cones)
-  between the terrain and STEM_CONTACT_HEIGHT_M. The "trunk" class of the truth grid is the
-  breast-height cross-section, which misses up to ~0.13 m of a stem's base (lean up to 4 deg,
-  butt flare +15 %), so the 8-neighbourhood alone leaves cells under a stem base as "ground".
+  between the terrain and STEM_CONTACT_HEIGHT_M.
 - with ground returns: at least one simulated return of class "ground" fell in the cell.
 - trunk cells: cells whose centre lies in the cross-section of a trunk with DBH >= 0.2 m.
 - open flat ground: ground cells without bush, at least 0.6 m from any object cell, where
   the true terrain slope is at most 10 deg.
 """
-import json
-import sys
 import time
 
 import numpy as np
+
+from .scoring import dilate
 
 SURFACE_GROUND = 0
 SURFACE_TRUNK = 1
@@ -32,20 +36,6 @@ TARGETS = {
     "trunk_obstacle_fraction": 0.99,
     "open_ground_free_fraction": 0.98,
 }
-
-
-def _dilate(mask, radius_cells):
-    """Binary dilation with a square structuring element (numpy only)."""
-    out = mask.copy()
-    r = int(radius_cells)
-    if r <= 0:
-        return out
-    padded = np.pad(mask, r, mode="constant")
-    h, w = mask.shape
-    for dy in range(-r, r + 1):
-        for dx in range(-r, r + 1):
-            out |= padded[r + dy:r + dy + h, r + dx:r + dx + w]
-    return out
 
 
 def stem_contact_mask(grid_geometry, trees, max_height_m=STEM_CONTACT_HEIGHT_M, step_m=0.05):
@@ -112,7 +102,7 @@ def evaluate_map(grid, truth, ground_counts, stem_contact=None):
     elevation = np.asarray(grid["elevation"], dtype=np.float64) + float(grid.geo_origin[2])
     occupancy = np.asarray(grid["occupancy"])
 
-    ground = (cls == SURFACE_GROUND) & ~_dilate(objects, 1)
+    ground = (cls == SURFACE_GROUND) & ~dilate(objects, 1)
     if stem_contact is not None:
         ground &= ~np.asarray(stem_contact, dtype=bool)
     with_returns = ground & (ground_counts > 0) & np.isfinite(elevation)
@@ -123,7 +113,7 @@ def evaluate_map(grid, truth, ground_counts, stem_contact=None):
     gy, gx = np.gradient(true_z, grid.resolution)
     slope_deg = np.degrees(np.arctan(np.hypot(gx, gy)))
     clearance_cells = int(np.ceil(0.6 / grid.resolution))
-    open_flat = ground & ~bush & ~_dilate(objects, clearance_cells) & (slope_deg <= 10.0)
+    open_flat = ground & ~bush & ~dilate(objects, clearance_cells) & (slope_deg <= 10.0)
 
     result = {
         "cells": int(cls.size),
@@ -194,30 +184,9 @@ def simulate_and_evaluate(seed=1, size_m=(30.0, 30.0), density=0.14, layout="all
     return scores
 
 
-def _run(args):
-    seeds = [1, 2] if args.quick else list(range(1, 6))
-    clutters = ["low", "medium"] if args.quick else ["low", "medium", "high"]
-    runs = []
-    for clutter in clutters:
-        for seed in seeds:
-            print("sylva eval mapping: clutter={} seed={}".format(clutter, seed), file=sys.stderr, flush=True)
-            runs.append(simulate_and_evaluate(seed=seed, clutter=clutter, size_m=(args.size, args.size)))
-    summary = {"targets": TARGETS, "runs": runs}
-    for clutter in clutters:
-        rows = [r for r in runs if r["clutter"] == clutter]
-        summary[clutter] = {k: float(np.mean([r[k] for r in rows])) for k in
-                            ("ground_rmse_m", "ground_outlier_fraction", "trunk_obstacle_fraction",
-                             "open_ground_free_fraction")}
-    if args.json:
-        with open(args.json, "w") as f:
-            json.dump(summary, f, indent=2)
-    print(json.dumps({k: v for k, v in summary.items() if k != "runs"}, indent=2))
-    return summary
-
-
 def register(subparsers):
-    p = subparsers.add_parser("mapping", help="elevation/occupancy accuracy on simulated stands")
-    p.add_argument("--json", help="write the figures to this file")
-    p.add_argument("--quick", action="store_true", help="fewer seeds and clutter levels")
-    p.add_argument("--size", type=float, default=30.0, help="stand size in metres (square)")
-    p.set_defaults(func=_run)
+    from . import three_sources
+
+    p = subparsers.add_parser("mapping", help="sylva map accuracy on sylva::sim, sylva.standgen and real files")
+    three_sources.add_arguments(p)
+    p.set_defaults(func=lambda args: three_sources.run_from_args(args, ("mapping",)))

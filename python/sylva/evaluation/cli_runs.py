@@ -1,0 +1,69 @@
+"""Run ``sylva map`` and ``sylva detect --mode stand`` exactly as a user does, for the
+evaluations: the verbs are parsed and run by the CLI's own parser and command functions
+(sylva.cli.build_parser), on a cloud file, with no parameter set by the evaluation except
+the ones a user passes on the command line (the cell size of airborne files). Whatever the
+CLI chooses from the data (today its defaults) is what gets scored; the choices are read back
+from the outputs (summary.json, the detections CSV) and reported beside the figures.
+"""
+import contextlib
+import csv
+import io
+import json
+import os
+import time
+
+import numpy as np
+
+
+def _run_verb(argv):
+    """Parses and runs one verb of the sylva CLI in this process; returns (seconds, stderr).
+    Errors propagate (ValueError / OSError), with the verb's terminal output in the message."""
+    from .. import cli
+
+    args = cli.build_parser().parse_args(argv)
+    err = io.StringIO()
+    t0 = time.monotonic()
+    try:
+        with contextlib.redirect_stderr(err):
+            code = args.func(args)
+    except (ValueError, OSError) as exc:
+        raise type(exc)("sylva {} failed: {}\n{}".format(" ".join(argv), exc, err.getvalue().strip()))
+    if code not in (0, None):
+        raise RuntimeError("sylva {} exited with {}:\n{}".format(" ".join(argv), code, err.getvalue().strip()))
+    return time.monotonic() - t0, err.getvalue()
+
+
+def run_map(cloud_path, out_dir, resolution_m=None):
+    """``sylva map CLOUD -o OUT_DIR [--resolution R]``; returns (GridMap, summary dict, seconds, terminal text)."""
+    from .. import mapping
+
+    argv = ["map", cloud_path, "-o", out_dir, "--quiet"]
+    if resolution_m is not None:
+        argv += ["--resolution", repr(float(resolution_m))]
+    seconds, text = _run_verb(argv)
+    with open(os.path.join(out_dir, "summary.json")) as f:
+        summary = json.load(f)
+    return mapping.load_map(os.path.join(out_dir, "map.sylvamap")), summary, seconds, text
+
+
+def run_stand_detection(cloud_path, out_dir):
+    """``sylva detect CLOUD -o OUT_DIR/trees.csv --mode stand``; returns (detections dict of
+    arrays x, y, z, dbh_m, score, source; seconds; terminal text). x, y are the CSV's: the stem
+    axis at the ground (TreeDetection.position)."""
+    os.makedirs(out_dir, exist_ok=True)
+    path = os.path.join(out_dir, "trees.csv")
+    seconds, text = _run_verb(["detect", cloud_path, "-o", path, "--mode", "stand"])
+    return read_detections_csv(path), seconds, text
+
+
+def read_detections_csv(path):
+    cols = {"x": [], "y": [], "z": [], "dbh_m": [], "score": [], "source": []}
+    with open(path, newline="") as f:
+        for row in csv.DictReader(f):
+            for k in ("x", "y", "z", "dbh_m", "score"):
+                v = row.get(k, "")
+                cols[k].append(float(v) if v not in ("", None) else np.nan)
+            cols["source"].append(row.get("source", ""))
+    out = {k: np.asarray(v, dtype=np.float64) for k, v in cols.items() if k != "source"}
+    out["source"] = np.asarray(cols["source"], dtype=object)
+    return out
