@@ -56,3 +56,20 @@ def assert_cases_scored(result, pools, min_true_stems=1, min_ground_cells=1):
             assert f["true_stems"] >= min_true_stems, (r["name"], f["true_stems"])
         if "ground_cells_scored" in f:
             assert f["ground_cells_scored"] >= min_ground_cells, (r["name"], f["ground_cells_scored"])
+
+
+def pool_tests(pools, expected_failures, min_true_stems=1, min_ground_cells=1, need_real=False, harness_pools=None):
+    """The fixture and tests of a scenario file over `pools`; assign them to module names:
+    result, test_every_case_ran_and_has_truth_to_score, test_target = pool_tests(...)."""
+    @pytest.fixture(scope="module")
+    def result(tmp_path_factory):
+        return evaluate_pools(pools, str(tmp_path_factory.mktemp("cases")), need_real)
+
+    def test_every_case_ran_and_has_truth_to_score(result):
+        assert_cases_scored(result, harness_pools or pools, min_true_stems, min_ground_cells)
+
+    @pytest.mark.parametrize("pool,metric", target_params(pools, expected_failures))
+    def test_target(result, pool, metric):
+        assert_target(result, pool, metric)
+
+    return result, test_every_case_ran_and_has_truth_to_score, test_target

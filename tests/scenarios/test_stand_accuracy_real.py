@@ -12,32 +12,20 @@ import pytest
 
 sys.path.insert(0, os.path.dirname(__file__))
 
-from stand_accuracy_setup import assert_cases_scored, assert_target, evaluate_pools, target_params  # noqa: E402
+from stand_accuracy_setup import assert_cases_scored, pool_tests  # noqa: E402
 
 POOLS = ("real", "real_steep", "real_normalised", "als")
 EXPECTED_FAILURES = {
     ("real", "recall"): "the stand detector misses labelled stems of both plots",
     ("real_steep", "recall"): "the stand detector misses stems of the sheared MLS plot",
     ("real_normalised", "recall"): "the stand detector misses stems of the normalised TLS plot",
-    ("als", "ground_rmse_m"): "sylva map leaves every cell of lidr_topography.las at 1 m without elevation",
-    ("als", "reference_points_covered_fraction"): "sylva map covers none of lidr_topography.las's ground points",
 }
 
 
-@pytest.fixture(scope="module")
-def result(tmp_path_factory):
-    return evaluate_pools(POOLS, str(tmp_path_factory.mktemp("real")), need_real=True)
+result, test_every_case_ran_and_has_truth_to_score, test_target = pool_tests(
+    POOLS, EXPECTED_FAILURES, min_true_stems=10, need_real=True, harness_pools=("real", "real_steep", "real_normalised"))
 
 
-def test_the_labelled_plots_ran_and_have_stems_to_score(result):
-    assert_cases_scored(result, ("real", "real_steep", "real_normalised"), min_true_stems=10)
-
-
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason="no LAZ reader on main yet: the LAZ tiles cannot be read")
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason="sylva reads no LAZ: the LAZ tiles cannot be read")
 def test_every_airborne_file_can_be_read(result):
     assert_cases_scored(result, ("als",))
-
-
-@pytest.mark.parametrize("pool,metric", target_params(POOLS, EXPECTED_FAILURES))
-def test_target(result, pool, metric):
-    assert_target(result, pool, metric)

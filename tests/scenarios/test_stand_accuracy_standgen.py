@@ -8,30 +8,19 @@ the expected failures."""
 import os
 import sys
 
-import pytest
-
 sys.path.insert(0, os.path.dirname(__file__))
 
-from stand_accuracy_setup import assert_cases_scored, assert_target, evaluate_pools, target_params  # noqa: E402
+from stand_accuracy_setup import pool_tests  # noqa: E402
 
 POOLS = ("standgen", "standgen_slope30")
 EXPECTED_FAILURES = {
     ("standgen", "recall"): "the stand detector misses most stems of MLS-density stands",
+    ("standgen", "dbh_rmse_m"): "a stem forked below breast height is fitted as one stem (DBH error +0.29 m)",
     ("standgen", "trunk_obstacle_fraction"): "trunks seen from one side are free in occupancy.tif",
     ("standgen_slope30", "recall"): "the stand detector misses most stems on the 30 % slope",
     ("standgen_slope30", "trunk_obstacle_fraction"): "trunks seen from one side are free in occupancy.tif",
 }
 
 
-@pytest.fixture(scope="module")
-def result(tmp_path_factory):
-    return evaluate_pools(POOLS, str(tmp_path_factory.mktemp("standgen")))
-
-
-def test_every_case_ran_and_has_truth_to_score(result):
-    assert_cases_scored(result, POOLS, min_true_stems=20, min_ground_cells=20000)
-
-
-@pytest.mark.parametrize("pool,metric", target_params(POOLS, EXPECTED_FAILURES))
-def test_target(result, pool, metric):
-    assert_target(result, pool, metric)
+result, test_every_case_ran_and_has_truth_to_score, test_target = pool_tests(
+    POOLS, EXPECTED_FAILURES, min_true_stems=20, min_ground_cells=20000)

@@ -2,8 +2,9 @@
 evaluations: the verbs are parsed and run by the CLI's own parser and command functions
 (sylva.cli.build_parser), on a cloud file, with no parameter set by the evaluation except
 the ones a user passes on the command line (the cell size of airborne files). Whatever the
-CLI chooses from the data (today its defaults) is what gets scored; the choices are read back
-from the outputs (summary.json, the detections CSV) and reported beside the figures.
+CLI chooses from the data (its cloud profile and defaults) is what gets scored; the choices
+are read back from the outputs (summary.json, the detections CSV) and reported beside the
+figures.
 """
 import contextlib
 import csv
@@ -48,8 +49,7 @@ def run_map(cloud_path, out_dir, resolution_m=None):
 
 def run_stand_detection(cloud_path, out_dir):
     """``sylva detect CLOUD -o OUT_DIR/trees.csv --mode stand``; returns (detections dict of
-    arrays x, y, z, dbh_m, score, source; seconds; terminal text). x, y are the CSV's: the stem
-    axis at the ground (TreeDetection.position)."""
+    arrays x, y, z, dbh_m, score, source; seconds; terminal text); see read_detections_csv."""
     os.makedirs(out_dir, exist_ok=True)
     path = os.path.join(out_dir, "trees.csv")
     seconds, text = _run_verb(["detect", cloud_path, "-o", path, "--mode", "stand"])
@@ -57,9 +57,13 @@ def run_stand_detection(cloud_path, out_dir):
 
 
 def read_detections_csv(path):
+    """The CSV of `sylva detect`; x, y are the breast-height centre when the CSV carries it
+    (columns breast_height_x, breast_height_y), else the CSV's x, y."""
     cols = {"x": [], "y": [], "z": [], "dbh_m": [], "score": [], "source": []}
     with open(path, newline="") as f:
         for row in csv.DictReader(f):
+            if row.get("breast_height_x") not in (None, "") and row.get("breast_height_y") not in (None, ""):
+                row = dict(row, x=row["breast_height_x"], y=row["breast_height_y"])
             for k in ("x", "y", "z", "dbh_m", "score"):
                 v = row.get(k, "")
                 cols[k].append(float(v) if v not in ("", None) else np.nan)

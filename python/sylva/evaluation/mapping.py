@@ -12,7 +12,9 @@ cells:
   and count as ground); cells that touch a trunk, stump, log or rock cell (8-neighbourhood)
   are left out because part of their footprint is the object, and so are cells whose square
   a stem covers partly near the ground: the true stem (its tapered, flared, leaning cones)
-  between the terrain and STEM_CONTACT_HEIGHT_M.
+  between the terrain and STEM_CONTACT_HEIGHT_M. The "trunk" class of the truth grid is the
+  breast-height cross-section, which misses up to ~0.13 m of a stem's base (lean up to 4 deg,
+  butt flare +15 %), so the 8-neighbourhood alone leaves cells under a stem base as "ground".
 - with ground returns: at least one simulated return of class "ground" fell in the cell.
 - trunk cells: cells whose centre lies in the cross-section of a trunk with DBH >= 0.2 m.
 - open flat ground: ground cells without bush, at least 0.6 m from any object cell, where

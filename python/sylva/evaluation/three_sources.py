@@ -95,8 +95,6 @@ def checks(figures, targets, metrics=None):
 def evaluate_case(case, work_dir, mapping=True, detection=True, log=sys.stderr):
     """Builds the case, runs ``sylva map`` and/or ``sylva detect --mode stand`` on its cloud
     and scores them; returns the case record (see docs/evaluations.md)."""
-    from . import cli_runs
-
     rec = {"name": case.name, "pool": case.pool, "source": POOL_SOURCE[case.pool], "description": case.description,
            "status": "ok"}
     t0 = time.monotonic()
@@ -109,12 +107,28 @@ def evaluate_case(case, work_dir, mapping=True, detection=True, log=sys.stderr):
     rec["input"] = info
     rec["seconds"] = {"build": round(time.monotonic() - t0, 2)}
     figures = {}
+    try:
+        _run_verbs(case, cloud, truth, work_dir, mapping, detection, rec, figures)
+    except (OSError, ValueError, RuntimeError) as exc:
+        # A verb that refuses a cloud is a result too: the case fails, the others still run.
+        rec.update(status="error", reason=str(exc))
+        print("  {}: error: {}".format(case.name, exc), file=log, flush=True)
+    rec["figures"] = figures
+    metrics = _metrics(mapping, detection)
+    rec["checks"] = checks(figures, TARGETS[case.pool], metrics)
+    rec["pass"] = all(c["pass"] for c in rec["checks"])
+    return rec
+
+
+def _run_verbs(case, cloud, truth, work_dir, mapping, detection, rec, figures):
+    from . import cli_runs
+
     if mapping:
         grid, summary, secs, _ = cli_runs.run_map(cloud, os.path.join(work_dir, "map"), case.resolution_m)
         rec["seconds"]["map"] = round(secs, 2)
         rec["map"] = {"resolution_m": summary["map"]["resolution_m"], "cells": summary["cells"],
                       "parameters_yaml": summary.get("parameters")}
-        for k in ("data_profile", "profile", "sensor"):
+        for k in ("profile", "setup", "warnings"):  # what sylva map chose from the cloud
             if k in summary:
                 rec["map"][k] = summary[k]
         if truth.terrain is not None:
@@ -129,11 +143,6 @@ def evaluate_case(case, work_dir, mapping=True, detection=True, log=sys.stderr):
         rec["seconds"]["detect"] = round(secs, 2)
         rec["detect"] = {"terminal": text.strip().splitlines()[-1] if text.strip() else ""}
         figures.update(scoring.score_detection(det, truth.stems, truth.detection_area))
-    rec["figures"] = figures
-    metrics = _metrics(mapping, detection)
-    rec["checks"] = checks(figures, TARGETS[case.pool], metrics)
-    rec["pass"] = all(c["pass"] for c in rec["checks"])
-    return rec
 
 
 def _metrics(mapping, detection):

@@ -40,20 +40,15 @@ class TerrainConfig:
     rut_spacing_m: float = 2.2             # track width of a forwarder
 
     def validate(self):
-        _finite_range(self.slope_percent, 0.0, 150.0, "terrain.slope_percent")
+        _check(self, "terrain.", {"slope_percent": (0.0, 150.0), "valley_depth_m": (-20.0, 20.0),
+                                  "relief_rms_m": (0.0, 20.0), "relief_wavelength_m": (1.0, 1000.0),
+                                  "pit_mounds_per_ha": (0.0, 1000.0), "rut_depth_m": (0.0, 1.0),
+                                  "rut_width_m": (0.05, 5.0), "rut_spacing_m": (0.0, 10.0)},
+               {"mound_radius_m": (0.1, 10.0), "mound_height_m": (0.0, 5.0)})
         if self.slope_azimuth_deg is not None:
             _finite_range(self.slope_azimuth_deg, -720.0, 720.0, "terrain.slope_azimuth_deg")
-        _finite_range(self.valley_depth_m, -20.0, 20.0, "terrain.valley_depth_m")
-        _finite_range(self.relief_rms_m, 0.0, 20.0, "terrain.relief_rms_m")
-        _finite_range(self.relief_wavelength_m, 1.0, 1000.0, "terrain.relief_wavelength_m")
         if not (isinstance(self.relief_octaves, int) and 0 <= self.relief_octaves <= 8):
             raise ValueError("terrain.relief_octaves must be an integer in [0, 8], got {!r}".format(self.relief_octaves))
-        _finite_range(self.pit_mounds_per_ha, 0.0, 1000.0, "terrain.pit_mounds_per_ha")
-        _pair(self.mound_radius_m, 0.1, 10.0, "terrain.mound_radius_m")
-        _pair(self.mound_height_m, 0.0, 5.0, "terrain.mound_height_m")
-        _finite_range(self.rut_depth_m, 0.0, 1.0, "terrain.rut_depth_m")
-        _finite_range(self.rut_width_m, 0.05, 5.0, "terrain.rut_width_m")
-        _finite_range(self.rut_spacing_m, 0.0, 10.0, "terrain.rut_spacing_m")
 
 
 @dataclass
@@ -79,15 +74,11 @@ class SensorConfig:
         return out
 
     def validate(self):
-        r = self.resolved()
-        _finite_range(r.points_per_m2, 1.0, 1e6, "sensor.points_per_m2")
-        _finite_range(r.range_noise_m, 0.0, 1.0, "sensor.range_noise_m")
-        _finite_range(r.partial_visibility_share, 0.0, 1.0, "sensor.partial_visibility_share")
-        _pair(r.hidden_sector_deg, 0.0, 360.0, "sensor.hidden_sector_deg")
-        _finite_range(r.density_halving_height_m, 0.1, 1e4, "sensor.density_halving_height_m")
-        _finite_range(r.ground_density_factor, 0.0, 10.0, "sensor.ground_density_factor")
-        _pair(r.tree_visibility_range, 0.0, 1.0, "sensor.tree_visibility_range")
-        _finite_range(r.outlier_share, 0.0, 0.1, "sensor.outlier_share")
+        _check(self.resolved(), "sensor.", {"points_per_m2": (1.0, 1e6), "range_noise_m": (0.0, 1.0),
+                                            "partial_visibility_share": (0.0, 1.0),
+                                            "density_halving_height_m": (0.1, 1e4),
+                                            "ground_density_factor": (0.0, 10.0), "outlier_share": (0.0, 0.1)},
+               {"hidden_sector_deg": (0.0, 360.0), "tree_visibility_range": (0.0, 1.0)})
 
 
 @dataclass
@@ -124,22 +115,16 @@ class StandConfig:
     sensor: SensorConfig = field(default_factory=SensorConfig)
 
     def validate(self):
-        _finite_range(self.size_x_m, 2.0, 5000.0, "size_x_m")
-        _finite_range(self.size_y_m, 2.0, 5000.0, "size_y_m")
         if not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError("seed must be an integer >= 0, got {!r}".format(self.seed))
-        _finite_range(self.trees_per_ha, 0.0, 10000.0, "trees_per_ha")
-        for name in ("conifer_share", "clustering", "strong_lean_share", "sweep_share", "fork_share", "low_fork_share",
-                     "snag_share", "buttress_share", "low_crown_share", "dead_branch_share", "herb_cover"):
-            _finite_range(getattr(self, name), 0.0, 1.0, name)
-        _finite_range(self.dbh_min_m, 0.02, 2.0, "dbh_min_m")
-        _finite_range(self.dbh_max_m, self.dbh_min_m, 3.0, "dbh_max_m")
-        _finite_range(self.dbh_weibull_shape, 0.3, 20.0, "dbh_weibull_shape")
-        _finite_range(self.dbh_weibull_scale_m, 0.005, 3.0, "dbh_weibull_scale_m")
-        _finite_range(self.lean_deg_rms, 0.0, 30.0, "lean_deg_rms")
-        _finite_range(self.trail_width_m, 0.0, 20.0, "trail_width_m")
-        for name in ("saplings_per_ha", "shrubs_per_ha", "stumps_per_ha", "logs_per_ha", "debris_per_ha"):
-            _finite_range(getattr(self, name), 0.0, 1e5, name)
+        shares = ("conifer_share", "clustering", "strong_lean_share", "sweep_share", "fork_share", "low_fork_share",
+                  "snag_share", "buttress_share", "low_crown_share", "dead_branch_share", "herb_cover")
+        per_ha = ("saplings_per_ha", "shrubs_per_ha", "stumps_per_ha", "logs_per_ha", "debris_per_ha")
+        _check(self, "", {"size_x_m": (2.0, 5000.0), "size_y_m": (2.0, 5000.0), "trees_per_ha": (0.0, 10000.0),
+                          "dbh_min_m": (0.02, 2.0), "dbh_max_m": (self.dbh_min_m, 3.0),
+                          "dbh_weibull_shape": (0.3, 20.0), "dbh_weibull_scale_m": (0.005, 3.0),
+                          "lean_deg_rms": (0.0, 30.0), "trail_width_m": (0.0, 20.0),
+                          **{n: (0.0, 1.0) for n in shares}, **{n: (0.0, 1e5) for n in per_ha}})
         if self.heights not in ("absolute", "normalised"):
             raise ValueError("heights must be 'absolute' or 'normalised', got '{}'".format(self.heights))
         if len(self.origin) != 3:
@@ -217,6 +202,14 @@ def _sub(cls, d, name):
         raise ValueError("{}: unknown field(s) {}".format(name, ", ".join(sorted(unknown))))
     d = {k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()}
     return cls(**d)
+
+
+def _check(obj, prefix, ranges, pairs=None):
+    """Each field in `ranges` a number within its (lo, hi); each in `pairs` a (min, max) within it."""
+    for name, (lo, hi) in ranges.items():
+        _finite_range(getattr(obj, name), lo, hi, prefix + name)
+    for name, (lo, hi) in (pairs or {}).items():
+        _pair(getattr(obj, name), lo, hi, prefix + name)
 
 
 def _finite_range(v, lo, hi, name):

@@ -31,16 +31,21 @@ def _free_points(rng, n, lo, hi, discs, gap, trail, trail_margin):
     return np.asarray(out, dtype=np.float64).reshape(-1, 2)
 
 
+def _scatter(config, rng, per_ha, trees, gap, trail, trail_margin, terrain):
+    """Positions (N, 2) and ground heights (N,) of per_ha items per hectare of the plot, clear of
+    the stems by `gap` and of the skid trail by `trail_margin`."""
+    n = rng.poisson(per_ha * config.size_x_m * config.size_y_m / 1e4)
+    xy = _free_points(rng, n, [0, 0], [config.size_x_m, config.size_y_m], tree_discs(trees), gap, trail, trail_margin)
+    return xy, terrain.height(xy[:, 0], xy[:, 1])
+
+
 def tree_discs(trees):
     return np.array([[t.x, t.y, 0.6 * t.dbh_m + 0.1] for t in trees], dtype=np.float64).reshape(-1, 3)
 
 
 def place_saplings(config, rng, table, parts, terrain, trees, trail, vis_range):
-    area_ha = config.size_x_m * config.size_y_m / 1e4
-    xy = _free_points(rng, rng.poisson(config.saplings_per_ha * area_ha), [0, 0], [config.size_x_m, config.size_y_m],
-                      tree_discs(trees), 0.3, trail, 0.3)
+    xy, ground_z = _scatter(config, rng, config.saplings_per_ha, trees, 0.3, trail, 0.3, terrain)
     records = []
-    ground_z = terrain.height(xy[:, 0], xy[:, 1])
     for k, ((x, y), zg) in enumerate(zip(xy, ground_z)):
         dbh = rng.uniform(0.01, min(0.06, config.dbh_min_m))
         # At least 1 m above breast height, so the taper to 1.3 m stays that of a young stem.
@@ -59,11 +64,9 @@ def place_saplings(config, rng, table, parts, terrain, trees, trail, vis_range):
 
 
 def place_shrubs(config, rng, terrain, trees, trail):
-    area_ha = config.size_x_m * config.size_y_m / 1e4
-    xy = _free_points(rng, rng.poisson(config.shrubs_per_ha * area_ha), [0, 0], [config.size_x_m, config.size_y_m],
-                      tree_discs(trees), 0.2, trail, 0.5)
+    xy, ground_z = _scatter(config, rng, config.shrubs_per_ha, trees, 0.2, trail, 0.5, terrain)
     out = []
-    for k, ((x, y), z) in enumerate(zip(xy, terrain.height(xy[:, 0], xy[:, 1]))):
+    for k, ((x, y), z) in enumerate(zip(xy, ground_z)):
         radius = rng.uniform(0.4, 1.5)
         out.append({"id": k, "x": float(x), "y": float(y), "z": float(z), "radius_m": float(radius),
                     "radius_y_m": float(radius * rng.uniform(0.7, 1.0)), "height_m": float(rng.uniform(0.5, 2.5)),
@@ -104,11 +107,9 @@ class HerbLayer:
 
 
 def place_stumps(config, rng, terrain, trees, trail):
-    area_ha = config.size_x_m * config.size_y_m / 1e4
-    xy = _free_points(rng, rng.poisson(config.stumps_per_ha * area_ha), [0, 0], [config.size_x_m, config.size_y_m],
-                      tree_discs(trees), 0.3, trail, 0.2)
+    xy, ground_z = _scatter(config, rng, config.stumps_per_ha, trees, 0.3, trail, 0.2, terrain)
     out = []
-    for k, ((x, y), z) in enumerate(zip(xy, terrain.height(xy[:, 0], xy[:, 1]))):
+    for k, ((x, y), z) in enumerate(zip(xy, ground_z)):
         r = rng.uniform(0.12, 0.35)
         tilt = np.radians(rng.uniform(0.0, 10.0))
         az = rng.uniform(0, 2 * np.pi)
