@@ -3,12 +3,10 @@ files of ../shared/data/real: the two hand-labelled plots (as published; the MLS
 30 % slope; the TLS plot with heights above its ground), scored against the labels
 (certain + probable stems pooled, 0.5 m match radius: recall >= 0.90, precision >= 0.95,
 DBH RMSE <= 3 cm; every trunk >= 0.2 m an obstacle), and airborne files at 1 m cells
-against their class 2 (ground RMSE <= 0.30 m, >= 90 % of the class-2 points covered).
-The LAZ tiles need the LAZ reader; without it their cases are unavailable."""
+against their class 2 (ground RMSE <= 0.30 m, >= 90 % of the class-2 points covered),
+one LAS and one LAZ file."""
 import os
 import sys
-
-import pytest
 
 sys.path.insert(0, os.path.dirname(__file__))
 
@@ -26,6 +24,5 @@ result, test_every_case_ran_and_has_truth_to_score, test_target = pool_tests(
     POOLS, EXPECTED_FAILURES, min_true_stems=10, need_real=True, harness_pools=("real", "real_steep", "real_normalised"))
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason="sylva reads no LAZ: the LAZ tiles cannot be read")
 def test_every_airborne_file_can_be_read(result):
     assert_cases_scored(result, ("als",))
