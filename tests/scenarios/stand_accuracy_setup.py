@@ -1,6 +1,6 @@
 """Shared by the three-source accuracy scenarios (test_stand_accuracy_*.py): the quick cases
 of sylva.evaluation.three_sources for some pools, run through ``sylva map`` and ``sylva
-detect --mode stand`` as a user runs them, and one test per pool and target of the issue.
+detect --mode stand`` as a user runs them, and one test per pool and target.
 
 Targets the pipeline does not meet are marked xfail(strict=True, raises=AssertionError):
 the suite stays green while they fail, any other error (the harness breaking) still fails,

@@ -1,19 +1,19 @@
-"""Scenario: map simulated stands with understory clutter and check the foundation
-issue's accuracy targets against the simulator's ground truth (0.1 m cells):
+"""Scenario: map simulated stands with understory clutter and check the mapping accuracy
+targets against the simulator's ground truth, on the stand's own bounds (0.1 m cells):
 ground RMSE <= 0.05 m where cells hold ground returns, <= 1% of those off by > 0.25 m,
 >= 99% of trunk cells (DBH >= 0.2 m) obstacles, >= 98% of open flat ground free.
 
-All four targets are met and asserted as stated. Session 3 (sparse ground under overhangs,
-branches and bushes; no stem fill from floating chains; no stem circle over ground returns)
-measured a ground RMSE of 0.0064 m
-(seed 3) and 0.0054 m (seed 4), down from 0.084 / 0.058 m (docs/benchmarks.md, "Session 3"), so the RMSE
-is also held to a regression bound well below the target.
+All four targets are met and asserted as stated. With sparse ground under overhangs, branches
+and bushes, no stem fill from floating chains and no stem circle over ground returns, the
+ground RMSE is 0.0064 m (seed 3) and 0.0054 m (seed 4), so it is also held to a regression
+bound well below the target. The same stands through the sylva map verb, with the definitions
+shared by sylva::sim, sylva.standgen and the real files: test_stand_accuracy_sim.py.
 """
 import pytest
 
 from sylva.evaluation.mapping import TARGETS, simulate_and_evaluate
 
-REGRESSION_GROUND_RMSE_M = 0.02        # issue target 0.05; measured 0.0064 (seed 3) / 0.0054 (seed 4)
+REGRESSION_GROUND_RMSE_M = 0.02        # target 0.05; measured 0.0064 (seed 3) / 0.0054 (seed 4)
 NO_RETURN_OFF_FRACTION = 0.01          # unrepaired no-return cells off by > 0.25 m; measured 0.35 % / 0.28 %
 
 

@@ -1,7 +1,7 @@
 """Scenario: ``sylva map`` and ``sylva detect --mode stand`` with their defaults on stands of
 the independent stand model (sylva.standgen: a 40 m MLS-like stand, a 20 m TLS-like stand,
 a 30 m stand with heights above the ground, a 30 m stand on a 30 % slope), scored against
-its ground truth with the issue's targets (0.1 m cells): recall >= 0.93, precision >= 0.97,
+its ground truth with the targets (0.1 m cells): recall >= 0.93, precision >= 0.97,
 DBH RMSE <= 3 cm, ground inlier RMSE <= 0.05 m, <= 1 % of ground cells off by > 0.25 m, every
 trunk >= 0.2 m an obstacle, >= 98 % of open ground free. See stand_accuracy_setup.py for
 the expected failures."""
@@ -16,9 +16,8 @@ POOLS = ("standgen", "standgen_slope30")
 EXPECTED_FAILURES = {
     ("standgen", "recall"): "the stand detector misses most stems of MLS-density stands",
     ("standgen", "dbh_rmse_m"): "a stem forked below breast height is fitted as one stem (DBH error +0.29 m)",
-    ("standgen", "trunk_obstacle_fraction"): "trunks seen from one side are free in occupancy.tif",
+    ("standgen", "trunk_obstacle_fraction"): "some trunks >= 0.2 m are free in occupancy.tif",
     ("standgen_slope30", "recall"): "the stand detector misses most stems on the 30 % slope",
-    ("standgen_slope30", "trunk_obstacle_fraction"): "trunks seen from one side are free in occupancy.tif",
 }
 
 

@@ -19,7 +19,7 @@ SCORED_CONFIDENCE = ("certain", "probable")
 REAL_PLOTS = ("treels_pine_plot", "spanner_mls_sparse")
 ALS_FILES = ("lidr_topography.las", "laz/lasr_bcts_1.laz", "laz/lasr_bcts_2.laz", "laz/lasr_bcts_3.laz",
              "laz/lasr_bcts_4.laz")
-STEEP_SLOPE = 0.30              # the slope the HEAP walks
+STEEP_SLOPE = 0.30              # slopes of 30 % and more: the HEAP walks them
 STEEP_AZIMUTH_DEG = 30.0        # fall line not along a file axis
 GROUND_MODEL_CELL_M = 0.5       # lowest-point ground model of a plot without a ground class
 

@@ -20,7 +20,7 @@ mapping walk's cloud. Two evaluations, as in the paper's Sec. 9.3:
   as LAS (cli_runs); truth = every stem at least 1 m inside the stand.
 "Seen on at least half the circumference": the arc coverage (36 bins of 10 degrees) of the
 map points within 3 cm of the true stem circle between 1.2 and 1.4 m above its base; DBH
-RMSE is given for stems >= 0.15 m with coverage >= 0.5 (the issue's condition) and for all
+RMSE is given for stems >= 0.15 m with coverage >= 0.5 (the target's condition) and for all
 matched stems >= 0.15 m.
 A detection matches the nearest unmatched true stem within 0.5 m (x-y of the stem base).
 Position error is the x-y distance of matched pairs; DBH error is over matched stems with
@@ -462,7 +462,7 @@ def evaluate(stands, patches_per_stand=10, size_m=24.0, seed=1, log=sys.stderr, 
         v = x.get(key)
         return v is not None and (v <= TARGETS[target_key] if below else v >= TARGETS[target_key])
 
-    # The patch targets are for the medium clutter level; overall figures are reported too.
+    # The patch targets are for the medium clutter level; overall figures are reported too.
     out["meets_targets"] = {}
     if handheld:
         out["meets_targets"].update({

@@ -89,7 +89,7 @@ def evaluate_map(grid, truth, ground_counts, stem_contact=None):
     """Compares a mapped GridMap with the simulator's ground-truth map of the same geometry.
     `stem_contact` (stem_contact_mask of the world's trees) removes cells that a stem base
     covers partly from the ground cells; without it only the 8-neighbourhood of the
-    breast-height trunk cells is removed (session 1's definition, reported for comparison)."""
+    breast-height trunk cells is removed (the coarser definition, reported for comparison)."""
     # Compare in source coordinates: a cloud read from LAS is re-centred (geo_origin).
     grid_min = np.asarray(grid.min_corner) + np.asarray(grid.geo_origin)[:2]
     truth_min = np.asarray(truth.min_corner) + np.asarray(truth.geo_origin)[:2]
@@ -170,7 +170,7 @@ def simulate_and_evaluate(seed=1, size_m=(30.0, 30.0), density=0.14, layout="all
     truth = world.ground_truth_map(resolution_m)
     counts = ground_return_counts(result.map, run.cloud, run.surface_class)
     scores = evaluate_map(result.map, truth, counts, stem_contact_mask(truth, world.trees))
-    # Session 1's ground mask (no stem-base contact test), for comparison.
+    # The coarser ground mask (no stem-base contact test), for comparison.
     old = evaluate_map(result.map, truth, counts)
     scores["ground_rmse_m_neighbourhood_mask"] = old["ground_rmse_m"]
     scores["ground_outlier_fraction_neighbourhood_mask"] = old["ground_outlier_fraction"]

@@ -25,8 +25,9 @@ _SYNTHETIC = {
 }
 _REAL = {"recall": (">=", 0.90), "precision": (">=", 0.95), "dbh_rmse_m": ("<=", 0.03),
          "trunk_obstacle_fraction": (">=", 1.0)}
-#: Targets per pool: the issue's "what it must show" (synthetic stands at 0.1 m cells, the same
-#: on 30 % slopes, the real labelled plots pooled, airborne files at 0.5-1 m cells).
+#: Targets per pool, the accuracy that mapping and stand detection must show (synthetic stands at
+#: 0.1 m cells, the same on 30 % slopes, the real labelled plots pooled, airborne files at 0.5-1 m
+#: cells).
 TARGETS = {
     "sim": _SYNTHETIC, "sim_slope30": _SYNTHETIC, "standgen": _SYNTHETIC, "standgen_slope30": _SYNTHETIC,
     "real": _REAL, "real_steep": _REAL, "real_normalised": _REAL,
