@@ -212,6 +212,16 @@ def wait_mission(get, timeout_s=1800):
         time.sleep(1.0)
 
 
+def finish(server, stream, summary_path):
+    """Waits for the console's mission to end; its computing per tree and process CPU time."""
+    m = wait_mission(lambda: server.json("GET", "/api/mission/state"))
+    stream.stop = True
+    with open(summary_path) as f:
+        out = per_tree(json.load(f))
+    out.update(process_cpu_s=m["result"]["process_cpu_s"], phase=m["phase"])
+    return out
+
+
 def bench_mission(work):
     from sylva.console import Console, Stand, build_demo_stand, default_demo_folder
 
@@ -241,12 +251,7 @@ def bench_mission(work):
         server.json("PUT", "/api/harvest", {"trees": [{"id": i} for i in ids]})
         stream = Stream(server)
         server.json("POST", "/api/mission/start", {})
-        m = wait_mission(lambda: server.json("GET", "/api/mission/state"))
-        stream.stop = True
-        with open(summary_path) as f:
-            out["with_console"] = per_tree(json.load(f))
-        out["with_console"]["process_cpu_s"] = m["result"]["process_cpu_s"]
-        out["with_console"]["phase"] = m["phase"]
+        out["with_console"] = finish(server, stream, summary_path)
         out["live_view"] = stream.rates()
 
         log("mission with 20 clients polling at 10 Hz for 60 s")
@@ -281,12 +286,7 @@ def bench_mission(work):
             t.start()
         for t in threads:
             t.join()
-        m = wait_mission(lambda: server.json("GET", "/api/mission/state"))
-        stream.stop = True
-        with open(summary_path) as f:
-            out["with_20_pollers"] = per_tree(json.load(f))
-        out["with_20_pollers"]["process_cpu_s"] = m["result"]["process_cpu_s"]
-        out["with_20_pollers"]["phase"] = m["phase"]
+        out["with_20_pollers"] = finish(server, stream, summary_path)
         lat = np.array([r[1] for r in results])
         out["load_20_clients"] = {"requests": len(results), "failed": sum(1 for r in results if not r[0]),
                                   "requests_per_s": len(results) / 60.0,

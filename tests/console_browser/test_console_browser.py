@@ -4,7 +4,7 @@ stand. It loads the page (no JavaScript error), clicks three trees and sees them
 that order, draws a polygon that turns an obstacle area free and sees the occupancy change
 (and the saved GeoJSON), plans, runs a one-tree mission to "grabbed" (reloading the page
 mid-mission: the reconnected page gets the current state), and presses STOP during a second
-run and sees the machine stop. Screenshots go to SYLVA_CONSOLE_SCREENSHOTS (default
+run, on the machine behind the HEAP CAN bus, and sees the machine stop. Screenshots go to SYLVA_CONSOLE_SCREENSHOTS (default
 <build>/console_screenshots)."""
 import json
 import os
@@ -234,12 +234,14 @@ def test_one_tree_mission_to_grabbed_and_reconnect(browser, server):
     assert js_errors(browser) == []
 
 
-def test_stop_during_a_second_run(browser, server, folder):
+def test_stop_during_a_second_run_over_can(browser, server, folder):
     first, second = console_setup.mission_tree_ids(folder, 2)
     assert harvest_ids(browser) == [first]
     remove_listed(browser, first)
     click_tree(browser, second)
     wait_for(lambda: harvest_ids(browser) == [second], 10, "the second tree listed")
+    # This run's machine is behind the HEAP CAN bus: the STOP crosses the bus.
+    browser.find_element(By.CSS_SELECTOR, "#mission-machine option[value='can']").click()
     browser.find_element(By.ID, "mission-start").click()
 
     def driving():
@@ -251,8 +253,12 @@ def test_stop_during_a_second_run(browser, server, folder):
     browser.find_element(By.ID, "mission-stop").click()
     wait_for(lambda: data_of(browser, "mission-mode", "mode") == "safe_stop", 10,
              "the safe stop")
-    stop = ConsoleClient(server).get("/api/mission")["state"]["stop"]
-    assert stop["engaged_cycle"] - stop["requested_cycle"] <= 1 and stop["mode_at_engage"] == "safe_stop"
+    m = ConsoleClient(server).get("/api/mission/state")
+    assert m["machine"] == "can"
+    stop = m["state"]["stop"]
+    # The machine behind the bus is in its safe stop within one control cycle of the STOP.
+    assert stop["engaged_cycle"] == stop["requested_cycle"]
+    assert stop["safe_stop_cycle"] is not None and stop["safe_stop_cycle"] - stop["requested_cycle"] <= 1, stop
     wait_for(lambda: abs(float(data_of(browser, "mission-speed", "speed"))) < 0.02, 20,
              "the machine to stand")
     assert "operator STOP" in browser.find_element(By.ID, "mission-status").text
@@ -262,4 +268,5 @@ def test_stop_during_a_second_run(browser, server, folder):
              "the machine released")
     browser.find_element(By.ID, "mission-abort").click()
     wait_for(lambda: browser.find_element(By.ID, "mission-phase").text.startswith("aborted"), 60, "the mission aborted")
+    assert os.path.getsize(os.path.join(folder, "console_mission", "can_bus.log")) > 10000  # the recorded bus
     assert js_errors(browser) == []

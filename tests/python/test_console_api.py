@@ -342,3 +342,36 @@ def test_token_required_off_loopback(folder):
 def test_loopback_refuses_other_host_names(server):
     status, data = raw_request(server[0], "GET", "/api/stand", headers={"Host": "evil.example:8080"})
     assert status == 421 and "Host" in data["error"]
+
+
+REAL = os.environ.get("SYLVA_REAL_DATA_DIR") or os.path.join(os.path.dirname(__file__), "..", "..", "..", "shared",
+                                                             "data", "real")
+
+
+def test_real_scan_mapped_detected_and_corrected(tmp_path):
+    """A real terrestrial scan (data sylva did not make): `sylva console --cloud` maps it with
+    the map verb, detects its stems, serves the pictures, takes a correction; no mission (no
+    simulated world), and it says why."""
+    cloud = os.path.join(REAL, "treels_pine_plot.las")
+    if not os.path.isfile(cloud):
+        pytest.skip("the real scans are not in {} (set SYLVA_REAL_DATA_DIR)".format(REAL))
+    folder = str(tmp_path / "pine")
+    with console_setup.running_console(folder, "--cloud", cloud, timeout_s=300) as (url, _):
+        c = ConsoleClient(url)
+        st = c.get("/api/stand")
+        assert not st["mission_available"] and "world.yaml" in st["mission_unavailable_reason"]
+        assert st["cells_x"] * st["cells_y"] > 1000 and {"elevation", "occupancy"} <= {p["name"] for p in st["pictures"]}
+        trees = c.get("/api/trees")["trees"]
+        # 16 stems labelled by hand (reference/treels_pine_plot_stems.csv), some doubtful.
+        assert 8 <= len(trees) <= 30, len(trees)
+        lo, hi = st["min_corner"], st["max_corner"]
+        assert all(lo[0] - 1 <= t["x"] <= hi[0] + 1 and lo[1] - 1 <= t["y"] <= hi[1] + 1 for t in trees)
+        centre = [(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2]
+        r = c.post("/api/corrections", {"polygon": console_setup.square(centre, 1.0), "mode": "not_traversable"})
+        assert r["occupancy"]["obstacle"] >= r["occupancy_before"]["obstacle"]
+        assert c.get("/api/cell?x={}&y={}".format(*centre))["layers"]["occupancy"] == 1.0
+        c.put("/api/harvest", {"trees": [{"id": trees[0]["id"]}]})
+        with pytest.raises(ConsoleError) as e:
+            c.post("/api/mission/start", {})
+        assert e.value.status == 400 and "world.yaml" in e.value.message
+        assert os.path.isfile(os.path.join(folder, "corrections.geojson"))

@@ -10,8 +10,8 @@ browser, and one that reconnects, gets the current state.
 
 Operator STOP: the hook calls HarvestMission.operator_stop(True) at the first cycle
 boundary after the command arrived, which puts the machine in its safe stop before the
-next command is sent (the machine's mode reads SafeStop in the same cycle; `stop` in the
-state records the cycles). While stopped, the machine keeps being advanced in real time
+next command is sent: the simulated machine reads SafeStop in that cycle, the machine behind
+the CAN bus in the next one (`stop` in the state records the cycles). While stopped, the machine keeps being advanced in real time
 under its safe-stop command, so the page sees it come to rest; resume releases the stop and
 the mission takes the interrupted tree again from its first step.
 """
@@ -36,6 +36,12 @@ PHASE_OF_TASK = {
 }
 
 MODE_NAMES = {0: "manual", 1: "autonomous", 2: "safe_stop", 3: "fault"}
+SAFE_STOP = 2  # machine::MachineMode::SafeStop
+FAULT_OPERATOR_STOP = 1 << 5  # machine::kFaultOperatorStop
+#: Machine time the release may wait for the machine to clear its operator-stop fault (the
+#: HEAP CAN machine holds a safe stop for HeapCanMachineConfig.recovery_hold_s, 1 s, after the
+#: last stopping condition).
+RELEASE_MAX_S = 5.0
 
 
 def _pose_list(p):
@@ -179,8 +185,11 @@ class _Watcher:
         requested = self.cycles
         hm.operator_stop(True)
         mode = int(simm.state()["mode"])
+        # safe_stop_cycle: the cycle in which the machine itself (the simulator, behind the bus
+        # with --machine can, where the stop crosses it in the next exchange) reads SafeStop.
         self.stop = {"requested_cycle": requested, "engaged_cycle": self.cycles,
                      "mode_at_engage": MODE_NAMES.get(mode, str(mode)), "released": False,
+                     "safe_stop_cycle": self.cycles if mode == SAFE_STOP else None,
                      "speed_at_engage_mps": float(simm.state()["forward_speed_mps"])}
         self.say("  operator STOP engaged at cycle {} (machine {})".format(self.cycles, self.stop["mode_at_engage"]))
         self.publish(hm, simm, machine, force=True)
@@ -188,6 +197,17 @@ class _Watcher:
         while True:
             cmd = self._command(period)
             if cmd == "resume":
+                # The machine first, until its state no longer reports the stop: behind the CAN
+                # bus the release crosses the bus and the state frame that clears the fault
+                # comes back a cycle or more later, and a mission released while the state
+                # still shows it takes that for a second operator stop (a stop pressed on the
+                # machine) and stops again.
+                machine.operator_stop(False)
+                t_end = float(simm.state()["time_s"]) + RELEASE_MAX_S
+                while int(machine.state()["faults"]) & FAULT_OPERATOR_STOP and float(simm.state()["time_s"]) < t_end:
+                    machine.advance()
+                    self.cycles += 1
+                    self._sample_path(simm)
                 hm.operator_stop(False)
                 self.stop["released"] = True
                 self.say("  operator STOP released: the mission takes the interrupted tree again")
@@ -198,6 +218,8 @@ class _Watcher:
                 return
             machine.advance()  # standing in the safe stop while time goes on
             self.cycles += 1
+            if self.stop["safe_stop_cycle"] is None and int(simm.state()["mode"]) == SAFE_STOP:
+                self.stop["safe_stop_cycle"] = self.cycles
             self._sample_path(simm)
             self.publish(hm, simm, machine)
 
@@ -331,8 +353,8 @@ class MissionRunner:
                     self.phase = "running"
                 elif kind == "finished":
                     self.result = msg[1]
-                    self.phase = "finished" if msg[1]["status"] == "finished" else (
-                        "aborted" if msg[1]["status"] == "interrupted" else "failed")
+                    self.phase = {"finished": "finished", "interrupted": "aborted",
+                                  "stopped": "stopped"}.get(msg[1]["status"], "failed")
                 elif kind == "error":
                     self.phase = "failed"
                     self.error = msg[1]

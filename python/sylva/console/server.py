@@ -175,6 +175,7 @@ def create_app(console, token=None, allowed_hosts=None, stopping=None):
     Mode = constr(regex="^(traversable|not_traversable|unknown)$")
     Localization = constr(regex="^(scans|machine)$")
     Command = constr(regex="^(stop|resume|abort)$")
+    MachineName = constr(regex="^(sim|can)$")
     Note = constr(max_length=MAX_NOTE_LENGTH)
 
     class TreeIn(BaseModel):
@@ -205,6 +206,8 @@ def create_app(console, token=None, allowed_hosts=None, stopping=None):
             None, description="ids of harvest-list trees to visit (default: the whole list)")
         planning_time_s: Optional[Finite] = None
         localization: Optional[Localization] = None
+        machine: Optional[MachineName] = Field(None, description="sim, or can: the simulated machine behind the HEAP "
+                                                                 "CAN bus (default: the console's --machine)")
 
     class CommandIn(BaseModel):
         command: Command
@@ -356,7 +359,7 @@ def create_app(console, token=None, allowed_hosts=None, stopping=None):
 
     @app.post("/api/mission/start", summary="Start the mission on the harvest list in its own process")
     def mission_start(body: MissionIn = Body(MissionIn())):
-        return ok(console.start_mission(body.trees, body.planning_time_s, body.localization))
+        return ok(console.start_mission(body.trees, body.planning_time_s, body.localization, body.machine))
 
     @app.post("/api/mission/command", summary="Operator command: stop (safe stop), resume, abort")
     def mission_command(body: CommandIn):

@@ -140,6 +140,7 @@ class Console:
             known = self.tree_by_id.get(tid)
             if known is None:
                 raise ValueError("trees[{}]: no detected tree with id {!r} (give x and y for another tree)".format(i, tid))
+            self._inside(known["x"], known["y"], "tree {}".format(tid))
             return {k: known[k] for k in ("id", "x", "y", "dbh_m")}
         x, y = _finite(t["x"], "trees[{}].x".format(i)), _finite(t["y"], "trees[{}].y".format(i))
         self._inside(x, y, "trees[{}] ({})".format(i, tid or "no id"))
@@ -424,9 +425,10 @@ class Console:
 
     # ---- the mission ----------------------------------------------------------------------
 
-    def start_mission(self, tree_ids=None, planning_time_s=None, localization=None, watch=True):
-        """Starts the mission on the harvest list (or the listed ids of it) in its own process
-        (`watch` false: without the console's hook, the benchmark's reference run)."""
+    def start_mission(self, tree_ids=None, planning_time_s=None, localization=None, machine=None, watch=True):
+        """Starts the mission on the harvest list (or the listed ids of it) in its own process,
+        on the console's machine or `machine` ("sim", "can": the simulated machine behind the
+        HEAP CAN bus); `watch` false: without the console's hook (the benchmark's reference)."""
         from .. import mapping
         from .stand import WORLD_FILE
 
@@ -450,6 +452,9 @@ class Console:
             budget = self.planning_time_s if planning_time_s is None else _finite(planning_time_s, "planning_time_s")
             if not 0.1 <= budget <= 60.0:
                 raise ValueError("planning_time_s must be in [0.1, 60] s, got {}".format(budget))
+            machine = machine or self.machine
+            if machine not in ("sim", "can"):
+                raise ValueError("machine must be 'sim' or 'can', got {!r}".format(machine))
             if self.mission.active:
                 raise Busy("a mission is running (abort it first)")
             out = os.path.join(self.stand.folder, "console_mission")
@@ -461,10 +466,10 @@ class Console:
                        for t in trees]
             spec = {"world_yaml": os.path.join(self.stand.folder, WORLD_FILE), "map_path": map_path,
                     "targets": targets, "out_dir": out, "seed": self.seed, "planning_time_s": budget,
-                    "localization": loc, "cloud": self.stand.cloud_path, "machine": self.machine, "watch": watch}
+                    "localization": loc, "cloud": self.stand.cloud_path, "machine": machine, "watch": watch}
             run = self.mission.start(spec)
             self.version += 1
-        return {"run": run, "trees": [t["id"] for t in targets], "out_dir": out}
+        return {"run": run, "trees": [t["id"] for t in targets], "out_dir": out, "machine": machine}
 
     def mission_command(self, name):
         self.mission.command(name)

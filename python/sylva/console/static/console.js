@@ -344,7 +344,8 @@
     setDrawing(false);
     act(() => api("POST", "/api/corrections", { polygon: pts, mode: mode }).then(applied));
   });
-  on("mission-start", () => act(() => api("POST", "/api/mission/start", {}).then(r => message("mission started on " + r.trees.join(", ")))));
+  on("mission-start", () => act(() => api("POST", "/api/mission/start", { machine: document.getElementById("mission-machine").value })
+    .then(r => message("mission started on " + r.trees.join(", ")))));
   on("mission-stop", () => act(() => api("POST", "/api/mission/command", { command: "stop" })));
   on("mission-resume", () => act(() => api("POST", "/api/mission/command", { command: "resume" })));
   on("mission-abort", () => act(() => api("POST", "/api/mission/command", { command: "abort" })));
@@ -353,6 +354,7 @@
   async function init() {
     const [stand, trees] = await Promise.all([api("GET", "/api/stand"), api("GET", "/api/trees")]);
     S.stand = stand;
+    document.getElementById("mission-machine").value = stand.machine;
     S.trees = trees.trees;
     document.getElementById("stand-name").textContent = stand.folder.split("/").pop() + " (" + stand.cells_x +
       " x " + stand.cells_y + " cells, " + stand.resolution_m + " m)";
