@@ -310,9 +310,12 @@ def main():
     t0 = time.monotonic()
     res = {"load_average_at_start": os.getloadavg()}
     try:
-        log("map display")
-        res["map_display"] = bench_map_display(work)
-        res.update(bench_mission(work))
+        for name, part in (("map_display", bench_map_display), ("mission", bench_mission)):
+            log(name)
+            try:
+                res[name] = part(work)
+            except Exception as exc:  # the other part's figures still count
+                res[name] = {"error": "{}: {}".format(type(exc).__name__, exc)}
     finally:
         shutil.rmtree(work, ignore_errors=True)
     res["load_average_at_end"] = os.getloadavg()

@@ -171,7 +171,8 @@ def test_draw_polygon_frees_an_obstacle_area(browser, server, folder):
     c = ConsoleClient(server)
     assert c.get("/api/cell?x={}&y={}".format(*centre))["layers"]["occupancy"] == 1.0
     before = int(data_of(browser, "occupancy-stats", "obstacle"))
-    browser.execute_script("sylvaConsole.map.closePopup(); sylvaConsole.map.setView([arguments[1], arguments[0]], 3)",
+    browser.execute_script("sylvaConsole.map.closePopup(); "
+                           "sylvaConsole.map.setView([arguments[1], arguments[0]], 3, {animate: false})",
                            float(centre[0]), float(centre[1]))
     browser.find_element(By.CSS_SELECTOR, "#correction-mode option[value='traversable']").click()
     browser.find_element(By.ID, "draw-correction").click()
@@ -185,7 +186,7 @@ def test_draw_polygon_frees_an_obstacle_area(browser, server, folder):
         saved = json.load(f)
     assert len(saved["features"]) == 1 and saved["features"][0]["properties"]["mode"] == "traversable"
     ring = saved["features"][0]["geometry"]["coordinates"][0]
-    assert all(abs(p[0] - centre[0]) < 1.0 and abs(p[1] - centre[1]) < 1.0 for p in ring)
+    assert all(abs(p[0] - centre[0]) < 1.0 and abs(p[1] - centre[1]) < 1.0 for p in ring), (centre, ring)
     browser.save_screenshot(os.path.join(screenshot_dir(), "console_correction.png"))
     browser.execute_script("sylvaConsole.map.fitBounds(sylvaConsole.overlays.elevation.getBounds())")
     assert js_errors(browser) == []

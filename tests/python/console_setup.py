@@ -71,13 +71,16 @@ def alive(url):
 
 
 def obstacle_square(folder, size_m=1.6):
-    """Centre of a size_m square of the stand's map with the most obstacle cells and no
-    detected stem (understory or a log the operator would mark traversable)."""
+    """Centre of a size_m square of the stand's map with the most obstacle cells from the
+    traversability and no detected stem or wall (understory or a log the operator would mark
+    traversable; walls are obstacles whatever the traversability says), and their number."""
     from sylva import mapping
 
     grid = mapping.load_map(os.path.join(folder, "map.sylvamap"))
     occ = np.nan_to_num(np.asarray(grid["occupancy"], float)) >= 0.5
     stem = np.asarray(grid["stem"], float) > 0.5 if grid.has("stem") else np.zeros_like(occ)
+    if grid.has("wall"):
+        stem |= np.nan_to_num(np.asarray(grid["wall"], float)) > 0.5
     n = int(round(size_m / grid.resolution))
     best, where = -1, None
     for iy in range(2, grid.cells_y - n - 2, 2):

@@ -109,7 +109,8 @@
       m.bindPopup(() => "<b>" + t.id + "</b><br>x " + fmt(t.x) + " m, y " + fmt(t.y) + " m<br>DBH " +
         (t.dbh_m ? fmt(t.dbh_m * 100, 1) + " cm" : "unknown") + "<br>detection score " + fmt(t.score, 2));
       m.on("click", e => {
-        if (S.drawing) { addVertex(e.latlng); m.closePopup(); return; }
+        // Drawing: the corner where the pointer is (Leaflet gives a small marker's centre as e.latlng).
+        if (S.drawing) { addVertex(map.mouseEventToLatLng(e.originalEvent)); m.closePopup(); return; }
         if (!S.harvest.some(h => h.id === t.id)) act(() => api("POST", "/api/harvest/add", { id: t.id }).then(r => showHarvest(r.harvest)));
       });
       m.addTo(treeLayer);
