@@ -5,7 +5,7 @@ PYTHON ?= /usr/bin/python3
 OUT ?= out/demo
 CMAKE_ARGS ?=
 
-.PHONY: deps configure build test demo bench eval install-venv clean
+.PHONY: deps configure build test demo bench eval docs install-venv clean
 
 deps:
 	@bash scripts/install-deps.sh
@@ -29,6 +29,10 @@ bench: build
 
 eval: build
 	PYTHONPATH=$(BUILD)/python $(PYTHON) -m sylva eval all --json out/eval.json
+
+# The API references (Doxygen for the C++ headers, Sphinx for the Python package) in $(BUILD)/docs.
+docs: build
+	$(PYTHON) scripts/build_docs.py --build $(BUILD)
 
 install-venv: deps
 	$(PYTHON) -m venv --system-site-packages .venv

@@ -54,6 +54,14 @@ if(Python_EXECUTABLE)
   set_tests_properties(docs.product_text PROPERTIES LABELS "docs")
 endif()
 
+# The API references build, and the documented modules have no warning or undocumented name.
+if(SYLVA_BUILD_PYTHON)
+  add_test(NAME docs.api_reference
+           COMMAND ${Python_EXECUTABLE} "${PROJECT_SOURCE_DIR}/scripts/build_docs.py" --build "${CMAKE_BINARY_DIR}"
+                   --out "${CMAKE_BINARY_DIR}/docs-test")
+  set_tests_properties(docs.api_reference PROPERTIES LABELS "docs" TIMEOUT 900)
+endif()
+
 # The Python SDK installed with pip into a fresh venv, as the README says, and run from there
 # (tests/install/test_pip_install.py; it clears PYTHONPATH).
 if(SYLVA_BUILD_PYTHON)
