@@ -115,7 +115,7 @@ def test_ground_against_reference_points_and_coverage():
     xs, ys = scoring.cell_centres(g)
     gx, gy = np.meshgrid(xs, ys)
     ref = np.column_stack([gx.ravel(), gy.ravel(), np.full(gx.size, 0.1)])
-    r = scoring.score_ground_points(g, ref, np.zeros((0, 3)))
+    r = scoring.score_ground_points(g, ref)
     assert r["reference_points_covered_fraction"] == pytest.approx(0.5)
     assert r["ground_rmse_m"] == pytest.approx(0.1)
     pooled = scoring.pool_map([r, r])

@@ -40,7 +40,6 @@ class CaseTruth:
         self.points_ground = None       # bool: true ground return
         self.points_vegetation = None   # bool: neither ground nor noise
         self.reference_ground = None    # (N, 3) class-2 points of a real file
-        self.reference_other = None     # (M, 3) its other points
 
     def terrain_height(self, x, y):
         return self.terrain(x, y)
@@ -312,7 +311,6 @@ def real_plot_case(name, pool, data_dir, plot, transform=None):
         t.stems = stems
         if np.count_nonzero(cls == 2):
             t.reference_ground = xyz[cls == 2]
-            t.reference_other = xyz[cls != 2]
         return path, t, info
 
     return Case(name, pool, build, description="{}{}".format(plot, "" if transform is None else " (" + transform + ")"))
@@ -326,7 +324,6 @@ def als_case(name, pool, data_dir, rel_path, resolution_m):
             raise ValueError("{}: no class-2 (ground) points to score against".format(path))
         t = CaseTruth()
         t.reference_ground = xyz[cls == 2]
-        t.reference_other = xyz[cls != 2]
         return path, t, {"file": rel_path, "points": int(len(xyz)), "ground_points": int(np.sum(cls == 2))}
 
     return Case(name, pool, build, resolution_m=resolution_m,

@@ -25,9 +25,9 @@ Open ground
   occupancy < 0.5 (unknown is not free).
 Reference ground points (real and airborne files: their class 2)
   Per cell the mean z of the class-2 points is the reference; error = elevation - reference,
-  over cells outside the stem zone (cells with a vertical structure of non-ground points or a
-  labelled stem, and their neighbours). Coverage = share of class-2 points in cells with an
-  elevation.
+  over cells outside the stem zone (the map's `stem` cells, the labelled stems' circles, and
+  their neighbours): cells under shrubs and low vegetation count. Coverage = share of class-2
+  points in cells with an elevation.
 """
 import numpy as np
 
@@ -37,8 +37,6 @@ TRUNK_MIN_DBH_M = 0.2
 OPEN_CLEARANCE_M = 0.6
 OPEN_VEGETATION_HEIGHT_M = 2.0
 OPEN_MAX_SLOPE = 0.30
-STEM_ZONE_BAND_M = (0.5, 2.0)    # height band above the reference ground searched for vertical structures
-STEM_ZONE_MIN_EXTENT_M = 1.0     # z extent within the band that makes a cell a stem cell
 
 
 # -- grids -------------------------------------------------------------------------------
@@ -171,19 +169,10 @@ def score_ground_function(grid, truth):
 
 
 # -- ground against reference points (class 2) ---------------------------------------------
-def stem_zone(grid, ref_cell_z, other_xyz, stems=None):
-    """Cells with a vertical structure of non-ground points STEM_ZONE_BAND_M above the
-    reference ground (or the map's `stem` layer, or a labelled stem's circle), dilated by 1."""
-    ix, iy, ok = cell_of(grid, other_xyz[:, 0], other_xyz[:, 1])
-    flat = (iy * grid.cells_x + ix)[ok]
-    oz = other_xyz[ok, 2]
-    h = oz - ref_cell_z.ravel()[flat]
-    band = np.isfinite(h) & (h >= STEM_ZONE_BAND_M[0]) & (h <= STEM_ZONE_BAND_M[1])
-    n = grid.cells_x * grid.cells_y
-    zmax, zmin = np.full(n, -np.inf), np.full(n, np.inf)
-    np.maximum.at(zmax, flat[band], oz[band])
-    np.minimum.at(zmin, flat[band], oz[band])
-    zone = ((zmax - zmin) >= STEM_ZONE_MIN_EXTENT_M).reshape(grid.cells_y, grid.cells_x)
+def stem_zone(grid, stems=None):
+    """Cells the map gives a stem (its `stem` layer: there the elevation is the stem's height by
+    design) and the labelled stems' breast-height circles, dilated by one cell."""
+    zone = np.zeros((grid.cells_y, grid.cells_x), dtype=bool)
     if grid.has("stem"):
         zone |= np.asarray(grid["stem"]) > 0.5
     if stems is not None and len(stems["x"]):
@@ -191,7 +180,7 @@ def stem_zone(grid, ref_cell_z, other_xyz, stems=None):
     return dilate(zone, 1)
 
 
-def score_ground_points(grid, ground_xyz, other_xyz, stems=None):
+def score_ground_points(grid, ground_xyz, stems=None):
     """Map elevation vs the per-cell mean of reference ground points (class 2)."""
     elevation = elevation_in_file_frame(grid)
     ix, iy, ok = cell_of(grid, ground_xyz[:, 0], ground_xyz[:, 1])
@@ -203,7 +192,7 @@ def score_ground_points(grid, ground_xyz, other_xyz, stems=None):
     ref[counts > 0] = sums[counts > 0] / counts[counts > 0]
     ref = ref.reshape(grid.cells_y, grid.cells_x)
     covered_points = int(np.isfinite(elevation.ravel()[flat]).sum())
-    zone = stem_zone(grid, ref, other_xyz, stems)
+    zone = stem_zone(grid, stems)
     both = np.isfinite(ref) & np.isfinite(elevation) & ~zone
     err = (elevation - ref)[both]
     inlier = np.abs(err) <= OUTLIER_M

@@ -135,8 +135,7 @@ def _run_verbs(case, cloud, truth, work_dir, mapping, detection, rec, figures):
         if truth.terrain is not None:
             figures.update(scoring.score_ground_function(grid, truth))
         elif truth.reference_ground is not None:
-            figures.update(scoring.score_ground_points(grid, truth.reference_ground, truth.reference_other,
-                                                       truth.stems))
+            figures.update(scoring.score_ground_points(grid, truth.reference_ground, truth.stems))
         if truth.stems is not None:
             figures.update(scoring.score_trunks(grid, truth.stems))
     if detection and truth.stems is not None:
