@@ -97,9 +97,9 @@ def generate(config=None):
     _sample_crowns(rng, parts, pts, half_h, sink)
     _sample_shrubs(rng, shrubs, terrain, pts, sink)
     _sample_deadwood(rng, stumps, logs, debris, terrain, pts, sink)
-    covered = _sample_herbs(rng, herbs, terrain, size, pts, sink)
-    _sample_ground(rng, terrain, size, pts * sensor.ground_density_factor, herbs, shrubs, stumps, logs, rows,
-                   n_tree_rows, covered, sink)
+    _sample_herbs(rng, herbs, terrain, size, pts, sink)
+    _sample_ground(rng, terrain, size, pts * sensor.ground_density_factor, herbs.covered, shrubs, stumps, logs, rows,
+                   n_tree_rows, sink)
     xyz, cls, obj = sink.arrays()
     _add_outliers(rng, xyz, size, terrain, sensor.outlier_share, sink)
     xyz, cls, obj = sink.arrays()
@@ -244,16 +244,16 @@ def _sample_deadwood(rng, stumps, logs, debris, terrain, pts, sink):
 
 
 def _sample_herbs(rng, herbs, terrain, size, pts, sink):
-    """Herb-layer points; returns the herb cover test for the ground sampler."""
+    """Herb-layer points: uniform in height up to the layer's local height where it grows."""
     n = rng.poisson(size[0] * size[1] * pts * HERB_POINTS_FACTOR)
     xy = rng.uniform([0, 0], size, (n, 2))
     xy = xy[herbs.covered(xy[:, 0], xy[:, 1])]
     z = terrain.height(xy[:, 0], xy[:, 1]) + rng.uniform(0.03, 1.0, len(xy)) * herbs.height(xy[:, 0], xy[:, 1])
     sink.add(np.column_stack([xy, z]), HERB, 0)
-    return herbs.covered
 
 
-def _sample_ground(rng, terrain, size, density, herbs, shrubs, stumps, logs, rows, n_tree_rows, covered, sink):
+def _sample_ground(rng, terrain, size, density, covered, shrubs, stumps, logs, rows, n_tree_rows, sink):
+    """Ground points; `covered(x, y)` says where the herb layer grows."""
     # Area element sqrt(1 + |grad h|^2): rejection against a bound from a probe grid.
     gx, gy = np.meshgrid(np.linspace(0, size[0], 121), np.linspace(0, size[1], 121))
     _, ddx, ddy = terrain.height_and_gradient(gx.ravel(), gy.ravel())
