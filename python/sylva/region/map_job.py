@@ -86,9 +86,11 @@ def map_tile(task, *_scattered):
         corrections = mapping.MapCorrections.load(task["corrections"]) if task.get("corrections") else None
         result = mapping.MapPipeline(cfg).run(cloud, corrections)
         grid = result.map
+        warnings = list(mapping.diagnose_map(result, cfg))
         del result
     else:
         grid = _empty_map(task)
+        warnings = ["no point of the input files lies in this tile or its halo"]
     del cloud
     if (grid.cells_y, grid.cells_x) != tuple(task["halo_shape"]):
         raise RuntimeError("tile {}: the mapper made {} x {} cells, the region grid expects {} x {}".format(
@@ -115,7 +117,7 @@ def map_tile(task, *_scattered):
     write_s = time.monotonic() - t2
     return {"files": [rel], "points": int(points), "points_in_cells": points_in_cells,
             "time_s": time.monotonic() - t0, "cpu_s": _cpu_s() - cpu0, "read_s": read_s, "map_s": map_s,
-            "write_s": write_s, "peak_rss_bytes": _peak_rss_bytes(), "worker_pid": os.getpid()}
+            "write_s": write_s, "peak_rss_bytes": _peak_rss_bytes(), "worker_pid": os.getpid(), "warnings": warnings}
 
 
 def sample_file(index):
@@ -252,6 +254,15 @@ def map_tiles(inputs, out_dir, client=None, resolution_m=None, tile_size_m=DEFAU
                           "cpu_s": sum(r["cpu_s"] for r in scattered.values()),
                           "time_s": sum(r["time_s"] for r in scattered.values())}
     summary["setup"] = setup
+    # Why parts of the map are empty or mostly unknown: the mapper's own diagnosis per tile.
+    found = {}
+    for t in tiles:
+        for w in manifest.tiles[t.key].get("warnings", []):
+            found.setdefault(w, []).append(t.key)
+    summary["warnings"] = [{"warning": w, "tiles": keys} for w, keys in sorted(found.items(), key=lambda i: -len(i[1]))]
+    for item in summary["warnings"][:5]:
+        print("sylva map: warning ({} of {} tiles, e.g. {}): {}".format(len(item["tiles"]), len(tiles),
+                                                                        item["tiles"][0], item["warning"]), file=stream)
     with open(os.path.join(out_dir, "summary.json"), "w") as f:
         json.dump(summary, f, indent=2)
         f.write("\n")
