@@ -249,9 +249,11 @@ ChunkTable decodeChunkTable(const std::string& path, const std::vector<std::uint
   if (!variable) {
     const std::uint64_t expected = (point_count + chunk_size - 1) / chunk_size;
     if (n != expected) {
-      throw IoError(path, at + 4, "chunk table lists " + std::to_string(n) + " chunks, but " +
-                                      std::to_string(point_count) + " points in chunks of " +
-                                      std::to_string(chunk_size) + " make " + std::to_string(expected));
+      throw IoError(path, at + 4, "the header claims " + std::to_string(point_count) + " points, which make " +
+                                      std::to_string(expected) + " chunks of " + std::to_string(chunk_size) +
+                                      " points, but the chunk table lists " + std::to_string(n) +
+                                      " chunks (at most " + std::to_string(std::uint64_t{n} * chunk_size) +
+                                      " points): truncated point data, a wrong point count or a wrong chunk size");
     }
   } else if (n > point_count || n > data_bytes) {
     throw IoError(path, at + 4, "chunk table lists " + std::to_string(n) + " chunks for " +

@@ -157,10 +157,13 @@ class LazReader final : public LasPointReader {
     // The first corrupt chunk in file order, whatever the thread that met it.
     for (std::size_t c = begin; c < end; ++c) {
       if (!errors[c - begin].empty()) {
+        // The last chunk's count follows from the header's: a wrong header count shows here.
+        const bool last_fixed = c + 1 == n_chunks && vlr_.chunk_size != laz::kVariableChunkSize;
         throw IoError(report_.path, static_cast<std::int64_t>(table_.offset[c]),
                       "corrupt LAZ chunk " + std::to_string(c) + " of " + std::to_string(n_chunks) + " (" +
                           std::to_string(table_.bytes[c]) + " bytes, points " + std::to_string(table_.first[c]) +
-                          "-" + std::to_string(table_.first[c] + table_.points[c] - 1) + "): " + errors[c - begin]);
+                          "-" + std::to_string(table_.first[c] + table_.points[c] - 1) + "): " + errors[c - begin] +
+                          (last_fixed ? " (or the header's point count is wrong)" : ""));
       }
     }
     next_chunk_ = end;
