@@ -1,7 +1,8 @@
 // Decodes a LAZ file with laz-perf (WASM build of a LASzip decoder) for sylva's tests and
 // benchmark: the independent decoder sylva's own LAZ codec is checked against.
 //   node laz_perf_decode.js decode IN.laz OUT.bin  -> raw point records to OUT.bin, JSON summary
-//   node laz_perf_decode.js bench IN.laz [repeats] -> JSON with the best decode time (no output)
+//   node laz_perf_decode.js bench IN.laz [repeats] -> JSON with the best wall and CPU decode
+//                                                     times (no output file)
 // The laz-perf package comes from LAZ_PERF_NODE_MODULES (installed by lazperf_env.py).
 'use strict';
 const fs = require('fs');
@@ -29,15 +30,18 @@ async function main() {
     const fmt = laszip.getPointFormat();
     const sink = makeSink(n, len);
     const pointPtr = LazPerf._malloc(len);
+    const cpu0 = process.cpuUsage();
     const t0 = process.hrtime.bigint();
     for (let i = 0; i < n; i++) {
       laszip.getPoint(pointPtr);
       if (sink) sink(LazPerf.HEAPU8.subarray(pointPtr, pointPtr + len), i);
     }
     const seconds = Number(process.hrtime.bigint() - t0) / 1e9;
+    const cpu = process.cpuUsage(cpu0);
+    const cpu_seconds = (cpu.user + cpu.system) / 1e6;
     LazPerf._free(pointPtr);
     laszip.delete();
-    return { points: n, record_length: len, point_format: fmt, seconds };
+    return { points: n, record_length: len, point_format: fmt, seconds, cpu_seconds };
   };
   if (mode === 'decode') {
     let out = null;
@@ -52,7 +56,8 @@ async function main() {
     let best = null;
     for (let k = 0; k < repeats; k++) {
       const r = decodeOnce(() => null);
-      if (!best || r.seconds < best.seconds) best = r;
+      if (!best || r.seconds < best.seconds) best = Object.assign({}, r, { cpu_seconds: best ? Math.min(best.cpu_seconds, r.cpu_seconds) : r.cpu_seconds });
+      else best.cpu_seconds = Math.min(best.cpu_seconds, r.cpu_seconds);
     }
     console.log(JSON.stringify(best));
   } else {

@@ -26,7 +26,7 @@ def ensure(cache_dir=None):
     """Returns the node_modules directory holding laz-perf, installing it if needed."""
     if shutil.which("node") is None or shutil.which("npm") is None:
         raise LazPerfUnavailable("node and npm are needed to run laz-perf (apt-get install nodejs npm)")
-    cache = pathlib.Path(cache_dir) if cache_dir else default_cache_dir()
+    cache = (pathlib.Path(cache_dir) if cache_dir else default_cache_dir()).resolve()
     wanted = json.loads((HERE / "package-lock.json").read_text())["packages"]["node_modules/laz-perf"]["version"]
     installed = cache / "node_modules" / "laz-perf" / "package.json"
     if installed.is_file() and json.loads(installed.read_text()).get("version") == wanted:

@@ -82,6 +82,29 @@ struct File {
     if (f) std::fclose(f);
   }
 };
+/// A byte buffer that grows without zero-filling (records are overwritten before they are
+/// read; clearing hundreds of MB first would cost as much as a fast decode). Contents are not
+/// kept across growth.
+class ByteBuffer {
+ public:
+  std::uint8_t* resize(std::size_t n) {
+    if (n > capacity_) {
+      data_.reset(new std::uint8_t[n]);
+      capacity_ = n;
+    }
+    size_ = n;
+    return data_.get();
+  }
+  std::uint8_t* data() { return data_.get(); }
+  const std::uint8_t* data() const { return data_.get(); }
+  std::size_t size() const { return size_; }
+
+ private:
+  std::unique_ptr<std::uint8_t[]> data_;
+  std::size_t capacity_ = 0;
+  std::size_t size_ = 0;
+};
+
 /// Size of a file in bytes; IoError if it cannot be opened.
 std::uint64_t fileSize(const std::string& path);
 

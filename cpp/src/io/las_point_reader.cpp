@@ -377,7 +377,8 @@ std::size_t LasPointReader::readChunk(PointCloud& out, std::size_t max_points) {
   }
   const std::size_t rl = header_.record_length;
   while (remaining() > 0) {
-    const std::size_t n = static_cast<std::size_t>(std::min<std::uint64_t>(max_points, remaining()));
+    const std::size_t n =
+        std::max<std::size_t>(1, blockHint(static_cast<std::size_t>(std::min<std::uint64_t>(max_points, remaining()))));
     buffer_.resize(n * rl);
     readRecords(n, buffer_.data());
     const std::size_t kept = filtering_ ? filter(buffer_.data(), n) : n;

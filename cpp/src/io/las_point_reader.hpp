@@ -63,6 +63,9 @@ class LasPointReader : public ReaderBase {
   LasPointReader(const std::string& path, CloudFormat format, const ReadOptions& options);
   /// Fetches the next n records (n <= remaining()).
   virtual void fetch(std::size_t n, std::uint8_t* dst) = 0;
+  /// How many records (up to max) readChunk should take at once: LAZ delivers what its last
+  /// decoded batch holds while the next one decodes in the background.
+  virtual std::size_t blockHint(std::size_t max) { return max; }
   /// Reads `n` bytes at `pos`; IoError naming the offset if the file ends first.
   void seekRead(std::uint64_t pos, std::uint8_t* dst, std::size_t n);
   /// After the subclass has checked the point data: bounds, origin, decodability.
@@ -89,7 +92,7 @@ class LasPointReader : public ReaderBase {
   bool bounds_valid_ = false;
   bool bounds_warned_ = false;
   bool filtering_ = false;
-  std::vector<std::uint8_t> buffer_;
+  ByteBuffer buffer_;
 };
 
 /// Uncompressed LAS (las_reader.cpp) and LAZ (laz_reader.cpp).

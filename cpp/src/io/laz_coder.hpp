@@ -27,6 +27,10 @@ constexpr std::uint32_t kBitMaxCount = 1u << kBitLengthShift;
 constexpr std::uint32_t kSymbolLengthShift = 15;
 constexpr std::uint32_t kSymbolMaxCount = 1u << kSymbolLengthShift;
 
+// The coder calls sit in every item's per-point loop; inlining them there is worth ~20 % of
+// the decoding time.
+#define SYLVA_LAZ_INLINE inline __attribute__((always_inline))
+
 /// Adaptive binary model (probability of a 0, refreshed after a growing number of bits).
 struct BitModel {
   std::uint32_t bit_0_count = 1;
@@ -52,11 +56,17 @@ struct BitModel {
 };
 
 /// Adaptive model over `symbols` (2..2048) symbols: cumulative distribution, counts and, for
-/// decoders of more than 16 symbols, a lookup table that narrows the symbol search.
+/// decoders of more than 16 symbols, a lookup table that narrows the symbol search. The three
+/// arrays share one allocation (the decoder touches them for every symbol). Movable, not
+/// copyable (the pointers point into the model's own storage).
 class SymbolModel {
  public:
   SymbolModel() = default;
   SymbolModel(std::uint32_t symbols, bool for_decoder) { create(symbols, for_decoder); }
+  SymbolModel(const SymbolModel&) = delete;
+  SymbolModel& operator=(const SymbolModel&) = delete;
+  SymbolModel(SymbolModel&&) noexcept = default;
+  SymbolModel& operator=(SymbolModel&&) noexcept = default;
 
   void create(std::uint32_t symbols, bool for_decoder) {
     symbols_ = symbols;
@@ -70,11 +80,12 @@ class SymbolModel {
       table_size_ = 0;
       table_shift_ = 0;
     }
-    distribution_.assign(symbols, 0);
-    count_.assign(symbols, 0);
-    // Two entries beyond table_size_+1: a corrupt stream can put the code value at the very top
-    // of the interval, one table slot past what valid data reaches.
-    decoder_table_.assign(table_size_ ? table_size_ + 4 : 0, 0);
+    // Four table entries beyond table_size_: a corrupt stream can put the code value at the
+    // very top of the interval, one slot past what valid data reaches.
+    storage_.assign(2 * std::size_t{symbols} + (table_size_ ? table_size_ + 4 : 0), 0);
+    distribution_ = storage_.data();
+    count_ = distribution_ + symbols;
+    decoder_table_ = table_size_ ? count_ + symbols : nullptr;
     reset();
   }
 
@@ -85,19 +96,19 @@ class SymbolModel {
   void reset() {
     total_count_ = 0;
     update_cycle_ = symbols_;
-    for (auto& c : count_) c = 1;
+    for (std::uint32_t k = 0; k < symbols_; ++k) count_[k] = 1;
     update();
     update_cycle_ = (symbols_ + 6) >> 1;
     symbols_until_update_ = update_cycle_;
   }
 
-  void update() {
+  __attribute__((noinline)) void update() {
     total_count_ += update_cycle_;
     if (total_count_ > kSymbolMaxCount) {
       total_count_ = 0;
-      for (auto& c : count_) {
-        c = (c + 1) >> 1;
-        total_count_ += c;
+      for (std::uint32_t k = 0; k < symbols_; ++k) {
+        count_[k] = (count_[k] + 1) >> 1;
+        total_count_ += count_[k];
       }
     }
     const std::uint32_t scale = 0x80000000u / total_count_;
@@ -126,14 +137,15 @@ class SymbolModel {
     symbols_until_update_ = update_cycle_;
   }
 
-  void counted(std::uint32_t sym) {
+  SYLVA_LAZ_INLINE void counted(std::uint32_t sym) {
     ++count_[sym];
-    if (--symbols_until_update_ == 0) update();
+    if (__builtin_expect(--symbols_until_update_ == 0, 0)) update();
   }
 
-  std::vector<std::uint32_t> distribution_;
-  std::vector<std::uint32_t> count_;
-  std::vector<std::uint32_t> decoder_table_;
+  std::vector<std::uint32_t> storage_;
+  std::uint32_t* distribution_ = nullptr;
+  std::uint32_t* count_ = nullptr;
+  std::uint32_t* decoder_table_ = nullptr;
   std::uint32_t symbols_ = 0;
   std::uint32_t last_symbol_ = 0;
   std::uint32_t table_size_ = 0;
@@ -163,7 +175,7 @@ class Decoder {
   /// Bytes requested beyond the end of the range (0 for a valid stream).
   std::size_t overrun() const { return overrun_; }
 
-  std::uint32_t decodeBit(BitModel& m) {
+  SYLVA_LAZ_INLINE std::uint32_t decodeBit(BitModel& m) {
     const std::uint32_t x = m.bit_0_prob * (length_ >> kBitLengthShift);
     std::uint32_t sym;
     if (value_ < x) {
@@ -180,7 +192,7 @@ class Decoder {
     return sym;
   }
 
-  std::uint32_t decodeSymbol(SymbolModel& m) {
+  SYLVA_LAZ_INLINE std::uint32_t decodeSymbol(SymbolModel& m) {
     std::uint32_t sym, x, y = length_;
     if (m.table_size_ != 0) {
       length_ >>= kSymbolLengthShift;
@@ -223,12 +235,17 @@ class Decoder {
   }
 
   /// `bits` (1..32) raw bits; more than 19 are read as a short and the rest.
-  std::uint32_t readBits(std::uint32_t bits) {
+  SYLVA_LAZ_INLINE std::uint32_t readBits(std::uint32_t bits) {
     if (bits > 19) {
       const std::uint32_t low = readShort();
-      const std::uint32_t high = readBits(bits - 16) << 16;
+      const std::uint32_t high = readFewBits(bits - 16) << 16;
       return high | low;
     }
+    return readFewBits(bits);
+  }
+
+  /// 1..19 raw bits.
+  SYLVA_LAZ_INLINE std::uint32_t readFewBits(std::uint32_t bits) {
     length_ >>= bits;
     const std::uint32_t sym = value_ / length_;
     value_ -= length_ * sym;
@@ -236,7 +253,7 @@ class Decoder {
     return sym;
   }
 
-  std::uint32_t readShort() {
+  SYLVA_LAZ_INLINE std::uint32_t readShort() {
     length_ >>= 16;
     const std::uint32_t sym = value_ / length_;
     value_ -= length_ * sym;
@@ -286,7 +303,7 @@ class Encoder {
     length_ = kMaxLength;
   }
 
-  void encodeBit(BitModel& m, std::uint32_t sym) {
+  SYLVA_LAZ_INLINE void encodeBit(BitModel& m, std::uint32_t sym) {
     const std::uint32_t x = m.bit_0_prob * (length_ >> kBitLengthShift);
     if (sym == 0) {
       length_ = x;
@@ -301,7 +318,7 @@ class Encoder {
     if (--m.bits_until_update == 0) m.update();
   }
 
-  void encodeSymbol(SymbolModel& m, std::uint32_t sym) {
+  SYLVA_LAZ_INLINE void encodeSymbol(SymbolModel& m, std::uint32_t sym) {
     std::uint32_t x;
     const std::uint32_t init_base = base_;
     if (sym == m.last_symbol_) {
@@ -461,7 +478,7 @@ class IntegerDecoder : public IntegerCodecShape {
   }
 
   /// pred + corrector, wrapped into the value range (mod 2^32 for 32 bits).
-  std::int32_t decode(Decoder& dec, std::int32_t pred, std::uint32_t context = 0) {
+  SYLVA_LAZ_INLINE std::int32_t decode(Decoder& dec, std::int32_t pred, std::uint32_t context = 0) {
     std::uint32_t real = static_cast<std::uint32_t>(pred) + static_cast<std::uint32_t>(readCorrector(dec, context));
     if (corr_range_ != 0) {
       if (static_cast<std::int32_t>(real) < 0) {
@@ -474,7 +491,7 @@ class IntegerDecoder : public IntegerCodecShape {
   }
 
  private:
-  std::int32_t readCorrector(Decoder& dec, std::uint32_t context) {
+  SYLVA_LAZ_INLINE std::int32_t readCorrector(Decoder& dec, std::uint32_t context) {
     k_ = dec.decodeSymbol(k_models_[context]);
     if (k_ == 0) return static_cast<std::int32_t>(dec.decodeBit(corrector_bit_));
     if (k_ >= 32) return corr_min_;

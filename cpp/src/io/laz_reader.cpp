@@ -1,15 +1,19 @@
 // LAZ reader: the LAS header and VLRs as for LAS (las_point_reader.cpp), then the laszip VLR
-// and the chunk table, both checked before any chunk is decoded. Chunks are read in batches
-// and decoded in parallel (TBB, one decoder per worker); each chunk depends only on its own
-// bytes, so the records, and the cloud built from them, do not depend on the thread count.
-// Memory stays bounded by one batch: a billion-point file streams through readChunk.
+// and the chunk table, both checked before any chunk is decoded. Chunks are decoded in batches
+// of one chunk per thread, in parallel (TBB, one decoder per worker); while the caller works on
+// one batch, the next decodes in the background, so decoding overlaps the caller's processing.
+// Each chunk depends only on its own bytes, so the records, and the cloud built from them, do
+// not depend on the thread count. Memory stays bounded by two batches: a billion-point file
+// streams through readChunk.
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <cstring>
+#include <exception>
 #include <limits>
+#include <thread>
 
 #include "las_point_reader.hpp"
 #include "laz_format.hpp"
@@ -29,27 +33,27 @@ class LazReader final : public LasPointReader {
                                     : static_cast<std::size_t>(tbb::this_task_arena::max_concurrency());
     if (options_.threads > 0) arena_ = std::make_unique<tbb::task_arena>(static_cast<int>(options_.threads));
   }
-
-  std::size_t readChunk(PointCloud& out, std::size_t max_points) override {
-    std::size_t n = 0;
-    inArena([&] { n = LasPointReader::readChunk(out, max_points); });
-    return n;
-  }
-  void readAll(PointCloud& out) override {
-    inArena([&] { LasPointReader::readAll(out); });
+  ~LazReader() override {
+    if (worker_.joinable()) worker_.join();
   }
 
  protected:
   void fetch(std::size_t n, std::uint8_t* dst) override {
     const std::size_t rl = header_.record_length;
     while (n > 0) {
-      if (batch_pos_ == batch_points_) decodeBatch(n);
-      const std::size_t m = std::min(n, batch_points_ - batch_pos_);
-      std::memcpy(dst, batch_.data() + batch_pos_ * rl, m * rl);
+      if (current_.pos == current_.points) advance();
+      const std::size_t m = std::min(n, current_.points - current_.pos);
+      std::memcpy(dst, current_.records.data() + current_.pos * rl, m * rl);
       dst += m * rl;
-      batch_pos_ += m;
+      current_.pos += m;
       n -= m;
     }
+  }
+
+  std::size_t blockHint(std::size_t max) override {
+    if (current_.pos < current_.points) return std::min(max, current_.points - current_.pos);
+    if (ahead_running_) return std::min(max, ahead_.points);
+    return std::min<std::size_t>(max, static_cast<std::size_t>(pointsFrom(next_chunk_, batchEnd(next_chunk_))));
   }
 
  private:
@@ -64,12 +68,12 @@ class LazReader final : public LasPointReader {
 
   void readLaszipVlr() {
     const std::string& path = report_.path;
-    const laz::LaszipVlr* found = nullptr;
+    bool found = false;
     for (const auto& e : header_.vlrs) {
       if (e.user_id == laz::kVlrUserId && e.record_id == laz::kVlrRecordId) {
         vlr_at_ = e.payload_offset;
         vlr_ = laz::parseLaszipVlr(path, e.payload.data(), e.payload.size(), e.payload_offset);
-        found = &vlr_;
+        found = true;
         break;
       }
     }
@@ -127,32 +131,80 @@ class LazReader final : public LasPointReader {
     info_.laz_chunks = table_.offset.size();
   }
 
-  /// Decodes the next chunks: enough to cover `wanted` points and to give every thread work.
-  void decodeBatch(std::size_t wanted) {
+  /// Consecutive chunks decoded together, one per thread.
+  struct Batch {
+    ByteBuffer compressed, records;
+    std::size_t first_chunk = 0, end_chunk = 0;
+    std::size_t points = 0, pos = 0;
+  };
+
+  std::size_t batchEnd(std::size_t first) const {
+    return std::min(table_.offset.size(), first + std::max<std::size_t>(1, threads_));
+  }
+  std::uint64_t pointsFrom(std::size_t first, std::size_t end) const {
+    std::uint64_t p = 0;
+    for (std::size_t c = first; c < end; ++c) p += table_.points[c];
+    return p;
+  }
+  void assign(Batch& b) {
+    b.first_chunk = next_chunk_;
+    b.end_chunk = batchEnd(next_chunk_);
+    if (b.end_chunk == b.first_chunk) throw std::logic_error("LazReader: no chunk left to decode");
+    b.points = static_cast<std::size_t>(pointsFrom(b.first_chunk, b.end_chunk));
+    b.pos = 0;
+    next_chunk_ = b.end_chunk;
+  }
+
+  /// Makes the next batch current (waiting for the background decode, or decoding it here) and
+  /// starts decoding the one after it in the background.
+  void advance() {
+    if (ahead_running_) {
+      worker_.join();
+      ahead_running_ = false;
+      if (ahead_error_) {
+        std::exception_ptr e = ahead_error_;
+        ahead_error_ = nullptr;
+        std::rethrow_exception(e);
+      }
+      std::swap(current_, ahead_);
+    } else {
+      assign(current_);
+      decode(current_);
+    }
+    if (next_chunk_ < table_.offset.size()) {
+      assign(ahead_);
+      ahead_running_ = true;
+      worker_ = std::thread([this] {
+        try {
+          decode(ahead_);
+        } catch (...) {
+          ahead_error_ = std::current_exception();
+        }
+      });
+    }
+  }
+
+  void decode(Batch& b) {
     const std::size_t rl = header_.record_length;
     const std::size_t n_chunks = table_.offset.size();
-    std::size_t end = next_chunk_;
-    std::uint64_t points = 0;
-    while (end < n_chunks && (points < wanted || end - next_chunk_ < threads_)) points += table_.points[end++];
-    if (end == next_chunk_) throw std::logic_error("LazReader: no chunk left to decode");
-    const std::uint64_t first_byte = table_.offset[next_chunk_];
+    const std::size_t begin = b.first_chunk, end = b.end_chunk;
+    const std::uint64_t first_byte = table_.offset[begin];
     const std::uint64_t last_byte = table_.offset[end - 1] + table_.bytes[end - 1];
-    compressed_.resize(static_cast<std::size_t>(last_byte - first_byte));
-    seekRead(first_byte, compressed_.data(), compressed_.size());
-    batch_.resize(static_cast<std::size_t>(points) * rl);
-    const std::size_t begin = next_chunk_;
+    b.compressed.resize(static_cast<std::size_t>(last_byte - first_byte));
+    seekRead(first_byte, b.compressed.data(), b.compressed.size());
+    b.records.resize(b.points * rl);
     std::vector<std::string> errors(end - begin);
     inArena([&] {
-    tbb::parallel_for(begin, end, [&](std::size_t c) {
-      try {
-        const std::size_t at = static_cast<std::size_t>(table_.offset[c] - first_byte);
-        const std::size_t row = static_cast<std::size_t>(table_.first[c] - table_.first[begin]);
-        decoders_.local()->decode(compressed_.data() + at, static_cast<std::size_t>(table_.bytes[c]),
-                                  static_cast<std::size_t>(table_.points[c]), batch_.data() + row * rl);
-      } catch (const laz::CorruptChunk& e) {
-        errors[c - begin] = e.what();
-      }
-    });
+      tbb::parallel_for(begin, end, [&](std::size_t c) {
+        try {
+          const std::size_t at = static_cast<std::size_t>(table_.offset[c] - first_byte);
+          const std::size_t row = static_cast<std::size_t>(table_.first[c] - table_.first[begin]);
+          decoders_.local()->decode(b.compressed.data() + at, static_cast<std::size_t>(table_.bytes[c]),
+                                    static_cast<std::size_t>(table_.points[c]), b.records.data() + row * rl);
+        } catch (const laz::CorruptChunk& e) {
+          errors[c - begin] = e.what();
+        }
+      });
     });
     // The first corrupt chunk in file order, whatever the thread that met it.
     for (std::size_t c = begin; c < end; ++c) {
@@ -166,9 +218,6 @@ class LazReader final : public LasPointReader {
                           (last_fixed ? " (or the header's point count is wrong)" : ""));
       }
     }
-    next_chunk_ = end;
-    batch_points_ = static_cast<std::size_t>(points);
-    batch_pos_ = 0;
   }
 
   laz::LaszipVlr vlr_;
@@ -177,11 +226,11 @@ class LazReader final : public LasPointReader {
   tbb::enumerable_thread_specific<std::unique_ptr<laz::ChunkDecoder>> decoders_;
   std::unique_ptr<tbb::task_arena> arena_;
   std::size_t threads_ = 1;
-  std::size_t next_chunk_ = 0;
-  std::vector<std::uint8_t> compressed_;
-  std::vector<std::uint8_t> batch_;
-  std::size_t batch_points_ = 0;
-  std::size_t batch_pos_ = 0;
+  std::size_t next_chunk_ = 0;  // first chunk not yet in a batch
+  Batch current_, ahead_;
+  bool ahead_running_ = false;
+  std::exception_ptr ahead_error_;
+  std::thread worker_;  // decodes `ahead_`; the only user of file_ while it runs
 };
 
 }  // namespace

@@ -42,8 +42,7 @@ struct ReadOptions {
   /// keeps all. LAS/LAZ test each record before decoding the rest of it and skip a file whose
   /// header bounds miss the box; other formats filter after reading.
   Eigen::AlignedBox2d xy_box;
-  /// Decoding threads (LAZ chunks, LAS record blocks); 0 = every core. The result does not
-  /// depend on it.
+  /// Threads decoding LAZ chunks; 0 = every core. The result does not depend on it.
   std::size_t threads = 0;
 
   void visitFields(FieldVisitor& v) {

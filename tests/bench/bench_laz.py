@@ -1,0 +1,140 @@
+"""LAZ benchmark (run by `make bench`, never by the tests): in one run, on the real LAZ files,
+sylva's decoding with 1 and 2 threads and its encoding (bench_laz, C++) next to laz-perf (npm,
+WASM build of a LASzip decoder) under node; then `sylva map` on each LAZ against the same LAS
+(CPU and wall seconds, and whether the maps are identical). Prints JSON with points per second
+and the ratios the targets are stated in:
+
+  decode, 1 thread  >= laz-perf           (ratio_1_thread_vs_laz_perf >= 1)
+  decode, 2 threads >= 1.8 x laz-perf     (ratio_2_threads_vs_laz_perf >= 1.8)
+  encode            >= 0.5 x decode       (ratio_encode_vs_decode >= 0.5)
+  sylva map on LAZ  <= 1.5 x on the LAS   (map_time_ratio_laz_vs_las <= 1.5)
+
+Wall-clock figures are only meaningful on a quiet machine, so CPU seconds are reported too
+(ratios "_cpu"), with the load average before and after. Usage: bench_laz.py [--build DIR]
+[--repeats N] [--no-map]."""
+import argparse
+import json
+import os
+import pathlib
+import platform
+import subprocess
+import sys
+import time
+
+HERE = pathlib.Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent / "laz-perf"))
+import lazperf_env  # noqa: E402
+
+REAL = pathlib.Path(os.environ.get("SYLVA_REAL_DATA_DIR", HERE.parents[2] / "shared" / "data" / "real"))
+PAIRS = ["treels_pine_plot", "lidr_topography", "spanner_mls_sparse", "lidr_dbh_slice"]
+
+
+def machine():
+    model = ""
+    try:
+        for line in pathlib.Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {"cpu": model, "cores": os.cpu_count(), "system": platform.platform(),
+            "load_average": list(os.getloadavg())}
+
+
+def sum_rate(files, key, field="wall_s"):
+    points = sum(f["points"] for f in files)
+    seconds = sum(f[key][field] for f in files)
+    return points / seconds if seconds > 0 else 0.0
+
+
+def map_timing(repeats):
+    """`sylva map` through its library call (MapPipeline.run_from_file, as the CLI does) on each
+    LAZ file and on its LAS decompression: best wall and CPU seconds, and map equality."""
+    import numpy as np
+    from sylva import mapping
+    out = []
+    for name in PAIRS:
+        row = {"file": name}
+        maps = {}
+        for kind, path in (("laz", REAL / "laz" / (name + ".laz")), ("las", REAL / (name + ".las"))):
+            best_wall = best_cpu = float("inf")
+            for _ in range(repeats):
+                w0, c0 = time.perf_counter(), time.process_time()
+                result = mapping.MapPipeline(mapping.MapPipelineConfig()).run_from_file(str(path))
+                best_wall = min(best_wall, time.perf_counter() - w0)
+                best_cpu = min(best_cpu, time.process_time() - c0)
+            maps[kind] = result.map
+            row[kind] = {"wall_s": round(best_wall, 4), "cpu_s": round(best_cpu, 4)}
+        a, b = maps["laz"], maps["las"]
+        row["same_map"] = bool(list(a.layers) == list(b.layers) and all(
+            np.array_equal(np.asarray(a[l]), np.asarray(b[l]), equal_nan=True) for l in a.layers))
+        row["time_ratio_laz_vs_las"] = round(row["laz"]["wall_s"] / row["las"]["wall_s"], 3)
+        row["cpu_ratio_laz_vs_las"] = round(row["laz"]["cpu_s"] / row["las"]["cpu_s"], 3)
+        out.append(row)
+    return out
+
+
+def main():
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--build", default=os.environ.get("SYLVA_BUILD_DIR", "build"))
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--no-map", action="store_true")
+    args = parser.parse_args()
+    exe = pathlib.Path(args.build) / "bench" / "bench_laz"
+    if not exe.is_file():
+        raise SystemExit("{} not built (make build)".format(exe))
+    result = {"machine": machine(), "command": "make bench (tests/bench/bench_laz.py)"}
+    sylva = json.loads(subprocess.run([str(exe), str(args.repeats), str(REAL / "laz")], check=True,
+                                      capture_output=True, text=True).stdout)
+    modules = lazperf_env.ensure(pathlib.Path(args.build) / "laz-perf")
+    files = []
+    for f in sylva["files"]:
+        lp = lazperf_env.run(["bench", REAL / "laz" / f["file"], args.repeats], modules)
+        assert lp["points"] == f["points"], f["file"]
+        f["laz_perf"] = {"wall_s": round(lp["seconds"], 4), "cpu_s": round(lp["cpu_seconds"], 4),
+                         "points_per_s": round(lp["points"] / lp["seconds"])}
+        for key in ("decode_1_thread", "decode_2_threads"):
+            f["ratio_" + key[7:] + "_vs_laz_perf"] = round(lp["seconds"] / f[key]["wall_s"], 3)
+        f["ratio_1_thread_vs_laz_perf_cpu"] = round(lp["cpu_seconds"] / f["decode_1_thread"]["cpu_s"], 3)
+        f["ratio_encode_vs_decode"] = round(f["decode_1_thread"]["wall_s"] / f["encode_1_thread"]["wall_s"], 3)
+        f["ratio_encode_vs_decode_cpu"] = round(f["decode_1_thread"]["cpu_s"] / f["encode_1_thread"]["cpu_s"], 3)
+        files.append(f)
+    big = [f for f in files if f["points"] >= 50000]  # a 1,369-point file measures start-up, not decoding
+    total = {
+        "files": [f["file"] for f in big],
+        "points": sum(f["points"] for f in big),
+        "laz_perf_points_per_s": round(sum_rate(big, "laz_perf")),
+        "sylva_1_thread_points_per_s": round(sum_rate(big, "decode_1_thread")),
+        "sylva_2_threads_points_per_s": round(sum_rate(big, "decode_2_threads")),
+        "sylva_encode_1_thread_points_per_s": round(sum_rate(big, "encode_1_thread")),
+        "sylva_encode_2_threads_points_per_s": round(sum_rate(big, "encode_2_threads")),
+    }
+    lp_wall = sum(f["laz_perf"]["wall_s"] for f in big)
+    lp_cpu = sum(f["laz_perf"]["cpu_s"] for f in big)
+    d1 = sum(f["decode_1_thread"]["wall_s"] for f in big)
+    d1c = sum(f["decode_1_thread"]["cpu_s"] for f in big)
+    d2 = sum(f["decode_2_threads"]["wall_s"] for f in big)
+    e1 = sum(f["encode_1_thread"]["wall_s"] for f in big)
+    e1c = sum(f["encode_1_thread"]["cpu_s"] for f in big)
+    total.update({
+        "ratio_1_thread_vs_laz_perf": round(lp_wall / d1, 3),
+        "ratio_2_threads_vs_laz_perf": round(lp_wall / d2, 3),
+        "ratio_encode_vs_decode": round(d1 / e1, 3),
+        "ratio_1_thread_vs_laz_perf_cpu": round(lp_cpu / d1c, 3),
+        "ratio_encode_vs_decode_cpu": round(d1c / e1c, 3),
+        "speedup_2_threads": round(d1 / d2, 3),
+    })
+    result["decode_encode"] = {"files": files, "total": total}
+    if not args.no_map:
+        maps = map_timing(args.repeats)
+        result["map"] = {"files": maps,
+                         "all_same_map": all(m["same_map"] for m in maps),
+                         "max_time_ratio_laz_vs_las": max(m["time_ratio_laz_vs_las"] for m in maps),
+                         "max_cpu_ratio_laz_vs_las": max(m["cpu_ratio_laz_vs_las"] for m in maps)}
+    result["machine"]["load_average_after"] = list(os.getloadavg())
+    print(json.dumps(result, indent=2))
+
+
+if __name__ == "__main__":
+    main()
