@@ -50,22 +50,28 @@ def sum_rate(files, key, field="wall_s"):
 
 def map_timing(repeats):
     """`sylva map` through its library call (MapPipeline.run_from_file, as the CLI does) on each
-    LAZ file and on its LAS decompression: best wall and CPU seconds, and map equality."""
+    LAZ file and on its LAS decompression, runs interleaved (LAZ, LAS, LAZ, ...) so that load
+    changes hit both alike: best wall and CPU seconds of the whole map and of its read stage
+    (the only stage that sees the file format), and whether the maps are identical."""
     import numpy as np
     from sylva import mapping
     out = []
     for name in PAIRS:
-        row = {"file": name}
+        paths = {"laz": REAL / "laz" / (name + ".laz"), "las": REAL / (name + ".las")}
+        best = {k: {"wall_s": float("inf"), "cpu_s": float("inf"), "read_s": float("inf")} for k in paths}
         maps = {}
-        for kind, path in (("laz", REAL / "laz" / (name + ".laz")), ("las", REAL / (name + ".las"))):
-            best_wall = best_cpu = float("inf")
-            for _ in range(repeats):
+        for _ in range(repeats):
+            for kind, path in paths.items():
                 w0, c0 = time.perf_counter(), time.process_time()
                 result = mapping.MapPipeline(mapping.MapPipelineConfig()).run_from_file(str(path))
-                best_wall = min(best_wall, time.perf_counter() - w0)
-                best_cpu = min(best_cpu, time.process_time() - c0)
-            maps[kind] = result.map
-            row[kind] = {"wall_s": round(best_wall, 4), "cpu_s": round(best_cpu, 4)}
+                b = best[kind]
+                b["wall_s"] = min(b["wall_s"], time.perf_counter() - w0)
+                b["cpu_s"] = min(b["cpu_s"], time.process_time() - c0)
+                b["read_s"] = min(b["read_s"], result.elevation.read_s)
+                maps[kind] = result.map
+        row = {"file": name}
+        for kind in paths:
+            row[kind] = {k: round(v, 4) for k, v in best[kind].items()}
         a, b = maps["laz"], maps["las"]
         row["same_map"] = bool(list(a.layers) == list(b.layers) and all(
             np.array_equal(np.asarray(a[l]), np.asarray(b[l]), equal_nan=True) for l in a.layers))
@@ -127,11 +133,13 @@ def main():
     })
     result["decode_encode"] = {"files": files, "total": total}
     if not args.no_map:
-        maps = map_timing(args.repeats)
+        maps = map_timing(max(5, args.repeats))
+        # The 1,369-point slice maps in a millisecond: its ratio measures start-up, not mapping.
+        real = [m for m in maps if m["file"] != "lidr_dbh_slice"]
         result["map"] = {"files": maps,
                          "all_same_map": all(m["same_map"] for m in maps),
-                         "max_time_ratio_laz_vs_las": max(m["time_ratio_laz_vs_las"] for m in maps),
-                         "max_cpu_ratio_laz_vs_las": max(m["cpu_ratio_laz_vs_las"] for m in maps)}
+                         "max_time_ratio_laz_vs_las": max(m["time_ratio_laz_vs_las"] for m in real),
+                         "max_cpu_ratio_laz_vs_las": max(m["cpu_ratio_laz_vs_las"] for m in real)}
     result["machine"]["load_average_after"] = list(os.getloadavg())
     print(json.dumps(result, indent=2))
 

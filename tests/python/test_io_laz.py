@@ -272,3 +272,18 @@ def test_map_of_a_laz_is_the_map_of_its_las(tmp_path):
         x, y = np.asarray(a.map[layer]), np.asarray(b.map[layer])
         assert x.shape == y.shape, layer
         np.testing.assert_array_equal(x, y, err_msg=layer)  # NaN (unknown) cells equal too
+
+
+@needs_real
+def test_sylva_map_command_takes_a_laz_file(tmp_path):
+    import json
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+    summaries = []
+    for cloud in (REAL / "laz" / "treels_pine_plot.laz", REAL / "treels_pine_plot.las"):
+        out = tmp_path / cloud.suffix[1:]
+        proc = subprocess.run([sys.executable, "-m", "sylva", "map", str(cloud), "-o", str(out), "--quiet"],
+                              capture_output=True, text=True, env=env, timeout=600)
+        assert proc.returncode == 0, proc.stderr
+        assert (out / "elevation.tif").is_file()
+        summaries.append(json.loads((out / "summary.json").read_text()))
+    assert summaries[0]["cells"] == summaries[1]["cells"]

@@ -1,6 +1,6 @@
 """``sylva build-map --scans DIR -o map.las``: LiDAR odometry, loop closures and a pose
 graph over a scans directory (scan_NNNNNN.las + odometry.csv / trajectory.csv, see
-docs/map_building.md); writes the map cloud (LAS/PCD/PLY/XYZ by extension), the optimised
+docs/map_building.md); writes the map cloud (LAS/LAZ/PCD/PLY/XYZ by extension), the optimised
 trajectory (CSV) and a JSON summary."""
 import json
 import os
@@ -65,7 +65,7 @@ def register(subparsers):
                               description="LiDAR odometry, loop closures and pose-graph optimisation over "
                                           "DIR/scan_NNNNNN.las (with DIR/odometry.csv as the motion prior).")
     p.add_argument("--scans", required=True, help="scans directory (scan_NNNNNN.las, odometry.csv, trajectory.csv)")
-    p.add_argument("-o", "--output", required=True, help="map cloud to write (.las, .pcd, .ply, .xyz)")
+    p.add_argument("-o", "--output", required=True, help="map cloud to write (.las, .laz, .pcd, .ply, .xyz)")
     p.add_argument("--trajectory", help="optimised trajectory CSV (default: <output>_trajectory.csv)")
     p.add_argument("--config", help="MapBuilderConfig YAML")
     p.add_argument("--voxel", type=float, help="map voxel size in metres (default 0.05)")

@@ -218,7 +218,7 @@ def register(subparsers):
     p.add_argument("--clutter", choices=["none", "low", "medium", "high"], default="medium")
     p.add_argument("--resolution", type=float, default=0.1, help="map cell size in metres")
     p.add_argument("--config", help="YAML map pipeline config (sections elevation / traversability / occupancy)")
-    p.add_argument("--cloud", help="a real point cloud (LAS/PCD/PLY) instead of the simulated stand")
+    p.add_argument("--cloud", help="a real point cloud (LAS/LAZ/PCD/PLY) instead of the simulated stand")
     p.add_argument("--tree-list", help="target trees (CSV / GeoJSON) instead of the automatic selection")
     p.add_argument("--fault", action="append", default=[], metavar="KIND[:TREE]",
                    help="inject a fault for the TREE-th target (0-based): obstacle, missed_tree, arm_stall, "

@@ -95,7 +95,7 @@ def register(subparsers):
     p = subparsers.add_parser("detect", help="detect trees (trunks) and their diameters in a point cloud",
                               description="Writes a CSV (id,x,y,z,dbh_m,height_m,score,source,grasp_diameter_m), "
                                           "a GeoJSON and a PNG top view, in the cloud's coordinates.")
-    p.add_argument("cloud", help="point cloud file (LAS 1.0-1.4, PCD, PLY, XYZ/CSV), z up")
+    p.add_argument("cloud", help="point cloud file (LAS 1.0-1.4, LAZ, PCD, PLY, XYZ/CSV), z up")
     p.add_argument("-o", "--output", required=True, help="CSV of the detections")
     p.add_argument("--mode", choices=["stand", "local"], default="stand",
                    help="stand: tiled whole-stand inventory (default); local: one local map (paper Sec. 6)")

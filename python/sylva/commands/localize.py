@@ -1,6 +1,6 @@
 """``sylva localize MAP SCANS -o trajectory.csv`` (or ``--map MAP --scans SCANS``): localize a recorded scan sequence in a prior map.
 
-MAP is a point cloud file (LAS/PCD/PLY/XYZ) of the stand; SCANS a scans directory
+MAP is a point cloud file (LAS/LAZ/PCD/PLY/XYZ) of the stand; SCANS a scans directory
 (``scan_NNNNNN.las`` in the sensor frame with per-point times, optional ``odometry.csv``
 and ``trajectory.csv``; format in docs/map_building.md). Every scan is deskewed,
 registered to the map with point-to-plane ICP (health-checked) starting from the last
@@ -187,7 +187,7 @@ def register(subparsers):
     p = subparsers.add_parser("localize", help="localize a scans directory in a prior map (ICP, health-checked)",
                               description=__doc__.split("\n\n")[0])
     # Positional or named (`sylva localize --map MAP.las --scans DIR`).
-    p.add_argument("map_pos", nargs="?", metavar="map", help="prior map point cloud (LAS/PCD/PLY/XYZ)")
+    p.add_argument("map_pos", nargs="?", metavar="map", help="prior map point cloud (LAS/LAZ/PCD/PLY/XYZ)")
     p.add_argument("scans_pos", nargs="?", metavar="scans",
                    help="scans directory (scan_NNNNNN.las, odometry.csv, trajectory.csv)")
     p.add_argument("--map", dest="map_opt", help="the prior map (instead of the first positional argument)")

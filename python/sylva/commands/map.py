@@ -50,7 +50,7 @@ def register(subparsers):
                                           "map.sylvamap and summary.json to the output folder. The parameters are "
                                           "chosen from the cloud (density, ground spacing, relief, airborne or "
                                           "ground-based geometry) and printed with their reasons.")
-    p.add_argument("cloud", nargs="+", help="point cloud file (LAS 1.0-1.4, PCD, PLY, XYZ/CSV); several files, "
+    p.add_argument("cloud", nargs="+", help="point cloud file (LAS 1.0-1.4, LAZ, PCD, PLY, XYZ/CSV); several files, "
                                             "folders or globs make a regional job (sylva.region)")
     p.add_argument("-o", "--output", required=True, help="output folder")
     p.add_argument("--resolution", type=float,
