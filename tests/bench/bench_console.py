@@ -129,7 +129,7 @@ def bench_map_display(work):
     server = Server(folder, "--trees", trees)
     driver = browser()
     try:
-        times = []
+        times, stages = [], []
         for i in range(4):
             if i == 0:
                 driver.get(server.url)
@@ -141,14 +141,17 @@ def bench_map_display(work):
                     raise TimeoutError("the page did not get ready")
                 time.sleep(0.02)
             times.append(driver.execute_script("return sylvaConsole.readyAt"))
+            stages.append(driver.execute_script("return sylvaConsole.timing"))
         n_trees = driver.execute_script("return Object.keys(sylvaConsole.treeMarkers).length")
     finally:
         driver.quit()
         server.close()
     return {"cells": list(cells), "trees": n_trees, "ready_ms_first_load": times[0],
             "ready_ms_reloads": times[1:], "ready_ms_reload_median": statistics.median(times[1:]),
+            "stages_ms": stages,
             "target_ms": 1000,
-            "note": "first load includes rendering the layer pictures on the server; reloads use its cache"}
+            "note": "ms from navigation start; stages: stand and trees fetched (data_ms), trees drawn (trees_ms); "
+                    "the rest is the pictures' transfer and decoding"}
 
 
 class Stream:

@@ -287,13 +287,19 @@ class MissionRunner:
 
     @property
     def active(self):
-        return self._proc is not None and self._proc.is_alive()
+        """A run is being prepared or runs (its process may still be ending after it reported)."""
+        return self._proc is not None and self._proc.is_alive() and self.phase in ("preparing", "running")
 
     def start(self, spec):
         """Starts a mission process (ValueError if one is running)."""
         with self._lock:
             if self.active:
                 raise ValueError("a mission is running (stop and abort it first)")
+            if self._proc is not None and self._proc.is_alive():  # the last run reported its end
+                self._proc.join(10.0)
+                if self._proc.is_alive():
+                    self._proc.terminate()
+                    self._proc.join(5.0)
             self._reset()
             self.run_id += 1
             self.phase = "preparing"

@@ -369,9 +369,18 @@ def create_app(console, token=None, allowed_hosts=None, stopping=None):
     def mission():
         return ok(console.mission.snapshot())
 
+    live_cache = {"key": None, "body": b""}
+
     @app.get("/api/mission/state", summary="The mission's live state without the history (for polling)")
-    def mission_state():
-        return ok(console.mission.live())
+    async def mission_state():
+        # Encoded once per change and answered in the event loop: many clients polling fast
+        # cost the computer (and so the mission beside the server) as little as possible.
+        m = console.mission
+        key = (m.run_id, m.version)
+        if live_cache["key"] != key:
+            live_cache["body"] = json.dumps(clean(m.live())).encode()
+            live_cache["key"] = key
+        return Response(live_cache["body"], media_type="application/json")
 
     @app.get("/api/stream", summary="Server-sent events: the console's state whenever it changes",
              response_class=StreamingResponse)

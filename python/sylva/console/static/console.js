@@ -225,7 +225,8 @@
       } else {
         text = r.status + ": " + a.candidates + " candidates, " + a.removed_unreachable + " unreachable, " +
           a.removed_in_collision + " in collision, " + a.removed_by_grab_check + " by the grab check, " +
-          a.removed_by_heuristics + " by heuristics, " + a.feasible + " feasible" + (r.message ? " (" + r.message + ")" : "");
+          a.removed_by_heuristics + " by heuristics, " + a.feasible + " feasible" +
+          (r.message && r.status !== "no_approach_pose" ? " (" + r.message + ")" : "");
       }
       row.innerHTML = "<td></td><td>" + r.status + "</td><td></td>";
       row.cells[0].textContent = r.tree_id;
@@ -355,12 +356,14 @@
   async function init() {
     const [stand, trees] = await Promise.all([api("GET", "/api/stand"), api("GET", "/api/trees")]);
     S.stand = stand;
+    S.timing = { data_ms: performance.now() };
     document.getElementById("mission-machine").value = stand.machine;
     S.trees = trees.trees;
     document.getElementById("stand-name").textContent = stand.folder.split("/").pop() + " (" + stand.cells_x +
       " x " + stand.cells_y + " cells, " + stand.resolution_m + " m)";
     map.fitBounds(L.latLngBounds(ll(stand.min_corner[0], stand.min_corner[1]), ll(stand.max_corner[0], stand.max_corner[1])));
     drawTrees();
+    S.timing.trees_ms = performance.now();
     L.polygon(footprintAt(stand.start_pose), { color: "#333", weight: 1, dashArray: "3", fillOpacity: 0.05, interactive: false }).addTo(planLayer);
     if (!stand.mission_available) message(stand.mission_unavailable_reason);
     if (!trees.trees.length) message("no detected trees: start the console with --trees CSV or --cloud CLOUD");
