@@ -11,9 +11,10 @@ browser, and one that reconnects, gets the current state.
 Operator STOP: the hook calls HarvestMission.operator_stop(True) at the first cycle
 boundary after the command arrived, which puts the machine in its safe stop before the
 next command is sent: the simulated machine reads SafeStop in that cycle, the machine behind
-the CAN bus in the next one (`stop` in the state records the cycles). While stopped, the machine keeps being advanced in real time
-under its safe-stop command, so the page sees it come to rest; resume releases the stop and
-the mission takes the interrupted tree again from its first step.
+the CAN bus in the next one (`stop` in the state records the cycles). While stopped, the
+machine keeps being advanced in real time under its safe-stop command, so the page sees it
+come to rest; resume releases the machine, then the mission, which takes the interrupted
+tree again from its first step.
 """
 import multiprocessing
 import os
