@@ -3,6 +3,7 @@
 // LAS and XYZ code builds alone (the AddressSanitizer test target compiles only those).
 #include <cstdint>
 #include <cstdio>
+#include <cstring>
 #include <memory>
 #include <string>
 
@@ -82,6 +83,14 @@ struct File {
     if (f) std::fclose(f);
   }
 };
+/// A little-endian value at p (LAS is little-endian; checked for the host in las_point_reader.cpp).
+template <class T>
+T readLe(const std::uint8_t* p) {
+  T v;
+  std::memcpy(&v, p, sizeof(T));
+  return v;
+}
+
 /// A byte buffer that grows without zero-filling (records are overwritten before they are
 /// read; clearing hundreds of MB first would cost as much as a fast decode). Contents are not
 /// kept across growth.

@@ -9,12 +9,7 @@
 namespace sylva::io {
 namespace {
 
-template <class T>
-T rd(const std::uint8_t* p) {
-  T v;
-  std::memcpy(&v, p, sizeof(T));
-  return v;
-}
+using detail::readLe;
 
 void unpack(const std::uint8_t* records, std::size_t n, std::size_t rl, LasPointFields& f) {
   const int format = f.point_format;
@@ -26,10 +21,10 @@ void unpack(const std::uint8_t* records, std::size_t n, std::size_t rl, LasPoint
   const std::size_t standard = static_cast<std::size_t>(detail::kLasRecordSize[format]);
   for (std::size_t i = 0; i < n; ++i) {
     const std::uint8_t* p = records + i * rl;
-    f.X.push_back(rd<std::int32_t>(p));
-    f.Y.push_back(rd<std::int32_t>(p + 4));
-    f.Z.push_back(rd<std::int32_t>(p + 8));
-    f.intensity.push_back(rd<std::uint16_t>(p + 12));
+    f.X.push_back(readLe<std::int32_t>(p));
+    f.Y.push_back(readLe<std::int32_t>(p + 4));
+    f.Z.push_back(readLe<std::int32_t>(p + 8));
+    f.intensity.push_back(readLe<std::uint16_t>(p + 12));
     if (legacy) {
       f.return_number.push_back(p[14] & 7u);
       f.number_of_returns.push_back((p[14] >> 3) & 7u);
@@ -40,8 +35,8 @@ void unpack(const std::uint8_t* records, std::size_t n, std::size_t rl, LasPoint
       f.scanner_channel.push_back(0);
       f.scan_angle.push_back(static_cast<std::int8_t>(p[16]));
       f.user_data.push_back(p[17]);
-      f.point_source_id.push_back(rd<std::uint16_t>(p + 18));
-      if (gps) f.gps_time.push_back(rd<double>(p + 20));
+      f.point_source_id.push_back(readLe<std::uint16_t>(p + 18));
+      if (gps) f.gps_time.push_back(readLe<double>(p + 20));
     } else {
       f.return_number.push_back(p[14] & 15u);
       f.number_of_returns.push_back(p[14] >> 4);
@@ -51,16 +46,16 @@ void unpack(const std::uint8_t* records, std::size_t n, std::size_t rl, LasPoint
       f.edge_of_flight_line.push_back(p[15] >> 7);
       f.classification.push_back(p[16]);
       f.user_data.push_back(p[17]);
-      f.scan_angle.push_back(rd<std::int16_t>(p + 18));
-      f.point_source_id.push_back(rd<std::uint16_t>(p + 20));
-      f.gps_time.push_back(rd<double>(p + 22));
+      f.scan_angle.push_back(readLe<std::int16_t>(p + 18));
+      f.point_source_id.push_back(readLe<std::uint16_t>(p + 20));
+      f.gps_time.push_back(readLe<double>(p + 22));
     }
     if (rgb) {
-      f.red.push_back(rd<std::uint16_t>(p + rgb_at));
-      f.green.push_back(rd<std::uint16_t>(p + rgb_at + 2));
-      f.blue.push_back(rd<std::uint16_t>(p + rgb_at + 4));
+      f.red.push_back(readLe<std::uint16_t>(p + rgb_at));
+      f.green.push_back(readLe<std::uint16_t>(p + rgb_at + 2));
+      f.blue.push_back(readLe<std::uint16_t>(p + rgb_at + 4));
     }
-    if (nir) f.nir.push_back(rd<std::uint16_t>(p + rgb_at + 6));
+    if (nir) f.nir.push_back(readLe<std::uint16_t>(p + rgb_at + 6));
     f.extra_bytes.insert(f.extra_bytes.end(), p + standard, p + rl);
   }
 }

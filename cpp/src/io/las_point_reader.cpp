@@ -27,13 +27,6 @@ const int kLasRecordSize[11] = {20, 28, 26, 34, 57, 63, 30, 36, 38, 59, 67};
 
 namespace {
 
-template <class T>
-T rd(const std::uint8_t* p) {
-  T v;
-  std::memcpy(&v, p, sizeof(T));
-  return v;
-}
-
 std::string fixedString(const std::uint8_t* p, std::size_t n) {
   std::size_t len = 0;
   while (len < n && p[len] != 0) ++len;
@@ -113,7 +106,7 @@ void LasPointReader::readHeader() {
   header_.version_minor = vminor;
   info_.las_system_identifier = fixedString(h.data() + 26, 32);
   info_.las_generating_software = fixedString(h.data() + 58, 32);
-  const std::uint16_t header_size = rd<std::uint16_t>(h.data() + 94);
+  const std::uint16_t header_size = readLe<std::uint16_t>(h.data() + 94);
   const std::uint16_t min_header = vminor <= 2 ? 227 : (vminor == 3 ? 235 : 375);
   if (header_size < min_header) {
     throw IoError(path, 94, "header size " + std::to_string(header_size) + " is smaller than LAS 1." +
@@ -125,7 +118,7 @@ void LasPointReader::readHeader() {
                       " bytes but the file ends at byte " + std::to_string(file_size));
   }
   header_.header_size = header_size;
-  const std::uint32_t data_offset = rd<std::uint32_t>(h.data() + 96);
+  const std::uint32_t data_offset = readLe<std::uint32_t>(h.data() + 96);
   if (data_offset < header_size) {
     throw IoError(path, 96, "offset to point data " + std::to_string(data_offset) +
                                 " lies inside the header (" + std::to_string(header_size) + " bytes)");
@@ -146,17 +139,17 @@ void LasPointReader::readHeader() {
     warn("point data format " + std::to_string(format) + " in a LAS 1." + std::to_string(vminor) +
          " file (it needs LAS 1.3); read anyway");
   }
-  const std::uint16_t record_length = rd<std::uint16_t>(h.data() + 105);
+  const std::uint16_t record_length = readLe<std::uint16_t>(h.data() + 105);
   const std::size_t standard = static_cast<std::size_t>(kLasRecordSize[static_cast<std::size_t>(format)]);
   if (record_length < standard) {
     throw IoError(path, 105, "point record length " + std::to_string(record_length) + " is shorter than format " +
                                  std::to_string(format) + " needs (" + std::to_string(standard) + ")");
   }
   header_.record_length = record_length;
-  const std::uint32_t legacy_count = rd<std::uint32_t>(h.data() + 107);
+  const std::uint32_t legacy_count = readLe<std::uint32_t>(h.data() + 107);
   for (int a = 0; a < 3; ++a) {
-    header_.scale[a] = rd<double>(h.data() + 131 + 8 * a);
-    header_.offset[a] = rd<double>(h.data() + 155 + 8 * a);
+    header_.scale[a] = readLe<double>(h.data() + 131 + 8 * a);
+    header_.offset[a] = readLe<double>(h.data() + 155 + 8 * a);
     if (!std::isfinite(header_.scale[a]) || header_.scale[a] == 0.0) {
       throw IoError(path, 131 + 8 * a, std::string("scale factor of ") + "xyz"[a] + " is " +
                                            std::to_string(header_.scale[a]) + " (must be finite and non-zero)");
@@ -164,16 +157,16 @@ void LasPointReader::readHeader() {
     if (!std::isfinite(header_.offset[a])) {
       throw IoError(path, 155 + 8 * a, std::string("offset of ") + "xyz"[a] + " is not finite");
     }
-    info_.max[a] = rd<double>(h.data() + 179 + 16 * a);
-    info_.min[a] = rd<double>(h.data() + 187 + 16 * a);
+    info_.max[a] = readLe<double>(h.data() + 179 + 16 * a);
+    info_.min[a] = readLe<double>(h.data() + 187 + 16 * a);
   }
   std::uint64_t count = legacy_count;
   std::uint64_t waveform_start = 0;
-  if (vminor >= 3) waveform_start = rd<std::uint64_t>(h.data() + 227);
+  if (vminor >= 3) waveform_start = readLe<std::uint64_t>(h.data() + 227);
   if (vminor >= 4) {
-    header_.evlr_start = rd<std::uint64_t>(h.data() + 235);
-    header_.evlr_count = rd<std::uint32_t>(h.data() + 243);
-    const std::uint64_t count64 = rd<std::uint64_t>(h.data() + 247);
+    header_.evlr_start = readLe<std::uint64_t>(h.data() + 235);
+    header_.evlr_count = readLe<std::uint32_t>(h.data() + 243);
+    const std::uint64_t count64 = readLe<std::uint64_t>(h.data() + 247);
     if (count64 != 0) {
       if (legacy_count != 0 && legacy_count != count64) {
         warn("legacy point count " + std::to_string(legacy_count) + " differs from the LAS 1.4 count " +
@@ -256,7 +249,7 @@ void LasPointReader::finishOpen() {
 }
 
 void LasPointReader::readVlrs() {
-  const std::uint32_t n_vlrs = rd<std::uint32_t>(header_.raw.data() + 100);
+  const std::uint32_t n_vlrs = readLe<std::uint32_t>(header_.raw.data() + 100);
   std::uint64_t pos = header_.header_size;
   const std::uint64_t data_offset = header_.data_offset;
   for (std::uint32_t i = 0; i < n_vlrs; ++i) {
@@ -268,10 +261,10 @@ void LasPointReader::readVlrs() {
     std::array<std::uint8_t, 54> v{};
     seekRead(pos, v.data(), v.size());
     LasRecordEntry e;
-    e.reserved = rd<std::uint16_t>(v.data());
+    e.reserved = readLe<std::uint16_t>(v.data());
     e.user_id = fixedString(v.data() + 2, 16);
-    e.record_id = rd<std::uint16_t>(v.data() + 18);
-    e.payload_length = rd<std::uint16_t>(v.data() + 20);
+    e.record_id = readLe<std::uint16_t>(v.data() + 18);
+    e.payload_length = readLe<std::uint16_t>(v.data() + 20);
     e.description = fixedString(v.data() + 22, 32);
     e.payload_offset = pos + 54;
     if (pos + 54 + e.payload_length > data_offset) {
@@ -301,10 +294,10 @@ void LasPointReader::readEvlrs(std::uint64_t data_end) {
     std::array<std::uint8_t, 60> v{};
     seekRead(pos, v.data(), v.size());
     LasRecordEntry e;
-    e.reserved = rd<std::uint16_t>(v.data());
+    e.reserved = readLe<std::uint16_t>(v.data());
     e.user_id = fixedString(v.data() + 2, 16);
-    e.record_id = rd<std::uint16_t>(v.data() + 18);
-    e.payload_length = rd<std::uint64_t>(v.data() + 20);
+    e.record_id = readLe<std::uint16_t>(v.data() + 18);
+    e.payload_length = readLe<std::uint64_t>(v.data() + 20);
     e.description = fixedString(v.data() + 28, 32);
     e.payload_offset = pos + 60;
     if (e.payload_length > file_size - pos - 60) {
@@ -426,8 +419,8 @@ std::size_t LasPointReader::filter(std::uint8_t* records, std::size_t n) {
   std::size_t kept = 0;
   for (std::size_t i = 0; i < n; ++i) {
     const std::uint8_t* p = records + i * rl;
-    const double x = rd<std::int32_t>(p) * sx + ox;
-    const double y = rd<std::int32_t>(p + 4) * sy + oy;
+    const double x = readLe<std::int32_t>(p) * sx + ox;
+    const double y = readLe<std::int32_t>(p + 4) * sy + oy;
     if (x >= box.min().x() && x <= box.max().x() && y >= box.min().y() && y <= box.max().y()) {
       if (kept != i) std::memmove(records + kept * rl, p, rl);
       ++kept;
@@ -469,14 +462,14 @@ void LasPointReader::decode(const std::uint8_t* records, std::size_t n, PointClo
       const std::uint8_t* p = records + i * rl;
       const std::size_t o = row0 + i;
       // x = X * scale + (offset - origin): the subtraction of two large numbers happens once.
-      xyz[3 * o + 0] = rd<std::int32_t>(p + 0) * sx + tx;
-      xyz[3 * o + 1] = rd<std::int32_t>(p + 4) * sy + ty;
-      xyz[3 * o + 2] = rd<std::int32_t>(p + 8) * sz + tz;
+      xyz[3 * o + 0] = readLe<std::int32_t>(p + 0) * sx + tx;
+      xyz[3 * o + 1] = readLe<std::int32_t>(p + 4) * sy + ty;
+      xyz[3 * o + 2] = readLe<std::int32_t>(p + 8) * sz + tz;
       if (attributes) {
-        intensity[o] = static_cast<float>(rd<std::uint16_t>(p + 12));
+        intensity[o] = static_cast<float>(readLe<std::uint16_t>(p + 12));
         ret[o] = static_cast<std::uint8_t>(p[14] & return_mask);
         cls[o] = static_cast<std::uint8_t>(p[class_at] & class_mask);
-        if (gps) time[o] = rd<double>(p + gps_at);
+        if (gps) time[o] = readLe<double>(p + gps_at);
       }
     }
   });

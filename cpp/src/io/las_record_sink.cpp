@@ -28,13 +28,6 @@ void putString(std::vector<std::uint8_t>& b, std::size_t at, const std::string& 
   std::memcpy(b.data() + at, s.data(), std::min(s.size(), n));
 }
 
-template <class T>
-T rd(const std::uint8_t* p) {
-  T v;
-  std::memcpy(&v, p, sizeof(T));
-  return v;
-}
-
 }  // namespace
 
 std::vector<std::uint8_t> makeLasHeaderTemplate(int version_minor, const std::string& system_identifier,
@@ -121,8 +114,8 @@ struct LasRecordSink::Impl {
     put(h, 107, static_cast<std::uint32_t>(legacy_counts ? count : 0));
     for (std::size_t r = 0; r < 5; ++r) put(h, 111 + 4 * r, static_cast<std::uint32_t>(legacy_counts ? by_return[r] : 0));
     for (std::size_t a = 0; a < 3; ++a) {
-      const double scale = rd<double>(h.data() + 131 + 8 * a);
-      const double offset = rd<double>(h.data() + 155 + 8 * a);
+      const double scale = readLe<double>(h.data() + 131 + 8 * a);
+      const double offset = readLe<double>(h.data() + 155 + 8 * a);
       put(h, 179 + 16 * a, count ? static_cast<double>(hi[a]) * scale + offset : 0.0);
       put(h, 187 + 16 * a, count ? static_cast<double>(lo[a]) * scale + offset : 0.0);
     }
@@ -142,7 +135,7 @@ struct LasRecordSink::Impl {
     for (std::size_t i = 0; i < n; ++i) {
       const std::uint8_t* p = records + i * rl;
       for (std::size_t a = 0; a < 3; ++a) {
-        const std::int64_t v = rd<std::int32_t>(p + 4 * a);
+        const std::int64_t v = readLe<std::int32_t>(p + 4 * a);
         lo[a] = std::min(lo[a], v);
         hi[a] = std::max(hi[a], v);
       }

@@ -83,6 +83,20 @@ class ChunkEncoder {
   virtual std::size_t recordLength() const = 0;
 };
 
+/// One codec per item in record order, with each item's byte offset in the record; returns the
+/// record length. `make(item)` returns the codec (a unique_ptr<Codec>).
+template <class Codec, class Make>
+std::size_t makeItemCodecs(const std::vector<Item>& items, std::vector<std::unique_ptr<Codec>>& codecs,
+                           std::vector<std::size_t>& offsets, Make make) {
+  std::size_t record_length = 0;
+  for (const Item& it : items) {
+    offsets.push_back(record_length);
+    record_length += it.size;
+    codecs.push_back(make(it));
+  }
+  return record_length;
+}
+
 // The two layouts (laz_pointwise.cpp, laz_layered.cpp).
 std::unique_ptr<ChunkDecoder> makePointwiseDecoder(const std::vector<Item>& items);
 std::unique_ptr<ChunkEncoder> makePointwiseEncoder(const std::vector<Item>& items);

@@ -107,23 +107,23 @@ LaszipVlr parseLaszipVlr(const std::string& path, const std::uint8_t* data, std:
     throw IoError(path, off(0), "laszip VLR of " + std::to_string(size) + " bytes is too short (at least 34)");
   }
   LaszipVlr v;
-  v.compressor = rd<std::uint16_t>(data);
-  v.coder = rd<std::uint16_t>(data + 2);
+  v.compressor = detail::readLe<std::uint16_t>(data);
+  v.coder = detail::readLe<std::uint16_t>(data + 2);
   v.version_major = data[4];
   v.version_minor = data[5];
-  v.version_revision = rd<std::uint16_t>(data + 6);
-  v.options = rd<std::uint32_t>(data + 8);
-  v.chunk_size = rd<std::uint32_t>(data + 12);
-  v.special_evlrs_count = rd<std::int64_t>(data + 16);
-  v.special_evlrs_offset = rd<std::int64_t>(data + 24);
-  const std::uint16_t n = rd<std::uint16_t>(data + 32);
+  v.version_revision = detail::readLe<std::uint16_t>(data + 6);
+  v.options = detail::readLe<std::uint32_t>(data + 8);
+  v.chunk_size = detail::readLe<std::uint32_t>(data + 12);
+  v.special_evlrs_count = detail::readLe<std::int64_t>(data + 16);
+  v.special_evlrs_offset = detail::readLe<std::int64_t>(data + 24);
+  const std::uint16_t n = detail::readLe<std::uint16_t>(data + 32);
   if (34 + 6 * std::size_t{n} > size) {
     throw IoError(path, off(32), "laszip VLR lists " + std::to_string(n) + " items but its " + std::to_string(size) +
                                      " bytes hold at most " + std::to_string((size - 34) / 6));
   }
   for (std::size_t i = 0; i < n; ++i) {
     const std::uint8_t* p = data + 34 + 6 * i;
-    v.items.push_back({rd<std::uint16_t>(p), rd<std::uint16_t>(p + 2), rd<std::uint16_t>(p + 4)});
+    v.items.push_back({detail::readLe<std::uint16_t>(p), detail::readLe<std::uint16_t>(p + 2), detail::readLe<std::uint16_t>(p + 4)});
   }
   return v;
 }
@@ -241,9 +241,9 @@ ChunkTable decodeChunkTable(const std::string& path, const std::vector<std::uint
     throw IoError(path, at, "truncated chunk table: " + std::to_string(table_bytes.size()) +
                                 " bytes where its 8-byte header should be");
   }
-  const auto version = rd<std::uint32_t>(table_bytes.data());
+  const auto version = detail::readLe<std::uint32_t>(table_bytes.data());
   if (version != 0) throw IoError(path, at, "chunk table version " + std::to_string(version) + " (only 0 is defined)");
-  const auto n = rd<std::uint32_t>(table_bytes.data() + 4);
+  const auto n = detail::readLe<std::uint32_t>(table_bytes.data() + 4);
   const bool variable = chunk_size == kVariableChunkSize;
   const std::uint64_t data_bytes = table_at - chunks_at;
   if (!variable) {

@@ -976,17 +976,16 @@ class Byte14Encoder final : public LayeredItemEncoder {
 class LayeredChunkDecoder final : public ChunkDecoder {
  public:
   explicit LayeredChunkDecoder(const std::vector<Item>& items) {
-    for (const Item& it : items) {
-      offsets_.push_back(record_length_);
-      record_length_ += it.size;
+    record_length_ = makeItemCodecs(items, items_, offsets_, [](const Item& it) -> std::unique_ptr<LayeredItemDecoder> {
       switch (it.type) {
-        case kPoint14: items_.push_back(std::make_unique<Point14Decoder>()); break;
-        case kRgb14: items_.push_back(std::make_unique<Rgb14Decoder>()); break;
-        case kRgbNir14: items_.push_back(std::make_unique<RgbNir14Decoder>()); break;
-        case kByte14: items_.push_back(std::make_unique<Byte14Decoder>(it.size)); break;
-        default: throw std::logic_error("layered chunk decoder built for an unvalidated item " + itemName(it.type));
+        case kPoint14: return std::make_unique<Point14Decoder>();
+        case kRgb14: return std::make_unique<Rgb14Decoder>();
+        case kRgbNir14: return std::make_unique<RgbNir14Decoder>();
+        case kByte14: return std::make_unique<Byte14Decoder>(it.size);
+        default: break;
       }
-    }
+      throw std::logic_error("layered chunk decoder built for an unvalidated item " + itemName(it.type));
+    });
   }
 
   std::size_t recordLength() const override { return record_length_; }
@@ -1026,17 +1025,16 @@ class LayeredChunkDecoder final : public ChunkDecoder {
 class LayeredChunkEncoder final : public ChunkEncoder {
  public:
   explicit LayeredChunkEncoder(const std::vector<Item>& items) {
-    for (const Item& it : items) {
-      offsets_.push_back(record_length_);
-      record_length_ += it.size;
+    record_length_ = makeItemCodecs(items, items_, offsets_, [](const Item& it) -> std::unique_ptr<LayeredItemEncoder> {
       switch (it.type) {
-        case kPoint14: items_.push_back(std::make_unique<Point14Encoder>()); break;
-        case kRgb14: items_.push_back(std::make_unique<Rgb14Encoder>()); break;
-        case kRgbNir14: items_.push_back(std::make_unique<RgbNir14Encoder>()); break;
-        case kByte14: items_.push_back(std::make_unique<Byte14Encoder>(it.size)); break;
-        default: throw std::logic_error("no layered encoder for item " + itemName(it.type));
+        case kPoint14: return std::make_unique<Point14Encoder>();
+        case kRgb14: return std::make_unique<Rgb14Encoder>();
+        case kRgbNir14: return std::make_unique<RgbNir14Encoder>();
+        case kByte14: return std::make_unique<Byte14Encoder>(it.size);
+        default: break;
       }
-    }
+      throw std::logic_error("no layered encoder for item " + itemName(it.type));
+    });
   }
 
   std::size_t recordLength() const override { return record_length_; }

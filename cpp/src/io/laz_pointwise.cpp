@@ -45,12 +45,19 @@ class ItemEncoder {
 // changed.
 // ---------------------------------------------------------------------------------------------
 
-struct Point10v2State {
+/// State and models of POINT10 v2, the same for decoding and encoding (IntCodec is the
+/// integer decoder or encoder).
+template <class IntCodec, bool kForDecoder>
+struct Point10v2Coder {
   std::array<StreamingMedian5, 16> last_x_diff;
   std::array<StreamingMedian5, 16> last_y_diff;
   std::array<std::uint16_t, 16> last_intensity{};
   std::array<std::int32_t, 8> last_height{};
   std::uint8_t last[20] = {};
+  SymbolModel changed_values{64, kForDecoder};
+  SymbolModel scan_angle[2] = {SymbolModel(256, kForDecoder), SymbolModel(256, kForDecoder)};
+  LazyModels bit_byte{256, 256, kForDecoder}, classification{256, 256, kForDecoder}, user_data{256, 256, kForDecoder};
+  IntCodec ic_intensity{16, 4}, ic_point_source{16}, ic_dx{32, 2}, ic_dy{32, 22}, ic_z{32, 20};
 
   void init(const std::uint8_t* first) {
     for (auto& m : last_x_diff) m.reset();
@@ -60,65 +67,51 @@ struct Point10v2State {
     std::memcpy(last, first, 20);
     last[12] = 0;  // the format starts intensity prediction from zero
     last[13] = 0;
+    changed_values.reset();
+    scan_angle[0].reset();
+    scan_angle[1].reset();
+    bit_byte.resetAll();
+    classification.resetAll();
+    user_data.resetAll();
+    ic_intensity.reset();
+    ic_point_source.reset();
+    ic_dx.reset();
+    ic_dy.reset();
+    ic_z.reset();
   }
 };
 
 class Point10v2Decoder final : public ItemDecoder {
  public:
-  Point10v2Decoder()
-      : changed_values_(64, true),
-        scan_angle_{SymbolModel(256, true), SymbolModel(256, true)},
-        bit_byte_(256, 256, true),
-        classification_(256, 256, true),
-        user_data_(256, 256, true),
-        ic_intensity_(16, 4),
-        ic_point_source_(16),
-        ic_dx_(32, 2),
-        ic_dy_(32, 22),
-        ic_z_(32, 20) {}
-
-  void init(const std::uint8_t* first) override {
-    s_.init(first);
-    changed_values_.reset();
-    scan_angle_[0].reset();
-    scan_angle_[1].reset();
-    bit_byte_.resetAll();
-    classification_.resetAll();
-    user_data_.resetAll();
-    ic_intensity_.reset();
-    ic_point_source_.reset();
-    ic_dx_.reset();
-    ic_dy_.reset();
-    ic_z_.reset();
-  }
+  void init(const std::uint8_t* first) override { s_.init(first); }
 
   void read(Decoder& dec, std::uint8_t* item) override {
     std::uint8_t* last = s_.last;
-    const std::uint32_t changed = dec.decodeSymbol(changed_values_);
+    const std::uint32_t changed = dec.decodeSymbol(s_.changed_values);
     std::uint32_t r, n, m, l;
     if (changed != 0) {
-      if (changed & 32) last[14] = static_cast<std::uint8_t>(dec.decodeSymbol(bit_byte_.get(last[14])));
+      if (changed & 32) last[14] = static_cast<std::uint8_t>(dec.decodeSymbol(s_.bit_byte.get(last[14])));
       r = last[14] & 7u;
       n = (last[14] >> 3) & 7u;
       m = kNumberReturnMap[n][r];
       l = kNumberReturnLevel[n][r];
       if (changed & 16) {
         const auto v = static_cast<std::uint16_t>(
-            ic_intensity_.decode(dec, s_.last_intensity[m], m < 3 ? m : 3));
+            s_.ic_intensity.decode(dec, s_.last_intensity[m], m < 3 ? m : 3));
         s_.last_intensity[m] = v;
         store<std::uint16_t>(last + 12, v);
       } else {
         store<std::uint16_t>(last + 12, s_.last_intensity[m]);
       }
-      if (changed & 8) last[15] = static_cast<std::uint8_t>(dec.decodeSymbol(classification_.get(last[15])));
+      if (changed & 8) last[15] = static_cast<std::uint8_t>(dec.decodeSymbol(s_.classification.get(last[15])));
       if (changed & 4) {
-        const std::uint32_t val = dec.decodeSymbol(scan_angle_[(last[14] >> 6) & 1u]);
+        const std::uint32_t val = dec.decodeSymbol(s_.scan_angle[(last[14] >> 6) & 1u]);
         last[16] = foldByte(static_cast<std::int32_t>(val) + last[16]);
       }
-      if (changed & 2) last[17] = static_cast<std::uint8_t>(dec.decodeSymbol(user_data_.get(last[17])));
+      if (changed & 2) last[17] = static_cast<std::uint8_t>(dec.decodeSymbol(s_.user_data.get(last[17])));
       if (changed & 1) {
         store<std::uint16_t>(last + 18,
-                             static_cast<std::uint16_t>(ic_point_source_.decode(dec, load<std::uint16_t>(last + 18))));
+                             static_cast<std::uint16_t>(s_.ic_point_source.decode(dec, load<std::uint16_t>(last + 18))));
       }
     } else {
       r = last[14] & 7u;
@@ -127,56 +120,27 @@ class Point10v2Decoder final : public ItemDecoder {
       l = kNumberReturnLevel[n][r];
     }
     const std::uint32_t single = n == 1 ? 1u : 0u;
-    std::int32_t diff = ic_dx_.decode(dec, s_.last_x_diff[m].get(), single);
+    std::int32_t diff = s_.ic_dx.decode(dec, s_.last_x_diff[m].get(), single);
     store<std::int32_t>(last, wrapAdd(load<std::int32_t>(last), diff));
     s_.last_x_diff[m].add(diff);
-    std::uint32_t k = ic_dx_.k();
-    diff = ic_dy_.decode(dec, s_.last_y_diff[m].get(), single + (k < 20 ? zeroBit0(k) : 20));
+    std::uint32_t k = s_.ic_dx.k();
+    diff = s_.ic_dy.decode(dec, s_.last_y_diff[m].get(), single + (k < 20 ? zeroBit0(k) : 20));
     store<std::int32_t>(last + 4, wrapAdd(load<std::int32_t>(last + 4), diff));
     s_.last_y_diff[m].add(diff);
-    k = (ic_dx_.k() + ic_dy_.k()) / 2;
-    const std::int32_t z = ic_z_.decode(dec, s_.last_height[l], single + (k < 18 ? zeroBit0(k) : 18));
+    k = (s_.ic_dx.k() + s_.ic_dy.k()) / 2;
+    const std::int32_t z = s_.ic_z.decode(dec, s_.last_height[l], single + (k < 18 ? zeroBit0(k) : 18));
     store<std::int32_t>(last + 8, z);
     s_.last_height[l] = z;
     std::memcpy(item, last, 20);
   }
 
  private:
-  Point10v2State s_;
-  SymbolModel changed_values_;
-  SymbolModel scan_angle_[2];
-  LazyModels bit_byte_, classification_, user_data_;
-  IntegerDecoder ic_intensity_, ic_point_source_, ic_dx_, ic_dy_, ic_z_;
+  Point10v2Coder<IntegerDecoder, true> s_;
 };
 
 class Point10v2Encoder final : public ItemEncoder {
  public:
-  Point10v2Encoder()
-      : changed_values_(64, false),
-        scan_angle_{SymbolModel(256, false), SymbolModel(256, false)},
-        bit_byte_(256, 256, false),
-        classification_(256, 256, false),
-        user_data_(256, 256, false),
-        ic_intensity_(16, 4),
-        ic_point_source_(16),
-        ic_dx_(32, 2),
-        ic_dy_(32, 22),
-        ic_z_(32, 20) {}
-
-  void init(const std::uint8_t* first) override {
-    s_.init(first);
-    changed_values_.reset();
-    scan_angle_[0].reset();
-    scan_angle_[1].reset();
-    bit_byte_.resetAll();
-    classification_.resetAll();
-    user_data_.resetAll();
-    ic_intensity_.reset();
-    ic_point_source_.reset();
-    ic_dx_.reset();
-    ic_dy_.reset();
-    ic_z_.reset();
-  }
+  void init(const std::uint8_t* first) override { s_.init(first); }
 
   void write(Encoder& enc, const std::uint8_t* item) override {
     std::uint8_t* last = s_.last;
@@ -192,39 +156,35 @@ class Point10v2Encoder final : public ItemEncoder {
                                   (std::uint32_t{last[16] != item[16]} << 2) |
                                   (std::uint32_t{last[17] != item[17]} << 1) |
                                   std::uint32_t{load<std::uint16_t>(last + 18) != psid};
-    enc.encodeSymbol(changed_values_, changed);
-    if (changed & 32) enc.encodeSymbol(bit_byte_.get(last[14]), item[14]);
+    enc.encodeSymbol(s_.changed_values, changed);
+    if (changed & 32) enc.encodeSymbol(s_.bit_byte.get(last[14]), item[14]);
     if (changed & 16) {
-      ic_intensity_.encode(enc, s_.last_intensity[m], intensity, m < 3 ? m : 3);
+      s_.ic_intensity.encode(enc, s_.last_intensity[m], intensity, m < 3 ? m : 3);
       s_.last_intensity[m] = intensity;
     }
-    if (changed & 8) enc.encodeSymbol(classification_.get(last[15]), item[15]);
+    if (changed & 8) enc.encodeSymbol(s_.classification.get(last[15]), item[15]);
     if (changed & 4) {
-      enc.encodeSymbol(scan_angle_[(item[14] >> 6) & 1u], foldByte(std::int32_t{item[16]} - std::int32_t{last[16]}));
+      enc.encodeSymbol(s_.scan_angle[(item[14] >> 6) & 1u], foldByte(std::int32_t{item[16]} - std::int32_t{last[16]}));
     }
-    if (changed & 2) enc.encodeSymbol(user_data_.get(last[17]), item[17]);
-    if (changed & 1) ic_point_source_.encode(enc, load<std::uint16_t>(last + 18), psid);
+    if (changed & 2) enc.encodeSymbol(s_.user_data.get(last[17]), item[17]);
+    if (changed & 1) s_.ic_point_source.encode(enc, load<std::uint16_t>(last + 18), psid);
     const std::uint32_t single = n == 1 ? 1u : 0u;
     std::int32_t diff = wrapSub(load<std::int32_t>(item), load<std::int32_t>(last));
-    ic_dx_.encode(enc, s_.last_x_diff[m].get(), diff, single);
+    s_.ic_dx.encode(enc, s_.last_x_diff[m].get(), diff, single);
     s_.last_x_diff[m].add(diff);
-    std::uint32_t k = ic_dx_.k();
+    std::uint32_t k = s_.ic_dx.k();
     diff = wrapSub(load<std::int32_t>(item + 4), load<std::int32_t>(last + 4));
-    ic_dy_.encode(enc, s_.last_y_diff[m].get(), diff, single + (k < 20 ? zeroBit0(k) : 20));
+    s_.ic_dy.encode(enc, s_.last_y_diff[m].get(), diff, single + (k < 20 ? zeroBit0(k) : 20));
     s_.last_y_diff[m].add(diff);
-    k = (ic_dx_.k() + ic_dy_.k()) / 2;
+    k = (s_.ic_dx.k() + s_.ic_dy.k()) / 2;
     const std::int32_t z = load<std::int32_t>(item + 8);
-    ic_z_.encode(enc, s_.last_height[l], z, single + (k < 18 ? zeroBit0(k) : 18));
+    s_.ic_z.encode(enc, s_.last_height[l], z, single + (k < 18 ? zeroBit0(k) : 18));
     s_.last_height[l] = z;
     std::memcpy(last, item, 20);
   }
 
  private:
-  Point10v2State s_;
-  SymbolModel changed_values_;
-  SymbolModel scan_angle_[2];
-  LazyModels bit_byte_, classification_, user_data_;
-  IntegerEncoder ic_intensity_, ic_point_source_, ic_dx_, ic_dy_, ic_z_;
+  Point10v2Coder<IntegerEncoder, false> s_;
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -333,24 +293,32 @@ struct GpsV2State {
   }
 };
 
+/// Models of GPSTIME11 v2 (decoder or encoder).
+template <class IntCodec, bool kForDecoder>
+struct GpsV2Models {
+  SymbolModel multi{kGpsV2Total, kForDecoder}, zero_diff{6, kForDecoder};
+  IntCodec ic{32, 9};
+  void reset() {
+    multi.reset();
+    zero_diff.reset();
+    ic.reset();
+  }
+};
+
 class GpsTime11v2Decoder final : public ItemDecoder {
  public:
-  GpsTime11v2Decoder() : multi_(kGpsV2Total, true), zero_diff_(6, true), ic_(32, 9) {}
-
   void init(const std::uint8_t* first) override {
     s_.init(first);
-    multi_.reset();
-    zero_diff_.reset();
-    ic_.reset();
+    m_.reset();
   }
 
   void read(Decoder& dec, std::uint8_t* item) override {
     for (int round = 0; round <= kMaxSequenceSwitches; ++round) {
       const std::uint32_t last = s_.last;
       if (s_.diff[last] == 0) {
-        const std::uint32_t multi = dec.decodeSymbol(zero_diff_);
+        const std::uint32_t multi = dec.decodeSymbol(m_.zero_diff);
         if (multi == 1) {
-          s_.diff[last] = ic_.decode(dec, 0, 0);
+          s_.diff[last] = m_.ic.decode(dec, 0, 0);
           s_.time[last] += static_cast<std::uint64_t>(static_cast<std::int64_t>(s_.diff[last]));
           s_.extreme[last] = 0;
         } else if (multi == 2) {
@@ -360,26 +328,26 @@ class GpsTime11v2Decoder final : public ItemDecoder {
           continue;
         }
       } else {
-        const std::uint32_t multi = dec.decodeSymbol(multi_);
+        const std::uint32_t multi = dec.decodeSymbol(m_.multi);
         if (multi == 1) {
-          s_.time[last] += static_cast<std::uint64_t>(static_cast<std::int64_t>(ic_.decode(dec, s_.diff[last], 1)));
+          s_.time[last] += static_cast<std::uint64_t>(static_cast<std::int64_t>(m_.ic.decode(dec, s_.diff[last], 1)));
           s_.extreme[last] = 0;
         } else if (multi < kGpsV2Unchanged) {
           std::int32_t d;
           if (multi == 0) {
-            d = ic_.decode(dec, 0, 7);
+            d = m_.ic.decode(dec, 0, 7);
             extreme(d);
           } else if (multi < static_cast<std::uint32_t>(kGpsMulti)) {
-            d = ic_.decode(dec, wrapMul(static_cast<std::int32_t>(multi), s_.diff[last]), multi < 10 ? 2u : 3u);
+            d = m_.ic.decode(dec, wrapMul(static_cast<std::int32_t>(multi), s_.diff[last]), multi < 10 ? 2u : 3u);
           } else if (multi == static_cast<std::uint32_t>(kGpsMulti)) {
-            d = ic_.decode(dec, wrapMul(kGpsMulti, s_.diff[last]), 4);
+            d = m_.ic.decode(dec, wrapMul(kGpsMulti, s_.diff[last]), 4);
             extreme(d);
           } else {
             const std::int32_t neg = kGpsMulti - static_cast<std::int32_t>(multi);
             if (neg > kGpsMultiMinus) {
-              d = ic_.decode(dec, wrapMul(neg, s_.diff[last]), 5);
+              d = m_.ic.decode(dec, wrapMul(neg, s_.diff[last]), 5);
             } else {
-              d = ic_.decode(dec, wrapMul(kGpsMultiMinus, s_.diff[last]), 6);
+              d = m_.ic.decode(dec, wrapMul(kGpsMultiMinus, s_.diff[last]), 6);
               extreme(d);
             }
           }
@@ -409,7 +377,7 @@ class GpsTime11v2Decoder final : public ItemDecoder {
   void newSequence(Decoder& dec) {
     s_.next = (s_.next + 1) & 3u;
     const auto high = static_cast<std::uint32_t>(
-        ic_.decode(dec, static_cast<std::int32_t>(static_cast<std::uint32_t>(s_.time[s_.last] >> 32)), 8));
+        m_.ic.decode(dec, static_cast<std::int32_t>(static_cast<std::uint32_t>(s_.time[s_.last] >> 32)), 8));
     s_.time[s_.next] = (std::uint64_t{high} << 32) | dec.readInt();
     s_.last = s_.next;
     s_.diff[s_.last] = 0;
@@ -417,19 +385,14 @@ class GpsTime11v2Decoder final : public ItemDecoder {
   }
 
   GpsV2State s_;
-  SymbolModel multi_, zero_diff_;
-  IntegerDecoder ic_;
+  GpsV2Models<IntegerDecoder, true> m_;
 };
 
 class GpsTime11v2Encoder final : public ItemEncoder {
  public:
-  GpsTime11v2Encoder() : multi_(kGpsV2Total, false), zero_diff_(6, false), ic_(32, 9) {}
-
   void init(const std::uint8_t* first) override {
     s_.init(first);
-    multi_.reset();
-    zero_diff_.reset();
-    ic_.reset();
+    m_.reset();
   }
 
   void write(Encoder& enc, const std::uint8_t* item) override {
@@ -439,13 +402,13 @@ class GpsTime11v2Encoder final : public ItemEncoder {
       const auto curr64 = static_cast<std::int64_t>(t - s_.time[last]);
       if (s_.diff[last] == 0) {
         if (t == s_.time[last]) {
-          enc.encodeSymbol(zero_diff_, 0);
+          enc.encodeSymbol(m_.zero_diff, 0);
           return;
         }
         if (fits32(curr64)) {
           const auto curr = static_cast<std::int32_t>(curr64);
-          enc.encodeSymbol(zero_diff_, 1);
-          ic_.encode(enc, 0, curr, 0);
+          enc.encodeSymbol(m_.zero_diff, 1);
+          m_.ic.encode(enc, 0, curr, 0);
           s_.diff[last] = curr;
           s_.extreme[last] = 0;
           s_.time[last] = t;
@@ -453,46 +416,46 @@ class GpsTime11v2Encoder final : public ItemEncoder {
         }
         const int other = otherSequence(t);
         if (other > 0) {
-          enc.encodeSymbol(zero_diff_, static_cast<std::uint32_t>(other) + 2);
+          enc.encodeSymbol(m_.zero_diff, static_cast<std::uint32_t>(other) + 2);
           s_.last = (last + static_cast<std::uint32_t>(other)) & 3u;
           continue;
         }
-        enc.encodeSymbol(zero_diff_, 2);
+        enc.encodeSymbol(m_.zero_diff, 2);
         newSequence(enc, t);
         return;
       }
       if (t == s_.time[last]) {
-        enc.encodeSymbol(multi_, kGpsV2Unchanged);
+        enc.encodeSymbol(m_.multi, kGpsV2Unchanged);
         return;
       }
       if (fits32(curr64)) {
         const auto curr = static_cast<std::int32_t>(curr64);
         const std::int32_t multi = gpsMultiplier(curr, s_.diff[last]);
         if (multi == 1) {
-          enc.encodeSymbol(multi_, 1);
-          ic_.encode(enc, s_.diff[last], curr, 1);
+          enc.encodeSymbol(m_.multi, 1);
+          m_.ic.encode(enc, s_.diff[last], curr, 1);
           s_.extreme[last] = 0;
         } else if (multi > 0) {
           if (multi < kGpsMulti) {
-            enc.encodeSymbol(multi_, static_cast<std::uint32_t>(multi));
-            ic_.encode(enc, wrapMul(multi, s_.diff[last]), curr, multi < 10 ? 2u : 3u);
+            enc.encodeSymbol(m_.multi, static_cast<std::uint32_t>(multi));
+            m_.ic.encode(enc, wrapMul(multi, s_.diff[last]), curr, multi < 10 ? 2u : 3u);
           } else {
-            enc.encodeSymbol(multi_, static_cast<std::uint32_t>(kGpsMulti));
-            ic_.encode(enc, wrapMul(kGpsMulti, s_.diff[last]), curr, 4);
+            enc.encodeSymbol(m_.multi, static_cast<std::uint32_t>(kGpsMulti));
+            m_.ic.encode(enc, wrapMul(kGpsMulti, s_.diff[last]), curr, 4);
             extreme(curr);
           }
         } else if (multi < 0) {
           if (multi > kGpsMultiMinus) {
-            enc.encodeSymbol(multi_, static_cast<std::uint32_t>(kGpsMulti - multi));
-            ic_.encode(enc, wrapMul(multi, s_.diff[last]), curr, 5);
+            enc.encodeSymbol(m_.multi, static_cast<std::uint32_t>(kGpsMulti - multi));
+            m_.ic.encode(enc, wrapMul(multi, s_.diff[last]), curr, 5);
           } else {
-            enc.encodeSymbol(multi_, static_cast<std::uint32_t>(kGpsMulti - kGpsMultiMinus));
-            ic_.encode(enc, wrapMul(kGpsMultiMinus, s_.diff[last]), curr, 6);
+            enc.encodeSymbol(m_.multi, static_cast<std::uint32_t>(kGpsMulti - kGpsMultiMinus));
+            m_.ic.encode(enc, wrapMul(kGpsMultiMinus, s_.diff[last]), curr, 6);
             extreme(curr);
           }
         } else {
-          enc.encodeSymbol(multi_, 0);
-          ic_.encode(enc, 0, curr, 7);
+          enc.encodeSymbol(m_.multi, 0);
+          m_.ic.encode(enc, 0, curr, 7);
           extreme(curr);
         }
         s_.time[last] = t;
@@ -500,11 +463,11 @@ class GpsTime11v2Encoder final : public ItemEncoder {
       }
       const int other = otherSequence(t);
       if (other > 0) {
-        enc.encodeSymbol(multi_, kGpsV2CodeFull + static_cast<std::uint32_t>(other));
+        enc.encodeSymbol(m_.multi, kGpsV2CodeFull + static_cast<std::uint32_t>(other));
         s_.last = (last + static_cast<std::uint32_t>(other)) & 3u;
         continue;
       }
-      enc.encodeSymbol(multi_, kGpsV2CodeFull);
+      enc.encodeSymbol(m_.multi, kGpsV2CodeFull);
       newSequence(enc, t);
       return;
     }
@@ -525,7 +488,7 @@ class GpsTime11v2Encoder final : public ItemEncoder {
     }
   }
   void newSequence(Encoder& enc, std::uint64_t t) {
-    ic_.encode(enc, static_cast<std::int32_t>(static_cast<std::uint32_t>(s_.time[s_.last] >> 32)),
+    m_.ic.encode(enc, static_cast<std::int32_t>(static_cast<std::uint32_t>(s_.time[s_.last] >> 32)),
                static_cast<std::int32_t>(static_cast<std::uint32_t>(t >> 32)), 8);
     enc.writeInt(static_cast<std::uint32_t>(t));
     s_.next = (s_.next + 1) & 3u;
@@ -536,8 +499,7 @@ class GpsTime11v2Encoder final : public ItemEncoder {
   }
 
   GpsV2State s_;
-  SymbolModel multi_, zero_diff_;
-  IntegerEncoder ic_;
+  GpsV2Models<IntegerEncoder, false> m_;
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -743,29 +705,25 @@ class Bytev1Decoder final : public ItemDecoder {
 class PointwiseChunkDecoder final : public ChunkDecoder {
  public:
   explicit PointwiseChunkDecoder(const std::vector<Item>& items) {
-    for (const Item& it : items) {
-      offsets_.push_back(record_length_);
-      record_length_ += it.size;
+    record_length_ = makeItemCodecs(items, items_, offsets_, [](const Item& it) -> std::unique_ptr<ItemDecoder> {
       const bool v1 = it.version == 1;
       switch (it.type) {
         case kPoint10:
-          items_.push_back(v1 ? std::unique_ptr<ItemDecoder>(new Point10v1Decoder) : std::make_unique<Point10v2Decoder>());
-          break;
+          if (v1) return std::make_unique<Point10v1Decoder>();
+          return std::make_unique<Point10v2Decoder>();
         case kGpsTime11:
-          items_.push_back(v1 ? std::unique_ptr<ItemDecoder>(new GpsTime11v1Decoder)
-                              : std::make_unique<GpsTime11v2Decoder>());
-          break;
+          if (v1) return std::make_unique<GpsTime11v1Decoder>();
+          return std::make_unique<GpsTime11v2Decoder>();
         case kRgb12:
-          items_.push_back(v1 ? std::unique_ptr<ItemDecoder>(new Rgb12v1Decoder) : std::make_unique<Rgb12v2Decoder>());
-          break;
+          if (v1) return std::make_unique<Rgb12v1Decoder>();
+          return std::make_unique<Rgb12v2Decoder>();
         case kByte:
-          items_.push_back(v1 ? std::unique_ptr<ItemDecoder>(new Bytev1Decoder(it.size))
-                              : std::make_unique<Bytev2Decoder>(it.size));
-          break;
-        default:
-          throw std::logic_error("point-wise chunk decoder built for an unvalidated item " + itemName(it.type));
+          if (v1) return std::make_unique<Bytev1Decoder>(it.size);
+          return std::make_unique<Bytev2Decoder>(it.size);
+        default: break;
       }
-    }
+      throw std::logic_error("point-wise chunk decoder built for an unvalidated item " + itemName(it.type));
+    });
   }
 
   std::size_t recordLength() const override { return record_length_; }
@@ -798,17 +756,16 @@ class PointwiseChunkDecoder final : public ChunkDecoder {
 class PointwiseChunkEncoder final : public ChunkEncoder {
  public:
   explicit PointwiseChunkEncoder(const std::vector<Item>& items) {
-    for (const Item& it : items) {
-      offsets_.push_back(record_length_);
-      record_length_ += it.size;
+    record_length_ = makeItemCodecs(items, items_, offsets_, [](const Item& it) -> std::unique_ptr<ItemEncoder> {
       switch (it.type) {
-        case kPoint10: items_.push_back(std::make_unique<Point10v2Encoder>()); break;
-        case kGpsTime11: items_.push_back(std::make_unique<GpsTime11v2Encoder>()); break;
-        case kRgb12: items_.push_back(std::make_unique<Rgb12v2Encoder>()); break;
-        case kByte: items_.push_back(std::make_unique<Bytev2Encoder>(it.size)); break;
-        default: throw std::logic_error("no point-wise encoder for item " + itemName(it.type));
+        case kPoint10: return std::make_unique<Point10v2Encoder>();
+        case kGpsTime11: return std::make_unique<GpsTime11v2Encoder>();
+        case kRgb12: return std::make_unique<Rgb12v2Encoder>();
+        case kByte: return std::make_unique<Bytev2Encoder>(it.size);
+        default: break;
       }
-    }
+      throw std::logic_error("no point-wise encoder for item " + itemName(it.type));
+    });
   }
 
   std::size_t recordLength() const override { return record_length_; }
