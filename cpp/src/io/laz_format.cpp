@@ -235,7 +235,7 @@ std::vector<std::uint8_t> serializeLaszipVlr(const LaszipVlr& v) {
 
 ChunkTable decodeChunkTable(const std::string& path, const std::vector<std::uint8_t>& table_bytes,
                             std::uint64_t table_at, std::uint64_t chunks_at, std::uint64_t point_count,
-                            std::uint32_t chunk_size) {
+                            std::uint32_t chunk_size, std::size_t record_length) {
   const auto at = static_cast<std::int64_t>(table_at);
   if (table_bytes.size() < 8) {
     throw IoError(path, at, "truncated chunk table: " + std::to_string(table_bytes.size()) +
@@ -259,6 +259,14 @@ ChunkTable decodeChunkTable(const std::string& path, const std::vector<std::uint
     throw IoError(path, at + 4, "chunk table lists " + std::to_string(n) + " chunks for " +
                                     std::to_string(point_count) + " points in " + std::to_string(data_bytes) +
                                     " bytes");
+  }
+  // Every chunk starts with one raw point record, so the data bounds the number of chunks
+  // (and what is allocated for the table below).
+  if (std::uint64_t{n} * record_length > data_bytes) {
+    throw IoError(path, at + 4, "chunk table lists " + std::to_string(n) + " chunks, but the " +
+                                    std::to_string(data_bytes) + " bytes of point data hold at most " +
+                                    std::to_string(data_bytes / record_length) + " (one raw " +
+                                    std::to_string(record_length) + "-byte record each)");
   }
   ChunkTable t;
   t.offset.resize(n);
@@ -291,6 +299,14 @@ ChunkTable decodeChunkTable(const std::string& path, const std::vector<std::uint
     t.offset[i] = pos;
     t.first[i] = first;
     if (t.points[i] == 0) throw IoError(path, at + 8, "corrupt chunk table: chunk " + std::to_string(i) + " holds 0 points");
+    // The adaptive models cannot code a point in much less than 1/800 of a byte (a symbol's
+    // probability stays below 1 - 63/2^15, and each point codes several), so a count far above
+    // the chunk's bytes is corrupt, and its records must not be allocated.
+    if (t.points[i] > kMaxPointsPerByte * t.bytes[i]) {
+      throw IoError(path, at + 8, "corrupt chunk table: chunk " + std::to_string(i) + " claims " +
+                                      std::to_string(t.points[i]) + " points in " + std::to_string(t.bytes[i]) +
+                                      " bytes");
+    }
     if (t.bytes[i] == 0 || t.bytes[i] > table_at - pos) {
       throw IoError(path, at + 8, "corrupt chunk table: chunk " + std::to_string(i) + " at byte " +
                                       std::to_string(pos) + " claims " + std::to_string(t.bytes[i]) +

@@ -18,6 +18,9 @@ constexpr std::uint16_t kVlrRecordId = 22204;
 constexpr std::uint32_t kDefaultChunkSize = 50000;
 /// chunk_size value meaning "chunks of varying size, counts in the chunk table".
 constexpr std::uint32_t kVariableChunkSize = 0xFFFFFFFFu;
+/// More points per compressed byte than valid data reaches by a factor of ten (see
+/// decodeChunkTable).
+constexpr std::uint64_t kMaxPointsPerByte = 8192;
 
 struct LaszipVlr {
   std::uint16_t compressor = kPointwiseChunked;
@@ -63,7 +66,7 @@ struct ChunkTable {
 /// `table_bytes` are the file bytes [table_at, table_end).
 ChunkTable decodeChunkTable(const std::string& path, const std::vector<std::uint8_t>& table_bytes,
                             std::uint64_t table_at, std::uint64_t chunks_at, std::uint64_t point_count,
-                            std::uint32_t chunk_size);
+                            std::uint32_t chunk_size, std::size_t record_length);
 
 /// The chunk table as written after the chunks (version 0, arithmetic-coded sizes).
 std::vector<std::uint8_t> encodeChunkTable(const std::vector<std::uint64_t>& bytes,

@@ -127,7 +127,8 @@ class LazReader final : public LasPointReader {
     const std::uint64_t cap = 8 + 16 * max_chunks + 64;
     std::vector<std::uint8_t> table(static_cast<std::size_t>(std::min(t_end - t_at, cap)));
     if (!table.empty()) seekRead(t_at, table.data(), table.size());
-    table_ = laz::decodeChunkTable(path, table, t_at, chunks_at, header_.count, vlr_.chunk_size);
+    table_ = laz::decodeChunkTable(path, table, t_at, chunks_at, header_.count, vlr_.chunk_size,
+                                   header_.record_length);
     info_.laz_chunks = table_.offset.size();
   }
 

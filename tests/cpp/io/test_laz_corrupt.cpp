@@ -97,7 +97,9 @@ LazLayout layoutOf(const std::vector<std::uint8_t>& b) {
   std::uint32_t chunk_size = 0;
   std::memcpy(&chunk_size, b.data() + l.vlr_payload + 12, 4);
   const std::vector<std::uint8_t> table(b.begin() + static_cast<long>(l.table_at), b.end());
-  l.table = laz::decodeChunkTable("layout", table, l.table_at, l.data_offset + 8, count, chunk_size);
+  std::uint16_t record_length = 0;
+  std::memcpy(&record_length, b.data() + 105, 2);
+  l.table = laz::decodeChunkTable("layout", table, l.table_at, l.data_offset + 8, count, chunk_size, record_length);
   return l;
 }
 
@@ -227,6 +229,32 @@ TEST_F(LazBadInput, AVlrThatLiesAboutTheItemsIsRefusedOrCaught) {
   b = good_;
   b[layout_.vlr_payload - 54 + 18] = 0x11;
   expectError(b, 104, "no laszip VLR");
+}
+
+TEST_F(LazBadInput, VariableSizeChunksReadAndImplausibleCountsAreRefused) {
+  // The same chunks described by a variable-size chunk table (counts stored per chunk), as
+  // LASzip writes with adaptive chunking: the file must read exactly as before.
+  const auto& t = layout_.table;
+  auto with_table = [&](const std::vector<std::uint64_t>& points) {
+    std::vector<std::uint8_t> b(good_.begin(), good_.begin() + static_cast<long>(layout_.table_at));
+    const auto table = laz::encodeChunkTable(t.bytes, points, true);
+    b.insert(b.end(), table.begin(), table.end());
+    const std::uint32_t variable = laz::kVariableChunkSize;
+    std::memcpy(b.data() + layout_.vlr_payload + 12, &variable, 4);
+    return b;
+  };
+  test::writeBytes(bad_, with_table(t.points));
+  const ReadResult ok = readLaz(bad_);
+  ASSERT_TRUE(ok.ok) << ok.message;
+  EXPECT_TRUE(ok.records == test::syntheticRecords(3, 2, 700, 5));
+  // Counts that add up to the header's but move points between chunks: the chunks' own
+  // streams disagree.
+  expectError(with_table({300, 212, 188}), static_cast<std::int64_t>(t.offset[0]), "corrupt LAZ chunk 0");
+  // A count no chunk of that size can hold: refused before anything is allocated for it.
+  auto b = with_table({256, 4000000000ull, 188});
+  const std::uint32_t total = 4000000444u;
+  std::memcpy(b.data() + 107, &total, 4);
+  expectError(b, static_cast<std::int64_t>(layout_.table_at) + 8, "claims 4000000000 points");
 }
 
 TEST_F(LazBadInput, APointCountLargerThanTheDataIsAnError) {
