@@ -264,7 +264,7 @@ TEST_F(LazBadInput, APointCountLargerThanTheDataIsAnError) {
   expectError(b, static_cast<std::int64_t>(layout_.table_at) + 4, "68453 points");
 }
 
-TEST(LazBadReal, TheIssuesTruncatedDbhSliceIsAnErrorForLazAndLas) {
+TEST(LazBadReal, ADbhSliceHeaderPromisingMorePointsIsAnErrorForLazAndLas) {
   const std::string dir = std::string(SYLVA_REAL_DATA_DIR);
   if (!std::ifstream(dir + "/laz/lidr_dbh_slice.laz")) GTEST_SKIP() << "real data absent: " << dir;
   setLogLevel(LogLevel::Error);
