@@ -4,6 +4,7 @@
 #include "sylva/perception/known_diameter_stem.hpp"
 #include "sylva/perception/local_map.hpp"
 #include "sylva/perception/stand_detector.hpp"
+#include "sylva/perception/stand_setup.hpp"
 #include "sylva/perception/stem_fitter.hpp"
 #include "sylva/perception/tree_detector.hpp"
 
@@ -205,6 +206,8 @@ void bind_perception(py::module_& /*root*/, py::module_& m) {
       .def_readonly("ellipse_angle_rad", &TreeDetection::ellipse_angle_rad)
       .def_readonly("num_points", &TreeDetection::num_points)
       .def_readonly("num_slices", &TreeDetection::num_slices)
+      .def_readonly("search_slice_m", &TreeDetection::search_slice_m)
+      .def_readonly("fit_slice_m", &TreeDetection::fit_slice_m)
       .def_property_readonly("source", [](const TreeDetection& t) { return detectionSourceName(t.source); })
       .def_readonly("dbh_fit", &TreeDetection::dbh_fit)
       .def_readonly("grasp_fit", &TreeDetection::grasp_fit)
@@ -224,6 +227,27 @@ void bind_perception(py::module_& /*root*/, py::module_& m) {
       .def_property_readonly("stats", [](const DetectionResult& r) { return statsDict(r.stats); })
       .def("arrays", [](const DetectionResult& r) { return treeArrays(r.trees, Eigen::Vector3d::Zero()); },
            "dict of numpy arrays: positions (N, 3), dbh_m, height_m, score, grasp_diameter_m.");
+
+  py::class_<GroundGrid>(m, "GroundGrid",
+                         "Coarse ground model for height normalisation (k-th lowest point per cell, slope-aware).")
+      .def_static(
+          "build",
+          [](const py::object& points, double cell_m, int kth_lowest, double max_step_m) {
+            const PointCloud c = asCloud(points);
+            require(!c.empty(), "GroundGrid.build: the point cloud is empty");
+            return GroundGrid::build(c.xyz(), cell_m, kth_lowest, max_step_m);
+          },
+          py::arg("points"), py::arg("cell_m") = 1.0, py::arg("kth_lowest") = 3, py::arg("max_step_m") = 0.6)
+      .def_static("flat", &GroundGrid::flat, py::arg("z"))
+      .def("height", &GroundGrid::height, py::arg("x"), py::arg("y"))
+      .def("heights_above_ground",
+           [](const GroundGrid& g, const py::object& points) {
+             const PointCloud c = asCloud(points);
+             const std::vector<double> h = g.heightsAboveGround(c.xyz());
+             return py::array_t<double>(static_cast<py::ssize_t>(h.size()), h.data());
+           },
+           py::arg("points"), "Height above the ground of every point (stored coordinates).")
+      .def_property_readonly("cell_size", &GroundGrid::cellSize);
 
   py::class_<TreeDetector>(m, "TreeDetector", "Trunk detector for local maps (paper Sec. 6) with stem search.")
       .def(py::init<const TreeDetectorConfig&>(), py::arg("config") = TreeDetectorConfig{})
@@ -273,6 +297,56 @@ void bind_perception(py::module_& /*root*/, py::module_& m) {
              return d.detectFile(path);
            },
            py::arg("path"), "Reads (streaming when large) and detects a point cloud file.");
+
+  py::class_<StandSetupRequest>(m, "StandSetupRequest", "Sensor asked for (\"auto\" = from the data).")
+      .def(py::init([](const std::string& sensor) {
+             StandSetupRequest r;
+             r.sensor = sensor;
+             r.validate();
+             return r;
+           }),
+           py::arg("sensor") = "auto")
+      .def_readwrite("sensor", &StandSetupRequest::sensor, "\"auto\", \"als\", \"mls\" or \"tls\"")
+      .def("validate", &StandSetupRequest::validate);
+  py::class_<StandSetup>(m, "StandSetup", "Stand-detection parameters chosen from a cloud's profile, with the reasons.")
+      .def_readonly("config", &StandSetup::config)
+      .def_readonly("sensor", &StandSetup::sensor)
+      .def_readonly("geometry", &StandSetup::geometry)
+      .def_readonly("sensor_from_profile", &StandSetup::sensor_from_profile)
+      .def_readonly("choices", &StandSetup::choices);
+  m.def("stand_detector_config_for", &standDetectorConfigFor, py::arg("profile"),
+        py::arg("request") = StandSetupRequest(), py::arg("base") = StandDetectorConfig(),
+        "Stand-detection parameters for a cloud with this profile (sylva.mapping.profile_cloud).");
+  m.def("apply_stand_config_yaml",
+        py::overload_cast<StandDetectorConfig&, const std::string&, const std::string&>(&applyConfigYaml),
+        py::arg("config"), py::arg("yaml_text"), py::arg("source") = "<yaml>",
+        "Applies YAML over a StandDetectorConfig: the keys it names replace the values, the others stay.");
+  m.def("diagnose_stand_detection", &diagnoseStandDetection, py::arg("result"), py::arg("setup"), py::arg("profile"),
+        py::arg("few_trees_per_ha") = 30.0, "Why a stand detection found nothing or very little, and what to do.");
+  py::class_<StandDetectionRequest>(m, "StandDetectionRequest", "What profile_and_detect needs besides the cloud.")
+      .def(py::init<>())
+      .def_readwrite("setup", &StandDetectionRequest::setup)
+      .def_readwrite("config_yaml", &StandDetectionRequest::config_yaml)
+      .def_readwrite("config_source", &StandDetectionRequest::config_source);
+  py::class_<ProfiledStandDetection>(m, "ProfiledStandDetection",
+                                     "A stand detection with parameters from the data: profile, setup, result, warnings.")
+      .def_readonly("profile", &ProfiledStandDetection::profile)
+      .def_readonly("setup", &ProfiledStandDetection::setup)
+      .def_readonly("result", &ProfiledStandDetection::result)
+      .def_readonly("warnings", &ProfiledStandDetection::warnings);
+  m.def("profile_and_detect_file", &profileAndDetectFile, py::arg("path"),
+        py::arg("request") = StandDetectionRequest(), py::arg("progress") = ProgressCallback(),
+        py::call_guard<py::gil_scoped_release>(),
+        "Profiles the file, chooses the parameters, applies request.config_yaml, detects the stand and diagnoses.");
+  m.def(
+      "profile_and_detect",
+      [](const py::object& cloud, const StandDetectionRequest& request, const ProgressCallback& progress) {
+        const PointCloud c = asCloud(cloud);
+        py::gil_scoped_release release;
+        return profileAndDetect(c, request, progress);
+      },
+      py::arg("cloud"), py::arg("request") = StandDetectionRequest(), py::arg("progress") = ProgressCallback(),
+      "profile_and_detect_file for an in-memory cloud (PointCloud or (N, 3) array).");
 
   m.def("write_trees_csv", [](const std::string& p, const std::vector<TreeDetection>& t, const Eigen::Vector3d& o) {
     writeTreesCsv(p, t, o);

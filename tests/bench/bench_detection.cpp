@@ -1,5 +1,6 @@
 // Tree detection speed: the stand mode on a synthetic stand of N points (default 26 M, the
-// paper's 300 s case) and the local detector on a 6 x 6 m patch. Prints JSON with wall and
+// paper's 300 s case), the cloud profile its parameters are chosen from, and the local
+// detector on a 6 x 6 m patch. Prints JSON with wall and
 // process CPU time (all threads) and the load average (the machine is shared).
 //   bench_detection [stand_points] [repeats]
 #include <algorithm>
@@ -14,7 +15,9 @@
 #include <vector>
 
 #include "sylva/core/logging.hpp"
+#include "sylva/mapping/cloud_profile.hpp"
 #include "sylva/perception/stand_detector.hpp"
+#include "sylva/perception/stand_setup.hpp"
 #include "sylva/perception/tree_detector.hpp"
 
 using namespace sylva;
@@ -95,12 +98,19 @@ int main(int argc, char** argv) {
   StandDetectionResult r = StandDetector().detect(stand);
   const double stand_s = w.elapsedSeconds();
   const double stand_cpu_s = cpuSeconds() - c0;
+  // What `sylva detect` adds: the cloud profile the parameters are chosen from.
+  const double c1 = cpuSeconds();
+  const mapping::CloudProfile profile = mapping::profileCloud(stand);
+  const StandSetup setup = standDetectorConfigFor(profile);
+  const double profile_cpu_s = cpuSeconds() - c1;
   std::printf("{\"bench\": \"detection\", \"patch_points\": %zu, \"patch_stems\": %zu, \"patch_found\": %zu, "
               "\"patch_median_s\": %.4f, \"patch_min_s\": %.4f, \"patch_median_cpu_s\": %.4f, "
               "\"stand_points\": %zu, \"stand_size_m\": %.1f, \"stand_stems\": %zu, "
               "\"stand_found\": %zu, \"stand_tiles\": %d, \"stand_s\": %.3f, \"stand_cpu_s\": %.3f, "
+              "\"profile_cpu_s\": %.3f, \"ground_cell_m\": %.1f, "
               "\"hardware_threads\": %u, \"loadavg_before\": %s, \"loadavg_after\": %s}\n",
               patch.size(), patch_stems, found, t[t.size() / 2], t.front(), tc[tc.size() / 2], stand.size(), size,
-              stand_stems, r.trees.size(), r.tiles, stand_s, stand_cpu_s, std::thread::hardware_concurrency(), load_before.c_str(), loadAverage().c_str());
+              stand_stems, r.trees.size(), r.tiles, stand_s, stand_cpu_s, profile_cpu_s, setup.config.detector.ground_cell_m,
+              std::thread::hardware_concurrency(), load_before.c_str(), loadAverage().c_str());
   return 0;
 }

@@ -53,7 +53,7 @@ struct TileCandidate {
 };
 
 std::vector<TileCandidate> detectTiles(const PointMatrix& pts, const TileGrid& grid, int row0, int row1,
-                                       const StandDetectorConfig& cfg, const TreeDetector& detector,
+                                       const StandDetectorConfig& cfg, const TreeDetector& detector, double origin_z,
                                        const ProgressCallback& progress, int& tiles_done_total, int tiles_total) {
   const int rows = row1 - row0;
   const auto ntiles = static_cast<std::size_t>(grid.nx) * static_cast<std::size_t>(rows);
@@ -85,9 +85,10 @@ std::vector<TileCandidate> detectTiles(const PointMatrix& pts, const TileGrid& g
     if (idx.size() >= 10) {
       PointMatrix tile(static_cast<Eigen::Index>(idx.size()), 3);
       for (std::size_t k = 0; k < idx.size(); ++k) tile.row(static_cast<Eigen::Index>(k)) = pts.row(idx[k]);
-      GroundGrid ground = cfg.detector.ground_mode == "flat"
-                              ? GroundGrid::flat(cfg.detector.ground_z_m)
-                              : GroundGrid::build(tile, cfg.detector.ground_cell_m);
+      // Stored coordinates are source minus origin: z = 0 of the source is -origin_z here.
+      GroundGrid ground = cfg.z_is_height_above_ground   ? GroundGrid::flat(-origin_z)
+                          : cfg.detector.ground_mode == "flat" ? GroundGrid::flat(cfg.detector.ground_z_m)
+                                                               : GroundGrid::build(tile, cfg.detector.ground_cell_m);
       DetectionResult r = detector.detectPoints(tile, ground);
       const double cx0 = grid.min.x() + ix * ts, cy0 = grid.min.y() + iy * ts;
       for (auto& d : r.trees) {
@@ -187,7 +188,8 @@ StandDetectionResult StandDetector::detect(const PointCloud& cloud, const Progre
   TileGrid grid = makeGrid(mn.head<2>(), mx.head<2>(), config_.tile_size_m);
   TreeDetector detector(config_.detector);
   int done = 0;
-  res.trees = resolveBorders(detectTiles(cloud.xyz(), grid, 0, grid.ny, config_, detector, progress, done, grid.nx * grid.ny),
+  res.trees = resolveBorders(detectTiles(cloud.xyz(), grid, 0, grid.ny, config_, detector, cloud.origin().z(), progress,
+                                         done, grid.nx * grid.ny),
                              config_.detector.merge_distance_m);
   res.tiles = grid.nx * grid.ny;
   res.time_s = watch.elapsedSeconds();
@@ -245,7 +247,8 @@ StandDetectionResult StandDetector::detectFile(const std::string& path, const Pr
     for (std::size_t i = 0; i < buf.size(); ++i) strip.row(static_cast<Eigen::Index>(i)) = buf[i];
     buf.clear();
     buf.shrink_to_fit();
-    auto trees = detectTiles(strip, grid, row0, row1, config_, detector, progress, done, grid.nx * grid.ny);
+    auto trees = detectTiles(strip, grid, row0, row1, config_, detector, info.origin.z(), progress, done,
+                             grid.nx * grid.ny);
     for (auto& t : trees) cands.push_back(std::move(t));
     ++res.strips;
   }

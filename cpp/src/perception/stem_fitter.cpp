@@ -61,6 +61,20 @@ void refineCircle(const std::vector<Eigen::Vector2d>& pts, Eigen::Vector2d& c, d
   }
 }
 
+// Fraction of the circle the inliers cover: angular bins holding an inlier. The bins are no
+// finer than the inliers can fill (one bin per inlier, at most `max_bins`, at least 8): with
+// a fixed 36 bins, a sparse cloud's 8 inliers could never cover more than 0.22 of any
+// circle, a full ring included, and the coverage test would be a point-count test.
+double arcCoverage(const std::vector<double>& angles, int max_bins) {
+  const int nb = std::clamp(static_cast<int>(angles.size()), std::min(8, max_bins), max_bins);
+  std::vector<char> bins(static_cast<std::size_t>(nb), 0);
+  for (double a : angles) {  // a in [-pi, pi]
+    const auto b = static_cast<std::size_t>((a + kPi) / (2.0 * kPi) * nb);
+    bins[std::min(b, bins.size() - 1)] = 1;
+  }
+  return static_cast<double>(std::count(bins.begin(), bins.end(), 1)) / static_cast<double>(nb);
+}
+
 }  // namespace
 
 CircleFit StemFitter::fitCircle(const std::vector<Eigen::Vector2d>& xy) const {
@@ -105,17 +119,16 @@ CircleFit StemFitter::fitCircle(const std::vector<Eigen::Vector2d>& xy) const {
   fit.diameter_m = 2.0 * r;
   fit.num_inliers = static_cast<int>(inl.size());
   fit.inlier_ratio = static_cast<double>(inl.size()) / static_cast<double>(xy.size());
-  std::vector<char> bins(static_cast<std::size_t>(config_.arc_bins), 0);
+  std::vector<double> angles;
+  angles.reserve(inl.size());
   double ss = 0.0;
   for (const auto& p : inl) {
     Eigen::Vector2d d = p - c;
-    double a = std::atan2(d.y(), d.x()) + kPi;  // [0, 2 pi]
-    auto b = static_cast<std::size_t>(a / (2.0 * kPi) * config_.arc_bins);
-    bins[std::min(b, bins.size() - 1)] = 1;
+    angles.push_back(std::atan2(d.y(), d.x()));
     double e = d.norm() - r;
     ss += e * e;
   }
-  fit.arc_coverage = static_cast<double>(std::count(bins.begin(), bins.end(), 1)) / static_cast<double>(bins.size());
+  fit.arc_coverage = arcCoverage(angles, config_.arc_bins);
   fit.rms_residual_m = inl.empty() ? std::numeric_limits<double>::quiet_NaN() : std::sqrt(ss / static_cast<double>(inl.size()));
   fit.score = fit.inlier_ratio * std::min(1.0, fit.arc_coverage / 0.5) *
               std::max(0.0, 1.0 - (std::isfinite(fit.rms_residual_m) ? fit.rms_residual_m : thr) / thr);
@@ -311,7 +324,7 @@ void StemFitter::fitSections(const PointMatrix& points, const std::vector<double
     // The acceptance of a circle, on the final model: inliers, their share of the slice and
     // their arc coverage. A section that ran away from a poor start (a short arc's small
     // circle grown to a large one through a few points) fails the share and the coverage.
-    std::vector<char> bins(static_cast<std::size_t>(config_.arc_bins), 0);
+    std::vector<double> angles;
     int inl = 0;
     for (const auto& p : sl[ku]) {
       const Eigen::Vector2d d = p - c[ku];
@@ -320,12 +333,11 @@ void StemFitter::fitSections(const PointMatrix& points, const std::vector<double
       const double c2 = (d.x() * d.x() - d.y() * d.y()) / d2, s2 = 2.0 * d.x() * d.y() / d2;
       if (std::abs(std::sqrt(d2) - r[ku] * (1.0 + alpha * c2 + beta * s2)) > thr) continue;
       ++inl;
-      const double a = std::atan2(d.y(), d.x()) + kPi;  // [0, 2 pi]
-      bins[std::min(static_cast<std::size_t>(a / (2.0 * kPi) * config_.arc_bins), bins.size() - 1)] = 1;
+      angles.push_back(std::atan2(d.y(), d.x()));
     }
     s.num_inliers = inl;
     const double share = sl[ku].empty() ? 0.0 : static_cast<double>(inl) / static_cast<double>(sl[ku].size());
-    const double arc = static_cast<double>(std::count(bins.begin(), bins.end(), 1)) / static_cast<double>(bins.size());
+    const double arc = arcCoverage(angles, config_.arc_bins);
     s.ok = s.centre.allFinite() && std::isfinite(r[ku]) && r[ku] >= config_.min_radius_m && r[ku] <= config_.max_radius_m &&
            e <= config_.max_ellipticity && inl >= config_.min_points && share >= config_.min_inlier_ratio &&
            arc >= config_.min_arc_coverage;

@@ -68,6 +68,15 @@ void TreeDetectorConfig::validate() const {
   require(stem_link_distance_m > 0, p + "stem_link_distance_m must be > 0");
   require(stem_max_lean_deg >= 0 && stem_max_lean_deg < 90, p + "stem_max_lean_deg must be in [0, 90)");
   require(stem_point_margin_m >= 0, p + "stem_point_margin_m must be >= 0");
+  for (double t : coarse_slice_thicknesses_m)
+    require(std::isfinite(t) && t > stem.slice_thickness_m && t <= stem_max_height_m - stem_min_height_m,
+            p + "coarse_slice_thicknesses_m must be thicker than stem.slice_thickness_m and fit in the stem band, got " +
+                std::to_string(t));
+  require(coarse_voxel_ratio >= 1, p + "coarse_voxel_ratio must be >= 1");
+  require(coarse_min_points >= 3, p + "coarse_min_points must be >= 3");
+  require(fit_points_per_slice >= stem.min_points, p + "fit_points_per_slice must be >= stem.min_points");
+  require(max_fit_slice_thickness_m >= stem.slice_thickness_m,
+          p + "max_fit_slice_thickness_m must be >= stem.slice_thickness_m");
   require(merge_distance_m >= 0, p + "merge_distance_m must be >= 0");
   require(height_search_radius_m > 0, p + "height_search_radius_m must be > 0");
   require(max_target_distance_m > 0, p + "max_target_distance_m must be > 0");
@@ -146,6 +155,7 @@ namespace {
 
 struct SliceCircle {
   int slice = 0;
+  double height = 0;  ///< slab centre above ground
   Eigen::Vector2d centre;
   double radius = 0;
   double score = 0;
@@ -153,6 +163,161 @@ struct SliceCircle {
 
 struct Chain {
   std::vector<SliceCircle> circles;
+};
+
+// One scale of the stem search (TreeDetectorConfig: the fine slices, or a coarse slab).
+struct SearchScale {
+  double thickness_m = 0.1;
+  double spacing_m = 0.2;
+  double voxel_m = 0.02;
+  double cluster_tolerance_m = 0.05;
+  double inlier_threshold_m = 0.015;
+  double link_distance_m = 0.08;
+  int min_points = 12;
+  int min_slices = 5;
+};
+
+// A coarse slab of thickness t keeps one point per t / coarse_voxel_ratio voxel, clusters
+// at twice that (the spacing of its points on bark), steps by the fine spacing (the slabs
+// overlap) and needs a chain of as many slabs as the fine scale (it spans t more height). Its
+// inlier band grows by half the smear t tan(5 deg) of a leaning stem across the slab, its
+// link distance with the slab.
+SearchScale searchScale(const TreeDetectorConfig& cfg, double t, bool fine) {
+  SearchScale s;
+  s.thickness_m = t;
+  // Every scale steps by the fine spacing: coarse slabs overlap (a point is in several), so
+  // that a sparse stem gets as many chances at a circle as a dense one gets slices.
+  s.spacing_m = cfg.stem_slice_spacing_m;
+  s.min_slices = cfg.stem_min_slices;
+  s.inlier_threshold_m = cfg.stem.inlier_threshold_m;
+  s.link_distance_m = cfg.stem_link_distance_m;
+  if (fine) {
+    s.voxel_m = cfg.voxel_size_m;
+    s.cluster_tolerance_m = cfg.slice_cluster_tolerance_m;
+    s.min_points = cfg.stem.min_points;
+    return s;
+  }
+  s.voxel_m = std::max(cfg.voxel_size_m, t / cfg.coarse_voxel_ratio);
+  s.cluster_tolerance_m = std::max(cfg.slice_cluster_tolerance_m, 2.0 * s.voxel_m);
+  s.min_points = cfg.coarse_min_points;
+  const double smear = t * std::tan(5.0 * kPi / 180.0);
+  s.inlier_threshold_m = std::hypot(cfg.stem.inlier_threshold_m, 0.5 * smear);
+  s.link_distance_m = cfg.stem_link_distance_m * std::max(1.0, std::sqrt(t / cfg.stem.slice_thickness_m) / 1.5);
+  return s;
+}
+
+// Least squares axis centre(h) = base + lean h through the chain's circle centres.
+bool fitChainAxis(const Chain& ch, Eigen::Vector2d& base, Eigen::Vector2d& lean) {
+  Eigen::Matrix2d a = Eigen::Matrix2d::Zero();
+  Eigen::Matrix2d b = Eigen::Matrix2d::Zero();
+  for (const auto& c : ch.circles) {
+    const Eigen::Vector2d row(1.0, c.height);
+    a += row * row.transpose();
+    b.col(0) += row * c.centre.x();
+    b.col(1) += row * c.centre.y();
+  }
+  if (std::abs(a.determinant()) < 1e-12) return false;
+  const Eigen::Matrix2d sol = a.ldlt().solve(b);
+  base = Eigen::Vector2d(sol(0, 0), sol(0, 1));
+  lean = Eigen::Vector2d(sol(1, 0), sol(1, 1));
+  return base.allFinite() && lean.allFinite();
+}
+
+// Links circles bottom-up into chains: one circle per chain and slab, gaps of one slab. A
+// chain of one circle takes a circle within link distance + the height step times the
+// largest lean; a longer chain predicts the centre at the new height from its own axis and
+// takes the circle within link distance of the prediction (a leaning stem is followed
+// without opening the door to every neighbour). Radii stay within a factor 1.67.
+std::vector<Chain> linkChains(const std::vector<SliceCircle>& cands, int nslices, const SearchScale& sc,
+                              double max_lean_tan) {
+  std::vector<Chain> chains;
+  std::vector<Eigen::Vector2d> chain_base, chain_lean;
+  for (int s = 0; s < nslices; ++s) {
+    std::vector<bool> taken(chains.size(), false);
+    for (const auto& c : cands) {
+      if (c.slice != s) continue;
+      int best = -1;
+      double best_d = std::numeric_limits<double>::infinity();
+      for (std::size_t k = 0; k < chains.size(); ++k) {
+        if (taken[k]) continue;
+        const auto& last = chains[k].circles.back();
+        if (last.slice < s - 2) continue;
+        const double ratio = c.radius / last.radius;
+        if (ratio <= 0.6 || ratio >= 1.67) continue;
+        double d, tol;
+        if (chains[k].circles.size() == 1) {
+          d = (last.centre - c.centre).norm();
+          tol = sc.link_distance_m + (c.height - last.height) * max_lean_tan;
+        } else {
+          d = (chain_base[k] + chain_lean[k] * c.height - c.centre).norm();
+          tol = sc.link_distance_m;
+        }
+        if (d <= tol && d < best_d) {
+          best_d = d;
+          best = static_cast<int>(k);
+        }
+      }
+      if (best >= 0) {
+        const auto bk = static_cast<std::size_t>(best);
+        chains[bk].circles.push_back(c);
+        taken[bk] = true;
+        if (!fitChainAxis(chains[bk], chain_base[bk], chain_lean[bk])) {
+          chain_base[bk] = c.centre;
+          chain_lean[bk].setZero();
+        }
+      } else {
+        chains.push_back({{c}});
+        chain_base.push_back(c.centre);
+        chain_lean.push_back(Eigen::Vector2d::Zero());
+        taken.push_back(true);
+      }
+    }
+  }
+  return chains;
+}
+
+// The stem fits' frame: x-y sheared to a vertical axis through the axis point at the
+// reference height and scaled by cos(lean) along the lean direction, so that horizontal
+// slices are sections perpendicular to the axis.
+class StemAxisFrame {
+ public:
+  StemAxisFrame(const Eigen::Vector2d& base, const Eigen::Vector2d& lean, double ref_height)
+      : lean_(lean), ref_h_(ref_height), ref_(base + lean * ref_height) {
+    const double t = lean.norm();
+    cos_ = 1.0 / std::sqrt(1.0 + t * t);
+    u_ = t > 1e-12 ? Eigen::Vector2d(lean / t) : Eigen::Vector2d::UnitX();
+  }
+  Eigen::Vector2d toUpright(const Eigen::Vector2d& p, double h) const {
+    const Eigen::Vector2d q = p - lean_ * (h - ref_h_);
+    return q - (1.0 - cos_) * (q - ref_).dot(u_) * u_;
+  }
+  Eigen::Vector2d fromUpright(const Eigen::Vector2d& q, double h) const {
+    return q + (1.0 / cos_ - 1.0) * (q - ref_).dot(u_) * u_ + lean_ * (h - ref_h_);
+  }
+  // The fit's centres and axis back in the cloud's frame.
+  void fromUpright(StemFit& f) const {
+    auto circle = [&](CircleFit& c) {
+      if (std::isfinite(c.height_m)) c.centre = fromUpright(c.centre, c.height_m);
+    };
+    for (auto& c : f.slices) circle(c);
+    circle(f.breast_height);
+    circle(f.grasp_height);
+    for (EllipticSection* s : {&f.breast_section, &f.grasp_section})
+      if (std::isfinite(s->height_m)) s->centre = fromUpright(s->centre, s->height_m);
+    if (f.axis_ok) {
+      // The upright axis q(h) = b + l h maps to an affine function of h.
+      const Eigen::Vector2d p0 = fromUpright(f.base_xy, 0.0), p1 = fromUpright(Eigen::Vector2d(f.base_xy + f.lean_per_m), 1.0);
+      f.base_xy = p0;
+      f.lean_per_m = p1 - p0;
+    }
+  }
+
+ private:
+  Eigen::Vector2d lean_;
+  double ref_h_;
+  Eigen::Vector2d ref_;
+  double cos_ = 1.0;
+  Eigen::Vector2d u_ = Eigen::Vector2d::UnitX();
 };
 
 double median(std::vector<double> v) {
@@ -287,7 +452,13 @@ DetectionResult TreeDetector::detectPoints(const PointMatrix& input, const Groun
     for (std::size_t i = 0; i < cell.size(); ++i) bucket_rows[fill[cell[i]]++] = i;  // input order within a bucket
   }
 
-  // Fits a stem through points near an axis and fills diameters.
+  // Fits a stem through the points near an axis (base + lean h) and fills the diameters.
+  // The points are sheared to a vertical axis through the axis point at breast height and
+  // scaled by cos(lean) along the lean: a horizontal slice of a leaning stem then is its
+  // section perpendicular to the axis (what a calliper measures, and the reference
+  // convention of stem inventories), and a thick slice of a leaning stem stays one circle.
+  // The slices are as thick as it takes to hold about fit_points_per_slice points of this
+  // stem: thin on dense bark, up to max_fit_slice_thickness_m on sparse bark.
   auto fitStemNear = [&](const Eigen::Vector2d& base, const Eigen::Vector2d& lean, double radius,
                          TreeDetection& det) {
     std::vector<std::size_t> rows;
@@ -311,14 +482,38 @@ DetectionResult TreeDetector::detectPoints(const PointMatrix& input, const Groun
         }
       }
     std::sort(rows.begin(), rows.end());  // input order: the fits do not depend on the bucket layout
+    const StemAxisFrame frame(base, lean, cfg.stem.breast_height_m);
+    // Heights from one ground value, the stem's at its base: the axis moves with z, and the
+    // ground under each point of a stem on a slope differs across it (a leaning stem's
+    // section would be sheared by lean x slope, 5 % for 15 deg on 20 %).
+    const double g0 = ground.height(base.x(), base.y());
     PointMatrix sp(static_cast<Eigen::Index>(rows.size()), 3);
     std::vector<double> sh(rows.size());
     for (std::size_t k = 0; k < rows.size(); ++k) {
-      sp.row(static_cast<Eigen::Index>(k)) = FP.row(static_cast<Eigen::Index>(rows[k]));
-      sh[k] = FH[rows[k]];
+      const auto r = static_cast<Eigen::Index>(rows[k]);
+      sh[k] = FP(r, 2) - g0;
+      const Eigen::Vector2d q = frame.toUpright(Eigen::Vector2d(FP(r, 0), FP(r, 1)), sh[k]);
+      sp.row(static_cast<Eigen::Index>(k)) << q.x(), q.y(), FP(r, 2);
     }
     det.num_points = static_cast<int>(rows.size());
-    StemFit fit = fitter_.fitStem(sp, sh, cfg.stem_min_height_m, cfg.stem_max_height_m, cfg.stem_slice_spacing_m);
+    // Slice thickness from this stem's own point count per metre of height.
+    const double per_m = static_cast<double>(rows.size()) / std::max(1e-6, fit_hi - fit_lo);
+    const double t0 = cfg.stem.slice_thickness_m;
+    double t = std::clamp(cfg.fit_points_per_slice / std::max(per_m, 1e-6), t0, cfg.max_fit_slice_thickness_m);
+    t = std::min(cfg.max_fit_slice_thickness_m, t0 * std::ceil(t / t0 - 1e-9));  // multiples of the fine slice
+    det.fit_slice_m = t;
+    StemFit fit;
+    if (t > t0 + 1e-9) {
+      StemFitterConfig fc = cfg.stem;
+      fc.slice_thickness_m = t;
+      fc.min_points = std::min(cfg.stem.min_points, cfg.coarse_min_points);
+      const double grow = 0.5 * (t - t0);
+      fit = StemFitter(fc).fitStem(sp, sh, cfg.stem_min_height_m + grow, cfg.stem_max_height_m - grow,
+                                   std::max(cfg.stem_slice_spacing_m, t));
+    } else {
+      fit = fitter_.fitStem(sp, sh, cfg.stem_min_height_m, cfg.stem_max_height_m, cfg.stem_slice_spacing_m);
+    }
+    frame.fromUpright(fit);
     det.dbh_fit = fit.breast_height;
     det.grasp_fit = fit.grasp_height;
     det.dbh_section = fit.breast_section;
@@ -330,129 +525,127 @@ DetectionResult TreeDetector::detectPoints(const PointMatrix& input, const Groun
     return fit;
   };
 
-  // ---- Stem search: circles in horizontal slices, grown vertically ----
+  // ---- Stem search: circles in horizontal slices, grown vertically, at several scales ----
   if (cfg.use_stem_search && P.rows() > 0) {
-    StemFitterConfig search_cfg = cfg.stem;
-    // Inside merged clutter the stem's share of a slice cluster may be small; the interior
-    // test and the vertical chain reject spurious circles instead.
-    search_cfg.min_inlier_ratio = 0.0;
-    StemFitter search(search_cfg);
-    const double thr = search_cfg.inlier_threshold_m;
-    const int nslices =
-        static_cast<int>(std::floor((cfg.stem_max_height_m - cfg.stem_min_height_m) / cfg.stem_slice_spacing_m + 1e-9)) + 1;
-    std::vector<SliceCircle> cands;
-    for (int s = 0; s < nslices; ++s) {
-      const double hc = cfg.stem_min_height_m + s * cfg.stem_slice_spacing_m;
-      std::vector<Eigen::Vector2d> sp;
-      std::vector<Eigen::Vector3f> sp3;
-      for (Eigen::Index i = 0; i < P.rows(); ++i) {
-        double h = H[static_cast<std::size_t>(i)];
-        if (h >= hc - half_slice && h < hc + half_slice) {
-          sp.emplace_back(P(i, 0), P(i, 1));
-          sp3.emplace_back(static_cast<float>(P(i, 0)), static_cast<float>(P(i, 1)), 0.0f);
-        }
+    std::vector<double> thicknesses = {cfg.stem.slice_thickness_m};
+    for (double t : cfg.coarse_slice_thicknesses_m) thicknesses.push_back(t);
+    const double band_lo = cfg.stem_min_height_m - half_slice, band_hi = cfg.stem_max_height_m + half_slice;
+    for (std::size_t level = 0; level < thicknesses.size(); ++level) {
+      const SearchScale sc = searchScale(cfg, thicknesses[level], level == 0);
+      // The scale's density cap and its slabs: slab k holds heights [c_k - t/2, c_k + t/2),
+      // c_k = band_lo + t/2 + k * spacing.
+      std::vector<std::size_t> keep_l;
+      if (level == 0) {
+        keep_l.resize(static_cast<std::size_t>(P.rows()));
+        for (std::size_t i = 0; i < keep_l.size(); ++i) keep_l[i] = i;
+      } else {
+        keep_l = voxelDownsampleIndices(P, sc.voxel_m);
       }
-      auto clusters = detail::euclideanClusters(sp3, cfg.slice_cluster_tolerance_m, search_cfg.min_points,
-                                                std::numeric_limits<int>::max());
-      for (const auto& cl : clusters) {
-        std::vector<Eigen::Vector2d> rem;
-        rem.reserve(cl.size());
-        for (int idx : cl) rem.push_back(sp[static_cast<std::size_t>(idx)]);
-        const std::vector<Eigen::Vector2d> all = rem;
-        for (int m = 0; m < cfg.max_circles_per_cluster; ++m) {
-          if (static_cast<int>(rem.size()) < search_cfg.min_points) break;
-          CircleFit f = search.fitCircle(rem);
-          if (!std::isfinite(f.radius_m) || f.num_inliers < search_cfg.min_points) break;
-          // A trunk is solid: a real stem circle has (almost) no points well inside it.
-          int inside = 0;
-          for (const auto& p : all) {
-            if ((p - f.centre).norm() < f.radius_m - 2.0 * thr - 0.1 * f.radius_m) ++inside;
+      const int nslices = static_cast<int>(std::floor((band_hi - band_lo - sc.thickness_m) / sc.spacing_m + 1e-9)) + 1;
+      if (nslices < sc.min_slices) continue;
+      std::vector<std::vector<Eigen::Vector2d>> slab(static_cast<std::size_t>(nslices));
+      for (std::size_t i : keep_l) {
+        const double h = H[i] - band_lo;
+        if (h < 0) continue;
+        // Slabs k with k s <= h < k s + t (several when the slabs overlap).
+        const int k1 = std::min(nslices - 1, static_cast<int>(std::floor(h / sc.spacing_m)));
+        const auto r = static_cast<Eigen::Index>(i);
+        for (int k = k1; k >= 0 && h - k * sc.spacing_m < sc.thickness_m; --k)
+          slab[static_cast<std::size_t>(k)].emplace_back(P(r, 0), P(r, 1));
+      }
+      auto sliceHeight = [&](int k) { return band_lo + 0.5 * sc.thickness_m + k * sc.spacing_m; };
+      StemFitterConfig search_cfg = cfg.stem;
+      // Inside merged clutter the stem's share of a slice cluster may be small; the interior
+      // test, the local share and the vertical chain reject spurious circles instead.
+      search_cfg.min_inlier_ratio = 0.0;
+      search_cfg.min_points = sc.min_points;
+      search_cfg.inlier_threshold_m = sc.inlier_threshold_m;
+      const StemFitter search(search_cfg);
+      const double thr = sc.inlier_threshold_m;
+      std::vector<SliceCircle> cands;
+      for (int k = 0; k < nslices; ++k) {
+        const auto& sp = slab[static_cast<std::size_t>(k)];
+        std::vector<Eigen::Vector3f> sp3;
+        sp3.reserve(sp.size());
+        for (const auto& p : sp) sp3.emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()), 0.0f);
+        auto clusters = detail::euclideanClusters(sp3, sc.cluster_tolerance_m, sc.min_points,
+                                                  std::numeric_limits<int>::max());
+        for (const auto& cl : clusters) {
+          std::vector<Eigen::Vector2d> rem;
+          rem.reserve(cl.size());
+          for (int idx : cl) rem.push_back(sp[static_cast<std::size_t>(idx)]);
+          const std::vector<Eigen::Vector2d> all = rem;
+          for (int m = 0; m < cfg.max_circles_per_cluster; ++m) {
+            if (static_cast<int>(rem.size()) < sc.min_points) break;
+            CircleFit f = search.fitCircle(rem);
+            if (!std::isfinite(f.radius_m) || f.num_inliers < sc.min_points) break;
+            // A trunk is solid: a real stem circle has (almost) no points well inside it.
+            // Its score counts the inliers against the points near the circle, not against
+            // the whole cluster (a stem merged with a crown or a bush is a small share of it).
+            int inside = 0, near = 0;
+            const double inner = f.radius_m - 2.0 * thr - 0.1 * f.radius_m;
+            const double outer = f.radius_m + 2.0 * thr + std::max(0.05, 0.25 * f.radius_m);
+            for (const auto& p : all) {
+              const double d = (p - f.centre).norm();
+              if (d < inner) ++inside;
+              if (d < outer) ++near;
+            }
+            const bool solid = inside <= std::max(2, f.num_inliers / 10);
+            const double share = static_cast<double>(f.num_inliers) / std::max(1, near);
+            const double rms = std::isfinite(f.rms_residual_m) ? f.rms_residual_m : thr;
+            const double score = share * std::min(1.0, f.arc_coverage / 0.5) * std::max(0.0, 1.0 - rms / thr);
+            if (f.ok && solid && score >= cfg.min_slice_score) {
+              cands.push_back({k, sliceHeight(k), f.centre, f.radius_m, score});
+              ++res.stats.slice_circles;
+            }
+            std::vector<Eigen::Vector2d> next;
+            for (const auto& p : rem)
+              if (std::abs((p - f.centre).norm() - f.radius_m) > 2.0 * thr) next.push_back(p);
+            if (next.size() == rem.size()) break;
+            rem.swap(next);
           }
-          const bool solid = inside <= std::max(2, f.num_inliers / 10);
-          if (f.ok && solid && f.score >= cfg.min_slice_score) {
-            cands.push_back({s, f.centre, f.radius_m, f.score});
-            ++res.stats.slice_circles;
-          }
-          std::vector<Eigen::Vector2d> next;
-          for (const auto& p : rem)
-            if (std::abs((p - f.centre).norm() - f.radius_m) > 2.0 * thr) next.push_back(p);
-          if (next.size() == rem.size()) break;
-          rem.swap(next);
         }
       }
-    }
-    // Link circles bottom-up into chains (one circle per chain and slice, gaps of one slice).
-    std::vector<Chain> chains;
-    for (int s = 0; s < nslices; ++s) {
-      std::vector<bool> taken(chains.size(), false);
-      for (const auto& c : cands) {
-        if (c.slice != s) continue;
-        int best = -1;
-        double best_d = cfg.stem_link_distance_m;
-        for (std::size_t k = 0; k < chains.size(); ++k) {
-          if (taken[k]) continue;
-          const auto& last = chains[k].circles.back();
-          if (last.slice < s - 2) continue;
-          double d = (last.centre - c.centre).norm();
-          double ratio = c.radius / last.radius;
-          if (d <= best_d && ratio > 0.6 && ratio < 1.67) {
-            best_d = d;
-            best = static_cast<int>(k);
-          }
+      const double max_lean_tan = std::tan(cfg.stem_max_lean_deg * kPi / 180.0);
+      for (const auto& ch : linkChains(cands, nslices, sc, max_lean_tan)) {
+        if (static_cast<int>(ch.circles.size()) < sc.min_slices) continue;
+        // Axis by least squares: centre = base + lean * h.
+        Eigen::Vector2d base, lean;
+        if (!fitChainAxis(ch, base, lean)) continue;
+        std::vector<double> radii;
+        double score_sum = 0;
+        for (const auto& c : ch.circles) {
+          radii.push_back(c.radius);
+          score_sum += c.score;
         }
-        if (best >= 0) {
-          chains[static_cast<std::size_t>(best)].circles.push_back(c);
-          taken[static_cast<std::size_t>(best)] = true;
-        } else {
-          chains.push_back({{c}});
-          taken.push_back(true);
+        const double lean_deg = std::atan(lean.norm()) * 180.0 / kPi;
+        if (lean_deg > cfg.stem_max_lean_deg) continue;
+        TreeDetection det;
+        det.source = DetectionSource::Stem;
+        det.num_slices = static_cast<int>(ch.circles.size());
+        det.search_slice_m = sc.thickness_m;
+        det.gravity_alignment = 1.0 / std::sqrt(1.0 + lean.squaredNorm());
+        const double r = median(radii);
+        StemFit fit = fitStemNear(base, lean, r, det);
+        if (fit.axis_ok && (fit.base_xy - base).norm() < 2.0 * sc.link_distance_m) {
+          base = fit.base_xy;
+          lean = fit.lean_per_m;
         }
+        det.position = Eigen::Vector3d(base.x(), base.y(), ground.height(base.x(), base.y()));
+        if (!fit.breast_height.ok) det.breast_height_xy = base + lean * cfg.stem.breast_height_m;
+        det.ellipse_semi_axes_m = Eigen::Vector2d(r, r);
+        det.score = std::clamp(0.5 * score_sum / static_cast<double>(ch.circles.size()) +
+                                   0.5 * static_cast<double>(ch.circles.size()) / static_cast<double>(nslices),
+                               0.0, 1.0);
+        det.height_m = treeHeight(base);
+        found.push_back(det);
+        ++res.stats.stems;
       }
-    }
-    for (const auto& ch : chains) {
-      if (static_cast<int>(ch.circles.size()) < cfg.stem_min_slices) continue;
-      // Axis by least squares: centre = base + lean * h.
-      Eigen::Matrix2d a = Eigen::Matrix2d::Zero();
-      Eigen::Matrix2d b = Eigen::Matrix2d::Zero();
-      std::vector<double> radii;
-      double score_sum = 0;
-      for (const auto& c : ch.circles) {
-        double h = cfg.stem_min_height_m + c.slice * cfg.stem_slice_spacing_m;
-        Eigen::Vector2d row(1.0, h);
-        a += row * row.transpose();
-        b.col(0) += row * c.centre.x();
-        b.col(1) += row * c.centre.y();
-        radii.push_back(c.radius);
-        score_sum += c.score;
-      }
-      Eigen::Matrix2d sol = a.ldlt().solve(b);
-      Eigen::Vector2d base(sol(0, 0), sol(0, 1)), lean(sol(1, 0), sol(1, 1));
-      double lean_deg = std::atan(lean.norm()) * 180.0 / kPi;
-      if (!base.allFinite() || lean_deg > cfg.stem_max_lean_deg) continue;
-      TreeDetection det;
-      det.source = DetectionSource::Stem;
-      det.num_slices = static_cast<int>(ch.circles.size());
-      det.gravity_alignment = 1.0 / std::sqrt(1.0 + lean.squaredNorm());
-      double r = median(radii);
-      StemFit fit = fitStemNear(base, lean, r, det);
-      if (fit.axis_ok && (fit.base_xy - base).norm() < 2.0 * cfg.stem_link_distance_m) {
-        base = fit.base_xy;
-        lean = fit.lean_per_m;
-      }
-      det.position = Eigen::Vector3d(base.x(), base.y(), ground.height(base.x(), base.y()));
-      if (!fit.breast_height.ok) det.breast_height_xy = base + lean * cfg.stem.breast_height_m;
-      det.ellipse_semi_axes_m = Eigen::Vector2d(r, r);
-      det.score = std::clamp(0.5 * score_sum / static_cast<double>(ch.circles.size()) +
-                                 0.5 * static_cast<double>(ch.circles.size()) / static_cast<double>(nslices),
-                             0.0, 1.0);
-      det.height_m = treeHeight(base);
-      found.push_back(det);
-      ++res.stats.stems;
     }
   }
 
   // ---- Paper pipeline: Euclidean clusters + filters ----
-  {
+  if (cfg.use_cluster_pipeline) {
     std::vector<Eigen::Index> rows;
     for (Eigen::Index i = 0; i < P.rows(); ++i) {
       double h = H[static_cast<std::size_t>(i)];
@@ -523,11 +716,13 @@ DetectionResult TreeDetector::detectPoints(const PointMatrix& input, const Groun
     }
   }
 
-  // ---- Merge duplicates: stems first, then by score; nearly the same x-y is one tree ----
+  // ---- Merge duplicates: stems first, the finest search scale, then by score; nearly the
+  // same x-y is one tree ----
   std::vector<std::size_t> order(found.size());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
   std::stable_sort(order.begin(), order.end(), [&](std::size_t x, std::size_t y) {
     if (found[x].source != found[y].source) return found[x].source == DetectionSource::Stem;
+    if (found[x].search_slice_m != found[y].search_slice_m) return found[x].search_slice_m < found[y].search_slice_m;
     return found[x].score > found[y].score;
   });
   std::vector<TreeDetection> kept;
@@ -535,7 +730,9 @@ DetectionResult TreeDetector::detectPoints(const PointMatrix& input, const Groun
     const auto& d = found[i];
     bool dup = false;
     for (auto& k : kept) {
-      if ((k.position.head<2>() - d.position.head<2>()).norm() < cfg.merge_distance_m) {
+      // At breast height: the base is the axis extrapolated to the ground, where two fits of one
+      // leaning stem differ most.
+      if ((k.breast_height_xy - d.breast_height_xy).norm() < cfg.merge_distance_m) {
         dup = true;
         if (d.source == DetectionSource::Cluster && k.source == DetectionSource::Stem) {
           // The cluster confirms the stem: keep its PCA and ellipse for the record.

@@ -1,11 +1,16 @@
 """``sylva detect CLOUD -o trees.csv``: tree (trunk) detection with stem diameters.
 
 ``--mode stand`` (default) tiles the whole cloud and reports every tree once (a tree
-inventory / mission-planning aid); ``--mode local`` runs the local-map detector of the
-paper's Sec. 6 on the cloud as one patch and marks the detection closest to
+inventory / mission-planning aid). Its parameters come from the cloud itself
+(sylva.perception.profile_and_detect_file: the cloud profile `sylva map` uses, then
+stand_detector_config_for); ``--sensor`` overrides the sensor guess and ``--config`` any
+parameter. What was chosen and why is printed and written to OUTPUT_summary.json, and so is
+the reason when it finds nothing or very little. ``--mode local`` runs the local-map
+detector of the paper's Sec. 6 on the cloud as one patch and marks the detection closest to
 ``--expected X,Y`` as the grasp target. Writes the CSV, a GeoJSON beside it and a PNG of
 the detections over the cloud seen from above.
 """
+import json
 import os
 import sys
 
@@ -56,19 +61,49 @@ def _run(args):
     if not os.path.isfile(args.cloud):
         raise OSError("{}: no such file".format(args.cloud))
     base, _ = os.path.splitext(args.output)
+    if os.path.dirname(args.output):
+        os.makedirs(os.path.dirname(args.output), exist_ok=True)
     expected = _parse_xy(args.expected) if args.expected else None
     cloud = sio.read_point_cloud(args.cloud)
     origin = np.asarray(cloud.origin)
     xyz_abs = np.asarray(cloud.xyz) + origin
+    warnings = []
     if args.mode == "stand":
-        cfg = perception.StandDetectorConfig.load(args.config) if args.config else perception.StandDetectorConfig()
-        result = perception.StandDetector(cfg).detect_file(args.cloud)
+        request = perception.StandDetectionRequest()
+        request.setup = perception.StandSetupRequest(args.sensor)
+        if args.config:
+            if not os.path.isfile(args.config):
+                raise OSError("{}: no such file".format(args.config))
+            with open(args.config) as f:
+                request.config_yaml = f.read()
+            request.config_source = args.config
+        profiled = perception.profile_and_detect_file(args.cloud, request)
+        for line in profiled.profile.evidence:
+            print("  profile: {}".format(line), file=sys.stderr)
+        for line in profiled.setup.choices:
+            print("  chosen:  {}".format(line), file=sys.stderr)
+        result = profiled.result
+        warnings = list(profiled.warnings)
         result.write_csv(args.output)
         result.write_geojson(base + ".geojson")
         arrays = result.arrays()
         target = None
         extra = "{} tiles, {} strip(s)".format(result.tiles, result.strips)
         elapsed = result.time_s
+        fitted = np.isfinite(arrays["dbh_m"])
+        summary = {
+            "source": os.path.abspath(args.cloud), "mode": "stand", "trees": int(len(arrays["dbh_m"])),
+            "trees_with_dbh": int(fitted.sum()),
+            "dbh_median_m": float(np.median(arrays["dbh_m"][fitted])) if fitted.any() else None,
+            "tiles": result.tiles, "strips": result.strips, "points": int(result.points), "detect_s": elapsed,
+            "profile": profiled.profile.to_dict(),
+            "setup": {"sensor": profiled.setup.sensor, "sensor_from_profile": profiled.setup.sensor_from_profile,
+                      "choices": list(profiled.setup.choices)},
+            "config": profiled.setup.config.to_yaml(),
+            "warnings": warnings,
+        }
+        with open(base + "_summary.json", "w") as f:
+            json.dump(summary, f, indent=1)
     else:
         cfg = perception.TreeDetectorConfig.load(args.config) if args.config else perception.TreeDetectorConfig()
         exp_local = None if expected is None else (expected[0] - origin[0], expected[1] - origin[1])
@@ -84,22 +119,29 @@ def _run(args):
     fitted = np.isfinite(arrays["dbh_m"])
     title = "{}: {} trees ({} with DBH)".format(os.path.basename(args.cloud), len(arrays["dbh_m"]), int(fitted.sum()))
     plot_detections(png, xyz_abs, arrays["positions"], arrays["dbh_m"], title, target)
-    print("sylva detect: {} trees ({} with DBH, median {:.3f} m), {}; {:.2f} s; wrote {}, {}.geojson, {}".format(
+    print("sylva detect: {} trees ({} with DBH, median {:.3f} m), {}; {:.2f} s; wrote {}, {}.geojson, {}{}".format(
         len(arrays["dbh_m"]), int(fitted.sum()),
         float(np.median(arrays["dbh_m"][fitted])) if fitted.any() else float("nan"), extra, elapsed,
-        args.output, base, png), file=sys.stderr)
+        args.output, base, png, ", {}_summary.json".format(base) if args.mode == "stand" else ""), file=sys.stderr)
+    for w in warnings:
+        print("sylva detect: warning: " + w, file=sys.stderr)
     return 0
 
 
 def register(subparsers):
     p = subparsers.add_parser("detect", help="detect trees (trunks) and their diameters in a point cloud",
                               description="Writes a CSV (id,x,y,z,dbh_m,height_m,score,source,grasp_diameter_m), "
-                                          "a GeoJSON and a PNG top view, in the cloud's coordinates.")
+                                          "a GeoJSON and a PNG top view, in the cloud's coordinates; in stand mode "
+                                          "also OUTPUT_summary.json with the cloud's profile, the parameters chosen "
+                                          "from it with their reasons, and any warning.")
     p.add_argument("cloud", help="point cloud file (LAS 1.0-1.4, LAZ, PCD, PLY, XYZ/CSV), z up")
     p.add_argument("-o", "--output", required=True, help="CSV of the detections")
     p.add_argument("--mode", choices=["stand", "local"], default="stand",
                    help="stand: tiled whole-stand inventory (default); local: one local map (paper Sec. 6)")
     p.add_argument("--expected", help="X,Y of the expected tree (local mode): the closest detection is the target")
-    p.add_argument("--config", help="YAML of StandDetectorConfig (stand) or TreeDetectorConfig (local)")
+    p.add_argument("--sensor", choices=("auto", "als", "mls", "tls"), default="auto",
+                   help="stand mode: airborne (als) or ground-based (mls, tls) scan; default: judged from the cloud")
+    p.add_argument("--config", help="YAML of StandDetectorConfig (stand: the keys it names override the values "
+                                    "chosen from the cloud) or TreeDetectorConfig (local)")
     p.add_argument("--png", help="picture of the detections (default: OUTPUT with .png)")
     p.set_defaults(func=_run)

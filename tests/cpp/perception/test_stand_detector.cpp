@@ -4,6 +4,9 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
 
 #include "sylva/core/error.hpp"
 #include "sylva/io/point_cloud_io.hpp"
@@ -82,22 +85,107 @@ TEST(StandDetector, StreamsFileInStrips) {
   EXPECT_THROW(StandDetector{bad}, InvalidArgument);
 }
 
-TEST(StandDetector, RealPinePlotTreeLS) {
-  const std::string path = std::string(SYLVA_REAL_DATA_DIR) + "/treels_pine_plot.las";
-  if (!std::filesystem::exists(path)) GTEST_SKIP() << "real data not present: " << path;
+TEST(StandDetector, RealPinePlotTreeLSAgainstItsLabelledStems) {
+  const std::string dir = std::string(SYLVA_REAL_DATA_DIR);
+  const std::string path = dir + "/treels_pine_plot.las", ref = dir + "/reference/treels_pine_plot_stems.csv";
+  if (!std::filesystem::exists(path) || !std::filesystem::exists(ref)) GTEST_SKIP() << "real data not present: " << path;
   StandDetectionResult r = StandDetector().detectFile(path);
-  int with_dbh = 0;
-  for (const auto& t : r.trees) {
-    if (std::isfinite(t.dbh_m)) ++with_dbh;
-    std::printf("treels tree %.2f %.2f z %.2f dbh %.3f h %.1f score %.2f %s\n", t.position.x() + r.origin.x(),
-                t.position.y() + r.origin.y(), t.position.z() + r.origin.z(), t.dbh_m, t.height_m, t.score,
-                detectionSourceName(t.source));
+  for (auto& t : r.trees) t.breast_height_xy += r.origin.head<2>();
+  // Hand-labelled stems (id,x,y,dbh_m,...,confidence,notes): certain and probable count.
+  std::ifstream f(ref);
+  std::string line;
+  std::getline(f, line);
+  std::vector<Eigen::Vector2d> xy;
+  std::vector<double> dbh;
+  while (std::getline(f, line)) {
+    std::stringstream ss(line);
+    std::string id, x, y, d, cov, pts, conf;
+    std::getline(ss, id, ',');
+    std::getline(ss, x, ',');
+    std::getline(ss, y, ',');
+    std::getline(ss, d, ',');
+    std::getline(ss, cov, ',');
+    std::getline(ss, pts, ',');
+    std::getline(ss, conf, ',');
+    if (conf == "doubtful") continue;
+    xy.emplace_back(std::stod(x), std::stod(y));
+    dbh.push_back(std::stod(d));
   }
-  std::printf("treels_pine_plot: %zu trees, %d with DBH, %.2f s\n", r.trees.size(), with_dbh, r.time_s);
-  // About 13 stems are visible at breast height (data README).
-  EXPECT_GE(r.trees.size(), 10u);
-  EXPECT_LE(r.trees.size(), 16u);
-  EXPECT_GE(with_dbh, 8);
+  ASSERT_EQ(xy.size(), 16u);
+  const StandScore s = scoreStand(r.trees, xy, dbh);
+  std::printf("treels_pine_plot: %zu trees, TP %d FP %d FN %d, DBH RMSE %.3f m, %.2f s\n", r.trees.size(), s.tp, s.fp,
+              s.fn, s.dbh_rmse_m, r.time_s);
+  EXPECT_GE(s.recall(), 0.9);
+  EXPECT_GE(s.precision(), 0.95);
+  EXPECT_LE(s.dbh_rmse_m, 0.03);
+}
+
+TEST(StandDetector, UniformlySampledSparseStand) {
+  // 40 points per m^2 of every surface (a mesh-sampling generator, no occlusion): a 10 cm
+  // slice of a 0.15 m stem holds about 2 points, a 0.6 m slab about 11. The fine slices alone
+  // (the detector without coarse slabs) find almost nothing; the coarse slabs find the stems.
+  UniformStandOptions o;
+  o.size_m = 24.0;
+  o.points_per_m2 = 40.0;
+  o.seed = 7;
+  const UniformStand st = makeUniformStand(30, o);
+  const StandScore s = scoreStand(StandDetector().detect(st.cloud).trees, st);
+  std::printf("uniform 40 /m^2: TP %d FP %d FN %d, DBH RMSE %.3f m\n", s.tp, s.fp, s.fn, s.dbh_rmse_m);
+  EXPECT_GE(s.recall(), 0.9);
+  EXPECT_EQ(s.fp, 0);
+  EXPECT_LE(s.dbh_rmse_m, 0.03);
+  StandDetectorConfig fine_only;
+  fine_only.detector.coarse_slice_thicknesses_m.clear();
+  const StandScore f = scoreStand(StandDetector(fine_only).detect(st.cloud).trees, st);
+  EXPECT_LT(f.recall(), 0.5) << "the fine slices alone found " << f.tp;
+}
+
+TEST(StandDetector, SteepGroundAndLeaningStems) {
+  // A 35 % slope (and waves), stems leaning up to 15 deg, dense bark: every stem, the DBH of
+  // the section perpendicular to the axis.
+  UniformStandOptions o;
+  o.size_m = 20.0;
+  o.points_per_m2 = 300.0;
+  o.slope = 0.35;
+  o.seed = 11;
+  const UniformStand st = makeUniformStand(16, o, 15.0);
+  const StandScore s = scoreStand(StandDetector().detect(st.cloud).trees, st);
+  std::printf("steep, leaning: TP %d FP %d FN %d, DBH RMSE %.4f m\n", s.tp, s.fp, s.fn, s.dbh_rmse_m);
+  EXPECT_EQ(s.fn, 0);
+  EXPECT_EQ(s.fp, 0);
+  EXPECT_LE(s.dbh_rmse_m, 0.01);
+}
+
+TEST(StandDetector, HeightsAboveGroundWithoutGroundPoints) {
+  // z is height above ground and the ground returns were removed (a common export): the
+  // lowest returns of a column are stem bases and crowns, which a ground grid takes for
+  // ground; with z_is_height_above_ground the ground is z = 0.
+  UniformStandOptions o;
+  o.size_m = 20.0;
+  o.points_per_m2 = 150.0;
+  o.flat_ground = true;
+  o.crown_base_m = 3.0;
+  o.seed = 5;
+  UniformStand st = makeUniformStand(14, o);
+  const PointMatrix& all = st.cloud.xyz();
+  std::vector<Eigen::Index> keep;
+  for (Eigen::Index i = 0; i < all.rows(); ++i)
+    if (all(i, 2) > 0.1) keep.push_back(i);
+  // Stored coordinates relative to an origin whose z is not 0: z = 0 of the source is the ground.
+  const Eigen::Vector3d origin(500.0, 200.0, 30.0);
+  PointMatrix m(static_cast<Eigen::Index>(keep.size()), 3);
+  for (std::size_t k = 0; k < keep.size(); ++k) m.row(static_cast<Eigen::Index>(k)) = all.row(keep[k]) - origin.transpose();
+  PointCloud cloud(std::move(m));
+  cloud.setOrigin(origin);
+  StandDetectorConfig cfg;
+  cfg.z_is_height_above_ground = true;
+  StandDetectionResult r = StandDetector(cfg).detect(cloud);
+  for (auto& t : r.trees) t.breast_height_xy += r.origin.head<2>();
+  const StandScore s = scoreStand(r.trees, st);
+  std::printf("normalised, no ground: TP %d FP %d FN %d, DBH RMSE %.4f m\n", s.tp, s.fp, s.fn, s.dbh_rmse_m);
+  EXPECT_GE(s.recall(), 0.9);
+  EXPECT_EQ(s.fp, 0);
+  EXPECT_LE(s.dbh_rmse_m, 0.015);
 }
 
 // spanner_mls_sparse.las (817 k points) takes ~10-20 s here: it is run by `sylva detect` for

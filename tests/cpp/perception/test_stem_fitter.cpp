@@ -204,3 +204,22 @@ TEST(StemFitter, RealTrunkSliceLidr) {
   std::printf("lidr_dbh_slice: centre %.3f %.3f (+origin), D = %.3f m, inliers %.2f, arc %.2f, rms %.4f m\n",
               c.centre.x(), c.centre.y(), c.diameter_m, c.inlier_ratio, c.arc_coverage, c.rms_residual_m);
 }
+
+TEST(StemFitter, SparseFullRingHasFullCoverage) {
+  // 8 points around a circle: the coverage counts bins the inliers can fill (one per inlier),
+  // so a sparse full ring is not mistaken for a short arc.
+  std::vector<Eigen::Vector2d> pts;
+  for (int k = 0; k < 8; ++k) {
+    const double a = k * 2.0 * 3.14159265358979323846 / 8.0 + 0.1;
+    pts.emplace_back(1.0 + 0.2 * std::cos(a), 2.0 + 0.2 * std::sin(a));
+  }
+  StemFitterConfig c;
+  c.min_points = 5;
+  const CircleFit f = StemFitter(c).fitCircle(pts);
+  EXPECT_TRUE(f.ok);
+  EXPECT_NEAR(f.radius_m, 0.2, 1e-3);
+  EXPECT_GT(f.arc_coverage, 0.9);
+  std::vector<Eigen::Vector2d> half(pts.begin(), pts.begin() + 4);
+  half.push_back(Eigen::Vector2d(1.0 + 0.2 * std::cos(3.0), 2.0 + 0.2 * std::sin(3.0)));
+  EXPECT_LT(StemFitter(c).fitCircle(half).arc_coverage, 0.7);
+}

@@ -195,3 +195,29 @@ TEST(TreeDetector, RepeatedScansFitOnAllPoints) {
   EXPECT_LT(rms(all), 0.006);
   EXPECT_LT(rms(all), 0.8 * rms(capped)) << "all points " << rms(all) << " m, capped " << rms(capped) << " m";
 }
+
+TEST(TreeDetector, LeaningStemsGiveTheSectionPerpendicularToTheAxis) {
+  // A horizontal slice of a stem leaning by a is an ellipse 1 / cos(a) long along the lean
+  // (+3.5 % at 15 deg); the fits take the section perpendicular to the axis, as a calliper.
+  UniformStandOptions o;
+  o.size_m = 8.0;
+  o.points_per_m2 = 600.0;
+  o.slope = 0.2;
+  o.crown_base_m = 9.0;
+  std::vector<UniformStand::Stem> stems = {{{2.5, 2.5}, 0.40, 15.0, 0.3}, {{5.5, 5.0}, 0.25, 10.0, 2.0}};
+  const UniformStand st = sampleUniformStand(stems, o);
+  const DetectionResult r = TreeDetector().detect(st.cloud);
+  const StandScore s = scoreStand(r.trees, st);
+  EXPECT_EQ(s.tp, 2);
+  EXPECT_EQ(s.fp, 0);
+  EXPECT_LT(s.dbh_rmse_m, 0.006);
+  for (const auto& t : st.stems) {
+    const TreeDetection* d = nullptr;
+    for (const auto& x : r.trees)
+      if ((x.breast_height_xy - t.breastHeight()).norm() < 0.05) d = &x;
+    ASSERT_NE(d, nullptr) << t.base.transpose();
+    EXPECT_NEAR(std::acos(d->gravity_alignment) *
+                    180.0 / 3.14159265358979323846,
+                t.lean_deg, 1.5);
+  }
+}

@@ -20,21 +20,29 @@ struct StandDetectorConfig {
   /// Overlap on each side: more than half the widest accepted cluster (2.5 m / 2) plus the
   /// cluster tolerance, so every tree in a core is whole in its tile.
   double tile_overlap_m = 1.5;
+  /// z is already height above ground (a normalised cloud): the ground is the plane z = 0 of
+  /// the source frame, not a ground grid (which would take a cloud's lowest returns for
+  /// ground, its stem bases and shrubs where the ground points were removed).
+  bool z_is_height_above_ground = false;
   /// Streaming: a strip of tile rows is read while its points stay below this count.
   std::size_t max_points_in_memory = 40000000;
   /// Points per streamed chunk.
   std::size_t chunk_points = std::size_t{1} << 20;
   /// Stand mode keeps only stem-confirmed detections: over a whole plot, unfitted clusters
-  /// (stumps, bush clumps) were the only false positives in `sylva eval detection`.
+  /// (stumps, bush clumps) were the only false positives in `sylva eval detection`. Without
+  /// them the paper's clusters add nothing the stem search misses (the same stems, on the
+  /// simulator, the real plots and uniformly sampled stands) at a third of a dense tile's time.
   TreeDetectorConfig detector = [] {
     TreeDetectorConfig c;
     c.keep_unfitted_clusters = false;
+    c.use_cluster_pipeline = false;
     return c;
   }();
 
   void visitFields(FieldVisitor& v) {
     v.field("tile_size_m", tile_size_m);
     v.field("tile_overlap_m", tile_overlap_m);
+    v.field("z_is_height_above_ground", z_is_height_above_ground);
     v.field("max_points_in_memory", max_points_in_memory);
     v.field("chunk_points", chunk_points);
     v.nested("detector", detector);

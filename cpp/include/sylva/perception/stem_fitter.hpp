@@ -33,7 +33,8 @@ struct StemFitterConfig {
   double breast_height_m = 1.3;
   /// Grasp height above ground of the harvester head (HEAP grabs low on the stem; 1.0 m).
   double grasp_height_m = 1.0;
-  /// Angular bins for the arc coverage (10 degrees each).
+  /// Angular bins for the arc coverage (10 degrees each); a fit with fewer inliers uses one
+  /// bin per inlier (at least 8), so that the coverage measures the arc, not the point count.
   int arc_bins = 36;
   /// Gauss-Newton refinement of centre and radius on the RANSAC inliers.
   bool refine = true;
@@ -97,7 +98,7 @@ struct CircleFit {
   int num_points = 0;
   int num_inliers = 0;
   double inlier_ratio = 0.0;
-  double arc_coverage = 0.0;   ///< fraction of the 360 degrees covered by inliers, [0, 1]
+  double arc_coverage = 0.0;   ///< fraction of the 360 degrees covered by inliers, [0, 1] (StemFitterConfig.arc_bins)
   double rms_residual_m = std::numeric_limits<double>::quiet_NaN();
   /// Quality in [0, 1]: inlier_ratio * min(1, arc_coverage / 0.5) * max(0, 1 - rms / threshold).
   double score = 0.0;

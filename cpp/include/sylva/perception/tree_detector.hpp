@@ -52,6 +52,11 @@ struct TreeDetectorConfig {
   double min_gravity_alignment = 0.8;  ///< Sec. 9.3 (|largest principal axis . z|)
   double min_cluster_height_m = 1.5;   ///< Sec. 6 "minimum height" (value not given; a grasp needs 1.5 m)
   double ellipse_sigmas = 2.0;         ///< ellipse semi-axes = sigmas * sqrt(x-y eigenvalues)
+  /// Run the paper's cluster pipeline (3D Euclidean clusters of the band). The stem search
+  /// finds stems in merged clutter as well; stand mode turns the clusters off (their cost is
+  /// most of a dense tile's, and without keep_unfitted_clusters they add no detection the
+  /// stem search misses).
+  bool use_cluster_pipeline = true;
   /// Keep cluster detections that have no stem circle (the paper's behaviour). When false,
   /// only clusters confirmed by a stem fit count (fewer bush false positives).
   bool keep_unfitted_clusters = true;
@@ -68,6 +73,26 @@ struct TreeDetectorConfig {
   double stem_link_distance_m = 0.08;   ///< centre jump allowed between consecutive slices
   double stem_max_lean_deg = 25.0;      ///< axis lean from vertical
   double stem_point_margin_m = 0.08;    ///< points within radius + margin of the axis belong to the stem
+  /// Slab thicknesses of the coarser stem-search scales, beside the finest one
+  /// (stem.slice_thickness_m). A slab of thickness t through a stem of diameter D seen on a
+  /// fraction f of its circumference holds pi D f t rho points at a surface sampling density
+  /// rho (points per m^2 of bark): a 10 cm slice of a 0.15 m stem holds 2-3 points at 40 /m^2
+  /// (uniformly sampled synthetic stands, the far stems of a TLS plot, a sparse MLS), too few
+  /// for a circle; a 0.6 m slab holds 6-12. Every scale runs the same search; where several
+  /// find one stem, the finest wins. Empty: the fine scale only.
+  std::vector<double> coarse_slice_thicknesses_m = {0.25, 0.6};
+  /// Density cap of a coarse scale: one point per voxel of (thickness / this) (a dense cloud
+  /// would give a coarse slab of one stem thousands of points the circle does not need).
+  double coarse_voxel_ratio = 6.0;
+  /// Fewest circle inliers on a coarse slab (the fine slices need stem.min_points). Few: a
+  /// coarse slab is for bark sampled at tens of points per m^2; the arc coverage, the empty
+  /// interior and a chain of slabs over most of the stem band carry the evidence.
+  int coarse_min_points = 5;
+  /// The stem fits (axis, DBH) use slices of the thickness that gives each about
+  /// `fit_points_per_slice` points of the stem, between stem.slice_thickness_m and
+  /// max_fit_slice_thickness_m (a sparse stem gets thick slices, a dense one thin ones).
+  int fit_points_per_slice = 24;
+  double max_fit_slice_thickness_m = 0.6;
   /// Stem fits (axis, DBH) use every point of the ground/crown band, not only the density-
   /// capped ones: the cap's first-point-per-voxel turns the range noise of repeated scans
   /// into a uniform shell and biases one-sided radii low (measured, docs/detection.md).
@@ -97,6 +122,7 @@ struct TreeDetectorConfig {
     v.field("min_gravity_alignment", min_gravity_alignment);
     v.field("min_cluster_height_m", min_cluster_height_m);
     v.field("ellipse_sigmas", ellipse_sigmas);
+    v.field("use_cluster_pipeline", use_cluster_pipeline);
     v.field("keep_unfitted_clusters", keep_unfitted_clusters);
     v.field("use_stem_search", use_stem_search);
     v.field("stem_min_height_m", stem_min_height_m);
@@ -109,6 +135,11 @@ struct TreeDetectorConfig {
     v.field("stem_link_distance_m", stem_link_distance_m);
     v.field("stem_max_lean_deg", stem_max_lean_deg);
     v.field("stem_point_margin_m", stem_point_margin_m);
+    v.field("coarse_slice_thicknesses_m", coarse_slice_thicknesses_m);
+    v.field("coarse_voxel_ratio", coarse_voxel_ratio);
+    v.field("coarse_min_points", coarse_min_points);
+    v.field("fit_points_per_slice", fit_points_per_slice);
+    v.field("max_fit_slice_thickness_m", max_fit_slice_thickness_m);
     v.field("fit_on_all_points", fit_on_all_points);
     v.field("merge_distance_m", merge_distance_m);
     v.field("height_search_radius_m", height_search_radius_m);
@@ -136,6 +167,8 @@ struct TreeDetection {
   double ellipse_angle_rad = 0.0;  ///< major axis direction from +x
   int num_points = 0;           ///< points of the cluster / stem
   int num_slices = 0;           ///< slices with a circle (stem search)
+  double search_slice_m = 0.0;  ///< slab thickness of the stem-search scale that found it (0: cluster)
+  double fit_slice_m = 0.0;     ///< slice thickness of the stem fit (DBH)
   DetectionSource source = DetectionSource::Cluster;
   CircleFit dbh_fit;    ///< the breast-height circle
   CircleFit grasp_fit;
