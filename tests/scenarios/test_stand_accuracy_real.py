@@ -14,9 +14,8 @@ from stand_accuracy_setup import assert_cases_scored, pool_tests  # noqa: E402
 
 POOLS = ("real", "real_steep", "real_normalised", "als")
 EXPECTED_FAILURES = {
-    ("real", "recall"): "the stand detector misses labelled stems of both plots",
-    ("real_steep", "recall"): "the stand detector misses stems of the sheared MLS plot",
-    ("real_normalised", "recall"): "the stand detector misses stems of the normalised TLS plot",
+    ("real_normalised", "precision"): "with heights above the ground, a 1.5 m tall object of the TLS plot at "
+                                      "(6.37, 8.09), not labelled (bark to 1.5 m, nothing above), is reported as a stem",
 }
 
 

@@ -14,10 +14,7 @@ from stand_accuracy_setup import pool_tests  # noqa: E402
 
 POOLS = ("standgen", "standgen_slope30")
 EXPECTED_FAILURES = {
-    ("standgen", "recall"): "the stand detector misses most stems of MLS-density stands",
-    ("standgen", "dbh_rmse_m"): "a stem forked below breast height is fitted as one stem (DBH error +0.29 m)",
     ("standgen", "trunk_obstacle_fraction"): "some trunks >= 0.2 m are free in occupancy.tif",
-    ("standgen_slope30", "recall"): "the stand detector misses most stems on the 30 % slope",
 }
 
 

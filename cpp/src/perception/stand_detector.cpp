@@ -273,13 +273,14 @@ std::string jnum(double v, int prec) {
 
 void writeTreesCsv(const std::string& path, const std::vector<TreeDetection>& trees, const Eigen::Vector3d& origin) {
   std::ostringstream o;
-  o << "id,x,y,z,dbh_m,height_m,score,source,grasp_diameter_m\n";
+  o << "id,x,y,z,dbh_m,height_m,score,source,grasp_diameter_m,breast_height_x,breast_height_y\n";
   for (std::size_t i = 0; i < trees.size(); ++i) {
     const auto& t = trees[i];
     Eigen::Vector3d p = t.position + origin;
+    const Eigen::Vector2d b = t.breast_height_xy + origin.head<2>();
     o << i << ',' << num(p.x(), 3) << ',' << num(p.y(), 3) << ',' << num(p.z(), 3) << ',' << num(t.dbh_m, 3) << ','
       << num(t.height_m, 2) << ',' << num(t.score, 3) << ',' << detectionSourceName(t.source) << ','
-      << num(t.grasp_diameter_m, 3) << '\n';
+      << num(t.grasp_diameter_m, 3) << ',' << num(b.x(), 3) << ',' << num(b.y(), 3) << '\n';
   }
   writeTextFile(path, o.str());
 }
@@ -305,7 +306,8 @@ void writeTreesGeoJson(const std::string& path, const std::vector<TreeDetection>
       << num(p.x(), 3) << ", " << num(p.y(), 3) << ", " << num(p.z(), 3) << "]}, \"properties\": {\"id\": " << i
       << ", \"dbh_m\": " << jnum(t.dbh_m, 3) << ", \"height_m\": " << jnum(t.height_m, 2) << ", \"score\": "
       << jnum(t.score, 3) << ", \"source\": \"" << detectionSourceName(t.source) << "\", \"grasp_diameter_m\": "
-      << jnum(t.grasp_diameter_m, 3) << "}}";
+      << jnum(t.grasp_diameter_m, 3) << ", \"breast_height_xy\": [" << jnum(t.breast_height_xy.x() + origin.x(), 3)
+      << ", " << jnum(t.breast_height_xy.y() + origin.y(), 3) << "]}}";
   }
   o << "\n]}\n";
   writeTextFile(path, o.str());

@@ -76,11 +76,14 @@ class StandDetector {
   StandDetectorConfig config_;
 };
 
-/// CSV with header id,x,y,z,dbh_m,height_m,score,source,grasp_diameter_m (absolute coordinates:
-/// stored + origin; empty dbh when not fitted). IoError when the file cannot be written.
+/// CSV with header id,x,y,z,dbh_m,height_m,score,source,grasp_diameter_m,breast_height_x,
+/// breast_height_y (absolute coordinates: stored + origin; x, y, z the stem axis at the ground,
+/// breast_height_x/y its centre at 1.3 m, where inventories measure a stem; empty dbh when not
+/// fitted). IoError when the file cannot be written.
 void writeTreesCsv(const std::string& path, const std::vector<TreeDetection>& trees,
                    const Eigen::Vector3d& origin = Eigen::Vector3d::Zero());
-/// GeoJSON FeatureCollection of Points [x, y, z] with the same properties; `crs_wkt` is
+/// GeoJSON FeatureCollection of Points [x, y, z] with the same properties (breast_height_xy
+/// as [x, y]); `crs_wkt` is
 /// recorded as a "crs_wkt" member when not empty.
 void writeTreesGeoJson(const std::string& path, const std::vector<TreeDetection>& trees,
                        const Eigen::Vector3d& origin = Eigen::Vector3d::Zero(), const std::string& crs_wkt = "");
