@@ -73,6 +73,8 @@ ConvertReport convertCloud(const std::string& input, const std::string& output, 
   const CloudInfo& info = reader->info();
   const std::uint64_t total = info.point_count_known ? info.point_count : 0;
   PointCloud chunk;
+  // Points looked at so far, including those the xy box left out.
+  const auto seen = [&] { return reader->report().points_read + reader->report().points_outside_box; };
   if (isLasFamily(out_format)) {
     // Streamed: one chunk in memory at a time.
     WriteOptions w = options.write;
@@ -82,8 +84,7 @@ ConvertReport convertCloud(const std::string& input, const std::string& output, 
     writer.open(output, w, info.origin);
     while (reader->readChunk(chunk, options.read.chunk_points) > 0) {
       writer.write(chunk);
-      report.points_read += chunk.size();
-      if (progress) progress(report.points_read, total);
+      if (progress) progress(seen(), total);
     }
     report.points_written = writer.pointsWritten();
     writer.close();
@@ -93,15 +94,19 @@ ConvertReport convertCloud(const std::string& input, const std::string& output, 
     cloud.setOrigin(info.origin);
     while (reader->readChunk(chunk, options.read.chunk_points) > 0) {
       cloud.append(chunk);
-      report.points_read += chunk.size();
-      if (progress) progress(report.points_read, total);
+      if (progress) progress(seen(), total);
     }
-    if (cloud.empty()) throw IoError(input, "empty cloud: nothing to convert");
+    if (cloud.empty()) {
+      throw IoError(input, options.read.xy_box.isEmpty() ? "empty cloud: nothing to convert"
+                                                        : "empty cloud: no point inside the xy box");
+    }
     WriteOptions w = options.write;
     w.format = out_format;
     writePointCloud(output, cloud, w);
     report.points_written = cloud.size();
   }
+  report.points_read = seen();
+  if (progress) progress(report.points_read, total);
   report.warnings = reader->report().warnings;
   return report;
 }

@@ -32,7 +32,7 @@ struct ConvertOptions {
 struct ConvertReport {
   CloudFormat input_format = CloudFormat::Unknown;
   CloudFormat output_format = CloudFormat::Unknown;
-  std::uint64_t points_read = 0;
+  std::uint64_t points_read = 0;     ///< points looked at (inside and outside ReadOptions::xy_box)
   std::uint64_t points_written = 0;
   bool record_copy = false;  ///< LAS/LAZ to LAS/LAZ, point records copied unchanged
   std::vector<std::string> warnings;
