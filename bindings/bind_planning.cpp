@@ -81,10 +81,13 @@ void bind_planning(py::module_& /*root*/, py::module_& m) {
       .def_readwrite("num_headings", &ApproachPoseConfig::num_headings)
       .def_readwrite("headings_from_start", &ApproachPoseConfig::headings_from_start)
       .def_readwrite("target_clearance_m", &ApproachPoseConfig::target_clearance_m)
+      .def_readwrite("target_obstacle_radius_m", &ApproachPoseConfig::target_obstacle_radius_m)
+      .def_readwrite("target_position_tolerance_m", &ApproachPoseConfig::target_position_tolerance_m)
       .def_readwrite("use_heuristics", &ApproachPoseConfig::use_heuristics)
       .def_readwrite("use_heading_change_heuristic", &ApproachPoseConfig::use_heading_change_heuristic)
       .def_readwrite("max_heading_change_rad", &ApproachPoseConfig::max_heading_change_rad)
-      .def_readwrite("check_grab_manoeuvre", &ApproachPoseConfig::check_grab_manoeuvre);
+      .def_readwrite("check_grab_manoeuvre", &ApproachPoseConfig::check_grab_manoeuvre)
+      .def_readwrite("approach_footprint_on_reach_layer", &ApproachPoseConfig::approach_footprint_on_reach_layer);
   bindings::addConfigYaml(apc);
 
   py::class_<ApproachPoseResult>(m, "ApproachPoseResult", "Survivors of Algorithm 1 and what each test removed.")
@@ -140,7 +143,9 @@ void bind_planning(py::module_& /*root*/, py::module_& m) {
       .def("candidates_around", &ApproachPoseGenerator::candidatesAround, py::arg("target"), py::arg("start_yaw_rad") = 0.0)
       .def("generate", &ApproachPoseGenerator::generate, py::arg("checker"), py::arg("target"), py::arg("start"))
       .def("is_reachable", &ApproachPoseGenerator::isReachable, py::arg("checker"), py::arg("pose"), py::arg("target"))
-      .def("arm_slab", &ApproachPoseGenerator::armSlab, py::arg("pose"), py::arg("target"))
+      .def("target_clearance", &ApproachPoseGenerator::targetClearance, py::arg("checker"), py::arg("target"),
+           "How far before the tree centre the arm slab ends (the edge of the target trunk's own obstacle).")
+      .def("arm_slab", &ApproachPoseGenerator::armSlab, py::arg("pose"), py::arg("target"), py::arg("clearance_m") = -1.0)
       .def_property_readonly("config", &ApproachPoseGenerator::config);
 
   py::enum_<PlanStatus>(m, "PlanStatus")

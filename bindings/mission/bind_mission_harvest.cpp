@@ -20,6 +20,7 @@ py::dict outcomeToDict(const TreeOutcome& o) {
   d["detail"] = o.detail;
   d["machine_time_s"] = o.machine_time_s;
   d["compute_time_s"] = o.compute_time_s;
+  d["compute_cpu_s"] = o.compute_cpu_s;
   d["machine_step_time_s"] = o.machine_step_time_s;
   d["sensor_time_s"] = o.sensor_time_s;
   d["plan_attempts"] = o.plan_attempts;
@@ -81,8 +82,7 @@ void bind_mission_harvest(py::module_& m) {
   gc.def(py::init<>())
       .def_readwrite("gripper_open_s", &GrabConfig::gripper_open_s)
       .def_readwrite("release_after_grab", &GrabConfig::release_after_grab)
-      .def_readwrite("check_manoeuvre", &GrabConfig::check_manoeuvre)
-      .def_readwrite("stem_layer", &GrabConfig::stem_layer);
+      .def_readwrite("check_manoeuvre", &GrabConfig::check_manoeuvre);
   bindings::addConfigYaml(gc);
 
   py::class_<HarvestMissionConfig> hc(m, "HarvestMissionConfig", "Everything the harvesting mission is tuned by.");
@@ -91,8 +91,11 @@ void bind_mission_harvest(py::module_& m) {
       .def_readwrite("order", &HarvestMissionConfig::order)
       .def_readwrite("log_path", &HarvestMissionConfig::log_path)
       .def_readwrite("resume_log", &HarvestMissionConfig::resume_log)
+      .def_readwrite("build_layers", &HarvestMissionConfig::build_layers)
+      .def_readwrite("layers", &HarvestMissionConfig::layers)
       .def_readwrite("planner", &HarvestMissionConfig::planner)
       .def_readwrite("reach_occupancy", &HarvestMissionConfig::reach_occupancy)
+      .def_readwrite("start_localization_timeout_s", &HarvestMissionConfig::start_localization_timeout_s)
       .def_readwrite("mission_planner", &HarvestMissionConfig::mission_planner)
       .def_readwrite("follower", &HarvestMissionConfig::follower)
       .def_readwrite("scan", &HarvestMissionConfig::scan)
@@ -102,7 +105,9 @@ void bind_mission_harvest(py::module_& m) {
       .def_readwrite("known_diameter_stem", &HarvestMissionConfig::known_diameter_stem)
       .def_readwrite("grab", &HarvestMissionConfig::grab)
       .def_readwrite("arm_planner", &HarvestMissionConfig::arm_planner)
-      .def_readwrite("arm_controller", &HarvestMissionConfig::arm_controller);
+      .def_readwrite("arm_controller", &HarvestMissionConfig::arm_controller)
+      .def("harvest_planner", &HarvestMissionConfig::harvestPlanner,
+           "The planning part (sylva.planning.HarvestPlannerConfig) the mission plans with.");
   bindings::addConfigYaml(hc);
   m.def("default_grab_sequence_yaml", &defaultGrabSequenceYaml, "The compiled-in default behavior tree (YAML).");
 

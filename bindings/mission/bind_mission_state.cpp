@@ -114,7 +114,10 @@ void bind_mission_state(py::module_& m) {
   slc.def(py::init<>())
       .def_readwrite("sensor", &ScanLocalizationConfig::sensor)
       .def_readwrite("period_s", &ScanLocalizationConfig::period_s)
-      .def_readwrite("icp", &ScanLocalizationConfig::icp);
+      .def_readwrite("icp", &ScanLocalizationConfig::icp)
+      .def_readwrite("relocalize_at_start", &ScanLocalizationConfig::relocalize_at_start)
+      .def_readwrite("start_attempts", &ScanLocalizationConfig::start_attempts)
+      .def_readwrite("relocalizer", &ScanLocalizationConfig::relocalizer);
   sylva::bindings::addConfigYaml(slc);
 
   auto define = [](auto& cls) {
@@ -138,7 +141,8 @@ void bind_mission_state(py::module_& m) {
             },
             py::arg("prior_map"), py::arg("initial_base_pose"), py::arg("config") = ScanLocalizationConfig{},
             "Localize with the sensor module's scans against prior_map (sylva.localization.VoxelMap) instead of the "
-            "machine's own pose; the estimator restarts at initial_base_pose (Pose3).")
+            "machine's own pose; the estimator restarts at initial_base_pose (Pose3), the operator's pose, around which the "
+            "first scans are re-localized (config.relocalize_at_start) before the machine may move.")
         .def_property_readonly("scan_localization_stats", [](const EstimatingMachine& e) -> py::object {
           const ScanLocalization* l = e.scanLocalization();
           if (l == nullptr) return py::none();
@@ -148,6 +152,16 @@ void bind_mission_state(py::module_& m) {
           d["fixes_rejected"] = l->stats().fixes_rejected;
           d["icp_not_ok"] = l->stats().icp_not_ok;
           d["cpu_s"] = l->stats().cpu_s;
+          const StartLocalization& st = l->start();
+          py::dict start;
+          start["localized"] = st.localized;
+          start["failed"] = st.failed;
+          start["attempts"] = st.attempts;
+          start["offset_m"] = st.offset_m;
+          start["offset_yaw_rad"] = st.offset_yaw_rad;
+          start["time_s"] = st.time_s;
+          start["message"] = st.message;
+          d["start"] = start;
           return d;
         });
   };

@@ -22,10 +22,12 @@ def main(argv=None):
     result, walk = dm.map_world(world, seed=args.seed, resolution_m=0.2)
     detections = dm.detect_trees(walk.cloud)
     dm.add_detected_stems(result.map, detections)  # the detected trunks are obstacles for the arm too
-    targets = dm.select_targets(world, detections, count=args.trees)
+    # The start nearest the alley's end, and the trees the machine can reach from it.
+    start, targets, selection = dm.choose_start_and_targets(world, result.map, detections, count=args.trees)
+    print(selection["message"])
     print("targets:", [(t["id"], round(t["x"], 1), round(t["y"], 1)) for t in targets])
     # The machine localizes itself by ICP of its LiDAR scans in the mapping cloud (paper Sec. 5).
-    res = dm.run_mission(world, result.map, targets, args.output, faults=args.fault, seed=args.seed,
+    res = dm.run_mission(world, result.map, targets, args.output, faults=args.fault, seed=args.seed, start=start,
                          prior_map=dm.localization_map(walk.cloud))
     summary = dm.summarize(res, targets)
     dm.write_json(os.path.join(args.output, "summary.json"), summary)
@@ -34,8 +36,7 @@ def main(argv=None):
     plot_timeline(os.path.join(args.output, "timeline.png"), res["events"], res["fault_events"])
     for t in summary["trees"]:
         print("{id}: {status} {reason} machine {machine_time_s:.0f} s, computing {compute_time_s:.2f} s".format(**t))
-    loc = res["localization"]
-    print("localization:", loc["source"], "- estimate vs truth mean {:.3f} m".format(loc["error_m"]["mean"]))
+    print(dm.localization_line(res["localization"]))
     print("mission:", summary["mission_status"], "- log:", res["log_path"])
     return 0 if summary["mission_status"] == "finished" else 1
 

@@ -6,9 +6,12 @@ Mission scripting in a few lines::
 
     from sylva import demo_mission as dm
     world = dm.make_world(seed=1, trees_per_m2=0.14)
-    grid, cloud = dm.map_world(world)
-    targets = dm.select_targets(world, dm.detect_trees(cloud), count=2)
-    result = dm.run_mission(world, grid, targets, out_dir="out/mission")
+    maps, walk = dm.map_world(world)
+    detections = dm.detect_trees(walk.cloud)
+    dm.add_detected_stems(maps.map, detections)
+    start, targets, selection = dm.choose_start_and_targets(world, maps.map, detections, count=2)
+    result = dm.run_mission(world, maps.map, targets, "out/mission", start=start,
+                            prior_map=dm.localization_map(walk.cloud))
 """
 import json
 import math
@@ -43,7 +46,8 @@ def make_world(seed=1, trees_per_m2=0.14, layout="alley", size_m=40.0, clutter="
 
 
 def map_world(world, seed=1, resolution_m=0.1, config=None, progress=None):
-    """Handheld mapping walk + map pipeline, in the world (= map) frame. Returns (map, walk run)."""
+    """Handheld mapping walk + map pipeline, in the world (= map) frame, and the planning
+    layers the mission plans on (add_planning_layers). Returns (map pipeline result, walk run)."""
     from . import mapping, sim
     from .mapping_job import load_pipeline_config
 
@@ -55,53 +59,22 @@ def map_world(world, seed=1, resolution_m=0.1, config=None, progress=None):
     eps = 1e-6
     cfg.elevation.bounds_m = [0.0, 0.0, size.size_x_m - eps, size.size_y_m - eps]
     result = mapping.MapPipeline(cfg).run(run.cloud, None, progress) if progress else mapping.MapPipeline(cfg).run(run.cloud)
-    grid = result.map  # a reference into the result (read-only property): the layers land there
-    add_mission_layers(grid, run.cloud)
-    if not result.map.has("drive_occupancy"):
-        raise RuntimeError("map_world: the mission layers did not reach the map pipeline result")
+    add_detected_stems(result.map, [])  # a reference into the result (read-only property): the layers land there
     return result, run
 
 
-def add_mission_layers(grid, cloud=None, arm_band=False):
-    """The two obstacle layers the mission plans on besides the traversability occupancy:
-    "drive_occupancy" (occupancy OR the mapped stems grown by 0.3 m: the ground elevation
-    under a trunk is flat, so traversability alone lets the chassis drive into trunks) and
-    "arm_occupancy" for the arm slab test: the mapped stems grown by 0.1 m, what the arm
-    would hit (it passes over logs, rocks, stumps and understory that block the drive
-    occupancy). With `arm_band` (and a cloud) the arm layer also takes the returns 0.6-2.5 m
-    above the ground (mapping.HeightBandObstacles); off by default: in the simulated stands
-    those are mostly the thin dead low branches (1.5-4 cm) the gripper pushes through, and
-    bark next to the stem cells, and they blocked the slabs of trees that the arm reaches.
-    Returns the band report or None."""
-    from . import mapping
-
-    mapping.add_stem_obstacles(grid)
-    if arm_band and cloud is not None:
-        band = mapping.HeightBandObstacleConfig()
-        band.max_height_m = 2.5  # the gripper and the dipper tip sweep below this at 1-2 m grasp heights
-        return mapping.HeightBandObstacles(band).compute(cloud, grid)
-    arm = mapping.StemObstacleConfig()
-    arm.occupancy_layer = "no_obstacle"
-    arm.output_layer = "arm_occupancy"
-    arm.dilation_m = 0.1
-    grid.set("no_obstacle", np.zeros((grid.cells_y, grid.cells_x), np.float32))
-    mapping.add_stem_obstacles(grid, arm)
-    grid.erase("no_obstacle")
-    return None
-
-
 def add_detected_stems(grid, detections):
-    """Marks the stand detection's stems (dicts x, y, dbh_m) in the map's "stem" layer and
-    rebuilds the mission layers from it: the elevation mapper's stem cells miss some trunks
-    (mapping.mark_stems), and the arm slab test would let the arm into them. Returns the cells
-    newly marked."""
-    from . import mapping
+    """What the mission adds to the map before it plans (sylva.planning.add_planning_layers):
+    the stand detection's stems (dicts x, y, dbh_m; the elevation mapper's stem cells miss some
+    trunks) marked in the "stem" layer, "drive_occupancy" (occupancy OR the stems grown by
+    0.3 m: the ground under a trunk can be flat, so traversability alone lets the chassis into
+    trunks) and "arm_occupancy" (the stems grown by 0.1 m: what the arm slab must not cross;
+    the arm passes over logs, rocks and low clutter). Returns the counts (dict)."""
+    from . import planning
 
     stems = np.array([[d["x"], d["y"], d["dbh_m"]] for d in detections if np.isfinite(d["dbh_m"]) and d["dbh_m"] > 0],
                      float).reshape(-1, 3)
-    added = mapping.mark_stems(grid, stems)
-    add_mission_layers(grid)
-    return added
+    return planning.add_planning_layers(grid, stems)
 
 
 def detect_trees(cloud):
@@ -125,66 +98,119 @@ def alley_frame(world):
     return np.array([cfg.size_x_m / 2, cfg.size_y_m / 2]), np.array([1.0, 0.0]), 4.0
 
 
-def select_targets(world, detections, count=5, min_dbh_m=0.15, max_dbh_m=0.5, min_spacing_m=5.0, start_clear_m=9.0,
-                   fill_spacing_m=4.0):
-    """The expert's choice for the demo: `count` detected trees standing at the alley edge
-    (reachable from the alley), spread along it, beyond the start area. Returns dicts id, x,
-    y, dbh_m, true_id (nearest true tree) in driving order.
+def preferred_start(world, start_along_m=4.0):
+    """Where the demo's operator puts the machine, per layout: in the alley `start_along_m`
+    from the stand edge facing along it; in the unstructured stand the clearing the paper
+    leaves in the middle "to ensure a feasible starting pose", facing +x; in the uniform
+    stand its centre. (x, y, yaw); choose_start() moves it to the nearest valid pose."""
+    cfg = world.config
+    if cfg.layout == "alley":
+        p0, d, _ = alley_frame(world)
+        p = p0 + d * (-0.5 * float(cfg.size_x_m) + start_along_m)
+        return float(p[0]), float(p[1]), float(math.atan2(d[1], d[0]))
+    return 0.5 * float(cfg.size_x_m), 0.5 * float(cfg.size_y_m), 0.0
 
-    Trees are taken greedily `min_spacing_m` apart along the alley; when that gives fewer
-    than `count`, the remaining candidates farthest from the picked ones are added while
-    they are at least `fill_spacing_m` from every picked tree (the default 40 m stand of
-    seed 1 has 14 candidates, greedy 5 m spacing kept 4, the fifth is 4.7 m from the fourth
-    on the other side of the alley). The approach poses are 4.5-5.6 m from their tree, so
-    two trees 4 m apart along the edge still have separate approach poses."""
+
+def harvest_planner(grid, config=None):
+    """sylva.planning.HarvestPlanner on the map with the mission's planning (mission_config)."""
+    from . import planning
+
+    return planning.HarvestPlanner(grid, (config or mission_config()).harvest_planner())
+
+
+def choose_start(world, grid, planner=None):
+    """The valid start nearest to the layout's preferred one (sylva.planning.HarvestPlanner
+    .find_start: footprint free on the drive layer, a path out). Returns its dict: found,
+    pose (Pose2 or None), check (ok, reason, detail), distance_m, plus "preferred"."""
+    from . import core
+
+    x, y, yaw = preferred_start(world)
+    found = (planner or harvest_planner(grid)).find_start(core.Pose2(x, y, yaw))
+    found["preferred"] = [x, y, yaw]
+    return found
+
+
+def candidate_order(world, detections, start, count=5, min_dbh_m=0.15, max_dbh_m=0.5, min_spacing_m=5.0,
+                    start_clear_m=5.0):
+    """The expert's preference among the detected trees (DBH 0.15-0.5 m), most wanted first.
+    In an alley: the trees standing 0.1-2 m outside its edge (reachable from it) beyond the
+    start area, spread along it: greedy `min_spacing_m` apart along the alley (an evenly
+    spread `count` of those first), then the others, farthest from those first. Elsewhere: by distance from the start (the operator takes the trees
+    around the machine)."""
+    xy = np.array(start[:2], float)
+    cands = [d for d in detections if np.isfinite(d["dbh_m"]) and min_dbh_m <= d["dbh_m"] <= max_dbh_m]
+    if world.config.layout != "alley":
+        return sorted(cands, key=lambda d: float(np.hypot(d["x"] - xy[0], d["y"] - xy[1])))
     p0, d, width = alley_frame(world)
     n = np.array([-d[1], d[0]])
     half = 0.5 * float(world.config.size_x_m)
-    cands = []
-    for det in detections:
+    start_along = float((xy - p0) @ d)
+    edge = []
+    for det in cands:
         v = np.array([det["x"], det["y"]]) - p0
         along, across = float(v @ d), float(v @ n)
-        dbh = det["dbh_m"]
-        if not (np.isfinite(dbh) and min_dbh_m <= dbh <= max_dbh_m):
-            continue
-        if not (0.5 * width + 0.1 <= abs(across) <= 0.5 * width + 2.0):
-            continue
-        if not (-half + start_clear_m <= along <= half - 5.0):
-            continue
-        cands.append((along, det))
-    cands.sort(key=lambda c: c[0])
-    picked = []
-    for along, det in cands:
-        if all(abs(along - a) >= min_spacing_m for a, _ in picked):
-            picked.append((along, det))
-    if len(picked) < count and fill_spacing_m < min_spacing_m:
-        rest = [c for c in cands if all(c[1] is not q for _, q in picked)]
-        while len(picked) < count and rest:
-            gap = [min(abs(a - b) for b, _ in picked) if picked else float("inf") for a, _ in rest]
-            i = int(np.argmax(gap))
-            if gap[i] < fill_spacing_m:
-                break
-            picked.append(rest.pop(i))
-        picked.sort(key=lambda c: c[0])
-    if len(picked) > count:  # spread evenly over the alley
-        idx = np.linspace(0, len(picked) - 1, count).round().astype(int)
-        picked = [picked[i] for i in sorted(set(idx))]
+        if 0.5 * width + 0.1 <= abs(across) <= 0.5 * width + 2.0 and start_along + start_clear_m <= along <= half - 5.0:
+            edge.append((along, det))
+    edge.sort(key=lambda c: c[0])
+    spread = []
+    for along, det in edge:
+        if all(abs(along - a) >= min_spacing_m for a, _ in spread):
+            spread.append((along, det))
+    if len(spread) > count:  # an evenly spread subset first
+        keep = sorted(set(np.linspace(0, len(spread) - 1, count).round().astype(int)))
+        spread = [spread[i] for i in keep] + [c for i, c in enumerate(spread) if i not in keep]
+    first = spread[:count]
+    rest = [c for c in edge if all(c[1] is not q for _, q in spread)]
+    # The others by their distance (along the alley) from the first choices, farthest first.
+    rest.sort(key=lambda c: -min([abs(c[0] - a) for a, _ in first] or [0.0]))
+    return [det for _, det in spread] + [det for _, det in rest]
+
+
+def select_targets(world, grid, detections, start, count=5, planner=None, min_spacing_m=4.0, listed=None):
+    """The operator's choice for the demo: of the detected trees in the expert's order
+    (candidate_order), the first `count` the machine can reach from `start` and at least
+    `min_spacing_m` apart (sylva.mission.select_reachable_targets: an approach pose and a
+    path exist within a generous budget; the approach poses are 4.5-5.6 m from their tree, so
+    two trees 4 m apart still have separate ones). Returns (targets, selection): targets
+    are dicts id, x, y, dbh_m, true_id (nearest true tree), true_offset_m in driving order
+    (along the alley, else as selected); selection is the library's answer (message, a
+    verdict per candidate). `listed` (target dicts, e.g. load_targets): the operator's own
+    list instead, in its order, any DBH and spacing, checked for reachability the same way."""
+    from . import core, mission
+
+    ordered = list(listed) if listed is not None else candidate_order(world, detections, start, count)
+    cands = [mission.TargetTree("c{}".format(i + 1), det["x"], det["y"], det["dbh_m"]) for i, det in enumerate(ordered)]
+    sc = mission.TargetSelectionConfig()
+    sc.count = int(count)
+    sc.min_spacing_m = 0.0 if listed is not None else float(min_spacing_m)
+    sp = core.Pose2(*start)
+    selection = mission.select_reachable_targets(planner or harvest_planner(grid), sp, cands, sc)
+    chosen = [ordered[int(t["id"][1:]) - 1] for t in selection["selected"]]
+    if listed is not None:
+        return chosen, selection
+    if world.config.layout == "alley":
+        p0, d, _ = alley_frame(world)
+        chosen.sort(key=lambda det: float((np.array([det["x"], det["y"]]) - p0) @ d))
     truth = world.trees
     out = []
-    for i, (_, det) in enumerate(picked[:count]):
+    for i, det in enumerate(chosen):
         best = min(truth, key=lambda t: (t.position[0] - det["x"]) ** 2 + (t.position[1] - det["y"]) ** 2)
         out.append({"id": "t{}".format(i + 1), "x": det["x"], "y": det["y"], "dbh_m": det["dbh_m"],
                     "true_id": int(best.id),
                     "true_offset_m": float(math.hypot(best.position[0] - det["x"], best.position[1] - det["y"]))})
-    return out
+    return out, selection
 
 
-def start_pose(world, start_along_m=4.0):
-    """The machine starts in the alley, `start_along_m` from the stand edge, facing along it."""
-    p0, d, _ = alley_frame(world)
-    half = 0.5 * float(world.config.size_x_m)
-    p = p0 + d * (-half + start_along_m)
-    return float(p[0]), float(p[1]), float(math.atan2(d[1], d[0]))
+def choose_start_and_targets(world, grid, detections, count=5, config=None):
+    """choose_start() and select_targets() on one HarvestPlanner: (start (x, y, yaw), targets,
+    selection). ValueError naming why when the stand has no valid start."""
+    planner = harvest_planner(grid, config)
+    found = choose_start(world, grid, planner)
+    if not found["found"]:
+        raise ValueError("no valid start pose for the machine: " + found["check"]["detail"])
+    start = (found["pose"].x, found["pose"].y, found["pose"].yaw_rad)
+    targets, selection = select_targets(world, grid, detections, start, count=count, planner=planner)
+    return start, targets, selection
 
 
 def load_targets(path):
@@ -380,6 +406,17 @@ def mission_config(planning_time_s=5.0, seed=1, follow_timeout_s=90.0, planner="
 LOCALIZATION_FAULTS = ("localization_dropout", "localization_jump")
 
 
+def operator_pose(simm, offset=(0.0, 0.0, 0.0)):
+    """The operator's initial pose of the simulated machine: its true x, y, yaw plus
+    `offset` (dx, dy, dyaw), at its true height and level (the IMU gives roll and pitch)."""
+    from . import core
+
+    p = simm.true_pose()
+    t = np.asarray(p.translation, float)
+    yaw = p.to_pose2().yaw_rad + float(offset[2])
+    return core.Pose3.from_rpy([t[0] + float(offset[0]), t[1] + float(offset[1]), t[2]], 0.0, 0.0, yaw)
+
+
 def localization_map(cloud):
     """The prior map the machine localizes in: a sylva.localization.VoxelMap of the mapping
     cloud in the map (world) frame."""
@@ -410,12 +447,15 @@ def localization_line(loc):
         icp.get("scans", 0), icp.get("fixes_accepted", 0))
     if err:
         text += "; estimate vs truth mean {:.3f} m, max {:.3f} m".format(err["mean"], err["max"])
+    start = loc.get("start")
+    if start and start.get("message"):
+        text += "; at the start: " + start["message"]
     return text
 
 
 def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_after_trees=None, seed=1,
                 config=None, sample_every=20, say_fn=None, max_machine_time_s=3600.0, can_log=None, settle_s=0.0,
-                prior_map=None, on_cycle=None):
+                prior_map=None, on_cycle=None, start=None, operator_offset=(0.0, 0.0, 0.0)):
     """Runs HarvestMission on the MuJoCo machine (through the state estimator) and returns a
     dict with the outcomes, events, trajectories, arm samples and timings. The mission log
     goes to out_dir/mission_log.jsonl; `resume` continues the mission of that log (finished
@@ -424,12 +464,14 @@ def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_aft
     state crosses the HEAP CAN protocol (sylva.hardware.CanBridgedMachine, lockstep virtual
     bus) and the whole bus is recorded there in candump format. With `prior_map` (a
     sylva.localization.VoxelMap, e.g. localization_map(mapping cloud)) the machine localizes
-    itself by ICP of its sensor module's scans in that map (paper Sec. 5) from its start pose;
-    without it, or with a localization fault (the simulator fakes those on the pose it
-    reports), the simulator's own pose is the localization fix. `on_cycle(mission, simulated
-    machine, machine)` is called after every control cycle (the operator's console watches
-    and stops the mission there: an operator stop it engages and releases within the call
-    keeps the run going); a true return ends the run as interrupted."""
+    itself by ICP of its sensor module's scans in that map (paper Sec. 5), its first fix
+    re-localized around the operator's pose (the start pose plus `operator_offset` dx, dy,
+    dyaw: how far off the operator's guess is); without it, or with a localization fault (the
+    simulator fakes those on the pose it reports), the simulator's own pose is the
+    localization fix. `start` (x, y, yaw) is where the machine stands (default: choose_start).
+    `on_cycle(mission, simulated machine, machine)` is called after every control cycle (the
+    operator's console watches and stops the mission there: an operator stop it engages and
+    releases within the call keeps the run going); a true return ends the run as interrupted."""
     from . import hardware, machine as machine_mod, mission, sim
 
     say_fn = say_fn or say
@@ -437,7 +479,12 @@ def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_aft
     log_path = os.path.join(out_dir, "mission_log.jsonl")
     if not resume and os.path.exists(log_path):
         os.remove(log_path)
-    x, y, yaw = start_pose(world)
+    if start is None:
+        found = choose_start(world, grid)
+        if not found["found"]:
+            raise ValueError("no valid start pose in the stand: " + found["check"]["detail"])
+        start = (found["pose"].x, found["pose"].y, found["pose"].yaw_rad)
+    x, y, yaw = (float(v) for v in start)
     mc = sim.SimulatedMachineConfig()
     mc.start_x_m, mc.start_y_m, mc.start_yaw_rad = x, y, yaw
     mc.seed = int(seed)
@@ -460,10 +507,8 @@ def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_aft
         ec.lost_after_s = 10.0 * period
     machine = mission.EstimatingMachine(bridge if bridge is not None else simm, ec)
     if scan_localization:
-        machine.enable_scan_localization(prior_map, simm.true_pose())  # default ScanLocalizationConfig
+        machine.enable_scan_localization(prior_map, operator_pose(simm, operator_offset))
     cfg = config or mission_config(seed=seed)
-    if cfg.planner.occupancy.layer == "occupancy" and grid.has("drive_occupancy"):
-        cfg.planner.occupancy.layer = "drive_occupancy"  # trunks included (add_mission_layers)
     cfg.log_path = log_path
     if resume:
         if not os.path.exists(log_path):
@@ -555,6 +600,7 @@ def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_aft
         "localization": {"source": "scan_to_map_icp" if scan_localization else "machine_pose",
                          "status": est["localization"], "fixes_accepted": est["fixes_accepted"],
                          "fixes_rejected": est["fixes_rejected"], "icp": machine.scan_localization_stats,
+                         "start": (machine.scan_localization_stats or {}).get("start"),
                          "error_m": localization_errors(traj)},
         "can": can,
     }
@@ -597,6 +643,7 @@ def summarize(result, targets, extra=None):
         per_tree.append({
             "id": o["tree_id"], "x_m": o["x_m"], "y_m": o["y_m"], "status": o["status"], "reason": o["reason"],
             "detail": o["detail"], "machine_time_s": o["machine_time_s"], "compute_time_s": o["compute_time_s"],
+            "compute_cpu_s": o.get("compute_cpu_s"),
             "machine_step_time_s": o.get("machine_step_time_s"), "sensor_time_s": o.get("sensor_time_s"),
             "compute_by_task_s": {k: round(v, 4) for k, v in sorted(by_task.get(o["tree_id"], {}).items())},
             "plan_attempts": o["plan_attempts"], "drive_attempts": o["drive_attempts"],
@@ -623,7 +670,9 @@ def summarize(result, targets, extra=None):
             "mean_machine_time_per_tree_s": float(np.mean([p["machine_time_s"] for p in worked])) if worked else None,
             "mean_compute_time_per_tree_s": float(np.mean([p["compute_time_s"] for p in worked])) if worked else None,
             "max_compute_time_per_tree_s": float(np.max([p["compute_time_s"] for p in worked])) if worked else None,
-            "compute_time_target_per_tree_s": 1.0,  # issue 6: planning, detection, control, excluding the physics
+            "mean_compute_cpu_per_tree_s": float(np.mean([p["compute_cpu_s"] or 0.0 for p in worked])) if worked else None,
+            "max_compute_cpu_per_tree_s": float(np.max([p["compute_cpu_s"] or 0.0 for p in worked])) if worked else None,
+            "compute_time_target_per_tree_s": 1.0,  # planning, detection, control, excluding the physics
             "mean_machine_step_time_per_tree_s": float(np.mean([p["machine_step_time_s"] or 0.0 for p in worked]))
             if worked else None,
             "mean_sensor_time_per_tree_s": float(np.mean([p["sensor_time_s"] or 0.0 for p in worked]))

@@ -24,14 +24,15 @@ def draw_pose(ax, pose, colour, length=2.5, **kw):
              length_includes_head=True, **kw)
 
 
-def plot_plan(path_png, grid, plan, start, tree, footprint=None, title=None, targets=None):
-    """Writes a PNG of `plan` (a sylva.planning.PlanResult) over the map's occupancy layer."""
+def plot_plan(path_png, grid, plan, start, tree, footprint=None, title=None, targets=None, layer="occupancy"):
+    """Writes a PNG of `plan` (a sylva.planning.PlanResult) over the map's `layer` (the
+    layer the footprints were checked on)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    occ = np.asarray(grid["occupancy"])
+    occ = np.asarray(grid[layer])
     fig, ax = plt.subplots(figsize=(8, 8 * occ.shape[0] / max(occ.shape[1], 1) + 0.5))
     draw_occupancy(ax, occ, _axes_extent(grid))
     if targets is not None and len(targets):

@@ -12,7 +12,9 @@ SEED = 3
 def stand(count=2):
     world = dm.make_world(seed=SEED, trees_per_m2=0.14, layout="alley", size_m=30.0, clutter="low")
     maps, walk = dm.map_world(world, seed=SEED, resolution_m=0.2)
-    targets = dm.select_targets(world, dm.detect_trees(walk.cloud), count=count)
+    detections = dm.detect_trees(walk.cloud)
+    dm.add_detected_stems(maps.map, detections)
+    _, targets, _ = dm.choose_start_and_targets(world, maps.map, detections, count=count)
     assert len(targets) == count, "the seeded stand must give {} targets, got {}".format(count, targets)
     return world, maps.map, targets
 

@@ -339,7 +339,16 @@ void EstimatingMachine::setScanLocalization(std::shared_ptr<ScanLocalization> lo
   const machine::MachineState s = inner_->state();
   estimator_.reset(initial_base_pose, s.time_s);
   estimator_.addMachineState(s);
+  refreshFused(s);
+}
+
+bool EstimatingMachine::awaitingStartFix() const { return scan_localization_ && !scan_localization_->localized(); }
+
+void EstimatingMachine::refreshFused(const machine::MachineState& s) {
   fused_ = estimator_.fused(s);
+  // Before its first fix (the re-localization at the start) the machine has no pose to
+  // drive on: it reports no localization.
+  if (awaitingStartFix()) fused_.faults |= machine::kFaultLocalizationLost;
 }
 
 bool EstimatingMachine::advance() noexcept {
@@ -352,16 +361,24 @@ bool EstimatingMachine::advance() noexcept {
     } else {
       estimator_.update(s);
     }
-    fused_ = estimator_.fused(s);
+    refreshFused(s);
+    // Held like a lost machine until the first fix.
+    const bool awaiting_start = awaitingStartFix();
     const bool lost = estimator_.estimate().localization == LocalizationStatus::Lost;
-    if (stop_when_lost_ && lost && !stopped_for_localization_) {
+    if (stop_when_lost_ && (lost || awaiting_start) && !stopped_for_localization_) {
       stopped_for_localization_ = true;
       inner_->command(machine::MachineCommand::safeStop());
-      logWarning("EstimatingMachine: localization lost at t = " + std::to_string(s.time_s) +
-                 " s: safe stop (" + std::to_string(estimator_.estimate().consecutive_rejections) +
-                 " fixes rejected in a row, last fix " + std::to_string(s.time_s - estimator_.estimate().last_fix_s) +
-                 " s ago)");
-    } else if (stopped_for_localization_ && estimator_.estimate().localization == LocalizationStatus::Ok) {
+      if (awaiting_start) {
+        logInfo("EstimatingMachine: no localization yet at t = " + std::to_string(s.time_s) +
+                " s (re-localizing in the prior map): the machine is held");
+      } else {
+        logWarning("EstimatingMachine: localization lost at t = " + std::to_string(s.time_s) +
+                   " s: safe stop (" + std::to_string(estimator_.estimate().consecutive_rejections) +
+                   " fixes rejected in a row, last fix " + std::to_string(s.time_s - estimator_.estimate().last_fix_s) +
+                   " s ago)");
+      }
+    } else if (stopped_for_localization_ && !awaiting_start &&
+               estimator_.estimate().localization == LocalizationStatus::Ok) {
       stopped_for_localization_ = false;  // the next autonomous command releases the safe stop
     }
     return ok && !stopped_for_localization_;
@@ -373,7 +390,7 @@ bool EstimatingMachine::advance() noexcept {
 void EstimatingMachine::operatorStop(bool engaged) noexcept {
   inner_->operatorStop(engaged);
   try {
-    fused_ = estimator_.fused(inner_->state());
+    refreshFused(inner_->state());
   } catch (...) {
   }
 }

@@ -4,6 +4,9 @@
 #include <tbb/parallel_for.h>
 
 #include <cmath>
+#include <cstdint>
+#include <utility>
+#include <vector>
 
 #include "sylva/core/error.hpp"
 #include "sylva/core/logging.hpp"
@@ -19,6 +22,10 @@ void ApproachPoseConfig::validate() const {
   require(num_headings >= 1, "ApproachPoseConfig.num_headings must be >= 1");
   require(std::isfinite(target_clearance_m) && target_clearance_m >= 0.0,
           "ApproachPoseConfig.target_clearance_m must be >= 0");
+  require(std::isfinite(target_obstacle_radius_m) && target_obstacle_radius_m >= 0.0,
+          "ApproachPoseConfig.target_obstacle_radius_m must be >= 0 (0 = off)");
+  require(std::isfinite(target_position_tolerance_m) && target_position_tolerance_m >= 0.0,
+          "ApproachPoseConfig.target_position_tolerance_m must be >= 0");
   require(std::isfinite(max_heading_change_rad) && max_heading_change_rad >= 0.0,
           "ApproachPoseConfig.max_heading_change_rad must be >= 0");
 }
@@ -28,6 +35,7 @@ ApproachPoseGenerator::ApproachPoseGenerator(const machine::MachineModel& model,
   model_.validate();
   config_.validate();
   approach_shape_ = FootprintShape(model_.approachFootprint());
+  path_shape_ = FootprintShape(model_.pathFootprint());
 }
 
 void ApproachPoseGenerator::addHeuristic(const std::string& name, ApproachHeuristic heuristic) {
@@ -58,22 +66,70 @@ std::vector<Pose2> ApproachPoseGenerator::candidatesAround(const Eigen::Vector2d
   return out;
 }
 
-Polygon2 ApproachPoseGenerator::armSlab(const Pose2& pose, const Eigen::Vector2d& target) const {
+Polygon2 ApproachPoseGenerator::armSlab(const Pose2& pose, const Eigen::Vector2d& target, double clearance_m) const {
   const Eigen::Vector2d base = pose.translation();
   const Eigen::Vector2d delta = target - base;
   const double d = delta.norm();
   const Eigen::Vector2d u = d > 0.0 ? Eigen::Vector2d(delta / d) : Eigen::Vector2d(1.0, 0.0);
   const Eigen::Vector2d nrm(-u.y(), u.x());
   const double half = 0.5 * model_.arm_slab_width_m;
-  const double end = std::max(0.0, d - config_.target_clearance_m);
+  const double end = std::max(0.0, d - (clearance_m >= 0.0 ? clearance_m : config_.target_clearance_m));
   return Polygon2({base + half * nrm, base - half * nrm, base + end * u - half * nrm, base + end * u + half * nrm});
+}
+
+double ApproachPoseGenerator::targetClearance(const FootprintChecker& checker, const Eigen::Vector2d& target) const {
+  const double cap = config_.target_obstacle_radius_m;
+  if (cap <= 0.0) return config_.target_clearance_m;
+  const FootprintChecker& c = slabChecker(checker);
+  const double res = c.resolution();
+  const int nx = c.cellsX(), ny = c.cellsY();
+  auto centre = [&](int ix, int iy) -> Eigen::Vector2d { return c.minCorner() + res * Eigen::Vector2d(ix + 0.5, iy + 0.5); };
+  // The cells of the disc of radius `cap` about the target, flood-filled over obstacle cells
+  // from those within the position tolerance (8-connected: a disc rasterizes diagonally).
+  const int r_cells = static_cast<int>(std::ceil(cap / res)) + 1;
+  const int cx = static_cast<int>(std::floor((target.x() - c.minCorner().x()) / res));
+  const int cy = static_cast<int>(std::floor((target.y() - c.minCorner().y()) / res));
+  const int w = 2 * r_cells + 1;
+  std::vector<std::uint8_t> seen(static_cast<std::size_t>(w * w), 0);
+  std::vector<std::pair<int, int>> stack;
+  auto inDisc = [&](int ix, int iy, double radius) {
+    return ix >= 0 && iy >= 0 && ix < nx && iy < ny && (centre(ix, iy) - target).norm() <= radius;
+  };
+  auto visit = [&](int ix, int iy) {
+    const int lx = ix - cx + r_cells, ly = iy - cy + r_cells;
+    if (lx < 0 || ly < 0 || lx >= w || ly >= w) return;
+    std::uint8_t& s = seen[static_cast<std::size_t>(ly * w + lx)];
+    if (s || !inDisc(ix, iy, cap) || !c.isObstacleCell(ix, iy)) return;
+    s = 1;
+    stack.emplace_back(ix, iy);
+  };
+  const double tol = config_.target_position_tolerance_m;
+  for (int iy = cy - r_cells; iy <= cy + r_cells; ++iy)
+    for (int ix = cx - r_cells; ix <= cx + r_cells; ++ix)
+      if (inDisc(ix, iy, tol)) visit(ix, iy);
+  double own = 0.0;
+  while (!stack.empty()) {
+    const auto [ix, iy] = stack.back();
+    stack.pop_back();
+    own = std::max(own, (centre(ix, iy) - target).norm());
+    for (int dy = -1; dy <= 1; ++dy)
+      for (int dx = -1; dx <= 1; ++dx) visit(ix + dx, iy + dy);
+  }
+  // The slab's end edge is then farther than every own cell centre (the checker tests
+  // cell centres), by a hair for the rounding.
+  return std::max(config_.target_clearance_m, own > 0.0 ? own + 1e-6 : 0.0);
+}
+
+bool ApproachPoseGenerator::reachableWith(const FootprintChecker& slab_checker, const Pose2& pose,
+                                          const Eigen::Vector2d& target, double clearance_m) const {
+  const double d = (target - pose.translation()).norm();
+  if (d > model_.arm_reach_m || d < model_.arm_min_reach_m) return false;
+  return slab_checker.isFree(armSlab(pose, target, clearance_m));
 }
 
 bool ApproachPoseGenerator::isReachable(const FootprintChecker& checker, const Pose2& pose,
                                         const Eigen::Vector2d& target) const {
-  const double d = (target - pose.translation()).norm();
-  if (d > model_.arm_reach_m || d < model_.arm_min_reach_m) return false;
-  return (reach_checker_ ? *reach_checker_ : checker).isFree(armSlab(pose, target));
+  return reachableWith(slabChecker(checker), pose, target, targetClearance(checker, target));
 }
 
 ApproachPoseResult ApproachPoseGenerator::generate(const FootprintChecker& checker, const Eigen::Vector2d& target,
@@ -87,13 +143,20 @@ ApproachPoseResult ApproachPoseGenerator::generate(const FootprintChecker& check
   // 0 kept, 1 unreachable, 2 collision, 4 grab check; heuristics run afterwards on this thread.
   std::vector<std::uint8_t> verdict(candidates.size(), 0);
   const bool grab = config_.check_grab_manoeuvre && grab_checker_ != nullptr;
+  const FootprintChecker& slab_checker = slabChecker(checker);
+  const double clearance = targetClearance(checker, target);
+  const bool split_footprints = config_.approach_footprint_on_reach_layer && reach_checker_ != nullptr;
+  auto footprintFree = [&](const Pose2& p) {
+    if (!split_footprints) return checker.isFree(approach_shape_, p);
+    return reach_checker_->isFree(approach_shape_, p) && checker.isFree(path_shape_, p);
+  };
   tbb::parallel_for(tbb::blocked_range<std::size_t>(0, candidates.size(), 8),
                     [&](const tbb::blocked_range<std::size_t>& r) {
                       for (std::size_t i = r.begin(); i != r.end(); ++i) {
                         const Pose2& p = candidates[i];
-                        if (!isReachable(checker, p, target)) {
+                        if (!reachableWith(slab_checker, p, target, clearance)) {
                           verdict[i] = 1;
-                        } else if (!checker.isFree(approach_shape_, p)) {
+                        } else if (!footprintFree(p)) {
                           verdict[i] = 2;
                         } else if (grab && !grab_checker_->isFree(p, target)) {
                           verdict[i] = 4;

@@ -89,32 +89,45 @@ def _run(args):
         say("done (maps only) in {:.1f} s; see {}".format(time.monotonic() - t_start, out))
         return 0
 
-    say("3/5 detecting trees in the mapping cloud and selecting {} targets".format(args.trees))
+    say("3/5 detecting trees in the mapping cloud, choosing the start and selecting {} targets".format(args.trees))
     t0 = time.monotonic()
     detections = dm.detect_trees(run.cloud)
     dm.add_detected_stems(grid, detections)  # trunks the map's stem layer missed: obstacles for the arm too
-    if args.tree_list:
-        targets = dm.load_targets(args.tree_list)[: args.trees]
-    else:
-        targets = dm.select_targets(world, detections, count=args.trees)
-    if not targets:
-        why = "no tree to select: none of the {} detected trees fits the selection rule".format(len(detections))
-        return _not_started(out, base, why, say, t_start, detections=len(detections))
-    dm.write_json(os.path.join(out, "targets.json"), targets)
-    say("    {} detections in {:.1f} s; targets: {}".format(
-        len(detections), time.monotonic() - t0,
-        ", ".join("{} ({:.1f}, {:.1f})".format(t["id"], t["x"], t["y"]) for t in targets)))
+    cfg = dm.mission_config(planning_time_s=args.planning_time, seed=args.seed, planner=args.planner)
+    planner = dm.harvest_planner(grid, cfg)
+    found = dm.choose_start(world, grid, planner)
+    base["start"] = {"preferred": found["preferred"], "found": found["found"], "check": found["check"],
+                     "distance_from_preferred_m": found["distance_m"],
+                     "pose": [found["pose"].x, found["pose"].y, found["pose"].yaw_rad] if found["found"] else None}
     truth_list = [{"x": t.position[0], "y": t.position[1], "dbh_m": t.dbh_m} for t in world.trees]
+    if not found["found"]:
+        plot_detections(os.path.join(out, "detections.png"), grid, truth_list, detections, [])
+        return _not_started(out, base, "no valid start pose for the machine: " + found["check"]["detail"], say,
+                            t_start, detections=len(detections))
+    start = tuple(base["start"]["pose"])
+    say("    start ({:.1f}, {:.1f}, {:.0f} deg){}".format(
+        start[0], start[1], np.degrees(start[2]),
+        ", {:.1f} m from the layout's preferred start".format(found["distance_m"]) if found["distance_m"] > 0 else ""))
+    listed = dm.load_targets(args.tree_list) if args.tree_list else None
+    targets, selection = dm.select_targets(world, grid, detections, start, count=args.trees, planner=planner,
+                                           listed=listed)
+    base["selection"] = {k: selection[k] for k in ("message", "requested", "complete", "checked", "time_s")}
+    base["selection"]["candidates"] = selection["candidates"]
+    dm.write_json(os.path.join(out, "targets.json"), targets)
+    say("    {} detections; {} ({:.1f} s)".format(len(detections), selection["message"], time.monotonic() - t0))
     plot_detections(os.path.join(out, "detections.png"), grid, truth_list, detections, targets)
+    if not targets:
+        return _not_started(out, base, selection["message"], say, t_start, detections=len(detections))
+    say("    targets: " + ", ".join("{} ({:.1f}, {:.1f})".format(t["id"], t["x"], t["y"]) for t in targets))
 
     say("4/5 running the mission on the MuJoCo machine{}{}{}".format(
         " through the HEAP CAN bus (recorded to can_bus.log)" if args.can else "",
         " (faults: {})".format(", ".join(args.fault)) if args.fault else "", " (resuming)" if args.resume else ""))
-    cfg = dm.mission_config(planning_time_s=args.planning_time, seed=args.seed, planner=args.planner)
     res = dm.run_mission(world, grid, targets, out, faults=args.fault, resume=args.resume,
                          stop_after_trees=args.stop_after, seed=args.seed, config=cfg, say_fn=say,
                          can_log=os.path.join(out, "can_bus.log") if args.can else None,
-                         prior_map=dm.localization_map(run.cloud) if args.localization == "scans" else None)
+                         prior_map=dm.localization_map(run.cloud) if args.localization == "scans" else None,
+                         start=start, operator_offset=args.start_offset)
     say("    " + dm.localization_line(res["localization"]))
 
     say("5/5 writing the report")
@@ -206,6 +219,16 @@ def _run_real(args, say):
     return 0
 
 
+def _offset(text):
+    try:
+        v = [float(x) for x in text.split(",")]
+    except ValueError:
+        v = []
+    if len(v) != 3 or not all(np.isfinite(v)):
+        raise argparse.ArgumentTypeError("--start-offset must be three finite numbers DX,DY,DYAW (got '{}')".format(text))
+    return tuple(v)
+
+
 def register(subparsers):
     p = subparsers.add_parser("demo", help="the main job: a whole harvesting mission in the simulator, with a report",
                               description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -235,6 +258,9 @@ def register(subparsers):
     p.add_argument("--localization", choices=["scans", "machine"], default="scans",
                    help="scans: the machine localizes by ICP of its sensor module's scans in the mapping cloud "
                         "(paper Sec. 5); machine: the simulator's own pose is the localization fix")
+    p.add_argument("--start-offset", type=_offset, default=(0.0, 0.0, 0.0), metavar="DX,DY,DYAW",
+                   help="how far the operator's start pose (given to the localization) is off the machine's true "
+                        "pose (m, m, rad): the first fix is re-localized in the prior map around it")
     p.add_argument("--map-only", action="store_true", help="stop after the maps (no mission)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.add_argument("--json", action="store_true", help="also print the summary as JSON")

@@ -1,12 +1,20 @@
 """``sylva plan``: approach pose and path to a tree on a map (paper Algorithms 1 and 2).
 
+Plans as the harvesting mission plans (sylva.planning.HarvestPlanner): the map's planning
+layers are built first (sylva.planning.add_planning_layers: stems from the map's stem
+layer, plus --stems from a stand detection, in the drive layer and the arm layer), the arm
+slab is tested on the arm layer up to the edge of the target's own trunk, the grab
+manoeuvre against the map's trunks, with the mission's planner (hybrid A*, the paper's 5 s,
+approach distances 4.5-5.6 m). The start pose is checked first (footprint free, a path out).
+
 Writes a JSON plan (status, approach pose, path as [x, y, yaw, direction], timings,
-lengths, approach-pose counts) and a PNG of the plan over the occupancy map. With several
-``--tree`` arguments it plans a mission (operator or optimised order).
+lengths, approach-pose counts, the start check) and a PNG of the plan over the drive layer.
+With several ``--tree`` arguments it plans a mission (operator or optimised order).
 """
 import json
 import math
 import os
+import sys
 
 
 def _floats(text, n, what):
@@ -70,41 +78,70 @@ def plan_to_dict(plan):
     }
 
 
+def planning_config(args):
+    """The mission's planning (layers, planner, arm layer, grab check) with the command
+    line's overrides."""
+    from sylva import planning
+    from sylva.demo_mission import mission_config
+
+    cfg = mission_config().harvest_planner()
+    if args.config:
+        cfg.planner = planning.BasePlannerConfig.load(args.config)
+    if args.planner:
+        cfg.planner.planner = args.planner
+    if args.time_budget is not None:
+        cfg.planner.time_budget_s = args.time_budget
+    if args.time_budget_clock:
+        cfg.planner.time_budget_clock = args.time_budget_clock
+    if args.seed is not None:
+        cfg.planner.seed = args.seed
+    if args.layer:
+        cfg.planner.occupancy.layer = args.layer
+    cfg.validate()
+    return cfg
+
+
+def known_stems(path, grid):
+    """(N, 3) x, y, diameter of a tree list (CSV / GeoJSON in the cloud's source
+    coordinates, e.g. `sylva detect`'s), in the map frame; trees without a DBH are left out."""
+    import numpy as np
+    from sylva import mission
+
+    geo = np.asarray(grid.geo_origin, float)
+    rows = [[t.position_m[0] - geo[0], t.position_m[1] - geo[1], t.dbh_m] for t in mission.load_tree_list(path)
+            if math.isfinite(t.dbh_m) and t.dbh_m > 0]
+    return np.asarray(rows, float).reshape(-1, 3)
+
+
 def _run(args):
     from sylva import core, machine, planning
     from sylva.planning_plot import plot_plan
 
     grid = load_planning_map(args.map)
-    if not grid.has(args.layer):
-        raise ValueError("map {} has no layer '{}' (layers: {})".format(args.map, args.layer, ", ".join(grid.layers)))
     sx, sy, syaw = _floats(args.start, 3, "--start X,Y,YAW")
     trees = [_floats(t, 2, "--tree X,Y") for t in args.tree]
     model = machine.MachineModel.from_yaml_file(args.machine) if args.machine else machine.MachineModel.heap_default()
-    cfg = planning.BasePlannerConfig.load(args.config) if args.config else planning.BasePlannerConfig()
-    if args.planner:
-        cfg.planner = args.planner
-    if args.time_budget is not None:
-        cfg.time_budget_s = args.time_budget
-    if args.time_budget_clock:
-        cfg.time_budget_clock = args.time_budget_clock
-    if args.seed is not None:
-        cfg.seed = args.seed
-    cfg.occupancy.layer = args.layer
-    cfg.validate()
+    cfg = planning_config(args)
+    layers = planning.add_planning_layers(grid, known_stems(args.stems, grid) if args.stems else None, cfg.layers)
+    cfg.build_layers = False  # just built, with the known stems
+    if not grid.has(cfg.planner.occupancy.layer):
+        raise ValueError("map {} has no layer '{}' (layers: {})".format(args.map, cfg.planner.occupancy.layer,
+                                                                        ", ".join(grid.layers)))
+    planner = planning.HarvestPlanner(grid, cfg, model)
     start = core.Pose2(sx, sy, syaw)
+    start_check = planner.check_start(start)
     out_png = args.png or os.path.splitext(args.output)[0] + ".png"
     if len(trees) == 1:
-        planner = planning.BasePlanner(model, cfg)
-        plan = planner.plan(grid, start, trees[0])
+        plan = planner.plan(start, trees[0])
         result = plan_to_dict(plan)
-        result.update(start=[sx, sy, syaw], tree=trees[0], planner=cfg.planner)
+        result.update(start=[sx, sy, syaw], tree=trees[0], planner=cfg.planner.planner)
         plot_plan(out_png, grid, plan, (sx, sy, syaw), trees[0], footprint=model.path_footprint(),
-                  title="{}: {}".format(cfg.planner, plan.status_name))
+                  title="{}: {}".format(cfg.planner.planner, plan.status_name), layer=cfg.planner.occupancy.layer)
     else:
         mcfg = planning.MissionPlannerConfig()
-        mcfg.planner = cfg
+        mcfg.planner = cfg.planner
         mcfg.order = args.order
-        mission = planning.MissionPlanner(model, mcfg).plan(grid, start, trees)
+        mission = planner.plan_mission(start, trees, mcfg)
         result = {
             "start": [sx, sy, syaw], "trees": trees, "order": list(mission.order), "method": mission.method,
             "total_length_m": mission.total_length_m,
@@ -116,7 +153,14 @@ def _run(args):
         }
         if mission.legs:
             plot_plan(out_png, grid, mission.legs[0], (sx, sy, syaw), trees[mission.order[0]],
-                      footprint=model.path_footprint(), title="mission: first leg", targets=trees)
+                      footprint=model.path_footprint(), title="mission: first leg", targets=trees,
+                      layer=cfg.planner.occupancy.layer)
+    result["start_check"] = start_check
+    result["planning_layers"] = dict(layers, drive_layer=cfg.planner.occupancy.layer,
+                                     arm_layer=cfg.reach_occupancy.layer, trunks_checked=planner.trunk_count)
+    if not start_check["ok"]:
+        print("sylva plan: the start pose is not valid ({}): {}".format(start_check["reason"], start_check["detail"]),
+              file=sys.stderr)
     result["png"] = out_png
     with open(args.output, "w") as f:
         json.dump(result, f, indent=1)
@@ -130,14 +174,18 @@ def register(subparsers):
     p.add_argument("--map", required=True, help="map folder (map.sylvamap), .sylvamap file or .npz")
     p.add_argument("--start", required=True, help="start pose X,Y,YAW (m, m, rad) in the map frame")
     p.add_argument("--tree", required=True, action="append", help="tree position X,Y (repeat for a mission)")
-    p.add_argument("--config", help="BasePlannerConfig YAML")
+    p.add_argument("--config", help="BasePlannerConfig YAML (default: the mission's planner)")
+    p.add_argument("--stems", help="known stems (tree list CSV / GeoJSON with dbh_m, e.g. from 'sylva detect', in the "
+                                   "cloud's coordinates) marked as trunks in the planning layers")
     p.add_argument("--machine", help="machine YAML (default: HEAP, config/machines/heap.yaml)")
-    p.add_argument("--planner", choices=["rrtstar", "rrtconnect", "informed_rrtstar", "bitstar", "rrtconnect_rrtstar", "hybrid_astar"])
+    p.add_argument("--planner", choices=["rrtstar", "rrtconnect", "informed_rrtstar", "bitstar", "rrtconnect_rrtstar",
+                                         "hybrid_astar"], help="path planner (default: the mission's, hybrid_astar)")
     p.add_argument("--time-budget", type=float, help="planning time budget in seconds (default 5)")
     p.add_argument("--time-budget-clock", choices=["cpu", "wall"],
                    help="measure the budget in CPU time of the planning thread (default, the paper's) or wall time")
     p.add_argument("--seed", type=int, help="OMPL seed for a reproducible plan")
-    p.add_argument("--layer", default="occupancy", help="occupancy layer name")
+    p.add_argument("--layer", help="drive layer the footprints are checked on (default: drive_occupancy, built from "
+                                   "the map's occupancy and stems)")
     p.add_argument("--order", default="optimized", choices=["optimized", "operator"], help="mission order")
     p.add_argument("-o", "--output", required=True, help="plan JSON")
     p.add_argument("--png", help="plot (default: the JSON's name with .png)")

@@ -189,8 +189,9 @@ class Stand:
         return out
 
     def demo_selection(self, count):
-        """Ids of the detected trees the demo would select on this simulated stand (trees at
-        the alley edge the machine reaches: demo_mission.select_targets), in driving order."""
+        """Ids of the detected trees the demo would select on this simulated stand (the trees
+        the machine reaches from the start pose: demo_mission.select_targets over
+        sylva.mission.select_reachable_targets), in driving order."""
         from .. import demo_mission as dm
 
         if self.world is None:
@@ -198,7 +199,8 @@ class Stand:
         dets = [{"x": t["x"], "y": t["y"], "dbh_m": t["dbh_m"] if t["dbh_m"] is not None else float("nan"),
                  "score": t["score"]} for t in self.trees]
         ids = []
-        for p in dm.select_targets(self.world, dets, count=count):
+        targets, _ = dm.select_targets(self.world, self.grid, dets, tuple(self.start_pose), count=count)
+        for p in targets:
             best = min(self.trees, key=lambda t: (t["x"] - p["x"]) ** 2 + (t["y"] - p["y"]) ** 2)
             ids.append(best["id"])
         return ids
@@ -206,8 +208,10 @@ class Stand:
     def _default_start(self):
         from .. import demo_mission as dm
 
-        if self.world is not None:
-            return list(dm.start_pose(self.world))
+        if self.world is not None:  # the demo's start: the valid pose nearest the layout's preferred one
+            found = dm.choose_start(self.world, self.grid)
+            return [found["pose"].x, found["pose"].y, found["pose"].yaw_rad] if found["found"] else list(
+                found["preferred"])
         lo, hi = np.asarray(self.base_grid.min_corner, float), np.asarray(self.base_grid.max_corner, float)
         c = 0.5 * (lo + hi)
         return [float(c[0]), float(c[1]), 0.0]

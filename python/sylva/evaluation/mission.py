@@ -1,24 +1,28 @@
-"""``sylva eval mission``: the whole simulated mission over seeds (issue 6, "What it must show" 1).
+"""``sylva eval mission``: the whole simulated mission over a matrix of stands.
 
-Per seed: the default demo's pipeline (alley stand at --density, handheld mapping walk, maps
-at --resolution, whole-stand detection, the demo's tree selection of --trees trees, the
-mission on the MuJoCo machine through the state estimator). "Selected feasible trees" are
-the trees the selection rule picks (detected, DBH 0.15-0.5 m, 0.1-2 m outside the alley,
-spread along it); every one of them is counted, whatever its outcome. The figures are
-also given over the feasible trees: those the planner did not prove infeasible before any
-driving (no approach pose survives, or none is connected to the start).
+Cells: stand layouts (alley, unstructured, uniform) x densities (0.05-0.3 trees/m^2, the
+paper's planning range), several seeds each. Per seed the demo's pipeline runs unchanged:
+the stand, the handheld mapping walk, the maps, the whole-stand detection and its stems in
+the planning layers, the start nearest the layout's preferred one (the alley's end, the
+unstructured stand's clearing, the uniform stand's centre), the selection of --trees
+reachable trees (sylva.mission.select_reachable_targets), and the mission on the MuJoCo
+machine through the state estimator, localized by ICP of its scans in the mapping cloud
+after re-localizing at the start.
 
-Figures: the share of selected trees grabbed, the true-axis grasp error (the simulator's
-true base pose and joint readings to the TRUE stem axis at the gripper's height, when the
-gripper closed), the share grabbed within 0.1 m of the true axis, the machine time per tree
-(simulated) and the wall times per tree split into the mission's computing (planning,
-detection, control: the issue's target <= 1 s), the machine's step (MuJoCo physics and the
-state estimator) and the LiDAR simulation.
+Per cell: trees selected (reachable at the selection), feasible (selected trees the
+mission's planner did not prove infeasible before any driving: no approach pose, or no
+pose connected to the start at all), grabbed, grabbed within 0.1 m of the TRUE stem axis
+(the simulator's true base pose and joint readings when the gripper closed), the mission's
+computing per tree (planning, detection, control: target <= 1 s; in CPU time of the
+process, which a loaded machine does not inflate, and in wall time) and the machine time per
+tree (simulated). A seed whose start or selection finds nothing says why (no_start /
+no_targets) and counts no trees.
 """
 
 import os
 import tempfile
 import time
+import traceback
 
 import numpy as np
 
@@ -27,10 +31,16 @@ from . import emit_result
 
 # "scans": ICP of the sensor module's scans in the mapping cloud; "machine": the simulator's pose.
 LOCALIZATION_SOURCES = ("scans", "machine")
+LAYOUTS = ("alley", "unstructured", "uniform")
+DENSITIES = (0.05, 0.1, 0.14, 0.2, 0.3)
+#: Targets of the matrix: shares over the feasible selected trees in every cell up to this density.
+TARGET_SHARE = 0.95
+TARGET_MAX_DENSITY = 0.2
+TARGET_COMPUTE_PER_TREE_S = 1.0
 
 
 def run_seed(seed, density=0.14, resolution_m=0.1, trees=5, size_m=40.0, clutter="medium", out_dir=None,
-             localization="scans"):
+             localization="scans", layout="alley"):
     """One seed's mission; returns the per-tree rows and the seed's totals."""
     from .. import demo_mission as dm
     from ..mapping_job import load_pipeline_config
@@ -38,20 +48,30 @@ def run_seed(seed, density=0.14, resolution_m=0.1, trees=5, size_m=40.0, clutter
     if localization not in LOCALIZATION_SOURCES:
         raise ValueError("localization must be one of {} (got {!r})".format(", ".join(LOCALIZATION_SOURCES),
                                                                            localization))
+    if layout not in LAYOUTS:
+        raise ValueError("layout must be one of {} (got {!r})".format(", ".join(LAYOUTS), layout))
 
     t0 = time.monotonic()
-    world = dm.make_world(seed, density, "alley", size_m, clutter)
+    row = {"seed": seed, "layout": layout, "density": density, "selected": 0, "grabbed": 0, "trees": []}
+    world = dm.make_world(seed, density, layout, size_m, clutter)
     result, run = dm.map_world(world, seed=seed, config=load_pipeline_config(None, resolution_m))
     detections = dm.detect_trees(run.cloud)
     dm.add_detected_stems(result.map, detections)
-    targets = dm.select_targets(world, detections, count=trees)
-    row = {"seed": seed, "selected": len(targets), "trees": []}
+    cfg = dm.mission_config(seed=seed)
+    planner = dm.harvest_planner(result.map, cfg)
+    found = dm.choose_start(world, result.map, planner)
+    if not found["found"]:
+        row.update(status="no_start", why=found["check"]["detail"], wall_s=time.monotonic() - t0)
+        return row
+    start = (found["pose"].x, found["pose"].y, found["pose"].yaw_rad)
+    targets, selection = dm.select_targets(world, result.map, detections, start, count=trees, planner=planner)
+    row.update(selected=len(targets), selection=selection["message"], start=list(start))
     if not targets:
-        row.update(grabbed=0, status="no_targets", wall_s=time.monotonic() - t0)
+        row.update(status="no_targets", why=selection["message"], wall_s=time.monotonic() - t0)
         return row
     out = out_dir or tempfile.mkdtemp(prefix="sylva_eval_mission_")
-    res = dm.run_mission(world, result.map, targets, os.path.join(out, "seed{}".format(seed)), seed=seed,
-                         config=dm.mission_config(seed=seed), say_fn=lambda msg: None,
+    res = dm.run_mission(world, result.map, targets, os.path.join(out, "{}_{}_seed{}".format(layout, density, seed)),
+                         seed=seed, config=cfg, say_fn=lambda msg: None, start=start,
                          prior_map=dm.localization_map(run.cloud) if localization == "scans" else None)
     s = dm.summarize(res, targets)
     row.update(grabbed=s["trees_grabbed"], grabbed_blind=s["trees_grabbed_blind"], status=s["mission_status"],
@@ -59,7 +79,7 @@ def run_seed(seed, density=0.14, resolution_m=0.1, trees=5, size_m=40.0, clutter
                localization=res["localization"])
     for t in s["trees"]:
         row["trees"].append({k: t.get(k) for k in (
-            "id", "status", "reason", "detail", "machine_time_s", "compute_time_s", "machine_step_time_s",
+            "id", "status", "reason", "detail", "machine_time_s", "compute_time_s", "compute_cpu_s", "machine_step_time_s",
             "sensor_time_s", "compute_by_task_s", "true_axis_error_m", "grasp_error_m", "detected")})
     return row
 
@@ -72,23 +92,22 @@ def _stats(values):
             "max": float(v.max())}
 
 
-def evaluate(seeds, density=0.14, resolution_m=0.1, trees=5, out_dir=None, progress=None, localization="scans"):
-    rows = []
-    for seed in seeds:
-        rows.append(run_seed(seed, density, resolution_m, trees, out_dir=out_dir, localization=localization))
-        if progress:
-            r = rows[-1]
-            progress("seed {}: {} of {} grabbed ({:.0f} s wall)".format(seed, r["grabbed"], r["selected"], r["wall_s"]))
+def _is_infeasible(t):
+    """The mission's planner proved there is nothing to drive to (every approach pose of the
+    map rejected, or no approach pose connected to the start at all), before any driving."""
+    d = t["detail"] or ""
+    return t["status"] == "skipped" and t["reason"] == "no_plan" and (
+        d.startswith("no_approach_pose") or "not even the footprint's inscribed disc" in d)
+
+
+def figures(rows):
+    """The figures over a set of seed rows (one cell, or everything)."""
     per_tree = [t for r in rows for t in r["trees"]]
     grabbed = [t for t in per_tree if t["status"] in ("grabbed", "grabbed_blind")]
     worked = [t for t in per_tree if t["status"] != "pending" and (t["machine_time_s"] or 0.0) > 0.0]
     selected = sum(r["selected"] for r in rows)
     within = [t for t in grabbed if t["true_axis_error_m"] is not None and t["true_axis_error_m"] < 0.1]
-    # Infeasible: the planner proved there is nothing to drive to (every approach pose of the
-    # map rejected, or no approach pose connected to the start at all), before any driving.
-    infeasible = [t for t in per_tree if t["status"] == "skipped" and t["reason"] == "no_plan" and
-                  ((t["detail"] or "").startswith("no_approach_pose") or "not even the footprint's inscribed disc"
-                   in (t["detail"] or ""))]
+    infeasible = [t for t in per_tree if _is_infeasible(t)]
     feasible = selected - len(infeasible)
     by_task = {}
     for t in worked:
@@ -99,33 +118,114 @@ def evaluate(seeds, density=0.14, resolution_m=0.1, trees=5, out_dir=None, progr
         if t["status"] not in ("grabbed", "grabbed_blind"):
             key = "{}: {}".format(t["status"], t["reason"] or "")
             reasons[key] = reasons.get(key, 0) + 1
+    for r in rows:
+        if r.get("status") in ("no_start", "no_targets", "error"):
+            key = "seed {}: {}".format(r["seed"], r["status"])
+            reasons[key] = r.get("why", "")
+    share = lambda a, b: a / b if b else None  # noqa: E731
     return {
-        "what": "sylva eval mission: the default demo's mission over seeds (alley stand, MuJoCo machine)",
-        "density_trees_per_m2": density, "resolution_m": resolution_m, "trees_per_seed": trees,
-        "seeds": list(seeds), "seeds_run": len(rows),
-        "trees_selected": selected, "trees_grabbed": len(grabbed),
-        "grabbed_share": len(grabbed) / selected if selected else None,
-        "grabbed_blind": sum(t["status"] == "grabbed_blind" for t in per_tree),
-        "grabbed_within_0_1m_share": len(within) / selected if selected else None,
-        "trees_infeasible": len(infeasible), "trees_feasible": feasible,
-        "grabbed_share_of_feasible": len(grabbed) / feasible if feasible else None,
-        "grabbed_within_0_1m_share_of_feasible": len(within) / feasible if feasible else None,
+        "seeds_run": len(rows),
+        "seeds_without_mission": [r["seed"] for r in rows if r.get("status") in ("no_start", "no_targets", "error")],
+        "trees_selected": selected, "trees_feasible": feasible, "trees_infeasible": len(infeasible),
+        "trees_grabbed": len(grabbed), "grabbed_blind": sum(t["status"] == "grabbed_blind" for t in per_tree),
+        "trees_within_0_1m": len(within),
+        "grabbed_share": share(len(grabbed), selected),
+        "grabbed_share_of_feasible": share(len(grabbed), feasible),
+        "within_0_1m_share_of_grabbed": share(len(within), len(grabbed)),
+        "within_0_1m_share_of_feasible": share(len(within), feasible),
         "not_grabbed": reasons,
         "true_axis_error_m": _stats([t["true_axis_error_m"] for t in grabbed]),
         "machine_time_per_tree_s": _stats([t["machine_time_s"] for t in worked]),
         "compute_time_per_tree_s": _stats([t["compute_time_s"] for t in worked]),
-        "compute_time_target_per_tree_s": 1.0,
+        "compute_cpu_per_tree_s": _stats([t.get("compute_cpu_s") for t in worked]),
         "compute_time_per_tree_by_task_s": {k: float(np.mean(v)) for k, v in sorted(by_task.items())},
         "machine_step_time_per_tree_s": _stats([t["machine_step_time_s"] for t in worked]),
         "sensor_time_per_tree_s": _stats([t["sensor_time_s"] for t in worked]),
+    }
+
+
+def _meets(cell, density):
+    """The cell against the matrix targets (None where it has no figure to judge)."""
+    # On CPU time: the wall time of a shared machine grows with its load.
+    c = cell["compute_cpu_per_tree_s"]
+    out = {"compute_cpu_per_tree_max_s_le_1": None if c is None else c["max"] <= TARGET_COMPUTE_PER_TREE_S}
+    if density <= TARGET_MAX_DENSITY + 1e-9:
+        g, w = cell["grabbed_share_of_feasible"], cell["within_0_1m_share_of_grabbed"]
+        out["grabbed_share_of_feasible_ge_0_95"] = None if g is None else g >= TARGET_SHARE
+        out["within_0_1m_share_of_grabbed_ge_0_95"] = None if w is None else w >= TARGET_SHARE
+    return out
+
+
+def evaluate(seeds, density=0.14, resolution_m=0.1, trees=5, out_dir=None, progress=None, localization="scans",
+             layouts=("alley",), densities=None, size_m=40.0):
+    """The matrix layouts x densities (default: the one `density`) x seeds."""
+    densities = list(densities) if densities else [density]
+    rows = []
+    for layout in layouts:
+        for dens in densities:
+            for seed in seeds:
+                try:
+                    rows.append(run_seed(seed, dens, resolution_m, trees, size_m=size_m, out_dir=out_dir,
+                                         localization=localization, layout=layout))
+                except Exception as exc:  # one seed's crash is a result of the eval, not its end
+                    rows.append({"seed": seed, "layout": layout, "density": dens, "selected": 0, "grabbed": 0,
+                                 "trees": [], "status": "error", "why": "{}: {}".format(type(exc).__name__, exc),
+                                 "traceback": traceback.format_exc(), "wall_s": 0.0})
+                if progress:
+                    r = rows[-1]
+                    progress("{} {} seed {}: {} of {} grabbed{} ({:.0f} s wall)".format(
+                        layout, dens, seed, r["grabbed"], r["selected"],
+                        "" if r.get("status") not in ("no_start", "no_targets", "error") else
+                        ", " + r["status"] + ": " + r.get("why", ""), r.get("wall_s", 0.0)))
+    cells = []
+    for layout in layouts:
+        for dens in densities:
+            cell_rows = [r for r in rows if r["layout"] == layout and r["density"] == dens]
+            cell = dict(layout=layout, density_trees_per_m2=dens, **figures(cell_rows))
+            cell["meets_targets"] = _meets(cell, dens)
+            cells.append(cell)
+    everything = figures(rows)
+    return {
+        "what": "sylva eval mission: the demo's mission over stand layouts x densities x seeds (MuJoCo machine)",
+        "layouts": list(layouts), "densities_trees_per_m2": densities, "seeds": list(seeds),
+        "resolution_m": resolution_m, "trees_per_seed": trees, "size_m": size_m,
+        "targets": {"grabbed_share_of_feasible": TARGET_SHARE, "within_0_1m_share_of_grabbed": TARGET_SHARE,
+                    "up_to_density_trees_per_m2": TARGET_MAX_DENSITY,
+                    "compute_cpu_per_tree_max_s": TARGET_COMPUTE_PER_TREE_S},
+        "cells": cells,
+        "all": everything,
         "localization": _localization_figures(rows, localization),
         "per_seed": rows,
     }
 
 
+#: The CI form: per layout one reduced stand at a density where it has a mission (the
+#: paper's test-site 0.14; the uniform stand, which has no alley or clearing, at 0.05: at
+#: 0.14 a 6.2 x 2.4 m machine finds no free spot in it).
+QUICK_DENSITY = {"alley": 0.14, "unstructured": 0.14, "uniform": 0.05}
+QUICK = {"size_m": 30.0, "trees": 2, "resolution_m": 0.2}
+
+
+def evaluate_quick(layouts=LAYOUTS, seed=1, out_dir=None, progress=None, localization="scans"):
+    """One 30 m stand per layout (QUICK_DENSITY), 2 trees, 0.2 m maps: the matrix's CI form."""
+    rows, cells = [], []
+    for layout in layouts:
+        r = evaluate([seed], resolution_m=QUICK["resolution_m"], trees=QUICK["trees"], out_dir=out_dir,
+                     progress=progress, localization=localization, layouts=[layout],
+                     densities=[QUICK_DENSITY[layout]], size_m=QUICK["size_m"])
+        rows += r["per_seed"]
+        cells += r["cells"]
+    return {"what": "sylva eval mission --quick: one reduced stand per layout", "layouts": list(layouts),
+            "densities_trees_per_m2": [QUICK_DENSITY[l] for l in layouts], "seeds": [seed],
+            "resolution_m": QUICK["resolution_m"], "trees_per_seed": QUICK["trees"], "size_m": QUICK["size_m"],
+            "cells": cells, "all": figures(rows), "localization": _localization_figures(rows, localization),
+            "per_seed": rows}
+
+
 def _localization_figures(rows, localization):
     """The localization over the seeds: source, estimate-vs-truth error over all trajectory
-    samples (worst seed's mean and max), ICP scans, fixes and CPU per machine minute."""
+    samples (worst seed's mean and max), ICP scans, fixes and CPU per machine minute, and the
+    re-localizations at the start."""
     locs = [r["localization"] for r in rows if r.get("localization")]
     out = {"source": "scan_to_map_icp" if localization == "scans" else "machine_pose"}
     errs = [l["error_m"] for l in locs if l.get("error_m")]
@@ -135,53 +235,64 @@ def _localization_figures(rows, localization):
         out["error_m_max"] = max(e["max"] for e in errs)
     icp = [l["icp"] for l in locs if l.get("icp")]
     if icp:
-        machine_s = sum(r.get("machine_time_s", 0.0) for r in rows if r.get("localization", {}).get("icp"))
+        machine_s = sum(r.get("machine_time_s", 0.0) for r in rows if (r.get("localization") or {}).get("icp"))
         out["scans"] = sum(i["scans"] for i in icp)
         out["fixes_accepted"] = sum(i["fixes_accepted"] for i in icp)
         out["fixes_rejected"] = sum(i["fixes_rejected"] for i in icp)
         out["icp_not_ok"] = sum(i["icp_not_ok"] for i in icp)
         out["icp_cpu_ms_per_scan"] = 1000.0 * sum(i["cpu_s"] for i in icp) / max(1, out["scans"])
         out["icp_cpu_s_per_machine_minute"] = 60.0 * sum(i["cpu_s"] for i in icp) / machine_s if machine_s else None
+        starts = [i["start"] for i in icp if i.get("start")]
+        out["start_relocalized"] = sum(bool(s["localized"]) for s in starts)
+        out["start_relocalization_failed"] = sum(bool(s["failed"]) for s in starts)
     return out
 
 
-def _fmt(s, key="mean", scale=1.0, digits=3):
-    return "-" if not s else "{:.{}f}".format(s[key] * scale, digits)
+def _pct(v):
+    return "-" if v is None else "{:.0%}".format(v)
+
+
+def _fmt(s, key="mean", digits=2):
+    return "-" if not s else "{:.{}f}".format(s[key], digits)
 
 
 def _markdown(r):
-    lines = ["Mission over {} seeds (density {}, {} m maps, {} trees per seed)".format(
-        r["seeds_run"], r["density_trees_per_m2"], r["resolution_m"], r["trees_per_seed"]), "",
-        "| figure | value |", "|---|---|",
-        "| trees selected / grabbed | {} / {} ({}) |".format(
-            r["trees_selected"], r["trees_grabbed"],
-            "-" if r["grabbed_share"] is None else "{:.1%}".format(r["grabbed_share"])),
-        "| grabbed within 0.1 m of the true axis (of selected) | {} |".format(
-            "-" if r["grabbed_within_0_1m_share"] is None else "{:.1%}".format(r["grabbed_within_0_1m_share"])),
-        "| infeasible (no approach pose / proven unreachable) | {} |".format(r["trees_infeasible"]),
-        "| grabbed / within 0.1 m, of feasible trees | {} / {} |".format(
-            "-" if r["grabbed_share_of_feasible"] is None else "{:.1%}".format(r["grabbed_share_of_feasible"]),
-            "-" if r["grabbed_within_0_1m_share_of_feasible"] is None else "{:.1%}".format(
-                r["grabbed_within_0_1m_share_of_feasible"])),
-        "| true-axis error mean / p95 / max [m] | {} / {} / {} |".format(
-            _fmt(r["true_axis_error_m"]), _fmt(r["true_axis_error_m"], "p95"), _fmt(r["true_axis_error_m"], "max")),
-        "| machine time per tree mean / max [s] | {} / {} |".format(
-            _fmt(r["machine_time_per_tree_s"], digits=1), _fmt(r["machine_time_per_tree_s"], "max", digits=1)),
-        "| computing per tree mean / max [s, wall] (target <= 1) | {} / {} |".format(
-            _fmt(r["compute_time_per_tree_s"], digits=2), _fmt(r["compute_time_per_tree_s"], "max", digits=2)),
-        "| physics + estimator (+ localization) per tree mean [s, wall] | {} |".format(
-            _fmt(r["machine_step_time_per_tree_s"], digits=2)),
-        "| localization | {} |".format(", ".join("{} {}".format(k, "{:.4g}".format(v) if isinstance(v, float) else v)
-                                                 for k, v in r["localization"].items())),
-        "| LiDAR simulation per tree mean [s, wall] | {} |".format(_fmt(r["sensor_time_per_tree_s"], digits=2)),
-        "| computing by task per tree [s] | {} |".format(", ".join(
-            "{} {:.3f}".format(k, v) for k, v in sorted(r["compute_time_per_tree_by_task_s"].items(), key=lambda kv: -kv[1]))),
-        "| not grabbed | {} |".format(", ".join("{} x{}".format(k, v) for k, v in r["not_grabbed"].items()) or "-"),
-        "", "| seed | selected | grabbed | machine time [s] | wall [s] |", "|---|---|---|---|---|"]
-    for s in r["per_seed"]:
-        lines.append("| {} | {} | {} | {:.0f} | {:.0f} |".format(s["seed"], s["selected"], s["grabbed"],
-                                                            s.get("machine_time_s", 0.0), s["wall_s"]))
+    lines = ["Mission over {} x {} x {} seeds ({} m stands, {} m maps, {} trees per seed)".format(
+        "/".join(r["layouts"]), "/".join(str(d) for d in r["densities_trees_per_m2"]), len(r["seeds"]), r["size_m"],
+        r["resolution_m"], r["trees_per_seed"]), "",
+        "| layout | density | selected | feasible | grabbed | within 0.1 m | grabbed / feasible | within / grabbed | "
+        "computing per tree, CPU mean / max [s] | wall mean / max [s] | machine time per tree [s] | not grabbed |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for c in r["cells"]:
+        lines.append("| {} | {} | {} | {} | {} | {} | {} | {} | {} / {} | {} / {} | {} | {} |".format(
+            c["layout"], c["density_trees_per_m2"], c["trees_selected"], c["trees_feasible"], c["trees_grabbed"],
+            c["trees_within_0_1m"], _pct(c["grabbed_share_of_feasible"]), _pct(c["within_0_1m_share_of_grabbed"]),
+            _fmt(c["compute_cpu_per_tree_s"]), _fmt(c["compute_cpu_per_tree_s"], "max"),
+            _fmt(c["compute_time_per_tree_s"]), _fmt(c["compute_time_per_tree_s"], "max"),
+            _fmt(c["machine_time_per_tree_s"], digits=0),
+            "; ".join("{} x{}".format(k, v) for k, v in c["not_grabbed"].items()) or "-"))
+    a = r["all"]
+    lines += ["", "All cells: {} selected, {} feasible, {} grabbed ({}), {} within 0.1 m ({} of grabbed); true-axis "
+              "error mean {} / p95 {} / max {} m; computing per tree CPU mean {} / max {} s, wall mean {} / max {} s"
+              .format(
+                  a["trees_selected"], a["trees_feasible"], a["trees_grabbed"], _pct(a["grabbed_share_of_feasible"]),
+                  a["trees_within_0_1m"], _pct(a["within_0_1m_share_of_grabbed"]), _fmt(a["true_axis_error_m"], digits=3),
+                  _fmt(a["true_axis_error_m"], "p95", 3), _fmt(a["true_axis_error_m"], "max", 3),
+                  _fmt(a["compute_cpu_per_tree_s"]), _fmt(a["compute_cpu_per_tree_s"], "max"),
+                  _fmt(a["compute_time_per_tree_s"]), _fmt(a["compute_time_per_tree_s"], "max")),
+              "Localization: " + ", ".join("{} {}".format(k, "{:.4g}".format(v) if isinstance(v, float) else v)
+                                           for k, v in r["localization"].items())]
     return "\n".join(lines) + "\n"
+
+
+def _csv(text, cast, what):
+    try:
+        values = [cast(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise ValueError("{} must be a comma-separated list (got {!r})".format(what, text))
+    if not values:
+        raise ValueError("{} must not be empty".format(what))
+    return values
 
 
 def _run(args):
@@ -191,24 +302,41 @@ def _run(args):
         raise ValueError("--seeds must be >= 1, got {}".format(args.seeds))
     if args.resolution <= 0.0:
         raise ValueError("--resolution must be > 0, got {}".format(args.resolution))
-    seeds = list(range(args.first_seed, args.first_seed + (1 if args.quick else args.seeds)))
-    result = evaluate(seeds, args.density, args.resolution, args.trees, out_dir=args.out,
-                      progress=lambda m: print(m, file=sys.stderr, flush=True), localization=args.localization)
+    layouts = _csv(args.layouts, str, "--layouts")
+    for l in layouts:
+        if l not in LAYOUTS:
+            raise ValueError("--layouts: unknown layout {!r} (one of {})".format(l, ", ".join(LAYOUTS)))
+    densities = _csv(args.densities, float, "--densities")
+    if any(not (0.0 < d <= 0.5) for d in densities):
+        raise ValueError("--densities must lie in (0, 0.5] trees/m^2 (got {})".format(args.densities))
+    seeds = list(range(args.first_seed, args.first_seed + args.seeds))
+    progress = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
+    if args.quick:
+        result = evaluate_quick(layouts, args.first_seed, out_dir=args.out, progress=progress,
+                                localization=args.localization)
+    else:
+        result = evaluate(seeds, resolution_m=args.resolution, trees=args.trees, out_dir=args.out, progress=progress,
+                          localization=args.localization, layouts=layouts, densities=densities, size_m=args.size)
     return emit_result(result, args.json, _markdown(result))
 
 
 def register(eval_subparsers):
-    p = eval_subparsers.add_parser("mission", help="the whole simulated mission over seeds: grabbed share, "
-                                                   "true-axis error, machine and computing time per tree",
+    p = eval_subparsers.add_parser("mission", help="the whole simulated mission over stand layouts x densities x seeds: "
+                                                   "trees selected, feasible, grabbed, within 0.1 m, times per tree",
                                    description=__doc__)
-    p.add_argument("--seeds", type=int, default=20, help="number of seeds (issue 6: 20)")
+    p.add_argument("--layouts", default=",".join(LAYOUTS), help="comma-separated stand layouts (default: all three)")
+    p.add_argument("--densities", default=",".join(str(d) for d in DENSITIES),
+                   help="comma-separated trees per m^2 (default: the paper's planning range 0.05-0.3)")
+    p.add_argument("--seeds", type=int, default=3, help="seeds per cell")
     p.add_argument("--first-seed", type=int, default=1)
-    p.add_argument("--density", type=float, default=0.14, help="trees per m^2 (paper's test site: about 0.14)")
+    p.add_argument("--size", type=float, default=40.0, help="stand size in metres (the demo's 40)")
     p.add_argument("--resolution", type=float, default=0.1, help="map cell size in metres (the default demo's 0.1)")
     p.add_argument("--trees", type=int, default=5, help="trees selected per seed")
     p.add_argument("--out", help="folder for the per-seed mission logs (default: a temporary folder)")
     p.add_argument("--json", help="write the figures as JSON (plus the .md table beside it)")
-    p.add_argument("--quick", action="store_true", help="one seed")
+    p.add_argument("--quick", action="store_true",
+                   help="one 30 m stand per layout (alley and unstructured at 0.14, uniform at 0.05 trees/m^2), "
+                        "2 trees, 0.2 m maps (the CI form)")
     p.add_argument("--localization", choices=list(LOCALIZATION_SOURCES), default="scans",
                    help="scans: ICP of the sensor module's scans in the mapping cloud (the demo's default); "
                         "machine: the simulator's pose as the fix")

@@ -11,6 +11,8 @@
 #include "sylva/control/planned_path.hpp"
 #include "sylva/core/error.hpp"
 #include "sylva/mission/harvest_mission.hpp"
+#include "sylva/mission/scan_localization.hpp"
+#include "sylva/mission/state_estimator.hpp"
 #include "sylva/sim/forest_world.hpp"
 #include "sylva/sim/simulated_machine.hpp"
 
@@ -361,4 +363,45 @@ TEST(HarvestMission, OptimisedOrderUsesTheArmLayerForTheSlabTest) {
   }
   ASSERT_NE(order, nullptr);
   EXPECT_EQ(order->values.at("unreachable"), 0.0) << "the ringed tree was judged with the drive layer's slab";
+}
+
+// A machine that cannot localize at the start (its prior map is a flat field with posts,
+// not this stand): the mission waits for the first fix, then fails without moving and skips
+// every tree with the reason.
+TEST(HarvestMission, DoesNotMoveWithoutALocalizationFixAtTheStart) {
+  const TinyWorld& w = tinyWorld();
+  ASSERT_NE(w.target, nullptr);
+  std::shared_ptr<sim::SimulatedMachine> sim = makeMachine();
+  std::vector<Eigen::Vector3d> pts;
+  for (double x = 0.0; x <= 30.0; x += 0.25)
+    for (double y = 0.0; y <= 30.0; y += 0.25) pts.emplace_back(x, y, 0.0);
+  for (int k = 0; k < 12; ++k)
+    for (double z = 0.0; z < 4.0; z += 0.1) pts.emplace_back(3.0 + 2.1 * k, 4.0 + 1.7 * k, z);
+  Eigen::Matrix3Xd cloud(3, static_cast<Eigen::Index>(pts.size()));
+  for (std::size_t i = 0; i < pts.size(); ++i) cloud.col(static_cast<Eigen::Index>(i)) = pts[i];
+  StateEstimatorConfig ec;
+  ec.use_machine_pose_as_fix = false;
+  EstimatingMachine machine(sim, ec);
+  ScanLocalizationConfig sc;
+  sc.start_attempts = 2;
+  machine.setScanLocalization(
+      std::make_shared<ScanLocalization>(
+          std::make_shared<const localization::VoxelMap>(localization::VoxelMap::build(cloud)), sc),
+      sim->truePose());
+  const Eigen::Vector3d start = sim->truePose().translation;
+  HarvestMissionConfig cfg = fastConfig();
+  cfg.start_localization_timeout_s = 3.0;
+  HarvestMission mission(machine, machine::HeapKinematics{}, machine::MachineModel{}, w.map,
+                         {targetTree("a", w.target->position), targetTree("b", {19.0, 20.0})}, cfg);
+  EXPECT_EQ(mission.run(60.0), MissionStatus::Failed);
+  EXPECT_NEAR(mission.machineTimeS(), 3.0, 0.05);
+  for (const TreeOutcome& t : mission.outcomes()) {
+    EXPECT_EQ(t.status, TreeStatus::Skipped);
+    EXPECT_EQ(t.reason, "not_localized");
+    EXPECT_NE(t.detail.find("no localization fix"), std::string::npos) << t.detail;
+    EXPECT_EQ(t.plan_attempts, 0);
+  }
+  EXPECT_LT((sim->truePose().translation - start).head<2>().norm(), 0.05);
+  EXPECT_EQ(countEvents(mission.log().events(), "mission", "waiting_for_localization"), 1);
+  EXPECT_TRUE(machine.scanLocalization()->start().failed) << machine.scanLocalization()->start().message;
 }

@@ -266,16 +266,18 @@ TEST(EstimatingMachine, StopsSafelyWhenTheLocalizationIsLost) {
 
 namespace {
 
+std::shared_ptr<const sim::ForestWorld> standOfSeed(int seed) {
+  sim::ForestConfig c;
+  c.size_x_m = c.size_y_m = 40.0;
+  c.layout = "uniform";
+  c.density_trees_per_m2 = 0.04;
+  c.applyClutterLevel("low");
+  c.seed = seed;
+  return std::make_shared<const sim::ForestWorld>(sim::ForestWorld::generate(c));
+}
+
 std::shared_ptr<const sim::ForestWorld> smallStand() {
-  static const auto w = [] {
-    sim::ForestConfig c;
-    c.size_x_m = c.size_y_m = 40.0;
-    c.layout = "uniform";
-    c.density_trees_per_m2 = 0.04;
-    c.applyClutterLevel("low");
-    c.seed = 4;
-    return std::make_shared<const sim::ForestWorld>(sim::ForestWorld::generate(c));
-  }();
+  static const auto w = standOfSeed(4);
   return w;
 }
 
@@ -290,10 +292,10 @@ sim::SimulatedMachineConfig standMachine(double x) {
 
 // The prior map: the sensor module's scans taken at true poses every 1.5 m along the drive
 // (two scans 6 m apart left the rear-facing sensor's view half covered: ICP 0.15 m off).
-std::shared_ptr<const localization::VoxelMap> priorMap() {
+std::shared_ptr<const localization::VoxelMap> scannedMap(const std::shared_ptr<const sim::ForestWorld>& stand) {
   std::vector<Eigen::Vector3d> pts;
   for (double x : {12.0, 13.5, 15.0, 16.5, 18.0}) {
-    sim::SimulatedMachine m(standMachine(x), machine::HeapKinematicsConfig{}, smallStand());
+    sim::SimulatedMachine m(standMachine(x), machine::HeapKinematicsConfig{}, stand);
     m.run(20);
     machine::LidarScan scan;
     EXPECT_TRUE(m.latestScan("back", -1.0, scan));
@@ -303,6 +305,12 @@ std::shared_ptr<const localization::VoxelMap> priorMap() {
   Eigen::Matrix3Xd m(3, static_cast<Eigen::Index>(pts.size()));
   for (std::size_t i = 0; i < pts.size(); ++i) m.col(static_cast<Eigen::Index>(i)) = pts[i];
   return std::make_shared<const localization::VoxelMap>(localization::VoxelMap::build(m));
+}
+
+/// The prior map of smallStand() (built once: five simulated scans).
+std::shared_ptr<const localization::VoxelMap> priorMap() {
+  static const auto map = scannedMap(smallStand());
+  return map;
 }
 
 }  // namespace
@@ -323,15 +331,26 @@ TEST(EstimatingMachine, LocalizesWithScansInAPriorMapInsteadOfItsOwnPose) {
   Pose3 initial = sim->truePose();
   initial.translation += Eigen::Vector3d(0.10, -0.07, 0.0);
   m.setScanLocalization(std::make_shared<ScanLocalization>(priorMap()), initial);
+  // Held until the first scan is re-localized in the map.
+  EXPECT_TRUE(m.awaitingStartFix());
+  EXPECT_NE(m.state().faults & machine::kFaultLocalizationLost, 0u);
   machine::MachineCommand cmd;
   cmd.wheel_speed_mps = 1.0;
+  int held = 0;
+  for (; held < 100 && m.awaitingStartFix(); ++held) {
+    m.command(cmd);
+    m.advance();
+  }
+  ASSERT_FALSE(m.awaitingStartFix()) << m.scanLocalization()->start().message;
+  EXPECT_LT(held, 20);  // the first scan of the rear Ouster (10 Hz)
+  EXPECT_LT(sim->truePose().translation.x(), 12.05);  // it did not move meanwhile
   for (int i = 0; i < 500; ++i) {
     m.command(cmd);
     ASSERT_TRUE(m.advance()) << "cycle " << i;
   }
   const ScanLocalizationStats& st = m.scanLocalization()->stats();
   EXPECT_GE(st.scans, 8);
-  EXPECT_EQ(st.fixes_accepted, st.scans);
+  EXPECT_EQ(st.fixes_accepted, st.scans + 1);  // and the start's re-localized fix
   EXPECT_EQ(m.estimator().estimate().localization, LocalizationStatus::Ok);
   const Eigen::Vector3d err = m.state().base_pose.translation - sim->truePose().translation;
   // Driving at 1 m/s: the fix is up to 0.5 s old and its sweep 0.1 s long (4 cm measured).
@@ -348,4 +367,53 @@ TEST(ScanLocalization, RejectsAnEmptyMapAndBadConfig) {
   c = ScanLocalizationConfig{};
   c.period_s = -1.0;
   EXPECT_THROW(ScanLocalization(priorMap(), c), InvalidArgument);
+}
+
+TEST(ScanLocalization, ReLocalizesFromAFarOffOperatorPoseBeforeTheMachineMoves) {
+  auto sim = std::make_shared<sim::SimulatedMachine>(standMachine(15.0), machine::HeapKinematicsConfig{}, smallStand());
+  StateEstimatorConfig ec;
+  ec.use_machine_pose_as_fix = false;
+  EstimatingMachine m(sim, ec);
+  // The operator's pose 2.5 m and 25 deg off: far outside the estimator's gate and ICP's basin.
+  const Pose2 truth = sim->truePose().toPose2();
+  const Pose3 guess = Pose3::fromRpy(sim->truePose().translation + Eigen::Vector3d(2.0, -1.5, 0.0), 0.0, 0.0,
+                                     truth.yaw_rad + 0.436);
+  m.setScanLocalization(std::make_shared<ScanLocalization>(priorMap()), guess);
+  machine::MachineCommand still;
+  for (int i = 0; i < 100 && m.awaitingStartFix(); ++i) {
+    m.command(still);
+    m.advance();
+  }
+  const StartLocalization& start = m.scanLocalization()->start();
+  ASSERT_TRUE(start.localized) << start.message;
+  EXPECT_NEAR(start.offset_m, 2.5, 0.15);
+  EXPECT_NEAR(start.offset_yaw_rad, 0.436, 0.05);
+  const Eigen::Vector3d err = m.state().base_pose.translation - sim->truePose().translation;
+  EXPECT_LT(err.head<2>().norm(), 0.1) << start.message;
+  EXPECT_EQ(m.state().faults & machine::kFaultLocalizationLost, 0u);
+}
+
+TEST(ScanLocalization, AMapOfAnotherStandNeverGivesAFixAndTheMachineStaysHeld) {
+  // The prior map was scanned in another stand (the wrong map loaded): no candidate fits.
+  auto sim = std::make_shared<sim::SimulatedMachine>(standMachine(15.0), machine::HeapKinematicsConfig{}, smallStand());
+  StateEstimatorConfig ec;
+  ec.use_machine_pose_as_fix = false;
+  EstimatingMachine m(sim, ec);
+  ScanLocalizationConfig c;
+  c.start_attempts = 2;
+  m.setScanLocalization(std::make_shared<ScanLocalization>(scannedMap(standOfSeed(9)), c), sim->truePose());
+  machine::MachineCommand drive;
+  drive.wheel_speed_mps = 1.0;
+  for (int i = 0; i < 300; ++i) {
+    m.command(drive);
+    m.advance();
+  }
+  const StartLocalization& start = m.scanLocalization()->start();
+  EXPECT_FALSE(start.localized);
+  EXPECT_TRUE(start.failed);
+  EXPECT_EQ(start.attempts, 2);
+  EXPECT_NE(start.message.find("failed"), std::string::npos) << start.message;
+  EXPECT_TRUE(m.awaitingStartFix());
+  EXPECT_NE(m.state().faults & machine::kFaultLocalizationLost, 0u);
+  EXPECT_LT(std::abs(sim->truePose().translation.x() - 15.0), 0.05);  // the drive commands were refused
 }

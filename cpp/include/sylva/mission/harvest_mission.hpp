@@ -44,6 +44,7 @@
 #include "sylva/perception/tree_detector.hpp"
 #include "sylva/planning/arm_planner.hpp"
 #include "sylva/planning/base_planner.hpp"
+#include "sylva/planning/harvest_planner.hpp"
 #include "sylva/planning/mission_planner.hpp"
 
 namespace sylva::mission {
@@ -78,10 +79,10 @@ struct GrabConfig {
   double gripper_open_s = 2.0;        ///< open-loop open time (paper Sec. 7.2: the gripper is open loop)
   bool release_after_grab = true;     ///< open the gripper again before retracting (demonstration grab)
   /// FCL check of the cabin turn and arm extension (planning::GrabManoeuvreChecker) against
-  /// the trunks of the prior map's `stem_layer`, both when choosing approach poses and when
-  /// planning the arm; off, or without that layer, only the 2D arm slab is checked.
+  /// the trunks of the prior map's stem layer (HarvestMissionConfig.layers.stem_layer), both
+  /// when choosing approach poses and when planning the arm; off, or without that layer,
+  /// only the 2D arm slab is checked.
   bool check_manoeuvre = true;
-  std::string stem_layer = "stem";    ///< 1 in cells whose centre lies in a fitted stem (mapping::ElevationMapper)
 
   void visitFields(FieldVisitor& v);
   void validate() const;
@@ -96,12 +97,24 @@ struct HarvestMissionConfig {
   std::string log_path;
   /// Log of an earlier run of this mission: trees it shows as grabbed or skipped are not redone.
   std::string resume_log;
-  planning::BasePlannerConfig planner = defaultPlanner();  ///< approach pose + path (paper Sec. 8.2)
-  /// Obstacles of the reachability (arm slab) test, when the prior map has this layer
-  /// (mapping::HeightBandObstacles' "arm_occupancy": trunks and returns at arm height); the
-  /// arm sweeps over logs and low clutter that block the drive occupancy. Without the
-  /// layer the slab is tested on planner.occupancy.
-  planning::OccupancyConfig reach_occupancy = defaultReachOccupancy();
+  /// The drive and arm layers are built from the prior map's occupancy and stem layers
+  /// (planning::addPlanningLayers on the mission's copy; stems marked beforehand are kept),
+  /// as `sylva plan` and the target selection build them. False: the map's layers are used
+  /// as they are (planner.occupancy.layer must exist).
+  bool build_layers = true;
+  planning::PlanningLayersConfig layers;
+  /// Approach pose + path (paper Sec. 8.2), on the drive layer
+  /// (planning::HarvestPlannerConfig::defaultPlanner: approach distances 4.0-5.6 m, 8 headings).
+  planning::BasePlannerConfig planner = planning::HarvestPlannerConfig::defaultPlanner();
+  /// Obstacles of the reachability (arm slab) test, when the map has this layer ("arm_occupancy":
+  /// the stems); the arm sweeps over logs and low clutter that block the drive occupancy.
+  /// Without the layer the slab is tested on planner.occupancy.
+  planning::OccupancyConfig reach_occupancy = planning::HarvestPlannerConfig::defaultReachOccupancy();
+  /// Before the first tree the machine must be localized (no kFaultLocalizationLost): the
+  /// mission holds still up to this machine time for the first fix (the scan localization's
+  /// re-localization from the operator's pose), then fails without moving, every tree
+  /// skipped with the reason "not_localized".
+  double start_localization_timeout_s = 10.0;
   planning::MissionPlannerConfig mission_planner; ///< used when order == "optimized" (its planner = `planner`)
   control::PathFollowerConfig follower;           ///< chassis control (paper Sec. 7.1)
   ScanConfig scan;
@@ -122,13 +135,9 @@ struct HarvestMissionConfig {
   /// reached within its position_tolerance_m (5 cm) before the gripper closes.
   control::ArmControllerConfig arm_controller;
 
-  /// The planner with approach distances 4.0-5.6 m instead of the paper's 4.0-7.2 m: at
-  /// 7 m the cabin VLP-16 put too few returns on a stem to fit it (measured: ~1100 band
-  /// points, no stem fit; ~5000 and a 2-3 cm fit at 5 m), and the arm is not at full stretch.
-  static planning::BasePlannerConfig defaultPlanner();
-  /// Layer "arm_occupancy", obstacles >= 0.5, unknown cells free (the layer has none; the
-  /// approach footprint still treats unknown ground as an obstacle).
-  static planning::OccupancyConfig defaultReachOccupancy();
+  /// The planning part: layers, planner, reach layer and grab check, as
+  /// planning::HarvestPlanner takes them (the target selection and `sylva plan` use it too).
+  planning::HarvestPlannerConfig harvestPlanner() const;
   /// Cabin joint at the base origin: the Machine's LidarScan extrinsics are base_T_sensor
   /// at cabin yaw 0 (machine.hpp), so no joint offset is added.
   static perception::LocalMapAssemblerConfig defaultLocalMap();
@@ -148,7 +157,8 @@ enum class TreeStatus { Pending = 0, Grabbed = 1, GrabbedBlind = 2, Skipped = 3 
 const char* toString(TreeStatus status);
 
 /// What happened to one tree. Reasons of a skip: "no_plan", "tracking_failed",
-/// "arm_failed", "scan_failed", "machine_fault", or "done_in_log" (finished by an earlier run).
+/// "arm_failed", "scan_failed", "machine_fault", "not_localized" (the mission could not start:
+/// no localization fix), or "done_in_log" (finished by an earlier run).
 struct TreeOutcome {
   std::string tree_id;
   Eigen::Vector2d position_m = Eigen::Vector2d::Zero();  ///< map position from the tree list
@@ -159,6 +169,10 @@ struct TreeOutcome {
   /// Wall time of the mission's own computing for it (planning, detection, control: the
   /// behavior-tree ticks), without the machine's step and without reading LiDAR scans.
   double compute_time_s = 0.0;
+  /// The same computing in CPU time of the process (all threads: the approach poses are
+  /// generated in parallel), without the LiDAR simulation: unlike the wall time it does not
+  /// grow with the load of a shared machine.
+  double compute_cpu_s = 0.0;
   /// Wall time inside the machine's state() / command() / advance() during its ticks (the
   /// simulator's physics, or the CAN round trip, plus the state estimator's update).
   double machine_step_time_s = 0.0;
@@ -199,7 +213,8 @@ using EventCallback = std::function<void(const MissionEvent&)>;
 class HarvestMission {
  public:
   /// The mission on `machine` (kept by reference: it must outlive the mission). `prior_map`
-  /// needs the planner's occupancy layer; `trees` are in map coordinates with unique ids.
+  /// needs the occupancy (and stem) layers, or with build_layers off the planner's drive layer;
+  /// `trees` are in map coordinates with unique ids.
   /// InvalidArgument for a bad config, tree file, map or tree list; IoError for log files.
   HarvestMission(machine::Machine& machine, const machine::HeapKinematics& kinematics,
                  const machine::MachineModel& model, const mapping::GridMap& prior_map,

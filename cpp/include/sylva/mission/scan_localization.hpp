@@ -8,6 +8,7 @@
 
 #include "sylva/core/config.hpp"
 #include "sylva/localization/icp_localizer.hpp"
+#include "sylva/localization/relocalizer.hpp"
 #include "sylva/localization/voxel_map.hpp"
 #include "sylva/machine/machine.hpp"
 
@@ -23,11 +24,24 @@ struct ScanLocalizationConfig {
   /// degraded_after_s must be longer.
   double period_s = 0.5;
   localization::IcpLocalizerConfig icp;
+  /// The first fix comes from re-localizing the first scans in the prior map around the
+  /// operator's initial pose (localization::Relocalizer: a search over x, y and yaw, then
+  /// ICP), so the machine localizes wherever it stands, even when the operator's pose is a
+  /// few metres or tens of degrees off. Until then the machine reports no localization
+  /// (kFaultLocalizationLost) and the mission does not move. False: the operator's pose
+  /// is taken as exact.
+  bool relocalize_at_start = true;
+  /// Scans re-localized before giving up (the mission then says why it cannot start).
+  int start_attempts = 3;
+  localization::RelocalizerConfig relocalizer;
 
   void visitFields(FieldVisitor& v) {
     v.field("sensor", sensor);
     v.field("period_s", period_s);
     v.nested("icp", icp);
+    v.field("relocalize_at_start", relocalize_at_start);
+    v.field("start_attempts", start_attempts);
+    v.nested("relocalizer", relocalizer);
   }
   void validate() const;
 };
@@ -38,6 +52,18 @@ struct ScanLocalizationStats {
   int fixes_rejected = 0;   ///< fixes the estimator's gate refused
   int icp_not_ok = 0;       ///< scans the localizer flagged (low confidence / lost): no fix
   double cpu_s = 0.0;       ///< CPU time of the registrations (this thread)
+};
+
+/// How the first fix was found (relocalize_at_start).
+struct StartLocalization {
+  bool localized = false;   ///< the first fix is in (or the operator's pose was taken as exact)
+  bool failed = false;      ///< start_attempts re-localizations failed: the machine must not move
+  int attempts = 0;         ///< re-localizations run
+  /// Distance and heading difference of the re-localized base pose from the operator's.
+  double offset_m = 0.0;
+  double offset_yaw_rad = 0.0;
+  double time_s = 0.0;      ///< wall time of the re-localizations
+  std::string message;      ///< what happened, for the operator (the last failure's reason)
 };
 
 class ScanLocalization {
@@ -51,10 +77,18 @@ class ScanLocalization {
   const ScanLocalizationStats& stats() const { return stats_; }
   /// The localizer's last result (status, ICP figures, pose).
   const localization::LocalizationResult& lastResult() const { return last_; }
+  const StartLocalization& start() const { return start_; }
+  /// True once the first fix is in: the machine may move.
+  bool localized() const { return start_.localized; }
 
  private:
+  void localizeAtStart(const machine::LidarScan& scan, StateEstimator& estimator, const Pose3& predicted);
+
   ScanLocalizationConfig config_;
+  std::shared_ptr<const localization::VoxelMap> map_;
   localization::IcpLocalizer localizer_;
+  std::unique_ptr<localization::Relocalizer> relocalizer_;  // built at the first start scan
+  StartLocalization start_;
   ScanLocalizationStats stats_;
   localization::LocalizationResult last_;
   double last_try_s_ = -1e9;

@@ -186,14 +186,20 @@ class EstimatingMachine final : public machine::Machine {
   /// Localizes with the sensor module's scans against a prior map (ScanLocalization) from
   /// now on, instead of taking the machine's own base pose as the fix: the estimator restarts
   /// at `initial_base_pose` (the operator's initial pose; the paper starts from one too).
+  /// With the localization's relocalize_at_start (default) that pose is only the search's
+  /// centre: until the first scan is re-localized in the map the state carries
+  /// kFaultLocalizationLost and commands are replaced by safe stops.
   void setScanLocalization(std::shared_ptr<ScanLocalization> localization, const Pose3& initial_base_pose);
   /// nullptr when the machine's own pose is the fix.
   const ScanLocalization* scanLocalization() const { return scan_localization_.get(); }
   machine::Machine& inner() { return *inner_; }
   /// True while commands are replaced by safe stops because the localization is lost.
   bool stoppedForLocalization() const { return stopped_for_localization_; }
+  /// True while the scan localization waits for its first fix (re-localization at the start).
+  bool awaitingStartFix() const;
 
  private:
+  void refreshFused(const machine::MachineState& s);
   std::shared_ptr<machine::Machine> inner_;
   StateEstimator estimator_;
   std::shared_ptr<ScanLocalization> scan_localization_;

@@ -30,9 +30,20 @@ struct ApproachPoseConfig {
   /// alley 0.25 median d_final/d_lb 1.306 with it off, 1.000 on). An alley's direction is
   /// not a world axis in a real stand, so on by default; false gives the paper's -pi.
   bool headings_from_start = true;
-  /// The slab stops this far before the tree centre (the trunk itself is an obstacle in
-  /// the occupancy map; trunk radii up to 0.4 m plus a cell).
+  /// The slab stops at least this far before the tree centre (the trunk itself is an
+  /// obstacle in the occupancy map; trunk radii up to 0.4 m plus a cell).
   double target_clearance_m = 0.5;
+  /// Beyond the paper: the target's own trunk is an obstacle of the slab's layer, and a
+  /// thick one reaches farther than target_clearance_m from its centre (a 0.8 m trunk grown
+  /// by the drive layer's 0.3 m margin: 0.7 m), so every slab would end inside it. The slab
+  /// ends instead at the edge of the trunk's own obstacle: the obstacle cells 8-connected to
+  /// those within target_position_tolerance_m of the target, up to this radius (a 0.8 m DBH
+  /// trunk, radius 0.4 m, grown by 0.3 m, plus half a 0.1 m cell). Obstacles beyond it
+  /// (a neighbour touching the trunk) still block the slab. 0 = off.
+  double target_obstacle_radius_m = 0.75;
+  /// Obstacle cells this close to the target position are its own trunk (the stand
+  /// detection's positions are a few cm off; a position read off a map by hand more).
+  double target_position_tolerance_m = 0.3;
   /// isUseHeuristic of Algorithm 1: apply the heuristic predicates.
   bool use_heuristics = true;
   /// Built-in heuristic "heading_change": |yaw - start yaw| <= max_heading_change_rad
@@ -41,6 +52,13 @@ struct ApproachPoseConfig {
   double max_heading_change_rad = 1.5707963267948966;
   /// Run the FCL grab-manoeuvre check when a GrabManoeuvreChecker is set.
   bool check_grab_manoeuvre = true;
+  /// Beyond the paper, when a reachability checker is set (an arm layer of what stands at
+  /// arm and cabin height: trunks): the approach footprint, the room the cabin sweeps when it
+  /// turns (its bottom 1.0 m above the ground), is tested against that layer, and the
+  /// chassis' own path footprint against the drive layer. Low clutter (logs, rocks, stumps)
+  /// is then only an obstacle under the chassis. With the whole octagon (4.8 m wide) on the
+  /// drive layer no pose fitted a 4 m alley lined with trunks and clutter at 0.2 trees/m^2.
+  bool approach_footprint_on_reach_layer = true;
 
   void visitFields(FieldVisitor& v) {
     v.field("distances_m", distances_m);
@@ -48,10 +66,13 @@ struct ApproachPoseConfig {
     v.field("num_headings", num_headings);
     v.field("headings_from_start", headings_from_start);
     v.field("target_clearance_m", target_clearance_m);
+    v.field("target_obstacle_radius_m", target_obstacle_radius_m);
+    v.field("target_position_tolerance_m", target_position_tolerance_m);
     v.field("use_heuristics", use_heuristics);
     v.field("use_heading_change_heuristic", use_heading_change_heuristic);
     v.field("max_heading_change_rad", max_heading_change_rad);
     v.field("check_grab_manoeuvre", check_grab_manoeuvre);
+    v.field("approach_footprint_on_reach_layer", approach_footprint_on_reach_layer);
   }
   void validate() const;
 };
@@ -63,7 +84,9 @@ struct ApproachPoseResult {
   std::vector<Pose2> poses;              ///< survivors, in generation order
   std::size_t num_candidates = 0;        ///< M x N x K
   std::size_t removed_unreachable = 0;   ///< slab blocked or out of reach
-  std::size_t removed_in_collision = 0;  ///< approach footprint in collision (of the reachable ones)
+  /// Approach footprint in collision (of the reachable ones); with
+  /// approach_footprint_on_reach_layer also the path footprint on the drive layer.
+  std::size_t removed_in_collision = 0;
   std::size_t removed_by_heuristics = 0;
   std::size_t removed_by_grab_check = 0;
   std::vector<std::string> heuristic_names;       ///< enabled heuristics, in order
@@ -93,19 +116,32 @@ class ApproachPoseGenerator {
   ApproachPoseResult generate(const FootprintChecker& checker, const Eigen::Vector2d& target,
                               const Pose2& start) const;
   /// The reachability test: distance within the arm's reach and the slab free (in the
-  /// reachability checker when one is set, else in `checker`).
+  /// reachability checker when one is set, else in `checker`), the slab ending
+  /// targetClearance() before the tree.
   bool isReachable(const FootprintChecker& checker, const Pose2& pose, const Eigen::Vector2d& target) const;
-  /// The slab polygon (map frame) the arm sweeps from `pose` to the tree.
-  Polygon2 armSlab(const Pose2& pose, const Eigen::Vector2d& target) const;
+  /// How far before the tree centre the slab ends: target_clearance_m, or the edge of the
+  /// target trunk's own obstacle in the slab's layer (the reachability checker when one is
+  /// set, else `checker`) when that is farther (see target_obstacle_radius_m).
+  double targetClearance(const FootprintChecker& checker, const Eigen::Vector2d& target) const;
+  /// The slab polygon (map frame) the arm sweeps from `pose` to the tree, ending
+  /// `clearance_m` before it (default: target_clearance_m).
+  Polygon2 armSlab(const Pose2& pose, const Eigen::Vector2d& target, double clearance_m = -1.0) const;
 
   const ApproachPoseConfig& config() const { return config_; }
   const machine::MachineModel& model() const { return model_; }
   const FootprintShape& approachFootprint() const { return approach_shape_; }
 
  private:
+  const FootprintChecker& slabChecker(const FootprintChecker& checker) const {
+    return reach_checker_ ? *reach_checker_ : checker;
+  }
+  bool reachableWith(const FootprintChecker& slab_checker, const Pose2& pose, const Eigen::Vector2d& target,
+                     double clearance_m) const;
+
   machine::MachineModel model_;
   ApproachPoseConfig config_;
   FootprintShape approach_shape_;
+  FootprintShape path_shape_;
   std::vector<std::pair<std::string, ApproachHeuristic>> heuristics_;
   std::shared_ptr<const GrabManoeuvreChecker> grab_checker_;
   std::shared_ptr<const FootprintChecker> reach_checker_;

@@ -1,12 +1,12 @@
-#include "map_trunks.hpp"
+#include "sylva/planning/map_trunks.hpp"
 
 #include <cmath>
 
 #include "sylva/core/error.hpp"
 
-namespace sylva::mission {
+namespace sylva::planning {
 
-std::vector<planning::Trunk> trunksFromStemLayer(const mapping::GridMap& map, const std::string& stem_layer) {
+std::vector<Trunk> trunksFromStemLayer(const mapping::GridMap& map, const std::string& stem_layer) {
   require(map.has(stem_layer), "trunksFromStemLayer: the map has no layer '" + stem_layer + "'");
   const mapping::Layer& stem = map.get(stem_layer);
   const bool has_elevation = map.has("elevation");
@@ -19,7 +19,7 @@ std::vector<planning::Trunk> trunksFromStemLayer(const mapping::GridMap& map, co
     const float v = stem(iy, ix);
     return std::isfinite(v) && v >= 0.5f;
   };
-  std::vector<planning::Trunk> trunks;
+  std::vector<Trunk> trunks;
   std::vector<std::pair<int, int>> stack;
   for (int iy = 0; iy < ny; ++iy) {
     for (int ix = 0; ix < nx; ++ix) {
@@ -53,7 +53,7 @@ std::vector<planning::Trunk> trunksFromStemLayer(const mapping::GridMap& map, co
             stack.emplace_back(qx, qy);
           }
       }
-      planning::Trunk t;
+      Trunk t;
       t.position = sum / cells;
       t.radius_m = std::max(0.5 * res, std::sqrt(cells * res * res / M_PI));
       t.base_z_m = z_cells > 0 ? z_sum / z_cells : 0.0;
@@ -63,4 +63,4 @@ std::vector<planning::Trunk> trunksFromStemLayer(const mapping::GridMap& map, co
   return trunks;
 }
 
-}  // namespace sylva::mission
+}  // namespace sylva::planning

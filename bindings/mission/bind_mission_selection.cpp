@@ -1,0 +1,124 @@
+// Python bindings of the target selection (sylva.mission.select_reachable_targets): the
+// trees the machine can reach from its start, as the CLI, the evaluations and the operator
+// console choose them.
+#include "bind_common.hpp"
+#include "sylva/core/error.hpp"
+#include "sylva/mission/target_selection.hpp"
+
+namespace py = pybind11;
+using namespace sylva;
+using namespace sylva::mission;
+
+namespace {
+
+py::dict treeToDict(const TargetTree& t) {
+  py::dict d;
+  d["id"] = t.id;
+  d["x"] = t.position_m.x();
+  d["y"] = t.position_m.y();
+  d["dbh_m"] = t.dbh_m;
+  return d;
+}
+
+py::dict selectionToDict(const TargetSelection& s) {
+  py::dict d;
+  py::list selected, candidates;
+  for (const TargetTree& t : s.selected) selected.append(treeToDict(t));
+  for (const CandidateVerdict& v : s.candidates) {
+    py::dict c = treeToDict(v.tree);
+    c["verdict"] = v.verdict;
+    c["detail"] = v.detail;
+    c["plan_status"] = std::string(planning::toString(v.plan_status));
+    c["path_length_m"] = v.path_length_m;
+    c["approach_pose"] = v.selected() ? py::object(py::make_tuple(v.approach_pose.x, v.approach_pose.y,
+                                                                  v.approach_pose.yaw_rad))
+                                      : py::object(py::none());
+    c["check_time_s"] = v.check_time_s;
+    candidates.append(c);
+  }
+  py::dict start;
+  start["ok"] = s.start.ok;
+  start["reason"] = s.start.reason;
+  start["detail"] = s.start.detail;
+  start["obstacle_cells"] = s.start.obstacle_cells;
+  d["selected"] = selected;
+  d["candidates"] = candidates;
+  d["requested"] = s.requested;
+  d["complete"] = s.complete();
+  d["start"] = start;
+  d["checked"] = s.checked;
+  d["message"] = s.message;
+  d["time_s"] = s.time_s;
+  return d;
+}
+
+std::vector<TargetTree> treesFrom(py::iterable candidates) {
+  std::vector<TargetTree> out;
+  std::size_t k = 0;
+  for (py::handle h : candidates) {
+    if (py::isinstance<TargetTree>(h)) {
+      out.push_back(h.cast<TargetTree>());
+    } else if (py::isinstance<py::dict>(h)) {
+      const py::dict d = h.cast<py::dict>();
+      TargetTree t;
+      if (!d.contains("x") || !d.contains("y")) {
+        throw InvalidArgument("select_reachable_targets: candidate " + std::to_string(k) + " needs 'x' and 'y'");
+      }
+      t.id = d.contains("id") ? py::str(d["id"]).cast<std::string>() : "t" + std::to_string(k + 1);
+      t.position_m = {d["x"].cast<double>(), d["y"].cast<double>()};
+      if (d.contains("dbh_m") && !d["dbh_m"].is_none()) t.dbh_m = d["dbh_m"].cast<double>();
+      out.push_back(t);
+    } else {
+      throw InvalidArgument("select_reachable_targets: candidate " + std::to_string(k) +
+                            " must be a TargetTree or a dict with x, y (and id, dbh_m)");
+    }
+    ++k;
+  }
+  return out;
+}
+
+}  // namespace
+
+void bind_mission_selection(py::module_& m) {
+  py::class_<TargetSelectionConfig> tsc(m, "TargetSelectionConfig",
+                                        "How many trees, the DBH rule, their spacing, the reachability budget.");
+  tsc.def(py::init<>())
+      .def_readwrite("count", &TargetSelectionConfig::count)
+      .def_readwrite("min_dbh_m", &TargetSelectionConfig::min_dbh_m)
+      .def_readwrite("max_dbh_m", &TargetSelectionConfig::max_dbh_m)
+      .def_readwrite("min_spacing_m", &TargetSelectionConfig::min_spacing_m)
+      .def_readwrite("planner", &TargetSelectionConfig::planner)
+      .def_readwrite("time_budget_s", &TargetSelectionConfig::time_budget_s)
+      .def_readwrite("max_checks", &TargetSelectionConfig::max_checks)
+      .def_readwrite("start", &TargetSelectionConfig::start);
+  bindings::addConfigYaml(tsc);
+
+  m.def(
+      "select_reachable_targets",
+      [](py::object map_or_planner, const Pose2& start, py::iterable candidates, const TargetSelectionConfig& config,
+         const planning::HarvestPlannerConfig& planning, py::object model) {
+        const std::vector<TargetTree> trees = treesFrom(candidates);
+        TargetSelection s;
+        if (py::isinstance<planning::HarvestPlanner>(map_or_planner)) {
+          const auto& p = map_or_planner.cast<const planning::HarvestPlanner&>();
+          py::gil_scoped_release release;
+          s = selectReachableTargets(p, start, trees, config);
+        } else {
+          const auto& map = map_or_planner.cast<const mapping::GridMap&>();
+          const machine::MachineModel mm = model.is_none() ? machine::MachineModel{} : model.cast<machine::MachineModel>();
+          py::gil_scoped_release release;
+          s = selectReachableTargets(map, start, trees, config, planning, mm);
+        }
+        return selectionToDict(s);
+      },
+      py::arg("map"), py::arg("start"), py::arg("candidates"), py::arg("config") = TargetSelectionConfig{},
+      py::arg("planning") = planning::HarvestPlannerConfig{}, py::arg("model") = py::none(),
+      "The trees the machine can reach from `start` (Pose2), as the operator chooses them: of `candidates` (in "
+      "the order of preference; TargetTree or dicts x, y, id, dbh_m), the first config.count that pass the DBH "
+      "rule, keep config.min_spacing_m from the chosen ones, and have an approach pose and a path within the "
+      "generous budget. `map`: a GridMap (the planning layers are built as the mission builds them, with "
+      "`planning`) or a sylva.planning.HarvestPlanner. Returns a dict: selected (id, x, y, dbh_m), candidates "
+      "(each with verdict selected / dbh_outside_rule / too_close / unreachable / not_checked and detail), "
+      "requested, complete, start (the start pose's check), checked, message (one sentence saying what fell "
+      "short and why), time_s.");
+}

@@ -1,0 +1,148 @@
+// Python bindings of the harvesting mission's planning problem: the planning layers
+// (add_planning_layers), HarvestPlanner and the start pose checks.
+#include "bind_common.hpp"
+#include "sylva/core/error.hpp"
+#include "sylva/planning/harvest_planner.hpp"
+#include "sylva/planning/planning_layers.hpp"
+#include "sylva/planning/start_pose.hpp"
+
+namespace py = pybind11;
+using namespace sylva;
+using namespace sylva::planning;
+
+namespace {
+
+std::vector<mapping::KnownStem> stemsFromArray(const Eigen::MatrixXd& stems, const char* what) {
+  require(stems.rows() == 0 || stems.cols() == 3,
+          std::string(what) + ": stems must be an (N, 3) array of x, y, diameter_m");
+  std::vector<mapping::KnownStem> v(static_cast<std::size_t>(stems.rows()));
+  for (Eigen::Index i = 0; i < stems.rows(); ++i) {
+    v[static_cast<std::size_t>(i)].position_m = stems.row(i).head<2>().transpose();
+    v[static_cast<std::size_t>(i)].diameter_m = stems(i, 2);
+  }
+  return v;
+}
+
+py::dict startCheckToDict(const StartPoseCheck& c) {
+  py::dict d;
+  d["ok"] = c.ok;
+  d["reason"] = c.reason;
+  d["detail"] = c.detail;
+  d["obstacle_cells"] = c.obstacle_cells;
+  return d;
+}
+
+}  // namespace
+
+void bind_planning_harvest(py::module_& m) {
+  py::class_<PlanningLayersConfig> plc(m, "PlanningLayersConfig",
+                                       "Names and margins of the drive and arm layers (add_planning_layers).");
+  plc.def(py::init<>())
+      .def_readwrite("occupancy_layer", &PlanningLayersConfig::occupancy_layer)
+      .def_readwrite("stem_layer", &PlanningLayersConfig::stem_layer)
+      .def_readwrite("drive_layer", &PlanningLayersConfig::drive_layer)
+      .def_readwrite("drive_stem_margin_m", &PlanningLayersConfig::drive_stem_margin_m)
+      .def_readwrite("arm_layer", &PlanningLayersConfig::arm_layer)
+      .def_readwrite("arm_stem_margin_m", &PlanningLayersConfig::arm_stem_margin_m);
+  bindings::addConfigYaml(plc);
+
+  m.def(
+      "add_planning_layers",
+      [](mapping::GridMap& map, py::object stems, const PlanningLayersConfig& config) {
+        const std::vector<mapping::KnownStem> known =
+            stems.is_none() ? std::vector<mapping::KnownStem>{}
+                            : stemsFromArray(stems.cast<Eigen::MatrixXd>(), "add_planning_layers");
+        const PlanningLayersReport r = addPlanningLayers(map, known, config);
+        py::dict d;
+        d["stems_given"] = r.stems_given;
+        d["stem_cells_marked"] = r.stem_cells_marked;
+        d["stem_cells"] = r.stem_cells;
+        d["drive_cells_from_stems"] = r.drive_cells_from_stems;
+        d["arm_obstacle_cells"] = r.arm_obstacle_cells;
+        return d;
+      },
+      py::arg("map"), py::arg("stems") = py::none(), py::arg("config") = PlanningLayersConfig{},
+      "What the mission adds to a map before it plans: the known stems ((N, 3) x, y, diameter_m, e.g. the stand "
+      "detection) marked in the stem layer, the drive layer (occupancy OR grown stems) and the arm layer (grown "
+      "stems). Returns the counts (dict).");
+
+  py::class_<HarvestPlannerConfig> hpc(m, "HarvestPlannerConfig",
+                                       "The mission's planning: layers, base planner, arm layer, grab check.");
+  hpc.def(py::init<>())
+      .def_readwrite("build_layers", &HarvestPlannerConfig::build_layers)
+      .def_readwrite("layers", &HarvestPlannerConfig::layers)
+      .def_readwrite("planner", &HarvestPlannerConfig::planner)
+      .def_readwrite("reach_occupancy", &HarvestPlannerConfig::reach_occupancy)
+      .def_readwrite("check_manoeuvre", &HarvestPlannerConfig::check_manoeuvre)
+      .def_readwrite("grab_check", &HarvestPlannerConfig::grab_check)
+      .def_static("default_planner", &HarvestPlannerConfig::defaultPlanner)
+      .def_static("default_reach_occupancy", &HarvestPlannerConfig::defaultReachOccupancy);
+  bindings::addConfigYaml(hpc);
+
+  py::class_<StartPoseConfig> spc(m, "StartPoseConfig", "The start pose check: path out, search rings.");
+  spc.def(py::init<>())
+      .def_readwrite("path_out_distance_m", &StartPoseConfig::path_out_distance_m)
+      .def_readwrite("path_out_directions", &StartPoseConfig::path_out_directions)
+      .def_readwrite("path_out_headings", &StartPoseConfig::path_out_headings)
+      .def_readwrite("time_budget_s", &StartPoseConfig::time_budget_s)
+      .def_readwrite("search_radius_m", &StartPoseConfig::search_radius_m)
+      .def_readwrite("search_step_m", &StartPoseConfig::search_step_m)
+      .def_readwrite("search_headings", &StartPoseConfig::search_headings)
+      .def_readwrite("max_path_out_checks", &StartPoseConfig::max_path_out_checks);
+  bindings::addConfigYaml(spc);
+
+  py::class_<HarvestPlanner>(m, "HarvestPlanner",
+                             "The mission's planning problem on a map: approach poses and paths on the drive layer, "
+                             "the arm layer for the slab test, the FCL grab check against the map's trunks.")
+      .def(py::init([](const mapping::GridMap& map, const HarvestPlannerConfig& config, py::object model) {
+             const machine::MachineModel mm = model.is_none() ? machine::MachineModel{} : model.cast<machine::MachineModel>();
+             return std::make_unique<HarvestPlanner>(mm, map, config);
+           }),
+           py::arg("map"), py::arg("config") = HarvestPlannerConfig{}, py::arg("model") = py::none())
+      .def("plan", py::overload_cast<const Pose2&, const Eigen::Vector2d&>(&HarvestPlanner::plan, py::const_),
+           py::arg("start"), py::arg("tree"), py::call_guard<py::gil_scoped_release>())
+      .def("plan_with",
+           py::overload_cast<const Pose2&, const Eigen::Vector2d&, const BasePlannerConfig&>(&HarvestPlanner::plan,
+                                                                                             py::const_),
+           py::arg("start"), py::arg("tree"), py::arg("planner"), py::call_guard<py::gil_scoped_release>(),
+           "plan() with another planner or budget (same approach-pose tests).")
+      .def("plan_mission", &HarvestPlanner::planMission, py::arg("start"), py::arg("trees"), py::arg("config"),
+           py::call_guard<py::gil_scoped_release>())
+      .def("check_start",
+           [](const HarvestPlanner& p, const Pose2& start, const StartPoseConfig& c) {
+             StartPoseCheck r;
+             {
+               py::gil_scoped_release release;
+               r = checkStartPose(p, start, c);
+             }
+             return startCheckToDict(r);
+           },
+           py::arg("start"), py::arg("config") = StartPoseConfig{},
+           "The start pose's verdict: dict ok, reason ('', not_finite, off_map, in_collision, boxed_in), detail, "
+           "obstacle_cells.")
+      .def("find_start",
+           [](const HarvestPlanner& p, const Pose2& preferred, const StartPoseConfig& c) {
+             StartPoseSearch s;
+             {
+               py::gil_scoped_release release;
+               s = findStartPose(p, preferred, c);
+             }
+             py::dict d;
+             d["found"] = s.found;
+             d["pose"] = s.found ? py::object(py::cast(s.pose)) : py::object(py::none());
+             d["check"] = startCheckToDict(s.check);
+             d["poses_tried"] = s.poses_tried;
+             d["path_out_checks"] = s.path_out_checks;
+             d["distance_m"] = s.distance_m;
+             return d;
+           },
+           py::arg("preferred"), py::arg("config") = StartPoseConfig{},
+           "The valid start nearest to `preferred`: dict found, pose (Pose2 or None), check, poses_tried, "
+           "path_out_checks, distance_m.")
+      .def_property_readonly("drive_checker", &HarvestPlanner::driveChecker, py::return_value_policy::reference_internal)
+      .def_property_readonly("base_planner", py::overload_cast<>(&HarvestPlanner::basePlanner),
+                             py::return_value_policy::reference_internal)
+      .def_property_readonly("trunk_count", &HarvestPlanner::trunkCount)
+      .def_property_readonly("has_reach_layer", [](const HarvestPlanner& p) { return p.reachChecker() != nullptr; })
+      .def_property_readonly("config", &HarvestPlanner::config);
+}

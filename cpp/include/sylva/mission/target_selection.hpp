@@ -1,0 +1,87 @@
+#pragma once
+// Target selection as the paper's operator made it: of the candidate trees (an inventory, the
+// stand detection, or the trees an operator clicked, in the order of preference), the
+// first `count` the machine can reach from its start: the tree passes the DBH rule, stands
+// far enough from the trees already chosen, and an approach pose and a path to it exist
+// within a generous planning budget (planning::HarvestPlanner, the mission's own planning
+// problem). Reeds-Shepp paths can be driven both ways, so every tree reachable from the
+// start is reachable from every other chosen one through the start: the order of the visits
+// is free. The CLI (`sylva demo`), the evaluations and the operator console call this one
+// function (Python: sylva.mission.select_reachable_targets).
+#include <cstddef>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "sylva/core/config.hpp"
+#include "sylva/core/pose.hpp"
+#include "sylva/machine/machine_model.hpp"
+#include "sylva/mapping/grid_map.hpp"
+#include "sylva/mission/tree_list.hpp"
+#include "sylva/planning/base_planner.hpp"
+#include "sylva/planning/harvest_planner.hpp"
+#include "sylva/planning/start_pose.hpp"
+
+namespace sylva::mission {
+
+struct TargetSelectionConfig {
+  std::size_t count = 5;           ///< trees wanted (the demo's five)
+  /// DBH rule (a tree without a known DBH passes only an unrestricted rule: 0 and infinity).
+  double min_dbh_m = 0.0;
+  double max_dbh_m = std::numeric_limits<double>::infinity();
+  /// A chosen tree keeps this distance to the others: approach poses 4.0-5.6 m from their
+  /// trees, so two trees 4 m apart still get separate approach poses (the demo's rule).
+  double min_spacing_m = 4.0;
+  /// The reachability check: "a generous budget". Hybrid A* (resolution-complete: it proves
+  /// "no path" by exhausting its lattice) with twice the paper's 5 s.
+  std::string planner = "hybrid_astar";
+  double time_budget_s = 10.0;
+  /// Stop after checking this many candidates for reachability (0 = no limit): a console
+  /// answering a click bounds its wait.
+  std::size_t max_checks = 0;
+  planning::StartPoseConfig start;  ///< the start pose's check
+
+  void visitFields(FieldVisitor& v);
+  void validate() const;
+};
+
+/// What the selection found for one candidate.
+struct CandidateVerdict {
+  TargetTree tree;
+  /// "selected"; "dbh_outside_rule", "too_close" (to a chosen tree), "unreachable"
+  /// (no approach pose or no path: `detail` says which), "not_checked" (count reached,
+  /// max_checks used up, or the start is invalid).
+  std::string verdict;
+  std::string detail;
+  planning::PlanStatus plan_status = planning::PlanStatus::NoPath;  ///< when checked
+  double path_length_m = std::numeric_limits<double>::quiet_NaN();  ///< when reachable
+  Pose2 approach_pose;                                               ///< when reachable
+  double check_time_s = 0.0;                                         ///< wall time of its check
+  bool selected() const { return verdict == "selected"; }
+};
+
+struct TargetSelection {
+  std::vector<TargetTree> selected;         ///< in the candidates' order
+  std::vector<CandidateVerdict> candidates;  ///< every candidate, in the input order
+  std::size_t requested = 0;
+  planning::StartPoseCheck start;            ///< the start pose's verdict
+  std::size_t checked = 0;                   ///< reachability checks run
+  /// One sentence for the operator: "5 of 5 trees selected" or what fell short and why.
+  std::string message;
+  double time_s = 0.0;
+  bool complete() const { return selected.size() >= requested; }
+};
+
+/// Selects on `planner` (whose map carries the planning layers) from `start`.
+TargetSelection selectReachableTargets(const planning::HarvestPlanner& planner, const Pose2& start,
+                                       const std::vector<TargetTree>& candidates,
+                                       const TargetSelectionConfig& config = {});
+/// The same on `map` (building the planning layers as the mission does), with the HEAP
+/// model unless another is given.
+TargetSelection selectReachableTargets(const mapping::GridMap& map, const Pose2& start,
+                                       const std::vector<TargetTree>& candidates,
+                                       const TargetSelectionConfig& config = {},
+                                       const planning::HarvestPlannerConfig& planning = {},
+                                       const machine::MachineModel& model = {});
+
+}  // namespace sylva::mission

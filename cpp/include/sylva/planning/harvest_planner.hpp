@@ -1,0 +1,105 @@
+#pragma once
+// The harvesting mission's planning problem on one map: the base planner (Algorithm 2) with
+// the drive layer for the footprints, the arm layer for the slab test (Algorithm 1's
+// reachability) and the FCL grab check against the map's trunks. The mission, `sylva plan`,
+// the target selection and the operator console all plan through this one class, on a map
+// prepared by addPlanningLayers(), so each gets the same approach poses and paths.
+#include <Eigen/Core>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "sylva/core/config.hpp"
+#include "sylva/core/pose.hpp"
+#include "sylva/machine/machine_model.hpp"
+#include "sylva/mapping/grid_map.hpp"
+#include "sylva/planning/base_planner.hpp"
+#include "sylva/planning/footprint_checker.hpp"
+#include "sylva/planning/grab_manoeuvre_checker.hpp"
+#include "sylva/planning/mission_planner.hpp"
+#include "sylva/planning/planning_layers.hpp"
+
+namespace sylva::planning {
+
+struct HarvestPlannerConfig {
+  /// Build the drive and arm layers from the map's occupancy and stem layers
+  /// (addPlanningLayers on the planner's own copy) before planning: a map straight from
+  /// `sylva map` then plans like the mission. The stems a caller marked in the stem layer
+  /// beforehand (addPlanningLayers with the stand detection) are kept. False: the map's
+  /// layers are used as they are.
+  bool build_layers = true;
+  PlanningLayersConfig layers;
+  /// Approach poses and path; its occupancy layer is the drive layer.
+  BasePlannerConfig planner = defaultPlanner();
+  /// Obstacles of the arm slab test, used when the map has this layer (addPlanningLayers'
+  /// "arm_occupancy"); without it the slab is tested on the drive layer.
+  OccupancyConfig reach_occupancy = defaultReachOccupancy();
+  /// FCL check of the cabin turn and arm extension against the trunks of the stem layer
+  /// (layers.stem_layer, trunksFromStemLayer) when choosing approach poses; off, or without
+  /// the layer, only the 2-D slab is tested.
+  bool check_manoeuvre = true;
+  GrabCheckConfig grab_check;
+
+  /// The harvesting mission's planner: approach distances 4.0-5.6 m instead of the paper's
+  /// 4.0-7.2 m (at 7 m the cabin VLP-16 put too few returns on a stem to fit it: measured
+  /// ~1100 band points and no fit, ~5000 and a 2-3 cm fit at 5 m; the arm is not at full
+  /// stretch), 8 headings (see the source), on the drive layer "drive_occupancy".
+  static BasePlannerConfig defaultPlanner();
+  /// Layer "arm_occupancy", obstacles >= 0.5, unknown cells free (the layer has none; the
+  /// approach footprint still treats unknown ground as an obstacle).
+  static OccupancyConfig defaultReachOccupancy();
+
+  void visitFields(FieldVisitor& v);
+  void validate() const;
+};
+
+class HarvestPlanner {
+ public:
+  /// Copies `map` (and adds the planning layers to the copy with build_layers).
+  /// InvalidArgument for a bad config, or when the map lacks the occupancy layer (with
+  /// build_layers) or the drive layer planner.occupancy.layer (without).
+  HarvestPlanner(const machine::MachineModel& model, const mapping::GridMap& map,
+                 const HarvestPlannerConfig& config = {});
+  ~HarvestPlanner();
+  HarvestPlanner(const HarvestPlanner&) = delete;
+  HarvestPlanner& operator=(const HarvestPlanner&) = delete;
+
+  /// An approach pose and a path from `start` to the tree at `tree` (BasePlanner::plan on
+  /// the drive layer with this planner's reachability and grab checks).
+  PlanResult plan(const Pose2& start, const Eigen::Vector2d& tree) const;
+  /// The same with another time budget / planner (the target selection's generous check).
+  PlanResult plan(const Pose2& start, const Eigen::Vector2d& tree, const BasePlannerConfig& planner) const;
+  /// Visiting order and legs (MissionPlanner) with the same approach-pose tests.
+  MissionPlan planMission(const Pose2& start, const std::vector<Eigen::Vector2d>& trees,
+                          const MissionPlannerConfig& config) const;
+
+  /// Sets free the drive-layer cells under `footprint_in_map` (the machine stands there, so
+  /// they are free whatever the map says) and rebuilds the drive checker. Returns the cells
+  /// changed.
+  std::int64_t clearFootprint(const Polygon2& footprint_in_map);
+
+  const FootprintChecker& driveChecker() const { return *drive_checker_; }
+  /// Null when the map has no arm layer (the slab is then tested on the drive layer).
+  const FootprintChecker* reachChecker() const { return reach_checker_.get(); }
+  /// Null without the manoeuvre check or the stem layer.
+  std::shared_ptr<const GrabManoeuvreChecker> grabChecker() const { return grab_checker_; }
+  /// The base planner (its approach-pose generator carries the checks; heuristics may be added).
+  BasePlanner& basePlanner() { return *planner_; }
+  const BasePlanner& basePlanner() const { return *planner_; }
+  const HarvestPlannerConfig& config() const { return config_; }
+  const machine::MachineModel& model() const { return model_; }
+  /// Number of trunks the grab check tests against (0 without it).
+  std::size_t trunkCount() const;
+
+ private:
+  machine::MachineModel model_;
+  HarvestPlannerConfig config_;
+  mapping::GridMap drive_map_;  ///< the drive layer alone (clearFootprint edits it)
+  std::unique_ptr<FootprintChecker> drive_checker_;
+  std::shared_ptr<const FootprintChecker> reach_checker_;
+  std::shared_ptr<const GrabManoeuvreChecker> grab_checker_;
+  std::unique_ptr<BasePlanner> planner_;
+};
+
+}  // namespace sylva::planning

@@ -1,0 +1,62 @@
+#pragma once
+// The operator's start pose, checked before the mission: the machine's path footprint is
+// free in the drive layer, inside the map, and a path leads out of the spot (the machine is
+// not boxed in by trunks and clutter). findStartPose() looks for the nearest such pose to
+// a preferred one (the demo's start in each stand layout; an operator's rough click).
+#include <cstdint>
+#include <string>
+
+#include "sylva/core/config.hpp"
+#include "sylva/core/pose.hpp"
+#include "sylva/planning/harvest_planner.hpp"
+
+namespace sylva::planning {
+
+struct StartPoseConfig {
+  /// "A path out": the planner finds a path from the start to a free pose this far away
+  /// (any heading, on a ring around the start). 5 m is about the machine's length (6.2 m
+  /// footprint, base 3.1 m from its ends): the machine can leave the spot it stands on.
+  double path_out_distance_m = 5.0;
+  int path_out_directions = 16;   ///< goal positions on the ring
+  int path_out_headings = 8;      ///< goal headings per position
+  /// Budget of the path-out search (hybrid A*: a boxed-in start exhausts its lattice in
+  /// milliseconds; an open one is left by a direct Reeds-Shepp curve).
+  double time_budget_s = 2.0;
+  /// findStartPose: positions on rings every search_step_m out to search_radius_m around
+  /// the preferred pose, each with search_headings headings from the preferred yaw.
+  double search_radius_m = 12.0;
+  double search_step_m = 0.5;
+  int search_headings = 8;
+  /// findStartPose: at most this many path-out searches (each up to time_budget_s).
+  int max_path_out_checks = 60;
+
+  void visitFields(FieldVisitor& v);
+  void validate() const;
+};
+
+struct StartPoseCheck {
+  bool ok = false;
+  /// "" when ok; "not_finite", "off_map", "in_collision" (obstacle cells under the path
+  /// footprint), "boxed_in" (no path out).
+  std::string reason;
+  std::string detail;            ///< for the operator: what is wrong and what to do
+  std::int64_t obstacle_cells = 0;  ///< drive-layer obstacle cells under the footprint
+};
+
+/// Checks `start` on the planner's drive layer. Never throws for a bad pose (the verdict says it).
+StartPoseCheck checkStartPose(const HarvestPlanner& planner, const Pose2& start, const StartPoseConfig& config = {});
+
+struct StartPoseSearch {
+  bool found = false;
+  Pose2 pose;                 ///< the valid start nearest to the preferred pose (when found)
+  StartPoseCheck check;       ///< of `pose`, or of the preferred pose when nothing was found
+  int poses_tried = 0;        ///< footprints tested
+  int path_out_checks = 0;    ///< path-out searches run
+  double distance_m = 0.0;    ///< of `pose` from the preferred position
+};
+
+/// The preferred pose itself if it is valid, else the nearest valid one on the search rings
+/// (headings nearest the preferred yaw first). InvalidArgument for a non-finite preferred pose.
+StartPoseSearch findStartPose(const HarvestPlanner& planner, const Pose2& preferred, const StartPoseConfig& config = {});
+
+}  // namespace sylva::planning

@@ -1,0 +1,109 @@
+// Steps 4, 7 and 8 of the grab sequence: the arm's retract, the grab (planning::ArmPlanner
+// tracked by control::ArmController through ArmMotion) and the open-loop release.
+#include "mission_task.hpp"
+
+#include <algorithm>
+
+namespace sylva::mission {
+namespace {
+
+/// Arm motions: the grab planned by planning::ArmPlanner and tracked by
+/// control::ArmController (through ArmMotion), the retract, and the open-loop release.
+class ArmTask final : public MissionTask {
+ public:
+  enum class Kind { Retract, Grab, Release };
+  ArmTask(HarvestMission::Impl& m, std::string type, Kind kind) : MissionTask(m, std::move(type)), kind_(kind) {}
+  void onRequest(TickContext&) override { started_ = false; }
+  TaskState onPoll(TickContext& ctx) override {
+    TreeOutcome* t = m_.tree();
+    if (!started_) {
+      started_ = true;
+      std::string why;
+      bool ok = true;
+      if (kind_ == Kind::Retract) ok = m_.arm->startRetract(m_.state, why);
+      if (kind_ == Kind::Release) {
+        // Without a release the gripper stays closed (held) through the retract.
+        m_.arm->startGripper(m_.state, machine::GripperCommand::Open,
+                             m_.config.grab.release_after_grab ? m_.config.grab.gripper_open_s : 0.0);
+      }
+      if (kind_ == Kind::Grab) {
+        if (t == nullptr) return failed("arm_failed", "no current tree");
+        ++t->arm_attempts;
+        // The grasp point on the trunk axis at the planner's grasp height above the ground
+        // there, in the (possibly rolled / pitched) base frame; handed to the planner as
+        // the trunk base straight below it in base coordinates, so the gripper meets the
+        // vertical map axis exactly at that height.
+        const double h = m_.config.arm_planner.grasp_height_m;
+        const Eigen::Vector3d grasp_map(m_.grasp_target.x(), m_.grasp_target.y(), m_.grasp_ground_z + h);
+        const Eigen::Vector3d trunk_base = m_.state.base_pose.inverse().transform(grasp_map) - Eigen::Vector3d(0.0, 0.0, h);
+        planning::ArmPlanObstacles obstacles;
+        obstacles.checker = m_.planning->grabChecker().get();
+        obstacles.base_in_map = m_.basePose();
+        Stopwatch sw;
+        ok = m_.arm->startGrab(m_.state, trunk_base, m_.trunk_radius_m, obstacles, why);
+        values_["plan_s"] = sw.elapsedSeconds();
+        if (ok) {
+          const planning::ArmPlanResult& p = m_.arm->lastPlan();
+          values_["trajectory_s"] = p.trajectory.duration();
+          values_["grasp_height_m"] = p.grasp_height_m;
+          values_["grasp_offset_m"] = p.grasp_offset_m;
+          values_["reach_m"] = trunk_base.head<2>().norm();
+        }
+      }
+      if (!ok) {
+        m_.pending = holdCommand();
+        return failed("arm_failed", why);
+      }
+    }
+    machine::MachineCommand cmd = holdCommand();
+    std::string why;
+    const ArmMotion::Progress p = m_.arm->step(m_.state, cmd, m_.machine.controlPeriodS(), why);
+    m_.pending = cmd;
+    const control::ArmControlStep& st = m_.arm->lastStep();
+    values_["max_tracking_error_m"] = std::max(values_["max_tracking_error_m"], st.position_error_m);
+    if (p == ArmMotion::Progress::Failed) {
+      m_.pending = holdCommand();
+      return failed("arm_failed", why);
+    }
+    if (p == ArmMotion::Progress::Done) {
+      m_.pending = holdCommand();
+      if (kind_ == Kind::Grab) {
+        // The gripper stays closed: the hold command does not move it.
+        m_.pending.gripper = machine::GripperCommand::Close;
+        if (t != nullptr) {
+          const Pose3 gripper_map = m_.state.base_pose * m_.arm->gripperInBase(m_.state);
+          t->gripper_at_grasp = gripper_map.toPose2();
+          t->gripper_at_grasp_m = gripper_map.translation;
+          t->grasp_error_m = (gripper_map.translation.head<2>() - m_.grasp_target).norm();
+          values_["grasp_error_m"] = t->grasp_error_m;
+          values_["goal_error_m"] = st.goal_position_error_m;
+          values_["gripper_x_m"] = gripper_map.translation.x();
+          values_["gripper_y_m"] = gripper_map.translation.y();
+          values_["gripper_z_m"] = gripper_map.translation.z();
+        }
+      }
+      return TaskState::Succeeded;
+    }
+    (void)ctx;
+    return TaskState::Acknowledged;
+  }
+  void onCancel(TickContext&) override {
+    m_.arm->cancel();
+    m_.pending = holdCommand();
+  }
+
+ private:
+  Kind kind_;
+  bool started_ = false;
+};
+
+}  // namespace
+
+std::shared_ptr<MissionTask> makeArmTask(HarvestMission::Impl& m, const std::string& type) {
+  if (type == "retract_arm") return std::make_shared<ArmTask>(m, type, ArmTask::Kind::Retract);
+  if (type == "grab_tree") return std::make_shared<ArmTask>(m, type, ArmTask::Kind::Grab);
+  if (type == "release_tree") return std::make_shared<ArmTask>(m, type, ArmTask::Kind::Release);
+  return nullptr;
+}
+
+}  // namespace sylva::mission

@@ -1,0 +1,138 @@
+// Steps 2 and 3 of the grab sequence: plan the approach pose and the path (the mission's
+// HarvestPlanner, freeing the machine's own footprint once when the start is refused), and
+// follow the path with the pure-pursuit follower.
+#include "mission_task.hpp"
+
+#include <sstream>
+
+#include "sylva/control/planned_path.hpp"
+
+namespace sylva::mission {
+namespace {
+
+class PlanApproachTask final : public MissionTask {
+ public:
+  using MissionTask::MissionTask;
+  TaskState onPoll(TickContext&) override {
+    TreeOutcome* t = m_.tree();
+    if (t == nullptr) return failed("no_plan", "no current tree");
+    ++t->plan_attempts;
+    planning::PlanResult plan = m_.planning->plan(m_.basePose(), t->position_m);
+    if (plan.status == planning::PlanStatus::InvalidStart) {
+      // The machine stands where the map says obstacle (pushed there by something the map
+      // does not hold, or under an inflated trunk margin): its own footprint is free space.
+      const std::int64_t cleared = m_.planning->clearFootprint(
+          m_.planning->basePlanner().pathFootprint().polygon.transformed(m_.basePose()));
+      if (cleared > 0) {
+        MissionEvent ce = m_.event(type_, "start_cleared",
+                                   std::to_string(cleared) + " map cells under the machine's footprint set free");
+        ce.values["cells"] = static_cast<double>(cleared);
+        m_.emit(ce);
+        values_["start_cells_cleared"] = static_cast<double>(cleared);
+        plan = m_.planning->plan(m_.basePose(), t->position_m);
+      }
+    }
+    values_["t_total_s"] = plan.t_total_s;
+    values_["approach_candidates"] = static_cast<double>(plan.approach.poses.size());
+    if (!plan.success()) {
+      return failed("no_plan", std::string(planning::toString(plan.status)) +
+                                   (plan.message.empty() ? "" : " (" + plan.message + ")"));
+    }
+    m_.path = control::trackingPathFromPlan(plan);
+    m_.approach_pose = plan.approach_pose;
+    values_["d_final_m"] = plan.d_final_m;
+    values_["cusps"] = m_.path.cuspCount();
+    PlannedPath rec;
+    rec.tree_id = t->tree_id;
+    rec.attempt = t->plan_attempts;
+    rec.time_s = m_.now_s;
+    rec.start = m_.basePose();
+    rec.approach_pose = plan.approach_pose;
+    rec.path = m_.path;
+    m_.planned_paths.push_back(rec);
+    // The path in the log too (so a report can draw it from the log alone): "x y d;..." with
+    // d = +1 forward / -1 backward, thinned to about 0.25 m.
+    std::ostringstream os;
+    os.setf(std::ios::fixed);
+    os.precision(2);
+    double length = 0.0;
+    Eigen::Vector2d kept = Eigen::Vector2d::Zero();
+    for (const auto& seg : m_.path.segments) {
+      const int dir = seg.direction == control::DriveDirection::Backward ? -1 : 1;
+      for (std::size_t i = 0; i < seg.poses.size(); ++i) {
+        const Eigen::Vector2d q = seg.poses[i].translation();
+        if (i > 0) length += (q - seg.poses[i - 1].translation()).norm();
+        if (i == 0 || i + 1 == seg.poses.size() || (q - kept).norm() >= 0.25) {
+          os << q.x() << ' ' << q.y() << ' ' << dir << ';';
+          kept = q;
+        }
+      }
+    }
+    MissionEvent pe = m_.event(type_, "path_planned", os.str());
+    pe.values["attempt"] = t->plan_attempts;
+    pe.values["length_m"] = length;
+    pe.values["cusps"] = m_.path.cuspCount();
+    pe.values["approach_x_m"] = plan.approach_pose.x;
+    pe.values["approach_y_m"] = plan.approach_pose.y;
+    pe.values["approach_yaw_rad"] = plan.approach_pose.yaw_rad;
+    m_.emit(pe);
+    return TaskState::Succeeded;
+  }
+};
+
+class FollowPathTask final : public MissionTask {
+ public:
+  using MissionTask::MissionTask;
+  void onRequest(TickContext&) override {
+    started_ = false;
+    max_error_m_ = 0.0;
+  }
+  TaskState onPoll(TickContext& ctx) override {
+    TreeOutcome* t = m_.tree();
+    if (t == nullptr || m_.path.segments.empty()) return failed("tracking_failed", "no planned path");
+    if (!started_) {
+      ++t->drive_attempts;
+      m_.follower->pursuit().setPath(m_.path);
+      start_s_ = ctx.now_s;
+      started_ = true;
+    }
+    if (m_.state.mode != machine::MachineMode::Autonomous) {
+      m_.pending = holdCommand();
+      return failed("machine_fault", "machine left autonomous mode while driving");
+    }
+    const machine::MachineCommand cmd = m_.follower->step(m_.state);
+    const control::TrackingStatus st = m_.follower->pursuit().status();
+    const double err = control::distanceToPath(m_.path, m_.basePose().translation());
+    max_error_m_ = std::max(max_error_m_, err);
+    values_["max_error_m"] = max_error_m_;
+    values_["final_error_m"] = (m_.basePose().translation() - m_.approach_pose.translation()).norm();
+    if (st == control::TrackingStatus::GoalReached) {
+      m_.pending = holdCommand();
+      return TaskState::Succeeded;
+    }
+    if (control::trackingFailed(st)) {
+      m_.pending = holdCommand();
+      std::ostringstream os;
+      os << control::trackingStatusName(st) << " at " << m_.basePose().x << ", " << m_.basePose().y << " (error "
+         << err << " m)";
+      return failed("tracking_failed", os.str());
+    }
+    m_.pending = cmd;
+    return TaskState::Acknowledged;
+  }
+
+ private:
+  bool started_ = false;
+  double start_s_ = 0.0;
+  double max_error_m_ = 0.0;
+};
+
+}  // namespace
+
+std::shared_ptr<MissionTask> makeDriveTask(HarvestMission::Impl& m, const std::string& type) {
+  if (type == "plan_approach") return std::make_shared<PlanApproachTask>(m, type);
+  if (type == "follow_path") return std::make_shared<FollowPathTask>(m, type);
+  return nullptr;
+}
+
+}  // namespace sylva::mission

@@ -1,0 +1,166 @@
+#include "sylva/planning/start_pose.hpp"
+
+#include <cmath>
+#include <sstream>
+#include <vector>
+
+#include "sylva/core/error.hpp"
+
+namespace sylva::planning {
+
+void StartPoseConfig::visitFields(FieldVisitor& v) {
+  v.field("path_out_distance_m", path_out_distance_m);
+  v.field("path_out_directions", path_out_directions);
+  v.field("path_out_headings", path_out_headings);
+  v.field("time_budget_s", time_budget_s);
+  v.field("search_radius_m", search_radius_m);
+  v.field("search_step_m", search_step_m);
+  v.field("search_headings", search_headings);
+  v.field("max_path_out_checks", max_path_out_checks);
+}
+
+void StartPoseConfig::validate() const {
+  require(std::isfinite(path_out_distance_m) && path_out_distance_m > 0.0,
+          "StartPoseConfig.path_out_distance_m must be > 0");
+  require(path_out_directions >= 4, "StartPoseConfig.path_out_directions must be >= 4");
+  require(path_out_headings >= 1, "StartPoseConfig.path_out_headings must be >= 1");
+  require(std::isfinite(time_budget_s) && time_budget_s > 0.0, "StartPoseConfig.time_budget_s must be > 0");
+  require(std::isfinite(search_radius_m) && search_radius_m >= 0.0, "StartPoseConfig.search_radius_m must be >= 0");
+  require(std::isfinite(search_step_m) && search_step_m > 0.0, "StartPoseConfig.search_step_m must be > 0");
+  require(search_headings >= 1, "StartPoseConfig.search_headings must be >= 1");
+  require(max_path_out_checks >= 1, "StartPoseConfig.max_path_out_checks must be >= 1");
+}
+
+namespace {
+
+std::string poseText(const Pose2& p) {
+  std::ostringstream os;
+  os.setf(std::ios::fixed);
+  os.precision(2);
+  os << "(" << p.x << ", " << p.y << ", yaw " << p.yaw_rad << " rad)";
+  return os.str();
+}
+
+/// The footprint part of the check (cheap): finite, inside the map, no obstacle under it.
+StartPoseCheck checkFootprint(const HarvestPlanner& planner, const Pose2& start) {
+  StartPoseCheck c;
+  if (!(std::isfinite(start.x) && std::isfinite(start.y) && std::isfinite(start.yaw_rad))) {
+    c.reason = "not_finite";
+    c.detail = "the start pose must be three finite numbers x, y, yaw";
+    return c;
+  }
+  const FootprintChecker& drive = planner.driveChecker();
+  const Polygon2 footprint = planner.basePlanner().pathFootprint().polygon.transformed(start);
+  if (!drive.isInsideMap(footprint)) {
+    c.reason = "off_map";
+    c.detail = "the machine's footprint at " + poseText(start) + " leaves the map (x " +
+               std::to_string(drive.minCorner().x()) + " .. " + std::to_string(drive.maxCorner().x()) + ", y " +
+               std::to_string(drive.minCorner().y()) + " .. " + std::to_string(drive.maxCorner().y()) + ")";
+    return c;
+  }
+  if (!planner.basePlanner().isPoseFree(drive, start)) {
+    c.obstacle_cells = drive.countObstacleCells(footprint);
+    c.reason = "in_collision";
+    c.detail = "the machine's footprint at " + poseText(start) + " covers " + std::to_string(c.obstacle_cells) +
+               " obstacle or unknown cells of the drive layer '" + drive.config().layer +
+               "' (trunks, clutter, unmapped ground): move the start to open ground";
+    return c;
+  }
+  c.ok = true;
+  return c;
+}
+
+StartPoseCheck checkPathOut(const HarvestPlanner& planner, const Pose2& start, const StartPoseConfig& config) {
+  StartPoseCheck c;
+  const BasePlanner& base = planner.basePlanner();
+  const FootprintChecker& drive = planner.driveChecker();
+  std::vector<Pose2> goals;
+  for (int i = 0; i < config.path_out_directions; ++i) {
+    const double phi = 2.0 * M_PI * i / config.path_out_directions;
+    const Eigen::Vector2d p = start.translation() + config.path_out_distance_m * Eigen::Vector2d(std::cos(phi), std::sin(phi));
+    for (int k = 0; k < config.path_out_headings; ++k) {
+      const Pose2 g(p.x(), p.y(), wrapAngle(start.yaw_rad + 2.0 * M_PI * k / config.path_out_headings));
+      if (base.isPoseFree(drive, g)) goals.push_back(g);
+    }
+  }
+  std::ostringstream os;
+  os << "no path leads " << config.path_out_distance_m << " m out of " << poseText(start) << ": ";
+  if (goals.empty()) {
+    c.reason = "boxed_in";
+    os << "no pose on the ring around it is free (a dense stand or clutter all around); pick a start in an "
+          "alley or a clearing";
+    c.detail = os.str();
+    return c;
+  }
+  BasePlannerConfig pc = base.config();
+  pc.planner = "hybrid_astar";
+  pc.time_budget_s = config.time_budget_s;
+  pc.stop_at_first_solution = true;
+  const PlanResult r = BasePlanner(planner.model(), pc).planToPoses(drive, start, goals);
+  if (!r.success()) {
+    c.reason = "boxed_in";
+    os << "the machine is boxed in by trunks or clutter (" << r.message << "); pick a start in an alley or a clearing";
+    c.detail = os.str();
+    return c;
+  }
+  c.ok = true;
+  return c;
+}
+
+}  // namespace
+
+StartPoseCheck checkStartPose(const HarvestPlanner& planner, const Pose2& start, const StartPoseConfig& config) {
+  config.validate();
+  StartPoseCheck c = checkFootprint(planner, start);
+  return c.ok ? checkPathOut(planner, start, config) : c;
+}
+
+StartPoseSearch findStartPose(const HarvestPlanner& planner, const Pose2& preferred, const StartPoseConfig& config) {
+  config.validate();
+  require(std::isfinite(preferred.x) && std::isfinite(preferred.y) && std::isfinite(preferred.yaw_rad),
+          "findStartPose: the preferred pose must be finite");
+  StartPoseSearch s;
+  const int rings = static_cast<int>(std::floor(config.search_radius_m / config.search_step_m + 1e-9));
+  // Headings in the order 0, +d, -d, +2d, ... from the preferred yaw.
+  std::vector<double> dyaw;
+  for (int k = 0; k < config.search_headings; ++k) {
+    const int j = (k + 1) / 2;
+    dyaw.push_back((k % 2 == 1 ? 1.0 : -1.0) * 2.0 * M_PI * j / config.search_headings);
+  }
+  for (int ring = 0; ring <= rings && s.path_out_checks < config.max_path_out_checks; ++ring) {
+    const double r = ring * config.search_step_m;
+    const int n = ring == 0 ? 1 : std::max(6, static_cast<int>(std::ceil(2.0 * M_PI * r / config.search_step_m)));
+    for (int i = 0; i < n && s.path_out_checks < config.max_path_out_checks; ++i) {
+      const double phi = 2.0 * M_PI * i / n;
+      const Eigen::Vector2d p = preferred.translation() + r * Eigen::Vector2d(std::cos(phi), std::sin(phi));
+      for (double dy : dyaw) {
+        const Pose2 q(p.x(), p.y(), wrapAngle(preferred.yaw_rad + dy));
+        ++s.poses_tried;
+        StartPoseCheck c = checkFootprint(planner, q);
+        if (ring == 0 && dy == 0.0) s.check = c;  // the preferred pose's verdict, if nothing is found
+        if (!c.ok) continue;
+        ++s.path_out_checks;
+        c = checkPathOut(planner, q, config);
+        if (ring == 0 && dy == 0.0) s.check = c;
+        if (c.ok) {
+          s.found = true;
+          s.pose = q;
+          s.check = c;
+          s.distance_m = r;
+          return s;
+        }
+        if (s.path_out_checks >= config.max_path_out_checks) break;
+      }
+    }
+  }
+  if (s.check.reason.empty()) {
+    s.check.reason = "boxed_in";
+    s.check.detail = "no valid start within " + std::to_string(config.search_radius_m) + " m of " + poseText(preferred);
+  } else {
+    s.check.detail += " (and no valid start within " + std::to_string(config.search_radius_m) + " m of it)";
+  }
+  s.check.ok = false;
+  return s;
+}
+
+}  // namespace sylva::planning

@@ -1,0 +1,170 @@
+// The harvesting mission's planning problem on a map: the planning layers, the target's own
+// trunk in the arm slab test, the start pose checks.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "planning_test_helpers.hpp"
+#include "sylva/core/error.hpp"
+#include "sylva/planning/harvest_planner.hpp"
+#include "sylva/planning/planning_layers.hpp"
+#include "sylva/planning/start_pose.hpp"
+
+using namespace sylva;
+using namespace sylva::planning;
+
+namespace {
+const machine::MachineModel kModel = machine::MachineModel::heapDefault();
+
+/// A 40 x 30 m map at 0.1 m, open along y = 15, with trunks: each an obstacle of the
+/// occupancy out to its radius plus `occupancy_margin_m` (the traversability's step window
+/// around a trunk) and a stem-layer disc of its radius.
+mapping::GridMap trunkMap(const std::vector<plantest::Circle>& trunks, double occupancy_margin_m = 0.3) {
+  std::vector<plantest::Circle> grown;
+  for (const auto& t : trunks) grown.push_back({t.x, t.y, t.r + occupancy_margin_m});
+  mapping::GridMap map = plantest::circleMap(40, 30, 0.1, grown);
+  mapping::Layer& stem = map.add("stem", 0.0f);
+  for (int iy = 0; iy < map.cellsY(); ++iy)
+    for (int ix = 0; ix < map.cellsX(); ++ix) {
+      const Eigen::Vector2d p = map.position(mapping::CellIndex(ix, iy));
+      for (const auto& t : trunks)
+        if (std::hypot(p.x() - t.x, p.y() - t.y) <= t.r) stem(iy, ix) = 1.0f;
+    }
+  map.add("elevation", 0.0f);
+  return map;
+}
+
+HarvestPlannerConfig quickConfig() {
+  HarvestPlannerConfig c;
+  c.planner.planner = "hybrid_astar";
+  c.planner.time_budget_s = 2.0;
+  return c;
+}
+}  // namespace
+
+TEST(PlanningLayers, MarkKnownStemsAndBuildTheDriveAndArmLayers) {
+  mapping::GridMap map = trunkMap({{20, 20, 0.2}}, 0.0);
+  const PlanningLayersReport r = addPlanningLayers(map, {{Eigen::Vector2d(10, 10), 0.4}});
+  EXPECT_EQ(r.stems_given, 1u);
+  EXPECT_GE(r.stem_cells_marked, 9u);  // a 0.4 m disc at 0.1 m cells: about 13 cell centres inside
+  auto at = [&](const char* layer, double x, double y) { return map.atPosition(layer, Eigen::Vector2d(x, y)); };
+  // Drive: the stems grown by 0.3 m; arm: by 0.1 m; the occupancy itself is kept.
+  EXPECT_EQ(at("drive_occupancy", 10.45, 10.0), 1.0f);
+  EXPECT_EQ(at("drive_occupancy", 10.65, 10.0), 0.0f);
+  EXPECT_EQ(at("arm_occupancy", 10.25, 10.0), 1.0f);
+  EXPECT_EQ(at("arm_occupancy", 10.45, 10.0), 0.0f);
+  EXPECT_EQ(at("occupancy", 10.0, 10.0), 0.0f);
+  EXPECT_EQ(at("arm_occupancy", 20.0, 20.0), 1.0f);  // the mapper's stem too
+  // Again with the same stems: the same layers.
+  const mapping::Layer drive = map.get("drive_occupancy");
+  const PlanningLayersReport again = addPlanningLayers(map, {{Eigen::Vector2d(10, 10), 0.4}});
+  EXPECT_EQ(again.stem_cells_marked, 0u);
+  EXPECT_TRUE(map.get("drive_occupancy").isApprox(drive));
+  // Bad input names what is wrong.
+  mapping::GridMap bare(Eigen::Vector2d(0, 0), 0.1, 10, 10);
+  EXPECT_THROW(addPlanningLayers(bare), InvalidArgument);
+  EXPECT_THROW(addPlanningLayers(map, {{Eigen::Vector2d(1, 1), -0.3}}), InvalidArgument);
+  PlanningLayersConfig same;
+  same.arm_layer = same.drive_layer;
+  EXPECT_THROW(addPlanningLayers(map, {}, same), InvalidArgument);
+}
+
+TEST(HarvestPlanner, ReachesTrunksOfEveryHarvestSizeWhereTheSlabStoppedInsideTheTrunk) {
+  // The trunk stands beside the open lane; the slab of every approach pose ends inside the
+  // trunk's own obstacle when it stops a fixed 0.5 m before the centre.
+  for (double dbh : {0.2, 0.4, 0.6, 0.8}) {
+    SCOPED_TRACE("DBH " + std::to_string(dbh));
+    const Eigen::Vector2d tree(22.0, 18.5);
+    const mapping::GridMap map = trunkMap({{tree.x(), tree.y(), 0.5 * dbh}, {30, 21, 0.2}, {12, 9, 0.25}});
+    const Pose2 start(8.0, 15.0, 0.0);
+    const HarvestPlanner planner(kModel, map, quickConfig());
+    const PlanResult r = planner.plan(start, tree);
+    ASSERT_TRUE(r.success()) << r.message;
+    const double reach = (tree - r.approach_pose.translation()).norm();
+    EXPECT_LE(reach, kModel.arm_reach_m);
+    EXPECT_GE(reach, kModel.arm_min_reach_m);
+    const ApproachPoseGenerator& gen = planner.basePlanner().approachPoseGenerator();
+    const double clearance = gen.targetClearance(planner.driveChecker(), tree);
+    // The slab ends at the edge of the trunk's own obstacle in the arm layer (radius + 0.1 m).
+    EXPECT_GE(clearance, std::max(0.5, 0.5 * dbh + 0.1) - 0.1);
+    EXPECT_LE(clearance, std::max(0.5, 0.5 * dbh + 0.1) + 0.1);
+    for (const Pose2& p : r.densePath()) ASSERT_TRUE(planner.basePlanner().isPoseFree(planner.driveChecker(), p));
+  }
+}
+
+TEST(HarvestPlanner, WithoutTheOwnTrunkTheThickTrunksHadNoApproachPose) {
+  // The slab tested on the occupancy with a fixed 0.5 m before the centre: every slab ends
+  // inside a 0.6 m trunk grown by 0.3 m (0.6 m from its centre).
+  const Eigen::Vector2d tree(22.0, 18.5);
+  const mapping::GridMap map = trunkMap({{tree.x(), tree.y(), 0.3}});
+  BasePlannerConfig fixed = quickConfig().planner;
+  fixed.occupancy.layer = "occupancy";
+  fixed.approach.target_obstacle_radius_m = 0.0;
+  const PlanResult paper = BasePlanner(kModel, fixed).plan(map, Pose2(8.0, 15.0, 0.0), tree);
+  EXPECT_EQ(paper.status, PlanStatus::NoApproachPose) << paper.message;
+  EXPECT_EQ(paper.approach.removed_unreachable, paper.approach.num_candidates);
+  // The same slab test with the own trunk's edge: reachable.
+  fixed.approach.target_obstacle_radius_m = ApproachPoseConfig{}.target_obstacle_radius_m;
+  const PlanResult own = BasePlanner(kModel, fixed).plan(map, Pose2(8.0, 15.0, 0.0), tree);
+  EXPECT_TRUE(own.success()) << own.message;
+}
+
+TEST(ApproachPoses, AnotherTrunkInTheSlabStillBlocksIt) {
+  // A neighbour 1.6 m from the target on the side of the lane: the slabs through it stay
+  // blocked, the own trunk's edge stops at the cap.
+  const Eigen::Vector2d tree(22.0, 18.5);
+  const mapping::GridMap map = trunkMap({{tree.x(), tree.y(), 0.4}, {tree.x(), tree.y() - 1.6, 0.3}});
+  const HarvestPlanner planner(kModel, map, quickConfig());
+  const ApproachPoseGenerator& gen = planner.basePlanner().approachPoseGenerator();
+  const double clearance = gen.targetClearance(planner.driveChecker(), tree);
+  EXPECT_LE(clearance, gen.config().target_obstacle_radius_m + 1e-6);
+  mapping::GridMap layers = map;
+  addPlanningLayers(layers);
+  const FootprintChecker arm(layers, HarvestPlannerConfig::defaultReachOccupancy());
+  // A pose straight below the neighbour, facing the target through it: blocked.
+  const Pose2 through(tree.x(), tree.y() - 5.0, M_PI_2);
+  EXPECT_FALSE(gen.isReachable(planner.driveChecker(), through, tree));
+  EXPECT_FALSE(arm.isFree(gen.armSlab(through, tree, clearance)));
+  // From the lane's side away from the neighbour: free.
+  const Pose2 beside(tree.x() - 4.8, tree.y(), 0.0);
+  EXPECT_TRUE(gen.isReachable(planner.driveChecker(), beside, tree));
+}
+
+TEST(StartPose, FreeBlockedBoxedInAndOffTheMap) {
+  std::vector<plantest::Circle> ring;
+  for (int k = 0; k < 48; ++k) {  // a closed ring of trunks around (30, 8), 4.3 m out
+    const double a = 2.0 * M_PI * k / 48.0;
+    ring.push_back({30.0 + 4.3 * std::cos(a), 8.0 + 4.3 * std::sin(a), 0.3});
+  }
+  ring.push_back({10.0, 15.0, 0.3});
+  const mapping::GridMap map = trunkMap(ring);
+  const HarvestPlanner planner(kModel, map, quickConfig());
+  const StartPoseCheck open = checkStartPose(planner, Pose2(18.0, 15.0, 0.0));
+  EXPECT_TRUE(open.ok) << open.detail;
+  const StartPoseCheck on_trunk = checkStartPose(planner, Pose2(10.0, 15.0, 0.0));
+  EXPECT_FALSE(on_trunk.ok);
+  EXPECT_EQ(on_trunk.reason, "in_collision");
+  EXPECT_GT(on_trunk.obstacle_cells, 0);
+  EXPECT_NE(on_trunk.detail.find("drive_occupancy"), std::string::npos) << on_trunk.detail;
+  const StartPoseCheck boxed = checkStartPose(planner, Pose2(30.0, 8.0, 0.0));
+  EXPECT_FALSE(boxed.ok);
+  EXPECT_EQ(boxed.reason, "boxed_in") << boxed.detail;
+  EXPECT_EQ(checkStartPose(planner, Pose2(1.0, 15.0, 0.0)).reason, "off_map");
+  EXPECT_EQ(checkStartPose(planner, Pose2(std::nan(""), 15.0, 0.0)).reason, "not_finite");
+  // The search moves a start off the trunk to the nearest valid pose.
+  const StartPoseSearch moved = findStartPose(planner, Pose2(10.0, 15.0, 0.0));
+  ASSERT_TRUE(moved.found) << moved.check.detail;
+  EXPECT_TRUE(moved.check.ok);
+  EXPECT_GT(moved.distance_m, 0.0);
+  EXPECT_LT(moved.distance_m, 4.0);
+  EXPECT_TRUE(checkStartPose(planner, moved.pose).ok);
+  // Nothing valid within a small radius of the boxed-in spot: not found, with the reason.
+  StartPoseConfig near;
+  near.search_radius_m = 1.0;
+  const StartPoseSearch none = findStartPose(planner, Pose2(30.0, 8.0, 0.0), near);
+  EXPECT_FALSE(none.found);
+  EXPECT_EQ(none.check.reason, "boxed_in");
+  StartPoseConfig bad;
+  bad.path_out_distance_m = -1.0;
+  EXPECT_THROW(checkStartPose(planner, Pose2(18.0, 15.0, 0.0), bad), InvalidArgument);
+}

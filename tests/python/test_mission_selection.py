@@ -1,0 +1,85 @@
+"""The Python API the CLI, the evaluations and the operator console plan and select with:
+sylva.planning.HarvestPlanner (start checks, plans) and sylva.mission.select_reachable_targets."""
+import numpy as np
+import pytest
+
+from sylva import core, mapping, mission, planning
+
+
+def _stand():
+    """30 x 20 m at 0.2 m: an open lane along y = 10, trunks beside it, one inside a closed
+    ring of trunks (unreachable)."""
+    g = mapping.GridMap.from_bounds([0.0, 0.0], [30.0, 20.0], 0.2)
+    yy, xx = np.mgrid[0:g.cells_y, 0:g.cells_x]
+    px, py = (xx + 0.5) * 0.2, (yy + 0.5) * 0.2
+    trunks = [(12.0, 13.5, 0.2), (20.0, 6.5, 0.25), (24.5, 15.5, 0.2)]
+    trunks += [(24.5 + 3.8 * np.cos(a), 15.5 + 3.8 * np.sin(a), 0.25) for a in np.linspace(0, 2 * np.pi, 30, False)]
+    stem = np.zeros(px.shape, np.float32)
+    for x, y, r in trunks:
+        stem[np.hypot(px - x, py - y) <= r] = 1.0
+    g.set("occupancy", stem.copy())
+    g.set("stem", stem)
+    g.set("elevation", np.zeros(px.shape, np.float32))
+    return g
+
+
+def _quick():
+    cfg = planning.HarvestPlannerConfig()
+    cfg.planner.planner = "hybrid_astar"
+    cfg.planner.time_budget_s = 2.0
+    return cfg
+
+
+def test_harvest_planner_checks_starts_and_plans_like_the_mission():
+    g = _stand()
+    hp = planning.HarvestPlanner(g, _quick())
+    assert hp.has_reach_layer and hp.trunk_count == 33
+    ok = hp.check_start(core.Pose2(4.0, 10.0, 0.0))
+    assert ok["ok"] and ok["reason"] == ""
+    bad = hp.check_start(core.Pose2(12.0, 13.5, 0.0))
+    assert not bad["ok"] and bad["reason"] == "in_collision" and "drive_occupancy" in bad["detail"]
+    found = hp.find_start(core.Pose2(12.0, 13.5, 0.0))
+    assert found["found"] and found["distance_m"] > 0.0 and hp.check_start(found["pose"])["ok"]
+    plan = hp.plan(core.Pose2(4.0, 10.0, 0.0), [12.0, 13.5])
+    assert plan.success(), plan.message
+    assert 3.0 <= np.hypot(plan.approach_pose.x - 12.0, plan.approach_pose.y - 13.5) <= 8.0
+    # The mission's own config gives the same planning problem.
+    mc = mission.HarvestMissionConfig()
+    assert mc.harvest_planner().planner.occupancy.layer == "drive_occupancy"
+    assert mc.harvest_planner().reach_occupancy.layer == "arm_occupancy"
+
+
+def test_select_reachable_targets_takes_the_operators_order_and_says_what_fell_short():
+    g = _stand()
+    cfg = mission.TargetSelectionConfig()
+    cfg.count = 3
+    cfg.time_budget_s = 2.0
+    cands = [{"id": "ringed", "x": 24.5, "y": 15.5, "dbh_m": 0.4},
+             mission.TargetTree("a", 12.0, 13.5, 0.4),
+             {"x": 13.0, "y": 13.5, "dbh_m": 0.3},  # 1 m from "a": too close
+             {"id": "b", "x": 20.0, "y": 6.5}]
+    s = mission.select_reachable_targets(g, core.Pose2(4.0, 10.0, 0.0), cands, cfg, _quick())
+    assert [t["id"] for t in s["selected"]] == ["a", "b"]
+    verdicts = [c["verdict"] for c in s["candidates"]]
+    assert verdicts == ["unreachable", "selected", "too_close", "selected"]
+    assert s["candidates"][2]["id"] == "t3"  # a dict without an id gets one
+    assert not s["complete"] and s["requested"] == 3 and s["start"]["ok"]
+    assert s["message"].startswith("2 of 3 trees selected") and "1 unreachable" in s["message"]
+    assert s["candidates"][1]["approach_pose"] is not None and s["candidates"][1]["path_length_m"] > 0.0
+    # A HarvestPlanner may be passed instead of the map (the console keeps one per map).
+    again = mission.select_reachable_targets(planning.HarvestPlanner(g, _quick()), core.Pose2(4.0, 10.0, 0.0), cands, cfg)
+    assert [t["id"] for t in again["selected"]] == ["a", "b"]
+    # Bad input is named.
+    with pytest.raises(ValueError, match="needs 'x' and 'y'"):
+        mission.select_reachable_targets(g, core.Pose2(4.0, 10.0, 0.0), [{"x": 1.0}], cfg)
+    cfg.planner = "dijkstra"
+    with pytest.raises(ValueError, match="planner"):
+        mission.select_reachable_targets(g, core.Pose2(4.0, 10.0, 0.0), cands, cfg)
+
+
+def test_an_invalid_start_selects_nothing_and_says_why():
+    g = _stand()
+    cfg = mission.TargetSelectionConfig()
+    s = mission.select_reachable_targets(g, core.Pose2(12.0, 13.5, 0.0), [{"x": 20.0, "y": 6.5}], cfg, _quick())
+    assert s["selected"] == [] and not s["start"]["ok"] and s["start"]["reason"] == "in_collision"
+    assert "the start pose is not valid" in s["message"]
