@@ -56,3 +56,19 @@ def test_bad_options_fail_with_a_clear_message(tmp_path):
     p = subprocess.run([sys.executable, "-m", "sylva", "demo", "-o", str(tmp_path), "--trees", "0"],
                        capture_output=True, text=True, timeout=60)
     assert p.returncode == 1 and "--trees" in p.stderr
+
+
+def test_a_stand_without_a_valid_start_reports_why_with_summary_and_report(tmp_path):
+    # A uniform stand at 0.3 trees/m^2 leaves no spot for a 6.2 x 2.4 m machine to stand on
+    # and drive out of: the demo says so, and still writes its summary and report.
+    out = tmp_path / "dense"
+    p = subprocess.run([sys.executable, "-m", "sylva", "demo", "-o", str(out), "--scenario", "uniform", "--density", "0.3",
+                        "--size", "20", "--resolution", "0.2", "--clutter", "low", "--seed", "2"],
+                       capture_output=True, text=True, timeout=600)
+    assert p.returncode == 3, p.stderr[-3000:]
+    assert "Traceback" not in p.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert s["mission_status"] == "not_started"
+    assert "no valid start pose" in s["not_started_reason"], s["not_started_reason"]
+    assert s["start"]["check"]["reason"] in ("in_collision", "boxed_in"), s["start"]
+    assert "no valid start pose" in (out / "report.html").read_text()

@@ -45,7 +45,7 @@ def test_blocked_path_is_reported_and_the_mission_goes_on(tmp_path):
     o = r["outcomes"][0]
     # The obstacle stopped the machine on its first path: tracking failed and the mission
     # replanned from where the machine stands and drove again (the obstacle pushed it onto
-    # cells the map calls occupied: its own footprint is freed, see own_footprint.hpp).
+    # cells the map calls occupied: its own footprint is freed, HarvestPlanner::clearFootprint).
     assert failed, [(e["task"], e["event"]) for e in r["events"]]
     assert o["drive_attempts"] >= 2, o
     if o["status"] == "skipped":

@@ -40,8 +40,9 @@ TARGET_COMPUTE_PER_TREE_S = 1.0
 
 
 def run_seed(seed, density=0.14, resolution_m=0.1, trees=5, size_m=40.0, clutter="medium", out_dir=None,
-             localization="scans", layout="alley"):
-    """One seed's mission; returns the per-tree rows and the seed's totals."""
+             localization="scans", layout="alley", operator_offset=(0.0, 0.0, 0.0)):
+    """One seed's mission; returns the per-tree rows and the seed's totals. `operator_offset`
+    (dx, dy, dyaw): how far the operator's start pose given to the localization is off."""
     from .. import demo_mission as dm
     from ..mapping_job import load_pipeline_config
 
@@ -71,7 +72,7 @@ def run_seed(seed, density=0.14, resolution_m=0.1, trees=5, size_m=40.0, clutter
         return row
     out = out_dir or tempfile.mkdtemp(prefix="sylva_eval_mission_")
     res = dm.run_mission(world, result.map, targets, os.path.join(out, "{}_{}_seed{}".format(layout, density, seed)),
-                         seed=seed, config=cfg, say_fn=lambda msg: None, start=start,
+                         seed=seed, config=cfg, say_fn=lambda msg: None, start=start, operator_offset=operator_offset,
                          prior_map=dm.localization_map(run.cloud) if localization == "scans" else None)
     s = dm.summarize(res, targets)
     row.update(grabbed=s["trees_grabbed"], grabbed_blind=s["trees_grabbed_blind"], status=s["mission_status"],
@@ -156,27 +157,47 @@ def _meets(cell, density):
     return out
 
 
+def _run_cell_seed(task):
+    """run_seed for one (layout, density, seed) of the matrix; a crash is recorded as the
+    seed's result (status "error" with the traceback), not the end of the eval."""
+    layout, dens, seed, kw = task
+    try:
+        return run_seed(seed, dens, layout=layout, **kw)
+    except Exception as exc:
+        return {"seed": seed, "layout": layout, "density": dens, "selected": 0, "grabbed": 0, "trees": [],
+                "status": "error", "why": "{}: {}".format(type(exc).__name__, exc),
+                "traceback": traceback.format_exc(), "wall_s": 0.0}
+
+
 def evaluate(seeds, density=0.14, resolution_m=0.1, trees=5, out_dir=None, progress=None, localization="scans",
-             layouts=("alley",), densities=None, size_m=40.0):
-    """The matrix layouts x densities (default: the one `density`) x seeds."""
+             layouts=("alley",), densities=None, size_m=40.0, jobs=1):
+    """The matrix layouts x densities (default: the one `density`) x seeds, `jobs` seeds at a
+    time (separate processes: each mission is single-threaded apart from its planning)."""
     densities = list(densities) if densities else [density]
+    kw = dict(resolution_m=resolution_m, trees=trees, size_m=size_m, out_dir=out_dir, localization=localization)
+    tasks = [(layout, dens, seed, kw) for layout in layouts for dens in densities for seed in seeds]
+
+    def report(r):
+        if progress:
+            progress("{} {} seed {}: {} of {} grabbed{} ({:.0f} s wall)".format(
+                r["layout"], r["density"], r["seed"], r["grabbed"], r["selected"],
+                "" if r.get("status") not in ("no_start", "no_targets", "error") else
+                ", " + r["status"] + ": " + r.get("why", ""), r.get("wall_s", 0.0)))
+
     rows = []
-    for layout in layouts:
-        for dens in densities:
-            for seed in seeds:
-                try:
-                    rows.append(run_seed(seed, dens, resolution_m, trees, size_m=size_m, out_dir=out_dir,
-                                         localization=localization, layout=layout))
-                except Exception as exc:  # one seed's crash is a result of the eval, not its end
-                    rows.append({"seed": seed, "layout": layout, "density": dens, "selected": 0, "grabbed": 0,
-                                 "trees": [], "status": "error", "why": "{}: {}".format(type(exc).__name__, exc),
-                                 "traceback": traceback.format_exc(), "wall_s": 0.0})
-                if progress:
-                    r = rows[-1]
-                    progress("{} {} seed {}: {} of {} grabbed{} ({:.0f} s wall)".format(
-                        layout, dens, seed, r["grabbed"], r["selected"],
-                        "" if r.get("status") not in ("no_start", "no_targets", "error") else
-                        ", " + r["status"] + ": " + r.get("why", ""), r.get("wall_s", 0.0)))
+    if jobs > 1:
+        import concurrent.futures
+        import multiprocessing
+
+        # "spawn": the parent's TBB and MuJoCo threads must not be forked.
+        with concurrent.futures.ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+            for r in pool.map(_run_cell_seed, tasks):
+                report(r)
+                rows.append(r)
+    else:
+        for task in tasks:
+            rows.append(_run_cell_seed(task))
+            report(rows[-1])
     cells = []
     for layout in layouts:
         for dens in densities:
@@ -270,7 +291,8 @@ def _markdown(r):
             _fmt(c["compute_cpu_per_tree_s"]), _fmt(c["compute_cpu_per_tree_s"], "max"),
             _fmt(c["compute_time_per_tree_s"]), _fmt(c["compute_time_per_tree_s"], "max"),
             _fmt(c["machine_time_per_tree_s"], digits=0),
-            "; ".join("{} x{}".format(k, v) for k, v in c["not_grabbed"].items()) or "-"))
+            "; ".join("{} x{}".format(k, v) if isinstance(v, int) else "{} ({})".format(k, v)
+                      for k, v in c["not_grabbed"].items()) or "-"))
     a = r["all"]
     lines += ["", "All cells: {} selected, {} feasible, {} grabbed ({}), {} within 0.1 m ({} of grabbed); true-axis "
               "error mean {} / p95 {} / max {} m; computing per tree CPU mean {} / max {} s, wall mean {} / max {} s"
@@ -300,6 +322,8 @@ def _run(args):
 
     if args.seeds < 1:
         raise ValueError("--seeds must be >= 1, got {}".format(args.seeds))
+    if args.jobs < 1:
+        raise ValueError("--jobs must be >= 1, got {}".format(args.jobs))
     if args.resolution <= 0.0:
         raise ValueError("--resolution must be > 0, got {}".format(args.resolution))
     layouts = _csv(args.layouts, str, "--layouts")
@@ -316,7 +340,8 @@ def _run(args):
                                 localization=args.localization)
     else:
         result = evaluate(seeds, resolution_m=args.resolution, trees=args.trees, out_dir=args.out, progress=progress,
-                          localization=args.localization, layouts=layouts, densities=densities, size_m=args.size)
+                          localization=args.localization, layouts=layouts, densities=densities, size_m=args.size,
+                          jobs=args.jobs)
     return emit_result(result, args.json, _markdown(result))
 
 
@@ -333,6 +358,7 @@ def register(eval_subparsers):
     p.add_argument("--resolution", type=float, default=0.1, help="map cell size in metres (the default demo's 0.1)")
     p.add_argument("--trees", type=int, default=5, help="trees selected per seed")
     p.add_argument("--out", help="folder for the per-seed mission logs (default: a temporary folder)")
+    p.add_argument("--jobs", type=int, default=1, help="seeds run at the same time (processes)")
     p.add_argument("--json", help="write the figures as JSON (plus the .md table beside it)")
     p.add_argument("--quick", action="store_true",
                    help="one 30 m stand per layout (alley and unstructured at 0.14, uniform at 0.05 trees/m^2), "
