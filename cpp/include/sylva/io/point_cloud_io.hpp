@@ -53,6 +53,7 @@ struct ReadOptions {
     std::vector<double> box;
     if (!xy_box.isEmpty()) box = {xy_box.min().x(), xy_box.min().y(), xy_box.max().x(), xy_box.max().y()};
     v.field("xy_box", box);
+    require(box.empty() || box.size() == 4, "ReadOptions.xy_box must be [] or [min_x, min_y, max_x, max_y]");
     xy_box.setEmpty();
     if (box.size() == 4) xy_box = Eigen::AlignedBox2d(Eigen::Vector2d(box[0], box[1]), Eigen::Vector2d(box[2], box[3]));
     v.field("threads", threads);
