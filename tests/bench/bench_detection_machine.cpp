@@ -1,4 +1,4 @@
-// The local tree-detection pipeline on simulated machine scans (issue 3): per stand (density x
+// The local tree-detection pipeline on simulated machine scans: per stand (density x
 // clutter) an alley stand; the simulated HEAP stands in the alley 2.5-4 m before a target tree
 // beside it; scanAndDetect turns the cabin +-30 deg while the two cabin VLP-16 scan (machine
 // body in the beams), stitches from the joint state, self-filters, detects the 6 x 6 m patch.

@@ -1,8 +1,8 @@
 """Per-stem DBH error breakdown of machine-scan patches saved by `sylva eval detection
---machine-dump DIR` (docs/detection.md, "Elliptic stem sections").
+--machine-dump DIR` (docs/detection.md, "Stem fit", elliptic sections).
 
-For every matched stem >= 0.15 m seen on at least half its circumference (the issue's DBH
-condition, scored as in sylva.evaluation.detection) it prints the DBH error next to the
+For every matched stem >= 0.15 m seen on at least half its circumference (the DBH
+condition of the detection targets, scored as in sylva.evaluation.detection) it prints the DBH error next to the
 first-order error of a circle fitted to the visible half of the simulated elliptic stem,
 -1.43 e D cos 2(phi - theta) (phi: major axis, theta: direction from the stem to the machine),
 the detector's ground error at the stem base and the breast-height circle's fit figures.

@@ -1,4 +1,4 @@
-"""Scenario: tree detection accuracy on a small seeded simulated stand (issue 3 targets).
+"""Scenario: tree detection accuracy on a small seeded simulated stand (the detection targets).
 
 A 20 x 20 m stand with medium clutter, mapped by the simulated handheld walk; the local
 detector on 6 x 6 m patches and the stand mode on the whole plot, scored against the

@@ -300,7 +300,7 @@ SweepDetectionResult scanAndDetect(machine::Machine& machine, const machine::Hea
     for (int c = 0; c < 50 && std::abs(st.cabin_yaw_rate_radps) > 1e-3; ++c)
       if (!step(0.0)) break;
   };
-  // 0. Tuck the arm (docs/detection.md): in the transport pose the dipper sweeps a circle of
+  // 0. Tuck the arm (docs/perception.md): in the transport pose the dipper sweeps a circle of
   // ~3.9 m around the slew axis and hits the trunks next to the tree it is to scan.
   if (config.tuck_arm) {
     int arm_cycles = 0;

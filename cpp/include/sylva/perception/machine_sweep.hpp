@@ -94,7 +94,7 @@ struct MachineSweepConfig {
   double slew_stall_s = 0.5;
   /// Tuck the arm before the slew: the transport pose (boom 0.6, dipper -2.0 rad) puts the
   /// dipper on a ~3.9 m circle around the slew axis, where it hits the trunks beside the tree
-  /// being scanned (measured in the simulator, docs/detection.md). Boom up 1.0 rad, dipper
+  /// being scanned (measured in the simulator, docs/perception.md). Boom up 1.0 rad, dipper
   /// folded -2.6 rad (inside the M545 limits 1.2 / -2.7), telescope in: tip at ~2.4 m.
   bool tuck_arm = true;
   double tuck_boom_rad = 1.0;

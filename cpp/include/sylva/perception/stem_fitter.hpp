@@ -2,7 +2,7 @@
 // Stem fitting: RANSAC circles (PCL SACMODEL_CIRCLE2D) on horizontal slices of a trunk,
 // refined by a geometric least-squares fit on the inliers, giving the stem centre and the
 // diameter at breast height (1.3 m) and at the grasp height with a fit-quality score.
-// The paper gives no diameters (Sec. 6); foresters need DBH (issue 3).
+// The paper gives no diameters (Sec. 6); foresters need DBH.
 #include <Eigen/Core>
 #include <limits>
 #include <vector>
