@@ -36,16 +36,11 @@ py::dict selectionToDict(const TargetSelection& s) {
     c["check_time_s"] = v.check_time_s;
     candidates.append(c);
   }
-  py::dict start;
-  start["ok"] = s.start.ok;
-  start["reason"] = s.start.reason;
-  start["detail"] = s.start.detail;
-  start["obstacle_cells"] = s.start.obstacle_cells;
   d["selected"] = selected;
   d["candidates"] = candidates;
   d["requested"] = s.requested;
   d["complete"] = s.complete();
-  d["start"] = start;
+  d["start"] = py::cast(s.start).attr("to_dict")();  // planning.StartPoseCheck
   d["checked"] = s.checked;
   d["message"] = s.message;
   d["time_s"] = s.time_s;

@@ -91,6 +91,13 @@ void bind_planning_harvest(py::module_& m) {
       .def_readwrite("max_path_out_checks", &StartPoseConfig::max_path_out_checks);
   bindings::addConfigYaml(spc);
 
+  py::class_<StartPoseCheck>(m, "StartPoseCheck", "The start pose's verdict (check_start).")
+      .def_readonly("ok", &StartPoseCheck::ok)
+      .def_readonly("reason", &StartPoseCheck::reason)
+      .def_readonly("detail", &StartPoseCheck::detail)
+      .def_readonly("obstacle_cells", &StartPoseCheck::obstacle_cells)
+      .def("to_dict", &startCheckToDict);
+
   py::class_<HarvestPlanner>(m, "HarvestPlanner",
                              "The mission's planning problem on a map: approach poses and paths on the drive layer, "
                              "the arm layer for the slab test, the FCL grab check against the map's trunks.")

@@ -59,7 +59,8 @@ def map_world(world, seed=1, resolution_m=0.1, config=None, progress=None):
     eps = 1e-6
     cfg.elevation.bounds_m = [0.0, 0.0, size.size_x_m - eps, size.size_y_m - eps]
     result = mapping.MapPipeline(cfg).run(run.cloud, None, progress) if progress else mapping.MapPipeline(cfg).run(run.cloud)
-    add_detected_stems(result.map, [])  # a reference into the result (read-only property): the layers land there
+    # result.map is a reference into the result (a read-only property): the layers land there.
+    add_detected_stems(result.map, [])
     return result, run
 
 

@@ -1,17 +1,24 @@
 """``sylva demo -o DIR``: the main job, a whole harvesting mission in the simulator.
 
-1. generate a forest-alley stand (about 0.14 trees/m^2, seeded) with ground truth;
+1. generate a forest stand (--scenario alley, unstructured or uniform; --density, --seed)
+   with ground truth;
 2. map it with the simulated handheld walk and build the maps (elevation, traversability,
    occupancy), scored against the ground truth;
-3. detect the trees in the mapping cloud and select the targets (--trees N);
-4. drive, scan, detect and grab each target with the MuJoCo machine (sylva.mission.HarvestMission
-   through the state estimator), printing progress, with faults injected on request;
+3. detect the trees in the mapping cloud (their stems join the planning layers), choose the
+   start (the valid pose nearest the alley's end, the unstructured stand's clearing or the
+   uniform stand's centre) and select the --trees trees the machine can reach from it;
+4. re-localize the machine in the mapping cloud at the start, then drive, scan, detect and
+   grab each target with the MuJoCo machine (sylva.mission.HarvestMission through the state
+   estimator), printing progress, with faults injected on request;
 5. write report.html (maps, planned vs driven paths, detections, arm manoeuvres, timeline),
-   mission_log.jsonl and summary.json (trees selected, grabbed, per-tree times) to DIR.
+   mission_log.jsonl and summary.json (the start, the selection with a verdict per
+   candidate, trees grabbed or skipped with the reason, per-tree times) to DIR.
 
---map-only stops after step 2 (the session-1 demo). --cloud/--tree-list take a real cloud
-and a tree list instead of the simulated stand (mapping and detection only: the machine
-needs a simulated world). --resume continues an interrupted mission from DIR's log.
+A mission that cannot start (no valid start, no reachable tree, no localization fix) still
+writes its summary and report saying why. --map-only stops after step 2. --cloud/--tree-list
+take a real cloud and a tree list instead of the simulated stand (mapping and detection
+only: the machine needs a simulated world). --resume continues an interrupted mission from
+DIR's log.
 """
 import argparse
 import json
