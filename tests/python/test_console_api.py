@@ -126,6 +126,7 @@ def test_plan_and_optimise(client, folder):
         r = by_id[tid]
         assert r["status"] == "success", r
         assert len(r["path"]) > 1 and len(r["approach_pose"]) == 3 and r["approach_poses"]["feasible"] > 0
+        assert r["trunks_checked"] > 0  # the mission's grab check against the stem layer's trunks
     r = by_id[other]
     a = r["approach_poses"]
     assert a["candidates"] > 0

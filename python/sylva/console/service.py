@@ -4,13 +4,12 @@ ValueError (the request is wrong: 4xx) with a message naming the input; the map 
 changes only after a request fully succeeded. A Python script can use this class directly
 or, over HTTP, sylva.console.client.
 
-Planning is set up as the mission sets up its own (sylva.mission.HarvestMission): a
-sylva.planning.BasePlanner with the mission's planner settings
-(sylva.demo_mission.mission_config) on the map's "drive_occupancy" (the occupancy with the
-trunks) and the arm-slab reachability on the mission's reach layer ("arm_occupancy"); the
-optimised order is the MissionPlanner's with the same settings. (The mission also checks the
-grab manoeuvre against the trunks of the stem layer with FCL; that check is not reachable
-from Python yet, so a pose the console plans can still be refused by the mission.)
+Planning is the mission's own (sylva.mission.HarvestMission builds the same planner from
+the same settings): a sylva.planning.HarvestPlanner on the map with the mission's planning
+configuration (sylva.demo_mission.mission_config): its planning layers, the arm-slab
+reachability, the FCL check of the grab manoeuvre against the stem layer's trunks, and the
+MissionPlanner's optimised order with the same approach-pose tests. A pose the console
+shows is therefore one the mission accepts on the same map.
 """
 import math
 import os
@@ -312,23 +311,12 @@ class Console:
 
     # ---- planning -------------------------------------------------------------------------
 
-    def _planner_config(self):
-        """The mission's planner settings (demo_mission.mission_config) on the layer the
-        mission plans on, and its reachability (arm slab) obstacles."""
+    def _harvest_planner(self, grid):
+        """The mission's planner on `grid` (HarvestMissionConfig.harvest_planner of
+        demo_mission.mission_config with the console's budget and seed)."""
         from .. import demo_mission as dm
 
-        mcfg = dm.mission_config(planning_time_s=self.planning_time_s, seed=self.seed)
-        cfg = mcfg.planner
-        if self.stand.grid.has("drive_occupancy"):
-            cfg.occupancy.layer = "drive_occupancy"
-        return cfg, mcfg.reach_occupancy
-
-    def _reach_checker(self, grid, reach):
-        """The arm-slab test's obstacles as the mission sets them (HarvestMission: the reach
-        layer when the map has it, else the planning layer)."""
-        from .. import planning
-
-        return planning.FootprintChecker(grid, reach) if grid.has(reach.layer) else None
+        return dm.harvest_planner(grid, dm.mission_config(planning_time_s=self.planning_time_s, seed=self.seed))
 
     def set_start(self, x, y, yaw):
         x, y, yaw = _finite(x, "start x"), _finite(y, "start y"), _finite(yaw, "start yaw")
@@ -358,20 +346,17 @@ class Console:
         return self.planning
 
     def _plan_job(self, trees, grid, start):
-        from .. import core, machine, planning
+        from .. import core
         from ..commands.plan import plan_to_dict
 
         try:
-            cfg, reach = self._planner_config()
-            planner = planning.BasePlanner(machine.MachineModel.heap_default(), cfg)
-            checker = self._reach_checker(grid, reach)
-            if checker is not None:
-                planner.approach_pose_generator.set_reachability_checker(checker)
+            planner = self._harvest_planner(grid)
             pose = core.Pose2(*start)
             for t in trees:
-                plan = planner.plan(grid, pose, np.array([t["x"], t["y"]]))
+                plan = planner.plan(pose, np.array([t["x"], t["y"]]))
                 d = plan_to_dict(plan)
-                d.update(tree_id=t["id"], start=[pose.x, pose.y, pose.yaw_rad])
+                # trunks_checked: the stem layer's trunks the grab manoeuvre was tested against
+                d.update(tree_id=t["id"], start=[pose.x, pose.y, pose.yaw_rad], trunks_checked=planner.trunk_count)
                 d["path"] = [[round(p[0], 3), round(p[1], 3)] for p in d["path"]]
                 if plan.success():
                     pose = plan.approach_pose
@@ -390,22 +375,19 @@ class Console:
     def optimise_order(self):
         """The MissionPlanner's optimised visiting order of the harvest list from the start
         pose, with the path it saves against the operator's order; the list takes that order."""
-        from .. import core, machine, planning
+        from .. import core, planning
 
         with self._lock:
             trees = list(self.harvest)
         if len(trees) < 2:
             raise ValueError("optimising needs at least 2 trees in the harvest list, it has {}".format(len(trees)))
-        mcfg = planning.MissionPlannerConfig()
-        mcfg.planner, reach = self._planner_config()
-        mcfg.order = "optimized"
         t0 = time.monotonic()
-        grid = self.stand.grid
-        planner = planning.MissionPlanner(machine.MachineModel.heap_default(), mcfg)
-        checker = self._reach_checker(grid, reach)
-        if checker is not None:
-            planner.approach_pose_generator.set_reachability_checker(checker)
-        plan = planner.plan(grid, core.Pose2(*self.stand.start_pose), [np.array([t["x"], t["y"]]) for t in trees])
+        planner = self._harvest_planner(self.stand.grid)
+        mcfg = planning.MissionPlannerConfig()
+        mcfg.planner = planner.config.planner
+        mcfg.order = "optimized"
+        plan = planner.plan_mission(core.Pose2(*self.stand.start_pose), [np.array([t["x"], t["y"]]) for t in trees],
+                                    mcfg)
         op, best = plan.estimated_operator_length_m, plan.estimated_length_m
         saved = op - best if math.isfinite(op) and math.isfinite(best) else None
         order = [trees[i] for i in plan.order]
