@@ -37,5 +37,9 @@ void bind_hardware_bridge(py::module_& m) {
       .def("set_controller_heartbeat", [](CanBridgedMachine& b, bool on) { b.controller().setSendHeartbeat(on); },
            py::arg("enabled"), "Fault injection: the controller stops (False) or resumes sending its heartbeat.")
       .def("set_controller_state", [](CanBridgedMachine& b, bool on) { b.controller().setSendState(on); },
-           py::arg("enabled"), "Fault injection: the controller stops (False) or resumes sending state messages.");
+           py::arg("enabled"), "Fault injection: the controller stops (False) or resumes sending state messages.")
+      .def("set_controller_operator_stop", [](CanBridgedMachine& b, bool on) { b.controller().setOperatorStop(on); },
+           py::arg("engaged"),
+           "The stop button on the machine (the controller's side of the bus) pressed (True) or released; "
+           "sylva's side learns of it from the controller's MachineStatus.");
 }

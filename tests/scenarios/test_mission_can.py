@@ -32,3 +32,82 @@ def test_mission_over_the_can_bus_is_recorded(tmp_path):
     frames = list(can.LogReader(str(out / "can_bus.log")))
     assert len(frames) == c["frames_recorded"]
     assert {f.arbitration_id for f in frames} >= {0x100, 0x200, 0x203}  # leg state, steering and arm commands
+
+
+def _can_mission(tmp_path):
+    """HarvestMission on the MuJoCo machine behind the CAN bridge in a flat, nearly empty
+    stand, driving towards its one tree."""
+    import numpy as np
+    from sylva import hardware, machine as machine_mod, mission, sim
+
+    c = sim.ForestConfig()
+    c.size_x_m = c.size_y_m = 30.0
+    c.layout, c.clearing_size_m, c.density_trees_per_m2, c.seed = "unstructured", 12.0, 0.01, 1
+    c.apply_clutter_level("none")
+    c.terrain.slope_deg = c.terrain.bump_amplitude_m = c.terrain.roughness_amplitude_m = 0.0
+    c.terrain.ditch_count = 0
+    w = sim.ForestWorld.generate(c)
+    grid = w.ground_truth_map(0.2)
+    grid.set("occupancy", grid["obstacle"].copy())
+    tree = min(w.trees, key=lambda t: np.hypot(*(np.asarray(t.position) - [15.9, 7.8])))
+    mc = sim.SimulatedMachineConfig()
+    mc.start_x_m, mc.start_y_m, mc.terrain_size_m = 15.0, 16.0, 40.0
+    mc.trunk_obstacles = False
+    plant = sim.SimulatedMachine(mc, w)
+    bcfg = hardware.CanBridgeConfig()
+    bcfg.machine.limits = hardware.HeapCanLimits.from_kinematics(machine_mod.HeapKinematicsConfig.heap_default())
+    bridge = hardware.CanBridgedMachine(plant, bcfg)
+    cfg = mission.HarvestMissionConfig()
+    cfg.planner.time_budget_s, cfg.planner.seed = 1.0, 7
+    cfg.log_path = str(tmp_path / "mission_log.jsonl")
+    h = mission.HarvestMission(bridge, grid, [mission.TargetTree("t", *tree.position)], cfg)
+    while not any(e.task == "follow_path" and e.event == "started" for e in h.events()):
+        h.step_task()
+    h.run(3.0)
+    assert abs(plant.state()["forward_speed_mps"]) > 0.2
+    return h, plant, bridge, mission
+
+
+def test_mission_released_over_the_can_bus_drives_on(tmp_path):
+    """The CAN machine goes on reporting the operator stop for about 1 s after the release
+    (recovery_hold_s and the bus round trip): the mission released by its operator waits
+    that out instead of stopping again, and drives on; a stop pressed on the machine after
+    that still stops it."""
+    h, plant, bridge, mission = _can_mission(tmp_path)
+    stops = lambda: [e.detail for e in h.events() if e.event == "operator_stop"]  # noqa: E731
+    h.operator_stop(True)
+    for _ in range(200):
+        h.tick()
+    assert abs(plant.state()["forward_speed_mps"]) < 0.05
+    h.operator_stop(False)
+    assert bridge.state()["faults"] & (1 << 5)  # machine::kFaultOperatorStop, still held by the bus
+    speeds = []
+    for _ in range(10):
+        h.run(0.5)
+        speeds.append(abs(plant.state()["forward_speed_mps"]))
+    assert h.status == mission.MissionStatus.RUNNING and not h.operator_stop_engaged, stops()
+    assert stops() == ["engaged", "released"]
+    assert max(speeds) > 0.2, speeds  # driving on to the tree
+    # Re-armed before the first task: no task saw the machine outside the autonomous mode.
+    assert not [e.detail for e in h.events() if e.event == "failed"]
+    # The machine's own stop button, pressed after the release: a new stop.
+    bridge.set_controller_operator_stop(True)
+    h.run(1.0)
+    assert h.status == mission.MissionStatus.STOPPED and h.operator_stop_engaged
+    assert stops() == ["engaged", "released", "engaged"]
+
+
+def test_a_stop_the_machine_keeps_after_the_release_stops_the_mission(tmp_path):
+    """The machine's stop button pressed as the operator releases the mission and kept: the
+    report outlasts release_hold_max_s and the mission takes it for a stop again."""
+    h, plant, bridge, mission = _can_mission(tmp_path)
+    h.operator_stop(True)
+    for _ in range(100):
+        h.tick()
+    h.operator_stop(False)
+    bridge.set_controller_operator_stop(True)
+    t0 = plant.state()["time_s"]
+    h.run(h.config.release_hold_max_s + 1.0)
+    assert h.status == mission.MissionStatus.STOPPED and h.operator_stop_engaged
+    assert plant.state()["time_s"] - t0 >= h.config.release_hold_max_s
+    assert abs(plant.state()["forward_speed_mps"]) < 0.05

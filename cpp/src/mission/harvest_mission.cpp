@@ -248,8 +248,23 @@ MissionStatus HarvestMission::tick() {
     e.values["trees_done_before"] = static_cast<double>(done);
     m.emit(e);
   }
-  if ((m.state.faults & machine::kFaultOperatorStop) != 0u) {
-    // Someone else pressed the operator stop (e.g. on the CAN machine's remote).
+  const bool stop_reported = (m.state.faults & machine::kFaultOperatorStop) != 0u;
+  if (m.release_held) {
+    if (!stop_reported && m.state.mode == machine::MachineMode::Autonomous) {
+      m.release_held = false;  // re-armed: a stop reported from now on is a new one
+    } else if (m.now_s - m.released_at_s <= m.config.release_hold_max_s) {
+      // The machine still reports the stop the mission released, or has not granted the
+      // autonomous mode again since (behind the bus one exchange after the stop clears):
+      // stand still, do not tick. advance() is false while the machine holds its safe stop;
+      // that is no fault here.
+      m.machine.command(holdCommand());
+      m.machine.advance();
+      return m.status;
+    }
+  }
+  if (stop_reported) {
+    // Someone else pressed the operator stop (e.g. on the CAN machine's remote), or the
+    // machine kept the released one longer than release_hold_max_s.
     operatorStop(true);
     return m.status;
   }
@@ -291,7 +306,11 @@ MissionStatus HarvestMission::tick() {
     ticked->sensor_time_s += sensor_tick_s;
     ticked->machine_step_time_s += machine_wall_s;
   }
-  if (!advanced) {
+  if (!advanced && (m.machine.state().faults & machine::kFaultOperatorStop) != 0u) {
+    // The machine stopped itself for an operator stop in this cycle (its own button: the CAN
+    // machine's safe stop): a stop, not a fault, as when the state showed it before the tick.
+    operatorStop(true);
+  } else if (!advanced) {
     m.bt->halt(m.now_s);
     m.status = MissionStatus::Failed;
     MissionEvent e = m.event("mission", "failed", "machine fault (faults 0x" + [&] {
@@ -349,6 +368,8 @@ void HarvestMission::operatorStop(bool engaged) {
     m.machine.advance();
     m.stop_engaged = false;
     m.now_s = m.machine.state().time_s;
+    m.release_held = true;
+    m.released_at_s = m.now_s;
     m.emit(m.event("mission", "operator_stop", "released"));
     if (m.status == MissionStatus::Stopped) m.status = m.started ? MissionStatus::Running : MissionStatus::Idle;
   }

@@ -96,6 +96,7 @@ void HarvestMissionConfig::visitFields(FieldVisitor& v) {
   v.nested("planner", planner);
   v.nested("reach_occupancy", reach_occupancy);
   v.field("start_localization_timeout_s", start_localization_timeout_s);
+  v.field("release_hold_max_s", release_hold_max_s);
   v.nested("mission_planner", mission_planner);
   v.nested("follower", follower);
   v.nested("scan", scan);
@@ -114,6 +115,8 @@ void HarvestMissionConfig::validate() const {
   harvestPlanner().validate();
   require(std::isfinite(start_localization_timeout_s) && start_localization_timeout_s >= 0.0,
           "HarvestMissionConfig.start_localization_timeout_s must be >= 0");
+  require(std::isfinite(release_hold_max_s) && release_hold_max_s >= 0.0,
+          "HarvestMissionConfig.release_hold_max_s must be >= 0");
   mission_planner.validate();
   follower.validate();
   scan.validate();

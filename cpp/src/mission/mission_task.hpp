@@ -60,6 +60,9 @@ struct HarvestMission::Impl {
   double sensor_cpu_s = 0.0;  // the same in CPU time of the process
   MissionStatus status = MissionStatus::Idle;
   bool stop_engaged = false;
+  // Released by the mission, the machine still reporting that stop (release_hold_max_s).
+  bool release_held = false;
+  double released_at_s = 0.0;
   bool started = false;
   bool localized = false;        // the first tree waits for the machine's first localization fix
   bool waiting_logged = false;

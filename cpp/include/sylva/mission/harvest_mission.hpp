@@ -115,6 +115,13 @@ struct HarvestMissionConfig {
   /// re-localization from the operator's pose), then fails without moving, every tree
   /// skipped with the reason "not_localized".
   double start_localization_timeout_s = 10.0;
+  /// After the mission releases its operator stop, the machine may go on reporting the stop
+  /// (kFaultOperatorStop) for a while: the HEAP CAN machine holds its safe stop for
+  /// HeapCanMachineConfig::recovery_hold_s (1 s) after the last stopping condition, and the
+  /// report crosses the bus. The mission holds still while the report lasts, up to this
+  /// machine time (the 1 s hold, the bus round trip and margin), and takes it for a new stop
+  /// only when it is still reported then or comes back after it cleared.
+  double release_hold_max_s = 3.0;
   planning::MissionPlannerConfig mission_planner; ///< used when order == "optimized" (its planner = `planner`)
   control::PathFollowerConfig follower;           ///< chassis control (paper Sec. 7.1)
   ScanConfig scan;
@@ -233,7 +240,8 @@ class HarvestMission {
 
   /// Operator stop: engaged, the machine stops at once (Machine::operatorStop), the running
   /// task is halted and the mission is Stopped; released, the machine is released and the
-  /// mission continues with the interrupted tree from step (1).
+  /// mission continues with the interrupted tree from step (1), once the machine no longer
+  /// reports the released stop (HarvestMissionConfig::release_hold_max_s).
   void operatorStop(bool engaged);
   bool operatorStopEngaged() const;
 
