@@ -26,7 +26,7 @@ def test_mission_over_the_can_bus_is_recorded(tmp_path):
     assert s["localization"]["status"] == "ok"
     grabbed = [t for t in s["trees"] if t["status"] == "grabbed"]
     assert len(grabbed) == 2, [(t["id"], t["status"], t.get("reason")) for t in s["trees"]]
-    # Measured 2026-12-13: 0.052 and 0.003 m from the true axes (the bound is the 0.1 m).
+    # The grasp target: within 0.1 m of the true axes (this stand: about 0.05 and 0.003 m).
     assert all(t["grasp_error_m"] < 0.1 for t in grabbed), [t["grasp_error_m"] for t in grabbed]
     # The recording opens in python-can with every frame.
     frames = list(can.LogReader(str(out / "can_bus.log")))

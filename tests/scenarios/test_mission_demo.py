@@ -30,7 +30,7 @@ def test_reduced_demo_grabs_the_trees_and_writes_the_report(tmp_path):
         if t["status"] in ("grabbed", "grabbed_blind"):
             # Measured: the gripper point (the simulator's true base pose and joint readings)
             # to the TRUE stem axis of the target tree at the gripper's height, when the
-            # gripper closed. The target is 0.1 m; measured 0.043 m on 2026-12-13
+            # gripper closed. The target is 0.1 m; this stand gives about 0.043 m
             # (seed 3, ArmPlanner + ArmController); the arm controller settles within 0.05 m
             # of its goal, the rest is the detection and the state estimate.
             assert t["true_axis_error_m"] is not None and t["true_axis_error_m"] < 0.1, t

@@ -231,7 +231,7 @@ MissionStatus HarvestMission::tick() {
     return m.status;
   }
   // The machine's step (physics / bus, estimator) is timed apart from the mission's own
-  // computing: the target (<= 1 s per tree) excludes the physics.
+  // computing: the target of <= 1 s of computing per tree excludes the physics.
   Stopwatch machine_sw;
   m.state = m.machine.state();
   double machine_wall_s = machine_sw.elapsedSeconds();
