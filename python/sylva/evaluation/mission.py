@@ -198,26 +198,64 @@ def evaluate(seeds, density=0.14, resolution_m=0.1, trees=5, out_dir=None, progr
         for task in tasks:
             rows.append(_run_cell_seed(task))
             report(rows[-1])
+    return matrix_result(rows, layouts, densities, seeds, resolution_m, trees, size_m, localization)
+
+
+def matrix_result(rows, layouts, densities, seeds, resolution_m, trees, size_m, localization):
+    """The matrix's figures from its seed rows: per cell (layout x density) and over all."""
     cells = []
     for layout in layouts:
         for dens in densities:
             cell_rows = [r for r in rows if r["layout"] == layout and r["density"] == dens]
+            if not cell_rows:
+                continue
             cell = dict(layout=layout, density_trees_per_m2=dens, **figures(cell_rows))
             cell["meets_targets"] = _meets(cell, dens)
             cells.append(cell)
-    everything = figures(rows)
     return {
         "what": "sylva eval mission: the demo's mission over stand layouts x densities x seeds (MuJoCo machine)",
-        "layouts": list(layouts), "densities_trees_per_m2": densities, "seeds": list(seeds),
+        "layouts": list(layouts), "densities_trees_per_m2": list(densities), "seeds": list(seeds),
         "resolution_m": resolution_m, "trees_per_seed": trees, "size_m": size_m,
         "targets": {"grabbed_share_of_feasible": TARGET_SHARE, "within_0_1m_share_of_grabbed": TARGET_SHARE,
                     "up_to_density_trees_per_m2": TARGET_MAX_DENSITY,
                     "compute_cpu_per_tree_max_s": TARGET_COMPUTE_PER_TREE_S},
         "cells": cells,
-        "all": everything,
+        "all": figures(rows),
         "localization": _localization_figures(rows, localization),
         "per_seed": rows,
     }
+
+
+def combine(results):
+    """One matrix from runs of parts of it (e.g. one JSON per cell or seed, run apart so that
+    finished parts survive an interrupted matrix): their seed rows pooled. The runs must
+    share the stand size, map resolution, trees per seed and localization source."""
+    if not results:
+        raise ValueError("--combine: no results given")
+    keys = ("resolution_m", "trees_per_seed", "size_m")
+    first = results[0]
+    sources = {r["localization"]["source"] for r in results}
+    for r in results[1:]:
+        for k in keys:
+            if r.get(k) != first.get(k):
+                raise ValueError("--combine: the runs differ in {} ({} vs {})".format(k, first.get(k), r.get(k)))
+    if len(sources) != 1:
+        raise ValueError("--combine: the runs differ in the localization source ({})".format(", ".join(sorted(sources))))
+    seen, rows = set(), []
+    for r in results:
+        for row in r["per_seed"]:
+            key = (row["layout"], row["density"], row["seed"])
+            if key in seen:
+                raise ValueError("--combine: {} density {} seed {} is in more than one run".format(*key))
+            seen.add(key)
+            rows.append(row)
+    present = lambda order, values: [v for v in order if v in values] + sorted(set(values) - set(order))  # noqa: E731
+    layouts = present(LAYOUTS, {r["layout"] for r in rows})
+    densities = present(DENSITIES, {r["density"] for r in rows})
+    seeds = sorted({r["seed"] for r in rows})
+    localization = "scans" if sources == {"scan_to_map_icp"} else "machine"
+    return matrix_result(rows, layouts, densities, seeds, first["resolution_m"], first["trees_per_seed"],
+                         first["size_m"], localization)
 
 
 #: The CI form: per layout one reduced stand at a density where it has a mission (the
@@ -335,7 +373,20 @@ def _run(args):
         raise ValueError("--densities must lie in (0, 0.5] trees/m^2 (got {})".format(args.densities))
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     progress = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
-    if args.quick:
+    if args.combine:
+        import json
+
+        results = []
+        for path in args.combine:
+            try:
+                with open(path) as f:
+                    results.append(json.load(f))
+            except (OSError, ValueError) as exc:
+                raise type(exc)("--combine {}: {}".format(path, exc))
+            if not isinstance(results[-1], dict) or "per_seed" not in results[-1]:
+                raise ValueError("--combine {}: not the JSON of sylva eval mission (no per_seed rows)".format(path))
+        result = combine(results)
+    elif args.quick:
         result = evaluate_quick(layouts, args.first_seed, out_dir=args.out, progress=progress,
                                 localization=args.localization)
     else:
@@ -363,6 +414,9 @@ def register(eval_subparsers):
     p.add_argument("--quick", action="store_true",
                    help="one 30 m stand per layout (alley and unstructured at 0.14, uniform at 0.05 trees/m^2), "
                         "2 trees, 0.2 m maps (the CI form)")
+    p.add_argument("--combine", nargs="+", metavar="JSON",
+                   help="run nothing: pool the seed rows of earlier runs' JSON (parts of the matrix) into one "
+                        "matrix and report it as a run would")
     p.add_argument("--localization", choices=list(LOCALIZATION_SOURCES), default="scans",
                    help="scans: ICP of the sensor module's scans in the mapping cloud (the demo's default); "
                         "machine: the simulator's pose as the fix")

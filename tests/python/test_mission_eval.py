@@ -1,0 +1,52 @@
+"""sylva eval mission's figures: the matrix pooled from runs of its parts (--combine) is the
+matrix one run gives, and runs that do not fit together are refused."""
+import pytest
+
+from sylva.evaluation import mission as mission_eval
+
+
+def _tree(status, err, cpu=0.3, detail=""):
+    return {"id": "t", "status": status, "reason": None if status == "grabbed" else "no_plan", "detail": detail,
+            "machine_time_s": 50.0, "compute_time_s": 2.0, "compute_cpu_s": cpu, "machine_step_time_s": 10.0,
+            "sensor_time_s": 1.0, "compute_by_task_s": {"plan_approach": 0.1}, "true_axis_error_m": err,
+            "grasp_error_m": err, "detected": True}
+
+
+def _row(layout, density, seed, trees):
+    return {"seed": seed, "layout": layout, "density": density, "selected": len(trees),
+            "grabbed": sum(t["status"] == "grabbed" for t in trees), "status": "finished", "trees": trees}
+
+
+def _run(rows, **kw):
+    layouts = [l for l in mission_eval.LAYOUTS if any(r["layout"] == l for r in rows)]
+    densities = sorted({r["density"] for r in rows})
+    args = dict(resolution_m=0.1, trees=5, size_m=40.0, localization="machine")
+    args.update(kw)
+    return mission_eval.matrix_result(rows, layouts, densities, sorted({r["seed"] for r in rows}), **args)
+
+
+def test_combined_parts_give_the_whole_matrix():
+    rows = [_row("alley", 0.1, 1, [_tree("grabbed", 0.02), _tree("grabbed", 0.15)]),
+            _row("alley", 0.1, 2, [_tree("grabbed", 0.03), _tree("skipped", None, detail="no_approach_pose: x")]),
+            _row("uniform", 0.3, 1, [_tree("skipped", None, cpu=1.5)])]
+    whole = _run(rows)
+    pooled = mission_eval.combine([_run(rows[:1]), _run(rows[1:])])
+    assert pooled["cells"] == whole["cells"] and pooled["all"] == whole["all"]
+    alley, uniform = pooled["cells"]
+    assert (alley["trees_selected"], alley["trees_feasible"], alley["trees_grabbed"], alley["trees_within_0_1m"]) == \
+        (4, 3, 3, 2)
+    assert alley["meets_targets"]["grabbed_share_of_feasible_ge_0_95"]
+    assert not alley["meets_targets"]["within_0_1m_share_of_grabbed_ge_0_95"]
+    # Above 0.2 trees/m^2 only the computing is judged (the grab shares against the planner's own).
+    assert uniform["meets_targets"] == {"compute_cpu_per_tree_max_s_le_1": False}
+
+
+def test_combine_refuses_runs_that_do_not_fit():
+    a = _run([_row("alley", 0.1, 1, [_tree("grabbed", 0.02)])])
+    with pytest.raises(ValueError, match="more than one run"):
+        mission_eval.combine([a, a])
+    b = _run([_row("alley", 0.1, 2, [_tree("grabbed", 0.02)])], size_m=30.0)
+    with pytest.raises(ValueError, match="differ in size_m"):
+        mission_eval.combine([a, b])
+    with pytest.raises(ValueError, match="no results"):
+        mission_eval.combine([])
