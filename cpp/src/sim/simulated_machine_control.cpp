@@ -1,0 +1,109 @@
+// The simulated machine's low-level control: settling on its wheels, and per physics substep
+// the joint controllers (steering, driving, leg flex, cabin, arm, gripper) through the
+// hydraulic actuator models.
+#include "simulated_machine_impl.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace sylva::sim {
+
+void SimulatedMachine::Impl::settle() {
+  // Let the machine come to rest on its wheels (1 s) before the first state.
+  const machine::MachineCommand saved = cmd;
+  cmd = machine::MachineCommand{};
+  for (int c = 0; c < 100; ++c) {
+    for (int s = 0; s < substeps; ++s) {
+      controlSubstep();
+      mj_step(m, d);
+    }
+  }
+  d->time = 0.0;
+  cmd = saved;
+  history.clear();
+  updateState();
+}
+
+void SimulatedMachine::Impl::controlSubstep() {
+  const auto& k = kin.config();
+  const double dt = config.timestep_s;
+  auto q = [&](const JointIds& j) { return d->qpos[j.qpos]; };
+  auto qd = [&](const JointIds& j) { return d->qvel[j.dof]; };
+  auto setTorque = [&](const JointIds& j, double tau) {
+    const double lo = m->actuator_ctrlrange[2 * j.act];
+    const double hi = m->actuator_ctrlrange[2 * j.act + 1];
+    d->ctrl[j.act] = std::isfinite(tau) ? std::clamp(tau, lo, hi) : 0.0;
+  };
+  const bool stopped = mode != machine::MachineMode::Autonomous;
+
+  // ---- legs ----
+  // Ground speed reference with the acceleration limit of the drive.
+  const double v_target = stopped ? 0.0 : std::clamp(cmd.wheel_speed_mps, -k.max_speed_mps, k.max_speed_mps);
+  const double dv = k.max_accel_mps2 * dt;
+  speed_ref += std::clamp(v_target - speed_ref, -dv, dv);
+  // The steering angles the actuators have reached define the instantaneous centre of
+  // rotation (least squares over the wheels: tan d_i = kappa (x_i + tan d_i y_i) - m).
+  const auto contacts = kin.neutralContactsXy();
+  Eigen::Matrix<double, kLegCount, 2> A;
+  Eigen::Matrix<double, kLegCount, 1> b;
+  for (int i = 0; i < kLegCount; ++i) {
+    const auto u = static_cast<std::size_t>(i);
+    const double t = std::tan(q(steer[u]));
+    A(i, 0) = contacts[u].x() + t * contacts[u].y();
+    A(i, 1) = -1.0;
+    b(i) = t;
+  }
+  const Eigen::Vector2d km = (A.transpose() * A + 1e-9 * Eigen::Matrix2d::Identity()).ldlt().solve(A.transpose() * b);
+  const double kappa = km(0);
+  mjtNum vel6[6];
+  mj_objectVelocity(m, d, mjOBJ_BODY, chassis_body, vel6, 1);
+  const double speed_err = speed_ref - vel6[3];
+  drive_integral = std::clamp(drive_integral + speed_err * dt, -1.0, 1.0);
+  const double drive_torque = 1.2e4 * speed_err + 2.0e4 * drive_integral;
+  for (int i = 0; i < kLegCount; ++i) {
+    const auto u = static_cast<std::size_t>(i);
+    // Abduction held at 0 (not used, paper Sec. 7.1).
+    setTorque(abd[u], -4e6 * q(abd[u]) + d->qfrc_bias[abd[u].dof]);
+    // Flexion: position hold or commanded cylinder force (chassis balancing).
+    if (cmd.hold_legs || stopped) {
+      setTorque(flex[u], 3e6 * (flex_hold[u] - q(flex[u])) + d->qfrc_bias[flex[u].dof]);
+    } else {
+      const double force = std::clamp(cmd.flexion_force_n[u], -k.flexion_max_force_n, k.flexion_max_force_n);
+      flex_hold[u] = q(flex[u]);
+      setTorque(flex[u], force * k.flexion_lever_m);
+    }
+    // Steering: position servo on the hydraulic actuator output.
+    setTorque(steer[u], 4e5 * (steer_act[u].output() - q(steer[u])));
+    // Wheels: PI speed control per wheel, each at the speed its distance from the centre of rotation implies.
+    double factor = 1.0;
+    if (std::abs(kappa) > 1e-6) {
+      const Eigen::Vector2d c(km(1) / kappa, 1.0 / kappa);
+      const double base_r = c.norm();
+      factor = (c - contacts[u]).norm() / base_r;
+    }
+    // The wheel also rolls with the leg's flexion so the contact stays put when the leg
+    // moves the wheel fore/aft (wheel centre x = hip_x - L sin f).
+    const double leg_roll = k.leg_length_m * std::cos(q(flex[u])) * qd(flex[u]) * std::cos(q(steer[u]));
+    const double w_ref = (speed_ref * factor + leg_roll) / k.wheel_radius_m;
+    // Hydrostatic drive: one PI loop on the chassis speed shares its torque over the wheels
+    // (like an open differential, so legs can move wheels relative to each other), plus a
+    // light per-wheel speed term against spinning.
+    setTorque(wheel[u], factor * drive_torque + 2e3 * (w_ref - qd(wheel[u])));
+  }
+
+  // ---- cabin slew: velocity servo ----
+  setTorque(cabin, 2e5 * (cabin_vel_ref - qd(cabin)));
+
+  // ---- arm: position servo on the integrated, limited velocity references ----
+  const JointIds* arm[3] = {&boom, &dipper, &tele};
+  for (int i = 0; i < 3; ++i) {
+    const auto u = static_cast<std::size_t>(i);
+    const double kp = i == 2 ? 2e6 : 6e6;
+    const double kv = i == 2 ? 1e5 : 4e5;
+    setTorque(*arm[i], kp * (arm_pos_ref[u] - q(*arm[i])) + kv * (arm_vel_applied[u] - qd(*arm[i])) +
+                           d->qfrc_bias[arm[i]->dof]);
+  }
+  setTorque(gyaw, 2e4 * (gyaw_pos_ref - q(gyaw)) - 2e3 * qd(gyaw));
+}
+
+}  // namespace sylva::sim

@@ -1,0 +1,340 @@
+// The MuJoCo model of HEAP: the MJCF generated from the kinematics and the world, its
+// terrain height field, and loading it with the actuator models and the LiDAR mounts.
+#include "simulated_machine_impl.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <sstream>
+
+#include "sylva/core/error.hpp"
+#include "sylva/core/logging.hpp"
+
+namespace sylva::sim {
+
+namespace {
+
+/// Last stretch of the dipper and telescope (m) that does not collide with trunks: the
+/// gripper link and the open jaws, which close around the trunk (see the collision groups).
+/// The model has no rotator link beside the trunk: the dipper runs straight to the tip above
+/// the grasp point, so at 0.7 m its folded end met a 0.5 m DBH trunk at 4.5 m reach and the
+/// gripper stopped 7 cm short (measured); 1.2 m covers the steepest dipper at grasp height.
+constexpr double kJawZoneM = 1.2;
+const char* kLegNames[kLegCount] = {"lf", "rf", "lr", "rr"};
+
+std::string num(double v) {
+  std::ostringstream s;
+  s.precision(9);
+  s << v;
+  return s.str();
+}
+std::string vec3(double a, double b, double c) { return num(a) + " " + num(b) + " " + num(c); }
+
+}  // namespace
+
+void SimulatedMachine::Impl::buildXml() {
+  const auto& k = kin.config();
+  const double cx = config.start_x_m;
+  const double cy = config.start_y_m;
+  const double half = 0.5 * config.terrain_size_m;
+  std::ostringstream x;
+  x << "<mujoco model=\"heap\">\n"
+    << "  <compiler angle=\"radian\" autolimits=\"true\"/>\n"
+    // Euler with implicit joint damping; the stiff hydraulic joints rely on it.
+    << "  <option timestep=\"" << num(config.timestep_s) << "\" gravity=\"0 0 -9.81\" integrator=\"Euler\""
+    << " cone=\"elliptic\" impratio=\"4\"/>\n"
+    << "  <size njmax=\"2000\" nconmax=\"600\"/>\n"
+    << "  <default>\n"
+    // Collision groups: the terrain and obstacles have contype 1, the trunks contype 2; the
+    // machine's geoms have conaffinity 3 (they touch both), except the gripper and the last
+    // part of the arm before it (conaffinity 1): the open jaws close AROUND a trunk, so the
+    // trunk must not push the gripper off its axis (a solid sphere there kept the gripper
+    // its radius plus the trunk radius away, 0.4 m).
+    << "    <geom contype=\"0\" conaffinity=\"3\" condim=\"3\" friction=\"" << num(friction) << " 0.01 0.001\""
+    << " solref=\"0.01 1\" solimp=\"0.95 0.99 0.001\"/>\n"
+    << "    <motor ctrllimited=\"true\"/>\n"
+    << "  </default>\n";
+  const int n = static_cast<int>(std::ceil(config.terrain_size_m / config.terrain_resolution_m)) + 1;
+  // Height range of the terrain around the start.
+  double zmin = std::numeric_limits<double>::infinity();
+  double zmax = -zmin;
+  for (int r = 0; r < n; r += 4)
+    for (int c = 0; c < n; c += 4) {
+      const double h = terrain(cx - half + 2.0 * half * c / (n - 1), cy - half + 2.0 * half * r / (n - 1));
+      zmin = std::min(zmin, h);
+      zmax = std::max(zmax, h);
+    }
+  zmin -= 1.0;
+  zmax += 1.0;
+  x << "  <asset>\n    <hfield name=\"terrain\" nrow=\"" << n << "\" ncol=\"" << n << "\" size=\""
+    << num(half) << " " << num(half) << " " << num(zmax - zmin) << " 1\"/>\n  </asset>\n";
+  x << "  <worldbody>\n";
+  x << "    <geom name=\"terrain\" type=\"hfield\" hfield=\"terrain\" pos=\"" << vec3(cx, cy, zmin)
+    << "\" contype=\"1\" conaffinity=\"0\" friction=\"" << num(friction) << " 0.01 0.001\"/>\n";
+  // Trunks (and test stumps) as static cylinders.
+  int obstacle = 0;
+  if (world && config.trunk_obstacles) {
+    for (const auto& t : world->trees()) {
+      const double r = 0.5 * t.dbh_m;
+      if (std::abs(t.position.x() - cx) > half || std::abs(t.position.y() - cy) > half) continue;
+      x << "    <geom name=\"trunk" << obstacle++ << "\" type=\"cylinder\" size=\"" << num(r) << " 3\" pos=\""
+        << vec3(t.position.x(), t.position.y(), t.base_z + 2.0) << "\" contype=\"2\" conaffinity=\"0\"/>\n";
+    }
+  }
+  for (std::size_t i = 0; i + 3 < config.extra_cylinders.size(); i += 4) {
+    const double ox = config.extra_cylinders[i], oy = config.extra_cylinders[i + 1];
+    const double r = config.extra_cylinders[i + 2], h = config.extra_cylinders[i + 3];
+    x << "    <geom name=\"obstacle" << obstacle++ << "\" type=\"cylinder\" size=\"" << num(r) << " " << num(0.5 * h + 0.5)
+      << "\" pos=\"" << vec3(ox, oy, terrain(ox, oy) + 0.5 * h - 0.5) << "\" contype=\"1\" conaffinity=\"0\"/>\n";
+  }
+  // Fault obstacles: mocap bodies parked far below the terrain, collisions off until a
+  // fault moves one into place (see injectFault).
+  for (int i = 0; i < config.fault_obstacle_slots; ++i) {
+    x << "    <body name=\"fault_obstacle" << i << "\" mocap=\"true\" pos=\"" << vec3(cx, cy, zmin - 50.0 - 5.0 * i)
+      << "\">\n      <geom name=\"fault_obstacle" << i
+      << "\" type=\"cylinder\" size=\"0.5 1\" contype=\"0\" conaffinity=\"0\" mass=\"1\"/>\n    </body>\n";
+  }
+  // ---- chassis (free body), origin = base frame origin (ground below the slewing axis) ----
+  const double yaw = config.start_yaw_rad;
+  x << "    <body name=\"chassis\" pos=\"" << vec3(cx, cy, 0.0) << "\" quat=\"" << num(std::cos(0.5 * yaw)) << " 0 0 "
+    << num(std::sin(0.5 * yaw)) << "\">\n"
+    << "      <freejoint name=\"base\"/>\n"
+    << "      <inertial pos=\"-0.1 0 1.45\" mass=\"" << num(k.chassis_mass_kg) << "\" diaginertia=\""
+    << vec3(k.chassis_inertia_kgm2[0], k.chassis_inertia_kgm2[1], k.chassis_inertia_kgm2[2]) << "\"/>\n"
+    << "      <geom name=\"chassis\" type=\"box\" size=\"2.3 0.95 0.35\" pos=\"-0.1 0 1.45\" mass=\"0\"/>\n"
+    << "      <site name=\"imu\" pos=\"0 0 1.45\"/>\n";
+  // ---- legs ----
+  for (int i = 0; i < kLegCount; ++i) {
+    const Leg leg = static_cast<Leg>(i);
+    const Eigen::Vector3d hip = kin.hip(leg);
+    const double f0 = kin.neutralFlexion(leg);
+    const std::string nm = kLegNames[i];
+    const double L = k.leg_length_m;
+    // Leg body at the hip: abduction (x) then flexion (y); geometry drawn with the leg straight down.
+    x << "      <body name=\"leg_" << nm << "\" pos=\"" << vec3(hip.x(), hip.y(), hip.z()) << "\">\n"
+      << "        <joint name=\"abd_" << nm << "\" type=\"hinge\" axis=\"1 0 0\" range=\"" << num(-k.abduction_limit_rad)
+      << " " << num(k.abduction_limit_rad) << "\" damping=\"2e5\" armature=\"200\"/>\n"
+      << "        <joint name=\"flex_" << nm << "\" type=\"hinge\" axis=\"0 1 0\" range=\"" << num(k.flexion_min_rad) << " "
+      << num(k.flexion_max_rad) << "\" damping=\"3e4\" armature=\"300\"/>\n"
+      << "        <geom type=\"capsule\" fromto=\"0 0 0 0 0 " << num(-L + 0.3) << "\" size=\"0.15\" mass=\""
+      << num(k.leg_mass_kg) << "\"/>\n"
+      // Steering frame at the leg end, counter-rotated so its axis is vertical at neutral flexion.
+      << "        <body name=\"steer_" << nm << "\" pos=\"0 0 " << num(-L) << "\" quat=\"" << num(std::cos(-0.5 * f0))
+      << " 0 " << num(std::sin(-0.5 * f0)) << " 0\">\n"
+      << "          <joint name=\"steer_" << nm << "\" type=\"hinge\" axis=\"0 0 1\" range=\"" << num(-k.steering_limit_rad - 0.05)
+      << " " << num(k.steering_limit_rad + 0.05) << "\" damping=\"3e4\" armature=\"100\"/>\n"
+      << "          <inertial pos=\"0 0 0\" mass=\"20\" diaginertia=\"5 5 5\"/>\n"
+      << "          <body name=\"wheel_" << nm << "\">\n"
+      << "            <joint name=\"wheel_" << nm << "\" type=\"hinge\" axis=\"0 1 0\" damping=\"50\" armature=\"20\"/>\n"
+      // A sphere tyre: point contact, robust on height fields; rolling only about the axle.
+      << "            <geom name=\"tyre_" << nm << "\" type=\"sphere\" size=\"" << num(k.wheel_radius_m) << "\" mass=\""
+      << num(k.wheel_mass_kg) << "\" friction=\"" << num(friction) << " 0.01 0.001\"/>\n"
+      << "          </body>\n        </body>\n      </body>\n";
+  }
+  // ---- cabin, arm ----
+  x << "      <body name=\"cabin\" pos=\"0 0 0\">\n"
+    << "        <joint name=\"cabin\" type=\"hinge\" axis=\"0 0 1\" damping=\"2e4\" armature=\"2000\"/>\n"
+    << "        <geom name=\"cabin\" type=\"box\" size=\"1.1 0.9 0.7\" pos=\"-0.5 0 2.5\" mass=\"" << num(k.cabin_mass_kg)
+    << "\"/>\n"
+    << "        <body name=\"boom\" pos=\"" << vec3(k.boom_pivot_x_m, 0.0, k.boom_pivot_z_m) << "\">\n"
+    << "          <joint name=\"boom\" type=\"hinge\" axis=\"0 -1 0\" range=\"" << num(k.boom_min_rad) << " "
+    << num(k.boom_max_rad) << "\" damping=\"5e4\" armature=\"2000\"/>\n"
+    << "          <geom type=\"capsule\" fromto=\"0 0 0 " << num(k.boom_length_m) << " 0 0\" size=\"0.2\" mass=\""
+    << num(0.5 * k.arm_mass_kg) << "\"/>\n"
+    << "          <body name=\"dipper\" pos=\"" << num(k.boom_length_m) << " 0 0\">\n"
+    << "            <joint name=\"dipper\" type=\"hinge\" axis=\"0 -1 0\" range=\"" << num(k.dipper_min_rad) << " "
+    << num(k.dipper_max_rad) << "\" damping=\"3e4\" armature=\"1000\"/>\n"
+    << "            <geom type=\"capsule\" fromto=\"0 0 0 " << num(k.dipper_length_m - kJawZoneM) << " 0 0\" size=\"0.15\" mass=\""
+    << num(0.2 * k.arm_mass_kg) << "\"/>\n"
+    << "            <geom type=\"capsule\" fromto=\"" << num(k.dipper_length_m - kJawZoneM) << " 0 0 " << num(k.dipper_length_m)
+    << " 0 0\" size=\"0.15\" conaffinity=\"1\" mass=\"" << num(0.05 * k.arm_mass_kg) << "\"/>\n"
+    << "            <body name=\"telescope\" pos=\"0 0 0\">\n"
+    << "              <joint name=\"telescope\" type=\"slide\" axis=\"1 0 0\" range=\"0 " << num(k.telescope_max_m)
+    << "\" damping=\"2e4\" armature=\"500\"/>\n"
+    << "              <geom type=\"capsule\" fromto=\"0.5 0 0 " << num(k.dipper_length_m - kJawZoneM) << " 0 0\" size=\"0.11\" mass=\""
+    << num(0.08 * k.arm_mass_kg) << "\"/>\n"
+    << "              <geom type=\"capsule\" fromto=\"" << num(k.dipper_length_m - kJawZoneM) << " 0 0 " << num(k.dipper_length_m)
+    << " 0 0\" size=\"0.11\" conaffinity=\"1\" mass=\"" << num(0.02 * k.arm_mass_kg) << "\"/>\n"
+    // The gripper hangs vertically below the tip (roll/pitch fixed, paper Sec. 8.3): a body
+    // counter-rotating the arm angles is not modelled, its hanging point is what the kinematics use.
+    << "              <body name=\"gripper\" pos=\"" << num(k.dipper_length_m) << " 0 0\">\n"
+    << "                <joint name=\"gripper_yaw\" type=\"hinge\" axis=\"0 0 1\" damping=\"2e3\" armature=\"50\"/>\n"
+    << "                <geom type=\"sphere\" size=\"0.25\" pos=\"0 0 0\" conaffinity=\"1\" mass=\"" << num(0.15 * k.arm_mass_kg) << "\"/>\n"
+    << "              </body>\n            </body>\n          </body>\n        </body>\n      </body>\n";
+  x << "    </body>\n  </worldbody>\n";
+  // Actuators: motors whose torques the hydraulic controllers below compute.
+  x << "  <actuator>\n";
+  const double flex_torque = k.flexion_max_force_n * k.flexion_lever_m;
+  for (int i = 0; i < kLegCount; ++i) {
+    const std::string nm = kLegNames[i];
+    x << "    <motor name=\"abd_" << nm << "\" joint=\"abd_" << nm << "\" ctrlrange=\"-2e5 2e5\"/>\n"
+      << "    <motor name=\"flex_" << nm << "\" joint=\"flex_" << nm << "\" ctrlrange=\"" << num(-flex_torque) << " "
+      << num(flex_torque) << "\"/>\n"
+      << "    <motor name=\"steer_" << nm << "\" joint=\"steer_" << nm << "\" ctrlrange=\"-6e4 6e4\"/>\n"
+      << "    <motor name=\"wheel_" << nm << "\" joint=\"wheel_" << nm << "\" ctrlrange=\"-2.5e4 2.5e4\"/>\n";
+  }
+  x << "    <motor name=\"cabin\" joint=\"cabin\" ctrlrange=\"-1.5e5 1.5e5\"/>\n"
+    << "    <motor name=\"boom\" joint=\"boom\" ctrlrange=\"" << num(-k.boom_cylinder.maxForce(true) * 1.2) << " "
+    << num(k.boom_cylinder.maxForce(true) * 1.2) << "\"/>\n"
+    << "    <motor name=\"dipper\" joint=\"dipper\" ctrlrange=\"" << num(-k.dipper_cylinder.maxForce(true) * 1.0) << " "
+    << num(k.dipper_cylinder.maxForce(true) * 1.0) << "\"/>\n"
+    << "    <motor name=\"telescope\" joint=\"telescope\" ctrlrange=\"" << num(-k.telescope_cylinder.maxForce(true)) << " "
+    << num(k.telescope_cylinder.maxForce(true)) << "\"/>\n"
+    << "    <motor name=\"gripper_yaw\" joint=\"gripper_yaw\" ctrlrange=\"-2e4 2e4\"/>\n"
+    << "  </actuator>\n";
+  x << "  <sensor>\n    <gyro name=\"gyro\" site=\"imu\"/>\n    <accelerometer name=\"acc\" site=\"imu\"/>\n  </sensor>\n";
+  x << "</mujoco>\n";
+  xml = x.str();
+}
+
+void SimulatedMachine::Impl::fillHeightField(int id, double cx, double cy, double half, double zmin, double zrange) {
+  const int nrow = m->hfield_nrow[id];
+  const int ncol = m->hfield_ncol[id];
+  float* data = m->hfield_data + m->hfield_adr[id];
+  // MuJoCo: sample (r, c) sits at x = -half + 2 half c / (ncol-1), y = -half + 2 half r / (nrow-1).
+  for (int r = 0; r < nrow; ++r) {
+    const double y = cy - half + 2.0 * half * r / (nrow - 1);
+    for (int c = 0; c < ncol; ++c) {
+      const double xx = cx - half + 2.0 * half * c / (ncol - 1);
+      const double h = (terrain(xx, y) - zmin) / zrange;
+      data[r * ncol + c] = static_cast<float>(std::clamp(h, 0.0, 1.0));
+    }
+  }
+}
+
+JointIds SimulatedMachine::Impl::ids(const char* joint, const char* actuator) const {
+  JointIds j;
+  const int jid = mj_name2id(m, mjOBJ_JOINT, joint);
+  require(jid >= 0, std::string("SimulatedMachine: joint missing in the generated model: ") + joint);
+  j.qpos = m->jnt_qposadr[jid];
+  j.dof = m->jnt_dofadr[jid];
+  j.act = mj_name2id(m, mjOBJ_ACTUATOR, actuator);
+  require(j.act >= 0, std::string("SimulatedMachine: actuator missing: ") + actuator);
+  return j;
+}
+
+void SimulatedMachine::Impl::load() {
+  friction = config.friction == "wet" ? config.friction_wet : config.friction_dry;
+  if (!world) {
+    const double g = std::tan(config.slope_deg * M_PI / 180.0);
+    // The plane falls towards the azimuth: height decreases along (cos a, sin a).
+    slope_grad = -g * Eigen::Vector2d(std::cos(config.slope_azimuth_rad), std::sin(config.slope_azimuth_rad));
+  }
+  buildXml();
+  char error[1024] = {0};
+  mjVFS vfs;
+  mj_defaultVFS(&vfs);
+  const char* fname = "heap.xml";
+  require(mj_makeEmptyFileVFS(&vfs, fname, static_cast<int>(xml.size())) == 0, "SimulatedMachine: MuJoCo VFS full");
+  const int idx = mj_findFileVFS(&vfs, fname);
+  std::memcpy(vfs.filedata[idx], xml.data(), xml.size());
+  m = mj_loadXML(fname, &vfs, error, sizeof(error));
+  mj_deleteVFS(&vfs);
+  if (!m) throw Error(std::string("SimulatedMachine: MuJoCo rejected the generated model: ") + error);
+  d = mj_makeData(m);
+  substeps = static_cast<int>(std::lround(kControlPeriodS / config.timestep_s));
+
+  // Height field samples (MuJoCo fills it with zeros when no file is given).
+  const int hid = mj_name2id(m, mjOBJ_HFIELD, "terrain");
+  const int gid = mj_name2id(m, mjOBJ_GEOM, "terrain");
+  const double zmin = m->geom_pos[3 * gid + 2];
+  fillHeightField(hid, config.start_x_m, config.start_y_m, 0.5 * config.terrain_size_m, zmin, m->hfield_size[4 * hid + 2]);
+
+  chassis_body = mj_name2id(m, mjOBJ_BODY, "chassis");
+  cabin_body = mj_name2id(m, mjOBJ_BODY, "cabin");
+  imu_site = mj_name2id(m, mjOBJ_SITE, "imu");
+  for (int i = 0; i < kLegCount; ++i) {
+    const std::string nm = kLegNames[i];
+    const auto u = static_cast<std::size_t>(i);
+    abd[u] = ids(("abd_" + nm).c_str(), ("abd_" + nm).c_str());
+    flex[u] = ids(("flex_" + nm).c_str(), ("flex_" + nm).c_str());
+    steer[u] = ids(("steer_" + nm).c_str(), ("steer_" + nm).c_str());
+    wheel[u] = ids(("wheel_" + nm).c_str(), ("wheel_" + nm).c_str());
+    wheel_geom[u] = mj_name2id(m, mjOBJ_GEOM, ("tyre_" + nm).c_str());
+  }
+  cabin = ids("cabin", "cabin");
+  boom = ids("boom", "boom");
+  dipper = ids("dipper", "dipper");
+  tele = ids("telescope", "telescope");
+  gyaw = ids("gripper_yaw", "gripper_yaw");
+  for (int i = 0; i < config.fault_obstacle_slots; ++i) {
+    ObstacleSlot o;
+    const std::string nm = "fault_obstacle" + std::to_string(i);
+    o.geom = mj_name2id(m, mjOBJ_GEOM, nm.c_str());
+    o.mocap = m->body_mocapid[mj_name2id(m, mjOBJ_BODY, nm.c_str())];
+    require(o.geom >= 0 && o.mocap >= 0, "SimulatedMachine: fault obstacle slot missing in the model");
+    obstacle_slots.push_back(o);
+  }
+  gyro_adr = m->sensor_adr[mj_name2id(m, mjOBJ_SENSOR, "gyro")];
+  acc_adr = m->sensor_adr[mj_name2id(m, mjOBJ_SENSOR, "acc")];
+
+  // Initial configuration: legs at neutral flexion, arm folded, chassis on the terrain.
+  const auto& k = kin.config();
+  // Start aligned with the terrain under the wheels (least-squares plane z = a + b x + c y in
+  // the heading frame) so the machine does not drop onto a slope and tip.
+  const Pose2 start(config.start_x_m, config.start_y_m, config.start_yaw_rad);
+  Eigen::Matrix<double, kLegCount, 3> P;
+  Eigen::Matrix<double, kLegCount, 1> z;
+  const auto contacts0 = kin.neutralContactsXy();
+  for (int i = 0; i < kLegCount; ++i) {
+    const auto& c = contacts0[static_cast<std::size_t>(i)];
+    const Eigen::Vector2d w = start.transform(c);
+    P.row(i) << 1.0, c.x(), c.y();
+    z(i) = terrain(w.x(), w.y());
+  }
+  const Eigen::Vector3d plane = (P.transpose() * P).ldlt().solve(P.transpose() * z);
+  const double roll0 = std::atan(plane(2));
+  const double pitch0 = -std::atan(plane(1));
+  const Eigen::Quaterniond q0 = Pose3::fromRpy(Eigen::Vector3d::Zero(), roll0, pitch0, config.start_yaw_rad).rotation;
+  double lift = 0.0;
+  for (int i = 0; i < kLegCount; ++i) lift = std::max(lift, z(i) - P.row(i).dot(plane));
+  d->qpos[2] = plane(0) + lift + 0.03;
+  d->qpos[3] = q0.w();
+  d->qpos[4] = q0.x();
+  d->qpos[5] = q0.y();
+  d->qpos[6] = q0.z();
+  for (int i = 0; i < kLegCount; ++i) {
+    const auto u = static_cast<std::size_t>(i);
+    const double f0 = kin.neutralFlexion(static_cast<Leg>(i));
+    d->qpos[flex[u].qpos] = f0;
+    flex_hold[u] = f0;
+    steer_act[u] = machine::HydraulicActuator(k.steering_actuator, kControlPeriodS, 0.0);
+  }
+  machine::ArmJoints folded;  // transport pose: boom up, dipper folded
+  folded.boom_rad = 0.6;
+  folded.dipper_rad = -2.0;
+  folded.telescope_m = 0.0;
+  d->qpos[boom.qpos] = folded.boom_rad;
+  d->qpos[dipper.qpos] = folded.dipper_rad;
+  arm_pos_ref = {folded.boom_rad, folded.dipper_rad, 0.0};
+  for (auto& a : arm_act) a = machine::HydraulicActuator(k.arm_actuator, kControlPeriodS, 0.0);
+  cabin_act = machine::HydraulicActuator(k.cabin_actuator, kControlPeriodS, 0.0);
+  gyaw_act = machine::HydraulicActuator(k.arm_actuator, kControlPeriodS, 0.0);
+  mj_forward(m, d);
+
+  mode = config.start_autonomous ? machine::MachineMode::Autonomous : machine::MachineMode::Manual;
+  cmd = machine::MachineCommand{};
+  cmd.mode_request = mode;
+
+  // LiDARs (paper Sec. 4.1/4.2), only when there is a world to scan.
+  if (world) {
+    SensorMount back;
+    back.id = "back";
+    back.model = LidarModel::ousterOs1_64();
+    back.model.horizontal_fov_rad = M_PI;  // ~180 deg effective FOV behind the cabin
+    back.in_cabin = Pose3::fromRpy(Eigen::Vector3d(-1.75, -0.4, 3.45), 0.0, 0.0, M_PI);  // facing backwards, off-centre
+    SensorMount left;
+    left.id = "cabin_left";
+    left.model = LidarModel::velodyneVlp16();
+    left.in_cabin = Pose3::fromRpy(Eigen::Vector3d(0.45, 0.55, 3.35), 0.0, 0.0, 0.0);
+    SensorMount right;
+    right.id = "cabin_right";
+    right.model = LidarModel::velodyneVlp16();
+    right.in_cabin = Pose3::fromRpy(Eigen::Vector3d(0.45, -0.55, 3.35), M_PI / 2, 0.0, 0.0);  // rolled 90 deg
+    sensors = {back, left, right};
+  }
+  settle();
+}
+
+}  // namespace sylva::sim
