@@ -262,16 +262,16 @@ def test_xy_box_and_threads_from_python(tmp_path):
 def test_map_of_a_laz_is_the_map_of_its_las(tmp_path):
     from sylva import mapping
     config = mapping.MapPipelineConfig()
-    name = "treels_pine_plot"  # 114,024 TLS points; the other files are compared by the benchmark
-    a = mapping.MapPipeline(config).run_from_file(str(REAL / "laz" / (name + ".laz")))
-    b = mapping.MapPipeline(config).run_from_file(str(REAL / (name + ".las")))
-    assert list(a.map.layers) == list(b.map.layers)
-    assert "elevation" in a.map.layers
-    np.testing.assert_array_equal(a.map.min_corner, b.map.min_corner)
-    for layer in a.map.layers:
-        x, y = np.asarray(a.map[layer]), np.asarray(b.map[layer])
-        assert x.shape == y.shape, layer
-        np.testing.assert_array_equal(x, y, err_msg=layer)  # NaN (unknown) cells equal too
+    for name in WITH_LAS:  # every shipped LAZ that has its LAS beside it (about 5 s in all)
+        a = mapping.MapPipeline(config).run_from_file(str(REAL / "laz" / (name + ".laz")))
+        b = mapping.MapPipeline(config).run_from_file(str(REAL / (name + ".las")))
+        assert list(a.map.layers) == list(b.map.layers), name
+        assert "elevation" in a.map.layers, name
+        np.testing.assert_array_equal(a.map.min_corner, b.map.min_corner, err_msg=name)
+        for layer in a.map.layers:
+            x, y = np.asarray(a.map[layer]), np.asarray(b.map[layer])
+            assert x.shape == y.shape, (name, layer)
+            np.testing.assert_array_equal(x, y, err_msg="{}: {}".format(name, layer))  # NaN (unknown) cells too
 
 
 @needs_real
