@@ -107,6 +107,54 @@ py::dict treeArrays(const std::vector<TreeDetection>& trees, const Eigen::Vector
   return d;
 }
 
+// A detection as a dict of its scalar fields (the inventory's and the stem search's; not the
+// fits' details), to travel between processes and be stored as JSON by sylva.region.
+py::dict treeState(const TreeDetection& t) {
+  py::dict d;
+  d["position"] = std::vector<double>{t.position.x(), t.position.y(), t.position.z()};
+  d["breast_height_xy"] = std::vector<double>{t.breast_height_xy.x(), t.breast_height_xy.y()};
+  d["dbh_m"] = t.dbh_m;
+  d["grasp_diameter_m"] = t.grasp_diameter_m;
+  d["height_m"] = t.height_m;
+  d["score"] = t.score;
+  d["gravity_alignment"] = t.gravity_alignment;
+  d["ellipse_semi_axes_m"] = std::vector<double>{t.ellipse_semi_axes_m.x(), t.ellipse_semi_axes_m.y()};
+  d["ellipse_angle_rad"] = t.ellipse_angle_rad;
+  d["num_points"] = t.num_points;
+  d["num_slices"] = t.num_slices;
+  d["search_slice_m"] = t.search_slice_m;
+  d["fit_slice_m"] = t.fit_slice_m;
+  d["source"] = static_cast<int>(t.source);
+  return d;
+}
+
+TreeDetection treeFromState(const py::dict& d) {
+  auto vec = [&](const char* k, std::size_t n) {
+    auto v = d[k].cast<std::vector<double>>();
+    if (v.size() != n) throw InvalidArgument(std::string("TreeDetection state: ") + k + " must hold " + std::to_string(n) + " numbers");
+    return v;
+  };
+  TreeDetection t;
+  const auto p = vec("position", 3), b = vec("breast_height_xy", 2), e = vec("ellipse_semi_axes_m", 2);
+  t.position = Eigen::Vector3d(p[0], p[1], p[2]);
+  t.breast_height_xy = Eigen::Vector2d(b[0], b[1]);
+  t.dbh_m = d["dbh_m"].cast<double>();
+  t.grasp_diameter_m = d["grasp_diameter_m"].cast<double>();
+  t.height_m = d["height_m"].cast<double>();
+  t.score = d["score"].cast<double>();
+  t.gravity_alignment = d["gravity_alignment"].cast<double>();
+  t.ellipse_semi_axes_m = Eigen::Vector2d(e[0], e[1]);
+  t.ellipse_angle_rad = d["ellipse_angle_rad"].cast<double>();
+  t.num_points = d["num_points"].cast<int>();
+  t.num_slices = d["num_slices"].cast<int>();
+  t.search_slice_m = d["search_slice_m"].cast<double>();
+  t.fit_slice_m = d["fit_slice_m"].cast<double>();
+  const int source = d["source"].cast<int>();
+  if (source != 0 && source != 1) throw InvalidArgument("TreeDetection state: source must be 0 or 1");
+  t.source = static_cast<DetectionSource>(source);
+  return t;
+}
+
 }  // namespace
 
 void bind_perception(py::module_& /*root*/, py::module_& m) {
@@ -212,6 +260,9 @@ void bind_perception(py::module_& /*root*/, py::module_& m) {
       .def_readonly("dbh_fit", &TreeDetection::dbh_fit)
       .def_readonly("grasp_fit", &TreeDetection::grasp_fit)
       .def_readonly("dbh_section", &TreeDetection::dbh_section)
+      .def("to_dict", &treeState, "The scalar fields as a dict (not the fits' details).")
+      .def_static("from_dict", &treeFromState, py::arg("state"), "A detection with the fields of to_dict().")
+      .def(py::pickle(&treeState, &treeFromState))
       .def("__repr__", [](const TreeDetection& t) {
         return "TreeDetection(x=" + std::to_string(t.position.x()) + ", y=" + std::to_string(t.position.y()) +
                ", dbh_m=" + std::to_string(t.dbh_m) + ", source=" + detectionSourceName(t.source) + ")";
@@ -266,6 +317,17 @@ void bind_perception(py::module_& /*root*/, py::module_& m) {
            "Detects trees; cloud_to_gravity is a 4x4 matrix (identity when None).");
 
   py::class_<StandDetectionResult>(m, "StandDetectionResult")
+      .def(py::init([](std::vector<TreeDetection> trees, const Eigen::Vector3d& origin, const std::string& crs_wkt,
+                       std::size_t points) {
+             StandDetectionResult r;
+             r.trees = std::move(trees);
+             r.origin = origin;
+             r.crs_wkt = crs_wkt;
+             r.points = points;
+             return r;
+           }),
+           py::arg("trees"), py::arg("origin") = Eigen::Vector3d::Zero().eval(), py::arg("crs_wkt") = "",
+           py::arg("points") = 0, "A result of trees found otherwise (a regional job's), for the writers and the diagnosis.")
       .def_readonly("trees", &StandDetectionResult::trees)
       .def_readonly("origin", &StandDetectionResult::origin)
       .def_readonly("crs_wkt", &StandDetectionResult::crs_wkt)
@@ -280,6 +342,44 @@ void bind_perception(py::module_& /*root*/, py::module_& m) {
       .def("write_geojson",
            [](const StandDetectionResult& r, const std::string& p) { writeTreesGeoJson(p, r.trees, r.origin, r.crs_wkt); },
            py::arg("path"));
+
+  py::class_<StandTileGrid>(m, "StandTileGrid", "The tile grid of a stand detection (stored coordinates).")
+      .def(py::init([](const Eigen::Vector2d& min, int nx, int ny, double size) {
+             require(nx >= 1 && ny >= 1 && size > 0, "StandTileGrid: nx, ny must be >= 1 and size > 0");
+             return StandTileGrid{min, nx, ny, size};
+           }),
+           py::arg("min"), py::arg("nx"), py::arg("ny"), py::arg("size"))
+      .def_readonly("min", &StandTileGrid::min)
+      .def_readonly("nx", &StandTileGrid::nx)
+      .def_readonly("ny", &StandTileGrid::ny)
+      .def_readonly("size", &StandTileGrid::size);
+  auto candidateState = [](const StandTileCandidate& c) {
+    py::dict d = treeState(c.det);
+    d["tile"] = c.tile;
+    d["in_core"] = c.in_core;
+    return d;
+  };
+  auto candidateFromState = [](const py::dict& d) {
+    StandTileCandidate c;
+    c.det = treeFromState(d);
+    c.tile = d["tile"].cast<std::size_t>();
+    c.in_core = d["in_core"].cast<bool>();
+    return c;
+  };
+  py::class_<StandTileCandidate>(m, "StandTileCandidate", "A detection of one stand tile in or near its core.")
+      .def_readonly("det", &StandTileCandidate::det)
+      .def_readonly("tile", &StandTileCandidate::tile)
+      .def_readonly("in_core", &StandTileCandidate::in_core)
+      .def("to_dict", candidateState, "The detection's to_dict() with tile and in_core.")
+      .def_static("from_dict", candidateFromState, py::arg("state"))
+      .def(py::pickle(candidateState, candidateFromState));
+  m.def(
+      "resolve_stand_borders",
+      [](std::vector<StandTileCandidate> c, double merge_distance_m) {
+        return resolveStandBorders(std::move(c), merge_distance_m);
+      },
+      py::arg("candidates"), py::arg("merge_distance_m"),
+      "The stand's trees from its tiles' candidates: each tree once (the detector's border rule).");
 
   py::class_<StandDetector>(m, "StandDetector", "Whole-stand detection in overlapping tiles (TBB).")
       .def(py::init<const StandDetectorConfig&>(), py::arg("config") = StandDetectorConfig{})
@@ -296,7 +396,22 @@ void bind_perception(py::module_& /*root*/, py::module_& m) {
              py::gil_scoped_release release;
              return d.detectFile(path);
            },
-           py::arg("path"), "Reads (streaming when large) and detects a point cloud file.");
+           py::arg("path"), "Reads (streaming when large) and detects a point cloud file.")
+      .def("tile_grid", &StandDetector::tileGrid, py::arg("min"), py::arg("max"),
+           py::arg("origin") = Eigen::Vector3d::Zero().eval(),
+           "The tile grid over stored bounds of a cloud with this origin (the grid detect() lays).")
+      .def(
+          "detect_tiles",
+          [](const StandDetector& d, const py::object& cloud, const StandTileGrid& grid, int col0, int col1, int row0,
+             int row1, int threads) {
+            PointCloud c = asCloud(cloud);
+            py::gil_scoped_release release;
+            return d.detectTiles(c, grid, col0, col1, row0, row1, threads);
+          },
+          py::arg("cloud"), py::arg("grid"), py::arg("col0"), py::arg("col1"), py::arg("row0"), py::arg("row1"),
+          py::arg("threads") = 0,
+          "Candidates of the tiles [col0, col1) x [row0, row1) of grid from a cloud holding their points plus the "
+          "overlap; resolve_stand_borders of every tile's candidates is detect()'s result.");
 
   py::class_<StandSetupRequest>(m, "StandSetupRequest", "Sensor asked for (\"auto\" = from the data).")
       .def(py::init([](const std::string& sensor) {

@@ -87,6 +87,7 @@ def baseline(path, cfg):
 def regional(files, out, cfg, tile_m, halo_m, workers):
     import distributed
 
+    load_before = os.getloadavg()
     cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0")
     client = distributed.Client(cluster)
     try:
@@ -99,7 +100,15 @@ def regional(files, out, cfg, tile_m, halo_m, workers):
         cluster.close()
     tiles = read_tiles(out)
     task = [t["time_s"] for t in tiles.values()]
-    return {"workers": workers, "wall_s": wall, "tiles": len(tiles), "task_s_sum": sum(task),
+    # CPU each worker process spent in the job's tasks (tiles and scatters): on a machine
+    # whose cores are shared, the busiest worker's CPU is the job's span as a quiet machine
+    # would run it (the mosaic, serial in the client, aside).
+    busy = dict(summary["scatter"]["cpu_s_per_worker"])
+    for t in tiles.values():
+        busy[str(t["worker_pid"])] = busy.get(str(t["worker_pid"]), 0.0) + t["cpu_s"]
+    return {"workers": workers, "wall_s": wall, "loadavg_1min_before_after": [load_before[0], os.getloadavg()[0]],
+            "task_cpu_s_per_worker": busy, "task_cpu_s_busiest_worker": max(busy.values()),
+            "tiles": len(tiles), "task_s_sum": sum(task),
             "task_cpu_s_sum": sum(t["cpu_s"] for t in tiles.values()),
             "task_s_mean": float(np.mean(task)), "task_s_max": float(np.max(task)),
             "read_s_sum": sum(t["read_s"] for t in tiles.values()), "map_s_sum": sum(t["map_s"] for t in tiles.values()),
@@ -110,7 +119,7 @@ def regional(files, out, cfg, tile_m, halo_m, workers):
             "peak_rss_bytes_per_worker": {k: v["peak_rss_bytes"] for k, v in summary["workers"].items()},
             "peak_rss_bytes_max": max(v["peak_rss_bytes"] for v in summary["workers"].values()),
             "points_in_halo_max": max(t["points"] for t in tiles.values()),
-            "mosaic_s": summary["timings_s"]["mosaic"]}
+            "mosaic_s": summary["timings_s"]["mosaic"], "mosaic_cpu_s": summary["timings_s"]["mosaic_cpu"]}
 
 
 def main():
@@ -157,6 +166,14 @@ def main():
     }
     if "1" in runs and w != 1:
         res["speedup_1_to_{}".format(w)] = runs["1"]["wall_s"] / runs[str(w)]["wall_s"]
+        # From the CPU the workers spent (load-independent): all tasks' CPU on one worker over
+        # the busiest worker's CPU with w workers; the mosaic's CPU (serial, in the client) is
+        # added to both.
+        m1, mw = runs["1"]["mosaic_cpu_s"], runs[str(w)]["mosaic_cpu_s"]
+        res["speedup_1_to_{}_from_worker_cpu".format(w)] = (runs["1"]["task_cpu_s_busiest_worker"] + m1) / (
+            runs[str(w)]["task_cpu_s_busiest_worker"] + mw)
+        res["speedup_1_to_{}_from_worker_cpu_without_mosaic".format(w)] = (
+            runs["1"]["task_cpu_s_busiest_worker"] / runs[str(w)]["task_cpu_s_busiest_worker"])
     print(json.dumps(res, indent=2))
 
 

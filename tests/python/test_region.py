@@ -1,6 +1,8 @@
 """sylva.region without a cluster: inputs, the tile grid, the manifest, bad input."""
 import json
 import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -121,3 +123,40 @@ def test_map_tiles_rejects_bad_options_before_starting_a_cluster(tmp_path):
     with pytest.raises(ValueError, match="--scheduler or --workers"):
         with region.open_client(scheduler="tcp://127.0.0.1:1", workers=2):
             pass
+
+
+def test_detect_tiles_rejects_bad_options_before_starting_a_cluster(tmp_path):
+    a = write_las(tmp_path / "a.las", plane(0, 0, 5))
+    b = write_las(tmp_path / "b.las", plane(5, 0, 5))
+    out = str(tmp_path / "trees.csv")
+    with pytest.raises(ValueError, match="whole number of the stand detector's 20 m tiles"):
+        region.detect_tiles([a, b], out, tile_size_m=30)
+    with pytest.raises(ValueError, match="--halo must be >= 0"):
+        region.detect_tiles([a, b], out, halo_m=-1)
+    with pytest.raises(OSError, match="no such file"):
+        region.detect_tiles([a, b], out, config_path=str(tmp_path / "none.yaml"))
+    cfg = sylva.perception.StandDetectorConfig()
+    cfg.tile_anchor_xy_m = [1.0, 2.0, 3.0]
+    with pytest.raises(ValueError, match="tile_anchor_xy_m must be empty or two finite numbers"):
+        cfg.validate()
+    for args, message in (([a, b, "--mode", "local"], "need --mode stand"),
+                          ([a, "--tile-size", "40", "--expected", "1,2"], "--expected is for --mode local")):
+        proc = subprocess.run([sys.executable, "-m", "sylva", "detect", *args, "-o", out], capture_output=True,
+                              text=True, timeout=120)
+        assert proc.returncode != 0 and message in proc.stderr, proc.stderr
+
+
+def test_stand_candidates_and_detections_travel_as_dicts():
+    state = {"position": [1.0, 2.0, 3.0], "breast_height_xy": [1.1, 2.1], "dbh_m": float("nan"),
+             "grasp_diameter_m": 0.25, "height_m": 12.5, "score": 0.75, "gravity_alignment": 0.9,
+             "ellipse_semi_axes_m": [0.2, 0.1], "ellipse_angle_rad": 0.3, "num_points": 40, "num_slices": 5,
+             "search_slice_m": 0.1, "fit_slice_m": 0.25, "source": 1, "tile": 7, "in_core": True}
+    c = sylva.perception.StandTileCandidate.from_dict(state)
+    back = c.to_dict()
+    assert np.isnan(back.pop("dbh_m")) and back == {k: v for k, v in state.items() if k != "dbh_m"}
+    import pickle
+    assert pickle.loads(pickle.dumps(c)).tile == 7
+    with pytest.raises(ValueError, match="position must hold 3 numbers"):
+        sylva.perception.TreeDetection.from_dict(dict(state, position=[1.0]))
+    with pytest.raises(ValueError, match="source must be 0 or 1"):
+        sylva.perception.TreeDetection.from_dict(dict(state, source=5))

@@ -41,12 +41,7 @@ def exact_config():
 
 @pytest.fixture(scope="module")
 def survey(tmp_path_factory):
-    d = tmp_path_factory.mktemp("region")
-    world = region_setup.forest_world(SIZE, seed=5, density=0.08)
-    pts = region_setup.station_scan(world, SIZE, 8.0, 110000, seed=1)
-    paths = region_setup.write_tiles(pts, str(d / "las"), SIZE / 2, OFFSET, LAS_SCALE)
-    trees = world.trees_arrays()
-    return {"dir": d, "paths": paths, "trees_xy": trees["position"] + OFFSET[:2], "dbh": trees["dbh_m"]}
+    return region_setup.station_survey(tmp_path_factory.mktemp("region"), SIZE, OFFSET, LAS_SCALE)
 
 
 @pytest.fixture(scope="module")

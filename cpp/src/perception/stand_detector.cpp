@@ -2,6 +2,7 @@
 #include "sylva/perception/stand_detector.hpp"
 
 #include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
 
 #include <algorithm>
 #include <atomic>
@@ -10,6 +11,7 @@
 #include <fstream>
 #include <iomanip>
 #include <mutex>
+#include <optional>
 #include <unordered_map>
 #include <sstream>
 
@@ -22,6 +24,10 @@ void StandDetectorConfig::validate() const {
   require(tile_size_m > 0 && std::isfinite(tile_size_m), "StandDetectorConfig.tile_size_m must be > 0");
   require(tile_overlap_m >= 0 && tile_overlap_m < tile_size_m,
           "StandDetectorConfig.tile_overlap_m must be in [0, tile_size_m)");
+  require(tile_anchor_xy_m.empty() ||
+              (tile_anchor_xy_m.size() == 2 && std::isfinite(tile_anchor_xy_m[0]) && std::isfinite(tile_anchor_xy_m[1])),
+          "StandDetectorConfig.tile_anchor_xy_m must be empty or two finite numbers [x, y], got " +
+              std::to_string(tile_anchor_xy_m.size()) + " value(s)");
   require(max_points_in_memory >= 1000, "StandDetectorConfig.max_points_in_memory must be >= 1000");
   require(chunk_points > 0, "StandDetectorConfig.chunk_points must be > 0");
   detector.validate();
@@ -35,42 +41,31 @@ StandDetector::StandDetector(const StandDetectorConfig& config) : config_(config
 
 namespace {
 
-struct TileGrid {
-  Eigen::Vector2d min = Eigen::Vector2d::Zero();
-  int nx = 1, ny = 1;
-  double size = 20.0;
-};
-
-// Detects the tiles of rows [row0, row1) of `grid` from `pts` (which hold at least those
-// rows' points plus the overlap). Results are concatenated in tile order: independent of
-// the number of threads.
-// A detection of one tile near (or in) its core; border candidates of neighbouring tiles are
-// resolved by resolveBorders().
-struct TileCandidate {
-  TreeDetection det;
-  std::size_t tile = 0;   ///< global tile index (row-major over the whole grid)
-  bool in_core = false;   ///< the position lies in the tile's own core
-};
-
-std::vector<TileCandidate> detectTiles(const PointMatrix& pts, const TileGrid& grid, int row0, int row1,
-                                       const StandDetectorConfig& cfg, const TreeDetector& detector, double origin_z,
-                                       const ProgressCallback& progress, int& tiles_done_total, int tiles_total) {
-  const int rows = row1 - row0;
-  const auto ntiles = static_cast<std::size_t>(grid.nx) * static_cast<std::size_t>(rows);
+// Detects the tiles [col0, col1) x [row0, row1) of `grid` from `pts` (which hold at least
+// those tiles' points plus the overlap). Results are concatenated in tile order: independent
+// of the number of threads and of how the grid is cut into blocks.
+std::vector<StandTileCandidate> detectBlock(const PointMatrix& pts, const StandTileGrid& grid, int col0, int col1,
+                                            int row0, int row1, const StandDetectorConfig& cfg,
+                                            const TreeDetector& detector, double origin_z,
+                                            const ProgressCallback& progress, int& tiles_done_total, int tiles_total) {
+  const int rows = row1 - row0, cols = col1 - col0;
+  const auto ntiles = static_cast<std::size_t>(cols) * static_cast<std::size_t>(rows);
   std::vector<std::vector<std::uint32_t>> members(ntiles);
   const double ov = cfg.tile_overlap_m, ts = grid.size;
   for (Eigen::Index i = 0; i < pts.rows(); ++i) {
     const double x = pts(i, 0) - grid.min.x(), y = pts(i, 1) - grid.min.y();
-    int ix0 = std::max(0, static_cast<int>(std::floor((x - ov) / ts)));
-    int ix1 = std::min(grid.nx - 1, static_cast<int>(std::floor((x + ov) / ts)));
-    int iy0 = std::max(row0, static_cast<int>(std::floor((y - ov) / ts)));
-    int iy1 = std::min(row1 - 1, static_cast<int>(std::floor((y + ov) / ts)));
+    // The clamps to the whole grid first, then to the block: a point's tiles do not depend
+    // on the block it is detected in.
+    int ix0 = std::max(col0, std::max(0, static_cast<int>(std::floor((x - ov) / ts))));
+    int ix1 = std::min(col1 - 1, std::min(grid.nx - 1, static_cast<int>(std::floor((x + ov) / ts))));
+    int iy0 = std::max(row0, std::max(0, static_cast<int>(std::floor((y - ov) / ts))));
+    int iy1 = std::min(row1 - 1, std::min(grid.ny - 1, static_cast<int>(std::floor((y + ov) / ts))));
     for (int iy = iy0; iy <= iy1; ++iy)
       for (int ix = ix0; ix <= ix1; ++ix)
-        members[static_cast<std::size_t>(iy - row0) * static_cast<std::size_t>(grid.nx) + static_cast<std::size_t>(ix)]
+        members[static_cast<std::size_t>(iy - row0) * static_cast<std::size_t>(cols) + static_cast<std::size_t>(ix - col0)]
             .push_back(static_cast<std::uint32_t>(i));
   }
-  std::vector<std::vector<TileCandidate>> per_tile(ntiles);
+  std::vector<std::vector<StandTileCandidate>> per_tile(ntiles);
   // Two tiles estimate a tree on their common border from different points and ground grids:
   // the estimates differ by a fraction of a millimetre and may fall on opposite sides of the
   // border (then neither core holds its own tile's estimate). Candidates within this margin
@@ -80,8 +75,8 @@ std::vector<TileCandidate> detectTiles(const PointMatrix& pts, const TileGrid& g
   std::mutex progress_mutex;
   tbb::parallel_for(std::size_t{0}, ntiles, [&](std::size_t t) {
     const auto& idx = members[t];
-    const int ix = static_cast<int>(t % static_cast<std::size_t>(grid.nx));
-    const int iy = row0 + static_cast<int>(t / static_cast<std::size_t>(grid.nx));
+    const int ix = col0 + static_cast<int>(t % static_cast<std::size_t>(cols));
+    const int iy = row0 + static_cast<int>(t / static_cast<std::size_t>(cols));
     if (idx.size() >= 10) {
       PointMatrix tile(static_cast<Eigen::Index>(idx.size()), 3);
       for (std::size_t k = 0; k < idx.size(); ++k) tile.row(static_cast<Eigen::Index>(k)) = pts.row(idx[k]);
@@ -99,7 +94,7 @@ std::vector<TileCandidate> detectTiles(const PointMatrix& pts, const TileGrid& g
           return in_x && in_y;
         };
         if (!inside(margin)) continue;
-        TileCandidate c;
+        StandTileCandidate c;
         c.in_core = inside(0.0);
         c.tile = static_cast<std::size_t>(iy) * static_cast<std::size_t>(grid.nx) + static_cast<std::size_t>(ix);
         c.det = std::move(d);
@@ -113,17 +108,28 @@ std::vector<TileCandidate> detectTiles(const PointMatrix& pts, const TileGrid& g
     }
   });
   tiles_done_total += static_cast<int>(ntiles);
-  std::vector<TileCandidate> out;
+  std::vector<StandTileCandidate> out;
   for (auto& v : per_tile)
     for (auto& d : v) out.push_back(std::move(d));
   return out;
 }
 
-// Exactly once: a tree is reported by the tile whose core holds its estimate; estimates of
-// one tree by two tiles (closer than merge_distance_m) are one tree, the in-core one first,
-// then the lower tile index. Deterministic (input in tile order) and independent of threads.
-std::vector<TreeDetection> resolveBorders(std::vector<TileCandidate> cands, double merge_distance_m) {
-  std::stable_sort(cands.begin(), cands.end(), [](const TileCandidate& a, const TileCandidate& b) {
+// Tiles from the anchor's lattice line at or below `mn` to the first at or beyond `mx`.
+StandTileGrid makeGrid(const Eigen::Vector2d& mn, const Eigen::Vector2d& mx, double ts,
+                       const std::optional<Eigen::Vector2d>& anchor) {
+  StandTileGrid g;
+  g.size = ts;
+  g.min = mn;
+  if (anchor) g.min = *anchor + ((mn - *anchor) / ts).array().floor().matrix() * ts;
+  g.nx = std::max(1, static_cast<int>(std::ceil((mx.x() - g.min.x()) / ts - 1e-9)));
+  g.ny = std::max(1, static_cast<int>(std::ceil((mx.y() - g.min.y()) / ts - 1e-9)));
+  return g;
+}
+
+}  // namespace
+
+std::vector<TreeDetection> resolveStandBorders(std::vector<StandTileCandidate> cands, double merge_distance_m) {
+  std::stable_sort(cands.begin(), cands.end(), [](const StandTileCandidate& a, const StandTileCandidate& b) {
     if (a.in_core != b.in_core) return a.in_core;
     return a.tile < b.tile;
   });
@@ -131,7 +137,7 @@ std::vector<TreeDetection> resolveBorders(std::vector<TileCandidate> cands, doub
   const double cell = std::max(merge_distance_m, 1e-3);
   std::unordered_map<std::int64_t, std::vector<std::size_t>> hash;
   auto key = [&](long long cx, long long cy) { return static_cast<std::int64_t>(cx * 73856093LL ^ cy * 19349663LL); };
-  std::vector<const TileCandidate*> kept;
+  std::vector<const StandTileCandidate*> kept;
   for (const auto& c : cands) {
     const long long cx = static_cast<long long>(std::floor(c.det.position.x() / cell));
     const long long cy = static_cast<long long>(std::floor(c.det.position.y() / cell));
@@ -141,7 +147,7 @@ std::vector<TreeDetection> resolveBorders(std::vector<TileCandidate> cands, doub
         auto it = hash.find(key(cx + dx, cy + dy));
         if (it == hash.end()) continue;
         for (std::size_t k : it->second) {
-          const TileCandidate& o = *kept[k];
+          const StandTileCandidate& o = *kept[k];
           if (o.tile != c.tile && (o.det.position.head<2>() - c.det.position.head<2>()).norm() < merge_distance_m) {
             dup = true;
             break;
@@ -155,8 +161,8 @@ std::vector<TreeDetection> resolveBorders(std::vector<TileCandidate> cands, doub
   }
   // Back to tile order (then the detector's order within a tile).
   std::vector<TreeDetection> out;
-  std::vector<const TileCandidate*> sorted = kept;
-  std::stable_sort(sorted.begin(), sorted.end(), [&](const TileCandidate* a, const TileCandidate* b) {
+  std::vector<const StandTileCandidate*> sorted = kept;
+  std::stable_sort(sorted.begin(), sorted.end(), [&](const StandTileCandidate* a, const StandTileCandidate* b) {
     if (a->tile != b->tile) return a->tile < b->tile;
     return a < b;  // same tile: their order in `cands` (in-core first, then detector order)
   });
@@ -165,16 +171,38 @@ std::vector<TreeDetection> resolveBorders(std::vector<TileCandidate> cands, doub
   return out;
 }
 
-TileGrid makeGrid(const Eigen::Vector2d& mn, const Eigen::Vector2d& mx, double ts) {
-  TileGrid g;
-  g.min = mn;
-  g.size = ts;
-  g.nx = std::max(1, static_cast<int>(std::ceil((mx.x() - mn.x()) / ts - 1e-9)));
-  g.ny = std::max(1, static_cast<int>(std::ceil((mx.y() - mn.y()) / ts - 1e-9)));
-  return g;
+
+StandTileGrid StandDetector::tileGrid(const Eigen::Vector2d& min, const Eigen::Vector2d& max,
+                                      const Eigen::Vector3d& origin) const {
+  std::optional<Eigen::Vector2d> anchor;
+  if (!config_.tile_anchor_xy_m.empty())
+    anchor = Eigen::Vector2d(config_.tile_anchor_xy_m[0], config_.tile_anchor_xy_m[1]) - origin.head<2>();
+  return makeGrid(min, max, config_.tile_size_m, anchor);
 }
 
-}  // namespace
+std::vector<StandTileCandidate> StandDetector::detectTiles(const PointCloud& cloud, const StandTileGrid& grid, int col0,
+                                                           int col1, int row0, int row1, int threads,
+                                                           const ProgressCallback& progress) const {
+  cloud.validate("StandDetector.detectTiles cloud");
+  require(grid.nx >= 1 && grid.ny >= 1 && grid.size == config_.tile_size_m,
+          "StandDetector.detectTiles: the grid is not one of this detector's (tile size " +
+              std::to_string(grid.size) + " m, the config's " + std::to_string(config_.tile_size_m) + " m)");
+  require(0 <= col0 && col0 < col1 && col1 <= grid.nx && 0 <= row0 && row0 < row1 && row1 <= grid.ny,
+          "StandDetector.detectTiles: tiles [" + std::to_string(col0) + ", " + std::to_string(col1) + ") x [" +
+              std::to_string(row0) + ", " + std::to_string(row1) + ") are not in the " + std::to_string(grid.nx) +
+              " x " + std::to_string(grid.ny) + " grid");
+  require(threads >= 0, "StandDetector.detectTiles: threads must be >= 0");
+  TreeDetector detector(config_.detector);
+  int done = 0;
+  const int total = (col1 - col0) * (row1 - row0);
+  auto run = [&] {
+    return detectBlock(cloud.xyz(), grid, col0, col1, row0, row1, config_, detector, cloud.origin().z(), progress,
+                       done, total);
+  };
+  if (threads == 0) return run();
+  tbb::task_arena arena(threads);
+  return arena.execute(run);
+}
 
 StandDetectionResult StandDetector::detect(const PointCloud& cloud, const ProgressCallback& progress) const {
   Stopwatch watch;
@@ -185,12 +213,9 @@ StandDetectionResult StandDetector::detect(const PointCloud& cloud, const Progre
   if (cloud.empty()) return res;
   Eigen::Vector3d mn, mx;
   cloud.bounds(mn, mx);
-  TileGrid grid = makeGrid(mn.head<2>(), mx.head<2>(), config_.tile_size_m);
-  TreeDetector detector(config_.detector);
-  int done = 0;
-  res.trees = resolveBorders(detectTiles(cloud.xyz(), grid, 0, grid.ny, config_, detector, cloud.origin().z(), progress,
-                                         done, grid.nx * grid.ny),
-                             config_.detector.merge_distance_m);
+  const StandTileGrid grid = tileGrid(mn.head<2>(), mx.head<2>(), cloud.origin());
+  res.trees = resolveStandBorders(detectTiles(cloud, grid, 0, grid.nx, 0, grid.ny, 0, progress),
+                                  config_.detector.merge_distance_m);
   res.tiles = grid.nx * grid.ny;
   res.time_s = watch.elapsedSeconds();
   return res;
@@ -219,7 +244,7 @@ StandDetectionResult StandDetector::detectFile(const std::string& path, const Pr
   res.crs_wkt = info.crs_wkt;
   res.points = info.point_count;
   const Eigen::Vector2d mn = (info.min - info.origin).head<2>(), mx = (info.max - info.origin).head<2>();
-  TileGrid grid = makeGrid(mn, mx, config_.tile_size_m);
+  const StandTileGrid grid = tileGrid(mn, mx, info.origin);
   const double area = std::max(1.0, (mx.x() - mn.x()) * (mx.y() - mn.y()));
   const double density = static_cast<double>(info.point_count) / area;
   const double row_points = density * (mx.x() - mn.x()) * config_.tile_size_m * 1.5;
@@ -227,7 +252,7 @@ StandDetectionResult StandDetector::detectFile(const std::string& path, const Pr
   TreeDetector detector(config_.detector);
   int done = 0;
   res.strips = 0;
-  std::vector<TileCandidate> cands;
+  std::vector<StandTileCandidate> cands;
   for (int row0 = 0; row0 < grid.ny; row0 += rows_per_strip) {
     const int row1 = std::min(grid.ny, row0 + rows_per_strip);
     const double y0 = grid.min.y() + row0 * grid.size - config_.tile_overlap_m;
@@ -247,12 +272,12 @@ StandDetectionResult StandDetector::detectFile(const std::string& path, const Pr
     for (std::size_t i = 0; i < buf.size(); ++i) strip.row(static_cast<Eigen::Index>(i)) = buf[i];
     buf.clear();
     buf.shrink_to_fit();
-    auto trees = detectTiles(strip, grid, row0, row1, config_, detector, info.origin.z(), progress, done,
+    auto trees = detectBlock(strip, grid, 0, grid.nx, row0, row1, config_, detector, info.origin.z(), progress, done,
                              grid.nx * grid.ny);
     for (auto& t : trees) cands.push_back(std::move(t));
     ++res.strips;
   }
-  res.trees = resolveBorders(std::move(cands), config_.detector.merge_distance_m);
+  res.trees = resolveStandBorders(std::move(cands), config_.detector.merge_distance_m);
   res.tiles = grid.nx * grid.ny;
   res.time_s = watch.elapsedSeconds();
   return res;

@@ -14,6 +14,8 @@ import json
 import os
 import sys
 
+from ..region import cli as region_cli
+
 
 def _parse_xy(text):
     try:
@@ -58,6 +60,9 @@ def _run(args):
     from .. import io as sio
     from .. import perception
 
+    if region_cli.wants_region(args, args.cloud):
+        return region_cli.run_detect(args, args.cloud)
+    args.cloud = args.cloud[0]
     if not os.path.isfile(args.cloud):
         raise OSError("{}: no such file".format(args.cloud))
     base, _ = os.path.splitext(args.output)
@@ -135,7 +140,9 @@ def register(subparsers):
                                           "cloud's coordinates; in stand mode "
                                           "also OUTPUT_summary.json with the cloud's profile, the parameters chosen "
                                           "from it with their reasons, and any warning.")
-    p.add_argument("cloud", help="point cloud file (LAS 1.0-1.4, LAZ, PCD, PLY, XYZ/CSV), z up")
+    p.add_argument("cloud", nargs="+", help="point cloud file (LAS 1.0-1.4, LAZ, PCD, PLY, XYZ/CSV), z up; several "
+                                            "files, folders or globs make a regional inventory (sylva.region, "
+                                            "--mode stand)")
     p.add_argument("-o", "--output", required=True, help="CSV of the detections")
     p.add_argument("--mode", choices=["stand", "local"], default="stand",
                    help="stand: tiled whole-stand inventory (default); local: one local map (paper Sec. 6)")
@@ -145,4 +152,5 @@ def register(subparsers):
     p.add_argument("--config", help="YAML of StandDetectorConfig (stand: the keys it names override the values "
                                     "chosen from the cloud) or TreeDetectorConfig (local)")
     p.add_argument("--png", help="picture of the detections (default: OUTPUT with .png)")
+    region_cli.add_arguments(p)
     p.set_defaults(func=_run)

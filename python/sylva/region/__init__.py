@@ -7,9 +7,10 @@ the stand inventory. Both take a ``distributed.Client`` (or start a LocalCluster
 manifest in the output folder and skip the tiles it records on a rerun. See docs/region.md.
 """
 from .cluster import JobInterrupted, open_client
+from .detect_job import detect_tiles
 from .inputs import expand_inputs, index_region
 from .map_job import DEFAULT_HALO_M, DEFAULT_TILE_SIZE_M, MAP_LAYERS, map_tiles
 from .tiling import RegionGrid
 
-__all__ = ["map_tiles", "JobInterrupted", "open_client", "expand_inputs", "index_region", "RegionGrid",
+__all__ = ["map_tiles", "detect_tiles", "JobInterrupted", "open_client", "expand_inputs", "index_region", "RegionGrid",
            "MAP_LAYERS", "DEFAULT_TILE_SIZE_M", "DEFAULT_HALO_M"]

@@ -10,8 +10,10 @@ from .cluster import JobInterrupted
 def add_arguments(parser):
     """The tiling and cluster options shared by ``sylva map`` and ``sylva detect``."""
     g = parser.add_argument_group("many files (sylva.region, on Dask distributed; docs/region.md)")
-    g.add_argument("--tile-size", type=float, help="tile edge in metres (default 100; the job runs tiled with it)")
-    g.add_argument("--halo", type=float, help="halo around each tile in metres (default 10: docs/region.md)")
+    g.add_argument("--tile-size", type=float, help="tile edge in metres (default 100; the job runs tiled with it; "
+                                                   "detect: a whole number of the stand detector's tiles)")
+    g.add_argument("--halo", type=float, help="halo around each tile in metres (map: default 10; detect: the stand "
+                                              "detector's tile_overlap_m, default 1.5; docs/region.md)")
     g.add_argument("--scheduler", help="address of a running Dask scheduler, tcp://HOST:PORT "
                                        "(default: a LocalCluster on this machine)")
     g.add_argument("--workers", type=int, help="LocalCluster worker processes (default: one per core)")
@@ -25,25 +27,39 @@ def wants_region(args, inputs):
     return any(getattr(args, name, None) is not None for name in ("tile_size", "halo", "scheduler", "workers"))
 
 
-def _options(args):
-    from .map_job import DEFAULT_HALO_M, DEFAULT_TILE_SIZE_M
-
-    return {"tile_size_m": DEFAULT_TILE_SIZE_M if args.tile_size is None else args.tile_size,
-            "halo_m": DEFAULT_HALO_M if args.halo is None else args.halo,
-            "scheduler": args.scheduler, "workers": args.workers}
+def _run(command, job, job_dir):
+    """Runs job(); Ctrl-C exits with 130 and says how to resume."""
+    try:
+        job()
+    except JobInterrupted as exc:
+        print("sylva {}: {}".format(command, exc), file=sys.stderr)
+        return 130
+    except KeyboardInterrupt:  # before the tiles were submitted, or while the cluster stopped
+        print("sylva {}: interrupted; the tiles finished so far are in {}; run the same command again to "
+              "{} the rest".format(command, os.path.join(job_dir, "tiles.jsonl"), command), file=sys.stderr)
+        return 130
+    return 0
 
 
 def run_map(args, inputs):
-    from .map_job import map_tiles
+    from .map_job import DEFAULT_HALO_M, DEFAULT_TILE_SIZE_M, map_tiles
 
-    try:
-        map_tiles(inputs, args.output, resolution_m=args.resolution, config_path=args.config, sensor=args.sensor,
-                  corrections=args.corrections, quiet=args.quiet, **_options(args))
-    except JobInterrupted as exc:
-        print("sylva map: {}".format(exc), file=sys.stderr)
-        return 130
-    except KeyboardInterrupt:  # before the tiles were submitted, or while the cluster stopped
-        print("sylva map: interrupted; the tiles finished so far are in {}; run the same command again to "
-              "map the rest".format(os.path.join(args.output, "tiles.jsonl")), file=sys.stderr)
-        return 130
-    return 0
+    return _run("map", lambda: map_tiles(
+        inputs, args.output, resolution_m=args.resolution, config_path=args.config, sensor=args.sensor,
+        corrections=args.corrections, quiet=args.quiet,
+        tile_size_m=DEFAULT_TILE_SIZE_M if args.tile_size is None else args.tile_size,
+        halo_m=DEFAULT_HALO_M if args.halo is None else args.halo, scheduler=args.scheduler,
+        workers=args.workers), args.output)
+
+
+def run_detect(args, inputs):
+    from .detect_job import detect_tiles, job_dir
+
+    if args.mode != "stand":
+        raise ValueError("several files, folders or the tiling options need --mode stand (the regional inventory); "
+                         "--mode local runs on one cloud")
+    if args.expected:
+        raise ValueError("--expected is for --mode local on one cloud")
+    return _run("detect", lambda: detect_tiles(
+        inputs, args.output, tile_size_m=args.tile_size, halo_m=args.halo, config_path=args.config,
+        sensor=args.sensor, scheduler=args.scheduler, workers=args.workers), job_dir(args.output))

@@ -3,19 +3,18 @@ plus halo, its core written as a GeoTIFF, the tiles mosaicked into one Cloud-Opt
 GeoTIFF per layer."""
 import json
 import os
-import resource
-import shutil
 import sys
 import time
 
 import numpy as np
 
 from .. import core, mapping
-from . import cluster as region_cluster
 from .inputs import expand_inputs, index_region
 from .manifest import Manifest
 from .mosaic import mosaic_layers
-from .scatter import SPILL_DIR, read_spills, scatter_file
+from .scatter import read_spills
+from .tile_jobs import (cpu_s, gather_warnings, peak_rss_bytes, print_job_setup, run_region_tiles, scatter_summary,
+                        workers_summary)
 from .tiling import RegionGrid
 
 #: Layers of the tile files and of the mosaic, in band order: the ground and what the
@@ -27,16 +26,6 @@ DEFAULT_TILE_SIZE_M = 100.0
 DEFAULT_HALO_M = 10.0
 
 TILE_DIR = "tiles"
-
-
-def _peak_rss_bytes():
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-
-
-def _cpu_s():
-    """CPU time of this worker process, every thread (user + system)."""
-    r = resource.getrusage(resource.RUSAGE_SELF)
-    return r.ru_utime + r.ru_stime
 
 
 def _empty_map(task):
@@ -57,7 +46,7 @@ def map_tile(task, *_scattered):
     """Runs on a worker once the files it overlaps are scattered (`_scattered`: their
     results, which only order the tasks): reads the tile's spills, maps core + halo, writes
     the core. Returns the tile's figures for the manifest."""
-    t0, cpu0 = time.monotonic(), _cpu_s()
+    t0, cpu0 = time.monotonic(), cpu_s()
     origin = np.asarray(task["origin"])
     pts = read_spills(task["out_dir"], task["key"], task["file_indices"], origin)
     cloud = None
@@ -116,8 +105,8 @@ def map_tile(task, *_scattered):
     os.replace(tmp, path)  # a worker killed mid-write leaves no file under the final name
     write_s = time.monotonic() - t2
     return {"files": [rel], "points": int(points), "points_in_cells": points_in_cells,
-            "time_s": time.monotonic() - t0, "cpu_s": _cpu_s() - cpu0, "read_s": read_s, "map_s": map_s,
-            "write_s": write_s, "peak_rss_bytes": _peak_rss_bytes(), "worker_pid": os.getpid(), "warnings": warnings}
+            "time_s": time.monotonic() - t0, "cpu_s": cpu_s() - cpu0, "read_s": read_s, "map_s": map_s,
+            "write_s": write_s, "peak_rss_bytes": peak_rss_bytes(), "worker_pid": os.getpid(), "warnings": warnings}
 
 
 def sample_file(index):
@@ -193,76 +182,33 @@ def map_tiles(inputs, out_dir, client=None, resolution_m=None, tile_size_m=DEFAU
           "cells; {} to do".format(len(index.files), index.points, grid.cells_x * grid.resolution_m,
                                    grid.cells_y * grid.resolution_m, len(tiles), grid.tile_size_m, grid.halo_m,
                                    grid.resolution_m, len(todo)), file=stream)
-    if not quiet and setup.get("sample_file"):
-        print("sylva map: parameters chosen once for the region from {}".format(setup["sample_file"]), file=stream)
-        for line in setup["evidence"]:
-            print("  profile: {}".format(line), file=stream)
-        for line in setup["choices"]:
-            print("  chosen:  {}".format(line), file=stream)
-    if index.empty_files:
-        print("sylva map: skipped files without points: {}".format(", ".join(index.empty_files)), file=stream)
+    print_job_setup("map", setup, index, stream, quiet)
 
     origin = index.origin
-    file_index = {f.path: i for i, f in enumerate(index.files)}
-    tasks, scatter = [], {}
-    for t in todo:
-        lo, hi = grid.read_box(t.halo)
+
+    def tile_task(t):
         hx0, hy0, hx1, hy1 = t.halo
         cx0, cy0, cx1, cy1 = t.core
-        overlapping = [file_index[f.path] for f in index.overlapping(lo, hi)]
-        for i in overlapping:
-            scatter.setdefault(i, {"path": index.files[i].path, "file_index": i, "job_key": manifest.key,
-                                   "out_dir": os.path.abspath(out_dir), "origin": origin.tolist(),
-                                   "grid": grid.to_dict(), "tiles": []})["tiles"].append(t.key)
-        tasks.append((t.key, {
-            "key": t.key, "tx": t.tx, "ty": t.ty, "job_key": manifest.key, "out_dir": os.path.abspath(out_dir),
-            "file_indices": overlapping, "after": overlapping, "origin": origin.tolist(),
-            "bounds_m": grid.map_bounds(t.halo), "resolution_m": grid.resolution_m,
-            "halo_shape": (hy1 - hy0, hx1 - hx0), "core_shape": (cy1 - cy0, cx1 - cx0),
-            "core_offset": (cy0 - hy0, cx0 - hx0),
-            "halo_min_local": (np.asarray(grid.cell_corner(hx0, hy0)) - origin[:2]).tolist(),
-            "core_min_local": (np.asarray(grid.cell_corner(cx0, cy0)) - origin[:2]).tolist(),
-            "crs_wkt": index.crs_wkt, "config_yaml": cfg.to_yaml(), "corrections": corrections,
-            "layers": layers, "threads": 1}))
+        return {"bounds_m": grid.map_bounds(t.halo), "resolution_m": grid.resolution_m,
+                "halo_shape": (hy1 - hy0, hx1 - hx0), "core_shape": (cy1 - cy0, cx1 - cx0),
+                "core_offset": (cy0 - hy0, cx0 - hx0),
+                "halo_min_local": (np.asarray(grid.cell_corner(hx0, hy0)) - origin[:2]).tolist(),
+                "core_min_local": (np.asarray(grid.cell_corner(cx0, cy0)) - origin[:2]).tolist(),
+                "crs_wkt": index.crs_wkt, "config_yaml": cfg.to_yaml(), "corrections": corrections,
+                "layers": layers, "threads": 1}
 
-    def on_result(key, entry):
-        manifest.record(key, entry)
-        shutil.rmtree(os.path.join(out_dir, SPILL_DIR, key), ignore_errors=True)
-
-    scattered = {}
-    if tasks:
-        with region_cluster.open_client(client, scheduler, workers, stream) as c:
-            progress = region_cluster.ProgressBar(len(tiles), skipped=len(tiles) - len(todo), stream=stream,
-                                                  quiet=quiet)
-            try:
-                # Files in tile order (row by row), so that tiles complete as the scatter advances.
-                order = sorted(scatter, key=lambda i: (index.files[i].min[1], index.files[i].min[0], i))
-                scattered = region_cluster.run_tasks(c, map_tile, tasks, on_result, progress,
-                                                     before=(scatter_file, {i: scatter[i] for i in order}))
-            except region_cluster.JobInterrupted:
-                done = sum(1 for t in tiles if manifest.done(t.key, out_dir))
-                raise region_cluster.JobInterrupted(
-                    "interrupted: {} of {} tiles are done and recorded in {}; run the same command again to "
-                    "map the rest".format(done, len(tiles), manifest.tiles_path))
-    shutil.rmtree(os.path.join(out_dir, SPILL_DIR), ignore_errors=True)
-    t_mosaic = time.monotonic()
+    scattered = run_region_tiles(index, grid, manifest, out_dir, todo, map_tile, tile_task, client, scheduler, workers,
+                                 stream, quiet, len(tiles), "map")
+    t_mosaic, cpu_mosaic = time.monotonic(), cpu_s()
     tile_files = [os.path.join(out_dir, manifest.tiles[t.key]["files"][0]) for t in tiles]
     outputs = mosaic_layers(tile_files, out_dir, layers, grid, origin, index.crs_wkt)
     mosaic_s = time.monotonic() - t_mosaic
     summary = _summary(index, grid, cfg, manifest, tiles, outputs, len(todo), mosaic_s, time.monotonic() - t_start)
-    summary["scatter"] = {"files": len(scattered), "points_read": sum(r["points_read"] for r in scattered.values()),
-                          "cpu_s": sum(r["cpu_s"] for r in scattered.values()),
-                          "time_s": sum(r["time_s"] for r in scattered.values())}
+    summary["timings_s"]["mosaic_cpu"] = cpu_s() - cpu_mosaic
+    summary["scatter"] = scatter_summary(scattered)
     summary["setup"] = setup
     # Why parts of the map are empty or mostly unknown: the mapper's own diagnosis per tile.
-    found = {}
-    for t in tiles:
-        for w in manifest.tiles[t.key].get("warnings", []):
-            found.setdefault(w, []).append(t.key)
-    summary["warnings"] = [{"warning": w, "tiles": keys} for w, keys in sorted(found.items(), key=lambda i: -len(i[1]))]
-    for item in summary["warnings"][:5]:
-        print("sylva map: warning ({} of {} tiles, e.g. {}): {}".format(len(item["tiles"]), len(tiles),
-                                                                        item["tiles"][0], item["warning"]), file=stream)
+    summary["warnings"] = gather_warnings(manifest, tiles, len(tiles), "map", stream)
     with open(os.path.join(out_dir, "summary.json"), "w") as f:
         json.dump(summary, f, indent=2)
         f.write("\n")
@@ -274,11 +220,7 @@ def map_tiles(inputs, out_dir, client=None, resolution_m=None, tile_size_m=DEFAU
 
 def _summary(index, grid, cfg, manifest, tiles, outputs, processed, mosaic_s, total_s):
     entries = [manifest.tiles[t.key] for t in tiles]
-    workers = {}
-    for e in entries:
-        w = workers.setdefault(str(e.get("worker_pid")), {"tiles": 0, "peak_rss_bytes": 0})
-        w["tiles"] += 1
-        w["peak_rss_bytes"] = max(w["peak_rss_bytes"], e["peak_rss_bytes"])
+    workers = workers_summary(entries)
     cpu = [e["time_s"] for e in entries]
     return {
         "files": len(index.files), "points": index.points, "crs_wkt": index.crs_wkt,

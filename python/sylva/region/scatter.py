@@ -94,7 +94,7 @@ def scatter_file(task):
         os.replace(path + ".part", path)
     r1 = resource.getrusage(resource.RUSAGE_SELF)
     return {"spilled": counts, "points_read": read, "time_s": time.monotonic() - t0,
-            "cpu_s": r1.ru_utime + r1.ru_stime - r0.ru_utime - r0.ru_stime}
+            "cpu_s": r1.ru_utime + r1.ru_stime - r0.ru_utime - r0.ru_stime, "worker_pid": os.getpid()}
 
 
 def read_spills(out_dir, tile_key, file_indices, origin):

@@ -6,6 +6,7 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <algorithm>
 #include <vector>
 
 #include "sylva/core/error.hpp"
@@ -82,6 +83,57 @@ TEST(StandDetector, StreamsFileInStrips) {
   EXPECT_THROW(StandDetector(cfg).detectFile("/nonexistent.las"), IoError);
   StandDetectorConfig bad;
   bad.tile_overlap_m = 50;
+  EXPECT_THROW(StandDetector{bad}, InvalidArgument);
+}
+
+// A part of the stand (blocks of the detector's tiles, each from the points of its cores plus
+// the overlap) detected separately and resolved together gives detect()'s trees: what a
+// regional job relies on.
+TEST(StandDetector, BlocksOfTilesResolvedTogetherEqualTheWholeDetection) {
+  SynScene s = grid();
+  PointCloud cloud = makeScene(s);
+  cloud.setOrigin(Eigen::Vector3d(600000, 5200000, 400));
+  StandDetectorConfig cfg;
+  cfg.tile_size_m = 4.0;
+  cfg.tile_anchor_xy_m = {600000.0, 5200000.0};
+  const StandDetector det(cfg);
+  const StandDetectionResult whole = det.detect(cloud);
+  ASSERT_EQ(whole.trees.size(), s.stems.size());
+  Eigen::Vector3d mn, mx;
+  cloud.bounds(mn, mx);
+  const StandTileGrid g = det.tileGrid(mn.head<2>(), mx.head<2>(), cloud.origin());
+  EXPECT_EQ(g.min, Eigen::Vector2d::Zero());  // anchored on the origin, not on the points' corner
+  ASSERT_GE(g.nx, 4);
+  ASSERT_GE(g.ny, 4);
+  std::vector<StandTileCandidate> cands;
+  for (int r0 = 0; r0 < g.ny; r0 += 3)
+    for (int c0 = 0; c0 < g.nx; c0 += 2) {
+      const int c1 = std::min(g.nx, c0 + 2), r1 = std::min(g.ny, r0 + 3);
+      // Only the block's points plus the overlap.
+      std::vector<Eigen::Index> keep;
+      for (Eigen::Index i = 0; i < static_cast<Eigen::Index>(cloud.size()); ++i) {
+        const double x = cloud.xyz()(i, 0), y = cloud.xyz()(i, 1);
+        if (x >= c0 * 4.0 - 1.6 && x <= c1 * 4.0 + 1.6 && y >= r0 * 4.0 - 1.6 && y <= r1 * 4.0 + 1.6) keep.push_back(i);
+      }
+      PointMatrix part(static_cast<Eigen::Index>(keep.size()), 3);
+      for (std::size_t k = 0; k < keep.size(); ++k) part.row(static_cast<Eigen::Index>(k)) = cloud.xyz().row(keep[k]);
+      PointCloud block(std::move(part));
+      block.setOrigin(cloud.origin());
+      auto c = det.detectTiles(block, g, c0, c1, r0, r1, 1);
+      cands.insert(cands.begin(), c.begin(), c.end());  // blocks in reverse order: the order does not matter
+    }
+  const auto trees = resolveStandBorders(cands, cfg.detector.merge_distance_m);
+  ASSERT_EQ(trees.size(), whole.trees.size());
+  for (std::size_t i = 0; i < trees.size(); ++i) {
+    EXPECT_EQ(trees[i].position, whole.trees[i].position) << i;
+    EXPECT_EQ(trees[i].dbh_m, whole.trees[i].dbh_m) << i;
+  }
+  EXPECT_THROW(det.detectTiles(cloud, g, 0, g.nx + 1, 0, 1), InvalidArgument);
+  StandTileGrid other = g;
+  other.size = 5.0;
+  EXPECT_THROW(det.detectTiles(cloud, other, 0, 1, 0, 1), InvalidArgument);
+  StandDetectorConfig bad;
+  bad.tile_anchor_xy_m = {1.0};
   EXPECT_THROW(StandDetector{bad}, InvalidArgument);
 }
 

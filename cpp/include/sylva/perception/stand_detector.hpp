@@ -20,6 +20,12 @@ struct StandDetectorConfig {
   /// Overlap on each side: more than half the widest accepted cluster (2.5 m / 2) plus the
   /// cluster tolerance, so every tree in a core is whole in its tile.
   double tile_overlap_m = 1.5;
+  /// [x, y] in source coordinates (stored + origin) on which the tile grid is anchored: tile
+  /// borders lie at anchor + k tile_size_m. Empty: the cloud's minimum corner. A tile's
+  /// detection depends on which points it holds, so two runs over parts of one survey (a
+  /// regional job's tiles, the whole survey in one process) give the same trees only on the
+  /// same grid; sylva.region sets it to the region's origin.
+  std::vector<double> tile_anchor_xy_m;
   /// z is already height above ground (a normalised cloud): the ground is the plane z = 0 of
   /// the source frame, not a ground grid (which would take a cloud's lowest returns for
   /// ground, its stem bases and shrubs where the ground points were removed).
@@ -42,6 +48,7 @@ struct StandDetectorConfig {
   void visitFields(FieldVisitor& v) {
     v.field("tile_size_m", tile_size_m);
     v.field("tile_overlap_m", tile_overlap_m);
+    v.field("tile_anchor_xy_m", tile_anchor_xy_m);
     v.field("z_is_height_above_ground", z_is_height_above_ground);
     v.field("max_points_in_memory", max_points_in_memory);
     v.field("chunk_points", chunk_points);
@@ -61,6 +68,22 @@ struct StandDetectionResult {
   double time_s = 0.0;
 };
 
+/// The tile grid of a stand detection: nx x ny cores of `size` from `min` (stored coordinates),
+/// tiles numbered row-major from 0.
+struct StandTileGrid {
+  Eigen::Vector2d min = Eigen::Vector2d::Zero();
+  int nx = 1, ny = 1;
+  double size = 20.0;
+};
+
+/// A detection of one tile in or near its core (within merge_distance_m / 2): the border
+/// candidates of neighbouring tiles are resolved by resolveStandBorders().
+struct StandTileCandidate {
+  TreeDetection det;
+  std::size_t tile = 0;  ///< global tile index (row-major over the whole grid)
+  bool in_core = false;  ///< the position lies in the tile's own core
+};
+
 class StandDetector {
  public:
   explicit StandDetector(const StandDetectorConfig& config = {});
@@ -72,9 +95,27 @@ class StandDetector {
   /// strips when the file holds more than max_points_in_memory points. IoError on bad files.
   StandDetectionResult detectFile(const std::string& path, const ProgressCallback& progress = {}) const;
 
+  /// The tile grid laid over stored bounds [min, max] of a cloud whose origin is `origin`
+  /// (config().tile_anchor_xy_m is in source coordinates): the grid detect() uses.
+  StandTileGrid tileGrid(const Eigen::Vector2d& min, const Eigen::Vector2d& max,
+                         const Eigen::Vector3d& origin = Eigen::Vector3d::Zero()) const;
+  /// The candidates of the tiles [col0, col1) x [row0, row1) of `grid` from a cloud holding
+  /// at least those tiles' points plus tile_overlap_m (more points are ignored), in tile order:
+  /// a part of a stand detection (detect() is resolveStandBorders of all tiles' candidates).
+  /// `threads`: at most this many threads (0: all). InvalidArgument for a range off the grid.
+  std::vector<StandTileCandidate> detectTiles(const PointCloud& cloud, const StandTileGrid& grid, int col0, int col1,
+                                              int row0, int row1, int threads = 0,
+                                              const ProgressCallback& progress = {}) const;
+
  private:
   StandDetectorConfig config_;
 };
+
+/// Exactly once: a tree is reported by the tile whose core holds its estimate; estimates of
+/// one tree by two tiles (closer than merge_distance_m) are one tree, the in-core one first,
+/// then the lower tile index. Deterministic and independent of the candidates' order between
+/// tiles; the result is in tile order.
+std::vector<TreeDetection> resolveStandBorders(std::vector<StandTileCandidate> candidates, double merge_distance_m);
 
 /// CSV with header id,x,y,z,dbh_m,height_m,score,source,grasp_diameter_m,breast_height_x,
 /// breast_height_y (absolute coordinates: stored + origin; x, y, z the stem axis at the ground,
