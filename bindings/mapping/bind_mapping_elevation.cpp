@@ -28,6 +28,9 @@ void bind_mapping_elevation(py::module_& m) {
   cfg.def(py::init<>())
       .def_readwrite("resolution_m", &C::resolution_m)
       .def_readwrite("bounds_m", &C::bounds_m, "[] or [min_x, min_y, max_x, max_y] in source coordinates")
+      .def_readwrite("frame_origin_m", &C::frame_origin_m,
+                     "[] or [x, y, z] in source coordinates: origin of the cell lattice and the float frame, the "
+                     "same for every tile of a region")
       .def_readwrite("min_points_per_cell", &C::min_points_per_cell)
       .def_readwrite("downsample_voxel_m", &C::downsample_voxel_m, "voxel edge, 0 = off")
       .def_readwrite("outlier_removal", &C::outlier_removal, "\"radius\", \"statistical\" (PCL) or \"none\"")
@@ -55,10 +58,18 @@ void bind_mapping_elevation(py::module_& m) {
       .def_readwrite("stem_fit_max_interior_fraction", &C::stem_fit_max_interior_fraction)
       .def_readwrite("walls", &C::walls, "layer 'wall': walls of returns from the ground and what they enclose")
       .def_readwrite("wall_min_own_height_m", &C::wall_min_own_height_m)
+      .def_readwrite("ground_filter", &C::ground_filter, "\"envelope\" (ground-based scans) or \"smrf\" (airborne)")
+      .def_readwrite("smrf_window_m", &C::smrf_window_m)
+      .def_readwrite("smrf_slope", &C::smrf_slope)
+      .def_readwrite("smrf_threshold_m", &C::smrf_threshold_m)
+      .def_readwrite("smrf_scalar", &C::smrf_scalar)
       .def_readwrite("repair", &C::repair, "\"interpolate\", \"mark\" or \"none\"")
       .def_readwrite("repair_max_slope", &C::repair_max_slope)
       .def_readwrite("repair_gap_m", &C::repair_gap_m)
       .def_readwrite("repair_support_tolerance_m", &C::repair_support_tolerance_m)
+      .def_readwrite("repair_envelope_radius_m", &C::repair_envelope_radius_m)
+      .def_readwrite("repair_support_max_m", &C::repair_support_max_m)
+      .def_readwrite("repair_fill_max_m", &C::repair_fill_max_m)
       .def_readwrite("sparse_ground", &C::sparse_ground)
       .def_readwrite("num_threads", &C::num_threads, "0 = all cores; results do not depend on it")
       .def_readwrite("file_chunk_points", &C::file_chunk_points);
@@ -98,9 +109,12 @@ void bind_mapping_elevation(py::module_& m) {
       .def_readonly("supported_cells", &R::supported_cells)
       .def_readonly("sparse_ground_cells", &R::sparse_ground_cells)
       .def_readonly("repaired_cells", &R::repaired_cells)
+      .def_readonly("object_cells", &R::object_cells)
+      .def_readonly("ground_returns", &R::ground_returns)
       .def_readonly("column_cells", &R::column_cells)
       .def_readonly("hole_filled_cells", &R::hole_filled_cells)
       .def_readonly("stem_groups", &R::stem_groups)
+      .def_readonly("stem_groups_too_wide", &R::stem_groups_too_wide)
       .def_readonly("stems_fitted", &R::stems_fitted)
       .def_readonly("stem_cells", &R::stem_cells)
       .def_readonly("stem_side_cells", &R::stem_side_cells)
@@ -130,9 +144,12 @@ void bind_mapping_elevation(py::module_& m) {
         d["supported_cells"] = r.supported_cells;
         d["sparse_ground_cells"] = r.sparse_ground_cells;
         d["repaired_cells"] = r.repaired_cells;
+        d["object_cells"] = r.object_cells;
+        d["ground_returns"] = r.ground_returns;
         d["column_cells"] = r.column_cells;
         d["hole_filled_cells"] = r.hole_filled_cells;
         d["stem_groups"] = r.stem_groups;
+        d["stem_groups_too_wide"] = r.stem_groups_too_wide;
         d["stems_fitted"] = r.stems_fitted;
         d["stem_cells"] = r.stem_cells;
         d["stem_side_cells"] = r.stem_side_cells;

@@ -1,6 +1,7 @@
 // Python bindings of the whole mapping step (MapPipeline).
 #include "bind_common.hpp"
 #include "sylva/mapping/map_pipeline.hpp"
+#include "sylva/mapping/tile_halo.hpp"
 
 namespace py = pybind11;
 using namespace sylva;
@@ -24,6 +25,21 @@ void bind_mapping_pipeline(py::module_& m) {
       .def_readwrite("traversability", &MapPipelineConfig::traversability)
       .def_readwrite("occupancy", &MapPipelineConfig::occupancy);
   bindings::addConfigYaml(cfg);
+
+  py::class_<StageReach>(m, "StageReach", "How far one mapping stage reads around a cell (tile_halo.hpp).")
+      .def_readonly("stage", &StageReach::stage)
+      .def_readonly("reach_m", &StageReach::reach_m, "around the output of the stages before it")
+      .def_readonly("total_m", &StageReach::total_m, "of everything up to this stage, in the input points")
+      .def_readonly("why", &StageReach::why)
+      .def("__repr__", [](const StageReach& s) {
+        return "StageReach(" + s.stage + ", reach_m=" + std::to_string(s.reach_m) + ", total_m=" +
+               std::to_string(s.total_m) + ")";
+      });
+  m.def("stage_reaches", &stageReaches, py::arg("config"),
+        "The reach of every stage of the pipeline, in order (ValueError for a stage of unbounded support).");
+  m.def("required_halo_m", &requiredHaloM, py::arg("config"),
+        "The smallest halo (m) with which a tile's core equals the map of the whole region, when every tile "
+        "computes with the same elevation.frame_origin_m.");
 
   py::class_<MapPipelineResult>(m, "MapPipelineResult")
       .def_readonly("map", &MapPipelineResult::map)

@@ -112,7 +112,11 @@ class Engine {
     std::stable_sort(offsets.begin(), offsets.end(), [](const std::pair<int, int>& a, const std::pair<int, int>& c) {
       return a.first * a.first + a.second * a.second < c.first * c.first + c.second * c.second;
     });
-    const float res = static_cast<float>(f_.res);
+    // Cell edges in the compact frame (anchored lattice): edge[i] is the lower edge of column
+    // i, edge[i + 1] its upper edge.
+    std::vector<float> edge_x(static_cast<std::size_t>(f_.nx) + 1), edge_y(static_cast<std::size_t>(f_.ny) + 1);
+    for (int i = 0; i <= f_.nx; ++i) edge_x[static_cast<std::size_t>(i)] = static_cast<float>(f_.cellEdgeX(i));
+    for (int i = 0; i <= f_.ny; ++i) edge_y[static_cast<std::size_t>(i)] = static_cast<float>(f_.cellEdgeY(i));
     tbb::parallel_for(tbb::blocked_range<int>(0, f_.ny, 4), [&](const tbb::blocked_range<int>& rows) {
       for (int iy = rows.begin(); iy != rows.end(); ++iy) {
         for (int ix = 0; ix < f_.nx; ++ix) {
@@ -125,8 +129,8 @@ class Engine {
               const int jx = ix + dx, jy = iy + dy;
               if (jx < 0 || jy < 0 || jx >= f_.nx || jy >= f_.ny) continue;
               // Horizontal distance from q to the neighbour cell's rectangle.
-              const float gx = std::max({0.0f, static_cast<float>(jx) * res - q.x, q.x - static_cast<float>(jx + 1) * res});
-              const float gy = std::max({0.0f, static_cast<float>(jy) * res - q.y, q.y - static_cast<float>(jy + 1) * res});
+              const float gx = std::max({0.0f, edge_x[static_cast<std::size_t>(jx)] - q.x, q.x - edge_x[static_cast<std::size_t>(jx) + 1]});
+              const float gy = std::max({0.0f, edge_y[static_cast<std::size_t>(jy)] - q.y, q.y - edge_y[static_cast<std::size_t>(jy) + 1]});
               if (gx * gx + gy * gy > r2) continue;
               const std::size_t cn = cellId(jx, jy);
               const CompactPoint* o = b.points.data() + b.start[cn];
@@ -315,7 +319,7 @@ class Engine {
         // The cell is the stem's only if its centre is on the far side of the bark from the
         // ground (ground truth and traversability treat a cell by its centre).
         const std::size_t ix = c % static_cast<std::size_t>(f_.nx), iy = c / static_cast<std::size_t>(f_.nx);
-        const double cx = (static_cast<double>(ix) + 0.5) * f_.res, cy = (static_cast<double>(iy) + 0.5) * f_.res;
+        const double cx = f_.cellEdgeX(static_cast<double>(ix) + 0.5), cy = f_.cellEdgeY(static_cast<double>(iy) + 0.5);
         bx /= bark_n;
         by /= bark_n;
         const double nx = gx / band_n - bx, ny = gy / band_n - by;

@@ -12,6 +12,7 @@ namespace sylva::mapping {
 void ElevationMapperConfig::visitFields(FieldVisitor& v) {
   v.field("resolution_m", resolution_m);
   v.field("bounds_m", bounds_m);
+  v.field("frame_origin_m", frame_origin_m);
   v.field("min_points_per_cell", min_points_per_cell);
   v.field("downsample_voxel_m", downsample_voxel_m);
   v.field("outlier_removal", outlier_removal);
@@ -39,10 +40,18 @@ void ElevationMapperConfig::visitFields(FieldVisitor& v) {
   v.field("stem_fit_max_interior_fraction", stem_fit_max_interior_fraction);
   v.field("walls", walls);
   v.field("wall_min_own_height_m", wall_min_own_height_m);
+  v.field("ground_filter", ground_filter);
+  v.field("smrf_window_m", smrf_window_m);
+  v.field("smrf_slope", smrf_slope);
+  v.field("smrf_threshold_m", smrf_threshold_m);
+  v.field("smrf_scalar", smrf_scalar);
   v.field("repair", repair);
   v.field("repair_max_slope", repair_max_slope);
   v.field("repair_gap_m", repair_gap_m);
   v.field("repair_support_tolerance_m", repair_support_tolerance_m);
+  v.field("repair_envelope_radius_m", repair_envelope_radius_m);
+  v.field("repair_support_max_m", repair_support_max_m);
+  v.field("repair_fill_max_m", repair_fill_max_m);
   v.field("sparse_ground", sparse_ground);
   v.field("num_threads", num_threads);
   v.field("file_chunk_points", file_chunk_points);
@@ -88,6 +97,10 @@ void ElevationMapperConfig::validate() const {
     require(bounds_m[2] > bounds_m[0] && bounds_m[3] > bounds_m[1],
             "ElevationMapperConfig.bounds_m must have max_x > min_x and max_y > min_y");
   }
+  require(frame_origin_m.empty() || frame_origin_m.size() == 3,
+          "ElevationMapperConfig.frame_origin_m must be empty or [x, y, z] (got " +
+              std::to_string(frame_origin_m.size()) + " values)");
+  for (double o : frame_origin_m) require(std::isfinite(o), "ElevationMapperConfig.frame_origin_m must be finite");
   require(min_points_per_cell >= 1,
           "ElevationMapperConfig.min_points_per_cell must be >= 1 (got " + std::to_string(min_points_per_cell) + ")");
   requireNonNegative(downsample_voxel_m, "downsample_voxel_m");
@@ -127,10 +140,18 @@ void ElevationMapperConfig::validate() const {
           "ElevationMapperConfig.stem_fit_max_interior_fraction must be finite and >= 0 (got " +
               num(stem_fit_max_interior_fraction) + ")");
   requirePositive(wall_min_own_height_m, "wall_min_own_height_m");
+  requireOneOf(ground_filter, {"envelope", "smrf"}, "ground_filter");
+  requirePositive(smrf_window_m, "smrf_window_m");
+  requirePositive(smrf_slope, "smrf_slope");
+  requireNonNegative(smrf_threshold_m, "smrf_threshold_m");
+  requireNonNegative(smrf_scalar, "smrf_scalar");
   requireOneOf(repair, {"interpolate", "mark", "none"}, "repair");
   requirePositive(repair_max_slope, "repair_max_slope");
   requireNonNegative(repair_gap_m, "repair_gap_m");
   requireNonNegative(repair_support_tolerance_m, "repair_support_tolerance_m");
+  requirePositive(repair_envelope_radius_m, "repair_envelope_radius_m");
+  requireNonNegative(repair_support_max_m, "repair_support_max_m");
+  requireNonNegative(repair_fill_max_m, "repair_fill_max_m");
   require(num_threads >= 0, "ElevationMapperConfig.num_threads must be >= 0 (0 = all; got " +
                                 std::to_string(num_threads) + ")");
   require(file_chunk_points > 0, "ElevationMapperConfig.file_chunk_points must be > 0");

@@ -1,6 +1,7 @@
 #pragma once
 // Internal pieces of ElevationMapper shared by its translation units (not installed): the
 // compact point storage, the per-cell results and the stages of the pipeline, one file each.
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <limits>
@@ -88,15 +89,30 @@ CircleFit fitCircle2d(const std::vector<float>& xy, double tolerance_m, double r
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 constexpr float kInf = std::numeric_limits<float>::infinity();
 
-/// Grid geometry plus the reference height of the compact z.
+/// Grid geometry and the frame of the compact coordinates. The compact coordinates are
+/// relative to (origin_x, origin_y, z_ref) in the map frame, a corner of the cell lattice;
+/// the map's cell (0, 0) is cell (lattice_x, lattice_y) of that lattice. Every position a
+/// stage computes from a cell index goes through cellEdge(), so that a map computed in tiles
+/// with one frame origin (ElevationMapperConfig::frame_origin_m) does the same arithmetic in
+/// every tile. Without an origin: the map's min corner, lattice (0, 0) and the lowest z.
 struct Frame {
-  double min_x = 0.0;
+  double min_x = 0.0;  ///< the map's min corner (map frame)
   double min_y = 0.0;
   double res = 0.1;
   int nx = 0;
   int ny = 0;
-  double z_ref = 0.0;
+  double origin_x = 0.0;  ///< origin of the compact x, y (map frame)
+  double origin_y = 0.0;
+  double z_ref = 0.0;     ///< origin of the compact z (map frame)
+  std::int64_t lattice_x = 0;
+  std::int64_t lattice_y = 0;
   std::size_t cells() const { return static_cast<std::size_t>(nx) * static_cast<std::size_t>(ny); }
+  /// Compact x of the lower edge of column ix (cellEdgeY: of row iy); ix may lie outside the map.
+  double cellEdgeX(double ix) const { return (static_cast<double>(lattice_x) + ix) * res; }
+  double cellEdgeY(double iy) const { return (static_cast<double>(lattice_y) + iy) * res; }
+  /// Column (row) of the map holding compact x (y); may lie outside [0, nx).
+  int columnOf(double x) const { return static_cast<int>(std::floor(x / res) - static_cast<double>(lattice_x)); }
+  int rowOf(double y) const { return static_cast<int>(std::floor(y / res) - static_cast<double>(lattice_y)); }
 };
 
 /// Per-cell result of the clustering pass (z relative to Frame::z_ref).
@@ -138,6 +154,22 @@ struct StemCells {
   std::vector<float> stem_z;          ///< elevation given to inside cells (z relative to z_ref)
 };
 
+/// Widest stem group (cells, in x or y) whose stem is fitted: a stem of radius
+/// stem_max_radius_m puts bark into at most ceil(2 r / res) + 1 columns, and the group takes
+/// in stem cells up to 2 cells beside them (a second stem's bark, a stub).
+inline int stemGroupMaxCells(const ElevationMapperConfig& cfg) {
+  return static_cast<int>(std::ceil(2.0 * cfg.stem_max_radius_m / cfg.resolution_m - 1e-9)) + 3;
+}
+
+/// Widest hole (cells, in x or y) that walls fill as a trunk's inside: the cells whose centre
+/// lies in a cross-section of radius stem_max_radius_m.
+inline int wallHoleMaxCells(const ElevationMapperConfig& cfg) {
+  return static_cast<int>(std::floor(2.0 * cfg.stem_max_radius_m / cfg.resolution_m + 1e-9)) + 1;
+}
+
+/// Cells a distance covers (floor(d / res)): the steps of the bounded repair stages.
+inline int cellsWithin(double distance_m, double res) { return static_cast<int>(std::floor(distance_m / res + 1e-9)); }
+
 /// Union-find root with path halving.
 inline std::uint32_t findRoot(std::vector<std::uint32_t>& parent, std::uint32_t i) {
   while (parent[i] != i) {
@@ -170,6 +202,11 @@ void applyStemInside(const StemCells& s, std::vector<float>& elevation, std::vec
 /// Floating-cell detection, sparse ground and repair (floating_repair.cpp).
 void repairCells(const ElevationMapperConfig& cfg, const Frame& f, const std::vector<CellResult>& cells,
                  std::vector<float>& elevation, std::vector<std::uint8_t>& state, ElevationReport& rep);
+/// Ground of airborne scans (ground_filter "smrf"): elevation and state of every cell, in
+/// place of repairCells (airborne_ground.cpp).
+void smrfGround(const ElevationMapperConfig& cfg, const Frame& f, const CellBuckets& b,
+                const std::vector<std::uint8_t>& removed, const std::vector<CellResult>& cells,
+                std::vector<float>& elevation, std::vector<std::uint8_t>& state, ElevationReport& rep);
 /// Walls of returns rising from the ground (a trunk's bark) and the cells they enclose, as
 /// layer "wall", whatever the ground estimate did (trunk_walls.cpp).
 void markWalls(const ElevationMapperConfig& cfg, const Frame& f, const std::vector<CellResult>& cells,

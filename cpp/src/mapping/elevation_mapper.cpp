@@ -73,6 +73,10 @@ GridMap finish(const ElevationMapperConfig& cfg, const Frame& f, PointAccumulato
     fitStems(cfg, f, b, removed, cells, stems, rep);
     rep.stem_s = sw_stem.elapsedSeconds();
   }
+  std::vector<float> elevation;
+  std::vector<std::uint8_t> state;
+  const bool smrf = cfg.ground_filter == "smrf";
+  if (smrf) smrfGround(cfg, f, b, removed, cells, elevation, state, rep);
   const std::size_t cell_bytes = cells.size() * sizeof(CellResult);
   peak = std::max(peak, b.points.size() * sizeof(CompactPoint) + removed.size() + cell_bytes +
                             b.start.size() * sizeof(std::uint64_t) + b.count.size() * sizeof(std::uint32_t));
@@ -82,9 +86,7 @@ GridMap finish(const ElevationMapperConfig& cfg, const Frame& f, PointAccumulato
   report(progress, "cluster", 1.0);
 
   sw.reset();
-  std::vector<float> elevation;
-  std::vector<std::uint8_t> state;
-  repairCells(cfg, f, cells, elevation, state, rep);
+  if (!smrf) repairCells(cfg, f, cells, elevation, state, rep);
   if (!stems.inside.empty()) applyStemInside(stems, elevation, state, rep);
   if (cfg.fill_column_holes) fillColumnHoles(f, cells, elevation, state, stems.decided, rep);
   std::vector<std::uint8_t> wall;
@@ -133,28 +135,55 @@ GridMap finish(const ElevationMapperConfig& cfg, const Frame& f, PointAccumulato
   return map;
 }
 
-GridMap makeGeometry(const ElevationMapperConfig& cfg, const Eigen::Vector2d& min_src, const Eigen::Vector2d& max_src,
-                     const Eigen::Vector3d& origin) {
+/// The map's geometry (map frame = source - origin) and the frame of its compact coordinates.
+/// `min_z_map`: the cloud's lowest z (map frame), the compact z origin without a frame origin.
+struct Geometry {
+  GridMap grid;
+  Frame frame;
+};
+
+Geometry makeGeometry(const ElevationMapperConfig& cfg, const Eigen::Vector2d& min_src, const Eigen::Vector2d& max_src,
+                      double min_z_map, const Eigen::Vector3d& origin) {
   Eigen::Vector2d lo = min_src, hi = max_src;
   if (cfg.bounds_m.size() == 4) {
     lo = {cfg.bounds_m[0], cfg.bounds_m[1]};
     hi = {cfg.bounds_m[2], cfg.bounds_m[3]};
   }
-  // Bounds are in source coordinates; the map frame is source minus the cloud's origin.
-  GridMap g = GridMap::fromBounds(lo - origin.head<2>(), hi - origin.head<2>(), cfg.resolution_m);
-  g.setGeoOrigin(origin);
-  return g;
-}
-
-Frame frameOf(const GridMap& g, double z_ref) {
-  Frame f;
-  f.min_x = g.minCorner().x();
-  f.min_y = g.minCorner().y();
-  f.res = g.resolution();
-  f.nx = g.cellsX();
-  f.ny = g.cellsY();
-  f.z_ref = z_ref;
-  return f;
+  Geometry out;
+  Frame& f = out.frame;
+  const double res = cfg.resolution_m;
+  if (cfg.frame_origin_m.empty()) {
+    // Bounds are in source coordinates; the map frame is source minus the cloud's origin.
+    out.grid = GridMap::fromBounds(lo - origin.head<2>(), hi - origin.head<2>(), res);
+    f.origin_x = out.grid.minCorner().x();
+    f.origin_y = out.grid.minCorner().y();
+    f.z_ref = min_z_map;
+  } else {
+    // The lattice of the frame origin: the map starts at the cell holding `lo` (a corner
+    // within 1e-6 cells of a lattice line counts as on it, so bounds computed as origin +
+    // k * res in another program give cell k), and covers `hi`.
+    const Eigen::Vector3d o(cfg.frame_origin_m[0], cfg.frame_origin_m[1], cfg.frame_origin_m[2]);
+    require((hi.array() >= lo.array()).all(), "ElevationMapper: map bounds must have max >= min");
+    const double kx = std::floor((lo.x() - o.x()) / res + 1e-6), ky = std::floor((lo.y() - o.y()) / res + 1e-6);
+    const double nx = std::floor((hi.x() - o.x()) / res - kx) + 1.0, ny = std::floor((hi.y() - o.y()) / res - ky) + 1.0;
+    require(std::fabs(kx) < 1e15 && std::fabs(ky) < 1e15, "ElevationMapper: frame_origin_m is too far from the cloud");
+    require(nx * ny < 2.0e9, "ElevationMapper: grid of " + std::to_string(nx) + " x " + std::to_string(ny) +
+                                 " cells is too large");
+    f.origin_x = o.x() - origin.x();
+    f.origin_y = o.y() - origin.y();
+    f.z_ref = o.z() - origin.z();
+    f.lattice_x = static_cast<std::int64_t>(kx);
+    f.lattice_y = static_cast<std::int64_t>(ky);
+    out.grid = GridMap(Eigen::Vector2d(f.origin_x + kx * res, f.origin_y + ky * res), res, static_cast<int>(nx),
+                       static_cast<int>(ny));
+  }
+  out.grid.setGeoOrigin(origin);
+  f.min_x = out.grid.minCorner().x();
+  f.min_y = out.grid.minCorner().y();
+  f.res = out.grid.resolution();
+  f.nx = out.grid.cellsX();
+  f.ny = out.grid.cellsY();
+  return out;
 }
 
 }  // namespace
@@ -174,13 +203,12 @@ GridMap ElevationMapper::computeMap(const PointCloud& cloud, ElevationReport* re
     Eigen::Vector3d lo, hi;
     cloud.bounds(lo, hi);
     const Eigen::Vector3d& o = cloud.origin();
-    const GridMap geometry = makeGeometry(config_, (lo + o).head<2>(), (hi + o).head<2>(), o);
-    const Frame f = frameOf(geometry, lo.z());
-    PointAccumulator acc(f);
+    const Geometry geo = makeGeometry(config_, (lo + o).head<2>(), (hi + o).head<2>(), lo.z(), o);
+    PointAccumulator acc(geo.frame);
     acc.add(cloud.xyz(), Eigen::Vector3d::Zero());
     rep.read_s = sw.elapsedSeconds();
     report(progress, "read", 1.0);
-    map = finish(config_, f, acc, geometry, rep, progress);
+    map = finish(config_, geo.frame, acc, geo.grid, rep, progress);
   });
   rep.total_s = total.elapsedSeconds();
   if (report_out) *report_out = rep;
@@ -223,10 +251,9 @@ GridMap ElevationMapper::computeFromFile(const std::string& path, ElevationRepor
       throw InvalidArgument("ElevationMapper.computeFromFile: " + path + " holds no points");
     if (!info.min.allFinite() || !info.max.allFinite())
       throw InvalidArgument("ElevationMapper.computeFromFile: " + path + " holds no finite points");
-    const GridMap geometry = makeGeometry(config_, info.min.head<2>(), info.max.head<2>(), info.origin);
-    GridMap geo_with_crs = geometry;
-    geo_with_crs.setCrsWkt(info.crs_wkt);
-    const Frame f = frameOf(geometry, info.min.z() - info.origin.z());
+    Geometry geo = makeGeometry(config_, info.min.head<2>(), info.max.head<2>(), info.min.z() - info.origin.z(), info.origin);
+    geo.grid.setCrsWkt(info.crs_wkt);
+    const Frame& f = geo.frame;
     PointAccumulator acc(f);
     if (info.point_count_known) acc.reserve(static_cast<std::size_t>(info.point_count));
     std::uint64_t read = 0;
@@ -239,7 +266,7 @@ GridMap ElevationMapper::computeFromFile(const std::string& path, ElevationRepor
     if (acc.size() == 0) throw InvalidArgument("ElevationMapper.computeFromFile: " + path + " holds no points");
     rep.read_s = sw.elapsedSeconds();
     report(progress, "read", 1.0);
-    map = finish(config_, f, acc, geo_with_crs, rep, progress);
+    map = finish(config_, f, acc, geo.grid, rep, progress);
   });
   rep.total_s = total.elapsedSeconds();
   if (report_out) *report_out = rep;

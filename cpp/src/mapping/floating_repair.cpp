@@ -2,20 +2,23 @@
 // ground, support by surface continuity and the ring-by-ring fill (docs/mapping_elevation.md, step 8).
 #include <algorithm>
 #include <cmath>
-#include <deque>
 #include <vector>
 
 #include "elevation_detail.hpp"
 
 namespace sylva::mapping::detail {
 
-/// million cells, and trivially independent of the thread count).
-///  1. Lower envelope E(c) = min_n z_low(n) + s * d(n, c) by a two-pass chamfer transform.
+/// Sequential over the cells (fast enough for millions of cells, and trivially independent of
+/// the thread count). Every step reads a bounded neighbourhood, so that a tile computed with a
+/// halo of requiredHaloM() repairs its core as the whole map does:
+///  1. Lower envelope E(c) = min z_low(n) + s * chamfer(n, c) over the cells n within
+///     repair_envelope_radius_m (in x and y).
 ///  2. floating(c): c_min(c) > E(c) + gap (some cell is lower than terrain of slope s allows).
-///  3. Floating cells reachable from kept cells through neighbours whose cluster top is
-///     within the support tolerance of their lowest point are kept (stump tops, rims).
-///  4. The rest: "interpolate" fills them from kept neighbours' low-band ground, ring by ring;
-///     "mark" sets them unknown.
+///  3. Floating cells reachable from kept cells, through at most repair_support_max_m of
+///     neighbours whose cluster top is within the support tolerance of their lowest point, are
+///     kept (stump tops, rims).
+///  4. The rest: "interpolate" fills them from kept neighbours' low-band ground, ring by ring,
+///     up to repair_fill_max_m; "mark" sets them unknown.
 void repairCells(const ElevationMapperConfig& cfg, const Frame& f, const std::vector<CellResult>& cells,
                  std::vector<float>& elevation, std::vector<std::uint8_t>& state, ElevationReport& rep) {
   const int nx = f.nx, ny = f.ny;
@@ -29,7 +32,12 @@ void repairCells(const ElevationMapperConfig& cfg, const Frame& f, const std::ve
   }
   if (cfg.repair == "none") return;
 
-  // 1. Chamfer lower envelope.
+  // 1. Lower envelope within the window: the chamfer cone (axial step s * res, diagonal
+  // s * res * sqrt(2)) spread k times by one cell. After k Jacobi rounds, E(c) is the minimum
+  // over the cells within k cells in x and y of z_low(n) + s * chamfer(n, c), because the
+  // chamfer-shortest path from n to c takes max(|dx|, |dy|) steps. Each round reads the
+  // previous one only, so E(c) depends on that window alone (a tile with a halo of k cells
+  // gets the same envelope), and only cells next to a change are visited again.
   const float a = static_cast<float>(cfg.repair_max_slope * f.res);
   const float d = a * static_cast<float>(std::sqrt(2.0));
   // Sparse ground (step 2b) trusts single returns that survived an outlier filter; then they
@@ -37,35 +45,51 @@ void repairCells(const ElevationMapperConfig& cfg, const Frame& f, const std::ve
   // one ground return and no valid ground cluster, and the canopy above them must float.
   const bool sparse_on = cfg.sparse_ground && cfg.ground_cluster == "lowest" && cfg.outlier_removal != "none";
   std::vector<float> env(n, kInf);
+  std::vector<std::size_t> changed, candidates;
   for (std::size_t c = 0; c < n; ++c) {
     if (state[c] == kKept) env[c] = cells[c].z_low;
     if (sparse_on && cells[c].count > 0) env[c] = std::min(env[c], cells[c].min_z);
+    if (env[c] < kInf) changed.push_back(c);
   }
-  for (int iy = 0; iy < ny; ++iy) {
-    for (int ix = 0; ix < nx; ++ix) {
-      float& e = env[id(ix, iy)];
-      if (ix > 0) e = std::min(e, env[id(ix - 1, iy)] + a);
-      if (iy > 0) {
-        e = std::min(e, env[id(ix, iy - 1)] + a);
-        if (ix > 0) e = std::min(e, env[id(ix - 1, iy - 1)] + d);
-        if (ix + 1 < nx) e = std::min(e, env[id(ix + 1, iy - 1)] + d);
+  {
+    const int rounds = cellsWithin(cfg.repair_envelope_radius_m, f.res);
+    std::vector<float> next;
+    std::vector<int> visited(n, -1);
+    for (int round = 0; round < rounds && !changed.empty(); ++round) {
+      candidates.clear();
+      for (std::size_t c : changed) {
+        const int ix = static_cast<int>(c % static_cast<std::size_t>(nx)), iy = static_cast<int>(c / static_cast<std::size_t>(nx));
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dx = -1; dx <= 1; ++dx) {
+            const int jx = ix + dx, jy = iy + dy;
+            if ((dx == 0 && dy == 0) || jx < 0 || jy < 0 || jx >= nx || jy >= ny) continue;
+            const std::size_t o = id(jx, jy);
+            if (visited[o] == round) continue;
+            visited[o] = round;
+            candidates.push_back(o);
+          }
       }
-    }
-  }
-  for (int iy = ny - 1; iy >= 0; --iy) {
-    for (int ix = nx - 1; ix >= 0; --ix) {
-      float& e = env[id(ix, iy)];
-      if (ix + 1 < nx) e = std::min(e, env[id(ix + 1, iy)] + a);
-      if (iy + 1 < ny) {
-        e = std::min(e, env[id(ix, iy + 1)] + a);
-        if (ix + 1 < nx) e = std::min(e, env[id(ix + 1, iy + 1)] + d);
-        if (ix > 0) e = std::min(e, env[id(ix - 1, iy + 1)] + d);
+      next.resize(candidates.size());
+      for (std::size_t k = 0; k < candidates.size(); ++k) {
+        const std::size_t c = candidates[k];
+        const int ix = static_cast<int>(c % static_cast<std::size_t>(nx)), iy = static_cast<int>(c / static_cast<std::size_t>(nx));
+        float e = env[c];
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dx = -1; dx <= 1; ++dx) {
+            const int jx = ix + dx, jy = iy + dy;
+            if ((dx == 0 && dy == 0) || jx < 0 || jy < 0 || jx >= nx || jy >= ny) continue;
+            e = std::min(e, env[id(jx, jy)] + (dx != 0 && dy != 0 ? d : a));
+          }
+        next[k] = e;
       }
+      changed.clear();
+      for (std::size_t k = 0; k < candidates.size(); ++k)
+        if (next[k] < env[candidates[k]]) changed.push_back(candidates[k]);
+      for (std::size_t k = 0; k < candidates.size(); ++k) env[candidates[k]] = std::min(env[candidates[k]], next[k]);
     }
   }
   // 2. Floating cells.
   const float gap = static_cast<float>(cfg.repair_gap_m);
-  std::deque<std::size_t> queue;
   for (std::size_t c = 0; c < n; ++c) {
     if (state[c] != kKept) continue;
     if (cells[c].c_min > env[c] + gap) {
@@ -99,28 +123,34 @@ void repairCells(const ElevationMapperConfig& cfg, const Frame& f, const std::ve
     top[c] = r.low_floor;
     ++rep.sparse_ground_cells;
   }
-  // 3. Support through surface continuity (BFS; the reached set does not depend on order).
+  // 3. Support through surface continuity, breadth first from the kept and sparse cells, up
+  // to repair_support_max_m of chain. The set reached within each number of steps does not
+  // depend on the visit order (a cell's top is its own cluster's, whoever reached it).
   const float tol = static_cast<float>(cfg.repair_support_tolerance_m);
+  std::vector<std::size_t> frontier, next;
   for (std::size_t c = 0; c < n; ++c)
-    if (state[c] == kKept || state[c] == kSparse) queue.push_back(c);
-  while (!queue.empty()) {
-    const std::size_t c = queue.front();
-    queue.pop_front();
-    const int ix = static_cast<int>(c % static_cast<std::size_t>(nx)), iy = static_cast<int>(c / static_cast<std::size_t>(nx));
-    for (int dy = -1; dy <= 1; ++dy) {
-      for (int dx = -1; dx <= 1; ++dx) {
-        const int jx = ix + dx, jy = iy + dy;
-        if ((dx == 0 && dy == 0) || jx < 0 || jy < 0 || jx >= nx || jy >= ny) continue;
-        const std::size_t o = id(jx, jy);
-        if (state[o] != kFloating) continue;
-        if (std::fabs(cells[o].c_min - top[c]) <= tol) {
-          state[o] = kSupported;
-          top[o] = cells[o].c_top;
-          ++rep.supported_cells;
-          queue.push_back(o);
+    if (state[c] == kKept || state[c] == kSparse) frontier.push_back(c);
+  const int chain = cellsWithin(cfg.repair_support_max_m, f.res);
+  for (int step = 0; step < chain && !frontier.empty(); ++step) {
+    next.clear();
+    for (std::size_t c : frontier) {
+      const int ix = static_cast<int>(c % static_cast<std::size_t>(nx)), iy = static_cast<int>(c / static_cast<std::size_t>(nx));
+      for (int dy = -1; dy <= 1; ++dy) {
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int jx = ix + dx, jy = iy + dy;
+          if ((dx == 0 && dy == 0) || jx < 0 || jy < 0 || jx >= nx || jy >= ny) continue;
+          const std::size_t o = id(jx, jy);
+          if (state[o] != kFloating) continue;
+          if (std::fabs(cells[o].c_min - top[c]) <= tol) {
+            state[o] = kSupported;
+            top[o] = cells[o].c_top;
+            ++rep.supported_cells;
+            next.push_back(o);
+          }
         }
       }
     }
+    frontier.swap(next);
   }
   std::vector<std::size_t> todo;
   for (std::size_t c = 0; c < n; ++c)
@@ -136,14 +166,10 @@ void repairCells(const ElevationMapperConfig& cfg, const Frame& f, const std::ve
   for (std::size_t c = 0; c < n; ++c)
     if (state[c] == kKept || state[c] == kSupported) value[c] = cells[c].floor;
     else if (state[c] == kSparse) value[c] = cells[c].low_floor;
-  std::vector<std::size_t> frontier, next;
-  std::vector<std::uint8_t> queued(n, 0);
-  for (std::size_t c : todo) {
-    frontier.push_back(c);
-    queued[c] = 1;
-  }
+  frontier.assign(todo.begin(), todo.end());
   std::vector<float> fresh;
-  while (!frontier.empty()) {
+  const int rings = cellsWithin(cfg.repair_fill_max_m, f.res);
+  for (int ring = 0; ring < rings && !frontier.empty(); ++ring) {
     fresh.assign(frontier.size(), kNaN);
     for (std::size_t k = 0; k < frontier.size(); ++k) {
       const std::size_t c = frontier[k];
@@ -173,12 +199,10 @@ void repairCells(const ElevationMapperConfig& cfg, const Frame& f, const std::ve
         progressed = true;
       }
     }
-    if (!progressed) {
-      for (std::size_t c : next) elevation[c] = kNaN;  // no kept cell anywhere near
-      break;
-    }
     frontier.swap(next);
+    if (!progressed) break;
   }
+  for (std::size_t c : frontier) elevation[c] = kNaN;  // no known cell within repair_fill_max_m
 }
 
 }  // namespace sylva::mapping::detail

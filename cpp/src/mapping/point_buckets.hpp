@@ -37,11 +37,11 @@ class PointAccumulator {
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 65536), [&](const tbb::blocked_range<std::size_t>& r) {
       for (std::size_t i = r.begin(); i != r.end(); ++i) {
         const Eigen::Index row = static_cast<Eigen::Index>(i);
-        const double x = xyz(row, 0) + shift.x() - f_.min_x;
-        const double y = xyz(row, 1) + shift.y() - f_.min_y;
+        const double x = xyz(row, 0) + shift.x() - f_.origin_x;
+        const double y = xyz(row, 1) + shift.y() - f_.origin_y;
         const double z = xyz(row, 2) + shift.z() - f_.z_ref;
-        const double fx = std::floor(x * inv);
-        const double fy = std::floor(y * inv);
+        const double fx = std::floor(x * inv) - static_cast<double>(f_.lattice_x);
+        const double fy = std::floor(y * inv) - static_cast<double>(f_.lattice_y);
         std::uint32_t id = kOutside;
         if (fx >= 0.0 && fy >= 0.0 && fx < f_.nx && fy < f_.ny && std::isfinite(z)) {
           id = static_cast<std::uint32_t>(fy) * static_cast<std::uint32_t>(f_.nx) + static_cast<std::uint32_t>(fx);

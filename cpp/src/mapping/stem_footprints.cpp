@@ -62,6 +62,7 @@ void fitStems(const ElevationMapperConfig& cfg, const Frame& f, const CellBucket
     std::vector<std::uint32_t> cells;
     int x0 = 0, y0 = 0, x1 = 0, y1 = 0;
     float base = kInf;
+    bool too_wide = false;
     std::vector<detail::CircleFit> fits;
   };
   std::vector<Group> groups;
@@ -84,6 +85,15 @@ void fitStems(const ElevationMapperConfig& cfg, const Frame& f, const CellBucket
     if (!std::isnan(cells[c].floor)) g.base = std::min(g.base, cells[c].floor);
   }
   rep.stem_groups = groups.size();
+  // A group wider than a stem can be is no stem cross-section (a row of stems, a thicket, a
+  // rock face): its cells keep the per-cell test. This also bounds what a fit reads and
+  // decides, so that a tile decides a group as the whole map does (stemGroupMaxCells).
+  const int max_cells = stemGroupMaxCells(cfg);
+  for (Group& g : groups)
+    if (g.x1 - g.x0 + 1 > max_cells || g.y1 - g.y0 + 1 > max_cells) {
+      g.too_wide = true;
+      ++rep.stem_groups_too_wide;
+    }
 
   // 2. Fits, in parallel over groups.
   const float h_lo = static_cast<float>(cfg.stem_fit_min_height_m), h_hi = static_cast<float>(cfg.stem_fit_max_height_m);
@@ -92,7 +102,7 @@ void fitStems(const ElevationMapperConfig& cfg, const Frame& f, const CellBucket
   const double res = f.res;
   tbb::parallel_for(std::size_t{0}, groups.size(), [&](std::size_t gi) {
     Group& g = groups[gi];
-    if (std::isinf(g.base)) return;
+    if (std::isinf(g.base) || g.too_wide) return;
     std::vector<float> xy, low;  // band returns; returns below the band (ground level)
     for (int iy = std::max(0, g.y0 - 1); iy <= std::min(ny - 1, g.y1 + 1); ++iy)
       for (int ix = std::max(0, g.x0 - 1); ix <= std::min(nx - 1, g.x1 + 1); ++ix) {
@@ -113,7 +123,8 @@ void fitStems(const ElevationMapperConfig& cfg, const Frame& f, const CellBucket
           xy.push_back(p[i].y);
         }
       }
-    const double bx0 = (g.x0 - 1) * res, by0 = (g.y0 - 1) * res, bx1 = (g.x1 + 2) * res, by1 = (g.y1 + 2) * res;
+    const double bx0 = f.cellEdgeX(g.x0 - 1), by0 = f.cellEdgeY(g.y0 - 1), bx1 = f.cellEdgeX(g.x1 + 2),
+                 by1 = f.cellEdgeY(g.y1 + 2);
     for (int attempt = 0; attempt < 3 && xy.size() / 2 >= min_inliers; ++attempt) {
       detail::CircleFit fit = detail::fitCircle2d(xy, cfg.stem_fit_tolerance_m, cfg.stem_min_radius_m,
                                                   cfg.stem_max_radius_m, min_inliers, 200);
@@ -154,13 +165,14 @@ void fitStems(const ElevationMapperConfig& cfg, const Frame& f, const CellBucket
     std::vector<std::size_t> touched;
     for (const detail::CircleFit& fit : g.fits) {
       const double reach = fit.r + 2.0 * res;
-      const int x0 = std::max(0, static_cast<int>(std::floor((fit.cx - reach) / res)));
-      const int x1 = std::min(nx - 1, static_cast<int>(std::floor((fit.cx + reach) / res)));
-      const int y0 = std::max(0, static_cast<int>(std::floor((fit.cy - reach) / res)));
-      const int y1 = std::min(ny - 1, static_cast<int>(std::floor((fit.cy + reach) / res)));
+      const auto lx = static_cast<double>(f.lattice_x), ly = static_cast<double>(f.lattice_y);
+      const int x0 = static_cast<int>(std::max(0.0, std::floor((fit.cx - reach) / res) - lx));
+      const int x1 = static_cast<int>(std::min(nx - 1.0, std::floor((fit.cx + reach) / res) - lx));
+      const int y0 = static_cast<int>(std::max(0.0, std::floor((fit.cy - reach) / res) - ly));
+      const int y1 = static_cast<int>(std::min(ny - 1.0, std::floor((fit.cy + reach) / res) - ly));
       for (int iy = y0; iy <= y1; ++iy)
         for (int ix = x0; ix <= x1; ++ix) {
-          const double d = std::hypot((ix + 0.5) * res - fit.cx, (iy + 0.5) * res - fit.cy);
+          const double d = std::hypot(f.cellEdgeX(ix + 0.5) - fit.cx, f.cellEdgeY(iy + 0.5) - fit.cy);
           if (d > reach) continue;
           const std::size_t c = id(ix, iy);
           if (!out.decided[c]) touched.push_back(c);
@@ -168,7 +180,7 @@ void fitStems(const ElevationMapperConfig& cfg, const Frame& f, const CellBucket
           if (d <= fit.r) out.inside[c] = 1;
         }
       StemFootprint sf;
-      sf.center_m = Eigen::Vector2d(f.min_x + fit.cx, f.min_y + fit.cy);
+      sf.center_m = Eigen::Vector2d(f.origin_x + fit.cx, f.origin_y + fit.cy);
       sf.radius_m = fit.r;
       sf.base_z_m = static_cast<double>(g.base) + f.z_ref;
       sf.inliers = fit.inliers;

@@ -102,6 +102,22 @@ double score(double value, double critical) { return std::clamp(1.0 - value / cr
 
 }  // namespace
 
+// The patch always covers at least the 3 x 3 neighbourhood, so that a coarse map (an airborne
+// cloud at 1 m, where 0.3 m would leave only the centre cell) still gets a plane fit; at the
+// paper's 0.1 m cells the 0.3 m patch is larger and unaffected.
+double TraversabilityConfig::patchRadiusAt(double resolution_m) const {
+  return std::max(patch_radius_m, resolution_m * std::sqrt(2.0));
+}
+
+// The first step window must reach the neighbouring cells, or every step height is 0 and
+// nothing is an obstacle by its step (at 0.2 m cells the default 0.15 m window would hold only
+// the centre cell and no trunk would come out as an obstacle). A window that holds no neighbour
+// (radius below one cell) becomes the 8-neighbourhood, the default's window at the paper's
+// 0.1 m cells; a radius of one cell or more is kept as configured.
+double TraversabilityConfig::stepFirstRadiusAt(double resolution_m) const {
+  return step_first_radius_m < resolution_m ? resolution_m * std::sqrt(2.0) : step_first_radius_m;
+}
+
 Traversability::Traversability(TraversabilityConfig config) : config_(std::move(config)) { config_.validate(); }
 
 TraversabilityResult Traversability::compute(GridMap& map, const MapCorrections* corrections) const {
@@ -111,20 +127,8 @@ TraversabilityResult Traversability::compute(GridMap& map, const MapCorrections*
   const int nx = map.cellsX();
   const int ny = map.cellsY();
   const UnknownPolicy policy = c.unknownPolicy();
-  // The patch always covers at least the 3 x 3 neighbourhood, so that a coarse map (an
-  // airborne cloud at 1 m, where 0.3 m would leave only the centre cell) still gets a plane
-  // fit; at the paper's 0.1 m cells the 0.3 m patch is larger and unaffected.
-  const double patch_radius_m = std::max(c.patch_radius_m, map.resolution() * std::sqrt(2.0));
-  const std::vector<Offset> patch = discOffsets(patch_radius_m, map.resolution());
-  // The first step window must reach the neighbouring cells, or every step height is 0 and
-  // nothing is an obstacle by its step (at 0.2 m cells the default 0.15 m window would hold
-  // only the centre cell and no trunk would come out as an obstacle). A window that holds no
-  // neighbour (radius below one cell) becomes the 8-neighbourhood, the default's window at
-  // the paper's 0.1 m cells; a radius of one cell or more is kept as configured.
-  const double step_first_radius_m = c.step_first_radius_m < map.resolution()
-                                         ? map.resolution() * std::sqrt(2.0)
-                                         : c.step_first_radius_m;
-  const std::vector<Offset> first = discOffsets(step_first_radius_m, map.resolution());
+  const std::vector<Offset> patch = discOffsets(c.patchRadiusAt(map.resolution()), map.resolution());
+  const std::vector<Offset> first = discOffsets(c.stepFirstRadiusAt(map.resolution()), map.resolution());
 
   // Copies of the inputs so that the elevation layer may be replaced safely and the output
   // layers can be added (which may rehash the layer map) before the loops.

@@ -81,9 +81,12 @@ void markWalls(const ElevationMapperConfig& cfg, const Frame& f, const std::vect
   }
   // 3. Enclosed cells: the holes of each 8-connected group of wall cells, i.e. the cells of
   // its box that a 4-connected walk through non-wall cells cannot reach from outside the box.
-  // A trunk's inside is at most pi r_max^2 (stem_max_radius_m); larger holes are open ground
-  // ringed by something else and stay as they are.
+  // A trunk's inside is at most pi r_max^2 (stem_max_radius_m) and fits in the square of its
+  // diameter (wallHoleMaxCells); larger holes are open ground ringed by something else and
+  // stay as they are. The square also bounds what decides a hole: the hole and the wall
+  // cells around it, so a tile fills the holes of its core as the whole map does.
   const double max_hole = M_PI * cfg.stem_max_radius_m * cfg.stem_max_radius_m / (f.res * f.res);
+  const int max_span = wallHoleMaxCells(cfg);
   std::vector<std::int32_t> group(n, -1);
   std::vector<std::size_t> stack, members;
   std::vector<std::uint8_t> reached;
@@ -150,7 +153,10 @@ void markWalls(const ElevationMapperConfig& cfg, const Frame& f, const std::vect
         if (reached[local(ix, iy)] || isWall(ix, iy)) continue;
         std::vector<std::pair<int, int>> hole{{ix, iy}};
         reached[local(ix, iy)] = 1;
+        int hx0 = ix, hx1 = ix, hy0 = iy, hy1 = iy;
         for (std::size_t k = 0; k < hole.size(); ++k) {
+          hx0 = std::min(hx0, hole[k].first), hx1 = std::max(hx1, hole[k].first);
+          hy0 = std::min(hy0, hole[k].second), hy1 = std::max(hy1, hole[k].second);
           const int nb[4][2] = {{1, 0}, {-1, 0}, {0, 1}, {0, -1}};
           for (const auto& d : nb) {
             const int jx = hole[k].first + d[0], jy = hole[k].second + d[1];
@@ -159,7 +165,8 @@ void markWalls(const ElevationMapperConfig& cfg, const Frame& f, const std::vect
             hole.emplace_back(jx, jy);
           }
         }
-        if (static_cast<double>(hole.size()) > max_hole) continue;
+        if (static_cast<double>(hole.size()) > max_hole || hx1 - hx0 + 1 > max_span || hy1 - hy0 + 1 > max_span)
+          continue;
         for (const auto& [hx, hy] : hole) {
           std::uint8_t& w = wall[id(hx, hy)];
           if (w == 0) {

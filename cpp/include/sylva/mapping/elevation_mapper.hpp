@@ -28,6 +28,14 @@ struct ElevationMapperConfig {
   /// Optional map bounds [min_x, min_y, max_x, max_y] in the cloud's (stored) coordinates;
   /// empty = the bounds of the cloud. Points outside are ignored.
   std::vector<double> bounds_m;
+  /// Origin [x, y, z] of the cell lattice and of the stored float coordinates, in the cloud's
+  /// source coordinates; empty = the map's min corner and the cloud's lowest z. Maps computed
+  /// in tiles equal the map of the whole only when every tile computes in one frame (the same
+  /// cells, the same float coordinates, the same voxel lattice), so the regional job sets the
+  /// region's corner and lowest z for every tile. The map's min corner (bounds_m or the
+  /// cloud's) is snapped down to this lattice. Float precision is that of the distance to the
+  /// origin: 0.06 mm at 1 km, 1 mm at 16 km.
+  std::vector<double> frame_origin_m;
   /// Cells with fewer points (after filtering) stay unknown (grid_map_pcl
   /// min_num_points_per_cell = 2: one return alone is too easily a stray).
   int min_points_per_cell = 2;
@@ -132,19 +140,54 @@ struct ElevationMapperConfig {
   /// continue through the 8 neighbours (the bark of a leaning stem moves out of the cell).
   double wall_min_own_height_m = 0.5;
 
+  // ---- ground filter ----
+  /// "envelope": the ground is the chosen cluster of each cell, and floating cells are found
+  /// by the lower envelope and repaired (below): ground-based scans, where nearly every cell
+  /// near the scanner holds ground returns. "smrf": the simple morphological filter of airborne
+  /// scans (Pingel et al. 2013, PDAL filters.smrf): from above most cells of a forest hold only
+  /// crown or shrub returns; the ground returns are found on the lowest surface by openings of
+  /// growing windows, and the other cells are interpolated from the ground cells within
+  /// repair_fill_max_m.
+  std::string ground_filter = "envelope";
+  /// Largest window radius of the openings: the widest object (a crown, a thicket) without a
+  /// ground return under it that is removed. PDAL's default is 18 m (buildings); forest
+  /// crowns are narrower, see docs/mapping_elevation.md ("Airborne ground").
+  double smrf_window_m = 18.0;
+  /// Slope tolerated by the openings (rise over run): a bump of the lowest surface narrower than
+  /// the window counts as an object where it rises more than slope * window radius. PDAL 0.15.
+  double smrf_slope = 0.15;
+  /// A return is ground within smrf_threshold_m + smrf_scalar * (terrain slope) of the
+  /// provisional terrain (Pingel et al. 2013 and PDAL: 0.5 m, 1.25).
+  double smrf_threshold_m = 0.5;
+  double smrf_scalar = 1.25;
+
   // ---- repair of floating cells (branches/crown with no ground return under them) ----
   /// "interpolate": floating cells get the ground interpolated from their neighbours;
   /// "mark": they become unknown (NaN) in "elevation"; "none": no detection.
   std::string repair = "interpolate";
   /// A cell floats when its chosen cluster's lowest point is more than repair_gap_m above the
-  /// cone z_low(n) + repair_max_slope * distance over all other cells n: terrain cannot rise
-  /// faster than this slope (1.0 = 45 deg, steeper than drivable forest slopes).
+  /// cone z_low(n) + repair_max_slope * distance over the cells n within
+  /// repair_envelope_radius_m: terrain cannot rise faster than this slope (1.0 = 45 deg,
+  /// steeper than drivable forest slopes).
   double repair_max_slope = 1.0;
+  /// Reach of that cone (in x and y: a square window). A cluster h above the ground floats
+  /// when a ground cell lies within (h - repair_gap_m) / repair_max_slope, so the radius only
+  /// has to cover the widest patch without a ground return under a cluster: docs/mapping_elevation.md
+  /// ("Bounded supports") has the measurements. Every stage reads a bounded neighbourhood, so
+  /// a map computed in tiles with a halo of requiredHaloM() equals the map of the whole.
+  double repair_envelope_radius_m = 8.0;
   /// 0.3 m: above range noise and bumps, below the lowest branches worth keeping off the ground.
   double repair_gap_m = 0.3;
   /// A floating cell is still kept (a stump or log top, a ditch rim) when its lowest point is
   /// within this of the top of a kept neighbour's cluster: the surface continues from there.
   double repair_support_tolerance_m = 0.15;
+  /// Longest chain of such support from a kept cell. A floating surface is at most
+  /// (H - repair_gap_m) / repair_max_slope wide for a step of height H (logs, stumps, boulders,
+  /// ditch rims); beyond the chain, cells are interpolated from their neighbours.
+  double repair_support_max_m = 2.0;
+  /// Floating cells are interpolated ring by ring up to this distance from a known cell; farther
+  /// ones stay unknown (ground nobody saw, as HoleFillingConfig leaves wide holes unknown).
+  double repair_fill_max_m = 4.0;
   /// Cells whose lowest returns lie on the envelope but are too few for a valid cluster (one
   /// or two ground returns under an overhanging stem, a branch or a bush) take them as ground
   /// instead of the cluster above them (lowest-cluster rule only). On simulated stands nearly all
@@ -194,9 +237,12 @@ struct ElevationReport {
   /// their ground (one or two ground returns under an overhanging stem or a branch).
   std::uint64_t sparse_ground_cells = 0;
   std::uint64_t repaired_cells = 0;       ///< "ground_repaired" == 1
+  std::uint64_t object_cells = 0;         ///< ground_filter smrf: cells whose lowest return is an object
+  std::uint64_t ground_returns = 0;       ///< ground_filter smrf: returns taken as ground
   std::uint64_t column_cells = 0;         ///< cells taken as stem columns (adaptive estimate)
   std::uint64_t hole_filled_cells = 0;    ///< unknown cells inside stems filled (fill_column_holes)
   std::uint64_t stem_groups = 0;          ///< groups of stem-chain cells (stem_fit)
+  std::uint64_t stem_groups_too_wide = 0; ///< groups wider than a stem can be: not fitted
   std::uint64_t stems_fitted = 0;         ///< circles accepted (see "stems")
   std::uint64_t stem_cells = 0;           ///< cells whose centre lies in a fitted stem ("stem" = 1)
   std::uint64_t stem_side_cells = 0;      ///< stem-chain cells outside every fit, given the ground

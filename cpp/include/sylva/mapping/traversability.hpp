@@ -61,6 +61,10 @@ struct TraversabilityConfig {
   void visitFields(FieldVisitor& v);
   void validate() const;
   UnknownPolicy unknownPolicy() const { return unknownPolicyFromString(unknown_policy); }
+  /// The radii used on a map of this resolution: the patch covers at least the 3 x 3
+  /// neighbourhood, the first step window at least the 8 neighbours (see compute()).
+  double patchRadiusAt(double resolution_m) const;
+  double stepFirstRadiusAt(double resolution_m) const;
 };
 
 struct TraversabilityResult {

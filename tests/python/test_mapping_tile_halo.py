@@ -1,0 +1,137 @@
+"""Exact tiling at the default configuration: a tile mapped from the points of its core plus a
+halo of mapping.required_halo_m(config), in the region's frame (elevation.frame_origin_m),
+equals the map of the whole region in its core, cell for cell and layer for layer."""
+import numpy as np
+import pytest
+
+import sylva
+from sylva import mapping
+
+RES = 0.1
+SIZE = 36.0
+CORNER = np.array([2600000.0, 1200000.0])  # projected coordinates, as a survey's
+
+
+def region_cloud(seed=5):
+    """A 36 m stand on a 0.01 m coordinate lattice (as LAS files store it, so that many returns
+    lie exactly on cell borders): wavy sloping ground, uniformly sampled trunks, bushes, and a
+    crown patch with no ground return under it (floating cells the repair fills)."""
+    rng = np.random.default_rng(seed)
+    n = int(SIZE * SIZE * 250)
+    xy = rng.uniform(0, SIZE, (n, 2))
+    hole = (np.abs(xy[:, 0] - 18.0) < 3.5) & (np.abs(xy[:, 1] - 27.5) < 3.5)  # ground unseen under a crown
+    xy = xy[~hole]
+
+    def ground(x, y):
+        return 500.0 + 0.12 * x + 0.3 * np.sin(x / 3.0) * np.cos(y / 4.0)
+
+    parts = [np.column_stack([xy, ground(xy[:, 0], xy[:, 1]) + rng.normal(0, 0.01, len(xy))])]
+    for cx, cy, d in ((18.05, 6.0, 0.45), (8.0, 18.02, 0.3), (18.0, 18.0, 0.6), (27.3, 27.1, 0.25), (30.0, 9.0, 0.38)):
+        m = int(np.pi * d * 12 * 1200)
+        h, a = rng.uniform(0, 12, m), rng.uniform(0, 2 * np.pi, m)
+        r = d / 2 * (1 - 0.4 * h / 12)
+        tx, ty = cx + r * np.cos(a), cy + r * np.sin(a)
+        parts.append(np.column_stack([tx, ty, ground(tx, ty) + h]))
+    crown = np.column_stack([rng.uniform(14.5, 21.5, 60000), rng.uniform(24.0, 31.0, 60000), np.zeros(60000)])
+    crown[:, 2] = ground(crown[:, 0], crown[:, 1]) + rng.uniform(7.0, 10.0, len(crown))
+    parts.append(crown)
+    for bx, by in ((5.0, 30.0), (17.6, 17.9), (26.0, 17.5)):  # bushes, one at a tile corner
+        b = np.column_stack([bx + rng.normal(0, 0.4, 3000), by + rng.normal(0, 0.4, 3000), np.zeros(3000)])
+        b[:, 2] = ground(b[:, 0], b[:, 1]) + rng.uniform(0.1, 1.2, len(b))
+        parts.append(b)
+    xyz = np.vstack(parts)
+    xyz = xyz[(xyz[:, 0] >= 0) & (xyz[:, 0] < SIZE) & (xyz[:, 1] >= 0) & (xyz[:, 1] < SIZE)]
+    xyz[:, :2] += CORNER
+    return np.round(xyz, 2)
+
+
+def bounds(c0, c1):
+    """bounds_m that give exactly the cells [c0, c1) (x, y) of the region's lattice."""
+    lo = CORNER + np.asarray(c0) * RES
+    hi = lo + (np.asarray(c1) - np.asarray(c0) - 0.5) * RES
+    return [lo[0], lo[1], hi[0], hi[1]]
+
+
+def map_box(xyz, origin, cfg, c0, c1):
+    cfg.elevation.bounds_m = bounds(c0, c1)
+    lo = CORNER + (np.asarray(c0) - 1) * RES
+    hi = CORNER + (np.asarray(c1) + 1) * RES
+    keep = (xyz[:, 0] >= lo[0]) & (xyz[:, 0] < hi[0]) & (xyz[:, 1] >= lo[1]) & (xyz[:, 1] < hi[1])
+    cloud = sylva.core.PointCloud(xyz[keep] - origin)
+    cloud.origin = origin
+    return mapping.MapPipeline(cfg).run(cloud).map
+
+
+LAYERS = ("elevation", "wall", "slope", "step_height", "traversability", "occupancy")
+
+
+def tiled_differences(xyz, halo_m, tile_cells=180):
+    cfg = mapping.MapPipelineConfig()
+    cfg.elevation.frame_origin_m = [CORNER[0], CORNER[1], float(xyz[:, 2].min())]
+    origin = np.array([CORNER[0], CORNER[1], 0.0])
+    cells = int(round(SIZE / RES))
+    whole = map_box(xyz, origin, cfg, (0, 0), (cells, cells))
+    h = int(round(halo_m / RES))
+    diff = {name: 0 for name in LAYERS}
+    for ty in range(0, cells, tile_cells):
+        for tx in range(0, cells, tile_cells):
+            core0, core1 = np.array([tx, ty]), np.array([tx + tile_cells, ty + tile_cells])
+            h0, h1 = np.maximum(core0 - h, 0), np.minimum(core1 + h, cells)
+            tile = map_box(xyz, origin, cfg, h0, h1)
+            o = core0 - h0
+            for name in LAYERS:
+                a = np.asarray(whole[name])[core0[1]:core1[1], core0[0]:core1[0]]
+                b = np.asarray(tile[name])[o[1]:o[1] + tile_cells, o[0]:o[0] + tile_cells]
+                same = (a == b) | (np.isnan(a) & np.isnan(b))
+                diff[name] += int((~same).sum())
+    return diff, whole
+
+
+@pytest.fixture(scope="module")
+def cloud():
+    return region_cloud()
+
+
+def test_tiles_with_the_required_halo_equal_the_whole_map(cloud):
+    halo = mapping.required_halo_m(mapping.MapPipelineConfig())
+    diff, whole = tiled_differences(cloud, halo)
+    assert diff == {name: 0 for name in LAYERS}
+    # The stand exercises what makes tiling hard: trunks, floating cells, cells on borders.
+    wall = np.asarray(whole["wall"])
+    assert (wall > 0.5).sum() > 50
+    assert (np.asarray(whole["ground_repaired"]) > 0.5).sum() > 200
+
+
+def test_a_halo_of_the_local_stages_only_shows_the_seams(cloud):
+    # 2 m covers the outlier filter, the walls, the hole filling and the traversability, but
+    # not the repair's reach across the crown that hides the ground.
+    diff, _ = tiled_differences(cloud, 2.0)
+    assert diff["elevation"] > 0 and diff["traversability"] > 0
+
+
+def test_stage_reaches_sum_to_the_halo():
+    cfg = mapping.MapPipelineConfig()
+    stages = mapping.stage_reaches(cfg)
+    names = [s.stage for s in stages]
+    assert names[0] == "outlier_removal" and names[-1] == "occupancy"
+    assert mapping.required_halo_m(cfg) == pytest.approx(max(s.total_m for s in stages))
+    for s in stages:
+        assert s.reach_m >= 0 and s.total_m >= s.reach_m and s.why
+    # The halo is a whole number of cells and grows with the repair's reach.
+    halo = mapping.required_halo_m(cfg)
+    assert halo / RES == pytest.approx(round(halo / RES))
+    cfg.elevation.repair_envelope_radius_m += 2.0
+    assert mapping.required_halo_m(cfg) == pytest.approx(halo + 2.0)
+    cfg.elevation.outlier_removal = "statistical"
+    with pytest.raises(ValueError, match="statistical"):
+        mapping.required_halo_m(cfg)
+
+
+def test_frame_origin_is_checked():
+    cfg = mapping.MapPipelineConfig()
+    cfg.elevation.frame_origin_m = [1.0, 2.0]
+    with pytest.raises(ValueError, match="frame_origin_m"):
+        mapping.MapPipeline(cfg)
+    cfg.elevation.frame_origin_m = [1.0, float("nan"), 0.0]
+    with pytest.raises(ValueError, match="frame_origin_m"):
+        mapping.MapPipeline(cfg)
