@@ -147,10 +147,12 @@ void bind_mapping_traversability(py::module_& m) {
       .def_readonly("free_cells", &OccupancyResult::free_cells)
       .def_readonly("unknown_cells", &OccupancyResult::unknown_cells)
       .def_readonly("unknown_input_cells", &OccupancyResult::unknown_input_cells)
-      .def_readonly("forced_obstacle_cells", &OccupancyResult::forced_obstacle_cells);
+      .def_readonly("forced_obstacle_cells", &OccupancyResult::forced_obstacle_cells)
+      .def_readonly("corrected_cells", &OccupancyResult::corrected_cells);
   py::class_<Occupancy>(m, "Occupancy")
       .def(py::init<OccupancyConfig>(), py::arg("config") = OccupancyConfig())
       .def_property_readonly("config", &Occupancy::config)
-      .def("compute", &Occupancy::compute, py::arg("map"),
-           "Writes layer occupancy: 1 obstacle, 0 free, NaN unknown (unknown_as='unknown').");
+      .def("compute", &Occupancy::compute, py::arg("map"), py::arg("corrections") = nullptr,
+           "Writes layer occupancy: 1 obstacle, 0 free, NaN unknown (unknown_as='unknown'). An operator's "
+           "corrections win over the obstacle layer: 'traversable' cells free, 'not_traversable' obstacles.");
 }

@@ -49,3 +49,22 @@ def test_ground_under_a_thick_trunk_on_a_slope_does_not_erase_it():
     open_ground = [1.5 - cloud.origin[0], 1.5 - cloud.origin[1]]
     assert result.map.at_position("occupancy", open_ground) == 0.0
     assert result.map.at_position("wall", open_ground) == 0.0
+
+
+def test_an_operators_traversable_correction_frees_a_wall():
+    cloud = uniform_trunk_on_slope()
+    o = cloud.origin
+    centre = [4.0 - o[0], 4.0 - o[1]]
+    corrections = mapping.MapCorrections()
+    corrections.add(np.array([[3.5, 3.5], [4.5, 3.5], [4.5, 4.5], [3.5, 4.5]]), "traversable",
+                    "a falsely detected wall")
+    result = mapping.MapPipeline(mapping.MapPipelineConfig()).run(cloud, corrections)
+    assert result.map.at_position("wall", centre) == 1.0  # the wall stays in its layer, for display
+    assert result.map.at_position("occupancy", centre) == 0.0
+    assert inside_obstacle_share(result.map, [centre[0], centre[1]], 0.577) == 0.0
+    assert result.occupancy.corrected_cells == 100
+    blocked = mapping.MapCorrections()
+    blocked.add(np.array([[1.0, 1.0], [2.0, 1.0], [2.0, 2.0], [1.0, 2.0]]), "not_traversable")
+    result = mapping.MapPipeline(mapping.MapPipelineConfig()).run(cloud, blocked)
+    assert result.map.at_position("occupancy", [1.5 - o[0], 1.5 - o[1]]) == 1.0
+    assert result.map.at_position("occupancy", centre) == 1.0  # the wall, outside every polygon

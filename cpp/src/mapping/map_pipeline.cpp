@@ -9,7 +9,7 @@ MapPipeline::MapPipeline(MapPipelineConfig config) : config_(std::move(config)) 
 void MapPipeline::recompute(MapPipelineResult& result, const MapCorrections* corrections) const {
   result.filled_cells = fillHoles(result.map, config_.traversability.elevation_layer, config_.hole_filling);
   result.traversability = Traversability(config_.traversability).compute(result.map, corrections);
-  result.occupancy = Occupancy(config_.occupancy).compute(result.map);
+  result.occupancy = Occupancy(config_.occupancy).compute(result.map, corrections);
   result.warnings = diagnoseMap(result, config_);
 }
 

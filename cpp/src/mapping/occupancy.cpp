@@ -23,7 +23,7 @@ void OccupancyConfig::validate() const {
 
 Occupancy::Occupancy(OccupancyConfig config) : config_(std::move(config)) { config_.validate(); }
 
-OccupancyResult Occupancy::compute(GridMap& map) const {
+OccupancyResult Occupancy::compute(GridMap& map, const MapCorrections* corrections) const {
   const Layer& trav = map.get(config_.traversability_layer);
   const float unknown_value =
       config_.unknown_as == "obstacle" ? 1.0f : (config_.unknown_as == "free" ? 0.0f : kUnknown);
@@ -34,7 +34,27 @@ OccupancyResult Occupancy::compute(GridMap& map) const {
   const float* t = trav.data();
   float* o = occ.data();
   const Eigen::Index n = trav.size();
+  // The corrections' verdict per cell, by the same polygon rasterization as the traversability's
+  // (cell centres inside; later polygons win): 1 traversable, 0 not, NaN unknown, kNone untouched.
+  constexpr float kNone = -1.0f;
+  Layer verdict;
+  if (corrections != nullptr && !corrections->empty()) {
+    GridMap scratch(map.minCorner(), map.resolution(), map.cellsX(), map.cellsY());
+    scratch.setGeoOrigin(map.geoOrigin());
+    scratch.add("verdict", kNone);
+    corrections->apply(scratch, "verdict");
+    verdict = scratch.get("verdict");
+  }
+  const float* v = verdict.size() == n ? verdict.data() : nullptr;
   for (Eigen::Index i = 0; i < n; ++i) {
+    if (v && v[i] != kNone) {
+      o[i] = std::isnan(v[i]) ? unknown_value : (v[i] >= 0.5f ? 0.0f : 1.0f);
+      ++r.corrected_cells;
+      if (std::isnan(o[i])) ++r.unknown_cells;
+      else if (o[i] > 0.5f) ++r.obstacle_cells;
+      else ++r.free_cells;
+      continue;
+    }
     if (std::isnan(t[i])) {
       ++r.unknown_input_cells;
       o[i] = unknown_value;

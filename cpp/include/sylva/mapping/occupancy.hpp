@@ -8,6 +8,7 @@
 
 #include "sylva/core/config.hpp"
 #include "sylva/mapping/grid_map.hpp"
+#include "sylva/mapping/map_corrections.hpp"
 
 namespace sylva::mapping {
 
@@ -17,7 +18,8 @@ struct OccupancyConfig {
   std::string unknown_as = "obstacle";  // "obstacle" | "free" | "unknown" (NaN); safe default for planners
   // Cells where this layer is >= 0.5 are obstacles whatever their traversability: the elevation
   // mapper's "wall" (trunks, whatever ground the cells were given). "" = none; a map without
-  // the layer (not made by ElevationMapper) is taken from its traversability alone.
+  // the layer (not made by ElevationMapper) is taken from its traversability alone. An
+  // operator's correction still wins over it (Occupancy::compute).
   std::string obstacle_layer = "wall";
 
   void visitFields(FieldVisitor& v);
@@ -30,6 +32,7 @@ struct OccupancyResult {
   std::size_t unknown_cells = 0;  ///< cells left NaN
   std::size_t unknown_input_cells = 0;  ///< cells whose traversability was NaN
   std::size_t forced_obstacle_cells = 0;  ///< obstacles by obstacle_layer that traversability had free or unknown
+  std::size_t corrected_cells = 0;  ///< cells whose occupancy an operator's correction set
 };
 
 class Occupancy {
@@ -37,7 +40,12 @@ class Occupancy {
   explicit Occupancy(OccupancyConfig config = {});
   const OccupancyConfig& config() const { return config_; }
   /// Writes layer "occupancy". Throws InvalidArgument if the traversability layer is missing.
-  OccupancyResult compute(GridMap& map) const;
+  /// `corrections` (may be null): the operator's word wins over everything the mapper derived,
+  /// the obstacle layer included, so that a falsely detected wall can be freed: inside a
+  /// "traversable" polygon the cells are free, inside "not_traversable" obstacles, inside
+  /// "unknown" as unknown_as says (a later polygon wins where they overlap, as in
+  /// MapCorrections::apply). The obstacle layer itself is left as it is.
+  OccupancyResult compute(GridMap& map, const MapCorrections* corrections = nullptr) const;
 
  private:
   OccupancyConfig config_;
