@@ -105,3 +105,43 @@ def test_shared_airborne_file_is_mapped_with_the_defaults(tmp_path):
     er = profiled.result.elevation
     assert not profiled.result.warnings
     assert er.cells_with_data > 0.95 * er.cells_with_points
+
+
+def obstacle_share_of_known_ground(grid):
+    """Obstacles among the cells with an elevation (cells without data, a lake, are obstacles
+    by the unknown policy and say nothing of the terrain)."""
+    known = np.isfinite(np.asarray(grid["elevation"]))
+    return float(np.mean(np.asarray(grid["occupancy"])[known] > 0.5))
+
+
+@pytest.mark.skipif(not os.path.isfile(ALS), reason="shared real data (../shared/data/real) not present")
+def test_an_airborne_map_of_forest_terrain_is_mostly_free():
+    # The morphological ground filter takes shrub and crown returns out of the ground, so the
+    # traversability sees the terrain's slope and steps, not the vegetation's.
+    profiled = mapping.profile_and_map_file(ALS)
+    assert profiled.setup.config.elevation.ground_filter == "smrf"
+    assert any("ground_filter = smrf" in c for c in profiled.setup.choices)
+    assert obstacle_share_of_known_ground(profiled.result.map) < 0.4
+    # The ground-based repair on the same file keeps the vegetation: mostly obstacle.
+    request = mapping.ProfileAndMapRequest()
+    request.config_yaml = "elevation:\n  ground_filter: envelope\n"
+    envelope = mapping.profile_and_map_file(ALS, request)
+    assert obstacle_share_of_known_ground(envelope.result.map) > 0.6
+
+
+@pytest.mark.skipif(not os.path.isfile(ALS), reason="shared real data (../shared/data/real) not present")
+def test_a_warning_does_not_advise_the_sensor_already_in_effect(tmp_path):
+    out = tmp_path / "fine"
+    proc = subprocess.run([sys.executable, "-m", "sylva", "map", ALS, "-o", str(out), "--quiet", "--sensor", "als",
+                           "--resolution", "0.2"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["warnings"], "0.2 m cells on a 1 point/m^2 cloud are mostly empty: the map must say so"
+    assert not any("--sensor als" in w for w in summary["warnings"]), summary["warnings"]
+    assert any(": use --resolution" in w for w in summary["warnings"]), summary["warnings"]
+    assert "--sensor als" not in proc.stderr
+    # Mapped as ground-based, the same warning does advise it.
+    proc = subprocess.run([sys.executable, "-m", "sylva", "map", ALS, "-o", str(tmp_path / "mls"), "--quiet",
+                           "--sensor", "mls", "--resolution", "0.2"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert "use --sensor als" in proc.stderr

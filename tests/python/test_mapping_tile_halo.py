@@ -1,12 +1,17 @@
 """Exact tiling at the default configuration: a tile mapped from the points of its core plus a
 halo of mapping.required_halo_m(config), in the region's frame (elevation.frame_origin_m),
 equals the map of the whole region in its core, cell for cell and layer for layer."""
+import os
+
 import numpy as np
 import pytest
 
 import sylva
 from sylva import mapping
 
+REAL = os.environ.get("SYLVA_REAL_DATA_DIR") or os.path.join(os.path.dirname(__file__), "..", "..", "..", "shared",
+                                                                "data", "real")
+AIRBORNE = os.path.join(REAL, "laz", "lasr_bcts_1.laz")
 RES = 0.1
 SIZE = 36.0
 CORNER = np.array([2600000.0, 1200000.0])  # projected coordinates, as a survey's
@@ -45,18 +50,20 @@ def region_cloud(seed=5):
     return np.round(xyz, 2)
 
 
-def bounds(c0, c1):
+def bounds(corner, res, c0, c1):
     """bounds_m that give exactly the cells [c0, c1) (x, y) of the region's lattice."""
-    lo = CORNER + np.asarray(c0) * RES
-    hi = lo + (np.asarray(c1) - np.asarray(c0) - 0.5) * RES
+    lo = corner + np.asarray(c0) * res
+    hi = lo + (np.asarray(c1) - np.asarray(c0) - 0.5) * res
     return [lo[0], lo[1], hi[0], hi[1]]
 
 
-def map_box(xyz, origin, cfg, c0, c1):
-    cfg.elevation.bounds_m = bounds(c0, c1)
-    lo = CORNER + (np.asarray(c0) - 1) * RES
-    hi = CORNER + (np.asarray(c1) + 1) * RES
+def map_box(xyz, corner, cfg, c0, c1):
+    res = cfg.elevation.resolution_m
+    cfg.elevation.bounds_m = bounds(corner, res, c0, c1)
+    lo = corner + (np.asarray(c0) - 1) * res
+    hi = corner + (np.asarray(c1) + 1) * res
     keep = (xyz[:, 0] >= lo[0]) & (xyz[:, 0] < hi[0]) & (xyz[:, 1] >= lo[1]) & (xyz[:, 1] < hi[1])
+    origin = np.array([corner[0], corner[1], 0.0])
     cloud = sylva.core.PointCloud(xyz[keep] - origin)
     cloud.origin = origin
     return mapping.MapPipeline(cfg).run(cloud).map
@@ -65,23 +72,25 @@ def map_box(xyz, origin, cfg, c0, c1):
 LAYERS = ("elevation", "wall", "slope", "step_height", "traversability", "occupancy")
 
 
-def tiled_differences(xyz, halo_m, tile_cells=180):
-    cfg = mapping.MapPipelineConfig()
-    cfg.elevation.frame_origin_m = [CORNER[0], CORNER[1], float(xyz[:, 2].min())]
-    origin = np.array([CORNER[0], CORNER[1], 0.0])
-    cells = int(round(SIZE / RES))
-    whole = map_box(xyz, origin, cfg, (0, 0), (cells, cells))
-    h = int(round(halo_m / RES))
+def tiled_differences(xyz, halo_m, cfg=None, tile_m=18.0):
+    """Cells of each layer where the tiles' cores differ from the map of the whole."""
+    cfg = cfg or mapping.MapPipelineConfig()
+    res = cfg.elevation.resolution_m
+    corner = np.floor(xyz[:, :2].min(axis=0))
+    cfg.elevation.frame_origin_m = [corner[0], corner[1], float(xyz[:, 2].min())]
+    cells = np.floor((xyz[:, :2].max(axis=0) - corner) / res).astype(int) + 1
+    whole = map_box(xyz, corner, cfg, (0, 0), cells)
+    h, k = int(round(halo_m / res)), int(round(tile_m / res))
     diff = {name: 0 for name in LAYERS}
-    for ty in range(0, cells, tile_cells):
-        for tx in range(0, cells, tile_cells):
-            core0, core1 = np.array([tx, ty]), np.array([tx + tile_cells, ty + tile_cells])
+    for ty in range(0, cells[1], k):
+        for tx in range(0, cells[0], k):
+            core0, core1 = np.array([tx, ty]), np.minimum([tx + k, ty + k], cells)
             h0, h1 = np.maximum(core0 - h, 0), np.minimum(core1 + h, cells)
-            tile = map_box(xyz, origin, cfg, h0, h1)
-            o = core0 - h0
+            tile = map_box(xyz, corner, cfg, h0, h1)
+            o, n = core0 - h0, core1 - core0
             for name in LAYERS:
                 a = np.asarray(whole[name])[core0[1]:core1[1], core0[0]:core1[0]]
-                b = np.asarray(tile[name])[o[1]:o[1] + tile_cells, o[0]:o[0] + tile_cells]
+                b = np.asarray(tile[name])[o[1]:o[1] + n[1], o[0]:o[0] + n[0]]
                 same = (a == b) | (np.isnan(a) & np.isnan(b))
                 diff[name] += int((~same).sum())
     return diff, whole
@@ -107,6 +116,21 @@ def test_a_halo_of_the_local_stages_only_shows_the_seams(cloud):
     # not the repair's reach across the crown that hides the ground.
     diff, _ = tiled_differences(cloud, 2.0)
     assert diff["elevation"] > 0 and diff["traversability"] > 0
+
+
+@pytest.mark.skipif(not os.path.isfile(AIRBORNE), reason="shared real data (../shared/data/real) not present")
+def test_airborne_tiles_with_the_required_halo_equal_the_whole_map():
+    # The parameters sylva map chooses for the file (the morphological ground filter, 1 m cells),
+    # on a real survey tile cut into 100 m tiles.
+    profile = mapping.profile_cloud_file(AIRBORNE)
+    cfg = mapping.map_config_for(profile, mapping.MapSetupRequest("auto", 1.0)).config
+    assert cfg.elevation.ground_filter == "smrf"
+    c = sylva.io.read_point_cloud(AIRBORNE)
+    xyz = np.asarray(c.xyz, dtype=np.float64) + np.asarray(c.origin)[None, :]
+    halo = mapping.required_halo_m(cfg)
+    diff, whole = tiled_differences(xyz, halo, cfg, tile_m=100.0)
+    assert diff == {name: 0 for name in LAYERS}
+    assert (np.asarray(whole["ground_repaired"]) > 0.5).sum() > 1000
 
 
 def test_stage_reaches_sum_to_the_halo():

@@ -116,6 +116,12 @@ MapSetup mapConfigFor(const CloudProfile& profile, const MapSetupRequest& reques
     e.fill_column_holes = false;
     s.choices.push_back("ground_estimate = low_band, stem_fit and fill_column_holes off: an airborne scan sees no trunk "
                         "side-on");
+    // Most cells of a forest hold no ground return from above; their lowest return is a shrub
+    // or a crown, which the floating-cell repair keeps wherever it lies within its slope cone
+    // of a ground cell (a rough surface of vegetation that the traversability reads as steps).
+    e.ground_filter = "smrf";
+    s.choices.push_back("ground_filter = smrf: from above most cells hold no ground return; the morphological filter "
+                        "finds the ground returns and interpolates the other cells");
   }
   // Terrain steeper than the envelope's slope would float real ground cells.
   if (profile.slope_p90 > e.repair_max_slope) {
@@ -165,8 +171,11 @@ std::vector<std::string> diagnoseMap(const MapPipelineResult& result, const MapP
     // Cells at least as large as the mean spacing of ground returns hold one on average.
     const double suggest = niceCell(profile->ground_spacing_m);
     advice = detail::format("; the cloud has %.3g points/m^2 (%.3g on the ground)", profile->points_per_m2, profile->ground_points_per_m2);
-    if (profile->geometry == SensorGeometry::Airborne) advice += ", it looks airborne: use --sensor als";
-    if (suggest > res) advice += detail::format(", or --resolution %.3g", suggest);
+    // The airborne setup (mapConfigFor's, which --sensor als asks for) is recognised by its
+    // ground filter: advising it when it is already in effect would send the user in a circle.
+    const bool advise_als = profile->geometry == SensorGeometry::Airborne && e.ground_filter != "smrf";
+    if (advise_als) advice += ", it looks airborne: use --sensor als";
+    if (suggest > res) advice += detail::format(advise_als ? ", or --resolution %.3g" : ": use --resolution %.3g", suggest);
   }
   if (with_points > 0 && with_data < 0.5 * with_points) {
     std::string cause;

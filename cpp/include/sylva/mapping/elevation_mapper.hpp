@@ -147,7 +147,7 @@ struct ElevationMapperConfig {
   /// scans (Pingel et al. 2013, PDAL filters.smrf): from above most cells of a forest hold only
   /// crown or shrub returns; the ground returns are found on the lowest surface by openings of
   /// growing windows, and the other cells are interpolated from the ground cells within
-  /// repair_fill_max_m.
+  /// repair_fill_max_m. mapConfigFor chooses it for airborne clouds.
   std::string ground_filter = "envelope";
   /// Largest window radius of the openings: the widest object (a crown, a thicket) without a
   /// ground return under it that is removed. PDAL's default is 18 m (buildings); forest
