@@ -82,6 +82,7 @@ void bind_planning_harvest(py::module_& m) {
   py::class_<StartPoseConfig> spc(m, "StartPoseConfig", "The start pose check: path out, search rings.");
   spc.def(py::init<>())
       .def_readwrite("path_out_distance_m", &StartPoseConfig::path_out_distance_m)
+      .def_readwrite("min_path_out_distance_m", &StartPoseConfig::min_path_out_distance_m)
       .def_readwrite("path_out_directions", &StartPoseConfig::path_out_directions)
       .def_readwrite("path_out_headings", &StartPoseConfig::path_out_headings)
       .def_readwrite("time_budget_s", &StartPoseConfig::time_budget_s)

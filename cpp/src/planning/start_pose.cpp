@@ -1,5 +1,6 @@
 #include "sylva/planning/start_pose.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 #include <vector>
@@ -10,6 +11,7 @@ namespace sylva::planning {
 
 void StartPoseConfig::visitFields(FieldVisitor& v) {
   v.field("path_out_distance_m", path_out_distance_m);
+  v.field("min_path_out_distance_m", min_path_out_distance_m);
   v.field("path_out_directions", path_out_directions);
   v.field("path_out_headings", path_out_headings);
   v.field("time_budget_s", time_budget_s);
@@ -22,6 +24,9 @@ void StartPoseConfig::visitFields(FieldVisitor& v) {
 void StartPoseConfig::validate() const {
   require(std::isfinite(path_out_distance_m) && path_out_distance_m > 0.0,
           "StartPoseConfig.path_out_distance_m must be > 0");
+  require(std::isfinite(min_path_out_distance_m) && min_path_out_distance_m > 0.0 &&
+              min_path_out_distance_m <= path_out_distance_m,
+          "StartPoseConfig.min_path_out_distance_m must be > 0 and <= path_out_distance_m");
   require(path_out_directions >= 4, "StartPoseConfig.path_out_directions must be >= 4");
   require(path_out_headings >= 1, "StartPoseConfig.path_out_headings must be >= 1");
   require(std::isfinite(time_budget_s) && time_budget_s > 0.0, "StartPoseConfig.time_budget_s must be > 0");
@@ -74,20 +79,27 @@ StartPoseCheck checkPathOut(const HarvestPlanner& planner, const Pose2& start, c
   StartPoseCheck c;
   const BasePlanner& base = planner.basePlanner();
   const FootprintChecker& drive = planner.driveChecker();
+  // The free poses on the rings path_out_distance_m, 1 m nearer each, down to
+  // min_path_out_distance_m (the farthest first); one search to any of them.
   std::vector<Pose2> goals;
-  for (int i = 0; i < config.path_out_directions; ++i) {
-    const double phi = 2.0 * M_PI * i / config.path_out_directions;
-    const Eigen::Vector2d p = start.translation() + config.path_out_distance_m * Eigen::Vector2d(std::cos(phi), std::sin(phi));
-    for (int k = 0; k < config.path_out_headings; ++k) {
-      const Pose2 g(p.x(), p.y(), wrapAngle(start.yaw_rad + 2.0 * M_PI * k / config.path_out_headings));
-      if (base.isPoseFree(drive, g)) goals.push_back(g);
+  for (double distance = config.path_out_distance_m;; distance -= 1.0) {
+    distance = std::max(distance, config.min_path_out_distance_m);
+    for (int i = 0; i < config.path_out_directions; ++i) {
+      const double phi = 2.0 * M_PI * i / config.path_out_directions;
+      const Eigen::Vector2d p = start.translation() + distance * Eigen::Vector2d(std::cos(phi), std::sin(phi));
+      for (int k = 0; k < config.path_out_headings; ++k) {
+        const Pose2 g(p.x(), p.y(), wrapAngle(start.yaw_rad + 2.0 * M_PI * k / config.path_out_headings));
+        if (base.isPoseFree(drive, g)) goals.push_back(g);
+      }
     }
+    if (distance <= config.min_path_out_distance_m) break;
   }
   std::ostringstream os;
-  os << "no path leads " << config.path_out_distance_m << " m out of " << poseText(start) << ": ";
+  os << "no path leads " << config.min_path_out_distance_m << " to " << config.path_out_distance_m << " m out of "
+     << poseText(start) << ": ";
   if (goals.empty()) {
     c.reason = "boxed_in";
-    os << "no pose on the ring around it is free (a dense stand or clutter all around); pick a start in an "
+    os << "no pose on the rings around it is free (a dense stand or clutter all around); pick a start in an "
           "alley or a clearing";
     c.detail = os.str();
     return c;

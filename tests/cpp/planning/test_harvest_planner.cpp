@@ -167,4 +167,33 @@ TEST(StartPose, FreeBlockedBoxedInAndOffTheMap) {
   StartPoseConfig bad;
   bad.path_out_distance_m = -1.0;
   EXPECT_THROW(checkStartPose(planner, Pose2(18.0, 15.0, 0.0), bad), InvalidArgument);
+  bad = StartPoseConfig{};
+  bad.min_path_out_distance_m = 6.0;  // beyond path_out_distance_m
+  EXPECT_THROW(checkStartPose(planner, Pose2(18.0, 15.0, 0.0), bad), InvalidArgument);
+}
+
+TEST(StartPose, AClearingInADenseStandIsAStartThoughNoPose5mOutIsFree) {
+  // Trunks every 1.8 m (0.3 trees/m^2) around a 10 x 10 m clearing centred at (20, 15),
+  // as the paper's unstructured stand leaves one, and a 4 x 4 m one at (8, 8).
+  std::vector<plantest::Circle> trunks;
+  for (double x = 0.9; x < 40.0; x += 1.8)
+    for (double y = 0.9; y < 30.0; y += 1.8) {
+      const bool clearing = std::abs(x - 20.0) < 5.0 && std::abs(y - 15.0) < 5.0;
+      const bool small = std::abs(x - 8.0) < 2.0 && std::abs(y - 8.0) < 2.0;
+      if (!clearing && !small) trunks.push_back({x, y, 0.2});
+    }
+  const mapping::GridMap map = trunkMap(trunks);
+  const HarvestPlanner planner(kModel, map, quickConfig());
+  const StartPoseCheck centre = checkStartPose(planner, Pose2(20.0, 15.0, 0.0));
+  EXPECT_TRUE(centre.ok) << centre.detail;
+  // With the 5 m ring only, the same clearing is no start.
+  StartPoseConfig ring5;
+  ring5.min_path_out_distance_m = ring5.path_out_distance_m;
+  const StartPoseCheck strict = checkStartPose(planner, Pose2(20.0, 15.0, 0.0), ring5);
+  EXPECT_FALSE(strict.ok);
+  EXPECT_EQ(strict.reason, "boxed_in") << strict.detail;
+  // A clearing the machine only fits into is still boxed in.
+  const StartPoseCheck small = checkStartPose(planner, Pose2(8.1, 8.1, 0.0));
+  EXPECT_FALSE(small.ok);
+  EXPECT_EQ(small.reason, "boxed_in") << small.detail;
 }

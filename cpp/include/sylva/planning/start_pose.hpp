@@ -17,6 +17,12 @@ struct StartPoseConfig {
   /// (any heading, on a ring around the start). 5 m is about the machine's length (6.2 m
   /// footprint, base 3.1 m from its ends): the machine can leave the spot it stands on.
   double path_out_distance_m = 5.0;
+  /// A clearing about the machine's size (the paper's 10 x 10 m one in the unstructured
+  /// stand, a dense stand around it) has no free pose 5 m out that the machine can reach:
+  /// rings 1 m nearer, down to this distance, are goals too (the machine moves by more than
+  /// its 2.4 m width; a boxed-in start reaches none of them). Whether the trees are
+  /// reachable from there is the target selection's.
+  double min_path_out_distance_m = 2.0;
   int path_out_directions = 16;   ///< goal positions on the ring
   int path_out_headings = 8;      ///< goal headings per position
   /// Budget of the path-out search (hybrid A*: a boxed-in start exhausts its lattice in
