@@ -63,8 +63,17 @@ def read_csv(path):
 
 
 def assert_same_inventory(summary, output, want, want_result):
-    """The job's inventory is the single-process one: every field of every tree, in order,
-    and the CSV written from it is the CSV of the single-process result."""
+    """The job's inventory is the single-process one: the blocks' candidates (stored at full
+    precision) resolve to the single-process trees bit for bit, every field, in order, and
+    the CSV written is the CSV of the single-process result."""
+    candidates = []
+    for path in sorted(glob.glob(os.path.join(job_dir(output), "tiles", "trees_*.json"))):
+        with open(path) as f:
+            candidates += [perception.StandTileCandidate.from_dict(d) for d in json.load(f)]
+    assert len(candidates) == summary["candidates"]
+    merge = perception.StandDetectorConfig.from_yaml(summary["config"]).detector.merge_distance_m
+    got = [t.to_dict() for t in perception.resolve_stand_borders(candidates, merge)]
+    assert json.dumps(got) == json.dumps(want)  # NaN (no DBH) compares equal as text
     got_csv = read_csv(output)
     ref_csv = output + ".single.csv"
     want_result.write_csv(ref_csv)
