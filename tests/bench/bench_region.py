@@ -6,7 +6,7 @@ time against the target 1.3 x (points / single-process throughput) / workers, pe
 per worker, per-tile cost. The survey is generated once into --data (default
 out/bench_region/data) and reused.
 
-Usage: bench_region.py [--size 400] [--density 500] [--tile-size 200] [--halo 5]
+Usage: bench_region.py [--size 400] [--density 500] [--tile-size 200] [--halo M]
                        [--workers 2] [--data DIR] [--out DIR]
 """
 import argparse
@@ -106,7 +106,9 @@ def regional(files, out, cfg, tile_m, halo_m, workers):
     busy = dict(summary["scatter"]["cpu_s_per_worker"])
     for t in tiles.values():
         busy[str(t["worker_pid"])] = busy.get(str(t["worker_pid"]), 0.0) + t["cpu_s"]
-    return {"workers": workers, "wall_s": wall, "loadavg_1min_before_after": [load_before[0], os.getloadavg()[0]],
+    g = summary["grid"]
+    return {"workers": workers, "wall_s": wall, "halo_m": g["halo_cells"] * g["resolution_m"],
+            "loadavg_1min_before_after": [load_before[0], os.getloadavg()[0]],
             "task_cpu_s_per_worker": busy, "task_cpu_s_busiest_worker": max(busy.values()),
             "tiles": len(tiles), "task_s_sum": sum(task),
             "task_cpu_s_sum": sum(t["cpu_s"] for t in tiles.values()),
@@ -127,7 +129,8 @@ def main():
     p.add_argument("--size", type=float, default=400.0)
     p.add_argument("--density", type=float, default=500.0, help="returns per m^2")
     p.add_argument("--tile-size", type=float, default=200.0)
-    p.add_argument("--halo", type=float, default=5.0)
+    p.add_argument("--halo", type=float, default=None,
+                   help="default: the job's, mapping.required_halo_m (exact seams)")
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--data", default=os.path.join("out", "bench_region", "data"))
     p.add_argument("--out", default=os.path.join("out", "bench_region", "runs"))
@@ -153,7 +156,8 @@ def main():
         "machine": {"cores": os.cpu_count(), "loadavg_at_end": os.getloadavg()},
         "survey": {"files": len(survey["files"]), "points": n, "size_m": a.size, "density_per_m2": a.density,
                    "generate_s": survey["generate_s"]},
-        "parameters": {"resolution_m": 0.1, "tile_size_m": a.tile_size, "halo_m": a.halo, "sensor": setup.get("sensor")},
+        "parameters": {"resolution_m": 0.1, "tile_size_m": a.tile_size, "halo_m": runs[str(w)]["halo_m"],
+                       "sensor": setup.get("sensor")},
         "baseline_single_process_1_thread": base,
         "runs": runs,
         "target_wall_s": target,

@@ -86,8 +86,21 @@ def test_grid_rejects_bad_sizes():
         region.RegionGrid([0, 0], [10, 10], 0.1, 5.0, -1.0)
     with pytest.raises(ValueError, match="--tile-size"):
         region.RegionGrid([0, 0], [10, 10], 0.1, 0.0, 1.0)
-    with pytest.raises(ValueError, match="less than half"):
-        region.RegionGrid([0, 0], [10, 10], 0.1, 4.0, 2.0)
+
+
+def test_scatter_sends_a_point_to_every_tile_whose_read_box_holds_it():
+    """Halos narrower and wider than a tile: the tiles a cell goes to are those whose core
+    +- margin holds it (the first and last tiles also what lies beyond the grid)."""
+    from sylva.region.scatter import _axis_members
+
+    cells = np.arange(-3, 53)
+    for margin in (1, 4, 12, 25):
+        got = _axis_members(cells, 50, 5, 10, margin)
+        for t in range(5):
+            lo = -np.inf if t == 0 else 10 * t - margin
+            hi = np.inf if t == 4 else 10 * (t + 1) + margin
+            want = (cells >= lo) & (cells < hi)
+            assert np.array_equal(got.get(t, np.zeros_like(want)), want), (margin, t)
 
 
 def test_manifest_refuses_another_job_and_forgets_lost_tiles(tmp_path):

@@ -92,12 +92,12 @@ def write_tiles(points_abs, out_dir, file_size_m, offset, las_scale):
     return paths
 
 
-def station_survey(out_dir, size_m, offset, las_scale, seed=5, density=0.08):
+def station_survey(out_dir, size_m, offset, las_scale, seed=5, density=0.08, rays_per_station=110000):
     """A simulated size_m x size_m stand scanned from terrestrial stations 8 m apart, written
     as four adjacent LAS files with `offset` added (projected coordinates); returns the paths
     and the stems' absolute x-y and DBH."""
     world = forest_world(size_m, seed=seed, density=density)
-    pts = station_scan(world, size_m, 8.0, 110000, seed=1)
+    pts = station_scan(world, size_m, 8.0, rays_per_station, seed=1)
     paths = write_tiles(pts, os.path.join(str(out_dir), "las"), size_m / 2, offset, las_scale)
     trees = world.trees_arrays()
     return {"dir": out_dir, "paths": paths, "trees_xy": trees["position"] + np.asarray(offset[:2]),

@@ -1,11 +1,12 @@
-"""The regional job on the four adjacent airborne LAZ tiles of a real survey
-(../shared/data/real/laz/lasr_bcts_1..4.laz, each with its own offset).
+"""The regional map of the four adjacent airborne LAZ tiles of a real survey
+(../shared/data/real/laz/lasr_bcts_1..4.laz, each with its own offset) equals the
+single-process map of the merged files.
 
-Exact today: with one tile over the whole region the tile's frame is the single-process
-map's, so the job (header index, parameters chosen once from the data, the scatter of four
-files with four offsets, the crop and the COG mosaic) must give the single-process map of
-the merged files bit for bit. With many tiles the mapper's frame-dependent arithmetic makes
-cells differ (docs/region.md); that comparison waits for the anchored frame."""
+The parameters are those chosen once from the data (airborne at 1 m: the morphological ground
+filter), the halo the job's default, mapping.required_halo_m, every tile in the region's frame
+(elevation.frame_origin_m). Tiles of 200 m and 300 m (5 and 4 tiles along the survey's
+1063 m): every elevation, traversability and occupancy cell of
+the COG mosaic equals the single-process map written by the same GeoTIFF writer, bit for bit."""
 import glob
 import os
 import sys
@@ -24,33 +25,55 @@ REAL = os.environ.get("SYLVA_REAL_DATA_DIR", os.path.join(os.path.dirname(__file
                                                           "real"))
 PATHS = sorted(glob.glob(os.path.join(REAL, "laz", "lasr_bcts_*.laz")))
 LAYERS = ("elevation", "traversability", "occupancy")
+pytestmark = pytest.mark.skipif(len(PATHS) != 4,
+                                reason="the real survey tiles lasr_bcts_1..4.laz are not in {}".format(REAL))
 
 
-@pytest.mark.skipif(len(PATHS) != 4, reason="the real survey tiles lasr_bcts_1..4.laz are not in {}".format(REAL))
-def test_one_tile_over_four_real_files_equals_the_single_process_map(tmp_path):
+@pytest.fixture(scope="module")
+def survey(tmp_path_factory):
     index = region.index_region(PATHS)
     assert len({tuple(np.floor(f.min)) for f in index.files}) == 4  # four offsets
     cfg, setup = choose_config(index, resolution_m=1.0)
     assert setup["sensor"] == "als", setup["choices"]
-    with region_setup.local_client(2) as client:
-        summary = region.map_tiles(PATHS, str(tmp_path / "region"), client=client, config=cfg, tile_size_m=1100.0,
-                                   halo_m=10.0, quiet=True)
-    assert summary["tiles"]["total"] == 1
-    assert summary["scatter"]["points_read"] == index.points == 2834350
-    grid = region.RegionGrid(index.min, index.max, 1.0, 1100.0, 10.0)
+    d = tmp_path_factory.mktemp("region_real")
+    grid = region.RegionGrid(index.min, index.max, 1.0, 1100.0, 0.0)
     ref_cfg = mapping.MapPipelineConfig.from_yaml(cfg.to_yaml())
+    ref_cfg.elevation.frame_origin_m = [float(index.min[0]), float(index.min[1]), float(index.min[2])]
     ref_cfg.elevation.bounds_m = grid.map_bounds((0, 0, grid.cells_x, grid.cells_y))
     ref = mapping.MapPipeline(ref_cfg).run(region_setup.merged_cloud(PATHS, index.origin)).map
+    assert np.isfinite(np.asarray(ref["elevation"])).mean() > 0.9  # a real map, not an empty one
+    refs = {}
+    for layer in LAYERS:  # the single-process map through the same GeoTIFF writer (float32)
+        refs[layer] = str(d / ("single_" + layer + ".tif"))
+        mapping.write_geotiff(ref, layer, refs[layer])
+    return {"index": index, "config": cfg, "grid": grid, "dir": d, "refs": refs}
+
+
+@pytest.fixture(scope="module")
+def client():
+    with region_setup.local_client(2) as c:
+        yield c
+
+
+@pytest.mark.parametrize("tile_size_m", [200.0, 300.0])
+def test_tiled_map_of_four_real_files_equals_the_single_process_map(survey, client, tile_size_m):
+    index, grid = survey["index"], survey["grid"]
+    out = survey["dir"] / "tiles_{:g}".format(tile_size_m)
+    summary = region.map_tiles(PATHS, str(out), client=client, config=survey["config"], tile_size_m=tile_size_m,
+                               quiet=True)
+    assert summary["tiles"]["total"] == {200.0: 5, 300.0: 4}[tile_size_m]
+    assert summary["scatter"]["points_read"] == index.points == 2834350
+    halo = summary["setup"]["required_halo_m"]
+    assert summary["grid"]["halo_cells"] == halo > 10.0
+    assert tile_size_m + 2 * halo < grid.cells_y  # a middle tile sees a part of the survey only
     for layer in LAYERS:
-        path = str(tmp_path / "region" / (layer + ".tif"))
+        path = str(out / (layer + ".tif"))
         ds = gdal.Open(path)
         assert ds.GetMetadata("IMAGE_STRUCTURE").get("LAYOUT") == "COG"
         gt = ds.GetGeoTransform()
         assert gt[0] == index.min[0] and gt[1] == 1.0
         assert abs(gt[3] - (index.min[1] + grid.cells_y)) < 1e-6
-        # The single-process map through the same GeoTIFF writer (absolute heights in float32).
-        ref_path = str(tmp_path / ("single_" + layer + ".tif"))
-        mapping.write_geotiff(ref, layer, ref_path)
-        got, want = mapping.read_geotiff(path), mapping.read_geotiff(ref_path)
-        np.testing.assert_array_equal(np.asarray(got[got.layers[0]]), np.asarray(want[want.layers[0]]), err_msg=layer)
-    assert np.isfinite(np.asarray(ref["elevation"])).mean() > 0.9  # a real map, not an empty one
+        got, want = mapping.read_geotiff(path), mapping.read_geotiff(survey["refs"][layer])
+        a, b = np.asarray(got[got.layers[0]]), np.asarray(want[want.layers[0]])
+        differ = ~((a == b) | (np.isnan(a) & np.isnan(b)))
+        assert not differ.any(), "{}: {} cells differ".format(layer, int(differ.sum()))

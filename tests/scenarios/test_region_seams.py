@@ -1,16 +1,16 @@
-"""A regional map tiled on Dask equals the single-process map of the whole region.
+"""A regional map tiled on Dask equals the single-process map of the whole region, at the
+default configuration.
 
-The region: a simulated 24 x 24 m stand scanned from nine terrestrial stations, delivered as
-four LAS files with projected coordinates and their own offsets, crossed by tile borders
-through trees. The tiled job runs on a 2-worker LocalCluster; the reference maps the merged
-cloud in one MapPipeline call on the same grid.
-
-The configuration is the one whose stages have exact arithmetic and bounded support in
-today's mapper (docs/region.md, "What makes a tiled map equal"): cells of 0.125 m, points
-on a 2^-10 m lattice, no voxel filter (its lattice follows each tile's lowest z) and no stem
-fit (a stem group has no size bound). The halo of 3 m is more than the sum of the remaining
-stages' reach (0.2 m outliers, 0.3 m column holes, 0.5 m hole filling, 0.45 m
-traversability) plus the repair's reach on this terrain; a halo of 0 must break seams.
+The region: a simulated 48 x 48 m stand scanned from terrestrial stations 8 m apart, delivered
+as four LAS files with projected coordinates (0.001 m lattice) and their own offsets, crossed
+by tile borders through trees. The parameters are those `sylva map` chooses from the data
+(0.1 m cells, voxel filter, stem fits, the floating-cell repair). The tiled job runs on a
+2-worker LocalCluster with its default halo, mapping.required_halo_m (the sum of the stages'
+reach, docs/mapping_elevation.md), and every tile in the region's frame
+(elevation.frame_origin_m); tiles of 16 m and 24 m, so that a tile's core plus halo stops short
+of the region and the bounded stages are what makes the seams exact. The reference maps
+the merged cloud in one MapPipeline call on the same grid and frame. With no halo the seams
+must show.
 """
 import os
 import sys
@@ -23,25 +23,19 @@ sys.path.insert(0, os.path.dirname(__file__))
 import region_setup  # noqa: E402
 
 from sylva import mapping, region  # noqa: E402
+from sylva.region.map_job import choose_config  # noqa: E402
 
-RES = 0.125
-LAS_SCALE = 2.0 ** -10
 OFFSET = [512000.0, 6200000.0, 300.0]
-SIZE = 24.0
+SIZE = 48.0
 LAYERS = ("elevation", "traversability", "occupancy")
-
-
-def exact_config():
-    cfg = mapping.MapPipelineConfig()
-    cfg.elevation.resolution_m = RES
-    cfg.elevation.downsample_voxel_m = 0.0
-    cfg.elevation.stem_fit = False
-    return cfg
 
 
 @pytest.fixture(scope="module")
 def survey(tmp_path_factory):
-    return region_setup.station_survey(tmp_path_factory.mktemp("region"), SIZE, OFFSET, LAS_SCALE)
+    s = region_setup.station_survey(tmp_path_factory.mktemp("region"), SIZE, OFFSET, 0.001, rays_per_station=40000)
+    s["index"] = region.index_region(s["paths"])
+    s["config"], s["setup"] = choose_config(s["index"])
+    return s
 
 
 @pytest.fixture(scope="module")
@@ -52,9 +46,10 @@ def client():
 
 @pytest.fixture(scope="module")
 def reference(survey):
-    idx = region.index_region(survey["paths"])
-    grid = region.RegionGrid(idx.min, idx.max, RES, 8.0, 0.0)
-    cfg = exact_config()
+    idx = survey["index"]
+    grid = region.RegionGrid(idx.min, idx.max, survey["config"].elevation.resolution_m, 8.0, 0.0)
+    cfg = mapping.MapPipelineConfig.from_yaml(survey["config"].to_yaml())
+    cfg.elevation.frame_origin_m = [float(idx.min[0]), float(idx.min[1]), float(idx.min[2])]
     cfg.elevation.bounds_m = grid.map_bounds((0, 0, grid.cells_x, grid.cells_y))
     result = mapping.MapPipeline(cfg).run(region_setup.merged_cloud(survey["paths"], idx.origin))
     return {name: np.asarray(result.map[name]).copy() for name in LAYERS}
@@ -62,7 +57,7 @@ def reference(survey):
 
 def tiled(survey, client, tile_size_m, halo_m, name):
     out = str(survey["dir"] / name)
-    summary = region.map_tiles(survey["paths"], out, client=client, config=exact_config(), tile_size_m=tile_size_m,
+    summary = region.map_tiles(survey["paths"], out, client=client, config=survey["config"], tile_size_m=tile_size_m,
                                halo_m=halo_m, quiet=True)
     layers = {}
     for layer in LAYERS:
@@ -92,21 +87,26 @@ def trees_on_borders(survey, summary):
     return int((dist < 0.5 * survey["dbh"]).sum())
 
 
-@pytest.mark.parametrize("tile_size_m", [8.0, 12.0])
-def test_tiled_map_equals_single_process_map(survey, client, reference, tile_size_m):
-    summary, got = tiled(survey, client, tile_size_m, 3.0, "tiles_{:g}".format(tile_size_m))
+@pytest.mark.parametrize("tile_size_m", [16.0, 24.0])
+def test_tiled_map_equals_single_process_map_at_the_defaults(survey, client, reference, tile_size_m):
+    assert survey["setup"]["sensor"] == "ground" and survey["config"].elevation.resolution_m == 0.1
+    assert survey["config"].elevation.downsample_voxel_m > 0 and survey["config"].elevation.stem_fit
+    summary, got = tiled(survey, client, tile_size_m, None, "tiles_{:g}".format(tile_size_m))
     g = summary["grid"]
+    assert summary["setup"]["required_halo_m"] == g["halo_cells"] * g["resolution_m"] > 10.0
     assert summary["tiles"]["total"] == g["tiles_x"] * g["tiles_y"] >= 4
+    # A corner tile's core plus halo stops short of the region's far sides: the stages' bounds
+    # are what is tested.
+    assert tile_size_m + summary["setup"]["required_halo_m"] < SIZE
     assert trees_on_borders(survey, summary) >= 2, "the tile borders must cut through stems"
     d = seam_differences(reference, got)
+    print("seams at {:g} m tiles: {}".format(tile_size_m, d))
     assert d["elevation"]["nan_pattern"] == 0 and d["elevation"]["max_abs"] <= 1e-4, d
-    # Heights are stored relative to each tile's lowest point: float rounding of 1e-7 m
-    # reaches the plane fits; the score may move by that much, never the obstacle decision.
     assert d["traversability"]["nan_pattern"] == 0 and d["traversability"]["max_abs"] <= 1e-5, d
     assert d["occupancy"]["nan_pattern"] == 0 and d["occupancy"]["max_abs"] == 0.0, d
 
 
 def test_without_a_halo_the_seams_show(survey, client, reference):
-    _, got = tiled(survey, client, 8.0, 0.0, "no_halo")
+    _, got = tiled(survey, client, 16.0, 0.0, "no_halo")
     d = seam_differences(reference, got)
     assert d["elevation"]["max_abs"] > 1e-3 or d["occupancy"]["max_abs"] > 0, d

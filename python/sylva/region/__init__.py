@@ -9,8 +9,8 @@ manifest in the output folder and skip the tiles it records on a rerun. See docs
 from .cluster import JobInterrupted, open_client
 from .detect_job import detect_tiles
 from .inputs import expand_inputs, index_region
-from .map_job import DEFAULT_HALO_M, DEFAULT_TILE_SIZE_M, MAP_LAYERS, map_tiles
+from .map_job import DEFAULT_TILE_SIZE_M, MAP_LAYERS, map_tiles
 from .tiling import RegionGrid
 
 __all__ = ["map_tiles", "detect_tiles", "JobInterrupted", "open_client", "expand_inputs", "index_region", "RegionGrid",
-           "MAP_LAYERS", "DEFAULT_TILE_SIZE_M", "DEFAULT_HALO_M"]
+           "MAP_LAYERS", "DEFAULT_TILE_SIZE_M"]

@@ -10,10 +10,13 @@ from .cluster import JobInterrupted
 def add_arguments(parser):
     """The tiling and cluster options shared by ``sylva map`` and ``sylva detect``."""
     g = parser.add_argument_group("many files (sylva.region, on Dask distributed; docs/region.md)")
-    g.add_argument("--tile-size", type=float, help="tile edge in metres (default 100; the job runs tiled with it; "
-                                                   "detect: a whole number of the stand detector's tiles)")
-    g.add_argument("--halo", type=float, help="halo around each tile in metres (map: default 10; detect: the stand "
-                                              "detector's tile_overlap_m, default 1.5; docs/region.md)")
+    g.add_argument("--tile-size", type=float, help="tile edge in metres (default 100, or more for four halos; the "
+                                                   "job runs tiled with it; detect: a whole number of the stand "
+                                                   "detector's tiles)")
+    g.add_argument("--halo", type=float, help="halo around each tile in metres (map: default the reach of the "
+                                              "mapper's stages, mapping.required_halo_m, with which tiled maps "
+                                              "are exact; detect: the stand detector's tile_overlap_m, default "
+                                              "1.5; docs/region.md)")
     g.add_argument("--scheduler", help="address of a running Dask scheduler, tcp://HOST:PORT "
                                        "(default: a LocalCluster on this machine)")
     g.add_argument("--workers", type=int, help="LocalCluster worker processes (default: one per core)")
@@ -42,14 +45,12 @@ def _run(command, job, job_dir):
 
 
 def run_map(args, inputs):
-    from .map_job import DEFAULT_HALO_M, DEFAULT_TILE_SIZE_M, map_tiles
+    from .map_job import map_tiles
 
     return _run("map", lambda: map_tiles(
         inputs, args.output, resolution_m=args.resolution, config_path=args.config, sensor=args.sensor,
-        corrections=args.corrections, quiet=args.quiet,
-        tile_size_m=DEFAULT_TILE_SIZE_M if args.tile_size is None else args.tile_size,
-        halo_m=DEFAULT_HALO_M if args.halo is None else args.halo, scheduler=args.scheduler,
-        workers=args.workers), args.output)
+        corrections=args.corrections, quiet=args.quiet, tile_size_m=args.tile_size, halo_m=args.halo,
+        scheduler=args.scheduler, workers=args.workers), args.output)
 
 
 def run_detect(args, inputs):

@@ -2,6 +2,7 @@
 plus halo, its core written as a GeoTIFF, the tiles mosaicked into one Cloud-Optimized
 GeoTIFF per layer."""
 import json
+import math
 import os
 import sys
 import time
@@ -21,9 +22,15 @@ from .tiling import RegionGrid
 #: planners read. An empty tile gets them from the same library calls as any map.
 MAP_LAYERS = ("elevation", "slope", "roughness", "step_height", "traversability", "occupancy")
 
-#: Tile edge and halo (m) by default: docs/region.md ("The halo and the tile size").
+#: Tile edge (m) by default, unless the halo asks for more: docs/region.md ("The halo and the
+#: tile size"). The halo by default is mapping.required_halo_m of the configuration.
 DEFAULT_TILE_SIZE_M = 100.0
-DEFAULT_HALO_M = 10.0
+
+
+def default_tile_size_m(halo_m):
+    """DEFAULT_TILE_SIZE_M, or the smallest multiple of it at least four halos wide: a tile
+    then reads at most (1 + 2 / 4)^2 = 2.25 times its core's points."""
+    return DEFAULT_TILE_SIZE_M * max(1, math.ceil(4.0 * halo_m / DEFAULT_TILE_SIZE_M - 1e-9))
 
 TILE_DIR = "tiles"
 
@@ -38,7 +45,7 @@ def _empty_map(task):
     mapping.fill_holes(grid, cfg.traversability.elevation_layer, cfg.hole_filling)
     corrections = mapping.MapCorrections.load(task["corrections"]) if task.get("corrections") else None
     mapping.Traversability(cfg.traversability).compute(grid, corrections)
-    mapping.Occupancy(cfg.occupancy).compute(grid)
+    mapping.Occupancy(cfg.occupancy).compute(grid, corrections)
     return grid
 
 
@@ -147,8 +154,7 @@ def choose_config(index, config=None, config_path=None, resolution_m=None, senso
                  "choices": list(setup.choices), "evidence": list(profile.evidence), "config_file": config_path}
 
 
-def map_tiles(inputs, out_dir, client=None, resolution_m=None, tile_size_m=DEFAULT_TILE_SIZE_M,
-              halo_m=DEFAULT_HALO_M, config=None, config_path=None, sensor="auto", corrections=None,
+def map_tiles(inputs, out_dir, client=None, resolution_m=None, tile_size_m=None, halo_m=None, config=None, config_path=None, sensor="auto", corrections=None,
               scheduler=None, workers=None, layers=MAP_LAYERS, quiet=False, stream=None):
     """Maps the point cloud files `inputs` (paths, folders or globs) tile by tile on Dask and
     writes one Cloud-Optimized GeoTIFF per layer to `out_dir`, with manifest.json and
@@ -161,9 +167,28 @@ def map_tiles(inputs, out_dir, client=None, resolution_m=None, tile_size_m=DEFAU
     paths = expand_inputs([inputs] if isinstance(inputs, str) else list(inputs))
     index = index_region(paths)
     cfg, setup = choose_config(index, config, config_path, resolution_m, sensor)
-    if cfg.elevation.bounds_m:
-        raise ValueError("elevation.bounds_m is set by the tiling; remove it from the configuration")
+    for key in ("bounds_m", "frame_origin_m"):
+        if getattr(cfg.elevation, key):
+            raise ValueError("elevation.{} is set by the tiling; remove it from the configuration".format(key))
+    # Every tile computes in the region's frame (its corner and lowest z): the same cells, float
+    # coordinates and voxel lattice as the single-process map of the region.
+    cfg.elevation.frame_origin_m = [float(index.min[0]), float(index.min[1]), float(index.min[2])]
+    try:
+        required_halo = mapping.required_halo_m(cfg)
+        reaches = [{"stage": r.stage, "reach_m": r.reach_m, "total_m": r.total_m, "why": r.why}
+                   for r in mapping.stage_reaches(cfg)]
+    except ValueError as exc:  # a stage of unbounded support: no halo makes the tiles exact
+        if halo_m is None:
+            raise ValueError("{}; give --halo to map in tiles all the same (cells near tile borders may then "
+                             "differ from the map of the whole region)".format(exc))
+        required_halo, reaches = float("inf"), [{"stage": "unbounded", "why": str(exc)}]
+    if halo_m is None:
+        halo_m = required_halo
+    if tile_size_m is None:
+        tile_size_m = default_tile_size_m(halo_m)
     grid = RegionGrid(index.min, index.max, cfg.elevation.resolution_m, tile_size_m, halo_m)
+    setup["required_halo_m"] = required_halo if math.isfinite(required_halo) else None
+    setup["halo_reaches"] = reaches
     layers = list(layers)
     for layer in layers:
         if layer not in MAP_LAYERS:
@@ -183,6 +208,11 @@ def map_tiles(inputs, out_dir, client=None, resolution_m=None, tile_size_m=DEFAU
                                    grid.cells_y * grid.resolution_m, len(tiles), grid.tile_size_m, grid.halo_m,
                                    grid.resolution_m, len(todo)), file=stream)
     print_job_setup("map", setup, index, stream, quiet)
+    if grid.halo_m < required_halo - 1e-9:
+        print("sylva map: warning: a halo of {:g} m is less than the {:g} m the mapper's stages reach "
+              "(mapping.required_halo_m): cells near tile borders may differ from the map of the whole region; "
+              "leave --halo out for exact seams".format(grid.halo_m, required_halo), file=stream)
+        setup["halo_warning"] = "halo {:g} m < required {:g} m".format(grid.halo_m, required_halo)
 
     origin = index.origin
 

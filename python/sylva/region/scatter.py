@@ -3,8 +3,8 @@
 A tile needs the points of its core + halo. Reading every overlapping file for every tile
 decodes a file once per tile it touches: a 1 km airborne file under 100 m tiles would be
 decoded by over a hundred tiles. Instead one task per file streams it once and appends each
-point to the spill of every tile whose read box holds it (up to four with a halo under half a
-tile); a tile then reads only its spills. Spills hold the points as float64 x, y, z relative
+point to the spill of every tile whose read box holds it (up to four when the halo is under
+half a tile); a tile then reads only its spills. Spills hold the points as float64 x, y, z relative
 to the region's origin, computed exactly as a direct read would, in file then chunk order, so
 a tile sees the same points in the same order either way."""
 import os
@@ -25,21 +25,22 @@ def spill_path(out_dir, tile_key, file_index):
     return os.path.join(out_dir, SPILL_DIR, tile_key, "{:06d}.f64".format(file_index))
 
 
-def _axis_tiles(cells, n_cells, tiles, tile_cells, margin):
-    """For cell indices `cells` along one axis: the tile whose core holds each, and the
-    neighbour whose read box (core +- margin cells) also holds it, or -1."""
+def _axis_members(cells, n_cells, tiles, tile_cells, margin):
+    """For cell indices `cells` along one axis: {tile: mask of the cells its read box (core
+    +- margin cells) holds}, for the tiles the chunk reaches (a halo of any width: a point
+    goes to every tile whose read box holds it)."""
     own = np.clip(cells // tile_cells, 0, tiles - 1)
-    c0 = own * tile_cells
-    c1 = np.where(own == tiles - 1, n_cells, (own + 1) * tile_cells)
-    other = np.full(cells.shape, -1, dtype=np.int64)
-    other = np.where((cells < c0 + margin) & (own > 0), own - 1, other)
-    other = np.where((cells >= c1 - margin) & (own < tiles - 1), own + 1, other)
-    return own, other
-
-
-def _candidates(own, tiles):
-    """The tiles along an axis a chunk's points can go to: their own and the neighbours."""
-    return range(max(0, int(own.min()) - 1), min(tiles, int(own.max()) + 2))
+    reach = -(-margin // tile_cells)  # tiles a read box reaches beyond its core, per side
+    out = {}
+    for t in range(max(0, int(own.min()) - reach), min(tiles, int(own.max()) + reach + 1)):
+        c0 = t * tile_cells
+        c1 = n_cells if t == tiles - 1 else (t + 1) * tile_cells
+        lo = -np.inf if t == 0 else c0 - margin  # the first and last tiles hold what lies beyond the grid
+        hi = np.inf if t == tiles - 1 else c1 + margin
+        mask = (cells >= lo) & (cells < hi)
+        if mask.any():
+            out[t] = mask
+    return out
 
 
 def scatter_file(task):
@@ -63,12 +64,10 @@ def scatter_file(task):
             pts = xyz + (np.asarray(chunk.origin) - origin)
             cx = np.floor((pts[:, 0] - gx0) / r).astype(np.int64)
             cy = np.floor((pts[:, 1] - gy0) / r).astype(np.int64)
-            ax, bx = _axis_tiles(cx, g["cells_x"], g["tiles_x"], k, margin)
-            ay, by = _axis_tiles(cy, g["cells_y"], g["tiles_y"], k, margin)
-            # A point goes to tile (tx, ty) when tx is its own or neighbour column and ty its own
-            # or neighbour row; boolean selection keeps the file's point order in every spill.
-            cols = {tx: (ax == tx) | (bx == tx) for tx in _candidates(ax, g["tiles_x"])}
-            rows = {ty: (ay == ty) | (by == ty) for ty in _candidates(ay, g["tiles_y"])}
+            # A point goes to tile (tx, ty) when column tx's and row ty's read boxes hold it;
+            # boolean selection keeps the file's point order in every spill.
+            cols = _axis_members(cx, g["cells_x"], g["tiles_x"], k, margin)
+            rows = _axis_members(cy, g["cells_y"], g["tiles_y"], k, margin)
             for ty, in_row in rows.items():
                 for tx, in_col in cols.items():
                     key = "{}_{}".format(tx, ty)

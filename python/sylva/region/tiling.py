@@ -42,9 +42,6 @@ class RegionGrid:
         self.resolution_m = float(resolution_m)
         self.tile_cells = int(round(tile_cells))
         self.halo_cells = int(math.ceil(halo_m / resolution_m - 1e-9))
-        if self.halo_cells + 1 > self.tile_cells // 2:
-            # A point then lies in the read boxes of at most two tiles per axis (the scatter).
-            raise ValueError("--halo {} m must be less than half of --tile-size {} m".format(halo_m, tile_size_m))
         self.min = np.asarray(bounds_min[:2], dtype=float)
         extent = (np.asarray(bounds_max[:2], dtype=float) - self.min) / self.resolution_m
         # A point exactly on the maximum belongs to the last cell (GridMap::fromBounds).
