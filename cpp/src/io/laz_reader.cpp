@@ -1,19 +1,21 @@
 // LAZ reader: the LAS header and VLRs as for LAS (las_point_reader.cpp), then the laszip VLR
 // and the chunk table, both checked before any chunk is decoded. Chunks are decoded in batches
-// of one chunk per thread, in parallel (TBB, one decoder per worker); while the caller works on
+// of one chunk per thread, in parallel (TBB, one decoder per thread); while the caller works on
 // one batch, the next decodes in the background, so decoding overlaps the caller's processing.
-// Each chunk depends only on its own bytes, so the records, and the cloud built from them, do
-// not depend on the thread count. Memory stays bounded by two batches: a billion-point file
-// streams through readChunk.
+// The background batch is a task of the reader's own arena, and a caller that has finished its
+// batch joins that arena to decode the rest of the next one instead of blocking: the threads
+// at work never outnumber the arena's (a separate decoding thread beside them would compete for
+// the same cores and leave a core idle while the caller waits). Each chunk depends only on its
+// own bytes, so the records, and the cloud built from them, do not depend on the thread count.
+// Memory stays bounded by two batches: a billion-point file streams through readChunk.
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
+#include <tbb/task_group.h>
 
 #include <algorithm>
 #include <cstring>
-#include <exception>
 #include <limits>
-#include <thread>
 
 #include "las_point_reader.hpp"
 #include "laz_format.hpp"
@@ -31,10 +33,14 @@ class LazReader final : public LasPointReader {
     finishOpen();
     threads_ = options_.threads > 0 ? options_.threads
                                     : static_cast<std::size_t>(tbb::this_task_arena::max_concurrency());
-    if (options_.threads > 0) arena_ = std::make_unique<tbb::task_arena>(static_cast<int>(options_.threads));
+    arena_ = std::make_unique<tbb::task_arena>(static_cast<int>(threads_));
   }
   ~LazReader() override {
-    if (worker_.joinable()) worker_.join();
+    if (!ahead_running_) return;
+    try {
+      waitAhead();
+    } catch (...) {  // the batch is not wanted any more, nor its error
+    }
   }
 
  protected:
@@ -57,15 +63,6 @@ class LazReader final : public LasPointReader {
   }
 
  private:
-  template <class F>
-  void inArena(F&& f) {
-    if (arena_) {
-      arena_->execute(f);
-    } else {
-      f();
-    }
-  }
-
   void readLaszipVlr() {
     const std::string& path = report_.path;
     bool found = false;
@@ -160,13 +157,7 @@ class LazReader final : public LasPointReader {
   /// starts decoding the one after it in the background.
   void advance() {
     if (ahead_running_) {
-      worker_.join();
-      ahead_running_ = false;
-      if (ahead_error_) {
-        std::exception_ptr e = ahead_error_;
-        ahead_error_ = nullptr;
-        std::rethrow_exception(e);
-      }
+      waitAhead();
       std::swap(current_, ahead_);
     } else {
       assign(current_);
@@ -175,14 +166,14 @@ class LazReader final : public LasPointReader {
     if (next_chunk_ < table_.offset.size()) {
       assign(ahead_);
       ahead_running_ = true;
-      worker_ = std::thread([this] {
-        try {
-          decode(ahead_);
-        } catch (...) {
-          ahead_error_ = std::current_exception();
-        }
-      });
+      arena_->enqueue(ahead_done_->defer([this] { decode(ahead_); }));
     }
+  }
+
+  /// Waits for the background batch, helping to decode it; rethrows its error.
+  void waitAhead() {
+    ahead_running_ = false;
+    arena_->execute([this] { ahead_done_->wait(); });
   }
 
   void decode(Batch& b) {
@@ -195,7 +186,7 @@ class LazReader final : public LasPointReader {
     seekRead(first_byte, b.compressed.data(), b.compressed.size());
     b.records.resize(b.points * rl);
     std::vector<std::string> errors(end - begin);
-    inArena([&] {
+    arena_->execute([&] {
       tbb::parallel_for(begin, end, [&](std::size_t c) {
         try {
           const std::size_t at = static_cast<std::size_t>(table_.offset[c] - first_byte);
@@ -230,8 +221,9 @@ class LazReader final : public LasPointReader {
   std::size_t next_chunk_ = 0;  // first chunk not yet in a batch
   Batch current_, ahead_;
   bool ahead_running_ = false;
-  std::exception_ptr ahead_error_;
-  std::thread worker_;  // decodes `ahead_`; the only user of file_ while it runs
+  // Decodes `ahead_`, the only user of file_ while it runs. Held by pointer: a task_group's
+  // destructor may throw (never here: the reader's destructor waits for it first).
+  std::unique_ptr<tbb::task_group> ahead_done_ = std::make_unique<tbb::task_group>();
 };
 
 }  // namespace
