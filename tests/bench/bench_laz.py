@@ -1,13 +1,15 @@
 """LAZ benchmark (run by `make bench`, never by the tests): in one run, on the real LAZ files,
 sylva's decoding with 1 and 2 threads and its encoding (bench_laz, C++) next to laz-perf (npm,
-WASM build of a LASzip decoder) under node; then `sylva map` on each LAZ against the same LAS
-(CPU and wall seconds, and whether the maps are identical). Prints JSON with points per second
+WASM build of a LASzip decoder) under node; then the elevation map, and all `sylva map` computes
+(profile and map), on each LAZ against the same LAS (CPU and wall seconds, and whether the maps
+are identical). Prints JSON with points per second
 and the ratios the targets are stated in:
 
   decode, 1 thread  >= laz-perf           (ratio_1_thread_vs_laz_perf >= 1)
   decode, 2 threads >= 1.8 x laz-perf     (ratio_2_threads_vs_laz_perf >= 1.8)
   encode            >= 0.5 x decode       (ratio_encode_vs_decode >= 0.5)
-  sylva map on LAZ  <= 1.5 x on the LAS   (map_time_ratio_laz_vs_las <= 1.5)
+  sylva map on LAZ  <= 1.5 x on the LAS   (max_time_ratio_laz_vs_las <= 1.5; for the whole
+                                          command sylva_map_max_time_ratio_laz_vs_las)
 
 Wall-clock figures are only meaningful on a quiet machine, so CPU seconds are reported too
 (ratios "_cpu"), with the load average before and after. Usage: bench_laz.py [--build DIR]
@@ -48,35 +50,47 @@ def sum_rate(files, key, field="wall_s"):
     return points / seconds if seconds > 0 else 0.0
 
 
-def map_timing(repeats):
-    """`sylva map` through its library call (MapPipeline.run_from_file, as the CLI does) on each
-    LAZ file and on its LAS decompression, runs interleaved (LAZ, LAS, LAZ, ...) so that load
-    changes hit both alike: best wall and CPU seconds of the whole map and of its read stage
-    (the only stage that sees the file format), and whether the maps are identical."""
+def same_map(a, b):
     import numpy as np
+    return bool(list(a.layers) == list(b.layers) and all(
+        np.array_equal(np.asarray(a[l]), np.asarray(b[l]), equal_nan=True) for l in a.layers))
+
+
+def timed_pair(name, repeats, run):
+    """`run(path)` -> MapPipelineResult on the LAZ file and on its LAS decompression, runs
+    interleaved (LAZ, LAS, LAZ, ...) so that load changes hit both alike: best wall and CPU
+    seconds, and of the map's read stage (the only stage that sees the file format), the ratios,
+    and whether the maps are identical."""
+    paths = {"laz": REAL / "laz" / (name + ".laz"), "las": REAL / (name + ".las")}
+    best = {k: {"wall_s": float("inf"), "cpu_s": float("inf"), "read_s": float("inf")} for k in paths}
+    maps = {}
+    for _ in range(repeats):
+        for kind, path in paths.items():
+            w0, c0 = time.perf_counter(), time.process_time()
+            result = run(str(path))
+            b = best[kind]
+            b["wall_s"] = min(b["wall_s"], time.perf_counter() - w0)
+            b["cpu_s"] = min(b["cpu_s"], time.process_time() - c0)
+            b["read_s"] = min(b["read_s"], result.elevation.read_s)
+            maps[kind] = result.map
+    row = {kind: {k: round(v, 4) for k, v in best[kind].items()} for kind in paths}
+    row["same_map"] = same_map(maps["laz"], maps["las"])
+    row["time_ratio_laz_vs_las"] = round(row["laz"]["wall_s"] / row["las"]["wall_s"], 3)
+    row["cpu_ratio_laz_vs_las"] = round(row["laz"]["cpu_s"] / row["las"]["cpu_s"], 3)
+    return row
+
+
+def map_timing(repeats):
+    """Per file: the elevation map's library call (MapPipeline.run_from_file, default
+    configuration), and under "sylva_map" the whole of what `sylva map` computes
+    (mapping.profile_and_map_file: the cloud's profile, a pass over the file of its own, then the
+    map with the configuration chosen from it)."""
     from sylva import mapping
     out = []
     for name in PAIRS:
-        paths = {"laz": REAL / "laz" / (name + ".laz"), "las": REAL / (name + ".las")}
-        best = {k: {"wall_s": float("inf"), "cpu_s": float("inf"), "read_s": float("inf")} for k in paths}
-        maps = {}
-        for _ in range(repeats):
-            for kind, path in paths.items():
-                w0, c0 = time.perf_counter(), time.process_time()
-                result = mapping.MapPipeline(mapping.MapPipelineConfig()).run_from_file(str(path))
-                b = best[kind]
-                b["wall_s"] = min(b["wall_s"], time.perf_counter() - w0)
-                b["cpu_s"] = min(b["cpu_s"], time.process_time() - c0)
-                b["read_s"] = min(b["read_s"], result.elevation.read_s)
-                maps[kind] = result.map
         row = {"file": name}
-        for kind in paths:
-            row[kind] = {k: round(v, 4) for k, v in best[kind].items()}
-        a, b = maps["laz"], maps["las"]
-        row["same_map"] = bool(list(a.layers) == list(b.layers) and all(
-            np.array_equal(np.asarray(a[l]), np.asarray(b[l]), equal_nan=True) for l in a.layers))
-        row["time_ratio_laz_vs_las"] = round(row["laz"]["wall_s"] / row["las"]["wall_s"], 3)
-        row["cpu_ratio_laz_vs_las"] = round(row["laz"]["cpu_s"] / row["las"]["cpu_s"], 3)
+        row.update(timed_pair(name, repeats, lambda p: mapping.MapPipeline(mapping.MapPipelineConfig()).run_from_file(p)))
+        row["sylva_map"] = timed_pair(name, repeats, lambda p: mapping.profile_and_map_file(p).result)
         out.append(row)
     return out
 
@@ -137,9 +151,11 @@ def main():
         # The 1,369-point slice maps in a millisecond: its ratio measures start-up, not mapping.
         real = [m for m in maps if m["file"] != "lidr_dbh_slice"]
         result["map"] = {"files": maps,
-                         "all_same_map": all(m["same_map"] for m in maps),
+                         "all_same_map": all(m["same_map"] and m["sylva_map"]["same_map"] for m in maps),
                          "max_time_ratio_laz_vs_las": max(m["time_ratio_laz_vs_las"] for m in real),
-                         "max_cpu_ratio_laz_vs_las": max(m["cpu_ratio_laz_vs_las"] for m in real)}
+                         "max_cpu_ratio_laz_vs_las": max(m["cpu_ratio_laz_vs_las"] for m in real),
+                         "sylva_map_max_time_ratio_laz_vs_las": max(m["sylva_map"]["time_ratio_laz_vs_las"] for m in real),
+                         "sylva_map_max_cpu_ratio_laz_vs_las": max(m["sylva_map"]["cpu_ratio_laz_vs_las"] for m in real)}
     result["machine"]["load_average_after"] = list(os.getloadavg())
     print(json.dumps(result, indent=2))
 
