@@ -27,7 +27,9 @@ struct AckermannSteeringConfig {
   /// Margin kept from the mechanical steering limit (rad).
   double limit_margin_rad = 0.01;
 
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 

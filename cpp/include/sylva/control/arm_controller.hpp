@@ -36,7 +36,9 @@ struct ArmControllerConfig {
   double gripper_closed_opening = 0.05;   ///< opening (1 open, 0 closed) that counts as closed
   double gripper_close_timeout_s = 4.0;
 
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 

@@ -52,7 +52,9 @@ struct ArmIkConfig {
   double gripper_yaw_rate_max_radps = 0.5;
   double regularization = 1e-6;       ///< damping of every level (keeps the QPs strictly convex)
 
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 

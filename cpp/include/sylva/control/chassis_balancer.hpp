@@ -62,7 +62,9 @@ struct ChassisBalancerConfig {
   double branch_margin_rad = 0.2;
   double branch_stiffness_nm_per_rad = 4.0e5;
 
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 

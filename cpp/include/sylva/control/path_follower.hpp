@@ -30,7 +30,9 @@ struct PathFollowerConfig {
   /// levelling transient of a machine that starts with held legs on a slope).
   double balance_stats_after_s = 0.0;
 
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 

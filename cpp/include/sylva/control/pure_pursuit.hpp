@@ -50,7 +50,9 @@ struct PurePursuitConfig {
   double slip_filter_time_s = 0.5;      ///< low-pass time constant of the ground velocity
   double slip_min_speed_mps = 0.1;      ///< below this ground speed no slip is estimated
 
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 

@@ -16,17 +16,20 @@
 
 namespace sylva {
 
+/// What a config struct's visitFields() calls once per field: the YAML loader sets the
+/// value from the key `name`, the dumper writes it. The key is the field's name, units
+/// included (`resolution_m`).
 class FieldVisitor {
  public:
   virtual ~FieldVisitor() = default;
-  virtual void field(const char* name, double& value) = 0;
-  virtual void field(const char* name, float& value) = 0;
-  virtual void field(const char* name, int& value) = 0;
-  virtual void field(const char* name, std::int64_t& value) = 0;
-  virtual void field(const char* name, std::size_t& value) = 0;
-  virtual void field(const char* name, bool& value) = 0;
-  virtual void field(const char* name, std::string& value) = 0;
-  virtual void field(const char* name, std::vector<double>& value) = 0;
+  virtual void field(const char* name, double& value) = 0;               ///< a real number
+  virtual void field(const char* name, float& value) = 0;                ///< a real number (single precision)
+  virtual void field(const char* name, int& value) = 0;                  ///< an integer
+  virtual void field(const char* name, std::int64_t& value) = 0;         ///< a 64-bit integer (seeds, ids)
+  virtual void field(const char* name, std::size_t& value) = 0;          ///< a count
+  virtual void field(const char* name, bool& value) = 0;                 ///< true / false
+  virtual void field(const char* name, std::string& value) = 0;          ///< a string (names, modes, paths)
+  virtual void field(const char* name, std::vector<double>& value) = 0;  ///< a YAML sequence of numbers
   /// A nested config: `visit` lists the nested struct's fields.
   virtual void section(const char* name, const std::function<void(FieldVisitor&)>& visit) = 0;
 
@@ -49,6 +52,7 @@ std::string readTextFile(const std::string& path);
 /// Writes a string to a file; IoError if it cannot be written.
 void writeTextFile(const std::string& path, const std::string& text);
 
+/// A config struct `C` from YAML text (loadYamlFields, then C::validate()); errors name `source`.
 template <class C>
 C configFromYaml(const std::string& yaml_text, const std::string& source = "<yaml>") {
   C config;
@@ -57,17 +61,20 @@ C configFromYaml(const std::string& yaml_text, const std::string& source = "<yam
   return config;
 }
 
+/// YAML text of every field of a config struct (loads back with configFromYaml).
 template <class C>
 std::string configToYaml(const C& config) {
   C copy = config;  // visitFields takes a mutable reference for both directions.
   return dumpYamlFields([&copy](FieldVisitor& v) { copy.visitFields(v); });
 }
 
+/// A config struct `C` from a YAML file; IoError if it cannot be read, InvalidArgument if invalid.
 template <class C>
 C loadConfigFile(const std::string& path) {
   return configFromYaml<C>(readTextFile(path), path);
 }
 
+/// Writes a config struct to a YAML file; IoError if it cannot be written.
 template <class C>
 void saveConfigFile(const C& config, const std::string& path) {
   writeTextFile(path, configToYaml(config));

@@ -29,7 +29,9 @@ class ThreadCpuStopwatch {
     if (pthread_getcpuclockid(pthread_self(), &clock_) != 0) clock_ = CLOCK_THREAD_CPUTIME_ID;
     reset();
   }
+  /// Restarts the measurement from now.
   void reset() { start_ = detail::clockSeconds(clock_); }
+  /// CPU time (s) of the creating thread since construction or the last reset().
   double elapsedSeconds() const { return detail::clockSeconds(clock_) - start_; }
 
  private:

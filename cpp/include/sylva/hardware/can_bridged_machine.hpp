@@ -42,7 +42,9 @@ struct CanBridgeConfig {
   double loss_probability = 0.0;        ///< frame loss injected by the virtual bus
   std::int64_t seed = 1;                ///< seed of the injected faults
   std::string record_path;              ///< candump -l log of every frame sylva sees and sends ("" = none)
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 

@@ -41,7 +41,9 @@ struct HeapCanLimits {
   /// limit is never clamped. Every value is capped to what its DBC signal can carry.
   static HeapCanLimits fromKinematics(const machine::HeapKinematicsConfig& kinematics);
 
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 
@@ -59,7 +61,9 @@ struct HeapCanMachineConfig {
   double final_spin_s = 0.0005;     ///< advance() polls instead of sleeping this long before the deadline (timer wake-up latency)
   HeapCanLimits limits;
 
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 

@@ -34,7 +34,9 @@ struct KinematicHeapPlantConfig {
   double wheel_radius_m = 0.6;            ///< assumption: HEAP wheel radius about 0.6 m
   double wheelbase_m = 3.5;               ///< assumption: front-rear axle distance
   double machine_mass_kg = 12000.0;       ///< HEAP is about 12 t
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 
@@ -54,7 +56,9 @@ struct HeapControllerNodeConfig {
   double command_timeout_s = 0.1;      ///< no valid sylva commands for this long -> hold the machine
   double heartbeat_timeout_s = 0.25;   ///< no sylva heartbeat for this long -> hold the machine
   double heartbeat_period_s = 0.05;    ///< controller heartbeat (20 Hz)
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 

@@ -24,7 +24,9 @@ struct SocketCanBusConfig {
   double send_timeout_s = 0.002;      ///< wait this long for room in a full transmit queue
   int receive_buffer_bytes = 0;       ///< SO_RCVBUF (0 = kernel default)
 
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 

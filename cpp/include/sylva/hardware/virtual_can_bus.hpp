@@ -26,7 +26,9 @@ struct VirtualCanBusConfig {
   std::size_t queue_capacity = 4096;    ///< frames per node receive queue (a full queue drops)
   bool manual_clock = false;            ///< time only advances with setTime() (deterministic tests)
 
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 

@@ -80,7 +80,9 @@ struct IcpLocalizerConfig {
     return c;
   }();
 
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 

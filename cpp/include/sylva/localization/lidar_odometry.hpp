@@ -53,7 +53,9 @@ struct LidarOdometryConfig {
   /// and sharp turns of a walk (lane ends) need more than 30 iterations with a Cauchy kernel.
   static IcpConfig defaultIcp();
 
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 

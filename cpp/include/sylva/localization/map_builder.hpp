@@ -78,7 +78,9 @@ struct MapBuilderConfig {
   double map_max_range_m = 30.0;
 
   static IcpConfig defaultLoopIcp();
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 

@@ -63,7 +63,9 @@ struct IcpConfig {
   /// not used as planes (foliage, scattered clutter); 0 uses every valid normal.
   double min_planarity = 0.0;
 
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 

@@ -27,7 +27,9 @@ struct PoseGraphConfig {
   /// Ceres stopping tolerance on the relative cost decrease.
   double function_tolerance = 1e-10;
 
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 

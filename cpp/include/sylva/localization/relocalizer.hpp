@@ -55,7 +55,9 @@ struct RelocalizerConfig {
   /// > 10 deg away) by this inlier-ratio margin, else the result is Ambiguous.
   double min_ambiguity_margin = 0.05;
 
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 

@@ -33,7 +33,9 @@ struct VoxelMapConfig {
   /// than 3 neighbours inside gets no normal (normal_valid false).
   double normal_radius_m = 1.0;
 
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 

@@ -30,6 +30,8 @@ namespace sylva::machine {
 /// Key of the kinematics section in the machine file (config/machines/heap.yaml).
 constexpr const char* kMachineFileKinematicsSection = "kinematics";
 
+/// The kinematic, inertial and hydraulic parameters of HEAP, in the `base` frame. The
+/// defaults are those of the M545 class (the comments say where each comes from).
 struct HeapKinematicsConfig {
   // ---- masses (M545 ~12 t operating weight, split by component size) ----
   double chassis_mass_kg = 6200.0;   ///< chassis + engine
@@ -45,18 +47,18 @@ struct HeapKinematicsConfig {
   std::vector<double> leg_mount_xyz = {1.60, 0.95, 1.65, 1.60, -0.95, 1.65, -1.80, 0.95, 1.65, -1.80, -0.95, 1.65};
   double leg_length_m = 1.30;          ///< hip to wheel centre
   double wheel_radius_m = 0.55;        ///< M545 forestry tyres ~1.1 m diameter
-  double wheel_width_m = 0.50;
+  double wheel_width_m = 0.50;         ///< tyre width (M545 forestry tyres)
   /// Neutral flexion: front wheels ahead of the hips (f < 0), rear wheels behind (f > 0),
   /// so the wheel contacts are on the ground (z = 0) with the chassis at nominal height.
   double front_flexion_neutral_rad = -0.55;
-  double rear_flexion_neutral_rad = 0.55;
-  double flexion_min_rad = -1.2;       ///< mechanical stops of the hip flexion
-  double flexion_max_rad = 1.2;
+  double rear_flexion_neutral_rad = 0.55;  ///< neutral flexion of the rear legs (see front)
+  double flexion_min_rad = -1.2;       ///< mechanical stop of the hip flexion, lower
+  double flexion_max_rad = 1.2;        ///< mechanical stop of the hip flexion, upper
   double abduction_limit_rad = 0.30;   ///< |abduction| (not used by the controllers, paper Sec. 7.1)
   double steering_limit_rad = 0.60;    ///< |steering| of every leg (~34 deg, M545 all-wheel steering)
   double steering_rate_radps = 0.40;   ///< steering cylinder speed as joint rate
   double max_speed_mps = 1.5;          ///< autonomous driving speed limit (site driving)
-  double max_accel_mps2 = 0.5;
+  double max_accel_mps2 = 0.5;         ///< driving acceleration limit (heavy machine on soft ground)
   /// Flexion cylinder lever: joint torque = force * lever (N m per N).
   double flexion_lever_m = 0.45;
   double flexion_max_force_n = 4.0e5;  ///< flexion cylinder force limit (350 bar on ~0.011 m^2)
@@ -65,27 +67,27 @@ struct HeapKinematicsConfig {
   double cabin_yaw_rate_radps = 0.6;   ///< slewing speed limit (M545 ~6 rpm)
 
   // ---- arm (stretched reach 8 m = 0.55 + 3.6 + 2.5 + 1.35, paper Sec. 9.2 "about 8 m") ----
-  double boom_pivot_x_m = 0.55;
-  double boom_pivot_z_m = 2.20;
-  double boom_length_m = 3.60;
-  double dipper_length_m = 2.50;
-  double telescope_max_m = 1.35;
-  double gripper_drop_m = 0.80;
-  double boom_min_rad = -0.90;
-  double boom_max_rad = 1.20;
-  double dipper_min_rad = -2.70;
-  double dipper_max_rad = 0.10;
+  double boom_pivot_x_m = 0.55;    ///< boom pivot ahead of the slewing axis (cabin frame)
+  double boom_pivot_z_m = 2.20;    ///< boom pivot height above the base origin
+  double boom_length_m = 3.60;     ///< boom pivot to dipper joint
+  double dipper_length_m = 2.50;   ///< dipper joint to the telescope's retracted tip
+  double telescope_max_m = 1.35;   ///< telescope stroke
+  double gripper_drop_m = 0.80;    ///< gripper point below the arm tip (gripper hanging)
+  double boom_min_rad = -0.90;     ///< boom joint limit, lower (from horizontal, + up)
+  double boom_max_rad = 1.20;      ///< boom joint limit, upper
+  double dipper_min_rad = -2.70;   ///< dipper joint limit relative to the boom, folded
+  double dipper_max_rad = 0.10;    ///< dipper joint limit relative to the boom, stretched
   double gripper_yaw_limit_rad = 3.14159;  ///< rotator turns (nearly) fully
 
   // ---- hydraulics ----
-  CylinderConfig boom_cylinder{1.0, 1.6, 1.5, 0.16, 0.09, 0.95, 2.55, 0.30, 3.5e7};
-  CylinderConfig dipper_cylinder{0.7, 1.5, 2.9, 0.14, 0.08, 0.85, 2.25, 0.35, 3.5e7};
-  CylinderConfig telescope_cylinder{0.0, 0.0, 0.0, 0.10, 0.06, 2.0, 3.35, 0.40, 3.5e7};
+  CylinderConfig boom_cylinder{1.0, 1.6, 1.5, 0.16, 0.09, 0.95, 2.55, 0.30, 3.5e7};     ///< boom lift cylinder (M545 boom class)
+  CylinderConfig dipper_cylinder{0.7, 1.5, 2.9, 0.14, 0.08, 0.85, 2.25, 0.35, 3.5e7};   ///< dipper cylinder
+  CylinderConfig telescope_cylinder{0.0, 0.0, 0.0, 0.10, 0.06, 2.0, 3.35, 0.40, 3.5e7}; ///< telescope (linear) cylinder
   /// Pump flow available for the arm (m^3/s): 300 l/min (M545 load-sensing pump class).
   double pump_flow_max_m3ps = 0.005;
-  HydraulicActuatorConfig steering_actuator{0.04, 0.08, 0.40};
-  HydraulicActuatorConfig arm_actuator{0.04, 0.08, 1.0};
-  HydraulicActuatorConfig cabin_actuator{0.05, 0.2, 0.5};
+  HydraulicActuatorConfig steering_actuator{0.04, 0.08, 0.40};  ///< steering joints (rate limit = steering_rate_radps)
+  HydraulicActuatorConfig arm_actuator{0.04, 0.08, 1.0};        ///< arm joint velocity response
+  HydraulicActuatorConfig cabin_actuator{0.05, 0.2, 0.5};       ///< slewing drive (heavier, slower valve response)
 
   int control_rate_hz = 100;  ///< paper Sec. 4.1: control loops at 100 Hz
 
@@ -95,67 +97,84 @@ struct HeapKinematicsConfig {
   /// `kinematics:` section with these fields) or a flat file of these fields only.
   /// Unknown keys are an error; missing keys keep the defaults.
   static HeapKinematicsConfig fromYaml(const std::string& path);
+  /// fromYaml() from the text of such a file; errors name `source`.
   static HeapKinematicsConfig fromYamlText(const std::string& text, const std::string& source = "<yaml>");
+  /// The fields as YAML (a flat file of the kinematics keys).
   std::string toYaml() const;
+  /// Operating mass (kg): chassis, cabin, arm, legs and wheels.
   double totalMassKg() const { return chassis_mass_kg + cabin_mass_kg + arm_mass_kg + 4.0 * (leg_mass_kg + wheel_mass_kg); }
 
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 
 /// Arm joint positions (planar arm + gripper yaw).
 struct ArmJoints {
-  double boom_rad = 0.0;
-  double dipper_rad = -1.5;
-  double telescope_m = 0.0;
-  double gripper_yaw_rad = 0.0;
+  double boom_rad = 0.0;         ///< boom angle from horizontal, + up
+  double dipper_rad = -1.5;      ///< dipper angle relative to the boom, - folds down
+  double telescope_m = 0.0;      ///< telescope extension along the dipper
+  double gripper_yaw_rad = 0.0;  ///< rotator angle relative to the cabin
 };
 
-enum class IkStatus : std::uint8_t { Ok = 0, OutOfReach = 1, JointLimit = 2 };
+/// Outcome of the arm inverse kinematics.
+enum class IkStatus : std::uint8_t {
+  Ok = 0,          ///< the joints reach the target within their limits
+  OutOfReach = 1,  ///< no arm pose reaches the target
+  JointLimit = 2,  ///< the target is reached only with a joint beyond its limit
+};
 
+/// Arm IK result: the cabin yaw that faces the target and the arm joints.
 struct ArmIkSolution {
-  IkStatus status = IkStatus::OutOfReach;
-  double cabin_yaw_rad = 0.0;
-  ArmJoints joints;
+  IkStatus status = IkStatus::OutOfReach;  ///< whether `joints` reach the target
+  double cabin_yaw_rad = 0.0;              ///< cabin yaw relative to the base that faces the target
+  ArmJoints joints;                        ///< the joints (the best found when status is not Ok)
 };
 
 /// Forward and inverse kinematics. Immutable after construction; share by const reference.
 class HeapKinematics {
  public:
+  /// Kinematics of the machine `config` describes; InvalidArgument if it is invalid.
   explicit HeapKinematics(const HeapKinematicsConfig& config = HeapKinematicsConfig{});
+  /// The parameters.
   const HeapKinematicsConfig& config() const { return config_; }
 
   // ---- legs ----
+  /// Hip joint position of `leg` in `base` (m).
   Eigen::Vector3d hip(Leg leg) const;
+  /// Neutral flexion (rad) of `leg`: the front or rear value of the config.
   double neutralFlexion(Leg leg) const;
-  /// Wheel centre in `base` for the given flexion and abduction.
+  /// Wheel centre in `base` (m) for the given flexion and abduction (rad).
   Eigen::Vector3d wheelCenter(Leg leg, double flexion_rad, double abduction_rad = 0.0) const;
-  /// Lowest wheel point (chassis level).
+  /// Lowest wheel point in `base` (m) with the chassis level, for the given joints (rad).
   Eigen::Vector3d contactPoint(Leg leg, double flexion_rad, double abduction_rad = 0.0) const;
-  /// Leg IK: flexion and abduction that put the wheel centre closest to `wheel_center`
-  /// (its direction from the hip; the leg length is fixed). False if the direction needs
+  /// Leg IK: flexion and abduction (rad) that put the wheel centre closest to `wheel_center`
+  /// (`base`, m; its direction from the hip counts, the leg length is fixed). False if the direction needs
   /// a joint beyond its limit (the values are then clamped).
   bool legIk(Leg leg, const Eigen::Vector3d& wheel_center, double& flexion_rad, double& abduction_rad) const;
-  /// Flexion that puts the hip `hip_height_m` above the contact (on the leg's neutral
+  /// Flexion (rad) that puts the hip `hip_height_m` above the contact (on the leg's neutral
   /// branch); clamped to the reachable range.
   double flexionForHipHeight(Leg leg, double hip_height_m) const;
   /// Quasi-static map between the flexion actuator torque and the vertical wheel load:
-  /// tau = dx * Fz with dx the wheel centre's x offset from the hip (leg statics).
+  /// tau = dx * Fz with dx the wheel centre's x offset from the hip (leg statics): the
+  /// vertical load (N) for a flexion torque (N m) at `flexion_rad`.
   double verticalForceFromTorque(Leg leg, double flexion_rad, double torque_nm) const;
+  /// The inverse map: the flexion torque (N m) that carries a vertical load `force_n` (N).
   double torqueFromVerticalForce(Leg leg, double flexion_rad, double force_n) const;
-  /// Wheel contact positions (x, y) at neutral flexion, used by Ackermann steering.
+  /// Wheel contact positions (x, y) in `base` (m) at neutral flexion, used by Ackermann steering.
   std::array<Eigen::Vector2d, kLegCount> neutralContactsXy() const;
 
   // ---- cabin and arm ----
-  /// Gripper position in the cabin frame.
+  /// Gripper position in the cabin frame (m) for the arm joints `q`.
   Eigen::Vector3d gripperInCabin(const ArmJoints& q) const;
-  /// Gripper pose in `base`: position and yaw (cabin yaw + gripper yaw), roll/pitch 0.
+  /// Gripper pose in `base` (m, rad): position and yaw (cabin yaw + gripper yaw), roll/pitch 0.
   Pose3 gripperInBase(double cabin_yaw_rad, const ArmJoints& q) const;
-  /// d(r, z)/d(boom, dipper, telescope) of the gripper in the cabin plane.
+  /// d(r, z)/d(boom, dipper, telescope) of the gripper in the cabin plane (m/rad, m/m).
   Eigen::Matrix<double, 2, 3> armJacobian(const ArmJoints& q) const;
-  /// Arm IK for a gripper position in `base` (cabin faces the target) with the gripper
-  /// yaw chosen so the gripper's world yaw is `gripper_world_yaw_rad` relative to the
-  /// base. Prefers `preferred_telescope_m` and an elbow-down dipper.
+  /// Arm IK for a gripper position `target_in_base` (m; the cabin faces the target) with
+  /// the gripper yaw chosen so the gripper's yaw is `gripper_world_yaw_rad` relative to
+  /// the base. Prefers the telescope at `preferred_telescope_m` and an elbow-down dipper.
   ArmIkSolution armIk(const Eigen::Vector3d& target_in_base, double gripper_world_yaw_rad = 0.0,
                       double preferred_telescope_m = 0.5) const;
   /// Geometric reach: horizontal distance from the slewing axis of the gripper at height
@@ -164,10 +183,12 @@ class HeapKinematics {
   /// height minus the gripper drop). It is a singular pose: ArmPlanner::graspReach is the
   /// reach a grasp can be planned and tracked at.
   double stretchedReach(double gripper_height_m) const;
+  /// Whether every arm joint of `q` lies within its limits, allowing `tolerance` (rad or m).
   bool armJointsWithinLimits(const ArmJoints& q, double tolerance = 1e-9) const;
-  /// Cylinder lengths [boom, dipper, telescope] for the arm joints.
+  /// Cylinder lengths [boom, dipper, telescope] (m) for the arm joints.
   Eigen::Vector3d cylinderLengths(const ArmJoints& q) const;
-  /// Flow the arm needs for the joint velocities [boom, dipper, telescope].
+  /// Pump flow (m^3/s) the arm needs for the joint velocities `qdot` [boom, dipper (rad/s),
+  /// telescope (m/s)] at `q`.
   double armFlow(const ArmJoints& q, const Eigen::Vector3d& qdot) const;
 
  private:

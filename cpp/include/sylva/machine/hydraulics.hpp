@@ -25,19 +25,25 @@ struct CylinderConfig {
   double max_speed_mps = 0.3;    ///< rod speed limit (valve size)
   double max_pressure_pa = 3.5e7;  ///< relief pressure, 350 bar (M545 system pressure)
 
+  /// Whether this is a linear (telescope) cylinder: `lever_a_m` is 0.
   bool linear() const { return lever_a_m == 0.0; }
+  /// Piston-side area (m^2) from `bore_m`.
   double pistonAreaM2() const;
+  /// Rod-side (annulus) area (m^2): piston area minus the rod's.
   double annulusAreaM2() const;
-  /// Pin-to-pin length at joint position q.
+  /// Pin-to-pin length (m) at joint position `q` (rad; m for a linear cylinder).
   double length(double q) const;
-  /// dl/dq (m/rad, or 1 for a linear cylinder). Never 0 inside the valid range.
+  /// dl/dq (m/rad, or 1 for a linear cylinder) at `q`. Never 0 inside the valid range.
   double lengthRate(double q) const;
-  /// Oil flow (m^3/s, >= 0) the pump must deliver to move the joint at qdot.
+  /// Oil flow (m^3/s, >= 0) the pump must deliver to move the joint at `qdot` (rad/s, or
+  /// m/s for a linear cylinder) from `q`.
   double flow(double q, double qdot) const;
   /// Largest force (N) the cylinder can push (sign +) or pull (sign -) with.
   double maxForce(bool push) const;
 
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument, naming `name` and the field, for a field out of range.
   void validate(const std::string& name) const;
 };
 
@@ -49,18 +55,25 @@ struct HydraulicActuatorConfig {
   double time_constant_s = 0.08;  ///< valve spool dynamics
   double max_rate = 1.0;          ///< output rate limit (units/s)
 
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument, naming `name` and the field, for a field out of range.
   void validate(const std::string& name) const;
 };
 
 /// Discrete-time actuator state (one per joint). Not thread-safe; step once per period.
 class HydraulicActuator {
  public:
+  /// An actuator of the default config, period 0.01 s, output 0.
   HydraulicActuator() = default;
+  /// An actuator stepped every `dt_s` (s) starting at rest at `initial` (the output's
+  /// units); InvalidArgument for a bad config or dt_s <= 0.
   HydraulicActuator(const HydraulicActuatorConfig& config, double dt_s, double initial = 0.0);
   /// Feeds the command of this period and returns the actuator output.
   double step(double command);
+  /// The output after the last step.
   double output() const { return output_; }
+  /// Puts the actuator at rest at `value`: output and every delayed command equal to it.
   void reset(double value);
 
  private:

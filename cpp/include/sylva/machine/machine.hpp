@@ -15,11 +15,22 @@
 namespace sylva::machine {
 
 /// Legs in a fixed order (REP 103 base frame: x forward, y left).
-enum class Leg : int { LeftFront = 0, RightFront = 1, LeftRear = 2, RightRear = 3 };
+enum class Leg : int {
+  LeftFront = 0,   ///< front left (LF)
+  RightFront = 1,  ///< front right (RF)
+  LeftRear = 2,    ///< rear left (LR)
+  RightRear = 3,   ///< rear right (RR)
+};
+/// Number of legs (wheels).
 constexpr int kLegCount = 4;
 
 /// Operating mode. Autonomous commands only take effect in Autonomous mode.
-enum class MachineMode : std::uint8_t { Manual = 0, Autonomous = 1, SafeStop = 2, Fault = 3 };
+enum class MachineMode : std::uint8_t {
+  Manual = 0,      ///< the operator drives; commands are rejected
+  Autonomous = 1,  ///< sylva's commands drive the machine
+  SafeStop = 2,    ///< stopped and held until released (operator stop, watchdog)
+  Fault = 3,       ///< a fault stopped the machine (see MachineState::faults)
+};
 
 /// Fault bits reported in MachineState::faults (a machine may set several).
 enum MachineFault : std::uint32_t {
@@ -35,6 +46,7 @@ enum MachineFault : std::uint32_t {
   kFaultLocalizationLost = 1u << 8,  ///< base pose estimate not trustworthy
 };
 
+/// Joint readings and loads of one leg (hip flexion and abduction, steering, wheel).
 struct LegState {
   double flexion_rad = 0.0;        ///< hip flexion joint (chassis balancing)
   double abduction_rad = 0.0;      ///< abduction joint (not used by the controllers, paper Sec. 7.1)
@@ -47,51 +59,59 @@ struct LegState {
 
 /// Arm joints of the planar boom-dipper-telescope arm and the gripper.
 struct ArmState {
-  double boom_rad = 0.0;
-  double dipper_rad = 0.0;
-  double telescope_m = 0.0;
-  double gripper_roll_rad = 0.0;
-  double gripper_pitch_rad = 0.0;
-  double gripper_yaw_rad = 0.0;
+  double boom_rad = 0.0;           ///< boom angle from horizontal, + up
+  double dipper_rad = 0.0;         ///< dipper angle relative to the boom, - folds down
+  double telescope_m = 0.0;        ///< telescope extension
+  double gripper_roll_rad = 0.0;   ///< gripper roll (hangs free; 0 = vertical)
+  double gripper_pitch_rad = 0.0;  ///< gripper pitch (hangs free; 0 = vertical)
+  double gripper_yaw_rad = 0.0;    ///< rotator angle relative to the cabin
   double gripper_opening = 1.0;  ///< 1 = fully open, 0 = closed
   std::array<double, 3> velocity{0.0, 0.0, 0.0};            ///< boom, dipper (rad/s), telescope (m/s)
   std::array<double, 3> cylinder_force_n{0.0, 0.0, 0.0};    ///< boom, dipper, telescope cylinders
 };
 
+/// The chassis IMU: attitude against gravity and body rates (base frame).
 struct ImuReading {
-  double roll_rad = 0.0;
-  double pitch_rad = 0.0;
-  std::array<double, 3> angular_velocity_radps{0.0, 0.0, 0.0};
-  std::array<double, 3> linear_acceleration_mps2{0.0, 0.0, 9.81};
+  double roll_rad = 0.0;   ///< chassis roll about base x, + left side up
+  double pitch_rad = 0.0;  ///< chassis pitch about base y, + nose down (REP 103)
+  std::array<double, 3> angular_velocity_radps{0.0, 0.0, 0.0};       ///< body rates about base x, y, z
+  std::array<double, 3> linear_acceleration_mps2{0.0, 0.0, 9.81};    ///< specific force along base x, y, z (gravity included)
 };
 
+/// Everything the machine reports in one control cycle.
 struct MachineState {
   double time_s = 0.0;                 ///< machine time (simulated time in the simulator)
   Pose3 base_pose;                     ///< base pose estimate in the map frame
   double forward_speed_mps = 0.0;      ///< base speed along its x axis, signed
-  double yaw_rate_radps = 0.0;
-  std::array<LegState, kLegCount> legs{};
+  double yaw_rate_radps = 0.0;         ///< base yaw rate, + counter-clockwise
+  std::array<LegState, kLegCount> legs{};  ///< per leg, in Leg order
   double cabin_yaw_rad = 0.0;          ///< cabin turn relative to the chassis
-  double cabin_yaw_rate_radps = 0.0;
-  ArmState arm;
+  double cabin_yaw_rate_radps = 0.0;   ///< slewing rate, + counter-clockwise
+  ArmState arm;                        ///< arm joints, velocities and cylinder forces
   ImuReading imu;                      ///< chassis IMU
-  MachineMode mode = MachineMode::Manual;
+  MachineMode mode = MachineMode::Manual;  ///< the operating mode
   std::uint32_t faults = kFaultNone;   ///< MachineFault bits
   bool valid = false;                  ///< false until a complete state has been received
 };
 
-enum class GripperCommand : std::uint8_t { Hold = 0, Open = 1, Close = 2 };
+/// What the gripper does (it is open loop).
+enum class GripperCommand : std::uint8_t {
+  Hold = 0,   ///< keep the jaws where they are
+  Open = 1,   ///< open the jaws
+  Close = 2,  ///< close the jaws (grab)
+};
 
+/// One control cycle's command to the machine.
 struct MachineCommand {
-  std::array<double, kLegCount> steering_rad{0.0, 0.0, 0.0, 0.0};
+  std::array<double, kLegCount> steering_rad{0.0, 0.0, 0.0, 0.0};  ///< steering angle per leg (Leg order), + left
   double wheel_speed_mps = 0.0;                            ///< signed ground speed, + forward
   std::array<double, kLegCount> flexion_force_n{0.0, 0.0, 0.0, 0.0};  ///< chassis balancing output
   bool hold_legs = true;                                   ///< true: legs hold position, forces ignored
-  double cabin_yaw_rate_radps = 0.0;
+  double cabin_yaw_rate_radps = 0.0;                       ///< slewing rate, + counter-clockwise
   std::array<double, 3> arm_velocity{0.0, 0.0, 0.0};       ///< boom, dipper (rad/s), telescope (m/s)
   std::array<double, 3> gripper_rate_radps{0.0, 0.0, 0.0}; ///< roll, pitch, yaw
-  GripperCommand gripper = GripperCommand::Hold;
-  MachineMode mode_request = MachineMode::Autonomous;
+  GripperCommand gripper = GripperCommand::Hold;           ///< the gripper's jaws
+  MachineMode mode_request = MachineMode::Autonomous;      ///< the mode the command asks for
 
   /// The command that stops everything: zero speed and rates, legs held, gripper held.
   static MachineCommand safeStop() {
@@ -103,18 +123,22 @@ struct MachineCommand {
 
 /// One LiDAR sweep. Points are in the sensor frame with per-point timestamps.
 struct LidarScan {
-  std::string sensor_id;
+  std::string sensor_id;     ///< which LiDAR (Machine::lidarIds())
   double stamp_s = 0.0;      ///< machine time of the start of the sweep
   Pose3 sensor_in_base;      ///< extrinsic calibration (for the cabin LiDARs: at cabin yaw 0)
-  PointCloud points;
+  PointCloud points;         ///< the returns in the sensor frame (m), timestamps in machine time (s)
 };
 
+/// What Machine::command() did with a command.
 enum class CommandStatus : std::uint8_t {
   Accepted = 0,   ///< sent as given
   Clamped = 1,    ///< sent after clamping to the machine's limits
   Rejected = 2,   ///< not sent: not in autonomous mode, safe stop active, or a fault
 };
 
+/// A machine, simulated (sim::SimulatedMachine) or real (hardware::HeapCanMachine): state
+/// in, commands out, LiDAR scans, one control cycle per advance(). Missions and
+/// controllers use only this interface.
 class Machine {
  public:
   virtual ~Machine() = default;

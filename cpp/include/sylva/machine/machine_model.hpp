@@ -12,8 +12,9 @@
 
 namespace sylva::machine {
 
+/// The harvester's geometry for planning and control (base frame, metres).
 struct MachineModel {
-  std::string name = "heap";
+  std::string name = "heap";  ///< the machine's name (reports, logs)
 
   // ---- footprints: polygons in the base frame as flat [x0, y0, x1, y1, ...] lists ----
   /// Path-planning footprint: the chassis with the arm retracted, 2.4 m wide (paper Sec. 9.2,
@@ -46,8 +47,8 @@ struct MachineModel {
   double turning_radius_m = 8.3;
   /// Overall body dimensions (M545 data sheet order of magnitude).
   double length_m = 6.2;
-  double width_m = 2.4;
-  double height_m = 3.2;
+  double width_m = 2.4;   ///< overall width (the path footprint's)
+  double height_m = 3.2;  ///< overall height (cabin top)
   /// Radius of the circle the cabin body sweeps when slewing (tail swing), <= half the
   /// approach footprint's widest width.
   double cabin_swing_radius_m = 2.0;
@@ -56,7 +57,9 @@ struct MachineModel {
   /// Height of the cabin top.
   double cabin_top_height_m = 3.2;
 
+  /// `path_footprint_xy` as a polygon (base frame, m).
   Polygon2 pathFootprint() const;
+  /// `approach_footprint_xy` as a polygon (base frame, m).
   Polygon2 approachFootprint() const;
 
   /// The HEAP defaults above (the same values as config/machines/heap.yaml).
@@ -64,9 +67,12 @@ struct MachineModel {
   /// Loads a machine YAML file (unknown keys are an error; missing keys keep the HEAP
   /// defaults) and validates it. IoError if unreadable, InvalidArgument if invalid.
   static MachineModel fromYaml(const std::string& path);
+  /// fromYaml() from YAML text; errors name `source`.
   static MachineModel fromYamlText(const std::string& yaml_text, const std::string& source = "<yaml>");
+  /// The fields as YAML (loads back with fromYamlText).
   std::string toYaml() const;
 
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
   /// Throws InvalidArgument naming the field when a value is out of its domain.
   void validate() const;
@@ -75,6 +81,7 @@ struct MachineModel {
 /// Converts a flat [x0, y0, x1, y1, ...] list into a polygon (InvalidArgument naming
 /// `field` on an odd count or fewer than 3 vertices).
 Polygon2 polygonFromFlat(const std::vector<double>& xy, const char* field);
+/// The vertices of `polygon` as a flat [x0, y0, x1, y1, ...] list (m).
 std::vector<double> polygonToFlat(const Polygon2& polygon);
 
 }  // namespace sylva::machine

@@ -39,7 +39,9 @@ struct TerrainConfig {
   double ditch_width_m = 1.2;
   double ditch_depth_m = 0.3;
 
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 
@@ -90,7 +92,9 @@ struct ForestConfig {
 
   /// Sets the clutter fields to a preset: "none", "low", "medium" (the defaults) or "high".
   void applyClutterLevel(const std::string& level);
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 

@@ -40,7 +40,9 @@ struct HandheldWalkConfig {
   LidarModel lidar;                     ///< the module's sensor (default Ouster OS-1 64)
   std::int64_t seed = 1;
 
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 

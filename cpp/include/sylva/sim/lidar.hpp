@@ -36,7 +36,9 @@ struct LidarModel {
   static LidarModel velodyneVlp16();
   /// Rays per revolution (beams x columns inside the FOV).
   std::size_t raysPerScan() const;
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 

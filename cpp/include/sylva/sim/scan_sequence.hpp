@@ -66,7 +66,9 @@ struct ScanSequenceConfig {
   /// Seed of the scans and of the odometry noise (the world has its own).
   std::int64_t seed = 1;
 
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 

@@ -51,7 +51,9 @@ struct SimulatedMachineConfig {
   /// prepared in the model; MuJoCo cannot add bodies to a compiled model).
   int fault_obstacle_slots = 4;
 
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 
