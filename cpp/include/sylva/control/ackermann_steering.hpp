@@ -17,13 +17,15 @@
 
 namespace sylva::control {
 
+/// Parameters of the Ackermann steering QP.
 struct AckermannSteeringConfig {
   /// Desired x of the centre of rotation in the base frame: 0 puts it on the slewing
   /// axis line, so the base origin (the planned point) moves without side slip.
   double center_x_m = 0.0;
-  /// Weight of the curvature error versus the centre position error in the QP.
+  /// Weight of the curvature error versus the centre position error in the QP (both
+  /// dimensionless, relative): following the path's curvature matters most.
   double curvature_weight = 100.0;
-  double center_weight = 1.0;
+  double center_weight = 1.0;  ///< weight of the centre position error (relative)
   /// Margin kept from the mechanical steering limit (rad).
   double limit_margin_rad = 0.01;
 
@@ -33,8 +35,9 @@ struct AckermannSteeringConfig {
   void validate() const;
 };
 
+/// Steering angles for one curvature command and what was achieved.
 struct SteeringSolution {
-  std::array<double, machine::kLegCount> steering_rad{0.0, 0.0, 0.0, 0.0};
+  std::array<double, machine::kLegCount> steering_rad{0.0, 0.0, 0.0, 0.0};  ///< per leg (machine::Leg order), + left
   double curvature_radpm = 0.0;  ///< achieved curvature (1/m)
   double center_x_m = 0.0;       ///< achieved centre of rotation x
   bool clamped = false;          ///< the commanded curvature was not feasible
@@ -43,14 +46,19 @@ struct SteeringSolution {
   std::array<double, machine::kLegCount> wheel_speed_factor{1.0, 1.0, 1.0, 1.0};
 };
 
+/// Steering angles of the four legs for a commanded curvature (the wheel contacts come
+/// from the kinematics at neutral flexion). Immutable; share by const reference.
 class AckermannSteering {
  public:
+  /// Steering of the machine `kinematics` describes; InvalidArgument for a bad config.
   explicit AckermannSteering(const machine::HeapKinematics& kinematics,
                              const AckermannSteeringConfig& config = AckermannSteeringConfig{});
-  /// Never throws (control loop); a non-finite curvature is treated as 0.
+  /// The steering for `curvature_radpm` (1/m, + left) with the centre of rotation nearest
+  /// to the desired one. Never throws (control loop); a non-finite curvature is treated as 0.
   SteeringSolution solve(double curvature_radpm) const noexcept;
-  /// Largest feasible |curvature| with the centre at config.center_x_m.
+  /// Largest feasible |curvature| (1/m) with the centre at config.center_x_m.
   double maxCurvature() const { return max_curvature_; }
+  /// The parameters.
   const AckermannSteeringConfig& config() const { return config_; }
 
  private:

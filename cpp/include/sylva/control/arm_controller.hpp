@@ -20,21 +20,22 @@
 
 namespace sylva::control {
 
+/// Parameters of the arm trajectory tracking (paper Sec. 7.2) and of its end conditions.
 struct ArmControllerConfig {
-  ArmIkConfig ik;
+  ArmIkConfig ik;                          ///< the task-priority IK that turns references into joint rates
   double position_tolerance_m = 0.05;     ///< the grab target: grasp pose reached within 5 cm ...
   double yaw_tolerance_rad = 0.0523599;   ///< ... and 3 deg
   double settle_hold_s = 0.3;             ///< within tolerance this long counts as reached
   double settle_timeout_s = 6.0;          ///< after the trajectory ends, time allowed to converge
   double slow_down_error_m = 0.15;        ///< above this error the trajectory clock slows ...
   double max_tracking_error_m = 0.6;      ///< ... and above this for failure_time_s it is a failure
-  double tracking_failure_time_s = 1.5;
+  double tracking_failure_time_s = 1.5;   ///< how long the error may stay above max_tracking_error_m
   double stall_time_s = 2.0;              ///< no motion (or a stopped clock) this long: STALL
   double stall_speed_ratio = 0.2;         ///< measured / commanded speed below this = not moving
   double stall_min_command = 0.02;        ///< commands below this (m/s rod, rad/s cabin) are not checked
-  bool open_gripper_while_tracking = true;
+  bool open_gripper_while_tracking = true;  ///< command the gripper open while tracking (else hold it)
   double gripper_closed_opening = 0.05;   ///< opening (1 open, 0 closed) that counts as closed
-  double gripper_close_timeout_s = 4.0;
+  double gripper_close_timeout_s = 4.0;    ///< the gripper must read closed within this after the grasp pose
 
   /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
@@ -42,69 +43,81 @@ struct ArmControllerConfig {
   void validate() const;
 };
 
+/// State of the arm tracking; every state but Idle and Running is terminal.
 enum class ArmTrackingStatus : std::uint8_t {
   Idle = 0,             ///< no trajectory started
-  Running = 1,
+  Running = 1,          ///< tracking, settling or closing the gripper
   Reached = 2,          ///< grasp pose within tolerance (and the gripper closed if asked)
   Stalled = 3,          ///< the arm does not follow its commands
   TrackingFailure = 4,  ///< the tracking error stayed above max_tracking_error_m
   Timeout = 5,          ///< did not settle within the tolerance in settle_timeout_s
   MachineFault = 6,     ///< machine not autonomous, command rejected or a fault
 };
+/// The status as a lower-case name ("reached", "stalled", ...).
 const char* armTrackingStatusName(ArmTrackingStatus status);
+/// Whether the tracking has ended (any state but Idle and Running).
 inline bool isTerminal(ArmTrackingStatus s) { return s != ArmTrackingStatus::Idle && s != ArmTrackingStatus::Running; }
 
+/// One control cycle of the arm controller.
 struct ArmControlStep {
-  ArmTrackingStatus status = ArmTrackingStatus::Idle;
+  ArmTrackingStatus status = ArmTrackingStatus::Idle;  ///< the state after the cycle
   double progress = 0.0;            ///< trajectory clock / duration, 0..1
-  double trajectory_time_s = 0.0;
+  double trajectory_time_s = 0.0;   ///< the trajectory clock (slows down when the error is large)
   double position_error_m = 0.0;    ///< to the trajectory's gripper position now
-  double yaw_error_rad = 0.0;
+  double yaw_error_rad = 0.0;       ///< gripper yaw error to the trajectory now
   double goal_position_error_m = 0.0;  ///< to the final grasp pose
-  double goal_yaw_error_rad = 0.0;
-  planning::ArmStage stage = planning::ArmStage::Retract;
-  ArmIkOutput ik;
+  double goal_yaw_error_rad = 0.0;  ///< gripper yaw error to the final grasp pose
+  planning::ArmStage stage = planning::ArmStage::Retract;  ///< the trajectory's stage at the clock
+  ArmIkOutput ik;                   ///< the IK's joint rates of this cycle
 };
 
+/// One recorded control cycle of ArmController::run (base frame).
 struct ArmTrackSample {
-  double time_s = 0.0;
-  double trajectory_time_s = 0.0;
+  double time_s = 0.0;             ///< machine time
+  double trajectory_time_s = 0.0;  ///< the trajectory clock
   Eigen::Vector3d gripper = Eigen::Vector3d::Zero();    ///< measured, base frame
   Eigen::Vector3d reference = Eigen::Vector3d::Zero();  ///< trajectory, base frame
-  double position_error_m = 0.0;
-  double yaw_error_rad = 0.0;
+  double position_error_m = 0.0;   ///< gripper to reference
+  double yaw_error_rad = 0.0;      ///< gripper yaw to reference
   Eigen::Vector3d cylinder_speed_mps = Eigen::Vector3d::Zero();  ///< measured rod speeds
   double flow_m3ps = 0.0;                                        ///< measured pump flow
-  double cabin_yaw_rate_radps = 0.0;
-  planning::ArmStage stage = planning::ArmStage::Retract;
+  double cabin_yaw_rate_radps = 0.0;                             ///< measured slewing rate
+  planning::ArmStage stage = planning::ArmStage::Retract;        ///< the trajectory's stage
 };
 
+/// The outcome of ArmController::run.
 struct ArmTrackResult {
-  ArmTrackingStatus status = ArmTrackingStatus::Idle;
-  double duration_s = 0.0;
-  double final_position_error_m = 0.0;
-  double final_yaw_error_rad = 0.0;
-  double max_tracking_error_m = 0.0;
-  double mean_tracking_error_m = 0.0;
+  ArmTrackingStatus status = ArmTrackingStatus::Idle;  ///< the terminal state
+  double duration_s = 0.0;                 ///< machine time from start to the terminal state
+  double final_position_error_m = 0.0;     ///< gripper to the final grasp pose at the end
+  double final_yaw_error_rad = 0.0;        ///< gripper yaw to the final grasp pose at the end
+  double max_tracking_error_m = 0.0;       ///< largest gripper-to-reference distance while tracking
+  double mean_tracking_error_m = 0.0;      ///< mean gripper-to-reference distance while tracking
   double max_cylinder_speed_ratio = 0.0;  ///< max |rod speed| / cylinder limit (measured)
   double max_flow_ratio = 0.0;            ///< max pump flow / limit (measured)
-  double max_cabin_rate_ratio = 0.0;
+  double max_cabin_rate_ratio = 0.0;      ///< max |slewing rate| / limit (measured)
   int limit_cycles = 0;                   ///< cycles the machine clamped a command (kFaultLimit)
-  bool gripper_closed = false;
-  std::vector<ArmTrackSample> samples;
+  bool gripper_closed = false;            ///< the gripper read closed at the end
+  std::vector<ArmTrackSample> samples;    ///< every cycle, when recorded
 };
 
+/// Tracks an ArmTrajectory on a Machine: task-priority IK on the trajectory's gripper
+/// references, then settling at the grasp pose and (if asked) closing the gripper.
 class ArmController {
  public:
+  /// A controller of the arm `kinematics` describes; InvalidArgument for a bad config.
   explicit ArmController(const machine::HeapKinematics& kinematics,
                          const ArmControllerConfig& config = ArmControllerConfig{});
+  /// The parameters.
   const ArmControllerConfig& config() const { return config_; }
 
   /// Starts tracking (the trajectory is copied). The clock starts at the next update.
   void start(const planning::ArmTrajectory& trajectory, bool close_gripper_at_end = false);
-  /// One control cycle: writes the cabin, arm and gripper fields of `command` (the chassis
-  /// fields are left as given). Terminal states command zero arm velocities. Never throws.
+  /// One control cycle of `dt_s` (s) from the machine's `state`: writes the cabin, arm and
+  /// gripper fields of `command` (the chassis fields are left as given). Terminal states
+  /// command zero arm velocities. Never throws.
   ArmControlStep update(const machine::MachineState& state, machine::MachineCommand& command, double dt_s) noexcept;
+  /// The state after the last update.
   ArmTrackingStatus status() const { return status_; }
 
   /// Runs start() + update() on `machine` until a terminal status; `max_duration_s`

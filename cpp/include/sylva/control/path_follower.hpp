@@ -15,9 +15,10 @@
 
 namespace sylva::control {
 
+/// Parameters of the chassis control loop.
 struct PathFollowerConfig {
-  PurePursuitConfig pursuit;
-  AckermannSteeringConfig steering;
+  PurePursuitConfig pursuit;         ///< path tracking
+  AckermannSteeringConfig steering;  ///< curvature to steering angles
   double timeout_s = 600.0;    ///< machine-time budget for one path
   bool record = true;          ///< keep the trajectory samples
   int record_every = 10;       ///< record one sample per this many control cycles
@@ -25,7 +26,7 @@ struct PathFollowerConfig {
   /// balancer's flexion forces instead of holding their positions. Off by default (the
   /// paper's tracking experiments and the mission drive with held legs).
   bool balance_chassis = false;
-  ChassisBalancerConfig balancer;
+  ChassisBalancerConfig balancer;  ///< used when balance_chassis is on
   /// FollowResult::balance counts from this machine time after the start on (excludes the
   /// levelling transient of a machine that starts with held legs on a slope).
   double balance_stats_after_s = 0.0;
@@ -36,44 +37,52 @@ struct PathFollowerConfig {
   void validate() const;
 };
 
+/// One recorded control cycle of PathFollower::follow.
 struct TrajectorySample {
-  double time_s = 0.0;
-  Pose2 pose;
-  double speed_mps = 0.0;
+  double time_s = 0.0;         ///< machine time
+  Pose2 pose;                  ///< base pose (map frame) as the machine reported it
+  double speed_mps = 0.0;      ///< signed forward speed
   double path_error_m = 0.0;   ///< distance to the whole path (x-y)
-  int segment_index = 0;
-  TrackingStatus status = TrackingStatus::Tracking;
+  int segment_index = 0;       ///< the segment being tracked
+  TrackingStatus status = TrackingStatus::Tracking;  ///< the tracker's state
 };
 
+/// The outcome of driving one path.
 struct FollowResult {
-  TrackingStatus status = TrackingStatus::Idle;
-  bool timed_out = false;
-  bool machine_fault = false;
-  double duration_s = 0.0;
+  TrackingStatus status = TrackingStatus::Idle;  ///< GoalReached or the failure that ended it
+  bool timed_out = false;      ///< the machine-time budget (timeout_s) ran out
+  bool machine_fault = false;  ///< the machine refused commands or reported a fault
+  double duration_s = 0.0;     ///< machine time from start to end
   double mean_error_m = 0.0;   ///< mean x-y tracking error over every control cycle while moving
-  double std_error_m = 0.0;
-  double max_error_m = 0.0;
+  double std_error_m = 0.0;    ///< standard deviation of that error
+  double max_error_m = 0.0;    ///< largest x-y tracking error
   double final_position_error_m = 0.0;  ///< distance of the final position to the path's last pose
   double distance_forward_m = 0.0;      ///< driven distance forward / backward
-  double distance_backward_m = 0.0;
-  int cusps_done = 0;
-  std::vector<TrajectorySample> trajectory;
+  double distance_backward_m = 0.0;     ///< see distance_forward_m
+  int cusps_done = 0;                   ///< direction changes completed
+  std::vector<TrajectorySample> trajectory;  ///< recorded samples (PathFollowerConfig::record)
   /// Chassis attitude, wheel loads and leg forces over the run (with or without balancing).
   BalanceStats balance;
 };
 
+/// The chassis control loop: pure pursuit, Ackermann steering and (optionally) the
+/// chassis balancer over a machine::Machine.
 class PathFollower {
  public:
+  /// A follower of the machine `kinematics` describes; InvalidArgument for a bad config.
   PathFollower(const machine::HeapKinematics& kinematics, const PathFollowerConfig& config = PathFollowerConfig{});
-  /// Drives `path` on `machine` (blocking, in machine time). InvalidArgument for a bad path;
-  /// everything else is reported in the result.
+  /// Drives `path` (map frame) on `machine` (blocking, in machine time). `on_cycle`, if
+  /// given, sees every state and stops the run by returning false. InvalidArgument for a
+  /// bad path; everything else is reported in the result.
   FollowResult follow(machine::Machine& machine, const TrackingPath& path,
                       const std::function<bool(const machine::MachineState&)>& on_cycle = {});
   /// One cycle of the loop on a given state: the command to send (for callers running their own loop).
   machine::MachineCommand step(const machine::MachineState& state);
   /// The balancer output of the last step() (meaningful when balance_chassis is on).
   const BalanceOutput& lastBalance() const { return last_balance_; }
+  /// The path tracker (its path and state).
   PurePursuit& pursuit() { return pursuit_; }
+  /// The steering.
   const AckermannSteering& steering() const { return steering_; }
 
  private:

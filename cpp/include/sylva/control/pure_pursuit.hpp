@@ -19,11 +19,12 @@
 
 namespace sylva::control {
 
+/// Parameters of the pure pursuit tracker (speeds, look-ahead, failure detection).
 struct PurePursuitConfig {
   double lookahead_base_m = 2.0;        ///< L_0 (about half the 4.8 m wheel base)
   double lookahead_gain_s = 1.0;        ///< k_v: look-ahead grows 1 m per m/s
-  double lookahead_min_m = 1.5;
-  double lookahead_max_m = 5.0;
+  double lookahead_min_m = 1.5;         ///< L_min: lower bound of the look-ahead distance
+  double lookahead_max_m = 5.0;         ///< L_max: upper bound of the look-ahead distance
   double max_speed_forward_mps = 1.0;   ///< paper Sec. 9.1 tracking runs at walking pace
   double max_speed_backward_mps = 0.8;  ///< reversing slower (visibility, sensor module at the back)
   double min_speed_mps = 0.15;          ///< creep speed when approaching a segment end
@@ -36,7 +37,7 @@ struct PurePursuitConfig {
   double cusp_wait_s = 1.0;             ///< stand still at a cusp (machine time) for the steering to turn
   double max_path_error_m = 2.0;        ///< tracking failure: farther than this from the path
   double no_progress_timeout_s = 15.0;  ///< tracking failure: no progress for this long
-  double min_progress_m = 0.2;
+  double min_progress_m = 0.2;          ///< progress that counts within no_progress_timeout_s
   double heading_error_gain = 0.0;      ///< optional heading feedback added to kappa (1/rad/m)
   /// Slip compensation: the look-ahead grows with the measured slip angle beta (course of
   /// the ground velocity from the pose track, low-pass filtered, minus the direction of
@@ -56,26 +57,30 @@ struct PurePursuitConfig {
   void validate() const;
 };
 
+/// State of the tracker; the Failed* states end the tracking (the mission replans).
 enum class TrackingStatus : std::uint8_t {
   Idle = 0,           ///< no path
-  Tracking = 1,
+  Tracking = 1,       ///< driving along the current segment
   WaitingAtCusp = 2,  ///< stopped at a cusp, waiting before the direction change
-  GoalReached = 3,
+  GoalReached = 3,    ///< stopped at the path end within the goal tolerance
   FailedOffPath = 4,      ///< too far from the path: replan
   FailedNoProgress = 5,   ///< no progress (stuck, sliding): replan
   FailedGoalMissed = 6,   ///< stopped at the end outside the goal tolerance
 };
+/// The status as a lower-case name ("tracking", "failed_off_path", ...).
 std::string trackingStatusName(TrackingStatus s);
+/// Whether the status is one of the failures.
 inline bool trackingFailed(TrackingStatus s) {
   return s == TrackingStatus::FailedOffPath || s == TrackingStatus::FailedNoProgress ||
          s == TrackingStatus::FailedGoalMissed;
 }
 
+/// One control step's commands and tracking figures.
 struct PurePursuitOutput {
-  TrackingStatus status = TrackingStatus::Idle;
+  TrackingStatus status = TrackingStatus::Idle;  ///< the tracker's state after the step
   double speed_mps = 0.0;        ///< signed speed command (+ forward)
   double curvature_radpm = 0.0;  ///< turning curvature command 1/R (+ left)
-  int segment_index = 0;
+  int segment_index = 0;         ///< index of the current segment in the path
   double path_error_m = 0.0;     ///< x-y distance to the current segment
   double progress_m = 0.0;       ///< arc length done on the current segment
   double remaining_m = 0.0;      ///< arc length left on the current segment
@@ -83,17 +88,25 @@ struct PurePursuitOutput {
   Eigen::Vector2d lookahead_point = Eigen::Vector2d::Zero();  ///< map frame
 };
 
+/// Pure pursuit over a TrackingPath in the map frame: speed and curvature commands per
+/// control step. Keeps the progress along the path; not thread-safe.
 class PurePursuit {
  public:
+  /// A tracker without a path (Idle); InvalidArgument for a bad config.
   explicit PurePursuit(const PurePursuitConfig& config = PurePursuitConfig{});
   /// Sets a new path (validated: InvalidArgument if malformed). Single-pose segments and
   /// duplicate points are accepted.
   void setPath(const TrackingPath& path);
+  /// Restarts the current path from its first segment (progress and timers cleared).
   void reset();
-  /// One control step with the machine's pose, signed speed and MACHINE time. Never throws.
+  /// One control step with the machine's base pose (map frame), signed speed (m/s, +
+  /// forward) and MACHINE time (s). Never throws.
   PurePursuitOutput update(const Pose2& pose, double speed_mps, double time_s) noexcept;
+  /// The state after the last update.
   TrackingStatus status() const { return status_; }
+  /// The path being tracked.
   const TrackingPath& path() const { return path_; }
+  /// The parameters.
   const PurePursuitConfig& config() const { return config_; }
 
  private:

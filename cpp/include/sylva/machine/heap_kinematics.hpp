@@ -58,7 +58,7 @@ struct HeapKinematicsConfig {
   double steering_limit_rad = 0.60;    ///< |steering| of every leg (~34 deg, M545 all-wheel steering)
   double steering_rate_radps = 0.40;   ///< steering cylinder speed as joint rate
   double max_speed_mps = 1.5;          ///< autonomous driving speed limit (site driving)
-  double max_accel_mps2 = 0.5;         ///< driving acceleration limit (heavy machine on soft ground)
+  double max_accel_mps2 = 0.5;         ///< autonomous driving acceleration limit
   /// Flexion cylinder lever: joint torque = force * lever (N m per N).
   double flexion_lever_m = 0.45;
   double flexion_max_force_n = 4.0e5;  ///< flexion cylinder force limit (350 bar on ~0.011 m^2)
@@ -87,7 +87,7 @@ struct HeapKinematicsConfig {
   double pump_flow_max_m3ps = 0.005;
   HydraulicActuatorConfig steering_actuator{0.04, 0.08, 0.40};  ///< steering joints (rate limit = steering_rate_radps)
   HydraulicActuatorConfig arm_actuator{0.04, 0.08, 1.0};        ///< arm joint velocity response
-  HydraulicActuatorConfig cabin_actuator{0.05, 0.2, 0.5};       ///< slewing drive (heavier, slower valve response)
+  HydraulicActuatorConfig cabin_actuator{0.05, 0.2, 0.5};       ///< slewing drive
 
   int control_rate_hz = 100;  ///< paper Sec. 4.1: control loops at 100 Hz
 
