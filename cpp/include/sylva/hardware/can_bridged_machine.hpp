@@ -25,6 +25,7 @@ class MachinePlant final : public HeapPlant {
   /// InvalidArgument if `machine` is null.
   explicit MachinePlant(std::shared_ptr<machine::Machine> machine);
   void step(const machine::MachineCommand& command, double dt_s, machine::MachineState& state) noexcept override;
+  /// The machine behind the plant.
   machine::Machine& machine() noexcept { return *machine_; }
   /// False once the machine reported a fault (advance() returned false).
   bool healthy() const noexcept { return healthy_; }
@@ -35,6 +36,7 @@ class MachinePlant final : public HeapPlant {
   bool healthy_ = true;
 };
 
+/// The two ends of the bridge and the virtual bus between them.
 struct CanBridgeConfig {
   HeapCanMachineConfig machine;         ///< sylva's side of the bus
   HeapControllerNodeConfig controller;  ///< the simulated HEAP controller
@@ -71,9 +73,13 @@ class CanBridgedMachine final : public machine::Machine {
   /// Engages sylva's operator stop and the controller's (the machine's stop button).
   void operatorStop(bool engaged) noexcept override;
 
+  /// sylva's end of the bus.
   HeapCanMachine& canMachine() noexcept { return *can_machine_; }
+  /// The simulated HEAP controller.
   HeapControllerNode& controller() noexcept { return *controller_; }
+  /// The virtual bus between them.
   VirtualCanBus& bus() noexcept { return *bus_; }
+  /// The machine behind the controller.
   machine::Machine& plant() noexcept { return *plant_; }
   /// Frames written to the recording so far (0 without one).
   std::uint64_t framesRecorded() const noexcept;

@@ -8,7 +8,7 @@
 
 namespace sylva::hardware {
 
-// Error classes in the identifier of an error frame (linux/can/error.h).
+/// Error classes in the identifier of an error frame (CAN_ERR_* of linux/can/error.h).
 enum CanErrorClass : std::uint32_t {
   kCanErrTxTimeout = 0x001u,
   kCanErrLostArbitration = 0x002u,
@@ -21,7 +21,7 @@ enum CanErrorClass : std::uint32_t {
   kCanErrRestarted = 0x100u,
   kCanErrCounters = 0x200u,  ///< data[6], data[7] hold TX / RX error counters (Linux >= 5.16)
 };
-// Controller status bits in data[1] (CAN_ERR_CRTL_*).
+/// Controller status bits in data[1] of an error frame (CAN_ERR_CRTL_* of linux/can/error.h).
 enum CanErrorControllerBits : std::uint8_t {
   kCanErrCtrlRxOverflow = 0x01u,
   kCanErrCtrlTxOverflow = 0x02u,
@@ -32,15 +32,16 @@ enum CanErrorControllerBits : std::uint8_t {
   kCanErrCtrlActive = 0x40u,
 };
 
+/// The content of a SocketCAN error frame.
 struct CanErrorInfo {
   std::uint32_t classes = 0;        ///< CanErrorClass bits
   std::uint8_t controller = 0;      ///< CanErrorControllerBits (valid if kCanErrController)
   std::uint8_t protocol_type = 0;   ///< data[2]
   std::uint8_t protocol_location = 0;  ///< data[3]
   std::uint8_t transceiver = 0;     ///< data[4]
-  bool has_counters = false;
-  std::uint8_t tx_error_counter = 0;
-  std::uint8_t rx_error_counter = 0;
+  bool has_counters = false;        ///< kCanErrCounters: the counters below are valid
+  std::uint8_t tx_error_counter = 0;  ///< transmit error counter, data[6]
+  std::uint8_t rx_error_counter = 0;  ///< receive error counter, data[7]
   /// The controller state this error frame implies, or `previous` if it implies none.
   CanBusState impliedState(CanBusState previous) const noexcept;
   /// Human-readable summary ("bus-off", "controller: rx-passive", ...). Allocates.

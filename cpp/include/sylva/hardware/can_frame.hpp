@@ -12,6 +12,7 @@ constexpr std::uint32_t kCanExtendedIdMask = 0x1FFFFFFFu;  ///< 29-bit identifie
 constexpr std::uint8_t kCanMaxLength = 8;                 ///< classic CAN payload
 constexpr std::uint8_t kCanFdMaxLength = 64;              ///< CAN FD payload
 
+/// A classic CAN or CAN FD frame (data, remote or error frame).
 struct CanFrame {
   std::uint32_t id = 0;          ///< 11- or 29-bit identifier (without flags)
   bool extended = false;         ///< 29-bit identifier
@@ -21,7 +22,7 @@ struct CanFrame {
   bool remote = false;           ///< remote transmission request (classic only)
   bool error = false;            ///< error frame (SocketCAN CAN_ERR_FLAG); see can_error.hpp
   std::uint8_t length = 0;       ///< payload bytes: 0..8 classic, FD one of 0..8,12,16,20,24,32,48,64
-  std::array<std::uint8_t, kCanFdMaxLength> data{};
+  std::array<std::uint8_t, kCanFdMaxLength> data{};  ///< payload; bytes from `length` on are 0
   double timestamp_s = 0.0;      ///< receive time in the bus's clock (CanBus::now()); 0 if unknown
 
   /// Whether the id, length and flags are consistent (e.g. an FD length on an FD frame only).

@@ -47,6 +47,7 @@ struct HeapCanLimits {
   void validate() const;
 };
 
+/// Timing, watchdog and limits of HeapCanMachine.
 struct HeapCanMachineConfig {
   double control_period_s = 0.01;   ///< paper: 100 Hz control loop
   double stale_timeout_s = 0.05;    ///< a 100 Hz state message older than this (5 cycles) is stale
@@ -59,7 +60,7 @@ struct HeapCanMachineConfig {
   double bus_off_retry_s = 0.1;     ///< interval of bus-off recovery attempts
   double heartbeat_period_s = 0.05; ///< sylva heartbeat (20 Hz)
   double final_spin_s = 0.0005;     ///< advance() polls instead of sleeping this long before the deadline (timer wake-up latency)
-  HeapCanLimits limits;
+  HeapCanLimits limits;             ///< commands are clamped to these before they are sent
 
   /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
@@ -77,16 +78,19 @@ struct HeapCanDiagnostics {
   std::uint64_t late_frames = 0;       ///< dropped: older than max_frame_age_s
   std::uint64_t short_frames = 0;      ///< dropped: shorter than the DBC message
   std::uint64_t unknown_frames = 0;    ///< ignored ids
-  std::uint64_t error_frames = 0;
+  std::uint64_t error_frames = 0;      ///< CAN error frames
   std::uint64_t commands_sent = 0;     ///< command frames
-  std::uint64_t send_failures = 0;
+  std::uint64_t send_failures = 0;     ///< command frames the bus refused
   std::uint64_t safe_stops = 0;        ///< transitions into safe stop
-  std::uint64_t bus_off_recoveries = 0;
-  std::uint64_t cycles = 0;
-  bool safe_stop_active = false;
+  std::uint64_t bus_off_recoveries = 0;  ///< successful restarts after bus-off
+  std::uint64_t cycles = 0;            ///< control cycles run
+  bool safe_stop_active = false;       ///< a safe stop holds the machine now
   std::uint32_t stop_reasons = 0;      ///< MachineFault bits that caused the current safe stop
 };
 
+/// machine::Machine over the HEAP CAN bus (config/can/heap.dbc, docs/can_protocol.md):
+/// decodes the controller's state messages, checks counters, checksums and heartbeats, and
+/// sends the commands every control period; any stopping fault puts it in a safe stop.
 class HeapCanMachine final : public machine::Machine {
  public:
   /// `dbc` must define the heap.dbc messages and signals used (InvalidArgument naming the
@@ -114,12 +118,14 @@ class HeapCanMachine final : public machine::Machine {
   /// Receives and processes frames for up to `timeout_s` (steady clock); advance() uses it.
   void pump(double timeout_s) noexcept;
 
+  /// Counters of what was seen on the bus so far.
   HeapCanDiagnostics diagnostics() const;
   /// The command that was sent in the last cycle (after clamping / safe stop).
   machine::MachineCommand lastSentCommand() const;
   /// Records every frame received and sent to `writer` (nullptr stops). The writer must
   /// outlive the machine or be detached first.
   void setRecorder(CandumpLogWriter* writer) noexcept;
+  /// The parameters.
   const HeapCanMachineConfig& config() const noexcept { return config_; }
 
   struct Impl;

@@ -28,6 +28,7 @@ class HeapPlant {
   virtual void step(const machine::MachineCommand& command, double dt_s, machine::MachineState& state) noexcept = 0;
 };
 
+/// Parameters of the kinematic plant (assumed values for a HEAP-class machine).
 struct KinematicHeapPlantConfig {
   double steering_time_constant_s = 0.2;  ///< first-order lag of the steering joints (assumption)
   double drive_time_constant_s = 0.3;     ///< first-order lag of the drive (assumption)
@@ -44,6 +45,7 @@ struct KinematicHeapPlantConfig {
 /// front/rear steering, integrated arm joints, static wheel loads.
 class KinematicHeapPlant final : public HeapPlant {
  public:
+  /// A plant at rest; InvalidArgument for a bad config.
   explicit KinematicHeapPlant(const KinematicHeapPlantConfig& config = {});
   void step(const machine::MachineCommand& command, double dt_s, machine::MachineState& state) noexcept override;
 
@@ -51,6 +53,7 @@ class KinematicHeapPlant final : public HeapPlant {
   KinematicHeapPlantConfig config_;
 };
 
+/// Behaviour of the simulated HEAP controller on the bus.
 struct HeapControllerNodeConfig {
   bool autonomy_enabled = true;        ///< the operator's autonomy switch
   double command_timeout_s = 0.1;      ///< no valid sylva commands for this long -> hold the machine
@@ -62,6 +65,9 @@ struct HeapControllerNodeConfig {
   void validate() const;
 };
 
+/// The machine's side of the HEAP CAN protocol, for tests and the CAN bridge: receives
+/// sylva's commands (checking counters, checksums and its heartbeat), gates them by mode,
+/// steps a HeapPlant and sends the state messages at their DBC cycle times.
 class HeapControllerNode {
  public:
   /// `dbc` must outlive the node (the loop keeps pointers to its messages and signals).
@@ -75,17 +81,25 @@ class HeapControllerNode {
   /// Runs step() every `period_s` on a thread (wall clock) until stop(); with
   /// `realtime_priority` > 0 the thread asks for SCHED_FIFO (see realtime.hpp).
   void start(double period_s = 0.01, int realtime_priority = 0);
+  /// Stops and joins the thread of start() (no-op without one).
   void stop();
 
   /// Fault injection for tests: suppress the state messages and/or the heartbeat.
   void setSendState(bool enabled) noexcept;
+  /// Fault injection for tests: suppress the controller heartbeat.
   void setSendHeartbeat(bool enabled) noexcept;
+  /// The machine's operator stop button: engaged, the machine is held in SafeStop.
   void setOperatorStop(bool engaged) noexcept;
+  /// The operator's autonomy switch: off, sylva's commands are not applied (Manual).
   void setAutonomyEnabled(bool enabled) noexcept;
 
+  /// The plant's current state.
   machine::MachineState plantState() const;
+  /// The command the plant got in the last step (after mode gating and timeouts).
   machine::MachineCommand appliedCommand() const;
+  /// The controller's current mode.
   machine::MachineMode mode() const;
+  /// Command frames dropped for a bad checksum, counter or length.
   std::uint64_t commandFramesRejected() const;
 
   struct Impl;

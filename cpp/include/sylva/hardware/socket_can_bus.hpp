@@ -16,8 +16,9 @@
 
 namespace sylva::hardware {
 
+/// How to open a SocketCAN interface.
 struct SocketCanBusConfig {
-  std::string interface = "can0";
+  std::string interface = "can0";     ///< network interface name ("can0", "vcan0")
   bool fd_frames = true;              ///< accept and send CAN FD frames (needs an FD-capable interface, MTU 72)
   bool receive_own_messages = false;  ///< also receive the frames this socket sends
   bool loopback = true;               ///< other sockets on this host see our frames (needed by candump)
@@ -30,6 +31,8 @@ struct SocketCanBusConfig {
   void validate() const;
 };
 
+/// CanBus over a Linux SocketCAN raw socket (classic and FD frames, error frames, kernel
+/// filters); receive time stamps from the kernel.
 class SocketCanBus final : public CanBus {
  public:
   /// Opens and binds the socket; IoError naming the interface if that fails.

@@ -17,6 +17,7 @@
 
 namespace sylva::hardware {
 
+/// Timing and fault injection of the in-process virtual bus.
 struct VirtualCanBusConfig {
   double latency_s = 0.0;               ///< delay from send to delivery (a 500 kbit/s frame takes ~0.25 ms)
   double latency_jitter_s = 0.0;        ///< extra uniform random delay in [0, jitter]
@@ -85,6 +86,7 @@ class VirtualCanNode final : public CanBus {
 /// The medium. Create with VirtualCanBus::create(config), then add nodes.
 class VirtualCanBus : public std::enable_shared_from_this<VirtualCanBus> {
  public:
+  /// A new bus; InvalidArgument for a bad config.
   static std::shared_ptr<VirtualCanBus> create(const VirtualCanBusConfig& config = {});
   /// A new node named `name` (used as the interface name in logs).
   std::shared_ptr<VirtualCanNode> createNode(const std::string& name, bool receive_own = false);
@@ -92,13 +94,17 @@ class VirtualCanBus : public std::enable_shared_from_this<VirtualCanBus> {
   double now() const noexcept;
   /// Sets the manual clock (manual_clock mode only) and wakes waiting receivers.
   void setTime(double time_s) noexcept;
+  /// setTime(now() + dt_s), `dt_s` in seconds.
   void advanceTime(double dt_s) noexcept { setTime(now() + dt_s); }
   /// Changes the fault injection at run time (not from inside the bus loop).
   void setFaults(double latency_s, double loss_probability, double corruption_probability) noexcept;
+  /// The parameters.
   const VirtualCanBusConfig& config() const noexcept { return config_; }
+  /// Frames sent on the bus so far (by any node).
   std::uint64_t framesOnBus() const noexcept;
 
-  explicit VirtualCanBus(const VirtualCanBusConfig& config);  // use create()
+  /// Use create() (the nodes hold the bus by shared pointer).
+  explicit VirtualCanBus(const VirtualCanBusConfig& config);
 
  private:
   friend class VirtualCanNode;
