@@ -27,6 +27,7 @@ class SensorMotion {
   Pose3 poseAt(double time_s) const;
   /// The sensor frame at `to_s` expressed in the sensor frame at `from_s`: T(from)^-1 T(to).
   Pose3 relative(double from_s, double to_s) const;
+  /// Whether there is no motion (every time gives pose_a).
   bool isStatic() const { return static_; }
 
  private:

@@ -20,6 +20,7 @@
 
 namespace sylva::localization {
 
+/// Parameters of the online localization in a prior map.
 struct IcpLocalizerConfig {
   /// Scan voxel (m): a 64 x 1024 scan (~65k points) becomes a few thousand centroids, the
   /// budget of one core at > 20 Hz (the online target); finer than 0.5 m so that trunk surfaces keep
@@ -30,17 +31,17 @@ struct IcpLocalizerConfig {
   /// Range crop (m): below min_range the machine's own body and arm; beyond max_range the
   /// returns are sparse and mostly canopy.
   double min_range_m = 2.0;
-  double max_range_m = 40.0;
+  double max_range_m = 40.0;  ///< see min_range_m
   /// Deskew each scan with the motion between the previous and the predicted pose.
   bool deskew = true;
   /// Accept an ICP result that hit the iteration cap while every health check passed (the
   /// fixed cap of the online path may stop just before the tolerance is met) ...
   bool accept_not_converged = true;
   /// ... but only if its last update was below these (10x the convergence tolerances): a
-  /// result still sliding at the cap is not a converged one. bench_localization accepted
-  /// an unconverged scan 0.54 m off before this (docs/bench/localization.md).
+  /// result still sliding at the cap is not a converged one (bench_localization met an
+  /// unconverged scan 0.54 m off that passed every other check).
   double not_converged_max_step_m = 0.01;
-  double not_converged_max_step_rad = 0.002;
+  double not_converged_max_step_rad = 0.002;  ///< see not_converged_max_step_m
   /// Estimate the motion within the sweep from the scan itself when the first registration
   /// looks distorted: a continuous-time registration (PointToPlaneIcp::alignSweep) with the
   /// pose at both ends of the sweep, from the scan deskewed by the prior motion. The odometry gives poses only at scan
@@ -52,7 +53,7 @@ struct IcpLocalizerConfig {
   /// "Looks distorted": not acceptable, or inlier ratio below this, or inlier RMSE above
   /// this (m). A well-deskewed scan in the simulated stands has 0.95-1.0 / 0.03-0.06 m.
   double sweep_check_inlier_ratio = 0.9;
-  double sweep_check_rmse_m = 0.07;
+  double sweep_check_rmse_m = 0.07;  ///< see sweep_check_inlier_ratio
   /// ... or a result whose tilt (roll/pitch) differs from the prediction's by more than
   /// this (rad): the prediction's tilt is the odometry's, which an IMU's gravity reference
   /// keeps within ~0.2 deg between scans, while a skewed scan pulls the fit off by 0.5-2 deg.
@@ -65,12 +66,12 @@ struct IcpLocalizerConfig {
   /// rad): loose enough for the simulated rocking (0.46 m / 0.2 rad at the sensor), tight
   /// enough to keep the 12-unknown problem away from its null spaces.
   double sweep_motion_sigma_m = 0.3;
-  double sweep_motion_sigma_rad = 0.1;
+  double sweep_motion_sigma_rad = 0.1;  ///< see sweep_motion_sigma_m
   /// After this many rejected scans in a row the status is Lost (re-localize).
   int max_consecutive_failures = 5;
   /// Growth of the pose variance per rejected scan (m^2, rad^2) while dead reckoning.
   double prediction_translation_variance_m2 = 0.01;
-  double prediction_rotation_variance_rad2 = 0.0004;
+  double prediction_rotation_variance_rad2 = 0.0004;  ///< see prediction_translation_variance_m2
   /// ICP with the online settings: a fixed cap of 20 iterations.
   IcpConfig icp = [] {
     IcpConfig c;
@@ -86,37 +87,49 @@ struct IcpLocalizerConfig {
   void validate() const;
 };
 
+/// What a localization result's pose is.
 enum class LocalizationStatus : std::uint8_t {
   Ok = 0,              ///< the scan was registered; pose is the ICP result
   LowConfidence = 1,   ///< ICP failed a health check; pose is the odometry prediction
   Lost = 2,            ///< too many failures in a row; re-localize
   NotInitialized = 3,  ///< initialize() has not been called
 };
+/// The status as a lower-case name ("ok", "low_confidence", ...).
 const char* localizationStatusName(LocalizationStatus status);
 
+/// The outcome of one scan's localization.
 struct LocalizationResult {
-  LocalizationStatus status = LocalizationStatus::NotInitialized;
+  LocalizationStatus status = LocalizationStatus::NotInitialized;  ///< what the pose is
   Pose3 pose;        ///< sensor pose in the map frame at the scan's reference time
-  Matrix6d covariance = Matrix6d::Identity();
+  Matrix6d covariance = Matrix6d::Identity();  ///< covariance of the pose (as IcpResult::covariance; grows while dead reckoning)
   Pose3 prediction;  ///< the initial guess (last pose + odometry / constant velocity)
-  IcpResult icp;
-  int scan_points_used = 0;
+  IcpResult icp;  ///< the registration (with its health checks)
+  int scan_points_used = 0;  ///< points registered after the filters
   /// The result comes from the scan deskewed with its own estimated sweep motion.
   bool sweep_estimated = false;
-  int consecutive_failures = 0;
+  int consecutive_failures = 0;  ///< rejected scans in a row so far
   double time_ms = 0.0;  ///< wall time of update() (preprocessing + ICP)
+  /// Whether status is Ok.
   bool ok() const { return status == LocalizationStatus::Ok; }
 };
 
+/// Scan-to-map localization (paper Sec. 5): each LiDAR scan is deskewed, filtered and
+/// registered by point-to-plane ICP to a prior VoxelMap, starting from the odometry's
+/// prediction; failed health checks fall back to dead reckoning. Keeps the last pose; not
+/// thread-safe.
 class IcpLocalizer {
  public:
+  /// A localizer in `map` (shared, immutable); InvalidArgument for a null or empty map or a bad config.
   explicit IcpLocalizer(std::shared_ptr<const VoxelMap> map, IcpLocalizerConfig config = IcpLocalizerConfig());
+  /// The parameters.
   const IcpLocalizerConfig& config() const { return config_; }
+  /// The prior map.
   const VoxelMap& map() const { return *map_; }
 
   /// Sets the pose (map frame) at `time_s`; `odometry_pose` is the odometry's pose at the
   /// same time if odometry will be passed to update().
   void initialize(const Pose3& pose, double time_s, const std::optional<Pose3>& odometry_pose = std::nullopt);
+  /// Whether initialize() was called.
   bool initialized() const { return initialized_; }
   /// The last pose (map frame).
   const Pose3& pose() const { return pose_; }

@@ -20,17 +20,18 @@
 
 namespace sylva::localization {
 
+/// Parameters of scan-to-local-map LiDAR odometry.
 struct LidarOdometryConfig {
   /// Points closer than this are dropped (the person carrying the module, the machine's
   /// own body); farther than max_range_m too (sparse, noisy, slow to match).
   double min_range_m = 1.0;
-  double max_range_m = 40.0;
+  double max_range_m = 40.0;  ///< see min_range_m
   /// Source (scan) voxel size for registration (m). ~2x the map voxel keeps ICP fast.
   double scan_voxel_size_m = 0.25;
   /// A scan becomes a keyframe (inserted into the local map) when it is this far (m) or
   /// this much rotated (rad) from the last keyframe.
   double keyframe_distance_m = 0.5;
-  double keyframe_angle_rad = 0.2;
+  double keyframe_angle_rad = 0.2;  ///< see keyframe_distance_m
   /// The local map holds the last this-many keyframes (~10-20 m of walk at 1 m spacing).
   int local_map_keyframes = 12;
   /// Deskew each scan with the motion estimate (two passes: guess, then registered pose).
@@ -47,7 +48,7 @@ struct LidarOdometryConfig {
   bool estimate_sweep_rotation = true;
   /// Local map (voxel centroids + normals) and registration settings.
   VoxelMapConfig local_map;
-  IcpConfig icp = defaultIcp();
+  IcpConfig icp = defaultIcp();  ///< registration settings
 
   /// The module's ICP defaults with a higher iteration cap: offline odometry can afford it,
   /// and sharp turns of a walk (lane ends) need more than 30 iterations with a Cauchy kernel.
@@ -65,11 +66,11 @@ struct OdometryStep {
   bool registered = false;                      ///< the ICP result was used
   bool keyframe = false;                        ///< inserted into the local map
   Pose3 pose;                                   ///< sensor pose at the scan's start time (odom frame)
-  Pose3 initial_guess;
+  Pose3 initial_guess;  ///< the guess the registration started from (odom frame)
   Matrix6d covariance = Matrix6d::Identity();   ///< of the registration (ICP), when registered
-  int iterations = 0;
-  double rmse_m = 0.0;
-  double inlier_ratio = 0.0;
+  int iterations = 0;  ///< ICP iterations
+  double rmse_m = 0.0;  ///< inlier RMSE of the registration
+  double inlier_ratio = 0.0;  ///< inlier fraction of the registration
   std::size_t source_points = 0;                ///< points registered (after cropping and voxels)
 };
 
@@ -82,9 +83,14 @@ struct OdometryStep {
 std::optional<PointCloud> deskewSweepRotation(const PointToPlaneIcp& icp, const VoxelMap& map, const PointCloud& scan,
                                               const Pose3& pose, double voxel_size_m, double reference_time_s);
 
+/// LiDAR odometry: each scan is deskewed and registered against a local map of the last
+/// keyframes (point-to-plane ICP), giving sensor poses in the odom frame. Keeps its local
+/// map and trajectory; not thread-safe.
 class LidarOdometry {
  public:
+  /// Odometry with `config`; InvalidArgument if it is invalid.
   explicit LidarOdometry(LidarOdometryConfig config = LidarOdometryConfig());
+  /// The parameters.
   const LidarOdometryConfig& config() const { return config_; }
 
   /// Processes one scan (sensor frame, per-point timestamps in seconds; `time_s` is its start
@@ -96,6 +102,7 @@ class LidarOdometry {
 
   /// Sensor pose of every scan so far (odom frame), with their times.
   const std::vector<Pose3>& poses() const { return poses_; }
+  /// The start time (s) of every scan so far, as poses().
   const std::vector<double>& times() const { return times_; }
   /// The last scan, deskewed to its start time and cropped (sensor frame), full resolution.
   const PointCloud& lastDeskewedScan() const { return last_deskewed_; }

@@ -16,17 +16,21 @@
 
 namespace sylva::localization {
 
+/// 6 x 6 matrix of a pose's covariance or information (translation x y z, rotation x y z).
 using Matrix6d = Eigen::Matrix<double, 6, 6>;
+/// A pose increment or gradient (translation x y z, rotation x y z).
 using Vector6d = Eigen::Matrix<double, 6, 1>;
 
 /// Robust kernels: weight w(r) of a residual r for a scale c.
 enum class RobustKernel : std::uint8_t { None = 0, Huber = 1, Cauchy = 2, GemanMcClure = 3 };
+/// The kernel's name as parseRobustKernel reads it.
 const char* robustKernelName(RobustKernel kernel);
 /// Parses "none", "huber", "cauchy", "geman_mcclure"; InvalidArgument otherwise.
 RobustKernel parseRobustKernel(const std::string& name);
 /// IRLS weight of residual `r` (m) for kernel scale `c` (m).
 double robustWeight(RobustKernel kernel, double r, double c);
 
+/// Parameters of point-to-plane ICP and its health checks.
 struct IcpConfig {
   /// Iteration cap; a fixed cap keeps the online path's run time bounded (> 20 Hz on one core).
   int max_iterations = 30;
@@ -37,16 +41,16 @@ struct IcpConfig {
   /// Robust kernel and its scale (m): a few times the LiDAR noise (2 cm, OS-1 datasheet)
   /// plus the map's voxel quantization.
   std::string robust_kernel = "cauchy";
-  double kernel_scale_m = 0.1;
+  double kernel_scale_m = 0.1;  ///< the robust kernel's scale (see robust_kernel)
   /// Converged when an update moves less than these.
   double convergence_translation_m = 1e-4;
-  double convergence_rotation_rad = 1e-4;
+  double convergence_rotation_rad = 1e-4;  ///< see convergence_translation_m
   /// Health: fewer correspondences than this -> TooFewCorrespondences.
   int min_correspondences = 50;
   /// Health: fraction of source points with a correspondence inside
   /// inlier_distance_m after convergence; below min_inlier_ratio -> LowOverlap.
   double inlier_distance_m = 0.3;
-  double min_inlier_ratio = 0.4;
+  double min_inlier_ratio = 0.4;  ///< see inlier_distance_m
   /// Health: RMSE of the inliers' point-to-plane residuals above this -> HighResidual (m).
   double max_rmse_m = 0.15;
   /// Health: smallest eigenvalue of the translation / rotation information per
@@ -54,11 +58,11 @@ struct IcpConfig {
   /// correspondences; translation unitless, rotation m^2). An isotropic scene has ~1/3 for
   /// translation; a flat clearing has ~0 along x and y -> Degenerate.
   double min_translation_information = 0.01;
-  double min_rotation_information_m2 = 0.05;
+  double min_rotation_information_m2 = 0.05;  ///< see min_translation_information
   /// Health: the result moved more than this from the initial guess -> PoseJump. The
   /// guess comes from odometry, which drifts far less than this in one scan period.
   double max_pose_jump_m = 1.0;
-  double max_pose_jump_rad = 0.35;
+  double max_pose_jump_rad = 0.35;  ///< see max_pose_jump_m
   /// Map centroids whose neighbourhood planarity (VoxelMap::planarity) is below this are
   /// not used as planes (foliage, scattered clutter); 0 uses every valid normal.
   double min_planarity = 0.0;
@@ -80,23 +84,26 @@ enum class IcpStatus : std::uint8_t {
   PoseJump = 6,               ///< the result is implausibly far from the initial guess
   InvalidInput = 7,           ///< empty map or scan
 };
+/// The status as a lower-case name ("ok", "not_converged", ...).
 const char* icpStatusName(IcpStatus status);
 
 /// Every health check, independently (status holds the worst of them).
 struct IcpHealth {
-  bool converged = false;
-  bool too_few_correspondences = false;
-  bool low_overlap = false;
-  bool high_residual = false;
-  bool degenerate = false;
-  bool pose_jump = false;
+  bool converged = false;  ///< the update fell below the convergence tolerances
+  bool too_few_correspondences = false;  ///< fewer than min_correspondences
+  bool low_overlap = false;  ///< inlier ratio below min_inlier_ratio
+  bool high_residual = false;  ///< inlier RMSE above max_rmse_m
+  bool degenerate = false;  ///< an information eigenvalue below its minimum
+  bool pose_jump = false;  ///< moved more than max_pose_jump_m / _rad from the guess
+  /// Whether the alignment converged and passed every check.
   bool ok() const {
     return converged && !too_few_correspondences && !low_overlap && !high_residual && !degenerate && !pose_jump;
   }
 };
 
+/// The outcome of one alignment.
 struct IcpResult {
-  IcpStatus status = IcpStatus::InvalidInput;
+  IcpStatus status = IcpStatus::InvalidInput;  ///< the worst problem found (Ok if none)
   /// Source-to-target transform (the sensor pose in the map frame for a scan).
   Pose3 pose;
   /// Covariance of the pose (6 x 6, order: translation x y z, rotation x y z as a
@@ -105,7 +112,7 @@ struct IcpResult {
   Matrix6d covariance = Matrix6d::Identity();
   /// Gauss-Newton Hessian at the solution (information matrix without sigma^2).
   Matrix6d hessian = Matrix6d::Zero();
-  int iterations = 0;
+  int iterations = 0;  ///< Gauss-Newton iterations run
   int correspondences = 0;    ///< source points with a map point within max distance
   double inlier_ratio = 0.0;  ///< fraction of source points within inlier_distance_m
   double rmse_m = 0.0;        ///< RMSE of the inliers' point-to-plane residuals
@@ -113,22 +120,27 @@ struct IcpResult {
   /// Eigenvalues (ascending) of the translation and rotation information per
   /// correspondence (see IcpConfig::min_translation_information).
   Eigen::Vector3d translation_eigenvalues = Eigen::Vector3d::Zero();
-  Eigen::Vector3d rotation_eigenvalues = Eigen::Vector3d::Zero();
+  Eigen::Vector3d rotation_eigenvalues = Eigen::Vector3d::Zero();  ///< see translation_eigenvalues (m^2)
   /// Direction (unit, map frame) of the least-constrained translation.
   Eigen::Vector3d weakest_direction = Eigen::Vector3d::Zero();
-  IcpHealth health;
+  IcpHealth health;  ///< every check on its own
   double jump_m = 0.0;     ///< distance of the result from the initial guess
   double jump_rad = 0.0;   ///< rotation angle between the result and the initial guess
   /// Size of the last Gauss-Newton update (m, rad): tells a result that stopped at the
   /// iteration cap just short of the tolerance from one still sliding or oscillating.
   double last_step_m = 0.0;
-  double last_step_rad = 0.0;
+  double last_step_rad = 0.0;  ///< see last_step_m
+  /// Whether status is Ok.
   bool ok() const { return status == IcpStatus::Ok; }
 };
 
+/// Point-to-plane ICP (Gauss-Newton with a robust kernel, IRLS) of points against a VoxelMap's
+/// centroids and normals, with health checks. Immutable; single-threaded per call.
 class PointToPlaneIcp {
  public:
+  /// ICP with `config`; InvalidArgument if it is invalid.
   explicit PointToPlaneIcp(IcpConfig config = IcpConfig());
+  /// The parameters.
   const IcpConfig& config() const { return config_; }
 
   /// Aligns `source` (3 x N, source frame) to `target`, starting at `initial_guess`

@@ -15,15 +15,17 @@
 
 namespace sylva::localization {
 
+/// 6 x 6 information matrix of an edge (translation x y z, rotation x y z).
 using PoseGraphMatrix6d = Eigen::Matrix<double, 6, 6>;
 
+/// Parameters of the pose-graph optimisation (Ceres, Levenberg-Marquardt).
 struct PoseGraphConfig {
   /// Levenberg-Marquardt iteration cap; graphs of a few hundred keyframes converge in < 20.
   int max_iterations = 100;
   /// Robust loss on loop-closure edges: "cauchy" (default, strongly down-weights outliers),
   /// "huber" or "none". The scale is in whitened units (sigmas of the edge's information).
   std::string loop_loss = "cauchy";
-  double loop_loss_scale = 3.0;
+  double loop_loss_scale = 3.0;  ///< scale of the loop loss (whitened units, see loop_loss)
   /// Ceres stopping tolerance on the relative cost decrease.
   double function_tolerance = 1e-10;
 
@@ -33,9 +35,10 @@ struct PoseGraphConfig {
   void validate() const;
 };
 
+/// A relative pose measurement between two nodes.
 struct PoseGraphEdge {
-  std::size_t from = 0;
-  std::size_t to = 0;
+  std::size_t from = 0;  ///< the node the measurement is relative to
+  std::size_t to = 0;  ///< the measured node
   /// Measured pose of `to` in the frame of `from`: T_from^-1 * T_to.
   Pose3 measurement;
   /// Information (inverse covariance), order: translation x y z, rotation x y z (the
@@ -45,14 +48,17 @@ struct PoseGraphEdge {
   bool loop_closure = false;
 };
 
+/// The outcome of an optimisation.
 struct PoseGraphResult {
   bool converged = false;   ///< Ceres reported convergence (not hitting the iteration cap or failing)
-  int iterations = 0;
+  int iterations = 0;  ///< Levenberg-Marquardt iterations
   double initial_cost = 0.0;  ///< 0.5 * sum of squared (robustified) whitened residuals
-  double final_cost = 0.0;
+  double final_cost = 0.0;  ///< the cost after optimisation (as initial_cost)
   std::string message;        ///< Ceres' one-line summary
 };
 
+/// A pose graph in SE(3): nodes with poses, relative-pose edges (odometry, loop closures
+/// with a robust loss) and gravity priors, optimised with Ceres.
 class PoseGraph {
  public:
   /// Adds a node with its initial estimate; returns its id (0, 1, ...).
@@ -64,15 +70,22 @@ class PoseGraph {
   /// up direction expressed in the node's frame, with the tilt uncertainty (rad, 1 sigma).
   /// Only roll and pitch are constrained; it keeps a long trajectory from tilting.
   void addGravityPrior(std::size_t node, const Eigen::Vector3d& up_in_node, double sigma_rad);
+  /// Number of gravity priors added.
   std::size_t gravityPriorCount() const { return gravity_.size(); }
   /// Held constant by the optimiser (the gauge; node 0 is fixed when no node is).
   void setFixed(std::size_t node, bool fixed = true);
 
+  /// Number of nodes.
   std::size_t nodeCount() const { return poses_.size(); }
+  /// Number of edges.
   std::size_t edgeCount() const { return edges_.size(); }
+  /// The current pose of every node (optimised after optimize()).
   const std::vector<Pose3>& poses() const { return poses_; }
+  /// The current pose of `node`; InvalidArgument for an unknown node.
   const Pose3& pose(std::size_t node) const;
+  /// Sets the current pose of `node` (an initial estimate); InvalidArgument for an unknown node.
   void setPose(std::size_t node, const Pose3& pose);
+  /// Every edge, by id.
   const std::vector<PoseGraphEdge>& edges() const { return edges_; }
   /// Removes the given edges (ids from addEdge; later ids shift down).
   void removeEdges(std::vector<std::size_t> edge_ids);

@@ -20,10 +20,11 @@
 
 namespace sylva::localization {
 
+/// One row of a pose CSV: a scan's sensor pose at its time.
 struct StampedPose {
   std::size_t index = 0;  ///< scan number
-  double time_s = 0.0;
-  Pose3 pose;
+  double time_s = 0.0;  ///< the scan's time
+  Pose3 pose;  ///< sensor pose (map frame for the trajectory, odom frame for odometry)
 };
 
 /// Reads a pose CSV (see the file comment). IoError naming the file and line on bad input
@@ -43,8 +44,11 @@ class ScanDirectory {
   /// a CSV row whose index has no scan file is an error too (a mixed-up directory).
   static ScanDirectory open(const std::string& directory);
 
+  /// The directory.
   const std::string& directory() const { return directory_; }
+  /// Number of scans.
   std::size_t size() const { return indices_.size(); }
+  /// Whether there is no scan.
   bool empty() const { return indices_.empty(); }
   /// Scan numbers in increasing order (usually 0..N-1, gaps allowed).
   const std::vector<std::size_t>& indices() const { return indices_; }
@@ -53,12 +57,17 @@ class ScanDirectory {
   /// bad file; InvalidArgument if i >= size().
   PointCloud readScan(std::size_t i) const;
 
+  /// Whether trajectory.csv (the reference trajectory, e.g. ground truth) was read.
   bool hasTrajectory() const { return !trajectory_.empty(); }
+  /// Whether odometry.csv (a motion prior) was read.
   bool hasOdometry() const { return !odometry_.empty(); }
+  /// The rows of trajectory.csv.
   const std::vector<StampedPose>& trajectory() const { return trajectory_; }
+  /// The rows of odometry.csv.
   const std::vector<StampedPose>& odometry() const { return odometry_; }
   /// Pose of scan number `index` in trajectory/odometry; false if that row is absent.
   bool trajectoryPose(std::size_t index, StampedPose& out) const;
+  /// As trajectoryPose, from odometry.csv.
   bool odometryPose(std::size_t index, StampedPose& out) const;
 
  private:

@@ -23,6 +23,7 @@ Eigen::Matrix3Xd voxelDownsample(const PointCloud& cloud, double voxel_size_m);
 /// The stored coordinates of a cloud as a 3 x N matrix.
 Eigen::Matrix3Xd toMatrix3X(const PointCloud& cloud);
 
+/// Parameters of a VoxelMap: voxel size and the normal estimation.
 struct VoxelMapConfig {
   /// Map voxel edge. 0.2 m keeps trunk surfaces (DBH 0.2-0.5 m, paper Sec. 9.2) resolved
   /// while a 40 x 40 m stand stays ~10^5 centroids.
@@ -39,11 +40,16 @@ struct VoxelMapConfig {
   void validate() const;
 };
 
+/// A point cloud map for registration: voxel centroids with PCA normals and planarity,
+/// and a k-d tree (nanoflann) over them. Immutable after building; share by const pointer.
 class VoxelMap {
  public:
+  /// An empty map.
   VoxelMap();
   ~VoxelMap();
+  /// Moves the map (and its k-d tree).
   VoxelMap(VoxelMap&&) noexcept;
+  /// Moves the map (and its k-d tree).
   VoxelMap& operator=(VoxelMap&&) noexcept;
   VoxelMap(const VoxelMap&) = delete;
   VoxelMap& operator=(const VoxelMap&) = delete;
@@ -58,8 +64,11 @@ class VoxelMap {
   static VoxelMap fromPointsAndNormals(const Eigen::Matrix3Xd& points, const Eigen::Matrix3Xd& normals,
                                        const VoxelMapConfig& config = VoxelMapConfig());
 
+  /// Number of centroids.
   std::size_t size() const { return static_cast<std::size_t>(points_.cols()); }
+  /// Whether the map has no centroid.
   bool empty() const { return points_.cols() == 0; }
+  /// The parameters it was built with.
   const VoxelMapConfig& config() const { return config_; }
   /// Voxel centroids (3 x N).
   const Eigen::Matrix3Xd& points() const { return points_; }
@@ -69,10 +78,13 @@ class VoxelMap {
   const std::vector<bool>& normalValid() const { return normal_valid_; }
   /// Planarity (l2 - l1) / l3 of the neighbourhood's covariance eigenvalues l1<=l2<=l3.
   const std::vector<float>& planarity() const { return planarity_; }
+  /// Offset (m) of the stored frame in the source frame (as PointCloud::origin()).
   const Eigen::Vector3d& origin() const { return origin_; }
+  /// Sets that offset (m) without moving the centroids.
   void setOrigin(const Eigen::Vector3d& origin) { origin_ = origin; }
   /// Axis-aligned bounds of the centroids.
   Eigen::Vector3d minBound() const { return min_bound_; }
+  /// Upper corner of the centroids' axis-aligned bounds (m).
   Eigen::Vector3d maxBound() const { return max_bound_; }
 
   /// Nearest centroid of `query`; returns false for an empty map. `dist_sq` is squared metres.
