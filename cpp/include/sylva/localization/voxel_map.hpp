@@ -82,7 +82,7 @@ class VoxelMap {
   const Eigen::Vector3d& origin() const { return origin_; }
   /// Sets that offset (m) without moving the centroids.
   void setOrigin(const Eigen::Vector3d& origin) { origin_ = origin; }
-  /// Axis-aligned bounds of the centroids.
+  /// Lower corner of the centroids' axis-aligned bounds (m).
   Eigen::Vector3d minBound() const { return min_bound_; }
   /// Upper corner of the centroids' axis-aligned bounds (m).
   Eigen::Vector3d maxBound() const { return max_bound_; }

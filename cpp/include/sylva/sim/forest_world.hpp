@@ -20,6 +20,7 @@
 
 namespace sylva::sim {
 
+/// The ground of a simulated stand: slope, bumps, roughness and ditches.
 struct TerrainConfig {
   /// Mean slope of the stand; forest operations with wheeled machines run up to ~30 deg,
   /// the paper's test sites were gently sloped (a few degrees).
@@ -29,15 +30,15 @@ struct TerrainConfig {
   /// Large bumps: sum of `bump_components` seeded plane waves, total amplitude (m, the
   /// sum of the component amplitudes) and mean wavelength (m).
   double bump_amplitude_m = 0.25;
-  double bump_wavelength_m = 8.0;
-  int bump_components = 6;
+  double bump_wavelength_m = 8.0;  ///< see bump_amplitude_m
+  int bump_components = 6;  ///< see bump_amplitude_m
   /// Small-scale roughness (same construction, shorter waves).
   double roughness_amplitude_m = 0.04;
-  double roughness_wavelength_m = 1.2;
+  double roughness_wavelength_m = 1.2;  ///< see roughness_amplitude_m
   /// Straight ditches (drainage, wheel ruts) across the stand with a cosine profile.
   int ditch_count = 1;
-  double ditch_width_m = 1.2;
-  double ditch_depth_m = 0.3;
+  double ditch_width_m = 1.2;  ///< see ditch_count
+  double ditch_depth_m = 0.3;  ///< see ditch_count
 
   /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
@@ -45,9 +46,10 @@ struct TerrainConfig {
   void validate() const;
 };
 
+/// A simulated forest stand: size, layout, trees, clutter and terrain.
 struct ForestConfig {
   double size_x_m = 40.0;  ///< stand size; the demo maps a 40 x 40 m stand
-  double size_y_m = 40.0;
+  double size_y_m = 40.0;  ///< see size_x_m
   /// Trees per m^2 of stocked area (outside alley / clearing). Paper Sec. 9.2 evaluates
   /// 0.01-0.3; its forest patch was ~0.14.
   double density_trees_per_m2 = 0.14;
@@ -59,34 +61,34 @@ struct ForestConfig {
   double clearing_size_m = 10.0;   ///< paper: 10 x 10 m clear area for the start pose
   /// Trunk radius at breast height (1.3 m), uniform (paper); typical harvest stems 0.2-0.5 m DBH.
   double trunk_radius_min_m = 0.10;
-  double trunk_radius_max_m = 0.25;
+  double trunk_radius_max_m = 0.25;  ///< see trunk_radius_min_m
   /// Minimal free gap between neighbouring trunks (m); positions are resampled to keep it.
   double min_trunk_gap_m = 0.2;
   /// Tree height grows linearly with radius between these (m) plus +-10 % noise.
   double tree_height_min_m = 14.0;
-  double tree_height_max_m = 28.0;
+  double tree_height_max_m = 28.0;  ///< see tree_height_min_m
   /// Crown: base at this fraction of the height (uniform range), radius uniform (m).
   double crown_base_fraction_min = 0.45;
-  double crown_base_fraction_max = 0.65;
-  double crown_radius_min_m = 1.5;
-  double crown_radius_max_m = 3.0;
+  double crown_base_fraction_max = 0.65;  ///< see crown_base_fraction_min
+  double crown_radius_min_m = 1.5;  ///< see crown_base_fraction_min
+  double crown_radius_max_m = 3.0;  ///< see crown_base_fraction_min
   /// Foliage extinction coefficient (1/m): a 2 m path through a crown stops ~45 % of rays.
   double crown_foliage_density_per_m = 0.3;
   /// Stems: maximal lean from vertical (uniform in [0, max]), maximal cross-section
   /// ellipticity (semi-axes r(1+e), r(1-e)), taper to this fraction of the DBH radius at the top.
   double max_lean_deg = 4.0;
-  double max_ellipticity = 0.08;
-  double top_radius_fraction = 0.15;
+  double max_ellipticity = 0.08;  ///< see max_lean_deg
+  double top_radius_fraction = 0.15;  ///< see max_lean_deg
   /// Clutter (per hectare of stocked area, or per tree); see applyClutterLevel().
   double bushes_per_ha = 300.0;
-  double bush_radius_min_m = 0.4;
-  double bush_radius_max_m = 1.2;
-  double bush_foliage_density_per_m = 2.0;
-  double low_branches_per_tree = 2.0;
-  double logs_per_ha = 40.0;
-  double stumps_per_ha = 60.0;
-  double rocks_per_ha = 40.0;
-  TerrainConfig terrain;
+  double bush_radius_min_m = 0.4;  ///< bush size, uniform in [min, max]
+  double bush_radius_max_m = 1.2;  ///< see bush_radius_min_m
+  double bush_foliage_density_per_m = 2.0;  ///< foliage extinction coefficient of a bush (1/m)
+  double low_branches_per_tree = 2.0;  ///< dead low branches per tree (mean)
+  double logs_per_ha = 40.0;  ///< lying logs per hectare
+  double stumps_per_ha = 60.0;  ///< stumps per hectare
+  double rocks_per_ha = 40.0;  ///< rocks per hectare
+  TerrainConfig terrain;  ///< the ground
   /// Every random choice derives from this seed (and nothing else).
   std::int64_t seed = 1;
 
@@ -101,7 +103,7 @@ struct ForestConfig {
 /// A tree's ground truth. The stem is a chain of tapered, slightly elliptic cones along
 /// `stem_axis` (points from the base upwards) with radii `stem_radius_m` at those points.
 struct TreeTruth {
-  int id = 0;
+  int id = 0;  ///< tree id (RayHit::object_id of its stem and crown)
   Eigen::Vector2d position = Eigen::Vector2d::Zero();  ///< stem centre at the ground (x, y)
   double base_z = 0.0;                                 ///< terrain height at `position`
   /// Stem centre at breast height (1.3 m above the base, along the stem); differs from
@@ -110,21 +112,51 @@ struct TreeTruth {
   double dbh_m = 0.0;           ///< mean diameter at breast height
   double height_m = 0.0;        ///< from base to top
   double lean_rad = 0.0;        ///< angle of the stem from vertical
-  double lean_azimuth_rad = 0.0;
+  double lean_azimuth_rad = 0.0;  ///< direction the stem leans to (counter-clockwise from +x)
   double ellipticity = 0.0;     ///< cross-section semi-axes r(1+e), r(1-e)
   double ellipse_azimuth_rad = 0.0;  ///< direction of the major semi-axis
-  double crown_base_height_m = 0.0;
-  double crown_radius_m = 0.0;
-  std::vector<Eigen::Vector3d> stem_axis;
-  std::vector<double> stem_radius_m;
+  double crown_base_height_m = 0.0;  ///< height of the crown base above the stem base
+  double crown_radius_m = 0.0;  ///< crown radius
+  std::vector<Eigen::Vector3d> stem_axis;  ///< stem axis points from the base upwards (world frame, m)
+  std::vector<double> stem_radius_m;  ///< stem radius at each axis point (mean of the semi-axes)
 };
 
-/// Clutter objects (ground truth).
-struct StumpTruth { int id = 0; Eigen::Vector3d base = Eigen::Vector3d::Zero(); double radius_m = 0, height_m = 0; };
-struct LogTruth { int id = 0; Eigen::Vector3d end_a = Eigen::Vector3d::Zero(), end_b = Eigen::Vector3d::Zero(); double radius_m = 0; };
-struct RockTruth { int id = 0; Eigen::Vector3d center = Eigen::Vector3d::Zero(); Eigen::Vector3d semi_axes_m = Eigen::Vector3d::Zero(); double yaw_rad = 0; };
-struct BushTruth { int id = 0; Eigen::Vector3d center = Eigen::Vector3d::Zero(); Eigen::Vector3d semi_axes_m = Eigen::Vector3d::Zero(); double yaw_rad = 0; };
-struct BranchTruth { int id = 0; int tree_id = 0; Eigen::Vector3d start = Eigen::Vector3d::Zero(), end = Eigen::Vector3d::Zero(); double radius_m = 0; };
+/// A stump's ground truth (a cylinder standing on the terrain; world frame, m).
+struct StumpTruth {
+  int id = 0;                                      ///< object id (RayHit::object_id)
+  Eigen::Vector3d base = Eigen::Vector3d::Zero();  ///< centre of the bottom at the terrain
+  double radius_m = 0;                             ///< cylinder radius
+  double height_m = 0;                             ///< height above the base
+};
+/// A lying log's ground truth (a cylinder between two end centres; world frame, m).
+struct LogTruth {
+  int id = 0;                                       ///< object id (RayHit::object_id)
+  Eigen::Vector3d end_a = Eigen::Vector3d::Zero();  ///< centre of one end
+  Eigen::Vector3d end_b = Eigen::Vector3d::Zero();  ///< centre of the other end
+  double radius_m = 0;                              ///< cylinder radius
+};
+/// A rock's ground truth (an ellipsoid turned about z; world frame, m).
+struct RockTruth {
+  int id = 0;                                             ///< object id (RayHit::object_id)
+  Eigen::Vector3d center = Eigen::Vector3d::Zero();       ///< ellipsoid centre
+  Eigen::Vector3d semi_axes_m = Eigen::Vector3d::Zero();  ///< semi-axes before the turn
+  double yaw_rad = 0;                                     ///< turn about z
+};
+/// A bush's ground truth (a foliage ellipsoid turned about z; world frame, m).
+struct BushTruth {
+  int id = 0;                                             ///< object id (RayHit::object_id)
+  Eigen::Vector3d center = Eigen::Vector3d::Zero();       ///< ellipsoid centre
+  Eigen::Vector3d semi_axes_m = Eigen::Vector3d::Zero();  ///< semi-axes before the turn
+  double yaw_rad = 0;                                     ///< turn about z
+};
+/// A low dead branch's ground truth (a cylinder from the stem outwards; world frame, m).
+struct BranchTruth {
+  int id = 0;                                       ///< object id (RayHit::object_id)
+  int tree_id = 0;                                  ///< the tree it grows from
+  Eigen::Vector3d start = Eigen::Vector3d::Zero();  ///< at the stem
+  Eigen::Vector3d end = Eigen::Vector3d::Zero();    ///< the free end
+  double radius_m = 0;                              ///< branch radius
+};
 
 /// Terrain height function: slope + seeded plane waves - ditches (all smooth).
 class Terrain {
@@ -132,6 +164,7 @@ class Terrain {
   Terrain() = default;
   /// Terrain of a stand [0, size.x] x [0, size.y]; height 0 at the stand centre.
   Terrain(const TerrainConfig& config, const Eigen::Vector2d& size_m, std::uint64_t seed);
+  /// Terrain height (m) at world (x, y) (m).
   double height(double x, double y) const;
   /// (dh/dx, dh/dy).
   Eigen::Vector2d gradient(double x, double y) const;
@@ -143,8 +176,20 @@ class Terrain {
   /// Parameters as a JSON object (so a consumer can re-evaluate the function).
   std::string toJson() const;
 
-  struct Wave { double amplitude_m, kx, ky, phase_rad; };
-  struct Ditch { Eigen::Vector2d point, normal; double width_m, depth_m; };
+  /// One plane wave of the bumps or the roughness: amplitude * sin(kx x + ky y + phase).
+  struct Wave {
+    double amplitude_m;  ///< amplitude
+    double kx;           ///< wave number along x (rad/m)
+    double ky;           ///< wave number along y (rad/m)
+    double phase_rad;    ///< phase
+  };
+  /// One straight ditch with a cosine profile across it.
+  struct Ditch {
+    Eigen::Vector2d point;   ///< a point on the ditch's centre line (m)
+    Eigen::Vector2d normal;  ///< unit normal of the centre line
+    double width_m;          ///< full width of the profile
+    double depth_m;          ///< depth at the centre line
+  };
 
  private:
   double rawHeight(double x, double y) const;
@@ -164,29 +209,45 @@ class ForestWorld {
  public:
   /// Generates the world (validates the config first).
   static ForestWorld generate(const ForestConfig& config);
+  /// An empty world (no stand; use generate()).
   ForestWorld();
   ~ForestWorld();
+  /// A deep copy (the scene index is rebuilt).
   ForestWorld(const ForestWorld&);
+  /// A deep copy (the scene index is rebuilt).
   ForestWorld& operator=(const ForestWorld&);
+  /// Moves the world.
   ForestWorld(ForestWorld&&) noexcept;
+  /// Moves the world.
   ForestWorld& operator=(ForestWorld&&) noexcept;
 
+  /// The configuration it was generated from.
   const ForestConfig& config() const { return config_; }
+  /// The terrain function.
   const Terrain& terrain() const { return terrain_; }
+  /// Terrain height (m) at world (x, y) (m).
   double terrainHeight(double x, double y) const { return terrain_.height(x, y); }
+  /// Unit terrain normal at world (x, y) (m), pointing up.
   Eigen::Vector3d terrainNormal(double x, double y) const;
 
+  /// Every tree.
   const std::vector<TreeTruth>& trees() const { return trees_; }
+  /// Every stump.
   const std::vector<StumpTruth>& stumps() const { return stumps_; }
+  /// Every lying log.
   const std::vector<LogTruth>& logs() const { return logs_; }
+  /// Every rock.
   const std::vector<RockTruth>& rocks() const { return rocks_; }
+  /// Every bush.
   const std::vector<BushTruth>& bushes() const { return bushes_; }
+  /// Every low branch.
   const std::vector<BranchTruth>& branches() const { return branches_; }
   /// Every primitive of the world (stems, crowns, clutter).
   const std::vector<Primitive>& primitives() const { return primitives_; }
 
   /// Alley centre line (point and unit direction); only meaningful for layout "alley".
   Eigen::Vector2d alleyPoint() const;
+  /// Unit direction of the alley centre line (see alleyPoint()).
   Eigen::Vector2d alleyDirection() const;
 
   /// Closest return along `unit_dir` from `origin` within (0, max_range_m], against the

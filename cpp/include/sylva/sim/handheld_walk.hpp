@@ -16,6 +16,7 @@
 
 namespace sylva::sim {
 
+/// The handheld mapping walk: path, gait, sensor and the accumulated map.
 struct HandheldWalkConfig {
   /// Distance between the parallel walking lanes (m); ~8 m gives each spot a view from
   /// two lanes in a 0.14 trees/m^2 stand.
@@ -38,7 +39,7 @@ struct HandheldWalkConfig {
   /// Slow random-walk drift of the recorded trajectory (m per sqrt(m) walked); 0 = ideal SLAM.
   double drift_m_per_sqrt_m = 0.0;
   LidarModel lidar;                     ///< the module's sensor (default Ouster OS-1 64)
-  std::int64_t seed = 1;
+  std::int64_t seed = 1;  ///< seed of the gait, sway, noise and drift (the world has its own)
 
   /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
@@ -46,19 +47,23 @@ struct HandheldWalkConfig {
   void validate() const;
 };
 
+/// The outcome of a simulated mapping walk.
 struct MappingRun {
   PointCloud cloud;                       ///< world frame, intensity + timestamp per point
   std::vector<std::uint8_t> surface_class;  ///< ground-truth SurfaceClass code per point
   std::vector<Pose3> trajectory;           ///< sensor pose (world) of each keyframe
   std::vector<double> trajectory_time_s;   ///< time of each keyframe
-  std::size_t rays_cast = 0;
+  std::size_t rays_cast = 0;  ///< rays cast over the walk
   std::size_t raw_points = 0;              ///< before voxel downsampling
-  double walk_length_m = 0.0;
+  double walk_length_m = 0.0;  ///< length of the walked path
 };
 
 /// The walking path (x, y) through the stand: boustrophedon lanes, bent around trunks.
 std::vector<Eigen::Vector2d> handheldWalkPath(const ForestWorld& world, const HandheldWalkConfig& config);
 
+/// Simulates the walk through `world`: the map cloud (world frame, voxel-downsampled) with
+/// its ground truth per point and the sensor trajectory. Same (world, config) -> identical
+/// run, for any thread count. InvalidArgument for a bad config.
 MappingRun simulateHandheldWalk(const ForestWorld& world, const HandheldWalkConfig& config,
                                 const ProgressCallback& progress = {});
 

@@ -18,10 +18,10 @@ namespace sylva::sim {
 
 /// Sensor frame: x forward (azimuth 0), y left, z up (the spin axis).
 struct LidarModel {
-  std::string name = "ouster_os1_64";
+  std::string name = "ouster_os1_64";  ///< model name (reports)
   int beams = 64;                     ///< vertical channels (paper Sec. 3.1: Ouster OS-1 64)
   double vertical_fov_min_rad = -0.2897;  ///< OS-1-64 (gen 1): 33.2 deg vertical FOV
-  double vertical_fov_max_rad = 0.2897;
+  double vertical_fov_max_rad = 0.2897;  ///< see vertical_fov_min_rad
   int horizontal_samples = 1024;      ///< columns per revolution (OS-1 modes 512/1024/2048)
   /// Horizontal field of view, centred on +x; 2 pi for a full spin. Restrict (e.g. ~pi)
   /// for a sensor whose view is partly blocked (paper: ~180 deg on HEAP's back).
@@ -32,7 +32,9 @@ struct LidarModel {
   double dropout_probability = 0.01;  ///< fraction of returns lost (edges, low reflectivity)
   double rate_hz = 10.0;              ///< revolutions per second (OS-1: 10 or 20 Hz)
 
+  /// The Ouster OS-1 64 of the handheld sensor module (the defaults above).
   static LidarModel ousterOs1_64();
+  /// A Velodyne VLP-16 (16 beams, 30 deg vertical FOV, 1800 columns at 10 Hz), as on HEAP's cabin.
   static LidarModel velodyneVlp16();
   /// Rays per revolution (beams x columns inside the FOV).
   std::size_t raysPerScan() const;
@@ -51,26 +53,33 @@ enum class ScanFrame : std::uint8_t {
   World = 1,
 };
 
+/// One simulated revolution with its ground truth per point.
 struct LidarScan {
   PointCloud cloud;  ///< points, intensity (reflectivity * |cos incidence|), timestamp (s)
   std::vector<std::uint8_t> surface_class;  ///< SurfaceClass code of each point (ground truth)
   std::vector<int> object_id;               ///< object id of each point (-1 for terrain)
   std::vector<int> beam;                    ///< channel of each point (0 = lowest)
   std::vector<int> column;                  ///< column of each point
-  std::size_t rays_cast = 0;
+  std::size_t rays_cast = 0;  ///< rays cast for the scan (with and without a return)
 };
 
+/// Options of one simulated scan.
 struct ScanOptions {
-  ScanFrame frame = ScanFrame::Sensor;
+  ScanFrame frame = ScanFrame::Sensor;  ///< the frame of the returned points
   double start_time_s = 0.0;  ///< timestamp of the first column
   /// Primitives added to the world for this scan only (in world coordinates), e.g. the
   /// machine's body so the simulated scan sees it (and a self filter has work to do).
   std::vector<Primitive> extra_primitives;
 };
 
+/// Ray-casting LiDAR simulator against a ForestWorld (terrain, stems, crowns, clutter),
+/// with range noise, dropouts and foliage sampling; parallel over columns (TBB) with a
+/// result independent of the thread count. Immutable; share by const reference.
 class LidarSimulator {
  public:
+  /// A simulator of `model`; InvalidArgument if it is invalid.
   explicit LidarSimulator(LidarModel model = LidarModel::ousterOs1_64());
+  /// The sensor model.
   const LidarModel& model() const { return model_; }
 
   /// One revolution. The sensor moves from `sensor_pose_start` (first column) to

@@ -28,6 +28,7 @@
 
 namespace sylva::sim {
 
+/// A simulated LiDAR sequence: platform, path, scan spacing and odometry noise.
 struct ScanSequenceConfig {
   /// "handheld" or "machine" (see the file comment).
   std::string platform = "handheld";
@@ -43,7 +44,7 @@ struct ScanSequenceConfig {
   double machine_speed_mps = 0.8;
   /// Machine platform: sensor position in the base frame (on the cabin's back, ~3 m up).
   double machine_sensor_x_m = -1.2;
-  double machine_sensor_z_m = 3.0;
+  double machine_sensor_z_m = 3.0;  ///< see machine_sensor_x_m
   /// Machine platform: the sensor's horizontal FOV, centred on the rear (paper: ~180 deg
   /// visible, the cabin blocks the rest).
   double machine_fov_rad = 3.14159;
@@ -72,6 +73,7 @@ struct ScanSequenceConfig {
   void validate() const;
 };
 
+/// A simulated LiDAR sequence with its ground truth and noisy odometry.
 struct ScanSequence {
   /// One revolution per entry, in the sensor frame, with intensity and per-point timestamp (s).
   std::vector<PointCloud> scans;
@@ -83,7 +85,7 @@ struct ScanSequence {
   std::vector<Pose3> odometry;          ///< noisy sensor pose estimate at time_s (starts at the truth)
   double sweep_duration_s = 0.1;        ///< one revolution (1 / lidar rate)
   double path_length_m = 0.0;           ///< length of the scanned path
-  std::size_t rays_cast = 0;
+  std::size_t rays_cast = 0;  ///< rays cast over the sequence
 };
 
 /// The platform's path (x, y) through the stand (before the max_length_m cut).

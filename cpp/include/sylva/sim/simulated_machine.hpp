@@ -28,6 +28,7 @@ namespace sylva::sim {
 
 class ForestWorld;
 
+/// Physics, terrain, start pose and options of the simulated machine.
 struct SimulatedMachineConfig {
   std::string friction = "dry";      ///< "dry" or "wet" preset
   double friction_dry = 0.9;         ///< tyre on dry gravel/soil (typical 0.8-1.0)
@@ -36,12 +37,12 @@ struct SimulatedMachineConfig {
   /// Terrain used when no ForestWorld is given: an inclined plane through the start
   /// position with this slope (deg) falling towards `slope_azimuth_rad` (0 = +x).
   double slope_deg = 0.0;
-  double slope_azimuth_rad = 0.0;
+  double slope_azimuth_rad = 0.0;  ///< see slope_deg
   double terrain_size_m = 120.0;     ///< height-field side, centred on the start pose
   double terrain_resolution_m = 0.4; ///< height-field cell size
   double start_x_m = 0.0;            ///< start pose (map frame)
-  double start_y_m = 0.0;
-  double start_yaw_rad = 0.0;
+  double start_y_m = 0.0;  ///< see start_x_m
+  double start_yaw_rad = 0.0;  ///< see start_x_m
   bool start_autonomous = true;      ///< false: starts in Manual mode
   bool trunk_obstacles = true;       ///< trunks of the world as collision cylinders
   std::int64_t seed = 1;             ///< LiDAR noise seed
@@ -66,14 +67,16 @@ enum class SimFaultKind : std::uint8_t {
   LocalizationDropout = 3,  ///< the reported base pose freezes and kFaultLocalizationLost is set
   LocalizationJump = 4,     ///< the reported base pose is offset (dx, dy, dyaw), no fault flag
 };
+/// The kind's name as simFaultKindFromString reads it.
 const char* toString(SimFaultKind kind);
 /// "arm_stall", "obstacle", "hidden_tree", "localization_dropout", "localization_jump".
 SimFaultKind simFaultKindFromString(const std::string& name);
 
+/// One fault to inject (the fields of other kinds are ignored).
 struct SimFault {
-  SimFaultKind kind = SimFaultKind::ArmStall;
+  SimFaultKind kind = SimFaultKind::ArmStall;  ///< what goes wrong
   double start_s = 0.0;  ///< machine time the fault starts (<= now: at once)
-  double duration_s = std::numeric_limits<double>::infinity();
+  double duration_s = std::numeric_limits<double>::infinity();  ///< machine time it lasts (infinity: until cleared)
   int arm_joint = -1;    ///< ArmStall: 0 boom, 1 dipper, 2 telescope, -1 all three
   Eigen::Vector2d position_m = Eigen::Vector2d::Zero();  ///< Obstacle: centre (map frame)
   double radius_m = 0.5;  ///< Obstacle
@@ -87,13 +90,17 @@ struct SimFault {
 
 /// A fault starting or ending (machine time).
 struct SimFaultEvent {
-  double time_s = 0.0;
-  int fault_id = -1;
-  SimFaultKind kind = SimFaultKind::ArmStall;
+  double time_s = 0.0;                         ///< machine time of the event
+  int fault_id = -1;                           ///< the id injectFault returned
+  SimFaultKind kind = SimFaultKind::ArmStall;  ///< the fault's kind
   bool active = false;  ///< true: started, false: ended
-  std::string label;
+  std::string label;                           ///< the fault's label
 };
 
+/// machine::Machine on MuJoCo: the HEAP model (chassis, four legs with steering and wheels,
+/// cabin, arm, gripper) generated as MJCF on the world's terrain height field, hydraulic
+/// actuator responses, the cabin and back LiDARs ray-cast in the ForestWorld, and fault
+/// injection. One advance() is one 10 ms control cycle of physics.
 class SimulatedMachine final : public machine::Machine {
  public:
   /// Builds the model. `world` (optional) gives the terrain, trunk obstacles and LiDAR
@@ -119,7 +126,9 @@ class SimulatedMachine final : public machine::Machine {
   double terrainHeight(double x, double y) const;
   /// The generated MJCF text (for inspection / debugging in MuJoCo's viewer).
   std::string mjcf() const;
+  /// The machine's kinematics (from the HeapKinematicsConfig it was built with).
   const machine::HeapKinematics& kinematics() const;
+  /// The parameters.
   const SimulatedMachineConfig& config() const;
   /// Runs `cycles` control cycles with the last command; false on a fault.
   bool run(int cycles) noexcept;
@@ -130,9 +139,11 @@ class SimulatedMachine final : public machine::Machine {
   int injectFault(const SimFault& fault);
   /// Ends a fault now (no effect if it already ended); InvalidArgument for an unknown id.
   void clearFault(int fault_id);
+  /// Ends every fault now.
   void clearFaults();
   /// Ids of the faults active now.
   std::vector<int> activeFaults() const;
+  /// The fault as injected; InvalidArgument for an unknown id.
   const SimFault& fault(int fault_id) const;
   /// Every start and end so far, in time order.
   std::vector<SimFaultEvent> faultEvents() const;
