@@ -19,8 +19,10 @@ void addConfigYaml(py::class_<C, Extra...>& cls) {
   cls.def("to_yaml", [](const C& c) { return configToYaml(c); }, "The configuration as YAML text.")
       .def_static("from_yaml", [](const std::string& text) { return configFromYaml<C>(text, "<python>"); },
                   py::arg("text"), "Parses YAML text (unknown keys are an error) and validates.")
-      .def_static("load", [](const std::string& path) { return loadConfigFile<C>(path); }, py::arg("path"))
-      .def("save", [](const C& c, const std::string& path) { saveConfigFile(c, path); }, py::arg("path"))
+      .def_static("load", [](const std::string& path) { return loadConfigFile<C>(path); }, py::arg("path"),
+                  "The configuration from a YAML file (OSError if unreadable, ValueError if invalid).")
+      .def("save", [](const C& c, const std::string& path) { saveConfigFile(c, path); }, py::arg("path"),
+           "Writes the configuration to a YAML file (OSError if it cannot be written).")
       .def("validate", &C::validate)
       .def("__repr__", [](const C& c) { return configToYaml(c); });
 }

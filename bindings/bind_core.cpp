@@ -37,7 +37,7 @@ void bind_core(py::module_& root, py::module_& m) {
       .def("inverse", &Pose2::inverse)
       .def("transform", &Pose2::transform, py::arg("point"))
       .def("__mul__", &Pose2::operator*)
-      .def("to_tuple", [](const Pose2& p) { return py::make_tuple(p.x, p.y, p.yaw_rad); })
+      .def("to_tuple", [](const Pose2& p) { return py::make_tuple(p.x, p.y, p.yaw_rad); }, "(x, y, yaw_rad).")
       .def("__repr__", [](const Pose2& p) {
         return "Pose2(x=" + std::to_string(p.x) + ", y=" + std::to_string(p.y) + ", yaw_rad=" +
                std::to_string(p.yaw_rad) + ")";
@@ -51,12 +51,14 @@ void bind_core(py::module_& root, py::module_& m) {
         Eigen::Isometry3d iso;
         iso.matrix() = t;
         return Pose3(iso);
-      })
+      }, py::arg("matrix"), "From a 4 x 4 homogeneous transform (its rotation part must be a rotation).")
       .def_readwrite("translation", &Pose3::translation)
       .def_property("quaternion_wxyz",
                     [](const Pose3& p) { return Eigen::Vector4d(p.rotation.w(), p.rotation.x(), p.rotation.y(), p.rotation.z()); },
-                    [](Pose3& p, const Eigen::Vector4d& q) { p.rotation = Eigen::Quaterniond(q[0], q[1], q[2], q[3]).normalized(); })
-      .def("matrix", [](const Pose3& p) { return Eigen::Matrix4d(p.isometry().matrix()); })
+                    [](Pose3& p, const Eigen::Vector4d& q) { p.rotation = Eigen::Quaterniond(q[0], q[1], q[2], q[3]).normalized(); },
+                    "The rotation as a unit quaternion (w, x, y, z); set values are normalised.")
+      .def("matrix", [](const Pose3& p) { return Eigen::Matrix4d(p.isometry().matrix()); },
+           "The pose as a 4 x 4 homogeneous transform.")
       .def("rpy", &Pose3::rpy)
       .def("inverse", &Pose3::inverse)
       .def("transform", &Pose3::transform, py::arg("point"))
@@ -92,7 +94,7 @@ void bind_core(py::module_& root, py::module_& m) {
       .def("select", py::overload_cast<const std::vector<std::size_t>&>(&PointCloud::select, py::const_),
            py::arg("indices"))
       .def("select_mask", py::overload_cast<const std::vector<bool>&>(&PointCloud::select, py::const_),
-           py::arg("mask"))
+           py::arg("mask"), "Keeps the points whose mask entry is true, in order (attributes follow).")
       .def("append", &PointCloud::append, py::arg("other"))
       .def("bounds", [](const PointCloud& c) {
         Eigen::Vector3d lo, hi;

@@ -246,7 +246,7 @@ void bind_hardware(py::module_& /*root*/, py::module_& m) {
         if (s.mux == MuxRole::Multiplexor) return py::str("M");
         if (s.mux == MuxRole::Multiplexed) return py::int_(s.mux_value);
         return py::none();
-      });
+      }, "\"M\" for the multiplexor, the selecting value for a multiplexed signal, else None.");
   py::class_<DbcMessage>(m, "DbcMessage")
       .def_readonly("id", &DbcMessage::id)
       .def_readonly("extended", &DbcMessage::extended)
@@ -259,8 +259,9 @@ void bind_hardware(py::module_& /*root*/, py::module_& m) {
       .def_readonly("attributes", &DbcMessage::attributes)
       .def("signal", &DbcMessage::signal, py::arg("name"), py::return_value_policy::reference_internal);
   py::class_<DecodedMessage>(m, "DecodedMessage")
-      .def_property_readonly("name", [](const DecodedMessage& d) { return d.message->name; })
-      .def_property_readonly("id", [](const DecodedMessage& d) { return d.message->id; })
+      .def_property_readonly("name", [](const DecodedMessage& d) { return d.message->name; }, "The message name.")
+      .def_property_readonly("id", [](const DecodedMessage& d) { return d.message->id; },
+                             "The message identifier (without the extended flag).")
       .def_property_readonly("signals", [](const DecodedMessage& d) {
         py::dict out;
         for (const auto& s : d.signals) out[py::str(s.name)] = s.value;
@@ -270,7 +271,7 @@ void bind_hardware(py::module_& /*root*/, py::module_& m) {
         py::dict out;
         for (const auto& s : d.signals) out[py::str(s.name)] = s.raw;
         return out;
-      })
+      }, "Raw values (sign applied) by signal name.")
       .def_property_readonly("labels", [](const DecodedMessage& d) {
         py::dict out;
         for (const auto& s : d.signals)
@@ -281,7 +282,7 @@ void bind_hardware(py::module_& /*root*/, py::module_& m) {
         py::dict out;
         for (const auto& s : d.signals) out[py::str(s.name)] = s.unit;
         return out;
-      })
+      }, "Physical units by signal name.")
       .def("__getitem__", [](const DecodedMessage& d, const std::string& n) {
         const DecodedSignal* s = d.find(n);
         if (!s) throw py::key_error(n);

@@ -115,7 +115,8 @@ void bind_localization(py::module_& /*root*/, py::module_& m) {
 
   py::class_<IcpResult>(m, "IcpResult", "Outcome of one ICP alignment with its health checks.")
       .def_readonly("status", &IcpResult::status)
-      .def_property_readonly("status_name", [](const IcpResult& r) { return std::string(icpStatusName(r.status)); })
+      .def_property_readonly("status_name", [](const IcpResult& r) { return std::string(icpStatusName(r.status)); },
+                             "The status as a lower-case name.")
       .def_readonly("pose", &IcpResult::pose)
       .def_readonly("covariance", &IcpResult::covariance)
       .def_readonly("hessian", &IcpResult::hessian)
@@ -201,7 +202,8 @@ void bind_localization(py::module_& /*root*/, py::module_& m) {
 
   py::class_<LocalizationResult>(m, "LocalizationResult", "Outcome of IcpLocalizer.update.")
       .def_readonly("status", &LocalizationResult::status)
-      .def_property_readonly("status_name", [](const LocalizationResult& r) { return std::string(localizationStatusName(r.status)); })
+      .def_property_readonly("status_name", [](const LocalizationResult& r) { return std::string(localizationStatusName(r.status)); },
+                             "The status as a lower-case name.")
       .def_readonly("pose", &LocalizationResult::pose)
       .def_readonly("covariance", &LocalizationResult::covariance)
       .def_readonly("prediction", &LocalizationResult::prediction)
@@ -253,7 +255,8 @@ void bind_localization(py::module_& /*root*/, py::module_& m) {
 
   py::class_<RelocalizationResult>(m, "RelocalizationResult", "Outcome of Relocalizer.relocalize.")
       .def_readonly("status", &RelocalizationResult::status)
-      .def_property_readonly("status_name", [](const RelocalizationResult& r) { return std::string(relocalizationStatusName(r.status)); })
+      .def_property_readonly("status_name", [](const RelocalizationResult& r) { return std::string(relocalizationStatusName(r.status)); },
+                             "The status as a lower-case name.")
       .def_readonly("pose", &RelocalizationResult::pose)
       .def_readonly("icp", &RelocalizationResult::icp)
       .def_readonly("candidates_scored", &RelocalizationResult::candidates_scored)

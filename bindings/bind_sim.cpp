@@ -259,9 +259,10 @@ void bind_sim(py::module_& /*root*/, py::module_& m) {
            },
            py::arg("x"), py::arg("y"), "True terrain height at (x, y); x, y may be numpy arrays (broadcast).")
       .def("terrain_gradient", [](const ForestWorld& w, double x, double y) { return w.terrain().gradient(x, y); },
-           py::arg("x"), py::arg("y"))
+           py::arg("x"), py::arg("y"), "(dh/dx, dh/dy) of the terrain at world (x, y) (m).")
       .def("terrain_normal", &ForestWorld::terrainNormal, py::arg("x"), py::arg("y"))
-      .def("terrain_json", [](const ForestWorld& w) { return w.terrain().toJson(); })
+      .def("terrain_json", [](const ForestWorld& w) { return w.terrain().toJson(); },
+           "The terrain function's parameters as JSON (a consumer can re-evaluate it).")
       .def_property_readonly("trees", &ForestWorld::trees)
       .def_property_readonly("stumps", &ForestWorld::stumps)
       .def_property_readonly("logs", &ForestWorld::logs)
@@ -320,9 +321,9 @@ void bind_sim(py::module_& /*root*/, py::module_& m) {
       .def_readwrite("range_noise_sigma_m", &LidarModel::range_noise_sigma_m)
       .def_readwrite("dropout_probability", &LidarModel::dropout_probability)
       .def_readwrite("rate_hz", &LidarModel::rate_hz)
-      .def_static("ouster_os1_64", &LidarModel::ousterOs1_64)
+      .def_static("ouster_os1_64", &LidarModel::ousterOs1_64, "The Ouster OS-1 64 of the handheld sensor module.")
       .def_static("velodyne_vlp16", &LidarModel::velodyneVlp16)
-      .def_static("vlp16", &LidarModel::velodyneVlp16)
+      .def_static("vlp16", &LidarModel::velodyneVlp16, "velodyne_vlp16() under a short name.")
       .def("rays_per_scan", &LidarModel::raysPerScan);
   bindings::addConfigYaml(lidar_model);
 

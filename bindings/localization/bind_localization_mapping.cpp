@@ -148,8 +148,8 @@ void bind_localization_mapping(py::module_& m) {
       .def_readwrite("map_max_range_m", &MapBuilderConfig::map_max_range_m);
   bindings::addConfigYaml(mc);
   py::class_<LoopClosure>(m, "LoopClosure", "An accepted loop closure (edge from an earlier to a later scan).")
-      .def_readonly("from_scan", &LoopClosure::from)
-      .def_readonly("to_scan", &LoopClosure::to)
+      .def_readonly("from_scan", &LoopClosure::from, "The earlier scan (submap centre).")
+      .def_readonly("to_scan", &LoopClosure::to, "The later scan.")
       .def_readonly("measurement", &LoopClosure::measurement)
       .def_readonly("rmse_m", &LoopClosure::rmse_m)
       .def_readonly("inlier_ratio", &LoopClosure::inlier_ratio)

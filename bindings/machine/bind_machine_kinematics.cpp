@@ -35,7 +35,8 @@ void bind_machine_kinematics(py::module_& m) {
                                        "HEAP kinematic/hydraulic parameters (config/machines/heap_kinematics.yaml).");
   cfg.def(py::init<>())
       .def_static("heap_default", &HeapKinematicsConfig::heapDefault)
-      .def_static("from_yaml_file", &HeapKinematicsConfig::fromYaml, py::arg("path"))
+      .def_static("from_yaml_file", &HeapKinematicsConfig::fromYaml, py::arg("path"),
+                  "Loads the machine file's kinematics (or a flat file of these fields).")
       .def("total_mass_kg", &HeapKinematicsConfig::totalMassKg)
       .def_readwrite("leg_mount_xyz", &HeapKinematicsConfig::leg_mount_xyz)
       .def_readwrite("leg_length_m", &HeapKinematicsConfig::leg_length_m)

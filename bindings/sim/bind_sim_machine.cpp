@@ -73,7 +73,8 @@ void bind_sim_machine(py::module_& m) {
       .def_readwrite("tree_id", &SimFault::tree_id)
       .def_readwrite("jump", &SimFault::jump)
       .def_readwrite("label", &SimFault::label)
-      .def_property_readonly("kind_name", [](const SimFault& f) { return std::string(toString(f.kind)); })
+      .def_property_readonly("kind_name", [](const SimFault& f) { return std::string(toString(f.kind)); },
+                             "The kind's name (\"arm_stall\", \"obstacle\", ...).")
       .def("validate", &SimFault::validate);
   py::class_<SimFaultEvent>(m, "SimFaultEvent")
       .def_readonly("time_s", &SimFaultEvent::time_s)
@@ -89,7 +90,7 @@ void bind_sim_machine(py::module_& m) {
         d["active"] = e.active;
         d["label"] = e.label;
         return d;
-      });
+      }, "The event as a dict (time_s, fault_id, kind name, active, label).");
 
   py::class_<SimulatedMachine, machine::Machine>(m, "SimulatedMachine", "HEAP on MuJoCo implementing the Machine interface.")
       .def(py::init([](const SimulatedMachineConfig& c, py::object world) {

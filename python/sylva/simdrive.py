@@ -14,6 +14,10 @@ import numpy as np
 
 
 def load_tracking_path(path_json):
+    """A sylva.control.TrackingPath from a path JSON: ``sylva plan`` output, a list of segments
+    (direction, poses [[x, y, yaw], ...]) or poses with optional per-pose directions.
+    ValueError naming the file for bad content, OSError if it cannot be read.
+    """
     from sylva import control
 
     with open(path_json) as f:
@@ -93,6 +97,7 @@ def _run_drive(args):
 
 
 def add_drive_parser(sim_subparsers):
+    """Adds ``sylva sim drive`` to the ``sylva sim`` sub-verbs."""
     p = sim_subparsers.add_parser("drive", help="drive a path on the simulated machine (tracking errors, JSON/PNG)",
                                   description=__doc__, formatter_class=__import__("argparse").RawDescriptionHelpFormatter)
     p.add_argument("--path", required=True, help="path JSON (segments of poses with directions)")

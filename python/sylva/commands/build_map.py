@@ -61,6 +61,7 @@ def _run(args):
 
 
 def register(subparsers):
+    """Adds ``sylva build-map`` to the command's verbs."""
     p = subparsers.add_parser("build-map", help="build a map cloud from a scans directory (odometry + loop closures)",
                               description="LiDAR odometry, loop closures and pose-graph optimisation over "
                                           "DIR/scan_NNNNNN.las (with DIR/odometry.csv as the motion prior).")

@@ -109,6 +109,7 @@ def _cmd_replay(args):
 
 
 def register(subparsers):
+    """Adds ``sylva can`` (dump, decode, replay) to the command's verbs."""
     p = subparsers.add_parser("can", help="dump, decode or replay candump logs of the HEAP CAN bus",
                               description=__doc__, formatter_class=__import__("argparse").RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest="can_command", metavar="ACTION")

@@ -55,6 +55,9 @@ def read_pose_csv(path):
 
 
 def list_scans(directory):
+    """(index, path) of every scan_NNNNNN.las / .laz in `directory`, by index; OSError if it
+    is not a directory or holds no scan.
+    """
     if not os.path.isdir(directory):
         raise OSError("{}: not a directory".format(directory))
     scans = []
@@ -184,6 +187,7 @@ def _run(args):
 
 
 def register(subparsers):
+    """Adds ``sylva localize`` to the command's verbs."""
     p = subparsers.add_parser("localize", help="localize a scans directory in a prior map (ICP, health-checked)",
                               description=__doc__.split("\n\n")[0])
     # Positional or named (`sylva localize --map MAP.las --scans DIR`).

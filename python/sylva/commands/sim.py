@@ -98,6 +98,7 @@ def _world(args):
 
 
 def register(subparsers):
+    """Adds ``sylva sim`` (world, drive) to the command's verbs."""
     p = subparsers.add_parser("sim", help="simulated forests with ground truth (world, mapping cloud)")
     sub = p.add_subparsers(dest="sim_command", metavar="SUBCOMMAND")
     sub.required = True

@@ -38,6 +38,9 @@ QUICK_DIRECTIONS_DEG = [0, 90, 180, 270]
 
 
 def run_trial(distance_m, direction_deg, radius_m=0.2):
+    """One simulated grab of a trunk (radius `radius_m`) at `distance_m` from the slewing axis in
+    the cabin direction `direction_deg` (base frame): returns (figures dict, tracking samples or None).
+    """
     from sylva import control
 
     a = math.radians(direction_deg)
@@ -84,6 +87,9 @@ def run_trial(distance_m, direction_deg, radius_m=0.2):
 
 
 def evaluate(distances, directions_deg, jobs=2, plot_prefix=None):
+    """Every grab of `distances` (m) x `directions_deg`, `jobs` at a time; returns the figures
+    (per trial and summarised against the reach); with `plot_prefix`, pictures of an example.
+    """
     reach = dict(_reach())
     work = [(d, a) for d in distances for a in directions_deg]
     with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
@@ -197,6 +203,7 @@ def _run(args):
 
 
 def register(eval_subparsers):
+    """Adds ``sylva eval arm`` to the evaluation sub-verbs."""
     p = eval_subparsers.add_parser("arm", help="grab manoeuvres at 3-8 m in every cabin direction (MuJoCo)",
                                    description=__doc__)
     p.add_argument("--json", help="write the figures as JSON (plus .md table and _paths.png beside it)")

@@ -4,9 +4,9 @@ The machine drives a straight path with pure pursuit + Ackermann steering while 
 balancing controller (sylva.control.ChassisBalancer: virtual model control, contact
 force QP, flexion cylinder forces) levels the chassis, in two scenarios:
 
-  stump   flat dry ground, a 0.4 m stump (cylinder) in the track of the left wheels
-  slope   along a 15 deg lateral slope (dry ground; the wet preset slides, see
-          `sylva eval tracking`)
+- ``stump``: flat dry ground, a 0.4 m stump (cylinder) in the track of the left wheels;
+- ``slope``: along a 15 deg lateral slope (dry ground; the wet preset slides, see
+  ``sylva eval tracking``).
 
 Each scenario runs with the balancer on and, as the baseline, with the legs held at
 their neutral flexion (what the tracking experiments do). Reported: chassis roll and
@@ -55,6 +55,9 @@ def scenario_setup(name):
 
 
 def follower_config(balance):
+    """The PathFollowerConfig of a balancing trial: chassis balancing on or off (`balance`), slow
+    driving, a 1.5 m stance, figures from STATS_AFTER_S on.
+    """
     from sylva import control
 
     cfg = control.PathFollowerConfig()
@@ -71,6 +74,9 @@ def follower_config(balance):
 
 
 def run_trial(name, balance):
+    """Drives scenario `name` ("stump" or "slope") with the balancer on or off (`balance`) and
+    returns its figures (attitude, wheel loads, contact losses, whether the targets are met).
+    """
     from sylva import control
 
     t0 = time.perf_counter()
@@ -128,6 +134,7 @@ def limiting_factor(t):
 
 
 def evaluate(scenarios=("stump", "slope"), jobs=2):
+    """Every scenario with and without balancing, `jobs` at a time; returns the figures."""
     work = [(s, b) for s in scenarios for b in (True, False)]
     with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
         trials = list(pool.map(lambda w: run_trial(*w), work))
@@ -164,6 +171,7 @@ def _run(args):
 
 
 def register(eval_subparsers):
+    """Adds ``sylva eval balance`` to the evaluation sub-verbs."""
     p = eval_subparsers.add_parser("balance", help="chassis balancing over a 0.4 m stump and along a 15 deg slope (MuJoCo)",
                                    description=__doc__)
     p.add_argument("--json", help="write the figures as JSON (plus a .md table beside it)")

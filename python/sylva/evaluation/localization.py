@@ -31,6 +31,9 @@ def _sylva():
 
 
 def make_world(size_x, size_y, seed, layout="alley", density=0.1, clutter="medium"):
+    """A simulated stand of `size_x` x `size_y` m (`layout`, `density` trees/m^2, `clutter`),
+    seeded by `seed`.
+    """
     sim = _sylva().sim
     fc = sim.ForestConfig()
     fc.size_x_m = size_x
@@ -150,6 +153,10 @@ def _pose_errors(a, b):
 
 
 def run_localizer(vm, drive, start_pose=None, config=None):
+    """Localizes every scan of `drive` after the first in the VoxelMap `vm` with an
+    IcpLocalizer (`config`, default settings), from `start_pose` (default: the true first
+    pose); returns one row of figures per scan (errors against the truth, times).
+    """
     loc = _sylva().localization
     lz = loc.IcpLocalizer(vm, config or loc.IcpLocalizerConfig())
     lz.initialize(start_pose or drive["truth"][0], drive["time_s"][0], drive["odometry"][0])
@@ -212,6 +219,10 @@ def people_crowd(k_from, k_to, seed):
 
 
 def relocalization_trials(vm, drive, trials, seed, offset_m=5.0, yaw_offset_rad=math.pi / 2):
+    """`trials` re-localizations of random scans of `drive` in `vm` from a guess `offset_m` (m)
+    and `yaw_offset_rad` off the truth; returns the success rate (within 0.2 m and 2 deg),
+    statuses and times.
+    """
     sylva = _sylva()
     loc, core = sylva.localization, sylva.core
     reloc = loc.Relocalizer(vm)
@@ -277,6 +288,9 @@ def real_data_registration(path, seed=1):
 
 
 def evaluate(quick=False, seed=11, real_dir=None, log=print):
+    """The localization evaluation (one stand when `quick`, else two; real-data registration
+    when `real_dir` holds the shared scans); returns the figures, logging progress with `log`.
+    """
     loc = _sylva().localization
     result = {"machine": "Debian 12, 2 cores (shared)", "quick": quick}
     stands = [(60.0, 30.0)] if quick else [(100.0, 30.0), (110.0, 30.0)]
@@ -400,6 +414,7 @@ def _run(args):
 
 
 def register(eval_subparsers):
+    """Adds ``sylva eval localization`` to the evaluation sub-verbs."""
     p = eval_subparsers.add_parser("localization", help="map-based localization on simulated drives (+ health, "
                                    "re-localization, real-data registration)", description=__doc__)
     p.add_argument("--json", help="write the figures as JSON")

@@ -3,12 +3,14 @@
 For each stand: simulate the walk's scan sequence (sensor-frame scans with per-point
 timestamps, ground truth, drifting odometry prior), run the MapBuilder (LiDAR odometry,
 loop closures, gravity priors, pose graph), and report
+
 - ATE (m) of the odometry alone ("without loop closure") and of the optimised trajectory
   ("with loop closure"), both unaligned (the map frame is the first prior pose, which is the
   truth) and after a rigid Horn alignment;
 - the elevation-map RMSE (m) of the built map against the elevation map of the ground-truth
   cloud map (the same rays placed at their true poses), both made by the same
   ElevationMapper, over cells known in both.
+
 Definitions are repeated in docs/map_building.md; figures go to docs/benchmarks.md.
 """
 import time
@@ -168,6 +170,7 @@ def _run(args):
 
 
 def register(subparsers):
+    """Adds ``sylva eval map_building`` to the evaluation sub-verbs."""
     p = subparsers.add_parser("map_building", help="map-building trajectory and elevation accuracy on simulated walks")
     p.add_argument("--json", help="write the figures to this file")
     p.add_argument("--quick", action="store_true", help="one small stand with a coarse sensor")

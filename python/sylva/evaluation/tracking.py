@@ -89,6 +89,9 @@ def _maneuvering_path(rng, total=62.0):
 
 
 def make_scenario_path(scenario, rng):
+    """The path of a tracking scenario ("fwd", "bck", "maneuvering", "slope_fwd", "slope_bck")
+    as (direction, poses) segments, drawn with `rng` (numpy Generator); ValueError for an unknown one.
+    """
     if scenario == "fwd":
         return build_path(_driving_path(rng, 1, 55.0))
     if scenario == "bck":
@@ -104,12 +107,16 @@ def make_scenario_path(scenario, rng):
 
 
 def to_tracking_path(segments):
+    """A sylva.control.TrackingPath from (direction, N x 3 poses) segments."""
     from sylva import control
 
     return control.TrackingPath([control.TrackingSegment(int(d), p) for d, p in segments])
 
 
 def run_trial(scenario, seed):
+    """Drives one path of `scenario` (seeded by `seed`) on the MuJoCo machine; returns (figures,
+    trajectory, path).
+    """
     from sylva import control
 
     rng = np.random.default_rng(seed)
@@ -126,6 +133,9 @@ def run_trial(scenario, seed):
 
 
 def summarize(trials):
+    """The paper's tracking table row over trials: count, successes, mean / std / max error (m),
+    lengths, cusps and times.
+    """
     errors = np.array([t["mean_error_m"] for t in trials])
     return {
         "num_trials": len(trials),
@@ -143,6 +153,9 @@ def summarize(trials):
 
 
 def evaluate(trials=10, slope_trials=2, seed=2021, jobs=2, plot_prefix=None):
+    """`trials` paths of each flat scenario and `slope_trials` of each slope one, `jobs` at a time;
+    returns the table per scenario and in total; with `plot_prefix`, pictures of an example.
+    """
     flat = ["fwd", "bck", "maneuvering"]
     work = [(s, seed + 1000 * i + k) for i, s in enumerate(flat) for k in range(trials)]
     work += [(s, seed + 5000 + 1000 * i + k) for i, s in enumerate(["slope_fwd", "slope_bck"]) for k in range(slope_trials)]
@@ -220,6 +233,7 @@ def _run(args):
 
 
 def register(eval_subparsers):
+    """Adds ``sylva eval tracking`` to the evaluation sub-verbs."""
     p = eval_subparsers.add_parser("tracking", help="the paper's path tracking experiments in the MuJoCo simulator",
                                    description=__doc__)
     p.add_argument("--json", help="write the figures as JSON (plus .md table and _paths.png beside it)")

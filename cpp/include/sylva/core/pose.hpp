@@ -24,8 +24,8 @@ struct Pose2 {
 
   /// The identity (origin, yaw 0).
   Pose2() = default;
-  /// Position (`x_m`, `y_m`) in metres and heading `yaw_rad` in radians, in the parent frame.
-  Pose2(double x_m, double y_m, double yaw_rad) : x(x_m), y(y_m), yaw_rad(yaw_rad) {}
+  /// Position (`x_m`, `y_m`) in metres and heading `yaw` in radians, in the parent frame.
+  Pose2(double x_m, double y_m, double yaw) : x(x_m), y(y_m), yaw_rad(yaw) {}
 
   /// Position (x, y) in the parent frame (m).
   Eigen::Vector2d translation() const { return {x, y}; }
