@@ -52,6 +52,10 @@ if(Python_EXECUTABLE)
   add_test(NAME docs.product_text
            COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider "${CMAKE_CURRENT_SOURCE_DIR}/docs/test_product_text.py")
   set_tests_properties(docs.product_text PROPERTIES LABELS "docs")
+  # docs/benchmarks.md regenerates byte-identical from docs/benchmarks/*.json.
+  add_test(NAME docs.benchmarks_page
+           COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider "${CMAKE_CURRENT_SOURCE_DIR}/docs/test_benchmarks_page.py")
+  set_tests_properties(docs.benchmarks_page PROPERTIES LABELS "docs")
 endif()
 
 # The API references build, and the documented modules have no warning or undocumented name.
