@@ -76,6 +76,32 @@ def figure_value(result, fig, where, key="path"):
     return value
 
 
+def target_of(result, target, where):
+    """(op, number) of a figure's target: {"op", "value"}, {"op", "path"[, "agg"]} to a number
+    of the result, or {"path"} to a string of the result such as ">= 0.93" (evaluations that
+    report their targets that way)."""
+    op = target.get("op")
+    if "path" in target:
+        raw = lookup(result, target["path"], where)
+        if isinstance(raw, str):
+            parts = raw.split()
+            try:
+                op, goal = parts[0], float(parts[1])
+            except (IndexError, ValueError):
+                raise RecordError("{}: {!r} is not a target like '>= 0.93': {!r}".format(where, target["path"], raw)) from None
+            if len(parts) != 2 or ("op" in target and target["op"] != op):
+                raise RecordError("{}: {!r} is not a target like '>= 0.93': {!r}".format(where, target["path"], raw))
+        else:
+            goal = figure_value(result, target, where)
+    elif isinstance(target.get("value"), (int, float)) and not isinstance(target.get("value"), bool):
+        goal = target["value"]
+    else:
+        raise RecordError("{}: target needs a number \"value\" or a \"path\" into the result".format(where))
+    if op not in OPS:
+        raise RecordError("{}: target op must be one of {}".format(where, " ".join(OPS)))
+    return op, goal
+
+
 def load_record(path):
     try:
         record = json.loads(path.read_text(encoding="utf-8"))
@@ -94,18 +120,11 @@ def load_record(path):
                 raise RecordError("{}: missing {!r}".format(where, key))
         value = figure_value(record["result"], fig, where)
         target = fig.get("target")
-        passed = goal = None
+        op = passed = goal = None
         if target is not None:
-            if target.get("op") not in OPS:
-                raise RecordError("{}: target op must be one of {}".format(where, " ".join(OPS)))
-            if "path" in target:
-                goal = figure_value(record["result"], target, where + " target")
-            elif isinstance(target.get("value"), (int, float)) and not isinstance(target.get("value"), bool):
-                goal = target["value"]
-            else:
-                raise RecordError("{}: target needs a number \"value\" or a \"path\" into the result".format(where))
-            passed = math.isfinite(value) and OPS[target["op"]](value, goal)
-        rows.append((fig, value, goal, passed))
+            op, goal = target_of(record["result"], target, where + " target")
+            passed = math.isfinite(value) and OPS[op](value, goal)
+        rows.append((fig, value, op, goal, passed))
     return record, rows
 
 
@@ -117,10 +136,10 @@ def fmt(value, fig):
     return format(value, spec) + (" " + unit if unit else "")
 
 
-def fmt_target(fig, goal):
+def fmt_target(fig, op, goal):
     if goal is None:
         return "—"
-    return fig["target"]["op"] + " " + fmt(goal, fig)
+    return op + " " + fmt(goal, fig)
 
 
 def shown_command(record):
@@ -154,7 +173,7 @@ def render(records):
            "each record states the load average. The history of the figures is in git.", "",
            "| capability | targets met | reproduce |", "|---|---|---|"]
     for name, (record, rows) in records:
-        judged = [p for _, _, _, p in rows if p is not None]
+        judged = [p for _, _, _, _, p in rows if p is not None]
         met = "{} of {}".format(sum(judged), len(judged)) if judged else "—"
         out.append("| [{}](#{}) | {} | `{}` |".format(record["title"], name, met, shown_command(record)))
     for name, (record, rows) in records:
@@ -162,10 +181,10 @@ def render(records):
         if record.get("description"):
             out += [record["description"], ""]
         out += ["| figure | value | target | met |", "|---|---|---|---|"]
-        for fig, value, goal, passed in rows:
+        for fig, value, op, goal, passed in rows:
             met = "—" if passed is None else ("yes" if passed else "**no**")
             label = fig["name"] + (" ({})".format(fig["note"]) if fig.get("note") else "")
-            out.append("| {} | {} | {} | {} |".format(label, fmt(value, fig), fmt_target(fig, goal), met))
+            out.append("| {} | {} | {} | {} |".format(label, fmt(value, fig), fmt_target(fig, op, goal), met))
         out += ["", "- command: `{}`".format(shown_command(record))]
         if record.get("form"):
             out.append("- form: " + record["form"])

@@ -46,3 +46,44 @@ def test_a_bad_record_is_refused_with_its_name(tmp_path):
         assert "agg" in str(exc)
     else:
         raise AssertionError("a list-valued figure without an aggregate was accepted")
+
+
+def test_targets_the_result_states_as_text(tmp_path):
+    """Evaluations that report a target as text (">= 0.93") are judged by it; text that is not
+    an operator and a number is refused."""
+    record = {"title": "t", "command": "c", "commit": "abcdef0", "machine": {"cpu": "x", "cores": 2},
+              "result": {"targets": {"recall": ">= 0.93", "bad": "at least 0.9"}, "recall": 0.92},
+              "figures": [{"name": "recall", "path": "recall", "target": {"path": "targets.recall"}}]}
+    (tmp_path / "t.json").write_text(json.dumps(record))
+    [(_, (_, rows))] = rb.load_all(tmp_path)
+    fig, value, op, goal, passed = rows[0]
+    assert (value, op, goal, passed) == (0.92, ">=", 0.93, False)
+    record["figures"][0]["target"] = {"path": "targets.bad"}
+    (tmp_path / "t.json").write_text(json.dumps(record))
+    try:
+        rb.load_all(tmp_path)
+    except rb.RecordError as exc:
+        assert "t.json" in str(exc) and "at least 0.9" in str(exc)
+    else:
+        raise AssertionError("a target text without an operator was accepted")
+
+
+def test_a_run_made_elsewhere_is_recorded_with_its_commit_and_load(tmp_path):
+    import record_benchmark
+    source = json.loads((ROOT / "docs" / "benchmarks" / "laz.json").read_text(encoding="utf-8"))
+    (tmp_path / "out.json").write_text(json.dumps(source["result"]))
+    record = {k: source[k] for k in ("title", "order", "description", "command", "form", "figures")}
+    path = tmp_path / "laz.json"
+    path.write_text(json.dumps(record))
+    assert record_benchmark.main([str(path), "--result", str(tmp_path / "out.json"), "--commit", "abc1234",
+                                  "--load-average", "1,2,3", "4,5,6", "--no-render"]) == 0
+    r = json.loads(path.read_text(encoding="utf-8"))
+    assert r["result"] == source["result"] and r["commit"] == "abc1234"
+    assert r["machine"]["load_average"] == {"start": [1, 2, 3], "end": [4, 5, 6]} and r["machine"]["cores"]
+    try:
+        record_benchmark.main([str(path), "--result", str(tmp_path / "out.json"), "--commit", "abc1234",
+                               "--load-average", "1,2", "4,5,6", "--no-render"])
+    except SystemExit as exc:
+        assert "1,2" in str(exc)
+    else:
+        raise AssertionError("a load average of two numbers was accepted")
