@@ -79,6 +79,7 @@ py::dict statsDict(const DetectionStats& s) {
   d["rejected_height"] = s.rejected_height;
   d["slice_circles"] = s.slice_circles;
   d["stems"] = s.stems;
+  d["rejected_short_stems"] = s.rejected_short_stems;
   d["merged_duplicates"] = s.merged_duplicates;
   d["time_s"] = s.time_s;
   return d;

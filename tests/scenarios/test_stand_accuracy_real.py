@@ -13,10 +13,7 @@ sys.path.insert(0, os.path.dirname(__file__))
 from stand_accuracy_setup import assert_cases_scored, pool_tests  # noqa: E402
 
 POOLS = ("real", "real_steep", "real_normalised", "als")
-EXPECTED_FAILURES = {
-    ("real_normalised", "precision"): "with heights above the ground, a 1.5 m tall object of the TLS plot at "
-                                      "(6.37, 8.09), not labelled (bark to 1.5 m, nothing above), is reported as a stem",
-}
+EXPECTED_FAILURES = {}
 
 
 result, test_every_case_ran_and_has_truth_to_score, test_target = pool_tests(

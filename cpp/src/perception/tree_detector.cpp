@@ -68,6 +68,8 @@ void TreeDetectorConfig::validate() const {
   require(stem_link_distance_m > 0, p + "stem_link_distance_m must be > 0");
   require(stem_max_lean_deg >= 0 && stem_max_lean_deg < 90, p + "stem_max_lean_deg must be in [0, 90)");
   require(stem_point_margin_m >= 0, p + "stem_point_margin_m must be >= 0");
+  require(stem_min_top_height_m >= 0 && stem_min_top_height_m <= stem_max_height_m,
+          p + "stem_min_top_height_m must be in [0, stem_max_height_m] (the stem fits see no point above it)");
   for (double t : coarse_slice_thicknesses_m)
     require(std::isfinite(t) && t > stem.slice_thickness_m && t <= stem_max_height_m - stem_min_height_m,
             p + "coarse_slice_thicknesses_m must be thicker than stem.slice_thickness_m and fit in the stem band, got " +
@@ -459,8 +461,9 @@ DetectionResult TreeDetector::detectPoints(const PointMatrix& input, const Groun
   // convention of stem inventories), and a thick slice of a leaning stem stays one circle.
   // The slices are as thick as it takes to hold about fit_points_per_slice points of this
   // stem: thin on dense bark, up to max_fit_slice_thickness_m on sparse bark.
+  // `points_above_top`: how many of them lie at stem_min_top_height_m or higher.
   auto fitStemNear = [&](const Eigen::Vector2d& base, const Eigen::Vector2d& lean, double radius,
-                         TreeDetection& det) {
+                         TreeDetection& det, int* points_above_top = nullptr) {
     std::vector<std::size_t> rows;
     const double reach = radius + cfg.stem_point_margin_m;
     // Buckets the axis passes within `reach` of over the heights of the band.
@@ -492,6 +495,7 @@ DetectionResult TreeDetector::detectPoints(const PointMatrix& input, const Groun
     for (std::size_t k = 0; k < rows.size(); ++k) {
       const auto r = static_cast<Eigen::Index>(rows[k]);
       sh[k] = FP(r, 2) - g0;
+      if (points_above_top && sh[k] >= cfg.stem_min_top_height_m) ++*points_above_top;
       const Eigen::Vector2d q = frame.toUpright(Eigen::Vector2d(FP(r, 0), FP(r, 1)), sh[k]);
       sp.row(static_cast<Eigen::Index>(k)) << q.x(), q.y(), FP(r, 2);
     }
@@ -626,7 +630,12 @@ DetectionResult TreeDetector::detectPoints(const PointMatrix& input, const Groun
         det.search_slice_m = sc.thickness_m;
         det.gravity_alignment = 1.0 / std::sqrt(1.0 + lean.squaredNorm());
         const double r = median(radii);
-        StemFit fit = fitStemNear(base, lean, r, det);
+        int above_top = 0;
+        StemFit fit = fitStemNear(base, lean, r, det, &above_top);
+        if (above_top < cfg.coarse_min_points) {
+          ++res.stats.rejected_short_stems;
+          continue;
+        }
         if (fit.axis_ok && (fit.base_xy - base).norm() < 2.0 * sc.link_distance_m) {
           base = fit.base_xy;
           lean = fit.lean_per_m;

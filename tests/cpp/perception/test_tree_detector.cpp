@@ -221,3 +221,34 @@ TEST(TreeDetector, LeaningStemsGiveTheSectionPerpendicularToTheAxis) {
                 t.lean_deg, 1.5);
   }
 }
+
+TEST(TreeDetector, StumpsAndSnagsEndingNearBreastHeightAreNoStems) {
+  // Two trees and three objects with bark up to 0.6, 1.5 and 1.7 m and nothing above (a
+  // stump, snags broken off near breast height), densely and sparsely sampled: the trees are
+  // found, the short objects are not; without the top test the snags are taken for stems.
+  for (double spacing : {0.02, 0.07}) {
+    SynScene s;
+    s.stems = {{{1.5, 1.5}, 0.12}, {{4.5, 4.5}, 0.09}};
+    s.stems.push_back({{4.5, 1.5}, 0.15, 0.6});
+    s.stems.push_back({{1.5, 4.5}, 0.10, 1.5});
+    s.stems.push_back({{3.0, 3.0}, 0.12, 1.7});
+    s.spacing_m = spacing;
+    s.slope = 0.15;
+    const PointCloud cloud = makeScene(s);
+    const DetectionResult r = TreeDetector().detect(cloud);
+    SCOPED_TRACE("bark sampling step " + std::to_string(spacing) + " m");
+    EXPECT_EQ(r.trees.size(), 2u);
+    EXPECT_NE(nearest(r, s.stems[0].xy, 0.05), nullptr);
+    EXPECT_NE(nearest(r, s.stems[1].xy, 0.05), nullptr);
+    EXPECT_GE(r.stats.rejected_short_stems, 2u);
+
+    TreeDetectorConfig no_top;
+    no_top.stem_min_top_height_m = 0.0;
+    const DetectionResult all = TreeDetector(no_top).detect(cloud);
+    EXPECT_NE(nearest(all, s.stems[3].xy, 0.05), nullptr);
+    EXPECT_NE(nearest(all, s.stems[4].xy, 0.05), nullptr);
+  }
+  TreeDetectorConfig bad;
+  bad.stem_min_top_height_m = bad.stem_max_height_m + 0.1;
+  EXPECT_THROW(TreeDetector{bad}, InvalidArgument);
+}

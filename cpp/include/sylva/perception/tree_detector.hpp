@@ -73,6 +73,14 @@ struct TreeDetectorConfig {
   double stem_link_distance_m = 0.08;   ///< centre jump allowed between consecutive slices
   double stem_max_lean_deg = 25.0;      ///< axis lean from vertical
   double stem_point_margin_m = 0.08;    ///< points within radius + margin of the axis belong to the stem
+  /// A stem rises above the slices that measure its DBH: a stem-search chain needs at least
+  /// coarse_min_points returns within radius + stem_point_margin_m of its axis this high or
+  /// higher above the ground at its base (bark, branches or foliage; any tree of the band
+  /// has them). 1.9 m = breast height 1.3 m + the thickest fit slice 0.6 m. Below it a chain
+  /// is a stump, a snag broken off near breast height or an upright log end, whose circles
+  /// give a DBH from a slice that holds its top; the coarse slabs overlap, so such an object
+  /// only 0.2 m tall can still span the 5 slabs of a chain.
+  double stem_min_top_height_m = 1.9;
   /// Slab thicknesses of the coarser stem-search scales, beside the finest one
   /// (stem.slice_thickness_m). A slab of thickness t through a stem of diameter D seen on a
   /// fraction f of its circumference holds pi D f t rho points at a surface sampling density
@@ -135,6 +143,7 @@ struct TreeDetectorConfig {
     v.field("stem_link_distance_m", stem_link_distance_m);
     v.field("stem_max_lean_deg", stem_max_lean_deg);
     v.field("stem_point_margin_m", stem_point_margin_m);
+    v.field("stem_min_top_height_m", stem_min_top_height_m);
     v.field("coarse_slice_thicknesses_m", coarse_slice_thicknesses_m);
     v.field("coarse_voxel_ratio", coarse_voxel_ratio);
     v.field("coarse_min_points", coarse_min_points);
@@ -189,6 +198,7 @@ struct DetectionStats {
   std::size_t rejected_height = 0;
   std::size_t slice_circles = 0;
   std::size_t stems = 0;
+  std::size_t rejected_short_stems = 0;  ///< stem-search chains with nothing above stem_min_top_height_m
   std::size_t merged_duplicates = 0;
   double time_s = 0.0;
 };
