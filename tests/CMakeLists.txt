@@ -64,6 +64,10 @@ if(SYLVA_BUILD_PYTHON)
            COMMAND ${Python_EXECUTABLE} "${PROJECT_SOURCE_DIR}/scripts/build_docs.py" --build "${CMAKE_BINARY_DIR}"
                    --out "${CMAKE_BINARY_DIR}/docs-test")
   set_tests_properties(docs.api_reference PROPERTIES LABELS "docs" TIMEOUT 900)
+  # The tutorials' code runs as the pages show it (docs/tutorials).
+  add_test(NAME docs.tutorials
+           COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider "${CMAKE_CURRENT_SOURCE_DIR}/docs/test_tutorials.py")
+  set_tests_properties(docs.tutorials PROPERTIES ENVIRONMENT "${pytest_env}" LABELS "docs" TIMEOUT 900)
 endif()
 
 # The Python SDK installed with pip into a fresh venv, as the README says, and run from there
