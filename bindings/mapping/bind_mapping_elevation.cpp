@@ -58,6 +58,7 @@ void bind_mapping_elevation(py::module_& m) {
       .def_readwrite("stem_fit_max_interior_fraction", &C::stem_fit_max_interior_fraction)
       .def_readwrite("walls", &C::walls, "layer 'wall': walls of returns from the ground and what they enclose")
       .def_readwrite("wall_min_own_height_m", &C::wall_min_own_height_m)
+      .def_readwrite("wall_max_lean_deg", &C::wall_max_lean_deg, "0 = no walls along leaning stems")
       .def_readwrite("ground_filter", &C::ground_filter, "\"envelope\" (ground-based scans) or \"smrf\" (airborne)")
       .def_readwrite("smrf_window_m", &C::smrf_window_m)
       .def_readwrite("smrf_slope", &C::smrf_slope)
@@ -120,6 +121,7 @@ void bind_mapping_elevation(py::module_& m) {
       .def_readonly("stem_side_cells", &R::stem_side_cells)
       .def_readonly("wall_cells", &R::wall_cells)
       .def_readonly("wall_interior_cells", &R::wall_interior_cells)
+      .def_readonly("wall_leaning_cells", &R::wall_leaning_cells)
       .def_readonly("stem_s", &R::stem_s)
       .def_readonly("stems", &R::stems)
       .def_readonly("peak_memory_bytes", &R::peak_memory_bytes)
@@ -155,6 +157,7 @@ void bind_mapping_elevation(py::module_& m) {
         d["stem_side_cells"] = r.stem_side_cells;
         d["wall_cells"] = r.wall_cells;
         d["wall_interior_cells"] = r.wall_interior_cells;
+        d["wall_leaning_cells"] = r.wall_leaning_cells;
         d["stem_s"] = r.stem_s;
         d["peak_memory_bytes"] = r.peak_memory_bytes;
         d["threads"] = r.threads;

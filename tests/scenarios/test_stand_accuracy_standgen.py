@@ -13,9 +13,7 @@ sys.path.insert(0, os.path.dirname(__file__))
 from stand_accuracy_setup import pool_tests  # noqa: E402
 
 POOLS = ("standgen", "standgen_slope30")
-EXPECTED_FAILURES = {
-    ("standgen", "trunk_obstacle_fraction"): "some trunks >= 0.2 m are free in occupancy.tif",
-}
+EXPECTED_FAILURES = {}
 
 
 result, test_every_case_ran_and_has_truth_to_score, test_target = pool_tests(

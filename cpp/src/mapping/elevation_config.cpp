@@ -40,6 +40,7 @@ void ElevationMapperConfig::visitFields(FieldVisitor& v) {
   v.field("stem_fit_max_interior_fraction", stem_fit_max_interior_fraction);
   v.field("walls", walls);
   v.field("wall_min_own_height_m", wall_min_own_height_m);
+  v.field("wall_max_lean_deg", wall_max_lean_deg);
   v.field("ground_filter", ground_filter);
   v.field("smrf_window_m", smrf_window_m);
   v.field("smrf_slope", smrf_slope);
@@ -140,6 +141,8 @@ void ElevationMapperConfig::validate() const {
           "ElevationMapperConfig.stem_fit_max_interior_fraction must be finite and >= 0 (got " +
               num(stem_fit_max_interior_fraction) + ")");
   requirePositive(wall_min_own_height_m, "wall_min_own_height_m");
+  require(std::isfinite(wall_max_lean_deg) && wall_max_lean_deg >= 0.0 && wall_max_lean_deg <= 60.0,
+          "ElevationMapperConfig.wall_max_lean_deg must be in [0, 60] (0 = off; got " + num(wall_max_lean_deg) + ")");
   requireOneOf(ground_filter, {"envelope", "smrf"}, "ground_filter");
   requirePositive(smrf_window_m, "smrf_window_m");
   requirePositive(smrf_slope, "smrf_slope");

@@ -167,6 +167,9 @@ inline int wallHoleMaxCells(const ElevationMapperConfig& cfg) {
   return static_cast<int>(std::floor(2.0 * cfg.stem_max_radius_m / cfg.resolution_m + 1e-9)) + 1;
 }
 
+/// Longest chain of runs that marks a leaning trunk's cells (trunk_walls.cpp, step 1b).
+int leanChainCells(const ElevationMapperConfig& cfg);
+
 /// Cells a distance covers (floor(d / res)): the steps of the bounded repair stages.
 inline int cellsWithin(double distance_m, double res) { return static_cast<int>(std::floor(distance_m / res + 1e-9)); }
 
@@ -210,7 +213,13 @@ void smrfGround(const ElevationMapperConfig& cfg, const Frame& f, const CellBuck
 /// Walls of returns rising from the ground (a trunk's bark) and the cells they enclose, as
 /// layer "wall", whatever the ground estimate did (trunk_walls.cpp).
 void markWalls(const ElevationMapperConfig& cfg, const Frame& f, const std::vector<CellResult>& cells,
-               const StemCells& stems, std::vector<std::uint8_t>& wall, ElevationReport& rep);
+               const StemCells& stems, const std::vector<std::uint8_t>& leaning, std::vector<std::uint8_t>& wall,
+               ElevationReport& rep);
+/// Cells on the staircase of runs of a leaning trunk (trunk_walls.cpp, step 1b), for markWalls;
+/// reads the points, so it runs before they are released.
+void markLeaningTrunks(const ElevationMapperConfig& cfg, const Frame& f, const CellBuckets& b,
+                       const std::vector<std::uint8_t>& removed, const std::vector<CellResult>& cells,
+                       std::vector<std::uint8_t>& leaning);
 /// Fills the unseen inside of stems not decided by a fit (stem_fill.cpp).
 void fillColumnHoles(const Frame& f, const std::vector<CellResult>& cells, std::vector<float>& elevation,
                      std::vector<std::uint8_t>& state, const std::vector<std::uint8_t>& decided, ElevationReport& rep);

@@ -67,6 +67,8 @@ GridMap finish(const ElevationMapperConfig& cfg, const Frame& f, PointAccumulato
   std::vector<CellResult> cells(f.cells());
   clusterCells(cfg, f, b, removed, cells);
   if (cfg.walls) extendRuns(cfg, f, b, removed, cells);
+  std::vector<std::uint8_t> leaning;
+  if (cfg.walls && cfg.wall_max_lean_deg > 0.0) markLeaningTrunks(cfg, f, b, removed, cells, leaning);
   StemCells stems;
   if (cfg.stem_fit && cfg.ground_estimate == "adaptive") {
     Stopwatch sw_stem;
@@ -90,7 +92,7 @@ GridMap finish(const ElevationMapperConfig& cfg, const Frame& f, PointAccumulato
   if (!stems.inside.empty()) applyStemInside(stems, elevation, state, rep);
   if (cfg.fill_column_holes) fillColumnHoles(f, cells, elevation, state, stems.decided, rep);
   std::vector<std::uint8_t> wall;
-  if (cfg.walls) markWalls(cfg, f, cells, stems, wall, rep);
+  if (cfg.walls) markWalls(cfg, f, cells, stems, leaning, wall, rep);
   rep.repair_s = sw.elapsedSeconds();
   report(progress, "repair", 1.0);
 

@@ -82,7 +82,9 @@ std::vector<StageReach> stageReaches(const MapPipelineConfig& config) {
   if (e.fill_column_holes) elevation = ch.add("stem_fill", elevation, 3, "three rounds over the 8 neighbours");
   int walls = 0;
   if (e.walls) {
-    const int runs = ch.add("wall_runs", filter, 1, "the run continues through the 3 x 3 neighbourhood");
+    const int runs = ch.add("wall_runs", filter, 1 + (e.wall_max_lean_deg > 0.0 ? detail::leanChainCells(e) : 0),
+                            "the run continues through the 3 x 3 neighbourhood; a leaning stem's staircase of "
+                            "runs is at most leanChainCells long");
     const int closing = ch.add("wall_closing", std::max(runs, stems), 2, "3 x 3 dilation, then erosion");
     walls = ch.add("wall_holes", closing, detail::wallHoleMaxCells(e),
                    "a trunk's inside is at most 2 stem_max_radius_m wide, plus its ring of walls");

@@ -15,8 +15,150 @@
 
 namespace sylva::mapping::detail {
 
+namespace {
+
+/// A vertical run of a cell's returns (gaps <= column_max_gap_m), z relative to Frame::z_ref.
+struct Segment {
+  std::uint32_t cell;
+  float base, top;
+};
+
+}  // namespace
+
+int leanChainCells(const ElevationMapperConfig& cfg) {
+  return static_cast<int>(std::ceil(cfg.column_min_height_m * std::tan(cfg.wall_max_lean_deg * M_PI / 180.0) /
+                                    cfg.resolution_m - 1e-9)) + 1;
+}
+
+/// Leaning trunks (step 1b). The bark of a stem leaning by theta crosses a column of width w over
+/// only w / tan(theta) of height (0.27 m for 0.1 m cells at 20 deg), so no single column holds the
+/// run of wall_min_own_height_m that step 1 asks for, and the stem's breast-height section stands
+/// beside its base. Its runs form a staircase instead: the run of each column starts where the
+/// run of the column next to it (towards the base) ends. A chain of such runs through
+/// 8-neighbours, each starting above the previous one's base, within column_max_gap_m of its top
+/// and ending higher, from a run that starts at the ground to one that ends column_min_height_m
+/// above it, is a trunk: its cells are walls. A vertical trunk's run ends metres up, so nothing
+/// continues from it at the ground; a shrub's runs start near the ground side by side and
+/// never climb 2 m. Chains are at most leanChainCells() long (column_min_height_m * tan of
+/// wall_max_lean_deg), so the stage reads a bounded neighbourhood.
+void markLeaningTrunks(const ElevationMapperConfig& cfg, const Frame& f, const CellBuckets& b,
+                       const std::vector<std::uint8_t>& removed, const std::vector<CellResult>& cells,
+                       std::vector<std::uint8_t>& leaning) {
+  const int nx = f.nx, ny = f.ny;
+  const std::size_t n = f.cells();
+  leaning.assign(n, 0);
+  const float gap = static_cast<float>(cfg.column_max_gap_m), height = static_cast<float>(cfg.column_min_height_m);
+  // A column crossed by the bark of a stem leaning by up to wall_max_lean_deg holds at least
+  // res / tan(lean) of it; half of that allows for a chord of the column only partly crossed.
+  const float own = static_cast<float>(0.5 * f.res / std::tan(cfg.wall_max_lean_deg * M_PI / 180.0));
+  // 3 x 3 lowest return: the ground of the chain's first run (as in step 1).
+  std::vector<float> ground(n, kNaN);
+  for (int iy = 0; iy < ny; ++iy)
+    for (int ix = 0; ix < nx; ++ix) {
+      float g = kInf;
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int jx = ix + dx, jy = iy + dy;
+          if (jx < 0 || jy < 0 || jx >= nx || jy >= ny) continue;
+          const float z = cells[static_cast<std::size_t>(jy) * static_cast<std::size_t>(nx) + static_cast<std::size_t>(jx)].min_z;
+          if (!std::isnan(z)) g = std::min(g, z);
+        }
+      if (g < kInf) ground[static_cast<std::size_t>(iy) * static_cast<std::size_t>(nx) + static_cast<std::size_t>(ix)] = g;
+    }
+  // Segments of every cell below ground + column_min_height_m + gap (the part of a stem a
+  // machine meets), in cell order.
+  std::vector<Segment> seg;
+  std::vector<std::uint32_t> first(n + 1, 0);
+  for (std::size_t c = 0; c < n; ++c) {
+    first[c] = static_cast<std::uint32_t>(seg.size());
+    if (std::isnan(ground[c])) continue;
+    const float ceiling = ground[c] + height + gap;
+    const CompactPoint* p = b.points.data() + b.start[c];
+    bool open = false;
+    float base = 0.0f, top = 0.0f;
+    for (std::uint32_t i = 0; i < b.count[c]; ++i) {  // sorted by z
+      if (!removed.empty() && removed[b.start[c] + i]) continue;
+      const float z = p[i].z;
+      if (z > ceiling) break;
+      if (open && z - top > gap) {
+        if (top - base >= own) seg.push_back({static_cast<std::uint32_t>(c), base, top});
+        open = false;
+      }
+      if (!open) base = z, open = true;
+      top = z;
+    }
+    if (open && top - base >= own) seg.push_back({static_cast<std::uint32_t>(c), base, top});
+  }
+  first[n] = static_cast<std::uint32_t>(seg.size());
+  if (seg.empty()) return;
+  auto cellOf = [&](std::uint32_t s) { return seg[s].cell; };
+  auto forEachNext = [&](std::uint32_t s, auto&& fn) {  // segments continuing segment s
+    const std::uint32_t c = cellOf(s);
+    const int ix = static_cast<int>(c % static_cast<std::uint32_t>(nx)), iy = static_cast<int>(c / static_cast<std::uint32_t>(nx));
+    for (int dy = -1; dy <= 1; ++dy)
+      for (int dx = -1; dx <= 1; ++dx) {
+        const int jx = ix + dx, jy = iy + dy;
+        if ((dx == 0 && dy == 0) || jx < 0 || jy < 0 || jx >= nx || jy >= ny) continue;
+        const std::size_t o = static_cast<std::size_t>(jy) * static_cast<std::size_t>(nx) + static_cast<std::size_t>(jx);
+        for (std::uint32_t t = first[o]; t < first[o + 1]; ++t)
+          if (seg[t].base > seg[s].base && seg[t].base <= seg[s].top + gap && seg[t].top > seg[s].top) fn(t);
+      }
+  };
+  // Forward: segments reachable from a ground run within the chain length, with the lowest
+  // ground of the runs that reach them.
+  const int steps = leanChainCells(cfg);
+  std::vector<float> root(seg.size(), kInf);
+  std::vector<std::uint32_t> frontier, next;
+  for (std::uint32_t s = 0; s < seg.size(); ++s) {
+    const float g = ground[cellOf(s)];
+    if (seg[s].base <= g + gap) {
+      root[s] = g;
+      frontier.push_back(s);
+    }
+  }
+  std::vector<std::uint32_t> reached = frontier;
+  for (int step = 0; step < steps && !frontier.empty(); ++step) {
+    next.clear();
+    for (std::uint32_t s : frontier)
+      forEachNext(s, [&](std::uint32_t t) {
+        if (root[t] == kInf) {
+          reached.push_back(t);
+          next.push_back(t);
+        }
+        if (root[s] < root[t]) root[t] = root[s];
+      });
+    frontier.swap(next);
+  }
+  // Backward: reached segments from which a reached segment ending column_min_height_m above
+  // its ground is reachable: the chain's cells.
+  std::vector<std::uint8_t> good(seg.size(), 0);
+  std::vector<std::vector<std::uint32_t>> before(seg.size());
+  for (std::uint32_t s : reached)
+    forEachNext(s, [&](std::uint32_t t) {
+      if (root[t] < kInf) before[t].push_back(s);
+    });
+  frontier.clear();
+  for (std::uint32_t s : reached)
+    if (seg[s].top >= root[s] + height) {
+      good[s] = 1;
+      frontier.push_back(s);
+    }
+  while (!frontier.empty()) {
+    const std::uint32_t t = frontier.back();
+    frontier.pop_back();
+    for (std::uint32_t s : before[t])
+      if (!good[s]) {
+        good[s] = 1;
+        frontier.push_back(s);
+      }
+  }
+  for (std::uint32_t s : reached)
+    if (good[s]) leaning[cellOf(s)] = 1;
+}
+
 void markWalls(const ElevationMapperConfig& cfg, const Frame& f, const std::vector<CellResult>& cells,
-               const StemCells& stems, std::vector<std::uint8_t>& wall, ElevationReport& rep) {
+               const StemCells& stems, const std::vector<std::uint8_t>& leaning, std::vector<std::uint8_t>& wall,
+               ElevationReport& rep) {
   const int nx = f.nx, ny = f.ny;
   const std::size_t n = f.cells();
   auto id = [nx](int ix, int iy) { return static_cast<std::size_t>(iy) * static_cast<std::size_t>(nx) + static_cast<std::size_t>(ix); };
@@ -41,6 +183,12 @@ void markWalls(const ElevationMapperConfig& cfg, const Frame& f, const std::vect
         wall[id(ix, iy)] = 1;
         ++rep.wall_cells;
       }
+    }
+  for (std::size_t c = 0; c < leaning.size(); ++c)
+    if (leaning[c] && !wall[c]) {
+      wall[c] = 1;
+      ++rep.wall_cells;
+      ++rep.wall_leaning_cells;
     }
   for (std::size_t c = 0; c < n; ++c)
     if (!stems.inside.empty() && stems.inside[c] && !wall[c]) {

@@ -124,3 +124,34 @@ TEST(TrunkWalls, OccupancyObstacleLayerCanBeTurnedOff) {
   EXPECT_TRUE(r.map.has("wall"));
   EXPECT_EQ(r.occupancy.forced_obstacle_cells, 0u);
 }
+
+// A stem leaning 20 deg crosses each 0.1 m column over 0.27 m of height: no column holds the
+// 0.5 m run of a wall, and its breast-height section stands 0.47 m beside its base. The
+// staircase of its runs makes the whole section an obstacle, and nothing beside it.
+TEST(TrunkWalls, LeaningTrunksAreObstaclesAtBreastHeight) {
+  Stand s;
+  s.slope = 0.1;
+  s.terrain(8.0, 1500.0);
+  const double lean = 20.0 * M_PI / 180.0, d = 0.25;
+  s.trunk(3.0, 4.0, d, lean, 1500.0);
+  s.bushAndBranch(6.0, 2.0);
+  const PointCloud cloud = s.cloud();
+  const double bx = 3.0 + std::tan(lean) * 1.3, by = 4.0;  // the section at breast height
+  MapPipelineConfig off;
+  off.elevation.wall_max_lean_deg = 0.0;
+  const MapPipelineResult before = MapPipeline(off).run(cloud);
+  const TrunkScore free_trunk = score(before.map, bx - cloud.origin().x(), by - cloud.origin().y(), d);
+  EXPECT_FALSE(free_trunk.centre && free_trunk.inside >= 0.5);  // the failure the staircase fixes
+  const MapPipelineResult r = MapPipeline(MapPipelineConfig()).run(cloud);
+  const TrunkScore t = score(r.map, bx - cloud.origin().x(), by - cloud.origin().y(), d);
+  EXPECT_TRUE(t.centre);
+  EXPECT_GE(t.inside, 0.5);
+  EXPECT_GT(r.elevation.wall_leaning_cells, 0u);
+  // Open ground and the bush stay free of walls.
+  const Layer& wall = r.map.get("wall");
+  for (const Eigen::Vector2d p : {Eigen::Vector2d(1.0, 1.0), Eigen::Vector2d(6.0, 2.0), Eigen::Vector2d(6.0, 6.5)}) {
+    CellIndex c;
+    ASSERT_TRUE(r.map.index(p - cloud.origin().head<2>(), c));
+    EXPECT_EQ(wall(c.y(), c.x()), 0.0f) << p.transpose();
+  }
+}

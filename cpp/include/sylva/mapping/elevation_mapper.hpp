@@ -139,6 +139,11 @@ struct ElevationMapperConfig {
   /// leaning 11 deg still crosses a 0.1 m cell over 0.5 m of height. Above that, the run may
   /// continue through the 8 neighbours (the bark of a leaning stem moves out of the cell).
   double wall_min_own_height_m = 0.5;
+  /// Steepest lean of a stem whose staircase of short runs (the bark of a leaning stem crosses
+  /// a 0.1 m column over 0.27 m of height at 20 deg) still makes walls; 0 = off. Forest stems
+  /// lean up to about 30 deg (the independent stand model's steepest is 29 deg); a stem leaning
+  /// further is a hung-up or fallen tree, a log for the ground. docs/mapping_elevation.md, step 11.
+  double wall_max_lean_deg = 30.0;
 
   // ---- ground filter ----
   /// "envelope": the ground is the chosen cluster of each cell, and floating cells are found
@@ -248,6 +253,7 @@ struct ElevationReport {
   std::uint64_t stem_side_cells = 0;      ///< stem-chain cells outside every fit, given the ground
   std::uint64_t wall_cells = 0;           ///< cells with a wall of returns from the ground ("wall" = 1)
   std::uint64_t wall_interior_cells = 0;  ///< cells inside walls or a fitted stem ("wall" = 1)
+  std::uint64_t wall_leaning_cells = 0;   ///< of wall_cells: on the staircase of a leaning trunk
   double stem_s = 0.0;                    ///< stem fitting (part of cluster_s)
   std::uint64_t peak_memory_bytes = 0;    ///< estimate of the mapper's own buffers
   int threads = 0;
