@@ -5,6 +5,8 @@ import json
 import pathlib
 import sys
 
+import pytest
+
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "scripts"))
 import render_benchmarks as rb  # noqa: E402
@@ -28,44 +30,41 @@ def test_every_record_says_what_ran_where():
         assert len(m["load_average"]["start"]) == 3 and len(m["load_average"]["end"]) == 3, path.name
 
 
+def refused(folder, record, *words):
+    """load_all refuses `record` (as bad.json in `folder`) with a RecordError naming `words`."""
+    (folder / "bad.json").write_text(json.dumps(record))
+    with pytest.raises(rb.RecordError) as exc:
+        rb.load_all(folder)
+    for word in ("bad.json",) + words:
+        assert word in str(exc.value)
+
+
+def small_record(**changes):
+    record = {"title": "t", "command": "c", "commit": "abcdef0", "machine": {"cpu": "x", "cores": 2},
+              "result": {"targets": {"recall": ">= 0.93", "bad": "at least 0.9"}, "recall": 0.92,
+                         "runs": [{"rmse_m": 0.1}, {"rmse_m": 0.2}]},
+              "figures": [{"name": "recall", "path": "recall", "target": {"path": "targets.recall"}}]}
+    record.update(changes)
+    return record
+
+
 def test_a_bad_record_is_refused_with_its_name(tmp_path):
-    good = json.loads((ROOT / "docs" / "benchmarks" / "mapping.json").read_text(encoding="utf-8"))
-    bad = dict(good, figures=[{"name": "x", "path": "runs.*.no_such_key", "agg": "max"}])
-    (tmp_path / "bad.json").write_text(json.dumps(bad))
-    try:
-        rb.load_all(tmp_path)
-    except rb.RecordError as exc:
-        assert "bad.json" in str(exc) and "no_such_key" in str(exc)
-    else:
-        raise AssertionError("a figure path that is not in the result was accepted")
-    list_without_agg = dict(good, figures=[{"name": "x", "path": "runs.*.ground_rmse_m"}])
-    (tmp_path / "bad.json").write_text(json.dumps(list_without_agg))
-    try:
-        rb.load_all(tmp_path)
-    except rb.RecordError as exc:
-        assert "agg" in str(exc)
-    else:
-        raise AssertionError("a list-valued figure without an aggregate was accepted")
+    refused(tmp_path, small_record(figures=[{"name": "x", "path": "runs.*.no_such_key", "agg": "max"}]),
+            "no_such_key")
+    refused(tmp_path, small_record(figures=[{"name": "x", "path": "runs.*.rmse_m"}]), "agg")
+    refused(tmp_path, small_record(figures=[]), "no figures")
 
 
 def test_targets_the_result_states_as_text(tmp_path):
     """Evaluations that report a target as text (">= 0.93") are judged by it; text that is not
     an operator and a number is refused."""
-    record = {"title": "t", "command": "c", "commit": "abcdef0", "machine": {"cpu": "x", "cores": 2},
-              "result": {"targets": {"recall": ">= 0.93", "bad": "at least 0.9"}, "recall": 0.92},
-              "figures": [{"name": "recall", "path": "recall", "target": {"path": "targets.recall"}}]}
-    (tmp_path / "t.json").write_text(json.dumps(record))
+    (tmp_path / "t.json").write_text(json.dumps(small_record()))
     [(_, (_, rows))] = rb.load_all(tmp_path)
     fig, value, op, goal, passed = rows[0]
     assert (value, op, goal, passed) == (0.92, ">=", 0.93, False)
-    record["figures"][0]["target"] = {"path": "targets.bad"}
-    (tmp_path / "t.json").write_text(json.dumps(record))
-    try:
-        rb.load_all(tmp_path)
-    except rb.RecordError as exc:
-        assert "t.json" in str(exc) and "at least 0.9" in str(exc)
-    else:
-        raise AssertionError("a target text without an operator was accepted")
+    (tmp_path / "t.json").unlink()
+    refused(tmp_path, small_record(figures=[{"name": "r", "path": "recall", "target": {"path": "targets.bad"}}]),
+            "at least 0.9")
 
 
 def test_a_run_made_elsewhere_is_recorded_with_its_commit_and_load(tmp_path):
@@ -80,10 +79,6 @@ def test_a_run_made_elsewhere_is_recorded_with_its_commit_and_load(tmp_path):
     r = json.loads(path.read_text(encoding="utf-8"))
     assert r["result"] == source["result"] and r["commit"] == "abc1234"
     assert r["machine"]["load_average"] == {"start": [1, 2, 3], "end": [4, 5, 6]} and r["machine"]["cores"]
-    try:
+    with pytest.raises(SystemExit, match="1,2"):
         record_benchmark.main([str(path), "--result", str(tmp_path / "out.json"), "--commit", "abc1234",
                                "--load-average", "1,2", "4,5,6", "--no-render"])
-    except SystemExit as exc:
-        assert "1,2" in str(exc)
-    else:
-        raise AssertionError("a load average of two numbers was accepted")
