@@ -1,6 +1,6 @@
 """Faults of a regional job: a worker process killed mid-run (its tile is retried on a new
-worker and the result is the same), and an interrupted job (Ctrl-C) whose rerun maps only
-the tiles the manifest does not hold."""
+worker and the result is the same: the map, and the stand inventory), and an interrupted job
+(Ctrl-C) whose rerun maps only the tiles the manifest does not hold."""
 import json
 import os
 import signal
@@ -16,6 +16,7 @@ sys.path.insert(0, os.path.dirname(__file__))
 import region_setup  # noqa: E402
 
 from sylva import mapping, region  # noqa: E402
+from sylva.region.detect_job import choose_stand_config, job_dir  # noqa: E402
 from sylva.region.manifest import read_tiles  # noqa: E402
 
 TILE_M = 3.0
@@ -63,18 +64,20 @@ def clean(survey, client):
     return {"out": out, "summary": summary, "layers": layers_of(out)}
 
 
-def test_a_worker_killed_mid_run_has_its_tiles_retried(survey, clean):
-    out = str(survey["dir"] / "killed")
+def run_killing_a_worker(job_dir, run):
+    """Runs run(client) on a new 2-worker LocalCluster while a thread kills (SIGKILL) a worker
+    busy with a tile once two tiles are recorded in job_dir. Returns (run's result, what was
+    killed: pid, the tiles it held, tiles done at that moment)."""
     killed = {}
 
     def kill_a_busy_worker(c, pid_of):
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline:
-            if len(manifest_tiles(out)) >= 2:
+            if len(manifest_tiles(job_dir)) >= 2:
                 for addr, keys in c.processing().items():
                     tiles = [k.rsplit("-", 1)[-1] for k in keys if k.startswith("sylva-region-") and "-read-" not in k]
                     if tiles and addr in pid_of:
-                        killed.update(pid=pid_of[addr], tiles=tiles, tiles_done=len(manifest_tiles(out)))
+                        killed.update(pid=pid_of[addr], tiles=tiles, tiles_done=len(manifest_tiles(job_dir)))
                         os.kill(pid_of[addr], signal.SIGKILL)
                         return
             time.sleep(0.02)
@@ -84,15 +87,36 @@ def test_a_worker_killed_mid_run_has_its_tiles_retried(survey, clean):
         killer = threading.Thread(target=kill_a_busy_worker, args=(c, pid_of))
         killer.start()
         try:
-            summary = region.map_tiles(survey["paths"], out, client=c, tile_size_m=TILE_M, halo_m=HALO_M, quiet=True)
+            result = run(c)
         finally:
             killer.join()
     assert killed, "no worker was killed"
-    assert killed["tiles_done"] < summary["tiles"]["total"], "the kill came after the job"
-    done = manifest_tiles(out)
-    for tile in killed["tiles"]:  # the tiles the dead worker held were mapped by another process
+    assert killed["tiles_done"] < result["tiles"]["total"], "the kill came after the job"
+    done = manifest_tiles(job_dir)
+    for tile in killed["tiles"]:  # the tiles the dead worker held were done by another process
         assert done[tile]["worker_pid"] != killed["pid"], (tile, killed)
+    return result, killed
+
+
+def test_a_worker_killed_mid_run_has_its_tiles_retried(survey, clean):
+    out = str(survey["dir"] / "killed")
+    run_killing_a_worker(out, lambda c: region.map_tiles(survey["paths"], out, client=c, tile_size_m=TILE_M,
+                                                         halo_m=HALO_M, quiet=True))
     assert_same(clean["layers"], layers_of(out))
+
+
+def test_a_worker_killed_mid_inventory_has_its_tiles_retried(survey, client):
+    cfg, _, _, _ = choose_stand_config(region.index_region(survey["paths"]))
+    cfg.tile_size_m = 4.0
+    clean_csv = str(survey["dir"] / "inventory" / "clean.csv")
+    want = region.detect_tiles(survey["paths"], clean_csv, client=client, config=cfg, tile_size_m=4.0, quiet=True)
+    assert want["tiles"]["total"] >= 16 and want["trees"] >= 5
+    out = str(survey["dir"] / "inventory" / "killed.csv")
+    got, _ = run_killing_a_worker(job_dir(out), lambda c: region.detect_tiles(
+        survey["paths"], out, client=c, config=cfg, tile_size_m=4.0, quiet=True))
+    with open(clean_csv) as a, open(out) as b:
+        assert a.read() == b.read()
+    assert got["trees"] == want["trees"]
 
 
 def test_an_interrupted_job_reruns_only_the_missing_tiles(survey, clean):
