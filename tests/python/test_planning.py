@@ -233,18 +233,18 @@ def test_cpu_budget_hybrid_astar_and_proven_unreachable():
 
 
 def test_zero_margin_lattice_path_passes_its_dense_check():
-    # Session 3's grid lost this target (alley, density 0.2): hybrid A*'s 4-cusp path to the
-    # only candidate passes within centimetres of trunks; every motion passed the checks at
-    # uniform fractions of each curve, but a pose of the 0.1 m dense path, sampled between
-    # them, touched a trunk ("failed the dense footprint check"). Motions are now checked at
-    # the dense path's own samples, so the dense path consists of checked poses only.
+    # A hard target of the evaluation grid (alley, density 0.2): hybrid A*'s 4-cusp path to the
+    # only candidate passes within centimetres of trunks. Checking each motion at uniform
+    # fractions of its curve let a pose of the 0.1 m dense path, sampled between them, touch a
+    # trunk ("failed the dense footprint check"); motions are checked at the dense path's own
+    # samples, so the dense path consists of checked poses only.
     from sylva.evaluation.planning import _forest_rng, _grid, make_forest
 
     rng = _forest_rng({"seed": 2021}, "alley", 0.2)
     occ, _, start, _ = make_forest("alley", 0.2, rng, size_m=50.0, resolution_m=0.1, source="sim")
     grid = _grid(occ, 0.1)
     model = machine.MachineModel.heap_default()
-    # Session 3's candidates: world-fixed headings (from the start yaw a direct curve exists).
+    # World-fixed candidate headings (from the start yaw a direct curve would exist).
     cfg = planning.BasePlannerConfig.from_yaml("planner: hybrid_astar\napproach:\n  headings_from_start: false\n")
     plan = planning.BasePlanner(model, cfg).plan(grid, core.Pose2(*start), np.array([20.643506965537693, 20.006558806046908]))
     assert plan.success(), plan.message

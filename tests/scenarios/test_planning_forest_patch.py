@@ -57,8 +57,7 @@ def test_forest_patch_success_and_valid_plans():
     assert sum(feasible) >= 35, "too few feasible targets ({}) for a meaningful rate".format(sum(feasible))
     ok = [r for r in recs if r.success()]
     rate = len(ok) / len(recs)
-    # Measured 44/44 = 1.0 (2026-12-13, session 3; the slowest plan used 1.3 s of its 5 s CPU
-    # budget). The budget is CPU time and the planner deterministic, so CI load cannot lower
+    # Measured 44/44 = 1.0 (the slowest plan used 1.3 s of its 5 s CPU budget). The budget is CPU time and the planner deterministic, so CI load cannot lower
     # it; the floor is the paper's figure.
     assert rate >= 0.98, "success {}/{}".format(len(ok), len(recs))
     feasible_targets = [t for t, f in zip(targets, feasible) if f]

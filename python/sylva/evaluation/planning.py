@@ -11,7 +11,7 @@ occupancy map of trunk discs. Two scenarios:
 * ``unstructured``: a 10 m x 10 m clearing in the middle with the start at its centre;
   targets are random trees.
 
-``--forest circles`` uses session 1's numpy circle maps (the same distributions, trees that
+``--forest circles`` uses numpy circle maps (the same distributions, trees that
 fall into the alley / clearing dropped) for comparison.
 
 For each density, up to N targets, T trials (seeds) per target and planner. A target is

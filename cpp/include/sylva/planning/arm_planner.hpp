@@ -103,8 +103,8 @@ struct ArmPlannerConfig {
   /// Widest trunk the open gripper takes (radius; HEAP's general-purpose gripper).
   double max_trunk_radius_m = 0.4;
   /// A trunk beyond the grasp reach by at most this much (and by at most half its radius)
-  /// is grabbed short of its axis: the jaws still close around it. 0.05 m = the issue's
-  /// 5 cm grasp tolerance; it lets the 7.97 m grasp reach of the HEAP arm take trunks at 8 m.
+  /// is grabbed short of its axis: the jaws still close around it. 0.05 m = the 5 cm grasp
+  /// tolerance of the mission's grasp target; it lets the 7.97 m grasp reach of the HEAP arm take trunks at 8 m.
   double reach_tolerance_m = 0.05;
   /// Singularity margins of the grasp and the extension waypoints: the dipper stays bent by
   /// at least this much (the stretched arm has no radial authority but the telescope, and

@@ -114,8 +114,8 @@ struct BasePlannerConfig {
   /// nearer candidates' curves are blocked) it is optimal to that candidate only; search the
   /// lattice for a cheaper path, bounded by the curve's length (<= lattice_improve_expansions
   /// expansions), and return the shorter (t_init / d_init stay the curve's). Unstructured
-  /// 0.05: d_final/d_rs_lb median 1.146 -> 1.104; on by default since session 6 (the
-  /// 20-seed mission eval with it: docs/benchmarks.md).
+  /// 0.05: d_final/d_rs_lb median 1.146 -> 1.104; on by default (the
+  /// mission evaluation runs with it: docs/benchmarks.md#mission).
   bool improve_direct_connection = true;
   /// hybrid_astar: xy cell of the search lattice and of its 2-D obstacle-aware heuristic
   /// (a fifth of the 2.4 m footprint width: passages narrower than the footprint plus a
