@@ -93,7 +93,15 @@ MapSetup mapConfigFor(const CloudProfile& profile, const MapSetupRequest& reques
   // Outlier filter radius from the ground's point spacing.
   const double r_need = neededRadius(profile.ground_points_per_m2, e.outlier_min_neighbors);
   const double r_max = std::max(0.5, 2.0 * res);
-  if (r_need <= e.outlier_radius_m) {
+  if (airborne) {
+    // Under a closed canopy an airborne scan's ground returns are isolated: the radius filter
+    // took them for strays (lasr_bcts_3 at 0.5 m: 14 % of the points, and the cells' ground
+    // from metres up). The morphological filter has its own test of low outliers, and a high
+    // stray is an object to it like a crown.
+    e.outlier_removal = "none";
+    s.choices.push_back("outlier filter off: under a canopy an airborne scan's ground returns are isolated, and the "
+                        "morphological ground filter tests low outliers itself");
+  } else if (r_need <= e.outlier_radius_m) {
     s.choices.push_back(detail::format("outlier filter: radius %.2g m (a ground point expects %.3g neighbours in it)", e.outlier_radius_m,
                             profile.ground_points_per_m2 * M_PI * e.outlier_radius_m * e.outlier_radius_m));
   } else if (r_need <= r_max) {

@@ -132,15 +132,20 @@ TEST(MapSetup, AirborneCloudGetsSparseParameters) {
   EXPECT_TRUE(s.sensor_from_profile);
   EXPECT_DOUBLE_EQ(s.config.elevation.resolution_m, 1.0);
   EXPECT_EQ(s.config.elevation.min_points_per_cell, 1);
-  // 0.7 ground points/m^2: 8 neighbours need a radius of sqrt(8 / (pi 0.7)) = 1.9 m, within 2 cells.
-  EXPECT_EQ(s.config.elevation.outlier_removal, "radius");
-  EXPECT_NEAR(s.config.elevation.outlier_radius_m, std::sqrt(8.0 / (M_PI * p.ground_points_per_m2)), 0.011);
+  // Isolated ground returns under a canopy are no strays: the ground filter tests outliers itself.
+  EXPECT_EQ(s.config.elevation.outlier_removal, "none");
+  EXPECT_EQ(s.config.elevation.ground_filter, "smrf");
+  // Mapped as ground-based at 1 m, 0.7 ground points/m^2: 8 neighbours need a radius of
+  // sqrt(8 / (pi 0.7)) = 1.9 m, within 2 cells.
+  const MapSetup ground = mapConfigFor(p, MapSetupRequest{"mls", 1.0});
+  EXPECT_EQ(ground.config.elevation.outlier_removal, "radius");
+  EXPECT_NEAR(ground.config.elevation.outlier_radius_m, std::sqrt(8.0 / (M_PI * p.ground_points_per_m2)), 0.011);
   EXPECT_FALSE(s.config.elevation.stem_fit);
   // Ground returns 1.2 m apart: gaps up to 2 spacings are filled.
   EXPECT_NEAR(s.config.hole_filling.max_distance_m, 2.0 * p.ground_spacing_m, 0.1);
   EXPECT_FALSE(s.choices.empty());
   // 0.2 ground points/m^2 would need 3.6 m: no stray can be told from the sampling, filter off.
-  const MapSetup sparse = mapConfigFor(profileCloud(airborne(200.0, 0.3, 800.0)));
+  const MapSetup sparse = mapConfigFor(profileCloud(airborne(200.0, 0.3, 800.0)), MapSetupRequest{"mls", 1.0});
   EXPECT_EQ(sparse.config.elevation.outlier_removal, "none");
 }
 
