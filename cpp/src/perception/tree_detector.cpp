@@ -9,6 +9,7 @@
 #include <unordered_set>
 
 #include "pcl_ops.hpp"
+#include "planar_clusters.hpp"
 #include "sylva/core/logging.hpp"
 
 namespace sylva::perception {
@@ -569,11 +570,7 @@ DetectionResult TreeDetector::detectPoints(const PointMatrix& input, const Groun
       std::vector<SliceCircle> cands;
       for (int k = 0; k < nslices; ++k) {
         const auto& sp = slab[static_cast<std::size_t>(k)];
-        std::vector<Eigen::Vector3f> sp3;
-        sp3.reserve(sp.size());
-        for (const auto& p : sp) sp3.emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()), 0.0f);
-        auto clusters = detail::euclideanClusters(sp3, sc.cluster_tolerance_m, sc.min_points,
-                                                  std::numeric_limits<int>::max());
+        const auto clusters = detail::planarClusters(sp, sc.cluster_tolerance_m, sc.min_points);
         for (const auto& cl : clusters) {
           std::vector<Eigen::Vector2d> rem;
           rem.reserve(cl.size());
