@@ -80,7 +80,7 @@ void bind_mapping_setup(py::module_& m) {
 
   m.def("profile_cloud", &profileCloud, py::arg("cloud"), py::arg("config") = CloudProfileConfig(),
         py::call_guard<py::gil_scoped_release>(), "Profile of an in-memory sylva.core.PointCloud.");
-  m.def("profile_cloud_file", &profileCloudFile, py::arg("path"), py::arg("config") = CloudProfileConfig(),
+  m.def("profile_cloud_file", py::overload_cast<const std::string&, const CloudProfileConfig&>(&profileCloudFile), py::arg("path"), py::arg("config") = CloudProfileConfig(),
         py::call_guard<py::gil_scoped_release>(), "Profile of a point cloud file, streamed.");
 
   py::class_<MapSetupRequest>(m, "MapSetupRequest", "Sensor and resolution asked for (\"auto\" and 0 = from the data).")
@@ -116,7 +116,10 @@ void bind_mapping_setup(py::module_& m) {
       .def_readwrite("setup", &ProfileAndMapRequest::setup)
       .def_readwrite("config_yaml", &ProfileAndMapRequest::config_yaml)
       .def_readwrite("config_source", &ProfileAndMapRequest::config_source)
-      .def_readwrite("profile", &ProfileAndMapRequest::profile);
+      .def_readwrite("profile", &ProfileAndMapRequest::profile)
+      .def_readwrite("single_pass_max_points", &ProfileAndMapRequest::single_pass_max_points,
+                     "A LAZ of at most this many points is decoded once (the profile's pass keeps its "
+                     "coordinates, 24 bytes per point); larger ones are streamed twice.");
   py::class_<ProfiledMap>(m, "ProfiledMap", "A map made with parameters from the data: profile, setup, result.")
       .def_readonly("profile", &ProfiledMap::profile)
       .def_readonly("setup", &ProfiledMap::setup)

@@ -275,6 +275,30 @@ def test_map_of_a_laz_is_the_map_of_its_las(tmp_path):
 
 
 @needs_real
+def test_sylva_map_decodes_a_laz_once_with_the_map_of_two_passes():
+    # profile_and_map_file (sylva map's call) keeps the profile pass's coordinates of a LAZ
+    # for the map; that map equals the one of a second decoding pass and the one of the LAS.
+    from sylva import mapping
+    for name in WITH_LAS:
+        once = mapping.ProfileAndMapRequest()
+        twice = mapping.ProfileAndMapRequest()
+        twice.single_pass_max_points = 0
+        maps = [mapping.profile_and_map_file(str(REAL / "laz" / (name + ".laz")), once),
+                mapping.profile_and_map_file(str(REAL / "laz" / (name + ".laz")), twice),
+                mapping.profile_and_map_file(str(REAL / (name + ".las")), once)]
+        ref = maps[0].result.map
+        assert "elevation" in ref.layers, name
+        for other in maps[1:]:
+            m = other.result.map
+            assert list(m.layers) == list(ref.layers), name
+            np.testing.assert_array_equal(m.min_corner, ref.min_corner, err_msg=name)
+            for layer in ref.layers:
+                np.testing.assert_array_equal(np.asarray(m[layer]), np.asarray(ref[layer]),
+                                              err_msg="{}: {}".format(name, layer))
+            assert other.result.warnings == maps[0].result.warnings, name
+
+
+@needs_real
 def test_sylva_map_command_takes_a_laz_file(tmp_path):
     import json
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))

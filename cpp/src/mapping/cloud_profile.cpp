@@ -280,6 +280,11 @@ CloudProfile profileCloud(const PointCloud& cloud, const CloudProfileConfig& con
 }
 
 CloudProfile profileCloudFile(const std::string& path, const CloudProfileConfig& config) {
+  return profileCloudFile(path, config, {}, nullptr);
+}
+
+CloudProfile profileCloudFile(const std::string& path, const CloudProfileConfig& config,
+                              const ProfiledChunkVisitor& visit, io::CloudInfo* info_out) {
   config.validate();
   io::ReadOptions opts;
   opts.recentre = true;
@@ -307,7 +312,11 @@ CloudProfile profileCloudFile(const std::string& path, const CloudProfileConfig&
   if (expected == 0 || !info.min.allFinite() || !info.max.allFinite())
     throw InvalidArgument("profileCloudFile: " + path + " holds no points");
   Profiler profiler(info.min, info.max, expected, config);
-  while (reader->readChunk(chunk, config.file_chunk_points) > 0) profiler.add(chunk);
+  while (reader->readChunk(chunk, config.file_chunk_points) > 0) {
+    profiler.add(chunk);
+    if (visit) visit(chunk);
+  }
+  if (info_out) *info_out = info;
   return profiler.finish();
 }
 

@@ -219,53 +219,64 @@ GridMap ElevationMapper::computeMap(const PointCloud& cloud, ElevationReport* re
 
 GridMap ElevationMapper::computeFromFile(const std::string& path, ElevationReport* report_out,
                                          const ProgressCallback& progress) const {
-  ElevationReport rep;
-  rep.threads = threadCount(config_);
-  Stopwatch total;
-  GridMap map;
   io::ReadOptions opts;
   opts.recentre = true;
   opts.read_attributes = false;
   opts.chunk_points = config_.file_chunk_points;
+  auto reader = io::PointCloudReader::open(path, opts);
+  io::CloudInfo info = reader->info();
+  PointCloud chunk;
+  if (!info.min.allFinite() || !info.max.allFinite()) {
+    // XYZ/CSV: bounds are unknown before reading; one extra pass finds them.
+    Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
+    Eigen::Vector3d hi = -lo;
+    while (reader->readChunk(chunk, config_.file_chunk_points) > 0) {
+      Eigen::Vector3d a, b;
+      chunk.bounds(a, b);
+      lo = lo.cwiseMin(a + chunk.origin());
+      hi = hi.cwiseMax(b + chunk.origin());
+    }
+    reader = io::PointCloudReader::open(path, opts);
+    info = reader->info();
+    info.min = lo;
+    info.max = hi;
+  }
+  const std::size_t chunk_points = config_.file_chunk_points;
+  return computeStreamed("ElevationMapper.computeFromFile: " + path, info, [&](PointCloud& out) { return reader->readChunk(out, chunk_points); }, report_out,
+                         progress);
+}
+
+GridMap ElevationMapper::computeFromChunks(const io::CloudInfo& info, const NextChunk& next, ElevationReport* report_out,
+                                           const ProgressCallback& progress) const {
+  return computeStreamed("ElevationMapper.computeFromChunks: the cloud", info, next, report_out, progress);
+}
+
+GridMap ElevationMapper::computeStreamed(const std::string& source, const io::CloudInfo& info, const NextChunk& next,
+                                         ElevationReport* report_out, const ProgressCallback& progress) const {
+  ElevationReport rep;
+  rep.threads = threadCount(config_);
+  Stopwatch total;
+  GridMap map;
+  if (info.point_count_known && info.point_count == 0)
+    throw InvalidArgument(source + " holds no points");
+  if (!info.min.allFinite() || !info.max.allFinite())
+    throw InvalidArgument(source + " holds no finite points");
   inArena(rep.threads, [&] {
     Stopwatch sw;
-    auto reader = io::PointCloudReader::open(path, opts);
-    io::CloudInfo info = reader->info();
-    PointCloud chunk;
-    if (!info.min.allFinite() || !info.max.allFinite()) {
-      // XYZ/CSV: bounds are unknown before reading; one extra pass finds them.
-      Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
-      Eigen::Vector3d hi = -lo;
-      Eigen::Vector3d origin = Eigen::Vector3d::Zero();
-      while (reader->readChunk(chunk, config_.file_chunk_points) > 0) {
-        Eigen::Vector3d a, b;
-        chunk.bounds(a, b);
-        origin = chunk.origin();
-        lo = lo.cwiseMin(a + origin);
-        hi = hi.cwiseMax(b + origin);
-      }
-      reader = io::PointCloudReader::open(path, opts);
-      info = reader->info();
-      info.min = lo;
-      info.max = hi;
-    }
-    if (info.point_count_known && info.point_count == 0)
-      throw InvalidArgument("ElevationMapper.computeFromFile: " + path + " holds no points");
-    if (!info.min.allFinite() || !info.max.allFinite())
-      throw InvalidArgument("ElevationMapper.computeFromFile: " + path + " holds no finite points");
     Geometry geo = makeGeometry(config_, info.min.head<2>(), info.max.head<2>(), info.min.z() - info.origin.z(), info.origin);
     geo.grid.setCrsWkt(info.crs_wkt);
     const Frame& f = geo.frame;
     PointAccumulator acc(f);
     if (info.point_count_known) acc.reserve(static_cast<std::size_t>(info.point_count));
+    PointCloud chunk;
     std::uint64_t read = 0;
-    while (reader->readChunk(chunk, config_.file_chunk_points) > 0) {
+    while (next(chunk) > 0) {
       acc.add(chunk.xyz(), chunk.origin() - info.origin);
       read += chunk.size();
       if (progress && info.point_count_known && info.point_count > 0)
         progress("read", std::min(0.99, static_cast<double>(read) / static_cast<double>(info.point_count)));
     }
-    if (acc.size() == 0) throw InvalidArgument("ElevationMapper.computeFromFile: " + path + " holds no points");
+    if (acc.size() == 0) throw InvalidArgument(source + " holds no points");
     rep.read_s = sw.elapsedSeconds();
     report(progress, "read", 1.0);
     map = finish(config_, f, acc, geo.grid, rep, progress);

@@ -15,21 +15,30 @@ void MapPipeline::recompute(MapPipelineResult& result, const MapCorrections* cor
 
 MapPipelineResult MapPipeline::run(const PointCloud& cloud, const MapCorrections* corrections,
                                    const ProgressCallback& progress) const {
-  Stopwatch watch;
-  MapPipelineResult result;
-  result.map = ElevationMapper(config_.elevation).computeMap(cloud, &result.elevation, progress);
-  if (progress) progress("traversability", 0.0);
-  recompute(result, corrections);
-  if (progress) progress("traversability", 1.0);
-  result.total_s = watch.elapsedSeconds();
-  return result;
+  return runStreamed([&](MapPipelineResult& r) {
+    return ElevationMapper(config_.elevation).computeMap(cloud, &r.elevation, progress);
+  }, corrections, progress);
 }
 
 MapPipelineResult MapPipeline::runFromFile(const std::string& path, const MapCorrections* corrections,
                                            const ProgressCallback& progress) const {
+  return runStreamed([&](MapPipelineResult& r) {
+    return ElevationMapper(config_.elevation).computeFromFile(path, &r.elevation, progress);
+  }, corrections, progress);
+}
+
+MapPipelineResult MapPipeline::runFromChunks(const io::CloudInfo& info, const ElevationMapper::NextChunk& next,
+                                             const MapCorrections* corrections, const ProgressCallback& progress) const {
+  return runStreamed([&](MapPipelineResult& r) {
+    return ElevationMapper(config_.elevation).computeFromChunks(info, next, &r.elevation, progress);
+  }, corrections, progress);
+}
+
+MapPipelineResult MapPipeline::runStreamed(const std::function<GridMap(MapPipelineResult&)>& elevation,
+                                           const MapCorrections* corrections, const ProgressCallback& progress) const {
   Stopwatch watch;
   MapPipelineResult result;
-  result.map = ElevationMapper(config_.elevation).computeFromFile(path, &result.elevation, progress);
+  result.map = elevation(result);
   if (progress) progress("traversability", 0.0);
   recompute(result, corrections);
   if (progress) progress("traversability", 1.0);

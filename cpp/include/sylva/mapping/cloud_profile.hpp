@@ -39,10 +39,12 @@
 #include <Eigen/Core>
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
 #include "sylva/core/point_cloud.hpp"
+#include "sylva/io/point_cloud_io.hpp"
 
 namespace sylva::mapping {
 
@@ -110,5 +112,11 @@ CloudProfile profileCloud(const PointCloud& cloud, const CloudProfileConfig& con
 /// Profiles a point cloud file by streaming it (never holding it as doubles). IoError for
 /// an unreadable file, InvalidArgument for a file without points.
 CloudProfile profileCloudFile(const std::string& path, const CloudProfileConfig& config = {});
+/// The same, handing each chunk to `visit` once it is profiled (the visitor may take the
+/// chunk's content) and the file's info to `info` (bounds found by a first pass for XYZ/CSV):
+/// a caller that needs the points too (profileAndMapFile) reads a compressed file once.
+using ProfiledChunkVisitor = std::function<void(PointCloud& chunk)>;
+CloudProfile profileCloudFile(const std::string& path, const CloudProfileConfig& config,
+                              const ProfiledChunkVisitor& visit, io::CloudInfo* info = nullptr);
 
 }  // namespace sylva::mapping

@@ -11,12 +11,14 @@
 // Algorithm notes with the equations: docs/mapping_elevation.md.
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
 #include "sylva/core/config.hpp"
 #include "sylva/core/logging.hpp"
 #include "sylva/core/point_cloud.hpp"
+#include "sylva/io/point_cloud_io.hpp"
 #include "sylva/mapping/grid_map.hpp"
 
 namespace sylva::mapping {
@@ -282,8 +284,21 @@ class ElevationMapper {
   /// IoError for unreadable files, InvalidArgument for an empty cloud.
   GridMap computeFromFile(const std::string& path, ElevationReport* report = nullptr,
                           const ProgressCallback& progress = {}) const;
+  /// The same from chunks already read: `info` is the file's (bounds, origin, CRS; bounds and
+  /// point count known), `next` replaces its argument's content with the next chunk, as
+  /// io::PointCloudReader::readChunk does, and returns its size (0 at the end). Equal to
+  /// computeFromFile on the file the chunks came from, in the same order. Lets a caller that
+  /// has read the file for something else (the cloud profile) map it without decoding it
+  /// again.
+  using NextChunk = std::function<std::size_t(PointCloud&)>;
+  GridMap computeFromChunks(const io::CloudInfo& info, const NextChunk& next, ElevationReport* report = nullptr,
+                            const ProgressCallback& progress = {}) const;
 
  private:
+  /// computeFromFile's and computeFromChunks's body; `source` opens the errors' messages.
+  GridMap computeStreamed(const std::string& source, const io::CloudInfo& info, const NextChunk& next,
+                          ElevationReport* report, const ProgressCallback& progress) const;
+
   ElevationMapperConfig config_;
 };
 

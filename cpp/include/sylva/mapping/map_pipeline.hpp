@@ -2,6 +2,7 @@
 // The whole mapping step in one call, as the paper runs it offline (Sec. 5.1, 8.2.1):
 // point cloud -> elevation map -> traversability (with the operator's corrections) ->
 // occupancy. C++ embedders and the `sylva map` command both use this.
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -60,12 +61,21 @@ class MapPipeline {
   /// Maps a point cloud file, streamed in chunks.
   MapPipelineResult runFromFile(const std::string& path, const MapCorrections* corrections = nullptr,
                                 const ProgressCallback& progress = {}) const;
+  /// Maps chunks already read from a file (ElevationMapper::computeFromChunks); the same
+  /// result as runFromFile on that file.
+  MapPipelineResult runFromChunks(const io::CloudInfo& info, const ElevationMapper::NextChunk& next,
+                                  const MapCorrections* corrections = nullptr,
+                                  const ProgressCallback& progress = {}) const;
   /// Fills elevation holes, then recomputes traversability and occupancy of an existing
   /// elevation map (after a
   /// change of corrections or parameters) without re-reading the cloud.
   void recompute(MapPipelineResult& result, const MapCorrections* corrections = nullptr) const;
 
  private:
+  /// The elevation map from `elevation`, then recompute (run, runFromFile, runFromChunks).
+  MapPipelineResult runStreamed(const std::function<GridMap(MapPipelineResult&)>& elevation,
+                                const MapCorrections* corrections, const ProgressCallback& progress) const;
+
   MapPipelineConfig config_;
 };
 

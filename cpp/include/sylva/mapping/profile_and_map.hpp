@@ -2,6 +2,7 @@
 // The mapping step with parameters from the data, in one call: profile the cloud, choose the
 // parameters (mapConfigFor), put the user's YAML over them, run the pipeline and diagnose an
 // empty or mostly unknown result. `sylva map`, the Python API and the mission use this.
+#include <cstdint>
 #include <string>
 
 #include "sylva/core/logging.hpp"
@@ -18,6 +19,10 @@ struct ProfileAndMapRequest {
   std::string config_yaml;     ///< YAML put over the chosen parameters (keys it names win); may be empty
   std::string config_source = "<yaml>";  ///< named in YAML errors (a file name)
   CloudProfileConfig profile;
+  /// profileAndMapFile decodes a compressed file (LAZ) of at most this many points once: the
+  /// profile's pass keeps its coordinates (24 bytes per point, 480 MB at the default) for the
+  /// map. Larger ones, and uncompressed files (read again at little cost), are streamed twice.
+  std::uint64_t single_pass_max_points = 20'000'000;
 };
 
 struct ProfiledMap {
