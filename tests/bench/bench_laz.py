@@ -83,8 +83,8 @@ def timed_pair(name, repeats, run):
 def map_timing(repeats):
     """Per file: the elevation map's library call (MapPipeline.run_from_file, default
     configuration), and under "sylva_map" the whole of what `sylva map` computes
-    (mapping.profile_and_map_file: the cloud's profile, a pass over the file of its own, then the
-    map with the configuration chosen from it)."""
+    (mapping.profile_and_map_file: the cloud's profile, then the map with the configuration
+    chosen from it; a LAZ is decoded once for both, a LAS read twice)."""
     from sylva import mapping
     out = []
     for name in PAIRS:
