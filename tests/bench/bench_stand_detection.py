@@ -60,6 +60,9 @@ def main():
             "detect_cpu_s": round(cpu, 2), "detect_wall_s": round(wall, 2),
             # The target is stated for 26 M points: smaller stands are not judged against it.
             "target_s": TARGET_S, "target_points": int(TARGET_POINTS),
+            # The target is wall time on this 2-core machine, idle (as for the map's 5 s); on a
+            # loaded machine read the CPU time, which bounds the idle wall time from above.
+            "meets_target_wall": (wall <= TARGET_S) if info["points"] >= 0.95 * TARGET_POINTS else None,
             "meets_target_cpu": (cpu <= TARGET_S) if info["points"] >= 0.95 * TARGET_POINTS else None,
             "trees_found": int(len(det["x"])), "tiles": summary.get("tiles"),
             "recall": fig["recall"], "precision": fig["precision"], "dbh_rmse_m": fig["dbh_rmse_m"],
