@@ -112,3 +112,19 @@ def test_sylva_detect_records_its_choices_and_says_why_it_found_nothing(tmp_path
     proc = subprocess.run([sys.executable, "-m", "sylva", "detect", ALS, "-o", str(tmp_path / "x.csv"), "--sensor",
                            "radar"], capture_output=True, text=True)
     assert proc.returncode != 0 and "--sensor" in proc.stderr
+
+
+@pytest.mark.skipif(not os.path.isfile(os.path.join(REAL, "spanner_mls_sparse.las")), reason="shared real data missing")
+def test_the_detect_picture_reads_every_kth_point_in_chunks():
+    # sylva detect --mode stand draws its picture from points streamed in chunks; they are
+    # exactly every k-th point of the whole cloud, across chunk borders.
+    from sylva import io as sio
+    from sylva.commands.detect import picture_points
+
+    path = os.path.join(REAL, "spanner_mls_sparse.las")
+    whole = sio.read_point_cloud(path)
+    xyz = np.asarray(whole.xyz) + np.asarray(whole.origin)
+    pts = picture_points(path, max_points=100000, chunk_points=70001)  # 12 chunks
+    step = len(xyz) // 100000
+    assert step > 1
+    np.testing.assert_allclose(pts, xyz[::step], rtol=0, atol=1e-9)

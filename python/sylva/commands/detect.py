@@ -25,6 +25,28 @@ def _parse_xy(text):
     return x, y
 
 
+def picture_points(path, max_points=400000, chunk_points=None):
+    """About max_points points of the file, every k-th, in absolute coordinates, read in
+    chunks (the picture's points; the file is never held whole)."""
+    import numpy as np
+
+    from .. import io as sio
+
+    reader = sio.PointCloudReader(path, read_attributes=False)
+    info = reader.info
+    step = max(1, int(info.point_count) // max_points) if info.point_count_known else 1
+    parts, seen = [], 0
+    while True:
+        chunk = reader.read_chunk(chunk_points or (1 << 20))
+        if chunk is None:
+            break
+        xyz = np.asarray(chunk.xyz)
+        first = (-seen) % step  # keep the global every-step-th point across chunk borders
+        parts.append(xyz[first::step] + np.asarray(chunk.origin))
+        seen += len(xyz)
+    return np.concatenate(parts) if parts else np.zeros((0, 3))
+
+
 def plot_detections(png_path, xyz, positions, dbh, title, target=None, max_points=400000):
     """Top view: the cloud coloured by height, detections as circles scaled by DBH."""
     import matplotlib
@@ -69,11 +91,11 @@ def _run(args):
     if os.path.dirname(args.output):
         os.makedirs(os.path.dirname(args.output), exist_ok=True)
     expected = _parse_xy(args.expected) if args.expected else None
-    cloud = sio.read_point_cloud(args.cloud)
-    origin = np.asarray(cloud.origin)
-    xyz_abs = np.asarray(cloud.xyz) + origin
     warnings = []
     if args.mode == "stand":
+        # The stand detector streams the file (larger than memory is fine); the picture needs
+        # only every k-th point, so the cloud is never held whole here either.
+        xyz_abs = picture_points(args.cloud)
         request = perception.StandDetectionRequest()
         request.setup = perception.StandSetupRequest(args.sensor)
         if args.config:
@@ -110,6 +132,9 @@ def _run(args):
         with open(base + "_summary.json", "w") as f:
             json.dump(summary, f, indent=1)
     else:
+        cloud = sio.read_point_cloud(args.cloud)
+        origin = np.asarray(cloud.origin)
+        xyz_abs = np.asarray(cloud.xyz) + origin
         cfg = perception.TreeDetectorConfig.load(args.config) if args.config else perception.TreeDetectorConfig()
         exp_local = None if expected is None else (expected[0] - origin[0], expected[1] - origin[1])
         result = perception.TreeDetector(cfg).detect(cloud, exp_local)
