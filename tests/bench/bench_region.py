@@ -6,7 +6,7 @@ time against the target 1.3 x (points / single-process throughput) / workers, pe
 per worker, per-tile cost. The survey is generated once into --data (default
 out/bench_region/data) and reused.
 
-Usage: bench_region.py [--size 400] [--density 500] [--tile-size 200] [--halo M]
+Usage: bench_region.py [--size 400] [--density 500] [--tile-size M] [--halo M]
                        [--workers 2] [--data DIR] [--out DIR]
 """
 import argparse
@@ -26,6 +26,7 @@ import region_setup  # noqa: E402
 import sylva  # noqa: E402
 from sylva import io as sio  # noqa: E402
 from sylva import mapping, region  # noqa: E402
+from sylva.region import cluster as region_cluster  # noqa: E402
 from sylva.region.manifest import read_tiles  # noqa: E402
 from sylva.region.map_job import choose_config  # noqa: E402
 
@@ -88,13 +89,13 @@ def regional(files, out, cfg, tile_m, halo_m, workers):
     import distributed
 
     load_before = os.getloadavg()
-    cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0")
+    cluster = region_cluster.local_cluster(workers, dashboard_address=":0")
     client = distributed.Client(cluster)
     try:
-        t0 = time.monotonic()
+        t0, c0 = time.monotonic(), cpu_s()
         summary = region.map_tiles(files, out, client=client, config=cfg, tile_size_m=tile_m, halo_m=halo_m,
                                    quiet=True)
-        wall = time.monotonic() - t0
+        wall, client_cpu = time.monotonic() - t0, cpu_s() - c0
     finally:
         client.close()
         cluster.close()
@@ -107,7 +108,21 @@ def regional(files, out, cfg, tile_m, halo_m, workers):
     for t in tiles.values():
         busy[str(t["worker_pid"])] = busy.get(str(t["worker_pid"]), 0.0) + t["cpu_s"]
     g = summary["grid"]
+    timings = summary["timings_s"]
+    # CPU by stage (seconds, user + system): in the workers the tiles' own stages and the
+    # scatter, in this process (the client) the index and parameters, the mosaic, and the
+    # rest (Dask's client threads, the manifest).
+    stages = {"setup_index_and_parameters": timings["setup_cpu"],
+              "tile_reads": sum(t["read_cpu_s"] for t in tiles.values()),
+              "tile_mapping_core_and_halo": sum(t["map_cpu_s"] for t in tiles.values()),
+              "tile_geotiff_writes": sum(t["write_cpu_s"] for t in tiles.values()),
+              "scatter": summary["scatter"]["cpu_s"], "mosaic": timings["mosaic_cpu"]}
+    stages["client_other"] = max(0.0, client_cpu - stages["setup_index_and_parameters"] - stages["mosaic"])
     return {"workers": workers, "wall_s": wall, "halo_m": g["halo_cells"] * g["resolution_m"],
+            "tile_size_m": g["tile_cells"] * g["resolution_m"],
+            "tiles_read": summary["scatter"]["tiles_read"], "cpu_s_by_stage": stages,
+            "job_cpu_s": sum(stages.values()) + sum(t["cpu_s"] - t["read_cpu_s"] - t["map_cpu_s"] - t["write_cpu_s"]
+                                                    for t in tiles.values()),
             "loadavg_1min_before_after": [load_before[0], os.getloadavg()[0]],
             "task_cpu_s_per_worker": busy, "task_cpu_s_busiest_worker": max(busy.values()),
             "tiles": len(tiles), "task_s_sum": sum(task),
@@ -128,7 +143,8 @@ def main():
     p = argparse.ArgumentParser()
     p.add_argument("--size", type=float, default=400.0)
     p.add_argument("--density", type=float, default=500.0, help="returns per m^2")
-    p.add_argument("--tile-size", type=float, default=200.0)
+    p.add_argument("--tile-size", type=float, default=None,
+                   help="default: the job's (map_job.default_tile_size_m of the halo)")
     p.add_argument("--halo", type=float, default=None,
                    help="default: the job's, mapping.required_halo_m (exact seams)")
     p.add_argument("--workers", type=int, default=2)
@@ -156,16 +172,19 @@ def main():
         "machine": {"cores": os.cpu_count(), "loadavg_at_end": os.getloadavg()},
         "survey": {"files": len(survey["files"]), "points": n, "size_m": a.size, "density_per_m2": a.density,
                    "generate_s": survey["generate_s"]},
-        "parameters": {"resolution_m": 0.1, "tile_size_m": a.tile_size, "halo_m": runs[str(w)]["halo_m"],
+        "parameters": {"resolution_m": 0.1, "tile_size_m": runs[str(w)]["tile_size_m"], "halo_m": runs[str(w)]["halo_m"],
                        "sensor": setup.get("sensor")},
         "baseline_single_process_1_thread": base,
         "runs": runs,
         "target_wall_s": target,
         "wall_over_ideal": runs[str(w)]["wall_s"] / target * 1.3,
         "within_target": runs[str(w)]["wall_s"] <= target,
-        # Load-independent: the job's CPU over the single-process CPU for the same points.
+        # Load-independent: the job's CPU over the single-process CPU for the same points,
+        # without the client (the workers' tasks) and whole (every stage, the client's too).
         "cpu_overhead_factor": (runs[str(w)]["task_cpu_s_sum"] + runs[str(w)]["scatter_cpu_s"]) /
                                (n / base["points_per_s_cpu"]),
+        "job_cpu_over_single_process": runs[str(w)]["job_cpu_s"] / (n / base["points_per_s_cpu"]),
+        "points_in_halos_over_points": runs[str(w)]["points_in_halos"] / n,
         "cpu_s_per_million_points_in_halos": 1e6 * runs[str(w)]["task_cpu_s_sum"] / runs[str(w)]["points_in_halos"],
     }
     if "1" in runs and w != 1:

@@ -103,6 +103,51 @@ def test_scatter_sends_a_point_to_every_tile_whose_read_box_holds_it():
             assert np.array_equal(got.get(t, np.zeros_like(want)), want), (margin, t)
 
 
+def test_a_tile_read_from_its_files_gets_the_points_of_its_spills_in_the_same_order(tmp_path):
+    """The two ways a tile gets its points (scatter.plan_reads) give the same float64
+    coordinates in the same order over every cell of its core + halo."""
+    from sylva.region.scatter import read_box, read_spills, scatter_file
+
+    paths = [write_las(tmp_path / "{}_{}.las".format(i, j), plane(512000.3 + 7 * i, 6200000.6 + 7 * j, 7, 4000,
+                                                                    seed=3 * i + j))
+             for j in range(2) for i in range(2)]
+    index = region.index_region(paths)
+    grid = region.RegionGrid(index.min, index.max, 0.1, 5.0, 1.3)
+    out = str(tmp_path / "job")
+    keys = [t.key for t in grid.tiles()]
+    for i, f in enumerate(index.files):
+        scatter_file({"path": f.path, "file_index": i, "out_dir": out, "origin": index.origin.tolist(),
+                      "grid": grid.to_dict(), "tiles": keys})
+    for t in grid.tiles():
+        lo, hi = grid.read_box(t.halo)
+        spilled = read_spills(out, t.key, range(len(paths)))
+        direct = read_box(paths, [lo[0], lo[1], hi[0], hi[1]], index.origin)
+        x0, y0 = np.asarray(grid.cell_corner(t.halo[0], t.halo[1])) - index.origin[:2]
+        x1, y1 = np.asarray(grid.cell_corner(t.halo[2], t.halo[3])) - index.origin[:2]
+
+        def in_cells(p):
+            return p[(p[:, 0] >= x0) & (p[:, 0] < x1) & (p[:, 1] >= y0) & (p[:, 1] < y1)]
+
+        assert len(in_cells(direct)) > 1000
+        np.testing.assert_array_equal(in_cells(direct), in_cells(spilled), err_msg=t.key)
+
+
+def test_reads_are_planned_from_the_files_formats_and_how_many_tiles_each_feeds():
+    from sylva.region.inputs import FileInfo
+    from sylva.region.scatter import plan_reads
+
+    def files(fmt):
+        return [FileInfo("f{}".format(i), 5_000_000, [0, 0, 0], [1, 1, 1], "", fmt, 1, 0) for i in range(4)]
+
+    one_each = [[0], [1], [2], [3]]
+    every_tile_every_file = [[0, 1, 2, 3]] * 4
+    assert plan_reads(files("las"), one_each) == "direct"
+    assert plan_reads(files("laz"), one_each) == "direct"
+    assert plan_reads(files("las"), every_tile_every_file) == "direct"  # LAS decodes at 0.04 us a point
+    assert plan_reads(files("laz"), every_tile_every_file) == "scatter"  # LAZ at 0.3: decode once
+    assert plan_reads(files("xyz"), every_tile_every_file) == "scatter"
+
+
 def test_manifest_refuses_another_job_and_forgets_lost_tiles(tmp_path):
     job = {"kind": "map", "grid": {"resolution_m": 0.1}, "config": "a"}
     m = Manifest(str(tmp_path), job)

@@ -10,6 +10,7 @@ import numpy as np
 import sylva
 from sylva import io as sio
 from sylva import sim
+from sylva.region import cluster as region_cluster
 
 
 def forest_world(size_m, seed, density=0.05):
@@ -118,8 +119,8 @@ def merged_cloud(paths, origin):
 
 @contextlib.contextmanager
 def local_client(workers=2):
-    """A distributed.Client of a LocalCluster of `workers` single-threaded processes."""
-    cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0")
+    """A distributed.Client of the job's own LocalCluster of `workers` single-threaded processes."""
+    cluster = region_cluster.local_cluster(workers, dashboard_address=":0")
     client = distributed.Client(cluster)
     try:
         yield client

@@ -36,6 +36,45 @@ def dashboard_address(client):
     return link
 
 
+#: Environment variables Dask's nanny sets in the worker processes it spawns that slow the
+#: tiles down. MALLOC_TRIM_THRESHOLD_ (65536 in distributed.nanny.pre-spawn-environ) fixes
+#: glibc's trim threshold, which also turns off its adaptive mmap threshold: every buffer
+#: over 128 KiB is then mapped and unmapped anew, page faults included. Measured on a
+#: 10.5 M-point tile at 0.1 m (airborne parameters): 16.1 s CPU without it, 20.3 s with it
+#: (5.4 s of it system time).
+SLOW_WORKER_ENVIRON = ("MALLOC_TRIM_THRESHOLD_",)
+
+
+def local_cluster(workers, **kwargs):
+    """A distributed.LocalCluster of `workers` single-threaded worker processes whose
+    environment lacks SLOW_WORKER_ENVIRON (glibc's own malloc tuning); `kwargs` go to
+    LocalCluster (dashboard_address, silence_logs, ...)."""
+    distributed = _import_distributed()
+    import dask
+
+    environ = {k: v for k, v in dask.config.get("distributed.nanny.pre-spawn-environ", {}).items()
+               if k not in SLOW_WORKER_ENVIRON}
+    # The nannies read the setting when they are made and keep it for every worker they
+    # start, a restart after a worker died included. A value in this process's own
+    # environment is the user's choice and is inherited as it is.
+    with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
+        return distributed.LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True, **kwargs)
+
+
+def _warn_slow_worker_environ(client, stream):
+    """Names the SLOW_WORKER_ENVIRON variables the workers of an existing cluster have."""
+    try:
+        found = client.run(lambda: sorted(k for k in SLOW_WORKER_ENVIRON if k in os.environ))
+    except Exception:  # a worker that cannot answer is the scheduler's business, not a reason to stop
+        return
+    names = sorted({k for keys in found.values() for k in keys})
+    if names:
+        print("sylva region: note: {} of {} workers have {} set (Dask's nanny default), which costs the tiles about "
+              "a quarter more CPU; start the workers with distributed.nanny.pre-spawn-environ without {}".format(
+                  sum(1 for keys in found.values() if keys), len(found), ", ".join(names), ", ".join(names)),
+              file=stream)
+
+
 @contextlib.contextmanager
 def open_client(client=None, scheduler=None, workers=None, stream=None):
     """Yields a distributed.Client: `client` as given, or connected to `scheduler`
@@ -56,6 +95,7 @@ def open_client(client=None, scheduler=None, workers=None, stream=None):
         try:
             print("sylva region: scheduler {}, {} workers; dashboard {}".format(
                 scheduler, len(c.scheduler_info().get("workers", {})), dashboard_address(c)), file=stream)
+            _warn_slow_worker_environ(c, stream)
             yield c
         finally:
             c.close()
@@ -63,8 +103,7 @@ def open_client(client=None, scheduler=None, workers=None, stream=None):
     n = int(workers) if workers else (os.cpu_count() or 1)
     if n < 1:
         raise ValueError("--workers must be >= 1, got {}".format(workers))
-    cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                       dashboard_address=":8787", silence_logs=logging.ERROR)
+    cluster = local_cluster(n, dashboard_address=":8787", silence_logs=logging.ERROR)
     c = distributed.Client(cluster)
     try:
         print("sylva region: LocalCluster of {} worker process(es); dashboard {}".format(n, dashboard_address(c)),

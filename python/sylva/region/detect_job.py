@@ -15,7 +15,7 @@ from .. import core, mapping, perception
 from .inputs import expand_inputs, index_region
 from .manifest import Manifest
 from .map_job import DEFAULT_TILE_SIZE_M, sample_file
-from .scatter import read_spills
+from .scatter import tile_points
 from .tile_jobs import (cpu_s, gather_warnings, peak_rss_bytes, print_job_setup, run_region_tiles, scatter_summary,
                         workers_summary)
 from .tiling import RegionGrid
@@ -53,6 +53,19 @@ def choose_stand_config(index, config=None, config_path=None, sensor="auto"):
                  "evidence": list(profile.evidence), "config_file": config_path}, setup, profile
 
 
+def airborne_warning(stand_setup, setup):
+    """Said before the tiles run (a regional job may take hours): the parameters were chosen
+    for an airborne survey, whose returns rarely reach the trunks below the crowns, so the
+    inventory will hold few stems or none. None for a ground-based survey or a given config."""
+    if stand_setup is None or stand_setup.geometry != mapping.SensorGeometry.AIRBORNE:
+        return None
+    return ("the survey {} airborne (from {}): an airborne scan rarely samples the trunks below the crowns, so "
+            "the stand detector will find few stems or none; inventory a ground-based (mls/tls) survey of the "
+            "stands instead, or give --sensor mls/tls if this is one".format(
+                "looks" if setup.get("sensor_from_profile") else "is declared",
+                os.path.basename(setup.get("sample_file", ""))))
+
+
 class DetectGrid(RegionGrid):
     """The region grid of an inventory: cells that divide the detector's tiles (at most
     0.25 m: the scatter's margin is one cell beyond the overlap), region tiles of `block` detector tiles from the detector grid's first
@@ -88,7 +101,7 @@ def detect_tile(task, *_scattered):
     precision). Returns the block's figures for the manifest."""
     t0, cpu0 = time.monotonic(), cpu_s()
     origin = np.asarray(task["origin"])
-    pts = read_spills(task["out_dir"], task["key"], task["file_indices"], origin)
+    pts = tile_points(task)
     points = 0 if pts is None else len(pts)
     candidates = []
     if points:
@@ -165,6 +178,9 @@ def detect_tiles(inputs, output, client=None, tile_size_m=None, halo_m=None, con
               len(index.files), index.points, *(index.max[:2] - index.min[:2]), len(tiles), grid.tile_size_m,
               grid.block, grid.block, cfg.tile_size_m, cfg.tile_overlap_m, len(todo)), file=stream)
     print_job_setup("detect", setup, index, stream, quiet)
+    early = airborne_warning(stand_setup, setup)
+    if early:
+        print("sylva detect: warning: {}".format(early), file=stream)
 
     g = tile_grid
     grid_dict = {"min": [float(v) for v in g.min], "nx": g.nx, "ny": g.ny, "size_m": g.size}
@@ -172,7 +188,7 @@ def detect_tiles(inputs, output, client=None, tile_size_m=None, halo_m=None, con
     def tile_task(t):
         return {"tile_grid": grid_dict, "block": grid.block_range(t), "config_yaml": cfg.to_yaml(), "threads": 1}
 
-    scattered = run_region_tiles(index, grid, manifest, out_dir, todo, detect_tile, tile_task, client, scheduler,
+    reads, scattered = run_region_tiles(index, grid, manifest, out_dir, todo, detect_tile, tile_task, client, scheduler,
                                  workers, stream, quiet, len(tiles), "detect")
 
     t_resolve = time.monotonic()
@@ -198,11 +214,13 @@ def detect_tiles(inputs, output, client=None, tile_size_m=None, halo_m=None, con
         "candidates": len(candidates),
         "tiles": {"total": len(tiles), "processed_this_run": len(todo), "from_manifest": len(tiles) - len(todo),
                   "points_in_overlap_total": sum(e["points"] for e in entries)},
-        "workers": workers_summary(entries), "scatter": scatter_summary(scattered), "setup": setup,
+        "workers": workers_summary(entries), "scatter": scatter_summary(reads, scattered), "setup": setup,
         "config": cfg.to_yaml(), "outputs": [os.path.abspath(output), os.path.abspath(base + ".geojson")],
         "timings_s": {"resolve_and_write": resolve_s, "total": time.monotonic() - t_start},
     }
     summary["warnings"] = gather_warnings(manifest, tiles, len(tiles), "detect", stream)
+    if early:
+        summary["warnings"].insert(0, {"warning": early, "tiles": []})
     if stand_setup is not None:
         # Nothing or very little found: the library's diagnosis, on the file the parameters
         # were chosen from and its trees.

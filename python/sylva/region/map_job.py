@@ -13,7 +13,7 @@ from .. import core, mapping
 from .inputs import expand_inputs, index_region
 from .manifest import Manifest
 from .mosaic import mosaic_layers
-from .scatter import read_spills
+from .scatter import tile_points
 from .tile_jobs import (cpu_s, gather_warnings, peak_rss_bytes, print_job_setup, run_region_tiles, scatter_summary,
                         workers_summary)
 from .tiling import RegionGrid
@@ -55,14 +55,14 @@ def map_tile(task, *_scattered):
     the core. Returns the tile's figures for the manifest."""
     t0, cpu0 = time.monotonic(), cpu_s()
     origin = np.asarray(task["origin"])
-    pts = read_spills(task["out_dir"], task["key"], task["file_indices"], origin)
+    pts = tile_points(task)
     cloud = None
     if pts is not None:
         cloud = core.PointCloud(pts)
         cloud.origin = origin
         del pts
-    read_s = time.monotonic() - t0
-    t1 = time.monotonic()
+    read_s, read_cpu_s = time.monotonic() - t0, cpu_s() - cpu0
+    t1, cpu1 = time.monotonic(), cpu_s()
     points = 0 if cloud is None else len(cloud)
     if points:
         # Points of the tile's own cells (the read box has a margin against rounding).
@@ -91,9 +91,9 @@ def map_tile(task, *_scattered):
     if (grid.cells_y, grid.cells_x) != tuple(task["halo_shape"]):
         raise RuntimeError("tile {}: the mapper made {} x {} cells, the region grid expects {} x {}".format(
             task["key"], grid.cells_y, grid.cells_x, *task["halo_shape"]))
-    map_s = time.monotonic() - t1
+    map_s, map_cpu_s = time.monotonic() - t1, cpu_s() - cpu1
 
-    t2 = time.monotonic()
+    t2, cpu2 = time.monotonic(), cpu_s()
     oy, ox = task["core_offset"]
     ny, nx = task["core_shape"]
     core_map = mapping.GridMap(np.asarray(task["core_min_local"]), task["resolution_m"], nx, ny)
@@ -110,10 +110,10 @@ def map_tile(task, *_scattered):
     options.compress = False
     mapping.write_geotiff(core_map, list(task["layers"]), tmp, options)
     os.replace(tmp, path)  # a worker killed mid-write leaves no file under the final name
-    write_s = time.monotonic() - t2
+    write_s, write_cpu_s = time.monotonic() - t2, cpu_s() - cpu2
     return {"files": [rel], "points": int(points), "points_in_cells": points_in_cells,
             "time_s": time.monotonic() - t0, "cpu_s": cpu_s() - cpu0, "read_s": read_s, "map_s": map_s,
-            "write_s": write_s, "peak_rss_bytes": peak_rss_bytes(), "worker_pid": os.getpid(), "warnings": warnings}
+            "write_s": write_s, "read_cpu_s": read_cpu_s, "map_cpu_s": map_cpu_s, "write_cpu_s": write_cpu_s, "peak_rss_bytes": peak_rss_bytes(), "worker_pid": os.getpid(), "warnings": warnings}
 
 
 def sample_file(index):
@@ -163,10 +163,11 @@ def map_tiles(inputs, out_dir, client=None, resolution_m=None, tile_size_m=None,
     LocalCluster of `workers` processes. The parameters: choose_config() (`config` as given,
     else chosen once from the data). Returns the summary (dict)."""
     stream = stream or sys.stderr
-    t_start = time.monotonic()
+    t_start, cpu_start = time.monotonic(), cpu_s()
     paths = expand_inputs([inputs] if isinstance(inputs, str) else list(inputs))
     index = index_region(paths)
     cfg, setup = choose_config(index, config, config_path, resolution_m, sensor)
+    setup_cpu_s = cpu_s() - cpu_start  # the headers' index and the parameters' profile, in this process
     for key in ("bounds_m", "frame_origin_m"):
         if getattr(cfg.elevation, key):
             raise ValueError("elevation.{} is set by the tiling; remove it from the configuration".format(key))
@@ -227,7 +228,7 @@ def map_tiles(inputs, out_dir, client=None, resolution_m=None, tile_size_m=None,
                 "crs_wkt": index.crs_wkt, "config_yaml": cfg.to_yaml(), "corrections": corrections,
                 "layers": layers, "threads": 1}
 
-    scattered = run_region_tiles(index, grid, manifest, out_dir, todo, map_tile, tile_task, client, scheduler, workers,
+    reads, scattered = run_region_tiles(index, grid, manifest, out_dir, todo, map_tile, tile_task, client, scheduler, workers,
                                  stream, quiet, len(tiles), "map")
     t_mosaic, cpu_mosaic = time.monotonic(), cpu_s()
     tile_files = [os.path.join(out_dir, manifest.tiles[t.key]["files"][0]) for t in tiles]
@@ -235,7 +236,8 @@ def map_tiles(inputs, out_dir, client=None, resolution_m=None, tile_size_m=None,
     mosaic_s = time.monotonic() - t_mosaic
     summary = _summary(index, grid, cfg, manifest, tiles, outputs, len(todo), mosaic_s, time.monotonic() - t_start)
     summary["timings_s"]["mosaic_cpu"] = cpu_s() - cpu_mosaic
-    summary["scatter"] = scatter_summary(scattered)
+    summary["timings_s"]["setup_cpu"] = setup_cpu_s
+    summary["scatter"] = scatter_summary(reads, scattered)
     summary["setup"] = setup
     # Why parts of the map are empty or mostly unknown: the mapper's own diagnosis per tile.
     summary["warnings"] = gather_warnings(manifest, tiles, len(tiles), "map", stream)

@@ -1,12 +1,15 @@
-"""Each input file read once and its points spilled to the tiles that need them.
+"""How a tile gets the points of its core + halo: read straight from the files it overlaps
+(the readers' box filter), or from spills written by one scatter task per file.
 
-A tile needs the points of its core + halo. Reading every overlapping file for every tile
-decodes a file once per tile it touches: a 1 km airborne file under 100 m tiles would be
-decoded by over a hundred tiles. Instead one task per file streams it once and appends each
-point to the spill of every tile whose read box holds it (up to four when the halo is under
-half a tile); a tile then reads only its spills. Spills hold the points as float64 x, y, z relative
-to the region's origin, computed exactly as a direct read would, in file then chunk order, so
-a tile sees the same points in the same order either way."""
+A direct read decodes a file once per tile that overlaps it: cheap for LAS (a box-filtered
+read skips most of a file's points at a few nanoseconds each), costly for LAZ or when a file
+feeds many tiles (a 1 km airborne file under 100 m tiles would be decoded by over a hundred
+tiles). The scatter decodes every file once and appends each point to the spill of every
+tile whose read box holds it; a tile then reads only its spills, at the price of writing and
+reading them. plan_reads() picks the cheaper of the two for the job from the files' formats
+and how many tiles each feeds. Either way a tile gets float64 x, y, z relative to the
+region's origin, computed the same way, in file then chunk order: the same points in the same
+order."""
 import os
 import resource
 import time
@@ -19,6 +22,31 @@ from .. import io as sio
 CHUNK_POINTS = 1 << 20
 
 SPILL_DIR = "spill"
+
+#: CPU per point (us) of decoding a file, by format, measured on this machine's cores with
+#: one thread: LAS 0.04 (a 5 M-point file of the benchmark survey whole; 0.02 per point
+#: looked at under a box filter), LAZ 0.3 (lasr_bcts_1.laz). Other formats are assumed
+#: costly to parse (DECODE_US_OTHER), so that files of them feeding several tiles are scattered.
+DECODE_US_PER_POINT = {"las": 0.04, "laz": 0.3}
+DECODE_US_OTHER = 1.0
+
+#: CPU per point (us) of the scatter beyond the decode: cell indices, per-tile masks, the
+#: spill written and read back (0.19 us per point measured outside Dask on a 5 M-point file
+#: of the benchmark survey, the spill's read about 0.01 more).
+SCATTER_US_PER_POINT = 0.2
+
+
+def plan_reads(files, tiles_files):
+    """"direct" when decoding every file once for each tile that overlaps it costs less CPU
+    than decoding each file once plus the scatter, else "scatter". `files`: the region's
+    FileInfo list; `tiles_files`: for each tile to do, the indices of the files it overlaps."""
+    def decode_us(f):
+        return DECODE_US_PER_POINT.get(f.format, DECODE_US_OTHER) * f.points
+
+    direct = sum(decode_us(files[i]) for overlapping in tiles_files for i in overlapping)
+    used = {i for overlapping in tiles_files for i in overlapping}
+    scatter = sum(decode_us(files[i]) + SCATTER_US_PER_POINT * files[i].points for i in used)
+    return "direct" if direct <= scatter else "scatter"
 
 
 def spill_path(out_dir, tile_key, file_index):
@@ -96,13 +124,39 @@ def scatter_file(task):
             "cpu_s": r1.ru_utime + r1.ru_stime - r0.ru_utime - r0.ru_stime, "worker_pid": os.getpid()}
 
 
-def read_spills(out_dir, tile_key, file_indices, origin):
+def read_spills(out_dir, tile_key, file_indices):
     """The tile's points from its spills, in file order, as (N, 3) float64 (None if none)."""
     parts = []
     for fi in file_indices:
         path = spill_path(out_dir, tile_key, fi)
         if os.path.exists(path):
             parts.append(np.fromfile(path, dtype=np.float64).reshape(-1, 3))
+    return _joined(parts)
+
+
+def read_box(paths, box, origin):
+    """The points of the files `paths` whose absolute x, y lie in `box` ([x0, y0, x1, y1],
+    closed), in file then chunk order, relative to `origin` exactly as the scatter computes
+    them, as (N, 3) float64 (None if none)."""
+    parts = []
+    origin = np.asarray(origin, dtype=float)
+    for path in paths:
+        for chunk in sio.PointCloudReader(path, read_attributes=False, chunk_points=CHUNK_POINTS, xy_box=list(box)):
+            xyz = np.asarray(chunk.xyz)
+            if len(xyz):
+                parts.append(xyz + (np.asarray(chunk.origin) - origin))
+    return _joined(parts)
+
+
+def tile_points(task):
+    """A tile task's points (None if none): read from its files' boxes or from its spills,
+    as the job planned (task["reads"]: plan_reads)."""
+    if task["reads"] == "direct":
+        return read_box(task["paths"], task["read_box"], task["origin"])
+    return read_spills(task["out_dir"], task["key"], task["file_indices"])
+
+
+def _joined(parts):
     if not parts:
         return None
     return parts[0] if len(parts) == 1 else np.concatenate(parts)

@@ -6,7 +6,7 @@ import resource
 import shutil
 
 from . import cluster as region_cluster
-from .scatter import SPILL_DIR, scatter_file
+from .scatter import SPILL_DIR, plan_reads, scatter_file
 
 
 def peak_rss_bytes():
@@ -24,22 +24,28 @@ def run_region_tiles(index, grid, manifest, out_dir, todo, tile_fn, tile_task, c
     """Scatters the files the tiles `todo` overlap (one task per file) and runs
     tile_fn(task) for each tile once its files are scattered, with task = tile_task(tile)
     plus the keys every tile task has. Records each finished tile in `manifest` and removes
-    its spills. Returns {file index: scatter figures}. JobInterrupted on Ctrl-C, naming the
+    its spills. The tiles read their points straight from the files or from spills of a
+    scatter, whichever costs less (scatter.plan_reads). Returns (how the tiles read:
+    "direct" or "scatter", {file index: scatter figures}). JobInterrupted on Ctrl-C, naming the
     tiles done and what to rerun (`command`: "map", "detect")."""
     origin = index.origin
     file_index = {f.path: i for i, f in enumerate(index.files)}
     out_abs = os.path.abspath(out_dir)
+    boxes = [grid.read_box(t.halo) for t in todo]
+    overlapping = [[file_index[f.path] for f in index.overlapping(lo, hi)] for lo, hi in boxes]
+    reads = plan_reads(index.files, overlapping)
     tasks, scatter = [], {}
-    for t in todo:
-        lo, hi = grid.read_box(t.halo)
-        overlapping = [file_index[f.path] for f in index.overlapping(lo, hi)]
-        for i in overlapping:
-            scatter.setdefault(i, {"path": index.files[i].path, "file_index": i, "job_key": manifest.key,
-                                   "out_dir": out_abs, "origin": origin.tolist(), "grid": grid.to_dict(),
-                                   "tiles": []})["tiles"].append(t.key)
+    for t, (lo, hi), files in zip(todo, boxes, overlapping):
+        if reads == "scatter":
+            for i in files:
+                scatter.setdefault(i, {"path": index.files[i].path, "file_index": i, "job_key": manifest.key,
+                                       "out_dir": out_abs, "origin": origin.tolist(), "grid": grid.to_dict(),
+                                       "tiles": []})["tiles"].append(t.key)
         task = tile_task(t)
         task.update({"key": t.key, "tx": t.tx, "ty": t.ty, "job_key": manifest.key, "out_dir": out_abs,
-                     "file_indices": overlapping, "after": overlapping, "origin": origin.tolist()})
+                     "file_indices": files, "after": files if reads == "scatter" else [], "origin": origin.tolist(),
+                     "reads": reads, "paths": [index.files[i].path for i in files],
+                     "read_box": [float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])]})
         tasks.append((t.key, task))
 
     def on_result(key, entry):
@@ -54,22 +60,23 @@ def run_region_tiles(index, grid, manifest, out_dir, todo, tile_fn, tile_task, c
                 # Files in tile order (row by row), so that tiles complete as the scatter advances.
                 order = sorted(scatter, key=lambda i: (index.files[i].min[1], index.files[i].min[0], i))
                 scattered = region_cluster.run_tasks(c, tile_fn, tasks, on_result, progress,
-                                                     before=(scatter_file, {i: scatter[i] for i in order}))
+                                                     before=(scatter_file, {i: scatter[i] for i in order})
+                                                     if scatter else None)
             except region_cluster.JobInterrupted:
                 done = sum(1 for t in grid.tiles() if manifest.done(t.key, out_dir))
                 raise region_cluster.JobInterrupted(
                     "interrupted: {} of {} tiles are done and recorded in {}; run the same command again to "
                     "{} the rest".format(done, total, manifest.tiles_path, command))
     shutil.rmtree(os.path.join(out_dir, SPILL_DIR), ignore_errors=True)
-    return scattered
+    return reads if tasks else None, scattered
 
 
-def scatter_summary(scattered):
+def scatter_summary(reads, scattered):
     per_worker = {}
     for r in scattered.values():
         key = str(r.get("worker_pid"))
         per_worker[key] = per_worker.get(key, 0.0) + r["cpu_s"]
-    return {"files": len(scattered), "points_read": sum(r["points_read"] for r in scattered.values()),
+    return {"tiles_read": reads, "files": len(scattered), "points_read": sum(r["points_read"] for r in scattered.values()),
             "cpu_s": sum(r["cpu_s"] for r in scattered.values()),
             "time_s": sum(r["time_s"] for r in scattered.values()), "cpu_s_per_worker": per_worker}
 
