@@ -5,12 +5,12 @@ Simulated: a 24 x 24 m stand scanned from nine terrestrial stations, delivered a
 files with projected coordinates and their own offsets, detected with 8 m detector tiles in
 region tiles of 8 m and 16 m whose borders cut through stems. Real: a mobile scan of a plot
 (spanner_mls_sparse, its labelled stems) delivered as four files, 4 m detector tiles in
-region tiles of 4 m and 8 m; and the four adjacent airborne tiles of a survey
-(lasr_bcts_1..4.laz, four offsets), in region tiles of 100 m and 200 m, one of them through
-the ``sylva detect`` command. The reference is
+region tiles of 4 m and 8 m. The reference is
 StandDetector.detect of the merged cloud with the detector grid anchored where the job
 anchors it (the region's origin); the regional job cuts that grid into blocks, detects each
-block on a worker and resolves the border candidates once (docs/region.md)."""
+block on a worker and resolves the border candidates once (docs/region.md). The four
+adjacent airborne tiles of a real survey (lasr_bcts_1..4.laz) hold no detectable stem: the
+``sylva detect`` command on them says so, before the tiles run and after."""
 import csv
 import glob
 import json
@@ -45,7 +45,8 @@ def client():
 
 @pytest.fixture(scope="module")
 def survey(tmp_path_factory):
-    return region_setup.station_survey(tmp_path_factory.mktemp("region_detect"), SIZE, OFFSET, 0.001)
+    return dict(region_setup.station_survey(tmp_path_factory.mktemp("region_detect"), SIZE, OFFSET, 0.001),
+                single_process={})
 
 
 def single_process(paths, cfg):
@@ -84,9 +85,12 @@ def assert_same_inventory(summary, output, want, want_result):
 
 def tiled_equals_single(survey, client, cfg, tile_size_m, name):
     """Runs the job with region tiles of tile_size_m, checks its inventory against the
-    single-process one; returns (summary, output, the single-process trees as dicts and as
-    the result)."""
-    want, want_result = single_process(survey["paths"], cfg)
+    single-process one (computed once per survey and configuration); returns (summary,
+    output, the single-process trees as dicts and as the result)."""
+    key = cfg.to_yaml()
+    if key not in survey["single_process"]:
+        survey["single_process"][key] = single_process(survey["paths"], cfg)
+    want, want_result = survey["single_process"][key]
     output = str(survey["dir"] / "{}_{:g}.csv".format(name, tile_size_m))
     summary = region.detect_tiles(survey["paths"], output, client=client, config=cfg, tile_size_m=tile_size_m,
                                   quiet=True)
@@ -153,7 +157,7 @@ def mls_survey(tmp_path_factory):
     paths = region_setup.write_tiles(xyz, str(d / "las"), 6.5, MLS_OFFSET, 0.001)
     with open(os.path.join(REAL, "reference", "spanner_mls_sparse_stems.csv")) as f:
         stems = [r for r in csv.DictReader(f) if r["confidence"] != "doubtful"]
-    return {"dir": d, "paths": paths, "trees_xy": np.array([[float(r["x"]), float(r["y"])] for r in stems]) +
+    return {"dir": d, "paths": paths, "single_process": {}, "trees_xy": np.array([[float(r["x"]), float(r["y"])] for r in stems]) +
             MLS_OFFSET[:2], "dbh": np.array([float(r["dbh_m"]) for r in stems])}
 
 
@@ -172,30 +176,27 @@ def test_tiled_inventory_equals_single_process_on_a_real_mobile_scan(mls_survey,
 
 
 @pytest.mark.skipif(len(REAL_PATHS) != 4, reason="the real survey tiles lasr_bcts_1..4.laz are not in {}".format(REAL))
-def test_tiled_inventory_equals_single_process_on_four_real_airborne_files(tmp_path, client):
+def test_an_airborne_inventory_finds_no_stems_and_says_why_before_and_after(tmp_path):
     """Airborne returns (15 per m^2) hardly sample trunks: the stand detector finds no stem
-    here, in one process or tiled, and the job says why."""
+    in the four real airborne files (lasr_bcts_1..4.laz, four offsets), so an equality with
+    the single-process inventory would compare two empty lists (the seams are checked on the
+    surveys above, which have trees). The command says so before the tiles run and after,
+    with what to do. Through ``sylva detect`` with its own LocalCluster of 2 workers, the
+    parameters chosen from the data."""
     index = region.index_region(REAL_PATHS)
     assert len({tuple(np.floor(f.min)) for f in index.files}) == 4  # four offsets
-    cfg, setup, _, _ = choose_stand_config(index)
-    assert setup["sensor"] == "als", setup["choices"]
-    want, want_result = single_process(REAL_PATHS, cfg)
-    # 100 m tiles through the Python API on the test's cluster.
-    output = str(tmp_path / "api" / "trees.csv")
-    summary = region.detect_tiles(REAL_PATHS, output, client=client, config=cfg, tile_size_m=100.0, quiet=True)
-    assert summary["tiles"]["total"] >= 10
-    assert summary["candidates"] == 0
-    assert_same_inventory(summary, output, want, want_result)
-    # 200 m tiles through the command (its own LocalCluster of 2 workers, parameters chosen
-    # from the data as the test's were).
     output = str(tmp_path / "cli" / "trees.csv")
     proc = subprocess.run([sys.executable, "-m", "sylva", "detect", *REAL_PATHS, "-o", output, "--tile-size", "200",
                            "--workers", "2"], capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr
     assert "dashboard" in proc.stderr and "tiles [" in proc.stderr
-    assert "airborne scan rarely samples trunks" in proc.stderr, proc.stderr
+    before, after = proc.stderr.split("tiles [", 1)
+    assert "airborne scan rarely samples the trunks" in before and "ground-based (mls/tls)" in before, before
+    assert "airborne scan rarely samples trunks" in after, after  # the library's diagnosis of the result
     with open(os.path.splitext(output)[0] + "_summary.json") as f:
         summary = json.load(f)
     assert summary["tiles"]["total"] == 5 and summary["setup"]["sensor"] == "als"
+    assert summary["trees"] == 0 and summary["candidates"] == 0
+    assert "airborne" in summary["warnings"][0]["warning"]
+    assert len(read_csv(output)) == 0
     assert os.path.exists(os.path.join(job_dir(output), "manifest.json"))
-    assert_same_inventory(summary, output, want, want_result)

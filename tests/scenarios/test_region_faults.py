@@ -105,41 +105,72 @@ def test_a_worker_killed_mid_run_has_its_tiles_retried(survey, clean):
     assert_same(clean["layers"], layers_of(out))
 
 
-def test_a_worker_killed_mid_inventory_has_its_tiles_retried(survey, client):
+@pytest.fixture(scope="module")
+def clean_inventory(survey, client):
+    """The inventory of an undisturbed job: detector tiles of 4 m, region tiles of 4 m."""
     cfg, _, _, _ = choose_stand_config(region.index_region(survey["paths"]))
     cfg.tile_size_m = 4.0
-    clean_csv = str(survey["dir"] / "inventory" / "clean.csv")
-    want = region.detect_tiles(survey["paths"], clean_csv, client=client, config=cfg, tile_size_m=4.0, quiet=True)
-    assert want["tiles"]["total"] >= 16 and want["trees"] >= 5
+    csv_path = str(survey["dir"] / "inventory" / "clean.csv")
+    summary = region.detect_tiles(survey["paths"], csv_path, client=client, config=cfg, tile_size_m=4.0, quiet=True)
+    assert summary["tiles"]["total"] >= 16 and summary["trees"] >= 5
+    with open(csv_path) as f:
+        return {"config": cfg, "summary": summary, "csv": f.read()}
+
+
+def test_a_worker_killed_mid_inventory_has_its_tiles_retried(survey, clean_inventory):
     out = str(survey["dir"] / "inventory" / "killed.csv")
     got, _ = run_killing_a_worker(job_dir(out), lambda c: region.detect_tiles(
-        survey["paths"], out, client=c, config=cfg, tile_size_m=4.0, quiet=True))
-    with open(clean_csv) as a, open(out) as b:
-        assert a.read() == b.read()
-    assert got["trees"] == want["trees"]
+        survey["paths"], out, client=c, config=clean_inventory["config"], tile_size_m=4.0, quiet=True))
+    with open(out) as f:
+        assert f.read() == clean_inventory["csv"]
+    assert got["trees"] == clean_inventory["summary"]["trees"]
+
+
+def interrupt_and_rerun(cmd, job_dir, total):
+    """Runs the command `cmd`, interrupts it (SIGINT to its process group, as Ctrl-C in a
+    terminal) once two tiles are recorded in job_dir, checks it stops with status 130 and
+    says how to resume, reruns it to the end. Returns the tiles recorded before the rerun."""
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and len(manifest_tiles(job_dir)) < 2 and proc.poll() is None:
+        time.sleep(0.02)
+    assert proc.poll() is None, "the job ended before it could be interrupted"
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "run the same command again" in err, err
+    first = len(manifest_tiles(job_dir))
+    assert 2 <= first < total, (first, total)
+    rerun = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert rerun.returncode == 0, rerun.stderr
+    return first
+
+
+def assert_rerun_did_only_the_missing_tiles(summary, first, total):
+    assert summary["tiles"]["processed_this_run"] == total - first
+    assert summary["tiles"]["from_manifest"] == first
 
 
 def test_an_interrupted_job_reruns_only_the_missing_tiles(survey, clean):
     out = str(survey["dir"] / "interrupted")
     cmd = [sys.executable, "-m", "sylva", "map", *survey["paths"], "-o", out, "--tile-size", str(TILE_M),
            "--halo", str(HALO_M), "--workers", "2"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and len(manifest_tiles(out)) < 2 and proc.poll() is None:
-        time.sleep(0.02)
-    assert proc.poll() is None, "the job ended before it could be interrupted"
-    os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C in a terminal reaches the whole process group
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130, err
-    assert "interrupted" in err and "run the same command again" in err, err
-    first = len(manifest_tiles(out))
     total = clean["summary"]["tiles"]["total"]
-    assert 2 <= first < total, (first, total)
-
-    rerun = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
-    assert rerun.returncode == 0, rerun.stderr
+    first = interrupt_and_rerun(cmd, out, total)
     with open(os.path.join(out, "summary.json")) as f:
-        summary = json.load(f)
-    assert summary["tiles"]["processed_this_run"] == total - first
-    assert summary["tiles"]["from_manifest"] == first
+        assert_rerun_did_only_the_missing_tiles(json.load(f), first, total)
     assert_same(clean["layers"], layers_of(out))
+
+
+def test_an_interrupted_inventory_reruns_only_the_missing_tiles(survey, clean_inventory):
+    out = str(survey["dir"] / "inventory" / "interrupted.csv")
+    yaml = survey["dir"] / "inventory" / "detector_tiles.yaml"
+    yaml.write_text("tile_size_m: 4.0\n")  # the parameters chosen from the data, 4 m detector tiles
+    cmd = [sys.executable, "-m", "sylva", "detect", *survey["paths"], "-o", out, "--mode", "stand", "--config",
+           str(yaml), "--tile-size", "4", "--workers", "2"]
+    total = clean_inventory["summary"]["tiles"]["total"]
+    first = interrupt_and_rerun(cmd, job_dir(out), total)
+    with open(os.path.splitext(out)[0] + "_summary.json") as f:
+        assert_rerun_did_only_the_missing_tiles(json.load(f), first, total)
+    with open(out) as f:
+        assert f.read() == clean_inventory["csv"]
