@@ -17,13 +17,14 @@ void bind_mapping_export(py::module_& m) {
           writeGeoTiff(g, layer, path, o);
         },
         py::arg("map"), py::arg("layer"), py::arg("path"), py::arg("options") = GeoTiffOptions(),
+        py::call_guard<py::gil_scoped_release>(),
         "Float32 GeoTIFF, NaN nodata, north-up, in the source coordinates (min corner + geo origin).");
   m.def("write_geotiff",
         [](const GridMap& g, const std::vector<std::string>& layers, const std::string& path,
            const GeoTiffOptions& o) { writeGeoTiff(g, layers, path, o); },
         py::arg("map"), py::arg("layers"), py::arg("path"), py::arg("options") = GeoTiffOptions(),
-        "One band per layer.");
-  m.def("read_geotiff", &readGeoTiff, py::arg("path"));
+        py::call_guard<py::gil_scoped_release>(), "One band per layer.");
+  m.def("read_geotiff", &readGeoTiff, py::arg("path"), py::call_guard<py::gil_scoped_release>());
 
   py::class_<RasterInfo>(m, "RasterInfo")
       .def_readonly("width", &RasterInfo::width)
