@@ -2,7 +2,7 @@
 the page's order, in an empty folder that holds the page's input files, with ``sylva`` the
 build tree's command and ``python`` blocks run by Debian's python3 importing the build tree's
 package. A block that fails, fails the page with its text and output. The real inputs come
-from the shared public scans; without them the pages are skipped, saying so."""
+from the shared public scans; without them the pages that need them are skipped, saying so."""
 import os
 import pathlib
 import re
@@ -23,6 +23,8 @@ INPUTS = {
     "map_your_own_scan.md": {"scan.laz": "laz/treels_pine_plot.laz"},
     "inventory_a_stand.md": {"scan.laz": "laz/treels_pine_plot.laz",
                              "measured_stems.csv": "reference/treels_pine_plot_stems.csv"},
+    "plan_approach_poses.md": {"scan.laz": "laz/treels_pine_plot.laz"},
+    "script_a_mission.md": {},
 }
 # What the page says its code writes.
 OUTPUTS = {
@@ -30,6 +32,10 @@ OUTPUTS = {
                              "scan_map_gentle/traversability.tif", "keep_out.geojson",
                              "scan_map_corrected/occupancy.tif"],
     "inventory_a_stand.md": ["trees.csv", "trees.geojson", "trees.png", "trees_summary.json", "harvest.csv"],
+    "plan_approach_poses.md": ["stand_map/map.sylvamap", "trees.csv", "plan.json", "plan.png", "approach_poses.csv",
+                               "small_plot.json"],
+    "script_a_mission.md": ["stand.yaml", "stand.sylvamap", "mission_log.jsonl", "outcomes.json", "trajectory.csv",
+                            "report/report.html", "report/paths.png", "report/timeline.png"],
 }
 BLOCK = re.compile(r"^```(sh|python)\n(.*?)^```$", re.S | re.M)
 
