@@ -124,8 +124,17 @@ void bind_io(py::module_& /*root*/, py::module_& m) {
   m.def("format_from_extension", &formatFromExtension, py::arg("path"));
   m.def("format_name", &formatName, py::arg("format"), "\"las\", \"laz\", \"pcd\", \"ply\", \"xyz\", \"csv\" or \"unknown\".");
 
+  // Iteration yields chunks of the reader's own chunk_points (ReadOptions), the size its
+  // whole-file reads use, so a caller picks the chunk size once, where the reader is opened.
   py::class_<PointCloudReader>(m, "PointCloudReader",
-                               "Streaming reader; iterate it for chunks (PointCloud objects).")
+                               "Streaming reader of a point cloud file (format by content).\n\n"
+                               "PointCloudReader(path, options=None, recentre=None, read_attributes=None, "
+                               "chunk_points=None, xy_box=None, threads=None): the keyword arguments override "
+                               "the fields of options (ReadOptions); xy_box is (min_x, min_y, max_x, max_y) in "
+                               "absolute coordinates (m). Iterating the reader yields PointCloud chunks of "
+                               "options.chunk_points points (the last one shorter) until the end of the file; "
+                               "read_chunk(n) reads n at most. OSError on a bad or unsupported file or "
+                               "malformed data, ValueError on invalid options.")
       .def(py::init([](const std::string& path, const std::optional<ReadOptions>& options,
                        std::optional<bool> recentre, std::optional<bool> read_attributes,
                        std::optional<std::size_t> chunk_points, const XyBox& xy_box,
@@ -138,9 +147,14 @@ void bind_io(py::module_& /*root*/, py::module_& m) {
            py::arg("xy_box") = py::none(), py::arg("threads") = py::none())
       .def_property_readonly("info", &PointCloudReader::info, py::return_value_policy::reference_internal)
       .def_property_readonly("report", &PointCloudReader::report, py::return_value_policy::reference_internal)
+      .def_property_readonly(
+          "options", [](const PointCloudReader& r) { return r.options(); },
+          "A copy of the ReadOptions the reader was opened with (chunk_points: the iteration's chunk size).")
       .def(
           "read_chunk",
-          [](PointCloudReader& r, std::size_t max_points) -> std::optional<PointCloud> {
+          [](PointCloudReader& r, std::optional<std::size_t> max_points_arg) -> std::optional<PointCloud> {
+            const std::size_t max_points = max_points_arg.value_or(r.options().chunk_points);
+            require(max_points > 0, "PointCloudReader.read_chunk: max_points must be > 0 (None = options.chunk_points)");
             PointCloud c;
             std::size_t n;
             {
@@ -150,7 +164,9 @@ void bind_io(py::module_& /*root*/, py::module_& m) {
             if (n == 0) return std::nullopt;
             return c;
           },
-          py::arg("max_points") = std::size_t{1} << 20, "The next chunk, or None at the end.")
+          py::arg("max_points") = py::none(),
+          "The next chunk of at most max_points points (None: options.chunk_points) as a PointCloud "
+          "(origin = info.origin), or None at the end. ValueError for max_points 0, OSError on malformed data.")
       .def("__iter__", [](py::object self) { return self; })
       .def("__next__",
            [](PointCloudReader& r) {
@@ -158,7 +174,7 @@ void bind_io(py::module_& /*root*/, py::module_& m) {
              std::size_t n;
              {
                py::gil_scoped_release release;
-               n = r.readChunk(c, std::size_t{1} << 20);
+               n = r.readChunk(c, r.options().chunk_points);
              }
              if (n == 0) throw py::stop_iteration();
              return c;

@@ -34,14 +34,14 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 # Modules whose C++ headers, bindings and pure-Python code are completely documented:
 # their warnings are errors. C++ module names; a pure-Python module sylva.<a>.<b> belongs to
 # the module PYTHON_OWNER gives it, else to itself (e.g. "commands.can").
-DOCUMENTED_MODULES = ("core", "machine", "control", "hardware", "localization", "sim")
+DOCUMENTED_MODULES = ("core", "machine", "control", "hardware", "localization", "sim", "io")
 
 # Pure-Python modules that belong to a C++ module's documentation (their owner area).
 PYTHON_OWNER = {
     "commands.can": "hardware", "commands.localize": "localization", "commands.build_map": "localization",
     "commands.sim": "sim", "simdrive": "sim", "evaluation.arm": "control", "evaluation.balance": "control",
     "evaluation.tracking": "control", "evaluation.localization": "localization",
-    "evaluation.map_building": "localization",
+    "evaluation.map_building": "localization", "commands.convert": "io",
 }
 
 
@@ -296,6 +296,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--build", default="build", type=pathlib.Path, help="build tree with python/sylva")
     ap.add_argument("--out", type=pathlib.Path, help="output folder (default BUILD/docs)")
+    ap.add_argument("--show", action="append", default=[], metavar="MODULE",
+                    help="also print the warnings and undocumented names of MODULE (repeatable)")
     args = ap.parse_args(argv)
     build = (ROOT / args.build).resolve() if not args.build.is_absolute() else args.build
     out = (args.out or build / "docs").resolve()
@@ -309,7 +311,7 @@ def main(argv=None):
     py_missing = undocumented_python(cpp_docs)
     sphinx_warnings = run_sphinx(out, build, cpp_docs_path)
 
-    failures = []
+    failures, shown = [], []
     print("build_docs: C++ reference in {}, Python reference in {}".format(out / "cpp", out / "python"))
     print("warnings and undocumented names per module (* = must have none):")
     print("   {:28s} {:>8s} {:>8s} {:>10s}".format("module", "Doxygen", "Sphinx", "Python"))
@@ -321,6 +323,10 @@ def main(argv=None):
                                                      *map(len, found)))
         if strict:
             failures += [w for group in found for w in group]
+        elif module in args.show:
+            shown += [w for group in found for w in group]
+    if shown:
+        print("build_docs: warnings of --show modules:\n" + "\n".join(shown))
     if failures:
         print("build_docs: errors:\n" + "\n".join(failures), file=sys.stderr)
         return 1

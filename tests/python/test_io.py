@@ -48,6 +48,42 @@ def test_reader_iterates_chunks(tmp_path):
     assert reader.report.points_read == 250
 
 
+@pytest.mark.parametrize("name", ["lidr_topography.las", "laz/lidr_topography.laz"])
+def test_iteration_uses_the_readers_chunk_size(name):
+    # The chunk size is chosen where the reader is opened: iteration, read_chunk() without a size
+    # and the whole-file read all use it; read_chunk(n) reads n at most.
+    path = os.path.join(REAL, name)
+    if not os.path.exists(path):
+        pytest.skip("real data absent: " + path)
+    chunk = 20000
+    with sylva.io.PointCloudReader(path, chunk_points=chunk) as reader:
+        assert reader.options.chunk_points == chunk
+        sizes = [len(c) for c in reader]
+    total = 73403
+    assert sizes == [chunk] * (total // chunk) + [total % chunk]
+    with sylva.io.PointCloudReader(path, options=sylva.io.ReadOptions.from_yaml("chunk_points: 30000\n")) as reader:
+        assert len(reader.read_chunk()) == 30000
+        assert len(reader.read_chunk(5)) == 5
+        assert [len(c) for c in reader] == [30000, total - 60005]
+        assert reader.read_chunk() is None
+
+
+def test_text_reader_iterates_in_its_chunk_size(tmp_path):
+    path = tmp_path / "c.xyz"
+    path.write_text("".join("{} {} 1\n".format(i, -i) for i in range(25)))
+    assert [len(c) for c in sylva.io.PointCloudReader(str(path), chunk_points=10)] == [10, 10, 5]
+
+
+def test_read_chunk_of_zero_points_is_an_error(tmp_path):
+    path = str(tmp_path / "z.las")
+    sylva.io.write_point_cloud(path, _cloud(20))
+    reader = sylva.io.PointCloudReader(path)
+    with pytest.raises(ValueError, match="max_points"):
+        reader.read_chunk(0)
+    with pytest.raises(ValueError, match="chunk_points"):
+        sylva.io.PointCloudReader(path, chunk_points=0)
+
+
 def test_text_nan_dropped_and_counted(tmp_path):
     path = tmp_path / "n.xyz"
     path.write_text("x y z intensity\n1 2 3 4\nnan 1 1 1\n5 6 7 8\n")

@@ -19,7 +19,7 @@ class ReaderBase : public PointCloudReader {
   const ReadReport& report() const override { return report_; }
   /// Reads every remaining point into out (out's origin = info().origin).
   virtual void readAll(PointCloud& out);
-  const ReadOptions& options() const { return options_; }
+  const ReadOptions& options() const override { return options_; }
 
  protected:
   void warn(const std::string& message);

@@ -59,6 +59,7 @@ def _run(args):
 
 
 def register(subparsers):
+    """Adds ``sylva convert`` to the command's verbs."""
     p = subparsers.add_parser("convert", help="convert a point cloud file (LAS, LAZ, PCD, PLY, XYZ/CSV)",
                               description="Converts IN to OUT; the output format comes from OUT's extension "
                                           "unless --format is given. LAS <-> LAZ keeps every point record "

@@ -13,6 +13,7 @@
 
 namespace sylva::io {
 
+/// Options of convertPointCloud (and `sylva convert`).
 struct ConvertOptions {
   /// Output format; Unknown = from the output file's extension.
   CloudFormat format = CloudFormat::Unknown;
@@ -23,18 +24,21 @@ struct ConvertOptions {
   /// keeps the input's point format, scale, offset and CRS and takes only laz_chunk_size.
   WriteOptions write;
 
+  /// Throws InvalidArgument, naming the field, when `read` or `write` is invalid.
   void validate() const {
     read.validate();
     write.validate();
   }
 };
 
+/// What convertPointCloud did: the formats, the counts and the warnings.
 struct ConvertReport {
-  CloudFormat input_format = CloudFormat::Unknown;
-  CloudFormat output_format = CloudFormat::Unknown;
+  CloudFormat input_format = CloudFormat::Unknown;   ///< detected from the input's content
+  CloudFormat output_format = CloudFormat::Unknown;  ///< asked for, or from the output's extension
   std::uint64_t points_read = 0;     ///< points looked at (inside and outside ReadOptions::xy_box)
-  std::uint64_t points_written = 0;
+  std::uint64_t points_written = 0;  ///< points in the output (those inside the box)
   bool record_copy = false;  ///< LAS/LAZ to LAS/LAZ, point records copied unchanged
+  /// The reader's warnings (ReadReport::warnings), also logged.
   std::vector<std::string> warnings;
 };
 
