@@ -121,7 +121,7 @@ def test_a_tile_read_from_its_files_gets_the_points_of_its_spills_in_the_same_or
     for t in grid.tiles():
         lo, hi = grid.read_box(t.halo)
         spilled = read_spills(out, t.key, range(len(paths)))
-        direct = read_box(paths, [lo[0], lo[1], hi[0], hi[1]], index.origin)
+        direct = read_box(paths, [lo[0], lo[1], hi[0], hi[1]], index.origin, index.points)
         x0, y0 = np.asarray(grid.cell_corner(t.halo[0], t.halo[1])) - index.origin[:2]
         x1, y1 = np.asarray(grid.cell_corner(t.halo[2], t.halo[3])) - index.origin[:2]
 

@@ -126,37 +126,55 @@ def scatter_file(task):
 
 def read_spills(out_dir, tile_key, file_indices):
     """The tile's points from its spills, in file order, as (N, 3) float64 (None if none)."""
-    parts = []
-    for fi in file_indices:
-        path = spill_path(out_dir, tile_key, fi)
-        if os.path.exists(path):
-            parts.append(np.fromfile(path, dtype=np.float64).reshape(-1, 3))
-    return _joined(parts)
+    paths = [spill_path(out_dir, tile_key, fi) for fi in file_indices]
+    paths = [p for p in paths if os.path.exists(p)]
+    out = _Points(sum(os.path.getsize(p) // 24 for p in paths), "the spills of tile " + tile_key)
+    for path in paths:
+        with open(path, "rb") as f:
+            f.readinto(out.next_block(os.path.getsize(path) // 24))
+    return out.points()
 
 
-def read_box(paths, box, origin):
+def read_box(paths, box, origin, points_max):
     """The points of the files `paths` whose absolute x, y lie in `box` ([x0, y0, x1, y1],
     closed), in file then chunk order, relative to `origin` exactly as the scatter computes
-    them, as (N, 3) float64 (None if none)."""
-    parts = []
+    them, as (N, 3) float64 (None if none). `points_max`: at least the files' points (their
+    headers' counts)."""
     origin = np.asarray(origin, dtype=float)
+    out = _Points(points_max, ", ".join(paths))
     for path in paths:
         for chunk in sio.PointCloudReader(path, read_attributes=False, chunk_points=CHUNK_POINTS, xy_box=list(box)):
             xyz = np.asarray(chunk.xyz)
             if len(xyz):
-                parts.append(xyz + (np.asarray(chunk.origin) - origin))
-    return _joined(parts)
+                np.add(xyz, np.asarray(chunk.origin) - origin, out=out.next_block(len(xyz)))
+    return out.points()
+
+
+class _Points:
+    """The tile's points written in place, block after block, into one array of at most
+    `capacity` points: no list of parts joined by a copy. The array's pages that no point
+    reaches are never touched, so a capacity of a whole file's points costs no memory."""
+
+    def __init__(self, capacity, source):
+        self.array = np.empty((int(capacity), 3), dtype=np.float64)
+        self.size = 0
+        self.source = source
+
+    def next_block(self, n):
+        if self.size + n > len(self.array):
+            raise OSError("{}: more points than the headers say ({} > {}); was a file changed during the "
+                          "job?".format(self.source, self.size + n, len(self.array)))
+        block = self.array[self.size:self.size + n]
+        self.size += n
+        return block
+
+    def points(self):
+        return self.array[:self.size] if self.size else None
 
 
 def tile_points(task):
     """A tile task's points (None if none): read from its files' boxes or from its spills,
     as the job planned (task["reads"]: plan_reads)."""
     if task["reads"] == "direct":
-        return read_box(task["paths"], task["read_box"], task["origin"])
+        return read_box(task["paths"], task["read_box"], task["origin"], task["points_max"])
     return read_spills(task["out_dir"], task["key"], task["file_indices"])
-
-
-def _joined(parts):
-    if not parts:
-        return None
-    return parts[0] if len(parts) == 1 else np.concatenate(parts)

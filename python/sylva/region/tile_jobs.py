@@ -45,6 +45,7 @@ def run_region_tiles(index, grid, manifest, out_dir, todo, tile_fn, tile_task, c
         task.update({"key": t.key, "tx": t.tx, "ty": t.ty, "job_key": manifest.key, "out_dir": out_abs,
                      "file_indices": files, "after": files if reads == "scatter" else [], "origin": origin.tolist(),
                      "reads": reads, "paths": [index.files[i].path for i in files],
+                     "points_max": sum(index.files[i].points for i in files),
                      "read_box": [float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])]})
         tasks.append((t.key, task))
 
