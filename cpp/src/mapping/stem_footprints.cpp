@@ -11,6 +11,45 @@
 
 namespace sylva::mapping::detail {
 
+namespace {
+
+/// The ground under each cell of a group's box (bw x bh cells from column bx0, row by0), from
+/// which the fit's band and the hollow test's ground returns are measured: the lower envelope
+/// of the cells' own ground under the slope repair_max_slope, min_k (g_k + s * |c - k|), where
+/// g_k is a cell's low-band z if it is not a stem column, else the group's lowest ground.
+/// A cell's low band is not always ground: a cell inside a stem that holds no ground return
+/// (the inside of a stem standing on the ground returns none) but the bark of the stem higher
+/// up, leaning or tapering over it, has its lowest cluster metres up. Measured from there,
+/// that bark fell into the band and counted as ground returns inside the circle, and the fit
+/// of a partly seen stem, whose unseen side such cells are, was refused. Ground that rises
+/// faster than the slope limit between two cells is no forest floor the machine walks.
+std::vector<float> fitGround(const ElevationMapperConfig& cfg, const std::vector<CellResult>& cells, float base,
+                             int nx, int bx0, int by0, int bw, int bh) {
+  std::vector<float> own(static_cast<std::size_t>(bw) * static_cast<std::size_t>(bh));
+  for (int iy = 0; iy < bh; ++iy)
+    for (int ix = 0; ix < bw; ++ix) {
+      const CellResult& r = cells[static_cast<std::size_t>(by0 + iy) * static_cast<std::size_t>(nx) +
+                                  static_cast<std::size_t>(bx0 + ix)];
+      own[static_cast<std::size_t>(iy) * static_cast<std::size_t>(bw) + static_cast<std::size_t>(ix)] =
+          (!r.column && !std::isnan(r.floor)) ? r.floor : base;
+    }
+  const double slope = cfg.repair_max_slope * cfg.resolution_m;  // per cell of distance
+  std::vector<float> out(own.size());
+  for (int iy = 0; iy < bh; ++iy)
+    for (int ix = 0; ix < bw; ++ix) {
+      double g = static_cast<double>(own[static_cast<std::size_t>(iy) * static_cast<std::size_t>(bw) + static_cast<std::size_t>(ix)]);
+      for (int ky = 0; ky < bh; ++ky)
+        for (int kx = 0; kx < bw; ++kx)
+          g = std::min(g, static_cast<double>(own[static_cast<std::size_t>(ky) * static_cast<std::size_t>(bw) +
+                                                   static_cast<std::size_t>(kx)]) +
+                              slope * std::hypot(static_cast<double>(kx - ix), static_cast<double>(ky - iy)));
+      out[static_cast<std::size_t>(iy) * static_cast<std::size_t>(bw) + static_cast<std::size_t>(ix)] = static_cast<float>(g);
+    }
+  return out;
+}
+
+}  // namespace
+
 /// Stem footprints from circle fits (docs/mapping_elevation.md, "Stem footprints").
 ///  1. Stem cells (a chain from the cluster base reaching column_min_height_m) are grouped:
 ///     cells within 2 cells of each other (Chebyshev) are one group, so the bark ring of a stem
@@ -104,16 +143,17 @@ void fitStems(const ElevationMapperConfig& cfg, const Frame& f, const CellBucket
     Group& g = groups[gi];
     if (std::isinf(g.base) || g.too_wide) return;
     std::vector<float> xy, low;  // band returns; returns below the band (ground level)
-    for (int iy = std::max(0, g.y0 - 1); iy <= std::min(ny - 1, g.y1 + 1); ++iy)
-      for (int ix = std::max(0, g.x0 - 1); ix <= std::min(nx - 1, g.x1 + 1); ++ix) {
+    const int bx0 = std::max(0, g.x0 - 1), by0 = std::max(0, g.y0 - 1);
+    const int bw = std::min(nx - 1, g.x1 + 1) - bx0 + 1, bh = std::min(ny - 1, g.y1 + 1) - by0 + 1;
+    const std::vector<float> ground = fitGround(cfg, cells, g.base, nx, bx0, by0, bw, bh);
+    for (int iy = by0; iy < by0 + bh; ++iy)
+      for (int ix = bx0; ix < bx0 + bw; ++ix) {
         const std::size_t c = id(ix, iy);
-        // Heights above the cell's own ground where it has one (a cell that is not a stem
-        // column: its low band is ground), else above the group's lowest ground.
-        const float ground = (!cells[c].column && !std::isnan(cells[c].floor)) ? cells[c].floor : g.base;
         const CompactPoint* p = b.points.data() + b.start[c];
         for (std::uint32_t i = 0; i < b.count[c]; ++i) {
           if (!removed.empty() && removed[b.start[c] + i]) continue;
-          const float h = p[i].z - ground;
+          const float h = p[i].z - ground[static_cast<std::size_t>(iy - by0) * static_cast<std::size_t>(bw) +
+                                          static_cast<std::size_t>(ix - bx0)];
           if (h < h_lo) {
             low.push_back(p[i].x);
             low.push_back(p[i].y);
@@ -123,13 +163,13 @@ void fitStems(const ElevationMapperConfig& cfg, const Frame& f, const CellBucket
           xy.push_back(p[i].y);
         }
       }
-    const double bx0 = f.cellEdgeX(g.x0 - 1), by0 = f.cellEdgeY(g.y0 - 1), bx1 = f.cellEdgeX(g.x1 + 2),
-                 by1 = f.cellEdgeY(g.y1 + 2);
+    const double ex0 = f.cellEdgeX(g.x0 - 1), ey0 = f.cellEdgeY(g.y0 - 1), ex1 = f.cellEdgeX(g.x1 + 2),
+                 ey1 = f.cellEdgeY(g.y1 + 2);
     for (int attempt = 0; attempt < 3 && xy.size() / 2 >= min_inliers; ++attempt) {
       detail::CircleFit fit = detail::fitCircle2d(xy, cfg.stem_fit_tolerance_m, cfg.stem_min_radius_m,
                                                   cfg.stem_max_radius_m, min_inliers, 200);
-      if (!fit.ok || fit.arc_coverage_rad + 1e-9 < min_arc || fit.cx < bx0 || fit.cx > bx1 || fit.cy < by0 ||
-          fit.cy > by1)
+      if (!fit.ok || fit.arc_coverage_rad + 1e-9 < min_arc || fit.cx < ex0 || fit.cx > ex1 || fit.cy < ey0 ||
+          fit.cy > ey1)
         break;
       // A scanned stem is hollow: no return comes from inside the bark. Foliage (a bush or a
       // low crown against a stem) also holds circles of 15 points within 3 cm, but it has

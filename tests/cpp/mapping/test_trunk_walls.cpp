@@ -5,6 +5,7 @@
 #include <array>
 #include <cmath>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "sylva/mapping/map_pipeline.hpp"
@@ -41,6 +42,25 @@ struct Stand {
       if (ground(x, y) + h >= ground(px, py)) pts.emplace_back(px, py, ground(x, y) + h);
     }
   }
+  /// Bark of a trunk of diameter d, leaning `lean` rad towards +x, seen only where the
+  /// azimuth from its axis lies outside `hidden` rad centred on +x (one-sided scanning:
+  /// the far side of the stem and the side it leans to), to `height` m; no taper.
+  void partlySeenTrunk(double x, double y, double d, double lean, double hidden, double height, double per_m2) {
+    const auto n = static_cast<int>(M_PI * d * height * per_m2);
+    for (int i = 0; i < n; ++i) {
+      const double h = height * u(rng), a = 2.0 * M_PI * u(rng) - M_PI, r = 0.5 * d + noise(rng);
+      if (std::fabs(a) < 0.5 * hidden) continue;
+      pts.emplace_back(x + std::tan(lean) * h + r * std::cos(a), y + r * std::sin(a), ground(x, y) + h);
+    }
+  }
+  /// Removes the ground returns within radius r of (x, y): a stem standing on the ground
+  /// returns none from under it.
+  void clearGround(double x, double y, double r) {
+    std::vector<Eigen::Vector3d> kept;
+    for (const Eigen::Vector3d& p : pts)
+      if (std::hypot(p.x() - x, p.y() - y) > r || p.z() > ground(p.x(), p.y()) + 0.05) kept.push_back(p);
+    pts.swap(kept);
+  }
   /// A bush 1.2 m high with a flat branch 0.3 m above it (the understory is no trunk).
   void bushAndBranch(double x, double y) {
     for (int i = 0; i < 4000; ++i) {
@@ -64,8 +84,9 @@ struct TrunkScore {
   double inside = 0.0;  ///< share of the cells whose centre is inside the trunk that are obstacles
 };
 
-TrunkScore score(const GridMap& map, double x, double y, double d) {
-  const Layer& occ = map.get("occupancy");
+/// The trunk of diameter d at (x, y) (map frame) in `layer` (cells > 0.5).
+TrunkScore score(const GridMap& map, double x, double y, double d, const std::string& layer = "occupancy") {
+  const Layer& occ = map.get(layer);
   TrunkScore s;
   int n = 0, hit = 0;
   for (int iy = 0; iy < map.cellsY(); ++iy)
@@ -149,9 +170,33 @@ TEST(TrunkWalls, LeaningTrunksAreObstaclesAtBreastHeight) {
   EXPECT_GT(r.elevation.wall_leaning_cells, 0u);
   // Open ground and the bush stay free of walls.
   const Layer& wall = r.map.get("wall");
-  for (const Eigen::Vector2d p : {Eigen::Vector2d(1.0, 1.0), Eigen::Vector2d(6.0, 2.0), Eigen::Vector2d(6.0, 6.5)}) {
+  for (const Eigen::Vector2d& p : {Eigen::Vector2d(1.0, 1.0), Eigen::Vector2d(6.0, 2.0), Eigen::Vector2d(6.0, 6.5)}) {
     CellIndex c;
     ASSERT_TRUE(r.map.index(p - cloud.origin().head<2>(), c));
     EXPECT_EQ(wall(c.y(), c.x()), 0.0f) << p.transpose();
+  }
+}
+
+// A stem seen over 220 deg of its circumference (the side it leans to never seen) on flat
+// ground without returns under it: the walls cover only the seen arc, and the upper bark,
+// leaning over the unseen inside, holds the lowest returns of the inside cells, which are no
+// ground. The cross-section is fitted on the seen arc and the whole disc is wall.
+TEST(TrunkWalls, PartlySeenLeaningStemIsAWallOverItsWholeSection) {
+  for (const double d : {0.3, 0.45}) {
+    Stand s;
+    s.slope = 0.0;
+    s.terrain(8.0, 600.0);
+    const double x = 4.0, y = 4.0, lean = 4.0 * M_PI / 180.0;
+    s.clearGround(x, y, 0.5 * d + 0.02);
+    s.partlySeenTrunk(x, y, d, lean, 140.0 * M_PI / 180.0, 4.0, 600.0);
+    const PointCloud cloud = s.cloud();
+    const MapPipelineResult r = MapPipeline(MapPipelineConfig()).run(cloud);
+    EXPECT_GE(r.elevation.stems_fitted, 1u) << "d = " << d;
+    const double bx = x + std::tan(lean) * 0.5;  // the section in the fit's band
+    for (const char* layer : {"wall", "occupancy"}) {
+      const TrunkScore t = score(r.map, bx - cloud.origin().x(), y - cloud.origin().y(), d, layer);
+      EXPECT_TRUE(t.centre) << layer << ", d = " << d;
+      EXPECT_GE(t.inside, 0.9) << layer << ", d = " << d;
+    }
   }
 }
