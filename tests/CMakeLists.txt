@@ -67,7 +67,13 @@ if(SYLVA_BUILD_PYTHON)
   # The tutorials' code runs as the pages show it (docs/tutorials).
   add_test(NAME docs.tutorials
            COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider "${CMAKE_CURRENT_SOURCE_DIR}/docs/test_tutorials.py")
-  set_tests_properties(docs.tutorials PROPERTIES ENVIRONMENT "${pytest_env}" LABELS "docs" TIMEOUT 900)
+  # The C++ page installs the SDK and builds examples/cpp where install.find_package_example
+  # did (its fixture): up to date, so the page's commands only run the programs.
+  set_tests_properties(docs.tutorials PROPERTIES LABELS "docs" TIMEOUT 900 ENVIRONMENT
+                       "${pytest_env};SYLVA_INSTALL_PREFIX=${CMAKE_BINARY_DIR}/install-test/prefix;SYLVA_EXAMPLES_BUILD=${CMAKE_BINARY_DIR}/install-test/example")
+  if(EXISTS "${PROJECT_SOURCE_DIR}/examples/cpp/CMakeLists.txt")
+    set_tests_properties(docs.tutorials PROPERTIES FIXTURES_REQUIRED sylva_installed_examples)
+  endif()
 endif()
 
 # The Python SDK installed with pip into a fresh venv, as the README says, and run from there
@@ -85,5 +91,6 @@ if(EXISTS "${PROJECT_SOURCE_DIR}/examples/cpp/CMakeLists.txt")
   add_test(NAME install.find_package_example
            COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DBUILD_DIR=${CMAKE_BINARY_DIR}
                    -P "${CMAKE_CURRENT_SOURCE_DIR}/install/build_example_against_install.cmake")
-  set_tests_properties(install.find_package_example PROPERTIES LABELS "install" TIMEOUT 900)
+  set_tests_properties(install.find_package_example PROPERTIES LABELS "install" TIMEOUT 900
+                       FIXTURES_SETUP sylva_installed_examples)
 endif()
