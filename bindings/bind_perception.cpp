@@ -89,7 +89,8 @@ py::dict statsDict(const DetectionStats& s) {
 py::dict treeArrays(const std::vector<TreeDetection>& trees, const Eigen::Vector3d& origin) {
   const auto n = static_cast<py::ssize_t>(trees.size());
   py::array_t<double> pos({n, py::ssize_t{3}});
-  py::array_t<double> dbh(n), height(n), score(n), grasp(n);
+  py::array_t<double> dbh(n), height(n), score(n), grasp(n), stem_top(n);
+  py::array_t<bool> snag(n);
   auto P = pos.mutable_unchecked<2>();
   for (py::ssize_t i = 0; i < n; ++i) {
     const auto& t = trees[static_cast<std::size_t>(i)];
@@ -98,6 +99,8 @@ py::dict treeArrays(const std::vector<TreeDetection>& trees, const Eigen::Vector
     height.mutable_at(i) = t.height_m;
     score.mutable_at(i) = t.score;
     grasp.mutable_at(i) = t.grasp_diameter_m;
+    stem_top.mutable_at(i) = t.stem_top_m;
+    snag.mutable_at(i) = t.snag;
   }
   py::dict d;
   d["positions"] = pos;
@@ -105,6 +108,8 @@ py::dict treeArrays(const std::vector<TreeDetection>& trees, const Eigen::Vector
   d["height_m"] = height;
   d["score"] = score;
   d["grasp_diameter_m"] = grasp;
+  d["stem_top_m"] = stem_top;
+  d["snag"] = snag;
   return d;
 }
 
@@ -117,6 +122,8 @@ py::dict treeState(const TreeDetection& t) {
   d["dbh_m"] = t.dbh_m;
   d["grasp_diameter_m"] = t.grasp_diameter_m;
   d["height_m"] = t.height_m;
+  d["stem_top_m"] = t.stem_top_m;
+  d["snag"] = t.snag;
   d["score"] = t.score;
   d["gravity_alignment"] = t.gravity_alignment;
   d["ellipse_semi_axes_m"] = std::vector<double>{t.ellipse_semi_axes_m.x(), t.ellipse_semi_axes_m.y()};
@@ -130,6 +137,10 @@ py::dict treeState(const TreeDetection& t) {
 }
 
 TreeDetection treeFromState(const py::dict& d) {
+  for (const char* k : {"position", "breast_height_xy", "dbh_m", "grasp_diameter_m", "height_m", "stem_top_m", "snag",
+                        "score", "gravity_alignment", "ellipse_semi_axes_m", "ellipse_angle_rad", "num_points",
+                        "num_slices", "search_slice_m", "fit_slice_m", "source"})
+    if (!d.contains(k)) throw InvalidArgument(std::string("TreeDetection state: no '") + k + "'");
   auto vec = [&](const char* k, std::size_t n) {
     auto v = d[k].cast<std::vector<double>>();
     if (v.size() != n) throw InvalidArgument(std::string("TreeDetection state: ") + k + " must hold " + std::to_string(n) + " numbers");
@@ -142,6 +153,8 @@ TreeDetection treeFromState(const py::dict& d) {
   t.dbh_m = d["dbh_m"].cast<double>();
   t.grasp_diameter_m = d["grasp_diameter_m"].cast<double>();
   t.height_m = d["height_m"].cast<double>();
+  t.stem_top_m = d["stem_top_m"].cast<double>();
+  t.snag = d["snag"].cast<bool>();
   t.score = d["score"].cast<double>();
   t.gravity_alignment = d["gravity_alignment"].cast<double>();
   t.ellipse_semi_axes_m = Eigen::Vector2d(e[0], e[1]);
@@ -249,6 +262,9 @@ void bind_perception(py::module_& /*root*/, py::module_& m) {
       .def_readonly("dbh_m", &TreeDetection::dbh_m)
       .def_readonly("grasp_diameter_m", &TreeDetection::grasp_diameter_m)
       .def_readonly("height_m", &TreeDetection::height_m)
+      .def_readonly("stem_top_m", &TreeDetection::stem_top_m)
+      .def_readonly("snag", &TreeDetection::snag)
+      .def_property_readonly("tree_class", [](const TreeDetection& t) { return treeClassName(t); })
       .def_readonly("score", &TreeDetection::score)
       .def_readonly("gravity_alignment", &TreeDetection::gravity_alignment)
       .def_readonly("ellipse_semi_axes_m", &TreeDetection::ellipse_semi_axes_m)

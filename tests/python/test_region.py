@@ -206,7 +206,7 @@ def test_detect_tiles_rejects_bad_options_before_starting_a_cluster(tmp_path):
 
 def test_stand_candidates_and_detections_travel_as_dicts():
     state = {"position": [1.0, 2.0, 3.0], "breast_height_xy": [1.1, 2.1], "dbh_m": float("nan"),
-             "grasp_diameter_m": 0.25, "height_m": 12.5, "score": 0.75, "gravity_alignment": 0.9,
+             "grasp_diameter_m": 0.25, "height_m": 12.5, "stem_top_m": 9.5, "snag": False, "score": 0.75, "gravity_alignment": 0.9,
              "ellipse_semi_axes_m": [0.2, 0.1], "ellipse_angle_rad": 0.3, "num_points": 40, "num_slices": 5,
              "search_slice_m": 0.1, "fit_slice_m": 0.25, "source": 1, "tile": 7, "in_core": True}
     c = sylva.perception.StandTileCandidate.from_dict(state)
@@ -218,3 +218,5 @@ def test_stand_candidates_and_detections_travel_as_dicts():
         sylva.perception.TreeDetection.from_dict(dict(state, position=[1.0]))
     with pytest.raises(ValueError, match="source must be 0 or 1"):
         sylva.perception.TreeDetection.from_dict(dict(state, source=5))
+    with pytest.raises(ValueError, match="TreeDetection state: no 'snag'"):
+        sylva.perception.TreeDetection.from_dict({k: v for k, v in state.items() if k != "snag"})

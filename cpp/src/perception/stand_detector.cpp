@@ -296,16 +296,19 @@ std::string jnum(double v, int prec) {
 }
 }  // namespace
 
+const char* treeClassName(const TreeDetection& tree) { return tree.snag ? "snag" : "tree"; }
+
 void writeTreesCsv(const std::string& path, const std::vector<TreeDetection>& trees, const Eigen::Vector3d& origin) {
   std::ostringstream o;
-  o << "id,x,y,z,dbh_m,height_m,score,source,grasp_diameter_m,breast_height_x,breast_height_y\n";
+  o << "id,x,y,z,dbh_m,height_m,score,source,grasp_diameter_m,breast_height_x,breast_height_y,stem_top_m,class\n";
   for (std::size_t i = 0; i < trees.size(); ++i) {
     const auto& t = trees[i];
     Eigen::Vector3d p = t.position + origin;
     const Eigen::Vector2d b = t.breast_height_xy + origin.head<2>();
     o << i << ',' << num(p.x(), 3) << ',' << num(p.y(), 3) << ',' << num(p.z(), 3) << ',' << num(t.dbh_m, 3) << ','
       << num(t.height_m, 2) << ',' << num(t.score, 3) << ',' << detectionSourceName(t.source) << ','
-      << num(t.grasp_diameter_m, 3) << ',' << num(b.x(), 3) << ',' << num(b.y(), 3) << '\n';
+      << num(t.grasp_diameter_m, 3) << ',' << num(b.x(), 3) << ',' << num(b.y(), 3) << ',' << num(t.stem_top_m, 2)
+      << ',' << treeClassName(t) << '\n';
   }
   writeTextFile(path, o.str());
 }
@@ -332,7 +335,8 @@ void writeTreesGeoJson(const std::string& path, const std::vector<TreeDetection>
       << ", \"dbh_m\": " << jnum(t.dbh_m, 3) << ", \"height_m\": " << jnum(t.height_m, 2) << ", \"score\": "
       << jnum(t.score, 3) << ", \"source\": \"" << detectionSourceName(t.source) << "\", \"grasp_diameter_m\": "
       << jnum(t.grasp_diameter_m, 3) << ", \"breast_height_xy\": [" << jnum(t.breast_height_xy.x() + origin.x(), 3)
-      << ", " << jnum(t.breast_height_xy.y() + origin.y(), 3) << "]}}";
+      << ", " << jnum(t.breast_height_xy.y() + origin.y(), 3) << "], \"stem_top_m\": " << jnum(t.stem_top_m, 2)
+      << ", \"class\": \"" << treeClassName(t) << "\"}}";
   }
   o << "\n]}\n";
   writeTextFile(path, o.str());

@@ -10,6 +10,7 @@
 
 #include "pcl_ops.hpp"
 #include "planar_clusters.hpp"
+#include "stem_top.hpp"
 #include "sylva/core/logging.hpp"
 
 namespace sylva::perception {
@@ -77,6 +78,13 @@ void TreeDetectorConfig::validate() const {
                 std::to_string(t));
   require(coarse_voxel_ratio >= 1, p + "coarse_voxel_ratio must be >= 1");
   require(coarse_min_points >= 3, p + "coarse_min_points must be >= 3");
+  for (const auto& [name, v] : {std::pair<const char*, double>{"stem_top_gap_m", stem_top_gap_m},
+                                {"crown_reach_m", crown_reach_m},
+                                {"snag_top_window_m", snag_top_window_m},
+                                {"snag_bare_stem_m", snag_bare_stem_m}})
+    require(std::isfinite(v) && v > 0, p + name + " must be > 0, got " + std::to_string(v));
+  require(crown_reach_m > 2.0 * stem_point_margin_m, p + "crown_reach_m must be > 2 stem_point_margin_m");
+  require(std::isfinite(snag_below_canopy_m) && snag_below_canopy_m >= 0, p + "snag_below_canopy_m must be >= 0");
   require(fit_points_per_slice >= stem.min_points, p + "fit_points_per_slice must be >= stem.min_points");
   require(max_fit_slice_thickness_m >= stem.slice_thickness_m,
           p + "max_fit_slice_thickness_m must be >= stem.slice_thickness_m");
@@ -751,6 +759,28 @@ DetectionResult TreeDetector::detectPoints(const PointMatrix& input, const Groun
     }
     if (dup) ++res.stats.merged_duplicates;
     else kept.push_back(d);
+  }
+  // Where each stem ends, and whether it ends as a snag.
+  if (!kept.empty()) {
+    const detail::StemColumns columns(pts);
+    detail::StemTopRules rules;
+    rules.point_margin_m = cfg.stem_point_margin_m;
+    rules.gap_m = cfg.stem_top_gap_m;
+    rules.crown_reach_m = cfg.crown_reach_m;
+    rules.top_window_m = cfg.snag_top_window_m;
+    rules.below_canopy_m = cfg.snag_below_canopy_m;
+    rules.bare_stem_m = cfg.snag_bare_stem_m;
+    for (auto& d : kept) {
+      const Eigen::Vector2d base = d.position.head<2>();
+      const Eigen::Vector2d lean = (d.breast_height_xy - base) / cfg.stem.breast_height_m;
+      const double r = std::isfinite(d.dbh_m) ? 0.5 * d.dbh_m
+                                               : std::min(d.ellipse_semi_axes_m.minCoeff(), cfg.stem.max_radius_m);
+      const detail::StemTop end = columns.measure(base, lean, r, d.position.z(), cfg.stem_min_top_height_m,
+                                                  d.height_m, rules);
+      d.stem_top_m = end.top_m;
+      d.snag = end.snag;
+      if (d.snag) d.height_m = end.top_m;
+    }
   }
   std::sort(kept.begin(), kept.end(), [](const TreeDetection& x, const TreeDetection& y) {
     if (x.position.x() != y.position.x()) return x.position.x() < y.position.x();

@@ -161,7 +161,8 @@ def _run(args):
 def register(subparsers):
     p = subparsers.add_parser("detect", help="detect trees (trunks) and their diameters in a point cloud",
                               description="Writes a CSV (id,x,y,z,dbh_m,height_m,score,source,grasp_diameter_m,"
-                                          "breast_height_x,breast_height_y), a GeoJSON and a PNG top view, in the "
+                                          "breast_height_x,breast_height_y,stem_top_m,class: tree or snag), a "
+                                          "GeoJSON and a PNG top view, in the "
                                           "cloud's coordinates; in stand mode "
                                           "also OUTPUT_summary.json with the cloud's profile, the parameters chosen "
                                           "from it with their reasons, and any warning.")

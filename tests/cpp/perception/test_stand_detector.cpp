@@ -59,7 +59,8 @@ TEST(StandDetector, TilesReportEachTreeOnce) {
   std::ifstream f(dir / "t.csv");
   std::string header, line;
   std::getline(f, header);
-  EXPECT_EQ(header, "id,x,y,z,dbh_m,height_m,score,source,grasp_diameter_m,breast_height_x,breast_height_y");
+  EXPECT_EQ(header,
+            "id,x,y,z,dbh_m,height_m,score,source,grasp_diameter_m,breast_height_x,breast_height_y,stem_top_m,class");
   std::getline(f, line);
   EXPECT_NE(line.find(",6000"), std::string::npos);  // absolute x = origin + stored
   EXPECT_THROW(writeTreesCsv("/nonexistent_dir/x.csv", r.trees), IoError);

@@ -252,3 +252,45 @@ TEST(TreeDetector, StumpsAndSnagsEndingNearBreastHeightAreNoStems) {
   bad.stem_min_top_height_m = bad.stem_max_height_m + 0.1;
   EXPECT_THROW(TreeDetector{bad}, InvalidArgument);
 }
+
+TEST(TreeDetector, SnagsAreStemsWithTheirBrokenTopAsHeight) {
+  // Two live trees with crowns (one whose bark is hidden above 7 m inside its crown) and two
+  // snags, bare stems broken off at 3.5 m in the open and at 6 m under the first tree's
+  // crown: every one is a stem with its DBH; the snags are marked, their height is their top
+  // (not the crown above the second), the trees keep their crowns' height.
+  SynScene trees;
+  trees.extent = Eigen::Vector2d(10.0, 6.0);
+  trees.crowns = true;
+  trees.stems = {{{2.0, 3.0}, 0.15, 12.0}, {{8.0, 1.5}, 0.12, 7.0}};
+  trees.slope = 0.1;
+  SynScene snags = trees;
+  snags.crowns = false;
+  snags.seed = 2;
+  snags.stems = {{{5.5, 4.5}, 0.13, 3.5}, {{3.2, 3.6}, 0.11, 6.0}};
+  const PointCloud a = makeScene(trees), b = makeScene(snags);
+  PointMatrix m(a.xyz().rows() + b.xyz().rows(), 3);
+  m << a.xyz(), b.xyz();
+  const DetectionResult r = TreeDetector().detect(PointCloud(std::move(m)));
+  ASSERT_EQ(r.trees.size(), 4u);
+  for (const auto& st : trees.stems) {
+    const TreeDetection* t = nearest(r, st.xy, 0.05);
+    ASSERT_NE(t, nullptr) << st.xy.transpose();
+    EXPECT_FALSE(t->snag) << st.xy.transpose();
+    EXPECT_GT(t->height_m, st.height) << st.xy.transpose();
+    EXPECT_GT(t->stem_top_m, st.height - 0.5) << st.xy.transpose();
+  }
+  for (const auto& st : snags.stems) {
+    const TreeDetection* t = nearest(r, st.xy, 0.05);
+    ASSERT_NE(t, nullptr) << st.xy.transpose();
+    EXPECT_TRUE(t->snag) << st.xy.transpose();
+    EXPECT_NEAR(t->dbh_m, 2 * st.radius, 0.015);
+    EXPECT_NEAR(t->stem_top_m, st.height, 0.1) << st.xy.transpose();
+    EXPECT_DOUBLE_EQ(t->height_m, t->stem_top_m);
+  }
+  TreeDetectorConfig bad;
+  bad.crown_reach_m = bad.stem_point_margin_m;
+  EXPECT_THROW(TreeDetector{bad}, InvalidArgument);
+  bad = TreeDetectorConfig{};
+  bad.stem_top_gap_m = 0.0;
+  EXPECT_THROW(TreeDetector{bad}, InvalidArgument);
+}

@@ -117,10 +117,15 @@ class StandDetector {
 /// tiles; the result is in tile order.
 std::vector<TreeDetection> resolveStandBorders(std::vector<StandTileCandidate> candidates, double merge_distance_m);
 
+/// "snag" for a snag (TreeDetection::snag), else "tree": the class column of the inventory
+/// files, the values the stand model's truth list uses.
+const char* treeClassName(const TreeDetection& tree);
+
 /// CSV with header id,x,y,z,dbh_m,height_m,score,source,grasp_diameter_m,breast_height_x,
-/// breast_height_y (absolute coordinates: stored + origin; x, y, z the stem axis at the ground,
-/// breast_height_x/y its centre at 1.3 m, where inventories measure a stem; empty dbh when not
-/// fitted). IoError when the file cannot be written.
+/// breast_height_y,stem_top_m,class (absolute coordinates: stored + origin; x, y, z the stem
+/// axis at the ground, breast_height_x/y its centre at 1.3 m, where inventories measure a
+/// stem; empty dbh when not fitted; class tree or snag, so that a selection can keep or skip
+/// snags). IoError when the file cannot be written.
 void writeTreesCsv(const std::string& path, const std::vector<TreeDetection>& trees,
                    const Eigen::Vector3d& origin = Eigen::Vector3d::Zero());
 /// GeoJSON FeatureCollection of Points [x, y, z] with the same properties (breast_height_xy

@@ -109,6 +109,27 @@ struct TreeDetectorConfig {
   // --- results ---
   double merge_distance_m = 0.3;        ///< detections closer in x-y are one tree (App.)
   double height_search_radius_m = 1.0;  ///< tree height = highest point within this radius
+
+  // --- stem top and snags (dead stems broken off, no crown) ---
+  /// A stem is followed up from the band along its own returns (within radius +
+  /// stem_point_margin_m of its axis, extended upward); a gap longer than this ends it: a
+  /// broken top, or the stem lost from view in its crown. 1 m: five times the fine slice, more
+  /// than the gaps between the bark returns of a sparse scan's upper stem.
+  double stem_top_gap_m = 1.0;
+  /// Returns between radius + 2 stem_point_margin_m and radius + this of the axis are
+  /// branches and foliage (a crown around the stem), not bark: 1 m holds the inner crown of a
+  /// young conifer and the limbs of a broadleaf where they leave the stem.
+  double crown_reach_m = 1.0;
+  /// A snag's top is bare bark: over its last snag_top_window_m (2 m, the length of a broken
+  /// top above which nothing of the tree stands) it has at most half as many crown as bark
+  /// returns (half: a live tree losing sight of its stem has its branches around it), and it
+  /// ends at least snag_below_canopy_m (2 m: more than the gap that ends a stem) below the
+  /// highest return over it (the tip of a live tree is that highest return), or the
+  /// snag_bare_stem_m (4 m) below the window are bare too (at most half as many crown as
+  /// bark returns: a snag in the open; a live tree has its crown below its tip).
+  double snag_top_window_m = 2.0;
+  double snag_below_canopy_m = 2.0;
+  double snag_bare_stem_m = 4.0;
   /// The grasp target must be within this x-y distance of the expected position
   /// (else status NoTargetNearExpected: the machine falls back to blind grabbing, Sec. 9.3).
   double max_target_distance_m = 2.0;
@@ -152,6 +173,11 @@ struct TreeDetectorConfig {
     v.field("fit_on_all_points", fit_on_all_points);
     v.field("merge_distance_m", merge_distance_m);
     v.field("height_search_radius_m", height_search_radius_m);
+    v.field("stem_top_gap_m", stem_top_gap_m);
+    v.field("crown_reach_m", crown_reach_m);
+    v.field("snag_top_window_m", snag_top_window_m);
+    v.field("snag_below_canopy_m", snag_below_canopy_m);
+    v.field("snag_bare_stem_m", snag_bare_stem_m);
     v.field("max_target_distance_m", max_target_distance_m);
     v.nested("stem", stem);
   }
@@ -169,7 +195,15 @@ struct TreeDetection {
   Eigen::Vector2d breast_height_xy = Eigen::Vector2d::Zero();
   double dbh_m = std::numeric_limits<double>::quiet_NaN();             ///< NaN when not fitted
   double grasp_diameter_m = std::numeric_limits<double>::quiet_NaN();  ///< at stem.grasp_height_m
-  double height_m = 0.0;        ///< highest point within height_search_radius_m above ground
+  /// Height above the ground: the highest point within height_search_radius_m of the base,
+  /// or stem_top_m for a snag (the crowns above a snag are its neighbours').
+  double height_m = 0.0;
+  /// Height above the ground at the base of the stem's highest own return, followed up from
+  /// the band (TreeDetectorConfig::stem_top_gap_m); NaN when not measured.
+  double stem_top_m = std::numeric_limits<double>::quiet_NaN();
+  /// A standing dead stem broken off with no crown (TreeDetectorConfig, snag_*): an
+  /// inventory stem with its DBH, not a harvest target like a live tree.
+  bool snag = false;
   double score = 0.0;           ///< confidence in [0, 1]
   double gravity_alignment = 0.0;  ///< PCA score of the cluster or the stem axis
   Eigen::Vector2d ellipse_semi_axes_m = Eigen::Vector2d::Zero();  ///< x-y bounding ellipse (major, minor)
