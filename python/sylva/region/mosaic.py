@@ -5,6 +5,11 @@ import os
 #: Overview resampling per layer: classes keep their values, fields are averaged.
 _RESAMPLING = {"occupancy": "NEAREST"}
 
+#: DEFLATE (every GDAL reads it) at level 1: on the 400 m benchmark's 4000 x 4000-cell layers
+#: it costs 1.9 s of CPU per layer against 3.4-4.0 s at GDAL's default level 6, for files 2-3 %
+#: larger (uncompressed the pass costs 1.3-1.6 s; ZSTD at level 1 1.6-1.7 s).
+_COG_OPTIONS = ["COMPRESS=DEFLATE", "LEVEL=1", "PREDICTOR=YES", "BIGTIFF=IF_SAFER", "NUM_THREADS=ALL_CPUS"]
+
 
 def _gdal():
     try:
@@ -48,9 +53,8 @@ def mosaic_layers(tile_files, out_dir, layers, grid, origin, crs_wkt):
         vrt.FlushCache()
         out = os.path.join(out_dir, layer + ".tif")
         tmp = out + ".part"
-        gdal.Translate(tmp, vrt, format="COG",
-                       creationOptions=["COMPRESS=DEFLATE", "PREDICTOR=YES", "BIGTIFF=IF_SAFER", "NUM_THREADS=ALL_CPUS",
-                                        "RESAMPLING=" + _RESAMPLING.get(layer, "AVERAGE")])
+        gdal.Translate(tmp, vrt, format="COG", creationOptions=_COG_OPTIONS + [
+            "RESAMPLING=" + _RESAMPLING.get(layer, "AVERAGE")])
         vrt = None
         os.replace(tmp, out)
         outputs[layer] = os.path.basename(out)
