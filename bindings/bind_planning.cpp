@@ -66,7 +66,8 @@ void bind_planning(py::module_& /*root*/, py::module_& m) {
       .def("is_free", py::overload_cast<const FootprintShape&, const Pose2&>(&FootprintChecker::isFree, py::const_),
            py::arg("shape"), py::arg("pose"))
       .def("is_polygon_free", py::overload_cast<const Polygon2&>(&FootprintChecker::isFree, py::const_),
-           py::arg("polygon_in_map"))
+           py::arg("polygon_in_map"),
+           "True if the polygon (map frame, m) lies inside the map and covers no obstacle cell centre.")
       .def("count_obstacle_cells", &FootprintChecker::countObstacleCells, py::arg("polygon_in_map"))
       .def("clearance", &FootprintChecker::clearance, py::arg("position"))
       .def("is_obstacle_at", &FootprintChecker::isObstacleAt, py::arg("position"))
@@ -92,7 +93,9 @@ void bind_planning(py::module_& /*root*/, py::module_& m) {
 
   py::class_<ApproachPoseResult>(m, "ApproachPoseResult", "Survivors of Algorithm 1 and what each test removed.")
       .def_readonly("poses", &ApproachPoseResult::poses)
-      .def_property_readonly("pose_array", [](const ApproachPoseResult& r) { return posesToArray(r.poses); })
+      .def_property_readonly(
+          "pose_array", [](const ApproachPoseResult& r) { return posesToArray(r.poses); },
+          "The surviving poses as an (n, 3) array of x (m), y (m), yaw (rad) in the map frame.")
       .def_readonly("num_candidates", &ApproachPoseResult::num_candidates)
       .def_readonly("removed_unreachable", &ApproachPoseResult::removed_unreachable)
       .def_readonly("removed_in_collision", &ApproachPoseResult::removed_in_collision)
@@ -153,16 +156,21 @@ void bind_planning(py::module_& /*root*/, py::module_& m) {
       .value("NO_APPROACH_POSE", PlanStatus::NoApproachPose)
       .value("NO_PATH", PlanStatus::NoPath)
       .value("INVALID_START", PlanStatus::InvalidStart);
-  m.def("status_name", [](PlanStatus s) { return std::string(toString(s)); }, py::arg("status"));
+  m.def("status_name", [](PlanStatus s) { return std::string(toString(s)); }, py::arg("status"),
+        "\"success\", \"no_approach_pose\", \"no_path\" or \"invalid_start\".");
 
   py::class_<PathSegment>(m, "PathSegment", "Poses driven in one direction (+1 forward, -1 backward).")
       .def_readonly("direction", &PathSegment::direction)
       .def_readonly("poses", &PathSegment::poses)
-      .def_property_readonly("pose_array", [](const PathSegment& s) { return posesToArray(s.poses); });
+      .def_property_readonly(
+          "pose_array", [](const PathSegment& s) { return posesToArray(s.poses); },
+          "The segment's poses as an (n, 3) array of x (m), y (m), yaw (rad) in the map frame.");
 
   py::class_<PlanResult>(m, "PlanResult", "Status, dense path split at cusps, approach pose, timings, lengths.")
       .def_readonly("status", &PlanResult::status)
-      .def_property_readonly("status_name", [](const PlanResult& r) { return std::string(toString(r.status)); })
+      .def_property_readonly(
+          "status_name", [](const PlanResult& r) { return std::string(toString(r.status)); },
+          "The status as text (status_name(status)).")
       .def_readonly("message", &PlanResult::message)
       .def_readonly("path", &PlanResult::path)
       .def_readonly("approach_pose", &PlanResult::approach_pose)
@@ -220,7 +228,8 @@ void bind_planning(py::module_& /*root*/, py::module_& m) {
       .def("plan_with_checker",
            py::overload_cast<const FootprintChecker&, const Pose2&, const Eigen::Vector2d&>(&BasePlanner::plan,
                                                                                              py::const_),
-           py::arg("checker"), py::arg("start"), py::arg("tree"), py::call_guard<py::gil_scoped_release>())
+           py::arg("checker"), py::arg("start"), py::arg("tree"), py::call_guard<py::gil_scoped_release>(),
+           "plan() with a prebuilt FootprintChecker (reuse it across many trees on one map).")
       .def("plan_to_poses", &BasePlanner::planToPoses, py::arg("checker"), py::arg("start"), py::arg("goals"),
            py::call_guard<py::gil_scoped_release>())
       .def("is_pose_free", &BasePlanner::isPoseFree, py::arg("checker"), py::arg("pose"))

@@ -42,6 +42,7 @@ PYTHON_OWNER = {
     "commands.sim": "sim", "simdrive": "sim", "evaluation.arm": "control", "evaluation.balance": "control",
     "evaluation.tracking": "control", "evaluation.localization": "localization",
     "evaluation.map_building": "localization", "commands.convert": "io",
+    "commands.plan": "planning", "evaluation.planning": "planning", "planning_plot": "planning",
 }
 
 

@@ -91,7 +91,9 @@ void bind_planning_arm(py::module_& m) {
       .def_readonly("grasp_offset_m", &ArmPlanResult::grasp_offset_m)
       .def_readonly("waypoints", &ArmPlanResult::waypoints)
       .def("ok", &ArmPlanResult::ok)
-      .def_property_readonly("status_name", [](const ArmPlanResult& r) { return std::string(armPlanStatusName(r.status)); });
+      .def_property_readonly(
+          "status_name", [](const ArmPlanResult& r) { return std::string(armPlanStatusName(r.status)); },
+          "The status as text: \"ok\", \"out_of_reach\", \"joint_limit\", \"trunk_too_thick\" or \"collision\".");
 
   py::class_<ArmPlanner>(m, "ArmPlanner", "Three-stage grab manoeuvre: retract, turn the cabin, extend.")
       .def(py::init<const machine::HeapKinematics&, const ArmPlannerConfig&>(),

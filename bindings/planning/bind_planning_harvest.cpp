@@ -151,6 +151,8 @@ void bind_planning_harvest(py::module_& m) {
       .def_property_readonly("base_planner", py::overload_cast<>(&HarvestPlanner::basePlanner),
                              py::return_value_policy::reference_internal)
       .def_property_readonly("trunk_count", &HarvestPlanner::trunkCount)
-      .def_property_readonly("has_reach_layer", [](const HarvestPlanner& p) { return p.reachChecker() != nullptr; })
+      .def_property_readonly(
+          "has_reach_layer", [](const HarvestPlanner& p) { return p.reachChecker() != nullptr; },
+          "Whether the map has the arm layer (else the arm slab is tested on the drive layer).")
       .def_property_readonly("config", &HarvestPlanner::config);
 }

@@ -19,6 +19,7 @@ def draw_occupancy(ax, occupancy, extent):
 
 
 def draw_pose(ax, pose, colour, length=2.5, **kw):
+    """Draws a pose (x, y in m, yaw in rad) as an arrow of ``length`` m on matplotlib axes."""
     x, y, yaw = pose
     ax.arrow(x, y, length * math.cos(yaw), length * math.sin(yaw), width=0.25, color=colour,
              length_includes_head=True, **kw)

@@ -56,6 +56,8 @@ def load_planning_map(path):
 
 
 def plan_to_dict(plan):
+    """A PlanResult as the JSON ``sylva plan`` prints: status, message, approach pose (x, y in
+    m, yaw in rad, map frame), the figures (s, m) and Algorithm 1's counts."""
     ap = plan.approach_pose
     a = plan.approach
     return {
@@ -169,6 +171,7 @@ def _run(args):
 
 
 def register(subparsers):
+    """Adds ``sylva plan`` to the command's verbs."""
     p = subparsers.add_parser("plan", help="plan an approach pose and a path to a tree on a map",
                               description=__doc__)
     p.add_argument("--map", required=True, help="map folder (map.sylvamap), .sylvamap file or .npz")

@@ -143,6 +143,9 @@ def rasterize_trunks(occ, trees, resolution_m):
 
 
 def pick_targets(scenario, trees, start, max_targets, rng, size_m=50.0):
+    """At most ``max_targets`` trees (rows [x, y, r] in m) drawn with ``rng`` whose approach
+    poses fit the forest: in an alley those within 6 m of its centre line ahead of the
+    start, elsewhere those at least 4 m inside the square of ``size_m``."""
     if len(trees) == 0:
         return np.zeros((0, 3))
     c = size_m / 2.0
@@ -319,6 +322,9 @@ def own_feasibility_stats(per_target):
 
 
 def planner_stats(recs, per_target=None):
+    """One planner's figures over its PlanResults: attempts, successes, the median / mean of
+    its times (ms) and lengths (m) and their ratios to the lower bounds; with ``per_target``,
+    the success over the targets it solved itself."""
     ok = [r for r in recs if r.success()]
     extra = own_feasibility_stats(per_target) if per_target is not None else {}
     return {
@@ -350,6 +356,9 @@ def planner_stats(recs, per_target=None):
 
 
 def run(settings, progress=True):
+    """The evaluation over every scenario and density of ``settings``, every planner and
+    trial; returns the result dict ``sylva eval planning`` writes (without the forest patch,
+    forest_patch())."""
     from sylva import core, machine, planning
 
     model = machine.MachineModel.heap_default()
@@ -431,6 +440,7 @@ def _fmt(d, key="median", spec="{:.1f}"):
 
 
 def markdown_table(result):
+    """The result of run() as markdown tables, one per scenario."""
     lines = []
     for scenario, rows in result["scenarios"].items():
         planners = list(rows[0]["planners"]) if rows else []
@@ -500,6 +510,8 @@ def markdown_table(result):
 
 
 def plot_results(result, out_prefix):
+    """Plots of run()'s result (success, times, lengths over the density) as PNG files named
+    ``{out_prefix}_{scenario}.png``; returns their paths."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -675,6 +687,7 @@ def _run(args):
 
 
 def register(eval_subparsers):
+    """Adds ``sylva eval planning`` to the evaluation's verbs."""
     p = eval_subparsers.add_parser("planning", help="the paper's planner evaluation (alley / unstructured forests)",
                                    description=__doc__)
     p.add_argument("--json", help="write the figures as JSON (plus .md table and .png plots beside it)")

@@ -17,6 +17,8 @@
 
 namespace sylva::planning {
 
+/// Parameters of the approach pose generation (Algorithm 1). Distances in metres, angles in
+/// radians; poses and targets in the map frame.
 struct ApproachPoseConfig {
   /// M distances from the tree to the slewing axis, within the arm's reach [3, 8] m.
   /// 5 distances x 18 angles x 5 headings = 450 candidates, the paper's example (Fig. 11).
@@ -49,7 +51,7 @@ struct ApproachPoseConfig {
   /// Built-in heuristic "heading_change": |yaw - start yaw| <= max_heading_change_rad
   /// (paper Sec. 8.2's example, 90 deg). Off by default as in the paper's evaluation.
   bool use_heading_change_heuristic = false;
-  double max_heading_change_rad = 1.5707963267948966;
+  double max_heading_change_rad = 1.5707963267948966;  ///< bound of the heading_change heuristic (rad; 90 deg, the paper's)
   /// Run the FCL grab-manoeuvre check when a GrabManoeuvreChecker is set.
   bool check_grab_manoeuvre = true;
   /// Beyond the paper, when a reachability checker is set (an arm layer of what stands at
@@ -60,6 +62,7 @@ struct ApproachPoseConfig {
   /// drive layer no pose fitted a 4 m alley lined with trunks and clutter at 0.2 trees/m^2.
   bool approach_footprint_on_reach_layer = true;
 
+  /// The fields for YAML and the CLI, by their C++ names.
   void visitFields(FieldVisitor& v) {
     v.field("distances_m", distances_m);
     v.field("num_polar_angles", num_polar_angles);
@@ -74,12 +77,15 @@ struct ApproachPoseConfig {
     v.field("check_grab_manoeuvre", check_grab_manoeuvre);
     v.field("approach_footprint_on_reach_layer", approach_footprint_on_reach_layer);
   }
+  /// Throws InvalidArgument, naming the field, for no or non-positive distances, fewer than
+  /// one polar angle or heading, or a negative or non-finite clearance, radius or tolerance.
   void validate() const;
 };
 
 /// Returns true to keep a candidate. Called on the calling thread (may be Python).
 using ApproachHeuristic = std::function<bool(const Pose2& candidate, const Eigen::Vector2d& target, const Pose2& start)>;
 
+/// The approach poses that survived around one tree and why the others were removed.
 struct ApproachPoseResult {
   std::vector<Pose2> poses;              ///< survivors, in generation order
   std::size_t num_candidates = 0;        ///< M x N x K
@@ -87,19 +93,22 @@ struct ApproachPoseResult {
   /// Approach footprint in collision (of the reachable ones); with
   /// approach_footprint_on_reach_layer also the path footprint on the drive layer.
   std::size_t removed_in_collision = 0;
-  std::size_t removed_by_heuristics = 0;
-  std::size_t removed_by_grab_check = 0;
+  std::size_t removed_by_heuristics = 0;   ///< rejected by a heuristic (built-in or added)
+  std::size_t removed_by_grab_check = 0;   ///< the FCL grab manoeuvre collides
   std::vector<std::string> heuristic_names;       ///< enabled heuristics, in order
   std::vector<std::size_t> removed_per_heuristic; ///< parallel to heuristic_names
-  double time_s = 0.0;
+  double time_s = 0.0;  ///< wall time of generate() (s)
 };
 
+/// Generates the candidate approach poses around a tree and filters them (Algorithm 1).
 class ApproachPoseGenerator {
  public:
+  /// Throws InvalidArgument for an invalid model or config (the message names the field).
   explicit ApproachPoseGenerator(const machine::MachineModel& model, const ApproachPoseConfig& config = {});
 
   /// Adds a named predicate, applied after the built-in ones when use_heuristics.
   void addHeuristic(const std::string& name, ApproachHeuristic heuristic);
+  /// Removes every added heuristic (the built-in ones stay, as the config says).
   void clearHeuristics();
   /// Optional 3D grab-manoeuvre test (null to disable).
   void setGrabChecker(std::shared_ptr<const GrabManoeuvreChecker> checker) { grab_checker_ = std::move(checker); }
@@ -108,6 +117,7 @@ class ApproachPoseGenerator {
   /// clutter that block the drive occupancy. Null (the default): the slab is tested
   /// against the checker given to generate() / isReachable().
   void setReachabilityChecker(std::shared_ptr<const FootprintChecker> checker) { reach_checker_ = std::move(checker); }
+  /// The reachability checker set, or null.
   const FootprintChecker* reachabilityChecker() const { return reach_checker_.get(); }
 
   /// All M x N x K candidates around the target (Algorithm 1, getApproachPosesAroundTarget).
@@ -127,8 +137,11 @@ class ApproachPoseGenerator {
   /// `clearance_m` before it (default: target_clearance_m).
   Polygon2 armSlab(const Pose2& pose, const Eigen::Vector2d& target, double clearance_m = -1.0) const;
 
+  /// The configuration (validated).
   const ApproachPoseConfig& config() const { return config_; }
+  /// The machine model the footprints come from.
   const machine::MachineModel& model() const { return model_; }
+  /// The approach footprint (base frame): the room the cabin sweeps when it turns.
   const FootprintShape& approachFootprint() const { return approach_shape_; }
 
  private:

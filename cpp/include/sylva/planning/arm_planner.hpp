@@ -31,17 +31,26 @@ constexpr int kArmDipper = 2;      ///< dipper angle relative to the boom (rad)
 constexpr int kArmTelescope = 3;   ///< telescope extension (m)
 constexpr int kArmGripperYaw = 4;  ///< gripper rotator relative to the cabin (rad)
 
+/// The joint vector of a cabin yaw (rad, relative to the chassis) and arm joints.
 ArmVector armVector(double cabin_yaw_rad, const machine::ArmJoints& joints);
+/// The arm joints of a joint vector (the cabin yaw, index kArmCabin, is not part of them).
 machine::ArmJoints armJointsOf(const ArmVector& v);
 
-enum class ArmStage : std::uint8_t { Retract = 0, Turn = 1, Extend = 2 };
+/// The stages of the grab manoeuvre, in their order.
+enum class ArmStage : std::uint8_t {
+  Retract = 0,  ///< pull the arm in to the retract pose
+  Turn = 1,     ///< turn the cabin (and the rotator) to face the tree
+  Extend = 2    ///< extend the arm to the pre-grasp point and into the trunk
+};
+/// "retract", "turn" or "extend".
 const char* armStageName(ArmStage stage);
 
+/// A point of an ArmTrajectory.
 struct ArmTrajectorySample {
-  double time_s = 0.0;
-  ArmVector position = ArmVector::Zero();
-  ArmVector velocity = ArmVector::Zero();
-  ArmStage stage = ArmStage::Retract;
+  double time_s = 0.0;                     ///< time from the trajectory's start (s)
+  ArmVector position = ArmVector::Zero();  ///< joint positions (rad, telescope m; kArm* order)
+  ArmVector velocity = ArmVector::Zero();  ///< joint velocities (rad/s, telescope m/s)
+  ArmStage stage = ArmStage::Retract;      ///< the stage this time belongs to
 };
 
 /// Time-parameterised joint trajectory: knots (time, position, velocity) joined by cubic
@@ -54,18 +63,26 @@ class ArmTrajectory {
   ArmTrajectory(std::vector<double> times_s, std::vector<ArmVector> positions, std::vector<ArmVector> velocities,
                 std::vector<ArmStage> stages);
 
+  /// Whether there is no segment (fewer than two knots).
   bool empty() const { return times_.size() < 2; }
+  /// Time from the first knot to the last (s); 0 when empty.
   double duration() const { return empty() ? 0.0 : times_.back() - times_.front(); }
   /// Position and velocity at time t (clamped to [0, duration]: before the start the first
   /// knot, after the end the last knot with zero velocity).
   ArmTrajectorySample sample(double t_s) const;
   /// Start time of each stage present (retract, turn, extend); -1 if the stage is absent.
   double stageStart(ArmStage stage) const;
+  /// Duration of the stage's segments together (s); 0 if the stage is absent.
   double stageDuration(ArmStage stage) const;
+  /// The knots' times (s), strictly increasing.
   const std::vector<double>& knotTimes() const { return times_; }
+  /// The joint positions at the knots (rad, telescope m).
   const std::vector<ArmVector>& knotPositions() const { return positions_; }
+  /// The joint velocities at the knots (rad/s, telescope m/s).
   const std::vector<ArmVector>& knotVelocities() const { return velocities_; }
+  /// The stage of each segment (one fewer than the knots).
   const std::vector<ArmStage>& segmentStages() const { return stages_; }
+  /// The joint positions at the end (zero when there is no knot).
   ArmVector finalPosition() const { return positions_.empty() ? ArmVector::Zero() : positions_.back(); }
 
  private:
@@ -75,6 +92,8 @@ class ArmTrajectory {
   std::vector<ArmStage> stages_;
 };
 
+/// Parameters of the grab manoeuvre planner: speeds, the retract pose, the grasp and the
+/// limits of the time scaling.
 struct ArmPlannerConfig {
   /// Average gripper speed along the spline (paper Sec. 8.3 limits the average linear
   /// velocity; 0.5 m/s is a calm crane speed for a 12 t machine).
@@ -89,8 +108,8 @@ struct ArmPlannerConfig {
   /// Retracted arm (stage 1 and 2): gripper 2.45 m from the slewing axis and the boom tip
   /// at 2.0 m, inside the machine model's 2.4 m retracted reach for the cabin turn.
   double retract_boom_rad = 1.15;
-  double retract_dipper_rad = -2.55;
-  double retract_telescope_m = 0.0;
+  double retract_dipper_rad = -2.55;  ///< dipper angle of the retract pose (rad), with retract_boom_rad
+  double retract_telescope_m = 0.0;   ///< telescope of the retract pose (m), with retract_boom_rad
   /// Joints within this distance of the retract pose (rad or m) skip stage 1.
   double retract_tolerance = 0.02;
   /// Grasp height above the trunk base (the paper grabs trunks low, near the ground).
@@ -120,44 +139,55 @@ struct ArmPlannerConfig {
   /// Joint acceleration limits of the time scaling: cabin (the slewing actuator allows
   /// 0.5 rad/s^2) and arm joints (arm actuator rate limit 1 unit/s^2).
   double cabin_accel_max_radps2 = 0.3;
-  double arm_accel_max = 0.5;
+  double arm_accel_max = 0.5;  ///< boom and dipper (rad/s^2) and telescope (m/s^2) acceleration limit
   /// Gripper rotator speed limit (rad/s; simulator clamps at 1 rad/s).
   double gripper_yaw_rate_max_radps = 0.5;
 
+  /// The fields for YAML and the CLI, by their C++ names.
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument, naming the field, for a speed, spacing, fraction or limit that
+  /// is not finite and > 0, a non-finite retract pose or a negative grasp height.
   void validate() const;
 };
 
+/// The outcome of ArmPlanner::plan().
 enum class ArmPlanStatus : std::uint8_t {
-  Ok = 0,
+  Ok = 0,             ///< a trajectory within every limit
   OutOfReach = 1,     ///< no arm configuration reaches the grasp point
   JointLimit = 2,     ///< a waypoint needs a joint or cylinder beyond its limit
   TrunkTooThick = 3,  ///< trunk radius above the gripper's opening
   Collision = 4,      ///< the manoeuvre's swept volume hits an obstacle (FCL check)
 };
+/// "ok", "out_of_reach", "joint_limit", "trunk_too_thick" or "collision".
 const char* armPlanStatusName(ArmPlanStatus status);
 
 /// Optional obstacle check: a GrabManoeuvreChecker built on trunks and terrain in the
 /// map frame plus the base pose in that map.
 struct ArmPlanObstacles {
-  const GrabManoeuvreChecker* checker = nullptr;
-  Pose2 base_in_map;
+  const GrabManoeuvreChecker* checker = nullptr;  ///< null: no collision check
+  Pose2 base_in_map;                               ///< the machine's base in the checker's map frame
 };
 
+/// A planned grab: the status, the joint trajectory and the grasp.
 struct ArmPlanResult {
-  ArmPlanStatus status = ArmPlanStatus::OutOfReach;
-  ArmTrajectory trajectory;
+  ArmPlanStatus status = ArmPlanStatus::OutOfReach;  ///< Ok, or why there is no trajectory
+  ArmTrajectory trajectory;                          ///< the manoeuvre (empty unless ok())
   std::string reason;            ///< human-readable cause when status != Ok
   Pose3 grasp_pose;              ///< gripper pose in base at the end (roll/pitch 0)
   double grasp_height_m = 0.0;   ///< height above the trunk base actually used
   double grasp_offset_m = 0.0;   ///< grasp point short of the trunk axis (edge of the reach), else 0
   std::vector<Pose3> waypoints;  ///< gripper pose in base at every knot (for plots)
+  /// Whether status is Ok.
   bool ok() const { return status == ArmPlanStatus::Ok; }
 };
 
+/// Plans the three-stage grab manoeuvre of the HEAP arm in joint space.
 class ArmPlanner {
  public:
+  /// Throws InvalidArgument for an invalid config or a retract pose beyond a joint or
+  /// cylinder limit of `kinematics`.
   explicit ArmPlanner(const machine::HeapKinematics& kinematics, const ArmPlannerConfig& config = ArmPlannerConfig{});
+  /// The configuration (validated).
   const ArmPlannerConfig& config() const { return config_; }
 
   /// Plans the grab of the trunk whose axis meets the ground at `trunk_base_in_base`.

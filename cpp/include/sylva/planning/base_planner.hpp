@@ -17,23 +17,27 @@
 
 namespace sylva::planning {
 
+/// The outcome of a base plan.
 enum class PlanStatus {
   Success,         ///< path to an approach pose found
   NoApproachPose,  ///< every candidate approach pose was removed (Algorithm 1)
   NoPath,          ///< candidates exist but none was attainable within the time budget
   InvalidStart,    ///< the start pose's path footprint is in collision or off the map
 };
+/// "success", "no_approach_pose", "no_path" or "invalid_start".
 const char* toString(PlanStatus status);
 
 /// A piece of the path driven in one direction: +1 forward, -1 backward.
 struct PathSegment {
-  int direction = 1;
-  std::vector<Pose2> poses;
+  int direction = 1;         ///< +1 forward, -1 backward
+  std::vector<Pose2> poses;  ///< base poses in the map frame, interpolation_step_m apart
 };
 
+/// A base plan: the status, the path to the chosen approach pose and its figures (times in
+/// seconds, lengths in metres, poses in the map frame).
 struct PlanResult {
-  PlanStatus status = PlanStatus::NoPath;
-  std::string message;
+  PlanStatus status = PlanStatus::NoPath;  ///< Success, or why there is no path
+  std::string message;                     ///< what failed and what to change, when not a success
   std::vector<PathSegment> path;  ///< dense, split at cusps (cusp poses repeated)
   Pose2 approach_pose;            ///< the chosen candidate (path end)
   double t_approach_s = 0.0;      ///< approach-pose generation time
@@ -67,11 +71,14 @@ struct PlanResult {
   /// no budget could find a path.
   bool proven_unreachable = false;
 
+  /// Whether status is Success.
   bool success() const { return status == PlanStatus::Success; }
   /// All poses of the path in order (cusp duplicates removed).
   std::vector<Pose2> densePath() const;
 };
 
+/// Parameters of the base planner: the sampling or lattice planner, its budget and the
+/// post-processing, with the approach pose generation and the occupancy it plans on.
 struct BasePlannerConfig {
   /// "rrtstar" (the paper), "rrtconnect" (bidirectional; every candidate roots the goal
   /// tree), "informed_rrtstar", "bitstar", "rrtconnect_rrtstar" (beyond the paper: the first
@@ -115,7 +122,7 @@ struct BasePlannerConfig {
   /// lattice for a cheaper path, bounded by the curve's length (<= lattice_improve_expansions
   /// expansions), and return the shorter (t_init / d_init stay the curve's). Unstructured
   /// 0.05: d_final/d_rs_lb median 1.146 -> 1.104; on by default (the
-  /// mission evaluation runs with it: docs/benchmarks.md#mission).
+  /// mission evaluation runs with it: `docs/benchmarks.md#mission`).
   bool improve_direct_connection = true;
   /// hybrid_astar: xy cell of the search lattice and of its 2-D obstacle-aware heuristic
   /// (a fifth of the 2.4 m footprint width: passages narrower than the footprint plus a
@@ -142,9 +149,10 @@ struct BasePlannerConfig {
   bool reachability_check = true;
   /// OMPL random seed for reproducible plans; 0 leaves the seed alone.
   std::int64_t seed = 0;
-  ApproachPoseConfig approach;
-  OccupancyConfig occupancy;
+  ApproachPoseConfig approach;  ///< the candidate approach poses (Algorithm 1)
+  OccupancyConfig occupancy;    ///< the obstacle layer and threshold plan(map, ...) builds its checker with
 
+  /// The fields for YAML and the CLI, by their C++ names (approach and occupancy nested).
   void visitFields(FieldVisitor& v) {
     v.field("planner", planner);
     v.field("time_budget_s", time_budget_s);
@@ -169,11 +177,16 @@ struct BasePlannerConfig {
     v.nested("approach", approach);
     v.nested("occupancy", occupancy);
   }
+  /// Throws InvalidArgument, naming the field, for an unknown planner or clock, a budget,
+  /// step or weight out of range, or an invalid approach or occupancy config.
   void validate() const;
 };
 
+/// Plans the base from a start pose to an approach pose of a tree (Algorithm 2) on an
+/// occupancy map, or to given goal poses.
 class BasePlanner {
  public:
+  /// Throws InvalidArgument for an invalid config (the message names the field).
   explicit BasePlanner(const machine::MachineModel& model, const BasePlannerConfig& config = {});
 
   /// Plans from `start` to any attainable approach pose of the tree at `tree`.
@@ -186,10 +199,15 @@ class BasePlanner {
   /// Path-footprint validity of a pose (the planner's state validity checker).
   bool isPoseFree(const FootprintChecker& checker, const Pose2& pose) const;
 
+  /// The approach pose generator (to add heuristics or set the grab and reachability checkers).
   ApproachPoseGenerator& approachPoseGenerator() { return generator_; }
+  /// The approach pose generator.
   const ApproachPoseGenerator& approachPoseGenerator() const { return generator_; }
+  /// The configuration (validated).
   const BasePlannerConfig& config() const { return config_; }
+  /// The machine model the footprints come from.
   const machine::MachineModel& model() const { return model_; }
+  /// The path footprint (base frame): the chassis while driving.
   const FootprintShape& pathFootprint() const { return path_shape_; }
 
  private:

@@ -24,6 +24,7 @@
 
 namespace sylva::planning {
 
+/// Which grid map layer is the obstacle map and how its values are read.
 struct OccupancyConfig {
   /// Layer read as occupancy: 1 obstacle, 0 free, NaN unknown (the mapping module's output).
   std::string layer = "occupancy";
@@ -33,11 +34,13 @@ struct OccupancyConfig {
   /// Unknown cells are obstacles by default: never plan through what was not mapped.
   bool unknown_is_obstacle = true;
 
+  /// The fields for YAML and the CLI, by their C++ names.
   void visitFields(FieldVisitor& v) {
     v.field("layer", layer);
     v.field("obstacle_threshold", obstacle_threshold);
     v.field("unknown_is_obstacle", unknown_is_obstacle);
   }
+  /// Throws InvalidArgument for an empty layer name or a non-finite threshold.
   void validate() const;
 };
 
@@ -53,13 +56,16 @@ struct FootprintShape {
   /// has a circumcircle far wider than itself; the pieces' circles are tight, so a pose
   /// between trees is accepted from a few distance-transform reads instead of a scan.
   std::vector<Eigen::Vector2d> cover_centres;
-  double cover_radius_m;
+  double cover_radius_m;  ///< radius of the cover circles (m)
 
+  /// An empty shape (no polygon, every radius 0).
   FootprintShape() : centre(Eigen::Vector2d::Zero()), inscribed_radius_m(0.0), circum_radius_m(0.0), cover_radius_m(0.0) {}
   /// Throws InvalidArgument if the polygon is invalid.
   explicit FootprintShape(const Polygon2& polygon);
 };
 
+/// Exact collision tests of footprints on the obstacle cells of one grid map layer (map
+/// frame, metres). The map's data are copied: the checker outlives the map.
 class FootprintChecker {
  public:
   /// Copies what it needs from `map` (obstacle mask, prefix sums, distance transform).
@@ -73,19 +79,29 @@ class FootprintChecker {
   /// Number of obstacle cells whose centre lies inside the polygon (map frame); cells
   /// outside the map are not counted (see isInsideMap).
   std::int64_t countObstacleCells(const Polygon2& polygon_in_map) const;
+  /// Whether every vertex of the polygon (map frame) lies within the map's extent.
   bool isInsideMap(const Polygon2& polygon_in_map) const;
 
   /// Distance (m) from the centre of the cell containing `p` to the nearest obstacle cell
   /// centre; 0 on an obstacle, +inf without obstacles, 0 outside the map.
   double clearance(const Eigen::Vector2d& p) const;
+  /// Whether the cell (column ix, row iy from minCorner()) is an obstacle; cells outside
+  /// the map are.
   bool isObstacleCell(int ix, int iy) const;
+  /// Whether the cell containing `p` (map frame, m) is an obstacle; outside the map it is.
   bool isObstacleAt(const Eigen::Vector2d& p) const;
 
+  /// Cell size (m).
   double resolution() const { return resolution_m_; }
+  /// Lower corner of the map (map frame, m).
   const Eigen::Vector2d& minCorner() const { return min_corner_m_; }
+  /// Upper corner of the map (map frame, m).
   Eigen::Vector2d maxCorner() const { return min_corner_m_ + resolution_m_ * Eigen::Vector2d(cells_x_, cells_y_); }
+  /// Cells along x.
   int cellsX() const { return cells_x_; }
+  /// Cells along y.
   int cellsY() const { return cells_y_; }
+  /// The occupancy configuration (validated).
   const OccupancyConfig& config() const { return config_; }
 
  private:

@@ -16,13 +16,15 @@
 
 namespace sylva::planning {
 
+/// A standing trunk as a vertical cylinder, an obstacle of the grab check.
 struct Trunk {
-  Eigen::Vector2d position = Eigen::Vector2d::Zero();
-  double radius_m = 0.2;
-  double height_m = 15.0;
+  Eigen::Vector2d position = Eigen::Vector2d::Zero();  ///< trunk axis (map frame, m)
+  double radius_m = 0.2;                               ///< cylinder radius (m, > 0)
+  double height_m = 15.0;                              ///< cylinder height above base_z_m (m, > 0)
   double base_z_m = 0.0;  ///< ground height at the trunk
 };
 
+/// Parameters of the 3D grab manoeuvre check.
 struct GrabCheckConfig {
   /// Angular step of the sampled cabin turn (5 deg: the retracted arm tip moves < 0.25 m).
   double turn_step_rad = 0.0872664626;
@@ -34,8 +36,9 @@ struct GrabCheckConfig {
   double arm_thickness_m = 0.8;
   /// Trunks within this distance of the target position are the target tree (excluded).
   double target_match_radius_m = 1.0;
-  std::string elevation_layer = "elevation";
+  std::string elevation_layer = "elevation";  ///< the terrain map's layer of ground heights (m)
 
+  /// The fields for YAML and the CLI, by their C++ names.
   void visitFields(FieldVisitor& v) {
     v.field("turn_step_rad", turn_step_rad);
     v.field("terrain_cell_m", terrain_cell_m);
@@ -44,12 +47,19 @@ struct GrabCheckConfig {
     v.field("target_match_radius_m", target_match_radius_m);
     v.field("elevation_layer", elevation_layer);
   }
+  /// Throws InvalidArgument, naming the field, for a turn step outside (0, pi) or a cell,
+  /// margin, thickness or radius that is negative, zero where it must be > 0, or not finite.
   void validate() const;
 };
 
+/// FCL test of the grab manoeuvre (cabin turn, arm extension) from a base pose against
+/// trunks and terrain (map frame).
 class GrabManoeuvreChecker {
  public:
-  /// `terrain` may be null (no terrain test) or a map with the elevation layer.
+  /// `terrain` may be null (no terrain test) or a map with the elevation layer; it is read
+  /// by isFree() and must outlive the checker. Throws InvalidArgument for an invalid model
+  /// or config, a trunk with a non-finite position or a radius or height <= 0, or a terrain
+  /// map without the elevation layer.
   GrabManoeuvreChecker(const machine::MachineModel& model, std::vector<Trunk> trunks,
                        const mapping::GridMap* terrain = nullptr, const GrabCheckConfig& config = {});
   ~GrabManoeuvreChecker();
@@ -59,6 +69,7 @@ class GrabManoeuvreChecker {
   /// True if the cabin turn and arm extension from `base` to the trunk at `target` are
   /// collision-free. Thread-safe.
   bool isFree(const Pose2& base, const Eigen::Vector2d& target) const;
+  /// The number of trunks the checker tests against.
   std::size_t trunkCount() const;
 
  private:

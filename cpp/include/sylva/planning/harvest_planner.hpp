@@ -22,6 +22,8 @@
 
 namespace sylva::planning {
 
+/// Parameters of the harvesting mission's planner: the planning layers, the base planner, the
+/// arm slab's obstacles and the grab check.
 struct HarvestPlannerConfig {
   /// Build the drive and arm layers from the map's occupancy and stem layers
   /// (addPlanningLayers on the planner's own copy) before planning: a map straight from
@@ -29,7 +31,7 @@ struct HarvestPlannerConfig {
   /// beforehand (addPlanningLayers with the stand detection) are kept. False: the map's
   /// layers are used as they are.
   bool build_layers = true;
-  PlanningLayersConfig layers;
+  PlanningLayersConfig layers;  ///< how the drive, arm and stem layers are built (build_layers)
   /// Approach poses and path; its occupancy layer is the drive layer.
   BasePlannerConfig planner = defaultPlanner();
   /// Obstacles of the arm slab test, used when the map has this layer (addPlanningLayers'
@@ -39,7 +41,7 @@ struct HarvestPlannerConfig {
   /// (layers.stem_layer, trunksFromStemLayer) when choosing approach poses; off, or without
   /// the layer, only the 2-D slab is tested.
   bool check_manoeuvre = true;
-  GrabCheckConfig grab_check;
+  GrabCheckConfig grab_check;   ///< parameters of the FCL grab check (check_manoeuvre)
 
   /// The harvesting mission's planner: approach distances 4.0-5.6 m instead of the paper's
   /// 4.0-7.2 m (at 7 m the cabin VLP-16 put too few returns on a stem to fit it: measured
@@ -50,10 +52,15 @@ struct HarvestPlannerConfig {
   /// approach footprint still treats unknown ground as an obstacle).
   static OccupancyConfig defaultReachOccupancy();
 
+  /// The fields for YAML and the CLI, by their C++ names (the nested configs nested).
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument, naming the field, when a nested config is invalid.
   void validate() const;
 };
 
+/// The one planner of the mission, `sylva plan`, the target selection and the console: a map
+/// with its planning layers, the base planner with the arm-layer reachability and the grab
+/// check (map frame, metres, radians).
 class HarvestPlanner {
  public:
   /// Copies `map` (and adds the planning layers to the copy with build_layers).
@@ -79,6 +86,7 @@ class HarvestPlanner {
   /// changed.
   std::int64_t clearFootprint(const Polygon2& footprint_in_map);
 
+  /// The checker of the drive layer (the path and approach footprints).
   const FootprintChecker& driveChecker() const { return *drive_checker_; }
   /// Null when the map has no arm layer (the slab is then tested on the drive layer).
   const FootprintChecker* reachChecker() const { return reach_checker_.get(); }
@@ -86,8 +94,11 @@ class HarvestPlanner {
   std::shared_ptr<const GrabManoeuvreChecker> grabChecker() const { return grab_checker_; }
   /// The base planner (its approach-pose generator carries the checks; heuristics may be added).
   BasePlanner& basePlanner() { return *planner_; }
+  /// The base planner.
   const BasePlanner& basePlanner() const { return *planner_; }
+  /// The configuration (validated).
   const HarvestPlannerConfig& config() const { return config_; }
+  /// The machine model the footprints and the grab check come from.
   const machine::MachineModel& model() const { return model_; }
   /// Number of trunks the grab check tests against (0 without it).
   std::size_t trunkCount() const;

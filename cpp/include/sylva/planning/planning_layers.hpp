@@ -25,6 +25,7 @@
 
 namespace sylva::planning {
 
+/// The names of the planning layers and the stem margins they are built with (metres).
 struct PlanningLayersConfig {
   std::string occupancy_layer = "occupancy";   ///< the traversability occupancy (input, kept as it is)
   std::string stem_layer = "stem";             ///< stem cells (input; known stems are added to it)
@@ -39,10 +40,13 @@ struct PlanningLayersConfig {
   /// stands; the FCL grab check tests the arm against the trunk cylinders as well.
   double arm_stem_margin_m = 0.1;
 
+  /// The fields for YAML and the CLI, by their C++ names.
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument for an empty or repeated layer name or a negative or non-finite margin.
   void validate() const;
 };
 
+/// What addPlanningLayers() did: the counts of stems and of the cells they marked.
 struct PlanningLayersReport {
   std::size_t stems_given = 0;          ///< known stems passed in
   std::size_t stem_cells_marked = 0;    ///< stem cells those added to the stem layer
