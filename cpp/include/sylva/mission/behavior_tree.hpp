@@ -18,7 +18,14 @@
 
 namespace sylva::mission {
 
-enum class NodeStatus { Idle, Running, Success, Failure };
+/// The status of a node after a tick (Idle: not ticked since it was created or halted).
+enum class NodeStatus {
+  Idle,     ///< not started, or halted
+  Running,  ///< the work goes on: tick again
+  Success,  ///< finished, succeeded
+  Failure   ///< finished, failed
+};
+/// "Idle", "Running", "Success" or "Failure".
 const char* toString(NodeStatus status);
 
 class TreeNode;
@@ -26,14 +33,17 @@ class TreeNode;
 /// Called on every status change of any node: (node, previous, new, time).
 using StatusObserver = std::function<void(const TreeNode&, NodeStatus, NodeStatus, double)>;
 
+/// What a tick passes down the tree: the time, the shared blackboard and the observer.
 struct TickContext {
-  double now_s = 0.0;           ///< current (machine) time
-  Blackboard* blackboard = nullptr;
-  const StatusObserver* observer = nullptr;
+  double now_s = 0.0;                     ///< current (machine) time (s)
+  Blackboard* blackboard = nullptr;       ///< the tree's blackboard (the nodes' shared data)
+  const StatusObserver* observer = nullptr;  ///< called on every status change, or null
 };
 
+/// A node of a behavior tree: a name, a status and its children. Subclasses implement onTick().
 class TreeNode {
  public:
+  /// A node named `name` (shown in describe(), the log and the observer's events).
   explicit TreeNode(std::string name) : name_(std::move(name)) {}
   virtual ~TreeNode() = default;
   TreeNode(const TreeNode&) = delete;
@@ -44,22 +54,30 @@ class TreeNode {
   /// Stops a running node (and its running descendants); its status becomes Idle.
   void halt(TickContext& ctx);
 
+  /// The status of the last tick (Idle before the first and after halt()).
   NodeStatus status() const { return status_; }
+  /// The node's name.
   const std::string& name() const { return name_; }
+  /// The node's kind, e.g. "Sequence" or "Retry".
   virtual const char* typeName() const = 0;
+  /// The children, in tick order.
   const std::vector<std::unique_ptr<TreeNode>>& children() const { return children_; }
+  /// Appends a child (ticked after the others). Throws InvalidArgument for a null child.
   void addChild(std::unique_ptr<TreeNode> child);
 
  protected:
+  /// The node's own tick: Running, Success or Failure (Idle is an error).
   virtual NodeStatus onTick(TickContext& ctx) = 0;
   /// Called by halt() while Running; default halts the children.
   virtual void onHalt(TickContext& ctx);
   /// Called when a finished node is ticked again (reset per-run state here).
   virtual void onRestart() {}
+  /// Halts the running children from index `from` on.
   void haltChildren(TickContext& ctx, std::size_t from = 0);
+  /// Records a new status and tells the observer when it changed.
   void setStatus(TickContext& ctx, NodeStatus status);
 
-  std::vector<std::unique_ptr<TreeNode>> children_;
+  std::vector<std::unique_ptr<TreeNode>> children_;  ///< owned, in tick order
 
  private:
   std::string name_;
@@ -68,6 +86,8 @@ class TreeNode {
 
 // ---- control nodes -------------------------------------------------------------
 
+/// Ticks its children in order until one fails (Failure) or all succeed (Success);
+/// resumes at the running child on the next tick.
 class Sequence : public TreeNode {
  public:
   using TreeNode::TreeNode;
@@ -82,6 +102,8 @@ class Sequence : public TreeNode {
   std::size_t current_ = 0;
 };
 
+/// A Sequence that re-ticks from the first child every tick and halts a running later
+/// child when an earlier one fails.
 class ReactiveSequence : public TreeNode {
  public:
   using TreeNode::TreeNode;
@@ -91,6 +113,8 @@ class ReactiveSequence : public TreeNode {
   NodeStatus onTick(TickContext& ctx) override;
 };
 
+/// Ticks its children in order until one succeeds (Success) or all fail (Failure);
+/// resumes at the running child on the next tick.
 class Fallback : public TreeNode {
  public:
   using TreeNode::TreeNode;
@@ -105,6 +129,8 @@ class Fallback : public TreeNode {
   std::size_t current_ = 0;
 };
 
+/// A Fallback that re-ticks from the first child every tick and halts a running later
+/// child when an earlier one succeeds.
 class ReactiveFallback : public TreeNode {
  public:
   using TreeNode::TreeNode;
@@ -118,6 +144,8 @@ class ReactiveFallback : public TreeNode {
 /// Failure once success can no longer be reached. Finished children are not re-ticked.
 class Parallel : public TreeNode {
  public:
+  /// Needs `success_threshold` successes, 1 to the number of children (checked at each
+  /// tick: InvalidArgument otherwise).
   Parallel(std::string name, int success_threshold) : TreeNode(std::move(name)), threshold_(success_threshold) {}
   const char* typeName() const override { return "Parallel"; }
 
@@ -132,11 +160,13 @@ class Parallel : public TreeNode {
 
 // ---- decorators (exactly one child) -------------------------------------------------
 
+/// A node with exactly one child that changes its outcome.
 class Decorator : public TreeNode {
  public:
   using TreeNode::TreeNode;
 
  protected:
+  /// The one child; throws InvalidArgument unless there is exactly one.
   TreeNode& child();
 };
 
@@ -144,8 +174,10 @@ class Decorator : public TreeNode {
 /// tick, so time advances between attempts). Reports how many attempts were used.
 class Retry : public Decorator {
  public:
+  /// Throws InvalidArgument unless attempts >= 1.
   Retry(std::string name, int attempts);
   const char* typeName() const override { return "Retry"; }
+  /// Attempts started in the current (or last) run.
   int attemptsUsed() const { return attempt_; }
 
  protected:
@@ -160,6 +192,7 @@ class Retry : public Decorator {
 /// Fails (and halts the child) when the child runs longer than `timeout_s` of tick time.
 class Timeout : public Decorator {
  public:
+  /// Throws InvalidArgument unless timeout_s > 0 (s of tick time).
   Timeout(std::string name, double timeout_s);
   const char* typeName() const override { return "Timeout"; }
 
@@ -177,8 +210,10 @@ class Timeout : public Decorator {
 /// "for every tree". A failing child makes a counted Repeat fail.
 class Repeat : public Decorator {
  public:
+  /// `count` runs of the child; a negative count repeats until the child fails.
   Repeat(std::string name, int count) : Decorator(std::move(name)), count_(count) {}
   const char* typeName() const override { return "Repeat"; }
+  /// Successful runs of the child so far in this run.
   int completed() const { return done_; }
 
  protected:
@@ -190,6 +225,7 @@ class Repeat : public Decorator {
   int done_ = 0;
 };
 
+/// Success when the child fails, Failure when it succeeds (Running passes through).
 class Inverter : public Decorator {
  public:
   using Decorator::Decorator;
@@ -199,6 +235,7 @@ class Inverter : public Decorator {
   NodeStatus onTick(TickContext& ctx) override;
 };
 
+/// Success when the child finishes, whatever its outcome (Running passes through).
 class ForceSuccess : public Decorator {
  public:
   using Decorator::Decorator;
@@ -208,6 +245,7 @@ class ForceSuccess : public Decorator {
   NodeStatus onTick(TickContext& ctx) override;
 };
 
+/// Failure when the child finishes, whatever its outcome (Running passes through).
 class ForceFailure : public Decorator {
  public:
   using Decorator::Decorator;
@@ -222,7 +260,9 @@ class ForceFailure : public Decorator {
 /// A synchronous check: Success when the predicate holds, Failure otherwise.
 class Condition : public TreeNode {
  public:
+  /// The check, called on the ticking thread.
   using Predicate = std::function<bool(TickContext&)>;
+  /// Throws InvalidArgument for an empty predicate.
   Condition(std::string name, Predicate predicate);
   const char* typeName() const override { return "Condition"; }
 
@@ -237,8 +277,11 @@ class Condition : public TreeNode {
 /// `on_halt` is called if the action is halted while running.
 class Action : public TreeNode {
  public:
+  /// The action's work per tick: Running, Success or Failure.
   using TickFunction = std::function<NodeStatus(TickContext&)>;
+  /// Called when the running action is halted (cancel the work here).
   using HaltFunction = std::function<void(TickContext&)>;
+  /// Throws InvalidArgument for an empty tick function; on_halt may be empty.
   Action(std::string name, TickFunction tick, HaltFunction on_halt = {});
   const char* typeName() const override { return "Action"; }
 
@@ -254,12 +297,19 @@ class Action : public TreeNode {
 /// The whole tree: root, blackboard, observer.
 class BehaviorTree {
  public:
+  /// Throws InvalidArgument for a null root.
   explicit BehaviorTree(std::unique_ptr<TreeNode> root);
+  /// Ticks the root once at time `now_s` (machine time, s) and returns its status.
   NodeStatus tick(double now_s);
+  /// Halts the running nodes at time `now_s` (s); the root becomes Idle.
   void halt(double now_s);
+  /// The root's status.
   NodeStatus status() const { return root_->status(); }
+  /// The blackboard every node of the tree shares.
   Blackboard& blackboard() { return blackboard_; }
+  /// The root node.
   const TreeNode& root() const { return *root_; }
+  /// Sets the function called on every status change (replaces the previous one).
   void setObserver(StatusObserver observer) { observer_ = std::move(observer); }
   /// Indented listing of the nodes with their statuses (for logs and debugging).
   std::string describe() const;

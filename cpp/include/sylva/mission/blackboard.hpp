@@ -11,14 +11,19 @@
 
 namespace sylva::mission {
 
+/// A map from names to values of any type, shared by the nodes of one behavior tree.
 class Blackboard {
  public:
+  /// Stores `value` under `key`, replacing what was there (of any type).
   template <class T>
   void set(const std::string& key, T value) {
     values_[key] = std::move(value);
   }
+  /// Whether `key` has a value.
   bool has(const std::string& key) const { return values_.count(key) != 0; }
+  /// Removes `key` (nothing if it has no value).
   void erase(const std::string& key) { values_.erase(key); }
+  /// Removes every value.
   void clear() { values_.clear(); }
 
   /// The value of `key`; InvalidArgument if it is missing or of another type.
@@ -41,6 +46,7 @@ class Blackboard {
     const T* value = std::any_cast<T>(&it->second);
     return value != nullptr ? *value : fallback;
   }
+  /// The keys with a value, sorted.
   std::vector<std::string> keys() const {
     std::vector<std::string> k;
     for (const auto& kv : values_) k.push_back(kv.first);

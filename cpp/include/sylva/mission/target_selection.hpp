@@ -24,51 +24,59 @@
 
 namespace sylva::mission {
 
+/// Parameters of the selection of reachable target trees: how many, the DBH rule, the
+/// spacing and the reachability check's planner.
 struct TargetSelectionConfig {
   std::size_t count = 5;           ///< trees wanted (the demo's five)
   /// DBH rule (a tree without a known DBH passes only an unrestricted rule: 0 and infinity).
   double min_dbh_m = 0.0;
-  double max_dbh_m = std::numeric_limits<double>::infinity();
+  double max_dbh_m = std::numeric_limits<double>::infinity();  ///< upper bound of the DBH rule (m)
   /// A chosen tree keeps this distance to the others: approach poses 4.0-5.6 m from their
   /// trees, so two trees 4 m apart still get separate approach poses (the demo's rule).
   double min_spacing_m = 4.0;
   /// The reachability check: "a generous budget". Hybrid A* (resolution-complete: it proves
   /// "no path" by exhausting its lattice) with twice the paper's 5 s.
   std::string planner = "hybrid_astar";
-  double time_budget_s = 10.0;
+  double time_budget_s = 10.0;  ///< budget of each reachability check (s, on the planner's clock)
   /// Stop after checking this many candidates for reachability (0 = no limit): a console
   /// answering a click bounds its wait.
   std::size_t max_checks = 0;
   planning::StartPoseConfig start;  ///< the start pose's check
 
+  /// The fields for YAML and the CLI, by their C++ names (start nested).
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument, naming the field, for a count of 0, a DBH rule that is negative
+  /// or inverted, a negative spacing, an unknown planner or bad budget, or an invalid start check.
   void validate() const;
 };
 
 /// What the selection found for one candidate.
 struct CandidateVerdict {
-  TargetTree tree;
+  TargetTree tree;  ///< the candidate
   /// "selected"; "dbh_outside_rule", "too_close" (to a chosen tree), "unreachable"
   /// (no approach pose or no path: `detail` says which), "not_checked" (count reached,
   /// max_checks used up, or the start is invalid).
   std::string verdict;
-  std::string detail;
+  std::string detail;  ///< the reason in words (e.g. the planner's message)
   planning::PlanStatus plan_status = planning::PlanStatus::NoPath;  ///< when checked
   double path_length_m = std::numeric_limits<double>::quiet_NaN();  ///< when reachable
   Pose2 approach_pose;                                               ///< when reachable
   double check_time_s = 0.0;                                         ///< wall time of its check
+  /// Whether the verdict is "selected".
   bool selected() const { return verdict == "selected"; }
 };
 
+/// The outcome of a target selection: the trees chosen and a verdict for every candidate.
 struct TargetSelection {
   std::vector<TargetTree> selected;         ///< in the candidates' order
   std::vector<CandidateVerdict> candidates;  ///< every candidate, in the input order
-  std::size_t requested = 0;
+  std::size_t requested = 0;                 ///< trees wanted (TargetSelectionConfig::count)
   planning::StartPoseCheck start;            ///< the start pose's verdict
   std::size_t checked = 0;                   ///< reachability checks run
   /// One sentence for the operator: "5 of 5 trees selected" or what fell short and why.
   std::string message;
-  double time_s = 0.0;
+  double time_s = 0.0;                       ///< wall time of the selection (s)
+  /// Whether as many trees were selected as requested.
   bool complete() const { return selected.size() >= requested; }
 };
 

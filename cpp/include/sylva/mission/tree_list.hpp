@@ -9,11 +9,12 @@
 
 namespace sylva::mission {
 
+/// A tree of a mission: its id and its stem position (map frame), with DBH and height when known.
 struct TargetTree {
-  std::string id;
-  Eigen::Vector2d position_m = Eigen::Vector2d::Zero();
+  std::string id;                                              ///< unique within a list
+  Eigen::Vector2d position_m = Eigen::Vector2d::Zero();        ///< stem position (map frame, m)
   double dbh_m = std::numeric_limits<double>::quiet_NaN();     ///< unknown when NaN
-  double height_m = std::numeric_limits<double>::quiet_NaN();
+  double height_m = std::numeric_limits<double>::quiet_NaN();  ///< tree height (m); unknown when NaN
 };
 
 /// CSV with a header naming at least x and y (also accepted: id, z, dbh or dbh_m,
@@ -26,12 +27,12 @@ void saveTreeList(const std::string& path, const std::vector<TargetTree>& trees)
 
 /// Selection rule for choosing trees from an inventory.
 struct TreeSelectionRule {
-  double min_dbh_m = 0.0;
-  double max_dbh_m = std::numeric_limits<double>::infinity();
+  double min_dbh_m = 0.0;                                       ///< lower bound of the DBH (m)
+  double max_dbh_m = std::numeric_limits<double>::infinity();  ///< upper bound of the DBH (m)
   /// Keep trees within this distance of the polyline (e.g. an alley centre line); empty = anywhere.
   std::vector<Eigen::Vector2d> corridor;
-  double corridor_half_width_m = std::numeric_limits<double>::infinity();
-  std::size_t max_trees = std::numeric_limits<std::size_t>::max();
+  double corridor_half_width_m = std::numeric_limits<double>::infinity();  ///< distance to the corridor (m)
+  std::size_t max_trees = std::numeric_limits<std::size_t>::max();        ///< trees kept at most
 };
 /// Trees that pass the rule, in input order, at most max_trees.
 std::vector<TargetTree> selectTrees(const std::vector<TargetTree>& inventory, const TreeSelectionRule& rule);
