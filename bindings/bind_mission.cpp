@@ -109,7 +109,8 @@ void bind_mission(py::module_& /*root*/, py::module_& m) {
              });
            },
            py::arg("type"), py::arg("make_tick"),
-           "make_tick(name, params) returns tick(now_s) -> NodeStatus, or a (tick, halt) pair.")
+           "Registers an Action leaf type: make_tick(name, params) returns tick(now_s) -> NodeStatus, or a "
+           "(tick, halt) pair.")
       .def("register_condition",
            [](NodeFactory& f, const std::string& type, py::function make_predicate) {
              f.registerLeaf(type, [make_predicate](const std::string& name, const NodeParams& params) {
@@ -121,7 +122,8 @@ void bind_mission(py::module_& /*root*/, py::module_& m) {
                });
              });
            },
-           py::arg("type"), py::arg("make_predicate"))
+           py::arg("type"), py::arg("make_predicate"),
+           "Registers a Condition leaf type: make_predicate(name, params) returns predicate(now_s) -> bool.")
       .def("register_async",
            [](NodeFactory& f, const std::string& type, py::function make_task, AsyncActionConfig config) {
              f.registerLeaf(type, [make_task, config](const std::string& name, const NodeParams& params) {
@@ -134,17 +136,20 @@ void bind_mission(py::module_& /*root*/, py::module_& m) {
              });
            },
            py::arg("type"), py::arg("make_task"), py::arg("config") = AsyncActionConfig(),
-           "make_task(name, params) returns an object with request(now_s), poll(now_s) -> TaskState, "
-           "cancel(now_s) and optionally failure_reason().")
+           "Registers an AsyncAction leaf type: make_task(name, params) returns an object with request(now_s), "
+           "poll(now_s) -> TaskState, cancel(now_s) and optionally failure_reason(); the node's ack_timeout_s and "
+           "task_timeout_s parameters override config.")
       .def_property_readonly("leaf_types", &NodeFactory::leafTypes)
       .def("build_tree",
            [](const NodeFactory& f, const std::string& text, const std::string& source) {
              return std::make_unique<BehaviorTree>(f.buildFromYaml(text, source));
            },
-           py::arg("yaml_text"), py::arg("source") = "<python>")
+           py::arg("yaml_text"), py::arg("source") = "<python>",
+           "The BehaviorTree of a YAML text; ValueError naming source and line for invalid YAML, an unknown type or "
+           "a bad parameter.")
       .def("load_tree",
            [](const NodeFactory& f, const std::string& path) { return std::make_unique<BehaviorTree>(f.buildFromFile(path)); },
-           py::arg("path"));
+           py::arg("path"), "The BehaviorTree of a YAML file: OSError if it cannot be read, else as build_tree.");
 
   py::class_<BehaviorTree>(m, "BehaviorTree")
       .def("tick", &BehaviorTree::tick, py::arg("now_s"))
@@ -165,7 +170,7 @@ void bind_mission(py::module_& /*root*/, py::module_& m) {
              if (n == nullptr) throw InvalidArgument("BehaviorTree: no node named '" + name + "'");
              return n->status();
            },
-           py::arg("name"));
+           py::arg("name"), "The status of the first node (depth-first) of this name; ValueError if there is none.");
 
   py::class_<MissionEvent>(m, "MissionEvent")
       .def(py::init<>())
@@ -176,8 +181,9 @@ void bind_mission(py::module_& /*root*/, py::module_& m) {
       .def_readwrite("detail", &MissionEvent::detail)
       .def_readwrite("duration_s", &MissionEvent::duration_s)
       .def_readwrite("values", &MissionEvent::values)
-      .def("to_json", &toJsonLine)
-      .def_static("from_json", &fromJsonLine, py::arg("line"));
+      .def("to_json", &toJsonLine, "The event as one line of JSON (the mission log's format).")
+      .def_static("from_json", &fromJsonLine, py::arg("line"),
+                  "The event of one JSON line (to_json's format); ValueError naming what is wrong.");
   py::class_<MissionLog>(m, "MissionLog", "JSON-lines mission log, appended and flushed per event.")
       .def(py::init<>())
       .def(py::init<const std::string&>(), py::arg("path"))

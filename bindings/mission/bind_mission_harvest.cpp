@@ -194,7 +194,9 @@ void bind_mission_harvest(py::module_& m) {
       .def("local_map_pose",
            [](const PyHarvestMission& p) { return Pose3(p.mission->localMapPose()); },
            "Pose3 of the local map's frame in the map frame.")
-      .def_property_readonly("log_path", [](const PyHarvestMission& p) { return p.mission->log().path(); })
+      .def_property_readonly(
+          "log_path", [](const PyHarvestMission& p) { return p.mission->log().path(); },
+          "The JSON-lines log file the mission appends to; empty when the log is in memory only.")
       .def("describe", [](const PyHarvestMission& p) { return p.mission->behaviorTree().describe(); },
            "The behavior tree with the node statuses.")
       .def_property_readonly("machine_time_s", [](const PyHarvestMission& p) { return p.mission->machineTimeS(); })

@@ -106,7 +106,9 @@ void bind_mission_state(py::module_& m) {
            py::arg("sigma_m") = 0.0)
       .def("relocalize", &StateEstimator::relocalize)
       .def_property_readonly("estimate", [](const StateEstimator& e) { return estimateToDict(e.estimate()); })
-      .def_property_readonly("localization", [](const StateEstimator& e) { return e.estimate().localization; })
+      .def_property_readonly(
+          "localization", [](const StateEstimator& e) { return e.estimate().localization; },
+          "The localization's health (LocalizationStatus) of the current estimate.")
       .def_property_readonly("config", &StateEstimator::config);
 
   py::class_<ScanLocalizationConfig> slc(m, "ScanLocalizationConfig",
@@ -128,11 +130,16 @@ void bind_mission_state(py::module_& m) {
            }),
            py::arg("machine"), py::arg("config") = StateEstimatorConfig{}, py::arg("stop_when_lost") = true,
            py::keep_alive<1, 2>())
-        .def_property_readonly("estimate", [](const EstimatingMachine& e) { return estimateToDict(e.estimator().estimate()); })
-        .def_property_readonly("localization",
-                               [](const EstimatingMachine& e) { return e.estimator().estimate().localization; })
+        .def_property_readonly(
+            "estimate", [](const EstimatingMachine& e) { return estimateToDict(e.estimator().estimate()); },
+            "The estimator's current estimate as a dict (as StateEstimator.estimate).")
+        .def_property_readonly(
+            "localization", [](const EstimatingMachine& e) { return e.estimator().estimate().localization; },
+            "The localization's health (LocalizationStatus).")
         .def_property_readonly("stopped_for_localization", &EstimatingMachine::stoppedForLocalization)
-        .def("relocalize", [](EstimatingMachine& e) { e.estimator().relocalize(); })
+        .def(
+            "relocalize", [](EstimatingMachine& e) { e.estimator().relocalize(); },
+            "Accepts the next fix whatever the gate says (an operator confirmed the pose).")
         .def(
             "enable_scan_localization",
             [](EstimatingMachine& e, std::shared_ptr<localization::VoxelMap> map, const Pose3& initial_base_pose,
@@ -163,7 +170,10 @@ void bind_mission_state(py::module_& m) {
           start["message"] = st.message;
           d["start"] = start;
           return d;
-        });
+        },
+        "The scan localization's counts and cost (scans, fixes_accepted, fixes_rejected, icp_not_ok, cpu_s) and "
+        "how its first fix was found (start: localized, failed, attempts, offset_m, offset_yaw_rad, time_s, "
+        "message); None when the machine's own pose is the fix.");
   };
   const char* doc =
       "A Machine forwarding to another whose state carries the estimated pose (and kFaultLocalizationLost when "

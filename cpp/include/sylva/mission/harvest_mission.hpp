@@ -68,8 +68,12 @@ struct ScanConfig {
   double max_station_s = 20.0;        ///< give up a station the cabin does not reach in this machine time
   double patch_half_size_m = 3.0;     ///< detection patch around the tree (paper Sec. 9.3: 6 x 6 m)
 
+  /// The sensor ids of `sensors`, trimmed, empty entries left out.
   std::vector<std::string> sensorList() const;
+  /// The fields for YAML and the CLI, by their C++ names.
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument, naming the field, for no sensor, a sweep outside [0, pi), no
+  /// station, or a gain, tolerance, time or size out of range.
   void validate() const;
 };
 
@@ -84,10 +88,15 @@ struct GrabConfig {
   /// only the 2D arm slab is checked.
   bool check_manoeuvre = true;
 
+  /// The fields for YAML and the CLI, by their C++ names.
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument unless gripper_open_s is finite and > 0.
   void validate() const;
 };
 
+/// Everything the harvesting mission is configured by: the behavior tree, the order, the
+/// log, the planning, the control, the scan, the detection and the grab (metres, radians,
+/// seconds of machine time unless a field says otherwise).
 struct HarvestMissionConfig {
   /// Behavior-tree file; empty: the compiled-in default (= config/missions/grab_sequence.yaml).
   std::string tree_file;
@@ -102,7 +111,7 @@ struct HarvestMissionConfig {
   /// as `sylva plan` and the target selection build them. False: the map's layers are used
   /// as they are (planner.occupancy.layer must exist).
   bool build_layers = true;
-  planning::PlanningLayersConfig layers;
+  planning::PlanningLayersConfig layers;  ///< the planning layers' names and margins (build_layers)
   /// Approach pose + path (paper Sec. 8.2), on the drive layer
   /// (planning::HarvestPlannerConfig::defaultPlanner: approach distances 4.0-5.6 m, 8 headings).
   planning::BasePlannerConfig planner = planning::HarvestPlannerConfig::defaultPlanner();
@@ -124,17 +133,17 @@ struct HarvestMissionConfig {
   double release_hold_max_s = 3.0;
   planning::MissionPlannerConfig mission_planner; ///< used when order == "optimized" (its planner = `planner`)
   control::PathFollowerConfig follower;           ///< chassis control (paper Sec. 7.1)
-  ScanConfig scan;
-  perception::LocalMapAssemblerConfig local_map = defaultLocalMap();
-  perception::TreeDetectorConfig detector = defaultDetector();
+  ScanConfig scan;                                                    ///< the scanning manoeuvre (paper Sec. 6)
+  perception::LocalMapAssemblerConfig local_map = defaultLocalMap();  ///< the local map of the scan
+  perception::TreeDetectorConfig detector = defaultDetector();        ///< tree detection in the local map
   /// The grasp target from the tree list's DBH (the prior map's stand detection), when it is
   /// known: the stem axis fitted with that diameter near the expected position
   /// (perception::fitStemWithKnownDiameter). A free circle fit on the machine's one-sided,
   /// few-ring view of a stem misjudges its radius and moves the centre by the error
   /// (docs/mission.md). The detector's target is the fallback.
   bool use_known_diameter = true;
-  perception::KnownDiameterStemConfig known_diameter_stem;
-  GrabConfig grab;
+  perception::KnownDiameterStemConfig known_diameter_stem;  ///< the fit with the known diameter (use_known_diameter)
+  GrabConfig grab;                                          ///< the grab around the arm planner and controller
   /// The grab trajectory (paper Sec. 8.3: retract, turn, extend; Hermite splines inside the
   /// cylinder and pump limits) and its retract pose.
   planning::ArmPlannerConfig arm_planner;
@@ -153,23 +162,33 @@ struct HarvestMissionConfig {
   /// the trunk in far fewer points.
   static perception::TreeDetectorConfig defaultDetector();
 
+  /// The fields for YAML and the CLI, by their C++ names (the nested configs nested).
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument, naming the field, for an unknown order, a negative or non-finite
+  /// time, or an invalid nested config.
   void validate() const;
 };
 
 /// The compiled-in default tree (the text of config/missions/grab_sequence.yaml).
 const std::string& defaultGrabSequenceYaml();
 
-enum class TreeStatus { Pending = 0, Grabbed = 1, GrabbedBlind = 2, Skipped = 3 };
+/// What became of a tree of the mission.
+enum class TreeStatus {
+  Pending = 0,       ///< not finished (not yet taken, or being worked on)
+  Grabbed = 1,       ///< detected and grabbed
+  GrabbedBlind = 2,  ///< grabbed at its map position without a detection
+  Skipped = 3        ///< given up; TreeOutcome::reason says why
+};
+/// "pending", "grabbed", "grabbed_blind" or "skipped".
 const char* toString(TreeStatus status);
 
 /// What happened to one tree. Reasons of a skip: "no_plan", "tracking_failed",
 /// "arm_failed", "scan_failed", "machine_fault", "not_localized" (the mission could not start:
 /// no localization fix), or "done_in_log" (finished by an earlier run).
 struct TreeOutcome {
-  std::string tree_id;
+  std::string tree_id;         ///< the tree list's id
   Eigen::Vector2d position_m = Eigen::Vector2d::Zero();  ///< map position from the tree list
-  TreeStatus status = TreeStatus::Pending;
+  TreeStatus status = TreeStatus::Pending;  ///< the outcome so far
   std::string reason;          ///< skip reason code (empty unless skipped)
   std::string detail;          ///< human-readable detail of the last failure
   double machine_time_s = 0.0; ///< machine time from taking the tree to its outcome
@@ -187,21 +206,23 @@ struct TreeOutcome {
   /// real machine): sensor simulation, not the mission's computing.
   double sensor_time_s = 0.0;
   int plan_attempts = 0;       ///< approach planning calls
-  int drive_attempts = 0;
-  int arm_attempts = 0;
+  int drive_attempts = 0;      ///< path tracking runs
+  int arm_attempts = 0;        ///< arm planning and grab runs
   bool detected = false;       ///< the tree was detected near its map position
+  /// The stem axis the gripper aims at (map frame, m; NaN before a target is found).
   Eigen::Vector2d grasp_target_m = Eigen::Vector2d::Constant(std::numeric_limits<double>::quiet_NaN());
   /// x-y distance of the closed gripper to the grasp target (NaN before a grab).
   double grasp_error_m = std::numeric_limits<double>::quiet_NaN();
   Pose2 gripper_at_grasp;      ///< gripper x, y, yaw (map) when it closed
   /// Gripper point (map, from the pose estimate and the joint readings) when it closed.
   Eigen::Vector3d gripper_at_grasp_m = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
+  /// Whether the tree is finished (grabbed or skipped).
   bool done() const { return status != TreeStatus::Pending; }
 };
 
 /// One path the mission planned (step 2), in the order they were planned.
 struct PlannedPath {
-  std::string tree_id;
+  std::string tree_id;         ///< the tree the path leads to
   int attempt = 0;             ///< the tree's plan attempt (1 = first)
   double time_s = 0.0;         ///< machine time of the plan
   Pose2 start;                 ///< base pose the plan started from
@@ -209,14 +230,25 @@ struct PlannedPath {
   control::TrackingPath path;  ///< segments as tracked (direction per segment)
 };
 
-enum class MissionStatus { Idle = 0, Running = 1, Finished = 2, Stopped = 3, Failed = 4 };
+/// The state of the whole mission.
+enum class MissionStatus {
+  Idle = 0,      ///< not ticked yet
+  Running = 1,   ///< working through the trees
+  Finished = 2,  ///< the behavior tree succeeded: every tree has its outcome
+  Stopped = 3,   ///< the operator stop is engaged
+  Failed = 4     ///< the behavior tree failed, or the machine was never localized at the start
+};
+/// "idle", "running", "finished", "stopped" or "failed".
 const char* toString(MissionStatus status);
 
 /// Where the mission reads the base pose; default: MachineState::base_pose (the machine's
 /// estimate). A StateEstimator or a localization can be plugged in here.
 using PoseSource = std::function<Pose3(const machine::MachineState&)>;
+/// Called with every event as it is logged.
 using EventCallback = std::function<void(const MissionEvent&)>;
 
+/// The harvesting mission (paper Sec. 4): for every tree of the list, plan the approach,
+/// drive, scan, detect the stem and grab it, as the behavior tree says, on a Machine.
 class HarvestMission {
  public:
   /// The mission on `machine` (kept by reference: it must outlive the mission). `prior_map`
@@ -243,27 +275,35 @@ class HarvestMission {
   /// mission continues with the interrupted tree from step (1), once the machine no longer
   /// reports the released stop (HarvestMissionConfig::release_hold_max_s).
   void operatorStop(bool engaged);
+  /// Whether the operator stop is engaged.
   bool operatorStopEngaged() const;
 
   /// Called for every event as it is logged (task started/succeeded/failed, tree outcomes).
   void subscribe(EventCallback callback);
+  /// Replaces where the base pose comes from (default: the machine state's base_pose).
   void setPoseSource(PoseSource source);
 
+  /// The mission's status.
   MissionStatus status() const;
+  /// One outcome per tree, in the tree list's order.
   const std::vector<TreeOutcome>& outcomes() const;
   /// The outcome of the tree being worked on (nullptr between trees).
   const TreeOutcome* currentTree() const;
+  /// The log of every event so far.
   const MissionLog& log() const;
   /// Every path planned so far (also logged as a "path_planned" event of plan_approach).
   const std::vector<PlannedPath>& plannedPaths() const;
+  /// The behavior tree the mission ticks.
   const BehaviorTree& behaviorTree() const;
   /// The local map of the current tree's scan (empty before the scan and between trees), in
   /// its local frame: origin at the base when the scan ended, x along the base heading, z
   /// against gravity. `localMapPose()` maps it to the map frame.
   const PointCloud& localMap() const;
+  /// The local map's frame in the map frame.
   Eigen::Isometry3d localMapPose() const;
   /// Leaf types the tree file may use.
   static std::vector<std::string> taskTypes();
+  /// The configuration (validated).
   const HarvestMissionConfig& config() const;
   /// Machine time since the mission started.
   double machineTimeS() const;
