@@ -121,10 +121,10 @@ def test_tiled_inventory_equals_single_process_on_a_simulated_region(survey, cli
     assert_cut_stems_counted_once(survey, output, tile_size_m, index.origin[:2], ("x", "y"), 0.3, 2)
     assert len(want) >= 0.6 * len(survey["dbh"]), "a real inventory, not an empty one"
     if tile_size_m == 8.0:
-        # Where the detector's grid starts matters: from the points' corner (no anchor) the
+        # Where the detector's grid starts matters: on a grid shifted off the job's the
         # single-process inventory is another one.
         free = perception.StandDetectorConfig.from_yaml(cfg.to_yaml())
-        free.tile_anchor_xy_m = []
+        free.tile_anchor_xy_m = [float(index.origin[0]) + 3.0, float(index.origin[1]) + 5.0]
         other = perception.StandDetector(free).detect(region_setup.merged_cloud(survey["paths"], index.origin))
         assert [t.to_dict() for t in other.trees] != want
 

@@ -38,7 +38,8 @@ bool fitPlane(const std::vector<Eigen::Vector3d>& p, const Eigen::Vector2d& at, 
 
 }  // namespace
 
-GroundGrid GroundGrid::build(const PointMatrix& points, double cell_m, int kth_lowest, double max_step_m) {
+GroundGrid GroundGrid::build(const PointMatrix& points, double cell_m, int kth_lowest, double max_step_m,
+                             const std::optional<Eigen::Vector2d>& cell_anchor_xy) {
   require(cell_m > 0 && std::isfinite(cell_m), "GroundGrid.build: cell_m must be > 0");
   require(kth_lowest >= 1, "GroundGrid.build: kth_lowest must be >= 1");
   require(points.rows() > 0, "GroundGrid.build: the point cloud is empty");
@@ -46,6 +47,7 @@ GroundGrid GroundGrid::build(const PointMatrix& points, double cell_m, int kth_l
   g.cell_m_ = cell_m;
   Eigen::Vector2d mn = points.leftCols<2>().colwise().minCoeff().transpose();
   Eigen::Vector2d mx = points.leftCols<2>().colwise().maxCoeff().transpose();
+  if (cell_anchor_xy) mn = *cell_anchor_xy + ((mn - *cell_anchor_xy) / cell_m).array().floor().matrix() * cell_m;
   g.min_ = mn;
   g.nx_ = std::max(1, static_cast<int>(std::floor((mx.x() - mn.x()) / cell_m)) + 1);
   g.ny_ = std::max(1, static_cast<int>(std::floor((mx.y() - mn.y()) / cell_m)) + 1);

@@ -41,12 +41,21 @@ StandDetector::StandDetector(const StandDetectorConfig& config) : config_(config
 
 namespace {
 
+// The point of the source frame the tile grid (and the tiles' ground cells) are anchored on,
+// in stored coordinates.
+Eigen::Vector2d tileLattice(const StandDetectorConfig& cfg, const Eigen::Vector3d& origin) {
+  const Eigen::Vector2d a = cfg.tile_anchor_xy_m.empty()
+                                ? Eigen::Vector2d::Zero()
+                                : Eigen::Vector2d(cfg.tile_anchor_xy_m[0], cfg.tile_anchor_xy_m[1]);
+  return a - origin.head<2>();
+}
+
 // Detects the tiles [col0, col1) x [row0, row1) of `grid` from `pts` (which hold at least
 // those tiles' points plus the overlap). Results are concatenated in tile order: independent
 // of the number of threads and of how the grid is cut into blocks.
 std::vector<StandTileCandidate> detectBlock(const PointMatrix& pts, const StandTileGrid& grid, int col0, int col1,
                                             int row0, int row1, const StandDetectorConfig& cfg,
-                                            const TreeDetector& detector, double origin_z,
+                                            const TreeDetector& detector, const Eigen::Vector3d& origin,
                                             const ProgressCallback& progress, int& tiles_done_total, int tiles_total) {
   const int rows = row1 - row0, cols = col1 - col0;
   const auto ntiles = static_cast<std::size_t>(cols) * static_cast<std::size_t>(rows);
@@ -80,10 +89,13 @@ std::vector<StandTileCandidate> detectBlock(const PointMatrix& pts, const StandT
     if (idx.size() >= 10) {
       PointMatrix tile(static_cast<Eigen::Index>(idx.size()), 3);
       for (std::size_t k = 0; k < idx.size(); ++k) tile.row(static_cast<Eigen::Index>(k)) = pts.row(idx[k]);
-      // Stored coordinates are source minus origin: z = 0 of the source is -origin_z here.
-      GroundGrid ground = cfg.z_is_height_above_ground   ? GroundGrid::flat(-origin_z)
-                          : cfg.detector.ground_mode == "flat" ? GroundGrid::flat(cfg.detector.ground_z_m)
-                                                               : GroundGrid::build(tile, cfg.detector.ground_cell_m);
+      // Stored coordinates are source minus origin: z = 0 of the source is -origin.z() here.
+      // The ground cells lie on the source frame's lattice (as the tiles): a tile's ground does
+      // not depend on which points of its neighbourhood the cloud holds.
+      GroundGrid ground = cfg.z_is_height_above_ground ? GroundGrid::flat(-origin.z())
+                          : cfg.detector.ground_mode == "flat"
+                              ? GroundGrid::flat(cfg.detector.ground_z_m)
+                              : GroundGrid::build(tile, cfg.detector.ground_cell_m, 3, 0.6, tileLattice(cfg, origin));
       DetectionResult r = detector.detectPoints(tile, ground);
       const double cx0 = grid.min.x() + ix * ts, cy0 = grid.min.y() + iy * ts;
       for (auto& d : r.trees) {
@@ -115,12 +127,10 @@ std::vector<StandTileCandidate> detectBlock(const PointMatrix& pts, const StandT
 }
 
 // Tiles from the anchor's lattice line at or below `mn` to the first at or beyond `mx`.
-StandTileGrid makeGrid(const Eigen::Vector2d& mn, const Eigen::Vector2d& mx, double ts,
-                       const std::optional<Eigen::Vector2d>& anchor) {
+StandTileGrid makeGrid(const Eigen::Vector2d& mn, const Eigen::Vector2d& mx, double ts, const Eigen::Vector2d& anchor) {
   StandTileGrid g;
   g.size = ts;
-  g.min = mn;
-  if (anchor) g.min = *anchor + ((mn - *anchor) / ts).array().floor().matrix() * ts;
+  g.min = anchor + ((mn - anchor) / ts).array().floor().matrix() * ts;
   g.nx = std::max(1, static_cast<int>(std::ceil((mx.x() - g.min.x()) / ts - 1e-9)));
   g.ny = std::max(1, static_cast<int>(std::ceil((mx.y() - g.min.y()) / ts - 1e-9)));
   return g;
@@ -174,10 +184,7 @@ std::vector<TreeDetection> resolveStandBorders(std::vector<StandTileCandidate> c
 
 StandTileGrid StandDetector::tileGrid(const Eigen::Vector2d& min, const Eigen::Vector2d& max,
                                       const Eigen::Vector3d& origin) const {
-  std::optional<Eigen::Vector2d> anchor;
-  if (!config_.tile_anchor_xy_m.empty())
-    anchor = Eigen::Vector2d(config_.tile_anchor_xy_m[0], config_.tile_anchor_xy_m[1]) - origin.head<2>();
-  return makeGrid(min, max, config_.tile_size_m, anchor);
+  return makeGrid(min, max, config_.tile_size_m, tileLattice(config_, origin));
 }
 
 std::vector<StandTileCandidate> StandDetector::detectTiles(const PointCloud& cloud, const StandTileGrid& grid, int col0,
@@ -196,8 +203,8 @@ std::vector<StandTileCandidate> StandDetector::detectTiles(const PointCloud& clo
   int done = 0;
   const int total = (col1 - col0) * (row1 - row0);
   auto run = [&] {
-    return detectBlock(cloud.xyz(), grid, col0, col1, row0, row1, config_, detector, cloud.origin().z(), progress,
-                       done, total);
+    return detectBlock(cloud.xyz(), grid, col0, col1, row0, row1, config_, detector, cloud.origin(), progress, done,
+                       total);
   };
   if (threads == 0) return run();
   tbb::task_arena arena(threads);
@@ -272,7 +279,7 @@ StandDetectionResult StandDetector::detectFile(const std::string& path, const Pr
     for (std::size_t i = 0; i < buf.size(); ++i) strip.row(static_cast<Eigen::Index>(i)) = buf[i];
     buf.clear();
     buf.shrink_to_fit();
-    auto trees = detectBlock(strip, grid, 0, grid.nx, row0, row1, config_, detector, info.origin.z(), progress, done,
+    auto trees = detectBlock(strip, grid, 0, grid.nx, row0, row1, config_, detector, info.origin, progress, done,
                              grid.nx * grid.ny);
     for (auto& t : trees) cands.push_back(std::move(t));
     ++res.strips;

@@ -243,3 +243,47 @@ TEST(StandDetector, HeightsAboveGroundWithoutGroundPoints) {
 
 // spanner_mls_sparse.las (817 k points) takes ~10-20 s here: it is run by `sylva detect` for
 // docs/benchmarks.md (perception), not in the unit tests.
+
+// The tile grid and the tiles' ground cells lie on the source frame's lattice: a stand's trees
+// do not depend on where its file's bounding box starts (here: the same stand with a strip of
+// ground 0.2-2.7 m beyond its west edge, so that the box starts 2.6 m further west, off the
+// lattice of 8 m tiles and 1 m ground cells).
+TEST(StandDetector, TreesDoNotDependOnWhereTheBoundingBoxStarts) {
+  SynScene s = grid();
+  const PointCloud cloud = makeScene(s);
+  std::vector<Eigen::RowVector3d> strip;
+  for (double x = -2.7; x < -0.2; x += 0.05)
+    for (double y = 0.0; y <= 16.0; y += 0.05) strip.emplace_back(x, y, groundZ(s, x));
+  PointMatrix wider(static_cast<Eigen::Index>(cloud.size() + strip.size()), 3);
+  wider.topRows(static_cast<Eigen::Index>(cloud.size())) = cloud.xyz();
+  for (std::size_t i = 0; i < strip.size(); ++i) wider.row(static_cast<Eigen::Index>(cloud.size() + i)) = strip[i];
+  for (const Eigen::Vector3d origin : {Eigen::Vector3d(600000, 5200000, 400), Eigen::Vector3d(600003.37, 5200001.61, 0)}) {
+    SCOPED_TRACE("origin " + std::to_string(origin.x()) + ", " + std::to_string(origin.y()));
+    PointCloud a = cloud, b{PointMatrix(wider)};
+    a.setOrigin(origin);
+    b.setOrigin(origin);
+    StandDetectorConfig cfg;
+    cfg.tile_size_m = 8.0;
+    const StandDetector det(cfg);
+    Eigen::Vector3d mn, mx;
+    b.bounds(mn, mx);
+    const StandTileGrid g = det.tileGrid(mn.head<2>(), mx.head<2>(), origin);
+    // Borders at multiples of 8 m in source coordinates, whatever the stored frame.
+    EXPECT_NEAR(std::remainder(g.min.x() + origin.x(), 8.0), 0.0, 1e-6);
+    EXPECT_NEAR(std::remainder(g.min.y() + origin.y(), 8.0), 0.0, 1e-6);
+    const StandDetectionResult ra = det.detect(a), rb = det.detect(b);
+    ASSERT_EQ(ra.trees.size(), s.stems.size());
+    int compared = 0;
+    for (const auto& t : ra.trees) {
+      if (t.position.x() < 3.0) continue;  // next to the added strip: its ground cells change
+      const TreeDetection* same = nullptr;
+      for (const auto& u : rb.trees)
+        if ((u.position - t.position).norm() < 1e-9) same = &u;
+      ASSERT_NE(same, nullptr) << t.position.transpose();
+      EXPECT_EQ(same->dbh_m, t.dbh_m);
+      EXPECT_EQ(same->height_m, t.height_m);
+      ++compared;
+    }
+    EXPECT_GE(compared, 20);
+  }
+}

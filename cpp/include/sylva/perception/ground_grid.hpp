@@ -4,6 +4,7 @@
 // a crown hides the ground there), empty cells filled from neighbours, then bilinear
 // interpolation between cell centres.
 #include <Eigen/Core>
+#include <optional>
 #include <vector>
 
 #include "sylva/core/point_cloud.hpp"
@@ -16,9 +17,12 @@ class GroundGrid {
   /// Builds the grid over the x-y bounds of `points`. `kth_lowest` (>= 1) is the rank of the
   /// z taken per cell (a few noise points below ground do not pull it down);
   /// `max_step_m` is how far a cell may stand above its 3x3 neighbourhood median.
+  /// `cell_anchor_xy` (the points' frame): cell borders at anchor + k cell_m, so that two
+  /// overlapping sets of points get the same cells where they overlap; none: the cells start
+  /// at the points' minimum corner.
   /// Throws InvalidArgument for cell_m <= 0 or kth_lowest < 1.
   static GroundGrid build(const PointMatrix& points, double cell_m = 1.0, int kth_lowest = 3,
-                          double max_step_m = 0.6);
+                          double max_step_m = 0.6, const std::optional<Eigen::Vector2d>& cell_anchor_xy = std::nullopt);
   /// A flat ground at z.
   static GroundGrid flat(double z);
 

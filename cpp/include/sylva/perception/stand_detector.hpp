@@ -20,11 +20,13 @@ struct StandDetectorConfig {
   /// Overlap on each side: more than half the widest accepted cluster (2.5 m / 2) plus the
   /// cluster tolerance, so every tree in a core is whole in its tile.
   double tile_overlap_m = 1.5;
-  /// [x, y] in source coordinates (stored + origin) on which the tile grid is anchored: tile
-  /// borders lie at anchor + k tile_size_m. Empty: the cloud's minimum corner. A tile's
-  /// detection depends on which points it holds, so two runs over parts of one survey (a
-  /// regional job's tiles, the whole survey in one process) give the same trees only on the
-  /// same grid; sylva.region sets it to the region's origin.
+  /// [x, y] in source coordinates (stored + origin) on which the tile grid and the tiles'
+  /// ground cells are anchored: tile borders lie at anchor + k tile_size_m, ground cell
+  /// borders at anchor + k detector.ground_cell_m. Empty: [0, 0], the source frame's own
+  /// lattice. A tile's detection depends on which points it holds, so the grid must not
+  /// depend on where a file's bounding box starts: on a fixed lattice a stand's trees are the
+  /// same whether its file holds more or less around them, and every part of one survey (a
+  /// regional job's tiles, one file, all files in one process) is cut on the same grid.
   std::vector<double> tile_anchor_xy_m;
   /// z is already height above ground (a normalised cloud): the ground is the plane z = 0 of
   /// the source frame, not a ground grid (which would take a cloud's lowest returns for
