@@ -459,13 +459,17 @@ void bind_perception(py::module_& /*root*/, py::module_& m) {
       .def(py::init<>())
       .def_readwrite("setup", &StandDetectionRequest::setup)
       .def_readwrite("config_yaml", &StandDetectionRequest::config_yaml)
-      .def_readwrite("config_source", &StandDetectionRequest::config_source);
+      .def_readwrite("config_source", &StandDetectionRequest::config_source)
+      .def_readwrite("single_pass_max_points", &StandDetectionRequest::single_pass_max_points)
+      .def_readwrite("picture_max_points", &StandDetectionRequest::picture_max_points);
   py::class_<ProfiledStandDetection>(m, "ProfiledStandDetection",
                                      "A stand detection with parameters from the data: profile, setup, result, warnings.")
       .def_readonly("profile", &ProfiledStandDetection::profile)
       .def_readonly("setup", &ProfiledStandDetection::setup)
       .def_readonly("result", &ProfiledStandDetection::result)
-      .def_readonly("warnings", &ProfiledStandDetection::warnings);
+      .def_readonly("warnings", &ProfiledStandDetection::warnings)
+      .def_readonly("picture_xyz", &ProfiledStandDetection::picture_xyz)
+      .def_readonly("file_passes", &ProfiledStandDetection::file_passes);
   m.def("profile_and_detect_file", &profileAndDetectFile, py::arg("path"),
         py::arg("request") = StandDetectionRequest(), py::arg("progress") = ProgressCallback(),
         py::call_guard<py::gil_scoped_release>(),

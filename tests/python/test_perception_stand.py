@@ -115,16 +115,32 @@ def test_sylva_detect_records_its_choices_and_says_why_it_found_nothing(tmp_path
 
 
 @pytest.mark.skipif(not os.path.isfile(os.path.join(REAL, "spanner_mls_sparse.las")), reason="shared real data missing")
-def test_the_detect_picture_reads_every_kth_point_in_chunks():
-    # sylva detect --mode stand draws its picture from points streamed in chunks; they are
-    # exactly every k-th point of the whole cloud, across chunk borders.
+def test_a_laz_is_decoded_once_for_profile_picture_and_detection(tmp_path):
+    # The profile's pass keeps a LAZ's points for the detection and every k-th point for the
+    # picture: the same trees as when the file is read a second time, the picture exactly
+    # every k-th point; sylva detect writes the same CSV.
     from sylva import io as sio
-    from sylva.commands.detect import picture_points
 
-    path = os.path.join(REAL, "spanner_mls_sparse.las")
-    whole = sio.read_point_cloud(path)
+    laz = str(tmp_path / "plot.laz")
+    sio.write_point_cloud(laz, sio.read_point_cloud(os.path.join(REAL, "spanner_mls_sparse.las")))
+    whole = sio.read_point_cloud(laz)
+    request = perception.StandDetectionRequest()
+    request.picture_max_points = 100000
+    once = perception.profile_and_detect_file(laz, request)
+    request.single_pass_max_points = 1000  # too many points to keep: read twice
+    twice = perception.profile_and_detect_file(laz, request)
+    assert once.file_passes == 1 and twice.file_passes == 2
+    a, b = ([t.to_dict() for t in r.result.trees] for r in (once, twice))
+    assert len(a) >= 20 and a == b
+    assert once.result.crs_wkt == twice.result.crs_wkt and once.result.points == twice.result.points
     xyz = np.asarray(whole.xyz) + np.asarray(whole.origin)
-    pts = picture_points(path, max_points=100000, chunk_points=70001)  # 12 chunks
     step = len(xyz) // 100000
     assert step > 1
-    np.testing.assert_allclose(pts, xyz[::step], rtol=0, atol=1e-9)
+    for r in (once, twice):
+        np.testing.assert_allclose(np.asarray(r.picture_xyz), xyz[::step], rtol=0, atol=1e-9)
+    out = str(tmp_path / "trees.csv")
+    proc = subprocess.run([sys.executable, "-m", "sylva", "detect", laz, "-o", out], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    twice.result.write_csv(str(tmp_path / "twice.csv"))
+    assert open(out).read() == open(tmp_path / "twice.csv").read()

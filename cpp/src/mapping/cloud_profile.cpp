@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "sylva/core/error.hpp"
-#include "text_format.hpp"
+#include "sylva/core/text_format.hpp"
 #include "sylva/io/point_cloud_io.hpp"
 
 namespace sylva::mapping {
@@ -222,22 +222,22 @@ class Profiler {
     p.vertical_fraction = keys.empty() ? 0.0 : static_cast<double>(wall_points) / static_cast<double>(keys.size());
 
     // Evidence and the geometry decision.
-    p.evidence.push_back(detail::format("%.0f points on %.0f m^2 occupied", static_cast<double>(seen_), p.area_m2) +
-                        detail::format(" (%.3g m columns): %.3g points/m^2", g, p.points_per_m2));
-    p.evidence.push_back(detail::format("ground layer: %.0f %% of the points, %.3g points/m^2 (mean spacing %.2g m)",
+    p.evidence.push_back(format("%.0f points on %.0f m^2 occupied", static_cast<double>(seen_), p.area_m2) +
+                        format(" (%.3g m columns): %.3g points/m^2", g, p.points_per_m2));
+    p.evidence.push_back(format("ground layer: %.0f %% of the points, %.3g points/m^2 (mean spacing %.2g m)",
                              100.0 * p.ground_fraction, p.ground_points_per_m2, p.ground_spacing_m));
-    p.evidence.push_back(detail::format("relief %.3g m; slope of the lowest surface: median %.0f %%, 90th percentile %.0f %%",
+    p.evidence.push_back(format("relief %.3g m; slope of the lowest surface: median %.0f %%, 90th percentile %.0f %%",
                              p.relief_m, 100.0 * p.slope_p50, 100.0 * p.slope_p90));
     p.evidence.push_back(p.z_normalised
-                             ? detail::format("z is height above ground: the lowest surface lies within 0.3 m of z = 0 in %.0f %% of the columns",
+                             ? format("z is height above ground: the lowest surface lies within 0.3 m of z = 0 in %.0f %% of the columns",
                                    100.0 * p.normalised_column_fraction)
-                             : detail::format("z is not normalised: the lowest surface lies within 0.3 m of z = 0 in %.0f %% of the columns",
+                             : format("z is not normalised: the lowest surface lies within 0.3 m of z = 0 in %.0f %% of the columns",
                                    100.0 * p.normalised_column_fraction));
     if (p.has_return_numbers)
-      p.evidence.push_back(detail::format("%.0f %% of the points are second or later returns", 100.0 * p.multiple_return_fraction));
+      p.evidence.push_back(format("%.0f %% of the points are second or later returns", 100.0 * p.multiple_return_fraction));
     if (p.band_points >= kMinBandPoints) {
       p.geometry = p.vertical_fraction >= kGroundVerticalFraction ? SensorGeometry::Ground : SensorGeometry::Airborne;
-      p.evidence.push_back(detail::format("%.0f %% of the %.0f returns 1-3 m above the ground lie on vertical surfaces ", 100.0 * p.vertical_fraction,
+      p.evidence.push_back(format("%.0f %% of the %.0f returns 1-3 m above the ground lie on vertical surfaces ", 100.0 * p.vertical_fraction,
                                static_cast<double>(p.band_points)) +
                            (p.geometry == SensorGeometry::Ground ? "(trunks seen side-on): a ground-based scanner"
                                                                  : "(a ground-based scanner would see trunks side-on): airborne"));
@@ -245,9 +245,9 @@ class Profiler {
       const bool airborne = p.points_per_m2 < kAirborneMaxDensity ||
                             (p.has_return_numbers && p.multiple_return_fraction >= kAirborneMultipleReturns);
       p.geometry = airborne ? SensorGeometry::Airborne : SensorGeometry::Ground;
-      p.evidence.push_back(detail::format("only %.0f returns 1-3 m above the ground (no stems to judge by); ", static_cast<double>(p.band_points)) +
-                           (airborne ? detail::format("%.3g points/m^2 or multiple returns: airborne", p.points_per_m2)
-                                     : detail::format("%.3g points/m^2 and single returns: ground-based", p.points_per_m2)));
+      p.evidence.push_back(format("only %.0f returns 1-3 m above the ground (no stems to judge by); ", static_cast<double>(p.band_points)) +
+                           (airborne ? format("%.3g points/m^2 or multiple returns: airborne", p.points_per_m2)
+                                     : format("%.3g points/m^2 and single returns: ground-based", p.points_per_m2)));
     }
     return p;
   }

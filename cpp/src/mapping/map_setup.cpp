@@ -10,7 +10,7 @@
 
 #include "sylva/core/config.hpp"
 #include "sylva/core/error.hpp"
-#include "text_format.hpp"
+#include "sylva/core/text_format.hpp"
 
 namespace sylva::mapping {
 
@@ -72,8 +72,8 @@ MapSetup mapConfigFor(const CloudProfile& profile, const MapSetupRequest& reques
                                                 : (airborne ? kAirborneResolutionM : kGroundResolutionM);
   e.resolution_m = res;
   s.choices.push_back(request.resolution_m > 0.0
-                          ? detail::format("resolution_m = %.3g (as requested)", res)
-                          : detail::format(airborne ? "resolution_m = %.3g: the usual cell of an airborne terrain model"
+                          ? format("resolution_m = %.3g (as requested)", res)
+                          : format(airborne ? "resolution_m = %.3g: the usual cell of an airborne terrain model"
                                          : "resolution_m = %.3g: the paper's cell for ground-based scans",
                                 res));
 
@@ -82,11 +82,11 @@ MapSetup mapConfigFor(const CloudProfile& profile, const MapSetupRequest& reques
   if (ground_per_cell < kTwoPointsMinGroundPerCell) {
     e.min_points_per_cell = 1;
     e.min_cluster_size = 1;
-    s.choices.push_back(detail::format("min_points_per_cell = min_cluster_size = 1: the ground gives about %.2g returns per "
+    s.choices.push_back(format("min_points_per_cell = min_cluster_size = 1: the ground gives about %.2g returns per "
                             "%.3g m cell (fewer than 4, so asking for 2 would leave most ground cells unknown)",
                             ground_per_cell, res));
   } else {
-    s.choices.push_back(detail::format("min_points_per_cell = %d: the ground gives about %.3g returns per cell", e.min_points_per_cell,
+    s.choices.push_back(format("min_points_per_cell = %d: the ground gives about %.3g returns per cell", e.min_points_per_cell,
                             ground_per_cell));
   }
 
@@ -102,16 +102,16 @@ MapSetup mapConfigFor(const CloudProfile& profile, const MapSetupRequest& reques
     s.choices.push_back("outlier filter off: under a canopy an airborne scan's ground returns are isolated, and the "
                         "morphological ground filter tests low outliers itself");
   } else if (r_need <= e.outlier_radius_m) {
-    s.choices.push_back(detail::format("outlier filter: radius %.2g m (a ground point expects %.3g neighbours in it)", e.outlier_radius_m,
+    s.choices.push_back(format("outlier filter: radius %.2g m (a ground point expects %.3g neighbours in it)", e.outlier_radius_m,
                             profile.ground_points_per_m2 * M_PI * e.outlier_radius_m * e.outlier_radius_m));
   } else if (r_need <= r_max) {
     e.outlier_radius_m = std::ceil(r_need * 100.0) / 100.0;
-    s.choices.push_back(detail::format("outlier filter: radius %.2g m, where a ground point expects %.0f neighbours (the ground has "
+    s.choices.push_back(format("outlier filter: radius %.2g m, where a ground point expects %.0f neighbours (the ground has "
                             "%.3g points/m^2)",
                             e.outlier_radius_m, kNeighbourMargin * e.outlier_min_neighbors, profile.ground_points_per_m2));
   } else {
     e.outlier_removal = "none";
-    s.choices.push_back(detail::format("outlier filter off: at %.3g ground points/m^2 a ground point would need a radius of %.2g m "
+    s.choices.push_back(format("outlier filter off: at %.3g ground points/m^2 a ground point would need a radius of %.2g m "
                             "to have neighbours, where a stray cannot be told from sparse sampling",
                             profile.ground_points_per_m2, r_need));
   }
@@ -134,7 +134,7 @@ MapSetup mapConfigFor(const CloudProfile& profile, const MapSetupRequest& reques
   // Terrain steeper than the envelope's slope would float real ground cells.
   if (profile.slope_p90 > e.repair_max_slope) {
     e.repair_max_slope = std::ceil(profile.slope_p90 * 1.5 * 10.0) / 10.0;
-    s.choices.push_back(detail::format("repair_max_slope = %.2g: 1.5 x the 90th percentile slope of the lowest surface (%.0f %%)",
+    s.choices.push_back(format("repair_max_slope = %.2g: 1.5 x the 90th percentile slope of the lowest surface (%.0f %%)",
                             e.repair_max_slope, 100.0 * profile.slope_p90));
   }
 
@@ -144,7 +144,7 @@ MapSetup mapConfigFor(const CloudProfile& profile, const MapSetupRequest& reques
   const double slope_span = 2.0 * std::sqrt(2.0) * res * std::tan(t.critical_slope_deg * M_PI / 180.0);
   if (slope_span > t.critical_step_m) {
     t.step_relative_to_plane = true;
-    s.choices.push_back(detail::format("traversability.step_relative_to_plane: at %.3g m cells a %.0f deg slope spans "
+    s.choices.push_back(format("traversability.step_relative_to_plane: at %.3g m cells a %.0f deg slope spans "
                                        "%.2g m across the step window, more than the %.2g m critical step",
                                        res, t.critical_slope_deg, slope_span, t.critical_step_m));
   }
@@ -153,7 +153,7 @@ MapSetup mapConfigFor(const CloudProfile& profile, const MapSetupRequest& reques
   const double fill = kFillSpacings * profile.ground_spacing_m;
   if (fill > h.max_distance_m) {
     h.max_distance_m = std::ceil(fill * 10.0) / 10.0;
-    s.choices.push_back(detail::format("hole_filling.max_distance_m = %.2g: %.0f x the mean spacing of ground returns "
+    s.choices.push_back(format("hole_filling.max_distance_m = %.2g: %.0f x the mean spacing of ground returns "
                                        "(%.2g m), so the gaps between them are filled",
                                        h.max_distance_m, kFillSpacings, profile.ground_spacing_m));
   }
@@ -178,12 +178,12 @@ std::vector<std::string> diagnoseMap(const MapPipelineResult& result, const MapP
   if (profile) {
     // Cells at least as large as the mean spacing of ground returns hold one on average.
     const double suggest = niceCell(profile->ground_spacing_m);
-    advice = detail::format("; the cloud has %.3g points/m^2 (%.3g on the ground)", profile->points_per_m2, profile->ground_points_per_m2);
+    advice = format("; the cloud has %.3g points/m^2 (%.3g on the ground)", profile->points_per_m2, profile->ground_points_per_m2);
     // The airborne setup (mapConfigFor's, which --sensor als asks for) is recognised by its
     // ground filter: advising it when it is already in effect would send the user in a circle.
     const bool advise_als = profile->geometry == SensorGeometry::Airborne && e.ground_filter != "smrf";
     if (advise_als) advice += ", it looks airborne: use --sensor als";
-    if (suggest > res) advice += detail::format(advise_als ? ", or --resolution %.3g" : ": use --resolution %.3g", suggest);
+    if (suggest > res) advice += format(advise_als ? ", or --resolution %.3g" : ": use --resolution %.3g", suggest);
   }
   if (with_points > 0 && with_data < 0.5 * with_points) {
     std::string cause;
@@ -191,16 +191,16 @@ std::vector<std::string> diagnoseMap(const MapPipelineResult& result, const MapP
     const double removed = after_ds > 0 ? 1.0 - static_cast<double>(r.points_after_filtering) / after_ds : 0.0;
     if (e.outlier_removal != "none" && removed >= 0.5) {
       cause = "the " + e.outlier_removal +
-              detail::format(" outlier filter removed %.0f %% of the points (radius %.2g m, ", 100.0 * removed, e.outlier_radius_m) +
+              format(" outlier filter removed %.0f %% of the points (radius %.2g m, ", 100.0 * removed, e.outlier_radius_m) +
               std::to_string(e.outlier_min_neighbors) + " neighbours needed); set elevation.outlier_removal: none";
     } else if (static_cast<double>(r.cells_below_min_points) >= 0.5 * with_points) {
-      cause = detail::format("%.0f cells hold fewer than min_points_per_cell = ", static_cast<double>(r.cells_below_min_points)) +
+      cause = format("%.0f cells hold fewer than min_points_per_cell = ", static_cast<double>(r.cells_below_min_points)) +
               std::to_string(e.min_points_per_cell) + " points; set elevation.min_points_per_cell: 1";
     } else {
-      cause = detail::format("%.0f cells float (no ground return under vegetation) and %.0f have no valid cluster",
+      cause = format("%.0f cells float (no ground return under vegetation) and %.0f have no valid cluster",
                   static_cast<double>(r.repaired_cells), static_cast<double>(r.cells_with_points - r.cells_with_data));
     }
-    out.push_back(detail::format("%.0f of %.0f cells holding points have an elevation: ", with_data, with_points) + cause + advice);
+    out.push_back(format("%.0f of %.0f cells holding points have an elevation: ", with_data, with_points) + cause + advice);
   }
   // Traversability needs enough known cells in a patch.
   const GridMap& map = result.map;
@@ -214,7 +214,7 @@ std::vector<std::string> diagnoseMap(const MapPipelineResult& result, const MapP
       trav_known += !std::isnan(trav.data()[i]);
     }
     if (known > 0 && static_cast<double>(trav_known) < 0.5 * static_cast<double>(known))
-      out.push_back(detail::format("traversability is known in %.0f of %.0f cells with an elevation: the cells with an "
+      out.push_back(format("traversability is known in %.0f of %.0f cells with an elevation: the cells with an "
                                    "elevation are too sparse for its patches (radius %.3g m)",
                                    static_cast<double>(trav_known), static_cast<double>(known),
                                    config.traversability.patch_radius_m) +
@@ -223,12 +223,12 @@ std::vector<std::string> diagnoseMap(const MapPipelineResult& result, const MapP
   const double cells = static_cast<double>(r.cells);
   if (cells > 0 && with_points < 0.5 * cells) {
     if (profile && profile->pointsPerCell(res) < 2.0)
-      out.push_back(detail::format("only %.0f of %.0f cells hold a point: the cloud gives %.2g points per %.3g m cell, "
+      out.push_back(format("only %.0f of %.0f cells hold a point: the cloud gives %.2g points per %.3g m cell, "
                                    "so most cells are empty",
                                    with_points, cells, profile->pointsPerCell(res), res) +
                     advice);
     else
-      out.push_back(detail::format("only %.0f of %.0f cells hold a point (the cloud covers %.0f %% of its bounding box); "
+      out.push_back(format("only %.0f of %.0f cells hold a point (the cloud covers %.0f %% of its bounding box); "
                                    "the rest is unknown for want of data",
                                    with_points, cells, 100.0 * with_points / cells));
   }

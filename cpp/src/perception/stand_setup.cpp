@@ -4,14 +4,14 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdarg>
-#include <cstdio>
 #include <functional>
 #include <string>
 #include <utility>
 
 #include "sylva/core/config.hpp"
 #include "sylva/core/error.hpp"
+#include "sylva/core/text_format.hpp"
+#include "sylva/io/point_cloud_io.hpp"
 
 namespace sylva::perception {
 
@@ -25,16 +25,6 @@ constexpr double kGroundReturnsPerCell = 12.0;
 // feed 0.1-0.6 m slabs) and no larger than 3 m (coarser loses the relief under a stem).
 constexpr double kMinGroundCellM = 1.0;
 constexpr double kMaxGroundCellM = 3.0;
-
-// printf into a std::string, for the sentences written for people.
-__attribute__((format(printf, 1, 2))) std::string format(const char* fmt, ...) {
-  char buf[512];
-  va_list args;
-  va_start(args, fmt);
-  std::vsnprintf(buf, sizeof buf, fmt, args);
-  va_end(args);
-  return buf;
-}
 
 }  // namespace
 
@@ -153,8 +143,47 @@ ProfiledStandDetection profileAndDetect(const PointCloud& cloud, const StandDete
 
 ProfiledStandDetection profileAndDetectFile(const std::string& path, const StandDetectionRequest& request,
                                             const ProgressCallback& progress) {
-  return detectWithProfile(mapping::profileCloudFile(path), request,
-                           [&](const StandDetector& d) { return d.detectFile(path, progress); });
+  const io::CloudInfo header = io::PointCloudReader::open(path)->info();
+  const bool single_pass = header.format == io::CloudFormat::Laz && header.point_count_known &&
+                           header.point_count <= request.single_pass_max_points;
+  const std::size_t step =
+      request.picture_max_points == 0 || !header.point_count_known
+          ? 1
+          : std::max<std::size_t>(1, static_cast<std::size_t>(header.point_count) / request.picture_max_points);
+  std::vector<Eigen::RowVector3d> picture;
+  std::size_t seen = 0;
+  // The profile's pass: the picture's every step-th point and, for a single pass, every
+  // point in the frame of the file's origin (the chunks may carry their own origins).
+  PointMatrix kept(single_pass ? static_cast<Eigen::Index>(header.point_count) : 0, 3);
+  Eigen::Index filled = 0;
+  io::CloudInfo info;
+  mapping::CloudProfile profile = mapping::profileCloudFile(path, {}, [&](PointCloud& chunk) {
+    const Eigen::Vector3d shift = chunk.origin() - header.origin;
+    const PointMatrix& xyz = chunk.xyz();
+    if (request.picture_max_points > 0)
+      for (std::size_t i = (step - seen % step) % step; i < chunk.size(); i += step)
+        picture.push_back(xyz.row(static_cast<Eigen::Index>(i)) + chunk.origin().transpose());
+    seen += chunk.size();
+    if (single_pass) {
+      if (filled + xyz.rows() > kept.rows())
+        throw IoError(path, "holds more points than its header's " + std::to_string(header.point_count));
+      kept.middleRows(filled, xyz.rows()) = xyz.rowwise() + shift.transpose();
+      filled += xyz.rows();
+    }
+  }, &info);
+  ProfiledStandDetection out = detectWithProfile(std::move(profile), request, [&](const StandDetector& d) {
+    if (!single_pass) return d.detectFile(path, progress);
+    kept.conservativeResize(filled, 3);  // the reader drops points with non-finite coordinates
+    PointCloud cloud(std::move(kept));
+    cloud.setOrigin(header.origin);
+    StandDetectionResult r = d.detect(cloud, progress);
+    r.crs_wkt = info.crs_wkt;
+    return r;
+  });
+  out.file_passes = single_pass ? 1 : 1 + out.result.strips;
+  out.picture_xyz.resize(static_cast<Eigen::Index>(picture.size()), 3);
+  for (std::size_t i = 0; i < picture.size(); ++i) out.picture_xyz.row(static_cast<Eigen::Index>(i)) = picture[i];
+  return out;
 }
 
 }  // namespace sylva::perception

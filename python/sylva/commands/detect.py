@@ -25,29 +25,10 @@ def _parse_xy(text):
     return x, y
 
 
-def picture_points(path, max_points=400000, chunk_points=None):
-    """About max_points points of the file, every k-th, in absolute coordinates, read in
-    chunks (the picture's points; the file is never held whole)."""
-    import numpy as np
-
-    from .. import io as sio
-
-    reader = sio.PointCloudReader(path, read_attributes=False)
-    info = reader.info
-    step = max(1, int(info.point_count) // max_points) if info.point_count_known else 1
-    parts, seen = [], 0
-    while True:
-        chunk = reader.read_chunk(chunk_points or (1 << 20))
-        if chunk is None:
-            break
-        xyz = np.asarray(chunk.xyz)
-        first = (-seen) % step  # keep the global every-step-th point across chunk borders
-        parts.append(xyz[first::step] + np.asarray(chunk.origin))
-        seen += len(xyz)
-    return np.concatenate(parts) if parts else np.zeros((0, 3))
+PICTURE_MAX_POINTS = 400000  # enough for a top view at 120 dpi
 
 
-def plot_detections(png_path, xyz, positions, dbh, title, target=None, max_points=400000):
+def plot_detections(png_path, xyz, positions, dbh, title, target=None, max_points=PICTURE_MAX_POINTS):
     """Top view: the cloud coloured by height, detections as circles scaled by DBH."""
     import matplotlib
 
@@ -93,10 +74,10 @@ def _run(args):
     expected = _parse_xy(args.expected) if args.expected else None
     warnings = []
     if args.mode == "stand":
-        # The stand detector streams the file (larger than memory is fine); the picture needs
-        # only every k-th point, so the cloud is never held whole here either.
-        xyz_abs = picture_points(args.cloud)
+        # The picture's every k-th point comes from the profile's pass over the file (a LAZ
+        # that fits in memory is decoded once, for the profile, the picture and the detection).
         request = perception.StandDetectionRequest()
+        request.picture_max_points = PICTURE_MAX_POINTS
         request.setup = perception.StandSetupRequest(args.sensor)
         if args.config:
             if not os.path.isfile(args.config):
@@ -110,6 +91,7 @@ def _run(args):
         for line in profiled.setup.choices:
             print("  chosen:  {}".format(line), file=sys.stderr)
         result = profiled.result
+        xyz_abs = np.asarray(profiled.picture_xyz)
         warnings = list(profiled.warnings)
         result.write_csv(args.output)
         result.write_geojson(base + ".geojson")

@@ -16,6 +16,8 @@
 //  * the sensor is recorded (airborne scans rarely sample trunks: the diagnosis says so).
 // The stem search itself needs no density parameter: it runs at several slab thicknesses
 // and each stem is fitted with slices as thick as its own point density requires.
+#include <cstddef>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -59,6 +61,14 @@ struct StandDetectionRequest {
   /// YAML of StandDetectorConfig keys that override the parameters chosen from the data.
   std::string config_yaml;
   std::string config_source = "<yaml>";  ///< named in errors about config_yaml
+  /// profileAndDetectFile decodes a compressed file (LAZ) of at most this many points once:
+  /// the profile's pass keeps its coordinates (24 bytes per point, 480 MB at the default, as
+  /// sylva map) for the detection, which needs the profile's parameters before it starts.
+  /// Larger ones, and uncompressed files (read again at little cost), are read twice.
+  std::uint64_t single_pass_max_points = 20'000'000;
+  /// About this many points of the cloud, every k-th in file order, kept by the profile's
+  /// pass for a picture of the stand (sylva detect's PNG); 0: none.
+  std::size_t picture_max_points = 0;
 };
 
 /// A stand detection made with parameters from the data: the profile, what was chosen and
@@ -68,6 +78,12 @@ struct ProfiledStandDetection {
   StandSetup setup;
   StandDetectionResult result;
   std::vector<std::string> warnings;
+  /// Every k-th point of the file (k = max(1, points / picture_max_points)), in source
+  /// coordinates (stored + origin), when the request asked for a picture; empty otherwise.
+  PointMatrix picture_xyz = PointMatrix(0, 3);
+  /// Passes over the file: 1 when the profile's pass kept the points, else 1 + result.strips
+  /// (0 for an in-memory cloud).
+  int file_passes = 0;
 };
 
 /// profileCloud -> standDetectorConfigFor -> the request's YAML on top -> StandDetector::detect
@@ -75,7 +91,9 @@ struct ProfiledStandDetection {
 /// detection use this). InvalidArgument as those functions.
 ProfiledStandDetection profileAndDetect(const PointCloud& cloud, const StandDetectionRequest& request = {},
                                         const ProgressCallback& progress = {});
-/// The same on a file (streamed twice: profile, then detection). IoError for a bad file.
+/// The same on a file: streamed for the profile, then read again for the detection unless
+/// it is a LAZ of at most request.single_pass_max_points points (then decoded once). IoError
+/// for a bad file.
 ProfiledStandDetection profileAndDetectFile(const std::string& path, const StandDetectionRequest& request = {},
                                             const ProgressCallback& progress = {});
 
