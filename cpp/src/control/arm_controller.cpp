@@ -69,10 +69,14 @@ ArmController::ArmController(const machine::HeapKinematics& kinematics, const Ar
   config_.validate();
 }
 
-void ArmController::start(const planning::ArmTrajectory& trajectory, bool close_gripper_at_end) {
+void ArmController::start(const planning::ArmTrajectory& trajectory, bool close_gripper_at_end,
+                          const std::optional<Pose3>& planned_base_in_map) {
   require(!trajectory.empty(), "ArmController::start: the trajectory is empty");
+  require(!planned_base_in_map || (planned_base_in_map->translation.allFinite() && planned_base_in_map->rotation.coeffs().allFinite()),
+          "ArmController::start: planned_base_in_map must be finite");
   trajectory_ = trajectory;
   close_gripper_ = close_gripper_at_end;
+  planned_base_in_map_ = planned_base_in_map;
   status_ = ArmTrackingStatus::Running;
   phase_ = Phase::Tracking;
   clock_s_ = 0.0;
@@ -90,7 +94,18 @@ void stopArm(machine::MachineCommand& cmd) {
   cmd.arm_velocity = {0.0, 0.0, 0.0};
   cmd.gripper_rate_radps = {0.0, 0.0, 0.0};
 }
+
+/// The heading change a rotation makes to the base's x axis (rad).
+double yawOf(const Eigen::Quaterniond& rotation) {
+  const Eigen::Vector3d x = rotation * Eigen::Vector3d::UnitX();
+  return std::atan2(x.y(), x.x());
+}
 }  // namespace
+
+Pose3 ArmController::plannedBaseInBase(const machine::MachineState& state) const {
+  if (!planned_base_in_map_) return Pose3{};
+  return state.base_pose.inverse() * *planned_base_in_map_;
+}
 
 ArmControlStep ArmController::update(const machine::MachineState& state, machine::MachineCommand& cmd,
                                      double dt_s) noexcept {
@@ -120,17 +135,22 @@ ArmControlStep ArmController::update(const machine::MachineState& state, machine
   const double cabin = state.cabin_yaw_rad;
   const Pose3 gripper = kin_.gripperInBase(cabin, q);
   const double gripper_yaw = cabin + q.gripper_yaw_rad;
+  // The planned base frame seen from the base now (the base's motion since the plan, from
+  // the pose estimate): the references are planned in the former and tracked in the latter.
+  const Pose3 planned_base = plannedBaseInBase(state);
+  const double base_turn = yawOf(planned_base.rotation);
 
   // Reference at the current trajectory clock.
   auto reference = [&](double t, ArmIkReference& ref) {
     const planning::ArmTrajectorySample s = trajectory_.sample(t);
     const machine::ArmJoints qr = planning::armJointsOf(s.position);
-    ref.position = kin_.gripperInBase(s.position[planning::kArmCabin], qr).translation;
-    ref.velocity = ik_.positionJacobian(s.position[planning::kArmCabin], qr) * s.velocity;
-    ref.yaw_rad = s.position[planning::kArmCabin] + s.position[planning::kArmGripperYaw];
+    ref.position = planned_base.transform(kin_.gripperInBase(s.position[planning::kArmCabin], qr).translation);
+    ref.velocity = planned_base.rotation * (ik_.positionJacobian(s.position[planning::kArmCabin], qr) * s.velocity);
+    ref.yaw_rad = s.position[planning::kArmCabin] + s.position[planning::kArmGripperYaw] + base_turn;
     ref.yaw_rate_radps = s.velocity[planning::kArmCabin] + s.velocity[planning::kArmGripperYaw];
     ref.has_joint_reference = true;
     ref.joint_position = s.position;
+    ref.joint_position[planning::kArmCabin] += base_turn;  // the cabin takes the base's turn
     ref.joint_velocity = s.velocity;
     return s.stage;
   };
@@ -168,9 +188,11 @@ ArmControlStep ArmController::update(const machine::MachineState& state, machine
     }
   }
   const ArmVector goal = trajectory_.finalPosition();
-  const Pose3 goal_pose = kin_.gripperInBase(goal[planning::kArmCabin], planning::armJointsOf(goal));
-  step.goal_position_error_m = (goal_pose.translation - gripper.translation).norm();
-  step.goal_yaw_error_rad = std::abs(wrapAngle(goal[planning::kArmCabin] + goal[planning::kArmGripperYaw] - gripper_yaw));
+  const Eigen::Vector3d goal_position =
+      planned_base.transform(kin_.gripperInBase(goal[planning::kArmCabin], planning::armJointsOf(goal)).translation);
+  step.goal_position_error_m = (goal_position - gripper.translation).norm();
+  step.goal_yaw_error_rad =
+      std::abs(wrapAngle(goal[planning::kArmCabin] + goal[planning::kArmGripperYaw] + base_turn - gripper_yaw));
   step.position_error_m = err;
   step.yaw_error_rad = std::abs(wrapAngle(ref.yaw_rad - gripper_yaw));
   step.trajectory_time_s = clock_s_;
@@ -264,7 +286,8 @@ ArmTrackResult ArmController::run(machine::Machine& m, const planning::ArmTrajec
       a.trajectory_time_s = s.trajectory_time_s;
       a.gripper = kin_.gripperInBase(st.cabin_yaw_rad, q).translation;
       const planning::ArmTrajectorySample ts = trajectory.sample(s.trajectory_time_s);
-      a.reference = kin_.gripperInBase(ts.position[planning::kArmCabin], planning::armJointsOf(ts.position)).translation;
+      a.reference = plannedBaseInBase(st).transform(
+          kin_.gripperInBase(ts.position[planning::kArmCabin], planning::armJointsOf(ts.position)).translation);
       a.position_error_m = s.position_error_m;
       a.yaw_error_rad = s.yaw_error_rad;
       a.cylinder_speed_mps = rod;

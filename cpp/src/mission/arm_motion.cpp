@@ -129,7 +129,7 @@ bool ArmMotion::startGrab(const machine::MachineState& state, const Eigen::Vecto
     why = std::string("arm plan ") + planning::armPlanStatusName(plan_.status) + ": " + plan_.reason;
     return false;
   }
-  controller_.start(plan_.trajectory, true);
+  controller_.start(plan_.trajectory, true, state.base_pose);  // the grasp point held in the map frame
   kind_ = Kind::Trajectory;
   step_ = control::ArmControlStep{};
   return true;

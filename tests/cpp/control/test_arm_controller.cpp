@@ -122,3 +122,67 @@ TEST(ArmController, SimulatedJammedValveIsAStall) {
   EXPECT_EQ(r.status, ArmTrackingStatus::Stalled) << armTrackingStatusName(r.status);
   EXPECT_LT(r.duration_s, 8.0);
 }
+
+namespace {
+// Grabs a trunk 4.5 m to the left while the chassis drives 0.1 m/s forward for the first
+// 2 s of the extend stage (the base moving under the arm, as when the chassis rocks or a
+// leg settles during the reach); returns the horizontal distance from the gripper at the
+// end to the grasp point planned in the map, and the base's travel in `base_travel_m`.
+double grabWhileTheBaseMoves(bool hold_in_map, double& base_travel_m, ArmTrackingStatus& status) {
+  sim::SimulatedMachine sim;
+  const HeapKinematics& kin = sim.kinematics();
+  sim.run(20);
+  const machine::MachineState s0 = sim.state();
+  const ArmPlanResult plan = ArmPlanner(kin).plan(s0.cabin_yaw_rad, jointsOf(s0), {0.0, 4.5, 0.0}, 0.2);
+  EXPECT_TRUE(plan.ok()) << plan.reason;
+  const Eigen::Vector3d grasp_in_map = s0.base_pose.transform(plan.grasp_pose.translation);
+  ArmController controller(kin);
+  controller.start(plan.trajectory, true, hold_in_map ? std::optional<Pose3>(s0.base_pose) : std::nullopt);
+  const double dt = sim.controlPeriodS();
+  double extend_s = 0.0;
+  for (int i = 0; i < 6000; ++i) {
+    const machine::MachineState st = sim.state();
+    machine::MachineCommand cmd;
+    cmd.hold_legs = true;
+    const ArmControlStep step = controller.update(st, cmd, dt);
+    if (isTerminal(step.status)) break;
+    if (step.stage == ArmStage::Extend && extend_s < 2.0) {
+      cmd.wheel_speed_mps = 0.1;
+      extend_s += dt;
+    }
+    sim.command(cmd);
+    sim.advance();
+  }
+  status = controller.status();
+  const machine::MachineState s1 = sim.state();
+  base_travel_m = (s1.base_pose.translation - s0.base_pose.translation).head<2>().norm();
+  const Eigen::Vector3d gripper = s1.base_pose.transform(kin.gripperInBase(s1.cabin_yaw_rad, jointsOf(s1)).translation);
+  return (gripper - grasp_in_map).head<2>().norm();
+}
+}  // namespace
+
+TEST(ArmController, HoldsTheGraspPointInTheMapWhileTheBaseMoves) {
+  double travel = 0.0;
+  ArmTrackingStatus status = ArmTrackingStatus::Idle;
+  const double error = grabWhileTheBaseMoves(/*hold_in_map=*/true, travel, status);
+  EXPECT_EQ(status, ArmTrackingStatus::Reached) << armTrackingStatusName(status);
+  EXPECT_GT(travel, 0.1);  // the base really moved under the arm
+  EXPECT_LT(error, 0.05) << "base travel " << travel << " m";
+  // Tracked in the base frame, the same grab ends off the planned point by about the
+  // base's travel: what the map frame fixes.
+  double travel_base = 0.0;
+  const double error_base = grabWhileTheBaseMoves(/*hold_in_map=*/false, travel_base, status);
+  EXPECT_GT(travel_base, 0.1);
+  EXPECT_GT(error_base, 0.7 * travel_base);
+}
+
+TEST(ArmController, RejectsANonFiniteMapAnchor) {
+  HeapKinematics kin;
+  StuckArmMachine m;
+  const ArmPlanResult plan = ArmPlanner(kin).plan(0.0, jointsOf(m.state()), {5.0, 0.0, 0.0}, 0.2);
+  ASSERT_TRUE(plan.ok());
+  ArmController controller(kin);
+  Pose3 bad;
+  bad.translation.x() = std::nan("");
+  EXPECT_THROW(controller.start(plan.trajectory, true, bad), InvalidArgument);
+}

@@ -7,13 +7,18 @@
 // move although commanded, or the trajectory clock stands still; a persistent large
 // tracking error is a TRACKING FAILURE. The mission retracts and retries on both. At the
 // end it waits until the gripper is within tolerance of the grasp pose, then closes the
-// gripper (open loop, as in the paper) when asked.
+// gripper (open loop, as in the paper) when asked. A grab is tracked in the map frame:
+// the references planned in the base frame are moved every cycle by the base's motion
+// since the plan (from the state's base pose estimate), so the grasp point stays on the
+// stem when the chassis rocks or settles under the extending arm.
 #include <Eigen/Core>
 #include <cstdint>
+#include <optional>
 #include <vector>
 
 #include "sylva/control/arm_ik.hpp"
 #include "sylva/core/config.hpp"
+#include "sylva/core/pose.hpp"
 #include "sylva/machine/heap_kinematics.hpp"
 #include "sylva/machine/machine.hpp"
 #include "sylva/planning/arm_planner.hpp"
@@ -112,7 +117,13 @@ class ArmController {
   const ArmControllerConfig& config() const { return config_; }
 
   /// Starts tracking (the trajectory is copied). The clock starts at the next update.
-  void start(const planning::ArmTrajectory& trajectory, bool close_gripper_at_end = false);
+  /// With `planned_base_in_map`, the base pose estimate the trajectory was planned from,
+  /// the gripper references are held fixed in the map frame: each cycle they are taken
+  /// into the base frame of the state's `base_pose`, so the base moving under the arm
+  /// (the reaction of the extending arm, a leg settling) does not move the grasp point.
+  /// Without it they stay in the base frame (a joint motion such as the retract).
+  void start(const planning::ArmTrajectory& trajectory, bool close_gripper_at_end = false,
+             const std::optional<Pose3>& planned_base_in_map = std::nullopt);
   /// One control cycle of `dt_s` (s) from the machine's `state`: writes the cabin, arm and
   /// gripper fields of `command` (the chassis fields are left as given). Terminal states
   /// command zero arm velocities. Never throws.
@@ -127,11 +138,14 @@ class ArmController {
 
  private:
   enum class Phase : std::uint8_t { Tracking, Settling, Closing, Done };
+  /// The planned base frame in the base frame of `state` (identity without a map anchor).
+  Pose3 plannedBaseInBase(const machine::MachineState& state) const;
   machine::HeapKinematics kin_;
   ArmControllerConfig config_;
   ArmIk ik_;
   planning::ArmTrajectory trajectory_;
   bool close_gripper_ = false;
+  std::optional<Pose3> planned_base_in_map_;
   ArmTrackingStatus status_ = ArmTrackingStatus::Idle;
   Phase phase_ = Phase::Tracking;
   double clock_s_ = 0.0;
