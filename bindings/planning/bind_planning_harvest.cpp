@@ -89,7 +89,9 @@ void bind_planning_harvest(py::module_& m) {
       .def_readwrite("search_radius_m", &StartPoseConfig::search_radius_m)
       .def_readwrite("search_step_m", &StartPoseConfig::search_step_m)
       .def_readwrite("search_headings", &StartPoseConfig::search_headings)
-      .def_readwrite("max_path_out_checks", &StartPoseConfig::max_path_out_checks);
+      .def_readwrite("max_path_out_checks", &StartPoseConfig::max_path_out_checks)
+      .def_readwrite("placement_tolerance_m", &StartPoseConfig::placement_tolerance_m)
+      .def_readwrite("placement_tolerance_rad", &StartPoseConfig::placement_tolerance_rad);
   bindings::addConfigYaml(spc);
 
   py::class_<StartPoseCheck>(m, "StartPoseCheck", "The start pose's verdict (check_start).")

@@ -102,10 +102,31 @@ TargetSelection selectReachableTargets(const planning::HarvestPlanner& planner, 
       } else {
         Stopwatch one;
         const planning::PlanResult r = planner.plan(start, t.position_m, check);
-        v.check_time_s = one.elapsedSeconds();
         ++s.checked;
         v.plan_status = r.status;
+        // The machine leaves from wherever it stands within the placement tolerance of the
+        // start: a tree counts as reachable only if it is from every such pose.
+        std::string fragile;
         if (r.success()) {
+          for (const Pose2& q : planning::placementPoses(start, config.start)) {
+            const planning::PlanResult rq = planner.plan(q, t.position_m, check);
+            if (!rq.success()) {
+              std::ostringstream os;
+              os << "reachable from the start but not from (" << q.x << ", " << q.y << ", yaw " << q.yaw_rad
+                 << "), within the placement tolerance (" << config.start.placement_tolerance_m << " m, "
+                 << config.start.placement_tolerance_rad << " rad) of it: " << planning::toString(rq.status) << ": "
+                 << rq.message;
+              fragile = os.str();
+              v.plan_status = rq.status;
+              break;
+            }
+          }
+        }
+        v.check_time_s = one.elapsedSeconds();
+        if (!fragile.empty()) {
+          v.verdict = "unreachable";
+          v.detail = fragile;
+        } else if (r.success()) {
           v.verdict = "selected";
           v.path_length_m = r.d_final_m;
           v.approach_pose = r.approach_pose;

@@ -19,6 +19,8 @@ void StartPoseConfig::visitFields(FieldVisitor& v) {
   v.field("search_step_m", search_step_m);
   v.field("search_headings", search_headings);
   v.field("max_path_out_checks", max_path_out_checks);
+  v.field("placement_tolerance_m", placement_tolerance_m);
+  v.field("placement_tolerance_rad", placement_tolerance_rad);
 }
 
 void StartPoseConfig::validate() const {
@@ -34,6 +36,27 @@ void StartPoseConfig::validate() const {
   require(std::isfinite(search_step_m) && search_step_m > 0.0, "StartPoseConfig.search_step_m must be > 0");
   require(search_headings >= 1, "StartPoseConfig.search_headings must be >= 1");
   require(max_path_out_checks >= 1, "StartPoseConfig.max_path_out_checks must be >= 1");
+  require(std::isfinite(placement_tolerance_m) && placement_tolerance_m >= 0.0 && placement_tolerance_m < 1.0,
+          "StartPoseConfig.placement_tolerance_m must be in [0, 1) m");
+  require(std::isfinite(placement_tolerance_rad) && placement_tolerance_rad >= 0.0 && placement_tolerance_rad < 0.5,
+          "StartPoseConfig.placement_tolerance_rad must be in [0, 0.5) rad");
+}
+
+std::vector<Pose2> placementPoses(const Pose2& start, const StartPoseConfig& config) {
+  std::vector<Pose2> out;
+  const double d = config.placement_tolerance_m;
+  if (d > 0.0) {
+    for (int i = 0; i < 8; ++i) {
+      const double phi = start.yaw_rad + M_PI / 4.0 * i;
+      out.emplace_back(start.x + d * std::cos(phi), start.y + d * std::sin(phi), start.yaw_rad);
+    }
+  }
+  const double a = config.placement_tolerance_rad;
+  if (a > 0.0) {
+    out.emplace_back(start.x, start.y, wrapAngle(start.yaw_rad + a));
+    out.emplace_back(start.x, start.y, wrapAngle(start.yaw_rad - a));
+  }
+  return out;
 }
 
 namespace {
@@ -119,12 +142,31 @@ StartPoseCheck checkPathOut(const HarvestPlanner& planner, const Pose2& start, c
   return c;
 }
 
+/// The footprint and the path out from `start` and from every placement pose around it.
+StartPoseCheck checkWithPlacement(const HarvestPlanner& planner, const Pose2& start, const StartPoseConfig& config) {
+  StartPoseCheck c = checkFootprint(planner, start);
+  if (c.ok) c = checkPathOut(planner, start, config);
+  if (!c.ok) return c;
+  for (const Pose2& q : placementPoses(start, config)) {
+    StartPoseCheck n = checkFootprint(planner, q);
+    if (n.ok) n = checkPathOut(planner, q, config);
+    if (!n.ok) {
+      std::ostringstream os;
+      os << "the start " << poseText(start) << " is free with a path out, but the machine placed "
+         << config.placement_tolerance_m << " m or " << config.placement_tolerance_rad
+         << " rad off it (placement_tolerance_m / _rad) is not: " << n.detail;
+      n.detail = os.str();
+      return n;
+    }
+  }
+  return c;
+}
+
 }  // namespace
 
 StartPoseCheck checkStartPose(const HarvestPlanner& planner, const Pose2& start, const StartPoseConfig& config) {
   config.validate();
-  StartPoseCheck c = checkFootprint(planner, start);
-  return c.ok ? checkPathOut(planner, start, config) : c;
+  return checkWithPlacement(planner, start, config);
 }
 
 StartPoseSearch findStartPose(const HarvestPlanner& planner, const Pose2& preferred, const StartPoseConfig& config) {
@@ -152,7 +194,7 @@ StartPoseSearch findStartPose(const HarvestPlanner& planner, const Pose2& prefer
         if (ring == 0 && dy == 0.0) s.check = c;  // the preferred pose's verdict, if nothing is found
         if (!c.ok) continue;
         ++s.path_out_checks;
-        c = checkPathOut(planner, q, config);
+        c = checkWithPlacement(planner, q, config);
         if (ring == 0 && dy == 0.0) s.check = c;
         if (c.ok) {
           s.found = true;

@@ -197,3 +197,47 @@ TEST(StartPose, AClearingInADenseStandIsAStartThoughNoPose5mOutIsFree) {
   EXPECT_FALSE(small.ok);
   EXPECT_EQ(small.reason, "boxed_in") << small.detail;
 }
+
+TEST(StartPose, AStartTheMachineLeavesOnlyFromTheExactPoseIsNoStart) {
+  // Two rows of trunks along y = 15 with a corridor between them; the start is moved
+  // sideways until its footprint has 2 cm to the trunks of one row: free, and a path out
+  // along the corridor, from the exact pose only. Placed 5 cm off (or turned 1 deg), the
+  // machine stands on the trunks' margin.
+  std::vector<plantest::Circle> trunks;
+  for (double x = 10.0; x <= 26.0; x += 0.8) {
+    trunks.push_back({x, 15.0 + 2.4, 0.2});
+    trunks.push_back({x, 15.0 - 2.4, 0.2});
+  }
+  const mapping::GridMap map = trunkMap(trunks);
+  const HarvestPlanner planner(kModel, map, quickConfig());
+  double y = 15.0;
+  while (planner.basePlanner().isPoseFree(planner.driveChecker(), Pose2(18.0, y + 0.01, 0.0))) y += 0.01;
+  ASSERT_GT(y, 15.05) << "the corridor must be wider than the machine";
+  const Pose2 tight(18.0, y - 0.02, 0.0);
+  StartPoseConfig exact;
+  exact.placement_tolerance_m = 0.0;
+  exact.placement_tolerance_rad = 0.0;
+  const StartPoseCheck only_exact = checkStartPose(planner, tight, exact);
+  EXPECT_TRUE(only_exact.ok) << only_exact.detail;
+  EXPECT_TRUE(placementPoses(tight, exact).empty());
+  const StartPoseCheck placed = checkStartPose(planner, tight);
+  EXPECT_FALSE(placed.ok);
+  EXPECT_EQ(placed.reason, "in_collision") << placed.detail;
+  EXPECT_NE(placed.detail.find("placement_tolerance_m"), std::string::npos) << placed.detail;
+  // The corridor's middle keeps the tolerance: a start.
+  const StartPoseCheck middle = checkStartPose(planner, Pose2(18.0, 15.0, 0.0));
+  EXPECT_TRUE(middle.ok) << middle.detail;
+  // The placement poses: 8 directions at the distance, then the two yaws.
+  const StartPoseConfig c;
+  const std::vector<Pose2> around = placementPoses(Pose2(1.0, 2.0, 0.5), c);
+  ASSERT_EQ(around.size(), 10u);
+  for (std::size_t i = 0; i < 8; ++i) {
+    EXPECT_NEAR(std::hypot(around[i].x - 1.0, around[i].y - 2.0), c.placement_tolerance_m, 1e-12);
+    EXPECT_DOUBLE_EQ(around[i].yaw_rad, 0.5);
+  }
+  EXPECT_NEAR(around[8].yaw_rad, 0.5 + c.placement_tolerance_rad, 1e-12);
+  EXPECT_NEAR(around[9].yaw_rad, 0.5 - c.placement_tolerance_rad, 1e-12);
+  StartPoseConfig bad;
+  bad.placement_tolerance_m = -0.1;
+  EXPECT_THROW(checkStartPose(planner, tight, bad), InvalidArgument);
+}

@@ -5,6 +5,7 @@
 // a preferred one (the demo's start in each stand layout; an operator's rough click).
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "sylva/core/config.hpp"
 #include "sylva/core/pose.hpp"
@@ -35,6 +36,16 @@ struct StartPoseConfig {
   int search_headings = 8;
   /// findStartPose: at most this many path-out searches (each up to time_budget_s).
   int max_path_out_checks = 60;
+  /// How far the machine may stand from the start when it plans its first drive (the
+  /// operator's placement, the legs settling, the localization's error: 1-3 cm, up to 6 cm
+  /// in the mission eval): the footprint and the path out must hold from every pose this far
+  /// off too (8 directions, and the yaw +- placement_tolerance_rad), and the target
+  /// selection's paths as well. In a stand about as dense as the machine is wide, a start
+  /// whose only way out threads the trunks with less clearance than that is no start: the
+  /// planner found its path from the exact pose and none from 5 cm beside it. 0 = the exact
+  /// pose only.
+  double placement_tolerance_m = 0.05;
+  double placement_tolerance_rad = 0.02;  ///< see placement_tolerance_m (about 1 deg)
 
   void visitFields(FieldVisitor& v);
   void validate() const;
@@ -49,7 +60,12 @@ struct StartPoseCheck {
   std::int64_t obstacle_cells = 0;  ///< drive-layer obstacle cells under the footprint
 };
 
-/// Checks `start` on the planner's drive layer. Never throws for a bad pose (the verdict says it).
+/// The poses placement_tolerance_m (8 directions) and placement_tolerance_rad (both ways)
+/// off `start`, where the machine may stand when it leaves it; empty for zero tolerances.
+std::vector<Pose2> placementPoses(const Pose2& start, const StartPoseConfig& config);
+
+/// Checks `start` on the planner's drive layer, and the placement poses around it. Never
+/// throws for a bad pose (the verdict says it).
 StartPoseCheck checkStartPose(const HarvestPlanner& planner, const Pose2& start, const StartPoseConfig& config = {});
 
 struct StartPoseSearch {
