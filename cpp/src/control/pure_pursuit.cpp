@@ -113,10 +113,13 @@ void PurePursuit::setPath(const TrackingPath& path) {
     for (std::size_t i = 1; i < seg.points.size(); ++i)
       seg.s[i] = seg.s[i - 1] + (seg.points[i] - seg.points[i - 1]).norm();
     seg.length = seg.s.back();
-    // A single point equal to the previous segment's end adds nothing: drop it.
-    if (seg.points.size() == 1 && !segments_.empty() &&
-        (segments_.back().points.back() - seg.points.front()).norm() < config_.segment_end_tolerance_m &&
-        segments_.back().direction == seg.direction)
+    // A segment that ends within the segment-end tolerance of the previous one's end and is
+    // shorter than it adds no motion the tracker can resolve, whatever its direction: drop
+    // it. Kept, one with the other direction is two cusps (stop, wait, reverse, stop, wait)
+    // for nothing; the planner's Reeds-Shepp pieces leave such zero-length segments between
+    // two backward ones (measured: 22 of the 53 segments of a 59 m path in a uniform stand).
+    if (!segments_.empty() && seg.length < config_.segment_end_tolerance_m &&
+        (segments_.back().points.back() - seg.points.back()).norm() < config_.segment_end_tolerance_m)
       continue;
     segments_.push_back(std::move(seg));
   }

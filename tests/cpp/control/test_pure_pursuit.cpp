@@ -175,7 +175,51 @@ TEST(PurePursuit, OnePointSegmentsAndSharpCuspsDoNotThrow) {
   EXPECT_TRUE(r.status == TrackingStatus::GoalReached || r.status == TrackingStatus::FailedGoalMissed)
       << trackingStatusName(r.status);
   EXPECT_LT((r.final_pose.translation() - sharp.poses.back().translation()).norm(), 1.5);
-  EXPECT_EQ(r.cusp_waits, 2);
+  // The one-point segments add no motion: the only cusp is the sharp one.
+  EXPECT_EQ(r.cusp_waits, 1);
+}
+
+TEST(PurePursuit, AZeroLengthSegmentOfTheOtherDirectionIsNoCusp) {
+  // Backward, a forward segment of a few millimetres (as Reeds-Shepp pieces leave), backward
+  // again: one backward drive without a stop; a real 2 m forward piece is two cusps.
+  TrackingPath path;
+  path.segments.push_back(straight({10, 0}, {5, 0}, DriveDirection::Backward));
+  TrackingSegment blip;
+  blip.direction = DriveDirection::Forward;
+  blip.poses = {Pose2(5.0, 0.0, 0.0), Pose2(5.002, 0.0, 0.0), Pose2(5.002, 0.0, 0.0)};
+  path.segments.push_back(blip);
+  path.segments.push_back(straight({5.002, 0}, {0, 0}, DriveDirection::Backward));
+  PurePursuit pp;
+  pp.setPath(path);
+  KinematicSim sim;
+  sim.pose = Pose2(10.0, 0.0, 0.0);
+  double min_speed_midway = 1e9;
+  RunResult r;
+  TrackingStatus prev = TrackingStatus::Tracking;
+  while (sim.time < 200.0) {
+    const auto u = pp.update(sim.pose, sim.speed, sim.time);
+    if (u.status == TrackingStatus::WaitingAtCusp && prev != TrackingStatus::WaitingAtCusp) ++r.cusp_waits;
+    prev = u.status;
+    if (u.status == TrackingStatus::GoalReached || trackingFailed(u.status)) {
+      r.status = u.status;
+      break;
+    }
+    if (std::abs(sim.pose.x - 5.0) < 0.5) min_speed_midway = std::min(min_speed_midway, std::abs(sim.speed));
+    sim.step(u, 0.01);
+  }
+  EXPECT_EQ(r.status, TrackingStatus::GoalReached) << trackingStatusName(r.status);
+  EXPECT_EQ(r.cusp_waits, 0);
+  EXPECT_GT(min_speed_midway, 0.2);  // it drove through (slowing at the segment end), no stop
+  EXPECT_NEAR(sim.pose.x, 0.0, 0.3);
+  TrackingPath real;
+  real.segments.push_back(straight({10, 0}, {5, 0}, DriveDirection::Backward));
+  real.segments.push_back(straight({5, 0}, {7, 0}, DriveDirection::Forward));
+  real.segments.push_back(straight({7, 0}, {0, 0}, DriveDirection::Backward));
+  PurePursuit pp2;
+  pp2.setPath(real);
+  KinematicSim sim2;
+  sim2.pose = Pose2(10.0, 0.0, 0.0);
+  EXPECT_EQ(run(pp2, sim2, real).cusp_waits, 2);
 }
 
 TEST(PurePursuit, SinglePoseGoal) {
