@@ -38,6 +38,11 @@ if(SYLVA_BUILD_PYTHON)
   add_test(NAME console.browser
            COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider "${CMAKE_CURRENT_SOURCE_DIR}/console_browser")
   set_tests_properties(console.browser PROPERTIES ENVIRONMENT "${pytest_env}" LABELS "python;console" TIMEOUT 900)
+  # The qemu guest runner of the SocketCAN tests (tests/can/run_in_vcan_vm.sh): quoting,
+  # failures vs skips (two guest boots, about a minute of one core).
+  add_test(NAME can.vcan_vm_script
+           COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider "${CMAKE_CURRENT_SOURCE_DIR}/can/test_run_in_vcan_vm.py")
+  set_tests_properties(can.vcan_vm_script PROPERTIES LABELS "can" TIMEOUT 600)
   file(GLOB scenario_tests "${CMAKE_CURRENT_SOURCE_DIR}/scenarios/test_*.py")
   foreach(scenario IN LISTS scenario_tests)
     get_filename_component(scenario_name ${scenario} NAME_WE)

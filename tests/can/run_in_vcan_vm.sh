@@ -6,9 +6,12 @@
 # can-utils) work unchanged; scratch files go to a fresh tmpfs on /run/sylva-tmp (TMPDIR).
 #
 # Usage: run_in_vcan_vm.sh [--timeout S] [--workdir DIR] -- COMMAND [ARGS...]
-# Exit code: the command's exit code inside the guest; 77 (CTest SKIP_RETURN_CODE)
-# only when qemu, busybox, the kernel or its CAN/9p modules are missing or qemu cannot
-# start; 124 when the guest did not finish within the timeout.
+# The command and its arguments reach the guest unchanged (quotes, parentheses, $, spaces).
+# Exit code: the command's exit code inside the guest; 77 (CTest SKIP_RETURN_CODE, with a
+# SKIP: line naming what is missing) only when this machine cannot boot the guest: qemu,
+# busybox, the kernel or its CAN/9p modules missing, qemu not starting, or the guest
+# without 9p or vcan; 124 when the guest did not finish within the timeout; 1 when the
+# guest booted but its init broke or finished without the command's exit code.
 # It installs nothing: needs qemu-system-x86, busybox-static and linux-image-amd64.
 set -u
 
@@ -31,6 +34,7 @@ skip() { echo "SKIP: $*" >&2; exit 77; }
 
 QEMU="${SYLVA_QEMU:-$(command -v qemu-system-x86_64 || true)}"
 [ -n "$QEMU" ] || skip "qemu-system-x86_64 not found (Debian package qemu-system-x86)"
+[ -x "$QEMU" ] || skip "$QEMU is not an executable file (Debian package qemu-system-x86)"
 BUSYBOX="${SYLVA_BUSYBOX:-/bin/busybox}"
 [ -x "$BUSYBOX" ] || skip "$BUSYBOX not found (Debian package busybox-static)"
 # busybox must be static: the initramfs has no libc.
@@ -67,16 +71,23 @@ mkdir -p "$root/bin" "$root/mods" "$root/proc" "$root/sys" "$root/dev" "$root/ho
 cp "$BUSYBOX" "$root/bin/busybox"
 for m in $MODULES; do cp "$MODDIR/$m" "$root/mods/"; done
 
-# The command, quoted for the guest shell.
-cmd=""
-for a in "$@"; do
-  q=$(printf "%s" "$a" | sed "s/'/'\\\\''/g")
-  cmd="$cmd '$q'"
-done
+# The command goes to the guest as a script file of its own, each argument single-quoted
+# (a ' inside one becomes '\''), so quotes, parentheses, $ and spaces in it reach the
+# command unchanged; the init script never contains the command's text.
+quote() { printf "'%s'" "$(printf "%s" "$1" | sed "s/'/'\\\\''/g")"; }
 [ -n "$workdir" ] || workdir="$(pwd)"
+{
+  printf "cd %s 2>/dev/null || cd /run/sylva-tmp\n" "$(quote "$workdir")"
+  printf "exec"
+  for a in "$@"; do printf " %s" "$(quote "$a")"; done
+  printf "\n"
+} > "$root/command.sh"
 
+# Every line the guest's init prints starts with SYLVA_VM (the host tells from them how far
+# the guest got); the first one shows that the kernel booted and ran this script.
 cat > "$root/init" <<INIT
 #!/bin/busybox sh
+echo "SYLVA_VM: init started"
 /bin/busybox mount -t proc proc /proc
 /bin/busybox mount -t sysfs sys /sys
 /bin/busybox mount -t devtmpfs dev /dev
@@ -84,7 +95,7 @@ for m in $(for m in $MODULES; do printf "%s " "${m##*/}"; done); do
   /bin/busybox insmod /mods/\$m || echo "SYLVA_VM: insmod \$m failed"
 done
 if ! /bin/busybox mount -t 9p -o trans=virtio,version=9p2000.L,ro,cache=loose hostroot /host; then
-  echo "SYLVA_VM: 9p mount failed"; echo "SYLVA_VM_EXIT=77"; /bin/busybox poweroff -f
+  echo "SYLVA_VM: cannot boot here: the 9p mount of the host's root failed"; echo "SYLVA_VM_EXIT=77"; /bin/busybox poweroff -f
 fi
 /bin/busybox mount -t proc proc /host/proc
 /bin/busybox mount -t sysfs sys /host/sys
@@ -93,11 +104,12 @@ fi
 # (CI clones there) and a tmpfs on /tmp would hide them.
 /bin/busybox mount -t tmpfs run /host/run
 /bin/busybox mkdir -p /host/run/sylva-tmp
+/bin/busybox cp /command.sh /host/run/sylva-tmp/sylva-command.sh
 /bin/busybox chroot /host /bin/sh -c 'ip link add dev vcan0 type vcan && ip link set up vcan0 && ip link add dev vcan1 type vcan && ip link set up vcan1' \
-  || { echo "SYLVA_VM: vcan setup failed"; echo "SYLVA_VM_EXIT=77"; /bin/busybox poweroff -f; }
-echo "SYLVA_VM: vcan0 vcan1 up, running:$cmd"
+  || { echo "SYLVA_VM: cannot boot here: the vcan setup failed"; echo "SYLVA_VM_EXIT=77"; /bin/busybox poweroff -f; }
+echo "SYLVA_VM: vcan0 vcan1 up, running the command"
 /bin/busybox chroot /host /usr/bin/env -i PATH=/usr/local/bin:/usr/bin:/bin:/usr/sbin:/sbin HOME=/run/sylva-tmp TMPDIR=/run/sylva-tmp TEST_TMPDIR=/run/sylva-tmp \
-  /bin/sh -c "cd '$workdir' 2>/dev/null || cd /run/sylva-tmp; exec $cmd" 2>&1
+  /bin/sh /run/sylva-tmp/sylva-command.sh 2>&1
 echo "SYLVA_VM_EXIT=\$?"
 /bin/busybox poweroff -f
 INIT
@@ -122,7 +134,13 @@ if [ "$qrc" -eq 124 ] || [ "$qrc" -eq 137 ]; then
   exit 124
 fi
 if ! grep -q "SYLVA_VM:" "$log"; then
-  skip "qemu could not start or boot the kernel (exit $qrc)"
+  # qemu ran the guest to its end (a panic reboots, -no-reboot then exits 0) but the init
+  # script never printed: the guest booted and its init broke. That is a failure, not a skip.
+  if [ "$qrc" -eq 0 ] || tr -d '\r' < "$log" | grep -q "Kernel panic"; then
+    echo "FAIL: the guest booted but its init script did not run (qemu exit $qrc); the console above says why" >&2
+    exit 1
+  fi
+  skip "qemu could not start or boot $KERNEL (exit $qrc): $(tr -d '\r' < "$log" | tail -n 3 | tr '\n' ' ')"
 fi
-echo "FAIL: the guest finished without reporting an exit code (qemu exit $qrc)" >&2
+echo "FAIL: the guest ran but finished without reporting an exit code (qemu exit $qrc): the init script or the command broke" >&2
 exit 1
