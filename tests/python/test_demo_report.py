@@ -22,3 +22,17 @@ def test_report_of_a_mission_that_did_not_start_says_why(tmp_path):
     text = open(path).read()
     assert "no tree to select" in text and "not_started" in text
     assert json.loads(json.dumps(summary))  # the summary stays plain JSON
+
+
+def test_report_names_what_generated_it(tmp_path):
+    import pytest
+
+    summary = {"mission_status": "finished", "trees": [], "times": {}}
+    text = open(write_report(str(tmp_path / "script"), summary, [])).read()
+    assert "by <code>sylva.report.write_report</code>" in text and "sylva demo" not in text
+    text = open(write_report(str(tmp_path / "mine"), summary, [], generator="survey.py <north block>")).read()
+    assert "by <code>survey.py &lt;north block&gt;</code>" in text and "sylva demo" not in text
+    text = open(write_report(str(tmp_path / "demo"), summary, [], generator="sylva demo")).read()
+    assert "by <code>sylva demo</code>" in text
+    with pytest.raises(ValueError, match="generator"):
+        write_report(str(tmp_path / "bad"), summary, [], generator=" ")

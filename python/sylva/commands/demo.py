@@ -157,7 +157,8 @@ def _run(args):
                 ("arm.png", "Arm manoeuvres: joints and gripper over machine time"),
                 ("timeline.png", "Mission timeline: tasks per tree, faults")]
     report = write_report(out, summary, pictures, res["events"],
-                          title="sylva demo: {} stand, seed {}, {} trees".format(args.scenario, args.seed, len(targets)))
+                          title="sylva demo: {} stand, seed {}, {} trees".format(args.scenario, args.seed, len(targets)),
+                          generator="sylva demo")
     tm = summary["times"]
     say("mission {}: {} of {} trees grabbed ({} skipped) in {:.0f} s machine time, {:.0f} s wall; per tree: "
         "computing {:.2f} s (planning, detection, control), physics + estimator {:.2f} s, LiDAR simulation "
@@ -183,7 +184,7 @@ def _not_started(out, base, why, say, t_start, **extra):
     dm.write_json(os.path.join(out, "summary.json"), summary)
     report = write_report(out, summary, [("maps_overview.png", "Maps from the handheld walk"),
                                          ("detections.png", "Trees detected in the mapping cloud")],
-                          title="sylva demo: the mission did not start")
+                          title="sylva demo: the mission did not start", generator="sylva demo")
     say("mission not started: " + why)
     say("see {} and {}/summary.json".format(report, out))
     return 3
@@ -222,7 +223,7 @@ def _run_real(args, say):
     dm.write_json(os.path.join(out, "summary.json"), summary)
     say("3/3 writing the report")
     write_report(out, summary, [("maps_overview.png", "Maps"), ("detections.png", "Detections")],
-                 title="sylva demo on " + os.path.basename(args.cloud))
+                 title="sylva demo on " + os.path.basename(args.cloud), generator="sylva demo")
     return 0
 
 

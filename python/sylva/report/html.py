@@ -19,9 +19,15 @@ def _fmt(v):
     return "" if v is None else str(v)
 
 
-def write_report(out_dir, summary, pictures, events=(), title="sylva harvesting mission"):
+def write_report(out_dir, summary, pictures, events=(), title="sylva harvesting mission",
+                 generator="sylva.report.write_report"):
     """Writes out_dir/report.html. `pictures` is a list of (file name in out_dir, caption);
-    `summary` the summary.json content; `events` the mission log events (dicts)."""
+    `summary` the summary.json content; `events` the mission log events (dicts);
+    `generator` what made the report, shown in its "Generated ... by" line (the default names
+    this function, for a user's script; `sylva demo` passes "sylva demo")."""
+    if not isinstance(generator, str) or not generator.strip():
+        raise ValueError("write_report: generator must be a non-empty text naming what made the report "
+                         "(got {!r})".format(generator))
     os.makedirs(out_dir, exist_ok=True)
     parts = ["<!DOCTYPE html><html><head><meta charset='utf-8'><title>{}</title>".format(html.escape(title)),
              "<style>body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}"
@@ -30,7 +36,8 @@ def write_report(out_dir, summary, pictures, events=(), title="sylva harvesting 
              "figcaption{font-size:13px;color:#555}.ok{color:#080}.bad{color:#b00}pre{font-size:11px;"
              "background:#f6f6f6;padding:8px;overflow-x:auto}</style></head><body>",
              "<h1>{}</h1>".format(html.escape(title)),
-             "<p>Generated {} by <code>sylva demo</code>.</p>".format(time.strftime("%Y-%m-%d %H:%M:%S"))]
+             "<p>Generated {} by <code>{}</code>.</p>".format(time.strftime("%Y-%m-%d %H:%M:%S"),
+                                                              html.escape(generator.strip()))]
     st = summary.get("mission_status", "?")
     cls = "ok" if st == "finished" else "bad"
     parts.append("<p>Mission status: <b class='{}'>{}</b> &mdash; trees selected {}, grabbed {} (blind {}), "
