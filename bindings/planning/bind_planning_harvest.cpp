@@ -1,9 +1,10 @@
 // Python bindings of the harvesting mission's planning problem: the planning layers
-// (add_planning_layers), HarvestPlanner and the start pose checks.
+// (add_planning_layers), HarvestPlanner, the start pose checks and the source / map frames.
 #include "bind_common.hpp"
 #include "sylva/core/error.hpp"
 #include "sylva/planning/harvest_planner.hpp"
 #include "sylva/planning/planning_layers.hpp"
+#include "sylva/planning/source_frame.hpp"
 #include "sylva/planning/start_pose.hpp"
 
 namespace py = pybind11;
@@ -100,6 +101,21 @@ void bind_planning_harvest(py::module_& m) {
       .def_readonly("detail", &StartPoseCheck::detail)
       .def_readonly("obstacle_cells", &StartPoseCheck::obstacle_cells)
       .def("to_dict", &startCheckToDict);
+
+  m.def("source_to_map", py::overload_cast<const mapping::GridMap&, const Pose2&>(&sourceToMap), py::arg("map"),
+        py::arg("pose"), "A Pose2 of the source coordinates (the cloud's, as `sylva detect` writes) in the map frame: "
+                         "x, y minus the map's geo_origin, yaw kept.");
+  m.def("source_to_map",
+        py::overload_cast<const mapping::GridMap&, const Eigen::Vector2d&>(&sourceToMap), py::arg("map"),
+        py::arg("xy"), "A point x, y (m) of the source coordinates in the map frame (minus the map's geo_origin).");
+  m.def("map_to_source", py::overload_cast<const mapping::GridMap&, const Pose2&>(&mapToSource), py::arg("map"),
+        py::arg("pose"), "A Pose2 of the map frame in source coordinates (plus the map's geo_origin, yaw kept).");
+  m.def("map_to_source",
+        py::overload_cast<const mapping::GridMap&, const Eigen::Vector2d&>(&mapToSource), py::arg("map"),
+        py::arg("xy"), "A point x, y (m) of the map frame in source coordinates (plus the map's geo_origin).");
+  m.def("targets_in_map", &targetsInMap, py::arg("map"), py::arg("source_xy"), py::arg("what"),
+        "Tree positions [x, y] (m, source coordinates) as map-frame targets; ValueError naming `what` (the input), "
+        "the tree's index and its coordinates when one is not finite or lies outside the map.");
 
   py::class_<HarvestPlanner>(m, "HarvestPlanner",
                              "The mission's planning problem on a map: approach poses and paths on the drive layer, "

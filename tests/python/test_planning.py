@@ -172,6 +172,78 @@ def test_plan_cli_on_npz(tmp_path):
     assert missing.returncode == 1 and "does not exist" in missing.stderr
 
 
+def _georeferenced_forest(tmp_path, geo=(1000.0, 2000.0, 300.0)):
+    """FOREST on a .sylvamap whose map frame is its source coordinates minus `geo`, and its
+    trees as a tree list in source coordinates (as `sylva detect` writes them)."""
+    grid, _ = circle_map(40, 30, 0.2, FOREST)
+    grid.geo_origin = np.array(geo)
+    path = tmp_path / "forest.sylvamap"
+    mapping.save_map(grid, str(path))
+    trees = tmp_path / "trees.csv"
+    trees.write_text("id,x,y,dbh_m\n" + "".join("t{},{},{},{}\n".format(k, x + geo[0], y + geo[1], 2 * r)
+                                               for k, (x, y, r) in enumerate(FOREST)))
+    return grid, path, trees
+
+
+def test_plan_cli_takes_a_tree_list_in_source_coordinates_and_gives_the_missions_answer(tmp_path):
+    from sylva.demo_mission import mission_config
+
+    grid, path, trees = _georeferenced_forest(tmp_path)
+    out = tmp_path / "plan.json"
+    r = run_cli("plan", "--map", str(path), "--start", "1006,2015,0", "--trees", str(trees), "--tree-id", "t0",
+                "-o", str(out))
+    assert r.returncode == 0, r.stderr
+    plan = json.loads(out.read_text())
+    assert plan["status"] == "success" and plan["tree_id"] == "t0" and plan["tree"] == [1025.0, 2015.0]
+    assert plan["frame"] == "source" and plan["geo_origin"] == [1000.0, 2000.0, 300.0]
+    # The library's planner with the mission's configuration, in the map frame.
+    cfg = mission_config().harvest_planner()
+    planning.add_planning_layers(grid, None, cfg.layers)
+    cfg.build_layers = False
+    ref = planning.HarvestPlanner(grid, cfg, machine.MachineModel.heap_default()).plan(
+        planning.source_to_map(grid, core.Pose2(1006, 2015, 0)), planning.source_to_map(grid, np.array([1025.0, 2015])))
+    assert ref.success()
+    ap = planning.map_to_source(grid, ref.approach_pose)
+    assert plan["approach_pose"] == pytest.approx([ap.x, ap.y, ap.yaw_rad], abs=1e-9)
+    assert plan["lengths_m"]["d_final"] == pytest.approx(ref.d_final_m, abs=1e-9)
+    assert np.asarray(plan["path"])[:, :2] == pytest.approx(ref.path_array()[:, :2] + [1000.0, 2000.0], abs=1e-9)
+    # Every tree of the list within 20 m of the start, each on its own.
+    r = run_cli("plan", "--map", str(path), "--start", "1006,2015,0", "--trees", str(trees), "--within", "20",
+                "--each", "-o", str(out))
+    assert r.returncode == 0, r.stderr
+    each = json.loads(out.read_text())
+    near = [k for k, (x, y, _) in enumerate(FOREST) if math.hypot(x - 6, y - 15) <= 20]
+    assert [p["tree_id"] for p in each["plans"]] == ["t{}".format(k) for k in near]
+    assert each["plans"][0]["approach_pose"] == plan["approach_pose"]
+    assert each["reached"] == sum(p["status"] == "success" for p in each["plans"]) >= 1
+
+
+def test_plan_cli_names_the_bad_input(tmp_path):
+    grid, path, trees = _georeferenced_forest(tmp_path)
+    out = str(tmp_path / "plan.json")
+    common = ["plan", "--map", str(path), "--start", "1006,2015,0", "-o", out]
+    missing = run_cli(*common, "--trees", str(tmp_path / "none.csv"))
+    assert missing.returncode == 1 and "none.csv" in missing.stderr and "does not exist" in missing.stderr
+    columns = tmp_path / "columns.csv"
+    columns.write_text("id,east,north\na,1025,2015\n")
+    wrong = run_cli(*common, "--trees", str(columns))
+    assert wrong.returncode == 1 and "columns.csv" in wrong.stderr, wrong.stderr
+    # A tree list in the map frame (the old convention) lies outside this map.
+    map_frame = tmp_path / "map_frame.csv"
+    map_frame.write_text("id,x,y\na,25,15\n")
+    off = run_cli(*common, "--trees", str(map_frame))
+    assert off.returncode == 1 and "map_frame.csv" in off.stderr and "outside the map" in off.stderr, off.stderr
+    by_hand = run_cli(*common, "--tree", "25,15")
+    assert by_hand.returncode == 1 and "--tree" in by_hand.stderr and "outside the map" in by_hand.stderr
+    unknown = run_cli(*common, "--trees", str(trees), "--tree-id", "t0,t99")
+    assert unknown.returncode == 1 and "t99" in unknown.stderr and "trees.csv" in unknown.stderr
+    none_near = run_cli("plan", "--map", str(path), "--start", "6,15,0", "--trees", str(trees), "--within", "10",
+                        "-o", out)
+    assert none_near.returncode == 1 and "no tree within 10" in none_near.stderr
+    neither = run_cli(*common)
+    assert neither.returncode == 1 and "--trees" in neither.stderr
+
+
 @pytest.mark.parametrize("source", ["sim", "circles"])
 def test_forest_generator_follows_the_paper(source):
     from sylva.evaluation.planning import make_forest, pick_targets
@@ -298,3 +370,4 @@ def test_own_feasibility_success_counts_only_the_targets_the_planner_solved():
     assert s["own_feasible_targets"] == 2
     assert s["success_over_own_feasible"] == pytest.approx(15 / 20)
     assert own_feasibility_stats([[0, 3]])["success_over_own_feasible"] is None
+

@@ -66,9 +66,9 @@ def test_map_then_plan_reaches_trunks_of_every_harvest_size(tmp_path, generator)
     mapdir = os.path.join(folder, "map")
     assert cli.main(["map", cloud, "-o", mapdir, "--resolution", "0.1"]) == 0
     grid = load_planning_map(mapdir)
-    geo = np.asarray(grid.geo_origin, float)[:2]
-    stems = [(x - geo[0], y - geo[1], d) for x, y, d in stems]  # the map frame
-    lo, hi = np.asarray(grid.min_corner, float), np.asarray(grid.max_corner, float)
+    # The stems stay in the cloud's coordinates, which `sylva plan` takes; the map's extent in them:
+    lo = np.asarray(planning.map_to_source(grid, np.asarray(grid.min_corner, float)))
+    hi = np.asarray(planning.map_to_source(grid, np.asarray(grid.max_corner, float)))
     trees = [t for t in _isolated(stems, lo, hi) if 0.2 <= t[2] <= 0.8]
     bins = {b: [t for t in trees if b[0] <= t[2] < b[1]] for b in BINS}
     assert sum(1 for v in bins.values() if v) >= 3, {b: len(v) for b, v in bins.items()}
@@ -78,9 +78,9 @@ def test_map_then_plan_reaches_trunks_of_every_harvest_size(tmp_path, generator)
     results = []
     for k, (x, y, dbh) in enumerate(picked):
         side = 10.0 if x < 0.5 * (lo[0] + hi[0]) else -10.0
-        found = planner.find_start(core.Pose2(x + side, y, 0.0 if side < 0 else np.pi))
+        found = planner.find_start(planning.source_to_map(grid, core.Pose2(x + side, y, 0.0 if side < 0 else np.pi)))
         assert found["found"], (x, y, found["check"])
-        s = found["pose"]
+        s = planning.map_to_source(grid, found["pose"])
         out = os.path.join(folder, "plan{}.json".format(k))
         rc = cli.main(["plan", "--map", mapdir, "--start", "{},{},{}".format(s.x, s.y, s.yaw_rad),
                        "--tree", "{},{}".format(x, y), "-o", out])

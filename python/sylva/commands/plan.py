@@ -7,9 +7,20 @@ slab is tested on the arm layer up to the edge of the target's own trunk, the gr
 manoeuvre against the map's trunks, with the mission's planner (hybrid A*, the paper's 5 s,
 approach distances 4.5-5.6 m). The start pose is checked first (footprint free, a path out).
 
+Coordinates: --start, --tree and the tree list of --trees are in the cloud's own (source)
+coordinates, those of every other verb's output (`sylva detect`'s tree list, `sylva sim
+world`'s ground truth, a georeferenced scan's easting and northing). The map frame the
+planner works in is that minus the map's geo_origin; the conversion is done by
+sylva.planning.source_to_map, and the JSON's poses and paths are in source coordinates again.
+
+The targets: --tree X,Y (repeatable), or --trees FILE (a tree list CSV / GeoJSON, e.g. from
+`sylva detect`): every tree of it, or those named by --tree-id or within --within metres of
+the start. Several targets are one mission (operator or optimised order); with --each every
+target is planned on its own from the start (the approach pose of each tree of a list).
+
 Writes a JSON plan (status, approach pose, path as [x, y, yaw, direction], timings,
-lengths, approach-pose counts, the start check) and a PNG of the plan over the drive layer.
-With several ``--tree`` arguments it plans a mission (operator or optimised order).
+lengths, approach-pose counts, the start check) and a PNG of the plan over the drive layer
+(in the map frame).
 """
 import json
 import math
@@ -107,12 +118,84 @@ def known_stems(path, grid):
     """(N, 3) x, y, diameter of a tree list (CSV / GeoJSON in the cloud's source
     coordinates, e.g. `sylva detect`'s), in the map frame; trees without a DBH are left out."""
     import numpy as np
-    from sylva import mission
+    from sylva import mission, planning
 
-    geo = np.asarray(grid.geo_origin, float)
-    rows = [[t.position_m[0] - geo[0], t.position_m[1] - geo[1], t.dbh_m] for t in mission.load_tree_list(path)
-            if math.isfinite(t.dbh_m) and t.dbh_m > 0]
+    rows = [list(planning.source_to_map(grid, np.asarray(t.position_m, float))) + [t.dbh_m]
+            for t in mission.load_tree_list(path) if math.isfinite(t.dbh_m) and t.dbh_m > 0]
     return np.asarray(rows, float).reshape(-1, 3)
+
+
+def _source_path(grid, path):
+    """A path array [x, y, yaw, direction] of the map frame in source coordinates."""
+    import numpy as np
+
+    out = np.asarray(path, float).reshape(-1, 4).copy()
+    out[:, :2] += np.asarray(grid.geo_origin, float)[:2]
+    return out.tolist()
+
+
+def _source_plan_dict(grid, plan):
+    """plan_to_dict with the approach pose and the path in source coordinates."""
+    from sylva import planning
+
+    d = plan_to_dict(plan)
+    if plan.success():
+        ap = planning.map_to_source(grid, plan.approach_pose)
+        d["approach_pose"] = [ap.x, ap.y, ap.yaw_rad]
+        d["path"] = _source_path(grid, d["path"])
+    return d
+
+
+def _tree_ids(values):
+    return [i.strip() for v in values for i in v.split(",") if i.strip()]
+
+
+def targets(args, grid, start_xy):
+    """The targets of the command line: (ids, source [x, y] list, map-frame [x, y] list).
+    --tree positions, or the trees of --trees (all, those of --tree-id, those within
+    --within m of the start). ValueError / OSError naming the input when it is bad."""
+    import numpy as np
+    from sylva import mission, planning
+
+    if args.trees and args.tree:
+        raise ValueError("give the targets either as --tree X,Y or as --trees FILE, not both")
+    if not args.trees and (args.tree_id or args.within is not None):
+        raise ValueError("--tree-id and --within select trees of a --trees FILE; none was given")
+    if not args.trees and not args.tree:
+        raise ValueError("no target: give --tree X,Y (repeatable) or --trees FILE (a tree list, e.g. from 'sylva detect')")
+    if args.tree:
+        source = [_floats(t, 2, "--tree X,Y") for t in args.tree]
+        ids = ["tree{}".format(k) for k in range(len(source))]
+        what = "--tree"
+    else:
+        if not os.path.exists(args.trees):
+            raise OSError("tree list {} (--trees) does not exist".format(args.trees))
+        listed = mission.load_tree_list(args.trees)
+        if not listed:
+            raise ValueError("tree list {} (--trees) holds no tree".format(args.trees))
+        wanted = _tree_ids(args.tree_id or [])
+        if wanted:
+            known = {t.id for t in listed}
+            missing = [i for i in wanted if i not in known]
+            if missing:
+                raise ValueError("tree list {} (--trees) has no tree with id {} (its ids: {})".format(
+                    args.trees, ", ".join(missing), ", ".join(sorted(known)[:20]) + (" ..." if len(known) > 20 else "")))
+            listed = [t for t in listed if t.id in set(wanted)]
+        if args.within is not None:
+            if not (args.within > 0 and math.isfinite(args.within)):
+                raise ValueError("--within must be a positive distance in metres (got {})".format(args.within))
+            near = [t for t in listed if math.hypot(t.position_m[0] - start_xy[0], t.position_m[1] - start_xy[1])
+                    <= args.within]
+            if not near:
+                raise ValueError("tree list {} (--trees): no tree within {} m of the start {:.3f}, {:.3f} (source "
+                                 "coordinates, like the list's; is --start in the map frame?)".format(
+                                     args.trees, args.within, start_xy[0], start_xy[1]))
+            listed = near
+        ids = [t.id for t in listed]
+        source = [[float(t.position_m[0]), float(t.position_m[1])] for t in listed]
+        what = "tree list {} (--trees)".format(args.trees)
+    in_map = planning.targets_in_map(grid, [np.asarray(p, float) for p in source], what)
+    return ids, source, [np.asarray(p, float) for p in in_map]
 
 
 def _run(args):
@@ -121,7 +204,7 @@ def _run(args):
 
     grid = load_planning_map(args.map)
     sx, sy, syaw = _floats(args.start, 3, "--start X,Y,YAW")
-    trees = [_floats(t, 2, "--tree X,Y") for t in args.tree]
+    ids, source_trees, trees = targets(args, grid, (sx, sy))
     model = machine.MachineModel.from_yaml_file(args.machine) if args.machine else machine.MachineModel.heap_default()
     cfg = planning_config(args)
     layers = planning.add_planning_layers(grid, known_stems(args.stems, grid) if args.stems else None, cfg.layers)
@@ -130,31 +213,48 @@ def _run(args):
         raise ValueError("map {} has no layer '{}' (layers: {})".format(args.map, cfg.planner.occupancy.layer,
                                                                         ", ".join(grid.layers)))
     planner = planning.HarvestPlanner(grid, cfg, model)
-    start = core.Pose2(sx, sy, syaw)
+    start = planning.source_to_map(grid, core.Pose2(sx, sy, syaw))
+    start_map = (start.x, start.y, start.yaw_rad)
     start_check = planner.check_start(start)
     out_png = args.png or os.path.splitext(args.output)[0] + ".png"
-    if len(trees) == 1:
+    frame = {"frame": "source", "geo_origin": [float(v) for v in grid.geo_origin]}
+    if len(trees) == 1 and not args.each:
         plan = planner.plan(start, trees[0])
-        result = plan_to_dict(plan)
-        result.update(start=[sx, sy, syaw], tree=trees[0], planner=cfg.planner.planner)
-        plot_plan(out_png, grid, plan, (sx, sy, syaw), trees[0], footprint=model.path_footprint(),
+        result = _source_plan_dict(grid, plan)
+        result.update(start=[sx, sy, syaw], tree=source_trees[0], tree_id=ids[0], planner=cfg.planner.planner, **frame)
+        plot_plan(out_png, grid, plan, start_map, trees[0], footprint=model.path_footprint(),
                   title="{}: {}".format(cfg.planner.planner, plan.status_name), layer=cfg.planner.occupancy.layer)
+    elif args.each:
+        found = [planner.plan(start, tree) for tree in trees]
+        plans = []
+        for tid, src, plan in zip(ids, source_trees, found):
+            d = _source_plan_dict(grid, plan)
+            d.update(tree_id=tid, tree=src)
+            plans.append(d)
+        reached = [k for k, d in enumerate(plans) if d["status"] == "success"]
+        result = {"start": [sx, sy, syaw], "planner": cfg.planner.planner, "plans": plans, "trees": source_trees,
+                  "reached": len(reached), "status": "success" if reached else "no_path", **frame}
+        first = reached[0] if reached else 0
+        plot_plan(out_png, grid, found[first], start_map, trees[first],
+                  footprint=model.path_footprint(), title="{} of {} trees reached".format(len(reached), len(plans)),
+                  targets=trees, layer=cfg.planner.occupancy.layer)
     else:
         mcfg = planning.MissionPlannerConfig()
         mcfg.planner = cfg.planner
         mcfg.order = args.order
         mission = planner.plan_mission(start, trees, mcfg)
         result = {
-            "start": [sx, sy, syaw], "trees": trees, "order": list(mission.order), "method": mission.method,
-            "total_length_m": mission.total_length_m,
+            "start": [sx, sy, syaw], "trees": source_trees, "tree_ids": ids, "order": list(mission.order),
+            "method": mission.method, "total_length_m": mission.total_length_m,
             "estimated_operator_length_m": mission.estimated_operator_length_m,
             "estimated_length_m": mission.estimated_length_m,
-            "skipped": [{"index": s.index, "position": list(s.position), "reason": s.reason} for s in mission.skipped],
-            "legs": [plan_to_dict(leg) for leg in mission.legs],
-            "status": "success" if mission.legs else "no_path",
+            "skipped": [{"index": s.index, "tree_id": ids[s.index], "position": source_trees[s.index],
+                         "reason": s.reason} for s in mission.skipped],
+            "legs": [_source_plan_dict(grid, leg) for leg in mission.legs],
+            "status": "success" if mission.legs else "no_path", **frame,
         }
         if mission.legs:
-            plot_plan(out_png, grid, mission.legs[0], (sx, sy, syaw), trees[mission.order[0]],
+            plot_plan(out_png, grid, mission.legs[0], start_map, trees[mission.order[0]],
                       footprint=model.path_footprint(), title="mission: first leg", targets=trees,
                       layer=cfg.planner.occupancy.layer)
     result["start_check"] = start_check
@@ -166,7 +266,10 @@ def _run(args):
     result["png"] = out_png
     with open(args.output, "w") as f:
         json.dump(result, f, indent=1)
-    print(json.dumps({k: result[k] for k in result if k not in ("path", "legs")}, indent=1))
+    print(json.dumps({k: result[k] for k in result if k not in ("path", "legs", "plans")}, indent=1))
+    if args.each:
+        for d in result["plans"]:
+            print("tree {}: {}{}".format(d["tree_id"], d["status"], "" if d["status"] == "success" else ": " + d["message"]))
     return 0 if result["status"] == "success" else 3
 
 
@@ -175,8 +278,17 @@ def register(subparsers):
     p = subparsers.add_parser("plan", help="plan an approach pose and a path to a tree on a map",
                               description=__doc__)
     p.add_argument("--map", required=True, help="map folder (map.sylvamap), .sylvamap file or .npz")
-    p.add_argument("--start", required=True, help="start pose X,Y,YAW (m, m, rad) in the map frame")
-    p.add_argument("--tree", required=True, action="append", help="tree position X,Y (repeat for a mission)")
+    p.add_argument("--start", required=True,
+                   help="start pose X,Y,YAW (m, m, rad) in the cloud's (source) coordinates, like the tree list's and "
+                        "every other verb's output; converted to the map frame with the map's geo_origin")
+    p.add_argument("--tree", action="append",
+                   help="tree position X,Y (m, source coordinates; repeat for a mission)")
+    p.add_argument("--trees", help="tree list CSV / GeoJSON (source coordinates, e.g. from 'sylva detect'): plan every "
+                                   "tree of it, or those of --tree-id / --within")
+    p.add_argument("--tree-id", action="append", help="plan only these trees of --trees (ids, comma-separated or repeated)")
+    p.add_argument("--within", type=float, help="plan only the trees of --trees within this distance (m) of the start")
+    p.add_argument("--each", action="store_true",
+                   help="plan every target on its own from the start (an approach pose per tree) instead of one mission")
     p.add_argument("--config", help="BasePlannerConfig YAML (default: the mission's planner)")
     p.add_argument("--stems", help="known stems (tree list CSV / GeoJSON with dbh_m, e.g. from 'sylva detect', in the "
                                    "cloud's coordinates) marked as trunks in the planning layers")
