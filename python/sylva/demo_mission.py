@@ -385,22 +385,17 @@ def _event_dict(e):
 
 
 def mission_config(planning_time_s=5.0, seed=1, follow_timeout_s=90.0, planner="hybrid_astar"):
+    """The mission's configuration as the CLI, the console and the demo run it: the library's
+    HarvestMissionConfig (its planner is planning.HarvestPlannerConfig's default: hybrid A*,
+    the paper's 5 s of CPU, approach distances 4.5-5.6 m; the source says why), with the
+    planning budget, the seed, the planner and the path follower's timeout as given."""
     from . import mission
 
     c = mission.HarvestMissionConfig()
-    # The paper's 5 s planning budget (CPU time), with the deterministic hybrid A* (beyond
-    # the paper; the library default stays the paper's RRT*): in `sylva eval planning` it
-    # solves every feasible target of the grid and the forest patch, where RRT* misses the
-    # hard ones; on the 20-seed mission eval RRT* with 1 s skipped trees with "no_path"
-    # (seed 8: 3 of 5 grabbed with RRT* 1 s, 5 of 5 with hybrid A* 5 s).
     c.planner.planner = str(planner)
     c.planner.time_budget_s = float(planning_time_s)
     c.planner.seed = int(seed)
     c.follower.timeout_s = float(follow_timeout_s)    # a blocked path fails in bounded time
-    # Approach distances 4.5-5.6 m (mission default 4.0-5.6 m): at 3.9 m from the slewing
-    # axis the steeply folded dipper met the trunk above the grasp point in the simulator
-    # and the gripper stopped 7.5 cm short of it (measured, seed 3).
-    c.planner.approach.distances_m = [4.5, 5.0, 5.6]
     return c
 
 

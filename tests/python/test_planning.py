@@ -371,3 +371,16 @@ def test_own_feasibility_success_counts_only_the_targets_the_planner_solved():
     assert s["success_over_own_feasible"] == pytest.approx(15 / 20)
     assert own_feasibility_stats([[0, 3]])["success_over_own_feasible"] is None
 
+
+def test_the_cpp_mission_default_planner_is_the_clis():
+    """A C++ embedder's HarvestMissionConfig plans as `sylva plan`, the console and the demo
+    (sylva.demo_mission.mission_config) do."""
+    from sylva import mission
+    from sylva.demo_mission import mission_config
+
+    cpp, cli = mission.HarvestMissionConfig().planner, mission_config().planner
+    assert cpp.planner == cli.planner == "hybrid_astar"
+    assert cpp.time_budget_s == cli.time_budget_s == 5.0
+    assert list(cpp.approach.distances_m) == list(cli.approach.distances_m) == [4.5, 5.0, 5.6]
+    assert cpp.approach.num_headings == cli.approach.num_headings
+    assert cpp.to_yaml().replace("seed: 0", "seed: 1") == cli.to_yaml()

@@ -10,7 +10,17 @@ namespace sylva::planning {
 
 BasePlannerConfig HarvestPlannerConfig::defaultPlanner() {
   BasePlannerConfig c;
-  c.approach.distances_m = {4.0, 4.8, 5.6};
+  // Hybrid A* (beyond the paper) rather than the paper's RRT*, with the paper's 5 s of CPU:
+  // in `sylva eval planning` it solves every feasible target of the alley and unstructured
+  // grids and the forest patch, where RRT* misses the hard ones, and it proves "no path" by
+  // exhausting its lattice; in the mission eval RRT* with 1 s skipped trees with "no_path"
+  // (seed 8: 3 of 5 grabbed, 5 of 5 with hybrid A*). The CLI, the console, the demo and a
+  // C++ embedder all get this planner.
+  c.planner = "hybrid_astar";
+  // 4.5-5.6 m: at 3.9 m from the slewing axis the steeply folded dipper met the trunk above
+  // the grasp point in the simulator and the gripper stopped 7.5 cm short of it (seed 3);
+  // beyond 5.6 m see the header.
+  c.approach.distances_m = {4.5, 5.0, 5.6};
   // 8 headings (every 45 deg) instead of the paper's example 5: 5 uniform headings over
   // [-pi, pi) are -180, -108, -36, 36, 108 deg, so in an alley along x only the pose facing
   // back (-180 deg) fits (a 6.2 x 2.4 m footprint at 36 deg is 4.7 m wide, the alley 4 m):

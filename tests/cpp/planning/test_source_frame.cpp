@@ -6,6 +6,7 @@
 #include <limits>
 
 #include "sylva/core/error.hpp"
+#include "sylva/planning/harvest_planner.hpp"
 #include "sylva/planning/source_frame.hpp"
 
 using namespace sylva;
@@ -49,4 +50,15 @@ TEST(SourceFrame, TargetsOutsideTheMapNameTheInputAndTheTree) {
   }
   const double nan = std::numeric_limits<double>::quiet_NaN();
   EXPECT_THROW(targetsInMap(map, {Eigen::Vector2d(nan, 1200005.0)}, "--tree"), InvalidArgument);
+}
+
+TEST(HarvestPlannerDefaults, TheMissionPlannerIsHybridAStarAtTheCliApproachDistances) {
+  // The planner a C++ embedder gets by default is the one `sylva plan`, the console and the
+  // demo run (sylva.demo_mission.mission_config takes these defaults).
+  const HarvestPlannerConfig harvest;
+  const BasePlannerConfig& c = harvest.planner;
+  EXPECT_EQ(c.planner, "hybrid_astar");
+  EXPECT_DOUBLE_EQ(c.time_budget_s, 5.0);
+  EXPECT_EQ(c.approach.distances_m, (std::vector<double>{4.5, 5.0, 5.6}));
+  EXPECT_EQ(c.approach.num_headings, 8);
 }

@@ -43,10 +43,12 @@ struct HarvestPlannerConfig {
   bool check_manoeuvre = true;
   GrabCheckConfig grab_check;   ///< parameters of the FCL grab check (check_manoeuvre)
 
-  /// The harvesting mission's planner: approach distances 4.0-5.6 m instead of the paper's
-  /// 4.0-7.2 m (at 7 m the cabin VLP-16 put too few returns on a stem to fit it: measured
-  /// ~1100 band points and no fit, ~5000 and a 2-3 cm fit at 5 m; the arm is not at full
-  /// stretch), 8 headings (see the source), on the drive layer "drive_occupancy".
+  /// The harvesting mission's planner, the one `sylva plan`, the console and the demo use:
+  /// hybrid A* with the paper's 5 s of CPU (see the source for why not the paper's RRT*),
+  /// approach distances 4.5-5.6 m instead of the paper's 4.0-7.2 m (at 7 m the cabin VLP-16
+  /// put too few returns on a stem to fit it: measured ~1100 band points and no fit, ~5000
+  /// and a 2-3 cm fit at 5 m; below 4.5 m the folded dipper meets the trunk), 8 headings
+  /// (see the source), on the drive layer "drive_occupancy".
   static BasePlannerConfig defaultPlanner();
   /// Layer "arm_occupancy", obstacles >= 0.5, unknown cells free (the layer has none; the
   /// approach footprint still treats unknown ground as an obstacle).
