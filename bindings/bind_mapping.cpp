@@ -22,7 +22,7 @@ void bind_mapping(py::module_& /*root*/, py::module_& m) {
       .def_property_readonly("cells_y", &GridMap::cellsY)
       .def_property_readonly("min_corner", &GridMap::minCorner)
       .def_property_readonly("max_corner", &GridMap::maxCorner)
-      .def_property_readonly("layers", &GridMap::layerNames)
+      .def_property_readonly("layers", &GridMap::layerNames, "The layers' names, in insertion order.")
       .def_property("geo_origin", &GridMap::geoOrigin, &GridMap::setGeoOrigin)
       .def_property("crs_wkt", &GridMap::crsWkt, &GridMap::setCrsWkt)
       .def("index", [](const GridMap& g, const Eigen::Vector2d& p) -> py::object {

@@ -34,7 +34,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 # Modules whose C++ headers, bindings and pure-Python code are completely documented:
 # their warnings are errors. C++ module names; a pure-Python module sylva.<a>.<b> belongs to
 # the module PYTHON_OWNER gives it, else to itself (e.g. "commands.can").
-DOCUMENTED_MODULES = ("core", "machine", "control", "hardware", "localization", "sim", "io", "mission")
+DOCUMENTED_MODULES = ("core", "machine", "control", "hardware", "localization", "sim", "io", "mission", "mapping")
 
 # Pure-Python modules that belong to a C++ module's documentation (their owner area).
 PYTHON_OWNER = {
@@ -43,6 +43,7 @@ PYTHON_OWNER = {
     "evaluation.tracking": "control", "evaluation.localization": "localization",
     "evaluation.map_building": "localization", "commands.convert": "io",
     "commands.plan": "planning", "evaluation.planning": "planning", "planning_plot": "planning",
+    "mapping_job": "mapping", "evaluation.mapping": "mapping",
 }
 
 

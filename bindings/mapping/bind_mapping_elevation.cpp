@@ -162,7 +162,7 @@ void bind_mapping_elevation(py::module_& m) {
         d["peak_memory_bytes"] = r.peak_memory_bytes;
         d["threads"] = r.threads;
         return d;
-      })
+      }, "The timings (s) and counts as a dict (the summary.json of sylva map).")
       .def("__repr__", [](const R& r) {
         return "ElevationReport(points_in=" + std::to_string(r.points_in) + ", cells_with_data=" +
                std::to_string(r.cells_with_data) + ", repaired_cells=" + std::to_string(r.repaired_cells) +

@@ -24,7 +24,9 @@ void bind_mapping_export(py::module_& m) {
            const GeoTiffOptions& o) { writeGeoTiff(g, layers, path, o); },
         py::arg("map"), py::arg("layers"), py::arg("path"), py::arg("options") = GeoTiffOptions(),
         py::call_guard<py::gil_scoped_release>(), "One band per layer.");
-  m.def("read_geotiff", &readGeoTiff, py::arg("path"), py::call_guard<py::gil_scoped_release>());
+  m.def("read_geotiff", &readGeoTiff, py::arg("path"), py::call_guard<py::gil_scoped_release>(),
+        "Reads a north-up raster GDAL opens into a GridMap (bands as layers named by their descriptions); "
+        "OSError on failure.");
 
   py::class_<RasterInfo>(m, "RasterInfo")
       .def_readonly("width", &RasterInfo::width)

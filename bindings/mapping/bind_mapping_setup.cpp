@@ -66,7 +66,7 @@ void bind_mapping_setup(py::module_& m) {
         d["geometry"] = toString(p.geometry);
         d["evidence"] = p.evidence;
         return d;
-      })
+      }, "Every figure of the profile as a dict (the profile of summary.json).")
       .def("__repr__", [](const P& p) {
         return "CloudProfile(points=" + std::to_string(p.points) + ", points_per_m2=" + std::to_string(p.points_per_m2) +
                ", geometry=" + toString(p.geometry) + ")";

@@ -71,7 +71,8 @@ void bind_mapping_traversability(py::module_& m) {
       .def_readonly("polygon", &MapCorrection::polygon)
       .def_readonly("mode", &MapCorrection::mode)
       .def_readonly("note", &MapCorrection::note)
-      .def_property_readonly("mode_name", [](const MapCorrection& c) { return toString(c.mode); });
+      .def_property_readonly("mode_name", [](const MapCorrection& c) { return toString(c.mode); },
+                             "The mode as text: \"traversable\", \"not_traversable\" or \"unknown\".");
   py::class_<MapCorrections>(m, "MapCorrections",
                              "Operator corrections: polygons in source coordinates, each traversable / "
                              "not_traversable / unknown; stored as GeoJSON.")
@@ -93,8 +94,10 @@ void bind_mapping_traversability(py::module_& m) {
       .def("clear", &MapCorrections::clear)
       .def("apply", &MapCorrections::apply, py::arg("map"), py::arg("layer") = "traversability",
            "Writes the corrections into a layer; returns the number of cell writes.")
-      .def("to_geojson", &MapCorrections::toGeoJson)
-      .def_static("from_geojson", &MapCorrections::fromGeoJson, py::arg("text"), py::arg("source") = "<geojson>")
+      .def("to_geojson", &MapCorrections::toGeoJson, "The corrections as GeoJSON text (a FeatureCollection).")
+      .def_static("from_geojson", &MapCorrections::fromGeoJson, py::arg("text"), py::arg("source") = "<geojson>",
+                  "Parses GeoJSON text; `source` names the input in errors (OSError for malformed JSON, "
+                  "ValueError for a bad mode or polygon).")
       .def("save", &MapCorrections::save, py::arg("path"))
       .def_static("load", &MapCorrections::load, py::arg("path"));
 

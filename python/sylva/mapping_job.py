@@ -40,6 +40,8 @@ class StageProgress:
 
 
 def load_pipeline_config(config_path=None, resolution_m=None):
+    """The MapPipelineConfig of a YAML file (the defaults without one), with the cell size
+    resolution_m (m) when given; ValueError for a resolution that is not > 0."""
     config = mapping.MapPipelineConfig.load(config_path) if config_path else mapping.MapPipelineConfig()
     if resolution_m is not None:
         if not resolution_m > 0:

@@ -8,6 +8,7 @@ The functions below the verb (evaluate_map, ground_return_counts, stem_contact_m
 simulate_and_evaluate) compare a map with sylva::sim's own truth grid on the stand's bounds
 (the demo's map figures and the regression test of the simulator's stands); their ground
 cells:
+
 - ground cells: the true surface over the whole cell is ground (bushes stand on ground
   and count as ground); cells that touch a trunk, stump, log or rock cell (8-neighbourhood)
   are left out because part of their footprint is the object, and so are cells whose square
@@ -187,6 +188,7 @@ def simulate_and_evaluate(seed=1, size_m=(30.0, 30.0), density=0.14, layout="all
 
 
 def register(subparsers):
+    """Adds the verb ``sylva eval mapping`` to the eval parser's subparsers."""
     from . import three_sources
 
     p = subparsers.add_parser("mapping", help="sylva map accuracy on sylva::sim, sylva.standgen and real files")

@@ -56,11 +56,13 @@ enum class SensorGeometry {
 /// "airborne" or "ground".
 std::string toString(SensorGeometry geometry);
 
+/// What a point cloud looks like to the map setup (MapSetup): density, ground layer, relief,
+/// returns and scan geometry, measured on the cloud before mapping it.
 struct CloudProfile {
   // ---- counts and extent (source coordinates: origin + stored xyz) ----
   std::uint64_t points = 0;                 ///< finite points profiled
-  Eigen::Vector3d min_m = Eigen::Vector3d::Zero();  ///< bounds of the points
-  Eigen::Vector3d max_m = Eigen::Vector3d::Zero();
+  Eigen::Vector3d min_m = Eigen::Vector3d::Zero();  ///< lower corner of the points' bounds (m)
+  Eigen::Vector3d max_m = Eigen::Vector3d::Zero();  ///< upper corner of the points' bounds (m)
   double column_m = 0.0;                    ///< column size of the lowest surface (see above)
   std::uint64_t columns_occupied = 0;       ///< columns holding >= 1 point
   double area_m2 = 0.0;                     ///< columns_occupied * column_m^2
@@ -84,7 +86,7 @@ struct CloudProfile {
   // ---- scan geometry ----
   std::uint64_t band_points = 0;            ///< points 1-3 m above the lowest surface (scaled)
   double vertical_fraction = 0.0;           ///< share of band points on vertical surfaces
-  SensorGeometry geometry = SensorGeometry::Ground;
+  SensorGeometry geometry = SensorGeometry::Ground;  ///< airborne or ground-based, from vertical_fraction
   /// One sentence per decision above with the figures it rests on (for terminals and summaries).
   std::vector<std::string> evidence;
 
@@ -96,6 +98,7 @@ struct CloudProfile {
   }
 };
 
+/// How profileCloud / profileCloudFile sample and stream the cloud.
 struct CloudProfileConfig {
   /// Above this many points, the band and ground-layer measures use every k-th point (the
   /// counts, columns and bounds still use all): 4 M points keep the profile well under a
@@ -104,6 +107,7 @@ struct CloudProfileConfig {
   /// Points per chunk when streaming a file.
   std::size_t file_chunk_points = std::size_t{1} << 20;
 
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 
@@ -116,6 +120,8 @@ CloudProfile profileCloudFile(const std::string& path, const CloudProfileConfig&
 /// chunk's content) and the file's info to `info` (bounds found by a first pass for XYZ/CSV):
 /// a caller that needs the points too (profileAndMapFile) reads a compressed file once.
 using ProfiledChunkVisitor = std::function<void(PointCloud& chunk)>;
+/// profileCloudFile with a visitor of the chunks (see ProfiledChunkVisitor); `info`, when
+/// given, receives the file's header information. Errors as profileCloudFile(path, config).
 CloudProfile profileCloudFile(const std::string& path, const CloudProfileConfig& config,
                               const ProfiledChunkVisitor& visit, io::CloudInfo* info = nullptr);
 

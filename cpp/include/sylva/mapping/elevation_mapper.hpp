@@ -23,6 +23,8 @@
 
 namespace sylva::mapping {
 
+/// Parameters of ElevationMapper (YAML section "elevation"; docs/mapping_elevation.md says
+/// where each default comes from). Lengths in metres, in the map frame.
 struct ElevationMapperConfig {
   // ---- grid ----
   /// Cell size. Paper Sec. Mapping: "we use the resolution of 10 cm for the grid".
@@ -62,7 +64,7 @@ struct ElevationMapperConfig {
   int outlier_min_neighbors = 2;
   /// grid_map_pcl defaults (mean_K = 10, stddev_threshold = 1.0), used by "statistical".
   int outlier_mean_k = 10;
-  double outlier_stddev_mul = 1.0;
+  double outlier_stddev_mul = 1.0;  ///< "statistical": threshold in standard deviations of the mean distance
 
   // ---- clustering (paper: Euclidean clusters with a cluster tolerance, [rusu2010]) ----
   /// Points closer than this are in one cluster. grid_map_pcl uses 0.3 m; the paper's appendix
@@ -111,17 +113,17 @@ struct ElevationMapperConfig {
   /// below 1 m so that the cross-section is the one at the ground (a stem leaning 4 deg moves
   /// 7 cm per metre; the butt flare widens it by ~15 % at the base, sim and real stems alike).
   double stem_fit_min_height_m = 0.15;
-  double stem_fit_max_height_m = 1.0;
+  double stem_fit_max_height_m = 1.0;  ///< top of the fitted bark band above the local ground (m)
   /// RANSAC inlier distance: two range-noise sigmas (1-2 cm) plus bark roughness.
   double stem_fit_tolerance_m = 0.03;
   /// Radii accepted: thinner stems are not obstacles the step test misses; thicker than the
   /// forests the machine works in (paper: DBH 0.2-0.6 m).
   double stem_min_radius_m = 0.04;
-  double stem_max_radius_m = 0.6;
+  double stem_max_radius_m = 0.6;  ///< largest stem radius fitted (m); also bounds the wall holes filled
   /// A fit needs this many inliers and an arc of at least stem_fit_min_arc_deg seen: a stem
   /// seen from one side only constrains its radius badly (then the per-cell test decides).
   int stem_fit_min_inliers = 15;
-  double stem_fit_min_arc_deg = 120.0;
+  double stem_fit_min_arc_deg = 120.0;  ///< arc of the circle the inliers must cover (deg, in 1/16 sectors)
   /// A stem is hollow to a scanner: at most this many band returns (as a fraction of the
   /// inliers) may lie more than 2 tolerances inside the circle; foliage fails this test.
   double stem_fit_max_interior_fraction = 0.1;
@@ -166,7 +168,7 @@ struct ElevationMapperConfig {
   /// A return is ground within smrf_threshold_m + smrf_scalar * (terrain slope) of the
   /// provisional terrain (Pingel et al. 2013 and PDAL: 0.5 m, 1.25).
   double smrf_threshold_m = 0.5;
-  double smrf_scalar = 1.25;
+  double smrf_scalar = 1.25;  ///< factor of the terrain slope in the ground threshold (see smrf_threshold_m)
 
   // ---- repair of floating cells (branches/crown with no ground return under them) ----
   /// "interpolate": floating cells get the ground interpolated from their neighbours;
@@ -207,6 +209,7 @@ struct ElevationMapperConfig {
   /// Points per chunk when streaming from a file.
   std::size_t file_chunk_points = std::size_t{1} << 20;
 
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
   /// Throws InvalidArgument naming the field.
   void validate() const;
@@ -214,8 +217,8 @@ struct ElevationMapperConfig {
 
 /// A stem cross-section fitted to the bark just above the ground (map frame).
 struct StemFootprint {
-  Eigen::Vector2d center_m = Eigen::Vector2d::Zero();
-  double radius_m = 0.0;
+  Eigen::Vector2d center_m = Eigen::Vector2d::Zero();  ///< centre of the cross-section (map frame, m)
+  double radius_m = 0.0;                               ///< radius of the cross-section (m)
   double base_z_m = 0.0;          ///< local ground (low-band z) under the stem's cells
   std::size_t inliers = 0;        ///< bark returns within stem_fit_tolerance_m of the circle
   double rms_m = 0.0;             ///< their RMS distance to the circle
@@ -229,12 +232,12 @@ struct ElevationReport {
   double filter_s = 0.0;   ///< downsampling and outlier removal
   double cluster_s = 0.0;  ///< per-cell clustering and ground estimate
   double repair_s = 0.0;   ///< floating-cell detection and repair
-  double total_s = 0.0;
+  double total_s = 0.0;   ///< the whole conversion (s, wall time)
   std::uint64_t points_in = 0;            ///< points given or read
   std::uint64_t points_in_bounds = 0;     ///< inside the map bounds
-  std::uint64_t points_after_downsampling = 0;
+  std::uint64_t points_after_downsampling = 0;  ///< after the voxel filter
   std::uint64_t points_after_filtering = 0;  ///< after outlier removal too
-  std::uint64_t cells = 0;
+  std::uint64_t cells = 0;                ///< cells of the map
   std::uint64_t cells_with_points = 0;    ///< cells holding >= 1 point of the input
   std::uint64_t cells_below_min_points = 0;  ///< cells with points, fewer than min_points_per_cell after filtering
   std::uint64_t cells_with_data = 0;      ///< cells with an elevation in "elevation_raw"
@@ -258,7 +261,7 @@ struct ElevationReport {
   std::uint64_t wall_leaning_cells = 0;   ///< of wall_cells: on the staircase of a leaning trunk
   double stem_s = 0.0;                    ///< stem fitting (part of cluster_s)
   std::uint64_t peak_memory_bytes = 0;    ///< estimate of the mapper's own buffers
-  int threads = 0;
+  int threads = 0;                        ///< threads used (num_threads, or all cores)
   std::vector<StemFootprint> stems;       ///< fitted stems, in grid order of their groups
 };
 
@@ -273,7 +276,9 @@ struct ElevationReport {
 /// Elevations are in the map frame; geoOrigin() is the cloud's origin.
 class ElevationMapper {
  public:
+  /// Validates `config` (InvalidArgument naming the first bad field).
   explicit ElevationMapper(ElevationMapperConfig config);
+  /// The configuration in use.
   const ElevationMapperConfig& config() const { return config_; }
 
   /// InvalidArgument for an empty cloud, a cloud with non-finite points or nothing in bounds.
@@ -291,6 +296,8 @@ class ElevationMapper {
   /// has read the file for something else (the cloud profile) map it without decoding it
   /// again.
   using NextChunk = std::function<std::size_t(PointCloud&)>;
+  /// The map of the chunks `next` hands out (see NextChunk) of the file `info` describes.
+  /// InvalidArgument when `info` has no finite bounds or the chunks hold no point.
   GridMap computeFromChunks(const io::CloudInfo& info, const NextChunk& next, ElevationReport* report = nullptr,
                             const ProgressCallback& progress = {}) const;
 

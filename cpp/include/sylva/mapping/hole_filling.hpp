@@ -11,6 +11,7 @@
 
 namespace sylva::mapping {
 
+/// How fillHoles fills unknown cells of a layer from their known neighbours.
 struct HoleFillingConfig {
   /// Fill cells up to this distance from known cells; 0 disables filling. 0.5 m closes
   /// the occlusion shadows of stems and bushes seen in simulated handheld walks while
@@ -21,10 +22,12 @@ struct HoleFillingConfig {
   /// so that fills grow inward from the hole's rim instead of extending edges outward.
   int min_known_neighbours = 3;
 
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v) {
     v.field("max_distance_m", max_distance_m);
     v.field("min_known_neighbours", min_known_neighbours);
   }
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const {
     require(max_distance_m >= 0.0, "HoleFillingConfig.max_distance_m must be >= 0");
     require(min_known_neighbours >= 1 && min_known_neighbours <= 8,

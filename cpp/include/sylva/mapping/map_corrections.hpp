@@ -19,6 +19,7 @@
 
 namespace sylva::mapping {
 
+/// What a correction does to the cells of its polygon.
 enum class CorrectionMode {
   Traversable,     ///< cells inside get traversability 1
   NotTraversable,  ///< cells inside get traversability 0
@@ -30,19 +31,26 @@ std::string toString(CorrectionMode mode);
 /// Inverse of toString; throws InvalidArgument listing the valid names.
 CorrectionMode correctionModeFromString(const std::string& name);
 
+/// One operator correction: a polygon and what it makes of the cells inside.
 struct MapCorrection {
-  Polygon2 polygon;  ///< source coordinates
-  CorrectionMode mode = CorrectionMode::Traversable;
-  std::string note;
+  Polygon2 polygon;  ///< source coordinates (m)
+  CorrectionMode mode = CorrectionMode::Traversable;  ///< what the cells inside become
+  std::string note;  ///< free text of the operator (why the correction was made)
 };
 
+/// The operator's corrections of a map, in list order, stored in source coordinates.
 class MapCorrections {
  public:
+  /// Appends a correction of polygon_source (source coordinates, m) with `mode` and `note`.
   /// Throws InvalidArgument for an invalid polygon (< 3 vertices, non-finite, no area).
   void add(const Polygon2& polygon_source, CorrectionMode mode, const std::string& note = {});
+  /// The corrections, in list order.
   const std::vector<MapCorrection>& corrections() const { return corrections_; }
+  /// Number of corrections.
   std::size_t size() const { return corrections_.size(); }
+  /// Whether there is no correction.
   bool empty() const { return corrections_.empty(); }
+  /// Removes every correction.
   void clear() { corrections_.clear(); }
 
   /// Sets the cells of `layer` whose centres lie in each polygon (in list order: a later
@@ -50,11 +58,15 @@ class MapCorrections {
   /// InvalidArgument if the layer does not exist.
   std::size_t apply(GridMap& map, const std::string& layer = "traversability") const;
 
+  /// The corrections as a GeoJSON FeatureCollection (the file format above).
   std::string toGeoJson() const;
   /// Parses GeoJSON text; `source` names the input in errors (IoError with byte offset
   /// for malformed JSON, InvalidArgument for a bad mode or polygon).
   static MapCorrections fromGeoJson(const std::string& text, const std::string& source = "<geojson>");
+  /// Writes toGeoJson() to `path`; IoError when the file cannot be written.
   void save(const std::string& path) const;
+  /// Reads a GeoJSON file; IoError when it cannot be read or is malformed, InvalidArgument
+  /// for a bad mode or polygon (as fromGeoJson).
   static MapCorrections load(const std::string& path);
 
  private:

@@ -19,6 +19,7 @@
 
 namespace sylva::mapping {
 
+/// How writeGeoTiff writes a map.
 struct GeoTiffOptions {
   std::vector<std::string> height_layers = {"elevation"};  ///< layers written as absolute heights
   bool compress = true;  ///< DEFLATE (lossless)
@@ -37,20 +38,24 @@ GridMap readGeoTiff(const std::string& path);
 
 /// What GDAL reports about a raster file (for checks and tools).
 struct RasterInfo {
-  int width = 0, height = 0, bands = 0;
+  int width = 0;   ///< pixels along x
+  int height = 0;  ///< pixels along y
+  int bands = 0;   ///< number of bands
   std::vector<double> geotransform;  ///< GDAL's 6 coefficients; empty when the file has none
-  std::string crs_wkt;
-  std::vector<std::string> band_names;
+  std::string crs_wkt;                 ///< coordinate reference system as WKT, empty when unknown
+  std::vector<std::string> band_names;  ///< band descriptions (empty strings when unset)
   std::vector<double> nodata;  ///< per band, NaN when unset or NaN
   std::string driver;          ///< e.g. "GTiff", "PNG"
 };
+/// GDAL's information on the raster at `path`; IoError when GDAL cannot open it.
 RasterInfo readRasterInfo(const std::string& path);
 
+/// How writePng colours a layer.
 struct PngOptions {
   std::string colormap = "viridis";  ///< "viridis", "gray", "red_green" (0 red .. 1 green, for traversability)
   double min = std::numeric_limits<double>::quiet_NaN();  ///< value at the bottom of the bar (NaN: data minimum)
   double max = std::numeric_limits<double>::quiet_NaN();  ///< value at the top (NaN: data maximum)
-  bool colour_bar = true;
+  bool colour_bar = true;  ///< draw a colour bar with its scale to the right of the map
   int scale = 1;  ///< pixels per cell (1..16)
 };
 

@@ -25,14 +25,19 @@
 
 namespace sylva::mapping {
 
+/// Version of the .sylvamap format written by saveMap (loadMap refuses other versions).
 inline constexpr std::uint32_t kMapFileVersion = 1;
 
+/// Writes `map` (every layer, geometry, geo origin, CRS) to `path` in the format above.
 /// Throws IoError if the file cannot be written.
 void saveMap(const GridMap& map, const std::string& path);
+/// Reads a map written by saveMap; IoError naming the file and what is wrong on a missing,
+/// truncated, corrupt or foreign file.
 GridMap loadMap(const std::string& path);
 
 /// The same format in memory (used by saveMap/loadMap; `source` names the buffer in errors).
 std::string serializeMap(const GridMap& map);
+/// Inverse of serializeMap; IoError naming `source` on bad bytes.
 GridMap deserializeMap(const std::string& bytes, const std::string& source = "<memory>");
 
 }  // namespace sylva::mapping

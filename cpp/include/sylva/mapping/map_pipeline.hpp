@@ -18,18 +18,21 @@
 
 namespace sylva::mapping {
 
+/// The configuration of every stage of MapPipeline (YAML: one section per stage).
 struct MapPipelineConfig {
-  ElevationMapperConfig elevation;
-  HoleFillingConfig hole_filling;
-  TraversabilityConfig traversability;
-  OccupancyConfig occupancy;
+  ElevationMapperConfig elevation;      ///< point cloud -> elevation layers
+  HoleFillingConfig hole_filling;       ///< small elevation holes filled before traversability
+  TraversabilityConfig traversability;  ///< slope, roughness, step -> traversability
+  OccupancyConfig occupancy;            ///< traversability and walls -> occupancy
 
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v) {
     v.nested("elevation", elevation);
     v.nested("hole_filling", hole_filling);
     v.nested("traversability", traversability);
     v.nested("occupancy", occupancy);
   }
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const {
     elevation.validate();
     hole_filling.validate();
@@ -38,21 +41,26 @@ struct MapPipelineConfig {
   }
 };
 
+/// A map computed by MapPipeline, with the report of each stage.
 struct MapPipelineResult {
   GridMap map;  ///< every layer: elevation..., slope, roughness, step_height, traversability, occupancy
-  ElevationReport elevation;
-  TraversabilityResult traversability;
-  OccupancyResult occupancy;
+  ElevationReport elevation;            ///< what the elevation mapper did
+  TraversabilityResult traversability;  ///< cells and time of the traversability stage
+  OccupancyResult occupancy;            ///< obstacle and free cells
   std::size_t filled_cells = 0;  ///< elevation holes filled before traversability
-  double total_s = 0.0;
+  double total_s = 0.0;  ///< wall time of the whole pipeline (s)
   /// Why the map is empty or mostly unknown and what to do (diagnoseMap, map_setup.hpp);
   /// empty for a map whose cells with points mostly have an elevation and a traversability.
   std::vector<std::string> warnings;
 };
 
+/// Point cloud -> elevation -> hole filling -> traversability -> occupancy, with the
+/// operator's corrections: the path `sylva map`, the Python API and the mission share.
 class MapPipeline {
  public:
+  /// Validates `config` (InvalidArgument naming the first bad field).
   explicit MapPipeline(MapPipelineConfig config);
+  /// The configuration in use.
   const MapPipelineConfig& config() const { return config_; }
 
   /// Maps an in-memory cloud; `corrections` (may be null) are applied to traversability.

@@ -18,6 +18,7 @@
 
 namespace sylva::mapping {
 
+/// What the user asked of mapConfigFor: the sensor and the cell size.
 struct MapSetupRequest {
   /// "auto" (the profile's geometry), "als" (airborne), "mls" or "tls" (ground-based).
   std::string sensor = "auto";
@@ -25,13 +26,15 @@ struct MapSetupRequest {
   /// 1 m, the usual cell of a terrain model from ALS at 1-20 points/m^2).
   double resolution_m = 0.0;
 
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 
+/// The parameters mapConfigFor chose for a cloud, and why.
 struct MapSetup {
-  MapPipelineConfig config;
+  MapPipelineConfig config;            ///< the pipeline's parameters for this cloud
   std::string sensor;                  ///< "als", "mls", "tls", or "ground" when guessed as ground-based
-  SensorGeometry geometry = SensorGeometry::Ground;
+  SensorGeometry geometry = SensorGeometry::Ground;  ///< airborne or ground-based, as mapped
   bool sensor_from_profile = true;     ///< false when the request named the sensor
   /// One sentence per parameter set from the data: what, to which value, and why.
   std::vector<std::string> choices;

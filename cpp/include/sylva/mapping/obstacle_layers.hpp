@@ -23,17 +23,20 @@
 
 namespace sylva::mapping {
 
+/// How addStemObstacles builds the drive occupancy from the occupancy and the stem cells.
 struct StemObstacleConfig {
   std::string occupancy_layer = "occupancy";  ///< the traversability occupancy (input)
   std::string stem_layer = "stem";            ///< 1 where a cell centre lies in a fitted stem
-  std::string output_layer = "drive_occupancy";
+  std::string output_layer = "drive_occupancy";  ///< the layer written (1 obstacle, 0 free, NaN unknown)
   /// Stem cells are grown by this distance (cell centres within it of a stem cell): a stem
   /// cell is set only where its CENTRE lies in the stem, so the trunk reaches up to half a
   /// cell beyond it; 0.3 m covers that at 0.2 m cells plus the footprint checker's
   /// cell-centre test.
   double dilation_m = 0.3;
 
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 
@@ -45,8 +48,8 @@ std::size_t addStemObstacles(GridMap& map, const StemObstacleConfig& config = {}
 /// A stem known from elsewhere (e.g. perception::StandDetector on the mapping cloud): its
 /// axis at the ground and its diameter.
 struct KnownStem {
-  Eigen::Vector2d position_m = Eigen::Vector2d::Zero();
-  double diameter_m = 0.0;
+  Eigen::Vector2d position_m = Eigen::Vector2d::Zero();  ///< the stem's axis at the ground (map frame, m)
+  double diameter_m = 0.0;                              ///< its diameter (m)
 };
 
 /// Sets `stem_layer` to 1 where a cell centre lies inside one of `stems` (adding the layer,
@@ -57,10 +60,11 @@ struct KnownStem {
 /// marked. InvalidArgument for a non-finite position or a diameter <= 0.
 std::size_t markStems(GridMap& map, const std::vector<KnownStem>& stems, const std::string& stem_layer = "stem");
 
+/// How HeightBandObstacles marks the cells the arm cannot sweep through.
 struct HeightBandObstacleConfig {
   std::string elevation_layer = "elevation";  ///< ground height per cell
   std::string stem_layer = "stem";            ///< stem cells are obstacles too ("" = none)
-  std::string output_layer = "arm_occupancy";
+  std::string output_layer = "arm_occupancy";  ///< the layer written (1 obstacle, 0 free)
   /// Band above the ground the arm sweeps through on its way to a trunk: the open gripper
   /// hangs down to about 0.6 m at the lowest grasp (grasp height 1.0 m, paper Sec. 8.3,
   /// minus the jaws) ...
@@ -76,10 +80,13 @@ struct HeightBandObstacleConfig {
   /// relies on the band returns alone; the drive occupancy already treats them as unknown).
   bool unknown_ground_is_obstacle = false;
 
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 
+/// What HeightBandObstacles::compute found.
 struct HeightBandReport {
   std::size_t band_points = 0;      ///< points within the band above their cell's ground
   std::size_t band_cells = 0;       ///< cells with >= min_points band points
@@ -87,9 +94,13 @@ struct HeightBandReport {
   std::size_t obstacle_cells = 0;   ///< obstacle cells in the output layer (after growing)
 };
 
+/// Cells with point returns in a height band above the ground, plus the stem cells: the
+/// obstacles of the arm's slab test.
 class HeightBandObstacles {
  public:
+  /// Validates `config` (InvalidArgument naming the first bad field).
   explicit HeightBandObstacles(const HeightBandObstacleConfig& config = {});
+  /// The configuration in use.
   const HeightBandObstacleConfig& config() const { return config_; }
   /// Adds `output_layer` (1 obstacle, 0 free; never NaN) to `map` from `cloud` (stored coordinates + origin converted to the map frame with its
   /// geo origin). InvalidArgument if the elevation (or a named stem) layer is missing.

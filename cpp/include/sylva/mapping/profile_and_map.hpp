@@ -14,26 +14,32 @@
 
 namespace sylva::mapping {
 
+/// What profileAndMap / profileAndMapFile are asked for.
 struct ProfileAndMapRequest {
   MapSetupRequest setup;       ///< sensor and resolution asked for ("auto", 0 = from the data)
   std::string config_yaml;     ///< YAML put over the chosen parameters (keys it names win); may be empty
   std::string config_source = "<yaml>";  ///< named in YAML errors (a file name)
-  CloudProfileConfig profile;
+  CloudProfileConfig profile;  ///< how the cloud is profiled
   /// profileAndMapFile decodes a compressed file (LAZ) of at most this many points once: the
   /// profile's pass keeps its coordinates (24 bytes per point, 480 MB at the default) for the
   /// map. Larger ones, and uncompressed files (read again at little cost), are streamed twice.
   std::uint64_t single_pass_max_points = 20'000'000;
 };
 
+/// A map made with the parameters chosen from its cloud, the profile and the choices.
 struct ProfiledMap {
-  CloudProfile profile;
+  CloudProfile profile;        ///< what the cloud looked like
   MapSetup setup;              ///< setup.config is the config the map was made with (YAML applied)
   MapPipelineResult result;    ///< result.warnings: diagnoseMap with the profile
 };
 
-/// IoError / InvalidArgument as profileCloudFile, mapConfigFor and MapPipeline::runFromFile.
+/// Profiles the file at `path`, chooses the parameters, applies request.config_yaml and maps it
+/// with `corrections` (may be null). IoError / InvalidArgument as profileCloudFile,
+/// mapConfigFor and MapPipeline::runFromFile.
 ProfiledMap profileAndMapFile(const std::string& path, const ProfileAndMapRequest& request = {},
                               const MapCorrections* corrections = nullptr, const ProgressCallback& progress = {});
+/// The same for an in-memory cloud; InvalidArgument as profileCloud, mapConfigFor and
+/// MapPipeline::run.
 ProfiledMap profileAndMap(const PointCloud& cloud, const ProfileAndMapRequest& request = {},
                           const MapCorrections* corrections = nullptr, const ProgressCallback& progress = {});
 

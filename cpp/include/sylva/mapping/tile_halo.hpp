@@ -21,9 +21,9 @@ namespace sylva::mapping {
 /// stages before it, and the reach of everything up to it (total_m, what its output at a
 /// cell depends on in the input points).
 struct StageReach {
-  std::string stage;
-  double reach_m = 0.0;
-  double total_m = 0.0;
+  std::string stage;     ///< the stage's name (as in docs/mapping_elevation.md)
+  double reach_m = 0.0;  ///< how far the stage reads the stages before it (m)
+  double total_m = 0.0;  ///< how far its output depends on the input points (m)
   std::string why;  ///< what sets the reach
 };
 
