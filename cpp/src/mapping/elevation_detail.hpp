@@ -182,7 +182,39 @@ inline std::uint32_t findRoot(std::vector<std::uint32_t>& parent, std::uint32_t 
   return i;
 }
 
-// ---- The stages of ElevationMapper, in the order finish() (elevation_mapper.cpp) runs them ----
+class PointAccumulator;  // point_buckets.hpp
+
+/// The map's geometry (map frame = source - origin) and the frame of its compact coordinates.
+struct MapGeometry {
+  GridMap grid;
+  Frame frame;
+};
+/// From the cloud's bounds min_src, max_src (source coordinates), config.bounds_m and
+/// config.frame_origin_m; `min_z_map`: the cloud's lowest z (map frame), the compact z origin
+/// without a frame origin; `origin`: the cloud's origin (elevation_frame.cpp).
+MapGeometry makeGeometry(const ElevationMapperConfig& cfg, const Eigen::Vector2d& min_src, const Eigen::Vector2d& max_src,
+                         double min_z_map, const Eigen::Vector3d& origin);
+
+/// What the stages leave for the layers (z relative to Frame::z_ref).
+struct StageResults {
+  std::vector<CellResult> cells;
+  std::vector<float> elevation;            ///< ground after the repair
+  std::vector<std::uint8_t> state;         ///< CellState per cell
+  StemCells stems;
+  std::vector<std::uint8_t> wall;          ///< 0, 1 wall, 2 inside (empty without config.walls)
+  std::vector<std::uint32_t> bucket_count;  ///< points per cell after downsampling, before filtering
+  std::size_t peak_bytes = 0;              ///< largest size of the stages' buffers
+};
+/// Runs the stages below, in their order, on the accumulated points, with `threads` blocks
+/// for the bucketing; fills the report's timings and counts (elevation_stages.cpp).
+StageResults runStages(const ElevationMapperConfig& cfg, const Frame& f, int threads, PointAccumulator& acc,
+                       ElevationReport& rep, const ProgressCallback& progress);
+/// The map's layers from the stages' results on `geometry`, and the report's per-cell counts
+/// (elevation_layers.cpp).
+GridMap elevationLayers(const ElevationMapperConfig& cfg, const Frame& f, const StageResults& s,
+                        const GridMap& geometry, ElevationReport& rep);
+
+// ---- The stages of ElevationMapper, in the order runStages() (elevation_stages.cpp) runs them ----
 
 /// Sorts each cell by z and voxel-downsamples it in place (cell_clusters.cpp).
 void sortAndDownsample(const ElevationMapperConfig& cfg, const Frame& f, CellBuckets& b);

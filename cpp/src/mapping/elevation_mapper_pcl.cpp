@@ -1,7 +1,6 @@
-// The one file of the elevation mapper that includes PCL: StatisticalOutlierRemoval as an
-// option ("statistical"), for parity with grid_map_pcl. Its k-d tree over the whole cloud
-// costs tens of seconds at 10 M points, which is why the default is the bucket-based radius
-// filter in elevation_mapper.cpp.
+// PCL's StatisticalOutlierRemoval for the elevation mapper, as an option ("statistical"), for
+// parity with grid_map_pcl. Its k-d tree over the whole cloud costs tens of seconds at 10 M
+// points, which is why the default is the bucket-based radius filter (cell_clusters.cpp).
 #include <pcl/filters/statistical_outlier_removal.h>
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
