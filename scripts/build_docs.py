@@ -34,7 +34,8 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 # Modules whose C++ headers, bindings and pure-Python code are completely documented:
 # their warnings are errors. C++ module names; a pure-Python module sylva.<a>.<b> belongs to
 # the module PYTHON_OWNER gives it, else to itself (e.g. "commands.can").
-DOCUMENTED_MODULES = ("core", "machine", "control", "hardware", "localization", "sim", "io", "mission", "mapping")
+DOCUMENTED_MODULES = ("core", "machine", "control", "hardware", "localization", "sim", "io", "mission", "mapping",
+                      "planning")
 
 # Pure-Python modules that belong to a C++ module's documentation (their owner area).
 PYTHON_OWNER = {

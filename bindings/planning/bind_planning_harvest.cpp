@@ -100,7 +100,7 @@ void bind_planning_harvest(py::module_& m) {
       .def_readonly("reason", &StartPoseCheck::reason)
       .def_readonly("detail", &StartPoseCheck::detail)
       .def_readonly("obstacle_cells", &StartPoseCheck::obstacle_cells)
-      .def("to_dict", &startCheckToDict);
+      .def("to_dict", &startCheckToDict, "The verdict as a dict: ok, reason, detail, obstacle_cells.");
 
   m.def("source_to_map", py::overload_cast<const mapping::GridMap&, const Pose2&>(&sourceToMap), py::arg("map"),
         py::arg("pose"), "A Pose2 of the source coordinates (the cloud's, as `sylva detect` writes) in the map frame: "

@@ -13,6 +13,7 @@
 
 namespace sylva::planning {
 
+/// Parameters of the start pose check and search (metres, radians, seconds; poses in the map frame).
 struct StartPoseConfig {
   /// "A path out": the planner finds a path from the start to a free pose this far away
   /// (any heading, on a ring around the start). 5 m is about the machine's length (6.2 m
@@ -32,8 +33,8 @@ struct StartPoseConfig {
   /// findStartPose: positions on rings every search_step_m out to search_radius_m around
   /// the preferred pose, each with search_headings headings from the preferred yaw.
   double search_radius_m = 12.0;
-  double search_step_m = 0.5;
-  int search_headings = 8;
+  double search_step_m = 0.5;  ///< spacing of the search rings (m), see search_radius_m
+  int search_headings = 8;     ///< headings tried per ring position, see search_radius_m
   /// findStartPose: at most this many path-out searches (each up to time_budget_s).
   int max_path_out_checks = 60;
   /// How far the machine may stand from the start when it plans its first drive (the
@@ -47,12 +48,17 @@ struct StartPoseConfig {
   double placement_tolerance_m = 0.05;
   double placement_tolerance_rad = 0.02;  ///< see placement_tolerance_m (about 1 deg)
 
+  /// The fields for YAML and the CLI, by their C++ names.
   void visitFields(FieldVisitor& v);
+  /// Throws InvalidArgument, naming the field, for a distance, budget or step that is not
+  /// finite and > 0, too few directions, headings or checks, a negative search radius, or a
+  /// placement tolerance outside [0, 1) m or [0, 0.5) rad.
   void validate() const;
 };
 
+/// The verdict on a start pose.
 struct StartPoseCheck {
-  bool ok = false;
+  bool ok = false;  ///< the start is valid: footprint free and inside the map, a path out
   /// "" when ok; "not_finite", "off_map", "in_collision" (obstacle cells under the path
   /// footprint), "boxed_in" (no path out).
   std::string reason;
@@ -68,8 +74,9 @@ std::vector<Pose2> placementPoses(const Pose2& start, const StartPoseConfig& con
 /// throws for a bad pose (the verdict says it).
 StartPoseCheck checkStartPose(const HarvestPlanner& planner, const Pose2& start, const StartPoseConfig& config = {});
 
+/// The outcome of findStartPose().
 struct StartPoseSearch {
-  bool found = false;
+  bool found = false;         ///< a valid start was found within the search radius
   Pose2 pose;                 ///< the valid start nearest to the preferred pose (when found)
   StartPoseCheck check;       ///< of `pose`, or of the preferred pose when nothing was found
   int poses_tried = 0;        ///< footprints tested
