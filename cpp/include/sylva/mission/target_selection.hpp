@@ -54,8 +54,9 @@ struct TargetSelectionConfig {
 struct CandidateVerdict {
   TargetTree tree;  ///< the candidate
   /// "selected"; "dbh_outside_rule", "too_close" (to a chosen tree), "unreachable"
-  /// (no approach pose or no path: `detail` says which), "not_checked" (count reached,
-  /// max_checks used up, or the start is invalid).
+  /// (no approach pose, no path from the start, or none from one of its placement poses,
+  /// planning::placementPoses: `detail` says which, naming the pose), "not_checked" (count
+  /// reached, max_checks used up, or the start is invalid).
   std::string verdict;
   std::string detail;  ///< the reason in words (e.g. the planner's message)
   planning::PlanStatus plan_status = planning::PlanStatus::NoPath;  ///< when checked
