@@ -220,7 +220,8 @@ void bind_perception(py::module_& /*root*/, py::module_& m) {
       .def_readonly("breast_section", &StemFit::breast_section)
       .def_readonly("grasp_section", &StemFit::grasp_section)
       .def_property_readonly("dbh_m", &StemFit::dbh_m)
-      .def_property_readonly("grasp_diameter_m", &StemFit::graspDiameter);
+      .def_property_readonly("grasp_diameter_m", &StemFit::graspDiameter,
+                             "Grasp-height diameter in m: the elliptic section's, else the circle's, else NaN.");
 
   py::class_<StemFitter>(m, "StemFitter", "RANSAC (PCL SACMODEL_CIRCLE2D) + geometric refinement on slices.")
       .def(py::init<const StemFitterConfig&>(), py::arg("config") = StemFitterConfig{})
@@ -264,7 +265,8 @@ void bind_perception(py::module_& /*root*/, py::module_& m) {
       .def_readonly("height_m", &TreeDetection::height_m)
       .def_readonly("stem_top_m", &TreeDetection::stem_top_m)
       .def_readonly("snag", &TreeDetection::snag)
-      .def_property_readonly("tree_class", [](const TreeDetection& t) { return treeClassName(t); })
+      .def_property_readonly("tree_class", [](const TreeDetection& t) { return treeClassName(t); },
+                             "\"snag\" or \"tree\": the inventory files' class column.")
       .def_readonly("score", &TreeDetection::score)
       .def_readonly("gravity_alignment", &TreeDetection::gravity_alignment)
       .def_readonly("ellipse_semi_axes_m", &TreeDetection::ellipse_semi_axes_m)
@@ -355,10 +357,10 @@ void bind_perception(py::module_& /*root*/, py::module_& m) {
       .def("arrays", [](const StandDetectionResult& r) { return treeArrays(r.trees, r.origin); },
            "dict of numpy arrays in absolute coordinates (origin added).")
       .def("write_csv", [](const StandDetectionResult& r, const std::string& p) { writeTreesCsv(p, r.trees, r.origin); },
-           py::arg("path"))
+           py::arg("path"), "The trees as write_trees_csv writes them (absolute coordinates); OSError when unwritable.")
       .def("write_geojson",
            [](const StandDetectionResult& r, const std::string& p) { writeTreesGeoJson(p, r.trees, r.origin, r.crs_wkt); },
-           py::arg("path"));
+           py::arg("path"), "The trees as write_trees_geojson writes them, with the file's crs_wkt.");
 
   py::class_<StandTileGrid>(m, "StandTileGrid", "The tile grid of a stand detection (stored coordinates).")
       .def(py::init([](const Eigen::Vector2d& min, int nx, int ny, double size) {
@@ -388,7 +390,7 @@ void bind_perception(py::module_& /*root*/, py::module_& m) {
       .def_readonly("tile", &StandTileCandidate::tile)
       .def_readonly("in_core", &StandTileCandidate::in_core)
       .def("to_dict", candidateState, "The detection's to_dict() with tile and in_core.")
-      .def_static("from_dict", candidateFromState, py::arg("state"))
+      .def_static("from_dict", candidateFromState, py::arg("state"), "A candidate with the fields of to_dict().")
       .def(py::pickle(candidateState, candidateFromState));
   m.def(
       "resolve_stand_borders",
@@ -491,7 +493,9 @@ void bind_perception(py::module_& /*root*/, py::module_& m) {
         [](const std::string& p, const std::vector<TreeDetection>& t, const Eigen::Vector3d& o, const std::string& crs) {
           writeTreesGeoJson(p, t, o, crs);
         },
-        py::arg("path"), py::arg("trees"), py::arg("origin") = Eigen::Vector3d::Zero().eval(), py::arg("crs_wkt") = "");
+        py::arg("path"), py::arg("trees"), py::arg("origin") = Eigen::Vector3d::Zero().eval(), py::arg("crs_wkt") = "",
+        "GeoJSON FeatureCollection of the trees (stored coordinates + origin), crs_wkt recorded when given; OSError "
+        "when unwritable.");
 
   py::class_<SweepScan>(m, "SweepScan", "One scan of the sweep (sensor frame) with the joint state.")
       .def(py::init<>())

@@ -35,7 +35,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 # their warnings are errors. C++ module names; a pure-Python module sylva.<a>.<b> belongs to
 # the module PYTHON_OWNER gives it, else to itself (e.g. "commands.can").
 DOCUMENTED_MODULES = ("core", "machine", "control", "hardware", "localization", "sim", "io", "mission", "mapping",
-                      "planning")
+                      "planning", "perception")
 
 # Pure-Python modules that belong to a C++ module's documentation (their owner area).
 PYTHON_OWNER = {

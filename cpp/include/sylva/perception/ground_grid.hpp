@@ -11,6 +11,7 @@
 
 namespace sylva::perception {
 
+/// Ground height per cell of a regular x-y grid (the points' frame, m), or a flat plane.
 class GroundGrid {
  public:
   GroundGrid() = default;
@@ -26,16 +27,17 @@ class GroundGrid {
   /// A flat ground at z.
   static GroundGrid flat(double z);
 
+  /// True for a default-constructed grid (neither built nor flat).
   bool empty() const { return values_.empty() && !flat_; }
   /// Ground z at (x, y), clamped to the grid's edge outside it.
   double height(double x, double y) const;
   /// Height above ground of every row of `points`.
   std::vector<double> heightsAboveGround(const PointMatrix& points) const;
 
-  double cellSize() const { return cell_m_; }
-  int cellsX() const { return nx_; }
-  int cellsY() const { return ny_; }
-  const Eigen::Vector2d& minCorner() const { return min_; }
+  double cellSize() const { return cell_m_; }  ///< cell edge in m
+  int cellsX() const { return nx_; }           ///< cells along x
+  int cellsY() const { return ny_; }           ///< cells along y
+  const Eigen::Vector2d& minCorner() const { return min_; }  ///< the first cell's lower corner (m)
   /// Row-major (iy, ix) ground z per cell.
   const std::vector<double>& values() const { return values_; }
 

@@ -18,6 +18,8 @@
 
 namespace sylva::perception {
 
+/// The axis fit of a stem whose diameter is known (from the map); lengths in m, heights
+/// above the ground, the frame of the points.
 struct KnownDiameterStemConfig {
   double min_height_m = 0.5;        ///< band above ground the fit uses (above litter and butt flare)
   double max_height_m = 2.6;        ///< (below the crowns a machine scan reaches)
@@ -28,12 +30,13 @@ struct KnownDiameterStemConfig {
   double inlier_threshold_m = 0.04; ///< |distance to the axis - radius| of an inlier
   double lean_prior_sd_per_m = 0.05;///< ridge prior on the lean (5 cm per m: about 3 degrees)
   double max_lean_per_m = 0.45;     ///< a fitted lean above this (24 degrees) is not a stem
-  int min_inliers = 30;
+  int min_inliers = 30;             ///< fewest inliers of an accepted axis
   /// Angular coverage of the inliers around the axis, as a fraction of the circle; a
   /// machine sees about half of a stem, a single ring at 5 m still ~0.15.
   double min_arc_coverage = 0.12;
   double ground_cell_m = 1.0;       ///< ground model of the patch (GroundGrid)
 
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v) {
     v.field("min_height_m", min_height_m);
     v.field("max_height_m", max_height_m);
@@ -46,20 +49,23 @@ struct KnownDiameterStemConfig {
     v.field("min_arc_coverage", min_arc_coverage);
     v.field("ground_cell_m", ground_cell_m);
   }
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 
+/// The fitted axis of a stem of known diameter.
 struct KnownDiameterStemFit {
-  bool ok = false;
+  bool ok = false;  ///< an axis was found and passed the checks
   std::string why;  ///< why not ok ("" when ok)
   /// Axis centre at height h above ground: base_xy + lean_per_m * h (frame of the points).
   Eigen::Vector2d base_xy = Eigen::Vector2d::Zero();
-  Eigen::Vector2d lean_per_m = Eigen::Vector2d::Zero();
+  Eigen::Vector2d lean_per_m = Eigen::Vector2d::Zero();  ///< axis x-y offset per m of height
   double ground_z_m = std::numeric_limits<double>::quiet_NaN();  ///< ground under the axis
   int band_points = 0;       ///< points in the height band and search disc
-  int inliers = 0;
+  int inliers = 0;           ///< points within inlier_threshold_m of the stem surface
   double arc_coverage = 0.0; ///< fraction of the circle covered by inliers (36 bins)
-  double rms_residual_m = std::numeric_limits<double>::quiet_NaN();
+  double rms_residual_m = std::numeric_limits<double>::quiet_NaN();  ///< RMS of the inliers' residuals (m)
+  /// Axis x-y (m) at this height above the ground.
   Eigen::Vector2d centreAt(double height_above_ground_m) const { return base_xy + lean_per_m * height_above_ground_m; }
 };
 

@@ -32,10 +32,10 @@ struct MachineBodyConfig {
   /// Chassis box in `base`: centre and half extents (M545 chassis about 4.6 x 1.9 x 0.7 m,
   /// the box of the simulator's model).
   std::vector<double> chassis_centre_m{-0.1, 0.0, 1.45};
-  std::vector<double> chassis_half_extents_m{2.3, 0.95, 0.35};
+  std::vector<double> chassis_half_extents_m{2.3, 0.95, 0.35};  ///< see chassis_centre_m (m)
   /// Cabin box in `cabin` (turns with the cabin yaw): cabin + counterweight, about 2.2 x 1.8 x 1.4 m.
   std::vector<double> cabin_centre_m{-0.5, 0.0, 2.5};
-  std::vector<double> cabin_half_extents_m{1.1, 0.9, 0.7};
+  std::vector<double> cabin_half_extents_m{1.1, 0.9, 0.7};  ///< see cabin_centre_m (m)
   double leg_radius_m = 0.15;     ///< leg beam around the hip-to-wheel-centre axis
   /// Tyre volume: a cylinder of the wheel radius along the axle, this wide. A full wheel
   /// diameter: the hub motor bulges and the tyre deforms sideways (and the simulator draws a sphere).
@@ -44,6 +44,7 @@ struct MachineBodyConfig {
   double dipper_radius_m = 0.20;  ///< dipper + telescope
   double gripper_radius_m = 0.30; ///< harvester head hanging below the tip (rotator + grapple)
 
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v) {
     v.field("chassis_centre_m", chassis_centre_m);
     v.field("chassis_half_extents_m", chassis_half_extents_m);
@@ -55,6 +56,7 @@ struct MachineBodyConfig {
     v.field("dipper_radius_m", dipper_radius_m);
     v.field("gripper_radius_m", gripper_radius_m);
   }
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 
@@ -63,6 +65,8 @@ struct MachineBodyConfig {
 std::vector<BodyShape> machineBodyShapes(const machine::HeapKinematics& kinematics, const machine::MachineState& state,
                                          const MachineBodyConfig& body = {});
 
+/// The sweep of the cabin LiDARs around the expected tree and the detection on it (paper
+/// Sec. 6); angles in rad, rates in rad/s, times in s.
 struct MachineSweepConfig {
   /// LiDARs stitched into the local map (paper Sec. 6: the two cabin VLP-16).
   std::vector<std::string> sensors{"cabin_left", "cabin_right"};
@@ -73,7 +77,7 @@ struct MachineSweepConfig {
   double sweep_rate_radps = 0.15;
   /// Slew to the sweep start (below the M545's 0.6 rad/s) and the P gain that stops it.
   double slew_rate_radps = 0.5;
-  double slew_gain_per_s = 2.0;
+  double slew_gain_per_s = 2.0;  ///< see slew_rate_radps
   /// Integral gain of the cabin yaw loop (slew and sweep). The machine's cabin command is a
   /// rate; a velocity-servoed slew drive on a rolled chassis lags it by the servo error that
   /// balances the gravity torque of cabin and arm about the tilted slew axis (in the
@@ -83,7 +87,7 @@ struct MachineSweepConfig {
   double yaw_integral_gain_per_s2 = 1.0;
   /// Largest cabin rate the sweep loop may command to catch up (M545: 0.6 rad/s).
   double max_cabin_rate_radps = 0.6;
-  double slew_tolerance_rad = 0.01;
+  double slew_tolerance_rad = 0.01;  ///< the slew has reached the sweep start within this
   /// A cabin that stalls short of the sweep start is accepted when it is within this of it
   /// (a velocity-servoed slew on a rolled chassis holds a steady offset against the gravity
   /// torque of cabin and arm; the sweep then starts where the cabin stands, the +-30 deg
@@ -91,17 +95,17 @@ struct MachineSweepConfig {
   double slew_accept_rad = 0.1;
   /// Stalled: |cabin yaw rate| below slew_stall_rate_radps for slew_stall_s.
   double slew_stall_rate_radps = 0.02;
-  double slew_stall_s = 0.5;
+  double slew_stall_s = 0.5;  ///< see slew_stall_rate_radps
   /// Tuck the arm before the slew: the transport pose (boom 0.6, dipper -2.0 rad) puts the
   /// dipper on a ~3.9 m circle around the slew axis, where it hits the trunks beside the tree
   /// being scanned (measured in the simulator, docs/perception.md). Boom up 1.0 rad, dipper
   /// folded -2.6 rad (inside the M545 limits 1.2 / -2.7), telescope in: tip at ~2.4 m.
   bool tuck_arm = true;
-  double tuck_boom_rad = 1.0;
-  double tuck_dipper_rad = -2.6;
+  double tuck_boom_rad = 1.0;     ///< boom angle of the tuck pose
+  double tuck_dipper_rad = -2.6;  ///< dipper angle of the tuck pose
   double tuck_gain_per_s = 1.5;   ///< P gain of the arm joints towards the tuck pose
   double tuck_rate_radps = 0.3;   ///< joint rate limit while tucking (m/s for the telescope)
-  double tuck_tolerance_rad = 0.03;
+  double tuck_tolerance_rad = 0.03;  ///< the arm is tucked within this of every joint's target
   /// Give up when a phase takes longer than this (the machine does not follow).
   double max_phase_s = 30.0;
   /// The patch detected around the expected tree (paper Sec. 9.3: 6 x 6 m patches).
@@ -114,10 +118,11 @@ struct MachineSweepConfig {
     c.cabin_crop_box_m = {-1.0, -8.0, -1.0, 8.0, 8.0, 10.0};  // arm reach 8 m (paper Sec. 9.2), ground to crowns
     return c;
   }();
-  SelfFilterConfig self_filter;
-  MachineBodyConfig body;
+  SelfFilterConfig self_filter;  ///< the machine self-filter's padding
+  MachineBodyConfig body;        ///< the machine body's volumes
   TreeDetectorConfig detector;  ///< crop_box_xy_m is set per call to the patch
 
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v) {
     v.field("sweep_half_angle_rad", sweep_half_angle_rad);
     v.field("sweep_rate_radps", sweep_rate_radps);
@@ -142,6 +147,7 @@ struct MachineSweepConfig {
     v.nested("body", body);
     v.nested("detector", detector);
   }
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 
@@ -149,7 +155,9 @@ struct MachineSweepConfig {
 /// LidarScan of the configured sensors. Scans are placed from the joint state only.
 class SweepCollector {
  public:
+  /// `kinematics` must outlive the collector; validates `config` (InvalidArgument).
   SweepCollector(const machine::HeapKinematics& kinematics, const MachineSweepConfig& config = {});
+  /// The configuration in use.
   const MachineSweepConfig& config() const { return config_; }
 
   /// Records a state (call every control cycle; states must come in time order).
@@ -160,7 +168,9 @@ class SweepCollector {
   bool addScan(const machine::LidarScan& scan);
   /// Forgets the scans (keeps the states), e.g. at the start of the sweep.
   void clearScans();
+  /// The scans collected since the last clearScans().
   const std::vector<SweepScan>& scans() const { return scans_; }
+  /// States recorded.
   std::size_t stateCount() const { return times_.size(); }
 
   /// The stitched, self-filtered local map (gravity-aligned, origin at `base`, x along the
@@ -168,6 +178,7 @@ class SweepCollector {
   PointCloud localMap(LocalMapReport* report = nullptr, std::size_t* self_filtered = nullptr) const;
   /// map_T_local from the last state's base pose (translation + base yaw).
   Eigen::Isometry3d mapFromLocal() const;
+  /// The last recorded state (InvalidArgument when none was recorded).
   const machine::MachineState& lastState() const;
 
  private:
@@ -182,19 +193,23 @@ class SweepCollector {
   std::size_t scan_filtered_ = 0;  ///< cabin and arm points removed per scan (cabin frame)
 };
 
+/// How a sweep ended: done, a bad machine state, the machine refused a command, a phase
+/// timed out, or no scans came.
 enum class SweepStatus { Ok = 0, InvalidState = 1, MachineRejected = 2, Timeout = 3, NoScans = 4 };
+/// The status's name ("ok", "invalid_state", ...).
 const char* sweepStatusName(SweepStatus s);
 
+/// A sweep and the detection on its local map.
 struct SweepDetectionResult {
-  SweepStatus sweep_status = SweepStatus::Ok;
+  SweepStatus sweep_status = SweepStatus::Ok;  ///< how the sweep ended
   std::string message;               ///< why the sweep failed (empty when Ok)
   DetectionResult detection;         ///< trees in the local frame; target near the expected tree
   std::vector<TreeDetection> trees_in_map;  ///< the same trees in the map frame
   PointCloud local_map;              ///< the stitched, self-filtered map (local frame)
-  Eigen::Isometry3d map_T_local = Eigen::Isometry3d::Identity();
-  Eigen::Vector2d expected_in_local = Eigen::Vector2d::Zero();
-  LocalMapReport assembly;
-  std::size_t self_filtered_points = 0;
+  Eigen::Isometry3d map_T_local = Eigen::Isometry3d::Identity();  ///< local frame -> map frame
+  Eigen::Vector2d expected_in_local = Eigen::Vector2d::Zero();    ///< the expected tree in the local frame (m)
+  LocalMapReport assembly;              ///< what the assembly did
+  std::size_t self_filtered_points = 0;  ///< machine points removed
   double sweep_duration_s = 0.0;     ///< machine time of the sweep
   /// Cabin yaw minus the sweep start when the sweep began (non-zero when the slew stalled
   /// within slew_accept_rad of it).
@@ -202,6 +217,7 @@ struct SweepDetectionResult {
   double detect_time_s = 0.0;        ///< wall time of assembly + filter + detection
   /// Process CPU time of the same (all threads): on a shared machine wall time overstates it.
   double detect_cpu_s = 0.0;
+  /// The grasp target in the map frame, or nullptr.
   const TreeDetection* targetInMap() const {
     return detection.target_index >= 0 ? &trees_in_map[static_cast<std::size_t>(detection.target_index)] : nullptr;
   }

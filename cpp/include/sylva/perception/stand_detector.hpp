@@ -15,9 +15,11 @@
 
 namespace sylva::perception {
 
+/// Parameters of the whole-stand detection: the tiles, streaming, and the tree detector
+/// each tile runs.
 struct StandDetectorConfig {
-  double tile_size_m = 20.0;     ///< tile core edge (a few hundred thousand points per tile at MLS density)
-  /// Overlap on each side: more than half the widest accepted cluster (2.5 m / 2) plus the
+  double tile_size_m = 20.0;     ///< tile core edge in m (a few hundred thousand points per tile at MLS density)
+  /// Overlap on each side in m: more than half the widest accepted cluster (2.5 m / 2) plus the
   /// cluster tolerance, so every tree in a core is whole in its tile.
   double tile_overlap_m = 1.5;
   /// [x, y] in source coordinates (stored + origin) on which the tile grid and the tiles'
@@ -32,7 +34,7 @@ struct StandDetectorConfig {
   /// the source frame, not a ground grid (which would take a cloud's lowest returns for
   /// ground, its stem bases and shrubs where the ground points were removed).
   bool z_is_height_above_ground = false;
-  /// Streaming: a strip of tile rows is read while its points stay below this count.
+  /// Streaming: a file of more points is read in strips of tile rows of about this many points.
   std::size_t max_points_in_memory = 40000000;
   /// Points per streamed chunk.
   std::size_t chunk_points = std::size_t{1} << 20;
@@ -47,6 +49,7 @@ struct StandDetectorConfig {
     return c;
   }();
 
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v) {
     v.field("tile_size_m", tile_size_m);
     v.field("tile_overlap_m", tile_overlap_m);
@@ -56,39 +59,45 @@ struct StandDetectorConfig {
     v.field("chunk_points", chunk_points);
     v.nested("detector", detector);
   }
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 
+/// The trees of a stand and how they were found.
 struct StandDetectionResult {
   /// Detections in the cloud's stored coordinates; add `origin` for the source frame.
   std::vector<TreeDetection> trees;
-  Eigen::Vector3d origin = Eigen::Vector3d::Zero();
-  std::string crs_wkt;
-  std::size_t points = 0;
-  int tiles = 0;
+  Eigen::Vector3d origin = Eigen::Vector3d::Zero();  ///< the cloud's origin (source frame, m)
+  std::string crs_wkt;    ///< the file's coordinate reference system (WKT), empty when unknown
+  std::size_t points = 0;  ///< points of the cloud
+  int tiles = 0;           ///< tiles of the grid (empty ones included)
   int strips = 1;        ///< file passes (1 when the stand fits in memory)
-  double time_s = 0.0;
+  double time_s = 0.0;   ///< wall time of the detection in s
 };
 
 /// The tile grid of a stand detection: nx x ny cores of `size` from `min` (stored coordinates),
 /// tiles numbered row-major from 0.
 struct StandTileGrid {
-  Eigen::Vector2d min = Eigen::Vector2d::Zero();
-  int nx = 1, ny = 1;
-  double size = 20.0;
+  Eigen::Vector2d min = Eigen::Vector2d::Zero();  ///< the first tile's lower corner (stored coordinates, m)
+  int nx = 1;           ///< tiles along x
+  int ny = 1;           ///< tiles along y
+  double size = 20.0;   ///< tile core edge in m (StandDetectorConfig::tile_size_m)
 };
 
 /// A detection of one tile in or near its core (within merge_distance_m / 2): the border
 /// candidates of neighbouring tiles are resolved by resolveStandBorders().
 struct StandTileCandidate {
-  TreeDetection det;
+  TreeDetection det;      ///< the detection (stored coordinates of the cloud)
   std::size_t tile = 0;  ///< global tile index (row-major over the whole grid)
   bool in_core = false;  ///< the position lies in the tile's own core
 };
 
+/// Detects every tree of a stand once, in overlapping tiles (see the file's comment).
 class StandDetector {
  public:
+  /// Validates `config` (InvalidArgument); its detector's crop box is dropped (the tiles crop).
   explicit StandDetector(const StandDetectorConfig& config = {});
+  /// The configuration in use.
   const StandDetectorConfig& config() const { return config_; }
 
   /// Detects every tree of an in-memory cloud (gravity-aligned, z up).

@@ -26,16 +26,19 @@
 
 namespace sylva::perception {
 
+/// What the caller asks of the parameter choice.
 struct StandSetupRequest {
   /// "auto" (the profile's geometry), "als" (airborne), "mls" or "tls" (ground-based).
   std::string sensor = "auto";
+  /// Throws InvalidArgument for an unknown sensor.
   void validate() const;
 };
 
+/// The parameters chosen for a cloud and why.
 struct StandSetup {
-  StandDetectorConfig config;
+  StandDetectorConfig config;  ///< the chosen configuration
   std::string sensor;  ///< "als", "mls", "tls", or "ground" when guessed as ground-based
-  mapping::SensorGeometry geometry = mapping::SensorGeometry::Ground;
+  mapping::SensorGeometry geometry = mapping::SensorGeometry::Ground;  ///< airborne or ground-based, as used
   bool sensor_from_profile = true;  ///< false when the request named the sensor
   /// One sentence per parameter set from the data: what, to which value, and why.
   std::vector<std::string> choices;
@@ -56,8 +59,9 @@ void applyConfigYaml(StandDetectorConfig& config, const std::string& yaml_text, 
 std::vector<std::string> diagnoseStandDetection(const StandDetectionResult& result, const StandSetup& setup,
                                                 const mapping::CloudProfile& profile, double few_trees_per_ha = 30.0);
 
+/// What profileAndDetect / profileAndDetectFile need besides the cloud.
 struct StandDetectionRequest {
-  StandSetupRequest setup;
+  StandSetupRequest setup;  ///< the sensor asked for
   /// YAML of StandDetectorConfig keys that override the parameters chosen from the data.
   std::string config_yaml;
   std::string config_source = "<yaml>";  ///< named in errors about config_yaml
@@ -74,10 +78,10 @@ struct StandDetectionRequest {
 /// A stand detection made with parameters from the data: the profile, what was chosen and
 /// why, the result, and the diagnosis when it found nothing or very little.
 struct ProfiledStandDetection {
-  mapping::CloudProfile profile;
-  StandSetup setup;
-  StandDetectionResult result;
-  std::vector<std::string> warnings;
+  mapping::CloudProfile profile;  ///< the cloud's profile (sylva::mapping::profileCloud)
+  StandSetup setup;               ///< the parameters chosen from it (the request's YAML applied)
+  StandDetectionResult result;    ///< the trees
+  std::vector<std::string> warnings;  ///< diagnoseStandDetection's sentences; empty for a plausible result
   /// Every k-th point of the file (k = max(1, points / picture_max_points)), in source
   /// coordinates (stored + origin), when the request asked for a picture; empty otherwise.
   PointMatrix picture_xyz = PointMatrix(0, 3);

@@ -13,6 +13,8 @@
 
 namespace sylva::perception {
 
+/// RANSAC circle fits on stem slices; lengths in m, in the frame of the points (x-y
+/// horizontal), heights above the ground.
 struct StemFitterConfig {
   /// Thickness of the slice a diameter is measured on (forest inventory practice: +-5 cm).
   double slice_thickness_m = 0.10;
@@ -20,7 +22,7 @@ struct StemFitterConfig {
   double inlier_threshold_m = 0.015;
   /// Plausible stem radii (2.5 cm saplings up to 1.2 m diameter trunks).
   double min_radius_m = 0.025;
-  double max_radius_m = 0.6;
+  double max_radius_m = 0.6;  ///< see min_radius_m
   /// RANSAC iterations (the sample is 3 points; 500 gives p > 0.999 at 20 % inliers).
   int max_iterations = 500;
   /// RANSAC scores its hypotheses on at most this many points of a slice (an even stride
@@ -62,6 +64,7 @@ struct StemFitterConfig {
   /// Points per slice the section fit uses at most (an even stride through denser slices).
   int section_max_points = 2000;
 
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v) {
     v.field("slice_thickness_m", slice_thickness_m);
     v.field("inlier_threshold_m", inlier_threshold_m);
@@ -83,6 +86,7 @@ struct StemFitterConfig {
     v.field("max_ellipticity", max_ellipticity);
     v.field("section_max_points", section_max_points);
   }
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 
@@ -90,16 +94,16 @@ struct StemFitterConfig {
 /// found no circle in the radius limits, or the arc coverage / inlier ratio is too low
 /// (the geometric fields are then still filled where a circle was found).
 struct CircleFit {
-  bool ok = false;
-  Eigen::Vector2d centre = Eigen::Vector2d::Zero();
-  double radius_m = std::numeric_limits<double>::quiet_NaN();
-  double diameter_m = std::numeric_limits<double>::quiet_NaN();
+  bool ok = false;  ///< the circle passed every check
+  Eigen::Vector2d centre = Eigen::Vector2d::Zero();  ///< x-y of the centre (the points' frame, m)
+  double radius_m = std::numeric_limits<double>::quiet_NaN();    ///< radius in m
+  double diameter_m = std::numeric_limits<double>::quiet_NaN();  ///< 2 radius_m
   double height_m = std::numeric_limits<double>::quiet_NaN();  ///< slice centre (z or height above ground)
-  int num_points = 0;
-  int num_inliers = 0;
-  double inlier_ratio = 0.0;
+  int num_points = 0;         ///< points in the slice
+  int num_inliers = 0;        ///< points within the inlier band of the circle
+  double inlier_ratio = 0.0;  ///< num_inliers / num_points
   double arc_coverage = 0.0;   ///< fraction of the 360 degrees covered by inliers, [0, 1] (StemFitterConfig.arc_bins)
-  double rms_residual_m = std::numeric_limits<double>::quiet_NaN();
+  double rms_residual_m = std::numeric_limits<double>::quiet_NaN();  ///< RMS distance of the inliers to the circle (m)
   /// Quality in [0, 1]: inlier_ratio * min(1, arc_coverage / 0.5) * max(0, 1 - rms / threshold).
   double score = 0.0;
 };
@@ -107,10 +111,10 @@ struct CircleFit {
 /// The elliptic cross-section at one height (StemFitterConfig.elliptic_section): the mean
 /// diameter 2 r of the section rho(psi) = r (1 + e cos 2 (psi - major_azimuth_rad)).
 struct EllipticSection {
-  bool ok = false;
-  Eigen::Vector2d centre = Eigen::Vector2d::Zero();
-  double mean_diameter_m = std::numeric_limits<double>::quiet_NaN();
-  double height_m = std::numeric_limits<double>::quiet_NaN();
+  bool ok = false;  ///< the section was fitted
+  Eigen::Vector2d centre = Eigen::Vector2d::Zero();  ///< x-y of the centre (the points' frame, m)
+  double mean_diameter_m = std::numeric_limits<double>::quiet_NaN();  ///< 2 r in m
+  double height_m = std::numeric_limits<double>::quiet_NaN();  ///< height of the section above the ground (m)
   double ellipticity = 0.0;        ///< shared by the slices of the fit
   double major_azimuth_rad = 0.0;  ///< direction of the major axis from +x, [-pi/2, pi/2]
   int num_inliers = 0;             ///< of this slice
@@ -126,30 +130,36 @@ struct StemFit {
   /// Stem axis x-y at height h above ground: base_xy + lean_per_m * h (least squares through
   /// the ok slice centres, weighted by score); valid only when axis_ok.
   bool axis_ok = false;
-  Eigen::Vector2d base_xy = Eigen::Vector2d::Zero();
-  Eigen::Vector2d lean_per_m = Eigen::Vector2d::Zero();
+  Eigen::Vector2d base_xy = Eigen::Vector2d::Zero();     ///< axis x-y at the ground (m)
+  Eigen::Vector2d lean_per_m = Eigen::Vector2d::Zero();  ///< axis x-y offset per m of height
   /// Elliptic sections at breast and grasp height (not ok when disabled or not fitted).
   EllipticSection breast_section;
-  EllipticSection grasp_section;
+  EllipticSection grasp_section;  ///< see breast_section
   /// DBH: the elliptic section's mean diameter, else the breast-height circle, else NaN.
   double dbh_m() const {
     if (breast_section.ok) return breast_section.mean_diameter_m;
     return breast_height.ok ? breast_height.diameter_m : std::numeric_limits<double>::quiet_NaN();
   }
+  /// Grasp-height diameter: the elliptic section's, else the circle's, else NaN.
   double graspDiameter() const {
     if (grasp_section.ok) return grasp_section.mean_diameter_m;
     return grasp_height.ok ? grasp_height.diameter_m : std::numeric_limits<double>::quiet_NaN();
   }
+  /// Stem centre at breast height (x-y, m): the elliptic section's, else the circle's.
   Eigen::Vector2d breastHeightCentre() const { return breast_section.ok ? breast_section.centre : breast_height.centre; }
 };
 
+/// RANSAC circle and elliptic-section fits of stem slices (diameters, axis).
 class StemFitter {
  public:
+  /// Validates `config` (InvalidArgument).
   explicit StemFitter(const StemFitterConfig& config = {});
+  /// The configuration in use.
   const StemFitterConfig& config() const { return config_; }
 
   /// Fits a circle to x-y points (N x 2, or the first two columns of N x 3).
   CircleFit fitCircle(const Eigen::Ref<const Eigen::MatrixXd>& xy) const;
+  /// The same on a list of x-y points.
   CircleFit fitCircle(const std::vector<Eigen::Vector2d>& xy) const;
 
   /// Fits the slice heights[i] in [h - t/2, h + t/2] of the points (x-y of `points` rows).

@@ -23,6 +23,8 @@
 
 namespace sylva::perception {
 
+/// Thresholds of the tree detector; lengths in m, heights above the ground, the frame the
+/// points are given in (gravity-aligned, z up).
 struct TreeDetectorConfig {
   // --- crop (paper Sec. 6: box to the arm's reach) ---
   /// [x_min, y_min, x_max, y_max] in the gravity-aligned frame, or empty for no x-y crop.
@@ -62,10 +64,10 @@ struct TreeDetectorConfig {
   bool keep_unfitted_clusters = true;
 
   // --- stem search in slices (clutter robustness) ---
-  bool use_stem_search = true;
+  bool use_stem_search = true;          ///< run the stem search in slices (the clusters miss merged stems)
   double stem_min_height_m = 0.4;       ///< lowest slice above ground (below: stumps, litter)
   double stem_max_height_m = 3.0;       ///< highest slice (below most crowns)
-  double stem_slice_spacing_m = 0.2;
+  double stem_slice_spacing_m = 0.2;    ///< vertical step between the fine search slices
   double slice_cluster_tolerance_m = 0.05;  ///< 2D clusters inside a slice
   int max_circles_per_cluster = 3;      ///< circles extracted one after the other from a slice cluster
   double min_slice_score = 0.15;        ///< CircleFit.score a slice circle needs to seed or grow a stem
@@ -100,7 +102,7 @@ struct TreeDetectorConfig {
   /// `fit_points_per_slice` points of the stem, between stem.slice_thickness_m and
   /// max_fit_slice_thickness_m (a sparse stem gets thick slices, a dense one thin ones).
   int fit_points_per_slice = 24;
-  double max_fit_slice_thickness_m = 0.6;
+  double max_fit_slice_thickness_m = 0.6;  ///< thickest fit slice (the coarsest search slab)
   /// Stem fits (axis, DBH) use every point of the ground/crown band, not only the density-
   /// capped ones: the cap's first-point-per-voxel turns the range noise of repeated scans
   /// into a uniform shell and biases one-sided radii low (measured, docs/detection.md).
@@ -128,14 +130,15 @@ struct TreeDetectorConfig {
   /// snag_bare_stem_m (4 m) below the window are bare too (at most half as many crown as
   /// bark returns: a snag in the open; a live tree has its crown below its tip).
   double snag_top_window_m = 2.0;
-  double snag_below_canopy_m = 2.0;
-  double snag_bare_stem_m = 4.0;
+  double snag_below_canopy_m = 2.0;  ///< see snag_top_window_m
+  double snag_bare_stem_m = 4.0;     ///< see snag_top_window_m
   /// The grasp target must be within this x-y distance of the expected position
   /// (else status NoTargetNearExpected: the machine falls back to blind grabbing, Sec. 9.3).
   double max_target_distance_m = 2.0;
 
-  StemFitterConfig stem;
+  StemFitterConfig stem;  ///< the circle fits of slices and stems (breast and grasp height)
 
+  /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v) {
     v.field("crop_box_xy_m", crop_box_xy_m);
     v.field("ground_mode", ground_mode);
@@ -181,12 +184,16 @@ struct TreeDetectorConfig {
     v.field("max_target_distance_m", max_target_distance_m);
     v.nested("stem", stem);
   }
+  /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
 };
 
+/// Which step found a detection: the paper's cluster pipeline or the stem search.
 enum class DetectionSource { Cluster = 0, Stem = 1 };
+/// "cluster" or "stem" (the CSV's source column).
 const char* detectionSourceName(DetectionSource s);
 
+/// One detected tree.
 struct TreeDetection {
   /// x, y of the stem axis at the ground and z of the ground there, in the frame the cloud's
   /// stored coordinates use (add PointCloud::origin() for the source frame).
@@ -212,44 +219,52 @@ struct TreeDetection {
   int num_slices = 0;           ///< slices with a circle (stem search)
   double search_slice_m = 0.0;  ///< slab thickness of the stem-search scale that found it (0: cluster)
   double fit_slice_m = 0.0;     ///< slice thickness of the stem fit (DBH)
-  DetectionSource source = DetectionSource::Cluster;
+  DetectionSource source = DetectionSource::Cluster;  ///< the step that found it
   CircleFit dbh_fit;    ///< the breast-height circle
-  CircleFit grasp_fit;
+  CircleFit grasp_fit;  ///< the circle at stem.grasp_height_m
   EllipticSection dbh_section;  ///< the elliptic section dbh_m comes from when ok
 };
 
+/// Outcome of a detection: trees found, none, none near the expected tree, or no input points.
 enum class DetectionStatus { Ok = 0, NoTrees = 1, NoTargetNearExpected = 2, EmptyInput = 3 };
+/// The status's name ("ok", "no_trees", ...).
 const char* detectionStatusName(DetectionStatus s);
 
+/// What each stage of a detection kept and dropped.
 struct DetectionStats {
-  std::size_t input_points = 0;
+  std::size_t input_points = 0;     ///< points given
   std::size_t cropped_points = 0;   ///< after the x-y crop
   std::size_t band_points = 0;      ///< after ground/crown crop and the density cap
-  std::size_t clusters = 0;
+  std::size_t clusters = 0;        ///< Euclidean clusters of the band
   std::size_t rejected_size = 0;    ///< too few points
-  std::size_t rejected_width = 0;
-  std::size_t rejected_alignment = 0;
-  std::size_t rejected_height = 0;
-  std::size_t slice_circles = 0;
-  std::size_t stems = 0;
+  std::size_t rejected_width = 0;      ///< clusters wider than max_cluster_width_m
+  std::size_t rejected_alignment = 0;  ///< clusters below min_gravity_alignment
+  std::size_t rejected_height = 0;     ///< clusters lower than min_cluster_height_m
+  std::size_t slice_circles = 0;       ///< circles accepted in the search slices
+  std::size_t stems = 0;               ///< stem-search chains accepted as stems
   std::size_t rejected_short_stems = 0;  ///< stem-search chains with nothing above stem_min_top_height_m
-  std::size_t merged_duplicates = 0;
-  double time_s = 0.0;
+  std::size_t merged_duplicates = 0;  ///< detections merged into another one of the same tree
+  double time_s = 0.0;                ///< wall time in s
 };
 
+/// The trees of a detection, the grasp target and the statistics.
 struct DetectionResult {
-  DetectionStatus status = DetectionStatus::EmptyInput;
+  DetectionStatus status = DetectionStatus::EmptyInput;  ///< outcome
   std::vector<TreeDetection> trees;  ///< sorted by x, then y
   int target_index = -1;             ///< index in trees of the grasp target, -1 if none
-  DetectionStats stats;
+  DetectionStats stats;              ///< per-stage counts
+  /// The grasp target, or nullptr when there is none.
   const TreeDetection* target() const {
     return target_index >= 0 ? &trees[static_cast<std::size_t>(target_index)] : nullptr;
   }
 };
 
+/// Tree detection in a local map or a stand tile (see the file's comment).
 class TreeDetector {
  public:
+  /// Validates `config` (InvalidArgument).
   explicit TreeDetector(const TreeDetectorConfig& config = {});
+  /// The configuration in use.
   const TreeDetectorConfig& config() const { return config_; }
 
   /// Detects trees in `cloud` (stored coordinates). `cloud_to_gravity` maps them to a
