@@ -8,29 +8,29 @@
 
 namespace sylva::perception::detail {
 
-StemColumns::StemColumns(const PointMatrix& points, double bucket_m) : pts_(points), bucket_m_(bucket_m) {
-  if (pts_.rows() == 0) {
-    start_.assign(2, 0);
-    return;
+XyBuckets::XyBuckets(const PointMatrix& points, double cell) : cell_m(cell), start(2, 0) {
+  if (points.rows() == 0) return;
+  min = points.leftCols<2>().colwise().minCoeff().transpose();
+  const Eigen::Vector2d max = points.leftCols<2>().colwise().maxCoeff().transpose();
+  nx = static_cast<int>((max.x() - min.x()) / cell_m) + 1;
+  ny = static_cast<int>((max.y() - min.y()) / cell_m) + 1;
+  const std::size_t nb = static_cast<std::size_t>(nx) * static_cast<std::size_t>(ny);
+  std::vector<std::size_t> cell_of(static_cast<std::size_t>(points.rows()));
+  start.assign(nb + 1, 0);
+  for (Eigen::Index i = 0; i < points.rows(); ++i) {
+    const auto ix = static_cast<std::size_t>((points(i, 0) - min.x()) / cell_m);
+    const auto iy = static_cast<std::size_t>((points(i, 1) - min.y()) / cell_m);
+    cell_of[static_cast<std::size_t>(i)] = iy * static_cast<std::size_t>(nx) + ix;
+    ++start[cell_of[static_cast<std::size_t>(i)] + 1];
   }
-  min_ = pts_.leftCols<2>().colwise().minCoeff().transpose();
-  const Eigen::Vector2d max = pts_.leftCols<2>().colwise().maxCoeff().transpose();
-  max_z_ = pts_.col(2).maxCoeff();
-  nx_ = static_cast<int>((max.x() - min_.x()) / bucket_m_) + 1;
-  ny_ = static_cast<int>((max.y() - min_.y()) / bucket_m_) + 1;
-  const std::size_t nb = static_cast<std::size_t>(nx_) * static_cast<std::size_t>(ny_);
-  std::vector<std::size_t> cell(static_cast<std::size_t>(pts_.rows()));
-  start_.assign(nb + 1, 0);
-  for (Eigen::Index i = 0; i < pts_.rows(); ++i) {
-    const auto ix = static_cast<std::size_t>((pts_(i, 0) - min_.x()) / bucket_m_);
-    const auto iy = static_cast<std::size_t>((pts_(i, 1) - min_.y()) / bucket_m_);
-    cell[static_cast<std::size_t>(i)] = iy * static_cast<std::size_t>(nx_) + ix;
-    ++start_[cell[static_cast<std::size_t>(i)] + 1];
-  }
-  for (std::size_t b = 0; b < nb; ++b) start_[b + 1] += start_[b];
-  rows_.resize(cell.size());
-  std::vector<std::size_t> fill(start_.begin(), start_.end() - 1);
-  for (std::size_t i = 0; i < cell.size(); ++i) rows_[fill[cell[i]]++] = i;
+  for (std::size_t b = 0; b < nb; ++b) start[b + 1] += start[b];
+  rows.resize(cell_of.size());
+  std::vector<std::size_t> fill(start.begin(), start.end() - 1);
+  for (std::size_t i = 0; i < cell_of.size(); ++i) rows[fill[cell_of[i]]++] = i;
+}
+
+StemColumns::StemColumns(const PointMatrix& points, double bucket_m) : pts_(points), buckets_(points, bucket_m) {
+  if (pts_.rows() > 0) max_z_ = pts_.col(2).maxCoeff();
 }
 
 StemTop StemColumns::measure(const Eigen::Vector2d& base, const Eigen::Vector2d& lean, double radius_m,
@@ -38,16 +38,19 @@ StemTop StemColumns::measure(const Eigen::Vector2d& base, const Eigen::Vector2d&
   StemTop out;
   out.top_m = start_m;
   if (pts_.rows() == 0) return out;
+  const Eigen::Vector2d& bmin = buckets_.min;
+  const int bnx = buckets_.nx, bny = buckets_.ny;
+  const double bucket_m = buckets_.cell_m;
   const double own = radius_m + rules.point_margin_m;
   const double crown_in = radius_m + 2.0 * rules.point_margin_m, crown_out = radius_m + rules.crown_reach_m;
   // Buckets the axis passes within crown_out of, from the ground to the highest point.
   const double h_max = std::max(0.0, max_z_ - ground_z);
   const Eigen::Vector2d a1 = base + lean * h_max;
   const Eigen::Vector2d lo = base.cwiseMin(a1).array() - crown_out, hi = base.cwiseMax(a1).array() + crown_out;
-  const int ix0 = std::max(0, static_cast<int>(std::floor((lo.x() - min_.x()) / bucket_m_)));
-  const int iy0 = std::max(0, static_cast<int>(std::floor((lo.y() - min_.y()) / bucket_m_)));
-  const int ix1 = std::min(nx_ - 1, static_cast<int>(std::floor((hi.x() - min_.x()) / bucket_m_)));
-  const int iy1 = std::min(ny_ - 1, static_cast<int>(std::floor((hi.y() - min_.y()) / bucket_m_)));
+  const int ix0 = std::max(0, static_cast<int>(std::floor((lo.x() - bmin.x()) / bucket_m)));
+  const int iy0 = std::max(0, static_cast<int>(std::floor((lo.y() - bmin.y()) / bucket_m)));
+  const int ix1 = std::min(bnx - 1, static_cast<int>(std::floor((hi.x() - bmin.x()) / bucket_m)));
+  const int iy1 = std::min(bny - 1, static_cast<int>(std::floor((hi.y() - bmin.y()) / bucket_m)));
   struct Return {
     double h;  // above the base's ground
     Eigen::Vector3d p;
@@ -55,9 +58,9 @@ StemTop StemColumns::measure(const Eigen::Vector2d& base, const Eigen::Vector2d&
   std::vector<Return> bark_pts, crown;
   for (int iy = iy0; iy <= iy1; ++iy)
     for (int ix = ix0; ix <= ix1; ++ix) {
-      const std::size_t b = static_cast<std::size_t>(iy) * static_cast<std::size_t>(nx_) + static_cast<std::size_t>(ix);
-      for (std::size_t k = start_[b]; k < start_[b + 1]; ++k) {
-        const auto r = static_cast<Eigen::Index>(rows_[k]);
+      const std::size_t b = static_cast<std::size_t>(iy) * static_cast<std::size_t>(bnx) + static_cast<std::size_t>(ix);
+      for (std::size_t k = buckets_.start[b]; k < buckets_.start[b + 1]; ++k) {
+        const auto r = static_cast<Eigen::Index>(buckets_.rows[k]);
         const double h = pts_(r, 2) - ground_z;
         if (h < start_m - rules.bare_stem_m - rules.top_window_m) continue;
         const double d = (Eigen::Vector2d(pts_(r, 0), pts_(r, 1)) - (base + lean * h)).norm();

@@ -26,6 +26,17 @@ struct StemTop {
   bool snag = false;
 };
 
+/// Rows of a point matrix bucketed in x-y cells of `cell_m` from the points' minimum corner
+/// (row order kept within a cell), so that gathering one stem's points costs its
+/// neighbourhood, not the whole cloud.
+struct XyBuckets {
+  XyBuckets(const PointMatrix& points, double cell_m);
+  double cell_m;
+  Eigen::Vector2d min = Eigen::Vector2d::Zero();
+  int nx = 1, ny = 1;
+  std::vector<std::size_t> start, rows;  ///< cell b holds rows[start[b] .. start[b + 1])
+};
+
 /// The points of a tile (or local map), bucketed in x-y so that one stem's column costs its
 /// neighbourhood.
 class StemColumns {
@@ -39,10 +50,7 @@ class StemColumns {
 
  private:
   const PointMatrix& pts_;
-  double bucket_m_;
-  Eigen::Vector2d min_ = Eigen::Vector2d::Zero();
-  int nx_ = 1, ny_ = 1;
-  std::vector<std::size_t> start_, rows_;
+  XyBuckets buckets_;
   double max_z_ = 0.0;
 };
 

@@ -439,29 +439,12 @@ DetectionResult TreeDetector::detectPoints(const PointMatrix& input, const Groun
   const double fit_hi = std::max({cfg.stem_max_height_m, cfg.stem.breast_height_m, cfg.stem.grasp_height_m}) + half_slice;
   // 2D buckets of the fit points, so that gathering a stem's points costs its neighbourhood,
   // not the whole cloud (stand tiles hold millions of points and dozens of stems).
-  const double bucket_m = 0.25;
-  Eigen::Vector2d bmin = Eigen::Vector2d::Zero();
-  int bnx = 1, bny = 1;
-  std::vector<std::size_t> bucket_start(2, 0), bucket_rows;
-  if (FP.rows() > 0) {
-    bmin = FP.leftCols<2>().colwise().minCoeff().transpose();
-    const Eigen::Vector2d bmax = FP.leftCols<2>().colwise().maxCoeff().transpose();
-    bnx = static_cast<int>((bmax.x() - bmin.x()) / bucket_m) + 1;
-    bny = static_cast<int>((bmax.y() - bmin.y()) / bucket_m) + 1;
-    const std::size_t nb = static_cast<std::size_t>(bnx) * static_cast<std::size_t>(bny);
-    std::vector<std::size_t> cell(static_cast<std::size_t>(FP.rows()));
-    bucket_start.assign(nb + 1, 0);
-    for (Eigen::Index i = 0; i < FP.rows(); ++i) {
-      const auto ix = static_cast<std::size_t>((FP(i, 0) - bmin.x()) / bucket_m);
-      const auto iy = static_cast<std::size_t>((FP(i, 1) - bmin.y()) / bucket_m);
-      cell[static_cast<std::size_t>(i)] = iy * static_cast<std::size_t>(bnx) + ix;
-      ++bucket_start[cell[static_cast<std::size_t>(i)] + 1];
-    }
-    for (std::size_t b = 0; b < nb; ++b) bucket_start[b + 1] += bucket_start[b];
-    bucket_rows.resize(static_cast<std::size_t>(FP.rows()));
-    std::vector<std::size_t> fill(bucket_start.begin(), bucket_start.end() - 1);
-    for (std::size_t i = 0; i < cell.size(); ++i) bucket_rows[fill[cell[i]]++] = i;  // input order within a bucket
-  }
+  const detail::XyBuckets buckets(FP, 0.25);
+  const double bucket_m = buckets.cell_m;
+  const Eigen::Vector2d& bmin = buckets.min;
+  const int bnx = buckets.nx, bny = buckets.ny;
+  const std::vector<std::size_t>& bucket_start = buckets.start;
+  const std::vector<std::size_t>& bucket_rows = buckets.rows;  // input order within a bucket
 
   // Fits a stem through the points near an axis (base + lean h) and fills the diameters.
   // The points are sheared to a vertical axis through the axis point at breast height and
