@@ -126,6 +126,10 @@ timeout --kill-after=5 "$timeout_s" "$QEMU" -accel tcg -m 512M -smp 1 -nographic
 qrc=$?
 tr -d '\r' < "$log" | grep -v '^SYLVA_VM_EXIT=' 
 rc=$(tr -d '\r' < "$log" | sed -n 's/^SYLVA_VM_EXIT=\([0-9]*\).*/\1/p' | tail -n 1)
+why=$(tr -d '\r' < "$log" | sed -n 's/^SYLVA_VM: cannot boot here: //p' | tail -n 1)
+if [ "$rc" = 77 ] && [ -n "$why" ]; then
+  skip "the guest lacks what the tests need: $why"
+fi
 if [ -n "$rc" ]; then
   exit "$rc"
 fi
