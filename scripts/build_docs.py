@@ -35,7 +35,15 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 # their warnings are errors. C++ module names; a pure-Python module sylva.<a>.<b> belongs to
 # the module PYTHON_OWNER gives it, else to itself (e.g. "commands.can").
 DOCUMENTED_MODULES = ("core", "machine", "control", "hardware", "localization", "sim", "io", "mission", "mapping",
-                      "planning", "perception")
+                      "planning", "perception",
+                      # pure Python: the independent stand model (sylva.standgen)
+                      "standgen", "standgen.cli", "standgen.config", "standgen.crowns", "standgen.generator",
+                      "standgen.las", "standgen.population", "standgen.stand", "standgen.stems", "standgen.surfaces",
+                      "standgen.terrain", "standgen.tree_geometry", "standgen.understory",
+                      # pure Python: regional jobs on Dask (sylva.region)
+                      "region", "region.cli", "region.cluster", "region.detect_job", "region.inputs",
+                      "region.manifest", "region.map_job", "region.mosaic", "region.scatter", "region.tile_jobs",
+                      "region.tiling")
 
 # Pure-Python modules that belong to a C++ module's documentation (their owner area).
 PYTHON_OWNER = {

@@ -45,6 +45,10 @@ def _run(command, job, job_dir):
 
 
 def run_map(args, inputs):
+    """``sylva map`` on many files: map_tiles() of the expanded `inputs` with the options of
+    the parsed `args` (argparse.Namespace of ``sylva map`` and add_arguments()). Returns the
+    exit code: 0, or 130 after Ctrl-C (saying how to resume); map_tiles()'s OSError or
+    ValueError on bad input."""
     from .map_job import map_tiles
 
     return _run("map", lambda: map_tiles(
@@ -54,6 +58,10 @@ def run_map(args, inputs):
 
 
 def run_detect(args, inputs):
+    """``sylva detect`` on many files: detect_tiles() (the regional stand inventory) of
+    `inputs` with the options of the parsed `args`. Returns the exit code: 0, or 130 after
+    Ctrl-C. ValueError when `args` asks for --mode local or --expected, which take one
+    cloud; detect_tiles()'s OSError or ValueError on bad input."""
     from .detect_job import detect_tiles, job_dir
 
     if args.mode != "stand":

@@ -37,7 +37,7 @@ def dashboard_address(client):
 
 
 #: Environment variables Dask's nanny sets in the worker processes it spawns that slow the
-#: tiles down. MALLOC_TRIM_THRESHOLD_ (65536 in distributed.nanny.pre-spawn-environ) fixes
+#: tiles down. ``MALLOC_TRIM_THRESHOLD_`` (65536 in distributed.nanny.pre-spawn-environ) fixes
 #: glibc's trim threshold, which also turns off its adaptive mmap threshold: every buffer
 #: over 128 KiB is then mapped and unmapped anew, page faults included. Measured on a
 #: 10.5 M-point tile at 0.1 m (airborne parameters): 16.1 s CPU without it, 20.3 s with it
@@ -128,10 +128,13 @@ class ProgressBar:
         self.show()
 
     def advance(self):
+        """Counts one more finished tile and redraws."""
         self.done += 1
         self.show()
 
     def show(self):
+        """Draws the bar to the stream: in place on a terminal, else a line when another
+        tenth of the tiles is done (and at the end); nothing when quiet or without tiles."""
         if self.quiet or self.total == 0:
             return
         frac = self.done / self.total
@@ -148,7 +151,7 @@ class ProgressBar:
 
 
 def run_tasks(client, fn, tasks, on_result, progress, before=None):
-    """Submits fn(task, *prerequisites) for every (key, task), calls on_result(key, result)
+    """Submits ``fn(task, *prerequisites)`` for every (key, task), calls on_result(key, result)
     as each finishes (in the client: the manifest is written there), advances `progress`.
     `before`: (fn0, {id: task0}) run first; a task waits for the ids in its "after" list.
     A task that fails after its retries raises its error; Ctrl-C cancels the rest and raises

@@ -89,6 +89,9 @@ class DetectGrid(RegionGrid):
         return tile.tx * b, col1, tile.ty * b, row1
 
     def to_dict(self):
+        """RegionGrid.to_dict() plus ``detector_tiles``: the detector grid's minimum corner
+        (m, relative to the region's origin), its tile counts nx, ny, its tile edge size_m
+        and the detector tiles per region tile edge (per_region_tile)."""
         d = super().to_dict()
         g = self.tile_grid
         d["detector_tiles"] = {"min": [float(v) for v in g.min], "nx": g.nx, "ny": g.ny, "size_m": g.size, "per_region_tile": self.block}

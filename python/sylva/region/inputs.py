@@ -60,6 +60,9 @@ class FileInfo:
         return bool(self.min[0] <= hi[0] and self.max[0] >= lo[0] and self.min[1] <= hi[1] and self.max[1] >= lo[1])
 
     def to_dict(self):
+        """The facts as a JSON-ready dict (the job's manifest): path, points, min and max
+        (absolute x, y, z in m), format, size (bytes) and mtime_ns, so that a changed file
+        makes another job."""
         return {"path": self.path, "points": self.points, "min": self.min.tolist(), "max": self.max.tolist(),
                 "format": self.format, "size": self.size, "mtime_ns": self.mtime_ns}
 
@@ -117,12 +120,18 @@ class RegionIndex:
 
     @property
     def points(self):
+        """Points of all files together (their headers' counts)."""
         return sum(f.points for f in self.files)
 
     def overlapping(self, lo, hi):
+        """The FileInfo of the files whose x-y bounds meet the box [lo, hi] (absolute x, y in
+        m, closed), in input order."""
         return [f for f in self.files if f.overlaps(lo, hi)]
 
     def to_dict(self):
+        """The index as a JSON-ready dict: the files (FileInfo.to_dict()), the files
+        skipped for holding no point, the union's min and max, the origin (absolute, m) and
+        the total point count."""
         return {"files": [f.to_dict() for f in self.files], "empty_files": self.empty_files,
                 "min": self.min.tolist(), "max": self.max.tolist(), "origin": self.origin.tolist(),
                 "points": self.points}

@@ -86,6 +86,9 @@ class Manifest:
         return all(os.path.exists(os.path.join(out_dir or self.out_dir, p)) for p in entry.get("files", []))
 
     def record(self, key, entry):
+        """Records the finished tile `key` with its `entry` (the tile task's figures and
+        ``files``, relative to the output folder): appends it to tiles.jsonl and syncs it
+        to disk, so that a kill right after loses no finished tile."""
         entry = dict(entry, tile=key)
         self.tiles[key] = entry
         with open(self.tiles_path, "a") as f:

@@ -50,6 +50,9 @@ def plan_reads(files, tiles_files):
 
 
 def spill_path(out_dir, tile_key, file_index):
+    """The spill of input file `file_index` for tile `tile_key`:
+    OUT_DIR/spill/TILE_KEY/NNNNNN.f64, raw float64 x, y, z triples relative to the region's
+    origin."""
     return os.path.join(out_dir, SPILL_DIR, tile_key, "{:06d}.f64".format(file_index))
 
 

@@ -10,6 +10,8 @@ from .scatter import SPILL_DIR, plan_reads, scatter_file
 
 
 def peak_rss_bytes():
+    """Peak resident memory of this worker process so far, in bytes (Linux reports
+    ru_maxrss in KiB)."""
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
 
 
@@ -73,6 +75,10 @@ def run_region_tiles(index, grid, manifest, out_dir, todo, tile_fn, tile_task, c
 
 
 def scatter_summary(reads, scattered):
+    """The job summary's ``scatter`` entry: how the tiles read their points (`reads`:
+    "direct", "scatter", or None when no tile ran) and, over the scatter tasks `scattered`
+    ({file index: scatter_file() figures}), the files, points read, CPU and wall seconds,
+    and the CPU seconds per worker process."""
     per_worker = {}
     for r in scattered.values():
         key = str(r.get("worker_pid"))

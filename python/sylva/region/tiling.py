@@ -16,10 +16,12 @@ class Tile:
 
     @property
     def key(self):
+        """The tile's name in the manifest and in file names: "TX_TY"."""
         return "{}_{}".format(self.tx, self.ty)
 
     @property
     def core_shape(self):
+        """(rows, columns) of the tile's core cells: (cy1 - cy0, cx1 - cx0)."""
         cx0, cy0, cx1, cy1 = self.core
         return cy1 - cy0, cx1 - cx0
 
@@ -64,13 +66,18 @@ class RegionGrid:
 
     @property
     def tile_size_m(self):
+        """Edge of a tile's core in metres (a whole number of cells; the last tile of a row
+        or column may be up to 1.5 times as long)."""
         return self.tile_cells * self.resolution_m
 
     @property
     def halo_m(self):
+        """Width of the halo in metres: the halo asked for, rounded up to whole cells."""
         return self.halo_cells * self.resolution_m
 
     def tiles(self):
+        """Every Tile of the grid, row by row from the minimum corner (ty, then tx), its
+        halo clipped to the region's cells."""
         h = self.halo_cells
         out = []
         for ty in range(self.tiles_y):
@@ -105,6 +112,9 @@ class RegionGrid:
         return np.array([x0, y0]), np.array([x1, y1])
 
     def to_dict(self):
+        """The grid as a JSON-ready dict (in the job's manifest and summary): the minimum
+        corner (absolute x, y in m), the cell size, the cell and tile counts and the tile
+        and halo widths in cells."""
         return {"min": self.min.tolist(), "resolution_m": self.resolution_m, "cells_x": self.cells_x,
                 "cells_y": self.cells_y, "tile_cells": self.tile_cells, "halo_cells": self.halo_cells,
                 "tiles_x": self.tiles_x, "tiles_y": self.tiles_y}

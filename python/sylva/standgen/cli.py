@@ -17,6 +17,15 @@ def _numbers(text, n, what):
 
 
 def config_from_args(args):
+    """The StandConfig of ``sylva sim standgen``'s parsed arguments `args` (argparse.Namespace
+    of add_standgen_parser()): the file of ``--config`` (YAML or JSON) or the defaults, with
+    each option given on the command line over it. ``--size`` takes X,Y in metres (one
+    number: a square), ``--origin`` X,Y,Z in metres (added to the local coordinates).
+
+    Raises ValueError naming the option for ``--size`` or ``--origin`` that is not the
+    right count of numbers, and the ValueError of StandConfig.validate() (naming the field)
+    for a value out of its range; StandConfig.load()'s errors for a bad ``--config`` file.
+    """
     from .config import StandConfig
 
     c = StandConfig.load(args.config) if args.config else StandConfig()
@@ -63,6 +72,8 @@ def _run(args):
 
 
 def add_standgen_parser(sub):
+    """Adds the ``standgen`` command to `sub` (the subparsers of ``sylva sim``) and returns
+    its parser; the command generates a stand and writes its folder (Stand.write())."""
     p = sub.add_parser("standgen", help="independent stand model: cloud.las + ground truth (no ray casting)",
                        description="A seeded stand of the independent stand model (sylva.standgen; "
                                    "docs/stand_models.md): cloud.las, ground_truth.json, stems.csv, terrain.asc, "

@@ -26,20 +26,28 @@ SENSOR_PRESETS = {
 
 @dataclass
 class TerrainConfig:
-    slope_percent: float = 12.0            # moderate hillside; the HEAP walks 30 % and more (use 30-60 to test that)
-    slope_azimuth_deg: float = None        # direction of steepest ascent; None: drawn from the seed
-    valley_depth_m: float = 0.6            # gentle trough across the fall line (m at the stand's corners)
-    relief_rms_m: float = 0.35             # RMS of the first relief octave (undulating forest floor)
-    relief_wavelength_m: float = 18.0      # wavelength of the first octave (m); octaves halve it
-    relief_octaves: int = 3                # 18, 9, 4.5 m
-    pit_mounds_per_ha: float = 15.0        # windthrow pit-mound pairs (Central European old stands: 5-40 per ha)
-    mound_radius_m: tuple = (0.6, 1.6)     # root-plate mounds are 1-3 m across
-    mound_height_m: tuple = (0.15, 0.5)    # and 0.2-0.6 m high, the pit ~0.7 as deep
-    rut_depth_m: float = 0.12              # wheel ruts of forwarders on the skid trail (0.05-0.3 m)
-    rut_width_m: float = 0.6
-    rut_spacing_m: float = 2.2             # track width of a forwarder
+    """The terrain of a stand (sylva.standgen.terrain): a plane of `slope_percent`, a
+    trough across the fall line, lattice-spline relief, windthrow pit-mound pairs and the
+    wheel ruts of the skid trail. Lengths and heights in metres, in the stand's local frame
+    (x, y in [0, size])."""
+
+    slope_percent: float = 12.0            #: moderate hillside; the HEAP walks 30 % and more (use 30-60 to test that)
+    slope_azimuth_deg: float = None        #: direction of steepest ascent; None: drawn from the seed
+    valley_depth_m: float = 0.6            #: gentle trough across the fall line (m at the stand's corners)
+    relief_rms_m: float = 0.35             #: RMS of the first relief octave (undulating forest floor)
+    relief_wavelength_m: float = 18.0      #: wavelength of the first octave (m); octaves halve it
+    relief_octaves: int = 3                #: octaves of the relief, each of half the wavelength: 18, 9, 4.5 m
+    pit_mounds_per_ha: float = 15.0        #: windthrow pit-mound pairs (Central European old stands: 5-40 per ha)
+    mound_radius_m: tuple = (0.6, 1.6)     #: mound radii (min, max): root-plate mounds are 1-3 m across
+    mound_height_m: tuple = (0.15, 0.5)    #: mound heights (min, max): 0.2-0.6 m high, the pit ~0.7 as deep
+    rut_depth_m: float = 0.12              #: wheel ruts of forwarders on the skid trail (0.05-0.3 m)
+    rut_width_m: float = 0.6               #: width of each rut (m)
+    rut_spacing_m: float = 2.2             #: track width of a forwarder
 
     def validate(self):
+        """Raises ValueError naming the field (``terrain.<field>``) and its allowed range
+        when a value is not a number in it, a (min, max) pair is not ordered, or
+        relief_octaves is not an integer in [0, 8]."""
         _check(self, "terrain.", {"slope_percent": (0.0, 150.0), "valley_depth_m": (-20.0, 20.0),
                                   "relief_rms_m": (0.0, 20.0), "relief_wavelength_m": (1.0, 1000.0),
                                   "pit_mounds_per_ha": (0.0, 1000.0), "rut_depth_m": (0.0, 1.0),
@@ -53,15 +61,19 @@ class TerrainConfig:
 
 @dataclass
 class SensorConfig:
-    preset: str = "mls"                    # mls | tls: fills the fields left None below
-    points_per_m2: float = None            # surface sampling density in the lowest metres
-    range_noise_m: float = None            # isotropic Gaussian noise (sigma) on every point
-    partial_visibility_share: float = None  # share of stems with a sector never seen (one-sided scanning)
-    hidden_sector_deg: tuple = (80.0, 200.0)  # width of that unseen sector
-    density_halving_height_m: float = None  # density halves every so many metres above 2 m (range, occlusion)
-    ground_density_factor: float = None    # ground sampled sparser than stems (grazing incidence, litter)
-    tree_visibility_range: tuple = (0.5, 1.0)  # per-tree density factor: occlusion by neighbours
-    outlier_share: float = 2e-4            # isolated returns in the air and below the ground (multipath)
+    """The simulated scan: how densely the surfaces are sampled and how noisy the points
+    are. `preset` ("mls" or "tls", see SENSOR_PRESETS) fills the fields left None;
+    resolved() gives the filled copy."""
+
+    preset: str = "mls"                    #: mls | tls: fills the fields left None below
+    points_per_m2: float = None            #: surface sampling density in the lowest metres
+    range_noise_m: float = None            #: isotropic Gaussian noise (sigma) on every point
+    partial_visibility_share: float = None  #: share of stems with a sector never seen (one-sided scanning)
+    hidden_sector_deg: tuple = (80.0, 200.0)  #: width of that unseen sector
+    density_halving_height_m: float = None  #: density halves every so many metres above 2 m (range, occlusion)
+    ground_density_factor: float = None    #: ground sampled sparser than stems (grazing incidence, litter)
+    tree_visibility_range: tuple = (0.5, 1.0)  #: per-tree density factor: occlusion by neighbours
+    outlier_share: float = 2e-4            #: isolated returns in the air and below the ground (multipath)
 
     def resolved(self):
         """A copy with the preset's values in the fields left None."""
@@ -74,6 +86,9 @@ class SensorConfig:
         return out
 
     def validate(self):
+        """Raises ValueError for an unknown preset, or naming the field
+        (``sensor.<field>``) and its allowed range when a value of the resolved config is out
+        of it or a (min, max) pair is not ordered."""
         _check(self.resolved(), "sensor.", {"points_per_m2": (1.0, 1e6), "range_noise_m": (0.0, 1.0),
                                             "partial_visibility_share": (0.0, 1.0),
                                             "density_halving_height_m": (0.1, 1e4),
@@ -83,38 +98,48 @@ class SensorConfig:
 
 @dataclass
 class StandConfig:
-    size_x_m: float = 60.0
-    size_y_m: float = 60.0
-    seed: int = 1
-    trees_per_ha: float = 830.0            # stems >= dbh_min per ha; 300-1500 in managed Central European stands
-    conifer_share: float = 0.6             # mixed stand (paper: evergreen and deciduous; one spruce site)
-    clustering: float = 0.3                # share of trees in clumps (natural regeneration groups), rest at random
-    dbh_min_m: float = 0.08                # inventory threshold (NFI: 7-12 cm)
-    dbh_weibull_shape: float = 1.8         # uneven-aged mixed stand: right-skewed DBH distribution
-    dbh_weibull_scale_m: float = 0.2       # mean DBH ~0.26 m
-    dbh_max_m: float = 0.9
-    lean_deg_rms: float = 3.0              # most stems lean a few degrees
-    strong_lean_share: float = 0.06        # a few lean 8-20 deg (slope, wind, light)
-    sweep_share: float = 0.3               # share of stems with a curved axis (butt sweep)
-    fork_share: float = 0.08               # stems forked above breast height (broadleaves, damaged conifers)
-    low_fork_share: float = 0.03           # forked below breast height: two stems in the inventory
-    snag_share: float = 0.04               # standing dead trees with a broken top
-    buttress_share: float = 0.15           # strongly flared / buttressed bases (old beech, spruce root swell)
-    low_crown_share: float = 0.15          # crowns reaching down to 0.5-2.5 m (edge and understory spruce)
-    dead_branch_share: float = 0.6         # conifers with dead branch stubs below the live crown
-    trail_width_m: float = 4.0             # one skid trail through the stand (0: none)
-    saplings_per_ha: float = 600.0         # regeneration below the inventory threshold
-    shrubs_per_ha: float = 300.0           # hazel/bramble/holly clumps
-    herb_cover: float = 0.25               # share of the ground under ferns/grass/bilberry (0.1-0.6 m)
-    stumps_per_ha: float = 80.0            # thinning stumps
-    logs_per_ha: float = 40.0              # lying deadwood
-    debris_per_ha: float = 1500.0          # fallen branches and twigs on the floor
-    heights: str = "absolute"              # absolute | normalised (height above the terrain)
-    origin: tuple = (2600000.0, 1200000.0, 500.0)  # added to x, y, z: Swiss LV95-like projected coordinates
-    terrain: TerrainConfig = field(default_factory=TerrainConfig)
-    sensor: SensorConfig = field(default_factory=SensorConfig)
+    """Everything that decides a generated stand: its size, the seed, the tree population
+    (density, species mix, sizes, forms), the understory and deadwood, the output frame
+    (`heights`, `origin`), the terrain and the sensor. The same config gives the same stand
+    (sylva.standgen.generate()). Lengths in metres, densities per hectare, shares in [0, 1].
+    Read and written as YAML or JSON (load(), save(), from_dict(), to_dict())."""
+
+    size_x_m: float = 60.0                 #: stand extent along x (m, local frame)
+    size_y_m: float = 60.0                 #: stand extent along y (m, local frame)
+    seed: int = 1                          #: random seed: the same config and seed give the same stand
+    trees_per_ha: float = 830.0            #: stems >= dbh_min per ha; 300-1500 in managed Central European stands
+    conifer_share: float = 0.6             #: mixed stand (paper: evergreen and deciduous; one spruce site)
+    clustering: float = 0.3                #: share of trees in clumps (natural regeneration groups), rest at random
+    dbh_min_m: float = 0.08                #: inventory threshold (NFI: 7-12 cm)
+    dbh_weibull_shape: float = 1.8         #: uneven-aged mixed stand: right-skewed DBH distribution
+    dbh_weibull_scale_m: float = 0.2       #: mean DBH ~0.26 m
+    dbh_max_m: float = 0.9                 #: cap of the DBH draw (m)
+    lean_deg_rms: float = 3.0              #: most stems lean a few degrees
+    strong_lean_share: float = 0.06        #: a few lean 8-20 deg (slope, wind, light)
+    sweep_share: float = 0.3               #: share of stems with a curved axis (butt sweep)
+    fork_share: float = 0.08               #: stems forked above breast height (broadleaves, damaged conifers)
+    low_fork_share: float = 0.03           #: forked below breast height: two stems in the inventory
+    snag_share: float = 0.04               #: standing dead trees with a broken top
+    buttress_share: float = 0.15           #: strongly flared / buttressed bases (old beech, spruce root swell)
+    low_crown_share: float = 0.15          #: crowns reaching down to 0.5-2.5 m (edge and understory spruce)
+    dead_branch_share: float = 0.6         #: conifers with dead branch stubs below the live crown
+    trail_width_m: float = 4.0             #: one skid trail through the stand (0: none)
+    saplings_per_ha: float = 600.0         #: regeneration below the inventory threshold
+    shrubs_per_ha: float = 300.0           #: hazel/bramble/holly clumps
+    herb_cover: float = 0.25               #: share of the ground under ferns/grass/bilberry (0.1-0.6 m)
+    stumps_per_ha: float = 80.0            #: thinning stumps
+    logs_per_ha: float = 40.0              #: lying deadwood
+    debris_per_ha: float = 1500.0          #: fallen branches and twigs on the floor
+    heights: str = "absolute"              #: absolute | normalised (height above the terrain)
+    origin: tuple = (2600000.0, 1200000.0, 500.0)  #: added to x, y, z: Swiss LV95-like projected coordinates
+    terrain: TerrainConfig = field(default_factory=TerrainConfig)  #: the ground (TerrainConfig)
+    sensor: SensorConfig = field(default_factory=SensorConfig)  #: the simulated scan (SensorConfig)
 
     def validate(self):
+        """Checks every field, the terrain's and the sensor's: ValueError naming the field
+        and what it must be (a seed that is not an integer >= 0, a number out of its range,
+        `heights` other than "absolute" or "normalised", an origin that is not three finite
+        numbers)."""
         if not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError("seed must be an integer >= 0, got {!r}".format(self.seed))
         shares = ("conifer_share", "clustering", "strong_lean_share", "sweep_share", "fork_share", "low_fork_share",
@@ -136,10 +161,14 @@ class StandConfig:
 
     # -- dict / YAML / JSON ---------------------------------------------------------------
     def to_dict(self):
+        """The config as a nested dict (terrain and sensor as dicts of their own)."""
         return dataclasses.asdict(self)
 
     @classmethod
     def from_dict(cls, d):
+        """The config of dict `d` (as to_dict() gives; None or missing keys: the defaults),
+        validated. ValueError for an unknown key (of the config, ``terrain`` or ``sensor``),
+        a ``terrain`` or ``sensor`` that is not a mapping, or a value validate() rejects."""
         d = dict(d or {})
         unknown = set(d) - {f.name for f in dataclasses.fields(cls)}
         if unknown:
@@ -173,6 +202,8 @@ class StandConfig:
             raise ValueError("{}: {}".format(path, exc))
 
     def save(self, path):
+        """Writes the config to `path`: YAML for a .yaml or .yml name, else JSON; load()
+        reads it back to an equal config. OSError when the file cannot be written."""
         data = self.to_dict()
         with open(path, "w") as f:
             if path.endswith((".yaml", ".yml")):

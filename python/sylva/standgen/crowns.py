@@ -9,6 +9,7 @@ sampled as points (no volume extinction as in sylva::sim's foliage ellipsoids).
   the envelope.
 - Dead branch stubs below the live crown of conifers and snags; a few epicormic twigs on
   broadleaves.
+
 Only part of the leaf area is visible from the ground (the outer leaves shadow the inner and
 upper ones): FOLIAGE_SEEN of it is sampled.
 """
@@ -43,11 +44,19 @@ class CrownParts:
             self.branch[key].append(np.broadcast_to(np.asarray(v, dtype=np.float64), (k,)))
 
     def add_shell(self, center, semi, inner, leaf_area, cls, obj, vis, ground_z):
+        """One foliage shell of a broadleaf crown: the volume between the ellipsoid of centre
+        `center` (3,) and semi-axes `semi` (3,) (m, stand frame) and its copy scaled by
+        `inner` (a fraction); `leaf_area` (m^2) is the area sampled in it. `cls`, `obj`: the
+        points' class (surfaces.FOLIAGE, ...) and object id; `vis`: the tree's visibility
+        factor; `ground_z`: the terrain height under the tree (m)."""
         for key, v in (("center", center), ("semi", semi), ("inner", inner), ("leaf_area", leaf_area), ("cls", cls),
                        ("obj", obj), ("vis", vis), ("ground_z", ground_z)):
             self.shell[key].append(np.atleast_1d(np.asarray(v, dtype=np.float64)))
 
     def arrays(self):
+        """(branches, shells): dicts of the BRANCH_KEYS and SHELL_KEYS, each an array of all
+        blocks added so far (end points, centres and semi-axes (N, 3); the rest (N,)), empty
+        arrays when nothing was added."""
         def cat(d, keys, vec):
             return {k: (np.concatenate(d[k]) if d[k] else np.zeros((0, 3) if k in vec else 0)).reshape(
                 (-1, 3) if k in vec else (-1,)) for k in keys}
@@ -138,6 +147,10 @@ def broadleaf_crown(parts, rows, row, z_lo, crown_top, crown_base, r_max, rng, c
 
 
 def dead_stubs(parts, rows, row, z_lo, z_hi, rng, cls, obj):
+    """Dead branch stubs (0-4 per whorl, 0.25-0.6 m apart, drooping, 0.05-0.85 m long)
+    on stem `row` of the frozen StemTable `rows`, between tree-relative heights z_lo and
+    z_hi (m above the tree's base), added to `parts` as branches of class `cls` and object
+    `obj`. Stubs are longer higher up, towards the live crown."""
     zw = _whorl_heights(rng, z_lo, z_hi, (0.25, 0.6))
     if not len(zw):
         return
@@ -155,6 +168,9 @@ def dead_stubs(parts, rows, row, z_lo, z_hi, rng, cls, obj):
 
 
 def epicormic_twigs(parts, rows, row, z_hi, rng, cls, obj):
+    """A few (Poisson, mean 1.5) thin twigs sprouting from the bark of broadleaf stem
+    `row` between 1 m and tree-relative height z_hi (m), each 0.2-0.8 m long with a little
+    leaf area, added to `parts` with class `cls` and object `obj`."""
     n = rng.poisson(1.5)
     z = rng.uniform(1.0, max(1.1, z_hi), n)
     z = z[z < rows["h_end"][row]]

@@ -24,21 +24,25 @@ BUFFER_M = 6.0
 
 @dataclasses.dataclass
 class TreeSpec:
-    id: int
-    x: float
-    y: float
-    species: str          # conifer | broadleaf
-    dbh_m: float          # over bark at 1.3 m (a low fork: the parent's nominal size)
-    height_m: float
-    form: str             # single | fork | low_fork | snag
-    lean_rad: float
-    lean_azimuth_rad: float
-    crown_base_m: float
-    crown_radius_m: float
-    buttressed: bool
-    dead_branches: bool
-    fork_height_m: float = float("nan")
-    break_height_m: float = float("nan")   # snags: top of the broken stem
+    """One tree as grow_trees() draws it, before its geometry is built (tree_geometry):
+    position in the stand's local frame (m), species, size and form. Heights are metres
+    above the tree's base."""
+
+    id: int               #: index of the tree in the stand (its points' object id)
+    x: float              #: stem base x (m, local frame)
+    y: float              #: stem base y (m, local frame)
+    species: str          #: conifer | broadleaf
+    dbh_m: float          #: over bark at 1.3 m (a low fork: the parent's nominal size)
+    height_m: float       #: total height (m)
+    form: str             #: single | fork | low_fork | snag
+    lean_rad: float       #: lean of the stem from the vertical at its base (rad)
+    lean_azimuth_rad: float  #: direction the stem leans to, counter-clockwise from +x (rad)
+    crown_base_m: float   #: height of the lowest live branches (m)
+    crown_radius_m: float  #: horizontal radius of the crown envelope (m)
+    buttressed: bool      #: strongly flared base with buttress lobes
+    dead_branches: bool   #: dead branch stubs below the live crown
+    fork_height_m: float = float("nan")    #: forks: height of the fork (m); NaN otherwise
+    break_height_m: float = float("nan")   #: snags: top of the broken stem (m); NaN otherwise
 
 
 def trail_geometry(config, rng):
@@ -52,6 +56,9 @@ def trail_geometry(config, rng):
 
 
 def distance_to_trail(xy, trail):
+    """Distance (m) of the points `xy` (..., 2; local frame) from the centre line of the
+    skid trail `trail` ((point, unit direction, width) as trail_geometry() gives), an array
+    of the points' shape without the last axis."""
     p, d, _w = trail
     n = np.array([-d[1], d[0]])
     return np.abs((np.asarray(xy)[..., 0] - p[0]) * n[0] + (np.asarray(xy)[..., 1] - p[1]) * n[1])
@@ -70,11 +77,17 @@ def _candidate_positions(config, rng, n, lo, hi):
 
 
 def draw_dbh(config, rng, n):
+    """`n` diameters at breast height (m): config.dbh_min_m plus a Weibull draw of
+    config.dbh_weibull_shape and config.dbh_weibull_scale_m, capped at config.dbh_max_m
+    (`config`: StandConfig; `rng`: numpy.random.Generator)."""
     d = config.dbh_min_m + config.dbh_weibull_scale_m * rng.weibull(config.dbh_weibull_shape, n)
     return np.minimum(d, config.dbh_max_m)
 
 
 def naslund_height(species, dbh_m, rng):
+    """Tree height (m) for a DBH of `dbh_m` (m): Naslund's curve h = 1.3 + D^2 / (a + b D)^2
+    (D in cm, (a, b) = NASLUND[species]) times a lognormal residual (sigma 0.08) drawn from
+    `rng`. KeyError for a species other than "conifer" or "broadleaf"."""
     a, b = NASLUND[species]
     d_cm = 100.0 * dbh_m
     return 1.3 + d_cm ** 2 / (a + b * d_cm) ** 2 * float(np.exp(rng.normal(0.0, 0.08)))

@@ -33,6 +33,20 @@ FOOTPRINT_HEIGHTS_M = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5)
 
 
 class Stand:
+    """One generated stand, in the output frame (see the module docstring): what
+    sylva.standgen.generate() returns and Stand.load() reads back.
+
+    Attributes: `config` (StandConfig), `terrain` (terrain.Terrain, in local coordinates),
+    `origin` (3,) and `heights` (the output frame), `xyz` (N, 3) points (m, output frame),
+    `classes` (N,) uint8 indices into CLASS_NAMES, `objects` (N,) int32 ids of the object a
+    point lies on within its class (the tree's id for stem, branch and foliage points; the
+    sapling's, shrub's, stump's, log's or debris piece's id; 0 for ground, herb and noise),
+    `stems` (inventory records, one dict per stem at 1.3 m), `clutter` (saplings, shrubs,
+    stumps, logs, debris: lists of dicts), `footprints` (what stands or lies on the ground,
+    arrays in output x, y), `herb` (understory.HerbLayer) and `trail` (the skid trail:
+    point, direction, width_m; or None).
+    """
+
     def __init__(self):
         self.config = None
         self.terrain = None
@@ -66,11 +80,19 @@ class Stand:
 
     @property
     def size_m(self):
+        """The stand's extent (size_x_m, size_y_m) in metres, as an array (2,)."""
         return np.array([self.config.size_x_m, self.config.size_y_m])
 
     # -- construction from the generator ---------------------------------------------------
     @classmethod
     def from_local(cls, config, sensor, terrain, xyz, classes, objects, stems, rows, n_tree_rows, trail, clutter, herb):
+        """The Stand of the generator's results, moved from the stand's local frame (x, y
+        in [0, size], z above the terrain's datum, which is 0 at the stand centre) to the
+        output frame of config.origin and config.heights: the points `xyz` (N, 3) with their `classes` and
+        `objects`, the inventory `stems` (dicts), the `clutter` records, and the footprints
+        computed from the frozen StemTable `rows` (the first `n_tree_rows` are the trees').
+        `sensor`: the resolved SensorConfig; `terrain`, `herb`, `trail` are kept as they are
+        (local coordinates; the trail is recorded in output x, y)."""
         s = cls()
         s.config, s.terrain, s.herb = config, terrain, herb
         s.origin = np.asarray(config.origin, dtype=np.float64)
@@ -97,6 +119,9 @@ class Stand:
 
     # -- files ----------------------------------------------------------------------------
     def truth_dict(self):
+        """The ground truth as written to ground_truth.json: the frame, the terrain and herb
+        layer functions (local coordinates), the trail, the stems, the footprints, the point
+        counts per class and the clutter records; everything else in output coordinates."""
         return {
             "model": "sylva.standgen", "format_version": FORMAT_VERSION,
             "frame": {"origin": self.origin.tolist(), "heights": self.heights,
@@ -134,6 +159,10 @@ class Stand:
         return paths
 
     def write_terrain_grid(self, path, resolution_m):
+        """Writes the terrain height at the centres of cells of `resolution_m` (m) over the
+        stand to `path` as an ESRI ASCII grid, in output coordinates (the lower-left corner at
+        the origin; heights 0 when they are normalised). OSError when the file cannot be
+        written."""
         nx = int(np.ceil(self.config.size_x_m / resolution_m))
         ny = int(np.ceil(self.config.size_y_m / resolution_m))
         xs = self.origin[0] + (np.arange(nx) + 0.5) * resolution_m

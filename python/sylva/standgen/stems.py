@@ -1,16 +1,21 @@
 """Stem geometry of the stand model and its sampling.
 
-A stem (a tree's trunk, each branch of a fork, a sapling's stem) is an axis curve
+A stem (a tree's trunk, each branch of a fork, a sapling's stem) is an axis curve::
+
     A(h) = S + (t h + q h^2, h),  h = height above the stem's start S (vertical),
+
 t the lean (dx/dz, dy/dz at the start) and q a curvature (butt sweep, or a leaning stem
-turning back towards the vertical). Its cross-section perpendicular to the axis at h is
+turning back towards the vertical). Its cross-section perpendicular to the axis at h is::
+
     r(h, th) = R(h) (1 + sum_k a_k cos(k (th - phi_k - w h))) (1 + b e^(-h/lb) g(th)) + bark(h, th)
+
 - R(h) = R_ref ((Z - h)/(Z - h_ref))^c F(h)/F(h_ref): a power taper (c 0.55-0.85 gives the
   ~1 cm/m of stems 20-40 cm thick; sylva::sim uses linear cones) with a butt swell
   F(h) = 1 + f e^(-h/l) (sylva::sim: a linear 15 % flare below 1.3 m);
 - harmonics k = 2, 3, 4 (ellipticity and irregular sections, turning slowly with height);
 - buttress lobes g(th) = max(0, cos(n (th - phi_b)))^3 dying out with height;
-- bark: furrows D (2/pi - |sin(m th / 2 + wiggle(h))|), zero mean around the section.
+- bark: furrows ``D (2/pi - |sin(m th / 2 + wiggle(h))|)``, zero mean around the section.
+
 The diameter at breast height is twice the mean of r over th (bark furrows have zero mean),
 perpendicular to the axis at h = 1.3 m above the stem base.
 Stems reach 0.5 m below the terrain and points under the terrain are removed, so the stem
@@ -36,6 +41,10 @@ class StemTable:
         self.rows = []
 
     def add(self, **kw):
+        """Appends one stem whose FIELDS are given as keywords (the symbols of the module
+        docstring: start sx, sy, sz (m, stand frame), lean tx, ty, curvature qx, qy (1/m),
+        heights h_start, h_end, h_ref, z_top (m along the axis's z from the start), r_ref
+        (m), ...); a field not given is 0, `vis` 1. Returns the stem's row index."""
         row = dict.fromkeys(self.FIELDS, 0.0)
         row["hide_half"] = 0.0
         row["vis"] = 1.0
@@ -66,6 +75,8 @@ def profile_radius(s, h, idx=None):
 
 
 def buttress_amplitude(s, h, idx):
+    """b e^(-h/lb): the relative height of the buttress lobes of stems `idx` of the frozen
+    table `s` at heights `h` (m above each stem's start); 0 for a stem without buttresses."""
     return s["butt_b"][idx] * np.exp(-np.clip(h, 0.0, None) / np.maximum(s["butt_l"][idx], 1e-6))
 
 
@@ -79,6 +90,8 @@ def section_radius(s, idx, h, th):
 
 
 def bark_offset(s, idx, h, th):
+    """The bark term of r(h, th) (m) of stems `idx` at heights `h` (m) and section angles `th`
+    (rad): furrows of depth bark_d (deeper near the butt) with zero mean around the section."""
     d = s["bark_d"][idx] * (0.4 + 0.6 * np.exp(-np.clip(h, 0.0, None) / 4.0))
     wiggle = 0.4 * np.sin(h / 0.5 + s["bark_phase"][idx])
     return d * (2.0 / np.pi - np.abs(np.sin(0.5 * s["bark_m"][idx] * th + wiggle)))
@@ -90,12 +103,15 @@ def mean_diameter(s, idx, h):
 
 
 def axis_point(s, idx, h):
+    """A(h): points (..., 3) on the axis of stems `idx` of the frozen table `s` at heights
+    `h` (m above each stem's start), in the stand's local frame (m)."""
     x = s["sx"][idx] + s["tx"][idx] * h + s["qx"][idx] * h * h
     y = s["sy"][idx] + s["ty"][idx] * h + s["qy"][idx] * h * h
     return np.stack([x, y, s["sz"][idx] + h], axis=-1)
 
 
 def axis_tangent(s, idx, h):
+    """Unit tangents (..., 3) of the axis of stems `idx` at heights `h` (m), pointing up."""
     d = np.stack([s["tx"][idx] + 2 * s["qx"][idx] * h, s["ty"][idx] + 2 * s["qy"][idx] * h, np.ones_like(h)], axis=-1)
     return d / np.linalg.norm(d, axis=-1)[..., None]
 

@@ -43,6 +43,8 @@ class PointSink:
         self.xyz, self.cls, self.obj = [], [], []
 
     def add(self, xyz, cls, obj):
+        """Adds the points `xyz` (N, 3; m, stand frame) with class `cls` and object id `obj`
+        (each a scalar or an (N,) array); an empty block is ignored."""
         xyz = np.asarray(xyz, dtype=np.float64).reshape(-1, 3)
         if not len(xyz):
             return
@@ -51,6 +53,8 @@ class PointSink:
         self.obj.append(np.broadcast_to(np.asarray(obj, dtype=np.int32), (len(xyz),)).copy())
 
     def arrays(self):
+        """(xyz (N, 3) float64, classes (N,) uint8, objects (N,) int32) of every block added,
+        in the order added; empty arrays when there is none."""
         if not self.xyz:
             return np.zeros((0, 3)), np.zeros(0, np.uint8), np.zeros(0, np.int32)
         return np.concatenate(self.xyz), np.concatenate(self.cls), np.concatenate(self.obj)
@@ -121,6 +125,9 @@ def sample_ellipsoid_shell(rng, center, semi_axes, inner_fraction, count, upper_
 
 
 def ellipsoid_shell_volume(semi_axes, inner_fraction, upper_only=False):
+    """Volumes (M,) in m^3 of the shells sample_ellipsoid_shell() samples: between the
+    ellipsoids of `semi_axes` (M, 3; m) and their copies scaled by `inner_fraction` (M,);
+    with upper_only, of the half above the centre."""
     semi = np.asarray(semi_axes, float).reshape(-1, 3)
     v = 4.0 / 3.0 * np.pi * np.prod(semi, axis=1) * (1.0 - np.asarray(inner_fraction, float) ** 3)
     return 0.5 * v if upper_only else v

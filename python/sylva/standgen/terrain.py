@@ -51,15 +51,21 @@ class LatticeOctave:
 
     @classmethod
     def from_dict(cls, d):
+        """The octave of dict `d` as to_dict() writes it (KeyError for a missing key)."""
         o = cls.__new__(cls)
         o.spacing, o.x0, o.y0 = float(d["spacing_m"]), float(d["x0"]), float(d["y0"])
         o.values = np.asarray(d["values"], dtype=np.float64)
         return o
 
     def to_dict(self):
+        """The lattice as a JSON-ready dict: spacing_m, its first node x0, y0 (m, stand
+        frame) and the values (m, rounded to 1e-6 m), rows along y."""
         return {"spacing_m": self.spacing, "x0": self.x0, "y0": self.y0, "values": self.values.round(6).tolist()}
 
     def evaluate(self, x, y, gradient=False):
+        """The octave's height (m) at the points x, y (1-D arrays of equal length; m, stand
+        frame), and with `gradient` also its derivatives d/dx, d/dy: (h, gx, gy). Points
+        beyond the lattice extrapolate the spline of its border cells."""
         u = (x - self.x0) / self.spacing
         v = (y - self.y0) / self.spacing
         ny, nx = self.values.shape
@@ -97,7 +103,8 @@ def biweight(d2, r):
 
 
 class Terrain:
-    """Height function of the stand's ground. Build with Terrain.generate(config, rng)."""
+    """Height function of the stand's ground, in the stand's local frame (x, y, h in m).
+    Build with Terrain.generate(), read with from_dict(); evaluate with height()."""
 
     def __init__(self):
         self.center = np.zeros(2)
@@ -112,8 +119,10 @@ class Terrain:
     # -- construction --------------------------------------------------------------------
     @classmethod
     def generate(cls, tc, size_xy, rng, trail=None, keep_out=None):
-        """tc: TerrainConfig. trail: (point, unit direction, width) of the skid trail or None.
-        keep_out: (N, 3) discs (x, y, radius) where no pit or mound is placed (tree bases)."""
+        """A terrain drawn from `rng` (numpy.random.Generator). tc: TerrainConfig. size_xy:
+        the stand's extent (m). trail: (point, unit direction, width) of the skid trail or
+        None (no ruts). keep_out: (N, 3) discs (x, y, radius; m) where no pit or mound is
+        placed (tree bases). The height is 0 at the stand centre."""
         t = cls()
         size = np.asarray(size_xy, dtype=np.float64)
         t.center = 0.5 * size
@@ -178,6 +187,8 @@ class Terrain:
         return (self._raw(xf, yf) - self.offset).reshape(shape)
 
     def height_and_gradient(self, x, y):
+        """(h, dh/dx, dh/dy) at x, y (flattened to 1-D; m, stand frame): the height as
+        height() gives it and its exact gradient."""
         x = np.asarray(x, dtype=np.float64).ravel()
         y = np.asarray(y, dtype=np.float64).ravel()
         h, gx, gy = self._raw(x, y, gradient=True)
@@ -259,6 +270,9 @@ class Terrain:
                "- sum_ruts depth (1 - (s/(w/2))^2)^2 [|s| < w/2], s = n . (p - point) - offset; - offset_m")
 
     def to_dict(self):
+        """The terrain as a JSON-ready dict (ground_truth.json's ``terrain``): FORMULA and
+        every term's parameters, from which from_dict() or any reader rebuilds h(x, y) in the
+        stand's local frame."""
         return {
             "formula": self.FORMULA,
             "center": self.center.tolist(), "slope": self.slope.tolist(),
@@ -273,6 +287,7 @@ class Terrain:
 
     @classmethod
     def from_dict(cls, d):
+        """The terrain of dict `d` as to_dict() writes it (KeyError for a missing key)."""
         t = cls()
         t.center = np.asarray(d["center"], float)
         t.slope = np.asarray(d["slope"], float)

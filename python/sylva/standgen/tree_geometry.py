@@ -91,6 +91,9 @@ def _furrows(r, rng):
 
 
 def add_sapling_stem(table, k, x, y, zg, dbh, height, rng, vis):
+    """Adds the stem of sapling `k` to `table` (StemTable): base at x, y (m, stand frame) on
+    ground height zg (m), diameter `dbh` (m) at 1.3 m, `height` (m), a small random lean
+    (Rayleigh of scale 3 deg) drawn from `rng`, visibility factor `vis`. Returns its row index."""
     lean = np.radians(rng.rayleigh(3.0))
     az = rng.uniform(-np.pi, np.pi)
     tilt = np.tan(lean) * np.array([np.cos(az), np.sin(az)])

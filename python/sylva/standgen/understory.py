@@ -40,10 +40,17 @@ def _scatter(config, rng, per_ha, trees, gap, trail, trail_margin, terrain):
 
 
 def tree_discs(trees):
+    """(N, 3) discs (x, y, radius; m, stand frame) the understory keeps clear of: each
+    TreeSpec's stem base with radius 0.6 DBH + 0.1 m."""
     return np.array([[t.x, t.y, 0.6 * t.dbh_m + 0.1] for t in trees], dtype=np.float64).reshape(-1, 3)
 
 
 def place_saplings(config, rng, table, parts, terrain, trees, trail, vis_range):
+    """config.saplings_per_ha saplings (Poisson) at random in the plot, clear of the trees
+    and the skid trail: each a stem added to `table` (DBH 0.01 m up to the inventory
+    threshold, at most 0.06 m; at least 2.3 m tall) and a small conifer or broadleaf crown
+    added to `parts` (class SAPLING), visibility drawn from `vis_range` (min, max). Returns
+    their ground-truth records (id, x, y, dbh_m, height_m, species; m, stand frame)."""
     xy, ground_z = _scatter(config, rng, config.saplings_per_ha, trees, 0.3, trail, 0.3, terrain)
     records = []
     for k, ((x, y), zg) in enumerate(zip(xy, ground_z)):
@@ -64,6 +71,10 @@ def place_saplings(config, rng, table, parts, terrain, trees, trail, vis_range):
 
 
 def place_shrubs(config, rng, terrain, trees, trail):
+    """config.shrubs_per_ha shrub clumps (Poisson) at random in the plot, clear of the trees
+    and the skid trail. Returns their records (id, x, y, z of the ground, radius_m and
+    radius_y_m of the leaf dome 0.4-1.5 m, height_m 0.5-2.5 m, number of stems; m, stand
+    frame); they are sampled in generator.py."""
     xy, ground_z = _scatter(config, rng, config.shrubs_per_ha, trees, 0.2, trail, 0.5, terrain)
     out = []
     for k, ((x, y), z) in enumerate(zip(xy, ground_z)):
@@ -88,6 +99,7 @@ class HerbLayer:
 
     @classmethod
     def from_dict(cls, d):
+        """The layer of dict `d` as to_dict() writes it (KeyError for a missing key)."""
         h = cls.__new__(cls)
         h.patches = LatticeOctave.from_dict(d["patches"])
         h.tall = LatticeOctave.from_dict(d["tall"])
@@ -95,18 +107,27 @@ class HerbLayer:
         return h
 
     def covered(self, x, y):
+        """True where the herb layer grows at x, y (1-D arrays; m, stand frame)."""
         return self.patches.evaluate(np.asarray(x, float), np.asarray(y, float)) > self.threshold
 
     def height(self, x, y):
+        """Height of the herb layer (m above the terrain, 0.15-0.6) at x, y (1-D arrays; m,
+        stand frame); it counts where covered() is true."""
         v = self.tall.evaluate(np.asarray(x, float), np.asarray(y, float))
         return 0.15 + 0.45 / (1.0 + np.exp(-1.5 * v))
 
     def to_dict(self):
+        """The layer as a JSON-ready dict (ground_truth.json's ``herb_layer``): both lattices,
+        the threshold and the formula that evaluates them."""
         return {"patches": self.patches.to_dict(), "tall": self.tall.to_dict(), "threshold": self.threshold,
                 "formula": "covered where patches(x, y) > threshold; height = 0.15 + 0.45 / (1 + exp(-1.5 tall(x, y)))"}
 
 
 def place_stumps(config, rng, terrain, trees, trail):
+    """config.stumps_per_ha thinning stumps (Poisson) at random in the plot, clear of the
+    trees and the skid trail. Returns their records (id, x, y, z of the ground, radius_m
+    0.12-0.35, height_m 0.1-0.6, top_normal: the unit normal of the cut, tilted up to
+    10 deg; m, stand frame)."""
     xy, ground_z = _scatter(config, rng, config.stumps_per_ha, trees, 0.3, trail, 0.2, terrain)
     out = []
     for k, ((x, y), z) in enumerate(zip(xy, ground_z)):
