@@ -43,7 +43,14 @@ DOCUMENTED_MODULES = ("core", "machine", "control", "hardware", "localization", 
                       # pure Python: regional jobs on Dask (sylva.region)
                       "region", "region.cli", "region.cluster", "region.detect_job", "region.inputs",
                       "region.manifest", "region.map_job", "region.mosaic", "region.scatter", "region.tile_jobs",
-                      "region.tiling")
+                      "region.tiling",
+                      # the pure-Python CLI, operator's console, demo mission and evaluations
+                      "cli", "demo_mission", "commands", "commands.console", "commands.demo", "commands.detect",
+                      "commands.eval", "commands.map", "console", "console.client", "console.layers",
+                      "console.mission_process", "console.server", "console.service", "console.stand", "evaluation",
+                      "evaluation.cases", "evaluation.cli_runs", "evaluation.detection", "evaluation.mission",
+                      "evaluation.real_mapping", "evaluation.scoring", "evaluation.stand_detection",
+                      "evaluation.three_sources")
 
 # Pure-Python modules that belong to a C++ module's documentation (their owner area).
 PYTHON_OWNER = {

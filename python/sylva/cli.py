@@ -19,6 +19,10 @@ def _cmd_version(_args):
 
 
 def build_parser():
+    """The ``sylva`` argument parser with every verb: ``version`` and one sub-parser per module
+    of sylva.commands (each module's ``register(subparsers)``, in the order of the module
+    names). Returns the argparse.ArgumentParser; parsing sets ``args.func`` to the verb's
+    function."""
     parser = argparse.ArgumentParser(prog="sylva", description="Autonomous precision harvesting SDK")
     parser.add_argument("--version", action="store_true", help="print the version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -31,6 +35,11 @@ def build_parser():
 
 
 def main(argv=None):
+    """Runs ``sylva`` on `argv` (a list of strings; None: sys.argv[1:]) and returns the exit
+    code: 0 on success (an evaluation returning its figures counts as success), the verb's
+    own code when it returns an int, 1 when the verb raised ValueError or OSError (bad input:
+    the message goes to stderr as ``sylva VERB: error: ...``, no traceback), 2 without a verb
+    (the help is printed). argparse itself exits with 2 on an unknown option."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.version:

@@ -26,6 +26,8 @@ FAULT_KINDS = ("obstacle", "missed_tree", "arm_stall", "localization_dropout", "
 
 
 def say(message, stream=None):
+    """Writes one progress line ``sylva demo: MESSAGE`` to `stream` (default sys.stderr) and
+    flushes it, so the progress shows at once even when stderr is a pipe."""
     stream = stream or sys.stderr
     stream.write("sylva demo: " + message + "\n")
     stream.flush()
@@ -34,6 +36,16 @@ def say(message, stream=None):
 # ---- stand, map, detection, selection --------------------------------------------------------
 
 def make_world(seed=1, trees_per_m2=0.14, layout="alley", size_m=40.0, clutter="medium"):
+    """Generates the simulated stand of ``sylva demo`` (sylva.sim.ForestWorld.generate).
+
+    `seed` (int) drives every random choice; `trees_per_m2` is the stocking density outside
+    the alley or clearing (the paper's test site: about 0.14); `layout` is "alley" (a 4 m
+    alley along x through the middle), "unstructured" (a clearing in the middle) or "uniform";
+    `size_m` is the edge of the square stand (m; the world frame runs from (0, 0) to
+    (size_m, size_m), z up); `clutter` is the preset of bushes, low branches, logs, stumps and
+    rocks: "none", "low", "medium" or "high" (sylva.sim.ForestConfig.apply_clutter_level).
+    Returns the sylva.sim.ForestWorld with its ground truth. Raises ValueError for an unknown
+    layout or clutter level or a field out of range (ForestConfig.validate)."""
     from . import sim
 
     forest = sim.ForestConfig()
@@ -273,6 +285,12 @@ class FaultDirector:
         return fid
 
     def on_event(self, e):
+        """The mission's event hook (sylva.mission.MissionEvent `e`: tree, task, event, time_s,
+        detail): remembers each target's last planned path and injects the faults planned for
+        the tree the event is about when it is due: an obstacle on the planned path when
+        driving to the tree starts, a localization dropout or jump 2 s later (8 s long), an
+        arm stall (8 s) when the grab starts; time_s is machine time (s). Events of other
+        trees are ignored."""
         idx = {t["id"]: i for i, t in enumerate(self.targets)}.get(e.tree)
         if idx is None:
             return
@@ -686,6 +704,9 @@ def summarize(result, targets, extra=None):
 
 
 def write_json(path, data):
+    """Writes `data` as indented JSON to the file `path` (numpy scalars and arrays become
+    numbers and lists, any other unknown object its str()). Raises OSError when the file
+    cannot be written."""
     def default(o):
         if isinstance(o, (np.floating, np.integer)):
             return o.item()

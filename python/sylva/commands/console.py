@@ -77,6 +77,8 @@ def _run(args):
 
 
 def register(subparsers):
+    """Adds ``sylva console`` to the command's verbs (`subparsers`: the argparse sub-parsers of
+    ``sylva``)."""
     p = subparsers.add_parser("console", help="the operator's console: a web page to select trees, correct the map, "
                                               "plan and watch the mission", description=__doc__,
                               formatter_class=argparse.RawDescriptionHelpFormatter)

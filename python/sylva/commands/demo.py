@@ -238,6 +238,8 @@ def _offset(text):
 
 
 def register(subparsers):
+    """Adds ``sylva demo`` to the command's verbs (`subparsers`: the argparse sub-parsers of
+    ``sylva``)."""
     p = subparsers.add_parser("demo", help="the main job: a whole harvesting mission in the simulator, with a report",
                               description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("-o", "--output", required=True, help="output folder")

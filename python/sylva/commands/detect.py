@@ -29,7 +29,11 @@ PICTURE_MAX_POINTS = 400000  # enough for a top view at 120 dpi
 
 
 def plot_detections(png_path, xyz, positions, dbh, title, target=None, max_points=PICTURE_MAX_POINTS):
-    """Top view: the cloud coloured by height, detections as circles scaled by DBH."""
+    """Writes a top view to `png_path` (PNG, 120 dpi): the cloud `xyz` ((N, 3) array, m; every
+    k-th point, at most `max_points`) coloured by height, each detection of `positions`
+    ((M, 2+) array, m, same frame) a red circle of its DBH (`dbh`, (M,) m; NaN: a small
+    circle without a label) labelled in cm, the grasp `target` (x, y, m) as a cross, and
+    `title` above. Raises OSError when the file cannot be written."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -141,6 +145,8 @@ def _run(args):
 
 
 def register(subparsers):
+    """Adds ``sylva detect`` to the command's verbs (`subparsers`: the argparse sub-parsers of
+    ``sylva``)."""
     p = subparsers.add_parser("detect", help="detect trees (trunks) and their diameters in a point cloud",
                               description="Writes a CSV (id,x,y,z,dbh_m,height_m,score,source,grasp_diameter_m,"
                                           "breast_height_x,breast_height_y,stem_top_m,class: tree or snag), a "

@@ -45,6 +45,9 @@ def _build_eval_parser():
 
 
 def register(subparsers):
+    """Adds ``sylva eval`` to the command's verbs (`subparsers`: the argparse sub-parsers of
+    ``sylva``): ``sylva eval all`` and the sub-verb of every module of sylva.evaluation that
+    defines ``register``; ``sylva eval`` without a sub-verb prints its help and exits with 2."""
     parser = subparsers.add_parser("eval", help="run an evaluation and write its figures as JSON")
     sub = parser.add_subparsers(dest="what", metavar="WHAT")
     everything = sub.add_parser("all", help="every evaluation with its quick settings")

@@ -45,6 +45,8 @@ def _run(args):
 
 
 def register(subparsers):
+    """Adds ``sylva map`` to the command's verbs (`subparsers`: the argparse sub-parsers of
+    ``sylva``)."""
     p = subparsers.add_parser("map", help="build elevation, traversability and occupancy maps from a point cloud",
                               description="Writes elevation.tif, traversability.tif, occupancy.tif, PNG pictures, "
                                           "map.sylvamap and summary.json to the output folder. The parameters are "

@@ -16,6 +16,9 @@ import urllib.request
 
 
 class ConsoleError(RuntimeError):
+    """An error answer (HTTP 4xx or 5xx) of the console: `status` is the HTTP status code
+    (int), `message` the server's error message (the ``error`` field of its JSON answer, or
+    the answer's text)."""
     def __init__(self, status, message):
         super().__init__("HTTP {}: {}".format(status, message))
         self.status = status
@@ -23,6 +26,12 @@ class ConsoleError(RuntimeError):
 
 
 class ConsoleClient:
+    """A client of one console server.
+
+    `url` is the console's address as ``sylva console`` prints it
+    (``http://HOST:PORT/``, with ``?token=...`` off loopback: the token is taken from it);
+    `token` gives the access token instead; `timeout_s` is the time one request may take
+    (s). Requests carry the token as ``Authorization: Bearer TOKEN``."""
     def __init__(self, url, token=None, timeout_s=30.0):
         parts = urllib.parse.urlsplit(url)
         query = urllib.parse.parse_qs(parts.query)
@@ -48,15 +57,23 @@ class ConsoleClient:
             raise ConsoleError(e.code, payload.get("error", payload) if isinstance(payload, dict) else payload)
 
     def get(self, path):
+        """GET `path` (e.g. ``/api/state``): the parsed JSON answer (or its text); ConsoleError
+        for an error answer, urllib.error.URLError (an OSError) when the server cannot be reached."""
         return self.request("GET", path)[1]
 
     def post(self, path, body=None):
+        """POST `body` (a JSON-serialisable object; None: ``{}``) to `path`: the parsed answer;
+        ConsoleError for an error answer."""
         return self.request("POST", path, {} if body is None else body)[1]
 
     def put(self, path, body):
+        """PUT `body` (a JSON-serialisable object) to `path`: the parsed answer; ConsoleError for an
+        error answer."""
         return self.request("PUT", path, body)[1]
 
     def delete(self, path):
+        """DELETE `path` (e.g. ``/api/harvest/d12``): the parsed answer; ConsoleError for an error
+        answer."""
         return self.request("DELETE", path)[1]
 
     def wait_mission(self, done, timeout_s=600.0, period_s=0.5):

@@ -28,6 +28,8 @@ HIGH_ABOVE_GROUND_M = 2.0
 
 
 def available(grid):
+    """Names of the pictures of PICTURES that `grid` (a sylva.mapping.GridMap) can show: those
+    whose needed layers it has, in the order of PICTURES."""
     return [name for name, (_, need) in PICTURES.items() if all(grid.has(n) for n in need)]
 
 

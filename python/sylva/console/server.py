@@ -64,6 +64,9 @@ def clean(o):
 
 
 def is_loopback(host):
+    """Whether `host` (the address the server listens on: a name or an IPv4 / IPv6 address
+    string) is this computer only: "localhost", "" or a loopback address (127.0.0.0/8, ::1).
+    Any other name counts as not loopback, so the token is required there."""
     if host in ("localhost", ""):
         return True
     try:

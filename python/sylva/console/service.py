@@ -70,6 +70,11 @@ class Console:
     # ---- the stand and its pictures -----------------------------------------------------
 
     def info(self):
+        """The stand as the page shows it (``GET /api/stand``): Stand.info() (folder, map extent
+        in map coordinates, m; layers, source files) plus the layer pictures offered, the number
+        of detected trees, the start pose [x, y, yaw] (m, m, rad, map frame), the machine's path
+        footprint (vertices in the machine base frame, m), the machine, whether the mission can run
+        here (and why not), the occupancy counts and limits()."""
         from .. import machine as machine_mod
 
         foot = machine_mod.MachineModel.heap_default().path_footprint()
@@ -86,6 +91,7 @@ class Console:
 
     @staticmethod
     def limits():
+        """The request limits (dict): harvest_trees, polygon_vertices, corrections (counts)."""
         return {"harvest_trees": MAX_HARVEST_TREES, "polygon_vertices": MAX_POLYGON_VERTICES,
                 "corrections": MAX_CORRECTIONS}
 
@@ -175,6 +181,8 @@ class Console:
             return self.set_harvest(self.harvest + [{"id": tree_id}])
 
     def remove_tree(self, tree_id):
+        """Removes the tree `tree_id` (str) from the harvest list; returns the new list. KeyError
+        when it is not in the list."""
         with self._lock:
             rest = [t for t in self.harvest if t["id"] != tree_id]
             if len(rest) == len(self.harvest):
@@ -279,6 +287,10 @@ class Console:
             return self._apply(new)
 
     def remove_correction(self, index):
+        """Removes the correction polygon number `index` (int, 0-based, as corrections_list()
+        numbers them); occupancy is recomputed and the corrections file saved at once. Returns
+        what add_correction() returns. KeyError for an index out of range, Busy while a mission
+        runs."""
         with self._lock:
             if self.mission.active:
                 raise Busy("the map cannot change while a mission runs on it")
@@ -319,6 +331,9 @@ class Console:
         return dm.harvest_planner(grid, dm.mission_config(planning_time_s=self.planning_time_s, seed=self.seed))
 
     def set_start(self, x, y, yaw):
+        """Sets the start pose of planning and of the mission: `x`, `y` (m, map frame, inside the
+        map) and `yaw` (rad, counter-clockwise from +x). Returns [x, y, yaw]; ValueError for a
+        value that is not a finite number or a position outside the map."""
         x, y, yaw = _finite(x, "start x"), _finite(y, "start y"), _finite(yaw, "start yaw")
         self._inside(x, y, "the start pose")
         with self._lock:
@@ -454,12 +469,18 @@ class Console:
         return {"run": run, "trees": [t["id"] for t in targets], "out_dir": out, "machine": machine}
 
     def mission_command(self, name):
+        """Sends the operator's command `name` to the running mission: "stop" (a safe stop),
+        "resume" or "abort". Returns the mission's phase after it (str). ValueError for another
+        name or when no mission runs."""
         self.mission.command(name)
         return self.mission.snapshot()["phase"]
 
     # ---- the whole state ------------------------------------------------------------------
 
     def state(self):
+        """The console's whole state (``GET /api/state``), a consistent snapshot: harvest list,
+        planning (status, results so far), optimisation, corrections, start pose, occupancy
+        counts and a version that grows with every change."""
         with self._lock:
             return {"harvest": self.harvest, "planning": self.planning, "optimisation": self.optimisation,
                     "corrections": self.stand.corrections_list(), "start_pose": self.stand.start_pose,
@@ -472,4 +493,5 @@ class Console:
         return self._stats[1]
 
     def close(self):
+        """Aborts a running mission and waits for its process to end (MissionRunner.close)."""
         self.mission.close()

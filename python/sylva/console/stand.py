@@ -25,6 +25,7 @@ SUMMARY_FILES = ("map_summary.json", "summary.json")  # sylva demo, sylva map
 
 
 def say(message):
+    """Writes one progress line ``sylva console: MESSAGE`` to stderr and flushes it."""
     sys.stderr.write("sylva console: " + message + "\n")
     sys.stderr.flush()
 
@@ -233,9 +234,13 @@ class Stand:
         return grid
 
     def to_source(self, xy):
+        """Map coordinates (x, y, m) to the cloud's source coordinates (the map's geo_origin
+        added); returns [x, y]."""
         return [float(xy[0]) + float(self.geo_origin[0]), float(xy[1]) + float(self.geo_origin[1])]
 
     def to_map(self, xy):
+        """Source coordinates (x, y, m; the cloud's, as tree lists give them) to map coordinates
+        (the map's geo_origin subtracted); returns [x, y]."""
         return [float(xy[0]) - float(self.geo_origin[0]), float(xy[1]) - float(self.geo_origin[1])]
 
     def corrections_list(self):
@@ -257,6 +262,10 @@ class Stand:
         return grid
 
     def info(self):
+        """The stand as a dict: folder, cells_x, cells_y, resolution_m, min_corner and max_corner
+        (m, map frame), geo_origin (m, source coordinates of the map frame's origin), the layers,
+        whether it is simulated (world.yaml), the mapping cloud, where the trees came from and
+        the corrections file."""
         g = self.base_grid
         return {
             "folder": self.folder,

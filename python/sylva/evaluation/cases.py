@@ -42,9 +42,14 @@ class CaseTruth:
         self.reference_ground = None    # (N, 3) class-2 points of a real file
 
     def terrain_height(self, x, y):
+        """The true terrain height z (m, file frame) at `x`, `y` (m, file frame; scalars or arrays
+        of one shape, the result has that shape). Only for sources with a terrain function
+        (TypeError when `terrain` is None)."""
         return self.terrain(x, y)
 
     def inside_cells(self, grid):
+        """Boolean mask (cells_y, cells_x) of the cells of `grid` (a sylva.mapping.GridMap) whose
+        centre lies inside the stand's `extent` (file frame)."""
         from .scoring import cell_centres
 
         xs, ys = cell_centres(grid)
@@ -52,26 +57,38 @@ class CaseTruth:
         return ((ys >= y0) & (ys <= y1))[:, None] & ((xs >= x0) & (xs <= x1))[None, :]
 
     def solid_cells(self, grid):
+        """Boolean mask (cells_y, cells_x) of the cells of `grid` that a solid object's footprint
+        touches: the discs (trunk butts, stumps, rocks) and capsules (logs) of the truth."""
         from .scoring import capsule_cells, disc_cells
 
         return disc_cells(grid, self.solid_discs) | capsule_cells(grid, self.solid_capsules)
 
     def vegetation_cells(self, grid):
+        """Boolean mask (cells_y, cells_x) of the cells of `grid` that a shrub crown's footprint
+        (`vegetation_discs`) touches."""
         from .scoring import disc_cells
 
         return disc_cells(grid, self.vegetation_discs)
 
     def ground_xy(self):
+        """(x, y) arrays (m, file frame) of the true ground returns of the cloud (synthetic sources
+        only)."""
         p = self.points_xyz[self.points_ground]
         return p[:, 0], p[:, 1]
 
     def low_vegetation_xy(self, max_height_m):
+        """(x, y) arrays (m, file frame) of the true vegetation returns (neither ground nor noise)
+        less than `max_height_m` (m) above the true terrain (synthetic sources only)."""
         p = self.points_xyz[self.points_vegetation]
         low = p[:, 2] - self.terrain(p[:, 0], p[:, 1]) < max_height_m
         return p[low, 0], p[low, 1]
 
 
 class Case:
+    """One evaluation case: `name` (e.g. "sim/alley-30m-s1"), the `pool` whose targets judge it
+    (a key of three_sources.TARGETS), `build(work_dir)` writing its cloud and returning
+    (cloud path, CaseTruth, info dict), the cell size to map it at (`resolution_m`, m; None:
+    ``sylva map`` chooses) and a one-line `description`."""
     def __init__(self, name, pool, build, resolution_m=None, description=""):
         self.name = name
         self.pool = pool
@@ -88,6 +105,12 @@ class Case:
 
 # -- sylva::sim ---------------------------------------------------------------------------
 def sim_case(name, pool, seed, size_m, density=0.14, clutter="medium", layout="alley", slope_percent=None):
+    """A case of the sylva::sim source: a `size_m` x `size_m` (m) stand of `layout` ("alley",
+    "unstructured", "uniform") at `density` (trees per m^2) with `clutter` ("none" to
+    "high"), generated from `seed`, on a planar slope of `slope_percent` (%; None: the
+    simulator's default terrain), scanned by the handheld mapping walk; the cloud is written
+    as LAS and its truth is sim_truth(). Returns the Case (nothing is generated before
+    Case.build)."""
     def build(work_dir):
         from .. import io, sim
 
@@ -114,6 +137,11 @@ def sim_case(name, pool, seed, size_m, density=0.14, clutter="medium", layout="a
 
 
 def sim_truth(world, run):
+    """The CaseTruth of a sylva::sim stand (`world`, a sylva.sim.ForestWorld) and its mapping
+    walk (`run`, sylva.sim.simulate_handheld_walk's result), in the file (= world) frame:
+    the terrain function, the stand extent (detection scored 1 m inside it), the stems at
+    1.3 m, the solid footprints (trunks up to 0.5 m above their base, stumps, rocks, logs),
+    the bushes and every point's true class."""
     t = CaseTruth()
 
     def terrain(x, y):
@@ -154,7 +182,12 @@ def sim_truth(world, run):
 
 # -- sylva.standgen -----------------------------------------------------------------------
 def standgen_case(name, pool, seed, size_m, **options):
-    """options: StandConfig fields, plus terrain_* (TerrainConfig) and sensor_* (SensorConfig)."""
+    """A case of the sylva.standgen source: a `size_m` x `size_m` (m) stand generated from
+    `seed`, written as the stand model writes it, its truth standgen_truth(). `options` set
+    fields of sylva.standgen.StandConfig by name, ``terrain_NAME`` those of its terrain
+    (TerrainConfig) and ``sensor_NAME`` those of its sensor (SensorConfig), e.g.
+    ``terrain_slope_percent=30.0`` or ``sensor_preset="tls"``. Returns the Case (nothing is
+    generated before Case.build)."""
     def build(work_dir):
         from .. import standgen
 
@@ -178,6 +211,9 @@ def standgen_case(name, pool, seed, size_m, **options):
 
 
 def standgen_truth(stand):
+    """The CaseTruth of a sylva.standgen stand (`stand`, what standgen.generate returns), in
+    the written cloud's frame: its terrain, extent (detection scored 1 m inside it), stems
+    (saplings listed but not scored), footprints and true point classes."""
     from ..standgen import surfaces
 
     t = CaseTruth()
@@ -281,8 +317,13 @@ def ground_model_from_points(ground_xyz, cell_m, use_lowest):
 
 
 def real_plot_case(name, pool, data_dir, plot, transform=None):
-    """transform: None, "steep" (z + 0.3 x distance along 30 deg) or "normalised" (z minus a
-    ground model: the file's class 2 when it has one, else its lowest points)."""
+    """A case of the labelled real plot `plot` (the file PLOT.las of `data_dir` and its
+    reference/PLOT_stems.csv), scored against the labelled stems (and the file's class 2
+    as the reference ground). `transform`: None (the file as published), "steep" (z + 0.3 x
+    the distance along an azimuth of 30 deg: a 30 % hillside) or "normalised" (z minus a
+    ground model: the file's class 2 when it has one, else its lowest points); a transformed
+    cloud is written as LAS into the work folder. Building it raises OSError when a file
+    cannot be read and ValueError for an unknown transform or a stems file without stems."""
     def build(work_dir):
         from ..standgen.las import write_las
 
@@ -317,6 +358,10 @@ def real_plot_case(name, pool, data_dir, plot, transform=None):
 
 
 def als_case(name, pool, data_dir, rel_path, resolution_m):
+    """A case of an airborne file `rel_path` of the real data folder `data_dir`, mapped at
+    `resolution_m` (m) and scored against the file's own class-2 (ground) points. Building
+    it raises ValueError when the file has no class-2 point and OSError when it cannot be
+    read (e.g. a LAZ file without a LAZ reader)."""
     def build(_work_dir):
         path = os.path.join(data_dir, rel_path)
         xyz, cls = _read_cloud(path)

@@ -1,14 +1,15 @@
 """``sylva eval detection``: tree detection accuracy on simulated stands against ground truth.
 
 For each stand (density x clutter level) the simulator generates a forest and the handheld
-mapping walk's cloud. Two evaluations, as in the paper's Sec. 9.3:
+mapping walk's cloud. Three evaluations (patches and plot as in the paper's Sec. 9.3):
+
 - patches: 6 x 6 m patches cut from the map at random (the paper mimics the machine's local
   maps the same way), the local detector runs on each; truth = stems whose base lies in the
   patch at least 0.3 m from its border (a stem cut by the border is not a fair target);
   detections in that same inner area are scored.
 - machine patches (paper Sec. 6, the local pipeline as it runs on the machine): an alley stand
   of the same density and clutter; the simulated HEAP (MuJoCo, sylva.sim.SimulatedMachine)
-  stands in the alley 2.5-4 m before a target tree beside it; `perception.scan_and_detect`
+  stands in the alley 2.5-4 m before a target tree beside it; ``perception.scan_and_detect``
   turns the cabin +-30 deg around the expected tree (true position + 10 cm map noise) while
   the two cabin VLP-16 (one rolled 90 deg) scan, the machine's body in the beams; the scans
   are stitched from the joint state, self-filtered with the body shapes of the machine
@@ -16,8 +17,9 @@ mapping walk's cloud. Two evaluations, as in the paper's Sec. 9.3:
   base lies in the patch at least 0.3 m from its border and that the local map sees (at
   least 30 map points within 5 cm of the true stem surface between 0.5 and 3 m); the
   stems in the patch the map does not see at all are counted separately (recall_all).
-- plot: the stand mode on the whole map, as `sylva detect --mode stand` runs it on the cloud written
-  as LAS (cli_runs); truth = every stem at least 1 m inside the stand.
+- plot: the stand mode on the whole map, as ``sylva detect --mode stand`` runs it on the cloud
+  written as LAS (cli_runs); truth = every stem at least 1 m inside the stand.
+
 "Seen on at least half the circumference": the arc coverage (36 bins of 10 degrees) of the
 map points within 3 cm of the true stem circle between 1.2 and 1.4 m above its base; DBH
 RMSE is given for stems >= 0.15 m with coverage >= 0.5 (the target's condition) and for all
@@ -68,6 +70,12 @@ def match(det_xy, true_xy, max_dist=0.5):
 
 
 def make_stand(size_m, density, clutter, seed):
+    """A simulated stand for the handheld-map evaluations: a `size_m` x `size_m` (m) stand of
+    the simulator's default layout (an alley along x) at `density` (trees per m^2) with the
+    `clutter` preset ("none", "low", "medium", "high"), generated from `seed` (int), and the
+    handheld mapping walk's cloud over it (lanes 6 m apart). Returns (sylva.sim.ForestWorld,
+    sylva.core.PointCloud; both in the world frame). ValueError for an unknown clutter level
+    or a value out of range."""
     from .. import sim
 
     cfg = sim.ForestConfig()
@@ -110,6 +118,10 @@ def stem_visibility(xyz, truth, idx, min_h=0.5, max_h=3.0):
 
 
 def make_alley_world(size_m, density, clutter, seed):
+    """A simulated alley stand for the machine patches: `size_m` x `size_m` (m), a 4 m alley
+    along x through the middle, `density` (trees per m^2) beside it, the `clutter` preset,
+    generated from `seed` (int). Returns the sylva.sim.ForestWorld. ValueError for an
+    unknown clutter level or a value out of range."""
     from .. import sim
 
     cfg = sim.ForestConfig()
@@ -301,6 +313,12 @@ def replay_machine_patches(dump_dir, detector_config=None, patch_half_size_m=3.0
 
 
 class Scores:
+    """Detection counts and errors accumulated over patches or plots: true / false positives
+    and false negatives, the position errors (m) of matched pairs, the DBH errors (m, fitted
+    minus true) of matched stems of at least 0.15 m (all of them, and those seen on at least
+    half their circumference), the arc coverage of the true stems and the stems the map does
+    not see at all (`unseen`, not false negatives). Its fields may be added up across
+    instances (disjoint runs)."""
     def __init__(self):
         self.tp = self.fp = self.fn = 0
         self.pos_err = []
@@ -310,6 +328,11 @@ class Scores:
         self.unseen = 0         # true stems in the area the map does not see (not in fn)
 
     def add(self, det_xy, det_dbh, true_xy, true_dbh, true_coverage=None):
+        """Scores one area: the detections (`det_xy`: (N, 2) positions, m; `det_dbh`: (N,) DBH,
+        m, NaN when not fitted) against the true stems in it (`true_xy`: (M, 2), m, same frame;
+        `true_dbh`: (M,), m; `true_coverage`: (M,) arc coverage in [0, 1], None: fully seen).
+        Detections match the nearest true stem within 0.5 m (match()); the counts and errors are
+        added."""
         pairs = match(det_xy, true_xy)
         self.tp += len(pairs)
         self.fp += len(det_xy) - len(pairs)
@@ -324,6 +347,10 @@ class Scores:
                     self.dbh_err.append(det_dbh[i] - true_dbh[j])
 
     def summary(self):
+        """The figures as a dict: the counts, recall and precision, the mean and 95th-percentile
+        position error (m), DBH RMSE and bias (m) with their counts (stems seen on at least half
+        their circumference, and all matched stems), the median coverage, the unseen stems and
+        recall_all (the unseen counted as missed). A figure without any sample is None."""
         return {
             "true_positives": self.tp, "false_positives": self.fp, "false_negatives": self.fn,
             "recall": self.tp / max(1, self.tp + self.fn),
@@ -573,6 +600,7 @@ def _run(args):
 
 
 def register(subparsers):
+    """Adds ``sylva eval detection`` to the evaluation sub-verbs (`subparsers`)."""
     p = subparsers.add_parser("detection", help="tree detection precision/recall/position/DBH on simulated stands")
     p.add_argument("--json", help="write the results to this file")
     p.add_argument("--quick", action="store_true", help="one medium stand (CI)")

@@ -397,6 +397,7 @@ def _run(args):
 
 
 def register(eval_subparsers):
+    """Adds ``sylva eval mission`` to the evaluation sub-verbs (`eval_subparsers`)."""
     p = eval_subparsers.add_parser("mission", help="the whole simulated mission over stand layouts x densities x seeds: "
                                                    "trees selected, feasible, grabbed, within 0.1 m, times per tree",
                                    description=__doc__)

@@ -8,6 +8,10 @@ REAL_POOLS = ("real", "real_steep", "real_normalised", "als")
 
 
 def real_data_dir():
+    """The folder of the real public scans: $SYLVA_REAL_DATA_DIR when it is a folder, else
+    shared/data/real beside the repository (from the source tree or from the working
+    directory's parent); None when there is none (the real cases are then left out, with a
+    message)."""
     here = os.path.dirname(os.path.abspath(__file__))
     candidates = [os.environ.get("SYLVA_REAL_DATA_DIR", ""),
                   os.path.join(here, "..", "..", "..", "..", "shared", "data", "real"),
@@ -19,6 +23,8 @@ def real_data_dir():
 
 
 def register(subparsers):
+    """Adds ``sylva eval real-mapping`` to the evaluation sub-verbs (`subparsers`): the pools
+    of REAL_POOLS, mapping only."""
     from . import three_sources
 
     p = subparsers.add_parser("real-mapping", help="sylva map on the real public scans (labelled plots, airborne)")

@@ -60,10 +60,15 @@ def cell_of(grid, x, y):
 
 
 def elevation_in_file_frame(grid):
+    """The `elevation` layer of `grid` (a sylva.mapping.GridMap) as a float64 (cells_y,
+    cells_x) array of heights in the cloud's own (file) frame (m; the map's geo_origin z
+    added); NaN where the map has no elevation."""
     return np.asarray(grid["elevation"], dtype=np.float64) + float(np.asarray(grid.geo_origin)[2])
 
 
 def point_counts(grid, x, y):
+    """Number of points per cell of `grid`, an int64 (cells_y, cells_x) array, of the points at
+    `x`, `y` (arrays, m, file frame); points outside the grid are not counted."""
     ix, iy, ok = cell_of(grid, x, y)
     counts = np.zeros((grid.cells_y, grid.cells_x), dtype=np.int64)
     np.add.at(counts, (iy[ok], ix[ok]), 1)

@@ -6,6 +6,8 @@ stems (and the stand model's saplings) count neither way. See sylva.evaluation.s
 
 
 def register(subparsers):
+    """Adds ``sylva eval stand-detection`` to the evaluation sub-verbs (`subparsers`): every
+    pool but the airborne one, detection only."""
     from . import three_sources
 
     p = subparsers.add_parser("stand-detection",

@@ -246,12 +246,17 @@ def markdown(result):
 
 
 def emit(result, json_path):
+    """Writes `result` (what run() returns) to `json_path` with its markdown() table beside it
+    as .md (None: write nothing), prints the table to stderr and the JSON to stdout; returns
+    `result` (sylva.evaluation.emit_result)."""
     from . import emit_result
 
     return emit_result(result, json_path, markdown(result))
 
 
 def add_arguments(p):
+    """Adds the options every three-source sub-verb takes to the argparse parser `p`: --json,
+    --quick, --data, --pools and --work-dir."""
     p.add_argument("--json", help="write the figures to this file (and a .md table beside it)")
     p.add_argument("--quick", action="store_true", help="CI-sized cases (one or two per pool)")
     p.add_argument("--data", help="folder with the real scans (default ../shared/data/real or SYLVA_REAL_DATA_DIR)")
@@ -260,6 +265,10 @@ def add_arguments(p):
 
 
 def run_from_args(args, what, default_pools=None):
+    """Runs the evaluation a sub-verb's parsed `args` ask for (the options of add_arguments()):
+    `what` names the parts ("mapping", "detection" or both), `default_pools` the pools run
+    without --pools (None: all). Returns the result after emit(). OSError when --data is not
+    a folder, ValueError for an unknown pool."""
     from .real_mapping import real_data_dir
 
     data = args.data or real_data_dir()
