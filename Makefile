@@ -30,7 +30,8 @@ bench: build
 eval: build
 	PYTHONPATH=$(BUILD)/python $(PYTHON) -m sylva eval all --json out/eval.json
 
-# The API references (Doxygen for the C++ headers, Sphinx for the Python package) in $(BUILD)/docs.
+# The API references (Doxygen for the C++ headers, Sphinx for the Python package) in $(BUILD)/docs;
+# any warning or undocumented public name fails it.
 docs: build
 	$(PYTHON) scripts/build_docs.py --build $(BUILD)
 

@@ -8,11 +8,11 @@ documented.
   `sylva` package the build tree holds (the extension's modules and the pure-Python ones);
   a bound member without a docstring takes its C++ declaration's documentation (from the
   XML), so the documentation is written once, in the header (docs/api/python/conf.py).
-- Completeness: a Doxygen warning (an undocumented member, a documentation error) in a
-  module of DOCUMENTED_MODULES fails the build; so does a public Python name of such a
-  module with neither a docstring nor a documented C++ counterpart. The other modules'
-  counts are printed. A module goes into DOCUMENTED_MODULES when it is complete; once all
-  are there, every warning is an error.
+- Completeness: every warning is an error. A Doxygen warning (an undocumented member, a
+  documentation error), a Sphinx warning (e.g. invalid RST in a docstring) or a public
+  Python name with neither a docstring nor a documented C++ counterpart fails the build;
+  the counts are printed per module (a pure-Python module is counted under the C++ module
+  PYTHON_OWNER gives it, else under its own name), then every finding.
 
     scripts/build_docs.py [--build build] [--out build/docs]
 """
@@ -31,28 +31,9 @@ import xml.etree.ElementTree as ET
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
-# Modules whose C++ headers, bindings and pure-Python code are completely documented:
-# their warnings are errors. C++ module names; a pure-Python module sylva.<a>.<b> belongs to
-# the module PYTHON_OWNER gives it, else to itself (e.g. "commands.can").
-DOCUMENTED_MODULES = ("core", "machine", "control", "hardware", "localization", "sim", "io", "mission", "mapping",
-                      "planning", "perception",
-                      # pure Python: the independent stand model (sylva.standgen)
-                      "standgen", "standgen.cli", "standgen.config", "standgen.crowns", "standgen.generator",
-                      "standgen.las", "standgen.population", "standgen.stand", "standgen.stems", "standgen.surfaces",
-                      "standgen.terrain", "standgen.tree_geometry", "standgen.understory",
-                      # pure Python: regional jobs on Dask (sylva.region)
-                      "region", "region.cli", "region.cluster", "region.detect_job", "region.inputs",
-                      "region.manifest", "region.map_job", "region.mosaic", "region.scatter", "region.tile_jobs",
-                      "region.tiling",
-                      # the pure-Python CLI, operator's console, demo mission and evaluations
-                      "cli", "demo_mission", "commands", "commands.console", "commands.demo", "commands.detect",
-                      "commands.eval", "commands.map", "console", "console.client", "console.layers",
-                      "console.mission_process", "console.server", "console.service", "console.stand", "evaluation",
-                      "evaluation.cases", "evaluation.cli_runs", "evaluation.detection", "evaluation.mission",
-                      "evaluation.real_mapping", "evaluation.scoring", "evaluation.stand_detection",
-                      "evaluation.three_sources")
-
-# Pure-Python modules that belong to a C++ module's documentation (their owner area).
+# Pure-Python modules that belong to a C++ module's documentation (their owner area): their
+# findings are counted under it. Any other pure-Python module sylva.<a>.<b> counts under
+# its own name (e.g. "evaluation.cases").
 PYTHON_OWNER = {
     "commands.can": "hardware", "commands.localize": "localization", "commands.build_map": "localization",
     "commands.sim": "sim", "simdrive": "sim", "evaluation.arm": "control", "evaluation.balance": "control",
@@ -314,8 +295,6 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--build", default="build", type=pathlib.Path, help="build tree with python/sylva")
     ap.add_argument("--out", type=pathlib.Path, help="output folder (default BUILD/docs)")
-    ap.add_argument("--show", action="append", default=[], metavar="MODULE",
-                    help="also print the warnings and undocumented names of MODULE (repeatable)")
     args = ap.parse_args(argv)
     build = (ROOT / args.build).resolve() if not args.build.is_absolute() else args.build
     out = (args.out or build / "docs").resolve()
@@ -329,22 +308,19 @@ def main(argv=None):
     py_missing = undocumented_python(cpp_docs)
     sphinx_warnings = run_sphinx(out, build, cpp_docs_path)
 
-    failures, shown = [], []
+    failures = []
     print("build_docs: C++ reference in {}, Python reference in {}".format(out / "cpp", out / "python"))
-    print("warnings and undocumented names per module (* = must have none):")
-    print("   {:28s} {:>8s} {:>8s} {:>10s}".format("module", "Doxygen", "Sphinx", "Python"))
-    for module in sorted(set(cpp_warnings) | set(py_missing) | set(sphinx_warnings)):
-        strict = module in DOCUMENTED_MODULES or module == ""
+    modules = sorted(set(cpp_warnings) | set(py_missing) | set(sphinx_warnings))
+    if modules:
+        print("warnings and undocumented names per module (each is an error):")
+        print("  {:28s} {:>8s} {:>8s} {:>10s}".format("module", "Doxygen", "Sphinx", "Python"))
+    else:
+        print("build_docs: no warning and no undocumented name")
+    for module in modules:
         found = (cpp_warnings.get(module, []), sphinx_warnings.get(module, []),
                  ["python: {} is not documented".format(n) for n in py_missing.get(module, [])])
-        print("  {}{:28s} {:8d} {:8d} {:10d}".format("*" if strict else " ", module or "(no module)",
-                                                     *map(len, found)))
-        if strict:
-            failures += [w for group in found for w in group]
-        elif module in args.show:
-            shown += [w for group in found for w in group]
-    if shown:
-        print("build_docs: warnings of --show modules:\n" + "\n".join(shown))
+        print("  {:28s} {:8d} {:8d} {:10d}".format(module or "(no module)", *map(len, found)))
+        failures += [w for group in found for w in group]
     if failures:
         print("build_docs: errors:\n" + "\n".join(failures), file=sys.stderr)
         return 1

@@ -63,7 +63,7 @@ if(Python_EXECUTABLE)
   set_tests_properties(docs.benchmarks_page PROPERTIES LABELS "docs")
 endif()
 
-# The API references build, and the documented modules have no warning or undocumented name.
+# The API references build with no warning, and every public class, function and member is documented.
 if(SYLVA_BUILD_PYTHON)
   add_test(NAME docs.api_reference
            COMMAND ${Python_EXECUTABLE} "${PROJECT_SOURCE_DIR}/scripts/build_docs.py" --build "${CMAKE_BINARY_DIR}"
