@@ -25,6 +25,11 @@ foreach(module IN LISTS sylva_modules)
   sylva_set_warnings(test_${module})
   gtest_discover_tests(test_${module} DISCOVERY_TIMEOUT 120 PROPERTIES LABELS "cpp;${module}")
 endforeach()
+# The planning tests also test the module's internal Reeds-Shepp sampling and path split
+# (cpp/src/planning/rs_motion.hpp), which speak OMPL.
+if(TARGET test_planning AND TARGET sylva_ompl_deps)
+  target_link_libraries(test_planning PRIVATE sylva_ompl_deps)
+endif()
 
 if(SYLVA_BUILD_PYTHON)
   # pytest over tests/python and tests/scenarios, importing sylva from the build tree.

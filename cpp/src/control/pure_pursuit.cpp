@@ -116,8 +116,9 @@ void PurePursuit::setPath(const TrackingPath& path) {
     // A segment that ends within the segment-end tolerance of the previous one's end and is
     // shorter than it adds no motion the tracker can resolve, whatever its direction: drop
     // it. Kept, one with the other direction is two cusps (stop, wait, reverse, stop, wait)
-    // for nothing; the planner's Reeds-Shepp pieces leave such zero-length segments between
-    // two backward ones (measured: 22 of the 53 segments of a 59 m path in a uniform stand).
+    // for nothing. A path from a file or another planner can carry such segments (sylva's
+    // base planner emits none: a numerically zero Reeds-Shepp piece gets no sample,
+    // planning/rs_motion.hpp).
     if (!segments_.empty() && seg.length < config_.segment_end_tolerance_m &&
         (segments_.back().points.back() - seg.points.back()).norm() < config_.segment_end_tolerance_m)
       continue;

@@ -93,10 +93,7 @@ void BasePlannerConfig::validate() const {
 
 namespace {
 
-Pose2 toPose(const ob::State* s) {
-  const auto* st = s->as<ob::SE2StateSpace::StateType>();
-  return {st->getX(), st->getY(), st->getYaw()};
-}
+Pose2 toPose(const ob::State* s) { return detail::se2Pose(s); }
 void fromPose(const Pose2& p, ob::State* s) { detail::setSe2State(p, s); }
 
 /// GoalStates whose distance uses a Euclidean pre-filter: with hundreds of candidates the
@@ -575,32 +572,9 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
 
   // Dense interpolation along each Reeds-Shepp edge, split into segments at cusps: the
   // dense samples of the motion validator (bitwise the poses it checked).
-  ob::ScopedState<> tmp(space);
-  std::vector<PathSegment> segments;
-  auto push = [&segments](int dir, const Pose2& p) {
-    if (segments.empty() || segments.back().direction != dir) {
-      PathSegment seg;
-      seg.direction = dir;
-      if (!segments.empty() && !segments.back().poses.empty()) seg.poses.push_back(segments.back().poses.back());
-      segments.push_back(std::move(seg));
-    }
-    segments.back().poses.push_back(p);
-  };
   const auto& states = path.getStates();
-  Pose2 first = toPose(states.front());
-  std::vector<detail::RsSample> samples;
-  for (std::size_t i = 0; i + 1 < states.size(); ++i) {
-    const ob::ReedsSheppStateSpace::ReedsSheppPath rs = space->reedsShepp(states[i], states[i + 1]);
-    detail::sampleReedsShepp(rs, rho, ds, subdivision, samples);
-    for (const detail::RsSample& smp : samples) {
-      if (!smp.dense) continue;
-      if (segments.empty() || segments.back().direction != smp.direction) {
-        push(smp.direction, segments.empty() ? first : segments.back().poses.back());
-      }
-      space->interpolate(states[i], rs, smp.t, tmp.get());
-      push(smp.direction, toPose(tmp.get()));
-    }
-  }
+  const Pose2 first = toPose(states.front());
+  std::vector<PathSegment> segments = detail::denseSegments(*space, states, ds, subdivision);
   if (segments.empty()) {  // start already on a goal
     PathSegment seg;
     seg.poses = {first, first};

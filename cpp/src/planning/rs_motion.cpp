@@ -17,7 +17,10 @@ void sampleReedsShepp(const ob::ReedsSheppStateSpace::ReedsSheppPath& rs, double
   double done = 0.0;
   for (int k = 0; k < 5; ++k) {
     const double lk = rs.length_[k];
-    if (lk == 0.0) continue;
+    if (std::abs(lk) * rho < kNoMotionPieceLength_m) {
+      done += std::abs(lk);
+      continue;
+    }
     const int dir = lk > 0.0 ? 1 : -1;
     const int n = std::max(1, static_cast<int>(std::ceil(std::abs(lk) * rho / dense_step_m)));
     const int steps = n * subdivision;
@@ -27,6 +30,33 @@ void sampleReedsShepp(const ob::ReedsSheppStateSpace::ReedsSheppPath& rs, double
     }
     done += std::abs(lk);
   }
+  // The end state, also when a no-motion piece follows the last sampled one.
+  if (!out.empty()) out.back().t = 1.0;
+}
+
+std::vector<PathSegment> denseSegments(const RsSpace& space, const std::vector<ob::State*>& states, double dense_step_m,
+                                       int subdivision) {
+  std::vector<PathSegment> segments;
+  if (states.empty()) return segments;
+  ob::State* tmp = space.allocState();
+  std::vector<RsSample> samples;
+  for (std::size_t i = 0; i + 1 < states.size(); ++i) {
+    const ob::ReedsSheppStateSpace::ReedsSheppPath rs = space.reedsShepp(states[i], states[i + 1]);
+    sampleReedsShepp(rs, space.turningRadius(), dense_step_m, subdivision, samples);
+    for (const RsSample& smp : samples) {
+      if (!smp.dense) continue;
+      if (segments.empty() || segments.back().direction != smp.direction) {
+        PathSegment seg;
+        seg.direction = smp.direction;
+        seg.poses.push_back(segments.empty() ? se2Pose(states.front()) : segments.back().poses.back());
+        segments.push_back(std::move(seg));
+      }
+      space.interpolate(states[i], rs, smp.t, tmp);
+      segments.back().poses.push_back(se2Pose(tmp));
+    }
+  }
+  space.freeState(tmp);
+  return segments;
 }
 
 int checkSubdivision(double dense_step_m, double check_step_m) {

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "sylva/core/pose.hpp"
+#include "sylva/planning/base_planner.hpp"
 
 namespace sylva::planning::detail {
 
@@ -28,6 +29,12 @@ inline void setSe2State(const Pose2& p, ompl::base::State* s) {
     if (yaw >= M_PI) yaw -= 2.0 * M_PI;
   }
   st->setYaw(yaw);
+}
+
+/// The pose of an SE(2) state.
+inline Pose2 se2Pose(const ompl::base::State* s) {
+  const auto* st = s->as<ompl::base::SE2StateSpace::StateType>();
+  return {st->getX(), st->getY(), st->getYaw()};
 }
 
 /// Exposes the protected interpolation along a given Reeds-Shepp path (needed to label
@@ -47,13 +54,33 @@ struct RsSample {
   bool dense = false;
 };
 
-/// Samples of `rs` (lengths in turning radii, as OMPL stores them): each non-empty segment
-/// k gets n_k = max(1, ceil(|l_k| rho / dense_step_m)) dense steps, each split into
-/// `subdivision` check steps. The dense samples are computed with the same arithmetic as
-/// the check samples (index i of subdivision * n_k), so their fractions are bitwise equal
-/// and interpolating them gives exactly the checked states.
+/// A piece of a Reeds-Shepp word shorter than this (metres) is no motion. OMPL's word
+/// formulas accept a piece of length in [-10 eps, 0) turning radii and round others near
+/// zero, so the word of a plain arc (a lattice primitive, forward or backward) can carry a
+/// numerically zero piece of the other driving direction. Sampled, such a piece is a
+/// zero-length segment of the other direction between two of the same: two cusps the
+/// machine would stop and wait at for nothing. A micrometre
+/// is far above that rounding and far below the map resolution and the check step.
+inline constexpr double kNoMotionPieceLength_m = 1e-6;
+
+/// Samples of `rs` (lengths in turning radii, as OMPL stores them): each piece k at least
+/// kNoMotionPieceLength_m long gets n_k = max(1, ceil(|l_k| rho / dense_step_m)) dense
+/// steps, each split into `subdivision` check steps; a shorter piece gets none (its length
+/// still counts in the fractions of the later pieces) and the last sample is the curve's
+/// end (t = 1). A curve with no piece that long has no samples. The dense samples are
+/// computed with the same arithmetic as the check samples (index i of subdivision * n_k), so
+/// their fractions are bitwise equal and interpolating them gives exactly the checked states.
 void sampleReedsShepp(const ompl::base::ReedsSheppStateSpace::ReedsSheppPath& rs, double rho, double dense_step_m,
                       int subdivision, std::vector<RsSample>& out);
+
+/// The dense path along `states`, each consecutive pair joined by its Reeds-Shepp curve: the
+/// dense samples of sampleReedsShepp (bitwise the states the motion validator checked),
+/// split into segments of one driving direction, the cusp pose ending one segment and
+/// starting the next; the first segment starts at states.front(). Every segment moves (no
+/// sample of a no-motion piece) and consecutive segments differ in direction. Empty when no
+/// curve has a sample (every state at the first).
+std::vector<PathSegment> denseSegments(const RsSpace& space, const std::vector<ompl::base::State*>& states,
+                                       double dense_step_m, int subdivision);
 
 /// Motion validator over Reeds-Shepp motions that checks the end state and every sample of
 /// sampleReedsShepp (check step = dense_step_m / subdivision). Used by all planners, the
