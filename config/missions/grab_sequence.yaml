@@ -28,7 +28,7 @@ subtrees:
           name: plan_and_drive
           children:
             - {type: plan_approach}  # (2) approach pose and path (Algorithm 2)
-            - {type: follow_path, timeout_s: 600}   # (3) pure pursuit to the approach pose
+            - {type: follow_path}    # (3) pure pursuit to the approach pose (bounded by follower.timeout_s)
       - {type: retract_arm, timeout_s: 120}         # (4)
       - {type: scan_tree, timeout_s: 120}           # (5) cabin sweep around the expected tree
       - type: Fallback

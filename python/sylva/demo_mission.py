@@ -402,18 +402,17 @@ def _event_dict(e):
             "duration_s": e.duration_s, "values": dict(e.values)}
 
 
-def mission_config(planning_time_s=5.0, seed=1, follow_timeout_s=90.0, planner="hybrid_astar"):
+def mission_config(planning_time_s=5.0, seed=1, planner="hybrid_astar"):
     """The mission's configuration as the CLI, the console and the demo run it: the library's
-    HarvestMissionConfig (its planner is planning.HarvestPlannerConfig's default: hybrid A*,
-    the paper's 5 s of CPU, approach distances 4.5-5.6 m; the source says why), with the
-    planning budget, the seed, the planner and the path follower's timeout as given."""
+    HarvestMissionConfig as it is (its planner planning.HarvestPlannerConfig.default_planner(),
+    its path follower's budget per path control.PathFollowerConfig's; their sources say what
+    they are and why), with the planning budget, the seed and the planner as given."""
     from . import mission
 
     c = mission.HarvestMissionConfig()
     c.planner.planner = str(planner)
     c.planner.time_budget_s = float(planning_time_s)
     c.planner.seed = int(seed)
-    c.follower.timeout_s = float(follow_timeout_s)    # a blocked path fails in bounded time
     return c
 
 

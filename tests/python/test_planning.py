@@ -384,3 +384,19 @@ def test_the_cpp_mission_default_planner_is_the_clis():
     assert list(cpp.approach.distances_m) == list(cli.approach.distances_m) == [4.5, 5.0, 5.6]
     assert cpp.approach.num_headings == cli.approach.num_headings
     assert cpp.to_yaml().replace("seed: 0", "seed: 1") == cli.to_yaml()
+
+
+def test_the_cpp_mission_default_is_the_clis_mission():
+    """Not only the planner: every setting of a C++ embedder's HarvestMissionConfig is the one
+    the CLI, the console and the demo run (mission_config), but for the planner's seed, which
+    mission_config takes as an argument (default 1). The path follower's budget per path is
+    control.PathFollowerConfig's in both."""
+    from sylva import control, mission
+    from sylva.demo_mission import mission_config
+
+    cpp, cli = mission.HarvestMissionConfig(), mission_config()
+    assert cpp.follower.timeout_s == cli.follower.timeout_s == control.PathFollowerConfig().timeout_s
+    planner = cpp.planner
+    planner.seed = cli.planner.seed
+    cpp.planner = planner
+    assert cpp.to_yaml() == cli.to_yaml()

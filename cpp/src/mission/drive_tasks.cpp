@@ -100,6 +100,16 @@ class FollowPathTask final : public MissionTask {
       m_.pending = holdCommand();
       return failed("machine_fault", "machine left autonomous mode while driving");
     }
+    // The follower's machine-time budget for one path bounds the drive here as it bounds
+    // control::PathFollower::follow; a blocked machine fails sooner, through the pursuit's
+    // no-progress check (PurePursuitConfig::no_progress_timeout_s).
+    if (ctx.now_s - start_s_ > m_.config.follower.timeout_s) {
+      m_.pending = holdCommand();
+      std::ostringstream os;
+      os << "timed out: the path not driven within follower.timeout_s = " << m_.config.follower.timeout_s
+         << " s of machine time, at " << m_.basePose().x << ", " << m_.basePose().y;
+      return failed("tracking_failed", os.str());
+    }
     const machine::MachineCommand cmd = m_.follower->step(m_.state);
     const control::TrackingStatus st = m_.follower->pursuit().status();
     const double err = control::distanceToPath(m_.path, m_.basePose().translation());

@@ -272,6 +272,24 @@ TEST(HarvestMission, SkipsUnreachableTreeWithReason) {
   EXPECT_EQ(countEvents(mission.log().events(), "follow_path", "started"), 0);
 }
 
+// The path follower's budget per path (follower.timeout_s) bounds the mission's drive as it
+// bounds PathFollower::follow: a drive that outlasts it fails and the tree replans.
+TEST(HarvestMission, ADriveThatOutlastsTheFollowersBudgetFailsAndReplans) {
+  const TinyWorld& w = tinyWorld();
+  auto m = makeMachine();
+  HarvestMissionConfig cfg = fastConfig();
+  cfg.follower.timeout_s = 1.0;  // the drive to the tree 8 m away takes longer
+  HarvestMission mission(*m, machine::HeapKinematics{}, machine::MachineModel{}, w.map,
+                         {targetTree("real", w.target->position)}, cfg);
+  EXPECT_EQ(mission.run(120.0), MissionStatus::Finished);
+  const TreeOutcome& o = mission.outcomes()[0];
+  EXPECT_EQ(o.status, TreeStatus::Skipped);
+  EXPECT_EQ(o.reason, "tracking_failed") << o.detail;
+  EXPECT_NE(o.detail.find("follower.timeout_s"), std::string::npos) << o.detail;
+  EXPECT_EQ(o.drive_attempts, 3);  // the tree file's Retry attempts, each replanned
+  EXPECT_EQ(countEvents(mission.log().events(), "follow_path", "failed"), 3);
+}
+
 // A localization jump while driving (the pose source suddenly 2.5 m off): tracking fails
 // and the tree replans from the pose it now believes, as step (3) -> (2) of the paper.
 TEST(HarvestMission, ReplansWhenTrackingFails) {

@@ -19,7 +19,12 @@ namespace sylva::control {
 struct PathFollowerConfig {
   PurePursuitConfig pursuit;         ///< path tracking
   AckermannSteeringConfig steering;  ///< curvature to steering angles
-  double timeout_s = 600.0;    ///< machine-time budget for one path
+  /// Machine-time budget for one path (PathFollower::follow, and the harvesting mission's
+  /// drive): a bound for a drive that never ends, not a tuned figure. The mission's longest
+  /// drives in `sylva eval mission` (56-59 m paths with about 50 cusps through a uniform
+  /// stand) end well inside it; a blocked machine fails sooner, through the pursuit's
+  /// no_progress_timeout_s.
+  double timeout_s = 600.0;
   bool record = true;          ///< keep the trajectory samples
   int record_every = 10;       ///< record one sample per this many control cycles
   /// Run the chassis balancer (paper Sec. 7.1) while driving: the legs track the

@@ -112,8 +112,9 @@ struct HarvestMissionConfig {
   /// as they are (planner.occupancy.layer must exist).
   bool build_layers = true;
   planning::PlanningLayersConfig layers;  ///< the planning layers' names and margins (build_layers)
-  /// Approach pose + path (paper Sec. 8.2), on the drive layer
-  /// (planning::HarvestPlannerConfig::defaultPlanner: approach distances 4.0-5.6 m, 8 headings).
+  /// Approach pose + path (paper Sec. 8.2), on the drive layer: the planner `sylva plan`, the
+  /// console and the demo run (planning::HarvestPlannerConfig::defaultPlanner, which gives its
+  /// planner, budget, approach distances and headings and why).
   planning::BasePlannerConfig planner = planning::HarvestPlannerConfig::defaultPlanner();
   /// Obstacles of the reachability (arm slab) test, when the map has this layer ("arm_occupancy":
   /// the stems); the arm sweeps over logs and low clutter that block the drive occupancy.
@@ -132,7 +133,9 @@ struct HarvestMissionConfig {
   /// only when it is still reported then or comes back after it cleared.
   double release_hold_max_s = 3.0;
   planning::MissionPlannerConfig mission_planner; ///< used when order == "optimized" (its planner = `planner`)
-  control::PathFollowerConfig follower;           ///< chassis control (paper Sec. 7.1)
+  /// Chassis control (paper Sec. 7.1); its timeout_s bounds each drive of the mission (a
+  /// drive that outlasts it fails with "tracking_failed" and the tree replans).
+  control::PathFollowerConfig follower;
   ScanConfig scan;                                                    ///< the scanning manoeuvre (paper Sec. 6)
   perception::LocalMapAssemblerConfig local_map = defaultLocalMap();  ///< the local map of the scan
   perception::TreeDetectorConfig detector = defaultDetector();        ///< tree detection in the local map
