@@ -201,21 +201,26 @@ void bind_mission(py::module_& /*root*/, py::module_& m) {
 
   py::class_<TargetTree>(m, "TargetTree")
       .def(py::init<>())
-      .def(py::init([](const std::string& id, double x, double y, double dbh_m) {
+      .def(py::init([](const std::string& id, double x, double y, double dbh_m, bool snag) {
              TargetTree t;
              t.id = id;
              t.position_m = {x, y};
              t.dbh_m = dbh_m;
+             t.snag = snag;
              return t;
            }),
-           py::arg("id"), py::arg("x"), py::arg("y"), py::arg("dbh_m") = std::numeric_limits<double>::quiet_NaN())
+           py::arg("id"), py::arg("x"), py::arg("y"), py::arg("dbh_m") = std::numeric_limits<double>::quiet_NaN(),
+           py::arg("snag") = false)
       .def_readwrite("id", &TargetTree::id)
       .def_readwrite("position_m", &TargetTree::position_m)
       .def_readwrite("dbh_m", &TargetTree::dbh_m)
       .def_readwrite("height_m", &TargetTree::height_m)
+      .def_readwrite("snag", &TargetTree::snag,
+                     "A standing dead stem broken off with no crown (class 'snag' of a tree list); the target "
+                     "selection skips it unless TargetSelectionConfig.keep_snags.")
       .def("__repr__", [](const TargetTree& t) {
         return "TargetTree('" + t.id + "', x=" + std::to_string(t.position_m.x()) + ", y=" +
-               std::to_string(t.position_m.y()) + ")";
+               std::to_string(t.position_m.y()) + (t.snag ? ", snag=True)" : ")");
       });
   m.def("load_tree_list", &loadTreeList, py::arg("path"));
   m.def("save_tree_list", &saveTreeList, py::arg("path"), py::arg("trees"));

@@ -17,6 +17,7 @@ py::dict treeToDict(const TargetTree& t) {
   d["x"] = t.position_m.x();
   d["y"] = t.position_m.y();
   d["dbh_m"] = t.dbh_m;
+  d["snag"] = t.snag;
   return d;
 }
 
@@ -62,10 +63,11 @@ std::vector<TargetTree> treesFrom(py::iterable candidates) {
       t.id = d.contains("id") ? py::str(d["id"]).cast<std::string>() : "t" + std::to_string(k + 1);
       t.position_m = {d["x"].cast<double>(), d["y"].cast<double>()};
       if (d.contains("dbh_m") && !d["dbh_m"].is_none()) t.dbh_m = d["dbh_m"].cast<double>();
+      if (d.contains("snag") && !d["snag"].is_none()) t.snag = d["snag"].cast<bool>();
       out.push_back(t);
     } else {
       throw InvalidArgument("select_reachable_targets: candidate " + std::to_string(k) +
-                            " must be a TargetTree or a dict with x, y (and id, dbh_m)");
+                            " must be a TargetTree or a dict with x, y (and id, dbh_m, snag)");
     }
     ++k;
   }
@@ -82,6 +84,8 @@ void bind_mission_selection(py::module_& m) {
       .def_readwrite("min_dbh_m", &TargetSelectionConfig::min_dbh_m)
       .def_readwrite("max_dbh_m", &TargetSelectionConfig::max_dbh_m)
       .def_readwrite("min_spacing_m", &TargetSelectionConfig::min_spacing_m)
+      .def_readwrite("keep_snags", &TargetSelectionConfig::keep_snags,
+                     "Snags are candidates too (default False: a harvest operator leaves snags; see the C++ header).")
       .def_readwrite("planner", &TargetSelectionConfig::planner)
       .def_readwrite("time_budget_s", &TargetSelectionConfig::time_budget_s)
       .def_readwrite("max_checks", &TargetSelectionConfig::max_checks)
@@ -109,11 +113,12 @@ void bind_mission_selection(py::module_& m) {
       py::arg("map"), py::arg("start"), py::arg("candidates"), py::arg("config") = TargetSelectionConfig{},
       py::arg("planning") = planning::HarvestPlannerConfig{}, py::arg("model") = py::none(),
       "The trees the machine can reach from `start` (Pose2), as the operator chooses them: of `candidates` (in "
-      "the order of preference; TargetTree or dicts x, y, id, dbh_m), the first config.count that pass the DBH "
-      "rule, keep config.min_spacing_m from the chosen ones, and have an approach pose and a path within the "
-      "generous budget. `map`: a GridMap (the planning layers are built as the mission builds them, with "
-      "`planning`) or a sylva.planning.HarvestPlanner. Returns a dict: selected (id, x, y, dbh_m), candidates "
-      "(each with verdict selected / dbh_outside_rule / too_close / unreachable / not_checked and detail), "
+      "the order of preference; TargetTree or dicts x, y, id, dbh_m, snag), the first config.count that are no "
+      "snag (unless config.keep_snags), pass the DBH rule, keep config.min_spacing_m from the chosen ones, and "
+      "have an approach pose and a path within the generous budget. `map`: a GridMap (the planning layers are "
+      "built as the mission builds them, with `planning`) or a sylva.planning.HarvestPlanner. Returns a dict: "
+      "selected (id, x, y, dbh_m, snag), candidates (each with verdict selected / snag / dbh_outside_rule / "
+      "too_close / unreachable / not_checked and detail), "
       "requested, complete, start (the start pose's check), checked, message (one sentence saying what fell "
       "short and why), time_s.");
 }

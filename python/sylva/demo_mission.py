@@ -91,7 +91,11 @@ def add_detected_stems(grid, detections):
 
 
 def detect_trees(cloud):
-    """Whole-stand tree detection on the mapping cloud: list of dicts x, y, dbh_m, score."""
+    """Whole-stand tree detection on the mapping cloud: list of dicts x, y, dbh_m, score.
+    The detector's snag mark is not passed on (the selection would skip those trees): on the
+    simulator's stands, which hold no snags, it marks 9-22 % of the detections as snags
+    (alley 0.14 seed 1: 16 of 183, uniform 0.05 seed 3: 29 of 95, unstructured 0.2 seed 2:
+    44 of 314); a tree list's class column is read (load_targets)."""
     from . import perception
 
     r = perception.StandDetector().detect(cloud)
@@ -179,12 +183,14 @@ def candidate_order(world, detections, start, count=5, min_dbh_m=0.15, max_dbh_m
     return [det for _, det in spread] + [det for _, det in rest]
 
 
-def select_targets(world, grid, detections, start, count=5, planner=None, min_spacing_m=4.0, listed=None):
+def select_targets(world, grid, detections, start, count=5, planner=None, min_spacing_m=4.0, listed=None,
+                   keep_snags=False):
     """The operator's choice for the demo: of the detected trees in the expert's order
     (candidate_order), the first `count` the machine can reach from `start` and at least
     `min_spacing_m` apart (sylva.mission.select_reachable_targets: an approach pose and a
-    path exist within a generous budget; the approach poses are 4.5-5.6 m from their tree, so
-    two trees 4 m apart still have separate ones). Returns (targets, selection): targets
+    path exist within a generous budget; TargetSelectionConfig.min_spacing_m says why that
+    spacing), snags (a detection's or a list's "snag") skipped unless `keep_snags`
+    (TargetSelectionConfig.keep_snags says why). Returns (targets, selection): targets
     are dicts id, x, y, dbh_m, true_id (nearest true tree), true_offset_m in driving order
     (along the alley, else as selected); selection is the library's answer (message, a
     verdict per candidate). `listed` (target dicts, e.g. load_targets): the operator's own
@@ -192,10 +198,12 @@ def select_targets(world, grid, detections, start, count=5, planner=None, min_sp
     from . import core, mission
 
     ordered = list(listed) if listed is not None else candidate_order(world, detections, start, count)
-    cands = [mission.TargetTree("c{}".format(i + 1), det["x"], det["y"], det["dbh_m"]) for i, det in enumerate(ordered)]
+    cands = [mission.TargetTree("c{}".format(i + 1), det["x"], det["y"], det["dbh_m"], bool(det.get("snag", False)))
+             for i, det in enumerate(ordered)]
     sc = mission.TargetSelectionConfig()
     sc.count = int(count)
     sc.min_spacing_m = 0.0 if listed is not None else float(min_spacing_m)
+    sc.keep_snags = bool(keep_snags)
     sp = core.Pose2(*start)
     selection = mission.select_reachable_targets(planner or harvest_planner(grid), sp, cands, sc)
     chosen = [ordered[int(t["id"][1:]) - 1] for t in selection["selected"]]
@@ -231,7 +239,7 @@ def load_targets(path):
     from . import mission
 
     return [{"id": t.id, "x": float(t.position_m[0]), "y": float(t.position_m[1]), "dbh_m": float(t.dbh_m),
-             "true_id": -1, "true_offset_m": float("nan")} for t in mission.load_tree_list(path)]
+             "snag": bool(t.snag), "true_id": -1, "true_offset_m": float("nan")} for t in mission.load_tree_list(path)]
 
 
 # ---- faults ----------------------------------------------------------------------------------

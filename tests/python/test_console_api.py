@@ -105,6 +105,16 @@ def test_harvest_list_order_remove_and_files(client, folder):
     client.put("/api/harvest", {"trees": []})
     client.post("/api/harvest/load?path=harvest.geojson")
     assert [t["id"] for t in client.get("/api/state")["harvest"]] == [ids[2], ids[1]]
+    # A snag in the list stays one through the file (its class column), as the selection reads it.
+    h = client.get("/api/state")["harvest"]
+    client.put("/api/harvest", {"trees": [dict(h[0], snag=True), h[1]]})
+    text = client.request("GET", "/api/harvest/export?format=csv")[1]
+    assert text.splitlines()[0].endswith(",class") and text.splitlines()[1].endswith(",snag")
+    client.request("POST", "/api/harvest/import?format=csv", text.encode(), raw=True)
+    assert [t["snag"] for t in client.get("/api/state")["harvest"]] == [True, False]
+    with pytest.raises(ConsoleError) as e:
+        client.put("/api/harvest", {"trees": [dict(h[0], snag="yes")]})
+    assert e.value.status == 422 and "snag" in e.value.message
 
 
 def test_plan_and_optimise(client, folder):

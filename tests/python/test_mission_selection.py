@@ -83,3 +83,34 @@ def test_an_invalid_start_selects_nothing_and_says_why():
     s = mission.select_reachable_targets(g, core.Pose2(12.0, 13.5, 0.0), [{"x": 20.0, "y": 6.5}], cfg, _quick())
     assert s["selected"] == [] and not s["start"]["ok"] and s["start"]["reason"] == "in_collision"
     assert "the start pose is not valid" in s["message"]
+
+
+def test_snags_of_a_tree_list_are_skipped_unless_kept(tmp_path):
+    """A `sylva detect` tree list with its class column, read as the CLI and the console read
+    it (load_tree_list, demo_mission.load_targets), then selected: the snag is skipped and
+    said so, and kept with keep_snags; an unknown class is an error naming the file."""
+    from sylva import demo_mission as dm
+
+    path = tmp_path / "trees.csv"
+    path.write_text("id,x,y,dbh_m,class\nsnag,12.0,13.5,0.4,snag\nb,20.0,6.5,0.3,tree\n")
+    listed = mission.load_tree_list(str(path))
+    assert [t.snag for t in listed] == [True, False]
+    assert [t["snag"] for t in dm.load_targets(str(path))] == [True, False]
+    cfg = mission.TargetSelectionConfig()
+    cfg.count = 2
+    cfg.time_budget_s = 2.0
+    g = _stand()
+    s = mission.select_reachable_targets(g, core.Pose2(4.0, 10.0, 0.0), listed, cfg, _quick())
+    assert [t["id"] for t in s["selected"]] == ["b"]
+    assert [c["verdict"] for c in s["candidates"]] == ["snag", "selected"]
+    assert s["candidates"][0]["snag"] and "1 snags (keep_snags is off)" in s["message"]
+    # Dicts say it too (load_targets gives dicts with "snag").
+    d = mission.select_reachable_targets(g, core.Pose2(4.0, 10.0, 0.0), dm.load_targets(str(path)), cfg, _quick())
+    assert [c["verdict"] for c in d["candidates"]] == ["snag", "selected"]
+    cfg.keep_snags = True
+    k = mission.select_reachable_targets(g, core.Pose2(4.0, 10.0, 0.0), listed, cfg, _quick())
+    assert [t["id"] for t in k["selected"]] == ["snag", "b"] and k["selected"][0]["snag"]
+    assert "keep_snags: true" in cfg.to_yaml()
+    path.write_text("id,x,y,class\na,1,2,dead\n")
+    with pytest.raises(OSError, match=r"trees\.csv.*line 2.*'class'.*'dead'"):
+        mission.load_tree_list(str(path))

@@ -13,6 +13,7 @@ void TargetSelectionConfig::visitFields(FieldVisitor& v) {
   v.field("min_dbh_m", min_dbh_m);
   v.field("max_dbh_m", max_dbh_m);
   v.field("min_spacing_m", min_spacing_m);
+  v.field("keep_snags", keep_snags);
   v.field("planner", planner);
   v.field("time_budget_s", time_budget_s);
   v.field("max_checks", max_checks);
@@ -47,8 +48,9 @@ std::string summarize(const TargetSelection& s, const TargetSelectionConfig& c) 
     return os.str();
   }
   if (s.complete()) return os.str();
-  std::size_t dbh = 0, close = 0, unreachable = 0, unchecked = 0;
+  std::size_t snags = 0, dbh = 0, close = 0, unreachable = 0, unchecked = 0;
   for (const auto& v : s.candidates) {
+    snags += v.verdict == "snag";
     dbh += v.verdict == "dbh_outside_rule";
     close += v.verdict == "too_close";
     unreachable += v.verdict == "unreachable";
@@ -57,6 +59,7 @@ std::string summarize(const TargetSelection& s, const TargetSelectionConfig& c) 
   os << ": only " << s.selected.size() << " of the " << s.candidates.size()
      << " candidates are reachable and far enough apart (" << unreachable << " unreachable from the start, " << close
      << " closer than " << c.min_spacing_m << " m to a chosen tree, " << dbh << " outside the DBH rule";
+  if (snags > 0) os << ", " << snags << " snags (keep_snags is off)";
   if (unchecked > 0) os << ", " << unchecked << " not checked (max_checks)";
   os << "); the mission runs the " << s.selected.size() << " it has";
   return os.str();
@@ -84,7 +87,10 @@ TargetSelection selectReachableTargets(const planning::HarvestPlanner& planner, 
   for (const TargetTree& t : candidates) {
     CandidateVerdict v;
     v.tree = t;
-    if (!passesDbhRule(t, config)) {
+    if (t.snag && !config.keep_snags) {
+      v.verdict = "snag";
+      v.detail = "a snag (a dead stem broken off, no crown): not a harvest target unless keep_snags is on";
+    } else if (!passesDbhRule(t, config)) {
       v.verdict = "dbh_outside_rule";
       v.detail = std::isfinite(t.dbh_m) ? "DBH " + std::to_string(t.dbh_m) + " m" : "DBH unknown";
     } else if (!s.start.ok || s.selected.size() >= config.count ||

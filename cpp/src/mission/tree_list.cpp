@@ -51,6 +51,16 @@ double parseNumber(const std::string& text, const std::string& path, int line, c
   }
 }
 
+// The class column of `sylva detect`'s tree list (and the stand model's truth): tree or snag.
+bool parseSnag(const std::string& text, const std::string& path, const std::string& where) {
+  const std::string c = lower(text);
+  if (c == "tree") return false;
+  if (c == "snag") return true;
+  throw IoError(path, where + ": value '" + text + "' is neither 'tree' nor 'snag'");
+}
+
+const char* className(const TargetTree& t) { return t.snag ? "snag" : "tree"; }
+
 std::vector<TargetTree> loadCsv(const std::string& path, const std::string& text) {
   std::istringstream in(text);
   std::string line;
@@ -83,6 +93,7 @@ std::vector<TargetTree> loadCsv(const std::string& path, const std::string& text
     if (!t.position_m.allFinite()) throw IoError(path, "line " + std::to_string(line_no) + ": x and y must be finite");
     t.dbh_m = parseNumber(col.count("dbh_m") ? cell("dbh_m") : cell("dbh"), path, line_no, "dbh_m");
     t.height_m = parseNumber(col.count("height_m") ? cell("height_m") : cell("height"), path, line_no, "height_m");
+    if (col.count("class")) t.snag = parseSnag(cell("class"), path, "line " + std::to_string(line_no) + ": column 'class'");
     trees.push_back(t);
   }
   if (col.empty()) throw IoError(path, "empty tree list (no header line)");
@@ -115,6 +126,11 @@ std::vector<TargetTree> loadGeoJson(const std::string& path, const std::string& 
       if (t.id.empty()) t.id = "t" + std::to_string(trees.size());
       if (props.contains("dbh_m") && props["dbh_m"].is_number()) t.dbh_m = props["dbh_m"].get<double>();
       if (props.contains("height_m") && props["height_m"].is_number()) t.height_m = props["height_m"].get<double>();
+      if (props.contains("class")) {
+        const std::string where_class = where + ": property 'class'";
+        if (!props["class"].is_string()) throw IoError(path, where_class + " must be the string 'tree' or 'snag'");
+        t.snag = parseSnag(props["class"].get<std::string>(), path, where_class);
+      }
       trees.push_back(t);
     } catch (const json::exception& e) {
       throw IoError(path, where + ": " + e.what());
@@ -145,7 +161,7 @@ void saveTreeList(const std::string& path, const std::vector<TargetTree>& trees)
   if (ext == ".geojson" || ext == ".json") {
     json fc = {{"type", "FeatureCollection"}, {"features", json::array()}};
     for (const auto& t : trees) {
-      json props = {{"id", t.id}};
+      json props = {{"id", t.id}, {"class", className(t)}};
       if (std::isfinite(t.dbh_m)) props["dbh_m"] = t.dbh_m;
       if (std::isfinite(t.height_m)) props["height_m"] = t.height_m;
       fc["features"].push_back({{"type", "Feature"},
@@ -154,9 +170,10 @@ void saveTreeList(const std::string& path, const std::vector<TargetTree>& trees)
     }
     out << fc.dump(2) << '\n';
   } else if (ext == ".csv") {
-    out << "id,x,y,dbh_m,height_m\n";
+    out << "id,x,y,dbh_m,height_m,class\n";
     for (const auto& t : trees) {
-      out << t.id << ',' << t.position_m.x() << ',' << t.position_m.y() << ',' << t.dbh_m << ',' << t.height_m << '\n';
+      out << t.id << ',' << t.position_m.x() << ',' << t.position_m.y() << ',' << t.dbh_m << ',' << t.height_m << ','
+          << className(t) << '\n';
     }
   } else {
     throw InvalidArgument("saveTreeList: '" + path + "' must end in .csv, .geojson or .json");

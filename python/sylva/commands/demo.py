@@ -117,7 +117,7 @@ def _run(args):
         ", {:.1f} m from the layout's preferred start".format(found["distance_m"]) if found["distance_m"] > 0 else ""))
     listed = dm.load_targets(args.tree_list) if args.tree_list else None
     targets, selection = dm.select_targets(world, grid, detections, start, count=args.trees, planner=planner,
-                                           listed=listed)
+                                           listed=listed, keep_snags=args.keep_snags)
     base["selection"] = {k: selection[k] for k in ("message", "requested", "complete", "checked", "time_s")}
     base["selection"]["candidates"] = selection["candidates"]
     dm.write_json(os.path.join(out, "targets.json"), targets)
@@ -253,6 +253,8 @@ def register(subparsers):
     p.add_argument("--config", help="YAML map pipeline config (sections elevation / traversability / occupancy)")
     p.add_argument("--cloud", help="a real point cloud (LAS/LAZ/PCD/PLY) instead of the simulated stand")
     p.add_argument("--tree-list", help="target trees (CSV / GeoJSON) instead of the automatic selection")
+    p.add_argument("--keep-snags", action="store_true",
+                   help="snags (dead stems broken off, no crown) are harvest candidates too (default: skipped)")
     p.add_argument("--fault", action="append", default=[], metavar="KIND[:TREE]",
                    help="inject a fault for the TREE-th target (0-based): obstacle, missed_tree, arm_stall, "
                         "localization_dropout, localization_jump (repeatable)")

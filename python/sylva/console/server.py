@@ -170,7 +170,7 @@ def create_app(console, token=None, allowed_hosts=None, stopping=None):
     from fastapi import Body, FastAPI, HTTPException, Query, Request
     from fastapi.exceptions import RequestValidationError
     from fastapi.responses import FileResponse, JSONResponse, Response, StreamingResponse
-    from pydantic import BaseModel, Field, confloat, conlist, constr
+    from pydantic import BaseModel, Field, StrictBool, confloat, conlist, constr
     from starlette.exceptions import HTTPException as StarletteHTTPException
 
     Finite = confloat(allow_inf_nan=False)
@@ -186,6 +186,7 @@ def create_app(console, token=None, allowed_hosts=None, stopping=None):
         x: Optional[Finite] = None
         y: Optional[Finite] = None
         dbh_m: Optional[Finite] = None
+        snag: Optional[StrictBool] = None  # a snag (dead stem broken off, no crown): the file's class
 
     class HarvestIn(BaseModel):
         trees: conlist(TreeIn, max_items=MAX_HARVEST_TREES)

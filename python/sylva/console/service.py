@@ -135,7 +135,7 @@ class Console:
 
     def _tree_record(self, t, i):
         if not isinstance(t, dict):
-            raise ValueError("trees[{}] must be an object with id, x, y (and dbh_m)".format(i))
+            raise ValueError("trees[{}] must be an object with id, x, y (and dbh_m, snag)".format(i))
         tid = t.get("id")
         if tid is None and "x" not in t:
             raise ValueError("trees[{}] needs an id or x, y".format(i))
@@ -146,7 +146,7 @@ class Console:
             if known is None:
                 raise ValueError("trees[{}]: no detected tree with id {!r} (give x and y for another tree)".format(i, tid))
             self._inside(known["x"], known["y"], "tree {}".format(tid))
-            return {k: known[k] for k in ("id", "x", "y", "dbh_m")}
+            return dict({k: known[k] for k in ("id", "x", "y", "dbh_m")}, snag=bool(known.get("snag", False)))
         x, y = _finite(t["x"], "trees[{}].x".format(i)), _finite(t["y"], "trees[{}].y".format(i))
         self._inside(x, y, "trees[{}] ({})".format(i, tid or "no id"))
         dbh = t.get("dbh_m")
@@ -154,7 +154,10 @@ class Console:
             dbh = _finite(dbh, "trees[{}].dbh_m".format(i))
             if not 0.0 < dbh < 5.0:
                 raise ValueError("trees[{}].dbh_m must be in (0, 5) m, got {}".format(i, dbh))
-        return {"id": tid or "t{}".format(i + 1), "x": x, "y": y, "dbh_m": dbh}
+        snag = t.get("snag", False)
+        if not isinstance(snag, bool):
+            raise ValueError("trees[{}].snag must be true or false, got {!r}".format(i, snag))
+        return {"id": tid or "t{}".format(i + 1), "x": x, "y": y, "dbh_m": dbh, "snag": snag}
 
     def set_harvest(self, trees):
         """Replaces the harvest list (the order given is the operator's)."""
@@ -199,7 +202,7 @@ class Console:
             with open(path, "w") as f:
                 f.write(text)
             trees = self.stand.trees_from_file(path)
-        return self.set_harvest([{k: t[k] for k in ("id", "x", "y", "dbh_m")} for t in trees])
+        return self.set_harvest([{k: t[k] for k in ("id", "x", "y", "dbh_m", "snag")} for t in trees])
 
     def folder_file(self, name):
         """A tree-list file named relative to the map folder; ValueError for a name that leaves
@@ -221,7 +224,7 @@ class Console:
         if not os.path.isfile(full):
             raise ValueError("no file {!r} in the map folder {}".format(name, self.stand.folder))
         trees = self.stand.trees_from_file(full)
-        return self.set_harvest([{k: t[k] for k in ("id", "x", "y", "dbh_m")} for t in trees])
+        return self.set_harvest([{k: t[k] for k in ("id", "x", "y", "dbh_m", "snag")} for t in trees])
 
     def export_harvest_file(self, name):
         """Writes the harvest list to a file in the map folder (format by extension); returns its path."""
@@ -240,7 +243,8 @@ class Console:
         trees = []
         for t in self.harvest:
             sx, sy = self.stand.to_source((t["x"], t["y"]))
-            trees.append(mission.TargetTree(t["id"], sx, sy, t["dbh_m"] if t["dbh_m"] is not None else float("nan")))
+            trees.append(mission.TargetTree(t["id"], sx, sy, t["dbh_m"] if t["dbh_m"] is not None else float("nan"),
+                                            bool(t.get("snag", False))))
         with tempfile.TemporaryDirectory() as d:
             path = os.path.join(d, "harvest." + fmt)
             mission.save_tree_list(path, trees)

@@ -65,13 +65,14 @@ def build_demo_stand(folder, seed=1, trees_per_m2=0.14, layout="alley", size_m=4
 
 
 def detections_to_trees(detections):
-    """Stand detections (dicts x, y, dbh_m, score) as the console's tree records with ids."""
+    """Stand detections (dicts x, y, dbh_m, score, snag) as the console's tree records with ids."""
     out = []
     for i, d in enumerate(detections):
         dbh = d.get("dbh_m", float("nan"))
         out.append({"id": "d{}".format(i + 1), "x": float(d["x"]), "y": float(d["y"]),
                     "dbh_m": float(dbh) if dbh is not None and math.isfinite(dbh) else None,
-                    "score": float(d["score"]) if d.get("score") is not None and math.isfinite(d["score"]) else None})
+                    "score": float(d["score"]) if d.get("score") is not None and math.isfinite(d["score"]) else None,
+                    "snag": bool(d.get("snag", False))})
     return out
 
 
@@ -186,7 +187,7 @@ class Stand:
             dbh = float(t.dbh_m)
             out.append({"id": t.id, "x": float(t.position_m[0]) - float(self.geo_origin[0]),
                         "y": float(t.position_m[1]) - float(self.geo_origin[1]),
-                        "dbh_m": dbh if math.isfinite(dbh) else None, "score": None})
+                        "dbh_m": dbh if math.isfinite(dbh) else None, "score": None, "snag": bool(t.snag)})
         return out
 
     def demo_selection(self, count):
@@ -198,7 +199,7 @@ class Stand:
         if self.world is None:
             raise ValueError("the demo's selection needs a simulated stand (world.yaml)")
         dets = [{"x": t["x"], "y": t["y"], "dbh_m": t["dbh_m"] if t["dbh_m"] is not None else float("nan"),
-                 "score": t["score"]} for t in self.trees]
+                 "score": t["score"], "snag": bool(t.get("snag", False))} for t in self.trees]
         ids = []
         targets, _ = dm.select_targets(self.world, self.grid, dets, tuple(self.start_pose), count=count)
         for p in targets:

@@ -80,6 +80,7 @@ TEST(TreeList, CsvAndGeoJsonRoundTrip) {
   trees[0].dbh_m = 0.31;
   trees[1].id = "b";
   trees[1].position_m = {100.25, 7.0};
+  trees[1].snag = true;
   for (const char* ext : {".csv", ".geojson"}) {
     const std::string path = tempPath(std::string("trees") + ext);
     saveTreeList(path, trees);
@@ -89,6 +90,51 @@ TEST(TreeList, CsvAndGeoJsonRoundTrip) {
     EXPECT_EQ(back[1].position_m, trees[1].position_m);
     EXPECT_DOUBLE_EQ(back[0].dbh_m, 0.31);
     EXPECT_TRUE(std::isnan(back[1].dbh_m)) << ext;
+    EXPECT_FALSE(back[0].snag) << ext;
+    EXPECT_TRUE(back[1].snag) << ext;
+  }
+}
+
+TEST(TreeList, ReadsTheDetectorsClassAndRejectsAnUnknownOne) {
+  // The header sylva detect writes (perception::writeTreesCsv), a tree and a snag.
+  const std::string path = tempPath("classes.csv");
+  writeTextFile(path,
+                "id,x,y,z,dbh_m,height_m,score,source,grasp_diameter_m,breast_height_x,breast_height_y,stem_top_m,class\n"
+                "1,10,20,0.5,0.31,21.0,0.9,stem,0.3,10,20,15.2,tree\n"
+                "2,12,24,0.5,0.28,6.1,0.8,stem,0.27,12,24,6.1,Snag\n");
+  const auto trees = loadTreeList(path);
+  ASSERT_EQ(trees.size(), 2u);
+  EXPECT_FALSE(trees[0].snag);
+  EXPECT_TRUE(trees[1].snag);
+  // Without the column every tree is a tree.
+  writeTextFile(path, "x,y\n1,2\n");
+  EXPECT_FALSE(loadTreeList(path)[0].snag);
+  // Any other value (or none) is an error naming the file, the line and the column.
+  for (const char* value : {"dead", ""}) {
+    writeTextFile(path, std::string("x,y,class\n1,2,tree\n3,4,") + value + "\n");
+    try {
+      loadTreeList(path);
+      ADD_FAILURE() << "class '" << value << "' was accepted";
+    } catch (const IoError& e) {
+      const std::string what = e.what();
+      EXPECT_NE(what.find("classes.csv"), std::string::npos) << what;
+      EXPECT_NE(what.find("line 3"), std::string::npos) << what;
+      EXPECT_NE(what.find("'class'"), std::string::npos) << what;
+    }
+  }
+  const std::string gj = tempPath("classes.geojson");
+  const std::string feature = "{\"type\": \"FeatureCollection\", \"features\": [{\"geometry\": {\"type\": \"Point\", "
+                              "\"coordinates\": [1, 2]}, \"properties\": {\"class\": ";
+  writeTextFile(gj, feature + "\"snag\"}}]}");
+  EXPECT_TRUE(loadTreeList(gj)[0].snag);
+  for (const char* value : {"\"stump\"", "1"}) {
+    writeTextFile(gj, feature + value + "}}]}");
+    try {
+      loadTreeList(gj);
+      ADD_FAILURE() << "class " << value << " was accepted";
+    } catch (const IoError& e) {
+      EXPECT_NE(std::string(e.what()).find("feature 0: property 'class'"), std::string::npos) << e.what();
+    }
   }
 }
 

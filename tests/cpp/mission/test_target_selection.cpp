@@ -97,3 +97,26 @@ TEST(TargetSelection, AnInvalidStartSelectsNothingAndSaysWhy) {
   bad = quick(0);
   EXPECT_THROW(selectReachableTargets(map, Pose2(5, 15, 0), {}, bad), InvalidArgument);
 }
+
+TEST(TargetSelection, SkipsSnagsUnlessTheyAreKept) {
+  const mapping::GridMap map = laneAndPen();
+  TargetTree snag = tree("snag", 16, 18.8, 0.4);  // reachable (the lane's first trunk) but a snag
+  snag.snag = true;
+  const std::vector<TargetTree> candidates = {snag, tree("b", 25.5, 18.8, 0.4)};
+  const Pose2 start(5.0, 15.0, 0.0);
+  const TargetSelection s = selectReachableTargets(map, start, candidates, quick(2));
+  ASSERT_EQ(s.selected.size(), 1u) << s.message;
+  EXPECT_EQ(s.selected[0].id, "b");
+  EXPECT_EQ(s.candidates[0].verdict, "snag");
+  EXPECT_NE(s.candidates[0].detail.find("keep_snags"), std::string::npos) << s.candidates[0].detail;
+  EXPECT_EQ(s.checked, 1u);  // a snag costs no reachability check
+  EXPECT_NE(s.message.find("1 snags (keep_snags is off)"), std::string::npos) << s.message;
+
+  TargetSelectionConfig keep = quick(2);
+  keep.keep_snags = true;
+  const TargetSelection k = selectReachableTargets(map, start, candidates, keep);
+  ASSERT_EQ(k.selected.size(), 2u) << k.message;
+  EXPECT_EQ(k.selected[0].id, "snag");
+  EXPECT_TRUE(k.selected[0].snag);
+  EXPECT_EQ(k.message, "2 of 2 trees selected");
+}

@@ -1,12 +1,12 @@
 #pragma once
 // Target selection as the paper's operator made it: of the candidate trees (an inventory, the
 // stand detection, or the trees an operator clicked, in the order of preference), the
-// first `count` the machine can reach from its start: the tree passes the DBH rule, stands
-// far enough from the trees already chosen, and an approach pose and a path to it exist
-// within a generous planning budget (planning::HarvestPlanner, the mission's own planning
-// problem). Reeds-Shepp paths can be driven both ways, so every tree reachable from the
-// start is reachable from every other chosen one through the start: the order of the visits
-// is free. The CLI (`sylva demo`), the evaluations and the operator console call this one
+// first `count` the machine can reach from its start: the tree is not a snag (unless snags
+// are kept), passes the DBH rule, stands far enough from the trees already chosen, and an
+// approach pose and a path to it exist within a generous planning budget
+// (planning::HarvestPlanner, the mission's own planning problem). Reeds-Shepp paths can be
+// driven both ways, so every tree reachable from the start is reachable from every other
+// chosen one through the start: the order of the visits is free. The CLI (`sylva demo`), the evaluations and the operator console call this one
 // function (Python: sylva.mission.select_reachable_targets).
 #include <cstddef>
 #include <limits>
@@ -25,15 +25,24 @@
 namespace sylva::mission {
 
 /// Parameters of the selection of reachable target trees: how many, the DBH rule, the
-/// spacing and the reachability check's planner.
+/// spacing, snags, and the reachability check's planner.
 struct TargetSelectionConfig {
   std::size_t count = 5;           ///< trees wanted (the demo's five)
   /// DBH rule (a tree without a known DBH passes only an unrestricted rule: 0 and infinity).
   double min_dbh_m = 0.0;
   double max_dbh_m = std::numeric_limits<double>::infinity();  ///< upper bound of the DBH rule (m)
-  /// A chosen tree keeps this distance to the others: approach poses 4.0-5.6 m from their
-  /// trees, so two trees 4 m apart still get separate approach poses (the demo's rule).
+  /// A chosen tree keeps this distance to the others (the demo's rule): each approach pose lies
+  /// at one of the approach distances from its tree (the mission's planner,
+  /// planning::HarvestPlannerConfig::defaultPlanner, has none below this spacing), so two trees
+  /// this far apart still get separate approach poses.
   double min_spacing_m = 4.0;
+  /// Whether snags (TargetTree::snag: standing dead stems broken off with no crown, as the
+  /// stand detection marks them) are candidates. Off by default, as a harvest operator leaves
+  /// them: a snag holds little sound timber, its decayed broken top can come down on the
+  /// machine when the gripper closes on the stem, and standing dead wood is commonly left in
+  /// the stand as habitat. On: snags are candidates like live trees (e.g. an operator clearing
+  /// hazard trees).
+  bool keep_snags = false;
   /// The reachability check: "a generous budget". Hybrid A* (resolution-complete: it proves
   /// "no path" by exhausting its lattice) with twice the paper's 5 s.
   std::string planner = "hybrid_astar";
@@ -53,7 +62,8 @@ struct TargetSelectionConfig {
 /// What the selection found for one candidate.
 struct CandidateVerdict {
   TargetTree tree;  ///< the candidate
-  /// "selected"; "dbh_outside_rule", "too_close" (to a chosen tree), "unreachable"
+  /// "selected"; "snag" (a snag, TargetSelectionConfig::keep_snags off), "dbh_outside_rule",
+  /// "too_close" (to a chosen tree), "unreachable"
   /// (no approach pose, no path from the start, or none from one of its placement poses,
   /// planning::placementPoses: `detail` says which, naming the pose), "not_checked" (count
   /// reached, max_checks used up, or the start is invalid).

@@ -15,14 +15,20 @@ struct TargetTree {
   Eigen::Vector2d position_m = Eigen::Vector2d::Zero();        ///< stem position (map frame, m)
   double dbh_m = std::numeric_limits<double>::quiet_NaN();     ///< unknown when NaN
   double height_m = std::numeric_limits<double>::quiet_NaN();  ///< tree height (m); unknown when NaN
+  /// A snag: a standing dead stem broken off with no crown, as the stand detection marks it
+  /// (perception::TreeDetection::snag; class "snag" in a tree list). The target selection
+  /// skips snags unless told to keep them (TargetSelectionConfig::keep_snags).
+  bool snag = false;
 };
 
 /// CSV with a header naming at least x and y (also accepted: id, z, dbh or dbh_m,
-/// height or height_m; other columns are ignored), or a GeoJSON FeatureCollection of
-/// Point features (properties id, dbh_m, height_m). Trees without an id get "t<row>".
-/// IoError naming the file and line (or feature) on malformed input; duplicate ids are an error.
+/// height or height_m, class; other columns are ignored), or a GeoJSON FeatureCollection of
+/// Point features (properties id, dbh_m, height_m, class). Trees without an id get "t<row>".
+/// class (as `sylva detect` and the stand model write it) is "tree" or "snag" (any case);
+/// without it every tree is a tree. IoError naming the file and line (or feature) on
+/// malformed input, including any other class value; duplicate ids are an error.
 std::vector<TargetTree> loadTreeList(const std::string& path);
-/// Writes CSV (".csv") or GeoJSON (".geojson" / ".json") by extension.
+/// Writes CSV (".csv") or GeoJSON (".geojson" / ".json") by extension, with every tree's class.
 void saveTreeList(const std::string& path, const std::vector<TargetTree>& trees);
 
 /// Selection rule for choosing trees from an inventory.
