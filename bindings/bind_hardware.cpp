@@ -1,6 +1,6 @@
 // Python bindings of sylva::hardware: CAN frames, the virtual and SocketCAN buses, candump
-// logs, the DBC codec, the HEAP protocol helpers and HeapCanMachine / HeapControllerNode
-// (state and commands as dicts, so notebooks need no further types).
+// logs, the DBC codec, the HEAP protocol helpers and HeapCanMachine / HeapControllerNode.
+// HeapCanMachine takes its state(), command() and advance() from sylva.machine.Machine.
 #include "bind_common.hpp"
 #include "machine_state_dict.hpp"
 #include "sylva/core/error.hpp"
@@ -17,7 +17,6 @@ namespace py = pybind11;
 using namespace sylva;
 using namespace sylva::hardware;
 using sylva::bindings::addConfigYaml;
-using sylva::bindings::commandFromDict;
 
 namespace {
 
@@ -344,22 +343,16 @@ void bind_hardware(py::module_& /*root*/, py::module_& m) {
       .def_readwrite("limits", &HeapCanMachineConfig::limits);
   addConfigYaml(mcfg);
 
-  py::class_<HeapCanMachine, machine::Machine>(m, "HeapCanMachine", "sylva's Machine interface over the HEAP CAN bus (state/commands as dicts).")
+  py::class_<HeapCanMachine, machine::Machine>(
+      m, "HeapCanMachine",
+      "sylva's Machine interface over the HEAP CAN bus (state, command, advance, operator_stop inherited from "
+      "sylva.machine.Machine).")
       .def(py::init<std::shared_ptr<CanBus>, const DbcDatabase&, const HeapCanMachineConfig&>(), py::arg("bus"),
            py::arg("dbc"), py::arg("config") = HeapCanMachineConfig{},
            py::keep_alive<1, 3>())  // the bus loop points into the DBC
-      .def("state", [](const HeapCanMachine& mm) { return sylva::bindings::machineStateToDict(mm.state()); })
-      .def("command", [](HeapCanMachine& mm, const py::dict& c) { return static_cast<int>(mm.command(commandFromDict(c))); },
-           py::arg("command"), "Queues a command (dict of MachineCommand fields); 0 accepted, 1 clamped, 2 rejected.")
-      .def("advance", [](HeapCanMachine& mm) {
-        py::gil_scoped_release release;
-        return mm.advance();
-      })
       .def("cycle", &HeapCanMachine::cycle)
-      .def("operator_stop", &HeapCanMachine::operatorStop, py::arg("engaged"))
       .def("diagnostics", [](const HeapCanMachine& mm) { return diagnosticsToDict(mm.diagnostics()); })
-      .def("set_recorder", &HeapCanMachine::setRecorder, py::arg("writer"), py::keep_alive<1, 2>())
-      .def_property_readonly("control_period_s", &HeapCanMachine::controlPeriodS);
+      .def("set_recorder", &HeapCanMachine::setRecorder, py::arg("writer"), py::keep_alive<1, 2>());
 
   py::class_<HeapControllerNodeConfig> ccfg(m, "HeapControllerNodeConfig");
   ccfg.def(py::init<>())

@@ -1,16 +1,9 @@
 #pragma once
-// machine::MachineState as a Python dict and machine::MachineCommand from one, shared by
-// every binding of a Machine (the base class, the CAN machine, the simulated machine), so all
-// give and take the same keys.
+// machine::MachineState as a Python dict: what sylva.machine.Machine.state() returns for every
+// machine, and what the simulated CAN controller reports of its plant, so all give the same keys.
 #include <pybind11/eigen.h>
 #include <pybind11/pybind11.h>
 
-#include <algorithm>
-#include <array>
-#include <string>
-#include <vector>
-
-#include "sylva/core/error.hpp"
 #include "sylva/machine/machine.hpp"
 
 namespace sylva::bindings {
@@ -62,36 +55,6 @@ inline py::dict machineStateToDict(const machine::MachineState& s) {
                                                    s.imu.linear_acceleration_mps2[2]);
   d["imu"] = imu;
   return d;
-}
-
-template <std::size_t N>
-inline void readArray(const py::dict& d, const char* key, std::array<double, N>& out) {
-  if (!d.contains(key)) return;
-  const auto v = d[key].cast<std::vector<double>>();
-  if (v.size() != N) throw InvalidArgument(std::string("command.") + key + " needs " + std::to_string(N) + " values");
-  std::copy(v.begin(), v.end(), out.begin());
-}
-
-inline machine::MachineCommand commandFromDict(const py::dict& d) {
-  static const char* kKeys[] = {"steering_rad", "wheel_speed_mps", "flexion_force_n", "hold_legs", "cabin_yaw_rate_radps",
-                                "arm_velocity", "gripper_rate_radps", "gripper", "mode_request"};
-  for (auto item : d) {
-    const std::string k = py::str(item.first);
-    bool known = false;
-    for (const char* kk : kKeys) known = known || k == kk;
-    if (!known) throw InvalidArgument("unknown command field '" + k + "'");
-  }
-  machine::MachineCommand c;
-  readArray(d, "steering_rad", c.steering_rad);
-  readArray(d, "flexion_force_n", c.flexion_force_n);
-  readArray(d, "arm_velocity", c.arm_velocity);
-  readArray(d, "gripper_rate_radps", c.gripper_rate_radps);
-  if (d.contains("wheel_speed_mps")) c.wheel_speed_mps = d["wheel_speed_mps"].cast<double>();
-  if (d.contains("cabin_yaw_rate_radps")) c.cabin_yaw_rate_radps = d["cabin_yaw_rate_radps"].cast<double>();
-  if (d.contains("hold_legs")) c.hold_legs = d["hold_legs"].cast<bool>();
-  if (d.contains("gripper")) c.gripper = static_cast<machine::GripperCommand>(d["gripper"].cast<int>());
-  if (d.contains("mode_request")) c.mode_request = static_cast<machine::MachineMode>(d["mode_request"].cast<int>());
-  return c;
 }
 
 }  // namespace sylva::bindings

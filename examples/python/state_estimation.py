@@ -11,6 +11,7 @@ import math
 import numpy as np
 
 from sylva import mission, sim
+from sylva.machine import MachineCommand
 
 
 def main(argv=None):
@@ -24,8 +25,9 @@ def main(argv=None):
                                    label="scan matcher locks onto the wrong trees"))
     machine = mission.EstimatingMachine(simm)
     rows, stopped_at = [], None
+    drive = MachineCommand(wheel_speed_mps=1.0)
     for cycle in range(800):
-        simm.command(wheel_speed_mps=1.0)
+        simm.command(drive)
         machine_ok = machine.advance()
         st, est = simm.state(), machine.estimate
         rows.append([st["time_s"], simm.true_pose().translation[0], st["pose"].x, est["pose"].x,

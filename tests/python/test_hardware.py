@@ -10,6 +10,7 @@ from contextlib import redirect_stdout
 import pytest
 
 import sylva.hardware as hw
+from sylva.machine import CommandStatus, MachineCommand
 
 
 def _crc8_sae_j1850(data):
@@ -146,7 +147,7 @@ def _session(tmp_path, cycles=60):
     for _ in range(cycles):
         bus.set_time(t)
         ctrl.step(t, 0.01)
-        statuses.append(machine.command({"wheel_speed_mps": 0.7, "steering_rad": [0.1, 0.1, -0.1, -0.1]}))
+        statuses.append(machine.command(MachineCommand(wheel_speed_mps=0.7, steering_rad=[0.1, 0.1, -0.1, -0.1])))
         machine.cycle()
         t += 0.01
     machine.set_recorder(None)
@@ -156,17 +157,18 @@ def _session(tmp_path, cycles=60):
 
 def test_heap_machine_over_the_virtual_bus(tmp_path):
     machine, ctrl, path, statuses = _session(tmp_path)
-    assert statuses[0] == 2 and statuses[-1] == 0  # rejected in Manual, accepted once Autonomous
+    # Rejected in Manual, accepted once Autonomous.
+    assert statuses[0] == CommandStatus.REJECTED and statuses[-1] == CommandStatus.ACCEPTED
     state = machine.state()
     assert state["valid"] and state["mode"] == 1 and state["faults"] == 0
     assert state["forward_speed_mps"] == pytest.approx(ctrl.plant_state()["forward_speed_mps"], abs=2e-3)
     assert state["forward_speed_mps"] > 0.5
     diag = machine.diagnostics()
     assert diag["checksum_errors"] == 0 and diag["safe_stops"] == 0
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="unknown MachineCommand field 'wheel_speed'"):
         machine.command({"wheel_speed": 1.0})  # misspelt field
     machine.operator_stop(True)
-    assert machine.command({"wheel_speed_mps": 0.1}) == 2
+    assert machine.command({"wheel_speed_mps": 0.1}) == CommandStatus.REJECTED
     records = hw.read_candump_log(path)
     assert len(records) > 1000
     import can  # python3-can, installed by scripts/install-deps.sh: a missing one must fail, not skip

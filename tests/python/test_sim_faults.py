@@ -35,7 +35,7 @@ def test_simulated_machine_is_a_machine_and_reports_a_dropout():
     m = sim.SimulatedMachine()
     assert isinstance(m, machine.Machine)
     m.inject_fault(sim.SimFault("localization_dropout", duration_s=2.0))
-    m.command(wheel_speed_mps=1.0)
+    assert m.command(machine.MachineCommand(wheel_speed_mps=1.0)) == machine.CommandStatus.ACCEPTED
     m.run(100)
     st = m.state()
     assert st["faults"] & (1 << 8)  # kFaultLocalizationLost

@@ -35,7 +35,7 @@ def test_estimating_machine_stops_when_localization_is_lost():
     assert isinstance(m, machine.Machine)
     ok = True
     for _ in range(150):
-        simm.command(wheel_speed_mps=1.0)
+        simm.command(machine.MachineCommand(wheel_speed_mps=1.0))
         ok = m.advance()
         if not ok:
             break
