@@ -57,11 +57,25 @@ def build_demo_stand(folder, seed=1, trees_per_m2=0.14, layout="alley", size_m=4
     io.write_point_cloud(os.path.join(folder, CLOUD_FILE), run.cloud)
     write_map_outputs(result, folder, config, source=os.path.abspath(os.path.join(folder, CLOUD_FILE)),
                       summary_name=SUMMARY_FILES[0])
-    trees = detections_to_trees(dm.detect_trees(run.cloud))
+    trees = detected_trees(run.cloud, result.map)
     _write_json(os.path.join(folder, TREES_FILE), {"source": "stand detection of " + CLOUD_FILE, "trees": trees})
     if progress:
         say("stand ready in {:.0f} s: {} detected trees".format(time.monotonic() - t0, len(trees)))
     return folder
+
+
+def detected_trees(cloud, grid):
+    """The stand detection of `cloud` (demo_mission.detect_trees, as ``sylva demo`` detects)
+    as the console's tree records, in the map frame of `grid`: the detections come in the
+    cloud's source coordinates and go through sylva.planning.source_to_map, as ``sylva plan``
+    takes a tree list."""
+    from .. import demo_mission as dm
+    from .. import planning
+
+    trees = detections_to_trees(dm.detect_trees(cloud))
+    for t in trees:
+        t["x"], t["y"] = (float(v) for v in planning.source_to_map(grid, np.array([t["x"], t["y"]], float)))
+    return trees
 
 
 def detections_to_trees(detections):
@@ -114,7 +128,6 @@ class Stand:
         self.base_grid = mapping.load_map(path)  # as the map pipeline wrote it, without corrections
         self.summary = self._read_summary()
         self.pipeline_config = self._pipeline_config(load_pipeline_config)
-        self.geo_origin = np.asarray(self.base_grid.geo_origin, float)
         world_path = os.path.join(self.folder, WORLD_FILE)
         self.world = None
         if os.path.isfile(world_path):
@@ -151,7 +164,6 @@ class Stand:
         return load_pipeline_config(None, float(self.base_grid.resolution))
 
     def _load_trees(self, trees_csv, progress):
-        from .. import demo_mission as dm
         from .. import io
 
         if trees_csv:
@@ -164,11 +176,7 @@ class Stand:
         if self.cloud_path:
             if progress:
                 say("detecting trees in {}".format(self.cloud_path))
-            cloud = io.read_point_cloud(self.cloud_path)
-            trees = detections_to_trees(dm.detect_trees(cloud))
-            for t in trees:  # detections come in the cloud's (source) coordinates
-                t["x"] -= float(self.geo_origin[0])
-                t["y"] -= float(self.geo_origin[1])
+            trees = detected_trees(io.read_point_cloud(self.cloud_path), self.base_grid)
             source = "stand detection of " + os.path.abspath(self.cloud_path)
             try:
                 _write_json(cached, {"source": source, "trees": trees})
@@ -185,9 +193,9 @@ class Stand:
         out = []
         for t in mission.load_tree_list(path):
             dbh = float(t.dbh_m)
-            out.append({"id": t.id, "x": float(t.position_m[0]) - float(self.geo_origin[0]),
-                        "y": float(t.position_m[1]) - float(self.geo_origin[1]),
-                        "dbh_m": dbh if math.isfinite(dbh) else None, "score": None, "snag": bool(t.snag)})
+            x, y = self.to_map(t.position_m)
+            out.append({"id": t.id, "x": x, "y": y, "dbh_m": dbh if math.isfinite(dbh) else None, "score": None,
+                        "snag": bool(t.snag)})
         return out
 
     def demo_selection(self, count):
@@ -235,14 +243,18 @@ class Stand:
         return grid
 
     def to_source(self, xy):
-        """Map coordinates (x, y, m) to the cloud's source coordinates (the map's geo_origin
-        added); returns [x, y]."""
-        return [float(xy[0]) + float(self.geo_origin[0]), float(xy[1]) + float(self.geo_origin[1])]
+        """Map coordinates (x, y, m) to the cloud's source coordinates
+        (sylva.planning.map_to_source, as ``sylva plan`` writes its plans); returns [x, y]."""
+        from .. import planning
+
+        return [float(v) for v in planning.map_to_source(self.base_grid, np.asarray(xy[:2], float))]
 
     def to_map(self, xy):
         """Source coordinates (x, y, m; the cloud's, as tree lists give them) to map coordinates
-        (the map's geo_origin subtracted); returns [x, y]."""
-        return [float(xy[0]) - float(self.geo_origin[0]), float(xy[1]) - float(self.geo_origin[1])]
+        (sylva.planning.source_to_map, as ``sylva plan`` reads them); returns [x, y]."""
+        from .. import planning
+
+        return [float(v) for v in planning.source_to_map(self.base_grid, np.asarray(xy[:2], float))]
 
     def corrections_list(self):
         """The corrections as dicts index, mode, note, polygon (map coordinates)."""
@@ -272,7 +284,7 @@ class Stand:
             "folder": self.folder,
             "cells_x": g.cells_x, "cells_y": g.cells_y, "resolution_m": g.resolution,
             "min_corner": [float(v) for v in g.min_corner], "max_corner": [float(v) for v in g.max_corner],
-            "geo_origin": [float(v) for v in self.geo_origin],
+            "geo_origin": [float(v) for v in g.geo_origin],
             "layers": list(self.grid.layers),
             "simulated": self.world is not None,
             "cloud": self.cloud_path,
