@@ -12,9 +12,12 @@ Operator STOP: the hook calls HarvestMission.operator_stop(True) at the first cy
 boundary after the command arrived, which puts the machine in its safe stop before the
 next command is sent: the simulated machine reads SafeStop in that cycle, the machine behind
 the CAN bus in the next one (`stop` in the state records the cycles). While stopped, the
-machine keeps being advanced in real time under its safe-stop command, so the page sees it
-come to rest; resume releases the machine, then the mission, which takes the interrupted
-tree again from its first step.
+mission keeps ticking in real time (HarvestMission.tick holds the machine in its safe stop and
+advances it), so the page sees it come to rest; resume releases the mission
+(HarvestMission.operator_stop(False)), which releases the machine, waits as on every release
+until the machine no longer reports the stop (HarvestMissionConfig.release_hold_max_s: behind
+the CAN bus the release and the state that clears it cross the bus), and takes the
+interrupted tree again from its first step.
 """
 import multiprocessing
 import os
@@ -38,11 +41,6 @@ PHASE_OF_TASK = {
 
 MODE_NAMES = {0: "manual", 1: "autonomous", 2: "safe_stop", 3: "fault"}
 SAFE_STOP = 2  # machine::MachineMode::SafeStop
-FAULT_OPERATOR_STOP = 1 << 5  # machine::kFaultOperatorStop
-#: Machine time the release may wait for the machine to clear its operator-stop fault (the
-#: HEAP CAN machine holds a safe stop for HeapCanMachineConfig.recovery_hold_s, 1 s, after the
-#: last stopping condition).
-RELEASE_MAX_S = 5.0
 
 
 def _pose_list(p):
@@ -182,7 +180,8 @@ class _Watcher:
         return self.abort
 
     def _hold(self, hm, simm, machine):
-        """Operator STOP until resume or abort: the machine in its safe stop, advanced in real time."""
+        """Operator STOP until resume or abort: the mission stopped, ticked in real time (the
+        machine in its safe stop)."""
         requested = self.cycles
         hm.operator_stop(True)
         mode = int(simm.state()["mode"])
@@ -198,17 +197,6 @@ class _Watcher:
         while True:
             cmd = self._command(period)
             if cmd == "resume":
-                # The machine first, until its state no longer reports the stop: behind the CAN
-                # bus the release crosses the bus and the state frame that clears the fault
-                # comes back a cycle or more later, and a mission released while the state
-                # still shows it takes that for a second operator stop (a stop pressed on the
-                # machine) and stops again.
-                machine.operator_stop(False)
-                t_end = float(simm.state()["time_s"]) + RELEASE_MAX_S
-                while int(machine.state()["faults"]) & FAULT_OPERATOR_STOP and float(simm.state()["time_s"]) < t_end:
-                    machine.advance()
-                    self.cycles += 1
-                    self._sample_path(simm)
                 hm.operator_stop(False)
                 self.stop["released"] = True
                 self.say("  operator STOP released: the mission takes the interrupted tree again")
@@ -217,7 +205,7 @@ class _Watcher:
             if cmd == "abort":
                 self.abort = True
                 return
-            machine.advance()  # standing in the safe stop while time goes on
+            hm.tick()  # standing in the safe stop while time goes on
             self.cycles += 1
             if self.stop["safe_stop_cycle"] is None and int(simm.state()["mode"]) == SAFE_STOP:
                 self.stop["safe_stop_cycle"] = self.cycles
