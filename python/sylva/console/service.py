@@ -327,12 +327,19 @@ class Console:
 
     # ---- planning -------------------------------------------------------------------------
 
-    def _harvest_planner(self, grid):
-        """The mission's planner on `grid` (HarvestMissionConfig.harvest_planner of
-        demo_mission.mission_config with the console's budget and seed)."""
+    def _mission_config(self):
+        """The mission's configuration (demo_mission.mission_config) with the console's budget
+        and seed: what the mission process runs with."""
         from .. import demo_mission as dm
 
-        return dm.harvest_planner(grid, dm.mission_config(planning_time_s=self.planning_time_s, seed=self.seed))
+        return dm.mission_config(planning_time_s=self.planning_time_s, seed=self.seed)
+
+    def _harvest_planner(self, grid, config=None):
+        """The mission's planner on `grid` (HarvestMissionConfig.harvest_planner of `config`,
+        default _mission_config())."""
+        from .. import demo_mission as dm
+
+        return dm.harvest_planner(grid, config or self._mission_config())
 
     def set_start(self, x, y, yaw):
         """Sets the start pose of planning and of the mission: `x`, `y` (m, map frame, inside the
@@ -394,16 +401,18 @@ class Console:
     def optimise_order(self):
         """The MissionPlanner's optimised visiting order of the harvest list from the start
         pose, with the path it saves against the operator's order; the list takes that order."""
-        from .. import core, planning
+        from .. import core
 
         with self._lock:
             trees = list(self.harvest)
         if len(trees) < 2:
             raise ValueError("optimising needs at least 2 trees in the harvest list, it has {}".format(len(trees)))
         t0 = time.monotonic()
-        planner = self._harvest_planner(self.stand.grid)
-        mcfg = planning.MissionPlannerConfig()
-        mcfg.planner = planner.config.planner
+        config = self._mission_config()
+        planner = self._harvest_planner(self.stand.grid, config)
+        # As HarvestMission orders its trees: its mission_planner settings with its planner.
+        mcfg = config.mission_planner
+        mcfg.planner = config.planner
         mcfg.order = "optimized"
         plan = planner.plan_mission(core.Pose2(*self.stand.start_pose), [np.array([t["x"], t["y"]]) for t in trees],
                                     mcfg)
