@@ -166,6 +166,7 @@ void bind_machine(py::module_& /*root*/, py::module_& m) {
   m.doc() = "The Machine interface (state, command, advance), its command and status, and the harvester "
             "model: footprints, reach, turning radius, dimensions.";
 
+  // A state's "mode" is this enum's number (MachineMode(state["mode"]) is the enum).
   py::enum_<MachineMode>(m, "MachineMode", "Operating mode; autonomous commands only take effect in AUTONOMOUS.")
       .value("MANUAL", MachineMode::Manual, "The operator drives; commands are rejected.")
       .value("AUTONOMOUS", MachineMode::Autonomous, "sylva's commands drive the machine.")
@@ -236,7 +237,8 @@ void bind_machine(py::module_& /*root*/, py::module_& m) {
   // injection, CAN diagnostics), so a script written for one machine runs on another.
   py::class_<Machine>(m, "Machine", "The one interface between sylva and a machine, simulated or real.")
       .def("state", [](const Machine& mm) { return sylva::bindings::machineStateToDict(mm.state()); },
-           "Latest state as a dict (time_s, pose, legs, arm, imu, mode, faults, ...).")
+           "Latest state as a dict (time_s, pose, legs, arm, imu, mode: the number of a MachineMode, faults: "
+           "the C++ MachineFault bits, ...).")
       .def("command", [](Machine& mm, const MachineCommand& c) { return mm.command(c); }, py::arg("command"),
            "Queues a MachineCommand for the next control cycle; returns the CommandStatus (ACCEPTED, CLAMPED "
            "to the machine's limits, or REJECTED).")

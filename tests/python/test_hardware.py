@@ -10,7 +10,7 @@ from contextlib import redirect_stdout
 import pytest
 
 import sylva.hardware as hw
-from sylva.machine import CommandStatus, MachineCommand
+from sylva.machine import CommandStatus, MachineCommand, MachineMode
 
 
 def _crc8_sae_j1850(data):
@@ -160,7 +160,7 @@ def test_heap_machine_over_the_virtual_bus(tmp_path):
     # Rejected in Manual, accepted once Autonomous.
     assert statuses[0] == CommandStatus.REJECTED and statuses[-1] == CommandStatus.ACCEPTED
     state = machine.state()
-    assert state["valid"] and state["mode"] == 1 and state["faults"] == 0
+    assert state["valid"] and state["mode"] == int(MachineMode.AUTONOMOUS) and state["faults"] == 0
     assert state["forward_speed_mps"] == pytest.approx(ctrl.plant_state()["forward_speed_mps"], abs=2e-3)
     assert state["forward_speed_mps"] > 0.5
     diag = machine.diagnostics()

@@ -31,6 +31,7 @@ def test_simulated_machine_takes_a_machine_command_and_returns_its_status():
     m = sim.SimulatedMachine(sim.SimulatedMachineConfig())
     assert isinstance(m, machine.Machine)
     assert m.control_period_s == pytest.approx(0.01)
+    assert MachineMode(m.state()["mode"]) == MachineMode.AUTONOMOUS  # a state's mode is the enum's number
     t0 = m.state()["time_s"]
     status = m.command(MachineCommand(steering_rad=[0.0, 0.0, 0.0, 0.0]))
     assert status == CommandStatus.ACCEPTED

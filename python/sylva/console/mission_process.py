@@ -27,6 +27,8 @@ import threading
 import time
 import traceback
 
+from ..machine import MachineMode
+
 #: Wall-clock period of the live-state updates the mission process sends (10 per second).
 PUBLISH_PERIOD_S = 0.1
 #: Control cycles between two samples of the driven path (0.2 s at the machine's 100 Hz).
@@ -39,8 +41,11 @@ PHASE_OF_TASK = {
     "release_tree": "grabbing", "tree_done": "grabbing", "skip_tree": "skipped",
 }
 
-MODE_NAMES = {0: "manual", 1: "autonomous", 2: "safe_stop", 3: "fault"}
-SAFE_STOP = 2  # machine::MachineMode::SafeStop
+
+def _mode_name(mode):
+    """A state's mode (the number of a sylva.machine.MachineMode) as the page shows it:
+    manual, autonomous, safe_stop or fault."""
+    return MachineMode(int(mode)).name.lower()
 
 
 def _pose_list(p):
@@ -116,7 +121,7 @@ class _Watcher:
             "machine_time_s": float(st["time_s"]),
             "wall_time_s": time.monotonic() - self.t0,
             "cycles": self.cycles,
-            "mode": MODE_NAMES.get(int(st["mode"]), str(st["mode"])),
+            "mode": _mode_name(st["mode"]),
             "speed_mps": float(st["forward_speed_mps"]),
             "yaw_rate_radps": float(st["yaw_rate_radps"]),
             "cabin_yaw_rad": float(st["cabin_yaw_rad"]),
@@ -184,12 +189,12 @@ class _Watcher:
         machine in its safe stop)."""
         requested = self.cycles
         hm.operator_stop(True)
-        mode = int(simm.state()["mode"])
+        mode = MachineMode(int(simm.state()["mode"]))
         # safe_stop_cycle: the cycle in which the machine itself (the simulator, behind the bus
         # with --machine can, where the stop crosses it in the next exchange) reads SafeStop.
         self.stop = {"requested_cycle": requested, "engaged_cycle": self.cycles,
-                     "mode_at_engage": MODE_NAMES.get(mode, str(mode)), "released": False,
-                     "safe_stop_cycle": self.cycles if mode == SAFE_STOP else None,
+                     "mode_at_engage": _mode_name(mode), "released": False,
+                     "safe_stop_cycle": self.cycles if mode == MachineMode.SAFE_STOP else None,
                      "speed_at_engage_mps": float(simm.state()["forward_speed_mps"])}
         self.say("  operator STOP engaged at cycle {} (machine {})".format(self.cycles, self.stop["mode_at_engage"]))
         self.publish(hm, simm, machine, force=True)
@@ -207,7 +212,7 @@ class _Watcher:
                 return
             hm.tick()  # standing in the safe stop while time goes on
             self.cycles += 1
-            if self.stop["safe_stop_cycle"] is None and int(simm.state()["mode"]) == SAFE_STOP:
+            if self.stop["safe_stop_cycle"] is None and simm.state()["mode"] == int(MachineMode.SAFE_STOP):
                 self.stop["safe_stop_cycle"] = self.cycles
             self._sample_path(simm)
             self.publish(hm, simm, machine)
