@@ -375,6 +375,16 @@ def test_real_scan_mapped_detected_and_corrected(tmp_path):
         trees = c.get("/api/trees")["trees"]
         # 16 stems labelled by hand (reference/treels_pine_plot_stems.csv), some doubtful.
         assert 8 <= len(trees) <= 30, len(trees)
+        # They are `sylva detect`'s trees (one detection, its parameters chosen from the cloud's
+        # profile), in the map frame.
+        from sylva.cli import main
+
+        listed_csv = str(tmp_path / "detected.csv")
+        assert main(["detect", cloud, "-o", listed_csv]) == 0
+        gx, gy = st["geo_origin"][:2]
+        assert sorted((round(t["x"], 3), round(t["y"], 3), t["snag"]) for t in trees) == sorted(
+            (round(t.position_m[0] - gx, 3), round(t.position_m[1] - gy, 3), t.snag)
+            for t in mission.load_tree_list(listed_csv))
         lo, hi = st["min_corner"], st["max_corner"]
         assert all(lo[0] - 1 <= t["x"] <= hi[0] + 1 and lo[1] - 1 <= t["y"] <= hi[1] + 1 for t in trees)
         centre = [(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2]

@@ -4,8 +4,11 @@ folder holds a simulated stand (``world.yaml``), the world the simulated machine
 
 Every computation goes through the library functions the CLI and the mission use: the map
 pipeline's traversability and occupancy with the corrections (sylva.mapping), the mission
-layers and the stand detection's stems (sylva.demo_mission), the stand detection
-(sylva.perception via demo_mission.detect_trees), the tree-list files (sylva.mission).
+layers and the stand detection's stems (sylva.demo_mission), the stand detection (a folder's
+cloud as ``sylva detect`` detects it, sylva.perception.profile_and_detect_file; the simulated
+stand ``sylva console`` builds as ``sylva demo`` does, demo_mission.detect_trees), the
+coordinate conversions (sylva.planning.source_to_map / map_to_source, as ``sylva plan``), the
+tree-list files (sylva.mission).
 """
 import json
 import math
@@ -65,14 +68,31 @@ def build_demo_stand(folder, seed=1, trees_per_m2=0.14, layout="alley", size_m=4
 
 
 def detected_trees(cloud, grid):
-    """The stand detection of `cloud` (demo_mission.detect_trees, as ``sylva demo`` detects)
-    as the console's tree records, in the map frame of `grid`: the detections come in the
-    cloud's source coordinates and go through sylva.planning.source_to_map, as ``sylva plan``
-    takes a tree list."""
+    """The stand detection of the simulated stand's `cloud` as ``sylva demo`` detects it
+    (demo_mission.detect_trees), as the console's tree records in the map frame of `grid`."""
     from .. import demo_mission as dm
+
+    return _in_map_frame(detections_to_trees(dm.detect_trees(cloud)), grid)
+
+
+def detected_file_trees(path, grid):
+    """The trees of the cloud file `path` as ``sylva detect`` finds them
+    (sylva.perception.profile_and_detect_file: the parameters chosen from the cloud's profile,
+    the snag mark kept), as the console's tree records in the map frame of `grid`."""
+    from .. import perception
+
+    a = perception.profile_and_detect_file(path, perception.StandDetectionRequest()).result.arrays()
+    detections = [{"x": float(p[0]), "y": float(p[1]), "dbh_m": float(d), "score": float(s), "snag": bool(g)}
+                  for p, d, s, g in zip(np.asarray(a["positions"]), np.asarray(a["dbh_m"]), np.asarray(a["score"]),
+                                        np.asarray(a["snag"]))]
+    return _in_map_frame(detections_to_trees(detections), grid)
+
+
+def _in_map_frame(trees, grid):
+    # Detections come in the cloud's source coordinates; sylva.planning.source_to_map takes them
+    # to the map frame, as ``sylva plan`` takes a tree list.
     from .. import planning
 
-    trees = detections_to_trees(dm.detect_trees(cloud))
     for t in trees:
         t["x"], t["y"] = (float(v) for v in planning.source_to_map(grid, np.array([t["x"], t["y"]], float)))
     return trees
@@ -164,8 +184,6 @@ class Stand:
         return load_pipeline_config(None, float(self.base_grid.resolution))
 
     def _load_trees(self, trees_csv, progress):
-        from .. import io
-
         if trees_csv:
             return self.trees_from_file(trees_csv), os.path.abspath(trees_csv)
         cached = os.path.join(self.folder, TREES_FILE)
@@ -176,7 +194,7 @@ class Stand:
         if self.cloud_path:
             if progress:
                 say("detecting trees in {}".format(self.cloud_path))
-            trees = detected_trees(io.read_point_cloud(self.cloud_path), self.base_grid)
+            trees = detected_file_trees(self.cloud_path, self.base_grid)
             source = "stand detection of " + os.path.abspath(self.cloud_path)
             try:
                 _write_json(cached, {"source": source, "trees": trees})
