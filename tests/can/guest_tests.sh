@@ -3,7 +3,10 @@
 #  1. the SocketCAN and HeapCanMachine tests (test_hardware_vcan) on vcan0;
 #  2. interoperability: the candump log that sylva recorded of a HEAP session is replayed by
 #     can-utils' canplayer onto vcan1 while candump records vcan1, and python-can reads both
-#     logs: the frames must be the same.
+#     logs: the frames must be the same;
+#  3. the Python machine interface: one script drives the simulated machine and HeapCanMachine
+#     on vcan0 (same_script_check.py), when the build has the Python package (./python, the
+#     guest starts in the build directory).
 # Usage: guest_tests.sh TEST_HARDWARE_VCAN_BINARY SOURCE_DIR PYTHON
 set -u
 bin="$1"; src="$2"; py="${3:-/usr/bin/python3}"
@@ -26,5 +29,10 @@ if command -v canplayer >/dev/null 2>&1 && command -v candump >/dev/null 2>&1; t
   "$py" "$src/tests/can/interop_check.py" "${TMPDIR:-/tmp}"/sylva_session.log "${TMPDIR:-/tmp}"/replayed.log || rc=1
 else
   echo "FAIL: can-utils (canplayer, candump) missing in the guest"; rc=1
+fi
+if [ -f python/sylva/__init__.py ]; then
+  PYTHONPATH="$(pwd)/python" MPLBACKEND=Agg "$py" "$src/tests/can/same_script_check.py" "$src" || rc=1
+else
+  echo "note: no Python package in $(pwd)/python (bindings not built): the Python machine script is not run"
 fi
 exit $rc
