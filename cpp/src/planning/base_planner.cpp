@@ -377,6 +377,17 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
     }
     return p;
   };
+  // The lattice's cost of a path: its length plus cusp_cost_m per change of driving
+  // direction. OMPL's shortcutting minimises length alone, and the shortest Reeds-Shepp
+  // curve between two poses a little beside each other backs and fills; each cusp is a stop
+  // and a short segment, what the follower tracks worst. Every choice between paths below
+  // (shortcut or not, the direct curve or the lattice's, the first solution or the
+  // improved one) is made on this cost, as the search makes its own.
+  auto costOf = [&](const og::PathGeometric& p) {
+    std::vector<const ob::State*> states;
+    for (std::size_t i = 0; i < p.getStateCount(); ++i) states.push_back(p.getState(static_cast<unsigned int>(i)));
+    return p.length() + config_.cusp_cost_m * detail::pathCusps(*space, states);
+  };
   auto shortcut = [&](const og::PathGeometric& in) {
     if (!config_.simplify_path) return in;
     og::PathGeometric out(in);
@@ -384,8 +395,9 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
     const double simplify_s = std::min(0.2, 0.1 * budget + 0.02);
     simplifier.simplify(out, budget_clock.until(budget_clock.elapsed() + simplify_s));
     // OMPL's B-spline smoothing can leave a motion that touches an obstacle ("may slightly
-    // touch on an invalid region"): keep the shortcut only if every motion is still free.
-    bool valid = goal->isSatisfied(out.getStates().back()) && out.length() <= in.length();
+    // touch on an invalid region"): keep the shortcut only if every motion is still free,
+    // and only if it is no dearer than the lattice path in length and cusps.
+    bool valid = goal->isSatisfied(out.getStates().back()) && out.length() <= in.length() && costOf(out) <= costOf(in);
     for (std::size_t i = 0; valid && i + 1 < out.getStateCount(); ++i) {
       valid = si->checkMotion(out.getState(static_cast<unsigned int>(i)), out.getState(static_cast<unsigned int>(i + 1)));
     }
@@ -395,18 +407,21 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
   if (have_path && config_.improve_direct_connection && config_.planner == "hybrid_astar" && hp.improve_expansions > 0 &&
       path.length() > result.d_rs_lb_m + 1e-6) {
     // The direct curve went to a later candidate (the nearer ones' curves are blocked): it is
-    // optimal to its goal only, and a detour to a nearer candidate can be shorter (before:
+    // optimal to its goal only, and a detour to a nearer candidate can be cheaper (before:
     // unstructured 0.05, 11 of 50 targets, e.g. 23.5 m where 15.0 m existed). The lattice
-    // search looks for a cheaper path, bounded by the curve's length (pruning every node
-    // with g + h >= it); t_init / d_init stay the direct curve's.
+    // search looks for a cheaper path, bounded by the curve's cost (pruning every node
+    // with g + h >= it); t_init / d_init stay the direct curve's. A direct curve to the
+    // nearest candidate is kept even with cusps: searching for one with fewer made the
+    // planning eval's unstructured clearing 600 times slower (1 ms to 0.67 s a plan) for
+    // paths 7 % longer.
     detail::HybridAStarParams bounded = hp;
-    bounded.cost_bound = path.length();
+    bounded.cost_bound = costOf(path);
     const detail::HybridAStarOutcome better = detail::hybridAStar(
         si, checker, path_shape_, rho, start, valid_goals, bounded,
         [&budget_clock, budget]() { return budget_clock.reached(budget); });
     if (better.found) {
       const og::PathGeometric improved = shortcut(toPath(better.poses));
-      if (improved.length() < path.length() - 1e-9) {
+      if (costOf(improved) < costOf(path) - 1e-9) {
         path = improved;
         result.direct_connection = false;
       }
@@ -443,10 +458,10 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
     result.d_init_m = first_path.length();
     path = shortcut(first_path);
     if (found.improvements > 0) {
-      // The cheapest lattice solution (search cost incl. cusps) need not be the shortest
-      // after shortcutting: keep the shorter of the two.
+      // The cheapest lattice solution need not be the cheapest after shortcutting: keep
+      // the cheaper of the two (length and cusps, as the search counts).
       const og::PathGeometric improved = shortcut(toPath(found.poses));
-      if (improved.length() < path.length()) path = improved;
+      if (costOf(improved) < costOf(path)) path = improved;
     }
     have_path = true;
   }

@@ -1,6 +1,8 @@
 #include "hybrid_astar.hpp"
 #include "rs_motion.hpp"
 
+#include "sylva/core/error.hpp"
+
 #include <ompl/base/ScopedState.h>
 #include <ompl/base/spaces/SE2StateSpace.h>
 
@@ -197,7 +199,21 @@ HybridAStarOutcome hybridAStar(const ob::SpaceInformationPtr& si, const Footprin
   };
 
   const double kappa = 1.0 / turning_radius_m;
+  const auto* rs_space = dynamic_cast<const ob::ReedsSheppStateSpace*>(si->getStateSpace().get());
+  require(rs_space != nullptr, "hybridAStar: the state space must be a Reeds-Shepp space");
+  // An analytic shot costs what the lattice charges: its length plus switch_cost_m for every
+  // change of driving direction in it and where it leaves the node's own direction. Without
+  // the cusp costs a shot's short back-and-forth pieces (a Reeds-Shepp curve to a pose beside
+  // or behind the node) were free, and a solution of many cusps ended the search as if it
+  // were the cheapest.
+  auto shotCost = [&](const Node& n, std::size_t g) {
+    const ob::ReedsSheppStateSpace::ReedsSheppPath rs = rs_space->reedsShepp(from.get(), goal_states[g].get());
+    const RsDirections d = rsDirections(rs, turning_radius_m);
+    const int cusps = d.cusps + (n.direction != 0 && d.first != 0 && d.first != n.direction ? 1 : 0);
+    return rs.length() * turning_radius_m + params.switch_cost_m * cusps;
+  };
   std::vector<std::pair<double, std::size_t>> near;
+  std::vector<std::pair<double, std::size_t>> shots;
   near.reserve(goals.size());
   while (!open.empty()) {
     if ((out.expansions & 31u) == 0 && stop()) return out;  // with a solution: the best so far
@@ -219,24 +235,35 @@ HybridAStarOutcome hybridAStar(const ob::SpaceInformationPtr& si, const Footprin
     const Node node = node_ref;  // copy: `nodes` may reallocate below
     ++out.expansions;
 
-    // Analytic expansion: the Reeds-Shepp curve to the nearest goals, when free, ends the search.
+    // Analytic expansion: the Reeds-Shepp curves to the shot_goals goals of the lowest shot
+    // cost, cheapest first; a free one is a solution. The goals are taken in increasing
+    // Euclidean distance until that distance alone exceeds the shot_goals-th lowest cost (a
+    // curve is at least as long as the straight line), so the chosen ones are the cheapest
+    // of all goals. Before, the Euclidean nearest were taken: the candidates at one position
+    // differ only in heading and tie in distance, so the shots went to the first few
+    // headings of the nearest position, whatever the node's own heading, and a search in the
+    // open kept expanding (and ended on a curve of many cusps) while a straight shot to a
+    // well-turned candidate was free.
     near.clear();
     for (std::size_t g = 0; g < goals.size(); ++g) near.emplace_back(std::hypot(goals[g].x - node.pose.x, goals[g].y - node.pose.y), g);
-    const std::size_t k = std::min<std::size_t>(static_cast<std::size_t>(params.shot_goals), near.size());
-    std::partial_sort(near.begin(), near.begin() + static_cast<std::ptrdiff_t>(k), near.end());
-    if (near.front().first <= params.shot_radius_m ||
+    if (std::min_element(near.begin(), near.end())->first <= params.shot_radius_m ||
         (out.expansions - 1) % static_cast<std::size_t>(std::max(1, params.shot_every)) == 0) {
+      std::sort(near.begin(), near.end());
       setState(node.pose, from.get());
-      // Of the nearest goals, the shortest curve first.
-      std::vector<std::pair<double, std::size_t>> shots;
-      for (std::size_t i = 0; i < k; ++i) shots.emplace_back(si->distance(from.get(), goal_states[near[i].second].get()), near[i].second);
-      std::sort(shots.begin(), shots.end());
-      for (const auto& [d, g] : shots) {
-        if (node.g + d >= bestCost() - 1e-9) break;  // sorted: no cheaper shot here
+      const std::size_t k = std::min<std::size_t>(static_cast<std::size_t>(std::max(1, params.shot_goals)), near.size());
+      shots.clear();
+      for (const auto& [e, g] : near) {
+        if (shots.size() >= k && e >= shots.back().first) break;
+        shots.emplace_back(shotCost(node, g), g);
+        std::sort(shots.begin(), shots.end());
+        if (shots.size() > k) shots.pop_back();
+      }
+      for (const auto& [c, g] : shots) {
+        if (node.g + c >= bestCost() - 1e-9) break;  // sorted: no cheaper shot here
         if (si->checkMotion(from.get(), goal_states[g].get())) {
-          finish(ni, g, node.g + d);
+          finish(ni, g, node.g + c);
           if (params.improve_expansions == 0 && !bounded) return out;
-          break;  // the shortest free shot from this node
+          break;  // the cheapest free shot from this node
         }
       }
     }

@@ -34,6 +34,31 @@ void sampleReedsShepp(const ob::ReedsSheppStateSpace::ReedsSheppPath& rs, double
   if (!out.empty()) out.back().t = 1.0;
 }
 
+RsDirections rsDirections(const ob::ReedsSheppStateSpace::ReedsSheppPath& rs, double rho) {
+  RsDirections d;
+  for (int k = 0; k < 5; ++k) {
+    const double lk = rs.length_[k];
+    if (std::abs(lk) * rho < kNoMotionPieceLength_m) continue;
+    const int dir = lk > 0.0 ? 1 : -1;
+    if (d.first == 0) d.first = dir;
+    else if (dir != d.last) ++d.cusps;
+    d.last = dir;
+  }
+  return d;
+}
+
+int pathCusps(const RsSpace& space, const std::vector<const ob::State*>& states) {
+  int cusps = 0;
+  int last = 0;
+  for (std::size_t i = 0; i + 1 < states.size(); ++i) {
+    const RsDirections d = rsDirections(space.reedsShepp(states[i], states[i + 1]), space.turningRadius());
+    if (d.first == 0) continue;
+    cusps += d.cusps + (last != 0 && d.first != last ? 1 : 0);
+    last = d.last;
+  }
+  return cusps;
+}
+
 std::vector<PathSegment> denseSegments(const RsSpace& space, const std::vector<ob::State*>& states, double dense_step_m,
                                        int subdivision) {
   std::vector<PathSegment> segments;

@@ -73,6 +73,21 @@ inline constexpr double kNoMotionPieceLength_m = 1e-6;
 void sampleReedsShepp(const ompl::base::ReedsSheppStateSpace::ReedsSheppPath& rs, double rho, double dense_step_m,
                       int subdivision, std::vector<RsSample>& out);
 
+/// The driving directions of a Reeds-Shepp curve's moving pieces (those at least
+/// kNoMotionPieceLength_m long, the ones sampleReedsShepp samples): the first and last
+/// (+1 forward / -1 backward; 0 for a curve without motion) and the cusps between them.
+struct RsDirections {
+  int first = 0;
+  int last = 0;
+  int cusps = 0;
+};
+RsDirections rsDirections(const ompl::base::ReedsSheppStateSpace::ReedsSheppPath& rs, double rho);
+
+/// Cusps of the path along `states` (each consecutive pair joined by its Reeds-Shepp curve):
+/// inside the curves and where one curve's last moving piece and the next one's first drive
+/// opposite ways; the changes of driving direction the machine stops for.
+int pathCusps(const RsSpace& space, const std::vector<const ompl::base::State*>& states);
+
 /// The dense path along `states`, each consecutive pair joined by its Reeds-Shepp curve: the
 /// dense samples of sampleReedsShepp (bitwise the states the motion validator checked),
 /// split into segments of one driving direction, the cusp pose ending one segment and

@@ -126,3 +126,24 @@ TEST_P(ProvenUnreachable, AGapNarrowerThanTheMachineEndsPlanningAtOnce) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Planners, ProvenUnreachable, ::testing::Values("rrtconnect", "hybrid_astar"));
+
+TEST(HybridAStar, ShootsAtTheCheapestHeadingOfACandidatePosition) {
+  // The candidates around a tree share positions and differ in heading: here eight headings
+  // at one spot 15 m ahead, the one facing along the drive listed last. The analytic shots
+  // go to the goals of the lowest cost (Reeds-Shepp length plus cusps), not to the first
+  // few of those tied in Euclidean distance, so the plan drives straight there without a
+  // cusp instead of ending on a listed-first heading by backing and filling.
+  const mapping::GridMap map = circleMap(40, 30, 0.1, {{35, 28, 0.3}});
+  const BasePlanner planner(kModel, hybridConfig());
+  const FootprintChecker checker(map, planner.config().occupancy);
+  const Pose2 start(5, 15, 0.0);
+  std::vector<Pose2> goals;
+  for (const double yaw : {M_PI - 0.01, M_PI_2, -M_PI_2, 0.75 * M_PI, -0.75 * M_PI, M_PI_4, -M_PI_4, 0.0}) {
+    goals.emplace_back(20, 15, yaw);
+  }
+  const PlanResult r = planner.planToPoses(checker, start, goals);
+  ASSERT_TRUE(r.success()) << r.message;
+  EXPECT_NEAR(r.approach_pose.yaw_rad, 0.0, 1e-9);
+  EXPECT_EQ(r.path.size(), 1u);  // one forward segment: no cusp
+  EXPECT_NEAR(r.d_final_m, 15.0, 1e-6);
+}
