@@ -3,9 +3,11 @@
 // follow the path with the pure-pursuit follower.
 #include "mission_task.hpp"
 
+#include <algorithm>
 #include <sstream>
 
 #include "sylva/control/planned_path.hpp"
+#include "sylva/core/logging.hpp"
 
 namespace sylva::mission {
 namespace {
@@ -17,7 +19,7 @@ class PlanApproachTask final : public MissionTask {
     TreeOutcome* t = m_.tree();
     if (t == nullptr) return failed("no_plan", "no current tree");
     ++t->plan_attempts;
-    planning::PlanResult plan = m_.planning->plan(m_.basePose(), t->position_m);
+    planning::PlanResult plan = planFrom(*t);
     if (plan.status == planning::PlanStatus::InvalidStart) {
       // The machine stands where the map says obstacle (pushed there by something the map
       // does not hold, or under an inflated trunk margin): its own footprint is free space.
@@ -29,7 +31,7 @@ class PlanApproachTask final : public MissionTask {
         ce.values["cells"] = static_cast<double>(cleared);
         m_.emit(ce);
         values_["start_cells_cleared"] = static_cast<double>(cleared);
-        plan = m_.planning->plan(m_.basePose(), t->position_m);
+        plan = planFrom(*t);
       }
     }
     values_["t_total_s"] = plan.t_total_s;
@@ -77,6 +79,39 @@ class PlanApproachTask final : public MissionTask {
     pe.values["approach_yaw_rad"] = plan.approach_pose.yaw_rad;
     m_.emit(pe);
     return TaskState::Succeeded;
+  }
+
+ private:
+  // The approach candidates' headings are spaced from the start's heading
+  // (ApproachConfig::headings_from_start). A replan of a tree starts where the machine
+  // stopped, turned by its drive, and the candidates around the tree turn with it: in a
+  // tight stand none of the turned ones may fit or connect, although the first plan's did
+  // (uniform 0.2 trees/m^2: from poses 0.2 m beside the planner's own path, 35 of 87 got a
+  // plan; 0.4 m beside it, 10 of 74; with the first plan's candidates 70 and 50). So a replan
+  // first plans to the candidates of the tree's first plan (their headings from that plan's
+  // start heading), and to the candidates around the current heading only if that fails.
+  planning::PlanResult planFrom(const TreeOutcome& t) const {
+    const Pose2 start = m_.basePose();
+    const auto first = std::find_if(m_.planned_paths.begin(), m_.planned_paths.end(),
+                                    [&](const PlannedPath& p) { return p.tree_id == t.tree_id; });
+    if (first != m_.planned_paths.end() && first->start.yaw_rad != start.yaw_rad) {
+      const planning::BasePlanner& base = m_.planning->basePlanner();
+      const planning::FootprintChecker& checker = m_.planning->driveChecker();
+      Stopwatch watch;
+      planning::ApproachPoseResult approach =
+          base.approachPoseGenerator().generate(checker, t.position_m, Pose2(start.x, start.y, first->start.yaw_rad));
+      const double t_approach = watch.elapsedSeconds();
+      if (!approach.poses.empty()) {
+        planning::PlanResult r = base.planToPoses(checker, start, approach.poses);
+        if (r.success()) {
+          r.t_approach_s = t_approach;
+          r.approach = std::move(approach);
+          r.t_total_s = watch.elapsedSeconds();
+          return r;
+        }
+      }
+    }
+    return m_.planning->plan(start, t.position_m);
   }
 };
 

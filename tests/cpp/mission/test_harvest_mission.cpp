@@ -314,6 +314,14 @@ TEST(HarvestMission, ReplansWhenTrackingFails) {
   ASSERT_NE(mission.currentTree(), nullptr);
   // The sequence starts the second drive in the tick the second plan succeeds.
   EXPECT_EQ(mission.currentTree()->drive_attempts, 2);
+  // The replan goes to the first plan's candidates: their headings are spaced from the
+  // first start's heading, not from the heading the machine had turned to when it stopped.
+  const auto& paths = mission.plannedPaths();
+  ASSERT_EQ(paths.size(), 2u);
+  EXPECT_GT(std::abs(wrapAngle(paths[1].start.yaw_rad - paths[0].start.yaw_rad)), 1e-3);  // it turned
+  const double spacing = 2.0 * M_PI / fastConfig().planner.approach.num_headings;
+  const double off = wrapAngle(paths[1].approach_pose.yaw_rad - paths[0].start.yaw_rad) / spacing;
+  EXPECT_NEAR(off, std::round(off), 1e-6) << paths[1].approach_pose.yaw_rad;
   for (const auto& e : seen) {
     if (e.task == "follow_path" && e.event == "failed") {
       EXPECT_NE(e.detail.find("tracking_failed"), std::string::npos) << e.detail;
