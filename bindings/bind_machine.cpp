@@ -193,6 +193,7 @@ void bind_machine(py::module_& /*root*/, py::module_& m) {
                         py::object hold_legs, py::object cabin_yaw_rate_radps, py::object arm_velocity,
                         py::object gripper_rate_radps, py::object gripper, py::object mode_request) {
               MachineCommand c;
+              // In commandFields()' order, which is the struct's and the keyword arguments'.
               const py::object values[] = {steering_rad,  wheel_speed_mps,    flexion_force_n,
                                            hold_legs,     cabin_yaw_rate_radps, arm_velocity,
                                            gripper_rate_radps, gripper,       mode_request};
