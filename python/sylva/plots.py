@@ -12,12 +12,13 @@ def _pyplot():
 
 
 def map_extent(grid):
-    """(left, right, bottom, top) of a GridMap in source coordinates (map + geo origin),
-    for imshow(origin='lower')."""
-    ox, oy = float(grid.geo_origin[0]), float(grid.geo_origin[1])
-    x0, y0 = grid.min_corner[0] + ox, grid.min_corner[1] + oy
-    x1, y1 = grid.max_corner[0] + ox, grid.max_corner[1] + oy
-    return (x0, x1, y0, y1)
+    """(left, right, bottom, top) of a GridMap in source coordinates (its corners through
+    sylva.planning.map_to_source), for imshow(origin='lower')."""
+    from . import planning
+
+    x0, y0 = planning.map_to_source(grid, np.asarray(grid.min_corner, float))
+    x1, y1 = planning.map_to_source(grid, np.asarray(grid.max_corner, float))
+    return (float(x0), float(x1), float(y0), float(y1))
 
 
 def save_map_overview(grid, path, trees=None, trajectory=None, title=None):

@@ -194,7 +194,7 @@ def _run_real(args, say):
     """A real cloud (and optionally a tree list): maps, detections and the report; there is
     no machine to drive in a real scan, so the mission part is not run."""
     from .. import demo_mission as dm
-    from .. import io, mapping
+    from .. import io, mapping, planning
     from ..mapping_job import StageProgress, load_pipeline_config, write_map_outputs
     from ..plots import save_map_overview
     from ..report import plot_detections, write_report
@@ -212,8 +212,10 @@ def _run_real(args, say):
     origin = np.asarray(cloud.origin, float)
     targets = dm.load_targets(args.tree_list)[: args.trees] if args.tree_list else []
     # Pictures in map coordinates: detections come in source coordinates.
-    geo = np.asarray(result.map.geo_origin, float)
-    shift = lambda d: dict(d, x=d["x"] - geo[0], y=d["y"] - geo[1])  # noqa: E731
+    def shift(d):
+        x, y = planning.source_to_map(result.map, np.array([d["x"], d["y"]], float))
+        return dict(d, x=float(x), y=float(y))
+
     plot_detections(os.path.join(out, "detections.png"), None, [], [shift(d) for d in det],
                     [shift(t) for t in targets])
     summary = {"mission_status": "not_run (real cloud: no simulated machine)", "trees_selected": len(targets),

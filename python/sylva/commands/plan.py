@@ -126,11 +126,14 @@ def known_stems(path, grid):
 
 
 def _source_path(grid, path):
-    """A path array [x, y, yaw, direction] of the map frame in source coordinates."""
+    """A path array [x, y, yaw, direction] of the map frame in source coordinates
+    (sylva.planning.map_to_source of every pose)."""
     import numpy as np
+    from sylva import planning
 
     out = np.asarray(path, float).reshape(-1, 4).copy()
-    out[:, :2] += np.asarray(grid.geo_origin, float)[:2]
+    for row in out:
+        row[:2] = planning.map_to_source(grid, row[:2])
     return out.tolist()
 
 
@@ -200,6 +203,7 @@ def targets(args, grid, start_xy):
 
 def _run(args):
     from sylva import core, machine, planning
+    from sylva.demo_mission import mission_config
     from sylva.planning_plot import plot_plan
 
     grid = load_planning_map(args.map)
@@ -239,7 +243,8 @@ def _run(args):
                   footprint=model.path_footprint(), title="{} of {} trees reached".format(len(reached), len(plans)),
                   targets=trees, layer=cfg.planner.occupancy.layer)
     else:
-        mcfg = planning.MissionPlannerConfig()
+        # As HarvestMission orders its trees: the mission's mission_planner with its planner.
+        mcfg = mission_config().mission_planner
         mcfg.planner = cfg.planner
         mcfg.order = args.order
         mission = planner.plan_mission(start, trees, mcfg)
