@@ -101,12 +101,16 @@ def regional(files, out, cfg, tile_m, halo_m, workers):
         cluster.close()
     tiles = read_tiles(out)
     task = [t["time_s"] for t in tiles.values()]
-    # CPU each worker process spent in the job's tasks (tiles and scatters): on a machine
-    # whose cores are shared, the busiest worker's CPU is the job's span as a quiet machine
-    # would run it (the mosaic, serial in the client, aside).
+    # CPU each worker process spent in the job's tasks (tiles and scatters, then the mosaic's
+    # layers): on a machine whose cores are shared, the busiest worker's CPU is the job's span
+    # as a quiet machine would run it.
     busy = dict(summary["scatter"]["cpu_s_per_worker"])
     for t in tiles.values():
         busy[str(t["worker_pid"])] = busy.get(str(t["worker_pid"]), 0.0) + t["cpu_s"]
+    busy_tiles = dict(busy)
+    layers = summary["mosaic"]["layers"]
+    for m in layers:
+        busy[str(m["worker_pid"])] = busy.get(str(m["worker_pid"]), 0.0) + m["cpu_s"]
     g = summary["grid"]
     timings = summary["timings_s"]
     # CPU by stage (seconds, user + system): in the workers the tiles' own stages and the
@@ -117,14 +121,17 @@ def regional(files, out, cfg, tile_m, halo_m, workers):
               "tile_mapping_core_and_halo": sum(t["map_cpu_s"] for t in tiles.values()),
               "tile_geotiff_writes": sum(t["write_cpu_s"] for t in tiles.values()),
               "scatter": summary["scatter"]["cpu_s"], "mosaic": timings["mosaic_cpu"]}
-    stages["client_other"] = max(0.0, client_cpu - stages["setup_index_and_parameters"] - stages["mosaic"])
+    # The mosaic's stage: its layer tasks on the workers and what the client did meanwhile.
+    stages["client_other"] = max(0.0, client_cpu - stages["setup_index_and_parameters"] - timings["mosaic_client_cpu"])
     return {"workers": workers, "wall_s": wall, "halo_m": g["halo_cells"] * g["resolution_m"],
-            "tile_size_m": g["tile_cells"] * g["resolution_m"],
+            "tile_size_m": g["tile_cells"] * g["resolution_m"], "tile_size_y_m": g["tile_cells_y"] * g["resolution_m"],
+            "tile_layout": summary["setup"].get("tile_layout"),
             "tiles_read": summary["scatter"]["tiles_read"], "cpu_s_by_stage": stages,
             "job_cpu_s": sum(stages.values()) + sum(t["cpu_s"] - t["read_cpu_s"] - t["map_cpu_s"] - t["write_cpu_s"]
                                                     for t in tiles.values()),
             "loadavg_1min_before_after": [load_before[0], os.getloadavg()[0]],
             "task_cpu_s_per_worker": busy, "task_cpu_s_busiest_worker": max(busy.values()),
+            "tile_task_cpu_s_busiest_worker": max(busy_tiles.values()),
             "tiles": len(tiles), "task_s_sum": sum(task),
             "task_cpu_s_sum": sum(t["cpu_s"] for t in tiles.values()),
             "task_s_mean": float(np.mean(task)), "task_s_max": float(np.max(task)),
@@ -136,7 +143,13 @@ def regional(files, out, cfg, tile_m, halo_m, workers):
             "peak_rss_bytes_per_worker": {k: v["peak_rss_bytes"] for k, v in summary["workers"].items()},
             "peak_rss_bytes_max": max(v["peak_rss_bytes"] for v in summary["workers"].values()),
             "points_in_halo_max": max(t["points"] for t in tiles.values()),
-            "mosaic_s": summary["timings_s"]["mosaic"], "mosaic_cpu_s": summary["timings_s"]["mosaic_cpu"]}
+            "mosaic_s": summary["timings_s"]["mosaic"], "mosaic_cpu_s": summary["timings_s"]["mosaic_cpu"],
+            "mosaic_client_cpu_s": summary["timings_s"]["mosaic_client_cpu"],
+            "mosaic_on_workers": summary["mosaic"]["on_workers"],
+            # Per layer, in the worker that wrote it: the VRT of the tiles, and the COG pass
+            # (the tiles read through the VRT, DEFLATE, overviews).
+            "mosaic_cpu_s_by_layer": {m["layer"]: {"vrt": m["vrt_cpu_s"], "cog": m["cog_cpu_s"], "wall_s": m["time_s"]}
+                                      for m in layers}}
 
 
 def main():
@@ -144,7 +157,8 @@ def main():
     p.add_argument("--size", type=float, default=400.0)
     p.add_argument("--density", type=float, default=500.0, help="returns per m^2")
     p.add_argument("--tile-size", type=float, default=None,
-                   help="default: the job's (map_job.default_tile_size_m of the halo)")
+                   help="default: the job's with the most workers (map_job.choose_map_tile_size), which the "
+                        "1-worker run then uses too: the speed-up compares the same tiles")
     p.add_argument("--halo", type=float, default=None,
                    help="default: the job's, mapping.required_halo_m (exact seams)")
     p.add_argument("--workers", type=int, default=2)
@@ -157,14 +171,16 @@ def main():
     cfg, setup = choose_config(index, resolution_m=0.1)
     base = baseline(survey["baseline"], cfg)
     runs = {}
-    counts = [a.workers] if a.skip_one_worker else [1, a.workers]
+    counts = [a.workers] if a.skip_one_worker else [a.workers, 1]
+    tile_size = a.tile_size
     for w in counts:
         out = os.path.join(a.out, "w{}".format(w))
         if os.path.exists(out):
             import shutil
 
             shutil.rmtree(out)
-        runs[str(w)] = regional(survey["files"], out, cfg, a.tile_size, a.halo, w)
+        runs[str(w)] = regional(survey["files"], out, cfg, tile_size, a.halo, w)
+        tile_size = (runs[str(w)]["tile_size_m"], runs[str(w)]["tile_size_y_m"])
     n = index.points
     w = a.workers
     target = 1.3 * (n / base["points_per_s_wall"]) / w
@@ -172,7 +188,8 @@ def main():
         "machine": {"cores": os.cpu_count(), "loadavg_at_end": os.getloadavg()},
         "survey": {"files": len(survey["files"]), "points": n, "size_m": a.size, "density_per_m2": a.density,
                    "generate_s": survey["generate_s"]},
-        "parameters": {"resolution_m": 0.1, "tile_size_m": runs[str(w)]["tile_size_m"], "halo_m": runs[str(w)]["halo_m"],
+        "parameters": {"resolution_m": 0.1, "tile_size_m": runs[str(w)]["tile_size_m"],
+                       "tile_size_y_m": runs[str(w)]["tile_size_y_m"], "halo_m": runs[str(w)]["halo_m"],
                        "sensor": setup.get("sensor")},
         "baseline_single_process_1_thread": base,
         "runs": runs,
@@ -190,13 +207,11 @@ def main():
     if "1" in runs and w != 1:
         res["speedup_1_to_{}".format(w)] = runs["1"]["wall_s"] / runs[str(w)]["wall_s"]
         # From the CPU the workers spent (load-independent): all tasks' CPU on one worker over
-        # the busiest worker's CPU with w workers; the mosaic's CPU (serial, in the client) is
-        # added to both.
-        m1, mw = runs["1"]["mosaic_cpu_s"], runs[str(w)]["mosaic_cpu_s"]
-        res["speedup_1_to_{}_from_worker_cpu".format(w)] = (runs["1"]["task_cpu_s_busiest_worker"] + m1) / (
-            runs[str(w)]["task_cpu_s_busiest_worker"] + mw)
-        res["speedup_1_to_{}_from_worker_cpu_without_mosaic".format(w)] = (
+        # the busiest worker's CPU with w workers, with the mosaic's layer tasks and without.
+        res["speedup_1_to_{}_from_worker_cpu".format(w)] = (
             runs["1"]["task_cpu_s_busiest_worker"] / runs[str(w)]["task_cpu_s_busiest_worker"])
+        res["speedup_1_to_{}_from_worker_cpu_without_mosaic".format(w)] = (
+            runs["1"]["tile_task_cpu_s_busiest_worker"] / runs[str(w)]["tile_task_cpu_s_busiest_worker"])
     print(json.dumps(res, indent=2))
 
 

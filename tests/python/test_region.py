@@ -79,6 +79,66 @@ def test_grid_cores_partition_the_region_and_bounds_give_exact_cells():
     assert sliver.tiles()[-1].core == (1000, 0, 2001, 501)
 
 
+def test_rectangular_tiles_partition_the_region():
+    grid = region.RegionGrid([0.0, 0.0], [400.0, 400.0], 0.1, (400.1, 200.1), 45.3)
+    assert (grid.cells_x, grid.cells_y, grid.tiles_x, grid.tiles_y) == (4001, 4001, 1, 2)
+    assert [t.core for t in grid.tiles()] == [(0, 0, 4001, 2001), (0, 2001, 4001, 4001)]
+    assert [t.halo for t in grid.tiles()] == [(0, 0, 4001, 2454), (0, 1548, 4001, 4001)]
+    assert grid.tile_size_xy_m == pytest.approx((400.1, 200.1))
+    assert grid.to_dict()["tile_cells_y"] == 2001
+
+
+class _File:
+    """A file's header facts as the layout reads them (FileInfo's points and x-y bounds)."""
+
+    def __init__(self, x0, y0, x1, y1, points):
+        self.min, self.max, self.points = np.array([x0, y0, 0.0]), np.array([x1, y1, 0.0]), points
+
+
+def _survey(size_m, file_m, points_per_file, skip=()):
+    n = int(size_m // file_m)
+    return [_File(i * file_m, j * file_m, (i + 1) * file_m, (j + 1) * file_m, points_per_file)
+            for j in range(n) for i in range(n) if (i, j) not in skip]
+
+
+def test_the_default_layout_reads_the_fewest_points_under_the_memory_bound():
+    """A 400 x 400 m survey of 16 files, 45.3 m halo: two 400 x 200 m strips read 1.23 times
+    the points where four 200 m squares read 1.51; under a bound below a strip's points,
+    squares (three strips would fit, but one worker would get two of them: 89 M points
+    against 60 M); one worker and no bound: one tile."""
+    from sylva.region.tiling import choose_tile_size
+
+    files = _survey(400.0, 100.0, 5e6)
+    lo, hi = np.array([0.0, 0.0]), np.array([400.0, 400.0])
+    edges, fig = choose_tile_size(files, lo, hi, 0.1, 45.3, 2, 1e12)
+    assert sorted(edges) == pytest.approx([200.1, 400.1])
+    assert fig["tiles"] == 2 and fig["points_read_over_points"] == pytest.approx((400 + 2 * 45.3) / 400, abs=2e-3)
+    edges, fig = choose_tile_size(files, lo, hi, 0.1, 45.3, 2, 45e6)
+    assert edges == pytest.approx((200.1, 200.1))
+    assert fig["tiles"] == 4 and fig["points_read_over_points"] == pytest.approx(((200 + 45.3) / 200) ** 2, abs=2e-3)
+    assert fig["largest_tile_points_estimate"] <= 45e6
+    edges, fig = choose_tile_size(files, lo, hi, 0.1, 45.3, 1, 1e12)
+    assert edges == pytest.approx((400.1, 400.1)) and fig["points_read_over_points"] == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="--tile-size"):
+        choose_tile_size(files, lo, hi, 0.1, 45.3, 2, 1e6)
+
+
+def test_the_layout_counts_no_points_where_the_survey_has_none():
+    """An L-shaped survey (the top right 200 x 200 m without files): a halo over the gap reads
+    nothing, so the estimate of the points read is what the files' boxes hold."""
+    from sylva.region.tiling import PointDensity, choose_tile_size
+
+    files = _survey(400.0, 100.0, 5e6, skip={(2, 2), (3, 2), (2, 3), (3, 3)})
+    lo, hi = np.array([0.0, 0.0]), np.array([400.0, 400.0])
+    density = PointDensity(files, lo, hi)
+    assert density.points_in(200.0, 200.0, 400.0, 400.0) == pytest.approx(0.0, abs=1.0)
+    assert density.points_in(0.0, 0.0, 150.0, 100.0) == pytest.approx(7.5e6)
+    edges, fig = choose_tile_size(files, lo, hi, 0.1, 45.3, 2, 1e12)
+    # Two strips: one halo 45.3 m over 200 m of files, the other over 400 m, at 500 points/m^2.
+    assert fig["tiles"] == 2
+    assert fig["points_read_estimate"] == pytest.approx(60e6 + 500 * 45.3 * 600, rel=2e-3)
+
+
 def test_grid_rejects_bad_sizes():
     with pytest.raises(ValueError, match="whole number"):
         region.RegionGrid([0, 0], [10, 10], 0.1, 12.05, 1.0)
@@ -103,16 +163,17 @@ def test_scatter_sends_a_point_to_every_tile_whose_read_box_holds_it():
             assert np.array_equal(got.get(t, np.zeros_like(want)), want), (margin, t)
 
 
-def test_a_tile_read_from_its_files_gets_the_points_of_its_spills_in_the_same_order(tmp_path):
+@pytest.mark.parametrize("tile_size_m", [5.0, (9.0, 4.0)])
+def test_a_tile_read_from_its_files_gets_the_points_of_its_spills_in_the_same_order(tmp_path, tile_size_m):
     """The two ways a tile gets its points (scatter.plan_reads) give the same float64
-    coordinates in the same order over every cell of its core + halo."""
+    coordinates in the same order over every cell of its core + halo, square tiles or not."""
     from sylva.region.scatter import read_box, read_spills, scatter_file
 
     paths = [write_las(tmp_path / "{}_{}.las".format(i, j), plane(512000.3 + 7 * i, 6200000.6 + 7 * j, 7, 4000,
                                                                     seed=3 * i + j))
              for j in range(2) for i in range(2)]
     index = region.index_region(paths)
-    grid = region.RegionGrid(index.min, index.max, 0.1, 5.0, 1.3)
+    grid = region.RegionGrid(index.min, index.max, 0.1, tile_size_m, 1.3)
     out = str(tmp_path / "job")
     keys = [t.key for t in grid.tiles()]
     for i, f in enumerate(index.files):

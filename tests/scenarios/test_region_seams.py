@@ -110,3 +110,25 @@ def test_without_a_halo_the_seams_show(survey, client, reference):
     _, got = tiled(survey, client, 16.0, 0.0, "no_halo")
     d = seam_differences(reference, got)
     assert d["elevation"]["max_abs"] > 1e-3 or d["occupancy"]["max_abs"] > 0, d
+
+
+def test_the_default_tile_layout_reads_the_fewest_points_and_is_exact(survey, client, reference):
+    """Without a tile size the job lays the grid that reads the fewest points for its 2
+    workers: two 48 x 24 m strips (1.64 times the points with the 15.4 m halo, where four 24 m
+    squares read 2.70), each within the workers' memory; the map equals the single-process
+    map as the square tiles' does. A rerun resumes that grid and maps nothing."""
+    summary, got = tiled(survey, client, None, None, "tiles_default")
+    layout, g = summary["setup"]["tile_layout"], summary["grid"]
+    assert layout["tiles"] == summary["tiles"]["total"] == 2 and layout["workers"] == 2
+    assert sorted([g["tiles_x"], g["tiles_y"]]) == [1, 2]
+    assert layout["largest_tile_points_estimate"] <= layout["max_points_per_tile"]
+    assert layout["points_read_over_points"] == pytest.approx(summary["tiles"]["points_in_halo_total"] / survey["index"].points,
+                                                              rel=0.1)
+    d = seam_differences(reference, got)
+    assert d["elevation"]["nan_pattern"] == 0 and d["elevation"]["max_abs"] <= 1e-4, d
+    assert d["traversability"]["nan_pattern"] == 0 and d["traversability"]["max_abs"] <= 1e-5, d
+    assert d["occupancy"]["nan_pattern"] == 0 and d["occupancy"]["max_abs"] == 0.0, d
+    assert summary["mosaic"]["on_workers"]
+    again, _ = tiled(survey, client, None, None, "tiles_default")
+    assert again["tiles"]["processed_this_run"] == 0 and again["grid"] == g
+    assert again["setup"]["tile_layout"]["rule"].startswith("the grid of the job this run resumes")

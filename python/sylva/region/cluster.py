@@ -114,6 +114,51 @@ def open_client(client=None, scheduler=None, workers=None, stream=None):
         cluster.close()
 
 
+class ClientOnDemand:
+    """The job's distributed.Client, opened by open_client() on the first get() (a rerun
+    whose tiles are all recorded opens no cluster) and closed with close() or at the end of
+    a ``with`` block."""
+
+    def __init__(self, client=None, scheduler=None, workers=None, stream=None):
+        self._args = (client, scheduler, workers, stream)
+        self._stack = contextlib.ExitStack()
+        self._client = None
+
+    @property
+    def is_open(self):
+        """True once get() has opened (or been given) the client."""
+        return self._client is not None
+
+    def get(self):
+        """The client, opened on the first call."""
+        if self._client is None:
+            self._client = self._stack.enter_context(open_client(*self._args))
+        return self._client
+
+    def close(self):
+        """Closes a client (and LocalCluster) this object opened; a given client stays open."""
+        self._client = None
+        self._stack.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+
+def worker_resources(client):
+    """(workers, the smallest memory limit of a worker in bytes) of the client's cluster. A
+    worker without a limit counts this machine's memory shared by the workers (a
+    LocalCluster's own rule)."""
+    info = client.scheduler_info().get("workers", {})
+    n = max(1, len(info))
+    host = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    limits = [w.get("memory_limit") or 0 for w in info.values()]
+    return n, min([v for v in limits if v > 0] or [host // n])
+
+
 class ProgressBar:
     """`tiles [#####-----] 12/40` on one line in a terminal, a line per tenth otherwise."""
 

@@ -12,6 +12,7 @@ import time
 import numpy as np
 
 from .. import core, mapping, perception
+from . import cluster as region_cluster
 from .inputs import expand_inputs, index_region
 from .manifest import Manifest
 from .map_job import DEFAULT_TILE_SIZE_M, sample_file
@@ -191,8 +192,9 @@ def detect_tiles(inputs, output, client=None, tile_size_m=None, halo_m=None, con
     def tile_task(t):
         return {"tile_grid": grid_dict, "block": grid.block_range(t), "config_yaml": cfg.to_yaml(), "threads": 1}
 
-    reads, scattered = run_region_tiles(index, grid, manifest, out_dir, todo, detect_tile, tile_task, client, scheduler,
-                                 workers, stream, quiet, len(tiles), "detect")
+    with region_cluster.ClientOnDemand(client, scheduler, workers, stream) as clients:
+        reads, scattered = run_region_tiles(index, grid, manifest, out_dir, todo, detect_tile, tile_task, clients,
+                                            stream, quiet, len(tiles), "detect")
 
     t_resolve = time.monotonic()
     candidates = []

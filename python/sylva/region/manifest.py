@@ -47,6 +47,17 @@ def read_tiles(out_dir):
     return tiles
 
 
+def previous_job(out_dir):
+    """The job recorded in out_dir's manifest.json (dict), or None when there is none or it
+    is unreadable (Manifest() then says why)."""
+    try:
+        with open(os.path.join(out_dir, MANIFEST_NAME)) as f:
+            old = json.load(f)
+    except (OSError, ValueError):
+        return None
+    return old.get("job") if isinstance(old, dict) and old.get("format") == FORMAT else None
+
+
 class Manifest:
     """Loaded from or created in `out_dir`. `save()` writes manifest.json; `record()` appends
     a finished tile to tiles.jsonl."""

@@ -11,26 +11,58 @@ import numpy as np
 
 from .. import core, mapping
 from .inputs import expand_inputs, index_region
-from .manifest import Manifest
+from . import cluster as region_cluster
+from .manifest import Manifest, previous_job
 from .mosaic import mosaic_layers
 from .scatter import tile_points
 from .tile_jobs import (cpu_s, gather_warnings, peak_rss_bytes, print_job_setup, run_region_tiles, scatter_summary,
                         workers_summary)
-from .tiling import RegionGrid
+from .tiling import RegionGrid, choose_tile_size
 
 #: Layers of the tile files and of the mosaic, in band order: the ground and what the
 #: planners read. An empty tile gets them from the same library calls as any map.
 MAP_LAYERS = ("elevation", "slope", "roughness", "step_height", "traversability", "occupancy")
 
-#: Tile edge (m) by default, unless the halo asks for more: docs/region.md ("The halo and the
-#: tile size"). The halo by default is mapping.required_halo_m of the configuration.
+#: The stand inventory's region tile edge (m) by default (detect_job: a whole number of
+#: detector tiles); a map's tiles by default follow choose_map_tile_size().
 DEFAULT_TILE_SIZE_M = 100.0
 
+#: Peak resident memory of a map tile's worker per point of core + halo (bytes): 74-79
+#: measured on the benchmark's 30.0 M-point tiles (2.20-2.36 GB, docs/region.md), rounded up.
+MAP_BYTES_PER_POINT = 80.0
 
-def default_tile_size_m(halo_m):
-    """DEFAULT_TILE_SIZE_M, or the smallest multiple of it at least four halos wide: a tile
-    then reads at most (1 + 2 / 4)^2 = 2.25 times its core's points."""
-    return DEFAULT_TILE_SIZE_M * max(1, math.ceil(4.0 * halo_m / DEFAULT_TILE_SIZE_M - 1e-9))
+#: Share of a worker's memory limit a tile may fill: below Dask's pause threshold (0.8 of
+#: the limit; the mapper's memory is not Dask's to spill), with room for the worker itself.
+TILE_MEMORY_SHARE = 0.7
+
+
+def choose_map_tile_size(index, resolution_m, halo_m, workers, memory_limit_bytes):
+    """The default tile edges (along x, along y; m) of a map: tiling.choose_tile_size() with
+    a tile's points bounded by TILE_MEMORY_SHARE of a worker's `memory_limit_bytes` at
+    MAP_BYTES_PER_POINT, and at least `workers` tiles. Returns (edges, how they were chosen)."""
+    max_points = TILE_MEMORY_SHARE * float(memory_limit_bytes) / MAP_BYTES_PER_POINT
+    edges, figures = choose_tile_size(index.files, index.min, index.max, resolution_m, halo_m, workers, max_points)
+    figures.update({"rule": "fewest points read (tiles + halos) with at least one tile per worker and a tile's "
+                            "points under the memory bound", "workers": int(workers),
+                    "worker_memory_limit_bytes": int(memory_limit_bytes), "bytes_per_point": MAP_BYTES_PER_POINT,
+                    "tile_memory_share": TILE_MEMORY_SHARE, "max_points_per_tile": max_points,
+                    "tile_size_m": list(edges)})
+    return edges, figures
+
+
+def _previous_tile_size(out_dir, grid_of):
+    """The tile edges of the job recorded in out_dir's manifest when its grid is the one
+    `grid_of(edges)` would lay (same cells and halo): a rerun resumes the grid it started,
+    whatever the cluster it now runs on. None otherwise."""
+    job = previous_job(out_dir)
+    g = (job or {}).get("grid")
+    if not g or "tile_cells" not in g:
+        return None
+    edges = (g["tile_cells"] * g["resolution_m"], g.get("tile_cells_y", g["tile_cells"]) * g["resolution_m"])
+    try:
+        return edges if grid_of(edges).to_dict() == g else None
+    except ValueError:
+        return None
 
 TILE_DIR = "tiles"
 
@@ -185,29 +217,61 @@ def map_tiles(inputs, out_dir, client=None, resolution_m=None, tile_size_m=None,
         required_halo, reaches = float("inf"), [{"stage": "unbounded", "why": str(exc)}]
     if halo_m is None:
         halo_m = required_halo
-    if tile_size_m is None:
-        tile_size_m = default_tile_size_m(halo_m)
-    grid = RegionGrid(index.min, index.max, cfg.elevation.resolution_m, tile_size_m, halo_m)
-    setup["required_halo_m"] = required_halo if math.isfinite(required_halo) else None
-    setup["halo_reaches"] = reaches
+    if not halo_m >= 0:
+        raise ValueError("--halo must be >= 0, got {}".format(halo_m))
     layers = list(layers)
     for layer in layers:
         if layer not in MAP_LAYERS:
             raise ValueError("layer '{}' is not one of {}".format(layer, ", ".join(MAP_LAYERS)))
-    os.makedirs(os.path.join(out_dir, TILE_DIR), exist_ok=True)
     corrections = os.path.abspath(corrections) if corrections else None
     if corrections and not os.path.isfile(corrections):
         raise OSError("{}: no such file".format(corrections))
+    os.makedirs(os.path.join(out_dir, TILE_DIR), exist_ok=True)
+    clients = region_cluster.ClientOnDemand(client, scheduler, workers, stream)
+    with clients:
+        return _map_region(index, cfg, setup, out_dir, clients, tile_size_m, halo_m, required_halo, reaches, layers,
+                           corrections, quiet, stream, t_start, cpu_start, setup_cpu_s)
+
+
+def _map_region(index, cfg, setup, out_dir, clients, tile_size_m, halo_m, required_halo, reaches, layers, corrections,
+                quiet, stream, t_start, cpu_start, setup_cpu_s):
+    """map_tiles() from the grid on, with the client of `clients` opened when needed."""
+    res = cfg.elevation.resolution_m
+
+    def grid_of(edges):
+        return RegionGrid(index.min, index.max, res, edges, halo_m)
+
+    if tile_size_m is None:
+        tile_size_m = _previous_tile_size(out_dir, grid_of)
+        if tile_size_m is not None:
+            setup["tile_layout"] = {"rule": "the grid of the job this run resumes (manifest.json)"}
+        else:
+            n, memory = region_cluster.worker_resources(clients.get())
+            tile_size_m, setup["tile_layout"] = choose_map_tile_size(index, res, halo_m, n, memory)
+    else:
+        setup["tile_layout"] = {"rule": "given (--tile-size)"}
+    grid = grid_of(tile_size_m)
+    setup["required_halo_m"] = required_halo if math.isfinite(required_halo) else None
+    setup["halo_reaches"] = reaches
     job = {"kind": "map", "files": [f.to_dict() for f in index.files], "grid": grid.to_dict(),
            "origin": index.origin.tolist(), "config": cfg.to_yaml(), "layers": layers, "corrections": corrections}
     manifest = Manifest(out_dir, job)
     manifest.save({"setup": setup})
     tiles = grid.tiles()
     todo = [t for t in tiles if not manifest.done(t.key, out_dir)]
-    print("sylva map: {} file(s), {:,} points, {:.0f} x {:.0f} m; {} tiles of {:g} m with a {:g} m halo at {:g} m "
-          "cells; {} to do".format(len(index.files), index.points, grid.cells_x * grid.resolution_m,
-                                   grid.cells_y * grid.resolution_m, len(tiles), grid.tile_size_m, grid.halo_m,
-                                   grid.resolution_m, len(todo)), file=stream)
+    print("sylva map: {} file(s), {:,} points, {:.0f} x {:.0f} m; {} tiles of {:g} x {:g} m with a {:g} m halo at "
+          "{:g} m cells; {} to do".format(len(index.files), index.points, grid.cells_x * grid.resolution_m,
+                                          grid.cells_y * grid.resolution_m, len(tiles), *grid.tile_size_xy_m,
+                                          grid.halo_m, grid.resolution_m, len(todo)), file=stream)
+    layout = setup["tile_layout"]
+    if not quiet and "points_read_estimate" in layout:
+        print("sylva map: tiles chosen to read the fewest points: {:.2f} x the survey's points with the halos, the "
+              "largest tile about {:,.0f} points (bound {:,.0f}: {:.0%} of a worker's {:.1f} GB at {:g} bytes per "
+              "point; --tile-size overrides)".format(layout["points_read_over_points"],
+                                                     layout["largest_tile_points_estimate"],
+                                                     layout["max_points_per_tile"], layout["tile_memory_share"],
+                                                     layout["worker_memory_limit_bytes"] / 1e9,
+                                                     layout["bytes_per_point"]), file=stream)
     print_job_setup("map", setup, index, stream, quiet)
     if grid.halo_m < required_halo - 1e-9:
         print("sylva map: warning: a halo of {:g} m is less than the {:g} m the mapper's stages reach "
@@ -228,14 +292,20 @@ def map_tiles(inputs, out_dir, client=None, resolution_m=None, tile_size_m=None,
                 "crs_wkt": index.crs_wkt, "config_yaml": cfg.to_yaml(), "corrections": corrections,
                 "layers": layers, "threads": 1}
 
-    reads, scattered = run_region_tiles(index, grid, manifest, out_dir, todo, map_tile, tile_task, client, scheduler, workers,
-                                 stream, quiet, len(tiles), "map")
+    reads, scattered = run_region_tiles(index, grid, manifest, out_dir, todo, map_tile, tile_task, clients, stream,
+                                        quiet, len(tiles), "map")
     t_mosaic, cpu_mosaic = time.monotonic(), cpu_s()
     tile_files = [os.path.join(out_dir, manifest.tiles[t.key]["files"][0]) for t in tiles]
-    outputs = mosaic_layers(tile_files, out_dir, layers, grid, origin, index.crs_wkt)
+    # On the workers, the layers in parallel, when the job has a cluster open; in this
+    # process when every tile came from the manifest.
+    outputs, mosaic_figures = mosaic_layers(tile_files, out_dir, layers, grid, origin, index.crs_wkt,
+                                            clients.get() if clients.is_open else None, manifest.key)
     mosaic_s = time.monotonic() - t_mosaic
     summary = _summary(index, grid, cfg, manifest, tiles, outputs, len(todo), mosaic_s, time.monotonic() - t_start)
-    summary["timings_s"]["mosaic_cpu"] = cpu_s() - cpu_mosaic
+    summary["timings_s"]["mosaic_client_cpu"] = cpu_s() - cpu_mosaic
+    summary["timings_s"]["mosaic_cpu"] = sum(f["cpu_s"] for f in mosaic_figures) + (
+        summary["timings_s"]["mosaic_client_cpu"] if clients.is_open else 0.0)
+    summary["mosaic"] = {"layers": mosaic_figures, "on_workers": clients.is_open}
     summary["timings_s"]["setup_cpu"] = setup_cpu_s
     summary["scatter"] = scatter_summary(reads, scattered)
     summary["setup"] = setup

@@ -82,7 +82,7 @@ def scatter_file(task):
     g = task["grid"]
     origin = np.asarray(task["origin"], dtype=float)
     gx0, gy0 = np.asarray(g["min"]) - origin[:2]
-    r, k, margin = g["resolution_m"], g["tile_cells"], g["halo_cells"] + 1
+    r, kx, ky, margin = g["resolution_m"], g["tile_cells"], g["tile_cells_y"], g["halo_cells"] + 1
     wanted = set(task["tiles"])
     handles, counts = {}, {}
     read = 0
@@ -97,8 +97,8 @@ def scatter_file(task):
             cy = np.floor((pts[:, 1] - gy0) / r).astype(np.int64)
             # A point goes to tile (tx, ty) when column tx's and row ty's read boxes hold it;
             # boolean selection keeps the file's point order in every spill.
-            cols = _axis_members(cx, g["cells_x"], g["tiles_x"], k, margin)
-            rows = _axis_members(cy, g["cells_y"], g["tiles_y"], k, margin)
+            cols = _axis_members(cx, g["cells_x"], g["tiles_x"], kx, margin)
+            rows = _axis_members(cy, g["cells_y"], g["tiles_y"], ky, margin)
             for ty, in_row in rows.items():
                 for tx, in_col in cols.items():
                     key = "{}_{}".format(tx, ty)

@@ -21,11 +21,12 @@ def cpu_s():
     return r.ru_utime + r.ru_stime
 
 
-def run_region_tiles(index, grid, manifest, out_dir, todo, tile_fn, tile_task, client, scheduler, workers, stream,
-                     quiet, total, command):
+def run_region_tiles(index, grid, manifest, out_dir, todo, tile_fn, tile_task, clients, stream, quiet, total,
+                     command):
     """Scatters the files the tiles `todo` overlap (one task per file) and runs
     tile_fn(task) for each tile once its files are scattered, with task = tile_task(tile)
-    plus the keys every tile task has. Records each finished tile in `manifest` and removes
+    plus the keys every tile task has, on the client of `clients` (cluster.ClientOnDemand:
+    opened only when there are tiles to do). Records each finished tile in `manifest` and removes
     its spills. The tiles read their points straight from the files or from spills of a
     scatter, whichever costs less (scatter.plan_reads). Returns (how the tiles read:
     "direct" or "scatter", {file index: scatter figures}). JobInterrupted on Ctrl-C, naming the
@@ -57,19 +58,19 @@ def run_region_tiles(index, grid, manifest, out_dir, todo, tile_fn, tile_task, c
 
     scattered = {}
     if tasks:
-        with region_cluster.open_client(client, scheduler, workers, stream) as c:
-            progress = region_cluster.ProgressBar(total, skipped=total - len(todo), stream=stream, quiet=quiet)
-            try:
-                # Files in tile order (row by row), so that tiles complete as the scatter advances.
-                order = sorted(scatter, key=lambda i: (index.files[i].min[1], index.files[i].min[0], i))
-                scattered = region_cluster.run_tasks(c, tile_fn, tasks, on_result, progress,
-                                                     before=(scatter_file, {i: scatter[i] for i in order})
-                                                     if scatter else None)
-            except region_cluster.JobInterrupted:
-                done = sum(1 for t in grid.tiles() if manifest.done(t.key, out_dir))
-                raise region_cluster.JobInterrupted(
-                    "interrupted: {} of {} tiles are done and recorded in {}; run the same command again to "
-                    "{} the rest".format(done, total, manifest.tiles_path, command))
+        c = clients.get()
+        progress = region_cluster.ProgressBar(total, skipped=total - len(todo), stream=stream, quiet=quiet)
+        try:
+            # Files in tile order (row by row), so that tiles complete as the scatter advances.
+            order = sorted(scatter, key=lambda i: (index.files[i].min[1], index.files[i].min[0], i))
+            scattered = region_cluster.run_tasks(c, tile_fn, tasks, on_result, progress,
+                                                 before=(scatter_file, {i: scatter[i] for i in order})
+                                                 if scatter else None)
+        except region_cluster.JobInterrupted:
+            done = sum(1 for t in grid.tiles() if manifest.done(t.key, out_dir))
+            raise region_cluster.JobInterrupted(
+                "interrupted: {} of {} tiles are done and recorded in {}; run the same command again to "
+                "{} the rest".format(done, total, manifest.tiles_path, command))
     shutil.rmtree(os.path.join(out_dir, SPILL_DIR), ignore_errors=True)
     return reads if tasks else None, scattered
 
