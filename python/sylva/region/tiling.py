@@ -208,9 +208,19 @@ def choose_tile_size(files, bounds_min, bounds_max, resolution_m, halo_m, worker
     limit = [max(1, c // max(1, whole.halo_cells)) for c in (whole.cells_x, whole.cells_y)]
     ox, oy = whole.min
 
+    seen = {}
+
     def evaluate(nx, ny):
+        # Edges of whole cells for about nx x ny tiles; the grid those edges lay (a remainder
+        # under half a tile joins the last) may have a tile fewer or more.
         kx, ky = -(-whole.cells_x // nx), -(-whole.cells_y // ny)
-        if RegionGrid._count_along(whole.cells_x, kx) != nx or RegionGrid._count_along(whole.cells_y, ky) != ny:
+        if (kx, ky) not in seen:
+            seen[kx, ky] = _layout(kx, ky)
+        return seen[kx, ky]
+
+    def _layout(kx, ky):
+        nx, ny = RegionGrid._count_along(whole.cells_x, kx), RegionGrid._count_along(whole.cells_y, ky)
+        if nx * ny < workers:
             return None
         x0, x1 = _axis_boxes(whole, whole.cells_x, kx, nx)
         y0, y1 = _axis_boxes(whole, whole.cells_y, ky, ny)
@@ -226,21 +236,25 @@ def choose_tile_size(files, bounds_min, bounds_max, resolution_m, halo_m, worker
 
     best = None
     for nx in range(1, limit[0] + 1):
-        lo = max(1, -(-workers // nx))
-        if lo > limit[1]:
+        lo, hi = max(1, -(-workers // nx)), limit[1]
+        if lo > hi:
+            continue
+        # Rows only add halos to the points read: the fewest rows bound this column count's
+        # busiest worker from below (the points read over the workers).
+        first = evaluate(nx, lo)
+        if first is not None and best is not None and first[1] / workers > best[0]:
+            continue
+        if not fits(evaluate(nx, hi)):
             continue
         # The largest tile shrinks as rows are added: the fewest rows that fit, by bisection.
-        hi = limit[1]
-        if not fits(evaluate(nx, hi)) and not any(fits(evaluate(nx, hi - d)) for d in (1, 2) if hi - d >= lo):
-            continue
         while lo < hi:
             mid = (lo + hi) // 2
-            if fits(evaluate(nx, mid)) or fits(evaluate(nx, mid + 1)):
+            if fits(evaluate(nx, mid)):
                 hi = mid
             else:
                 lo = mid + 1
-        # More rows only add halos to the points read, but may spread the tiles more evenly:
-        # rows are added while the points read over the workers stay under the best so far.
+        # More rows may spread the tiles more evenly: rows are added while the points read
+        # over the workers stay under the best so far.
         for ny in range(lo, limit[1] + 1):
             found = evaluate(nx, ny)
             if found is None:
