@@ -11,10 +11,10 @@ def add_arguments(parser):
     """The tiling and cluster options shared by ``sylva map`` and ``sylva detect``."""
     g = parser.add_argument_group("many files (sylva.region, on Dask distributed; docs/region.md)")
     g.add_argument("--tile-size", type=float, help="tile edge in metres (the job runs tiled with it). map: by "
-                                                   "default the tile grid that reads the fewest points with the "
-                                                   "halos, with a tile per worker at least and a tile's points "
-                                                   "within a worker's memory; detect: a whole number of the stand "
-                                                   "detector's tiles, default 100 m)")
+                                                   "default the tile grid that puts the fewest points (with the "
+                                                   "halos) on the busiest worker, with a tile per worker at least "
+                                                   "and a tile's points within a worker's memory; detect: a whole "
+                                                   "number of the stand detector's tiles, default 100 m)")
     g.add_argument("--halo", type=float, help="halo around each tile in metres (map: default the reach of the "
                                               "mapper's stages, mapping.required_halo_m, with which tiled maps "
                                               "are exact; detect: the stand detector's tile_overlap_m, default "

@@ -28,7 +28,8 @@ MAP_LAYERS = ("elevation", "slope", "roughness", "step_height", "traversability"
 DEFAULT_TILE_SIZE_M = 100.0
 
 #: Peak resident memory of a map tile's worker per point of core + halo (bytes): 74-79
-#: measured on the benchmark's 30.0 M-point tiles (2.20-2.36 GB, docs/region.md), rounded up.
+#: measured on the benchmark's 30.0 M-point tiles (2.20-2.36 GB), 71 on its 48.9 M-point
+#: strips (3.44-3.47 GB; docs/region.md), rounded up.
 MAP_BYTES_PER_POINT = 80.0
 
 #: Share of a worker's memory limit a tile may fill: below Dask's pause threshold (0.8 of
@@ -42,8 +43,8 @@ def choose_map_tile_size(index, resolution_m, halo_m, workers, memory_limit_byte
     MAP_BYTES_PER_POINT, and at least `workers` tiles. Returns (edges, how they were chosen)."""
     max_points = TILE_MEMORY_SHARE * float(memory_limit_bytes) / MAP_BYTES_PER_POINT
     edges, figures = choose_tile_size(index.files, index.min, index.max, resolution_m, halo_m, workers, max_points)
-    figures.update({"rule": "fewest points read (tiles + halos) with at least one tile per worker and a tile's "
-                            "points under the memory bound", "workers": int(workers),
+    figures.update({"rule": "fewest points on the busiest worker (tiles + halos), with at least one tile per "
+                            "worker and a tile's points under the memory bound", "workers": int(workers),
                     "worker_memory_limit_bytes": int(memory_limit_bytes), "bytes_per_point": MAP_BYTES_PER_POINT,
                     "tile_memory_share": TILE_MEMORY_SHARE, "max_points_per_tile": max_points,
                     "tile_size_m": list(edges)})
@@ -265,9 +266,9 @@ def _map_region(index, cfg, setup, out_dir, clients, tile_size_m, halo_m, requir
                                           grid.halo_m, grid.resolution_m, len(todo)), file=stream)
     layout = setup["tile_layout"]
     if not quiet and "points_read_estimate" in layout:
-        print("sylva map: tiles chosen to read the fewest points: {:.2f} x the survey's points with the halos, the "
-              "largest tile about {:,.0f} points (bound {:,.0f}: {:.0%} of a worker's {:.1f} GB at {:g} bytes per "
-              "point; --tile-size overrides)".format(layout["points_read_over_points"],
+        print("sylva map: tiles chosen for the fewest points per worker: {:.2f} x the survey's points with the "
+              "halos, the largest tile about {:,.0f} points (bound {:,.0f}: {:.0%} of a worker's {:.1f} GB at {:g} "
+              "bytes per point; --tile-size overrides)".format(layout["points_read_over_points"],
                                                      layout["largest_tile_points_estimate"],
                                                      layout["max_points_per_tile"], layout["tile_memory_share"],
                                                      layout["worker_memory_limit_bytes"] / 1e9,
