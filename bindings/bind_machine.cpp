@@ -180,7 +180,8 @@ void bind_machine(py::module_& /*root*/, py::module_& m) {
       .value("ACCEPTED", CommandStatus::Accepted, "Sent as given.")
       .value("CLAMPED", CommandStatus::Clamped, "Sent after clamping to the machine's limits.")
       .value("REJECTED", CommandStatus::Rejected,
-             "Not sent: the machine is not in autonomous mode, a safe stop is active, or a fault.");
+             "Not sent: the machine is not in autonomous mode, a safe stop is active, a fault, or a value is not "
+             "finite.");
 
   py::class_<MachineCommand> cmd(
       m, "MachineCommand",

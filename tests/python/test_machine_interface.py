@@ -38,6 +38,7 @@ def test_simulated_machine_takes_a_machine_command_and_returns_its_status():
     assert m.advance()
     assert m.state()["time_s"] == pytest.approx(t0 + 0.01, abs=1e-6)
     assert m.command(MachineCommand(wheel_speed_mps=1e6)) == CommandStatus.CLAMPED
+    assert m.command(MachineCommand(wheel_speed_mps=float("nan"))) == CommandStatus.REJECTED  # as the CAN machine
     assert m.command({"wheel_speed_mps": 0.2}) == CommandStatus.ACCEPTED  # the dict form
 
 
@@ -79,6 +80,7 @@ def test_the_same_script_drives_the_simulator_and_the_can_machine():
     ctrl.start(0.01)
     try:
         statuses, can_state = close_gripper_while_driving(can, 1.0)
+        assert can.command(MachineCommand(arm_velocity=[0.0, float("inf"), 0.0])) == CommandStatus.REJECTED
     finally:
         ctrl.stop()
     assert statuses[0] == CommandStatus.REJECTED and statuses[-1] == CommandStatus.ACCEPTED  # manual until granted

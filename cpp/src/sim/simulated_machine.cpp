@@ -23,8 +23,24 @@ machine::MachineState SimulatedMachine::state() const {
   return impl_->state;
 }
 
+namespace {
+
+bool allFinite(const machine::MachineCommand& c) {
+  bool finite = std::isfinite(c.wheel_speed_mps) && std::isfinite(c.cabin_yaw_rate_radps);
+  for (double v : c.steering_rad) finite = finite && std::isfinite(v);
+  for (double v : c.flexion_force_n) finite = finite && std::isfinite(v);
+  for (double v : c.arm_velocity) finite = finite && std::isfinite(v);
+  for (double v : c.gripper_rate_radps) finite = finite && std::isfinite(v);
+  return finite;
+}
+
+}  // namespace
+
 machine::CommandStatus SimulatedMachine::command(const machine::MachineCommand& c) noexcept {
   Impl& s = *impl_;
+  // A value that is not finite is a broken command, not one beyond a limit: rejected with the
+  // machine's state and last command unchanged, as hardware::HeapCanMachine rejects it.
+  if (!allFinite(c)) return machine::CommandStatus::Rejected;
   if (c.mode_request == machine::MachineMode::SafeStop) {
     s.mode = machine::MachineMode::SafeStop;
     s.cmd = machine::MachineCommand::safeStop();
@@ -38,10 +54,7 @@ machine::CommandStatus SimulatedMachine::command(const machine::MachineCommand& 
   machine::MachineCommand clamped = c;
   bool was_clamped = false;
   auto clampTo = [&](double& v, double lo, double hi) {
-    if (!std::isfinite(v)) {
-      v = 0.0;
-      was_clamped = true;
-    } else if (v < lo || v > hi) {
+    if (v < lo || v > hi) {
       v = std::clamp(v, lo, hi);
       was_clamped = true;
     }

@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 
 #include "sylva/control/ackermann_steering.hpp"
 #include "sylva/control/path_follower.hpp"
@@ -85,6 +86,32 @@ TEST(SimulatedMachine, CommandsLimitsAndOperatorStop) {
   SimulatedMachineConfig bad;
   bad.friction = "icy";
   EXPECT_THROW(SimulatedMachine{bad}, InvalidArgument);
+}
+
+TEST(SimulatedMachine, ANonFiniteCommandIsRejectedAndChangesNothing) {
+  // As hardware::HeapCanMachine answers it: the simulator stands in for the machine.
+  SimulatedMachine sim;
+  MachineCommand drive;
+  drive.wheel_speed_mps = 0.5;
+  ASSERT_EQ(sim.command(drive), CommandStatus::Accepted);
+  ASSERT_TRUE(sim.run(100));
+  ASSERT_GT(sim.state().forward_speed_mps, 0.3);
+  for (int field = 0; field < 6; ++field) {
+    MachineCommand c;
+    const double bad = field % 2 ? std::numeric_limits<double>::infinity() : std::nan("");
+    if (field == 0) c.wheel_speed_mps = bad;
+    if (field == 1) c.steering_rad[2] = bad;
+    if (field == 2) c.flexion_force_n[1] = bad;
+    if (field == 3) c.cabin_yaw_rate_radps = bad;
+    if (field == 4) c.arm_velocity[0] = bad;
+    if (field == 5) c.gripper_rate_radps[2] = bad;
+    c.mode_request = MachineMode::Manual;  // not taken either
+    EXPECT_EQ(sim.command(c), CommandStatus::Rejected) << "field " << field;
+  }
+  ASSERT_TRUE(sim.run(50));  // still under the last accepted command: driving, autonomous
+  EXPECT_EQ(sim.state().mode, MachineMode::Autonomous);
+  EXPECT_GT(sim.state().forward_speed_mps, 0.3);
+  EXPECT_EQ(sim.state().faults & kFaultLimit, 0u);
 }
 
 TEST(SimulatedMachine, WetLateralSlopeSlidesMoreThanDry) {

@@ -133,7 +133,7 @@ struct LidarScan {
 enum class CommandStatus : std::uint8_t {
   Accepted = 0,   ///< sent as given
   Clamped = 1,    ///< sent after clamping to the machine's limits
-  Rejected = 2,   ///< not sent: not in autonomous mode, safe stop active, or a fault
+  Rejected = 2,   ///< not sent: not in autonomous mode, safe stop active, a fault, or a value not finite
 };
 
 /// A machine, simulated (sim::SimulatedMachine) or real (hardware::HeapCanMachine): state
