@@ -140,6 +140,7 @@ void bind_localization_mapping(py::module_& m) {
       .def_readwrite("loop_submap_half_width", &MapBuilderConfig::loop_submap_half_width)
       .def_readwrite("loop_rounds", &MapBuilderConfig::loop_rounds)
       .def_readwrite("loop_icp", &MapBuilderConfig::loop_icp)
+      .def_readwrite("loop_refine_icp", &MapBuilderConfig::loop_refine_icp)
       .def_readwrite("loop_max_rmse_m", &MapBuilderConfig::loop_max_rmse_m)
       .def_readwrite("loop_min_inlier_ratio", &MapBuilderConfig::loop_min_inlier_ratio)
       .def_readwrite("loop_outlier_chi", &MapBuilderConfig::loop_outlier_chi)

@@ -25,6 +25,16 @@ IcpConfig MapBuilderConfig::defaultLoopIcp() {
   return c;
 }
 
+IcpConfig MapBuilderConfig::defaultLoopRefineIcp() {
+  IcpConfig c = defaultLoopIcp();
+  c.robust_kernel = "geman_mcclure";
+  c.kernel_scale_m = 0.05;
+  c.max_correspondence_distance_m = 0.5;
+  c.max_pose_jump_m = 0.5;
+  c.max_pose_jump_rad = 0.1;
+  return c;
+}
+
 void MapBuilderConfig::visitFields(FieldVisitor& v) {
   v.nested("odometry", odometry);
   v.field("odometry_sigma_translation_m", odometry_sigma_translation_m);
@@ -43,6 +53,7 @@ void MapBuilderConfig::visitFields(FieldVisitor& v) {
   v.field("loop_submap_half_width", loop_submap_half_width);
   v.field("loop_rounds", loop_rounds);
   v.nested("loop_icp", loop_icp);
+  v.nested("loop_refine_icp", loop_refine_icp);
   v.field("loop_max_rmse_m", loop_max_rmse_m);
   v.field("loop_min_inlier_ratio", loop_min_inlier_ratio);
   v.field("loop_outlier_chi", loop_outlier_chi);
@@ -71,6 +82,7 @@ void MapBuilderConfig::validate() const {
   require(loop_submap_half_width >= 0 && loop_submap_half_width <= 100, "MapBuilderConfig.loop_submap_half_width must be in [0, 100]");
   require(loop_rounds >= 1 && loop_rounds <= 10, "MapBuilderConfig.loop_rounds must be in [1, 10]");
   loop_icp.validate();
+  loop_refine_icp.validate();
   pos(loop_max_rmse_m, "loop_max_rmse_m");
   require(std::isfinite(loop_min_inlier_ratio) && loop_min_inlier_ratio >= 0.0 && loop_min_inlier_ratio <= 1.0,
           "MapBuilderConfig.loop_min_inlier_ratio must be in [0, 1]");
@@ -224,7 +236,7 @@ MapBuildReport MapBuilder::optimize(const ProgressCallback& progress) {
     poses_ = graph.poses();
     report_.optimization_time_s += sw.elapsedSeconds();
   }
-  const PointToPlaneIcp loop_icp(config_.loop_icp);
+  const PointToPlaneIcp loop_icp(config_.loop_icp), loop_refine_icp(config_.loop_refine_icp);
   std::vector<std::pair<std::size_t, std::size_t>> tried;  // (from, to) already registered
 
   const int rounds = config_.loop_closure ? config_.loop_rounds : 0;
@@ -272,6 +284,8 @@ MapBuildReport MapBuilder::optimize(const ProgressCallback& progress) {
       }
       const VoxelMap submap = VoxelMap::build(sub, config_.odometry.local_map);
       results[c] = loop_icp.align(submap, source_points_[k], inv_j * poses_[k]);
+      // Refined from the wide-basin result; the acceptance checks below judge the refinement.
+      if (results[c].ok()) results[c] = loop_refine_icp.align(submap, source_points_[k], results[c].pose);
       accepted[c] = results[c].ok() && results[c].rmse_m <= config_.loop_max_rmse_m &&
                     results[c].inlier_ratio >= config_.loop_min_inlier_ratio;
     });

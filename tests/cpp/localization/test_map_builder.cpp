@@ -2,6 +2,7 @@
 // map against the ground truth, the scans-directory pipeline, config validation.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
 
 #include "map_building_fixture.hpp"
@@ -57,6 +58,38 @@ TEST(MapBuilder, LoopClosuresOnAWalkAndAnAccurateMap) {
   }
   ASSERT_GT(ground, 500);
   EXPECT_GT(near, ground * 8 / 10);
+}
+
+// Loop closures between lanes from exactly deskewed scans (the simulator's world-frame rays
+// moved into each scan's start frame): what remains is the registration's own error. A
+// lane's scan seen against the other lane's submap meets stems from their other side; the
+// refinement with a steep kernel keeps those points from biasing the loop (4-9 cm without it).
+TEST(MapBuilder, LoopClosuresBetweenLanesAreUnbiased) {
+  const sim::ForestWorld world = sim::ForestWorld::generate(test::smallMappingStand());
+  sim::ScanSequenceConfig sc = test::smallMappingSequence(44.0);
+  sc.world_frame = true;
+  const sim::ScanSequence seq = sim::simulateScanSequence(world, sc);
+  MapBuilderConfig cfg;
+  cfg.odometry.deskew = false;  // the scans are exact already
+  cfg.loop_min_travel_m = 12.0;
+  MapBuilder builder(cfg);
+  for (std::size_t k = 0; k < seq.scans.size(); ++k) {
+    PointCloud scan = seq.scans[k];
+    const Eigen::Isometry3d to_sensor = seq.ground_truth[k].isometry().inverse();
+    for (std::size_t i = 0; i < scan.size(); ++i)
+      scan.xyz().row(static_cast<Eigen::Index>(i)) = (to_sensor * scan.point(i)).transpose();
+    builder.addScan(scan, seq.time_s[k], seq.odometry[k]);
+  }
+  const MapBuildReport r = builder.optimize();
+  ASSERT_GE(r.loops.size(), 4u);
+  double sum2 = 0.0;
+  for (const LoopClosure& lc : r.loops) {
+    const Pose3 truth = seq.ground_truth[lc.from].inverse() * seq.ground_truth[lc.to];
+    const double e = (truth.translation - lc.measurement.translation).norm();
+    EXPECT_LT(e, 0.05) << "loop " << lc.from << " -> " << lc.to;
+    sum2 += e * e;
+  }
+  EXPECT_LT(std::sqrt(sum2 / static_cast<double>(r.loops.size())), 0.035);
 }
 
 TEST(MapBuilder, DirectoryPipelineAndNoLoopMode) {

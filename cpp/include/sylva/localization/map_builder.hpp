@@ -68,6 +68,11 @@ struct MapBuilderConfig {
   /// Registration of loop closures: a wider basin than odometry (the drift before the
   /// loop can be metres), stricter acceptance (a wrong loop is worse than none).
   IcpConfig loop_icp = defaultLoopIcp();
+  /// A loop's second registration, from the first one's result: a narrow, steep kernel. The
+  /// wide Cauchy kernel of loop_icp lets points of one lane pull on the surfaces that the
+  /// other lane saw from the other side (a stem's far side is 0.2-0.5 m behind its near side):
+  /// against the exact map that biased loops by 4-9 cm towards the submap's lane.
+  IcpConfig loop_refine_icp = defaultLoopRefineIcp();
   double loop_max_rmse_m = 0.08;  ///< loop acceptance: inlier RMSE at most this
   double loop_min_inlier_ratio = 0.5;  ///< loop acceptance: inlier ratio at least this
   /// After optimising, loop edges whose whitened error exceeds this (sigmas) are removed
@@ -81,6 +86,10 @@ struct MapBuilderConfig {
   /// The loop-closure ICP defaults (loop_icp): 50 iterations, a 2 m correspondence distance and
   /// a 4 m / 0.6 rad jump limit, since the drift before a loop can reach a metre.
   static IcpConfig defaultLoopIcp();
+  /// The loop refinement defaults (loop_refine_icp): Geman-McClure kernel at 5 cm (about the
+  /// scan noise plus voxel quantization), 0.5 m correspondence distance, 0.5 m / 0.1 rad jump
+  /// limit from the first registration.
+  static IcpConfig defaultLoopRefineIcp();
   /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
   /// Throws InvalidArgument naming the first field that is out of range.
