@@ -91,18 +91,18 @@ def add_detected_stems(grid, detections):
 
 
 def detect_trees(cloud):
-    """Whole-stand tree detection on the mapping cloud: list of dicts x, y, dbh_m, score.
-    The detector's snag mark is not passed on (the selection would skip those trees): on the
-    simulator's stands, which hold no snags, it marks 9-22 % of the detections as snags
-    (alley 0.14 seed 1: 16 of 183, uniform 0.05 seed 3: 29 of 95, unstructured 0.2 seed 2:
-    44 of 314); a tree list's class column is read (load_targets)."""
+    """Whole-stand tree detection on the mapping cloud: list of dicts x, y, dbh_m, score and
+    snag (the detector's snag mark, which the target selection reads as a tree list's class:
+    snags are skipped unless keep_snags; measured on the mission's own stands in ``sylva eval
+    stand-detection``, pool sim_mission, docs/detection.md)."""
     from . import perception
 
     r = perception.StandDetector().detect(cloud)
     a = r.arrays()
     out = []
-    for p, d, s in zip(np.asarray(a["positions"]), np.asarray(a["dbh_m"]), np.asarray(a["score"])):
-        out.append({"x": float(p[0]), "y": float(p[1]), "dbh_m": float(d), "score": float(s)})
+    for p, d, s, snag in zip(np.asarray(a["positions"]), np.asarray(a["dbh_m"]), np.asarray(a["score"]),
+                             np.asarray(a["snag"])):
+        out.append({"x": float(p[0]), "y": float(p[1]), "dbh_m": float(d), "score": float(s), "snag": bool(snag)})
     return out
 
 

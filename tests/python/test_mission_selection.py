@@ -114,3 +114,25 @@ def test_snags_of_a_tree_list_are_skipped_unless_kept(tmp_path):
     path.write_text("id,x,y,class\na,1,2,dead\n")
     with pytest.raises(OSError, match=r"trees\.csv.*line 2.*'class'.*'dead'"):
         mission.load_tree_list(str(path))
+
+
+def test_the_demos_detections_carry_the_snag_mark():
+    """demo_mission.detect_trees passes the stand detector's snag mark on, so that the
+    mission's selection skips a detected snag as it skips a tree list's: a bare stem broken
+    off at 8 m is marked, a live tree seen to its crown is not."""
+    from sylva import demo_mission as dm
+
+    rng = np.random.default_rng(3)
+    g = np.arange(0.0, 10.0, 0.05)
+    gx, gy = np.meshgrid(g, g)
+    parts = [np.column_stack([gx.ravel(), gy.ravel(), 0.005 * rng.standard_normal(gx.size)])]
+    for (x, y), top in (((3.0, 3.0), 8.0), ((7.0, 7.0), 9.0)):
+        z, a = np.meshgrid(np.arange(0.0, top, 0.02), np.arange(0.0, 2 * np.pi, 0.02 / 0.15))
+        parts.append(np.column_stack([x + 0.15 * np.cos(a.ravel()), y + 0.15 * np.sin(a.ravel()), z.ravel()]))
+    crown = rng.uniform(-1.0, 1.0, (40000, 3))
+    crown = crown[np.linalg.norm(crown, axis=1) <= 1.0]
+    parts.append(np.array([7.0, 7.0, 10.5]) + crown * [2.5, 2.5, 2.0])  # from 8.5 m, around the last bark
+    det = dm.detect_trees(np.vstack(parts))
+    by_xy = {(round(d["x"]), round(d["y"])): d for d in det}
+    assert set(by_xy) == {(3, 3), (7, 7)}, det
+    assert by_xy[(3, 3)]["snag"] is True and by_xy[(7, 7)]["snag"] is False

@@ -400,3 +400,28 @@ def test_the_cpp_mission_default_is_the_clis_mission():
     planner.seed = cli.planner.seed
     cpp.planner = planner
     assert cpp.to_yaml() == cli.to_yaml()
+
+
+def test_plan_cli_skips_the_snags_of_a_tree_list_as_the_mission_does(tmp_path):
+    # The list's class column (as `sylva detect` writes it): t1 is a snag. The mission's
+    # selection skips it, naming it; --keep-snags plans it; a list of snags only is an error.
+    grid, path, trees = _georeferenced_forest(tmp_path)
+    rows = trees.read_text().splitlines()
+    trees.write_text("\n".join([rows[0] + ",class"] + [r + (",snag" if r.startswith("t1,") else ",tree")
+                                                      for r in rows[1:]]) + "\n")
+    out = tmp_path / "plan.json"
+    common = ["plan", "--map", str(path), "--start", "1006,2015,0", "--trees", str(trees), "--tree-id", "t0,t1",
+              "--each", "-o", str(out)]
+    r = run_cli(*common)
+    assert r.returncode == 0, r.stderr
+    plan = json.loads(out.read_text())
+    assert [p["tree_id"] for p in plan["plans"]] == ["t0"]
+    verdicts = {c["tree_id"]: c["verdict"] for c in plan["selection"]["candidates"]}
+    assert verdicts["t1"] == "snag" and verdicts["t0"] != "snag" and not plan["selection"]["keep_snags"]
+    assert "tree t1 skipped: a snag" in r.stderr and "snag" in plan["selection"]["message"]
+    kept = run_cli(*common, "--keep-snags")
+    assert kept.returncode == 0, kept.stderr
+    assert [p["tree_id"] for p in json.loads(out.read_text())["plans"]] == ["t0", "t1"]
+    only = run_cli("plan", "--map", str(path), "--start", "1006,2015,0", "--trees", str(trees), "--tree-id", "t1",
+                   "-o", str(out))
+    assert only.returncode == 1 and "every tree to plan is a snag" in only.stderr and "--keep-snags" in only.stderr

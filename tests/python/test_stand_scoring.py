@@ -142,3 +142,38 @@ def test_the_slope_transform_and_the_ground_model_keep_the_stems_vertical():
     ground = np.column_stack([g, 0.2 * g[:, 0] + 0.1 * np.sin(g[:, 1])])
     f = cases.ground_model_from_points(ground, 0.5, use_lowest=False)
     assert np.max(np.abs(f(g[:, 0], g[:, 1]) - ground[:, 2])) < 0.08
+
+
+def test_the_snag_mark_is_scored_against_the_truths_snags(tmp_path):
+    # Four scored stems, the last a snag, one doubtful snag; detections marked snags on the
+    # second live stem, the true snag and the doubtful one (which counts neither way).
+    stems = dict(_stems([[0, 0], [2, 0], [4, 0], [6, 0], [8, 0]], [0.3, 0.2, 0.25, 0.2, 0.2],
+                        scored=[True, True, True, True, False]), snag=np.array([False, False, False, True, True]))
+    det = {"x": np.array([0.0, 2.0, 4.0, 6.0, 8.0]), "y": np.zeros(5), "dbh_m": np.full(5, 0.2),
+           "snag": np.array([False, True, False, True, True])}
+    s = scoring.score_detection(det, stems)
+    assert (s["live_trees_matched"], s["live_trees_marked_snag"]) == (3, 1)
+    assert s["live_marked_snag_fraction"] == pytest.approx(1 / 3)
+    assert (s["snags_true"], s["snags_matched"], s["snags_marked"], s["snags_marked_fraction"]) == (1, 1, 1, 1.0)
+    # Pooled: the counts add, the shares are of the sums.
+    s2 = scoring.score_detection(dict(det, snag=np.zeros(5, bool)), stems)
+    p = scoring.pool_detection([s, s2])
+    assert (p["live_trees_matched"], p["live_trees_marked_snag"], p["snags_marked"]) == (6, 1, 1)
+    assert p["live_marked_snag_fraction"] == pytest.approx(1 / 6) and p["snags_marked_fraction"] == 0.5
+    # Either side silent about snags: no snag figures, and no pooled ones.
+    assert "live_trees_matched" not in scoring.score_detection({k: det[k] for k in ("x", "y", "dbh_m")}, stems)
+    assert "live_marked_snag_fraction" not in scoring.pool_detection(
+        [s, scoring.score_detection(det, _stems([[0, 0]], [0.3]))])
+    # The CSV's class column is read; any other value is an error naming the file and line.
+    from sylva.evaluation import cli_runs
+    path = tmp_path / "trees.csv"
+    path.write_text("id,x,y,z,dbh_m,score,source,class\n1,0,0,0,0.3,1,stem,tree\n2,2,0,0,0.2,1,stem,Snag\n")
+    assert cli_runs.read_detections_csv(str(path))["snag"].tolist() == [False, True]
+    path.write_text("id,x,y,z,dbh_m,score,source,class\n1,0,0,0,0.3,1,stem,dead\n")
+    with pytest.raises(ValueError, match="trees.csv line 2: class must be tree or snag"):
+        cli_runs.read_detections_csv(str(path))
+    # A labelled plot's stem is a snag when its notes call it one.
+    ref = tmp_path / "plot_stems.csv"
+    ref.write_text('id,x,y,dbh_m,coverage,points,confidence,notes\n1,0,0,0.2,1,500,certain,\n'
+                   '2,1,1,0.18,1,400,probable,"leaning; snag/broken stem, top at ~2.0 m"\n')
+    assert cases.read_reference_stems(str(ref))["snag"].tolist() == [False, True]

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <initializer_list>
 #include <unordered_set>
 
 namespace sylva::perception::detail {
@@ -55,7 +56,7 @@ StemTop StemColumns::measure(const Eigen::Vector2d& base, const Eigen::Vector2d&
     double h;  // above the base's ground
     Eigen::Vector3d p;
   };
-  std::vector<Return> bark_pts, crown;
+  std::vector<Return> bark_pts, crown, inner;  // inner: between the bark and the crown annulus
   for (int iy = iy0; iy <= iy1; ++iy)
     for (int ix = ix0; ix <= ix1; ++ix) {
       const std::size_t b = static_cast<std::size_t>(iy) * static_cast<std::size_t>(bnx) + static_cast<std::size_t>(ix);
@@ -66,6 +67,7 @@ StemTop StemColumns::measure(const Eigen::Vector2d& base, const Eigen::Vector2d&
         const double d = (Eigen::Vector2d(pts_(r, 0), pts_(r, 1)) - (base + lean * h)).norm();
         if (d <= own) bark_pts.push_back({h, pts_.row(r).transpose()});
         else if (d > crown_in && d <= crown_out) crown.push_back({h, pts_.row(r).transpose()});
+        else if (d <= crown_in) inner.push_back({h, pts_.row(r).transpose()});
       }
     }
   std::vector<double> bark(bark_pts.size());
@@ -79,13 +81,14 @@ StemTop StemColumns::measure(const Eigen::Vector2d& base, const Eigen::Vector2d&
   }
   // Returns are compared as occupied voxels, not counts: bark is a surface and a crown a
   // volume, so their counts scale differently with the sampling density.
-  auto count = [&](const std::vector<Return>& v, double a, double b) {
+  auto count = [&](std::initializer_list<const std::vector<Return>*> sets, double a, double b) {
     std::unordered_set<std::int64_t> cells;
-    for (const auto& q : v) {
-      if (q.h <= a || q.h > b) continue;
-      const auto c = (q.p / rules.voxel_m).array().floor().cast<std::int64_t>();
-      cells.insert((c.x() * 73856093LL) ^ (c.y() * 19349663LL) ^ (c.z() * 83492791LL));
-    }
+    for (const auto* v : sets)
+      for (const auto& q : *v) {
+        if (q.h <= a || q.h > b) continue;
+        const auto c = (q.p / rules.voxel_m).array().floor().cast<std::int64_t>();
+        cells.insert((c.x() * 73856093LL) ^ (c.y() * 19349663LL) ^ (c.z() * 83492791LL));
+      }
     return static_cast<std::ptrdiff_t>(cells.size());
   };
   // A snag's top is bare bark: at most half as many returns of branches and foliage around
@@ -93,14 +96,32 @@ StemTop StemColumns::measure(const Eigen::Vector2d& base, const Eigen::Vector2d&
   // crown (branches around the axis), or is the narrow tip of the tree, the highest return
   // there; a tip with few branches is still a tree when the stem below it has a crown.
   const double t = out.top_m, w = rules.top_window_m;
-  const auto top_bark = count(bark_pts, t - w, t + 0.5 * rules.gap_m);
-  const auto top_crown = count(crown, t - w, t + 0.5 * rules.gap_m);
+  const auto top_bark = count({&bark_pts}, t - w, t + 0.5 * rules.gap_m);
+  const auto top_crown = count({&crown}, t - w, t + 0.5 * rules.gap_m);
   const bool bare_top = top_bark > 0 && 2 * top_crown < top_bark;
   const bool below_canopy = canopy_m - t >= rules.below_canopy_m;
-  const auto low_bark = count(bark_pts, t - w - rules.bare_stem_m, t - w);
-  const auto low_crown = count(crown, t - w - rules.bare_stem_m, t - w);
+  const auto low_bark = count({&bark_pts}, t - w - rules.bare_stem_m, t - w);
+  const auto low_crown = count({&crown}, t - w - rules.bare_stem_m, t - w);
   const bool bare_below = low_bark > 0 && 2 * low_crown < low_bark;
-  out.snag = bare_top && (below_canopy || bare_below);
+  // No returns over the top is evidence of no crown only where the scan sees the top. A stem
+  // that fades out of view (above the scanner's vertical field of view, behind other stems
+  // and crowns) thins out toward its last returns, and its crown above is not sampled either;
+  // a broken stem seen to its end is covered up there about as densely as below. So the top
+  // window must hold at least seen_to_top_fraction of the bark voxels per metre of the stem
+  // below it, and the space over the top (from half a gap above it, top_window_m high,
+  // within crown reach of the axis) at most half as many returns as the top's bark: a crown
+  // starting over the last bark is the tree's own. A top too close to the ground for a
+  // quarter window of stem below it to compare with gets no mark.
+  const double low_lo = std::max(rules.low_m, t - w - rules.bare_stem_m), low_len = t - w - low_lo;
+  bool seen_to_top = false;
+  if (low_len >= 0.25 * w) {
+    const double top_density = static_cast<double>(count({&bark_pts}, t - w, t)) / w;
+    const double low_density = static_cast<double>(count({&bark_pts}, low_lo, t - w)) / low_len;
+    seen_to_top = low_density > 0 && top_density >= rules.seen_to_top_fraction * low_density;
+  }
+  const double over_lo = t + 0.5 * rules.gap_m;
+  const bool clear_above = 2 * count({&bark_pts, &inner, &crown}, over_lo, over_lo + w) < top_bark;
+  out.snag = bare_top && seen_to_top && clear_above && (below_canopy || bare_below);
   return out;
 }
 

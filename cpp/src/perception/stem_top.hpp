@@ -19,6 +19,10 @@ struct StemTopRules {
   double below_canopy_m = 2.0;   ///< a bare top this far below the highest return over it
   double bare_stem_m = 4.0;      ///< or this much more bare stem below the top window
   double voxel_m = 0.1;          ///< bark and crown returns are compared as occupied voxels of this size
+  /// A snag's top window holds at least this share of the bark voxels per metre of the stem
+  /// below it (bare_stem_m, down to low_m): its end is seen, not faded out of view.
+  double seen_to_top_fraction = 0.5;
+  double low_m = 0.4;            ///< the stem below the top window is compared from this height up
 };
 
 struct StemTop {

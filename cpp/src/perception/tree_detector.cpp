@@ -85,6 +85,8 @@ void TreeDetectorConfig::validate() const {
     require(std::isfinite(v) && v > 0, p + name + " must be > 0, got " + std::to_string(v));
   require(crown_reach_m > 2.0 * stem_point_margin_m, p + "crown_reach_m must be > 2 stem_point_margin_m");
   require(std::isfinite(snag_below_canopy_m) && snag_below_canopy_m >= 0, p + "snag_below_canopy_m must be >= 0");
+  require(std::isfinite(snag_seen_to_top_fraction) && snag_seen_to_top_fraction >= 0,
+          p + "snag_seen_to_top_fraction must be >= 0");
   require(fit_points_per_slice >= stem.min_points, p + "fit_points_per_slice must be >= stem.min_points");
   require(max_fit_slice_thickness_m >= stem.slice_thickness_m,
           p + "max_fit_slice_thickness_m must be >= stem.slice_thickness_m");
@@ -753,6 +755,8 @@ DetectionResult TreeDetector::detectPoints(const PointMatrix& input, const Groun
     rules.top_window_m = cfg.snag_top_window_m;
     rules.below_canopy_m = cfg.snag_below_canopy_m;
     rules.bare_stem_m = cfg.snag_bare_stem_m;
+    rules.seen_to_top_fraction = cfg.snag_seen_to_top_fraction;
+    rules.low_m = cfg.stem_min_height_m;
     for (auto& d : kept) {
       const Eigen::Vector2d base = d.position.head<2>();
       const Eigen::Vector2d lean = (d.breast_height_xy - base) / cfg.stem.breast_height_m;

@@ -15,8 +15,12 @@ sylva.planning.source_to_map, and the JSON's poses and paths are in source coord
 
 The targets: --tree X,Y (repeatable), or --trees FILE (a tree list CSV / GeoJSON, e.g. from
 `sylva detect`): every tree of it, or those named by --tree-id or within --within metres of
-the start. Several targets are one mission (operator or optimised order); with --each every
-target is planned on its own from the start (the approach pose of each tree of a list).
+the start. A list's trees go through the mission's target selection
+(sylva.mission.select_reachable_targets, every tree a candidate): its snags (class snag) are
+skipped unless --keep-snags, as the mission skips them, and the JSON's "selection" carries
+every tree's verdict (snag, unreachable, selected, ...). Several targets are one mission
+(operator or optimised order); with --each every target is planned on its own from the start
+(the approach pose of each tree of a list).
 
 Writes a JSON plan (status, approach pose, path as [x, y, yaw, direction], timings,
 lengths, approach-pose counts, the start check) and a PNG of the plan over the drive layer
@@ -154,9 +158,10 @@ def _tree_ids(values):
 
 
 def targets(args, grid, start_xy):
-    """The targets of the command line: (ids, source [x, y] list, map-frame [x, y] list).
-    --tree positions, or the trees of --trees (all, those of --tree-id, those within
-    --within m of the start). ValueError / OSError naming the input when it is bad."""
+    """The targets of the command line: (ids, source [x, y] list, map-frame [x, y] list, snag
+    flags). --tree positions (no snags), or the trees of --trees (all, those of --tree-id, those
+    within --within m of the start; a tree is a snag when the list's class says so).
+    ValueError / OSError naming the input when it is bad."""
     import numpy as np
     from sylva import mission, planning
 
@@ -169,6 +174,7 @@ def targets(args, grid, start_xy):
     if args.tree:
         source = [_floats(t, 2, "--tree X,Y") for t in args.tree]
         ids = ["tree{}".format(k) for k in range(len(source))]
+        snags = [False] * len(source)
         what = "--tree"
     else:
         if not os.path.exists(args.trees):
@@ -196,9 +202,38 @@ def targets(args, grid, start_xy):
             listed = near
         ids = [t.id for t in listed]
         source = [[float(t.position_m[0]), float(t.position_m[1])] for t in listed]
+        snags = [bool(t.snag) for t in listed]
         what = "tree list {} (--trees)".format(args.trees)
     in_map = planning.targets_in_map(grid, [np.asarray(p, float) for p in source], what)
-    return ids, source, [np.asarray(p, float) for p in in_map]
+    return ids, source, [np.asarray(p, float) for p in in_map], snags
+
+
+def select_from_list(args, planner, start, ids, trees, snags):
+    """The tree list's trees through the mission's target selection
+    (sylva.mission.select_reachable_targets on `planner` from `start`, both in the map frame):
+    every tree is a candidate (no count, DBH or spacing rule), checked with the command's
+    planner and budget, and a snag is skipped unless --keep-snags, as the mission skips it.
+    Returns (indices of the trees to plan, the selection's record: message and each tree's
+    verdict and detail). ValueError naming the list when every tree is a snag."""
+    from sylva import mission
+
+    cfg = mission.TargetSelectionConfig()
+    cfg.count = len(trees)
+    cfg.min_spacing_m = 0.0
+    cfg.keep_snags = bool(args.keep_snags)
+    cfg.planner = planner.config.planner.planner
+    cfg.time_budget_s = planner.config.planner.time_budget_s
+    cands = [mission.TargetTree(i, float(p[0]), float(p[1]), float("nan"), s) for i, p, s in zip(ids, trees, snags)]
+    sel = mission.select_reachable_targets(planner, start, cands, cfg)
+    verdicts = [{"tree_id": c["id"], "verdict": c["verdict"], "detail": c["detail"]} for c in sel["candidates"]]
+    keep = [k for k, v in enumerate(verdicts) if v["verdict"] != "snag"]
+    for v in verdicts:
+        if v["verdict"] == "snag":
+            print("sylva plan: tree {} skipped: {}".format(v["tree_id"], v["detail"]), file=sys.stderr)
+    if not keep:
+        raise ValueError("tree list {} (--trees): every tree to plan is a snag (class snag: {}); a snag is no harvest "
+                         "target, pass --keep-snags to plan snags too".format(args.trees, ", ".join(ids)))
+    return keep, {"message": sel["message"], "keep_snags": cfg.keep_snags, "candidates": verdicts}
 
 
 def _run(args):
@@ -208,7 +243,7 @@ def _run(args):
 
     grid = load_planning_map(args.map)
     sx, sy, syaw = _floats(args.start, 3, "--start X,Y,YAW")
-    ids, source_trees, trees = targets(args, grid, (sx, sy))
+    ids, source_trees, trees, snags = targets(args, grid, (sx, sy))
     model = machine.MachineModel.from_yaml_file(args.machine) if args.machine else machine.MachineModel.heap_default()
     cfg = planning_config(args)
     layers = planning.add_planning_layers(grid, known_stems(args.stems, grid) if args.stems else None, cfg.layers)
@@ -220,6 +255,10 @@ def _run(args):
     start = planning.source_to_map(grid, core.Pose2(sx, sy, syaw))
     start_map = (start.x, start.y, start.yaw_rad)
     start_check = planner.check_start(start)
+    selection = None
+    if args.trees:
+        keep, selection = select_from_list(args, planner, start, ids, trees, snags)
+        ids, source_trees, trees = ([v[k] for k in keep] for v in (ids, source_trees, trees))
     out_png = args.png or os.path.splitext(args.output)[0] + ".png"
     frame = {"frame": "source", "geo_origin": [float(v) for v in grid.geo_origin]}
     if len(trees) == 1 and not args.each:
@@ -263,6 +302,8 @@ def _run(args):
                       footprint=model.path_footprint(), title="mission: first leg", targets=trees,
                       layer=cfg.planner.occupancy.layer)
     result["start_check"] = start_check
+    if selection is not None:
+        result["selection"] = selection
     result["planning_layers"] = dict(layers, drive_layer=cfg.planner.occupancy.layer,
                                      arm_layer=cfg.reach_occupancy.layer, trunks_checked=planner.trunk_count)
     if not start_check["ok"]:
@@ -291,6 +332,9 @@ def register(subparsers):
     p.add_argument("--trees", help="tree list CSV / GeoJSON (source coordinates, e.g. from 'sylva detect'): plan every "
                                    "tree of it, or those of --tree-id / --within")
     p.add_argument("--tree-id", action="append", help="plan only these trees of --trees (ids, comma-separated or repeated)")
+    p.add_argument("--keep-snags", action="store_true",
+                   help="plan the snags of --trees too (class snag: dead stems broken off, no crown; default: "
+                        "skipped as the mission's target selection skips them)")
     p.add_argument("--within", type=float, help="plan only the trees of --trees within this distance (m) of the start")
     p.add_argument("--each", action="store_true",
                    help="plan every target on its own from the start (an approach pose per tree) instead of one mission")

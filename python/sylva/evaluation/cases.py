@@ -32,7 +32,7 @@ class CaseTruth:
         self.terrain = None             # f(x, y) -> z, file frame
         self.extent = None              # (xmin, ymin, xmax, ymax) of the stand
         self.detection_area = None      # scored area for detection (None: everything)
-        self.stems = None               # dict x, y (at 1.3 m), dbh_m, scored (bool)
+        self.stems = None               # dict x, y (at 1.3 m), dbh_m, scored (bool), snag (bool)
         self.solid_discs = np.zeros((0, 3))
         self.solid_capsules = np.zeros((0, 5))
         self.vegetation_discs = np.zeros((0, 3))
@@ -154,8 +154,9 @@ def sim_truth(world, run):
     t.detection_area = (1.0, 1.0, cfg.size_x_m - 1.0, cfg.size_y_m - 1.0)
     a = world.trees_arrays()
     bh = np.asarray(a["breast_height_center"])
+    # The simulator's trees are all alive, each with its crown: none is a snag.
     t.stems = {"x": bh[:, 0], "y": bh[:, 1], "dbh_m": np.asarray(a["dbh_m"], float),
-               "scored": np.ones(len(bh), dtype=bool)}
+               "scored": np.ones(len(bh), dtype=bool), "snag": np.zeros(len(bh), dtype=bool)}
     discs = []
     for tree in world.trees:
         axis = np.asarray(tree.stem_axis)
@@ -227,7 +228,8 @@ def standgen_truth(stand):
     t.stems = {"x": np.array([s["x"] for s in stand.stems] + [s["x"] for s in saplings], float),
                "y": np.array([s["y"] for s in stand.stems] + [s["y"] for s in saplings], float),
                "dbh_m": np.array([s["dbh_m"] for s in stand.stems] + [s["dbh_m"] for s in saplings], float),
-               "scored": np.array([True] * len(stand.stems) + [False] * len(saplings))}
+               "scored": np.array([True] * len(stand.stems) + [False] * len(saplings)),
+               "snag": np.array([s.get("class") == "snag" for s in stand.stems] + [False] * len(saplings))}
     fp = stand.footprints
     t.solid_discs = fp["solid_discs"][:, :3]
     t.solid_capsules = fp["solid_capsules"][:, :5]
@@ -240,7 +242,8 @@ def standgen_truth(stand):
 
 # -- real files ---------------------------------------------------------------------------
 def read_reference_stems(path):
-    """The labelled stems CSV (id, x, y, dbh_m, ..., confidence)."""
+    """The labelled stems CSV (id, x, y, dbh_m, ..., confidence, notes); a stem whose notes
+    call it a snag ("snag/broken stem") is a snag (key "snag"), the others live trees."""
     rows = []
     with open(path, newline="") as f:
         for r in csv.DictReader(f):
@@ -253,7 +256,7 @@ def read_reference_stems(path):
         raise ValueError("{}: unknown confidence value(s) {}".format(path, sorted(unknown)))
     return {"x": np.array([float(r["x"]) for r in rows]), "y": np.array([float(r["y"]) for r in rows]),
             "dbh_m": np.array([float(r["dbh_m"]) for r in rows]), "scored": np.isin(conf, SCORED_CONFIDENCE),
-            "confidence": conf}
+            "confidence": conf, "snag": np.array(["snag" in (r.get("notes") or "").lower() for r in rows])}
 
 
 def _read_cloud(path):

@@ -58,8 +58,10 @@ def run_stand_detection(cloud_path, out_dir):
 
 def read_detections_csv(path):
     """The CSV of `sylva detect`; x, y are the breast-height centre when the CSV carries it
-    (columns breast_height_x, breast_height_y), else the CSV's x, y."""
-    cols = {"x": [], "y": [], "z": [], "dbh_m": [], "score": [], "source": []}
+    (columns breast_height_x, breast_height_y), else the CSV's x, y; snag (bool) from the
+    class column (False without one). ValueError naming the file and line for a class other
+    than tree or snag."""
+    cols = {"x": [], "y": [], "z": [], "dbh_m": [], "score": [], "source": [], "snag": []}
     with open(path, newline="") as f:
         for row in csv.DictReader(f):
             if row.get("breast_height_x") not in (None, "") and row.get("breast_height_y") not in (None, ""):
@@ -68,6 +70,12 @@ def read_detections_csv(path):
                 v = row.get(k, "")
                 cols[k].append(float(v) if v not in ("", None) else np.nan)
             cols["source"].append(row.get("source", ""))
-    out = {k: np.asarray(v, dtype=np.float64) for k, v in cols.items() if k != "source"}
+            cls = (row.get("class") or "tree").strip().lower()
+            if cls not in ("tree", "snag"):
+                raise ValueError("{} line {}: class must be tree or snag, got {!r}".format(
+                    path, len(cols["snag"]) + 2, row.get("class")))
+            cols["snag"].append(cls == "snag")
+    out = {k: np.asarray(v, dtype=np.float64) for k, v in cols.items() if k not in ("source", "snag")}
     out["source"] = np.asarray(cols["source"], dtype=object)
+    out["snag"] = np.asarray(cols["snag"], dtype=bool)
     return out

@@ -279,6 +279,7 @@ def score_detection(det, stems, area=None):
         pos_err.append(dist)
         if np.isfinite(det["dbh_m"][d]) and np.isfinite(stems["dbh_m"][t]):
             dbh_err.append(det["dbh_m"][d] - stems["dbh_m"][t])
+    snag_figures = _score_snag_mark(det, stems, pairs, di, ti)
     missed = [t for t in ti if scored[t] and t not in matched_true]
     false_pos = [d for d in di if d not in matched_det]
     n_true = int(np.sum(scored[ti]))
@@ -297,7 +298,35 @@ def score_detection(det, stems, area=None):
                    "dbh_m": None if not np.isfinite(det["dbh_m"][d]) else round(float(det["dbh_m"][d]), 3)}
                   for d in false_pos],
         "_dbh_errors": dbh_err.tolist(), "_position_errors": [float(e) for e in pos_err],
+        **snag_figures,
     }
+
+
+#: The snag mark's counts score_detection adds (when the detections and the truth both say
+#: which are snags), summed by pool_detection.
+SNAG_COUNTS = ("live_trees_matched", "live_trees_marked_snag", "snags_true", "snags_matched", "snags_marked")
+
+
+def _score_snag_mark(det, stems, pairs, di, ti):
+    """The snag mark against the truth's snags: of the scored live stems matched, how many
+    detections are marked snags (live_trees_marked_snag, its share live_marked_snag_fraction:
+    trees a selection would skip); of the scored true snags, how many are detected and how
+    many marked (snags_marked_fraction). {} when either side does not say."""
+    if "snag" not in det or stems.get("snag") is None:
+        return {}
+    scored, true_snag, marked = stems["scored"], np.asarray(stems["snag"], bool), np.asarray(det["snag"], bool)
+    live = [di[i] for i, j, _ in pairs if scored[ti[j]] and not true_snag[ti[j]]]
+    snag_hits = [di[i] for i, j, _ in pairs if scored[ti[j]] and true_snag[ti[j]]]
+    out = {"live_trees_matched": len(live), "live_trees_marked_snag": int(sum(marked[d] for d in live)),
+           "snags_true": int(sum(1 for t in ti if scored[t] and true_snag[t])), "snags_matched": len(snag_hits),
+           "snags_marked": int(sum(marked[d] for d in snag_hits))}
+    return dict(out, **_snag_shares(out))
+
+
+def _snag_shares(counts):
+    n, s = counts["live_trees_matched"], counts["snags_true"]
+    return {"live_marked_snag_fraction": counts["live_trees_marked_snag"] / n if n else None,
+            "snags_marked_fraction": counts["snags_marked"] / s if s else None}
 
 
 def pool_detection(rows):
@@ -307,10 +336,14 @@ def pool_detection(rows):
     n = sum(r["true_stems"] for r in rows)
     e = np.asarray([v for r in rows for v in r["_dbh_errors"]])
     p = np.asarray([v for r in rows for v in r["_position_errors"]])
-    return {"true_stems": n, "true_positives": tp, "false_positives": fp,
-            "false_negatives": sum(r["false_negatives"] for r in rows),
-            "recall": tp / n if n else None, "precision": tp / (tp + fp) if (tp + fp) else None,
-            "dbh_rmse_m": _rmse(e), "dbh_bias_m": _mean(e), "dbh_count": int(len(e)), "position_error_m": _mean(p)}
+    out = {"true_stems": n, "true_positives": tp, "false_positives": fp,
+           "false_negatives": sum(r["false_negatives"] for r in rows),
+           "recall": tp / n if n else None, "precision": tp / (tp + fp) if (tp + fp) else None,
+           "dbh_rmse_m": _rmse(e), "dbh_bias_m": _mean(e), "dbh_count": int(len(e)), "position_error_m": _mean(p)}
+    if rows and all("live_trees_matched" in r for r in rows):
+        counts = {k: sum(r[k] for r in rows) for k in SNAG_COUNTS}
+        out.update(counts, **_snag_shares(counts))
+    return out
 
 
 def pool_map(rows):

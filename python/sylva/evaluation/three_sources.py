@@ -18,24 +18,33 @@ from . import scoring
 
 SCHEMA_VERSION = 1
 
+# The snag mark: a live tree marked a snag is skipped as a harvest target (the mission's and
+# sylva plan's selection), so at most 2 % of the live trees matched may carry it in any pool.
+_SNAG_MARK = {"live_marked_snag_fraction": ("<=", 0.02)}
 _SYNTHETIC = {
     "recall": (">=", 0.93), "precision": (">=", 0.97), "dbh_rmse_m": ("<=", 0.03),
     "ground_inlier_rmse_m": ("<=", 0.05), "ground_outlier_fraction": ("<=", 0.01),
-    "trunk_obstacle_fraction": (">=", 1.0), "open_ground_free_fraction": (">=", 0.98),
+    "trunk_obstacle_fraction": (">=", 1.0), "open_ground_free_fraction": (">=", 0.98), **_SNAG_MARK,
 }
 _REAL = {"recall": (">=", 0.90), "precision": (">=", 0.95), "dbh_rmse_m": ("<=", 0.03),
-         "trunk_obstacle_fraction": (">=", 1.0)}
+         "trunk_obstacle_fraction": (">=", 1.0), **_SNAG_MARK}
 #: Targets per pool, the accuracy that mapping and stand detection must show (synthetic stands at
 #: 0.1 m cells, the same on 30 % slopes, the real labelled plots pooled, airborne files at 0.5-1 m
-#: cells).
+#: cells; the mission's own stands, the clouds the demo detects its targets in: the snag mark).
 TARGETS = {
     "sim": _SYNTHETIC, "sim_slope30": _SYNTHETIC, "standgen": _SYNTHETIC, "standgen_slope30": _SYNTHETIC,
     "real": _REAL, "real_steep": _REAL, "real_normalised": _REAL,
     "als": {"ground_rmse_m": ("<=", 0.30), "reference_points_covered_fraction": (">=", 0.90)},
+    "sim_mission": dict(_SNAG_MARK),
 }
-DETECTION_METRICS = ("recall", "precision", "dbh_rmse_m")
+DETECTION_METRICS = ("recall", "precision", "dbh_rmse_m", "live_marked_snag_fraction")
 POOL_SOURCE = {"sim": "sim", "sim_slope30": "sim", "standgen": "standgen", "standgen_slope30": "standgen",
-               "real": "real", "real_steep": "real", "real_normalised": "real", "als": "real"}
+               "real": "real", "real_steep": "real", "real_normalised": "real", "als": "real",
+               "sim_mission": "sim"}
+#: The mission's stands (full form): the layouts and densities of ``sylva eval mission``'s matrix,
+#: 40 m, medium clutter, scanned by the demo's mapping walk (layout, trees per m^2, seed).
+MISSION_STANDS = (("alley", 0.14, 1), ("alley", 0.2, 3), ("uniform", 0.05, 3), ("uniform", 0.1, 2),
+                  ("unstructured", 0.1, 4), ("unstructured", 0.2, 2))
 
 
 def case_list(quick, data_dir):
@@ -61,6 +70,8 @@ def case_list(quick, data_dir):
         out += [C.standgen_case("standgen/slope30-60m-s{}".format(s), "standgen_slope30", s, 60.0,
                                 terrain_slope_percent=30.0) for s in (7, 8)]
         out += [C.standgen_case("standgen/slope45-40m-s9", "standgen_slope30", 9, 40.0, terrain_slope_percent=45.0)]
+        out += [C.sim_case("sim_mission/{}-{}-s{}".format(layout, density, seed), "sim_mission", seed, 40.0,
+                           density=density, layout=layout) for layout, density, seed in MISSION_STANDS]
     if data_dir:
         out += [C.real_plot_case("real/" + p, "real", data_dir, p) for p in C.REAL_PLOTS]
         steep = ("spanner_mls_sparse",) if quick else C.REAL_PLOTS
@@ -177,7 +188,11 @@ def run(what, quick, data_dir=None, work_dir=None, pools=None, keep=False, log=s
     """Evaluates the cases (mapping and/or detection, `what`), pools them and returns the
     result dict. pools: restrict to these pool names. keep: keep the written clouds and maps."""
     mapping, detection = "mapping" in what, "detection" in what
-    cases = [c for c in case_list(quick, data_dir) if pools is None or c.pool in pools]
+    metrics = _metrics(mapping, detection)
+    # Without a choice of pools, a pool with no target among the parts evaluated is left out
+    # (the mission's stands have only a detection target).
+    cases = [c for c in case_list(quick, data_dir)
+             if (c.pool in pools if pools is not None else any(m in metrics for m in TARGETS[c.pool]))]
     if data_dir is None:
         print("sylva eval: the real data folder was not found (pass --data or set SYLVA_REAL_DATA_DIR); "
               "the real and airborne cases are left out", file=log, flush=True)

@@ -253,11 +253,72 @@ TEST(TreeDetector, StumpsAndSnagsEndingNearBreastHeightAreNoStems) {
   EXPECT_THROW(TreeDetector{bad}, InvalidArgument);
 }
 
+TEST(TreeDetector, StemsFadingOutOfViewOrEndingInTheirCrownAreNoSnags) {
+  // Two live trees whose tops show no crown around their last bark, as a ground scanner sees
+  // them, and a snag broken off at 5 m in the open. The first tree's bark thins out from 5 m
+  // to 11 m and nothing above it is sampled (its crown is beyond the scanner's vertical field
+  // of view); the second is seen densely to 8 m and its crown starts 0.5 m over that. Both
+  // were marked snags while the mark only asked for no branches around the last bark; the
+  // snag, densely seen to its end with nothing over it, still is one.
+  SynScene snag;
+  snag.extent = Eigen::Vector2d(9.0, 6.0);
+  snag.slope = 0.1;
+  snag.stems = {{{7.0, 4.5}, 0.12, 5.0}};
+  const PointCloud base = makeScene(snag);
+  std::vector<Eigen::Vector3d> pts;
+  for (Eigen::Index i = 0; i < base.xyz().rows(); ++i) pts.emplace_back(base.xyz().row(i).transpose());
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const double pi = 3.14159265358979323846;
+  // Bark sampled about once per 0.1 m voxel (0.08 m steps), as a mobile scan sees a stem's
+  // upper metres, so that the voxels show the fading.
+  auto bark = [&](const Eigen::Vector2d& xy, double radius, double top, auto keep) {
+    const double z0 = groundZ(snag, xy.x());
+    for (double z = 0.0; z <= top; z += 0.08)
+      for (double a = 0.0; a < 2 * pi; a += 0.08 / radius)
+        if (u(rng) < keep(z)) pts.emplace_back(xy.x() + radius * std::cos(a), xy.y() + radius * std::sin(a), z0 + z);
+  };
+  const Eigen::Vector2d faded(2.0, 2.0), crowned(4.5, 4.0);
+  bark(faded, 0.12, 11.0, [](double z) { return z < 5.0 ? 1.0 : 1.0 - 0.9 * (z - 5.0) / 6.0; });
+  bark(crowned, 0.15, 8.0, [](double) { return 1.0; });
+  for (int k = 0; k < 20000; ++k) {  // the second tree's crown: an ellipsoid from 8.5 to 12.5 m
+    const Eigen::Vector3d d(2 * u(rng) - 1, 2 * u(rng) - 1, 2 * u(rng) - 1);
+    if (d.norm() > 1 || 2.0 * d.head<2>().norm() < 0.4) continue;  // foliage, not its stem's bark
+    pts.emplace_back(crowned.x() + 2.0 * d.x(), crowned.y() + 2.0 * d.y(), groundZ(snag, crowned.x()) + 10.5 + 2.0 * d.z());
+  }
+  PointMatrix m(static_cast<Eigen::Index>(pts.size()), 3);
+  for (std::size_t i = 0; i < pts.size(); ++i) m.row(static_cast<Eigen::Index>(i)) = pts[i].transpose();
+  const PointCloud cloud(std::move(m));
+  const DetectionResult r = TreeDetector().detect(cloud);
+  ASSERT_EQ(r.trees.size(), 3u);
+  const TreeDetection* f = nearest(r, faded, 0.05);
+  const TreeDetection* c = nearest(r, crowned, 0.05);
+  const TreeDetection* s = nearest(r, snag.stems[0].xy, 0.05);
+  ASSERT_TRUE(f && c && s);
+  EXPECT_FALSE(f->snag);
+  EXPECT_GT(f->stem_top_m, 9.0);
+  EXPECT_FALSE(c->snag);
+  EXPECT_NEAR(c->stem_top_m, 8.0, 0.1);
+  EXPECT_TRUE(s->snag);
+  EXPECT_NEAR(s->stem_top_m, 5.0, 0.1);
+  // Without the seen-to-top test the fading stem is taken for a snag.
+  TreeDetectorConfig blind;
+  blind.snag_seen_to_top_fraction = 0.0;
+  const DetectionResult rb = TreeDetector(blind).detect(cloud);
+  const TreeDetection* fb = nearest(rb, faded, 0.05);
+  ASSERT_NE(fb, nullptr);
+  EXPECT_TRUE(fb->snag);
+  TreeDetectorConfig bad;
+  bad.snag_seen_to_top_fraction = -0.1;
+  EXPECT_THROW(TreeDetector{bad}, InvalidArgument);
+}
+
 TEST(TreeDetector, SnagsAreStemsWithTheirBrokenTopAsHeight) {
   // Two live trees with crowns (one whose bark is hidden above 7 m inside its crown) and two
-  // snags, bare stems broken off at 3.5 m in the open and at 6 m under the first tree's
-  // crown: every one is a stem with its DBH; the snags are marked, their height is their top
-  // (not the crown above the second), the trees keep their crowns' height.
+  // snags, bare stems broken off at 3.5 m in the open and at 4.5 m under the first tree's
+  // crown (which starts 2.5 m above that top): every one is a stem with its DBH; the snags are
+  // marked, their height is their top (not the crown above the second), the trees keep their
+  // crowns' height.
   SynScene trees;
   trees.extent = Eigen::Vector2d(10.0, 6.0);
   trees.crowns = true;
@@ -266,7 +327,7 @@ TEST(TreeDetector, SnagsAreStemsWithTheirBrokenTopAsHeight) {
   SynScene snags = trees;
   snags.crowns = false;
   snags.seed = 2;
-  snags.stems = {{{5.5, 4.5}, 0.13, 3.5}, {{3.2, 3.6}, 0.11, 6.0}};
+  snags.stems = {{{5.5, 4.5}, 0.13, 3.5}, {{3.2, 3.6}, 0.11, 4.5}};
   const PointCloud a = makeScene(trees), b = makeScene(snags);
   PointMatrix m(a.xyz().rows() + b.xyz().rows(), 3);
   m << a.xyz(), b.xyz();

@@ -132,6 +132,16 @@ struct TreeDetectorConfig {
   double snag_top_window_m = 2.0;
   double snag_below_canopy_m = 2.0;  ///< see snag_top_window_m
   double snag_bare_stem_m = 4.0;     ///< see snag_top_window_m
+  /// No returns over a stem's top shows no crown only where the scan sees the top: a snag's
+  /// top window holds at least this share of the bark voxels per metre of the snag_bare_stem_m
+  /// of stem below it (down to stem_min_height_m), and the snag_top_window_m over its top (from
+  /// half a stem_top_gap_m up, within crown_reach_m of the axis) at most half as many returns as
+  /// its top's bark. A stem fading out of view (above a ground scanner's vertical field of
+  /// view, behind other stems and crowns) thins out toward its last returns and its crown is
+  /// not sampled either: sylva::sim's handheld walk sees 10-14 m of stem and nothing above on
+  /// 1 in 8 of its trees, at 0.06-0.38 of the density below; the broken tops of sylva.standgen's
+  /// snags and of the labelled real plots are seen at 0.57-1.0 (docs/detection.md). Half.
+  double snag_seen_to_top_fraction = 0.5;
   /// The grasp target must be within this x-y distance of the expected position
   /// (else status NoTargetNearExpected: the machine falls back to blind grabbing, Sec. 9.3).
   double max_target_distance_m = 2.0;
@@ -181,6 +191,7 @@ struct TreeDetectorConfig {
     v.field("snag_top_window_m", snag_top_window_m);
     v.field("snag_below_canopy_m", snag_below_canopy_m);
     v.field("snag_bare_stem_m", snag_bare_stem_m);
+    v.field("snag_seen_to_top_fraction", snag_seen_to_top_fraction);
     v.field("max_target_distance_m", max_target_distance_m);
     v.nested("stem", stem);
   }
