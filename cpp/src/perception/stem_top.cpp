@@ -100,8 +100,11 @@ StemTop StemColumns::measure(const Eigen::Vector2d& base, const Eigen::Vector2d&
   const auto top_crown = count({&crown}, t - w, t + 0.5 * rules.gap_m);
   const bool bare_top = top_bark > 0 && 2 * top_crown < top_bark;
   const bool below_canopy = canopy_m - t >= rules.below_canopy_m;
-  const auto low_bark = count({&bark_pts}, t - w - rules.bare_stem_m, t - w);
-  const auto low_crown = count({&crown}, t - w - rules.bare_stem_m, t - w);
+  // The stem below the window from low_m up: lower down the annulus holds the ground, litter
+  // and stumps around the base, no crown.
+  const double low_lo = std::max(rules.low_m, t - w - rules.bare_stem_m), low_len = t - w - low_lo;
+  const auto low_bark = count({&bark_pts}, low_lo, t - w);
+  const auto low_crown = count({&crown}, low_lo, t - w);
   const bool bare_below = low_bark > 0 && 2 * low_crown < low_bark;
   // No returns over the top is evidence of no crown only where the scan sees the top. A stem
   // that fades out of view (above the scanner's vertical field of view, behind other stems
@@ -112,11 +115,10 @@ StemTop StemColumns::measure(const Eigen::Vector2d& base, const Eigen::Vector2d&
   // within crown reach of the axis) at most half as many returns as the top's bark: a crown
   // starting over the last bark is the tree's own. A top too close to the ground for a
   // quarter window of stem below it to compare with gets no mark.
-  const double low_lo = std::max(rules.low_m, t - w - rules.bare_stem_m), low_len = t - w - low_lo;
   bool seen_to_top = false;
   if (low_len >= 0.25 * w) {
     const double top_density = static_cast<double>(count({&bark_pts}, t - w, t)) / w;
-    const double low_density = static_cast<double>(count({&bark_pts}, low_lo, t - w)) / low_len;
+    const double low_density = static_cast<double>(low_bark) / low_len;
     seen_to_top = low_density > 0 && top_density >= rules.seen_to_top_fraction * low_density;
   }
   const double over_lo = t + 0.5 * rules.gap_m;

@@ -22,7 +22,7 @@ struct StemTopRules {
   /// A snag's top window holds at least this share of the bark voxels per metre of the stem
   /// below it (bare_stem_m, down to low_m): its end is seen, not faded out of view.
   double seen_to_top_fraction = 0.5;
-  double low_m = 0.4;            ///< the stem below the top window is compared from this height up
+  double low_m = 0.4;            ///< the stem below the top window is looked at from this height up
 };
 
 struct StemTop {

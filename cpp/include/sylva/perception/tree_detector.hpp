@@ -127,8 +127,9 @@ struct TreeDetectorConfig {
   /// returns (half: a live tree losing sight of its stem has its branches around it), and it
   /// ends at least snag_below_canopy_m (2 m: more than the gap that ends a stem) below the
   /// highest return over it (the tip of a live tree is that highest return), or the
-  /// snag_bare_stem_m (4 m) below the window are bare too (at most half as many crown as
-  /// bark returns: a snag in the open; a live tree has its crown below its tip).
+  /// snag_bare_stem_m (4 m) below the window, from stem_min_height_m up (lower down the
+  /// ground around the base), are bare too (at most half as many crown as bark returns: a
+  /// snag in the open; a live tree has its crown below its tip).
   double snag_top_window_m = 2.0;
   double snag_below_canopy_m = 2.0;  ///< see snag_top_window_m
   double snag_bare_stem_m = 4.0;     ///< see snag_top_window_m
