@@ -161,3 +161,20 @@ def test_eval_detection_cli_replay_and_bad_clutter(tmp_path):
     p = subprocess.run([sys.executable, "-m", "sylva", "eval", "detection", "--clutter", "extreme"],
                        capture_output=True, text=True)
     assert p.returncode == 1 and "extreme" in p.stderr
+
+
+def test_a_trunk_clustered_with_its_bushes_is_one_tree():
+    """A patch of the handheld map (sylva::sim, 0.1 trees/m^2, medium clutter) where a 0.26 m
+    trunk stands between two bushes: the paper's cluster step sees trunk and bushes as one blob
+    centred 0.6 m off the trunk, whose own stem fit finds nothing. The detector reports the
+    trunk once: no detection lies farther than the merge distance from every true stem."""
+    world, cloud = detection.make_stand(24.0, 0.1, "medium", 1)
+    xyz = np.asarray(cloud.xyz) + np.asarray(cloud.origin)
+    centre = np.array([5.03, 19.11])
+    patch = xyz[np.all(np.abs(xyz[:, :2] - centre) <= 3.0, axis=1)]
+    r = perception.TreeDetector().detect(patch)
+    true_xy = np.asarray(world.trees_arrays()["position"])[:, :2]
+    det_xy = r.arrays()["positions"][:, :2]
+    off = [np.linalg.norm(true_xy - p, axis=1).min() for p in det_xy]
+    assert len(det_xy) >= 3 and max(off) < perception.TreeDetectorConfig().merge_distance_m, (det_xy, off)
+    assert r.stats["merged_duplicates"] >= 1

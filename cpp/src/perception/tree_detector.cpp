@@ -220,6 +220,20 @@ SearchScale searchScale(const TreeDetectorConfig& cfg, double t, bool fine) {
 }
 
 // Least squares axis centre(h) = base + lean h through the chain's circle centres.
+// Whether `cluster` is a cluster detection without a stem fit whose x-y ellipse (PCA, the
+// cluster's spread) holds the breast-height centre of the stem detection `stem`.
+bool unfittedClusterHolds(const TreeDetection& cluster, const TreeDetection& stem) {
+  if (cluster.source != DetectionSource::Cluster || stem.source != DetectionSource::Stem ||
+      std::isfinite(cluster.dbh_m))
+    return false;
+  const Eigen::Vector2d d = stem.breast_height_xy - cluster.breast_height_xy;
+  const double c = std::cos(cluster.ellipse_angle_rad), s = std::sin(cluster.ellipse_angle_rad);
+  const double a = cluster.ellipse_semi_axes_m.x(), b = cluster.ellipse_semi_axes_m.y();
+  if (!(a > 0 && b > 0)) return false;
+  const double u = (c * d.x() + s * d.y()) / a, v = (-s * d.x() + c * d.y()) / b;
+  return u * u + v * v <= 1.0;
+}
+
 bool fitChainAxis(const Chain& ch, Eigen::Vector2d& base, Eigen::Vector2d& lean) {
   Eigen::Matrix2d a = Eigen::Matrix2d::Zero();
   Eigen::Matrix2d b = Eigen::Matrix2d::Zero();
@@ -716,7 +730,10 @@ DetectionResult TreeDetector::detectPoints(const PointMatrix& input, const Groun
   }
 
   // ---- Merge duplicates: stems first, the finest search scale, then by score; nearly the
-  // same x-y is one tree ----
+  // same x-y is one tree, and so is a cluster without a stem fit of its own around a stem
+  // found: a trunk that touches bushes or low branches is one cluster with them, centred off
+  // the trunk by up to the clutter's extent (0.6 m beside a 0.26 m trunk between two bushes),
+  // so that its own fit, searched at that centre, finds nothing ----
   std::vector<std::size_t> order(found.size());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
   std::stable_sort(order.begin(), order.end(), [&](std::size_t x, std::size_t y) {
@@ -731,9 +748,10 @@ DetectionResult TreeDetector::detectPoints(const PointMatrix& input, const Groun
     for (auto& k : kept) {
       // At breast height: the base is the axis extrapolated to the ground, where two fits of one
       // leaning stem differ most.
-      if ((k.breast_height_xy - d.breast_height_xy).norm() < cfg.merge_distance_m) {
+      const bool near = (k.breast_height_xy - d.breast_height_xy).norm() < cfg.merge_distance_m;
+      if (near || unfittedClusterHolds(d, k)) {
         dup = true;
-        if (d.source == DetectionSource::Cluster && k.source == DetectionSource::Stem) {
+        if (near && d.source == DetectionSource::Cluster && k.source == DetectionSource::Stem) {
           // The cluster confirms the stem: keep its PCA and ellipse for the record.
           k.gravity_alignment = std::max(k.gravity_alignment, d.gravity_alignment);
           k.ellipse_semi_axes_m = d.ellipse_semi_axes_m;
