@@ -219,7 +219,6 @@ SearchScale searchScale(const TreeDetectorConfig& cfg, double t, bool fine) {
   return s;
 }
 
-// Least squares axis centre(h) = base + lean h through the chain's circle centres.
 // Whether `cluster` is a cluster detection without a stem fit whose x-y ellipse (PCA, the
 // cluster's spread) holds the breast-height centre of the stem detection `stem`.
 bool unfittedClusterHolds(const TreeDetection& cluster, const TreeDetection& stem) {
@@ -234,6 +233,7 @@ bool unfittedClusterHolds(const TreeDetection& cluster, const TreeDetection& ste
   return u * u + v * v <= 1.0;
 }
 
+// Least squares axis centre(h) = base + lean h through the chain's circle centres.
 bool fitChainAxis(const Chain& ch, Eigen::Vector2d& base, Eigen::Vector2d& lean) {
   Eigen::Matrix2d a = Eigen::Matrix2d::Zero();
   Eigen::Matrix2d b = Eigen::Matrix2d::Zero();
