@@ -41,45 +41,86 @@ void slide(const float* in, std::ptrdiff_t stride, int n, int k, float* out, std
   for (int i = 0; i < n; ++i) out[i] = pick(h[static_cast<std::size_t>(i)], g[static_cast<std::size_t>(i + 2 * k)]);
 }
 
-/// Min (kMax = false) or max filter over the (2k+1) x (2k+1) square, separably.
+/// Buffers of the square filters, kept across the openings of one map: each opening of a
+/// large grid would otherwise allocate grids of its own, which above glibc's largest mmap
+/// threshold (32 MB: about 8 M cells) are fresh pages to fault in and zero every time, so the
+/// openings' cost grew faster than the cells.
+struct SquareScratch {
+  std::vector<float> g, h, line;
+};
+
+/// Sliding minimum (or maximum) along y of every column at once, in place: the same
+/// van Herk / Gil-Werman recurrences as slide(), run over whole rows, so the memory is read
+/// in order (a column read at a stride of nx floats misses the cache on every value).
 template <bool kMax>
-void squareFilter(std::vector<float>& z, int nx, int ny, int k) {
-  std::vector<float> g, h, line(static_cast<std::size_t>(std::max(nx, ny)));
-  for (int iy = 0; iy < ny; ++iy) {
-    float* r = z.data() + static_cast<std::ptrdiff_t>(iy) * nx;
-    slide<kMax>(r, 1, nx, k, line.data(), g, h);
-    std::copy(line.begin(), line.begin() + nx, r);
+void slideColumns(std::vector<float>& z, int nx, int ny, int k, SquareScratch& s) {
+  const float identity = kMax ? -kInf : kInf;
+  auto pick = [](float a, float b) { return kMax ? std::max(a, b) : std::min(a, b); };
+  const int w = 2 * k + 1;
+  const int padded = ((ny + 2 * k + w - 1) / w) * w;
+  const std::size_t row = static_cast<std::size_t>(nx);
+  std::vector<float>& g = s.g;
+  std::vector<float>& h = s.h;
+  g.assign(static_cast<std::size_t>(padded) * row, identity);
+  std::copy(z.begin(), z.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(ny) * row),
+            g.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(k) * row));
+  h = g;
+  for (int i = 1; i < padded; ++i) {
+    if (i % w == 0) continue;
+    float* gi = g.data() + static_cast<std::size_t>(i) * row;
+    const float* gp = gi - row;
+    for (std::size_t x = 0; x < row; ++x) gi[x] = pick(gi[x], gp[x]);
   }
-  for (int ix = 0; ix < nx; ++ix) {
-    slide<kMax>(z.data() + ix, nx, ny, k, line.data(), g, h);
-    for (int iy = 0; iy < ny; ++iy)
-      z[static_cast<std::size_t>(iy) * static_cast<std::size_t>(nx) + static_cast<std::size_t>(ix)] = line[static_cast<std::size_t>(iy)];
+  for (int i = padded - 2; i >= 0; --i) {
+    if ((i + 1) % w == 0) continue;
+    float* hi = h.data() + static_cast<std::size_t>(i) * row;
+    const float* hn = hi + row;
+    for (std::size_t x = 0; x < row; ++x) hi[x] = pick(hi[x], hn[x]);
+  }
+  for (int i = 0; i < ny; ++i) {
+    const float* hi = h.data() + static_cast<std::size_t>(i) * row;
+    const float* gi = g.data() + static_cast<std::size_t>(i + 2 * k) * row;
+    float* zi = z.data() + static_cast<std::size_t>(i) * row;
+    for (std::size_t x = 0; x < row; ++x) zi[x] = pick(hi[x], gi[x]);
   }
 }
 
-/// Morphological opening of the surface z (NaN = no data) by the (2k+1)^2 square: erosion
-/// with the missing cells as infinitely high, dilation over the eroded values that exist, and
-/// the missing cells missing again. That is the opening of the surface's subgraph with the
-/// missing columns full, so openings by growing squares form a granulometry: opening the
-/// opened surface by the next square equals opening the original by it, and the opening by
-/// the square of radius k at a cell depends on the surface within 2k cells.
-std::vector<float> openSquare(const std::vector<float>& z, int nx, int ny, int k) {
-  std::vector<float> e(z.size());
+/// Min (kMax = false) or max filter over the (2k+1) x (2k+1) square, separably.
+template <bool kMax>
+void squareFilter(std::vector<float>& z, int nx, int ny, int k, SquareScratch& s) {
+  s.line.resize(static_cast<std::size_t>(nx));
+  for (int iy = 0; iy < ny; ++iy) {
+    float* r = z.data() + static_cast<std::ptrdiff_t>(iy) * nx;
+    slide<kMax>(r, 1, nx, k, s.line.data(), s.g, s.h);
+    std::copy(s.line.begin(), s.line.begin() + nx, r);
+  }
+  slideColumns<kMax>(z, nx, ny, k, s);
+}
+
+/// Morphological opening of the surface z (NaN = no data) by the (2k+1)^2 square, into e:
+/// erosion with the missing cells as infinitely high, dilation over the eroded values that
+/// exist, and the missing cells missing again. That is the opening of the surface's subgraph
+/// with the missing columns full, so openings by growing squares form a granulometry: opening
+/// the opened surface by the next square equals opening the original by it, and the opening
+/// by the square of radius k at a cell depends on the surface within 2k cells.
+void openSquare(const std::vector<float>& z, int nx, int ny, int k, std::vector<float>& e, SquareScratch& s) {
+  e.resize(z.size());
   for (std::size_t c = 0; c < z.size(); ++c) e[c] = std::isnan(z[c]) ? kInf : z[c];
-  squareFilter<false>(e, nx, ny, k);
+  squareFilter<false>(e, nx, ny, k, s);
   for (float& v : e)
     if (v == kInf) v = -kInf;
-  squareFilter<true>(e, nx, ny, k);
+  squareFilter<true>(e, nx, ny, k, s);
   for (std::size_t c = 0; c < z.size(); ++c)
     if (std::isnan(z[c]) || e[c] == -kInf) e[c] = kNaN;
-  return e;
 }
 
 /// Closing by the 3 x 3 square (the low outliers' test): -opening(-z).
 std::vector<float> close3(const std::vector<float>& z, int nx, int ny) {
   std::vector<float> neg(z.size());
   for (std::size_t c = 0; c < z.size(); ++c) neg[c] = -z[c];
-  std::vector<float> o = openSquare(neg, nx, ny, 1);
+  std::vector<float> o;
+  SquareScratch scratch;
+  openSquare(neg, nx, ny, 1, o, scratch);
   for (float& v : o) v = -v;
   return o;
 }
@@ -171,11 +212,12 @@ void smrfGround(const ElevationMapperConfig& cfg, const Frame& f, const CellBuck
   const int windows = static_cast<int>(std::ceil(cfg.smrf_window_m / res - 1e-9));
   const float slope = static_cast<float>(cfg.smrf_slope);
   {
-    std::vector<float> prev = z0;
+    std::vector<float> prev = z0, open;
+    SquareScratch scratch;
     for (std::size_t c = 0; c < n; ++c)
       if (object[c]) prev[c] = kNaN;  // low outliers take no part
     for (int k = 1; k <= windows; ++k) {
-      std::vector<float> open = openSquare(prev, nx, ny, k);
+      openSquare(prev, nx, ny, k, open, scratch);
       const float threshold = slope * static_cast<float>(k * res);
       for (std::size_t c = 0; c < n; ++c)
         if (!std::isnan(prev[c]) && prev[c] - open[c] > threshold && !object[c]) object[c] = 1;
