@@ -90,10 +90,16 @@ class PlanApproachTask final : public MissionTask {
   // plan; 0.4 m beside it, 10 of 74; with the first plan's candidates 70 and 50). So a replan
   // first plans to the candidates of the tree's first plan (their headings from that plan's
   // start heading), and to the candidates around the current heading only if that fails.
+  // The first plan of a later tree starts where the previous tree's drive ended, while the
+  // target selection found the tree reachable with the candidates around the mission's
+  // start heading: it plans to those first (uniform 0.14 seed 1: t5, selected, got "no
+  // feasible approach pose" from t4's approach pose, all 432 turned candidates unreachable
+  // or in collision).
   planning::PlanResult planFrom(const TreeOutcome& t) const {
     const Pose2 start = m_.basePose();
-    const auto first = std::find_if(m_.planned_paths.begin(), m_.planned_paths.end(),
-                                    [&](const PlannedPath& p) { return p.tree_id == t.tree_id; });
+    auto first = std::find_if(m_.planned_paths.begin(), m_.planned_paths.end(),
+                              [&](const PlannedPath& p) { return p.tree_id == t.tree_id; });
+    if (first == m_.planned_paths.end()) first = m_.planned_paths.begin();  // the mission's first plan
     if (first != m_.planned_paths.end() && first->start.yaw_rad != start.yaw_rad) {
       const planning::BasePlanner& base = m_.planning->basePlanner();
       const planning::FootprintChecker& checker = m_.planning->driveChecker();

@@ -186,6 +186,15 @@ TEST(HarvestMission, GrabsTreeThenGrabsMissingTreeBlindAndResumesFromLog) {
   const TreeOutcome& phantom = mission.outcomes()[1];
   EXPECT_EQ(phantom.status, TreeStatus::GrabbedBlind) << phantom.reason << ": " << phantom.detail;
   EXPECT_FALSE(phantom.detected);
+  // The second tree's plan starts where the first drive ended, yet goes to the candidates
+  // around the mission's start heading (the ones a target selection from the start checks).
+  const auto& paths = mission.plannedPaths();
+  ASSERT_GE(paths.size(), 2u);
+  const PlannedPath& second = paths.back();
+  EXPECT_EQ(second.tree_id, "phantom");
+  const double spacing = 2.0 * M_PI / cfg.planner.approach.num_headings;
+  const double off = wrapAngle(second.approach_pose.yaw_rad - paths.front().start.yaw_rad) / spacing;
+  EXPECT_NEAR(off, std::round(off), 1e-6) << second.approach_pose.yaw_rad << " from " << second.start.yaw_rad;
 
   // Events: every task of the sequence ran, the detection failure is logged, both trees finished.
   EXPECT_EQ(countEvents(seen, "detect_tree", "failed"), 1);
