@@ -46,7 +46,8 @@ void slide(const float* in, std::ptrdiff_t stride, int n, int k, float* out, std
 /// threshold (32 MB: about 8 M cells) are fresh pages to fault in and zero every time, so the
 /// openings' cost grew faster than the cells.
 struct SquareScratch {
-  std::vector<float> g, h, line;
+  std::vector<float> g, h;                     // the column pass's padded grids
+  std::vector<float> row_g, row_h, line;       // the row pass's
 };
 
 /// Sliding minimum (or maximum) along y of every column at once, in place: the same
@@ -61,21 +62,37 @@ void slideColumns(std::vector<float>& z, int nx, int ny, int k, SquareScratch& s
   const std::size_t row = static_cast<std::size_t>(nx);
   std::vector<float>& g = s.g;
   std::vector<float>& h = s.h;
-  g.assign(static_cast<std::size_t>(padded) * row, identity);
-  std::copy(z.begin(), z.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(ny) * row),
-            g.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(k) * row));
-  h = g;
-  for (int i = 1; i < padded; ++i) {
-    if (i % w == 0) continue;
+  g.resize(static_cast<std::size_t>(padded) * row);
+  h.resize(g.size());
+  // Padded row i holds z's row i - k (identity outside); each recurrence reads the rows
+  // straight from z instead of a padded copy, one pass over the memory each.
+  auto source = [&](int i) -> const float* {
+    const int iy = i - k;
+    return iy >= 0 && iy < ny ? z.data() + static_cast<std::size_t>(iy) * row : nullptr;
+  };
+  for (int i = 0; i < padded; ++i) {
     float* gi = g.data() + static_cast<std::size_t>(i) * row;
-    const float* gp = gi - row;
-    for (std::size_t x = 0; x < row; ++x) gi[x] = pick(gi[x], gp[x]);
+    const float* zi = source(i);
+    if (i % w == 0) {
+      if (zi) std::copy(zi, zi + row, gi);
+      else std::fill(gi, gi + row, identity);
+    } else {
+      const float* gp = gi - row;
+      if (zi) for (std::size_t x = 0; x < row; ++x) gi[x] = pick(zi[x], gp[x]);
+      else std::copy(gp, gp + row, gi);
+    }
   }
-  for (int i = padded - 2; i >= 0; --i) {
-    if ((i + 1) % w == 0) continue;
+  for (int i = padded - 1; i >= 0; --i) {
     float* hi = h.data() + static_cast<std::size_t>(i) * row;
-    const float* hn = hi + row;
-    for (std::size_t x = 0; x < row; ++x) hi[x] = pick(hi[x], hn[x]);
+    const float* zi = source(i);
+    if ((i + 1) % w == 0) {
+      if (zi) std::copy(zi, zi + row, hi);
+      else std::fill(hi, hi + row, identity);
+    } else {
+      const float* hn = hi + row;
+      if (zi) for (std::size_t x = 0; x < row; ++x) hi[x] = pick(zi[x], hn[x]);
+      else std::copy(hn, hn + row, hi);
+    }
   }
   for (int i = 0; i < ny; ++i) {
     const float* hi = h.data() + static_cast<std::size_t>(i) * row;
@@ -91,7 +108,7 @@ void squareFilter(std::vector<float>& z, int nx, int ny, int k, SquareScratch& s
   s.line.resize(static_cast<std::size_t>(nx));
   for (int iy = 0; iy < ny; ++iy) {
     float* r = z.data() + static_cast<std::ptrdiff_t>(iy) * nx;
-    slide<kMax>(r, 1, nx, k, s.line.data(), s.g, s.h);
+    slide<kMax>(r, 1, nx, k, s.line.data(), s.row_g, s.row_h);
     std::copy(s.line.begin(), s.line.begin() + nx, r);
   }
   slideColumns<kMax>(z, nx, ny, k, s);
