@@ -41,15 +41,6 @@ void slide(const float* in, std::ptrdiff_t stride, int n, int k, float* out, std
   for (int i = 0; i < n; ++i) out[i] = pick(h[static_cast<std::size_t>(i)], g[static_cast<std::size_t>(i + 2 * k)]);
 }
 
-/// Buffers of the square filters, kept across the openings of one map: each opening of a
-/// large grid would otherwise allocate grids of its own, which above glibc's largest mmap
-/// threshold (32 MB: about 8 M cells) are fresh pages to fault in and zero every time, so the
-/// openings' cost grew faster than the cells.
-struct SquareScratch {
-  std::vector<float> g, h;                     // the column pass's padded grids
-  std::vector<float> row_g, row_h, line;       // the row pass's
-};
-
 /// Sliding minimum (or maximum) along y of every column at once, in place: the same
 /// van Herk / Gil-Werman recurrences as slide(), run over whole rows, so the memory is read
 /// in order (a column read at a stride of nx floats misses the cache on every value).
@@ -114,6 +105,8 @@ void squareFilter(std::vector<float>& z, int nx, int ny, int k, SquareScratch& s
   slideColumns<kMax>(z, nx, ny, k, s);
 }
 
+}  // namespace
+
 /// Morphological opening of the surface z (NaN = no data) by the (2k+1)^2 square, into e:
 /// erosion with the missing cells as infinitely high, dilation over the eroded values that
 /// exist, and the missing cells missing again. That is the opening of the surface's subgraph
@@ -130,6 +123,8 @@ void openSquare(const std::vector<float>& z, int nx, int ny, int k, std::vector<
   for (std::size_t c = 0; c < z.size(); ++c)
     if (std::isnan(z[c]) || e[c] == -kInf) e[c] = kNaN;
 }
+
+namespace {
 
 /// Closing by the 3 x 3 square (the low outliers' test): -opening(-z).
 std::vector<float> close3(const std::vector<float>& z, int nx, int ny) {

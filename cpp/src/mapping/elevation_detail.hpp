@@ -216,6 +216,19 @@ GridMap elevationLayers(const ElevationMapperConfig& cfg, const Frame& f, const 
 
 // ---- The stages of ElevationMapper, in the order runStages() (elevation_stages.cpp) runs them ----
 
+/// Buffers of SMRF's square filters (airborne_ground.cpp), kept across the openings of one
+/// map: each opening of a large grid would otherwise allocate grids of its own, which above
+/// glibc's largest mmap threshold (32 MB: about 8 M cells) are fresh pages to fault in and zero
+/// every time, so the openings' cost grew faster than the cells.
+struct SquareScratch {
+  std::vector<float> g, h;                // the column pass's padded grids
+  std::vector<float> row_g, row_h, line;  // the row pass's
+};
+
+/// Morphological opening of the nx x ny surface z (NaN = no data) by the (2k+1)^2 square,
+/// into e (airborne_ground.cpp; the SMRF openings).
+void openSquare(const std::vector<float>& z, int nx, int ny, int k, std::vector<float>& e, SquareScratch& s);
+
 /// Sorts each cell by z and voxel-downsamples it in place (cell_clusters.cpp).
 void sortAndDownsample(const ElevationMapperConfig& cfg, const Frame& f, CellBuckets& b);
 /// Radius outlier removal through the buckets (cell_clusters.cpp).
