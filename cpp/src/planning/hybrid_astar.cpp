@@ -239,10 +239,10 @@ HybridAStarOutcome hybridAStar(const ob::SpaceInformationPtr& si, const Footprin
     // cost, cheapest first; a free one is a solution. The goals are taken in increasing
     // Euclidean distance until that distance alone exceeds the shot_goals-th lowest cost (a
     // curve is at least as long as the straight line), so the chosen ones are the cheapest
-    // of all goals. Before, the Euclidean nearest were taken: the candidates at one position
-    // differ only in heading and tie in distance, so the shots went to the first few
+    // of all goals. The Euclidean nearest alone would not do: the candidates at one position
+    // differ only in heading and tie in distance, so the shots would go to the first few
     // headings of the nearest position, whatever the node's own heading, and a search in the
-    // open kept expanding (and ended on a curve of many cusps) while a straight shot to a
+    // open would keep expanding (and end on a curve of many cusps) while a straight shot to a
     // well-turned candidate was free.
     near.clear();
     for (std::size_t g = 0; g < goals.size(); ++g) near.emplace_back(std::hypot(goals[g].x - node.pose.x, goals[g].y - node.pose.y), g);

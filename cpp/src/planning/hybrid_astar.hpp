@@ -23,7 +23,7 @@ struct HybridAStarParams {
   double switch_cost_m = 2.0;   ///< extra cost of a change of driving direction (a cusp)
   double shot_radius_m = 12.0;  ///< try analytic shots at every expansion this close to a goal
   int shot_every = 10;          ///< otherwise at every shot_every-th expansion
-  int shot_goals = 3;           ///< nearest goals (Euclidean) tried per analytic shot
+  int shot_goals = 3;           ///< goals of the lowest cost (what the lattice charges) tried per analytic shot
   double heuristic_weight = 1.0;  ///< f = g + w h (weighted A*: w > 1 trades length for speed)
   /// After the first solution, keep searching for a cheaper one (anytime): until the best
   /// open node's g + h reaches the best solution's cost, the budget ends, or this many
