@@ -172,8 +172,10 @@ def test_the_snag_mark_is_scored_against_the_truths_snags(tmp_path):
     path.write_text("id,x,y,z,dbh_m,score,source,class\n1,0,0,0,0.3,1,stem,dead\n")
     with pytest.raises(ValueError, match="trees.csv line 2: class must be tree or snag"):
         cli_runs.read_detections_csv(str(path))
-    # A labelled plot's stem is a snag when its notes call it one.
+    # A labelled plot's stem is a snag when its notes call it one ("snag/broken stem");
+    # a note that only mentions the word is not a label.
     ref = tmp_path / "plot_stems.csv"
     ref.write_text('id,x,y,dbh_m,coverage,points,confidence,notes\n1,0,0,0.2,1,500,certain,\n'
-                   '2,1,1,0.18,1,400,probable,"leaning; snag/broken stem, top at ~2.0 m"\n')
-    assert cases.read_reference_stems(str(ref))["snag"].tolist() == [False, True]
+                   '2,1,1,0.18,1,400,probable,"leaning; snag/broken stem, top at ~2.0 m"\n'
+                   '3,2,2,0.25,1,600,certain,"crown sparse, not a snag"\n')
+    assert cases.read_reference_stems(str(ref))["snag"].tolist() == [False, True, False]

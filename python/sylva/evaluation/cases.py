@@ -241,6 +241,10 @@ def standgen_truth(stand):
 
 
 # -- real files ---------------------------------------------------------------------------
+# The labellers' phrase for a snag in a stem's notes ("not a snag" or "snag?" must not count).
+_SNAG_NOTE = "snag/broken stem"
+
+
 def read_reference_stems(path):
     """The labelled stems CSV (id, x, y, dbh_m, ..., confidence, notes); a stem whose notes
     call it a snag ("snag/broken stem") is a snag (key "snag"), the others live trees."""
@@ -256,7 +260,7 @@ def read_reference_stems(path):
         raise ValueError("{}: unknown confidence value(s) {}".format(path, sorted(unknown)))
     return {"x": np.array([float(r["x"]) for r in rows]), "y": np.array([float(r["y"]) for r in rows]),
             "dbh_m": np.array([float(r["dbh_m"]) for r in rows]), "scored": np.isin(conf, SCORED_CONFIDENCE),
-            "confidence": conf, "snag": np.array(["snag" in (r.get("notes") or "").lower() for r in rows])}
+            "confidence": conf, "snag": np.array([_SNAG_NOTE in (r.get("notes") or "").lower() for r in rows])}
 
 
 def _read_cloud(path):
