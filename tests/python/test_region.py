@@ -281,3 +281,14 @@ def test_stand_candidates_and_detections_travel_as_dicts():
         sylva.perception.TreeDetection.from_dict(dict(state, source=5))
     with pytest.raises(ValueError, match="TreeDetection state: no 'snag'"):
         sylva.perception.TreeDetection.from_dict({k: v for k, v in state.items() if k != "snag"})
+
+
+def test_a_scheduler_without_workers_is_an_error_naming_it_not_the_clients_memory():
+    # The default tile grid is sized for the workers' memory: with no worker there is none
+    # to size it for (this machine's memory would be a guess about another machine's).
+    distributed = pytest.importorskip("distributed")
+    from sylva.region.cluster import worker_resources
+    with distributed.LocalCluster(n_workers=0, processes=False, dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        with pytest.raises(OSError, match="no Dask worker joined the scheduler .* --tile-size"):
+            worker_resources(client, wait_s=0.5)

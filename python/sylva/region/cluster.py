@@ -148,15 +148,25 @@ class ClientOnDemand:
         return False
 
 
-def worker_resources(client):
+def worker_resources(client, wait_s=60.0):
     """(workers, the smallest memory limit of a worker in bytes) of the client's cluster. A
-    worker without a limit counts this machine's memory shared by the workers (a
-    LocalCluster's own rule)."""
+    cluster with no worker yet (a scheduler whose workers are still starting) is waited for
+    up to `wait_s` seconds, then an OSError names the scheduler: the tile grid is laid out for
+    the workers' memory, so it cannot be chosen without one. A worker without a limit counts
+    its host's memory shared by that host's workers (a LocalCluster's own rule), this
+    machine's when the scheduler does not report it."""
     info = client.scheduler_info().get("workers", {})
-    n = max(1, len(info))
+    if not info:
+        try:
+            client.wait_for_workers(1, timeout=wait_s)
+        except Exception as exc:  # distributed raises TimeoutError (or its own subclass)
+            raise OSError("no Dask worker joined the scheduler {} within {:g} s, so the tile grid cannot be "
+                          "sized for the workers' memory: start workers (`dask worker {}`) or give --tile-size "
+                          "({})".format(client.scheduler.address, wait_s, client.scheduler.address, exc))
+        info = client.scheduler_info().get("workers", {})
     host = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
     limits = [w.get("memory_limit") or 0 for w in info.values()]
-    return n, min([v for v in limits if v > 0] or [host // n])
+    return len(info), min([v for v in limits if v > 0] or [host // len(info)])
 
 
 class ProgressBar:

@@ -2,8 +2,9 @@
 tiles' band, then its COG driver), values unchanged. Each layer is its own task: the layers
 of a job run in parallel on the cluster's workers once the last tile is written."""
 import os
-import resource
 import time
+
+from .tile_jobs import cpu_s
 
 #: Overview resampling per layer: classes keep their values, fields are averaged.
 _RESAMPLING = {"occupancy": "NEAREST"}
@@ -21,11 +22,6 @@ def _gdal():
         raise OSError("the mosaic needs GDAL's Python bindings (Debian: apt-get install python3-gdal): {}".format(exc))
     gdal.UseExceptions()
     return gdal
-
-
-def _cpu_s():
-    r = resource.getrusage(resource.RUSAGE_SELF)
-    return r.ru_utime + r.ru_stime
 
 
 def layer_tasks(tile_files, out_dir, layers, grid, origin, crs_wkt, threads):
@@ -48,7 +44,7 @@ def mosaic_layer(task):
     on a worker or in the client). Returns the file name and the layer's CPU and wall
     seconds: the VRT, and the COG pass (reading the tiles, compressing, overviews)."""
     gdal = _gdal()
-    t0, c0 = time.monotonic(), _cpu_s()
+    t0, c0 = time.monotonic(), cpu_s()
     layer, band, r = task["layer"], task["band"], task["resolution_m"]
     vrt_path = os.path.join(task["out_dir"], "tiles", layer + ".vrt")
     vrt = gdal.BuildVRT(vrt_path, task["tile_files"], bandList=[band], outputBounds=task["bounds"], xRes=r, yRes=r,
@@ -69,15 +65,15 @@ def mosaic_layer(task):
         vrt.SetProjection(task["crs_wkt"])
     first = None
     vrt.FlushCache()
-    t1, c1 = time.monotonic(), _cpu_s()
+    t1, c1 = time.monotonic(), cpu_s()
     out = os.path.join(task["out_dir"], layer + ".tif")
     tmp = out + ".part"
     gdal.Translate(tmp, vrt, format="COG", creationOptions=_COG_OPTIONS + [
         "NUM_THREADS={}".format(task["threads"]), "RESAMPLING=" + _RESAMPLING.get(layer, "AVERAGE")])
     vrt = None
     os.replace(tmp, out)
-    return {"layer": layer, "file": os.path.basename(out), "vrt_cpu_s": c1 - c0, "cog_cpu_s": _cpu_s() - c1,
-            "cpu_s": _cpu_s() - c0, "time_s": time.monotonic() - t0, "vrt_s": t1 - t0, "worker_pid": os.getpid()}
+    return {"layer": layer, "file": os.path.basename(out), "vrt_cpu_s": c1 - c0, "cog_cpu_s": cpu_s() - c1,
+            "cpu_s": cpu_s() - c0, "time_s": time.monotonic() - t0, "vrt_s": t1 - t0, "worker_pid": os.getpid()}
 
 
 def mosaic_layers(tile_files, out_dir, layers, grid, origin, crs_wkt, client=None, job_key="job"):
