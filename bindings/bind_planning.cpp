@@ -132,6 +132,17 @@ void bind_planning(py::module_& /*root*/, py::module_& m) {
            py::arg("model"), py::arg("trunks"), py::arg("terrain") = nullptr, py::arg("config") = GrabCheckConfig{},
            py::keep_alive<1, 4>())
       .def("is_free", &GrabManoeuvreChecker::isFree, py::arg("base"), py::arg("target"))
+      .def("is_turn_free", &GrabManoeuvreChecker::isTurnFree, py::arg("base"), py::arg("from_yaw_rad"), py::arg("turn_rad"),
+           py::arg("target"), py::arg("clearance_m") = 0.0,
+           "True if the cabin and the retracted arm turn free of the trunks from the chassis-relative cabin yaw "
+           "`from_yaw_rad` through the signed `turn_rad` (rad, counter-clockwise positive; the long way round is "
+           "checked the long way), both grown by `clearance_m` (m); trunks at `target` are left out (NaN: none). "
+           "ValueError for a non-finite yaw or turn or a negative clearance.")
+      .def("free_turn", &GrabManoeuvreChecker::freeTurn, py::arg("base"), py::arg("from_yaw_rad"), py::arg("to_yaw_rad"),
+           py::arg("then_rad"), py::arg("target"), py::arg("clearance_m") = 0.0,
+           "The signed cabin turn from `from_yaw_rad` to `to_yaw_rad` (mod 2 pi; chassis-relative, rad) and on "
+           "through `then_rad`: the short way when is_turn_free passes it with `clearance_m`, else the long way "
+           "round when that passes, else the short way. ValueError as is_turn_free.")
       .def_property_readonly("trunk_count", &GrabManoeuvreChecker::trunkCount);
 
   py::class_<ApproachPoseGenerator>(m, "ApproachPoseGenerator", "Candidate approach poses (paper Algorithm 1).")

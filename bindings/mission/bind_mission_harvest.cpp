@@ -97,6 +97,7 @@ void bind_mission_harvest(py::module_& m) {
       .def_readwrite("reach_occupancy", &HarvestMissionConfig::reach_occupancy)
       .def_readwrite("start_localization_timeout_s", &HarvestMissionConfig::start_localization_timeout_s)
       .def_readwrite("release_hold_max_s", &HarvestMissionConfig::release_hold_max_s)
+      .def_readwrite("swing_clearance_m", &HarvestMissionConfig::swing_clearance_m)
       .def_readwrite("mission_planner", &HarvestMissionConfig::mission_planner)
       .def_readwrite("follower", &HarvestMissionConfig::follower)
       .def_readwrite("scan", &HarvestMissionConfig::scan)

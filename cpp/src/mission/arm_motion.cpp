@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "sylva/core/pose.hpp"
+#include "sylva/planning/grab_manoeuvre_checker.hpp"
 
 namespace sylva::mission {
 
@@ -31,7 +32,7 @@ void zeroArm(machine::MachineCommand& cmd) {
 }  // namespace
 
 planning::ArmTrajectory retractTrajectory(const machine::HeapKinematics& kin, const planning::ArmPlannerConfig& c,
-                                          const machine::MachineState& state) {
+                                          const machine::MachineState& state, double forward_cabin_rad) {
   const ArmVector q0 = planning::armVector(state.cabin_yaw_rad, jointsOf(state));
   // Stage 1: the arm to the planner's retract pose, cabin held.
   ArmVector q1 = q0;
@@ -44,7 +45,8 @@ planning::ArmTrajectory retractTrajectory(const machine::HeapKinematics& kin, co
   // towards the last tree swings the retracted arm 2.45 m out to the side, where it caught
   // the next trunk at the alley edge (measured: the machine was pushed 1 m off its path).
   ArmVector q2 = q1;
-  q2[planning::kArmCabin] = q0[planning::kArmCabin] - wrapAngle(q0[planning::kArmCabin]);
+  q2[planning::kArmCabin] = std::isfinite(forward_cabin_rad) ? forward_cabin_rad
+                                                             : q0[planning::kArmCabin] - wrapAngle(q0[planning::kArmCabin]);
   std::vector<double> times = {0.0};
   std::vector<ArmVector> knots = {q0};
   std::vector<planning::ArmStage> stages;
@@ -88,8 +90,16 @@ ArmMotion::ArmMotion(const machine::HeapKinematics& kinematics, const planning::
 
 Pose3 ArmMotion::gripperInBase(const machine::MachineState& s) const { return kin_.gripperInBase(s.cabin_yaw_rad, jointsOf(s)); }
 
-bool ArmMotion::startRetract(const machine::MachineState& state, std::string& why) {
-  const planning::ArmTrajectory traj = retractTrajectory(kin_, planner_.config(), state);
+bool ArmMotion::startRetract(const machine::MachineState& state, std::string& why,
+                             const planning::ArmPlanObstacles& obstacles, double clearance_m) {
+  const double yaw = state.cabin_yaw_rad;
+  double forward = yaw - wrapAngle(yaw);
+  if (obstacles.checker != nullptr) {
+    // No tree is left out: the arm is retracted before the cabin turns.
+    const Eigen::Vector2d none = Eigen::Vector2d::Constant(std::numeric_limits<double>::quiet_NaN());
+    forward = yaw + obstacles.checker->freeTurn(obstacles.base_in_map, yaw, 0.0, 0.0, none, clearance_m);
+  }
+  const planning::ArmTrajectory traj = retractTrajectory(kin_, planner_.config(), state, forward);
   step_ = control::ArmControlStep{};
   if (traj.empty()) {  // already retracted: nothing to track
     kind_ = Kind::Gripper;

@@ -7,6 +7,7 @@
 // tracked by control::ArmController, which reports Stalled / TrackingFailure / Timeout so
 // the behavior tree can retract and retry.
 #include <Eigen/Core>
+#include <limits>
 #include <string>
 
 #include "sylva/control/arm_controller.hpp"
@@ -20,9 +21,11 @@ namespace sylva::mission {
 /// (cabin held, gripper yaw to 0 as the planner's retract stage does), then the cabin back
 /// to face forward (the driving position), their durations stretched until the planner's
 /// cylinder, flow, rate and acceleration limits hold. Empty when the arm is already
-/// retracted and the cabin faces forward (within `retract_tolerance`).
+/// retracted and the cabin faces forward (within `retract_tolerance`). The cabin turns to
+/// `forward_cabin_rad` (a multiple of 2 pi: which way round it swings); NaN: the nearest.
 planning::ArmTrajectory retractTrajectory(const machine::HeapKinematics& kinematics,
-                                          const planning::ArmPlannerConfig& config, const machine::MachineState& state);
+                                          const planning::ArmPlannerConfig& config, const machine::MachineState& state,
+                                          double forward_cabin_rad = std::numeric_limits<double>::quiet_NaN());
 
 class ArmMotion {
  public:
@@ -32,7 +35,10 @@ class ArmMotion {
             const control::ArmControllerConfig& controller);
 
   /// Retract (false + why only on an internal error; an arm already retracted is Done at once).
-  bool startRetract(const machine::MachineState& state, std::string& why);
+  /// With `obstacles.checker` the cabin swings back the short way when that is free of its
+  /// trunks by `clearance_m`, else the long way round when that is (ArmMotion's swing rule).
+  bool startRetract(const machine::MachineState& state, std::string& why,
+                    const planning::ArmPlanObstacles& obstacles = {}, double clearance_m = 0.0);
   /// Open-loop gripper command for `duration_s` (paper Sec. 7.2: the gripper is open loop).
   void startGripper(const machine::MachineState& state, machine::GripperCommand command, double duration_s);
   /// Plans the grab of the trunk whose axis meets the ground at `trunk_base_in_base`;

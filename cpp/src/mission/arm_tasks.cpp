@@ -20,7 +20,12 @@ class ArmTask final : public MissionTask {
       started_ = true;
       std::string why;
       bool ok = true;
-      if (kind_ == Kind::Retract) ok = m_.arm->startRetract(m_.state, why);
+      if (kind_ == Kind::Retract) {
+        planning::ArmPlanObstacles obstacles;
+        obstacles.checker = m_.planning ? m_.planning->grabChecker().get() : nullptr;
+        obstacles.base_in_map = m_.basePose();
+        ok = m_.arm->startRetract(m_.state, why, obstacles, m_.config.swing_clearance_m);
+      }
       if (kind_ == Kind::Release) {
         // Without a release the gripper stays closed (held) through the retract.
         m_.arm->startGripper(m_.state, machine::GripperCommand::Open,

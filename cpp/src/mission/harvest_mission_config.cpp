@@ -97,6 +97,7 @@ void HarvestMissionConfig::visitFields(FieldVisitor& v) {
   v.nested("reach_occupancy", reach_occupancy);
   v.field("start_localization_timeout_s", start_localization_timeout_s);
   v.field("release_hold_max_s", release_hold_max_s);
+  v.field("swing_clearance_m", swing_clearance_m);
   v.nested("mission_planner", mission_planner);
   v.nested("follower", follower);
   v.nested("scan", scan);
@@ -117,6 +118,8 @@ void HarvestMissionConfig::validate() const {
           "HarvestMissionConfig.start_localization_timeout_s must be >= 0");
   require(std::isfinite(release_hold_max_s) && release_hold_max_s >= 0.0,
           "HarvestMissionConfig.release_hold_max_s must be >= 0");
+  require(std::isfinite(swing_clearance_m) && swing_clearance_m >= 0.0,
+          "HarvestMissionConfig.swing_clearance_m must be >= 0");
   mission_planner.validate();
   follower.validate();
   scan.validate();

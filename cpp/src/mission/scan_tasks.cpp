@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <sstream>
 
 #include "sylva/core/cpu_clock.hpp"
 #include "sylva/perception/local_map.hpp"
@@ -33,21 +34,70 @@ class ScanTreeTask final : public MissionTask {
       const Pose2 base = m_.basePose();
       const Eigen::Vector2d rel = base.inverse().transform(t->position_m);
       const double bearing = std::atan2(rel.y(), rel.x());
-      targets_.clear();
+      std::vector<double> offsets;
       for (int k = 0; k < sc.stations; ++k) {
         const double f = sc.stations == 1 ? 0.0 : -1.0 + 2.0 * k / (sc.stations - 1.0);
-        targets_.push_back(bearing + f * sc.sweep_half_angle_rad + k * sc.interleave_rad);
+        offsets.push_back(bearing + f * sc.sweep_half_angle_rad + k * sc.interleave_rad);
       }
+      // The swing to the first station and on across the sweep, checked against the map's
+      // trunks at the pose the base stopped at (the approach check tested the turn to the
+      // tree from the driving direction, at the pose as planned): the short way, or the
+      // long way round when it reaches more stations; the stations past a blocked swing
+      // are left out (scanned from fewer yaws rather than not at all). Blocked at the
+      // first station both ways: every station the short way, as without a check.
+      yaw_ = m_.state.cabin_yaw_rad;
+      last_yaw_reading_ = yaw_;
+      start_yaw_ = yaw_;
+      const double first = offsets.front();
+      const double short_turn = wrapAngle(first - yaw_);
+      std::vector<double> best;
+      for (double o : offsets) best.push_back(yaw_ + short_turn + (o - first));
+      const planning::GrabManoeuvreChecker* checker = m_.planning ? m_.planning->grabChecker().get() : nullptr;
+      if (checker != nullptr) {
+        const double clearance = m_.config.swing_clearance_m;
+        const auto reachable = [&](double turn) {
+          std::vector<double> yaws;
+          double from = yaw_;
+          for (double o : offsets) {
+            const double to = yaw_ + turn + (o - first);
+            if (!checker->isTurnFree(base, from, to - from, t->position_m, clearance)) break;
+            yaws.push_back(to);
+            from = to;
+          }
+          return yaws;
+        };
+        const std::vector<double> short_way = reachable(short_turn);
+        const std::vector<double> long_way = reachable(short_turn - std::copysign(2.0 * M_PI, short_turn));
+        values_["stations_free_short_way"] = static_cast<double>(short_way.size());
+        values_["stations_free_long_way"] = static_cast<double>(long_way.size());
+        values_["swing_check_trunks"] = static_cast<double>(checker->trunkCount());
+        if (long_way.size() > short_way.size()) {
+          best = long_way;
+        } else if (!short_way.empty()) {
+          best = short_way;
+        }
+      }
+      targets_ = best;
+      values_["cabin_turn_rad"] = targets_.front() - yaw_;
+      values_["stations"] = static_cast<double>(targets_.size());
       have_targets_ = true;
       phase_start_s_ = ctx.now_s;
     }
+    // The cabin yaw followed continuously (a reading wrapped to (-pi, pi] or not), so a
+    // swing the long way round is not cut short.
+    yaw_ += wrapAngle(m_.state.cabin_yaw_rad - last_yaw_reading_);
+    last_yaw_reading_ = m_.state.cabin_yaw_rad;
     machine::MachineCommand cmd = holdCommand();
     const double target = targets_[static_cast<std::size_t>(station_)];
-    const double err = wrapAngle(target - m_.state.cabin_yaw_rad);
+    const double err = target - yaw_;
     if (ctx.now_s - phase_start_s_ > sc.max_station_s) {
       m_.pending = cmd;
-      return failed("scan_failed", "cabin did not reach scan station " + std::to_string(station_) + " within " +
-                                       std::to_string(sc.max_station_s) + " s");
+      const Pose2 base = m_.basePose();
+      std::ostringstream os;
+      os << "cabin did not reach scan station " << station_ << " within " << sc.max_station_s << " s (cabin yaw "
+         << yaw_ << " rad, station at " << target << " rad, swing from " << start_yaw_ << " rad; base at " << base.x
+         << ", " << base.y << ", yaw " << base.yaw_rad << " rad)";
+      return failed("scan_failed", os.str());
     }
     if (phase_ == Phase::Slew) {
       const double limit = m_.kin.config().cabin_yaw_rate_radps;
@@ -127,8 +177,11 @@ class ScanTreeTask final : public MissionTask {
 
   int station_ = 0;
   Phase phase_ = Phase::Slew;
-  std::vector<double> targets_;
+  std::vector<double> targets_;  // station yaws, continuous with yaw_
   bool have_targets_ = false;
+  double yaw_ = 0.0;               // the cabin yaw, unwrapped from the task's start
+  double last_yaw_reading_ = 0.0;
+  double start_yaw_ = 0.0;         // the cabin yaw when the swing to the stations began
   double phase_start_s_ = 0.0;
   double settle_start_s_ = 0.0;
   double collect_after_s_ = 0.0;

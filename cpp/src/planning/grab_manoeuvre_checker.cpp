@@ -107,6 +107,81 @@ bool collide(const fcl::CollisionObjectd& a, const fcl::CollisionObjectd& b) {
 }
 }  // namespace
 
+namespace {
+/// The trunks near a manoeuvre from `b` within `influence`, without the target tree.
+std::vector<fcl::CollisionObjectd> trunksNear(const std::vector<Trunk>& trunks,
+                                              const std::vector<std::shared_ptr<fcl::Cylinderd>>& shapes,
+                                              const Eigen::Vector2d& b, const Eigen::Vector2d& target,
+                                              double influence, double target_match_radius_m) {
+  std::vector<fcl::CollisionObjectd> obstacles;
+  for (std::size_t i = 0; i < trunks.size(); ++i) {
+    const Trunk& t = trunks[i];
+    if (target.allFinite() && (t.position - target).norm() <= target_match_radius_m) continue;
+    if ((t.position - b).norm() > influence + t.radius_m) continue;
+    obstacles.emplace_back(shapes[i], makeTransform({t.position.x(), t.position.y(), t.base_z_m + 0.5 * t.height_m}, 0.0));
+  }
+  return obstacles;
+}
+}  // namespace
+
+struct GrabManoeuvreChecker::Turn {
+  // 1) the cabin body (rotation-invariant cylinder) and 2) the turn with the arm retracted,
+  // sampled every turn_step_rad from the chassis-relative yaw `from` through `turn`, both
+  // grown by `clearance` (the arm box ahead and to both sides).
+  static bool free(const Impl& m, const Pose2& base, double from, double turn, double clearance,
+                   const std::vector<fcl::CollisionObjectd>& obstacles) {
+    const machine::MachineModel& mm = m.model;
+    const Eigen::Vector2d b = base.translation();
+    const double ground = m.groundAt(b);
+    const double cabin_h = mm.cabin_top_height_m - mm.cabin_bottom_height_m;
+    auto cabin = std::make_shared<fcl::Cylinderd>(mm.cabin_swing_radius_m + clearance, cabin_h);
+    const fcl::CollisionObjectd cabin_obj(
+        cabin, makeTransform({b.x(), b.y(), ground + mm.cabin_bottom_height_m + 0.5 * cabin_h}, 0.0));
+    for (const auto& o : obstacles) {
+      if (collide(cabin_obj, o)) return false;
+    }
+    const double reach = mm.arm_retracted_reach_m + clearance;
+    auto retracted = std::make_shared<fcl::Boxd>(reach, mm.arm_slab_width_m + 2.0 * clearance, cabin_h);
+    const auto steps = static_cast<int>(std::ceil(std::abs(turn) / m.config.turn_step_rad));
+    for (int s = 0; s <= steps; ++s) {
+      const double yaw = base.yaw_rad + from + (steps == 0 ? 0.0 : turn * s / steps);
+      const Eigen::Vector2d c = b + 0.5 * reach * Eigen::Vector2d(std::cos(yaw), std::sin(yaw));
+      const fcl::CollisionObjectd arm(retracted,
+                                      makeTransform({c.x(), c.y(), ground + mm.cabin_bottom_height_m + 0.5 * cabin_h}, yaw));
+      for (const auto& o : obstacles) {
+        if (collide(arm, o)) return false;
+      }
+    }
+    return true;
+  }
+};
+
+bool GrabManoeuvreChecker::isTurnFree(const Pose2& base, double from_yaw_rad, double turn_rad,
+                                      const Eigen::Vector2d& target, double clearance_m) const {
+  require(std::isfinite(from_yaw_rad) && std::isfinite(turn_rad),
+          "GrabManoeuvreChecker::isTurnFree: the cabin yaw and the turn must be finite");
+  require(std::isfinite(clearance_m) && clearance_m >= 0.0, "GrabManoeuvreChecker::isTurnFree: clearance_m must be >= 0");
+  const Impl& m = *impl_;
+  const double influence = std::max(m.model.arm_retracted_reach_m, m.model.cabin_swing_radius_m) + clearance_m + 1.0;
+  const auto obstacles = trunksNear(m.trunks, m.trunk_shapes, base.translation(), target, influence,
+                                    m.config.target_match_radius_m);
+  return Turn::free(m, base, from_yaw_rad, turn_rad, clearance_m, obstacles);
+}
+
+double GrabManoeuvreChecker::freeTurn(const Pose2& base, double from_yaw_rad, double to_yaw_rad, double then_rad,
+                                      const Eigen::Vector2d& target, double clearance_m) const {
+  require(std::isfinite(to_yaw_rad) && std::isfinite(then_rad),
+          "GrabManoeuvreChecker::freeTurn: the yaw to turn to and the turn after it must be finite");
+  const auto free = [&](double turn) {
+    return isTurnFree(base, from_yaw_rad, turn, target, clearance_m) &&
+           (then_rad == 0.0 || isTurnFree(base, from_yaw_rad + turn, then_rad, target, clearance_m));
+  };
+  const double short_turn = wrapAngle(to_yaw_rad - from_yaw_rad);
+  if (short_turn == 0.0 || free(short_turn)) return short_turn;
+  const double long_turn = short_turn - std::copysign(2.0 * M_PI, short_turn);
+  return free(long_turn) ? long_turn : short_turn;
+}
+
 bool GrabManoeuvreChecker::isFree(const Pose2& base, const Eigen::Vector2d& target) const {
   const Impl& m = *impl_;
   const machine::MachineModel& mm = m.model;
@@ -116,40 +191,12 @@ bool GrabManoeuvreChecker::isFree(const Pose2& base, const Eigen::Vector2d& targ
   const double dist = delta.norm();
   const double bearing = std::atan2(delta.y(), delta.x());
   const double influence = std::max(mm.arm_reach_m, dist) + 1.0;
-
-  // Geometry of the manoeuvre (FCL shapes are centred on their local origin).
-  const double cabin_h = mm.cabin_top_height_m - mm.cabin_bottom_height_m;
-  auto cabin = std::make_shared<fcl::Cylinderd>(mm.cabin_swing_radius_m, cabin_h);
-  const fcl::CollisionObjectd cabin_obj(
-      cabin, makeTransform({b.x(), b.y(), ground + mm.cabin_bottom_height_m + 0.5 * cabin_h}, 0.0));
-  auto retracted = std::make_shared<fcl::Boxd>(mm.arm_retracted_reach_m, mm.arm_slab_width_m, cabin_h);
   const double reach_len = std::max(0.1, dist - mm.arm_retracted_reach_m);
   auto extended = std::make_shared<fcl::Boxd>(reach_len, mm.arm_slab_width_m, m.config.arm_thickness_m);
-
-  // Trunks near the manoeuvre, without the target tree.
-  std::vector<fcl::CollisionObjectd> obstacles;
-  for (std::size_t i = 0; i < m.trunks.size(); ++i) {
-    const Trunk& t = m.trunks[i];
-    if ((t.position - target).norm() <= m.config.target_match_radius_m) continue;
-    if ((t.position - b).norm() > influence + t.radius_m) continue;
-    obstacles.emplace_back(m.trunk_shapes[i],
-                           makeTransform({t.position.x(), t.position.y(), t.base_z_m + 0.5 * t.height_m}, 0.0));
-  }
-  // 1) the cabin body (rotation-invariant cylinder) and 2) the turn with the arm retracted.
-  for (const auto& o : obstacles) {
-    if (collide(cabin_obj, o)) return false;
-  }
-  const double turn = wrapAngle(bearing - base.yaw_rad);
-  const auto steps = static_cast<int>(std::ceil(std::abs(turn) / m.config.turn_step_rad));
-  for (int s = 0; s <= steps; ++s) {
-    const double yaw = base.yaw_rad + (steps == 0 ? 0.0 : turn * s / steps);
-    const Eigen::Vector2d c = b + 0.5 * mm.arm_retracted_reach_m * Eigen::Vector2d(std::cos(yaw), std::sin(yaw));
-    const fcl::CollisionObjectd arm(retracted,
-                                    makeTransform({c.x(), c.y(), ground + mm.cabin_bottom_height_m + 0.5 * cabin_h}, yaw));
-    for (const auto& o : obstacles) {
-      if (collide(arm, o)) return false;
-    }
-  }
+  const auto obstacles = trunksNear(m.trunks, m.trunk_shapes, b, target, influence, m.config.target_match_radius_m);
+  // 1) and 2): the cabin body and the retracted arm turning the short way from the driving
+  // direction (the cabin faces forward while the machine drives) to face the tree.
+  if (!Turn::free(m, base, 0.0, wrapAngle(bearing - base.yaw_rad), 0.0, obstacles)) return false;
   // 3) the arm extended in its slab at grab height up to the trunk.
   const Eigen::Vector2d u(std::cos(bearing), std::sin(bearing));
   const Eigen::Vector2d c = b + (mm.arm_retracted_reach_m + 0.5 * reach_len) * u;

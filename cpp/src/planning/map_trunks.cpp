@@ -1,6 +1,8 @@
 #include "sylva/planning/map_trunks.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include "sylva/core/error.hpp"
 
@@ -30,6 +32,10 @@ std::vector<Trunk> trunksFromStemLayer(const mapping::GridMap& map, const std::s
       int cells = 0;
       double z_sum = 0.0;
       int z_cells = 0;
+      // The ground beside the trunk: the elevation of the stem cells is raised by the trunk's
+      // own returns (measured: 3.5 m over a trunk on ground at -0.2 m), which stood the
+      // cylinder above the cabin and hid the trunk from the cabin-turn check.
+      std::vector<float> ring_z;
       stack.assign(1, {ix, iy});
       label[at(ix, iy)] = id;
       while (!stack.empty()) {
@@ -48,7 +54,14 @@ std::vector<Trunk> trunksFromStemLayer(const mapping::GridMap& map, const std::s
         for (int dy = -1; dy <= 1; ++dy)
           for (int dx = -1; dx <= 1; ++dx) {
             const int qx = cx + dx, qy = cy + dy;
-            if (qx < 0 || qy < 0 || qx >= nx || qy >= ny || label[at(qx, qy)] >= 0 || !isStem(qx, qy)) continue;
+            if (qx < 0 || qy < 0 || qx >= nx || qy >= ny || label[at(qx, qy)] >= 0) continue;
+            if (!isStem(qx, qy)) {
+              if (has_elevation) {
+                const float z = map.get("elevation")(qy, qx);
+                if (std::isfinite(z)) ring_z.push_back(z);
+              }
+              continue;
+            }
             label[at(qx, qy)] = id;
             stack.emplace_back(qx, qy);
           }
@@ -56,7 +69,13 @@ std::vector<Trunk> trunksFromStemLayer(const mapping::GridMap& map, const std::s
       Trunk t;
       t.position = sum / cells;
       t.radius_m = std::max(0.5 * res, std::sqrt(cells * res * res / M_PI));
-      t.base_z_m = z_cells > 0 ? z_sum / z_cells : 0.0;
+      if (!ring_z.empty()) {
+        auto mid = ring_z.begin() + static_cast<std::ptrdiff_t>(ring_z.size() / 2);
+        std::nth_element(ring_z.begin(), mid, ring_z.end());
+        t.base_z_m = static_cast<double>(*mid);
+      } else {
+        t.base_z_m = z_cells > 0 ? z_sum / z_cells : 0.0;
+      }
       trunks.push_back(t);
     }
   }

@@ -69,11 +69,27 @@ class GrabManoeuvreChecker {
   /// True if the cabin turn and arm extension from `base` to the trunk at `target` are
   /// collision-free. Thread-safe.
   bool isFree(const Pose2& base, const Eigen::Vector2d& target) const;
+  /// True if the cabin body and the retracted arm turn free of the trunks from the cabin yaw
+  /// `from_yaw_rad` (relative to the chassis of `base`, rad) through the signed angle
+  /// `turn_rad` (positive counter-clockwise, any magnitude: a turn the long way round is
+  /// checked the long way), with both grown by `clearance_m` (m, >= 0: the base's error
+  /// about the pose, the trunks' in the map). Trunks within target_match_radius_m of
+  /// `target` are left out (a non-finite `target`: none). Throws InvalidArgument for a
+  /// non-finite yaw or turn or a negative clearance. Thread-safe.
+  bool isTurnFree(const Pose2& base, double from_yaw_rad, double turn_rad, const Eigen::Vector2d& target,
+                  double clearance_m = 0.0) const;
+  /// The cabin's way round to the chassis-relative yaw `to_yaw_rad` (mod 2 pi) from
+  /// `from_yaw_rad` and on through `then_rad` (a scan sweep; 0: none): the signed turn the
+  /// short way when isTurnFree() passes both parts with `clearance_m`, else the long way
+  /// round when it passes those, else the short way. Throws as isTurnFree(). Thread-safe.
+  double freeTurn(const Pose2& base, double from_yaw_rad, double to_yaw_rad, double then_rad,
+                  const Eigen::Vector2d& target, double clearance_m = 0.0) const;
   /// The number of trunks the checker tests against.
   std::size_t trunkCount() const;
 
  private:
   struct Impl;
+  struct Turn;  // the cabin and retracted-arm sweep shared by isFree() and isTurnFree()
   std::unique_ptr<Impl> impl_;
 };
 
