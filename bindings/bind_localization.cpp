@@ -164,11 +164,33 @@ void bind_localization(py::module_& /*root*/, py::module_& m) {
       .def("pose_at", &SensorMotion::poseAt, py::arg("time_s"))
       .def("relative", &SensorMotion::relative, py::arg("from_s"), py::arg("to_s"))
       .def_property_readonly("is_static", &SensorMotion::isStatic);
+  py::class_<GyroStream>(m, "GyroStream", "Angular-rate samples of a gyro mounted with the LiDAR (sensor frame, rad/s).")
+      .def(py::init<>())
+      .def(py::init<Eigen::VectorXd, Eigen::MatrixX3d, std::string, double>(), py::arg("time_s"), py::arg("rate_radps"),
+           py::arg("name") = std::string("gyro stream"), py::arg("max_gap_s") = GyroStream::kDefaultMaxGapS)
+      .def_property_readonly("empty", &GyroStream::empty)
+      .def("__len__", &GyroStream::size)
+      .def_property_readonly("name", &GyroStream::name)
+      .def_property_readonly("times", &GyroStream::times)
+      .def_property_readonly("rates", &GyroStream::rates)
+      .def("start_time", &GyroStream::startTime)
+      .def("end_time", &GyroStream::endTime)
+      .def("covers", &GyroStream::covers, py::arg("from_s"), py::arg("to_s"))
+      .def("attitude", [](const GyroStream& g, double t) { return Pose3(Eigen::Vector3d::Zero(), g.attitude(t)); },
+           py::arg("time_s"), "The integrated attitude at time_s relative to the first sample's, as a rotation-only Pose3.")
+      .def("rotation", [](const GyroStream& g, double a, double b) { return Pose3(Eigen::Vector3d::Zero(), g.rotation(a, b)); },
+           py::arg("from_s"), py::arg("to_s"),
+           "The sensor frame at to_s in the sensor frame at from_s (integrated), as a rotation-only Pose3.");
   m.def("deskew_scan", [](const PointCloud& scan, const SensorMotion& motion, double t) {
           py::gil_scoped_release release;
           return deskewScan(scan, motion, t); },
         py::arg("scan"), py::arg("motion"), py::arg("reference_time_s"),
         "Re-expresses every point (sensor frame at its own timestamp) in the sensor frame at reference_time_s.");
+  m.def("deskew_scan_with_gyro", [](const PointCloud& scan, const SensorMotion& motion, const GyroStream& gyro, double t) {
+          py::gil_scoped_release release;
+          return deskewScan(scan, motion, gyro, t); },
+        py::arg("scan"), py::arg("motion"), py::arg("gyro"), py::arg("reference_time_s"),
+        "deskew_scan with the rotation integrated from the gyro stream and the translation from the motion.");
 
   // Localizer.
   py::class_<IcpLocalizerConfig> lc(m, "IcpLocalizerConfig", "Scan preprocessing, ICP and failure handling of the IcpLocalizer.");

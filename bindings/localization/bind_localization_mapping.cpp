@@ -116,6 +116,8 @@ void bind_localization_mapping(py::module_& m) {
       .def(py::init<LidarOdometryConfig>(), py::arg("config") = LidarOdometryConfig())
       .def("add_scan", &LidarOdometry::addScan, py::arg("scan"), py::arg("time_s"), py::arg("prior") = std::nullopt,
            py::call_guard<py::gil_scoped_release>())
+      .def("set_gyro", &LidarOdometry::setGyro, py::arg("gyro"))
+      .def("has_gyro", &LidarOdometry::hasGyro)
       .def("poses", &LidarOdometry::poses)
       .def("times", &LidarOdometry::times)
       .def("failures", &LidarOdometry::failures);
@@ -175,6 +177,8 @@ void bind_localization_mapping(py::module_& m) {
       .def(py::init<MapBuilderConfig>(), py::arg("config") = MapBuilderConfig())
       .def("add_scan", &MapBuilder::addScan, py::arg("scan"), py::arg("time_s"), py::arg("prior") = std::nullopt,
            py::call_guard<py::gil_scoped_release>())
+      .def("set_gyro", &MapBuilder::setGyro, py::arg("gyro"))
+      .def("has_gyro", &MapBuilder::hasGyro)
       .def("__len__", &MapBuilder::size)
       .def("optimize", &MapBuilder::optimize, py::arg("progress") = ProgressCallback(),
            py::call_guard<py::gil_scoped_release>())

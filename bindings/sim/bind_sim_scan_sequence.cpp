@@ -24,6 +24,10 @@ void bind_sim_scan_sequence(py::module_& m) {
       .def_readwrite("odometry_yaw_bias_rad_per_m", &ScanSequenceConfig::odometry_yaw_bias_rad_per_m)
       .def_readwrite("odometry_scale_error", &ScanSequenceConfig::odometry_scale_error)
       .def_readwrite("odometry_roll_pitch_noise_rad", &ScanSequenceConfig::odometry_roll_pitch_noise_rad)
+      .def_readwrite("gyro_rate_hz", &ScanSequenceConfig::gyro_rate_hz)
+      .def_readwrite("gyro_noise_density_radps_per_sqrt_hz", &ScanSequenceConfig::gyro_noise_density_radps_per_sqrt_hz)
+      .def_readwrite("gyro_bias_random_walk_radps_per_sqrt_s", &ScanSequenceConfig::gyro_bias_random_walk_radps_per_sqrt_s)
+      .def_readwrite("gyro_initial_bias_radps", &ScanSequenceConfig::gyro_initial_bias_radps)
       .def_readwrite("world_frame", &ScanSequenceConfig::world_frame)
       .def_readwrite("seed", &ScanSequenceConfig::seed);
   bindings::addConfigYaml(c);
@@ -33,6 +37,8 @@ void bind_sim_scan_sequence(py::module_& m) {
       .def_readonly("ground_truth", &ScanSequence::ground_truth)
       .def_readonly("ground_truth_end", &ScanSequence::ground_truth_end)
       .def_readonly("odometry", &ScanSequence::odometry)
+      .def_readonly("gyro_time_s", &ScanSequence::gyro_time_s)
+      .def_readonly("gyro_rate_radps", &ScanSequence::gyro_rate_radps)
       .def_readonly("sweep_duration_s", &ScanSequence::sweep_duration_s)
       .def_readonly("path_length_m", &ScanSequence::path_length_m)
       .def_readonly("rays_cast", &ScanSequence::rays_cast)

@@ -50,6 +50,40 @@ def test_scan_sequence_and_directory_round_trip(tmp_path):
         localization.ScanDirectory.open(str(tmp_path / "missing"))
 
 
+def test_gyro_stream_of_a_sequence_deskews_and_bad_streams_are_named():
+    seq = _sequence(3.0)
+    t, w = np.asarray(seq.gyro_time_s), np.asarray(seq.gyro_rate_radps)
+    assert w.shape == (len(t), 3) and t[0] == 0.0 and t[-1] > seq.time_s[-1] + seq.sweep_duration_s
+    gyro = localization.GyroStream(t, w, "walk gyro")
+    assert len(gyro) == len(t) and gyro.covers(seq.time_s[0], seq.time_s[-1])
+    # The stream's rotation over a sweep is the simulator's (up to the gyro's noise and bias).
+    k = 2
+    sweep = seq.ground_truth[k].inverse() * seq.ground_truth_end[k]
+    span = seq.sweep_duration_s * 255 / 256
+    got = gyro.rotation(seq.time_s[k], seq.time_s[k] + span)
+    r = np.asarray((got.inverse() * sweep).matrix())[:3, :3]
+    assert np.arccos(np.clip((np.trace(r) - 1.0) / 2.0, -1.0, 1.0)) < 2e-3
+    scan = seq.scans[k]
+    desk = localization.deskew_scan_with_gyro(scan, localization.SensorMotion(), gyro, seq.time_s[k])
+    assert len(desk) == len(scan)
+    builder = localization.MapBuilder()
+    builder.set_gyro(gyro)
+    assert builder.has_gyro()
+    for i in range(len(seq)):
+        builder.add_scan(seq.scans[i], seq.time_s[i], seq.odometry[i])
+    assert len(builder.poses()) == len(seq)
+    bad = t.copy()
+    bad[5] = bad[4]
+    with pytest.raises(ValueError, match="walk gyro.*sample 5"):
+        localization.GyroStream(bad, w, "walk gyro")
+    with pytest.raises(ValueError, match="rad/s"):
+        localization.GyroStream(t, np.degrees(w) * 100.0, "walk gyro")
+    late = localization.MapBuilder()
+    late.set_gyro(localization.GyroStream(t[:50], w[:50], "short gyro"))
+    with pytest.raises(ValueError, match="short gyro"):
+        late.add_scan(seq.scans[-1], seq.time_s[-1], seq.odometry[-1])
+
+
 def test_pose_graph_closes_a_square():
     g = localization.PoseGraph()
     truth = [core.Pose3.from_rpy(np.array(p, dtype=float), 0.0, 0.0, yaw)

@@ -5,6 +5,7 @@
 #include <tbb/parallel_for.h>
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 #include <string>
 
@@ -55,14 +56,19 @@ Pose3 SensorMotion::relative(double from_s, double to_s) const {
   return poseAt(from_s).inverse() * poseAt(to_s);
 }
 
-PointCloud deskewScan(const PointCloud& scan, const SensorMotion& motion, double reference_time_s) {
+namespace {
+
+void requireTimestamps(const PointCloud& scan, double reference_time_s) {
   require(scan.hasTimestamp(), "deskewScan: the scan has no per-point timestamps (needed to undo the motion)");
   require(scan.timestamp.size() == scan.size(), "deskewScan: the scan has " + std::to_string(scan.timestamp.size()) +
                                                     " timestamps for " + std::to_string(scan.size()) + " points");
   require(std::isfinite(reference_time_s), "deskewScan: reference_time_s is not finite");
+}
+
+/// Moves every point by relativeAt(t) (the sensor frame at t in the reference frame).
+template <class RelativeAt>
+PointCloud applyRelativeMotion(const PointCloud& scan, const RelativeAt& relativeAt) {
   PointCloud out = scan;
-  if (motion.isStatic()) return out;
-  const Pose3 ref_inv = motion.poseAt(reference_time_s).inverse();
   auto& xyz = out.xyz();
   const auto n = scan.size();
   const auto body = [&](const tbb::blocked_range<std::size_t>& range) {
@@ -73,7 +79,7 @@ PointCloud deskewScan(const PointCloud& scan, const SensorMotion& motion, double
     for (std::size_t i = range.begin(); i != range.end(); ++i) {
       const double t = scan.timestamp[i];
       if (!(t == last_t)) {
-        const Pose3 rel = ref_inv * motion.poseAt(t);
+        const Pose3 rel = relativeAt(t);
         rot = rel.rotation.toRotationMatrix();
         trans = rel.translation;
         last_t = t;
@@ -89,6 +95,35 @@ PointCloud deskewScan(const PointCloud& scan, const SensorMotion& motion, double
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 8192), body);
   }
   return out;
+}
+
+}  // namespace
+
+PointCloud deskewScan(const PointCloud& scan, const SensorMotion& motion, double reference_time_s) {
+  requireTimestamps(scan, reference_time_s);
+  if (motion.isStatic()) return scan;
+  const Pose3 ref_inv = motion.poseAt(reference_time_s).inverse();
+  return applyRelativeMotion(scan, [&](double t) { return ref_inv * motion.poseAt(t); });
+}
+
+PointCloud deskewScan(const PointCloud& scan, const SensorMotion& motion, const GyroStream& gyro, double reference_time_s) {
+  requireTimestamps(scan, reference_time_s);
+  if (scan.empty()) return scan;
+  const auto [lo, hi] = std::minmax_element(scan.timestamp.begin(), scan.timestamp.end());
+  const double from = std::min(*lo, reference_time_s), to = std::max(*hi, reference_time_s);
+  require(gyro.covers(from, to),
+          "deskewScan: the gyro stream '" + gyro.name() + "' " +
+              (gyro.empty() ? std::string("is empty")
+                            : "covers [" + std::to_string(gyro.startTime()) + ", " + std::to_string(gyro.endTime()) + "] s") +
+              ", the scan needs [" + std::to_string(from) + ", " + std::to_string(to) + "] s");
+  const Pose3 ref = motion.poseAt(reference_time_s);
+  const Eigen::Quaterniond ref_rot_inv = ref.rotation.conjugate();
+  const Eigen::Quaterniond gyro_ref_inv = gyro.attitude(reference_time_s).conjugate();
+  return applyRelativeMotion(scan, [&](double t) {
+    const Eigen::Vector3d translation =
+        motion.isStatic() ? Eigen::Vector3d::Zero() : Eigen::Vector3d(ref_rot_inv * (motion.poseAt(t).translation - ref.translation));
+    return Pose3(translation, (gyro_ref_inv * gyro.attitude(t)).normalized());
+  });
 }
 
 }  // namespace sylva::localization

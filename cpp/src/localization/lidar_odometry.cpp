@@ -97,9 +97,18 @@ OdometryStep LidarOdometry::addScan(const PointCloud& scan, double time_s, const
   require(times_.empty() || time_s > times_.back(),
           "LidarOdometry.addScan: scans must come in time order (time " + std::to_string(time_s) +
               " after " + (times_.empty() ? std::string("-") : std::to_string(times_.back())) + ")");
+  if (hasGyro()) {
+    const auto [lo, hi] = std::minmax_element(scan.timestamp.begin(), scan.timestamp.end());
+    const double from = std::min(*lo, time_s), to = std::max(*hi, time_s);
+    require(gyro_.covers(from, to), "LidarOdometry.addScan: the scan at time_s " + std::to_string(time_s) + " spans [" +
+                                        std::to_string(from) + ", " + std::to_string(to) + "] s, outside the gyro stream '" +
+                                        gyro_.name() + "' [" + std::to_string(gyro_.startTime()) + ", " +
+                                        std::to_string(gyro_.endTime()) + "] s");
+  }
   OdometryStep step;
   const PointCloud cropped = cropRange(scan);
   require(cropped.size() >= 10, "LidarOdometry.addScan: fewer than 10 points within [min_range_m, max_range_m]");
+  const bool gyro_deskew = config_.deskew && hasGyro();
 
   if (poses_.empty()) {
     // The first scan defines the odom frame (at the prior when there is one).
@@ -107,10 +116,12 @@ OdometryStep LidarOdometry::addScan(const PointCloud& scan, double time_s, const
     step.initial_guess = step.pose;
     step.status = IcpStatus::Ok;
     step.keyframe = true;
-    last_deskewed_ = cropped;  // no motion estimate yet: taken as static until the second scan
+    // No motion estimate yet: taken as static until the second scan, except for the rotation
+    // a gyro measured.
+    last_deskewed_ = gyro_deskew ? deskewScan(cropped, SensorMotion(), gyro_, time_s) : cropped;
     first_cropped_ = cropped;
-    first_deskewed_ = cropped;
-    const Eigen::Matrix3Xd pts = voxelDownsample(toMatrix3X(cropped), config_.local_map.voxel_size_m);
+    first_deskewed_ = last_deskewed_;
+    const Eigen::Matrix3Xd pts = voxelDownsample(toMatrix3X(last_deskewed_), config_.local_map.voxel_size_m);
     keyframe_points_.push_back(step.pose.isometry() * pts);
     last_keyframe_pose_ = step.pose;
     rebuildLocalMap();
@@ -133,6 +144,8 @@ OdometryStep LidarOdometry::addScan(const PointCloud& scan, double time_s, const
   const bool deskew_rotation = time_s - times_.back() <= config_.deskew_rotation_max_interval_s;
   const auto deskewed = [&](const Pose3& current) {
     if (!config_.deskew) return cropped;
+    // The gyro measures the rotation; the motion estimate gives the translation.
+    if (gyro_deskew) return deskewScan(cropped, SensorMotion(last, times_.back(), current, time_s), gyro_, time_s);
     // Translation-only: the previous position with the current attitude, so the velocity is
     // expressed in the current sensor frame and the rotation rate is zero.
     const Pose3 from = deskew_rotation ? last : Pose3(last.translation, current.rotation);
@@ -148,7 +161,7 @@ OdometryStep LidarOdometry::addScan(const PointCloud& scan, double time_s, const
     const IcpResult r2 = icp_.align(*local_map_, source, r.pose);
     if (r2.ok()) r = r2;
   }
-  if (r.ok() && config_.deskew && config_.estimate_sweep_rotation && !deskew_rotation) {
+  if (r.ok() && config_.deskew && config_.estimate_sweep_rotation && !deskew_rotation && !gyro_deskew) {
     if (auto desk_rot = deskewSweepRotation(icp_, *local_map_, desk, r.pose, config_.scan_voxel_size_m, time_s)) {
       const Eigen::Matrix3Xd src = voxelDownsample(toMatrix3X(*desk_rot), config_.scan_voxel_size_m);
       const IcpResult r3 = icp_.align(*local_map_, src, r.pose);
@@ -177,9 +190,13 @@ OdometryStep LidarOdometry::addScan(const PointCloud& scan, double time_s, const
   if (poses_.size() == 1 && config_.deskew && step.registered) {
     // The first scan was inserted skewed (no motion known then); every later scan would
     // inherit its skew as a bias. Deskew it now with the first motion estimate.
-    const Pose3 from = deskew_rotation ? poses_[0] : Pose3(poses_[0].translation, step.pose.rotation);
-    const Pose3 to = deskew_rotation ? step.pose : Pose3(step.pose.translation, step.pose.rotation);
-    first_deskewed_ = deskewScan(first_cropped_, SensorMotion(from, times_[0], to, time_s), times_[0]);
+    if (gyro_deskew) {
+      first_deskewed_ = deskewScan(first_cropped_, SensorMotion(poses_[0], times_[0], step.pose, time_s), gyro_, times_[0]);
+    } else {
+      const Pose3 from = deskew_rotation ? poses_[0] : Pose3(poses_[0].translation, step.pose.rotation);
+      const Pose3 to = deskew_rotation ? step.pose : Pose3(step.pose.translation, step.pose.rotation);
+      first_deskewed_ = deskewScan(first_cropped_, SensorMotion(from, times_[0], to, time_s), times_[0]);
+    }
     first_cropped_ = PointCloud();
     if (keyframe_points_.size() == 1) {
       keyframe_points_.front() =

@@ -158,9 +158,11 @@ struct Candidate {
 std::optional<Pose3> MapBuilder::anchorFirstScan() {
   const LidarOdometryConfig& oc = config_.odometry;
   const std::size_t n = odometry_poses_.size();
-  // Only where the odometry could not deskew the first scan's rotation itself.
-  if (!config_.anchor_first_scan || n < 2 || !oc.deskew || !oc.estimate_sweep_rotation || !first_scan_.hasTimestamp() ||
-      times_[1] - times_[0] <= oc.deskew_rotation_max_interval_s)
+  const bool gyro = odometry_.hasGyro();
+  // Only where the odometry could not deskew the first scan's rotation itself, or where a
+  // gyro did (then the registration against the next scans is all that is left to do).
+  if (!config_.anchor_first_scan || n < 2 || !oc.deskew || !first_scan_.hasTimestamp() ||
+      (!gyro && (!oc.estimate_sweep_rotation || times_[1] - times_[0] <= oc.deskew_rotation_max_interval_s)))
     return std::nullopt;
   const std::size_t m = std::min(n - 1, static_cast<std::size_t>(config_.anchor_submap_scans));
   Eigen::Index total = 0;
@@ -178,6 +180,7 @@ std::optional<Pose3> MapBuilder::anchorFirstScan() {
   const PointToPlaneIcp icp(oc.icp);
   const IcpResult r0 = icp.align(submap, voxelDownsample(first_scan_, oc.scan_voxel_size_m), odometry_poses_[0]);
   if (!r0.ok()) return std::nullopt;
+  if (gyro) return r0.pose;
   std::optional<PointCloud> desk = deskewSweepRotation(icp, submap, first_scan_, r0.pose, oc.scan_voxel_size_m, times_[0]);
   if (!desk) return std::nullopt;
   const IcpResult r = icp.align(submap, voxelDownsample(*desk, oc.scan_voxel_size_m), r0.pose);

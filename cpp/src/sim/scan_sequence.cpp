@@ -25,6 +25,10 @@ void ScanSequenceConfig::visitFields(FieldVisitor& v) {
   v.field("odometry_yaw_bias_rad_per_m", odometry_yaw_bias_rad_per_m);
   v.field("odometry_scale_error", odometry_scale_error);
   v.field("odometry_roll_pitch_noise_rad", odometry_roll_pitch_noise_rad);
+  v.field("gyro_rate_hz", gyro_rate_hz);
+  v.field("gyro_noise_density_radps_per_sqrt_hz", gyro_noise_density_radps_per_sqrt_hz);
+  v.field("gyro_bias_random_walk_radps_per_sqrt_s", gyro_bias_random_walk_radps_per_sqrt_s);
+  v.field("gyro_initial_bias_radps", gyro_initial_bias_radps);
   v.field("world_frame", world_frame);
   v.field("seed", seed);
 }
@@ -56,6 +60,11 @@ void ScanSequenceConfig::validate() const {
   require(std::isfinite(odometry_scale_error) && std::abs(odometry_scale_error) < 0.5,
           "ScanSequenceConfig.odometry_scale_error must be in (-0.5, 0.5)");
   nonneg(odometry_roll_pitch_noise_rad, "odometry_roll_pitch_noise_rad");
+  require(std::isfinite(gyro_rate_hz) && (gyro_rate_hz == 0.0 || (gyro_rate_hz >= 20.0 && gyro_rate_hz <= 10000.0)),
+          "ScanSequenceConfig.gyro_rate_hz must be 0 (no gyro) or in [20, 10000]");
+  nonneg(gyro_noise_density_radps_per_sqrt_hz, "gyro_noise_density_radps_per_sqrt_hz");
+  nonneg(gyro_bias_random_walk_radps_per_sqrt_s, "gyro_bias_random_walk_radps_per_sqrt_s");
+  nonneg(gyro_initial_bias_radps, "gyro_initial_bias_radps");
   require(seed >= 0, "ScanSequenceConfig.seed must be >= 0");
 }
 
@@ -178,6 +187,59 @@ ScanSequence simulateScanSequence(const ForestWorld& world, const ScanSequenceCo
     seq.ground_truth[idx] = start;
     seq.ground_truth_end[idx] = end;
     if (progress) progress("scan sequence: scanning", static_cast<double>(k + 1) / n_scans);
+  }
+
+  if (config.gyro_rate_hz > 0.0) {
+    // The attitude the scans were simulated with: over a sweep's period the LiDAR's
+    // interpolation from the start pose (first column) to the end pose (last column, one
+    // column period before the sweep's end: continued to it at the same rate); from there to
+    // the next scan's start a constant rate (the path's heading steps at its vertices, so its
+    // own rotation there is not a body's). Integrated, the stream gives each sweep's rotation
+    // and the rotation between scans.
+    const int cols = std::max(1, static_cast<int>(std::round(lidar_model.horizontal_samples * lidar_model.horizontal_fov_rad /
+                                                             (2.0 * M_PI))));
+    const double span_s = sweep_s * (cols - 1) / lidar_model.horizontal_samples;
+    const auto inSweep = [&](std::size_t k, double t) -> Eigen::Quaterniond {
+      if (span_s <= 0.0) return seq.ground_truth[k].rotation;
+      return seq.ground_truth[k].rotation.slerp((t - seq.time_s[k]) / span_s, seq.ground_truth_end[k].rotation).normalized();
+    };
+    const auto attitudeAt = [&](double t) -> Eigen::Quaterniond {
+      const auto after = std::upper_bound(seq.time_s.begin(), seq.time_s.end(), t);
+      if (after == seq.time_s.begin()) return seq.ground_truth.front().rotation;
+      const std::size_t k = static_cast<std::size_t>(after - seq.time_s.begin()) - 1;
+      const bool last = k + 1 == seq.time_s.size();
+      const double t_window = last ? seq.time_s[k] + sweep_s : std::min(seq.time_s[k] + sweep_s, seq.time_s[k + 1]);
+      if (t <= t_window) return inSweep(k, t);
+      if (last) return inSweep(k, t_window);
+      const double f = (t - t_window) / (seq.time_s[k + 1] - t_window);
+      return inSweep(k, t_window).slerp(f, seq.ground_truth[k + 1].rotation);
+    };
+    const double dt = 1.0 / config.gyro_rate_hz;
+    const Eigen::Index samples = static_cast<Eigen::Index>(std::ceil((seq.time_s.back() + sweep_s) / dt)) + 2;
+    seq.gyro_time_s.resize(samples);
+    seq.gyro_rate_radps.resize(samples, 3);
+    // Its own random stream: the scans and the odometry prior do not change with the gyro.
+    Rng gyro_rng(mixSeed(seed, 1777));
+    Eigen::Vector3d bias;
+    for (int a = 0; a < 3; ++a) bias[a] = config.gyro_initial_bias_radps * gyro_rng.normal();
+    const double white_sigma = config.gyro_noise_density_radps_per_sqrt_hz * std::sqrt(config.gyro_rate_hz);
+    const double walk_sigma = config.gyro_bias_random_walk_radps_per_sqrt_s * std::sqrt(dt);
+    Eigen::Quaterniond q0 = attitudeAt(0.0);
+    for (Eigen::Index i = 0; i < samples; ++i) {
+      const double t0 = static_cast<double>(i) * dt;
+      const Eigen::Quaterniond q1 = attitudeAt(static_cast<double>(i + 1) * dt);
+      Eigen::Quaterniond d = (q0.conjugate() * q1).normalized();
+      if (d.w() < 0.0) d.coeffs() *= -1.0;
+      const double vn = d.vec().norm();
+      const Eigen::Vector3d angle = vn > 1e-15 ? Eigen::Vector3d(d.vec() * (2.0 * std::atan2(vn, d.w()) / vn))
+                                               : Eigen::Vector3d(2.0 * d.vec());
+      Eigen::Vector3d w = angle / dt + bias;
+      for (int a = 0; a < 3; ++a) w[a] += white_sigma * gyro_rng.normal();
+      for (int a = 0; a < 3; ++a) bias[a] += walk_sigma * gyro_rng.normal();
+      seq.gyro_time_s[i] = t0;
+      seq.gyro_rate_radps.row(i) = w.transpose();
+      q0 = q1;
+    }
   }
 
   // Odometry: the true relative motions with random and systematic errors, integrated.

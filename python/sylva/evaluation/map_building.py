@@ -48,8 +48,9 @@ def _rmse(d):
 
 
 def evaluate_walk(size_m=40.0, seed=1, max_length_m=0.0, beams=64, horizontal_samples=512, scan_spacing_m=1.0,
-                  resolution_m=0.2, progress=None, config=None):
-    """One stand and walk; returns a dict of figures. `config`: a MapBuilderConfig (default: defaults)."""
+                  resolution_m=0.2, progress=None, config=None, gyro=True):
+    """One stand and walk; returns a dict of figures. `config`: a MapBuilderConfig (default: defaults);
+    `gyro`: deskew each sweep's rotation with the sequence's simulated gyro (else estimate it from the scan)."""
     from .. import localization, sim
 
     t0 = time.monotonic()
@@ -68,6 +69,8 @@ def evaluate_walk(size_m=40.0, seed=1, max_length_m=0.0, beams=64, horizontal_sa
 
     t1 = time.monotonic()
     builder = localization.MapBuilder(config or localization.MapBuilderConfig())
+    if gyro:
+        builder.set_gyro(localization.GyroStream(seq.gyro_time_s, seq.gyro_rate_radps, "simulated gyro"))
     for k in range(len(seq)):
         builder.add_scan(seq.scans[k], seq.time_s[k], seq.odometry[k])
         if progress:
@@ -80,7 +83,7 @@ def evaluate_walk(size_m=40.0, seed=1, max_length_m=0.0, beams=64, horizontal_sa
     truth = list(seq.ground_truth)
     ate = localization.absolute_trajectory_error
     res = {
-        "stand_m": size_m, "seed": seed, "trees": len(world.trees), "scans": len(seq),
+        "stand_m": size_m, "seed": seed, "trees": len(world.trees), "scans": len(seq), "gyro": bool(gyro),
         "trajectory_length_m": seq.path_length_m,
         "ate_prior_m": ate(list(seq.odometry), truth, False),
         "ate_without_loops_m": ate(builder.odometry_poses(), truth, False),
@@ -156,9 +159,9 @@ def _markdown(result):
 
 def _run(args):
     if args.quick:
-        runs = [evaluate_walk(size_m=24.0, seed=1, beams=32, horizontal_samples=256)]
+        runs = [evaluate_walk(size_m=24.0, seed=1, beams=32, horizontal_samples=256, gyro=not args.no_gyro)]
     else:
-        runs = [evaluate_walk(size_m=s, seed=args.seed) for s in args.sizes]
+        runs = [evaluate_walk(size_m=s, seed=args.seed, gyro=not args.no_gyro) for s in args.sizes]
     lim = TARGETS["ate_with_loops_m"]
     # Unaligned: in the map frame, which the first scan fixes (its pose is the truth there).
     # Aligned: after the rigid Horn alignment, the usual ATE definition (Sturm et al. 2012),
@@ -177,4 +180,6 @@ def register(subparsers):
     p.add_argument("--sizes", type=float, nargs="+", default=[34.0, 40.0, 46.0],
                    help="square stand sizes (m); 34/40/46 m give 153/219/303 m walks")
     p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--no-gyro", action="store_true",
+                   help="deskew without the simulated gyro (the in-sweep rotation estimated from each scan)")
     p.set_defaults(func=_run)

@@ -8,6 +8,7 @@
 
 #include "sylva/core/point_cloud.hpp"
 #include "sylva/core/pose.hpp"
+#include "sylva/localization/gyro_stream.hpp"
 
 namespace sylva::localization {
 
@@ -44,5 +45,12 @@ class SensorMotion {
 /// no per-point timestamps (the message names the scan). Single-threaded for small scans,
 /// TBB for large ones; the result does not depend on the thread count.
 PointCloud deskewScan(const PointCloud& scan, const SensorMotion& motion, double reference_time_s);
+
+/// The same with the rotation measured by a gyro: each point's rotation to the reference
+/// time is `gyro.rotation(reference_time_s, t_i)`, its translation is the one of `motion`
+/// (R_m(t_ref)^T (p_m(t_i) - p_m(t_ref)); a static motion gives a rotation-only deskew).
+/// InvalidArgument if the scan has no per-point timestamps, or if the gyro stream does not
+/// cover the scan's time span and the reference time (the message names both).
+PointCloud deskewScan(const PointCloud& scan, const SensorMotion& motion, const GyroStream& gyro, double reference_time_s);
 
 }  // namespace sylva::localization

@@ -15,6 +15,7 @@
 #include "sylva/core/config.hpp"
 #include "sylva/core/point_cloud.hpp"
 #include "sylva/core/pose.hpp"
+#include "sylva/localization/gyro_stream.hpp"
 #include "sylva/localization/point_to_plane_icp.hpp"
 #include "sylva/localization/voxel_map.hpp"
 
@@ -44,7 +45,8 @@ struct LidarOdometryConfig {
   /// Estimate the rotation within the sweep from the scan itself: the two halves of the
   /// sweep (by time) are registered separately, the rotation between their poses gives the
   /// rotation rate, and the scan is deskewed with it and registered again. This replaces an
-  /// IMU for a swaying handheld sensor whose scans are far apart in time (two more ICPs per scan).
+  /// IMU for a swaying handheld sensor whose scans are far apart in time (two more ICPs per
+  /// scan). Not used when a gyro stream is set: its integrated rotation is the measurement.
   bool estimate_sweep_rotation = true;
   /// Local map (voxel centroids + normals) and registration settings.
   VoxelMapConfig local_map;
@@ -98,7 +100,17 @@ class LidarOdometry {
   /// time_s in its own odometry frame (only its increments are used). The first scan is
   /// placed at `prior` (or at the identity without one). Scans must come in time order.
   /// InvalidArgument for an empty scan, one without timestamps, or a time going backwards.
+  /// With a gyro stream set, InvalidArgument too for a scan outside the stream's time span.
   OdometryStep addScan(const PointCloud& scan, double time_s, const std::optional<Pose3>& prior = std::nullopt);
+
+  /// Deskews every later scan's rotation with `gyro` (sensor frame, the same clock as the
+  /// scans' timestamps) instead of estimating it (estimate_sweep_rotation); the translation
+  /// still comes from the motion estimate. An empty stream restores the LiDAR-only deskew.
+  void setGyro(GyroStream gyro) { gyro_ = std::move(gyro); }
+  /// Whether a gyro stream is set.
+  bool hasGyro() const { return !gyro_.empty(); }
+  /// The gyro stream (empty without one).
+  const GyroStream& gyro() const { return gyro_; }
 
   /// Sensor pose of every scan so far (odom frame), with their times.
   const std::vector<Pose3>& poses() const { return poses_; }
@@ -129,6 +141,7 @@ class LidarOdometry {
   PointCloud last_deskewed_;
   PointCloud first_cropped_, first_deskewed_;
   std::size_t failures_ = 0;
+  GyroStream gyro_;
 };
 
 }  // namespace sylva::localization

@@ -46,7 +46,8 @@ struct MapBuilderConfig {
   /// biases every later pose: ~3-5 cm in z on the simulated handheld walks. With this on,
   /// optimize() re-registers the first scan against the odometry's next
   /// `anchor_submap_scans` scans, estimates its in-sweep rotation there, and ties it to them
-  /// with that registration instead of the first odometry step.
+  /// with that registration instead of the first odometry step. With a gyro stream the first
+  /// scan's rotation is measured and only the registration is done.
   bool anchor_first_scan = true;
   int anchor_submap_scans = 8;  ///< see anchor_first_scan
   /// Search loop closures at all (false: the map is the odometry's).
@@ -140,6 +141,11 @@ class MapBuilder {
   /// Runs the odometry on one scan and keeps what the later steps need (downsampled copies,
   /// not the raw scan). Same contract as LidarOdometry::addScan.
   OdometryStep addScan(const PointCloud& scan, double time_s, const std::optional<Pose3>& prior = std::nullopt);
+  /// Deskews the rotation of every later scan with `gyro` (LidarOdometry::setGyro), the first
+  /// scan's too; anchor_first_scan then only re-registers the first scan against the next ones.
+  void setGyro(GyroStream gyro) { odometry_.setGyro(std::move(gyro)); }
+  /// Whether a gyro stream is set.
+  bool hasGyro() const { return odometry_.hasGyro(); }
   /// Number of scans added.
   std::size_t size() const { return odometry_poses_.size(); }
 

@@ -14,6 +14,9 @@
 // prior a real system gets from wheel odometry / IMU integration): its relative motions
 // have random and systematic (bias) errors, so it drifts without bound in x, y, yaw, while
 // roll and pitch stay close to the truth (gravity makes them observable for an IMU).
+// It also carries the stream of a gyro mounted with the sensor (white noise and a bias
+// that random-walks), the measurement a real system deskews each sweep's rotation with.
+#include <Eigen/Core>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -61,6 +64,18 @@ struct ScanSequenceConfig {
   double odometry_scale_error = 0.01;
   /// Roll/pitch error of the IMU's gravity reference (rad, 1 sigma, independent per scan).
   double odometry_roll_pitch_noise_rad = 0.003;
+  /// Gyro stream rate (Hz); 0 = no gyro. The OS-1's own IMU gives 100 Hz, the IMUs of
+  /// handheld mapping modules 200-400 Hz.
+  double gyro_rate_hz = 200.0;
+  /// Gyro white noise density (rad/s/sqrt(Hz), per axis): 0.015 deg/s/sqrt(Hz) of the
+  /// ICM-20948 class of MEMS IMU (the OS-1's own).
+  double gyro_noise_density_radps_per_sqrt_hz = 2.6e-4;
+  /// Gyro bias random walk (rad/s/sqrt(s), per axis): the upper end of the 1e-5 to 4e-5
+  /// that Kalibr-style calibrations report for consumer MEMS IMUs.
+  double gyro_bias_random_walk_radps_per_sqrt_s = 4e-5;
+  /// Gyro bias at the start (rad/s, 1 sigma per axis): what a start-up calibration at
+  /// rest leaves of a MEMS gyro's turn-on bias and its temperature drift (~0.3 deg/s).
+  double gyro_initial_bias_radps = 0.005;
   /// Points in the world frame instead (each at its true pose): the same rays as the sensor-
   /// frame sequence with the same seed, i.e. the exact ground-truth map of the sequence.
   bool world_frame = false;
@@ -83,6 +98,14 @@ struct ScanSequence {
   /// column: linear translation, slerp rotation), for checking deskewing against the truth.
   std::vector<Pose3> ground_truth_end;
   std::vector<Pose3> odometry;          ///< noisy sensor pose estimate at time_s (starts at the truth)
+  /// Gyro sample times (s, the scans' clock; every 1 / gyro_rate_hz from 0 to past the last
+  /// sweep's end); empty when gyro_rate_hz is 0.
+  Eigen::VectorXd gyro_time_s;
+  /// Gyro samples (rad/s, sensor frame, N x 3): row i is the mean angular rate over
+  /// [gyro_time_s[i], gyro_time_s[i+1]) of the motion the scans were simulated with (each
+  /// sweep's start-to-end interpolation; from a sweep's end to the next sweep's start a
+  /// constant rate), plus white noise and the random-walk bias.
+  Eigen::MatrixX3d gyro_rate_radps;
   double sweep_duration_s = 0.1;        ///< one revolution (1 / lidar rate)
   double path_length_m = 0.0;           ///< length of the scanned path
   std::size_t rays_cast = 0;  ///< rays cast over the sequence
