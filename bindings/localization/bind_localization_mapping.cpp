@@ -43,11 +43,16 @@ void bind_localization_mapping(py::module_& m) {
       .def("read_scan", &ScanDirectory::readScan, py::arg("i"), py::call_guard<py::gil_scoped_release>())
       .def("has_trajectory", &ScanDirectory::hasTrajectory)
       .def("has_odometry", &ScanDirectory::hasOdometry)
+      .def("has_gyro", &ScanDirectory::hasGyro)
+      .def("gyro", &ScanDirectory::gyro)
       .def("trajectory", [](const ScanDirectory& d) { return stampedList(d.trajectory()); })
       .def("odometry", [](const ScanDirectory& d) { return stampedList(d.odometry()); });
   m.def("write_scan_directory", &writeScanDirectory, py::arg("directory"), py::arg("scans"), py::arg("time_s"),
         py::arg("trajectory") = std::vector<Pose3>{}, py::arg("odometry") = std::vector<Pose3>{},
-        py::call_guard<py::gil_scoped_release>(), "Writes scans (LAS 1.4, gps_time) and the pose CSVs.");
+        py::arg("gyro") = GyroStream(), py::call_guard<py::gil_scoped_release>(),
+        "Writes scans (LAS 1.4, gps_time), the pose CSVs and gyro.csv.");
+  m.def("read_gyro_csv", &readGyroCsv, py::arg("path"), "Reads time_s,wx,wy,wz rows into a GyroStream.");
+  m.def("write_gyro_csv", &writeGyroCsv, py::arg("path"), py::arg("gyro"));
 
   // --- pose graph ----------------------------------------------------------------------
   py::class_<PoseGraphConfig> pgc(m, "PoseGraphConfig", "Ceres settings and the robust loss of loop edges.");
@@ -194,7 +199,7 @@ void bind_localization_mapping(py::module_& m) {
       .def_readonly("times", &MapBuildOutput::times)
       .def_readonly("report", &MapBuildOutput::report);
   m.def("build_map_from_directory", &buildMapFromDirectory, py::arg("directory"), py::arg("config") = MapBuilderConfig(),
-        py::arg("use_odometry_prior") = true, py::arg("progress") = ProgressCallback(),
+        py::arg("use_odometry_prior") = true, py::arg("progress") = ProgressCallback(), py::arg("use_gyro") = true,
         py::call_guard<py::gil_scoped_release>(), "The whole map-building pipeline over a ScanDirectory.");
   m.def("trajectory_alignment", &trajectoryAlignment, py::arg("estimate"), py::arg("truth"),
         "The rigid Horn/Umeyama transform (Pose3) that best maps the estimate's positions onto the truth's.");

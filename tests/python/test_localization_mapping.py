@@ -37,11 +37,13 @@ def test_scan_sequence_and_directory_round_trip(tmp_path):
     with pytest.raises(ValueError):
         sim.ScanSequenceConfig.from_yaml("platform: drone\n")
     d = tmp_path / "scans"
+    gyro = localization.GyroStream(seq.gyro_time_s, seq.gyro_rate_radps)
     localization.write_scan_directory(str(d), list(seq.scans), list(seq.time_s), list(seq.ground_truth),
-                                      list(seq.odometry))
-    assert (d / "scan_000005.las").is_file() and (d / "odometry.csv").is_file()
+                                      list(seq.odometry), gyro)
+    assert (d / "scan_000005.las").is_file() and (d / "odometry.csv").is_file() and (d / "gyro.csv").is_file()
+    assert np.array_equal(np.asarray(localization.read_gyro_csv(str(d / "gyro.csv")).rates), np.asarray(gyro.rates))
     sd = localization.ScanDirectory.open(str(d))
-    assert len(sd) == 6 and sd.has_trajectory() and sd.has_odometry()
+    assert len(sd) == 6 and sd.has_trajectory() and sd.has_odometry() and sd.has_gyro()
     scan = sd.read_scan(2)
     assert np.max(np.abs(np.asarray(scan.xyz) - np.asarray(seq.scans[2].xyz))) < 6e-4
     traj = sd.trajectory()

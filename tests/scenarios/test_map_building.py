@@ -1,5 +1,5 @@
 """Scenario: a short seeded handheld walk through a small simulated stand -> scans directory
--> `sylva build-map` (odometry, loop closures, pose graph) -> the map and the trajectory
+(with the walk's gyro stream) -> `sylva build-map` (odometry, loop closures, pose graph) -> the map and the trajectory
 agree with the ground truth. Coarse sensor (32 x 256) so that it runs in well under 30 s."""
 import json
 import os
@@ -29,7 +29,7 @@ def _sequence(tmp_path):
     seq = sim.simulate_scan_sequence(world, cfg)
     d = tmp_path / "scans"
     localization.write_scan_directory(str(d), list(seq.scans), list(seq.time_s), list(seq.ground_truth),
-                                      list(seq.odometry))
+                                      list(seq.odometry), localization.GyroStream(seq.gyro_time_s, seq.gyro_rate_radps))
     return world, seq, d
 
 
@@ -42,12 +42,15 @@ def test_build_map_cli_on_a_seeded_walk(tmp_path):
                         "--json", str(summary)], capture_output=True, text=True, env=env, timeout=300)
     assert r.returncode == 0, r.stderr
     assert "build map: odometry" in r.stderr  # progress
+    assert "with the gyro (gyro.csv)" in r.stderr
     s = json.loads(summary.read_text())
-    assert s["scans"] == len(seq)
+    assert s["scans"] == len(seq) and s["gyro"] is True
     assert s["loops_accepted"] >= 2
-    # The coarse sensor's odometry drifts ~0.15 m over 44 m; loops + gravity must cut that.
+    # With the gyro the coarse sensor's odometry drifts ~0.08 m over 44 m (~0.14 m without);
+    # loops + gravity must cut that, and the map's shape (aligned) must be good to a few cm.
     assert s["ate_m"] < 0.1, s
-    assert s["ate_m"] < 0.75 * s["ate_odometry_m"], s
+    assert s["ate_m"] < s["ate_odometry_m"], s
+    assert s["ate_aligned_m"] < 0.04, s
     # The map: ground points on the true terrain.
     cloud = io.read_point_cloud(str(out))
     xyz = np.asarray(cloud.xyz) + np.asarray(cloud.origin)

@@ -362,8 +362,9 @@ PointCloud MapBuilder::buildMap() const {
 }
 
 MapBuildOutput buildMapFromDirectory(const ScanDirectory& directory, const MapBuilderConfig& config, bool use_odometry_prior,
-                                     const ProgressCallback& progress) {
+                                     const ProgressCallback& progress, bool use_gyro) {
   MapBuilder builder(config);
+  if (use_gyro && directory.hasGyro()) builder.setGyro(directory.gyro());
   const bool prior = use_odometry_prior && directory.hasOdometry();
   Stopwatch sw;
   for (std::size_t i = 0; i < directory.size(); ++i) {

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <regex>
@@ -19,6 +20,7 @@ namespace fs = std::filesystem;
 namespace {
 
 const char* const kPoseHeader = "index,time_s,x,y,z,qx,qy,qz,qw";
+const char* const kGyroHeader = "time_s,wx,wy,wz";
 
 std::string trim(const std::string& s) {
   const auto b = s.find_first_not_of(" \t\r");
@@ -29,15 +31,27 @@ std::string trim(const std::string& s) {
 
 }  // namespace
 
-std::vector<StampedPose> readPoseCsv(const std::string& path) {
+namespace {
+
+/// One data row of a numeric CSV, with where it is (for error messages).
+struct CsvRow {
+  std::vector<double> values;
+  int line = 0;
+  std::int64_t offset = 0;
+};
+
+/// The data rows of a CSV whose header is `header` (spaces ignored) and whose every cell is
+/// a finite number; `kind` names the file in errors ("pose CSV"). IoError naming the file and
+/// line otherwise. '#' lines and blank lines are skipped.
+std::vector<CsvRow> readNumericCsv(const std::string& path, const char* header, const std::string& kind) {
   std::ifstream in(path);
-  if (!in) throw IoError(path, "cannot open pose CSV");
-  std::vector<StampedPose> out;
+  if (!in) throw IoError(path, "cannot open " + kind);
+  const std::size_t columns = static_cast<std::size_t>(std::count(header, header + std::strlen(header), ',')) + 1;
+  std::vector<CsvRow> out;
   std::string line;
   std::int64_t offset = 0;
   int line_no = 0;
   bool header_seen = false;
-  std::map<std::size_t, int> seen;
   while (std::getline(in, line)) {
     ++line_no;
     const std::int64_t line_offset = offset;
@@ -47,8 +61,8 @@ std::vector<StampedPose> readPoseCsv(const std::string& path) {
     if (!header_seen) {
       std::string h = t;
       h.erase(std::remove(h.begin(), h.end(), ' '), h.end());
-      if (h != kPoseHeader)
-        throw IoError(path, line_offset, "line " + std::to_string(line_no) + ": expected the header '" + kPoseHeader + "'");
+      if (h != header)
+        throw IoError(path, line_offset, "line " + std::to_string(line_no) + ": expected the header '" + header + "'");
       header_seen = true;
       continue;
     }
@@ -57,30 +71,85 @@ std::vector<StampedPose> readPoseCsv(const std::string& path) {
     std::string cell;
     while (std::getline(ss, cell, ',')) cells.push_back(trim(cell));
     const std::string where = "line " + std::to_string(line_no) + ": ";
-    if (cells.size() != 9)
-      throw IoError(path, line_offset, where + "expected 9 columns (" + kPoseHeader + "), got " + std::to_string(cells.size()));
-    double v[9];
-    for (std::size_t c = 0; c < 9; ++c) {
+    if (cells.size() != columns)
+      throw IoError(path, line_offset, where + "expected " + std::to_string(columns) + " columns (" + header + "), got " +
+                                           std::to_string(cells.size()));
+    CsvRow row;
+    row.line = line_no;
+    row.offset = line_offset;
+    row.values.resize(columns);
+    for (std::size_t c = 0; c < columns; ++c) {
       char* end = nullptr;
-      v[c] = std::strtod(cells[c].c_str(), &end);
-      if (cells[c].empty() || end == nullptr || *end != '\0' || !std::isfinite(v[c]))
+      row.values[c] = std::strtod(cells[c].c_str(), &end);
+      if (cells[c].empty() || end == nullptr || *end != '\0' || !std::isfinite(row.values[c]))
         throw IoError(path, line_offset, where + "column " + std::to_string(c + 1) + " is not a finite number: '" + cells[c] + "'");
     }
+    out.push_back(std::move(row));
+  }
+  if (!header_seen) throw IoError(path, "empty " + kind + " (no header '" + std::string(header) + "')");
+  return out;
+}
+
+}  // namespace
+
+std::vector<StampedPose> readPoseCsv(const std::string& path) {
+  std::vector<StampedPose> out;
+  std::map<std::size_t, int> seen;
+  for (const CsvRow& row : readNumericCsv(path, kPoseHeader, "pose CSV")) {
+    const std::vector<double>& v = row.values;
+    const std::string where = "line " + std::to_string(row.line) + ": ";
     if (v[0] < 0.0 || v[0] != std::floor(v[0]) || v[0] > 1e12)
-      throw IoError(path, line_offset, where + "index must be a non-negative integer");
+      throw IoError(path, row.offset, where + "index must be a non-negative integer");
     const Eigen::Quaterniond q(v[8], v[5], v[6], v[7]);
-    if (q.norm() < 1e-6) throw IoError(path, line_offset, where + "the quaternion is zero");
+    if (q.norm() < 1e-6) throw IoError(path, row.offset, where + "the quaternion is zero");
     StampedPose p;
     p.index = static_cast<std::size_t>(v[0]);
     p.time_s = v[1];
     p.pose = Pose3(Eigen::Vector3d(v[2], v[3], v[4]), q);
     if (seen.count(p.index))
-      throw IoError(path, line_offset, where + "index " + std::to_string(p.index) + " repeats line " + std::to_string(seen[p.index]));
-    seen[p.index] = line_no;
+      throw IoError(path, row.offset, where + "index " + std::to_string(p.index) + " repeats line " + std::to_string(seen[p.index]));
+    seen[p.index] = row.line;
     out.push_back(p);
   }
-  if (!header_seen) throw IoError(path, "empty pose CSV (no header '" + std::string(kPoseHeader) + "')");
   return out;
+}
+
+GyroStream readGyroCsv(const std::string& path) {
+  const std::vector<CsvRow> rows = readNumericCsv(path, kGyroHeader, "gyro CSV");
+  Eigen::VectorXd t(static_cast<Eigen::Index>(rows.size()));
+  Eigen::MatrixX3d w(static_cast<Eigen::Index>(rows.size()), 3);
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    const auto r = static_cast<Eigen::Index>(i);
+    t[r] = rows[i].values[0];
+    w.row(r) << rows[i].values[1], rows[i].values[2], rows[i].values[3];
+  }
+  try {
+    return GyroStream(std::move(t), std::move(w), path);
+  } catch (const InvalidArgument& e) {
+    // Sample i is data row i; name its line.
+    std::string msg = e.what();
+    const std::regex sample_re("sample ([0-9]+)");
+    std::smatch m;
+    if (std::regex_search(msg, m, sample_re)) {
+      const std::size_t i = static_cast<std::size_t>(std::stoull(m[1].str()));
+      if (i < rows.size()) throw IoError(path, rows[i].offset, "line " + std::to_string(rows[i].line) + ": " + msg);
+    }
+    throw IoError(path, msg);
+  }
+}
+
+void writeGyroCsv(const std::string& path, const GyroStream& gyro) {
+  std::ofstream out(path, std::ios::trunc);
+  if (!out) throw IoError(path, "cannot create gyro CSV");
+  out << kGyroHeader << '\n';
+  char buf[256];
+  for (Eigen::Index i = 0; i < gyro.times().size(); ++i) {
+    std::snprintf(buf, sizeof(buf), "%.17g,%.17g,%.17g,%.17g\n", gyro.times()[i], gyro.rates()(i, 0), gyro.rates()(i, 1),
+                  gyro.rates()(i, 2));
+    out << buf;
+  }
+  out.flush();
+  if (!out) throw IoError(path, "write failed");
 }
 
 void writePoseCsv(const std::string& path, const std::vector<StampedPose>& poses) {
@@ -139,6 +208,8 @@ ScanDirectory ScanDirectory::open(const std::string& directory) {
   };
   load("trajectory.csv", d.trajectory_, d.trajectory_row_);
   load("odometry.csv", d.odometry_, d.odometry_row_);
+  const fs::path gyro = fs::path(directory) / "gyro.csv";
+  if (fs::exists(gyro)) d.gyro_ = readGyroCsv(gyro.string());
   return d;
 }
 
@@ -170,7 +241,7 @@ bool ScanDirectory::odometryPose(std::size_t index, StampedPose& out) const {
 
 void writeScanDirectory(const std::string& directory, const std::vector<PointCloud>& scans,
                         const std::vector<double>& time_s, const std::vector<Pose3>& trajectory,
-                        const std::vector<Pose3>& odometry) {
+                        const std::vector<Pose3>& odometry, const GyroStream& gyro) {
   require(!scans.empty(), "writeScanDirectory: no scans");
   require(time_s.size() == scans.size(), "writeScanDirectory: time_s needs one entry per scan (" +
                                              std::to_string(scans.size()) + "), got " + std::to_string(time_s.size()));
@@ -191,7 +262,7 @@ void writeScanDirectory(const std::string& directory, const std::vector<PointClo
   for (const auto& entry : fs::directory_iterator(directory)) {
     if (entry.is_regular_file() && std::regex_match(entry.path().filename().string(), name_re)) fs::remove(entry.path(), ec);
   }
-  for (const char* f : {"trajectory.csv", "odometry.csv"}) fs::remove(fs::path(directory) / f, ec);
+  for (const char* f : {"trajectory.csv", "odometry.csv", "gyro.csv"}) fs::remove(fs::path(directory) / f, ec);
   io::WriteOptions wo;
   wo.format = io::CloudFormat::Las;
   wo.las_point_format = 6;  // LAS 1.4, with gps_time
@@ -205,6 +276,7 @@ void writeScanDirectory(const std::string& directory, const std::vector<PointClo
   };
   if (!trajectory.empty()) writePoseCsv((fs::path(directory) / "trajectory.csv").string(), rows(trajectory));
   if (!odometry.empty()) writePoseCsv((fs::path(directory) / "odometry.csv").string(), rows(odometry));
+  if (!gyro.empty()) writeGyroCsv((fs::path(directory) / "gyro.csv").string(), gyro);
 }
 
 }  // namespace sylva::localization

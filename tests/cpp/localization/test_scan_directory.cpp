@@ -37,7 +37,8 @@ TEST(ScanDirectory, RoundTripOfASimulatedSequence) {
   sc.max_length_m = 4.0;
   const sim::ScanSequence seq = sim::simulateScanSequence(world, sc);
   const fs::path dir = scratch("roundtrip");
-  writeScanDirectory(dir.string(), seq.scans, seq.time_s, seq.ground_truth, seq.odometry);
+  writeScanDirectory(dir.string(), seq.scans, seq.time_s, seq.ground_truth, seq.odometry,
+                     GyroStream(seq.gyro_time_s, seq.gyro_rate_radps));
   const ScanDirectory d = ScanDirectory::open(dir.string());
   ASSERT_EQ(d.size(), seq.scans.size());
   ASSERT_TRUE(d.hasTrajectory());
@@ -60,12 +61,18 @@ TEST(ScanDirectory, RoundTripOfASimulatedSequence) {
   StampedPose none;
   EXPECT_FALSE(d.trajectoryPose(99, none));
   EXPECT_THROW(d.readScan(d.size()), InvalidArgument);
+  // The gyro stream round-trips exactly and is named by its file.
+  ASSERT_TRUE(d.hasGyro());
+  EXPECT_EQ(d.gyro().times(), seq.gyro_time_s);
+  EXPECT_EQ(d.gyro().rates(), seq.gyro_rate_radps);
+  EXPECT_NE(d.gyro().name().find("gyro.csv"), std::string::npos);
   // Rewriting with fewer scans and no poses leaves exactly the new content.
   writeScanDirectory(dir.string(), {seq.scans[0]}, {seq.time_s[0]}, {}, {});
   const ScanDirectory d2 = ScanDirectory::open(dir.string());
   EXPECT_EQ(d2.size(), 1u);
   EXPECT_FALSE(d2.hasTrajectory());
   EXPECT_FALSE(d2.hasOdometry());
+  EXPECT_FALSE(d2.hasGyro());
   fs::remove_all(dir);
 }
 
@@ -99,6 +106,31 @@ TEST(ScanDirectory, BadDirectoriesAndCsvs) {
   EXPECT_THROW(readPoseCsv((dir / "trajectory.csv").string()), IoError);
   writeText(dir / "trajectory.csv", "a,b,c\n");
   EXPECT_THROW(readPoseCsv((dir / "trajectory.csv").string()), IoError);
+  fs::remove(dir / "trajectory.csv");
+  // gyro.csv: a malformed row and a bad stream name the file and the line.
+  const std::string gyro_header = "time_s,wx,wy,wz\n";
+  writeText(dir / "gyro.csv", gyro_header + "0.00,0,0,0\n0.01,0,0,0\n");
+  EXPECT_TRUE(ScanDirectory::open(dir.string()).hasGyro());
+  const auto expectGyroError = [&](const std::string& body, const std::string& what) {
+    writeText(dir / "gyro.csv", gyro_header + body);
+    try {
+      ScanDirectory::open(dir.string());
+      ADD_FAILURE() << "accepted: " << body;
+    } catch (const IoError& e) {
+      const std::string msg = e.what();
+      EXPECT_NE(msg.find("gyro.csv"), std::string::npos) << msg;
+      EXPECT_NE(msg.find(what), std::string::npos) << msg;
+    }
+  };
+  expectGyroError("0.00,0,0,0\n0.01,0,0\n", "line 3: expected 4 columns");
+  expectGyroError("0.00,0,0,0\n0.01,0,inf,0\n", "line 3: column 3");
+  expectGyroError("0.00,0,0,0\n0.01,0,0,0\n0.01,0,0,0\n", "line 4: ");
+  expectGyroError("0.00,0,0,0\n0.01,0,0,0\n0.02,0,0,90\n", "rad/s");
+  expectGyroError("0.00,0,0,0\n2.00,0,0,0\n", "gap");
+  expectGyroError("0.00,0,0,0\n", "at least 2 samples");
+  writeText(dir / "gyro.csv", "t,x,y,z\n");
+  EXPECT_THROW(readGyroCsv((dir / "gyro.csv").string()), IoError);
+  fs::remove(dir / "gyro.csv");
   // Scans without timestamps cannot be written.
   PointCloud no_time(PointMatrix::Random(5, 3));
   EXPECT_THROW(writeScanDirectory(dir.string(), {no_time}, {0.0}, {}, {}), InvalidArgument);

@@ -193,10 +193,13 @@ struct MapBuildOutput {
   MapBuildReport report;              ///< loops, failures and timings
 };
 /// The whole pipeline over a scans directory: odometry over every scan (with the
-/// directory's odometry.csv as the motion prior when `use_odometry_prior` and it exists),
-/// optimisation and the map. Progress reports each stage. IoError for unreadable scans.
+/// directory's odometry.csv as the motion prior when `use_odometry_prior` and it exists, and
+/// its gyro.csv deskewing the sweeps' rotation when `use_gyro` and it exists), optimisation
+/// and the map. Progress reports each stage. IoError for unreadable scans; InvalidArgument
+/// for a scan outside the gyro stream.
 MapBuildOutput buildMapFromDirectory(const ScanDirectory& directory, const MapBuilderConfig& config = MapBuilderConfig(),
-                                     bool use_odometry_prior = true, const ProgressCallback& progress = {});
+                                     bool use_odometry_prior = true, const ProgressCallback& progress = {},
+                                     bool use_gyro = true);
 
 /// The rigid transform (Horn / Umeyama without scale) that best maps the positions of
 /// `estimate` onto those of `truth` (same length >= 3): T minimising sum |truth - T est|^2.
