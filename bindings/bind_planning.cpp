@@ -199,6 +199,8 @@ void bind_planning(py::module_& /*root*/, py::module_& m) {
       .def_readonly("d_rs_lb_m", &PlanResult::d_rs_lb_m)
       .def_readonly("d_ratio_floor", &PlanResult::d_ratio_floor)
       .def_readonly("proven_unreachable", &PlanResult::proven_unreachable)
+      .def_readonly("candidates_yaw_rad", &PlanResult::candidates_yaw_rad)
+      .def_readonly("attempts", &PlanResult::attempts)
       .def("success", &PlanResult::success)
       .def("dense_path", &PlanResult::densePath)
       .def("path_array", &pathToArray, "Array (n, 4) of [x, y, yaw, direction].");
@@ -233,13 +235,17 @@ void bind_planning(py::module_& /*root*/, py::module_& m) {
       .def(py::init<const machine::MachineModel&, const BasePlannerConfig&>(), py::arg("model"),
            py::arg("config") = BasePlannerConfig{})
       .def("plan",
-           py::overload_cast<const mapping::GridMap&, const Pose2&, const Eigen::Vector2d&>(&BasePlanner::plan,
-                                                                                             py::const_),
-           py::arg("map"), py::arg("start"), py::arg("tree"), py::call_guard<py::gil_scoped_release>())
+           py::overload_cast<const mapping::GridMap&, const Pose2&, const Eigen::Vector2d&, std::optional<double>>(
+               &BasePlanner::plan, py::const_),
+           py::arg("map"), py::arg("start"), py::arg("tree"), py::arg("reference_yaw_rad") = py::none(),
+           py::call_guard<py::gil_scoped_release>(),
+           "Plans from `start` to an approach pose of the tree; with `reference_yaw_rad` (the heading the tree was "
+           "found reachable from) its candidates first, then those around the start's heading.")
       .def("plan_with_checker",
-           py::overload_cast<const FootprintChecker&, const Pose2&, const Eigen::Vector2d&>(&BasePlanner::plan,
-                                                                                             py::const_),
-           py::arg("checker"), py::arg("start"), py::arg("tree"), py::call_guard<py::gil_scoped_release>(),
+           py::overload_cast<const FootprintChecker&, const Pose2&, const Eigen::Vector2d&, std::optional<double>>(
+               &BasePlanner::plan, py::const_),
+           py::arg("checker"), py::arg("start"), py::arg("tree"), py::arg("reference_yaw_rad") = py::none(),
+           py::call_guard<py::gil_scoped_release>(),
            "plan() with a prebuilt FootprintChecker (reuse it across many trees on one map).")
       .def("plan_to_poses", &BasePlanner::planToPoses, py::arg("checker"), py::arg("start"), py::arg("goals"),
            py::call_guard<py::gil_scoped_release>())

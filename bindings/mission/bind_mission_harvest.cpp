@@ -41,6 +41,7 @@ py::dict plannedPathToDict(const PlannedPath& p) {
   d["time_s"] = p.time_s;
   d["start"] = py::make_tuple(p.start.x, p.start.y, p.start.yaw_rad);
   d["approach_pose"] = py::make_tuple(p.approach_pose.x, p.approach_pose.y, p.approach_pose.yaw_rad);
+  d["candidates_yaw_rad"] = p.candidates_yaw_rad;
   std::size_t n = 0;
   for (const auto& s : p.path.segments) n += s.poses.size();
   Eigen::MatrixXd poses(static_cast<Eigen::Index>(n), 4);
@@ -188,8 +189,8 @@ void bind_mission_harvest(py::module_& m) {
              for (const auto& x : p.mission->plannedPaths()) l.append(plannedPathToDict(x));
              return l;
            },
-           "Every path planned so far: dicts tree_id, attempt, time_s, start, approach_pose, poses (N x 4: x, y, yaw, "
-           "direction).")
+           "Every path planned so far: dicts tree_id, attempt, time_s, start, approach_pose, candidates_yaw_rad (the "
+           "heading its candidates were spaced from), poses (N x 4: x, y, yaw, direction).")
       .def("local_map", [](const PyHarvestMission& p) { return p.mission->localMap(); },
            "The current tree's local map (PointCloud, local frame; empty before its scan).")
       .def("local_map_pose",

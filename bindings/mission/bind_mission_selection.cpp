@@ -35,6 +35,7 @@ py::dict selectionToDict(const TargetSelection& s) {
                                                                   v.approach_pose.yaw_rad))
                                       : py::object(py::none());
     c["check_time_s"] = v.check_time_s;
+    c["plan"] = v.verdict == "selected" || v.verdict == "unreachable" ? py::cast(v.plan) : py::object(py::none());
     candidates.append(c);
   }
   d["selected"] = selected;
@@ -88,6 +89,9 @@ void bind_mission_selection(py::module_& m) {
                      "Snags are candidates too (default False: a harvest operator leaves snags; see the C++ header).")
       .def_readwrite("planner", &TargetSelectionConfig::planner)
       .def_readwrite("time_budget_s", &TargetSelectionConfig::time_budget_s)
+      .def_readwrite("first_solution_only", &TargetSelectionConfig::first_solution_only,
+                     "The check from the start stops at its first path (default True); False: it is the full plan "
+                     "(candidates' 'plan'), for a caller that would plan the selected trees again.")
       .def_readwrite("max_checks", &TargetSelectionConfig::max_checks)
       .def_readwrite("start", &TargetSelectionConfig::start);
   bindings::addConfigYaml(tsc);
@@ -118,7 +122,8 @@ void bind_mission_selection(py::module_& m) {
       "have an approach pose and a path within the generous budget. `map`: a GridMap (the planning layers are "
       "built as the mission builds them, with `planning`) or a sylva.planning.HarvestPlanner. Returns a dict: "
       "selected (id, x, y, dbh_m, snag), candidates (each with verdict selected / snag / dbh_outside_rule / "
-      "too_close / unreachable / not_checked and detail), "
+      "too_close / unreachable / not_checked and detail, and plan: the PlanResult of its check from the start when "
+      "checked, else None), "
       "requested, complete, start (the start pose's check), checked, message (one sentence saying what fell "
       "short and why), time_s.");
 }

@@ -125,12 +125,18 @@ void bind_planning_harvest(py::module_& m) {
              return std::make_unique<HarvestPlanner>(mm, map, config);
            }),
            py::arg("map"), py::arg("config") = HarvestPlannerConfig{}, py::arg("model") = py::none())
-      .def("plan", py::overload_cast<const Pose2&, const Eigen::Vector2d&>(&HarvestPlanner::plan, py::const_),
-           py::arg("start"), py::arg("tree"), py::call_guard<py::gil_scoped_release>())
+      .def("plan",
+           py::overload_cast<const Pose2&, const Eigen::Vector2d&, std::optional<double>>(&HarvestPlanner::plan,
+                                                                                          py::const_),
+           py::arg("start"), py::arg("tree"), py::arg("reference_yaw_rad") = py::none(),
+           py::call_guard<py::gil_scoped_release>(),
+           "An approach pose and a path from `start` to the tree; `reference_yaw_rad`: the heading the tree was found "
+           "reachable from (the mission's start heading for a later tree), whose candidates are planned to first.")
       .def("plan_with",
-           py::overload_cast<const Pose2&, const Eigen::Vector2d&, const BasePlannerConfig&>(&HarvestPlanner::plan,
-                                                                                             py::const_),
-           py::arg("start"), py::arg("tree"), py::arg("planner"), py::call_guard<py::gil_scoped_release>(),
+           py::overload_cast<const Pose2&, const Eigen::Vector2d&, const BasePlannerConfig&, std::optional<double>>(
+               &HarvestPlanner::plan, py::const_),
+           py::arg("start"), py::arg("tree"), py::arg("planner"), py::arg("reference_yaw_rad") = py::none(),
+           py::call_guard<py::gil_scoped_release>(),
            "plan() with another planner or budget (same approach-pose tests).")
       .def("plan_mission", &HarvestPlanner::planMission, py::arg("start"), py::arg("trees"), py::arg("config"),
            py::call_guard<py::gil_scoped_release>())

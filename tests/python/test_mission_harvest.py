@@ -131,6 +131,64 @@ def test_step_task_and_operator_stop(world):
     assert h.status == mission.MissionStatus.RUNNING
 
 
+def test_the_mission_the_selection_and_sylva_plan_make_one_plan(world, tmp_path):
+    """The mission's plan, the target selection's check (its full plan) and `sylva plan` from
+    the same pose to the same tree on the same map are one plan: they take one library call."""
+    import subprocess
+    import sys
+
+    from sylva import core, mapping, planning
+
+    w, m, tree = world
+    cfg = fast_config()
+    h = mission.HarvestMission(machine(w), m, [mission.TargetTree("real", *tree.position)], cfg)
+    while not h.planned_paths():
+        h.step_task()
+    (pp,) = h.planned_paths()
+    driven = np.asarray(pp["poses"])
+    start = core.Pose2(*pp["start"])
+    xy = np.asarray(tree.position[:2], float)
+
+    def poses(path):  # x, y, yaw, a cusp's pose once (the tracked segments repeat it)
+        p = np.asarray(path, float)[:, :3]
+        return p[np.r_[True, np.any(np.abs(np.diff(p, axis=0)) > 1e-12, axis=1)]]
+
+    def same(path, approach):
+        assert poses(path).shape == poses(driven).shape
+        np.testing.assert_allclose(poses(path), poses(driven), atol=1e-6)
+        np.testing.assert_allclose(approach, pp["approach_pose"], atol=1e-6)
+
+    hp = planning.HarvestPlanner(m, cfg.harvest_planner())
+    plan = hp.plan(start, xy)
+    assert plan.success(), plan.message
+    same(plan.path_array(), [plan.approach_pose.x, plan.approach_pose.y, plan.approach_pose.yaw_rad])
+
+    sc = mission.TargetSelectionConfig()
+    sc.count = 1
+    sc.planner, sc.time_budget_s = cfg.planner.planner, cfg.planner.time_budget_s
+    sc.first_solution_only = False
+    sel = mission.select_reachable_targets(hp, start, [mission.TargetTree("real", *xy)], sc)
+    checked = sel["candidates"][0]["plan"]
+    assert checked is not None and checked.success(), sel["message"]
+    same(checked.path_array(), [checked.approach_pose.x, checked.approach_pose.y, checked.approach_pose.yaw_rad])
+
+    mapping.save_map(m, str(tmp_path / "map.sylvamap"))
+    src = planning.map_to_source(m, start)
+    tree_src = planning.map_to_source(m, xy)
+    out = tmp_path / "plan.json"
+    subprocess.run([sys.executable, "-m", "sylva", "plan", "--map", str(tmp_path / "map.sylvamap"),
+                    "--start", "{!r},{!r},{!r}".format(src.x, src.y, src.yaw_rad),
+                    "--tree", "{!r},{!r}".format(*tree_src), "--time-budget", "1", "--seed", "7",
+                    "-o", str(out)], check=True, capture_output=True)
+    cli = json.loads(out.read_text())
+    assert cli["status"] == "success"
+    path = np.asarray(cli["path"], float)
+    for row in path:
+        row[:2] = planning.source_to_map(m, row[:2])
+    ap = cli["approach_pose"]
+    same(path, list(planning.source_to_map(m, np.asarray(ap[:2], float))) + [ap[2]])
+
+
 def test_mission_eval_rejects_an_unknown_localization_source():
     from sylva.evaluation import mission as mission_eval
 

@@ -425,3 +425,35 @@ def test_plan_cli_skips_the_snags_of_a_tree_list_as_the_mission_does(tmp_path):
     only = run_cli("plan", "--map", str(path), "--start", "1006,2015,0", "--trees", str(trees), "--tree-id", "t1",
                    "-o", str(out))
     assert only.returncode == 1 and "every tree to plan is a snag" in only.stderr and "--keep-snags" in only.stderr
+
+
+def test_plan_cli_plans_each_tree_of_a_list_once_the_selections_plan(tmp_path, monkeypatch):
+    # The selection's check from the start is the command's own plan (the full plan, same
+    # planner and budget): no second planner.plan per tree, and each is the plan --tree gives.
+    from sylva import cli
+
+    grid, path, trees = _georeferenced_forest(tmp_path)
+    calls = []
+
+    class CountingPlanner(planning.HarvestPlanner):
+        def plan(self, *args, **kwargs):
+            calls.append(args)
+            return super().plan(*args, **kwargs)
+
+    monkeypatch.setattr(planning, "HarvestPlanner", CountingPlanner)
+    out = tmp_path / "each.json"
+    common = ["plan", "--map", str(path), "--start", "1006,2015,0", "-o", str(out)]
+    assert cli.main(common + ["--trees", str(trees), "--within", "20", "--each"]) == 0
+    assert calls == []
+    each = json.loads(out.read_text())
+    assert each["reached"] >= 2
+    for p in each["plans"]:
+        assert cli.main(common[:-2] + ["-o", str(tmp_path / "one.json"), "--tree", "{},{}".format(*p["tree"])]) in (0, 3)
+        one = json.loads((tmp_path / "one.json").read_text())
+        assert one["status"] == p["status"] and one["approach_pose"] == p["approach_pose"]
+        assert one["path"] == p["path"] and one["lengths_m"] == p["lengths_m"]
+    assert len(calls) == len(each["plans"])  # --tree plans through planner.plan
+    # A single tree of the list is the selection's plan too.
+    calls.clear()
+    assert cli.main(common + ["--trees", str(trees), "--tree-id", "t0"]) == 0
+    assert calls == [] and json.loads(out.read_text())["status"] == "success"

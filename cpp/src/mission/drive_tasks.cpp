@@ -4,10 +4,10 @@
 #include "mission_task.hpp"
 
 #include <algorithm>
+#include <optional>
 #include <sstream>
 
 #include "sylva/control/planned_path.hpp"
-#include "sylva/core/logging.hpp"
 
 namespace sylva::mission {
 namespace {
@@ -35,6 +35,8 @@ class PlanApproachTask final : public MissionTask {
       }
     }
     values_["t_total_s"] = plan.t_total_s;
+    values_["t_plan_cpu_s"] = plan.t_plan_cpu_s;
+    values_["candidate_sets"] = plan.attempts;
     values_["approach_candidates"] = static_cast<double>(plan.approach.poses.size());
     if (!plan.success()) {
       return failed("no_plan", std::string(planning::toString(plan.status)) +
@@ -50,6 +52,7 @@ class PlanApproachTask final : public MissionTask {
     rec.time_s = m_.now_s;
     rec.start = m_.basePose();
     rec.approach_pose = plan.approach_pose;
+    rec.candidates_yaw_rad = plan.candidates_yaw_rad;
     rec.path = m_.path;
     m_.planned_paths.push_back(rec);
     // The path in the log too (so a report can draw it from the log alone): "x y d;..." with
@@ -82,42 +85,23 @@ class PlanApproachTask final : public MissionTask {
   }
 
  private:
-  // The approach candidates' headings are spaced from the start's heading
-  // (ApproachConfig::headings_from_start). A replan of a tree starts where the machine
-  // stopped, turned by its drive, and the candidates around the tree turn with it: in a
-  // tight stand none of the turned ones may fit or connect, although the first plan's did
-  // (uniform 0.2 trees/m^2: from poses 0.2 m beside the planner's own path, 35 of 87 got a
-  // plan; 0.4 m beside it, 10 of 74; with the first plan's candidates 70 and 50). So a replan
-  // first plans to the candidates of the tree's first plan (their headings from that plan's
-  // start heading), and to the candidates around the current heading only if that fails.
-  // The first plan of a later tree starts where the previous tree's drive ended, while the
-  // target selection found the tree reachable with the candidates around the mission's
-  // start heading: it plans to those first (uniform 0.14 seed 1: t5, selected, got "no
-  // feasible approach pose" from t4's approach pose, all 432 turned candidates unreachable
-  // or in collision).
+  // The heading the tree was found reachable from (HarvestPlanner::plan's reference
+  // heading; its candidates first, those around the current heading if they give no path).
+  // A replan starts where the machine stopped, turned by its drive: it plans to the
+  // candidates of the tree's first plan (uniform 0.2 trees/m^2: from poses 0.2 m beside the
+  // planner's own path, 35 of 87 got a plan with the turned candidates, 70 with the first
+  // plan's; 0.4 m beside it, 10 of 74 and 50). The first plan of a later tree starts where
+  // the previous tree's drive ended, while the target selection found the tree reachable
+  // with the candidates around the mission's start heading: the heading of the mission's
+  // first plan (uniform 0.14 seed 1: t5, selected, got "no feasible approach pose" from t4's
+  // approach pose, all 432 turned candidates unreachable or in collision).
   planning::PlanResult planFrom(const TreeOutcome& t) const {
-    const Pose2 start = m_.basePose();
     auto first = std::find_if(m_.planned_paths.begin(), m_.planned_paths.end(),
                               [&](const PlannedPath& p) { return p.tree_id == t.tree_id; });
     if (first == m_.planned_paths.end()) first = m_.planned_paths.begin();  // the mission's first plan
-    if (first != m_.planned_paths.end() && first->start.yaw_rad != start.yaw_rad) {
-      const planning::BasePlanner& base = m_.planning->basePlanner();
-      const planning::FootprintChecker& checker = m_.planning->driveChecker();
-      Stopwatch watch;
-      planning::ApproachPoseResult approach =
-          base.approachPoseGenerator().generate(checker, t.position_m, Pose2(start.x, start.y, first->start.yaw_rad));
-      const double t_approach = watch.elapsedSeconds();
-      if (!approach.poses.empty()) {
-        planning::PlanResult r = base.planToPoses(checker, start, approach.poses);
-        if (r.success()) {
-          r.t_approach_s = t_approach;
-          r.approach = std::move(approach);
-          r.t_total_s = watch.elapsedSeconds();
-          return r;
-        }
-      }
-    }
-    return m_.planning->plan(start, t.position_m);
+    std::optional<double> reference;
+    if (first != m_.planned_paths.end()) reference = first->candidates_yaw_rad;
+    return m_.planning->plan(m_.basePose(), t.position_m, reference);
   }
 };
 

@@ -16,6 +16,7 @@ void TargetSelectionConfig::visitFields(FieldVisitor& v) {
   v.field("keep_snags", keep_snags);
   v.field("planner", planner);
   v.field("time_budget_s", time_budget_s);
+  v.field("first_solution_only", first_solution_only);
   v.field("max_checks", max_checks);
   v.nested("start", start);
 }
@@ -82,7 +83,9 @@ TargetSelection selectReachableTargets(const planning::HarvestPlanner& planner, 
   planning::BasePlannerConfig check = planner.basePlanner().config();
   check.planner = config.planner;
   check.time_budget_s = config.time_budget_s;
+  planning::BasePlannerConfig from_start = check;
   check.stop_at_first_solution = true;  // existence is the question, not the shortest path
+  if (config.first_solution_only) from_start = check;
   std::vector<Eigen::Vector2d> chosen;
   for (const TargetTree& t : candidates) {
     CandidateVerdict v;
@@ -107,7 +110,7 @@ TargetSelection selectReachableTargets(const planning::HarvestPlanner& planner, 
         v.detail = "closer than " + std::to_string(config.min_spacing_m) + " m to a chosen tree";
       } else {
         Stopwatch one;
-        const planning::PlanResult r = planner.plan(start, t.position_m, check);
+        const planning::PlanResult r = planner.plan(start, t.position_m, from_start);
         ++s.checked;
         v.plan_status = r.status;
         // The machine leaves from wherever it stands within the placement tolerance of the
@@ -129,6 +132,7 @@ TargetSelection selectReachableTargets(const planning::HarvestPlanner& planner, 
           }
         }
         v.check_time_s = one.elapsedSeconds();
+        v.plan = r;
         if (!fragile.empty()) {
           v.verdict = "unreachable";
           v.detail = fragile;

@@ -222,15 +222,43 @@ bool BasePlanner::isPoseFree(const FootprintChecker& checker, const Pose2& pose)
   return checker.isFree(path_shape_, pose);
 }
 
-PlanResult BasePlanner::plan(const mapping::GridMap& map, const Pose2& start, const Eigen::Vector2d& tree) const {
+PlanResult BasePlanner::plan(const mapping::GridMap& map, const Pose2& start, const Eigen::Vector2d& tree,
+                             std::optional<double> reference_yaw_rad) const {
   const FootprintChecker checker(map, config_.occupancy);
-  return plan(checker, start, tree);
+  return plan(checker, start, tree, reference_yaw_rad);
 }
 
-PlanResult BasePlanner::plan(const FootprintChecker& checker, const Pose2& start, const Eigen::Vector2d& tree) const {
+PlanResult BasePlanner::plan(const FootprintChecker& checker, const Pose2& start, const Eigen::Vector2d& tree,
+                             std::optional<double> reference_yaw_rad) const {
   require(tree.allFinite(), "BasePlanner.plan: tree position must be finite");
+  require(!reference_yaw_rad || std::isfinite(*reference_yaw_rad), "BasePlanner.plan: reference_yaw_rad must be finite");
+  // Without headings from the start the candidates do not depend on any heading.
+  const bool other_heading = reference_yaw_rad && config_.approach.headings_from_start &&
+                             std::abs(std::remainder(*reference_yaw_rad - start.yaw_rad, 2.0 * M_PI)) > 1e-12;
+  if (!other_heading) return planAround(checker, start, tree, start.yaw_rad);
   Stopwatch watch;
-  ApproachPoseResult approach = generator_.generate(checker, tree, start);
+  PlanResult first = planAround(checker, start, tree, *reference_yaw_rad);
+  // An invalid start is invalid whatever the candidates.
+  if (first.success() || first.status == PlanStatus::InvalidStart) return first;
+  PlanResult second = planAround(checker, start, tree, start.yaw_rad);
+  second.attempts = 2;
+  second.t_approach_s += first.t_approach_s;
+  second.t_init_s += first.t_total_s;
+  second.t_init_cpu_s += first.t_plan_cpu_s;
+  second.t_plan_cpu_s += first.t_plan_cpu_s;
+  second.t_plan_s += first.t_plan_s;
+  second.t_total_s = watch.elapsedSeconds();
+  if (!second.success()) {
+    second.message += "; the candidates around the reference heading (" + std::to_string(*reference_yaw_rad) +
+                      " rad) first: " + toString(first.status) + ": " + first.message;
+  }
+  return second;
+}
+
+PlanResult BasePlanner::planAround(const FootprintChecker& checker, const Pose2& start, const Eigen::Vector2d& tree,
+                                   double candidates_yaw_rad) const {
+  Stopwatch watch;
+  ApproachPoseResult approach = generator_.generate(checker, tree, Pose2(start.x, start.y, candidates_yaw_rad));
   const double t_approach = watch.elapsedSeconds();
   PlanResult result;
   if (approach.poses.empty()) {
@@ -243,6 +271,7 @@ PlanResult BasePlanner::plan(const FootprintChecker& checker, const Pose2& start
   } else {
     result = planToPoses(checker, start, approach.poses);
   }
+  result.candidates_yaw_rad = candidates_yaw_rad;
   result.t_approach_s = t_approach;
   result.approach = std::move(approach);
   result.t_total_s = watch.elapsedSeconds();

@@ -113,14 +113,16 @@ HarvestPlanner::HarvestPlanner(const machine::MachineModel& model, const mapping
 
 HarvestPlanner::~HarvestPlanner() = default;
 
-PlanResult HarvestPlanner::plan(const Pose2& start, const Eigen::Vector2d& tree) const {
-  return planner_->plan(*drive_checker_, start, tree);
+PlanResult HarvestPlanner::plan(const Pose2& start, const Eigen::Vector2d& tree,
+                                std::optional<double> reference_yaw_rad) const {
+  return planner_->plan(*drive_checker_, start, tree, reference_yaw_rad);
 }
 
-PlanResult HarvestPlanner::plan(const Pose2& start, const Eigen::Vector2d& tree, const BasePlannerConfig& planner) const {
+PlanResult HarvestPlanner::plan(const Pose2& start, const Eigen::Vector2d& tree, const BasePlannerConfig& planner,
+                                std::optional<double> reference_yaw_rad) const {
   BasePlanner other(model_, planner);
   other.approachPoseGenerator() = planner_->approachPoseGenerator();
-  return other.plan(*drive_checker_, start, tree);
+  return other.plan(*drive_checker_, start, tree, reference_yaw_rad);
 }
 
 MissionPlan HarvestPlanner::planMission(const Pose2& start, const std::vector<Eigen::Vector2d>& trees,

@@ -168,7 +168,7 @@ MissionPlan MissionPlanner::plan(const FootprintChecker& checker, const Pose2& s
     for (std::size_t i = 0; i < n; ++i) {
       for (std::size_t j = 0; j < n; ++j) {
         if (i == j || (!full_matrix && j != i + 1)) continue;
-        const PlanResult r = cost_planner.plan(checker, anchor[i], trees[active[j]]);
+        const PlanResult r = cost_planner.plan(checker, anchor[i], trees[active[j]], start.yaw_rad);
         if (r.success()) cost[i + 1][j + 1] = r.d_final_m;
       }
     }
@@ -184,11 +184,13 @@ MissionPlan MissionPlanner::plan(const FootprintChecker& checker, const Pose2& s
   }
   mission.estimated_length_m = orderCost(cost, order);
 
-  // Final legs, planned in sequence from where the previous leg ended.
+  // Final legs, planned in sequence from where the previous leg ended. Every tree was found
+  // reachable from the start, so a later leg plans first to the candidates around the
+  // start's heading (BasePlanner::plan's reference heading), as the mission's drive does.
   Pose2 pose = start;
   for (std::size_t k : order) {
     const std::size_t tree = active[k];
-    PlanResult r = leg_planner.plan(checker, pose, trees[tree]);
+    PlanResult r = leg_planner.plan(checker, pose, trees[tree], start.yaw_rad);
     if (!r.success()) {
       mission.skipped.push_back({tree, trees[tree], std::string(toString(r.status)) + " (in sequence): " + r.message});
       continue;

@@ -18,7 +18,9 @@ The targets: --tree X,Y (repeatable), or --trees FILE (a tree list CSV / GeoJSON
 the start. A list's trees go through the mission's target selection
 (sylva.mission.select_reachable_targets, every tree a candidate): its snags (class snag) are
 skipped unless --keep-snags, as the mission skips them, and the JSON's "selection" carries
-every tree's verdict (snag, unreachable, selected, ...). Several targets are one mission
+every tree's verdict (snag, unreachable, selected, ...); the selection's check of a tree from
+the start is the full plan with the command's planner, and the command takes it as the tree's
+plan for one target or --each instead of planning the tree again. Several targets are one mission
 (operator or optimised order); with --each every target is planned on its own from the start
 (the approach pose of each tree of a list).
 
@@ -213,8 +215,12 @@ def select_from_list(args, planner, start, ids, trees, snags):
     (sylva.mission.select_reachable_targets on `planner` from `start`, both in the map frame):
     every tree is a candidate (no count, DBH or spacing rule), checked with the command's
     planner and budget, and a snag is skipped unless --keep-snags, as the mission skips it.
+    The check from the start is the full plan (first_solution_only off) with the command's
+    planner and budget, the plan the command would make, so the command takes it instead of
+    planning each tree a second time.
     Returns (indices of the trees to plan, the selection's record: message and each tree's
-    verdict and detail). ValueError naming the list when every tree is a snag."""
+    verdict and detail, the selection's plan of each tree to plan: a PlanResult, or None for a
+    tree not checked). ValueError naming the list when every tree is a snag."""
     from sylva import mission
 
     cfg = mission.TargetSelectionConfig()
@@ -223,6 +229,7 @@ def select_from_list(args, planner, start, ids, trees, snags):
     cfg.keep_snags = bool(args.keep_snags)
     cfg.planner = planner.config.planner.planner
     cfg.time_budget_s = planner.config.planner.time_budget_s
+    cfg.first_solution_only = False
     cands = [mission.TargetTree(i, float(p[0]), float(p[1]), float("nan"), s) for i, p, s in zip(ids, trees, snags)]
     sel = mission.select_reachable_targets(planner, start, cands, cfg)
     verdicts = [{"tree_id": c["id"], "verdict": c["verdict"], "detail": c["detail"]} for c in sel["candidates"]]
@@ -233,7 +240,8 @@ def select_from_list(args, planner, start, ids, trees, snags):
     if not keep:
         raise ValueError("tree list {} (--trees): every tree to plan is a snag (class snag: {}); a snag is no harvest "
                          "target, pass --keep-snags to plan snags too".format(args.trees, ", ".join(ids)))
-    return keep, {"message": sel["message"], "keep_snags": cfg.keep_snags, "candidates": verdicts}
+    record = {"message": sel["message"], "keep_snags": cfg.keep_snags, "candidates": verdicts}
+    return keep, record, [sel["candidates"][k]["plan"] for k in keep]
 
 
 def _run(args):
@@ -255,20 +263,33 @@ def _run(args):
     start = planning.source_to_map(grid, core.Pose2(sx, sy, syaw))
     start_map = (start.x, start.y, start.yaw_rad)
     start_check = planner.check_start(start)
+    reference = None if args.reference_yaw is None else float(args.reference_yaw)
+    if reference is not None and not math.isfinite(reference):
+        raise ValueError("--reference-yaw must be a finite angle in radians (got {})".format(args.reference_yaw))
     selection = None
+    selected_plans = [None] * len(trees)
     if args.trees:
-        keep, selection = select_from_list(args, planner, start, ids, trees, snags)
+        keep, selection, selected_plans = select_from_list(args, planner, start, ids, trees, snags)
         ids, source_trees, trees = ([v[k] for k in keep] for v in (ids, source_trees, trees))
+        if reference is not None:
+            selected_plans = [None] * len(trees)  # the selection plans without a reference heading
+
+    def plan_one(k):
+        # A tree the selection checked from the start already has its plan (the same call).
+        if selected_plans[k] is not None:
+            return selected_plans[k]
+        return planner.plan(start, trees[k], reference_yaw_rad=reference)
+
     out_png = args.png or os.path.splitext(args.output)[0] + ".png"
     frame = {"frame": "source", "geo_origin": [float(v) for v in grid.geo_origin]}
     if len(trees) == 1 and not args.each:
-        plan = planner.plan(start, trees[0])
+        plan = plan_one(0)
         result = _source_plan_dict(grid, plan)
         result.update(start=[sx, sy, syaw], tree=source_trees[0], tree_id=ids[0], planner=cfg.planner.planner, **frame)
         plot_plan(out_png, grid, plan, start_map, trees[0], footprint=model.path_footprint(),
                   title="{}: {}".format(cfg.planner.planner, plan.status_name), layer=cfg.planner.occupancy.layer)
     elif args.each:
-        found = [planner.plan(start, tree) for tree in trees]
+        found = [plan_one(k) for k in range(len(trees))]
         plans = []
         for tid, src, plan in zip(ids, source_trees, found):
             d = _source_plan_dict(grid, plan)
@@ -350,6 +371,12 @@ def register(subparsers):
     p.add_argument("--seed", type=int, help="OMPL seed for a reproducible plan")
     p.add_argument("--layer", help="drive layer the footprints are checked on (default: drive_occupancy, built from "
                                    "the map's occupancy and stems)")
+    p.add_argument("--reference-yaw", type=float,
+                   help="the heading (rad) the tree was found reachable from, e.g. the mission's start heading when "
+                        "--start is where the machine stands after an earlier tree: the approach candidates spaced "
+                        "from it are planned to first, those around --start's heading if they give no path (as the "
+                        "mission plans a later tree; one target or --each: a mission of several trees takes its "
+                        "start's heading)")
     p.add_argument("--order", default="optimized", choices=["optimized", "operator"], help="mission order")
     p.add_argument("-o", "--output", required=True, help="plan JSON")
     p.add_argument("--png", help="plot (default: the JSON's name with .png)")

@@ -379,7 +379,9 @@ class Console:
             planner = self._harvest_planner(grid)
             pose = core.Pose2(*start)
             for t in trees:
-                plan = planner.plan(pose, np.array([t["x"], t["y"]]))
+                # Each tree was selected as reachable from the start: a later tree plans first to
+                # the candidates around the start's heading, as the mission's drive does.
+                plan = planner.plan(pose, np.array([t["x"], t["y"]]), reference_yaw_rad=start[2])
                 d = plan_to_dict(plan)
                 # trunks_checked: the stem layer's trunks the grab manoeuvre was tested against
                 d.update(tree_id=t["id"], start=[pose.x, pose.y, pose.yaw_rad], trunks_checked=planner.trunk_count)

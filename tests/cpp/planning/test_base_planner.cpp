@@ -107,6 +107,56 @@ TEST(BasePlanner, NoPathWhenWalledOff) {
   EXPECT_TRUE(r.path.empty());
 }
 
+TEST(BasePlanner, AReferenceHeadingsCandidatesComeFirstAndThoseAroundTheStartsHeadingAfter) {
+  // An open square (x < 20) and an alley along x beyond it, 4.6 m between the trunks'
+  // edges, the tree in the alley. With 8 headings from the start's, a start turned 22.5 deg
+  // gets candidates all askew in the alley (the 6.2 x 2.4 m footprint at 22.5 deg is 4.6 m
+  // wide): none fits. The candidates around the reference heading 0 (along the alley) do.
+  std::vector<plantest::Circle> walls = {{40, 15, 0.3}};
+  for (double x = 20; x < 59; x += 0.6) {
+    walls.push_back({x, 12.4, 0.3});
+    walls.push_back({x, 17.6, 0.3});
+  }
+  const mapping::GridMap map = circleMap(60, 30, 0.2, walls);
+  BasePlannerConfig cfg = quickConfig("hybrid_astar", true);
+  cfg.approach.num_headings = 8;
+  const BasePlanner planner(kModel, cfg);
+  const FootprintChecker checker(map);
+  const Eigen::Vector2d tree(40, 15);
+  const double turned = M_PI / 8.0;
+  const Pose2 start(8, 15, turned);
+  const PlanResult own = planner.plan(checker, start, tree);
+  EXPECT_EQ(own.status, PlanStatus::NoApproachPose) << own.message;
+  EXPECT_EQ(own.attempts, 1);
+  EXPECT_DOUBLE_EQ(own.candidates_yaw_rad, turned);
+
+  const PlanResult ref = planner.plan(checker, start, tree, 0.0);
+  expectValidPlan(map, kModel, ref, start, tree, cfg.approach.target_clearance_m);
+  EXPECT_EQ(ref.attempts, 1);
+  EXPECT_DOUBLE_EQ(ref.candidates_yaw_rad, 0.0);
+
+  // From a start along the alley, the turned reference's candidates fail first: the plan is
+  // the one around the start's own heading, and its times count both attempts.
+  const Pose2 along(8, 15, 0.0);
+  const PlanResult plain = planner.plan(checker, along, tree);
+  const PlanResult fallback = planner.plan(checker, along, tree, turned);
+  expectValidPlan(map, kModel, fallback, along, tree, cfg.approach.target_clearance_m);
+  EXPECT_EQ(fallback.attempts, 2);
+  EXPECT_DOUBLE_EQ(fallback.candidates_yaw_rad, 0.0);
+  EXPECT_DOUBLE_EQ(fallback.approach_pose.x, plain.approach_pose.x);
+  EXPECT_DOUBLE_EQ(fallback.approach_pose.y, plain.approach_pose.y);
+  EXPECT_DOUBLE_EQ(fallback.d_final_m, plain.d_final_m);
+  EXPECT_EQ(fallback.approach.poses.size(), plain.approach.poses.size());
+  EXPECT_GE(fallback.t_total_s, fallback.t_approach_s);
+  // The same heading as the start's is no second attempt.
+  EXPECT_EQ(planner.plan(checker, along, tree, 2.0 * M_PI).attempts, 1);
+  EXPECT_THROW(planner.plan(checker, along, tree, std::nan("")), InvalidArgument);
+  // An invalid start is not retried.
+  const PlanResult blocked = planner.plan(checker, Pose2(40, 15, turned), tree, 0.0);
+  EXPECT_EQ(blocked.status, PlanStatus::InvalidStart);
+  EXPECT_EQ(blocked.attempts, 1);
+}
+
 TEST(BasePlanner, SeededPlansAreReproducible) {
   const mapping::GridMap map = smallForest();
   BasePlannerConfig cfg = quickConfig("rrtconnect");

@@ -238,6 +238,9 @@ struct PlannedPath {
   double time_s = 0.0;         ///< machine time of the plan
   Pose2 start;                 ///< base pose the plan started from
   Pose2 approach_pose;         ///< path end
+  /// The heading the plan's candidates were spaced from (PlanResult::candidates_yaw_rad):
+  /// a replan of the tree plans to the same candidates first.
+  double candidates_yaw_rad = 0.0;
   control::TrackingPath path;  ///< segments as tracked (direction per segment)
 };
 

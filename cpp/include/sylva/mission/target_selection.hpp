@@ -47,6 +47,12 @@ struct TargetSelectionConfig {
   /// "no path" by exhausting its lattice) with twice the paper's 5 s.
   std::string planner = "hybrid_astar";
   double time_budget_s = 10.0;  ///< budget of each reachability check (s, on the planner's clock)
+  /// The check from the start stops at the first path: existence is the question. Off: it is
+  /// the full plan of the planner's config with this planner and budget
+  /// (CandidateVerdict::plan), so a caller that plans the selected trees from the start with
+  /// that planner takes the selection's plans instead of planning each tree again (`sylva
+  /// plan --trees`). The checks from the placement poses stop at the first path either way.
+  bool first_solution_only = true;
   /// Stop after checking this many candidates for reachability (0 = no limit): a console
   /// answering a click bounds its wait.
   std::size_t max_checks = 0;
@@ -73,6 +79,9 @@ struct CandidateVerdict {
   double path_length_m = std::numeric_limits<double>::quiet_NaN();  ///< when reachable
   Pose2 approach_pose;                                               ///< when reachable
   double check_time_s = 0.0;                                         ///< wall time of its check
+  /// The check's plan from the start (when checked; the full plan without
+  /// TargetSelectionConfig::first_solution_only).
+  planning::PlanResult plan;
   /// Whether the verdict is "selected".
   bool selected() const { return verdict == "selected"; }
 };

@@ -5,6 +5,7 @@
 // on the occupancy map. The result is densely interpolated and split at cusps.
 #include <Eigen/Core>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -70,6 +71,13 @@ struct PlanResult {
   /// footprint's inscribed disc can move from the start to any candidate, so no planner and
   /// no budget could find a path.
   bool proven_unreachable = false;
+  /// The heading the offered candidates' headings are spaced from
+  /// (ApproachPoseConfig::headings_from_start): the start's, or the request's reference
+  /// heading when its candidates gave the path.
+  double candidates_yaw_rad = 0.0;
+  /// Candidate sets planned to: 2 when the reference heading's candidates gave no path and
+  /// those around the start's heading were planned to next (every time above covers both).
+  int attempts = 1;
 
   /// Whether status is Success.
   bool success() const { return status == PlanStatus::Success; }
@@ -190,9 +198,20 @@ class BasePlanner {
   explicit BasePlanner(const machine::MachineModel& model, const BasePlannerConfig& config = {});
 
   /// Plans from `start` to any attainable approach pose of the tree at `tree`.
-  PlanResult plan(const mapping::GridMap& map, const Pose2& start, const Eigen::Vector2d& tree) const;
+  ///
+  /// `reference_yaw_rad`: the heading the tree was found reachable from (the mission's
+  /// start heading for a later tree, the heading of a tree's first candidates for its
+  /// replan). The candidates' headings are spaced from the start's heading, so a machine
+  /// turned by its drive gets other candidates around the tree, and in a tight stand none
+  /// of those may fit or connect where the reference's did. With a reference heading other
+  /// than the start's, its candidates are planned to first and those around the start's
+  /// heading only if that gives no path (PlanResult::attempts, candidates_yaw_rad). The CLI,
+  /// the console, the mission planner and the mission all plan a tree through this call.
+  PlanResult plan(const mapping::GridMap& map, const Pose2& start, const Eigen::Vector2d& tree,
+                  std::optional<double> reference_yaw_rad = std::nullopt) const;
   /// Same with a prebuilt checker (reuse it across many targets on one map).
-  PlanResult plan(const FootprintChecker& checker, const Pose2& start, const Eigen::Vector2d& tree) const;
+  PlanResult plan(const FootprintChecker& checker, const Pose2& start, const Eigen::Vector2d& tree,
+                  std::optional<double> reference_yaw_rad = std::nullopt) const;
   /// Plans to any of the given goal poses (no approach-pose generation).
   PlanResult planToPoses(const FootprintChecker& checker, const Pose2& start, const std::vector<Pose2>& goals) const;
 
@@ -211,6 +230,10 @@ class BasePlanner {
   const FootprintShape& pathFootprint() const { return path_shape_; }
 
  private:
+  /// One attempt: the candidates spaced from `candidates_yaw_rad`, then the path to them.
+  PlanResult planAround(const FootprintChecker& checker, const Pose2& start, const Eigen::Vector2d& tree,
+                        double candidates_yaw_rad) const;
+
   machine::MachineModel model_;
   BasePlannerConfig config_;
   ApproachPoseGenerator generator_;

@@ -7,6 +7,7 @@
 #include <Eigen/Core>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -75,10 +76,13 @@ class HarvestPlanner {
   HarvestPlanner& operator=(const HarvestPlanner&) = delete;
 
   /// An approach pose and a path from `start` to the tree at `tree` (BasePlanner::plan on
-  /// the drive layer with this planner's reachability and grab checks).
-  PlanResult plan(const Pose2& start, const Eigen::Vector2d& tree) const;
+  /// the drive layer with this planner's reachability and grab checks; `reference_yaw_rad`
+  /// as there: the heading the tree was found reachable from).
+  PlanResult plan(const Pose2& start, const Eigen::Vector2d& tree,
+                  std::optional<double> reference_yaw_rad = std::nullopt) const;
   /// The same with another time budget / planner (the target selection's generous check).
-  PlanResult plan(const Pose2& start, const Eigen::Vector2d& tree, const BasePlannerConfig& planner) const;
+  PlanResult plan(const Pose2& start, const Eigen::Vector2d& tree, const BasePlannerConfig& planner,
+                  std::optional<double> reference_yaw_rad = std::nullopt) const;
   /// Visiting order and legs (MissionPlanner) with the same approach-pose tests.
   MissionPlan planMission(const Pose2& start, const std::vector<Eigen::Vector2d>& trees,
                           const MissionPlannerConfig& config) const;
