@@ -90,20 +90,32 @@ def add_detected_stems(grid, detections):
     return planning.add_planning_layers(grid, stems)
 
 
-def detect_trees(cloud):
-    """Whole-stand tree detection on the mapping cloud: list of dicts x, y, dbh_m, score and
-    snag (the detector's snag mark, which the target selection reads as a tree list's class:
-    snags are skipped unless keep_snags; measured on the mission's own stands in ``sylva eval
-    stand-detection``, pool sim_mission, docs/detection.md)."""
+def profile_and_detect_trees(cloud):
+    """Whole-stand tree detection on the mapping cloud as ``sylva detect`` makes it
+    (sylva.perception.profile_and_detect: the parameters chosen from the cloud's profile, the
+    profile `sylva map` uses). Returns (detections, setup): the detections as detect_trees
+    gives them, and setup a dict of the sensor, the parameter choices with their reasons and
+    the diagnosis' warnings (empty for a plausible result), for a summary or a log."""
     from . import perception
 
-    r = perception.StandDetector().detect(cloud)
-    a = r.arrays()
+    profiled = perception.profile_and_detect(cloud)
+    a = profiled.result.arrays()
     out = []
     for p, d, s, snag in zip(np.asarray(a["positions"]), np.asarray(a["dbh_m"]), np.asarray(a["score"]),
                              np.asarray(a["snag"])):
         out.append({"x": float(p[0]), "y": float(p[1]), "dbh_m": float(d), "score": float(s), "snag": bool(snag)})
-    return out
+    setup = {"sensor": profiled.setup.sensor, "choices": list(profiled.setup.choices),
+             "warnings": list(profiled.warnings)}
+    return out, setup
+
+
+def detect_trees(cloud):
+    """Whole-stand tree detection on the mapping cloud, on ``sylva detect``'s path
+    (profile_and_detect_trees): list of dicts x, y, dbh_m, score and snag (the detector's
+    snag mark, which the target selection reads as a tree list's class: snags are skipped
+    unless keep_snags; measured on the mission's own stands in ``sylva eval
+    stand-detection``, pool sim_mission, docs/detection.md)."""
+    return profile_and_detect_trees(cloud)[0]
 
 
 def alley_frame(world):

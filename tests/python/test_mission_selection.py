@@ -116,12 +116,9 @@ def test_snags_of_a_tree_list_are_skipped_unless_kept(tmp_path):
         mission.load_tree_list(str(path))
 
 
-def test_the_demos_detections_carry_the_snag_mark():
-    """demo_mission.detect_trees passes the stand detector's snag mark on, so that the
-    mission's selection skips a detected snag as it skips a tree list's: a bare stem broken
-    off at 8 m is marked, a live tree seen to its crown is not."""
-    from sylva import demo_mission as dm
-
+def _snag_and_live_tree():
+    """10 x 10 m: a bare stem broken off at 8 m at (3, 3) and a live tree seen to its crown at
+    (7, 7), on flat ground."""
     rng = np.random.default_rng(3)
     g = np.arange(0.0, 10.0, 0.05)
     gx, gy = np.meshgrid(g, g)
@@ -132,7 +129,41 @@ def test_the_demos_detections_carry_the_snag_mark():
     crown = rng.uniform(-1.0, 1.0, (40000, 3))
     crown = crown[np.linalg.norm(crown, axis=1) <= 1.0]
     parts.append(np.array([7.0, 7.0, 10.5]) + crown * [2.5, 2.5, 2.0])  # from 8.5 m, around the last bark
-    det = dm.detect_trees(np.vstack(parts))
+    return np.vstack(parts)
+
+
+def test_the_demos_detections_carry_the_snag_mark():
+    """demo_mission.detect_trees passes the stand detector's snag mark on, so that the
+    mission's selection skips a detected snag as it skips a tree list's: a bare stem broken
+    off at 8 m is marked, a live tree seen to its crown is not."""
+    from sylva import demo_mission as dm
+
+    det = dm.detect_trees(_snag_and_live_tree())
     by_xy = {(round(d["x"]), round(d["y"])): d for d in det}
     assert set(by_xy) == {(3, 3), (7, 7)}, det
     assert by_xy[(3, 3)]["snag"] is True and by_xy[(7, 7)]["snag"] is False
+
+
+def test_the_demo_detects_trees_as_sylva_detect_does(tmp_path):
+    """The demo's and the mission eval's stand detection takes `sylva detect`'s path: the
+    parameters chosen from the cloud's profile (here z is height above a flat ground: the
+    plane z = 0, not a ground grid), with the choices and the diagnosis reported, and the same
+    trees as profile_and_detect_file (what `sylva detect` runs) finds in the cloud written to
+    a file."""
+    from sylva import demo_mission as dm
+    from sylva import io, perception
+
+    cloud = _snag_and_live_tree()
+    det, setup = dm.profile_and_detect_trees(cloud)
+    path = str(tmp_path / "stand.las")
+    io.write_point_cloud(path, core.PointCloud(cloud))
+    profiled = perception.profile_and_detect_file(path)
+    assert setup["choices"] == list(profiled.setup.choices) and setup["warnings"] == list(profiled.warnings)
+    assert any("the plane z = 0" in c for c in setup["choices"]), setup
+    a = profiled.result.arrays()
+    from_file = sorted(zip(np.asarray(a["positions"])[:, 0], np.asarray(a["positions"])[:, 1], a["snag"]))
+    demo = sorted((d["x"], d["y"], d["snag"]) for d in det)
+    assert len(demo) == len(from_file) == 2
+    for (x, y, snag), (fx, fy, fsnag) in zip(demo, from_file):
+        assert abs(x - fx) < 0.01 and abs(y - fy) < 0.01 and snag == bool(fsnag)
+    assert dm.detect_trees(cloud) == det
