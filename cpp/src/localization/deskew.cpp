@@ -9,17 +9,10 @@
 #include <cmath>
 #include <string>
 
+#include "rotation_vector.hpp"
 #include "sylva/core/error.hpp"
 
 namespace sylva::localization {
-
-namespace {
-Eigen::Quaterniond expRotation(const Eigen::Vector3d& w) {
-  const double angle = w.norm();
-  if (angle < 1e-12) return Eigen::Quaterniond::Identity();
-  return Eigen::Quaterniond(Eigen::AngleAxisd(angle, w / angle));
-}
-}  // namespace
 
 SensorMotion::SensorMotion(const Pose3& pose_a, double time_a_s, const Pose3& pose_b, double time_b_s)
     : pose_a_(pose_a), time_a_s_(time_a_s), time_b_s_(time_b_s), static_(false) {

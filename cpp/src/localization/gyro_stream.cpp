@@ -5,16 +5,12 @@
 #include <cmath>
 #include <sstream>
 
+#include "rotation_vector.hpp"
 #include "sylva/core/error.hpp"
 
 namespace sylva::localization {
 
 namespace {
-Eigen::Quaterniond expRotation(const Eigen::Vector3d& w) {
-  const double angle = w.norm();
-  if (angle < 1e-15) return Eigen::Quaterniond::Identity();
-  return Eigen::Quaterniond(Eigen::AngleAxisd(angle, w / angle));
-}
 
 std::string num(double x) {
   std::ostringstream s;
