@@ -47,6 +47,25 @@ def _rmse(d):
     return float(np.sqrt(np.mean(d * d))) if d.size else float("nan")
 
 
+def _rotation_vector(m):
+    """Axis times angle (rad) of a 3 x 3 rotation matrix."""
+    angle = float(np.arccos(np.clip((np.trace(m) - 1.0) / 2.0, -1.0, 1.0)))
+    skew = np.array([m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1]])
+    return skew * (0.5 if angle < 1e-9 else angle / (2.0 * np.sin(angle)))
+
+
+def _step_errors(estimate, truth):
+    """Per-axis RMS (in the sensor frame) of the error of every scan-to-scan step of `estimate`
+    against the truth's: (translation m, rotation rad about x, y, z)."""
+    dt, dr = [], []
+    for k in range(1, len(truth)):
+        e = (truth[k - 1].inverse() * truth[k]).inverse() * (estimate[k - 1].inverse() * estimate[k])
+        dt.append(np.asarray(e.translation, dtype=np.float64))
+        dr.append(_rotation_vector(np.asarray(e.matrix())[:3, :3]))
+    rms = lambda a: np.sqrt(np.mean(np.square(a), axis=0)).tolist() if a else [float("nan")] * 3  # noqa: E731
+    return rms(dt), rms(dr)
+
+
 def evaluate_walk(size_m=40.0, seed=1, max_length_m=0.0, beams=64, horizontal_samples=512, scan_spacing_m=1.0,
                   resolution_m=0.2, progress=None, config=None, gyro=True):
     """One stand and walk; returns a dict of figures. `config`: a MapBuilderConfig (default: defaults);
@@ -82,6 +101,7 @@ def evaluate_walk(size_m=40.0, seed=1, max_length_m=0.0, beams=64, horizontal_sa
 
     truth = list(seq.ground_truth)
     ate = localization.absolute_trajectory_error
+    step_t, step_r = _step_errors(builder.odometry_poses(), truth)
     res = {
         "stand_m": size_m, "seed": seed, "trees": len(world.trees), "scans": len(seq), "gyro": bool(gyro),
         "trajectory_length_m": seq.path_length_m,
@@ -93,6 +113,11 @@ def evaluate_walk(size_m=40.0, seed=1, max_length_m=0.0, beams=64, horizontal_sa
         "loop_candidates": rep.loop_candidates, "loops_accepted": rep.loops_accepted,
         "loops_rejected_outlier": rep.loops_rejected_outlier, "odometry_failures": rep.odometry_failures,
         "first_scan_anchored": rep.first_scan_anchored, "first_scan_correction_m": rep.first_scan_correction_m,
+        # Where the ATE comes from: the odometry's scan-to-scan steps against the truth's (rms per
+        # axis, sensor frame), and the final trajectory's position error per axis (map frame).
+        "odometry_step_error_rms_m": step_t, "odometry_step_error_rms_rad": step_r,
+        "position_error_rms_m": np.sqrt(np.mean(np.square([np.asarray(p.translation) - np.asarray(t.translation)
+                                                            for p, t in zip(builder.poses(), truth)]), axis=0)).tolist(),
         # Mean position error: the part of the unaligned ATE that is a shift of the whole map.
         "mean_position_error_m": np.mean([np.asarray(p.translation) - np.asarray(t.translation)
                                           for p, t in zip(builder.poses(), truth)], axis=0).tolist(),
