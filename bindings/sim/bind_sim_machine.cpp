@@ -27,6 +27,8 @@ void bind_sim_machine(py::module_& m) {
       .def_readwrite("start_y_m", &SimulatedMachineConfig::start_y_m)
       .def_readwrite("start_yaw_rad", &SimulatedMachineConfig::start_yaw_rad)
       .def_readwrite("start_autonomous", &SimulatedMachineConfig::start_autonomous)
+      .def_readwrite("command_timeout_s", &SimulatedMachineConfig::command_timeout_s,
+                     "A command not renewed within this machine time is replaced by zero motion, as on HEAP.")
       .def_readwrite("trunk_obstacles", &SimulatedMachineConfig::trunk_obstacles)
       .def_readwrite("seed", &SimulatedMachineConfig::seed)
       .def_readwrite("extra_cylinders", &SimulatedMachineConfig::extra_cylinders)
@@ -103,7 +105,8 @@ void bind_sim_machine(py::module_& m) {
            }),
            py::arg("config") = SimulatedMachineConfig{}, py::arg("world") = py::none())
       .def("run", &SimulatedMachine::run, py::arg("cycles"), py::call_guard<py::gil_scoped_release>(),
-           "Runs `cycles` control cycles under the last command; False on a fault.")
+           "Runs `cycles` control cycles, renewing the last accepted command before each (one that was rejected, "
+           "replaced by a safe stop or timed out is not renewed); False on a fault.")
       .def("true_pose", &SimulatedMachine::truePose)
       .def("terrain_height", &SimulatedMachine::terrainHeight, py::arg("x"), py::arg("y"))
       .def("mjcf", &SimulatedMachine::mjcf)

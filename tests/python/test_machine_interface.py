@@ -68,6 +68,24 @@ def test_a_mode_request_reaches_the_simulator():
     assert m.state()["mode"] == int(MachineMode.SAFE_STOP)
 
 
+def test_the_simulator_times_a_command_out_as_the_can_machine():
+    # The same timeout as HeapCanMachine's: a command not renewed within it becomes zero motion.
+    assert sim.SimulatedMachineConfig().command_timeout_s == hardware.HeapCanMachineConfig().command_timeout_s == 0.1
+    m = sim.SimulatedMachine(sim.SimulatedMachineConfig())
+    close_gripper_while_driving(m, 1.0)
+    assert m.state()["forward_speed_mps"] > 0.4
+    for _ in range(200):  # 2 s without a command
+        assert m.advance()
+    st = m.state()
+    assert abs(st["forward_speed_mps"]) < 0.03
+    assert MachineMode(st["mode"]) == MachineMode.AUTONOMOUS  # the mode stays
+    closed = st["arm"]["gripper_opening"]
+    m.run(50)  # nothing to renew
+    assert m.state()["arm"]["gripper_opening"] == pytest.approx(closed)
+    with pytest.raises(ValueError, match="command_timeout_s"):
+        sim.SimulatedMachine(sim.SimulatedMachineConfig.from_yaml("command_timeout_s: 0.001"))
+
+
 def test_the_same_script_drives_the_simulator_and_the_can_machine():
     # The simulator directly.
     _, sim_state = close_gripper_while_driving(sim.SimulatedMachine(sim.SimulatedMachineConfig()), 1.0)

@@ -21,13 +21,17 @@ void MachinePlant::step(const MachineCommand& command, double dt_s, MachineState
   // autonomous), so the plant machine itself stays in autonomous mode and just executes it.
   MachineCommand applied = command;
   if (applied.mode_request != MachineMode::SafeStop) applied.mode_request = MachineMode::Autonomous;
-  machine_->command(applied);
   // Whole control periods only: the node may be stepped with any dt (e.g. a wall-clock thread).
+  // The command is renewed after each of the plant's cycles, as the valves keep the node's last
+  // output: the node's command_timeout_s stops a silent sylva, the plant's own timeout
+  // (SimulatedMachineConfig::command_timeout_s) must not stop a long wall-clock step.
   const double period = machine_->controlPeriodS();
   pending_s_ += dt_s;
+  machine_->command(applied);
   while (pending_s_ >= period * (1.0 - 1e-6)) {
     if (!machine_->advance()) healthy_ = false;
     pending_s_ -= period;
+    machine_->command(applied);
   }
   const MachineMode node_mode = state.mode;
   state = machine_->state();

@@ -40,16 +40,25 @@ machine::CommandStatus SimulatedMachine::command(const machine::MachineCommand& 
   Impl& s = *impl_;
   // A value that is not finite is a broken command, not one beyond a limit: rejected with the
   // machine's state and last command unchanged, as hardware::HeapCanMachine rejects it.
+  // The timeout keeps running from the last accepted command.
   if (!allFinite(c)) return machine::CommandStatus::Rejected;
   if (c.mode_request == machine::MachineMode::SafeStop) {
     s.mode = machine::MachineMode::SafeStop;
     s.cmd = machine::MachineCommand::safeStop();
+    s.cmd_live = false;
     return machine::CommandStatus::Accepted;
   }
-  if (s.operator_stop || s.mode == machine::MachineMode::Fault) return machine::CommandStatus::Rejected;
+  // Any other rejection takes the last command back, as HeapCanMachine drops its pending one.
+  if (s.operator_stop || s.mode == machine::MachineMode::Fault) {
+    s.cmd_live = false;
+    return machine::CommandStatus::Rejected;
+  }
   if (c.mode_request == machine::MachineMode::Autonomous) s.mode = machine::MachineMode::Autonomous;
   if (c.mode_request == machine::MachineMode::Manual) s.mode = machine::MachineMode::Manual;
-  if (s.mode != machine::MachineMode::Autonomous) return machine::CommandStatus::Rejected;
+  if (s.mode != machine::MachineMode::Autonomous) {
+    s.cmd_live = false;
+    return machine::CommandStatus::Rejected;
+  }
   const auto& k = s.kin.config();
   machine::MachineCommand clamped = c;
   bool was_clamped = false;
@@ -66,6 +75,8 @@ machine::CommandStatus SimulatedMachine::command(const machine::MachineCommand& 
   for (auto& r : clamped.gripper_rate_radps) clampTo(r, -1.0, 1.0);
   for (auto& v : clamped.arm_velocity) clampTo(v, -2.0, 2.0);
   s.cmd = clamped;
+  s.cmd_live = true;
+  s.cmd_time_s = s.d->time;
   s.cycle_faults = was_clamped ? machine::kFaultLimit : 0u;
   return was_clamped ? machine::CommandStatus::Clamped : machine::CommandStatus::Accepted;
 }
@@ -75,6 +86,13 @@ bool SimulatedMachine::advance() noexcept {
   try {
     const auto& k = s.kin.config();
     s.updateFaults(s.d->time);
+    // A command older than command_timeout_s (or taken back) is zero motion from now on, the
+    // mode unchanged: what HeapCanMachine sends the controller when command() is not renewed.
+    // The tolerance keeps a command given at a cycle's time for exactly the timeout.
+    if (!s.cmd_live || s.d->time - s.cmd_time_s > s.config.command_timeout_s + 1e-9) {
+      s.cmd = machine::MachineCommand{};
+      s.cmd_live = false;
+    }
     const bool stopped = s.mode != machine::MachineMode::Autonomous;
     const double dt = kControlPeriodS;
     // Hydraulic actuator models run at the control rate.
@@ -166,6 +184,7 @@ void SimulatedMachine::operatorStop(bool engaged) noexcept {
     s.mode = machine::MachineMode::SafeStop;
     s.sticky_faults |= machine::kFaultOperatorStop;
     s.cmd = machine::MachineCommand::safeStop();
+    s.cmd_live = false;
   } else {
     s.sticky_faults &= ~static_cast<std::uint32_t>(machine::kFaultOperatorStop);
   }
@@ -182,8 +201,11 @@ const SimulatedMachineConfig& SimulatedMachine::config() const { return impl_->c
 
 
 bool SimulatedMachine::run(int cycles) noexcept {
-  for (int i = 0; i < cycles; ++i)
+  Impl& s = *impl_;
+  for (int i = 0; i < cycles; ++i) {
+    if (s.cmd_live) s.cmd_time_s = s.d->time;
     if (!advance()) return false;
+  }
   return true;
 }
 

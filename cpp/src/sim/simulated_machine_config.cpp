@@ -21,6 +21,7 @@ void SimulatedMachineConfig::visitFields(FieldVisitor& v) {
   v.field("start_y_m", start_y_m);
   v.field("start_yaw_rad", start_yaw_rad);
   v.field("start_autonomous", start_autonomous);
+  v.field("command_timeout_s", command_timeout_s);
   v.field("trunk_obstacles", trunk_obstacles);
   v.field("seed", seed);
   v.field("extra_cylinders", extra_cylinders);
@@ -45,6 +46,8 @@ void SimulatedMachineConfig::validate() const {
   require(terrain_size_m / terrain_resolution_m <= 4000.0, n + "terrain_size_m / terrain_resolution_m must be <= 4000");
   require(std::isfinite(start_x_m) && std::isfinite(start_y_m) && std::isfinite(start_yaw_rad),
           n + "start pose must be finite");
+  require(std::isfinite(command_timeout_s) && command_timeout_s >= 0.01,
+          n + "command_timeout_s must be >= the 10 ms control period (a command lasts at least one cycle)");
   require(extra_cylinders.size() % 4 == 0, n + "extra_cylinders must list [x, y, radius, height] groups of 4");
   for (std::size_t i = 0; i + 3 < extra_cylinders.size(); i += 4)
     require(extra_cylinders[i + 2] > 0.0 && extra_cylinders[i + 3] > 0.0,

@@ -80,6 +80,10 @@ struct SimulatedMachine::Impl {
   double gripper_opening = 1.0;
 
   machine::MachineCommand cmd;
+  // The last accepted command and the machine time it came (command_timeout_s): advance()
+  // replaces it by zero motion once it is older than the timeout or was taken back.
+  bool cmd_live = false;
+  double cmd_time_s = 0.0;
   machine::MachineMode mode = machine::MachineMode::Autonomous;
   bool operator_stop = false;
   std::uint32_t cycle_faults = 0;

@@ -225,8 +225,10 @@ TEST(EstimatingMachine, WrapsTheSimulatedMachine) {
   EstimatingMachine m(sim);
   machine::MachineCommand cmd;
   cmd.wheel_speed_mps = 1.0;
-  m.command(cmd);
-  for (int i = 0; i < 200; ++i) ASSERT_TRUE(m.advance());
+  for (int i = 0; i < 200; ++i) {
+    m.command(cmd);
+    ASSERT_TRUE(m.advance());
+  }
   const auto st = m.state();
   EXPECT_EQ(m.estimator().estimate().localization, LocalizationStatus::Ok);
   EXPECT_LT((st.base_pose.translation - sim->truePose().translation).norm(), 0.05);

@@ -114,6 +114,88 @@ TEST(SimulatedMachine, ANonFiniteCommandIsRejectedAndChangesNothing) {
   EXPECT_EQ(sim.state().faults & kFaultLimit, 0u);
 }
 
+namespace {
+// Advances `cycles` control cycles without a command.
+void idle(SimulatedMachine& sim, int cycles) {
+  for (int i = 0; i < cycles; ++i) ASSERT_TRUE(sim.advance());
+}
+}  // namespace
+
+TEST(SimulatedMachine, ACommandNotRenewedWithinTheTimeoutBecomesZeroMotion) {
+  // As hardware::HeapCanMachine: command() not called for command_timeout_s (0.1 s of machine
+  // time) -> zero motion, the mode kept; the next command moves the machine again.
+  SimulatedMachine sim;
+  MachineCommand go;
+  go.wheel_speed_mps = 0.8;
+  go.cabin_yaw_rate_radps = 0.3;
+  for (int i = 0; i < 150; ++i) {
+    ASSERT_EQ(sim.command(go), CommandStatus::Accepted);
+    ASSERT_TRUE(sim.advance());
+  }
+  ASSERT_GT(sim.state().forward_speed_mps, 0.6);
+  ASSERT_GT(sim.state().cabin_yaw_rate_radps, 0.2);
+  idle(sim, 8);  // within the timeout: still the last command
+  EXPECT_GT(sim.state().forward_speed_mps, 0.6);
+  idle(sim, 250);  // 2.5 s later: stopped (0.5 m/s^2 ramp), the cabin too, still autonomous
+  MachineState s = sim.state();
+  EXPECT_LT(std::abs(s.forward_speed_mps), 0.03);
+  EXPECT_LT(std::abs(s.cabin_yaw_rate_radps), 0.02);
+  EXPECT_EQ(s.mode, MachineMode::Autonomous);
+  const double x_stopped = s.base_pose.translation.x();
+  idle(sim, 100);
+  EXPECT_NEAR(sim.state().base_pose.translation.x(), x_stopped, 0.02);
+  // A rejected command renews nothing: the machine stays at rest.
+  MachineCommand broken = go;
+  broken.wheel_speed_mps = std::nan("");
+  for (int i = 0; i < 100; ++i) {
+    ASSERT_EQ(sim.command(broken), CommandStatus::Rejected);
+    ASSERT_TRUE(sim.advance());
+  }
+  EXPECT_LT(std::abs(sim.state().forward_speed_mps), 0.03);
+  // Commanded again: it drives.
+  for (int i = 0; i < 150; ++i) {
+    sim.command(go);
+    ASSERT_TRUE(sim.advance());
+  }
+  EXPECT_GT(sim.state().forward_speed_mps, 0.6);
+}
+
+TEST(SimulatedMachine, NonFiniteCommandsDoNotRenewTheLastOne) {
+  // The non-finite command leaves the last accepted one in place, which still times out.
+  SimulatedMachine sim;
+  MachineCommand drive;
+  drive.wheel_speed_mps = 0.5;
+  ASSERT_EQ(sim.command(drive), CommandStatus::Accepted);
+  ASSERT_TRUE(sim.run(100));  // renews the command every cycle
+  MachineCommand broken;
+  broken.cabin_yaw_rate_radps = std::numeric_limits<double>::infinity();
+  for (int i = 0; i < 200; ++i) {
+    ASSERT_EQ(sim.command(broken), CommandStatus::Rejected);
+    ASSERT_TRUE(sim.advance());
+  }
+  EXPECT_LT(std::abs(sim.state().forward_speed_mps), 0.03);
+  EXPECT_EQ(sim.state().mode, MachineMode::Autonomous);
+}
+
+TEST(SimulatedMachine, TheCommandTimeoutIsConfigurable) {
+  SimulatedMachineConfig cfg;
+  cfg.command_timeout_s = 1.0;
+  SimulatedMachine sim(cfg);
+  MachineCommand drive;
+  drive.wheel_speed_mps = 0.5;
+  ASSERT_EQ(sim.command(drive), CommandStatus::Accepted);
+  ASSERT_TRUE(sim.run(100));  // renews the command every cycle
+  idle(sim, 80);  // 0.8 s without a command: still driving under a 1 s timeout
+  EXPECT_GT(sim.state().forward_speed_mps, 0.4);
+  idle(sim, 250);
+  EXPECT_LT(std::abs(sim.state().forward_speed_mps), 0.03);
+  for (double bad : {0.0, 0.005, -1.0, std::nan(""), std::numeric_limits<double>::infinity()}) {
+    SimulatedMachineConfig c;
+    c.command_timeout_s = bad;
+    EXPECT_THROW(c.validate(), InvalidArgument) << bad;
+  }
+}
+
 TEST(SimulatedMachine, WetLateralSlopeSlidesMoreThanDry) {
   // Driving along a 15 deg lateral slope (it falls towards -y): the machine slides downhill,
   // much more on wet ground (paper Sec. 9.1).
@@ -146,6 +228,7 @@ TEST(SimulatedMachine, ArmAndCabinRespectLimits) {
   const auto& k = sim.kinematics().config();
   double max_flow = 0.0;
   for (int i = 0; i < 150; ++i) {
+    if (i > 0) sim.command(c);  // renewed every cycle, as a controller does
     sim.advance();
     const auto s = sim.state();
     ArmJoints q;

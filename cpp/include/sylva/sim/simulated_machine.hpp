@@ -44,6 +44,10 @@ struct SimulatedMachineConfig {
   double start_y_m = 0.0;  ///< see start_x_m
   double start_yaw_rad = 0.0;  ///< see start_x_m
   bool start_autonomous = true;      ///< false: starts in Manual mode
+  /// A command not renewed within this much machine time is replaced by zero motion (the
+  /// mode stays), as hardware::HeapCanMachineConfig::command_timeout_s does on the machine
+  /// (0.1 s there, docs/can_protocol.md): a controller that stops commanding stops the machine.
+  double command_timeout_s = 0.1;
   bool trunk_obstacles = true;       ///< trunks of the world as collision cylinders
   std::int64_t seed = 1;             ///< LiDAR noise seed
   /// Optional stumps/boxes for tests: flat [x, y, radius, height] per cylinder obstacle.
@@ -130,7 +134,9 @@ class SimulatedMachine final : public machine::Machine {
   const machine::HeapKinematics& kinematics() const;
   /// The parameters.
   const SimulatedMachineConfig& config() const;
-  /// Runs `cycles` control cycles with the last command; false on a fault.
+  /// Runs `cycles` control cycles, renewing the last accepted command before each, as a
+  /// controller sending it every cycle would (a command that was rejected, replaced by a safe
+  /// stop or already timed out is not renewed: see command_timeout_s); false on a fault.
   bool run(int cycles) noexcept;
 
   // ---- fault injection (tests, demo) ----
