@@ -2,6 +2,7 @@
 LocalCluster of one single-threaded worker process per core), the dashboard address, a
 progress bar of tiles, retries, and an orderly stop on Ctrl-C."""
 import contextlib
+import copy
 import logging
 import os
 import sys
@@ -45,20 +46,49 @@ def dashboard_address(client):
 SLOW_WORKER_ENVIRON = ("MALLOC_TRIM_THRESHOLD_",)
 
 
+#: Environment the job's LocalCluster adds to its workers: glibc's malloc asks the kernel for
+#: transparent huge pages (madvise) for the buffers it maps, a tile's points and the mapper's
+#: grids, which are hundreds of MB each and in 4 KiB pages fault in page by page (286,000
+#: faults for the copy of a 48.9 M-point tile into the mapper's cloud). A strip of the 200 m
+#: benchmark survey cost 5 % less CPU with it (docs/region.md, "Dask"). Huge pages change how
+#: memory is paged, not what is computed.
+FAST_WORKER_ENVIRON = {"GLIBC_TUNABLES": "glibc.malloc.hugetlb=1"}
+
+#: Dask settings of the job's LocalCluster. The worker's statistical profiler samples every
+#: thread's stack a hundred times a second, every event loop checks its own health every
+#: 20 ms and every process samples its CPU and memory every 0.5 s; a tile is one C++ call the
+#: profiler cannot see into, and the cores are the tiles'. scripts/bench_region_cluster.py
+#: measures what the cluster costs by itself. The dashboard keeps its task stream and
+#: progress; its profile page stays empty.
+QUIET_CLUSTER_CONFIG = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s",
+                        "distributed.admin.system-monitor.interval": "2s"}
+
+
+def worker_environ(pre_spawn_environ):
+    """The environment the job's LocalCluster sets in the worker processes it spawns: Dask's
+    `pre_spawn_environ` (distributed.nanny.pre-spawn-environ) without SLOW_WORKER_ENVIRON,
+    plus FAST_WORKER_ENVIRON. A variable set in this process's own environment is the user's
+    choice: the workers inherit it as it is."""
+    environ = {k: v for k, v in pre_spawn_environ.items() if k not in SLOW_WORKER_ENVIRON}
+    environ.update({k: v for k, v in FAST_WORKER_ENVIRON.items() if k not in os.environ})
+    return environ
+
+
 def local_cluster(workers, **kwargs):
-    """A distributed.LocalCluster of `workers` single-threaded worker processes whose
-    environment lacks SLOW_WORKER_ENVIRON (glibc's own malloc tuning); `kwargs` go to
-    LocalCluster (dashboard_address, silence_logs, ...)."""
+    """A distributed.LocalCluster of `workers` single-threaded worker processes with the
+    environment of worker_environ() (glibc's malloc tuned for large buffers) and
+    QUIET_CLUSTER_CONFIG; `kwargs` go to LocalCluster (dashboard_address, silence_logs, ...)."""
     distributed = _import_distributed()
     import dask
 
-    environ = {k: v for k, v in dask.config.get("distributed.nanny.pre-spawn-environ", {}).items()
-               if k not in SLOW_WORKER_ENVIRON}
-    # The nannies read the setting when they are made and keep it for every worker they
-    # start, a restart after a worker died included. A value in this process's own
-    # environment is the user's choice and is inherited as it is.
-    with dask.config.set({"distributed.nanny.pre-spawn-environ": environ}):
-        return distributed.LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True, **kwargs)
+    environ = worker_environ(dask.config.get("distributed.nanny.pre-spawn-environ", {}))
+    with dask.config.set({"distributed.nanny.pre-spawn-environ": environ, **QUIET_CLUSTER_CONFIG}):
+        # The nannies keep the environment and this configuration (a copy: the one in force
+        # reverts when the block ends) for every worker they start, a restart after a worker
+        # died included.
+        config = copy.deepcopy(dask.config.config)
+        return distributed.LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True, config=config,
+                                        **kwargs)
 
 
 def _warn_slow_worker_environ(client, stream):

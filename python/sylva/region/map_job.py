@@ -15,8 +15,8 @@ from . import cluster as region_cluster
 from .manifest import Manifest, previous_job
 from .mosaic import mosaic_layers
 from .scatter import tile_points
-from .tile_jobs import (cpu_s, gather_warnings, peak_rss_bytes, print_job_setup, run_region_tiles, scatter_summary,
-                        workers_summary)
+from .tile_jobs import (cpu_s, gather_warnings, hold_tbb_to_one_thread, peak_rss_bytes, print_job_setup,
+                        run_region_tiles, scatter_summary, workers_summary)
 from .tiling import RegionGrid, choose_tile_size
 
 #: Layers of the tile files and of the mosaic, in band order: the ground and what the
@@ -86,6 +86,7 @@ def map_tile(task, *_scattered):
     """Runs on a worker once the files it overlaps are scattered (`_scattered`: their
     results, which only order the tasks): reads the tile's spills, maps core + halo, writes
     the core. Returns the tile's figures for the manifest."""
+    hold_tbb_to_one_thread()
     t0, cpu0 = time.monotonic(), cpu_s()
     origin = np.asarray(task["origin"])
     pts = tile_points(task)

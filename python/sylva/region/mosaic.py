@@ -9,6 +9,15 @@ from .tile_jobs import cpu_s
 #: Overview resampling per layer: classes keep their values, fields are averaged.
 _RESAMPLING = {"occupancy": "NEAREST"}
 
+#: CPU of each layer's COG pass relative to the others (seconds per 16 M-cell layer of the
+#: 400 m benchmark, docs/benchmarks/region.json): the continuous fields compress and average
+#: slower than the step heights and the occupancy classes. The layer tasks start in this
+#: order, the dearest first, so that the cheap ones fill in at the end: with six layers on two
+#: workers the span is then about half the CPU (3.6 s of 7.3 s), where the band order left
+#: three dear layers on one worker (4.3 s).
+_RELATIVE_CPU = {"roughness": 1.54, "slope": 1.42, "traversability": 1.36, "elevation": 1.35, "step_height": 0.82,
+                 "occupancy": 0.65}
+
 #: DEFLATE (every GDAL reads it) at level 1: on the 400 m benchmark's 4000 x 4000-cell layers
 #: it costs 1.9 s of CPU per layer against 3.4-4.0 s at GDAL's default level 6, for files 2-3 %
 #: larger (uncompressed the pass costs 1.3-1.6 s; ZSTD at level 1 1.6-1.7 s).
@@ -86,7 +95,8 @@ def mosaic_layers(tile_files, out_dir, layers, grid, origin, crs_wkt, client=Non
         figures = [mosaic_layer(t) for t in layer_tasks(tile_files, out_dir, layers, grid, origin, crs_wkt, "ALL_CPUS")]
     else:
         tasks = layer_tasks(tile_files, out_dir, layers, grid, origin, crs_wkt, 1)
-        futures = [client.submit(mosaic_layer, t, pure=False, retries=2,
+        # Dask runs the higher priority first; a layer not in _RELATIVE_CPU counts as the dearest.
+        futures = [client.submit(mosaic_layer, t, pure=False, retries=2, priority=_RELATIVE_CPU.get(t["layer"], 2.0),
                                  key="sylva-region-{}-mosaic-{}".format(job_key, t["layer"])) for t in tasks]
         try:
             figures = client.gather(futures)
