@@ -110,17 +110,38 @@ def test_the_default_layout_reads_the_fewest_points_under_the_memory_bound():
 
     files = _survey(400.0, 100.0, 5e6)
     lo, hi = np.array([0.0, 0.0]), np.array([400.0, 400.0])
-    edges, fig = choose_tile_size(files, lo, hi, 0.1, 45.3, 2, 1e12)
+    edges, fig = choose_tile_size(files, lo, hi, 0.1, 45.3, 2, 1e12, 1.0)
     assert sorted(edges) == pytest.approx([200.1, 400.1])
     assert fig["tiles"] == 2 and fig["points_read_over_points"] == pytest.approx((400 + 2 * 45.3) / 400, abs=2e-3)
-    edges, fig = choose_tile_size(files, lo, hi, 0.1, 45.3, 2, 45e6)
+    edges, fig = choose_tile_size(files, lo, hi, 0.1, 45.3, 2, 45e6, 1.0)
     assert edges == pytest.approx((200.1, 200.1))
     assert fig["tiles"] == 4 and fig["points_read_over_points"] == pytest.approx(((200 + 45.3) / 200) ** 2, abs=2e-3)
     assert fig["largest_tile_points_estimate"] <= 45e6
-    edges, fig = choose_tile_size(files, lo, hi, 0.1, 45.3, 1, 1e12)
+    edges, fig = choose_tile_size(files, lo, hi, 0.1, 45.3, 1, 1e12, 1.0)
     assert edges == pytest.approx((400.1, 400.1)) and fig["points_read_over_points"] == pytest.approx(1.0)
     with pytest.raises(ValueError, match="--tile-size"):
-        choose_tile_size(files, lo, hi, 0.1, 45.3, 2, 1e6)
+        choose_tile_size(files, lo, hi, 0.1, 45.3, 2, 1e6, 1.0)
+
+
+def test_the_layout_bounds_a_sparse_surveys_tiles_by_their_cells():
+    """A sparse survey at fine cells (0.02 points per 0.1 m cell): its points alone fit one
+    tile, its cells do not; with bytes per cell the largest tile's estimate (points and cells
+    of core + halo, clipped to the region) stays under the bound."""
+    from sylva.region.tiling import choose_tile_size
+
+    files = _survey(400.0, 100.0, 2e4)
+    lo, hi = np.array([0.0, 0.0]), np.array([400.0, 400.0])
+    edges, fig = choose_tile_size(files, lo, hi, 0.1, 45.3, 1, 1.0e9, 60.0)
+    assert fig["tiles"] == 1
+    edges, fig = choose_tile_size(files, lo, hi, 0.1, 45.3, 1, 1.0e9, 60.0, 115.0)
+    heaviest = fig["largest_tile_memory_estimate"]
+    assert fig["tiles"] >= 2 and heaviest["bytes"] <= 1.0e9
+    assert heaviest["bytes"] == pytest.approx(60.0 * heaviest["points"] + 115.0 * heaviest["cells"])
+    grid = region.RegionGrid(lo, hi, 0.1, edges, 45.3)
+    cells = max((t.halo[2] - t.halo[0]) * (t.halo[3] - t.halo[1]) for t in grid.tiles())
+    assert heaviest["cells"] == pytest.approx(cells, rel=1e-6)
+    with pytest.raises(ValueError, match="per cell"):
+        choose_tile_size(files, lo, hi, 0.1, 45.3, 1, 1.0e8, 60.0, 115.0)
 
 
 def test_the_layout_counts_no_points_where_the_survey_has_none():
@@ -133,7 +154,7 @@ def test_the_layout_counts_no_points_where_the_survey_has_none():
     density = PointDensity(files, lo, hi)
     assert density.points_in(200.0, 200.0, 400.0, 400.0) == pytest.approx(0.0, abs=1.0)
     assert density.points_in(0.0, 0.0, 150.0, 100.0) == pytest.approx(7.5e6)
-    edges, fig = choose_tile_size(files, lo, hi, 0.1, 45.3, 2, 1e12)
+    edges, fig = choose_tile_size(files, lo, hi, 0.1, 45.3, 2, 1e12, 1.0)
     # Two strips: one halo 45.3 m over 200 m of files, the other over 400 m, at 500 points/m^2.
     assert fig["tiles"] == 2
     assert fig["points_read_estimate"] == pytest.approx(60e6 + 500 * 45.3 * 600, rel=2e-3)

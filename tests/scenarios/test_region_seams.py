@@ -121,7 +121,7 @@ def test_the_default_tile_layout_reads_the_fewest_points_and_is_exact(survey, cl
     layout, g = summary["setup"]["tile_layout"], summary["grid"]
     assert layout["tiles"] == summary["tiles"]["total"] == 2 and layout["workers"] == 2
     assert sorted([g["tiles_x"], g["tiles_y"]]) == [1, 2]
-    assert layout["largest_tile_points_estimate"] <= layout["max_points_per_tile"]
+    assert layout["largest_tile_memory_estimate"]["bytes"] <= layout["max_tile_bytes"]
     assert layout["points_read_over_points"] == pytest.approx(summary["tiles"]["points_in_halo_total"] / survey["index"].points,
                                                               rel=0.1)
     d = seam_differences(reference, got)

@@ -27,26 +27,43 @@ MAP_LAYERS = ("elevation", "slope", "roughness", "step_height", "traversability"
 #: detector tiles); a map's tiles by default follow choose_map_tile_size().
 DEFAULT_TILE_SIZE_M = 100.0
 
-#: Peak resident memory of a map tile's worker per point of core + halo (bytes): 74-79
-#: measured on the benchmark's 30.0 M-point tiles (2.20-2.36 GB), 71 on its 48.9 M-point
-#: strips (3.44-3.47 GB; docs/region.md), rounded up.
-MAP_BYTES_PER_POINT = 80.0
+#: Peak resident memory of a map tile's worker above the worker's own (bytes): a tile of P
+#: points of core + halo and C cells takes MAP_BYTES_PER_POINT * P + MAP_BYTES_PER_CELL * C.
+#: The points: as read (24 bytes as doubles), the mapper's cloud and buckets; the cells: the
+#: layers of the map and the ground filter's grids. Fitted on single tiles mapped with the
+#: airborne parameters by the job's workers (scripts/bench_region_tile.py; docs/region.md,
+#: "Tile size"): a file of the benchmark survey (5 points per 0.1 m cell) at 0.1 m, and a real
+#: airborne file, lasr_bcts_1.laz, at 0.1 m and 0.2 m (0.12 and 0.47 points per cell), where
+#: the cells take nine tenths of the memory: 52-54 bytes per point, 114 per cell.
+MAP_BYTES_PER_POINT = 55.0
+MAP_BYTES_PER_CELL = 115.0
 
-#: Share of a worker's memory limit a tile may fill: below Dask's pause threshold (0.8 of
-#: the limit; the mapper's memory is not Dask's to spill), with room for the worker itself.
+#: Resident memory of a worker before its first tile (bytes): the interpreter with numpy,
+#: Dask and sylva imported, 168-169 MB measured in the job's LocalCluster workers.
+WORKER_BYTES = 170e6
+
+#: Share of a worker's memory limit the worker with its tile may fill: below Dask's pause
+#: threshold (0.8 of the limit; the mapper's memory is not Dask's to spill).
 TILE_MEMORY_SHARE = 0.7
 
 
 def choose_map_tile_size(index, resolution_m, halo_m, workers, memory_limit_bytes):
     """The default tile edges (along x, along y; m) of a map: tiling.choose_tile_size() with
-    a tile's points bounded by TILE_MEMORY_SHARE of a worker's `memory_limit_bytes` at
-    MAP_BYTES_PER_POINT, and at least `workers` tiles. Returns (edges, how they were chosen)."""
-    max_points = TILE_MEMORY_SHARE * float(memory_limit_bytes) / MAP_BYTES_PER_POINT
-    edges, figures = choose_tile_size(index.files, index.min, index.max, resolution_m, halo_m, workers, max_points)
+    a tile's memory (MAP_BYTES_PER_POINT per point and MAP_BYTES_PER_CELL per cell of core +
+    halo) bounded by TILE_MEMORY_SHARE of a worker's `memory_limit_bytes` less WORKER_BYTES,
+    and at least `workers` tiles. Returns (edges, how they were chosen)."""
+    max_bytes = TILE_MEMORY_SHARE * float(memory_limit_bytes) - WORKER_BYTES
+    if not max_bytes > 0:
+        raise ValueError("a worker's memory limit of {:.2f} GB leaves no room for a tile: a worker takes about {:.2f} "
+                         "GB before its first tile and may fill {:.0%} of its limit; give the workers more "
+                         "memory".format(memory_limit_bytes / 1e9, WORKER_BYTES / 1e9, TILE_MEMORY_SHARE))
+    edges, figures = choose_tile_size(index.files, index.min, index.max, resolution_m, halo_m, workers, max_bytes,
+                                      MAP_BYTES_PER_POINT, MAP_BYTES_PER_CELL)
     figures.update({"rule": "fewest points on the busiest worker (tiles + halos), with at least one tile per "
-                            "worker and a tile's points under the memory bound", "workers": int(workers),
+                            "worker and a tile's memory (points and cells) under the bound", "workers": int(workers),
                     "worker_memory_limit_bytes": int(memory_limit_bytes), "bytes_per_point": MAP_BYTES_PER_POINT,
-                    "tile_memory_share": TILE_MEMORY_SHARE, "max_points_per_tile": max_points,
+                    "bytes_per_cell": MAP_BYTES_PER_CELL, "worker_bytes": WORKER_BYTES,
+                    "tile_memory_share": TILE_MEMORY_SHARE, "max_tile_bytes": max_bytes,
                     "tile_size_m": list(edges)})
     return edges, figures
 
@@ -267,13 +284,16 @@ def _map_region(index, cfg, setup, out_dir, clients, tile_size_m, halo_m, requir
                                           grid.halo_m, grid.resolution_m, len(todo)), file=stream)
     layout = setup["tile_layout"]
     if not quiet and "points_read_estimate" in layout:
+        heaviest = layout["largest_tile_memory_estimate"]
         print("sylva map: tiles chosen for the fewest points per worker: {:.2f} x the survey's points with the "
-              "halos, the largest tile about {:,.0f} points (bound {:,.0f}: {:.0%} of a worker's {:.1f} GB at {:g} "
-              "bytes per point; --tile-size overrides)".format(layout["points_read_over_points"],
-                                                     layout["largest_tile_points_estimate"],
-                                                     layout["max_points_per_tile"], layout["tile_memory_share"],
+              "halos; the tile taking the most memory about {:.2f} GB ({:,.0f} points, {:,.0f} cells; bound {:.2f} "
+              "GB: {:.0%} of a worker's {:.1f} GB less {:.1f} GB for the worker, at {:g} bytes per point and {:g} per "
+              "cell; --tile-size overrides)".format(layout["points_read_over_points"], heaviest["bytes"] / 1e9,
+                                                     heaviest["points"], heaviest["cells"],
+                                                     layout["max_tile_bytes"] / 1e9, layout["tile_memory_share"],
                                                      layout["worker_memory_limit_bytes"] / 1e9,
-                                                     layout["bytes_per_point"]), file=stream)
+                                                     layout["worker_bytes"] / 1e9, layout["bytes_per_point"],
+                                                     layout["bytes_per_cell"]), file=stream)
     print_job_setup("map", setup, index, stream, quiet)
     if grid.halo_m < required_halo - 1e-9:
         print("sylva map: warning: a halo of {:g} m is less than the {:g} m the mapper's stages reach "

@@ -188,18 +188,25 @@ def _axis_boxes(grid, cells, k, tiles):
     return lo * grid.resolution_m, hi * grid.resolution_m
 
 
-def choose_tile_size(files, bounds_min, bounds_max, resolution_m, halo_m, workers, max_points_per_tile):
+def choose_tile_size(files, bounds_min, bounds_max, resolution_m, halo_m, workers, max_tile_bytes, bytes_per_point,
+                     bytes_per_cell=0.0):
     """The tile edges (along x, along y; m) that put the fewest points on the busiest of
     `workers` workers, among the grids of at least `workers` tiles whose largest tile (core +
-    halo) holds at most `max_points_per_tile` points. The busiest worker's points are the
+    halo) takes at most `max_tile_bytes`, a tile of P points and C cells taking
+    `bytes_per_point` * P + `bytes_per_cell` * C. The busiest worker's points are the
     points read (tiles and halos together) over the workers, or as many of the largest
     tiles as a worker gets (ceil(tiles / workers)) when the tiles do not spread evenly; ties
     go to fewer points read, then to the smaller largest tile. The points are estimated from
     the files' headers (PointDensity): a halo beyond the survey's bounds, or over a gap
-    between its files, reads none. Returns (edges, figures: the estimates of the points
-    read, of the largest tile and of the busiest worker's points, and the tile count)."""
-    if not max_points_per_tile > 0:
-        raise ValueError("the points per tile bound must be > 0, got {}".format(max_points_per_tile))
+    between its files, reads none; the cells are the tile's core + halo clipped to the
+    region. Returns (edges, figures: the estimates of the points read, of the largest tile's
+    points, of the bytes, points and cells of the tile that takes the most memory, of the
+    busiest worker's points, and the tile count)."""
+    if not max_tile_bytes > 0:
+        raise ValueError("the memory bound of a tile must be > 0 bytes, got {}".format(max_tile_bytes))
+    if not (bytes_per_point >= 0 and bytes_per_cell >= 0 and bytes_per_point + bytes_per_cell > 0):
+        raise ValueError("the bytes per point and per cell must be >= 0 and not both 0, got {} and {}".format(
+            bytes_per_point, bytes_per_cell))
     workers = max(1, int(workers))
     whole = RegionGrid(bounds_min, bounds_max, resolution_m, resolution_m, halo_m)
     density = PointDensity(files, whole.min, whole.cell_corner(whole.cells_x, whole.cells_y))
@@ -227,12 +234,17 @@ def choose_tile_size(files, bounds_min, bounds_max, resolution_m, halo_m, worker
         X0, Y0 = np.meshgrid(ox + x0, oy + y0)
         X1, Y1 = np.meshgrid(ox + x1, oy + y1)
         pts = density.points_in(X0, Y0, X1, Y1)
+        # The mapped cells: core + halo clipped to the region, the read box without its margin.
+        cells = np.outer(np.round((y1 - y0) / resolution_m) - 2, np.round((x1 - x0) / resolution_m) - 2)
+        tile_bytes = bytes_per_point * pts + bytes_per_cell * cells
+        k = int(np.argmax(tile_bytes))
         read, largest = float(pts.sum()), float(pts.max())
         busiest = max(read / workers, -(-nx * ny // workers) * largest)
-        return (busiest, read, largest, nx * ny, (round(kx * resolution_m, 9), round(ky * resolution_m, 9)))
+        return (busiest, read, largest, nx * ny, (round(kx * resolution_m, 9), round(ky * resolution_m, 9)),
+                float(tile_bytes.flat[k]), float(pts.flat[k]), float(cells.flat[k]))
 
     def fits(found):
-        return found is not None and found[2] <= max_points_per_tile
+        return found is not None and found[5] <= max_tile_bytes
 
     best = None
     for nx in range(1, limit[0] + 1):
@@ -264,9 +276,11 @@ def choose_tile_size(files, bounds_min, bounds_max, resolution_m, halo_m, worker
             if fits(found) and (best is None or found[:4] < best[:4]):
                 best = found
     if best is None:
-        raise ValueError("no tile grid of tiles at least one halo ({:g} m) wide keeps a tile under {:,.0f} points "
-                         "and gives {} worker(s) a tile each; give --tile-size, or workers with more "
-                         "memory".format(whole.halo_m, max_points_per_tile, workers))
+        raise ValueError("no tile grid of tiles at least one halo ({:g} m) wide keeps a tile under {:.2f} GB ({:g} "
+                         "bytes per point and {:g} per cell) and gives {} worker(s) a tile each; give --tile-size, "
+                         "or workers with more memory".format(whole.halo_m, max_tile_bytes / 1e9, bytes_per_point,
+                                                              bytes_per_cell, workers))
     return best[4], {"points_read_estimate": best[1], "points_read_over_points": best[1] / total if total else 0.0,
                      "largest_tile_points_estimate": best[2], "busiest_worker_points_estimate": best[0],
-                     "tiles": best[3]}
+                     "tiles": best[3], "largest_tile_memory_estimate": {"bytes": best[5], "points": best[6],
+                                                                        "cells": best[7]}}
