@@ -234,16 +234,72 @@ def select_targets(world, grid, detections, start, count=5, planner=None, min_sp
     return out, selection
 
 
-def choose_start_and_targets(world, grid, detections, count=5, config=None):
-    """choose_start() and select_targets() on one HarvestPlanner: (start (x, y, yaw), targets,
-    selection). ValueError naming why when the stand has no valid start."""
-    planner = harvest_planner(grid, config)
+def stand_start_poses(grid, margin_m=4.0):
+    """Preferred poses over the whole mapped stand, for a start search beyond the layout's own
+    preferred pose: the midpoints of the map's four edges and its four corners, `margin_m` (about
+    the machine's half length and more) inside the map, facing the map's centre (a machine
+    arrives at a stand from a road along its edge). [(x, y, yaw)] in the map frame."""
+    lo, hi = np.asarray(grid.min_corner, float), np.asarray(grid.max_corner, float)
+    c = 0.5 * (lo + hi)
+    a, b = lo + margin_m, hi - margin_m
+    points = [(a[0], c[1]), (b[0], c[1]), (c[0], a[1]), (c[0], b[1]),
+              (a[0], a[1]), (b[0], b[1]), (a[0], b[1]), (b[0], a[1])]
+    return [(float(x), float(y), float(math.atan2(c[1] - y, c[0] - x))) for x, y in points]
+
+
+def choose_start_and_select(world, grid, detections, count=5, planner=None, listed=None, keep_snags=False):
+    """The demo's start and its targets: the valid start nearest the layout's preferred pose
+    (choose_start) and the trees reachable from it (select_targets). When there is no valid
+    start there, or no tree is reachable from it (a uniform stand has no alley or clearing,
+    and a start that fits among its trunks can be a pocket the machine cannot leave far), the
+    valid starts nearest each of stand_start_poses() are tried in turn and the one whose
+    selection holds the most trees is kept (the first that holds `count`). Each start goes
+    through the library's check (HarvestPlanner.find_start: footprint free, a path out).
+    Returns (found, targets, selection): found as choose_start's dict (its "preferred" the
+    pose the start was found from), plus "from_stand_edge" (found from one of
+    stand_start_poses()) and "searched" (how many of those were tried); targets and selection as select_targets' ([] and None without any valid start)."""
+    from . import core
+
+    planner = planner or harvest_planner(grid)
+
+    def select(found):
+        start = (found["pose"].x, found["pose"].y, found["pose"].yaw_rad)
+        return select_targets(world, grid, detections, start, count=count, planner=planner, listed=listed,
+                              keep_snags=keep_snags)
+
     found = choose_start(world, grid, planner)
+    found["from_stand_edge"] = False
+    best = (found, [], None)
+    if found["found"]:
+        best = (found,) + select(found)
+    searched = 0
+    tried = [found["pose"]] if found["found"] else []
+    for x, y, yaw in stand_start_poses(grid) if not best[1] else []:
+        searched += 1
+        other = planner.find_start(core.Pose2(x, y, yaw))
+        other["preferred"], other["from_stand_edge"] = [x, y, yaw], True
+        if not other["found"] or any(math.hypot(other["pose"].x - p.x, other["pose"].y - p.y) < 1.0 for p in tried):
+            continue
+        tried.append(other["pose"])
+        targets, selection = select(other)
+        if best[2] is None or len(targets) > len(best[1]):
+            best = (other, targets, selection)
+        if len(targets) >= count:
+            break
+    best[0]["searched"] = searched
+    if not best[0]["found"] and searched:
+        best[0]["check"]["detail"] += "; no valid start near the stand's edges and corners either"
+    return best
+
+
+def choose_start_and_targets(world, grid, detections, count=5, config=None):
+    """choose_start_and_select() on one HarvestPlanner: (start (x, y, yaw), targets,
+    selection). ValueError naming why when the stand has no valid start."""
+    found, targets, selection = choose_start_and_select(world, grid, detections, count=count,
+                                                        planner=harvest_planner(grid, config))
     if not found["found"]:
         raise ValueError("no valid start pose for the machine: " + found["check"]["detail"])
-    start = (found["pose"].x, found["pose"].y, found["pose"].yaw_rad)
-    targets, selection = select_targets(world, grid, detections, start, count=count, planner=planner)
-    return start, targets, selection
+    return (found["pose"].x, found["pose"].y, found["pose"].yaw_rad), targets, selection
 
 
 def load_targets(path):

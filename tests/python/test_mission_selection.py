@@ -167,3 +167,46 @@ def test_the_demo_detects_trees_as_sylva_detect_does(tmp_path):
     for (x, y, snag), (fx, fy, fsnag) in zip(demo, from_file):
         assert abs(x - fx) < 0.01 and abs(y - fy) < 0.01 and snag == bool(fsnag)
     assert dm.detect_trees(cloud) == det
+
+
+def test_the_demo_searches_the_stands_edges_for_a_start_when_nothing_is_reachable_from_its_own():
+    """A start among the trunks can be a pocket: valid (footprint free, a path out) but no tree
+    reachable from it. The demo's start search then goes to the stand's edges and corners
+    (demo_mission.stand_start_poses), through the library's find_start, and keeps the start
+    whose selection reaches trees; a stand with no valid start anywhere says so."""
+    from sylva import demo_mission as dm, sim
+
+    c = sim.ForestConfig()
+    c.size_x_m = c.size_y_m = 40.0
+    c.layout = "uniform"
+    c.density_trees_per_m2 = 0.005
+    c.seed = 2
+    world = sim.ForestWorld.generate(c)
+    g = mapping.GridMap.from_bounds([0.0, 0.0], [40.0, 40.0], 0.2)
+    yy, xx = np.mgrid[0:g.cells_y, 0:g.cells_x]
+    px, py = (xx + 0.5) * 0.2, (yy + 0.5) * 0.2
+    # A closed ring of trunks 7 m around the centre (the layout's preferred start), and the
+    # trees to harvest outside it.
+    trunks = [(20 + 7.0 * np.cos(a), 20 + 7.0 * np.sin(a), 0.25) for a in np.linspace(0, 2 * np.pi, 90, False)]
+    trees = [(6.0, 12.0), (6.0, 28.0), (34.0, 12.0)]
+    stem = np.zeros(px.shape, np.float32)
+    for x, y, r in trunks + [(x, y, 0.2) for x, y in trees]:
+        stem[np.hypot(px - x, py - y) <= r] = 1.0
+    g.set("occupancy", stem.copy())
+    g.set("stem", stem)
+    g.set("elevation", np.zeros(px.shape, np.float32))
+    dets = [{"x": x, "y": y, "dbh_m": 0.4} for x, y in trees]
+    planner = planning.HarvestPlanner(g, _quick())
+    own = dm.choose_start(world, g, planner)
+    assert own["found"] and np.hypot(own["pose"].x - 20, own["pose"].y - 20) < 6.5
+    found, targets, selection = dm.choose_start_and_select(world, g, dets, count=2, planner=planner)
+    assert found["found"] and found["from_stand_edge"] and 1 <= found["searched"] <= 8
+    assert len(targets) == 2 and selection["complete"], selection["message"]
+    assert np.hypot(found["pose"].x - 20, found["pose"].y - 20) > 7.5
+    assert planner.check_start(found["pose"])["ok"]
+    # Trunks everywhere: no start at all, and the answer says where it looked.
+    g.set("occupancy", np.ones(px.shape, np.float32))
+    blocked = planning.HarvestPlanner(g, _quick())
+    none, targets, selection = dm.choose_start_and_select(world, g, dets, count=2, planner=blocked)
+    assert not none["found"] and targets == [] and selection is None and none["searched"] == 8
+    assert "edges and corners" in none["check"]["detail"]

@@ -102,9 +102,12 @@ def _run(args):
     dm.add_detected_stems(grid, detections)  # trunks the map's stem layer missed: obstacles for the arm too
     cfg = dm.mission_config(planning_time_s=args.planning_time, seed=args.seed, planner=args.planner)
     planner = dm.harvest_planner(grid, cfg)
-    found = dm.choose_start(world, grid, planner)
+    listed = dm.load_targets(args.tree_list) if args.tree_list else None
+    found, targets, selection = dm.choose_start_and_select(world, grid, detections, count=args.trees, planner=planner,
+                                                           listed=listed, keep_snags=args.keep_snags)
     base["start"] = {"preferred": found["preferred"], "found": found["found"], "check": found["check"],
-                     "distance_from_preferred_m": found["distance_m"],
+                     "distance_from_preferred_m": found["distance_m"], "from_stand_edge": found["from_stand_edge"],
+                     "stand_poses_searched": found["searched"],
                      "pose": [found["pose"].x, found["pose"].y, found["pose"].yaw_rad] if found["found"] else None}
     truth_list = [{"x": t.position[0], "y": t.position[1], "dbh_m": t.dbh_m} for t in world.trees]
     if not found["found"]:
@@ -112,12 +115,11 @@ def _run(args):
         return _not_started(out, base, "no valid start pose for the machine: " + found["check"]["detail"], say,
                             t_start, detections=len(detections))
     start = tuple(base["start"]["pose"])
-    say("    start ({:.1f}, {:.1f}, {:.0f} deg){}".format(
+    say("    start ({:.1f}, {:.1f}, {:.0f} deg){}{}".format(
         start[0], start[1], np.degrees(start[2]),
-        ", {:.1f} m from the layout's preferred start".format(found["distance_m"]) if found["distance_m"] > 0 else ""))
-    listed = dm.load_targets(args.tree_list) if args.tree_list else None
-    targets, selection = dm.select_targets(world, grid, detections, start, count=args.trees, planner=planner,
-                                           listed=listed, keep_snags=args.keep_snags)
+        ", {:.1f} m from the layout's preferred start".format(found["distance_m"]) if found["distance_m"] > 0 else "",
+        " (found from the stand's edge: no tree reachable from the layout's start)" if found["from_stand_edge"]
+        else ""))
     base["selection"] = {k: selection[k] for k in ("message", "requested", "complete", "checked", "time_s")}
     base["selection"]["candidates"] = selection["candidates"]
     dm.write_json(os.path.join(out, "targets.json"), targets)

@@ -4,8 +4,9 @@ Cells: stand layouts (alley, unstructured, uniform) x densities (0.05-0.3 trees/
 paper's planning range), several seeds each. Per seed the demo's pipeline runs unchanged:
 the stand, the handheld mapping walk, the maps, the whole-stand detection and its stems in
 the planning layers, the start nearest the layout's preferred one (the alley's end, the
-unstructured stand's clearing, the uniform stand's centre), the selection of --trees
-reachable trees (sylva.mission.select_reachable_targets), and the mission on the MuJoCo
+unstructured stand's clearing, the uniform stand's centre; from the stand's edges and
+corners when no tree is reachable from there: demo_mission.choose_start_and_select), the
+selection of --trees reachable trees (sylva.mission.select_reachable_targets), and the mission on the MuJoCo
 machine through the state estimator, localized by ICP of its scans in the mapping cloud
 after re-localizing at the start.
 
@@ -60,13 +61,13 @@ def run_seed(seed, density=0.14, resolution_m=0.1, trees=5, size_m=40.0, clutter
     dm.add_detected_stems(result.map, detections)
     cfg = dm.mission_config(seed=seed)
     planner = dm.harvest_planner(result.map, cfg)
-    found = dm.choose_start(world, result.map, planner)
+    found, targets, selection = dm.choose_start_and_select(world, result.map, detections, count=trees, planner=planner)
     if not found["found"]:
         row.update(status="no_start", why=found["check"]["detail"], wall_s=time.monotonic() - t0)
         return row
     start = (found["pose"].x, found["pose"].y, found["pose"].yaw_rad)
-    targets, selection = dm.select_targets(world, result.map, detections, start, count=trees, planner=planner)
-    row.update(selected=len(targets), selection=selection["message"], start=list(start))
+    row.update(selected=len(targets), selection=selection["message"], start=list(start),
+               start_from_stand_edge=found["from_stand_edge"])
     if not targets:
         row.update(status="no_targets", why=selection["message"], wall_s=time.monotonic() - t0)
         return row
