@@ -74,6 +74,8 @@ def test_gyro_stream_of_a_sequence_deskews_and_bad_streams_are_named():
     for i in range(len(seq)):
         builder.add_scan(seq.scans[i], seq.time_s[i], seq.odometry[i])
     assert len(builder.poses()) == len(seq)
+    with pytest.raises(ValueError, match="before the first scan"):
+        builder.set_gyro(gyro)
     bad = t.copy()
     bad[5] = bad[4]
     with pytest.raises(ValueError, match="walk gyro.*sample 5"):

@@ -66,6 +66,12 @@ std::optional<PointCloud> deskewSweepRotation(const PointToPlaneIcp& icp, const 
   return deskewScan(scan, SensorMotion(qa, ta, qb, tb), reference_time_s);
 }
 
+void LidarOdometry::setGyro(GyroStream gyro) {
+  require(poses_.empty(), "LidarOdometry.setGyro: set the gyro stream '" + gyro.name() + "' before the first scan (" +
+                              std::to_string(poses_.size()) + " scans added)");
+  gyro_ = std::move(gyro);
+}
+
 LidarOdometry::LidarOdometry(LidarOdometryConfig config) : config_(std::move(config)), icp_((config_.validate(), config_.icp)) {}
 
 PointCloud LidarOdometry::cropRange(const PointCloud& scan) const {

@@ -105,6 +105,12 @@ TEST(GyroStream, RejectsABadStreamNamingIt) {
   } catch (const InvalidArgument& e) {
     EXPECT_NE(std::string(e.what()).find("gyro stream 'imu.csv'"), std::string::npos) << e.what();
   }
+  // The stream is set before the first scan, or not at all.
+  LidarOdometry started;
+  PointCloud early(PointMatrix::Random(200, 3) * 10.0);
+  early.timestamp.assign(200, 0.015);
+  started.addScan(early, 0.015);
+  EXPECT_THROW(started.setGyro(g), InvalidArgument);
   // Without timestamps: the same error as without a gyro.
   PointCloud no_time(PointMatrix::Constant(20, 3, 3.0));
   EXPECT_THROW(deskewScan(no_time, SensorMotion(), g, 0.0), InvalidArgument);

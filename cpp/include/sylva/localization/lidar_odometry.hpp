@@ -106,7 +106,8 @@ class LidarOdometry {
   /// Deskews every later scan's rotation with `gyro` (sensor frame, the same clock as the
   /// scans' timestamps) instead of estimating it (estimate_sweep_rotation); the translation
   /// still comes from the motion estimate. An empty stream restores the LiDAR-only deskew.
-  void setGyro(GyroStream gyro) { gyro_ = std::move(gyro); }
+  /// InvalidArgument after the first scan (the first scan's deskew and anchoring depend on it).
+  void setGyro(GyroStream gyro);
   /// Whether a gyro stream is set.
   bool hasGyro() const { return !gyro_.empty(); }
   /// The gyro stream (empty without one).

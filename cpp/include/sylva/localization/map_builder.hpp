@@ -143,6 +143,7 @@ class MapBuilder {
   OdometryStep addScan(const PointCloud& scan, double time_s, const std::optional<Pose3>& prior = std::nullopt);
   /// Deskews the rotation of every later scan with `gyro` (LidarOdometry::setGyro), the first
   /// scan's too; anchor_first_scan then only re-registers the first scan against the next ones.
+  /// InvalidArgument after the first scan.
   void setGyro(GyroStream gyro) { odometry_.setGyro(std::move(gyro)); }
   /// Whether a gyro stream is set.
   bool hasGyro() const { return odometry_.hasGyro(); }
