@@ -456,4 +456,10 @@ def test_plan_cli_plans_each_tree_of_a_list_once_the_selections_plan(tmp_path, m
     # A single tree of the list is the selection's plan too.
     calls.clear()
     assert cli.main(common + ["--trees", str(trees), "--tree-id", "t0"]) == 0
-    assert calls == [] and json.loads(out.read_text())["status"] == "success"
+    single = json.loads(out.read_text())
+    assert calls == [] and single["status"] == "success" and not single["selection"]["first_solution_only"]
+    # A mission of several trees plans its legs itself: the selection only checks (first path).
+    assert cli.main(common + ["--trees", str(trees), "--within", "20"]) in (0, 3)
+    mission = json.loads(out.read_text())
+    assert mission["selection"]["first_solution_only"] and "legs" in mission
+    assert not each["selection"]["first_solution_only"]

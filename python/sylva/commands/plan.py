@@ -215,9 +215,11 @@ def select_from_list(args, planner, start, ids, trees, snags):
     (sylva.mission.select_reachable_targets on `planner` from `start`, both in the map frame):
     every tree is a candidate (no count, DBH or spacing rule), checked with the command's
     planner and budget, and a snag is skipped unless --keep-snags, as the mission skips it.
-    The check from the start is the full plan (first_solution_only off) with the command's
+    When the command plans the trees one by one from the start (one tree to plan, or --each),
+    the check from the start is the full plan (first_solution_only off) with the command's
     planner and budget, the plan the command would make, so the command takes it instead of
-    planning each tree a second time.
+    planning each tree a second time; for a mission of several trees it stops at the first
+    path, as the mission planner plans the legs itself.
     Returns (indices of the trees to plan, the selection's record: message and each tree's
     verdict and detail, the selection's plan of each tree to plan: a PlanResult, or None for a
     tree not checked). ValueError naming the list when every tree is a snag."""
@@ -229,7 +231,8 @@ def select_from_list(args, planner, start, ids, trees, snags):
     cfg.keep_snags = bool(args.keep_snags)
     cfg.planner = planner.config.planner.planner
     cfg.time_budget_s = planner.config.planner.time_budget_s
-    cfg.first_solution_only = False
+    to_plan = sum(1 for s in snags if args.keep_snags or not s)
+    cfg.first_solution_only = not (args.each or to_plan == 1)
     cands = [mission.TargetTree(i, float(p[0]), float(p[1]), float("nan"), s) for i, p, s in zip(ids, trees, snags)]
     sel = mission.select_reachable_targets(planner, start, cands, cfg)
     verdicts = [{"tree_id": c["id"], "verdict": c["verdict"], "detail": c["detail"]} for c in sel["candidates"]]
@@ -240,7 +243,8 @@ def select_from_list(args, planner, start, ids, trees, snags):
     if not keep:
         raise ValueError("tree list {} (--trees): every tree to plan is a snag (class snag: {}); a snag is no harvest "
                          "target, pass --keep-snags to plan snags too".format(args.trees, ", ".join(ids)))
-    record = {"message": sel["message"], "keep_snags": cfg.keep_snags, "candidates": verdicts}
+    record = {"message": sel["message"], "keep_snags": cfg.keep_snags, "first_solution_only": cfg.first_solution_only,
+              "candidates": verdicts}
     return keep, record, [sel["candidates"][k]["plan"] for k in keep]
 
 
