@@ -4,8 +4,9 @@ stand. It loads the page (no JavaScript error), clicks three trees and sees them
 that order, draws a polygon that turns an obstacle area free and sees the occupancy change
 (and the saved GeoJSON), plans, runs a one-tree mission to "grabbed" (reloading the page
 mid-mission: the reconnected page gets the current state), and presses STOP during a second
-run, on the machine behind the HEAP CAN bus, and sees the machine stop. Screenshots go to SYLVA_CONSOLE_SCREENSHOTS (default
-<build>/console_screenshots)."""
+run, on the machine behind the HEAP CAN bus, and sees the machine stop. On a real airborne
+scan it sees the tree detection's warnings on the page. Screenshots go to
+SYLVA_CONSOLE_SCREENSHOTS (default <build>/console_screenshots)."""
 import json
 import os
 import shutil
@@ -271,3 +272,25 @@ def test_stop_during_a_second_run_over_can(browser, server, folder):
     wait_for(lambda: browser.find_element(By.ID, "mission-phase").text.startswith("aborted"), 60, "the mission aborted")
     assert os.path.getsize(os.path.join(folder, "console_mission", "can_bus.log")) > 10000  # the recorded bus
     assert js_errors(browser) == []
+
+
+def test_the_tree_detection_warnings_are_on_the_page(browser, tmp_path):
+    # A real airborne scan (data sylva did not make): `sylva console --cloud` maps it and
+    # detects it as `sylva detect` does, which finds (almost) no trunk under the crowns and says
+    # why; the page shows those sentences and keeps them (the short-lived messages do not).
+    real = os.environ.get("SYLVA_REAL_DATA_DIR") or os.path.join(HERE, "..", "..", "..", "shared", "data", "real")
+    cloud = os.path.join(real, "lidr_topography.las")
+    if not os.path.isfile(cloud):
+        pytest.skip("the real scans are not in {} (set SYLVA_REAL_DATA_DIR)".format(real))
+    with console_setup.running_console(str(tmp_path / "topo"), "--cloud", cloud, timeout_s=300) as (url, _):
+        warnings = ConsoleClient(url).get("/api/trees")["warnings"]
+        assert any("airborne" in w for w in warnings), warnings
+        open_page(browser, url)
+        time.sleep(7)  # longer than a message stays
+        box = browser.find_element(By.ID, "trees-warnings")
+        assert box.is_displayed()
+        shown = browser.execute_script("return Array.from(document.querySelectorAll('#trees-warnings li'))"
+                                       ".map(li => li.textContent)")
+        assert shown == warnings
+        browser.save_screenshot(os.path.join(screenshot_dir(), "console_detection_warnings.png"))
+        assert js_errors(browser) == []

@@ -56,8 +56,12 @@ def test_stand_pictures_and_trees(client, server):
     st = client.get("/api/stand")
     assert st["cells_x"] == 150 and st["cells_y"] == 150 and st["simulated"]
     assert {"elevation", "traversability", "occupancy", "high"} <= {p["name"] for p in st["pictures"]}
-    trees = client.get("/api/trees")["trees"]
+    listed = client.get("/api/trees")
+    trees = listed["trees"]
     assert len(trees) > 20 and all(t["dbh_m"] is None or 0 < t["dbh_m"] < 1.5 for t in trees)
+    # The trees build_demo_stand detected, kept for the same cloud bytes and parameters; a
+    # plausible detection has no warning.
+    assert listed["from_cache"] and listed["warnings"] == [] and st["trees_warnings"] == []
     for name in ("elevation", "occupancy", "high"):
         status, png = raw_request(server[0], "GET", "/api/layers/{}.png".format(name))
         assert status == 200 and png[:8] == b"\x89PNG\r\n\x1a\n"

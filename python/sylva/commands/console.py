@@ -61,6 +61,8 @@ def _run(args):
     say("{} x {} cells at {} m, {} detected trees, {} correction(s) from {}".format(
         console.stand.base_grid.cells_x, console.stand.base_grid.cells_y, console.stand.base_grid.resolution,
         len(console.stand.trees), len(console.stand.corrections), console.stand.corrections_path))
+    for line in console.stand.trees_warnings:
+        say("tree detection: " + line)
     console.render_pictures()
     if not console.stand.trees:
         say("no detected trees: give --trees CSV (from 'sylva detect') or --cloud CLOUD to detect them")

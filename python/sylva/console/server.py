@@ -281,9 +281,11 @@ def create_app(console, token=None, allowed_hosts=None, stopping=None):
     def stand():
         return ok(console.info())
 
-    @app.get("/api/trees", summary="Detected trees (map coordinates): id, x, y, dbh_m, score")
+    @app.get("/api/trees", summary="Detected trees (map coordinates): id, x, y, dbh_m, score; the detection's "
+                                    "warnings")
     def trees():
-        return ok({"trees": console.stand.trees, "source": console.stand.trees_source})
+        return ok({"trees": console.stand.trees, "source": console.stand.trees_source,
+                   "warnings": console.stand.trees_warnings, "from_cache": console.stand.trees_from_cache})
 
     @app.get("/api/layers/{name}.png", summary="Picture of a map layer (PNG, one pixel per cell, north up)",
              response_class=Response)

@@ -5,11 +5,12 @@ folder holds a simulated stand (``world.yaml``), the world the simulated machine
 Every computation goes through the library functions the CLI and the mission use: the map
 pipeline's traversability and occupancy with the corrections (sylva.mapping), the mission
 layers and the stand detection's stems (sylva.demo_mission), the stand detection (a folder's
-cloud as ``sylva detect`` detects it, sylva.perception.profile_and_detect_file; the simulated
-stand ``sylva console`` builds as ``sylva demo`` does, demo_mission.detect_trees), the
-coordinate conversions (sylva.planning.source_to_map / map_to_source, as ``sylva plan``), the
-tree-list files (sylva.mission).
+cloud as ``sylva detect`` detects it, sylva.perception.profile_and_detect_file; a simulated
+stand's own mapping cloud as ``sylva demo`` detects it, demo_mission.profile_and_detect_trees,
+the same path in memory), the coordinate conversions (sylva.planning.source_to_map /
+map_to_source, as ``sylva plan``), the tree-list files (sylva.mission).
 """
+import hashlib
 import json
 import math
 import os
@@ -60,8 +61,11 @@ def build_demo_stand(folder, seed=1, trees_per_m2=0.14, layout="alley", size_m=4
     io.write_point_cloud(os.path.join(folder, CLOUD_FILE), run.cloud)
     write_map_outputs(result, folder, config, source=os.path.abspath(os.path.join(folder, CLOUD_FILE)),
                       summary_name=SUMMARY_FILES[0])
-    trees = detected_trees(run.cloud, result.map)
-    _write_json(os.path.join(folder, TREES_FILE), {"source": "stand detection of " + CLOUD_FILE, "trees": trees})
+    trees, warnings = detected_trees(run.cloud, result.map)
+    cloud = cloud_record(os.path.join(folder, CLOUD_FILE))
+    _write_json(os.path.join(folder, TREES_FILE),
+                {"source": "stand detection of " + CLOUD_FILE, "key": trees_cache_key(cloud, DEMO_DETECTION),
+                 "cloud": cloud, "trees": trees, "warnings": warnings})
     if progress:
         say("stand ready in {:.0f} s: {} detected trees".format(time.monotonic() - t0, len(trees)))
     return folder
@@ -69,23 +73,71 @@ def build_demo_stand(folder, seed=1, trees_per_m2=0.14, layout="alley", size_m=4
 
 def detected_trees(cloud, grid):
     """The stand detection of the simulated stand's `cloud` as ``sylva demo`` detects it
-    (demo_mission.detect_trees), as the console's tree records in the map frame of `grid`."""
+    (demo_mission.profile_and_detect_trees: ``sylva detect``'s path), as the console's tree
+    records in the map frame of `grid`, and the detection's warnings. Returns (trees,
+    warnings)."""
     from .. import demo_mission as dm
 
-    return _in_map_frame(detections_to_trees(dm.detect_trees(cloud)), grid)
+    detections, setup = dm.profile_and_detect_trees(cloud)
+    return _in_map_frame(detections_to_trees(detections), grid), [str(w) for w in setup["warnings"]]
 
 
 def detected_file_trees(path, grid):
     """The trees of the cloud file `path` as ``sylva detect`` finds them
     (sylva.perception.profile_and_detect_file: the parameters chosen from the cloud's profile,
-    the snag mark kept), as the console's tree records in the map frame of `grid`."""
+    the snag mark kept), as the console's tree records in the map frame of `grid`, and the
+    detection's warnings (``sylva detect`` prints the same sentences: why it found nothing or
+    very little, and what to do). Returns (trees, warnings)."""
     from .. import perception
 
-    a = perception.profile_and_detect_file(path, perception.StandDetectionRequest()).result.arrays()
+    profiled = perception.profile_and_detect_file(path, _file_request())
+    a = profiled.result.arrays()
     detections = [{"x": float(p[0]), "y": float(p[1]), "dbh_m": float(d), "score": float(s), "snag": bool(g)}
                   for p, d, s, g in zip(np.asarray(a["positions"]), np.asarray(a["dbh_m"]), np.asarray(a["score"]),
                                         np.asarray(a["snag"]))]
-    return _in_map_frame(detections_to_trees(detections), grid)
+    return _in_map_frame(detections_to_trees(detections), grid), [str(w) for w in profiled.warnings]
+
+
+def _file_request():
+    # What `sylva detect CLOUD` asks for without options: the sensor and every parameter from
+    # the cloud's profile.
+    from .. import perception
+
+    return perception.StandDetectionRequest()
+
+
+#: The two calls of the console's stand detection, both ``sylva detect``'s path with the same
+#: request: a simulated stand's own mapping cloud as ``sylva demo`` detects it in memory
+#: (detected_trees), any other cloud file as ``sylva detect`` reads it (detected_file_trees).
+DEMO_DETECTION = "demo_mission.profile_and_detect_trees"
+FILE_DETECTION = "perception.profile_and_detect_file"
+
+
+def cloud_record(path):
+    """The cloud file `path` as the trees cache records it: absolute path, size (bytes),
+    mtime_ns and the SHA-256 of its bytes."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    st = os.stat(path)
+    return {"path": os.path.abspath(path), "size": st.st_size, "mtime_ns": st.st_mtime_ns,
+            "sha256": digest.hexdigest()}
+
+
+def trees_cache_key(cloud, method):
+    """What a cached stand detection must match to be reused (`cloud`: the file's
+    cloud_record): the cloud's bytes, by size and SHA-256 (a copied or touched file with the
+    same bytes holds the same trees, a changed one is detected again; the mtime alone would
+    miss an edit that keeps it and redo a mere copy), and the detection's parameters: the
+    `method`, the detector's defaults, the request the console makes, and the library's
+    version, with which the parameters chosen from a cloud's profile may change."""
+    from .. import __version__, perception
+
+    request = _file_request()
+    return {"cloud_size": cloud["size"], "cloud_sha256": cloud["sha256"], "method": method,
+            "detector_defaults": perception.StandDetectorConfig().to_yaml(), "sensor": request.setup.sensor,
+            "config_yaml": request.config_yaml, "sylva": __version__}
 
 
 def _in_map_frame(trees, grid):
@@ -155,6 +207,8 @@ class Stand:
             self.world = sim.ForestWorld.generate(sim.ForestConfig.load(world_path))
         self.cloud_path = cloud or (os.path.join(self.folder, CLOUD_FILE)
                                     if os.path.isfile(os.path.join(self.folder, CLOUD_FILE)) else None)
+        self.trees_warnings = []     # the stand detection's warnings, shown by the page
+        self.trees_from_cache = False  # the trees were read from TREES_FILE, not detected now
         self.trees, self.trees_source = self._load_trees(trees_csv, progress)
         self.corrections_path = os.path.join(self.folder, CORRECTIONS_FILE)
         self.corrections = mapping.MapCorrections()
@@ -186,22 +240,75 @@ class Stand:
     def _load_trees(self, trees_csv, progress):
         if trees_csv:
             return self.trees_from_file(trees_csv), os.path.abspath(trees_csv)
-        cached = os.path.join(self.folder, TREES_FILE)
-        if os.path.isfile(cached):
-            with open(cached) as f:
-                data = json.load(f)
-            return data["trees"], data.get("source", TREES_FILE)
-        if self.cloud_path:
-            if progress:
-                say("detecting trees in {}".format(self.cloud_path))
-            trees = detected_file_trees(self.cloud_path, self.base_grid)
-            source = "stand detection of " + os.path.abspath(self.cloud_path)
+        cached_path = os.path.join(self.folder, TREES_FILE)
+        cached, unreadable = None, None
+        if os.path.isfile(cached_path):
             try:
-                _write_json(cached, {"source": source, "trees": trees})
-            except OSError:
-                pass  # a read-only folder: detect again next time
-            return trees, source
-        return [], None
+                with open(cached_path) as f:
+                    cached = json.load(f)
+            except ValueError as e:
+                unreadable = "not JSON ({})".format(e)
+            if cached is not None and (not isinstance(cached, dict) or not isinstance(cached.get("trees"), list)):
+                cached, unreadable = None, "not a JSON object with a 'trees' list"
+        if not self.cloud_path:
+            if unreadable:
+                raise OSError("{}: {}; give --cloud CLOUD to detect the trees again, or --trees CSV".format(
+                    cached_path, unreadable))
+            if cached is None:
+                return [], None
+            self.trees_from_cache = True
+            self.trees_warnings = list(cached.get("warnings", [])) + self._unchecked_cache_warning(cached)
+            return cached["trees"], cached.get("source", TREES_FILE)
+        method = self._detection_method()
+        cloud = cloud_record(self.cloud_path)
+        key = trees_cache_key(cloud, method)
+        if cached is not None and cached.get("key") == key:
+            self.trees_from_cache = True
+            self.trees_warnings = list(cached.get("warnings", []))
+            return cached["trees"], cached.get("source", TREES_FILE)
+        if progress:
+            why = ""
+            if unreadable:
+                why = " ({} is {})".format(TREES_FILE, unreadable)
+            elif cached is not None:
+                why = " ({} was detected in another cloud or with other parameters)".format(TREES_FILE)
+            say("detecting trees in {}{}".format(self.cloud_path, why))
+        if method == DEMO_DETECTION:
+            from .. import io
+            trees, warnings = detected_trees(io.read_point_cloud(self.cloud_path), self.base_grid)
+        else:
+            trees, warnings = detected_file_trees(self.cloud_path, self.base_grid)
+        source = "stand detection of " + os.path.abspath(self.cloud_path)
+        self.trees_warnings = warnings
+        try:
+            _write_json(cached_path, {"source": source, "key": key, "cloud": cloud,
+                                      "trees": trees, "warnings": warnings})
+        except OSError:
+            pass  # a read-only folder: detect again next time
+        return trees, source
+
+    def _detection_method(self):
+        # A simulated stand's own mapping cloud is detected as `sylva demo` detects it (as
+        # build_demo_stand did), any other cloud as `sylva detect` detects it.
+        own = os.path.join(self.folder, CLOUD_FILE)
+        if self.world is not None and os.path.isfile(own) and os.path.samefile(self.cloud_path, own):
+            return DEMO_DETECTION
+        return FILE_DETECTION
+
+    @staticmethod
+    def _unchecked_cache_warning(cached):
+        # No cloud given: the cache is all there is; say when it may be stale.
+        path = (cached.get("cloud") or {}).get("path")
+        if not path:
+            return ["the trees come from {}, which does not record the cloud they were detected in: give --cloud "
+                    "CLOUD to detect them again".format(TREES_FILE)]
+        if not os.path.isfile(path):
+            return []
+        key = cached.get("key") or {}
+        if trees_cache_key(cloud_record(path), key.get("method", FILE_DETECTION)) != key:
+            return ["the trees come from {}, detected in {}, which has changed since, or with other parameters "
+                    "than this sylva chooses: give --cloud {} to detect them again".format(TREES_FILE, path, path)]
+        return []
 
     def trees_from_file(self, path):
         """A tree list (CSV / GeoJSON as sylva.mission.load_tree_list reads it, source
@@ -295,8 +402,10 @@ class Stand:
     def info(self):
         """The stand as a dict: folder, cells_x, cells_y, resolution_m, min_corner and max_corner
         (m, map frame), geo_origin (m, source coordinates of the map frame's origin), the layers,
-        whether it is simulated (world.yaml), the mapping cloud, where the trees came from and
-        the corrections file."""
+        whether it is simulated (world.yaml), the mapping cloud, where the trees came from, the
+        stand detection's warnings (why it found nothing or very little, or why the cached
+        trees may be stale), whether the trees were read from TREES_FILE, and the corrections
+        file."""
         g = self.base_grid
         return {
             "folder": self.folder,
@@ -307,5 +416,7 @@ class Stand:
             "simulated": self.world is not None,
             "cloud": self.cloud_path,
             "trees_source": self.trees_source,
+            "trees_warnings": list(self.trees_warnings),
+            "trees_from_cache": self.trees_from_cache,
             "corrections_file": self.corrections_path,
         }

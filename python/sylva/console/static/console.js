@@ -38,6 +38,23 @@
     while (box.children.length > 4) box.lastChild.remove();
     if (kind !== "error") setTimeout(() => d.remove(), 6000);
   }
+  // The stand detection's warnings stay on the page (unlike messages): they say why it found
+  // nothing or very little, or why cached trees may be stale, and what to do.
+  function showTreesWarnings(lines) {
+    const box = document.getElementById("trees-warnings");
+    box.replaceChildren();
+    if (!lines.length) { box.hidden = true; return; }
+    const head = document.createElement("b");
+    head.textContent = "Tree detection:";
+    const list = document.createElement("ul");
+    for (const line of lines) {
+      const li = document.createElement("li");
+      li.textContent = line;
+      list.append(li);
+    }
+    box.append(head, list);
+    box.hidden = false;
+  }
   async function act(fn) {
     try { return await fn(); } catch (e) { message(e.message, "error"); return null; }
   }
@@ -367,6 +384,7 @@
     L.polygon(footprintAt(stand.start_pose), { color: "#333", weight: 1, dashArray: "3", fillOpacity: 0.05, interactive: false }).addTo(planLayer);
     if (!stand.mission_available) message(stand.mission_unavailable_reason);
     if (!trees.trees.length) message("no detected trees: start the console with --trees CSV or --cloud CLOUD");
+    showTreesWarnings(trees.warnings || []);
     await loadPictures(0);
     S.readyAt = performance.now();
     document.body.dataset.ready = "1";

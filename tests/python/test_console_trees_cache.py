@@ -1,0 +1,105 @@
+"""The console's detected trees of a map folder's cloud (sylva.console.stand.Stand): detected as
+``sylva detect`` detects the cloud, with its warnings, and cached in console_trees.json keyed
+on the cloud's bytes and the detection's parameters, so a changed cloud or other parameters
+are detected again and an unchanged one is not. On real scans (data sylva did not make)."""
+import json
+import os
+import shutil
+
+import numpy as np
+import pytest
+
+from sylva import io
+from sylva.cli import main
+from sylva.console import stand as console_stand
+from sylva.console.stand import TREES_FILE, Stand
+
+REAL = os.environ.get("SYLVA_REAL_DATA_DIR") or os.path.join(os.path.dirname(__file__), "..", "..", "..", "shared",
+                                                             "data", "real")
+
+
+def real(name):
+    path = os.path.join(REAL, name)
+    if not os.path.isfile(path):
+        pytest.skip("the real scans are not in {} (set SYLVA_REAL_DATA_DIR)".format(REAL))
+    return path
+
+
+def mapped(tmp_path, name):
+    """A copy of the real scan `name` in tmp_path (the test may change it) and its map folder
+    (``sylva map``)."""
+    cloud = str(tmp_path / name)
+    shutil.copyfile(real(name), cloud)
+    folder = str(tmp_path / "map")
+    assert main(["map", cloud, "-o", folder]) == 0
+    return cloud, folder
+
+
+def cache(folder):
+    with open(os.path.join(folder, TREES_FILE)) as f:
+        return json.load(f)
+
+
+def test_the_cache_is_reused_only_for_the_same_cloud_bytes_and_parameters(tmp_path):
+    cloud, folder = mapped(tmp_path, "treels_pine_plot.las")
+    first = Stand(folder, cloud=cloud, progress=False)
+    assert not first.trees_from_cache and len(first.trees) >= 8
+    assert first.trees_warnings == []  # a plausible detection says nothing
+    assert cache(folder)["cloud"]["sha256"] and cache(folder)["key"]["method"] == console_stand.FILE_DETECTION
+    again = Stand(folder, cloud=cloud, progress=False)
+    assert again.trees_from_cache and again.trees == first.trees
+    # A touched file with the same bytes holds the same trees.
+    os.utime(cloud, ns=(1, 1))
+    assert Stand(folder, cloud=cloud, progress=False).trees_from_cache
+    # The same path, other bytes (the western half of the plot): detected again.
+    c = io.read_point_cloud(cloud)
+    xyz = np.asarray(c.xyz)
+    half = xyz[:, 0] < np.median(xyz[:, 0])
+    io.write_point_cloud(cloud, c.select_mask(half))
+    changed = Stand(folder, cloud=cloud, progress=False)
+    assert not changed.trees_from_cache
+    assert 0 < len(changed.trees) < len(first.trees)
+    assert Stand(folder, cloud=cloud, progress=False).trees == changed.trees
+    # A cache made with other parameters (another version's defaults): detected again.
+    data = cache(folder)
+    data["key"]["detector_defaults"] = data["key"]["detector_defaults"].replace("min_height_above_ground_m: 0.5",
+                                                                                "min_height_above_ground_m: 0.8")
+    assert data["key"] != cache(folder)["key"]
+    with open(os.path.join(folder, TREES_FILE), "w") as f:
+        json.dump(data, f)
+    assert not Stand(folder, cloud=cloud, progress=False).trees_from_cache
+    # An unreadable cache is detected again when there is a cloud, and an OSError naming it
+    # when there is none.
+    with open(os.path.join(folder, TREES_FILE), "w") as f:
+        f.write('{"trees": [')
+    assert not Stand(folder, cloud=cloud, progress=False).trees_from_cache
+    with open(os.path.join(folder, TREES_FILE), "w") as f:
+        f.write("[1, 2]")
+    with pytest.raises(OSError, match=r"console_trees.json: not a JSON object with a 'trees' list; give --cloud"):
+        Stand(folder, progress=False)
+
+
+def test_without_a_cloud_the_cache_says_when_its_cloud_changed(tmp_path):
+    cloud, folder = mapped(tmp_path, "treels_pine_plot.las")
+    detected = Stand(folder, cloud=cloud, progress=False)
+    quiet = Stand(folder, progress=False)  # `sylva console --map DIR`: no cloud to check with
+    assert quiet.trees_from_cache and quiet.trees == detected.trees and quiet.trees_warnings == []
+    c = io.read_point_cloud(cloud)
+    io.write_point_cloud(cloud, c.select_mask(np.arange(len(np.asarray(c.xyz))) % 2 == 0))
+    stale = Stand(folder, progress=False)
+    assert stale.trees == detected.trees
+    assert len(stale.trees_warnings) == 1 and cloud in stale.trees_warnings[0]
+    assert "give --cloud {} to detect them again".format(cloud) in stale.trees_warnings[0]
+    assert stale.info()["trees_warnings"] == stale.trees_warnings
+
+
+def test_a_detection_that_finds_nothing_says_why(tmp_path):
+    # An airborne scan: the crowns hide the trunks. `sylva detect`'s warnings reach the console
+    # (Stand.info(), GET /api/stand and /api/trees, the page) and survive the cache.
+    cloud, folder = mapped(tmp_path, "lidr_topography.las")
+    s = Stand(folder, cloud=cloud, progress=False)
+    assert any("airborne" in w for w in s.trees_warnings), s.trees_warnings
+    assert any(w.startswith("found {} trees".format(len(s.trees))) for w in s.trees_warnings), s.trees_warnings
+    assert s.info()["trees_warnings"] == s.trees_warnings
+    cached = Stand(folder, cloud=cloud, progress=False)
+    assert cached.trees_from_cache and cached.trees_warnings == s.trees_warnings
