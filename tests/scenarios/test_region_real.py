@@ -77,3 +77,24 @@ def test_tiled_map_of_four_real_files_equals_the_single_process_map(survey, clie
         a, b = np.asarray(got[got.layers[0]]), np.asarray(want[want.layers[0]])
         differ = ~((a == b) | (np.isnan(a) & np.isnan(b)))
         assert not differ.any(), "{}: {} cells differ".format(layer, int(differ.sum()))
+
+
+def test_the_halo_script_measures_the_seams_of_smaller_halos(capsys):
+    """scripts/bench_region_halo.py on the four files at 1 m, 200 m tiles: without a halo the
+    seams show; with 10 m (of the exact 51 m) every cell of this survey equals the
+    single-process map (docs/region.md quotes both), for 1.08 x the points instead of 1.39."""
+    import importlib.util
+    import json
+
+    path = os.path.join(os.path.dirname(__file__), "..", "..", "scripts", "bench_region_halo.py")
+    spec = importlib.util.spec_from_file_location("bench_region_halo", path)
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    assert script.main(PATHS + ["--resolution", "1", "--tile-size", "200", "--halos", "0,10"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["exact_halo_m"] > 40.0 and [h["halo_m"] for h in out["halos"]] == [0.0, 10.0]
+    none, ten = out["halos"]
+    assert none["elevation"]["cells_differ"] > 0 and none["elevation"]["max_abs"] > 0.2
+    for layer in LAYERS:
+        assert ten[layer]["cells_differ"] == 0, (layer, ten[layer])
+    assert 1.0 < none["points_read_over_points"] < ten["points_read_over_points"] < 1.1
