@@ -1,7 +1,8 @@
 """The console's detected trees of a map folder's cloud (sylva.console.stand.Stand): detected as
 ``sylva detect`` detects the cloud, with its warnings, and cached in console_trees.json keyed
 on the cloud's bytes and the detection's parameters, so a changed cloud or other parameters
-are detected again and an unchanged one is not. On real scans (data sylva did not make)."""
+are detected again and an unchanged one is not; ``sylva console --cloud`` maps a changed cloud
+again. On real scans (data sylva did not make)."""
 import json
 import os
 import shutil
@@ -103,3 +104,35 @@ def test_a_detection_that_finds_nothing_says_why(tmp_path):
     assert s.info()["trees_warnings"] == s.trees_warnings
     cached = Stand(folder, cloud=cloud, progress=False)
     assert cached.trees_from_cache and cached.trees_warnings == s.trees_warnings
+
+
+def test_the_console_maps_a_changed_cloud_again(tmp_path):
+    # `sylva console --cloud CLOUD --map DIR` maps the cloud once; it maps it again when its
+    # bytes or the --resolution asked for changed, and then detects its trees again too.
+    import argparse
+
+    from sylva.commands.console import open_console
+    from sylva.console.stand import MAP_FILE, MAP_SOURCE_FILE
+
+    cloud = str(tmp_path / "plot.las")
+    shutil.copyfile(real("treels_pine_plot.las"), cloud)
+    folder = str(tmp_path / "map")
+
+    def run(resolution=None):
+        args = argparse.Namespace(map=folder, cloud=cloud, trees=None, machine="sim", planning_time=1.0, seed=1,
+                                  resolution=resolution)
+        console = open_console(args)
+        return console.stand, os.stat(os.path.join(folder, MAP_FILE)).st_mtime_ns
+
+    first, made = run()
+    assert os.path.isfile(os.path.join(folder, MAP_SOURCE_FILE)) and not first.trees_from_cache
+    again, kept = run()
+    assert kept == made and again.trees_from_cache
+    c = io.read_point_cloud(cloud)
+    xyz = np.asarray(c.xyz)
+    io.write_point_cloud(cloud, c.select_mask(xyz[:, 1] < np.median(xyz[:, 1])))
+    changed, remade = run()
+    assert remade != made and not changed.trees_from_cache
+    assert changed.base_grid.cells_y < first.base_grid.cells_y  # the map of the southern half
+    coarse, _ = run(0.5)
+    assert coarse.base_grid.resolution == pytest.approx(0.5)

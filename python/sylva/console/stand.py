@@ -23,6 +23,7 @@ import numpy as np
 MAP_FILE = "map.sylvamap"
 CORRECTIONS_FILE = "corrections.geojson"  # read by `sylva map --corrections` too
 TREES_FILE = "console_trees.json"         # the stand detection's trees with their scores
+MAP_SOURCE_FILE = "console_map_source.json"  # the cloud `sylva console --cloud` mapped (cloud_record)
 WORLD_FILE = "world.yaml"                 # a simulated stand (sylva demo / sim world)
 CLOUD_FILE = "mapping_cloud.las"          # the mapping cloud (sylva demo)
 SUMMARY_FILES = ("map_summary.json", "summary.json")  # sylva demo, sylva map
@@ -138,6 +139,35 @@ def trees_cache_key(cloud, method):
     return {"cloud_size": cloud["size"], "cloud_sha256": cloud["sha256"], "method": method,
             "detector_defaults": perception.StandDetectorConfig().to_yaml(), "sensor": request.setup.sensor,
             "config_yaml": request.config_yaml, "sylva": __version__}
+
+
+def why_map_again(folder, cloud, resolution_m=None):
+    """None when the map in `folder` is what ``sylva console --cloud CLOUD [--resolution R]``
+    made from this cloud; else why ``sylva map`` must run ('' when there is no map yet).
+    MAP_SOURCE_FILE records the cloud (cloud_record) and resolution the console mapped with: a
+    map made from other bytes or at another --resolution is made again. A map that ``sylva
+    map`` made itself (no record) is the operator's and kept."""
+    if not os.path.isfile(os.path.join(folder, MAP_FILE)):
+        return ""
+    record = os.path.join(folder, MAP_SOURCE_FILE)
+    if not os.path.isfile(record):
+        return None
+    try:
+        with open(record) as f:
+            mapped = json.load(f)
+    except ValueError:
+        return ": its {} is not JSON".format(MAP_SOURCE_FILE)
+    now = cloud_record(cloud)
+    if not isinstance(mapped, dict) or (mapped.get("size"), mapped.get("sha256")) != (now["size"], now["sha256"]):
+        return ": the folder's map was made from other bytes than {}'s".format(cloud)
+    if mapped.get("resolution_m") != resolution_m:
+        return ": the folder's map was made with --resolution {}".format(mapped.get("resolution_m") or "chosen by sylva map")
+    return None
+
+
+def record_map_source(folder, cloud, resolution_m=None):
+    """Records in `folder` (MAP_SOURCE_FILE) the cloud and --resolution its map was made from."""
+    _write_json(os.path.join(folder, MAP_SOURCE_FILE), dict(cloud_record(cloud), resolution_m=resolution_m))
 
 
 def _in_map_frame(trees, grid):
