@@ -300,6 +300,8 @@ class Stand:
             why = ""
             if unreadable:
                 why = " ({} is {})".format(TREES_FILE, unreadable)
+            elif cached is not None and "key" not in cached:
+                why = " ({} does not record the cloud and parameters it was detected with)".format(TREES_FILE)
             elif cached is not None:
                 why = " ({} was detected in another cloud or with other parameters)".format(TREES_FILE)
             say("detecting trees in {}{}".format(self.cloud_path, why))
