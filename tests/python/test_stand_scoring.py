@@ -160,6 +160,17 @@ def test_the_snag_mark_is_scored_against_the_truths_snags(tmp_path):
     p = scoring.pool_detection([s, s2])
     assert (p["live_trees_matched"], p["live_trees_marked_snag"], p["snags_marked"]) == (6, 1, 1)
     assert p["live_marked_snag_fraction"] == pytest.approx(1 / 6) and p["snags_marked_fraction"] == 0.5
+    # The full form judges the stand model's pools also on a floor of snags marked, over the
+    # pooled snags only (s2 marks none, s its one): not per case, not in the quick form.
+    from sylva.evaluation import three_sources
+    rec = lambda f: {"name": "c", "pool": "standgen", "status": "ok", "figures": dict(f, true_stems=5)}  # noqa: E731
+    for figures, full_form, judged, passed in (([s2], True, True, False), ([s, s2], True, True, True),
+                                               ([s2], False, False, None)):
+        ch = {c["metric"]: c for c in three_sources.pool_records([rec(f) for f in figures], mapping=False,
+                                                                 full_form=full_form)["standgen"]["checks"]}
+        assert ("snags_marked_fraction" in ch) is judged
+        if judged:
+            assert ch["snags_marked_fraction"]["pass"] is passed and ch["snags_marked_fraction"]["target"] == ">= 0.2"
     # Either side silent about snags: no snag figures, and no pooled ones.
     assert "live_trees_matched" not in scoring.score_detection({k: det[k] for k in ("x", "y", "dbh_m")}, stems)
     assert "live_marked_snag_fraction" not in scoring.pool_detection(

@@ -37,7 +37,14 @@ TARGETS = {
     "als": {"ground_rmse_m": ("<=", 0.30), "reference_points_covered_fraction": (">=", 0.90)},
     "sim_mission": dict(_SNAG_MARK),
 }
-DETECTION_METRICS = ("recall", "precision", "dbh_rmse_m", "live_marked_snag_fraction")
+#: Floors judged on a pool's pooled figures in the full form only, not per case nor in the quick
+#: form: the share of the stand model's snags the snag mark finds says something only over many
+#: snags (the full form's standgen pools hold 73 and 32, the quick form's 2 and 4, a case 0-20).
+#: The mark needs evidence (a top seen to its end, nothing of its own over it) that tops in or
+#: just under neighbouring crowns and tops thinned out by occlusion lack: a fifth, not all.
+FULL_FORM_POOL_TARGETS = {"standgen": {"snags_marked_fraction": (">=", 0.2)},
+                          "standgen_slope30": {"snags_marked_fraction": (">=", 0.2)}}
+DETECTION_METRICS = ("recall", "precision", "dbh_rmse_m", "live_marked_snag_fraction", "snags_marked_fraction")
 POOL_SOURCE = {"sim": "sim", "sim_slope30": "sim", "standgen": "standgen", "standgen_slope30": "standgen",
                "real": "real", "real_steep": "real", "real_normalised": "real", "als": "real",
                "sim_mission": "sim"}
@@ -156,15 +163,21 @@ def _run_verbs(case, cloud, truth, work_dir, mapping, detection, rec, figures):
         figures.update(scoring.score_detection(det, truth.stems, truth.detection_area))
 
 
+def pool_targets(pool, full_form=False):
+    """The targets a pool's pooled figures are judged on: TARGETS[pool], plus
+    FULL_FORM_POOL_TARGETS[pool] in the full form."""
+    return {**TARGETS[pool], **(FULL_FORM_POOL_TARGETS.get(pool, {}) if full_form else {})}
+
+
 def _metrics(mapping, detection):
     keys = set()
-    for t in TARGETS.values():
+    for t in list(TARGETS.values()) + list(FULL_FORM_POOL_TARGETS.values()):
         keys |= set(t)
     return {k for k in keys if (k in DETECTION_METRICS and detection) or (k not in DETECTION_METRICS and mapping)}
 
 
-def pool_records(records, mapping=True, detection=True):
-    """Pooled figures and checks per pool."""
+def pool_records(records, mapping=True, detection=True, full_form=False):
+    """Pooled figures and checks per pool (on pool_targets(pool, full_form))."""
     metrics = _metrics(mapping, detection)
     out = {}
     for pool in TARGETS:
@@ -177,7 +190,7 @@ def pool_records(records, mapping=True, detection=True):
             fig.update(scoring.pool_map([r["figures"] for r in ok]))
         if detection and any("true_stems" in r["figures"] for r in ok):
             fig.update(scoring.pool_detection([r["figures"] for r in ok if "true_stems" in r["figures"]]))
-        ch = checks(fig, TARGETS[pool], metrics)
+        ch = checks(fig, pool_targets(pool, full_form), metrics)
         unavailable = [r["name"] for r in rows if r["status"] != "ok"]
         out[pool] = {"cases": [r["name"] for r in rows], "unavailable": unavailable, "figures": fig, "checks": ch,
                      "pass": bool(ch) and all(c["pass"] for c in ch) and not unavailable}
@@ -210,13 +223,13 @@ def run(what, quick, data_dir=None, work_dir=None, pools=None, keep=False, log=s
     finally:
         if not keep and work_dir is None:
             shutil.rmtree(base, ignore_errors=True)
-    pooled = pool_records(records, mapping, detection)
+    pooled = pool_records(records, mapping, detection, full_form=not quick)
     for r in records:
         for k in ("_dbh_errors", "_position_errors"):
             r.get("figures", {}).pop(k, None)
     return {"schema_version": SCHEMA_VERSION, "evaluation": "+".join(sorted(what)), "quick": bool(quick),
-            "data_dir": data_dir, "targets": {p: {m: "{} {}".format(*r) for m, r in t.items()}
-                                             for p, t in TARGETS.items()},
+            "data_dir": data_dir,
+            "targets": {p: {m: "{} {}".format(*r) for m, r in pool_targets(p, not quick).items()} for p in TARGETS},
             "cases": records, "pooled": pooled, "pass": all(p["pass"] for p in pooled.values())}
 
 
