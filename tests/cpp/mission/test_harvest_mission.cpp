@@ -331,6 +331,17 @@ TEST(HarvestMission, ReplansWhenTrackingFails) {
   const double spacing = 2.0 * M_PI / fastConfig().planner.approach.num_headings;
   const double off = wrapAngle(paths[1].approach_pose.yaw_rad - paths[0].start.yaw_rad) / spacing;
   EXPECT_NEAR(off, std::round(off), 1e-6) << paths[1].approach_pose.yaw_rad;
+  // It is the library's plan with the first plan's candidates' heading as the reference
+  // heading (one planning call for the mission, the CLI and the console).
+  EXPECT_DOUBLE_EQ(paths[1].candidates_yaw_rad, paths[0].candidates_yaw_rad);
+  ASSERT_EQ(countEvents(seen, "plan_approach", "start_cleared"), 0);  // the same map as the library's
+  const planning::HarvestPlanner library(machine::MachineModel{}, w.map, fastConfig().harvestPlanner());
+  const planning::PlanResult again = library.plan(paths[1].start, w.target->position,
+                                                  paths[0].candidates_yaw_rad);
+  ASSERT_TRUE(again.success()) << again.message;
+  EXPECT_NEAR(again.approach_pose.x, paths[1].approach_pose.x, 1e-9);
+  EXPECT_NEAR(again.approach_pose.y, paths[1].approach_pose.y, 1e-9);
+  EXPECT_NEAR(again.approach_pose.yaw_rad, paths[1].approach_pose.yaw_rad, 1e-9);
   for (const auto& e : seen) {
     if (e.task == "follow_path" && e.event == "failed") {
       EXPECT_NE(e.detail.find("tracking_failed"), std::string::npos) << e.detail;
