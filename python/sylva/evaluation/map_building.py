@@ -1,8 +1,9 @@
 """``sylva eval map_building``: map-building accuracy on simulated handheld walks.
 
 For each stand: simulate the walk's scan sequence (sensor-frame scans with per-point
-timestamps, ground truth, drifting odometry prior), run the MapBuilder (LiDAR odometry,
-loop closures, gravity priors, pose graph), and report
+timestamps, ground truth, drifting odometry prior, gyro stream), run the MapBuilder (LiDAR
+odometry with each sweep's rotation deskewed by the gyro unless --no-gyro, loop closures,
+gravity priors, pose graph), and report
 
 - ATE (m) of the odometry alone ("without loop closure") and of the optimised trajectory
   ("with loop closure"), both unaligned (the map frame is the first prior pose, which is the
