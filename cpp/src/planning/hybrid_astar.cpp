@@ -128,6 +128,17 @@ struct Node {
 
 }  // namespace
 
+double GoalsByBound::reset(const Pose2& p) {
+  heap_.clear();
+  double nearest = std::numeric_limits<double>::infinity();
+  for (std::size_t g = 0; g < goals_.size(); ++g) {
+    const double e = std::hypot(goals_[g].x - p.x, goals_[g].y - p.y);
+    nearest = std::min(nearest, e);
+    heap_.emplace_back(std::max(e, rho_ * std::abs(wrapAngle(goals_[g].yaw_rad - p.yaw_rad))), g);
+  }
+  return nearest;
+}
+
 HybridAStarOutcome hybridAStar(const ob::SpaceInformationPtr& si, const FootprintChecker& checker,
                                const FootprintShape& shape, double turning_radius_m, const Pose2& start,
                                const std::vector<Pose2>& goals, const HybridAStarParams& params,
@@ -212,9 +223,8 @@ HybridAStarOutcome hybridAStar(const ob::SpaceInformationPtr& si, const Footprin
     const int cusps = d.cusps + (n.direction != 0 && d.first != 0 && d.first != n.direction ? 1 : 0);
     return rs.length() * turning_radius_m + params.switch_cost_m * cusps;
   };
-  std::vector<std::pair<double, std::size_t>> near;
+  GoalsByBound by_bound(goals, turning_radius_m);
   std::vector<std::pair<double, std::size_t>> shots;
-  near.reserve(goals.size());
   while (!open.empty()) {
     if ((out.expansions & 31u) == 0 && stop()) return out;  // with a solution: the best so far
     if (improvementOver()) return out;
@@ -237,22 +247,21 @@ HybridAStarOutcome hybridAStar(const ob::SpaceInformationPtr& si, const Footprin
 
     // Analytic expansion: the Reeds-Shepp curves to the shot_goals goals of the lowest shot
     // cost, cheapest first; a free one is a solution. The goals are taken in increasing
-    // Euclidean distance until that distance alone exceeds the shot_goals-th lowest cost (a
-    // curve is at least as long as the straight line), so the chosen ones are the cheapest
-    // of all goals. The Euclidean nearest alone would not do: the candidates at one position
+    // lower bound of their curve's length (GoalsByBound) until that bound alone exceeds the
+    // shot_goals-th lowest cost (a shot costs at least its curve's length), so the chosen
+    // ones are the cheapest of all goals. The Euclidean nearest alone would not do: the candidates at one position
     // differ only in heading and tie in distance, so the shots would go to the first few
     // headings of the nearest position, whatever the node's own heading, and a search in the
     // open would keep expanding (and end on a curve of many cusps) while a straight shot to a
     // well-turned candidate was free.
-    near.clear();
-    for (std::size_t g = 0; g < goals.size(); ++g) near.emplace_back(std::hypot(goals[g].x - node.pose.x, goals[g].y - node.pose.y), g);
-    if (std::min_element(near.begin(), near.end())->first <= params.shot_radius_m ||
+    if (by_bound.reset(node.pose) <= params.shot_radius_m ||
         (out.expansions - 1) % static_cast<std::size_t>(std::max(1, params.shot_every)) == 0) {
-      std::sort(near.begin(), near.end());
-      setState(node.pose, from.get());
-      const std::size_t k = std::min<std::size_t>(static_cast<std::size_t>(std::max(1, params.shot_goals)), near.size());
+      const std::size_t k = std::min<std::size_t>(static_cast<std::size_t>(std::max(1, params.shot_goals)), goals.size());
       shots.clear();
-      for (const auto& [e, g] : near) {
+      setState(node.pose, from.get());
+      by_bound.order();
+      for (; !by_bound.empty(); by_bound.pop()) {
+        const auto [e, g] = by_bound.top();
         if (shots.size() >= k && e >= shots.back().first) break;
         shots.emplace_back(shotCost(node, g), g);
         std::sort(shots.begin(), shots.end());

@@ -5,9 +5,11 @@
 // BasePlanner as planner "hybrid_astar". Not a public header: it speaks OMPL types.
 #include <ompl/base/SpaceInformation.h>
 
+#include <algorithm>
 #include <cstddef>
 #include <functional>
 #include <limits>
+#include <utility>
 #include <vector>
 
 #include "sylva/core/pose.hpp"
@@ -50,6 +52,37 @@ struct HybridAStarOutcome {
   double first_cost = 0.0;
   double cost = 0.0;  ///< search cost of `poses`
   std::size_t improvements = 0;  ///< solutions found after the first that were cheaper
+};
+
+/// The goals in increasing order of a cheap lower bound of the length of any curve of
+/// curvature at most 1 / rho from a pose to them, produced one at a time (a heap: O(n) to
+/// build, O(log n) a goal), so a scan that stops after a few goals sorts no more. The bound
+/// is max(straight line, rho |heading change|): a curve is never shorter than the line, and
+/// turning by an angle takes at least rho times it of arc. The candidates around a tree share
+/// a few positions and differ in heading, so the distance alone ties them all, and a scan
+/// for the cheapest curves computed the Reeds-Shepp curve to nearly every one.
+class GoalsByBound {
+ public:
+  /// `goals` must outlive the object; `rho` is the minimum turning radius (m).
+  GoalsByBound(const std::vector<Pose2>& goals, double rho) : goals_(goals), rho_(rho) { heap_.reserve(goals.size()); }
+  /// The bounds from `p` (no order yet); returns the Euclidean distance to the nearest goal.
+  double reset(const Pose2& p);
+  /// Orders the goals of the last reset() for top() / pop().
+  void order() { std::make_heap(heap_.begin(), heap_.end(), std::greater<>()); }
+  /// Whether every goal of the last order() was produced.
+  bool empty() const { return heap_.empty(); }
+  /// The goal of the lowest bound not produced yet: (bound in metres, index).
+  const std::pair<double, std::size_t>& top() const { return heap_.front(); }
+  /// Drops top().
+  void pop() {
+    std::pop_heap(heap_.begin(), heap_.end(), std::greater<>());
+    heap_.pop_back();
+  }
+
+ private:
+  const std::vector<Pose2>& goals_;
+  double rho_;
+  std::vector<std::pair<double, std::size_t>> heap_;
 };
 
 /// Searches from `start` to any of `goals` (all valid). Motions are validated with

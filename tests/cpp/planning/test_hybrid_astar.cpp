@@ -2,9 +2,17 @@
 // analytic shots to the candidate approach poses.
 #include <gtest/gtest.h>
 
+#include <ompl/base/ScopedState.h>
+
+#include <algorithm>
 #include <cmath>
+#include <limits>
+#include <memory>
+#include <random>
 #include <vector>
 
+#include "../../../cpp/src/planning/hybrid_astar.hpp"
+#include "../../../cpp/src/planning/rs_motion.hpp"
 #include "planning_test_helpers.hpp"
 #include "sylva/core/error.hpp"
 #include "sylva/planning/base_planner.hpp"
@@ -146,4 +154,44 @@ TEST(HybridAStar, ShootsAtTheCheapestHeadingOfACandidatePosition) {
   EXPECT_NEAR(r.approach_pose.yaw_rad, 0.0, 1e-9);
   EXPECT_EQ(r.path.size(), 1u);  // one forward segment: no cusp
   EXPECT_NEAR(r.d_final_m, 15.0, 1e-6);
+}
+
+TEST(HybridAStar, ShotGoalsComeInIncreasingOrderOfALowerBoundOfTheirCurve) {
+  // The analytic shots take goals in increasing max(straight line, rho |heading change|) and
+  // stop once that alone exceeds the third-lowest shot cost; they are the cheapest goals only
+  // if it never exceeds the Reeds-Shepp length. Candidates as around a tree: a few positions,
+  // many headings each, from poses all round and at every heading.
+  const double rho = kModel.turning_radius_m;
+  const auto space = std::make_shared<detail::RsSpace>(rho);
+  std::vector<Pose2> goals;
+  for (int i = 0; i < 3; ++i) {
+    for (int k = 0; k < 12; ++k) goals.emplace_back(20.0 + 1.5 * i, 15.0 - 0.5 * i, -M_PI + k * M_PI / 6.0);
+  }
+  detail::GoalsByBound by_bound(goals, rho);
+  ompl::base::ScopedState<> from(space), to(space);
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> x(0.0, 40.0), y(0.0, 30.0), yaw(-M_PI, M_PI);
+  int tighter_than_the_line = 0;
+  for (int trial = 0; trial < 200; ++trial) {
+    const Pose2 p(x(rng), y(rng), yaw(rng));
+    double nearest = std::numeric_limits<double>::infinity();
+    for (const Pose2& g : goals) nearest = std::min(nearest, std::hypot(g.x - p.x, g.y - p.y));
+    EXPECT_DOUBLE_EQ(by_bound.reset(p), nearest);
+    by_bound.order();
+    detail::setSe2State(p, from.get());
+    double previous = 0.0;
+    std::size_t produced = 0;
+    for (; !by_bound.empty(); by_bound.pop(), ++produced) {
+      const auto [bound, g] = by_bound.top();
+      EXPECT_GE(bound, previous);
+      previous = bound;
+      detail::setSe2State(goals[g], to.get());
+      const double rs_m = space->reedsShepp(from.get(), to.get()).length() * rho;
+      EXPECT_LE(bound, rs_m + 1e-9) << "goal " << g;
+      if (bound > std::hypot(goals[g].x - p.x, goals[g].y - p.y) + 1e-9) ++tighter_than_the_line;
+    }
+    EXPECT_EQ(produced, goals.size());
+  }
+  // The heading term is what separates the headings of one position.
+  EXPECT_GT(tighter_than_the_line, 200);
 }
