@@ -78,7 +78,12 @@ TEST(HybridAStar, AnytimeImprovementKeepsTheFirstSolutionAndNeverLengthens) {
   expectValidPlan(map, kModel, r0, start, {30, 15}, p0.config().approach.target_clearance_m);
   expectValidPlan(map, kModel, r1, start, {30, 15}, p1.config().approach.target_clearance_m);
   EXPECT_DOUBLE_EQ(r1.d_init_m, r0.d_init_m);  // the same first solution (deterministic search)
-  EXPECT_LE(r1.d_final_m, r0.d_final_m + 1e-9);
+  // Both plans shortcut that first path with OMPL's simplifier, which draws its shortcuts at
+  // random within a time limit, so two plans of one lattice path end a few centimetres apart:
+  // the anytime plan is never longer than its own first path, and no longer than the
+  // first-only plan beyond that spread.
+  EXPECT_LE(r1.d_final_m, r1.d_init_m + 1e-9);
+  EXPECT_LE(r1.d_final_m, r0.d_final_m + 0.1);
   EXPECT_LE(r1.t_init_cpu_s, r1.t_plan_cpu_s);
   BasePlannerConfig bad = hybridConfig();
   bad.lattice_improve_expansions = -1;
