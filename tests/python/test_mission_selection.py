@@ -167,6 +167,9 @@ def test_the_demo_detects_trees_as_sylva_detect_does(tmp_path):
     for (x, y, snag), (fx, fy, fsnag) in zip(demo, from_file):
         assert abs(x - fx) < 0.01 and abs(y - fy) < 0.01 and snag == bool(fsnag)
     assert dm.detect_trees(cloud) == det
+    # A cloud with no trunks: no trees, and the diagnosis says why.
+    none, why = dm.profile_and_detect_trees(cloud[cloud[:, 2] < 0.1])
+    assert none == [] and any("found 0 trees" in w for w in why["warnings"]), why
 
 
 def test_the_demo_searches_the_stands_edges_for_a_start_when_nothing_is_reachable_from_its_own():

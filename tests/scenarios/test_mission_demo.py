@@ -37,6 +37,9 @@ def test_reduced_demo_grabs_the_trees_and_writes_the_report(tmp_path):
             # And the mission's own figure (to its grasp target, from the pose estimate).
             assert t["grasp_error_m"] is not None and t["grasp_error_m"] < 0.1, t
     assert s["mapping"]["accuracy"]["ground_rmse_m"] < 0.2
+    # The trees were detected on sylva detect's path: its parameter choices and diagnosis.
+    assert s["detection"]["trees"] > 10 and s["detection"]["warnings"] == [], s["detection"]
+    assert any(c.startswith("ground") for c in s["detection"]["choices"]), s["detection"]
     # Mission log: JSON lines with every task.
     lines = (out / "mission_log.jsonl").read_text().splitlines()
     tasks = {json.loads(l)["task"] for l in lines}

@@ -15,6 +15,9 @@ def test_the_mission_grabs_its_reachable_trees_on_each_layout(tmp_path, layout, 
                                 out_dir=str(tmp_path), layout=layout, operator_offset=offset)
     assert row["status"] == "finished", row.get("why", row.get("status"))
     assert row["selected"] == q["trees"], row.get("selection")
+    # The eval's row carries the stand detection's parameter choices and diagnosis.
+    assert row["detection"]["trees"] > 10 and row["detection"]["warnings"] == [], row["detection"]
+    assert any(c.startswith("sensor") for c in row["detection"]["choices"]), row["detection"]
     f = mission_eval.figures([row])
     assert f["trees_grabbed"] == f["trees_feasible"] == q["trees"], f["not_grabbed"]
     assert f["trees_within_0_1m"] == f["trees_grabbed"], [t["true_axis_error_m"] for t in row["trees"]]

@@ -98,7 +98,10 @@ def _run(args):
 
     say("3/5 detecting trees in the mapping cloud, choosing the start and selecting {} targets".format(args.trees))
     t0 = time.monotonic()
-    detections = dm.detect_trees(run.cloud)
+    detections, detection_setup = dm.profile_and_detect_trees(run.cloud)
+    base["detection"] = dict(detection_setup, trees=len(detections))
+    for w in detection_setup["warnings"]:
+        say("detection: " + w)
     dm.add_detected_stems(grid, detections)  # trunks the map's stem layer missed: obstacles for the arm too
     cfg = dm.mission_config(planning_time_s=args.planning_time, seed=args.seed, planner=args.planner)
     planner = dm.harvest_planner(grid, cfg)
@@ -210,7 +213,9 @@ def _run_real(args, say):
     save_map_overview(result.map, os.path.join(out, "maps_overview.png"), title=os.path.basename(args.cloud))
     say("2/3 detecting trees")
     cloud = io.read_point_cloud(args.cloud)
-    det = dm.detect_trees(cloud)
+    det, detection_setup = dm.profile_and_detect_trees(cloud)
+    for w in detection_setup["warnings"]:
+        say("detection: " + w)
     origin = np.asarray(cloud.origin, float)
     targets = dm.load_targets(args.tree_list)[: args.trees] if args.tree_list else []
     # Pictures in map coordinates: detections come in source coordinates.
@@ -221,7 +226,8 @@ def _run_real(args, say):
     plot_detections(os.path.join(out, "detections.png"), None, [], [shift(d) for d in det],
                     [shift(t) for t in targets])
     summary = {"mission_status": "not_run (real cloud: no simulated machine)", "trees_selected": len(targets),
-               "trees_grabbed": 0, "detections": len(det), "source": os.path.abspath(args.cloud),
+               "trees_grabbed": 0, "detections": len(det), "detection": dict(detection_setup, trees=len(det)),
+               "source": os.path.abspath(args.cloud),
                "cloud_origin": origin.tolist(), "mapping_pipeline_s": map_summary["timings_s"]["pipeline_total"],
                "times": {}, "trees": []}
     dm.write_json(os.path.join(out, "summary.json"), summary)

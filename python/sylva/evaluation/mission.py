@@ -57,7 +57,8 @@ def run_seed(seed, density=0.14, resolution_m=0.1, trees=5, size_m=40.0, clutter
     row = {"seed": seed, "layout": layout, "density": density, "selected": 0, "grabbed": 0, "trees": []}
     world = dm.make_world(seed, density, layout, size_m, clutter)
     result, run = dm.map_world(world, seed=seed, config=load_pipeline_config(None, resolution_m))
-    detections = dm.detect_trees(run.cloud)
+    detections, detection_setup = dm.profile_and_detect_trees(run.cloud)
+    row["detection"] = dict(detection_setup, trees=len(detections))
     dm.add_detected_stems(result.map, detections)
     cfg = dm.mission_config(seed=seed)
     planner = dm.harvest_planner(result.map, cfg)
