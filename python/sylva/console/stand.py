@@ -363,20 +363,27 @@ class Stand:
 
         if self.world is None:
             raise ValueError("the demo's selection needs a simulated stand (world.yaml)")
-        dets = [{"x": t["x"], "y": t["y"], "dbh_m": t["dbh_m"] if t["dbh_m"] is not None else float("nan"),
-                 "score": t["score"], "snag": bool(t.get("snag", False))} for t in self.trees]
         ids = []
-        targets, _ = dm.select_targets(self.world, self.grid, dets, tuple(self.start_pose), count=count)
+        targets, _ = dm.select_targets(self.world, self.grid, self._detections(), tuple(self.start_pose), count=count)
         for p in targets:
             best = min(self.trees, key=lambda t: (t["x"] - p["x"]) ** 2 + (t["y"] - p["y"]) ** 2)
             ids.append(best["id"])
         return ids
 
+    def _detections(self):
+        # The detected trees as demo_mission's selection takes them (dicts x, y, dbh_m, score, snag).
+        return [{"x": t["x"], "y": t["y"], "dbh_m": t["dbh_m"] if t["dbh_m"] is not None else float("nan"),
+                 "score": t["score"], "snag": bool(t.get("snag", False))} for t in self.trees]
+
     def _default_start(self):
         from .. import demo_mission as dm
 
-        if self.world is not None:  # the demo's start: the valid pose nearest the layout's preferred one
-            found = dm.choose_start(self.world, self.grid)
+        if self.world is not None:
+            # The demo's start (demo_mission.choose_start_and_select, as `sylva demo` and `sylva eval
+            # mission` choose it): the valid pose nearest the layout's preferred one, or, when no
+            # tree is reachable from there, the one near the stand's edges and corners that
+            # reaches the most; so demo_selection selects from where the demo starts.
+            found, _, _ = dm.choose_start_and_select(self.world, self.grid, self._detections())
             return [found["pose"].x, found["pose"].y, found["pose"].yaw_rad] if found["found"] else list(
                 found["preferred"])
         lo, hi = np.asarray(self.base_grid.min_corner, float), np.asarray(self.base_grid.max_corner, float)

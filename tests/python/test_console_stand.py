@@ -1,8 +1,9 @@
-"""The console's detected trees of a map folder's cloud (sylva.console.stand.Stand): detected as
-``sylva detect`` detects the cloud, with its warnings, and cached in console_trees.json keyed
-on the cloud's bytes and the detection's parameters, so a changed cloud or other parameters
-are detected again and an unchanged one is not; ``sylva console --cloud`` maps a changed cloud
-again. On real scans (data sylva did not make)."""
+"""The stand the console opens (sylva.console.stand.Stand). Its detected trees of a map folder's
+cloud: detected as ``sylva detect`` detects the cloud, with its warnings, and cached in
+console_trees.json keyed on the cloud's bytes and the detection's parameters, so a changed
+cloud or other parameters are detected again and an unchanged one is not; ``sylva console
+--cloud`` maps a changed cloud again (on real scans, data sylva did not make). Its start on a
+simulated stand: the demo's."""
 import json
 import os
 import shutil
@@ -13,7 +14,7 @@ import pytest
 from sylva import io
 from sylva.cli import main
 from sylva.console import stand as console_stand
-from sylva.console.stand import TREES_FILE, Stand
+from sylva.console.stand import MAP_FILE, TREES_FILE, WORLD_FILE, Stand
 
 REAL = os.environ.get("SYLVA_REAL_DATA_DIR") or os.path.join(os.path.dirname(__file__), "..", "..", "..", "shared",
                                                              "data", "real")
@@ -136,3 +137,45 @@ def test_the_console_maps_a_changed_cloud_again(tmp_path):
     assert changed.base_grid.cells_y < first.base_grid.cells_y  # the map of the southern half
     coarse, _ = run(0.5)
     assert coarse.base_grid.resolution == pytest.approx(0.5)
+
+
+def test_a_simulated_stand_starts_where_the_demo_starts(tmp_path):
+    # A ring of trunks 7 m around the uniform stand's centre (the layout's preferred start) and
+    # the trees outside it: the pose nearest the centre is valid but reaches no tree, so the
+    # demo (demo_mission.choose_start_and_select) starts from the stand's edge, and so does
+    # the console, whose selection is then the demo's.
+    from sylva import demo_mission as dm
+    from sylva import mapping, sim
+
+    folder = str(tmp_path / "ring")
+    os.makedirs(folder)
+    c = sim.ForestConfig()
+    c.size_x_m = c.size_y_m = 40.0
+    c.layout = "uniform"
+    c.density_trees_per_m2 = 0.005
+    c.seed = 2
+    c.save(os.path.join(folder, WORLD_FILE))
+    g = mapping.GridMap.from_bounds([0.0, 0.0], [40.0, 40.0], 0.2)
+    yy, xx = np.mgrid[0:g.cells_y, 0:g.cells_x]
+    px, py = (xx + 0.5) * 0.2, (yy + 0.5) * 0.2
+    ring = [(20 + 7.0 * np.cos(a), 20 + 7.0 * np.sin(a), 0.25) for a in np.linspace(0, 2 * np.pi, 90, False)]
+    trees = [(6.0, 12.0), (6.0, 28.0), (34.0, 12.0)]
+    stem = np.zeros(px.shape, np.float32)
+    for x, y, r in ring + [(x, y, 0.2) for x, y in trees]:
+        stem[np.hypot(px - x, py - y) <= r] = 1.0
+    g.set("elevation", np.where(stem > 0, 3.0, 0.0).astype(np.float32))  # trunks 3 m high: obstacles
+    g.set("stem", stem)
+    g.set("occupancy", stem.copy())
+    mapping.save_map(g, os.path.join(folder, MAP_FILE))
+    with open(os.path.join(folder, TREES_FILE), "w") as f:
+        json.dump({"trees": [{"id": "d{}".format(i + 1), "x": x, "y": y, "dbh_m": 0.4, "score": 1.0, "snag": False}
+                             for i, (x, y) in enumerate(trees)]}, f)
+    s = Stand(folder, progress=False)
+    pocket = dm.choose_start(s.world, s.grid)  # the start nearest the centre alone
+    assert pocket["found"] and np.hypot(pocket["pose"].x - 20, pocket["pose"].y - 20) < 6.5
+    found, targets, _ = dm.choose_start_and_select(s.world, s.grid, [
+        {"x": t["x"], "y": t["y"], "dbh_m": t["dbh_m"], "score": t["score"], "snag": False} for t in s.trees])
+    assert found["from_stand_edge"] and len(targets) >= 2
+    assert s.start_pose == pytest.approx([found["pose"].x, found["pose"].y, found["pose"].yaw_rad])
+    assert np.hypot(s.start_pose[0] - 20, s.start_pose[1] - 20) > 7.5
+    assert len(s.demo_selection(2)) == 2
