@@ -463,3 +463,8 @@ def test_plan_cli_plans_each_tree_of_a_list_once_the_selections_plan(tmp_path, m
     mission = json.loads(out.read_text())
     assert mission["selection"]["first_solution_only"] and "legs" in mission
     assert not each["selection"]["first_solution_only"]
+    # With a reference heading the command plans each tree itself: the selection only checks.
+    calls.clear()
+    assert cli.main(common + ["--trees", str(trees), "--tree-id", "t0", "--reference-yaw", "0.5"]) == 0
+    ref = json.loads(out.read_text())
+    assert len(calls) == 1 and ref["selection"]["first_solution_only"] and ref["status"] == "success"

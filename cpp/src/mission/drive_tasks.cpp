@@ -87,14 +87,12 @@ class PlanApproachTask final : public MissionTask {
  private:
   // The heading the tree was found reachable from (HarvestPlanner::plan's reference
   // heading; its candidates first, those around the current heading if they give no path).
-  // A replan starts where the machine stopped, turned by its drive: it plans to the
-  // candidates of the tree's first plan (uniform 0.2 trees/m^2: from poses 0.2 m beside the
-  // planner's own path, 35 of 87 got a plan with the turned candidates, 70 with the first
-  // plan's; 0.4 m beside it, 10 of 74 and 50). The first plan of a later tree starts where
-  // the previous tree's drive ended, while the target selection found the tree reachable
-  // with the candidates around the mission's start heading: the heading of the mission's
-  // first plan (uniform 0.14 seed 1: t5, selected, got "no feasible approach pose" from t4's
-  // approach pose, all 432 turned candidates unreachable or in collision).
+  // A replan starts where the machine stopped, turned by its drive, and the candidates
+  // around the tree turn with it: in a tight stand the turned ones may not fit or connect
+  // where the first plan's did, so a replan plans to the candidates of the tree's first
+  // plan. The first plan of a later tree starts where the previous tree's drive ended,
+  // while the target selection found the tree reachable with the candidates around the
+  // mission's start heading: the heading of the mission's first plan.
   planning::PlanResult planFrom(const TreeOutcome& t) const {
     auto first = std::find_if(m_.planned_paths.begin(), m_.planned_paths.end(),
                               [&](const PlannedPath& p) { return p.tree_id == t.tree_id; });

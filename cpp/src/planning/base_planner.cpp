@@ -243,7 +243,7 @@ PlanResult BasePlanner::plan(const FootprintChecker& checker, const Pose2& start
   PlanResult second = planAround(checker, start, tree, start.yaw_rad);
   second.attempts = 2;
   second.t_approach_s += first.t_approach_s;
-  second.t_init_s += first.t_total_s;
+  second.t_init_s += first.t_plan_s;
   second.t_init_cpu_s += first.t_plan_cpu_s;
   second.t_plan_cpu_s += first.t_plan_cpu_s;
   second.t_plan_s += first.t_plan_s;

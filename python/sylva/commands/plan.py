@@ -232,7 +232,8 @@ def select_from_list(args, planner, start, ids, trees, snags):
     cfg.planner = planner.config.planner.planner
     cfg.time_budget_s = planner.config.planner.time_budget_s
     to_plan = sum(1 for s in snags if args.keep_snags or not s)
-    cfg.first_solution_only = not (args.each or to_plan == 1)
+    # With --reference-yaw the command plans each tree itself (the selection has no reference).
+    cfg.first_solution_only = not ((args.each or to_plan == 1) and args.reference_yaw is None)
     cands = [mission.TargetTree(i, float(p[0]), float(p[1]), float("nan"), s) for i, p, s in zip(ids, trees, snags)]
     sel = mission.select_reachable_targets(planner, start, cands, cfg)
     verdicts = [{"tree_id": c["id"], "verdict": c["verdict"], "detail": c["detail"]} for c in sel["candidates"]]

@@ -76,7 +76,9 @@ struct PlanResult {
   /// heading when its candidates gave the path.
   double candidates_yaw_rad = 0.0;
   /// Candidate sets planned to: 2 when the reference heading's candidates gave no path and
-  /// those around the start's heading were planned to next (every time above covers both).
+  /// those around the start's heading were planned to next (every time above then adds the
+  /// first attempt's time of the same kind: its approach generation to t_approach_s, its
+  /// planning stage to t_init_s / t_init_cpu_s / t_plan_s / t_plan_cpu_s, both to t_total_s).
   int attempts = 1;
 
   /// Whether status is Success.
