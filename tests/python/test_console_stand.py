@@ -145,27 +145,16 @@ def test_a_simulated_stand_starts_where_the_demo_starts(tmp_path):
     # demo (demo_mission.choose_start_and_select) starts from the stand's edge, and so does
     # the console, whose selection is then the demo's.
     from sylva import demo_mission as dm
-    from sylva import mapping, sim
+    from sylva import mapping
+
+    from pocket_stand import pocket_stand
 
     folder = str(tmp_path / "ring")
     os.makedirs(folder)
-    c = sim.ForestConfig()
-    c.size_x_m = c.size_y_m = 40.0
-    c.layout = "uniform"
-    c.density_trees_per_m2 = 0.005
-    c.seed = 2
+    c, g, trees, stem = pocket_stand()
     c.save(os.path.join(folder, WORLD_FILE))
-    g = mapping.GridMap.from_bounds([0.0, 0.0], [40.0, 40.0], 0.2)
-    yy, xx = np.mgrid[0:g.cells_y, 0:g.cells_x]
-    px, py = (xx + 0.5) * 0.2, (yy + 0.5) * 0.2
-    ring = [(20 + 7.0 * np.cos(a), 20 + 7.0 * np.sin(a), 0.25) for a in np.linspace(0, 2 * np.pi, 90, False)]
-    trees = [(6.0, 12.0), (6.0, 28.0), (34.0, 12.0)]
-    stem = np.zeros(px.shape, np.float32)
-    for x, y, r in ring + [(x, y, 0.2) for x, y in trees]:
-        stem[np.hypot(px - x, py - y) <= r] = 1.0
-    g.set("elevation", np.where(stem > 0, 3.0, 0.0).astype(np.float32))  # trunks 3 m high: obstacles
-    g.set("stem", stem)
-    g.set("occupancy", stem.copy())
+    # The console recomputes traversability and occupancy from the elevation: trunks 3 m high.
+    g.set("elevation", np.where(stem > 0, 3.0, 0.0).astype(np.float32))
     mapping.save_map(g, os.path.join(folder, MAP_FILE))
     with open(os.path.join(folder, TREES_FILE), "w") as f:
         json.dump({"trees": [{"id": "d{}".format(i + 1), "x": x, "y": y, "dbh_m": 0.4, "score": 1.0, "snag": False}

@@ -179,25 +179,12 @@ def test_the_demo_searches_the_stands_edges_for_a_start_when_nothing_is_reachabl
     whose selection reaches trees; a stand with no valid start anywhere says so."""
     from sylva import demo_mission as dm, sim
 
-    c = sim.ForestConfig()
-    c.size_x_m = c.size_y_m = 40.0
-    c.layout = "uniform"
-    c.density_trees_per_m2 = 0.005
-    c.seed = 2
-    world = sim.ForestWorld.generate(c)
-    g = mapping.GridMap.from_bounds([0.0, 0.0], [40.0, 40.0], 0.2)
-    yy, xx = np.mgrid[0:g.cells_y, 0:g.cells_x]
-    px, py = (xx + 0.5) * 0.2, (yy + 0.5) * 0.2
+    from pocket_stand import pocket_stand
+
     # A closed ring of trunks 7 m around the centre (the layout's preferred start), and the
     # trees to harvest outside it.
-    trunks = [(20 + 7.0 * np.cos(a), 20 + 7.0 * np.sin(a), 0.25) for a in np.linspace(0, 2 * np.pi, 90, False)]
-    trees = [(6.0, 12.0), (6.0, 28.0), (34.0, 12.0)]
-    stem = np.zeros(px.shape, np.float32)
-    for x, y, r in trunks + [(x, y, 0.2) for x, y in trees]:
-        stem[np.hypot(px - x, py - y) <= r] = 1.0
-    g.set("occupancy", stem.copy())
-    g.set("stem", stem)
-    g.set("elevation", np.zeros(px.shape, np.float32))
+    c, g, trees, stem = pocket_stand()
+    world = sim.ForestWorld.generate(c)
     dets = [{"x": x, "y": y, "dbh_m": 0.4} for x, y in trees]
     planner = planning.HarvestPlanner(g, _quick())
     own = dm.choose_start(world, g, planner)
@@ -208,7 +195,7 @@ def test_the_demo_searches_the_stands_edges_for_a_start_when_nothing_is_reachabl
     assert np.hypot(found["pose"].x - 20, found["pose"].y - 20) > 7.5
     assert planner.check_start(found["pose"])["ok"]
     # Trunks everywhere: no start at all, and the answer says where it looked.
-    g.set("occupancy", np.ones(px.shape, np.float32))
+    g.set("occupancy", np.ones(stem.shape, np.float32))
     blocked = planning.HarvestPlanner(g, _quick())
     none, targets, selection = dm.choose_start_and_select(world, g, dets, count=2, planner=blocked)
     assert not none["found"] and targets == [] and selection is None and none["searched"] == 8
