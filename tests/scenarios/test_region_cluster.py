@@ -70,11 +70,11 @@ def test_a_map_tile_holds_tbb_to_one_thread():
 import os, sys
 import numpy as np
 from sylva import core, mapping
-from sylva.region import tile_jobs
+from sylva.region import tbb_hold
 def threads():
     return int([l for l in open("/proc/self/status") if l.startswith("Threads:")][0].split()[1])
 if sys.argv[1] == "held":
-    tile_jobs.hold_tbb_to_one_thread()
+    tbb_hold.hold_tbb_to_one_thread()
 before = threads()
 rng = np.random.default_rng(3)
 pts = np.c_[rng.uniform(0, 6, 5000), rng.uniform(0, 6, 5000), rng.uniform(0, 0.2, 5000)]
@@ -107,3 +107,43 @@ def test_the_cluster_cost_script_measures_both_clusters(capsys):
         r = out[name]
         assert r["wall_s"] >= 1.0 and len(r["workers_cpu_per_s"]) == 1
         assert r["total_cpu_per_s"] == pytest.approx(r["client_cpu_per_s"] + sum(r["workers_cpu_per_s"]))
+
+
+SURVEY_TILE = os.path.join(os.environ.get("SYLVA_REAL_DATA_DIR", os.path.join(os.path.dirname(__file__), "..", "..", "..",
+                                                                               "shared", "data", "real")),
+                           "laz", "lasr_bcts_2.laz")
+
+
+def tbb_max_concurrency():
+    """The threads TBB's default arena of this process runs a loop on (oneTBB's
+    this_task_arena::max_concurrency(), called through its C entry in libtbb)."""
+    import ctypes
+
+    lib = ctypes.CDLL("libtbb.so.12")
+    return getattr(lib, "_ZN3tbb6detail2r115max_concurrencyEPKNS0_2d115task_arena_baseE")(None)
+
+
+@pytest.mark.skipif(not os.path.exists(SURVEY_TILE), reason="the real airborne tile is missing")
+@pytest.mark.parametrize("command", ["map", "detect"])
+def test_a_scatter_job_holds_its_workers_tbb_to_one_thread(tmp_path, command):
+    """In scatter mode a worker's first task reads a LAZ file (the reader runs in TBB) before
+    any tile: the scatter task holds TBB first, so that after the job TBB runs its loops on
+    one thread in the worker; a worker that did not hold runs them on every core (the control,
+    on a second worker retired before the job)."""
+    from sylva import region
+
+    if len(os.sched_getaffinity(0)) < 2:
+        pytest.skip("one core: TBB starts no worker thread either way")
+    with region_cluster.local_cluster(2, dashboard_address=":0") as cluster, distributed.Client(cluster) as c:
+        c.wait_for_workers(2)
+        first, second = sorted(c.scheduler_info()["workers"])
+        # The control: a worker that runs the map before any task of a job.
+        assert c.submit(tbb_max_concurrency, pure=False, workers=[second]).result() == len(os.sched_getaffinity(0))
+        c.retire_workers([second])
+        if command == "map":
+            summary = region.map_tiles([SURVEY_TILE], str(tmp_path / "map"), client=c, resolution_m=1.0,
+                                       tile_size_m=100.0, quiet=True)
+        else:
+            summary = region.detect_tiles([SURVEY_TILE], str(tmp_path / "trees.csv"), client=c, quiet=True)
+        assert summary["scatter"]["tiles_read"] == "scatter"
+        assert c.submit(tbb_max_concurrency, pure=False, workers=[first]).result() == 1

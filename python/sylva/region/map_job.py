@@ -15,8 +15,9 @@ from . import cluster as region_cluster
 from .manifest import Manifest, previous_job
 from .mosaic import mosaic_layers
 from .scatter import tile_points
-from .tile_jobs import (cpu_s, gather_warnings, hold_tbb_to_one_thread, peak_rss_bytes, print_job_setup,
-                        run_region_tiles, scatter_summary, workers_summary)
+from .tbb_hold import hold_tbb_to_one_thread
+from .tile_jobs import (cpu_s, gather_warnings, peak_rss_bytes, print_job_setup, run_region_tiles, scatter_summary,
+                        workers_summary)
 from .tiling import RegionGrid, choose_tile_size
 
 #: Layers of the tile files and of the mosaic, in band order: the ground and what the

@@ -17,6 +17,7 @@ import time
 import numpy as np
 
 from .. import io as sio
+from .tbb_hold import hold_tbb_to_one_thread
 
 #: Points per streamed chunk (the readers' own default block).
 CHUNK_POINTS = 1 << 20
@@ -78,6 +79,7 @@ def scatter_file(task):
     """Runs on a worker: streams one file and writes the spill of each tile in task["tiles"]
     (keys of the tiles still to map). Returns the points spilled per tile, the points read,
     and the task's wall and CPU time."""
+    hold_tbb_to_one_thread()
     t0, r0 = time.monotonic(), resource.getrusage(resource.RUSAGE_SELF)
     g = task["grid"]
     origin = np.asarray(task["origin"], dtype=float)

@@ -21,35 +21,6 @@ def cpu_s():
     return r.ru_utime + r.ru_stime
 
 
-_TBB_HELD = []
-
-
-def hold_tbb_to_one_thread():
-    """Holds this process's TBB to one thread before its first use: a map tile runs single-
-    threaded (one task per worker thread, one worker per core), but the mapper's traversability
-    loops run in TBB's default arena, which takes every core the process may run on. TBB counts
-    the cores once, when it starts, from the process's CPU affinity; so the affinity is set to
-    one core while a small map starts TBB, then restored (the worker is not pinned). Without it
-    a 1-worker job used a second core for part of every tile and two workers ran four threads
-    on two cores. Once per process; no effect when TBB already ran in it."""
-    if _TBB_HELD:
-        return
-    _TBB_HELD.append(True)
-    import numpy as np
-
-    from .. import core, mapping
-
-    cpus = os.sched_getaffinity(0)
-    os.sched_setaffinity(0, {min(cpus)})
-    try:
-        cfg = mapping.MapPipelineConfig()
-        cfg.elevation.num_threads = 1
-        xy = np.linspace(0.0, 2.0, 400)
-        mapping.MapPipeline(cfg).run(core.PointCloud(np.c_[xy, xy[::-1], np.zeros_like(xy)]))
-    finally:
-        os.sched_setaffinity(0, cpus)
-
-
 def run_region_tiles(index, grid, manifest, out_dir, todo, tile_fn, tile_task, clients, stream, quiet, total,
                      command):
     """Scatters the files the tiles `todo` overlap (one task per file) and runs
