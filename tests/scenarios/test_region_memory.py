@@ -1,9 +1,9 @@
 """A sparse airborne survey mapped at fine cells: a tile's memory is then its cells' more than
-its points'. The real airborne file lasr_bcts_1.laz (0.53 M points, 0.12 per 0.1 m cell) mapped
-at 0.1 m by a worker whose memory limit is 900 MB: the default tile grid sizes the tiles by
-points and cells (map_job.MAP_BYTES_PER_POINT, MAP_BYTES_PER_CELL), so that every tile's
-measured peak stays under the bound, where the points alone (80 bytes each) would have put the
-whole file in one tile (measured peak 717 MB, over the bound of 630 MB)."""
+its points'. The real airborne file lasr_bcts_4.laz (0.59 M points, 0.13 per 0.1 m cell; not
+one of the files the model was fitted on) mapped at 0.1 m by a worker whose memory limit is
+900 MB: the default tile grid sizes the tiles by points and cells (map_job.MAP_BYTES_PER_POINT,
+MAP_BYTES_PER_CELL), so that every tile's measured peak stays under the bound, where the points
+alone (80 bytes each) would have put the whole file in one tile."""
 import glob
 import os
 
@@ -17,19 +17,23 @@ from sylva.region.manifest import read_tiles
 
 REAL = os.environ.get("SYLVA_REAL_DATA_DIR", os.path.join(os.path.dirname(__file__), "..", "..", "..", "shared", "data",
                                                           "real"))
+#: The file the tile memory script's test measures (one of the files the model was fitted on).
 PATH = os.path.join(REAL, "laz", "lasr_bcts_1.laz")
+#: A file of the same survey the model was not fitted on, for the check of the bound.
+UNFITTED_PATH = os.path.join(REAL, "laz", "lasr_bcts_4.laz")
 MEMORY_LIMIT = 900e6
-pytestmark = pytest.mark.skipif(not os.path.exists(PATH), reason="the real airborne tile {} is missing".format(PATH))
+pytestmark = pytest.mark.skipif(not (os.path.exists(PATH) and os.path.exists(UNFITTED_PATH)),
+                                reason="the real airborne tiles {} and {} are missing".format(PATH, UNFITTED_PATH))
 
 
 def test_a_sparse_airborne_file_at_fine_cells_gets_tiles_under_the_memory_bound(tmp_path):
-    index = region.index_region(glob.glob(PATH))
+    index = region.index_region(glob.glob(UNFITTED_PATH))
     bound = map_job.TILE_MEMORY_SHARE * MEMORY_LIMIT
     # What a bound on points alone would see: the whole file far under the bound.
     assert 80.0 * index.points < 0.1 * bound
     with region_cluster.local_cluster(1, dashboard_address=":0", memory_limit=MEMORY_LIMIT) as cluster, \
             distributed.Client(cluster) as client:
-        summary = region.map_tiles([PATH], str(tmp_path / "map"), client=client, resolution_m=0.1, quiet=True)
+        summary = region.map_tiles([UNFITTED_PATH], str(tmp_path / "map"), client=client, resolution_m=0.1, quiet=True)
     layout = summary["setup"]["tile_layout"]
     assert layout["worker_memory_limit_bytes"] == MEMORY_LIMIT
     assert layout["max_tile_bytes"] == pytest.approx(bound - map_job.WORKER_BYTES)
