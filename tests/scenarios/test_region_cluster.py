@@ -137,7 +137,7 @@ def test_a_scatter_job_holds_its_workers_tbb_to_one_thread(tmp_path, command):
     with region_cluster.local_cluster(2, dashboard_address=":0") as cluster, distributed.Client(cluster) as c:
         c.wait_for_workers(2)
         first, second = sorted(c.scheduler_info()["workers"])
-        # The control: a worker that runs the map before any task of a job.
+        # The control: a worker whose TBB starts before any task of a job.
         assert c.submit(tbb_max_concurrency, pure=False, workers=[second]).result() == len(os.sched_getaffinity(0))
         c.retire_workers([second])
         if command == "map":

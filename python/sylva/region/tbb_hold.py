@@ -12,8 +12,9 @@ def hold_tbb_to_one_thread():
     threaded (one task per worker thread, one worker per core), but the mapper's traversability
     loops and the point readers (the LAS reader's parallel decode, the LAZ reader's arena) run
     in TBB's default arena, which takes every core the process may run on. TBB counts the cores
-    once, when it starts, from the process's CPU affinity; so the affinity is set to one core
-    while a small map starts TBB, then restored (the worker is not pinned). Without it a
+    once, when it starts, from the CPU affinity of the process's main thread; so that thread's
+    and the calling thread's affinity are set to one core while a small map starts TBB, then
+    restored (the worker is not pinned). Without it a
     1-worker job used a second core for part of every tile and two workers ran four threads on
     two cores. Every tile task of a job (scatter.scatter_file, map_job.map_tile, detect_job.detect_tile)
     calls it first, so that the first task of a worker, a restarted one included, holds TBB
