@@ -126,11 +126,14 @@ GyroStream readGyroCsv(const std::string& path) {
   try {
     return GyroStream(std::move(t), std::move(w), path);
   } catch (const InvalidArgument& e) {
-    // Sample i is data row i; name its line.
-    std::string msg = e.what();
-    const std::regex sample_re("sample ([0-9]+)");
+    // Sample i is data row i; name its line. The stream's message starts with its name (the
+    // path, which may itself hold "sample N"), so the sample is read after it.
+    const std::string msg = e.what();
+    const std::string prefix = "GyroStream '" + path + "': ";
+    const std::string rest = msg.rfind(prefix, 0) == 0 ? msg.substr(prefix.size()) : msg;
+    const std::regex sample_re("^sample ([0-9]+)");
     std::smatch m;
-    if (std::regex_search(msg, m, sample_re)) {
+    if (std::regex_search(rest, m, sample_re)) {
       const std::size_t i = static_cast<std::size_t>(std::stoull(m[1].str()));
       if (i < rows.size()) throw IoError(path, rows[i].offset, "line " + std::to_string(rows[i].line) + ": " + msg);
     }

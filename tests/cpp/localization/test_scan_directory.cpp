@@ -130,6 +130,16 @@ TEST(ScanDirectory, BadDirectoriesAndCsvs) {
   expectGyroError("0.00,0,0,0\n", "at least 2 samples");
   writeText(dir / "gyro.csv", "t,x,y,z\n");
   EXPECT_THROW(readGyroCsv((dir / "gyro.csv").string()), IoError);
+  // The line is that of the stream's bad sample, also when the path itself holds "sample N".
+  fs::create_directories(dir / "sample 0");
+  writeText(dir / "sample 0" / "gyro.csv", gyro_header + "0.00,0,0,0\n0.01,0,0,0\n0.01,0,0,0\n");
+  try {
+    readGyroCsv((dir / "sample 0" / "gyro.csv").string());
+    ADD_FAILURE() << "a repeated time was accepted";
+  } catch (const IoError& e) {
+    EXPECT_NE(std::string(e.what()).find("line 4: "), std::string::npos) << e.what();
+  }
+  fs::remove_all(dir / "sample 0");
   fs::remove(dir / "gyro.csv");
   // Scans without timestamps cannot be written.
   PointCloud no_time(PointMatrix::Random(5, 3));
