@@ -289,6 +289,9 @@ def choose_start_and_select(world, grid, detections, count=5, planner=None, list
     best[0]["searched"] = searched
     if not best[0]["found"] and searched:
         best[0]["check"]["detail"] += "; no valid start near the stand's edges and corners either"
+    elif not best[1] and searched and best[2] is not None:
+        best[2]["message"] += ("; the valid starts near the stand's edges and corners ({} of {} poses had one) "
+                               "reach none either".format(len(tried) - (1 if found["found"] else 0), searched))
     return best
 
 

@@ -194,6 +194,18 @@ def test_the_demo_searches_the_stands_edges_for_a_start_when_nothing_is_reachabl
     assert len(targets) == 2 and selection["complete"], selection["message"]
     assert np.hypot(found["pose"].x - 20, found["pose"].y - 20) > 7.5
     assert planner.check_start(found["pose"])["ok"]
+    # Every tree walled in by trunks 8 m around it: starts exist, none reaches a tree, and the
+    # selection's answer says the edges and corners were tried too.
+    yy, xx = np.mgrid[0:g.cells_y, 0:g.cells_x]
+    px, py = (xx + 0.5) * g.resolution, (yy + 0.5) * g.resolution
+    walled = stem.copy()
+    for x, y in trees:
+        walled[np.hypot(px - x, py - y) <= 8.0] = 1.0
+    g.set("occupancy", walled)
+    found, targets, selection = dm.choose_start_and_select(world, g, dets, count=2,
+                                                           planner=planning.HarvestPlanner(g, _quick()))
+    assert found["found"] and targets == [] and found["searched"] == 8, selection["message"]
+    assert "edges and corners" in selection["message"], selection["message"]
     # Trunks everywhere: no start at all, and the answer says where it looked.
     g.set("occupancy", np.ones(stem.shape, np.float32))
     blocked = planning.HarvestPlanner(g, _quick())
