@@ -156,7 +156,7 @@ struct StemCells {
 
 /// Widest stem group (cells, in x or y) whose stem is fitted: a stem of radius
 /// stem_max_radius_m puts bark into at most ceil(2 r / res) + 1 columns, and the group takes
-/// in stem cells up to 2 cells beside them (a second stem's bark, a stub).
+/// in stem cells up to 2 cells beside them (a second stem's bark, a branch's broken base).
 inline int stemGroupMaxCells(const ElevationMapperConfig& cfg) {
   return static_cast<int>(std::ceil(2.0 * cfg.stem_max_radius_m / cfg.resolution_m - 1e-9)) + 3;
 }
