@@ -98,7 +98,23 @@ def profile_and_detect_trees(cloud):
     the diagnosis' warnings (empty for a plausible result), for a summary or a log."""
     from . import perception
 
-    profiled = perception.profile_and_detect(cloud)
+    return _detections_and_setup(perception.profile_and_detect(cloud))
+
+
+def profile_and_detect_file_trees(path):
+    """profile_and_detect_trees on the cloud file `path`, by ``sylva detect PATH``'s own call
+    (sylva.perception.profile_and_detect_file with its default request: the file streamed for
+    the profile, then detected), so a file gets the trees ``sylva detect`` writes for it.
+    Returns (detections, setup, result): as profile_and_detect_trees, and the
+    StandDetectionResult (its write_csv / write_geojson write ``sylva detect``'s files)."""
+    from . import perception
+
+    profiled = perception.profile_and_detect_file(path, perception.StandDetectionRequest())
+    return _detections_and_setup(profiled) + (profiled.result,)
+
+
+def _detections_and_setup(profiled):
+    # A ProfiledStandDetection as (dicts x, y, dbh_m, score, snag in source coordinates, setup).
     a = profiled.result.arrays()
     out = []
     for p, d, s, snag in zip(np.asarray(a["positions"]), np.asarray(a["dbh_m"]), np.asarray(a["score"]),

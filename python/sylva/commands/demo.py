@@ -17,8 +17,9 @@
 A mission that cannot start (no valid start, no reachable tree, no localization fix) still
 writes its summary and report saying why. --map-only stops after step 2. --cloud/--tree-list
 take a real cloud and a tree list instead of the simulated stand (mapping and detection
-only: the machine needs a simulated world). --resume continues an interrupted mission from
-DIR's log.
+only: the machine needs a simulated world; the trees are detected as ``sylva detect CLOUD``
+detects them, and written to DIR/trees.csv and trees.geojson as it writes them). --resume
+continues an interrupted mission from DIR's log.
 """
 import argparse
 import json
@@ -199,7 +200,7 @@ def _run_real(args, say):
     """A real cloud (and optionally a tree list): maps, detections and the report; there is
     no machine to drive in a real scan, so the mission part is not run."""
     from .. import demo_mission as dm
-    from .. import io, mapping, planning
+    from .. import mapping, planning
     from ..mapping_job import StageProgress, load_pipeline_config, write_map_outputs
     from ..plots import save_map_overview
     from ..report import plot_detections, write_report
@@ -212,11 +213,14 @@ def _run_real(args, say):
                                     summary_name="map_summary.json")
     save_map_overview(result.map, os.path.join(out, "maps_overview.png"), title=os.path.basename(args.cloud))
     say("2/3 detecting trees")
-    cloud = io.read_point_cloud(args.cloud)
-    det, detection_setup = dm.profile_and_detect_trees(cloud)
+    # `sylva detect CLOUD`'s own call on the file (as the console's), so the demo's trees of a
+    # file are the ones `sylva detect` writes, in the same trees.csv / trees.geojson.
+    det, detection_setup, detected = dm.profile_and_detect_file_trees(args.cloud)
+    detected.write_csv(os.path.join(out, "trees.csv"))
+    detected.write_geojson(os.path.join(out, "trees.geojson"))
     for w in detection_setup["warnings"]:
         say("detection: " + w)
-    origin = np.asarray(cloud.origin, float)
+    origin = np.asarray(result.map.geo_origin, float)  # the reader's origin of the cloud, which the map keeps
     targets = dm.load_targets(args.tree_list)[: args.trees] if args.tree_list else []
     # Pictures in map coordinates: detections come in source coordinates.
     def shift(d):

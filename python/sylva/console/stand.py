@@ -85,23 +85,20 @@ def detected_trees(cloud, grid):
 
 def detected_file_trees(path, grid):
     """The trees of the cloud file `path` as ``sylva detect`` finds them
-    (sylva.perception.profile_and_detect_file: the parameters chosen from the cloud's profile,
-    the snag mark kept), as the console's tree records in the map frame of `grid`, and the
-    detection's warnings (``sylva detect`` prints the same sentences: why it found nothing or
-    very little, and what to do). Returns (trees, warnings)."""
-    from .. import perception
+    (demo_mission.profile_and_detect_file_trees: sylva.perception.profile_and_detect_file, the
+    parameters chosen from the cloud's profile, the snag mark kept; ``sylva demo --cloud``'s
+    call too), as the console's tree records in the map frame of `grid`, and the detection's
+    warnings (``sylva detect`` prints the same sentences: why it found nothing or very little,
+    and what to do). Returns (trees, warnings)."""
+    from .. import demo_mission as dm
 
-    profiled = perception.profile_and_detect_file(path, _file_request())
-    a = profiled.result.arrays()
-    detections = [{"x": float(p[0]), "y": float(p[1]), "dbh_m": float(d), "score": float(s), "snag": bool(g)}
-                  for p, d, s, g in zip(np.asarray(a["positions"]), np.asarray(a["dbh_m"]), np.asarray(a["score"]),
-                                        np.asarray(a["snag"]))]
-    return _in_map_frame(detections_to_trees(detections), grid), [str(w) for w in profiled.warnings]
+    detections, setup, _ = dm.profile_and_detect_file_trees(path)
+    return _in_map_frame(detections_to_trees(detections), grid), [str(w) for w in setup["warnings"]]
 
 
 def _file_request():
-    # What `sylva detect CLOUD` asks for without options: the sensor and every parameter from
-    # the cloud's profile.
+    # What `sylva detect CLOUD` asks for without options (demo_mission.profile_and_detect_file_trees
+    # asks it too): the sensor and every parameter from the cloud's profile.
     from .. import perception
 
     return perception.StandDetectionRequest()
@@ -110,6 +107,7 @@ def _file_request():
 #: The two calls of the console's stand detection, both ``sylva detect``'s path with the same
 #: request: a simulated stand's own mapping cloud as ``sylva demo`` detects it in memory
 #: (detected_trees), any other cloud file as ``sylva detect`` reads it (detected_file_trees).
+#: The names are recorded in the trees cache's key.
 DEMO_DETECTION = "demo_mission.profile_and_detect_trees"
 FILE_DETECTION = "perception.profile_and_detect_file"
 
