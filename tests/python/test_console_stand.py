@@ -107,23 +107,55 @@ def test_a_detection_that_finds_nothing_says_why(tmp_path):
     assert cached.trees_from_cache and cached.trees_warnings == s.trees_warnings
 
 
-def test_the_console_maps_a_changed_cloud_again(tmp_path):
-    # `sylva console --cloud CLOUD --map DIR` maps the cloud once; it maps it again when its
-    # bytes or the --resolution asked for changed, and then detects its trees again too.
+#: Python's opens of a file while a test counts them (an audit hook, added once per process).
+_OPENS = {}
+
+
+def _count_opens(event, args):
+    if event == "open" and args and isinstance(args[0], str) and args[0] in _OPENS:
+        _OPENS[args[0]] += 1
+
+
+def opens_of(path):
+    """Counts from now on how often Python opens `path` (the cloud's reads for its hash: the
+    mapping and the detection read it in C++); returns a function giving the count so far."""
+    import sys
+
+    if not getattr(opens_of, "hooked", False):
+        sys.addaudithook(_count_opens)
+        opens_of.hooked = True
+    _OPENS[path] = 0
+    return lambda: _OPENS[path]
+
+
+def console_on(folder, cloud, resolution=None):
+    """`sylva console --map folder --cloud cloud [--resolution r]` up to its server: (the
+    stand, the map's mtime_ns)."""
     import argparse
 
     from sylva.commands.console import open_console
-    from sylva.console.stand import MAP_FILE, MAP_SOURCE_FILE
+
+    args = argparse.Namespace(map=folder, cloud=cloud, trees=None, machine="sim", planning_time=1.0, seed=1,
+                              resolution=resolution)
+    console = open_console(args)
+    return console.stand, os.stat(os.path.join(folder, MAP_FILE)).st_mtime_ns
+
+
+def test_the_console_maps_a_changed_cloud_again(tmp_path):
+    # `sylva console --cloud CLOUD --map DIR` maps the cloud once; it maps it again when its
+    # bytes or the --resolution asked for changed, and then detects its trees again too. Each
+    # start reads the cloud for its hash once, for the map and the trees alike.
+    from sylva.console.stand import MAP_SOURCE_FILE
 
     cloud = str(tmp_path / "plot.las")
     shutil.copyfile(real("treels_pine_plot.las"), cloud)
     folder = str(tmp_path / "map")
 
     def run(resolution=None):
-        args = argparse.Namespace(map=folder, cloud=cloud, trees=None, machine="sim", planning_time=1.0, seed=1,
-                                  resolution=resolution)
-        console = open_console(args)
-        return console.stand, os.stat(os.path.join(folder, MAP_FILE)).st_mtime_ns
+        reads = opens_of(os.path.abspath(cloud))
+        out = console_on(folder, cloud, resolution)
+        assert reads() == 1
+        return out
 
     first, made = run()
     assert os.path.isfile(os.path.join(folder, MAP_SOURCE_FILE)) and not first.trees_from_cache
@@ -137,6 +169,61 @@ def test_the_console_maps_a_changed_cloud_again(tmp_path):
     assert changed.base_grid.cells_y < first.base_grid.cells_y  # the map of the southern half
     coarse, _ = run(0.5)
     assert coarse.base_grid.resolution == pytest.approx(0.5)
+
+
+def test_a_map_the_console_did_not_make_is_kept_only_for_its_own_cloud(tmp_path, capsys):
+    # A folder `sylva map` wrote (no console_map_source.json): `sylva console --map DIR --cloud
+    # OTHER` maps OTHER into it and says why, instead of putting OTHER's trees on the old map;
+    # for the cloud it was made from it is kept, unless that cloud changed since or another
+    # --resolution is asked for, or the folder does not say which cloud it was made from.
+    from sylva import mapping
+    from sylva.console.stand import MAP_SOURCE_FILE
+
+    plot, folder = mapped(tmp_path, "treels_pine_plot.las")
+    c = io.read_point_cloud(plot)
+    south = str(tmp_path / "south.las")
+    io.write_point_cloud(south, c.select_mask(np.asarray(c.xyz)[:, 1] < np.median(np.asarray(c.xyz)[:, 1])))
+    capsys.readouterr()
+
+    kept, made = console_on(folder, plot)
+    assert "mapping" not in capsys.readouterr().err
+    assert kept.base_grid.cells_y > 0 and not os.path.isfile(os.path.join(folder, MAP_SOURCE_FILE))
+    assert console_on(folder, plot)[1] == made
+
+    other, remade = console_on(folder, south)
+    said = capsys.readouterr().err
+    assert remade != made
+    assert "the folder's map was made from {} (its summary.json), not from {}".format(plot, south) in said
+    assert main(["map", south, "-o", str(tmp_path / "south_map")]) == 0
+    alone = mapping.load_map(str(tmp_path / "south_map" / MAP_FILE))
+    assert (other.base_grid.cells_x, other.base_grid.cells_y) == (alone.cells_x, alone.cells_y)
+    assert other.base_grid.cells_y < kept.base_grid.cells_y
+    assert list(other.base_grid.min_corner) == list(alone.min_corner)
+    # The southern trees, on the southern map.
+    assert max(t["y"] for t in other.trees) < other.base_grid.max_corner[1] < max(t["y"] for t in kept.trees)
+
+    # The cloud it was made from, changed after the map was made: made again.
+    (tmp_path / "again").mkdir()
+    plot2, folder2 = mapped(tmp_path / "again", "treels_pine_plot.las")
+    capsys.readouterr()
+    future = os.stat(os.path.join(folder2, MAP_FILE)).st_mtime_ns + 10 ** 9
+    os.utime(plot2, ns=(future, future))
+    console_on(folder2, plot2)
+    assert "{} changed after the folder's map was made".format(plot2) in capsys.readouterr().err
+    # Another --resolution than the map's cells (a map the console made is judged by its record).
+    os.remove(os.path.join(folder2, MAP_SOURCE_FILE))
+    past = os.stat(os.path.join(folder2, MAP_FILE)).st_mtime_ns - 10 ** 9
+    os.utime(plot2, ns=(past, past))
+    assert console_on(folder2, plot2, 0.1)[0].trees_from_cache  # the map's own cells: kept
+    assert "mapping" not in capsys.readouterr().err
+    coarse, _ = console_on(folder2, plot2, 0.5)
+    assert "the folder's map has 0.1 m cells, not --resolution 0.5" in capsys.readouterr().err
+    assert coarse.base_grid.resolution == pytest.approx(0.5)
+    # No record and no summary naming a source: made again.
+    os.remove(os.path.join(folder2, MAP_SOURCE_FILE))
+    os.remove(os.path.join(folder2, "summary.json"))
+    console_on(folder2, plot2, 0.5)
+    assert "the folder does not say which cloud its map was made from" in capsys.readouterr().err
 
 
 def test_a_simulated_stand_starts_where_the_demo_starts(tmp_path):

@@ -27,28 +27,30 @@ def open_console(args):
     """The Console for the command's arguments (building the stand when needed)."""
     from .. import cli
     from ..console.service import Console
-    from ..console.stand import (MAP_FILE, Stand, build_demo_stand, default_demo_folder, record_map_source, say,
-                                 why_map_again)
+    from ..console.stand import (MAP_FILE, Stand, build_demo_stand, cloud_record, default_demo_folder,
+                                 record_map_source, say, why_map_again)
 
     folder = args.map
+    cloud = None  # the cloud's bytes (cloud_record), hashed once for the map and the trees
     if args.cloud:
         if not os.path.isfile(args.cloud):
             raise OSError("--cloud {}: no such file".format(args.cloud))
         folder = folder or _cache_folder_for(args.cloud)
-        why = why_map_again(folder, args.cloud, args.resolution)
+        cloud = cloud_record(args.cloud)
+        why = why_map_again(folder, cloud, args.resolution)
         if why is not None:
             say("mapping {} into {} (sylva map){}".format(args.cloud, folder, why))
             argv = ["map", args.cloud, "-o", folder] + (["--resolution", str(args.resolution)] if args.resolution else [])
             if cli.main(argv) != 0:  # the map verb itself: parameters chosen from the cloud
                 raise OSError("mapping {} failed (see the message above)".format(args.cloud))
-            record_map_source(folder, args.cloud, args.resolution)
+            record_map_source(folder, cloud, args.resolution)
     elif folder is None:
         folder = default_demo_folder()
         if not os.path.isfile(os.path.join(folder, MAP_FILE)):
             build_demo_stand(folder)
     elif not os.path.isdir(folder):
         raise OSError("--map {}: no such folder".format(folder))
-    stand = Stand(folder, trees_csv=args.trees, cloud=args.cloud)
+    stand = Stand(folder, trees_csv=args.trees, cloud=args.cloud, cloud_bytes=cloud)
     return Console(stand, machine=args.machine, planning_time_s=args.planning_time, seed=args.seed)
 
 

@@ -141,31 +141,67 @@ def trees_cache_key(cloud, method):
 
 def why_map_again(folder, cloud, resolution_m=None):
     """None when the map in `folder` is what ``sylva console --cloud CLOUD [--resolution R]``
-    made from this cloud; else why ``sylva map`` must run ('' when there is no map yet).
-    MAP_SOURCE_FILE records the cloud (cloud_record) and resolution the console mapped with: a
-    map made from other bytes or at another --resolution is made again. A map that ``sylva
-    map`` made itself (no record) is the operator's and kept."""
+    would make from the cloud (`cloud`: its cloud_record, made once per start); else why
+    ``sylva map`` must run ('' when there is no map yet).
+
+    MAP_SOURCE_FILE, written when the console maps, records the cloud's bytes and the
+    --resolution: a map made from other bytes or at another --resolution is made again. A map
+    without it (``sylva map``'s, ``sylva demo``'s, or an older console's) is judged by what its
+    summary (SUMMARY_FILES) says it was made from: kept only when its source is this cloud's
+    file, unchanged since the map was written (by its mtime: the summary holds no hash), and
+    its cells are the --resolution asked for, if one is; any other map, or one whose source
+    the folder does not say, is made again."""
     if not os.path.isfile(os.path.join(folder, MAP_FILE)):
         return ""
     record = os.path.join(folder, MAP_SOURCE_FILE)
     if not os.path.isfile(record):
-        return None
+        return _why_map_again_from_summary(folder, cloud, resolution_m)
     try:
         with open(record) as f:
             mapped = json.load(f)
     except ValueError:
         return ": its {} is not JSON".format(MAP_SOURCE_FILE)
-    now = cloud_record(cloud)
-    if not isinstance(mapped, dict) or (mapped.get("size"), mapped.get("sha256")) != (now["size"], now["sha256"]):
-        return ": the folder's map was made from other bytes than {}'s".format(cloud)
+    if not isinstance(mapped, dict) or (mapped.get("size"), mapped.get("sha256")) != (cloud["size"], cloud["sha256"]):
+        return ": the folder's map was made from other bytes than {}'s".format(cloud["path"])
     if mapped.get("resolution_m") != resolution_m:
         return ": the folder's map was made with --resolution {}".format(mapped.get("resolution_m") or "chosen by sylva map")
     return None
 
 
+def _why_map_again_from_summary(folder, cloud, resolution_m):
+    # A map the console did not make: what its summary says it was made from.
+    found = None
+    for name in SUMMARY_FILES:
+        path = os.path.join(folder, name)
+        if not os.path.isfile(path):
+            continue
+        try:
+            with open(path) as f:
+                summary = json.load(f)
+        except ValueError:
+            return ": its {} is not JSON, so the folder does not say which cloud its map was made from".format(name)
+        if isinstance(summary, dict) and isinstance(summary.get("source"), str):
+            found = name, summary
+            break
+    if found is None:
+        return ": the folder does not say which cloud its map was made from (no {} and no {} naming a source)".format(
+            MAP_SOURCE_FILE, " or ".join(SUMMARY_FILES))
+    name, summary = found
+    source = summary["source"]
+    if not (os.path.isfile(source) and os.path.samefile(source, cloud["path"])):
+        return ": the folder's map was made from {} (its {}), not from {}".format(source, name, cloud["path"])
+    if cloud["mtime_ns"] > os.stat(os.path.join(folder, MAP_FILE)).st_mtime_ns:
+        return ": {} changed after the folder's map was made".format(cloud["path"])
+    cells = (summary.get("map") or {}).get("resolution_m")
+    if resolution_m is not None and not (isinstance(cells, (int, float)) and abs(cells - resolution_m) <= 1e-9):
+        return ": the folder's map has {} m cells, not --resolution {}".format(cells, resolution_m)
+    return None
+
+
 def record_map_source(folder, cloud, resolution_m=None):
-    """Records in `folder` (MAP_SOURCE_FILE) the cloud and --resolution its map was made from."""
-    _write_json(os.path.join(folder, MAP_SOURCE_FILE), dict(cloud_record(cloud), resolution_m=resolution_m))
+    """Records in `folder` (MAP_SOURCE_FILE) the cloud (`cloud`: its cloud_record) and
+    --resolution its map was made from."""
+    _write_json(os.path.join(folder, MAP_SOURCE_FILE), dict(cloud, resolution_m=resolution_m))
 
 
 def _in_map_frame(trees, grid):
@@ -214,9 +250,11 @@ def copy_grid(grid):
 class Stand:
     """A map folder opened for the console. `grid` is the map with the operator's
     corrections applied and the mission layers built; `trees` the detected trees (map
-    coordinates); `world` the simulated stand or None."""
+    coordinates); `world` the simulated stand or None. `cloud_bytes` is the cloud's
+    cloud_record when the caller has made it (``sylva console --cloud`` hashes the cloud once
+    per start, for the map and the trees alike); otherwise the stand makes it."""
 
-    def __init__(self, folder, trees_csv=None, cloud=None, progress=True):
+    def __init__(self, folder, trees_csv=None, cloud=None, progress=True, cloud_bytes=None):
         from .. import mapping
         from ..mapping_job import load_pipeline_config
 
@@ -235,6 +273,10 @@ class Stand:
             self.world = sim.ForestWorld.generate(sim.ForestConfig.load(world_path))
         self.cloud_path = cloud or (os.path.join(self.folder, CLOUD_FILE)
                                     if os.path.isfile(os.path.join(self.folder, CLOUD_FILE)) else None)
+        if cloud_bytes is not None and (not self.cloud_path or cloud_bytes.get("path") != os.path.abspath(self.cloud_path)):
+            raise ValueError("cloud_bytes is the record of {}, not of the stand's cloud {}".format(
+                cloud_bytes.get("path"), self.cloud_path))
+        self._cloud_bytes = cloud_bytes
         self.trees_warnings = []     # the stand detection's warnings, shown by the page
         self.trees_from_cache = False  # the trees were read from TREES_FILE, not detected now
         self.trees, self.trees_source = self._load_trees(trees_csv, progress)
@@ -288,7 +330,7 @@ class Stand:
             self.trees_warnings = list(cached.get("warnings", [])) + self._unchecked_cache_warning(cached)
             return cached["trees"], cached.get("source", TREES_FILE)
         method = self._detection_method()
-        cloud = cloud_record(self.cloud_path)
+        cloud = self._cloud_bytes or cloud_record(self.cloud_path)
         key = trees_cache_key(cloud, method)
         if cached is not None and cached.get("key") == key:
             self.trees_from_cache = True
