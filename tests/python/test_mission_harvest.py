@@ -133,7 +133,11 @@ def test_step_task_and_operator_stop(world):
 
 def test_the_mission_the_selection_and_sylva_plan_make_one_plan(world, tmp_path):
     """The mission's plan, the target selection's check (its full plan) and `sylva plan` from
-    the same pose to the same tree on the same map are one plan: they take one library call."""
+    the same pose to the same tree on the same map are one plan: they take one library call.
+    All four plan with one planner configuration (`sylva plan` reads it as --config) without
+    the planner's clock-limited steps (no shortcutting, which OMPL stops at a CPU-time limit;
+    a budget of 60 s CPU, which the count-bounded hybrid A* searches do not come near here),
+    so only a different call can make them differ (compared to 1e-6)."""
     import subprocess
     import sys
 
@@ -141,6 +145,8 @@ def test_the_mission_the_selection_and_sylva_plan_make_one_plan(world, tmp_path)
 
     w, m, tree = world
     cfg = fast_config()
+    cfg.planner.simplify_path = False
+    cfg.planner.time_budget_s = 60.0
     h = mission.HarvestMission(machine(w), m, [mission.TargetTree("real", *tree.position)], cfg)
     while not h.planned_paths():
         h.step_task()
@@ -176,9 +182,11 @@ def test_the_mission_the_selection_and_sylva_plan_make_one_plan(world, tmp_path)
     src = planning.map_to_source(m, start)
     tree_src = planning.map_to_source(m, xy)
     out = tmp_path / "plan.json"
+    planner_yaml = tmp_path / "planner.yaml"
+    planner_yaml.write_text(cfg.planner.to_yaml())
     subprocess.run([sys.executable, "-m", "sylva", "plan", "--map", str(tmp_path / "map.sylvamap"),
                     "--start", "{!r},{!r},{!r}".format(src.x, src.y, src.yaw_rad),
-                    "--tree", "{!r},{!r}".format(*tree_src), "--time-budget", "1", "--seed", "7",
+                    "--tree", "{!r},{!r}".format(*tree_src), "--config", str(planner_yaml),
                     "-o", str(out)], check=True, capture_output=True)
     cli = json.loads(out.read_text())
     assert cli["status"] == "success"

@@ -427,12 +427,30 @@ def test_plan_cli_skips_the_snags_of_a_tree_list_as_the_mission_does(tmp_path):
     assert only.returncode == 1 and "every tree to plan is a snag" in only.stderr and "--keep-snags" in only.stderr
 
 
+def clock_free_planner_yaml(tmp_path, planner_config):
+    """A planner YAML file: `planner_config` without the planner's two clock-limited steps, so
+    two plans of one problem are equal exactly when they take one call with the same
+    arguments: no shortcutting (OMPL's PathSimplifier stops at a CPU-time limit) and a budget
+    (60 s CPU) that the hybrid A* searches, which end on their own counts
+    (lattice_improve_expansions) or on the lattice's end, are nowhere near on these
+    problems (at most 0.15 s CPU)."""
+    planner_config.simplify_path = False
+    planner_config.time_budget_s = 60.0
+    path = tmp_path / "clock_free_planner.yaml"
+    path.write_text(planner_config.to_yaml())
+    return path
+
+
 def test_plan_cli_plans_each_tree_of_a_list_once_the_selections_plan(tmp_path, monkeypatch):
     # The selection's check from the start is the command's own plan (the full plan, same
-    # planner and budget): no second planner.plan per tree, and each is the plan --tree gives.
+    # planner and budget): no second planner.plan per tree, and each is the plan --tree gives,
+    # exactly (the mission's planner without its clock-limited steps, so only a different
+    # call can make the two differ).
     from sylva import cli
+    from sylva.demo_mission import mission_config
 
     grid, path, trees = _georeferenced_forest(tmp_path)
+    exact = ["--config", str(clock_free_planner_yaml(tmp_path, mission_config().harvest_planner().planner))]
     calls = []
 
     class CountingPlanner(planning.HarvestPlanner):
@@ -443,12 +461,13 @@ def test_plan_cli_plans_each_tree_of_a_list_once_the_selections_plan(tmp_path, m
     monkeypatch.setattr(planning, "HarvestPlanner", CountingPlanner)
     out = tmp_path / "each.json"
     common = ["plan", "--map", str(path), "--start", "1006,2015,0", "-o", str(out)]
-    assert cli.main(common + ["--trees", str(trees), "--within", "20", "--each"]) == 0
+    assert cli.main(common + exact + ["--trees", str(trees), "--within", "20", "--each"]) == 0
     assert calls == []
     each = json.loads(out.read_text())
     assert each["reached"] >= 2
     for p in each["plans"]:
-        assert cli.main(common[:-2] + ["-o", str(tmp_path / "one.json"), "--tree", "{},{}".format(*p["tree"])]) in (0, 3)
+        assert cli.main(common[:-2] + exact + ["-o", str(tmp_path / "one.json"),
+                                               "--tree", "{},{}".format(*p["tree"])]) in (0, 3)
         one = json.loads((tmp_path / "one.json").read_text())
         assert one["status"] == p["status"] and one["approach_pose"] == p["approach_pose"]
         assert one["path"] == p["path"] and one["lengths_m"] == p["lengths_m"]
