@@ -80,6 +80,8 @@ class PlanApproachTask final : public MissionTask {
     pe.values["approach_x_m"] = plan.approach_pose.x;
     pe.values["approach_y_m"] = plan.approach_pose.y;
     pe.values["approach_yaw_rad"] = plan.approach_pose.yaw_rad;
+    // The reference heading of later plans (planFrom): a resumed mission reads it back.
+    pe.values["candidates_yaw_rad"] = plan.candidates_yaw_rad;
     m_.emit(pe);
     return TaskState::Succeeded;
   }
@@ -93,13 +95,20 @@ class PlanApproachTask final : public MissionTask {
   // plan. The first plan of a later tree starts where the previous tree's drive ended,
   // while the target selection found the tree reachable with the candidates around the
   // mission's start heading: the heading of the mission's first plan.
+  // A resumed mission's plans before the restart are in its log (Impl::logged_references),
+  // earlier than any of this run's.
   planning::PlanResult planFrom(const TreeOutcome& t) const {
-    auto first = std::find_if(m_.planned_paths.begin(), m_.planned_paths.end(),
-                              [&](const PlannedPath& p) { return p.tree_id == t.tree_id; });
-    if (first == m_.planned_paths.end()) first = m_.planned_paths.begin();  // the mission's first plan
-    std::optional<double> reference;
-    if (first != m_.planned_paths.end()) reference = first->candidates_yaw_rad;
-    return m_.planning->plan(m_.basePose(), t.position_m, reference);
+    return m_.planning->plan(m_.basePose(), t.position_m, referenceFor(t.tree_id));
+  }
+
+  std::optional<double> referenceFor(const std::string& tree_id) const {
+    for (const auto& [tree, yaw] : m_.logged_references)
+      if (tree == tree_id) return yaw;
+    for (const PlannedPath& p : m_.planned_paths)
+      if (p.tree_id == tree_id) return p.candidates_yaw_rad;
+    if (!m_.logged_references.empty()) return m_.logged_references.front().second;  // the mission's first plan
+    if (!m_.planned_paths.empty()) return m_.planned_paths.front().candidates_yaw_rad;
+    return std::nullopt;
   }
 };
 

@@ -156,6 +156,10 @@ bool HarvestMission::Impl::awaitLocalization() {
 void HarvestMission::Impl::applyResume(const std::string& log_file) {
   const std::vector<MissionEvent> events = MissionLog::read(log_file);
   for (const MissionEvent& e : events) {
+    if (e.event == "path_planned") {
+      const auto yaw = e.values.find("candidates_yaw_rad");
+      if (yaw != e.values.end() && std::isfinite(yaw->second)) logged_references.emplace_back(e.tree, yaw->second);
+    }
     if (e.event != kEventTreeGrabbed && e.event != kEventTreeSkipped) continue;
     // A mission that could not start skipped its trees without trying them: redo them.
     if (e.event == kEventTreeSkipped && e.detail.rfind("not_localized", 0) == 0) continue;

@@ -8,6 +8,7 @@
 #include <map>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "sylva/control/path_follower.hpp"
@@ -41,6 +42,10 @@ struct HarvestMission::Impl {
   std::unique_ptr<ArmMotion> arm;
   mapping::GridMap elevation;  // the prior map's elevation layer (empty without one): ground under a blind target
   std::vector<PlannedPath> planned_paths;
+  /// (tree id, PlanResult::candidates_yaw_rad) of the plans in the log a mission resumed from
+  /// (its "path_planned" events), in their order: the reference headings of the plans before
+  /// the restart, which planned_paths (this run's) does not hold.
+  std::vector<std::pair<std::string, double>> logged_references;
   std::unique_ptr<BehaviorTree> bt;
   MissionLog log;
   std::vector<EventCallback> subscribers;

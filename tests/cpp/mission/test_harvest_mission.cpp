@@ -247,6 +247,18 @@ TEST(HarvestMission, ResumeSkipsOnlyTreesFinishedInTheLog) {
     e.event = "tree_started";  // started but never finished (a crash)
     log.record(e);
   }
+  // The first run's plan of "a", as plan_approach logs it: its candidates were spaced from
+  // 1.2 rad (the heading "a" was found reachable from), not the machine's heading now (0).
+  const double first_heading = 1.2;
+  {
+    MissionLog log(log_path);
+    MissionEvent e;
+    e.tree = "a";
+    e.task = "plan_approach";
+    e.event = "path_planned";
+    e.values["candidates_yaw_rad"] = first_heading;
+    log.record(e);
+  }
   HarvestMissionConfig cfg = fastConfig();
   cfg.resume_log = log_path;
   HarvestMission mission(*m, machine::HeapKinematics{}, machine::MachineModel{}, w.map,
@@ -256,6 +268,15 @@ TEST(HarvestMission, ResumeSkipsOnlyTreesFinishedInTheLog) {
   mission.stepTask();  // next_tree
   ASSERT_NE(mission.currentTree(), nullptr);
   EXPECT_EQ(mission.currentTree()->tree_id, "b");
+  // "b" is planned with the reference heading of the mission's first plan, read from the
+  // log (a later tree's plan takes it; a resumed mission has no plan of its own yet).
+  for (int k = 0; k < 10 && mission.plannedPaths().empty(); ++k) mission.stepTask();
+  ASSERT_FALSE(mission.plannedPaths().empty());
+  EXPECT_NEAR(mission.plannedPaths().front().candidates_yaw_rad, first_heading, 1e-9);
+  bool logged = false;
+  for (const MissionEvent& e : mission.log().events())
+    if (e.event == "path_planned") logged = std::abs(e.values.at("candidates_yaw_rad") - first_heading) < 1e-9;
+  EXPECT_TRUE(logged);
 }
 
 // A tree whose surroundings are all obstacles in the prior map: no approach pose, the

@@ -20,7 +20,7 @@
 //
 // Persistence: every task start/finish/failure and every tree outcome is appended to the
 // MissionLog (JSON lines); a mission constructed with resume_log skips the trees the log
-// shows as finished.
+// shows as finished and plans the others with the reference headings of the log's plans.
 #include <Eigen/Core>
 #include <functional>
 #include <limits>
@@ -104,7 +104,10 @@ struct HarvestMissionConfig {
   std::string order = "operator";
   /// JSON-lines log file; empty: the log is kept in memory only.
   std::string log_path;
-  /// Log of an earlier run of this mission: trees it shows as grabbed or skipped are not redone.
+  /// Log of an earlier run of this mission: trees it shows as grabbed or skipped are not redone,
+  /// and the others are planned with the reference heading of the log's plans (the heading
+  /// the tree's first plan, else the mission's first plan, spaced its candidates from; the
+  /// "path_planned" events' candidates_yaw_rad), as the mission would have without the restart.
   std::string resume_log;
   /// The drive and arm layers are built from the prior map's occupancy and stem layers
   /// (planning::addPlanningLayers on the mission's copy; stems marked beforehand are kept),
