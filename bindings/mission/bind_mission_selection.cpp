@@ -1,8 +1,9 @@
 // Python bindings of the target selection (sylva.mission.select_reachable_targets): the
 // trees the machine can reach from its start, as the CLI, the evaluations and the operator
-// console choose them.
+// console choose them, and the start found with them (sylva.mission.find_start_and_targets).
 #include "bind_common.hpp"
 #include "sylva/core/error.hpp"
+#include "sylva/mission/start_search.hpp"
 #include "sylva/mission/target_selection.hpp"
 
 namespace py = pybind11;
@@ -126,4 +127,61 @@ void bind_mission_selection(py::module_& m) {
       "checked, else None), "
       "requested, complete, start (the start pose's check), checked, message (one sentence saying what fell "
       "short and why), time_s.");
+
+  py::class_<StartSearchConfig> ssc(m, "StartSearchConfig",
+                                    "The start search beyond the preferred pose: the stand's edges and corners.");
+  ssc.def(py::init<>())
+      .def_readwrite("search_stand_edges", &StartSearchConfig::search_stand_edges,
+                     "Try the stand's edges and corners when the preferred pose gives no valid start or no "
+                     "reachable tree (default True).")
+      .def_readwrite("edge_margin_m", &StartSearchConfig::edge_margin_m,
+                     "How far inside the map the edge and corner poses lie (default 4 m).")
+      .def_readwrite("min_separation_m", &StartSearchConfig::min_separation_m,
+                     "A start within this distance of one tried already is not tried again (default 1 m).");
+  bindings::addConfigYaml(ssc);
+
+  m.def(
+      "find_start_and_targets",
+      [](const planning::HarvestPlanner& planner, const Pose2& preferred, py::object candidates,
+         const TargetSelectionConfig& config, const StartSearchConfig& search) {
+        StartAndTargets r;
+        if (PyCallable_Check(candidates.ptr())) {
+          const CandidatesForStart order = [candidates](const Pose2& start) {
+            py::gil_scoped_acquire acquire;
+            return treesFrom(candidates(start));
+          };
+          py::gil_scoped_release release;
+          r = findStartAndTargets(planner, preferred, order, config, search);
+        } else {
+          const std::vector<TargetTree> trees = treesFrom(candidates);
+          py::gil_scoped_release release;
+          r = findStartAndTargets(planner, preferred, trees, config, search);
+        }
+        py::dict start;
+        start["found"] = r.start.found;
+        start["pose"] = r.start.found ? py::object(py::cast(r.start.pose)) : py::object(py::none());
+        start["check"] = py::cast(r.start.check).attr("to_dict")();
+        start["poses_tried"] = r.start.poses_tried;
+        start["path_out_checks"] = r.start.path_out_checks;
+        start["distance_m"] = r.start.distance_m;
+        start["preferred"] = py::make_tuple(r.preferred.x, r.preferred.y, r.preferred.yaw_rad);
+        start["from_stand_edge"] = r.from_stand_edge;
+        start["searched"] = r.edge_poses_searched;
+        start["edge_starts_tried"] = r.edge_starts_tried;
+        py::dict d;
+        d["start"] = start;
+        d["selection"] = r.has_selection ? py::object(selectionToDict(r.selection)) : py::object(py::none());
+        return d;
+      },
+      py::arg("planner"), py::arg("preferred"), py::arg("candidates"), py::arg("config") = TargetSelectionConfig{},
+      py::arg("search") = StartSearchConfig{},
+      "The mission's start and its targets (C++ mission::findStartAndTargets): the valid start nearest `preferred` "
+      "(Pose2, map frame; HarvestPlanner.find_start with config.start) and the trees reachable from it "
+      "(select_reachable_targets with `config`); when there is none, or it reaches no tree, the valid starts nearest "
+      "the stand's edges and corners are tried (`search`) and the one whose selection holds the most trees is kept. "
+      "`candidates`: TargetTree or dicts as for select_reachable_targets, or a callable taking the start (Pose2) and "
+      "returning them in the order of preference from there. Returns a dict: start (found, pose, check, "
+      "poses_tried, path_out_checks, distance_m, preferred: the pose it was found from, from_stand_edge, searched: "
+      "edge and corner poses searched from, edge_starts_tried) and selection (as select_reachable_targets', None "
+      "without a valid start).");
 }

@@ -211,6 +211,44 @@ def candidate_order(world, detections, start, count=5, min_dbh_m=0.15, max_dbh_m
     return [det for _, det in spread] + [det for _, det in rest]
 
 
+def _candidate_trees(ordered, keep_snags=False):
+    """The library's candidates for the detections or listed trees `ordered` (most wanted
+    first): TargetTree ids c1, c2, ... by position in `ordered`."""
+    from . import mission
+
+    return [mission.TargetTree("c{}".format(i + 1), det["x"], det["y"], det["dbh_m"], bool(det.get("snag", False)))
+            for i, det in enumerate(ordered)]
+
+
+def _selection_config(count, min_spacing_m, listed, keep_snags):
+    from . import mission
+
+    sc = mission.TargetSelectionConfig()
+    sc.count = int(count)
+    sc.min_spacing_m = 0.0 if listed is not None else float(min_spacing_m)
+    sc.keep_snags = bool(keep_snags)
+    return sc
+
+
+def _targets_from_selection(world, ordered, selection, listed):
+    """The selected trees of `ordered` (the candidates the selection was given, ids c1, c2, ...)
+    as target dicts in driving order (select_targets)."""
+    chosen = [ordered[int(t["id"][1:]) - 1] for t in selection["selected"]]
+    if listed is not None:
+        return chosen
+    if world.config.layout == "alley":
+        p0, d, _ = alley_frame(world)
+        chosen.sort(key=lambda det: float((np.array([det["x"], det["y"]]) - p0) @ d))
+    truth = world.trees
+    out = []
+    for i, det in enumerate(chosen):
+        best = min(truth, key=lambda t: (t.position[0] - det["x"]) ** 2 + (t.position[1] - det["y"]) ** 2)
+        out.append({"id": "t{}".format(i + 1), "x": det["x"], "y": det["y"], "dbh_m": det["dbh_m"],
+                    "true_id": int(best.id),
+                    "true_offset_m": float(math.hypot(best.position[0] - det["x"], best.position[1] - det["y"]))})
+    return out
+
+
 def select_targets(world, grid, detections, start, count=5, planner=None, min_spacing_m=4.0, listed=None,
                    keep_snags=False):
     """The operator's choice for the demo: of the detected trees in the expert's order
@@ -226,89 +264,46 @@ def select_targets(world, grid, detections, start, count=5, planner=None, min_sp
     from . import core, mission
 
     ordered = list(listed) if listed is not None else candidate_order(world, detections, start, count)
-    cands = [mission.TargetTree("c{}".format(i + 1), det["x"], det["y"], det["dbh_m"], bool(det.get("snag", False)))
-             for i, det in enumerate(ordered)]
-    sc = mission.TargetSelectionConfig()
-    sc.count = int(count)
-    sc.min_spacing_m = 0.0 if listed is not None else float(min_spacing_m)
-    sc.keep_snags = bool(keep_snags)
-    sp = core.Pose2(*start)
-    selection = mission.select_reachable_targets(planner or harvest_planner(grid), sp, cands, sc)
-    chosen = [ordered[int(t["id"][1:]) - 1] for t in selection["selected"]]
-    if listed is not None:
-        return chosen, selection
-    if world.config.layout == "alley":
-        p0, d, _ = alley_frame(world)
-        chosen.sort(key=lambda det: float((np.array([det["x"], det["y"]]) - p0) @ d))
-    truth = world.trees
-    out = []
-    for i, det in enumerate(chosen):
-        best = min(truth, key=lambda t: (t.position[0] - det["x"]) ** 2 + (t.position[1] - det["y"]) ** 2)
-        out.append({"id": "t{}".format(i + 1), "x": det["x"], "y": det["y"], "dbh_m": det["dbh_m"],
-                    "true_id": int(best.id),
-                    "true_offset_m": float(math.hypot(best.position[0] - det["x"], best.position[1] - det["y"]))})
-    return out, selection
+    selection = mission.select_reachable_targets(planner or harvest_planner(grid), core.Pose2(*start),
+                                                 _candidate_trees(ordered),
+                                                 _selection_config(count, min_spacing_m, listed, keep_snags))
+    return _targets_from_selection(world, ordered, selection, listed), selection
 
 
-def stand_start_poses(grid, margin_m=4.0):
-    """Preferred poses over the whole mapped stand, for a start search beyond the layout's own
-    preferred pose: the midpoints of the map's four edges and its four corners, `margin_m` (about
-    the machine's half length and more) inside the map, facing the map's centre (a machine
-    arrives at a stand from a road along its edge). [(x, y, yaw)] in the map frame."""
-    lo, hi = np.asarray(grid.min_corner, float), np.asarray(grid.max_corner, float)
-    c = 0.5 * (lo + hi)
-    a, b = lo + margin_m, hi - margin_m
-    points = [(a[0], c[1]), (b[0], c[1]), (c[0], a[1]), (c[0], b[1]),
-              (a[0], a[1]), (b[0], b[1]), (a[0], b[1]), (b[0], a[1])]
-    return [(float(x), float(y), float(math.atan2(c[1] - y, c[0] - x))) for x, y in points]
+def choose_start_and_select(world, grid, detections, count=5, planner=None, listed=None, keep_snags=False,
+                            min_spacing_m=4.0):
+    """The demo's start and its targets, found by the library (sylva.mission.find_start_and_targets):
+    the valid start nearest the layout's preferred pose (preferred_start; the library's
+    HarvestPlanner.find_start: footprint free, a path out) and the trees reachable from it in the
+    expert's order from there (candidate_order, select_targets' rules). When there is no valid
+    start there, or no tree is reachable from it (a uniform stand has no alley or clearing, and a
+    start that fits among its trunks can be a pocket the machine cannot leave far), the valid
+    starts nearest the stand's edges and corners are tried in turn and the one whose selection
+    holds the most trees is kept (the first that holds `count`).
+    Returns (found, targets, selection): found is the library's start dict (found, pose (Pose2 or
+    None), check, distance_m, preferred: the pose the start was found from, from_stand_edge,
+    searched: how many edge and corner poses were tried); targets and selection as
+    select_targets' ([] and None without any valid start)."""
+    from . import core, mission
 
+    orders = {}
 
-def choose_start_and_select(world, grid, detections, count=5, planner=None, listed=None, keep_snags=False):
-    """The demo's start and its targets: the valid start nearest the layout's preferred pose
-    (choose_start) and the trees reachable from it (select_targets). When there is no valid
-    start there, or no tree is reachable from it (a uniform stand has no alley or clearing,
-    and a start that fits among its trunks can be a pocket the machine cannot leave far), the
-    valid starts nearest each of stand_start_poses() are tried in turn and the one whose
-    selection holds the most trees is kept (the first that holds `count`). Each start goes
-    through the library's check (HarvestPlanner.find_start: footprint free, a path out).
-    Returns (found, targets, selection): found as choose_start's dict (its "preferred" the
-    pose the start was found from), plus "from_stand_edge" (found from one of
-    stand_start_poses()) and "searched" (how many of those were tried); targets and selection as select_targets' ([] and None without any valid start)."""
-    from . import core
+    def candidates_from(start):
+        ordered = list(listed) if listed is not None else candidate_order(
+            world, detections, (start.x, start.y, start.yaw_rad), count)
+        orders[(start.x, start.y, start.yaw_rad)] = ordered
+        return _candidate_trees(ordered)
 
-    planner = planner or harvest_planner(grid)
-
-    def select(found):
-        start = (found["pose"].x, found["pose"].y, found["pose"].yaw_rad)
-        return select_targets(world, grid, detections, start, count=count, planner=planner, listed=listed,
-                              keep_snags=keep_snags)
-
-    found = choose_start(world, grid, planner)
-    found["from_stand_edge"] = False
-    best = (found, [], None)
-    if found["found"]:
-        best = (found,) + select(found)
-    searched = 0
-    tried = [found["pose"]] if found["found"] else []
-    for x, y, yaw in stand_start_poses(grid) if not best[1] else []:
-        searched += 1
-        other = planner.find_start(core.Pose2(x, y, yaw))
-        other["preferred"], other["from_stand_edge"] = [x, y, yaw], True
-        if not other["found"] or any(math.hypot(other["pose"].x - p.x, other["pose"].y - p.y) < 1.0 for p in tried):
-            continue
-        tried.append(other["pose"])
-        targets, selection = select(other)
-        if best[2] is None or len(targets) > len(best[1]):
-            best = (other, targets, selection)
-        if len(targets) >= count:
-            break
-    best[0]["searched"] = searched
-    if not best[0]["found"] and searched:
-        best[0]["check"]["detail"] += "; no valid start near the stand's edges and corners either"
-    elif not best[1] and searched and best[2] is not None:
-        best[2]["message"] += ("; the valid starts near the stand's edges and corners ({} of {} poses had one) "
-                               "reach none either".format(len(tried) - (1 if found["found"] else 0), searched))
-    return best
+    x, y, yaw = preferred_start(world)
+    found = mission.find_start_and_targets(planner or harvest_planner(grid), core.Pose2(x, y, yaw), candidates_from,
+                                           _selection_config(count, min_spacing_m, listed, keep_snags))
+    start, selection = found["start"], found["selection"]
+    start["preferred"] = list(start["preferred"])
+    if selection is None:
+        return start, [], None
+    pose = start["pose"]
+    ordered = orders[(pose.x, pose.y, pose.yaw_rad)]
+    return start, _targets_from_selection(world, ordered, selection, listed), selection
 
 
 def choose_start_and_targets(world, grid, detections, count=5, config=None):

@@ -1,5 +1,11 @@
 """The Python API the CLI, the evaluations and the operator console plan and select with:
-sylva.planning.HarvestPlanner (start checks, plans) and sylva.mission.select_reachable_targets."""
+sylva.planning.HarvestPlanner (start checks, plans), sylva.mission.select_reachable_targets
+and sylva.mission.find_start_and_targets (the start search)."""
+import json
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -174,8 +180,8 @@ def test_the_demo_detects_trees_as_sylva_detect_does(tmp_path):
 
 def test_the_demo_searches_the_stands_edges_for_a_start_when_nothing_is_reachable_from_its_own():
     """A start among the trunks can be a pocket: valid (footprint free, a path out) but no tree
-    reachable from it. The demo's start search then goes to the stand's edges and corners
-    (demo_mission.stand_start_poses), through the library's find_start, and keeps the start
+    reachable from it. The demo's start search (the library's find_start_and_targets) then goes
+    to the stand's edges and corners, through the library's find_start, and keeps the start
     whose selection reaches trees; a stand with no valid start anywhere says so."""
     from sylva import demo_mission as dm, sim
 
@@ -212,3 +218,67 @@ def test_the_demo_searches_the_stands_edges_for_a_start_when_nothing_is_reachabl
     none, targets, selection = dm.choose_start_and_select(world, g, dets, count=2, planner=blocked)
     assert not none["found"] and targets == [] and selection is None and none["searched"] == 8
     assert "edges and corners" in none["check"]["detail"]
+
+
+def test_find_start_and_targets_is_the_librarys_search_with_candidates_per_start():
+    """sylva.mission.find_start_and_targets: from a pocket (a valid start that reaches no
+    tree) to a start near the stand's edges from which the trees are reachable; the candidates
+    may be a list or a function of the start (asked once per start tried); bad input is named."""
+    from pocket_stand import pocket_stand
+
+    _, g, trees, _ = pocket_stand()
+    planner = planning.HarvestPlanner(g, _quick())
+    cfg = mission.TargetSelectionConfig()
+    cfg.count = 2
+    cands = [{"id": "t{}".format(k), "x": x, "y": y, "dbh_m": 0.4} for k, (x, y) in enumerate(trees)]
+    r = mission.find_start_and_targets(planner, core.Pose2(20.0, 20.0, 0.0), cands, cfg)
+    start, sel = r["start"], r["selection"]
+    assert start["found"] and start["from_stand_edge"] and 1 <= start["searched"] <= 8, start
+    assert sel["complete"] and len(sel["selected"]) == 2, sel["message"]
+    assert np.hypot(start["pose"].x - 20, start["pose"].y - 20) > 7.5
+    assert start["preferred"] != (20.0, 20.0, 0.0)
+    asked = []
+    again = mission.find_start_and_targets(planner, core.Pose2(20.0, 20.0, 0.0),
+                                           lambda p: asked.append((p.x, p.y)) or cands[::-1], cfg)
+    assert len(asked) == 1 + again["start"]["edge_starts_tried"]
+    assert [t["id"] for t in again["selection"]["candidates"]][0] == "t2"  # the function's order
+    own = mission.StartSearchConfig()
+    own.search_stand_edges = False
+    pocket = mission.find_start_and_targets(planner, core.Pose2(20.0, 20.0, 0.0), cands, cfg, own)
+    assert pocket["start"]["found"] and not pocket["start"]["from_stand_edge"] and pocket["start"]["searched"] == 0
+    assert pocket["selection"]["selected"] == []
+    bad = mission.StartSearchConfig()
+    bad.edge_margin_m = float("nan")
+    with pytest.raises(ValueError, match="edge_margin_m"):
+        mission.find_start_and_targets(planner, core.Pose2(20.0, 20.0, 0.0), cands, cfg, bad)
+    with pytest.raises(ValueError, match="'x' and 'y'"):
+        mission.find_start_and_targets(planner, core.Pose2(20.0, 20.0, 0.0), lambda p: [{"x": 1.0}], cfg)
+
+
+def test_plan_cli_searches_a_start_when_the_users_reaches_nothing(tmp_path):
+    """`sylva plan --search-start`: from a pocket (valid, but the tree is not reachable from
+    it) the command plans from the start the mission's search finds near the map's edges and
+    says so; without the option it plans from the pocket and finds no path."""
+    from pocket_stand import pocket_stand
+
+    _, g, trees, stem = pocket_stand()
+    npz = tmp_path / "pocket.npz"
+    np.savez(npz, occupancy=stem, resolution=0.2, min_corner=np.array([0.0, 0.0]))
+    out = tmp_path / "plan.json"
+    common = ["plan", "--map", str(npz), "--start", "20,20,0", "--tree", "{},{}".format(*trees[0]), "--time-budget",
+              "2", "-o", str(out)]
+
+    def run(*extra):
+        return subprocess.run([sys.executable, "-m", "sylva"] + common + list(extra), capture_output=True, text=True,
+                              env=dict(os.environ), timeout=300)
+
+    plain = run()
+    assert plain.returncode == 3, plain.stderr
+    assert json.loads(out.read_text())["status"] != "success"
+    searched = run("--search-start")
+    assert searched.returncode == 0, searched.stderr
+    d = json.loads(out.read_text())
+    s = d["start_search"]
+    assert d["status"] == "success" and s["found"] and s["from_stand_edge"] and s["requested"] == [20.0, 20.0, 0.0]
+    assert d["start"] == s["start"] and np.hypot(d["start"][0] - 20, d["start"][1] - 20) > 7.5
+    assert d["start_check"]["ok"]

@@ -217,4 +217,17 @@ StartPoseSearch findStartPose(const HarvestPlanner& planner, const Pose2& prefer
   return s;
 }
 
+std::vector<Pose2> standEdgePoses(const HarvestPlanner& planner, double margin_m) {
+  require(std::isfinite(margin_m) && margin_m >= 0.0, "standEdgePoses: margin_m must be finite and >= 0");
+  const FootprintChecker& drive = planner.driveChecker();
+  const Eigen::Vector2d lo = drive.minCorner(), hi = drive.maxCorner();
+  const Eigen::Vector2d c = 0.5 * (lo + hi);
+  const Eigen::Vector2d a = lo.array() + margin_m, b = hi.array() - margin_m;
+  const std::vector<Eigen::Vector2d> points = {{a.x(), c.y()}, {b.x(), c.y()}, {c.x(), a.y()}, {c.x(), b.y()},
+                                               {a.x(), a.y()}, {b.x(), b.y()}, {a.x(), b.y()}, {b.x(), a.y()}};
+  std::vector<Pose2> out;
+  for (const Eigen::Vector2d& p : points) out.emplace_back(p.x(), p.y(), std::atan2(c.y() - p.y(), c.x() - p.x()));
+  return out;
+}
+
 }  // namespace sylva::planning

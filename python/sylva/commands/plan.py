@@ -5,7 +5,11 @@ layers are built first (sylva.planning.add_planning_layers: stems from the map's
 layer, plus --stems from a stand detection, in the drive layer and the arm layer), the arm
 slab is tested on the arm layer up to the edge of the target's own trunk, the grab
 manoeuvre against the map's trunks, with the mission's planner (hybrid A*, the paper's 5 s,
-approach distances 4.5-5.6 m). The start pose is checked first (footprint free, a path out).
+approach distances 4.5-5.6 m). The start pose is checked first (footprint free, a path out);
+with --search-start, a start that is not valid or reaches none of the targets is replaced by
+the one the mission's start search finds (sylva.mission.find_start_and_targets: the valid start
+nearest it, then those near the map's edges and corners), and the JSON's start_search says
+what was tried.
 
 Coordinates: --start, --tree and the tree list of --trees are in the cloud's own (source)
 coordinates, those of every other verb's output (`sylva detect`'s tree list, `sylva sim
@@ -210,19 +214,13 @@ def targets(args, grid, start_xy):
     return ids, source, [np.asarray(p, float) for p in in_map], snags
 
 
-def select_from_list(args, planner, start, ids, trees, snags):
-    """The tree list's trees through the mission's target selection
-    (sylva.mission.select_reachable_targets on `planner` from `start`, both in the map frame):
-    every tree is a candidate (no count, DBH or spacing rule), checked with the command's
-    planner and budget, and a snag is skipped unless --keep-snags, as the mission skips it.
-    When the command plans the trees one by one from the start (one tree to plan, or --each),
-    the check from the start is the full plan (first_solution_only off) with the command's
-    planner and budget, the plan the command would make, so the command takes it instead of
-    planning each tree a second time; for a mission of several trees it stops at the first
-    path, as the mission planner plans the legs itself.
-    Returns (indices of the trees to plan, the selection's record: message and each tree's
-    verdict and detail, the selection's plan of each tree to plan: a PlanResult, or None for a
-    tree not checked). ValueError naming the list when every tree is a snag."""
+def _list_selection(args, planner, ids, trees, snags):
+    """The target selection's config and candidates for the command's trees (map frame): every
+    tree a candidate (no count, DBH or spacing rule), the command's planner and budget, a snag
+    skipped unless --keep-snags. When the command plans the trees one by one from the start (one
+    tree to plan, or --each), the check from the start is the full plan (first_solution_only
+    off), the plan the command would make; for a mission of several trees it stops at the first
+    path, as the mission planner plans the legs itself."""
     from sylva import mission
 
     cfg = mission.TargetSelectionConfig()
@@ -235,7 +233,48 @@ def select_from_list(args, planner, start, ids, trees, snags):
     # With --reference-yaw the command plans each tree itself (the selection has no reference).
     cfg.first_solution_only = not ((args.each or to_plan == 1) and args.reference_yaw is None)
     cands = [mission.TargetTree(i, float(p[0]), float(p[1]), float("nan"), s) for i, p, s in zip(ids, trees, snags)]
-    sel = mission.select_reachable_targets(planner, start, cands, cfg)
+    return cfg, cands
+
+
+def search_start(args, grid, planner, start, ids, trees, snags):
+    """--search-start: the start the mission's library finds with the trees
+    (sylva.mission.find_start_and_targets, the search `sylva demo` makes): --start itself when
+    it is valid and reaches a tree, else the valid start nearest it, else the valid starts near
+    the map's edges and corners, keeping the one from which the most trees are reachable.
+    Returns (the record for the JSON: found, start planned from (source coordinates),
+    requested, from_stand_edge, searched, detail, message; the start Pose2 in the map frame
+    (--start's when none is found); the selection from it, or None)."""
+    from sylva import mission, planning
+
+    cfg, cands = _list_selection(args, planner, ids, trees, snags)
+    found = mission.find_start_and_targets(planner, start, cands, cfg)
+    s, selection = found["start"], found["selection"]
+    pose = s["pose"] if s["found"] else start
+    src = planning.map_to_source(grid, pose)
+    record = {"found": s["found"], "start": [src.x, src.y, src.yaw_rad], "moved_m": s["distance_m"] if s["found"] else None,
+              "from_stand_edge": s["from_stand_edge"], "edge_poses_searched": s["searched"],
+              "detail": s["check"]["detail"], "message": selection["message"] if selection else None}
+    if not s["found"]:
+        print("sylva plan: no valid start found (--search-start): " + s["check"]["detail"], file=sys.stderr)
+    elif selection is not None and not selection["selected"]:
+        print("sylva plan: no tree is reachable from any start found (--search-start): " + selection["message"],
+              file=sys.stderr)
+    return record, pose, selection
+
+
+def select_from_list(args, planner, start, ids, trees, snags, selection=None):
+    """The tree list's trees through the mission's target selection
+    (sylva.mission.select_reachable_targets on `planner` from `start`, both in the map frame,
+    with _list_selection's config), or `selection`, its answer already made from `start` (by
+    search_start). The command takes the selection's full plan of a tree instead of planning
+    it a second time (_list_selection).
+    Returns (indices of the trees to plan, the selection's record: message and each tree's
+    verdict and detail, the selection's plan of each tree to plan: a PlanResult, or None for a
+    tree not checked). ValueError naming the list when every tree is a snag."""
+    from sylva import mission
+
+    cfg, cands = _list_selection(args, planner, ids, trees, snags)
+    sel = selection if selection is not None else mission.select_reachable_targets(planner, start, cands, cfg)
     verdicts = [{"tree_id": c["id"], "verdict": c["verdict"], "detail": c["detail"]} for c in sel["candidates"]]
     keep = [k for k, v in enumerate(verdicts) if v["verdict"] != "snag"]
     for v in verdicts:
@@ -266,6 +305,11 @@ def _run(args):
                                                                         ", ".join(grid.layers)))
     planner = planning.HarvestPlanner(grid, cfg, model)
     start = planning.source_to_map(grid, core.Pose2(sx, sy, syaw))
+    start_search, searched = None, None
+    if args.search_start:
+        start_search, start, searched = search_start(args, grid, planner, start, ids, trees, snags)
+        sx, sy, syaw = start_search["start"]
+        start_search["requested"] = _floats(args.start, 3, "--start X,Y,YAW")
     start_map = (start.x, start.y, start.yaw_rad)
     start_check = planner.check_start(start)
     reference = None if args.reference_yaw is None else float(args.reference_yaw)
@@ -274,7 +318,7 @@ def _run(args):
     selection = None
     selected_plans = [None] * len(trees)
     if args.trees:
-        keep, selection, selected_plans = select_from_list(args, planner, start, ids, trees, snags)
+        keep, selection, selected_plans = select_from_list(args, planner, start, ids, trees, snags, searched)
         ids, source_trees, trees = ([v[k] for k in keep] for v in (ids, source_trees, trees))
         if reference is not None:
             selected_plans = [None] * len(trees)  # the selection plans without a reference heading
@@ -328,6 +372,8 @@ def _run(args):
                       footprint=model.path_footprint(), title="mission: first leg", targets=trees,
                       layer=cfg.planner.occupancy.layer)
     result["start_check"] = start_check
+    if start_search is not None:
+        result["start_search"] = start_search
     if selection is not None:
         result["selection"] = selection
     result["planning_layers"] = dict(layers, drive_layer=cfg.planner.occupancy.layer,
@@ -382,6 +428,11 @@ def register(subparsers):
                         "from it are planned to first, those around --start's heading if they give no path (as the "
                         "mission plans a later tree; one target or --each: a mission of several trees takes its "
                         "start's heading)")
+    p.add_argument("--search-start", action="store_true",
+                   help="when --start is not valid (footprint on an obstacle, boxed in) or no target is reachable "
+                        "from it: plan from the valid start nearest it, else from the valid start near the map's "
+                        "edges and corners from which the most targets are reachable (the mission's start search, "
+                        "as `sylva demo` makes it); the JSON's start_search says what was tried")
     p.add_argument("--order", default="optimized", choices=["optimized", "operator"], help="mission order")
     p.add_argument("-o", "--output", required=True, help="plan JSON")
     p.add_argument("--png", help="plot (default: the JSON's name with .png)")

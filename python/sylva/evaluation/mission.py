@@ -5,8 +5,9 @@ paper's planning range), several seeds each. Per seed the demo's pipeline runs u
 the stand, the handheld mapping walk, the maps, the whole-stand detection and its stems in
 the planning layers, the start nearest the layout's preferred one (the alley's end, the
 unstructured stand's clearing, the uniform stand's centre; from the stand's edges and
-corners when no tree is reachable from there: demo_mission.choose_start_and_select), the
-selection of --trees reachable trees (sylva.mission.select_reachable_targets), and the mission on the MuJoCo
+corners when no tree is reachable from there) with the selection of --trees reachable trees
+from it (demo_mission.choose_start_and_select over the library's
+sylva.mission.find_start_and_targets), and the mission on the MuJoCo
 machine through the state estimator, localized by ICP of its scans in the mapping cloud
 after re-localizing at the start.
 

@@ -2,7 +2,8 @@
 // The operator's start pose, checked before the mission: the machine's path footprint is
 // free in the drive layer, inside the map, and a path leads out of the spot (the machine is
 // not boxed in by trunks and clutter). findStartPose() looks for the nearest such pose to
-// a preferred one (the demo's start in each stand layout; an operator's rough click).
+// a preferred one (the demo's start in each stand layout; an operator's rough click);
+// standEdgePoses() gives the poses a wider search starts from when that finds nothing useful.
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -87,5 +88,14 @@ struct StartPoseSearch {
 /// The preferred pose itself if it is valid, else the nearest valid one on the search rings
 /// (headings nearest the preferred yaw first). InvalidArgument for a non-finite preferred pose.
 StartPoseSearch findStartPose(const HarvestPlanner& planner, const Pose2& preferred, const StartPoseConfig& config = {});
+
+/// Preferred poses over the whole mapped stand, for a start search beyond one preferred pose:
+/// the midpoints of the map's four edges (west, east, south, north), then its four corners
+/// (south-west, north-east, north-west, south-east), each `margin_m` inside the map and facing
+/// the map's centre (a machine arrives at a stand from a road along its edge). 4 m (the
+/// default) is about the machine's half length (3.1 m from the base to its ends) and more, so
+/// that its footprint fits inside the map. InvalidArgument for a margin that is not finite
+/// and >= 0.
+std::vector<Pose2> standEdgePoses(const HarvestPlanner& planner, double margin_m = 4.0);
 
 }  // namespace sylva::planning
