@@ -733,13 +733,33 @@ def compute_by_task(events):
     return out
 
 
+def mission_failure(events):
+    """Why the mission failed, in words, from its events: the "mission failed" event's detail
+    (the machine's faults by name), when, and which tree's task it halted ("machine fault
+    (faults 0x100: localization lost) at t = 300.1 s, halting t5's retract_arm"); None when
+    the mission did not fail. The trees it leaves pending were not tried: this is their reason."""
+    failed = [e for e in events if e["task"] == "mission" and e["event"] == "failed"]
+    if not failed:
+        return None
+    f = failed[-1]
+    text = "{} at t = {:.1f} s".format(f["detail"] or "failed", f["t"])
+    halted = [e["task"] for e in events if e["event"] == "halted" and e["tree"] == f["tree"] and abs(e["t"] - f["t"]) < 1e-6]
+    if halted:
+        text += ", halting {}'s {}".format(f["tree"], halted[-1])
+    elif f["tree"]:
+        text += ", at {}".format(f["tree"])
+    return text
+
+
 def summarize(result, targets, extra=None):
-    """summary.json content for a mission result. Per tree: machine time (simulated),
+    """summary.json content for a mission result (mission_failure: why a failed mission
+    failed, also each pending tree's detail, reason "mission_failed"). Per tree: machine time (simulated),
     computing time (the mission's planning, detection and control: wall time of the
     behavior-tree ticks without the LiDAR simulation), the machine's step (physics and the
     state estimator, wall) and the sensor simulation (wall), and the computing per task."""
     per_tree = []
     by_task = compute_by_task(result["events"])
+    failure = mission_failure(result["events"]) if result["status"] == "failed" else None
     by_id = {t["id"]: t for t in targets}
     for o in result["outcomes"]:
         t = by_id.get(o["tree_id"], {})
@@ -756,10 +776,14 @@ def summarize(result, targets, extra=None):
                 "true_axis_error_m", float("nan"))),
             "true_tree_id": t.get("true_id"),
         })
+        if failure is not None and o["status"] == "pending" and not o["reason"]:
+            # Not tried because the mission failed before it (or during it): that is the reason.
+            per_tree[-1].update(reason="mission_failed", detail=failure)
     grabbed = [p for p in per_tree if p["status"] in ("grabbed", "grabbed_blind")]
     worked = [p for p in per_tree if p["status"] != "pending" and p["machine_time_s"] > 0]
     s = {
         "mission_status": result["status"],
+        "mission_failure": failure,
         "trees_selected": len(targets),
         "trees_grabbed": len(grabbed),
         "trees_grabbed_blind": sum(p["status"] == "grabbed_blind" for p in per_tree),

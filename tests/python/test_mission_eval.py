@@ -50,3 +50,24 @@ def test_combine_refuses_runs_that_do_not_fit():
         mission_eval.combine([a, b])
     with pytest.raises(ValueError, match="no results"):
         mission_eval.combine([])
+
+
+def test_a_tree_left_pending_by_a_failed_mission_gives_the_missions_failure_as_its_reason():
+    """A tree the mission never finished because the mission failed (a safe stop) is not
+    grabbed with the failure named, in the cell's not_grabbed and in the table."""
+    from sylva import demo_mission as dm
+
+    events = [{"t": 295.7, "tree": "t5", "task": "retract_arm", "event": "started", "detail": ""},
+              {"t": 300.09, "tree": "t5", "task": "retract_arm", "event": "halted", "detail": "halted by the behavior tree"},
+              {"t": 300.09, "tree": "t5", "task": "mission", "event": "failed",
+               "detail": "machine fault (faults 0x100: localization lost)"}]
+    why = dm.mission_failure(events)
+    assert why == "machine fault (faults 0x100: localization lost) at t = 300.1 s, halting t5's retract_arm"
+    assert dm.mission_failure(events[:2]) is None
+    pending = dict(_tree("pending", None), reason="mission_failed", detail=why)
+    rows = [dict(_row("unstructured", 0.05, 3, [_tree("grabbed", 0.02), pending]), status="failed")]
+    cell = mission_eval.figures(rows)
+    assert cell["not_grabbed"] == {"pending: mission_failed (" + why + ")": 1}, cell["not_grabbed"]
+    # A tree without a reason says that no reason was recorded, never an empty "pending: ".
+    bare = dict(_tree("pending", None), reason="")
+    assert mission_eval.figures([_row("alley", 0.1, 1, [bare])])["not_grabbed"] == {"pending: no reason recorded": 1}

@@ -60,8 +60,12 @@ def test_lost_localization_stops_the_machine_safely(tmp_path):
     assert r["status"] == "failed"
     assert r["localization"]["status"] == "lost"
     stop = events_of(r, task="mission", event="failed")
-    assert stop and "machine fault" in stop[-1]["detail"]
+    assert stop and "machine fault (faults 0x100: localization lost)" in stop[-1]["detail"], stop[-1]
     assert r["outcomes"][0]["status"] == "pending"  # not claimed as grabbed
+    # The summary (and the eval) give the pending tree the mission's failure as its reason.
+    s = dm.summarize(r, [{"id": r["outcomes"][0]["tree_id"]}])
+    assert s["mission_failure"].startswith("machine fault (faults 0x100: localization lost) at t = "), s
+    assert s["trees"][0]["reason"] == "mission_failed" and s["trees"][0]["detail"] == s["mission_failure"]
     # The machine stands still after the stop: it moves less than 5 cm over the last second
     # of the true trajectory (samples every 0.2 s) ...
     traj = r["trajectory"]

@@ -5,7 +5,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <sstream>
+#include <utility>
 
 #include "sylva/core/cpu_clock.hpp"
 #include "sylva/core/error.hpp"
@@ -15,6 +17,26 @@
 
 namespace sylva::mission {
 namespace {
+
+/// "faults 0x100: localization lost": the bits and, for the known ones, their names (a
+/// report and an evaluation say why the mission failed, not only the bit pattern).
+std::string faultsText(std::uint32_t faults) {
+  static const std::pair<std::uint32_t, const char*> kNames[] = {
+      {machine::kFaultStaleState, "stale state"},         {machine::kFaultMissedHeartbeat, "missed heartbeat"},
+      {machine::kFaultBusOff, "bus off"},                 {machine::kFaultChecksum, "checksum errors"},
+      {machine::kFaultCounter, "rolling counter jump"},   {machine::kFaultOperatorStop, "operator stop"},
+      {machine::kFaultLimit, "command limited"},          {machine::kFaultActuatorStall, "actuator stall"},
+      {machine::kFaultLocalizationLost, "localization lost"}};
+  std::ostringstream os;
+  os << "faults 0x" << std::hex << faults;
+  const char* sep = ": ";
+  for (const auto& [bit, name] : kNames) {
+    if ((faults & bit) == 0u) continue;
+    os << sep << name;
+    sep = ", ";
+  }
+  return os.str();
+}
 
 constexpr const char* kTaskTypes[] = {"next_tree",   "plan_approach", "follow_path", "retract_arm",
                                       "scan_tree",   "detect_tree",   "blind_target", "grab_tree",
@@ -317,11 +339,7 @@ MissionStatus HarvestMission::tick() {
   } else if (!advanced) {
     m.bt->halt(m.now_s);
     m.status = MissionStatus::Failed;
-    MissionEvent e = m.event("mission", "failed", "machine fault (faults 0x" + [&] {
-      std::ostringstream os;
-      os << std::hex << m.machine.state().faults;
-      return os.str();
-    }() + ")");
+    MissionEvent e = m.event("mission", "failed", "machine fault (" + faultsText(m.machine.state().faults) + ")");
     m.emit(e);
   }
   return m.status;

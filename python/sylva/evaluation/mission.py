@@ -79,6 +79,7 @@ def run_seed(seed, density=0.14, resolution_m=0.1, trees=5, size_m=40.0, clutter
                          prior_map=dm.localization_map(run.cloud) if localization == "scans" else None)
     s = dm.summarize(res, targets)
     row.update(grabbed=s["trees_grabbed"], grabbed_blind=s["trees_grabbed_blind"], status=s["mission_status"],
+               mission_failure=s["mission_failure"],
                machine_time_s=res["machine_time_s"], mission_wall_s=res["wall_time_s"], wall_s=time.monotonic() - t0,
                localization=res["localization"])
     for t in s["trees"]:
@@ -120,7 +121,9 @@ def figures(rows):
     reasons = {}
     for t in per_tree:
         if t["status"] not in ("grabbed", "grabbed_blind"):
-            key = "{}: {}".format(t["status"], t["reason"] or "")
+            key = "{}: {}".format(t["status"], t["reason"] or "no reason recorded")
+            if t["reason"] == "mission_failed":  # the mission's failure is the pending tree's reason
+                key += " ({})".format(t["detail"])
             reasons[key] = reasons.get(key, 0) + 1
     for r in rows:
         if r.get("status") in ("no_start", "no_targets", "error"):
