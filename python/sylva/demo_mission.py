@@ -211,7 +211,7 @@ def candidate_order(world, detections, start, count=5, min_dbh_m=0.15, max_dbh_m
     return [det for _, det in spread] + [det for _, det in rest]
 
 
-def _candidate_trees(ordered, keep_snags=False):
+def _candidate_trees(ordered):
     """The library's candidates for the detections or listed trees `ordered` (most wanted
     first): TargetTree ids c1, c2, ... by position in `ordered`."""
     from . import mission
@@ -221,6 +221,8 @@ def _candidate_trees(ordered, keep_snags=False):
 
 
 def _selection_config(count, min_spacing_m, listed, keep_snags):
+    """The demo's TargetSelectionConfig: `count` trees `min_spacing_m` apart (no spacing for
+    an operator's list), snags kept only with `keep_snags`."""
     from . import mission
 
     sc = mission.TargetSelectionConfig()
