@@ -28,6 +28,9 @@ void bind_mapping_elevation(py::module_& m) {
   cfg.def(py::init<>())
       .def_readwrite("resolution_m", &C::resolution_m)
       .def_readwrite("bounds_m", &C::bounds_m, "[] or [min_x, min_y, max_x, max_y] in source coordinates")
+      .def_readwrite("needed_box_m", &C::needed_box_m,
+                     "[] or [min_x, min_y, max_x, max_y] in source coordinates: the cells whose layers are needed "
+                     "(the others unknown); those equal the map made without it")
       .def_readwrite("frame_origin_m", &C::frame_origin_m,
                      "[] or [x, y, z] in source coordinates: origin of the cell lattice and the float frame, the "
                      "same for every tile of a region")

@@ -57,9 +57,12 @@ def bounds(corner, res, c0, c1):
     return [lo[0], lo[1], hi[0], hi[1]]
 
 
-def map_box(xyz, corner, cfg, c0, c1):
+def map_box(xyz, corner, cfg, c0, c1, needed=None):
+    """The map of the cells [c0, c1) from the points they hold; with `needed` = (n0, n1),
+    only the cells [n0, n1) are needed (elevation.needed_box_m)."""
     res = cfg.elevation.resolution_m
     cfg.elevation.bounds_m = bounds(corner, res, c0, c1)
+    cfg.elevation.needed_box_m = bounds(corner, res, *needed) if needed else []
     lo = corner + (np.asarray(c0) - 1) * res
     hi = corner + (np.asarray(c1) + 1) * res
     keep = (xyz[:, 0] >= lo[0]) & (xyz[:, 0] < hi[0]) & (xyz[:, 1] >= lo[1]) & (xyz[:, 1] < hi[1])
@@ -72,8 +75,10 @@ def map_box(xyz, corner, cfg, c0, c1):
 LAYERS = ("elevation", "wall", "slope", "step_height", "traversability", "occupancy")
 
 
-def tiled_differences(xyz, halo_m, cfg=None, tile_m=18.0):
-    """Cells of each layer where the tiles' cores differ from the map of the whole."""
+def tiled_differences(xyz, halo_m, cfg=None, tile_m=18.0, core_only=False):
+    """Cells of each layer where the tiles' cores differ from the map of the whole. With
+    `core_only`, each tile is mapped with its core as the needed box, and every cell outside
+    its core must be unknown."""
     cfg = cfg or mapping.MapPipelineConfig()
     res = cfg.elevation.resolution_m
     corner = np.floor(xyz[:, :2].min(axis=0))
@@ -86,13 +91,19 @@ def tiled_differences(xyz, halo_m, cfg=None, tile_m=18.0):
         for tx in range(0, cells[0], k):
             core0, core1 = np.array([tx, ty]), np.minimum([tx + k, ty + k], cells)
             h0, h1 = np.maximum(core0 - h, 0), np.minimum(core1 + h, cells)
-            tile = map_box(xyz, corner, cfg, h0, h1)
+            tile = map_box(xyz, corner, cfg, h0, h1, (core0, core1) if core_only else None)
             o, n = core0 - h0, core1 - core0
             for name in LAYERS:
                 a = np.asarray(whole[name])[core0[1]:core1[1], core0[0]:core1[0]]
-                b = np.asarray(tile[name])[o[1]:o[1] + n[1], o[0]:o[0] + n[0]]
+                t = np.asarray(tile[name])
+                b = t[o[1]:o[1] + n[1], o[0]:o[0] + n[0]]
                 same = (a == b) | (np.isnan(a) & np.isnan(b))
                 diff[name] += int((~same).sum())
+                if core_only:
+                    outside = np.ones(t.shape, dtype=bool)
+                    outside[o[1]:o[1] + n[1], o[0]:o[0] + n[0]] = False
+                    diff[name] += int((~np.isnan(t[outside])).sum())
+    cfg.elevation.needed_box_m = []
     return diff, whole
 
 
@@ -109,6 +120,33 @@ def test_tiles_with_the_required_halo_equal_the_whole_map(cloud):
     wall = np.asarray(whole["wall"])
     assert (wall > 0.5).sum() > 50
     assert (np.asarray(whole["ground_repaired"]) > 0.5).sum() > 200
+
+
+def test_tiles_computed_for_their_core_only_equal_the_whole_map(cloud):
+    # elevation.needed_box_m: every stage computes only as far around the core as the stages
+    # after it read; the core is bit for bit the map of the whole, the rest unknown.
+    halo = mapping.required_halo_m(mapping.MapPipelineConfig())
+    diff, _ = tiled_differences(cloud, halo, core_only=True)
+    assert diff == {name: 0 for name in LAYERS}
+
+
+def test_a_needed_box_without_the_halo_shows_the_seams(cloud):
+    # The needed box does not make a halo unnecessary: the core's cells read the halo's points.
+    diff, _ = tiled_differences(cloud, 2.0, core_only=True)
+    assert diff["elevation"] > 0
+
+
+def test_needed_box_is_checked():
+    cfg = mapping.MapPipelineConfig()
+    cfg.elevation.needed_box_m = [0.0, 0.0, 1.0]
+    with pytest.raises(ValueError, match="needed_box_m"):
+        mapping.MapPipeline(cfg)
+    cfg.elevation.needed_box_m = [0.0, 0.0, float("inf"), 1.0]
+    with pytest.raises(ValueError, match="needed_box_m"):
+        mapping.MapPipeline(cfg)
+    cfg.elevation.needed_box_m = [2.0, 0.0, 1.0, 1.0]
+    with pytest.raises(ValueError, match="needed_box_m"):
+        mapping.MapPipeline(cfg)
 
 
 def test_a_halo_of_the_local_stages_only_shows_the_seams(cloud):
@@ -131,6 +169,9 @@ def test_airborne_tiles_with_the_required_halo_equal_the_whole_map():
     diff, whole = tiled_differences(xyz, halo, cfg, tile_m=100.0)
     assert diff == {name: 0 for name in LAYERS}
     assert (np.asarray(whole["ground_repaired"]) > 0.5).sum() > 1000
+    # Each tile computed for its core only: SMRF's openings over the halo, the rest near the core.
+    diff, _ = tiled_differences(xyz, halo, cfg, tile_m=100.0, core_only=True)
+    assert diff == {name: 0 for name in LAYERS}
 
 
 def test_stage_reaches_sum_to_the_halo():

@@ -126,6 +126,15 @@ void openSquare(const std::vector<float>& z, int nx, int ny, int k, std::vector<
 
 namespace {
 
+/// The cells of `box` of the grid z (nx columns), row by row, into out.
+void copyBox(const std::vector<float>& z, int nx, const CellBox& box, std::vector<float>& out) {
+  const auto w = static_cast<std::size_t>(std::max(0, box.width()));
+  out.resize(w * static_cast<std::size_t>(std::max(0, box.height())));
+  for (int iy = box.y0; iy < box.y1; ++iy)
+    std::copy_n(z.data() + static_cast<std::size_t>(iy) * static_cast<std::size_t>(nx) + static_cast<std::size_t>(box.x0), w,
+                out.data() + static_cast<std::size_t>(iy - box.y0) * w);
+}
+
 /// Closing by the 3 x 3 square (the low outliers' test): -opening(-z).
 std::vector<float> close3(const std::vector<float>& z, int nx, int ny) {
   std::vector<float> neg(z.size());
@@ -218,32 +227,62 @@ void smrfGround(const ElevationMapperConfig& cfg, const Frame& f, const CellBuck
     for (std::size_t c = 0; c < n; ++c)
       if (!std::isnan(z0[c]) && closed[c] - z0[c] > low) object[c] = 2;
   }
-  // 3. Progressive openings by squares of radius k = 1 .. K cells: a cell whose lowest surface
-  // drops by more than slope * k * res from radius k - 1 to k is an object: a bump narrower
-  // than the window and steeper than the terrain may be.
+  // 3. Openings by squares of radius k = 1 .. K cells: a cell whose lowest surface drops by
+  // more than slope * k * res from radius k - 1 to k is an object: a bump narrower than the
+  // window and steeper than the terrain may be. The openings by squares form a granulometry
+  // (openSquare), so the opening by k of the surface is the opening by k of its opening by
+  // k - 1: each is computed straight from the surface, and only over the cells within 2k of
+  // the object flags' box (Frame::openings_box; the whole map by default), which is all that
+  // its value there reads (test: SmrfOpenings.AreAGranulometryAndReadTwiceTheirRadius). The
+  // flags outside that box are not computed (only the low outliers').
   const int windows = static_cast<int>(std::ceil(cfg.smrf_window_m / res - 1e-9));
   const float slope = static_cast<float>(cfg.smrf_slope);
   {
-    std::vector<float> prev = z0, open;
+    const CellBox& ob = f.openings_box;
+    // The lowest surface without the low outliers, which take no part (and are objects, so
+    // the provisional terrain below does not read them either).
+    std::vector<float>& surface = z0;
+    std::vector<float> window, open;
     SquareScratch scratch;
     for (std::size_t c = 0; c < n; ++c)
-      if (object[c]) prev[c] = kNaN;  // low outliers take no part
-    for (int k = 1; k <= windows; ++k) {
-      openSquare(prev, nx, ny, k, open, scratch);
+      if (object[c]) surface[c] = kNaN;
+    // The opening by k - 1 over the flags' box (the surface itself for k = 1).
+    const auto bw = static_cast<std::size_t>(ob.width());
+    std::vector<float> prev;
+    copyBox(surface, nx, ob, prev);
+    for (int k = 1; k <= windows && !prev.empty(); ++k) {
+      const CellBox d = ob.grown(2 * k, nx, ny);
+      const auto dw = static_cast<std::size_t>(d.width());
+      if (d.width() == nx && d.height() == ny) {
+        openSquare(surface, nx, ny, k, open, scratch);
+      } else {
+        copyBox(surface, nx, d, window);
+        openSquare(window, d.width(), d.height(), k, open, scratch);
+      }
       const float threshold = slope * static_cast<float>(k * res);
-      for (std::size_t c = 0; c < n; ++c)
-        if (!std::isnan(prev[c]) && prev[c] - open[c] > threshold && !object[c]) object[c] = 1;
-      prev.swap(open);
+      for (int iy = ob.y0; iy < ob.y1; ++iy) {
+        float* pr = prev.data() + static_cast<std::size_t>(iy - ob.y0) * bw;
+        const float* op = open.data() + static_cast<std::size_t>(iy - d.y0) * dw + static_cast<std::size_t>(ob.x0 - d.x0);
+        std::uint8_t* ob_row = object.data() + static_cast<std::size_t>(iy) * static_cast<std::size_t>(nx) + static_cast<std::size_t>(ob.x0);
+        for (std::size_t x = 0; x < bw; ++x) {
+          if (!std::isnan(pr[x]) && pr[x] - op[x] > threshold && !ob_row[x]) ob_row[x] = 1;
+          pr[x] = op[x];
+        }
+      }
     }
   }
   // 4. Provisional terrain: the lowest surface of the ground cells, the other cells
-  // interpolated from them.
+  // interpolated from them; over the box of every other result (Frame::full_box) only.
+  const CellBox& full = f.full_box;
   const int reach = cellsWithin(cfg.repair_fill_max_m, res);
   std::vector<float> ground_surface(n, kNaN);
-  std::vector<std::uint8_t> all(n, 1);
+  std::vector<std::uint8_t> in_full(n, 0);
+  for (int iy = full.y0; iy < full.y1; ++iy)
+    std::fill_n(in_full.data() + static_cast<std::size_t>(iy) * static_cast<std::size_t>(nx) + static_cast<std::size_t>(full.x0),
+                static_cast<std::size_t>(full.width()), std::uint8_t{1});
   for (std::size_t c = 0; c < n; ++c)
     if (!object[c]) ground_surface[c] = z0[c];
-  const std::vector<float> provisional = interpolatePlanes(ground_surface, all, nx, ny, reach);
+  const std::vector<float> provisional = interpolatePlanes(ground_surface, in_full, nx, ny, reach);
   // 5. Its slope (central differences where both neighbours exist, else one-sided).
   auto pz = [&](int ix, int iy) {
     return provisional[static_cast<std::size_t>(iy) * static_cast<std::size_t>(nx) + static_cast<std::size_t>(ix)];
@@ -271,7 +310,7 @@ void smrfGround(const ElevationMapperConfig& cfg, const Frame& f, const CellBuck
     for (int ix = 0; ix < nx; ++ix) {
       const std::size_t c = static_cast<std::size_t>(iy) * static_cast<std::size_t>(nx) + static_cast<std::size_t>(ix);
       first[c] = kept.size();
-      if (cells[c].count == 0 || std::isnan(provisional[c])) continue;
+      if (!in_full[c] || cells[c].count == 0 || std::isnan(provisional[c])) continue;
       const float gx = gradient(ix, iy, 1, 0), gy = gradient(ix, iy, 0, 1);
       // In a cell the openings took as an object, the lowest return is the object's, so a
       // return is ground only where the provisional terrain comes within the smallest object
@@ -317,7 +356,7 @@ void smrfGround(const ElevationMapperConfig& cfg, const Frame& f, const CellBuck
   for (int iy = 0; iy < ny; ++iy)
     for (int ix = 0; ix < nx; ++ix) {
       const std::size_t c = static_cast<std::size_t>(iy) * static_cast<std::size_t>(nx) + static_cast<std::size_t>(ix);
-      if (cells[c].count == 0) continue;
+      if (!in_full[c] || cells[c].count == 0) continue;
       if (first[c] == first[c + 1]) {
         wanted[c] = 1;
         continue;

@@ -152,12 +152,19 @@ class Engine {
     });
   }
 
-  /// Clusters every cell and computes its statistics.
+  /// Clusters every cell of the frame's full_box and computes its statistics; the cells
+  /// outside it get only their count and lowest and highest return, all that the stages
+  /// reaching that far (SMRF's openings) read of them.
   void cluster(const CellBuckets& b, const std::vector<std::uint8_t>& removed, std::vector<CellResult>& out,
                tbb::enumerable_thread_specific<Scratch>& tls) const {
+    const CellBox& full = f_.full_box;
+    const auto nx = static_cast<std::size_t>(f_.nx);
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, b.count.size(), 1024), [&](const tbb::blocked_range<std::size_t>& r) {
       Scratch& s = tls.local();
-      for (std::size_t c = r.begin(); c != r.end(); ++c) clusterCell(b, removed, c, s, out[c]);
+      for (std::size_t c = r.begin(); c != r.end(); ++c) {
+        if (full.contains(static_cast<int>(c % nx), static_cast<int>(c / nx))) clusterCell(b, removed, c, s, out[c]);
+        else lowestAndHighest(b, removed, c, out[c]);
+      }
     });
   }
 
@@ -166,6 +173,20 @@ class Engine {
   }
 
  private:
+  /// A cell's count and lowest and highest filtered return, as clusterCell gives them.
+  static void lowestAndHighest(const CellBuckets& b, const std::vector<std::uint8_t>& removed, std::size_t c,
+                               CellResult& res) {
+    const CompactPoint* p = b.points.data() + b.start[c];
+    res = CellResult{};
+    std::uint32_t m = 0;
+    for (std::uint32_t i = 0; i < b.count[c]; ++i) {
+      if (!removed.empty() && removed[b.start[c] + i]) continue;
+      if (m++ == 0) res.min_z = p[i].z;  // sorted by z
+      res.max_z = p[i].z;
+    }
+    res.count = m;
+  }
+
   void clusterCell(const CellBuckets& b, const std::vector<std::uint8_t>& removed, std::size_t c, Scratch& s,
                    CellResult& res) const {
     const CompactPoint* p = b.points.data() + b.start[c];

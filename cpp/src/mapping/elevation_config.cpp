@@ -13,6 +13,7 @@ void ElevationMapperConfig::visitFields(FieldVisitor& v) {
   v.field("resolution_m", resolution_m);
   v.field("bounds_m", bounds_m);
   v.field("frame_origin_m", frame_origin_m);
+  v.field("needed_box_m", needed_box_m);
   v.field("min_points_per_cell", min_points_per_cell);
   v.field("downsample_voxel_m", downsample_voxel_m);
   v.field("outlier_removal", outlier_removal);
@@ -97,6 +98,14 @@ void ElevationMapperConfig::validate() const {
     for (double b : bounds_m) require(std::isfinite(b), "ElevationMapperConfig.bounds_m must be finite");
     require(bounds_m[2] > bounds_m[0] && bounds_m[3] > bounds_m[1],
             "ElevationMapperConfig.bounds_m must have max_x > min_x and max_y > min_y");
+  }
+  require(needed_box_m.empty() || needed_box_m.size() == 4,
+          "ElevationMapperConfig.needed_box_m must be empty or [min_x, min_y, max_x, max_y] (got " +
+              std::to_string(needed_box_m.size()) + " values)");
+  if (needed_box_m.size() == 4) {
+    for (double b : needed_box_m) require(std::isfinite(b), "ElevationMapperConfig.needed_box_m must be finite");
+    require(needed_box_m[2] >= needed_box_m[0] && needed_box_m[3] >= needed_box_m[1],
+            "ElevationMapperConfig.needed_box_m must have max_x >= min_x and max_y >= min_y");
   }
   require(frame_origin_m.empty() || frame_origin_m.size() == 3,
           "ElevationMapperConfig.frame_origin_m must be empty or [x, y, z] (got " +

@@ -13,6 +13,10 @@
 
 #include "sylva/mapping/elevation_mapper.hpp"
 
+namespace sylva::mapping {
+struct MapPipelineConfig;  // map_pipeline.hpp
+}  // namespace sylva::mapping
+
 namespace sylva::mapping::detail {
 
 /// Large buffers (>= 8 MB) are 2 MB aligned and, on Linux, advised as transparent huge pages:
@@ -95,7 +99,47 @@ constexpr float kInf = std::numeric_limits<float>::infinity();
 /// stage computes from a cell index goes through cellEdge(), so that a map computed in tiles
 /// with one frame origin (ElevationMapperConfig::frame_origin_m) does the same arithmetic in
 /// every tile. Without an origin: the map's min corner, lattice (0, 0) and the lowest z.
+/// A box of cells [x0, x1) x [y0, y1) of a map.
+struct CellBox {
+  int x0 = 0, y0 = 0, x1 = 0, y1 = 0;
+  int width() const { return x1 - x0; }
+  int height() const { return y1 - y0; }
+  bool contains(int ix, int iy) const { return ix >= x0 && ix < x1 && iy >= y0 && iy < y1; }
+  /// Grown by `cells` on every side, clipped to the nx x ny map.
+  CellBox grown(int cells, int nx, int ny) const;
+  /// The whole nx x ny map.
+  static CellBox whole(int nx, int ny) { return CellBox{0, 0, nx, ny}; }
+};
+
+/// The cells of `grid` that hold a point of the box [min_x, min_y, max_x, max_y] (source
+/// coordinates: the grid's map frame plus its geo origin), clipped to the grid; a minimum
+/// within 1e-6 cells of a cell edge counts as on it, as for the map's bounds
+/// (ElevationMapperConfig::needed_box_m). The whole grid for an empty `box_m`.
+CellBox cellsOfBox(const GridMap& grid, const std::vector<double>& box_m);
+
+/// How far around the cells whose elevation layers are needed each stage must compute
+/// (cells; tile_halo.cpp, from the reaches of the stages after it): `openings`, SMRF's object
+/// flags (the openings and the low-outlier closing read only the cells' lowest returns, over
+/// the whole halo); `cells`, every other per-cell result of the clustering pass and the
+/// stages after it.
+struct NeededMargins {
+  int openings = 0;
+  int cells = 0;
+};
+NeededMargins neededMargins(const ElevationMapperConfig& cfg);
+/// Sets every layer of `map` to NaN (unknown) outside `keep` (elevation_frame.cpp).
+void clearOutside(GridMap& map, const CellBox& keep);
+/// How far the pipeline's stages after the elevation mapper (hole filling, traversability)
+/// read the elevation (cells; tile_halo.cpp).
+int afterElevationCells(const MapPipelineConfig& config);
+
 struct Frame {
+  /// Cells whose elevation layers are needed (ElevationMapperConfig::needed_box_m; the whole
+  /// map by default), and the boxes the stages compute over so that those cells are exact
+  /// (NeededMargins): `openings_box` for SMRF's object flags, `full_box` for every other
+  /// per-cell result. Outside full_box the clustering pass gives only a cell's count and
+  /// lowest and highest return.
+  CellBox needed_box, openings_box, full_box;
   double min_x = 0.0;  ///< the map's min corner (map frame)
   double min_y = 0.0;
   double res = 0.1;

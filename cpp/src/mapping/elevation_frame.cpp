@@ -1,6 +1,7 @@
 // The geometry of an elevation map and the frame of its compact coordinates, from the cloud's
 // bounds, the configured bounds and the frame origin (docs/mapping_elevation.md, "Bounded
 // supports and exact tiling").
+#include <algorithm>
 #include <cmath>
 #include <string>
 
@@ -50,7 +51,45 @@ MapGeometry makeGeometry(const ElevationMapperConfig& cfg, const Eigen::Vector2d
   f.res = out.grid.resolution();
   f.nx = out.grid.cellsX();
   f.ny = out.grid.cellsY();
+  f.needed_box = f.openings_box = f.full_box = CellBox::whole(f.nx, f.ny);
+  if (!cfg.needed_box_m.empty()) {
+    const NeededMargins m = neededMargins(cfg);
+    f.needed_box = cellsOfBox(out.grid, cfg.needed_box_m);
+    f.openings_box = f.needed_box.grown(m.openings, f.nx, f.ny);
+    f.full_box = f.needed_box.grown(m.cells, f.nx, f.ny);
+  }
   return out;
+}
+
+CellBox CellBox::grown(int cells, int nx, int ny) const {
+  if (width() <= 0 || height() <= 0) return *this;
+  return CellBox{std::max(0, x0 - cells), std::max(0, y0 - cells), std::min(nx, x1 + cells), std::min(ny, y1 + cells)};
+}
+
+CellBox cellsOfBox(const GridMap& grid, const std::vector<double>& box_m) {
+  const int nx = grid.cellsX(), ny = grid.cellsY();
+  if (box_m.empty()) return CellBox::whole(nx, ny);
+  const Eigen::Vector2d lo = grid.minCorner() + grid.geoOrigin().head<2>();
+  const double res = grid.resolution();
+  auto first = [&](double v, double min) { return std::floor((v - min) / res + 1e-6); };
+  auto last = [&](double v, double min) { return std::floor((v - min) / res); };
+  auto clip = [](double v, int n) { return static_cast<int>(std::min(std::max(v, 0.0), static_cast<double>(n))); };
+  CellBox b{clip(first(box_m[0], lo.x()), nx), clip(first(box_m[1], lo.y()), ny), clip(last(box_m[2], lo.x()) + 1.0, nx),
+            clip(last(box_m[3], lo.y()) + 1.0, ny)};
+  if (b.x1 < b.x0) b.x1 = b.x0;
+  if (b.y1 < b.y0) b.y1 = b.y0;
+  return b;
+}
+
+void clearOutside(GridMap& map, const CellBox& keep) {
+  const int nx = map.cellsX(), ny = map.cellsY();
+  if (keep.x0 <= 0 && keep.y0 <= 0 && keep.x1 >= nx && keep.y1 >= ny) return;
+  for (const std::string& name : map.layerNames()) {
+    Layer& l = map.get(name);
+    for (int iy = 0; iy < ny; ++iy)
+      for (int ix = 0; ix < nx; ++ix)
+        if (!keep.contains(ix, iy)) l(iy, ix) = kNaN;
+  }
 }
 
 }  // namespace sylva::mapping::detail

@@ -38,11 +38,13 @@ GridMap elevationLayers(const ElevationMapperConfig& cfg, const Frame& f, const 
       l_rep(iy, ix) = s.state[c] == kEmpty ? kNaN : (s.state[c] == kFloating ? 1.0f : 0.0f);
       if (!s.stems.inside.empty() && s.stems.inside[c]) l_stem(iy, ix) = 1.0f;
       if (l_wall && s.wall[c]) (*l_wall)(iy, ix) = 1.0f;
+      rep.points_after_filtering += r.count;
+      // The report's cell counts are of the needed cells (Frame::needed_box), the map's own.
+      if (!f.needed_box.contains(ix, iy)) continue;
       if (!std::isnan(r.elev_raw)) ++rep.cells_with_data;
       rep.cells_below_min_points += r.count < static_cast<std::uint32_t>(cfg.min_points_per_cell) && s.bucket_count[c] > 0;
       rep.column_cells += r.column;
       rep.hole_filled_cells += s.state[c] == kHoleFilled;
-      rep.points_after_filtering += r.count;
     }
   }
   rep.cells = f.cells();

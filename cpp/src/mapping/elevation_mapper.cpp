@@ -43,7 +43,9 @@ void report(const ProgressCallback& progress, const char* stage, double fraction
 GridMap finish(const ElevationMapperConfig& cfg, const Frame& f, PointAccumulator& acc, const GridMap& geometry,
                ElevationReport& rep, const ProgressCallback& progress) {
   const StageResults results = runStages(cfg, f, threadCount(cfg), acc, rep, progress);
-  return elevationLayers(cfg, f, results, geometry, rep);
+  GridMap map = elevationLayers(cfg, f, results, geometry, rep);
+  clearOutside(map, f.needed_box);
+  return map;
 }
 
 }  // namespace

@@ -33,7 +33,10 @@ StageResults runStages(const ElevationMapperConfig& cfg, const Frame& f, int thr
     throw InvalidArgument("ElevationMapper: no point of the cloud lies inside the map bounds");
 
   sw.reset();
-  for (std::uint32_t k : b.count) rep.cells_with_points += k > 0;
+  // The needed cells (Frame::needed_box; every cell by default) are the map's own.
+  for (int iy = f.needed_box.y0; iy < f.needed_box.y1; ++iy)
+    for (int ix = f.needed_box.x0; ix < f.needed_box.x1; ++ix)
+      rep.cells_with_points += b.count[static_cast<std::size_t>(iy) * static_cast<std::size_t>(f.nx) + static_cast<std::size_t>(ix)] > 0;
   sortAndDownsample(cfg, f, b);
   rep.points_after_downsampling = 0;
   for (std::uint32_t k : b.count) rep.points_after_downsampling += k;

@@ -15,7 +15,6 @@ from . import cluster as region_cluster
 from .manifest import Manifest, previous_job
 from .mosaic import mosaic_layers
 from .scatter import tile_points
-from .tbb_hold import hold_tbb_to_one_thread
 from .tile_jobs import (cpu_s, gather_warnings, peak_rss_bytes, print_job_setup, run_region_tiles, scatter_summary,
                         workers_summary)
 from .tiling import RegionGrid, choose_tile_size
@@ -104,7 +103,6 @@ def map_tile(task, *_scattered):
     """Runs on a worker once the files it overlaps are scattered (`_scattered`: their
     results, which only order the tasks): reads the tile's spills, maps core + halo, writes
     the core. Returns the tile's figures for the manifest."""
-    hold_tbb_to_one_thread()
     t0, cpu0 = time.monotonic(), cpu_s()
     origin = np.asarray(task["origin"])
     pts = tile_points(task)
@@ -130,6 +128,7 @@ def map_tile(task, *_scattered):
     if points_in_cells:
         cfg = mapping.MapPipelineConfig.from_yaml(task["config_yaml"])
         cfg.elevation.bounds_m = list(task["bounds_m"])
+        cfg.elevation.needed_box_m = list(task["needed_box_m"])
         cfg.elevation.num_threads = task["threads"]
         corrections = mapping.MapCorrections.load(task["corrections"]) if task.get("corrections") else None
         result = mapping.MapPipeline(cfg).run(cloud, corrections)
@@ -220,7 +219,7 @@ def map_tiles(inputs, out_dir, client=None, resolution_m=None, tile_size_m=None,
     index = index_region(paths)
     cfg, setup = choose_config(index, config, config_path, resolution_m, sensor)
     setup_cpu_s = cpu_s() - cpu_start  # the headers' index and the parameters' profile, in this process
-    for key in ("bounds_m", "frame_origin_m"):
+    for key in ("bounds_m", "frame_origin_m", "needed_box_m"):
         if getattr(cfg.elevation, key):
             raise ValueError("elevation.{} is set by the tiling; remove it from the configuration".format(key))
     # Every tile computes in the region's frame (its corner and lowest z): the same cells, float
@@ -307,7 +306,10 @@ def _map_region(index, cfg, setup, out_dir, clients, tile_size_m, halo_m, requir
     def tile_task(t):
         hx0, hy0, hx1, hy1 = t.halo
         cx0, cy0, cx1, cy1 = t.core
-        return {"bounds_m": grid.map_bounds(t.halo), "resolution_m": grid.resolution_m,
+        # The mapper computes the core's cells only (needed_box_m): the outer halo, which
+        # only SMRF's openings read, then costs the openings alone.
+        return {"bounds_m": grid.map_bounds(t.halo), "needed_box_m": grid.map_bounds(t.core),
+                "resolution_m": grid.resolution_m,
                 "halo_shape": (hy1 - hy0, hx1 - hx0), "core_shape": (cy1 - cy0, cx1 - cx0),
                 "core_offset": (cy0 - hy0, cx0 - hx0),
                 "halo_min_local": (np.asarray(grid.cell_corner(hx0, hy0)) - origin[:2]).tolist(),

@@ -64,3 +64,39 @@ TEST(SmrfOpenings, EqualTheBruteForceOpeningExactly) {
     }
   }
 }
+
+// The granulometry smrfGround relies on to open each window straight from the surface, over
+// a window of the map: the opening by k of the opening by k - 1 is the opening by k (missing
+// cells and the map's edges included), and the opening by k of a box of the map equals the
+// opening of the whole map at the cells 2k inside the box (or at the map's own edge).
+TEST(SmrfOpenings, AreAGranulometryAndReadTwiceTheirRadius) {
+  using sylva::mapping::detail::openSquare;
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> height(-2.0f, 3.0f);
+  std::bernoulli_distribution missing(0.25);
+  const int nx = 41, ny = 29;
+  std::vector<float> z(static_cast<std::size_t>(nx) * static_cast<std::size_t>(ny));
+  for (float& v : z) v = missing(rng) ? std::numeric_limits<float>::quiet_NaN() : height(rng);
+  sylva::mapping::detail::SquareScratch scratch;
+  std::vector<float> prev = z, next, direct, window, part;
+  auto same = [](float a, float b) { return (std::isnan(a) && std::isnan(b)) || a == b; };
+  for (int k = 1; k <= 9; ++k) {
+    openSquare(prev, nx, ny, k, next, scratch);
+    openSquare(z, nx, ny, k, direct, scratch);
+    for (std::size_t c = 0; c < z.size(); ++c) ASSERT_TRUE(same(next[c], direct[c])) << "k " << k << ", cell " << c;
+    prev.swap(next);
+    // A box [x0, x1) x [y0, y1) touching the map's left edge only.
+    const int x0 = 0, y0 = 3, x1 = 30, y1 = 27, w = x1 - x0;
+    window.assign(static_cast<std::size_t>(w) * static_cast<std::size_t>(y1 - y0), 0.0f);
+    for (int y = y0; y < y1; ++y)
+      for (int x = x0; x < x1; ++x)
+        window[static_cast<std::size_t>(y - y0) * static_cast<std::size_t>(w) + static_cast<std::size_t>(x - x0)] =
+            z[static_cast<std::size_t>(y) * static_cast<std::size_t>(nx) + static_cast<std::size_t>(x)];
+    openSquare(window, w, y1 - y0, k, part, scratch);
+    for (int y = y0 + 2 * k; y < y1 - 2 * k; ++y)
+      for (int x = x0; x < x1 - 2 * k; ++x)
+        ASSERT_TRUE(same(part[static_cast<std::size_t>(y - y0) * static_cast<std::size_t>(w) + static_cast<std::size_t>(x - x0)],
+                         direct[static_cast<std::size_t>(y) * static_cast<std::size_t>(nx) + static_cast<std::size_t>(x)]))
+            << "k " << k << ", cell " << x << ", " << y;
+  }
+}

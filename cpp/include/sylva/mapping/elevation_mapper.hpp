@@ -40,6 +40,17 @@ struct ElevationMapperConfig {
   /// cloud's) is snapped down to this lattice. Float precision is that of the distance to the
   /// origin: 0.06 mm at 1 km, 1 mm at 16 km.
   std::vector<double> frame_origin_m;
+  /// Optional box [min_x, min_y, max_x, max_y] (source coordinates, as bounds_m) of the cells
+  /// whose layers are needed: the cells that hold a point of it (a minimum within 1e-6 cells
+  /// of a cell edge counts as on it). Each stage then computes only as far around those cells
+  /// as they depend on it (the reaches of tile_halo.hpp): SMRF's openings over the cells'
+  /// lowest returns within their reach, every other result over the box plus the reach of
+  /// the stages after it. The needed cells equal those of the map made without the box, bit
+  /// for bit; every other cell is unknown (NaN) in every layer. MapPipeline reads it as the
+  /// cells whose every layer (traversability and occupancy too) is needed. A regional job's
+  /// tile is mapped on its core plus halo and sets its core here: the outer halo, which only
+  /// SMRF's openings read, then costs the openings alone. Empty (the default): every cell.
+  std::vector<double> needed_box_m;
   /// Cells with fewer points (after filtering) stay unknown (grid_map_pcl
   /// min_num_points_per_cell = 2: one return alone is too easily a stray).
   int min_points_per_cell = 2;
@@ -204,7 +215,8 @@ struct ElevationMapperConfig {
   bool sparse_ground = true;
 
   // ---- execution ----
-  /// Worker threads; 0 = all. Results do not depend on it.
+  /// Worker threads; 0 = all. MapPipeline runs its later stages (traversability) on as many.
+  /// Results do not depend on it.
   int num_threads = 0;
   /// Points per chunk when streaming from a file.
   std::size_t file_chunk_points = std::size_t{1} << 20;
