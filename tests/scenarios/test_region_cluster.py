@@ -57,39 +57,51 @@ def test_an_existing_cluster_whose_workers_have_it_is_named():
         assert "1 of 1 workers have MALLOC_TRIM_THRESHOLD_ set" in out.getvalue(), out.getvalue()
 
 
-def test_a_map_tile_holds_tbb_to_one_thread():
-    """The mapper's traversability loops run in TBB's default arena, which takes every core:
-    in a process that holds TBB first (as every map tile does) a map starts no TBB worker
-    thread, where in a process that does not it starts one per further core."""
+SURVEY_TILE = os.path.join(os.environ.get("SYLVA_REAL_DATA_DIR", os.path.join(os.path.dirname(__file__), "..", "..", "..",
+                                                                               "shared", "data", "real")),
+                           "laz", "lasr_bcts_2.laz")
+MLS_LAS = os.path.join(os.path.dirname(SURVEY_TILE), "..", "spanner_mls_sparse.las")
+
+
+@pytest.mark.skipif(not os.path.exists(SURVEY_TILE) or not os.path.exists(MLS_LAS),
+                    reason="the real LAZ and LAS files are missing")
+def test_a_tile_reads_and_maps_on_one_thread():
+    """A regional tile's reads (scatter.read_box: the LAS reader's parallel decode, the LAZ
+    reader's arena, at ReadOptions.threads 1) and its map (MapPipeline at num_threads 1, the
+    traversability loops too) start no TBB worker thread; the same with every core (threads 0,
+    num_threads 0) starts one per further core, so the test can fail."""
     import subprocess
     import sys
 
     if len(os.sched_getaffinity(0)) < 2:
         pytest.skip("one core: TBB starts no worker thread either way")
     script = """
-import os, sys
+import sys
 import numpy as np
-from sylva import core, mapping
-from sylva.region import tbb_hold
+from sylva import core, io, mapping
+from sylva.region import scatter
 def threads():
     return int([l for l in open("/proc/self/status") if l.startswith("Threads:")][0].split()[1])
-if sys.argv[1] == "held":
-    tbb_hold.hold_tbb_to_one_thread()
+one = sys.argv[1] == "one"
+scatter.READ_THREADS = 1 if one else 0
 before = threads()
-rng = np.random.default_rng(3)
-pts = np.c_[rng.uniform(0, 6, 5000), rng.uniform(0, 6, 5000), rng.uniform(0, 0.2, 5000)]
-cfg = mapping.MapPipelineConfig()
-cfg.elevation.num_threads = 1
-mapping.MapPipeline(cfg).run(core.PointCloud(pts))
-print(threads() - before, len(os.sched_getaffinity(0)))
+for path in sys.argv[2:]:
+    info = io.PointCloudReader(path, read_attributes=False).info
+    box = [info.min[0], info.min[1], info.max[0], info.max[1]]
+    pts = scatter.read_box([path], box, [float(np.floor(info.min[0])), float(np.floor(info.min[1])), 0.0], info.point_count)
+    cfg = mapping.MapPipelineConfig()
+    cfg.elevation.resolution_m = 1.0
+    cfg.elevation.num_threads = 1 if one else 0
+    mapping.MapPipeline(cfg).run(core.PointCloud(pts[:200000]))
+print(threads() - before)
 """
-    cores = len(os.sched_getaffinity(0))
     out = {}
-    for mode in ("held", "free"):
-        r = subprocess.run([sys.executable, "-c", script, mode], capture_output=True, text=True, check=True)
-        out[mode] = [int(v) for v in r.stdout.split()]
-    assert out["held"] == [0, cores], out  # no TBB thread, and the process is not left pinned
-    assert out["free"][0] >= 1, out
+    for mode in ("one", "every"):
+        r = subprocess.run([sys.executable, "-c", script, mode, SURVEY_TILE, MLS_LAS], capture_output=True, text=True,
+                           check=True)
+        out[mode] = int(r.stdout.split()[-1])
+    assert out["one"] == 0, out
+    assert out["every"] >= 1, out
 
 
 def test_the_cluster_cost_script_measures_both_clusters(capsys):
@@ -109,41 +121,3 @@ def test_the_cluster_cost_script_measures_both_clusters(capsys):
         assert r["total_cpu_per_s"] == pytest.approx(r["client_cpu_per_s"] + sum(r["workers_cpu_per_s"]))
 
 
-SURVEY_TILE = os.path.join(os.environ.get("SYLVA_REAL_DATA_DIR", os.path.join(os.path.dirname(__file__), "..", "..", "..",
-                                                                               "shared", "data", "real")),
-                           "laz", "lasr_bcts_2.laz")
-
-
-def tbb_max_concurrency():
-    """The threads TBB's default arena of this process runs a loop on (oneTBB's
-    this_task_arena::max_concurrency(), called through its C entry in libtbb)."""
-    import ctypes
-
-    lib = ctypes.CDLL("libtbb.so.12")
-    return getattr(lib, "_ZN3tbb6detail2r115max_concurrencyEPKNS0_2d115task_arena_baseE")(None)
-
-
-@pytest.mark.skipif(not os.path.exists(SURVEY_TILE), reason="the real airborne tile is missing")
-@pytest.mark.parametrize("command", ["map", "detect"])
-def test_a_scatter_job_holds_its_workers_tbb_to_one_thread(tmp_path, command):
-    """In scatter mode a worker's first task reads a LAZ file (the reader runs in TBB) before
-    any tile: the scatter task holds TBB first, so that after the job TBB runs its loops on
-    one thread in the worker; a worker that did not hold runs them on every core (the control,
-    on a second worker retired before the job)."""
-    from sylva import region
-
-    if len(os.sched_getaffinity(0)) < 2:
-        pytest.skip("one core: TBB starts no worker thread either way")
-    with region_cluster.local_cluster(2, dashboard_address=":0") as cluster, distributed.Client(cluster) as c:
-        c.wait_for_workers(2)
-        first, second = sorted(c.scheduler_info()["workers"])
-        # The control: a worker whose TBB starts before any task of a job.
-        assert c.submit(tbb_max_concurrency, pure=False, workers=[second]).result() == len(os.sched_getaffinity(0))
-        c.retire_workers([second])
-        if command == "map":
-            summary = region.map_tiles([SURVEY_TILE], str(tmp_path / "map"), client=c, resolution_m=1.0,
-                                       tile_size_m=100.0, quiet=True)
-        else:
-            summary = region.detect_tiles([SURVEY_TILE], str(tmp_path / "trees.csv"), client=c, quiet=True)
-        assert summary["scatter"]["tiles_read"] == "scatter"
-        assert c.submit(tbb_max_concurrency, pure=False, workers=[first]).result() == 1

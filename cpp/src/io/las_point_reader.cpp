@@ -9,6 +9,7 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
 #include <sys/mman.h>
 
 #include <algorithm>
@@ -457,7 +458,7 @@ void LasPointReader::decode(const std::uint8_t* records, std::size_t n, PointClo
   std::uint8_t* cls = attributes ? out.classification.data() : nullptr;
   std::uint8_t* ret = attributes ? out.return_number.data() : nullptr;
   double* time = gps ? out.timestamp.data() : nullptr;
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 16384), [&](const tbb::blocked_range<std::size_t>& r) {
+  auto records_to_points = [&](const tbb::blocked_range<std::size_t>& r) {
     for (std::size_t i = r.begin(); i != r.end(); ++i) {
       const std::uint8_t* p = records + i * rl;
       const std::size_t o = row0 + i;
@@ -472,7 +473,16 @@ void LasPointReader::decode(const std::uint8_t* records, std::size_t n, PointClo
         if (gps) time[o] = readLe<double>(p + gps_at);
       }
     }
-  });
+  };
+  const tbb::blocked_range<std::size_t> all(0, n, 16384);
+  if (options_.threads > 0) {
+    // At most options_.threads threads, whatever arena the caller runs in (a regional job's
+    // tile task runs one per core).
+    tbb::task_arena arena(static_cast<int>(options_.threads));
+    arena.execute([&] { tbb::parallel_for(all, records_to_points); });
+  } else {
+    tbb::parallel_for(all, records_to_points);
+  }
   checkBounds(out, row0, n);
 }
 

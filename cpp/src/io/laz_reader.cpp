@@ -1,7 +1,8 @@
 // LAZ reader: the LAS header and VLRs as for LAS (las_point_reader.cpp), then the laszip VLR
 // and the chunk table, both checked before any chunk is decoded. Chunks are decoded in batches
 // of one chunk per thread, in parallel (TBB, one decoder per thread); while the caller works on
-// one batch, the next decodes in the background, so decoding overlaps the caller's processing.
+// one batch, the next decodes in the background, so decoding overlaps the caller's processing
+// (with more than one thread: with one, the caller decodes each batch when it needs it).
 // The background batch is a task of the reader's own arena, and a caller that has finished its
 // batch joins that arena to decode the rest of the next one instead of blocking: the threads
 // at work never outnumber the arena's (a separate decoding thread beside them would compete for
@@ -163,7 +164,9 @@ class LazReader final : public LasPointReader {
       assign(current_);
       decode(current_);
     }
-    if (next_chunk_ < table_.offset.size()) {
+    // With one thread the caller decodes each batch itself: a task enqueued in an arena of one
+    // would run on a TBB worker thread of its own (an arena's enqueued work always gets one).
+    if (threads_ > 1 && next_chunk_ < table_.offset.size()) {
       assign(ahead_);
       ahead_running_ = true;
       arena_->enqueue(ahead_done_->defer([this] { decode(ahead_); }));

@@ -17,7 +17,6 @@ from .inputs import expand_inputs, index_region
 from .manifest import Manifest
 from .map_job import DEFAULT_TILE_SIZE_M, sample_file
 from .scatter import tile_points
-from .tbb_hold import hold_tbb_to_one_thread
 from .tile_jobs import (cpu_s, gather_warnings, peak_rss_bytes, print_job_setup, run_region_tiles, scatter_summary,
                         workers_summary)
 from .tiling import RegionGrid
@@ -104,7 +103,6 @@ def detect_tile(task, *_scattered):
     """Runs on a worker once the files it overlaps are scattered: reads the block's spills,
     detects its detector tiles and writes their candidates (JSON, every field at full
     precision). Returns the block's figures for the manifest."""
-    hold_tbb_to_one_thread()
     t0, cpu0 = time.monotonic(), cpu_s()
     origin = np.asarray(task["origin"])
     pts = tile_points(task)

@@ -17,10 +17,12 @@ import time
 import numpy as np
 
 from .. import io as sio
-from .tbb_hold import hold_tbb_to_one_thread
 
 #: Points per streamed chunk (the readers' own default block).
 CHUNK_POINTS = 1 << 20
+#: Threads a reader of a tile or scatter task decodes on (ReadOptions.threads): the task runs
+#: on one worker thread, one per core, so its reads take that core alone.
+READ_THREADS = 1
 
 SPILL_DIR = "spill"
 
@@ -79,7 +81,6 @@ def scatter_file(task):
     """Runs on a worker: streams one file and writes the spill of each tile in task["tiles"]
     (keys of the tiles still to map). Returns the points spilled per tile, the points read,
     and the task's wall and CPU time."""
-    hold_tbb_to_one_thread()
     t0, r0 = time.monotonic(), resource.getrusage(resource.RUSAGE_SELF)
     g = task["grid"]
     origin = np.asarray(task["origin"], dtype=float)
@@ -89,7 +90,8 @@ def scatter_file(task):
     handles, counts = {}, {}
     read = 0
     try:
-        for chunk in sio.PointCloudReader(task["path"], read_attributes=False, chunk_points=CHUNK_POINTS):
+        for chunk in sio.PointCloudReader(task["path"], read_attributes=False, chunk_points=CHUNK_POINTS,
+                                          threads=READ_THREADS):
             xyz = np.asarray(chunk.xyz)
             read += len(xyz)
             if len(xyz) == 0:
@@ -148,7 +150,8 @@ def read_box(paths, box, origin, points_max):
     origin = np.asarray(origin, dtype=float)
     out = _Points(points_max, ", ".join(paths))
     for path in paths:
-        for chunk in sio.PointCloudReader(path, read_attributes=False, chunk_points=CHUNK_POINTS, xy_box=list(box)):
+        for chunk in sio.PointCloudReader(path, read_attributes=False, chunk_points=CHUNK_POINTS, xy_box=list(box),
+                                          threads=READ_THREADS):
             xyz = np.asarray(chunk.xyz)
             if len(xyz):
                 np.add(xyz, np.asarray(chunk.origin) - origin, out=out.next_block(len(xyz)))

@@ -54,7 +54,8 @@ struct ReadOptions {
   /// keeps all. LAS/LAZ test each record before decoding the rest of it and skip a file whose
   /// header bounds miss the box; other formats filter after reading.
   Eigen::AlignedBox2d xy_box;
-  /// Threads decoding LAZ chunks; 0 = every core. The result does not depend on it.
+  /// Threads decoding LAS records and LAZ chunks (an arena of that many); 0 = every core of
+  /// the caller's arena. The result does not depend on it.
   std::size_t threads = 0;
 
   /// The fields for YAML and the CLI; xy_box as [min_x, min_y, max_x, max_y] or [] (no filter).
