@@ -5,6 +5,7 @@ cloud or other parameters are detected again and an unchanged one is not; ``sylv
 --cloud`` maps a changed cloud again (on real scans, data sylva did not make). Its start on a
 simulated stand: the demo's."""
 import json
+import math
 import os
 import shutil
 
@@ -226,12 +227,10 @@ def test_a_map_the_console_did_not_make_is_kept_only_for_its_own_cloud(tmp_path,
     assert "the folder does not say which cloud its map was made from" in capsys.readouterr().err
 
 
-def test_a_simulated_stand_starts_where_the_demo_starts(tmp_path):
-    # A ring of trunks 7 m around the uniform stand's centre (the layout's preferred start) and
-    # the trees outside it: the pose nearest the centre is valid but reaches no tree, so the
-    # demo (demo_mission.choose_start_and_select) starts from the stand's edge, and so does
-    # the console, whose selection is then the demo's.
-    from sylva import demo_mission as dm
+def pocket_folder(tmp_path):
+    """A stand folder of the pocket stand (pocket_stand): world.yaml, the map (trunks 3 m high
+    in the elevation, from which the console recomputes traversability and occupancy) and the
+    trees to harvest in console_trees.json."""
     from sylva import mapping
 
     from pocket_stand import pocket_stand
@@ -240,13 +239,22 @@ def test_a_simulated_stand_starts_where_the_demo_starts(tmp_path):
     os.makedirs(folder)
     c, g, trees, stem = pocket_stand()
     c.save(os.path.join(folder, WORLD_FILE))
-    # The console recomputes traversability and occupancy from the elevation: trunks 3 m high.
     g.set("elevation", np.where(stem > 0, 3.0, 0.0).astype(np.float32))
     mapping.save_map(g, os.path.join(folder, MAP_FILE))
     with open(os.path.join(folder, TREES_FILE), "w") as f:
         json.dump({"trees": [{"id": "d{}".format(i + 1), "x": x, "y": y, "dbh_m": 0.4, "score": 1.0, "snag": False}
                              for i, (x, y) in enumerate(trees)]}, f)
-    s = Stand(folder, progress=False)
+    return folder
+
+
+def test_a_simulated_stand_starts_where_the_demo_starts(tmp_path):
+    # A ring of trunks 7 m around the uniform stand's centre (the layout's preferred start) and
+    # the trees outside it: the pose nearest the centre is valid but reaches no tree, so the
+    # demo (demo_mission.choose_start_and_select) starts from the stand's edge, and so does
+    # the console, whose selection is then the demo's.
+    from sylva import demo_mission as dm
+
+    s = Stand(pocket_folder(tmp_path), progress=False)
     pocket = dm.choose_start(s.world, s.grid)  # the start nearest the centre alone
     assert pocket["found"] and np.hypot(pocket["pose"].x - 20, pocket["pose"].y - 20) < 6.5
     found, targets, _ = dm.choose_start_and_select(s.world, s.grid, [
@@ -255,3 +263,50 @@ def test_a_simulated_stand_starts_where_the_demo_starts(tmp_path):
     assert s.start_pose == pytest.approx([found["pose"].x, found["pose"].y, found["pose"].yaw_rad])
     assert np.hypot(s.start_pose[0] - 20, s.start_pose[1] - 20) > 7.5
     assert len(s.demo_selection(2)) == 2
+
+
+def test_the_consoles_mission_starts_where_the_console_plans_from(tmp_path):
+    # The mission process puts the machine at the console's start pose: the stand's (on the
+    # pocket stand, found from the stand's edge; the mission's own default would be the pocket
+    # nearest the centre) and, after the operator's set_start, the operator's.
+    import time
+
+    from sylva import demo_mission as dm
+    from sylva.console.service import Console
+
+    console = Console(Stand(pocket_folder(tmp_path), progress=False), localization="machine", planning_time_s=1.0)
+    try:
+        def first_pose():
+            # The machine's pose in the mission's first published state (after its first
+            # cycle); then the run is aborted, or has ended by itself.
+            run = console.start_mission(tree_ids=[console.stand.trees[0]["id"]])
+            t_end = time.monotonic() + 120
+            while time.monotonic() < t_end:
+                snap = console.mission.snapshot()
+                assert snap["error"] is None, snap["error"]
+                pose = (snap["state"] or {}).get("pose")
+                if pose is not None:
+                    try:
+                        console.mission_command("abort")
+                    except ValueError:  # the run ended by itself meanwhile
+                        pass
+                    while console.mission.active and time.monotonic() < t_end:
+                        time.sleep(0.2)
+                    return pose
+                time.sleep(0.1)
+            raise AssertionError("mission run {} published no state in 120 s".format(run["run"]))
+
+        def near(pose, xy):  # the simulated machine settles a little in its first cycle
+            return np.hypot(pose[0] - xy[0], pose[1] - xy[1]) < 0.3
+
+        console.add_tree(console.stand.trees[0]["id"])
+        edge = list(console.stand.start_pose)
+        pocket = dm.choose_start(console.stand.world, console.stand.grid)["pose"]  # run_mission's own default
+        assert np.hypot(edge[0] - pocket.x, edge[1] - pocket.y) > 5.0
+        assert near(first_pose(), edge)
+        # The operator's start: clear of the ring and of the simulated world's trunks (the
+        # simulator moves a machine placed on one).
+        console.set_start(36.0, 30.0, math.pi)
+        assert near(first_pose(), (36.0, 30.0))
+    finally:
+        console.close()

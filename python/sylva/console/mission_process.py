@@ -222,7 +222,8 @@ def mission_main(spec, commands, updates):
     """Entry point of the mission process. `spec`: world_yaml, map_path, targets, out_dir,
     seed, planning_time_s, localization ("scans" or "machine"), cloud, machine ("sim" or "can"),
     watch (default true; false runs the same mission without the hook, the benchmark's
-    reference)."""
+    reference), start ([x, y, yaw], map frame: where the machine stands, the console's start
+    pose; without it demo_mission.run_mission's default)."""
     try:
         from .. import demo_mission as dm
         from .. import io, mapping, sim
@@ -240,7 +241,8 @@ def mission_main(spec, commands, updates):
         res = dm.run_mission(world, grid, targets, out, seed=spec.get("seed", 1), config=cfg,
                              say_fn=watcher.say if watcher else lambda m: updates.put(("log", m)),
                              can_log=os.path.join(out, "can_bus.log") if spec.get("machine") == "can" else None,
-                             prior_map=prior, on_cycle=watcher)
+                             prior_map=prior, on_cycle=watcher,
+                             start=tuple(spec["start"]) if spec.get("start") is not None else None)
         summary = dm.summarize(res, targets)
         dm.write_json(os.path.join(out, "summary.json"), summary)
         if watcher is not None and watcher.hm is not None:  # the last state, with the last outcome

@@ -440,7 +440,9 @@ class Console:
     def start_mission(self, tree_ids=None, planning_time_s=None, localization=None, machine=None, watch=True):
         """Starts the mission on the harvest list (or the listed ids of it) in its own process,
         on the console's machine or `machine` ("sim", "can": the simulated machine behind the
-        HEAP CAN bus); `watch` false: without the console's hook (the benchmark's reference)."""
+        HEAP CAN bus); `watch` false: without the console's hook (the benchmark's reference).
+        The machine starts at the start pose the console plans from (the stand's, or the
+        operator's set_start)."""
         from .. import mapping
         from .stand import WORLD_FILE
 
@@ -478,7 +480,8 @@ class Console:
                        for t in trees]
             spec = {"world_yaml": os.path.join(self.stand.folder, WORLD_FILE), "map_path": map_path,
                     "targets": targets, "out_dir": out, "seed": self.seed, "planning_time_s": budget,
-                    "localization": loc, "cloud": self.stand.cloud_path, "machine": machine, "watch": watch}
+                    "localization": loc, "cloud": self.stand.cloud_path, "machine": machine, "watch": watch,
+                    "start": [float(v) for v in self.stand.start_pose]}
             run = self.mission.start(spec)
             self.version += 1
         return {"run": run, "trees": [t["id"] for t in targets], "out_dir": out, "machine": machine}
