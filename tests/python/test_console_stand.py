@@ -310,3 +310,22 @@ def test_the_consoles_mission_starts_where_the_console_plans_from(tmp_path):
         assert near(first_pose(), (36.0, 30.0))
     finally:
         console.close()
+
+
+def test_a_map_without_a_simulated_stand_starts_where_the_library_finds_a_start(tmp_path):
+    # The pocket stand's map without its world.yaml (as a real scan's map folder): the start is
+    # the library's search (sylva.mission.find_start_and_targets from the map's centre, as
+    # `sylva plan --search-start`), so the console does not plan from the pocket in the ring,
+    # from which no tree is reachable, but from the map's edge, and it reaches a tree.
+    from sylva import core, mission
+    from sylva import demo_mission as dm
+
+    folder = pocket_folder(tmp_path)
+    os.remove(os.path.join(folder, WORLD_FILE))
+    s = Stand(folder, progress=False)
+    assert s.world is None
+    assert np.hypot(s.start_pose[0] - 20, s.start_pose[1] - 20) > 7.5
+    sc = mission.TargetSelectionConfig()
+    sc.count = 1
+    reached = mission.select_reachable_targets(dm.harvest_planner(s.grid), core.Pose2(*s.start_pose), s.trees, sc)
+    assert len(reached["selected"]) == 1, reached["message"]

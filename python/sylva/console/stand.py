@@ -7,8 +7,10 @@ pipeline's traversability and occupancy with the corrections (sylva.mapping), th
 layers and the stand detection's stems (sylva.demo_mission), the stand detection (a folder's
 cloud as ``sylva detect`` detects it, sylva.perception.profile_and_detect_file; a simulated
 stand's own mapping cloud as ``sylva demo`` detects it, demo_mission.profile_and_detect_trees,
-the same path in memory), the coordinate conversions (sylva.planning.source_to_map /
-map_to_source, as ``sylva plan``), the tree-list files (sylva.mission).
+the same path in memory), the start pose (sylva.mission.find_start_and_targets, on a
+simulated stand through demo_mission.choose_start_and_select), the coordinate conversions
+(sylva.planning.source_to_map / map_to_source, as ``sylva plan``), the tree-list files
+(sylva.mission).
 """
 import hashlib
 import json
@@ -426,9 +428,36 @@ class Stand:
             found, _, _ = dm.choose_start_and_select(self.world, self.grid, self._detections())
             return [found["pose"].x, found["pose"].y, found["pose"].yaw_rad] if found["found"] else list(
                 found["preferred"])
+        return self._map_start()
+
+    def _map_start(self):
+        # A map without a simulated stand: the library's start search
+        # (sylva.mission.find_start_and_targets, as `sylva plan --search-start`) from the map's
+        # centre facing +x, with the detected trees nearest each start first: the valid start
+        # nearest the centre from which a tree is reachable, else one near the map's edges and
+        # corners; with no tree, the valid start nearest the centre. No valid start anywhere:
+        # the centre itself (the planning then says why nothing is reachable).
+        from .. import core, mission
+        from .. import demo_mission as dm
+
         lo, hi = np.asarray(self.base_grid.min_corner, float), np.asarray(self.base_grid.max_corner, float)
         c = 0.5 * (lo + hi)
-        return [float(c[0]), float(c[1]), 0.0]
+        centre = [float(c[0]), float(c[1]), 0.0]
+        trees = self.trees  # dicts id, x, y, dbh_m, snag: the library's candidates as they are
+
+        def nearest_first(start):
+            return sorted(trees, key=lambda t: math.hypot(t["x"] - start.x, t["y"] - start.y))
+
+        selection = mission.TargetSelectionConfig()
+        selection.count = 1  # a start that reaches one tree will do: the operator picks the rest
+        selection.first_solution_only = True
+        search = mission.StartSearchConfig()
+        search.search_stand_edges = bool(trees)
+        found = mission.find_start_and_targets(dm.harvest_planner(self.grid), core.Pose2(*centre), nearest_first,
+                                               selection, search)["start"]
+        if not found["found"]:
+            return centre
+        return [found["pose"].x, found["pose"].y, found["pose"].yaw_rad]
 
     # ---- the map with corrections ---------------------------------------------------------
 
