@@ -210,6 +210,7 @@ void bind_localization(py::module_& /*root*/, py::module_& m) {
       .def_readwrite("sweep_min_inlier_ratio", &IcpLocalizerConfig::sweep_min_inlier_ratio)
       .def_readwrite("sweep_motion_sigma_m", &IcpLocalizerConfig::sweep_motion_sigma_m)
       .def_readwrite("sweep_motion_sigma_rad", &IcpLocalizerConfig::sweep_motion_sigma_rad)
+      .def_readwrite("partial_when_degenerate", &IcpLocalizerConfig::partial_when_degenerate)
       .def_readwrite("max_consecutive_failures", &IcpLocalizerConfig::max_consecutive_failures)
       .def_readwrite("prediction_translation_variance_m2", &IcpLocalizerConfig::prediction_translation_variance_m2)
       .def_readwrite("prediction_rotation_variance_rad2", &IcpLocalizerConfig::prediction_rotation_variance_rad2)
@@ -220,7 +221,8 @@ void bind_localization(py::module_& /*root*/, py::module_& m) {
       .value("OK", LocalizationStatus::Ok)
       .value("LOW_CONFIDENCE", LocalizationStatus::LowConfidence)
       .value("LOST", LocalizationStatus::Lost)
-      .value("NOT_INITIALIZED", LocalizationStatus::NotInitialized);
+      .value("NOT_INITIALIZED", LocalizationStatus::NotInitialized)
+      .value("PARTIAL", LocalizationStatus::Partial);
 
   py::class_<LocalizationResult>(m, "LocalizationResult", "Outcome of IcpLocalizer.update.")
       .def_readonly("status", &LocalizationResult::status)
@@ -232,6 +234,7 @@ void bind_localization(py::module_& /*root*/, py::module_& m) {
       .def_readonly("icp", &LocalizationResult::icp)
       .def_readonly("scan_points_used", &LocalizationResult::scan_points_used)
       .def_readonly("sweep_estimated", &LocalizationResult::sweep_estimated)
+      .def_readonly("unconstrained_direction", &LocalizationResult::unconstrained_direction)
       .def_readonly("consecutive_failures", &LocalizationResult::consecutive_failures)
       .def_readonly("time_ms", &LocalizationResult::time_ms)
       .def("ok", &LocalizationResult::ok);

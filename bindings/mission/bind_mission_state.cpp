@@ -94,16 +94,20 @@ void bind_mission_state(py::module_& m) {
       .def("update", [](StateEstimator& e, const machine::Machine& mm) { return estimateToDict(e.update(mm.state())); },
            py::arg("machine"), "Reads the machine's state (odometry, IMU, joints, its pose as a fix); returns the estimate.")
       .def("add_fix",
-           [](StateEstimator& e, double stamp_s, const Pose2& pose, double z_m, bool sensor_module, double sigma_m) {
+           [](StateEstimator& e, double stamp_s, const Pose2& pose, double z_m, bool sensor_module, double sigma_m,
+              const Eigen::Vector3d& unconstrained_direction) {
              LocalizationFix f;
              f.stamp_s = stamp_s;
              f.pose = Pose3::fromPose2(pose, z_m);
              f.frame = sensor_module ? FixFrame::SensorModule : FixFrame::Base;
              f.position_sigma_m = sigma_m;
+             f.unconstrained_direction = unconstrained_direction;
              return e.addFix(f);
            },
            py::arg("stamp_s"), py::arg("pose"), py::arg("z_m") = 0.0, py::arg("sensor_module") = false,
-           py::arg("sigma_m") = 0.0)
+           py::arg("sigma_m") = 0.0, py::arg("unconstrained_direction") = Eigen::Vector3d::Zero().eval(),
+           "A localization fix (as LocalizationFix); unconstrained_direction (map frame, unit) makes it a partial fix "
+           "that carries no information along that direction, zero a full fix.")
       .def("relocalize", &StateEstimator::relocalize)
       .def_property_readonly("estimate", [](const StateEstimator& e) { return estimateToDict(e.estimate()); })
       .def_property_readonly(
@@ -158,6 +162,7 @@ void bind_mission_state(py::module_& m) {
           d["fixes_accepted"] = l->stats().fixes_accepted;
           d["fixes_rejected"] = l->stats().fixes_rejected;
           d["icp_not_ok"] = l->stats().icp_not_ok;
+          d["partial_fixes"] = l->stats().partial_fixes;
           d["cpu_s"] = l->stats().cpu_s;
           const StartLocalization& st = l->start();
           py::dict start;
@@ -171,7 +176,8 @@ void bind_mission_state(py::module_& m) {
           d["start"] = start;
           return d;
         },
-        "The scan localization's counts and cost (scans, fixes_accepted, fixes_rejected, icp_not_ok, cpu_s) and "
+        "The scan localization's counts and cost (scans, fixes_accepted, fixes_rejected, icp_not_ok, partial_fixes "
+        "(of fixes_accepted: scans that left one direction unconstrained), cpu_s) and "
         "how its first fix was found (start: localized, failed, attempts, offset_m, offset_yaw_rad, time_s, "
         "message); None when the machine's own pose is the fix.");
   };

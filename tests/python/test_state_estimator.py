@@ -28,6 +28,17 @@ def test_fixes_and_jump_rejection():
     assert e["fixes_rejected"] == 1 and e["localization"] == "ok"
 
 
+def test_partial_fix_moves_the_estimate_only_across_its_direction():
+    est = mission.StateEstimator()
+    est.reset(core.Pose2(1.0, 2.0, 0.0), 0.0, 0.0)
+    r = est.add_fix(0.0, core.Pose2(1.05, 2.03, 0.0), unconstrained_direction=np.array([1.0, 0.0, 0.0]))
+    assert r.status == mission.FixStatus.ACCEPTED
+    e = est.estimate
+    assert abs(e["pose"].x - 1.0) < 1e-9 and e["pose"].y > 2.01
+    with pytest.raises(TypeError):
+        est.add_fix(0.0, core.Pose2(1.0, 2.0, 0.0), unconstrained_direction="x")
+
+
 def test_estimating_machine_stops_when_localization_is_lost():
     simm = sim.SimulatedMachine()
     simm.inject_fault(sim.SimFault("localization_jump", start_s=0.5, jump=np.array([3.0, 0.0, 0.0])))

@@ -20,6 +20,7 @@ const char* localizationStatusName(LocalizationStatus status) {
     case LocalizationStatus::LowConfidence: return "low_confidence";
     case LocalizationStatus::Lost: return "lost";
     case LocalizationStatus::NotInitialized: return "not_initialized";
+    case LocalizationStatus::Partial: return "partial";
   }
   return "unknown";
 }
@@ -40,6 +41,7 @@ void IcpLocalizerConfig::visitFields(FieldVisitor& v) {
   v.field("sweep_min_inlier_ratio", sweep_min_inlier_ratio);
   v.field("sweep_motion_sigma_m", sweep_motion_sigma_m);
   v.field("sweep_motion_sigma_rad", sweep_motion_sigma_rad);
+  v.field("partial_when_degenerate", partial_when_degenerate);
   v.field("max_consecutive_failures", max_consecutive_failures);
   v.field("prediction_translation_variance_m2", prediction_translation_variance_m2);
   v.field("prediction_rotation_variance_rad2", prediction_rotation_variance_rad2);
@@ -123,6 +125,25 @@ bool IcpLocalizer::acceptable(const IcpResult& r) const {
   if (r.ok()) return true;
   return config_.accept_not_converged && r.status == IcpStatus::NotConverged &&
          r.last_step_m <= config_.not_converged_max_step_m && r.last_step_rad <= config_.not_converged_max_step_rad;
+}
+
+bool IcpLocalizer::partiallyAcceptable(const IcpResult& r, const Pose3& guess) const {
+  if (!config_.partial_when_degenerate || r.status != IcpStatus::Degenerate) return false;
+  const IcpHealth& h = r.health;
+  const IcpConfig& c = config_.icp;
+  if (h.too_few_correspondences || h.low_overlap || h.high_residual) return false;
+  if (r.translation_eigenvalues(1) < c.min_translation_information ||
+      r.rotation_eigenvalues(0) < c.min_rotation_information_m2 || !r.weakest_direction.allFinite() ||
+      r.weakest_direction.norm() < 0.5)
+    return false;
+  const Eigen::Vector3d u = r.weakest_direction.normalized();
+  const auto across = [&](const Eigen::Vector3d& v) { return (v - u * u.dot(v)).norm(); };
+  if (across(r.pose.translation - guess.translation) > c.max_pose_jump_m || rotationAngle(guess, r.pose) > c.max_pose_jump_rad)
+    return false;
+  // Converged, or stopped at the cap with a small last step across u (as acceptable()).
+  return h.converged ||
+         (config_.accept_not_converged && across(r.last_step.head<3>()) <= config_.not_converged_max_step_m &&
+          r.last_step.tail<3>().norm() <= config_.not_converged_max_step_rad);
 }
 
 namespace {
@@ -255,6 +276,7 @@ LocalizationResult IcpLocalizer::update(const PointCloud& scan, double time_s, c
   }
 
   const bool accept = acceptable(out.icp);
+  const bool partial = !accept && partiallyAcceptable(out.icp, prediction);
   prev_pose_ = pose_;
   prev_time_s_ = time_s_;
   if (accept) {
@@ -262,6 +284,18 @@ LocalizationResult IcpLocalizer::update(const PointCloud& scan, double time_s, c
     covariance_ = out.icp.covariance;
     failures_ = 0;
     out.status = LocalizationStatus::Ok;
+  } else if (partial) {
+    // The scan's pose across the unconstrained direction u, the prediction's along it; the
+    // variance along u grows as while dead reckoning.
+    const Eigen::Vector3d u = out.icp.weakest_direction.normalized();
+    pose_ = out.icp.pose;
+    pose_.translation -= u * u.dot(out.icp.pose.translation - prediction.translation);
+    const double var_u = u.dot(covariance_.topLeftCorner<3, 3>() * u) + config_.prediction_translation_variance_m2;
+    covariance_ = out.icp.covariance;
+    covariance_.topLeftCorner<3, 3>() += var_u * u * u.transpose();
+    failures_ = 0;
+    out.unconstrained_direction = u;
+    out.status = LocalizationStatus::Partial;
   } else {
     // Do not jump: dead-reckon on the prediction and grow the uncertainty.
     pose_ = prediction;

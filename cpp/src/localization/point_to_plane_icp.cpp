@@ -208,6 +208,7 @@ IcpResult PointToPlaneIcp::align(const VoxelMap& target, const Eigen::Matrix3Xd&
   bool converged = false;
   int iterations = 0;
   double last_step_m = 0.0, last_step_rad = 0.0;
+  Vector6d last_step = Vector6d::Zero();
   for (; iterations < config_.max_iterations && !converged;) {
     const Pass p = pass(pose);
     if (p.correspondences < config_.min_correspondences) break;
@@ -219,6 +220,7 @@ IcpResult PointToPlaneIcp::align(const VoxelMap& target, const Eigen::Matrix3Xd&
     const Vector6d delta = -damped.ldlt().solve(p.g);
     if (!delta.allFinite()) break;
     pose = applyIncrement(pose, delta);
+    last_step = delta;
     last_step_m = delta.head<3>().norm();
     last_step_rad = delta.tail<3>().norm();
     converged = delta.head<3>().norm() < config_.convergence_translation_m &&
@@ -231,6 +233,7 @@ IcpResult PointToPlaneIcp::align(const VoxelMap& target, const Eigen::Matrix3Xd&
   result.iterations = iterations;
   result.last_step_m = last_step_m;
   result.last_step_rad = last_step_rad;
+  result.last_step = last_step;
   result.correspondences = fin.correspondences;
   result.hessian = fin.h;
   const auto n_src = static_cast<double>(source.cols());

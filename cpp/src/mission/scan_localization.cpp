@@ -101,14 +101,17 @@ void ScanLocalization::step(machine::Machine& machine, StateEstimator& estimator
   }
   last_ = localizer_.update(scan.points, scan.stamp_s, predicted);
   ++stats_.scans;
-  if (last_.ok()) {
+  const bool partial = last_.status == localization::LocalizationStatus::Partial;
+  if (last_.ok() || partial) {
     LocalizationFix fix;
     fix.stamp_s = scan.stamp_s;
     fix.pose = last_.pose;
     fix.frame = FixFrame::SensorModule;
+    fix.unconstrained_direction = last_.unconstrained_direction;
     const FixResult r = estimator.addFix(fix);
     if (r.status == FixStatus::Accepted || r.status == FixStatus::Initialized) {
       ++stats_.fixes_accepted;
+      if (partial) ++stats_.partial_fixes;
     } else {
       ++stats_.fixes_rejected;
     }

@@ -169,7 +169,10 @@ void StateEstimator::addMachineState(const machine::MachineState& state) {
 
 FixResult StateEstimator::addFix(const LocalizationFix& fix) {
   FixResult r;
-  if (!finitePose(fix.pose) || !std::isfinite(fix.stamp_s)) {
+  const Eigen::Vector3d& unconstrained = fix.unconstrained_direction;
+  const bool partial = unconstrained.squaredNorm() > 0.0;
+  if (!finitePose(fix.pose) || !std::isfinite(fix.stamp_s) || !unconstrained.allFinite() ||
+      (partial && !initialized_)) {
     r.status = FixStatus::RejectedInvalid;
     return r;
   }
@@ -228,10 +231,26 @@ FixResult StateEstimator::addFix(const LocalizationFix& fix) {
   Eigen::Matrix3d Ps = k >= 0 ? history_[static_cast<std::size_t>(k)].P : P_;
   Eigen::Vector3d nu = z - xs;
   nu(2) = wrapAngle(nu(2));
-  const Eigen::Matrix3d S = Ps + R;
-  const Eigen::Matrix3d S_inv = S.inverse();
+  // The measured combinations of (x, y, yaw): all three, or for a partial fix whose
+  // unconstrained direction u is mostly horizontal the position across it and the yaw. A
+  // mostly vertical u (|u_xy|^2 < 1/2) leaves every horizontal direction more than half
+  // of the scan's second-weakest translation information: x and y are measured.
+  Eigen::MatrixXd Hm = Eigen::MatrixXd::Identity(3, 3);
+  const Eigen::Vector2d u_h = unconstrained.head<2>();
+  if (partial && u_h.squaredNorm() >= 0.5 * unconstrained.squaredNorm()) {
+    const Eigen::Vector2d across = Eigen::Vector2d(-u_h.y(), u_h.x()).normalized();
+    Hm = Eigen::MatrixXd::Zero(2, 3);
+    Hm.row(0) << across.x(), across.y(), 0.0;
+    Hm(1, 2) = 1.0;
+  }
+  const Eigen::VectorXd nu_m = Hm * nu;
+  const Eigen::MatrixXd R_m = Hm * R * Hm.transpose();
+  const Eigen::MatrixXd S = Hm * Ps * Hm.transpose() + R_m;
+  const Eigen::MatrixXd S_inv = S.inverse();
   r.innovation = nu;
-  r.mahalanobis2 = nu.dot(S_inv * nu);
+  // The 3-dof gate also for the 2-dof partial fix (99.9 % of the 2-dof innovations are
+  // below 13.8): slightly permissive, never stricter.
+  r.mahalanobis2 = nu_m.dot(S_inv * nu_m);
   if (r.mahalanobis2 > config_.gate_chi2 && !force_next_fix_) {
     r.status = FixStatus::RejectedJump;
     ++estimate_.consecutive_rejections;
@@ -239,11 +258,11 @@ FixResult StateEstimator::addFix(const LocalizationFix& fix) {
     refreshStatus(now);
     return r;
   }
-  const Eigen::Matrix3d K = Ps * S_inv;
-  xs += K * nu;
+  const Eigen::MatrixXd K = Ps * Hm.transpose() * S_inv;
+  xs += K * nu_m;
   xs(2) = wrapAngle(xs(2));
-  const Eigen::Matrix3d I_K = Eigen::Matrix3d::Identity() - K;
-  Ps = I_K * Ps * I_K.transpose() + K * R * K.transpose();  // Joseph form: stays symmetric positive definite
+  const Eigen::Matrix3d I_K = Eigen::Matrix3d::Identity() - K * Hm;
+  Ps = I_K * Ps * I_K.transpose() + K * R_m * K.transpose();  // Joseph form: stays symmetric positive definite
   x_ = xs;
   P_ = Ps;
   if (k >= 0) {
@@ -251,7 +270,7 @@ FixResult StateEstimator::addFix(const LocalizationFix& fix) {
     history_[static_cast<std::size_t>(k)].P = Ps;
     repropagateFrom(static_cast<std::size_t>(k) + 1);
   }
-  z_ += config_.height_gain * (base.translation.z() - z_);
+  if (!partial) z_ += config_.height_gain * (base.translation.z() - z_);
   // IMU mounting offset: the fix's roll/pitch against the IMU's, low-pass filtered.
   const Eigen::Vector2d tilt_error(wrapAngle(rpy.x() - roll_), wrapAngle(rpy.y() - pitch_));
   tilt_offset_ += config_.tilt_offset_gain * (tilt_error - tilt_offset_);

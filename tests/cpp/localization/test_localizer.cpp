@@ -4,6 +4,8 @@
 
 #include <cmath>
 #include <cstdio>
+#include <random>
+#include <vector>
 
 #include "localization/localization_test_world.hpp"
 #include "sylva/core/error.hpp"
@@ -131,6 +133,66 @@ TEST(IcpLocalizer, GroundOnlyClearingIsDegenerate) {
   LocalizationResult last = r;
   for (int i = 0; i < loc.config().max_consecutive_failures; ++i) last = loc.update(d.scans[2], d.time_s[2] + 0.1 * (i + 1));
   EXPECT_EQ(last.status, LocalizationStatus::Lost);
+}
+
+// Ground and one straight wall along x: the scan fixes y (the wall), z, roll, pitch (the
+// ground) and yaw (the wall's extent) but not x, the situation of a sparse stand seen past
+// the arm or out of a stand's edge (a few trunks in one direction). The registration is
+// right across x; taking none of it (the localizer before Partial) leaves the estimate
+// without fixes until the mission declares the localization lost, at a machine standing still.
+TEST(IcpLocalizer, ScanConstrainingAllButOneDirectionGivesAPartialFix) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> jitter(-0.02, 0.02);
+  auto scene = [&](double step) {
+    std::vector<Eigen::Vector3d> pts;
+    for (double x = -20.0; x <= 20.0; x += step)
+      for (double y = -20.0; y <= 8.0; y += step) pts.emplace_back(x + jitter(rng), y + jitter(rng), 0.1 * std::sin(0.3 * y));
+    for (double x = -20.0; x <= 20.0; x += step)
+      for (double z = 0.0; z <= 4.0; z += step) pts.emplace_back(x + jitter(rng), 8.0 + jitter(rng), z);
+    Eigen::Matrix3Xd m(3, static_cast<Eigen::Index>(pts.size()));
+    for (std::size_t i = 0; i < pts.size(); ++i) m.col(static_cast<Eigen::Index>(i)) = pts[i];
+    return m;
+  };
+  const auto map = std::make_shared<const VoxelMap>(VoxelMap::build(scene(0.1)));
+  const Pose3 truth = Pose3::fromRpy({1.0, 0.5, 2.5}, 0.0, 0.0, 0.2);
+  const Eigen::Matrix3Xd world = scene(0.13);
+  const Eigen::Matrix3Xd local =
+      (truth.rotation.conjugate().toRotationMatrix() * (world.colwise() - truth.translation));
+  PointCloud scan(PointMatrix(local.transpose()));
+  // The prediction 0.3 m off along x, 0.15 m across it, 0.02 rad in yaw.
+  const Pose3 start = Pose3::fromRpy(truth.translation + Eigen::Vector3d(0.3, -0.15, 0.0), 0.0, 0.0, 0.22);
+
+  IcpLocalizer loc(map);
+  loc.initialize(start, 0.0);
+  const LocalizationResult r = loc.update(scan, 0.1);
+  std::printf("wall: status %s (icp %s), t-info %.4f %.4f %.4f, r-info %.4f, converged %d, last step %.5f m "
+              "%.6f rad, direction %.3f %.3f %.3f\n",
+              localizationStatusName(r.status), icpStatusName(r.icp.status), r.icp.translation_eigenvalues(0),
+              r.icp.translation_eigenvalues(1), r.icp.translation_eigenvalues(2), r.icp.rotation_eigenvalues(0),
+              r.icp.health.converged ? 1 : 0, r.icp.last_step_m, r.icp.last_step_rad, r.unconstrained_direction.x(),
+              r.unconstrained_direction.y(), r.unconstrained_direction.z());
+  ASSERT_EQ(r.status, LocalizationStatus::Partial) << icpStatusName(r.icp.status);
+  EXPECT_FALSE(r.ok());
+  EXPECT_EQ(r.icp.status, IcpStatus::Degenerate);
+  EXPECT_EQ(r.consecutive_failures, 0);
+  EXPECT_GT(std::abs(r.unconstrained_direction.x()), 0.99);
+  EXPECT_NEAR(r.unconstrained_direction.norm(), 1.0, 1e-9);
+  // Across x the scan's pose, along x the prediction's.
+  EXPECT_NEAR(r.pose.translation.y(), truth.translation.y(), 0.02);
+  EXPECT_NEAR(r.pose.translation.z(), truth.translation.z(), 0.02);
+  EXPECT_LT(rotationAngle(r.pose, truth), 0.003);
+  EXPECT_NEAR(r.unconstrained_direction.dot(r.pose.translation - start.translation), 0.0, 1e-9);
+  // The variance along x keeps the dead reckoning's, not the fit's.
+  EXPECT_GT(r.covariance(0, 0), r.covariance(1, 1));
+
+  // Off, the same scan is only a failure (no information from it at all).
+  IcpLocalizerConfig strict;
+  strict.partial_when_degenerate = false;
+  IcpLocalizer old(map, strict);
+  old.initialize(start, 0.0);
+  const LocalizationResult o = old.update(scan, 0.1);
+  EXPECT_EQ(o.status, LocalizationStatus::LowConfidence);
+  EXPECT_LT((o.pose.translation - start.translation).norm(), 1e-12);
 }
 
 TEST(IcpLocalizer, BadInput) {

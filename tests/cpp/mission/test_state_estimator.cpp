@@ -220,6 +220,47 @@ TEST(StateEstimator, DropoutDegradesThenLosesAndFusedStateFlagsIt) {
   EXPECT_EQ(est.fused(s).faults & machine::kFaultLocalizationLost, 0u);
 }
 
+// A scan that constrains every direction but one (localization Partial) is a fix across
+// that direction only: the estimate stays localized at a machine standing still, takes the
+// fix's position across the direction and keeps its own along it.
+TEST(StateEstimator, PartialFixUpdatesOnlyAcrossItsUnconstrainedDirection) {
+  StateEstimator est(quietConfig());
+  machine::MachineState s;
+  s.valid = true;
+  s.cabin_yaw_rad = 0.0;
+  const Pose3 start = Pose3::fromRpy({10.0, 5.0, 1.0}, 0.0, 0.0, 0.3);
+  // A partial fix cannot start the filter.
+  LocalizationFix f;
+  f.pose = start;
+  f.unconstrained_direction = Eigen::Vector3d::UnitX();
+  EXPECT_EQ(est.addFix(f).status, FixStatus::RejectedInvalid);
+  est.reset(start, 0.0);
+  // The fixes say 0.2 m further along x (unconstrained) and 0.04 m along y, 0.3 m higher.
+  f.pose = Pose3::fromRpy({10.2, 5.04, 1.3}, 0.0, 0.0, 0.3);
+  for (int i = 1; i <= 1000; ++i) {
+    s.time_s = 0.01 * i;
+    est.addMachineState(s);
+    if (i % 50 == 0) {
+      f.stamp_s = s.time_s;
+      EXPECT_EQ(est.addFix(f).status, FixStatus::Accepted) << "t = " << s.time_s;
+    }
+  }
+  const EstimatedState& e = est.estimate();
+  EXPECT_EQ(e.localization, LocalizationStatus::Ok);  // 10 s > lost_after_s, with fixes
+  EXPECT_NEAR(e.base_pose.translation.y(), 5.04, 0.005);
+  EXPECT_NEAR(e.base_pose.translation.x(), 10.0, 1e-9);
+  EXPECT_NEAR(e.base_pose.translation.z(), 1.0, 1e-9);
+  EXPECT_GT(e.covariance(0, 0), 10.0 * e.covariance(1, 1));  // x dead-reckoned
+  // A mostly vertical unconstrained direction leaves x and y to the fix.
+  f.unconstrained_direction = Eigen::Vector3d(0.3, 0.0, 0.95).normalized();
+  f.stamp_s = 10.0;
+  EXPECT_EQ(est.addFix(f).status, FixStatus::Accepted);
+  EXPECT_GT(est.estimate().base_pose.translation.x(), 10.05);
+  // Not finite: invalid.
+  f.unconstrained_direction = Eigen::Vector3d(std::nan(""), 0.0, 0.0);
+  EXPECT_EQ(est.addFix(f).status, FixStatus::RejectedInvalid);
+}
+
 TEST(EstimatingMachine, WrapsTheSimulatedMachine) {
   auto sim = std::make_shared<sim::SimulatedMachine>();
   EstimatingMachine m(sim);

@@ -67,6 +67,15 @@ struct IcpLocalizerConfig {
   /// enough to keep the 12-unknown problem away from its null spaces.
   double sweep_motion_sigma_m = 0.3;
   double sweep_motion_sigma_rad = 0.1;  ///< see sweep_motion_sigma_m
+  /// Take a registration that fits the map well but leaves one translation direction
+  /// unconstrained (status Partial): every health check passed but the degeneracy one,
+  /// which only the weakest translation eigenvalue failed. A sparse stand seen past the
+  /// held arm, or a stand's edge behind the sensor, leaves a scan of mostly ground and a
+  /// few trunks whose translation information along one horizontal direction falls under
+  /// min_translation_information while the fit across it stays at centimetres (the mission
+  /// matrix met ten such scans in a row, rejected, at a machine standing still: lost). The
+  /// pose along that direction stays the prediction's; the other five are the scan's.
+  bool partial_when_degenerate = true;
   /// After this many rejected scans in a row the status is Lost (re-localize).
   int max_consecutive_failures = 5;
   /// Growth of the pose variance per rejected scan (m^2, rad^2) while dead reckoning.
@@ -93,6 +102,10 @@ enum class LocalizationStatus : std::uint8_t {
   LowConfidence = 1,   ///< ICP failed a health check; pose is the odometry prediction
   Lost = 2,            ///< too many failures in a row; re-localize
   NotInitialized = 3,  ///< initialize() has not been called
+  /// The scan fixes every direction but one translation direction
+  /// (LocalizationResult::unconstrained_direction), along which the pose is the prediction's
+  /// (IcpLocalizerConfig::partial_when_degenerate).
+  Partial = 4,
 };
 /// The status as a lower-case name ("ok", "low_confidence", ...).
 const char* localizationStatusName(LocalizationStatus status);
@@ -107,6 +120,9 @@ struct LocalizationResult {
   int scan_points_used = 0;  ///< points registered after the filters
   /// The result comes from the scan deskewed with its own estimated sweep motion.
   bool sweep_estimated = false;
+  /// Partial: the unit direction (map frame) the scan does not constrain (ICP's weakest
+  /// translation direction); zero otherwise.
+  Eigen::Vector3d unconstrained_direction = Eigen::Vector3d::Zero();
   int consecutive_failures = 0;  ///< rejected scans in a row so far
   double time_ms = 0.0;  ///< wall time of update() (preprocessing + ICP)
   /// Whether status is Ok.
@@ -147,6 +163,12 @@ class IcpLocalizer {
   /// Whether the localizer accepts an ICP result (Ok, or NotConverged with a small last
   /// step when accept_not_converged).
   bool acceptable(const IcpResult& result) const;
+  /// Whether a result that acceptable() refuses is a partial one: Degenerate along its
+  /// weakest translation direction only (the other two translation eigenvalues and every
+  /// rotation eigenvalue at their minimum or above), every other check passing, the jump
+  /// from `guess` and the convergence (as acceptable()) measured across that direction
+  /// (the pose may slide along it without changing the fit).
+  bool partiallyAcceptable(const IcpResult& result, const Pose3& guess) const;
 
  private:
   // Continuous-time registration of the scan (deskewed by `motion`) from `start`; false if

@@ -130,6 +130,9 @@ struct IcpResult {
   /// iteration cap just short of the tolerance from one still sliding or oscillating.
   double last_step_m = 0.0;
   double last_step_rad = 0.0;  ///< see last_step_m
+  /// The last Gauss-Newton update itself (translation x y z, rotation x y z): along a
+  /// degenerate direction the pose may still slide while the rest has converged.
+  Vector6d last_step = Vector6d::Zero();
   /// Whether status is Ok.
   bool ok() const { return status == IcpStatus::Ok; }
 };

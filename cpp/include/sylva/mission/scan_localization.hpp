@@ -55,6 +55,9 @@ struct ScanLocalizationStats {
   int scans = 0;            ///< scans registered (after the first, which initializes)
   int fixes_accepted = 0;   ///< fixes the estimator took
   int fixes_rejected = 0;   ///< fixes the estimator's gate refused
+  /// Of fixes_accepted, those of scans that left one direction unconstrained
+  /// (localization::LocalizationStatus::Partial: the estimate dead-reckons along it).
+  int partial_fixes = 0;
   int icp_not_ok = 0;       ///< scans the localizer flagged (low confidence / lost): no fix
   double cpu_s = 0.0;       ///< CPU time of the registrations (this thread)
 };
@@ -78,7 +81,8 @@ class ScanLocalization {
   /// InvalidArgument for a null or empty map or a bad config.
   ScanLocalization(std::shared_ptr<const localization::VoxelMap> map, ScanLocalizationConfig config = {});
   /// After a control cycle: every period_s, the newest scan of the sensor is registered,
-  /// predicted from the estimate's sensor pose, and an accepted registration is a fix.
+  /// predicted from the estimate's sensor pose, and an accepted registration is a fix (a
+  /// partial one, LocalizationFix::unconstrained_direction, for a Partial registration).
   void step(machine::Machine& machine, StateEstimator& estimator, double now_s);
   /// The configuration (validated).
   const ScanLocalizationConfig& config() const { return config_; }

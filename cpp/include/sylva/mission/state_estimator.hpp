@@ -96,6 +96,12 @@ struct LocalizationFix {
   FixFrame frame = FixFrame::Base;  ///< which frame `pose` is of
   double position_sigma_m = 0.0;  ///< <= 0: the config's sigma
   double yaw_sigma_rad = 0.0;     ///< 1-sigma of the yaw (rad); <= 0: the config's sigma
+  /// A partial fix: the unit direction (map frame) along which the pose carries no
+  /// information (a scan that constrains the other directions only,
+  /// localization::LocalizationStatus::Partial). Mostly horizontal: the fix updates the
+  /// estimate across it and the yaw; mostly vertical: x, y and yaw. A partial fix never
+  /// updates the height and cannot start the filter. Zero: a full fix.
+  Eigen::Vector3d unconstrained_direction = Eigen::Vector3d::Zero();
 };
 
 /// What the estimator did with a fix.
@@ -104,7 +110,7 @@ enum class FixStatus : std::uint8_t {
   Initialized = 1,     ///< the estimate starts (or restarts) at the fix
   RejectedJump = 2,    ///< outside the Mahalanobis gate
   RejectedStale = 3,   ///< older than the odometry history (history_s)
-  RejectedInvalid = 4  ///< a non-finite pose or stamp
+  RejectedInvalid = 4  ///< a non-finite pose, stamp or direction, or a partial fix before the first full one
 };
 /// "accepted", "initialized", "rejected_jump", "rejected_stale" or "rejected_invalid".
 const char* toString(FixStatus status);
