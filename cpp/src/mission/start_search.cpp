@@ -62,8 +62,8 @@ StartAndTargets findStartAndTargets(const planning::HarvestPlanner& planner, con
     best.start.check.detail += "; no valid start near the stand's edges and corners either";
   } else if (best.selection.selected.empty() && searched > 0 && best.has_selection) {
     std::ostringstream os;
-    os << "; the valid starts near the stand's edges and corners (" << edge_starts << " of " << searched
-       << " poses had one) reach none either";
+    os << "; the " << edge_starts << " distinct valid starts found near the stand's edges and corners (from "
+       << searched << " poses searched) reach none either";
     best.selection.message += os.str();
   }
   return best;

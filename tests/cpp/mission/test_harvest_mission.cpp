@@ -277,6 +277,26 @@ TEST(HarvestMission, ResumeSkipsOnlyTreesFinishedInTheLog) {
   for (const MissionEvent& e : mission.log().events())
     if (e.event == "path_planned") logged = std::abs(e.values.at("candidates_yaw_rad") - first_heading) < 1e-9;
   EXPECT_TRUE(logged);
+
+  // A tree with a plan of its own in the log (planned, then the crash) is planned again with
+  // that plan's heading, not the mission's first.
+  const double own_heading = -0.6;
+  {
+    MissionLog log(log_path);
+    MissionEvent e;
+    e.tree = "b";
+    e.task = "plan_approach";
+    e.event = "path_planned";
+    e.values["candidates_yaw_rad"] = own_heading;
+    log.record(e);
+  }
+  auto m2 = makeMachine();
+  HarvestMission again(*m2, machine::HeapKinematics{}, machine::MachineModel{}, w.map,
+                       {targetTree("a", w.target->position), targetTree("b", {19.0, 20.0})}, cfg);
+  for (int k = 0; k < 10 && again.plannedPaths().empty(); ++k) again.stepTask();
+  ASSERT_FALSE(again.plannedPaths().empty());
+  EXPECT_EQ(again.plannedPaths().front().tree_id, "b");
+  EXPECT_NEAR(again.plannedPaths().front().candidates_yaw_rad, own_heading, 1e-9);
 }
 
 // A tree whose surroundings are all obstacles in the prior map: no approach pose, the

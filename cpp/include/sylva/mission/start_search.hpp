@@ -50,7 +50,9 @@ struct StartAndTargets {
   Pose2 preferred;               ///< the pose the kept start was found from
   bool from_stand_edge = false;  ///< the kept start was found from an edge or corner pose
   int edge_poses_searched = 0;   ///< edge and corner poses searched from (0: the preferred start sufficed)
-  int edge_starts_tried = 0;     ///< distinct valid starts found from them whose selection ran
+  /// Distinct valid starts found from them (one within StartSearchConfig::min_separation_m of
+  /// a start tried already is not counted again) whose selection ran.
+  int edge_starts_tried = 0;
   /// Whether a selection ran (there is a valid start); `selection` is empty otherwise.
   bool has_selection = false;
   /// The selection from the kept start; its message says, when no start reaches a tree, that
