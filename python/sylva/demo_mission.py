@@ -216,7 +216,8 @@ def _candidate_trees(ordered):
     first): TargetTree ids c1, c2, ... by position in `ordered`."""
     from . import mission
 
-    return [mission.TargetTree("c{}".format(i + 1), det["x"], det["y"], det["dbh_m"], bool(det.get("snag", False)))
+    return [mission.TargetTree("c{}".format(i + 1), det["x"], det["y"], det.get("dbh_m", float("nan")),
+                               bool(det.get("snag", False)))
             for i, det in enumerate(ordered)]
 
 
@@ -573,7 +574,8 @@ def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_aft
     re-localized around the operator's pose (the start pose plus `operator_offset` dx, dy,
     dyaw: how far off the operator's guess is); without it, or with a localization fault (the
     simulator fakes those on the pose it reports), the simulator's own pose is the
-    localization fix. `start` (x, y, yaw) is where the machine stands (default: choose_start).
+    localization fix. `start` (x, y, yaw) is where the machine stands (default: the start
+    choose_start_and_select finds for these targets).
     `on_cycle(mission, simulated machine, machine)` is called after every control cycle (the
     operator's console watches and stops the mission there: an operator stop it engages and
     releases within the call keeps the run going); a true return ends the run as interrupted."""
@@ -585,7 +587,11 @@ def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_aft
     if not resume and os.path.exists(log_path):
         os.remove(log_path)
     if start is None:
-        found = choose_start(world, grid)
+        # The library's start search with these trees, as `sylva demo` finds its start: the
+        # valid start nearest the layout's preferred one, or one near the stand's edges and
+        # corners when none of the trees is reachable from there.
+        found, _, _ = choose_start_and_select(world, grid, None, count=len(targets),
+                                              planner=harvest_planner(grid, config), listed=targets, keep_snags=True)
         if not found["found"]:
             raise ValueError("no valid start pose in the stand: " + found["check"]["detail"])
         start = (found["pose"].x, found["pose"].y, found["pose"].yaw_rad)

@@ -200,6 +200,12 @@ def test_the_demo_searches_the_stands_edges_for_a_start_when_nothing_is_reachabl
     assert len(targets) == 2 and selection["complete"], selection["message"]
     assert np.hypot(found["pose"].x - 20, found["pose"].y - 20) > 7.5
     assert planner.check_start(found["pose"])["ok"]
+    # A given tree list (run_mission's start without one given): the same search, the list's
+    # trees in its order, no DBH given.
+    listed = [{"id": "a", "x": trees[2][0], "y": trees[2][1]}, {"id": "b", "x": trees[0][0], "y": trees[0][1]}]
+    lf, chosen, lsel = dm.choose_start_and_select(world, g, None, count=2, planner=planner, listed=listed,
+                                                  keep_snags=True)
+    assert lf["found"] and lf["from_stand_edge"] and chosen == listed, lsel["message"]
     # Every tree walled in by trunks 8 m around it: starts exist, none reaches a tree, and the
     # selection's answer says the edges and corners were tried too.
     yy, xx = np.mgrid[0:g.cells_y, 0:g.cells_x]
