@@ -69,12 +69,13 @@ struct IcpLocalizerConfig {
   double sweep_motion_sigma_rad = 0.1;  ///< see sweep_motion_sigma_m
   /// Take a registration that fits the map well but leaves one translation direction
   /// unconstrained (status Partial): every health check passed but the degeneracy one,
-  /// which only the weakest translation eigenvalue failed. A sparse stand seen past the
-  /// held arm, or a stand's edge behind the sensor, leaves a scan of mostly ground and a
-  /// few trunks whose translation information along one horizontal direction falls under
-  /// min_translation_information while the fit across it stays at centimetres (the mission
-  /// matrix met ten such scans in a row, rejected, at a machine standing still: lost). The
-  /// pose along that direction stays the prediction's; the other five are the scan's.
+  /// which only the weakest translation eigenvalue failed. A scan of few surfaces (a sparse
+  /// stand, part of the view hidden) can leave one direction's information under
+  /// min_translation_information while the fit across it stays at centimetres: in the
+  /// simulated mission matrix ten such scans in a row (weakest direction nearly vertical,
+  /// eigenvalue 0.0094-0.0100, inlier ratio 1.0, RMSE 0.026 m) were refused at a machine
+  /// standing still, until the localization was lost. The pose along that direction stays
+  /// the prediction's; the other five are the scan's.
   bool partial_when_degenerate = true;
   /// After this many rejected scans in a row the status is Lost (re-localize).
   int max_consecutive_failures = 5;
