@@ -44,8 +44,7 @@ void bind_planning_harvest(py::module_& m) {
       .def_readwrite("drive_layer", &PlanningLayersConfig::drive_layer)
       .def_readwrite("drive_stem_margin_m", &PlanningLayersConfig::drive_stem_margin_m)
       .def_readwrite("arm_layer", &PlanningLayersConfig::arm_layer)
-      .def_readwrite("arm_stem_margin_m", &PlanningLayersConfig::arm_stem_margin_m)
-      .def_readwrite("trunk_step_halo_m", &PlanningLayersConfig::trunk_step_halo_m);
+      .def_readwrite("arm_stem_margin_m", &PlanningLayersConfig::arm_stem_margin_m);
   bindings::addConfigYaml(plc);
 
   m.def(
@@ -179,10 +178,5 @@ void bind_planning_harvest(py::module_& m) {
       .def_property_readonly(
           "has_reach_layer", [](const HarvestPlanner& p) { return p.reachChecker() != nullptr; },
           "Whether the map has the arm layer (else the arm slab is tested on the drive layer).")
-      .def_property_readonly(
-          "contact_checker", [](const HarvestPlanner& p) { return p.contactChecker(); },
-          py::return_value_policy::reference_internal,
-          "The obstacles without the drive layer's margin (a start inside the margin is driven out clear of "
-          "them); None when the map has no occupancy or stem layer.")
       .def_property_readonly("config", &HarvestPlanner::config);
 }

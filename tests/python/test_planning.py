@@ -487,31 +487,3 @@ def test_plan_cli_plans_each_tree_of_a_list_once_the_selections_plan(tmp_path, m
     assert cli.main(common + ["--trees", str(trees), "--tree-id", "t0", "--reference-yaw", "0.5"]) == 0
     ref = json.loads(out.read_text())
     assert len(calls) == 1 and ref["selection"]["first_solution_only"] and ref["status"] == "success"
-
-
-def test_a_start_inside_a_trunks_margin_is_driven_out_of_it_through_the_python_api():
-    # The machine 0.22 m beside a trunk: its footprint over the trunk's margins (the
-    # occupancy's step around it, the stems grown by 0.3 m), the trunk itself clear.
-    trunk = (10.5, 15.0 + 1.2 + 0.22 + 0.2, 0.2)
-    tree = (24.0, 15.0, 0.2)
-    grid, _ = circle_map(40, 30, 0.1, [(x, y, r + 0.3) for x, y, r in (trunk, tree)])
-    _, stem = circle_map(40, 30, 0.1, [trunk, tree])
-    grid.set("stem", stem)
-    grid.set("elevation", np.zeros_like(stem))
-    cfg = planning.HarvestPlannerConfig()
-    cfg.planner.time_budget_s = 2.0
-    model = machine.MachineModel.heap_default()
-    start = core.Pose2(10.0, 15.0, 0.0)
-    planner = planning.HarvestPlanner(grid, cfg, model)
-    assert planner.contact_checker is not None
-    r = planner.plan(start, np.array(tree[:2]))
-    assert r.success(), r.message
-    assert 0.0 < r.start_escape_m <= cfg.planner.start_escape_max_m
-    path = r.path_array()
-    assert path[0, :3] == pytest.approx([start.x, start.y, start.yaw_rad], abs=1e-9)
-    shape = planning.FootprintShape(model.path_footprint())
-    assert not planner.drive_checker.is_free(shape, start)
-    assert all(planner.contact_checker.is_free(shape, core.Pose2(*p[:3])) for p in path)
-    cfg.planner.start_escape_max_m = 0.0
-    refused = planning.HarvestPlanner(grid, cfg, model).plan(start, np.array(tree[:2]))
-    assert refused.status == planning.PlanStatus.INVALID_START

@@ -77,42 +77,6 @@ std::int64_t clearCells(mapping::GridMap& map, const std::string& layer, const P
   return cleared;
 }
 
-/// The obstacles the chassis must never touch, for the escape from a start inside the drive
-/// layer's margins (BasePlanner::setContactChecker). The drive layer grows each trunk twice:
-/// the traversability marks the trunk's step out to its filter windows (occupancy), and the
-/// stem cells are grown by drive_stem_margin_m. Here the occupancy within trunk_step_halo_m
-/// of a stem cell is dropped (the trunk's own step, unknown ground in its shadow included) and
-/// the stem cells are grown only by the least margin that keeps a trunk out of a footprint
-/// under the checker's cell-centre test: half a cell (the trunk past its cells' centres)
-/// plus half a cell diagonal (a footprint edge past the centres it avoids), never more than
-/// the drive margin. The occupancy elsewhere (logs, rocks, unmapped ground) is kept as it
-/// is. Null when the map lacks the occupancy or the stem layer.
-std::shared_ptr<const FootprintChecker> buildContactChecker(const mapping::GridMap& source,
-                                                            const HarvestPlannerConfig& config) {
-  const PlanningLayersConfig& layers = config.layers;
-  if (!source.has(layers.occupancy_layer) || !source.has(layers.stem_layer)) return nullptr;
-  mapping::GridMap contact = source.emptyLike();
-  contact.add(layers.stem_layer, source.get(layers.stem_layer));
-  mapping::Layer& ground = contact.add("contact_ground", source.get(layers.occupancy_layer));
-  OccupancyConfig stems;
-  stems.layer = layers.stem_layer;
-  stems.unknown_is_obstacle = false;
-  const FootprintChecker to_stem(contact, stems);
-  for (int iy = 0; iy < contact.cellsY(); ++iy)
-    for (int ix = 0; ix < contact.cellsX(); ++ix) {
-      if (to_stem.clearance(contact.position(mapping::CellIndex(ix, iy))) <= layers.trunk_step_halo_m) ground(iy, ix) = 0.0f;
-    }
-  mapping::StemObstacleConfig grow;
-  grow.occupancy_layer = "contact_ground";
-  grow.stem_layer = layers.stem_layer;
-  grow.output_layer = "contact_occupancy";
-  grow.dilation_m = std::min(layers.drive_stem_margin_m, source.resolution() * (0.5 + M_SQRT1_2));
-  mapping::addStemObstacles(contact, grow);
-  OccupancyConfig occupancy = config.planner.occupancy;
-  occupancy.layer = grow.output_layer;
-  return std::make_shared<const FootprintChecker>(contact, occupancy);
-}
-
 }  // namespace
 
 HarvestPlanner::HarvestPlanner(const machine::MachineModel& model, const mapping::GridMap& map,
@@ -134,8 +98,6 @@ HarvestPlanner::HarvestPlanner(const machine::MachineModel& model, const mapping
   drive_map_.add(drive, source->get(drive));
   drive_checker_ = std::make_unique<FootprintChecker>(drive_map_, config_.planner.occupancy);
   planner_ = std::make_unique<BasePlanner>(model_, config_.planner);
-  contact_checker_ = buildContactChecker(*source, config_);
-  planner_->setContactChecker(contact_checker_);
   if (source->has(config_.reach_occupancy.layer)) {
     reach_checker_ = std::make_shared<const FootprintChecker>(*source, config_.reach_occupancy);
     planner_->approachPoseGenerator().setReachabilityChecker(reach_checker_);
@@ -160,7 +122,6 @@ PlanResult HarvestPlanner::plan(const Pose2& start, const Eigen::Vector2d& tree,
                                 std::optional<double> reference_yaw_rad) const {
   BasePlanner other(model_, planner);
   other.approachPoseGenerator() = planner_->approachPoseGenerator();
-  other.setContactChecker(contact_checker_);
   return other.plan(*drive_checker_, start, tree, reference_yaw_rad);
 }
 

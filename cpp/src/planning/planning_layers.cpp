@@ -13,7 +13,6 @@ void PlanningLayersConfig::visitFields(FieldVisitor& v) {
   v.field("drive_stem_margin_m", drive_stem_margin_m);
   v.field("arm_layer", arm_layer);
   v.field("arm_stem_margin_m", arm_stem_margin_m);
-  v.field("trunk_step_halo_m", trunk_step_halo_m);
 }
 
 void PlanningLayersConfig::validate() const {
@@ -27,8 +26,6 @@ void PlanningLayersConfig::validate() const {
           "PlanningLayersConfig.drive_stem_margin_m must be >= 0");
   require(std::isfinite(arm_stem_margin_m) && arm_stem_margin_m >= 0.0,
           "PlanningLayersConfig.arm_stem_margin_m must be >= 0");
-  require(std::isfinite(trunk_step_halo_m) && trunk_step_halo_m >= 0.0,
-          "PlanningLayersConfig.trunk_step_halo_m must be >= 0");
 }
 
 PlanningLayersReport addPlanningLayers(mapping::GridMap& map, const std::vector<mapping::KnownStem>& known_stems,

@@ -67,9 +67,6 @@ TEST(PlanningLayers, MarkKnownStemsAndBuildTheDriveAndArmLayers) {
   PlanningLayersConfig same;
   same.arm_layer = same.drive_layer;
   EXPECT_THROW(addPlanningLayers(map, {}, same), InvalidArgument);
-  PlanningLayersConfig halo;
-  halo.trunk_step_halo_m = -0.1;
-  EXPECT_THROW(halo.validate(), InvalidArgument);
 }
 
 TEST(HarvestPlanner, ReachesTrunksOfEveryHarvestSizeWhereTheSlabStoppedInsideTheTrunk) {
@@ -110,75 +107,6 @@ TEST(HarvestPlanner, WithoutTheOwnTrunkTheThickTrunksHadNoApproachPose) {
   fixed.approach.target_obstacle_radius_m = ApproachPoseConfig{}.target_obstacle_radius_m;
   const PlanResult own = BasePlanner(kModel, fixed).plan(map, Pose2(8.0, 15.0, 0.0), tree);
   EXPECT_TRUE(own.success()) << own.message;
-}
-
-namespace {
-/// Distance from a trunk's axis to the footprint placed at `pose`, minus the trunk's radius:
-/// negative when the chassis touches the real (uninflated) trunk.
-double gapToTrunk(const Polygon2& footprint, const Pose2& pose, const plantest::Circle& trunk) {
-  const Polygon2 placed = footprint.transformed(pose);
-  const Eigen::Vector2d c(trunk.x, trunk.y);
-  return (placed.contains(c) ? -1.0 : 1.0) * placed.distanceToBoundary(c) - trunk.r;
-}
-}  // namespace
-
-TEST(HarvestPlanner, AStartInsideATrunksMarginDrivesOutOfItClearOfTheTrunk) {
-  // The machine stopped 0.22 m beside a trunk (as after a drive that ended a little off its
-  // approach pose): its footprint covers cells of the trunk's margins in the drive layer (the
-  // occupancy's step around the trunk and the stem cells grown by 0.3 m), not the trunk.
-  const plantest::Circle beside{10.5, 15.0 + 1.2 + 0.22 + 0.2, 0.2};
-  const Eigen::Vector2d tree(24.0, 15.0);
-  const mapping::GridMap map = trunkMap({beside, {tree.x(), tree.y(), 0.2}});
-  const Pose2 start(10.0, 15.0, 0.0);
-  const Polygon2 footprint = kModel.pathFootprint();
-  const HarvestPlanner planner(kModel, map, quickConfig());
-  const FootprintChecker& drive = planner.driveChecker();
-  const std::int64_t start_cells = drive.countObstacleCells(footprint.transformed(start));
-  ASSERT_GT(start_cells, 0);
-  ASSERT_GT(gapToTrunk(footprint, start, beside), 0.2);
-  ASSERT_NE(planner.contactChecker(), nullptr);
-
-  // Without the escape the start is refused, and every later plan from it failed.
-  HarvestPlannerConfig off = quickConfig();
-  off.planner.start_escape_max_m = 0.0;
-  const PlanResult refused = HarvestPlanner(kModel, map, off).plan(start, tree);
-  EXPECT_EQ(refused.status, PlanStatus::InvalidStart) << refused.message;
-
-  const PlanResult r = planner.plan(start, tree);
-  ASSERT_TRUE(r.success()) << r.message;
-  EXPECT_GT(r.start_escape_m, 0.0);
-  EXPECT_LE(r.start_escape_m, quickConfig().planner.start_escape_max_m);
-  const std::vector<Pose2> poses = r.densePath();
-  ASSERT_GE(poses.size(), 2u);
-  EXPECT_NEAR(poses.front().x, start.x, 1e-9);
-  EXPECT_NEAR(poses.front().y, start.y, 1e-9);
-  EXPECT_NEAR(poses.back().x, r.approach_pose.x, 1e-9);
-  double driven = 0.0;
-  bool left_margin = false;
-  for (std::size_t i = 0; i < poses.size(); ++i) {
-    if (i > 0) driven += std::hypot(poses[i].x - poses[i - 1].x, poses[i].y - poses[i - 1].y);
-    // Never the real trunk, never deeper into the margin than at the start; once out of the
-    // margin (after the escape), the drive layer's own check.
-    ASSERT_GT(gapToTrunk(footprint, poses[i], beside), 0.0) << "pose " << i;
-    ASSERT_LE(drive.countObstacleCells(footprint.transformed(poses[i])), start_cells) << "pose " << i;
-    const bool free = planner.basePlanner().isPoseFree(drive, poses[i]);
-    if (driven >= r.start_escape_m - 1e-9) ASSERT_TRUE(free) << "pose " << i << " after the escape";
-    left_margin = left_margin || free;
-  }
-  EXPECT_TRUE(left_margin);
-  EXPECT_NEAR(driven, r.d_final_m, 0.05);
-  for (const PathSegment& seg : r.path) EXPECT_GE(seg.poses.size(), 2u);
-}
-
-TEST(HarvestPlanner, AStartOnTheTrunkItselfIsNoStartEvenWithTheEscape) {
-  // The footprint over the trunk's own cells: no escape, the start is refused and says why.
-  const plantest::Circle under{10.5, 15.0 + 1.2 - 0.1, 0.2};
-  const mapping::GridMap map = trunkMap({under, {24.0, 15.0, 0.2}});
-  const HarvestPlanner planner(kModel, map, quickConfig());
-  const PlanResult r = planner.plan(Pose2(10.0, 15.0, 0.0), Eigen::Vector2d(24.0, 15.0));
-  EXPECT_EQ(r.status, PlanStatus::InvalidStart);
-  EXPECT_NE(r.message.find("touches the obstacles themselves"), std::string::npos) << r.message;
-  EXPECT_EQ(r.start_escape_m, 0.0);
 }
 
 TEST(ApproachPoses, AnotherTrunkInTheSlabStillBlocksIt) {

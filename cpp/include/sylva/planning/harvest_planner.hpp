@@ -94,10 +94,6 @@ class HarvestPlanner {
 
   /// The checker of the drive layer (the path and approach footprints).
   const FootprintChecker& driveChecker() const { return *drive_checker_; }
-  /// The obstacles without the drive layer's margin, which a start inside the margin is
-  /// driven out along (BasePlanner::setContactChecker); null when the map has no occupancy
-  /// or stem layer.
-  const FootprintChecker* contactChecker() const { return contact_checker_.get(); }
   /// Null when the map has no arm layer (the slab is then tested on the drive layer).
   const FootprintChecker* reachChecker() const { return reach_checker_.get(); }
   /// Null without the manoeuvre check or the stem layer.
@@ -118,7 +114,6 @@ class HarvestPlanner {
   HarvestPlannerConfig config_;
   mapping::GridMap drive_map_;  ///< the drive layer alone (clearFootprint edits it)
   std::unique_ptr<FootprintChecker> drive_checker_;
-  std::shared_ptr<const FootprintChecker> contact_checker_;  ///< the escape's obstacles (null without stem layer)
   std::shared_ptr<const FootprintChecker> reach_checker_;
   std::shared_ptr<const GrabManoeuvreChecker> grab_checker_;
   std::unique_ptr<BasePlanner> planner_;

@@ -39,12 +39,6 @@ struct PlanningLayersConfig {
   /// its cell centres). More blocked every slab between the trees of the simulated alley
   /// stands; the FCL grab check tests the arm against the trunk cylinders as well.
   double arm_stem_margin_m = 0.1;
-  /// How far from a stem cell the traversability's occupancy is the trunk's own step, not an
-  /// obstacle of its own: the step filter marks the cells out to its patch radius plus its
-  /// first window past a step (TraversabilityConfig: 0.3 + 0.15 m) plus half a 0.1 m cell.
-  /// Only the contact layer (HarvestPlanner::contactChecker) reads it, in which the trunk is
-  /// its stem cells grown by the cell-centre test's need; the drive layer keeps that halo.
-  double trunk_step_halo_m = 0.5;
 
   /// The fields for YAML and the CLI, by their C++ names.
   void visitFields(FieldVisitor& v);
