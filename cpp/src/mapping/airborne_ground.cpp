@@ -114,14 +114,34 @@ void squareFilter(std::vector<float>& z, int nx, int ny, int k, SquareScratch& s
 /// the opened surface by the next square equals opening the original by it, and the opening
 /// by the square of radius k at a cell depends on the surface within 2k cells.
 void openSquare(const std::vector<float>& z, int nx, int ny, int k, std::vector<float>& e, SquareScratch& s) {
-  e.resize(z.size());
-  for (std::size_t c = 0; c < z.size(); ++c) e[c] = std::isnan(z[c]) ? kInf : z[c];
-  squareFilter<false>(e, nx, ny, k, s);
+  openSquareIn(z, nx, CellBox::whole(nx, ny), k, e, s);
+}
+
+void openSquareIn(const std::vector<float>& z, int nx, const CellBox& box, int k, std::vector<float>& e,
+                  SquareScratch& s) {
+  const int w = box.width(), h = box.height();
+  const auto row = static_cast<std::size_t>(std::max(0, w));
+  e.resize(row * static_cast<std::size_t>(std::max(0, h)));
+  if (e.empty()) return;
+  // The box's cells of z, row by row (the first pass reads them where they lie: no copy).
+  auto zRow = [&](int iy) {
+    return z.data() + static_cast<std::size_t>(box.y0 + iy) * static_cast<std::size_t>(nx) + static_cast<std::size_t>(box.x0);
+  };
+  for (int iy = 0; iy < h; ++iy) {
+    const float* zr = zRow(iy);
+    float* er = e.data() + static_cast<std::size_t>(iy) * row;
+    for (std::size_t x = 0; x < row; ++x) er[x] = std::isnan(zr[x]) ? kInf : zr[x];
+  }
+  squareFilter<false>(e, w, h, k, s);
   for (float& v : e)
     if (v == kInf) v = -kInf;
-  squareFilter<true>(e, nx, ny, k, s);
-  for (std::size_t c = 0; c < z.size(); ++c)
-    if (std::isnan(z[c]) || e[c] == -kInf) e[c] = kNaN;
+  squareFilter<true>(e, w, h, k, s);
+  for (int iy = 0; iy < h; ++iy) {
+    const float* zr = zRow(iy);
+    float* er = e.data() + static_cast<std::size_t>(iy) * row;
+    for (std::size_t x = 0; x < row; ++x)
+      if (std::isnan(zr[x]) || er[x] == -kInf) er[x] = kNaN;
+  }
 }
 
 namespace {
@@ -242,7 +262,7 @@ void smrfGround(const ElevationMapperConfig& cfg, const Frame& f, const CellBuck
     // The lowest surface without the low outliers, which take no part (and are objects, so
     // the provisional terrain below does not read them either).
     std::vector<float>& surface = z0;
-    std::vector<float> window, open;
+    std::vector<float> open;
     SquareScratch scratch;
     for (std::size_t c = 0; c < n; ++c)
       if (object[c]) surface[c] = kNaN;
@@ -253,12 +273,7 @@ void smrfGround(const ElevationMapperConfig& cfg, const Frame& f, const CellBuck
     for (int k = 1; k <= windows && !prev.empty(); ++k) {
       const CellBox d = ob.grown(2 * k, nx, ny);
       const auto dw = static_cast<std::size_t>(d.width());
-      if (d.width() == nx && d.height() == ny) {
-        openSquare(surface, nx, ny, k, open, scratch);
-      } else {
-        copyBox(surface, nx, d, window);
-        openSquare(window, d.width(), d.height(), k, open, scratch);
-      }
+      openSquareIn(surface, nx, d, k, open, scratch);
       const float threshold = slope * static_cast<float>(k * res);
       for (int iy = ob.y0; iy < ob.y1; ++iy) {
         float* pr = prev.data() + static_cast<std::size_t>(iy - ob.y0) * bw;

@@ -272,6 +272,10 @@ struct SquareScratch {
 /// Morphological opening of the nx x ny surface z (NaN = no data) by the (2k+1)^2 square,
 /// into e (airborne_ground.cpp; the SMRF openings).
 void openSquare(const std::vector<float>& z, int nx, int ny, int k, std::vector<float>& e, SquareScratch& s);
+/// The same over the cells of `box` of the grid z (nx columns), into e (box.width() x
+/// box.height()): the opening of z restricted to the box.
+void openSquareIn(const std::vector<float>& z, int nx, const CellBox& box, int k, std::vector<float>& e,
+                  SquareScratch& s);
 
 /// Sorts each cell by z and voxel-downsamples it in place (cell_clusters.cpp).
 void sortAndDownsample(const ElevationMapperConfig& cfg, const Frame& f, CellBuckets& b);
