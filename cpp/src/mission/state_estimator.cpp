@@ -276,7 +276,10 @@ FixResult StateEstimator::addFix(const LocalizationFix& fix) {
   tilt_offset_ += config_.tilt_offset_gain * (tilt_error - tilt_offset_);
   force_next_fix_ = false;
   estimate_.consecutive_rejections = 0;
-  estimate_.last_fix_s = std::max(estimate_.last_fix_s, fix.stamp_s);
+  // Only a fix that measured x and y renews the fix age: along a partial fix's horizontal
+  // unconstrained direction the position dead-reckons, so a stream of such fixes ends in
+  // Degraded and Lost as no fixes would (the yaw and the position across it still improve).
+  if (Hm.rows() == 3) estimate_.last_fix_s = std::max(estimate_.last_fix_s, fix.stamp_s);
   ++estimate_.fixes_accepted;
   r.status = FixStatus::Accepted;
   refreshPose();

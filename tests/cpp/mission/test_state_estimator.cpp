@@ -221,8 +221,10 @@ TEST(StateEstimator, DropoutDegradesThenLosesAndFusedStateFlagsIt) {
 }
 
 // A scan that constrains every direction but one (localization Partial) is a fix across
-// that direction only: the estimate stays localized at a machine standing still, takes the
-// fix's position across the direction and keeps its own along it.
+// that direction only: the estimate takes the fix's position across the direction and keeps
+// its own along it. A mostly vertical direction (the case the mission met at a machine
+// standing still) keeps the estimate localized; a horizontal one does not renew the fix
+// age, since the position along it only dead-reckons.
 TEST(StateEstimator, PartialFixUpdatesOnlyAcrossItsUnconstrainedDirection) {
   StateEstimator est(quietConfig());
   machine::MachineState s;
@@ -237,25 +239,29 @@ TEST(StateEstimator, PartialFixUpdatesOnlyAcrossItsUnconstrainedDirection) {
   est.reset(start, 0.0);
   // The fixes say 0.2 m further along x (unconstrained) and 0.04 m along y, 0.3 m higher.
   f.pose = Pose3::fromRpy({10.2, 5.04, 1.3}, 0.0, 0.0, 0.3);
-  for (int i = 1; i <= 1000; ++i) {
-    s.time_s = 0.01 * i;
-    est.addMachineState(s);
-    if (i % 50 == 0) {
-      f.stamp_s = s.time_s;
-      EXPECT_EQ(est.addFix(f).status, FixStatus::Accepted) << "t = " << s.time_s;
+  auto run = [&](double t0, double t1) {
+    for (double t = t0 + 0.01; t <= t1 + 1e-9; t += 0.01) {
+      s.time_s = t;
+      est.addMachineState(s);
+      if (std::fmod(t + 1e-6, 0.5) < 0.005) {
+        f.stamp_s = s.time_s;
+        EXPECT_EQ(est.addFix(f).status, FixStatus::Accepted) << "t = " << s.time_s;
+      }
     }
-  }
+  };
+  run(0.0, 10.0);
   const EstimatedState& e = est.estimate();
-  EXPECT_EQ(e.localization, LocalizationStatus::Ok);  // 10 s > lost_after_s, with fixes
   EXPECT_NEAR(e.base_pose.translation.y(), 5.04, 0.005);
   EXPECT_NEAR(e.base_pose.translation.x(), 10.0, 1e-9);
   EXPECT_NEAR(e.base_pose.translation.z(), 1.0, 1e-9);
   EXPECT_GT(e.covariance(0, 0), 10.0 * e.covariance(1, 1));  // x dead-reckoned
-  // A mostly vertical unconstrained direction leaves x and y to the fix.
+  EXPECT_EQ(e.localization, LocalizationStatus::Lost);     // 10 s > lost_after_s without x measured
+  // A mostly vertical unconstrained direction leaves x and y to the fix, and the estimate Ok.
   f.unconstrained_direction = Eigen::Vector3d(0.3, 0.0, 0.95).normalized();
-  f.stamp_s = 10.0;
-  EXPECT_EQ(est.addFix(f).status, FixStatus::Accepted);
-  EXPECT_GT(est.estimate().base_pose.translation.x(), 10.05);
+  run(10.0, 20.0);
+  EXPECT_EQ(est.estimate().localization, LocalizationStatus::Ok);
+  EXPECT_GT(est.estimate().base_pose.translation.x(), 10.15);
+  EXPECT_NEAR(est.estimate().base_pose.translation.z(), 1.0, 1e-9);
   // Not finite: invalid.
   f.unconstrained_direction = Eigen::Vector3d(std::nan(""), 0.0, 0.0);
   EXPECT_EQ(est.addFix(f).status, FixStatus::RejectedInvalid);

@@ -99,8 +99,9 @@ struct LocalizationFix {
   /// A partial fix: the unit direction (map frame) along which the pose carries no
   /// information (a scan that constrains the other directions only,
   /// localization::LocalizationStatus::Partial). Mostly horizontal: the fix updates the
-  /// estimate across it and the yaw; mostly vertical: x, y and yaw. A partial fix never
-  /// updates the height and cannot start the filter. Zero: a full fix.
+  /// estimate across it and the yaw, and does not renew the fix age (EstimatedState::last_fix_s:
+  /// such fixes alone end in Lost after lost_after_s); mostly vertical: x, y and yaw. A
+  /// partial fix never updates the height and cannot start the filter. Zero: a full fix.
   Eigen::Vector3d unconstrained_direction = Eigen::Vector3d::Zero();
 };
 
@@ -135,7 +136,9 @@ struct EstimatedState {
   std::array<machine::LegState, machine::kLegCount> legs{};  ///< the legs' joints, as the machine reports them
   machine::ArmState arm;                ///< the arm's joints, as the machine reports them
   LocalizationStatus localization = LocalizationStatus::Uninitialized;  ///< the localization's health
-  double last_fix_s = -1.0;             ///< stamp of the last accepted fix (-1: none)
+  /// Stamp of the last accepted fix that measured x and y (-1: none): a partial fix with a
+  /// mostly horizontal unconstrained direction does not count (LocalizationFix).
+  double last_fix_s = -1.0;
   int consecutive_rejections = 0;       ///< fixes rejected since the last accepted one
   int fixes_accepted = 0;               ///< fixes accepted since reset()
   int fixes_rejected = 0;               ///< fixes rejected since reset()
