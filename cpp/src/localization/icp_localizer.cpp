@@ -293,9 +293,14 @@ LocalizationResult IcpLocalizer::update(const PointCloud& scan, double time_s, c
     const double var_u = u.dot(covariance_.topLeftCorner<3, 3>() * u) + config_.prediction_translation_variance_m2;
     covariance_ = out.icp.covariance;
     covariance_.topLeftCorner<3, 3>() += var_u * u * u.transpose();
-    failures_ = 0;
+    // Along a mostly horizontal u the position only dead-reckons: such results count
+    // towards Lost as rejected ones do (the StateEstimator's fix age likewise); along a
+    // mostly vertical one x and y are measured.
+    const bool horizontal = u.head<2>().squaredNorm() >= 0.5;
+    failures_ = horizontal ? failures_ + 1 : 0;
     out.unconstrained_direction = u;
-    out.status = LocalizationStatus::Partial;
+    out.status = horizontal && failures_ >= config_.max_consecutive_failures ? LocalizationStatus::Lost
+                                                                              : LocalizationStatus::Partial;
   } else {
     // Do not jump: dead-reckon on the prediction and grow the uncertainty.
     pose_ = prediction;

@@ -174,7 +174,7 @@ TEST(IcpLocalizer, ScanConstrainingAllButOneDirectionGivesAPartialFix) {
   ASSERT_EQ(r.status, LocalizationStatus::Partial) << icpStatusName(r.icp.status);
   EXPECT_FALSE(r.ok());
   EXPECT_EQ(r.icp.status, IcpStatus::Degenerate);
-  EXPECT_EQ(r.consecutive_failures, 0);
+  EXPECT_EQ(r.consecutive_failures, 1);  // x (horizontal) only dead-reckons: towards Lost
   EXPECT_GT(std::abs(r.unconstrained_direction.x()), 0.99);
   EXPECT_NEAR(r.unconstrained_direction.norm(), 1.0, 1e-9);
   // Across x the scan's pose, along x the prediction's.
@@ -184,6 +184,10 @@ TEST(IcpLocalizer, ScanConstrainingAllButOneDirectionGivesAPartialFix) {
   EXPECT_NEAR(r.unconstrained_direction.dot(r.pose.translation - start.translation), 0.0, 1e-9);
   // The variance along x keeps the dead reckoning's, not the fit's.
   EXPECT_GT(r.covariance(0, 0), r.covariance(1, 1));
+  // A stream of them ends in Lost, as rejected scans do.
+  LocalizationResult last = r;
+  for (int i = 1; i < loc.config().max_consecutive_failures; ++i) last = loc.update(scan, 0.1 + 0.1 * i);
+  EXPECT_EQ(last.status, LocalizationStatus::Lost);
 
   // Off, the same scan is only a failure (no information from it at all).
   IcpLocalizerConfig strict;

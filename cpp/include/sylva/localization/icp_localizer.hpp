@@ -105,7 +105,8 @@ enum class LocalizationStatus : std::uint8_t {
   NotInitialized = 3,  ///< initialize() has not been called
   /// The scan fixes every direction but one translation direction
   /// (LocalizationResult::unconstrained_direction), along which the pose is the prediction's
-  /// (IcpLocalizerConfig::partial_when_degenerate).
+  /// (IcpLocalizerConfig::partial_when_degenerate). A mostly horizontal one counts as a
+  /// failure towards Lost (the position along it dead-reckons), a mostly vertical one does not.
   Partial = 4,
 };
 /// The status as a lower-case name ("ok", "low_confidence", ...).
