@@ -71,3 +71,13 @@ def test_a_tree_left_pending_by_a_failed_mission_gives_the_missions_failure_as_i
     # A tree without a reason says that no reason was recorded, never an empty "pending: ".
     bare = dict(_tree("pending", None), reason="")
     assert mission_eval.figures([_row("alley", 0.1, 1, [bare])])["not_grabbed"] == {"pending: no reason recorded": 1}
+
+
+def test_the_localization_figures_count_the_partial_fixes():
+    """The partial fixes (a registration unconstrained along one direction) are summed over the
+    seeds; a seed recorded before they were counted adds none."""
+    icp = {"scans": 10, "fixes_accepted": 10, "fixes_rejected": 0, "icp_not_ok": 1, "cpu_s": 0.1}
+    rows = [dict(_row("alley", 0.1, s, []), machine_time_s=60.0, localization={"icp": dict(icp, **extra)})
+            for s, extra in ((1, {"partial_fixes": 3}), (2, {}))]
+    loc = mission_eval._localization_figures(rows, "scans")
+    assert loc["partial_fixes"] == 3 and loc["icp_not_ok"] == 2 and loc["scans"] == 20

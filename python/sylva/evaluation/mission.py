@@ -289,7 +289,7 @@ def evaluate_quick(layouts=LAYOUTS, seed=1, out_dir=None, progress=None, localiz
 
 def _localization_figures(rows, localization):
     """The localization over the seeds: source, estimate-vs-truth error over all trajectory
-    samples (worst seed's mean and max), ICP scans, fixes and CPU per machine minute, and the
+    samples (worst seed's mean and max), ICP scans, fixes (partial ones among them) and CPU per machine minute, and the
     re-localizations at the start."""
     locs = [r["localization"] for r in rows if r.get("localization")]
     out = {"source": "scan_to_map_icp" if localization == "scans" else "machine_pose"}
@@ -305,6 +305,9 @@ def _localization_figures(rows, localization):
         out["fixes_accepted"] = sum(i["fixes_accepted"] for i in icp)
         out["fixes_rejected"] = sum(i["fixes_rejected"] for i in icp)
         out["icp_not_ok"] = sum(i["icp_not_ok"] for i in icp)
+        # Accepted fixes of a registration unconstrained along one direction only (the fix
+        # measures the others); a run recorded before they were counted has none.
+        out["partial_fixes"] = sum(i.get("partial_fixes", 0) for i in icp)
         out["icp_cpu_ms_per_scan"] = 1000.0 * sum(i["cpu_s"] for i in icp) / max(1, out["scans"])
         out["icp_cpu_s_per_machine_minute"] = 60.0 * sum(i["cpu_s"] for i in icp) / machine_s if machine_s else None
         starts = [i["start"] for i in icp if i.get("start")]
