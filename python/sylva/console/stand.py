@@ -435,8 +435,9 @@ class Stand:
         # (sylva.mission.find_start_and_targets, as `sylva plan --search-start`) from the map's
         # centre facing +x, with the detected trees nearest each start first: the valid start
         # nearest the centre from which a tree is reachable, else one near the map's edges and
-        # corners; with no tree, the valid start nearest the centre. No valid start anywhere:
-        # the centre itself (the planning then says why nothing is reachable).
+        # corners (each start checked against its three nearest trees); with no tree, the valid
+        # start nearest the centre. No valid start anywhere: the centre itself (the planning then
+        # says why nothing is reachable).
         from .. import core, mission
         from .. import demo_mission as dm
 
@@ -451,6 +452,10 @@ class Stand:
         selection = mission.TargetSelectionConfig()
         selection.count = 1  # a start that reaches one tree will do: the operator picks the rest
         selection.first_solution_only = True
+        # The console answers at start-up: each start tries its three nearest trees, not every
+        # tree (on a map where no tree is reachable and the planner cannot prove it, each check
+        # may take the whole budget, for every tree at each of the starts searched).
+        selection.max_checks = 3
         search = mission.StartSearchConfig()
         search.search_stand_edges = bool(trees)
         found = mission.find_start_and_targets(dm.harvest_planner(self.grid), core.Pose2(*centre), nearest_first,
