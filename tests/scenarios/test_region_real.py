@@ -98,3 +98,24 @@ def test_the_halo_script_measures_the_seams_of_smaller_halos(capsys):
     for layer in LAYERS:
         assert ten[layer]["cells_differ"] == 0, (layer, ten[layer])
     assert 1.0 < none["points_read_over_points"] < ten["points_read_over_points"] < 1.1
+
+
+def test_the_needed_box_script_maps_a_tile_for_its_core_only(capsys):
+    """scripts/bench_region_needed_box.py on one real file at 1 m: a 100 m core with the exact
+    halo mapped whole and for its core only (elevation.needed_box_m) gives the same core cells
+    in every layer (docs/region.md quotes its CPU figures on the benchmark survey)."""
+    import importlib.util
+    import json
+
+    path = os.path.join(os.path.dirname(__file__), "..", "..", "scripts", "bench_region_needed_box.py")
+    spec = importlib.util.spec_from_file_location("bench_region_needed_box", path)
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    assert script.main([PATHS[0], "--core", "40", "40", "140", "140", "--resolution", "1"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["layers"] >= len(LAYERS) and out["layers_differ"] == [] and out["layers_equal"] == out["layers"]
+    assert out["tile_cells"][0] > out["core_cells"][0] == 100
+    for run in out["runs"].values():
+        assert run["points"] == out["points"] > 0 and run["map_cpu_s"] > 0
+    with pytest.raises(ValueError, match="holds no cell"):
+        script.main([PATHS[0], "--core", "5000", "5000", "5100", "5100", "--resolution", "1"])
