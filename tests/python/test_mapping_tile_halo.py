@@ -130,6 +130,29 @@ def test_tiles_computed_for_their_core_only_equal_the_whole_map(cloud):
     assert diff == {name: 0 for name in LAYERS}
 
 
+def test_a_tile_mapped_for_its_core_reports_its_core_cells_and_no_missing_data(cloud):
+    # The report's cell counts are of the needed cells: a core with a halo wider than itself
+    # (the regional tiles' case) is covered by points, so the map says nothing is unknown for
+    # want of data, and it counts the cells the elevation is needed in (the core grown by the
+    # reach of the stages after the elevation mapper), not the tile's.
+    cfg = mapping.MapPipelineConfig()
+    res = cfg.elevation.resolution_m
+    corner = np.floor(cloud[:, :2].min(axis=0))
+    cfg.elevation.frame_origin_m = [corner[0], corner[1], float(cloud[:, 2].min())]
+    cells = np.floor((cloud[:, :2].max(axis=0) - corner) / res).astype(int) + 1
+    core0, core1 = cells // 2 - 20, cells // 2 + 20
+    cfg.elevation.bounds_m = bounds(corner, res, (0, 0), cells)
+    cfg.elevation.needed_box_m = bounds(corner, res, core0, core1)
+    origin = np.array([corner[0], corner[1], 0.0])
+    pc = sylva.core.PointCloud(cloud - origin)
+    pc.origin = origin
+    result = mapping.MapPipeline(cfg).run(pc)
+    rep = result.elevation
+    assert 40 * 40 < rep.cells < 0.1 * cells.prod()
+    assert rep.cells_with_points > 0.9 * rep.cells
+    assert not [w for w in result.warnings if "cells hold a point" in w], result.warnings
+
+
 def test_a_needed_box_without_the_halo_shows_the_seams(cloud):
     # The needed box does not make a halo unnecessary: the core's cells read the halo's points.
     diff, _ = tiled_differences(cloud, 2.0, core_only=True)

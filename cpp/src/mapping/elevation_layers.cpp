@@ -47,7 +47,9 @@ GridMap elevationLayers(const ElevationMapperConfig& cfg, const Frame& f, const 
       rep.hole_filled_cells += s.state[c] == kHoleFilled;
     }
   }
-  rep.cells = f.cells();
+  // Of the needed cells too, as the counts above, so that diagnoseMap compares like with like
+  // (a tile mapped for its core would otherwise read its unknown halo as missing data).
+  rep.cells = static_cast<std::uint64_t>(f.needed_box.width()) * static_cast<std::uint64_t>(f.needed_box.height());
   const std::size_t cell_bytes = cells.size() * sizeof(CellResult);
   rep.peak_memory_bytes = std::max(s.peak_bytes, cell_bytes + map.layerNames().size() * f.cells() * sizeof(float) +
                                                      f.cells() * (2 * sizeof(float) + 2));

@@ -249,7 +249,7 @@ struct ElevationReport {
   std::uint64_t points_in_bounds = 0;     ///< inside the map bounds
   std::uint64_t points_after_downsampling = 0;  ///< after the voxel filter
   std::uint64_t points_after_filtering = 0;  ///< after outlier removal too
-  std::uint64_t cells = 0;                ///< cells of the map
+  std::uint64_t cells = 0;                ///< cells of the map (of needed_box_m when it is set, as the counts below)
   std::uint64_t cells_with_points = 0;    ///< cells holding >= 1 point of the input
   std::uint64_t cells_below_min_points = 0;  ///< cells with points, fewer than min_points_per_cell after filtering
   std::uint64_t cells_with_data = 0;      ///< cells with an elevation in "elevation_raw"
