@@ -250,15 +250,17 @@ TEST(HarvestMission, ResumeSkipsOnlyTreesFinishedInTheLog) {
   // The first run's plan of "a", as plan_approach logs it: its candidates were spaced from
   // 1.2 rad (the heading "a" was found reachable from), not the machine's heading now (0).
   const double first_heading = 1.2;
-  {
+  // A plan of `tree` as plan_approach logs it, its candidates spaced from `yaw`.
+  auto logPlan = [&log_path](const std::string& tree, double yaw) {
     MissionLog log(log_path);
     MissionEvent e;
-    e.tree = "a";
+    e.tree = tree;
     e.task = "plan_approach";
     e.event = "path_planned";
-    e.values["candidates_yaw_rad"] = first_heading;
+    e.values["candidates_yaw_rad"] = yaw;
     log.record(e);
-  }
+  };
+  logPlan("a", first_heading);
   HarvestMissionConfig cfg = fastConfig();
   cfg.resume_log = log_path;
   HarvestMission mission(*m, machine::HeapKinematics{}, machine::MachineModel{}, w.map,
@@ -281,15 +283,7 @@ TEST(HarvestMission, ResumeSkipsOnlyTreesFinishedInTheLog) {
   // A tree with a plan of its own in the log (planned, then the crash) is planned again with
   // that plan's heading, not the mission's first.
   const double own_heading = -0.6;
-  {
-    MissionLog log(log_path);
-    MissionEvent e;
-    e.tree = "b";
-    e.task = "plan_approach";
-    e.event = "path_planned";
-    e.values["candidates_yaw_rad"] = own_heading;
-    log.record(e);
-  }
+  logPlan("b", own_heading);
   auto m2 = makeMachine();
   HarvestMission again(*m2, machine::HeapKinematics{}, machine::MachineModel{}, w.map,
                        {targetTree("a", w.target->position), targetTree("b", {19.0, 20.0})}, cfg);
