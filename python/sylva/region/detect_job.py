@@ -176,11 +176,11 @@ def detect_tiles(inputs, output, client=None, tile_size_m=None, halo_m=None, con
     manifest = Manifest(out_dir, job)
     manifest.save({"setup": setup})
     tiles = grid.tiles()
-    todo = [t for t in tiles if not manifest.done(t.key, out_dir)]
+    unfinished = [t for t in tiles if not manifest.done(t.key, out_dir)]
     print("sylva detect: {} file(s), {:,} points, {:.0f} x {:.0f} m; {} tiles of {:g} m ({} x {} detector tiles of "
           "{:g} m) with the detector's {:g} m overlap; {} to do".format(
               len(index.files), index.points, *(index.max[:2] - index.min[:2]), len(tiles), grid.tile_size_m,
-              grid.block, grid.block, cfg.tile_size_m, cfg.tile_overlap_m, len(todo)), file=stream)
+              grid.block, grid.block, cfg.tile_size_m, cfg.tile_overlap_m, len(unfinished)), file=stream)
     print_job_setup("detect", setup, index, stream, quiet)
     early = airborne_warning(stand_setup, setup)
     if early:
@@ -193,7 +193,7 @@ def detect_tiles(inputs, output, client=None, tile_size_m=None, halo_m=None, con
         return {"tile_grid": grid_dict, "block": grid.block_range(t), "config_yaml": cfg.to_yaml(), "threads": 1}
 
     with region_cluster.ClientOnDemand(client, scheduler, workers, stream) as clients:
-        reads, scattered = run_region_tiles(index, grid, manifest, out_dir, todo, detect_tile, tile_task, clients,
+        reads, scattered = run_region_tiles(index, grid, manifest, out_dir, unfinished, detect_tile, tile_task, clients,
                                             stream, quiet, len(tiles), "detect")
 
     t_resolve = time.monotonic()
@@ -217,7 +217,7 @@ def detect_tiles(inputs, output, client=None, tile_size_m=None, halo_m=None, con
         "grid": grid.to_dict(), "mode": "stand", "trees": len(trees), "trees_with_dbh": int(fitted.sum()),
         "dbh_median_m": float(np.median(dbh[fitted])) if fitted.any() else None,
         "candidates": len(candidates),
-        "tiles": {"total": len(tiles), "processed_this_run": len(todo), "from_manifest": len(tiles) - len(todo),
+        "tiles": {"total": len(tiles), "processed_this_run": len(unfinished), "from_manifest": len(tiles) - len(unfinished),
                   "points_in_overlap_total": sum(e["points"] for e in entries)},
         "workers": workers_summary(entries), "scatter": scatter_summary(reads, scattered), "setup": setup,
         "config": cfg.to_yaml(), "outputs": [os.path.abspath(output), os.path.abspath(base + ".geojson")],

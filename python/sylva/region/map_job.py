@@ -277,11 +277,11 @@ def _map_region(index, cfg, setup, out_dir, clients, tile_size_m, halo_m, requir
     manifest = Manifest(out_dir, job)
     manifest.save({"setup": setup})
     tiles = grid.tiles()
-    todo = [t for t in tiles if not manifest.done(t.key, out_dir)]
+    unfinished = [t for t in tiles if not manifest.done(t.key, out_dir)]
     print("sylva map: {} file(s), {:,} points, {:.0f} x {:.0f} m; {} tiles of {:g} x {:g} m with a {:g} m halo at "
           "{:g} m cells; {} to do".format(len(index.files), index.points, grid.cells_x * grid.resolution_m,
                                           grid.cells_y * grid.resolution_m, len(tiles), *grid.tile_size_xy_m,
-                                          grid.halo_m, grid.resolution_m, len(todo)), file=stream)
+                                          grid.halo_m, grid.resolution_m, len(unfinished)), file=stream)
     layout = setup["tile_layout"]
     if not quiet and "points_read_estimate" in layout:
         heaviest = layout["largest_tile_memory_estimate"]
@@ -317,7 +317,7 @@ def _map_region(index, cfg, setup, out_dir, clients, tile_size_m, halo_m, requir
                 "crs_wkt": index.crs_wkt, "config_yaml": cfg.to_yaml(), "corrections": corrections,
                 "layers": layers, "threads": 1}
 
-    reads, scattered = run_region_tiles(index, grid, manifest, out_dir, todo, map_tile, tile_task, clients, stream,
+    reads, scattered = run_region_tiles(index, grid, manifest, out_dir, unfinished, map_tile, tile_task, clients, stream,
                                         quiet, len(tiles), "map")
     t_mosaic, cpu_mosaic = time.monotonic(), cpu_s()
     tile_files = [os.path.join(out_dir, manifest.tiles[t.key]["files"][0]) for t in tiles]
@@ -326,7 +326,7 @@ def _map_region(index, cfg, setup, out_dir, clients, tile_size_m, halo_m, requir
     outputs, mosaic_figures = mosaic_layers(tile_files, out_dir, layers, grid, origin, index.crs_wkt,
                                             clients.get() if clients.is_open else None, manifest.key)
     mosaic_s = time.monotonic() - t_mosaic
-    summary = _summary(index, grid, cfg, manifest, tiles, outputs, len(todo), mosaic_s, time.monotonic() - t_start)
+    summary = _summary(index, grid, cfg, manifest, tiles, outputs, len(unfinished), mosaic_s, time.monotonic() - t_start)
     summary["timings_s"]["mosaic_client_cpu"] = cpu_s() - cpu_mosaic
     summary["timings_s"]["mosaic_cpu"] = sum(f["cpu_s"] for f in mosaic_figures) + (
         summary["timings_s"]["mosaic_client_cpu"] if clients.is_open else 0.0)

@@ -21,9 +21,9 @@ def cpu_s():
     return r.ru_utime + r.ru_stime
 
 
-def run_region_tiles(index, grid, manifest, out_dir, todo, tile_fn, tile_task, clients, stream, quiet, total,
+def run_region_tiles(index, grid, manifest, out_dir, unfinished, tile_fn, tile_task, clients, stream, quiet, total,
                      command):
-    """Scatters the files the tiles `todo` overlap (one task per file) and runs
+    """Scatters the files the tiles `unfinished` overlap (one task per file) and runs
     tile_fn(task) for each tile once its files are scattered, with task = tile_task(tile)
     plus the keys every tile task has, on the client of `clients` (cluster.ClientOnDemand:
     opened only when there are tiles to do). Records each finished tile in `manifest` and removes
@@ -34,11 +34,11 @@ def run_region_tiles(index, grid, manifest, out_dir, todo, tile_fn, tile_task, c
     origin = index.origin
     file_index = {f.path: i for i, f in enumerate(index.files)}
     out_abs = os.path.abspath(out_dir)
-    boxes = [grid.read_box(t.halo) for t in todo]
+    boxes = [grid.read_box(t.halo) for t in unfinished]
     overlapping = [[file_index[f.path] for f in index.overlapping(lo, hi)] for lo, hi in boxes]
     reads = plan_reads(index.files, overlapping)
     tasks, scatter = [], {}
-    for t, (lo, hi), files in zip(todo, boxes, overlapping):
+    for t, (lo, hi), files in zip(unfinished, boxes, overlapping):
         if reads == "scatter":
             for i in files:
                 scatter.setdefault(i, {"path": index.files[i].path, "file_index": i, "job_key": manifest.key,
@@ -59,7 +59,7 @@ def run_region_tiles(index, grid, manifest, out_dir, todo, tile_fn, tile_task, c
     scattered = {}
     if tasks:
         c = clients.get()
-        progress = region_cluster.ProgressBar(total, skipped=total - len(todo), stream=stream, quiet=quiet)
+        progress = region_cluster.ProgressBar(total, skipped=total - len(unfinished), stream=stream, quiet=quiet)
         try:
             # Files in tile order (row by row), so that tiles complete as the scatter advances.
             order = sorted(scatter, key=lambda i: (index.files[i].min[1], index.files[i].min[0], i))
