@@ -277,14 +277,15 @@ def test_the_consoles_mission_starts_where_the_console_plans_from(tmp_path):
     console = Console(Stand(pocket_folder(tmp_path), progress=False), localization="machine", planning_time_s=1.0)
     try:
         def first_pose():
-            # The machine's pose in the mission's first published state (after its first
-            # cycle); then the run is aborted, or has ended by itself.
+            # The machine's first sample of its driven path (the mission's first cycle, in
+            # machine time: however late the published state is read, the machine may have
+            # driven on by then); then the run is aborted, or has ended by itself.
             run = console.start_mission(tree_ids=[console.stand.trees[0]["id"]])
             t_end = time.monotonic() + 120
             while time.monotonic() < t_end:
                 snap = console.mission.snapshot()
                 assert snap["error"] is None, snap["error"]
-                pose = (snap["state"] or {}).get("pose")
+                pose = snap["path"][0][1:3] if snap["path"] else None
                 if pose is not None:
                     try:
                         console.mission_command("abort")
