@@ -103,13 +103,13 @@ def profile_and_detect_trees(cloud):
 
 def profile_and_detect_file_trees(path):
     """profile_and_detect_trees on the cloud file `path`, by ``sylva detect PATH``'s own call
-    (sylva.perception.profile_and_detect_file with its default request: the file streamed for
-    the profile, then detected), so a file gets the trees ``sylva detect`` writes for it.
+    (sylva.detection_job.detect_file with its default request: the file streamed for the
+    profile, then detected), so a file gets the trees ``sylva detect`` writes for it.
     Returns (detections, setup, result): as profile_and_detect_trees, and the
     StandDetectionResult (its write_csv / write_geojson write ``sylva detect``'s files)."""
-    from . import perception
+    from .detection_job import detect_file
 
-    profiled = perception.profile_and_detect_file(path, perception.StandDetectionRequest())
+    profiled = detect_file(path)
     return _detections_and_setup(profiled) + (profiled.result,)
 
 

@@ -2,7 +2,8 @@
 
 ``--mode stand`` (default) tiles the whole cloud and reports every tree once (a tree
 inventory / mission-planning aid). Its parameters come from the cloud itself
-(sylva.perception.profile_and_detect_file: the cloud profile `sylva map` uses, then
+(sylva.detection_job.detect_file, the call ``sylva demo --cloud`` and the console make too:
+sylva.perception.profile_and_detect_file, the cloud profile `sylva map` uses, then
 stand_detector_config_for); ``--sensor`` overrides the sensor guess and ``--config`` any
 parameter. What was chosen and why is printed and written to OUTPUT_summary.json, and so is
 the reason when it finds nothing or very little. ``--mode local`` runs the local-map
@@ -14,6 +15,7 @@ import json
 import os
 import sys
 
+from ..detection_job import PICTURE_MAX_POINTS, detect_file, file_detection_request
 from ..region import cli as region_cli
 
 
@@ -23,9 +25,6 @@ def _parse_xy(text):
     except ValueError:
         raise ValueError("--expected must be X,Y (two numbers), got '{}'".format(text))
     return x, y
-
-
-PICTURE_MAX_POINTS = 400000  # enough for a top view at 120 dpi
 
 
 def plot_detections(png_path, xyz, positions, dbh, title, target=None, max_points=PICTURE_MAX_POINTS):
@@ -80,16 +79,7 @@ def _run(args):
     if args.mode == "stand":
         # The picture's every k-th point comes from the profile's pass over the file (a LAZ
         # that fits in memory is decoded once, for the profile, the picture and the detection).
-        request = perception.StandDetectionRequest()
-        request.picture_max_points = PICTURE_MAX_POINTS
-        request.setup = perception.StandSetupRequest(args.sensor)
-        if args.config:
-            if not os.path.isfile(args.config):
-                raise OSError("{}: no such file".format(args.config))
-            with open(args.config) as f:
-                request.config_yaml = f.read()
-            request.config_source = args.config
-        profiled = perception.profile_and_detect_file(args.cloud, request)
+        profiled = detect_file(args.cloud, file_detection_request(args.sensor, args.config))
         for line in profiled.profile.evidence:
             print("  profile: {}".format(line), file=sys.stderr)
         for line in profiled.setup.choices:

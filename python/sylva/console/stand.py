@@ -5,7 +5,7 @@ folder holds a simulated stand (``world.yaml``), the world the simulated machine
 Every computation goes through the library functions the CLI and the mission use: the map
 pipeline's traversability and occupancy with the corrections (sylva.mapping), the mission
 layers and the stand detection's stems (sylva.demo_mission), the stand detection (a folder's
-cloud as ``sylva detect`` detects it, sylva.perception.profile_and_detect_file; a simulated
+cloud as ``sylva detect`` detects it, sylva.detection_job.detect_file; a simulated
 stand's own mapping cloud as ``sylva demo`` detects it, demo_mission.profile_and_detect_trees,
 the same path in memory), the start pose (sylva.mission.find_start_and_targets, on a
 simulated stand through demo_mission.choose_start_and_select), the coordinate conversions
@@ -87,9 +87,9 @@ def detected_trees(cloud, grid):
 
 def detected_file_trees(path, grid):
     """The trees of the cloud file `path` as ``sylva detect`` finds them
-    (demo_mission.profile_and_detect_file_trees: sylva.perception.profile_and_detect_file, the
-    parameters chosen from the cloud's profile, the snag mark kept; ``sylva demo --cloud``'s
-    call too), as the console's tree records in the map frame of `grid`, and the detection's
+    (demo_mission.profile_and_detect_file_trees: sylva.detection_job.detect_file with
+    ``sylva detect``'s request, the parameters chosen from the cloud's profile, the snag mark
+    kept; ``sylva demo --cloud``'s call too), as the console's tree records in the map frame of `grid`, and the detection's
     warnings (``sylva detect`` prints the same sentences: why it found nothing or very little,
     and what to do). Returns (trees, warnings)."""
     from .. import demo_mission as dm
@@ -98,20 +98,12 @@ def detected_file_trees(path, grid):
     return _in_map_frame(detections_to_trees(detections), grid), [str(w) for w in setup["warnings"]]
 
 
-def _file_request():
-    # What `sylva detect CLOUD` asks for without options (demo_mission.profile_and_detect_file_trees
-    # asks it too): the sensor and every parameter from the cloud's profile.
-    from .. import perception
-
-    return perception.StandDetectionRequest()
-
-
 #: The two calls of the console's stand detection, both ``sylva detect``'s path with the same
 #: request: a simulated stand's own mapping cloud as ``sylva demo`` detects it in memory
 #: (detected_trees), any other cloud file as ``sylva detect`` reads it (detected_file_trees).
 #: The names are recorded in the trees cache's key.
 DEMO_DETECTION = "demo_mission.profile_and_detect_trees"
-FILE_DETECTION = "perception.profile_and_detect_file"
+FILE_DETECTION = "detection_job.detect_file"
 
 
 def cloud_record(path):
@@ -134,8 +126,9 @@ def trees_cache_key(cloud, method):
     `method`, the detector's defaults, the request the console makes, and the library's
     version, with which the parameters chosen from a cloud's profile may change."""
     from .. import __version__, perception
+    from ..detection_job import file_detection_request
 
-    request = _file_request()
+    request = file_detection_request()
     return {"cloud_size": cloud["size"], "cloud_sha256": cloud["sha256"], "method": method,
             "detector_defaults": perception.StandDetectorConfig().to_yaml(), "sensor": request.setup.sensor,
             "config_yaml": request.config_yaml, "sylva": __version__}

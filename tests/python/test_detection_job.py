@@ -1,0 +1,62 @@
+"""The stand detection of a cloud file has one request (sylva.detection_job): ``sylva detect
+FILE``, ``sylva demo --cloud FILE`` (demo_mission.profile_and_detect_file_trees) and the
+console (a map folder opened with --cloud FILE) make the same call with the same request and
+get the same trees, on a real scan (data sylva did not make)."""
+import csv
+import os
+
+import numpy as np
+import pytest
+
+from sylva import perception, planning
+from sylva import demo_mission as dm
+from sylva.cli import main
+from sylva.console.stand import Stand
+
+REAL = os.environ.get("SYLVA_REAL_DATA_DIR") or os.path.join(os.path.dirname(__file__), "..", "..", "..", "shared",
+                                                             "data", "real")
+
+
+def _request_fields(request):
+    return {"sensor": request.setup.sensor, "config_yaml": request.config_yaml,
+            "config_source": request.config_source, "single_pass_max_points": request.single_pass_max_points,
+            "picture_max_points": request.picture_max_points}
+
+
+def test_sylva_detect_the_demo_and_the_console_make_one_request_and_find_the_same_trees(tmp_path, monkeypatch):
+    cloud = os.path.join(REAL, "laz", "treels_pine_plot.laz")
+    if not os.path.isfile(cloud):
+        pytest.skip("the real scans are not in {} (set SYLVA_REAL_DATA_DIR)".format(REAL))
+    folder = str(tmp_path / "map")
+    assert main(["map", cloud, "-o", folder, "--quiet"]) == 0
+    # Every call of the library's file detection, recorded on its way through (the real
+    # detection runs): who asked, with which request.
+    calls = []
+    library_call = perception.profile_and_detect_file
+
+    def recorded(path, request, *rest):
+        calls.append((os.path.abspath(path), _request_fields(request)))
+        return library_call(path, request, *rest)
+
+    monkeypatch.setattr(perception, "profile_and_detect_file", recorded)
+    csv_path = tmp_path / "detect" / "trees.csv"
+    assert main(["detect", cloud, "-o", str(csv_path)]) == 0
+    demo_trees, _, _ = dm.profile_and_detect_file_trees(cloud)
+    console = Stand(folder, cloud=cloud, progress=False)
+    assert not console.trees_from_cache
+    assert len(calls) == 3
+    assert {c[0] for c in calls} == {os.path.abspath(cloud)}
+    cli_request = calls[0][1]
+    assert calls[1][1] == cli_request, "the demo's request differs from sylva detect's"
+    assert calls[2][1] == cli_request, "the console's request differs from sylva detect's"
+    assert cli_request["sensor"] == "auto" and cli_request["config_yaml"] == ""
+
+    with open(csv_path) as f:
+        cli_xy = np.array([[float(r["x"]), float(r["y"])] for r in csv.DictReader(f)])
+    demo_xy = np.array([[t["x"], t["y"]] for t in demo_trees])
+    console_xy = np.array([planning.map_to_source(console.base_grid, np.array([t["x"], t["y"]], float))[:2]
+                           for t in console.trees])
+    assert len(cli_xy) >= 8
+    # The CSV is written with millimetres; the map-frame round trip is exact to well below.
+    np.testing.assert_allclose(demo_xy, cli_xy, atol=1e-3)
+    np.testing.assert_allclose(console_xy, cli_xy, atol=1e-3)
