@@ -2,8 +2,8 @@
 // The simulated machine's private state (SimulatedMachine::Impl), shared by the files that
 // implement it: the MuJoCo model (simulated_machine_model.cpp), the joint controllers
 // (simulated_machine_control.cpp), the state report (simulated_machine_state.cpp), the
-// LiDARs (simulated_machine_lidar.cpp), the faults (simulated_machine_faults.cpp) and the
-// Machine interface (simulated_machine.cpp).
+// LiDARs (simulated_machine_lidar.cpp), the faults (simulated_machine_faults.cpp), the start
+// check (simulated_machine_start.cpp) and the Machine interface (simulated_machine.cpp).
 #include <mujoco/mujoco.h>
 
 #include <array>
@@ -139,6 +139,9 @@ struct SimulatedMachine::Impl {
   void buildXml();
   void load();
   void fillHeightField(int hfield_id, double cx, double cy, double half, double zmin, double zrange);
+  /// Throws InvalidArgument naming the start and what blocks it when a part of the machine
+  /// overlaps a trunk or obstacle in the initial configuration (simulated_machine_start.cpp).
+  void checkStartClear() const;
   void settle();
   void controlSubstep();
   void updateState();

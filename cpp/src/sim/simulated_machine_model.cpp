@@ -312,6 +312,7 @@ void SimulatedMachine::Impl::load() {
   cabin_act = machine::HydraulicActuator(k.cabin_actuator, kControlPeriodS, 0.0);
   gyaw_act = machine::HydraulicActuator(k.arm_actuator, kControlPeriodS, 0.0);
   mj_forward(m, d);
+  checkStartClear();
 
   mode = config.start_autonomous ? machine::MachineMode::Autonomous : machine::MachineMode::Manual;
   cmd = machine::MachineCommand{};

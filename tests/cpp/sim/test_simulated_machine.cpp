@@ -300,3 +300,83 @@ TEST(SimulatedMachine, ChassisBalancerLevelsOnALateralSlope) {
   EXPECT_LT(rms_deg, 2.0);
   EXPECT_GT(min_load, 0.0);  // no wheel lost contact
 }
+
+// ---- the start pose is the user's: honoured, or refused with what blocks it ----
+
+#include <cstdio>
+#include <memory>
+#include <string>
+
+#include "sylva/sim/forest_world.hpp"
+
+namespace {
+
+/// The message of the InvalidArgument `make` throws ("" when it throws nothing).
+template <class F>
+std::string refusal(F make) {
+  try {
+    make();
+  } catch (const InvalidArgument& e) {
+    return e.what();
+  }
+  return "";
+}
+
+std::shared_ptr<const ForestWorld> stand(double trees_per_m2) {
+  ForestConfig fc;
+  fc.seed = 1;
+  fc.density_trees_per_m2 = trees_per_m2;
+  return std::make_shared<const ForestWorld>(ForestWorld::generate(fc));
+}
+
+}  // namespace
+
+TEST(SimulatedMachine, AStartOnATrunkIsRefusedNamingTheStartAndTheTrunk) {
+  const auto world = stand(0.14);
+  ASSERT_FALSE(world->trees().empty());
+  const TreeTruth& t = world->trees().front();
+  SimulatedMachineConfig mc;
+  mc.start_x_m = t.position.x() + 0.3;  // the chassis around the trunk, just off its axis
+  mc.start_y_m = t.position.y();
+  mc.terrain_size_m = 24.0;
+  const std::string why = refusal([&] { SimulatedMachine sim(mc, HeapKinematicsConfig{}, world); });
+  ASSERT_FALSE(why.empty()) << "a start on a trunk was accepted";
+  char start[64], trunk[64];
+  std::snprintf(start, sizeof(start), "start (%.2f, %.2f, yaw 0.00 rad) is blocked", mc.start_x_m, mc.start_y_m);
+  std::snprintf(trunk, sizeof(trunk), "the trunk at (%.2f, %.2f)", t.position.x(), t.position.y());
+  EXPECT_NE(why.find(start), std::string::npos) << why;
+  EXPECT_NE(why.find(trunk), std::string::npos) << why;
+  EXPECT_NE(why.find("find_start_and_targets"), std::string::npos) << why;
+}
+
+TEST(SimulatedMachine, AStartOnAnObstacleCylinderIsRefused) {
+  SimulatedMachineConfig mc;
+  mc.extra_cylinders = {0.5, 0.0, 0.3, 1.6};  // x, y, radius, height: into the chassis
+  const std::string why = refusal([&] { SimulatedMachine sim(mc); });
+  EXPECT_NE(why.find("start (0.00, 0.00, yaw 0.00 rad) is blocked"), std::string::npos) << why;
+  EXPECT_NE(why.find("the obstacle cylinder at (0.50, 0.00) (radius 0.30 m)"), std::string::npos) << why;
+}
+
+TEST(SimulatedMachine, AClearStartInAStandIsWhereTheMachineStands) {
+  const auto world = stand(0.03);
+  // The point of the stand farthest from every trunk (a 0.5 m grid): a start clear of them.
+  Eigen::Vector2d best(0.0, 0.0);
+  double best_gap = -1.0;
+  for (double x = 8.0; x <= 32.0; x += 0.5)
+    for (double y = 8.0; y <= 32.0; y += 0.5) {
+      double gap = std::numeric_limits<double>::infinity();
+      for (const auto& t : world->trees()) gap = std::min(gap, (t.position - Eigen::Vector2d(x, y)).norm());
+      if (gap > best_gap) best_gap = gap, best = Eigen::Vector2d(x, y);
+    }
+  ASSERT_GT(best_gap, 3.5);  // the machine's half-length and a margin
+  SimulatedMachineConfig mc;
+  mc.start_x_m = best.x();
+  mc.start_y_m = best.y();
+  mc.start_yaw_rad = 0.4;
+  mc.terrain_size_m = 24.0;
+  SimulatedMachine sim(mc, HeapKinematicsConfig{}, world);
+  // Settling on the terrain moves it by centimetres (a start on a trunk was thrown 2.7 m).
+  const Pose3 p = sim.truePose();
+  EXPECT_NEAR(p.translation.x(), best.x(), 0.2);
+  EXPECT_NEAR(p.translation.y(), best.y(), 0.2);
+}

@@ -108,7 +108,10 @@ struct SimFaultEvent {
 class SimulatedMachine final : public machine::Machine {
  public:
   /// Builds the model. `world` (optional) gives the terrain, trunk obstacles and LiDAR
-  /// scans; without it the terrain is the configured plane and there are no LiDARs.
+  /// scans; without it the terrain is the configured plane and there are no LiDARs. The
+  /// machine stands at the config's start pose: InvalidArgument naming the start and what
+  /// blocks it when the machine there overlaps a trunk or obstacle (it is never moved to a
+  /// free spot; mission::findStartAndTargets finds a valid start).
   explicit SimulatedMachine(const SimulatedMachineConfig& config = SimulatedMachineConfig{},
                             const machine::HeapKinematicsConfig& machine = machine::HeapKinematicsConfig{},
                             std::shared_ptr<const ForestWorld> world = nullptr);
