@@ -210,11 +210,21 @@ void bind_sim(py::module_& /*root*/, py::module_& m) {
                ", y=" + std::to_string(t.position.y()) + ", dbh_m=" + std::to_string(t.dbh_m) + ")";
       });
   py::class_<StumpTruth>(m, "StumpTruth")
+      .def(py::init([](const Eigen::Vector3d& base, double radius_m, double height_m) {
+             return StumpTruth{0, base, radius_m, height_m};
+           }),
+           py::arg("base"), py::arg("radius_m"), py::arg("height_m"),
+           "A stump for StandDescription.stumps: base centre at the terrain (x, y, z), radius, height (m).")
       .def_readonly("id", &StumpTruth::id)
       .def_readonly("base", &StumpTruth::base)
       .def_readonly("radius_m", &StumpTruth::radius_m)
       .def_readonly("height_m", &StumpTruth::height_m);
   py::class_<LogTruth>(m, "LogTruth")
+      .def(py::init([](const Eigen::Vector3d& end_a, const Eigen::Vector3d& end_b, double radius_m) {
+             return LogTruth{0, end_a, end_b, radius_m};
+           }),
+           py::arg("end_a"), py::arg("end_b"), py::arg("radius_m"),
+           "A lying log for StandDescription.logs: the centres of its ends (x, y, z) and its radius (m).")
       .def_readonly("id", &LogTruth::id)
       .def_readonly("end_a", &LogTruth::end_a)
       .def_readonly("end_b", &LogTruth::end_b)
@@ -236,9 +246,78 @@ void bind_sim(py::module_& /*root*/, py::module_& m) {
       .def_readonly("end", &BranchTruth::end)
       .def_readonly("radius_m", &BranchTruth::radius_m);
 
+  py::class_<TerrainGrid>(m, "TerrainGrid", "A terrain given as heights at the nodes of a regular grid (bilinear).")
+      .def(py::init([](const Eigen::Vector2d& origin_m, double resolution_m,
+                       const py::array_t<double, py::array::c_style | py::array::forcecast>& heights) {
+             if (heights.ndim() != 2) throw InvalidArgument("TerrainGrid: heights must be a 2-D array (rows along y)");
+             TerrainGrid g;
+             g.origin_m = origin_m;
+             g.resolution_m = resolution_m;
+             g.nodes_y = static_cast<int>(heights.shape(0));
+             g.nodes_x = static_cast<int>(heights.shape(1));
+             g.heights_m.assign(heights.data(), heights.data() + heights.size());
+             g.validate();
+             return g;
+           }),
+           py::arg("origin_m"), py::arg("resolution_m"), py::arg("heights"),
+           "Node (i, j) at origin_m + (i, j) * resolution_m has height heights[j, i] (rows along y, the first at "
+           "origin_m's y). ValueError for holes (non-finite heights), fewer than 2 x 2 nodes or a bad resolution.")
+      .def_readonly("origin_m", &TerrainGrid::origin_m)
+      .def_readonly("resolution_m", &TerrainGrid::resolution_m)
+      .def_readonly("nodes_x", &TerrainGrid::nodes_x)
+      .def_readonly("nodes_y", &TerrainGrid::nodes_y)
+      .def_property_readonly("heights", [](const TerrainGrid& g) {
+             py::array_t<double> a({static_cast<py::ssize_t>(g.nodes_y), static_cast<py::ssize_t>(g.nodes_x)});
+             if (!g.heights_m.empty()) std::memcpy(a.mutable_data(), g.heights_m.data(), sizeof(double) * g.heights_m.size());
+             return a;
+           }, "The node heights (nodes_y, nodes_x).")
+      .def("max_corner", &TerrainGrid::maxCorner, "The last node's position (m).")
+      .def("contains", &TerrainGrid::contains, py::arg("x"), py::arg("y"))
+      .def("height", &TerrainGrid::height, py::arg("x"), py::arg("y"), "Bilinear height (m); clamped outside the grid.")
+      .def("gradient", &TerrainGrid::gradient, py::arg("x"), py::arg("y"))
+      .def("lipschitz", &TerrainGrid::lipschitz, "An upper bound of the gradient's norm.")
+      .def("validate", &TerrainGrid::validate);
+
+  py::class_<StandTree>(m, "StandTree", "A tree of a stand described elsewhere (ForestWorld.from_stand).")
+      .def(py::init([](const Eigen::Vector3d& base, double dbh_m, double height_m, double lean_rad,
+                       double lean_azimuth_rad, const std::vector<Eigen::Vector3d>& axis) {
+             StandTree t;
+             t.base = base;
+             t.dbh_m = dbh_m;
+             t.height_m = height_m;
+             t.lean_rad = lean_rad;
+             t.lean_azimuth_rad = lean_azimuth_rad;
+             t.axis = axis;
+             return t;
+           }),
+           py::arg("base"), py::arg("dbh_m"), py::arg("height_m"), py::arg("lean_rad") = 0.0,
+           py::arg("lean_azimuth_rad") = 0.0, py::arg("axis") = std::vector<Eigen::Vector3d>{},
+           "base (x, y, z) of the stem at the ground, DBH and height (m); the axis above the base (points bottom up) "
+           "or, without it, a straight stem leaning lean_rad towards lean_azimuth_rad.")
+      .def_readwrite("base", &StandTree::base)
+      .def_readwrite("dbh_m", &StandTree::dbh_m)
+      .def_readwrite("height_m", &StandTree::height_m)
+      .def_readwrite("lean_rad", &StandTree::lean_rad)
+      .def_readwrite("lean_azimuth_rad", &StandTree::lean_azimuth_rad)
+      .def_readwrite("axis", &StandTree::axis);
+
+  py::class_<StandDescription>(m, "StandDescription",
+                               "A stand sylva::sim did not generate: trees, stumps, logs and a terrain grid in one frame.")
+      .def(py::init<>())
+      .def_readwrite("terrain", &StandDescription::terrain)
+      .def_readwrite("trees", &StandDescription::trees)
+      .def_readwrite("stumps", &StandDescription::stumps)
+      .def_readwrite("logs", &StandDescription::logs)
+      .def_readwrite("top_radius_fraction", &StandDescription::top_radius_fraction)
+      .def("validate", &StandDescription::validate);
+
   py::class_<ForestWorld>(m, "ForestWorld", "A generated forest stand with ground truth (immutable).")
       .def_static("generate", &ForestWorld::generate, py::arg("config"), py::call_guard<py::gil_scoped_release>())
+      .def_static("from_stand", &ForestWorld::fromStand, py::arg("stand"), py::call_guard<py::gil_scoped_release>(),
+                  "The world of a stand described elsewhere (StandDescription; validated: ValueError naming the input).")
       .def_property_readonly("config", &ForestWorld::config)
+      .def_property_readonly("stand_min", &ForestWorld::standMin, "Lower-left corner of the stand (m).")
+      .def_property_readonly("stand_max", &ForestWorld::standMax, "Upper-right corner of the stand (m).")
       .def("terrain_height",
            [](const ForestWorld& w, const py::object& x, const py::object& y) -> py::object {
              if ((py::isinstance<py::float_>(x) || py::isinstance<py::int_>(x)) &&

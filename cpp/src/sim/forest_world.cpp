@@ -10,6 +10,7 @@
 
 #include "scene_index.hpp"
 #include "sim_util.hpp"
+#include "stem_geometry.hpp"
 #include "sylva/core/error.hpp"
 #include "sylva/core/logging.hpp"
 #include "sylva/sim/lidar.hpp"
@@ -24,6 +25,46 @@ enum Stream : std::uint64_t { kTerrain = 1, kTrees = 2, kBranches = 3, kStumps =
 }  // namespace
 
 std::uint64_t mixSeed(std::uint64_t a, std::uint64_t b) { return splitmix64(splitmix64(a) ^ (b * 0xD1B54A32D192ED03ull)); }
+
+namespace {
+// Heights along a generated stem of `height_m` at which its axis and radius are given: below
+// the base (the stem meets sloping ground), the butt, breast height, then every 3.5 m.
+std::vector<double> stemNodeHeights(double height_m) {
+  std::vector<double> s_nodes = {-0.3, 0.0, 0.5, kBreastHeight, 2.5, 4.0, 6.0};
+  for (double s = 9.0; s < height_m - 0.5; s += 3.5) s_nodes.push_back(s);
+  while (!s_nodes.empty() && s_nodes.back() >= height_m - 0.2) s_nodes.pop_back();
+  s_nodes.push_back(height_m);
+  return s_nodes;
+}
+}  // namespace
+
+void addStemPrimitives(const TreeTruth& t, std::vector<Primitive>& out) {
+  const Eigen::Vector3d major(std::cos(t.ellipse_azimuth_rad), std::sin(t.ellipse_azimuth_rad), 0.0);
+  for (std::size_t k = 0; k + 1 < t.stem_axis.size(); ++k) {
+    Primitive p = Primitive::cone(t.stem_axis[k], t.stem_axis[k + 1], t.stem_radius_m[k], t.stem_radius_m[k + 1],
+                                  SurfaceClass::Trunk, t.id);
+    p.ellipticity = t.ellipticity;
+    p.major_axis = major;
+    p.cap_a = false;
+    p.cap_b = (k + 2 == t.stem_axis.size());
+    p.reflectivity = 0.4f;  // bark at 865 nm
+    out.push_back(p);
+  }
+}
+
+Primitive stumpPrimitive(const StumpTruth& s) {
+  Primitive prim = Primitive::cylinder(s.base - Eigen::Vector3d(0, 0, 0.3), s.base + Eigen::Vector3d(0, 0, s.height_m),
+                                       s.radius_m, SurfaceClass::Stump, s.id);
+  prim.cap_a = false;
+  prim.reflectivity = 0.45f;
+  return prim;
+}
+
+Primitive logPrimitive(const LogTruth& l) {
+  Primitive prim = Primitive::cylinder(l.end_a, l.end_b, l.radius_m, SurfaceClass::Log, l.id);
+  prim.reflectivity = 0.4f;
+  return prim;
+}
 
 // ---------------------------------------------------------------------------------------
 void TerrainConfig::visitFields(FieldVisitor& v) {
@@ -218,11 +259,27 @@ double Terrain::rawHeight(double x, double y) const {
   return h;
 }
 
-double Terrain::height(double x, double y) const { return rawHeight(x, y) - offset_m_; }
+Terrain::Terrain(const TerrainGrid& grid) {
+  grid.validate();
+  grid_ = std::make_shared<const TerrainGrid>(grid);
+  center_ = 0.5 * (grid.origin_m + grid.maxCorner());
+  lipschitz_ = grid.lipschitz();
+}
+
+double Terrain::height(double x, double y) const {
+  if (grid_) return grid_->height(x, y);
+  return rawHeight(x, y) - offset_m_;
+}
 
 std::vector<double> Terrain::sampleGrid(const Eigen::Vector2d& origin, double res, int nx, int ny) const {
   const std::size_t sx = static_cast<std::size_t>(nx), sy = static_cast<std::size_t>(ny);
   std::vector<double> out(sx * sy);
+  if (grid_) {
+    for (std::size_t j = 0; j < sy; ++j)
+      for (std::size_t i = 0; i < sx; ++i)
+        out[j * sx + i] = grid_->height(origin.x() + static_cast<double>(i) * res, origin.y() + static_cast<double>(j) * res);
+    return out;
+  }
   for (std::size_t j = 0; j < sy; ++j) {
     const double y = origin.y() + static_cast<double>(j) * res;
     for (std::size_t i = 0; i < sx; ++i) {
@@ -259,6 +316,7 @@ std::vector<double> Terrain::sampleGrid(const Eigen::Vector2d& origin, double re
 }
 
 Eigen::Vector2d Terrain::gradient(double x, double y) const {
+  if (grid_) return grid_->gradient(x, y);
   Eigen::Vector2d g = slope_;
   for (const Wave& w : waves_) {
     const double c = w.amplitude_m * std::cos(w.kx * x + w.ky * y + w.phase_rad);
@@ -276,6 +334,12 @@ Eigen::Vector2d Terrain::gradient(double x, double y) const {
 
 std::string Terrain::toJson() const {
   std::ostringstream o;
+  if (grid_) {
+    o << "{\"formula\": \"h(x,y) bilinear between the heights at the nodes origin + (i, j) * resolution_m\", "
+      << "\"origin\": " << jsonVec(grid_->origin_m) << ", \"resolution_m\": " << jsonNumber(grid_->resolution_m)
+      << ", \"nodes_x\": " << grid_->nodes_x << ", \"nodes_y\": " << grid_->nodes_y << "}";
+    return o.str();
+  }
   o << "{\"formula\": \"h(x,y) = sx*(x-cx) + sy*(y-cy) + sum_i a_i*sin(kx_i*x + ky_i*y + phase_i) - "
        "sum_j [|s_j| < w_j/2] * depth_j/2*(1+cos(2*pi*s_j/w_j)) - offset, s_j = n_j . ((x,y) - p_j)\", "
     << "\"center\": " << jsonVec(center_) << ", \"slope\": " << jsonVec(slope_)
@@ -438,11 +502,7 @@ struct WorldBuilder {
       t.base_z = w.terrain_.height(t.position.x(), t.position.y());
       const Eigen::Vector3d base(t.position.x(), t.position.y(), t.base_z);
       const Eigen::Vector3d bow_dir(std::cos(bow_az), std::sin(bow_az), 0.0);
-      std::vector<double> s_nodes = {-0.3, 0.0, 0.5, kBreastHeight, 2.5, 4.0, 6.0};
-      for (double s = 9.0; s < t.height_m - 0.5; s += 3.5) s_nodes.push_back(s);
-      while (!s_nodes.empty() && s_nodes.back() >= t.height_m - 0.2) s_nodes.pop_back();
-      s_nodes.push_back(t.height_m);
-      for (const double s : s_nodes) {
+      for (const double s : stemNodeHeights(t.height_m)) {
         const double sc = std::clamp(s, 0.0, t.height_m);
         t.stem_axis.push_back(base + s * axis + bow * std::sin(M_PI * sc / t.height_m) * bow_dir);
         double rs;
@@ -452,17 +512,7 @@ struct WorldBuilder {
       }
       t.dbh_m = 2.0 * radius;
       t.breast_height_center = t.stem_axis[3];
-      const Eigen::Vector3d major(std::cos(ell_az), std::sin(ell_az), 0.0);
-      for (std::size_t k = 0; k + 1 < t.stem_axis.size(); ++k) {
-        Primitive p = Primitive::cone(t.stem_axis[k], t.stem_axis[k + 1], t.stem_radius_m[k], t.stem_radius_m[k + 1],
-                                      SurfaceClass::Trunk, t.id);
-        p.ellipticity = t.ellipticity;
-        p.major_axis = major;
-        p.cap_a = false;
-        p.cap_b = (k + 2 == t.stem_axis.size());
-        p.reflectivity = 0.4f;  // bark at 865 nm
-        w.primitives_.push_back(p);
-      }
+      addStemPrimitives(t, w.primitives_);
       // Crown: a foliage ellipsoid from the crown base to the top.
       const double half_h = 0.5 * (t.height_m - t.crown_base_height_m);
       Primitive crown = Primitive::ellipsoid(stemPoint(t, t.crown_base_height_m + half_h),
@@ -535,11 +585,7 @@ struct WorldBuilder {
         if (!ok || !clearOfDiscs(p, rad, 0.1)) continue;
         addDisc(p, rad);
         StumpTruth s{static_cast<int>(w.stumps_.size()), {p.x(), p.y(), w.terrain_.height(p.x(), p.y())}, rad, h};
-        Primitive prim = Primitive::cylinder(s.base - Eigen::Vector3d(0, 0, 0.3), s.base + Eigen::Vector3d(0, 0, h), rad,
-                                             SurfaceClass::Stump, s.id);
-        prim.cap_a = false;
-        prim.reflectivity = 0.45f;
-        w.primitives_.push_back(prim);
+        w.primitives_.push_back(stumpPrimitive(s));
         w.stumps_.push_back(s);
         break;
       }
@@ -569,9 +615,7 @@ struct WorldBuilder {
                     {a2.x(), a2.y(), w.terrain_.height(a2.x(), a2.y()) + 0.85 * rad},
                     {b2.x(), b2.y(), w.terrain_.height(b2.x(), b2.y()) + 0.85 * rad},
                     rad};
-        Primitive prim = Primitive::cylinder(lt.end_a, lt.end_b, rad, SurfaceClass::Log, lt.id);
-        prim.reflectivity = 0.4f;
-        w.primitives_.push_back(prim);
+        w.primitives_.push_back(logPrimitive(lt));
         w.logs_.push_back(lt);
         break;
       }
@@ -633,6 +677,7 @@ ForestWorld ForestWorld::generate(const ForestConfig& config) {
   w.config_ = config;
   const Eigen::Vector2d size(config.size_x_m, config.size_y_m);
   w.terrain_ = Terrain(config.terrain, size, mixSeed(static_cast<std::uint64_t>(config.seed), kTerrain));
+  w.stand_max_ = size;
   WorldBuilder b(config, w);
   b.computeStockedArea();
   b.placeTrees();
@@ -646,6 +691,21 @@ ForestWorld ForestWorld::generate(const ForestConfig& config) {
 }
 
 void ForestWorld::buildIndex() {
+  if (const TerrainGrid* grid = terrain_.grid()) {
+    // A stand from elsewhere: the terrain's own nodes (the marcher's grid is the terrain),
+    // primitives indexed over the stand plus what its stems lean out of it.
+    double reach = 0.0;
+    for (const Primitive& p : primitives_) {
+      Eigen::Vector3d lo, hi;
+      p.bounds(lo, hi);
+      reach = std::max({reach, stand_min_.x() - lo.x(), stand_min_.y() - lo.y(), hi.x() - stand_max_.x(),
+                        hi.y() - stand_max_.y()});
+    }
+    const Eigen::Vector2d margin = Eigen::Vector2d::Constant(reach + 1.0);
+    index_ = std::make_shared<const SceneIndex>(primitives_, terrain_, stand_min_ - margin, stand_max_ + margin, 1.0,
+                                                stand_min_, stand_max_, grid->resolution_m);
+    return;
+  }
   const Eigen::Vector2d size(config_.size_x_m, config_.size_y_m);
   // Terrain grid fine enough that bilinear interpolation stays far below sensor noise,
   // but bounded in memory for large stands.

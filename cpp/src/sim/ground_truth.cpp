@@ -38,7 +38,7 @@ mapping::GridMap ForestWorld::groundTruthMap(double resolution_m) const {
   const int nx = static_cast<int>(std::ceil(config_.size_x_m / resolution_m - 1e-9));
   const int ny = static_cast<int>(std::ceil(config_.size_y_m / resolution_m - 1e-9));
   require(static_cast<double>(nx) * ny <= 1.0e8, "ForestWorld.groundTruthMap: resolution_m too fine (> 1e8 cells)");
-  mapping::GridMap g(Eigen::Vector2d::Zero(), resolution_m, nx, ny);
+  mapping::GridMap g(stand_min_, resolution_m, nx, ny);
   mapping::Layer& height = g.add("terrain_height", 0.0f);
   mapping::Layer& cls = g.add("surface_class", static_cast<float>(SurfaceClass::Ground));
   mapping::Layer& dia = g.add("trunk_diameter", mapping::kUnknown);
@@ -124,6 +124,7 @@ std::string ForestWorld::groundTruthJson(double terrain_grid_resolution_m) const
   JsonFieldWriter cw;
   cfg.visitFields(cw);
   o << "{\n\"format\": \"sylva.sim.ground_truth\",\n\"version\": 1,\n\"frame\": \"map (x, y in [0, size], z up)\",\n";
+  if (terrain_.grid()) o << "\"stand_min\": " << jsonVec(stand_min_) << ", \"stand_max\": " << jsonVec(stand_max_) << ",\n";
   o << "\"config\": " << cw.text() << ",\n";
   o << "\"surface_classes\": {";
   for (int k = 0; k <= 8; ++k) o << (k ? ", " : "") << "\"" << k << "\": " << jsonString(surfaceClassName(static_cast<SurfaceClass>(k)));
@@ -142,14 +143,16 @@ std::string ForestWorld::groundTruthJson(double terrain_grid_resolution_m) const
   // Terrain: the analytic parameters and a node grid (heights at x = i * res, y = j * res).
   const int gx = static_cast<int>(std::ceil(config_.size_x_m / terrain_grid_resolution_m - 1e-9)) + 1;
   const int gy = static_cast<int>(std::ceil(config_.size_y_m / terrain_grid_resolution_m - 1e-9)) + 1;
-  o << "\"terrain\": {\"function\": " << terrain_.toJson() << ",\n \"grid\": {\"origin\": [0, 0], \"resolution_m\": "
+  o << "\"terrain\": {\"function\": " << terrain_.toJson() << ",\n \"grid\": {\"origin\": " << jsonVec(stand_min_)
+    << ", \"resolution_m\": "
     << jsonNumber(terrain_grid_resolution_m) << ", \"nodes_x\": " << gx << ", \"nodes_y\": " << gy
     << ", \"heights_rows_y\": [";
   for (int j = 0; j < gy; ++j) {
     o << (j ? ",\n  [" : "\n  [");
     for (int i = 0; i < gx; ++i) {
       o << (i ? ", " : "")
-        << jsonNumber(std::round(terrain_.height(i * terrain_grid_resolution_m, j * terrain_grid_resolution_m) * 1e5) / 1e5);
+        << jsonNumber(std::round(terrain_.height(stand_min_.x() + i * terrain_grid_resolution_m,
+                                               stand_min_.y() + j * terrain_grid_resolution_m) * 1e5) / 1e5);
     }
     o << "]";
   }

@@ -7,7 +7,8 @@
 // crowns. The same config and seed always give the same world.
 //
 // World frame: x in [0, size_x_m], y in [0, size_y_m], z up; terrain height is 0 at the
-// centre of the stand.
+// centre of the stand. ForestWorld::fromStand builds a world from a stand described
+// elsewhere instead (given trees, stumps, logs and a terrain node grid, in their own frame).
 #include <Eigen/Core>
 #include <cstdint>
 #include <memory>
@@ -17,6 +18,7 @@
 #include "sylva/core/config.hpp"
 #include "sylva/mapping/grid_map.hpp"
 #include "sylva/sim/primitives.hpp"
+#include "sylva/sim/terrain_grid.hpp"
 
 namespace sylva::sim {
 
@@ -164,6 +166,10 @@ class Terrain {
   Terrain() = default;
   /// Terrain of a stand [0, size.x] x [0, size.y]; height 0 at the stand centre.
   Terrain(const TerrainConfig& config, const Eigen::Vector2d& size_m, std::uint64_t seed);
+  /// The bilinear surface over the nodes of `grid` (validated first; InvalidArgument).
+  explicit Terrain(const TerrainGrid& grid);
+  /// The node grid of a terrain built from one, else nullptr (an analytic terrain).
+  const TerrainGrid* grid() const { return grid_.get(); }
   /// Terrain height (m) at world (x, y) (m).
   double height(double x, double y) const;
   /// (dh/dx, dh/dy).
@@ -199,6 +205,39 @@ class Terrain {
   std::vector<Wave> waves_;
   std::vector<Ditch> ditches_;
   double lipschitz_ = 0.0;
+  std::shared_ptr<const TerrainGrid> grid_;  // set: the terrain is this grid's bilinear surface
+};
+
+/// A tree of a stand described elsewhere (ForestWorld::fromStand), world frame, m.
+struct StandTree {
+  /// Stem centre at the ground (x, y, z).
+  Eigen::Vector3d base = Eigen::Vector3d::Zero();
+  double dbh_m = 0.0;     ///< diameter at breast height (1.3 m above the base)
+  double height_m = 0.0;  ///< top above the base (vertical)
+  /// Lean from vertical at breast height and its direction (counter-clockwise from +x): the
+  /// straight stem's when `axis` is empty; with an axis, the truth's record of it (as given).
+  double lean_rad = 0.0;
+  double lean_azimuth_rad = 0.0;  ///< see lean_rad
+  /// The stem axis above the base, bottom up (z increasing from base.z); empty: straight
+  /// with the lean. Beyond its last point the axis goes on along its last segment.
+  std::vector<Eigen::Vector3d> axis;
+};
+
+/// A stand to simulate that sylva::sim did not generate: its trees, stumps, logs and terrain
+/// in one frame (e.g. a map's frame), for ForestWorld::fromStand.
+struct StandDescription {
+  TerrainGrid terrain;  ///< the ground; every tree, stump and log stands on its rectangle
+  std::vector<StandTree> trees;  ///< the trees (ids are their indices)
+  std::vector<StumpTruth> stumps;  ///< stumps (ids are reassigned to the indices)
+  std::vector<LogTruth> logs;  ///< lying logs (ids are reassigned to the indices)
+  /// Stem taper: the radius is the DBH's from the base to breast height, then falls
+  /// linearly to this fraction of it at the top (ForestConfig::top_radius_fraction's default).
+  double top_radius_fraction = 0.15;
+
+  /// Throws InvalidArgument naming the first bad input: the terrain (TerrainGrid::validate),
+  /// a tree, stump or log outside the terrain grid or with a non-finite or out-of-range value,
+  /// an axis that does not rise.
+  void validate() const;
 };
 
 class LidarSimulator;
@@ -209,6 +248,11 @@ class ForestWorld {
  public:
   /// Generates the world (validates the config first).
   static ForestWorld generate(const ForestConfig& config);
+  /// The world of a stand described elsewhere (validated first; InvalidArgument): its trees
+  /// as tapered cone chains along their axes (no crowns), stumps and logs as cylinders, the
+  /// terrain grid's bilinear surface. Its config() is the "uniform" layout with the grid's
+  /// size and no generated clutter; standMin()/standMax() give the grid's rectangle.
+  static ForestWorld fromStand(const StandDescription& stand);
   /// An empty world (no stand; use generate()).
   ForestWorld();
   ~ForestWorld();
@@ -223,6 +267,10 @@ class ForestWorld {
 
   /// The configuration it was generated from.
   const ForestConfig& config() const { return config_; }
+  /// Lower-left corner of the stand (world frame, m): (0, 0) for a generated world.
+  const Eigen::Vector2d& standMin() const { return stand_min_; }
+  /// Upper-right corner of the stand (world frame, m): (size_x_m, size_y_m) when generated.
+  const Eigen::Vector2d& standMax() const { return stand_max_; }
   /// The terrain function.
   const Terrain& terrain() const { return terrain_; }
   /// Terrain height (m) at world (x, y) (m).
@@ -283,6 +331,8 @@ class ForestWorld {
   std::vector<BushTruth> bushes_;
   std::vector<BranchTruth> branches_;
   std::vector<Primitive> primitives_;
+  Eigen::Vector2d stand_min_ = Eigen::Vector2d::Zero();
+  Eigen::Vector2d stand_max_ = Eigen::Vector2d::Zero();
   std::shared_ptr<const SceneIndex> index_;
   friend struct WorldBuilder;
   friend class LidarSimulator;  // casts whole scans against index_ with precompiled extras
