@@ -76,6 +76,104 @@ def map_world(world, seed=1, resolution_m=0.1, config=None, progress=None):
     return result, run
 
 
+def map_cloud_file(path, resolution_m=None, config_path=None, progress=None):
+    """The maps of the cloud file `path` by ``sylva map``'s own call
+    (sylva.mapping.profile_and_map_file: the parameters chosen from the cloud's profile;
+    `resolution_m` and the YAML file `config_path` override them as ``sylva map --resolution
+    --config`` do), with the planning layers the mission plans on (add_planning_layers).
+    Returns the ProfiledMap (result.map is the map, in the frame cloud - map.geo_origin)."""
+    from . import mapping
+
+    request = mapping.ProfileAndMapRequest()
+    request.setup = mapping.MapSetupRequest("auto", float(resolution_m or 0.0))
+    if config_path:
+        if not os.path.isfile(config_path):
+            raise OSError("{}: no such file".format(config_path))
+        with open(config_path) as f:
+            request.config_yaml = f.read()
+        request.config_source = config_path
+    profiled = mapping.profile_and_map_file(path, request, None, progress) if progress else \
+        mapping.profile_and_map_file(path, request)
+    add_detected_stems(profiled.result.map, [])
+    return profiled
+
+
+class PreparedStand:
+    """A stand folder of ``sylva sim standgen`` made ready for the mission (prepare_stand):
+    `folder`, `cloud_path`; `profiled` (the ProfiledMap of cloud.las) and `grid` (its map,
+    with the planning layers); `origin` (the map's geo_origin: the world's frame is the
+    cloud's minus it); `world` (sylva.sim.ForestWorld) and `stems` (its stems.csv rows, tree
+    i = row i); `unusable` (why the map cannot carry a mission, or None); after detect():
+    `detections` (map frame), `detection_setup`, `detected` (the StandDetectionResult)."""
+
+    def __init__(self, folder, resolution_m=None, config_path=None, progress=None):
+        from . import standgen_world
+
+        self.folder = folder
+        self.cloud_path = os.path.join(folder, "cloud.las")
+        if not os.path.isfile(self.cloud_path):
+            raise OSError("{}: no cloud.las (a folder written by `sylva sim standgen` holds it)".format(folder))
+        self.profiled = map_cloud_file(self.cloud_path, resolution_m, config_path, progress)
+        self.grid = self.profiled.result.map
+        self.origin = np.asarray(self.grid.geo_origin, float)
+        self.world, self.stems = standgen_world.load_world(folder, self.origin)
+        self.unusable = unusable_map_reason(self.grid)
+        self.detections, self.detection_setup, self.detected = [], None, None
+
+    def detect(self):
+        """The trees of cloud.las by ``sylva detect``'s call (profile_and_detect_file_trees),
+        moved to the map frame and added to the planning layers (add_detected_stems)."""
+        detections, self.detection_setup, self.detected = profile_and_detect_file_trees(self.cloud_path)
+        self.detections = detections_in_map(self.grid, detections)
+        add_detected_stems(self.grid, self.detections)
+        return self.detections
+
+    def prior_map(self):
+        """The localization's prior map: cloud.las in the world's frame (localization_map)."""
+        return localization_map(read_cloud(self.cloud_path), self.origin)
+
+
+def prepare_stand(folder, resolution_m=None, config_path=None, progress=None):
+    """The standgen folder `folder` ready for the mission, as ``sylva demo --stand`` and
+    ``sylva eval mission --stand-model standgen`` take it (PreparedStand): the maps from its
+    cloud.las by ``sylva map``'s call (map_cloud_file), the simulator's world from its
+    stems.csv, ground_truth.json and terrain.asc in the map's frame
+    (sylva.standgen_world.load_world). OSError / ValueError for a folder that is not one."""
+    return PreparedStand(folder, resolution_m, config_path, progress)
+
+
+def unusable_map_reason(grid, min_known_fraction=0.5):
+    """Why the mission cannot plan on the map `grid`, or None: less than `min_known_fraction`
+    of its cells have a traversability (the planner treats unknown cells as blocked, so a
+    mostly unknown map leaves no room to drive; the cloud is too sparse or not ground-based)."""
+    trav = np.asarray(grid["traversability"], float)
+    known = float(np.isfinite(trav).mean()) if trav.size else 0.0
+    if known < min_known_fraction:
+        return ("the map is unusable: only {:.0%} of its {} cells have a traversability (the planner needs known "
+                "ground; is the cloud a ground-based scan of the stand?)".format(known, trav.size))
+    return None
+
+
+def detections_in_map(grid, detections):
+    """Detections in source coordinates (dicts x, y, ...: profile_and_detect_file_trees gives
+    them so) moved to the map frame of `grid` (sylva.planning.source_to_map)."""
+    from . import planning
+
+    out = []
+    for d in detections:
+        x, y = planning.source_to_map(grid, np.array([d["x"], d["y"]], float))
+        out.append(dict(d, x=float(x), y=float(y)))
+    return out
+
+
+def read_cloud(path):
+    """The point cloud file `path` (sylva.io.read_point_cloud: recentred on its floored min
+    corner, the origin the map of the file keeps as geo_origin)."""
+    from . import io
+
+    return io.read_point_cloud(path)
+
+
 def add_detected_stems(grid, detections):
     """What the mission adds to the map before it plans (sylva.planning.add_planning_layers):
     the stand detection's stems (dicts x, y, dbh_m; the elevation mapper's stem cells miss some
@@ -140,7 +238,13 @@ def alley_frame(world):
     cfg = world.config
     if cfg.layout == "alley":
         return np.asarray(world.alley_point(), float), np.asarray(world.alley_direction(), float), cfg.alley_width_m
-    return np.array([cfg.size_x_m / 2, cfg.size_y_m / 2]), np.array([1.0, 0.0]), 4.0
+    return _stand_centre(world), np.array([1.0, 0.0]), 4.0
+
+
+def _stand_centre(world):
+    # The centre of the stand's rectangle (a generated one starts at 0, a described one anywhere).
+    lo, hi = np.asarray(world.stand_min, float), np.asarray(world.stand_max, float)
+    return lo + 0.5 * (hi - lo)
 
 
 def preferred_start(world, start_along_m=4.0):
@@ -153,7 +257,8 @@ def preferred_start(world, start_along_m=4.0):
         p0, d, _ = alley_frame(world)
         p = p0 + d * (-0.5 * float(cfg.size_x_m) + start_along_m)
         return float(p[0]), float(p[1]), float(math.atan2(d[1], d[0]))
-    return 0.5 * float(cfg.size_x_m), 0.5 * float(cfg.size_y_m), 0.0
+    c = _stand_centre(world)
+    return float(c[0]), float(c[1]), 0.0
 
 
 def harvest_planner(grid, config=None):
@@ -523,12 +628,14 @@ def operator_pose(simm, offset=(0.0, 0.0, 0.0)):
     return core.Pose3.from_rpy([t[0] + float(offset[0]), t[1] + float(offset[1]), t[2]], 0.0, 0.0, yaw)
 
 
-def localization_map(cloud):
+def localization_map(cloud, frame_origin=(0.0, 0.0, 0.0)):
     """The prior map the machine localizes in: a sylva.localization.VoxelMap of the mapping
-    cloud in the map (world) frame."""
+    cloud in the map (world) frame, source coordinates minus `frame_origin` (a map's
+    geo_origin; 0 for a generated stand, whose world frame is its map's)."""
     from . import localization
 
-    xyz = np.asarray(cloud.xyz, float) + np.asarray(cloud.origin, float).reshape(1, 3)
+    xyz = (np.asarray(cloud.xyz, float) + np.asarray(cloud.origin, float).reshape(1, 3)
+           - np.asarray(frame_origin, float).reshape(1, 3))
     return localization.VoxelMap.from_points(xyz)
 
 

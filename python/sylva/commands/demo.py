@@ -19,7 +19,11 @@ writes its summary and report saying why. --map-only stops after step 2. --cloud
 take a real cloud and a tree list instead of the simulated stand (mapping and detection
 only: the machine needs a simulated world; the trees are detected as ``sylva detect CLOUD``
 detects them, and written to DIR/trees.csv and trees.geojson as it writes them). --resume
-continues an interrupted mission from DIR's log.
+continues an interrupted mission from DIR's log. --stand takes a stand `sylva sim standgen`
+wrote instead of generating one: the maps from its cloud.las as `sylva map` makes them, the
+trees as `sylva detect` finds them, the simulator's world from its stems.csv,
+ground_truth.json and terrain.asc in the map's frame, and the grabs scored against the true
+axes of stems.csv (docs/stand_models.md).
 """
 import argparse
 import json
@@ -54,10 +58,8 @@ def _map_outputs(args, world, out, say):
 
 
 def _run(args):
-    from .. import sim
     from .. import demo_mission as dm
     from ..plots import save_map_overview
-    from ..report import plot_arm, plot_detections, plot_paths, plot_timeline, write_report
 
     def say(msg):
         if not args.quiet:
@@ -70,6 +72,8 @@ def _run(args):
         raise ValueError("--trees must be >= 1, got {}".format(args.trees))
     if args.cloud:
         return _run_real(args, say)
+    if args.stand:
+        return _run_stand(args, say, t_start)
 
     say("1/5 generating a {} stand of {:.0f} x {:.0f} m at {} trees/m^2 (seed {})".format(
         args.scenario, args.size, args.size, args.density, args.seed))
@@ -104,6 +108,19 @@ def _run(args):
     for w in detection_setup["warnings"]:
         say("detection: " + w)
     dm.add_detected_stems(grid, detections)  # trunks the map's stem layer missed: obstacles for the arm too
+    truth_list = [{"x": t.position[0], "y": t.position[1], "dbh_m": t.dbh_m} for t in world.trees]
+    prior_map = (lambda: dm.localization_map(run.cloud)) if args.localization == "scans" else None
+    title = "sylva demo: {} stand, seed {}".format(args.scenario, args.seed)
+    return _select_and_run(args, world, grid, detections, base, prior_map, truth_list, title, say, t_start, t0)
+
+
+def _select_and_run(args, world, grid, detections, base, prior_map, truth_list, title, say, t_start, t0):
+    """Steps 3 (the start and the targets) to 5 (the report) on a world and its map, with the
+    detections in the map frame; `prior_map` makes the localization's prior map (or None)."""
+    from .. import demo_mission as dm
+    from ..report import plot_arm, plot_detections, plot_paths, plot_timeline, write_report
+
+    out = args.output
     cfg = dm.mission_config(planning_time_s=args.planning_time, seed=args.seed, planner=args.planner)
     planner = dm.harvest_planner(grid, cfg)
     listed = dm.load_targets(args.tree_list) if args.tree_list else None
@@ -113,7 +130,6 @@ def _run(args):
                      "distance_from_preferred_m": found["distance_m"], "from_stand_edge": found["from_stand_edge"],
                      "stand_poses_searched": found["searched"],
                      "pose": [found["pose"].x, found["pose"].y, found["pose"].yaw_rad] if found["found"] else None}
-    truth_list = [{"x": t.position[0], "y": t.position[1], "dbh_m": t.dbh_m} for t in world.trees]
     if not found["found"]:
         plot_detections(os.path.join(out, "detections.png"), grid, truth_list, detections, [])
         return _not_started(out, base, "no valid start pose for the machine: " + found["check"]["detail"], say,
@@ -139,7 +155,7 @@ def _run(args):
     res = dm.run_mission(world, grid, targets, out, faults=args.fault, resume=args.resume,
                          stop_after_trees=args.stop_after, seed=args.seed, config=cfg, say_fn=say,
                          can_log=os.path.join(out, "can_bus.log") if args.can else None,
-                         prior_map=dm.localization_map(run.cloud) if args.localization == "scans" else None,
+                         prior_map=prior_map() if prior_map is not None else None,
                          start=start, operator_offset=args.start_offset)
     say("    " + dm.localization_line(res["localization"]))
 
@@ -163,7 +179,7 @@ def _run(args):
                 ("arm.png", "Arm manoeuvres: joints and gripper over machine time"),
                 ("timeline.png", "Mission timeline: tasks per tree, faults")]
     report = write_report(out, summary, pictures, res["events"],
-                          title="sylva demo: {} stand, seed {}, {} trees".format(args.scenario, args.seed, len(targets)),
+                          title="{}, {} trees".format(title, len(targets)),
                           generator="sylva demo")
     tm = summary["times"]
     say("mission {}: {} of {} trees grabbed ({} skipped) in {:.0f} s machine time, {:.0f} s wall; per tree: "
@@ -194,6 +210,53 @@ def _not_started(out, base, why, say, t_start, **extra):
     say("mission not started: " + why)
     say("see {} and {}/summary.json".format(report, out))
     return 3
+
+
+def _run_stand(args, say, t_start):
+    """A stand that `sylva sim standgen` wrote (--stand DIR): the maps from its cloud.las by
+    `sylva map`'s call, the trees by `sylva detect`'s, the simulator's world from its
+    stems.csv, ground_truth.json and terrain.asc in the map's frame
+    (demo_mission.prepare_stand), then the start, the targets and the mission as on a
+    generated stand."""
+    from .. import demo_mission as dm
+    from ..mapping_job import StageProgress, write_map_outputs
+    from ..plots import save_map_overview
+    from ..report import plot_detections
+
+    out, folder = args.output, args.stand
+    name = os.path.basename(os.path.normpath(folder))
+    say("1/5 reading the stand {} and building the maps from its cloud.las (as `sylva map` does)".format(folder))
+    stand = dm.prepare_stand(folder, args.resolution, args.config, StageProgress(quiet=args.quiet))
+    grid, world = stand.grid, stand.world
+    map_summary = write_map_outputs(stand.profiled.result, out, stand.profiled.setup.config,
+                                    source=os.path.abspath(stand.cloud_path), summary_name="map_summary.json")
+    say("    map {} x {} cells at {} m; the world: {} stems, {} stumps, {} logs, frame = the cloud's - ({:.0f}, "
+        "{:.0f}, {:.0f})".format(grid.cells_x, grid.cells_y, grid.resolution, len(world.trees), len(world.stumps),
+                                len(world.logs), *stand.origin))
+    truth_list = [{"x": t.position[0], "y": t.position[1], "dbh_m": t.dbh_m} for t in world.trees]
+    save_map_overview(grid, os.path.join(out, "maps_overview.png"), trees=[(t["x"], t["y"]) for t in truth_list],
+                      title="standgen stand " + name)
+    base = {"stand": {"folder": os.path.abspath(folder), "model": "sylva.standgen", "stems": len(stand.stems),
+                      "stumps": len(world.stumps), "logs": len(world.logs), "frame_origin": stand.origin.tolist()},
+            "mapping": dict(map_summary, setup_choices=list(stand.profiled.setup.choices))}
+    if stand.unusable:
+        plot_detections(os.path.join(out, "detections.png"), grid, truth_list, [], [])
+        return _not_started(out, base, stand.unusable, say, t_start, detections=0)
+    if args.map_only:
+        dm.write_json(os.path.join(out, "summary.json"), dict(base, total_s=time.monotonic() - t_start))
+        say("done (maps only) in {:.1f} s; see {}".format(time.monotonic() - t_start, out))
+        return 0
+    say("2/5 detecting trees in cloud.las (as `sylva detect` does)")
+    t0 = time.monotonic()
+    detections = stand.detect()
+    stand.detected.write_csv(os.path.join(out, "trees.csv"))
+    base["detection"] = dict(stand.detection_setup, trees=len(detections))
+    for w in stand.detection_setup["warnings"]:
+        say("detection: " + w)
+    say("3/5 choosing the start and selecting {} targets".format(args.trees))
+    prior_map = stand.prior_map if args.localization == "scans" else None
+    title = "sylva demo: standgen stand {}".format(name)
+    return _select_and_run(args, world, grid, detections, base, prior_map, truth_list, title, say, t_start, t0)
 
 
 def _run_real(args, say):
@@ -267,6 +330,9 @@ def register(subparsers):
     p.add_argument("--config", help="YAML map pipeline config (sections elevation / traversability / occupancy)")
     p.add_argument("--cloud", help="a real point cloud (LAS/LAZ/PCD/PLY) instead of the simulated stand")
     p.add_argument("--tree-list", help="target trees (CSV / GeoJSON) instead of the automatic selection")
+    p.add_argument("--stand", metavar="DIR",
+                   help="a stand `sylva sim standgen` wrote instead of the generated one: the maps and trees from its "
+                        "cloud.las, the simulated world from its stems.csv, ground_truth.json and terrain.asc")
     p.add_argument("--keep-snags", action="store_true",
                    help="snags (dead stems broken off, no crown) are harvest candidates too (default: skipped)")
     p.add_argument("--fault", action="append", default=[], metavar="KIND[:TREE]",

@@ -19,6 +19,13 @@ computing per tree (planning, detection, control: target <= 1 s; in CPU time of 
 process, which a loaded machine does not inflate, and in wall time) and the machine time per
 tree (simulated). A seed whose start or selection finds nothing says why (no_start /
 no_targets) and counts no trees.
+
+``--stand-model standgen`` runs the mission on stands of the independent stand model
+(sylva.standgen, docs/stand_models.md) instead: per seed a standgen stand of --size at each
+density (trees per m^2, standgen's trees_per_ha / 1e4; default its own 830 per ha), written
+as ``sylva sim standgen`` writes it and taken as ``sylva demo --stand`` takes it
+(demo_mission.prepare_stand: the maps and trees from its cloud.las, the simulator's world
+from its stems.csv, ground_truth.json and terrain.asc); layout "standgen" in the cells.
 """
 
 import os
@@ -34,6 +41,10 @@ from . import emit_result
 # "scans": ICP of the sensor module's scans in the mapping cloud; "machine": the simulator's pose.
 LOCALIZATION_SOURCES = ("scans", "machine")
 LAYOUTS = ("alley", "unstructured", "uniform")
+#: Stand models: sylva::sim's generated worlds, or sylva.standgen's stands (its own layout).
+STAND_MODELS = ("sim", "standgen")
+#: standgen's own density (StandConfig.trees_per_ha 830 / 1e4), the default of its matrix.
+STANDGEN_DENSITY = 0.083
 DENSITIES = (0.05, 0.1, 0.14, 0.2, 0.3)
 #: Targets of the matrix: shares over the feasible selected trees in every cell up to this density.
 TARGET_SHARE = 0.95
@@ -77,7 +88,64 @@ def run_seed(seed, density=0.14, resolution_m=0.1, trees=5, size_m=40.0, clutter
     res = dm.run_mission(world, result.map, targets, os.path.join(out, "{}_{}_seed{}".format(layout, density, seed)),
                          seed=seed, config=cfg, say_fn=lambda msg: None, start=start, operator_offset=operator_offset,
                          prior_map=dm.localization_map(run.cloud) if localization == "scans" else None)
-    s = dm.summarize(res, targets)
+    _mission_figures(row, dm.summarize(res, targets), res, t0)
+    return row
+
+
+def run_standgen_seed(seed, density=STANDGEN_DENSITY, resolution_m=0.1, trees=5, size_m=40.0, out_dir=None,
+                      localization="scans", operator_offset=(0.0, 0.0, 0.0)):
+    """One seed's mission on a sylva.standgen stand (`size_m` square, `density` trees per m^2,
+    the rest standgen's defaults), as ``sylva demo --stand`` runs it; the row as run_seed's
+    (layout "standgen"), plus why a stand without a usable map has no mission."""
+    from .. import demo_mission as dm
+    from .. import standgen
+
+    if localization not in LOCALIZATION_SOURCES:
+        raise ValueError("localization must be one of {} (got {!r})".format(", ".join(LOCALIZATION_SOURCES),
+                                                                           localization))
+    t0 = time.monotonic()
+    row = {"seed": seed, "layout": "standgen", "density": density, "selected": 0, "grabbed": 0, "trees": []}
+    out = os.path.join(out_dir or tempfile.mkdtemp(prefix="sylva_eval_mission_"),
+                       "standgen_{}_seed{}".format(density, seed))
+    standgen.generate(standgen.StandConfig(seed=int(seed), size_x_m=float(size_m), size_y_m=float(size_m),
+                                           trees_per_ha=float(density) * 1e4)).write(os.path.join(out, "stand"))
+    stand = dm.prepare_stand(os.path.join(out, "stand"), resolution_m)
+    row["stems"] = len(stand.stems)
+    if stand.unusable:
+        row.update(status="no_map", why=stand.unusable, wall_s=time.monotonic() - t0)
+        return row
+    detections = stand.detect()
+    row["detection"] = dict(stand.detection_setup, trees=len(detections))
+    return _selection_and_mission(row, stand.world, stand.grid, detections, seed, trees, out, operator_offset,
+                                  stand.prior_map if localization == "scans" else None, t0)
+
+
+def _selection_and_mission(row, world, grid, detections, seed, trees, out, operator_offset, prior_map, t0):
+    """run_seed's start, selection and mission on a prepared world and map (the detections in
+    its planning layers); `prior_map` makes the localization's prior map, or is None."""
+    from .. import demo_mission as dm
+
+    cfg = dm.mission_config(seed=seed)
+    planner = dm.harvest_planner(grid, cfg)
+    found, targets, selection = dm.choose_start_and_select(world, grid, detections, count=trees, planner=planner)
+    if not found["found"]:
+        row.update(status="no_start", why=found["check"]["detail"], wall_s=time.monotonic() - t0)
+        return row
+    start = (found["pose"].x, found["pose"].y, found["pose"].yaw_rad)
+    row.update(selected=len(targets), selection=selection["message"], start=list(start),
+               start_from_stand_edge=found["from_stand_edge"])
+    if not targets:
+        row.update(status="no_targets", why=selection["message"], wall_s=time.monotonic() - t0)
+        return row
+    res = dm.run_mission(world, grid, targets, os.path.join(out, "mission"), seed=seed, config=cfg,
+                         say_fn=lambda msg: None, start=start, operator_offset=operator_offset,
+                         prior_map=prior_map() if prior_map is not None else None)
+    _mission_figures(row, dm.summarize(res, targets), res, t0)
+    return row
+
+
+def _mission_figures(row, s, res, t0):
+    # The seed row's figures of a mission summary `s` (summarize) and its result `res`.
     row.update(grabbed=s["trees_grabbed"], grabbed_blind=s["trees_grabbed_blind"], status=s["mission_status"],
                mission_failure=s["mission_failure"],
                machine_time_s=res["machine_time_s"], mission_wall_s=res["wall_time_s"], wall_s=time.monotonic() - t0,
@@ -86,7 +154,6 @@ def run_seed(seed, density=0.14, resolution_m=0.1, trees=5, size_m=40.0, clutter
         row["trees"].append({k: t.get(k) for k in (
             "id", "status", "reason", "detail", "machine_time_s", "compute_time_s", "compute_cpu_s", "machine_step_time_s",
             "sensor_time_s", "compute_by_task_s", "true_axis_error_m", "grasp_error_m", "detected")})
-    return row
 
 
 def _stats(values):
@@ -126,13 +193,14 @@ def figures(rows):
                 key += " ({})".format(t["detail"])
             reasons[key] = reasons.get(key, 0) + 1
     for r in rows:
-        if r.get("status") in ("no_start", "no_targets", "error"):
+        if r.get("status") in ("no_start", "no_targets", "no_map", "error"):
             key = "seed {}: {}".format(r["seed"], r["status"])
             reasons[key] = r.get("why", "")
     share = lambda a, b: a / b if b else None  # noqa: E731
     return {
         "seeds_run": len(rows),
-        "seeds_without_mission": [r["seed"] for r in rows if r.get("status") in ("no_start", "no_targets", "error")],
+        "seeds_without_mission": [r["seed"] for r in rows
+                                  if r.get("status") in ("no_start", "no_targets", "no_map", "error")],
         "trees_selected": selected, "trees_feasible": feasible, "trees_infeasible": len(infeasible),
         "trees_grabbed": len(grabbed), "grabbed_blind": sum(t["status"] == "grabbed_blind" for t in per_tree),
         "trees_within_0_1m": len(within),
@@ -168,6 +236,8 @@ def _run_cell_seed(task):
     seed's result (status "error" with the traceback), not the end of the eval."""
     layout, dens, seed, kw = task
     try:
+        if layout == "standgen":
+            return run_standgen_seed(seed, dens, **kw)
         return run_seed(seed, dens, layout=layout, **kw)
     except Exception as exc:
         return {"seed": seed, "layout": layout, "density": dens, "selected": 0, "grabbed": 0, "trees": [],
@@ -187,7 +257,7 @@ def evaluate(seeds, density=0.14, resolution_m=0.1, trees=5, out_dir=None, progr
         if progress:
             progress("{} {} seed {}: {} of {} grabbed{} ({:.0f} s wall)".format(
                 r["layout"], r["density"], r["seed"], r["grabbed"], r["selected"],
-                "" if r.get("status") not in ("no_start", "no_targets", "error") else
+                "" if r.get("status") not in ("no_start", "no_targets", "no_map", "error") else
                 ", " + r["status"] + ": " + r.get("why", ""), r.get("wall_s", 0.0)))
 
     rows = []
@@ -256,7 +326,7 @@ def combine(results):
             seen.add(key)
             rows.append(row)
     present = lambda order, values: [v for v in order if v in values] + sorted(set(values) - set(order))  # noqa: E731
-    layouts = present(LAYOUTS, {r["layout"] for r in rows})
+    layouts = present(LAYOUTS + ("standgen",), {r["layout"] for r in rows})
     densities = present(DENSITIES, {r["density"] for r in rows})
     seeds = sorted({r["seed"] for r in rows})
     localization = "scans" if sources == {"scan_to_map_icp"} else "machine"
@@ -285,6 +355,19 @@ def evaluate_quick(layouts=LAYOUTS, seed=1, out_dir=None, progress=None, localiz
             "resolution_m": QUICK["resolution_m"], "trees_per_seed": QUICK["trees"], "size_m": QUICK["size_m"],
             "cells": cells, "all": figures(rows), "localization": _localization_figures(rows, localization),
             "per_seed": rows}
+
+
+#: The CI form on standgen: one stand of the demo's size at standgen's own density, 2 trees,
+#: 0.2 m maps (about 25 s of CPU). Not a smaller stand: on a 24 m one the scan localization
+#: was lost turning 6 m from the stand's edge (seed 1; docs/mission_demo.md).
+QUICK_STANDGEN = {"size_m": 40.0, "trees": 2, "resolution_m": 0.2}
+
+
+def evaluate_quick_standgen(seed=1, out_dir=None, progress=None, localization="scans"):
+    """One 40 m standgen stand at its own density (QUICK_STANDGEN): the standgen matrix's CI form."""
+    q = QUICK_STANDGEN
+    return evaluate([seed], resolution_m=q["resolution_m"], trees=q["trees"], out_dir=out_dir, progress=progress,
+                    localization=localization, layouts=["standgen"], densities=[STANDGEN_DENSITY], size_m=q["size_m"])
 
 
 def _localization_figures(rows, localization):
@@ -377,7 +460,11 @@ def _run(args):
     for l in layouts:
         if l not in LAYOUTS:
             raise ValueError("--layouts: unknown layout {!r} (one of {})".format(l, ", ".join(LAYOUTS)))
-    densities = _csv(args.densities, float, "--densities")
+    if args.stand_model == "standgen":
+        layouts = ["standgen"]  # standgen's own layout: clumps, gaps and a skid trail
+        if args.densities is None:
+            args.densities = str(STANDGEN_DENSITY)
+    densities = _csv(args.densities or ",".join(str(d) for d in DENSITIES), float, "--densities")
     if any(not (0.0 < d <= 0.5) for d in densities):
         raise ValueError("--densities must lie in (0, 0.5] trees/m^2 (got {})".format(args.densities))
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
@@ -395,6 +482,9 @@ def _run(args):
             if not isinstance(results[-1], dict) or "per_seed" not in results[-1]:
                 raise ValueError("--combine {}: not the JSON of sylva eval mission (no per_seed rows)".format(path))
         result = combine(results)
+    elif args.quick and args.stand_model == "standgen":
+        result = evaluate_quick_standgen(args.first_seed, out_dir=args.out, progress=progress,
+                                         localization=args.localization)
     elif args.quick:
         result = evaluate_quick(layouts, args.first_seed, out_dir=args.out, progress=progress,
                                 localization=args.localization)
@@ -411,8 +501,12 @@ def register(eval_subparsers):
                                                    "trees selected, feasible, grabbed, within 0.1 m, times per tree",
                                    description=__doc__)
     p.add_argument("--layouts", default=",".join(LAYOUTS), help="comma-separated stand layouts (default: all three)")
-    p.add_argument("--densities", default=",".join(str(d) for d in DENSITIES),
-                   help="comma-separated trees per m^2 (default: the paper's planning range 0.05-0.3)")
+    p.add_argument("--densities",
+                   help="comma-separated trees per m^2 (default: the paper's planning range 0.05-0.3; with "
+                        "--stand-model standgen its own {})".format(STANDGEN_DENSITY))
+    p.add_argument("--stand-model", choices=list(STAND_MODELS), default="sim",
+                   help="sim: sylva::sim's generated stands (--layouts); standgen: stands of the independent model "
+                        "sylva.standgen, taken as `sylva demo --stand` takes them")
     p.add_argument("--seeds", type=int, default=3, help="seeds per cell")
     p.add_argument("--first-seed", type=int, default=1)
     p.add_argument("--size", type=float, default=40.0, help="stand size in metres (the demo's 40)")
