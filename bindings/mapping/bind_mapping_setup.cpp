@@ -76,6 +76,8 @@ void bind_mapping_setup(py::module_& m) {
   pc.def(py::init<>())
       .def_readwrite("max_sample_points", &CloudProfileConfig::max_sample_points)
       .def_readwrite("file_chunk_points", &CloudProfileConfig::file_chunk_points)
+      .def_readwrite("read_threads", &CloudProfileConfig::read_threads,
+                     "threads decoding the file (ReadOptions.threads; 0: every core)")
       .def("validate", &CloudProfileConfig::validate);
 
   m.def("profile_cloud", &profileCloud, py::arg("cloud"), py::arg("config") = CloudProfileConfig(),

@@ -290,6 +290,7 @@ CloudProfile profileCloudFile(const std::string& path, const CloudProfileConfig&
   opts.recentre = true;
   opts.read_attributes = true;
   opts.chunk_points = config.file_chunk_points;
+  opts.threads = config.read_threads;
   auto reader = io::PointCloudReader::open(path, opts);
   io::CloudInfo info = reader->info();
   PointCloud chunk;

@@ -83,6 +83,9 @@ GridMap ElevationMapper::computeFromFile(const std::string& path, ElevationRepor
   opts.recentre = true;
   opts.read_attributes = false;
   opts.chunk_points = config_.file_chunk_points;
+  // The reader decodes on the mapper's threads: it is opened outside the mapper's arena, where
+  // 0 would take every core.
+  opts.threads = static_cast<std::size_t>(std::max(0, config_.num_threads));
   auto reader = io::PointCloudReader::open(path, opts);
   io::CloudInfo info = reader->info();
   PointCloud chunk;

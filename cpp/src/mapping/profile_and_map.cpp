@@ -1,8 +1,10 @@
 #include "sylva/mapping/profile_and_map.hpp"
 
+#include <algorithm>
 #include <utility>
 #include <vector>
 
+#include "sylva/core/config.hpp"
 #include "sylva/io/point_cloud_io.hpp"
 
 namespace sylva::mapping {
@@ -15,17 +17,32 @@ MapSetup setupFor(const CloudProfile& profile, const ProfileAndMapRequest& reque
   return setup;
 }
 
+/// The request's profile config, its read_threads the elevation.num_threads its YAML names
+/// (the map's config is chosen after the profile; the threads are the user's, not the data's).
+CloudProfileConfig profileConfigFor(const ProfileAndMapRequest& request) {
+  CloudProfileConfig profile = request.profile;
+  if (request.config_yaml.empty()) return profile;
+  MapPipelineConfig asked;
+  asked.elevation.num_threads = static_cast<int>(profile.read_threads);
+  loadYamlFields(request.config_yaml, request.config_source, [&asked](FieldVisitor& v) { asked.visitFields(v); });
+  profile.read_threads = static_cast<std::size_t>(std::max(0, asked.elevation.num_threads));
+  return profile;
+}
+
 }  // namespace
 
 ProfiledMap profileAndMapFile(const std::string& path, const ProfileAndMapRequest& request,
                               const MapCorrections* corrections, const ProgressCallback& progress) {
   ProfiledMap out;
   if (progress) progress("profile", 0.0);
-  const io::CloudInfo header = io::PointCloudReader::open(path)->info();
+  const CloudProfileConfig profile_config = profileConfigFor(request);
+  io::ReadOptions header_options;
+  header_options.threads = profile_config.read_threads;
+  const io::CloudInfo header = io::PointCloudReader::open(path, header_options)->info();
   const bool single_pass = header.format == io::CloudFormat::Laz && header.point_count_known &&
                            header.point_count <= request.single_pass_max_points;
   if (!single_pass) {
-    out.profile = profileCloudFile(path, request.profile);
+    out.profile = profileCloudFile(path, profile_config);
     if (progress) progress("profile", 1.0);
     out.setup = setupFor(out.profile, request);
     out.result = MapPipeline(out.setup.config).runFromFile(path, corrections, progress);
@@ -34,7 +51,7 @@ ProfiledMap profileAndMapFile(const std::string& path, const ProfileAndMapReques
     // profiled: keep the coordinates rather than decode the file a second time.
     std::vector<PointCloud> kept;
     io::CloudInfo info;
-    out.profile = profileCloudFile(path, request.profile, [&](PointCloud& chunk) {
+    out.profile = profileCloudFile(path, profile_config, [&](PointCloud& chunk) {
       PointCloud xyz(chunk.xyz());
       xyz.setOrigin(chunk.origin());
       kept.push_back(std::move(xyz));

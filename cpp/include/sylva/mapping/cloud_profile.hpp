@@ -106,6 +106,10 @@ struct CloudProfileConfig {
   std::size_t max_sample_points = std::size_t{4} << 20;
   /// Points per chunk when streaming a file.
   std::size_t file_chunk_points = std::size_t{1} << 20;
+  /// Threads decoding the file (io::ReadOptions::threads; 0: every core of the caller's
+  /// arena). profileAndMapFile puts its request's elevation.num_threads here, so that the
+  /// profile's pass decodes on the threads the map runs on.
+  std::size_t read_threads = 0;
 
   /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;

@@ -19,7 +19,10 @@ struct ProfileAndMapRequest {
   MapSetupRequest setup;       ///< sensor and resolution asked for ("auto", 0 = from the data)
   std::string config_yaml;     ///< YAML put over the chosen parameters (keys it names win); may be empty
   std::string config_source = "<yaml>";  ///< named in YAML errors (a file name)
-  CloudProfileConfig profile;  ///< how the cloud is profiled
+  /// How the cloud is profiled. Its read_threads is taken from config_yaml's
+  /// elevation.num_threads when the YAML names it, so that the profile's pass, which runs
+  /// before the map's config is chosen, decodes the file on the threads the map runs on.
+  CloudProfileConfig profile;
   /// profileAndMapFile decodes a compressed file (LAZ) of at most this many points once: the
   /// profile's pass keeps its coordinates (24 bytes per point, 480 MB at the default) for the
   /// map. Larger ones, and uncompressed files (read again at little cost), are streamed twice.
