@@ -70,6 +70,8 @@ void bind_planning(py::module_& /*root*/, py::module_& m) {
            "True if the polygon (map frame, m) lies inside the map and covers no obstacle cell centre.")
       .def("count_obstacle_cells", &FootprintChecker::countObstacleCells, py::arg("polygon_in_map"))
       .def("clearance", &FootprintChecker::clearance, py::arg("position"))
+      .def("footprint_clearance", &FootprintChecker::footprintClearance, py::arg("polygon_in_map"), py::arg("max_m"),
+           "Distance (m) from the polygon to the nearest obstacle cell centre (0 when one is inside), at most max_m.")
       .def("is_obstacle_at", &FootprintChecker::isObstacleAt, py::arg("position"))
       .def_property_readonly("resolution", &FootprintChecker::resolution)
       .def_property_readonly("min_corner", &FootprintChecker::minCorner)
@@ -201,6 +203,8 @@ void bind_planning(py::module_& /*root*/, py::module_& m) {
       .def_readonly("proven_unreachable", &PlanResult::proven_unreachable)
       .def_readonly("candidates_yaw_rad", &PlanResult::candidates_yaw_rad)
       .def_readonly("attempts", &PlanResult::attempts)
+      .def_readonly("start_escape_m", &PlanResult::start_escape_m,
+                    "Length (m) of the drive out of the drive layer's margin the path starts with (0: free start).")
       .def("success", &PlanResult::success)
       .def("dense_path", &PlanResult::densePath)
       .def("path_array", &pathToArray, "Array (n, 4) of [x, y, yaw, direction].");
@@ -226,6 +230,8 @@ void bind_planning(py::module_& /*root*/, py::module_& m) {
       .def_readwrite("cusp_cost_m", &BasePlannerConfig::cusp_cost_m)
       .def_readwrite("lattice_heuristic_weight", &BasePlannerConfig::lattice_heuristic_weight)
       .def_readwrite("lattice_improve_expansions", &BasePlannerConfig::lattice_improve_expansions)
+      .def_readwrite("start_escape_max_m", &BasePlannerConfig::start_escape_max_m)
+      .def_readwrite("start_escape_step_m", &BasePlannerConfig::start_escape_step_m)
       .def_readwrite("seed", &BasePlannerConfig::seed)
       .def_readwrite("approach", &BasePlannerConfig::approach)
       .def_readwrite("occupancy", &BasePlannerConfig::occupancy);
@@ -250,6 +256,9 @@ void bind_planning(py::module_& /*root*/, py::module_& m) {
       .def("plan_to_poses", &BasePlanner::planToPoses, py::arg("checker"), py::arg("start"), py::arg("goals"),
            py::call_guard<py::gil_scoped_release>())
       .def("is_pose_free", &BasePlanner::isPoseFree, py::arg("checker"), py::arg("pose"))
+      .def("set_contact_checker", &BasePlanner::setContactChecker, py::arg("checker"),
+           "The obstacles without the drive layer's margin: a start inside the margin but clear of these is driven "
+           "out of it first, never nearer to them (config.start_escape_max_m); None: such a start is INVALID_START.")
       .def_property_readonly("approach_pose_generator",
                              py::overload_cast<>(&BasePlanner::approachPoseGenerator),
                              py::return_value_policy::reference_internal)

@@ -30,6 +30,8 @@ py::dict startCheckToDict(const StartPoseCheck& c) {
   d["reason"] = c.reason;
   d["detail"] = c.detail;
   d["obstacle_cells"] = c.obstacle_cells;
+  d["in_margin"] = c.in_margin;
+  d["escape_m"] = c.escape_m;
   return d;
 }
 
@@ -44,7 +46,9 @@ void bind_planning_harvest(py::module_& m) {
       .def_readwrite("drive_layer", &PlanningLayersConfig::drive_layer)
       .def_readwrite("drive_stem_margin_m", &PlanningLayersConfig::drive_stem_margin_m)
       .def_readwrite("arm_layer", &PlanningLayersConfig::arm_layer)
-      .def_readwrite("arm_stem_margin_m", &PlanningLayersConfig::arm_stem_margin_m);
+      .def_readwrite("arm_stem_margin_m", &PlanningLayersConfig::arm_stem_margin_m)
+      .def_readwrite("traversability", &PlanningLayersConfig::traversability,
+                     "The parameters the map's traversability was computed with (the contact layer's erosion).");
   bindings::addConfigYaml(plc);
 
   m.def(
@@ -100,7 +104,12 @@ void bind_planning_harvest(py::module_& m) {
       .def_readonly("reason", &StartPoseCheck::reason)
       .def_readonly("detail", &StartPoseCheck::detail)
       .def_readonly("obstacle_cells", &StartPoseCheck::obstacle_cells)
-      .def("to_dict", &startCheckToDict, "The verdict as a dict: ok, reason, detail, obstacle_cells.");
+      .def_readonly("in_margin", &StartPoseCheck::in_margin,
+                    "The footprint lies in the drive layer's margin around an obstacle, clear of the obstacle.")
+      .def_readonly("escape_m", &StartPoseCheck::escape_m,
+                    "Length (m) of the drive out of the margin every plan from the start begins with (0: free).")
+      .def("to_dict", &startCheckToDict,
+           "The verdict as a dict: ok, reason, detail, obstacle_cells, in_margin, escape_m.");
 
   m.def("source_to_map", py::overload_cast<const mapping::GridMap&, const Pose2&>(&sourceToMap), py::arg("map"),
         py::arg("pose"), "A Pose2 of the source coordinates (the cloud's, as `sylva detect` writes) in the map frame: "
@@ -151,7 +160,8 @@ void bind_planning_harvest(py::module_& m) {
            },
            py::arg("start"), py::arg("config") = StartPoseConfig{},
            "The start pose's verdict: dict ok, reason ('', not_finite, off_map, in_collision, boxed_in), detail, "
-           "obstacle_cells.")
+           "obstacle_cells, in_margin, escape_m (a start inside a trunk's margin is valid when the plans' escape "
+           "leaves it).")
       .def("find_start",
            [](const HarvestPlanner& p, const Pose2& preferred, const StartPoseConfig& c) {
              StartPoseSearch s;
@@ -178,5 +188,10 @@ void bind_planning_harvest(py::module_& m) {
       .def_property_readonly(
           "has_reach_layer", [](const HarvestPlanner& p) { return p.reachChecker() != nullptr; },
           "Whether the map has the arm layer (else the arm slab is tested on the drive layer).")
+      .def_property_readonly(
+          "contact_checker", [](const HarvestPlanner& p) { return p.contactChecker(); },
+          py::return_value_policy::reference_internal,
+          "The obstacles without the drive layer's margin (a start inside the margin is driven out without coming "
+          "nearer to them); None when the map has no occupancy layer.")
       .def_property_readonly("config", &HarvestPlanner::config);
 }

@@ -19,12 +19,14 @@
 #include <cmath>
 #include <limits>
 #include <mutex>
+#include <sstream>
 
 #include "sylva/core/cpu_clock.hpp"
 #include "sylva/core/error.hpp"
 #include "sylva/core/logging.hpp"
 #include "hybrid_astar.hpp"
 #include "rs_motion.hpp"
+#include "start_escape.hpp"
 
 namespace ob = ompl::base;
 namespace og = ompl::geometric;
@@ -86,6 +88,10 @@ void BasePlannerConfig::validate() const {
   require(std::isfinite(lattice_heuristic_weight) && lattice_heuristic_weight >= 1.0,
           "BasePlannerConfig.lattice_heuristic_weight must be >= 1");
   require(lattice_improve_expansions >= 0, "BasePlannerConfig.lattice_improve_expansions must be >= 0 (0 = off)");
+  require(std::isfinite(start_escape_max_m) && start_escape_max_m >= 0.0,
+          "BasePlannerConfig.start_escape_max_m must be >= 0 (0 = off)");
+  require(std::isfinite(start_escape_step_m) && start_escape_step_m > 0.0,
+          "BasePlannerConfig.start_escape_step_m must be > 0");
   require(seed >= 0 && seed <= std::int64_t{0xffffffff}, "BasePlannerConfig.seed must be in [0, 2^32)");
   approach.validate();
   occupancy.validate();
@@ -209,6 +215,35 @@ void setOmplSeed(std::int64_t seed) {
   ompl::msg::setLogLevel(level);
 }
 
+/// A length for a message: centimetres, no trailing digits.
+std::string metres(double m) {
+  std::ostringstream os;
+  os.setf(std::ios::fixed);
+  os.precision(2);
+  os << m;
+  return os.str();
+}
+
+/// The plan `rest` from an escape's end with the escape prepended (path, lengths, times).
+PlanResult afterEscape(const detail::StartEscape& escape, PlanResult rest, const Pose2& start,
+                       double escape_cpu_s, const Stopwatch& watch) {
+  rest.start_escape_m = escape.length_m;
+  // The escape ran before the planning stage: its CPU counts in both planning times.
+  rest.t_init_cpu_s += escape_cpu_s;
+  rest.t_plan_cpu_s += escape_cpu_s;
+  if (!rest.success()) {
+    rest.message = "after a " + metres(escape.length_m) + " m drive out of the drive layer's margin around the start: " +
+                   rest.message;
+  } else {
+    rest.path = detail::joinSegments(escape.segments, rest.path);
+    rest.d_init_m += escape.length_m;
+    rest.d_final_m += escape.length_m;
+    rest.d_lb_m = std::hypot(rest.approach_pose.x - start.x, rest.approach_pose.y - start.y);
+  }
+  rest.t_total_s = watch.elapsedSeconds();
+  return rest;
+}
+
 }  // namespace
 
 BasePlanner::BasePlanner(const machine::MachineModel& model, const BasePlannerConfig& config)
@@ -287,6 +322,26 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
   if (!isPoseFree(checker, start)) {
     result.status = PlanStatus::InvalidStart;
     result.message = "the start pose's path footprint is in collision or leaves the map";
+    if (contact_checker_ && config_.start_escape_max_m > 0.0) {
+      const ThreadCpuStopwatch escape_cpu;
+      detail::StartEscapeParams ep;
+      ep.max_length_m = config_.start_escape_max_m;
+      ep.step_m = config_.start_escape_step_m;
+      ep.dense_step_m = config_.interpolation_step_m;
+      ep.check_step_m = config_.collision_check_step_m > 0.0 ? config_.collision_check_step_m : 0.5 * checker.resolution();
+      ep.cusp_cost_m = config_.cusp_cost_m;
+      const detail::StartEscape escape =
+          detail::findStartEscape(checker, *contact_checker_, path_shape_, model_.turning_radius_m, start, ep);
+      if (escape.found) {
+        const double escape_cpu_s = escape_cpu.elapsedSeconds();
+        return afterEscape(escape, planToPoses(checker, escape.end, goals), start, escape_cpu_s, watch);
+      }
+      result.message += escape.start_contact_free
+                            ? "; it is clear of the obstacles themselves (" + metres(escape.start_clearance_m) +
+                                  " m), but no drive of up to " + metres(config_.start_escape_max_m) +
+                                  " m leaves the drive layer's margin without coming nearer to them"
+                            : "; it touches the obstacles themselves, not only the drive layer's margin";
+    }
     result.t_total_s = watch.elapsedSeconds();
     return result;
   }

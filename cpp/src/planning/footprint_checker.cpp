@@ -167,6 +167,30 @@ double FootprintChecker::clearance(const Eigen::Vector2d& p) const {
   return clearance_m_[static_cast<std::size_t>(iy) * static_cast<std::size_t>(cells_x_) + static_cast<std::size_t>(ix)];
 }
 
+double FootprintChecker::footprintClearance(const Polygon2& polygon, double max_m) const {
+  require(std::isfinite(max_m) && max_m >= 0.0, "FootprintChecker.footprintClearance: max_m must be finite and >= 0");
+  Eigen::Vector2d lo, hi;
+  polygon.boundingBox(lo, hi);
+  // The cells whose centre lies within max_m of the polygon's bounding box.
+  const int ix0 = std::max(0, static_cast<int>(std::ceil((lo.x() - max_m - min_corner_m_.x()) / resolution_m_ - 0.5)));
+  const int ix1 =
+      std::min(cells_x_ - 1, static_cast<int>(std::floor((hi.x() + max_m - min_corner_m_.x()) / resolution_m_ - 0.5)));
+  const int iy0 = std::max(0, static_cast<int>(std::ceil((lo.y() - max_m - min_corner_m_.y()) / resolution_m_ - 0.5)));
+  const int iy1 =
+      std::min(cells_y_ - 1, static_cast<int>(std::floor((hi.y() + max_m - min_corner_m_.y()) / resolution_m_ - 0.5)));
+  double best = max_m;
+  for (int iy = iy0; iy <= iy1; ++iy) {
+    const std::size_t row = static_cast<std::size_t>(iy) * static_cast<std::size_t>(cells_x_);
+    for (int ix = ix0; ix <= ix1; ++ix) {
+      if (obstacle_[row + static_cast<std::size_t>(ix)] == 0) continue;
+      const Eigen::Vector2d c = min_corner_m_ + resolution_m_ * Eigen::Vector2d(ix + 0.5, iy + 0.5);
+      if (polygon.contains(c)) return 0.0;
+      best = std::min(best, polygon.distanceToBoundary(c));
+    }
+  }
+  return best;
+}
+
 bool FootprintChecker::isInsideMap(const Polygon2& polygon) const {
   const Eigen::Vector2d hi = maxCorner();
   // The polygon lies in the bounding box of its vertices, so vertices inside => inside.

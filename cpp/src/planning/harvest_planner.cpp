@@ -2,8 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <utility>
+#include <vector>
 
 #include "sylva/core/error.hpp"
+#include "sylva/mapping/occupancy.hpp"
+#include "sylva/mapping/traversability.hpp"
 #include "sylva/planning/map_trunks.hpp"
 
 namespace sylva::planning {
@@ -77,6 +81,84 @@ std::int64_t clearCells(mapping::GridMap& map, const std::string& layer, const P
   return cleared;
 }
 
+/// The obstacles the chassis must never come nearer to along the escape from a start inside
+/// the drive layer's margin (BasePlanner::setContactChecker). The drive layer grows every
+/// obstacle twice: the traversability's step filter marks the ground around it out to its
+/// windows (its first window, then the patch of its second, whose count of steep cells
+/// makes the mark), and the stem cells are grown by drive_stem_margin_m. Here:
+/// - the occupancy the step filter made is eroded by its patch (a cell stays an obstacle
+///   when every cell within patchRadiusAt of it is one, or unknown, or off the map). The
+///   patch is the reach every such obstacle has in full: a cell of the first window's ring
+///   about an obstacle counts in the patch of every cell within the patch radius, while
+///   the outer ring of the two windows together is marked only where enough steep cells
+///   fall in the patch, so eroding by both would erase a small rock. A trunk keeps a core
+///   about a cell wider than itself, a rock or a second trunk beside a stem stays;
+/// - the occupancy the step filter did not make is kept as it is: unknown cells (no
+///   traversability) and the mapper's walls;
+/// - the stem cells are added grown only by the least margin that keeps a trunk out of a
+///   footprint under the checker's cell-centre test: half a cell (the trunk past its cells'
+///   centres) plus half a cell diagonal (a footprint edge past the centres it avoids),
+///   never more than the drive margin. The detected stem may be off the true trunk; the
+///   trunk's eroded occupancy stays either way.
+/// Null when the map has no occupancy layer.
+std::shared_ptr<const FootprintChecker> buildContactChecker(const mapping::GridMap& source,
+                                                            const HarvestPlannerConfig& config) {
+  const PlanningLayersConfig& layers = config.layers;
+  if (!source.has(layers.occupancy_layer)) return nullptr;
+  const OccupancyConfig& rule = config.planner.occupancy;
+  const mapping::Layer& occupancy = source.get(layers.occupancy_layer);
+  const mapping::Layer* traversability =
+      source.has(mapping::layers::kTraversability) ? &source.get(mapping::layers::kTraversability) : nullptr;
+  const std::string wall_layer = mapping::OccupancyConfig{}.obstacle_layer;
+  const mapping::Layer* wall = source.has(wall_layer) ? &source.get(wall_layer) : nullptr;
+  const int nx = source.cellsX(), ny = source.cellsY();
+  auto blocked = [&](int ix, int iy) {
+    if (ix < 0 || iy < 0 || ix >= nx || iy >= ny) return true;
+    const float v = occupancy(iy, ix);
+    return std::isnan(v) ? rule.unknown_is_obstacle : static_cast<double>(v) >= rule.obstacle_threshold;
+  };
+  const double res = source.resolution();
+  const double patch_m = layers.traversability.patchRadiusAt(res);
+  const int reach = static_cast<int>(std::floor(patch_m / res + 1e-9));
+  std::vector<std::pair<int, int>> patch;
+  for (int dy = -reach; dy <= reach; ++dy)
+    for (int dx = -reach; dx <= reach; ++dx)
+      if ((dx * dx + dy * dy) * res * res <= patch_m * patch_m * (1.0 + 1e-9)) patch.emplace_back(dx, dy);
+
+  mapping::GridMap contact = source.emptyLike();
+  mapping::Layer& kept = contact.add("contact_ground", 0.0f);
+  for (int iy = 0; iy < ny; ++iy)
+    for (int ix = 0; ix < nx; ++ix) {
+      if (!blocked(ix, iy)) continue;
+      const bool by_step = traversability != nullptr && std::isfinite((*traversability)(iy, ix)) &&
+                           !std::isnan(occupancy(iy, ix)) && !(wall != nullptr && (*wall)(iy, ix) >= 0.5f);
+      bool keep = true;
+      if (by_step) {
+        for (const auto& [dx, dy] : patch) {
+          if (!blocked(ix + dx, iy + dy)) {
+            keep = false;
+            break;
+          }
+        }
+      }
+      if (keep) kept(iy, ix) = 1.0f;
+    }
+  OccupancyConfig contact_rule = rule;
+  contact_rule.layer = "contact_ground";
+  contact_rule.obstacle_threshold = 0.5;
+  if (source.has(layers.stem_layer)) {
+    contact.add(layers.stem_layer, source.get(layers.stem_layer));
+    mapping::StemObstacleConfig grow;
+    grow.occupancy_layer = "contact_ground";
+    grow.stem_layer = layers.stem_layer;
+    grow.output_layer = "contact_occupancy";
+    grow.dilation_m = std::min(layers.drive_stem_margin_m, res * (0.5 + M_SQRT1_2));
+    mapping::addStemObstacles(contact, grow);
+    contact_rule.layer = grow.output_layer;
+  }
+  return std::make_shared<const FootprintChecker>(contact, contact_rule);
+}
+
 }  // namespace
 
 HarvestPlanner::HarvestPlanner(const machine::MachineModel& model, const mapping::GridMap& map,
@@ -98,6 +180,8 @@ HarvestPlanner::HarvestPlanner(const machine::MachineModel& model, const mapping
   drive_map_.add(drive, source->get(drive));
   drive_checker_ = std::make_unique<FootprintChecker>(drive_map_, config_.planner.occupancy);
   planner_ = std::make_unique<BasePlanner>(model_, config_.planner);
+  contact_checker_ = buildContactChecker(*source, config_);
+  planner_->setContactChecker(contact_checker_);
   if (source->has(config_.reach_occupancy.layer)) {
     reach_checker_ = std::make_shared<const FootprintChecker>(*source, config_.reach_occupancy);
     planner_->approachPoseGenerator().setReachabilityChecker(reach_checker_);
@@ -122,6 +206,7 @@ PlanResult HarvestPlanner::plan(const Pose2& start, const Eigen::Vector2d& tree,
                                 std::optional<double> reference_yaw_rad) const {
   BasePlanner other(model_, planner);
   other.approachPoseGenerator() = planner_->approachPoseGenerator();
+  other.setContactChecker(contact_checker_);
   return other.plan(*drive_checker_, start, tree, reference_yaw_rad);
 }
 
@@ -130,6 +215,7 @@ MissionPlan HarvestPlanner::planMission(const Pose2& start, const std::vector<Ei
   MissionPlanner mp(model_, config);
   // The same approach-pose tests as the legs the machine drives (arm layer, grab check).
   mp.approachPoseGenerator() = planner_->approachPoseGenerator();
+  mp.setContactChecker(contact_checker_);
   return mp.plan(*drive_checker_, start, trees);
 }
 

@@ -138,6 +138,8 @@ MissionPlan MissionPlanner::plan(const FootprintChecker& checker, const Pose2& s
   BasePlanner leg_planner(model_, config_.planner);
   cost_planner.approachPoseGenerator() = approach_;
   leg_planner.approachPoseGenerator() = approach_;
+  cost_planner.setContactChecker(contact_checker_);
+  leg_planner.setContactChecker(contact_checker_);
 
   // Candidate trees: those with an approach pose and a path from the start.
   std::vector<std::size_t> active;

@@ -13,6 +13,7 @@ void PlanningLayersConfig::visitFields(FieldVisitor& v) {
   v.field("drive_stem_margin_m", drive_stem_margin_m);
   v.field("arm_layer", arm_layer);
   v.field("arm_stem_margin_m", arm_stem_margin_m);
+  v.nested("traversability", traversability);
 }
 
 void PlanningLayersConfig::validate() const {
@@ -26,6 +27,7 @@ void PlanningLayersConfig::validate() const {
           "PlanningLayersConfig.drive_stem_margin_m must be >= 0");
   require(std::isfinite(arm_stem_margin_m) && arm_stem_margin_m >= 0.0,
           "PlanningLayersConfig.arm_stem_margin_m must be >= 0");
+  traversability.validate();
 }
 
 PlanningLayersReport addPlanningLayers(mapping::GridMap& map, const std::vector<mapping::KnownStem>& known_stems,

@@ -61,6 +61,13 @@ std::vector<Pose2> placementPoses(const Pose2& start, const StartPoseConfig& con
 
 namespace {
 
+/// A distance for a message: as short as it is exact to the centimetre ("12", "0.05", "2.5").
+std::string metres(double m) {
+  std::ostringstream os;
+  os << std::round(m * 100.0) / 100.0;
+  return os.str();
+}
+
 std::string poseText(const Pose2& p) {
   std::ostringstream os;
   os.setf(std::ios::fixed);
@@ -70,7 +77,9 @@ std::string poseText(const Pose2& p) {
 }
 
 /// The footprint part of the check (cheap): finite, inside the map, no obstacle under it.
-StartPoseCheck checkFootprint(const HarvestPlanner& planner, const Pose2& start) {
+/// `in_margin_ok`: a footprint the drive layer refuses but which is clear of the contact
+/// layer's obstacles passes too (marked in_margin; the path-out check then needs the escape).
+StartPoseCheck checkFootprint(const HarvestPlanner& planner, const Pose2& start, bool in_margin_ok = false) {
   StartPoseCheck c;
   if (!(std::isfinite(start.x) && std::isfinite(start.y) && std::isfinite(start.yaw_rad))) {
     c.reason = "not_finite";
@@ -81,13 +90,20 @@ StartPoseCheck checkFootprint(const HarvestPlanner& planner, const Pose2& start)
   const Polygon2 footprint = planner.basePlanner().pathFootprint().polygon.transformed(start);
   if (!drive.isInsideMap(footprint)) {
     c.reason = "off_map";
-    c.detail = "the machine's footprint at " + poseText(start) + " leaves the map (x " +
-               std::to_string(drive.minCorner().x()) + " .. " + std::to_string(drive.maxCorner().x()) + ", y " +
-               std::to_string(drive.minCorner().y()) + " .. " + std::to_string(drive.maxCorner().y()) + ")";
+    c.detail = "the machine's footprint at " + poseText(start) + " leaves the map (x " + metres(drive.minCorner().x()) +
+               " .. " + metres(drive.maxCorner().x()) + ", y " + metres(drive.minCorner().y()) + " .. " +
+               metres(drive.maxCorner().y()) + ")";
     return c;
   }
   if (!planner.basePlanner().isPoseFree(drive, start)) {
     c.obstacle_cells = drive.countObstacleCells(footprint);
+    const FootprintChecker* contact = planner.contactChecker();
+    if (in_margin_ok && contact != nullptr && planner.config().planner.start_escape_max_m > 0.0 &&
+        contact->countObstacleCells(footprint) == 0) {
+      c.ok = true;
+      c.in_margin = true;
+      return c;
+    }
     c.reason = "in_collision";
     c.detail = "the machine's footprint at " + poseText(start) + " covers " + std::to_string(c.obstacle_cells) +
                " obstacle or unknown cells of the drive layer '" + drive.config().layer +
@@ -131,7 +147,19 @@ StartPoseCheck checkPathOut(const HarvestPlanner& planner, const Pose2& start, c
   pc.planner = "hybrid_astar";
   pc.time_budget_s = config.time_budget_s;
   pc.stop_at_first_solution = true;
-  const PlanResult r = BasePlanner(planner.model(), pc).planToPoses(drive, start, goals);
+  BasePlanner out(planner.model(), pc);
+  out.setContactChecker(base.contactChecker());  // a start inside a margin is left as every plan leaves it
+  const PlanResult r = out.planToPoses(drive, start, goals);
+  if (r.status == PlanStatus::InvalidStart) {
+    // Inside the drive layer's margin, and no escape from it (the message says why).
+    c.reason = "in_collision";
+    c.in_margin = true;
+    c.obstacle_cells = drive.countObstacleCells(base.pathFootprint().polygon.transformed(start));
+    c.detail = "the machine's footprint at " + poseText(start) + " covers " + std::to_string(c.obstacle_cells) +
+               " cells of the drive layer's margin around an obstacle and cannot leave it (" + r.message +
+               "): move the start to open ground";
+    return c;
+  }
   if (!r.success()) {
     c.reason = "boxed_in";
     os << "the machine is boxed in by trunks or clutter (" << r.message << "); pick a start in an alley or a clearing";
@@ -139,16 +167,29 @@ StartPoseCheck checkPathOut(const HarvestPlanner& planner, const Pose2& start, c
     return c;
   }
   c.ok = true;
+  c.escape_m = r.start_escape_m;
+  c.in_margin = r.start_escape_m > 0.0;
+  if (c.in_margin) {
+    std::ostringstream note;
+    note.setf(std::ios::fixed);
+    note.precision(2);
+    note << "the machine's footprint at " << poseText(start) << " lies inside the drive layer's margin around an "
+         << "obstacle but clear of the obstacle itself: every plan from it first drives " << r.start_escape_m
+         << " m out of the margin";
+    c.detail = note.str();
+  }
   return c;
 }
 
-/// The footprint and the path out from `start` and from every placement pose around it.
-StartPoseCheck checkWithPlacement(const HarvestPlanner& planner, const Pose2& start, const StartPoseConfig& config) {
-  StartPoseCheck c = checkFootprint(planner, start);
+/// The footprint and the path out from `start` and from every placement pose around it
+/// (`in_margin_ok` as checkFootprint).
+StartPoseCheck checkWithPlacement(const HarvestPlanner& planner, const Pose2& start, const StartPoseConfig& config,
+                                  bool in_margin_ok = false) {
+  StartPoseCheck c = checkFootprint(planner, start, in_margin_ok);
   if (c.ok) c = checkPathOut(planner, start, config);
   if (!c.ok) return c;
   for (const Pose2& q : placementPoses(start, config)) {
-    StartPoseCheck n = checkFootprint(planner, q);
+    StartPoseCheck n = checkFootprint(planner, q, in_margin_ok);
     if (n.ok) n = checkPathOut(planner, q, config);
     if (!n.ok) {
       std::ostringstream os;
@@ -166,7 +207,7 @@ StartPoseCheck checkWithPlacement(const HarvestPlanner& planner, const Pose2& st
 
 StartPoseCheck checkStartPose(const HarvestPlanner& planner, const Pose2& start, const StartPoseConfig& config) {
   config.validate();
-  return checkWithPlacement(planner, start, config);
+  return checkWithPlacement(planner, start, config, true);
 }
 
 StartPoseSearch findStartPose(const HarvestPlanner& planner, const Pose2& preferred, const StartPoseConfig& config) {
@@ -209,9 +250,9 @@ StartPoseSearch findStartPose(const HarvestPlanner& planner, const Pose2& prefer
   }
   if (s.check.reason.empty()) {
     s.check.reason = "boxed_in";
-    s.check.detail = "no valid start within " + std::to_string(config.search_radius_m) + " m of " + poseText(preferred);
+    s.check.detail = "no valid start within " + metres(config.search_radius_m) + " m of " + poseText(preferred);
   } else {
-    s.check.detail += " (and no valid start within " + std::to_string(config.search_radius_m) + " m of it)";
+    s.check.detail += " (and no valid start within " + metres(config.search_radius_m) + " m of it)";
   }
   s.check.ok = false;
   return s;

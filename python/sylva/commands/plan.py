@@ -89,7 +89,8 @@ def plan_to_dict(plan):
         "segments": [{"direction": s.direction, "poses": len(s.poses)} for s in plan.path],
         "timings_s": {"t_approach": plan.t_approach_s, "t_init": plan.t_init_s, "t_total": plan.t_total_s,
                       "t_plan": plan.t_plan_s, "t_init_cpu": plan.t_init_cpu_s, "t_plan_cpu": plan.t_plan_cpu_s},
-        "lengths_m": {"d_init": plan.d_init_m, "d_final": plan.d_final_m, "d_lb": plan.d_lb_m},
+        "lengths_m": {"d_init": plan.d_init_m, "d_final": plan.d_final_m, "d_lb": plan.d_lb_m,
+                      "start_escape": plan.start_escape_m},
         "approach_poses": {
             "candidates": a.num_candidates,
             "removed_unreachable": a.removed_unreachable,

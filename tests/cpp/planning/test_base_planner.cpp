@@ -226,6 +226,12 @@ TEST(BasePlanner, ConfigValidation) {
   cfg = BasePlannerConfig{};
   cfg.time_budget_s = 0;
   EXPECT_THROW(cfg.validate(), InvalidArgument);
+  cfg = BasePlannerConfig{};
+  cfg.start_escape_max_m = -1.0;
+  EXPECT_THROW(cfg.validate(), InvalidArgument);
+  cfg = BasePlannerConfig{};
+  cfg.start_escape_step_m = 0.0;
+  EXPECT_THROW(cfg.validate(), InvalidArgument);
   const BasePlannerConfig back = configFromYaml<BasePlannerConfig>(configToYaml(BasePlannerConfig{}));
   EXPECT_EQ(configToYaml(back), configToYaml(BasePlannerConfig{}));
   EXPECT_THROW(configFromYaml<BasePlannerConfig>("approach:\n  num_headings: -2\n"), InvalidArgument);

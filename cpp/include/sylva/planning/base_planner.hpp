@@ -5,6 +5,7 @@
 // on the occupancy map. The result is densely interpolated and split at cusps.
 #include <Eigen/Core>
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -80,6 +81,11 @@ struct PlanResult {
   /// first attempt's time of the same kind: its approach generation to t_approach_s, its
   /// planning stage to t_init_s / t_init_cpu_s / t_plan_s / t_plan_cpu_s, both to t_total_s).
   int attempts = 1;
+  /// Length (m) of the escape the path starts with when the start's footprint lay in the
+  /// drive layer's safety margin (BasePlanner::setContactChecker); 0 for a free start. The
+  /// path, d_init_m, d_final_m and d_lb_m count from the start itself; d_rs_lb_m and
+  /// d_ratio_floor from the escape's end.
+  double start_escape_m = 0.0;
 
   /// Whether status is Success.
   bool success() const { return status == PlanStatus::Success; }
@@ -157,6 +163,18 @@ struct BasePlannerConfig {
   /// slack, a necessary condition of a free pose) from the start; if no candidate's cell is
   /// reached, NoPath is returned at once (proven_unreachable) instead of after the budget.
   bool reachability_check = true;
+  /// Beyond the paper: a start whose path footprint the drive layer refuses but which is
+  /// clear of the contact layer (BasePlanner::setContactChecker: the obstacles without the
+  /// drive layer's safety margin) is left by the cheapest drive of short arcs, forward and
+  /// backward, along which the footprint's clearance to the contact obstacles never drops
+  /// below the start's, up to this length; the plan continues from the first pose the drive
+  /// layer accepts. 3 m: enough to slide lengthwise past a 1 m trunk and its margins with
+  /// the 6.2 m chassis' corner; a machine stopped 0.1-0.2 m off its pose needs far less.
+  /// 0 = off.
+  double start_escape_max_m = 3.0;
+  /// Arc length (m) of one escape primitive: three of the dense path's 0.1 m steps, short
+  /// enough that the escape ends close to where the margin ends.
+  double start_escape_step_m = 0.3;
   /// OMPL random seed for reproducible plans; 0 leaves the seed alone.
   std::int64_t seed = 0;
   ApproachPoseConfig approach;  ///< the candidate approach poses (Algorithm 1)
@@ -183,6 +201,8 @@ struct BasePlannerConfig {
     v.field("cusp_cost_m", cusp_cost_m);
     v.field("lattice_heuristic_weight", lattice_heuristic_weight);
     v.field("lattice_improve_expansions", lattice_improve_expansions);
+    v.field("start_escape_max_m", start_escape_max_m);
+    v.field("start_escape_step_m", start_escape_step_m);
     v.field("seed", seed);
     v.nested("approach", approach);
     v.nested("occupancy", occupancy);
@@ -217,6 +237,16 @@ class BasePlanner {
   /// Plans to any of the given goal poses (no approach-pose generation).
   PlanResult planToPoses(const FootprintChecker& checker, const Pose2& start, const std::vector<Pose2>& goals) const;
 
+  /// The obstacles without the drive layer's safety margin (HarvestPlanner::contactChecker:
+  /// the occupancy with the step filter's halo eroded off and the stems grown only by what
+  /// the cell-centre test needs): a start inside the margin but clear of these is driven out
+  /// of the margin first, never nearer to them than it stands (BasePlannerConfig::
+  /// start_escape_max_m). Null (the default): such a start is InvalidStart. The checker must
+  /// cover the planning checker's extent.
+  void setContactChecker(std::shared_ptr<const FootprintChecker> checker) { contact_checker_ = std::move(checker); }
+  /// The contact checker (null when none is set).
+  const std::shared_ptr<const FootprintChecker>& contactChecker() const { return contact_checker_; }
+
   /// Path-footprint validity of a pose (the planner's state validity checker).
   bool isPoseFree(const FootprintChecker& checker, const Pose2& pose) const;
 
@@ -240,6 +270,7 @@ class BasePlanner {
   BasePlannerConfig config_;
   ApproachPoseGenerator generator_;
   FootprintShape path_shape_;
+  std::shared_ptr<const FootprintChecker> contact_checker_;
 };
 
 /// Length of a sequence of poses (sum of straight segments).

@@ -85,6 +85,12 @@ class FootprintChecker {
   /// Distance (m) from the centre of the cell containing `p` to the nearest obstacle cell
   /// centre; 0 on an obstacle, +inf without obstacles, 0 outside the map.
   double clearance(const Eigen::Vector2d& p) const;
+  /// Distance (m) from the polygon (map frame) to the nearest obstacle cell centre: 0 when
+  /// one lies inside it, `max_m` when none is nearer than that (cells outside the map are
+  /// not counted, see isInsideMap). Exact for the cell centres, the checker's own test: a
+  /// polygon with a clearance > 0 is free of obstacles. The escape from a trunk's margin
+  /// bounds its path with it.
+  double footprintClearance(const Polygon2& polygon_in_map, double max_m) const;
   /// Whether the cell (column ix, row iy from minCorner()) is an obstacle; cells outside
   /// the map are.
   bool isObstacleCell(int ix, int iy) const;

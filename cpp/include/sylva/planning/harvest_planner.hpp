@@ -94,6 +94,13 @@ class HarvestPlanner {
 
   /// The checker of the drive layer (the path and approach footprints).
   const FootprintChecker& driveChecker() const { return *drive_checker_; }
+  /// The obstacles without the drive layer's margin, which a start inside the margin is
+  /// driven out along without coming nearer to them (BasePlanner::setContactChecker; the
+  /// occupancy with the step filter's halo eroded off by the map's traversability
+  /// parameters, PlanningLayersConfig::traversability, and the stem cells grown by what the
+  /// cell-centre test needs); null when the map has no occupancy layer. plan() and
+  /// planMission() both use it.
+  const FootprintChecker* contactChecker() const { return contact_checker_.get(); }
   /// Null when the map has no arm layer (the slab is then tested on the drive layer).
   const FootprintChecker* reachChecker() const { return reach_checker_.get(); }
   /// Null without the manoeuvre check or the stem layer.
@@ -114,6 +121,7 @@ class HarvestPlanner {
   HarvestPlannerConfig config_;
   mapping::GridMap drive_map_;  ///< the drive layer alone (clearFootprint edits it)
   std::unique_ptr<FootprintChecker> drive_checker_;
+  std::shared_ptr<const FootprintChecker> contact_checker_;  ///< the escape's obstacles (null without occupancy)
   std::shared_ptr<const FootprintChecker> reach_checker_;
   std::shared_ptr<const GrabManoeuvreChecker> grab_checker_;
   std::unique_ptr<BasePlanner> planner_;

@@ -5,7 +5,9 @@
 // 2-opt). Trees without a feasible approach pose (or unreachable) are skipped with a reason.
 #include <Eigen/Core>
 #include <limits>
+#include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "sylva/core/config.hpp"
@@ -91,6 +93,10 @@ class MissionPlanner {
   ApproachPoseGenerator& approachPoseGenerator() { return approach_; }
   /// The approach-pose tests of every planning call.
   const ApproachPoseGenerator& approachPoseGenerator() const { return approach_; }
+  /// The contact checker of every planning call (BasePlanner::setContactChecker): a start
+  /// inside the drive layer's margin is driven out of it first, for the cost matrix as for
+  /// the legs. Null (the default): such a start gives no tree.
+  void setContactChecker(std::shared_ptr<const FootprintChecker> checker) { contact_checker_ = std::move(checker); }
   /// The configuration (validated).
   const MissionPlannerConfig& config() const { return config_; }
 
@@ -98,6 +104,7 @@ class MissionPlanner {
   machine::MachineModel model_;
   MissionPlannerConfig config_;
   ApproachPoseGenerator approach_;
+  std::shared_ptr<const FootprintChecker> contact_checker_;
 };
 
 }  // namespace sylva::planning

@@ -22,6 +22,7 @@
 #include "sylva/core/config.hpp"
 #include "sylva/mapping/grid_map.hpp"
 #include "sylva/mapping/obstacle_layers.hpp"
+#include "sylva/mapping/traversability.hpp"
 
 namespace sylva::planning {
 
@@ -39,6 +40,12 @@ struct PlanningLayersConfig {
   /// its cell centres). More blocked every slab between the trees of the simulated alley
   /// stands; the FCL grab check tests the arm against the trunk cylinders as well.
   double arm_stem_margin_m = 0.1;
+  /// The parameters the map's traversability layer was computed with (`sylva map`'s and the
+  /// mission's defaults unless the map was made with others). The step filter marks the
+  /// ground around every obstacle out to its windows; the contact layer of a start inside
+  /// that halo (HarvestPlanner::contactChecker) takes it off again by the filter's own reach
+  /// at the map's resolution (TraversabilityConfig::patchRadiusAt), so it must match the map.
+  mapping::TraversabilityConfig traversability;
 
   /// The fields for YAML and the CLI, by their C++ names.
   void visitFields(FieldVisitor& v);

@@ -65,14 +65,22 @@ struct StartPoseCheck {
   std::string reason;
   std::string detail;            ///< for the operator: what is wrong and what to do
   std::int64_t obstacle_cells = 0;  ///< drive-layer obstacle cells under the footprint
+  /// The footprint lies inside the drive layer's margin around an obstacle but clear of the
+  /// obstacle itself (HarvestPlanner::contactChecker); such a start is valid when the escape
+  /// leaves the margin (escape_m), and `detail` says so.
+  bool in_margin = false;
+  double escape_m = 0.0;  ///< length (m) of the drive out of the margin every plan starts with (0: free start)
 };
 
 /// The poses placement_tolerance_m (8 directions) and placement_tolerance_rad (both ways)
 /// off `start`, where the machine may stand when it leaves it; empty for zero tolerances.
 std::vector<Pose2> placementPoses(const Pose2& start, const StartPoseConfig& config);
 
-/// Checks `start` on the planner's drive layer, and the placement poses around it. Never
-/// throws for a bad pose (the verdict says it).
+/// Checks `start` on the planner's drive layer, and the placement poses around it. A start
+/// inside the drive layer's margin around an obstacle but clear of the obstacle itself is
+/// valid when the plans' escape leaves the margin from it (StartPoseCheck::in_margin,
+/// escape_m, the detail says so), else in_collision with the escape's reason. Never throws
+/// for a bad pose (the verdict says it).
 StartPoseCheck checkStartPose(const HarvestPlanner& planner, const Pose2& start, const StartPoseConfig& config = {});
 
 /// The outcome of findStartPose().
