@@ -1,6 +1,7 @@
 // Steps 2 and 3 of the grab sequence: plan the approach pose and the path (the mission's
-// HarvestPlanner, freeing the machine's own footprint once when the start is refused), and
-// follow the path with the pure-pursuit follower.
+// HarvestPlanner, which drives a start inside a trunk's margin out of it first; a start it
+// still refuses has the machine's own footprint freed once), and follow the path with the
+// pure-pursuit follower.
 #include "mission_task.hpp"
 
 #include <algorithm>
@@ -21,8 +22,10 @@ class PlanApproachTask final : public MissionTask {
     ++t->plan_attempts;
     planning::PlanResult plan = planFrom(*t);
     if (plan.status == planning::PlanStatus::InvalidStart) {
-      // The machine stands where the map says obstacle (pushed there by something the map
-      // does not hold, or under an inflated trunk margin): its own footprint is free space.
+      // The machine stands where the map says obstacle and the planner's escape found no way
+      // out of a margin (HarvestPlanner::contactChecker: the footprint touches the contact
+      // layer, pushed there by something the map does not hold): its own footprint is free
+      // space.
       const std::int64_t cleared = m_.planning->clearFootprint(
           m_.planning->basePlanner().pathFootprint().polygon.transformed(m_.basePose()));
       if (cleared > 0) {
@@ -33,6 +36,18 @@ class PlanApproachTask final : public MissionTask {
         values_["start_cells_cleared"] = static_cast<double>(cleared);
         plan = planFrom(*t);
       }
+    }
+    if (plan.success() && plan.start_escape_m > 0.0) {
+      // The machine stopped inside a trunk's drive margin: the path begins with the drive out.
+      std::ostringstream es;
+      es.setf(std::ios::fixed);
+      es.precision(2);
+      es << "the path begins with a " << plan.start_escape_m
+         << " m drive out of the drive layer's margin the machine stands in";
+      MissionEvent ee = m_.event(type_, "start_escape", es.str());
+      ee.values["length_m"] = plan.start_escape_m;
+      m_.emit(ee);
+      values_["start_escape_m"] = plan.start_escape_m;
     }
     values_["t_total_s"] = plan.t_total_s;
     values_["t_plan_cpu_s"] = plan.t_plan_cpu_s;
