@@ -10,12 +10,21 @@
 #include "sylva/mapping/grid_map.hpp"
 #include "sylva/machine/machine_model.hpp"
 #include "sylva/planning/base_planner.hpp"
+#include "sylva/planning/harvest_planner.hpp"
 
 namespace sylva::planning::plantest {
 
 struct Circle {
   double x, y, r;
 };
+
+/// The mission's planner with hybrid A* and a 2 s budget: the tests' HarvestPlanner.
+inline HarvestPlannerConfig quickHarvestConfig() {
+  HarvestPlannerConfig c;
+  c.planner.planner = "hybrid_astar";
+  c.planner.time_budget_s = 2.0;
+  return c;
+}
 
 inline mapping::GridMap circleMap(double size_x, double size_y, double res, const std::vector<Circle>& circles) {
   mapping::GridMap map(Eigen::Vector2d(0, 0), res, static_cast<int>(std::lround(size_x / res)),

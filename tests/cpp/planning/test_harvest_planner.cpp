@@ -34,12 +34,7 @@ mapping::GridMap trunkMap(const std::vector<plantest::Circle>& trunks, double oc
   return map;
 }
 
-HarvestPlannerConfig quickConfig() {
-  HarvestPlannerConfig c;
-  c.planner.planner = "hybrid_astar";
-  c.planner.time_budget_s = 2.0;
-  return c;
-}
+HarvestPlannerConfig quickConfig() { return plantest::quickHarvestConfig(); }
 }  // namespace
 
 TEST(PlanningLayers, MarkKnownStemsAndBuildTheDriveAndArmLayers) {

@@ -50,12 +50,7 @@ mapping::GridMap steppedMap(const std::vector<plantest::Circle>& trunks, const s
   return map;
 }
 
-HarvestPlannerConfig quickConfig() {
-  HarvestPlannerConfig c;
-  c.planner.planner = "hybrid_astar";
-  c.planner.time_budget_s = 2.0;
-  return c;
-}
+HarvestPlannerConfig quickConfig() { return plantest::quickHarvestConfig(); }
 
 /// Gap (m) between the footprint placed at `pose` and a circle: negative when they overlap.
 double gap(const Polygon2& footprint, const Pose2& pose, const plantest::Circle& c) {
