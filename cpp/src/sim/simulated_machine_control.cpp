@@ -91,8 +91,14 @@ void SimulatedMachine::Impl::controlSubstep() {
     setTorque(wheel[u], factor * drive_torque + 2e3 * (w_ref - qd(wheel[u])));
   }
 
-  // ---- cabin slew: velocity servo ----
-  setTorque(cabin, 2e5 * (cabin_vel_ref - qd(cabin)));
+  // ---- cabin slew: velocity servo with the load fed forward ----
+  // The hydraulic slewing motor turns at the speed its metered flow sets, whatever the load
+  // up to its torque limit, as the arm cylinders do (their servos below feed the bias forward
+  // too). A velocity loop alone lets the load set the speed: on a 13.6 deg slope the
+  // extended arm's weight (4.5 kN m about the slewing axis at 5.5 m reach across the slope)
+  // held the cabin still against a 0.02 rad/s command, and the arm controller saw the cabin
+  // not following and stopped the grab 7-14 cm short of the trunk (measured).
+  setTorque(cabin, 2e5 * (cabin_vel_ref - qd(cabin)) + d->qfrc_bias[cabin.dof]);
 
   // ---- arm: position servo on the integrated, limited velocity references ----
   const JointIds* arm[3] = {&boom, &dipper, &tele};

@@ -186,3 +186,29 @@ TEST(ArmController, RejectsANonFiniteMapAnchor) {
   bad.translation.x() = std::nan("");
   EXPECT_THROW(controller.start(plan.trajectory, true, bad), InvalidArgument);
 }
+
+TEST(ArmController, GrabsAcrossASlopeWithTheArmAlongTheContour) {
+  // The chassis stands on a 12 deg slope falling towards -x (legs held): a trunk 5.5 m to
+  // the left lies along the contour, so the extended arm's weight turns the cabin downhill
+  // (about 4 kN m about the slewing axis). The slewing drive must hold the cabin against it
+  // and follow the controller's small corrections, as the hydraulic motor's metered flow
+  // does, or the controller sees the cabin not following and reports a stall near the end
+  // of the extend stage.
+  sim::SimulatedMachineConfig cfg;
+  cfg.slope_deg = 12.0;
+  cfg.slope_azimuth_rad = M_PI;
+  cfg.terrain_size_m = 40.0;
+  sim::SimulatedMachine sim(cfg);
+  const HeapKinematics& kin = sim.kinematics();
+  sim.run(20);
+  const machine::MachineState s0 = sim.state();
+  ASSERT_GT(std::abs(s0.imu.pitch_rad), 0.15);  // really standing on the slope
+  const ArmPlanResult plan = ArmPlanner(kin).plan(s0.cabin_yaw_rad, jointsOf(s0), {0.0, 5.5, 0.0}, 0.25);
+  ASSERT_TRUE(plan.ok()) << plan.reason;
+  ArmController controller(kin);
+  const ArmTrackResult r = controller.run(sim, plan.trajectory, /*close_gripper_at_end=*/true);
+  EXPECT_EQ(r.status, ArmTrackingStatus::Reached) << armTrackingStatusName(r.status) << " final error "
+                                                  << r.final_position_error_m << " m";
+  EXPECT_LT(r.final_position_error_m, 0.05);
+  EXPECT_LT(r.max_tracking_error_m, controller.config().slow_down_error_m);  // the clock never slowed
+}
