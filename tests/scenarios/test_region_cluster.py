@@ -104,6 +104,62 @@ print(threads() - before)
     assert out["every"] >= 1, out
 
 
+def native_threads():
+    """Threads of this process that Python did not start (TBB's workers are among them; the
+    Dask worker's own threads are Python's)."""
+    import threading
+
+    python = {t.native_id for t in threading.enumerate()}
+    return sum(1 for tid in os.listdir("/proc/self/task") if int(tid) not in python)
+
+
+def warm_up():
+    """What a worker loads before the job: sylva, its region tasks and numpy (whose BLAS starts
+    its own threads at import), so that the job's count holds only what the job starts."""
+    import numpy  # noqa: F401
+
+    import sylva.region.map_job  # noqa: F401
+    import sylva.region.detect_job  # noqa: F401
+    return native_threads()
+
+
+def read_on_every_core(path):
+    """The control: a LAZ file read with ReadOptions.threads 0 (every core)."""
+    from sylva import io
+
+    io.read_point_cloud(path)
+    return native_threads()
+
+
+@pytest.mark.skipif(not os.path.exists(SURVEY_TILE), reason="the real airborne tile is missing")
+def test_a_scatter_mode_map_job_and_a_detect_job_start_no_tbb_thread_in_their_worker(tmp_path):
+    """The real jobs on the job's LocalCluster: a map job whose tiles read from a scatter of the
+    file (scatter_file's LAZ reads, then the tiles' maps) and a detect job (its tiles' stand
+    detection at threads 1) start no thread in their worker beside Python's; a LAZ read with
+    every core starts one per further core in another worker (the control, retired before the
+    jobs), so the test can fail."""
+    from sylva import region
+
+    if len(os.sched_getaffinity(0)) < 2:
+        pytest.skip("one core: TBB starts no worker thread either way")
+    with region_cluster.local_cluster(2, dashboard_address=":0") as cluster, distributed.Client(cluster) as c:
+        c.wait_for_workers(2)
+        first, second = sorted(c.scheduler_info()["workers"])
+        for w in (first, second):  # each worker's task thread exists before the counts
+            c.submit(warm_up, pure=False, workers=[w]).result()
+        before = c.run(warm_up)
+        control = c.submit(read_on_every_core, SURVEY_TILE, pure=False, workers=[second]).result()
+        assert control >= before[second] + 1, (before, control)
+        c.retire_workers([second])
+        summary = region.map_tiles([SURVEY_TILE], str(tmp_path / "map"), client=c, resolution_m=1.0,
+                                   tile_size_m=100.0, quiet=True)
+        assert summary["scatter"]["tiles_read"] == "scatter" and summary["scatter"]["files"] == 1
+        assert c.run(native_threads) == {first: before[first]}
+        summary = region.detect_tiles([SURVEY_TILE], str(tmp_path / "trees.csv"), client=c, quiet=True)
+        assert summary["tiles"]["processed_this_run"] >= 1 and summary["scatter"]["tiles_read"] in ("direct", "scatter")
+        assert c.run(native_threads) == {first: before[first]}
+
+
 def test_the_cluster_cost_script_measures_both_clusters(capsys):
     """scripts/bench_region_cluster.py: the CPU an idle LocalCluster costs, Dask's and the job's."""
     import importlib.util
