@@ -8,6 +8,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from sylva import core, machine, mapping, mission, planning
 
@@ -111,3 +112,20 @@ def test_sylva_plan_drives_out_of_the_margin_with_one_tree_and_with_several(tmp_
     m = json.loads(several.read_text())
     assert m["status"] == "success" and len(m["legs"]) == 2, m["skipped"]
     assert m["legs"][0]["lengths_m"]["start_escape"] > 0.0
+
+
+def test_sylva_plan_erodes_by_the_traversability_the_map_folder_was_made_with(tmp_path):
+    from sylva.commands.plan import map_traversability
+
+    cfg = mapping.MapPipelineConfig()
+    cfg.traversability.patch_radius_m = 0.2
+    folder = tmp_path / "map"
+    folder.mkdir()
+    mapping.save_map(stepped_map(), str(folder / "map.sylvamap"))
+    assert map_traversability(str(folder)) is None  # no summary: the planner's own parameters
+    (folder / "summary.json").write_text(json.dumps({"parameters": cfg.to_yaml()}))
+    assert map_traversability(str(folder)).patch_radius_m == 0.2
+    assert map_traversability(str(folder / "map.sylvamap")) is None
+    (folder / "summary.json").write_text(json.dumps({"parameters": "traversability: {patch_radius_m: -1}\n"}))
+    with pytest.raises(ValueError, match="summary.json"):
+        map_traversability(str(folder))

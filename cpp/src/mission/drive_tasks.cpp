@@ -23,9 +23,11 @@ class PlanApproachTask final : public MissionTask {
     planning::PlanResult plan = planFrom(*t);
     if (plan.status == planning::PlanStatus::InvalidStart) {
       // The machine stands where the map says obstacle and the planner's escape found no way
-      // out of a margin (HarvestPlanner::contactChecker: the footprint touches the contact
-      // layer, pushed there by something the map does not hold): its own footprint is free
-      // space.
+      // out: its footprint touches the contact layer (HarvestPlanner::contactChecker: the
+      // machine was pushed against what the map holds as a real obstacle, a trunk it met or
+      // a map wrong there), or no drive leaves the margin. Its own footprint is free space
+      // wherever it stands, so those cells are freed as the last resort; what lies beyond
+      // the footprint stays an obstacle.
       const std::int64_t cleared = m_.planning->clearFootprint(
           m_.planning->basePlanner().pathFootprint().polygon.transformed(m_.basePose()));
       if (cleared > 0) {
