@@ -144,7 +144,9 @@ TEST(StartPose, FreeBlockedBoxedInAndOffTheMap) {
   const StartPoseCheck boxed = checkStartPose(planner, Pose2(30.0, 8.0, 0.0));
   EXPECT_FALSE(boxed.ok);
   EXPECT_EQ(boxed.reason, "boxed_in") << boxed.detail;
-  EXPECT_EQ(checkStartPose(planner, Pose2(1.0, 15.0, 0.0)).reason, "off_map");
+  const StartPoseCheck off = checkStartPose(planner, Pose2(1.0, 15.0, 0.0));
+  EXPECT_EQ(off.reason, "off_map");
+  EXPECT_NE(off.detail.find("(x 0 .. 40, y 0 .. 30)"), std::string::npos) << off.detail;
   EXPECT_EQ(checkStartPose(planner, Pose2(std::nan(""), 15.0, 0.0)).reason, "not_finite");
   // The search moves a start off the trunk to the nearest valid pose.
   const StartPoseSearch moved = findStartPose(planner, Pose2(10.0, 15.0, 0.0));
@@ -159,6 +161,7 @@ TEST(StartPose, FreeBlockedBoxedInAndOffTheMap) {
   const StartPoseSearch none = findStartPose(planner, Pose2(30.0, 8.0, 0.0), near);
   EXPECT_FALSE(none.found);
   EXPECT_EQ(none.check.reason, "boxed_in");
+  EXPECT_NE(none.check.detail.find("no valid start within 1 m of"), std::string::npos) << none.check.detail;
   StartPoseConfig bad;
   bad.path_out_distance_m = -1.0;
   EXPECT_THROW(checkStartPose(planner, Pose2(18.0, 15.0, 0.0), bad), InvalidArgument);
