@@ -1,5 +1,6 @@
 """The mapping job shared by ``sylva map`` and ``sylva demo``: run the map pipeline on a
 cloud and write GeoTIFFs, PNG pictures, the native map file and a JSON summary."""
+import hashlib
 import json
 import os
 import sys
@@ -81,9 +82,29 @@ def _layer_stats(grid, name):
     return stats
 
 
-def write_map_outputs(result, out_dir, config, source, extra_summary=None, summary_name="summary.json"):
+def file_bytes_record(path):
+    """The bytes of the file `path`: {"size": bytes, "sha256": hex digest of its content}. A
+    map's summary records its source's (source_bytes), so that ``sylva console --cloud`` tells
+    a map of these bytes from a map of other bytes by content (a copied or touched file keeps
+    its map, an edited one is mapped again), not by the file's mtime. OSError when the file
+    cannot be read."""
+    digest = hashlib.sha256()
+    size = 0
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+            size += len(block)
+    return {"size": size, "sha256": digest.hexdigest()}
+
+
+def write_map_outputs(result, out_dir, config, source, extra_summary=None, summary_name="summary.json",
+                      source_bytes=None):
     """Writes elevation/traversability/occupancy .tif and .png, map.sylvamap and the JSON
-    summary (`summary_name`; ``sylva demo`` keeps summary.json for the mission)."""
+    summary (`summary_name`; ``sylva demo`` keeps summary.json for the mission). The summary
+    records the `source` file and its bytes (`source_bytes`, file_bytes_record of the source,
+    computed here when not given; None when `source` is not a file)."""
+    if source_bytes is None and isinstance(source, str) and os.path.isfile(source):
+        source_bytes = file_bytes_record(source)
     os.makedirs(out_dir, exist_ok=True)
     grid = result.map
     t0 = time.monotonic()
@@ -106,6 +127,7 @@ def write_map_outputs(result, out_dir, config, source, extra_summary=None, summa
     er = result.elevation
     summary = {
         "source": source,
+        "source_bytes": source_bytes,
         "map": {
             "cells_x": grid.cells_x,
             "cells_y": grid.cells_y,

@@ -203,18 +203,38 @@ def test_a_map_the_console_did_not_make_is_kept_only_for_its_own_cloud(tmp_path,
     # The southern trees, on the southern map.
     assert max(t["y"] for t in other.trees) < other.base_grid.max_corner[1] < max(t["y"] for t in kept.trees)
 
-    # The cloud it was made from, changed after the map was made: made again.
+    # Judged by the bytes its summary records, not by the cloud's mtime: the cloud touched
+    # after the map was made keeps it; a copy of the cloud elsewhere too.
     (tmp_path / "again").mkdir()
     plot2, folder2 = mapped(tmp_path / "again", "treels_pine_plot.las")
     capsys.readouterr()
     future = os.stat(os.path.join(folder2, MAP_FILE)).st_mtime_ns + 10 ** 9
     os.utime(plot2, ns=(future, future))
-    console_on(folder2, plot2)
-    assert "{} changed after the folder's map was made".format(plot2) in capsys.readouterr().err
-    # Another --resolution than the map's cells (a map the console made is judged by its record).
-    os.remove(os.path.join(folder2, MAP_SOURCE_FILE))
+    touched, made2 = console_on(folder2, plot2)
+    assert "mapping" not in capsys.readouterr().err and not os.path.isfile(os.path.join(folder2, MAP_SOURCE_FILE))
+    copy = str(tmp_path / "copy.las")
+    shutil.copyfile(plot2, copy)
+    assert console_on(folder2, copy)[1] == made2 and "mapping" not in capsys.readouterr().err
+    # Its bytes changed, the mtime set back to before the map: made again.
+    io.write_point_cloud(plot2, c.select_mask(np.arange(len(np.asarray(c.xyz))) % 2 == 0))
     past = os.stat(os.path.join(folder2, MAP_FILE)).st_mtime_ns - 10 ** 9
     os.utime(plot2, ns=(past, past))
+    console_on(folder2, plot2)
+    assert "{} changed after the folder's map was made (its bytes are not the ones summary.json records)".format(
+        plot2) in capsys.readouterr().err
+    # A summary that does not record its source's bytes: made again, saying so.
+    os.remove(os.path.join(folder2, MAP_SOURCE_FILE))
+    with open(os.path.join(folder2, "summary.json")) as f:
+        summary = json.load(f)
+    assert summary["source_bytes"] == {k: v for k, v in console_stand.cloud_record(plot2).items()
+                                       if k in ("size", "sha256")}
+    summary.pop("source_bytes")
+    with open(os.path.join(folder2, "summary.json"), "w") as f:
+        json.dump(summary, f)
+    console_on(folder2, plot2)
+    assert "its summary.json does not record the bytes of the cloud it was made from" in capsys.readouterr().err
+    # Another --resolution than the map's cells (a map the console made is judged by its record).
+    os.remove(os.path.join(folder2, MAP_SOURCE_FILE))
     assert console_on(folder2, plot2, 0.1)[0].trees_from_cache  # the map's own cells: kept
     assert "mapping" not in capsys.readouterr().err
     coarse, _ = console_on(folder2, plot2, 0.5)

@@ -25,10 +25,10 @@ def _cache_folder_for(cloud):
 
 def open_console(args):
     """The Console for the command's arguments (building the stand when needed)."""
-    from .. import cli
     from ..console.service import Console
     from ..console.stand import (MAP_FILE, Stand, build_demo_stand, cloud_record, default_demo_folder,
                                  record_map_source, say, why_map_again)
+    from .map import map_file
 
     folder = args.map
     cloud = None  # the cloud's bytes (cloud_record), hashed once for the map and the trees
@@ -40,9 +40,9 @@ def open_console(args):
         why = why_map_again(folder, cloud, args.resolution)
         if why is not None:
             say("mapping {} into {} (sylva map){}".format(args.cloud, folder, why))
-            argv = ["map", args.cloud, "-o", folder] + (["--resolution", str(args.resolution)] if args.resolution else [])
-            if cli.main(argv) != 0:  # the map verb itself: parameters chosen from the cloud
-                raise OSError("mapping {} failed (see the message above)".format(args.cloud))
+            # The map verb's own call (parameters chosen from the cloud), with the bytes just hashed.
+            map_file(args.cloud, folder, resolution_m=args.resolution,
+                     source_bytes={"size": cloud["size"], "sha256": cloud["sha256"]})
             record_map_source(folder, cloud, args.resolution)
     elif folder is None:
         folder = default_demo_folder()

@@ -15,33 +15,46 @@ from ..region import cli as region_cli
 def _run(args):
     if region_cli.wants_region(args, args.cloud):
         return region_cli.run_map(args, args.cloud)
-    args.cloud = args.cloud[0]
-    if not os.path.isfile(args.cloud):
-        raise OSError("{}: no such file".format(args.cloud))
-    if args.resolution is not None and not args.resolution > 0:
-        raise ValueError("--resolution must be > 0, got {}".format(args.resolution))
+    map_file(args.cloud[0], args.output, sensor=args.sensor, resolution_m=args.resolution, config_path=args.config,
+             corrections_path=args.corrections, quiet=args.quiet)
+    return 0
+
+
+def map_file(cloud, output, sensor="auto", resolution_m=None, config_path=None, corrections_path=None, quiet=False,
+             source_bytes=None):
+    """``sylva map CLOUD -o OUTPUT`` of one file: the maps of `cloud` with the parameters chosen
+    from it (`sensor`, `resolution_m` (None: chosen), the YAML `config_path` and the GeoJSON
+    `corrections_path` as the options of the same names), written to the folder `output`,
+    with progress and the choices on stderr (none of the progress when `quiet`). The summary
+    records the cloud's bytes: `source_bytes` (mapping_job.file_bytes_record of `cloud`) when
+    the caller has them, else they are read here. Returns the summary; OSError for a missing
+    file, ValueError for a bad resolution."""
+    if not os.path.isfile(cloud):
+        raise OSError("{}: no such file".format(cloud))
+    if resolution_m is not None and not resolution_m > 0:
+        raise ValueError("--resolution must be > 0, got {}".format(resolution_m))
     request = mapping.ProfileAndMapRequest()
-    request.setup = mapping.MapSetupRequest(args.sensor, float(args.resolution or 0.0))
-    if args.config:
-        if not os.path.isfile(args.config):
-            raise OSError("{}: no such file".format(args.config))
-        with open(args.config) as f:
+    request.setup = mapping.MapSetupRequest(sensor, float(resolution_m or 0.0))
+    if config_path:
+        if not os.path.isfile(config_path):
+            raise OSError("{}: no such file".format(config_path))
+        with open(config_path) as f:
             request.config_yaml = f.read()
-        request.config_source = args.config
-    corrections = mapping.MapCorrections.load(args.corrections) if args.corrections else None
-    progress = StageProgress(quiet=args.quiet)
-    print("sylva map: {} -> {}".format(args.cloud, args.output), file=sys.stderr)
-    profiled = mapping.profile_and_map_file(args.cloud, request, corrections, progress)
+        request.config_source = config_path
+    corrections = mapping.MapCorrections.load(corrections_path) if corrections_path else None
+    progress = StageProgress(quiet=quiet)
+    print("sylva map: {} -> {}".format(cloud, output), file=sys.stderr)
+    profiled = mapping.profile_and_map_file(cloud, request, corrections, progress)
     print_setup(profiled, sys.stderr)
-    summary = write_map_outputs(profiled.result, args.output, profiled.setup.config, source=os.path.abspath(args.cloud),
-                                extra_summary=profiled_summary(profiled))
+    summary = write_map_outputs(profiled.result, output, profiled.setup.config, source=os.path.abspath(cloud),
+                                extra_summary=profiled_summary(profiled), source_bytes=source_bytes)
     cells = summary["cells"]
     print("sylva map: {} x {} cells at {} m, {} with elevation, {} repaired, {} obstacle; {:.2f} s; wrote {}".format(
         summary["map"]["cells_x"], summary["map"]["cells_y"], summary["map"]["resolution_m"], cells["with_elevation"],
-        cells["repaired"], cells["obstacle"], summary["timings_s"]["pipeline_total"], args.output), file=sys.stderr)
+        cells["repaired"], cells["obstacle"], summary["timings_s"]["pipeline_total"], output), file=sys.stderr)
     for warning in profiled.result.warnings:
         print("sylva map: warning: " + warning, file=sys.stderr)
-    return 0
+    return summary
 
 
 def register(subparsers):

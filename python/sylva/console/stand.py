@@ -12,7 +12,6 @@ simulated stand through demo_mission.choose_start_and_select), the coordinate co
 (sylva.planning.source_to_map / map_to_source, as ``sylva plan``), the tree-list files
 (sylva.mission).
 """
-import hashlib
 import json
 import math
 import os
@@ -62,10 +61,10 @@ def build_demo_stand(folder, seed=1, trees_per_m2=0.14, layout="alley", size_m=4
     config = load_pipeline_config(None, resolution_m)
     result, run = dm.map_world(world, seed=seed, config=config, progress=StageProgress(quiet=not progress))
     io.write_point_cloud(os.path.join(folder, CLOUD_FILE), run.cloud)
-    write_map_outputs(result, folder, config, source=os.path.abspath(os.path.join(folder, CLOUD_FILE)),
-                      summary_name=SUMMARY_FILES[0])
-    trees, warnings = detected_trees(run.cloud, result.map)
     cloud = cloud_record(os.path.join(folder, CLOUD_FILE))
+    write_map_outputs(result, folder, config, source=cloud["path"], summary_name=SUMMARY_FILES[0],
+                      source_bytes={"size": cloud["size"], "sha256": cloud["sha256"]})
+    trees, warnings = detected_trees(run.cloud, result.map)
     _write_json(os.path.join(folder, TREES_FILE),
                 {"source": "stand detection of " + CLOUD_FILE, "key": trees_cache_key(cloud, DEMO_DETECTION),
                  "cloud": cloud, "trees": trees, "warnings": warnings})
@@ -107,15 +106,13 @@ FILE_DETECTION = "detection_job.detect_file"
 
 
 def cloud_record(path):
-    """The cloud file `path` as the trees cache records it: absolute path, size (bytes),
-    mtime_ns and the SHA-256 of its bytes."""
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    st = os.stat(path)
-    return {"path": os.path.abspath(path), "size": st.st_size, "mtime_ns": st.st_mtime_ns,
-            "sha256": digest.hexdigest()}
+    """The cloud file `path` as the trees cache and the map check record it: absolute path,
+    size (bytes), mtime_ns and the SHA-256 of its bytes (mapping_job.file_bytes_record, what a
+    map's summary records of its source)."""
+    from ..mapping_job import file_bytes_record
+
+    mtime_ns = os.stat(path).st_mtime_ns
+    return dict(file_bytes_record(path), path=os.path.abspath(path), mtime_ns=mtime_ns)
 
 
 def trees_cache_key(cloud, method):
@@ -141,11 +138,12 @@ def why_map_again(folder, cloud, resolution_m=None):
 
     MAP_SOURCE_FILE, written when the console maps, records the cloud's bytes and the
     --resolution: a map made from other bytes or at another --resolution is made again. A map
-    without it (``sylva map``'s, ``sylva demo``'s, or an older console's) is judged by what its
-    summary (SUMMARY_FILES) says it was made from: kept only when its source is this cloud's
-    file, unchanged since the map was written (by its mtime: the summary holds no hash), and
-    its cells are the --resolution asked for, if one is; any other map, or one whose source
-    the folder does not say, is made again."""
+    without it (``sylva map``'s or ``sylva demo``'s) is judged by what its summary
+    (SUMMARY_FILES) says it was made from: kept only when the bytes it records of its source
+    (source_bytes: size and SHA-256) are this cloud's, whatever the file's path or mtime (a
+    copied or touched cloud keeps its map, an edited one does not), and its cells are the
+    --resolution asked for, if one is; any other map, or one whose summary does not record its
+    source's bytes, is made again."""
     if not os.path.isfile(os.path.join(folder, MAP_FILE)):
         return ""
     record = os.path.join(folder, MAP_SOURCE_FILE)
@@ -182,11 +180,15 @@ def _why_map_again_from_summary(folder, cloud, resolution_m):
         return ": the folder does not say which cloud its map was made from (no {} and no {} naming a source)".format(
             MAP_SOURCE_FILE, " or ".join(SUMMARY_FILES))
     name, summary = found
-    source = summary["source"]
-    if not (os.path.isfile(source) and os.path.samefile(source, cloud["path"])):
+    source, recorded = summary["source"], summary.get("source_bytes")
+    if not isinstance(recorded, dict) or not recorded.get("sha256"):
+        return (": its {} does not record the bytes of the cloud it was made from ({}), so whether it is a map of "
+                "{}'s bytes is unknown".format(name, source, cloud["path"]))
+    if (recorded.get("size"), recorded.get("sha256")) != (cloud["size"], cloud["sha256"]):
+        if os.path.isfile(source) and os.path.samefile(source, cloud["path"]):
+            return ": {} changed after the folder's map was made (its bytes are not the ones {} records)".format(
+                cloud["path"], name)
         return ": the folder's map was made from {} (its {}), not from {}".format(source, name, cloud["path"])
-    if cloud["mtime_ns"] > os.stat(os.path.join(folder, MAP_FILE)).st_mtime_ns:
-        return ": {} changed after the folder's map was made".format(cloud["path"])
     cells = (summary.get("map") or {}).get("resolution_m")
     if resolution_m is not None and not (isinstance(cells, (int, float)) and abs(cells - resolution_m) <= 1e-9):
         return ": the folder's map has {} m cells, not --resolution {}".format(cells, resolution_m)
