@@ -1,9 +1,8 @@
 """The stand detection of a cloud file shared by ``sylva detect``, ``sylva demo --cloud`` and
 the console: one request (file_detection_request) and one call (detect_file), so a file gets
 the same trees whichever of them detects it."""
-import os
-
 from . import perception
+from .mapping_job import read_config_file
 
 #: Points of the cloud the profile's pass keeps for ``sylva detect``'s top view: enough for a
 #: picture at 120 dpi (about 10 MB of coordinates), and the same for every caller, so the
@@ -22,10 +21,7 @@ def file_detection_request(sensor="auto", config_path=None):
     request.picture_max_points = PICTURE_MAX_POINTS
     request.setup = perception.StandSetupRequest(sensor)
     if config_path:
-        if not os.path.isfile(config_path):
-            raise OSError("{}: no such file".format(config_path))
-        with open(config_path) as f:
-            request.config_yaml = f.read()
+        request.config_yaml = read_config_file(config_path)
         request.config_source = config_path
     return request
 

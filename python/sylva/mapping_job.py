@@ -52,6 +52,32 @@ def load_pipeline_config(config_path=None, resolution_m=None):
     return config
 
 
+def read_config_file(path):
+    """The text of the YAML file `path` (a request's config_yaml, with `path` as its
+    config_source). OSError naming it when it is not a file."""
+    if not os.path.isfile(path):
+        raise OSError("{}: no such file".format(path))
+    with open(path) as f:
+        return f.read()
+
+
+def file_map_request(sensor="auto", resolution_m=None, config_path=None):
+    """The sylva.mapping.ProfileAndMapRequest of ``sylva map CLOUD [--sensor SENSOR]
+    [--resolution R] [--config YAML]``: `sensor` "auto" (judged from the cloud's profile),
+    "als", "mls" or "tls"; `resolution_m` the cell size (None: chosen from the cloud);
+    `config_path` a YAML whose keys override the chosen parameters (None: none). Every caller
+    that maps a file as ``sylva map`` does makes this request. ValueError for a resolution that
+    is not > 0, OSError for a missing config file."""
+    if resolution_m is not None and not resolution_m > 0:
+        raise ValueError("--resolution must be > 0, got {}".format(resolution_m))
+    request = mapping.ProfileAndMapRequest()
+    request.setup = mapping.MapSetupRequest(sensor, float(resolution_m or 0.0))
+    if config_path:
+        request.config_yaml = read_config_file(config_path)
+        request.config_source = config_path
+    return request
+
+
 def profiled_summary(profiled):
     """The summary entries of a map made with parameters from the data (ProfiledMap): the
     cloud's profile, the sensor and the parameters chosen with their reasons, the warnings."""

@@ -6,25 +6,14 @@
 #include "simulated_machine_impl.hpp"
 
 #include <cstring>
-#include <sstream>
 #include <string>
 
 #include "sylva/core/error.hpp"
+#include "sylva/core/text_format.hpp"
 
 namespace sylva::sim {
 
 namespace {
-
-/// `v` with two decimals (centimetres for lengths).
-std::string f2(double v) {
-  std::ostringstream s;
-  s.setf(std::ios::fixed);
-  s.precision(2);
-  s << v;
-  return s.str();
-}
-
-std::string xy(const double* p) { return "(" + f2(p[0]) + ", " + f2(p[1]) + ")"; }
 
 /// "trunk ..." or "obstacle ..." for a geom the model places around the start; "" otherwise.
 std::string blockerOf(const mjModel* m, int geom) {
@@ -32,8 +21,9 @@ std::string blockerOf(const mjModel* m, int geom) {
   if (!name) return "";
   const double* p = m->geom_pos + 3 * geom;
   const double r = m->geom_size[3 * geom];
-  if (std::strncmp(name, "trunk", 5) == 0) return "the trunk at " + xy(p) + " (DBH " + f2(2.0 * r) + " m)";
-  if (std::strncmp(name, "obstacle", 8) == 0) return "the obstacle cylinder at " + xy(p) + " (radius " + f2(r) + " m)";
+  if (std::strncmp(name, "trunk", 5) == 0) return format("the trunk at (%.2f, %.2f) (DBH %.2f m)", p[0], p[1], 2.0 * r);
+  if (std::strncmp(name, "obstacle", 8) == 0)
+    return format("the obstacle cylinder at (%.2f, %.2f) (radius %.2f m)", p[0], p[1], r);
   return "";
 }
 
@@ -60,11 +50,11 @@ void SimulatedMachine::Impl::checkStartClear() const {
     }
   }
   if (worst_blocker.empty()) return;
-  throw InvalidArgument("SimulatedMachine: start (" + f2(config.start_x_m) + ", " + f2(config.start_y_m) + ", yaw " +
-                        f2(config.start_yaw_rad) + " rad) is blocked: the machine's " + worst_part + " overlaps " +
-                        worst_blocker + " by " + f2(worst_depth) +
-                        " m; give a start clear of the trunks and obstacles (sylva.mission.find_start_and_targets "
-                        "finds one)");
+  throw InvalidArgument(format("SimulatedMachine: start (%.2f, %.2f, yaw %.2f rad) is blocked: the machine's %s "
+                               "overlaps %s by %.2f m; give a start clear of the trunks and obstacles "
+                               "(sylva.mission.find_start_and_targets finds one)",
+                               config.start_x_m, config.start_y_m, config.start_yaw_rad, worst_part.c_str(),
+                               worst_blocker.c_str(), worst_depth));
 }
 
 }  // namespace sylva::sim

@@ -8,7 +8,7 @@ import os
 import sys
 
 from .. import mapping
-from ..mapping_job import StageProgress, print_setup, profiled_summary, write_map_outputs
+from ..mapping_job import StageProgress, file_map_request, print_setup, profiled_summary, write_map_outputs
 from ..region import cli as region_cli
 
 
@@ -31,16 +31,7 @@ def map_file(cloud, output, sensor="auto", resolution_m=None, config_path=None, 
     file, ValueError for a bad resolution."""
     if not os.path.isfile(cloud):
         raise OSError("{}: no such file".format(cloud))
-    if resolution_m is not None and not resolution_m > 0:
-        raise ValueError("--resolution must be > 0, got {}".format(resolution_m))
-    request = mapping.ProfileAndMapRequest()
-    request.setup = mapping.MapSetupRequest(sensor, float(resolution_m or 0.0))
-    if config_path:
-        if not os.path.isfile(config_path):
-            raise OSError("{}: no such file".format(config_path))
-        with open(config_path) as f:
-            request.config_yaml = f.read()
-        request.config_source = config_path
+    request = file_map_request(sensor, resolution_m, config_path)
     corrections = mapping.MapCorrections.load(corrections_path) if corrections_path else None
     progress = StageProgress(quiet=quiet)
     print("sylva map: {} -> {}".format(cloud, output), file=sys.stderr)
