@@ -88,9 +88,9 @@ def detected_file_trees(path, grid):
     """The trees of the cloud file `path` as ``sylva detect`` finds them
     (demo_mission.profile_and_detect_file_trees: sylva.detection_job.detect_file with
     ``sylva detect``'s request, the parameters chosen from the cloud's profile, the snag mark
-    kept; ``sylva demo --cloud``'s call too), as the console's tree records in the map frame of `grid`, and the detection's
-    warnings (``sylva detect`` prints the same sentences: why it found nothing or very little,
-    and what to do). Returns (trees, warnings)."""
+    kept; ``sylva demo --cloud``'s call too), as the console's tree records in the map frame
+    of `grid`, and the detection's warnings (``sylva detect`` prints the same sentences: why
+    it found nothing or very little, and what to do). Returns (trees, warnings)."""
     from .. import demo_mission as dm
 
     detections, setup, _ = dm.profile_and_detect_file_trees(path)
