@@ -372,7 +372,9 @@ Eigen::Vector3d ForestWorld::terrainNormal(double x, double y) const {
   return Eigen::Vector3d(-g.x(), -g.y(), 1.0).normalized();
 }
 
-Eigen::Vector2d ForestWorld::alleyPoint() const { return {0.5 * config_.size_x_m, 0.5 * config_.size_y_m}; }
+Eigen::Vector2d ForestWorld::alleyPoint() const {
+  return {stand_min_.x() + 0.5 * config_.size_x_m, stand_min_.y() + 0.5 * config_.size_y_m};
+}
 Eigen::Vector2d ForestWorld::alleyDirection() const {
   return {std::cos(config_.alley_angle_rad), std::sin(config_.alley_angle_rad)};
 }

@@ -63,10 +63,11 @@ std::vector<Eigen::Vector2d> handheldWalkPath(const ForestWorld& world, const Ha
   const double spacing = n_lanes > 1 ? (sy - 2.0 * m) / (n_lanes - 1) : 0.0;
   for (int i = 0; i < n_lanes; ++i) lanes.push_back(n_lanes > 1 ? m + spacing * i : 0.5 * sy);
   std::vector<Eigen::Vector2d> corners;
+  const Eigen::Vector2d& o = world.standMin();  // (0, 0) unless the stand was described elsewhere
   for (int i = 0; i < n_lanes; ++i) {
     const bool fwd = (i % 2) == 0;
-    corners.emplace_back(fwd ? m : sx - m, lanes[static_cast<std::size_t>(i)]);
-    corners.emplace_back(fwd ? sx - m : m, lanes[static_cast<std::size_t>(i)]);
+    corners.emplace_back(o.x() + (fwd ? m : sx - m), o.y() + lanes[static_cast<std::size_t>(i)]);
+    corners.emplace_back(o.x() + (fwd ? sx - m : m), o.y() + lanes[static_cast<std::size_t>(i)]);
   }
   // Densify to 0.25 m.
   std::vector<Eigen::Vector2d> path;

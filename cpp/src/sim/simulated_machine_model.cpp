@@ -74,7 +74,37 @@ void SimulatedMachine::Impl::buildXml() {
     << "\" contype=\"1\" conaffinity=\"0\" friction=\"" << num(friction) << " 0.01 0.001\"/>\n";
   // Trunks (and test stumps) as static cylinders.
   int obstacle = 0;
-  if (world && config.trunk_obstacles) {
+  if (world && config.trunk_obstacles && world->terrain().grid()) {
+    // A described stand's stems lean, sweep and fork: each trunk is its stem's segments up to
+    // the first node at or above kTrunkTopM, where the physics meets it where the LiDARs see
+    // it; its stumps and logs are obstacles as the extra cylinders are.
+    constexpr double kTrunkTopM = 6.0;  // above the machine's chassis and the folded arm
+    int trunk = 0;
+    for (const auto& t : world->trees()) {
+      if (std::abs(t.position.x() - cx) > half || std::abs(t.position.y() - cy) > half) continue;
+      for (std::size_t seg = 0; seg + 1 < t.stem_axis.size(); ++seg) {
+        const Eigen::Vector3d& a = t.stem_axis[seg];
+        const Eigen::Vector3d& b = t.stem_axis[seg + 1];
+        x << "    <geom name=\"trunk" << trunk++ << "\" type=\"cylinder\" size=\""
+          << num(std::max(t.stem_radius_m[seg], t.stem_radius_m[seg + 1])) << "\" fromto=\"" << vec3(a.x(), a.y(), a.z())
+          << " " << vec3(b.x(), b.y(), b.z()) << "\" contype=\"2\" conaffinity=\"0\"/>\n";
+        if (b.z() - t.base_z >= kTrunkTopM) break;
+      }
+    }
+    for (const auto& st : world->stumps()) {
+      if (std::abs(st.base.x() - cx) > half || std::abs(st.base.y() - cy) > half) continue;
+      x << "    <geom name=\"obstacle" << obstacle++ << "\" type=\"cylinder\" size=\"" << num(st.radius_m)
+        << "\" fromto=\"" << vec3(st.base.x(), st.base.y(), st.base.z() - 0.3) << " "
+        << vec3(st.base.x(), st.base.y(), st.base.z() + st.height_m) << "\" contype=\"1\" conaffinity=\"0\"/>\n";
+    }
+    for (const auto& l : world->logs()) {
+      const Eigen::Vector3d mid = 0.5 * (l.end_a + l.end_b);
+      if (std::abs(mid.x() - cx) > half || std::abs(mid.y() - cy) > half) continue;
+      x << "    <geom name=\"obstacle" << obstacle++ << "\" type=\"cylinder\" size=\"" << num(l.radius_m)
+        << "\" fromto=\"" << vec3(l.end_a.x(), l.end_a.y(), l.end_a.z()) << " "
+        << vec3(l.end_b.x(), l.end_b.y(), l.end_b.z()) << "\" contype=\"1\" conaffinity=\"0\"/>\n";
+    }
+  } else if (world && config.trunk_obstacles) {
     for (const auto& t : world->trees()) {
       const double r = 0.5 * t.dbh_m;
       if (std::abs(t.position.x() - cx) > half || std::abs(t.position.y() - cy) > half) continue;

@@ -7,6 +7,7 @@
 
 #include "sylva/core/error.hpp"
 #include "sylva/sim/forest_world.hpp"
+#include "sylva/sim/handheld_walk.hpp"
 #include "sylva/sim/simulated_machine.hpp"
 
 using namespace sylva;
@@ -197,4 +198,72 @@ TEST(StandWorld, TheMachineStandsOnTheGridsHeightField) {
   EXPECT_NEAR(p.z(), w->terrainHeight(p.x(), p.y()), 0.15);
   EXPECT_DOUBLE_EQ(sim.terrainHeight(115.0, 212.0), w->terrainHeight(115.0, 212.0));
   EXPECT_FALSE(sim.lidarIds().empty());
+}
+
+TEST(StandWorld, ThePhysicsMeetsTheStemsWhereTheLidarSeesThem) {
+  // A stem leaning 20 deg: 3 m up it stands 1.1 m off its base. The machine's trunk geoms
+  // follow it (segments up to 6 m), and the stump and log are obstacles of the model.
+  StandDescription s = smallStand();
+  StandTree leaning;
+  leaning.base = {112.0, 214.0, 1.2};
+  leaning.dbh_m = 0.5;
+  leaning.height_m = 20.0;
+  leaning.lean_rad = 20.0 * M_PI / 180.0;
+  leaning.lean_azimuth_rad = 0.0;
+  s.trees.push_back(leaning);
+  auto w = std::make_shared<const ForestWorld>(ForestWorld::fromStand(s));
+  SimulatedMachineConfig c;
+  c.start_x_m = 120.0;
+  c.start_y_m = 214.5;
+  const SimulatedMachine sim(c, machine::HeapKinematicsConfig{}, w);
+  const std::string xml = sim.mjcf();
+  const TreeTruth& t = w->trees()[2];
+  std::size_t below_6m = 0;
+  for (std::size_t k = 0; k + 1 < t.stem_axis.size(); ++k) {
+    ++below_6m;
+    if (t.stem_axis[k + 1].z() - t.base_z >= 6.0) break;
+  }
+  EXPECT_NE(xml.find("fromto"), std::string::npos);
+  std::size_t trunks = 0;
+  for (std::size_t p = xml.find("name=\"trunk"); p != std::string::npos; p = xml.find("name=\"trunk", p + 1)) ++trunks;
+  std::size_t expected = 0;
+  for (const TreeTruth& tree : w->trees()) {
+    for (std::size_t k = 0; k + 1 < tree.stem_axis.size(); ++k) {
+      ++expected;
+      if (tree.stem_axis[k + 1].z() - tree.base_z >= 6.0) break;
+    }
+  }
+  EXPECT_EQ(trunks, expected);
+  EXPECT_GE(below_6m, 12u);
+  std::size_t obstacles = 0;
+  for (std::size_t p = xml.find("name=\"obstacle"); p != std::string::npos; p = xml.find("name=\"obstacle", p + 1)) ++obstacles;
+  EXPECT_EQ(obstacles, 2u);  // the stump and the log
+  // A start whose chassis is clear of the leaning stem's base but not of its lean (the stem
+  // reaches x = 112.8 at the chassis's height, 0.8 m off its base) is refused, naming a trunk.
+  SimulatedMachineConfig blocked;
+  blocked.start_x_m = 115.0;
+  blocked.start_y_m = 214.0;
+  try {
+    SimulatedMachine refused(blocked, machine::HeapKinematicsConfig{}, w);
+    FAIL() << "a start in the leaning stem was accepted";
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("trunk"), std::string::npos) << e.what();
+  }
+}
+
+TEST(StandWorld, TheHandheldWalkCoversTheDescribedStand) {
+  const ForestWorld w = ForestWorld::fromStand(smallStand());
+  const std::vector<Eigen::Vector2d> path = handheldWalkPath(w, HandheldWalkConfig{});
+  ASSERT_GT(path.size(), 10u);
+  Eigen::Vector2d lo = path.front(), hi = path.front();
+  for (const auto& p : path) {
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  }
+  EXPECT_GE(lo.x(), 100.0);
+  EXPECT_GE(lo.y(), 200.0);
+  EXPECT_LE(hi.x(), 130.0);
+  EXPECT_LE(hi.y(), 220.0);
+  EXPECT_GT(hi.x() - lo.x(), 15.0);  // it walks the stand, not a corner of it
+  EXPECT_EQ(w.alleyPoint(), Eigen::Vector2d(115.0, 210.0));
 }

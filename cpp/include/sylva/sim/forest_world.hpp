@@ -293,7 +293,8 @@ class ForestWorld {
   /// Every primitive of the world (stems, crowns, clutter).
   const std::vector<Primitive>& primitives() const { return primitives_; }
 
-  /// Alley centre line (point and unit direction); only meaningful for layout "alley".
+  /// Alley centre line (point and unit direction); only meaningful for layout "alley" (the
+  /// stand's centre otherwise).
   Eigen::Vector2d alleyPoint() const;
   /// Unit direction of the alley centre line (see alleyPoint()).
   Eigen::Vector2d alleyDirection() const;
