@@ -93,8 +93,10 @@ std::int64_t clearCells(mapping::GridMap& map, const std::string& layer, const P
 ///   the outer ring of the two windows together is marked only where enough steep cells
 ///   fall in the patch, so eroding by both would erase a small rock. A trunk keeps a core
 ///   about a cell wider than itself, a rock or a second trunk beside a stem stays;
-/// - the occupancy the step filter did not make is kept as it is: unknown cells (no
-///   traversability) and the mapper's walls;
+/// - the occupancy the step filter did not make is kept as it is: unknown cells, the
+///   mapper's walls, an operator's correction (a cell whose traversability is not the one
+///   its slope, step and roughness give) and every cell whose step height alone would not
+///   make it an obstacle (a slope, or a low score for another reason);
 /// - the stem cells are added grown only by the least margin that keeps a trunk out of a
 ///   footprint under the checker's cell-centre test: half a cell (the trunk past its cells'
 ///   centres) plus half a cell diagonal (a footprint edge past the centres it avoids),
@@ -111,6 +113,29 @@ std::shared_ptr<const FootprintChecker> buildContactChecker(const mapping::GridM
       source.has(mapping::layers::kTraversability) ? &source.get(mapping::layers::kTraversability) : nullptr;
   const std::string wall_layer = mapping::OccupancyConfig{}.obstacle_layer;
   const mapping::Layer* wall = source.has(wall_layer) ? &source.get(wall_layer) : nullptr;
+  auto layer = [&](const char* name) { return source.has(name) ? &source.get(name) : nullptr; };
+  const mapping::Layer* slope = layer(mapping::layers::kSlope);
+  const mapping::Layer* step = layer(mapping::layers::kStepHeight);
+  const mapping::Layer* roughness = layer(mapping::layers::kRoughness);
+  const mapping::TraversabilityConfig& tc = layers.traversability;
+  const double weight_sum = tc.weight_slope + tc.weight_step + tc.weight_roughness;
+  const double obstacle_below = mapping::OccupancyConfig{}.obstacle_below;
+  auto score = [](double value, double critical) { return std::clamp(1.0 - value / critical, 0.0, 1.0); };
+  // Whether the cell is an obstacle of the step filter's making: its traversability is the
+  // one its own slope, step and roughness give (no correction wrote it), and its step alone,
+  // with the best slope and roughness, would make it an obstacle.
+  auto byStep = [&](int ix, int iy) {
+    if (traversability == nullptr || slope == nullptr || step == nullptr || roughness == nullptr) return false;
+    if (std::isnan(occupancy(iy, ix)) || (wall != nullptr && (*wall)(iy, ix) >= 0.5f)) return false;
+    const double t = (*traversability)(iy, ix), sl = (*slope)(iy, ix), st = (*step)(iy, ix), ro = (*roughness)(iy, ix);
+    if (!std::isfinite(t) || !std::isfinite(sl) || !std::isfinite(st) || !std::isfinite(ro)) return false;
+    const double step_score = tc.weight_step * score(st, tc.critical_step_m);
+    const double own = (tc.weight_slope * score(sl, tc.critical_slope_deg * M_PI / 180.0) + step_score +
+                        tc.weight_roughness * score(ro, tc.critical_roughness_m)) /
+                       weight_sum;
+    if (std::abs(own - t) > 1e-3) return false;
+    return (tc.weight_slope + step_score + tc.weight_roughness) / weight_sum < obstacle_below;
+  };
   const int nx = source.cellsX(), ny = source.cellsY();
   auto blocked = [&](int ix, int iy) {
     if (ix < 0 || iy < 0 || ix >= nx || iy >= ny) return true;
@@ -130,10 +155,8 @@ std::shared_ptr<const FootprintChecker> buildContactChecker(const mapping::GridM
   for (int iy = 0; iy < ny; ++iy)
     for (int ix = 0; ix < nx; ++ix) {
       if (!blocked(ix, iy)) continue;
-      const bool by_step = traversability != nullptr && std::isfinite((*traversability)(iy, ix)) &&
-                           !std::isnan(occupancy(iy, ix)) && !(wall != nullptr && (*wall)(iy, ix) >= 0.5f);
       bool keep = true;
-      if (by_step) {
+      if (byStep(ix, iy)) {
         for (const auto& [dx, dy] : patch) {
           if (!blocked(ix + dx, iy + dy)) {
             keep = false;

@@ -11,6 +11,7 @@
 
 #include "planning_test_helpers.hpp"
 #include "sylva/core/error.hpp"
+#include "sylva/mapping/map_corrections.hpp"
 #include "sylva/mapping/obstacle_layers.hpp"
 #include "sylva/mapping/occupancy.hpp"
 #include "sylva/mapping/traversability.hpp"
@@ -30,7 +31,8 @@ constexpr double kCell = 0.1;
 /// (so each obstacle carries the step filter's halo), and the stem layer holding `stems`
 /// (the detection's discs, which may be off the true trunks).
 mapping::GridMap steppedMap(const std::vector<plantest::Circle>& trunks, const std::vector<plantest::Circle>& rocks,
-                            const std::vector<plantest::Circle>& stems) {
+                            const std::vector<plantest::Circle>& stems,
+                            const mapping::MapCorrections* corrections = nullptr) {
   mapping::GridMap map(Eigen::Vector2d(0, 0), kCell, 400, 300);
   mapping::Layer& z = map.add(mapping::layers::kElevation, 0.0f);
   for (int iy = 0; iy < map.cellsY(); ++iy)
@@ -41,8 +43,8 @@ mapping::GridMap steppedMap(const std::vector<plantest::Circle>& trunks, const s
       for (const auto& r : rocks)
         if (std::hypot(p.x() - r.x, p.y() - r.y) <= r.r) z(iy, ix) = 0.5f;
     }
-  mapping::Traversability().compute(map);
-  mapping::Occupancy().compute(map);
+  mapping::Traversability().compute(map, corrections);
+  mapping::Occupancy().compute(map, corrections);
   std::vector<mapping::KnownStem> known;
   for (const auto& s : stems) known.push_back({Eigen::Vector2d(s.x, s.y), 2.0 * s.r});
   map.add("stem", 0.0f);
@@ -164,6 +166,50 @@ TEST(StartEscape, ARockBesideTheStemStaysAnObstacleAndIsNeverCrossed) {
   const double rock_gap = gap(kModel.pathFootprint(), kStart, rock);
   EXPECT_GE(minGap(r.densePath(), rock), std::min(rock_gap, gap(kModel.pathFootprint(), kStart, kBeside)) - kCell);
   EXPECT_GT(minGap(r.densePath(), rock), 0.0);
+}
+
+TEST(StartEscape, AnOperatorsNoGoStripBesideTheStartStaysAnObstacleAndIsNeverCrossed) {
+  // A 0.2 m strip the operator marked not traversable along the machine's other side
+  // (y 13.8), 0.25 m from its cell centres to the footprint: as narrow as that, an erosion
+  // by the step filter's patch would take it off the contact layer.
+  const double x0 = 4.0, x1 = 12.0, y0 = 13.4, y1 = 13.6;
+  mapping::MapCorrections corrections;
+  corrections.add(Polygon2(std::vector<Eigen::Vector2d>{{x0, y0}, {x1, y0}, {x1, y1}, {x0, y1}}),
+                  mapping::CorrectionMode::NotTraversable, "no-go strip");
+  const mapping::GridMap map = steppedMap({kBeside, kTree}, {}, {kBeside, kTree}, &corrections);
+  const HarvestPlanner planner(kModel, map, quickConfig());
+  const FootprintChecker& contact = *planner.contactChecker();
+  std::vector<Eigen::Vector2d> strip;
+  for (int iy = 0; iy < map.cellsY(); ++iy)
+    for (int ix = 0; ix < map.cellsX(); ++ix) {
+      const Eigen::Vector2d p = map.position(mapping::CellIndex(ix, iy));
+      if (p.x() > x0 && p.x() < x1 && p.y() > y0 && p.y() < y1) {
+        strip.push_back(p);
+        ASSERT_TRUE(contact.isObstacleCell(ix, iy)) << p.transpose();
+      }
+    }
+  ASSERT_FALSE(strip.empty());
+  const PlanResult r = planner.plan(kStart, kTreeXy);
+  expectEscapeClearOf(planner, r, kBeside);
+  ASSERT_TRUE(r.success());
+  const Polygon2 footprint = kModel.pathFootprint();
+  auto stripGap = [&](const Pose2& pose) {
+    double least = std::numeric_limits<double>::infinity();
+    for (const Eigen::Vector2d& c : strip) least = std::min(least, gap(footprint, pose, {c.x(), c.y(), 0.0}));
+    return least;
+  };
+  // Along the escape no nearer than the start (less a cell); after it the drive layer's own
+  // check, which keeps the footprint off the strip's cells.
+  const double start_gap = stripGap(kStart);
+  const std::vector<Pose2> poses = r.densePath();
+  double driven = 0.0;
+  for (std::size_t i = 0; i < poses.size(); ++i) {
+    if (i > 0) driven += std::hypot(poses[i].x - poses[i - 1].x, poses[i].y - poses[i - 1].y);
+    if (driven <= r.start_escape_m + 1e-9) {
+      ASSERT_GE(stripGap(poses[i]), start_gap - kCell) << "escape pose " << i;
+    }
+    ASSERT_GT(stripGap(poses[i]), 0.0) << "pose " << i;
+  }
 }
 
 TEST(StartEscape, ADetectedStemOffTheTrueTrunkLeavesTheTrunkAnObstacle) {
