@@ -52,6 +52,30 @@ def load_pipeline_config(config_path=None, resolution_m=None):
     return config
 
 
+def map_traversability(path):
+    """The traversability parameters a map was made with, and where they come from: for a
+    `sylva map` output folder, its summary.json's "parameters" (the map pipeline's YAML);
+    for a map file or a folder without them, the defaults (``sylva map``'s own, which the
+    mission's and the demo's maps use). Returns (TraversabilityConfig, text). The planner's
+    contact layer takes the step filter's halo off the occupancy by these
+    (PlanningLayersConfig.traversability): a map made with a smaller patch than the planner
+    assumes would lose the cores of its smallest obstacles. ValueError naming the file for
+    parameters that are no map pipeline config."""
+    summary = os.path.join(path, "summary.json") if os.path.isdir(path) else None
+    if summary is not None and os.path.exists(summary):
+        try:
+            with open(summary) as f:
+                parameters = json.load(f).get("parameters")
+            if parameters is not None:
+                return (mapping.MapPipelineConfig.from_yaml(parameters).traversability,
+                        "traversability parameters of {}".format(summary))
+        except (ValueError, TypeError, AttributeError) as e:
+            raise ValueError("{}: its parameters are not a map pipeline config: {}".format(summary, e))
+    return (mapping.TraversabilityConfig(),
+            "defaults of the traversability parameters ({} has no summary.json with the ones it was made with)"
+            .format(path))
+
+
 def read_config_file(path):
     """The text of the YAML file `path` (a request's config_yaml, with `path` as its
     config_source). OSError naming it when it is not a file."""

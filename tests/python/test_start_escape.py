@@ -105,6 +105,9 @@ def test_sylva_plan_drives_out_of_the_margin_with_one_tree_and_with_several(tmp_
     plan = json.loads(one.read_text())
     assert plan["status"] == "success" and plan["lengths_m"]["start_escape"] > 0.0
     assert plan["start_check"]["ok"] and plan["start_check"]["in_margin"]
+    # A map file without its folder's summary: the contact layer's parameters are the defaults, and it says so.
+    assert plan["planning_layers"]["traversability_from"].startswith("defaults")
+    assert "uses the defaults" in r.stderr
     several = tmp_path / "several.json"
     r = subprocess.run(common + ["--trees", str(trees), "-o", str(several)], capture_output=True, text=True, env=env,
                        timeout=120)
@@ -114,18 +117,20 @@ def test_sylva_plan_drives_out_of_the_margin_with_one_tree_and_with_several(tmp_
     assert m["legs"][0]["lengths_m"]["start_escape"] > 0.0
 
 
-def test_sylva_plan_erodes_by_the_traversability_the_map_folder_was_made_with(tmp_path):
-    from sylva.commands.plan import map_traversability
+def test_the_contact_layer_erodes_by_the_traversability_the_map_was_made_with(tmp_path):
+    from sylva.mapping_job import map_traversability
 
     cfg = mapping.MapPipelineConfig()
     cfg.traversability.patch_radius_m = 0.2
     folder = tmp_path / "map"
     folder.mkdir()
     mapping.save_map(stepped_map(), str(folder / "map.sylvamap"))
-    assert map_traversability(str(folder)) is None  # no summary: the planner's own parameters
+    defaults, said = map_traversability(str(folder))  # no summary: the defaults, and it says so
+    assert defaults.patch_radius_m == mapping.TraversabilityConfig().patch_radius_m and said.startswith("defaults")
     (folder / "summary.json").write_text(json.dumps({"parameters": cfg.to_yaml()}))
-    assert map_traversability(str(folder)).patch_radius_m == 0.2
-    assert map_traversability(str(folder / "map.sylvamap")) is None
+    made, said = map_traversability(str(folder))
+    assert made.patch_radius_m == 0.2 and "summary.json" in said
+    assert map_traversability(str(folder / "map.sylvamap"))[1].startswith("defaults")
     (folder / "summary.json").write_text(json.dumps({"parameters": "traversability: {patch_radius_m: -1}\n"}))
     with pytest.raises(ValueError, match="summary.json"):
         map_traversability(str(folder))

@@ -76,26 +76,6 @@ def load_planning_map(path):
     return mapping.load_map(path)
 
 
-def map_traversability(path):
-    """The traversability parameters a `sylva map` output folder was made with (its
-    summary.json's "parameters", the map pipeline's YAML), or None for a map file or a folder
-    without them. The planner's contact layer takes the step filter's halo off the occupancy
-    by these (PlanningLayersConfig.traversability): a map made with a smaller patch than the
-    defaults would otherwise lose the cores of small obstacles there. ValueError naming the
-    file for unreadable parameters."""
-    from sylva import mapping
-
-    summary = os.path.join(path, "summary.json") if os.path.isdir(path) else None
-    if summary is None or not os.path.exists(summary):
-        return None
-    try:
-        with open(summary) as f:
-            parameters = json.load(f).get("parameters")
-        return None if parameters is None else mapping.MapPipelineConfig.from_yaml(parameters).traversability
-    except (ValueError, TypeError) as e:
-        raise ValueError("map folder {}: summary.json's parameters are not a map pipeline config: {}".format(path, e))
-
-
 def plan_to_dict(plan):
     """A PlanResult as the JSON ``sylva plan`` prints: status, message, approach pose (x, y in
     m, yaw in rad, map frame), the figures (s, m) and Algorithm 1's counts."""
@@ -312,6 +292,7 @@ def select_from_list(args, planner, start, ids, trees, snags, selection=None):
 def _run(args):
     from sylva import core, machine, planning
     from sylva.demo_mission import mission_config
+    from sylva.mapping_job import map_traversability
     from sylva.planning_plot import plot_plan
 
     grid = load_planning_map(args.map)
@@ -319,11 +300,13 @@ def _run(args):
     ids, source_trees, trees, snags = targets(args, grid, (sx, sy))
     model = machine.MachineModel.from_yaml_file(args.machine) if args.machine else machine.MachineModel.heap_default()
     cfg = planning_config(args)
-    traversability = map_traversability(args.map)
-    if traversability is not None:
-        layers_cfg = cfg.layers
-        layers_cfg.traversability = traversability
-        cfg.layers = layers_cfg
+    traversability, traversability_from = map_traversability(args.map)
+    layers_cfg = cfg.layers
+    layers_cfg.traversability = traversability
+    cfg.layers = layers_cfg
+    if traversability_from.startswith("defaults"):
+        print("sylva plan: the contact layer of a start inside a trunk's margin uses the {}".format(traversability_from),
+              file=sys.stderr)
     layers = planning.add_planning_layers(grid, known_stems(args.stems, grid) if args.stems else None, cfg.layers)
     cfg.build_layers = False  # just built, with the known stems
     if not grid.has(cfg.planner.occupancy.layer):
@@ -403,7 +386,8 @@ def _run(args):
     if selection is not None:
         result["selection"] = selection
     result["planning_layers"] = dict(layers, drive_layer=cfg.planner.occupancy.layer,
-                                     arm_layer=cfg.reach_occupancy.layer, trunks_checked=planner.trunk_count)
+                                     arm_layer=cfg.reach_occupancy.layer, trunks_checked=planner.trunk_count,
+                                     traversability_from=traversability_from)
     if not start_check["ok"]:
         print("sylva plan: the start pose is not valid ({}): {}".format(start_check["reason"], start_check["detail"]),
               file=sys.stderr)
