@@ -78,20 +78,14 @@ def map_world(world, seed=1, resolution_m=0.1, config=None, progress=None):
 
 def map_cloud_file(path, resolution_m=None, config_path=None, progress=None):
     """The maps of the cloud file `path` by ``sylva map``'s own call
-    (sylva.mapping.profile_and_map_file: the parameters chosen from the cloud's profile;
-    `resolution_m` and the YAML file `config_path` override them as ``sylva map --resolution
-    --config`` do), with the planning layers the mission plans on (add_planning_layers).
+    (sylva.mapping.profile_and_map_file of its request, mapping_job.file_map_request: the
+    parameters chosen from the cloud's profile; `resolution_m` and the YAML file
+    `config_path` override them as ``sylva map --resolution --config`` do), with the planning layers the mission plans on (add_planning_layers).
     Returns the ProfiledMap (result.map is the map, in the frame cloud - map.geo_origin)."""
     from . import mapping
+    from .mapping_job import file_map_request
 
-    request = mapping.ProfileAndMapRequest()
-    request.setup = mapping.MapSetupRequest("auto", float(resolution_m or 0.0))
-    if config_path:
-        if not os.path.isfile(config_path):
-            raise OSError("{}: no such file".format(config_path))
-        with open(config_path) as f:
-            request.config_yaml = f.read()
-        request.config_source = config_path
+    request = file_map_request("auto", resolution_m, config_path)
     profiled = mapping.profile_and_map_file(path, request, None, progress) if progress else \
         mapping.profile_and_map_file(path, request)
     add_detected_stems(profiled.result.map, [])

@@ -124,6 +124,8 @@ def _select_and_run(args, world, grid, detections, base, prior_map, truth_list, 
     cfg = dm.mission_config(planning_time_s=args.planning_time, seed=args.seed, planner=args.planner)
     planner = dm.harvest_planner(grid, cfg)
     listed = dm.load_targets(args.tree_list) if args.tree_list else None
+    if listed is not None and args.stand:
+        listed = dm.detections_in_map(grid, listed)  # a list of the stand's trees is in the cloud's coordinates
     found, targets, selection = dm.choose_start_and_select(world, grid, detections, count=args.trees, planner=planner,
                                                            listed=listed, keep_snags=args.keep_snags)
     base["start"] = {"preferred": found["preferred"], "found": found["found"], "check": found["check"],

@@ -72,24 +72,9 @@ def run_seed(seed, density=0.14, resolution_m=0.1, trees=5, size_m=40.0, clutter
     detections, detection_setup = dm.profile_and_detect_trees(run.cloud)
     row["detection"] = dict(detection_setup, trees=len(detections))
     dm.add_detected_stems(result.map, detections)
-    cfg = dm.mission_config(seed=seed)
-    planner = dm.harvest_planner(result.map, cfg)
-    found, targets, selection = dm.choose_start_and_select(world, result.map, detections, count=trees, planner=planner)
-    if not found["found"]:
-        row.update(status="no_start", why=found["check"]["detail"], wall_s=time.monotonic() - t0)
-        return row
-    start = (found["pose"].x, found["pose"].y, found["pose"].yaw_rad)
-    row.update(selected=len(targets), selection=selection["message"], start=list(start),
-               start_from_stand_edge=found["from_stand_edge"])
-    if not targets:
-        row.update(status="no_targets", why=selection["message"], wall_s=time.monotonic() - t0)
-        return row
-    out = out_dir or tempfile.mkdtemp(prefix="sylva_eval_mission_")
-    res = dm.run_mission(world, result.map, targets, os.path.join(out, "{}_{}_seed{}".format(layout, density, seed)),
-                         seed=seed, config=cfg, say_fn=lambda msg: None, start=start, operator_offset=operator_offset,
-                         prior_map=dm.localization_map(run.cloud) if localization == "scans" else None)
-    _mission_figures(row, dm.summarize(res, targets), res, t0)
-    return row
+    prior_map = (lambda: dm.localization_map(run.cloud)) if localization == "scans" else None
+    return _selection_and_mission(row, world, result.map, detections, seed, trees, out_dir,
+                                  "{}_{}_seed{}".format(layout, density, seed), operator_offset, prior_map, t0)
 
 
 def run_standgen_seed(seed, density=STANDGEN_DENSITY, resolution_m=0.1, trees=5, size_m=40.0, out_dir=None,
@@ -116,13 +101,14 @@ def run_standgen_seed(seed, density=STANDGEN_DENSITY, resolution_m=0.1, trees=5,
         return row
     detections = stand.detect()
     row["detection"] = dict(stand.detection_setup, trees=len(detections))
-    return _selection_and_mission(row, stand.world, stand.grid, detections, seed, trees, out, operator_offset,
-                                  stand.prior_map if localization == "scans" else None, t0)
+    return _selection_and_mission(row, stand.world, stand.grid, detections, seed, trees, out, "mission",
+                                  operator_offset, stand.prior_map if localization == "scans" else None, t0)
 
 
-def _selection_and_mission(row, world, grid, detections, seed, trees, out, operator_offset, prior_map, t0):
-    """run_seed's start, selection and mission on a prepared world and map (the detections in
-    its planning layers); `prior_map` makes the localization's prior map, or is None."""
+def _selection_and_mission(row, world, grid, detections, seed, trees, out_dir, name, operator_offset, prior_map, t0):
+    """A seed's start, selection and mission on a prepared world and map (the detections in
+    its planning layers), the mission's log in `out_dir`/`name` (`out_dir` None: a temporary
+    folder); `prior_map` makes the localization's prior map, or is None."""
     from .. import demo_mission as dm
 
     cfg = dm.mission_config(seed=seed)
@@ -137,7 +123,8 @@ def _selection_and_mission(row, world, grid, detections, seed, trees, out, opera
     if not targets:
         row.update(status="no_targets", why=selection["message"], wall_s=time.monotonic() - t0)
         return row
-    res = dm.run_mission(world, grid, targets, os.path.join(out, "mission"), seed=seed, config=cfg,
+    out = out_dir or tempfile.mkdtemp(prefix="sylva_eval_mission_")
+    res = dm.run_mission(world, grid, targets, os.path.join(out, name), seed=seed, config=cfg,
                          say_fn=lambda msg: None, start=start, operator_offset=operator_offset,
                          prior_map=prior_map() if prior_map is not None else None)
     _mission_figures(row, dm.summarize(res, targets), res, t0)
