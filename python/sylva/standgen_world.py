@@ -73,6 +73,13 @@ def terrain_grid(path, origin):
     from . import sim
 
     x_ll, y_ll, cs, heights = read_terrain_asc(path)
+    holes = np.argwhere(~np.isfinite(heights))
+    if len(holes):
+        j, i = holes[0]
+        raise ValueError("{}: {} NODATA cell(s) (holes in the terrain), the first in data row {} (from the top), "
+                         "column {}, centred at ({:.3f}, {:.3f}): the world needs the terrain everywhere".format(
+                             path, len(holes), heights.shape[0] - j, i + 1, x_ll + (i + 0.5) * cs,
+                             y_ll + (j + 0.5) * cs))
     padded = np.pad(heights, 1, mode="edge")
     node0 = np.array([x_ll - 0.5 * cs - origin[0], y_ll - 0.5 * cs - origin[1]])
     return sim.TerrainGrid(node0, cs, padded - origin[2])
@@ -156,6 +163,14 @@ def stand_description(folder, origin):
     stand = sim.StandDescription()
     stand.terrain = terrain_grid(os.path.join(folder, "terrain.asc"), origin)
     stems = read_stems(os.path.join(folder, "stems.csv"))
+    lo = np.asarray(stand.terrain.origin_m, float) + origin[:2]
+    hi = np.asarray(stand.terrain.max_corner(), float) + origin[:2]
+    for k, st in enumerate(stems):
+        if not (lo[0] <= st["base_x"] <= hi[0] and lo[1] <= st["base_y"] <= hi[1]):
+            raise ValueError("{}: row {} (stem id {}): the base ({:.3f}, {:.3f}) lies outside terrain.asc's grid "
+                             "[{:.3f}, {:.3f}] x [{:.3f}, {:.3f}]".format(
+                                 os.path.join(folder, "stems.csv"), k + 2, st.get("id"), st["base_x"], st["base_y"],
+                                 lo[0], hi[0], lo[1], hi[1]))
     stand.trees = [sim.StandTree(np.array([s["base_x"], s["base_y"], s["base_z"]]) - origin, s["dbh_m"], s["height_m"],
                                  math.radians(s["lean_deg"]), math.radians(s["lean_azimuth_deg"]), stem_axis(s, origin))
                    for s in stems]

@@ -103,7 +103,7 @@ def test_bad_folders_are_named(stand_dir, tmp_path):
     row[4] = "-9999"
     lines[10] = " ".join(row)
     (bad / "terrain.asc").write_text("\n".join(lines) + "\n")
-    with pytest.raises(ValueError, match="1 hole"):
+    with pytest.raises(ValueError, match=r"terrain.asc: 1 NODATA cell\(s\) .* data row 5 \(from the top\), column 5"):
         standgen_world.load_world(str(bad), FRAME)
     off = tmp_path / "off"
     shutil.copytree(folder, off)
@@ -112,7 +112,8 @@ def test_bad_folders_are_named(stand_dir, tmp_path):
     cols[6] = str(float(cols[6]) + 100.0)  # base_x 100 m east of the stand
     text[1] = ",".join(cols)
     (off / "stems.csv").write_text("\n".join(text) + "\n")
-    with pytest.raises(ValueError, match=r"trees\[0\].base .* outside the terrain grid"):
+    with pytest.raises(ValueError, match=r"stems.csv: row 2 \(stem id 0\): the base \(2600\d+\.\d+, 1200\d+\.\d+\) "
+                                         r"lies outside terrain.asc's grid"):
         standgen_world.load_world(str(off), FRAME)
     cols[6] = "east"
     text[1] = ",".join(cols)
