@@ -36,8 +36,7 @@ def stepped_map():
 
 
 def quick():
-    cfg = planning.HarvestPlannerConfig()
-    cfg.planner.planner = "hybrid_astar"
+    cfg = planning.HarvestPlannerConfig()  # the mission's planner (hybrid A*), a shorter budget
     cfg.planner.time_budget_s = 2.0
     return cfg
 
