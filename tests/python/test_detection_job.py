@@ -60,3 +60,40 @@ def test_sylva_detect_the_demo_and_the_console_make_one_request_and_find_the_sam
     # The CSV is written with millimetres; the map-frame round trip is exact to well below.
     np.testing.assert_allclose(demo_xy, cli_xy, atol=1e-3)
     np.testing.assert_allclose(console_xy, cli_xy, atol=1e-3)
+
+
+def _map_request_fields(request):
+    return {"sensor": request.setup.sensor, "resolution_m": request.setup.resolution_m,
+            "config_yaml": request.config_yaml, "config_source": request.config_source,
+            "single_pass_max_points": request.single_pass_max_points,
+            "profile": (request.profile.max_sample_points, request.profile.file_chunk_points,
+                        request.profile.read_threads)}
+
+
+def test_sylva_map_the_demo_and_the_stand_path_make_one_map_request_and_the_same_map(tmp_path, monkeypatch):
+    # `sylva map F --resolution 0.1`, `sylva demo --cloud F` (its --resolution is 0.1 by
+    # default) and the --stand path's map of a stand's cloud (demo_mission.map_cloud_file) hand
+    # profile_and_map_file one request (mapping_job.file_map_request) and get the same map.
+    from sylva import mapping
+
+    cloud = os.path.join(REAL, "treels_pine_plot.las")
+    if not os.path.isfile(cloud):
+        pytest.skip("the real scans are not in {} (set SYLVA_REAL_DATA_DIR)".format(REAL))
+    calls = []
+    library_call = mapping.profile_and_map_file
+
+    def recorded(path, request, *rest):
+        calls.append((os.path.abspath(path), _map_request_fields(request)))
+        return library_call(path, request, *rest)
+
+    monkeypatch.setattr(mapping, "profile_and_map_file", recorded)
+    assert main(["map", cloud, "-o", str(tmp_path / "map"), "--resolution", "0.1", "--quiet"]) == 0
+    assert main(["demo", "--cloud", cloud, "-o", str(tmp_path / "demo"), "--quiet"]) == 0
+    stand_map = dm.map_cloud_file(cloud, 0.1).result.map
+    assert len(calls) == 3 and {c[0] for c in calls} == {os.path.abspath(cloud)}
+    assert calls[1][1] == calls[0][1], "sylva demo --cloud's map request differs from sylva map's"
+    assert calls[2][1] == calls[0][1], "the --stand path's map request differs from sylva map's"
+    maps = [mapping.load_map(str(tmp_path / d / "map.sylvamap")) for d in ("map", "demo")] + [stand_map]
+    for layer in ("elevation", "traversability", "occupancy"):
+        for m in maps[1:]:
+            np.testing.assert_array_equal(np.asarray(m[layer]), np.asarray(maps[0][layer]), err_msg=layer)

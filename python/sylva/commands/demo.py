@@ -17,8 +17,9 @@
 A mission that cannot start (no valid start, no reachable tree, no localization fix) still
 writes its summary and report saying why. --map-only stops after step 2. --cloud/--tree-list
 take a real cloud and a tree list instead of the simulated stand (mapping and detection
-only: the machine needs a simulated world; the trees are detected as ``sylva detect CLOUD``
-detects them, and written to DIR/trees.csv and trees.geojson as it writes them). --resume
+only: the machine needs a simulated world; the maps are made as ``sylva map CLOUD
+--resolution R`` makes them, the trees are detected as ``sylva detect CLOUD`` detects them,
+and written to DIR/trees.csv and trees.geojson as it writes them). --resume
 continues an interrupted mission from DIR's log. --stand takes a stand `sylva sim standgen`
 wrote instead of generating one: the maps from its cloud.las as `sylva map` makes them, the
 trees as `sylva detect` finds them, the simulator's world from its stems.csv,
@@ -266,16 +267,19 @@ def _run_real(args, say):
     no machine to drive in a real scan, so the mission part is not run."""
     from .. import demo_mission as dm
     from .. import mapping, planning
-    from ..mapping_job import StageProgress, load_pipeline_config, write_map_outputs
+    from ..mapping_job import StageProgress, file_map_request, profiled_summary, write_map_outputs
     from ..plots import save_map_overview
     from ..report import plot_detections, write_report
 
     out = args.output
     say("1/3 reading {} and building the maps".format(args.cloud))
-    config = load_pipeline_config(args.config, args.resolution)
-    result = mapping.MapPipeline(config).run_from_file(args.cloud, None, StageProgress(quiet=args.quiet))
-    map_summary = write_map_outputs(result, out, config, source=os.path.abspath(args.cloud),
-                                    summary_name="map_summary.json")
+    # `sylva map CLOUD --resolution R [--config YAML]`'s own call and request: the parameters
+    # chosen from the cloud's profile, the options over them.
+    profiled = mapping.profile_and_map_file(args.cloud, file_map_request("auto", args.resolution, args.config), None,
+                                           StageProgress(quiet=args.quiet))
+    result = profiled.result
+    map_summary = write_map_outputs(result, out, profiled.setup.config, source=os.path.abspath(args.cloud),
+                                    extra_summary=profiled_summary(profiled), summary_name="map_summary.json")
     save_map_overview(result.map, os.path.join(out, "maps_overview.png"), title=os.path.basename(args.cloud))
     say("2/3 detecting trees")
     # `sylva detect CLOUD`'s own call on the file (as the console's), so the demo's trees of a
