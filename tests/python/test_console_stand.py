@@ -350,3 +350,28 @@ def test_a_map_without_a_simulated_stand_starts_where_the_library_finds_a_start(
     sc.count = 1
     reached = mission.select_reachable_targets(dm.harvest_planner(s.grid), core.Pose2(*s.start_pose), s.trees, sc)
     assert len(reached["selected"]) == 1, reached["message"]
+
+
+def test_the_consoles_planning_erodes_by_the_traversability_parameters_the_map_was_made_with(tmp_path):
+    # A folder `sylva map --config` wrote with a smaller patch than the defaults: the console's
+    # Plan, its start search and its mission (the spec's map parameters) build the planning
+    # layers with that patch, as `sylva plan` does on the same folder
+    # (mapping_job.map_traversability), not with the defaults.
+    from sylva import mapping
+    from sylva.console.service import Console
+    from sylva.mapping_job import map_traversability
+
+    cloud = real("treels_pine_plot.las")
+    yaml_path = tmp_path / "small_patch.yaml"
+    yaml_path.write_text("traversability:\n  patch_radius_m: 0.2\n")
+    folder = str(tmp_path / "map")
+    assert main(["map", cloud, "-o", folder, "--config", str(yaml_path), "--quiet"]) == 0
+    assert mapping.TraversabilityConfig().patch_radius_m == pytest.approx(0.3)
+    assert map_traversability(folder)[0].patch_radius_m == pytest.approx(0.2)
+    console = Console(Stand(folder, cloud=cloud, progress=False))
+    config = console._mission_config()
+    assert config.layers.traversability.patch_radius_m == pytest.approx(0.2)
+    assert config.harvest_planner().layers.traversability.patch_radius_m == pytest.approx(0.2)
+    assert console.stand.mission_config().layers.traversability.patch_radius_m == pytest.approx(0.2)
+    parameters = mapping.MapPipelineConfig.from_yaml(console.stand.pipeline_config.to_yaml())
+    assert parameters.traversability.patch_radius_m == pytest.approx(0.2)  # what the mission spec carries

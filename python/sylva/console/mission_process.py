@@ -223,7 +223,9 @@ def mission_main(spec, commands, updates):
     seed, planning_time_s, localization ("scans" or "machine"), cloud, machine ("sim" or "can"),
     watch (default true; false runs the same mission without the hook, the benchmark's
     reference), start ([x, y, yaw], map frame: where the machine stands, the console's start
-    pose; without it demo_mission.run_mission's default)."""
+    pose; without it demo_mission.run_mission's default), map_parameters (the map pipeline's
+    YAML the map was made with: its traversability parameters go into the planning layers,
+    as in the console's planning; without it the defaults)."""
     try:
         from .. import demo_mission as dm
         from .. import io, mapping, sim
@@ -235,6 +237,9 @@ def mission_main(spec, commands, updates):
             prior = dm.localization_map(io.read_point_cloud(spec["cloud"]))
         targets = spec["targets"]
         cfg = dm.mission_config(planning_time_s=spec.get("planning_time_s", 5.0), seed=spec.get("seed", 1))
+        if spec.get("map_parameters"):  # the console's planning layers: the map's traversability parameters
+            from .stand import with_map_traversability
+            with_map_traversability(cfg, mapping.MapPipelineConfig.from_yaml(spec["map_parameters"]).traversability)
         watcher = _Watcher(commands, updates, targets) if spec.get("watch", True) else None
         out = spec["out_dir"]
         updates.put(("started", {"targets": targets, "pid": os.getpid()}))

@@ -328,11 +328,10 @@ class Console:
     # ---- planning -------------------------------------------------------------------------
 
     def _mission_config(self):
-        """The mission's configuration (demo_mission.mission_config) with the console's budget
-        and seed: what the mission process runs with."""
-        from .. import demo_mission as dm
-
-        return dm.mission_config(planning_time_s=self.planning_time_s, seed=self.seed)
+        """The mission's configuration (Stand.mission_config: the map's traversability
+        parameters in its planning layers) with the console's budget and seed: what the
+        mission process runs with."""
+        return self.stand.mission_config(planning_time_s=self.planning_time_s, seed=self.seed)
 
     def _harvest_planner(self, grid, config=None):
         """The mission's planner on `grid` (HarvestMissionConfig.harvest_planner of `config`,
@@ -481,7 +480,8 @@ class Console:
             spec = {"world_yaml": os.path.join(self.stand.folder, WORLD_FILE), "map_path": map_path,
                     "targets": targets, "out_dir": out, "seed": self.seed, "planning_time_s": budget,
                     "localization": loc, "cloud": self.stand.cloud_path, "machine": machine, "watch": watch,
-                    "start": [float(v) for v in self.stand.start_pose]}
+                    "start": [float(v) for v in self.stand.start_pose],
+                    "map_parameters": self.stand.pipeline_config.to_yaml()}
             run = self.mission.start(spec)
             self.version += 1
         return {"run": run, "trees": [t["id"] for t in targets], "out_dir": out, "machine": machine}

@@ -201,6 +201,15 @@ def record_map_source(folder, cloud, resolution_m=None):
     _write_json(os.path.join(folder, MAP_SOURCE_FILE), dict(cloud, resolution_m=resolution_m))
 
 
+def with_map_traversability(config, traversability):
+    """`config` (a HarvestMissionConfig) with its planning layers' traversability parameters
+    set to `traversability` (a map's TraversabilityConfig); returns `config`."""
+    layers = config.layers
+    layers.traversability = traversability
+    config.layers = layers
+    return config
+
+
 def _in_map_frame(trees, grid):
     # Detections come in the cloud's source coordinates; sylva.planning.source_to_map takes them
     # to the map frame, as ``sylva plan`` takes a tree list.
@@ -453,11 +462,23 @@ class Stand:
         selection.max_checks = 3
         search = mission.StartSearchConfig()
         search.search_stand_edges = bool(trees)
-        found = mission.find_start_and_targets(dm.harvest_planner(self.grid), core.Pose2(*centre), nearest_first,
-                                               selection, search)["start"]
+        found = mission.find_start_and_targets(dm.harvest_planner(self.grid, self.mission_config()),
+                                               core.Pose2(*centre), nearest_first, selection, search)["start"]
         if not found["found"]:
             return centre
         return [found["pose"].x, found["pose"].y, found["pose"].yaw_rad]
+
+    def mission_config(self, planning_time_s=5.0, seed=1):
+        """The mission's configuration on this map (demo_mission.mission_config with
+        `planning_time_s` and `seed`), its planning layers eroding the contact layer by the
+        traversability parameters the map was made with (the summary's, pipeline_config: the
+        ones the console recomputes the traversability with), as ``sylva plan`` does
+        (mapping_job.map_traversability): a map made with a smaller patch than the defaults
+        keeps the cores of its smallest obstacles."""
+        from .. import demo_mission as dm
+
+        config = dm.mission_config(planning_time_s=planning_time_s, seed=seed)
+        return with_map_traversability(config, self.pipeline_config.traversability)
 
     # ---- the map with corrections ---------------------------------------------------------
 
