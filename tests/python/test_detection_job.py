@@ -23,22 +23,27 @@ def _request_fields(request):
             "picture_max_points": request.picture_max_points}
 
 
+def record_calls(monkeypatch, module, name, fields):
+    """Every call of the library function `module.name`, recorded on its way through (the real
+    function runs): a list, growing, of (absolute path, fields(request))."""
+    calls = []
+    library_call = getattr(module, name)
+
+    def recorded(path, request, *rest):
+        calls.append((os.path.abspath(path), fields(request)))
+        return library_call(path, request, *rest)
+
+    monkeypatch.setattr(module, name, recorded)
+    return calls
+
+
 def test_sylva_detect_the_demo_and_the_console_make_one_request_and_find_the_same_trees(tmp_path, monkeypatch):
     cloud = os.path.join(REAL, "laz", "treels_pine_plot.laz")
     if not os.path.isfile(cloud):
         pytest.skip("the real scans are not in {} (set SYLVA_REAL_DATA_DIR)".format(REAL))
     folder = str(tmp_path / "map")
     assert main(["map", cloud, "-o", folder, "--quiet"]) == 0
-    # Every call of the library's file detection, recorded on its way through (the real
-    # detection runs): who asked, with which request.
-    calls = []
-    library_call = perception.profile_and_detect_file
-
-    def recorded(path, request, *rest):
-        calls.append((os.path.abspath(path), _request_fields(request)))
-        return library_call(path, request, *rest)
-
-    monkeypatch.setattr(perception, "profile_and_detect_file", recorded)
+    calls = record_calls(monkeypatch, perception, "profile_and_detect_file", _request_fields)
     csv_path = tmp_path / "detect" / "trees.csv"
     assert main(["detect", cloud, "-o", str(csv_path)]) == 0
     demo_trees, _, _ = dm.profile_and_detect_file_trees(cloud)
@@ -79,14 +84,7 @@ def test_sylva_map_the_demo_and_the_stand_path_make_one_map_request_and_the_same
     cloud = os.path.join(REAL, "treels_pine_plot.las")
     if not os.path.isfile(cloud):
         pytest.skip("the real scans are not in {} (set SYLVA_REAL_DATA_DIR)".format(REAL))
-    calls = []
-    library_call = mapping.profile_and_map_file
-
-    def recorded(path, request, *rest):
-        calls.append((os.path.abspath(path), _map_request_fields(request)))
-        return library_call(path, request, *rest)
-
-    monkeypatch.setattr(mapping, "profile_and_map_file", recorded)
+    calls = record_calls(monkeypatch, mapping, "profile_and_map_file", _map_request_fields)
     assert main(["map", cloud, "-o", str(tmp_path / "map"), "--resolution", "0.1", "--quiet"]) == 0
     assert main(["demo", "--cloud", cloud, "-o", str(tmp_path / "demo"), "--quiet"]) == 0
     stand_map = dm.map_cloud_file(cloud, 0.1).result.map
