@@ -4,7 +4,6 @@
 #include <cmath>
 #include <string>
 
-#include "sim_util.hpp"
 #include "stem_geometry.hpp"
 #include "sylva/core/error.hpp"
 #include "sylva/sim/forest_world.hpp"

@@ -160,7 +160,8 @@ struct BranchTruth {
   double radius_m = 0;                              ///< branch radius
 };
 
-/// Terrain height function: slope + seeded plane waves - ditches (all smooth).
+/// Terrain height function: slope + seeded plane waves - ditches (all smooth) for a generated
+/// stand, or the bilinear surface of a TerrainGrid for a described one.
 class Terrain {
  public:
   Terrain() = default;
