@@ -233,10 +233,15 @@ class DetectTreeTask final : public MissionTask {
                                             std::to_string(r.trees.size()) + " trees in the patch)" +
                                             known_diameter_why);
     }
-    // Grasp at the stem axis: the breast-height centre of a fitted stem (lean included),
-    // else the axis at the ground.
+    // Grasp at the stem axis at the planner's grasp height, as the known-diameter path does:
+    // the line through the axis at the ground and the centre at breast height (lean
+    // included; the same point without a fitted lean). The breast-height centre itself is
+    // the lean times the height between the two off the axis where the gripper closes
+    // (0.10 m on a stem leaning 19 deg, measured).
     const bool fitted = std::isfinite(target->dbh_m);
-    const Eigen::Vector2d local_xy = fitted ? target->breast_height_xy : target->position.head<2>();
+    const Eigen::Vector2d base_xy = target->position.head<2>();
+    const double grasp_h = m_.config.arm_planner.grasp_height_m;
+    const Eigen::Vector2d local_xy = base_xy + (target->breast_height_xy - base_xy) * (grasp_h / dc.stem.breast_height_m);
     setTarget(*t, local_xy, target->position.z(), fitted ? 0.5 * target->dbh_m : m_.treeDbhRadius());
     if (fitted) values_["dbh_m"] = target->dbh_m;
     return TaskState::Succeeded;

@@ -486,3 +486,41 @@ TEST(HarvestMission, DoesNotMoveWithoutALocalizationFixAtTheStart) {
   EXPECT_EQ(countEvents(mission.log().events(), "mission", "waiting_for_localization"), 1);
   EXPECT_TRUE(machine.scanLocalization()->start().failed) << machine.scanLocalization()->start().message;
 }
+
+TEST(HarvestMission, TheDetectorsGraspTargetIsTheLeaningAxisAtTheGraspHeight) {
+  // One stem leaning 15 deg on flat ground, and the detector's path (no known diameter):
+  // the gripper closes at the planner's grasp height, so the target is the axis there, not
+  // the breast-height centre 0.3 m higher (0.08 m further along the lean).
+  sim::StandDescription stand;
+  stand.terrain.origin_m = {0.0, 0.0};
+  stand.terrain.resolution_m = 0.5;
+  stand.terrain.nodes_x = stand.terrain.nodes_y = 61;
+  stand.terrain.heights_m.assign(61 * 61, 0.0);
+  sim::StandTree tree;
+  tree.base = {15.9, 7.8, 0.0};
+  tree.dbh_m = 0.35;
+  tree.height_m = 18.0;
+  tree.lean_rad = 15.0 * M_PI / 180.0;
+  tree.lean_azimuth_rad = 0.0;  // across the machine's view from the north
+  stand.trees.push_back(tree);
+  const auto world = std::make_shared<const sim::ForestWorld>(sim::ForestWorld::fromStand(stand));
+  mapping::GridMap map = world->groundTruthMap(0.2);
+  map.add("occupancy", map.get("obstacle"));
+  sim::SimulatedMachineConfig mc;
+  mc.start_x_m = 15.0;
+  mc.start_y_m = 16.0;
+  mc.terrain_size_m = 40.0;
+  mc.trunk_obstacles = false;
+  sim::SimulatedMachine m(mc, machine::HeapKinematicsConfig{}, world);
+  HarvestMissionConfig cfg = fastConfig();
+  cfg.use_known_diameter = false;
+  HarvestMission mission(m, machine::HeapKinematics{}, machine::MachineModel{}, map,
+                         {targetTree("leaning", tree.base.head<2>())}, cfg);
+  mission.run(600.0);
+  const TreeOutcome& o = mission.outcomes()[0];
+  ASSERT_TRUE(o.detected) << o.reason << ": " << o.detail;
+  const double h = cfg.arm_planner.grasp_height_m;
+  const Eigen::Vector2d axis_at_grasp = tree.base.head<2>() + Eigen::Vector2d(std::tan(tree.lean_rad) * h, 0.0);
+  EXPECT_LT((o.grasp_target_m - axis_at_grasp).norm(), 0.04)
+      << "target " << o.grasp_target_m.transpose() << ", axis at the grasp height " << axis_at_grasp.transpose();
+}
