@@ -77,7 +77,9 @@ void SimulatedMachine::Impl::buildXml() {
   if (world && config.trunk_obstacles && world->terrain().grid()) {
     // A described stand's stems lean, sweep and fork: each trunk is its stem's segments up to
     // the first node at or above kTrunkTopM, where the physics meets it where the LiDARs see
-    // it; its stumps and logs are obstacles as the extra cylinders are.
+    // it. Stumps and logs stay out of the physics as in a generated world: the maps let the
+    // machine drive over low deadwood, and a wheel the model put on a log refused a start
+    // the map's start search had found (standgen seed 3).
     constexpr double kTrunkTopM = 6.0;  // above the machine's chassis and the folded arm
     int trunk = 0;
     for (const auto& t : world->trees()) {
@@ -90,19 +92,6 @@ void SimulatedMachine::Impl::buildXml() {
           << " " << vec3(b.x(), b.y(), b.z()) << "\" contype=\"2\" conaffinity=\"0\"/>\n";
         if (b.z() - t.base_z >= kTrunkTopM) break;
       }
-    }
-    for (const auto& st : world->stumps()) {
-      if (std::abs(st.base.x() - cx) > half || std::abs(st.base.y() - cy) > half) continue;
-      x << "    <geom name=\"obstacle" << obstacle++ << "\" type=\"cylinder\" size=\"" << num(st.radius_m)
-        << "\" fromto=\"" << vec3(st.base.x(), st.base.y(), st.base.z() - 0.3) << " "
-        << vec3(st.base.x(), st.base.y(), st.base.z() + st.height_m) << "\" contype=\"1\" conaffinity=\"0\"/>\n";
-    }
-    for (const auto& l : world->logs()) {
-      const Eigen::Vector3d mid = 0.5 * (l.end_a + l.end_b);
-      if (std::abs(mid.x() - cx) > half || std::abs(mid.y() - cy) > half) continue;
-      x << "    <geom name=\"obstacle" << obstacle++ << "\" type=\"cylinder\" size=\"" << num(l.radius_m)
-        << "\" fromto=\"" << vec3(l.end_a.x(), l.end_a.y(), l.end_a.z()) << " "
-        << vec3(l.end_b.x(), l.end_b.y(), l.end_b.z()) << "\" contype=\"1\" conaffinity=\"0\"/>\n";
     }
   } else if (world && config.trunk_obstacles) {
     for (const auto& t : world->trees()) {

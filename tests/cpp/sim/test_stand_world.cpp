@@ -202,7 +202,7 @@ TEST(StandWorld, TheMachineStandsOnTheGridsHeightField) {
 
 TEST(StandWorld, ThePhysicsMeetsTheStemsWhereTheLidarSeesThem) {
   // A stem leaning 20 deg: 3 m up it stands 1.1 m off its base. The machine's trunk geoms
-  // follow it (segments up to 6 m), and the stump and log are obstacles of the model.
+  // follow it (segments up to 6 m).
   StandDescription s = smallStand();
   StandTree leaning;
   leaning.base = {112.0, 214.0, 1.2};
@@ -235,9 +235,7 @@ TEST(StandWorld, ThePhysicsMeetsTheStemsWhereTheLidarSeesThem) {
   }
   EXPECT_EQ(trunks, expected);
   EXPECT_GE(below_6m, 12u);
-  std::size_t obstacles = 0;
-  for (std::size_t p = xml.find("name=\"obstacle"); p != std::string::npos; p = xml.find("name=\"obstacle", p + 1)) ++obstacles;
-  EXPECT_EQ(obstacles, 2u);  // the stump and the log
+  EXPECT_EQ(xml.find("name=\"obstacle"), std::string::npos);  // stumps and logs are not in the physics
   // A start whose chassis is clear of the leaning stem's base but not of its lean (the stem
   // reaches x = 112.8 at the chassis's height, 0.8 m off its base) is refused, naming a trunk.
   SimulatedMachineConfig blocked;
