@@ -24,11 +24,12 @@ What is read, and how it becomes the world (docs/stand_models.md):
   and crowns are not built: the simulated LiDAR sees stems, stumps, logs and the ground.
 """
 import csv
-import json
 import math
 import os
 
 import numpy as np
+
+from .standgen.stand import read_ground_truth
 
 #: The stems.csv columns the world needs.
 STEM_FIELDS = ("x", "y", "z", "base_x", "base_y", "base_z", "dbh_m", "lean_deg", "lean_azimuth_deg", "height_m")
@@ -152,14 +153,7 @@ def stand_description(folder, origin):
     for name in ("stems.csv", "ground_truth.json", "terrain.asc"):
         if not os.path.isfile(os.path.join(folder, name)):
             raise OSError("{}: no {} (a folder written by `sylva sim standgen` holds it)".format(folder, name))
-    gt_path = os.path.join(folder, "ground_truth.json")
-    try:
-        with open(gt_path) as f:
-            truth = json.load(f)
-    except (OSError, ValueError) as exc:
-        raise OSError("{}: cannot read the stand's ground truth: {}".format(gt_path, exc))
-    if truth.get("model") != "sylva.standgen":
-        raise ValueError("{}: not a sylva.standgen ground truth (model {!r})".format(gt_path, truth.get("model")))
+    truth = read_ground_truth(folder)
     stand = sim.StandDescription()
     stand.terrain = terrain_grid(os.path.join(folder, "terrain.asc"), origin)
     stems = read_stems(os.path.join(folder, "stems.csv"))

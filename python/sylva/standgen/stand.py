@@ -32,6 +32,20 @@ STEM_COLUMNS = ("id", "tree_id", "part", "x", "y", "z", "base_x", "base_y", "bas
 FOOTPRINT_HEIGHTS_M = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5)
 
 
+
+def read_ground_truth(folder):
+    """The parsed ground_truth.json of a folder `sylva sim standgen` wrote. OSError naming the
+    file when it cannot be read, ValueError when it is not a sylva.standgen ground truth."""
+    path = os.path.join(folder, "ground_truth.json")
+    try:
+        with open(path) as f:
+            d = json.load(f)
+    except (OSError, ValueError) as exc:
+        raise OSError("{}: cannot read the stand's ground truth: {}".format(path, exc))
+    if d.get("model") != "sylva.standgen":
+        raise ValueError("{}: not a sylva.standgen ground truth (model {!r})".format(path, d.get("model")))
+    return d
+
 class Stand:
     """One generated stand, in the output frame (see the module docstring): what
     sylva.standgen.generate() returns and Stand.load() reads back.
@@ -177,14 +191,7 @@ class Stand:
     @classmethod
     def load(cls, folder, points=True):
         """Reads a folder written by write() (points too unless points=False)."""
-        path = os.path.join(folder, "ground_truth.json")
-        try:
-            with open(path) as f:
-                d = json.load(f)
-        except (OSError, ValueError) as exc:
-            raise OSError("{}: cannot read the stand's ground truth: {}".format(path, exc))
-        if d.get("model") != "sylva.standgen":
-            raise ValueError("{}: not a sylva.standgen ground truth (model {!r})".format(path, d.get("model")))
+        d = read_ground_truth(folder)
         s = cls()
         s.config = StandConfig.load(os.path.join(folder, "stand.yaml"))
         s.terrain = Terrain.from_dict(d["terrain"])
