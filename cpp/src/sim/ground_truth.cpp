@@ -123,7 +123,11 @@ std::string ForestWorld::groundTruthJson(double terrain_grid_resolution_m) const
   ForestConfig cfg = config_;
   JsonFieldWriter cw;
   cfg.visitFields(cw);
-  o << "{\n\"format\": \"sylva.sim.ground_truth\",\n\"version\": 1,\n\"frame\": \"map (x, y in [0, size], z up)\",\n";
+  // A generated world spans [0, size]; a described stand's rectangle is its terrain grid's,
+  // anywhere in the caller's frame (stand_min, stand_max below).
+  o << "{\n\"format\": \"sylva.sim.ground_truth\",\n\"version\": 1,\n\"frame\": "
+    << jsonString(terrain_.grid() ? "map (x, y in [stand_min, stand_max], z up)" : "map (x, y in [0, size], z up)")
+    << ",\n";
   if (terrain_.grid()) o << "\"stand_min\": " << jsonVec(stand_min_) << ", \"stand_max\": " << jsonVec(stand_max_) << ",\n";
   o << "\"config\": " << cw.text() << ",\n";
   o << "\"surface_classes\": {";

@@ -5,7 +5,9 @@
 // away). Finding a valid start is the caller's (sylva::mission::findStartAndTargets).
 #include "simulated_machine_impl.hpp"
 
+#include <algorithm>
 #include <cstring>
+#include <limits>
 #include <string>
 
 #include "sylva/core/error.hpp"
@@ -15,13 +17,45 @@ namespace sylva::sim {
 
 namespace {
 
-/// "trunk ..." or "obstacle ..." for a geom the model places around the start; "" otherwise.
-std::string blockerOf(const mjModel* m, int geom) {
+/// Squared distance of the point `p` to the tree's stem axis (its base position where the
+/// tree has no axis points).
+double squaredDistanceToStem(const TreeTruth& t, const Eigen::Vector3d& p) {
+  if (t.stem_axis.size() < 2) return (p.head<2>() - t.position).squaredNorm();
+  double best = std::numeric_limits<double>::infinity();
+  for (std::size_t k = 0; k + 1 < t.stem_axis.size(); ++k) {
+    const Eigen::Vector3d a = t.stem_axis[k], ab = t.stem_axis[k + 1] - a;
+    const double len2 = ab.squaredNorm();
+    const double f = len2 > 0.0 ? std::clamp((p - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
+    best = std::min(best, (a + f * ab - p).squaredNorm());
+  }
+  return best;
+}
+
+/// "tree ID at (x, y) (DBH d m)" or "obstacle ..." for a geom the model places around the
+/// start; "" otherwise. A trunk geom is one segment of a stem (a described stand's stems
+/// lean and sweep) or a whole generated stem: the tree named is the world's whose stem axis
+/// passes nearest the geom's centre, at its base position, so the user finds it in the
+/// stand's tree list (a segment's midpoint is no tree's position).
+std::string blockerOf(const mjModel* m, int geom, const ForestWorld* world) {
   const char* name = mj_id2name(m, mjOBJ_GEOM, geom);
   if (!name) return "";
   const double* p = m->geom_pos + 3 * geom;
   const double r = m->geom_size[3 * geom];
-  if (std::strncmp(name, "trunk", 5) == 0) return format("the trunk at (%.2f, %.2f) (DBH %.2f m)", p[0], p[1], 2.0 * r);
+  if (std::strncmp(name, "trunk", 5) == 0) {
+    const TreeTruth* tree = nullptr;
+    double best = std::numeric_limits<double>::infinity();
+    if (world) {
+      const Eigen::Vector3d c(p[0], p[1], p[2]);
+      for (const auto& t : world->trees()) {
+        const double d2 = squaredDistanceToStem(t, c);
+        if (d2 < best) best = d2, tree = &t;
+      }
+    }
+    if (tree)
+      return format("the trunk of tree %d at (%.2f, %.2f) (DBH %.2f m)", tree->id, tree->position.x(),
+                    tree->position.y(), tree->dbh_m);
+    return format("the trunk at (%.2f, %.2f) (radius %.2f m)", p[0], p[1], r);
+  }
   if (std::strncmp(name, "obstacle", 8) == 0)
     return format("the obstacle cylinder at (%.2f, %.2f) (radius %.2f m)", p[0], p[1], r);
   return "";
@@ -41,7 +75,7 @@ void SimulatedMachine::Impl::checkStartClear() const {
       const int mine = side == 0 ? c.geom1 : c.geom2;
       const int other = side == 0 ? c.geom2 : c.geom1;
       if (m->body_rootid[m->geom_bodyid[mine]] != chassis_body) continue;
-      const std::string blocker = blockerOf(m, other);
+      const std::string blocker = blockerOf(m, other, world.get());
       if (blocker.empty() || -c.dist <= worst_depth) continue;
       worst_depth = -c.dist;
       worst_blocker = blocker;

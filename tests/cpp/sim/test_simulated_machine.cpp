@@ -341,9 +341,10 @@ TEST(SimulatedMachine, AStartOnATrunkIsRefusedNamingTheStartAndTheTrunk) {
   mc.terrain_size_m = 24.0;
   const std::string why = refusal([&] { SimulatedMachine sim(mc, HeapKinematicsConfig{}, world); });
   ASSERT_FALSE(why.empty()) << "a start on a trunk was accepted";
-  char start[64], trunk[64];
+  char start[64], trunk[96];
   std::snprintf(start, sizeof(start), "start (%.2f, %.2f, yaw 0.00 rad) is blocked", mc.start_x_m, mc.start_y_m);
-  std::snprintf(trunk, sizeof(trunk), "the trunk at (%.2f, %.2f)", t.position.x(), t.position.y());
+  std::snprintf(trunk, sizeof(trunk), "the trunk of tree %d at (%.2f, %.2f) (DBH %.2f m)", t.id, t.position.x(),
+                t.position.y(), t.dbh_m);
   EXPECT_NE(why.find(start), std::string::npos) << why;
   EXPECT_NE(why.find(trunk), std::string::npos) << why;
   EXPECT_NE(why.find("find_start_and_targets"), std::string::npos) << why;

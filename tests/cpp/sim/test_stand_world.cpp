@@ -245,8 +245,24 @@ TEST(StandWorld, ThePhysicsMeetsTheStemsWhereTheLidarSeesThem) {
     SimulatedMachine refused(blocked, machine::HeapKinematicsConfig{}, w);
     FAIL() << "a start in the leaning stem was accepted";
   } catch (const InvalidArgument& e) {
-    EXPECT_NE(std::string(e.what()).find("trunk"), std::string::npos) << e.what();
+    // The stem named by its tree id and base, where the stand's tree list has it (the
+    // segment the chassis meets is centred 0.8 m or more off the base).
+    EXPECT_NE(std::string(e.what()).find("the trunk of tree 2 at (112.00, 214.00) (DBH 0.50 m)"), std::string::npos)
+        << e.what();
   }
+}
+
+TEST(StandWorld, TheGroundTruthNamesTheDescribedStandsFrame) {
+  // A described stand lies anywhere in the caller's frame (here from (100, 200)), not in [0, size].
+  const ForestWorld w = ForestWorld::fromStand(smallStand());
+  const std::string json = w.groundTruthJson(0.5);
+  EXPECT_NE(json.find("\"frame\": \"map (x, y in [stand_min, stand_max], z up)\""), std::string::npos) << json.substr(0, 200);
+  EXPECT_NE(json.find("\"stand_min\": [100"), std::string::npos) << json.substr(0, 300);
+  ForestConfig fc;
+  fc.size_x_m = fc.size_y_m = 20.0;
+  fc.density_trees_per_m2 = 0.02;
+  const std::string generated = ForestWorld::generate(fc).groundTruthJson(0.5);
+  EXPECT_NE(generated.find("\"frame\": \"map (x, y in [0, size], z up)\""), std::string::npos);
 }
 
 TEST(StandWorld, TheHandheldWalkCoversTheDescribedStand) {
