@@ -52,28 +52,73 @@ def load_pipeline_config(config_path=None, resolution_m=None):
     return config
 
 
-def map_traversability(path):
-    """The traversability parameters a map was made with, and where they come from: for a
-    `sylva map` output folder, its summary.json's "parameters" (the map pipeline's YAML);
-    for a map file or a folder without them, the defaults (``sylva map``'s own, which the
-    mission's and the demo's maps use). Returns (TraversabilityConfig, text). The planner's
-    contact layer takes the step filter's halo off the occupancy by these
-    (PlanningLayersConfig.traversability): a map made with a smaller patch than the planner
-    assumes would lose the cores of its smallest obstacles. ValueError naming the file for
-    parameters that are no map pipeline config."""
-    summary = os.path.join(path, "summary.json") if os.path.isdir(path) else None
-    if summary is not None and os.path.exists(summary):
+#: The summaries of a map folder, in the order they are read: ``sylva demo``'s map_summary.json
+#: (its summary.json is the mission's), ``sylva map``'s summary.json.
+MAP_SUMMARY_FILES = ("map_summary.json", "summary.json")
+
+
+def read_map_summary(folder):
+    """The summary of the map folder `folder` that records the map pipeline's parameters (the
+    first of MAP_SUMMARY_FILES with "parameters") and its path; ({}, None) for a folder
+    without one. ValueError naming the file for a summary that is not a JSON object."""
+    for name in MAP_SUMMARY_FILES:
+        path = os.path.join(folder, name)
+        if not os.path.isfile(path):
+            continue
         try:
-            with open(summary) as f:
-                parameters = json.load(f).get("parameters")
-            if parameters is not None:
-                return (mapping.MapPipelineConfig.from_yaml(parameters).traversability,
-                        "traversability parameters of {}".format(summary))
-        except (ValueError, TypeError, AttributeError) as e:
-            raise ValueError("{}: its parameters are not a map pipeline config: {}".format(summary, e))
-    return (mapping.TraversabilityConfig(),
-            "defaults of the traversability parameters ({} has no summary.json with the ones it was made with)"
-            .format(path))
+            with open(path) as f:
+                summary = json.load(f)
+        except ValueError as e:
+            raise ValueError("{}: not JSON: {}".format(path, e))
+        if not isinstance(summary, dict):
+            raise ValueError("{}: not a JSON object (a map summary)".format(path))
+        if "parameters" in summary:
+            return summary, path
+    return {}, None
+
+
+def map_parameters(path):
+    """The map pipeline's parameters a map was made with, and where they come from: for a
+    ``sylva map`` or ``sylva demo`` output folder, its summary's "parameters"
+    (read_map_summary); None for a map file or a folder without them. Returns
+    (MapPipelineConfig or None, text). ValueError naming the file for parameters that are no
+    map pipeline config."""
+    if not os.path.isdir(path):
+        return None, "{} is a map file, not a folder with the summary of the parameters it was made with".format(path)
+    summary, summary_path = read_map_summary(path)
+    if summary_path is None:
+        return None, "{} has no {} with the parameters it was made with".format(path, " or ".join(MAP_SUMMARY_FILES))
+    try:
+        return mapping.MapPipelineConfig.from_yaml(summary["parameters"]), "parameters of {}".format(summary_path)
+    except (ValueError, TypeError, AttributeError) as e:
+        raise ValueError("{}: its parameters are not a map pipeline config: {}".format(summary_path, e))
+
+
+def map_traversability(path):
+    """The traversability parameters a map was made with, and where they come from: those of
+    map_parameters (a ``sylva map`` or ``sylva demo`` output folder's summary); for a map file
+    or a folder without them, the defaults (``sylva map``'s own, which the mission's and the
+    demo's maps use). Returns (TraversabilityConfig, text). The planner's contact layer takes
+    the step filter's halo off the occupancy by these (PlanningLayersConfig.traversability):
+    a map made with a smaller patch than the planner assumes would lose the cores of its
+    smallest obstacles. ValueError as map_parameters'."""
+    config, where = map_parameters(path)
+    if config is not None:
+        return config.traversability, "traversability " + where
+    return mapping.TraversabilityConfig(), "defaults of the traversability parameters ({})".format(where)
+
+
+def with_map_traversability(config, traversability):
+    """`config` (a sylva.mission.HarvestMissionConfig or sylva.planning.HarvestPlannerConfig)
+    with its planning layers' traversability parameters set to `traversability` (the
+    TraversabilityConfig the map was made with: map_traversability, or the pipeline config the
+    caller mapped with); returns `config`. ``sylva plan``, ``sylva demo`` and the console plan
+    on a map through this, so a map made with other parameters than the defaults keeps the
+    cores of its obstacles in the contact layer."""
+    layers = config.layers
+    layers.traversability = traversability
+    config.layers = layers
+    return config
 
 
 def read_config_file(path):

@@ -292,7 +292,7 @@ def select_from_list(args, planner, start, ids, trees, snags, selection=None):
 def _run(args):
     from sylva import core, machine, planning
     from sylva.demo_mission import mission_config
-    from sylva.mapping_job import map_traversability
+    from sylva.mapping_job import map_traversability, with_map_traversability
     from sylva.planning_plot import plot_plan
 
     grid = load_planning_map(args.map)
@@ -301,9 +301,7 @@ def _run(args):
     model = machine.MachineModel.from_yaml_file(args.machine) if args.machine else machine.MachineModel.heap_default()
     cfg = planning_config(args)
     traversability, traversability_from = map_traversability(args.map)
-    layers_cfg = cfg.layers
-    layers_cfg.traversability = traversability
-    cfg.layers = layers_cfg
+    with_map_traversability(cfg, traversability)
     if traversability_from.startswith("defaults"):
         print("sylva plan: the contact layer of a start inside a trunk's margin uses the {}".format(traversability_from),
               file=sys.stderr)

@@ -238,7 +238,7 @@ def mission_main(spec, commands, updates):
         targets = spec["targets"]
         cfg = dm.mission_config(planning_time_s=spec.get("planning_time_s", 5.0), seed=spec.get("seed", 1))
         if spec.get("map_parameters"):  # the console's planning layers: the map's traversability parameters
-            from .stand import with_map_traversability
+            from ..mapping_job import with_map_traversability
             with_map_traversability(cfg, mapping.MapPipelineConfig.from_yaml(spec["map_parameters"]).traversability)
         watcher = _Watcher(commands, updates, targets) if spec.get("watch", True) else None
         out = spec["out_dir"]

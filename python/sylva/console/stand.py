@@ -20,6 +20,8 @@ import time
 
 import numpy as np
 
+from ..mapping_job import MAP_SUMMARY_FILES
+
 #: File names inside a stand folder.
 MAP_FILE = "map.sylvamap"
 CORRECTIONS_FILE = "corrections.geojson"  # read by `sylva map --corrections` too
@@ -27,7 +29,6 @@ TREES_FILE = "console_trees.json"         # the stand detection's trees with the
 MAP_SOURCE_FILE = "console_map_source.json"  # the cloud `sylva console --cloud` mapped (cloud_record)
 WORLD_FILE = "world.yaml"                 # a simulated stand (sylva demo / sim world)
 CLOUD_FILE = "mapping_cloud.las"          # the mapping cloud (sylva demo)
-SUMMARY_FILES = ("map_summary.json", "summary.json")  # sylva demo, sylva map
 
 
 def say(message):
@@ -62,7 +63,7 @@ def build_demo_stand(folder, seed=1, trees_per_m2=0.14, layout="alley", size_m=4
     result, run = dm.map_world(world, seed=seed, config=config, progress=StageProgress(quiet=not progress))
     io.write_point_cloud(os.path.join(folder, CLOUD_FILE), run.cloud)
     cloud = cloud_record(os.path.join(folder, CLOUD_FILE))
-    write_map_outputs(result, folder, config, source=cloud["path"], summary_name=SUMMARY_FILES[0],
+    write_map_outputs(result, folder, config, source=cloud["path"], summary_name=MAP_SUMMARY_FILES[0],
                       source_bytes={"size": cloud["size"], "sha256": cloud["sha256"]})
     trees, warnings = detected_trees(run.cloud, result.map)
     _write_json(os.path.join(folder, TREES_FILE),
@@ -139,7 +140,7 @@ def why_map_again(folder, cloud, resolution_m=None):
     MAP_SOURCE_FILE, written when the console maps, records the cloud's bytes and the
     --resolution: a map made from other bytes or at another --resolution is made again. A map
     without it (``sylva map``'s or ``sylva demo``'s) is judged by what its summary
-    (SUMMARY_FILES) says it was made from: kept only when the bytes it records of its source
+    (MAP_SUMMARY_FILES) says it was made from: kept only when the bytes it records of its source
     (source_bytes: size and SHA-256) are this cloud's, whatever the file's path or mtime (a
     copied or touched cloud keeps its map, an edited one does not), and its cells are the
     --resolution asked for, if one is; any other map, or one whose summary does not record its
@@ -164,7 +165,7 @@ def why_map_again(folder, cloud, resolution_m=None):
 def _why_map_again_from_summary(folder, cloud, resolution_m):
     # A map the console did not make: what its summary says it was made from.
     found = None
-    for name in SUMMARY_FILES:
+    for name in MAP_SUMMARY_FILES:
         path = os.path.join(folder, name)
         if not os.path.isfile(path):
             continue
@@ -178,7 +179,7 @@ def _why_map_again_from_summary(folder, cloud, resolution_m):
             break
     if found is None:
         return ": the folder does not say which cloud its map was made from (no {} and no {} naming a source)".format(
-            MAP_SOURCE_FILE, " or ".join(SUMMARY_FILES))
+            MAP_SOURCE_FILE, " or ".join(MAP_SUMMARY_FILES))
     name, summary = found
     source, recorded = summary["source"], summary.get("source_bytes")
     if not isinstance(recorded, dict) or not recorded.get("sha256"):
@@ -199,15 +200,6 @@ def record_map_source(folder, cloud, resolution_m=None):
     """Records in `folder` (MAP_SOURCE_FILE) the cloud (`cloud`: its cloud_record) and
     --resolution its map was made from."""
     _write_json(os.path.join(folder, MAP_SOURCE_FILE), dict(cloud, resolution_m=resolution_m))
-
-
-def with_map_traversability(config, traversability):
-    """`config` (a HarvestMissionConfig) with its planning layers' traversability parameters
-    set to `traversability` (a map's TraversabilityConfig); returns `config`."""
-    layers = config.layers
-    layers.traversability = traversability
-    config.layers = layers
-    return config
 
 
 def _in_map_frame(trees, grid):
@@ -262,7 +254,7 @@ class Stand:
 
     def __init__(self, folder, trees_csv=None, cloud=None, progress=True, cloud_bytes=None):
         from .. import mapping
-        from ..mapping_job import load_pipeline_config
+        from ..mapping_job import load_pipeline_config, map_parameters, read_map_summary
 
         self.folder = os.path.realpath(folder)
         path = os.path.join(self.folder, MAP_FILE)
@@ -270,8 +262,10 @@ class Stand:
             raise OSError("map folder {} has no {} (write one with 'sylva map CLOUD -o {}' or 'sylva demo')".format(
                 folder, MAP_FILE, folder))
         self.base_grid = mapping.load_map(path)  # as the map pipeline wrote it, without corrections
-        self.summary = self._read_summary()
-        self.pipeline_config = self._pipeline_config(load_pipeline_config)
+        # The parameters the map was made with, by the reader `sylva plan` takes too.
+        self.summary = read_map_summary(self.folder)[0]
+        parameters = map_parameters(self.folder)[0]
+        self.pipeline_config = parameters or load_pipeline_config(None, float(self.base_grid.resolution))
         world_path = os.path.join(self.folder, WORLD_FILE)
         self.world = None
         if os.path.isfile(world_path):
@@ -294,24 +288,6 @@ class Stand:
         self.start_pose = self._default_start()
 
     # ---- loading ---------------------------------------------------------------------------
-
-    def _read_summary(self):
-        for name in SUMMARY_FILES:
-            p = os.path.join(self.folder, name)
-            if os.path.isfile(p):
-                with open(p) as f:
-                    s = json.load(f)
-                if "parameters" in s:
-                    return s
-        return {}
-
-    def _pipeline_config(self, load_pipeline_config):
-        from .. import mapping
-
-        text = self.summary.get("parameters")
-        if text:
-            return mapping.MapPipelineConfig.from_yaml(text)
-        return load_pipeline_config(None, float(self.base_grid.resolution))
 
     def _load_trees(self, trees_csv, progress):
         if trees_csv:
@@ -476,6 +452,7 @@ class Stand:
         (mapping_job.map_traversability): a map made with a smaller patch than the defaults
         keeps the cores of its smallest obstacles."""
         from .. import demo_mission as dm
+        from ..mapping_job import with_map_traversability
 
         config = dm.mission_config(planning_time_s=planning_time_s, seed=seed)
         return with_map_traversability(config, self.pipeline_config.traversability)
