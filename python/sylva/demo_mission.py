@@ -660,6 +660,43 @@ def localization_line(loc):
     return text
 
 
+class StartRefused(ValueError):
+    """The simulated machine cannot stand at the mission's start (run_mission): its message
+    says the start, what blocks it (the simulator's check: a part of the machine overlaps a
+    trunk or an obstacle of the world) and what to do; `start` is the (x, y, yaw) refused.
+    The mission did not start: its log holds one "mission not_started" event saying so."""
+
+    def __init__(self, message, start):
+        super().__init__(message)
+        self.start = start
+
+
+def _refuse_start(log_path, start, simulator_message):
+    # The start search checks the map's drive layer; the simulator checks the world's true
+    # trunks and obstacles. A start the map calls free that the world blocks means the map
+    # misses what blocks it: that and what to do go into the log and the StartRefused.
+    from . import mission
+
+    why = ("the simulated machine cannot stand at the start: {} -- the map does not show what blocks it (the start "
+           "search checks the footprint on the map's drive layer); map the stand so that it shows (a finer "
+           "--resolution or a denser cloud), or start elsewhere (another --seed, or a --tree-list of other "
+           "trees)".format(simulator_message))
+    e = mission.MissionEvent()
+    e.task, e.event, e.detail = "mission", "not_started", why
+    mission.MissionLog(log_path).record(e)
+    return StartRefused(why, start)
+
+
+def not_started_trees(targets, why):
+    """summarize()'s per-tree rows for the `targets` of a mission that did not start (StartRefused):
+    each pending, reason "mission_not_started", detail `why`, no time or attempt."""
+    return [{"id": t["id"], "x_m": t["x"], "y_m": t["y"], "status": "pending", "reason": "mission_not_started",
+             "detail": why, "machine_time_s": 0.0, "compute_time_s": 0.0, "compute_cpu_s": None,
+             "machine_step_time_s": None, "sensor_time_s": None, "compute_by_task_s": {}, "plan_attempts": 0,
+             "drive_attempts": 0, "arm_attempts": 0, "detected": False, "grasp_error_m": None,
+             "true_axis_error_m": None, "true_tree_id": t.get("true_id")} for t in targets]
+
+
 def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_after_trees=None, seed=1,
                 config=None, sample_every=20, say_fn=None, max_machine_time_s=3600.0, can_log=None, settle_s=0.0,
                 prior_map=None, on_cycle=None, start=None, operator_offset=(0.0, 0.0, 0.0)):
@@ -700,7 +737,10 @@ def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_aft
     mc = sim.SimulatedMachineConfig()
     mc.start_x_m, mc.start_y_m, mc.start_yaw_rad = x, y, yaw
     mc.seed = int(seed)
-    simm = sim.SimulatedMachine(mc, world)
+    try:
+        simm = sim.SimulatedMachine(mc, world)
+    except ValueError as exc:
+        raise _refuse_start(log_path, (x, y, yaw), str(exc)) from exc
     bridge = None
     if can_log:
         bcfg = hardware.CanBridgeConfig()

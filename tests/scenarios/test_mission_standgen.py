@@ -111,3 +111,72 @@ def test_a_folder_that_is_not_a_stand_is_named(tmp_path):
     r = _sylva("demo", "--stand", str(tmp_path), "-o", str(tmp_path / "out"), "--quiet")
     assert r.returncode == 1 and "Traceback" not in r.stderr
     assert "no cloud.las" in r.stderr
+
+
+def test_a_start_on_a_trunk_the_map_missed_ends_with_the_reason_summary_report_and_log(stand, tmp_path):
+    """The map's start search calls a start free that a trunk the map missed blocks in the
+    world: the stand's stems.csv gets one stem more, at the start the demo finds, which its
+    cloud.las (the map) never saw. The demo writes its summary, report and log with the start,
+    what blocks it and what to do, never a traceback."""
+    import csv
+    import shutil
+
+    import numpy as np
+
+    from sylva import demo_mission as dm
+
+    q = mission_eval.QUICK_STANDGEN
+    prepared = dm.prepare_stand(stand, q["resolution_m"])
+    detections = prepared.detect()
+    grid = prepared.grid
+    found, targets, _ = dm.choose_start_and_select(prepared.world, grid, detections, count=q["trees"],
+                                                   planner=dm.harvest_planner(grid, dm.mission_config()))
+    assert found["found"] and targets
+    x, y = found["pose"].x, found["pose"].y
+    folder = str(tmp_path / "stand")
+    shutil.copytree(stand, folder)
+    with open(os.path.join(folder, "stems.csv"), newline="") as f:
+        rows = list(csv.DictReader(f))
+    origin = prepared.origin
+    ground = float(grid.at_position("elevation", np.array([x, y]))) + origin[2]
+    added = dict(rows[0], base_x=x + origin[0], base_y=y + origin[1], base_z=ground, x=x + origin[0],
+                 y=y + origin[1], z=ground + 1.3, lean_deg=0.0, dbh_m=0.3, form="single")
+    with open(os.path.join(folder, "stems.csv"), "a", newline="") as f:
+        csv.DictWriter(f, fieldnames=list(rows[0].keys())).writerow(added)
+
+    out = str(tmp_path / "demo")
+    r = _sylva("demo", "--stand", folder, "-o", out, "--trees", str(q["trees"]), "--resolution", str(q["resolution_m"]),
+               "--quiet")
+    assert "Traceback" not in r.stderr, r.stderr
+    assert r.returncode == 3, r.stderr
+    with open(os.path.join(out, "summary.json")) as f:
+        s = json.load(f)
+    assert s["mission_status"] == "not_started"
+    why = s["not_started_reason"]
+    assert "cannot stand at the start" in why and "is blocked" in why and "trunk" in why, why
+    assert "{:.2f}, {:.2f}".format(x, y) in why, why  # the start
+    assert "map the stand" in why, why  # what to do
+    assert s["start"]["pose"][:2] == pytest.approx([x, y])
+    assert s["trees_selected"] == len(targets) == s["trees_pending"]
+    assert all(t["status"] == "pending" and t["reason"] == "mission_not_started" for t in s["trees"]), s["trees"]
+    assert os.path.isfile(os.path.join(out, "report.html"))
+    with open(os.path.join(out, "mission_log.jsonl")) as f:
+        log = [json.loads(line) for line in f]
+    assert [(e["task"], e["event"]) for e in log] == [("mission", "not_started")] and log[0]["detail"] == why
+    # sylva eval mission's cell on that world and map: the seed says why and counts its
+    # selected trees as not grabbed, its log says why (it used to end as an "error" row).
+    import time
+
+    from sylva import standgen_world
+
+    world, _ = standgen_world.load_world(folder, origin)
+    row = {"seed": 1, "layout": "standgen", "density": mission_eval.STANDGEN_DENSITY, "selected": 0, "grabbed": 0,
+           "trees": []}
+    row = mission_eval._selection_and_mission(row, world, grid, detections, 1, q["trees"], str(tmp_path / "eval"),
+                                              "mission", (0.0, 0.0, 0.0), None, time.monotonic())
+    assert row["status"] == "start_refused" and row["why"].startswith("the simulated machine cannot stand"), row
+    fig = mission_eval.figures([row])
+    assert fig["seeds_without_mission"] == [1] and fig["trees_selected"] == len(targets) and fig["trees_grabbed"] == 0
+    assert fig["not_grabbed"]["pending: mission_not_started"] == len(targets), fig["not_grabbed"]
+    with open(os.path.join(str(tmp_path / "eval"), "mission", "mission_log.jsonl")) as f:
+        assert json.loads(f.readline())["event"] == "not_started"

@@ -14,8 +14,9 @@
    mission_log.jsonl and summary.json (the start, the selection with a verdict per
    candidate, trees grabbed or skipped with the reason, per-tree times) to DIR.
 
-A mission that cannot start (no valid start, no reachable tree, no localization fix) still
-writes its summary and report saying why. --map-only stops after step 2. --cloud/--tree-list
+A mission that cannot start (no valid start, no reachable tree, no localization fix, a start
+the map calls free that a trunk the map missed blocks in the simulated world) still writes its
+summary and report saying why (and, for the blocked start, its mission_log.jsonl). --map-only stops after step 2. --cloud/--tree-list
 take a real cloud and a tree list instead of the simulated stand (mapping and detection
 only: the machine needs a simulated world; the maps are made as ``sylva map CLOUD
 --resolution R`` makes them, the trees are detected as ``sylva detect CLOUD`` detects them,
@@ -155,11 +156,18 @@ def _select_and_run(args, world, grid, detections, base, prior_map, truth_list, 
     say("4/5 running the mission on the MuJoCo machine{}{}{}".format(
         " through the HEAP CAN bus (recorded to can_bus.log)" if args.can else "",
         " (faults: {})".format(", ".join(args.fault)) if args.fault else "", " (resuming)" if args.resume else ""))
-    res = dm.run_mission(world, grid, targets, out, faults=args.fault, resume=args.resume,
-                         stop_after_trees=args.stop_after, seed=args.seed, config=cfg, say_fn=say,
-                         can_log=os.path.join(out, "can_bus.log") if args.can else None,
-                         prior_map=prior_map() if prior_map is not None else None,
-                         start=start, operator_offset=args.start_offset)
+    try:
+        res = dm.run_mission(world, grid, targets, out, faults=args.fault, resume=args.resume,
+                             stop_after_trees=args.stop_after, seed=args.seed, config=cfg, say_fn=say,
+                             can_log=os.path.join(out, "can_bus.log") if args.can else None,
+                             prior_map=prior_map() if prior_map is not None else None,
+                             start=start, operator_offset=args.start_offset)
+    except dm.StartRefused as refused:
+        # The map's start is blocked in the world (a trunk the map missed): no tree was tried.
+        why = str(refused)
+        return _not_started(out, base, why, say, t_start, detections=len(detections), trees_selected=len(targets),
+                            trees_pending=len(targets), mission_log="mission_log.jsonl",
+                            trees=dm.not_started_trees(targets, why))
     say("    " + dm.localization_line(res["localization"]))
 
     say("5/5 writing the report")
@@ -199,13 +207,15 @@ def _select_and_run(args, world, grid, detections, base, prior_map, truth_list, 
 
 
 def _not_started(out, base, why, say, t_start, **extra):
-    """A mission that cannot start still leaves its summary and report, saying why."""
+    """A mission that cannot start still leaves its summary and report, saying why; `extra`
+    adds to (or replaces) the summary's fields, e.g. the selected trees it did not try."""
     from .. import demo_mission as dm
     from ..report import write_report
 
     summary = dict(base, mission_status="not_started", not_started_reason=why, trees_selected=0, trees_grabbed=0,
                    trees_grabbed_blind=0, trees_skipped=0, trees_pending=0, trees=[], times={},
-                   total_s=time.monotonic() - t_start, **extra)
+                   total_s=time.monotonic() - t_start)
+    summary.update(extra)
     dm.write_json(os.path.join(out, "summary.json"), summary)
     report = write_report(out, summary, [("maps_overview.png", "Maps from the handheld walk"),
                                          ("detections.png", "Trees detected in the mapping cloud")],

@@ -18,7 +18,9 @@ pose connected to the start at all), grabbed, grabbed within 0.1 m of the TRUE s
 computing per tree (planning, detection, control: target <= 1 s; in CPU time of the
 process, which a loaded machine does not inflate, and in wall time) and the machine time per
 tree (simulated). A seed whose start or selection finds nothing says why (no_start /
-no_targets) and counts no trees.
+no_targets) and counts no trees; a seed whose start the simulated machine refuses (a trunk
+the map missed blocks it: start_refused) says why and counts its selected trees as not
+grabbed.
 
 ``--stand-model standgen`` runs the mission on stands of the independent stand model
 (sylva.standgen, docs/stand_models.md) instead: per seed a standgen stand of --size at each
@@ -50,6 +52,8 @@ DENSITIES = (0.05, 0.1, 0.14, 0.2, 0.3)
 TARGET_SHARE = 0.95
 TARGET_MAX_DENSITY = 0.2
 TARGET_COMPUTE_PER_TREE_S = 1.0
+#: Seed statuses of a seed without a mission run (the row's "why" says why).
+WITHOUT_MISSION = ("no_start", "no_targets", "no_map", "start_refused", "error")
 
 
 def run_seed(seed, density=0.14, resolution_m=0.1, trees=5, size_m=40.0, clutter="medium", out_dir=None,
@@ -124,9 +128,15 @@ def _selection_and_mission(row, world, grid, detections, seed, trees, out_dir, n
         row.update(status="no_targets", why=selection["message"], wall_s=time.monotonic() - t0)
         return row
     out = out_dir or tempfile.mkdtemp(prefix="sylva_eval_mission_")
-    res = dm.run_mission(world, grid, targets, os.path.join(out, name), seed=seed, config=cfg,
-                         say_fn=lambda msg: None, start=start, operator_offset=operator_offset,
-                         prior_map=prior_map() if prior_map is not None else None)
+    try:
+        res = dm.run_mission(world, grid, targets, os.path.join(out, name), seed=seed, config=cfg,
+                             say_fn=lambda msg: None, start=start, operator_offset=operator_offset,
+                             prior_map=prior_map() if prior_map is not None else None)
+    except dm.StartRefused as refused:
+        # The selected trees count as not grabbed: the map called the start free, the world blocks it.
+        row.update(status="start_refused", why=str(refused), wall_s=time.monotonic() - t0)
+        _tree_rows(row, dm.not_started_trees(targets, str(refused)))
+        return row
     _mission_figures(row, dm.summarize(res, targets), res, t0)
     return row
 
@@ -137,7 +147,12 @@ def _mission_figures(row, s, res, t0):
                mission_failure=s["mission_failure"],
                machine_time_s=res["machine_time_s"], mission_wall_s=res["wall_time_s"], wall_s=time.monotonic() - t0,
                localization=res["localization"])
-    for t in s["trees"]:
+    _tree_rows(row, s["trees"])
+
+
+def _tree_rows(row, trees):
+    # The seed row's per-tree figures of summarize()'s tree rows `trees`.
+    for t in trees:
         row["trees"].append({k: t.get(k) for k in (
             "id", "status", "reason", "detail", "machine_time_s", "compute_time_s", "compute_cpu_s", "machine_step_time_s",
             "sensor_time_s", "compute_by_task_s", "true_axis_error_m", "grasp_error_m", "detected")})
@@ -180,14 +195,14 @@ def figures(rows):
                 key += " ({})".format(t["detail"])
             reasons[key] = reasons.get(key, 0) + 1
     for r in rows:
-        if r.get("status") in ("no_start", "no_targets", "no_map", "error"):
+        if r.get("status") in WITHOUT_MISSION:
             key = "seed {}: {}".format(r["seed"], r["status"])
             reasons[key] = r.get("why", "")
     share = lambda a, b: a / b if b else None  # noqa: E731
     return {
         "seeds_run": len(rows),
         "seeds_without_mission": [r["seed"] for r in rows
-                                  if r.get("status") in ("no_start", "no_targets", "no_map", "error")],
+                                  if r.get("status") in WITHOUT_MISSION],
         "trees_selected": selected, "trees_feasible": feasible, "trees_infeasible": len(infeasible),
         "trees_grabbed": len(grabbed), "grabbed_blind": sum(t["status"] == "grabbed_blind" for t in per_tree),
         "trees_within_0_1m": len(within),
@@ -244,7 +259,7 @@ def evaluate(seeds, density=0.14, resolution_m=0.1, trees=5, out_dir=None, progr
         if progress:
             progress("{} {} seed {}: {} of {} grabbed{} ({:.0f} s wall)".format(
                 r["layout"], r["density"], r["seed"], r["grabbed"], r["selected"],
-                "" if r.get("status") not in ("no_start", "no_targets", "no_map", "error") else
+                "" if r.get("status") not in WITHOUT_MISSION else
                 ", " + r["status"] + ": " + r.get("why", ""), r.get("wall_s", 0.0)))
 
     rows = []
