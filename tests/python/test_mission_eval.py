@@ -81,3 +81,18 @@ def test_the_localization_figures_count_the_partial_fixes():
             for s, extra in ((1, {"partial_fixes": 3}), (2, {}))]
     loc = mission_eval._localization_figures(rows, "scans")
     assert loc["partial_fixes"] == 3 and loc["icp_not_ok"] == 2 and loc["scans"] == 20
+
+
+def test_stand_model_standgen_refuses_an_explicit_layouts_naming_both():
+    """standgen's stands have their own layout: an explicit --layouts is refused with both
+    options named, before anything runs (it used to be replaced without a word)."""
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "sylva", "eval", "mission", "--stand-model", "standgen", "--layouts",
+                        "alley", "--seeds", "1"], capture_output=True, text=True, timeout=120)
+    assert r.returncode != 0 and "Traceback" not in r.stderr, r.stderr
+    assert "--layouts alley with --stand-model standgen" in r.stderr, r.stderr
+    h = subprocess.run([sys.executable, "-m", "sylva", "eval", "mission", "--help"], capture_output=True, text=True,
+                       timeout=120)
+    assert "refused with --stand-model standgen" in " ".join(h.stdout.split()), h.stdout

@@ -27,7 +27,8 @@ grabbed.
 density (trees per m^2, standgen's trees_per_ha / 1e4; default its own 830 per ha), written
 as ``sylva sim standgen`` writes it and taken as ``sylva demo --stand`` takes it
 (demo_mission.prepare_stand: the maps and trees from its cloud.las, the simulator's world
-from its stems.csv, ground_truth.json and terrain.asc); layout "standgen" in the cells.
+from its stems.csv, ground_truth.json and terrain.asc); layout "standgen" in the cells (an
+explicit --layouts is refused with it: standgen's stands have their own layout).
 """
 
 import os
@@ -458,7 +459,11 @@ def _run(args):
         raise ValueError("--jobs must be >= 1, got {}".format(args.jobs))
     if args.resolution <= 0.0:
         raise ValueError("--resolution must be > 0, got {}".format(args.resolution))
-    layouts = _csv(args.layouts, str, "--layouts")
+    if args.stand_model == "standgen" and args.layouts is not None:
+        raise ValueError("--layouts {} with --stand-model standgen: standgen's stands have their own layout (clumps, "
+                         "gaps and a skid trail), --layouts chooses sylva::sim's; drop --layouts or use "
+                         "--stand-model sim".format(args.layouts))
+    layouts = _csv(args.layouts if args.layouts is not None else ",".join(LAYOUTS), str, "--layouts")
     for l in layouts:
         if l not in LAYOUTS:
             raise ValueError("--layouts: unknown layout {!r} (one of {})".format(l, ", ".join(LAYOUTS)))
@@ -502,13 +507,14 @@ def register(eval_subparsers):
     p = eval_subparsers.add_parser("mission", help="the whole simulated mission over stand layouts x densities x seeds: "
                                                    "trees selected, feasible, grabbed, within 0.1 m, times per tree",
                                    description=__doc__)
-    p.add_argument("--layouts", default=",".join(LAYOUTS), help="comma-separated stand layouts (default: all three)")
+    p.add_argument("--layouts", help="comma-separated stand layouts of --stand-model sim (default: all three); "
+                                     "refused with --stand-model standgen, whose stands have their own layout")
     p.add_argument("--densities",
                    help="comma-separated trees per m^2 (default: the paper's planning range 0.05-0.3; with "
                         "--stand-model standgen its own {})".format(STANDGEN_DENSITY))
     p.add_argument("--stand-model", choices=list(STAND_MODELS), default="sim",
                    help="sim: sylva::sim's generated stands (--layouts); standgen: stands of the independent model "
-                        "sylva.standgen, taken as `sylva demo --stand` takes them")
+                        "sylva.standgen, taken as `sylva demo --stand` takes them, in their own layout (no --layouts)")
     p.add_argument("--seeds", type=int, default=3, help="seeds per cell")
     p.add_argument("--first-seed", type=int, default=1)
     p.add_argument("--size", type=float, default=40.0, help="stand size in metres (the demo's 40)")
