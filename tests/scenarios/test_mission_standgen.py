@@ -117,20 +117,27 @@ def test_a_start_on_a_trunk_the_map_missed_ends_with_the_reason_summary_report_a
     """The map's start search calls a start free that a trunk the map missed blocks in the
     world: the stand's stems.csv gets one stem more, at the start the demo finds, which its
     cloud.las (the map) never saw. The demo writes its summary, report and log with the start,
-    what blocks it and what to do, never a traceback."""
+    what blocks it and what to do, never a traceback. The run maps with --config (a 0.2 m
+    traversability patch): the mission's planning layers take the map's parameters."""
     import csv
     import shutil
 
     import numpy as np
 
     from sylva import demo_mission as dm
+    from sylva import mapping
+    from sylva.mapping_job import with_map_traversability
 
     q = mission_eval.QUICK_STANDGEN
-    prepared = dm.prepare_stand(stand, q["resolution_m"])
+    config = tmp_path / "small_patch.yaml"
+    config.write_text("traversability:\n  patch_radius_m: 0.2\n")
+    assert mapping.TraversabilityConfig().patch_radius_m == pytest.approx(0.3)
+    prepared = dm.prepare_stand(stand, q["resolution_m"], str(config))
     detections = prepared.detect()
     grid = prepared.grid
+    mission_config = with_map_traversability(dm.mission_config(), prepared.profiled.setup.config.traversability)
     found, targets, _ = dm.choose_start_and_select(prepared.world, grid, detections, count=q["trees"],
-                                                   planner=dm.harvest_planner(grid, dm.mission_config()))
+                                                   planner=dm.harvest_planner(grid, mission_config))
     assert found["found"] and targets
     x, y = found["pose"].x, found["pose"].y
     folder = str(tmp_path / "stand")
@@ -146,7 +153,7 @@ def test_a_start_on_a_trunk_the_map_missed_ends_with_the_reason_summary_report_a
 
     out = str(tmp_path / "demo")
     r = _sylva("demo", "--stand", folder, "-o", out, "--trees", str(q["trees"]), "--resolution", str(q["resolution_m"]),
-               "--quiet")
+               "--config", str(config), "--quiet")
     assert "Traceback" not in r.stderr, r.stderr
     assert r.returncode == 3, r.stderr
     with open(os.path.join(out, "summary.json")) as f:
@@ -157,6 +164,9 @@ def test_a_start_on_a_trunk_the_map_missed_ends_with_the_reason_summary_report_a
     assert "{:.2f}, {:.2f}".format(x, y) in why, why  # the start
     assert "map the stand" in why, why  # what to do
     assert s["start"]["pose"][:2] == pytest.approx([x, y])
+    # --config's traversability reached the planning layers the start search and the mission use.
+    planned_with = mapping.TraversabilityConfig.from_yaml(s["planning_layers"]["traversability"])
+    assert planned_with.patch_radius_m == pytest.approx(0.2)
     assert s["trees_selected"] == len(targets) == s["trees_pending"]
     assert all(t["status"] == "pending" and t["reason"] == "mission_not_started" for t in s["trees"]), s["trees"]
     assert os.path.isfile(os.path.join(out, "report.html"))

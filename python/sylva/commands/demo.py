@@ -56,7 +56,7 @@ def _map_outputs(args, world, out, say):
                                 extra_summary={"accuracy": scores}, summary_name="map_summary.json")
     say("    ground RMSE {:.3f} m, trunk cells obstacle {:.1%}, open ground free {:.1%}".format(
         scores["ground_rmse_m"], scores["trunk_obstacle_fraction"], scores["open_ground_free_fraction"]))
-    return result, run, scores, summary
+    return result, run, scores, summary, config
 
 
 def _run(args):
@@ -85,7 +85,7 @@ def _run(args):
         f.write(world.ground_truth_json())
     say("    {} trees".format(len(world.trees)))
 
-    result, run, scores, map_summary = _map_outputs(args, world, out, say)
+    result, run, scores, map_summary, map_config = _map_outputs(args, world, out, say)
     grid = result.map
     trees_truth = [(t.position[0], t.position[1]) for t in world.trees]
     walk = np.array([[p.translation[0], p.translation[1]] for p in run.trajectory])
@@ -113,17 +113,25 @@ def _run(args):
     truth_list = [{"x": t.position[0], "y": t.position[1], "dbh_m": t.dbh_m} for t in world.trees]
     prior_map = (lambda: dm.localization_map(run.cloud)) if args.localization == "scans" else None
     title = "sylva demo: {} stand, seed {}".format(args.scenario, args.seed)
-    return _select_and_run(args, world, grid, detections, base, prior_map, truth_list, title, say, t_start, t0)
+    return _select_and_run(args, world, grid, map_config, detections, base, prior_map, truth_list, title, say,
+                           t_start, t0)
 
 
-def _select_and_run(args, world, grid, detections, base, prior_map, truth_list, title, say, t_start, t0):
-    """Steps 3 (the start and the targets) to 5 (the report) on a world and its map, with the
-    detections in the map frame; `prior_map` makes the localization's prior map (or None)."""
+def _select_and_run(args, world, grid, map_config, detections, base, prior_map, truth_list, title, say, t_start, t0):
+    """Steps 3 (the start and the targets) to 5 (the report) on a world and its map (made with
+    the MapPipelineConfig `map_config`), with the detections in the map frame; `prior_map`
+    makes the localization's prior map (or None)."""
     from .. import demo_mission as dm
+    from ..mapping_job import with_map_traversability
     from ..report import plot_arm, plot_detections, plot_paths, plot_timeline, write_report
 
     out = args.output
-    cfg = dm.mission_config(planning_time_s=args.planning_time, seed=args.seed, planner=args.planner)
+    # The start search, the selection and the mission plan on the map's planning layers with
+    # the traversability parameters the map was made with (--config's), as `sylva plan` does.
+    cfg = with_map_traversability(dm.mission_config(planning_time_s=args.planning_time, seed=args.seed,
+                                                    planner=args.planner), map_config.traversability)
+    base["planning_layers"] = {"traversability": cfg.layers.traversability.to_yaml(),
+                               "traversability_from": "the parameters the map was made with (map_summary.json)"}
     planner = dm.harvest_planner(grid, cfg)
     listed = dm.load_targets(args.tree_list) if args.tree_list else None
     if listed is not None and args.stand:
@@ -269,7 +277,8 @@ def _run_stand(args, say, t_start):
     say("3/5 choosing the start and selecting {} targets".format(args.trees))
     prior_map = stand.prior_map if args.localization == "scans" else None
     title = "sylva demo: standgen stand {}".format(name)
-    return _select_and_run(args, world, grid, detections, base, prior_map, truth_list, title, say, t_start, t0)
+    return _select_and_run(args, world, grid, stand.profiled.setup.config, detections, base, prior_map, truth_list,
+                           title, say, t_start, t0)
 
 
 def _run_real(args, say):
@@ -343,7 +352,9 @@ def register(subparsers):
     p.add_argument("--size", type=float, default=40.0, help="stand size in metres (square)")
     p.add_argument("--clutter", choices=["none", "low", "medium", "high"], default="medium")
     p.add_argument("--resolution", type=float, default=0.1, help="map cell size in metres")
-    p.add_argument("--config", help="YAML map pipeline config (sections elevation / traversability / occupancy)")
+    p.add_argument("--config", help="YAML map pipeline config (sections elevation / traversability / occupancy); its "
+                                    "traversability parameters are also the mission's planning layers' (the contact "
+                                    "layer), as `sylva plan` takes a map's")
     p.add_argument("--cloud", help="a real point cloud (LAS/LAZ/PCD/PLY) instead of the simulated stand")
     p.add_argument("--tree-list", help="target trees (CSV / GeoJSON) instead of the automatic selection")
     p.add_argument("--stand", metavar="DIR",
