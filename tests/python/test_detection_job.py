@@ -3,6 +3,7 @@ FILE``, ``sylva demo --cloud FILE`` (demo_mission.profile_and_detect_file_trees)
 console (a map folder opened with --cloud FILE) make the same call with the same request and
 get the same trees, on a real scan (data sylva did not make)."""
 import csv
+import json
 import os
 
 import numpy as np
@@ -76,22 +77,37 @@ def _map_request_fields(request):
 
 
 def test_sylva_map_the_demo_and_the_stand_path_make_one_map_request_and_the_same_map(tmp_path, monkeypatch):
-    # `sylva map F --resolution 0.1`, `sylva demo --cloud F` (its --resolution is 0.1 by
-    # default) and the --stand path's map of a stand's cloud (demo_mission.map_cloud_file) hand
-    # profile_and_map_file one request (mapping_job.file_map_request) and get the same map.
+    # `sylva demo --cloud F` makes `sylva map F`'s request (no resolution: the cell chosen from
+    # the cloud), the --stand path's map of a stand's cloud (demo_mission.map_cloud_file at the
+    # mission's 0.1 m) `sylva map F --resolution 0.1`'s (mapping_job.file_map_request); each
+    # pair gets the same map.
     from sylva import mapping
 
     cloud = os.path.join(REAL, "treels_pine_plot.las")
     if not os.path.isfile(cloud):
         pytest.skip("the real scans are not in {} (set SYLVA_REAL_DATA_DIR)".format(REAL))
     calls = record_calls(monkeypatch, mapping, "profile_and_map_file", _map_request_fields)
-    assert main(["map", cloud, "-o", str(tmp_path / "map"), "--resolution", "0.1", "--quiet"]) == 0
+    assert main(["map", cloud, "-o", str(tmp_path / "map"), "--quiet"]) == 0
     assert main(["demo", "--cloud", cloud, "-o", str(tmp_path / "demo"), "--quiet"]) == 0
+    assert main(["map", cloud, "-o", str(tmp_path / "map01"), "--resolution", "0.1", "--quiet"]) == 0
     stand_map = dm.map_cloud_file(cloud, 0.1).result.map
-    assert len(calls) == 3 and {c[0] for c in calls} == {os.path.abspath(cloud)}
+    assert len(calls) == 4 and {c[0] for c in calls} == {os.path.abspath(cloud)}
     assert calls[1][1] == calls[0][1], "sylva demo --cloud's map request differs from sylva map's"
-    assert calls[2][1] == calls[0][1], "the --stand path's map request differs from sylva map's"
-    maps = [mapping.load_map(str(tmp_path / d / "map.sylvamap")) for d in ("map", "demo")] + [stand_map]
+    assert calls[3][1] == calls[2][1], "the --stand path's map request differs from sylva map --resolution 0.1's"
+    loaded = {d: mapping.load_map(str(tmp_path / d / "map.sylvamap")) for d in ("map", "demo", "map01")}
     for layer in ("elevation", "traversability", "occupancy"):
-        for m in maps[1:]:
-            np.testing.assert_array_equal(np.asarray(m[layer]), np.asarray(maps[0][layer]), err_msg=layer)
+        for a, b in ((loaded["demo"], loaded["map"]), (stand_map, loaded["map01"])):
+            np.testing.assert_array_equal(np.asarray(a[layer]), np.asarray(b[layer]), err_msg=layer)
+
+
+def test_the_demo_maps_an_airborne_file_at_the_cell_sylva_map_chooses(tmp_path):
+    # sylva map chooses 1 m cells for an airborne scan; sylva demo --cloud without --resolution
+    # takes that choice (it used to keep its own 0.1 m default).
+    cloud = os.path.join(REAL, "lidr_topography.las")
+    if not os.path.isfile(cloud):
+        pytest.skip("the real scans are not in {} (set SYLVA_REAL_DATA_DIR)".format(REAL))
+    assert main(["map", cloud, "-o", str(tmp_path / "map"), "--quiet"]) == 0
+    assert main(["demo", "--cloud", cloud, "-o", str(tmp_path / "demo"), "--quiet"]) == 0
+    chosen = json.loads((tmp_path / "map" / "summary.json").read_text())["map"]["resolution_m"]
+    assert chosen == pytest.approx(1.0)
+    assert json.loads((tmp_path / "demo" / "map_summary.json").read_text())["map"]["resolution_m"] == chosen

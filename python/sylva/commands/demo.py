@@ -41,10 +41,10 @@ def _map_outputs(args, world, out, say):
     from .. import io
     from ..demo_mission import map_world
 
-    say("2/5 simulating the handheld mapping walk (Ouster OS-1 64) and building the maps at {} m".format(
-        args.resolution))
     t0 = time.monotonic()
-    config = load_pipeline_config(args.config, args.resolution)
+    config = load_pipeline_config(args.config, args.resolution)  # without either: the paper's 0.1 m
+    say("2/5 simulating the handheld mapping walk (Ouster OS-1 64) and building the maps at {} m".format(
+        config.elevation.resolution_m))
     result, run = map_world(world, seed=args.seed, config=config, progress=StageProgress(quiet=args.quiet))
     cloud_path = os.path.join(out, "mapping_cloud.las")
     io.write_point_cloud(cloud_path, run.cloud)
@@ -240,6 +240,7 @@ def _run_stand(args, say, t_start):
     (demo_mission.prepare_stand), then the start, the targets and the mission as on a
     generated stand."""
     from .. import demo_mission as dm
+    from .. import mapping
     from ..mapping_job import StageProgress, write_map_outputs
     from ..plots import save_map_overview
     from ..report import plot_detections
@@ -247,7 +248,11 @@ def _run_stand(args, say, t_start):
     out, folder = args.output, args.stand
     name = os.path.basename(os.path.normpath(folder))
     say("1/5 reading the stand {} and building the maps from its cloud.las (as `sylva map` does)".format(folder))
-    stand = dm.prepare_stand(folder, args.resolution, args.config, StageProgress(quiet=args.quiet))
+    # The mission's maps are at the paper's cell (the simulated stand's, and sylva eval mission
+    # --stand-model standgen's) unless --resolution says otherwise: a sparse stand's cloud
+    # profiles as airborne, whose 1 m cells show no trunk to plan around or grab.
+    resolution = args.resolution if args.resolution is not None else mapping.MapPipelineConfig().elevation.resolution_m
+    stand = dm.prepare_stand(folder, resolution, args.config, StageProgress(quiet=args.quiet))
     grid, world = stand.grid, stand.world
     map_summary = write_map_outputs(stand.profiled.result, out, stand.profiled.setup.config,
                                     source=os.path.abspath(stand.cloud_path), summary_name="map_summary.json")
@@ -351,7 +356,10 @@ def register(subparsers):
     p.add_argument("--trees", type=int, default=5, help="number of trees to select and grab")
     p.add_argument("--size", type=float, default=40.0, help="stand size in metres (square)")
     p.add_argument("--clutter", choices=["none", "low", "medium", "high"], default="medium")
-    p.add_argument("--resolution", type=float, default=0.1, help="map cell size in metres")
+    p.add_argument("--resolution", type=float,
+                   help="map cell size in metres (default: the paper's 0.1 m for the missions, on the simulated stand "
+                        "(or --config's) and on --stand; --cloud: chosen from the cloud's profile as `sylva map` "
+                        "chooses it, 0.1 m for a ground-based scan, 1 m for an airborne one)")
     p.add_argument("--config", help="YAML map pipeline config (sections elevation / traversability / occupancy); its "
                                     "traversability parameters are also the mission's planning layers' (the contact "
                                     "layer), as `sylva plan` takes a map's")
