@@ -28,8 +28,24 @@ void PathFollowerConfig::validate() const {
           "PathFollowerConfig.balance_stats_after_s must be >= 0");
 }
 
+namespace {
+// The pursuit's configuration with its curvature cap at the steering's limit (or at its own
+// positive cap when lower). The planner's arcs are at the machine's turning radius; the
+// follower needs curvature beyond them to pull an error back outside a full-lock arc, and the
+// steering has it (HEAP: 1/4.65 m against the plan's 1/8.3 m).
+PurePursuitConfig cappedAtSteering(PurePursuitConfig pursuit, const AckermannSteering& steering) {
+  const double limit = steering.maxCurvature();
+  if (std::isfinite(limit) && (!(pursuit.max_curvature_radpm > 0.0) || pursuit.max_curvature_radpm > limit))
+    pursuit.max_curvature_radpm = limit;
+  return pursuit;
+}
+}  // namespace
+
 PathFollower::PathFollower(const machine::HeapKinematics& kinematics, const PathFollowerConfig& config)
-    : config_(config), pursuit_(config.pursuit), steering_(kinematics, config.steering), kin_(kinematics),
+    : config_(config),
+      steering_(kinematics, config.steering),
+      pursuit_(cappedAtSteering(config.pursuit, steering_)),
+      kin_(kinematics),
       balancer_(kinematics, config.balancer) {
   config_.validate();
 }

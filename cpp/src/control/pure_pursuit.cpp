@@ -71,7 +71,7 @@ void PurePursuitConfig::validate() const {
           n + "min_speed_mps must be <= both maximum speeds");
   positive(max_accel_mps2, "max_accel_mps2");
   positive(max_lateral_accel_mps2, "max_lateral_accel_mps2");
-  positive(max_curvature_radpm, "max_curvature_radpm");
+  non_negative(max_curvature_radpm, "max_curvature_radpm");
   positive(goal_tolerance_m, "goal_tolerance_m");
   positive(segment_end_tolerance_m, "segment_end_tolerance_m");
   positive(stopped_speed_mps, "stopped_speed_mps");
@@ -157,6 +157,11 @@ Eigen::Vector2d PurePursuit::pointAt(const Segment& seg, double s) const {
   const double piece = seg.s[i] - seg.s[i - 1];
   const double t = piece > 0.0 ? (s - seg.s[i - 1]) / piece : 0.0;
   return seg.points[i - 1] + t * (seg.points[i] - seg.points[i - 1]);
+}
+
+double PurePursuit::capCurvature(double kappa) const {
+  const double cap = config_.max_curvature_radpm;
+  return cap > 0.0 ? std::clamp(kappa, -cap, cap) : kappa;
 }
 
 double PurePursuit::project(const Segment& seg, const Eigen::Vector2d& p, double s_lo, double s_hi,
@@ -286,8 +291,7 @@ PurePursuitOutput PurePursuit::update(const Pose2& pose, double speed_mps, doubl
       const Eigen::Vector2d local = pose.rotation().transpose() * (la - p);
       const double l2 = local.squaredNorm();
       if (l2 > 1e-9)
-        out.curvature_radpm =
-            std::clamp(2.0 * local.y() / l2, -config_.max_curvature_radpm, config_.max_curvature_radpm);
+        out.curvature_radpm = capCurvature(2.0 * local.y() / l2);
       out.lookahead_point = la;
     }
     last_ = out;
@@ -356,7 +360,7 @@ PurePursuitOutput PurePursuit::update(const Pose2& pose, double speed_mps, doubl
     const double machine_yaw = sign > 0.0 ? pose.yaw_rad : wrapAngle(pose.yaw_rad + M_PI);
     kappa += config_.heading_error_gain * wrapAngle(path_yaw - machine_yaw) * sign;
   }
-  kappa = std::clamp(kappa, -config_.max_curvature_radpm, config_.max_curvature_radpm);
+  kappa = capCurvature(kappa);
   out.curvature_radpm = kappa;
 
   // ---- speed profile: maximum, curve limit, stop at the segment end, acceleration ramp ----

@@ -234,6 +234,13 @@ HarvestMission::HarvestMission(machine::Machine& machine, const machine::HeapKin
   // The planning layers, checks and planner the target selection and `sylva plan` use.
   m.planning = std::make_unique<planning::HarvestPlanner>(model, prior_map, config.harvestPlanner());
   m.follower = std::make_unique<control::PathFollower>(kinematics, config.follower);
+  // The plan's full-lock arcs are at the turning radius; the follower must be able to steer
+  // tighter than that to pull back an error outside them (docs/planning.md, "Turning radius").
+  require(1.0 / model.turning_radius_m < m.follower->maxCurvature(),
+          "HarvestMission: the machine's turning_radius_m (" + std::to_string(model.turning_radius_m) +
+              " m) must be above the follower's smallest turning radius (" +
+              std::to_string(1.0 / m.follower->maxCurvature()) +
+              " m, from the steering limit and follower.pursuit.max_curvature_radpm)");
   m.arm = std::make_unique<ArmMotion>(kinematics, config.arm_planner, config.arm_controller);
   if (prior_map.has("elevation")) {
     m.elevation = prior_map.emptyLike();

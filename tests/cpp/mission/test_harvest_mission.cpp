@@ -133,6 +133,28 @@ TEST(HarvestMission, RejectsBadInput) {
   EXPECT_THROW(c.validate(), InvalidArgument);
 }
 
+// The plans' arcs are at the model's turning radius; a machine whose follower cannot steer
+// tighter than that (turning radius at or below the steering's smallest radius, or a lower
+// pursuit cap) is refused with both radii named.
+TEST(HarvestMission, RefusesATurningRadiusTheFollowerCannotSteerInside) {
+  const TinyWorld& w = tinyWorld();
+  auto m = makeMachine();
+  const machine::HeapKinematics kin;
+  machine::MachineModel model;
+  HarvestMissionConfig cfg = fastConfig();
+  EXPECT_NO_THROW(HarvestMission(*m, kin, model, w.map, {targetTree("a", {1, 1})}, cfg));
+  model.turning_radius_m = 4.0;  // below HEAP's steering limit of 4.65 m
+  try {
+    HarvestMission mission(*m, kin, model, w.map, {targetTree("a", {1, 1})}, cfg);
+    FAIL() << "expected InvalidArgument";
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("turning_radius_m"), std::string::npos) << e.what();
+  }
+  model.turning_radius_m = 8.3;
+  cfg.follower.pursuit.max_curvature_radpm = 1.0 / 8.3;  // the cap at the plan's own arcs
+  EXPECT_THROW(HarvestMission(*m, kin, model, w.map, {targetTree("a", {1, 1})}, cfg), InvalidArgument);
+}
+
 TEST(HarvestMission, DefaultTreeIsTheConfigFile) {
   std::ifstream in(std::string(SYLVA_SOURCE_DIR) + "/config/missions/grab_sequence.yaml");
   std::stringstream ss;

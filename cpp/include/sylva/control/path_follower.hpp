@@ -89,11 +89,15 @@ class PathFollower {
   PurePursuit& pursuit() { return pursuit_; }
   /// The steering.
   const AckermannSteering& steering() const { return steering_; }
+  /// Largest curvature command (1/m) the follower gives: the steering's limit
+  /// (AckermannSteering::maxCurvature()), or PurePursuitConfig::max_curvature_radpm when that
+  /// is positive and lower.
+  double maxCurvature() const { return pursuit_.config().max_curvature_radpm; }
 
  private:
   PathFollowerConfig config_;
-  PurePursuit pursuit_;
   AckermannSteering steering_;
+  PurePursuit pursuit_;  ///< capped at the steering's limit (constructed after steering_)
   PurePursuitOutput last_;
   machine::HeapKinematics kin_;
   ChassisBalancer balancer_;

@@ -30,7 +30,12 @@ struct PurePursuitConfig {
   double min_speed_mps = 0.15;          ///< creep speed when approaching a segment end
   double max_accel_mps2 = 0.4;          ///< speed ramp (acceleration and braking)
   double max_lateral_accel_mps2 = 0.5;  ///< speed limit in curves: v^2 kappa <= a_lat
-  double max_curvature_radpm = 1.0 / 8.3;  ///< planner's minimum turning radius (paper Sec. 8.2)
+  /// Cap of the curvature command (1/m); 0 = no cap of its own. PathFollower caps it at the
+  /// steering's limit (AckermannSteering::maxCurvature(), from the machine's steering limit and
+  /// wheel positions) and at this value when it is positive. Not the planner's turning radius:
+  /// a plan's full-lock arcs are at that radius, and a cap there leaves the follower no
+  /// curvature to pull back an error outside such an arc (PathFollower::maxCurvature).
+  double max_curvature_radpm = 0.0;
   double goal_tolerance_m = 0.25;       ///< final position tolerance
   double segment_end_tolerance_m = 0.15;  ///< a segment end counts as reached within this
   double stopped_speed_mps = 0.05;      ///< |v| below this counts as stopped
@@ -118,6 +123,8 @@ class PurePursuit {
     double length = 0.0;
   };
   double project(const Segment& seg, const Eigen::Vector2d& p, double s_lo, double s_hi, double& dist) const;
+  /// `kappa` within +-max_curvature_radpm (unchanged when that is 0).
+  double capCurvature(double kappa) const;
   Eigen::Vector2d pointAt(const Segment& seg, double s) const;
 
   PurePursuitConfig config_;

@@ -43,7 +43,9 @@ struct MachineModel {
   double arm_retracted_reach_m = 2.4;
 
   // ---- chassis / cabin ----
-  /// Minimum turning radius of the base (paper Sec. 8.2: "set to 8.3 m").
+  /// Turning radius the planners plan with (paper Sec. 8.2: "set to 8.3 m"): the radius of a
+  /// plan's arcs. Must be above the follower's smallest radius (the steering limit, 4.65 m for
+  /// HEAP), which steers tighter than the plan to correct errors on those arcs.
   double turning_radius_m = 8.3;
   /// Overall body dimensions (M545 data sheet order of magnitude).
   double length_m = 6.2;
