@@ -13,6 +13,12 @@ using namespace sylva::sim;
 
 
 void bind_sim_machine(py::module_& m) {
+  // Registered after the module's InvalidArgument -> ValueError translator, so tried before it.
+  auto& start_blocked = py::register_exception<StartBlocked>(m, "StartBlocked", PyExc_ValueError);
+  start_blocked.attr("__doc__") =
+      "The simulated machine cannot stand at the start pose: a part of it overlaps a trunk or an obstacle of the "
+      "world (the message names the start, the part and what blocks it). A ValueError; an invalid config or world "
+      "is another ValueError.";
   py::class_<SimulatedMachineConfig> cfg(m, "SimulatedMachineConfig", "MuJoCo harvester simulation settings.");
   cfg.def(py::init<>())
       .def_readwrite("friction", &SimulatedMachineConfig::friction)

@@ -739,7 +739,7 @@ def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_aft
     mc.seed = int(seed)
     try:
         simm = sim.SimulatedMachine(mc, world)
-    except ValueError as exc:
+    except sim.StartBlocked as exc:  # only the start's refusal: a bad config or world stays its own error
         raise _refuse_start(log_path, (x, y, yaw), str(exc)) from exc
     bridge = None
     if can_log:

@@ -176,3 +176,18 @@ def test_simulator_behind_the_can_bus(tmp_path):
     assert bridged.frames_recorded > 300
     del bridged
     assert len(hardware.read_candump_log(str(tmp_path / "bus.log"))) > 300
+
+
+def test_a_blocked_start_is_its_own_error_and_a_bad_config_is_not_one():
+    # The demo reports StartBlocked as "the map does not show what blocks it"; a bad config
+    # must stay a plain ValueError, never that report.
+    mc = sim.SimulatedMachineConfig()
+    mc.extra_cylinders = [0.5, 0.0, 0.3, 1.6]  # x, y, radius, height: into the chassis
+    with pytest.raises(sim.StartBlocked, match=r"start \(0\.00, 0\.00, yaw 0\.00 rad\) is blocked"):
+        sim.SimulatedMachine(mc)
+    assert issubclass(sim.StartBlocked, ValueError)
+    bad = sim.SimulatedMachineConfig()
+    bad.timestep_s = -1.0
+    with pytest.raises(ValueError, match="timestep_s") as raised:
+        sim.SimulatedMachine(bad)
+    assert not isinstance(raised.value, sim.StartBlocked)

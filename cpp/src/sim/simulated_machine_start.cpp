@@ -12,6 +12,7 @@
 
 #include "sylva/core/error.hpp"
 #include "sylva/core/text_format.hpp"
+#include "sylva/sim/start_blocked.hpp"
 
 namespace sylva::sim {
 
@@ -84,11 +85,12 @@ void SimulatedMachine::Impl::checkStartClear() const {
     }
   }
   if (worst_blocker.empty()) return;
-  throw InvalidArgument(format("SimulatedMachine: start (%.2f, %.2f, yaw %.2f rad) is blocked: the machine's %s "
-                               "overlaps %s by %.2f m; give a start clear of the trunks and obstacles "
-                               "(sylva.mission.find_start_and_targets finds one)",
-                               config.start_x_m, config.start_y_m, config.start_yaw_rad, worst_part.c_str(),
-                               worst_blocker.c_str(), worst_depth));
+  throw StartBlocked(format("SimulatedMachine: start (%.2f, %.2f, yaw %.2f rad) is blocked: the machine's %s "
+                            "overlaps %s by %.2f m; give a start clear of the trunks and obstacles "
+                            "(sylva.mission.find_start_and_targets finds one)",
+                            config.start_x_m, config.start_y_m, config.start_yaw_rad, worst_part.c_str(),
+                            worst_blocker.c_str(), worst_depth),
+                     config.start_x_m, config.start_y_m, config.start_yaw_rad);
 }
 
 }  // namespace sylva::sim

@@ -314,9 +314,10 @@ namespace {
 /// The message of the InvalidArgument `make` throws ("" when it throws nothing).
 template <class F>
 std::string refusal(F make) {
+  // Only the start's refusal (StartBlocked): a bad config is another InvalidArgument and fails the test.
   try {
     make();
-  } catch (const InvalidArgument& e) {
+  } catch (const StartBlocked& e) {
     return e.what();
   }
   return "";
@@ -356,6 +357,19 @@ TEST(SimulatedMachine, AStartOnAnObstacleCylinderIsRefused) {
   const std::string why = refusal([&] { SimulatedMachine sim(mc); });
   EXPECT_NE(why.find("start (0.00, 0.00, yaw 0.00 rad) is blocked"), std::string::npos) << why;
   EXPECT_NE(why.find("the obstacle cylinder at (0.50, 0.00) (radius 0.30 m)"), std::string::npos) << why;
+}
+
+TEST(SimulatedMachine, AnInvalidConfigIsNotTakenForABlockedStart) {
+  SimulatedMachineConfig mc;
+  mc.timestep_s = -1.0;
+  try {
+    SimulatedMachine sim(mc);
+    FAIL() << "a negative timestep was accepted";
+  } catch (const StartBlocked& e) {
+    FAIL() << "an invalid config was reported as a blocked start: " << e.what();
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("timestep_s"), std::string::npos) << e.what();
+  }
 }
 
 TEST(SimulatedMachine, AClearStartInAStandIsWhereTheMachineStands) {

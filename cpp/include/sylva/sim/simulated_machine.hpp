@@ -23,6 +23,7 @@
 #include "sylva/core/pose.hpp"
 #include "sylva/machine/heap_kinematics.hpp"
 #include "sylva/machine/machine.hpp"
+#include "sylva/sim/start_blocked.hpp"
 
 namespace sylva::sim {
 
@@ -109,9 +110,10 @@ class SimulatedMachine final : public machine::Machine {
  public:
   /// Builds the model. `world` (optional) gives the terrain, trunk obstacles and LiDAR
   /// scans; without it the terrain is the configured plane and there are no LiDARs. The
-  /// machine stands at the config's start pose: InvalidArgument naming the start and what
-  /// blocks it when the machine there overlaps a trunk or obstacle (it is never moved to a
-  /// free spot; mission::findStartAndTargets finds a valid start).
+  /// machine stands at the config's start pose: StartBlocked (an InvalidArgument) naming the
+  /// start and what blocks it when the machine there overlaps a trunk or obstacle (it is never
+  /// moved to a free spot; mission::findStartAndTargets finds a valid start); InvalidArgument
+  /// for an invalid config.
   explicit SimulatedMachine(const SimulatedMachineConfig& config = SimulatedMachineConfig{},
                             const machine::HeapKinematicsConfig& machine = machine::HeapKinematicsConfig{},
                             std::shared_ptr<const ForestWorld> world = nullptr);
