@@ -594,17 +594,24 @@ def _event_dict(e):
             "duration_s": e.duration_s, "values": dict(e.values)}
 
 
-def mission_config(planning_time_s=5.0, seed=1, planner="hybrid_astar"):
-    """The mission's configuration as the CLI, the console and the demo run it: the library's
-    HarvestMissionConfig as it is (its planner planning.HarvestPlannerConfig.default_planner(),
-    its path follower's budget per path control.PathFollowerConfig's; their sources say what
-    they are and why), with the planning budget, the seed and the planner as given."""
+def mission_config(planning_time_s=5.0, seed=1, planner="hybrid_astar", traversability=None):
+    """The mission's configuration as the CLI, the console, the demo and ``sylva eval mission``
+    run it: the library's HarvestMissionConfig as it is (its planner
+    planning.HarvestPlannerConfig.default_planner(), its path follower's budget per path
+    control.PathFollowerConfig's; their sources say what they are and why), with the planning
+    budget, the seed and the planner as given, and its planning layers taking `traversability`
+    (the mapping.TraversabilityConfig the map was made with, through
+    mapping_job.with_map_traversability as ``sylva plan`` takes it; None: the defaults)."""
     from . import mission
 
     c = mission.HarvestMissionConfig()
     c.planner.planner = str(planner)
     c.planner.time_budget_s = float(planning_time_s)
     c.planner.seed = int(seed)
+    if traversability is not None:
+        from .mapping_job import with_map_traversability
+
+        with_map_traversability(c, traversability)
     return c
 
 

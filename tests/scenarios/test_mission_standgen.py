@@ -126,7 +126,6 @@ def test_a_start_on_a_trunk_the_map_missed_ends_with_the_reason_summary_report_a
 
     from sylva import demo_mission as dm
     from sylva import mapping
-    from sylva.mapping_job import with_map_traversability
 
     q = mission_eval.QUICK_STANDGEN
     config = tmp_path / "small_patch.yaml"
@@ -135,7 +134,8 @@ def test_a_start_on_a_trunk_the_map_missed_ends_with_the_reason_summary_report_a
     prepared = dm.prepare_stand(stand, q["resolution_m"], str(config))
     detections = prepared.detect()
     grid = prepared.grid
-    mission_config = with_map_traversability(dm.mission_config(), prepared.profiled.setup.config.traversability)
+    trav = prepared.profiled.setup.config.traversability
+    mission_config = dm.mission_config(traversability=trav)
     found, targets, _ = dm.choose_start_and_select(prepared.world, grid, detections, count=q["trees"],
                                                    planner=dm.harvest_planner(grid, mission_config))
     assert found["found"] and targets
@@ -182,8 +182,9 @@ def test_a_start_on_a_trunk_the_map_missed_ends_with_the_reason_summary_report_a
     world, _ = standgen_world.load_world(folder, origin)
     row = {"seed": 1, "layout": "standgen", "density": mission_eval.STANDGEN_DENSITY, "selected": 0, "grabbed": 0,
            "trees": []}
-    row = mission_eval._selection_and_mission(row, world, grid, detections, 1, q["trees"], str(tmp_path / "eval"),
-                                              "mission", (0.0, 0.0, 0.0), None, time.monotonic())
+    row = mission_eval._selection_and_mission(row, world, grid, trav, detections, 1, q["trees"],
+                                              str(tmp_path / "eval"), "mission", (0.0, 0.0, 0.0), None,
+                                              time.monotonic())
     assert row["status"] == "start_refused" and row["why"].startswith("the simulated machine cannot stand"), row
     fig = mission_eval.figures([row])
     assert fig["seeds_without_mission"] == [1] and fig["trees_selected"] == len(targets) and fig["trees_grabbed"] == 0

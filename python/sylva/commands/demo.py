@@ -122,14 +122,13 @@ def _select_and_run(args, world, grid, map_config, detections, base, prior_map, 
     the MapPipelineConfig `map_config`), with the detections in the map frame; `prior_map`
     makes the localization's prior map (or None)."""
     from .. import demo_mission as dm
-    from ..mapping_job import with_map_traversability
     from ..report import plot_arm, plot_detections, plot_paths, plot_timeline, write_report
 
     out = args.output
     # The start search, the selection and the mission plan on the map's planning layers with
     # the traversability parameters the map was made with (--config's), as `sylva plan` does.
-    cfg = with_map_traversability(dm.mission_config(planning_time_s=args.planning_time, seed=args.seed,
-                                                    planner=args.planner), map_config.traversability)
+    cfg = dm.mission_config(planning_time_s=args.planning_time, seed=args.seed, planner=args.planner,
+                            traversability=map_config.traversability)
     base["planning_layers"] = {"traversability": cfg.layers.traversability.to_yaml(),
                                "traversability_from": "the parameters the map was made with (map_summary.json)"}
     planner = dm.harvest_planner(grid, cfg)

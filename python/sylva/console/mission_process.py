@@ -236,10 +236,11 @@ def mission_main(spec, commands, updates):
         if spec.get("localization") == "scans" and spec.get("cloud"):
             prior = dm.localization_map(io.read_point_cloud(spec["cloud"]))
         targets = spec["targets"]
-        cfg = dm.mission_config(planning_time_s=spec.get("planning_time_s", 5.0), seed=spec.get("seed", 1))
-        if spec.get("map_parameters"):  # the console's planning layers: the map's traversability parameters
-            from ..mapping_job import with_map_traversability
-            with_map_traversability(cfg, mapping.MapPipelineConfig.from_yaml(spec["map_parameters"]).traversability)
+        # The console's planning layers: the map's traversability parameters (None: the defaults).
+        trav = mapping.MapPipelineConfig.from_yaml(spec["map_parameters"]).traversability \
+            if spec.get("map_parameters") else None
+        cfg = dm.mission_config(planning_time_s=spec.get("planning_time_s", 5.0), seed=spec.get("seed", 1),
+                                traversability=trav)
         watcher = _Watcher(commands, updates, targets) if spec.get("watch", True) else None
         out = spec["out_dir"]
         updates.put(("started", {"targets": targets, "pid": os.getpid()}))

@@ -452,10 +452,9 @@ class Stand:
         (mapping_job.map_traversability): a map made with a smaller patch than the defaults
         keeps the cores of its smallest obstacles."""
         from .. import demo_mission as dm
-        from ..mapping_job import with_map_traversability
 
-        config = dm.mission_config(planning_time_s=planning_time_s, seed=seed)
-        return with_map_traversability(config, self.pipeline_config.traversability)
+        return dm.mission_config(planning_time_s=planning_time_s, seed=seed,
+                                 traversability=self.pipeline_config.traversability)
 
     # ---- the map with corrections ---------------------------------------------------------
 

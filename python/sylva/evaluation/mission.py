@@ -73,13 +73,15 @@ def run_seed(seed, density=0.14, resolution_m=0.1, trees=5, size_m=40.0, clutter
     t0 = time.monotonic()
     row = {"seed": seed, "layout": layout, "density": density, "selected": 0, "grabbed": 0, "trees": []}
     world = dm.make_world(seed, density, layout, size_m, clutter)
-    result, run = dm.map_world(world, seed=seed, config=load_pipeline_config(None, resolution_m))
+    map_config = load_pipeline_config(None, resolution_m)
+    result, run = dm.map_world(world, seed=seed, config=map_config)
     detections, detection_setup = dm.profile_and_detect_trees(run.cloud)
     row["detection"] = dict(detection_setup, trees=len(detections))
     dm.add_detected_stems(result.map, detections)
     prior_map = (lambda: dm.localization_map(run.cloud)) if localization == "scans" else None
-    return _selection_and_mission(row, world, result.map, detections, seed, trees, out_dir,
-                                  "{}_{}_seed{}".format(layout, density, seed), operator_offset, prior_map, t0)
+    return _selection_and_mission(row, world, result.map, map_config.traversability, detections, seed, trees,
+                                  out_dir, "{}_{}_seed{}".format(layout, density, seed), operator_offset, prior_map,
+                                  t0)
 
 
 def run_standgen_seed(seed, density=STANDGEN_DENSITY, resolution_m=0.1, trees=5, size_m=40.0, out_dir=None,
@@ -106,17 +108,21 @@ def run_standgen_seed(seed, density=STANDGEN_DENSITY, resolution_m=0.1, trees=5,
         return row
     detections = stand.detect()
     row["detection"] = dict(stand.detection_setup, trees=len(detections))
-    return _selection_and_mission(row, stand.world, stand.grid, detections, seed, trees, out, "mission",
-                                  operator_offset, stand.prior_map if localization == "scans" else None, t0)
+    return _selection_and_mission(row, stand.world, stand.grid, stand.profiled.setup.config.traversability,
+                                  detections, seed, trees, out, "mission", operator_offset,
+                                  stand.prior_map if localization == "scans" else None, t0)
 
 
-def _selection_and_mission(row, world, grid, detections, seed, trees, out_dir, name, operator_offset, prior_map, t0):
+def _selection_and_mission(row, world, grid, traversability, detections, seed, trees, out_dir, name, operator_offset,
+                           prior_map, t0):
     """A seed's start, selection and mission on a prepared world and map (the detections in
-    its planning layers), the mission's log in `out_dir`/`name` (`out_dir` None: a temporary
-    folder); `prior_map` makes the localization's prior map, or is None."""
+    its planning layers; `traversability` the parameters the map was made with, which the
+    planning layers take as ``sylva demo`` does), the mission's log in `out_dir`/`name`
+    (`out_dir` None: a temporary folder); `prior_map` makes the localization's prior map, or
+    is None."""
     from .. import demo_mission as dm
 
-    cfg = dm.mission_config(seed=seed)
+    cfg = dm.mission_config(seed=seed, traversability=traversability)
     planner = dm.harvest_planner(grid, cfg)
     found, targets, selection = dm.choose_start_and_select(world, grid, detections, count=trees, planner=planner)
     if not found["found"]:
