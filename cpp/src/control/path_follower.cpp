@@ -50,6 +50,22 @@ PathFollower::PathFollower(const machine::HeapKinematics& kinematics, const Path
   config_.validate();
 }
 
+double PathFollower::curvatureNeededOnFullLockArcs(double turning_radius_m) const {
+  require(std::isfinite(turning_radius_m) && turning_radius_m > 0.0,
+          "PathFollower::curvatureNeededOnFullLockArcs: turning_radius_m must be finite and > 0");
+  const double kappa = 1.0 / turning_radius_m;
+  const SteeringSolution lock = steering_.solve(kappa);
+  double delta = 0.0;
+  for (const double d : lock.steering_rad) delta = std::max(delta, std::abs(d));
+  const double swing_s = 2.0 * delta / kin_.config().steering_rate_radps;
+  const PurePursuitConfig& p = pursuit_.config();
+  const double v = std::min(std::max(p.max_speed_forward_mps, p.max_speed_backward_mps),
+                            std::sqrt(p.max_lateral_accel_mps2 * turning_radius_m));
+  const double lookahead = std::clamp(p.lookahead_base_m + p.lookahead_gain_s * v, p.lookahead_min_m, p.lookahead_max_m);
+  const double heading_error = v * swing_s * kappa / 4.0;
+  return kappa + 2.0 * std::sin(std::min(heading_error, M_PI / 2.0)) / lookahead;
+}
+
 machine::MachineCommand PathFollower::step(const machine::MachineState& state) {
   const Pose2 pose = state.base_pose.toPose2();
   last_ = pursuit_.update(pose, state.forward_speed_mps, state.time_s);

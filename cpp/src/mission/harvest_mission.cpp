@@ -235,11 +235,15 @@ HarvestMission::HarvestMission(machine::Machine& machine, const machine::HeapKin
   m.planning = std::make_unique<planning::HarvestPlanner>(model, prior_map, config.harvestPlanner());
   m.follower = std::make_unique<control::PathFollower>(kinematics, config.follower);
   // The plan's full-lock arcs are at the turning radius; the follower must be able to steer
-  // tighter than that to pull back an error outside them (docs/planning.md, "Turning radius").
-  require(1.0 / model.turning_radius_m < m.follower->maxCurvature(),
+  // tighter than that by what a reversal of such arcs needs (docs/planning.md, "Turning
+  // radius"). Checked here, where the planner's radius meets the follower; the drives of
+  // given paths (simulate_drive, the tracking evals) have no planner radius to check.
+  const double needed = m.follower->curvatureNeededOnFullLockArcs(model.turning_radius_m);
+  require(needed <= m.follower->maxCurvature(),
           "HarvestMission: the machine's turning_radius_m (" + std::to_string(model.turning_radius_m) +
-              " m) must be above the follower's smallest turning radius (" +
-              std::to_string(1.0 / m.follower->maxCurvature()) +
+              " m) leaves the follower too little steering: its full-lock arcs and S curves need a curvature of " +
+              std::to_string(needed) + " 1/m, the follower reaches " + std::to_string(m.follower->maxCurvature()) +
+              " 1/m (a smallest radius of " + std::to_string(1.0 / m.follower->maxCurvature()) +
               " m, from the steering limit and follower.pursuit.max_curvature_radpm)");
   m.arm = std::make_unique<ArmMotion>(kinematics, config.arm_planner, config.arm_controller);
   if (prior_map.has("elevation")) {

@@ -105,3 +105,18 @@ TEST(PathFollowerHeadroom, CapsTheCurvatureAtTheSteeringsLimit) {
   cfg.pursuit.max_curvature_radpm = -1.0;
   EXPECT_THROW(PathFollower(kin, cfg), InvalidArgument);
 }
+
+// The curvature a reversal of full-lock arcs needs: the arcs' own plus the answer to the
+// steering swing's heading error; HEAP's 8.3 m needs 0.153 1/m, within the steering's 0.215.
+TEST(PathFollowerHeadroom, CurvatureNeededOnFullLockArcs) {
+  const machine::HeapKinematics kin{machine::HeapKinematicsConfig{}};
+  const PathFollower follower(kin, PathFollowerConfig{});
+  const double rho = machine::MachineModel::heapDefault().turning_radius_m;
+  const double needed = follower.curvatureNeededOnFullLockArcs(rho);
+  EXPECT_GT(needed, 1.0 / rho + 0.02);
+  EXPECT_LT(needed, follower.maxCurvature());
+  EXPECT_NEAR(needed, 0.153, 0.005);
+  // Tighter arcs need more: at 4.7 m more than the steering has.
+  EXPECT_GT(follower.curvatureNeededOnFullLockArcs(4.7), follower.maxCurvature());
+  EXPECT_THROW(follower.curvatureNeededOnFullLockArcs(0.0), InvalidArgument);
+}

@@ -143,7 +143,7 @@ TEST(HarvestMission, RefusesATurningRadiusTheFollowerCannotSteerInside) {
   machine::MachineModel model;
   HarvestMissionConfig cfg = fastConfig();
   EXPECT_NO_THROW(HarvestMission(*m, kin, model, w.map, {targetTree("a", {1, 1})}, cfg));
-  model.turning_radius_m = 4.0;  // below HEAP's steering limit of 4.65 m
+  model.turning_radius_m = 4.7;  // just above HEAP's steering limit of 4.65 m: no headroom for an S
   try {
     HarvestMission mission(*m, kin, model, w.map, {targetTree("a", {1, 1})}, cfg);
     FAIL() << "expected InvalidArgument";

@@ -93,6 +93,15 @@ class PathFollower {
   /// (AckermannSteering::maxCurvature()), or PurePursuitConfig::max_curvature_radpm when that
   /// is positive and lower.
   double maxCurvature() const { return pursuit_.config().max_curvature_radpm; }
+  /// Curvature (1/m) the follower must be able to command to track a reversal of full-lock arcs
+  /// of radius `turning_radius_m` (an S curve of a plan): the arcs' 1/rho plus pure pursuit's
+  /// answer 2 sin(psi) / L to the heading error psi = v T / (4 rho) the steering's swing leaves,
+  /// T = 2 max_i |delta_i(1/rho)| / steering_rate_radps (the swing from one lock to the other,
+  /// centred on the inflection because pursuit starts it as its look-ahead point passes there),
+  /// v the fastest speed on the arc (maximum speed, lateral acceleration), L the look-ahead at v.
+  /// HEAP at 8.3 m: 0.120 + 0.033 = 0.153 1/m, within the steering's 0.215 1/m.
+  /// InvalidArgument for a non-positive or non-finite radius.
+  double curvatureNeededOnFullLockArcs(double turning_radius_m) const;
 
  private:
   PathFollowerConfig config_;

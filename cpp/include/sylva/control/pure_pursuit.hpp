@@ -30,7 +30,8 @@ struct PurePursuitConfig {
   double min_speed_mps = 0.15;          ///< creep speed when approaching a segment end
   double max_accel_mps2 = 0.4;          ///< speed ramp (acceleration and braking)
   double max_lateral_accel_mps2 = 0.5;  ///< speed limit in curves: v^2 kappa <= a_lat
-  /// Cap of the curvature command (1/m); 0 = no cap of its own. PathFollower caps it at the
+  /// Cap of the curvature command (1/m); 0 = no cap of its own (a PurePursuit used alone then
+  /// commands any curvature and the steering clamps what it cannot do). PathFollower caps it at the
   /// steering's limit (AckermannSteering::maxCurvature(), from the machine's steering limit and
   /// wheel positions) and at this value when it is positive. Not the planner's turning radius:
   /// a plan's full-lock arcs are at that radius, and a cap there leaves the follower no
