@@ -245,6 +245,8 @@ void bind_perception(py::module_& /*root*/, py::module_& m) {
       .def_readonly("inliers", &KnownDiameterStemFit::inliers)
       .def_readonly("arc_coverage", &KnownDiameterStemFit::arc_coverage)
       .def_readonly("rms_residual_m", &KnownDiameterStemFit::rms_residual_m)
+      .def_readonly("shadowed_points", &KnownDiameterStemFit::shadowed_points)
+      .def_readonly("candidates", &KnownDiameterStemFit::candidates)
       .def("centre_at", &KnownDiameterStemFit::centreAt, py::arg("height_above_ground_m"));
   m.def(
       "fit_stem_with_known_diameter",

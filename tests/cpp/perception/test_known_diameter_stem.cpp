@@ -66,11 +66,14 @@ TEST(KnownDiameterStem, RecoversALeaningAxisFromAFewRingsOnOneSide) {
 TEST(KnownDiameterStem, IsNotPulledOntoASaplingBesideTheStem) {
   View v;
   v.sapling = true;
-  // Seeded between the two stems, closer to the sapling.
-  const Eigen::Vector2d seed = v.base + Eigen::Vector2d(0.0, v.radius + 0.1);
-  const KnownDiameterStemFit f = fitStemWithKnownDiameter(scan(v), seed, v.viewpoint, 2.0 * v.radius);
-  ASSERT_TRUE(f.ok) << f.why;
-  EXPECT_LT((f.centreAt(1.0) - (v.base + v.lean)).norm(), 0.02);
+  // Seeded off the axis towards the sapling, up to the position prior's standard deviation
+  // (0.15 m; the mission's map positions are a few cm off, 0.1 m at worst).
+  for (double off : {0.05, 0.1, 0.15}) {
+    const Eigen::Vector2d seed = v.base + Eigen::Vector2d(0.0, off);
+    const KnownDiameterStemFit f = fitStemWithKnownDiameter(scan(v), seed, v.viewpoint, 2.0 * v.radius);
+    ASSERT_TRUE(f.ok) << "seed " << off << " m off: " << f.why;
+    EXPECT_LT((f.centreAt(1.0) - (v.base + v.lean)).norm(), 0.02) << "seed " << off << " m off";
+  }
 }
 
 TEST(KnownDiameterStem, SaysWhyWithoutAStemOfThatDiameter) {
@@ -89,6 +92,34 @@ TEST(KnownDiameterStem, SaysWhyWithoutAStemOfThatDiameter) {
   EXPECT_NE(none.why.find("too few points"), std::string::npos) << none.why;
 }
 
+TEST(KnownDiameterStem, RefusesACircleWithReturnsInsideIt) {
+  // A bush where the map expects a 0.4 m stem: returns scattered through a 0.5 m wide clump.
+  // Circles of the stem's radius find inliers all round it, but a LiDAR sees no further than
+  // a stem's surface: the returns the circle would have hidden say it is not one.
+  std::mt19937 rng(4);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  std::vector<Eigen::Vector3d> pts;
+  for (double x = 3.0; x <= 7.0; x += 0.1)
+    for (double y = -2.0; y <= 2.0; y += 0.1) pts.emplace_back(x, y, 0.0);
+  for (int i = 0; i < 1500; ++i) {
+    const double rr = 0.25 * std::sqrt(u(rng)), a = 2.0 * kPi * u(rng);
+    pts.emplace_back(5.0 + rr * std::cos(a), rr * std::sin(a), 0.5 + 1.5 * u(rng));
+  }
+  PointMatrix m(static_cast<Eigen::Index>(pts.size()), 3);
+  for (std::size_t i = 0; i < pts.size(); ++i) m.row(static_cast<Eigen::Index>(i)) = pts[i].transpose();
+  const KnownDiameterStemFit f = fitStemWithKnownDiameter(m, Eigen::Vector2d(5.0, 0.0), Eigen::Vector2d::Zero(), 0.4);
+  EXPECT_FALSE(f.ok);
+  EXPECT_NE(f.why.find("behind the fitted cross-section"), std::string::npos) << f.why;
+  EXPECT_GT(f.shadowed_points, 0);
+  EXPECT_GT(f.candidates, 0);
+
+  // The stem of the other tests leaves nothing behind its surface.
+  const View v;
+  const KnownDiameterStemFit stem = fitStemWithKnownDiameter(scan(v), v.base, v.viewpoint, 2.0 * v.radius);
+  ASSERT_TRUE(stem.ok) << stem.why;
+  EXPECT_LT(stem.shadowed_points, stem.inliers / 50);
+}
+
 TEST(KnownDiameterStem, RejectsBadInput) {
   const View v;
   const PointMatrix p = scan(v);
@@ -99,6 +130,14 @@ TEST(KnownDiameterStem, RejectsBadInput) {
   KnownDiameterStemConfig bad;
   bad.max_height_m = bad.min_height_m;
   EXPECT_THROW(fitStemWithKnownDiameter(p, v.base, v.viewpoint, 0.4, bad), sylva::InvalidArgument);
+  for (auto breaks : {+[](KnownDiameterStemConfig& c) { c.max_shadowed_share = -0.1; },
+                      +[](KnownDiameterStemConfig& c) { c.max_candidates = 0; },
+                      +[](KnownDiameterStemConfig& c) { c.position_prior_sd_m = 0.0; },
+                      +[](KnownDiameterStemConfig& c) { c.max_offset_m = std::nan(""); }}) {
+    KnownDiameterStemConfig c;
+    breaks(c);
+    EXPECT_THROW(fitStemWithKnownDiameter(p, v.base, v.viewpoint, 0.4, c), sylva::InvalidArgument);
+  }
   PointMatrix nan_point = p;
   nan_point(0, 2) = std::nan("");
   EXPECT_THROW(fitStemWithKnownDiameter(nan_point, v.base, v.viewpoint, 0.4), sylva::InvalidArgument);

@@ -35,6 +35,28 @@ struct KnownDiameterStemConfig {
   /// machine sees about half of a stem, a single ring at 5 m still ~0.15.
   double min_arc_coverage = 0.12;
   double ground_cell_m = 1.0;       ///< ground model of the patch (GroundGrid)
+  /// Returns the fitted cross-section would have hidden from the viewpoint (their ray passes
+  /// through it, they lie beyond its near surface), as a share of its inliers, above which it
+  /// is not a stem: a LiDAR sees no further than a stem's surface. Measured on true stems:
+  /// at most 1 % in the simulated machine's scans, up to 13 % in one-sided views of the real
+  /// labelled plots (leaning, noisy stems of a mobile scan); a circle laid over a bush or a
+  /// clump of returns holds them all around its inside.
+  double max_shadowed_share = 0.25;
+  /// An axis (at mid-band) farther than this from the seed is not the expected stem: the
+  /// seed is the prior map's position (about 1 cm off) through the localization (0.1 m off
+  /// at worst in the mission matrix). A circle of the stem's radius laid against the near
+  /// surface of a thicker neighbour lies half a metre off and is refused rather than
+  /// returned as the target; the vote still searches the wider disc, so a stem near the
+  /// limit has all of its surface in it.
+  double max_offset_m = 0.3;
+  /// Vote peaks (at least a radius apart, most votes first) fitted and tested; the map
+  /// position chooses among those that pass. Bounds the cost (one robust fit each).
+  int max_candidates = 8;
+  /// Uncertainty of the seed (the map position through the localization) with which a
+  /// candidate's inliers are weighed: a Gaussian of its distance to the seed. The prior map
+  /// puts stems ~1 cm off, the localization 1-2 cm on average and 0.1 m at worst in the
+  /// mission matrix; 0.15 m lets centres within about 0.1 m compete on their support.
+  double position_prior_sd_m = 0.15;
 
   /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v) {
@@ -48,6 +70,10 @@ struct KnownDiameterStemConfig {
     v.field("min_inliers", min_inliers);
     v.field("min_arc_coverage", min_arc_coverage);
     v.field("ground_cell_m", ground_cell_m);
+    v.field("max_shadowed_share", max_shadowed_share);
+    v.field("max_offset_m", max_offset_m);
+    v.field("max_candidates", max_candidates);
+    v.field("position_prior_sd_m", position_prior_sd_m);
   }
   /// Throws InvalidArgument naming the first field that is out of range.
   void validate() const;
@@ -65,6 +91,8 @@ struct KnownDiameterStemFit {
   int inliers = 0;           ///< points within inlier_threshold_m of the stem surface
   double arc_coverage = 0.0; ///< fraction of the circle covered by inliers (36 bins)
   double rms_residual_m = std::numeric_limits<double>::quiet_NaN();  ///< RMS of the inliers' residuals (m)
+  int shadowed_points = 0;   ///< returns behind the fitted cross-section, seen through it (not inliers)
+  int candidates = 0;        ///< vote peaks fitted and tested
   /// Axis x-y (m) at this height above the ground.
   Eigen::Vector2d centreAt(double height_above_ground_m) const { return base_xy + lean_per_m * height_above_ground_m; }
 };
