@@ -254,6 +254,9 @@ void bind_control(py::module_& /*root*/, py::module_& m) {
       .def_readonly("progress_m", &PurePursuitOutput::progress_m)
       .def_readonly("remaining_m", &PurePursuitOutput::remaining_m)
       .def_readonly("slip_angle_rad", &PurePursuitOutput::slip_angle_rad)
+      .def_readonly("goal_along_m", &PurePursuitOutput::goal_along_m)
+      .def_readonly("goal_across_m", &PurePursuitOutput::goal_across_m)
+      .def_readonly("goal_distance_m", &PurePursuitOutput::goal_distance_m)
       .def_readonly("lookahead_point", &PurePursuitOutput::lookahead_point);
 
   py::class_<PurePursuit>(m, "PurePursuit", "Pure pursuit tracking of forward/backward segments with cusps.")
@@ -262,7 +265,8 @@ void bind_control(py::module_& /*root*/, py::module_& m) {
       .def("reset", &PurePursuit::reset)
       .def("update", &PurePursuit::update, py::arg("pose"), py::arg("speed_mps"), py::arg("time_s"),
            "One control step with the machine pose, signed speed and machine time.")
-      .def_property_readonly("status", [](const PurePursuit& p) { return trackingStatusName(p.status()); });
+      .def_property_readonly("status", [](const PurePursuit& p) { return trackingStatusName(p.status()); })
+      .def_property_readonly("last_output", &PurePursuit::lastOutput, "The output of the last update.");
 
   py::class_<SteeringSolution>(m, "SteeringSolution")
       .def_readonly("steering_rad", &SteeringSolution::steering_rad)

@@ -228,6 +228,14 @@ PurePursuitOutput PurePursuit::update(const Pose2& pose, double speed_mps, doubl
   last_time_s_ = time_s;
 
   const Eigen::Vector2d p = pose.translation();
+  {
+    const Segment& goal_seg = segments_.back();
+    const Eigen::Vector2d rel = p - goal_seg.points.back();
+    const Eigen::Vector2d& t = goal_seg.end_tangent;
+    out.goal_along_m = rel.dot(t);
+    out.goal_across_m = t.x() * rel.y() - t.y() * rel.x();
+    out.goal_distance_m = rel.norm();
+  }
   if (have_prev_pos_ && dt > 0.0) {
     const double alpha = dt / (config_.slip_filter_time_s + dt);
     ground_velocity_ += alpha * ((p - prev_pos_) / dt - ground_velocity_);
@@ -310,23 +318,34 @@ PurePursuitOutput PurePursuit::update(const Pose2& pose, double speed_mps, doubl
     progress_ref_time_s_ = time_s;
     return update(pose, speed_mps, time_s);
   }
-  if (at_end) {
-    if (std::abs(speed_mps) < config_.stopped_speed_mps || along_end >= 0.0) {
-      if (last_segment) {
-        if (std::abs(speed_mps) < config_.stopped_speed_mps) {
-          status_ = to_end <= config_.goal_tolerance_m ? TrackingStatus::GoalReached
-                                                         : TrackingStatus::FailedGoalMissed;
-        }
-      } else if (std::abs(speed_mps) < config_.stopped_speed_mps) {
-        status_ = TrackingStatus::WaitingAtCusp;  // the next segment drives the other way
-        wait_start_s_ = time_s;
-      }
+  const bool stopped = std::abs(speed_mps) < config_.stopped_speed_mps;
+  // At the goal the speed is a position control of the along-path distance to it: the
+  // braking profile of the segment end (v = sqrt(2 a d / 2)) without the creep floor, signed
+  // (back onto the goal at creep speed after an overshoot); below the speed at which the
+  // machine counts as stopped the command is zero (the goal's line is reached).
+  double goal_speed = 0.0;
+  if (at_end && last_segment) {
+    goal_speed = std::sqrt(config_.max_accel_mps2 * std::abs(along_end));
+    if (goal_speed < config_.stopped_speed_mps) goal_speed = 0.0;
+    if (along_end > 0.0) goal_speed = -std::min(goal_speed, config_.min_speed_mps);
+    if (stopped && (to_end <= config_.goal_tolerance_m || goal_speed == 0.0)) {
+      status_ = to_end <= config_.goal_tolerance_m ? TrackingStatus::GoalReached : TrackingStatus::FailedGoalMissed;
       out.status = status_;
       out.speed_mps = 0.0;
       last_speed_cmd_ = 0.0;
       last_ = out;
       return out;
     }
+  } else if (at_end && (stopped || along_end >= 0.0)) {
+    if (stopped) {
+      status_ = TrackingStatus::WaitingAtCusp;  // the next segment drives the other way
+      wait_start_s_ = time_s;
+    }
+    out.status = status_;
+    out.speed_mps = 0.0;
+    last_speed_cmd_ = 0.0;
+    last_ = out;
+    return out;
   }
 
   // ---- failure signals ----
@@ -369,9 +388,12 @@ PurePursuitOutput PurePursuit::update(const Pose2& pose, double speed_mps, doubl
   if (std::abs(kappa) > 1e-9) v = std::min(v, std::sqrt(config_.max_lateral_accel_mps2 / std::abs(kappa)));
   const double remaining = std::max(0.0, seg->length - s_);
   v = std::min(v, std::max(config_.min_speed_mps, std::sqrt(2.0 * config_.max_accel_mps2 * 0.5 * remaining)));
-  if (along_end >= 0.0) v = 0.0;
+  if (at_end && last_segment)
+    v = std::clamp(goal_speed, -v, v);  // < 0: back onto the goal against the segment's direction
+  else if (along_end >= 0.0)
+    v = 0.0;
   const double prev = std::abs(last_speed_cmd_);
-  if (dt > 0.0) v = std::min(v, prev + config_.max_accel_mps2 * dt);
+  if (dt > 0.0) v = std::clamp(v, -(prev + config_.max_accel_mps2 * dt), prev + config_.max_accel_mps2 * dt);
   out.speed_mps = sign * v;
   last_speed_cmd_ = out.speed_mps;
   out.status = TrackingStatus::Tracking;

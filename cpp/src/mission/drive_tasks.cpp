@@ -171,9 +171,19 @@ class FollowPathTask final : public MissionTask {
     }
     if (control::trackingFailed(st)) {
       m_.pending = holdCommand();
+      // Where the machine stopped, from the goal (the path's last pose, the approach pose)
+      // and from the path: a path that comes back past its own start after a cusp can lie
+      // next to a machine that stopped far from the goal.
+      const control::PurePursuitOutput& last = m_.follower->pursuit().lastOutput();
       std::ostringstream os;
-      os << control::trackingStatusName(st) << " at " << m_.basePose().x << ", " << m_.basePose().y << " (error "
-         << err << " m)";
+      os.setf(std::ios::fixed);
+      os.precision(3);
+      os << control::trackingStatusName(st) << " at " << m_.basePose().x << ", " << m_.basePose().y << ": "
+         << last.goal_distance_m << " m from the goal (" << std::abs(last.goal_along_m) << " m "
+         << (last.goal_along_m >= 0.0 ? "past" : "short of") << " it along the path, " << std::abs(last.goal_across_m)
+         << " m to its " << (last.goal_across_m >= 0.0 ? "left" : "right") << "), " << err << " m from the path";
+      values_["goal_along_m"] = last.goal_along_m;
+      values_["goal_across_m"] = last.goal_across_m;
       return failed("tracking_failed", os.str());
     }
     m_.pending = cmd;

@@ -29,9 +29,13 @@ struct KinematicSim {
   double speed = 0.0;
   double kappa = 0.0;
   double time = 0.0;
+  // Time constant of the speed when the command is below it (braking); a drive that brakes
+  // late or a machine rolling downhill is slower to stop than to speed up.
+  double brake_time_s = 0.3;
   // First-order lags stand in for the machine dynamics.
   void step(const PurePursuitOutput& u, double dt) {
-    speed += (u.speed_mps - speed) * std::min(1.0, dt / 0.3);
+    const bool braking = std::abs(u.speed_mps) < std::abs(speed) && u.speed_mps * speed >= 0.0;
+    speed += (u.speed_mps - speed) * std::min(1.0, dt / (braking ? brake_time_s : 0.3));
     kappa += (u.curvature_radpm - kappa) * std::min(1.0, dt / 0.2);
     pose.yaw_rad = wrapAngle(pose.yaw_rad + speed * kappa * dt);
     pose.x += speed * std::cos(pose.yaw_rad) * dt;
@@ -232,6 +236,48 @@ TEST(PurePursuit, SinglePoseGoal) {
   const auto r = run(pp, KinematicSim{}, path, 100.0);
   EXPECT_EQ(r.status, TrackingStatus::GoalReached);
   EXPECT_NEAR(r.final_pose.x, 5.0, 0.3);
+}
+
+TEST(PurePursuit, AMachineThatRollsPastTheGoalIsDrivenBackOntoIt) {
+  // A machine that takes 3 s to brake from creep speed rolls 0.3 m past the point where the
+  // speed command went to zero before it counts as stopped; stopping the command at the
+  // goal left it outside the goal tolerance (0.25 m).
+  for (const DriveDirection dir : {DriveDirection::Forward, DriveDirection::Backward}) {
+    const double sign = dir == DriveDirection::Forward ? 1.0 : -1.0;
+    TrackingPath path;
+    path.segments.push_back(straight({0, 0}, {sign * 10.0, 0}, dir));
+    PurePursuit pp;
+    pp.setPath(path);
+    KinematicSim sim;
+    sim.brake_time_s = 3.0;
+    bool drove_back = false;
+    TrackingStatus status = TrackingStatus::Tracking;
+    while (sim.time < 100.0) {
+      const auto u = pp.update(sim.pose, sim.speed, sim.time);
+      status = u.status;
+      if (status == TrackingStatus::GoalReached || trackingFailed(status)) break;
+      if (u.speed_mps * sign < 0.0) drove_back = true;
+      sim.step(u, 0.01);
+    }
+    EXPECT_EQ(status, TrackingStatus::GoalReached) << trackingStatusName(status);
+    EXPECT_TRUE(drove_back);
+    EXPECT_NEAR(sim.pose.x, sign * 10.0, 0.2);
+    const PurePursuitOutput& last = pp.lastOutput();
+    EXPECT_NEAR(last.goal_along_m, sign * (sim.pose.x - sign * 10.0), 0.01);
+  }
+}
+
+TEST(PurePursuit, GoalFiguresAlongAndAcrossTheEndDirection) {
+  // The path ends at (10, 0) driving towards -y: a machine at (10.3, -0.2) is 0.2 m past the
+  // goal and 0.3 m to the left of the direction of travel (+x).
+  TrackingPath path;
+  path.segments.push_back(straight({10, 5}, {10, 0}, DriveDirection::Forward));
+  PurePursuit pp;
+  pp.setPath(path);
+  const auto u = pp.update(Pose2(10.3, -0.2, -M_PI / 2), 0.0, 0.0);
+  EXPECT_NEAR(u.goal_along_m, 0.2, 1e-9);    // 0.2 m past the goal
+  EXPECT_NEAR(u.goal_across_m, 0.3, 1e-9);   // +x is left of a machine heading -y
+  EXPECT_NEAR(u.goal_distance_m, std::hypot(0.3, 0.2), 1e-9);
 }
 
 TEST(PurePursuit, FailureSignals) {

@@ -8,7 +8,12 @@
 //
 // Per segment: the speed is limited by the remaining distance (v <= sqrt(2 a d)) so the
 // machine stops at the segment end; at a cusp it waits `cusp_wait_s` of MACHINE time with
-// zero speed (steering re-aligns) before starting the next segment. Failure signals: the
+// zero speed (steering re-aligns) before starting the next segment. At the path's end the
+// speed is a position control of the along-path distance to the goal, signed: a machine
+// that rolls past the goal after the zero command (a drive that brakes late, a downhill
+// run) is driven back onto it at creep speed instead of stopping where it rolled to. The
+// across-path distance cannot be corrected there; a machine that stops on the goal's line
+// outside the tolerance has missed it (FailedGoalMissed). Failure signals: the
 // machine is farther than `max_path_error_m` from the path, or it makes less than
 // `min_progress_m` of progress within `no_progress_timeout_s`.
 #include <Eigen/Core>
@@ -71,7 +76,7 @@ enum class TrackingStatus : std::uint8_t {
   GoalReached = 3,    ///< stopped at the path end within the goal tolerance
   FailedOffPath = 4,      ///< too far from the path: replan
   FailedNoProgress = 5,   ///< no progress (stuck, sliding): replan
-  FailedGoalMissed = 6,   ///< stopped at the end outside the goal tolerance
+  FailedGoalMissed = 6,   ///< stopped on the goal's line (along the path) outside the goal tolerance
 };
 /// The status as a lower-case name ("tracking", "failed_off_path", ...).
 std::string trackingStatusName(TrackingStatus s);
@@ -91,6 +96,13 @@ struct PurePursuitOutput {
   double progress_m = 0.0;       ///< arc length done on the current segment
   double remaining_m = 0.0;      ///< arc length left on the current segment
   double slip_angle_rad = 0.0;   ///< estimated course minus direction of travel (+ = left), 0 when not moving
+  /// Signed distance (m) along the path's end direction of travel from the goal (the last
+  /// pose) to the machine: + = past the goal, - = short of it.
+  double goal_along_m = 0.0;
+  /// Signed distance (m) across the path's end direction from the goal: + = left of it.
+  double goal_across_m = 0.0;
+  /// x-y distance (m) from the machine to the goal (the path's last pose).
+  double goal_distance_m = 0.0;
   Eigen::Vector2d lookahead_point = Eigen::Vector2d::Zero();  ///< map frame
 };
 
@@ -110,6 +122,8 @@ class PurePursuit {
   PurePursuitOutput update(const Pose2& pose, double speed_mps, double time_s) noexcept;
   /// The state after the last update.
   TrackingStatus status() const { return status_; }
+  /// The output of the last update (its goal_* figures say where a stop left the machine).
+  const PurePursuitOutput& lastOutput() const { return last_; }
   /// The path being tracked.
   const TrackingPath& path() const { return path_; }
   /// The parameters.
