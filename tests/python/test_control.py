@@ -42,6 +42,11 @@ def test_pure_pursuit_steps_and_config_yaml():
     assert out.status == "tracking"
     assert out.curvature_radpm < 0.0  # path is to the right of the machine
     assert out.speed_mps >= 0.0
+    # Where the machine is from the goal (10, 0), along and across the path's end direction.
+    assert out.goal_along_m == pytest.approx(-10.0)
+    assert out.goal_across_m == pytest.approx(0.5)
+    assert out.goal_distance_m == pytest.approx(math.hypot(10.0, 0.5))
+    assert pp.last_output.goal_along_m == pytest.approx(-10.0)
 
 
 def test_ackermann_clamps_within_limits():

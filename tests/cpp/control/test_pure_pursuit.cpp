@@ -267,6 +267,23 @@ TEST(PurePursuit, AMachineThatRollsPastTheGoalIsDrivenBackOntoIt) {
   }
 }
 
+TEST(PurePursuit, AMissAcrossThePathEndsOnTheGoalsLine) {
+  // 0.8 m beside a 3 m path: pure pursuit has no distance left to steer the offset out. The
+  // machine stops on the goal's line (along ~ 0) and the miss is across the path.
+  TrackingPath path;
+  path.segments.push_back(straight({0, 0}, {3, 0}, DriveDirection::Forward));
+  PurePursuit pp;
+  pp.setPath(path);
+  KinematicSim sim;
+  sim.pose = Pose2(0.0, 0.8, 0.0);
+  const auto r = run(pp, sim, path, 100.0);
+  EXPECT_EQ(r.status, TrackingStatus::FailedGoalMissed) << trackingStatusName(r.status);
+  const PurePursuitOutput& last = pp.lastOutput();
+  EXPECT_LT(std::abs(last.goal_along_m), 0.05);
+  EXPECT_GT(last.goal_across_m, 0.25);  // left of the direction of travel (+y)
+  EXPECT_NEAR(last.goal_distance_m, std::hypot(last.goal_along_m, last.goal_across_m), 1e-9);
+}
+
 TEST(PurePursuit, GoalFiguresAlongAndAcrossTheEndDirection) {
   // The path ends at (10, 0) driving towards -y: a machine at (10.3, -0.2) is 0.2 m past the
   // goal and 0.3 m to the left of the direction of travel (+x).

@@ -10,8 +10,9 @@
 // machine stops at the segment end; at a cusp it waits `cusp_wait_s` of MACHINE time with
 // zero speed (steering re-aligns) before starting the next segment. At the path's end the
 // speed is a position control of the along-path distance to the goal, signed: a machine
-// that rolls past the goal after the zero command (a drive that brakes late, a downhill
-// run) is driven back onto it at creep speed instead of stopping where it rolled to. The
+// that rolls past the goal after the zero command (a drive that brakes late, as the
+// simulated one climbing a rise) is driven back onto it at creep speed instead of stopping
+// where it rolled to. The
 // across-path distance cannot be corrected there; a machine that stops on the goal's line
 // outside the tolerance has missed it (FailedGoalMissed). Failure signals: the
 // machine is farther than `max_path_error_m` from the path, or it makes less than
