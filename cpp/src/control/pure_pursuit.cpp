@@ -392,8 +392,13 @@ PurePursuitOutput PurePursuit::update(const Pose2& pose, double speed_mps, doubl
     v = std::clamp(goal_speed, -v, v);  // < 0: back onto the goal against the segment's direction
   else if (along_end >= 0.0)
     v = 0.0;
-  const double prev = std::abs(last_speed_cmd_);
-  if (dt > 0.0) v = std::clamp(v, -(prev + config_.max_accel_mps2 * dt), prev + config_.max_accel_mps2 * dt);
+  // The ramp on the last command in this segment's direction of travel: a reversal onto the
+  // goal changes the command's sign at the ramp's rate, not in one cycle.
+  const double prev = sign * last_speed_cmd_;
+  if (dt > 0.0) {
+    v = std::min(v, prev + config_.max_accel_mps2 * dt);
+    if (v < 0.0) v = std::max(v, prev - config_.max_accel_mps2 * dt);
+  }
   out.speed_mps = sign * v;
   last_speed_cmd_ = out.speed_mps;
   out.status = TrackingStatus::Tracking;

@@ -251,14 +251,21 @@ TEST(PurePursuit, AMachineThatRollsPastTheGoalIsDrivenBackOntoIt) {
     KinematicSim sim;
     sim.brake_time_s = 3.0;
     bool drove_back = false;
+    double max_reversal_step = 0.0;  // change of the command per cycle while backing onto the goal
+    double prev_cmd = 0.0;
     TrackingStatus status = TrackingStatus::Tracking;
     while (sim.time < 100.0) {
       const auto u = pp.update(sim.pose, sim.speed, sim.time);
       status = u.status;
       if (status == TrackingStatus::GoalReached || trackingFailed(status)) break;
-      if (u.speed_mps * sign < 0.0) drove_back = true;
+      if (u.speed_mps * sign < 0.0) {
+        drove_back = true;
+        max_reversal_step = std::max(max_reversal_step, std::abs(u.speed_mps - prev_cmd));
+      }
+      prev_cmd = u.speed_mps;
       sim.step(u, 0.01);
     }
+    EXPECT_LE(max_reversal_step, pp.config().max_accel_mps2 * 0.01 + 1e-9);  // the sign changes on the ramp
     EXPECT_EQ(status, TrackingStatus::GoalReached) << trackingStatusName(status);
     EXPECT_TRUE(drove_back);
     EXPECT_NEAR(sim.pose.x, sign * 10.0, 0.2);
