@@ -122,8 +122,22 @@ void bind_planning(py::module_& /*root*/, py::module_& m) {
       .def_readwrite("terrain_margin_m", &GrabCheckConfig::terrain_margin_m)
       .def_readwrite("arm_thickness_m", &GrabCheckConfig::arm_thickness_m)
       .def_readwrite("target_match_radius_m", &GrabCheckConfig::target_match_radius_m)
-      .def_readwrite("elevation_layer", &GrabCheckConfig::elevation_layer);
+      .def_readwrite("elevation_layer", &GrabCheckConfig::elevation_layer)
+      .def_readwrite("boom_radius_m", &GrabCheckConfig::boom_radius_m)
+      .def_readwrite("dipper_radius_m", &GrabCheckConfig::dipper_radius_m)
+      .def_readwrite("gripper_radius_m", &GrabCheckConfig::gripper_radius_m);
   bindings::addConfigYaml(gcc);
+
+  py::class_<SwingCheck>(m, "SwingCheck", "The outcome of a swing check: free, or the first pose that touches a trunk.")
+      .def(py::init<>())
+      .def_readonly("free", &SwingCheck::free)
+      .def_readonly("blocked_yaw_rad", &SwingCheck::blocked_yaw_rad)
+      .def_readonly("part", &SwingCheck::part)
+      .def_readonly("trunk", &SwingCheck::trunk)
+      .def_readonly("trunk_distance_m", &SwingCheck::trunk_distance_m)
+      .def_readonly("poses", &SwingCheck::poses)
+      .def("describe", &SwingCheck::describe, "One line: free, or the part, the cabin yaw and the trunk that blocks it.")
+      .def("__bool__", [](const SwingCheck& c) { return c.free; });
 
   py::class_<GrabManoeuvreChecker, std::shared_ptr<GrabManoeuvreChecker>>(
       m, "GrabManoeuvreChecker", "FCL check of cabin turn + arm extension against trunks and terrain.")
@@ -134,17 +148,26 @@ void bind_planning(py::module_& /*root*/, py::module_& m) {
            py::arg("model"), py::arg("trunks"), py::arg("terrain") = nullptr, py::arg("config") = GrabCheckConfig{},
            py::keep_alive<1, 4>())
       .def("is_free", &GrabManoeuvreChecker::isFree, py::arg("base"), py::arg("target"))
-      .def("is_turn_free", &GrabManoeuvreChecker::isTurnFree, py::arg("base"), py::arg("from_yaw_rad"), py::arg("turn_rad"),
-           py::arg("target"), py::arg("clearance_m") = 0.0,
-           "True if the cabin and the retracted arm turn free of the trunks from the chassis-relative cabin yaw "
-           "`from_yaw_rad` through the signed `turn_rad` (rad, counter-clockwise positive; the long way round is "
-           "checked the long way), both grown by `clearance_m` (m); trunks at `target` are left out (NaN: none). "
-           "ValueError for a non-finite yaw or turn or a negative clearance.")
-      .def("free_turn", &GrabManoeuvreChecker::freeTurn, py::arg("base"), py::arg("from_yaw_rad"), py::arg("to_yaw_rad"),
-           py::arg("then_rad"), py::arg("target"), py::arg("clearance_m") = 0.0,
-           "The signed cabin turn from `from_yaw_rad` to `to_yaw_rad` (mod 2 pi; chassis-relative, rad) and on "
-           "through `then_rad`: the short way when is_turn_free passes it with `clearance_m`, else the long way "
-           "round when that passes, else the short way. ValueError as is_turn_free.")
+      .def("check_swing", &GrabManoeuvreChecker::checkSwing, py::arg("kinematics"), py::arg("base_in_map"),
+           py::arg("arm"), py::arg("from_yaw_rad"), py::arg("turn_rad"), py::arg("target"), py::arg("clearance_m") = 0.0,
+           "The cabin's swing from the chassis-relative yaw `from_yaw_rad` through the signed `turn_rad` (rad) with the "
+           "arm at `arm` (ArmJoints) and the base at `base_in_map` (Pose3: its roll, pitch and height count): the "
+           "cabin body and the arm's links grown by `clearance_m` (m) against the trunk cylinders; trunks at "
+           "`target` are left out (NaN: none). A SwingCheck. ValueError for a non-finite input or a negative "
+           "clearance.")
+      .def(
+          "free_swing",
+          [](const GrabManoeuvreChecker& c, const machine::HeapKinematics& kin, const Pose3& base,
+             const machine::ArmJoints& arm, double from, double to, const Eigen::Vector2d& target, double clearance) {
+            SwingCheck blocked;
+            const double turn = c.freeSwing(kin, base, arm, from, to, target, clearance, &blocked);
+            return py::make_tuple(turn, blocked);
+          },
+          py::arg("kinematics"), py::arg("base_in_map"), py::arg("arm"), py::arg("from_yaw_rad"), py::arg("to_yaw_rad"),
+          py::arg("target"), py::arg("clearance_m") = 0.0,
+          "(turn, blocked): the signed turn to `to_yaw_rad` (mod 2 pi) the short way when check_swing passes it, "
+          "else the long way round when that passes, else NaN with `blocked` the short way's SwingCheck. "
+          "ValueError as check_swing.")
       .def_property_readonly("trunk_count", &GrabManoeuvreChecker::trunkCount);
 
   py::class_<ApproachPoseGenerator>(m, "ApproachPoseGenerator", "Candidate approach poses (paper Algorithm 1).")

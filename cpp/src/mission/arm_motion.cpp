@@ -14,15 +14,6 @@ using planning::ArmVector;
 
 namespace {
 
-machine::ArmJoints jointsOf(const machine::MachineState& s) {
-  machine::ArmJoints q;
-  q.boom_rad = s.arm.boom_rad;
-  q.dipper_rad = s.arm.dipper_rad;
-  q.telescope_m = s.arm.telescope_m;
-  q.gripper_yaw_rad = s.arm.gripper_yaw_rad;
-  return q;
-}
-
 void zeroArm(machine::MachineCommand& cmd) {
   cmd.cabin_yaw_rate_radps = 0.0;
   cmd.arm_velocity = {0.0, 0.0, 0.0};
@@ -97,7 +88,19 @@ bool ArmMotion::startRetract(const machine::MachineState& state, std::string& wh
   if (obstacles.checker != nullptr) {
     // No tree is left out: the arm is retracted before the cabin turns.
     const Eigen::Vector2d none = Eigen::Vector2d::Constant(std::numeric_limits<double>::quiet_NaN());
-    forward = yaw + obstacles.checker->freeTurn(obstacles.base_in_map, yaw, 0.0, 0.0, none, clearance_m);
+    const planning::ArmPlannerConfig& c = planner_.config();
+    machine::ArmJoints retracted;
+    retracted.boom_rad = c.retract_boom_rad;
+    retracted.dipper_rad = c.retract_dipper_rad;
+    retracted.telescope_m = c.retract_telescope_m;
+    planning::SwingCheck blocked;
+    const double turn = obstacles.checker->freeSwing(kin_, state.base_pose, retracted, yaw, 0.0, none, clearance_m, &blocked);
+    if (!std::isfinite(turn)) {
+      why = "the cabin's swing back to the driving direction with the arm retracted is blocked both ways: " +
+            blocked.describe();
+      return false;
+    }
+    forward = yaw + turn;
   }
   const planning::ArmTrajectory traj = retractTrajectory(kin_, planner_.config(), state, forward);
   step_ = control::ArmControlStep{};
@@ -127,7 +130,8 @@ void ArmMotion::startGripper(const machine::MachineState&, machine::GripperComma
 }
 
 bool ArmMotion::startGrab(const machine::MachineState& state, const Eigen::Vector3d& trunk_base_in_base,
-                          double trunk_radius_m, const planning::ArmPlanObstacles& obstacles, std::string& why) {
+                          double trunk_radius_m, const planning::ArmPlanObstacles& obstacles, std::string& why,
+                          double clearance_m) {
   kind_ = Kind::None;
   try {
     plan_ = planner_.plan(state.cabin_yaw_rad, jointsOf(state), trunk_base_in_base, trunk_radius_m, obstacles);
@@ -138,6 +142,19 @@ bool ArmMotion::startGrab(const machine::MachineState& state, const Eigen::Vecto
   if (!plan_.ok()) {
     why = std::string("arm plan ") + planning::armPlanStatusName(plan_.status) + ": " + plan_.reason;
     return false;
+  }
+  const double turn_start = plan_.trajectory.stageStart(planning::ArmStage::Turn);
+  if (obstacles.checker != nullptr && turn_start >= 0.0) {
+    const ArmVector from = plan_.trajectory.sample(turn_start).position;
+    const ArmVector to = plan_.trajectory.sample(turn_start + plan_.trajectory.stageDuration(planning::ArmStage::Turn)).position;
+    const Eigen::Vector3d target = state.base_pose.transform(trunk_base_in_base);
+    const planning::SwingCheck c =
+        obstacles.checker->checkSwing(kin_, state.base_pose, planning::armJointsOf(from), from[planning::kArmCabin],
+                                      to[planning::kArmCabin] - from[planning::kArmCabin], target.head<2>(), clearance_m);
+    if (!c.free) {
+      why = "the grab's cabin turn to the tree is blocked: " + c.describe();
+      return false;
+    }
   }
   controller_.start(plan_.trajectory, true, state.base_pose);  // the grasp point held in the map frame
   kind_ = Kind::Trajectory;

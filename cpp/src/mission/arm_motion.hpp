@@ -17,6 +17,16 @@
 
 namespace sylva::mission {
 
+/// The arm joints of a machine state (its boom, dipper, telescope and gripper yaw).
+inline machine::ArmJoints jointsOf(const machine::MachineState& s) {
+  machine::ArmJoints q;
+  q.boom_rad = s.arm.boom_rad;
+  q.dipper_rad = s.arm.dipper_rad;
+  q.telescope_m = s.arm.telescope_m;
+  q.gripper_yaw_rad = s.arm.gripper_yaw_rad;
+  return q;
+}
+
 /// Rest-to-rest cubic segments from the current joints to the planner's retract pose
 /// (cabin held, gripper yaw to 0 as the planner's retract stage does), then the cabin back
 /// to face forward (the driving position), their durations stretched until the planner's
@@ -34,17 +44,22 @@ class ArmMotion {
   ArmMotion(const machine::HeapKinematics& kinematics, const planning::ArmPlannerConfig& planner,
             const control::ArmControllerConfig& controller);
 
-  /// Retract (false + why only on an internal error; an arm already retracted is Done at once).
-  /// With `obstacles.checker` the cabin swings back the short way when that is free of its
-  /// trunks by `clearance_m`, else the long way round when that is (ArmMotion's swing rule).
+  /// Retract (an arm already retracted is Done at once). With `obstacles.checker` the cabin
+  /// swings back with the arm in the retract pose the short way when that is free of its
+  /// trunks by `clearance_m` (GrabManoeuvreChecker::freeSwing at the base's 3-D pose in
+  /// `state`), else the long way round when that is; blocked both ways, false and why (the
+  /// cabin never swings into a trunk). False and why also on an internal error.
   bool startRetract(const machine::MachineState& state, std::string& why,
                     const planning::ArmPlanObstacles& obstacles = {}, double clearance_m = 0.0);
   /// Open-loop gripper command for `duration_s` (paper Sec. 7.2: the gripper is open loop).
   void startGripper(const machine::MachineState& state, machine::GripperCommand command, double duration_s);
   /// Plans the grab of the trunk whose axis meets the ground at `trunk_base_in_base`;
-  /// false with the planner's status and reason when it cannot be planned.
+  /// false with the planner's status and reason when it cannot be planned. With
+  /// `obstacles.checker`, the plan's cabin turn (the arm in its pose at the turn's start) is
+  /// checked as the retract's swing is, with `clearance_m`, the target trunk left out:
+  /// blocked, false and where.
   bool startGrab(const machine::MachineState& state, const Eigen::Vector3d& trunk_base_in_base, double trunk_radius_m,
-                 const planning::ArmPlanObstacles& obstacles, std::string& why);
+                 const planning::ArmPlanObstacles& obstacles, std::string& why, double clearance_m = 0.0);
   /// One control cycle: fills the arm part of `cmd`. Never throws.
   Progress step(const machine::MachineState& state, machine::MachineCommand& cmd, double dt_s, std::string& why);
   void cancel();

@@ -45,7 +45,7 @@ class ArmTask final : public MissionTask {
         obstacles.checker = m_.planning->grabChecker().get();
         obstacles.base_in_map = m_.basePose();
         Stopwatch sw;
-        ok = m_.arm->startGrab(m_.state, trunk_base, m_.trunk_radius_m, obstacles, why);
+        ok = m_.arm->startGrab(m_.state, trunk_base, m_.trunk_radius_m, obstacles, why, m_.config.swing_clearance_m);
         values_["plan_s"] = sw.elapsedSeconds();
         if (ok) {
           const planning::ArmPlanResult& p = m_.arm->lastPlan();

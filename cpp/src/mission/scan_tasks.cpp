@@ -40,42 +40,66 @@ class ScanTreeTask final : public MissionTask {
         offsets.push_back(bearing + f * sc.sweep_half_angle_rad + k * sc.interleave_rad);
       }
       // The swing to the first station and on across the sweep, checked against the map's
-      // trunks at the pose the base stopped at (the approach check tested the turn to the
-      // tree from the driving direction, at the pose as planned): the short way, or the
-      // long way round when it reaches more stations; the stations past a blocked swing
-      // are left out (scanned from fewer yaws rather than not at all). Blocked at the
-      // first station both ways: every station the short way, as without a check.
+      // trunks on the arm's swept volume (GrabManoeuvreChecker::checkSwing: the arm at its
+      // joints now, the base at its 3-D pose where it stopped, roll and pitch included),
+      // with swing_clearance_m: across the sweep either way (from its first or its last
+      // station), reached the short way or the long way round; the way that reaches the
+      // most stations is taken, and the stations past a blocked swing are left out (scanned
+      // from fewer yaws rather than not at all). Blocked at the first station every way,
+      // the scan fails and says where: the cabin never swings into a trunk.
       yaw_ = m_.state.cabin_yaw_rad;
       last_yaw_reading_ = yaw_;
       start_yaw_ = yaw_;
-      const double first = offsets.front();
-      const double short_turn = wrapAngle(first - yaw_);
-      std::vector<double> best;
-      for (double o : offsets) best.push_back(yaw_ + short_turn + (o - first));
+      const auto stationsFrom = [&](const std::vector<double>& order, double turn) {
+        std::vector<double> yaws;
+        for (double o : order) yaws.push_back(yaw_ + turn + (o - order.front()));
+        return yaws;
+      };
+      std::vector<double> best = stationsFrom(offsets, wrapAngle(offsets.front() - yaw_));
       const planning::GrabManoeuvreChecker* checker = m_.planning ? m_.planning->grabChecker().get() : nullptr;
       if (checker != nullptr) {
         const double clearance = m_.config.swing_clearance_m;
-        const auto reachable = [&](double turn) {
-          std::vector<double> yaws;
+        const machine::ArmJoints arm = jointsOf(m_.state);
+        planning::SwingCheck first_block;
+        const auto reachable = [&](const std::vector<double>& yaws) {
+          std::vector<double> free;
           double from = yaw_;
-          for (double o : offsets) {
-            const double to = yaw_ + turn + (o - first);
-            if (!checker->isTurnFree(base, from, to - from, t->position_m, clearance)) break;
-            yaws.push_back(to);
+          for (double to : yaws) {
+            const planning::SwingCheck c =
+                checker->checkSwing(m_.kin, m_.state.base_pose, arm, from, to - from, t->position_m, clearance);
+            if (!c.free) {
+              if (first_block.free) first_block = c;
+              break;
+            }
+            free.push_back(to);
             from = to;
           }
-          return yaws;
+          return free;
         };
-        const std::vector<double> short_way = reachable(short_turn);
-        const std::vector<double> long_way = reachable(short_turn - std::copysign(2.0 * M_PI, short_turn));
-        values_["stations_free_short_way"] = static_cast<double>(short_way.size());
-        values_["stations_free_long_way"] = static_cast<double>(long_way.size());
-        values_["swing_check_trunks"] = static_cast<double>(checker->trunkCount());
-        if (long_way.size() > short_way.size()) {
-          best = long_way;
-        } else if (!short_way.empty()) {
-          best = short_way;
+        std::vector<double> reversed(offsets.rbegin(), offsets.rend());
+        std::vector<std::vector<double>> ways;
+        for (const std::vector<double>& order : {offsets, reversed}) {
+          const double short_turn = wrapAngle(order.front() - yaw_);
+          ways.push_back(stationsFrom(order, short_turn));
+          ways.push_back(stationsFrom(order, short_turn - std::copysign(2.0 * M_PI, short_turn)));
         }
+        std::vector<double> most;
+        int tried = 0;
+        for (const std::vector<double>& way : ways) {
+          ++tried;
+          std::vector<double> free = reachable(way);
+          if (free.size() > most.size()) most = std::move(free);
+          if (most.size() == offsets.size()) break;
+        }
+        values_["stations_free"] = static_cast<double>(most.size());
+        values_["swing_ways_tried"] = static_cast<double>(tried);
+        values_["swing_check_trunks"] = static_cast<double>(checker->trunkCount());
+        if (most.empty()) {
+          m_.pending = holdCommand();
+          return failed("scan_failed", "the cabin's swing to every scan station is blocked (either way round, from "
+                                       "either end of the sweep): " + first_block.describe());
+        }
+        best = std::move(most);
       }
       targets_ = best;
       values_["cabin_turn_rad"] = targets_.front() - yaw_;

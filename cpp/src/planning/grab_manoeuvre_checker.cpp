@@ -3,10 +3,14 @@
 #include <fcl/narrowphase/collision.h>
 #include <fcl/narrowphase/collision_object.h>
 #include <fcl/geometry/shape/box.h>
+#include <fcl/geometry/shape/capsule.h>
 #include <fcl/geometry/shape/cylinder.h>
 
+#include <Eigen/Geometry>
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <sstream>
 
 #include "sylva/core/error.hpp"
 
@@ -20,6 +24,19 @@ void GrabCheckConfig::validate() const {
   require(std::isfinite(arm_thickness_m) && arm_thickness_m > 0.0, "GrabCheckConfig.arm_thickness_m must be > 0");
   require(std::isfinite(target_match_radius_m) && target_match_radius_m >= 0.0,
           "GrabCheckConfig.target_match_radius_m must be >= 0");
+  require(std::isfinite(boom_radius_m) && boom_radius_m > 0.0, "GrabCheckConfig.boom_radius_m must be > 0");
+  require(std::isfinite(dipper_radius_m) && dipper_radius_m > 0.0, "GrabCheckConfig.dipper_radius_m must be > 0");
+  require(std::isfinite(gripper_radius_m) && gripper_radius_m > 0.0, "GrabCheckConfig.gripper_radius_m must be > 0");
+}
+
+std::string SwingCheck::describe() const {
+  if (free) return "free";
+  std::ostringstream os;
+  os.precision(3);
+  os << "the " << part << " touches the trunk at (" << trunk.position.x() << ", " << trunk.position.y()
+     << ") (radius " << trunk.radius_m << " m, " << trunk_distance_m << " m from the slewing axis) at cabin yaw "
+     << blocked_yaw_rad << " rad";
+  return os.str();
 }
 
 namespace {
@@ -109,16 +126,19 @@ bool collide(const fcl::CollisionObjectd& a, const fcl::CollisionObjectd& b) {
 
 namespace {
 /// The trunks near a manoeuvre from `b` within `influence`, without the target tree.
+/// `indices`, if given, receives the index in `trunks` of each obstacle.
 std::vector<fcl::CollisionObjectd> trunksNear(const std::vector<Trunk>& trunks,
                                               const std::vector<std::shared_ptr<fcl::Cylinderd>>& shapes,
                                               const Eigen::Vector2d& b, const Eigen::Vector2d& target,
-                                              double influence, double target_match_radius_m) {
+                                              double influence, double target_match_radius_m,
+                                              std::vector<std::size_t>* indices = nullptr) {
   std::vector<fcl::CollisionObjectd> obstacles;
   for (std::size_t i = 0; i < trunks.size(); ++i) {
     const Trunk& t = trunks[i];
     if (target.allFinite() && (t.position - target).norm() <= target_match_radius_m) continue;
     if ((t.position - b).norm() > influence + t.radius_m) continue;
     obstacles.emplace_back(shapes[i], makeTransform({t.position.x(), t.position.y(), t.base_z_m + 0.5 * t.height_m}, 0.0));
+    if (indices != nullptr) indices->push_back(i);
   }
   return obstacles;
 }
@@ -156,30 +176,124 @@ struct GrabManoeuvreChecker::Turn {
   }
 };
 
-bool GrabManoeuvreChecker::isTurnFree(const Pose2& base, double from_yaw_rad, double turn_rad,
-                                      const Eigen::Vector2d& target, double clearance_m) const {
+namespace {
+/// A link of the arm as a capsule from `a` to `b` in the cabin frame (the base frame turned
+/// by the cabin yaw).
+struct Part {
+  const char* name;
+  std::shared_ptr<fcl::CollisionGeometryd> grown;  // radius + clearance
+  std::shared_ptr<fcl::CollisionGeometryd> bare;   // radius only
+  Eigen::Isometry3d in_cabin = Eigen::Isometry3d::Identity();  // shape frame (z along the part) in the cabin frame
+};
+
+Part capsulePart(const char* name, const Eigen::Vector3d& a, const Eigen::Vector3d& b, double radius, double clearance) {
+  const Eigen::Vector3d d = b - a;
+  const double len = std::max(d.norm(), 1e-3);
+  Part p{name, std::make_shared<fcl::Capsuled>(radius + clearance, len), std::make_shared<fcl::Capsuled>(radius, len)};
+  p.in_cabin.translation() = 0.5 * (a + b);
+  if (d.norm() > 1e-9) p.in_cabin.linear() = Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitZ(), d).toRotationMatrix();
+  return p;
+}
+}  // namespace
+
+SwingCheck GrabManoeuvreChecker::checkSwing(const machine::HeapKinematics& kinematics, const Pose3& base_in_map,
+                                            const machine::ArmJoints& arm, double from_yaw_rad, double turn_rad,
+                                            const Eigen::Vector2d& target, double clearance_m) const {
   require(std::isfinite(from_yaw_rad) && std::isfinite(turn_rad),
-          "GrabManoeuvreChecker::isTurnFree: the cabin yaw and the turn must be finite");
-  require(std::isfinite(clearance_m) && clearance_m >= 0.0, "GrabManoeuvreChecker::isTurnFree: clearance_m must be >= 0");
+          "GrabManoeuvreChecker::checkSwing: the cabin yaw and the turn must be finite");
+  require(std::isfinite(clearance_m) && clearance_m >= 0.0, "GrabManoeuvreChecker::checkSwing: clearance_m must be >= 0");
+  require(base_in_map.translation.allFinite() && base_in_map.rotation.coeffs().allFinite(),
+          "GrabManoeuvreChecker::checkSwing: base_in_map must be finite");
+  require(std::isfinite(arm.boom_rad) && std::isfinite(arm.dipper_rad) && std::isfinite(arm.telescope_m),
+          "GrabManoeuvreChecker::checkSwing: the arm joints must be finite");
   const Impl& m = *impl_;
-  const double influence = std::max(m.model.arm_retracted_reach_m, m.model.cabin_swing_radius_m) + clearance_m + 1.0;
-  const auto obstacles = trunksNear(m.trunks, m.trunk_shapes, base.translation(), target, influence,
-                                    m.config.target_match_radius_m);
-  return Turn::free(m, base, from_yaw_rad, turn_rad, clearance_m, obstacles);
+  const machine::HeapKinematicsConfig& k = kinematics.config();
+  const GrabCheckConfig& c = m.config;
+  // The arm in its cabin x-z plane (HeapKinematics' chain): pivot, boom tip, arm tip, gripper.
+  const Eigen::Vector3d pivot(k.boom_pivot_x_m, 0.0, k.boom_pivot_z_m);
+  const double a12 = arm.boom_rad + arm.dipper_rad;
+  const Eigen::Vector3d elbow = pivot + k.boom_length_m * Eigen::Vector3d(std::cos(arm.boom_rad), 0.0, std::sin(arm.boom_rad));
+  const Eigen::Vector3d tip = elbow + (k.dipper_length_m + arm.telescope_m) * Eigen::Vector3d(std::cos(a12), 0.0, std::sin(a12));
+  const Eigen::Vector3d gripper = tip - Eigen::Vector3d(0.0, 0.0, k.gripper_drop_m);
+  const std::array<Part, 3> links = {capsulePart("boom", pivot, elbow, c.boom_radius_m, clearance_m),
+                                     capsulePart("dipper", elbow, tip, c.dipper_radius_m, clearance_m),
+                                     capsulePart("gripper", tip, gripper, c.gripper_radius_m, clearance_m)};
+  // The trunks within reach: a point r from the slewing axis and h above the base origin
+  // is at most r + |h| sin(tilt) from the base in the map's horizontal, at any cabin yaw.
+  const double thickest = std::max({c.boom_radius_m, c.dipper_radius_m, c.gripper_radius_m});
+  const double thinnest = std::min({c.boom_radius_m, c.dipper_radius_m, c.gripper_radius_m});
+  const Eigen::Vector3d up = base_in_map.rotation * Eigen::Vector3d::UnitZ();
+  const double sin_tilt = up.head<2>().norm();
+  double reach = 0.0;
+  double radial = 0.0;  // the farthest from the slewing axis: how far a point moves per radian of swing
+  for (const Eigen::Vector3d& e : {pivot, elbow, tip, gripper}) {
+    const double r = std::abs(e.x()) + thickest;
+    reach = std::max(reach, r + (std::abs(e.z()) + thickest) * sin_tilt);
+    radial = std::max(radial, r);
+  }
+  std::vector<std::size_t> index;
+  const Eigen::Vector2d b = base_in_map.translation.head<2>();
+  const auto obstacles = trunksNear(m.trunks, m.trunk_shapes, b, target, reach + clearance_m,
+                                    c.target_match_radius_m, &index);
+  SwingCheck result;
+  if (obstacles.empty()) return result;
+
+  const Eigen::Isometry3d base = base_in_map.isometry();
+  // Samples no further apart than half the thinnest link's radius at the farthest point, and
+  // never more than turn_step_rad.
+  const double step = std::min(c.turn_step_rad, 0.5 * (thinnest + clearance_m) / radial);
+  const auto steps = static_cast<int>(std::ceil(std::abs(turn_rad) / step));
+  std::vector<char> grown(obstacles.size(), 1);
+  const auto touches = [&](const Part& part, const Eigen::Isometry3d& cabin_in_map, std::size_t i) {
+    const Eigen::Isometry3d pose = cabin_in_map * part.in_cabin;
+    fcl::Transform3d tf = fcl::Transform3d::Identity();
+    tf.linear() = pose.linear();
+    tf.translation() = pose.translation();
+    const fcl::CollisionObjectd obj(grown[i] ? part.grown : part.bare, tf);
+    return collide(obj, obstacles[i]);
+  };
+  const auto block = [&](const Part& part, double yaw, std::size_t i) {
+    result.free = false;
+    result.part = part.name;
+    result.blocked_yaw_rad = yaw;
+    result.trunk = m.trunks[index[i]];
+    result.trunk_distance_m = (result.trunk.position - b).norm();
+  };
+  const Eigen::Isometry3d cabin_at_start = base * Eigen::AngleAxisd(from_yaw_rad, Eigen::Vector3d::UnitZ());
+  // A trunk the grown links touch where the machine stands already: tested without the margin.
+  for (std::size_t i = 0; i < obstacles.size(); ++i) {
+    bool near = false;
+    for (const Part& l : links) near = near || touches(l, cabin_at_start, i);
+    if (near) grown[i] = 0;
+  }
+  for (int s = 0; s <= steps; ++s) {
+    const double yaw = from_yaw_rad + (steps == 0 ? 0.0 : turn_rad * s / steps);
+    const Eigen::Isometry3d cabin_in_map = base * Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ());
+    result.poses = s + 1;
+    for (const Part& l : links) {
+      for (std::size_t i = 0; i < obstacles.size(); ++i) {
+        if (touches(l, cabin_in_map, i)) {
+          block(l, yaw, i);
+          return result;
+        }
+      }
+    }
+  }
+  return result;
 }
 
-double GrabManoeuvreChecker::freeTurn(const Pose2& base, double from_yaw_rad, double to_yaw_rad, double then_rad,
-                                      const Eigen::Vector2d& target, double clearance_m) const {
-  require(std::isfinite(to_yaw_rad) && std::isfinite(then_rad),
-          "GrabManoeuvreChecker::freeTurn: the yaw to turn to and the turn after it must be finite");
-  const auto free = [&](double turn) {
-    return isTurnFree(base, from_yaw_rad, turn, target, clearance_m) &&
-           (then_rad == 0.0 || isTurnFree(base, from_yaw_rad + turn, then_rad, target, clearance_m));
-  };
+double GrabManoeuvreChecker::freeSwing(const machine::HeapKinematics& kinematics, const Pose3& base_in_map,
+                                       const machine::ArmJoints& arm, double from_yaw_rad, double to_yaw_rad,
+                                       const Eigen::Vector2d& target, double clearance_m, SwingCheck* blocked) const {
+  require(std::isfinite(to_yaw_rad), "GrabManoeuvreChecker::freeSwing: the yaw to turn to must be finite");
   const double short_turn = wrapAngle(to_yaw_rad - from_yaw_rad);
-  if (short_turn == 0.0 || free(short_turn)) return short_turn;
+  if (short_turn == 0.0) return 0.0;
+  const SwingCheck short_way = checkSwing(kinematics, base_in_map, arm, from_yaw_rad, short_turn, target, clearance_m);
+  if (short_way.free) return short_turn;
   const double long_turn = short_turn - std::copysign(2.0 * M_PI, short_turn);
-  return free(long_turn) ? long_turn : short_turn;
+  if (checkSwing(kinematics, base_in_map, arm, from_yaw_rad, long_turn, target, clearance_m).free) return long_turn;
+  if (blocked != nullptr) *blocked = short_way;
+  return std::numeric_limits<double>::quiet_NaN();
 }
 
 bool GrabManoeuvreChecker::isFree(const Pose2& base, const Eigen::Vector2d& target) const {

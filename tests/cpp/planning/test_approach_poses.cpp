@@ -145,44 +145,6 @@ TEST(ApproachPoses, GrabManoeuvreCheckWithFcl) {
   EXPECT_THROW(GrabManoeuvreChecker(kModel, {{{0, 0}, -1.0, 10, 0}}), InvalidArgument);
 }
 
-TEST(ApproachPoses, CabinSwingGoesTheFreeWayRound) {
-  // A machine at its approach pose (yaw 0) with the tree 5.6 m away at -140 deg: the scan
-  // sweep's first station is at -170 deg. A trunk 2.75 m out at -80 deg lies 0.1 m past the
-  // retracted arm's 2.4 m: the approach check (the turn to the tree, the pose as planned)
-  // passes, but the clockwise swing catches it once the base stops a little off that pose;
-  // counter-clockwise the swing passes two trunks 4.8 m out.
-  const Pose2 base(16.75, 29.28, 0.0);
-  const auto around = [&](double dist, double deg) {
-    return Eigen::Vector2d(base.x + dist * std::cos(deg * M_PI / 180.0), base.y + dist * std::sin(deg * M_PI / 180.0));
-  };
-  const Eigen::Vector2d tree = around(5.6, -140.0);
-  const std::vector<Trunk> trunks = {{tree, 0.23, 15, 0},
-                                     {around(2.75, -79.8), 0.245, 15, 0},
-                                     {around(4.86, 89.0), 0.19, 15, 0},
-                                     {around(4.81, 41.2), 0.157, 15, 0}};
-  const GrabManoeuvreChecker grab(kModel, trunks);
-  EXPECT_TRUE(grab.isFree(base, tree));
-  const double first = -170.0 * M_PI / 180.0;
-  const double sweep = 63.0 * M_PI / 180.0;
-  EXPECT_TRUE(grab.isTurnFree(base, 0.0, first, tree, 0.0));
-  EXPECT_FALSE(grab.isTurnFree(base, 0.0, first, tree, 0.2));
-  EXPECT_TRUE(grab.isTurnFree(base, 0.0, first + 2.0 * M_PI, tree, 0.2));
-  // The scan's swing: the long way round (+190 deg), and the cabin back from the tree the same way.
-  EXPECT_NEAR(grab.freeTurn(base, 0.0, first, sweep, tree, 0.2), first + 2.0 * M_PI, 1e-12);
-  EXPECT_NEAR(grab.freeTurn(base, 0.0, first, sweep, tree, 0.0), first, 1e-12);
-  const Eigen::Vector2d none = Eigen::Vector2d::Constant(std::nan(""));
-  const double at_tree = first + 2.0 * M_PI + sweep / 2.0;  // about -140 deg, counted counter-clockwise
-  EXPECT_NEAR(grab.freeTurn(base, at_tree, 0.0, 0.0, none, 0.2), -at_tree, 1e-12);
-  // Without the near trunk the short way is taken; blocked both ways, the short way too.
-  const GrabManoeuvreChecker open(kModel, {trunks[0], trunks[2], trunks[3]});
-  EXPECT_NEAR(open.freeTurn(base, 0.0, first, sweep, tree, 0.2), first, 1e-12);
-  const GrabManoeuvreChecker boxed(kModel, {trunks[0], trunks[1], {around(2.6, 100.0), 0.2, 15, 0}});
-  EXPECT_NEAR(boxed.freeTurn(base, 0.0, first, sweep, tree, 0.2), first, 1e-12);
-  EXPECT_THROW(grab.isTurnFree(base, 0.0, first, tree, -0.1), InvalidArgument);
-  EXPECT_THROW(grab.isTurnFree(base, std::nan(""), first, tree), InvalidArgument);
-  EXPECT_THROW(grab.freeTurn(base, 0.0, std::nan(""), 0.0, tree), InvalidArgument);
-}
-
 TEST(ApproachPoses, MapTrunksStandOnTheGroundBesideThem) {
   // A mapped stem: its cells' elevation is raised by the trunk's own returns (3.5 m over
   // ground at -0.2 m, as the mission's maps have it). The trunk stands on the ground beside

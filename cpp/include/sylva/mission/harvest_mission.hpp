@@ -135,13 +135,14 @@ struct HarvestMissionConfig {
   /// machine time (the 1 s hold, the bus round trip and margin), and takes it for a new stop
   /// only when it is still reported then or comes back after it cleared.
   double release_hold_max_s = 3.0;
-  /// Every cabin swing of the mission with the arm retracted (to the scan stations, back to
-  /// the driving position) goes the short way when the grab check's trunks leave it free by
-  /// this margin (m), else the long way round when that is free, else the short way. The
-  /// approach pose is planned without it; the base stops up to ~0.2 m beside that pose (the
-  /// follower's goal error) and the retracted arm of the machine reaches slightly past
-  /// MachineModel.arm_retracted_reach_m (boom, stick and gripper), so a swing the approach
-  /// check passed by centimetres catches the trunk.
+  /// The margin (m) by which every cabin swing of the mission (to the scan stations, the
+  /// grab's turn, back to the driving position) must clear the grab check's trunks, the
+  /// cabin and the arm's links checked at the base's 3-D pose
+  /// (planning::GrabManoeuvreChecker::checkSwing): the short way, else the long way round,
+  /// else not at all (the scan leaves stations out or fails, the grab and the retract fail,
+  /// each saying where). It covers the error of the base's pose and of the map's trunks;
+  /// the approach pose is planned without it, and the base stops up to ~0.2 m beside that
+  /// pose (the follower's goal error).
   double swing_clearance_m = 0.2;
   planning::MissionPlannerConfig mission_planner; ///< used when order == "optimized" (its planner = `planner`)
   /// Chassis control (paper Sec. 7.1); its timeout_s bounds each drive of the mission (a

@@ -4,13 +4,22 @@
 // then the arm extends in its vertical slab to the trunk. The swept cabin body, retracted
 // arm and extended arm are tested against trunk cylinders and, optionally, the terrain
 // (an elevation layer, as boxes of `terrain_cell_m`). The target trunk itself is excluded.
+//
+// The mission's swings (checkSwing(), freeSwing(): the scan stations, the grab's turn, the
+// retract) are tested on the arm's real swept volume instead: the arm's links (boom, dipper
+// with telescope, hanging gripper) at the arm's actual joints, carried by the base's full
+// 3-D pose (roll, pitch, height), against the trunk cylinders at the heights the links pass. On a chassis tilted towards a trunk, a link 3.5 m above the base
+// sweeps 3.5 sin(tilt) m further out in the map than in the base's plane (0.4 m at 6.8 deg),
+// which a planar reach cannot see.
 #include <Eigen/Core>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include "sylva/core/config.hpp"
 #include "sylva/core/pose.hpp"
+#include "sylva/machine/heap_kinematics.hpp"
 #include "sylva/machine/machine_model.hpp"
 #include "sylva/mapping/grid_map.hpp"
 
@@ -37,6 +46,14 @@ struct GrabCheckConfig {
   /// Trunks within this distance of the target position are the target tree (excluded).
   double target_match_radius_m = 1.0;
   std::string elevation_layer = "elevation";  ///< the terrain map's layer of ground heights (m)
+  /// Radius of the boom's capsule in the swing check (m): HEAP's boom as the simulator's
+  /// MuJoCo model has it (sim/simulated_machine_model.cpp).
+  double boom_radius_m = 0.2;
+  /// Radius of the dipper's capsule with the telescope in it (m), as the simulator's model.
+  double dipper_radius_m = 0.15;
+  /// Radius of the gripper's capsule (m), from the arm tip down to the gripper point
+  /// (gripper_drop_m below it): the simulator's 0.25 m gripper body.
+  double gripper_radius_m = 0.25;
 
   /// The fields for YAML and the CLI, by their C++ names.
   void visitFields(FieldVisitor& v) {
@@ -46,10 +63,29 @@ struct GrabCheckConfig {
     v.field("arm_thickness_m", arm_thickness_m);
     v.field("target_match_radius_m", target_match_radius_m);
     v.field("elevation_layer", elevation_layer);
+    v.field("boom_radius_m", boom_radius_m);
+    v.field("dipper_radius_m", dipper_radius_m);
+    v.field("gripper_radius_m", gripper_radius_m);
   }
   /// Throws InvalidArgument, naming the field, for a turn step outside (0, pi) or a cell,
   /// margin, thickness or radius that is negative, zero where it must be > 0, or not finite.
   void validate() const;
+};
+
+/// The outcome of a swing check (GrabManoeuvreChecker::checkSwing): free, or the first
+/// sampled pose of the swing that touches a trunk and what touches it.
+struct SwingCheck {
+  bool free = true;  ///< no sampled pose of the swing touches a trunk
+  /// Chassis-relative cabin yaw (rad, on the swing's own count: not wrapped) of the first
+  /// pose that touches a trunk; NaN when free.
+  double blocked_yaw_rad = std::numeric_limits<double>::quiet_NaN();
+  std::string part;  ///< the link that touches it: "boom", "dipper" or "gripper"; empty when free
+  Trunk trunk;       ///< the trunk it touches (valid when not free)
+  /// Horizontal distance (m) of that trunk's axis from the slewing axis; NaN when free.
+  double trunk_distance_m = std::numeric_limits<double>::quiet_NaN();
+  int poses = 0;  ///< sampled cabin yaws tested
+  /// One line for a log: "free", or the link, the cabin yaw and the trunk that blocks it.
+  std::string describe() const;
 };
 
 /// FCL test of the grab manoeuvre (cabin turn, arm extension) from a base pose against
@@ -67,29 +103,43 @@ class GrabManoeuvreChecker {
   GrabManoeuvreChecker& operator=(const GrabManoeuvreChecker&) = delete;
 
   /// True if the cabin turn and arm extension from `base` to the trunk at `target` are
-  /// collision-free. Thread-safe.
+  /// collision-free: the planning-time estimate at a planned pose (level base, the retracted
+  /// arm as a box of arm_retracted_reach_m at cabin height); the mission checks each swing
+  /// it makes with checkSwing() at the pose the base stands at. Thread-safe.
   bool isFree(const Pose2& base, const Eigen::Vector2d& target) const;
-  /// True if the cabin body and the retracted arm turn free of the trunks from the cabin yaw
-  /// `from_yaw_rad` (relative to the chassis of `base`, rad) through the signed angle
-  /// `turn_rad` (positive counter-clockwise, any magnitude: a turn the long way round is
-  /// checked the long way), with both grown by `clearance_m` (m, >= 0: the base's error
-  /// about the pose, the trunks' in the map). Trunks within target_match_radius_m of
-  /// `target` are left out (a non-finite `target`: none). Throws InvalidArgument for a
-  /// non-finite yaw or turn or a negative clearance. Thread-safe.
-  bool isTurnFree(const Pose2& base, double from_yaw_rad, double turn_rad, const Eigen::Vector2d& target,
-                  double clearance_m = 0.0) const;
-  /// The cabin's way round to the chassis-relative yaw `to_yaw_rad` (mod 2 pi) from
-  /// `from_yaw_rad` and on through `then_rad` (a scan sweep; 0: none): the signed turn the
-  /// short way when isTurnFree() passes both parts with `clearance_m`, else the long way
-  /// round when it passes those, else the short way. Throws as isTurnFree(). Thread-safe.
-  double freeTurn(const Pose2& base, double from_yaw_rad, double to_yaw_rad, double then_rad,
-                  const Eigen::Vector2d& target, double clearance_m = 0.0) const;
+  /// The cabin's swing from the chassis-relative yaw `from_yaw_rad` through the signed
+  /// `turn_rad` (rad, positive counter-clockwise, any magnitude: a turn the long way round is
+  /// checked the long way) with the arm held at `arm`, the base at `base_in_map` (its full
+  /// 3-D pose: position with the ground height, roll, pitch, yaw). Tested: the arm's links as
+  /// capsules (boom, dipper with telescope, gripper hanging gripper_drop_m below the tip;
+  /// radii from the config), grown by `clearance_m` (m, >= 0: the error of the base's pose and
+  /// of the map's trunks), at cabin yaws spaced so no link point moves more than half a
+  /// link's radius between two, against the trunk cylinders. The cabin body is not: its
+  /// model is the circle of cabin_swing_radius_m its tail sweeps, the same at every yaw, so a
+  /// swing cannot bring it closer to a trunk than it stands (isFree() keeps it clear at the
+  /// planned pose). A trunk that
+  /// the grown links touch at the swing's start already is tested without the clearance (the
+  /// machine is there: the swing must not come closer than touching). Trunks within
+  /// target_match_radius_m of `target` are left out (a non-finite `target`: none). Throws
+  /// InvalidArgument for a non-finite yaw, turn, pose or joint, or a negative clearance.
+  /// Thread-safe.
+  SwingCheck checkSwing(const machine::HeapKinematics& kinematics, const Pose3& base_in_map,
+                        const machine::ArmJoints& arm, double from_yaw_rad, double turn_rad,
+                        const Eigen::Vector2d& target, double clearance_m = 0.0) const;
+  /// The cabin's free way to the chassis-relative yaw `to_yaw_rad` (mod 2 pi) from
+  /// `from_yaw_rad` as checkSwing() tests it: the signed turn the short way when that is
+  /// free, else the long way round when that is, else NaN (blocked both ways; `blocked`, if
+  /// given, then holds the short way's check). 0 when the cabin is there already. Throws as
+  /// checkSwing(). Thread-safe.
+  double freeSwing(const machine::HeapKinematics& kinematics, const Pose3& base_in_map, const machine::ArmJoints& arm,
+                   double from_yaw_rad, double to_yaw_rad, const Eigen::Vector2d& target, double clearance_m = 0.0,
+                   SwingCheck* blocked = nullptr) const;
   /// The number of trunks the checker tests against.
   std::size_t trunkCount() const;
 
  private:
   struct Impl;
-  struct Turn;  // the cabin and retracted-arm sweep shared by isFree() and isTurnFree()
+  struct Turn;  // the cabin and retracted-arm sweep of isFree() (the planned pose, planar)
   std::unique_ptr<Impl> impl_;
 };
 

@@ -1,0 +1,139 @@
+// The cabin's swing on the arm's real swept volume (GrabManoeuvreChecker::checkSwing):
+// the arm's links at their joints, the base's 3-D pose, the trunks at the heights the
+// links pass.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "sylva/core/error.hpp"
+#include "sylva/machine/heap_kinematics.hpp"
+#include "sylva/planning/arm_planner.hpp"
+#include "sylva/planning/grab_manoeuvre_checker.hpp"
+
+using namespace sylva;
+using namespace sylva::planning;
+
+namespace {
+const machine::MachineModel kModel = machine::MachineModel::heapDefault();
+const machine::HeapKinematics kKin;
+const Eigen::Vector2d kNone = Eigen::Vector2d::Constant(std::nan(""));
+
+double deg(double d) { return d * M_PI / 180.0; }
+
+/// The planner's retract pose (the arm during every swing of the mission): the dipper runs
+/// down from 5.5 m to 3.0 m above the base, 2.0-2.45 m out; the gripper hangs below its tip.
+machine::ArmJoints retracted() {
+  const ArmPlannerConfig c;
+  machine::ArmJoints q;
+  q.boom_rad = c.retract_boom_rad;
+  q.dipper_rad = c.retract_dipper_rad;
+  q.telescope_m = c.retract_telescope_m;
+  return q;
+}
+
+/// A base at (10, 10) on ground at `z`, heading +x, rolled by `roll` (+: its right side,
+/// -y, down).
+Pose3 baseAt(double roll_rad, double z = 0.0) { return Pose3::fromRpy({10.0, 10.0, z}, roll_rad, 0.0, 0.0); }
+}  // namespace
+
+TEST(SwingCheck, TiltedTowardsATrunkTheArmSweepsFurtherOut) {
+  // A trunk to the right (-90 deg), its surface 3.0 m from the slewing axis; the target tree
+  // behind. The cabin swings from forward to -170 deg through the trunk's bearing.
+  const Trunk side{{10.0, 10.0 - 3.2}, 0.2, 15.0, 0.0};
+  // Behind and a little to the right: the turn to it (-170 deg, clockwise) passes the trunk.
+  const Eigen::Vector2d tree(10.0 + 5.0 * std::cos(deg(-170.0)), 10.0 + 5.0 * std::sin(deg(-170.0)));
+  const GrabManoeuvreChecker grab(kModel, {side, {tree, 0.2, 15.0, 0.0}});
+  const machine::ArmJoints arm = retracted();
+  // Level: the farthest link point (the gripper, 2.45 + 0.25 m) clears it by 0.3 m: free
+  // with the 0.2 m margin, and the planar approach check agrees.
+  const SwingCheck level = grab.checkSwing(kKin, baseAt(0.0), arm, 0.0, deg(-170.0), tree, 0.2);
+  EXPECT_TRUE(level.free) << level.describe();
+  EXPECT_TRUE(grab.isFree(Pose2(10.0, 10.0, 0.0), tree));
+  // Tilted 6.8 deg towards the trunk: the gripper's top, 3.0 m above the base, swings
+  // 0.34 m further out in the map's horizontal, past the margin. The planar check (the base
+  // level, 2.4 m of reach) passes the turn all the same; the 3-D one refuses it where the
+  // cabin faces the trunk.
+  const SwingCheck tilted = grab.checkSwing(kKin, baseAt(deg(6.8)), arm, 0.0, deg(-170.0), tree, 0.2);
+  ASSERT_FALSE(tilted.free);
+  EXPECT_TRUE(tilted.part == "dipper" || tilted.part == "gripper") << tilted.part;
+  EXPECT_NEAR(tilted.blocked_yaw_rad, deg(-90.0), deg(20.0));
+  EXPECT_NEAR(tilted.trunk_distance_m, 3.2, 1e-9);
+  EXPECT_NE(tilted.describe().find("touches the trunk at (10, 6.8)"), std::string::npos) << tilted.describe();
+  // Tilted away from it, the arm leans inwards there: free.
+  const SwingCheck away = grab.checkSwing(kKin, baseAt(deg(-6.8)), arm, 0.0, deg(-170.0), tree, 0.2);
+  EXPECT_TRUE(away.free) << away.describe();
+  EXPECT_GT(away.poses, 36);  // finer than the 5 deg step: half the thinnest link's radius at the farthest point
+  // The other way round (counter-clockwise, +190 deg) passes nothing: free, and freeSwing
+  // takes it.
+  EXPECT_TRUE(grab.checkSwing(kKin, baseAt(deg(6.8)), arm, 0.0, deg(190.0), tree, 0.2).free);
+  EXPECT_NEAR(grab.freeSwing(kKin, baseAt(deg(6.8)), arm, 0.0, deg(-170.0), tree, 0.2), deg(190.0), 1e-12);
+  EXPECT_NEAR(grab.freeSwing(kKin, baseAt(0.0), arm, 0.0, deg(-170.0), tree, 0.2), deg(-170.0), 1e-12);
+}
+
+TEST(SwingCheck, TheTrunksAtTheHeightsTheLinksPass) {
+  const machine::ArmJoints arm = retracted();
+  // A 1.5 m stump 2.6 m out: below the cabin (1.0 m up, 2.0 m radius) it stands outside
+  // the cabin's circle, and the gripper's lowest point (2.2 m up less its radius) passes
+  // above it. A standing trunk there is hit.
+  const Trunk stump{{10.0, 10.0 - 2.6}, 0.2, 1.5, 0.0};
+  EXPECT_TRUE(GrabManoeuvreChecker(kModel, {stump}).checkSwing(kKin, baseAt(0.0), arm, 0.0, deg(-180.0), kNone).free);
+  const Trunk standing{{10.0, 10.0 - 2.6}, 0.2, 15.0, 0.0};
+  EXPECT_FALSE(
+      GrabManoeuvreChecker(kModel, {standing}).checkSwing(kKin, baseAt(0.0), arm, 0.0, deg(-180.0), kNone).free);
+  // The base's height counts: the same stump on ground 1 m higher than the base's reaches
+  // the gripper.
+  const Trunk raised{{10.0, 10.0 - 2.6}, 0.2, 1.5, 1.0};
+  EXPECT_FALSE(GrabManoeuvreChecker(kModel, {raised}).checkSwing(kKin, baseAt(0.0), arm, 0.0, deg(-180.0), kNone).free);
+  EXPECT_TRUE(GrabManoeuvreChecker(kModel, {raised}).checkSwing(kKin, baseAt(0.0, 1.0), arm, 0.0, deg(-180.0), kNone).free);
+  // The arm's actual joints count: stretched out (boom 0.2 rad down, dipper in line) it
+  // passes 1.3 m above the ground 5 m out and sweeps a stump there; retracted, it does not.
+  machine::ArmJoints out;
+  out.boom_rad = -0.2;
+  out.dipper_rad = 0.0;
+  EXPECT_FALSE(GrabManoeuvreChecker(kModel, {{{10.0, 10.0 - 5.0}, 0.2, 1.5, 0.0}})
+                   .checkSwing(kKin, baseAt(0.0), out, 0.0, deg(-180.0), kNone)
+                   .free);
+  EXPECT_TRUE(GrabManoeuvreChecker(kModel, {{{10.0, 10.0 - 5.0}, 0.2, 1.5, 0.0}})
+                  .checkSwing(kKin, baseAt(0.0), arm, 0.0, deg(-180.0), kNone)
+                  .free);
+}
+
+TEST(SwingCheck, BlockedBothWaysAndTheTargetLeftOut) {
+  const machine::ArmJoints arm = retracted();
+  // Trunks 2.6 m out on both sides: to face backwards the cabin has no free way.
+  const Trunk right{{10.0, 10.0 - 2.6}, 0.2, 15.0, 0.0};
+  const Trunk left{{10.0, 10.0 + 2.6}, 0.2, 15.0, 0.0};
+  const GrabManoeuvreChecker boxed(kModel, {right, left});
+  SwingCheck blocked;
+  EXPECT_TRUE(std::isnan(boxed.freeSwing(kKin, baseAt(0.0), arm, 0.0, deg(180.0) - 0.1, kNone, 0.2, &blocked)));
+  EXPECT_FALSE(blocked.free);
+  EXPECT_FALSE(blocked.describe().empty());
+  EXPECT_EQ(boxed.freeSwing(kKin, baseAt(0.0), arm, 0.3, 0.3, kNone, 0.2), 0.0);  // there already
+  // The trunk at the target is the tree the arm goes to: left out.
+  EXPECT_TRUE(boxed.checkSwing(kKin, baseAt(0.0), arm, 0.0, deg(-120.0), right.position, 0.2).free);
+  // A trunk the margin already overlaps where the machine stands is tested without it: the
+  // cabin turns away from a trunk 0.1 m past the gripper, not towards it.
+  const GrabManoeuvreChecker close(kModel, {{{10.0 + 2.95, 10.0}, 0.2, 15.0, 0.0}});
+  EXPECT_TRUE(close.checkSwing(kKin, baseAt(0.0), arm, 0.0, deg(90.0), kNone, 0.2).free);
+  EXPECT_FALSE(GrabManoeuvreChecker(kModel, {{{10.0 + 2.75, 10.0}, 0.2, 15.0, 0.0}})
+                   .checkSwing(kKin, baseAt(0.0), arm, 0.0, deg(90.0), kNone, 0.2)
+                   .free);  // touching without the margin: blocked at once
+}
+
+TEST(SwingCheck, BadInputIsAnError) {
+  const GrabManoeuvreChecker grab(kModel, {});
+  const machine::ArmJoints arm = retracted();
+  EXPECT_TRUE(grab.checkSwing(kKin, baseAt(0.0), arm, 0.0, 1.0, kNone).free);  // no trunks
+  EXPECT_THROW(grab.checkSwing(kKin, baseAt(0.0), arm, std::nan(""), 1.0, kNone), InvalidArgument);
+  EXPECT_THROW(grab.checkSwing(kKin, baseAt(0.0), arm, 0.0, 1.0, kNone, -0.1), InvalidArgument);
+  Pose3 bad = baseAt(0.0);
+  bad.translation.z() = std::nan("");
+  EXPECT_THROW(grab.checkSwing(kKin, bad, arm, 0.0, 1.0, kNone), InvalidArgument);
+  machine::ArmJoints nan_arm = arm;
+  nan_arm.boom_rad = std::nan("");
+  EXPECT_THROW(grab.checkSwing(kKin, baseAt(0.0), nan_arm, 0.0, 1.0, kNone), InvalidArgument);
+  EXPECT_THROW(grab.freeSwing(kKin, baseAt(0.0), arm, 0.0, std::nan(""), kNone), InvalidArgument);
+  GrabCheckConfig c;
+  c.dipper_radius_m = 0.0;
+  EXPECT_THROW(c.validate(), InvalidArgument);
+}
