@@ -44,6 +44,7 @@ inline py::dict machineStateToDict(const machine::MachineState& s) {
   arm["gripper_pitch_rad"] = s.arm.gripper_pitch_rad;
   arm["gripper_yaw_rad"] = s.arm.gripper_yaw_rad;
   arm["gripper_opening"] = s.arm.gripper_opening;
+  arm["gripper_holding"] = s.arm.gripper_holding;
   arm["velocity"] = py::make_tuple(s.arm.velocity[0], s.arm.velocity[1], s.arm.velocity[2]);
   d["arm"] = arm;
   py::dict imu;

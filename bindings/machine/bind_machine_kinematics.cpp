@@ -47,6 +47,8 @@ void bind_machine_kinematics(py::module_& m) {
       .def_readwrite("boom_length_m", &HeapKinematicsConfig::boom_length_m)
       .def_readwrite("dipper_length_m", &HeapKinematicsConfig::dipper_length_m)
       .def_readwrite("telescope_max_m", &HeapKinematicsConfig::telescope_max_m)
+      .def_readwrite("gripper_jaw_span_m", &HeapKinematicsConfig::gripper_jaw_span_m)
+      .def_readwrite("gripper_close_time_s", &HeapKinematicsConfig::gripper_close_time_s)
       .def_readwrite("pump_flow_max_m3ps", &HeapKinematicsConfig::pump_flow_max_m3ps)
       .def_readwrite("boom_cylinder", &HeapKinematicsConfig::boom_cylinder)
       .def_readwrite("dipper_cylinder", &HeapKinematicsConfig::dipper_cylinder)

@@ -83,7 +83,9 @@ void bind_mission_harvest(py::module_& m) {
   gc.def(py::init<>())
       .def_readwrite("gripper_open_s", &GrabConfig::gripper_open_s)
       .def_readwrite("release_after_grab", &GrabConfig::release_after_grab)
-      .def_readwrite("check_manoeuvre", &GrabConfig::check_manoeuvre);
+      .def_readwrite("check_manoeuvre", &GrabConfig::check_manoeuvre)
+      .def_readwrite("diameter_tolerance_m", &GrabConfig::diameter_tolerance_m)
+      .def_readwrite("diameter_tolerance_fraction", &GrabConfig::diameter_tolerance_fraction);
   bindings::addConfigYaml(gc);
 
   py::class_<HarvestMissionConfig> hc(m, "HarvestMissionConfig", "Everything the harvesting mission is tuned by.");

@@ -27,6 +27,7 @@ py::dict estimateToDict(const EstimatedState& e) {
   arm["telescope_m"] = e.arm.telescope_m;
   arm["gripper_yaw_rad"] = e.arm.gripper_yaw_rad;
   arm["gripper_opening"] = e.arm.gripper_opening;
+  arm["gripper_holding"] = e.arm.gripper_holding;
   d["arm"] = arm;
   py::list legs;
   for (const auto& l : e.legs) {

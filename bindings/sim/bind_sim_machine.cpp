@@ -114,6 +114,8 @@ void bind_sim_machine(py::module_& m) {
            "Runs `cycles` control cycles, renewing the last accepted command before each (one that was rejected, "
            "replaced by a safe stop or timed out is not renewed); False on a fault.")
       .def("true_pose", &SimulatedMachine::truePose)
+      .def("held_tree_ids", &SimulatedMachine::heldTreeIds,
+           "Ground truth for scoring a grab: ids of the world trees whose stems the jaws closed on (empty: none).")
       .def("terrain_height", &SimulatedMachine::terrainHeight, py::arg("x"), py::arg("y"))
       .def("mjcf", &SimulatedMachine::mjcf)
       .def("inject_fault", &SimulatedMachine::injectFault, py::arg("fault"),

@@ -65,6 +65,8 @@ kinematics:
   dipper_min_rad: -2.7
   dipper_max_rad: 0.1
   gripper_yaw_limit_rad: 3.14159
+  gripper_jaw_span_m: 0.9       # open jaws' distance: the gripper's 0.9 m width
+  gripper_close_time_s: 2.0     # jaws fully open to closed
   # Cylinders: l(q) = sqrt(a^2 + b^2 - 2 a b cos(q + offset)); lever_a_m = 0 is linear
   boom_cylinder:
     lever_a_m: 1

@@ -779,7 +779,8 @@ def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_aft
     events, outcomes_seen = [], [0]
     kin = machine_mod.HeapKinematics()  # the simulated machine's (default) kinematics
     true_ids = {t["id"]: t.get("true_id", -1) for t in targets}
-    grasp_truth = {}  # tree id -> gripper position and true-axis error when the gripper closed
+    # tree id -> gripper position, true-axis error and the trees the jaws hold when they closed
+    grasp_truth = {}
     t_wall = time.monotonic()
 
     def on_event(e):
@@ -794,7 +795,14 @@ def run_mission(world, grid, targets, out_dir, faults=(), resume=False, stop_aft
         if e.task == "grab_tree" and e.event == "succeeded":
             g = true_gripper_position(simm, kin)
             err = true_axis_error(world, true_ids.get(e.tree, -1), g)
-            grasp_truth[e.tree] = {"gripper_m": g.tolist(), "true_axis_error_m": err}
+            held = [int(i) for i in simm.held_tree_ids()]
+            true_id = true_ids.get(e.tree, -1)
+            grasp_truth[e.tree] = {"gripper_m": g.tolist(), "true_axis_error_m": err, "held_tree_ids": held,
+                                   "holds_target": None if true_id is None or true_id < 0 else int(true_id) in held,
+                                   "jaw_width_m": e.values.get("jaw_width_m")}
+            if grasp_truth[e.tree]["holds_target"] is False:
+                say_fn("    the jaws hold {} instead of the target (true tree {})".format(
+                    "true tree(s) {}".format(held) if held else "no stem", true_id))
             if math.isfinite(err):
                 say_fn("    gripper closed {:.3f} m from the true trunk axis".format(err))
         director.on_event(e)
@@ -930,6 +938,10 @@ def summarize(result, targets, extra=None):
             "grasp_error_m": None if not math.isfinite(o["grasp_error_m"]) else o["grasp_error_m"],
             "true_axis_error_m": _finite_or_none(result.get("grasp_truth", {}).get(o["tree_id"], {}).get(
                 "true_axis_error_m", float("nan"))),
+            # The simulator's ground truth of what the jaws closed on (None: no true tree to compare).
+            "holds_target": result.get("grasp_truth", {}).get(o["tree_id"], {}).get("holds_target"),
+            "held_tree_ids": result.get("grasp_truth", {}).get(o["tree_id"], {}).get("held_tree_ids"),
+            "jaw_width_m": result.get("grasp_truth", {}).get(o["tree_id"], {}).get("jaw_width_m"),
             "true_tree_id": t.get("true_id"),
         })
         if failure is not None and o["status"] == "pending" and not o["reason"]:
@@ -943,6 +955,8 @@ def summarize(result, targets, extra=None):
         "trees_selected": len(targets),
         "trees_grabbed": len(grabbed),
         "trees_grabbed_blind": sum(p["status"] == "grabbed_blind" for p in per_tree),
+        # Grabbed by the mission's jaw sensor, but the jaws hold another stem or none (ground truth).
+        "trees_grabbed_not_holding_target": sum(p["holds_target"] is False for p in grabbed),
         "trees_skipped": sum(p["status"] == "skipped" for p in per_tree),
         "trees_pending": sum(p["status"] == "pending" for p in per_tree),
         "trees": per_tree,

@@ -96,3 +96,19 @@ def test_stand_model_standgen_refuses_an_explicit_layouts_naming_both():
     h = subprocess.run([sys.executable, "-m", "sylva", "eval", "mission", "--help"], capture_output=True, text=True,
                        timeout=120)
     assert "refused with --stand-model standgen" in " ".join(h.stdout.split()), h.stdout
+
+
+def test_a_grab_whose_jaws_hold_another_stem_or_none_is_not_counted_grabbed():
+    """The mission's jaw sensor said grabbed, the simulator's ground truth has another stem (or
+    none) between the jaws: not grabbed, not within 0.1 m, and named in not_grabbed."""
+    wrong = dict(_tree("grabbed", 0.526), holds_target=False, held_tree_ids=[17])
+    empty = dict(_tree("grabbed_blind", 0.3), holds_target=False, held_tree_ids=[])
+    good = dict(_tree("grabbed", 0.02), holds_target=True, held_tree_ids=[4])
+    unknown = _tree("grabbed", 0.03)  # no ground truth to compare: the mission's word stands
+    cell = mission_eval.figures([_row("alley", 0.1, 5, [wrong, empty, good, unknown])])
+    assert cell["trees_grabbed"] == 2
+    assert cell["trees_within_0_1m"] == 2
+    assert cell["grabbed_not_holding_target"] == 2
+    assert cell["grabbed_blind"] == 0
+    assert cell["not_grabbed"] == {"grabbed: the jaws hold true tree(s) [17], not the target": 1,
+                                   "grabbed_blind: the jaws hold no stem, not the target": 1}, cell["not_grabbed"]

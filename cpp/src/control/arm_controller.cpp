@@ -39,6 +39,7 @@ void ArmControllerConfig::visitFields(FieldVisitor& v) {
   v.field("open_gripper_while_tracking", open_gripper_while_tracking);
   v.field("gripper_closed_opening", gripper_closed_opening);
   v.field("gripper_close_timeout_s", gripper_close_timeout_s);
+  v.field("gripper_stall_s", gripper_stall_s);
 }
 
 void ArmControllerConfig::validate() const {
@@ -62,6 +63,7 @@ void ArmControllerConfig::validate() const {
   require(std::isfinite(gripper_closed_opening) && gripper_closed_opening >= 0.0 && gripper_closed_opening < 1.0,
           n + "gripper_closed_opening must be in [0, 1)");
   positive(gripper_close_timeout_s, "gripper_close_timeout_s");
+  positive(gripper_stall_s, "gripper_stall_s");
 }
 
 ArmController::ArmController(const machine::HeapKinematics& kinematics, const ArmControllerConfig& config)
@@ -204,12 +206,20 @@ ArmControlStep ArmController::update(const machine::MachineState& state, machine
     if (within_tol_s_ >= c.settle_hold_s) {
       phase_ = close_gripper_ ? Phase::Closing : Phase::Done;
       phase_time_s_ = 0.0;
+      narrowest_opening_ = state.arm.gripper_opening;
+      narrowed_at_s_ = 0.0;
       if (!close_gripper_) status_ = ArmTrackingStatus::Reached;
     } else if (phase_time_s_ > c.settle_timeout_s) {
       status_ = ArmTrackingStatus::Timeout;
     }
   } else if (phase_ == Phase::Closing) {
-    if (state.arm.gripper_opening <= c.gripper_closed_opening) {
+    // Closed, or stopped on what is between the jaws (a stem): the grab task judges which.
+    if (state.arm.gripper_opening < narrowest_opening_ - 0.005) {
+      narrowest_opening_ = state.arm.gripper_opening;
+      narrowed_at_s_ = phase_time_s_;
+    }
+    const bool stopped = state.arm.gripper_holding || phase_time_s_ - narrowed_at_s_ >= c.gripper_stall_s;
+    if (state.arm.gripper_opening <= c.gripper_closed_opening || stopped) {
       phase_ = Phase::Done;
       status_ = ArmTrackingStatus::Reached;
     } else if (phase_time_s_ > c.gripper_close_timeout_s) {

@@ -71,6 +71,8 @@ void HeapKinematicsConfig::visitFields(FieldVisitor& v) {
   v.field("dipper_min_rad", dipper_min_rad);
   v.field("dipper_max_rad", dipper_max_rad);
   v.field("gripper_yaw_limit_rad", gripper_yaw_limit_rad);
+  v.field("gripper_jaw_span_m", gripper_jaw_span_m);
+  v.field("gripper_close_time_s", gripper_close_time_s);
   v.nested("boom_cylinder", boom_cylinder);
   v.nested("dipper_cylinder", dipper_cylinder);
   v.nested("telescope_cylinder", telescope_cylinder);
@@ -125,6 +127,8 @@ void HeapKinematicsConfig::validate() const {
   require(boom_min_rad < boom_max_rad, n + "boom_min_rad must be < boom_max_rad");
   require(dipper_min_rad < dipper_max_rad, n + "dipper_min_rad must be < dipper_max_rad");
   positive(gripper_yaw_limit_rad, "gripper_yaw_limit_rad");
+  positive(gripper_jaw_span_m, "gripper_jaw_span_m");
+  positive(gripper_close_time_s, "gripper_close_time_s");
   boom_cylinder.validate(n + "boom_cylinder");
   dipper_cylinder.validate(n + "dipper_cylinder");
   telescope_cylinder.validate(n + "telescope_cylinder");

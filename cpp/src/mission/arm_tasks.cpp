@@ -1,8 +1,11 @@
 // Steps 4, 7 and 8 of the grab sequence: the arm's retract, the grab (planning::ArmPlanner
-// tracked by control::ArmController through ArmMotion) and the open-loop release.
+// tracked by control::ArmController through ArmMotion, which closes the jaws at the grasp
+// pose; the grab judged from the jaw sensor) and the open-loop release.
 #include "mission_task.hpp"
 
 #include <algorithm>
+#include <cmath>
+#include <sstream>
 
 namespace sylva::mission {
 namespace {
@@ -13,9 +16,13 @@ class ArmTask final : public MissionTask {
  public:
   enum class Kind { Retract, Grab, Release };
   ArmTask(HarvestMission::Impl& m, std::string type, Kind kind) : MissionTask(m, std::move(type)), kind_(kind) {}
-  void onRequest(TickContext&) override { started_ = false; }
+  void onRequest(TickContext&) override {
+    started_ = false;
+    jaws_ = Jaws::Idle;
+  }
   TaskState onPoll(TickContext& ctx) override {
     TreeOutcome* t = m_.tree();
+    if (jaws_ != Jaws::Idle) return pollJaws();
     if (!started_) {
       started_ = true;
       std::string why;
@@ -86,6 +93,7 @@ class ArmTask final : public MissionTask {
           values_["gripper_y_m"] = gripper_map.translation.y();
           values_["gripper_z_m"] = gripper_map.translation.z();
         }
+        return judgeJaws();
       }
       return TaskState::Succeeded;
     }
@@ -95,11 +103,56 @@ class ArmTask final : public MissionTask {
   void onCancel(TickContext&) override {
     m_.arm->cancel();
     m_.pending = holdCommand();
+    jaws_ = Jaws::Idle;
   }
 
  private:
+  // At the grasp pose the controller has closed the jaws until they stopped (or closed
+  // fully); the opening tells what they hold. A grab that holds nothing or something else
+  // opens the jaws again and fails (the behavior tree retracts and retries, then skips the
+  // tree with this reason).
+  enum class Jaws { Idle, Opening };
+  TaskState judgeJaws() {
+    const GrabConfig& g = m_.config.grab;
+    const double width = m_.state.arm.gripper_opening * m_.kin.config().gripper_jaw_span_m;
+    values_["jaw_width_m"] = width;
+    if (m_.state.arm.gripper_opening <= m_.config.arm_controller.gripper_closed_opening)
+      return openAndFail("nothing between the jaws: they closed fully");
+    if (m_.trunk_radius_known) {
+      const double expected = 2.0 * m_.trunk_radius_m;
+      values_["expected_diameter_m"] = expected;
+      const double tol = std::max(g.diameter_tolerance_m, g.diameter_tolerance_fraction * expected);
+      if (std::abs(width - expected) > tol) {
+        std::ostringstream os;
+        os.precision(3);
+        os << "the jaws hold something of " << width << " m, expected " << expected << " m (+- " << tol << " m)";
+        return openAndFail(os.str());
+      }
+    }
+    return TaskState::Succeeded;  // the jaws stay closed on the stem (m_.pending closes them)
+  }
+  TaskState openAndFail(const std::string& why) {
+    jaw_failure_ = why;
+    jaws_ = Jaws::Opening;
+    jaws_start_s_ = m_.state.time_s;
+    m_.pending = holdCommand();
+    m_.pending.gripper = machine::GripperCommand::Open;
+    return TaskState::Acknowledged;
+  }
+  TaskState pollJaws() {
+    m_.pending = holdCommand();
+    m_.pending.gripper = machine::GripperCommand::Open;
+    if (m_.state.time_s - jaws_start_s_ < m_.config.grab.gripper_open_s) return TaskState::Acknowledged;
+    m_.pending = holdCommand();
+    jaws_ = Jaws::Idle;
+    return failed("grab_failed", jaw_failure_);
+  }
+
   Kind kind_;
   bool started_ = false;
+  Jaws jaws_ = Jaws::Idle;
+  double jaws_start_s_ = 0.0;
+  std::string jaw_failure_;
 };
 
 }  // namespace

@@ -51,10 +51,16 @@ void GrabConfig::visitFields(FieldVisitor& v) {
   v.field("gripper_open_s", gripper_open_s);
   v.field("release_after_grab", release_after_grab);
   v.field("check_manoeuvre", check_manoeuvre);
+  v.field("diameter_tolerance_m", diameter_tolerance_m);
+  v.field("diameter_tolerance_fraction", diameter_tolerance_fraction);
 }
 
 void GrabConfig::validate() const {
   require(std::isfinite(gripper_open_s) && gripper_open_s > 0.0, "GrabConfig.gripper_open_s must be > 0");
+  require(std::isfinite(diameter_tolerance_m) && diameter_tolerance_m >= 0.0,
+          "GrabConfig.diameter_tolerance_m must be >= 0");
+  require(std::isfinite(diameter_tolerance_fraction) && diameter_tolerance_fraction >= 0.0,
+          "GrabConfig.diameter_tolerance_fraction must be >= 0");
 }
 
 perception::LocalMapAssemblerConfig HarvestMissionConfig::defaultLocalMap() {

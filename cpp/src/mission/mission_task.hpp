@@ -87,6 +87,7 @@ struct HarvestMission::Impl {
   Eigen::Vector2d grasp_target = Eigen::Vector2d::Zero();
   double grasp_ground_z = 0.0;  // ground at the trunk (map frame)
   double trunk_radius_m = 0.2;
+  bool trunk_radius_known = false;  ///< trunk_radius_m is the detection's fit or the map's DBH (not a default)
   bool blind = false;
   std::string failure_reason;
   std::string failure_detail;
@@ -109,6 +110,8 @@ struct HarvestMission::Impl {
     return e;
   }
   /// Half the tree list's DBH of the current tree, or a typical 0.2 m trunk radius when unknown.
+  /// The current tree's map DBH is known (treeDbhRadius() is not its 0.2 m default).
+  bool treeDbhKnown() const { return current >= 0 && std::isfinite(trees[static_cast<std::size_t>(current)].dbh_m); }
   double treeDbhRadius() const {
     const double d = current >= 0 ? trees[static_cast<std::size_t>(current)].dbh_m : std::nan("");
     return std::isfinite(d) ? 0.5 * d : 0.2;

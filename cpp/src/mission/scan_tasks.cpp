@@ -237,6 +237,7 @@ class DetectTreeTask final : public MissionTask {
       if (kd.ok) {
         const Eigen::Vector2d axis = kd.centreAt(m_.config.arm_planner.grasp_height_m) + origin_xy;
         setTarget(*t, axis, kd.ground_z_m + m_.local_map.origin().z(), 0.5 * prior_dbh);
+        m_.trunk_radius_known = true;
         values_["known_diameter_arc"] = kd.arc_coverage;
         values_["dbh_m"] = prior_dbh;
         return TaskState::Succeeded;  // the detector is only the fallback: not run
@@ -267,6 +268,7 @@ class DetectTreeTask final : public MissionTask {
     const double grasp_h = m_.config.arm_planner.grasp_height_m;
     const Eigen::Vector2d local_xy = base_xy + (target->breast_height_xy - base_xy) * (grasp_h / dc.stem.breast_height_m);
     setTarget(*t, local_xy, target->position.z(), fitted ? 0.5 * target->dbh_m : m_.treeDbhRadius());
+    m_.trunk_radius_known = fitted || m_.treeDbhKnown();
     if (fitted) values_["dbh_m"] = target->dbh_m;
     return TaskState::Succeeded;
   }
@@ -295,6 +297,7 @@ class BlindTargetTask final : public MissionTask {
     m_.grasp_target = t->position_m;
     m_.grasp_ground_z = m_.groundAt(t->position_m);
     m_.trunk_radius_m = m_.treeDbhRadius();
+    m_.trunk_radius_known = m_.treeDbhKnown();
     m_.blind = true;
     t->detected = false;
     t->grasp_target_m = m_.grasp_target;

@@ -150,8 +150,7 @@ bool SimulatedMachine::advance() noexcept {
     }
     const double gyaw_rate = s.gyaw_act.step(stopped ? 0.0 : s.cmd.gripper_rate_radps[2]);
     s.gyaw_pos_ref = std::clamp(s.gyaw_pos_ref + gyaw_rate * dt, -k.gripper_yaw_limit_rad, k.gripper_yaw_limit_rad);
-    if (!stopped && s.cmd.gripper == machine::GripperCommand::Open) s.gripper_opening = std::min(1.0, s.gripper_opening + 0.5 * dt);
-    if (!stopped && s.cmd.gripper == machine::GripperCommand::Close) s.gripper_opening = std::max(0.0, s.gripper_opening - 0.5 * dt);
+    s.stepGripper(dt, stopped);
 
     for (int step = 0; step < s.substeps; ++step) {
       s.controlSubstep();

@@ -78,6 +78,16 @@ struct SimulatedMachine::Impl {
   double cabin_vel_ref = 0.0;
   double gyaw_pos_ref = 0.0;
   double gripper_opening = 1.0;
+  bool gripper_holding = false;     // the jaws stopped on something (simulated_machine_gripper.cpp)
+  // What came between the closing jaws (world x, y, radius at the jaw height, tree id or -1),
+  // kept until they open again: the hanging gripper swung onto it.
+  struct JawSection {
+    Eigen::Vector2d centre;
+    double radius_m;
+    int tree_id;
+  };
+  std::vector<JawSection> jaw_sections;
+  std::vector<int> held_tree_ids;   // ground truth: the trees whose stems the jaws closed on
 
   machine::MachineCommand cmd;
   // The last accepted command and the machine time it came (command_timeout_s): advance()
@@ -138,6 +148,8 @@ struct SimulatedMachine::Impl {
 
   void buildXml();
   void load();
+  // The jaws (simulated_machine_gripper.cpp): one control cycle of the open-loop gripper command.
+  void stepGripper(double dt, bool stopped);
   void fillHeightField(int hfield_id, double cx, double cy, double half, double zmin, double zrange);
   /// Throws InvalidArgument naming the start and what blocks it when a part of the machine
   /// overlaps a trunk or obstacle in the initial configuration (simulated_machine_start.cpp).

@@ -57,6 +57,7 @@ void SimulatedMachine::Impl::updateState() {
   s.arm.telescope_m = d->qpos[tele.qpos];
   s.arm.gripper_yaw_rad = d->qpos[gyaw.qpos];
   s.arm.gripper_opening = gripper_opening;
+  s.arm.gripper_holding = gripper_holding;
   s.arm.velocity = {d->qvel[boom.dof], d->qvel[dipper.dof], d->qvel[tele.dof]};
   const double rates[3] = {k.boom_cylinder.lengthRate(s.arm.boom_rad), k.dipper_cylinder.lengthRate(s.arm.dipper_rad), 1.0};
   const JointIds* arm[3] = {&boom, &dipper, &tele};

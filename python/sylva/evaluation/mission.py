@@ -13,7 +13,9 @@ after re-localizing at the start.
 
 Per cell: trees selected (reachable at the selection), feasible (selected trees the
 mission's planner did not prove infeasible before any driving: no approach pose, or no
-pose connected to the start at all), grabbed, grabbed within 0.1 m of the TRUE stem axis
+pose connected to the start at all), grabbed (the mission's jaw sensor judged the grab good
+AND the simulator's ground truth has the target's stem between the jaws: a grab on another
+stem or on none does not count), grabbed within 0.1 m of the TRUE stem axis
 (the simulator's true base pose and joint readings when the gripper closed), the mission's
 computing per tree (planning, detection, control: target <= 1 s; in CPU time of the
 process, which a loaded machine does not inflate, and in wall time) and the machine time per
@@ -150,7 +152,10 @@ def _selection_and_mission(row, world, grid, traversability, detections, seed, t
 
 def _mission_figures(row, s, res, t0):
     # The seed row's figures of a mission summary `s` (summarize) and its result `res`.
-    row.update(grabbed=s["trees_grabbed"], grabbed_blind=s["trees_grabbed_blind"], status=s["mission_status"],
+    # Grabbed: the mission's jaw sensor says so AND the jaws hold the target's stem (ground truth).
+    row.update(grabbed=s["trees_grabbed"] - s["trees_grabbed_not_holding_target"],
+               grabbed_not_holding_target=s["trees_grabbed_not_holding_target"],
+               grabbed_blind=s["trees_grabbed_blind"], status=s["mission_status"],
                mission_failure=s["mission_failure"],
                machine_time_s=res["machine_time_s"], mission_wall_s=res["wall_time_s"], wall_s=time.monotonic() - t0,
                localization=res["localization"])
@@ -162,7 +167,8 @@ def _tree_rows(row, trees):
     for t in trees:
         row["trees"].append({k: t.get(k) for k in (
             "id", "status", "reason", "detail", "machine_time_s", "compute_time_s", "compute_cpu_s", "machine_step_time_s",
-            "sensor_time_s", "compute_by_task_s", "true_axis_error_m", "grasp_error_m", "detected")})
+            "sensor_time_s", "compute_by_task_s", "true_axis_error_m", "grasp_error_m", "detected", "holds_target",
+            "held_tree_ids", "jaw_width_m")})
 
 
 def _stats(values):
@@ -181,10 +187,17 @@ def _is_infeasible(t):
         d.startswith("no_approach_pose") or "not even the footprint's inscribed disc" in d)
 
 
+def _holds_target(t):
+    # The mission grabbed the tree and the jaws hold its stem (None: nothing to compare with).
+    return t["status"] in ("grabbed", "grabbed_blind") and t.get("holds_target") is not False
+
+
 def figures(rows):
     """The figures over a set of seed rows (one cell, or everything)."""
     per_tree = [t for r in rows for t in r["trees"]]
-    grabbed = [t for t in per_tree if t["status"] in ("grabbed", "grabbed_blind")]
+    # A grab counts when the jaws hold the target's stem (the simulator's ground truth scores
+    # it; holds_target None: no true tree to compare, the mission's word stands).
+    grabbed = [t for t in per_tree if _holds_target(t)]
     worked = [t for t in per_tree if t["status"] != "pending" and (t["machine_time_s"] or 0.0) > 0.0]
     selected = sum(r["selected"] for r in rows)
     within = [t for t in grabbed if t["true_axis_error_m"] is not None and t["true_axis_error_m"] < 0.1]
@@ -196,7 +209,11 @@ def figures(rows):
             by_task.setdefault(k, []).append(v)
     reasons = {}
     for t in per_tree:
-        if t["status"] not in ("grabbed", "grabbed_blind"):
+        if t["status"] in ("grabbed", "grabbed_blind") and not _holds_target(t):
+            key = "{}: the jaws hold {}, not the target".format(
+                t["status"], "true tree(s) {}".format(t["held_tree_ids"]) if t.get("held_tree_ids") else "no stem")
+            reasons[key] = reasons.get(key, 0) + 1
+        elif t["status"] not in ("grabbed", "grabbed_blind"):
             key = "{}: {}".format(t["status"], t["reason"] or "no reason recorded")
             if t["reason"] == "mission_failed":  # the mission's failure is the pending tree's reason
                 key += " ({})".format(t["detail"])
@@ -211,7 +228,9 @@ def figures(rows):
         "seeds_without_mission": [r["seed"] for r in rows
                                   if r.get("status") in WITHOUT_MISSION],
         "trees_selected": selected, "trees_feasible": feasible, "trees_infeasible": len(infeasible),
-        "trees_grabbed": len(grabbed), "grabbed_blind": sum(t["status"] == "grabbed_blind" for t in per_tree),
+        "trees_grabbed": len(grabbed), "grabbed_blind": sum(t["status"] == "grabbed_blind" for t in grabbed),
+        "grabbed_not_holding_target": sum(t["status"] in ("grabbed", "grabbed_blind") and not _holds_target(t)
+                                          for t in per_tree),
         "trees_within_0_1m": len(within),
         "grabbed_share": share(len(grabbed), selected),
         "grabbed_share_of_feasible": share(len(grabbed), feasible),

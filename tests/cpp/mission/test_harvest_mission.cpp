@@ -61,9 +61,9 @@ std::unique_ptr<sim::SimulatedMachine> makeMachine() {
   mc.start_y_m = 16.0;
   mc.start_yaw_rad = 0.0;
   mc.terrain_size_m = 40.0;
-  // The simulator has no gripper jaws that open around a trunk: its arm capsules and
-  // gripper sphere would hit the trunk cylinder before the gripper reaches the axis. The
-  // LiDARs still see the trunks (ray cast against the world), the planner avoids them on the map.
+  // No trunk collisions: the tests are of the mission, not of the arm's clearance. The
+  // LiDARs still see the trunks (ray cast against the world), the planner avoids them on the
+  // map, and the jaws close on the world's stems.
   mc.trunk_obstacles = false;
   return std::make_unique<sim::SimulatedMachine>(mc, machine::HeapKinematicsConfig{}, tinyWorld().world);
 }
@@ -169,7 +169,7 @@ TEST(HarvestMission, DefaultTreeIsTheConfigFile) {
 // The whole sequence on one real tree and one tree that is in the list but not in the
 // forest: the first is detected and grabbed, the second takes the blind-grab branch. A
 // restart from the log redoes neither.
-TEST(HarvestMission, GrabsTreeThenGrabsMissingTreeBlindAndResumesFromLog) {
+TEST(HarvestMission, GrabsTreeThenTriesMissingTreeBlindAndResumesFromLog) {
   const TinyWorld& w = tinyWorld();
   ASSERT_NE(w.target, nullptr);
   auto m = makeMachine();
@@ -205,8 +205,12 @@ TEST(HarvestMission, GrabsTreeThenGrabsMissingTreeBlindAndResumesFromLog) {
   EXPECT_GT(real.compute_time_s, 0.0);
   EXPECT_GE(real.plan_attempts, 1);
 
+  // The blind grab of the phantom closes the jaws on nothing: the jaw sensor fails it, the
+  // behavior tree retracts and retries, then skips the tree with that reason.
   const TreeOutcome& phantom = mission.outcomes()[1];
-  EXPECT_EQ(phantom.status, TreeStatus::GrabbedBlind) << phantom.reason << ": " << phantom.detail;
+  EXPECT_EQ(phantom.status, TreeStatus::Skipped) << phantom.reason << ": " << phantom.detail;
+  EXPECT_EQ(phantom.reason, "grab_failed");
+  EXPECT_NE(phantom.detail.find("nothing between the jaws"), std::string::npos) << phantom.detail;
   EXPECT_FALSE(phantom.detected);
   // The second tree's plan starts where the first drive ended, yet goes to the candidates
   // around the mission's start heading (the ones a target selection from the start checks).
@@ -232,8 +236,16 @@ TEST(HarvestMission, GrabsTreeThenGrabsMissingTreeBlindAndResumesFromLog) {
     }
   }
   EXPECT_EQ(countEvents(seen, "blind_target", "succeeded"), 1);
-  EXPECT_EQ(countEvents(seen, "grab_tree", "succeeded"), 2);
-  EXPECT_EQ(countEvents(seen, "tree", kEventTreeGrabbed), 2);
+  EXPECT_EQ(countEvents(seen, "grab_tree", "succeeded"), 1);
+  EXPECT_EQ(countEvents(seen, "grab_tree", "failed"), 2);  // the grab and its retry
+  EXPECT_EQ(countEvents(seen, "tree", kEventTreeGrabbed), 1);
+  EXPECT_EQ(countEvents(seen, "tree", kEventTreeSkipped), 1);
+  // The real tree's grab: the jaws stopped on its stem at its diameter.
+  for (const auto& e : seen)
+    if (e.task == "grab_tree" && e.event == "succeeded") {
+      EXPECT_NEAR(e.values.at("jaw_width_m"), w.target->dbh_m, 0.02);
+      EXPECT_NEAR(e.values.at("expected_diameter_m"), w.target->dbh_m, 1e-9);
+    }
   EXPECT_EQ(countEvents(seen, "mission", "finished"), 1);
   EXPECT_EQ(seen.size(), mission.log().events().size());
   const std::vector<MissionEvent> from_file = MissionLog::read(log_path);
@@ -246,10 +258,43 @@ TEST(HarvestMission, GrabsTreeThenGrabsMissingTreeBlindAndResumesFromLog) {
   again.log_path = log_path;
   HarvestMission resumed(*m2, kin, model, w.map, trees, again);
   EXPECT_EQ(resumed.outcomes()[0].status, TreeStatus::Grabbed);
-  EXPECT_EQ(resumed.outcomes()[1].status, TreeStatus::GrabbedBlind);
+  EXPECT_EQ(resumed.outcomes()[1].status, TreeStatus::Skipped);
   EXPECT_EQ(resumed.run(60.0), MissionStatus::Finished);
   EXPECT_LT(resumed.machineTimeS(), 1.0);
   EXPECT_EQ(countEvents(resumed.log().events(), "tree", "tree_started"), 0);
+}
+
+// The jaws judge the grab: the target hidden from the LiDARs is grabbed blind at its map
+// position, where the jaws close on its real stem; a map diameter twice the stem's does not
+// match the opening, so the grab fails (retried once) and the tree is skipped saying so.
+TEST(HarvestMission, AGrabOnAStemOfAnotherDiameterFails) {
+  const TinyWorld& w = tinyWorld();
+  ASSERT_NE(w.target, nullptr);
+  auto m = makeMachine();
+  sim::SimFault hidden;
+  hidden.kind = sim::SimFaultKind::HiddenTree;
+  hidden.tree_id = w.target->id;
+  m->injectFault(hidden);
+  std::vector<TargetTree> trees = {targetTree("hidden", w.target->position)};
+  trees[0].dbh_m = 2.0 * w.target->dbh_m;
+  HarvestMission mission(*m, machine::HeapKinematics{}, machine::MachineModel{}, w.map, trees, fastConfig());
+  std::vector<MissionEvent> seen;
+  mission.subscribe([&](const MissionEvent& e) { seen.push_back(e); });
+  EXPECT_EQ(mission.run(600.0), MissionStatus::Finished);
+  const TreeOutcome& o = mission.outcomes()[0];
+  EXPECT_EQ(o.status, TreeStatus::Skipped) << o.reason << ": " << o.detail;
+  EXPECT_EQ(o.reason, "grab_failed");
+  EXPECT_NE(o.detail.find("the jaws hold something of"), std::string::npos) << o.detail;
+  EXPECT_EQ(countEvents(seen, "blind_target", "succeeded"), 1);
+  int judged = 0;
+  for (const auto& e : seen)
+    if (e.task == "grab_tree" && e.event == "failed" && e.values.count("jaw_width_m")) {
+      ++judged;
+      EXPECT_NEAR(e.values.at("jaw_width_m"), w.target->dbh_m, 0.02);  // the stem the jaws hold
+      EXPECT_NEAR(e.values.at("expected_diameter_m"), 2.0 * w.target->dbh_m, 1e-9);
+    }
+  EXPECT_EQ(judged, 2);  // the grab and its retry
+  EXPECT_TRUE(m->heldTreeIds().empty());  // the jaws opened again
 }
 
 TEST(HarvestMission, ResumeSkipsOnlyTreesFinishedInTheLog) {

@@ -40,7 +40,10 @@ struct ArmControllerConfig {
   double stall_min_command = 0.02;        ///< commands below this (m/s rod, rad/s cabin) are not checked
   bool open_gripper_while_tracking = true;  ///< command the gripper open while tracking (else hold it)
   double gripper_closed_opening = 0.05;   ///< opening (1 open, 0 closed) that counts as closed
-  double gripper_close_timeout_s = 4.0;    ///< the gripper must read closed within this after the grasp pose
+  double gripper_close_timeout_s = 4.0;    ///< the gripper must read closed (or stopped) within this after the grasp pose
+  /// The jaws have stopped on something when the opening has not narrowed (by the HEAP bus's
+  /// 0.005 resolution) for this long, or the machine reports gripper_holding: 30 control cycles.
+  double gripper_stall_s = 0.3;
 
   /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
@@ -52,7 +55,7 @@ struct ArmControllerConfig {
 enum class ArmTrackingStatus : std::uint8_t {
   Idle = 0,             ///< no trajectory started
   Running = 1,          ///< tracking, settling or closing the gripper
-  Reached = 2,          ///< grasp pose within tolerance (and the gripper closed if asked)
+  Reached = 2,          ///< grasp pose within tolerance (and, if asked, the jaws closed or stopped on something)
   Stalled = 3,          ///< the arm does not follow its commands
   TrackingFailure = 4,  ///< the tracking error stayed above max_tracking_error_m
   Timeout = 5,          ///< did not settle within the tolerance in settle_timeout_s
@@ -152,6 +155,8 @@ class ArmController {
   double last_time_s_ = -1.0;
   double phase_time_s_ = 0.0;
   double within_tol_s_ = 0.0;
+  double narrowest_opening_ = 1.0;  // the jaws' narrowest opening while closing ...
+  double narrowed_at_s_ = 0.0;      // ... and the phase time it was reached
   double stall_s_ = 0.0;
   double over_error_s_ = 0.0;
   ArmIkOutput last_ik_;

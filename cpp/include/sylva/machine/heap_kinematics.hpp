@@ -78,6 +78,12 @@ struct HeapKinematicsConfig {
   double dipper_min_rad = -2.70;   ///< dipper joint limit relative to the boom, folded
   double dipper_max_rad = 0.10;    ///< dipper joint limit relative to the boom, stretched
   double gripper_yaw_limit_rad = 3.14159;  ///< rotator turns (nearly) fully
+  /// Distance between the open jaws (m): the gripper's 0.9 m width (MachineModel::arm_slab_width_m's
+  /// source). ArmState::gripper_opening is the jaws' distance as a fraction of it.
+  double gripper_jaw_span_m = 0.9;
+  /// Time (s) the jaws take to close fully from fully open (and to open again): 2 s, the
+  /// rate the simulator and the CAN test controller move them at.
+  double gripper_close_time_s = 2.0;
 
   // ---- hydraulics ----
   CylinderConfig boom_cylinder{1.0, 1.6, 1.5, 0.16, 0.09, 0.95, 2.55, 0.30, 3.5e7};     ///< boom lift cylinder (M545 boom class)

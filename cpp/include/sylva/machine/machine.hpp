@@ -65,7 +65,14 @@ struct ArmState {
   double gripper_roll_rad = 0.0;   ///< gripper roll (hangs free; 0 = vertical)
   double gripper_pitch_rad = 0.0;  ///< gripper pitch (hangs free; 0 = vertical)
   double gripper_yaw_rad = 0.0;    ///< rotator angle relative to the cabin
-  double gripper_opening = 1.0;  ///< 1 = fully open, 0 = closed
+  /// The jaw angle sensor: the jaws' distance as a fraction of the open span
+  /// (HeapKinematicsConfig::gripper_jaw_span_m); 1 = fully open, 0 = closed. Jaws closing on a
+  /// stem stop at its diameter, so a grab is judged from it (the HEAP bus's GripperState).
+  double gripper_opening = 1.0;
+  /// The jaws press on something: closing was stopped before the jaws met (the closing
+  /// cylinder's pressure is up). The simulator reports it; the HEAP bus carries no gripper
+  /// pressure, so HeapCanMachine leaves it false and a grab is judged from the opening alone.
+  bool gripper_holding = false;
   std::array<double, 3> velocity{0.0, 0.0, 0.0};            ///< boom, dipper (rad/s), telescope (m/s)
   std::array<double, 3> cylinder_force_n{0.0, 0.0, 0.0};    ///< boom, dipper, telescope cylinders
 };

@@ -87,10 +87,21 @@ struct GrabConfig {
   /// when choosing approach poses and when planning the arm; off, or without that layer,
   /// only the 2D arm slab is checked.
   bool check_manoeuvre = true;
+  /// The grab is judged from the jaw sensor (machine::ArmState::gripper_opening times
+  /// HeapKinematicsConfig::gripper_jaw_span_m) once the arm controller has closed the jaws
+  /// until they stopped (ArmControllerConfig::gripper_stall_s) or closed
+  /// (ArmControllerConfig::gripper_closed_opening: then they hold nothing).
+  /// The opening holds the target when it is within max(diameter_tolerance_m,
+  /// diameter_tolerance_fraction x expected) of the expected diameter (the detection's fit,
+  /// else the map's DBH): the fit's error, the butt swell and ellipticity between breast
+  /// height and the grasp height, and the bark the jaws compress.
+  double diameter_tolerance_m = 0.05;
+  double diameter_tolerance_fraction = 0.25;  ///< see diameter_tolerance_m
 
   /// The fields for YAML and the CLI, by their C++ names.
   void visitFields(FieldVisitor& v);
-  /// Throws InvalidArgument unless gripper_open_s is finite and > 0.
+  /// Throws InvalidArgument naming the field unless gripper_open_s is finite and > 0 and the
+  /// tolerances finite and >= 0.
   void validate() const;
 };
 

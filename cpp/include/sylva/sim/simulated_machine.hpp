@@ -131,6 +131,9 @@ class SimulatedMachine final : public machine::Machine {
 
   /// Ground-truth base pose (the state's estimate is the same in the simulator).
   Pose3 truePose() const;
+  /// Ground truth for scoring a grab (never for the mission, which has the jaw sensor): ids
+  /// (TreeTruth::id) of the trees whose stems the jaws closed on; empty while they hold no stem.
+  std::vector<int> heldTreeIds() const;
   /// Terrain height used by the physics at (x, y).
   double terrainHeight(double x, double y) const;
   /// The generated MJCF text (for inspection / debugging in MuJoCo's viewer).
