@@ -60,7 +60,8 @@ def test_without_the_targets_returns_the_fit_fails_instead_of_taking_the_neighbo
 def test_a_bush_touching_the_stem_leaves_the_grasp_within_a_tenth_of_a_metre():
     # Unstructured 0.05 trees/m^2, seed 5, t1: a bush reaches the 0.30 m stem on one side and
     # pulls the fit towards it (0.07-0.08 m off at the grasp height); within the mission's
-    # 0.1 m, not at the localization's 0.01-0.02 m.
+    # 0.1 m, not at the localization's 0.01-0.02 m. A guard, not the test of a fix: the
+    # previous fit passed it too (0.081 m); the pull is open (docs/perception.md).
     d = _fixture("unstructured_0.05_seed5_t1")
     f = _fit(d)
     assert f.ok, f.why
