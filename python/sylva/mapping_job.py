@@ -57,10 +57,11 @@ def load_pipeline_config(config_path=None, resolution_m=None):
 MAP_SUMMARY_FILES = ("map_summary.json", "summary.json")
 
 
-def read_map_summary(folder):
-    """The summary of the map folder `folder` that records the map pipeline's parameters (the
-    first of MAP_SUMMARY_FILES with "parameters") and its path; ({}, None) for a folder
-    without one. ValueError naming the file for a summary that is not a JSON object."""
+def read_map_summary(folder, recording="parameters"):
+    """The summary of the map folder `folder` that records `recording` (the first of
+    MAP_SUMMARY_FILES with that field: "parameters", the map pipeline's; "source", the cloud
+    it was made from) and its path; ({}, None) for a folder without one. ValueError naming
+    the file for a summary that is not a JSON object."""
     for name in MAP_SUMMARY_FILES:
         path = os.path.join(folder, name)
         if not os.path.isfile(path):
@@ -72,7 +73,7 @@ def read_map_summary(folder):
             raise ValueError("{}: not JSON: {}".format(path, e))
         if not isinstance(summary, dict):
             raise ValueError("{}: not a JSON object (a map summary)".format(path))
-        if "parameters" in summary:
+        if recording in summary:
             return summary, path
     return {}, None
 

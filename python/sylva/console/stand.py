@@ -20,7 +20,7 @@ import time
 
 import numpy as np
 
-from ..mapping_job import MAP_SUMMARY_FILES
+from ..mapping_job import MAP_SUMMARY_FILES, read_map_summary
 
 #: File names inside a stand folder.
 MAP_FILE = "map.sylvamap"
@@ -163,24 +163,16 @@ def why_map_again(folder, cloud, resolution_m=None):
 
 
 def _why_map_again_from_summary(folder, cloud, resolution_m):
-    # A map the console did not make: what its summary says it was made from.
-    found = None
-    for name in MAP_SUMMARY_FILES:
-        path = os.path.join(folder, name)
-        if not os.path.isfile(path):
-            continue
-        try:
-            with open(path) as f:
-                summary = json.load(f)
-        except ValueError:
-            return ": its {} is not JSON, so the folder does not say which cloud its map was made from".format(name)
-        if isinstance(summary, dict) and isinstance(summary.get("source"), str):
-            found = name, summary
-            break
-    if found is None:
+    # A map the console did not make: what its summary says it was made from (the one reader
+    # of a map folder's summaries; a summary it cannot read is a reason, not an error, here).
+    try:
+        summary, path = read_map_summary(folder, recording="source")
+    except ValueError as e:
+        return ": {}, so the folder does not say which cloud its map was made from".format(e)
+    if path is None or not isinstance(summary["source"], str):
         return ": the folder does not say which cloud its map was made from (no {} and no {} naming a source)".format(
             MAP_SOURCE_FILE, " or ".join(MAP_SUMMARY_FILES))
-    name, summary = found
+    name = os.path.basename(path)
     source, recorded = summary["source"], summary.get("source_bytes")
     if not isinstance(recorded, dict) or not recorded.get("sha256"):
         return (": its {} does not record the bytes of the cloud it was made from ({}), so whether it is a map of "
