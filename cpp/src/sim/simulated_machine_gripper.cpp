@@ -65,11 +65,20 @@ void SimulatedMachine::Impl::stepGripper(double dt, bool stopped) {
   const double width = gripper_opening * k.gripper_jaw_span_m;
   const double half = 0.5 * width;
   // Sections whose centre comes between the jaws are caught (the first cycle catches what
-  // stood between the open jaws); once caught they stay until the jaws open.
+  // stood between the open jaws); once caught they stay until the jaws open. A tree's stem is
+  // one section: as the jaws' height moves with the machine, its section at the new height
+  // replaces the one caught before, so a leaning stem does not hold the jaws open by the
+  // spread of the heights it was caught at, nor count as several stems.
   const auto consider = [&](const Eigen::Vector2d& c, double r, int id) {
-    if ((c - g).norm() > half) return;
-    for (const auto& s : jaw_sections)
+    for (auto& s : jaw_sections) {
+      if (id >= 0 && s.tree_id == id) {
+        s.centre = c;
+        s.radius_m = r;
+        return;
+      }
       if ((s.centre - c).squaredNorm() < 1e-12) return;
+    }
+    if ((c - g).norm() > half) return;
     jaw_sections.push_back({c, r, id});
   };
   if (world) {

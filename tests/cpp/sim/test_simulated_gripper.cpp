@@ -117,3 +117,32 @@ TEST(SimulatedGripper, TheOpeningTellsStemsOfOtherDiametersApart) {
   EXPECT_NEAR(jawWidth(two, s), 0.35 + 0.2, 0.01);
   EXPECT_EQ(two.heldTreeIds().size(), 2u);
 }
+
+TEST(SimulatedGripper, ALeaningStemClosedOnWhileTheArmMovesIsOneStemAtItsDiameter) {
+  const Eigen::Vector2d g = jawPoint();
+  StandDescription s;
+  s.terrain.origin_m = {-20.0, -20.0};
+  s.terrain.resolution_m = 0.5;
+  s.terrain.nodes_x = s.terrain.nodes_y = 81;
+  s.terrain.heights_m.assign(81 * 81, 0.0);
+  StandTree t;
+  t.base = {g.x(), g.y(), 0.0};
+  t.dbh_m = 0.3;
+  t.height_m = 15.0;
+  t.lean_rad = 6.0 * M_PI / 180.0;
+  s.trees.push_back(t);
+  SimulatedMachine sim(machineConfig(), HeapKinematicsConfig{}, std::make_shared<const ForestWorld>(ForestWorld::fromStand(s)));
+  // The jaws close while the boom rises: the stem's section at the jaws' height moves along
+  // the lean each cycle. It stays the one stem the jaws hold, and they stop at its diameter,
+  // not at the spread of the heights it was met at.
+  MachineCommand c;
+  c.gripper = GripperCommand::Close;
+  c.arm_velocity = {0.04, 0.0, 0.0};
+  sim.command(c);
+  ASSERT_TRUE(sim.run(static_cast<int>(std::lround(3.0 / sim.controlPeriodS()))));
+  const MachineState st = sim.state();
+  EXPECT_TRUE(st.arm.gripper_holding);
+  EXPECT_NEAR(jawWidth(sim, st), 0.3, 0.03);
+  ASSERT_EQ(sim.heldTreeIds().size(), 1u);
+  EXPECT_EQ(sim.heldTreeIds()[0], 0);
+}
