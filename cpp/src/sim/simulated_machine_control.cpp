@@ -55,11 +55,38 @@ void SimulatedMachine::Impl::controlSubstep() {
   }
   const Eigen::Vector2d km = (A.transpose() * A + 1e-9 * Eigen::Matrix2d::Identity()).ldlt().solve(A.transpose() * b);
   const double kappa = km(0);
+  // Hydrostatic drive. HEAP is a Menzi Muck M545, a full-size hydraulic machine (paper Sec. 3.1,
+  // DESIGN.md) whose wheels are driven by hydraulic motors fed by a pump; the paper does not
+  // describe the circuit, so what follows is the simulator's model of one. The motors are
+  // positive displacement: they turn at the speed the oil flow sets whatever the load, up to
+  // the relief pressure, and stand still at zero flow (zero swash), on a slope too. They share
+  // one pressure (a parallel circuit, like an open differential, so the legs can move the
+  // wheels relative to each other). That pressure is a spring, not a controller's integral:
+  // the oil delivered behind the speed reference minus the oil the motors took
+  // (`drive_lag_m`, as chassis distance) compresses the oil columns, hoses and tyres, plus the
+  // damping of the lines and valves. The oil taken is counted as the chassis's travel, the
+  // wheels rolling under it: counted from the wheels' own turning, a diagonal pair that lost
+  // its load on uneven ground (legs held) spun and took the oil while the machine stood. So a
+  // zero command stops the machine within the reference's ramp, and what holds it on a slope
+  // is the lag the load compresses (1.7 cm on 6 deg). A PI loop on the chassis speed in its
+  // place (1.2e4 N m per m/s against 2e4 N m per m) let the load carry the machine on at
+  // 0.05 m/s for 1.8 s after a zero command on a 6 deg rise. A motor held back (a stall
+  // against a log) dumps the oil over the relief pressure: the lag is clamped where its
+  // spring reaches the motor's torque limit, so no push is stored to be released once the
+  // wheel frees itself (no wind-up).
+  //   Stiffness 1e5 N m per m and wheel: 4 wheels of 0.55 m give 7.3e5 N/m on 12 t, a 1.2 Hz
+  //   mode; damping 1.6e4 N m per m/s, 0.6 of critical on it. A stiffer or more damped drive
+  //   (3.4e5 N m per m, or damping 2.4e4) kept the stump's wheel off the ground 0.3-0.5 s in
+  //   `sylva eval balance` (0.12-0.15 s with these and with the PI loop).
+  constexpr double kDriveStiffnessNmPerM = 1.0e5;
+  constexpr double kDriveDampingNmsPerM = 1.6e4;
   mjtNum vel6[6];
   mj_objectVelocity(m, d, mjOBJ_BODY, chassis_body, vel6, 1);
   const double speed_err = speed_ref - vel6[3];
-  drive_integral = std::clamp(drive_integral + speed_err * dt, -1.0, 1.0);
-  const double drive_torque = 1.2e4 * speed_err + 2.0e4 * drive_integral;
+  const double relief_torque_nm = m->actuator_ctrlrange[2 * wheel[0].act + 1];
+  const double max_lag_m = relief_torque_nm / kDriveStiffnessNmPerM;
+  drive_lag_m = std::clamp(drive_lag_m + speed_err * dt, -max_lag_m, max_lag_m);
+  const double drive_torque = kDriveStiffnessNmPerM * drive_lag_m + kDriveDampingNmsPerM * speed_err;
   for (int i = 0; i < kLegCount; ++i) {
     const auto u = static_cast<std::size_t>(i);
     // Abduction held at 0 (not used, paper Sec. 7.1).
@@ -85,9 +112,7 @@ void SimulatedMachine::Impl::controlSubstep() {
     // moves the wheel fore/aft (wheel centre x = hip_x - L sin f).
     const double leg_roll = k.leg_length_m * std::cos(q(flex[u])) * qd(flex[u]) * std::cos(q(steer[u]));
     const double w_ref = (speed_ref * factor + leg_roll) / k.wheel_radius_m;
-    // Hydrostatic drive: one PI loop on the chassis speed shares its torque over the wheels
-    // (like an open differential, so legs can move wheels relative to each other), plus a
-    // light per-wheel speed term against spinning.
+    // The drive's shared pressure (above), plus a light per-wheel speed term against spinning.
     setTorque(wheel[u], factor * drive_torque + 2e3 * (w_ref - qd(wheel[u])));
   }
 

@@ -72,7 +72,7 @@ struct SimulatedMachine::Impl {
 
   // References
   std::array<double, kLegCount> flex_hold{};
-  double drive_integral = 0.0;
+  double drive_lag_m = 0.0;  // hydrostatic drive: the oil column's compression as a chassis distance (control)
   double speed_ref = 0.0;
   std::array<double, 3> arm_pos_ref{};
   double cabin_vel_ref = 0.0;

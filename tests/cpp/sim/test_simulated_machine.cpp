@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -217,6 +218,79 @@ TEST(SimulatedMachine, WetLateralSlopeSlidesMoreThanDry) {
     EXPECT_NEAR(sim.terrainHeight(0.0, -1.0) - sim.terrainHeight(0.0, 0.0), -std::tan(15.0 * M_PI / 180), 1e-9);
   }
   EXPECT_GT(drift[1], drift[0] + 0.05) << "dry " << drift[0] << " wet " << drift[1];
+}
+
+namespace {
+// What a zero speed command leaves on a slope: the distance rolled after it beyond the
+// reference's own ramp (v^2 / 2a at the drive's acceleration limit), the speed left a second
+// after it, the fastest wheel then, and how far the machine moved standing on the slope first.
+struct StopOnSlope {
+  double rolled_past_ramp_m;
+  double speed_after_1s_mps;
+  double wheel_rim_speed_after_1s_mps;
+  double moved_standing_m;
+};
+StopOnSlope stopOnSlope(double falls_towards_rad, double curvature_radpm, double speed_mps) {
+  SimulatedMachineConfig cfg;
+  cfg.slope_deg = 6.0;
+  cfg.slope_azimuth_rad = falls_towards_rad;
+  cfg.terrain_size_m = 40.0;
+  SimulatedMachine sim(cfg);
+  control::AckermannSteering ack(sim.kinematics());
+  MachineCommand c;
+  c.steering_rad = ack.solve(curvature_radpm).steering_rad;
+  c.hold_legs = true;
+  const Eigen::Vector3d at_start = sim.state().base_pose.translation;
+  sim.command(c);
+  EXPECT_TRUE(sim.run(300));  // stand 3 s on the slope with the wheels steered
+  StopOnSlope r{};
+  r.moved_standing_m = (sim.state().base_pose.translation - at_start).head<2>().norm();
+  c.wheel_speed_mps = speed_mps;
+  sim.command(c);
+  EXPECT_TRUE(sim.run(800));  // well past the acceleration ramp
+  EXPECT_NEAR(sim.state().forward_speed_mps, speed_mps, 0.02);
+  Eigen::Vector3d prev = sim.state().base_pose.translation;
+  c.wheel_speed_mps = 0.0;
+  sim.command(c);
+  double rolled = 0.0;
+  for (int i = 0; i < 300; ++i) {
+    EXPECT_TRUE(sim.run(1));
+    const MachineState s = sim.state();
+    rolled += (s.base_pose.translation - prev).head<2>().norm();
+    prev = s.base_pose.translation;
+    if (i >= 100) {
+      r.speed_after_1s_mps = std::max(r.speed_after_1s_mps, std::abs(s.forward_speed_mps));
+      for (const auto& leg : s.legs)
+        r.wheel_rim_speed_after_1s_mps = std::max(r.wheel_rim_speed_after_1s_mps,
+                                                  std::abs(leg.wheel_speed_radps) * sim.kinematics().config().wheel_radius_m);
+    }
+  }
+  r.rolled_past_ramp_m = rolled - speed_mps * speed_mps / (2.0 * sim.kinematics().config().max_accel_mps2);
+  return r;
+}
+}  // namespace
+
+TEST(SimulatedMachine, AZeroSpeedCommandStopsTheWheelsOnARise) {
+  // The hydrostatic drive holds at zero flow: climbing a 6 deg rise on an arc, a zero command
+  // stops the machine within its speed reference's ramp, and it stands (neither rolling on nor
+  // back). A drive that let the load move the machine until a slow loop caught up (a PI loop
+  // on the chassis speed) rolled 4.3 cm past the ramp, still moved at 2 cm/s a second later
+  // and had rolled 1.7 cm while standing.
+  const StopOnSlope r = stopOnSlope(M_PI, 0.1, 0.3);  // falls towards -x: +x climbs
+  EXPECT_LT(r.moved_standing_m, 0.005);
+  EXPECT_LT(r.rolled_past_ramp_m, 0.025);
+  EXPECT_LT(r.speed_after_1s_mps, 0.01);
+  EXPECT_LT(r.wheel_rim_speed_after_1s_mps, 0.015);
+}
+
+TEST(SimulatedMachine, AZeroSpeedCommandStopsTheWheelsOnADescent) {
+  // Downhill, the same: neither rolling on with the load nor stopping short of the ramp.
+  const StopOnSlope r = stopOnSlope(0.0, -0.1, 0.3);  // falls towards +x: +x descends
+  EXPECT_LT(r.moved_standing_m, 0.005);
+  EXPECT_LT(r.rolled_past_ramp_m, 0.025);
+  EXPECT_GT(r.rolled_past_ramp_m, -0.025);
+  EXPECT_LT(r.speed_after_1s_mps, 0.01);
+  EXPECT_LT(r.wheel_rim_speed_after_1s_mps, 0.015);
 }
 
 TEST(SimulatedMachine, ArmAndCabinRespectLimits) {
