@@ -250,14 +250,14 @@ void bind_perception(py::module_& /*root*/, py::module_& m) {
       .def("centre_at", &KnownDiameterStemFit::centreAt, py::arg("height_above_ground_m"));
   m.def(
       "fit_stem_with_known_diameter",
-      [](const py::object& cloud, const Eigen::Vector2d& seed, const Eigen::Vector2d& viewpoint, double diameter_m,
-         const KnownDiameterStemConfig& config) {
-        return fitStemWithKnownDiameter(asCloud(cloud).xyz(), seed, viewpoint, diameter_m, config);
+      [](const py::object& cloud, const Eigen::Vector2d& seed, double seed_height_m, const Eigen::Vector2d& viewpoint,
+         double diameter_m, const KnownDiameterStemConfig& config) {
+        return fitStemWithKnownDiameter(asCloud(cloud).xyz(), seed, seed_height_m, viewpoint, diameter_m, config);
       },
-      py::arg("points"), py::arg("seed_xy"), py::arg("viewpoint_xy"), py::arg("diameter_m"),
+      py::arg("points"), py::arg("seed_xy"), py::arg("seed_height_m"), py::arg("viewpoint_xy"), py::arg("diameter_m"),
       py::arg("config") = KnownDiameterStemConfig{},
-      "Axis of a stem of known diameter near seed_xy (gravity-aligned points; viewpoint_xy: where the sensors "
-      "looked from).");
+      "Axis of a stem of known diameter near seed_xy, the axis' x-y at seed_height_m above the ground (0 for the "
+      "stand detection's positions; gravity-aligned points; viewpoint_xy: where the sensors looked from).");
 
   py::class_<TreeDetection>(m, "TreeDetection", "One detected tree (stored coordinates of the input cloud).")
       .def_readonly("position", &TreeDetection::position)

@@ -3,8 +3,9 @@ scored live stem seen from 4 sides at 5 m, the way the machine sees a target.
 
 The view keeps one return per 0.2 x 0.4 deg bin (azimuth x elevation) from a sensor 3 m above
 the stem's ground, the nearest: a one-sided cloud of real bark, real neighbours and real
-understory from the published multi-view scans. Seed at the labelled centre, diameter the
-labelled DBH; the fitted centre at 1.3 m must be the labelled stem's, not a neighbour's."""
+understory from the published multi-view scans. Seed at the labelled centre (at 1.3 m; also 0.1 m
+off it), diameter the labelled DBH; the fitted centre at 1.3 m must be the labelled stem's, not
+a neighbour's."""
 import os
 
 import numpy as np
@@ -15,6 +16,7 @@ from sylva.evaluation.cases import _read_cloud, read_reference_stems
 
 REAL = os.environ.get("SYLVA_REAL_DATA_DIR") or os.path.join(os.path.dirname(__file__), "..", "..", "..", "shared",
                                                               "data", "real")
+LABEL_HEIGHT_M = 1.3  # the labels' centres: the stem section at 1.3 m above the local ground (README)
 
 
 def _one_sided_view(xyz, sensor):
@@ -30,8 +32,11 @@ def _one_sided_view(xyz, sensor):
     return pts[order[first]]
 
 
-@pytest.mark.parametrize("plot", ["treels_pine_plot", "spanner_mls_sparse"])
-def test_every_labelled_stem_is_fitted_from_each_side_on_its_own_axis(plot):
+# The pine plot (stems 1-2 m apart) also with the seed 0.1 m off the labelled centre, 45 deg
+# from each view: the mission's worst map-to-machine error (the localization, 0.1 m).
+@pytest.mark.parametrize("plot,seed_off_m", [("treels_pine_plot", 0.0), ("spanner_mls_sparse", 0.0),
+                                             ("treels_pine_plot", 0.1)])
+def test_every_labelled_stem_is_fitted_from_each_side_on_its_own_axis(plot, seed_off_m):
     las = os.path.join(REAL, plot + ".las")
     if not os.path.exists(las):
         pytest.skip("the real scans are not in {} (set SYLVA_REAL_DATA_DIR)".format(REAL))
@@ -45,11 +50,12 @@ def test_every_labelled_stem_is_fitted_from_each_side_on_its_own_axis(plot):
         for az in np.radians([0.0, 90.0, 180.0, 270.0]):
             vp = c + 5.0 * np.array([np.cos(az), np.sin(az)])
             view = _one_sided_view(near, np.array([vp[0], vp[1], ground + 3.0]))
-            f = perception.fit_stem_with_known_diameter(view, c, vp, float(stems["dbh_m"][i]))
+            seed = c + seed_off_m * np.array([np.cos(az + np.pi / 4), np.sin(az + np.pi / 4)])
+            f = perception.fit_stem_with_known_diameter(view, seed, LABEL_HEIGHT_M, vp, float(stems["dbh_m"][i]))
             if not f.ok:
                 failed.append((int(i), f.why))
                 continue
-            errors.append(float(np.hypot(*(np.asarray(f.centre_at(1.3)) - c))))
+            errors.append(float(np.hypot(*(np.asarray(f.centre_at(LABEL_HEIGHT_M)) - c))))
     assert not failed, failed
     # Labelled by eye on 1.0-1.6 m slices: a few cm; a neighbour's surface is 0.2 m or more.
     assert max(errors) < 0.1, sorted(errors)[-5:]

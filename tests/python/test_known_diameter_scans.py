@@ -1,5 +1,7 @@
 """fit_stem_with_known_diameter on the local maps the mission's detect_tree got (cropped to the
-fit's patch): the machine's own scans of two trees where a surface touches the fit.
+fit's patch, the standgen ones to 2 m about the seed): the machine's own scans of two trees
+where a surface touches the fit and of two leaning stems of the independent stand model
+(sylva.standgen).
 
 Each file holds the points (local frame: origin at the base, z up), the seed (the tree list's
 position in that frame), the viewpoint, the prior map's diameter and the simulator's true
@@ -13,6 +15,7 @@ from sylva import perception
 
 DATA = os.path.join(os.path.dirname(__file__), "data")
 GRASP_HEIGHT_M = 1.0  # planning.ArmPlannerConfig's grasp_height_m
+SEED_HEIGHT_M = 0.0  # the tree list's positions: the stand detection's axis at the ground
 
 
 def _fixture(name):
@@ -28,7 +31,8 @@ def _true_centre(axis, z):
 
 def _fit(d, points=None):
     pts = (d["points"] if points is None else points).astype(np.float64)
-    return perception.fit_stem_with_known_diameter(pts, d["seed_xy"], d["viewpoint_xy"], float(d["diameter_m"]))
+    return perception.fit_stem_with_known_diameter(pts, d["seed_xy"], SEED_HEIGHT_M, d["viewpoint_xy"],
+                                                   float(d["diameter_m"]))
 
 
 def _axis_error(d, f):
@@ -74,5 +78,28 @@ def test_bad_config_is_refused():
     c = perception.KnownDiameterStemConfig()
     c.max_offset_m = -1.0
     with pytest.raises(ValueError, match="max_offset_m"):
-        perception.fit_stem_with_known_diameter(d["points"].astype(np.float64), d["seed_xy"], d["viewpoint_xy"],
+        perception.fit_stem_with_known_diameter(d["points"].astype(np.float64), d["seed_xy"], SEED_HEIGHT_M,
+                                                d["viewpoint_xy"],
                                                 float(d["diameter_m"]), c)
+
+
+def test_a_leaning_stem_is_compared_with_its_map_position_at_the_ground():
+    # Standgen seed 2, t3: a stem leaning 18.9 deg (map DBH 0.393 m, true 0.347 m). The tree
+    # list's position is the stem detection's axis at the ground, 0.03 m from the true base;
+    # at mid-band (1.55 m) the axis lies 0.53 m from it, and above 1.7 m its far side left a
+    # search disc about the position: the fit refused the stem's own circle and took one
+    # near the map position, 0.33 m off the true axis at the grasp height.
+    d = _fixture("standgen_seed2_t3")
+    f = _fit(d)
+    assert f.ok, f.why
+    assert _axis_error(d, f) < 0.05
+
+
+def test_a_slightly_leaning_stem_is_not_outweighed_by_a_circle_at_its_map_position():
+    # Standgen seed 1, t5 (tree 60, DBH 0.251 m, map 0.253 m): leaning 5 deg, the axis at
+    # mid-band 0.14 m from the map position, where the prior weighed the stem's own circle
+    # down and a circle 0.2 m off the true axis won.
+    d = _fixture("standgen_seed1_t5")
+    f = _fit(d)
+    assert f.ok, f.why
+    assert _axis_error(d, f) < 0.05

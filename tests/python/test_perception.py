@@ -127,10 +127,10 @@ def test_known_diameter_stem_fit_on_one_side_of_a_stem():
             r = 0.2 + rng.normal(0.0, 0.01)
             pts.append([5.0 + r * np.cos(a), r * np.sin(a), z])
     pts = np.asarray(pts)
-    f = perception.fit_stem_with_known_diameter(pts, [5.1, 0.05], [0.0, 0.0], 0.4)
+    f = perception.fit_stem_with_known_diameter(pts, [5.1, 0.05], 0.0, [0.0, 0.0], 0.4)
     assert f.ok, f.why
     assert np.hypot(*(np.asarray(f.centre_at(1.0)) - [5.0, 0.0])) < 0.015
     assert abs(f.ground_z_m) < 0.05
-    assert not perception.fit_stem_with_known_diameter(pts, [4.0, 1.5], [0.0, 0.0], 0.4).ok
+    assert not perception.fit_stem_with_known_diameter(pts, [4.0, 1.5], 0.0, [0.0, 0.0], 0.4).ok
     with pytest.raises(ValueError, match="diameter_m"):
-        perception.fit_stem_with_known_diameter(pts, [5.0, 0.0], [0.0, 0.0], float("nan"))
+        perception.fit_stem_with_known_diameter(pts, [5.0, 0.0], 0.0, [0.0, 0.0], float("nan"))

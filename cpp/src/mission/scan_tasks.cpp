@@ -231,8 +231,12 @@ class DetectTreeTask final : public MissionTask {
     if (m_.config.use_known_diameter && std::isfinite(prior_dbh) && prior_dbh > 0) {
       // Local frame: the sensors looked from about the base (its origin).
       const Eigen::Vector2d origin_xy = m_.local_map.origin().head<2>();
+      // The tree list's position is the stem axis at the ground (TargetTree::position_m, the
+      // stand detection's TreeDetection::position that `sylva detect` writes).
+      constexpr double kTreeListPositionHeightM = 0.0;
       const perception::KnownDiameterStemFit kd = perception::fitStemWithKnownDiameter(
-          m_.local_map.xyz(), expected - origin_xy, -origin_xy, prior_dbh, m_.config.known_diameter_stem);
+          m_.local_map.xyz(), expected - origin_xy, kTreeListPositionHeightM, -origin_xy, prior_dbh,
+          m_.config.known_diameter_stem);
       values_["known_diameter_inliers"] = kd.inliers;
       if (kd.ok) {
         const Eigen::Vector2d axis = kd.centreAt(m_.config.arm_planner.grasp_height_m) + origin_xy;

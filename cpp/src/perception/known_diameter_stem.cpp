@@ -46,6 +46,13 @@ struct BandPoint {
   double h;  // above ground
 };
 
+// How far a stem leaning up to max_lean_per_m moves its axis from the seed's x-y between the
+// seed's height and height h: the search disc grows by it, so a leaning stem seeded at its
+// base (or at breast height) has all of its band in it.
+double leanReach(const KnownDiameterStemConfig& c, double seed_height_m, double h) {
+  return c.max_lean_per_m * std::abs(h - seed_height_m);
+}
+
 // A centre the vote supports: the 3 x 3 window sum of its cell.
 struct Peak {
   Eigen::Vector2d xy;
@@ -53,14 +60,15 @@ struct Peak {
 };
 
 // Votes every point onto the centres a circle of radius r through it could have, on the
-// half facing away from the viewpoint (the seen surface is the near side). Returns the
-// local maxima of the 3 x 3 window sums, at least a radius apart (greedy, most votes first),
-// with at least `min_votes`, at most `max_candidates` of them.
-std::vector<Peak> voteCentres(const std::vector<BandPoint>& band, const Eigen::Vector2d& seed,
+// half facing away from the viewpoint (the seen surface is the near side), on a square grid
+// reaching `reach` from the seed. Returns the local maxima of the 3 x 3 window sums, at least
+// a radius apart (greedy, most votes first), with at least `min_votes`, at most
+// `max_candidates` of them.
+std::vector<Peak> voteCentres(const std::vector<BandPoint>& band, const Eigen::Vector2d& seed, double reach,
                               const Eigen::Vector2d& viewpoint, double r, const KnownDiameterStemConfig& c,
                               int min_votes) {
-  const int n = static_cast<int>(std::ceil(2.0 * c.search_radius_m / c.hough_cell_m)) + 1;
-  const Eigen::Vector2d lo = seed - Eigen::Vector2d::Constant(c.search_radius_m);
+  const int n = static_cast<int>(std::ceil(2.0 * reach / c.hough_cell_m)) + 1;
+  const Eigen::Vector2d lo = seed - Eigen::Vector2d::Constant(reach);
   const auto at = [n](int i, int j) { return static_cast<std::size_t>(j) * static_cast<std::size_t>(n) + static_cast<std::size_t>(i); };
   std::vector<int> votes(at(0, n), 0);
   std::vector<int> last(votes.size(), -1);  // one vote per point and cell
@@ -179,7 +187,7 @@ void fitAxis(const std::vector<BandPoint>& band, const Eigen::Vector2d& viewpoin
 // Fits an axis from the vote's centre `start` and scores it (inliers, arc, residual, shadowed
 // returns); `why` says what rules it out ("" when it passes every test).
 KnownDiameterStemFit fitCandidate(const std::vector<BandPoint>& band, const GroundGrid& ground,
-                                  const Eigen::Vector2d& start, const Eigen::Vector2d& seed_xy,
+                                  const Eigen::Vector2d& start, const Eigen::Vector2d& seed_xy, double seed_height_m,
                                   const Eigen::Vector2d& viewpoint_xy, double diameter_m,
                                   const KnownDiameterStemConfig& config) {
   const double r = 0.5 * diameter_m;
@@ -212,6 +220,9 @@ KnownDiameterStemFit fitCandidate(const std::vector<BandPoint>& band, const Grou
   f.arc_coverage = static_cast<double>(std::count(covered.begin(), covered.end(), true)) / kArcBins;
   if (f.inliers > 0) f.rms_residual_m = std::sqrt(sq / f.inliers);
 
+  // The seed is the axis at its own height (the stand detection's positions: at the ground);
+  // compared at another height a leaning stem's axis lies the lean times the difference off.
+  const double offset = (f.centreAt(seed_height_m) - seed_xy).norm();
   const double mid_h = 0.5 * (config.min_height_m + config.max_height_m);
   if (f.inliers < config.min_inliers) {
     f.why = "no stem of diameter " + std::to_string(diameter_m) + " m: " + std::to_string(f.inliers) + " inliers of " +
@@ -224,33 +235,82 @@ KnownDiameterStemFit fitCandidate(const std::vector<BandPoint>& band, const Grou
             std::to_string(f.inliers) + " inliers): not a stem surface";
   } else if (f.lean_per_m.norm() > config.max_lean_per_m) {
     f.why = "fitted lean " + std::to_string(f.lean_per_m.norm()) + " m/m is not a stem";
-  } else if ((f.centreAt(mid_h) - seed_xy).norm() > config.search_radius_m + config.inlier_threshold_m) {
-    f.why = "the fitted axis left the search disc";
-  } else if ((f.centreAt(mid_h) - seed_xy).norm() > config.max_offset_m) {
-    f.why = "the fitted axis is " + std::to_string((f.centreAt(mid_h) - seed_xy).norm()) +
-            " m from the expected stem (> max_offset_m " + std::to_string(config.max_offset_m) +
-            " m): another stem's surface";
+  } else if ((f.centreAt(mid_h) - seed_xy).norm() >
+             config.search_radius_m + leanReach(config, seed_height_m, mid_h) + config.inlier_threshold_m) {
+    f.why = "the fitted axis left the search disc at mid-band";
+  } else if (offset > config.max_offset_m) {
+    f.why = "the fitted axis is " + std::to_string(offset) + " m from the expected stem at the seed's height (> " +
+            "max_offset_m " + std::to_string(config.max_offset_m) + " m): another stem's surface";
   } else {
     f.ok = true;
   }
   return f;
 }
 
+// Every supported centre of a circle of diameter `diameter_m` is fitted and tested; among
+// those that pass, the map position weighs in: each scores its inliers times a Gaussian of its
+// distance to the seed (at the seed's height). A stem touching a bigger one gets fewer votes
+// than a circle of its radius laid against the bigger one's near surface, but that circle lies
+// a radius or more away from the map position; candidates within about a standard deviation
+// compete on their support. Not ok, with the reason, when none passes.
+KnownDiameterStemFit chooseAxis(const std::vector<BandPoint>& band, const GroundGrid& ground,
+                                const Eigen::Vector2d& seed_xy, double seed_height_m, const Eigen::Vector2d& viewpoint_xy,
+                                double diameter_m, const KnownDiameterStemConfig& config) {
+  const double reach = config.search_radius_m + std::max(leanReach(config, seed_height_m, config.min_height_m),
+                                                         leanReach(config, seed_height_m, config.max_height_m));
+  const std::vector<Peak> peaks =
+      voteCentres(band, seed_xy, reach, viewpoint_xy, 0.5 * diameter_m, config, config.min_inliers / 2);
+  if (peaks.empty()) {
+    KnownDiameterStemFit f;
+    f.band_points = static_cast<int>(band.size());
+    f.why = "no centre of a " + std::to_string(diameter_m) + " m circle has the votes of " +
+            std::to_string(config.min_inliers / 2) + " points (" + std::to_string(f.band_points) + " points in the band)";
+    return f;
+  }
+  KnownDiameterStemFit best;
+  bool have = false;
+  double best_score = -1.0;
+  const double var = config.position_prior_sd_m * config.position_prior_sd_m;
+  KnownDiameterStemFit first_rejected;
+  for (const Peak& peak : peaks) {
+    KnownDiameterStemFit c =
+        fitCandidate(band, ground, peak.xy, seed_xy, seed_height_m, viewpoint_xy, diameter_m, config);
+    if (!c.ok) {
+      if (first_rejected.why.empty()) first_rejected = c;
+      continue;
+    }
+    const double d2 = (c.centreAt(seed_height_m) - seed_xy).squaredNorm();
+    const double score = c.inliers * std::exp(-0.5 * d2 / var);
+    if (score > best_score) best_score = score, best = c, have = true;
+  }
+  if (have) {
+    best.candidates = static_cast<int>(peaks.size());
+    return best;
+  }
+  first_rejected.candidates = static_cast<int>(peaks.size());
+  first_rejected.why = "none of " + std::to_string(peaks.size()) + " supported centres is a stem; the best voted: " +
+                       first_rejected.why;
+  return first_rejected;
+}
+
 }  // namespace
 
 KnownDiameterStemFit fitStemWithKnownDiameter(const PointMatrix& points, const Eigen::Vector2d& seed_xy,
-                                              const Eigen::Vector2d& viewpoint_xy, double diameter_m,
-                                              const KnownDiameterStemConfig& config) {
+                                              double seed_height_m, const Eigen::Vector2d& viewpoint_xy,
+                                              double diameter_m, const KnownDiameterStemConfig& config) {
   config.validate();
   require(std::isfinite(diameter_m) && diameter_m > 0, "fitStemWithKnownDiameter: diameter_m must be finite and > 0");
   require(seed_xy.allFinite(), "fitStemWithKnownDiameter: seed_xy must be finite");
+  require(std::isfinite(seed_height_m), "fitStemWithKnownDiameter: seed_height_m must be finite");
   require(viewpoint_xy.allFinite(), "fitStemWithKnownDiameter: viewpoint_xy must be finite");
   require(points.allFinite(), "fitStemWithKnownDiameter: points must be finite");
   const double r = 0.5 * diameter_m;
   KnownDiameterStemFit f;
 
   // The ground of the patch around the stem (a few cells beyond the search disc).
-  const double ground_reach = config.search_radius_m + r + 2.0 * config.ground_cell_m;
+  const double ground_reach = config.search_radius_m + r + 2.0 * config.ground_cell_m +
+                              std::max(leanReach(config, seed_height_m, config.min_height_m),
+                                       leanReach(config, seed_height_m, config.max_height_m));
   const double band_reach = config.search_radius_m + r + config.inlier_threshold_m;
   std::vector<Eigen::Index> near;
   for (Eigen::Index i = 0; i < points.rows(); ++i) {
@@ -269,7 +329,8 @@ KnownDiameterStemFit fitStemWithKnownDiameter(const PointMatrix& points, const E
   for (Eigen::Index i = 0; i < patch.rows(); ++i) {
     const double h = heights[static_cast<std::size_t>(i)];
     const Eigen::Vector2d xy = patch.row(i).head<2>().transpose();
-    if (h >= config.min_height_m && h <= config.max_height_m && (xy - seed_xy).norm() <= band_reach) {
+    if (h >= config.min_height_m && h <= config.max_height_m &&
+        (xy - seed_xy).norm() <= band_reach + leanReach(config, seed_height_m, h)) {
       band.push_back({xy, h});
     }
   }
@@ -279,41 +340,7 @@ KnownDiameterStemFit fitStemWithKnownDiameter(const PointMatrix& points, const E
     return f;
   }
 
-  // Every supported centre is fitted and tested; among those that pass, the map position
-  // weighs in: each scores its inliers times a Gaussian of its distance to the seed. A stem
-  // touching a bigger one gets fewer votes than a circle of its radius laid against the bigger
-  // one's near surface, but that circle lies a radius or more away from the map position;
-  // candidates within about a standard deviation compete on their support.
-  const std::vector<Peak> peaks = voteCentres(band, seed_xy, viewpoint_xy, r, config, config.min_inliers / 2);
-  if (peaks.empty()) {
-    f.why = "no centre of a " + std::to_string(diameter_m) + " m circle has the votes of " +
-            std::to_string(config.min_inliers / 2) + " points (" + std::to_string(f.band_points) + " points in the band)";
-    return f;
-  }
-  const double mid_h = 0.5 * (config.min_height_m + config.max_height_m);
-  KnownDiameterStemFit best;
-  bool have = false;
-  double best_score = -1.0;
-  const double var = config.position_prior_sd_m * config.position_prior_sd_m;
-  KnownDiameterStemFit first_rejected;
-  for (const Peak& peak : peaks) {
-    KnownDiameterStemFit c = fitCandidate(band, ground, peak.xy, seed_xy, viewpoint_xy, diameter_m, config);
-    if (!c.ok) {
-      if (first_rejected.why.empty()) first_rejected = c;
-      continue;
-    }
-    const double d2 = (c.centreAt(mid_h) - seed_xy).squaredNorm();
-    const double score = c.inliers * std::exp(-0.5 * d2 / var);
-    if (score > best_score) best_score = score, best = c, have = true;
-  }
-  if (have) {
-    best.candidates = static_cast<int>(peaks.size());
-    return best;
-  }
-  first_rejected.candidates = static_cast<int>(peaks.size());
-  first_rejected.why = "none of " + std::to_string(peaks.size()) + " supported centres is a stem; the best voted: " +
-                       first_rejected.why;
-  return first_rejected;
+  return chooseAxis(band, ground, seed_xy, seed_height_m, viewpoint_xy, diameter_m, config);
 }
 
 }  // namespace sylva::perception

@@ -53,7 +53,7 @@ PointMatrix scan(const View& v, unsigned seed = 3) {
 TEST(KnownDiameterStem, RecoversALeaningAxisFromAFewRingsOnOneSide) {
   const View v;
   const KnownDiameterStemFit f =
-      fitStemWithKnownDiameter(scan(v), v.base + Eigen::Vector2d(0.06, -0.05), v.viewpoint, 2.0 * v.radius);
+      fitStemWithKnownDiameter(scan(v), v.base + Eigen::Vector2d(0.06, -0.05), 0.0, v.viewpoint, 2.0 * v.radius);
   ASSERT_TRUE(f.ok) << f.why;
   EXPECT_LT((f.centreAt(1.0) - (v.base + v.lean)).norm(), 0.015);
   EXPECT_LT((f.lean_per_m - v.lean).norm(), 0.02);
@@ -70,24 +70,39 @@ TEST(KnownDiameterStem, IsNotPulledOntoASaplingBesideTheStem) {
   // (0.15 m; the mission's map positions are a few cm off, 0.1 m at worst).
   for (double off : {0.05, 0.1, 0.15}) {
     const Eigen::Vector2d seed = v.base + Eigen::Vector2d(0.0, off);
-    const KnownDiameterStemFit f = fitStemWithKnownDiameter(scan(v), seed, v.viewpoint, 2.0 * v.radius);
+    const KnownDiameterStemFit f = fitStemWithKnownDiameter(scan(v), seed, 0.0, v.viewpoint, 2.0 * v.radius);
     ASSERT_TRUE(f.ok) << "seed " << off << " m off: " << f.why;
     EXPECT_LT((f.centreAt(1.0) - (v.base + v.lean)).norm(), 0.02) << "seed " << off << " m off";
   }
+}
+
+TEST(KnownDiameterStem, ComparesTheSeedWithALeaningAxisAtTheSeedsHeight) {
+  // A stem leaning 18.5 deg, seeded at its base (the stand detection's position, at the
+  // ground): at mid-band (1.55 m) its axis is 0.52 m from the seed, at the ground on it.
+  View v;
+  v.lean = Eigen::Vector2d(0.30, 0.15);
+  const KnownDiameterStemFit f = fitStemWithKnownDiameter(scan(v), v.base, 0.0, v.viewpoint, 2.0 * v.radius);
+  ASSERT_TRUE(f.ok) << f.why;
+  EXPECT_LT((f.centreAt(1.0) - (v.base + v.lean)).norm(), 0.03);
+  // The same stem seeded by its breast-height centre (a field inventory's position).
+  const KnownDiameterStemFit at_bh =
+      fitStemWithKnownDiameter(scan(v), v.base + 1.3 * v.lean, 1.3, v.viewpoint, 2.0 * v.radius);
+  ASSERT_TRUE(at_bh.ok) << at_bh.why;
+  EXPECT_LT((at_bh.centreAt(1.0) - (v.base + v.lean)).norm(), 0.03);
 }
 
 TEST(KnownDiameterStem, SaysWhyWithoutAStemOfThatDiameter) {
   View v;
   v.rings = {1.3};  // one ring only
   v.arc_deg = 20.0;
-  const KnownDiameterStemFit few = fitStemWithKnownDiameter(scan(v), v.base, v.viewpoint, 2.0 * v.radius);
+  const KnownDiameterStemFit few = fitStemWithKnownDiameter(scan(v), v.base, 0.0, v.viewpoint, 2.0 * v.radius);
   EXPECT_FALSE(few.ok);
   EXPECT_FALSE(few.why.empty());
 
-  // Only ground near the seed.
+  // Only ground near the seed (the stem 2.6 m away, beyond what a leaning stem's band reaches).
   const View far;
   const KnownDiameterStemFit none =
-      fitStemWithKnownDiameter(scan(far), Eigen::Vector2d(4.0, 1.5), far.viewpoint, 2.0 * far.radius);
+      fitStemWithKnownDiameter(scan(far), Eigen::Vector2d(3.2, 1.9), 0.0, far.viewpoint, 2.0 * far.radius);
   EXPECT_FALSE(none.ok);
   EXPECT_NE(none.why.find("too few points"), std::string::npos) << none.why;
 }
@@ -107,7 +122,7 @@ TEST(KnownDiameterStem, RefusesACircleWithReturnsInsideIt) {
   }
   PointMatrix m(static_cast<Eigen::Index>(pts.size()), 3);
   for (std::size_t i = 0; i < pts.size(); ++i) m.row(static_cast<Eigen::Index>(i)) = pts[i].transpose();
-  const KnownDiameterStemFit f = fitStemWithKnownDiameter(m, Eigen::Vector2d(5.0, 0.0), Eigen::Vector2d::Zero(), 0.4);
+  const KnownDiameterStemFit f = fitStemWithKnownDiameter(m, Eigen::Vector2d(5.0, 0.0), 0.0, Eigen::Vector2d::Zero(), 0.4);
   EXPECT_FALSE(f.ok);
   EXPECT_NE(f.why.find("behind the fitted cross-section"), std::string::npos) << f.why;
   EXPECT_GT(f.shadowed_points, 0);
@@ -115,7 +130,7 @@ TEST(KnownDiameterStem, RefusesACircleWithReturnsInsideIt) {
 
   // The stem of the other tests leaves nothing behind its surface.
   const View v;
-  const KnownDiameterStemFit stem = fitStemWithKnownDiameter(scan(v), v.base, v.viewpoint, 2.0 * v.radius);
+  const KnownDiameterStemFit stem = fitStemWithKnownDiameter(scan(v), v.base, 0.0, v.viewpoint, 2.0 * v.radius);
   ASSERT_TRUE(stem.ok) << stem.why;
   EXPECT_LT(stem.shadowed_points, stem.inliers / 50);
 }
@@ -123,24 +138,25 @@ TEST(KnownDiameterStem, RefusesACircleWithReturnsInsideIt) {
 TEST(KnownDiameterStem, RejectsBadInput) {
   const View v;
   const PointMatrix p = scan(v);
-  EXPECT_THROW(fitStemWithKnownDiameter(p, v.base, v.viewpoint, std::nan("")), sylva::InvalidArgument);
-  EXPECT_THROW(fitStemWithKnownDiameter(p, v.base, v.viewpoint, 0.0), sylva::InvalidArgument);
-  EXPECT_THROW(fitStemWithKnownDiameter(p, Eigen::Vector2d(std::nan(""), 0.0), v.viewpoint, 0.4),
+  EXPECT_THROW(fitStemWithKnownDiameter(p, v.base, 0.0, v.viewpoint, std::nan("")), sylva::InvalidArgument);
+  EXPECT_THROW(fitStemWithKnownDiameter(p, v.base, 0.0, v.viewpoint, 0.0), sylva::InvalidArgument);
+  EXPECT_THROW(fitStemWithKnownDiameter(p, Eigen::Vector2d(std::nan(""), 0.0), 0.0, v.viewpoint, 0.4),
                sylva::InvalidArgument);
+  EXPECT_THROW(fitStemWithKnownDiameter(p, v.base, std::nan(""), v.viewpoint, 0.4), sylva::InvalidArgument);
   KnownDiameterStemConfig bad;
   bad.max_height_m = bad.min_height_m;
-  EXPECT_THROW(fitStemWithKnownDiameter(p, v.base, v.viewpoint, 0.4, bad), sylva::InvalidArgument);
+  EXPECT_THROW(fitStemWithKnownDiameter(p, v.base, 0.0, v.viewpoint, 0.4, bad), sylva::InvalidArgument);
   for (auto breaks : {+[](KnownDiameterStemConfig& c) { c.max_shadowed_share = -0.1; },
                       +[](KnownDiameterStemConfig& c) { c.max_candidates = 0; },
                       +[](KnownDiameterStemConfig& c) { c.position_prior_sd_m = 0.0; },
                       +[](KnownDiameterStemConfig& c) { c.max_offset_m = std::nan(""); }}) {
     KnownDiameterStemConfig c;
     breaks(c);
-    EXPECT_THROW(fitStemWithKnownDiameter(p, v.base, v.viewpoint, 0.4, c), sylva::InvalidArgument);
+    EXPECT_THROW(fitStemWithKnownDiameter(p, v.base, 0.0, v.viewpoint, 0.4, c), sylva::InvalidArgument);
   }
   PointMatrix nan_point = p;
   nan_point(0, 2) = std::nan("");
-  EXPECT_THROW(fitStemWithKnownDiameter(nan_point, v.base, v.viewpoint, 0.4), sylva::InvalidArgument);
+  EXPECT_THROW(fitStemWithKnownDiameter(nan_point, v.base, 0.0, v.viewpoint, 0.4), sylva::InvalidArgument);
 }
 
 }  // namespace

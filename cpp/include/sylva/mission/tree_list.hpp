@@ -12,7 +12,11 @@ namespace sylva::mission {
 /// A tree of a mission: its id and its stem position (map frame), with DBH and height when known.
 struct TargetTree {
   std::string id;                                              ///< unique within a list
-  Eigen::Vector2d position_m = Eigen::Vector2d::Zero();        ///< stem position (map frame, m)
+  /// Stem position (map frame, m): the stem axis at the ground, as the stand detection gives
+  /// it (perception::TreeDetection::position, what `sylva detect` writes). The mission's stem
+  /// fit compares its axis with it at the ground; a list of positions taken at another
+  /// height (a field inventory's, at breast height) must be moved to the base first.
+  Eigen::Vector2d position_m = Eigen::Vector2d::Zero();
   double dbh_m = std::numeric_limits<double>::quiet_NaN();     ///< unknown when NaN
   double height_m = std::numeric_limits<double>::quiet_NaN();  ///< tree height (m); unknown when NaN
   /// A snag: a standing dead stem broken off with no crown, as the stand detection marks it

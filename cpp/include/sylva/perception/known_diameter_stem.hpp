@@ -24,7 +24,8 @@ struct KnownDiameterStemConfig {
   double min_height_m = 0.5;        ///< band above ground the fit uses (above litter and butt flare)
   double max_height_m = 2.6;        ///< (below the crowns a machine scan reaches)
   /// The centre is searched within this distance of the seed (the prior map position seen
-  /// through the localization: a few cm off; 0.5 m also covers a poor map position).
+  /// through the localization: a few cm off; 0.5 m also covers a poor map position), plus
+  /// max_lean_per_m per m of height from the seed's height (the axis of a leaning stem).
   double search_radius_m = 0.5;
   double hough_cell_m = 0.01;       ///< resolution of the centre vote
   double inlier_threshold_m = 0.04; ///< |distance to the axis - radius| of an inlier
@@ -42,7 +43,7 @@ struct KnownDiameterStemConfig {
   /// labelled plots (leaning, noisy stems of a mobile scan); a circle laid over a bush or a
   /// clump of returns holds them all around its inside.
   double max_shadowed_share = 0.25;
-  /// An axis (at mid-band) farther than this from the seed is not the expected stem: the
+  /// An axis (at the seed's height) farther than this from the seed is not the expected stem: the
   /// seed is the prior map's position (about 1 cm off) through the localization (0.1 m off
   /// at worst in the mission matrix). A circle of the stem's radius laid against the near
   /// surface of a thicker neighbour lies half a metre off and is refused rather than
@@ -98,12 +99,18 @@ struct KnownDiameterStemFit {
 };
 
 /// Fits the axis of a stem of diameter `diameter_m` near `seed_xy` in `points` (N x 3,
-/// gravity-aligned: z up). `viewpoint_xy` is where the sensors looked from: the centre lies
-/// behind the seen surface. Not ok (with `why`) when the patch has too few points on such a
-/// stem. InvalidArgument for a non-finite or non-positive diameter, non-finite seed or
-/// viewpoint, or a bad config.
+/// gravity-aligned: z up). `seed_xy` is the axis' x-y at `seed_height_m` above the ground:
+/// the stand detection's tree positions (TreeDetection::position, the tree list of
+/// `sylva detect` and of the mission) are the axis at the ground (0); a field inventory
+/// measures stem positions at breast height (1.3). The distance to the seed (max_offset_m,
+/// position_prior_sd_m) is taken at that height, so a leaning stem's axis is compared with
+/// its own point, and the band of heights the fit uses reaches out from the seed by
+/// max_lean_per_m per m of height from it. `viewpoint_xy` is where the sensors looked from:
+/// the centre lies behind the seen surface. Not ok (with `why`) when the patch has too few
+/// points on such a stem. InvalidArgument for a non-finite or non-positive diameter,
+/// non-finite seed, seed height or viewpoint, or a bad config.
 KnownDiameterStemFit fitStemWithKnownDiameter(const PointMatrix& points, const Eigen::Vector2d& seed_xy,
-                                              const Eigen::Vector2d& viewpoint_xy, double diameter_m,
-                                              const KnownDiameterStemConfig& config = {});
+                                              double seed_height_m, const Eigen::Vector2d& viewpoint_xy,
+                                              double diameter_m, const KnownDiameterStemConfig& config = {});
 
 }  // namespace sylva::perception
