@@ -61,19 +61,23 @@ void SimulatedMachine::Impl::controlSubstep() {
   // positive displacement: they turn at the speed the oil flow sets whatever the load, up to
   // the relief pressure, and stand still at zero flow (zero swash), on a slope too. They share
   // one pressure (a parallel circuit, like an open differential, so the legs can move the
-  // wheels relative to each other). That pressure is a spring, not a controller's integral:
-  // the oil delivered behind the speed reference minus the oil the motors took
-  // (`drive_lag_m`, as chassis distance) compresses the oil columns, hoses and tyres, plus the
-  // damping of the lines and valves. The oil taken is counted as the chassis's travel, the
-  // wheels rolling under it: counted from the wheels' own turning, a diagonal pair that lost
-  // its load on uneven ground (legs held) spun and took the oil while the machine stood. So a
+  // wheels relative to each other). That pressure is a spring: the oil delivered behind the
+  // speed reference minus the oil the motors took (`drive_lag_m`, as chassis distance)
+  // compresses the oil columns, hoses and tyres, plus the damping of the lines and valves (in
+  // form a PI loop on the chassis speed, stiff enough that the load cannot move the machine).
+  // The oil taken is counted as the chassis's travel, the wheels rolling under it: counted
+  // from the wheels' own turning, a diagonal pair that lost its load on uneven ground (legs
+  // held) spun and took the oil while the machine stood. The price: a chassis sliding faster
+  // than its wheels turn makes the drive push against the slide, which a locked motor would
+  // not (a modelling choice). So a
   // zero command stops the machine within the reference's ramp, and what holds it on a slope
   // is the lag the load compresses (1.7 cm on 6 deg). A PI loop on the chassis speed in its
   // place (1.2e4 N m per m/s against 2e4 N m per m) let the load carry the machine on at
   // 0.05 m/s for 1.8 s after a zero command on a 6 deg rise. A motor held back (a stall
   // against a log) dumps the oil over the relief pressure: the lag is clamped where its
-  // spring reaches the motor's torque limit, so no push is stored to be released once the
-  // wheel frees itself (no wind-up).
+  // spring reaches the motor's torque limit, relief / stiffness = 0.25 m, so a stall stores
+  // at most 0.25 m of travel, driven out once the wheel frees itself (the PI loop's clamp
+  // stored up to 1 m).
   //   Stiffness 1e5 N m per m and wheel: 4 wheels of 0.55 m give 7.3e5 N/m on 12 t, a 1.2 Hz
   //   mode; damping 1.6e4 N m per m/s, 0.6 of critical on it. A stiffer or more damped drive
   //   (3.4e5 N m per m, or damping 2.4e4) kept the stump's wheel off the ground 0.3-0.5 s in

@@ -260,9 +260,11 @@ StopOnSlope stopOnSlope(double falls_towards_rad, double curvature_radpm, double
     prev = s.base_pose.translation;
     if (i >= 100) {
       r.speed_after_1s_mps = std::max(r.speed_after_1s_mps, std::abs(s.forward_speed_mps));
-      for (const auto& leg : s.legs)
-        r.wheel_rim_speed_after_1s_mps = std::max(r.wheel_rim_speed_after_1s_mps,
-                                                  std::abs(leg.wheel_speed_radps) * sim.kinematics().config().wheel_radius_m);
+      const double radius = sim.kinematics().config().wheel_radius_m;
+      for (const auto& leg : s.legs) {
+        const double rim = std::abs(leg.wheel_speed_radps) * radius;
+        r.wheel_rim_speed_after_1s_mps = std::max(r.wheel_rim_speed_after_1s_mps, rim);
+      }
     }
   }
   r.rolled_past_ramp_m = rolled - speed_mps * speed_mps / (2.0 * sim.kinematics().config().max_accel_mps2);
@@ -284,7 +286,8 @@ TEST(SimulatedMachine, AZeroSpeedCommandStopsTheWheelsOnARise) {
 }
 
 TEST(SimulatedMachine, AZeroSpeedCommandStopsTheWheelsOnADescent) {
-  // Downhill, the same: neither rolling on with the load nor stopping short of the ramp.
+  // Downhill, the same: neither rolling on with the load nor stopping short of the ramp (the PI
+  // loop on the chassis speed rolled on here too: 4.3 cm past the ramp, 1.8 cm while standing).
   const StopOnSlope r = stopOnSlope(0.0, -0.1, 0.3);  // falls towards +x: +x descends
   EXPECT_LT(r.moved_standing_m, 0.005);
   EXPECT_LT(r.rolled_past_ramp_m, 0.025);
