@@ -33,10 +33,15 @@ def _one_sided_view(xyz, sensor):
 
 
 # The pine plot (stems 1-2 m apart) also with the seed 0.1 m off the labelled centre, 45 deg
-# from each view: the mission's worst map-to-machine error (the localization, 0.1 m).
-@pytest.mark.parametrize("plot,seed_off_m", [("treels_pine_plot", 0.0), ("spanner_mls_sparse", 0.0),
-                                             ("treels_pine_plot", 0.1)])
-def test_every_labelled_stem_is_fitted_from_each_side_on_its_own_axis(plot, seed_off_m):
+# from each view (the mission's worst map-to-machine error, the localization's 0.1 m), and
+# with the centre given as the axis at the ground, as the mission's tree list is: the widest
+# search disc, which a leaning stem's band needs, holds the neighbours at crown height (the
+# plantation's pines lean less than the labels' 5.7 deg: the base is within 0.13 m).
+@pytest.mark.parametrize("plot,seed_off_m,seed_height_m", [("treels_pine_plot", 0.0, LABEL_HEIGHT_M),
+                                                           ("spanner_mls_sparse", 0.0, LABEL_HEIGHT_M),
+                                                           ("treels_pine_plot", 0.1, LABEL_HEIGHT_M),
+                                                           ("treels_pine_plot", 0.0, 0.0)])
+def test_every_labelled_stem_is_fitted_from_each_side_on_its_own_axis(plot, seed_off_m, seed_height_m):
     las = os.path.join(REAL, plot + ".las")
     if not os.path.exists(las):
         pytest.skip("the real scans are not in {} (set SYLVA_REAL_DATA_DIR)".format(REAL))
@@ -51,7 +56,7 @@ def test_every_labelled_stem_is_fitted_from_each_side_on_its_own_axis(plot, seed
             vp = c + 5.0 * np.array([np.cos(az), np.sin(az)])
             view = _one_sided_view(near, np.array([vp[0], vp[1], ground + 3.0]))
             seed = c + seed_off_m * np.array([np.cos(az + np.pi / 4), np.sin(az + np.pi / 4)])
-            f = perception.fit_stem_with_known_diameter(view, seed, LABEL_HEIGHT_M, vp, float(stems["dbh_m"][i]))
+            f = perception.fit_stem_with_known_diameter(view, seed, seed_height_m, vp, float(stems["dbh_m"][i]))
             if not f.ok:
                 failed.append((int(i), f.why))
                 continue
