@@ -103,6 +103,10 @@ void bind_planning(py::module_& /*root*/, py::module_& m) {
       .def_readonly("removed_in_collision", &ApproachPoseResult::removed_in_collision)
       .def_readonly("removed_by_heuristics", &ApproachPoseResult::removed_by_heuristics)
       .def_readonly("removed_by_grab_check", &ApproachPoseResult::removed_by_grab_check)
+      .def_readonly("removed_by_swing_check", &ApproachPoseResult::removed_by_swing_check)
+      .def_readonly("part_scan_poses", &ApproachPoseResult::part_scan_poses,
+                    "Poses the mission scans from with part of its stations, set aside for others with the whole "
+                    "sweep (planned to when no path reaches one of those).")
       .def_readonly("heuristic_names", &ApproachPoseResult::heuristic_names)
       .def_readonly("removed_per_heuristic", &ApproachPoseResult::removed_per_heuristic)
       .def_readonly("time_s", &ApproachPoseResult::time_s);

@@ -100,7 +100,7 @@ void bind_mission_selection(py::module_& m) {
   m.def(
       "select_reachable_targets",
       [](py::object map_or_planner, const Pose2& start, py::iterable candidates, const TargetSelectionConfig& config,
-         const planning::HarvestPlannerConfig& planning, py::object model) {
+         const planning::HarvestPlannerConfig& planning, py::object model, py::object kinematics) {
         const std::vector<TargetTree> trees = treesFrom(candidates);
         TargetSelection s;
         if (py::isinstance<planning::HarvestPlanner>(map_or_planner)) {
@@ -110,18 +110,23 @@ void bind_mission_selection(py::module_& m) {
         } else {
           const auto& map = map_or_planner.cast<const mapping::GridMap&>();
           const machine::MachineModel mm = model.is_none() ? machine::MachineModel{} : model.cast<machine::MachineModel>();
+          const machine::HeapKinematics kin =
+              kinematics.is_none() ? machine::HeapKinematics()
+                                  : machine::HeapKinematics(kinematics.cast<machine::HeapKinematicsConfig>());
           py::gil_scoped_release release;
-          s = selectReachableTargets(map, start, trees, config, planning, mm);
+          s = selectReachableTargets(map, start, trees, config, planning, mm, kin);
         }
         return selectionToDict(s);
       },
       py::arg("map"), py::arg("start"), py::arg("candidates"), py::arg("config") = TargetSelectionConfig{},
       py::arg("planning") = planning::HarvestPlannerConfig{}, py::arg("model") = py::none(),
+      py::arg("kinematics") = py::none(),
       "The trees the machine can reach from `start` (Pose2), as the operator chooses them: of `candidates` (in "
       "the order of preference; TargetTree or dicts x, y, id, dbh_m, snag), the first config.count that are no "
       "snag (unless config.keep_snags), pass the DBH rule, keep config.min_spacing_m from the chosen ones, and "
       "have an approach pose and a path within the generous budget. `map`: a GridMap (the planning layers are "
-      "built as the mission builds them, with `planning`) or a sylva.planning.HarvestPlanner. Returns a dict: "
+      "built as the mission builds them, with `planning`, `model` (MachineModel) and `kinematics` (HeapKinematicsConfig), HEAP's when None) or a "
+      "sylva.planning.HarvestPlanner. Returns a dict: "
       "selected (id, x, y, dbh_m, snag), candidates (each with verdict selected / snag / dbh_outside_rule / "
       "too_close / unreachable / not_checked and detail, and plan: the PlanResult of its check from the start when "
       "checked, else None), "

@@ -71,6 +71,19 @@ void bind_planning_harvest(py::module_& m) {
       "detection) marked in the stem layer, the drive layer (occupancy OR grown stems) and the arm layer (grown "
       "stems). Returns the counts (dict).");
 
+  py::class_<ApproachSwingConfig> asc(m, "ApproachSwingConfig",
+                                      "What the approach poses' swing test checks: the scan stations' yaws about "
+                                      "the tree's bearing, the arm's retract pose, the clearance, the elevation layer.");
+  asc.def(py::init<>())
+      .def_readwrite("check", &ApproachSwingConfig::check)
+      .def_readwrite("station_offsets_rad", &ApproachSwingConfig::station_offsets_rad)
+      .def_readwrite("arm_boom_rad", &ApproachSwingConfig::arm_boom_rad)
+      .def_readwrite("arm_dipper_rad", &ApproachSwingConfig::arm_dipper_rad)
+      .def_readwrite("arm_telescope_m", &ApproachSwingConfig::arm_telescope_m)
+      .def_readwrite("clearance_m", &ApproachSwingConfig::clearance_m)
+      .def_readwrite("elevation_layer", &ApproachSwingConfig::elevation_layer);
+  bindings::addConfigYaml(asc);
+
   py::class_<HarvestPlannerConfig> hpc(m, "HarvestPlannerConfig",
                                        "The mission's planning: layers, base planner, arm layer, grab check.");
   hpc.def(py::init<>())
@@ -80,6 +93,8 @@ void bind_planning_harvest(py::module_& m) {
       .def_readwrite("reach_occupancy", &HarvestPlannerConfig::reach_occupancy)
       .def_readwrite("check_manoeuvre", &HarvestPlannerConfig::check_manoeuvre)
       .def_readwrite("grab_check", &HarvestPlannerConfig::grab_check)
+      .def_readwrite("approach_swings", &HarvestPlannerConfig::approach_swings,
+                     "The mission's swings (scan stations, the grab's turn) tested at every approach pose.")
       .def_static("default_planner", &HarvestPlannerConfig::defaultPlanner)
       .def_static("default_reach_occupancy", &HarvestPlannerConfig::defaultReachOccupancy);
   bindings::addConfigYaml(hpc);
@@ -128,12 +143,19 @@ void bind_planning_harvest(py::module_& m) {
 
   py::class_<HarvestPlanner>(m, "HarvestPlanner",
                              "The mission's planning problem on a map: approach poses and paths on the drive layer, "
-                             "the arm layer for the slab test, the FCL grab check against the map's trunks.")
-      .def(py::init([](const mapping::GridMap& map, const HarvestPlannerConfig& config, py::object model) {
+                             "the arm layer for the slab test, the FCL grab check against the map's trunks and the "
+                             "mission's swings at each approach pose. model: a MachineModel, kinematics: a "
+                             "HeapKinematicsConfig (HEAP's when None; the mission's own).")
+      .def(py::init([](const mapping::GridMap& map, const HarvestPlannerConfig& config, py::object model,
+                       py::object kinematics) {
              const machine::MachineModel mm = model.is_none() ? machine::MachineModel{} : model.cast<machine::MachineModel>();
-             return std::make_unique<HarvestPlanner>(mm, map, config);
+             const machine::HeapKinematics kin =
+                 kinematics.is_none() ? machine::HeapKinematics()
+                                  : machine::HeapKinematics(kinematics.cast<machine::HeapKinematicsConfig>());
+             return std::make_unique<HarvestPlanner>(mm, map, config, kin);
            }),
-           py::arg("map"), py::arg("config") = HarvestPlannerConfig{}, py::arg("model") = py::none())
+           py::arg("map"), py::arg("config") = HarvestPlannerConfig{}, py::arg("model") = py::none(),
+           py::arg("kinematics") = py::none())
       .def("plan",
            py::overload_cast<const Pose2&, const Eigen::Vector2d&, std::optional<double>>(&HarvestPlanner::plan,
                                                                                           py::const_),

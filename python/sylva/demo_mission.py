@@ -256,7 +256,8 @@ def preferred_start(world, start_along_m=4.0):
 
 
 def harvest_planner(grid, config=None):
-    """sylva.planning.HarvestPlanner on the map with the mission's planning (mission_config)."""
+    """sylva.planning.HarvestPlanner on the map with the mission's planning (mission_config) and the
+    simulated machine's (default) kinematics, the ones run_mission's mission has."""
     from . import planning
 
     return planning.HarvestPlanner(grid, (config or mission_config()).harvest_planner())

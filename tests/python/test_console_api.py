@@ -146,7 +146,7 @@ def test_plan_and_optimise(client, folder):
     assert a["candidates"] > 0
     if r["status"] == "no_approach_pose":  # why not: every candidate removed, and by what
         assert a["feasible"] == 0 and a["removed_unreachable"] + a["removed_in_collision"] + \
-            a["removed_by_grab_check"] + a["removed_by_heuristics"] == a["candidates"]
+            a["removed_by_grab_check"] + a["removed_by_swing_check"] + a["removed_by_heuristics"] == a["candidates"]
     # The second leg starts where the first ended.
     assert by_id[other]["start"] == pytest.approx(by_id[targets[1]]["approach_pose"]) or \
         by_id[targets[1]]["status"] != "success"

@@ -165,6 +165,15 @@ def test_plan_cli_on_npz(tmp_path):
     assert set(plan["timings_s"]) == {"t_approach", "t_init", "t_total", "t_plan", "t_init_cpu", "t_plan_cpu"}
     assert plan["timings_s"]["t_plan_cpu"] <= plan["timings_s"]["t_plan"] + 1e-3
     assert os.path.getsize(plan["png"]) > 1000
+    assert plan["approach_poses"]["removed_by_swing_check"] == 0  # no stem layer: no trunks to swing into
+    # The machine file gives both the footprints and the kinematics the swing check moves:
+    # HEAP's own file plans as the built-in HEAP.
+    heap = os.path.join(os.path.dirname(__file__), "..", "..", "config", "machines", "heap.yaml")
+    out_heap = tmp_path / "plan_heap.json"
+    r = run_cli("plan", "--map", str(npz), "--start", "6,15,0", "--tree", "25,15", "--time-budget", "1",
+                "--seed", "3", "--machine", heap, "-o", str(out_heap))
+    assert r.returncode == 0, r.stderr
+    assert json.loads(out_heap.read_text())["approach_pose"] == plan["approach_pose"]
     bad = run_cli("plan", "--map", str(npz), "--start", "6,15", "--tree", "25,15", "-o", str(out))
     assert bad.returncode == 1 and "--start" in bad.stderr
     missing = run_cli("plan", "--map", str(tmp_path / "nothing"), "--start", "6,15,0", "--tree", "25,15",

@@ -232,7 +232,7 @@ HarvestMission::HarvestMission(machine::Machine& machine, const machine::HeapKin
     m.outcomes.push_back(o);
   }
   // The planning layers, checks and planner the target selection and `sylva plan` use.
-  m.planning = std::make_unique<planning::HarvestPlanner>(model, prior_map, config.harvestPlanner());
+  m.planning = std::make_unique<planning::HarvestPlanner>(model, prior_map, config.harvestPlanner(), kinematics);
   m.follower = std::make_unique<control::PathFollower>(kinematics, config.follower);
   // The plan's full-lock arcs are at the turning radius; the follower must be able to steer
   // tighter than that by what a reversal of such arcs needs (docs/planning.md, "Turning

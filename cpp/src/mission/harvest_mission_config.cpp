@@ -77,6 +77,14 @@ planning::HarvestPlannerConfig HarvestMissionConfig::harvestPlanner() const {
   c.planner = planner;
   c.reach_occupancy = reach_occupancy;
   c.check_manoeuvre = grab.check_manoeuvre;
+  // The approach poses are tested on the swings this mission makes there: its scan stations,
+  // with the arm in its retract pose, grown by its swing clearance.
+  c.approach_swings.station_offsets_rad = planning::scanStationOffsets(scan.stations, scan.sweep_half_angle_rad,
+                                                                      scan.interleave_rad);
+  c.approach_swings.arm_boom_rad = arm_planner.retract_boom_rad;
+  c.approach_swings.arm_dipper_rad = arm_planner.retract_dipper_rad;
+  c.approach_swings.arm_telescope_m = arm_planner.retract_telescope_m;
+  c.approach_swings.clearance_m = swing_clearance_m;
   return c;
 }
 
@@ -119,21 +127,21 @@ void HarvestMissionConfig::visitFields(FieldVisitor& v) {
 void HarvestMissionConfig::validate() const {
   require(order == "operator" || order == "optimized",
           "HarvestMissionConfig.order must be 'operator' or 'optimized' (got '" + order + "')");
+  scan.validate();            // before harvestPlanner(), which reads the scan stations
+  arm_planner.validate();     // and the retract pose
+  require(std::isfinite(swing_clearance_m) && swing_clearance_m >= 0.0,
+          "HarvestMissionConfig.swing_clearance_m must be >= 0");
   harvestPlanner().validate();
   require(std::isfinite(start_localization_timeout_s) && start_localization_timeout_s >= 0.0,
           "HarvestMissionConfig.start_localization_timeout_s must be >= 0");
   require(std::isfinite(release_hold_max_s) && release_hold_max_s >= 0.0,
           "HarvestMissionConfig.release_hold_max_s must be >= 0");
-  require(std::isfinite(swing_clearance_m) && swing_clearance_m >= 0.0,
-          "HarvestMissionConfig.swing_clearance_m must be >= 0");
   mission_planner.validate();
   follower.validate();
-  scan.validate();
   local_map.validate();
   detector.validate();
   known_diameter_stem.validate();
   grab.validate();
-  arm_planner.validate();
   arm_controller.validate();
 }
 

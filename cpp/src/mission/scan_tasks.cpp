@@ -9,6 +9,7 @@
 
 #include "sylva/core/cpu_clock.hpp"
 #include "sylva/perception/local_map.hpp"
+#include "sylva/planning/approach_swings.hpp"
 
 namespace sylva::mission {
 namespace {
@@ -34,74 +35,37 @@ class ScanTreeTask final : public MissionTask {
       const Pose2 base = m_.basePose();
       const Eigen::Vector2d rel = base.inverse().transform(t->position_m);
       const double bearing = std::atan2(rel.y(), rel.x());
-      std::vector<double> offsets;
-      for (int k = 0; k < sc.stations; ++k) {
-        const double f = sc.stations == 1 ? 0.0 : -1.0 + 2.0 * k / (sc.stations - 1.0);
-        offsets.push_back(bearing + f * sc.sweep_half_angle_rad + k * sc.interleave_rad);
-      }
+      std::vector<double> stations;
+      for (double o : planning::scanStationOffsets(sc.stations, sc.sweep_half_angle_rad, sc.interleave_rad))
+        stations.push_back(bearing + o);
       // The swing to the first station and on across the sweep, checked against the map's
       // trunks on the arm's swept volume (GrabManoeuvreChecker::checkSwing: the arm at its
       // joints now, the base at its 3-D pose where it stopped, roll and pitch included),
       // with swing_clearance_m: across the sweep either way (from its first or its last
       // station), reached the short way or the long way round; the way that reaches the
       // most stations is taken, and the stations past a blocked swing are left out (scanned
-      // from fewer yaws rather than not at all). Blocked at the first station every way,
-      // the scan fails and says where: the cabin never swings into a trunk.
+      // from fewer yaws rather than not at all): planning::scanStationSwings, the choice the
+      // planner tests at every approach pose (planning::ApproachSwingCheck). Blocked at the
+      // first station every way, the scan fails and says where: the cabin never swings into
+      // a trunk.
       yaw_ = m_.state.cabin_yaw_rad;
       last_yaw_reading_ = yaw_;
       start_yaw_ = yaw_;
-      const auto stationsFrom = [&](const std::vector<double>& order, double turn) {
-        std::vector<double> yaws;
-        for (double o : order) yaws.push_back(yaw_ + turn + (o - order.front()));
-        return yaws;
-      };
-      std::vector<double> best = stationsFrom(offsets, wrapAngle(offsets.front() - yaw_));
       const planning::GrabManoeuvreChecker* checker = m_.planning ? m_.planning->grabChecker().get() : nullptr;
+      const planning::ScanSwings swings = planning::scanStationSwings(
+          checker, m_.kin, m_.state.base_pose, jointsOf(m_.state), yaw_, stations, t->position_m,
+          m_.config.swing_clearance_m);
       if (checker != nullptr) {
-        const double clearance = m_.config.swing_clearance_m;
-        const machine::ArmJoints arm = jointsOf(m_.state);
-        planning::SwingCheck first_block;
-        const auto reachable = [&](const std::vector<double>& yaws) {
-          std::vector<double> free;
-          double from = yaw_;
-          for (double to : yaws) {
-            const planning::SwingCheck c =
-                checker->checkSwing(m_.kin, m_.state.base_pose, arm, from, to - from, t->position_m, clearance);
-            if (!c.free) {
-              if (first_block.free) first_block = c;
-              break;
-            }
-            free.push_back(to);
-            from = to;
-          }
-          return free;
-        };
-        std::vector<double> reversed(offsets.rbegin(), offsets.rend());
-        std::vector<std::vector<double>> ways;
-        for (const std::vector<double>& order : {offsets, reversed}) {
-          const double short_turn = wrapAngle(order.front() - yaw_);
-          ways.push_back(stationsFrom(order, short_turn));
-          ways.push_back(stationsFrom(order, short_turn - std::copysign(2.0 * M_PI, short_turn)));
-        }
-        std::vector<double> most;
-        int tried = 0;
-        for (const std::vector<double>& way : ways) {
-          ++tried;
-          std::vector<double> free = reachable(way);
-          if (free.size() > most.size()) most = std::move(free);
-          if (most.size() == offsets.size()) break;
-        }
-        values_["stations_free"] = static_cast<double>(most.size());
-        values_["swing_ways_tried"] = static_cast<double>(tried);
+        values_["stations_free"] = static_cast<double>(swings.yaws.size());
+        values_["swing_ways_tried"] = static_cast<double>(swings.ways_tried);
         values_["swing_check_trunks"] = static_cast<double>(checker->trunkCount());
-        if (most.empty()) {
+        if (swings.yaws.empty()) {
           m_.pending = holdCommand();
           return failed("scan_failed", "the cabin's swing to every scan station is blocked (either way round, from "
-                                       "either end of the sweep): " + first_block.describe());
+                                       "either end of the sweep): " + swings.first_block.describe());
         }
-        best = std::move(most);
       }
-      targets_ = best;
+      targets_ = swings.yaws;
       values_["cabin_turn_rad"] = targets_.front() - yaw_;
       values_["stations"] = static_cast<double>(targets_.size());
       have_targets_ = true;

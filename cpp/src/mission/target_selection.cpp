@@ -159,8 +159,9 @@ TargetSelection selectReachableTargets(const planning::HarvestPlanner& planner, 
 TargetSelection selectReachableTargets(const mapping::GridMap& map, const Pose2& start,
                                        const std::vector<TargetTree>& candidates, const TargetSelectionConfig& config,
                                        const planning::HarvestPlannerConfig& planning,
-                                       const machine::MachineModel& model) {
-  const planning::HarvestPlanner planner(model, map, planning);
+                                       const machine::MachineModel& model,
+                                       const machine::HeapKinematics& kinematics) {
+  const planning::HarvestPlanner planner(model, map, planning, kinematics);
   return selectReachableTargets(planner, start, candidates, config);
 }
 

@@ -3,6 +3,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <utility>
@@ -140,9 +141,11 @@ ApproachPoseResult ApproachPoseGenerator::generate(const FootprintChecker& check
   require(std::isfinite(start.yaw_rad), "ApproachPoseGenerator.generate: start yaw must be finite");
   const std::vector<Pose2> candidates = candidatesAround(target, start.yaw_rad);
   result.num_candidates = candidates.size();
-  // 0 kept, 1 unreachable, 2 collision, 4 grab check; heuristics run afterwards on this thread.
+  // 0 kept, 1 unreachable, 2 collision, 4 grab check, 5 swing check, 6 the mission scans
+  // from part of its stations only; heuristics run afterwards on this thread.
   std::vector<std::uint8_t> verdict(candidates.size(), 0);
   const bool grab = config_.check_grab_manoeuvre && grab_checker_ != nullptr;
+  const bool swings = config_.check_grab_manoeuvre && swing_check_ != nullptr;
   const FootprintChecker& slab_checker = slabChecker(checker);
   const double clearance = targetClearance(checker, target);
   const bool split_footprints = config_.approach_footprint_on_reach_layer && reach_checker_ != nullptr;
@@ -160,6 +163,13 @@ ApproachPoseResult ApproachPoseGenerator::generate(const FootprintChecker& check
                           verdict[i] = 2;
                         } else if (grab && !grab_checker_->isFree(p, target)) {
                           verdict[i] = 4;
+                        } else if (swings) {
+                          const ApproachSwingVerdict v = swing_check_->check(p, target);
+                          if (!v.free) {
+                            verdict[i] = 5;
+                          } else if (!v.full_scan) {
+                            verdict[i] = 6;
+                          }
                         }
                       }
                     });
@@ -180,6 +190,7 @@ ApproachPoseResult ApproachPoseGenerator::generate(const FootprintChecker& check
       case 1: ++result.removed_unreachable; continue;
       case 2: ++result.removed_in_collision; continue;
       case 4: ++result.removed_by_grab_check; continue;
+      case 5: ++result.removed_by_swing_check; continue;
       default: break;
     }
     bool keep = true;
@@ -189,12 +200,22 @@ ApproachPoseResult ApproachPoseGenerator::generate(const FootprintChecker& check
         ++result.removed_per_heuristic[h];
       }
     }
-    if (keep) {
-      result.poses.push_back(candidates[i]);
-    } else {
+    if (!keep) {
       ++result.removed_by_heuristics;
+    } else if (verdict[i] == 6) {
+      result.part_scan_poses.push_back(candidates[i]);
+    } else {
+      result.poses.push_back(candidates[i]);
     }
   }
+  // A pose the mission scans from with only part of its stations is a candidate when no
+  // pose gets the whole sweep (the scan the stem detection was made for); otherwise it is
+  // set aside for a planner that reaches none of those.
+  if (result.poses.empty()) {
+    result.poses = std::move(result.part_scan_poses);
+    result.part_scan_poses.clear();
+  }
+  result.removed_by_swing_check += result.part_scan_poses.size();
   result.time_s = watch.elapsedSeconds();
   return result;
 }

@@ -302,9 +302,24 @@ PlanResult BasePlanner::planAround(const FootprintChecker& checker, const Pose2&
                      std::to_string(approach.removed_unreachable) + " unreachable, " +
                      std::to_string(approach.removed_in_collision) + " in collision, " +
                      std::to_string(approach.removed_by_grab_check) + " failed the grab check, " +
+                     std::to_string(approach.removed_by_swing_check) + " failed the swing check, " +
                      std::to_string(approach.removed_by_heuristics) + " removed by heuristics";
   } else {
     result = planToPoses(checker, start, approach.poses);
+    if (!result.success() && result.status != PlanStatus::InvalidStart && !approach.part_scan_poses.empty()) {
+      // No path to a pose with the mission's whole scan: the poses it scans from with part
+      // of its stations.
+      PlanResult part = planToPoses(checker, start, approach.part_scan_poses);
+      part.attempts = result.attempts + 1;
+      part.t_init_s += result.t_plan_s;
+      part.t_init_cpu_s += result.t_plan_cpu_s;
+      part.t_plan_cpu_s += result.t_plan_cpu_s;
+      part.t_plan_s += result.t_plan_s;
+      if (!part.success()) {
+        part.message += std::string("; to the poses with the whole scan first: ") + toString(result.status) + ": " + result.message;
+      }
+      result = std::move(part);
+    }
   }
   result.candidates_yaw_rad = candidates_yaw_rad;
   result.t_approach_s = t_approach;

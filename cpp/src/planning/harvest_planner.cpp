@@ -51,6 +51,7 @@ void HarvestPlannerConfig::visitFields(FieldVisitor& v) {
   v.nested("reach_occupancy", reach_occupancy);
   v.field("check_manoeuvre", check_manoeuvre);
   v.nested("grab_check", grab_check);
+  v.nested("approach_swings", approach_swings);
 }
 
 void HarvestPlannerConfig::validate() const {
@@ -58,6 +59,7 @@ void HarvestPlannerConfig::validate() const {
   planner.validate();
   reach_occupancy.validate();
   grab_check.validate();
+  approach_swings.validate();
 }
 
 namespace {
@@ -185,7 +187,7 @@ std::shared_ptr<const FootprintChecker> buildContactChecker(const mapping::GridM
 }  // namespace
 
 HarvestPlanner::HarvestPlanner(const machine::MachineModel& model, const mapping::GridMap& map,
-                               const HarvestPlannerConfig& config)
+                               const HarvestPlannerConfig& config, const machine::HeapKinematics& kinematics)
     : model_(model), config_(config) {
   model_.validate();
   config_.validate();
@@ -215,6 +217,14 @@ HarvestPlanner::HarvestPlanner(const machine::MachineModel& model, const mapping
     grab_checker_ = std::make_shared<const GrabManoeuvreChecker>(
         model_, trunksFromStemLayer(*source, config_.layers.stem_layer), nullptr, config_.grab_check);
     planner_->approachPoseGenerator().setGrabChecker(grab_checker_);
+    if (config_.approach_swings.check) {
+      // The swings the mission checks where it stops, at the roll and pitch the map's ground
+      // gives the base there: the planar estimate above passes poses whose every scan
+      // station's swing meets a neighbour.
+      swing_check_ = std::make_shared<const ApproachSwingCheck>(grab_checker_, kinematics, *source,
+                                                                config_.approach_swings);
+      planner_->approachPoseGenerator().setSwingCheck(swing_check_);
+    }
   }
 }
 

@@ -96,6 +96,7 @@ def plan_to_dict(plan):
             "removed_unreachable": a.removed_unreachable,
             "removed_in_collision": a.removed_in_collision,
             "removed_by_grab_check": a.removed_by_grab_check,
+            "removed_by_swing_check": a.removed_by_swing_check,
             "removed_by_heuristics": a.removed_by_heuristics,
             "feasible": len(a.poses),
         },
@@ -299,6 +300,9 @@ def _run(args):
     sx, sy, syaw = _floats(args.start, 3, "--start X,Y,YAW")
     ids, source_trees, trees, snags = targets(args, grid, (sx, sy))
     model = machine.MachineModel.from_yaml_file(args.machine) if args.machine else machine.MachineModel.heap_default()
+    # The machine file's kinematics: the arm and wheels the approach poses' swing check moves.
+    kinematics = machine.HeapKinematicsConfig.from_yaml_file(args.machine) if args.machine \
+        else machine.HeapKinematicsConfig.heap_default()
     cfg = planning_config(args)
     traversability, traversability_from = map_traversability(args.map)
     with_map_traversability(cfg, traversability)
@@ -310,7 +314,7 @@ def _run(args):
     if not grid.has(cfg.planner.occupancy.layer):
         raise ValueError("map {} has no layer '{}' (layers: {})".format(args.map, cfg.planner.occupancy.layer,
                                                                         ", ".join(grid.layers)))
-    planner = planning.HarvestPlanner(grid, cfg, model)
+    planner = planning.HarvestPlanner(grid, cfg, model, kinematics)
     start = planning.source_to_map(grid, core.Pose2(sx, sy, syaw))
     start_search, searched = None, None
     if args.search_start:

@@ -591,3 +591,28 @@ TEST(HarvestMission, TheDetectorsGraspTargetIsTheLeaningAxisAtTheGraspHeight) {
   EXPECT_LT((o.grasp_target_m - axis_at_grasp).norm(), 0.04)
       << "target " << o.grasp_target_m.transpose() << ", axis at the grasp height " << axis_at_grasp.transpose();
 }
+
+TEST(HarvestMission, ItsPlannerTestsTheApproachPosesOnItsOwnSwings) {
+  // The target selection, `sylva plan`, the console and the mission plan with
+  // harvestPlanner(): its swing test must be of the scan, arm and clearance the mission uses.
+  HarvestMissionConfig c;
+  c.scan.stations = 3;
+  c.scan.sweep_half_angle_rad = 0.4;
+  c.scan.interleave_rad = 0.01;
+  c.swing_clearance_m = 0.35;
+  c.arm_planner.retract_boom_rad = 1.1;
+  const planning::ApproachSwingConfig s = c.harvestPlanner().approach_swings;
+  EXPECT_EQ(s.station_offsets_rad, planning::scanStationOffsets(3, 0.4, 0.01));
+  EXPECT_DOUBLE_EQ(s.clearance_m, 0.35);
+  EXPECT_DOUBLE_EQ(s.arm_boom_rad, 1.1);
+  EXPECT_DOUBLE_EQ(s.arm_dipper_rad, c.arm_planner.retract_dipper_rad);
+  EXPECT_DOUBLE_EQ(s.arm_telescope_m, c.arm_planner.retract_telescope_m);
+  // A bad scan is named as the mission's, not as the planner's copy of it.
+  c.scan.stations = 0;
+  try {
+    c.validate();
+    FAIL() << "stations = 0 accepted";
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("ScanConfig.stations"), std::string::npos) << e.what();
+  }
+}

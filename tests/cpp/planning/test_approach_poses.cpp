@@ -85,7 +85,7 @@ TEST(ApproachPoses, CountsAndSurvivorsAreValid) {
   EXPECT_GT(r.removed_per_heuristic[0], 0u);
   EXPECT_EQ(r.removed_by_heuristics, r.removed_per_heuristic[0] + r.removed_per_heuristic[1]);
   EXPECT_EQ(r.num_candidates, r.poses.size() + r.removed_unreachable + r.removed_in_collision +
-                                   r.removed_by_heuristics + r.removed_by_grab_check);
+                                   r.removed_by_heuristics + r.removed_by_grab_check + r.removed_by_swing_check);
   EXPECT_GT(calls, 0);
   for (const Pose2& p : r.poses) {
     EXPECT_TRUE(gen.isReachable(checker, p, {15, 15}));

@@ -15,6 +15,7 @@
 
 #include "sylva/core/config.hpp"
 #include "sylva/core/pose.hpp"
+#include "sylva/machine/heap_kinematics.hpp"
 #include "sylva/machine/machine_model.hpp"
 #include "sylva/mapping/grid_map.hpp"
 #include "sylva/mission/tree_list.hpp"
@@ -105,11 +106,13 @@ TargetSelection selectReachableTargets(const planning::HarvestPlanner& planner, 
                                        const std::vector<TargetTree>& candidates,
                                        const TargetSelectionConfig& config = {});
 /// The same on `map` (building the planning layers as the mission does), with the HEAP
-/// model unless another is given.
+/// model and kinematics unless others are given (the machine file's two parts: the swing
+/// check moves `kinematics`' arm).
 TargetSelection selectReachableTargets(const mapping::GridMap& map, const Pose2& start,
                                        const std::vector<TargetTree>& candidates,
                                        const TargetSelectionConfig& config = {},
                                        const planning::HarvestPlannerConfig& planning = {},
-                                       const machine::MachineModel& model = {});
+                                       const machine::MachineModel& model = {},
+                                       const machine::HeapKinematics& kinematics = machine::HeapKinematics());
 
 }  // namespace sylva::mission

@@ -2,7 +2,8 @@
 // Candidate approach poses around a target tree (paper Algorithm 1): M distances x N polar
 // angles x K headings; a candidate survives if the tree is reachable from it (nothing in
 // the arm's vertical slab between base and tree), its approach footprint is collision-free,
-// every enabled heuristic holds and, optionally, the 3D grab manoeuvre is free.
+// every enabled heuristic holds and, optionally, the 3D grab manoeuvre is free and the
+// mission's swings there (the scan stations, the grab's turn) are (ApproachSwingCheck).
 #include <Eigen/Core>
 #include <functional>
 #include <memory>
@@ -12,6 +13,7 @@
 #include "sylva/core/config.hpp"
 #include "sylva/core/pose.hpp"
 #include "sylva/machine/machine_model.hpp"
+#include "sylva/planning/approach_swings.hpp"
 #include "sylva/planning/footprint_checker.hpp"
 #include "sylva/planning/grab_manoeuvre_checker.hpp"
 
@@ -52,7 +54,8 @@ struct ApproachPoseConfig {
   /// (paper Sec. 8.2's example, 90 deg). Off by default as in the paper's evaluation.
   bool use_heading_change_heuristic = false;
   double max_heading_change_rad = 1.5707963267948966;  ///< bound of the heading_change heuristic (rad; 90 deg, the paper's)
-  /// Run the FCL grab-manoeuvre check when a GrabManoeuvreChecker is set.
+  /// Run the FCL grab-manoeuvre check when a GrabManoeuvreChecker is set, and the swing
+  /// check when an ApproachSwingCheck is.
   bool check_grab_manoeuvre = true;
   /// Beyond the paper, when a reachability checker is set (an arm layer of what stands at
   /// arm and cabin height: trunks): the approach footprint, the room the cabin sweeps when it
@@ -95,6 +98,15 @@ struct ApproachPoseResult {
   std::size_t removed_in_collision = 0;
   std::size_t removed_by_heuristics = 0;   ///< rejected by a heuristic (built-in or added)
   std::size_t removed_by_grab_check = 0;   ///< the FCL grab manoeuvre collides
+  /// Of those the grab check passed: the mission's swings there are blocked
+  /// (ApproachSwingCheck: no scan station reached, or the grab's turn), or its scan reaches
+  /// only part of the stations where other candidates get the whole sweep.
+  std::size_t removed_by_swing_check = 0;
+  /// Survivors from which the mission's scan reaches only part of its stations, set aside
+  /// (and counted in removed_by_swing_check) because others (`poses`) get the whole sweep;
+  /// BasePlanner plans to them when no path reaches one of `poses`. Empty without a swing
+  /// check.
+  std::vector<Pose2> part_scan_poses;
   std::vector<std::string> heuristic_names;       ///< enabled heuristics, in order
   std::vector<std::size_t> removed_per_heuristic; ///< parallel to heuristic_names
   double time_s = 0.0;  ///< wall time of generate() (s)
@@ -112,6 +124,14 @@ class ApproachPoseGenerator {
   void clearHeuristics();
   /// Optional 3D grab-manoeuvre test (null to disable).
   void setGrabChecker(std::shared_ptr<const GrabManoeuvreChecker> checker) { grab_checker_ = std::move(checker); }
+  /// Optional test of the mission's swings at each pose that passed the grab check: the scan
+  /// stations' and the grab's turn on the arm's swept volume at the base's 3-D pose (null to
+  /// disable; applied with check_grab_manoeuvre). A pose the mission would not scan from is
+  /// removed; one it scans from with part of its stations is set aside when another
+  /// candidate gets the whole sweep (ApproachPoseResult::part_scan_poses).
+  void setSwingCheck(std::shared_ptr<const ApproachSwingCheck> check) { swing_check_ = std::move(check); }
+  /// The swing check set, or null.
+  const ApproachSwingCheck* swingCheck() const { return swing_check_.get(); }
   /// Optional obstacle source of the reachability (arm slab) test, e.g. an arm-height
   /// obstacle layer (mapping::HeightBandObstacles): the arm sweeps above logs and low
   /// clutter that block the drive occupancy. Null (the default): the slab is tested
@@ -157,6 +177,7 @@ class ApproachPoseGenerator {
   FootprintShape path_shape_;
   std::vector<std::pair<std::string, ApproachHeuristic>> heuristics_;
   std::shared_ptr<const GrabManoeuvreChecker> grab_checker_;
+  std::shared_ptr<const ApproachSwingCheck> swing_check_;
   std::shared_ptr<const FootprintChecker> reach_checker_;
 };
 

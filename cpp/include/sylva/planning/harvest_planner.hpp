@@ -1,7 +1,8 @@
 #pragma once
 // The harvesting mission's planning problem on one map: the base planner (Algorithm 2) with
 // the drive layer for the footprints, the arm layer for the slab test (Algorithm 1's
-// reachability) and the FCL grab check against the map's trunks. The mission, `sylva plan`,
+// reachability), the FCL grab check against the map's trunks and the test of the mission's
+// swings at each approach pose (ApproachSwingCheck: the scan stations, the grab's turn). The mission, `sylva plan`,
 // the target selection and the operator console all plan through this one class, on a map
 // prepared by addPlanningLayers(), so each gets the same approach poses and paths.
 #include <Eigen/Core>
@@ -13,8 +14,10 @@
 
 #include "sylva/core/config.hpp"
 #include "sylva/core/pose.hpp"
+#include "sylva/machine/heap_kinematics.hpp"
 #include "sylva/machine/machine_model.hpp"
 #include "sylva/mapping/grid_map.hpp"
+#include "sylva/planning/approach_swings.hpp"
 #include "sylva/planning/base_planner.hpp"
 #include "sylva/planning/footprint_checker.hpp"
 #include "sylva/planning/grab_manoeuvre_checker.hpp"
@@ -43,6 +46,12 @@ struct HarvestPlannerConfig {
   /// the layer, only the 2-D slab is tested.
   bool check_manoeuvre = true;
   GrabCheckConfig grab_check;   ///< parameters of the FCL grab check (check_manoeuvre)
+  /// The mission's swings tested at every approach pose with the grab check's trunks (with
+  /// check_manoeuvre and the stem layer; approach_swings.check): the scan stations and the
+  /// grab's turn on the arm's swept volume, the base at the roll and pitch the map's
+  /// elevation gives it there. HarvestMissionConfig::harvestPlanner() sets it from the
+  /// mission's scan, arm and swing clearance.
+  ApproachSwingConfig approach_swings;
 
   /// The harvesting mission's planner, the one `sylva plan`, the console and the demo use:
   /// hybrid A* with the paper's 5 s of CPU (see the source for why not the paper's RRT*),
@@ -66,11 +75,13 @@ struct HarvestPlannerConfig {
 /// check (map frame, metres, radians).
 class HarvestPlanner {
  public:
-  /// Copies `map` (and adds the planning layers to the copy with build_layers).
-  /// InvalidArgument for a bad config, or when the map lacks the occupancy layer (with
-  /// build_layers) or the drive layer planner.occupancy.layer (without).
+  /// Copies `map` (and adds the planning layers to the copy with build_layers). `kinematics`:
+  /// the arm and wheels the swing check moves (the mission's). InvalidArgument for a bad
+  /// config, or when the map lacks the occupancy layer (with build_layers) or the drive layer
+  /// planner.occupancy.layer (without).
   HarvestPlanner(const machine::MachineModel& model, const mapping::GridMap& map,
-                 const HarvestPlannerConfig& config = {});
+                 const HarvestPlannerConfig& config = {},
+                 const machine::HeapKinematics& kinematics = machine::HeapKinematics());
   ~HarvestPlanner();
   HarvestPlanner(const HarvestPlanner&) = delete;
   HarvestPlanner& operator=(const HarvestPlanner&) = delete;
@@ -105,6 +116,8 @@ class HarvestPlanner {
   const FootprintChecker* reachChecker() const { return reach_checker_.get(); }
   /// Null without the manoeuvre check or the stem layer.
   std::shared_ptr<const GrabManoeuvreChecker> grabChecker() const { return grab_checker_; }
+  /// The approach poses' swing test; null without the grab checker or approach_swings.check.
+  std::shared_ptr<const ApproachSwingCheck> swingCheck() const { return swing_check_; }
   /// The base planner (its approach-pose generator carries the checks; heuristics may be added).
   BasePlanner& basePlanner() { return *planner_; }
   /// The base planner.
@@ -124,6 +137,7 @@ class HarvestPlanner {
   std::shared_ptr<const FootprintChecker> contact_checker_;  ///< the escape's obstacles (null without occupancy)
   std::shared_ptr<const FootprintChecker> reach_checker_;
   std::shared_ptr<const GrabManoeuvreChecker> grab_checker_;
+  std::shared_ptr<const ApproachSwingCheck> swing_check_;
   std::unique_ptr<BasePlanner> planner_;
 };
 
