@@ -69,15 +69,14 @@ void SimulatedMachine::Impl::controlSubstep() {
   // from the wheels' own turning, a diagonal pair that lost its load on uneven ground (legs
   // held) spun and took the oil while the machine stood. The price: a chassis sliding faster
   // than its wheels turn makes the drive push against the slide, which a locked motor would
-  // not (a modelling choice). So a
-  // zero command stops the machine within the reference's ramp, and what holds it on a slope
-  // is the lag the load compresses (1.7 cm on 6 deg). A PI loop on the chassis speed in its
-  // place (1.2e4 N m per m/s against 2e4 N m per m) let the load carry the machine on at
-  // 0.05 m/s for 1.8 s after a zero command on a 6 deg rise. A motor held back (a stall
-  // against a log) dumps the oil over the relief pressure: the lag is clamped where its
-  // spring reaches the motor's torque limit, relief / stiffness = 0.25 m, so a stall stores
-  // at most 0.25 m of travel, driven out once the wheel frees itself (the PI loop's clamp
-  // stored up to 1 m).
+  // not (a modelling choice). So a zero command stops the machine within the reference's
+  // ramp, and what holds it on a slope is the lag the load compresses (1.7 cm on 6 deg). A
+  // PI loop on the chassis speed in its place (1.2e4 N m per m/s against 2e4 N m per m) let
+  // the load carry the machine on at 0.05 m/s for 1.8 s after a zero command on a 6 deg
+  // rise. A motor held back (a stall against a log) dumps the oil over the relief pressure:
+  // the lag is clamped where its spring reaches the motor's torque limit, relief / stiffness
+  // = 0.25 m, so a stall stores at most 0.25 m of travel, driven out once the wheel frees
+  // itself (the PI loop's clamp stored up to 1 m).
   //   Stiffness 1e5 N m per m and wheel: 4 wheels of 0.55 m give 7.3e5 N/m on 12 t, a 1.2 Hz
   //   mode; damping 1.6e4 N m per m/s, 0.6 of critical on it. A stiffer or more damped drive
   //   (3.4e5 N m per m, or damping 2.4e4) kept the stump's wheel off the ground 0.3-0.5 s in
@@ -105,7 +104,7 @@ void SimulatedMachine::Impl::controlSubstep() {
     }
     // Steering: position servo on the hydraulic actuator output.
     setTorque(steer[u], 4e5 * (steer_act[u].output() - q(steer[u])));
-    // Wheels: PI speed control per wheel, each at the speed its distance from the centre of rotation implies.
+    // Wheels: each at the speed its distance from the centre of rotation implies.
     double factor = 1.0;
     if (std::abs(kappa) > 1e-6) {
       const Eigen::Vector2d c(km(1) / kappa, 1.0 / kappa);
