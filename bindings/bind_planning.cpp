@@ -259,6 +259,7 @@ void bind_planning(py::module_& /*root*/, py::module_& m) {
       .def_readwrite("lattice_improve_expansions", &BasePlannerConfig::lattice_improve_expansions)
       .def_readwrite("start_escape_max_m", &BasePlannerConfig::start_escape_max_m)
       .def_readwrite("start_escape_step_m", &BasePlannerConfig::start_escape_step_m)
+      .def_readwrite("lattice_heading_cost_after", &BasePlannerConfig::lattice_heading_cost_after)
       .def_readwrite("seed", &BasePlannerConfig::seed)
       .def_readwrite("approach", &BasePlannerConfig::approach)
       .def_readwrite("occupancy", &BasePlannerConfig::occupancy);

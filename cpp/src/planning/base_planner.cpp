@@ -92,6 +92,7 @@ void BasePlannerConfig::validate() const {
           "BasePlannerConfig.start_escape_max_m must be >= 0 (0 = off)");
   require(std::isfinite(start_escape_step_m) && start_escape_step_m > 0.0,
           "BasePlannerConfig.start_escape_step_m must be > 0");
+  require(lattice_heading_cost_after >= 0, "BasePlannerConfig.lattice_heading_cost_after must be >= 0 (0 = off)");
   require(seed >= 0 && seed <= std::int64_t{0xffffffff}, "BasePlannerConfig.seed must be in [0, 2^32)");
   approach.validate();
   occupancy.validate();
@@ -467,6 +468,7 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
   hp.switch_cost_m = config_.cusp_cost_m;
   hp.heuristic_weight = config_.lattice_heuristic_weight;
   hp.improve_expansions = config_.stop_at_first_solution ? 0 : static_cast<std::size_t>(config_.lattice_improve_expansions);
+  hp.heading_cost_after = static_cast<std::size_t>(config_.lattice_heading_cost_after);
   auto toPath = [&](const std::vector<Pose2>& poses) {
     og::PathGeometric p(si);
     ob::ScopedState<> st(space);

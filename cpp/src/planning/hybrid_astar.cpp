@@ -1,4 +1,5 @@
 #include "hybrid_astar.hpp"
+#include "heading_cost_to_go.hpp"
 #include "rs_motion.hpp"
 
 #include "sylva/core/error.hpp"
@@ -10,6 +11,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <optional>
 #include <queue>
 #include <unordered_map>
 #include <utility>
@@ -169,7 +171,14 @@ HybridAStarOutcome hybridAStar(const ob::SpaceInformationPtr& si, const Footprin
   std::unordered_map<std::int64_t, int> index_of;
   using Item = std::pair<double, int>;  // (f, node)
   std::priority_queue<Item, std::vector<Item>, std::greater<>> open;
-  const double h0 = heuristic.at(start.x, start.y);
+  // h: the 2-D cost-to-go, and once built (params.heading_cost_after) the larger of it and
+  // the heading-aware one; +inf where the 2-D one says no goal is reachable.
+  std::optional<HeadingCostToGo> coarse;
+  auto hAt = [&](const Pose2& p, int direction) {
+    const double h2 = heuristic.at(p.x, p.y);
+    return coarse ? std::max(h2, coarse->at(p, direction)) : h2;
+  };
+  const double h0 = hAt(start, 0);
   if (!std::isfinite(h0)) {
     out.exhausted = true;  // no goal is reachable even for a point with the footprint's inscribed disc
     return out;
@@ -196,6 +205,7 @@ HybridAStarOutcome hybridAStar(const ob::SpaceInformationPtr& si, const Footprin
       out.first_poses = out.poses;
       out.first_cost = cost;
       expansions_at_first = out.expansions;
+      out.first_expansions = out.expansions;
       if (on_first_solution) on_first_solution();
     } else {
       ++out.improvements;
@@ -228,16 +238,41 @@ HybridAStarOutcome hybridAStar(const ob::SpaceInformationPtr& si, const Footprin
   while (!open.empty()) {
     if ((out.expansions & 31u) == 0 && stop()) return out;  // with a solution: the best so far
     if (improvementOver()) return out;
+    if (params.heading_cost_after > 0 && !bounded && out.expansions == params.heading_cost_after &&
+        out.heading_cost_states == 0) {
+      // A search this long is in a pocket or facing away from its goals: the coarse table
+      // (about as much CPU as this many expansions) and every open node again with it. Not for a
+      // bounded search (a direct curve exists, only a cheaper path is looked for): there the
+      // table cost more than it saved (the planning eval's alley rows).
+      HeadingCostToGoParams cp;
+      cp.cell_m = 2.0 * params.cell_m;
+      cp.footprint_margin_m = 0.5 * params.cell_m;
+      cp.switch_cost_m = params.switch_cost_m;
+      cp.reverse_factor = params.reverse_factor;
+      coarse.emplace(checker, shape, turning_radius_m, start, goals, cp);
+      out.heading_cost_states = std::max<std::size_t>(1, coarse->settled());
+      if (coarse->usable()) {
+        open = {};
+        for (std::size_t i = 0; i < nodes.size(); ++i) {
+          if (!nodes[i].closed) open.emplace(nodes[i].g + w * hAt(nodes[i].pose, nodes[i].direction), static_cast<int>(i));
+        }
+        if (open.empty()) break;
+      } else {
+        coarse.reset();  // the coarse lattice does not connect the start: the 2-D cost-to-go alone
+      }
+    }
     const auto [f, ni] = open.top();
     open.pop();
     Node& node_ref = nodes[static_cast<std::size_t>(ni)];
     if (node_ref.closed) continue;
     if (out.found || bounded) {
-      // No cheaper solution through this node (g + h, h close to a lower bound) nor, with
-      // w = 1, through any other open node (they all have f >= this one's).
+      // No cheaper solution through this node (g + h, h the 2-D cost-to-go, close to a lower
+      // bound) nor, with w = 1 and the open list in g + h order, through any other open node
+      // (they all have f >= this one's). With the heading-aware guide the order is not that
+      // of a lower bound: the node is dropped, the others are still tried.
       const double bound = node_ref.g + heuristic.at(node_ref.pose.x, node_ref.pose.y);
       if (bound >= bestCost() - 1e-9) {
-        if (w <= 1.0) return out;
+        if (w <= 1.0 && !coarse) return out;
         continue;
       }
     }
@@ -292,7 +327,7 @@ HybridAStarOutcome hybridAStar(const ob::SpaceInformationPtr& si, const Footprin
           next = Pose2(node.pose.x + (std::sin(psi + dpsi) - std::sin(psi)) / k_turn,
                        node.pose.y - (std::cos(psi + dpsi) - std::cos(psi)) / k_turn, wrapAngle(psi + dpsi));
         }
-        const double h = heuristic.at(next.x, next.y);
+        const double h = hAt(next, dir);
         if (!std::isfinite(h)) continue;
         double g = node.g + params.step_m * (dir < 0 ? params.reverse_factor : 1.0);
         if (node.direction != 0 && node.direction != dir) g += params.switch_cost_m;

@@ -37,6 +37,12 @@ struct HybridAStarParams {
   /// phase (nodes and shots with g + h >= the bound are pruned), for at most
   /// improve_expansions expansions; `found` stays false if none is cheaper.
   double cost_bound = std::numeric_limits<double>::infinity();
+  /// Once the search has spent this many expansions, build the heading- and footprint-aware
+  /// coarse cost-to-go (heading_cost_to_go.hpp) and order the open nodes by
+  /// g + w max(2-D, coarse) from then on (pruning stays on g + 2-D: the coarse one is a
+  /// guide, not a lower bound); 0 = never. A search that needs fewer, and a bounded one
+  /// (finite cost_bound), is unchanged.
+  std::size_t heading_cost_after = 0;
 };
 
 struct HybridAStarOutcome {
@@ -52,6 +58,8 @@ struct HybridAStarOutcome {
   double first_cost = 0.0;
   double cost = 0.0;  ///< search cost of `poses`
   std::size_t improvements = 0;  ///< solutions found after the first that were cheaper
+  std::size_t heading_cost_states = 0;  ///< coarse states the heading-aware cost-to-go settled (0: not built)
+  std::size_t first_expansions = 0;     ///< expansions when the first solution was found
 };
 
 /// The goals in increasing order of a cheap lower bound of the length of any curve of

@@ -158,6 +158,16 @@ struct BasePlannerConfig {
   /// max(this, the expansions of the first solution) more expansions; the shorter of the two
   /// shortcut paths is returned. t_init / d_init stay those of the first solution. 0 = off.
   int lattice_improve_expansions = 4000;
+  /// hybrid_astar (beyond the paper): after this many expansions the search builds a coarse
+  /// cost-to-go over heading and driving direction on the path footprint (a search from the
+  /// candidates towards the start driving the machine's own arcs backwards, on twice the
+  /// lattice cell and 10 deg bins) and orders its open nodes by g + w max(2-D, it): a start in a pocket of
+  /// trunks or facing away from candidates that all face one way costs several times the
+  /// 2-D cost-to-go, which expanded every heading of the pocket. A guide, not a proven lower
+  /// bound (docs/planning.md gives the measured cost of it). 1000: the table costs about as
+  /// much CPU as that many expansions, and a search that needs fewer (most plans) or a
+  /// bounded one (after a direct curve) is unchanged. 0 = off.
+  int lattice_heading_cost_after = 1000;
   /// Beyond the paper: before planning, a flood fill at the map resolution of the cells the
   /// base can occupy (clearance >= inscribed radius of the path footprint minus the cell
   /// slack, a necessary condition of a free pose) from the start; if no candidate's cell is
@@ -203,6 +213,7 @@ struct BasePlannerConfig {
     v.field("lattice_improve_expansions", lattice_improve_expansions);
     v.field("start_escape_max_m", start_escape_max_m);
     v.field("start_escape_step_m", start_escape_step_m);
+    v.field("lattice_heading_cost_after", lattice_heading_cost_after);
     v.field("seed", seed);
     v.nested("approach", approach);
     v.nested("occupancy", occupancy);
