@@ -1,4 +1,5 @@
 #include "heading_cost_to_go.hpp"
+#include "lattice_arc.hpp"
 
 #include "sylva/core/error.hpp"
 
@@ -49,15 +50,6 @@ std::optional<Polygon2> shrinkConvex(const Polygon2& polygon, double margin) {
   for (const Eigen::Vector2d& p : out)
     if (!polygon.contains(p)) return std::nullopt;
   return shrunk;
-}
-
-// The end of an arc of signed length `length` and signed curvature `k` (0: straight) from `p`,
-// as hybrid A*'s primitives are computed.
-Pose2 drive(const Pose2& p, double length, double k) {
-  if (k == 0.0) return Pose2(p.x + length * std::cos(p.yaw_rad), p.y + length * std::sin(p.yaw_rad), p.yaw_rad);
-  const double dpsi = length * k;
-  return Pose2(p.x + (std::sin(p.yaw_rad + dpsi) - std::sin(p.yaw_rad)) / k,
-               p.y - (std::cos(p.yaw_rad + dpsi) - std::cos(p.yaw_rad)) / k, wrapAngle(p.yaw_rad + dpsi));
 }
 
 }  // namespace
@@ -139,7 +131,7 @@ HeadingCostToGo::HeadingCostToGo(const FootprintChecker& checker, const Footprin
       const double len = step_m_ * (d < 0 ? params.reverse_factor : 1.0);
       const double cusp = (!is_goal[slot] && d != dir_here) ? params.switch_cost_m : 0.0;
       for (int t = -1; t <= 1; ++t) {
-        const Pose2 q = drive(p, -d * step_m_, t * kappa);
+        const Pose2 q = alongArc(p, -d * step_m_, t * kappa);
         std::size_t s = 0;
         if (!stateOf(q, s)) continue;
         const std::size_t qs = 2 * s + (d > 0 ? 1 : 0);

@@ -1,5 +1,6 @@
 #include "hybrid_astar.hpp"
 #include "heading_cost_to_go.hpp"
+#include "lattice_arc.hpp"
 #include "rs_motion.hpp"
 
 #include "sylva/core/error.hpp"
@@ -315,18 +316,7 @@ HybridAStarOutcome hybridAStar(const ob::SpaceInformationPtr& si, const Footprin
     setState(node.pose, from.get());
     for (int dir = 1; dir >= -1; dir -= 2) {
       for (int turn = -1; turn <= 1; ++turn) {
-        const double L = params.step_m * dir;
-        Pose2 next;
-        if (turn == 0) {
-          next = Pose2(node.pose.x + L * std::cos(node.pose.yaw_rad), node.pose.y + L * std::sin(node.pose.yaw_rad),
-                       node.pose.yaw_rad);
-        } else {
-          const double k_turn = turn * kappa;
-          const double dpsi = L * k_turn;
-          const double psi = node.pose.yaw_rad;
-          next = Pose2(node.pose.x + (std::sin(psi + dpsi) - std::sin(psi)) / k_turn,
-                       node.pose.y - (std::cos(psi + dpsi) - std::cos(psi)) / k_turn, wrapAngle(psi + dpsi));
-        }
+        const Pose2 next = alongArc(node.pose, params.step_m * dir, turn * kappa);
         const double h = hAt(next, dir);
         if (!std::isfinite(h)) continue;
         double g = node.g + params.step_m * (dir < 0 ? params.reverse_factor : 1.0);

@@ -1,4 +1,5 @@
 #include "start_escape.hpp"
+#include "lattice_arc.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -9,16 +10,6 @@
 namespace sylva::planning::detail {
 
 namespace {
-
-/// The pose after driving the signed arc length `s` (negative: backward) at curvature `k`
-/// (1/m, 0 straight) from `p`.
-Pose2 alongArc(const Pose2& p, double s, double k) {
-  if (k == 0.0) return {p.x + s * std::cos(p.yaw_rad), p.y + s * std::sin(p.yaw_rad), p.yaw_rad};
-  const double psi = p.yaw_rad;
-  const double dpsi = s * k;
-  return {p.x + (std::sin(psi + dpsi) - std::sin(psi)) / k, p.y - (std::cos(psi + dpsi) - std::cos(psi)) / k,
-          wrapAngle(psi + dpsi)};
-}
 
 struct EscapeNode {
   Pose2 pose;
