@@ -64,14 +64,34 @@ HeadingCostToGo::HeadingCostToGo(const FootprintChecker& checker, const Footprin
   require(params.footprint_margin_m >= 0.0 && params.beyond_start_factor >= 1.0 && params.switch_cost_m >= 0.0 &&
               params.reverse_factor > 0.0,
           "HeadingCostToGoParams: margin, switch cost >= 0, reverse factor > 0, beyond_start_factor >= 1");
+  require(std::isfinite(params.grid_margin_m) && params.grid_margin_m >= 0.0,
+          "HeadingCostToGoParams.grid_margin_m must be finite and >= 0");
   const double bin = 2.0 * M_PI / params.headings;
   step_m_ = turning_radius_m * bin;
   const std::optional<Polygon2> shrunk = shrinkConvex(shape.polygon, params.footprint_margin_m);
   if (!shrunk || goals.empty()) return;  // not usable: at() is 0
   const FootprintShape coarse_shape(*shrunk);
+  // The grid: the box of the start and the goals grown by grid_margin_m, on the map's own
+  // cells (its corner and cell_m), clipped to the map.
+  Eigen::Vector2d lo(start.x, start.y), hi = lo;
+  for (const Pose2& g : goals) {
+    lo = lo.cwiseMin(Eigen::Vector2d(g.x, g.y));
+    hi = hi.cwiseMax(Eigen::Vector2d(g.x, g.y));
+  }
   const Eigen::Vector2d extent = checker.maxCorner() - checker.minCorner();
-  nx_ = std::max(1, static_cast<int>(std::ceil(extent.x() / params.cell_m)));
-  ny_ = std::max(1, static_cast<int>(std::ceil(extent.y() / params.cell_m)));
+  const auto cells = [&](double length) { return static_cast<int>(std::ceil(length / params.cell_m)); };
+  const int map_nx = std::max(1, cells(extent.x())), map_ny = std::max(1, cells(extent.y()));
+  auto first = [&](double v, double corner, int n) {
+    return std::clamp(static_cast<int>(std::floor((v - params.grid_margin_m - corner) / params.cell_m)), 0, n);
+  };
+  auto last = [&](double v, double corner, int n) {
+    return std::clamp(static_cast<int>(std::ceil((v + params.grid_margin_m - corner) / params.cell_m)), 0, n);
+  };
+  const int ix0 = first(lo.x(), checker.minCorner().x(), map_nx), iy0 = first(lo.y(), checker.minCorner().y(), map_ny);
+  nx_ = last(hi.x(), checker.minCorner().x(), map_nx) - ix0;
+  ny_ = last(hi.y(), checker.minCorner().y(), map_ny) - iy0;
+  if (nx_ <= 0 || ny_ <= 0) return;  // the start and the goals are off the map
+  origin_ = checker.minCorner() + params.cell_m * Eigen::Vector2d(ix0, iy0);
   const std::size_t states = static_cast<std::size_t>(nx_) * static_cast<std::size_t>(ny_) *
                              static_cast<std::size_t>(params.headings);
   cost_.assign(2 * states, std::numeric_limits<float>::infinity());

@@ -50,6 +50,13 @@ struct HeadingCostToGoParams {
   /// detours the fine search may try are settled too; 1.5 measured on the mission's pocket
   /// problems (1.0 left the start's neighbours unsettled: 1.6 x the expansions at 1.0).
   double beyond_start_factor = 1.5;
+  /// The grid covers the box of the start and the goals grown by this (m) on every side,
+  /// clipped to the map, not the whole map: on the 286 m airborne real map a whole-map table
+  /// is ~200 MB per plan (five arrays of 2 x cells x headings). 50 m covers the planning eval's
+  /// 50 m and the mission's 40 m stands whole from any start and goals on them, and is 6
+  /// turning radii of way round an obstacle beyond the box elsewhere (where the guide finds
+  /// none, the 2-D cost-to-go alone orders the search).
+  double grid_margin_m = 50.0;
 };
 
 /// The table: the coarse lattice searched backwards from `goals` towards one start, built once per search.
@@ -69,6 +76,8 @@ class HeadingCostToGo {
   bool usable() const { return usable_; }
   /// Coarse states settled by the Dijkstra.
   std::size_t settled() const { return settled_; }
+  /// States of the grid (cells x heading bins; two slots each, one per driving direction).
+  std::size_t gridStates() const { return cost_.size() / 2; }
   /// Length of one primitive (m): rho times one heading bin.
   double stepLength() const { return step_m_; }
 

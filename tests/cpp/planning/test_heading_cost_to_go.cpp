@@ -141,3 +141,33 @@ TEST(HeadingCostToGo, CutsTheExpansionsOfAPocketOfTrunks) {
   EXPECT_LE(guided.expansions, plain.expansions);
   EXPECT_LE(guided.cost, 1.1 * plain.cost);
 }
+
+TEST(HeadingCostToGo, CoversTheBoxOfTheStartAndGoalsNotTheWholeMap) {
+  // A 300 m map (as large as the airborne real scan's): the grid is the box of the start and
+  // the goal grown by the margin, not the map, and the cost it gives is the same as on a
+  // map the margin covers whole.
+  const double rho = kModel.turning_radius_m;
+  const FootprintShape shape(kModel.pathFootprint());
+  const Pose2 start(150, 150, M_PI), goal(165, 150, 0.0);
+  const mapping::GridMap large = circleMap(300, 300, 0.5, {{290, 290, 0.3}});
+  const FootprintChecker large_checker(large);
+  const detail::HeadingCostToGo bounded(large_checker, shape, rho, start, {goal});
+  ASSERT_TRUE(bounded.usable());
+  detail::HeadingCostToGoParams p;
+  const std::size_t box_states = static_cast<std::size_t>(std::ceil((15.0 + 2.0 * p.grid_margin_m) / p.cell_m) + 1) *
+                                 static_cast<std::size_t>(std::ceil(2.0 * p.grid_margin_m / p.cell_m) + 1) *
+                                 static_cast<std::size_t>(p.headings);
+  EXPECT_LE(bounded.gridStates(), box_states);
+  EXPECT_LT(bounded.gridStates(), 300u * 300u * static_cast<std::size_t>(p.headings) / 5);
+  // The same start and goal 100 m nearer a corner of a 115 x 100 m map, which the margin covers whole.
+  const mapping::GridMap small = circleMap(115, 100, 0.5, {{112, 97, 0.3}});
+  const FootprintChecker small_checker(small);
+  const Pose2 s2(start.x - 100, start.y - 100, start.yaw_rad), g2(goal.x - 100, goal.y - 100, goal.yaw_rad);
+  const detail::HeadingCostToGo whole(small_checker, shape, rho, s2, {g2});
+  ASSERT_TRUE(whole.usable());
+  EXPECT_EQ(whole.gridStates(), 115u * 100u * static_cast<std::size_t>(p.headings));
+  EXPECT_NEAR(bounded.at(start, 0), whole.at(s2, 0), 1e-3);
+  EXPECT_GE(bounded.at(start, 0), rho * M_PI - bounded.stepLength());
+  p.grid_margin_m = -1.0;
+  EXPECT_THROW(detail::HeadingCostToGo(small_checker, shape, rho, s2, {g2}, p), InvalidArgument);
+}
