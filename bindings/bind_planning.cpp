@@ -119,6 +119,15 @@ void bind_planning(py::module_& /*root*/, py::module_& m) {
       .def_readwrite("height_m", &Trunk::height_m)
       .def_readwrite("base_z_m", &Trunk::base_z_m);
 
+  py::class_<TargetStem>(m, "TargetStem",
+                         "The tree a manoeuvre is for (left out of the swing check): its expected position and, "
+                         "when known, its radius; built from a position alone where a position is passed.")
+      .def(py::init([](const Eigen::Vector2d& p, double r) { return TargetStem(p, r); }), py::arg("position"),
+           py::arg("radius_m") = std::numeric_limits<double>::quiet_NaN())
+      .def_readwrite("position", &TargetStem::position)
+      .def_readwrite("radius_m", &TargetStem::radius_m);
+  py::implicitly_convertible<Eigen::Vector2d, TargetStem>();
+
   py::class_<GrabCheckConfig> gcc(m, "GrabCheckConfig");
   gcc.def(py::init<>())
       .def_readwrite("turn_step_rad", &GrabCheckConfig::turn_step_rad)
@@ -156,13 +165,13 @@ void bind_planning(py::module_& /*root*/, py::module_& m) {
            py::arg("arm"), py::arg("from_yaw_rad"), py::arg("turn_rad"), py::arg("target"), py::arg("clearance_m") = 0.0,
            "The cabin's swing from the chassis-relative yaw `from_yaw_rad` through the signed `turn_rad` (rad) with the "
            "arm at `arm` (ArmJoints) and the base at `base_in_map` (Pose3: its roll, pitch and height count): the "
-           "cabin body and the arm's links grown by `clearance_m` (m) against the trunk cylinders; trunks at "
-           "`target` are left out (NaN: none). A SwingCheck. ValueError for a non-finite input or a negative "
-           "clearance.")
+           "cabin body and the arm's links grown by `clearance_m` (m) against the trunk cylinders (a trunk they touch "
+           "at the start must not come closer); the target's trunk (`target`: a TargetStem or a position; NaN: none) "
+           "is left out. A SwingCheck. ValueError for a non-finite input or a negative clearance.")
       .def(
           "free_swing",
           [](const GrabManoeuvreChecker& c, const machine::HeapKinematics& kin, const Pose3& base,
-             const machine::ArmJoints& arm, double from, double to, const Eigen::Vector2d& target, double clearance) {
+             const machine::ArmJoints& arm, double from, double to, const TargetStem& target, double clearance) {
             SwingCheck blocked;
             const double turn = c.freeSwing(kin, base, arm, from, to, target, clearance, &blocked);
             return py::make_tuple(turn, blocked);

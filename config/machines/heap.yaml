@@ -53,6 +53,12 @@ kinematics:
   flexion_lever_m: 0.45         # flexion joint torque = cylinder force * lever
   flexion_max_force_n: 400000
   cabin_yaw_rate_radps: 0.6     # slewing speed (~6 rpm)
+  # Cabin body (with counterweight) as a box in the cabin frame: centre x, length, width, bottom, height
+  cabin_body_x_m: -0.5          # 0.5 m behind the slewing axis: tail corners 1.84 m out
+  cabin_body_length_m: 2.2
+  cabin_body_width_m: 1.8
+  cabin_body_bottom_z_m: 1.8
+  cabin_body_height_m: 1.4
   # Arm: stretched reach 0.55 + 3.6 + 2.5 + 1.35 = 8.0 m at 1.4 m gripper height (paper Sec. 9.2)
   boom_pivot_x_m: 0.55
   boom_pivot_z_m: 2.2

@@ -520,3 +520,28 @@ def test_check_swing_sees_the_tilt_of_the_base():
     assert checker.is_free(core.Pose2(10.0, 10.0, 0.0), np.array([5.0, 9.1]))
     with pytest.raises(ValueError):
         checker.check_swing(kin, level, arm, 0.0, 1.0, none, -0.1)
+
+
+def test_check_swing_sweeps_the_cabins_tail_and_leaves_out_only_the_target():
+    # A trunk 1.5 m to the right of the slewing axis: the cabin's tail (the kinematics' cabin
+    # body, corners 1.84 m out) strikes it as the cabin turns left. A target 3.2 m to the
+    # right with a thinner neighbour 0.56 m from it: only the target's own trunk (matched by
+    # its position and radius, though expected nearer the neighbour) is left out of the swing.
+    model = machine.MachineModel.heap_default()
+    kin = machine.HeapKinematics()
+    assert kin.config.cabin_body_length_m == pytest.approx(2.2)
+    rc = planning.ArmPlannerConfig()
+    arm = machine.ArmJoints()
+    arm.boom_rad, arm.dipper_rad, arm.telescope_m = rc.retract_boom_rad, rc.retract_dipper_rad, rc.retract_telescope_m
+    level = core.Pose3.from_rpy([10.0, 10.0, 0.0], 0.0, 0.0, 0.0)
+    none = planning.TargetStem(np.array([math.nan, math.nan]))
+    tail = planning.GrabManoeuvreChecker(model, [planning.Trunk(np.array([10.0, 8.5]), 0.15)])
+    blocked = tail.check_swing(kin, level, arm, 0.0, math.radians(90.0), none)
+    assert not blocked and blocked.part == "cabin"
+    target = planning.Trunk(np.array([10.0, 6.8]), 0.2)
+    neighbour = planning.Trunk(np.array([10.0, 7.36]), 0.1)
+    pair = planning.GrabManoeuvreChecker(model, [target, neighbour])
+    c = pair.check_swing(kin, level, arm, 0.0, math.radians(-90.0), planning.TargetStem(np.array([10.0, 7.1]), 0.2))
+    assert not c and c.trunk.position[1] == pytest.approx(7.36)
+    alone = planning.GrabManoeuvreChecker(model, [target])
+    assert alone.check_swing(kin, level, arm, 0.0, math.radians(-90.0), np.array([10.0, 6.8])).free

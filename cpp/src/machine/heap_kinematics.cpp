@@ -60,6 +60,11 @@ void HeapKinematicsConfig::visitFields(FieldVisitor& v) {
   v.field("flexion_lever_m", flexion_lever_m);
   v.field("flexion_max_force_n", flexion_max_force_n);
   v.field("cabin_yaw_rate_radps", cabin_yaw_rate_radps);
+  v.field("cabin_body_x_m", cabin_body_x_m);
+  v.field("cabin_body_length_m", cabin_body_length_m);
+  v.field("cabin_body_width_m", cabin_body_width_m);
+  v.field("cabin_body_bottom_z_m", cabin_body_bottom_z_m);
+  v.field("cabin_body_height_m", cabin_body_height_m);
   v.field("boom_pivot_x_m", boom_pivot_x_m);
   v.field("boom_pivot_z_m", boom_pivot_z_m);
   v.field("boom_length_m", boom_length_m);
@@ -120,6 +125,11 @@ void HeapKinematicsConfig::validate() const {
   positive(flexion_lever_m, "flexion_lever_m");
   positive(flexion_max_force_n, "flexion_max_force_n");
   positive(cabin_yaw_rate_radps, "cabin_yaw_rate_radps");
+  require(std::isfinite(cabin_body_x_m), n + "cabin_body_x_m must be finite");
+  positive(cabin_body_length_m, "cabin_body_length_m");
+  positive(cabin_body_width_m, "cabin_body_width_m");
+  require(std::isfinite(cabin_body_bottom_z_m), n + "cabin_body_bottom_z_m must be finite");
+  positive(cabin_body_height_m, "cabin_body_height_m");
   positive(boom_length_m, "boom_length_m");
   positive(dipper_length_m, "dipper_length_m");
   positive(telescope_max_m, "telescope_max_m");

@@ -85,9 +85,10 @@ bool ArmMotion::startRetract(const machine::MachineState& state, std::string& wh
                              const planning::ArmPlanObstacles& obstacles, double clearance_m) {
   const double yaw = state.cabin_yaw_rad;
   double forward = yaw - wrapAngle(yaw);
-  if (obstacles.checker != nullptr) {
+  // A turn within retract_tolerance is not made (retractTrajectory skips it): nothing to check.
+  if (obstacles.checker != nullptr && std::abs(wrapAngle(yaw)) > planner_.config().retract_tolerance) {
     // No tree is left out: the arm is retracted before the cabin turns.
-    const Eigen::Vector2d none = Eigen::Vector2d::Constant(std::numeric_limits<double>::quiet_NaN());
+    const planning::TargetStem none;
     const planning::ArmPlannerConfig& c = planner_.config();
     machine::ArmJoints retracted;
     retracted.boom_rad = c.retract_boom_rad;
@@ -121,6 +122,25 @@ bool ArmMotion::startRetract(const machine::MachineState& state, std::string& wh
   return true;
 }
 
+bool ArmMotion::inDrivingPosition(const machine::MachineState& state, std::string& why) const {
+  const planning::ArmPlannerConfig& c = planner_.config();
+  const control::ArmControllerConfig& t = controller_.config();
+  machine::ArmJoints retracted;
+  retracted.boom_rad = c.retract_boom_rad;
+  retracted.dipper_rad = c.retract_dipper_rad;
+  retracted.telescope_m = c.retract_telescope_m;
+  const double cabin = wrapAngle(state.cabin_yaw_rad);
+  const double off = (kin_.gripperInCabin(jointsOf(state)) - kin_.gripperInCabin(retracted)).norm();
+  if (std::abs(cabin) <= 2.0 * t.yaw_tolerance_rad && off <= 2.0 * t.position_tolerance_m) return true;
+  std::ostringstream os;
+  os.precision(3);
+  os << "the arm is not in its driving position (cabin " << cabin << " rad from forward, gripper " << off
+     << " m from the retract pose; allowed " << 2.0 * t.yaw_tolerance_rad << " rad and " << 2.0 * t.position_tolerance_m
+     << " m): retract the arm before driving";
+  why = os.str();
+  return false;
+}
+
 void ArmMotion::startGripper(const machine::MachineState&, machine::GripperCommand command, double duration_s) {
   kind_ = Kind::Gripper;
   gripper_ = command;
@@ -131,7 +151,7 @@ void ArmMotion::startGripper(const machine::MachineState&, machine::GripperComma
 
 bool ArmMotion::startGrab(const machine::MachineState& state, const Eigen::Vector3d& trunk_base_in_base,
                           double trunk_radius_m, const planning::ArmPlanObstacles& obstacles, std::string& why,
-                          double clearance_m) {
+                          double clearance_m, double target_radius_m) {
   kind_ = Kind::None;
   try {
     plan_ = planner_.plan(state.cabin_yaw_rad, jointsOf(state), trunk_base_in_base, trunk_radius_m, obstacles);
@@ -150,7 +170,8 @@ bool ArmMotion::startGrab(const machine::MachineState& state, const Eigen::Vecto
     const Eigen::Vector3d target = state.base_pose.transform(trunk_base_in_base);
     const planning::SwingCheck c =
         obstacles.checker->checkSwing(kin_, state.base_pose, planning::armJointsOf(from), from[planning::kArmCabin],
-                                      to[planning::kArmCabin] - from[planning::kArmCabin], target.head<2>(), clearance_m);
+                                      to[planning::kArmCabin] - from[planning::kArmCabin],
+                                      planning::TargetStem(target.head<2>(), target_radius_m), clearance_m);
     if (!c.free) {
       why = "the grab's cabin turn to the tree is blocked: " + c.describe();
       return false;

@@ -51,15 +51,22 @@ class ArmMotion {
   /// cabin never swings into a trunk). False and why also on an internal error.
   bool startRetract(const machine::MachineState& state, std::string& why,
                     const planning::ArmPlanObstacles& obstacles = {}, double clearance_m = 0.0);
+  /// True when the machine may drive: the cabin faces forward (mod 2 pi) and the gripper is at
+  /// the retract pose, each within twice the controller's reach tolerances (0.1 m, 6 deg:
+  /// the retracted arm and the cabin's tail then stay inside the path footprint, which is
+  /// all the drive's check holds). Else false and why (where the cabin and the gripper are).
+  bool inDrivingPosition(const machine::MachineState& state, std::string& why) const;
   /// Open-loop gripper command for `duration_s` (paper Sec. 7.2: the gripper is open loop).
   void startGripper(const machine::MachineState& state, machine::GripperCommand command, double duration_s);
   /// Plans the grab of the trunk whose axis meets the ground at `trunk_base_in_base`;
   /// false with the planner's status and reason when it cannot be planned. With
   /// `obstacles.checker`, the plan's cabin turn (the arm in its pose at the turn's start) is
-  /// checked as the retract's swing is, with `clearance_m`, the target trunk left out:
-  /// blocked, false and where.
+  /// checked as the retract's swing is, with `clearance_m`, the target's trunk left out (the
+  /// map trunk at the grasp point, matched with `target_radius_m`, the map's radius of the
+  /// tree; NaN: unknown, matched by position; planning::TargetStem): blocked, false and where.
   bool startGrab(const machine::MachineState& state, const Eigen::Vector3d& trunk_base_in_base, double trunk_radius_m,
-                 const planning::ArmPlanObstacles& obstacles, std::string& why, double clearance_m = 0.0);
+                 const planning::ArmPlanObstacles& obstacles, std::string& why, double clearance_m = 0.0,
+                 double target_radius_m = std::numeric_limits<double>::quiet_NaN());
   /// One control cycle: fills the arm part of `cmd`. Never throws.
   Progress step(const machine::MachineState& state, machine::MachineCommand& cmd, double dt_s, std::string& why);
   void cancel();

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <sstream>
 
 namespace sylva::mission {
@@ -52,7 +53,10 @@ class ArmTask final : public MissionTask {
         obstacles.checker = m_.planning->grabChecker().get();
         obstacles.base_in_map = m_.basePose();
         Stopwatch sw;
-        ok = m_.arm->startGrab(m_.state, trunk_base, m_.trunk_radius_m, obstacles, why, m_.config.swing_clearance_m);
+        // The target's trunk among the checker's map trunks is matched by the map's DBH (what
+        // those trunks come from), not by a radius fitted on the machine's scan.
+        ok = m_.arm->startGrab(m_.state, trunk_base, m_.trunk_radius_m, obstacles, why, m_.config.swing_clearance_m,
+                               m_.treeDbhKnown() ? m_.treeDbhRadius() : std::numeric_limits<double>::quiet_NaN());
         values_["plan_s"] = sw.elapsedSeconds();
         if (ok) {
           const planning::ArmPlanResult& p = m_.arm->lastPlan();

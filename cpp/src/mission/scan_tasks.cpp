@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <sstream>
 
 #include "sylva/core/cpu_clock.hpp"
@@ -52,9 +53,11 @@ class ScanTreeTask final : public MissionTask {
       last_yaw_reading_ = yaw_;
       start_yaw_ = yaw_;
       const planning::GrabManoeuvreChecker* checker = m_.planning ? m_.planning->grabChecker().get() : nullptr;
+      // The tree scanned is left out by what is known of it: its map position and radius.
+      const planning::TargetStem scanned(t->position_m,
+                                         m_.treeDbhKnown() ? m_.treeDbhRadius() : std::numeric_limits<double>::quiet_NaN());
       const planning::ScanSwings swings = planning::scanStationSwings(
-          checker, m_.kin, m_.state.base_pose, jointsOf(m_.state), yaw_, stations, t->position_m,
-          m_.config.swing_clearance_m);
+          checker, m_.kin, m_.state.base_pose, jointsOf(m_.state), yaw_, stations, scanned, m_.config.swing_clearance_m);
       if (checker != nullptr) {
         values_["stations_free"] = static_cast<double>(swings.yaws.size());
         values_["swing_ways_tried"] = static_cast<double>(swings.ways_tried);

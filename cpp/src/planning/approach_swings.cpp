@@ -24,7 +24,7 @@ std::vector<double> scanStationOffsets(int stations, double sweep_half_angle_rad
 
 ScanSwings scanStationSwings(const GrabManoeuvreChecker* checker, const machine::HeapKinematics& kinematics,
                              const Pose3& base_in_map, const machine::ArmJoints& arm, double cabin_yaw_rad,
-                             const std::vector<double>& station_yaws_rad, const Eigen::Vector2d& target,
+                             const std::vector<double>& station_yaws_rad, const TargetStem& target,
                              double clearance_m) {
   require(std::isfinite(cabin_yaw_rad), "scanStationSwings: the cabin yaw must be finite");
   ScanSwings out;

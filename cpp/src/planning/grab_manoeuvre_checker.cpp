@@ -1,6 +1,7 @@
 #include "sylva/planning/grab_manoeuvre_checker.hpp"
 
 #include <fcl/narrowphase/collision.h>
+#include <fcl/narrowphase/distance.h>
 #include <fcl/narrowphase/collision_object.h>
 #include <fcl/geometry/shape/box.h>
 #include <fcl/geometry/shape/capsule.h>
@@ -125,17 +126,41 @@ bool collide(const fcl::CollisionObjectd& a, const fcl::CollisionObjectd& b) {
 }  // namespace
 
 namespace {
-/// The trunks near a manoeuvre from `b` within `influence`, without the target tree.
+/// The index in `trunks` of the target's trunk: within target_match_radius_m of its expected
+/// position, the nearest in position plus (when known) radius; trunks.size() if none.
+std::size_t targetTrunk(const std::vector<Trunk>& trunks, const TargetStem& target, const GrabCheckConfig& c) {
+  std::size_t best = trunks.size();
+  if (!target.position.allFinite()) return best;
+  double nearest = std::numeric_limits<double>::infinity();
+  for (std::size_t i = 0; i < trunks.size(); ++i) {
+    const double d = (trunks[i].position - target.position).norm();
+    if (d > c.target_match_radius_m) continue;
+    const double score = d + (std::isfinite(target.radius_m) ? std::abs(trunks[i].radius_m - target.radius_m) : 0.0);
+    if (score >= nearest) continue;
+    nearest = score;
+    best = i;
+  }
+  return best;
+}
+
+/// The trunks near a manoeuvre from `b` within `influence`, without the target's trunk (the
+/// swing check) or, `whole_disc`, without every trunk within target_match_radius_m of the
+/// target (isFree(): its extended arm is a slab 1.2 m wide, the open jaws' width and a margin,
+/// which the target's close neighbours touch where the real arm does not: alley 0.3 seed 1's t3,
+/// refused by it, grabbed without a contact when the disc was left out).
 /// `indices`, if given, receives the index in `trunks` of each obstacle.
 std::vector<fcl::CollisionObjectd> trunksNear(const std::vector<Trunk>& trunks,
                                               const std::vector<std::shared_ptr<fcl::Cylinderd>>& shapes,
-                                              const Eigen::Vector2d& b, const Eigen::Vector2d& target,
-                                              double influence, double target_match_radius_m,
+                                              const Eigen::Vector2d& b, const TargetStem& target, double influence,
+                                              const GrabCheckConfig& config, bool whole_disc,
                                               std::vector<std::size_t>* indices = nullptr) {
   std::vector<fcl::CollisionObjectd> obstacles;
+  const std::size_t skip = targetTrunk(trunks, target, config);
   for (std::size_t i = 0; i < trunks.size(); ++i) {
     const Trunk& t = trunks[i];
-    if (target.allFinite() && (t.position - target).norm() <= target_match_radius_m) continue;
+    if (i == skip) continue;
+    if (whole_disc && target.position.allFinite() && (t.position - target.position).norm() <= config.target_match_radius_m)
+      continue;
     if ((t.position - b).norm() > influence + t.radius_m) continue;
     obstacles.emplace_back(shapes[i], makeTransform({t.position.x(), t.position.y(), t.base_z_m + 0.5 * t.height_m}, 0.0));
     if (indices != nullptr) indices->push_back(i);
@@ -186,6 +211,17 @@ struct Part {
   Eigen::Isometry3d in_cabin = Eigen::Isometry3d::Identity();  // shape frame (z along the part) in the cabin frame
 };
 
+/// The cabin's body: the box of HeapKinematicsConfig's cabin_body_* in the cabin frame, grown
+/// by `clearance` on every side.
+Part cabinPart(const machine::HeapKinematicsConfig& k, double clearance) {
+  const Eigen::Vector3d size(k.cabin_body_length_m, k.cabin_body_width_m, k.cabin_body_height_m);
+  const Eigen::Vector3d grown = size + Eigen::Vector3d::Constant(2.0 * clearance);
+  Part p{"cabin", std::make_shared<fcl::Boxd>(grown.x(), grown.y(), grown.z()),
+         std::make_shared<fcl::Boxd>(size.x(), size.y(), size.z())};
+  p.in_cabin.translation() = Eigen::Vector3d(k.cabin_body_x_m, 0.0, k.cabin_body_bottom_z_m + 0.5 * k.cabin_body_height_m);
+  return p;
+}
+
 Part capsulePart(const char* name, const Eigen::Vector3d& a, const Eigen::Vector3d& b, double radius, double clearance) {
   const Eigen::Vector3d d = b - a;
   const double len = std::max(d.norm(), 1e-3);
@@ -198,7 +234,7 @@ Part capsulePart(const char* name, const Eigen::Vector3d& a, const Eigen::Vector
 
 SwingCheck GrabManoeuvreChecker::checkSwing(const machine::HeapKinematics& kinematics, const Pose3& base_in_map,
                                             const machine::ArmJoints& arm, double from_yaw_rad, double turn_rad,
-                                            const Eigen::Vector2d& target, double clearance_m) const {
+                                            const TargetStem& target, double clearance_m) const {
   require(std::isfinite(from_yaw_rad) && std::isfinite(turn_rad),
           "GrabManoeuvreChecker::checkSwing: the cabin yaw and the turn must be finite");
   require(std::isfinite(clearance_m) && clearance_m >= 0.0, "GrabManoeuvreChecker::checkSwing: clearance_m must be >= 0");
@@ -215,7 +251,8 @@ SwingCheck GrabManoeuvreChecker::checkSwing(const machine::HeapKinematics& kinem
   const Eigen::Vector3d elbow = pivot + k.boom_length_m * Eigen::Vector3d(std::cos(arm.boom_rad), 0.0, std::sin(arm.boom_rad));
   const Eigen::Vector3d tip = elbow + (k.dipper_length_m + arm.telescope_m) * Eigen::Vector3d(std::cos(a12), 0.0, std::sin(a12));
   const Eigen::Vector3d gripper = tip - Eigen::Vector3d(0.0, 0.0, k.gripper_drop_m);
-  const std::array<Part, 3> links = {capsulePart("boom", pivot, elbow, c.boom_radius_m, clearance_m),
+  const std::array<Part, 4> parts = {cabinPart(k, clearance_m),
+                                     capsulePart("boom", pivot, elbow, c.boom_radius_m, clearance_m),
                                      capsulePart("dipper", elbow, tip, c.dipper_radius_m, clearance_m),
                                      capsulePart("gripper", tip, gripper, c.gripper_radius_m, clearance_m)};
   // The trunks within reach: a point r from the slewing axis and h above the base origin
@@ -231,10 +268,15 @@ SwingCheck GrabManoeuvreChecker::checkSwing(const machine::HeapKinematics& kinem
     reach = std::max(reach, r + (std::abs(e.z()) + thickest) * sin_tilt);
     radial = std::max(radial, r);
   }
+  const double cabin_top = std::max(std::abs(k.cabin_body_bottom_z_m), std::abs(k.cabin_body_bottom_z_m + k.cabin_body_height_m));
+  for (double sx : {-0.5, 0.5}) {
+    const double r = std::hypot(k.cabin_body_x_m + sx * k.cabin_body_length_m, 0.5 * k.cabin_body_width_m);
+    reach = std::max(reach, r + cabin_top * sin_tilt);
+    radial = std::max(radial, r);
+  }
   std::vector<std::size_t> index;
   const Eigen::Vector2d b = base_in_map.translation.head<2>();
-  const auto obstacles = trunksNear(m.trunks, m.trunk_shapes, b, target, reach + clearance_m,
-                                    c.target_match_radius_m, &index);
+  const auto obstacles = trunksNear(m.trunks, m.trunk_shapes, b, target, reach + clearance_m, c, false, &index);
   SwingCheck result;
   if (obstacles.empty()) return result;
 
@@ -243,14 +285,24 @@ SwingCheck GrabManoeuvreChecker::checkSwing(const machine::HeapKinematics& kinem
   // never more than turn_step_rad.
   const double step = std::min(c.turn_step_rad, 0.5 * (thinnest + clearance_m) / radial);
   const auto steps = static_cast<int>(std::ceil(std::abs(turn_rad) / step));
-  std::vector<char> grown(obstacles.size(), 1);
-  const auto touches = [&](const Part& part, const Eigen::Isometry3d& cabin_in_map, std::size_t i) {
+  const auto placed = [](const Part& part, const Eigen::Isometry3d& cabin_in_map) {
     const Eigen::Isometry3d pose = cabin_in_map * part.in_cabin;
     fcl::Transform3d tf = fcl::Transform3d::Identity();
     tf.linear() = pose.linear();
     tf.translation() = pose.translation();
-    const fcl::CollisionObjectd obj(grown[i] ? part.grown : part.bare, tf);
+    return tf;
+  };
+  const auto touches = [&](const Part& part, const Eigen::Isometry3d& cabin_in_map, std::size_t i) {
+    const fcl::CollisionObjectd obj(part.grown, placed(part, cabin_in_map));
     return collide(obj, obstacles[i]);
+  };
+  // The bare part's distance to trunk i (<= 0 where they touch).
+  const auto distance = [&](const Part& part, const Eigen::Isometry3d& cabin_in_map, std::size_t i) {
+    const fcl::CollisionObjectd obj(part.bare, placed(part, cabin_in_map));
+    fcl::DistanceRequestd request;
+    fcl::DistanceResultd out;
+    fcl::distance(&obj, &obstacles[i], request, out);
+    return out.min_distance;
   };
   const auto block = [&](const Part& part, double yaw, std::size_t i) {
     result.free = false;
@@ -259,21 +311,36 @@ SwingCheck GrabManoeuvreChecker::checkSwing(const machine::HeapKinematics& kinem
     result.trunk = m.trunks[index[i]];
     result.trunk_distance_m = (result.trunk.position - b).norm();
   };
+  // A trunk the grown parts touch where the machine stands already: each part must keep at
+  // least its distance at the start (or the clearance, if it stood farther), so a swing
+  // towards it is refused at once, away from it allowed. A part touching it bare is
+  // blocked where it stands.
   const Eigen::Isometry3d cabin_at_start = base * Eigen::AngleAxisd(from_yaw_rad, Eigen::Vector3d::UnitZ());
-  // A trunk the grown links touch where the machine stands already: tested without the margin.
+  constexpr double kDistanceNoiseM = 1e-4;  // the distance solver's noise between two samples (m)
+  std::vector<std::array<double, 4>> keep(obstacles.size());  // per trunk and part (near trunks only)
+  std::vector<char> near(obstacles.size(), 0);
+  result.poses = 1;
   for (std::size_t i = 0; i < obstacles.size(); ++i) {
-    bool near = false;
-    for (const Part& l : links) near = near || touches(l, cabin_at_start, i);
-    if (near) grown[i] = 0;
+    for (const Part& p : parts) near[i] = near[i] || touches(p, cabin_at_start, i);
+    if (!near[i]) continue;
+    for (std::size_t p = 0; p < parts.size(); ++p) {
+      const double d = distance(parts[p], cabin_at_start, i);
+      if (d <= 0.0) {
+        block(parts[p], from_yaw_rad, i);
+        return result;
+      }
+      keep[i][p] = std::min(clearance_m, d) - kDistanceNoiseM;
+    }
   }
   for (int s = 0; s <= steps; ++s) {
     const double yaw = from_yaw_rad + (steps == 0 ? 0.0 : turn_rad * s / steps);
     const Eigen::Isometry3d cabin_in_map = base * Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ());
     result.poses = s + 1;
-    for (const Part& l : links) {
+    for (std::size_t p = 0; p < parts.size(); ++p) {
       for (std::size_t i = 0; i < obstacles.size(); ++i) {
-        if (touches(l, cabin_in_map, i)) {
-          block(l, yaw, i);
+        const bool hit = near[i] ? (s > 0 && distance(parts[p], cabin_in_map, i) < keep[i][p]) : touches(parts[p], cabin_in_map, i);
+        if (hit) {
+          block(parts[p], yaw, i);
           return result;
         }
       }
@@ -284,7 +351,7 @@ SwingCheck GrabManoeuvreChecker::checkSwing(const machine::HeapKinematics& kinem
 
 double GrabManoeuvreChecker::freeSwing(const machine::HeapKinematics& kinematics, const Pose3& base_in_map,
                                        const machine::ArmJoints& arm, double from_yaw_rad, double to_yaw_rad,
-                                       const Eigen::Vector2d& target, double clearance_m, SwingCheck* blocked) const {
+                                       const TargetStem& target, double clearance_m, SwingCheck* blocked) const {
   require(std::isfinite(to_yaw_rad), "GrabManoeuvreChecker::freeSwing: the yaw to turn to must be finite");
   const double short_turn = wrapAngle(to_yaw_rad - from_yaw_rad);
   if (short_turn == 0.0) return 0.0;
@@ -307,7 +374,7 @@ bool GrabManoeuvreChecker::isFree(const Pose2& base, const Eigen::Vector2d& targ
   const double influence = std::max(mm.arm_reach_m, dist) + 1.0;
   const double reach_len = std::max(0.1, dist - mm.arm_retracted_reach_m);
   auto extended = std::make_shared<fcl::Boxd>(reach_len, mm.arm_slab_width_m, m.config.arm_thickness_m);
-  const auto obstacles = trunksNear(m.trunks, m.trunk_shapes, b, target, influence, m.config.target_match_radius_m);
+  const auto obstacles = trunksNear(m.trunks, m.trunk_shapes, b, TargetStem(target), influence, m.config, true);
   // 1) and 2): the cabin body and the retracted arm turning the short way from the driving
   // direction (the cabin faces forward while the machine drives) to face the tree.
   if (!Turn::free(m, base, 0.0, wrapAngle(bearing - base.yaw_rad), 0.0, obstacles)) return false;

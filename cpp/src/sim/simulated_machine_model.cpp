@@ -154,8 +154,10 @@ void SimulatedMachine::Impl::buildXml() {
   // ---- cabin, arm ----
   x << "      <body name=\"cabin\" pos=\"0 0 0\">\n"
     << "        <joint name=\"cabin\" type=\"hinge\" axis=\"0 0 1\" damping=\"2e4\" armature=\"2000\"/>\n"
-    << "        <geom name=\"cabin\" type=\"box\" size=\"1.1 0.9 0.7\" pos=\"-0.5 0 2.5\" mass=\"" << num(k.cabin_mass_kg)
-    << "\"/>\n"
+    << "        <geom name=\"cabin\" type=\"box\" size=\""
+    << vec3(0.5 * k.cabin_body_length_m, 0.5 * k.cabin_body_width_m, 0.5 * k.cabin_body_height_m) << "\" pos=\""
+    << vec3(k.cabin_body_x_m, 0.0, k.cabin_body_bottom_z_m + 0.5 * k.cabin_body_height_m) << "\" mass=\""
+    << num(k.cabin_mass_kg) << "\"/>\n"
     << "        <body name=\"boom\" pos=\"" << vec3(k.boom_pivot_x_m, 0.0, k.boom_pivot_z_m) << "\">\n"
     << "          <joint name=\"boom\" type=\"hinge\" axis=\"0 -1 0\" range=\"" << num(k.boom_min_rad) << " "
     << num(k.boom_max_rad) << "\" damping=\"5e4\" armature=\"2000\"/>\n"

@@ -1,6 +1,6 @@
-// The cabin's swing on the arm's real swept volume (GrabManoeuvreChecker::checkSwing):
-// the arm's links at their joints, the base's 3-D pose, the trunks at the heights the
-// links pass.
+// The cabin's swing on the machine's real swept volume (GrabManoeuvreChecker::checkSwing):
+// the cabin's body and the arm's links at their joints, the base's 3-D pose, the trunks at
+// the heights they pass.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -111,13 +111,85 @@ TEST(SwingCheck, BlockedBothWaysAndTheTargetLeftOut) {
   EXPECT_EQ(boxed.freeSwing(kKin, baseAt(0.0), arm, 0.3, 0.3, kNone, 0.2), 0.0);  // there already
   // The trunk at the target is the tree the arm goes to: left out.
   EXPECT_TRUE(boxed.checkSwing(kKin, baseAt(0.0), arm, 0.0, deg(-120.0), right.position, 0.2).free);
-  // A trunk the margin already overlaps where the machine stands is tested without it: the
-  // cabin turns away from a trunk 0.1 m past the gripper, not towards it.
+  // A trunk the margin already overlaps where the machine stands: the cabin turns away from
+  // a trunk 0.05 m past the gripper, not towards it.
   const GrabManoeuvreChecker close(kModel, {{{10.0 + 2.95, 10.0}, 0.2, 15.0, 0.0}});
   EXPECT_TRUE(close.checkSwing(kKin, baseAt(0.0), arm, 0.0, deg(90.0), kNone, 0.2).free);
   EXPECT_FALSE(GrabManoeuvreChecker(kModel, {{{10.0 + 2.75, 10.0}, 0.2, 15.0, 0.0}})
                    .checkSwing(kKin, baseAt(0.0), arm, 0.0, deg(90.0), kNone, 0.2)
                    .free);  // touching without the margin: blocked at once
+}
+
+TEST(SwingCheck, ATrunkInsideTheMarginAtTheStartMustNotComeCloser) {
+  const machine::ArmJoints arm = retracted();
+  // A trunk 12 deg to the right of the retracted arm, 2.75 m from the slewing axis: the
+  // gripper (2.45 m out, radius 0.25 m) clears it by 0.17 m, inside the 0.2 m margin.
+  const Eigen::Vector2d at(10.0 + 2.75 * std::cos(deg(-12.0)), 10.0 + 2.75 * std::sin(deg(-12.0)));
+  const GrabManoeuvreChecker grab(kModel, {{at, 0.2, 15.0, 0.0}});
+  // 2 deg towards it the gap is 0.09 m: the bare gripper still clears it, but the swing
+  // took half of what was left of the margin. Refused.
+  const SwingCheck towards = grab.checkSwing(kKin, baseAt(0.0), arm, 0.0, deg(-2.0), kNone, 0.2);
+  ASSERT_FALSE(towards.free);
+  EXPECT_TRUE(towards.part == "dipper" || towards.part == "gripper") << towards.part;
+  // Away from it (and back to where it started) the gap only grows: free.
+  EXPECT_TRUE(grab.checkSwing(kKin, baseAt(0.0), arm, 0.0, deg(30.0), kNone, 0.2).free);
+  EXPECT_TRUE(grab.checkSwing(kKin, baseAt(0.0), arm, deg(-2.0), deg(2.0), kNone, 0.2).free);
+  // Without the margin it is not near: the bare swing of 2 deg clears it.
+  EXPECT_TRUE(grab.checkSwing(kKin, baseAt(0.0), arm, 0.0, deg(-2.0), kNone, 0.0).free);
+}
+
+TEST(SwingCheck, TheCabinsTailSweepsBehindTheSlewingAxis) {
+  const machine::ArmJoints arm = retracted();
+  // A trunk 1.5 m to the right of the slewing axis: clear of the cabin's side (0.9 m) and of
+  // the arm ahead, at the swing's start. Turning the cabin left by 90 deg swings its tail
+  // (corners 1.84 m from the axis, 0.5 m behind it at the centre) through it.
+  const GrabManoeuvreChecker grab(kModel, {{{10.0, 10.0 - 1.5}, 0.15, 15.0, 0.0}});
+  const SwingCheck left = grab.checkSwing(kKin, baseAt(0.0), arm, 0.0, deg(90.0), kNone);
+  ASSERT_FALSE(left.free);
+  EXPECT_EQ(left.part, "cabin");
+  EXPECT_NE(left.describe().find("the cabin touches"), std::string::npos) << left.describe();
+  // A trunk 2.0 m behind the axis (surface 1.85 m out), the cabin swinging back from facing
+  // left to forward, its tail through the trunk's bearing: just beyond the tail's reach
+  // without a margin...
+  const GrabManoeuvreChecker far(kModel, {{{10.0 - 2.0, 10.0}, 0.15, 15.0, 0.0}});
+  EXPECT_TRUE(far.checkSwing(kKin, baseAt(0.0), arm, deg(90.0), deg(-90.0), kNone).free);
+  // ... and touched by the tail's 0.2 m margin (the grown box's corner 2.1 m out).
+  EXPECT_FALSE(far.checkSwing(kKin, baseAt(0.0), arm, deg(90.0), deg(-90.0), kNone, 0.2).free);
+  // The box is the kinematics' cabin body: a shorter tail clears the 1.5 m trunk.
+  machine::HeapKinematicsConfig short_tail;
+  short_tail.cabin_body_x_m = 0.0;
+  short_tail.cabin_body_length_m = 1.6;
+  EXPECT_TRUE(grab.checkSwing(machine::HeapKinematics(short_tail), baseAt(0.0), arm, 0.0, deg(90.0), kNone).free);
+}
+
+TEST(SwingCheck, OnlyTheTargetsOwnTrunkIsLeftOut) {
+  const machine::ArmJoints arm = retracted();
+  // The target 3.2 m to the right, a neighbour 0.56 m from it towards the machine (2.64 m
+  // out, in the retracted gripper's path). The swing to face the target passes the neighbour.
+  const Trunk target{{10.0, 10.0 - 3.2}, 0.2, 15.0, 0.0};
+  const Trunk neighbour{{10.0, 10.0 - 2.64}, 0.1, 15.0, 0.0};
+  const GrabManoeuvreChecker grab(kModel, {target, neighbour});
+  const SwingCheck c = grab.checkSwing(kKin, baseAt(0.0), arm, 0.0, deg(-90.0), target.position);
+  ASSERT_FALSE(c.free);
+  EXPECT_NEAR((c.trunk.position - neighbour.position).norm(), 0.0, 1e-12);
+  // The target alone is left out: free.
+  EXPECT_TRUE(GrabManoeuvreChecker(kModel, {target})
+                  .checkSwing(kKin, baseAt(0.0), arm, 0.0, deg(-90.0), target.position)
+                  .free);
+  // Expected 0.3 m off towards the neighbour (nearer to it, 0.26 m): by position alone the
+  // neighbour is taken for the target and left out, and the swing passes through it; with
+  // the target's radius known (0.2 m: the neighbour's is 0.1 m) the target's own trunk is
+  // left out and the neighbour blocks the swing.
+  const Eigen::Vector2d off(10.0, 10.0 - 2.9);
+  EXPECT_TRUE(grab.checkSwing(kKin, baseAt(0.0), arm, 0.0, deg(-90.0), off).free);
+  const SwingCheck by_radius = grab.checkSwing(kKin, baseAt(0.0), arm, 0.0, deg(-90.0), TargetStem(off, 0.2));
+  ASSERT_FALSE(by_radius.free);
+  EXPECT_NEAR((by_radius.trunk.position - neighbour.position).norm(), 0.0, 1e-12);
+  // A map's raster radius (a blob of cells, never below half a cell) far from the target's
+  // still leaves its own trunk out.
+  EXPECT_TRUE(GrabManoeuvreChecker(kModel, {target})
+                  .checkSwing(kKin, baseAt(0.0), arm, 0.0, deg(-90.0), TargetStem(target.position, 0.05))
+                  .free);
 }
 
 TEST(SwingCheck, BadInputIsAnError) {
@@ -136,4 +208,7 @@ TEST(SwingCheck, BadInputIsAnError) {
   GrabCheckConfig c;
   c.dipper_radius_m = 0.0;
   EXPECT_THROW(c.validate(), InvalidArgument);
+  machine::HeapKinematicsConfig k;
+  k.cabin_body_width_m = 0.0;
+  EXPECT_THROW(k.validate(), InvalidArgument);
 }

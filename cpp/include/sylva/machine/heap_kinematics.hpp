@@ -65,6 +65,17 @@ struct HeapKinematicsConfig {
 
   // ---- cabin ----
   double cabin_yaw_rate_radps = 0.6;   ///< slewing speed limit (M545 ~6 rpm)
+  /// The slewing cabin's body (cab, engine hood and counterweight) as a box in the cabin
+  /// frame: its centre this far ahead of the slewing axis (negative: behind it, the tail
+  /// that swings out), 2.2 m long, 1.8 m wide, from 1.8 m to 3.2 m above the base origin
+  /// (M545 class: tail corners 1.84 m from the axis, inside the 2.0 m tail-swing circle of
+  /// MachineModel::cabin_swing_radius_m). The simulator's cabin geom and the swing check's
+  /// cabin are this box.
+  double cabin_body_x_m = -0.5;
+  double cabin_body_length_m = 2.2;   ///< along the cabin's x (m), see cabin_body_x_m
+  double cabin_body_width_m = 1.8;    ///< across the cabin (m), see cabin_body_x_m
+  double cabin_body_bottom_z_m = 1.8; ///< bottom above the base origin (m), see cabin_body_x_m
+  double cabin_body_height_m = 1.4;   ///< bottom to top (m), see cabin_body_x_m
 
   // ---- arm (stretched reach 8 m = 0.55 + 3.6 + 2.5 + 1.35, paper Sec. 9.2 "about 8 m") ----
   double boom_pivot_x_m = 0.55;    ///< boom pivot ahead of the slewing axis (cabin frame)

@@ -43,12 +43,12 @@ struct ScanSwings {
 /// (chassis-relative, in the sweep's order) from its first or from its last station, each
 /// reached from `cabin_yaw_rad` the short way or the long way round, every swing checked by
 /// `checker.checkSwing` with the arm at `arm`, the base at `base_in_map` and `clearance_m`
-/// (trunks matching `target` left out). The way that reaches the most stations is taken; a
+/// (the target's trunk left out: TargetStem). The way that reaches the most stations is taken; a
 /// way stops at its first blocked swing. Without a checker (null) every station is reached
 /// from the first, the short way. Throws as checkSwing.
 ScanSwings scanStationSwings(const GrabManoeuvreChecker* checker, const machine::HeapKinematics& kinematics,
                              const Pose3& base_in_map, const machine::ArmJoints& arm, double cabin_yaw_rad,
-                             const std::vector<double>& station_yaws_rad, const Eigen::Vector2d& target,
+                             const std::vector<double>& station_yaws_rad, const TargetStem& target,
                              double clearance_m);
 
 /// The base standing at `pose` on the ground of `map`'s `layer` (elevations, m): the

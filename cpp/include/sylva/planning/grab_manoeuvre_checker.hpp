@@ -6,9 +6,11 @@
 // (an elevation layer, as boxes of `terrain_cell_m`). The target trunk itself is excluded.
 //
 // The mission's swings (checkSwing(), freeSwing(): the scan stations, the grab's turn, the
-// retract) are tested on the arm's real swept volume instead: the arm's links (boom, dipper
-// with telescope, hanging gripper) at the arm's actual joints, carried by the base's full
-// 3-D pose (roll, pitch, height), against the trunk cylinders at the heights the links pass. On a chassis tilted towards a trunk, a link 3.5 m above the base
+// retract) are tested on the machine's real swept volume instead: the cabin's body (a box
+// whose tail swings out behind the slewing axis) and the arm's links (boom, dipper with
+// telescope, hanging gripper) at the arm's actual joints, carried by the base's full 3-D
+// pose (roll, pitch, height), against the trunk cylinders at the heights they pass. On a
+// chassis tilted towards a trunk, a link 3.5 m above the base
 // sweeps 3.5 sin(tilt) m further out in the map than in the base's plane (0.4 m at 6.8 deg),
 // which a planar reach cannot see.
 #include <Eigen/Core>
@@ -33,6 +35,24 @@ struct Trunk {
   double base_z_m = 0.0;  ///< ground height at the trunk
 };
 
+/// The tree a manoeuvre is for, as far as it is known: it is left out of the check (the
+/// gripper reaches it on purpose). It is the one trunk of the checker's list within
+/// GrabCheckConfig::target_match_radius_m of `position` that is nearest to the target in
+/// position plus radius (the sum of the two differences, m; the radius counts when known):
+/// a neighbour nearer the expected position than the target's own trunk but of another
+/// radius is not taken for it, and a map's raster radii (never below half a cell) never
+/// leave the target unmatched. Every other trunk, however near the target, is tested.
+struct TargetStem {
+  /// Expected stem axis (map frame, m); non-finite: no target, every trunk is tested.
+  Eigen::Vector2d position = Eigen::Vector2d::Constant(std::numeric_limits<double>::quiet_NaN());
+  /// Expected stem radius (m); non-finite: unknown (matched by position alone).
+  double radius_m = std::numeric_limits<double>::quiet_NaN();
+  TargetStem() = default;
+  /// A target at `p` (map frame, m) of radius `r` (m; NaN: unknown). Implicit from a position.
+  TargetStem(const Eigen::Vector2d& p, double r = std::numeric_limits<double>::quiet_NaN())  // NOLINT
+      : position(p), radius_m(r) {}
+};
+
 /// Parameters of the 3D grab manoeuvre check.
 struct GrabCheckConfig {
   /// Angular step of the sampled cabin turn (5 deg: the retracted arm tip moves < 0.25 m).
@@ -43,7 +63,11 @@ struct GrabCheckConfig {
   double terrain_margin_m = 0.2;
   /// Vertical thickness of the extended arm's box around arm_height_m (boom and stick).
   double arm_thickness_m = 0.8;
-  /// Trunks within this distance of the target position are the target tree (excluded).
+  /// The farthest the target's trunk in the checker's list may stand from the target's
+  /// expected position (m): the map-to-detection offset of a stem (the mission's map trunks
+  /// against the detected axis). The swing check leaves out only one trunk, the target's
+  /// (TargetStem); isFree(), the planar estimate whose extended arm is a 1.2 m slab, every
+  /// trunk within it.
   double target_match_radius_m = 1.0;
   std::string elevation_layer = "elevation";  ///< the terrain map's layer of ground heights (m)
   /// Radius of the boom's capsule in the swing check (m): HEAP's boom as the simulator's
@@ -79,7 +103,9 @@ struct SwingCheck {
   /// Chassis-relative cabin yaw (rad, on the swing's own count: not wrapped) of the first
   /// pose that touches a trunk; NaN when free.
   double blocked_yaw_rad = std::numeric_limits<double>::quiet_NaN();
-  std::string part;  ///< the link that touches it: "boom", "dipper" or "gripper"; empty when free
+  /// The part that touches it: "boom", "dipper", "gripper" or "cabin" (the cabin's body);
+  /// empty when free.
+  std::string part;
   Trunk trunk;       ///< the trunk it touches (valid when not free)
   /// Horizontal distance (m) of that trunk's axis from the slewing axis; NaN when free.
   double trunk_distance_m = std::numeric_limits<double>::quiet_NaN();
@@ -110,29 +136,30 @@ class GrabManoeuvreChecker {
   /// The cabin's swing from the chassis-relative yaw `from_yaw_rad` through the signed
   /// `turn_rad` (rad, positive counter-clockwise, any magnitude: a turn the long way round is
   /// checked the long way) with the arm held at `arm`, the base at `base_in_map` (its full
-  /// 3-D pose: position with the ground height, roll, pitch, yaw). Tested: the arm's links as
-  /// capsules (boom, dipper with telescope, gripper hanging gripper_drop_m below the tip;
-  /// radii from the config), grown by `clearance_m` (m, >= 0: the error of the base's pose and
-  /// of the map's trunks), at cabin yaws spaced so no link point moves more than half a
-  /// link's radius between two, against the trunk cylinders. The cabin body is not: its
-  /// model is the circle of cabin_swing_radius_m its tail sweeps, the same at every yaw, so a
-  /// swing cannot bring it closer to a trunk than it stands (isFree() keeps it clear at the
-  /// planned pose). A trunk that
-  /// the grown links touch at the swing's start already is tested without the clearance (the
-  /// machine is there: the swing must not come closer than touching). Trunks within
-  /// target_match_radius_m of `target` are left out (a non-finite `target`: none). Throws
-  /// InvalidArgument for a non-finite yaw, turn, pose or joint, or a negative clearance.
-  /// Thread-safe.
+  /// 3-D pose: position with the ground height, roll, pitch, yaw). Tested: the cabin's body
+  /// (the box of HeapKinematicsConfig's cabin_body_*: its tail swings out behind the axis,
+  /// so a trunk beside the machine that the side clears can be struck by the tail) and the
+  /// arm's links as capsules (boom, dipper with telescope, gripper hanging gripper_drop_m
+  /// below the tip; radii from the config), grown by `clearance_m` (m, >= 0: the error of the
+  /// base's pose and of the map's trunks), at cabin yaws spaced so no point of them moves
+  /// more than half a link's radius between two, against the trunk cylinders (the cabin's box
+  /// grown by the clearance on each side: its corners by up to sqrt(3) times that). A trunk
+  /// that the grown parts touch at the swing's start already (the machine stands there)
+  /// must not come closer: the swing is blocked where any bare part's distance to it falls
+  /// below its distance at the start or the clearance, whichever is less, and at once where
+  /// a bare part touches it at the start. The target's trunk
+  /// (TargetStem) is left out. Throws InvalidArgument for a non-finite yaw, turn, pose or
+  /// joint, or a negative clearance. Thread-safe.
   SwingCheck checkSwing(const machine::HeapKinematics& kinematics, const Pose3& base_in_map,
                         const machine::ArmJoints& arm, double from_yaw_rad, double turn_rad,
-                        const Eigen::Vector2d& target, double clearance_m = 0.0) const;
+                        const TargetStem& target, double clearance_m = 0.0) const;
   /// The cabin's free way to the chassis-relative yaw `to_yaw_rad` (mod 2 pi) from
   /// `from_yaw_rad` as checkSwing() tests it: the signed turn the short way when that is
   /// free, else the long way round when that is, else NaN (blocked both ways; `blocked`, if
   /// given, then holds the short way's check). 0 when the cabin is there already. Throws as
   /// checkSwing(). Thread-safe.
   double freeSwing(const machine::HeapKinematics& kinematics, const Pose3& base_in_map, const machine::ArmJoints& arm,
-                   double from_yaw_rad, double to_yaw_rad, const Eigen::Vector2d& target, double clearance_m = 0.0,
+                   double from_yaw_rad, double to_yaw_rad, const TargetStem& target, double clearance_m = 0.0,
                    SwingCheck* blocked = nullptr) const;
   /// The number of trunks the checker tests against.
   std::size_t trunkCount() const;
