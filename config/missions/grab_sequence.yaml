@@ -27,6 +27,10 @@ subtrees:
           type: Sequence
           name: plan_and_drive
           children:
+            # The machine drives only with the arm retracted and the cabin forward (what the
+            # path footprint holds): a tree skipped with the arm out or the cabin turned left
+            # it so (follow_path refuses to start otherwise). Already there: done at once.
+            - {type: retract_arm, timeout_s: 120}
             - {type: plan_approach}  # (2) approach pose and path (Algorithm 2)
             - {type: follow_path}    # (3) pure pursuit to the approach pose (bounded by follower.timeout_s)
       - {type: retract_arm, timeout_s: 120}         # (4)

@@ -140,6 +140,13 @@ class FollowPathTask final : public MissionTask {
     TreeOutcome* t = m_.tree();
     if (t == nullptr || m_.path.segments.empty()) return failed("tracking_failed", "no planned path");
     if (!started_) {
+      // The path's footprint holds the machine with the arm retracted and the cabin forward
+      // only: never drive otherwise (a tree skipped with the arm out left it so).
+      std::string why;
+      if (!m_.arm->inDrivingPosition(m_.state, why)) {
+        m_.pending = holdCommand();
+        return failed("arm_not_stowed", why);
+      }
       ++t->drive_attempts;
       m_.follower->pursuit().setPath(m_.path);
       start_s_ = ctx.now_s;

@@ -13,6 +13,7 @@
 #include "sylva/mission/harvest_mission.hpp"
 #include "sylva/mission/scan_localization.hpp"
 #include "sylva/mission/state_estimator.hpp"
+#include "sylva/planning/arm_planner.hpp"
 #include "sylva/sim/forest_world.hpp"
 #include "sylva/sim/simulated_machine.hpp"
 
@@ -381,6 +382,63 @@ TEST(HarvestMission, SkipsUnreachableTreeWithReason) {
   EXPECT_EQ(o.plan_attempts, 3);  // the tree file's Retry attempts
   EXPECT_EQ(countEvents(mission.log().events(), "tree", kEventTreeSkipped), 1);
   EXPECT_EQ(countEvents(mission.log().events(), "follow_path", "started"), 0);
+}
+
+// A tree skipped with the arm out (a stalled arm: the grab fails, and so does the retract
+// after it) leaves the cabin turned and the arm reaching out. The machine never drives like
+// that: the next drive retracts first (or, if it cannot, does not drive).
+TEST(HarvestMission, NeverDrivesWithTheArmOutAfterASkippedTree) {
+  const TinyWorld& w = tinyWorld();
+  auto m = makeMachine();
+  const machine::HeapKinematics kin;
+  std::vector<TargetTree> trees = {targetTree("real", w.target->position), targetTree("phantom", {19.0, 20.0})};
+  trees[0].dbh_m = w.target->dbh_m;
+  HarvestMission mission(*m, kin, machine::MachineModel{}, w.map, trees, fastConfig());
+  const planning::ArmPlannerConfig ap;
+  machine::ArmJoints retracted;
+  retracted.boom_rad = ap.retract_boom_rad;
+  retracted.dipper_rad = ap.retract_dipper_rad;
+  retracted.telescope_m = ap.retract_telescope_m;
+  const auto armOut = [&] {
+    const machine::MachineState s = m->state();
+    const machine::ArmJoints q{s.arm.boom_rad, s.arm.dipper_rad, s.arm.telescope_m, 0.0};
+    return (kin.gripperInCabin(q) - kin.gripperInCabin(retracted)).norm();
+  };
+  bool grabbing = false;
+  int drives = 0;
+  int drives_with_the_arm_out = 0;
+  std::string skipped_with;
+  mission.subscribe([&](const MissionEvent& e) {
+    if (e.task == "grab_tree" && e.event == "started" && e.tree == "real") grabbing = true;
+    if (e.task == "follow_path" && e.event == "started") {
+      ++drives;
+      const machine::MachineState s = m->state();
+      if (armOut() > 0.1 || std::abs(wrapAngle(s.cabin_yaw_rad)) > 0.1) ++drives_with_the_arm_out;
+    }
+    if (e.event == kEventTreeSkipped && e.tree == "real") {
+      skipped_with = armOut() > 0.5 ? "arm out" : "arm in";
+      m->clearFaults();  // the valve frees again: the next tree's retract can move the arm
+    }
+  });
+  int stall = -1;
+  for (int i = 0; i < 200000; ++i) {
+    const MissionStatus st = mission.status();
+    if (st != MissionStatus::Idle && st != MissionStatus::Running) break;
+    mission.tick();
+    if (grabbing && stall < 0 && armOut() > 1.0) {  // the arm on its way out to the stem
+      sim::SimFault f;
+      f.kind = sim::SimFaultKind::ArmStall;
+      f.arm_joint = -1;
+      f.start_s = m->state().time_s;
+      stall = m->injectFault(f);
+    }
+  }
+  ASSERT_EQ(mission.status(), MissionStatus::Finished);
+  ASSERT_GE(stall, 0) << "the arm never reached out";
+  EXPECT_EQ(skipped_with, "arm out");
+  EXPECT_EQ(mission.outcomes()[0].status, TreeStatus::Skipped);
+  EXPECT_GE(drives, 2);  // to the first tree and on to the second
+  EXPECT_EQ(drives_with_the_arm_out, 0);
 }
 
 // The path follower's budget per path (follower.timeout_s) bounds the mission's drive as it

@@ -209,6 +209,7 @@ enum class TreeStatus {
 const char* toString(TreeStatus status);
 
 /// What happened to one tree. Reasons of a skip: "no_plan", "tracking_failed",
+/// "arm_not_stowed" (the drive refused: the arm out or the cabin turned, a retract failed),
 /// "arm_failed", "scan_failed", "machine_fault", "not_localized" (the mission could not start:
 /// no localization fix), or "done_in_log" (finished by an earlier run).
 struct TreeOutcome {
