@@ -20,6 +20,15 @@ void zeroArm(machine::MachineCommand& cmd) {
   cmd.gripper_rate_radps = {0.0, 0.0, 0.0};
 }
 
+/// The planner's retract pose: the arm during every swing and drive.
+machine::ArmJoints retractPose(const planning::ArmPlannerConfig& c) {
+  machine::ArmJoints q;
+  q.boom_rad = c.retract_boom_rad;
+  q.dipper_rad = c.retract_dipper_rad;
+  q.telescope_m = c.retract_telescope_m;
+  return q;
+}
+
 }  // namespace
 
 planning::ArmTrajectory retractTrajectory(const machine::HeapKinematics& kin, const planning::ArmPlannerConfig& c,
@@ -89,11 +98,7 @@ bool ArmMotion::startRetract(const machine::MachineState& state, std::string& wh
   if (obstacles.checker != nullptr && std::abs(wrapAngle(yaw)) > planner_.config().retract_tolerance) {
     // No tree is left out: the arm is retracted before the cabin turns.
     const planning::TargetStem none;
-    const planning::ArmPlannerConfig& c = planner_.config();
-    machine::ArmJoints retracted;
-    retracted.boom_rad = c.retract_boom_rad;
-    retracted.dipper_rad = c.retract_dipper_rad;
-    retracted.telescope_m = c.retract_telescope_m;
+    const machine::ArmJoints retracted = retractPose(planner_.config());
     planning::SwingCheck blocked;
     const double turn = obstacles.checker->freeSwing(kin_, state.base_pose, retracted, yaw, 0.0, none, clearance_m, &blocked);
     if (!std::isfinite(turn)) {
@@ -123,12 +128,8 @@ bool ArmMotion::startRetract(const machine::MachineState& state, std::string& wh
 }
 
 bool ArmMotion::inDrivingPosition(const machine::MachineState& state, std::string& why) const {
-  const planning::ArmPlannerConfig& c = planner_.config();
   const control::ArmControllerConfig& t = controller_.config();
-  machine::ArmJoints retracted;
-  retracted.boom_rad = c.retract_boom_rad;
-  retracted.dipper_rad = c.retract_dipper_rad;
-  retracted.telescope_m = c.retract_telescope_m;
+  const machine::ArmJoints retracted = retractPose(planner_.config());
   const double cabin = wrapAngle(state.cabin_yaw_rad);
   const double off = (kin_.gripperInCabin(jointsOf(state)) - kin_.gripperInCabin(retracted)).norm();
   if (std::abs(cabin) <= 2.0 * t.yaw_tolerance_rad && off <= 2.0 * t.position_tolerance_m) return true;
