@@ -674,3 +674,46 @@ TEST(HarvestMission, ItsPlannerTestsTheApproachPosesOnItsOwnSwings) {
     EXPECT_NE(std::string(e.what()).find("ScanConfig.stations"), std::string::npos) << e.what();
   }
 }
+
+// The drive's own guard, behind the sequence's retract: a user's sequence that drives without
+// retracting first is refused at follow_path while the arm is out (the simulator starts in its
+// transport pose, the gripper well ahead of the path footprint), and the machine does not move.
+TEST(HarvestMission, ASequenceThatDrivesWithTheArmOutIsRefusedAtTheDrive) {
+  const TinyWorld& w = tinyWorld();
+  auto m = makeMachine();
+  const machine::HeapKinematics kin;
+  std::string yaml = defaultGrabSequenceYaml();
+  const std::string retract_first = "- {type: retract_arm, timeout_s: 120}\n            - {type: plan_approach}";
+  const std::size_t at = yaml.find(retract_first);
+  ASSERT_NE(at, std::string::npos) << "the default sequence no longer retracts before plan_approach";
+  yaml.replace(at, retract_first.size(), "- {type: plan_approach}");
+  const std::string tree_file = tempPath("drive_with_the_arm_out.yaml");
+  {
+    std::ofstream out(tree_file);
+    out << yaml;
+  }
+  HarvestMissionConfig cfg = fastConfig();
+  cfg.tree_file = tree_file;
+  std::vector<TargetTree> trees = {targetTree("real", w.target->position)};
+  trees[0].dbh_m = w.target->dbh_m;
+  HarvestMission mission(*m, kin, machine::MachineModel{}, w.map, trees, cfg);
+  const Eigen::Vector2d start = m->truePose().translation.head<2>();
+  int refusals = 0;
+  int drives_started = 0;
+  mission.subscribe([&](const MissionEvent& e) {
+    if (e.task != "follow_path") return;
+    if (e.event == "started") ++drives_started;
+    if (e.event == "failed" && e.detail.find("arm_not_stowed") != std::string::npos) ++refusals;
+  });
+  for (int i = 0; i < 200000; ++i) {
+    const MissionStatus st = mission.status();
+    if (st != MissionStatus::Idle && st != MissionStatus::Running) break;
+    mission.tick();
+  }
+  ASSERT_EQ(mission.status(), MissionStatus::Finished);
+  EXPECT_GE(drives_started, 1);
+  EXPECT_EQ(refusals, drives_started);  // every drive refused, none driven
+  EXPECT_EQ(mission.outcomes()[0].status, TreeStatus::Skipped);
+  EXPECT_LT((m->truePose().translation.head<2>() - start).norm(), 0.05);
+  std::remove(tree_file.c_str());
+}
