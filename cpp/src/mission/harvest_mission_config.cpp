@@ -143,6 +143,16 @@ void HarvestMissionConfig::validate() const {
   known_diameter_stem.validate();
   grab.validate();
   arm_controller.validate();
+  // follow_path drives only with the cabin within twice the controller's yaw tolerance of
+  // forward (ArmMotion::inDrivingPosition); a retract leaves a turn within retract_tolerance
+  // unmade, so a larger retract_tolerance would leave every drive refused (arm_not_stowed).
+  if (arm_planner.retract_tolerance > 2.0 * arm_controller.yaw_tolerance_rad) {
+    std::ostringstream os;
+    os << "HarvestMissionConfig: arm_planner.retract_tolerance (" << arm_planner.retract_tolerance
+       << " rad) must not exceed twice arm_controller.yaw_tolerance_rad (" << 2.0 * arm_controller.yaw_tolerance_rad
+       << " rad): a retract would leave the cabin turned further than any drive accepts";
+    throw InvalidArgument(os.str());
+  }
 }
 
 const std::string& defaultGrabSequenceYaml() {

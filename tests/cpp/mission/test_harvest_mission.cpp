@@ -132,6 +132,17 @@ TEST(HarvestMission, RejectsBadInput) {
   }
   c.scan.sensors = " , ";
   EXPECT_THROW(c.validate(), InvalidArgument);
+  // A retract tolerance wider than the drive's allowance for the cabin would leave every
+  // drive refused after a retract: named with both figures.
+  HarvestMissionConfig wide = fastConfig();
+  wide.arm_planner.retract_tolerance = 0.2;
+  try {
+    wide.validate();
+    FAIL() << "expected InvalidArgument";
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("retract_tolerance"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("yaw_tolerance_rad"), std::string::npos) << e.what();
+  }
 }
 
 // The plans' arcs are at the model's turning radius; a machine whose follower cannot steer
