@@ -2,6 +2,7 @@
 stand on stems.csv's axes (checked against the stand's own stem points, which standgen
 samples from its axis curve), its terrain is terrain.asc, the frame is the caller's, and a
 bad folder gets an error naming the file and what is wrong."""
+import copy
 import os
 import shutil
 
@@ -38,9 +39,11 @@ def test_the_world_holds_every_stem_stump_and_log_in_the_callers_frame(stand_dir
         assert t.dbh_m == pytest.approx(s["dbh_m"])
         assert t.lean_rad == pytest.approx(np.radians(s["lean_deg"]), abs=2e-3)
     lo, hi = np.asarray(world.stand_min), np.asarray(world.stand_max)
-    # The grid covers the stand (half a cell beyond the outer cell centres).
-    np.testing.assert_allclose(lo, ORIGIN[:2] - FRAME[:2] - 0.125)
-    np.testing.assert_allclose(hi, ORIGIN[:2] - FRAME[:2] + np.array([24.0, 20.0]) + 0.125)
+    # The grid covers the stand and every listed base (half a cell beyond the outer cell centres).
+    grid_lo, grid_hi = stand.terrain_grid_extent(0.25)
+    assert np.all(grid_lo <= ORIGIN[:2]) and np.all(grid_hi >= ORIGIN[:2] + np.array([24.0, 20.0]))
+    np.testing.assert_allclose(lo, grid_lo - FRAME[:2] - 0.125)
+    np.testing.assert_allclose(hi, grid_hi - FRAME[:2] + 0.125)
 
 
 def test_the_terrain_is_terrain_asc_and_close_to_standgens_function(stand_dir):
@@ -120,6 +123,33 @@ def test_bad_folders_are_named(stand_dir, tmp_path):
     (off / "stems.csv").write_text("\n".join(text) + "\n")
     with pytest.raises(ValueError, match="row 2: column 'base_x'"):
         standgen_world.load_world(str(off), FRAME)
+
+
+def test_the_terrain_grid_holds_a_listed_base_outside_the_stand(stand_dir, tmp_path):
+    # A leaner is in the inventory when its breast-height position is in the stand, so its
+    # base can stand outside it (standgen's 0.14 trees/m^2 seed 3 listed a 15.6 deg leaner
+    # based 0.14 m south of the stand): terrain.asc must cover that base, by whole cells, and
+    # only where a base needs it.
+    _, stand = stand_dir
+    moved = copy.deepcopy(stand)
+    rec = moved.stems[0]
+    rec["base_x"], rec["base_y"] = ORIGIN[0] + 3.0, ORIGIN[1] - 0.14
+    folder = str(tmp_path / "leaner")
+    moved.write(folder)
+    x_ll, y_ll, cs, h = standgen_world.read_terrain_asc(os.path.join(folder, "terrain.asc"))
+    grid_lo, grid_hi = moved.terrain_grid_extent(0.25)
+    assert y_ll == pytest.approx(ORIGIN[1] - 0.25)  # one cell more to the south
+    assert (x_ll, y_ll) == pytest.approx(tuple(grid_lo))
+    assert h.shape == (int(round((grid_hi[1] - y_ll) / cs)), int(round((grid_hi[0] - x_ll) / cs)))
+    # The new southern row holds the terrain function's heights at its cell centres.
+    xs = x_ll + (np.arange(h.shape[1]) + 0.5) * cs
+    np.testing.assert_allclose(h[0], moved.terrain_height(xs, np.full_like(xs, y_ll + 0.5 * cs)), atol=1e-4)
+    world, stems = standgen_world.load_world(folder, FRAME)
+    np.testing.assert_allclose(world.trees[0].position, np.array([rec["base_x"], rec["base_y"]]) - FRAME[:2], atol=1e-9)
+    # No base outside on the other sides: the grid ends where the stand's whole cells do.
+    assert grid_hi[1] == pytest.approx(stand.terrain_grid_extent(0.25)[1][1])
+    with pytest.raises(ValueError, match="resolution must be a positive number"):
+        moved.terrain_grid_extent(0.0)
 
 
 def test_a_terrain_grid_from_python():

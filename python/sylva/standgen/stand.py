@@ -7,7 +7,8 @@ Folder layout (docs/stand_models.md):
   points_truth.npz    per point, in file order: `classes` (uint8, CLASS_NAMES), `objects` (int32)
   ground_truth.json   terrain function, stems, saplings, shrubs, stumps, logs, debris, footprints
   stems.csv           the inventory's stems (position and DBH at 1.3 m), one row per stem
-  terrain.asc         the terrain height sampled at cell centres (ESRI ASCII grid)
+  terrain.asc         the terrain height sampled at cell centres (ESRI ASCII grid) over the
+                      stand and, by whole cells past its edges, every base stems.csv lists
   stand.yaml          the StandConfig (regenerates the identical stand)
 """
 import csv
@@ -173,20 +174,41 @@ class Stand:
         return paths
 
     def write_terrain_grid(self, path, resolution_m):
-        """Writes the terrain height at the centres of cells of `resolution_m` (m) over the
-        stand to `path` as an ESRI ASCII grid, in output coordinates (the lower-left corner at
-        the origin; heights 0 when they are normalised). OSError when the file cannot be
-        written."""
-        nx = int(np.ceil(self.config.size_x_m / resolution_m))
-        ny = int(np.ceil(self.config.size_y_m / resolution_m))
-        xs = self.origin[0] + (np.arange(nx) + 0.5) * resolution_m
-        ys = self.origin[1] + (np.arange(ny) + 0.5) * resolution_m
+        """Writes the terrain height at the centres of cells of `resolution_m` (m) to `path` as
+        an ESRI ASCII grid, in output coordinates (heights 0 when they are normalised). The
+        cells cover the stand (the lower-left corner at the origin) and, by whole cells past
+        its edges, every base stems.csv lists: a stem is in the inventory when its
+        breast-height position is in the stand, so a leaner near the edge can stand on
+        ground outside it, and a reader must find the terrain under every stem it is given.
+        OSError when the file cannot be written."""
+        lo, hi = self.terrain_grid_extent(resolution_m)
+        nx = int(round((hi[0] - lo[0]) / resolution_m))
+        ny = int(round((hi[1] - lo[1]) / resolution_m))
+        xs = lo[0] + (np.arange(nx) + 0.5) * resolution_m
+        ys = lo[1] + (np.arange(ny) + 0.5) * resolution_m
         gx, gy = np.meshgrid(xs, ys[::-1])  # ESRI grids start at the top row
         z = self.terrain_height(gx, gy)
         with open(path, "w") as f:
             f.write("ncols {}\nnrows {}\nxllcorner {:.3f}\nyllcorner {:.3f}\ncellsize {}\nNODATA_value -9999\n".format(
-                nx, ny, self.origin[0], self.origin[1], resolution_m))
+                nx, ny, lo[0], lo[1], resolution_m))
             np.savetxt(f, z, fmt="%.4f")
+
+    def terrain_grid_extent(self, resolution_m):
+        """The corners (lo, hi), output coordinates (2,) each, of the terrain grid of cells of
+        `resolution_m` (m) that write_terrain_grid writes: the stand grown by the fewest whole
+        cells on each side that put every listed stem base inside. ValueError for a
+        resolution that is not a positive finite number."""
+        if not (np.isfinite(resolution_m) and resolution_m > 0.0):
+            raise ValueError("terrain grid resolution must be a positive number of metres, got {!r}".format(resolution_m))
+        lo = np.zeros(2)
+        hi = np.ceil(self.size_m / resolution_m) * resolution_m  # whole cells over the stand
+        if self.stems:
+            bases = np.array([[r["base_x"], r["base_y"]] for r in self.stems], dtype=np.float64) - self.origin[:2]
+            below = np.ceil(np.maximum(lo - bases.min(axis=0), 0.0) / resolution_m)
+            above = np.ceil(np.maximum(bases.max(axis=0) - hi, 0.0) / resolution_m)
+            lo = lo - below * resolution_m
+            hi = hi + above * resolution_m
+        return lo + self.origin[:2], hi + self.origin[:2]
 
     @classmethod
     def load(cls, folder, points=True):
