@@ -54,6 +54,13 @@ void bind_machine_kinematics(py::module_& m) {
       .def_readwrite("telescope_max_m", &HeapKinematicsConfig::telescope_max_m)
       .def_readwrite("gripper_jaw_span_m", &HeapKinematicsConfig::gripper_jaw_span_m)
       .def_readwrite("gripper_close_time_s", &HeapKinematicsConfig::gripper_close_time_s)
+      .def_readwrite("boom_radius_m", &HeapKinematicsConfig::boom_radius_m)
+      .def_readwrite("dipper_radius_m", &HeapKinematicsConfig::dipper_radius_m)
+      .def_readwrite("telescope_radius_m", &HeapKinematicsConfig::telescope_radius_m)
+      .def_readwrite("gripper_radius_m", &HeapKinematicsConfig::gripper_radius_m)
+      .def_readwrite("retract_boom_rad", &HeapKinematicsConfig::retract_boom_rad)
+      .def_readwrite("retract_dipper_rad", &HeapKinematicsConfig::retract_dipper_rad)
+      .def_readwrite("retract_telescope_m", &HeapKinematicsConfig::retract_telescope_m)
       .def_readwrite("pump_flow_max_m3ps", &HeapKinematicsConfig::pump_flow_max_m3ps)
       .def_readwrite("boom_cylinder", &HeapKinematicsConfig::boom_cylinder)
       .def_readwrite("dipper_cylinder", &HeapKinematicsConfig::dipper_cylinder)
@@ -66,6 +73,12 @@ void bind_machine_kinematics(py::module_& m) {
       .def_readwrite("dipper_rad", &ArmJoints::dipper_rad)
       .def_readwrite("telescope_m", &ArmJoints::telescope_m)
       .def_readwrite("gripper_yaw_rad", &ArmJoints::gripper_yaw_rad);
+
+  py::class_<ArmOutline>(m, "ArmOutline", "The arm seen from above with the cabin forward (cabin frame, m).")
+      .def_readonly("ahead_m", &ArmOutline::ahead_m)
+      .def_readonly("behind_m", &ArmOutline::behind_m)
+      .def_readonly("half_width_m", &ArmOutline::half_width_m)
+      .def_readonly("farthest_part", &ArmOutline::farthest_part);
 
   py::class_<ArmIkSolution>(m, "ArmIkSolution")
       .def_property_readonly("status", [](const ArmIkSolution& s) {
@@ -98,9 +111,16 @@ void bind_machine_kinematics(py::module_& m) {
       .def("arm_joints_within_limits", &HeapKinematics::armJointsWithinLimits, py::arg("joints"),
            py::arg("tolerance") = 1e-9)
       .def("arm_flow", &HeapKinematics::armFlow, py::arg("joints"), py::arg("qdot"))
+      .def("retract_pose", &HeapKinematics::retractPose, "The retracted arm of the config (retract_*).")
+      .def("arm_outline", &HeapKinematics::armOutline, py::arg("joints"),
+           "The arm's links, gripper and open jaws seen from above with the cabin forward (ArmOutline).")
       .def("tyre_outline", &HeapKinematics::tyreOutline, py::arg("leg"), py::arg("flexion_rad"),
            py::arg("steering_rad") = 0.0,
            "The tyre seen from above (base frame): the rectangle of its diameter by its width about the wheel centre.");
+  m.def("require_retracted_arm_in_footprint", &requireRetractedArmInFootprint, py::arg("model"),
+        py::arg("kinematics"), py::arg("source") = "",
+        "Raises ValueError unless the retracted arm (links, gripper, open jaws; cabin forward) lies inside the "
+        "path footprint and reaches as far as arm_retracted_reach_m; the machine file loaders call it.");
   m.def("require_footprints_hold_tyres", &requireFootprintsHoldTyres, py::arg("model"), py::arg("kinematics"),
         py::arg("source") = "",
         "Raises ValueError unless both footprints of the MachineModel contain every tyre (wheels straight, neutral "

@@ -21,7 +21,10 @@ arm_reach_m: 8.0
 arm_min_reach_m: 3.0        # boom cannot fold closer than the cabin front
 arm_slab_width_m: 1.2       # arm slab width (0.9 m arm + margin), paper Sec. 8.2
 arm_height_m: 1.5           # boom height above ground when grabbing
-arm_retracted_reach_m: 2.4  # retracted arm ahead of the slewing axis
+# The retracted arm (kinematics retract_*) ahead of the slewing axis, its open jaws (the
+# gripper at 2.45 m + 0.45 m): measured on the kinematics, the loaders refuse a value 5 cm or
+# more off it, or a retracted arm outside path_footprint_xy.
+arm_retracted_reach_m: 2.9
 turning_radius_m: 8.3       # paper Sec. 8.2
 length_m: 6.2
 width_m: 2.4
@@ -75,6 +78,16 @@ kinematics:
   gripper_yaw_limit_rad: 3.14159
   gripper_jaw_span_m: 0.9       # open jaws' distance: the gripper's 0.9 m width
   gripper_close_time_s: 2.0     # jaws fully open to closed
+  # Links as capsules and the gripper as a sphere (the simulator's collision geoms)
+  boom_radius_m: 0.2
+  dipper_radius_m: 0.15
+  telescope_radius_m: 0.11
+  gripper_radius_m: 0.25
+  # The retracted arm: the mission drives, swings and scans with it, the simulator starts
+  # with it, the arm planner's retract_* must equal it. Gripper 2.45 m ahead at 2.22 m.
+  retract_boom_rad: 1.15
+  retract_dipper_rad: -2.55
+  retract_telescope_m: 0.0
   # Cylinders: l(q) = sqrt(a^2 + b^2 - 2 a b cos(q + offset)); lever_a_m = 0 is linear
   boom_cylinder:
     lever_a_m: 1

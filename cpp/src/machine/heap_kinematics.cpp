@@ -74,7 +74,9 @@ HeapKinematicsConfig HeapKinematicsConfig::fromYamlText(const std::string& text,
   });
   geometry.validate();
   config.validate();
-  requireFootprintsHoldTyres(geometry, HeapKinematics(config), source);
+  const HeapKinematics kinematics(config);
+  requireFootprintsHoldTyres(geometry, kinematics, source);
+  requireRetractedArmInFootprint(geometry, kinematics, source);
   return config;
 }
 std::string HeapKinematicsConfig::toYaml() const { return configToYaml(*this); }
@@ -120,6 +122,13 @@ void HeapKinematicsConfig::visitFields(FieldVisitor& v) {
   v.field("gripper_yaw_limit_rad", gripper_yaw_limit_rad);
   v.field("gripper_jaw_span_m", gripper_jaw_span_m);
   v.field("gripper_close_time_s", gripper_close_time_s);
+  v.field("boom_radius_m", boom_radius_m);
+  v.field("dipper_radius_m", dipper_radius_m);
+  v.field("telescope_radius_m", telescope_radius_m);
+  v.field("gripper_radius_m", gripper_radius_m);
+  v.field("retract_boom_rad", retract_boom_rad);
+  v.field("retract_dipper_rad", retract_dipper_rad);
+  v.field("retract_telescope_m", retract_telescope_m);
   v.nested("boom_cylinder", boom_cylinder);
   v.nested("dipper_cylinder", dipper_cylinder);
   v.nested("telescope_cylinder", telescope_cylinder);
@@ -181,6 +190,12 @@ void HeapKinematicsConfig::validate() const {
   positive(gripper_yaw_limit_rad, "gripper_yaw_limit_rad");
   positive(gripper_jaw_span_m, "gripper_jaw_span_m");
   positive(gripper_close_time_s, "gripper_close_time_s");
+  positive(boom_radius_m, "boom_radius_m");
+  positive(dipper_radius_m, "dipper_radius_m");
+  positive(telescope_radius_m, "telescope_radius_m");
+  positive(gripper_radius_m, "gripper_radius_m");
+  require(std::isfinite(retract_boom_rad) && std::isfinite(retract_dipper_rad) && std::isfinite(retract_telescope_m),
+          n + "retract_boom_rad, retract_dipper_rad and retract_telescope_m must be finite");
   boom_cylinder.validate(n + "boom_cylinder");
   dipper_cylinder.validate(n + "dipper_cylinder");
   telescope_cylinder.validate(n + "telescope_cylinder");
@@ -192,7 +207,48 @@ void HeapKinematicsConfig::validate() const {
   require(control_rate_hz > 0 && control_rate_hz <= 1000, n + "control_rate_hz must be in (0, 1000]");
 }
 
-HeapKinematics::HeapKinematics(const HeapKinematicsConfig& config) : config_(config) { config_.validate(); }
+HeapKinematics::HeapKinematics(const HeapKinematicsConfig& config) : config_(config) {
+  config_.validate();
+  const ArmJoints r = retractPose();
+  require(armJointsWithinLimits(r),
+          format("HeapKinematicsConfig: the retracted arm (retract_boom_rad %.3f, retract_dipper_rad %.3f, "
+                 "retract_telescope_m %.3f) violates a joint or cylinder limit",
+                 r.boom_rad, r.dipper_rad, r.telescope_m));
+}
+
+ArmJoints HeapKinematics::retractPose() const {
+  ArmJoints q;
+  q.boom_rad = config_.retract_boom_rad;
+  q.dipper_rad = config_.retract_dipper_rad;
+  q.telescope_m = config_.retract_telescope_m;
+  q.gripper_yaw_rad = 0.0;
+  return q;
+}
+
+ArmOutline HeapKinematics::armOutline(const ArmJoints& q) const {
+  // The chain of gripperInCabin in the cabin's x-z plane; only x matters from above.
+  const auto& c = config_;
+  const double a1 = q.boom_rad, a12 = q.boom_rad + q.dipper_rad;
+  const double pivot = c.boom_pivot_x_m;
+  const double elbow = pivot + c.boom_length_m * std::cos(a1);
+  const double dipper_end = elbow + c.dipper_length_m * std::cos(a12);
+  const double tip = elbow + (c.dipper_length_m + q.telescope_m) * std::cos(a12);  // the gripper hangs below it
+  ArmOutline o;
+  o.ahead_m = -std::numeric_limits<double>::infinity();
+  o.behind_m = std::numeric_limits<double>::infinity();
+  const auto part = [&o](const char* name, double x0, double x1, double radius) {
+    const double hi = std::max(x0, x1) + radius, lo = std::min(x0, x1) - radius;
+    if (hi > o.ahead_m) o.ahead_m = hi, o.farthest_part = name;
+    o.behind_m = std::min(o.behind_m, lo);
+    o.half_width_m = std::max(o.half_width_m, radius);
+  };
+  part("boom", pivot, elbow, c.boom_radius_m);
+  part("dipper", elbow, dipper_end, c.dipper_radius_m);
+  part("telescope", elbow, tip, c.telescope_radius_m);
+  part("gripper", tip, tip, c.gripper_radius_m);
+  part("open jaws", tip, tip, 0.5 * c.gripper_jaw_span_m);
+  return o;
+}
 
 Eigen::Vector3d HeapKinematics::hip(Leg leg) const {
   const auto i = static_cast<std::size_t>(3 * legIndex(leg));
@@ -304,6 +360,40 @@ void requireFootprintsHoldTyres(const MachineModel& model, const HeapKinematics&
           y_max));
     }
   }
+}
+
+void requireRetractedArmInFootprint(const MachineModel& model, const HeapKinematics& kinematics,
+                                    const std::string& source) {
+  const HeapKinematicsConfig& k = kinematics.config();
+  const std::string prefix = source.empty() ? "" : source + ": ";
+  const ArmOutline arm = kinematics.armOutline(kinematics.retractPose());
+  const std::string pose = format(
+      "the retracted arm (kinematics.retract_boom_rad %.3f, retract_dipper_rad %.3f, retract_telescope_m %.3f) "
+      "reaches %.3f m ahead of the slewing axis (its %s; the links' radii, the gripper's and the open jaws' "
+      "kinematics.gripper_jaw_span_m %.2f / 2 included) and %.3f m to either side",
+      k.retract_boom_rad, k.retract_dipper_rad, k.retract_telescope_m, arm.ahead_m, arm.farthest_part.c_str(),
+      k.gripper_jaw_span_m, arm.half_width_m);
+  const Polygon2 footprint = model.pathFootprint();
+  const Polygon2 outline({Eigen::Vector2d(arm.behind_m, -arm.half_width_m), Eigen::Vector2d(arm.ahead_m, -arm.half_width_m),
+                          Eigen::Vector2d(arm.ahead_m, arm.half_width_m), Eigen::Vector2d(arm.behind_m, arm.half_width_m)});
+  const double out = reachOutside(outline, footprint);
+  if (out > kFlushM) {
+    Eigen::Vector2d lo, hi;
+    footprint.boundingBox(lo, hi);
+    throw InvalidArgument(format(
+        "%sMachineModel.path_footprint_xy (x %.2f to %.2f m, y %.2f to %.2f m) does not contain the retracted arm: %s, "
+        "%.3f m past the footprint. The machine starts, drives and swings with the arm retracted: the planner's "
+        "start and path would let it meet trunks; fold the arm closer (the retract_* keys) or lengthen the footprint",
+        prefix.c_str(), lo.x(), hi.x(), lo.y(), hi.y(), pose.c_str(), out));
+  }
+  constexpr double kReachToleranceM = 0.05;
+  if (!(std::abs(model.arm_retracted_reach_m - arm.ahead_m) <= kReachToleranceM))
+    throw InvalidArgument(format(
+        "%sMachineModel.arm_retracted_reach_m (%.3f m) disagrees with the kinematics: %s. The grab manoeuvre "
+        "check turns the cabin with an arm that long; set arm_retracted_reach_m to %.2f (within %.2f m) or change "
+        "the retract pose",
+        prefix.c_str(), model.arm_retracted_reach_m, pose.c_str(), std::ceil(arm.ahead_m * 100.0 - 1e-6) / 100.0,
+        kReachToleranceM));
 }
 
 Eigen::Vector3d HeapKinematics::gripperInCabin(const ArmJoints& q) const {

@@ -49,7 +49,9 @@ MachineModel MachineModel::fromYamlText(const std::string& yaml_text, const std:
   });
   model.validate();
   kinematics.validate();
-  requireFootprintsHoldTyres(model, HeapKinematics(kinematics), source);
+  const HeapKinematics kin(kinematics);
+  requireFootprintsHoldTyres(model, kin, source);
+  requireRetractedArmInFootprint(model, kin, source);
   return model;
 }
 std::string MachineModel::toYaml() const { return configToYaml(*this); }

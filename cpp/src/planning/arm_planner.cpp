@@ -185,12 +185,23 @@ machine::HeapKinematics graspKinematics(const machine::HeapKinematics& kin, cons
 ArmPlanner::ArmPlanner(const machine::HeapKinematics& kinematics, const ArmPlannerConfig& config)
     : kin_(kinematics), config_(config), grasp_kin_(graspKinematics(kinematics, config)) {
   config_.validate();
-  machine::ArmJoints r;
-  r.boom_rad = config_.retract_boom_rad;
-  r.dipper_rad = config_.retract_dipper_rad;
-  r.telescope_m = config_.retract_telescope_m;
-  require(kin_.armJointsWithinLimits(r), "ArmPlannerConfig: the retract pose (retract_boom_rad, retract_dipper_rad, "
-                                         "retract_telescope_m) violates a joint or cylinder limit");
+  // One retracted arm: the machine's (the simulator starts in it, the machine file loaders
+  // hold it inside the path footprint and arm_retracted_reach_m); the planner drives to it.
+  const machine::ArmJoints r = kin_.retractPose();
+  constexpr double kSame = 1e-9;
+  if (!(std::abs(config_.retract_boom_rad - r.boom_rad) <= kSame &&
+        std::abs(config_.retract_dipper_rad - r.dipper_rad) <= kSame &&
+        std::abs(config_.retract_telescope_m - r.telescope_m) <= kSame)) {
+    char buf[640];
+    std::snprintf(buf, sizeof(buf),
+                  "ArmPlannerConfig: the retract pose (retract_boom_rad %.4f, retract_dipper_rad %.4f, "
+                  "retract_telescope_m %.4f) is not the machine's retracted arm (kinematics.retract_boom_rad %.4f, "
+                  "retract_dipper_rad %.4f, retract_telescope_m %.4f): the machine starts in that one and its "
+                  "footprint is checked to hold it; set the retract pose in the machine file's kinematics",
+                  config_.retract_boom_rad, config_.retract_dipper_rad, config_.retract_telescope_m, r.boom_rad,
+                  r.dipper_rad, r.telescope_m);
+    throw InvalidArgument(buf);
+  }
 }
 
 namespace {

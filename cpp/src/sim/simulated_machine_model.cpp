@@ -177,27 +177,27 @@ void SimulatedMachine::Impl::buildXml() {
     << "        <body name=\"boom\" pos=\"" << vec3(k.boom_pivot_x_m, 0.0, k.boom_pivot_z_m) << "\">\n"
     << "          <joint name=\"boom\" type=\"hinge\" axis=\"0 -1 0\" range=\"" << num(k.boom_min_rad) << " "
     << num(k.boom_max_rad) << "\" damping=\"5e4\" armature=\"2000\"/>\n"
-    << "          <geom type=\"capsule\" fromto=\"0 0 0 " << num(k.boom_length_m) << " 0 0\" size=\"0.2\" mass=\""
+    << "          <geom type=\"capsule\" fromto=\"0 0 0 " << num(k.boom_length_m) << " 0 0\" size=\"" << num(k.boom_radius_m) << "\" mass=\""
     << num(0.5 * k.arm_mass_kg) << "\"/>\n"
     << "          <body name=\"dipper\" pos=\"" << num(k.boom_length_m) << " 0 0\">\n"
     << "            <joint name=\"dipper\" type=\"hinge\" axis=\"0 -1 0\" range=\"" << num(k.dipper_min_rad) << " "
     << num(k.dipper_max_rad) << "\" damping=\"3e4\" armature=\"1000\"/>\n"
-    << "            <geom type=\"capsule\" fromto=\"0 0 0 " << num(k.dipper_length_m - kJawZoneM) << " 0 0\" size=\"0.15\" mass=\""
+    << "            <geom type=\"capsule\" fromto=\"0 0 0 " << num(k.dipper_length_m - kJawZoneM) << " 0 0\" size=\"" << num(k.dipper_radius_m) << "\" mass=\""
     << num(0.2 * k.arm_mass_kg) << "\"/>\n"
     << "            <geom type=\"capsule\" fromto=\"" << num(k.dipper_length_m - kJawZoneM) << " 0 0 " << num(k.dipper_length_m)
-    << " 0 0\" size=\"0.15\" conaffinity=\"1\" mass=\"" << num(0.05 * k.arm_mass_kg) << "\"/>\n"
+    << " 0 0\" size=\"" << num(k.dipper_radius_m) << "\" conaffinity=\"1\" mass=\"" << num(0.05 * k.arm_mass_kg) << "\"/>\n"
     << "            <body name=\"telescope\" pos=\"0 0 0\">\n"
     << "              <joint name=\"telescope\" type=\"slide\" axis=\"1 0 0\" range=\"0 " << num(k.telescope_max_m)
     << "\" damping=\"2e4\" armature=\"500\"/>\n"
-    << "              <geom type=\"capsule\" fromto=\"0.5 0 0 " << num(k.dipper_length_m - kJawZoneM) << " 0 0\" size=\"0.11\" mass=\""
+    << "              <geom type=\"capsule\" fromto=\"0.5 0 0 " << num(k.dipper_length_m - kJawZoneM) << " 0 0\" size=\"" << num(k.telescope_radius_m) << "\" mass=\""
     << num(0.08 * k.arm_mass_kg) << "\"/>\n"
     << "              <geom type=\"capsule\" fromto=\"" << num(k.dipper_length_m - kJawZoneM) << " 0 0 " << num(k.dipper_length_m)
-    << " 0 0\" size=\"0.11\" conaffinity=\"1\" mass=\"" << num(0.02 * k.arm_mass_kg) << "\"/>\n"
+    << " 0 0\" size=\"" << num(k.telescope_radius_m) << "\" conaffinity=\"1\" mass=\"" << num(0.02 * k.arm_mass_kg) << "\"/>\n"
     // The gripper hangs vertically below the tip (roll/pitch fixed, paper Sec. 8.3): a body
     // counter-rotating the arm angles is not modelled, its hanging point is what the kinematics use.
     << "              <body name=\"gripper\" pos=\"" << num(k.dipper_length_m) << " 0 0\">\n"
     << "                <joint name=\"gripper_yaw\" type=\"hinge\" axis=\"0 0 1\" damping=\"2e3\" armature=\"50\"/>\n"
-    << "                <geom type=\"sphere\" size=\"0.25\" pos=\"0 0 0\" conaffinity=\"1\" mass=\"" << num(0.15 * k.arm_mass_kg) << "\"/>\n"
+    << "                <geom type=\"sphere\" size=\"" << num(k.gripper_radius_m) << "\" pos=\"0 0 0\" conaffinity=\"1\" mass=\"" << num(0.15 * k.arm_mass_kg) << "\"/>\n"
     << "              </body>\n            </body>\n          </body>\n        </body>\n      </body>\n";
   x << "    </body>\n  </worldbody>\n";
   // Actuators: motors whose torques the hydraulic controllers below compute.
@@ -314,7 +314,7 @@ void SimulatedMachine::Impl::load() {
   gyro_adr = m->sensor_adr[mj_name2id(m, mjOBJ_SENSOR, "gyro")];
   acc_adr = m->sensor_adr[mj_name2id(m, mjOBJ_SENSOR, "acc")];
 
-  // Initial configuration: legs at neutral flexion, arm folded, chassis on the terrain.
+  // Initial configuration: legs at neutral flexion, arm retracted, chassis on the terrain.
   const auto& k = kin.config();
   // Start aligned with the terrain under the wheels (least-squares plane z = a + b x + c y in
   // the heading frame) so the machine does not drop onto a slope and tip.
@@ -346,13 +346,16 @@ void SimulatedMachine::Impl::load() {
     flex_hold[u] = f0;
     steer_act[u] = machine::HydraulicActuator(k.steering_actuator, kControlPeriodS, 0.0);
   }
-  machine::ArmJoints folded;  // transport pose: boom up, dipper folded
-  folded.boom_rad = 0.6;
-  folded.dipper_rad = -2.0;
-  folded.telescope_m = 0.0;
-  d->qpos[boom.qpos] = folded.boom_rad;
-  d->qpos[dipper.qpos] = folded.dipper_rad;
-  arm_pos_ref = {folded.boom_rad, folded.dipper_rad, 0.0};
+  // The arm starts retracted, in the pose the mission drives in (kin.retractPose(), the
+  // machine file's one retracted arm): the machine file loaders refuse one that leaves the
+  // path footprint, so a start whose footprint the planner found free holds the arm too. (A
+  // transport pose of its own, boom 0.6 rad and dipper -2.0 rad, puts the dipper 3.9 m ahead,
+  // past the footprint's 3.1 m, where trunks the start search leaves there refuse the start.)
+  const machine::ArmJoints retracted = kin.retractPose();
+  d->qpos[boom.qpos] = retracted.boom_rad;
+  d->qpos[dipper.qpos] = retracted.dipper_rad;
+  d->qpos[tele.qpos] = retracted.telescope_m;
+  arm_pos_ref = {retracted.boom_rad, retracted.dipper_rad, retracted.telescope_m};
   for (auto& a : arm_act) a = machine::HydraulicActuator(k.arm_actuator, kControlPeriodS, 0.0);
   cabin_act = machine::HydraulicActuator(k.cabin_actuator, kControlPeriodS, 0.0);
   gyaw_act = machine::HydraulicActuator(k.arm_actuator, kControlPeriodS, 0.0);

@@ -54,7 +54,7 @@ TEST(ArmController, GrabsATreeInTheSimulator) {
   sim.run(20);  // settle on the ground
   const machine::MachineState s0 = sim.state();
   ArmPlanner planner(kin);
-  // A tree 4.5 m away to the left: retract, turn the cabin 90 deg, extend.
+  // A tree 4.5 m away to the left: turn the cabin 90 deg, extend (the arm starts retracted).
   const ArmPlanResult plan = planner.plan(s0.cabin_yaw_rad, jointsOf(s0), {0.0, 4.5, 0.0}, 0.2);
   ASSERT_TRUE(plan.ok()) << plan.reason;
   ArmController controller(kin);
@@ -72,7 +72,9 @@ TEST(ArmController, GrabsATreeInTheSimulator) {
   const Pose3 g = kin.gripperInBase(s1.cabin_yaw_rad, jointsOf(s1));
   EXPECT_LT((g.translation - plan.grasp_pose.translation).norm(), 0.05);
   ASSERT_FALSE(r.samples.empty());
-  EXPECT_EQ(r.samples.front().stage, ArmStage::Retract);
+  // The simulator starts with the arm retracted (HeapKinematics::retractPose): the plan turns first.
+  EXPECT_LT(plan.trajectory.stageStart(ArmStage::Retract), 0.0);
+  EXPECT_EQ(r.samples.front().stage, ArmStage::Turn);
   EXPECT_EQ(r.samples.back().stage, ArmStage::Extend);
 }
 

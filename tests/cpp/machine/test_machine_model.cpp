@@ -164,3 +164,65 @@ TEST(MachineModel, AFootprintEdgeCuttingIntoATyreIsRefusedThoughEveryCornerIsIns
       "path_footprint_xy: [3.1, 1.2, 2.5, 1.2, 2.3, 1.0, 2.1, 1.2, -3.1, 1.2, -3.1, -1.2, 3.1, -1.2]\n");
   EXPECT_TRUE(has(why, "left front leg")) << why;
 }
+
+// ---- the retracted arm: one pose (the kinematics'), inside the path footprint ----
+
+TEST(MachineModel, TheRetractedArmIsMeasuredOnTheKinematicsAndFitsThePathFootprint) {
+  const HeapKinematics kin(HeapKinematicsConfig::heapDefault());
+  const sylva::machine::ArmJoints r = kin.retractPose();
+  // The gripper hangs 2.45 m ahead; its open jaws (0.9 m) reach 0.45 m beyond, farther than
+  // the gripper sphere (0.25 m) and the dipper's end.
+  const double gripper = kin.gripperInCabin(r).x();
+  EXPECT_NEAR(gripper, 2.446, 0.001);
+  const sylva::machine::ArmOutline o = kin.armOutline(r);
+  EXPECT_NEAR(o.ahead_m, gripper + 0.45, 1e-9);
+  EXPECT_EQ(o.farthest_part, "open jaws");
+  EXPECT_NEAR(o.half_width_m, 0.45, 1e-9);
+  EXPECT_NEAR(o.behind_m, 0.55 - 0.2, 1e-9);  // the boom pivot's capsule
+  EXPECT_NEAR(MachineModel::heapDefault().arm_retracted_reach_m, o.ahead_m, 0.05);
+  EXPECT_NO_THROW(sylva::machine::requireRetractedArmInFootprint(MachineModel::heapDefault(), kin));
+  // Without the jaws' span the gripper sphere reaches farthest.
+  HeapKinematicsConfig narrow;
+  narrow.gripper_jaw_span_m = 0.3;
+  const sylva::machine::ArmOutline n = HeapKinematics(narrow).armOutline(r);
+  EXPECT_EQ(n.farthest_part, "gripper");
+  EXPECT_NEAR(n.ahead_m, gripper + 0.25, 1e-9);
+  // Stretched, the arm reaches 8 m and the outline with it.
+  sylva::machine::ArmJoints out;
+  out.boom_rad = 0.0;
+  out.dipper_rad = 0.0;
+  out.telescope_m = 1.35;
+  EXPECT_NEAR(kin.armOutline(out).ahead_m, 8.0 + 0.45, 1e-9);
+}
+
+TEST(MachineModel, ARetractedArmOutsideThePathFootprintIsRefusedNamingBoth) {
+  // The simulator's former transport pose: the gripper 3.95 m ahead, its jaws 4.40 m.
+  std::string why = refusal("kinematics:\n  retract_boom_rad: 0.6\n  retract_dipper_rad: -2.0\n");
+  EXPECT_TRUE(has(why, "machine.yaml: ")) << why;
+  EXPECT_TRUE(has(why, "MachineModel.path_footprint_xy (x -3.10 to 3.10 m")) << why;
+  EXPECT_TRUE(has(why, "does not contain the retracted arm")) << why;
+  EXPECT_TRUE(has(why, "kinematics.retract_boom_rad 0.600, retract_dipper_rad -2.000")) << why;
+  EXPECT_TRUE(has(why, "its open jaws")) << why;
+  // A footprint shorter than the retracted arm (but holding the tyres, which reach 2.83 m).
+  why = refusal("path_footprint_xy: [2.85, 1.2, -3.1, 1.2, -3.1, -1.2, 2.85, -1.2]\n");
+  EXPECT_TRUE(has(why, "does not contain the retracted arm")) << why;
+  EXPECT_TRUE(has(why, "past the footprint")) << why;
+  // Jaws wider than the footprint.
+  why = refusal("kinematics:\n  gripper_jaw_span_m: 2.6\n");
+  EXPECT_TRUE(has(why, "does not contain the retracted arm")) << why;
+  EXPECT_TRUE(has(why, "1.300 m to either side")) << why;
+}
+
+TEST(MachineModel, AnArmRetractedReachOtherThanTheMeasuredOneIsRefused) {
+  std::string why = refusal("arm_retracted_reach_m: 2.4\n");
+  EXPECT_TRUE(has(why, "MachineModel.arm_retracted_reach_m (2.400 m) disagrees with the kinematics")) << why;
+  EXPECT_TRUE(has(why, "reaches 2.89")) << why;
+  EXPECT_TRUE(has(why, "set arm_retracted_reach_m to 2.90")) << why;
+  // A retract pose that folds the arm closer leaves the shipped 2.9 m too long.
+  why = refusal("kinematics:\n  retract_boom_rad: 1.2\n  retract_dipper_rad: -2.6\n");
+  EXPECT_TRUE(has(why, "arm_retracted_reach_m (2.900 m) disagrees")) << why;
+  // The retract pose is within the joint and cylinder limits, or the kinematics refuse it.
+  HeapKinematicsConfig bad;
+  bad.retract_dipper_rad = -3.0;
+  EXPECT_THROW(HeapKinematics{bad}, InvalidArgument);
+}

@@ -59,7 +59,9 @@ const TinyWorld& tinyWorld() {
   return w;
 }
 
-std::unique_ptr<sim::SimulatedMachine> makeMachine() {
+/// The simulated machine in the clearing; `kinematics`: its own (the arm starts in its
+/// retract pose, HeapKinematics::retractPose).
+std::unique_ptr<sim::SimulatedMachine> makeMachine(const machine::HeapKinematicsConfig& kinematics = {}) {
   sim::SimulatedMachineConfig mc;
   mc.start_x_m = 15.0;
   mc.start_y_m = 16.0;
@@ -69,7 +71,7 @@ std::unique_ptr<sim::SimulatedMachine> makeMachine() {
   // LiDARs still see the trunks (ray cast against the world), the planner avoids them on the
   // map, and the jaws close on the world's stems.
   mc.trunk_obstacles = false;
-  return std::make_unique<sim::SimulatedMachine>(mc, machine::HeapKinematicsConfig{}, tinyWorld().world);
+  return std::make_unique<sim::SimulatedMachine>(mc, kinematics, tinyWorld().world);
 }
 
 HarvestMissionConfig fastConfig() {
@@ -721,7 +723,12 @@ TEST(HarvestMission, ItsPlannerTestsTheApproachPosesOnItsOwnSwings) {
 // transport pose, the gripper well ahead of the path footprint), and the machine does not move.
 TEST(HarvestMission, ASequenceThatDrivesWithTheArmOutIsRefusedAtTheDrive) {
   const TinyWorld& w = tinyWorld();
-  auto m = makeMachine();
+  // The machine's arm out at the start: a simulator whose kinematics put its arm (the retract
+  // pose it starts in) at boom 0.6, dipper -2.0, the gripper 1.5 m past the mission's retract pose.
+  machine::HeapKinematicsConfig arm_out;
+  arm_out.retract_boom_rad = 0.6;
+  arm_out.retract_dipper_rad = -2.0;
+  auto m = makeMachine(arm_out);
   const machine::HeapKinematics kin;
   std::string yaml = defaultGrabSequenceYaml();
   // The retract before the plan, at whatever indentation the sequence's file gives it.

@@ -23,6 +23,14 @@ using sylva::planning::plantest::circleMap;
 namespace {
 const machine::MachineModel kModel = machine::MachineModel::heapDefault();
 const machine::HeapKinematics kKin;
+// The grab check's planar turn with a retracted arm 2.4 m long, short of the gripper's open
+// jaws (2.90 m, the machine's arm_retracted_reach_m): the swing check is tested on what such
+// an estimate passes.
+const machine::MachineModel kShortArmModel = [] {
+  machine::MachineModel m = machine::MachineModel::heapDefault();
+  m.arm_retracted_reach_m = 2.4;
+  return m;
+}();
 
 // The stand of the simulated alley at 0.3 trees/m^2, seed 3 (sylva::sim::ForestWorld, its
 // ground truth): the trees within 7.5 m of the approach pose the mission drove to for its
@@ -94,10 +102,11 @@ bool contains(const std::vector<Pose2>& poses, const Pose2& p) {
 
 TEST(ApproachSwings, TheAlleyPoseTheMissionRefusedToScanFromIsRefused) {
   const mapping::GridMap map = standMap();
-  const auto grab = std::make_shared<const GrabManoeuvreChecker>(kModel, standTrunks());
-  // The planar estimate passes the pose: the cabin turn to the tree with the retracted arm
-  // as a box clears the neighbour.
+  const auto grab = std::make_shared<const GrabManoeuvreChecker>(kShortArmModel, standTrunks());
+  // A planar estimate with a 2.4 m arm passes the pose: the cabin turn to the tree with the
+  // retracted arm as a box clears the neighbour; with the machine's measured 2.9 m it does not.
   EXPECT_TRUE(grab->isFree(kDriven, kTarget));
+  EXPECT_FALSE(GrabManoeuvreChecker(kModel, standTrunks()).isFree(kDriven, kTarget));
   // The mission's scan there reaches no station, either way round.
   EXPECT_TRUE(missionScan(*grab, map, kDriven, kTarget).yaws.empty());
   const ApproachSwingCheck check(grab, kKin, map);
@@ -111,12 +120,12 @@ TEST(ApproachSwings, TheAlleyPoseTheMissionRefusedToScanFromIsRefused) {
 
 TEST(ApproachSwings, AnApproachPoseIsOneTheMissionScansFrom) {
   const mapping::GridMap map = standMap();
-  const auto grab = std::make_shared<const GrabManoeuvreChecker>(kModel, standTrunks());
+  const auto grab = std::make_shared<const GrabManoeuvreChecker>(kShortArmModel, standTrunks());
   const FootprintChecker drive(map);
   ApproachPoseGenerator gen(kModel, HarvestPlannerConfig::defaultPlanner().approach);
   gen.setGrabChecker(grab);
   const Pose2 start(4.0, 20.0, kDriven.yaw_rad);
-  // With the planar estimate alone the driven pose is a candidate the planner may choose.
+  // With the (short) planar estimate alone the driven pose is a candidate the planner may choose.
   EXPECT_TRUE(contains(gen.generate(drive, kTarget, start).poses, kDriven));
   gen.setSwingCheck(std::make_shared<const ApproachSwingCheck>(grab, kKin, map));
   const ApproachPoseResult r = gen.generate(drive, kTarget, start);
@@ -150,7 +159,7 @@ TEST(ApproachSwings, AnApproachPoseIsOneTheMissionScansFrom) {
 // would not scan (the whole sweep) from is not a full-sweep candidate.
 TEST(ApproachSwings, APoseIsTestedWhereTheBaseMayStop) {
   const mapping::GridMap map = standMap();
-  const auto grab = std::make_shared<const GrabManoeuvreChecker>(kModel, standTrunks());
+  const auto grab = std::make_shared<const GrabManoeuvreChecker>(kShortArmModel, standTrunks());
   const FootprintChecker drive(map);
   const Pose2 start(4.0, 20.0, kDriven.yaw_rad);
   ApproachSwingConfig at_plan;

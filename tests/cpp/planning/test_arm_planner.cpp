@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <string>
 
 #include "sylva/core/error.hpp"
 #include "sylva/machine/machine_model.hpp"
@@ -249,4 +250,29 @@ TEST(ArmPlanner, TreeStandingHigherThanTheMachineIsReachedThroughJointSpace) {
     }
   }
   EXPECT_GT(line_failures_recovered, 0);  // the scan covers the case
+}
+
+TEST(ArmPlanner, TheRetractPoseIsTheMachinesRetractedArm) {
+  // One retracted arm: the kinematics' (the simulator starts in it, the machine file loaders
+  // hold it inside the path footprint); a planner config with another is refused naming both.
+  const HeapKinematics kin;
+  ArmPlannerConfig c;
+  EXPECT_DOUBLE_EQ(c.retract_boom_rad, kin.retractPose().boom_rad);
+  EXPECT_DOUBLE_EQ(c.retract_dipper_rad, kin.retractPose().dipper_rad);
+  EXPECT_DOUBLE_EQ(c.retract_telescope_m, kin.retractPose().telescope_m);
+  EXPECT_NO_THROW(ArmPlanner(kin, c));
+  c.retract_boom_rad = 0.6;
+  try {
+    ArmPlanner planner(kin, c);
+    FAIL() << "a retract pose other than the machine's was accepted";
+  } catch (const InvalidArgument& e) {
+    const std::string why = e.what();
+    EXPECT_NE(why.find("retract_boom_rad 0.6000"), std::string::npos) << why;
+    EXPECT_NE(why.find("kinematics.retract_boom_rad 1.1500"), std::string::npos) << why;
+  }
+  // The machine's own retract pose moved: the planner follows it when its config says the same.
+  sylva::machine::HeapKinematicsConfig k;
+  k.retract_boom_rad = 1.1;
+  c.retract_boom_rad = 1.1;
+  EXPECT_NO_THROW(ArmPlanner(HeapKinematics(k), c));
 }

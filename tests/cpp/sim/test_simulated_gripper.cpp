@@ -17,7 +17,7 @@ namespace {
 SimulatedMachineConfig machineConfig() {
   SimulatedMachineConfig mc;
   mc.terrain_size_m = 30.0;
-  // The folded arm's dipper would touch a trunk standing at the gripper: the jaws are what
+  // The retracted arm's dipper would touch a trunk standing at the gripper: the jaws are what
   // is tested, and they close on the world's stems whether or not the trunks collide.
   mc.trunk_obstacles = false;
   return mc;
@@ -30,6 +30,9 @@ std::shared_ptr<const ForestWorld> standWith(const std::vector<Eigen::Vector3d>&
   s.terrain.resolution_m = 0.5;
   s.terrain.nodes_x = s.terrain.nodes_y = 81;
   s.terrain.heights_m.assign(81 * 81, 0.0);
+  // Stems of one diameter all up: the jaws close at the retracted gripper's height (2.2 m),
+  // above breast height, where a tapering stem is thinner than its DBH.
+  s.top_radius_fraction = 1.0;
   for (const auto& p : stems) {
     StandTree t;
     t.base = {p.x(), p.y(), 0.0};
@@ -40,7 +43,7 @@ std::shared_ptr<const ForestWorld> standWith(const std::vector<Eigen::Vector3d>&
   return std::make_shared<const ForestWorld>(ForestWorld::fromStand(s));
 }
 
-/// Where the folded gripper's jaws are (world x, y) on the flat stand.
+/// Where the retracted gripper's jaws are (world x, y) on the flat stand.
 Eigen::Vector2d jawPoint() {
   static const Eigen::Vector2d point = [] {
     SimulatedMachine sim(machineConfig(), HeapKinematicsConfig{}, standWith({}));

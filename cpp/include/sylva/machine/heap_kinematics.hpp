@@ -100,6 +100,23 @@ struct HeapKinematicsConfig {
   /// Time (s) the jaws take to close fully from fully open (and to open again): 2 s, the
   /// rate the simulator and the CAN test controller move them at.
   double gripper_close_time_s = 2.0;
+  /// Radii (m) of the arm's links as capsules about their axes in the cabin's x-z plane, the
+  /// simulator's collision geoms: the boom (pivot to elbow), the dipper (elbow to its end
+  /// dipper_length_m on), the telescope inside it (to the arm tip) and the gripper (rotator
+  /// and jaws' hinge) a sphere at the arm tip (HeapKinematics::armOutline).
+  double boom_radius_m = 0.20;
+  double dipper_radius_m = 0.15;     ///< see boom_radius_m
+  double telescope_radius_m = 0.11;  ///< see boom_radius_m
+  double gripper_radius_m = 0.25;    ///< see boom_radius_m
+  /// The retracted arm, the one place it is defined: the pose the mission drives, swings and
+  /// scans in (ArmPlanner's retract stage and the mission's retract_arm drive to it; the
+  /// ArmPlanner refuses a config with another) and the simulator starts in. Boom up, dipper folded
+  /// under it, telescope in: the gripper hangs 2.45 m ahead of the slewing axis at 2.22 m, its
+  /// open jaws reach 2.90 m ahead, the dipper's end 2.60 m; inside the 3.1 m of the path
+  /// footprint and equal to MachineModel::arm_retracted_reach_m (requireRetractedArmInFootprint).
+  double retract_boom_rad = 1.15;
+  double retract_dipper_rad = -2.55;  ///< dipper angle of the retracted arm (rad), see retract_boom_rad
+  double retract_telescope_m = 0.0;   ///< telescope of the retracted arm (m), see retract_boom_rad
 
   // ---- hydraulics ----
   CylinderConfig boom_cylinder{1.0, 1.6, 1.5, 0.16, 0.09, 0.95, 2.55, 0.30, 3.5e7};     ///< boom lift cylinder (M545 boom class)
@@ -138,6 +155,16 @@ struct ArmJoints {
   double dipper_rad = -1.5;      ///< dipper angle relative to the boom, - folds down
   double telescope_m = 0.0;      ///< telescope extension along the dipper
   double gripper_yaw_rad = 0.0;  ///< rotator angle relative to the cabin
+};
+
+/// The arm seen from above with the cabin facing forward (cabin frame, m): every link's
+/// capsule, the gripper's sphere and the open jaws (a disc of gripper_jaw_span_m about the
+/// gripper point, where the simulator's jaws catch stems) projected on the ground plane.
+struct ArmOutline {
+  double ahead_m = 0.0;       ///< the farthest point ahead of the slewing axis (x max)
+  double behind_m = 0.0;      ///< the nearest point (x min; the boom pivot's capsule end)
+  double half_width_m = 0.0;  ///< the farthest point to either side (|y| max)
+  std::string farthest_part;  ///< "boom", "dipper", "telescope", "gripper" or "open jaws": what reaches ahead_m
 };
 
 /// Outcome of the arm inverse kinematics.
@@ -210,6 +237,13 @@ class HeapKinematics {
   /// height minus the gripper drop). It is a singular pose: ArmPlanner::graspReach is the
   /// reach a grasp can be planned and tracked at.
   double stretchedReach(double gripper_height_m) const;
+  /// The retracted arm of the config (retract_boom_rad, retract_dipper_rad,
+  /// retract_telescope_m; gripper yaw 0: it faces along the cabin).
+  ArmJoints retractPose() const;
+  /// The arm at `q` seen from above with the cabin forward (ArmOutline): the links' capsules
+  /// (boom_radius_m, dipper_radius_m, telescope_radius_m), the gripper sphere at the arm tip
+  /// (gripper_radius_m) and the open jaws about the gripper point (gripper_jaw_span_m / 2).
+  ArmOutline armOutline(const ArmJoints& q) const;
   /// Whether every arm joint of `q` lies within its limits, allowing `tolerance` (rad or m).
   bool armJointsWithinLimits(const ArmJoints& q, double tolerance = 1e-9) const;
   /// Cylinder lengths [boom, dipper, telescope] (m) for the arm joints.
@@ -236,5 +270,16 @@ class HeapKinematics {
 /// and the footprint").
 void requireFootprintsHoldTyres(const MachineModel& model, const HeapKinematics& kinematics,
                                 const std::string& source = "");
+
+/// Throws InvalidArgument unless the retracted arm (HeapKinematics::retractPose, seen from
+/// above with the cabin forward: armOutline, all its links, the gripper and the open jaws)
+/// lies inside the path footprint (path_footprint_xy) and reaches as far ahead as
+/// MachineModel::arm_retracted_reach_m says (within 5 cm): the planner's free path and start
+/// must hold the arm the machine drives and starts with, and the grab manoeuvre check's turn
+/// must be of that arm. The message starts with `source` and names the footprint or
+/// arm_retracted_reach_m, the retract pose's keys and how far the arm reaches. The machine
+/// file loaders call it.
+void requireRetractedArmInFootprint(const MachineModel& model, const HeapKinematics& kinematics,
+                                    const std::string& source = "");
 
 }  // namespace sylva::machine

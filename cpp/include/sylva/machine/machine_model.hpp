@@ -41,8 +41,10 @@ struct MachineModel {
   /// Height of the boom above the ground when extended towards a trunk (grab height).
   double arm_height_m = 1.5;
   /// Horizontal extent of the retracted arm ahead of the slewing axis (used for the cabin
-  /// turn in the grab manoeuvre check).
-  double arm_retracted_reach_m = 2.4;
+  /// turn in the grab manoeuvre check): measured on the kinematics' retract pose, links,
+  /// gripper and open jaws (HeapKinematics::armOutline: the jaws, 2.45 + 0.45 m); the machine
+  /// file loaders refuse a value 5 cm or more off it (requireRetractedArmInFootprint).
+  double arm_retracted_reach_m = 2.9;
 
   // ---- chassis / cabin ----
   /// Turning radius the planners plan with (paper Sec. 8.2: "set to 8.3 m"): the radius of a

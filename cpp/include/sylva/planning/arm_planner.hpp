@@ -105,11 +105,13 @@ struct ArmPlannerConfig {
   double approach_speed_mps = 0.25;
   /// Cartesian spacing of the extension waypoints (each solved with the analytic IK).
   double waypoint_spacing_m = 0.4;
-  /// Retracted arm (stage 1 and 2): gripper 2.45 m from the slewing axis and the boom tip
-  /// at 2.0 m, inside the machine model's 2.4 m retracted reach for the cabin turn.
-  double retract_boom_rad = 1.15;
-  double retract_dipper_rad = -2.55;  ///< dipper angle of the retract pose (rad), with retract_boom_rad
-  double retract_telescope_m = 0.0;   ///< telescope of the retract pose (m), with retract_boom_rad
+  /// Retracted arm (stage 1 and 2, and every drive): the machine's, HeapKinematicsConfig::
+  /// retract_boom_rad etc. (the machine file's `kinematics:` retract_*), which the simulator
+  /// starts in and the loaders check against the path footprint; the ArmPlanner refuses
+  /// other values (set them in the machine file). Gripper 2.45 m ahead, open jaws 2.90 m.
+  double retract_boom_rad = machine::HeapKinematicsConfig{}.retract_boom_rad;
+  double retract_dipper_rad = machine::HeapKinematicsConfig{}.retract_dipper_rad;  ///< see retract_boom_rad
+  double retract_telescope_m = machine::HeapKinematicsConfig{}.retract_telescope_m;  ///< see retract_boom_rad
   /// Joints within this distance of the retract pose (rad or m) skip stage 1.
   double retract_tolerance = 0.02;
   /// Grasp height above the trunk base (the paper grabs trunks low, near the ground).
