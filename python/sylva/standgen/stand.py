@@ -7,8 +7,7 @@ Folder layout (docs/stand_models.md):
   points_truth.npz    per point, in file order: `classes` (uint8, CLASS_NAMES), `objects` (int32)
   ground_truth.json   terrain function, stems, saplings, shrubs, stumps, logs, debris, footprints
   stems.csv           the inventory's stems (position and DBH at 1.3 m), one row per stem
-  terrain.asc         the terrain height sampled at cell centres (ESRI ASCII grid) over the
-                      stand and, by whole cells past its edges, every base stems.csv lists
+  terrain.asc         terrain heights at cell centres (ESRI ASCII grid), under every base too
   stand.yaml          the StandConfig (regenerates the identical stand)
 """
 import csv
