@@ -79,7 +79,10 @@ void bind_planning_arm(py::module_& m) {
       .def_readwrite("limit_fraction", &ArmPlannerConfig::limit_fraction)
       .def_readwrite("cabin_accel_max_radps2", &ArmPlannerConfig::cabin_accel_max_radps2)
       .def_readwrite("arm_accel_max", &ArmPlannerConfig::arm_accel_max)
-      .def_readwrite("gripper_yaw_rate_max_radps", &ArmPlannerConfig::gripper_yaw_rate_max_radps);
+      .def_readwrite("gripper_yaw_rate_max_radps", &ArmPlannerConfig::gripper_yaw_rate_max_radps)
+      .def_readwrite("gripper_zone_m", &ArmPlannerConfig::gripper_zone_m)
+      .def_readwrite("stem_clearance_m", &ArmPlannerConfig::stem_clearance_m)
+      .def_readwrite("tipping_margin_rad", &ArmPlannerConfig::tipping_margin_rad);
   sylva::bindings::addConfigYaml(cfg);
 
   py::class_<ArmPlanResult>(m, "ArmPlanResult")
@@ -90,6 +93,7 @@ void bind_planning_arm(py::module_& m) {
       .def_readonly("grasp_height_m", &ArmPlanResult::grasp_height_m)
       .def_readonly("grasp_offset_m", &ArmPlanResult::grasp_offset_m)
       .def_readonly("waypoints", &ArmPlanResult::waypoints)
+      .def_readonly("stem_clearance_m", &ArmPlanResult::stem_clearance_m)
       .def("ok", &ArmPlanResult::ok)
       .def_property_readonly(
           "status_name", [](const ArmPlanResult& r) { return std::string(armPlanStatusName(r.status)); },
@@ -103,12 +107,18 @@ void bind_planning_arm(py::module_& m) {
           "plan",
           [](const ArmPlanner& p, double cabin_yaw_rad, const machine::ArmJoints& current,
              const Eigen::Vector3d& trunk_base_in_base, double trunk_radius_m,
-             std::shared_ptr<GrabManoeuvreChecker> checker, const Pose2& base_in_map) {
+             std::shared_ptr<GrabManoeuvreChecker> checker, const Pose2& base_in_map,
+             const Eigen::Vector3d& stem_axis_in_base) {
             ArmPlanObstacles obs{checker.get(), base_in_map};
-            return p.plan(cabin_yaw_rad, current, trunk_base_in_base, trunk_radius_m, obs);
+            return p.plan(cabin_yaw_rad, current, trunk_base_in_base, trunk_radius_m, obs, stem_axis_in_base);
           },
           py::arg("cabin_yaw_rad"), py::arg("current"), py::arg("trunk_base_in_base"), py::arg("trunk_radius_m"),
           py::arg("checker") = nullptr, py::arg("base_in_map") = Pose2{},
-          "Plans the grab; `checker` (GrabManoeuvreChecker in the map frame) + `base_in_map` add the FCL check.")
+          py::arg("stem_axis_in_base") = Eigen::Vector3d(Eigen::Vector3d::UnitZ()),
+          "Plans the grab; `checker` (GrabManoeuvreChecker in the map frame) + `base_in_map` add the FCL check; "
+          "`stem_axis_in_base`: the stem's lean (the grasp on that axis, the arm behind the gripper kept off it).")
+      .def("stem_clearance", &ArmPlanner::stemClearance, py::arg("cabin_yaw_rad"), py::arg("joints"),
+           py::arg("stem_point_in_base"), py::arg("stem_axis_in_base"), py::arg("trunk_radius_m"),
+           "Distance (m) of the arm's axis behind the gripper zone from the stem's surface.")
       .def("limit_ratio", &ArmPlanner::limitRatio, py::arg("trajectory"), py::arg("dt_s") = 0.01);
 }

@@ -188,7 +188,8 @@ bool ArmMotion::startGrab(const machine::MachineState& state, const Eigen::Vecto
                           double clearance_m, double target_radius_m, const Eigen::Vector3d& stem_axis_in_map) {
   kind_ = Kind::None;
   try {
-    plan_ = planner_.plan(state.cabin_yaw_rad, jointsOf(state), trunk_base_in_base, trunk_radius_m, obstacles);
+    plan_ = planner_.plan(state.cabin_yaw_rad, jointsOf(state), trunk_base_in_base, trunk_radius_m, obstacles,
+                          state.base_pose.rotation.inverse() * stem_axis_in_map);
   } catch (const std::exception& e) {
     why = e.what();
     return false;
@@ -201,7 +202,10 @@ bool ArmMotion::startGrab(const machine::MachineState& state, const Eigen::Vecto
   if (obstacles.checker != nullptr && turn_start >= 0.0) {
     const ArmVector from = plan_.trajectory.sample(turn_start).position;
     const ArmVector to = plan_.trajectory.sample(turn_start + plan_.trajectory.stageDuration(planning::ArmStage::Turn)).position;
-    const Eigen::Vector3d target = state.base_pose.transform(trunk_base_in_base);
+    // The target stem where the grasp height meets its axis (the trunks' map positions).
+    const Eigen::Vector3d axis_in_base = state.base_pose.rotation.inverse() * stem_axis_in_map;
+    const Eigen::Vector3d target = state.base_pose.transform(
+        trunk_base_in_base + (planner_.config().grasp_height_m / axis_in_base.z()) * axis_in_base);
     const planning::SwingCheck c =
         obstacles.checker->checkSwing(kin_, state.base_pose, planning::armJointsOf(from), from[planning::kArmCabin],
                                       to[planning::kArmCabin] - from[planning::kArmCabin],

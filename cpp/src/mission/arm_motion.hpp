@@ -60,8 +60,9 @@ class ArmMotion {
   bool inDrivingPosition(const machine::MachineState& state, std::string& why) const;
   /// Open-loop gripper command for `duration_s` (paper Sec. 7.2: the gripper is open loop).
   void startGripper(const machine::MachineState& state, machine::GripperCommand command, double duration_s);
-  /// Plans the grab of the trunk whose axis meets the ground at `trunk_base_in_base`;
-  /// false with the planner's status and reason when it cannot be planned. With
+  /// Plans the grab of the trunk whose axis meets the ground at `trunk_base_in_base` and
+  /// rises along `stem_axis_in_map` (the planner grasps on that axis and keeps the arm behind
+  /// the gripper off the stem); false with the planner's status and reason when it cannot be planned. With
   /// `obstacles.checker`, the plan's cabin turn (the arm in its pose at the turn's start) is
   /// checked as the retract's swing is, with `clearance_m`, the target's trunk left out (the
   /// map trunk at the grasp point, matched with `target_radius_m`, the map's radius of the

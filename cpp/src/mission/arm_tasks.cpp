@@ -43,12 +43,15 @@ class ArmTask final : public MissionTask {
         if (t == nullptr) return failed("arm_failed", "no current tree");
         ++t->arm_attempts;
         // The grasp point on the trunk axis at the planner's grasp height above the ground
-        // there, in the (possibly rolled / pitched) base frame; handed to the planner as
-        // the trunk base straight below it in base coordinates, so the gripper meets the
-        // vertical map axis exactly at that height.
+        // there, in the (possibly rolled / pitched) base frame; handed to the planner with the
+        // stem's axis there and the point of that axis the grasp height below it, so the
+        // gripper meets the detected axis exactly at that height, and where the planner
+        // grasps higher (to keep the arm off the stem) it grasps on the same axis.
         const double h = m_.config.arm_planner.grasp_height_m;
         const Eigen::Vector3d grasp_map(m_.grasp_target.x(), m_.grasp_target.y(), m_.grasp_ground_z + h);
-        const Eigen::Vector3d trunk_base = m_.state.base_pose.inverse().transform(grasp_map) - Eigen::Vector3d(0.0, 0.0, h);
+        const Eigen::Vector3d axis_in_base = m_.state.base_pose.rotation.inverse() * m_.grasp_axis;
+        const Eigen::Vector3d trunk_base =
+            m_.state.base_pose.inverse().transform(grasp_map) - (h / axis_in_base.z()) * axis_in_base;
         planning::ArmPlanObstacles obstacles;
         obstacles.checker = m_.planning->grabChecker().get();
         obstacles.base_in_map = m_.basePose();
@@ -64,7 +67,11 @@ class ArmTask final : public MissionTask {
           values_["trajectory_s"] = p.trajectory.duration();
           values_["grasp_height_m"] = p.grasp_height_m;
           values_["grasp_offset_m"] = p.grasp_offset_m;
-          values_["reach_m"] = trunk_base.head<2>().norm();
+          values_["reach_m"] = (trunk_base + (h / axis_in_base.z()) * axis_in_base).head<2>().norm();
+          values_["stem_clearance_m"] = p.stem_clearance_m;
+          plan_rotation_ = m_.state.base_pose.rotation;
+          const Eigen::Vector3d g = p.grasp_pose.translation;
+          towards_stem_ = Eigen::Vector3d(g.x(), g.y(), 0.0).normalized();
         }
       }
       if (!ok) {
@@ -97,6 +104,12 @@ class ArmTask final : public MissionTask {
           values_["gripper_x_m"] = gripper_map.translation.x();
           values_["gripper_y_m"] = gripper_map.translation.y();
           values_["gripper_z_m"] = gripper_map.translation.z();
+          // How far the stem, held by the gripper, has come to lean towards the machine in the
+          // base frame since the plan (the chassis tipping under the arm; the planner keeps the
+          // arm clear of the stem tipped by ArmPlannerConfig::tipping_margin_rad).
+          const Eigen::Vector3d planned = plan_rotation_.inverse() * m_.grasp_axis;
+          const Eigen::Vector3d now = m_.state.base_pose.rotation.inverse() * m_.grasp_axis;
+          values_["tipped_towards_stem_rad"] = std::asin(std::clamp((planned - now).dot(towards_stem_), -1.0, 1.0));
         }
         return judgeJaws();
       }
@@ -155,6 +168,8 @@ class ArmTask final : public MissionTask {
 
   Kind kind_;
   bool started_ = false;
+  Eigen::Quaterniond plan_rotation_ = Eigen::Quaterniond::Identity();  // the base's orientation the grab was planned in
+  Eigen::Vector3d towards_stem_ = Eigen::Vector3d::UnitX();            // from the slewing axis to the grasp, base frame
   Jaws jaws_ = Jaws::Idle;
   double jaws_start_s_ = 0.0;
   std::string jaw_failure_;

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
+#include <optional>
 #include <string>
 
 #include "sylva/core/error.hpp"
@@ -134,6 +136,9 @@ void ArmPlannerConfig::visitFields(FieldVisitor& v) {
   v.field("cabin_accel_max_radps2", cabin_accel_max_radps2);
   v.field("arm_accel_max", arm_accel_max);
   v.field("gripper_yaw_rate_max_radps", gripper_yaw_rate_max_radps);
+  v.field("gripper_zone_m", gripper_zone_m);
+  v.field("stem_clearance_m", stem_clearance_m);
+  v.field("tipping_margin_rad", tipping_margin_rad);
 }
 
 void ArmPlannerConfig::validate() const {
@@ -163,6 +168,10 @@ void ArmPlannerConfig::validate() const {
   positive(cabin_accel_max_radps2, "cabin_accel_max_radps2");
   positive(arm_accel_max, "arm_accel_max");
   positive(gripper_yaw_rate_max_radps, "gripper_yaw_rate_max_radps");
+  require(std::isfinite(gripper_zone_m) && gripper_zone_m >= 0.0, n + "gripper_zone_m must be finite and >= 0");
+  require(std::isfinite(stem_clearance_m) && stem_clearance_m >= 0.0, n + "stem_clearance_m must be finite and >= 0");
+  require(std::isfinite(tipping_margin_rad) && tipping_margin_rad >= 0.0 && tipping_margin_rad < 0.5,
+          n + "tipping_margin_rad must be in [0, 0.5)");
 }
 
 // ---------------------------------------------------------------- planner
@@ -301,9 +310,42 @@ double ArmPlanner::limitRatio(const ArmTrajectory& trajectory, double dt_s) cons
   return worst;
 }
 
+namespace {
+// Distance from the segment [a, b] to the line through p along the unit vector u.
+double segmentToLine(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& p,
+                     const Eigen::Vector3d& u) {
+  const Eigen::Vector3d w = (a - p) - (a - p).dot(u) * u;  // a's offset across the line ...
+  const Eigen::Vector3d d = (b - a) - (b - a).dot(u) * u;  // ... and how it changes along the segment
+  const double dd = d.squaredNorm();
+  const double t = dd > 1e-12 ? std::clamp(-w.dot(d) / dd, 0.0, 1.0) : 0.0;
+  return (w + t * d).norm();
+}
+}  // namespace
+
+double ArmPlanner::stemClearance(double cabin_yaw_rad, const machine::ArmJoints& q, const Eigen::Vector3d& stem_point,
+                                 const Eigen::Vector3d& stem_axis, double trunk_radius_m) const {
+  require(std::isfinite(cabin_yaw_rad) && std::isfinite(q.boom_rad) && std::isfinite(q.dipper_rad) &&
+              std::isfinite(q.telescope_m) && stem_point.allFinite() && stem_axis.allFinite() && stem_axis.norm() > 1e-9 &&
+              std::isfinite(trunk_radius_m),
+          "ArmPlanner::stemClearance: the joints, the stem point, its axis (non-zero) and radius must be finite");
+  const auto& k = kin_.config();
+  const Eigen::Vector3d u = stem_axis.normalized();
+  // The arm in the cabin's plane (r, z): boom from its pivot to the dipper joint, then the
+  // dipper and telescope in line to the tip, the last gripper_zone_m of which is the gripper.
+  const Eigen::Vector2d pivot(k.boom_pivot_x_m, k.boom_pivot_z_m);
+  const Eigen::Vector2d joint = pivot + k.boom_length_m * Eigen::Vector2d(std::cos(q.boom_rad), std::sin(q.boom_rad));
+  const Eigen::Vector2d dir(std::cos(q.boom_rad + q.dipper_rad), std::sin(q.boom_rad + q.dipper_rad));
+  const double behind = k.dipper_length_m + q.telescope_m - config_.gripper_zone_m;
+  const double c = std::cos(cabin_yaw_rad), s = std::sin(cabin_yaw_rad);
+  auto inBase = [&](const Eigen::Vector2d& rz) { return Eigen::Vector3d(rz.x() * c, rz.x() * s, rz.y()); };
+  double d = segmentToLine(inBase(pivot), inBase(joint), stem_point, u);
+  if (behind > 0.0) d = std::min(d, segmentToLine(inBase(joint), inBase(joint + behind * dir), stem_point, u));
+  return d - trunk_radius_m;
+}
+
 ArmPlanResult ArmPlanner::plan(double cabin_yaw_rad, const machine::ArmJoints& current,
                                const Eigen::Vector3d& trunk_base, double trunk_radius_m,
-                               const ArmPlanObstacles& obstacles) const {
+                               const ArmPlanObstacles& obstacles, const Eigen::Vector3d& stem_axis_in_base) const {
   require(std::isfinite(cabin_yaw_rad), "ArmPlanner::plan: cabin_yaw_rad must be finite");
   require(std::isfinite(current.boom_rad) && std::isfinite(current.dipper_rad) && std::isfinite(current.telescope_m) &&
               std::isfinite(current.gripper_yaw_rad),
@@ -311,6 +353,8 @@ ArmPlanResult ArmPlanner::plan(double cabin_yaw_rad, const machine::ArmJoints& c
   require(trunk_base.allFinite(), "ArmPlanner::plan: trunk position must be finite");
   require(std::isfinite(trunk_radius_m) && trunk_radius_m > 0.0,
           "ArmPlanner::plan: trunk_radius_m must be > 0 (got " + std::to_string(trunk_radius_m) + ")");
+  require(stem_axis_in_base.allFinite() && stem_axis_in_base.z() > 0.5 * stem_axis_in_base.norm(),
+          "ArmPlanner::plan: stem_axis_in_base must be finite and within 60 deg of the vertical (pointing up)");
   const auto& kc = kin_.config();
   const auto& c = config_;
   ArmPlanResult result;
@@ -321,46 +365,84 @@ ArmPlanResult ArmPlanner::plan(double cabin_yaw_rad, const machine::ArmJoints& c
                     std::to_string(c.max_trunk_radius_m) + " m";
     return result;
   }
-  const double dist = trunk_base.head<2>().norm();
+  const Eigen::Vector3d axis = stem_axis_in_base.normalized();
+  // The stem's axis at a height above its base (along the axis: a leaning stem is grasped on it).
+  auto axisAt = [&](double h) -> Eigen::Vector3d { return trunk_base + (h / axis.z()) * axis; };
+  const double dist = axisAt(c.grasp_height_m).head<2>().norm();
   if (dist < 1e-6) {
     result.status = ArmPlanStatus::OutOfReach;
     result.reason = "trunk on the slewing axis";
     return result;
   }
-  // Cabin faces the tree; turn the short way (as the FCL manoeuvre check assumes).
-  const double bearing = std::atan2(trunk_base.y(), trunk_base.x());
-  const double cabin_final = cabin_yaw_rad + wrapAngle(bearing - cabin_yaw_rad);
 
-  // Grasp point: on the trunk axis at the grasp height, raised (up to grasp_height_max_m,
-  // and to the height of the longest reach) while out of reach.
-  machine::ArmIkSolution grasp_ik;
-  double grasp_h = c.grasp_height_m;
-  double grasp_r = dist;  // horizontal distance of the grasp point from the slewing axis
+  // Grasp candidates: on the trunk axis at the grasp height, raised (up to
+  // grasp_height_max_m, and to the height of the longest reach) while out of reach or while
+  // the arm would come too close to the stem; at each height the telescope extensions from
+  // the preferred one outwards (a longer telescope puts the dipper less steep, its end
+  // farther from the stem above the jaws).
+  struct Grasp {
+    double h = 0.0;        // above the trunk base
+    double r = 0.0;        // horizontal distance of the grasp point from the slewing axis
+    double axis_r = 0.0;   // ... and of the stem's axis at that height
+    double bearing = 0.0;  // of the grasp point
+    double z = 0.0;        // of the grasp point (base frame)
+    machine::ArmIkSolution ik;
+    double clearance = 0.0;  // stemClearance at the grasp
+  };
   const double best_h = std::clamp(kc.boom_pivot_z_m - kc.gripper_drop_m - trunk_base.z(), c.grasp_height_m,
                                    c.grasp_height_max_m);
   std::vector<double> heights;
   for (int i = 0; c.grasp_height_m + 0.05 * i <= c.grasp_height_max_m + 1e-9; ++i) heights.push_back(c.grasp_height_m + 0.05 * i);
   heights.push_back(best_h);
-  auto graspIk = [&](double r, double h) {
-    return grasp_kin_.armIk({r * std::cos(bearing), r * std::sin(bearing), trunk_base.z() + h}, bearing,
-                            c.preferred_telescope_m);
+  const double tmax = grasp_kin_.config().telescope_max_m;
+  std::vector<double> telescopes;
+  for (int i = 0; 0.15 * i < tmax; ++i) telescopes.push_back(0.15 * i);
+  telescopes.push_back(tmax);
+  std::stable_sort(telescopes.begin(), telescopes.end(), [&](double a, double b) {
+    return std::abs(a - c.preferred_telescope_m) < std::abs(b - c.preferred_telescope_m);
+  });
+  telescopes.insert(telescopes.begin(), c.preferred_telescope_m);
+  // The arm's clearance from the stem as planned and from the stem tipped towards the
+  // machine about the grasp point by tipping_margin_rad (the chassis tipping under the arm).
+  auto clearanceOf = [&](double cabin, const machine::ArmJoints& joints, const Grasp& g, double tip_rad) {
+    const Eigen::Vector3d at = axisAt(g.h);
+    const Eigen::Vector3d towards(std::cos(g.bearing), std::sin(g.bearing), 0.0);
+    const Eigen::Vector3d tipped = std::cos(tip_rad) * axis - std::sin(tip_rad) * towards;
+    return std::min(stemClearance(cabin, joints, at, axis, trunk_radius_m),
+                    stemClearance(cabin, joints, at, tipped, trunk_radius_m));
   };
-  for (double h : heights) {
-    grasp_h = h;
-    grasp_ik = graspIk(dist, h);
-    if (grasp_ik.status == machine::IkStatus::Ok) break;
-  }
+  std::vector<Grasp> grasps;
+  machine::IkStatus last_status = machine::IkStatus::OutOfReach;
+  auto addGrasp = [&](double h, double r_target) {
+    const Eigen::Vector3d on_axis = axisAt(h);
+    Grasp g;
+    g.h = h;
+    g.axis_r = on_axis.head<2>().norm();
+    g.r = std::min(r_target, g.axis_r);
+    g.bearing = std::atan2(on_axis.y(), on_axis.x());
+    g.z = on_axis.z();
+    for (double t : telescopes) {
+      g.ik = grasp_kin_.armIk({g.r * std::cos(g.bearing), g.r * std::sin(g.bearing), g.z}, g.bearing, t);
+      last_status = g.ik.status;
+      if (g.ik.status != machine::IkStatus::Ok) break;  // the IK took the nearest feasible telescope: none at all
+      const bool seen = std::any_of(grasps.begin(), grasps.end(), [&](const Grasp& o) {
+        return o.h == h && std::abs(o.ik.joints.telescope_m - g.ik.joints.telescope_m) < 1e-6;
+      });
+      if (seen) continue;
+      g.clearance = clearanceOf(g.bearing, g.ik.joints, g, c.tipping_margin_rad);
+      grasps.push_back(g);
+    }
+  };
+  for (double h : heights) addGrasp(h, std::numeric_limits<double>::infinity());
   const double max_dist = maxTrunkDistance(trunk_radius_m, trunk_base.z());
-  if (grasp_ik.status != machine::IkStatus::Ok && dist <= max_dist) {
+  if (grasps.empty() && axisAt(best_h).head<2>().norm() <= max_dist) {
     // At the edge of the reach: grab short of the axis (by at most reach_tolerance_m and
     // half the trunk radius; the jaws still close around the trunk).
-    grasp_h = best_h;
-    grasp_r = std::min(dist, graspReach(trunk_base.z() + best_h) - 1e-4);
-    grasp_ik = graspIk(grasp_r, best_h);
+    addGrasp(best_h, graspReach(axisAt(best_h).z()) - 1e-4);
   }
-  if (grasp_ik.status != machine::IkStatus::Ok) {
-    result.status = grasp_ik.status == machine::IkStatus::JointLimit && dist < max_dist ? ArmPlanStatus::JointLimit
-                                                                                          : ArmPlanStatus::OutOfReach;
+  if (grasps.empty()) {
+    result.status = last_status == machine::IkStatus::JointLimit && dist < max_dist ? ArmPlanStatus::JointLimit
+                                                                                   : ArmPlanStatus::OutOfReach;
     char buf[320];
     std::snprintf(buf, sizeof(buf),
                   "trunk at %.3f m from the slewing axis is beyond the arm's reach: %.3f m for a %.2f m radius trunk "
@@ -373,14 +455,12 @@ ArmPlanResult ArmPlanner::plan(double cabin_yaw_rad, const machine::ArmJoints& c
     result.reason = buf;
     return result;
   }
-  result.grasp_height_m = grasp_h;
-  const double grasp_z = trunk_base.z() + grasp_h;
 
   // Swept-volume check of the manoeuvre (FCL, planning::GrabManoeuvreChecker). The checker
   // turns from the base heading; starting it at base yaw + cabin yaw checks the real turn.
   if (obstacles.checker != nullptr) {
     const Pose2& b = obstacles.base_in_map;
-    const Eigen::Vector2d target_map = b.transform(trunk_base.head<2>());
+    const Eigen::Vector2d target_map = b.transform(axisAt(c.grasp_height_m).head<2>());
     if (!obstacles.checker->isFree(Pose2(b.x, b.y, b.yaw_rad + cabin_yaw_rad), target_map)) {
       result.status = ArmPlanStatus::Collision;
       result.reason = "the cabin turn or the arm extension collides with an obstacle";
@@ -388,174 +468,246 @@ ArmPlanResult ArmPlanner::plan(double cabin_yaw_rad, const machine::ArmJoints& c
     }
   }
 
-  // ---- waypoints ----
-  std::vector<ArmVector> q;
-  std::vector<ArmStage> stage;  // stage of the segment ending at knot k (k >= 1)
-  std::vector<double> min_h;    // average-speed duration of that segment
-  std::vector<bool> stop;       // zero velocity at the knot
-  const ArmVector q0 = armVector(cabin_yaw_rad, current);
-  q.push_back(q0);
-  stage.push_back(ArmStage::Retract);
-  min_h.push_back(0.0);
-  stop.push_back(true);
   auto gripperAt = [&](const ArmVector& v) { return kin_.gripperInCabin(armJointsOf(v)); };
-
-  ArmVector retract = q0;
-  retract[kArmBoom] = c.retract_boom_rad;
-  retract[kArmDipper] = c.retract_dipper_rad;
-  retract[kArmTelescope] = c.retract_telescope_m;
-  retract[kArmGripperYaw] = 0.0;  // gripper faces along the cabin (and so the tree after the turn)
-  if ((retract - q0).cwiseAbs().maxCoeff() > c.retract_tolerance) {
-    const double lin = (gripperAt(retract) - gripperAt(q0)).norm() / c.linear_speed_mps;
-    const double ang = std::abs(retract[kArmGripperYaw] - q0[kArmGripperYaw]) / c.angular_speed_radps;
-    q.push_back(retract);
-    stage.push_back(ArmStage::Retract);
-    min_h.push_back(std::max({lin, ang, 0.5}));
-    stop.push_back(true);
-  }
-  if (std::abs(cabin_final - cabin_yaw_rad) > 1e-3) {
-    ArmVector turned = q.back();
-    turned[kArmCabin] = cabin_final;
-    q.push_back(turned);
-    stage.push_back(ArmStage::Turn);
-    min_h.push_back(std::max(std::abs(cabin_final - cabin_yaw_rad) / c.angular_speed_radps, 0.5));
-    stop.push_back(true);
-  }
-  // Extension: straight lines in the cabin plane, retracted gripper -> pre-grasp (outside
-  // the trunk at grasp height) -> grasp, each solved with the analytic IK.
-  const std::size_t keep_before_extension = q.size();
-  const Eigen::Vector3d g0 = gripperAt(q.back());
-  const Eigen::Vector2d p_start(g0.x(), g0.z());
-  const Eigen::Vector2d p_grasp(grasp_r, grasp_z);
-  result.grasp_offset_m = dist - grasp_r;
-  const Eigen::Vector2d p_pre(dist - trunk_radius_m - c.approach_clearance_m, grasp_z);
-  const double t_start = q.back()[kArmTelescope];
-  const double t_final = grasp_ik.joints.telescope_m;
-  const double len1 = (p_pre - p_start).norm();
-  const double len2 = (p_grasp - p_pre).norm();
-  const double total = len1 + len2;
-  auto addLine = [&](const Eigen::Vector2d& a, const Eigen::Vector2d& b, double s_before, double speed,
-                     bool last_leg) -> bool {
-    const double len = (b - a).norm();
-    const int n = std::max(1, static_cast<int>(std::ceil(len / c.waypoint_spacing_m)));
-    for (int i = 1; i <= n; ++i) {
-      const double f = static_cast<double>(i) / n;
-      const Eigen::Vector2d p = a + f * (b - a);
-      const double s = (s_before + f * len) / std::max(total, 1e-9);
-      const Eigen::Vector3d target(p.x() * std::cos(bearing), p.x() * std::sin(bearing), p.y());
-      const machine::ArmIkSolution ik = grasp_kin_.armIk(target, bearing, t_start + s * (t_final - t_start));
-      if (ik.status != machine::IkStatus::Ok) {
-        result.status = ik.status == machine::IkStatus::JointLimit ? ArmPlanStatus::JointLimit : ArmPlanStatus::OutOfReach;
-        result.reason = "extension waypoint at r = " + std::to_string(p.x()) + " m, z = " + std::to_string(p.y()) +
-                        " m is not reachable within the joint and cylinder limits";
-        return false;
-      }
-      ArmVector v = armVector(cabin_final, ik.joints);
-      v[kArmGripperYaw] = 0.0;
-      // Two consecutive waypoints far apart in joint space mean an IK branch switch.
-      if ((v - q.back()).segment<3>(kArmBoom).cwiseAbs().maxCoeff() > 0.6) {
-        result.status = ArmPlanStatus::JointLimit;
-        result.reason = "the extension needs an arm branch switch at r = " + std::to_string(p.x()) + " m";
-        return false;
-      }
-      q.push_back(v);
-      stage.push_back(ArmStage::Extend);
-      min_h.push_back(std::max(len / n / speed, 0.2));
-      stop.push_back(last_leg && i == n);
+  // The arm's closest approach to the stem over the extension (sampled as the controller
+  // follows it) and at the grasp.
+  auto alongExtension = [&](const ArmTrajectory& trajectory, const Grasp& grasp, double tip_rad) {
+    double clearance = clearanceOf(grasp.bearing, grasp.ik.joints, grasp, tip_rad);
+    const double t_ext = trajectory.stageStart(ArmStage::Extend);
+    for (double t = std::max(t_ext, 0.0); t_ext >= 0.0 && t < trajectory.duration(); t += 0.05) {
+      const ArmVector p = trajectory.sample(t).position;
+      clearance = std::min(clearance, clearanceOf(p[kArmCabin], armJointsOf(p), grasp, tip_rad));
     }
-    return true;
+    return clearance;
   };
-  const ArmPlanResult before_extension = result;
-  if (!addLine(p_start, p_pre, 0.0, c.linear_speed_mps, false)) {
-    // The straight line from the retracted gripper to the pre-grasp point can cross the
-    // region near the cabin that no elbow-down arm reaches (a tree standing higher than the
-    // machine: the line runs high and close; measured on the mission eval, r = 2.7 m,
-    // z = 2.45 m). Both ends are reachable, so the first leg is then interpolated in joint
-    // space instead (box limits on the joints and monotonic cylinder lengths keep every
-    // intermediate configuration within limits); the approach to the trunk stays straight.
-    const ArmPlanResult line_failure = result;
-    q.resize(keep_before_extension);
-    stage.resize(keep_before_extension);
-    min_h.resize(keep_before_extension);
-    stop.resize(keep_before_extension);
-    const Eigen::Vector3d pre_target(p_pre.x() * std::cos(bearing), p_pre.x() * std::sin(bearing), p_pre.y());
-    const machine::ArmIkSolution pre_ik =
-        grasp_kin_.armIk(pre_target, bearing, t_start + len1 / std::max(total, 1e-9) * (t_final - t_start));
-    if (pre_ik.status != machine::IkStatus::Ok) {
-      ArmPlanResult pre_failure = line_failure;
-      pre_failure.reason = "the pre-grasp point at r = " + std::to_string(p_pre.x()) + " m, z = " +
-                           std::to_string(p_pre.y()) + " m (" + std::to_string(c.approach_clearance_m) +
-                           " m outside the trunk) is not reachable within the joint and cylinder limits";
-      return pre_failure;
-    }
-    ArmVector v_pre = armVector(cabin_final, pre_ik.joints);
-    v_pre[kArmGripperYaw] = 0.0;
-    const ArmVector v_from = q.back();
-    const double len = (gripperAt(v_pre) - gripperAt(v_from)).norm();
-    const int n = std::max(1, static_cast<int>(std::ceil(len / c.waypoint_spacing_m)));
-    for (int i = 1; i <= n; ++i) {
-      const ArmVector v = v_from + (static_cast<double>(i) / n) * (v_pre - v_from);
-      q.push_back(v);
-      stage.push_back(ArmStage::Extend);
-      min_h.push_back(std::max(len / n / c.linear_speed_mps, 0.2));
-      stop.push_back(false);
-    }
-    result = before_extension;
-  }
-  if (!addLine(p_pre, p_grasp, len1, c.approach_speed_mps, true)) return result;
-  stop.back() = true;
+  // The trajectory to one grasp candidate.
+  auto build = [&](const Grasp& grasp) -> ArmPlanResult {
+    ArmPlanResult res;
+    const double bearing = grasp.bearing;
+    // Cabin faces the tree; turn the short way (as the FCL manoeuvre check assumes).
+    const double cabin_final = cabin_yaw_rad + wrapAngle(bearing - cabin_yaw_rad);
+    res.grasp_height_m = grasp.h;
+    const double grasp_z = grasp.z;
+    const double grasp_r = grasp.r;
+    const machine::ArmIkSolution& grasp_ik = grasp.ik;
 
-  // ---- time scaling: stretch segments until every limit holds ----
-  const std::size_t nseg = q.size() - 1;
-  std::vector<double> h(nseg);
-  for (std::size_t s = 0; s < nseg; ++s) h[s] = min_h[s + 1];
-  const machine::CylinderConfig* cyl[3] = {&kc.boom_cylinder, &kc.dipper_cylinder, &kc.telescope_cylinder};
-  const double f = c.limit_fraction;
-  std::vector<ArmVector> m;
-  for (int iter = 0; iter < 60; ++iter) {
-    m = tangents(q, h, stop);
-    bool all_ok = true;
-    for (std::size_t s = 0; s < nseg; ++s) {
-      SegmentRatios r;
-      for (int i = 0; i <= 16; ++i) {
-        const double u = i / 16.0;
-        const double u2 = u * u;
-        const ArmVector pos = (2 * u2 * u - 3 * u2 + 1) * q[s] + (u2 * u - 2 * u2 + u) * h[s] * m[s] +
-                              (-2 * u2 * u + 3 * u2) * q[s + 1] + (u2 * u - u2) * h[s] * m[s + 1];
-        const ArmVector vel = ((6 * u2 - 6 * u) * q[s] + (3 * u2 - 4 * u + 1) * h[s] * m[s] + (-6 * u2 + 6 * u) * q[s + 1] +
-                               (3 * u2 - 2 * u) * h[s] * m[s + 1]) /
-                              h[s];
-        const ArmVector acc = hermiteAccel(q[s], m[s], q[s + 1], m[s + 1], h[s], u);
-        const Eigen::Vector3d qd = vel.segment<3>(kArmBoom);
-        for (int j = 0; j < 3; ++j)
-          r.velocity = std::max(r.velocity, std::abs(cyl[j]->lengthRate(pos[1 + j]) * qd[j]) / (f * cyl[j]->max_speed_mps));
-        r.velocity = std::max(r.velocity, kin_.armFlow(armJointsOf(pos), qd) / (f * kc.pump_flow_max_m3ps));
-        r.velocity = std::max(r.velocity, std::abs(vel[kArmCabin]) / (f * kc.cabin_yaw_rate_radps));
-        r.velocity = std::max(r.velocity, std::abs(vel[kArmGripperYaw]) / c.gripper_yaw_rate_max_radps);
-        r.acceleration = std::max(r.acceleration, std::abs(acc[kArmCabin]) / c.cabin_accel_max_radps2);
-        r.acceleration = std::max(r.acceleration, acc.segment<3>(kArmBoom).cwiseAbs().maxCoeff() / c.arm_accel_max);
+    // ---- waypoints ----
+    std::vector<ArmVector> q;
+    std::vector<ArmStage> stage;  // stage of the segment ending at knot k (k >= 1)
+    std::vector<double> min_h;    // average-speed duration of that segment
+    std::vector<bool> stop;       // zero velocity at the knot
+    const ArmVector q0 = armVector(cabin_yaw_rad, current);
+    q.push_back(q0);
+    stage.push_back(ArmStage::Retract);
+    min_h.push_back(0.0);
+    stop.push_back(true);
+
+    ArmVector retract = q0;
+    retract[kArmBoom] = c.retract_boom_rad;
+    retract[kArmDipper] = c.retract_dipper_rad;
+    retract[kArmTelescope] = c.retract_telescope_m;
+    retract[kArmGripperYaw] = 0.0;  // gripper faces along the cabin (and so the tree after the turn)
+    if ((retract - q0).cwiseAbs().maxCoeff() > c.retract_tolerance) {
+      const double lin = (gripperAt(retract) - gripperAt(q0)).norm() / c.linear_speed_mps;
+      const double ang = std::abs(retract[kArmGripperYaw] - q0[kArmGripperYaw]) / c.angular_speed_radps;
+      q.push_back(retract);
+      stage.push_back(ArmStage::Retract);
+      min_h.push_back(std::max({lin, ang, 0.5}));
+      stop.push_back(true);
+    }
+    if (std::abs(cabin_final - cabin_yaw_rad) > 1e-3) {
+      ArmVector turned = q.back();
+      turned[kArmCabin] = cabin_final;
+      q.push_back(turned);
+      stage.push_back(ArmStage::Turn);
+      min_h.push_back(std::max(std::abs(cabin_final - cabin_yaw_rad) / c.angular_speed_radps, 0.5));
+      stop.push_back(true);
+    }
+    // Extension: straight lines in the cabin plane, retracted gripper -> pre-grasp (outside
+    // the trunk at grasp height) -> grasp, each solved with the analytic IK.
+    const std::size_t keep_before_extension = q.size();
+    const Eigen::Vector3d g0 = gripperAt(q.back());
+    const Eigen::Vector2d p_start(g0.x(), g0.z());
+    const Eigen::Vector2d p_grasp(grasp_r, grasp_z);
+    res.grasp_offset_m = grasp.axis_r - grasp_r;
+    const Eigen::Vector2d p_pre(grasp.axis_r - trunk_radius_m - c.approach_clearance_m, grasp_z);
+    const double t_start = q.back()[kArmTelescope];
+    const double t_final = grasp_ik.joints.telescope_m;
+    const double len1 = (p_pre - p_start).norm();
+    const double len2 = (p_grasp - p_pre).norm();
+    const double total = len1 + len2;
+    auto addLine = [&](const Eigen::Vector2d& a, const Eigen::Vector2d& b, double s_before, double speed,
+                       bool last_leg) -> bool {
+      const double len = (b - a).norm();
+      const int n = std::max(1, static_cast<int>(std::ceil(len / c.waypoint_spacing_m)));
+      for (int i = 1; i <= n; ++i) {
+        const double f = static_cast<double>(i) / n;
+        const Eigen::Vector2d p = a + f * (b - a);
+        const double s = (s_before + f * len) / std::max(total, 1e-9);
+        const Eigen::Vector3d target(p.x() * std::cos(bearing), p.x() * std::sin(bearing), p.y());
+        const machine::ArmIkSolution ik = grasp_kin_.armIk(target, bearing, t_start + s * (t_final - t_start));
+        if (ik.status != machine::IkStatus::Ok) {
+          res.status = ik.status == machine::IkStatus::JointLimit ? ArmPlanStatus::JointLimit : ArmPlanStatus::OutOfReach;
+          res.reason = "extension waypoint at r = " + std::to_string(p.x()) + " m, z = " + std::to_string(p.y()) +
+                       " m is not reachable within the joint and cylinder limits";
+          return false;
+        }
+        ArmVector v = armVector(cabin_final, ik.joints);
+        v[kArmGripperYaw] = 0.0;
+        // Two consecutive waypoints far apart in joint space mean an IK branch switch.
+        if ((v - q.back()).segment<3>(kArmBoom).cwiseAbs().maxCoeff() > 0.6) {
+          res.status = ArmPlanStatus::JointLimit;
+          res.reason = "the extension needs an arm branch switch at r = " + std::to_string(p.x()) + " m";
+          return false;
+        }
+        q.push_back(v);
+        stage.push_back(ArmStage::Extend);
+        min_h.push_back(std::max(len / n / speed, 0.2));
+        stop.push_back(last_leg && i == n);
       }
-      const double scale = std::max(r.velocity, std::sqrt(r.acceleration));
-      if (scale > 1.0) {
-        all_ok = false;
-        h[s] *= std::min(scale, 4.0) * 1.01;
+      return true;
+    };
+    const ArmPlanResult before_extension = res;
+    if (!addLine(p_start, p_pre, 0.0, c.linear_speed_mps, false)) {
+      // The straight line from the retracted gripper to the pre-grasp point can cross the
+      // region near the cabin that no elbow-down arm reaches (a tree standing higher than the
+      // machine: the line runs high and close; measured on the mission eval, r = 2.7 m,
+      // z = 2.45 m). Both ends are reachable, so the first leg is then interpolated in joint
+      // space instead (box limits on the joints and monotonic cylinder lengths keep every
+      // intermediate configuration within limits); the approach to the trunk stays straight.
+      const ArmPlanResult line_failure = res;
+      q.resize(keep_before_extension);
+      stage.resize(keep_before_extension);
+      min_h.resize(keep_before_extension);
+      stop.resize(keep_before_extension);
+      const Eigen::Vector3d pre_target(p_pre.x() * std::cos(bearing), p_pre.x() * std::sin(bearing), p_pre.y());
+      const machine::ArmIkSolution pre_ik =
+          grasp_kin_.armIk(pre_target, bearing, t_start + len1 / std::max(total, 1e-9) * (t_final - t_start));
+      if (pre_ik.status != machine::IkStatus::Ok) {
+        ArmPlanResult pre_failure = line_failure;
+        pre_failure.reason = "the pre-grasp point at r = " + std::to_string(p_pre.x()) + " m, z = " +
+                             std::to_string(p_pre.y()) + " m (" + std::to_string(c.approach_clearance_m) +
+                             " m outside the trunk) is not reachable within the joint and cylinder limits";
+        return pre_failure;
+      }
+      ArmVector v_pre = armVector(cabin_final, pre_ik.joints);
+      v_pre[kArmGripperYaw] = 0.0;
+      const ArmVector v_from = q.back();
+      const double len = (gripperAt(v_pre) - gripperAt(v_from)).norm();
+      const int n = std::max(1, static_cast<int>(std::ceil(len / c.waypoint_spacing_m)));
+      for (int i = 1; i <= n; ++i) {
+        const ArmVector v = v_from + (static_cast<double>(i) / n) * (v_pre - v_from);
+        q.push_back(v);
+        stage.push_back(ArmStage::Extend);
+        min_h.push_back(std::max(len / n / c.linear_speed_mps, 0.2));
+        stop.push_back(false);
+      }
+      res = before_extension;
+    }
+    if (!addLine(p_pre, p_grasp, len1, c.approach_speed_mps, true)) return res;
+    stop.back() = true;
+
+    // ---- time scaling: stretch segments until every limit holds ----
+    const std::size_t nseg = q.size() - 1;
+    std::vector<double> h(nseg);
+    for (std::size_t s = 0; s < nseg; ++s) h[s] = min_h[s + 1];
+    const machine::CylinderConfig* cyl[3] = {&kc.boom_cylinder, &kc.dipper_cylinder, &kc.telescope_cylinder};
+    const double f = c.limit_fraction;
+    std::vector<ArmVector> m;
+    for (int iter = 0; iter < 60; ++iter) {
+      m = tangents(q, h, stop);
+      bool all_ok = true;
+      for (std::size_t s = 0; s < nseg; ++s) {
+        SegmentRatios r;
+        for (int i = 0; i <= 16; ++i) {
+          const double u = i / 16.0;
+          const double u2 = u * u;
+          const ArmVector pos = (2 * u2 * u - 3 * u2 + 1) * q[s] + (u2 * u - 2 * u2 + u) * h[s] * m[s] +
+                                (-2 * u2 * u + 3 * u2) * q[s + 1] + (u2 * u - u2) * h[s] * m[s + 1];
+          const ArmVector vel = ((6 * u2 - 6 * u) * q[s] + (3 * u2 - 4 * u + 1) * h[s] * m[s] +
+                                 (-6 * u2 + 6 * u) * q[s + 1] + (3 * u2 - 2 * u) * h[s] * m[s + 1]) /
+                                h[s];
+          const ArmVector acc = hermiteAccel(q[s], m[s], q[s + 1], m[s + 1], h[s], u);
+          const Eigen::Vector3d qd = vel.segment<3>(kArmBoom);
+          for (int j = 0; j < 3; ++j)
+            r.velocity =
+                std::max(r.velocity, std::abs(cyl[j]->lengthRate(pos[1 + j]) * qd[j]) / (f * cyl[j]->max_speed_mps));
+          r.velocity = std::max(r.velocity, kin_.armFlow(armJointsOf(pos), qd) / (f * kc.pump_flow_max_m3ps));
+          r.velocity = std::max(r.velocity, std::abs(vel[kArmCabin]) / (f * kc.cabin_yaw_rate_radps));
+          r.velocity = std::max(r.velocity, std::abs(vel[kArmGripperYaw]) / c.gripper_yaw_rate_max_radps);
+          r.acceleration = std::max(r.acceleration, std::abs(acc[kArmCabin]) / c.cabin_accel_max_radps2);
+          r.acceleration = std::max(r.acceleration, acc.segment<3>(kArmBoom).cwiseAbs().maxCoeff() / c.arm_accel_max);
+        }
+        const double scale = std::max(r.velocity, std::sqrt(r.acceleration));
+        if (scale > 1.0) {
+          all_ok = false;
+          h[s] *= std::min(scale, 4.0) * 1.01;
+        }
+      }
+      if (all_ok) break;
+      if (iter == 59) {
+        res.status = ArmPlanStatus::JointLimit;
+        res.reason = "time scaling did not converge within the cylinder and flow limits";
+        return res;
       }
     }
-    if (all_ok) break;
-    if (iter == 59) {
-      result.status = ArmPlanStatus::JointLimit;
-      result.reason = "time scaling did not converge within the cylinder and flow limits";
-      return result;
+    std::vector<double> times(q.size(), 0.0);
+    for (std::size_t s = 0; s < nseg; ++s) times[s + 1] = times[s] + h[s];
+    std::vector<ArmStage> seg_stage(stage.begin() + 1, stage.end());
+    res.trajectory = ArmTrajectory(std::move(times), q, m, std::move(seg_stage));
+    for (const ArmVector& v : q) res.waypoints.push_back(kin_.gripperInBase(v[kArmCabin], armJointsOf(v)));
+    res.grasp_pose = res.waypoints.back();
+    res.stem_clearance_m = alongExtension(res.trajectory, grasp, c.tipping_margin_rad);
+    res.status = ArmPlanStatus::Ok;
+    return res;
+  };
+
+  // The first candidate (lowest, telescope nearest the preferred) whose arm keeps the
+  // clearance at the grasp and through the extension; else the one that keeps the most.
+  std::optional<ArmPlanResult> first_failure;
+  std::optional<ArmPlanResult> best;
+  const Grasp* best_grasp = nullptr;
+  auto consider = [&](const Grasp& g) -> bool {
+    ArmPlanResult r = build(g);
+    if (!r.ok()) {
+      if (!first_failure) first_failure = r;
+      return false;
     }
+    const bool clear = r.stem_clearance_m >= c.stem_clearance_m;
+    if (!best || r.stem_clearance_m > best->stem_clearance_m) {
+      best = std::move(r);
+      best_grasp = &g;
+    }
+    return clear;
+  };
+  int built = 0;
+  for (const Grasp& g : grasps) {
+    if (g.clearance < c.stem_clearance_m) continue;
+    if (consider(g)) return *best;
+    if (++built >= 8) break;
   }
-  std::vector<double> times(q.size(), 0.0);
-  for (std::size_t s = 0; s < nseg; ++s) times[s + 1] = times[s] + h[s];
-  std::vector<ArmStage> seg_stage(stage.begin() + 1, stage.end());
-  result.trajectory = ArmTrajectory(std::move(times), q, m, std::move(seg_stage));
-  for (const ArmVector& v : q) result.waypoints.push_back(kin_.gripperInBase(v[kArmCabin], armJointsOf(v)));
-  result.grasp_pose = result.waypoints.back();
-  result.status = ArmPlanStatus::Ok;
-  return result;
+  if (!best) {
+    // No grasp keeps the clearance where the arm stops: the one whose arm stays farthest.
+    const auto most = std::max_element(grasps.begin(), grasps.end(),
+                                       [](const Grasp& a, const Grasp& b) { return a.clearance < b.clearance; });
+    consider(*most);
+  }
+  if (!best) return *first_failure;
+  // Refused only when the arm's axis would enter the stem as it stands (not tipped): the
+  // margins are what the grasp keeps where it can.
+  const double untipped = alongExtension(best->trajectory, *best_grasp, 0.0);
+  if (untipped <= 0.0) {
+    ArmPlanResult blocked;
+    blocked.status = ArmPlanStatus::Collision;
+    char buf[240];
+    std::snprintf(buf, sizeof(buf),
+                  "the arm behind the gripper would meet the stem: at best its axis %.3f m inside the %.3f m radius "
+                  "stem (grasp heights %.2f-%.2f m, every telescope extension)",
+                  -untipped, trunk_radius_m, c.grasp_height_m, c.grasp_height_max_m);
+    blocked.reason = buf;
+    return blocked;
+  }
+  return *best;
 }
 
 }  // namespace sylva::planning

@@ -238,7 +238,11 @@ TEST(ArmPlanner, TreeStandingHigherThanTheMachineIsReachedThroughJointSpace) {
         ASSERT_TRUE(kin.armJointsWithinLimits(armJointsOf(t.sample(x).position), 1e-6)) << d << " " << h << " " << x;
       const ArmVector end = t.finalPosition();
       const Pose3 g = kin.gripperInBase(end[kArmCabin], armJointsOf(end));
-      EXPECT_LT((g.translation - Eigen::Vector3d(d, 0.0, h + planner.config().grasp_height_m)).norm(), 1e-6);
+      // On the axis, at the configured grasp height or higher where the arm behind the
+      // gripper would otherwise come closer to the stem than stem_clearance_m.
+      EXPECT_LT((g.translation - Eigen::Vector3d(d, 0.0, h + r.grasp_height_m)).norm(), 1e-6);
+      EXPECT_GE(r.grasp_height_m, planner.config().grasp_height_m);
+      EXPECT_GT(r.stem_clearance_m, 0.0) << d << " " << h;
       // A straight first leg has its waypoints at the configured spacing in the cabin plane; the
       // joint-space leg is recognised by a gripper path that leaves the straight line.
       const Eigen::Vector3d a = kin.gripperInCabin(armJointsOf(t.sample(t.stageStart(ArmStage::Extend)).position));
@@ -275,4 +279,103 @@ TEST(ArmPlanner, TheRetractPoseIsTheMachinesRetractedArm) {
   k.retract_boom_rad = 1.1;
   c.retract_boom_rad = 1.1;
   EXPECT_NO_THROW(ArmPlanner(HeapKinematics(k), c));
+}
+
+TEST(ArmPlanner, StemClearanceIsTheArmsDistanceBehindTheGripperFromTheStemSurface) {
+  // The arm straight out along +x, level (boom 0, dipper 0 so dipper and telescope in line):
+  // its axis runs at the boom pivot's height; a vertical stem 0.3 m to the side of it, beside
+  // the boom, is 0.3 m minus its radius from it; one beside the gripper zone (the last
+  // gripper_zone_m of the arm) is not counted.
+  HeapKinematics kin;
+  ArmPlanner planner(kin);
+  const auto& k = kin.config();
+  ArmJoints q;
+  q.boom_rad = 0.0;
+  q.dipper_rad = 0.0;
+  q.telescope_m = 0.5;
+  const double tip = k.boom_pivot_x_m + k.boom_length_m + k.dipper_length_m + q.telescope_m;
+  const Eigen::Vector3d up = Eigen::Vector3d::UnitZ();
+  EXPECT_NEAR(planner.stemClearance(0.0, q, {2.0, 0.3, 0.0}, up, 0.1), 0.2, 1e-9);
+  const double zone = planner.config().gripper_zone_m;
+  EXPECT_NEAR(planner.stemClearance(0.0, q, {tip - zone - 0.05, -0.4, 0.0}, up, 0.1), 0.3, 1e-9);
+  // Beside the gripper zone only: the nearest counted point is the zone's start, 0.5 m back.
+  EXPECT_NEAR(planner.stemClearance(0.0, q, {tip - zone + 0.5, 0.0, 0.0}, up, 0.1), 0.4, 1e-9);
+  // The cabin turned 90 deg: the same arm along +y.
+  EXPECT_NEAR(planner.stemClearance(M_PI / 2, q, {-0.3, 2.0, 0.0}, up, 0.1), 0.2, 1e-9);
+  EXPECT_THROW(planner.stemClearance(0.0, q, {2.0, 0.3, 0.0}, Eigen::Vector3d::Zero(), 0.1), InvalidArgument);
+}
+
+TEST(ArmPlanner, AFarTreeKeepsTheLowGraspAndThePreferredTelescope) {
+  // Where the arm stays clear of the stem anyway the grasp is the configured one.
+  HeapKinematics kin;
+  ArmPlanner planner(kin);
+  const ArmPlanResult r = planner.plan(0.0, folded(), {6.0, 0.0, 0.0}, 0.2);
+  ASSERT_TRUE(r.ok()) << r.reason;
+  EXPECT_DOUBLE_EQ(r.grasp_height_m, planner.config().grasp_height_m);
+  EXPECT_NEAR(r.trajectory.finalPosition()[kArmTelescope], planner.config().preferred_telescope_m, 1e-9);
+  EXPECT_GE(r.stem_clearance_m, planner.config().stem_clearance_m);
+}
+
+TEST(ArmPlanner, KeepsTheArmBehindTheGripperOffCloseAndLeaningStems) {
+  // Close trees put the dipper steep, its telescope's end 2 m above the grasp and a few
+  // decimetres from the stem's axis; a stem leaning towards the machine comes nearer still.
+  // Every plan grasps on the leaning axis; it keeps stem_clearance_m (from the stem and from
+  // it tipped towards the machine by tipping_margin_rad) where some grasp does (every
+  // vertical stem of up to 0.25 m radius here), never puts the arm's axis into the stem, and
+  // its reported clearance is no more than an independent sampling of the trajectory finds.
+  HeapKinematics kin;
+  ArmPlanner planner(kin);
+  const auto& c = planner.config();
+  int raised = 0, longer = 0;
+  for (double d = 4.0; d <= 6.01; d += 0.5) {
+    for (double radius : {0.15, 0.25, 0.35}) {
+      for (double lean : {0.0, 0.1, 0.2}) {
+        const Eigen::Vector3d axis(-std::sin(lean), 0.0, std::cos(lean));  // towards the machine (-x)
+        const ArmPlanResult r = planner.plan(0.0, folded(), {d, 0.0, 0.0}, radius, {}, axis);
+        ASSERT_TRUE(r.ok() || r.status == ArmPlanStatus::Collision) << d << " " << radius << " " << lean << ": " << r.reason;
+        if (!r.ok()) continue;
+        // On the leaning axis at the grasp height.
+        const Eigen::Vector3d on_axis = Eigen::Vector3d(d, 0.0, 0.0) + (r.grasp_height_m / axis.z()) * axis;
+        EXPECT_LT((r.grasp_pose.translation - on_axis).norm(), 1e-6) << d << " " << radius << " " << lean;
+        double sampled = 1e9;
+        const ArmTrajectory& t = r.trajectory;
+        for (double x = t.stageStart(ArmStage::Extend); x <= t.duration() + 1e-9; x += 0.02) {
+          const ArmVector p = t.sample(x).position;
+          sampled = std::min(sampled, planner.stemClearance(p[kArmCabin], armJointsOf(p), on_axis, axis, radius));
+        }
+        EXPECT_GE(sampled, r.stem_clearance_m - 0.01) << d << " " << radius << " " << lean;
+        if (lean == 0.0 && radius <= 0.25) EXPECT_GE(r.stem_clearance_m, c.stem_clearance_m) << d << " " << radius;
+        // A plan is refused (Collision) rather than put the arm's axis into the stem as it stands.
+        EXPECT_GT(sampled, 0.0) << d << " " << radius << " " << lean;
+        raised += r.grasp_height_m > c.grasp_height_m + 1e-9;
+        longer += t.finalPosition()[kArmTelescope] > c.preferred_telescope_m + 0.1;
+      }
+    }
+  }
+  EXPECT_GT(raised, 0);  // the scan covers grasps raised ...
+  EXPECT_GT(longer, 0);  // ... and taken with a longer telescope
+}
+
+TEST(ArmPlanner, RefusesAStemAxisNotPointingUpAndBadClearanceFields) {
+  HeapKinematics kin;
+  ArmPlanner planner(kin);
+  EXPECT_THROW(planner.plan(0.0, folded(), {5.0, 0.0, 0.0}, 0.2, {}, Eigen::Vector3d(1.0, 0.0, 0.2)), InvalidArgument);
+  EXPECT_THROW(planner.plan(0.0, folded(), {5.0, 0.0, 0.0}, 0.2, {}, Eigen::Vector3d(0.0, 0.0, -1.0)), InvalidArgument);
+  EXPECT_THROW(planner.plan(0.0, folded(), {5.0, 0.0, 0.0}, 0.2, {}, Eigen::Vector3d(0.0, 0.0, std::nan(""))),
+               InvalidArgument);
+  for (auto set : {+[](ArmPlannerConfig& c) { c.stem_clearance_m = -0.1; },
+                   +[](ArmPlannerConfig& c) { c.gripper_zone_m = std::nan(""); },
+                   +[](ArmPlannerConfig& c) { c.tipping_margin_rad = 0.6; }}) {
+    ArmPlannerConfig c;
+    set(c);
+    try {
+      c.validate();
+      ADD_FAILURE() << "accepted";
+    } catch (const InvalidArgument& e) {
+      const std::string what = e.what();
+      EXPECT_TRUE(what.find("stem_clearance_m") != std::string::npos || what.find("gripper_zone_m") != std::string::npos ||
+                  what.find("tipping_margin_rad") != std::string::npos)
+          << what;
+    }
+  }
 }

@@ -144,6 +144,24 @@ struct ArmPlannerConfig {
   double arm_accel_max = 0.5;  ///< boom and dipper (rad/s^2) and telescope (m/s^2) acceleration limit
   /// Gripper rotator speed limit (rad/s; simulator clamps at 1 rad/s).
   double gripper_yaw_rate_max_radps = 0.5;
+  /// The last stretch of the arm before its tip (m) that is the gripper: its link and the
+  /// open jaws, which close around the stem. HEAP: 1.2 m (the gripper hangs 0.8 m below the
+  /// tip and the jaws open 0.9 m wide; the simulator's machine takes the same stretch).
+  double gripper_zone_m = 1.2;
+  /// The rest of the arm (boom, dipper, telescope) keeps its axis this far (m) from the
+  /// target stem's surface through the extension and at the grasp: half the dipper's 0.3 m
+  /// plus 0.05 m for the detected axis's error at the grasp (at most 0.047 m in the mission
+  /// eval). A close tree puts the dipper steep and its telescope against the stem above the
+  /// jaws: the grasp is then taken with another telescope extension or higher on the stem
+  /// (up to grasp_height_max_m).
+  double stem_clearance_m = 0.2;
+  /// ... also from the stem tipped towards the machine by this (rad) about the grasp point:
+  /// the chassis, legs held, tips towards the extended arm after the plan, and the
+  /// controller holds the gripper on the stem, so in the base frame the stem leans towards
+  /// the machine by the tip. 0.1 rad: in the mission eval (alley 0.3 seed 3, tree t1) the
+  /// base stood pitched 0.098 and rolled 0.049 rad towards the stem when the telescope met
+  /// it (0.11 m of clearance left for the 0.11 m telescope; the plan had kept 0.29 m).
+  double tipping_margin_rad = 0.1;
 
   /// The fields for YAML and the CLI, by their C++ names.
   void visitFields(FieldVisitor& v);
@@ -179,6 +197,9 @@ struct ArmPlanResult {
   double grasp_height_m = 0.0;   ///< height above the trunk base actually used
   double grasp_offset_m = 0.0;   ///< grasp point short of the trunk axis (edge of the reach), else 0
   std::vector<Pose3> waypoints;  ///< gripper pose in base at every knot (for plots)
+  /// Smallest distance (m) of the arm's axis behind the gripper zone from the target stem's
+  /// surface over the extension and at the grasp (ArmPlannerConfig::stem_clearance_m).
+  double stem_clearance_m = 0.0;
   /// Whether status is Ok.
   bool ok() const { return status == ArmPlanStatus::Ok; }
 };
@@ -192,11 +213,23 @@ class ArmPlanner {
   /// The configuration (validated).
   const ArmPlannerConfig& config() const { return config_; }
 
-  /// Plans the grab of the trunk whose axis meets the ground at `trunk_base_in_base`.
-  /// InvalidArgument on non-finite input or a radius <= 0; expected failures come back
+  /// Plans the grab of the trunk whose axis meets the ground at `trunk_base_in_base` and
+  /// rises along `stem_axis_in_base` (its lean; vertical by default): the grasp point is on
+  /// that axis at the grasp height above the base point. Of the grasp heights and telescope
+  /// extensions that reach it, the lowest height and the extension nearest
+  /// preferred_telescope_m whose arm keeps stem_clearance_m from the stem (behind the
+  /// gripper zone) through the extension is taken; none does: the one that keeps the most,
+  /// and Collision if its arm would meet the stem. InvalidArgument on non-finite input, a
+  /// radius <= 0 or an axis more than 60 deg from the vertical; expected failures come back
   /// as a status.
   ArmPlanResult plan(double cabin_yaw_rad, const machine::ArmJoints& current, const Eigen::Vector3d& trunk_base_in_base,
-                     double trunk_radius_m, const ArmPlanObstacles& obstacles = ArmPlanObstacles{}) const;
+                     double trunk_radius_m, const ArmPlanObstacles& obstacles = ArmPlanObstacles{},
+                     const Eigen::Vector3d& stem_axis_in_base = Eigen::Vector3d::UnitZ()) const;
+  /// Smallest distance (m) of the arm's axis behind the gripper zone (boom, dipper,
+  /// telescope) from the surface of the stem of radius `trunk_radius_m` along the line
+  /// through `stem_point_in_base` along `stem_axis_in_base`, for the cabin yaw and joints.
+  double stemClearance(double cabin_yaw_rad, const machine::ArmJoints& joints, const Eigen::Vector3d& stem_point_in_base,
+                       const Eigen::Vector3d& stem_axis_in_base, double trunk_radius_m) const;
 
   /// Grasp reach: the largest horizontal distance from the slewing axis at which the
   /// gripper reaches a point `grasp_z_m` high (base frame) within every joint and cylinder
