@@ -53,13 +53,16 @@ struct GrabRun {
   bool held = false;                 // the jaws closed on the stem (the simulator's truth)
   double axis_error_m = 1e9;         // gripper to the true axis at its height, when closed
   double planned_clearance_m = 0.0;  // ArmPlanResult::stem_clearance_m
+  double grasp_height_m = 0.0;       // the plan's
+  double telescope_m = 0.0;          // the plan's at the grasp
   std::vector<sim::TrunkContact> contacts;
 };
 
 /// The grab as the mission makes it (plan, track on the stem's axis, close), the release
 /// (the jaws open for 2 s, the arm held) and the retract (joint space to the retract pose).
 /// `tell_the_lean`: the planner and the controller get the stem's axis (else the vertical).
-GrabRun grabReleaseRetract(double distance_m, double dbh_m, double lean_rad, bool tell_the_lean) {
+GrabRun grabReleaseRetract(double distance_m, double dbh_m, double lean_rad, bool tell_the_lean,
+                           const ArmPlannerConfig& config = ArmPlannerConfig{}) {
   const auto world = oneStem(distance_m, dbh_m, lean_rad);
   sim::SimulatedMachineConfig mc;
   mc.start_x_m = kX;
@@ -74,13 +77,15 @@ GrabRun grabReleaseRetract(double distance_m, double dbh_m, double lean_rad, boo
       tell_the_lean ? Eigen::Vector3d(0.0, -std::sin(lean_rad), std::cos(lean_rad)) : Eigen::Vector3d::UnitZ();
   const Eigen::Vector3d axis = s0.base_pose.rotation.inverse() * axis_map;
   const Eigen::Vector3d base = s0.base_pose.inverse().transform(Eigen::Vector3d(tree.position.x(), tree.position.y(), tree.base_z));
-  ArmPlanner planner(kin);
+  ArmPlanner planner(kin, config);
   GrabRun out;
   const ArmPlanResult plan = planner.plan(s0.cabin_yaw_rad, jointsOf(s0), base, 0.5 * dbh_m, {}, axis);
   out.planned = plan.ok();
   out.reason = plan.reason;
   if (!plan.ok()) return out;
   out.planned_clearance_m = plan.stem_clearance_m;
+  out.grasp_height_m = plan.grasp_height_m;
+  out.telescope_m = plan.trajectory.finalPosition()[kArmTelescope];
   ArmController controller(kin);
   controller.start(plan.trajectory, /*close_gripper_at_end=*/true, s0.base_pose, axis_map);
   machine::MachineCommand cmd;
@@ -121,6 +126,22 @@ GrabRun grabReleaseRetract(double distance_m, double dbh_m, double lean_rad, boo
   return out;
 }
 
+/// The planner as it chose before it kept the arm off the stem (025cc7b): the first
+/// reachable grasp height and the preferred telescope. With no clearance asked for and no
+/// tipping, the first candidate whose arm's axis is outside the stem is that one.
+ArmPlannerConfig firstReachableGrasp() {
+  ArmPlannerConfig c;
+  c.stem_clearance_m = 0.0;
+  c.tipping_margin_rad = 0.0;
+  return c;
+}
+
+bool telescopeTouched(const std::vector<sim::TrunkContact>& contacts) {
+  for (const auto& t : contacts)
+    if (t.part == "telescope") return true;
+  return false;
+}
+
 std::string describe(const std::vector<sim::TrunkContact>& contacts) {
   std::string s;
   for (const auto& t : contacts)
@@ -137,11 +158,13 @@ TEST(ArmStemClearance, AStemLeaningTowardsTheMachineIsGrabbedWithTheTelescopeOff
   // preferred telescope, the telescope presses the stem (the mission eval's touches: 8-74 kN
   // for seconds, grab to release); with its lean the planner takes a longer telescope or a
   // higher grasp on the same axis and nothing but the jaws meets it.
-  const GrabRun blind = grabReleaseRetract(4.5, 0.5, 0.1, /*tell_the_lean=*/false);
-  ASSERT_TRUE(blind.planned) << blind.reason;
-  bool telescope = false;
-  for (const auto& t : blind.contacts) telescope = telescope || t.part == "telescope";
-  EXPECT_TRUE(telescope) << "the case no longer needs the lean: " << describe(blind.contacts);
+  // The old grasp (the first reachable one, the stem taken as vertical, as 025cc7b's mission
+  // and planner made it): 1 m high at the preferred telescope, and the telescope presses the stem.
+  const GrabRun old = grabReleaseRetract(4.5, 0.5, 0.1, /*tell_the_lean=*/false, firstReachableGrasp());
+  ASSERT_TRUE(old.planned) << old.reason;
+  EXPECT_DOUBLE_EQ(old.grasp_height_m, ArmPlannerConfig{}.grasp_height_m);
+  EXPECT_NEAR(old.telescope_m, ArmPlannerConfig{}.preferred_telescope_m, 1e-9);
+  EXPECT_TRUE(telescopeTouched(old.contacts)) << "the case no longer presses the old grasp: " << describe(old.contacts);
 
   const GrabRun r = grabReleaseRetract(4.5, 0.5, 0.1, /*tell_the_lean=*/true);
   ASSERT_TRUE(r.planned) << r.reason;
@@ -157,7 +180,13 @@ TEST(ArmStemClearance, AStemLeaningTowardsTheMachineIsGrabbedWithTheTelescopeOff
 
 TEST(ArmStemClearance, ThickVerticalStemsCloseToTheMachineAreGrabbedWithoutATouch) {
   // Vertical stems from 4.3 m (the dipper at its steepest) out, up to the gripper's 0.8 m:
-  // grab, release and retract touch nothing but with the jaws.
+  // grab, release and retract touch nothing but with the jaws. The old grasp (1 m high at
+  // the preferred telescope) of the thickest at 4.3 m presses the telescope on it.
+  const GrabRun old = grabReleaseRetract(4.3, 0.7, 0.0, true, firstReachableGrasp());
+  ASSERT_TRUE(old.planned) << old.reason;
+  EXPECT_DOUBLE_EQ(old.grasp_height_m, ArmPlannerConfig{}.grasp_height_m);
+  EXPECT_NEAR(old.telescope_m, ArmPlannerConfig{}.preferred_telescope_m, 1e-9);
+  EXPECT_TRUE(telescopeTouched(old.contacts)) << "the case no longer presses the old grasp: " << describe(old.contacts);
   for (const double d : {4.3, 5.0}) {
     for (const double dbh : {0.5, 0.7}) {
       const GrabRun r = grabReleaseRetract(d, dbh, 0.0, true);

@@ -146,14 +146,18 @@ struct ArmPlannerConfig {
   double gripper_yaw_rate_max_radps = 0.5;
   /// The last stretch of the arm before its tip (m) that is the gripper: its link and the
   /// open jaws, which close around the stem. HEAP: 1.2 m (the gripper hangs 0.8 m below the
-  /// tip and the jaws open 0.9 m wide; the simulator's machine takes the same stretch).
+  /// tip and the jaws open 0.9 m wide). A copy of the simulator's kJawZoneM (the same
+  /// gripper): HeapKinematicsConfig, where the machine's geometry lives, has no jaw zone yet;
+  /// when it has, this is read from there.
   double gripper_zone_m = 1.2;
   /// The rest of the arm (boom, dipper, telescope) keeps its axis this far (m) from the
   /// target stem's surface through the extension and at the grasp: half the dipper's 0.3 m
-  /// plus 0.05 m for the detected axis's error at the grasp (at most 0.047 m in the mission
-  /// eval). A close tree puts the dipper steep and its telescope against the stem above the
-  /// jaws: the grasp is then taken with another telescope extension or higher on the stem
-  /// (up to grasp_height_max_m).
+  /// (a copy of HeapKinematicsConfig::dipper_radius_m, the thickest link behind the gripper
+  /// zone but the boom, which stays higher) plus 0.05 m for the detected axis's error at the
+  /// grasp (at most 0.047 m in the mission eval; 2 m higher a lean error adds 2 m x its
+  /// tangent, which the tipping margin below covers with it). A close tree puts the dipper
+  /// steep and its telescope against the stem above the jaws: the grasp is then taken with
+  /// another telescope extension or higher on the stem (up to grasp_height_max_m).
   double stem_clearance_m = 0.2;
   /// ... also from the stem tipped towards the machine by this (rad) about the grasp point:
   /// the chassis, legs held, tips towards the extended arm after the plan, and the
