@@ -245,21 +245,6 @@ class FollowPathTask final : public MissionTask {
       m_.pending = holdCommand();
       return TaskState::Succeeded;
     }
-    // The plan keeps the machine's body drive_body.clearance_m from the trunks and the
-    // drive layer keeps the footprint about as far: a machine that strays farther from the
-    // path than that (slip, a localization jump) is stopped and the approach replanned from
-    // where it is (the follower itself fails only at max_path_error_m, 2 m off).
-    const planning::HarvestPlannerConfig& pc = m_.planning->config();
-    if (st == control::TrackingStatus::Tracking && err > pc.drive_body.clearance_m) {
-      m_.pending = holdCommand();
-      std::ostringstream os;
-      os.setf(std::ios::fixed);
-      os.precision(3);
-      os << "off_corridor at " << m_.basePose().x << ", " << m_.basePose().y << ": " << err
-         << " m from the path, farther than the " << pc.drive_body.clearance_m
-         << " m the plan keeps from the trunks (drive_body.clearance_m): replan from here";
-      return failed("tracking_failed", os.str());
-    }
     if (control::trackingFailed(st)) {
       m_.pending = holdCommand();
       // Where the machine stopped, from the goal (the path's last pose, the approach pose)

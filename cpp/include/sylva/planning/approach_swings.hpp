@@ -13,7 +13,6 @@
 #include <Eigen/Core>
 #include <memory>
 #include <string>
-#include <utility>
 #include <vector>
 
 #include "sylva/core/config.hpp"
@@ -60,103 +59,6 @@ ScanSwings scanStationSwings(const GrabManoeuvreChecker* checker, const machine:
 /// the known ones (0 without any). InvalidArgument for a missing layer or a non-finite pose.
 Pose3 groundPose(const machine::HeapKinematics& kinematics, const mapping::GridMap& map, const std::string& layer,
                  const Pose2& pose);
-
-/// The poses the chassis can rest in at `pose` on the ground of `map`'s `layer` with its
-/// legs held (as the mission drives): on three of the four wheels' contacts at neutral
-/// flexion (HeapKinematics::neutralContactsXy), the fourth on or below their plane. A rigid
-/// chassis on uneven ground rocks between two such planes (on the two wheels of a diagonal
-/// and either of the others) and tilts further than the least-squares plane of groundPose():
-/// a wheel in a 0.4 m hollow beside a trunk rolled the simulated machine 10 deg where that
-/// plane gives 7. Fewer than four contacts on known ground: groundPose() alone.
-/// InvalidArgument as groundPose().
-std::vector<Pose3> restingPoses(const machine::HeapKinematics& kinematics, const mapping::GridMap& map,
-                                const std::string& layer, const Pose2& pose);
-
-/// What the drive's body test checks (DriveBodyCheck).
-struct DriveBodyConfig {
-  /// Test the driving machine's upper body (the cabin's box facing forward and the arm's links
-  /// in the retract pose) at every planned pose, tilted as the ground tilts the chassis,
-  /// against the map's trunks; off: the path footprint alone.
-  bool check = true;
-  /// The least horizontal distance (m) kept between the body and a trunk's surface: the
-  /// follower's distance from the path (its 99th percentile 0.27 m, at most 0.32 m, over the
-  /// 257 drives of the mission matrix at 025cc7b) and the map's trunk error. On level ground
-  /// the body with this clearance stays inside the path footprint (the cabin's 0.9 m half
-  /// width + 0.3 = the footprint's 1.2 m), so only a tilted chassis is refused more.
-  double clearance_m = 0.3;
-  /// The fields for YAML and the CLI, by their C++ names.
-  void visitFields(FieldVisitor& v) {
-    v.field("check", check);
-    v.field("clearance_m", clearance_m);
-  }
-  /// Throws InvalidArgument, naming the field, for a negative or non-finite clearance.
-  void validate() const;
-};
-
-/// The driving machine's upper body against the trunks (thread-safe). The path footprint holds
-/// the chassis and tyres, which stay near the ground; the cabin (1.8-3.2 m up) and the
-/// retracted arm (its elbow 5.5 m up) lean with the chassis, h sin(tilt) further out in the
-/// map than in the base's plane: on a 10 deg roll the cabin's top edge is 1.44 m beside the
-/// slewing axis, 0.24 m outside the 1.2 m footprint, and the simulated machine's cabin struck a
-/// trunk the path passed 0.4 m outside the footprint (uniform stand, 0.05 trees/m^2, seed 3).
-/// A trunk is a vertical cylinder as tall as the machine, so the body meets it where the
-/// body's outline seen from above (the box's tilted corners' convex hull, the links' tilted
-/// segments as capsules) meets the trunk's disc; tested at every resting pose (restingPoses)
-/// of the elevation layer of the map, a flat ground at 0 without it.
-class DriveBodyCheck {
- public:
-  /// Where the drive starts: the trunks the body is already nearer to than the clearance,
-  /// with that distance (a drive must never come nearer to them than it stands).
-  struct Start {
-    std::vector<std::pair<std::size_t, double>> near;  ///< trunk index, body distance (m)
-  };
-  /// `trunks` the map's (trunksFromStemLayer); `arm` the retract pose the machine drives in;
-  /// the links' radii those of `links` (GrabCheckConfig: the grab check's capsules); the
-  /// elevation layer `elevation_layer` of `map` is copied, each cell the median of the ground
-  /// under a tyre about it (its diameter square, every 0.2 m: a map's elevation holds single
-  /// cells of stones, stems' edges and brush, 0.2 m and more above the ground in 1 % of a
-  /// simulated stand's cells, and one under a wheel would tilt a plane through three).
-  /// InvalidArgument for an invalid config or a non-finite joint.
-  DriveBodyCheck(std::vector<Trunk> trunks, const machine::HeapKinematics& kinematics, const mapping::GridMap& map,
-                 const std::string& elevation_layer, const machine::ArmJoints& arm, const GrabCheckConfig& links,
-                 const DriveBodyConfig& config = {});
-  /// The body's least horizontal distance (m) to each trunk near it at `pose` over the
-  /// resting poses (negative: they overlap), as (trunk index, distance) for the trunks nearer
-  /// than the clearance; empty when none is.
-  std::vector<std::pair<std::size_t, double>> near(const Pose2& pose) const;
-  /// The start's allowance (near() at the start pose).
-  Start atStart(const Pose2& pose) const { return Start{near(pose)}; }
-  /// Whether the body keeps the clearance from every trunk at `pose`; with `start`, a trunk
-  /// the start is nearer to keeps the start's distance instead.
-  bool isFree(const Pose2& pose, const Start* start = nullptr) const;
-  /// The least distance (m) of the body to any trunk at `pose` (+inf when none is within the
-  /// body's reach plus the clearance): for tests and logs.
-  double clearance(const Pose2& pose) const;
-  /// The trunks tested.
-  const std::vector<Trunk>& trunks() const { return trunks_; }
-  /// The configuration (validated).
-  const DriveBodyConfig& config() const { return config_; }
-
- private:
-  std::vector<std::pair<std::size_t, double>> distances(const Pose2& pose, double within_m) const;
-  std::vector<Trunk> trunks_;
-  machine::HeapKinematics kinematics_;
-  mapping::GridMap elevation_;
-  std::string layer_;
-  bool has_elevation_ = false;
-  DriveBodyConfig config_;
-  std::vector<Eigen::Vector3d> box_;                                    // the cabin box's corners (base frame)
-  std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>> links_;      // link segments (base frame)
-  std::vector<double> link_radius_;
-  double reach_xy_ = 0.0;   // the body's farthest horizontal point from the slewing axis, level
-  double top_z_ = 0.0;      // the body's highest point above the base origin
-  double max_trunk_radius_ = 0.0;
-  // Trunks bucketed on a square grid (cell_m_) for the per-pose search.
-  Eigen::Vector2d grid_min_ = Eigen::Vector2d::Zero();
-  double cell_m_ = 2.0;
-  int nx_ = 0, ny_ = 0;
-  std::vector<std::vector<std::size_t>> buckets_;
-};
 
 /// What the approach poses' swing test checks (ApproachSwingCheck). HarvestMissionConfig::
 /// harvestPlanner() sets these from the mission's own scan, arm and swing settings, so the
