@@ -164,6 +164,43 @@ TEST(BasePlanner, AReferenceHeadingsCandidatesComeFirstAndThoseAroundTheStartsHe
   EXPECT_EQ(blocked.attempts, 1);
 }
 
+TEST(BasePlanner, AReferenceHeadingsFailedAttemptIsMergedIntoTheStartsOne) {
+  // The tree inside a closed ring of trunks (10 m radius), the start outside: the candidates
+  // around the reference heading and those around the start's heading both fit inside the
+  // ring and neither set can be reached. The merged result is the start heading's attempt
+  // with both counted: two attempts, proven unreachable only because both sets are, and the
+  // reference's failure named in the message.
+  std::vector<plantest::Circle> ring;
+  const Eigen::Vector2d tree(40, 15);
+  for (int k = 0; k < 180; ++k) {
+    const double a = 2.0 * M_PI * k / 180.0;
+    ring.push_back({tree.x() + 10.0 * std::cos(a), tree.y() + 10.0 * std::sin(a), 0.3});
+  }
+  const mapping::GridMap map = circleMap(60, 30, 0.2, ring);
+  BasePlannerConfig cfg = quickConfig("hybrid_astar", true);
+  cfg.approach.num_headings = 8;
+  ASSERT_TRUE(cfg.reachability_check);
+  const BasePlanner planner(kModel, cfg);
+  const FootprintChecker checker(map);
+  const Pose2 start(8, 15, 0.0);
+  const PlanResult own = planner.plan(checker, start, tree);
+  ASSERT_EQ(own.status, PlanStatus::NoPath) << own.message;
+  ASSERT_TRUE(own.proven_unreachable) << own.message;
+  ASSERT_GT(own.approach.poses.size(), 0u);
+  const double turned = M_PI / 8.0;
+  const PlanResult merged = planner.plan(checker, start, tree, turned);
+  EXPECT_EQ(merged.status, PlanStatus::NoPath);
+  EXPECT_EQ(merged.attempts, 2);
+  EXPECT_TRUE(merged.proven_unreachable) << merged.message;
+  EXPECT_DOUBLE_EQ(merged.candidates_yaw_rad, 0.0);  // the start heading's attempt is the result
+  EXPECT_NE(merged.message.find("the candidates around the reference heading"), std::string::npos) << merged.message;
+  EXPECT_NE(merged.message.find(std::to_string(turned)), std::string::npos) << merged.message;
+  EXPECT_NE(merged.message.find("no_path"), std::string::npos) << merged.message;
+  // The merged clock covers both attempts' candidate generation.
+  EXPECT_GT(merged.t_approach_s, 0.0);
+  EXPECT_GE(merged.t_total_s, merged.t_approach_s);
+}
+
 TEST(BasePlanner, SeededPlansAreReproducible) {
   const mapping::GridMap map = smallForest();
   BasePlannerConfig cfg = quickConfig("rrtconnect");
