@@ -96,10 +96,12 @@ struct MachineSweepConfig {
   /// Stalled: |cabin yaw rate| below slew_stall_rate_radps for slew_stall_s.
   double slew_stall_rate_radps = 0.02;
   double slew_stall_s = 0.5;  ///< see slew_stall_rate_radps
-  /// Tuck the arm before the slew: the transport pose (boom 0.6, dipper -2.0 rad) puts the
-  /// dipper on a ~3.9 m circle around the slew axis, where it hits the trunks beside the tree
-  /// being scanned (measured in the simulator, docs/perception.md). Boom up 1.0 rad, dipper
-  /// folded -2.6 rad (inside the M545 limits 1.2 / -2.7), telescope in: tip at ~2.4 m.
+  /// Tuck the arm before the slew: the sweep may begin with the arm anywhere, and an arm held
+  /// out (a transport pose with the dipper hanging, boom 0.6, dipper -2.0 rad) puts the dipper
+  /// on a ~3.9 m circle around the slew axis, where it hits the trunks beside the tree being
+  /// scanned (measured in the simulator, docs/perception.md). Boom up 1.0 rad, dipper folded
+  /// -2.6 rad (inside the M545 limits 1.2 / -2.7), telescope in: tip at ~2.4 m, near the
+  /// machine file's retract pose (HeapKinematics::retractPose, 1.15 / -2.55 rad).
   bool tuck_arm = true;
   double tuck_boom_rad = 1.0;     ///< boom angle of the tuck pose
   double tuck_dipper_rad = -2.6;  ///< dipper angle of the tuck pose
