@@ -160,11 +160,13 @@ struct ArmPlannerConfig {
   /// another telescope extension or higher on the stem (up to grasp_height_max_m).
   double stem_clearance_m = 0.2;
   /// ... also from the stem tipped towards the machine by this (rad) about the grasp point:
-  /// the chassis, legs held, tips towards the extended arm after the plan, and the
-  /// controller holds the gripper on the stem, so in the base frame the stem leans towards
-  /// the machine by the tip. 0.1 rad: in the mission eval (alley 0.3 seed 3, tree t1) the
+  /// the stem may lean towards the machine in the true base frame by more than the plan saw
+  /// (the base pose estimate's roll and pitch off the truth, or the chassis, legs held,
+  /// tipping towards the extended arm after the plan; the controller holds the gripper on
+  /// the stem either way). 0.1 rad: in the mission eval (alley 0.3 seed 3, tree t1) the true
   /// base stood pitched 0.098 and rolled 0.049 rad towards the stem when the telescope met
-  /// it (0.11 m of clearance left for the 0.11 m telescope; the plan had kept 0.29 m).
+  /// it, leaving 0.11 m of clearance for the 0.11 m telescope where the plan (on the
+  /// estimate, without this margin) had kept 0.29 m.
   double tipping_margin_rad = 0.1;
 
   /// The fields for YAML and the CLI, by their C++ names.
