@@ -151,7 +151,7 @@ def test_the_terrain_grid_holds_a_listed_base_outside_the_stand(stand_dir, tmp_p
     with pytest.raises(ValueError, match="resolution must be a positive number"):
         moved.terrain_grid_extent(0.0)
     # A bad cell size is refused before the folder is begun.
-    for bad in (0.0, -0.25, float("nan")):
+    for bad in (0.0, -0.25, float("nan"), "fine"):
         target = tmp_path / "bad_resolution"
         with pytest.raises(ValueError, match=r"grid_resolution_m \(--grid-resolution"):
             moved.write(str(target), grid_resolution_m=bad)

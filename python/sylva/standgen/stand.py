@@ -154,8 +154,11 @@ class Stand:
         """Writes the folder (see the module docstring); returns the file paths."""
         if las_classes not in ("none", "asprs"):
             raise ValueError("las_classes must be 'none' or 'asprs', got '{}'".format(las_classes))
-        if not (isinstance(grid_resolution_m, (int, float)) and np.isfinite(grid_resolution_m)
-                and grid_resolution_m > 0.0):
+        try:
+            resolution = float(grid_resolution_m)
+        except (TypeError, ValueError):
+            resolution = float("nan")
+        if not (np.isfinite(resolution) and resolution > 0.0):
             # Refused before any file is written: a folder is written whole or not at all.
             raise ValueError("grid_resolution_m (--grid-resolution, the cell size of terrain.asc) must be a positive "
                              "number of metres, got {!r}".format(grid_resolution_m))
