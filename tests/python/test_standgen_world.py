@@ -146,7 +146,13 @@ def test_the_terrain_grid_holds_a_listed_base_outside_the_stand(stand_dir, tmp_p
     np.testing.assert_allclose(h[0], moved.terrain_height(xs, np.full_like(xs, y_ll + 0.5 * cs)), atol=1e-4)
     world, stems = standgen_world.load_world(folder, FRAME)
     np.testing.assert_allclose(world.trees[0].position, np.array([rec["base_x"], rec["base_y"]]) - FRAME[:2], atol=1e-9)
-    # No base outside on the other sides: the grid ends where the stand's whole cells do.
+    # On every side the grid holds the stand and every base, and one cell less would not: the
+    # fewest whole cells (the north, east and west sides have no base outside the stand).
+    bases = np.array([[r["base_x"], r["base_y"]] for r in moved.stems])
+    need_lo = np.minimum(ORIGIN[:2], bases.min(axis=0))
+    need_hi = np.maximum(ORIGIN[:2] + np.array([24.0, 20.0]), bases.max(axis=0))
+    assert np.all(grid_lo <= need_lo) and np.all(grid_lo + 0.25 > need_lo)
+    assert np.all(grid_hi >= need_hi) and np.all(grid_hi - 0.25 < need_hi)
     assert grid_hi[1] == pytest.approx(stand.terrain_grid_extent(0.25)[1][1])
     with pytest.raises(ValueError, match="resolution must be a positive number"):
         moved.terrain_grid_extent(0.0)
