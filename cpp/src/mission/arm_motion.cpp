@@ -34,7 +34,7 @@ machine::ArmJoints retractPose(const planning::ArmPlannerConfig& c) {
 
 planning::ArmTrajectory retractTrajectory(const machine::HeapKinematics& kin, const planning::ArmPlannerConfig& c,
                                           const machine::MachineState& state, double forward_cabin_rad) {
-  const ArmVector q0 = planning::armVector(state.cabin_yaw_rad, jointsOf(state));
+  const ArmVector q0 = planning::armVector(state.cabin_yaw_rad, machine::armJoints(state));
   // Stage 1: the arm to the planner's retract pose, cabin held.
   ArmVector q1 = q0;
   q1[planning::kArmBoom] = c.retract_boom_rad;
@@ -121,7 +121,9 @@ ArmMotion::ArmMotion(const machine::HeapKinematics& kinematics, const planning::
   }
 }
 
-Pose3 ArmMotion::gripperInBase(const machine::MachineState& s) const { return kin_.gripperInBase(s.cabin_yaw_rad, jointsOf(s)); }
+Pose3 ArmMotion::gripperInBase(const machine::MachineState& s) const {
+  return kin_.gripperInBase(s.cabin_yaw_rad, machine::armJoints(s));
+}
 
 bool ArmMotion::startRetract(const machine::MachineState& state, std::string& why,
                              const planning::ArmPlanObstacles& obstacles, double clearance_m) {
@@ -164,7 +166,7 @@ bool ArmMotion::inDrivingPosition(const machine::MachineState& state, std::strin
   const control::ArmControllerConfig& t = controller_.config();
   const machine::ArmJoints retracted = retractPose(planner_.config());
   const double cabin = wrapAngle(state.cabin_yaw_rad);
-  const double off = (kin_.gripperInCabin(jointsOf(state)) - kin_.gripperInCabin(retracted)).norm();
+  const double off = (kin_.gripperInCabin(machine::armJoints(state)) - kin_.gripperInCabin(retracted)).norm();
   if (std::abs(cabin) <= 2.0 * t.yaw_tolerance_rad && off <= 2.0 * t.position_tolerance_m) return true;
   std::ostringstream os;
   os.precision(3);
@@ -188,7 +190,7 @@ bool ArmMotion::startGrab(const machine::MachineState& state, const Eigen::Vecto
                           double clearance_m, double target_radius_m, const Eigen::Vector3d& stem_axis_in_map) {
   kind_ = Kind::None;
   try {
-    plan_ = planner_.plan(state.cabin_yaw_rad, jointsOf(state), trunk_base_in_base, trunk_radius_m, obstacles,
+    plan_ = planner_.plan(state.cabin_yaw_rad, machine::armJoints(state), trunk_base_in_base, trunk_radius_m, obstacles,
                           state.base_pose.rotation.inverse() * stem_axis_in_map);
   } catch (const std::exception& e) {
     why = e.what();

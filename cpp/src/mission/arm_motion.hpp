@@ -17,16 +17,6 @@
 
 namespace sylva::mission {
 
-/// The arm joints of a machine state (its boom, dipper, telescope and gripper yaw).
-inline machine::ArmJoints jointsOf(const machine::MachineState& s) {
-  machine::ArmJoints q;
-  q.boom_rad = s.arm.boom_rad;
-  q.dipper_rad = s.arm.dipper_rad;
-  q.telescope_m = s.arm.telescope_m;
-  q.gripper_yaw_rad = s.arm.gripper_yaw_rad;
-  return q;
-}
-
 /// Rest-to-rest cubic segments from the current joints to the planner's retract pose
 /// (cabin held, gripper yaw to 0 as the planner's retract stage does), then the cabin back
 /// to face forward (the driving position), their durations stretched until the planner's

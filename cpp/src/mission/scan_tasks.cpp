@@ -56,8 +56,9 @@ class ScanTreeTask final : public MissionTask {
       // The tree scanned is left out by what is known of it: its map position and radius.
       const planning::TargetStem scanned(t->position_m,
                                          m_.treeDbhKnown() ? m_.treeDbhRadius() : std::numeric_limits<double>::quiet_NaN());
-      const planning::ScanSwings swings = planning::scanStationSwings(
-          checker, m_.kin, m_.state.base_pose, jointsOf(m_.state), yaw_, stations, scanned, m_.config.swing_clearance_m);
+      const planning::ScanSwings swings =
+          planning::scanStationSwings(checker, m_.kin, m_.state.base_pose, machine::armJoints(m_.state), yaw_, stations,
+                                      scanned, m_.config.swing_clearance_m);
       if (checker != nullptr) {
         values_["stations_free"] = static_cast<double>(swings.yaws.size());
         values_["swing_ways_tried"] = static_cast<double>(swings.ways_tried);

@@ -14,15 +14,6 @@ using sylva::machine::ArmJoints;
 using sylva::machine::HeapKinematics;
 
 namespace {
-ArmJoints jointsOf(const machine::MachineState& s) {
-  ArmJoints q;
-  q.boom_rad = s.arm.boom_rad;
-  q.dipper_rad = s.arm.dipper_rad;
-  q.telescope_m = s.arm.telescope_m;
-  q.gripper_yaw_rad = s.arm.gripper_yaw_rad;
-  return q;
-}
-
 // A machine whose arm and cabin never move (valves stuck): the controller must see a stall.
 class StuckArmMachine final : public machine::Machine {
  public:
@@ -55,7 +46,7 @@ TEST(ArmController, GrabsATreeInTheSimulator) {
   const machine::MachineState s0 = sim.state();
   ArmPlanner planner(kin);
   // A tree 4.5 m away to the left: turn the cabin 90 deg, extend (the arm starts retracted).
-  const ArmPlanResult plan = planner.plan(s0.cabin_yaw_rad, jointsOf(s0), {0.0, 4.5, 0.0}, 0.2);
+  const ArmPlanResult plan = planner.plan(s0.cabin_yaw_rad, machine::armJoints(s0), {0.0, 4.5, 0.0}, 0.2);
   ASSERT_TRUE(plan.ok()) << plan.reason;
   ArmController controller(kin);
   const ArmTrackResult r = controller.run(sim, plan.trajectory, /*close_gripper_at_end=*/true);
@@ -69,7 +60,7 @@ TEST(ArmController, GrabsATreeInTheSimulator) {
   EXPECT_LT(r.duration_s, plan.trajectory.duration() + 10.0);
   // The measured gripper really is at the planned grasp pose (independent of the controller's errors).
   const machine::MachineState s1 = sim.state();
-  const Pose3 g = kin.gripperInBase(s1.cabin_yaw_rad, jointsOf(s1));
+  const Pose3 g = kin.gripperInBase(s1.cabin_yaw_rad, machine::armJoints(s1));
   EXPECT_LT((g.translation - plan.grasp_pose.translation).norm(), 0.05);
   ASSERT_FALSE(r.samples.empty());
   // The simulator starts with the arm retracted (HeapKinematics::retractPose): the plan turns first.
@@ -82,7 +73,7 @@ TEST(ArmController, ReportsAStallWhenTheArmDoesNotMove) {
   StuckArmMachine m;
   HeapKinematics kin;
   ArmPlanner planner(kin);
-  const ArmPlanResult plan = planner.plan(0.0, jointsOf(m.state()), {5.0, 0.0, 0.0}, 0.2);
+  const ArmPlanResult plan = planner.plan(0.0, machine::armJoints(m.state()), {5.0, 0.0, 0.0}, 0.2);
   ASSERT_TRUE(plan.ok()) << plan.reason;
   ArmController controller(kin);
   const ArmTrackResult r = controller.run(m, plan.trajectory);
@@ -94,7 +85,7 @@ TEST(ArmController, MachineNotAutonomousIsAFault) {
   StuckArmMachine m;
   m.state_.mode = machine::MachineMode::Manual;
   HeapKinematics kin;
-  const ArmPlanResult plan = ArmPlanner(kin).plan(0.0, jointsOf(m.state()), {5.0, 0.0, 0.0}, 0.2);
+  const ArmPlanResult plan = ArmPlanner(kin).plan(0.0, machine::armJoints(m.state()), {5.0, 0.0, 0.0}, 0.2);
   ASSERT_TRUE(plan.ok());
   ArmController controller(kin);
   machine::MachineCommand cmd;
@@ -113,7 +104,7 @@ TEST(ArmController, SimulatedJammedValveIsAStall) {
   const HeapKinematics& kin = sim.kinematics();
   sim.run(10);
   const machine::MachineState s0 = sim.state();
-  const ArmPlanResult plan = ArmPlanner(kin).plan(s0.cabin_yaw_rad, jointsOf(s0), {6.0, 0.0, 0.0}, 0.2);
+  const ArmPlanResult plan = ArmPlanner(kin).plan(s0.cabin_yaw_rad, machine::armJoints(s0), {6.0, 0.0, 0.0}, 0.2);
   ASSERT_TRUE(plan.ok()) << plan.reason;
   sim::SimFault jam;
   jam.kind = sim::SimFaultKind::ArmStall;
@@ -135,7 +126,7 @@ double grabWhileTheBaseMoves(bool hold_in_map, double& base_travel_m, ArmTrackin
   const HeapKinematics& kin = sim.kinematics();
   sim.run(20);
   const machine::MachineState s0 = sim.state();
-  const ArmPlanResult plan = ArmPlanner(kin).plan(s0.cabin_yaw_rad, jointsOf(s0), {0.0, 4.5, 0.0}, 0.2);
+  const ArmPlanResult plan = ArmPlanner(kin).plan(s0.cabin_yaw_rad, machine::armJoints(s0), {0.0, 4.5, 0.0}, 0.2);
   EXPECT_TRUE(plan.ok()) << plan.reason;
   const Eigen::Vector3d grasp_in_map = s0.base_pose.transform(plan.grasp_pose.translation);
   ArmController controller(kin);
@@ -158,7 +149,8 @@ double grabWhileTheBaseMoves(bool hold_in_map, double& base_travel_m, ArmTrackin
   status = controller.status();
   const machine::MachineState s1 = sim.state();
   base_travel_m = (s1.base_pose.translation - s0.base_pose.translation).head<2>().norm();
-  const Eigen::Vector3d gripper = s1.base_pose.transform(kin.gripperInBase(s1.cabin_yaw_rad, jointsOf(s1)).translation);
+  const Eigen::Vector3d gripper =
+      s1.base_pose.transform(kin.gripperInBase(s1.cabin_yaw_rad, machine::armJoints(s1)).translation);
   return (gripper - grasp_in_map).head<2>().norm();
 }
 }  // namespace
@@ -181,7 +173,7 @@ TEST(ArmController, HoldsTheGraspPointInTheMapWhileTheBaseMoves) {
 TEST(ArmController, RejectsANonFiniteMapAnchor) {
   HeapKinematics kin;
   StuckArmMachine m;
-  const ArmPlanResult plan = ArmPlanner(kin).plan(0.0, jointsOf(m.state()), {5.0, 0.0, 0.0}, 0.2);
+  const ArmPlanResult plan = ArmPlanner(kin).plan(0.0, machine::armJoints(m.state()), {5.0, 0.0, 0.0}, 0.2);
   ASSERT_TRUE(plan.ok());
   ArmController controller(kin);
   Pose3 bad;
@@ -205,7 +197,7 @@ TEST(ArmController, GrabsAcrossASlopeWithTheArmAlongTheContour) {
   sim.run(20);
   const machine::MachineState s0 = sim.state();
   ASSERT_GT(std::abs(s0.imu.pitch_rad), 0.15);  // really standing on the slope
-  const ArmPlanResult plan = ArmPlanner(kin).plan(s0.cabin_yaw_rad, jointsOf(s0), {0.0, 5.5, 0.0}, 0.25);
+  const ArmPlanResult plan = ArmPlanner(kin).plan(s0.cabin_yaw_rad, machine::armJoints(s0), {0.0, 5.5, 0.0}, 0.25);
   ASSERT_TRUE(plan.ok()) << plan.reason;
   ArmController controller(kin);
   const ArmTrackResult r = controller.run(sim, plan.trajectory, /*close_gripper_at_end=*/true);
@@ -219,7 +211,7 @@ namespace {
 // A grab of a trunk 5 m to the left planned on a level base at the origin, and the machine's
 // arm and cabin put at the plan's final joints (the gripper at the planned grasp).
 ArmPlanResult planAndStandAtTheGoal(const HeapKinematics& kin, StuckArmMachine& m) {
-  const ArmPlanResult plan = ArmPlanner(kin).plan(0.0, jointsOf(m.state()), {0.0, 5.0, 0.0}, 0.2);
+  const ArmPlanResult plan = ArmPlanner(kin).plan(0.0, machine::armJoints(m.state()), {0.0, 5.0, 0.0}, 0.2);
   if (!plan.ok()) return plan;
   const planning::ArmVector goal = plan.trajectory.finalPosition();
   m.state_.cabin_yaw_rad = goal[kArmCabin];
@@ -246,7 +238,7 @@ TEST(ArmController, HoldsTheGraspOnTheStemAxisNotAtAMapHeightWhenTheBaseTilts) {
   ASSERT_TRUE(plan.ok()) << plan.reason;
   const double tilt = 0.05;
   m.state_.base_pose.rotation = Eigen::Quaterniond(Eigen::AngleAxisd(tilt, Eigen::Vector3d::UnitX()));
-  const Eigen::Vector3d g = kin.gripperInBase(m.state_.cabin_yaw_rad, jointsOf(m.state())).translation;
+  const Eigen::Vector3d g = kin.gripperInBase(m.state_.cabin_yaw_rad, machine::armJoints(m.state())).translation;
   ASSERT_GT(g.y(), 4.5);  // the gripper at the planned grasp, to the left
   const Eigen::Vector3d g_map = m.state_.base_pose.transform(g);
   const double horizontal = (g_map - g).head<2>().norm();  // the planned point in the map: g (level base)
@@ -273,7 +265,8 @@ TEST(ArmController, SlidesTheGraspAlongALeaningStemAndNoFurtherThanItsBound) {
   StuckArmMachine m;
   const ArmPlanResult plan = planAndStandAtTheGoal(kin, m);
   ASSERT_TRUE(plan.ok()) << plan.reason;
-  const Eigen::Vector3d g = kin.gripperInBase(m.state_.cabin_yaw_rad, jointsOf(m.state())).translation;  // planned, in the map
+  // planned, in the map
+  const Eigen::Vector3d g = kin.gripperInBase(m.state_.cabin_yaw_rad, machine::armJoints(m.state())).translation;
   const double lean = 19.0 * M_PI / 180.0;
   const Eigen::Vector3d axis(std::sin(lean), 0.0, std::cos(lean));  // leaning along +x, across the arm
   const Eigen::Quaterniond roll(Eigen::AngleAxisd(0.05, Eigen::Vector3d::UnitX()));

@@ -19,15 +19,6 @@ using namespace sylva::planning;
 namespace {
 constexpr double kX = 15.0, kY = 15.0;
 
-machine::ArmJoints jointsOf(const machine::MachineState& s) {
-  machine::ArmJoints q;
-  q.boom_rad = s.arm.boom_rad;
-  q.dipper_rad = s.arm.dipper_rad;
-  q.telescope_m = s.arm.telescope_m;
-  q.gripper_yaw_rad = s.arm.gripper_yaw_rad;
-  return q;
-}
-
 /// Flat ground with one stem `distance_m` to the machine's left (+y), leaning `lean_rad`
 /// towards the machine (-y).
 std::shared_ptr<const sim::ForestWorld> oneStem(double distance_m, double dbh_m, double lean_rad) {
@@ -79,7 +70,7 @@ GrabRun grabReleaseRetract(double distance_m, double dbh_m, double lean_rad, boo
   const Eigen::Vector3d base = s0.base_pose.inverse().transform(Eigen::Vector3d(tree.position.x(), tree.position.y(), tree.base_z));
   ArmPlanner planner(kin, config);
   GrabRun out;
-  const ArmPlanResult plan = planner.plan(s0.cabin_yaw_rad, jointsOf(s0), base, 0.5 * dbh_m, {}, axis);
+  const ArmPlanResult plan = planner.plan(s0.cabin_yaw_rad, machine::armJoints(s0), base, 0.5 * dbh_m, {}, axis);
   out.planned = plan.ok();
   out.reason = plan.reason;
   if (!plan.ok()) return out;
@@ -99,7 +90,8 @@ GrabRun grabReleaseRetract(double distance_m, double dbh_m, double lean_rad, boo
   out.held = !sim.heldTreeIds().empty();
   {
     const machine::MachineState s = sim.state();
-    const Eigen::Vector3d g = sim.truePose().transform(kin.gripperInBase(s.cabin_yaw_rad, jointsOf(s)).translation);
+    const Eigen::Vector3d g =
+        sim.truePose().transform(kin.gripperInBase(s.cabin_yaw_rad, machine::armJoints(s)).translation);
     const double along = (g.z() - tree.base_z) / std::cos(lean_rad);
     const Eigen::Vector3d on_axis = Eigen::Vector3d(tree.position.x(), tree.position.y(), tree.base_z) +
                                     along * Eigen::Vector3d(0.0, -std::sin(lean_rad), std::cos(lean_rad));
@@ -113,7 +105,7 @@ GrabRun grabReleaseRetract(double distance_m, double dbh_m, double lean_rad, boo
   sim.run(200);
   // The retract: a straight joint-space segment to the planner's retract pose.
   const machine::MachineState s1 = sim.state();
-  const ArmVector from = armVector(s1.cabin_yaw_rad, jointsOf(s1));
+  const ArmVector from = armVector(s1.cabin_yaw_rad, machine::armJoints(s1));
   ArmVector to = from;
   to[kArmBoom] = planner.config().retract_boom_rad;
   to[kArmDipper] = planner.config().retract_dipper_rad;

@@ -111,6 +111,24 @@ TEST(HeapKinematics, ArmReachAndIkRoundTrip) {
   EXPECT_EQ(k.armIk(Eigen::Vector3d(12.0, 0.0, 1.0)).status, IkStatus::OutOfReach);
 }
 
+TEST(HeapKinematics, ArmJointsOfAStateAreItsFourJoints) {
+  MachineState s;
+  s.arm.boom_rad = 0.61;
+  s.arm.dipper_rad = -1.93;
+  s.arm.telescope_m = 0.37;
+  s.arm.gripper_yaw_rad = -0.42;
+  s.arm.gripper_roll_rad = 0.2;  // hangs free: not a joint of the model
+  s.cabin_yaw_rad = 1.1;         // the cabin is no arm joint either
+  const ArmJoints q = armJoints(s);
+  EXPECT_EQ(q.boom_rad, 0.61);
+  EXPECT_EQ(q.dipper_rad, -1.93);
+  EXPECT_EQ(q.telescope_m, 0.37);
+  EXPECT_EQ(q.gripper_yaw_rad, -0.42);
+  // The forward kinematics of the state: the gripper's yaw is the cabin's plus the rotator's.
+  const HeapKinematics k;
+  EXPECT_NEAR(wrapAngle(k.gripperInBase(s.cabin_yaw_rad, q).rpy().z() - (1.1 - 0.42)), 0.0, 1e-12);
+}
+
 TEST(HeapKinematics, ArmJacobianMatchesFiniteDifferences) {
   HeapKinematics k;
   ArmJoints q;

@@ -48,11 +48,7 @@ TEST(MachineBodyShapes, FollowTheJointState) {
   auto shapes = machineBodyShapes(kin, st);
   ASSERT_EQ(shapes.size(), 2u + 8u + 3u);
   // The gripper position of the kinematic model lies in the gripper shape, at the cabin yaw.
-  machine::ArmJoints q;
-  q.boom_rad = st.arm.boom_rad;
-  q.dipper_rad = st.arm.dipper_rad;
-  q.telescope_m = st.arm.telescope_m;
-  const Eigen::Vector3d g = kin.gripperInBase(st.cabin_yaw_rad, q).translation;
+  const Eigen::Vector3d g = kin.gripperInBase(st.cabin_yaw_rad, machine::armJoints(st)).translation;
   EXPECT_TRUE(anyContains(shapes, g, "gripper"));
   // Every wheel centre is inside its wheel shape, every hip inside its leg.
   for (int i = 0; i < machine::kLegCount; ++i) {

@@ -48,11 +48,7 @@ Eigen::Vector2d jawPoint() {
   static const Eigen::Vector2d point = [] {
     SimulatedMachine sim(machineConfig(), HeapKinematicsConfig{}, standWith({}));
     const MachineState s = sim.state();
-    ArmJoints q;
-    q.boom_rad = s.arm.boom_rad;
-    q.dipper_rad = s.arm.dipper_rad;
-    q.telescope_m = s.arm.telescope_m;
-    q.gripper_yaw_rad = s.arm.gripper_yaw_rad;
+    const ArmJoints q = armJoints(s);
     return Eigen::Vector2d(
         sim.truePose().transform(sim.kinematics().gripperInBase(s.cabin_yaw_rad, q).translation).head<2>());
   }();

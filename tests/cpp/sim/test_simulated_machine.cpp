@@ -308,12 +308,8 @@ TEST(SimulatedMachine, ArmAndCabinRespectLimits) {
     if (i > 0) sim.command(c);  // renewed every cycle, as a controller does
     sim.advance();
     const auto s = sim.state();
-    ArmJoints q;
-    q.boom_rad = s.arm.boom_rad;
-    q.dipper_rad = s.arm.dipper_rad;
-    q.telescope_m = s.arm.telescope_m;
-    max_flow = std::max(max_flow, sim.kinematics().armFlow(q, Eigen::Vector3d(s.arm.velocity[0], s.arm.velocity[1],
-                                                                              s.arm.velocity[2])));
+    const Eigen::Vector3d rates(s.arm.velocity[0], s.arm.velocity[1], s.arm.velocity[2]);
+    max_flow = std::max(max_flow, sim.kinematics().armFlow(armJoints(s), rates));
     EXPECT_LE(std::abs(s.cabin_yaw_rate_radps), k.cabin_yaw_rate_radps * 1.1);
   }
   EXPECT_LE(max_flow, k.pump_flow_max_m3ps * 1.15);  // tracking overshoot of the servo only

@@ -157,6 +157,18 @@ struct ArmJoints {
   double gripper_yaw_rad = 0.0;  ///< rotator angle relative to the cabin
 };
 
+/// The joints of a machine state's arm (boom, dipper, telescope and gripper yaw; the free-hanging
+/// gripper roll and pitch, the rates and the jaw opening are not joints of the kinematic model):
+/// what HeapKinematics' forward kinematics and the arm planner take for "the arm now".
+inline ArmJoints armJoints(const MachineState& state) {
+  ArmJoints q;
+  q.boom_rad = state.arm.boom_rad;
+  q.dipper_rad = state.arm.dipper_rad;
+  q.telescope_m = state.arm.telescope_m;
+  q.gripper_yaw_rad = state.arm.gripper_yaw_rad;
+  return q;
+}
+
 /// The arm seen from above with the cabin facing forward (cabin frame, m): every link's
 /// capsule, the gripper's sphere and the open jaws (a disc of gripper_jaw_span_m about the
 /// gripper point, where the simulator's jaws catch stems) projected on the ground plane.
