@@ -44,7 +44,7 @@ int main(int argc, char** argv) {
       sim::SimulatedMachine m(sc);
       m.run(20);
       const machine::MachineState s0 = m.state();
-      const machine::ArmJoints q0{s0.arm.boom_rad, s0.arm.dipper_rad, s0.arm.telescope_m, s0.arm.gripper_yaw_rad};
+      const machine::ArmJoints q0 = machine::armJoints(s0);
       const double r = a * M_PI / 180.0;
       const auto plan = planning::ArmPlanner(m.kinematics()).plan(s0.cabin_yaw_rad, q0, {d * std::cos(r), d * std::sin(r), 0.0}, 0.2);
       ++total;
