@@ -1,6 +1,8 @@
 // Python bindings of the arm planner (sylva::planning::ArmPlanner, paper Sec. 8.3): a part
 // registered after bind_planning (see bindings/CMakeLists.txt).
 #include <cmath>
+#include <limits>
+#include <optional>
 
 #include "bind_common.hpp"
 #include "sylva/core/error.hpp"
@@ -94,6 +96,7 @@ void bind_planning_arm(py::module_& m) {
       .def_readonly("grasp_offset_m", &ArmPlanResult::grasp_offset_m)
       .def_readonly("waypoints", &ArmPlanResult::waypoints)
       .def_readonly("stem_clearance_m", &ArmPlanResult::stem_clearance_m)
+      .def_readonly("cabin_turn_rad", &ArmPlanResult::cabin_turn_rad)
       .def("ok", &ArmPlanResult::ok)
       .def_property_readonly(
           "status_name", [](const ArmPlanResult& r) { return std::string(armPlanStatusName(r.status)); },
@@ -108,14 +111,19 @@ void bind_planning_arm(py::module_& m) {
           [](const ArmPlanner& p, double cabin_yaw_rad, const machine::ArmJoints& current,
              const Eigen::Vector3d& trunk_base_in_base, double trunk_radius_m,
              std::shared_ptr<GrabManoeuvreChecker> checker, const Pose2& base_in_map,
-             const Eigen::Vector3d& stem_axis_in_base) {
-            ArmPlanObstacles obs{checker.get(), base_in_map};
+             const Eigen::Vector3d& stem_axis_in_base, std::optional<Pose3> base_pose_in_map, double clearance_m,
+             double target_radius_m) {
+            ArmPlanObstacles obs{checker.get(), base_in_map, base_pose_in_map, clearance_m, target_radius_m};
             return p.plan(cabin_yaw_rad, current, trunk_base_in_base, trunk_radius_m, obs, stem_axis_in_base);
           },
           py::arg("cabin_yaw_rad"), py::arg("current"), py::arg("trunk_base_in_base"), py::arg("trunk_radius_m"),
           py::arg("checker") = nullptr, py::arg("base_in_map") = Pose2{},
           py::arg("stem_axis_in_base") = Eigen::Vector3d(Eigen::Vector3d::UnitZ()),
-          "Plans the grab; `checker` (GrabManoeuvreChecker in the map frame) + `base_in_map` add the FCL check; "
+          py::arg("base_pose_in_map") = std::nullopt, py::arg("clearance_m") = 0.0,
+          py::arg("target_radius_m") = std::numeric_limits<double>::quiet_NaN(),
+          "Plans the grab; `checker` (GrabManoeuvreChecker in the map frame) + `base_in_map` add the FCL check "
+          "(the cabin's turn on the arm's links at `base_pose_in_map`, a Pose3, or level at base_in_map; grown by "
+          "`clearance_m`; the target matched with `target_radius_m`; taken the way round that is free), "
           "`stem_axis_in_base`: the stem's lean (the grasp on that axis, the arm behind the gripper kept off it).")
       .def("stem_clearance", &ArmPlanner::stemClearance, py::arg("cabin_yaw_rad"), py::arg("joints"),
            py::arg("stem_point_in_base"), py::arg("stem_axis_in_base"), py::arg("trunk_radius_m"),

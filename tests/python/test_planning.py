@@ -530,22 +530,22 @@ def test_plan_cli_plans_each_tree_of_a_list_once_the_selections_plan(tmp_path, m
 
 
 def test_check_swing_sees_the_tilt_of_the_base():
-    # A trunk to the right, its surface 3.0 m from the slewing axis; the arm in the
+    # A trunk to the right, its surface 3.2 m from the slewing axis; the arm in the
     # planner's retract pose. Level, the swing through its bearing is free with a 0.2 m
-    # margin; tilted 6.8 deg towards it, the arm's top sweeps past the margin and the swing
-    # is refused (the planar approach check passes both).
+    # margin (the open jaws reach 2.9 m); tilted 6.8 deg towards it, the jaws sweep past the
+    # margin and the swing is refused (the planar approach check passes both).
     model = machine.MachineModel.heap_default()
     kin = machine.HeapKinematics()
     rc = planning.ArmPlannerConfig()
     arm = machine.ArmJoints()
     arm.boom_rad, arm.dipper_rad, arm.telescope_m = rc.retract_boom_rad, rc.retract_dipper_rad, rc.retract_telescope_m
-    checker = planning.GrabManoeuvreChecker(model, [planning.Trunk(np.array([10.0, 6.8]), 0.2)])
+    checker = planning.GrabManoeuvreChecker(model, [planning.Trunk(np.array([10.0, 6.6]), 0.2)])
     none = np.array([math.nan, math.nan])
     level = core.Pose3.from_rpy([10.0, 10.0, 0.0], 0.0, 0.0, 0.0)
     tilted = core.Pose3.from_rpy([10.0, 10.0, 0.0], math.radians(6.8), 0.0, 0.0)
     assert checker.check_swing(kin, level, arm, 0.0, math.radians(-170.0), none, 0.2).free
     blocked = checker.check_swing(kin, tilted, arm, 0.0, math.radians(-170.0), none, 0.2)
-    assert not blocked and blocked.part in ("dipper", "gripper") and "touches the trunk" in blocked.describe()
+    assert not blocked and blocked.part == "open jaws" and "touches the trunk" in blocked.describe()
     turn, _ = checker.free_swing(kin, tilted, arm, 0.0, math.radians(-170.0), none, 0.2)
     assert turn == pytest.approx(math.radians(190.0))  # the other way round
     assert checker.is_free(core.Pose2(10.0, 10.0, 0.0), np.array([5.0, 9.1]))

@@ -189,8 +189,15 @@ bool ArmMotion::startGrab(const machine::MachineState& state, const Eigen::Vecto
                           double trunk_radius_m, const planning::ArmPlanObstacles& obstacles, std::string& why,
                           double clearance_m, double target_radius_m, const Eigen::Vector3d& stem_axis_in_map) {
   kind_ = Kind::None;
+  // The plan's cabin turn is checked by the planner on the arm's links at the base's 3-D
+  // pose, with the swing clearance and the target left out by the map's radius, and taken
+  // the way round that is free: the trajectory the controller tracks turns that way.
+  planning::ArmPlanObstacles checked = obstacles;
+  checked.base_pose_in_map = state.base_pose;
+  checked.clearance_m = clearance_m;
+  checked.target_radius_m = target_radius_m;
   try {
-    plan_ = planner_.plan(state.cabin_yaw_rad, machine::armJoints(state), trunk_base_in_base, trunk_radius_m, obstacles,
+    plan_ = planner_.plan(state.cabin_yaw_rad, machine::armJoints(state), trunk_base_in_base, trunk_radius_m, checked,
                           state.base_pose.rotation.inverse() * stem_axis_in_map);
   } catch (const std::exception& e) {
     why = e.what();
@@ -199,23 +206,6 @@ bool ArmMotion::startGrab(const machine::MachineState& state, const Eigen::Vecto
   if (!plan_.ok()) {
     why = std::string("arm plan ") + planning::armPlanStatusName(plan_.status) + ": " + plan_.reason;
     return false;
-  }
-  const double turn_start = plan_.trajectory.stageStart(planning::ArmStage::Turn);
-  if (obstacles.checker != nullptr && turn_start >= 0.0) {
-    const ArmVector from = plan_.trajectory.sample(turn_start).position;
-    const ArmVector to = plan_.trajectory.sample(turn_start + plan_.trajectory.stageDuration(planning::ArmStage::Turn)).position;
-    // The target stem where the grasp height meets its axis (the trunks' map positions).
-    const Eigen::Vector3d axis_in_base = state.base_pose.rotation.inverse() * stem_axis_in_map;
-    const Eigen::Vector3d target = state.base_pose.transform(
-        trunk_base_in_base + (planner_.config().grasp_height_m / axis_in_base.z()) * axis_in_base);
-    const planning::SwingCheck c =
-        obstacles.checker->checkSwing(kin_, state.base_pose, planning::armJointsOf(from), from[planning::kArmCabin],
-                                      to[planning::kArmCabin] - from[planning::kArmCabin],
-                                      planning::TargetStem(target.head<2>(), target_radius_m), clearance_m);
-    if (!c.free) {
-      why = "the grab's cabin turn to the tree is blocked: " + c.describe();
-      return false;
-    }
   }
   try {
     controller_.start(plan_.trajectory, true, state.base_pose, stem_axis_in_map);  // the grasp held on the stem's axis

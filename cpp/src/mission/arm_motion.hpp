@@ -53,10 +53,11 @@ class ArmMotion {
   /// Plans the grab of the trunk whose axis meets the ground at `trunk_base_in_base` and
   /// rises along `stem_axis_in_map` (the planner grasps on that axis and keeps the arm behind
   /// the gripper off the stem); false with the planner's status and reason when it cannot be planned. With
-  /// `obstacles.checker`, the plan's cabin turn (the arm in its pose at the turn's start) is
-  /// checked as the retract's swing is, with `clearance_m`, the target's trunk left out (the
-  /// map trunk at the grasp point, matched with `target_radius_m`, the map's radius of the
-  /// tree; NaN: unknown, matched by position; planning::TargetStem): blocked, false and where.
+  /// `obstacles.checker`, the planner checks the plan's cabin turn (the arm in its pose at the turn's
+  /// start) as the retract's swing is, at the base's 3-D pose in `state`, with `clearance_m`, the
+  /// target's trunk left out (the map trunk at the grasp point, matched with `target_radius_m`, the
+  /// map's radius of the tree; NaN: unknown, matched by position; planning::TargetStem), and turns
+  /// the way round that is free; blocked both ways, false and where (ArmPlanObstacles).
   /// The grasp is tracked on the stem's axis along `stem_axis_in_map` (ArmController::start).
   bool startGrab(const machine::MachineState& state, const Eigen::Vector3d& trunk_base_in_base, double trunk_radius_m,
                  const planning::ArmPlanObstacles& obstacles, std::string& why, double clearance_m = 0.0,

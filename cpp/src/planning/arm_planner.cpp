@@ -456,14 +456,51 @@ ArmPlanResult ArmPlanner::plan(double cabin_yaw_rad, const machine::ArmJoints& c
     return result;
   }
 
-  // Swept-volume check of the manoeuvre (FCL, planning::GrabManoeuvreChecker). The checker
-  // turns from the base heading; starting it at base yaw + cabin yaw checks the real turn.
+  // The cabin's turn to the tree, as the controller makes it: from the cabin's yaw now (after
+  // a scan, at its last station, which may face well away from the tree), the arm in the
+  // pose of the turn stage (the retract pose, unless the arm is within retract_tolerance of
+  // it and stays), tested on the arm's links and the cabin's body at the base's 3-D pose
+  // (checkSwing, with the obstacles' clearance: the test of the scan's swings and of the
+  // approach poses' grab turn), the short way when that is free, else the long way round;
+  // blocked both ways, refused, naming the trunk, the part and the yaw. The planar box of
+  // the retracted arm (isFree(), the approach poses' estimate from the driving direction)
+  // is not the turn made here: from the scan's yaw it met trunks the arm's links clear.
+  const ArmVector q_now = armVector(cabin_yaw_rad, current);
+  ArmVector q_turn = q_now;
+  q_turn[kArmBoom] = c.retract_boom_rad;
+  q_turn[kArmDipper] = c.retract_dipper_rad;
+  q_turn[kArmTelescope] = c.retract_telescope_m;
+  q_turn[kArmGripperYaw] = 0.0;
+  if ((q_turn - q_now).cwiseAbs().maxCoeff() <= c.retract_tolerance) q_turn = q_now;  // stage 1 skipped (build())
+  const Eigen::Vector3d grasp_axis_point = axisAt(c.grasp_height_m);
+  const double bearing0 = std::atan2(grasp_axis_point.y(), grasp_axis_point.x());
+  double turn0 = wrapAngle(bearing0 - cabin_yaw_rad);  // to the stem's bearing at the grasp height
+  std::optional<Pose3> base3;
+  TargetStem target_stem;
   if (obstacles.checker != nullptr) {
+    require(std::isfinite(obstacles.clearance_m) && obstacles.clearance_m >= 0.0,
+            "ArmPlanner::plan: obstacles.clearance_m must be finite and >= 0");
     const Pose2& b = obstacles.base_in_map;
-    const Eigen::Vector2d target_map = b.transform(axisAt(c.grasp_height_m).head<2>());
-    if (!obstacles.checker->isFree(Pose2(b.x, b.y, b.yaw_rad + cabin_yaw_rad), target_map)) {
+    base3 = obstacles.base_pose_in_map ? *obstacles.base_pose_in_map
+                                       : Pose3::fromPose2(b, obstacles.checker->groundHeight(b.translation()));
+    const Eigen::Vector2d target_map = base3->transform(grasp_axis_point).head<2>();
+    target_stem = TargetStem(target_map, obstacles.target_radius_m);
+    SwingCheck blocked;
+    turn0 = obstacles.checker->freeSwing(kin_, *base3, armJointsOf(q_turn), cabin_yaw_rad, bearing0, target_stem,
+                                         obstacles.clearance_m, &blocked);
+    if (!std::isfinite(turn0)) {
       result.status = ArmPlanStatus::Collision;
-      result.reason = "the cabin turn or the arm extension collides with an obstacle";
+      char buf[160];
+      std::snprintf(buf, sizeof(buf), "the cabin's turn to the tree (from cabin yaw %.3f to %.3f rad) is blocked both "
+                    "ways round: ", cabin_yaw_rad, wrapAngle(bearing0));
+      result.reason = buf + blocked.describe();
+      return result;
+    }
+    // The arm's extension to the trunk in its slab.
+    const SwingCheck ext = obstacles.checker->checkExtension(b, target_map);
+    if (!ext.free) {
+      result.status = ArmPlanStatus::Collision;
+      result.reason = "the arm's extension to the tree is blocked: " + ext.describe();
       return result;
     }
   }
@@ -484,8 +521,10 @@ ArmPlanResult ArmPlanner::plan(double cabin_yaw_rad, const machine::ArmJoints& c
   auto build = [&](const Grasp& grasp) -> ArmPlanResult {
     ArmPlanResult res;
     const double bearing = grasp.bearing;
-    // Cabin faces the tree; turn the short way (as the FCL manoeuvre check assumes).
-    const double cabin_final = cabin_yaw_rad + wrapAngle(bearing - cabin_yaw_rad);
+    // Cabin faces the tree, turned the way round checked above (turn0, to the bearing at
+    // the grasp height; a grasp raised on a leaning stem faces it a little off that).
+    const double cabin_final = cabin_yaw_rad + turn0 + wrapAngle(bearing - (cabin_yaw_rad + turn0));
+    res.cabin_turn_rad = std::abs(cabin_final - cabin_yaw_rad) > 1e-3 ? cabin_final - cabin_yaw_rad : 0.0;
     res.grasp_height_m = grasp.h;
     const double grasp_z = grasp.z;
     const double grasp_r = grasp.r;
@@ -680,10 +719,24 @@ ArmPlanResult ArmPlanner::plan(double cabin_yaw_rad, const machine::ArmJoints& c
     }
     return clear;
   };
+  // A grasp raised on a leaning stem faces it a little off bearing0: its own turn is checked
+  // as it is made (the arm in the pose at the turn's start), unless it is the one checked.
+  auto turnChecked = [&](const ArmPlanResult& r) -> ArmPlanResult {
+    if (obstacles.checker == nullptr || std::abs(r.cabin_turn_rad - turn0) <= 1e-9) return r;
+    const double t_turn = r.trajectory.stageStart(ArmStage::Turn);
+    const ArmVector from = t_turn >= 0.0 ? r.trajectory.sample(t_turn).position : q_turn;
+    const SwingCheck check = obstacles.checker->checkSwing(kin_, *base3, armJointsOf(from), cabin_yaw_rad,
+                                                           r.cabin_turn_rad, target_stem, obstacles.clearance_m);
+    if (check.free) return r;
+    ArmPlanResult blocked;
+    blocked.status = ArmPlanStatus::Collision;
+    blocked.reason = "the cabin's turn to the grasp is blocked: " + check.describe();
+    return blocked;
+  };
   int built = 0;
   for (const Grasp& g : grasps) {
     if (g.clearance < c.stem_clearance_m) continue;
-    if (consider(g)) return *best;
+    if (consider(g)) return turnChecked(*best);
     if (++built >= 8) break;
   }
   if (!best) {
@@ -707,7 +760,7 @@ ArmPlanResult ArmPlanner::plan(double cabin_yaw_rad, const machine::ArmJoints& c
     blocked.reason = buf;
     return blocked;
   }
-  return *best;
+  return turnChecked(*best);
 }
 
 }  // namespace sylva::planning

@@ -34,6 +34,12 @@ std::string SwingCheck::describe() const {
   if (free) return "free";
   std::ostringstream os;
   os.precision(3);
+  if (terrain) {
+    os << "the " << part << " meets the terrain column at (" << trunk.position.x() << ", " << trunk.position.y()
+       << ") (top " << trunk.base_z_m << " m, " << trunk_distance_m << " m from the slewing axis) at cabin yaw "
+       << blocked_yaw_rad << " rad";
+    return os.str();
+  }
   os << "the " << part << " touches the trunk at (" << trunk.position.x() << ", " << trunk.position.y()
      << ") (radius " << trunk.radius_m << " m, " << trunk_distance_m << " m from the slewing axis) at cabin yaw "
      << blocked_yaw_rad << " rad";
@@ -172,32 +178,45 @@ std::vector<fcl::CollisionObjectd> trunksNear(const std::vector<Trunk>& trunks,
 struct GrabManoeuvreChecker::Turn {
   // 1) the cabin body (rotation-invariant cylinder) and 2) the turn with the arm retracted,
   // sampled every turn_step_rad from the chassis-relative yaw `from` through `turn`, both
-  // grown by `clearance` (the arm box ahead and to both sides).
-  static bool free(const Impl& m, const Pose2& base, double from, double turn, double clearance,
-                   const std::vector<fcl::CollisionObjectd>& obstacles) {
+  // grown by `clearance` (the arm box ahead and to both sides). `obstacles[i]` is trunk
+  // `index[i]`; the first pose that touches one is named in the result.
+  static SwingCheck check(const Impl& m, const Pose2& base, double from, double turn, double clearance,
+                          const std::vector<fcl::CollisionObjectd>& obstacles, const std::vector<std::size_t>& index) {
     const machine::MachineModel& mm = m.model;
     const Eigen::Vector2d b = base.translation();
     const double ground = m.groundAt(b);
     const double cabin_h = mm.cabin_top_height_m - mm.cabin_bottom_height_m;
+    SwingCheck result;
+    const auto block = [&](const char* part, double yaw, std::size_t i) {
+      result.free = false;
+      result.part = part;
+      result.blocked_yaw_rad = yaw;
+      result.trunk = m.trunks[index[i]];
+      result.trunk_distance_m = (result.trunk.position - b).norm();
+      return result;
+    };
     auto cabin = std::make_shared<fcl::Cylinderd>(mm.cabin_swing_radius_m + clearance, cabin_h);
     const fcl::CollisionObjectd cabin_obj(
         cabin, makeTransform({b.x(), b.y(), ground + mm.cabin_bottom_height_m + 0.5 * cabin_h}, 0.0));
-    for (const auto& o : obstacles) {
-      if (collide(cabin_obj, o)) return false;
+    result.poses = 1;
+    for (std::size_t i = 0; i < obstacles.size(); ++i) {
+      if (collide(cabin_obj, obstacles[i])) return block("cabin's swing circle", from, i);
     }
     const double reach = mm.arm_retracted_reach_m + clearance;
     auto retracted = std::make_shared<fcl::Boxd>(reach, mm.arm_slab_width_m + 2.0 * clearance, cabin_h);
     const auto steps = static_cast<int>(std::ceil(std::abs(turn) / m.config.turn_step_rad));
     for (int s = 0; s <= steps; ++s) {
-      const double yaw = base.yaw_rad + from + (steps == 0 ? 0.0 : turn * s / steps);
+      const double rel = from + (steps == 0 ? 0.0 : turn * s / steps);
+      const double yaw = base.yaw_rad + rel;
       const Eigen::Vector2d c = b + 0.5 * reach * Eigen::Vector2d(std::cos(yaw), std::sin(yaw));
       const fcl::CollisionObjectd arm(retracted,
                                       makeTransform({c.x(), c.y(), ground + mm.cabin_bottom_height_m + 0.5 * cabin_h}, yaw));
-      for (const auto& o : obstacles) {
-        if (collide(arm, o)) return false;
+      result.poses = s + 1;
+      for (std::size_t i = 0; i < obstacles.size(); ++i) {
+        if (collide(arm, obstacles[i])) return block("retracted arm's box", rel, i);
       }
     }
-    return true;
+    return result;
   }
 };
 
@@ -251,13 +270,21 @@ SwingCheck GrabManoeuvreChecker::checkSwing(const machine::HeapKinematics& kinem
   const Eigen::Vector3d elbow = pivot + k.boom_length_m * Eigen::Vector3d(std::cos(arm.boom_rad), 0.0, std::sin(arm.boom_rad));
   const Eigen::Vector3d tip = elbow + (k.dipper_length_m + arm.telescope_m) * Eigen::Vector3d(std::cos(a12), 0.0, std::sin(a12));
   const Eigen::Vector3d gripper = tip - Eigen::Vector3d(0.0, 0.0, k.gripper_drop_m);
-  const std::array<Part, 4> parts = {cabinPart(k, clearance_m),
+  // The open jaws: a sphere of half the jaws' span about the gripper point (against a
+  // standing trunk, the disc HeapKinematics::armOutline measures the retracted arm's reach
+  // with: 2.90 m ahead, 0.45 m aside). The jaws are open through every swing the mission
+  // makes (the grab's turn tracks with them open; the scans and retracts after a release
+  // hold them open), so they are tested always: the gripper's 0.25 m capsule alone let a
+  // turn pass a trunk the open jaws cleared by 0.02 m.
+  const double jaws_radius = 0.5 * k.gripper_jaw_span_m;
+  const std::array<Part, 5> parts = {cabinPart(k, clearance_m),
                                      capsulePart("boom", pivot, elbow, c.boom_radius_m, clearance_m),
                                      capsulePart("dipper", elbow, tip, c.dipper_radius_m, clearance_m),
-                                     capsulePart("gripper", tip, gripper, c.gripper_radius_m, clearance_m)};
+                                     capsulePart("gripper", tip, gripper, c.gripper_radius_m, clearance_m),
+                                     capsulePart("open jaws", gripper, gripper, jaws_radius, clearance_m)};
   // The trunks within reach: a point r from the slewing axis and h above the base origin
   // is at most r + |h| sin(tilt) from the base in the map's horizontal, at any cabin yaw.
-  const double thickest = std::max({c.boom_radius_m, c.dipper_radius_m, c.gripper_radius_m});
+  const double thickest = std::max({c.boom_radius_m, c.dipper_radius_m, c.gripper_radius_m, jaws_radius});
   const double thinnest = std::min({c.boom_radius_m, c.dipper_radius_m, c.gripper_radius_m});
   const Eigen::Vector3d up = base_in_map.rotation * Eigen::Vector3d::UnitZ();
   const double sin_tilt = up.head<2>().norm();
@@ -317,7 +344,7 @@ SwingCheck GrabManoeuvreChecker::checkSwing(const machine::HeapKinematics& kinem
   // blocked where it stands.
   const Eigen::Isometry3d cabin_at_start = base * Eigen::AngleAxisd(from_yaw_rad, Eigen::Vector3d::UnitZ());
   constexpr double kDistanceNoiseM = 1e-4;  // the distance solver's noise between two samples (m)
-  std::vector<std::array<double, 4>> keep(obstacles.size());  // per trunk and part (near trunks only)
+  std::vector<std::array<double, 5>> keep(obstacles.size());  // per trunk and part (near trunks only)
   std::vector<char> near(obstacles.size(), 0);
   result.poses = 1;
   for (std::size_t i = 0; i < obstacles.size(); ++i) {
@@ -363,7 +390,36 @@ double GrabManoeuvreChecker::freeSwing(const machine::HeapKinematics& kinematics
   return std::numeric_limits<double>::quiet_NaN();
 }
 
+double GrabManoeuvreChecker::groundHeight(const Eigen::Vector2d& p) const {
+  require(p.allFinite(), "GrabManoeuvreChecker::groundHeight: the position must be finite");
+  return impl_->groundAt(p);
+}
+
 bool GrabManoeuvreChecker::isFree(const Pose2& base, const Eigen::Vector2d& target) const {
+  return checkGrab(base, target).free;
+}
+
+SwingCheck GrabManoeuvreChecker::checkGrab(const Pose2& base, const Eigen::Vector2d& target) const {
+  require(std::isfinite(base.x) && std::isfinite(base.y) && std::isfinite(base.yaw_rad) && target.allFinite(),
+          "GrabManoeuvreChecker::checkGrab: the base pose and the target must be finite");
+  const Impl& m = *impl_;
+  const machine::MachineModel& mm = m.model;
+  const Eigen::Vector2d b = base.translation();
+  const Eigen::Vector2d delta = target - b;
+  const double bearing = std::atan2(delta.y(), delta.x());
+  const double influence = std::max(mm.arm_reach_m, delta.norm()) + 1.0;
+  std::vector<std::size_t> index;
+  const auto obstacles = trunksNear(m.trunks, m.trunk_shapes, b, TargetStem(target), influence, m.config, true, &index);
+  // 1) and 2): the cabin body and the retracted arm turning the short way from the driving
+  // direction (the cabin faces forward while the machine drives) to face the tree.
+  const SwingCheck turn = Turn::check(m, base, 0.0, wrapAngle(bearing - base.yaw_rad), 0.0, obstacles, index);
+  if (!turn.free) return turn;
+  return checkExtension(base, target);
+}
+
+SwingCheck GrabManoeuvreChecker::checkExtension(const Pose2& base, const Eigen::Vector2d& target) const {
+  require(std::isfinite(base.x) && std::isfinite(base.y) && std::isfinite(base.yaw_rad) && target.allFinite(),
+          "GrabManoeuvreChecker::checkExtension: the base pose and the target must be finite");
   const Impl& m = *impl_;
   const machine::MachineModel& mm = m.model;
   const Eigen::Vector2d b = base.translation();
@@ -374,16 +430,24 @@ bool GrabManoeuvreChecker::isFree(const Pose2& base, const Eigen::Vector2d& targ
   const double influence = std::max(mm.arm_reach_m, dist) + 1.0;
   const double reach_len = std::max(0.1, dist - mm.arm_retracted_reach_m);
   auto extended = std::make_shared<fcl::Boxd>(reach_len, mm.arm_slab_width_m, m.config.arm_thickness_m);
-  const auto obstacles = trunksNear(m.trunks, m.trunk_shapes, b, TargetStem(target), influence, m.config, true);
-  // 1) and 2): the cabin body and the retracted arm turning the short way from the driving
-  // direction (the cabin faces forward while the machine drives) to face the tree.
-  if (!Turn::free(m, base, 0.0, wrapAngle(bearing - base.yaw_rad), 0.0, obstacles)) return false;
+  std::vector<std::size_t> index;
+  const auto obstacles = trunksNear(m.trunks, m.trunk_shapes, b, TargetStem(target), influence, m.config, true, &index);
+  SwingCheck result;
+  result.poses = 1;
+  const double yaw = wrapAngle(bearing - base.yaw_rad);
   // 3) the arm extended in its slab at grab height up to the trunk.
   const Eigen::Vector2d u(std::cos(bearing), std::sin(bearing));
   const Eigen::Vector2d c = b + (mm.arm_retracted_reach_m + 0.5 * reach_len) * u;
   const fcl::CollisionObjectd arm(extended, makeTransform({c.x(), c.y(), ground + mm.arm_height_m}, bearing));
-  for (const auto& o : obstacles) {
-    if (collide(arm, o)) return false;
+  for (std::size_t i = 0; i < obstacles.size(); ++i) {
+    if (collide(arm, obstacles[i])) {
+      result.free = false;
+      result.part = "extended arm's slab";
+      result.blocked_yaw_rad = yaw;
+      result.trunk = m.trunks[index[i]];
+      result.trunk_distance_m = (result.trunk.position - b).norm();
+      return result;
+    }
   }
   if (m.terrain_box) {
     // Terrain columns from far below up to top + margin; only those under the slab matter.
@@ -400,10 +464,20 @@ bool GrabManoeuvreChecker::isFree(const Pose2& base, const Eigen::Vector2d& targ
       const double top = col.top_z + m.config.terrain_margin_m;
       auto box = std::make_shared<fcl::Boxd>(m.cell, m.cell, std::max(0.01, top - (ground - 50.0)));
       const fcl::CollisionObjectd column(box, makeTransform({col.centre.x(), col.centre.y(), 0.5 * (top + ground - 50.0)}, 0.0));
-      if (collide(arm, column)) return false;
+      if (collide(arm, column)) {
+        result.free = false;
+        result.part = "extended arm's slab";
+        result.blocked_yaw_rad = yaw;
+        result.terrain = true;
+        result.trunk.position = col.centre;
+        result.trunk.radius_m = 0.5 * m.cell;
+        result.trunk.base_z_m = col.top_z;
+        result.trunk_distance_m = rel.norm();
+        return result;
+      }
     }
   }
-  return true;
+  return result;
 }
 
 }  // namespace sylva::planning

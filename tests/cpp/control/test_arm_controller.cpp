@@ -4,7 +4,9 @@
 
 #include "sylva/control/arm_controller.hpp"
 #include "sylva/core/error.hpp"
+#include "sylva/machine/machine_model.hpp"
 #include "sylva/planning/arm_planner.hpp"
+#include "sylva/planning/grab_manoeuvre_checker.hpp"
 #include "sylva/sim/simulated_machine.hpp"
 
 using namespace sylva;
@@ -287,4 +289,53 @@ TEST(ArmController, SlidesTheGraspAlongALeaningStemAndNoFurtherThanItsBound) {
       EXPECT_GT(controller.update(m.state(), cmd, 0.01).goal_position_error_m, 0.5 * std::abs(slide) * std::sin(lean));
   }
   EXPECT_THROW(controller.start(plan.trajectory, true, Pose3{}, Eigen::Vector3d(1.0, 0.0, 0.1)), InvalidArgument);
+}
+
+TEST(ArmController, TurnsTheCabinTheLongWayRoundWhenThePlanDoes) {
+  // A neighbour 3.0 m out at 0.6 rad stands between the cabin (forward) and the tree (1.2 rad,
+  // 4.5 m): the planner's turn check (the arm's links and open jaws) finds the short way
+  // blocked and turns the long way round, clockwise through the back (-5.08 rad). The
+  // simulated cabin follows it that way, never back through the neighbour (the controller
+  // tracks the cabin's wrapped reading against the unwrapped plan), and reaches the grasp.
+  sim::SimulatedMachine sim;
+  const HeapKinematics& kin = sim.kinematics();
+  sim.run(20);
+  const machine::MachineState s0 = sim.state();
+  const Pose3 base = s0.base_pose;
+  const Pose2 base2 = base.toPose2();
+  const double bearing = 1.2;
+  const Eigen::Vector3d trunk_in_base(4.5 * std::cos(bearing), 4.5 * std::sin(bearing), 0.0);
+  const Eigen::Vector2d tree = base.transform(trunk_in_base).head<2>();
+  const Eigen::Vector2d neighbour = base.transform(Eigen::Vector3d(3.0 * std::cos(0.6), 3.0 * std::sin(0.6), 0.0)).head<2>();
+  const GrabManoeuvreChecker checker(machine::MachineModel::heapDefault(),
+                                     {{tree, 0.2, 15.0, base.translation.z()}, {neighbour, 0.2, 15.0, base.translation.z()}});
+  ArmPlanner planner(kin);
+  ArmPlanObstacles obs;
+  obs.checker = &checker;
+  obs.base_in_map = base2;
+  obs.base_pose_in_map = base;
+  obs.clearance_m = 0.2;
+  const ArmPlanResult plan = planner.plan(s0.cabin_yaw_rad, machine::armJoints(s0), trunk_in_base, 0.2, obs);
+  ASSERT_TRUE(plan.ok()) << plan.reason;
+  ASSERT_LT(plan.cabin_turn_rad, -M_PI) << plan.cabin_turn_rad;  // the long way, clockwise
+  ArmController controller(kin);
+  const ArmTrackResult r = controller.run(sim, plan.trajectory, /*close_gripper_at_end=*/true);
+  EXPECT_EQ(r.status, ArmTrackingStatus::Reached) << armTrackingStatusName(r.status);
+  EXPECT_LT(r.final_position_error_m, 0.05);
+  ASSERT_GT(r.samples.size(), 2u);
+  // The measured slewing rate integrated: the cabin turned the plan's way, by the plan's turn,
+  // with no counter-clockwise stretch.
+  double turned = 0.0, most_ccw = 0.0, behind = 0.0;
+  for (std::size_t i = 1; i < r.samples.size(); ++i) {
+    const double dt = r.samples[i].time_s - r.samples[i - 1].time_s;
+    turned += r.samples[i].cabin_yaw_rate_radps * dt;
+    most_ccw = std::max(most_ccw, turned);
+    behind = std::min(behind, r.samples[i].gripper.x());
+  }
+  EXPECT_NEAR(turned, plan.cabin_turn_rad, 0.05);
+  EXPECT_LT(most_ccw, 0.02);
+  EXPECT_LT(behind, -2.0);  // the gripper passed behind the machine
+  const machine::MachineState s1 = sim.state();
+  EXPECT_NEAR(wrapAngle(s1.cabin_yaw_rad - bearing), 0.0, 0.05);
+  EXPECT_TRUE(r.gripper_closed);
 }

@@ -84,14 +84,24 @@ mapping::GridMap standMap() {
 /// The mission's scan from `pose` (ScanTreeTask: the cabin forward, the arm retracted, the
 /// stations about the tree's bearing, swing_clearance_m) at the base's pose on `map`.
 ScanSwings missionScan(const GrabManoeuvreChecker& grab, const mapping::GridMap& map, const Pose2& pose,
-                       const Eigen::Vector2d& tree) {
+                       const Eigen::Vector2d& tree, const machine::HeapKinematics& kin = kKin) {
   const ApproachSwingConfig c;
   const Eigen::Vector2d rel = pose.inverse().transform(tree);
   std::vector<double> stations;
   for (double o : c.station_offsets_rad) stations.push_back(std::atan2(rel.y(), rel.x()) + o);
-  return scanStationSwings(&grab, kKin, groundPose(kKin, map, "elevation", pose), c.arm(), 0.0, stations, tree,
+  return scanStationSwings(&grab, kin, groundPose(kin, map, "elevation", pose), c.arm(), 0.0, stations, tree,
                            c.clearance_m);
 }
+
+// The swing check's arm without its open jaws (a jaw span inside the gripper's 0.25 m
+// capsule): the stand's poses whose stops are at risk were found on that shape; the test of
+// the stops keeps it (the jaws widen the arm, and on this stand leave no planned pose whose
+// stops differ from it).
+const machine::HeapKinematics kKinJawsInside = [] {
+  machine::HeapKinematicsConfig k;
+  k.gripper_jaw_span_m = 0.5;
+  return machine::HeapKinematics(k);
+}();
 
 bool contains(const std::vector<Pose2>& poses, const Pose2& p) {
   for (const Pose2& q : poses)
@@ -166,8 +176,8 @@ TEST(ApproachSwings, APoseIsTestedWhereTheBaseMayStop) {
   at_plan.stop_position_tolerance_m = 0.0;
   const ApproachSwingConfig with_stops;  // the follower's default goal tolerance
   ASSERT_GT(with_stops.stop_position_tolerance_m, 0.0);
-  const auto checkAtPlan = std::make_shared<const ApproachSwingCheck>(grab, kKin, map, at_plan);
-  const auto checkStops = std::make_shared<const ApproachSwingCheck>(grab, kKin, map, with_stops);
+  const auto checkAtPlan = std::make_shared<const ApproachSwingCheck>(grab, kKinJawsInside, map, at_plan);
+  const auto checkStops = std::make_shared<const ApproachSwingCheck>(grab, kKinJawsInside, map, with_stops);
   ApproachPoseGenerator gen(kModel, HarvestPlannerConfig::defaultPlanner().approach);
   gen.setGrabChecker(grab);
   gen.setSwingCheck(checkAtPlan);
@@ -190,11 +200,11 @@ TEST(ApproachSwings, APoseIsTestedWhereTheBaseMayStop) {
   // from every stop tested.
   const ApproachSwingConfig c;
   auto wholeSweepAt = [&](const Pose2& q) {
-    const ScanSwings sw = missionScan(*grab, map, q, kTarget);
+    const ScanSwings sw = missionScan(*grab, map, q, kTarget, kKinJawsInside);
     if (sw.yaws.size() != c.station_offsets_rad.size()) return false;
     const Eigen::Vector2d rel = q.inverse().transform(kTarget);
     const double turn = wrapAngle(std::atan2(rel.y(), rel.x()) - sw.yaws.back());
-    return grab->checkSwing(kKin, groundPose(kKin, map, "elevation", q), c.arm(), sw.yaws.back(), turn, kTarget,
+    return grab->checkSwing(kKinJawsInside, groundPose(kKinJawsInside, map, "elevation", q), c.arm(), sw.yaws.back(), turn, kTarget,
                             c.clearance_m)
         .free;
   };

@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <string>
 
 #include "sylva/core/error.hpp"
@@ -195,13 +196,17 @@ TEST(ArmPlanner, CollisionCheckWithTheGrabManoeuvreChecker) {
   const Eigen::Vector2d trunk_map = base.transform(trunk_in_base.head<2>());
   std::vector<Trunk> free_trunks{{trunk_map, 0.2, 15.0, 0.0}};
   GrabManoeuvreChecker free_checker(model, free_trunks);
-  ArmPlanObstacles obs{&free_checker, base};
+  ArmPlanObstacles obs;
+  obs.checker = &free_checker;
+  obs.base_in_map = base;
   EXPECT_TRUE(planner.plan(0.0, folded(), trunk_in_base, 0.2, obs).ok());
   // A second tree in the middle of the arm's slab blocks the extension.
   std::vector<Trunk> blocked = free_trunks;
   blocked.push_back({base.transform(Eigen::Vector2d(3.5, -1.4)), 0.2, 15.0, 0.0});
   GrabManoeuvreChecker blocked_checker(model, blocked);
-  ArmPlanObstacles obs2{&blocked_checker, base};
+  ArmPlanObstacles obs2;
+  obs2.checker = &blocked_checker;
+  obs2.base_in_map = base;
   const ArmPlanResult r = planner.plan(0.0, folded(), trunk_in_base, 0.2, obs2);
   EXPECT_EQ(r.status, ArmPlanStatus::Collision);
 }
@@ -378,4 +383,138 @@ TEST(ArmPlanner, RefusesAStemAxisNotPointingUpAndBadClearanceFields) {
           << what;
     }
   }
+}
+
+namespace {
+/// The planner's retract pose (the arm of every swing and of the grab's turn).
+ArmJoints retractedArm() {
+  const ArmPlannerConfig c;
+  ArmJoints q;
+  q.boom_rad = c.retract_boom_rad;
+  q.dipper_rad = c.retract_dipper_rad;
+  q.telescope_m = c.retract_telescope_m;
+  return q;
+}
+}  // namespace
+
+TEST(ArmPlanner, TurnsTheFreeWayFromTheScansCabinYaw) {
+  // After the scan the cabin stands at a station on the far side of the tree's bearing
+  // (-1.57 rad; the tree at -1.0 rad, 4.5 m). A neighbour 3.0 m out at -1.285 rad stands
+  // between the two: the retracted arm's open jaws (0.45 m about the gripper point, 2.45 m
+  // out) would meet it the short way. The check from the driving direction (0 -> -1.0, the
+  // approach poses' planar estimate) does not pass it. The plan turns the long way round,
+  // which is free, and says so; the old check (the planar box turning the short way from the
+  // cabin's yaw) refused the grab.
+  HeapKinematics kin;
+  ArmPlanner planner(kin);
+  machine::MachineModel model;
+  const Pose2 base(10.0, 5.0, 0.3);
+  const double bearing = -1.0, cabin = -1.57;
+  const Eigen::Vector3d trunk_in_base(4.5 * std::cos(bearing), 4.5 * std::sin(bearing), 0.0);
+  const Eigen::Vector2d target_map = base.transform(trunk_in_base.head<2>());
+  const Eigen::Vector2d neighbour = base.transform(Eigen::Vector2d(3.0 * std::cos(-1.285), 3.0 * std::sin(-1.285)));
+  GrabManoeuvreChecker checker(model, {{target_map, 0.2, 15.0, 0.0}, {neighbour, 0.2, 15.0, 0.0}});
+  ArmPlanObstacles obs;
+  obs.checker = &checker;
+  obs.base_in_map = base;
+  obs.clearance_m = 0.2;
+  // The premises: the planar check from the driving direction is free, from the cabin's yaw
+  // the short way it is not; on the links the short way is blocked by the jaws, the long way free.
+  ASSERT_TRUE(checker.isFree(base, target_map));
+  ASSERT_FALSE(checker.isFree(Pose2(base.x, base.y, base.yaw_rad + cabin), target_map));
+  const Pose3 base3 = Pose3::fromPose2(base);
+  const SwingCheck short_way = checker.checkSwing(kin, base3, retractedArm(), cabin, bearing - cabin, target_map, 0.2);
+  ASSERT_FALSE(short_way.free);
+  EXPECT_NEAR(short_way.trunk.position.x(), neighbour.x(), 1e-9);
+  ASSERT_TRUE(checker.checkSwing(kin, base3, retractedArm(), cabin, bearing - cabin - 2.0 * M_PI, target_map, 0.2).free);
+
+  const ArmPlanResult r = planner.plan(cabin, retractedArm(), trunk_in_base, 0.2, obs);
+  ASSERT_TRUE(r.ok()) << r.reason;
+  EXPECT_NEAR(r.cabin_turn_rad, bearing - cabin - 2.0 * M_PI, 0.02);  // clockwise, the long way
+  const ArmTrajectory& t = r.trajectory;
+  const double t0 = t.stageStart(ArmStage::Turn);
+  ASSERT_GE(t0, 0.0);
+  EXPECT_NEAR(t.sample(t0 + t.stageDuration(ArmStage::Turn)).position[kArmCabin] - t.sample(t0).position[kArmCabin],
+              r.cabin_turn_rad, 1e-9);
+  // The cabin turns monotonically that way (no short cut back through the neighbour).
+  double prev = t.sample(t0).position[kArmCabin];
+  for (double x = t0; x <= t0 + t.stageDuration(ArmStage::Turn) + 1e-9; x += 0.05) {
+    const double y = t.sample(x).position[kArmCabin];
+    EXPECT_LE(y, prev + 1e-9);
+    prev = y;
+  }
+  EXPECT_NEAR(wrapAngle(t.finalPosition()[kArmCabin] - bearing), 0.0, 0.02);
+  // Without the checker the short way is taken.
+  const ArmPlanResult free_plan = planner.plan(cabin, retractedArm(), trunk_in_base, 0.2);
+  ASSERT_TRUE(free_plan.ok());
+  EXPECT_NEAR(free_plan.cabin_turn_rad, bearing - cabin, 0.02);
+}
+
+TEST(ArmPlanner, ATurnBlockedBothWaysIsRefusedNamingTheTrunk) {
+  // A second neighbour behind the machine closes the long way too: refused as a collision,
+  // the reason naming the trunk, the part and the yaw (SwingCheck::describe).
+  HeapKinematics kin;
+  ArmPlanner planner(kin);
+  machine::MachineModel model;
+  const Pose2 base(10.0, 5.0, 0.3);
+  const double bearing = -1.0, cabin = -1.57;
+  const Eigen::Vector3d trunk_in_base(4.5 * std::cos(bearing), 4.5 * std::sin(bearing), 0.0);
+  const Eigen::Vector2d target_map = base.transform(trunk_in_base.head<2>());
+  const Eigen::Vector2d neighbour = base.transform(Eigen::Vector2d(3.0 * std::cos(-1.285), 3.0 * std::sin(-1.285)));
+  const Eigen::Vector2d behind = base.transform(Eigen::Vector2d(-2.7, 0.0));
+  GrabManoeuvreChecker checker(model, {{target_map, 0.2, 15.0, 0.0}, {neighbour, 0.2, 15.0, 0.0}, {behind, 0.2, 15.0, 0.0}});
+  ArmPlanObstacles obs;
+  obs.checker = &checker;
+  obs.base_in_map = base;
+  obs.clearance_m = 0.2;
+  const ArmPlanResult r = planner.plan(cabin, retractedArm(), trunk_in_base, 0.2, obs);
+  ASSERT_EQ(r.status, ArmPlanStatus::Collision) << r.reason;
+  EXPECT_NE(r.reason.find("blocked both ways"), std::string::npos) << r.reason;
+  char at[64];
+  std::snprintf(at, sizeof(at), "(%.3g, %.3g)", neighbour.x(), neighbour.y());
+  EXPECT_NE(r.reason.find(at), std::string::npos) << r.reason << " / " << at;  // the short way's block
+  EXPECT_NE(r.reason.find("open jaws"), std::string::npos) << r.reason;
+  EXPECT_NE(r.reason.find("cabin yaw"), std::string::npos) << r.reason;
+  // The extension's block names its trunk too.
+  const Eigen::Vector2d in_slab = base.transform(Eigen::Vector2d(3.3 * std::cos(bearing), 3.3 * std::sin(bearing)));
+  GrabManoeuvreChecker slab(model, {{target_map, 0.2, 15.0, 0.0}, {in_slab, 0.15, 15.0, 0.0}});
+  ArmPlanObstacles obs2;
+  obs2.checker = &slab;
+  obs2.base_in_map = base;
+  const ArmPlanResult e = planner.plan(bearing, retractedArm(), trunk_in_base, 0.2, obs2);
+  ASSERT_EQ(e.status, ArmPlanStatus::Collision);
+  EXPECT_NE(e.reason.find("extension"), std::string::npos) << e.reason;
+  std::snprintf(at, sizeof(at), "(%.3g, %.3g)", in_slab.x(), in_slab.y());
+  EXPECT_NE(e.reason.find(at), std::string::npos) << e.reason << " / " << at;
+  // A negative clearance is bad input.
+  obs.clearance_m = -0.1;
+  EXPECT_THROW(planner.plan(cabin, retractedArm(), trunk_in_base, 0.2, obs), InvalidArgument);
+}
+
+TEST(ArmPlanner, TheTurnIsCheckedAtTheBasesThreeDPose) {
+  // The same stand on a base pitched nose-up by 0.25 rad: the retracted gripper (2.2 m high)
+  // stands 0.5 m further back in the map than on a level base, so a neighbour its jaws
+  // would meet on the level base is cleared. The planner places the links on the 3-D pose
+  // it is given (here: the short way free, no long way round).
+  HeapKinematics kin;
+  ArmPlanner planner(kin);
+  machine::MachineModel model;
+  const Pose2 base(10.0, 5.0, 0.0);
+  const double bearing = 0.0, cabin = 0.6;
+  const Eigen::Vector3d trunk_in_base(4.5, 0.0, 0.0);
+  const Eigen::Vector2d target_map = base.transform(trunk_in_base.head<2>());
+  const Eigen::Vector2d neighbour = base.transform(Eigen::Vector2d(2.95 * std::cos(0.3), 2.95 * std::sin(0.3)));
+  GrabManoeuvreChecker checker(model, {{target_map, 0.2, 15.0, 0.0}, {neighbour, 0.2, 15.0, 0.0}});
+  ArmPlanObstacles level;
+  level.checker = &checker;
+  level.base_in_map = base;
+  level.clearance_m = 0.1;
+  const ArmPlanResult on_level = planner.plan(cabin, retractedArm(), trunk_in_base, 0.2, level);
+  ASSERT_TRUE(on_level.ok()) << on_level.reason;
+  EXPECT_GT(on_level.cabin_turn_rad, M_PI);  // the long way round on the level base
+  ArmPlanObstacles pitched = level;
+  pitched.base_pose_in_map = Pose3::fromRpy({base.x, base.y, 0.0}, 0.0, -0.25, base.yaw_rad);
+  const ArmPlanResult on_pitch = planner.plan(cabin, retractedArm(), trunk_in_base, 0.2, pitched);
+  ASSERT_TRUE(on_pitch.ok()) << on_pitch.reason;
+  EXPECT_NEAR(on_pitch.cabin_turn_rad, bearing - cabin, 0.02);
 }

@@ -37,28 +37,28 @@ Pose3 baseAt(double roll_rad, double z = 0.0) { return Pose3::fromRpy({10.0, 10.
 }  // namespace
 
 TEST(SwingCheck, TiltedTowardsATrunkTheArmSweepsFurtherOut) {
-  // A trunk to the right (-90 deg), its surface 3.0 m from the slewing axis; the target tree
+  // A trunk to the right (-90 deg), its surface 3.2 m from the slewing axis; the target tree
   // behind. The cabin swings from forward to -170 deg through the trunk's bearing.
-  const Trunk side{{10.0, 10.0 - 3.2}, 0.2, 15.0, 0.0};
+  const Trunk side{{10.0, 10.0 - 3.4}, 0.2, 15.0, 0.0};
   // Behind and a little to the right: the turn to it (-170 deg, clockwise) passes the trunk.
   const Eigen::Vector2d tree(10.0 + 5.0 * std::cos(deg(-170.0)), 10.0 + 5.0 * std::sin(deg(-170.0)));
   const GrabManoeuvreChecker grab(kModel, {side, {tree, 0.2, 15.0, 0.0}});
   const machine::ArmJoints arm = retracted();
-  // Level: the farthest link point (the gripper, 2.45 + 0.25 m) clears it by 0.3 m: free
-  // with the 0.2 m margin, and the planar approach check agrees.
+  // Level: the farthest point (the open jaws, 2.45 + 0.45 m) clears it by 0.3 m: free with
+  // the 0.2 m margin, and the planar approach check agrees.
   const SwingCheck level = grab.checkSwing(kKin, baseAt(0.0), arm, 0.0, deg(-170.0), tree, 0.2);
   EXPECT_TRUE(level.free) << level.describe();
   EXPECT_TRUE(grab.isFree(Pose2(10.0, 10.0, 0.0), tree));
-  // Tilted 6.8 deg towards the trunk: the gripper's top, 3.0 m above the base, swings
-  // 0.34 m further out in the map's horizontal, past the margin. The planar check (the base
-  // level, 2.4 m of reach) passes the turn all the same; the 3-D one refuses it where the
-  // cabin faces the trunk.
+  // Tilted 6.8 deg towards the trunk: the jaws, 2.2 m above the base, swing 0.26 m further
+  // out in the map's horizontal, past the margin. The planar check (the base level, 2.9 m of
+  // reach) passes the turn all the same; the 3-D one refuses it where the cabin faces the
+  // trunk.
   const SwingCheck tilted = grab.checkSwing(kKin, baseAt(deg(6.8)), arm, 0.0, deg(-170.0), tree, 0.2);
   ASSERT_FALSE(tilted.free);
-  EXPECT_TRUE(tilted.part == "dipper" || tilted.part == "gripper") << tilted.part;
+  EXPECT_EQ(tilted.part, "open jaws");
   EXPECT_NEAR(tilted.blocked_yaw_rad, deg(-90.0), deg(20.0));
-  EXPECT_NEAR(tilted.trunk_distance_m, 3.2, 1e-9);
-  EXPECT_NE(tilted.describe().find("touches the trunk at (10, 6.8)"), std::string::npos) << tilted.describe();
+  EXPECT_NEAR(tilted.trunk_distance_m, 3.4, 1e-9);
+  EXPECT_NE(tilted.describe().find("touches the trunk at (10, 6.6)"), std::string::npos) << tilted.describe();
   // Tilted away from it, the arm leans inwards there: free.
   const SwingCheck away = grab.checkSwing(kKin, baseAt(deg(-6.8)), arm, 0.0, deg(-170.0), tree, 0.2);
   EXPECT_TRUE(away.free) << away.describe();
@@ -112,25 +112,28 @@ TEST(SwingCheck, BlockedBothWaysAndTheTargetLeftOut) {
   // The trunk at the target is the tree the arm goes to: left out.
   EXPECT_TRUE(boxed.checkSwing(kKin, baseAt(0.0), arm, 0.0, deg(-120.0), right.position, 0.2).free);
   // A trunk the margin already overlaps where the machine stands: the cabin turns away from
-  // a trunk 0.05 m past the gripper, not towards it.
-  const GrabManoeuvreChecker close(kModel, {{{10.0 + 2.95, 10.0}, 0.2, 15.0, 0.0}});
+  // a trunk 0.05 m past the open jaws, not towards it.
+  const GrabManoeuvreChecker close(kModel, {{{10.0 + 3.15, 10.0}, 0.2, 15.0, 0.0}});
   EXPECT_TRUE(close.checkSwing(kKin, baseAt(0.0), arm, 0.0, deg(90.0), kNone, 0.2).free);
-  EXPECT_FALSE(GrabManoeuvreChecker(kModel, {{{10.0 + 2.75, 10.0}, 0.2, 15.0, 0.0}})
-                   .checkSwing(kKin, baseAt(0.0), arm, 0.0, deg(90.0), kNone, 0.2)
-                   .free);  // touching without the margin: blocked at once
+  const SwingCheck touching = GrabManoeuvreChecker(kModel, {{{10.0 + 2.95, 10.0}, 0.2, 15.0, 0.0}})
+                                  .checkSwing(kKin, baseAt(0.0), arm, 0.0, deg(90.0), kNone, 0.2);
+  EXPECT_FALSE(touching.free);  // the jaws touch it without the margin (the gripper does not): blocked at once
+  EXPECT_EQ(touching.part, "open jaws");
+  EXPECT_EQ(touching.blocked_yaw_rad, 0.0);
 }
 
 TEST(SwingCheck, ATrunkInsideTheMarginAtTheStartMustNotComeCloser) {
   const machine::ArmJoints arm = retracted();
-  // A trunk 12 deg to the right of the retracted arm, 2.75 m from the slewing axis: the
-  // gripper (2.45 m out, radius 0.25 m) clears it by 0.17 m, inside the 0.2 m margin.
-  const Eigen::Vector2d at(10.0 + 2.75 * std::cos(deg(-12.0)), 10.0 + 2.75 * std::sin(deg(-12.0)));
+  // A trunk 12 deg to the right of the retracted arm, 3.036 m from the slewing axis: the
+  // open jaws (0.45 m about the gripper point, 2.45 m out) clear it by 0.17 m, inside the
+  // 0.2 m margin.
+  const Eigen::Vector2d at(10.0 + 3.036 * std::cos(deg(-12.0)), 10.0 + 3.036 * std::sin(deg(-12.0)));
   const GrabManoeuvreChecker grab(kModel, {{at, 0.2, 15.0, 0.0}});
-  // 2 deg towards it the gap is 0.09 m: the bare gripper still clears it, but the swing
-  // took half of what was left of the margin. Refused.
+  // 2 deg towards it the gap is 0.11 m: the bare jaws still clear it, but the swing took a
+  // third of what was left of the margin. Refused.
   const SwingCheck towards = grab.checkSwing(kKin, baseAt(0.0), arm, 0.0, deg(-2.0), kNone, 0.2);
   ASSERT_FALSE(towards.free);
-  EXPECT_TRUE(towards.part == "dipper" || towards.part == "gripper") << towards.part;
+  EXPECT_EQ(towards.part, "open jaws");
   // Away from it (and back to where it started) the gap only grows: free.
   EXPECT_TRUE(grab.checkSwing(kKin, baseAt(0.0), arm, 0.0, deg(30.0), kNone, 0.2).free);
   EXPECT_TRUE(grab.checkSwing(kKin, baseAt(0.0), arm, deg(-2.0), deg(2.0), kNone, 0.2).free);
@@ -211,4 +214,53 @@ TEST(SwingCheck, BadInputIsAnError) {
   machine::HeapKinematicsConfig k;
   k.cabin_body_width_m = 0.0;
   EXPECT_THROW(k.validate(), InvalidArgument);
+}
+
+TEST(SwingCheck, TheOpenJawsAreTested) {
+  // The retracted arm's gripper point hangs 2.45 m out; the open jaws reach half their span
+  // (0.45 m) about it, the gripper's capsule 0.25 m. A trunk of radius 0.2 m 3.0 m out
+  // leaves 0.35 m between the gripper point and its surface: the gripper clears it, the
+  // jaws do not. Facing it, the swing towards it is blocked by the jaws, with no clearance.
+  const machine::ArmJoints arm = retracted();
+  const GrabManoeuvreChecker grab(kModel, {{{10.0 + 3.0 * std::cos(deg(40.0)), 10.0 + 3.0 * std::sin(deg(40.0))}, 0.2, 15.0, 0.0}});
+  const SwingCheck c = grab.checkSwing(kKin, baseAt(0.0), arm, 0.0, deg(60.0), kNone, 0.0);
+  ASSERT_FALSE(c.free);
+  EXPECT_EQ(c.part, "open jaws");
+  EXPECT_NEAR(c.trunk_distance_m, 3.0, 1e-9);
+  EXPECT_LT(c.blocked_yaw_rad, deg(40.0));
+  EXPECT_NE(c.describe().find("open jaws"), std::string::npos);
+  // A jaw span of 0.4 m (0.2 m about the gripper point, inside the gripper's capsule): free.
+  machine::HeapKinematicsConfig narrow;
+  narrow.gripper_jaw_span_m = 0.4;
+  EXPECT_TRUE(grab.checkSwing(machine::HeapKinematics(narrow), baseAt(0.0), arm, 0.0, deg(60.0), kNone, 0.0).free);
+}
+
+TEST(GrabCheck, ThePlanarChecksSayWhatBlocksThem) {
+  // checkGrab(): isFree() with the part, the trunk and the yaw; checkExtension(): the slab alone.
+  const Pose2 base(10.0, 10.0, 0.0);
+  const Eigen::Vector2d target(15.0, 10.0);
+  const GrabManoeuvreChecker none(kModel, {{target, 0.2, 15.0, 0.0}});
+  EXPECT_TRUE(none.checkGrab(base, target).free);
+  EXPECT_TRUE(none.isFree(base, target));
+  EXPECT_EQ(none.checkGrab(base, target).describe(), "free");
+  // In the slab 3.6 m out (1.4 m short of the target): the extension.
+  const GrabManoeuvreChecker slab(kModel, {{target, 0.2, 15.0, 0.0}, {{13.6, 10.1}, 0.15, 15.0, 0.0}});
+  const SwingCheck e = slab.checkExtension(base, target);
+  ASSERT_FALSE(e.free);
+  EXPECT_EQ(e.part, "extended arm's slab");
+  EXPECT_NEAR(e.trunk.position.x(), 13.6, 1e-12);
+  EXPECT_FALSE(slab.isFree(base, target));
+  EXPECT_EQ(slab.checkGrab(base, target).part, "extended arm's slab");
+  // Beside the turn from the driving direction (the tree 90 deg left, a trunk 2.6 m out at
+  // 45 deg): the retracted arm's box, at the yaw it meets it; the extension alone is free.
+  const Eigen::Vector2d left(10.0, 15.0);
+  const GrabManoeuvreChecker turn(kModel, {{left, 0.2, 15.0, 0.0}, {{10.0 + 1.84, 10.0 + 1.84}, 0.2, 15.0, 0.0}});
+  const SwingCheck t = turn.checkGrab(base, left);
+  ASSERT_FALSE(t.free);
+  EXPECT_EQ(t.part, "retracted arm's box");
+  EXPECT_GT(t.blocked_yaw_rad, 0.0);
+  EXPECT_LT(t.blocked_yaw_rad, deg(45.0));
+  EXPECT_TRUE(turn.checkExtension(base, left).free);
+  EXPECT_THROW(turn.checkGrab(Pose2(std::nan(""), 0.0, 0.0), left), InvalidArgument);
+  EXPECT_THROW(turn.checkExtension(base, kNone), InvalidArgument);
 }

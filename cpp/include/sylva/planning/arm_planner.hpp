@@ -12,6 +12,8 @@
 // Frames: everything is in `base` (REP 103; origin on the ground under the slewing axis).
 #include <Eigen/Core>
 #include <cstdint>
+#include <limits>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -188,10 +190,22 @@ enum class ArmPlanStatus : std::uint8_t {
 const char* armPlanStatusName(ArmPlanStatus status);
 
 /// Optional obstacle check: a GrabManoeuvreChecker built on trunks and terrain in the
-/// map frame plus the base pose in that map.
+/// map frame plus the base pose in that map. The plan's cabin turn is tested on the arm's
+/// links (GrabManoeuvreChecker::checkSwing: the same test as the mission's scan swings and
+/// the approach poses' swing check) and taken the way round that is free; the extension on
+/// the planar slab (GrabManoeuvreChecker::checkExtension).
 struct ArmPlanObstacles {
   const GrabManoeuvreChecker* checker = nullptr;  ///< null: no collision check
   Pose2 base_in_map;                               ///< the machine's base in the checker's map frame
+  /// The base's full 3-D pose in that map (roll, pitch, height: the turn's links are placed
+  /// on it); absent: level at base_in_map, at the checker's ground height there.
+  std::optional<Pose3> base_pose_in_map;
+  /// The turn's links grown by this (m, >= 0): the error of the base's pose and of the map's
+  /// trunks (the mission's swing_clearance_m).
+  double clearance_m = 0.0;
+  /// The target's radius among the checker's trunks (the map's; TargetStem), NaN: unknown,
+  /// matched by position.
+  double target_radius_m = std::numeric_limits<double>::quiet_NaN();
 };
 
 /// A planned grab: the status, the joint trajectory and the grasp.
@@ -206,6 +220,10 @@ struct ArmPlanResult {
   /// Smallest distance (m) of the arm's axis behind the gripper zone from the target stem's
   /// surface over the extension and at the grasp (ArmPlannerConfig::stem_clearance_m).
   double stem_clearance_m = 0.0;
+  /// The cabin's turn of the plan's turn stage (rad, signed, positive counter-clockwise): the
+  /// short way to the tree, or the long way round where a checker finds the short way
+  /// blocked and that one free; 0 without a turn.
+  double cabin_turn_rad = 0.0;
   /// Whether status is Ok.
   bool ok() const { return status == ArmPlanStatus::Ok; }
 };

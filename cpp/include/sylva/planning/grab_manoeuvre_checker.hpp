@@ -103,9 +103,13 @@ struct SwingCheck {
   /// Chassis-relative cabin yaw (rad, on the swing's own count: not wrapped) of the first
   /// pose that touches a trunk; NaN when free.
   double blocked_yaw_rad = std::numeric_limits<double>::quiet_NaN();
-  /// The part that touches it: "boom", "dipper", "gripper" or "cabin" (the cabin's body);
-  /// empty when free.
+  /// The part that touches it: "boom", "dipper", "gripper" or "cabin" (the cabin's body) in
+  /// checkSwing(); "cabin's swing circle", "retracted arm's box" or "extended arm's slab" in
+  /// the planar checkGrab() and checkExtension(); empty when free.
   std::string part;
+  /// The obstacle is a terrain column, not a trunk (checkExtension() with a terrain map):
+  /// `trunk` then holds the column's centre, half its cell as radius and its top as base_z_m.
+  bool terrain = false;
   Trunk trunk;       ///< the trunk it touches (valid when not free)
   /// Horizontal distance (m) of that trunk's axis from the slewing axis; NaN when free.
   double trunk_distance_m = std::numeric_limits<double>::quiet_NaN();
@@ -133,6 +137,18 @@ class GrabManoeuvreChecker {
   /// arm as a box of arm_retracted_reach_m at cabin height); the mission checks each swing
   /// it makes with checkSwing() at the pose the base stands at. Thread-safe.
   bool isFree(const Pose2& base, const Eigen::Vector2d& target) const;
+  /// isFree() with what blocks it: the first part (the cabin's swing circle, the retracted
+  /// arm's box at a sampled yaw of the turn from the driving direction, the extended arm's
+  /// slab), the trunk (or terrain column) and the chassis-relative cabin yaw. InvalidArgument
+  /// for a non-finite pose or target. Thread-safe.
+  SwingCheck checkGrab(const Pose2& base, const Eigen::Vector2d& target) const;
+  /// The third part of isFree() alone: the arm extended in its slab (arm_slab_width_m wide,
+  /// arm_thickness_m thick at arm_height_m) from arm_retracted_reach_m out to the trunk at
+  /// `target`, against the trunks (those within target_match_radius_m of the target left
+  /// out) and the terrain. What the arm planner tests of the extension at the stand, where
+  /// the cabin's turn before it is tested on the arm's links (checkSwing). InvalidArgument
+  /// for a non-finite pose or target. Thread-safe.
+  SwingCheck checkExtension(const Pose2& base, const Eigen::Vector2d& target) const;
   /// The cabin's swing from the chassis-relative yaw `from_yaw_rad` through the signed
   /// `turn_rad` (rad, positive counter-clockwise, any magnitude: a turn the long way round is
   /// checked the long way) with the arm held at `arm`, the base at `base_in_map` (its full
@@ -161,6 +177,9 @@ class GrabManoeuvreChecker {
   double freeSwing(const machine::HeapKinematics& kinematics, const Pose3& base_in_map, const machine::ArmJoints& arm,
                    double from_yaw_rad, double to_yaw_rad, const TargetStem& target, double clearance_m = 0.0,
                    SwingCheck* blocked = nullptr) const;
+  /// The terrain map's ground height at `p` (m, map frame): where isFree() stands the base;
+  /// 0 without a terrain map or where the map has no height.
+  double groundHeight(const Eigen::Vector2d& p) const;
   /// The number of trunks the checker tests against.
   std::size_t trunkCount() const;
 
