@@ -189,6 +189,7 @@ bool ArmMotion::startGrab(const machine::MachineState& state, const Eigen::Vecto
                           double trunk_radius_m, const planning::ArmPlanObstacles& obstacles, std::string& why,
                           double clearance_m, double target_radius_m, const Eigen::Vector3d& stem_axis_in_map) {
   kind_ = Kind::None;
+  plan_ = planning::ArmPlanResult{};  // lastPlan() is this attempt's, also when the planner throws
   // The plan's cabin turn is checked by the planner on the arm's links at the base's 3-D
   // pose, with the swing clearance and the target left out by the map's radius, and taken
   // the way round that is free: the trajectory the controller tracks turns that way.

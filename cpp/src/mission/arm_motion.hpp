@@ -17,6 +17,12 @@
 
 namespace sylva::mission {
 
+/// grab_tree's failure code when the arm plan is refused for a collision at the stand (the
+/// cabin's turn blocked both ways round, a trunk in the extension's slab, or the arm's links
+/// into the target's stem: planning::ArmPlanStatus::Collision): another stand may be free,
+/// unlike for the arm's other failures ("arm_failed"); the log and the eval count it apart.
+constexpr const char* kArmBlocked = "arm_blocked";
+
 /// Rest-to-rest cubic segments from the current joints to the planner's retract pose
 /// (cabin held, gripper yaw to 0 as the planner's retract stage does), then the cabin back
 /// to face forward (the driving position), their durations stretched until the planner's

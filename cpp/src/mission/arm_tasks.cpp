@@ -69,6 +69,7 @@ class ArmTask final : public MissionTask {
           values_["grasp_offset_m"] = p.grasp_offset_m;
           values_["reach_m"] = (trunk_base + (h / axis_in_base.z()) * axis_in_base).head<2>().norm();
           values_["stem_clearance_m"] = p.stem_clearance_m;
+          values_["cabin_turn_rad"] = p.cabin_turn_rad;  // the plan's turn: the long way round when the short is blocked
           plan_rotation_ = m_.state.base_pose.rotation;
           const Eigen::Vector3d g = p.grasp_pose.translation;
           towards_stem_ = Eigen::Vector3d(g.x(), g.y(), 0.0).normalized();
@@ -76,6 +77,14 @@ class ArmTask final : public MissionTask {
       }
       if (!ok) {
         m_.pending = holdCommand();
+        if (kind_ == Kind::Grab && m_.arm->lastPlan().status == planning::ArmPlanStatus::Collision) {
+          // Refused for what stands at this stand, with the stand (as scan_blocked's).
+          const Pose2 base = m_.basePose();
+          values_["base_x_m"] = base.x;
+          values_["base_y_m"] = base.y;
+          values_["base_yaw_rad"] = base.yaw_rad;
+          return failed(kArmBlocked, why);
+        }
         return failed("arm_failed", why);
       }
     }

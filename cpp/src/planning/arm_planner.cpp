@@ -322,6 +322,42 @@ double segmentToLine(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const E
 }
 }  // namespace
 
+namespace {
+/// The nearest surface of the arm behind the gripper zone to a stem: per link (boom from its
+/// pivot to the dipper joint; the dipper's tube dipper_length_m on; the telescope's stretch
+/// out of it), its axis's distance from the stem's surface less the link's radius
+/// (HeapKinematicsConfig::boom_radius_m, dipper_radius_m, telescope_radius_m); < 0: the link
+/// is inside the stem.
+struct LinkClearance {
+  double surface_m = std::numeric_limits<double>::infinity();
+  double axis_m = std::numeric_limits<double>::infinity();  // that link's axis from the stem's surface
+  double radius_m = 0.0;
+  const char* link = "";
+};
+
+LinkClearance linkClearance(const machine::HeapKinematicsConfig& k, double gripper_zone_m, double cabin_yaw_rad,
+                            const machine::ArmJoints& q, const Eigen::Vector3d& stem_point,
+                            const Eigen::Vector3d& stem_axis, double trunk_radius_m) {
+  const Eigen::Vector3d u = stem_axis.normalized();
+  const Eigen::Vector2d pivot(k.boom_pivot_x_m, k.boom_pivot_z_m);
+  const Eigen::Vector2d joint = pivot + k.boom_length_m * Eigen::Vector2d(std::cos(q.boom_rad), std::sin(q.boom_rad));
+  const Eigen::Vector2d dir(std::cos(q.boom_rad + q.dipper_rad), std::sin(q.boom_rad + q.dipper_rad));
+  const double behind = k.dipper_length_m + q.telescope_m - gripper_zone_m;
+  const double c = std::cos(cabin_yaw_rad), s = std::sin(cabin_yaw_rad);
+  auto inBase = [&](const Eigen::Vector2d& rz) { return Eigen::Vector3d(rz.x() * c, rz.x() * s, rz.y()); };
+  LinkClearance out;
+  auto consider = [&](const Eigen::Vector2d& a, const Eigen::Vector2d& b, double radius, const char* name) {
+    const double axis = segmentToLine(inBase(a), inBase(b), stem_point, u) - trunk_radius_m;
+    if (axis - radius < out.surface_m) out = {axis - radius, axis, radius, name};
+  };
+  consider(pivot, joint, k.boom_radius_m, "boom");
+  if (behind > 0.0) consider(joint, joint + std::min(behind, k.dipper_length_m) * dir, k.dipper_radius_m, "dipper");
+  if (behind > k.dipper_length_m)
+    consider(joint + k.dipper_length_m * dir, joint + behind * dir, k.telescope_radius_m, "telescope");
+  return out;
+}
+}  // namespace
+
 double ArmPlanner::stemClearance(double cabin_yaw_rad, const machine::ArmJoints& q, const Eigen::Vector3d& stem_point,
                                  const Eigen::Vector3d& stem_axis, double trunk_radius_m) const {
   require(std::isfinite(cabin_yaw_rad) && std::isfinite(q.boom_rad) && std::isfinite(q.dipper_rad) &&
@@ -746,17 +782,35 @@ ArmPlanResult ArmPlanner::plan(double cabin_yaw_rad, const machine::ArmJoints& c
     consider(*most);
   }
   if (!best) return *first_failure;
-  // Refused only when the arm's axis would enter the stem as it stands (not tipped): the
-  // margins are what the grasp keeps where it can.
-  const double untipped = alongExtension(best->trajectory, *best_grasp, 0.0);
-  if (untipped <= 0.0) {
+  // Refused when a link's surface would enter the stem as it stands (not tipped): its axis
+  // nearer the stem's surface than the link's radius, anywhere on the extension or at the
+  // grasp (sampled as alongExtension() samples it); the margins are what the grasp keeps
+  // where it can.
+  LinkClearance worst;
+  {
+    const Eigen::Vector3d at = axisAt(best_grasp->h);
+    auto touch = [&](double cabin, const machine::ArmJoints& q) {
+      const LinkClearance l = linkClearance(kc, c.gripper_zone_m, cabin, q, at, axis, trunk_radius_m);
+      if (l.surface_m < worst.surface_m) worst = l;
+    };
+    touch(best_grasp->bearing, best_grasp->ik.joints);
+    const ArmTrajectory& tr = best->trajectory;
+    const double t_ext = tr.stageStart(ArmStage::Extend);
+    for (double t = std::max(t_ext, 0.0); t_ext >= 0.0 && t < tr.duration(); t += 0.05) {
+      const ArmVector p = tr.sample(t).position;
+      touch(p[kArmCabin], armJointsOf(p));
+    }
+  }
+  if (worst.surface_m < 0.0) {
     ArmPlanResult blocked;
     blocked.status = ArmPlanStatus::Collision;
-    char buf[240];
+    char buf[320];
     std::snprintf(buf, sizeof(buf),
-                  "the arm behind the gripper would meet the stem: at best its axis %.3f m inside the %.3f m radius "
-                  "stem (grasp heights %.2f-%.2f m, every telescope extension)",
-                  -untipped, trunk_radius_m, c.grasp_height_m, c.grasp_height_max_m);
+                  "the arm behind the gripper would meet the stem: at best the %s's surface %.3f m inside the %.3f m "
+                  "radius stem (its axis %.3f m from the stem's surface, its radius %.2f m; grasp heights %.2f-%.2f m, "
+                  "every telescope extension)",
+                  worst.link, -worst.surface_m, trunk_radius_m, worst.axis_m, worst.radius_m, c.grasp_height_m,
+                  c.grasp_height_max_m);
     blocked.reason = buf;
     return blocked;
   }

@@ -851,3 +851,70 @@ TEST(HarvestMission, AScanBlockedWhereTheBaseStandsReapproachesTheTree) {
   EXPECT_EQ(countEvents(mission.log().events(), "scan_tree", "succeeded"), 1);
   EXPECT_GE(t.plan_attempts, 2);
 }
+
+TEST(HarvestMission, AGrabRefusedForACollisionAtTheStandFailsArmBlockedWithTheStand) {
+  // The base reported where a trunk the map holds (1.2 m from the tree, not the tree's own)
+  // stands in the arm's slab to the tree: the arm plan is refused as a collision, and the
+  // grab fails with its own code, arm_blocked (not arm_failed), the obstacle named and the
+  // stand in its values, so the log and the eval count it apart (another stand may be free).
+  // The sequence grabs blind after the drive (no scan, the cabin stays forward).
+  const TinyWorld& w = tinyWorld();
+  ASSERT_NE(w.target, nullptr);
+  auto m = makeMachine();
+  const Eigen::Vector2d start = m->truePose().translation.head<2>();
+  const Eigen::Vector2d u = Eigen::Vector2d(start - w.target->position).normalized().unitOrthogonal();
+  const Eigen::Vector2d stand = w.target->position + 4.5 * u;
+  const Eigen::Vector2d phantom = w.target->position + 1.2 * u;
+  mapping::GridMap map = w.map;
+  ASSERT_GT(mapping::markStems(map, {{phantom, 0.15}}), 0u);
+  const std::string yaml =
+      "tree:\n"
+      "  type: Repeat\n  name: mission\n  count: -1\n"
+      "  child:\n    type: Sequence\n    name: tree_cycle\n    children:\n"
+      "      - {type: next_tree}\n"
+      "      - type: Fallback\n        name: grab_or_skip\n        children:\n"
+      "          - type: Sequence\n            name: grab_sequence\n            children:\n"
+      "              - {type: retract_arm}\n              - {type: plan_approach}\n              - {type: follow_path}\n"
+      // A tick for the displaced pose to reach the state (as in the scan_blocked test).
+      "              - {type: Fallback, name: one_tick, children: [{type: Retry, attempts: 2, child: {type: "
+      "ForceFailure, child: {type: retract_arm}}}, {type: retract_arm}]}\n"
+      "              - {type: blind_target}\n"
+      "              - {type: Retry, name: grab, attempts: 2, child: {type: Fallback, name: grab_or_retract, children: "
+      "[{type: grab_tree}, {type: ForceFailure, child: {type: retract_arm}}]}}\n"
+      "              - {type: tree_done}\n"
+      "          - {type: skip_tree}\n";
+  const std::string tree_file = tempPath("arm_blocked.yaml");
+  std::ofstream(tree_file) << yaml;
+  HarvestMissionConfig cfg = fastConfig();
+  cfg.tree_file = tree_file;
+  const machine::HeapKinematics kin;
+  std::vector<TargetTree> trees = {targetTree("real", w.target->position)};
+  trees[0].dbh_m = w.target->dbh_m;
+  HarvestMission mission(*m, kin, machine::MachineModel{}, map, trees, cfg);
+  bool displaced = false;
+  mission.subscribe([&](const MissionEvent& e) {
+    if (e.task == "follow_path" && e.event == "succeeded") displaced = true;
+  });
+  const double facing = std::atan2(-u.y(), -u.x());
+  mission.setPoseSource([&](const machine::MachineState& s) {
+    if (!displaced) return s.base_pose;
+    return Pose3::fromPose2(Pose2(stand.x(), stand.y(), facing), s.base_pose.translation.z());
+  });
+  mission.run(600.0);
+  ASSERT_EQ(mission.status(), MissionStatus::Finished);
+  const TreeOutcome& t = mission.outcomes()[0];
+  EXPECT_EQ(t.status, TreeStatus::Skipped);
+  EXPECT_EQ(t.reason, "arm_blocked") << t.detail;
+  int blocked = 0;
+  for (const MissionEvent& e : mission.log().events()) {
+    if (e.task != "grab_tree" || e.event != "failed") continue;
+    ++blocked;
+    EXPECT_EQ(e.detail.rfind("arm_blocked: arm plan collision: ", 0), 0u) << e.detail;
+    EXPECT_NE(e.detail.find("extension"), std::string::npos) << e.detail;
+    EXPECT_NE(e.detail.find("touches the trunk at ("), std::string::npos) << e.detail;
+    ASSERT_TRUE(e.values.count("base_x_m"));
+    EXPECT_NEAR(e.values.at("base_x_m"), stand.x(), 1e-6);
+    EXPECT_NEAR(e.values.at("base_y_m"), stand.y(), 1e-6);
+  }
+  EXPECT_EQ(blocked, 2);  // both attempts of the grab's retry
+}

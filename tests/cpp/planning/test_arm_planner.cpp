@@ -518,3 +518,69 @@ TEST(ArmPlanner, TheTurnIsCheckedAtTheBasesThreeDPose) {
   ASSERT_TRUE(on_pitch.ok()) << on_pitch.reason;
   EXPECT_NEAR(on_pitch.cabin_turn_rad, bearing - cabin, 0.02);
 }
+
+namespace {
+/// Independently of the planner: the smallest distance of the arm's links' surfaces behind
+/// the gripper zone (boom, dipper tube, telescope out of it; HeapKinematicsConfig's radii)
+/// from a stem (point, unit axis, radius), sampling each link at 2 cm.
+double linkSurfaceClearance(const HeapKinematics& kin, double gripper_zone_m, double cabin, const ArmJoints& q,
+                            const Eigen::Vector3d& p, const Eigen::Vector3d& u, double stem_radius) {
+  const auto& k = kin.config();
+  const Eigen::Vector3d yaw(std::cos(cabin), std::sin(cabin), 0.0);
+  auto at = [&](double r, double z) { return Eigen::Vector3d(r * yaw.x(), r * yaw.y(), z); };
+  const Eigen::Vector2d pivot(k.boom_pivot_x_m, k.boom_pivot_z_m);
+  const Eigen::Vector2d joint = pivot + k.boom_length_m * Eigen::Vector2d(std::cos(q.boom_rad), std::sin(q.boom_rad));
+  const Eigen::Vector2d dir(std::cos(q.boom_rad + q.dipper_rad), std::sin(q.boom_rad + q.dipper_rad));
+  const double behind = k.dipper_length_m + q.telescope_m - gripper_zone_m;
+  double best = 1e9;
+  auto link = [&](const Eigen::Vector2d& a, const Eigen::Vector2d& b, double radius) {
+    const int n = std::max(1, static_cast<int>(std::ceil((b - a).norm() / 0.02)));
+    for (int i = 0; i <= n; ++i) {
+      const Eigen::Vector2d x = a + (b - a) * (static_cast<double>(i) / n);
+      const Eigen::Vector3d w = at(x.x(), x.y()) - p;
+      best = std::min(best, (w - w.dot(u) * u).norm() - stem_radius - radius);
+    }
+  };
+  link(pivot, joint, k.boom_radius_m);
+  if (behind > 0.0) link(joint, joint + std::min(behind, k.dipper_length_m) * dir, k.dipper_radius_m);
+  if (behind > k.dipper_length_m) link(joint + k.dipper_length_m * dir, joint + behind * dir, k.telescope_radius_m);
+  return best;
+}
+}  // namespace
+
+TEST(ArmPlanner, AFallbackGraspIsRefusedWhenALinksSurfaceWouldMeetTheStem) {
+  // Close stems leaning towards the machine: no grasp keeps stem_clearance_m and the plan
+  // falls back to the grasp whose arm stays farthest. That one is refused where a link's
+  // surface (its axis nearer the stem than the link's radius: boom 0.2, dipper 0.15,
+  // telescope 0.11 m) would enter the stem as it stands, not only where the axis would; the
+  // reason names the link. Every plan that is made keeps every link's surface off the stem.
+  HeapKinematics kin;
+  ArmPlanner planner(kin);
+  const auto& c = planner.config();
+  int surface_refusals = 0, fallbacks_made = 0;
+  for (double d = 3.0; d <= 5.01; d += 0.25) {
+    for (double radius : {0.2, 0.3, 0.4}) {
+      for (double lean : {0.15, 0.25, 0.35}) {
+        const Eigen::Vector3d axis(-std::sin(lean), 0.0, std::cos(lean));  // towards the machine (-x)
+        const ArmPlanResult r = planner.plan(0.0, folded(), {d, 0.0, 0.0}, radius, {}, axis);
+        if (r.status == ArmPlanStatus::Collision && r.reason.find("surface") != std::string::npos) {
+          ++surface_refusals;
+          EXPECT_TRUE(r.reason.find("boom") != std::string::npos || r.reason.find("dipper") != std::string::npos ||
+                      r.reason.find("telescope") != std::string::npos)
+              << r.reason;
+        }
+        if (!r.ok()) continue;
+        fallbacks_made += r.stem_clearance_m < c.stem_clearance_m;
+        const Eigen::Vector3d on_axis = Eigen::Vector3d(d, 0.0, 0.0) + (r.grasp_height_m / axis.z()) * axis;
+        const ArmTrajectory& t = r.trajectory;
+        for (double x = t.stageStart(ArmStage::Extend); x <= t.duration() + 1e-9; x += 0.02) {
+          const ArmVector p = t.sample(x).position;
+          ASSERT_GT(linkSurfaceClearance(kin, c.gripper_zone_m, p[kArmCabin], armJointsOf(p), on_axis, axis, radius), -0.01)
+              << d << " " << radius << " " << lean << " at " << x << " s";
+        }
+      }
+    }
+  }
+  EXPECT_GT(surface_refusals, 0);  // the grid has stems only the surface test refuses
+  EXPECT_GT(fallbacks_made, 0);    // ... and fallback grasps whose links stay off them
+}
