@@ -41,6 +41,33 @@ def test_arm_plan_statuses_and_bad_input():
         planning.ArmPlannerConfig.from_yaml("limit_fraction: 0\n")
 
 
+def test_arm_plan_turns_the_free_way_with_the_checkers_3d_pose_and_clearance():
+    # The cabin at -1.57 rad after a scan, the tree at -1.0 rad 4.5 m out, a neighbour 3.0 m
+    # out at -1.285 rad between them: the open jaws meet it the short way, so the plan turns
+    # the long way round (cabin_turn_rad about -5.71); a negative clearance is refused.
+    from sylva import core
+    rc = planning.ArmPlannerConfig()
+    arm = machine.ArmJoints()
+    arm.boom_rad, arm.dipper_rad, arm.telescope_m = rc.retract_boom_rad, rc.retract_dipper_rad, rc.retract_telescope_m
+    base = core.Pose2(10.0, 5.0, 0.3)
+    bearing, cabin = -1.0, -1.57
+    tree_in_base = [4.5 * math.cos(bearing), 4.5 * math.sin(bearing), 0.0]
+    tree = np.asarray(base.transform(np.array(tree_in_base[:2])))
+    neighbour = np.asarray(base.transform(np.array([3.0 * math.cos(-1.285), 3.0 * math.sin(-1.285)])))
+    checker = planning.GrabManoeuvreChecker(machine.MachineModel.heap_default(),
+                                            [planning.Trunk(tree, 0.2), planning.Trunk(neighbour, 0.2)])
+    planner = planning.ArmPlanner()
+    level = core.Pose3.from_rpy([base.x, base.y, 0.0], 0.0, 0.0, base.yaw_rad)
+    r = planner.plan(cabin, arm, tree_in_base, 0.2, checker=checker, base_in_map=base, base_pose_in_map=level,
+                     clearance_m=0.2, target_radius_m=0.2)
+    assert r.ok(), r.reason
+    assert r.cabin_turn_rad == pytest.approx(bearing - cabin - 2.0 * math.pi, abs=0.02)
+    free = planner.plan(cabin, arm, tree_in_base, 0.2)
+    assert free.ok() and free.cabin_turn_rad == pytest.approx(bearing - cabin, abs=0.02)
+    with pytest.raises(ValueError):
+        planner.plan(cabin, arm, tree_in_base, 0.2, checker=checker, base_in_map=base, clearance_m=-0.1)
+
+
 def test_arm_ik_respects_the_pump_flow():
     ik = control.ArmIk()
     kin = machine.HeapKinematics()
