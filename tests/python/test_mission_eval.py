@@ -139,4 +139,94 @@ def test_the_machine_touching_trunks_is_counted_per_cell_by_part_with_its_peak_f
     unknown = _run([a, b])
     assert unknown["cells"][0]["trunk_touches"] is None
     row = [line for line in mission_eval._markdown(unknown).splitlines() if line.startswith("| alley |")][0]
-    assert row.split(" | ")[-2] == "-"  # the trunk-touch column, before "not grabbed"
+    assert row.split(" | ")[-3] == "-"  # the trunk-touch column, before the tilt error and "not grabbed"
+
+
+class _Pose:
+    def __init__(self, roll, pitch):
+        self._rpy = [roll, pitch, 0.3]
+
+    def rpy(self):
+        return self._rpy
+
+
+class _Sim:
+    def __init__(self):
+        self.roll, self.pitch = 0.0, 0.0
+        self.loads = [30e3, 30e3, 30e3, 30e3]
+
+    def true_pose(self):
+        return _Pose(self.roll, self.pitch)
+
+    def state(self):
+        return {"legs": [{"contact_force_n": f} for f in self.loads]}
+
+
+class _Estimating:
+    def __init__(self):
+        self.estimate = {"time_s": 0.0, "rpy": [0.0, 0.0, 0.3]}
+
+
+class _Mission:
+    def __init__(self):
+        self.callbacks = []
+
+    def subscribe(self, cb):
+        self.callbacks.append(cb)
+
+    def emit(self, task, event, tree):
+        for cb in self.callbacks:
+            cb(type("Event", (), {"task": task, "event": event, "tree": tree})())
+
+
+def test_the_estimated_tilt_is_compared_with_the_true_one_at_the_plan_and_the_grasp():
+    """TiltRecorder, run_mission's on_cycle hook: per tree the estimate's roll/pitch minus the
+    simulator's true ones when the grab is planned and when the jaws have closed (a retried
+    grab: its last plan), the changes between them; the cell's p95 / max of |error| at the grasp
+    in the figures and the table."""
+    rec, hm, simm, machine = mission_eval.TiltRecorder(every=2), _Mission(), _Sim(), _Estimating()
+    assert rec(hm, simm, machine) is False
+    machine.estimate["rpy"] = [0.0, 0.2, 0.3]  # sampled on the second cycle: the run's largest pitch error
+    assert rec(hm, simm, machine) is False
+    machine.estimate["rpy"] = [0.7, 0.7, 0.3]  # not a sampled cycle
+    assert rec(hm, simm, machine) is False
+    assert len(hm.callbacks) == 1  # subscribed once
+    assert rec.max_error_rad == pytest.approx([0.0, 0.2])
+    machine.estimate["rpy"] = [0.02, -0.03, 0.3]
+    simm.roll, simm.pitch = 0.05, -0.05
+    hm.emit("grab_tree", "started", "t")  # a first plan, then a retry
+    machine.estimate["rpy"] = [0.01, -0.01, 0.3]
+    hm.emit("grab_tree", "started", "t")
+    hm.emit("drive", "succeeded", "t")  # other tasks are not sampled
+    machine.estimate["rpy"] = [0.09, -0.02, 0.3]
+    simm.roll, simm.pitch = 0.06, -0.08
+    simm.loads = [0.0, 60e3, 30e3, 30e3]
+    hm.emit("grab_tree", "succeeded", "t")
+    f = rec.tree_figures("t")
+    assert f.pop("wheel_loads_at_plan_n") == [30e3] * 4
+    assert f.pop("wheel_loads_at_grasp_n") == [0.0, 60e3, 30e3, 30e3]
+    assert f["tilt_error_at_plan_rad"] == pytest.approx([0.01 - 0.05, -0.01 + 0.05])
+    assert f["tilt_error_at_grasp_rad"] == pytest.approx([0.09 - 0.06, -0.02 + 0.08])
+    assert f["tilt_change_estimated_rad"] == pytest.approx([0.08, -0.01])
+    assert f["tilt_change_true_rad"] == pytest.approx([0.01, -0.03])
+    assert rec.tree_figures("other") == {"tilt_error_at_plan_rad": None, "tilt_error_at_grasp_rad": None,
+                                         "tilt_change_estimated_rad": None, "tilt_change_true_rad": None,
+                                         "wheel_loads_at_plan_n": None, "wheel_loads_at_grasp_n": None}
+    a = dict(_tree("grabbed", 0.02), **f)
+    b = dict(_tree("grabbed", 0.03), tilt_error_at_grasp_rad=[-0.01, 0.004], tilt_error_at_plan_rad=[0.0, 0.0])
+    skipped = dict(_tree("skipped", None), tilt_error_at_grasp_rad=[0.5, 0.5])  # not grabbed: not counted
+    row = _row("alley", 0.1, 1, [a, b, skipped])
+    row["tilt_error_max_rad"] = rec.max_error_rad
+    other = _row("alley", 0.1, 2, [])
+    other["tilt_error_max_rad"] = [0.1, 0.05]
+    r = _run([row, other])
+    cell = r["cells"][0]
+    assert cell["tilt_error_max_over_runs_rad"] == pytest.approx([0.1, 0.2])
+    assert cell["tilt_error_at_grasp_rad"]["roll"]["max"] == pytest.approx(0.03)
+    assert cell["tilt_error_at_grasp_rad"]["pitch"]["max"] == pytest.approx(0.06)
+    assert cell["tilt_error_at_grasp_rad"]["roll"]["n"] == 2
+    assert cell["tilt_error_at_plan_rad"]["pitch"]["max"] == pytest.approx(0.04)
+    row = [line for line in mission_eval._markdown(r).splitlines() if line.startswith("| alley |")][0]
+    roll = cell["tilt_error_at_grasp_rad"]["roll"]["p95"]
+    pitch = cell["tilt_error_at_grasp_rad"]["pitch"]["p95"]
+    assert row.split(" | ")[-2] == "{:.3f} (0.030) / {:.3f} (0.060)".format(roll, pitch)

@@ -137,17 +137,96 @@ def _selection_and_mission(row, world, grid, traversability, detections, seed, t
         row.update(status="no_targets", why=selection["message"], wall_s=time.monotonic() - t0)
         return row
     out = out_dir or tempfile.mkdtemp(prefix="sylva_eval_mission_")
+    tilt = TiltRecorder()
     try:
         res = dm.run_mission(world, grid, targets, os.path.join(out, name), seed=seed, config=cfg,
                              say_fn=lambda msg: None, start=start, operator_offset=operator_offset,
-                             prior_map=prior_map() if prior_map is not None else None)
+                             prior_map=prior_map() if prior_map is not None else None, on_cycle=tilt)
     except dm.StartRefused as refused:
         # The selected trees count as not grabbed: the map called the start free, the world blocks it.
         row.update(status="start_refused", why=str(refused), wall_s=time.monotonic() - t0)
         _tree_rows(row, dm.not_started_trees(targets, str(refused)))
         return row
     _mission_figures(row, dm.summarize(res, targets), res, t0)
+    for t in row["trees"]:
+        t.update(tilt.tree_figures(t["id"]))
+    row["tilt_error_max_rad"] = list(tilt.max_error_rad)  # over the run, [roll, pitch]
     return row
+
+
+class TiltRecorder:
+    """run_mission's on_cycle hook: the base tilt the mission sees (the state estimator's roll
+    and pitch: the IMU's plus its low-passed offset towards the localization fixes' tilt) against
+    the simulator's true pose, when a grab is planned (grab_tree started: the arm planner's
+    tipping margin and its stem clearance rest on that tilt) and when the jaws have closed
+    (grab_tree succeeded). Per tree the last grab's: {"plan": ..., "grasp": ...}, each with the
+    estimated and true roll and pitch (rad) and the machine time. Over the whole run, every
+    `every` cycles: the largest errors of the estimated roll and pitch, absolute (max_error_rad)."""
+
+    def __init__(self, every=20):
+        self.by_tree = {}
+        self.max_error_rad = [0.0, 0.0]
+        self._every = int(every)
+        self._cycles = 0
+        self._subscribed = False
+
+    def __call__(self, hm, simm, machine):
+        if not self._subscribed:
+            self._subscribed = True
+            hm.subscribe(lambda e: self._on_event(e, simm, machine))
+        self._cycles += 1
+        if self._cycles % self._every == 0:
+            est, true_rpy = machine.estimate["rpy"], simm.true_pose().rpy()
+            for i in (0, 1):
+                self.max_error_rad[i] = max(self.max_error_rad[i], abs(_angle(float(est[i]) - float(true_rpy[i]))))
+        return False  # never interrupts the run
+
+    def _on_event(self, e, simm, machine):
+        if e.task != "grab_tree" or e.event not in ("started", "succeeded"):
+            return
+        est = machine.estimate
+        true_rpy = simm.true_pose().rpy()
+        sample = {"time_s": float(est["time_s"]), "estimated_roll_rad": float(est["rpy"][0]),
+                  "estimated_pitch_rad": float(est["rpy"][1]), "true_roll_rad": float(true_rpy[0]),
+                  "true_pitch_rad": float(true_rpy[1]),
+                  # What the chassis stands on: a held chassis on uneven ground rests on three wheels
+                  # and rocks onto another three as the arm moves its centre of mass.
+                  "wheel_loads_n": [float(l["contact_force_n"]) for l in simm.state()["legs"]]}
+        rec = self.by_tree.setdefault(e.tree, {})
+        if e.event == "started":
+            rec.clear()  # a retried grab: the plan that the grasp follows
+            rec["plan"] = sample
+        else:
+            rec["grasp"] = sample
+
+    def tree_figures(self, tree_id):
+        """The tree row's fields: tilt_error_at_plan_rad / tilt_error_at_grasp_rad ([roll, pitch],
+        estimated - true; None without that moment) and the estimated and true tilt change from
+        the plan to the grasp (tilt_change_estimated_rad / tilt_change_true_rad, [roll, pitch])."""
+        rec = self.by_tree.get(tree_id, {})
+        err = lambda s: None if s is None else [_angle(s["estimated_roll_rad"] - s["true_roll_rad"]),  # noqa: E731
+                                                _angle(s["estimated_pitch_rad"] - s["true_pitch_rad"])]
+        plan, grasp = rec.get("plan"), rec.get("grasp")
+        out = {"tilt_error_at_plan_rad": err(plan), "tilt_error_at_grasp_rad": err(grasp),
+               "tilt_change_estimated_rad": None, "tilt_change_true_rad": None,
+               "wheel_loads_at_plan_n": None if plan is None else plan["wheel_loads_n"],
+               "wheel_loads_at_grasp_n": None if grasp is None else grasp["wheel_loads_n"]}
+        if plan is not None and grasp is not None:
+            out["tilt_change_estimated_rad"] = [_angle(grasp["estimated_roll_rad"] - plan["estimated_roll_rad"]),
+                                                _angle(grasp["estimated_pitch_rad"] - plan["estimated_pitch_rad"])]
+            out["tilt_change_true_rad"] = [_angle(grasp["true_roll_rad"] - plan["true_roll_rad"]),
+                                           _angle(grasp["true_pitch_rad"] - plan["true_pitch_rad"])]
+        return out
+
+
+def _angle(a):
+    # An angle difference wrapped to [-pi, pi).
+    return float((a + np.pi) % (2.0 * np.pi) - np.pi)
+
+
+def _tilt_errors(trees, key, axis):
+    # |estimated - true| of one tilt axis (0 roll, 1 pitch) at one moment over the trees that have it.
+    return [abs(t[key][axis]) for t in trees if t.get(key) is not None]
 
 
 def _mission_figures(row, s, res, t0):
@@ -253,6 +332,16 @@ def figures(rows):
         "trunk_touch_peak_force_n": None if not touches else max(c["peak_force_n"] for c in touches),
         "trunk_touches_by_part": None if touches is None else
         {p: sum(c["part"] == p for c in touches) for p in sorted({c["part"] for c in touches})},
+        # The estimated base tilt against the simulator's true one (|estimated - true|, rad), at
+        # the grasp of the grabbed trees and at the plan of every planned grab (a run recorded
+        # before the figure existed has none).
+        "tilt_error_at_grasp_rad": {"roll": _stats(_tilt_errors(grabbed, "tilt_error_at_grasp_rad", 0)),
+                                    "pitch": _stats(_tilt_errors(grabbed, "tilt_error_at_grasp_rad", 1))},
+        "tilt_error_at_plan_rad": {"roll": _stats(_tilt_errors(per_tree, "tilt_error_at_plan_rad", 0)),
+                                   "pitch": _stats(_tilt_errors(per_tree, "tilt_error_at_plan_rad", 1))},
+        # ... and the largest over the missions' whole runs (sampled), [roll, pitch].
+        "tilt_error_max_over_runs_rad": None if not any(r.get("tilt_error_max_rad") for r in ran) else
+        [max(r["tilt_error_max_rad"][i] for r in ran if r.get("tilt_error_max_rad")) for i in (0, 1)],
     }
 
 
@@ -455,21 +544,30 @@ def _touches(c):
                                            1e-3 * c["trunk_touch_peak_force_n"])
 
 
+def _tilt(c):
+    # The estimated base tilt's error at the grasp: roll / pitch p95 (max); "-" where no run recorded it.
+    t = c.get("tilt_error_at_grasp_rad") or {}
+    if not t.get("roll") or not t.get("pitch"):
+        return "-"
+    return "{} ({}) / {} ({})".format(_fmt(t["roll"], "p95", 3), _fmt(t["roll"], "max", 3), _fmt(t["pitch"], "p95", 3),
+                                      _fmt(t["pitch"], "max", 3))
+
+
 def _markdown(r):
     lines = ["Mission over {} x {} x {} seeds ({} m stands, {} m maps, {} trees per seed)".format(
         "/".join(r["layouts"]), "/".join(str(d) for d in r["densities_trees_per_m2"]), len(r["seeds"]), r["size_m"],
         r["resolution_m"], r["trees_per_seed"]), "",
         "| layout | density | selected | feasible | grabbed | within 0.1 m | grabbed / feasible | within / grabbed | "
         "computing per tree, CPU mean / max [s] | wall mean / max [s] | machine time per tree [s] | trunk touches | "
-        "not grabbed |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+        "tilt error at the grasp, roll / pitch p95 (max) [rad] | not grabbed |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for c in r["cells"]:
-        lines.append("| {} | {} | {} | {} | {} | {} | {} | {} | {} / {} | {} / {} | {} | {} | {} |".format(
+        lines.append("| {} | {} | {} | {} | {} | {} | {} | {} | {} / {} | {} / {} | {} | {} | {} | {} |".format(
             c["layout"], c["density_trees_per_m2"], c["trees_selected"], c["trees_feasible"], c["trees_grabbed"],
             c["trees_within_0_1m"], _pct(c["grabbed_share_of_feasible"]), _pct(c["within_0_1m_share_of_grabbed"]),
             _fmt(c["compute_cpu_per_tree_s"]), _fmt(c["compute_cpu_per_tree_s"], "max"),
             _fmt(c["compute_time_per_tree_s"]), _fmt(c["compute_time_per_tree_s"], "max"),
-            _fmt(c["machine_time_per_tree_s"], digits=0), _touches(c),
+            _fmt(c["machine_time_per_tree_s"], digits=0), _touches(c), _tilt(c),
             "; ".join("{} x{}".format(k, v) if isinstance(v, int) else "{} ({})".format(k, v)
                       for k, v in c["not_grabbed"].items()) or "-"))
     a = r["all"]
