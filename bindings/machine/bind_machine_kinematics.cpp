@@ -53,6 +53,7 @@ void bind_machine_kinematics(py::module_& m) {
       .def_readwrite("dipper_length_m", &HeapKinematicsConfig::dipper_length_m)
       .def_readwrite("telescope_max_m", &HeapKinematicsConfig::telescope_max_m)
       .def_readwrite("gripper_jaw_span_m", &HeapKinematicsConfig::gripper_jaw_span_m)
+      .def_readwrite("gripper_jaw_zone_m", &HeapKinematicsConfig::gripper_jaw_zone_m)
       .def_readwrite("gripper_close_time_s", &HeapKinematicsConfig::gripper_close_time_s)
       .def_readwrite("boom_radius_m", &HeapKinematicsConfig::boom_radius_m)
       .def_readwrite("dipper_radius_m", &HeapKinematicsConfig::dipper_radius_m)

@@ -78,6 +78,10 @@ kinematics:
   gripper_yaw_limit_rad: 3.14159
   gripper_jaw_span_m: 0.9       # open jaws' distance: the gripper's 0.9 m width
   gripper_close_time_s: 2.0     # jaws fully open to closed
+  # The arm's last 1.2 m before the tip is the gripper (its link, the open jaws): stems there
+  # are grasped, not hit (the simulator's trunks do not collide with it; the arm planner keeps
+  # the rest of the arm off the target stem). 1.2 m: the steepest dipper at grasp height.
+  gripper_jaw_zone_m: 1.2
   # Links as capsules and the gripper as a sphere (the simulator's collision geoms)
   boom_radius_m: 0.2
   dipper_radius_m: 0.15

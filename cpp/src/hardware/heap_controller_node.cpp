@@ -22,6 +22,7 @@ void KinematicHeapPlantConfig::visitFields(FieldVisitor& v) {
   v.field("wheel_radius_m", wheel_radius_m);
   v.field("wheelbase_m", wheelbase_m);
   v.field("machine_mass_kg", machine_mass_kg);
+  v.field("gripper_close_time_s", gripper_close_time_s);
 }
 
 void KinematicHeapPlantConfig::validate() const {
@@ -30,6 +31,8 @@ void KinematicHeapPlantConfig::validate() const {
   require(wheel_radius_m > 0, "KinematicHeapPlantConfig.wheel_radius_m must be > 0");
   require(wheelbase_m > 0, "KinematicHeapPlantConfig.wheelbase_m must be > 0");
   require(machine_mass_kg > 0, "KinematicHeapPlantConfig.machine_mass_kg must be > 0");
+  require(std::isfinite(gripper_close_time_s) && gripper_close_time_s > 0,
+          "KinematicHeapPlantConfig.gripper_close_time_s must be > 0 (got " + std::to_string(gripper_close_time_s) + ")");
 }
 
 KinematicHeapPlant::KinematicHeapPlant(const KinematicHeapPlantConfig& config) : config_(config) { config_.validate(); }
@@ -59,7 +62,7 @@ void KinematicHeapPlant::step(const MachineCommand& c, double dt, MachineState& 
   s.arm.gripper_roll_rad += c.gripper_rate_radps[0] * dt;
   s.arm.gripper_pitch_rad += c.gripper_rate_radps[1] * dt;
   s.arm.gripper_yaw_rad += c.gripper_rate_radps[2] * dt;
-  const double open_rate = 1.0;  // full stroke in 1 s (assumption)
+  const double open_rate = 1.0 / config_.gripper_close_time_s;  // fraction of the full stroke per second
   if (c.gripper == GripperCommand::Open) s.arm.gripper_opening = std::min(1.0, s.arm.gripper_opening + open_rate * dt);
   if (c.gripper == GripperCommand::Close) s.arm.gripper_opening = std::max(0.0, s.arm.gripper_opening - open_rate * dt);
   const double yaw = s.base_pose.rpy().z();

@@ -122,6 +122,7 @@ void HeapKinematicsConfig::visitFields(FieldVisitor& v) {
   v.field("gripper_yaw_limit_rad", gripper_yaw_limit_rad);
   v.field("gripper_jaw_span_m", gripper_jaw_span_m);
   v.field("gripper_close_time_s", gripper_close_time_s);
+  v.field("gripper_jaw_zone_m", gripper_jaw_zone_m);
   v.field("boom_radius_m", boom_radius_m);
   v.field("dipper_radius_m", dipper_radius_m);
   v.field("telescope_radius_m", telescope_radius_m);
@@ -190,6 +191,9 @@ void HeapKinematicsConfig::validate() const {
   positive(gripper_yaw_limit_rad, "gripper_yaw_limit_rad");
   positive(gripper_jaw_span_m, "gripper_jaw_span_m");
   positive(gripper_close_time_s, "gripper_close_time_s");
+  require(std::isfinite(gripper_jaw_zone_m) && gripper_jaw_zone_m > 0.0 && gripper_jaw_zone_m < dipper_length_m,
+          n + "gripper_jaw_zone_m must be > 0 and < dipper_length_m (" + std::to_string(dipper_length_m) +
+              "): the jaw zone is the dipper's last part (got " + std::to_string(gripper_jaw_zone_m) + ")");
   positive(boom_radius_m, "boom_radius_m");
   positive(dipper_radius_m, "dipper_radius_m");
   positive(telescope_radius_m, "telescope_radius_m");
@@ -386,6 +390,11 @@ void requireRetractedArmInFootprint(const MachineModel& model, const HeapKinemat
         "start and path would let it meet trunks; fold the arm closer (the retract_* keys) or lengthen the footprint",
         prefix.c_str(), lo.x(), hi.x(), lo.y(), hi.y(), pose.c_str(), out));
   }
+  // arm_retracted_reach_m is a figure written in the machine file, to the cm or rounded up;
+  // the grab manoeuvre check turns a box that long plus the swing clearance
+  // (HarvestMissionConfig::swing_clearance_m, 0.2 m). A value 5 cm short still leaves the real
+  // arm three quarters of that clearance; 5 cm long refuses poses by about the map's stem
+  // position error (a few cm). Farther off, the file describes another arm than its kinematics.
   constexpr double kReachToleranceM = 0.05;
   if (!(std::abs(model.arm_retracted_reach_m - arm.ahead_m) <= kReachToleranceM))
     throw InvalidArgument(format(

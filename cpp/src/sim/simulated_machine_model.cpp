@@ -16,12 +16,6 @@ namespace sylva::sim {
 
 namespace {
 
-/// Last stretch of the dipper and telescope (m) that does not collide with trunks: the
-/// gripper link and the open jaws, which close around the trunk (see the collision groups).
-/// The model has no rotator link beside the trunk: the dipper runs straight to the tip above
-/// the grasp point, so at 0.7 m its folded end met a 0.5 m DBH trunk at 4.5 m reach and the
-/// gripper stopped 7 cm short (measured); 1.2 m covers the steepest dipper at grasp height.
-constexpr double kJawZoneM = 1.2;
 const char* kLegNames[kLegCount] = {"lf", "rf", "lr", "rr"};
 
 std::string num(double v) {
@@ -168,6 +162,11 @@ void SimulatedMachine::Impl::buildXml() {
       << "          </body>\n        </body>\n      </body>\n";
   }
   // ---- cabin, arm ----
+  // The arm's last gripper_jaw_zone_m before the tip (the gripper's link and the open jaws,
+  // which close around a trunk) does not collide with trunks (conaffinity 1); the telescope
+  // slides inside the dipper from 0.5 m on (less on a dipper whose jaw zone leaves less).
+  const double jaw_zone = k.gripper_jaw_zone_m;
+  const double telescope_start = std::min(0.5, 0.5 * (k.dipper_length_m - jaw_zone));
   x << "      <body name=\"cabin\" pos=\"0 0 0\">\n"
     << "        <joint name=\"cabin\" type=\"hinge\" axis=\"0 0 1\" damping=\"2e4\" armature=\"2000\"/>\n"
     << "        <geom name=\"cabin\" type=\"box\" size=\""
@@ -182,16 +181,16 @@ void SimulatedMachine::Impl::buildXml() {
     << "          <body name=\"dipper\" pos=\"" << num(k.boom_length_m) << " 0 0\">\n"
     << "            <joint name=\"dipper\" type=\"hinge\" axis=\"0 -1 0\" range=\"" << num(k.dipper_min_rad) << " "
     << num(k.dipper_max_rad) << "\" damping=\"3e4\" armature=\"1000\"/>\n"
-    << "            <geom type=\"capsule\" fromto=\"0 0 0 " << num(k.dipper_length_m - kJawZoneM) << " 0 0\" size=\"" << num(k.dipper_radius_m) << "\" mass=\""
+    << "            <geom type=\"capsule\" fromto=\"0 0 0 " << num(k.dipper_length_m - jaw_zone) << " 0 0\" size=\"" << num(k.dipper_radius_m) << "\" mass=\""
     << num(0.2 * k.arm_mass_kg) << "\"/>\n"
-    << "            <geom type=\"capsule\" fromto=\"" << num(k.dipper_length_m - kJawZoneM) << " 0 0 " << num(k.dipper_length_m)
+    << "            <geom type=\"capsule\" fromto=\"" << num(k.dipper_length_m - jaw_zone) << " 0 0 " << num(k.dipper_length_m)
     << " 0 0\" size=\"" << num(k.dipper_radius_m) << "\" conaffinity=\"1\" mass=\"" << num(0.05 * k.arm_mass_kg) << "\"/>\n"
     << "            <body name=\"telescope\" pos=\"0 0 0\">\n"
     << "              <joint name=\"telescope\" type=\"slide\" axis=\"1 0 0\" range=\"0 " << num(k.telescope_max_m)
     << "\" damping=\"2e4\" armature=\"500\"/>\n"
-    << "              <geom type=\"capsule\" fromto=\"0.5 0 0 " << num(k.dipper_length_m - kJawZoneM) << " 0 0\" size=\"" << num(k.telescope_radius_m) << "\" mass=\""
+    << "              <geom type=\"capsule\" fromto=\"" << num(telescope_start) << " 0 0 " << num(k.dipper_length_m - jaw_zone) << " 0 0\" size=\"" << num(k.telescope_radius_m) << "\" mass=\""
     << num(0.08 * k.arm_mass_kg) << "\"/>\n"
-    << "              <geom type=\"capsule\" fromto=\"" << num(k.dipper_length_m - kJawZoneM) << " 0 0 " << num(k.dipper_length_m)
+    << "              <geom type=\"capsule\" fromto=\"" << num(k.dipper_length_m - jaw_zone) << " 0 0 " << num(k.dipper_length_m)
     << " 0 0\" size=\"" << num(k.telescope_radius_m) << "\" conaffinity=\"1\" mass=\"" << num(0.02 * k.arm_mass_kg) << "\"/>\n"
     // The gripper hangs vertically below the tip (roll/pitch fixed, paper Sec. 8.3): a body
     // counter-rotating the arm angles is not modelled, its hanging point is what the kinematics use.

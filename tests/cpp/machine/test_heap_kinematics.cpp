@@ -46,6 +46,18 @@ TEST(HeapKinematics, InvalidConfigNamesTheField) {
   EXPECT_THROW(c.validate(), InvalidArgument);
   EXPECT_THROW(HeapKinematicsConfig::fromYamlText("wheel_radius_m: -1\n"), InvalidArgument);
   EXPECT_THROW(HeapKinematicsConfig::fromYamlText("no_such_key: 1\n"), InvalidArgument);
+  // The jaw zone is the dipper's last part: none, or longer than the dipper, is refused by name.
+  EXPECT_DOUBLE_EQ(HeapKinematicsConfig::fromYamlText("kinematics:\n  gripper_jaw_zone_m: 0.8\n").gripper_jaw_zone_m, 0.8);
+  for (const double zone : {0.0, -0.5, 2.5, 3.0}) {
+    c = HeapKinematicsConfig{};
+    c.gripper_jaw_zone_m = zone;
+    try {
+      c.validate();
+      FAIL() << "gripper_jaw_zone_m " << zone << " accepted";
+    } catch (const InvalidArgument& e) {
+      EXPECT_NE(std::string(e.what()).find("gripper_jaw_zone_m"), std::string::npos) << e.what();
+    }
+  }
 }
 
 TEST(HeapKinematics, NeutralStanceTouchesTheGround) {

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <sstream>
 
 #include "sylva/control/ackermann_steering.hpp"
 #include "sylva/control/path_follower.hpp"
@@ -467,4 +468,25 @@ TEST(SimulatedMachine, AClearStartInAStandIsWhereTheMachineStands) {
   const Pose3 p = sim.truePose();
   EXPECT_NEAR(p.translation.x(), best.x(), 0.2);
   EXPECT_NEAR(p.translation.y(), best.y(), 0.2);
+}
+
+// The arm's jaw zone, where trunks do not collide (the open jaws close around them), is the
+// machine file's (HeapKinematicsConfig::gripper_jaw_zone_m), not a constant of the simulator:
+// the dipper's and the telescope's colliding capsules end that far before the tip, the
+// non-colliding ones (conaffinity 1) run from there to the tip.
+TEST(SimulatedMachine, TheArmsJawZoneIsTheKinematics) {
+  for (const double zone : {1.2, 0.8}) {
+    HeapKinematicsConfig k;
+    k.gripper_jaw_zone_m = zone;
+    SimulatedMachine sim(SimulatedMachineConfig{}, k);
+    const std::string xml = sim.mjcf();
+    std::ostringstream end;
+    end << k.dipper_length_m - zone;
+    const std::string colliding = "fromto=\"0 0 0 " + end.str() + " 0 0\" size=\"" + "0.15\"";
+    const std::string jaws = "fromto=\"" + end.str() + " 0 0 " + "2.5 0 0\" size=\"0.15\" conaffinity=\"1\"";
+    const std::string telescope_jaws = "fromto=\"" + end.str() + " 0 0 " + "2.5 0 0\" size=\"0.11\" conaffinity=\"1\"";
+    EXPECT_NE(xml.find(colliding), std::string::npos) << "zone " << zone << ": no dipper capsule " << colliding;
+    EXPECT_NE(xml.find(jaws), std::string::npos) << "zone " << zone << ": no dipper jaw capsule " << jaws;
+    EXPECT_NE(xml.find(telescope_jaws), std::string::npos) << "zone " << zone << ": no telescope jaw capsule";
+  }
 }

@@ -15,6 +15,7 @@
 #include "sylva/core/config.hpp"
 #include "sylva/hardware/can_bus.hpp"
 #include "sylva/hardware/dbc.hpp"
+#include "sylva/machine/heap_kinematics.hpp"
 #include "sylva/machine/machine.hpp"
 
 namespace sylva::hardware {
@@ -35,6 +36,10 @@ struct KinematicHeapPlantConfig {
   double wheel_radius_m = 0.6;            ///< assumption: HEAP wheel radius about 0.6 m
   double wheelbase_m = 3.5;               ///< assumption: front-rear axle distance
   double machine_mass_kg = 12000.0;       ///< HEAP is about 12 t
+  /// Time (s) the jaws take from fully open to closed (and back): the machine file's
+  /// (machine::HeapKinematicsConfig::gripper_close_time_s, 2 s), so a mission judging its grab
+  /// by the jaw sensor sees on this bench the timing it sees on the simulator.
+  double gripper_close_time_s = machine::HeapKinematicsConfig{}.gripper_close_time_s;
   /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
   /// Throws InvalidArgument naming the first field that is out of range.

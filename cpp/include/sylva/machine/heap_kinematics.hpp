@@ -97,9 +97,19 @@ struct HeapKinematicsConfig {
   /// Distance between the open jaws (m): the gripper's 0.9 m width (MachineModel::arm_slab_width_m's
   /// source). ArmState::gripper_opening is the jaws' distance as a fraction of it.
   double gripper_jaw_span_m = 0.9;
-  /// Time (s) the jaws take to close fully from fully open (and to open again): 2 s, the
-  /// rate the simulator and the CAN test controller move them at.
+  /// Time (s) the jaws take to close fully from fully open (and to open again): 2 s. The
+  /// simulator moves them at this rate; the CAN test controller's kinematic plant
+  /// (hardware::KinematicHeapPlantConfig::gripper_close_time_s) defaults to it.
   double gripper_close_time_s = 2.0;
+  /// The last stretch of the dipper and telescope before the arm tip (m) that is the gripper:
+  /// its link and the open jaws, which close AROUND a stem, so a stem there is grasped, not hit.
+  /// The simulator's trunks do not collide with it (the rest of the arm does), the arm planner
+  /// keeps the rest of the arm off the target stem (ArmPlanner::stemClearance). The model has
+  /// no rotator link beside the trunk: the dipper runs straight to the tip above the grasp
+  /// point, so with 0.7 m its folded end met a 0.5 m DBH trunk at 4.5 m reach and the gripper
+  /// stopped 7 cm short (measured in the simulator); 1.2 m covers the steepest dipper at grasp
+  /// height (the gripper hangs gripper_drop_m 0.8 m below the tip, the jaws open 0.9 m).
+  double gripper_jaw_zone_m = 1.2;
   /// Radii (m) of the arm's links as capsules about their axes in the cabin's x-z plane, the
   /// simulator's collision geoms: the boom (pivot to elbow), the dipper (elbow to its end
   /// dipper_length_m on), the telescope inside it (to the arm tip) and the gripper (rotator
