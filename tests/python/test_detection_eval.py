@@ -2,6 +2,7 @@
 new detector / sweep config fields, stand tiles with stems on tile borders, and the
 evaluation's sweep dump + replay (sylva eval detection --replay) on a hand-made sweep."""
 import json
+import math
 import subprocess
 import sys
 
@@ -79,7 +80,13 @@ def test_new_config_fields_roundtrip_and_validation():
         perception.MachineSweepConfig.from_yaml("slew_accept_rad: 0.001\n")
     with pytest.raises(ValueError, match="max_cabin_rate_radps"):
         perception.MachineSweepConfig.from_yaml("max_cabin_rate_radps: 0.1\n")
-    assert s.tuck_arm is True and s.tuck_boom_rad == pytest.approx(1.0) and s.tuck_dipper_rad == pytest.approx(-2.6)
+    # The tuck pose: NaN, the kinematics' retracted arm (a YAML round trip keeps it NaN); or one of its own.
+    assert s.tuck_arm is True and math.isnan(s.tuck_boom_rad) and math.isnan(s.tuck_dipper_rad)
+    assert math.isnan(perception.MachineSweepConfig.from_yaml(s.to_yaml()).tuck_boom_rad)
+    s.tuck_boom_rad, s.tuck_dipper_rad = 1.0, -2.6
+    assert perception.MachineSweepConfig.from_yaml(s.to_yaml()).tuck_dipper_rad == pytest.approx(-2.6)
+    with pytest.raises(ValueError, match="tuck_boom_rad and tuck_dipper_rad"):
+        perception.MachineSweepConfig.from_yaml("tuck_boom_rad: 1.0\n")
     s.tuck_arm = False
     assert perception.MachineSweepConfig.from_yaml(s.to_yaml()).tuck_arm is False
     with pytest.raises(ValueError, match="tuck_rate_radps"):

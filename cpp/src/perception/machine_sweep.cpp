@@ -55,7 +55,10 @@ void MachineSweepConfig::validate() const {
   require(slew_stall_rate_radps > 0, "MachineSweepConfig.slew_stall_rate_radps must be > 0");
   require(slew_stall_s >= 0, "MachineSweepConfig.slew_stall_s must be >= 0");
   require(max_phase_s > 0, "MachineSweepConfig.max_phase_s must be > 0");
-  require(std::isfinite(tuck_boom_rad) && std::isfinite(tuck_dipper_rad), "MachineSweepConfig.tuck_boom_rad and tuck_dipper_rad must be finite");
+  require((std::isfinite(tuck_boom_rad) && std::isfinite(tuck_dipper_rad)) ||
+              (std::isnan(tuck_boom_rad) && std::isnan(tuck_dipper_rad)),
+          "MachineSweepConfig.tuck_boom_rad and tuck_dipper_rad must both be finite (a tuck pose) or both NaN (the "
+          "kinematics' retracted arm)");
   require(tuck_gain_per_s > 0, "MachineSweepConfig.tuck_gain_per_s must be > 0");
   require(tuck_rate_radps > 0, "MachineSweepConfig.tuck_rate_radps must be > 0");
   require(tuck_tolerance_rad > 0, "MachineSweepConfig.tuck_tolerance_rad must be > 0");
@@ -304,7 +307,11 @@ SweepDetectionResult scanAndDetect(machine::Machine& machine, const machine::Hea
   // ~3.9 m around the slew axis and hits the trunks next to the tree it is to scan.
   if (config.tuck_arm) {
     int arm_cycles = 0;
-    const double tuck[3] = {config.tuck_boom_rad, config.tuck_dipper_rad, 0.0};
+    const machine::ArmJoints retracted = kinematics.retractPose();
+    const bool own_pose = std::isfinite(config.tuck_boom_rad);
+    const double tuck[3] = {own_pose ? config.tuck_boom_rad : retracted.boom_rad,
+                            own_pose ? config.tuck_dipper_rad : retracted.dipper_rad,
+                            own_pose ? 0.0 : retracted.telescope_m};
     for (;;) {
       const double q[3] = {st.arm.boom_rad, st.arm.dipper_rad, st.arm.telescope_m};
       std::array<double, 3> v{0.0, 0.0, 0.0};

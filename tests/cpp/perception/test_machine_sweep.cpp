@@ -6,6 +6,7 @@
 #include <array>
 #include <cmath>
 #include <iterator>
+#include <limits>
 #include <memory>
 #include <utility>
 #include <vector>
@@ -377,8 +378,9 @@ TEST(MachineSweepConfig, RejectsBadSlewSettings) {
 }
 
 TEST(ScanAndDetect, TuckArmBeforeTheSweep) {
-  // From the transport pose (boom 0.6, dipper -2.0 rad) the arm is tucked (boom 1.0, dipper
-  // -2.6 rad) before the cabin turns; the dipper tip comes from ~3.9 m to ~2.4 m of the slew axis.
+  // From the transport pose (boom 0.6, dipper -2.0 rad) the arm is tucked into the kinematics'
+  // retracted arm (the machine file's retract_*: boom 1.15, dipper -2.55 rad) before the cabin
+  // turns; the dipper tip comes from ~3.9 m to ~2.4 m of the slew axis.
   machine::HeapKinematics kin;
   DriftingCabinMachine m(kin, 0.0, 0.6);
   MachineSweepConfig cfg = fastSweep();
@@ -386,8 +388,8 @@ TEST(ScanAndDetect, TuckArmBeforeTheSweep) {
   SweepDetectionResult r = scanAndDetect(m, kin, Eigen::Vector2d(4.5, 0.0), cfg);
   ASSERT_EQ(r.sweep_status, SweepStatus::Ok) << r.message;
   const auto s = m.state();
-  EXPECT_NEAR(s.arm.boom_rad, cfg.tuck_boom_rad, cfg.tuck_tolerance_rad);
-  EXPECT_NEAR(s.arm.dipper_rad, cfg.tuck_dipper_rad, cfg.tuck_tolerance_rad);
+  EXPECT_NEAR(s.arm.boom_rad, kin.retractPose().boom_rad, cfg.tuck_tolerance_rad);
+  EXPECT_NEAR(s.arm.dipper_rad, kin.retractPose().dipper_rad, cfg.tuck_tolerance_rad);
   EXPECT_FALSE(m.turned_while_tucking_);  // the cabin waits for the arm
   const auto& k = kin.config();
   const double q1 = s.arm.boom_rad, q12 = s.arm.boom_rad + s.arm.dipper_rad;
@@ -402,4 +404,33 @@ TEST(ScanAndDetect, TuckArmBeforeTheSweep) {
   EXPECT_EQ(r2.sweep_status, SweepStatus::Timeout);
   EXPECT_NE(r2.message.find("tuck"), std::string::npos) << r2.message;
   EXPECT_DOUBLE_EQ(stuck.state().cabin_yaw_rad, 0.6);
+}
+
+TEST(ScanAndDetect, TheTuckPoseIsTheMachinesRetractedArmUnlessOneIsGiven) {
+  // Another machine file's retracted arm is the tuck pose of its sweep: no second copy of it.
+  machine::HeapKinematicsConfig other;
+  other.retract_boom_rad = 1.05;
+  other.retract_dipper_rad = -2.45;
+  const machine::HeapKinematics kin(other);
+  MachineSweepConfig cfg = fastSweep();
+  cfg.tuck_arm = true;
+  DriftingCabinMachine m(kin, 0.0, 0.6);
+  ASSERT_EQ(scanAndDetect(m, kin, Eigen::Vector2d(4.5, 0.0), cfg).sweep_status, SweepStatus::Ok);
+  EXPECT_NEAR(m.state().arm.boom_rad, 1.05, cfg.tuck_tolerance_rad);
+  EXPECT_NEAR(m.state().arm.dipper_rad, -2.45, cfg.tuck_tolerance_rad);
+  // A pose of its own, both angles given.
+  cfg.tuck_boom_rad = 1.0;
+  cfg.tuck_dipper_rad = -2.6;
+  DriftingCabinMachine own(kin, 0.0, 0.6);
+  ASSERT_EQ(scanAndDetect(own, kin, Eigen::Vector2d(4.5, 0.0), cfg).sweep_status, SweepStatus::Ok);
+  EXPECT_NEAR(own.state().arm.boom_rad, 1.0, cfg.tuck_tolerance_rad);
+  EXPECT_NEAR(own.state().arm.dipper_rad, -2.6, cfg.tuck_tolerance_rad);
+  // One angle without the other is refused, naming both.
+  cfg.tuck_dipper_rad = std::numeric_limits<double>::quiet_NaN();
+  try {
+    cfg.validate();
+    FAIL() << "a tuck pose without its dipper angle accepted";
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("tuck_boom_rad and tuck_dipper_rad"), std::string::npos) << e.what();
+  }
 }

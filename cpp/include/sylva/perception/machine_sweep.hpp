@@ -14,6 +14,7 @@
 //   - scanAndDetect(): drives the cabin through the sweep itself and detects.
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -99,12 +100,16 @@ struct MachineSweepConfig {
   /// Tuck the arm before the slew: the sweep may begin with the arm anywhere, and an arm held
   /// out (a transport pose with the dipper hanging, boom 0.6, dipper -2.0 rad) puts the dipper
   /// on a ~3.9 m circle around the slew axis, where it hits the trunks beside the tree being
-  /// scanned (measured in the simulator, docs/perception.md). Boom up 1.0 rad, dipper folded
-  /// -2.6 rad (inside the M545 limits 1.2 / -2.7), telescope in: tip at ~2.4 m, near the
-  /// machine file's retract pose (HeapKinematics::retractPose, 1.15 / -2.55 rad).
+  /// scanned (measured in the simulator, docs/perception.md).
   bool tuck_arm = true;
-  double tuck_boom_rad = 1.0;     ///< boom angle of the tuck pose
-  double tuck_dipper_rad = -2.6;  ///< dipper angle of the tuck pose
+  /// The tuck pose's boom and dipper angles (rad; the telescope goes in). NaN (the default):
+  /// the kinematics' retracted arm (HeapKinematics::retractPose, the machine file's
+  /// retract_*: boom 1.15, dipper -2.55 rad, telescope 0, the tip 2.45 m from the slew axis),
+  /// the arm the mission drives and swings with, which the machine file holds inside the path
+  /// footprint, so the sweep swings the arm its start and approach were found free for. Both
+  /// finite: another pose (within the joint limits), the telescope then fully in.
+  double tuck_boom_rad = std::numeric_limits<double>::quiet_NaN();
+  double tuck_dipper_rad = std::numeric_limits<double>::quiet_NaN();  ///< see tuck_boom_rad
   double tuck_gain_per_s = 1.5;   ///< P gain of the arm joints towards the tuck pose
   double tuck_rate_radps = 0.3;   ///< joint rate limit while tucking (m/s for the telescope)
   double tuck_tolerance_rad = 0.03;  ///< the arm is tucked within this of every joint's target
