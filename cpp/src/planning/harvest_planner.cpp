@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "sylva/core/error.hpp"
+#include "sylva/core/text_format.hpp"
 #include "sylva/mapping/occupancy.hpp"
 #include "sylva/mapping/traversability.hpp"
 #include "sylva/planning/map_trunks.hpp"
@@ -191,6 +192,21 @@ HarvestPlanner::HarvestPlanner(const machine::MachineModel& model, const mapping
     : model_(model), config_(config) {
   model_.validate();
   config_.validate();
+  // One retracted arm, for a model and kinematics built in code as for the machine file's
+  // (whose loaders run the same check): the footprint every start and path is planned with
+  // holds it, and the swing check swings it, not a copy of another.
+  machine::requireRetractedArmInFootprint(model_, kinematics, "HarvestPlanner");
+  const machine::ArmJoints r = kinematics.retractPose();
+  const ApproachSwingConfig& s = config_.approach_swings;
+  constexpr double kSame = 1e-9;  // the same numbers (copies of the kinematics'), as ArmPlanner holds them
+  require(std::abs(s.arm_boom_rad - r.boom_rad) <= kSame && std::abs(s.arm_dipper_rad - r.dipper_rad) <= kSame &&
+              std::abs(s.arm_telescope_m - r.telescope_m) <= kSame,
+          format("HarvestPlannerConfig.approach_swings: the arm its swings are checked with (arm_boom_rad %.4f, "
+                 "arm_dipper_rad %.4f, arm_telescope_m %.4f) is not the kinematics' retracted arm "
+                 "(kinematics.retract_boom_rad %.4f, retract_dipper_rad %.4f, retract_telescope_m %.4f), the arm "
+                 "the mission swings and scans with; set the retract pose in the machine file's kinematics "
+                 "(HarvestMissionConfig::harvestPlanner copies it)",
+                 s.arm_boom_rad, s.arm_dipper_rad, s.arm_telescope_m, r.boom_rad, r.dipper_rad, r.telescope_m));
   mapping::GridMap prepared;
   const mapping::GridMap* source = &map;
   if (config_.build_layers) {

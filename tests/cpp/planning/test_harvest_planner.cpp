@@ -278,3 +278,43 @@ TEST(StartPose, AStartTheMachineLeavesOnlyFromTheExactPoseIsNoStart) {
   bad.placement_tolerance_m = -0.1;
   EXPECT_THROW(checkStartPose(planner, tight, bad), InvalidArgument);
 }
+
+// A model and kinematics built in code are held to the machine file's rule: the planner's
+// footprint holds the kinematics' retracted arm (as the loaders check it), and the swing check
+// swings that arm, not another; each refusal names the input and both values.
+TEST(HarvestPlanner, AModelOrSwingArmThatDoesNotHoldTheKinematicsRetractedArmIsRefused) {
+  const mapping::GridMap map = trunkMap({{20.0, 15.0, 0.2}});
+  const auto has = [](const std::string& s, const std::string& part) { return s.find(part) != std::string::npos; };
+  EXPECT_NO_THROW(HarvestPlanner(kModel, map, quickConfig()));
+  // A transport pose (boom 0.6, dipper -2.0) puts the open jaws 4.4 m ahead, past the 3.1 m footprint.
+  machine::HeapKinematicsConfig transport;
+  transport.retract_boom_rad = 0.6;
+  transport.retract_dipper_rad = -2.0;
+  HarvestPlannerConfig swings_of_it = quickConfig();
+  swings_of_it.approach_swings.arm_boom_rad = 0.6;
+  swings_of_it.approach_swings.arm_dipper_rad = -2.0;
+  try {
+    HarvestPlanner planner(kModel, map, swings_of_it, machine::HeapKinematics(transport));
+    FAIL() << "a retracted arm past the path footprint accepted";
+  } catch (const InvalidArgument& e) {
+    const std::string why = e.what();
+    EXPECT_TRUE(has(why, "HarvestPlanner: MachineModel.path_footprint_xy")) << why;
+    EXPECT_TRUE(has(why, "retract_boom_rad 0.600, retract_dipper_rad -2.000")) << why;
+  }
+  // A shorter footprint refuses HEAP's own retracted arm (2.90 m ahead with the open jaws).
+  machine::MachineModel short_model = kModel;
+  short_model.path_footprint_xy = {2.8, 1.2, -3.1, 1.2, -3.1, -1.2, 2.8, -1.2};
+  EXPECT_THROW(HarvestPlanner(short_model, map, quickConfig()), InvalidArgument);
+  // The swing check's arm differing from the kinematics' retracted arm.
+  HarvestPlannerConfig other_arm = quickConfig();
+  other_arm.approach_swings.arm_boom_rad = 1.1;
+  try {
+    HarvestPlanner planner(kModel, map, other_arm);
+    FAIL() << "a swing check arm other than the retracted arm accepted";
+  } catch (const InvalidArgument& e) {
+    const std::string why = e.what();
+    EXPECT_TRUE(has(why, "HarvestPlannerConfig.approach_swings")) << why;
+    EXPECT_TRUE(has(why, "arm_boom_rad 1.1000")) << why;
+    EXPECT_TRUE(has(why, "kinematics.retract_boom_rad 1.1500")) << why;
+  }
+}
