@@ -8,7 +8,7 @@
 // The mission's swings (checkSwing(), freeSwing(): the scan stations, the grab's turn, the
 // retract) are tested on the machine's real swept volume instead: the cabin's body (a box
 // whose tail swings out behind the slewing axis) and the arm's links (boom, dipper with
-// telescope, hanging gripper) at the arm's actual joints, carried by the base's full 3-D
+// telescope, hanging gripper, its open jaws) at the arm's actual joints, carried by the base's full 3-D
 // pose (roll, pitch, height), against the trunk cylinders at the heights they pass. On a
 // chassis tilted towards a trunk, a link 3.5 m above the base
 // sweeps 3.5 sin(tilt) m further out in the map than in the base's plane (0.4 m at 6.8 deg),
@@ -103,7 +103,7 @@ struct SwingCheck {
   /// Chassis-relative cabin yaw (rad, on the swing's own count: not wrapped) of the first
   /// pose that touches a trunk; NaN when free.
   double blocked_yaw_rad = std::numeric_limits<double>::quiet_NaN();
-  /// The part that touches it: "boom", "dipper", "gripper" or "cabin" (the cabin's body) in
+  /// The part that touches it: "boom", "dipper", "gripper", "open jaws" or "cabin" (the cabin's body) in
   /// checkSwing(); "cabin's swing circle", "retracted arm's box" or "extended arm's slab" in
   /// the planar checkGrab() and checkExtension(); empty when free.
   std::string part;
@@ -156,7 +156,9 @@ class GrabManoeuvreChecker {
   /// (the box of HeapKinematicsConfig's cabin_body_*: its tail swings out behind the axis,
   /// so a trunk beside the machine that the side clears can be struck by the tail) and the
   /// arm's links as capsules (boom, dipper with telescope, gripper hanging gripper_drop_m
-  /// below the tip; radii from the config), grown by `clearance_m` (m, >= 0: the error of the
+  /// below the tip; radii from the config) with the open jaws (a sphere of the kinematics'
+  /// gripper_jaw_span_m / 2 about the gripper point, always: the jaws are open through the
+  /// mission's swings), grown by `clearance_m` (m, >= 0: the error of the
   /// base's pose and of the map's trunks), at cabin yaws spaced so no point of them moves
   /// more than half a link's radius between two, against the trunk cylinders (the cabin's box
   /// grown by the clearance on each side: its corners by up to sqrt(3) times that). A trunk
