@@ -229,4 +229,4 @@ def test_the_estimated_tilt_is_compared_with_the_true_one_at_the_plan_and_the_gr
     row = [line for line in mission_eval._markdown(r).splitlines() if line.startswith("| alley |")][0]
     roll = cell["tilt_error_at_grasp_rad"]["roll"]["p95"]
     pitch = cell["tilt_error_at_grasp_rad"]["pitch"]["p95"]
-    assert row.split(" | ")[-2] == "{:.3f} (0.030) / {:.3f} (0.060)".format(roll, pitch)
+    assert row.split(" | ")[-2] == "{:.4f} (0.0300) / {:.4f} (0.0600)".format(roll, pitch)

@@ -549,8 +549,9 @@ def _tilt(c):
     t = c.get("tilt_error_at_grasp_rad") or {}
     if not t.get("roll") or not t.get("pitch"):
         return "-"
-    return "{} ({}) / {} ({})".format(_fmt(t["roll"], "p95", 3), _fmt(t["roll"], "max", 3), _fmt(t["pitch"], "p95", 3),
-                                      _fmt(t["pitch"], "max", 3))
+    # 4 digits: the simulator's errors are tenths of a milliradian.
+    return "{} ({}) / {} ({})".format(_fmt(t["roll"], "p95", 4), _fmt(t["roll"], "max", 4), _fmt(t["pitch"], "p95", 4),
+                                      _fmt(t["pitch"], "max", 4))
 
 
 def _markdown(r):
