@@ -1,5 +1,7 @@
 // Python bindings of the harvesting mission's planning problem: the planning layers
 // (add_planning_layers), HarvestPlanner, the start pose checks and the source / map frames.
+#include <limits>
+
 #include "bind_common.hpp"
 #include "sylva/core/error.hpp"
 #include "sylva/planning/harvest_planner.hpp"
@@ -85,6 +87,14 @@ void bind_planning_harvest(py::module_& m) {
       .def_readwrite("elevation_layer", &ApproachSwingConfig::elevation_layer);
   bindings::addConfigYaml(asc);
 
+  py::class_<DriveBodyConfig> dbc(m, "DriveBodyConfig",
+                                  "The drive's body test: the cabin and the retracted arm (with its open jaws), tilted "
+                                  "as the map's ground tilts the chassis, kept clearance_m (m) from the trunks.");
+  dbc.def(py::init<>())
+      .def_readwrite("check", &DriveBodyConfig::check)
+      .def_readwrite("clearance_m", &DriveBodyConfig::clearance_m);
+  bindings::addConfigYaml(dbc);
+
   py::class_<HarvestPlannerConfig> hpc(m, "HarvestPlannerConfig",
                                        "The mission's planning: layers, base planner, arm layer, grab check.");
   hpc.def(py::init<>())
@@ -96,6 +106,9 @@ void bind_planning_harvest(py::module_& m) {
       .def_readwrite("grab_check", &HarvestPlannerConfig::grab_check)
       .def_readwrite("approach_swings", &HarvestPlannerConfig::approach_swings,
                      "The mission's swings (scan stations, the grab's turn) tested at every approach pose.")
+      .def_readwrite("drive_body", &HarvestPlannerConfig::drive_body,
+                     "The driving machine's cabin and retracted arm, tilted by the map's ground, tested at every "
+                     "planned pose against the stem layer's trunks (DriveBodyConfig).")
       .def_static("default_planner", &HarvestPlannerConfig::defaultPlanner)
       .def_static("default_reach_occupancy", &HarvestPlannerConfig::defaultReachOccupancy);
   bindings::addConfigYaml(hpc);
@@ -170,6 +183,19 @@ void bind_planning_harvest(py::module_& m) {
            py::arg("start"), py::arg("tree"), py::arg("planner"), py::arg("reference_yaw_rad") = py::none(),
            py::call_guard<py::gil_scoped_release>(),
            "plan() with another planner or budget (same approach-pose tests).")
+      .def(
+          "body_clearance",
+          [](const HarvestPlanner& h, const Pose2& p) {
+            return h.bodyCheck() ? h.bodyCheck()->clearance(p) : std::numeric_limits<double>::infinity();
+          },
+          py::arg("pose"),
+          "The least horizontal distance (m) of the driving machine's cabin and retracted arm, tilted as the map's "
+          "ground tilts the chassis, to the map's trunks at `pose` (negative: they overlap; +inf without the body "
+          "check or with no trunk near).")
+      .def(
+          "body_free",
+          [](const HarvestPlanner& h, const Pose2& p) { return !h.bodyCheck() || h.bodyCheck()->isFree(p); },
+          py::arg("pose"), "Whether the body keeps drive_body.clearance_m from every trunk at `pose`.")
       .def("plan_mission", &HarvestPlanner::planMission, py::arg("start"), py::arg("trees"), py::arg("config"),
            py::call_guard<py::gil_scoped_release>())
       .def("check_start",

@@ -576,3 +576,41 @@ def test_check_swing_sweeps_the_cabins_tail_and_leaves_out_only_the_target():
     assert not c and c.trunk.position[1] == pytest.approx(7.36)
     alone = planning.GrabManoeuvreChecker(model, [target])
     assert alone.check_swing(kin, level, arm, 0.0, math.radians(-90.0), np.array([10.0, 6.8])).free
+
+
+def test_the_drive_body_check_sees_the_cabin_lean_over_a_ditch():
+    # A trunk 1.83 m beside the base (0.40 m outside the 1.2 m path footprint) and the ground
+    # 0.5 m lower under the left wheels: the chassis rolls towards the trunk and its cabin
+    # comes nearer than the 0.3 m clearance; on level ground the same pose keeps it.
+    from sylva.demo_mission import mission_config
+
+    res, nx, ny = 0.1, 400, 300
+    cx = (np.arange(nx) + 0.5) * res
+    cy = (np.arange(ny) + 0.5) * res
+    across = np.clip((cy[:, None] - 15.5) / 0.4, 0.0, 1.0)
+    along = np.clip(np.minimum(cx[None, :] - 14.0, 26.0 - cx[None, :]) / 2.0, 0.0, 1.0)
+    clearances = []
+    for ditch in (0.0, 0.5):
+        grid = mapping.GridMap(np.array([0.0, 0.0]), res, nx, ny)
+        grid.set("occupancy", np.zeros((ny, nx), dtype=np.float32))
+        grid.set("elevation", (-ditch * across * along).astype(np.float32))
+        cfg = mission_config().harvest_planner()
+        planning.add_planning_layers(grid, np.array([[20.0, 16.83, 0.468]]), cfg.layers)
+        cfg.build_layers = False
+        assert not cfg.drive_body.check and cfg.drive_body.clearance_m == pytest.approx(0.3)  # off by default
+        cfg.drive_body.check = True
+        hp = planning.HarvestPlanner(grid, cfg, machine.MachineModel.heap_default())
+        pose = core.Pose2(20.5, 15.0, 0.0)
+        clearances.append(hp.body_clearance(pose))
+        assert hp.body_free(pose) == (clearances[-1] >= cfg.drive_body.clearance_m)
+        cfg.drive_body.check = False
+        blind = planning.HarvestPlanner(grid, cfg, machine.MachineModel.heap_default())
+        assert blind.body_clearance(pose) == math.inf and blind.body_free(pose)
+    assert clearances[0] > 0.5  # level: the cabin's side 0.7 m from the trunk's surface
+    assert clearances[1] < 0.0  # rolled: the cabin's top edge meets the trunk
+    body = planning.DriveBodyConfig()
+    body.clearance_m = -1.0
+    bad = planning.HarvestPlannerConfig()
+    bad.drive_body = body
+    with pytest.raises(ValueError, match="clearance_m"):
+        bad.validate()

@@ -245,6 +245,26 @@ class FollowPathTask final : public MissionTask {
       m_.pending = holdCommand();
       return TaskState::Succeeded;
     }
+    // The drive layer keeps the path footprint layers.drive_stem_margin_m from the trunks, and
+    // the level cabin lies drive_body.clearance_m inside the footprint (its 0.3 m room beside
+    // the cabin; the body check, when on, keeps the tilted body that far from them): a machine
+    // farther from the path than both together (slip, a localization jump) may touch a trunk
+    // the plan passed, so it is stopped and the approach replanned from where it is. The follower
+    // itself fails only at max_path_error_m (2 m); its normal distance from the path is
+    // inside the sum (99th percentile 0.27 m, at most 0.32 m, over the 257 drives of the
+    // mission matrix at 025cc7b; the sum 0.6 m by default).
+    const planning::HarvestPlannerConfig& pc = m_.planning->config();
+    const double corridor_m = pc.drive_body.clearance_m + pc.layers.drive_stem_margin_m;
+    if (st == control::TrackingStatus::Tracking && err > corridor_m) {
+      m_.pending = holdCommand();
+      std::ostringstream os;
+      os.setf(std::ios::fixed);
+      os.precision(3);
+      os << "off_corridor at " << m_.basePose().x << ", " << m_.basePose().y << ": " << err
+         << " m from the path, farther than the " << corridor_m
+         << " m the plan keeps from the trunks (drive_body.clearance_m + layers.drive_stem_margin_m): replan from here";
+      return failed("tracking_failed", os.str());
+    }
     if (control::trackingFailed(st)) {
       m_.pending = holdCommand();
       // Where the machine stopped, from the goal (the path's last pose, the approach pose)

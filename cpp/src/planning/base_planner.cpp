@@ -370,13 +370,28 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
     result.t_total_s = watch.elapsedSeconds();
     return result;
   }
+  // The upper body's test (setBodyCheck), with what the start allows: a trunk the body is
+  // nearer to than the clearance where the machine stands must not come nearer.
+  const DriveBodyCheck::Start body_start = body_check_ ? body_check_->atStart(start) : DriveBodyCheck::Start{};
+  const auto free = [this, &checker, &body_start](const Pose2& p) {
+    return isPoseFree(checker, p) && (!body_check_ || body_check_->isFree(p, &body_start));
+  };
   std::vector<Pose2> valid_goals;
+  std::size_t body_refused = 0;
   for (const Pose2& g : goals) {
-    if (isPoseFree(checker, g)) valid_goals.push_back(g);
+    if (!isPoseFree(checker, g)) continue;
+    if (body_check_ && !body_check_->isFree(g, &body_start)) {
+      ++body_refused;
+      continue;
+    }
+    valid_goals.push_back(g);
   }
   if (valid_goals.empty()) {
     result.status = PlanStatus::NoPath;
-    result.message = "no goal pose has a collision-free path footprint";
+    result.message = body_refused == 0
+                         ? "no goal pose has a collision-free path footprint"
+                         : "no goal pose has a collision-free path footprint and the cabin and arm clear of the "
+                           "trunks on the ground's tilt (" + std::to_string(body_refused) + " refused by the body check)";
     result.t_total_s = watch.elapsedSeconds();
     return result;
   }
@@ -403,7 +418,7 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
   bounds.setHigh(1, checker.maxCorner().y());
   space->setBounds(bounds);
   auto si = std::make_shared<ob::SpaceInformation>(space);
-  si->setStateValidityChecker([this, &checker](const ob::State* s) { return isPoseFree(checker, toPose(s)); });
+  si->setStateValidityChecker([&free](const ob::State* s) { return free(toPose(s)); });
   const double step = config_.collision_check_step_m > 0.0 ? config_.collision_check_step_m : 0.5 * checker.resolution();
   si->setStateValidityCheckingResolution(std::min(1.0, step / space->getMaximumExtent()));
   // Motions are checked at the dense path's samples (and `step` between them), so the

@@ -53,6 +53,7 @@ void HarvestPlannerConfig::visitFields(FieldVisitor& v) {
   v.field("check_manoeuvre", check_manoeuvre);
   v.nested("grab_check", grab_check);
   v.nested("approach_swings", approach_swings);
+  v.nested("drive_body", drive_body);
 }
 
 void HarvestPlannerConfig::validate() const {
@@ -61,6 +62,7 @@ void HarvestPlannerConfig::validate() const {
   reach_occupancy.validate();
   grab_check.validate();
   approach_swings.validate();
+  drive_body.validate();
 }
 
 namespace {
@@ -230,8 +232,14 @@ HarvestPlanner::HarvestPlanner(const machine::MachineModel& model, const mapping
   if (config_.check_manoeuvre && source->has(config_.layers.stem_layer)) {
     // The cabin turn and the arm extension against the neighbours' trunks, so that a pose
     // whose manoeuvre hits one is never driven to. The terrain is left to the 2-D slab.
-    grab_checker_ = std::make_shared<const GrabManoeuvreChecker>(
-        model_, trunksFromStemLayer(*source, config_.layers.stem_layer), nullptr, config_.grab_check);
+    std::vector<Trunk> trunks = trunksFromStemLayer(*source, config_.layers.stem_layer);
+    if (config_.drive_body.check) {
+      // The cabin and the retracted arm lean with the chassis out of the path footprint.
+      body_check_ = std::make_shared<const DriveBodyCheck>(trunks, kinematics, *source,
+                                                           config_.approach_swings.elevation_layer, config_.drive_body);
+      planner_->setBodyCheck(body_check_);
+    }
+    grab_checker_ = std::make_shared<const GrabManoeuvreChecker>(model_, std::move(trunks), nullptr, config_.grab_check);
     planner_->approachPoseGenerator().setGrabChecker(grab_checker_);
     if (config_.approach_swings.check) {
       // The swings the mission checks where it stops, at the roll and pitch the map's ground
@@ -260,6 +268,7 @@ PlanResult HarvestPlanner::plan(const Pose2& start, const Eigen::Vector2d& tree,
   other.approachPoseGenerator() = planner_->approachPoseGenerator();
   other.approachPoseGenerator().setExcludedPositions(excluded_positions, excluded_radius_m);
   other.setContactChecker(contact_checker_);
+  other.setBodyCheck(body_check_);
   return other.plan(*drive_checker_, start, tree, reference_yaw_rad);
 }
 
@@ -268,6 +277,7 @@ PlanResult HarvestPlanner::plan(const Pose2& start, const Eigen::Vector2d& tree,
   BasePlanner other(model_, planner);
   other.approachPoseGenerator() = planner_->approachPoseGenerator();
   other.setContactChecker(contact_checker_);
+  other.setBodyCheck(body_check_);
   return other.plan(*drive_checker_, start, tree, reference_yaw_rad);
 }
 
@@ -277,6 +287,7 @@ MissionPlan HarvestPlanner::planMission(const Pose2& start, const std::vector<Ei
   // The same approach-pose tests as the legs the machine drives (arm layer, grab check).
   mp.approachPoseGenerator() = planner_->approachPoseGenerator();
   mp.setContactChecker(contact_checker_);
+  mp.setBodyCheck(body_check_);
   return mp.plan(*drive_checker_, start, trees);
 }
 

@@ -140,6 +140,8 @@ MissionPlan MissionPlanner::plan(const FootprintChecker& checker, const Pose2& s
   leg_planner.approachPoseGenerator() = approach_;
   cost_planner.setContactChecker(contact_checker_);
   leg_planner.setContactChecker(contact_checker_);
+  cost_planner.setBodyCheck(body_check_);
+  leg_planner.setBodyCheck(body_check_);
 
   // Candidate trees: those with an approach pose and a path from the start.
   std::vector<std::size_t> active;

@@ -918,3 +918,36 @@ TEST(HarvestMission, AGrabRefusedForACollisionAtTheStandFailsArmBlockedWithTheSt
   }
   EXPECT_EQ(blocked, 2);  // both attempts of the grab's retry
 }
+
+// The plan keeps the machine's body drive_body.clearance_m (0.3 m) and its footprint the drive
+// layer's stem margin (0.3 m) from the trunks; the follower alone fails only 2 m off the path.
+// A machine 0.8 m off it (the pose source jumps sideways while driving) is stopped and the
+// approach replanned from where it is.
+TEST(HarvestMission, ADriveThatLeavesThePlansCorridorIsStoppedAndReplanned) {
+  const TinyWorld& w = tinyWorld();
+  auto m = makeMachine();
+  HarvestMission mission(*m, machine::HeapKinematics{}, machine::MachineModel{}, w.map,
+                         {targetTree("real", w.target->position)}, fastConfig());
+  const planning::HarvestPlannerConfig pc = fastConfig().harvestPlanner();
+  ASSERT_LT(pc.drive_body.clearance_m + pc.layers.drive_stem_margin_m, 0.8);
+  ASSERT_GT(fastConfig().follower.pursuit.max_path_error_m, 0.8);
+  double jump_after_s = 1e9;
+  mission.setPoseSource([&](const machine::MachineState& s) {
+    Pose3 p = s.base_pose;
+    if (s.time_s > jump_after_s) p.translation.y() += 0.8;
+    return p;
+  });
+  std::vector<MissionEvent> seen;
+  mission.subscribe([&](const MissionEvent& e) {
+    seen.push_back(e);
+    if (e.task == "follow_path" && e.event == "started" && jump_after_s > 1e8) jump_after_s = e.time_s + 2.0;
+  });
+  for (int i = 0; i < 12 && countEvents(seen, "plan_approach", "succeeded") < 2; ++i) mission.stepTask(120.0);
+  ASSERT_EQ(countEvents(seen, "follow_path", "failed"), 1);
+  EXPECT_EQ(countEvents(seen, "plan_approach", "succeeded"), 2);
+  for (const auto& e : seen)
+    if (e.task == "follow_path" && e.event == "failed") {
+      EXPECT_NE(e.detail.find("off_corridor"), std::string::npos) << e.detail;
+      EXPECT_NE(e.detail.find("drive_body.clearance_m + layers.drive_stem_margin_m"), std::string::npos) << e.detail;
+    }
+}

@@ -13,6 +13,7 @@
 #include "sylva/machine/heap_kinematics.hpp"
 #include "sylva/planning/approach_pose_generator.hpp"
 #include "sylva/planning/approach_swings.hpp"
+#include "sylva/planning/drive_body_check.hpp"
 #include "sylva/planning/grab_manoeuvre_checker.hpp"
 #include "sylva/planning/harvest_planner.hpp"
 
@@ -297,6 +298,47 @@ TEST(ApproachSwings, GroundPoseLiesOnTheGroundPlane) {
   EXPECT_EQ(off.translation.z(), 0.0);
   EXPECT_THROW(groundPose(kKin, map, "height", pose), InvalidArgument);
   EXPECT_THROW(groundPose(kKin, map, "elevation", Pose2(std::nan(""), 0.0, 0.0)), InvalidArgument);
+}
+
+TEST(ApproachSwings, RestingPosesRockOnThreeWheels) {
+  // Level ground at 0 with a 0.45 m hollow under the left rear wheel only (the ground beside
+  // the trunk the simulated machine's cabin struck, uniform 0.05 seed 3): the legs held, the
+  // chassis rests on three wheels, the fourth's ground on or below their plane.
+  const Pose2 pose(10.0, 10.0, 0.4);
+  const auto contacts = kKin.neutralContactsXy();
+  const Eigen::Vector2d hollow = pose.transform(contacts[static_cast<std::size_t>(machine::Leg::LeftRear)]);
+  mapping::GridMap map(Eigen::Vector2d(0, 0), 0.1, 200, 200);
+  mapping::Layer& z = map.add("elevation", 0.0f);
+  for (int iy = 0; iy < map.cellsY(); ++iy)
+    for (int ix = 0; ix < map.cellsX(); ++ix)
+      if ((map.position(mapping::CellIndex(ix, iy)) - hollow).norm() < 0.4) z(iy, ix) = -0.45f;
+  const std::vector<Pose3> rests = restingPoses(kKin, map, "elevation", pose);
+  ASSERT_EQ(rests.size(), 2u);  // on the other three, or on the diagonal and the hollow wheel
+  const double fitted_roll = std::abs(groundPose(kKin, map, "elevation", pose).rpy().x());
+  double steepest = 0.0;
+  for (const Pose3& r : rests) {
+    // Three contacts on the ground, none below it (roll and pitch as groundPose makes them
+    // move the contacts a few mm across the cells).
+    int on = 0;
+    for (const Eigen::Vector2d& c : contacts) {
+      const Eigen::Vector3d w = r.transform(Eigen::Vector3d(c.x(), c.y(), 0.0));
+      const double g = map.atPosition("elevation", w.head<2>());
+      EXPECT_GE(w.z(), g - 0.02);
+      on += std::abs(w.z() - g) < 0.02;
+    }
+    EXPECT_EQ(on, 3);
+    steepest = std::max(steepest, std::abs(r.rpy().x()));
+  }
+  // Rocking on the hollow's diagonal tilts the chassis further than the least-squares plane.
+  EXPECT_GT(steepest, fitted_roll + 0.03);
+  // Level ground: every triangle the same plane.
+  mapping::GridMap flat(Eigen::Vector2d(0, 0), 0.1, 200, 200);
+  flat.add("elevation", 0.2f);
+  for (const Pose3& r : restingPoses(kKin, flat, "elevation", pose)) {
+    EXPECT_NEAR(r.rpy().head<2>().norm(), 0.0, 1e-9);
+    EXPECT_NEAR(r.translation.z(), 0.2, 1e-6);
+  }
+  EXPECT_THROW(restingPoses(kKin, map, "height", pose), InvalidArgument);
 }
 
 TEST(ApproachSwings, StationsAndConfig) {

@@ -2,7 +2,10 @@
 // trunk in the arm slab test, the start pose checks.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
+#include <string>
 
 #include "planning_test_helpers.hpp"
 #include "sylva/core/error.hpp"
@@ -35,6 +38,12 @@ mapping::GridMap trunkMap(const std::vector<plantest::Circle>& trunks, double oc
 }
 
 HarvestPlannerConfig quickConfig() { return plantest::quickHarvestConfig(); }
+// With the drive's body check (DriveBodyConfig::check, off by default).
+HarvestPlannerConfig bodyConfig() {
+  HarvestPlannerConfig c = quickConfig();
+  c.drive_body.check = true;
+  return c;
+}
 }  // namespace
 
 TEST(PlanningLayers, MarkKnownStemsAndBuildTheDriveAndArmLayers) {
@@ -316,5 +325,119 @@ TEST(HarvestPlanner, AModelOrSwingArmThatDoesNotHoldTheKinematicsRetractedArmIsR
     EXPECT_TRUE(has(why, "HarvestPlannerConfig.approach_swings")) << why;
     EXPECT_TRUE(has(why, "arm_boom_rad 1.1000")) << why;
     EXPECT_TRUE(has(why, "kinematics.retract_boom_rad 1.1500")) << why;
+  }
+}
+
+namespace {
+// A trunk 1.83 m left of a straight drive along y = 15 (0.40 m outside the 1.2 m half-width
+// path footprint: the path of the uniform stand, 0.05 trees/m^2, seed 3, that the simulated
+// machine's cabin struck), and the ground `ditch_m` lower under the left wheels' track for
+// x 16-24 (ramped over 2 m): the chassis, legs held, rolls towards the trunk there.
+constexpr double kTrunkX = 20.0, kTrunkY = 16.83, kTrunkR = 0.234;
+double ditchHeight(double x, double y, double ditch_m) {
+  const double across = std::clamp((y - 15.5) / 0.4, 0.0, 1.0);
+  const double along = std::clamp(std::min(x - 14.0, 26.0 - x) / 2.0, 0.0, 1.0);
+  return -ditch_m * across * along;
+}
+mapping::GridMap ditchMap(double ditch_m) {
+  mapping::GridMap map = trunkMap({{kTrunkX, kTrunkY, kTrunkR}});
+  mapping::Layer& z = map.get("elevation");
+  for (int iy = 0; iy < map.cellsY(); ++iy)
+    for (int ix = 0; ix < map.cellsX(); ++ix) {
+      const Eigen::Vector2d p = map.position(mapping::CellIndex(ix, iy));
+      z(iy, ix) = static_cast<float>(ditchHeight(p.x(), p.y(), ditch_m));
+    }
+  return map;
+}
+// The least horizontal distance (m) of the cabin box's top edges, the chassis rolled as the
+// ground under its left and right wheels gives (both left wheels in the ditch's flat bottom,
+// the four contacts in one plane), to the trunk's surface: computed here from the machine's
+// geometry alone.
+double cabinTopToTrunk(const Pose2& pose, double ditch_m) {
+  const machine::HeapKinematics kin;
+  const auto& k = kin.config();
+  const auto contacts = kin.neutralContactsXy();
+  double left = 0.0, right = 0.0, track = 0.0;
+  for (const Eigen::Vector2d& c : contacts) {
+    const Eigen::Vector2d w = pose.transform(c);
+    (c.y() > 0.0 ? left : right) += 0.5 * ditchHeight(w.x(), w.y(), ditch_m);
+    track = std::max(track, 2.0 * std::abs(c.y()));
+  }
+  const double roll = std::atan2(left - right, track);  // + : the left side up
+  const double top = k.cabin_body_bottom_z_m + k.cabin_body_height_m;
+  double least = std::numeric_limits<double>::infinity();
+  for (double side : {-1.0, 1.0}) {
+    // The top edge's lateral offset in the heading frame (x along it is not moved by a roll).
+    const double y = side * 0.5 * k.cabin_body_width_m * std::cos(roll) - top * std::sin(roll);
+    const Eigen::Vector2d a = pose.transform(Eigen::Vector2d(k.cabin_body_x_m - 0.5 * k.cabin_body_length_m, y));
+    const Eigen::Vector2d b = pose.transform(Eigen::Vector2d(k.cabin_body_x_m + 0.5 * k.cabin_body_length_m, y));
+    const Eigen::Vector2d q(kTrunkX, kTrunkY);
+    const double t = std::clamp((q - a).dot(b - a) / (b - a).squaredNorm(), 0.0, 1.0);
+    least = std::min(least, (a + t * (b - a) - q).norm() - kTrunkR);
+  }
+  return least;
+}
+}  // namespace
+
+TEST(HarvestPlanner, ThePathKeepsTheTiltedCabinClearOfATrunkBesideIt) {
+  const Pose2 start(6.0, 15.0, 0.0), goal(34.0, 15.0, 0.0);
+  // Level ground: the straight drive, the trunk 0.40 m outside the footprint.
+  {
+    HarvestPlanner level(kModel, ditchMap(0.0), bodyConfig());
+    ASSERT_NE(level.bodyCheck(), nullptr);
+    const PlanResult r = level.basePlanner().planToPoses(level.driveChecker(), start, {goal});
+    ASSERT_TRUE(r.success()) << r.message;
+    for (const Pose2& p : r.densePath()) EXPECT_NEAR(p.y, 15.0, 1e-6);
+    EXPECT_TRUE(level.bodyCheck()->isFree(Pose2(kTrunkX, 15.0, 0.0)));
+  }
+  // The ditch rolls the chassis 14.7 deg towards the trunk: on the straight drive the cabin's
+  // top edge would overlap it (the footprint alone passes it).
+  constexpr double kDitch = 0.5;
+  EXPECT_LT(cabinTopToTrunk(Pose2(kTrunkX + 0.5, 15.0, 0.0), kDitch), 0.0);
+  HarvestPlanner planner(kModel, ditchMap(kDitch), bodyConfig());
+  ASSERT_NE(planner.bodyCheck(), nullptr);
+  EXPECT_FALSE(planner.bodyCheck()->isFree(Pose2(kTrunkX + 0.5, 15.0, 0.0)));
+  const PlanResult r = planner.basePlanner().planToPoses(planner.driveChecker(), start, {goal});
+  ASSERT_TRUE(r.success()) << r.message;
+  double least = std::numeric_limits<double>::infinity();
+  for (const Pose2& p : r.densePath())
+    if (p.x > 18.5 && p.x < 21.5) least = std::min(least, cabinTopToTrunk(p, kDitch));
+  // The path keeps the body's clearance (0.3 m) from the trunk, less what the interpolation
+  // between the checked poses and the three-wheel rest the test does not model may differ.
+  EXPECT_GT(least, 0.2);
+  // Without the body check the planner drives straight past it.
+  HarvestPlannerConfig off = bodyConfig();
+  off.drive_body.check = false;
+  HarvestPlanner blind(kModel, ditchMap(kDitch), off);
+  EXPECT_EQ(blind.bodyCheck(), nullptr);
+  const PlanResult b = blind.basePlanner().planToPoses(blind.driveChecker(), start, {goal});
+  ASSERT_TRUE(b.success()) << b.message;
+  for (const Pose2& p : b.densePath()) EXPECT_NEAR(p.y, 15.0, 1e-6);
+}
+
+TEST(HarvestPlanner, ADriveStartingNearerToATrunkThanTheBodyClearanceMayLeaveIt) {
+  // The machine stands in the ditch beside the trunk (the body 0.3 m clearance broken there,
+  // as after a drive whose follower strayed): the plan starts and moves away, never nearer.
+  HarvestPlanner planner(kModel, ditchMap(0.5), bodyConfig());
+  const Pose2 start(kTrunkX + 0.5, 15.0, 0.0), goal(34.0, 15.0, 0.0);
+  const auto near = planner.bodyCheck()->near(start);
+  ASSERT_EQ(near.size(), 1u);
+  const double at_start = near.front().second;
+  const PlanResult r = planner.basePlanner().planToPoses(planner.driveChecker(), start, {goal});
+  ASSERT_TRUE(r.success()) << r.message;
+  for (const Pose2& p : r.densePath()) {
+    const auto n = planner.bodyCheck()->near(p);
+    for (const auto& [i, d] : n) EXPECT_GE(d, at_start - 1e-3) << p.x << " " << p.y;
+  }
+}
+
+TEST(HarvestPlanner, DriveBodyConfigIsValidated) {
+  HarvestPlannerConfig c = quickConfig();
+  c.drive_body.clearance_m = -0.1;
+  try {
+    c.validate();
+    FAIL() << "a negative clearance was accepted";
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("DriveBodyConfig.clearance_m"), std::string::npos) << e.what();
   }
 }

@@ -15,6 +15,7 @@
 #include "sylva/machine/machine_model.hpp"
 #include "sylva/mapping/grid_map.hpp"
 #include "sylva/planning/approach_pose_generator.hpp"
+#include "sylva/planning/drive_body_check.hpp"
 #include "sylva/planning/footprint_checker.hpp"
 
 namespace sylva::planning {
@@ -260,7 +261,17 @@ class BasePlanner {
   /// The contact checker (null when none is set).
   const std::shared_ptr<const FootprintChecker>& contactChecker() const { return contact_checker_; }
 
-  /// Path-footprint validity of a pose (the planner's state validity checker).
+  /// The driving machine's upper body against the trunks (HarvestPlanner builds it from the
+  /// map's stems and elevation): every pose a path or an approach pose of planToPoses()
+  /// holds must keep its clearance as well as a free footprint; a trunk the body is nearer
+  /// to at the start already must not come nearer (the machine stands there). Null (the
+  /// default): the footprint alone.
+  void setBodyCheck(std::shared_ptr<const DriveBodyCheck> check) { body_check_ = std::move(check); }
+  /// The body check (null when none is set).
+  const std::shared_ptr<const DriveBodyCheck>& bodyCheck() const { return body_check_; }
+
+  /// Path-footprint validity of a pose (the footprint alone; planToPoses adds the body
+  /// check, setBodyCheck).
   bool isPoseFree(const FootprintChecker& checker, const Pose2& pose) const;
 
   /// The approach pose generator (to add heuristics or set the grab and reachability checkers).
@@ -284,6 +295,7 @@ class BasePlanner {
   ApproachPoseGenerator generator_;
   FootprintShape path_shape_;
   std::shared_ptr<const FootprintChecker> contact_checker_;
+  std::shared_ptr<const DriveBodyCheck> body_check_;
 };
 
 /// Length of a sequence of poses (sum of straight segments).

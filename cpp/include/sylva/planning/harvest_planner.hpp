@@ -52,6 +52,11 @@ struct HarvestPlannerConfig {
   /// elevation gives it there. HarvestMissionConfig::harvestPlanner() sets it from the
   /// mission's scan, arm and swing clearance.
   ApproachSwingConfig approach_swings;
+  /// The driving machine's cabin and retracted arm (the kinematics' retract pose; the
+  /// elevation layer of approach_swings) tested at every planned pose against the stem
+  /// layer's trunks, tilted as the map's ground tilts the chassis (DriveBodyCheck; with
+  /// drive_body.check, off by default, check_manoeuvre and the stem layer).
+  DriveBodyConfig drive_body;
 
   /// The harvesting mission's planner, the one `sylva plan`, the console and the demo use:
   /// hybrid A* with the paper's 5 s of CPU (see the source for why not the paper's RRT*),
@@ -122,6 +127,9 @@ class HarvestPlanner {
   const FootprintChecker* reachChecker() const { return reach_checker_.get(); }
   /// Null without the manoeuvre check or the stem layer.
   std::shared_ptr<const GrabManoeuvreChecker> grabChecker() const { return grab_checker_; }
+  /// The drive's body test (BasePlanner::setBodyCheck); null without check_manoeuvre, the
+  /// stem layer or drive_body.check.
+  std::shared_ptr<const DriveBodyCheck> bodyCheck() const { return body_check_; }
   /// The approach poses' swing test; null without the grab checker or approach_swings.check.
   std::shared_ptr<const ApproachSwingCheck> swingCheck() const { return swing_check_; }
   /// The base planner (its approach-pose generator carries the checks; heuristics may be added).
@@ -144,6 +152,7 @@ class HarvestPlanner {
   std::shared_ptr<const FootprintChecker> reach_checker_;
   std::shared_ptr<const GrabManoeuvreChecker> grab_checker_;
   std::shared_ptr<const ApproachSwingCheck> swing_check_;
+  std::shared_ptr<const DriveBodyCheck> body_check_;
   std::unique_ptr<BasePlanner> planner_;
 };
 

@@ -97,6 +97,8 @@ class MissionPlanner {
   /// inside the drive layer's margin is driven out of it first, for the cost matrix as for
   /// the legs. Null (the default): such a start gives no tree.
   void setContactChecker(std::shared_ptr<const FootprintChecker> checker) { contact_checker_ = std::move(checker); }
+  /// The body check of every planning call (BasePlanner::setBodyCheck); null: none.
+  void setBodyCheck(std::shared_ptr<const DriveBodyCheck> check) { body_check_ = std::move(check); }
   /// The configuration (validated).
   const MissionPlannerConfig& config() const { return config_; }
 
@@ -105,6 +107,7 @@ class MissionPlanner {
   MissionPlannerConfig config_;
   ApproachPoseGenerator approach_;
   std::shared_ptr<const FootprintChecker> contact_checker_;
+  std::shared_ptr<const DriveBodyCheck> body_check_;
 };
 
 }  // namespace sylva::planning
