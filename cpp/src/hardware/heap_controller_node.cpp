@@ -35,6 +35,19 @@ void KinematicHeapPlantConfig::validate() const {
           "KinematicHeapPlantConfig.gripper_close_time_s must be > 0 (got " + std::to_string(gripper_close_time_s) + ")");
 }
 
+KinematicHeapPlantConfig KinematicHeapPlantConfig::fromKinematics(const machine::HeapKinematicsConfig& kinematics) {
+  const machine::HeapKinematics kin(kinematics);  // validates
+  KinematicHeapPlantConfig c;
+  c.gripper_close_time_s = kinematics.gripper_close_time_s;
+  c.wheel_radius_m = kinematics.wheel_radius_m;
+  const auto x = [&](machine::Leg leg) { return kin.wheelCenter(leg, kin.neutralFlexion(leg)).x(); };
+  c.wheelbase_m = 0.5 * (x(machine::Leg::LeftFront) + x(machine::Leg::RightFront)) -
+                  0.5 * (x(machine::Leg::LeftRear) + x(machine::Leg::RightRear));
+  c.machine_mass_kg = kinematics.totalMassKg();
+  c.validate();
+  return c;
+}
+
 KinematicHeapPlant::KinematicHeapPlant(const KinematicHeapPlantConfig& config) : config_(config) { config_.validate(); }
 
 void KinematicHeapPlant::step(const MachineCommand& c, double dt, MachineState& s) noexcept {

@@ -6,6 +6,7 @@
 
 #include "sylva/core/error.hpp"
 #include "sylva/hardware/heap_controller_node.hpp"
+#include "sylva/machine/heap_kinematics.hpp"
 
 using sylva::InvalidArgument;
 using sylva::hardware::KinematicHeapPlant;
@@ -61,5 +62,36 @@ TEST(KinematicHeapPlant, ABadGripperTimeIsRefusedByName) {
   } catch (const InvalidArgument& e) {
     EXPECT_NE(std::string(e.what()).find("KinematicHeapPlantConfig.gripper_close_time_s"), std::string::npos)
         << e.what();
+  }
+}
+
+TEST(KinematicHeapPlant, FromKinematicsTakesALoadedMachineFilesNumbers) {
+  // A machine file other than the compiled defaults: its jaws, wheels and mass, not HEAP's.
+  HeapKinematicsConfig k;
+  k.gripper_close_time_s = 3.0;
+  k.wheel_radius_m = 0.5;
+  k.arm_mass_kg += 500.0;
+  const KinematicHeapPlantConfig c = KinematicHeapPlantConfig::fromKinematics(k);
+  EXPECT_DOUBLE_EQ(c.gripper_close_time_s, 3.0);
+  EXPECT_DOUBLE_EQ(c.wheel_radius_m, 0.5);
+  EXPECT_DOUBLE_EQ(c.machine_mass_kg, k.totalMassKg());
+  // The wheelbase between the wheel centres: the hips are 3.4 m apart (1.60 and -1.80 m), the
+  // legs at neutral flexion move the wheels from there.
+  const sylva::machine::HeapKinematics kin(k);
+  const double front = kin.wheelCenter(sylva::machine::Leg::LeftFront,
+                                       kin.neutralFlexion(sylva::machine::Leg::LeftFront)).x();
+  const double rear = kin.wheelCenter(sylva::machine::Leg::LeftRear,
+                                      kin.neutralFlexion(sylva::machine::Leg::LeftRear)).x();
+  EXPECT_NEAR(c.wheelbase_m, front - rear, 1e-9);
+  EXPECT_GT(c.wheelbase_m, 2.5);
+  EXPECT_LT(c.wheelbase_m, 5.0);
+  EXPECT_NEAR(closingTime(c), 3.0, 0.011);
+  // Invalid kinematics are refused, naming the field.
+  k.gripper_close_time_s = -1.0;
+  try {
+    (void)KinematicHeapPlantConfig::fromKinematics(k);
+    FAIL() << "negative gripper_close_time_s accepted";
+  } catch (const InvalidArgument& e) {
+    EXPECT_NE(std::string(e.what()).find("gripper_close_time_s"), std::string::npos) << e.what();
   }
 }

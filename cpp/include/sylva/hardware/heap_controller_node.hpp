@@ -40,6 +40,11 @@ struct KinematicHeapPlantConfig {
   /// (machine::HeapKinematicsConfig::gripper_close_time_s, 2 s), so a mission judging its grab
   /// by the jaw sensor sees on this bench the timing it sees on the simulator.
   double gripper_close_time_s = machine::HeapKinematicsConfig{}.gripper_close_time_s;
+  /// The plant of a machine file's kinematics (a loaded one, not only the compiled defaults):
+  /// its jaw time, wheel radius, wheelbase (front to rear wheel centres at neutral flexion)
+  /// and operating mass; the steering and drive lags stay the assumed ones (the file has
+  /// none). InvalidArgument for invalid kinematics.
+  static KinematicHeapPlantConfig fromKinematics(const machine::HeapKinematicsConfig& kinematics);
   /// Lists every field for YAML loading and dumping (sylva::FieldVisitor).
   void visitFields(FieldVisitor& v);
   /// Throws InvalidArgument naming the first field that is out of range.
