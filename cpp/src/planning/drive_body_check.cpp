@@ -301,7 +301,10 @@ double DriveBodyCheck::sinTiltBound(const Eigen::Vector2d& position, double& cos
   }
   const float range = range_[static_cast<std::size_t>(idx.y()) * static_cast<std::size_t>(elevation_.cellsX()) +
                              static_cast<std::size_t>(idx.x())];
-  if (!std::isfinite(range)) return 0.0;  // no ground known under any wheel: a level base
+  // No ground known within the wheels' reach: every contact on the map is unknown, so
+  // restingPoses falls back to groundPose, which gives a level base with fewer than three
+  // known contacts (contacts off the map are left out there too).
+  if (!std::isfinite(range)) return 0.0;
   // The plane's slopes b, c have b^2 + c^2 <= g^2; the pose (roll atan c, pitch -atan b) tilts
   // the base's z by cos(tilt) = cos(roll) cos(pitch) = 1 / sqrt((1 + b^2)(1 + c^2)) >= 1 / (1 + g^2 / 2).
   const double g = slope_per_m_ * static_cast<double>(range);
