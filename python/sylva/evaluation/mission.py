@@ -18,7 +18,8 @@ AND the simulator's ground truth has the target's stem between the jaws: a grab 
 stem or on none does not count), grabbed within 0.1 m of the TRUE stem axis
 (the simulator's true base pose and joint readings when the gripper closed), the mission's
 computing per tree (planning, detection, control: target <= 1 s; in CPU time of the
-process, which a loaded machine does not inflate, and in wall time) and the machine time per
+process, which a loaded machine inflates far less than the wall time but still raises through
+the cores' shared caches, so that runs compare on one load; and in wall time) and the machine time per
 tree (simulated). A seed whose start or selection finds nothing says why (no_start /
 no_targets) and counts no trees; a seed whose start the simulated machine refuses (a trunk
 the map missed blocks it: start_refused) says why and counts its selected trees as not
