@@ -93,3 +93,42 @@ def test_simulated_grab_reaches_the_grasp_pose():
     assert tr["max_cylinder_speed_ratio"] <= 1.0 and tr["max_flow_ratio"] <= 1.0
     assert tr["gripper_closed"]
     assert tr["samples"].shape[1] == 14
+
+
+def test_arm_plan_keeps_the_arm_off_a_leaning_stem_from_python():
+    # A stem 4.5 m ahead leaning 0.08 rad towards the machine: the plan grasps on its axis,
+    # higher than on an upright stem, so that the arm behind the gripper keeps stem_clearance_m
+    # off it (the plan's figure also covers the extension and the stem tipped tipping_margin_rad
+    # further); ArmPlanner.stem_clearance at the grasp pose gives at least that figure. Leaning
+    # 0.25 rad, no grasp keeps the dipper out of the stem: refused, naming the link. The
+    # settings are validated by name.
+    planner = planning.ArmPlanner()
+    rc = planner.config
+    arm = machine.ArmJoints()
+    arm.boom_rad, arm.dipper_rad, arm.telescope_m = rc.retract_boom_rad, rc.retract_dipper_rad, rc.retract_telescope_m
+    base_point = np.array([4.5, 0.0, 0.0])
+
+    def leaning(lean):
+        return np.array([-math.sin(lean), 0.0, math.cos(lean)])
+
+    axis = leaning(0.08)
+    r = planner.plan(0.0, arm, base_point, 0.2, stem_axis_in_base=axis)
+    assert r.ok(), r.reason
+    assert r.stem_clearance_m >= rc.stem_clearance_m - 1e-9
+    upright = planner.plan(0.0, arm, base_point, 0.2)
+    assert upright.ok() and r.grasp_height_m > upright.grasp_height_m + 0.2
+    g = np.asarray(r.grasp_pose.translation)
+    on_axis = base_point + axis * (g[2] / axis[2])  # the axis point at the grasp's height
+    assert np.linalg.norm(g[:2] - on_axis[:2]) <= rc.reach_tolerance_m + 1e-6
+    q = r.trajectory.final_position()
+    grasp = machine.ArmJoints()
+    grasp.boom_rad, grasp.dipper_rad, grasp.telescope_m = q[1], q[2], q[3]
+    assert planner.stem_clearance(q[0], grasp, base_point, axis, 0.2) >= r.stem_clearance_m - 1e-6
+    refused = planner.plan(0.0, arm, base_point, 0.2, stem_axis_in_base=leaning(0.25))
+    assert refused.status == planning.ArmPlanStatus.COLLISION
+    assert "dipper's surface" in refused.reason, refused.reason
+    for field, bad in (("stem_clearance_m", -0.1), ("tipping_margin_rad", float("nan")), ("gripper_zone_m", -1.0)):
+        cfg = planning.ArmPlannerConfig()
+        setattr(cfg, field, bad)
+        with pytest.raises(ValueError, match=field):
+            planning.ArmPlanner(machine.HeapKinematics(), cfg)

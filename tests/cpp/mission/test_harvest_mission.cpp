@@ -94,6 +94,26 @@ int countEvents(const std::vector<MissionEvent>& events, const std::string& task
   return n;
 }
 
+/// Steps `mission` with its pose source `jump_m` off in y from 2 s after its first drive
+/// starts (a localization jump) until a second plan succeeds (at most 12 ticks of 120 s);
+/// the events seen.
+std::vector<MissionEvent> runWithAJumpInTheFirstDrive(HarvestMission& mission, double jump_m) {
+  auto jump_after_s = std::make_shared<double>(1e9);
+  mission.setPoseSource([jump_after_s, jump_m](const machine::MachineState& s) {
+    Pose3 p = s.base_pose;
+    if (s.time_s > *jump_after_s) p.translation.y() += jump_m;
+    return p;
+  });
+  // Shared with the subscription, which outlives this call.
+  auto seen = std::make_shared<std::vector<MissionEvent>>();
+  mission.subscribe([seen, jump_after_s](const MissionEvent& e) {
+    seen->push_back(e);
+    if (e.task == "follow_path" && e.event == "started" && *jump_after_s > 1e8) *jump_after_s = e.time_s + 2.0;
+  });
+  for (int i = 0; i < 12 && countEvents(*seen, "plan_approach", "succeeded") < 2; ++i) mission.stepTask(120.0);
+  return *seen;
+}
+
 }  // namespace
 
 TEST(PlannedPath, ConvertsSegmentsAndRejectsBadDirections) {
@@ -509,18 +529,7 @@ TEST(HarvestMission, ReplansWhenTrackingFails) {
   auto m = makeMachine();
   HarvestMission mission(*m, machine::HeapKinematics{}, machine::MachineModel{}, w.map,
                          {targetTree("real", w.target->position)}, fastConfig());
-  double jump_after_s = 1e9;
-  mission.setPoseSource([&](const machine::MachineState& s) {
-    Pose3 p = s.base_pose;
-    if (s.time_s > jump_after_s) p.translation.y() += 2.5;
-    return p;
-  });
-  std::vector<MissionEvent> seen;
-  mission.subscribe([&](const MissionEvent& e) {
-    seen.push_back(e);
-    if (e.task == "follow_path" && e.event == "started" && jump_after_s > 1e8) jump_after_s = e.time_s + 2.0;
-  });
-  for (int i = 0; i < 12 && countEvents(seen, "plan_approach", "succeeded") < 2; ++i) mission.stepTask(120.0);
+  const std::vector<MissionEvent> seen = runWithAJumpInTheFirstDrive(mission, 2.5);
   EXPECT_EQ(countEvents(seen, "follow_path", "failed"), 1);
   EXPECT_EQ(countEvents(seen, "plan_approach", "succeeded"), 2);
   ASSERT_NE(mission.currentTree(), nullptr);
@@ -931,18 +940,7 @@ TEST(HarvestMission, ADriveThatLeavesThePlansCorridorIsStoppedAndReplanned) {
   const planning::HarvestPlannerConfig pc = fastConfig().harvestPlanner();
   ASSERT_LT(pc.drive_body.clearance_m + pc.layers.drive_stem_margin_m, 0.8);
   ASSERT_GT(fastConfig().follower.pursuit.max_path_error_m, 0.8);
-  double jump_after_s = 1e9;
-  mission.setPoseSource([&](const machine::MachineState& s) {
-    Pose3 p = s.base_pose;
-    if (s.time_s > jump_after_s) p.translation.y() += 0.8;
-    return p;
-  });
-  std::vector<MissionEvent> seen;
-  mission.subscribe([&](const MissionEvent& e) {
-    seen.push_back(e);
-    if (e.task == "follow_path" && e.event == "started" && jump_after_s > 1e8) jump_after_s = e.time_s + 2.0;
-  });
-  for (int i = 0; i < 12 && countEvents(seen, "plan_approach", "succeeded") < 2; ++i) mission.stepTask(120.0);
+  const std::vector<MissionEvent> seen = runWithAJumpInTheFirstDrive(mission, 0.8);
   ASSERT_EQ(countEvents(seen, "follow_path", "failed"), 1);
   EXPECT_EQ(countEvents(seen, "plan_approach", "succeeded"), 2);
   for (const auto& e : seen)

@@ -395,6 +395,25 @@ ArmJoints retractedArm() {
   q.telescope_m = c.retract_telescope_m;
   return q;
 }
+
+/// The scene of the grab's turn after a scan: the base at (10, 5, 0.3), the tree 4.5 m out
+/// at bearing -1.0 rad, the cabin left at -1.57 rad by the scan, and a neighbour 3.0 m out
+/// at -1.285 rad between the two.
+struct ScanTurnScene {
+  const Pose2 base{10.0, 5.0, 0.3};
+  const double bearing = -1.0, cabin = -1.57;
+  const Eigen::Vector3d trunk_in_base{4.5 * std::cos(bearing), 4.5 * std::sin(bearing), 0.0};
+  const Eigen::Vector2d target_map = base.transform(trunk_in_base.head<2>());
+  const Eigen::Vector2d neighbour = base.transform(Eigen::Vector2d(3.0 * std::cos(-1.285), 3.0 * std::sin(-1.285)));
+
+  ArmPlanObstacles obstacles(const GrabManoeuvreChecker& checker) const {
+    ArmPlanObstacles obs;
+    obs.checker = &checker;
+    obs.base_in_map = base;
+    obs.clearance_m = 0.2;
+    return obs;
+  }
+};
 }  // namespace
 
 TEST(ArmPlanner, TurnsTheFreeWayFromTheScansCabinYaw) {
@@ -408,16 +427,10 @@ TEST(ArmPlanner, TurnsTheFreeWayFromTheScansCabinYaw) {
   HeapKinematics kin;
   ArmPlanner planner(kin);
   machine::MachineModel model;
-  const Pose2 base(10.0, 5.0, 0.3);
-  const double bearing = -1.0, cabin = -1.57;
-  const Eigen::Vector3d trunk_in_base(4.5 * std::cos(bearing), 4.5 * std::sin(bearing), 0.0);
-  const Eigen::Vector2d target_map = base.transform(trunk_in_base.head<2>());
-  const Eigen::Vector2d neighbour = base.transform(Eigen::Vector2d(3.0 * std::cos(-1.285), 3.0 * std::sin(-1.285)));
+  const ScanTurnScene scene;
+  const auto& [base, bearing, cabin, trunk_in_base, target_map, neighbour] = scene;
   GrabManoeuvreChecker checker(model, {{target_map, 0.2, 15.0, 0.0}, {neighbour, 0.2, 15.0, 0.0}});
-  ArmPlanObstacles obs;
-  obs.checker = &checker;
-  obs.base_in_map = base;
-  obs.clearance_m = 0.2;
+  const ArmPlanObstacles obs = scene.obstacles(checker);
   // The premises: the planar check from the driving direction is free, from the cabin's yaw
   // the short way it is not; on the links the short way is blocked by the jaws, the long way free.
   ASSERT_TRUE(checker.isFree(base, target_map));
@@ -456,17 +469,11 @@ TEST(ArmPlanner, ATurnBlockedBothWaysIsRefusedNamingTheTrunk) {
   HeapKinematics kin;
   ArmPlanner planner(kin);
   machine::MachineModel model;
-  const Pose2 base(10.0, 5.0, 0.3);
-  const double bearing = -1.0, cabin = -1.57;
-  const Eigen::Vector3d trunk_in_base(4.5 * std::cos(bearing), 4.5 * std::sin(bearing), 0.0);
-  const Eigen::Vector2d target_map = base.transform(trunk_in_base.head<2>());
-  const Eigen::Vector2d neighbour = base.transform(Eigen::Vector2d(3.0 * std::cos(-1.285), 3.0 * std::sin(-1.285)));
+  const ScanTurnScene scene;
+  const auto& [base, bearing, cabin, trunk_in_base, target_map, neighbour] = scene;
   const Eigen::Vector2d behind = base.transform(Eigen::Vector2d(-2.7, 0.0));
   GrabManoeuvreChecker checker(model, {{target_map, 0.2, 15.0, 0.0}, {neighbour, 0.2, 15.0, 0.0}, {behind, 0.2, 15.0, 0.0}});
-  ArmPlanObstacles obs;
-  obs.checker = &checker;
-  obs.base_in_map = base;
-  obs.clearance_m = 0.2;
+  ArmPlanObstacles obs = scene.obstacles(checker);
   const ArmPlanResult r = planner.plan(cabin, retractedArm(), trunk_in_base, 0.2, obs);
   ASSERT_EQ(r.status, ArmPlanStatus::Collision) << r.reason;
   EXPECT_NE(r.reason.find("blocked both ways"), std::string::npos) << r.reason;
