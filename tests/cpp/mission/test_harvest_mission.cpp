@@ -94,6 +94,25 @@ int countEvents(const std::vector<MissionEvent>& events, const std::string& task
   return n;
 }
 
+/// fastConfig() running the behaviour tree `yaml`, written to the test's temporary file `name`.
+HarvestMissionConfig configWithTree(const std::string& yaml, const std::string& name) {
+  const std::string tree_file = tempPath(name);
+  {
+    std::ofstream out(tree_file);
+    out << yaml;
+  }
+  HarvestMissionConfig cfg = fastConfig();
+  cfg.tree_file = tree_file;
+  return cfg;
+}
+
+/// The tiny world's target as the mission's one tree, with its true diameter.
+std::vector<TargetTree> theTarget(const TinyWorld& w) {
+  std::vector<TargetTree> trees = {targetTree("real", w.target->position)};
+  trees[0].dbh_m = w.target->dbh_m;
+  return trees;
+}
+
 /// Steps `mission` with its pose source `jump_m` off in y from 2 s after its first drive
 /// starts (a localization jump) until a second plan succeeds (at most 12 ticks of 120 s);
 /// the events seen.
@@ -744,16 +763,8 @@ TEST(HarvestMission, ASequenceThatDrivesWithTheArmOutIsRefusedAtTheDrive) {
   const std::regex retract_first(R"(- \{type: retract_arm, timeout_s: 120\}\n *- \{type: plan_approach\})");
   ASSERT_TRUE(std::regex_search(yaml, retract_first)) << "the default sequence no longer retracts before plan_approach";
   yaml = std::regex_replace(yaml, retract_first, "- {type: plan_approach}");
-  const std::string tree_file = tempPath("drive_with_the_arm_out.yaml");
-  {
-    std::ofstream out(tree_file);
-    out << yaml;
-  }
-  HarvestMissionConfig cfg = fastConfig();
-  cfg.tree_file = tree_file;
-  std::vector<TargetTree> trees = {targetTree("real", w.target->position)};
-  trees[0].dbh_m = w.target->dbh_m;
-  HarvestMission mission(*m, kin, machine::MachineModel{}, w.map, trees, cfg);
+  const HarvestMissionConfig cfg = configWithTree(yaml, "drive_with_the_arm_out.yaml");
+  HarvestMission mission(*m, kin, machine::MachineModel{}, w.map, theTarget(w), cfg);
   const Eigen::Vector2d start = m->truePose().translation.head<2>();
   int refusals = 0;
   int drives_started = 0;
@@ -772,7 +783,7 @@ TEST(HarvestMission, ASequenceThatDrivesWithTheArmOutIsRefusedAtTheDrive) {
   EXPECT_EQ(refusals, drives_started);  // every drive refused, none driven
   EXPECT_EQ(mission.outcomes()[0].status, TreeStatus::Skipped);
   EXPECT_LT((m->truePose().translation.head<2>() - start).norm(), 0.05);
-  std::remove(tree_file.c_str());
+  std::remove(cfg.tree_file.c_str());
 }
 
 // The grab sequence's re-approach: a scan blocked where the base stands (every station's
@@ -819,14 +830,9 @@ TEST(HarvestMission, AScanBlockedWhereTheBaseStandsReapproachesTheTree) {
   ASSERT_NE(at, std::string::npos) << "the default sequence has no scan_or_reapproach";
   yaml.insert(at, "      - {type: Fallback, name: one_tick, children: [{type: Retry, attempts: 2, child: {type: "
                   "ForceFailure, child: {type: retract_arm}}}, {type: retract_arm}]}\n");
-  const std::string tree_file = tempPath("reapproach.yaml");
-  std::ofstream(tree_file) << yaml;
-  HarvestMissionConfig cfg = fastConfig();
-  cfg.tree_file = tree_file;
+  const HarvestMissionConfig cfg = configWithTree(yaml, "reapproach.yaml");
   const machine::HeapKinematics kin;
-  std::vector<TargetTree> trees = {targetTree("real", w.target->position)};
-  trees[0].dbh_m = w.target->dbh_m;
-  HarvestMission mission(*m, kin, machine::MachineModel{}, map, trees, cfg);
+  HarvestMission mission(*m, kin, machine::MachineModel{}, map, theTarget(w), cfg);
   bool displaced = false, displaced_once = false;
   mission.subscribe([&](const MissionEvent& e) {
     if (e.task == "follow_path" && e.event == "succeeded" && !displaced_once) displaced = displaced_once = true;
@@ -892,14 +898,9 @@ TEST(HarvestMission, AGrabRefusedForACollisionAtTheStandFailsArmBlockedWithTheSt
       "[{type: grab_tree}, {type: ForceFailure, child: {type: retract_arm}}]}}\n"
       "              - {type: tree_done}\n"
       "          - {type: skip_tree}\n";
-  const std::string tree_file = tempPath("arm_blocked.yaml");
-  std::ofstream(tree_file) << yaml;
-  HarvestMissionConfig cfg = fastConfig();
-  cfg.tree_file = tree_file;
+  const HarvestMissionConfig cfg = configWithTree(yaml, "arm_blocked.yaml");
   const machine::HeapKinematics kin;
-  std::vector<TargetTree> trees = {targetTree("real", w.target->position)};
-  trees[0].dbh_m = w.target->dbh_m;
-  HarvestMission mission(*m, kin, machine::MachineModel{}, map, trees, cfg);
+  HarvestMission mission(*m, kin, machine::MachineModel{}, map, theTarget(w), cfg);
   bool displaced = false;
   mission.subscribe([&](const MissionEvent& e) {
     if (e.task == "follow_path" && e.event == "succeeded") displaced = true;
