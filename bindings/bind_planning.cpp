@@ -235,6 +235,9 @@ void bind_planning(py::module_& /*root*/, py::module_& m) {
       .def_readonly("d_lb_m", &PlanResult::d_lb_m)
       .def_readonly("approach", &PlanResult::approach)
       .def_readonly("direct_connection", &PlanResult::direct_connection)
+      .def_readonly("body_repairs", &PlanResult::body_repairs)
+      .def_readonly("body_searches", &PlanResult::body_searches)
+      .def_readonly("body_search_all", &PlanResult::body_search_all)
       .def_readonly("d_rs_lb_m", &PlanResult::d_rs_lb_m)
       .def_readonly("d_ratio_floor", &PlanResult::d_ratio_floor)
       .def_readonly("proven_unreachable", &PlanResult::proven_unreachable)
@@ -270,6 +273,7 @@ void bind_planning(py::module_& /*root*/, py::module_& m) {
       .def_readwrite("start_escape_max_m", &BasePlannerConfig::start_escape_max_m)
       .def_readwrite("start_escape_step_m", &BasePlannerConfig::start_escape_step_m)
       .def_readwrite("lattice_heading_cost_after", &BasePlannerConfig::lattice_heading_cost_after)
+      .def_readwrite("body_repair_expansions", &BasePlannerConfig::body_repair_expansions)
       .def_readwrite("seed", &BasePlannerConfig::seed)
       .def_readwrite("approach", &BasePlannerConfig::approach)
       .def_readwrite("occupancy", &BasePlannerConfig::occupancy);

@@ -597,8 +597,7 @@ def test_the_drive_body_check_sees_the_cabin_lean_over_a_ditch():
         cfg = mission_config().harvest_planner()
         planning.add_planning_layers(grid, np.array([[20.0, 16.83, 0.468]]), cfg.layers)
         cfg.build_layers = False
-        assert not cfg.drive_body.check and cfg.drive_body.clearance_m == pytest.approx(0.3)  # off by default
-        cfg.drive_body.check = True
+        assert cfg.drive_body.check and cfg.drive_body.clearance_m == pytest.approx(0.3)  # on by default
         hp = planning.HarvestPlanner(grid, cfg, machine.MachineModel.heap_default())
         pose = core.Pose2(20.5, 15.0, 0.0)
         clearances.append(hp.body_clearance(pose))

@@ -79,6 +79,9 @@ class PlanApproachTask final : public MissionTask {
     values_["candidate_sets"] = plan.attempts;
     values_["approach_candidates"] = static_cast<double>(plan.approach.poses.size());
     values_["approach_excluded"] = static_cast<double>(plan.approach.removed_excluded);
+    // The drive's body test: stretches of found paths mended, searches run again.
+    values_["body_repairs"] = plan.body_repairs;
+    values_["body_searches"] = plan.body_searches;
     if (!plan.success()) {
       const std::string why =
           std::string(planning::toString(plan.status)) + (plan.message.empty() ? "" : " (" + plan.message + ")");
@@ -126,6 +129,7 @@ class PlanApproachTask final : public MissionTask {
     pe.values["approach_x_m"] = plan.approach_pose.x;
     pe.values["approach_y_m"] = plan.approach_pose.y;
     pe.values["approach_yaw_rad"] = plan.approach_pose.yaw_rad;
+    pe.values["start_yaw_rad"] = rec.start.yaw_rad;
     // The reference heading of later plans (planFrom): a resumed mission reads it back.
     pe.values["candidates_yaw_rad"] = plan.candidates_yaw_rad;
     m_.emit(pe);

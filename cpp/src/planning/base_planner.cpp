@@ -25,6 +25,7 @@
 #include "sylva/core/error.hpp"
 #include "sylva/core/logging.hpp"
 #include "hybrid_astar.hpp"
+#include "path_repair.hpp"
 #include "rs_motion.hpp"
 #include "start_escape.hpp"
 
@@ -93,6 +94,7 @@ void BasePlannerConfig::validate() const {
   require(std::isfinite(start_escape_step_m) && start_escape_step_m > 0.0,
           "BasePlannerConfig.start_escape_step_m must be > 0");
   require(lattice_heading_cost_after >= 0, "BasePlannerConfig.lattice_heading_cost_after must be >= 0 (0 = off)");
+  require(body_repair_expansions >= 1, "BasePlannerConfig.body_repair_expansions must be >= 1");
   require(seed >= 0 && seed <= std::int64_t{0xffffffff}, "BasePlannerConfig.seed must be in [0, 2^32)");
   approach.validate();
   occupancy.validate();
@@ -371,10 +373,21 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
     return result;
   }
   // The upper body's test (setBodyCheck), with what the start allows: a trunk the body is
-  // nearer to than the clearance where the machine stands must not come nearer.
+  // nearer to than the clearance where the machine stands must not come nearer. The search
+  // tests the body against the trunks in body_among only, none at first; its first solution
+  // and its path are tested against every trunk, a path that fails is mended where it fails
+  // (detail::repairPath), and one that cannot be mended so has the search run again with the
+  // trunks it failed against added; after kBodySearches such searches, with every trunk. The
+  // body against every trunk in every test of the search cost the mission's longest plans
+  // twice the CPU (uniform stand, 0.05 trees/m^2, seed 3: 1.63 s a tree), the search going
+  // round poses it refused far from the path it then found and paying the body's test at
+  // every pose it tried.
   const DriveBodyCheck::Start body_start = body_check_ ? body_check_->atStart(start) : DriveBodyCheck::Start{};
-  const auto free = [this, &checker, &body_start](const Pose2& p) {
-    return isPoseFree(checker, p) && (!body_check_ || body_check_->isFree(p, &body_start));
+  std::vector<std::size_t> body_among;
+  bool body_all = false;  // the body against every trunk
+  const auto free = [this, &checker, &body_start, &body_among, &body_all](const Pose2& p) {
+    return isPoseFree(checker, p) &&
+           (!body_check_ || body_check_->isFree(p, &body_start, body_all ? nullptr : &body_among));
   };
   std::vector<Pose2> valid_goals;
   std::size_t body_refused = 0;
@@ -462,252 +475,316 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
 
   og::PathGeometric path(si);
   bool have_path = false;
-  if (config_.direct_connection) {
-    // The first collision-free direct curve in this order is optimal to its goal and no
-    // later candidate can be reached by a shorter path (each is at least its obstacle-free
-    // distance); only a detour to an earlier, directly blocked candidate could be shorter.
-    for (const auto& [d, i] : by_rs) {
-      (void)d;
-      if (si->checkMotion(s0.get(), goal->getState(i))) {
-        path.append(s0.get());
-        path.append(goal->getState(i));
-        have_path = true;
-        result.direct_connection = true;
-        break;
-      }
-      if (budget_clock.reached(budget)) break;
+  // Whether the poses (consecutive ones joined by their curves) keep the body clear of every
+  // trunk; true without a body check or when the search already tests every trunk.
+  const auto bodyFree = [&](const std::vector<Pose2>& poses) {
+    if (!body_check_ || body_all) return true;
+    body_all = true;
+    ob::ScopedState<> a(space), b(space);
+    bool ok = true;
+    for (std::size_t i = 0; ok && i + 1 < poses.size(); ++i) {
+      fromPose(poses[i], a.get());
+      fromPose(poses[i + 1], b.get());
+      ok = si->checkMotion(a.get(), b.get());
     }
-    if (have_path) {
-      result.t_init_s = budget_clock.wallSeconds();
-      result.t_init_cpu_s = budget_clock.cpuSeconds();
-      result.d_init_m = path.length();
-    }
-  }
-
-  detail::HybridAStarParams hp;
-  hp.cell_m = config_.lattice_cell_m;
-  hp.headings = config_.lattice_headings;
-  // One primitive leaves its cell (1.5 cells of arc) and turns about one heading bin.
-  hp.step_m = std::max(1.5 * hp.cell_m, 0.5 * checker.resolution());
-  hp.switch_cost_m = config_.cusp_cost_m;
-  hp.heuristic_weight = config_.lattice_heuristic_weight;
-  hp.improve_expansions = config_.stop_at_first_solution ? 0 : static_cast<std::size_t>(config_.lattice_improve_expansions);
-  hp.heading_cost_after = static_cast<std::size_t>(config_.lattice_heading_cost_after);
-  auto toPath = [&](const std::vector<Pose2>& poses) {
-    og::PathGeometric p(si);
-    ob::ScopedState<> st(space);
-    for (const Pose2& q : poses) {
-      fromPose(q, st.get());
-      p.append(st.get());
-    }
-    return p;
+    body_all = false;
+    return ok;
   };
-  // The lattice's cost of a path: its length plus cusp_cost_m per change of driving
-  // direction. OMPL's shortcutting minimises length alone, and the shortest Reeds-Shepp
-  // curve between two poses a little beside each other backs and fills; each cusp is a stop
-  // and a short segment, what the follower tracks worst. Every choice between paths below
-  // (shortcut or not, the direct curve or the lattice's, the first solution or the
-  // improved one) is made on this cost, as the search makes its own.
-  auto costOf = [&](const og::PathGeometric& p) {
-    std::vector<const ob::State*> states;
-    for (std::size_t i = 0; i < p.getStateCount(); ++i) states.push_back(p.getState(static_cast<unsigned int>(i)));
-    return p.length() + config_.cusp_cost_m * detail::pathCusps(*space, states);
-  };
-  auto shortcut = [&](const og::PathGeometric& in) {
-    if (!config_.simplify_path) return in;
-    og::PathGeometric out(in);
-    og::PathSimplifier simplifier(si, pdef->getGoal());
-    const double simplify_s = std::min(0.2, 0.1 * budget + 0.02);
-    simplifier.simplify(out, budget_clock.until(budget_clock.elapsed() + simplify_s));
-    // OMPL's B-spline smoothing can leave a motion that touches an obstacle ("may slightly
-    // touch on an invalid region"): keep the shortcut only if every motion is still free,
-    // and only if it is no dearer than the lattice path in length and cusps.
-    bool valid = goal->isSatisfied(out.getStates().back()) && out.length() <= in.length() && costOf(out) <= costOf(in);
-    for (std::size_t i = 0; valid && i + 1 < out.getStateCount(); ++i) {
-      valid = si->checkMotion(out.getState(static_cast<unsigned int>(i)), out.getState(static_cast<unsigned int>(i + 1)));
-    }
-    return valid ? out : in;
-  };
-
-  if (have_path && config_.improve_direct_connection && config_.planner == "hybrid_astar" && hp.improve_expansions > 0 &&
-      path.length() > result.d_rs_lb_m + 1e-6) {
-    // The direct curve went to a later candidate (the nearer ones' curves are blocked): it is
-    // optimal to its goal only, and a detour to a nearer candidate can be cheaper (before:
-    // unstructured 0.05, 11 of 50 targets, e.g. 23.5 m where 15.0 m existed). The lattice
-    // search looks for a cheaper path, bounded by the curve's cost (pruning every node
-    // with g + h >= it); t_init / d_init stay the direct curve's. A direct curve to the
-    // nearest candidate is kept even with cusps: searching for one with fewer made the
-    // planning eval's unstructured clearing 600 times slower (1 ms to 0.67 s a plan) for
-    // paths 7 % longer.
-    detail::HybridAStarParams bounded = hp;
-    bounded.cost_bound = costOf(path);
-    const detail::HybridAStarOutcome better = detail::hybridAStar(
-        si, checker, path_shape_, rho, start, valid_goals, bounded,
-        [&budget_clock, budget]() { return budget_clock.reached(budget); });
-    if (better.found) {
-      const og::PathGeometric improved = shortcut(toPath(better.poses));
-      if (costOf(improved) < costOf(path) - 1e-9) {
-        path = improved;
-        result.direct_connection = false;
+  constexpr int kBodySearches = 3;
+  for (int search = 0;; ++search) {  // again with more trunks when the body fails the path
+    pdef->clearSolutionPaths();
+    path.clear();
+    have_path = false;
+    result.direct_connection = false;
+    if (config_.direct_connection) {
+      // The first collision-free direct curve in this order is optimal to its goal and no
+      // later candidate can be reached by a shorter path (each is at least its obstacle-free
+      // distance); only a detour to an earlier, directly blocked candidate could be shorter.
+      for (const auto& [d, i] : by_rs) {
+        (void)d;
+        if (si->checkMotion(s0.get(), goal->getState(i))) {
+          path.append(s0.get());
+          path.append(goal->getState(i));
+          have_path = true;
+          result.direct_connection = true;
+          break;
+        }
+        if (budget_clock.reached(budget)) break;
+      }
+      if (have_path) {
+        result.t_init_s = budget_clock.wallSeconds();
+        result.t_init_cpu_s = budget_clock.cpuSeconds();
+        result.d_init_m = path.length();
       }
     }
-  }
+    // A first path the body fails is mended or searched again below, not improved.
+    bool first_body_fails = false;
 
-  if (!have_path && config_.planner == "hybrid_astar") {
-    double t_first = -1.0, t_first_cpu = -1.0;
-    const detail::HybridAStarOutcome found = detail::hybridAStar(
-        si, checker, path_shape_, rho, start, valid_goals, hp, [&budget_clock, budget]() { return budget_clock.reached(budget); },
-        [&]() {
-          t_first = budget_clock.wallSeconds();
-          t_first_cpu = budget_clock.cpuSeconds();
-        });
-    if (!found.found) {
-      result.status = PlanStatus::NoPath;
-      result.message = found.exhausted
-                           ? "no path to any of " + std::to_string(valid_goals.size()) +
-                                 " approach poses: the hybrid A* lattice is exhausted after " +
-                                 std::to_string(found.expansions) + " expansions"
-                           : "no path to any of " + std::to_string(valid_goals.size()) + " approach poses within " +
-                                 std::to_string(budget) + " s of " + config_.time_budget_clock + " time (" +
-                                 std::to_string(found.expansions) + " hybrid A* expansions)";
-      result.t_init_s = budget_clock.wallSeconds();
-      result.t_init_cpu_s = budget_clock.cpuSeconds();
-      result.t_plan_s = budget_clock.wallSeconds();
-      result.t_plan_cpu_s = budget_clock.cpuSeconds();
-      result.t_total_s = watch.elapsedSeconds();
-      return result;
-    }
-    result.t_init_s = t_first;
-    result.t_init_cpu_s = t_first_cpu;
-    const og::PathGeometric first_path = toPath(found.first_poses);
-    result.d_init_m = first_path.length();
-    path = shortcut(first_path);
-    if (found.improvements > 0) {
-      // The cheapest lattice solution need not be the cheapest after shortcutting: keep
-      // the cheaper of the two (length and cusps, as the search counts).
-      const og::PathGeometric improved = shortcut(toPath(found.poses));
-      if (costOf(improved) < costOf(path)) path = improved;
-    }
-    have_path = true;
-  }
-
-  if (!have_path) {
-    auto makePlanner = [this, &si](const std::string& name) -> ob::PlannerPtr {
-      if (name == "rrtstar") {
-        auto p = std::make_shared<og::RRTstar>(si);
-        p->setGoalBias(config_.goal_bias);
-        if (config_.range_m > 0.0) p->setRange(config_.range_m);
-        return p;
+    detail::HybridAStarParams hp;
+    hp.cell_m = config_.lattice_cell_m;
+    hp.headings = config_.lattice_headings;
+    // One primitive leaves its cell (1.5 cells of arc) and turns about one heading bin.
+    hp.step_m = std::max(1.5 * hp.cell_m, 0.5 * checker.resolution());
+    hp.switch_cost_m = config_.cusp_cost_m;
+    hp.heuristic_weight = config_.lattice_heuristic_weight;
+    hp.improve_expansions = config_.stop_at_first_solution ? 0 : static_cast<std::size_t>(config_.lattice_improve_expansions);
+    hp.heading_cost_after = static_cast<std::size_t>(config_.lattice_heading_cost_after);
+    auto toPath = [&](const std::vector<Pose2>& poses) {
+      og::PathGeometric p(si);
+      ob::ScopedState<> st(space);
+      for (const Pose2& q : poses) {
+        fromPose(q, st.get());
+        p.append(st.get());
       }
-      if (name == "informed_rrtstar") {
-        auto p = std::make_shared<og::InformedRRTstar>(si);
-        p->setGoalBias(config_.goal_bias);
-        if (config_.range_m > 0.0) p->setRange(config_.range_m);
-        return p;
-      }
-      if (name == "bitstar") return std::make_shared<og::BITstar>(si);
-      auto p = std::make_shared<og::RRTConnect>(si);
-      if (config_.range_m > 0.0) p->setRange(config_.range_m);
       return p;
     };
-    // "rrtconnect_rrtstar": the bidirectional planner finds the first solution (every
-    // candidate roots the goal tree, which gets through narrow passages RRT* misses), RRT*
-    // then improves on it for the rest of the budget; the shorter path is kept.
-    const bool hybrid = config_.planner == "rrtconnect_rrtstar";
-    const std::string first_name = hybrid ? std::string("rrtconnect") : config_.planner;
-    const bool optimizing = first_name != "rrtconnect";
-    ob::PlannerPtr planner = makePlanner(first_name);
-    // RRT* hands its path to the problem definition only when solve() returns, but reports
-    // every improvement through this callback (same thread): it gives the exact t_init and
-    // d_init and lets stage 1 stop at the first solution.
-    double t_first = -1.0;
-    double t_first_cpu = -1.0;
-    double c_first = std::numeric_limits<double>::infinity();
-    pdef->setIntermediateSolutionCallback([&t_first, &t_first_cpu, &c_first, &budget_clock](
-                                              const ob::Planner*, const std::vector<const ob::State*>&, const ob::Cost c) {
-      if (t_first < 0.0) {
-        t_first = budget_clock.wallSeconds();
-        t_first_cpu = budget_clock.cpuSeconds();
-        c_first = c.value();
-      }
-    });
-    planner->setProblemDefinition(pdef);
-    planner->setup();
-
-    // Stage 1: until the first exact solution (t_init) or the budget.
-    ob::PlannerStatus status = ob::PlannerStatus::TIMEOUT;
-    if (!budget_clock.reached(budget)) {
-      status = planner->solve(ob::plannerOrTerminationCondition(
-          ob::plannerOrTerminationCondition(budget_clock.until(budget), ob::exactSolnPlannerTerminationCondition(pdef)),
-          ob::PlannerTerminationCondition([&t_first]() { return t_first >= 0.0; })));
-    }
-    if (!pdef->hasExactSolution()) {
-      result.status = PlanStatus::NoPath;
-      result.message = "no path to any of " + std::to_string(valid_goals.size()) + " approach poses within " +
-                       std::to_string(budget) + " s of " + config_.time_budget_clock + " time (" + status.asString() +
-                       ")";
-      result.t_init_s = budget_clock.wallSeconds();
-      result.t_init_cpu_s = budget_clock.cpuSeconds();
-      result.t_plan_s = budget_clock.wallSeconds();
-      result.t_plan_cpu_s = budget_clock.cpuSeconds();
-      result.t_total_s = watch.elapsedSeconds();
-      return result;
-    }
-    result.t_init_s = t_first >= 0.0 ? t_first : budget_clock.wallSeconds();
-    result.t_init_cpu_s = t_first_cpu >= 0.0 ? t_first_cpu : budget_clock.cpuSeconds();
-    auto solutionOf = [](const ob::ProblemDefinitionPtr& pd) {
-      return std::dynamic_pointer_cast<og::PathGeometric>(pd->getSolutionPath());
+    // The lattice's cost of a path: its length plus cusp_cost_m per change of driving
+    // direction. OMPL's shortcutting minimises length alone, and the shortest Reeds-Shepp
+    // curve between two poses a little beside each other backs and fills; each cusp is a stop
+    // and a short segment, what the follower tracks worst. Every choice between paths below
+    // (shortcut or not, the direct curve or the lattice's, the first solution or the
+    // improved one) is made on this cost, as the search makes its own.
+    auto costOf = [&](const og::PathGeometric& p) {
+      std::vector<const ob::State*> states;
+      for (std::size_t i = 0; i < p.getStateCount(); ++i) states.push_back(p.getState(static_cast<unsigned int>(i)));
+      return p.length() + config_.cusp_cost_m * detail::pathCusps(*space, states);
     };
-    result.d_init_m = std::isfinite(c_first) ? c_first : solutionOf(pdef)->length();
-
-    // Shortcutting (OMPL PathSimplifier), keeping a path that still ends on a candidate.
-    auto simplified = [&](const og::PathGeometric& in, double time_s) {
+    auto shortcut = [&](const og::PathGeometric& in) {
+      if (!config_.simplify_path) return in;
       og::PathGeometric out(in);
-      if (!config_.simplify_path) return out;
       og::PathSimplifier simplifier(si, pdef->getGoal());
-      simplifier.simplify(out, budget_clock.until(budget_clock.elapsed() + time_s));
-      if (!goal->isSatisfied(out.getStates().back())) return og::PathGeometric(in);
-      return out;
-    };
-    const double simplify_s = std::min(0.2, 0.1 * budget + 0.02);
-
-    // Stage 2: improve within the rest of the budget, in short slices so the path can be
-    // compared with its own goal's obstacle-free distance (stop_cost_ratio) between slices.
-    const double ratio = config_.stop_cost_ratio;
-    auto goodEnough = [&](const og::PathGeometric& p) {
-      if (ratio <= 0.0 || p.getStateCount() < 2) return false;
-      return p.length() <= ratio * si->distance(s0.get(), p.getState(static_cast<unsigned int>(p.getStateCount() - 1))) + 1e-9;
-    };
-    constexpr double kSlice_s = 0.1;
-    auto improve = [&](const ob::PlannerPtr& pl, const ob::ProblemDefinitionPtr& pd) {
-      while (true) {
-        auto sol = solutionOf(pd);
-        if (sol && pd->hasExactSolution() && goodEnough(*sol)) break;
-        const double now = budget_clock.elapsed();
-        if (budget - now <= 1e-3 || budget_clock.reached(budget)) break;
-        pl->solve(budget_clock.until(std::min(now + kSlice_s, budget)));
+      const double simplify_s = std::min(0.2, 0.1 * budget + 0.02);
+      simplifier.simplify(out, budget_clock.until(budget_clock.elapsed() + simplify_s));
+      // OMPL's B-spline smoothing can leave a motion that touches an obstacle ("may slightly
+      // touch on an invalid region"): keep the shortcut only if every motion is still free,
+      // and only if it is no dearer than the lattice path in length and cusps.
+      bool valid = goal->isSatisfied(out.getStates().back()) && out.length() <= in.length() && costOf(out) <= costOf(in);
+      for (std::size_t i = 0; valid && i + 1 < out.getStateCount(); ++i) {
+        valid = si->checkMotion(out.getState(static_cast<unsigned int>(i)), out.getState(static_cast<unsigned int>(i + 1)));
       }
+      return valid ? out : in;
     };
-    if (hybrid) {
-      path = simplified(*solutionOf(pdef), simplify_s);
-      if (!config_.stop_at_first_solution && !goodEnough(path) && !budget_clock.reached(budget)) {
-        auto pdef2 = std::make_shared<ob::ProblemDefinition>(si);
-        pdef2->addStartState(s0);
-        pdef2->setGoal(goal);
-        pdef2->setOptimizationObjective(pdef->getOptimizationObjective());
-        ob::PlannerPtr star = makePlanner("rrtstar");
-        star->setProblemDefinition(pdef2);
-        star->setup();
-        improve(star, pdef2);
-        if (pdef2->hasExactSolution()) {
-          og::PathGeometric other = simplified(*solutionOf(pdef2), simplify_s);
-          if (other.length() < path.length()) path = other;
+
+    if (have_path && !bodyFree({toPose(path.getState(0)), toPose(path.getState(1))})) first_body_fails = true;
+    if (have_path && !first_body_fails && config_.improve_direct_connection && config_.planner == "hybrid_astar" &&
+        hp.improve_expansions > 0 && path.length() > result.d_rs_lb_m + 1e-6) {
+      // The direct curve went to a later candidate (the nearer ones' curves are blocked): it is
+      // optimal to its goal only, and a detour to a nearer candidate can be cheaper (before:
+      // unstructured 0.05, 11 of 50 targets, e.g. 23.5 m where 15.0 m existed). The lattice
+      // search looks for a cheaper path, bounded by the curve's cost (pruning every node
+      // with g + h >= it); t_init / d_init stay the direct curve's. A direct curve to the
+      // nearest candidate is kept even with cusps: searching for one with fewer made the
+      // planning eval's unstructured clearing 600 times slower (1 ms to 0.67 s a plan) for
+      // paths 7 % longer.
+      detail::HybridAStarParams bounded = hp;
+      bounded.cost_bound = costOf(path);
+      const detail::HybridAStarOutcome better = detail::hybridAStar(
+          si, checker, path_shape_, rho, start, valid_goals, bounded,
+          [&budget_clock, budget]() { return budget_clock.reached(budget); });
+      if (better.found) {
+        const og::PathGeometric improved = shortcut(toPath(better.poses));
+        if (costOf(improved) < costOf(path) - 1e-9) {
+          path = improved;
+          result.direct_connection = false;
         }
       }
-    } else {
-      if (optimizing && !config_.stop_at_first_solution) improve(planner, pdef);
-      path = simplified(*solutionOf(pdef), simplify_s);
     }
+
+    if (!have_path && config_.planner == "hybrid_astar") {
+      double t_first = -1.0, t_first_cpu = -1.0;
+      const detail::HybridAStarOutcome found = detail::hybridAStar(
+          si, checker, path_shape_, rho, start, valid_goals, hp, [&budget_clock, budget]() { return budget_clock.reached(budget); },
+          [&](const std::vector<Pose2>& first) {
+            t_first = budget_clock.wallSeconds();
+            t_first_cpu = budget_clock.cpuSeconds();
+            first_body_fails = !bodyFree(first);
+            return !first_body_fails;
+          });
+      if (!found.found) {
+        result.status = PlanStatus::NoPath;
+        result.message = found.exhausted
+                             ? "no path to any of " + std::to_string(valid_goals.size()) +
+                                   " approach poses: the hybrid A* lattice is exhausted after " +
+                                   std::to_string(found.expansions) + " expansions"
+                             : "no path to any of " + std::to_string(valid_goals.size()) + " approach poses within " +
+                                   std::to_string(budget) + " s of " + config_.time_budget_clock + " time (" +
+                                   std::to_string(found.expansions) + " hybrid A* expansions)";
+        result.t_init_s = budget_clock.wallSeconds();
+        result.t_init_cpu_s = budget_clock.cpuSeconds();
+        result.t_plan_s = budget_clock.wallSeconds();
+        result.t_plan_cpu_s = budget_clock.cpuSeconds();
+        result.t_total_s = watch.elapsedSeconds();
+        return result;
+      }
+      result.t_init_s = t_first;
+      result.t_init_cpu_s = t_first_cpu;
+      const og::PathGeometric first_path = toPath(found.first_poses);
+      result.d_init_m = first_path.length();
+      path = shortcut(first_path);
+      if (found.improvements > 0) {
+        // The cheapest lattice solution need not be the cheapest after shortcutting: keep
+        // the cheaper of the two (length and cusps, as the search counts).
+        const og::PathGeometric improved = shortcut(toPath(found.poses));
+        if (costOf(improved) < costOf(path)) path = improved;
+      }
+      have_path = true;
+    }
+
+    if (!have_path) {
+      auto makePlanner = [this, &si](const std::string& name) -> ob::PlannerPtr {
+        if (name == "rrtstar") {
+          auto p = std::make_shared<og::RRTstar>(si);
+          p->setGoalBias(config_.goal_bias);
+          if (config_.range_m > 0.0) p->setRange(config_.range_m);
+          return p;
+        }
+        if (name == "informed_rrtstar") {
+          auto p = std::make_shared<og::InformedRRTstar>(si);
+          p->setGoalBias(config_.goal_bias);
+          if (config_.range_m > 0.0) p->setRange(config_.range_m);
+          return p;
+        }
+        if (name == "bitstar") return std::make_shared<og::BITstar>(si);
+        auto p = std::make_shared<og::RRTConnect>(si);
+        if (config_.range_m > 0.0) p->setRange(config_.range_m);
+        return p;
+      };
+      // "rrtconnect_rrtstar": the bidirectional planner finds the first solution (every
+      // candidate roots the goal tree, which gets through narrow passages RRT* misses), RRT*
+      // then improves on it for the rest of the budget; the shorter path is kept.
+      const bool hybrid = config_.planner == "rrtconnect_rrtstar";
+      const std::string first_name = hybrid ? std::string("rrtconnect") : config_.planner;
+      const bool optimizing = first_name != "rrtconnect";
+      ob::PlannerPtr planner = makePlanner(first_name);
+      // RRT* hands its path to the problem definition only when solve() returns, but reports
+      // every improvement through this callback (same thread): it gives the exact t_init and
+      // d_init and lets stage 1 stop at the first solution.
+      double t_first = -1.0;
+      double t_first_cpu = -1.0;
+      double c_first = std::numeric_limits<double>::infinity();
+      pdef->setIntermediateSolutionCallback([&t_first, &t_first_cpu, &c_first, &budget_clock](
+                                                const ob::Planner*, const std::vector<const ob::State*>&, const ob::Cost c) {
+        if (t_first < 0.0) {
+          t_first = budget_clock.wallSeconds();
+          t_first_cpu = budget_clock.cpuSeconds();
+          c_first = c.value();
+        }
+      });
+      planner->setProblemDefinition(pdef);
+      planner->setup();
+
+      // Stage 1: until the first exact solution (t_init) or the budget.
+      ob::PlannerStatus status = ob::PlannerStatus::TIMEOUT;
+      if (!budget_clock.reached(budget)) {
+        status = planner->solve(ob::plannerOrTerminationCondition(
+            ob::plannerOrTerminationCondition(budget_clock.until(budget), ob::exactSolnPlannerTerminationCondition(pdef)),
+            ob::PlannerTerminationCondition([&t_first]() { return t_first >= 0.0; })));
+      }
+      if (!pdef->hasExactSolution()) {
+        result.status = PlanStatus::NoPath;
+        result.message = "no path to any of " + std::to_string(valid_goals.size()) + " approach poses within " +
+                         std::to_string(budget) + " s of " + config_.time_budget_clock + " time (" + status.asString() +
+                         ")";
+        result.t_init_s = budget_clock.wallSeconds();
+        result.t_init_cpu_s = budget_clock.cpuSeconds();
+        result.t_plan_s = budget_clock.wallSeconds();
+        result.t_plan_cpu_s = budget_clock.cpuSeconds();
+        result.t_total_s = watch.elapsedSeconds();
+        return result;
+      }
+      result.t_init_s = t_first >= 0.0 ? t_first : budget_clock.wallSeconds();
+      result.t_init_cpu_s = t_first_cpu >= 0.0 ? t_first_cpu : budget_clock.cpuSeconds();
+      auto solutionOf = [](const ob::ProblemDefinitionPtr& pd) {
+        return std::dynamic_pointer_cast<og::PathGeometric>(pd->getSolutionPath());
+      };
+      result.d_init_m = std::isfinite(c_first) ? c_first : solutionOf(pdef)->length();
+
+      // Shortcutting (OMPL PathSimplifier), keeping a path that still ends on a candidate.
+      auto simplified = [&](const og::PathGeometric& in, double time_s) {
+        og::PathGeometric out(in);
+        if (!config_.simplify_path) return out;
+        og::PathSimplifier simplifier(si, pdef->getGoal());
+        simplifier.simplify(out, budget_clock.until(budget_clock.elapsed() + time_s));
+        if (!goal->isSatisfied(out.getStates().back())) return og::PathGeometric(in);
+        return out;
+      };
+      const double simplify_s = std::min(0.2, 0.1 * budget + 0.02);
+
+      // Stage 2: improve within the rest of the budget, in short slices so the path can be
+      // compared with its own goal's obstacle-free distance (stop_cost_ratio) between slices.
+      const double ratio = config_.stop_cost_ratio;
+      auto goodEnough = [&](const og::PathGeometric& p) {
+        if (ratio <= 0.0 || p.getStateCount() < 2) return false;
+        return p.length() <= ratio * si->distance(s0.get(), p.getState(static_cast<unsigned int>(p.getStateCount() - 1))) + 1e-9;
+      };
+      constexpr double kSlice_s = 0.1;
+      auto improve = [&](const ob::PlannerPtr& pl, const ob::ProblemDefinitionPtr& pd) {
+        while (true) {
+          auto sol = solutionOf(pd);
+          if (sol && pd->hasExactSolution() && goodEnough(*sol)) break;
+          const double now = budget_clock.elapsed();
+          if (budget - now <= 1e-3 || budget_clock.reached(budget)) break;
+          pl->solve(budget_clock.until(std::min(now + kSlice_s, budget)));
+        }
+      };
+      if (hybrid) {
+        path = simplified(*solutionOf(pdef), simplify_s);
+        if (!config_.stop_at_first_solution && !goodEnough(path) && !budget_clock.reached(budget)) {
+          auto pdef2 = std::make_shared<ob::ProblemDefinition>(si);
+          pdef2->addStartState(s0);
+          pdef2->setGoal(goal);
+          pdef2->setOptimizationObjective(pdef->getOptimizationObjective());
+          ob::PlannerPtr star = makePlanner("rrtstar");
+          star->setProblemDefinition(pdef2);
+          star->setup();
+          improve(star, pdef2);
+          if (pdef2->hasExactSolution()) {
+            og::PathGeometric other = simplified(*solutionOf(pdef2), simplify_s);
+            if (other.length() < path.length()) path = other;
+          }
+        }
+      } else {
+        if (optimizing && !config_.stop_at_first_solution) improve(planner, pdef);
+        path = simplified(*solutionOf(pdef), simplify_s);
+      }
+    }
+
+    if (!body_check_ || body_all) break;
+    // The found path against every trunk: every motion tested, the stretches that fail mended.
+    std::vector<Pose2> waypoints;
+    for (const ob::State* s : path.getStates()) waypoints.push_back(toPose(s));
+    if (!first_body_fails && bodyFree(waypoints)) break;
+    const std::vector<Pose2> found_path = waypoints;
+    detail::PathRepairParams rp;
+    rp.search = hp;
+    rp.search.improve_expansions = static_cast<std::size_t>(config_.body_repair_expansions);
+    rp.search.heading_cost_after = 0;
+    rp.anchor_length_m = rho;
+    body_all = true;
+    const detail::PathRepairOutcome mended = detail::repairPath(si, checker, path_shape_, rho, waypoints, rp,
+                                                                [&budget_clock, budget]() { return budget_clock.reached(budget); });
+    result.body_repairs += mended.repairs;
+    if (mended.valid) {
+      path = toPath(waypoints);
+      break;
+    }
+    // Searched again: with the trunks the found path's body failed against, or every trunk.
+    ++result.body_searches;
+    const std::size_t before = body_among.size();
+    if (search + 1 < kBodySearches) {
+      std::vector<ob::State*> found_states;
+      for (const Pose2& q : found_path) {
+        found_states.push_back(space->allocState());
+        fromPose(q, found_states.back());
+      }
+      for (const PathSegment& seg : detail::denseSegments(*space, found_states, step, 1))
+        for (const Pose2& q : seg.poses)
+          for (std::size_t i : body_check_->refusing(q, &body_start))
+            if (std::find(body_among.begin(), body_among.end(), i) == body_among.end()) body_among.push_back(i);
+      for (ob::State* st : found_states) space->freeState(st);
+    }
+    body_all = body_among.size() == before;  // no new trunk (or the last search): every trunk
+    result.body_search_all = body_all;
   }
 
   // Dense interpolation along each Reeds-Shepp edge, split into segments at cusps: the
@@ -728,9 +805,10 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
   // validated at a finer step, so a failure here means a bug, reported not hidden).
   for (const PathSegment& seg : result.path) {
     for (const Pose2& p : seg.poses) {
-      if (!isPoseFree(checker, p)) {
+      if (!free(p)) {
         result.status = PlanStatus::NoPath;
-        result.message = "the interpolated path failed the dense footprint check";
+        result.message = body_check_ ? "the interpolated path failed the dense footprint or body check"
+                                     : "the interpolated path failed the dense footprint check";
         result.t_plan_s = budget_clock.wallSeconds();
         result.t_plan_cpu_s = budget_clock.cpuSeconds();
         result.t_total_s = watch.elapsedSeconds();

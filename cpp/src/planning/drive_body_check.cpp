@@ -338,10 +338,10 @@ double DriveBodyCheck::levelLowerBound(const Eigen::Vector2d& q, double sin_tilt
   return lower;
 }
 
-std::vector<std::pair<std::size_t, double>> DriveBodyCheck::distances(const Pose2& pose, double within_m,
-                                                                      bool bound) const {
+std::vector<std::pair<std::size_t, double>> DriveBodyCheck::distances(const Pose2& pose, double within_m, bool bound,
+                                                                      const std::vector<std::size_t>* among) const {
   std::vector<std::pair<std::size_t, double>> out;
-  if (trunks_.empty()) return out;
+  if (trunks_.empty() || (among != nullptr && among->empty())) return out;
   const Eigen::Vector2d b = pose.translation();
   // The tilt bound of the map cell (every heading) first: most trunks near the path are clear
   // of the level body by more than it moves them, and need no resting pose.
@@ -357,21 +357,27 @@ std::vector<std::pair<std::size_t, double>> DriveBodyCheck::distances(const Pose
   // Per thread, kept between calls: the validity checker calls this for every state.
   thread_local std::vector<std::size_t> candidates;
   candidates.clear();
-  for (int iy = y0; iy <= y1; ++iy)
-    for (int ix = x0; ix <= x1; ++ix)
-      for (std::size_t i : buckets_[static_cast<std::size_t>(iy) * static_cast<std::size_t>(nx_) + static_cast<std::size_t>(ix)]) {
-        const Trunk& t = trunks_[i];
-        const Eigen::Vector2d d = t.position - b;
-        if (d.norm() - t.radius_m > tilted_reach) continue;
-        if (bound) {
-          // The level outline's distance less the most the tilt moves each part: a lower bound
-          // of the exact distance; clear of `within_m` by it, the trunk needs no exact test.
-          const Eigen::Vector2d q(cy * d.x() + sy * d.y(), -sy * d.x() + cy * d.y());  // base frame
-          const double lower = levelLowerBound(q, sin_tilt, cos_tilt);
-          if (lower - t.radius_m >= within_m) continue;
-        }
-        candidates.push_back(i);
-      }
+  const auto consider = [&](std::size_t i) {
+    const Trunk& t = trunks_[i];
+    const Eigen::Vector2d d = t.position - b;
+    if (d.norm() - t.radius_m > tilted_reach) return;
+    if (bound) {
+      // The level outline's distance less the most the tilt moves each part: a lower bound
+      // of the exact distance; clear of `within_m` by it, the trunk needs no exact test.
+      const Eigen::Vector2d q(cy * d.x() + sy * d.y(), -sy * d.x() + cy * d.y());  // base frame
+      const double lower = levelLowerBound(q, sin_tilt, cos_tilt);
+      if (lower - t.radius_m >= within_m) return;
+    }
+    candidates.push_back(i);
+  };
+  if (among != nullptr) {
+    for (std::size_t i : *among) consider(i);
+  } else {
+    for (int iy = y0; iy <= y1; ++iy)
+      for (int ix = x0; ix <= x1; ++ix)
+        for (std::size_t i : buckets_[static_cast<std::size_t>(iy) * static_cast<std::size_t>(nx_) + static_cast<std::size_t>(ix)])
+          consider(i);
+  }
   if (candidates.empty()) return out;
   const std::vector<Pose3> rests = has_elevation_ ? restingPosesOn(contacts_, kinematics_, elevation_, layer_, pose)
                                                   : std::vector<Pose3>{Pose3::fromPose2(pose, 0.0)};
@@ -428,16 +434,22 @@ std::vector<std::pair<std::size_t, double>> DriveBodyCheck::near(const Pose2& po
   return distances(pose, config_.clearance_m, true);
 }
 
-bool DriveBodyCheck::isFree(const Pose2& pose, const Start* start) const {
+std::vector<std::size_t> DriveBodyCheck::refusing(const Pose2& pose, const Start* start,
+                                                  const std::vector<std::size_t>* among) const {
   constexpr double kNoiseM = 1e-6;  // the start pose itself passes its own allowance
-  for (const auto& [i, d] : distances(pose, config_.clearance_m, true)) {
+  std::vector<std::size_t> out;
+  for (const auto& [i, d] : distances(pose, config_.clearance_m, true, among)) {
     double need = config_.clearance_m;
     if (start != nullptr)
       for (const auto& [j, d0] : start->near)
         if (j == i) need = std::min(need, d0 - kNoiseM);
-    if (d < need) return false;
+    if (d < need) out.push_back(i);
   }
-  return true;
+  return out;
+}
+
+bool DriveBodyCheck::isFree(const Pose2& pose, const Start* start, const std::vector<std::size_t>* among) const {
+  return refusing(pose, start, among).empty();
 }
 
 double DriveBodyCheck::clearance(const Pose2& pose) const {

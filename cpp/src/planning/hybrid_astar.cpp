@@ -145,7 +145,8 @@ double GoalsByBound::reset(const Pose2& p) {
 HybridAStarOutcome hybridAStar(const ob::SpaceInformationPtr& si, const FootprintChecker& checker,
                                const FootprintShape& shape, double turning_radius_m, const Pose2& start,
                                const std::vector<Pose2>& goals, const HybridAStarParams& params,
-                               const std::function<bool()>& stop, const std::function<void()>& on_first_solution) {
+                               const std::function<bool()>& stop,
+                               const std::function<bool(const std::vector<Pose2>&)>& on_first_solution) {
   HybridAStarOutcome out;
   if (goals.empty()) return out;
   const Heuristic heuristic(checker, shape, params.cell_m, goals);
@@ -207,7 +208,7 @@ HybridAStarOutcome hybridAStar(const ob::SpaceInformationPtr& si, const Footprin
       out.first_cost = cost;
       expansions_at_first = out.expansions;
       out.first_expansions = out.expansions;
-      if (on_first_solution) on_first_solution();
+      if (on_first_solution && !on_first_solution(out.poses)) out.stopped_at_first = true;
     } else {
       ++out.improvements;
     }
@@ -307,6 +308,7 @@ HybridAStarOutcome hybridAStar(const ob::SpaceInformationPtr& si, const Footprin
         if (node.g + c >= bestCost() - 1e-9) break;  // sorted: no cheaper shot here
         if (si->checkMotion(from.get(), goal_states[g].get())) {
           finish(ni, g, node.g + c);
+          if (out.stopped_at_first) return out;
           if (params.improve_expansions == 0 && !bounded) return out;
           break;  // the cheapest free shot from this node
         }

@@ -60,6 +60,7 @@ struct HybridAStarOutcome {
   std::size_t improvements = 0;  ///< solutions found after the first that were cheaper
   std::size_t heading_cost_states = 0;  ///< coarse states the heading-aware cost-to-go settled (0: not built)
   std::size_t first_expansions = 0;     ///< expansions when the first solution was found
+  bool stopped_at_first = false;        ///< on_first_solution ended the search at the first solution
 };
 
 /// The goals in increasing order of a cheap lower bound of the length of any curve of
@@ -97,11 +98,12 @@ class GoalsByBound {
 /// `si->checkMotion` on the Reeds-Shepp space of `si`, so the returned pose sequence,
 /// interpolated along Reeds-Shepp paths, is exactly what was checked. `shape` is the path
 /// footprint (for the obstacle-aware 2-D heuristic); `stop` ends the search (budget);
-/// `on_first_solution` is called once when the first solution is found (t_init).
+/// `on_first_solution` is called once with the first solution's poses when it is found
+/// (t_init); false ends the search there (`stopped_at_first`).
 HybridAStarOutcome hybridAStar(const ompl::base::SpaceInformationPtr& si, const FootprintChecker& checker,
                                const FootprintShape& shape, double turning_radius_m, const Pose2& start,
                                const std::vector<Pose2>& goals, const HybridAStarParams& params,
                                const std::function<bool()>& stop,
-                               const std::function<void()>& on_first_solution = {});
+                               const std::function<bool(const std::vector<Pose2>&)>& on_first_solution = {});
 
 }  // namespace sylva::planning::detail

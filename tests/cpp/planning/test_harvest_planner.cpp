@@ -399,6 +399,11 @@ TEST(HarvestPlanner, ThePathKeepsTheTiltedCabinClearOfATrunkBesideIt) {
   EXPECT_FALSE(planner.bodyCheck()->isFree(Pose2(kTrunkX + 0.5, 15.0, 0.0)));
   const PlanResult r = planner.basePlanner().planToPoses(planner.driveChecker(), start, {goal});
   ASSERT_TRUE(r.success()) << r.message;
+  for (const Pose2& p : r.densePath()) EXPECT_TRUE(planner.bodyCheck()->isFree(p)) << p.x << " " << p.y;
+  // The search found the straight drive on the footprint; the body refused it and the
+  // stretch past the trunk was mended, not the whole search run again.
+  EXPECT_EQ(r.body_repairs, 1);
+  EXPECT_EQ(r.body_searches, 0);
   double least = std::numeric_limits<double>::infinity();
   for (const Pose2& p : r.densePath())
     if (p.x > 18.5 && p.x < 21.5) least = std::min(least, cabinTopToTrunk(p, kDitch));
@@ -413,6 +418,27 @@ TEST(HarvestPlanner, ThePathKeepsTheTiltedCabinClearOfATrunkBesideIt) {
   const PlanResult b = blind.basePlanner().planToPoses(blind.driveChecker(), start, {goal});
   ASSERT_TRUE(b.success()) << b.message;
   for (const Pose2& p : b.densePath()) EXPECT_NEAR(p.y, 15.0, 1e-6);
+}
+
+TEST(HarvestPlanner, APathThatCannotBeMendedIsSearchedAgainWithTheBody) {
+  // No expansion left for the mending: the whole search runs again with the body in every
+  // test, and its path keeps the tilted cabin as clear of the trunk as the mended one.
+  constexpr double kDitch = 0.5;
+  HarvestPlannerConfig c = bodyConfig();
+  c.planner.body_repair_expansions = 1;
+  HarvestPlanner planner(kModel, ditchMap(kDitch), c);
+  const PlanResult r = planner.basePlanner().planToPoses(planner.driveChecker(), Pose2(6.0, 15.0, 0.0), {Pose2(34.0, 15.0, 0.0)});
+  ASSERT_TRUE(r.success()) << r.message;
+  EXPECT_GE(r.body_searches, 1);
+  EXPECT_EQ(r.body_repairs, 0);
+  double least = std::numeric_limits<double>::infinity();
+  for (const Pose2& p : r.densePath()) {
+    EXPECT_TRUE(planner.bodyCheck()->isFree(p)) << p.x << " " << p.y;
+    if (p.x > 18.5 && p.x < 21.5) least = std::min(least, cabinTopToTrunk(p, kDitch));
+  }
+  EXPECT_GT(least, 0.2);
+  c.planner.body_repair_expansions = 0;
+  EXPECT_THROW(c.validate(), InvalidArgument);
 }
 
 TEST(HarvestPlanner, ADriveStartingNearerToATrunkThanTheBodyClearanceMayLeaveIt) {

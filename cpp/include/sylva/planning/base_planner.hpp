@@ -89,6 +89,14 @@ struct PlanResult {
   /// path, d_init_m, d_final_m and d_lb_m count from the start itself; d_rs_lb_m and
   /// d_ratio_floor from the escape's end.
   double start_escape_m = 0.0;
+  /// With a body check (BasePlanner::setBodyCheck): the stretches of found paths that failed
+  /// the body and were replanned locally (BasePlannerConfig::body_repair_expansions).
+  int body_repairs = 0;
+  /// With a body check: the searches run again because a found path's body failed and could
+  /// not be mended (with the trunks it failed against, then with every trunk).
+  int body_searches = 0;
+  /// With a body check: true when the last search tested the body against every trunk.
+  bool body_search_all = false;
 
   /// Whether status is Success.
   bool success() const { return status == PlanStatus::Success; }
@@ -171,6 +179,12 @@ struct BasePlannerConfig {
   /// much CPU as that many expansions, and a search that needs fewer (most plans) or a
   /// bounded one (after a direct curve) is unchanged. 0 = off.
   int lattice_heading_cost_after = 1000;
+  /// With a body check (BasePlanner::setBodyCheck): the most lattice expansions the mending
+  /// of one stretch of a found path that fails the body may take (a hybrid A* between poses
+  /// of the path a turning radius before and after it, at most 1.5 times that stretch's cost
+  /// plus 4 m); a stretch not mended within them has the whole search run again with the body
+  /// in every test. >= 1.
+  int body_repair_expansions = 2000;
   /// Beyond the paper: before planning, a flood fill at the map resolution of the cells the
   /// base can occupy (clearance >= inscribed radius of the path footprint minus the cell
   /// slack, a necessary condition of a free pose) from the start; if no candidate's cell is
@@ -217,6 +231,7 @@ struct BasePlannerConfig {
     v.field("start_escape_max_m", start_escape_max_m);
     v.field("start_escape_step_m", start_escape_step_m);
     v.field("lattice_heading_cost_after", lattice_heading_cost_after);
+    v.field("body_repair_expansions", body_repair_expansions);
     v.field("seed", seed);
     v.nested("approach", approach);
     v.nested("occupancy", occupancy);

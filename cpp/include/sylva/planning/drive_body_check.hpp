@@ -33,12 +33,11 @@ std::vector<Pose3> restingPoses(const machine::HeapKinematics& kinematics, const
 struct DriveBodyConfig {
   /// Test the driving machine's upper body (the cabin's box facing forward and the arm in the
   /// kinematics' retract pose with its open jaws) at every planned pose, tilted as the ground
-  /// tilts the chassis, against the map's trunks; off: the path footprint alone. Off by
-  /// default: in the hybrid A* validity check it still takes a long plan over the mission's
-  /// 1 s of CPU per tree (uniform stand, 0.05 trees/m^2, seed 3, paired on one load: 1.63 s on
-  /// against 0.87 s off, the longest tree's plan searching around the refused poses); see
-  /// docs/planning.md.
-  bool check = false;
+  /// tilts the chassis, against the map's trunks; off: the path footprint alone (a cabin
+  /// leaning over a hollow can then strike a trunk the footprint passes). The planner tests the
+  /// path it found and mends it where the body fails (BasePlannerConfig::body_repair_expansions);
+  /// see docs/planning.md.
+  bool check = true;
   /// The least horizontal distance (m) kept between the body and a trunk's surface. 0.3 m is
   /// the room the path footprint leaves beside the level cabin (its 1.2 m half width less the
   /// cabin's 0.9 m), so on level ground the check refuses no pose beside the cabin that the
@@ -99,8 +98,12 @@ class DriveBodyCheck {
   /// The start's allowance (near() at the start pose).
   Start atStart(const Pose2& pose) const { return Start{near(pose)}; }
   /// Whether the body keeps the clearance from every trunk at `pose`; with `start`, a trunk
-  /// the start is nearer to keeps the start's distance instead.
-  bool isFree(const Pose2& pose, const Start* start = nullptr) const;
+  /// the start is nearer to keeps the start's distance instead; with `among` (indices into
+  /// trunks()), from those trunks only.
+  bool isFree(const Pose2& pose, const Start* start = nullptr, const std::vector<std::size_t>* among = nullptr) const;
+  /// The trunks (indices into trunks()) isFree() finds the body too near to at `pose`.
+  std::vector<std::size_t> refusing(const Pose2& pose, const Start* start = nullptr,
+                                    const std::vector<std::size_t>* among = nullptr) const;
   /// The least distance (m) of the body to any trunk at `pose` (+inf when none is within the
   /// body's reach plus 1 km), by the exact test alone: for tests and logs.
   double clearance(const Pose2& pose) const;
@@ -127,7 +130,8 @@ class DriveBodyCheck {
     double x_max = 0.0;   // |x| max
     double y_max = 0.0;   // |y| max
   };
-  std::vector<std::pair<std::size_t, double>> distances(const Pose2& pose, double within_m, bool bound) const;
+  std::vector<std::pair<std::size_t, double>> distances(const Pose2& pose, double within_m, bool bound,
+                                                        const std::vector<std::size_t>* among = nullptr) const;
   double sinTiltBound(const Eigen::Vector2d& position, double& cos_tilt) const;
   double levelLowerBound(const Eigen::Vector2d& q, double sin_tilt, double cos_tilt) const;
   std::vector<Trunk> trunks_;

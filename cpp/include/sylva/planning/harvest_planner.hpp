@@ -55,7 +55,7 @@ struct HarvestPlannerConfig {
   /// The driving machine's cabin and retracted arm (the kinematics' retract pose; the
   /// elevation layer of approach_swings) tested at every planned pose against the stem
   /// layer's trunks, tilted as the map's ground tilts the chassis (DriveBodyCheck; with
-  /// drive_body.check, off by default, check_manoeuvre and the stem layer).
+  /// drive_body.check, on by default, check_manoeuvre and the stem layer).
   DriveBodyConfig drive_body;
 
   /// The harvesting mission's planner, the one `sylva plan`, the console and the demo use:
