@@ -602,6 +602,11 @@ def test_the_drive_body_check_sees_the_cabin_lean_over_a_ditch():
         pose = core.Pose2(20.5, 15.0, 0.0)
         clearances.append(hp.body_clearance(pose))
         assert hp.body_free(pose) == (clearances[-1] >= cfg.drive_body.clearance_m)
+        # The straight drive past the trunk: kept on level ground, mended over the ditch.
+        r = hp.base_planner.plan_to_poses(hp.drive_checker, core.Pose2(6.0, 15.0, 0.0), [core.Pose2(34.0, 15.0, 0.0)])
+        assert r.success(), r.message
+        assert (r.body_repairs, r.body_searches, r.body_search_all) == ((0, 0, False) if ditch == 0.0 else (1, 0, False))
+        assert all(hp.body_free(p) for p in r.dense_path())
         cfg.drive_body.check = False
         blind = planning.HarvestPlanner(grid, cfg, machine.MachineModel.heap_default())
         assert blind.body_clearance(pose) == math.inf and blind.body_free(pose)
@@ -613,3 +618,8 @@ def test_the_drive_body_check_sees_the_cabin_lean_over_a_ditch():
     bad.drive_body = body
     with pytest.raises(ValueError, match="clearance_m"):
         bad.validate()
+    few = planning.BasePlannerConfig()
+    assert few.body_repair_expansions == 2000
+    few.body_repair_expansions = 0
+    with pytest.raises(ValueError, match="body_repair_expansions"):
+        few.validate()

@@ -285,6 +285,8 @@ PlanResult BasePlanner::plan(const FootprintChecker& checker, const Pose2& start
   second.t_init_cpu_s += first.t_plan_cpu_s;
   second.t_plan_cpu_s += first.t_plan_cpu_s;
   second.t_plan_s += first.t_plan_s;
+  second.body_repairs += first.body_repairs;
+  second.body_searches += first.body_searches;
   second.t_total_s = watch.elapsedSeconds();
   // Proven only if the reference heading's candidates were too (or there were none).
   second.proven_unreachable =
@@ -324,6 +326,8 @@ PlanResult BasePlanner::planAround(const FootprintChecker& checker, const Pose2&
       part.t_init_cpu_s += result.t_plan_cpu_s;
       part.t_plan_cpu_s += result.t_plan_cpu_s;
       part.t_plan_s += result.t_plan_s;
+      part.body_repairs += result.body_repairs;
+      part.body_searches += result.body_searches;
       // "Proven" only if neither set can be reached: a full-sweep set the budget ran out on
       // may still be reached with more time (MissionPlanner retries such a leg).
       part.proven_unreachable = part.proven_unreachable && result.proven_unreachable;
@@ -342,6 +346,12 @@ PlanResult BasePlanner::planAround(const FootprintChecker& checker, const Pose2&
 
 PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2& start,
                                     const std::vector<Pose2>& goals) const {
+  return planToPosesAllowing(checker, start, goals, nullptr);
+}
+
+PlanResult BasePlanner::planToPosesAllowing(const FootprintChecker& checker, const Pose2& start,
+                                            const std::vector<Pose2>& goals,
+                                            const DriveBodyCheck::Start* start_allowance) const {
   Stopwatch watch;
   PlanResult result;
   require(std::isfinite(start.x) && std::isfinite(start.y) && std::isfinite(start.yaw_rad),
@@ -359,9 +369,22 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
       ep.cusp_cost_m = config_.cusp_cost_m;
       const detail::StartEscape escape =
           detail::findStartEscape(checker, *contact_checker_, path_shape_, model_.turning_radius_m, start, ep);
-      if (escape.found) {
+      // The drive out is driven like the plan: the body keeps its clearance there too, from
+      // the allowance of the machine's own start.
+      const DriveBodyCheck::Start escape_start = body_check_ ? body_check_->atStart(start) : DriveBodyCheck::Start{};
+      bool escape_body_free = true;
+      if (escape.found && body_check_)
+        for (const PathSegment& seg : escape.segments)
+          for (const Pose2& p : seg.poses) escape_body_free = escape_body_free && body_check_->isFree(p, &escape_start);
+      if (escape.found && escape_body_free) {
         const double escape_cpu_s = escape_cpu.elapsedSeconds();
-        return afterEscape(escape, planToPoses(checker, escape.end, goals), start, escape_cpu_s, watch);
+        return afterEscape(escape, planToPosesAllowing(checker, escape.end, goals, &escape_start), start, escape_cpu_s, watch);
+      }
+      if (escape.found) {
+        result.message += "; the drive out of the drive layer's margin (" + metres(escape.length_m) +
+                          " m) brings the cabin or the arm nearer to a trunk than drive_body.clearance_m";
+        result.t_total_s = watch.elapsedSeconds();
+        return result;
       }
       result.message += escape.start_contact_free
                             ? "; it is clear of the obstacles themselves (" + metres(escape.start_clearance_m) +
@@ -373,18 +396,21 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
     return result;
   }
   // The upper body's test (setBodyCheck), with what the start allows: a trunk the body is
-  // nearer to than the clearance where the machine stands must not come nearer. The search
-  // tests the body against the trunks in body_among only, none at first; its first solution
-  // and its path are tested against every trunk, a path that fails is mended where it fails
-  // (detail::repairPath), and one that cannot be mended so has the search run again with the
-  // trunks it failed against added; after kBodySearches such searches, with every trunk. The
-  // body against every trunk in every test of the search cost the mission's longest plans
-  // twice the CPU (uniform stand, 0.05 trees/m^2, seed 3: 1.63 s a tree), the search going
-  // round poses it refused far from the path it then found and paying the body's test at
-  // every pose it tried.
-  const DriveBodyCheck::Start body_start = body_check_ ? body_check_->atStart(start) : DriveBodyCheck::Start{};
+  // nearer to than the clearance where the machine stands must not come nearer. The lattice
+  // search tests the body against the trunks in body_among only, none at first; its first
+  // solution and its path are tested against every trunk, a path that fails is mended where it
+  // fails (detail::repairPath), and one that cannot be mended so has the search run again with
+  // the trunks it failed against added; the kBodySearches-th search again tests every trunk.
+  // The body against every trunk in every test of the search about doubled the CPU of the
+  // mission's longest plans (past 1 s a tree): the search went round poses it refused far from
+  // the path it then found, and paid the body's test at every pose it tried.
+  const DriveBodyCheck::Start body_start =
+      start_allowance != nullptr ? *start_allowance
+                                 : (body_check_ ? body_check_->atStart(start) : DriveBodyCheck::Start{});
   std::vector<std::size_t> body_among;
-  bool body_all = false;  // the body against every trunk
+  // The body against every trunk. OMPL's planners test it in every check: an optimizing one
+  // spends the whole budget, leaving none for a mending or a search again.
+  bool body_all = config_.planner != "hybrid_astar";
   const auto free = [this, &checker, &body_start, &body_among, &body_all](const Pose2& p) {
     return isPoseFree(checker, p) &&
            (!body_check_ || body_check_->isFree(p, &body_start, body_all ? nullptr : &body_among));
@@ -490,6 +516,14 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
     body_all = false;
     return ok;
   };
+  // What a failed search again owes to the body (the footprint's own search found a path).
+  const auto bodyNote = [&result]() {
+    return result.body_searches == 0
+               ? std::string()
+               : "; searched again (" + std::to_string(result.body_searches) +
+                     " times) because the footprint's paths brought the cabin or the arm nearer to a trunk than "
+                     "drive_body.clearance_m on the ground's tilt";
+  };
   constexpr int kBodySearches = 3;
   for (int search = 0;; ++search) {  // again with more trunks when the body fails the path
     pdef->clearSolutionPaths();
@@ -527,7 +561,11 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
     hp.step_m = std::max(1.5 * hp.cell_m, 0.5 * checker.resolution());
     hp.switch_cost_m = config_.cusp_cost_m;
     hp.heuristic_weight = config_.lattice_heuristic_weight;
-    hp.improve_expansions = config_.stop_at_first_solution ? 0 : static_cast<std::size_t>(config_.lattice_improve_expansions);
+    // A search again for the body keeps its first solution: the plans that need one are the
+    // long ones whose first search and mending already spent the most CPU.
+    hp.improve_expansions = config_.stop_at_first_solution || search > 0
+                                ? 0
+                                : static_cast<std::size_t>(config_.lattice_improve_expansions);
     hp.heading_cost_after = static_cast<std::size_t>(config_.lattice_heading_cost_after);
     auto toPath = [&](const std::vector<Pose2>& poses) {
       og::PathGeometric p(si);
@@ -609,6 +647,7 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
                              : "no path to any of " + std::to_string(valid_goals.size()) + " approach poses within " +
                                    std::to_string(budget) + " s of " + config_.time_budget_clock + " time (" +
                                    std::to_string(found.expansions) + " hybrid A* expansions)";
+        result.message += bodyNote();
         result.t_init_s = budget_clock.wallSeconds();
         result.t_init_cpu_s = budget_clock.cpuSeconds();
         result.t_plan_s = budget_clock.wallSeconds();
@@ -684,7 +723,7 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
         result.status = PlanStatus::NoPath;
         result.message = "no path to any of " + std::to_string(valid_goals.size()) + " approach poses within " +
                          std::to_string(budget) + " s of " + config_.time_budget_clock + " time (" + status.asString() +
-                         ")";
+                         ")" + bodyNote();
         result.t_init_s = budget_clock.wallSeconds();
         result.t_init_cpu_s = budget_clock.cpuSeconds();
         result.t_plan_s = budget_clock.wallSeconds();
@@ -758,7 +797,6 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
     detail::PathRepairParams rp;
     rp.search = hp;
     rp.search.improve_expansions = static_cast<std::size_t>(config_.body_repair_expansions);
-    rp.search.heading_cost_after = 0;
     rp.anchor_length_m = rho;
     body_all = true;
     const detail::PathRepairOutcome mended = detail::repairPath(si, checker, path_shape_, rho, waypoints, rp,
@@ -766,6 +804,7 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
     result.body_repairs += mended.repairs;
     if (mended.valid) {
       path = toPath(waypoints);
+      if (mended.repairs > 0) result.direct_connection = false;
       break;
     }
     // Searched again: with the trunks the found path's body failed against, or every trunk.
@@ -802,7 +841,9 @@ PlanResult BasePlanner::planToPoses(const FootprintChecker& checker, const Pose2
   result.d_final_m = path.length();
   result.d_lb_m = std::hypot(result.approach_pose.x - start.x, result.approach_pose.y - start.y);
   // Independent verification of every returned pose (the checker is exact; motions were
-  // validated at a finer step, so a failure here means a bug, reported not hidden).
+  // validated at a finer step, so a failure here means a bug, reported not hidden); the body
+  // against every trunk.
+  body_all = true;
   for (const PathSegment& seg : result.path) {
     for (const Pose2& p : seg.poses) {
       if (!free(p)) {

@@ -371,7 +371,10 @@ std::vector<std::pair<std::size_t, double>> DriveBodyCheck::distances(const Pose
     candidates.push_back(i);
   };
   if (among != nullptr) {
-    for (std::size_t i : *among) consider(i);
+    for (std::size_t i : *among) {
+      require(i < trunks_.size(), "DriveBodyCheck: a trunk index beyond the trunks tested");
+      consider(i);
+    }
   } else {
     for (int iy = y0; iy <= y1; ++iy)
       for (int ix = x0; ix <= x1; ++ix)

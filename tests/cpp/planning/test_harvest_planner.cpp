@@ -38,7 +38,8 @@ mapping::GridMap trunkMap(const std::vector<plantest::Circle>& trunks, double oc
 }
 
 HarvestPlannerConfig quickConfig() { return plantest::quickHarvestConfig(); }
-// With the drive's body check (DriveBodyConfig::check, off by default).
+// With the drive's body check (DriveBodyConfig::check, on by default: set here so that these
+// tests hold whatever the default).
 HarvestPlannerConfig bodyConfig() {
   HarvestPlannerConfig c = quickConfig();
   c.drive_body.check = true;

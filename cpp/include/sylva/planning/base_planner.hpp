@@ -90,10 +90,12 @@ struct PlanResult {
   /// d_ratio_floor from the escape's end.
   double start_escape_m = 0.0;
   /// With a body check (BasePlanner::setBodyCheck): the stretches of found paths that failed
-  /// the body and were replanned locally (BasePlannerConfig::body_repair_expansions).
+  /// the body and were replanned locally (BasePlannerConfig::body_repair_expansions), also
+  /// those of a path that was then searched again; summed over the candidate sets planned to.
   int body_repairs = 0;
   /// With a body check: the searches run again because a found path's body failed and could
-  /// not be mended (with the trunks it failed against, then with every trunk).
+  /// not be mended (with the trunks it failed against, then with every trunk); summed over
+  /// the candidate sets planned to.
   int body_searches = 0;
   /// With a body check: true when the last search tested the body against every trunk.
   bool body_search_all = false;
@@ -179,11 +181,11 @@ struct BasePlannerConfig {
   /// much CPU as that many expansions, and a search that needs fewer (most plans) or a
   /// bounded one (after a direct curve) is unchanged. 0 = off.
   int lattice_heading_cost_after = 1000;
-  /// With a body check (BasePlanner::setBodyCheck): the most lattice expansions the mending
-  /// of one stretch of a found path that fails the body may take (a hybrid A* between poses
-  /// of the path a turning radius before and after it, at most 1.5 times that stretch's cost
-  /// plus 4 m); a stretch not mended within them has the whole search run again with the body
-  /// in every test. >= 1.
+  /// With a body check (BasePlanner::setBodyCheck) and hybrid_astar: the most lattice
+  /// expansions the mending of one stretch of a found path that fails the body may take (a
+  /// hybrid A* between poses of the path a turning radius before and after it, at most 1.5
+  /// times that stretch's cost plus 4 m); a path not mended within them has the search run
+  /// again with the trunks its body failed against (docs/planning.md). >= 1.
   int body_repair_expansions = 2000;
   /// Beyond the paper: before planning, a flood fill at the map resolution of the cells the
   /// base can occupy (clearance >= inscribed radius of the path footprint minus the cell
@@ -302,6 +304,10 @@ class BasePlanner {
 
  private:
   /// One attempt: the candidates spaced from `candidates_yaw_rad`, then the path to them.
+  // planToPoses with the body check's allowance of the machine's own start (null: at `start`;
+  // a plan after the drive out of a trunk's margin keeps the allowance of where it began).
+  PlanResult planToPosesAllowing(const FootprintChecker& checker, const Pose2& start, const std::vector<Pose2>& goals,
+                                 const DriveBodyCheck::Start* body_start) const;
   PlanResult planAround(const FootprintChecker& checker, const Pose2& start, const Eigen::Vector2d& tree,
                         double candidates_yaw_rad) const;
 
